@@ -10,8 +10,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["angle_list", "emit_json", "positive_float", "nonnegative_float", "positive_int",
-           "progress"]
+__all__ = [
+    "angle_list",
+    "emit_json",
+    "nonnegative_float",
+    "positive_float",
+    "positive_int",
+    "progress",
+]
 
 
 def angle_list(text: str) -> np.ndarray:
@@ -26,7 +32,7 @@ def angle_list(text: str) -> np.ndarray:
             if step <= 0 or stop < start:
                 raise argparse.ArgumentTypeError(
                     f"{text!r}: a range is start:stop:step with step > 0 and stop >= start")
-            count = int(math.floor((stop - start) / step + 1e-9)) + 1
+            count = math.floor((stop - start) / step + 1e-9) + 1
             values = start + step * np.arange(count)
         else:
             values = np.array([float(p) for p in text.split(",")])

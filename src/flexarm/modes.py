@@ -1,0 +1,599 @@
+"""Exact system modes of the two-link arm (and of one link on its own).
+
+The characteristic matrix is the exact dynamic stiffness matrix K(omega) of the arm: the two
+beams' exact dynamic stiffnesses (:mod:`flexarm.dynamic_stiffness`) assembled with the rigid
+bodies of MODEL.md through their kinematics, plus the joint springs. Its entries are the
+natural boundary conditions of Hamilton's principle for MODEL.md's energy functional
+(docs/model.md derives them and shows that they reduce to eqs. 7-14 of [1] when the offsets
+vanish). K(omega) is real and symmetric, so the modes are orthogonal in the kinetic- and
+strain-energy inner products.
+
+Eigenvalues are found with the Wittrick-Williams algorithm [2]: the number of natural
+frequencies below omega is
+
+    J(omega) = sum over beams of J_m(omega) + s{K(omega)}
+
+with J_m the clamped-clamped count of each beam and s{K} the number of negative eigenvalues
+of K(omega). Bisection on J brackets every eigenvalue individually, so no mode can be missed,
+duplicated or invented, close roots are separated and repeated roots keep their multiplicity;
+the poles of det K (the beams' clamped-clamped frequencies) never confuse it.
+
+References
+----------
+.. [1] J. Milford and S. Asokanthan, "Configuration dependent eigenfrequencies for a two-link
+   flexible manipulator: experimental verification", J. Sound Vib. 222(2), 191-207, 1999.
+   https://doi.org/10.1006/jsvi.1998.2020
+.. [2] W. H. Wittrick and F. W. Williams, "A general algorithm for computing natural
+   frequencies of elastic structures", Q. J. Mech. Appl. Math. 24(3), 263-284, 1971.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexarm.dynamic_stiffness import (
+    beam_dynamic_stiffness,
+    clamped_clamped_count,
+    field_coefficients,
+    field_values,
+)
+from flexarm.errors import ParameterError, SolverError
+from flexarm.parameters import ArmParameters
+from flexarm.servo import reflected_inertia
+
+__all__ = [
+    "Eigenfrequencies",
+    "SystemModes",
+    "eigenfrequencies",
+    "single_link_eigenfrequencies",
+    "single_link_modes",
+    "system_modes",
+]
+
+
+# ---------------------------------------------------------------------------------------------
+# Assembly: beams + rigid bodies + springs, batched over configurations
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class _Beam:
+    flexural_rigidity: float
+    mass_per_length: float
+    length: float
+    link: int
+    transform: np.ndarray  # (batch, 4, n_dofs): global DOFs -> [w(0), w'(0), w(L), w'(L)]
+
+
+@dataclass(frozen=True)
+class _Assembly:
+    dof_names: tuple[str, ...]
+    beams: tuple[_Beam, ...]
+    stiffness: np.ndarray  # (batch, n, n) lumped springs
+    mass: np.ndarray  # (batch, n, n) rigid bodies
+    rows: dict[str, np.ndarray]  # named outputs as (batch, n) rows of the DOF vector
+    reference: ArmParameters
+
+    @property
+    def batch(self) -> int:
+        return self.stiffness.shape[0]
+
+    def take(self, index: np.ndarray) -> _Assembly:
+        """The configurations ``index`` (repeats allowed) of the batch."""
+        return _Assembly(
+            self.dof_names,
+            tuple(_Beam(b.flexural_rigidity, b.mass_per_length, b.length, b.link,
+                        b.transform[index]) for b in self.beams),
+            self.stiffness[index], self.mass[index],
+            {k: v[index] for k, v in self.rows.items()}, self.reference)
+
+    def matrix(self, omega: np.ndarray) -> np.ndarray:
+        """K(omega) for each configuration (omega has shape (batch,))."""
+        k = self.stiffness - (omega**2)[:, None, None] * self.mass
+        for b in self.beams:
+            d = beam_dynamic_stiffness(b.flexural_rigidity, b.mass_per_length, b.length, omega)
+            k = k + np.einsum("bia,bij,bjc->bac", b.transform, d, b.transform)
+        return k
+
+    def beam_count(self, omega: np.ndarray) -> np.ndarray:
+        """Sum of the beams' clamped-clamped counts J_m below omega."""
+        total = np.zeros(omega.shape, dtype=int)
+        for b in self.beams:
+            x = (b.mass_per_length * omega**2 / b.flexural_rigidity) ** 0.25 * b.length
+            total += clamped_clamped_count(x)
+        return total
+
+
+def _check_stiffness(name: str, value: np.ndarray) -> None:
+    if np.any(np.isnan(value)) or np.any(value < 0):
+        raise ParameterError(f"{name} = {value!r}: must be >= 0 [N m/rad] (inf = rigid)")
+    if np.any(np.isinf(value)) and not np.all(np.isinf(value)):
+        raise ParameterError(f"{name}: mixes infinite (rigid) and finite values in one sweep")
+
+
+def _two_link_assembly(params: ArmParameters, theta2: np.ndarray, shoulder_stiffness: np.ndarray,
+                       elbow_stiffness: np.ndarray) -> _Assembly:
+    """MODEL.md's arm: DOFs psi0, v_E, psi1, [psi2], w2(L2), w2'(L2)."""
+    theta2, k1, k2 = np.broadcast_arrays(np.asarray(theta2, float),
+                                         np.asarray(shoulder_stiffness, float),
+                                         np.asarray(elbow_stiffness, float))
+    theta2, k1, k2 = theta2.ravel(), k1.ravel(), k2.ravel()
+    if not np.all(np.isfinite(theta2)):
+        raise ParameterError(f"theta2 = {theta2!r}: must be finite [rad]")
+    _check_stiffness("shoulder_stiffness", k1)
+    _check_stiffness("elbow_stiffness", k2)
+    l1, l2 = params.link1, params.link2
+    clamped = bool(np.all(np.isinf(k1)))
+    locked = bool(np.all(np.isinf(k2)))
+    names = ["hub_rotation", "elbow_displacement", "elbow_rotation", "link2_root_rotation",
+             "tip_beam_displacement", "tip_beam_rotation"]
+    idx = {n: i for i, n in enumerate(names)}
+    nb, n = theta2.size, len(names)
+    cos2, sin2 = np.cos(theta2), np.sin(theta2)
+
+    def unit(name: str) -> np.ndarray:
+        row = np.zeros((nb, n))
+        row[:, idx[name]] = 1.0
+        return row
+
+    psi0, v_e, psi1 = unit("hub_rotation"), unit("elbow_displacement"), unit("elbow_rotation")
+    psi2 = psi1 if locked else unit("link2_root_rotation")
+    w_t, th_t = unit("tip_beam_displacement"), unit("tip_beam_rotation")
+    t1 = np.stack([l1.hub_offset * psi0, psi0, v_e - l1.tip_offset * psi1, psi1], axis=1)
+    t2 = np.stack([cos2[:, None] * v_e + l2.hub_offset * psi2, psi2, w_t, th_t], axis=1)
+
+    def outer(row: np.ndarray, weight: np.ndarray | float) -> np.ndarray:
+        return np.asarray(weight).reshape(-1, 1, 1) * row[:, :, None] * row[:, None, :]
+
+    w_p = w_t + l2.tip_offset * th_t
+    mass = (outer(psi0, l1.hub_inertia + reflected_inertia(params.motor1))
+            + outer(v_e, l1.tip_mass + (l2.beam_mass + l2.tip_mass) * sin2**2)
+            + outer(psi1, l1.tip_inertia)
+            + outer(w_p, l2.tip_mass)
+            + outer(th_t, l2.tip_inertia))
+    stiffness = np.zeros((nb, n, n))
+    if not clamped:
+        stiffness += outer(psi0, k1)
+    if not locked:
+        rel = psi2 - psi1
+        mass += outer(rel, l2.hub_inertia + reflected_inertia(params.motor2))
+        stiffness += outer(rel, k2)
+    radius = (l1.hub_offset + l1.length + l1.tip_offset) * cos2 + (
+        l2.hub_offset + l2.length + l2.tip_offset)
+    rows = {"hub_rotation": psi0, "elbow_displacement": v_e, "elbow_rotation": psi1,
+            "tip_displacement": w_p, "tip_deflection": w_p - radius[:, None] * psi0,
+            "tip_rotation": th_t}
+    keep = [i for i, name in enumerate(names)
+            if not ((clamped and name == "hub_rotation")
+                    or (locked and name == "link2_root_rotation"))]
+    beams = (_Beam(l1.flexural_rigidity, l1.mass_per_length, l1.length, 1, t1[:, :, keep]),
+             _Beam(l2.flexural_rigidity, l2.mass_per_length, l2.length, 2, t2[:, :, keep]))
+    return _Assembly(tuple(names[i] for i in keep), beams,
+                     stiffness[:, keep][:, :, keep], mass[:, keep][:, :, keep],
+                     {k: v[:, keep] for k, v in rows.items()}, params)
+
+
+def _single_link_assembly(params: ArmParameters, link: int,
+                          hub_stiffness: np.ndarray) -> _Assembly:
+    """One link on the ground (Appendix, Figure A2): DOFs psi0, w(L), w'(L)."""
+    if link not in (1, 2):
+        raise ParameterError(f"link = {link!r}: must be 1 or 2")
+    k = np.atleast_1d(np.asarray(hub_stiffness, float)).ravel()
+    _check_stiffness("hub_stiffness", k)
+    lk = params.link(link)
+    clamped = bool(np.all(np.isinf(k)))
+    nb = k.size
+    eye = np.broadcast_to(np.eye(3), (nb, 3, 3))
+    psi0, w_t, th_t = eye[:, 0], eye[:, 1], eye[:, 2]
+    t = np.stack([lk.hub_offset * psi0, psi0, w_t, th_t], axis=1)
+    w_p = w_t + lk.tip_offset * th_t
+
+    def outer(row: np.ndarray, weight: np.ndarray | float) -> np.ndarray:
+        return np.asarray(weight).reshape(-1, 1, 1) * row[:, :, None] * row[:, None, :]
+
+    mass = (outer(psi0, lk.hub_inertia + reflected_inertia(params.motor(link)))
+            + outer(w_p, lk.tip_mass) + outer(th_t, lk.tip_inertia))
+    stiffness = np.zeros((nb, 3, 3)) if clamped else outer(psi0, k)
+    radius = lk.hub_offset + lk.length + lk.tip_offset
+    rows = {"hub_rotation": psi0, "tip_displacement": w_p,
+            "tip_deflection": w_p - radius * psi0, "tip_rotation": th_t}
+    keep = [1, 2] if clamped else [0, 1, 2]
+    names = ("hub_rotation", "tip_beam_displacement", "tip_beam_rotation")
+    beam = _Beam(lk.flexural_rigidity, lk.mass_per_length, lk.length, link, t[:, :, keep])
+    return _Assembly(tuple(names[i] for i in keep), (beam,), stiffness[:, keep][:, :, keep],
+                     mass[:, keep][:, :, keep], {n: r[:, keep] for n, r in rows.items()},
+                     params)
+
+
+# ---------------------------------------------------------------------------------------------
+# Wittrick-Williams count and bisection
+# ---------------------------------------------------------------------------------------------
+
+def _negative_count(k: np.ndarray) -> np.ndarray:
+    """Number of negative eigenvalues of each symmetric matrix (Jacobi-scaled first).
+
+    The diagonal congruence D K D keeps the inertia (Sylvester's law) and equilibrates rows
+    that mix rotations and translations, so the sign of a small eigenvalue is resolved to
+    round-off of the scaled matrix.
+    """
+    scale = 1.0 / np.sqrt(np.abs(np.diagonal(k, axis1=1, axis2=2)) + 1e-300)
+    ks = k * scale[:, :, None] * scale[:, None, :]
+    return np.sum(np.linalg.eigvalsh(ks) < 0.0, axis=1)
+
+
+def _count(asm: _Assembly, omega: np.ndarray) -> np.ndarray:
+    """J(omega): natural frequencies strictly below omega (omega > 0), per configuration."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = asm.matrix(omega)
+    bad = ~np.all(np.isfinite(k), axis=(1, 2))
+    if np.any(bad):  # omega exactly on a beam's clamped-clamped frequency: step off it
+        omega = np.where(bad, omega * (1 + 1e-13), omega)
+        k = asm.matrix(omega)
+    return asm.beam_count(omega) + _negative_count(k)
+
+
+def _rigid_count(asm: _Assembly) -> np.ndarray:
+    """Number of zero-frequency (mechanism) modes: the nullity of the static stiffness."""
+    k = asm.matrix(np.zeros(asm.batch))
+    scale = 1.0 / np.sqrt(np.abs(np.diagonal(k, axis1=1, axis2=2)) + 1e-300)
+    ev = np.linalg.eigvalsh(k * scale[:, :, None] * scale[:, None, :])
+    return np.sum(np.abs(ev) < 1e-9 * np.max(np.abs(ev), axis=1, keepdims=True), axis=1)
+
+
+def _first_guess(asm: _Assembly) -> float:
+    """A frequency of the order of the first flexible mode [rad/s]."""
+    b = min(asm.beams, key=lambda b: b.length)
+    return 1.875**2 / b.length**2 * math.sqrt(b.flexural_rigidity / b.mass_per_length) * 0.1
+
+
+def _solve(asm: _Assembly, n_modes: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """omega (batch, n_modes) and the rigid-body mask, by bisection on the count."""
+    if not isinstance(n_modes, int | np.integer) or n_modes < 1:
+        raise ParameterError(f"n_modes = {n_modes!r}: must be a positive whole number")
+    if not (0 < tol < 1e-3):
+        raise ParameterError(f"tol = {tol!r}: must lie in (0, 1e-3)")
+    nb = asm.batch
+    rigid = _rigid_count(asm)
+    hi = np.full(nb, _first_guess(asm))
+    for _ in range(200):
+        short = _count(asm, hi) < n_modes
+        if not np.any(short):
+            break
+        hi = np.where(short, hi * 2.0, hi)
+    else:  # pragma: no cover - only for absurd parameters
+        raise SolverError("could not bracket the requested modes (frequency grew past 2^200)")
+    order = np.arange(1, n_modes + 1)
+    target = np.broadcast_to(order, (nb, n_modes)).ravel()
+    which = np.repeat(np.arange(nb), n_modes)
+    sub = asm.take(which)
+    lo = np.zeros(target.size)
+    up = hi[which].copy()
+    active = target > rigid[which]
+    for _ in range(400):
+        if not np.any(active):
+            break
+        # arithmetic bisection until lo > 0, then geometric (relative accuracy per step)
+        mid = np.where((lo > 0) & (up > 4 * lo), np.sqrt(lo * up), 0.5 * (lo + up))
+        idx = np.nonzero(active)[0]
+        j = _count(sub.take(idx), mid[idx])
+        above = j >= target[idx]
+        up[idx] = np.where(above, mid[idx], up[idx])
+        lo[idx] = np.where(above, lo[idx], mid[idx])
+        active[idx] = (up[idx] - lo[idx]) > tol * up[idx]
+    else:  # pragma: no cover
+        raise SolverError("bisection did not converge")
+    omega = np.where(target > rigid[which], 0.5 * (lo + up), 0.0).reshape(nb, n_modes)
+    return omega, (target <= rigid[which]).reshape(nb, n_modes)
+
+
+# ---------------------------------------------------------------------------------------------
+# Results
+# ---------------------------------------------------------------------------------------------
+
+def _lam(params: ArmParameters, omega: np.ndarray) -> np.ndarray:
+    """lambda = beta_1 L with L = L1 + L2 (eqs. 5, 6, 23)."""
+    l1 = params.link1
+    return params.total_length * (l1.mass_per_length * omega**2 / l1.flexural_rigidity) ** 0.25
+
+
+@dataclass(frozen=True)
+class Eigenfrequencies:
+    """Natural frequencies over a sweep of configurations.
+
+    Attributes
+    ----------
+    theta2 : ndarray, shape (n_configs,)
+        Elbow angles [rad] (zeros for a single link).
+    omega : ndarray, shape (n_configs, n_modes)
+        Natural circular frequencies [rad/s].
+    frequencies_hz : ndarray, shape (n_configs, n_modes)
+        Natural frequencies [Hz].
+    lam : ndarray, shape (n_configs, n_modes)
+        Eigenvalues lambda of eq. (23) (L = L1 + L2) [-].
+    rigid_body : ndarray of bool, shape (n_configs, n_modes)
+        True for the zero-frequency (mechanism) modes of a free hub.
+    """
+
+    theta2: np.ndarray
+    omega: np.ndarray
+    frequencies_hz: np.ndarray
+    lam: np.ndarray
+    rigid_body: np.ndarray
+
+    @property
+    def theta2_deg(self) -> np.ndarray:
+        """Elbow angles [deg]."""
+        return np.degrees(self.theta2)
+
+
+@dataclass(frozen=True)
+class SystemModes:
+    """Mass-normalised exact system modes at one configuration.
+
+    The generalised coordinates q_i of these modes obey q_i'' + omega_i^2 q_i = Q_i, with the
+    generalised force of a hub torque tau being ``hub_rotation[i] * tau``: the modal mass in
+    the kinetic-energy inner product of MODEL.md (beams and every rigid body) is 1.
+
+    Attributes
+    ----------
+    theta2 : float
+        Elbow angle [rad].
+    omega, frequencies_hz, lam, rigid_body : ndarray, shape (n_modes,)
+        As in :class:`Eigenfrequencies`.
+    dof_names : tuple of str
+        Names of the assembly's degrees of freedom (rotations [rad], displacements [m]).
+    dof_vectors : ndarray, shape (n_modes, n_dofs)
+        The modes' values of those DOFs (mass-normalised).
+    hub_rotation : ndarray
+        psi0 of each mode [rad] (zero for a clamped shoulder).
+    tip_displacement : ndarray
+        w_P, transverse displacement of the payload centre [m].
+    tip_deflection : ndarray
+        w_P less the rigid rotation psi0 R_P about the shoulder (R_P its lever arm along
+        link 2's normal) [m].
+    elbow_displacement : ndarray
+        v_E, displacement of the elbow axis across link 1 [m] (two-link only, else NaN).
+    """
+
+    theta2: float
+    omega: np.ndarray
+    frequencies_hz: np.ndarray
+    lam: np.ndarray
+    rigid_body: np.ndarray
+    dof_names: tuple[str, ...]
+    dof_vectors: np.ndarray
+    hub_rotation: np.ndarray
+    tip_displacement: np.ndarray
+    tip_deflection: np.ndarray
+    elbow_displacement: np.ndarray
+    _asm: _Assembly
+    _fields: tuple  # per mode: per beam (basis, coefficients)
+
+    @property
+    def n_modes(self) -> int:
+        return self.omega.size
+
+    @property
+    def links(self) -> tuple[int, ...]:
+        """The link numbers whose beams the modes span."""
+        return tuple(b.link for b in self._asm.beams)
+
+    def shape(self, mode: int, link: int, x: np.ndarray, derivative: int = 0) -> np.ndarray:
+        """phi_l(x_l) of a mode (0-based index), or its ``derivative``-th derivative.
+
+        Parameters
+        ----------
+        mode : int
+            Mode index, 0-based.
+        link : {1, 2}
+        x : array_like
+            Positions along the beam from its root, 0 <= x <= L_l [m].
+        derivative : {0, 1, 2, 3}
+            0 deflection [m], 1 slope [rad], 2 curvature [1/m], 3 [1/m^2].
+        """
+        beam_index = self.links.index(link)
+        beam = self._asm.beams[beam_index]
+        x = np.asarray(x, dtype=float)
+        if np.any(x < -1e-12 * beam.length) or np.any(x > beam.length * (1 + 1e-12)):
+            raise ParameterError(f"x must lie in [0, {beam.length}] m on link {link}")
+        basis, coeffs = self._fields[mode][beam_index]
+        return field_values(basis, coeffs, beam.mass_per_length, beam.flexural_rigidity,
+                            beam.length, float(self.omega[mode]), x, derivative)
+
+    def energy_products(self) -> tuple[np.ndarray, np.ndarray]:
+        """Gram matrices of the modes in the kinetic- and strain-energy inner products.
+
+        Returns ``(M, K)``: M_ij = sum_l int m_l phi_i phi_j dx + q_i^T M_bodies q_j and
+        K_ij = sum_l int EI_l phi_i'' phi_j'' dx + q_i^T K_springs q_j, by Gauss-Legendre
+        quadrature. For exact, mass-normalised modes, M = I and K = diag(omega^2).
+        """
+        n = self.n_modes
+        big_m = self.dof_vectors @ self._asm.mass[0] @ self.dof_vectors.T
+        big_k = self.dof_vectors @ self._asm.stiffness[0] @ self.dof_vectors.T
+        for b in self._asm.beams:
+            x, w = _quadrature(b, float(np.max(self.omega)))
+            phi = np.array([self.shape(i, b.link, x) for i in range(n)])
+            curv = np.array([self.shape(i, b.link, x, 2) for i in range(n)])
+            big_m += b.mass_per_length * (phi * w) @ phi.T
+            big_k += b.flexural_rigidity * (curv * w) @ curv.T
+        return big_m, big_k
+
+
+def _quadrature(beam: _Beam, omega: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [0, L], enough for the field at omega."""
+    x = (beam.mass_per_length * omega**2 / beam.flexural_rigidity) ** 0.25 * beam.length
+    n = int(40 + 4 * math.ceil(x))
+    nodes, weights = np.polynomial.legendre.leggauss(n)
+    return 0.5 * beam.length * (nodes + 1), 0.5 * beam.length * weights
+
+
+def _mode_vectors(asm: _Assembly, omega: np.ndarray) -> list[np.ndarray]:
+    """Null vectors of K(omega_i) (one configuration), grouped by repeated roots."""
+    vectors: list[np.ndarray] = [np.empty(0)] * omega.size
+    i = 0
+    while i < omega.size:
+        j = i + 1
+        while j < omega.size and abs(omega[j] - omega[i]) <= 1e-9 * max(omega[i], 1e-300):
+            j += 1
+        mult = j - i
+        k = asm.matrix(np.array([omega[i]]))[0]
+        if not np.all(np.isfinite(k)):
+            # a root on a beam's clamped-clamped frequency: its nodes are at rest
+            k = asm.matrix(np.array([omega[i] * (1 + 1e-10)]))[0]
+        scale = 1.0 / np.sqrt(np.abs(np.diag(k)) + 1e-300)
+        _, _, vh = np.linalg.svd(k * scale[:, None] * scale[None, :])
+        for m in range(mult):
+            vectors[i + m] = vh[-1 - m] * scale
+        i = j
+    return vectors
+
+
+def _modes_from(asm: _Assembly, omega: np.ndarray, rigid: np.ndarray,
+                theta2: float) -> SystemModes:
+    """Shapes, normalisation and named outputs for one configuration (batch of 1)."""
+    vectors = _mode_vectors(asm, omega)
+    fields = []
+    q_all = []
+    for i, q in enumerate(vectors):
+        per_beam = []
+        for b in asm.beams:
+            ends = b.transform[0] @ q
+            per_beam.append(field_coefficients(b.mass_per_length, b.flexural_rigidity,
+                                               b.length, float(omega[i]), ends))
+        fields.append(per_beam)
+        q_all.append(q)
+    q_all = np.array(q_all)
+    provisional = SystemModes(theta2, omega, omega / (2 * np.pi), _lam(asm.reference, omega),
+                              rigid, asm.dof_names, q_all, *([np.zeros(omega.size)] * 4), asm,
+                              tuple(tuple(f) for f in fields))
+    gram, _ = provisional.energy_products()
+    # M-orthonormalise (Cholesky of the Gram matrix within each group of repeated roots;
+    # distinct roots are already orthogonal, so the off-diagonal blocks are round-off)
+    groups = np.concatenate([[0], np.cumsum(np.abs(np.diff(omega)) > 1e-9 * np.maximum(
+        omega[1:], 1e-300))])
+    transform = np.zeros_like(gram)
+    for g in np.unique(groups):
+        sel = np.nonzero(groups == g)[0]
+        block = gram[np.ix_(sel, sel)]
+        transform[np.ix_(sel, sel)] = np.linalg.inv(np.linalg.cholesky(block)).T
+    q_norm = transform.T @ q_all
+    # sign convention: largest |tip displacement| (else largest DOF) positive
+    tip = q_norm @ asm.rows["tip_displacement"][0]
+    for i in range(omega.size):
+        ref = tip[i] if abs(tip[i]) > 1e-12 * np.max(np.abs(q_norm[i])) else q_norm[i][
+            np.argmax(np.abs(q_norm[i]))]
+        if ref < 0:
+            q_norm[i] = -q_norm[i]
+    fields = []
+    for i in range(omega.size):
+        fields.append(tuple(field_coefficients(b.mass_per_length, b.flexural_rigidity,
+                                               b.length, float(omega[i]),
+                                               b.transform[0] @ q_norm[i])
+                            for b in asm.beams))
+    out = {name: q_norm @ row[0] for name, row in asm.rows.items()}
+    nan = np.full(omega.size, np.nan)
+    return SystemModes(theta2, omega, omega / (2 * np.pi), _lam(asm.reference, omega), rigid,
+                       asm.dof_names, q_norm, out["hub_rotation"], out["tip_displacement"],
+                       out["tip_deflection"], out.get("elbow_displacement", nan), asm,
+                       tuple(fields))
+
+
+# ---------------------------------------------------------------------------------------------
+# Public functions
+# ---------------------------------------------------------------------------------------------
+
+def eigenfrequencies(params: ArmParameters, theta2: float | np.ndarray, n_modes: int = 5, *,
+                     shoulder_stiffness: float | np.ndarray = math.inf,
+                     elbow_stiffness: float | np.ndarray = math.inf,
+                     method: str = "exact", tol: float = 1e-12,
+                     n_elements: int | None = None) -> Eigenfrequencies:
+    """Exact natural frequencies of the two-link arm over elbow angles (eqs. 15-24 of [1]).
+
+    Parameters
+    ----------
+    params : ArmParameters
+    theta2 : float or array_like
+        Elbow angles theta_20 [rad].
+    n_modes : int
+        Number of modes, counted from the lowest (a free hub's rigid mode included).
+    shoulder_stiffness : float or array_like
+        k1 [N m/rad]: ``inf`` clamps the shoulder, 0 frees the hub, a finite value is the
+        spring-hinged shoulder of eq. (8) (e.g. ``servo.servo_stiffness(motor1, kp)``).
+        Broadcast against ``theta2``.
+    elbow_stiffness : float or array_like
+        k2 [N m/rad]: ``inf`` is the paper's locked elbow; finite values give the
+        spring-hinged elbow of MODEL.md with the elbow hub inertia I_h2.
+    method : {"exact", "fem"}
+        ``"fem"`` runs the independent finite-element model :mod:`flexarm.fem` instead.
+    tol : float
+        Relative width of the final bracket of each root (exact method) [-].
+    n_elements : int, optional
+        Elements per link for ``method="fem"``.
+
+    Returns
+    -------
+    Eigenfrequencies
+    """
+    theta_b, k1_b, k2_b = np.broadcast_arrays(np.atleast_1d(np.asarray(theta2, float)),
+                                              np.asarray(shoulder_stiffness, float),
+                                              np.asarray(elbow_stiffness, float))
+    if method == "fem":
+        from flexarm import fem  # local import: the FE model is optional at run time
+
+        kwargs = {} if n_elements is None else {"n_elements": n_elements}
+        freqs = np.array([fem.fe_modes(params, float(t), n_modes, shoulder_stiffness=float(a),
+                                       elbow_stiffness=float(b), **kwargs).omega
+                          for t, a, b in zip(theta_b.ravel(), k1_b.ravel(), k2_b.ravel())])
+        omega = freqs.reshape(theta_b.size, n_modes)
+        rigid = omega == 0.0
+    elif method == "exact":
+        asm = _two_link_assembly(params, theta_b, k1_b, k2_b)
+        omega, rigid = _solve(asm, n_modes, tol)
+    else:
+        raise ParameterError(f"method = {method!r}: must be 'exact' or 'fem'")
+    return Eigenfrequencies(theta_b.ravel().copy(), omega, omega / (2 * np.pi),
+                            _lam(params, omega), rigid)
+
+
+def system_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
+                 shoulder_stiffness: float = math.inf, elbow_stiffness: float = math.inf,
+                 tol: float = 1e-12) -> SystemModes:
+    """Exact, mass-normalised system modes of the two-link arm at one elbow angle.
+
+    Parameters are as for :func:`eigenfrequencies` (``theta2`` a single angle [rad]). The
+    mode shapes are the null vectors of the characteristic matrix (eq. 25 of [1], by SVD)
+    carried into the exact beam fields (eq. 4).
+    """
+    asm = _two_link_assembly(params, np.array([float(theta2)]), shoulder_stiffness,
+                             elbow_stiffness)
+    omega, rigid = _solve(asm, n_modes, tol)
+    return _modes_from(asm, omega[0], rigid[0], float(theta2))
+
+
+def single_link_eigenfrequencies(params: ArmParameters, link: int,
+                                 hub_stiffness: float | np.ndarray = math.inf,
+                                 n_modes: int = 4, *, tol: float = 1e-12) -> Eigenfrequencies:
+    """Natural frequencies of link ``link`` on its own (the Appendix's Figure A2).
+
+    The link's hub (inertia I_hl plus the reflected rotor inertia) is on the ground with the
+    joint spring ``hub_stiffness`` [N m/rad] (an array sweeps it); its tip carries m_tl and
+    I_tl with the offsets o_hl and o_tl. ``lam`` uses L = L1 + L2 and link 1's beam, as in
+    eq. (23); for link l's own lambda_l = beta_l L_l use :attr:`omega`.
+    """
+    asm = _single_link_assembly(params, link, hub_stiffness)
+    omega, rigid = _solve(asm, n_modes, tol)
+    return Eigenfrequencies(np.zeros(asm.batch), omega, omega / (2 * np.pi),
+                            _lam(params, omega), rigid)
+
+
+def single_link_modes(params: ArmParameters, link: int, hub_stiffness: float = math.inf,
+                      n_modes: int = 4, *, tol: float = 1e-12) -> SystemModes:
+    """Mass-normalised exact modes of one link on its own (see
+    :func:`single_link_eigenfrequencies`)."""
+    asm = _single_link_assembly(params, link, hub_stiffness)
+    if asm.batch != 1:
+        raise ParameterError("hub_stiffness: give a single value for mode shapes")
+    omega, rigid = _solve(asm, n_modes, tol)
+    return _modes_from(asm, omega[0], rigid[0], 0.0)
