@@ -1,0 +1,398 @@
+"""The virtual experiment of the paper's section 4.2: noise into the servo, tip acceleration out.
+
+The data flow, chunk by chunk so that the memory stays bounded for records of any length:
+
+1. :class:`flexarm.excitation.NoiseSource` draws the band-limited noise voltage v_n at the
+   internal rate (held between samples);
+2. the closed loop of :func:`flexarm.statespace.closed_loop` (input v_n, output the payload's
+   absolute acceleration), discretised *exactly* for that zero-order hold
+   (:func:`zoh_discretise`), is run by :class:`DiscreteSimulator`;
+3. a DAQ stage filters both channels with the same anti-alias Butterworth lowpass (state
+   carried across chunks) and keeps every R-th sample (R = internal rate / logging rate);
+4. accelerometer noise (white, Gaussian, at the logging rate) and an optional quantisation
+   are added to the acceleration.
+
+Only the logging-rate record is held; the internal-rate signals exist one chunk at a time.
+
+:class:`DiscreteSimulator` evaluates x[k+1] = A x[k] + B u[k], y[k] = C x[k] + D u[k] in
+blocks of M samples: within a block the output is a lower-triangular Toeplitz product of
+the Markov parameters with the block's input plus the free response C A^k x0, and only the
+block-start states are propagated one by one (x0' = A^M x0 + [A^(M-1) B ... B] u_block). All
+blocks of a chunk go through a few matrix products, so an hour at 1 kHz takes a fraction of
+a second, and no eigendecomposition is needed (so it stays exact when the servo makes a
+pair of poles nearly repeated).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import control
+import numpy as np
+import pandas as pd
+from scipy import linalg, signal
+
+from flexarm.errors import ModelError
+from flexarm.excitation import NoiseSource
+from flexarm.parameters import ArmParameters
+from flexarm.statespace import ModalModel, closed_loop
+
+__all__ = [
+    "DEFAULTS",
+    "DiscreteSimulator",
+    "Experiment",
+    "simulate_experiment",
+    "zoh_discretise",
+]
+
+#: Defaults that reproduce the paper's experiment (section 4.2): 100 Hz logging, white noise
+#: up to 20 Hz into the shoulder servo, K_P = 8.7 V/rad.
+DEFAULTS: dict[str, Any] = {
+    "kp": 8.7,                    # K_P [V/rad] of the shoulder servo (Appendix)
+    "fs_hz": 100.0,               # logging rate [Hz]
+    "internal_rate_hz": 1000.0,   # rate of the held voltage and of the exact ZOH model [Hz]
+    "n_modes": 5,                 # free-hub system modes kept, rigid-body mode included
+    "noise_rms_v": 1.0,           # injected voltage RMS [V]
+    "band_hz": (0.0, 20.0),       # injected voltage band [Hz]
+    "accel_noise_rms": 1e-3,      # accelerometer noise RMS [m/s^2]
+    "anti_alias_order": 8,        # Butterworth order of the DAQ's anti-alias lowpass
+    "anti_alias_fraction": 0.4,   # its cutoff as a fraction of the logging rate
+}
+
+ProgressCallback = Callable[[float], None]
+
+
+def zoh_discretise(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation: A_d = e^(A dt), B_d = int_0^dt e^(A s) ds B.
+
+    Parameters
+    ----------
+    a : numpy.ndarray, shape (n, n)
+        Continuous dynamics matrix [1/s].
+    b : numpy.ndarray, shape (n, m)
+        Continuous input matrix.
+    dt : float
+        Sample time [s].
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        A_d and B_d, from the exponential of the augmented matrix [[A, B], [0, 0]] dt.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    n, m = b.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n] = a * dt
+    aug[:n, n:] = b * dt
+    phi = linalg.expm(aug)
+    return phi[:n, :n], phi[:n, n:]
+
+
+class DiscreteSimulator:
+    """Run x[k+1] = A x[k] + B u[k], y[k] = C x[k] + D u[k] chunk by chunk, exactly.
+
+    Parameters
+    ----------
+    a, b, c, d : array_like
+        Discrete state-space matrices, shapes (n, n), (n, m), (p, n), (p, m).
+    block_len : int
+        Block length M of the Toeplitz evaluation [samples]; 128-512 is fastest.
+    x0 : array_like, optional
+        Initial state (default zero).
+
+    Notes
+    -----
+    Within a block of M samples starting in state x0,
+
+        y[k] = C A^k x0 + sum_{j<=k} h[k-j] u[j],   h[0] = D, h[i] = C A^(i-1) B,
+
+    and the next block starts in A^M x0 + sum_j A^(M-1-j) B u[j]. The powers of A are formed
+    once. The result equals the plain recursion to rounding (about M eps relative).
+    """
+
+    def __init__(self, a, b, c, d, *, block_len: int = 256, x0=None) -> None:
+        a, b, c, d = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (a, b, c, d))
+        n, m, p = a.shape[0], b.shape[1], c.shape[0]
+        if a.shape != (n, n) or b.shape != (n, m) or c.shape != (p, n) or d.shape != (p, m):
+            raise ModelError(f"state-space shapes do not fit: A {a.shape}, B {b.shape}, "
+                             f"C {c.shape}, D {d.shape}")
+        if isinstance(block_len, bool) or not isinstance(block_len, int) or block_len < 1:
+            raise ModelError(f"block_len = {block_len!r}: must be a whole number >= 1")
+        self.n_states, self.n_inputs, self.n_outputs = n, m, p
+        big_m = block_len
+        self.block_len = big_m
+        powers = np.empty((big_m + 1, n, n))            # A^0 .. A^M
+        powers[0] = np.eye(n)
+        for k in range(1, big_m + 1):
+            powers[k] = powers[k - 1] @ a
+        self._a_pow = powers
+        # Free response: O[k] = C A^k, k = 0..M-1, laid out (n, M*p) for x0 @ O.
+        obs = np.einsum("pi,kij->kpj", c, powers[:big_m])       # (M, p, n)
+        self._obs = obs.transpose(2, 0, 1).reshape(n, big_m * p)
+        # Reachability: G[:, j] = A^(M-1-j) B, laid out (M*m, n) for u_block @ G.
+        reach = np.einsum("kij,jm->kim", powers[:big_m], b)     # (M, n, m): A^k B
+        self._reach = reach[::-1].transpose(0, 2, 1).reshape(big_m * m, n)
+        self._reach_single = reach                              # A^k B for partial blocks
+        # Markov parameters h[0] = D, h[i] = C A^(i-1) B and the block Toeplitz matrix
+        # T[(j, i), (k, q)] = h[k - j][q, i] for k >= j, laid out (M*m, M*p).
+        markov = np.empty((big_m, p, m))
+        markov[0] = d
+        markov[1:] = np.einsum("pi,kim->kpm", c, reach[:big_m - 1])
+        toeplitz = np.zeros((big_m, m, big_m, p))
+        for j in range(big_m):
+            toeplitz[j, :, j:, :] = markov[:big_m - j].transpose(2, 0, 1)
+        self._toeplitz = toeplitz.reshape(big_m * m, big_m * p)
+        self.state = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
+
+    def run(self, u: np.ndarray) -> np.ndarray:
+        """Advance by ``u.shape[-1]`` samples; returns the outputs and updates ``state``.
+
+        Parameters
+        ----------
+        u : numpy.ndarray, shape (m, N) or (N,) for one input
+            Input samples u[0..N-1].
+
+        Returns
+        -------
+        numpy.ndarray, shape (p, N)
+            Outputs y[0..N-1].
+        """
+        u = np.asarray(u, dtype=float)
+        if u.ndim == 1:
+            u = u[np.newaxis, :]
+        if u.ndim != 2 or u.shape[0] != self.n_inputs:
+            raise ModelError(f"u: expected shape ({self.n_inputs}, N), got {u.shape}")
+        big_m, m, p = self.block_len, self.n_inputs, self.n_outputs
+        total = u.shape[1]
+        n_blocks, tail = divmod(total, big_m)
+        y = np.empty((p, total))
+        if n_blocks:
+            # (n_blocks, M*m): block b, sample j, input i at [b, j*m + i]
+            ub = u[:, :n_blocks * big_m].reshape(m, n_blocks, big_m).transpose(1, 2, 0)
+            ub = ub.reshape(n_blocks, big_m * m)
+            drive = ub @ self._reach                        # (n_blocks, n)
+            starts = np.empty((n_blocks, self.n_states))
+            x = self.state
+            a_m = self._a_pow[big_m]
+            for blk in range(n_blocks):
+                starts[blk] = x
+                x = a_m @ x + drive[blk]
+            self.state = x
+            yb = ub @ self._toeplitz + starts @ self._obs    # (n_blocks, M*p)
+            y[:, :n_blocks * big_m] = yb.reshape(n_blocks * big_m, p).T
+        if tail:
+            y[:, n_blocks * big_m:] = self._run_partial(u[:, n_blocks * big_m:])
+        return y
+
+    def _run_partial(self, u: np.ndarray) -> np.ndarray:
+        """Fewer than M samples, with the first columns of the block operators."""
+        big_m, m, p, r = self.block_len, self.n_inputs, self.n_outputs, u.shape[1]
+        flat = u.T.reshape(1, r * m)
+        toe = self._toeplitz.reshape(big_m, m, big_m, p)[:r, :, :r, :].reshape(r * m, r * p)
+        obs = self._obs.reshape(self.n_states, big_m, p)[:, :r, :].reshape(-1, r * p)
+        y = (flat @ toe + self.state @ obs).reshape(r, p).T
+        reach = self._reach_single[:r][::-1]                # A^(r-1-j) B, j = 0..r-1
+        self.state = self._a_pow[r] @ self.state + np.einsum("jim,mj->i", reach, u)
+        return y
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A simulated log and how it was made.
+
+    Attributes
+    ----------
+    data : pandas.DataFrame
+        Columns ``time_s`` [s], ``voltage_v`` (injected voltage v_n as logged) [V],
+        ``tip_accel_m_s2`` (payload absolute acceleration as logged) [m/s^2].
+    metadata : dict
+        The header of the log (elbow_angle_deg, sample_rate_hz, kp_v_per_rad, seed, ...).
+    system : control.StateSpace
+        The continuous (or servo-rate) closed loop that was simulated.
+    """
+
+    data: pd.DataFrame
+    metadata: dict[str, Any] = field(default_factory=dict)
+    system: control.StateSpace | None = None
+
+    def to_log(self, path: str | Path) -> Path:
+        """Write the MODEL.md CSV log with the metadata header, atomically."""
+        from flexarm.logs import write_log
+
+        return write_log(path, self.data["time_s"].to_numpy(),
+                         self.data["voltage_v"].to_numpy(),
+                         self.data["tip_accel_m_s2"].to_numpy(), self.metadata)
+
+
+def _positive(name: str, value: Any, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating) \
+            or not math.isfinite(value) or value <= 0:
+        raise ModelError(f"{name} = {value!r}: must be a positive number [{unit}]")
+    return float(value)
+
+
+def _nonnegative(name: str, value: Any, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating) \
+            or not math.isfinite(value) or value < 0:
+        raise ModelError(f"{name} = {value!r}: must be a number >= 0 [{unit}]")
+    return float(value)
+
+
+def _decimation(internal_rate_hz: float, fs_hz: float) -> int:
+    ratio = internal_rate_hz / fs_hz
+    factor = round(ratio)
+    if factor < 1 or abs(ratio - factor) > 1e-9 * ratio:
+        raise ModelError(f"internal_rate_hz = {internal_rate_hz:g} must be a whole multiple of "
+                         f"the logging rate fs_hz = {fs_hz:g}")
+    return int(factor)
+
+
+def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAULTS["kp"],
+                        duration_s: float = 600.0, fs_hz: float = DEFAULTS["fs_hz"], *,
+                        seed: int = 0, n_modes: int = DEFAULTS["n_modes"],
+                        internal_rate_hz: float = DEFAULTS["internal_rate_hz"],
+                        noise_rms_v: float = DEFAULTS["noise_rms_v"],
+                        band_hz: tuple[float, float] = DEFAULTS["band_hz"],
+                        accel_noise_rms: float = DEFAULTS["accel_noise_rms"],
+                        quantisation_lsb: float | None = None,
+                        damping_ratio: float = 0.0,
+                        servo_rate_hz: float | None = None,
+                        anti_alias_order: int = DEFAULTS["anti_alias_order"],
+                        chunk_s: float = 60.0,
+                        modes: ModalModel | None = None,
+                        progress: ProgressCallback | None = None) -> Experiment:
+    """Simulate the virtual experiment: noise voltage into the shoulder servo, tip accel out.
+
+    Parameters
+    ----------
+    params : ArmParameters
+        Arm and servo parameters.
+    theta2 : float
+        Elbow angle theta_2 [rad].
+    kp : float
+        Shoulder servo gain K_P [V/rad] (eq. A2); default the paper's 8.7.
+    duration_s : float
+        Record length [s].
+    fs_hz : float
+        Logging rate [Hz]; ``internal_rate_hz`` must be a whole multiple of it.
+    seed : int
+        Seed of the excitation and of the accelerometer noise (independent streams spawned
+        from it); the same seed gives the same log.
+    n_modes : int
+        Free-hub system modes in the model (rigid-body mode included).
+    internal_rate_hz : float
+        Rate at which the voltage is drawn and held and the model is discretised [Hz].
+    noise_rms_v : float
+        Expected RMS of the injected voltage v_n [V].
+    band_hz : tuple of float
+        Band (low, high) of the injected voltage [Hz].
+    accel_noise_rms : float
+        RMS of white Gaussian accelerometer noise added at the logging rate [m/s^2].
+    quantisation_lsb : float, optional
+        Acceleration quantisation step [m/s^2]; None for none.
+    damping_ratio : float
+        Structural modal damping of the flexible modes [-].
+    servo_rate_hz : float, optional
+        Sampled controller rate [Hz]; it must equal ``internal_rate_hz`` (the loop is then
+        discrete at that rate). None: continuous controller.
+    anti_alias_order : int
+        Order of the DAQ's Butterworth anti-alias lowpass at 0.4 ``fs_hz``.
+    chunk_s : float
+        Length of the chunks processed at a time [s]; bounds the memory.
+    modes : SystemModes, optional
+        Free-hub modes to use instead of computing them (see
+        :func:`flexarm.statespace.closed_loop`).
+    progress : callable, optional
+        Called with the fraction done (0..1] after each chunk.
+
+    Returns
+    -------
+    Experiment
+        The log at ``fs_hz`` and its metadata.
+
+    Raises
+    ------
+    ModelError
+        A non-positive duration or rate, rates that are not whole multiples, a bad band, ...
+    """
+    duration_s = _positive("duration_s", duration_s, "s")
+    fs_hz = _positive("fs_hz", fs_hz, "Hz")
+    internal_rate_hz = _positive("internal_rate_hz", internal_rate_hz, "Hz")
+    accel_noise_rms = _nonnegative("accel_noise_rms", accel_noise_rms, "m/s^2")
+    if quantisation_lsb is not None:
+        quantisation_lsb = _positive("quantisation_lsb", quantisation_lsb, "m/s^2")
+    chunk_s = _positive("chunk_s", chunk_s, "s")
+    factor = _decimation(internal_rate_hz, fs_hz)
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ModelError(f"seed = {seed!r}: must be a whole number >= 0")
+    dt = 1.0 / internal_rate_hz
+    if servo_rate_hz is not None and abs(servo_rate_hz - internal_rate_hz) > 1e-9 * fs_hz:
+        raise ModelError(f"servo_rate_hz = {servo_rate_hz!r}: a sampled controller must run "
+                         f"at the internal rate {internal_rate_hz:g} Hz")
+
+    system = closed_loop(params, theta2, kp, n_modes=n_modes, damping_ratio=damping_ratio,
+                         servo_rate_hz=servo_rate_hz, modes=modes)
+    inp = system.input_labels.index("v_n")
+    out = system.output_labels.index("tip_accel")
+    a = np.asarray(system.A, dtype=float)
+    b = np.asarray(system.B, dtype=float)[:, [inp]]
+    c = np.asarray(system.C, dtype=float)[[out], :]
+    d = np.asarray(system.D, dtype=float)[[out]][:, [inp]]
+    if servo_rate_hz is None:
+        a, b = zoh_discretise(a, b, dt)
+    plant = DiscreteSimulator(a, b, c, d)
+
+    n_log = math.floor(duration_s * fs_hz + 1e-9)
+    if n_log < 1:
+        raise ModelError(f"duration_s = {duration_s:g}: shorter than one logging sample")
+    seeds = np.random.SeedSequence(int(seed)).spawn(2)
+    source = NoiseSource(internal_rate_hz, rms_v=noise_rms_v, band_hz=band_hz, seed=seeds[0])
+    sensor_rng = np.random.default_rng(seeds[1])
+    anti_alias = signal.butter(anti_alias_order, DEFAULTS["anti_alias_fraction"] * fs_hz,
+                               btype="lowpass", fs=internal_rate_hz, output="sos")
+    zi = np.zeros((anti_alias.shape[0], 2, 2))          # (sections, channels, 2)
+
+    voltage = np.empty(n_log)
+    accel = np.empty(n_log)
+    chunk_log = max(1, int(chunk_s * fs_hz))
+    done = 0
+    while done < n_log:
+        count = min(chunk_log, n_log - done)
+        v_int = source.draw(count * factor)
+        a_int = plant.run(v_int)[0]
+        both, zi = signal.sosfilt(anti_alias, np.vstack([v_int, a_int]), axis=-1, zi=zi)
+        voltage[done:done + count] = both[0, ::factor]
+        accel[done:done + count] = both[1, ::factor]
+        done += count
+        if progress is not None:
+            progress(done / n_log)
+    if accel_noise_rms > 0:
+        accel += accel_noise_rms * sensor_rng.standard_normal(n_log)
+    if quantisation_lsb is not None:
+        accel = quantisation_lsb * np.round(accel / quantisation_lsb)
+
+    data = pd.DataFrame({"time_s": np.arange(n_log) / fs_hz, "voltage_v": voltage,
+                         "tip_accel_m_s2": accel})
+    metadata: dict[str, Any] = {
+        "elbow_angle_deg": math.degrees(theta2),
+        "sample_rate_hz": fs_hz,
+        "kp_v_per_rad": float(kp),
+        "seed": int(seed),
+        "n_modes": int(system.nstates // 2),
+        "internal_rate_hz": internal_rate_hz,
+        "servo_rate_hz": "continuous" if servo_rate_hz is None else float(servo_rate_hz),
+        "noise_rms_v": float(noise_rms_v),
+        "band_hz": f"{float(band_hz[0]):g}-{float(band_hz[1]):g}",
+        "accel_noise_rms_m_s2": accel_noise_rms,
+        "quantisation_lsb_m_s2": "none" if quantisation_lsb is None else quantisation_lsb,
+        "damping_ratio": float(damping_ratio),
+        "anti_alias": f"butterworth order {anti_alias_order} at "
+                      f"{DEFAULTS['anti_alias_fraction'] * fs_hz:g} Hz",
+        "model": "flexarm.statespace.closed_loop (free-hub system modes, servo A1-A2)",
+    }
+    return Experiment(data=data, metadata=metadata, system=system)

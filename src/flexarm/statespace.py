@@ -1,0 +1,343 @@
+"""State-space model of the arm with the shoulder servo in the loop (Appendix, eqs. A1-A2).
+
+Three blocks, joined by :func:`control.interconnect` through named signals:
+
+* the **structure** (:func:`structure_system`): the free-hub system modes of the arm, driven by
+  the hub torque ``tau``; outputs ``hub_angle``, ``hub_rate``, ``tip_accel``,
+  ``tip_displacement`` and ``tip_deflection``;
+* the **motor** (:func:`motor_system`, eq. A1): ``tau = b v_a - c hub_rate``;
+* the **proportional controller** (:func:`controller_system`, eq. A2 with injected noise):
+  ``v_a = K_P (theta_d - hub_angle) + v_n``, continuous or sampled with a zero-order hold.
+
+Together they make the servo a torsional spring k = b K_P (eq. A3) and a damper c on the
+hub, and the injected voltage v_n a hub torque b v_n. :func:`closed_loop` builds the loop,
+:func:`closed_loop_poles` sorts its poles into oscillatory and real ones.
+
+References
+----------
+.. [1] J. Milford and S. Asokanthan, "Configuration dependent eigenfrequencies for a two-link
+   flexible manipulator: experimental verification", Journal of Sound and Vibration 222(2),
+   191-207, 1999. https://doi.org/10.1006/jsvi.1998.2020
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import control
+import numpy as np
+
+from flexarm import servo
+from flexarm.errors import ModelError
+from flexarm.parameters import ArmParameters, Motor
+
+__all__ = [
+    "STRUCTURE_OUTPUTS",
+    "ModalModel",
+    "Poles",
+    "closed_loop",
+    "closed_loop_poles",
+    "controller_system",
+    "motor_system",
+    "structure_system",
+]
+
+#: Output signals of :func:`structure_system`, in order.
+STRUCTURE_OUTPUTS = ("hub_angle", "hub_rate", "tip_accel", "tip_displacement",
+                     "tip_deflection")
+#: Output signals of :func:`closed_loop`, in order.
+CLOSED_LOOP_OUTPUTS = (*STRUCTURE_OUTPUTS, "v_a", "tau")
+
+
+class ModalModel(Protocol):
+    """What :func:`structure_system` needs of a set of modes (``flexarm.modes.SystemModes``).
+
+    Every attribute is an array with one entry per mass-normalised mode.
+    """
+
+    omega: np.ndarray             #: natural frequency [rad/s]
+    rigid_body: np.ndarray        #: True for a rigid-body (0 Hz) mode
+    hub_rotation: np.ndarray      #: psi_0 of the mode [rad per unit modal coordinate]
+    tip_displacement: np.ndarray  #: payload transverse displacement w_P [m per unit]
+    tip_deflection: np.ndarray    #: w_P minus the rigid rotation psi_0 R [m per unit]
+
+
+@dataclass(frozen=True)
+class Poles:
+    """Poles of a (closed-loop) system, as continuous-time equivalents s [rad/s].
+
+    Attributes
+    ----------
+    frequency_hz : numpy.ndarray
+        Natural frequency |s| / (2 pi) of each oscillatory pole pair, ascending [Hz].
+    damping_ratio : numpy.ndarray
+        Damping ratio -Re(s) / |s| of each pair, in the order of ``frequency_hz`` [-].
+    real_poles : numpy.ndarray
+        The real poles s, ascending [1/s].
+    poles : numpy.ndarray
+        Every pole s (one of each conjugate pair with Im s > 0, then the real ones) [rad/s].
+    dt : float or None
+        Sample time of the system the poles came from [s]; None for continuous time. For a
+        discrete system s = ln(z) / dt.
+    """
+
+    frequency_hz: np.ndarray
+    damping_ratio: np.ndarray
+    real_poles: np.ndarray
+    poles: np.ndarray
+    dt: float | None
+
+
+def _modal_arrays(modes: ModalModel) -> dict[str, np.ndarray]:
+    names = ("omega", "rigid_body", "hub_rotation", "tip_displacement", "tip_deflection")
+    arrays = {n: np.atleast_1d(np.asarray(getattr(modes, n))) for n in names}
+    sizes = {a.shape for a in arrays.values()}
+    if len(sizes) != 1 or arrays["omega"].ndim != 1 or arrays["omega"].size == 0:
+        raise ModelError("modes: omega, rigid_body, hub_rotation, tip_displacement and "
+                         f"tip_deflection must be 1-D of one length, got {sizes}")
+    if not np.all(np.isfinite(arrays["omega"])) or np.any(arrays["omega"] < 0):
+        raise ModelError("modes: omega must be finite and >= 0")
+    return arrays
+
+
+def structure_system(modes: ModalModel, *, damping_ratio: float | Sequence[float] = 0.0,
+                     name: str = "arm") -> control.StateSpace:
+    """The arm's modal model with the hub torque as input.
+
+    Parameters
+    ----------
+    modes : SystemModes
+        Mass-normalised system modes, e.g. ``flexarm.modes.system_modes(...,
+        shoulder_stiffness=0.0)`` for the free hub that the servo then closes. Any number of
+        modes.
+    damping_ratio : float or sequence of float
+        Structural modal damping ratio zeta of the flexible modes (one value for all or one
+        per mode; ignored for rigid-body modes) [-].
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.StateSpace
+        States ``q<i>``, ``q<i>_dot`` (modal coordinate and rate, mode by mode, so that A is
+        block diagonal); input ``tau`` [N m]; outputs ``hub_angle`` [rad], ``hub_rate``
+        [rad/s], ``tip_accel`` [m/s^2], ``tip_displacement`` [m], ``tip_deflection`` [m].
+
+    Notes
+    -----
+    The modal equations are q_i'' + 2 zeta_i omega_i q_i' + omega_i^2 q_i = psi_0i tau.
+    The hub angle is sum psi_0i q_i and the payload's absolute transverse acceleration is
+
+        w_P'' = sum phi_Pi (-omega_i^2 q_i - 2 zeta_i omega_i q_i') + (sum phi_Pi psi_0i) tau,
+
+    with phi_Pi the ``tip_displacement`` of mode i: the direct feedthrough
+    D = sum phi_Pi psi_0i is what a truncated modal model of an accelerometer needs.
+    """
+    arr = _modal_arrays(modes)
+    omega, psi0 = arr["omega"].astype(float), arr["hub_rotation"].astype(float)
+    phi_p, delta = arr["tip_displacement"].astype(float), arr["tip_deflection"].astype(float)
+    n = omega.size
+    zeta = np.asarray(damping_ratio, dtype=float).ravel()
+    if zeta.size not in (1, n):
+        raise ModelError(f"damping_ratio: expected one value or {n}, got {zeta.size}")
+    zeta = np.broadcast_to(zeta, (n,)).copy()
+    if not np.all(np.isfinite(zeta)) or np.any(zeta < 0):
+        raise ModelError(f"damping_ratio = {damping_ratio!r}: must be finite and >= 0")
+    zeta[arr["rigid_body"].astype(bool)] = 0.0
+    a = np.zeros((2 * n, 2 * n))
+    b = np.zeros((2 * n, 1))
+    c = np.zeros((len(STRUCTURE_OUTPUTS), 2 * n))
+    for i in range(n):
+        q, qd = 2 * i, 2 * i + 1
+        a[q, qd] = 1.0
+        a[qd, q] = -omega[i] ** 2
+        a[qd, qd] = -2.0 * zeta[i] * omega[i]
+        b[qd, 0] = psi0[i]
+        c[0, q] = psi0[i]
+        c[1, qd] = psi0[i]
+        c[2, q], c[2, qd] = phi_p[i] * a[qd, q], phi_p[i] * a[qd, qd]
+        c[3, q] = phi_p[i]
+        c[4, q] = delta[i]
+    d = np.zeros((len(STRUCTURE_OUTPUTS), 1))
+    d[2, 0] = float(np.sum(phi_p * psi0))
+    states = [s for i in range(1, n + 1) for s in (f"q{i}", f"q{i}_dot")]
+    return control.ss(a, b, c, d, inputs=["tau"], outputs=list(STRUCTURE_OUTPUTS),
+                      states=states, name=name)
+
+
+def _static(gains: Sequence[float], inputs: Sequence[str], output: str, name: str,
+            dt: float | None) -> control.StateSpace:
+    d = np.asarray(gains, dtype=float).reshape(1, -1)
+    return control.ss(np.zeros((0, 0)), np.zeros((0, d.shape[1])), np.zeros((1, 0)), d,
+                      inputs=list(inputs), outputs=[output], name=name, dt=dt)
+
+
+def motor_system(motor: Motor, *, name: str = "motor") -> control.StateSpace:
+    """The geared DC motor as a static block: tau = b v_a - c hub_rate (eq. A1).
+
+    Parameters
+    ----------
+    motor : Motor
+        The shoulder motor (``params.motor1``).
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.StateSpace
+        No states; inputs ``v_a`` [V] and ``hub_rate`` [rad/s]; output ``tau`` [N m].
+
+    Notes
+    -----
+    b = N_g K_m / R_a (:func:`flexarm.servo.torque_per_volt`) and c = N_g^2 (K_m K_b / R_a
+    + c_v) (:func:`flexarm.servo.servo_damping`). The rotor-inertia term -I_m N_g^2 theta''
+    of eq. (A1) is not here: it belongs to the hub inertia of the structure's modes.
+    """
+    return _static([servo.torque_per_volt(motor), -servo.servo_damping(motor)],
+                   ["v_a", "hub_rate"], "tau", name, None)
+
+
+def controller_system(kp: float, *, dt: float | None = None,
+                      name: str = "controller") -> control.StateSpace:
+    """The proportional servo controller with injected noise (eq. A2).
+
+    Parameters
+    ----------
+    kp : float
+        Proportional gain K_P [V/rad], >= 0.
+    dt : float, optional
+        Sample time [s] of a sampled controller; None for continuous time.
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.StateSpace
+        No states; inputs ``theta_d`` [rad], ``hub_angle`` [rad], ``v_n`` [V]; output
+        ``v_a`` = K_P (theta_d - hub_angle) + v_n [V].
+    """
+    _check_gain(kp)
+    return _static([kp, -kp, 1.0], ["theta_d", "hub_angle", "v_n"], "v_a", name, dt)
+
+
+def _check_gain(kp: float) -> None:
+    if isinstance(kp, bool) or not isinstance(kp, int | float | np.floating) \
+            or not math.isfinite(kp) or kp < 0:
+        raise ModelError(f"kp = {kp!r}: the proportional gain must be a finite number >= 0 "
+                         "[V/rad]")
+
+
+def _default_modes(params: ArmParameters, theta2: float, n_modes: int,
+                   elbow_stiffness: float) -> ModalModel:
+    from flexarm.modes import system_modes  # imported here: modes is a separate layer
+
+    return system_modes(params, theta2, n_modes, shoulder_stiffness=0.0,
+                        elbow_stiffness=elbow_stiffness)
+
+
+def closed_loop(params: ArmParameters, theta2: float, kp: float, *, n_modes: int = 5,
+                damping_ratio: float | Sequence[float] = 0.0,
+                servo_rate_hz: float | None = None, elbow_stiffness: float = math.inf,
+                modes: ModalModel | None = None,
+                name: str = "closed_loop") -> control.StateSpace:
+    """The arm with the shoulder servo under proportional control (eqs. A1-A2).
+
+    Parameters
+    ----------
+    params : ArmParameters
+        Arm and motor parameters; the shoulder motor is ``params.motor1``.
+    theta2 : float
+        Elbow angle theta_2 [rad].
+    kp : float
+        Proportional gain K_P [V/rad] (eq. A2).
+    n_modes : int
+        Number of free-hub system modes kept, the rigid-body mode included.
+    damping_ratio : float or sequence of float
+        Structural modal damping of the flexible modes [-]; see :func:`structure_system`.
+    servo_rate_hz : float, optional
+        Sample rate of a sampled controller [Hz]: the motor and structure are then
+        discretised with a zero-order hold (:func:`control.sample_system`) and the whole loop
+        is discrete with dt = 1 / servo_rate_hz. None (default): continuous time.
+    elbow_stiffness : float
+        Elbow joint stiffness [N m/rad] passed to the modes; inf (default) locks the elbow.
+    modes : SystemModes, optional
+        Free-hub modes to use instead of ``flexarm.modes.system_modes(params, theta2,
+        n_modes, shoulder_stiffness=0.0, elbow_stiffness=elbow_stiffness)``; then
+        ``theta2``, ``n_modes`` and ``elbow_stiffness`` are not used.
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``theta_d`` [rad] and ``v_n`` [V]; outputs ``hub_angle`` [rad], ``hub_rate``
+        [rad/s], ``tip_accel`` [m/s^2], ``tip_displacement`` [m], ``tip_deflection`` [m],
+        ``v_a`` [V], ``tau`` [N m].
+
+    Raises
+    ------
+    ModelError
+        A negative or non-finite gain, a bad servo rate or number of modes.
+    """
+    _check_gain(kp)
+    if modes is None:
+        if isinstance(n_modes, bool) or not isinstance(n_modes, int | np.integer) \
+                or n_modes < 1:
+            raise ModelError(f"n_modes = {n_modes!r}: must be a whole number >= 1")
+        modes = _default_modes(params, theta2, int(n_modes), elbow_stiffness)
+    structure = structure_system(modes, damping_ratio=damping_ratio, name="arm")
+    motor = motor_system(params.motor1)
+    inputs = ["theta_d", "v_n"]
+    outputs = list(CLOSED_LOOP_OUTPUTS)
+    if servo_rate_hz is None:
+        controller = controller_system(kp)
+        return control.interconnect([structure, motor, controller], inplist=inputs,
+                                    outlist=outputs, inputs=inputs, outputs=outputs,
+                                    name=name)
+    if not (isinstance(servo_rate_hz, int | float | np.floating)
+            and math.isfinite(servo_rate_hz) and servo_rate_hz > 0):
+        raise ModelError(f"servo_rate_hz = {servo_rate_hz!r}: must be a positive rate [Hz]")
+    dt = 1.0 / float(servo_rate_hz)
+    plant_outputs = [*STRUCTURE_OUTPUTS, "tau"]
+    plant = control.interconnect([structure, motor], inplist=["v_a"], outlist=plant_outputs,
+                                 inputs=["v_a"], outputs=plant_outputs, name="plant")
+    plant_d = control.sample_system(plant, dt, method="zoh", name="plant_d")
+    controller = controller_system(kp, dt=dt)
+    return control.interconnect([plant_d, controller], inplist=inputs, outlist=outputs,
+                                inputs=inputs, outputs=outputs, name=name, dt=dt)
+
+
+def closed_loop_poles(sys: control.StateSpace, *, real_tol: float = 1e-9) -> Poles:
+    """Poles of ``sys`` split into oscillatory pairs (sorted by frequency) and real poles.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        Continuous or discrete system (e.g. from :func:`closed_loop`).
+    real_tol : float
+        A pole s counts as real when |Im s| <= real_tol |s| [-].
+
+    Returns
+    -------
+    Poles
+        For a discrete system the poles z are mapped to s = ln(z) / dt first.
+    """
+    p = np.linalg.eigvals(np.asarray(sys.A, dtype=float)) if sys.nstates else np.zeros(0)
+    dt = None
+    if sys.isdtime(strict=True):
+        dt = float(sys.dt)
+        with np.errstate(divide="ignore"):
+            p = np.log(p.astype(complex)) / dt
+    p = p.astype(complex)
+    magnitude = np.abs(p)
+    is_real = np.abs(p.imag) <= real_tol * magnitude
+    osc = p[~is_real & (p.imag > 0)]
+    osc = osc[np.argsort(np.abs(osc))]
+    real = np.sort(p[is_real].real)
+    freq = np.abs(osc) / (2 * np.pi)
+    zeta = -osc.real / np.abs(osc) if osc.size else np.zeros(0)
+    return Poles(frequency_hz=freq, damping_ratio=zeta, real_poles=real,
+                 poles=np.concatenate([osc, real.astype(complex)]), dt=dt)
