@@ -1,0 +1,691 @@
+"""An independent finite-element model of the arm (Hermite beam elements, consistent mass).
+
+This is the cross-check of the exact (dynamic-stiffness) eigenfrequencies: it is built from
+the kinematics and the energy functional of ``MODEL.md`` only, and shares no code with the
+exact solver.
+
+Each link is an Euler-Bernoulli beam divided into ``n_elements`` equal Hermite-cubic
+elements (nodal transverse deflection w and slope w' at every node). The rigid bodies enter
+through a linear transformation ``u = T q`` from the independent degrees of freedom ``q`` to
+the nodal values ``u`` of both beams plus the hub rotations, written out from the kinematic
+constraints of ``MODEL.md``:
+
+- shoulder hub: ``w1(0) = o_h1 psi0``, ``w1'(0) = psi0`` (psi0 removed when clamped);
+- elbow: ``psi1 = w1'(L1)``, ``v_E = w1(L1) + o_t1 psi1``,
+  ``w2(0) = v_E cos(theta2) + o_h2 psi2`` and ``w2'(0) = psi2`` with ``psi2 = psi1`` for the
+  locked elbow, ``psi2`` independent for the spring-hinged elbow;
+- axial rigid translation of link 2 and payload ``u_a = v_E sin(theta2)``;
+- payload ``w_P = w2(L2) + o_t2 w2'(L2)``.
+
+Every rigid body adds a rank-one term ``m r r^T`` to the mass matrix, with ``r`` the row
+vector that gives its coordinate from ``q``; the joint springs add ``k r r^T`` to the
+stiffness matrix. Then ``K = T^T K_b T + sum k r r^T`` and ``M = T^T M_b T + sum m r r^T``,
+symmetric by construction (the functional of ``MODEL.md`` is self-adjoint).
+
+Accuracy of the default mesh (``DEFAULT_N_ELEMENTS`` = 40 elements per link, 161 DOFs for
+the locked arm with a finite shoulder spring): against a Richardson extrapolation of the
+eigenvalues, the first five frequencies of the Table 2 arm (theta2 = 0, clamped shoulder)
+have relative errors of at most about 2e-8 (mode 5); see ``docs/fem.md`` for the table.
+
+References
+----------
+.. [1] J. Milford and S. Asokanthan, "Configuration dependent eigenfrequencies for a two-link
+   flexible manipulator: experimental verification", Journal of Sound and Vibration 222(2),
+   191-207, 1999. https://doi.org/10.1006/jsvi.1998.2020
+.. [2] R. D. Cook, D. S. Malkus, M. E. Plesha and R. J. Witt, "Concepts and Applications of
+   Finite Element Analysis", 4th ed., Wiley, 2002 (Hermite beam element, consistent mass).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from flexarm.errors import ModelError, ParameterError
+from flexarm.parameters import ArmParameters, Link
+from flexarm.servo import reflected_inertia
+
+__all__ = [
+    "DEFAULT_N_ELEMENTS",
+    "DampedPoles",
+    "FEFrequencySweep",
+    "FEMatrices",
+    "FEModes",
+    "fe_count_below",
+    "fe_damped_poles",
+    "fe_eigenfrequencies",
+    "fe_matrices",
+    "fe_modes",
+    "fe_single_link",
+]
+
+DEFAULT_N_ELEMENTS = 48
+"""Elements per link of the default mesh: first five modes of Table 2 to < 1e-7 relative."""
+
+
+@dataclass(frozen=True, eq=False)
+class FEMatrices:
+    """Stiffness and mass matrices of the FE model and how to read its DOF vector.
+
+    Attributes
+    ----------
+    stiffness : ndarray, shape (n, n)
+        K [SI: N/m, N, N m/rad by DOF type], symmetric positive semi-definite.
+    mass : ndarray, shape (n, n)
+        M [SI: kg, kg m, kg m^2 by DOF type], symmetric positive definite.
+    bending_stiffness : ndarray, shape (n, n)
+        The beams' share ``T^T K_b T`` of K (no joint springs); structural damping uses it.
+    dof_labels : tuple of str
+        One label per DOF: ``"psi0"`` (hub rotation [rad]), ``"psi2"`` (link 2 root rotation
+        of the spring-hinged elbow [rad]), ``"link1.w[3]"`` (deflection [m] at node 3),
+        ``"link1.slope[3]"`` (slope [rad] at node 3), ...
+    hub_rotation_index : int or None
+        Index of ``psi0`` in the DOF vector; None when the hub is clamped.
+    hub_rotation_row : ndarray, shape (n,)
+        Row vector h with ``psi0 = h @ q`` (all zero when the hub is clamped).
+    tip_displacement_row : ndarray, shape (n,)
+        Row vector p with ``w_P = p @ q``, the payload's transverse displacement [m]
+        (for a single link, ``w(L) + o_t w'(L)``).
+    deflection_rows : tuple of ndarray, shape (n_elements + 1, n) each
+        For each beam, the rows giving its nodal deflections w [m] from q.
+    node_positions : tuple of ndarray, shape (n_elements + 1,) each
+        Axial coordinate x of those nodes from the beam's root [m].
+    theta2 : float
+        Elbow angle [rad] (NaN for a single link).
+    n_elements : int
+        Elements per link.
+    """
+
+    stiffness: np.ndarray
+    mass: np.ndarray
+    bending_stiffness: np.ndarray
+    dof_labels: tuple[str, ...]
+    hub_rotation_index: int | None
+    hub_rotation_row: np.ndarray
+    tip_displacement_row: np.ndarray
+    deflection_rows: tuple[np.ndarray, ...]
+    node_positions: tuple[np.ndarray, ...]
+    theta2: float
+    n_elements: int
+
+    @property
+    def n_dofs(self) -> int:
+        """Number of independent degrees of freedom."""
+        return self.stiffness.shape[0]
+
+
+@dataclass(frozen=True, eq=False)
+class FEModes:
+    """The lowest undamped modes of the FE model.
+
+    Attributes
+    ----------
+    omega : ndarray, shape (n_modes,)
+        Natural angular frequencies [rad/s], ascending; rigid-body modes are exactly 0.
+    frequencies_hz : ndarray, shape (n_modes,)
+        ``omega / (2 pi)`` [Hz].
+    lam : ndarray, shape (n_modes,)
+        Dimensionless frequency ``lambda = L (m_ref omega^2 / EI_ref)^(1/4)`` [-]: eq. (23)
+        of [1] with L = L1 + L2 and link 1's m1, EI1 for the arm; the link's own L_l, m_l,
+        EI_l for a single link.
+    shapes : ndarray, shape (n_dofs, n_modes)
+        Mode vectors, mass-normalised: ``shapes.T @ M @ shapes = I``.
+    hub_rotation : ndarray, shape (n_modes,)
+        psi0 of each mass-normalised mode [rad / (kg^0.5 m)]; 0 for a clamped hub.
+    tip_displacement : ndarray, shape (n_modes,)
+        w_P of each mass-normalised mode.
+    matrices : FEMatrices
+        The model that was solved.
+    """
+
+    omega: np.ndarray
+    frequencies_hz: np.ndarray
+    lam: np.ndarray
+    shapes: np.ndarray
+    hub_rotation: np.ndarray
+    tip_displacement: np.ndarray
+    matrices: FEMatrices
+
+
+@dataclass(frozen=True, eq=False)
+class FEFrequencySweep:
+    """Eigenfrequencies of the FE model over elbow angles.
+
+    Attributes
+    ----------
+    theta2 : ndarray, shape (n_angles,)
+        Elbow angles [rad].
+    frequencies_hz : ndarray, shape (n_angles, n_modes)
+        Natural frequencies [Hz] at each angle, ascending along a row.
+    lam : ndarray, shape (n_angles, n_modes)
+        The same as dimensionless frequencies lambda (eq. 23 of [1]).
+    """
+
+    theta2: np.ndarray
+    frequencies_hz: np.ndarray
+    lam: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class DampedPoles:
+    """Poles of the FE model with a viscously damped hub spring, ``(s^2 M + s C + K) x = 0``.
+
+    Attributes
+    ----------
+    poles : ndarray of complex, shape (n_modes,)
+        Oscillatory poles with positive imaginary part, ascending natural frequency [rad/s].
+        Their complex conjugates are poles too.
+    freq : ndarray, shape (n_modes,)
+        Natural frequencies ``|s| / (2 pi)`` [Hz].
+    damping_ratio : ndarray, shape (n_modes,)
+        ``-Re(s) / |s|`` [-].
+    real_poles : ndarray, shape (n_real,)
+        The real (non-oscillatory) poles [1/s], ascending magnitude; a free hub gives one at 0.
+    """
+
+    poles: np.ndarray
+    freq: np.ndarray
+    damping_ratio: np.ndarray
+    real_poles: np.ndarray
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _check_count(func: str, name: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise ParameterError(f"{func}: {name} = {value!r}: must be an integer >= 1")
+    return int(value)
+
+
+def _check_real(func: str, name: str, value: object, *, allow_inf: bool = False,
+                nonnegative: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ParameterError(f"{func}: {name} = {value!r}: not a number")
+    value = float(value)
+    if math.isnan(value) or (math.isinf(value) and not (allow_inf and value > 0)):
+        allowed = "a number >= 0 or math.inf" if allow_inf else "a finite number"
+        raise ParameterError(f"{func}: {name} = {value!r}: must be {allowed}")
+    if nonnegative and value < 0:
+        raise ParameterError(f"{func}: {name} = {value!r}: must not be negative")
+    return value
+
+
+# --------------------------------------------------------------------------- beam elements
+
+
+def _beam_matrices(link: Link, n_elements: int) -> tuple[np.ndarray, np.ndarray]:
+    """Assembled K_b, M_b of one uniform beam, nodal DOFs (w_0, w'_0, w_1, w'_1, ...)."""
+    h = link.length / n_elements
+    ke = link.flexural_rigidity / h**3 * np.array([
+        [12.0, 6 * h, -12.0, 6 * h],
+        [6 * h, 4 * h**2, -6 * h, 2 * h**2],
+        [-12.0, -6 * h, 12.0, -6 * h],
+        [6 * h, 2 * h**2, -6 * h, 4 * h**2]])
+    me = link.mass_per_length * h / 420.0 * np.array([
+        [156.0, 22 * h, 54.0, -13 * h],
+        [22 * h, 4 * h**2, 13 * h, -3 * h**2],
+        [54.0, 13 * h, 156.0, -22 * h],
+        [-13 * h, -3 * h**2, -22 * h, 4 * h**2]])
+    size = 2 * (n_elements + 1)
+    stiffness = np.zeros((size, size))
+    mass = np.zeros((size, size))
+    for e in range(n_elements):
+        block = slice(2 * e, 2 * e + 4)
+        stiffness[block, block] += ke
+        mass[block, block] += me
+    return stiffness, mass
+
+
+class _Model:
+    """Bookkeeping of the transformation u = T q and of the rank-one rigid-body terms.
+
+    ``u`` holds the hub rotations and every beam's nodal values. A coordinate is either
+    independent (a column of T of its own) or fixed by a constraint as a combination of
+    coordinates defined before it; rows of T are then combinations of earlier rows.
+    """
+
+    def __init__(self, n_elements: int) -> None:
+        self.n_elements = n_elements
+        self._rows: dict[str, dict[int, float]] = {}  # u name -> {q index: coefficient}
+        self.labels: list[str] = []
+        self._beams: list[tuple[str, Link]] = []
+        self._mass_terms: list[tuple[float, dict[str, float]]] = []
+        self._spring_terms: list[tuple[float, dict[str, float]]] = []
+
+    def free(self, name: str) -> None:
+        self._rows[name] = {len(self.labels): 1.0}
+        self.labels.append(name)
+
+    def fixed(self, name: str, combination: dict[str, float]) -> None:
+        row: dict[int, float] = {}
+        for other, coef in combination.items():
+            for j, c in self._rows[other].items():
+                row[j] = row.get(j, 0.0) + coef * c
+        self._rows[name] = row
+
+    def beam(self, name: str, link: Link, root: dict[str, dict[str, float]]) -> None:
+        """Add a beam whose root deflection and slope are given combinations."""
+        self.fixed(f"{name}.w[0]", root["w"])
+        self.fixed(f"{name}.slope[0]", root["slope"])
+        for node in range(1, self.n_elements + 1):
+            self.free(f"{name}.w[{node}]")
+            self.free(f"{name}.slope[{node}]")
+        self._beams.append((name, link))
+
+    def mass(self, value: float, combination: dict[str, float]) -> None:
+        self._mass_terms.append((value, combination))
+
+    def spring(self, value: float, combination: dict[str, float]) -> None:
+        self._spring_terms.append((value, combination))
+
+    def row(self, combination: dict[str, float]) -> np.ndarray:
+        out = np.zeros(len(self.labels))
+        for name, coef in combination.items():
+            for j, c in self._rows[name].items():
+                out[j] += coef * c
+        return out
+
+    def matrices(self, *, hub: str | None, tip: dict[str, float],
+                 theta2: float) -> FEMatrices:
+        n = self.n_elements
+        nq = len(self.labels)
+        bending = np.zeros((nq, nq))
+        mass = np.zeros((nq, nq))
+        deflection_rows = []
+        positions = []
+        for name, link in self._beams:
+            kb, mb = _beam_matrices(link, n)
+            names = [f"{name}.{kind}[{node}]" for node in range(n + 1)
+                     for kind in ("w", "slope")]
+            t = np.array([self.row({u: 1.0}) for u in names])
+            bending += t.T @ kb @ t
+            mass += t.T @ mb @ t
+            deflection_rows.append(t[0::2].copy())
+            positions.append(np.linspace(0.0, link.length, n + 1))
+        bending = 0.5 * (bending + bending.T)  # T^T A T is symmetric only up to round-off
+        mass = 0.5 * (mass + mass.T)
+        stiffness = bending.copy()
+        for value, combination in self._spring_terms:
+            r = self.row(combination)
+            stiffness += value * np.outer(r, r)
+        for value, combination in self._mass_terms:
+            r = self.row(combination)
+            mass += value * np.outer(r, r)
+        hub_index = self.labels.index(hub) if hub in self.labels else None
+        hub_row = self.row({hub: 1.0}) if hub is not None else np.zeros(nq)
+        return FEMatrices(
+            stiffness=stiffness, mass=mass, bending_stiffness=bending,
+            dof_labels=tuple(self.labels), hub_rotation_index=hub_index,
+            hub_rotation_row=hub_row, tip_displacement_row=self.row(tip),
+            deflection_rows=tuple(deflection_rows), node_positions=tuple(positions),
+            theta2=theta2, n_elements=n)
+
+
+def _hub(model: _Model, func: str, name: str, stiffness: float, inertia: float) -> str | None:
+    """Add the hub rotation (independent unless clamped) with its inertia and spring."""
+    stiffness = _check_real(func, name, stiffness, allow_inf=True)
+    if math.isinf(stiffness):
+        model.fixed("psi0", {})
+        return None
+    model.free("psi0")
+    model.mass(inertia, {"psi0": 1.0})
+    model.spring(stiffness, {"psi0": 1.0})
+    return "psi0"
+
+
+# --------------------------------------------------------------------------- public API
+
+
+def fe_matrices(params: ArmParameters, theta2: float, *,
+                shoulder_stiffness: float = math.inf, elbow_stiffness: float = math.inf,
+                n_elements: int = DEFAULT_N_ELEMENTS) -> FEMatrices:
+    """Stiffness and mass matrices of the two-link arm (``MODEL.md``, "The arm").
+
+    Parameters
+    ----------
+    params : ArmParameters
+        Links, bodies and motors (Table 2 of [1]).
+    theta2 : float
+        Elbow angle theta2 [rad].
+    shoulder_stiffness : float, default math.inf
+        k1, torsional spring of the shoulder hub to ground [N m/rad]; ``math.inf`` clamps the
+        hub (psi0 removed), 0 leaves it free (a rigid-body mode at 0 Hz).
+    elbow_stiffness : float, default math.inf
+        k2, torsional spring across the elbow [N m/rad]; ``math.inf`` locks the elbow,
+        a finite value adds the independent root rotation psi2 of link 2 with
+        ``1/2 k2 (psi2 - psi1)^2`` in V and ``1/2 I_h2 (psi2' - psi1')^2`` in T,
+        I_h2 = link2.hub_inertia + I_m2 N_g2^2.
+    n_elements : int, default DEFAULT_N_ELEMENTS
+        Hermite elements per link.
+
+    Returns
+    -------
+    FEMatrices
+
+    Raises
+    ------
+    ParameterError
+        A non-finite theta2, a negative or NaN stiffness, or ``n_elements < 1``.
+
+    Notes
+    -----
+    The hub inertia is ``I_h1 + I_m1 N_g1^2`` (eq. A1). The rigid-body terms are
+    ``m_t1 v_E^2``, ``I_t1 psi1^2``, ``(m_b2 + m_t2) u_a^2``, ``m_t2 w_P^2`` and
+    ``I_t2 w2'(L2)^2`` in 2T, the energy functional of ``MODEL.md``.
+    """
+    func = "fe_matrices"
+    n = _check_count(func, "n_elements", n_elements)
+    theta2 = _check_real(func, "theta2", theta2, nonnegative=False)
+    k2 = _check_real(func, "elbow_stiffness", elbow_stiffness, allow_inf=True)
+    link1, link2 = params.link1, params.link2
+    model = _Model(n)
+    hub = _hub(model, func, "shoulder_stiffness", shoulder_stiffness,
+               link1.hub_inertia + reflected_inertia(params.motor1))
+    model.beam("link1", link1, {"w": {"psi0": link1.hub_offset}, "slope": {"psi0": 1.0}})
+    w1_tip, psi1 = f"link1.w[{n}]", f"link1.slope[{n}]"
+    v_e = {w1_tip: 1.0, psi1: link1.tip_offset}
+    if math.isinf(k2):
+        model.fixed("psi2", {psi1: 1.0})
+    else:
+        model.free("psi2")
+        relative = {"psi2": 1.0, psi1: -1.0}
+        model.spring(k2, relative)
+        model.mass(link2.hub_inertia + reflected_inertia(params.motor2), relative)
+    w2_root = {key: value * math.cos(theta2) for key, value in v_e.items()}
+    w2_root["psi2"] = link2.hub_offset
+    model.beam("link2", link2, {"w": w2_root, "slope": {"psi2": 1.0}})
+    model.mass(link1.tip_mass, v_e)
+    model.mass(link1.tip_inertia, {psi1: 1.0})
+    model.mass((link2.beam_mass + link2.tip_mass) * math.sin(theta2) ** 2, v_e)
+    w_p = {f"link2.w[{n}]": 1.0, f"link2.slope[{n}]": link2.tip_offset}
+    model.mass(link2.tip_mass, w_p)
+    model.mass(link2.tip_inertia, {f"link2.slope[{n}]": 1.0})
+    return model.matrices(hub=hub, tip=w_p, theta2=theta2)
+
+
+def _single_link_matrices(params: ArmParameters, link: int, hub_stiffness: float,
+                          n_elements: int, func: str) -> FEMatrices:
+    if link not in (1, 2) or isinstance(link, bool):
+        raise ParameterError(f"{func}: link = {link!r}: must be 1 or 2")
+    n = _check_count(func, "n_elements", n_elements)
+    beam = params.link(link)
+    model = _Model(n)
+    hub = _hub(model, func, "hub_stiffness", hub_stiffness,
+               beam.hub_inertia + reflected_inertia(params.motor(link)))
+    name = f"link{link}"
+    model.beam(name, beam, {"w": {"psi0": beam.hub_offset}, "slope": {"psi0": 1.0}})
+    tip = {f"{name}.w[{n}]": 1.0, f"{name}.slope[{n}]": beam.tip_offset}
+    model.mass(beam.tip_mass, tip)
+    model.mass(beam.tip_inertia, {f"{name}.slope[{n}]": 1.0})
+    return model.matrices(hub=hub, tip=tip, theta2=math.nan)
+
+
+def _eigen(matrices: FEMatrices, shift: float,
+           n_modes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest ``n_modes`` (all if None) omega^2 [rad^2/s^2] and mass-normalised vectors.
+
+    ``K phi = omega^2 M phi`` is solved as ``M v = mu (K + shift M) v`` for the largest mu,
+    ``omega^2 = 1/mu - shift``. Solved directly, the lowest omega^2 would carry a round-off
+    error of about eps * omega_max^2 (1e-5 relative for the first Table 2 mode at 40
+    elements per link); inverted, the error is about eps * (omega^2 + shift) / shift relative,
+    and the shift (> 0) keeps K + shift M positive definite for a free hub.
+    """
+    stiffness, mass = matrices.stiffness, matrices.mass
+    n = matrices.n_dofs
+    count = n if n_modes is None else n_modes
+    mu, vectors = scipy.linalg.eigh(mass, stiffness + shift * mass,
+                                    subset_by_index=[n - count, n - 1])
+    mu, vectors = mu[::-1], vectors[:, ::-1]
+    omega_sq = np.clip(1.0 / mu - shift, 0.0, None)  # a rigid mode's round-off -> exactly 0
+    shapes = vectors / np.sqrt(mu)  # v^T (K + shift M) v = 1, v^T M v = mu
+    return omega_sq, shapes
+
+
+def _reference_shift(length: float, mass_per_length: float, flexural_rigidity: float) -> float:
+    """EI / (m L^4) [rad^2/s^2], the square of the frequency unit of eq. (23)."""
+    return flexural_rigidity / (mass_per_length * length**4)
+
+
+def _solve(matrices: FEMatrices, n_modes: int, func: str, length: float,
+           mass_per_length: float, flexural_rigidity: float) -> FEModes:
+    n_modes = _check_count(func, "n_modes", n_modes)
+    if n_modes > matrices.n_dofs:
+        raise ModelError(f"{func}: n_modes = {n_modes}: the model has only "
+                         f"{matrices.n_dofs} DOFs; refine n_elements")
+    shift = _reference_shift(length, mass_per_length, flexural_rigidity)
+    omega_sq, shapes = _eigen(matrices, shift, n_modes)
+    tip = matrices.tip_displacement_row @ shapes
+    shapes = shapes * np.where(tip < 0, -1.0, 1.0)  # sign convention: w_P >= 0
+    omega = np.sqrt(omega_sq)
+    return FEModes(
+        omega=omega, frequencies_hz=omega / (2 * np.pi),
+        lam=length * (omega_sq * mass_per_length / flexural_rigidity) ** 0.25, shapes=shapes,
+        hub_rotation=matrices.hub_rotation_row @ shapes,
+        tip_displacement=matrices.tip_displacement_row @ shapes, matrices=matrices)
+
+
+def fe_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
+             shoulder_stiffness: float = math.inf, elbow_stiffness: float = math.inf,
+             n_elements: int = DEFAULT_N_ELEMENTS) -> FEModes:
+    """The lowest undamped modes of the two-link arm by finite elements.
+
+    Parameters
+    ----------
+    params : ArmParameters
+    theta2 : float
+        Elbow angle [rad].
+    n_modes : int, default 5
+        Number of modes, lowest first.
+    shoulder_stiffness, elbow_stiffness : float, default math.inf
+        k1 and k2 [N m/rad], as in :func:`fe_matrices`.
+    n_elements : int, default DEFAULT_N_ELEMENTS
+        Hermite elements per link. The default gives the first five modes of Table 2 to
+        about 2e-8 relative (see the module docstring); the error falls as n^-4.
+
+    Returns
+    -------
+    FEModes
+        ``lam`` is eq. (23) of [1]: ``f = lam^2 / (2 pi L^2) sqrt(EI1 / m1)``, L = L1 + L2.
+
+    Raises
+    ------
+    ParameterError
+        Bad theta2, stiffness, ``n_modes`` or ``n_elements``.
+    ModelError
+        ``n_modes`` larger than the number of DOFs.
+
+    Notes
+    -----
+    Solves ``K phi = omega^2 M phi`` with :func:`scipy.linalg.eigh` (``subset_by_index``).
+    FE eigenvalues are upper bounds of the exact ones (Rayleigh-Ritz).
+    """
+    matrices = fe_matrices(params, theta2, shoulder_stiffness=shoulder_stiffness,
+                           elbow_stiffness=elbow_stiffness, n_elements=n_elements)
+    return _solve(matrices, n_modes, "fe_modes", params.total_length,
+                  params.link1.mass_per_length, params.link1.flexural_rigidity)
+
+
+def fe_single_link(params: ArmParameters, link: int, n_modes: int = 4, *,
+                   hub_stiffness: float = math.inf,
+                   n_elements: int = DEFAULT_N_ELEMENTS) -> FEModes:
+    """Modes of one link alone on a grounded, spring-restrained hub (``MODEL.md``, Fig. A2).
+
+    Parameters
+    ----------
+    params : ArmParameters
+    link : {1, 2}
+        Link 1 (tip body: the elbow motor m_t1, I_t1) or link 2 (tip body: the payload).
+    n_modes : int, default 4
+    hub_stiffness : float, default math.inf
+        k_l [N m/rad]; ``math.inf`` clamps the hub, 0 leaves it free.
+    n_elements : int, default DEFAULT_N_ELEMENTS
+        Hermite elements on the link.
+
+    Returns
+    -------
+    FEModes
+        ``lam = L_l (m_l omega^2 / EI_l)^(1/4)`` with the link's own length and properties
+        (1.8751... for a bare cantilever); ``tip_displacement`` is ``w(L) + o_tl w'(L)``.
+
+    Notes
+    -----
+    Hub inertia ``I_hl + I_ml N_gl^2``, ``w(0) = o_hl psi0``, ``w'(0) = psi0``;
+    ``2 T_tip = m_tl (w(L) + o_tl w'(L))'^2 + I_tl w'(L)'^2``.
+    """
+    matrices = _single_link_matrices(params, link, hub_stiffness, n_elements,
+                                     "fe_single_link")
+    beam = params.link(link)
+    return _solve(matrices, n_modes, "fe_single_link", beam.length, beam.mass_per_length,
+                  beam.flexural_rigidity)
+
+
+def fe_count_below(params: ArmParameters, theta2: float, omega: float, *,
+                   shoulder_stiffness: float = math.inf, elbow_stiffness: float = math.inf,
+                   n_elements: int = DEFAULT_N_ELEMENTS) -> int:
+    """Number of FE eigenvalues below omega, for a Wittrick-Williams count comparison.
+
+    Parameters
+    ----------
+    params : ArmParameters
+    theta2 : float
+        Elbow angle [rad].
+    omega : float
+        Angular frequency [rad/s], finite and >= 0.
+    shoulder_stiffness, elbow_stiffness : float
+        k1, k2 [N m/rad] as in :func:`fe_matrices`.
+    n_elements : int
+
+    Returns
+    -------
+    int
+        The number of FE natural frequencies strictly below ``omega``. FE eigenvalues are
+        upper bounds of the exact ones, so this count is never above the exact count J;
+        the two agree when omega is not within the discretisation error of a frequency.
+    """
+    omega = _check_real("fe_count_below", "omega", omega)
+    matrices = fe_matrices(params, theta2, shoulder_stiffness=shoulder_stiffness,
+                           elbow_stiffness=elbow_stiffness, n_elements=n_elements)
+    shift = _reference_shift(params.total_length, params.link1.mass_per_length,
+                             params.link1.flexural_rigidity)
+    mu = scipy.linalg.eigh(matrices.mass, matrices.stiffness + shift * matrices.mass,
+                           eigvals_only=True)
+    return int(np.count_nonzero(1.0 / mu - shift < omega**2))
+
+
+def fe_eigenfrequencies(params: ArmParameters, theta2: Sequence[float] | np.ndarray,
+                        n_modes: int = 5, *, shoulder_stiffness: float = math.inf,
+                        elbow_stiffness: float = math.inf,
+                        n_elements: int = DEFAULT_N_ELEMENTS) -> FEFrequencySweep:
+    """:func:`fe_modes` frequencies over an array of elbow angles.
+
+    Parameters
+    ----------
+    params : ArmParameters
+    theta2 : array_like of float, shape (n_angles,)
+        Elbow angles [rad].
+    n_modes : int, default 5
+    shoulder_stiffness, elbow_stiffness : float
+        k1, k2 [N m/rad] as in :func:`fe_matrices`.
+    n_elements : int
+
+    Returns
+    -------
+    FEFrequencySweep
+        ``frequencies_hz`` and ``lam`` of shape (n_angles, n_modes).
+    """
+    angles = np.atleast_1d(np.asarray(theta2, dtype=float))
+    if angles.ndim != 1:
+        raise ParameterError(
+            f"fe_eigenfrequencies: theta2 has shape {angles.shape}: expected a 1-D array")
+    results = [fe_modes(params, float(a), n_modes, shoulder_stiffness=shoulder_stiffness,
+                        elbow_stiffness=elbow_stiffness, n_elements=n_elements)
+               for a in angles]
+    return FEFrequencySweep(
+        theta2=angles,
+        frequencies_hz=np.array([r.frequencies_hz for r in results]).reshape(len(angles), -1),
+        lam=np.array([r.lam for r in results]).reshape(len(angles), -1))
+
+
+def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: float,
+                    hub_damping: float, n_modes: int = 4, structural_damping: float = 0.0,
+                    elbow_stiffness: float = math.inf,
+                    n_elements: int = DEFAULT_N_ELEMENTS) -> DampedPoles:
+    """Poles of the arm with a spring-damper hub (the proportional DC servo, eqs. A1-A3).
+
+    Parameters
+    ----------
+    params : ArmParameters
+    theta2 : float
+        Elbow angle [rad].
+    hub_stiffness : float
+        k [N m/rad], e.g. ``servo.servo_stiffness(params.motor1, kp)`` (eq. A3).
+    hub_damping : float
+        c [N m s/rad] on psi0, e.g. ``servo.servo_damping(params.motor1)`` (eq. A1).
+    n_modes : int, default 4
+        Number of oscillatory poles returned (lowest natural frequency first).
+    structural_damping : float, default 0.0
+        Kelvin-Voigt coefficient beta [s] of the beams: ``beta T^T K_b T`` is added to C,
+        which gives a clamped beam's mode a damping ratio ``beta omega / 2``.
+    elbow_stiffness : float, default math.inf
+        k2 [N m/rad] as in :func:`fe_matrices`.
+    n_elements : int
+
+    Returns
+    -------
+    DampedPoles
+
+    Raises
+    ------
+    ParameterError
+        Negative or NaN stiffness or damping, bad counts.
+    ModelError
+        Fewer than ``n_modes`` oscillatory poles.
+
+    Notes
+    -----
+    ``(s^2 M + s C + K) x = 0`` with ``C = c h h^T + beta K_b`` (h the hub rotation row).
+    It is written in the coordinates of all undamped mass-normalised modes, ``x = Phi eta``
+    (an exact change of basis, no truncation), and linearised in the companion form with the
+    state ``(Omega eta, eta')``::
+
+        d/dt [Omega eta; eta'] = [[0, Omega], [-Omega, -Phi^T C Phi]] [Omega eta; eta']
+
+    whose norm is the highest FE frequency rather than its square, so the low poles keep
+    their accuracy; the 2n eigenvalues come from :func:`scipy.linalg.eig`.
+    """
+    func = "fe_damped_poles"
+    c = _check_real(func, "hub_damping", hub_damping)
+    beta = _check_real(func, "structural_damping", structural_damping)
+    n_modes = _check_count(func, "n_modes", n_modes)
+    matrices = fe_matrices(params, theta2, shoulder_stiffness=hub_stiffness,
+                           elbow_stiffness=elbow_stiffness, n_elements=n_elements)
+    shift = _reference_shift(params.total_length, params.link1.mass_per_length,
+                             params.link1.flexural_rigidity)
+    omega_sq, phi = _eigen(matrices, shift)
+    omega = np.sqrt(omega_sq)
+    hub = matrices.hub_rotation_row @ phi
+    damping = c * np.outer(hub, hub) + beta * (phi.T @ matrices.bending_stiffness @ phi)
+    n = len(omega)
+    state = np.block([[np.zeros((n, n)), np.diag(omega)],
+                      [-np.diag(omega), -damping]])
+    poles = scipy.linalg.eigvals(state)
+    scale = max(float(omega[-1]), 1.0)
+    # LAPACK returns real eigenvalues with an exactly zero imaginary part; the tolerance
+    # only catches the split of a double zero pole (free hub, c = 0) by round-off.
+    is_real = np.abs(poles.imag) <= 1e-9 * scale
+    oscillatory = poles[~is_real & (poles.imag > 0)]
+    oscillatory = oscillatory[np.argsort(np.abs(oscillatory))]
+    if len(oscillatory) < n_modes:
+        raise ModelError(f"{func}: n_modes = {n_modes}: only {len(oscillatory)} "
+                         "oscillatory poles")
+    oscillatory = oscillatory[:n_modes]
+    real = poles[is_real].real
+    real = real[np.argsort(np.abs(real))]
+    magnitude = np.abs(oscillatory)
+    return DampedPoles(poles=oscillatory, freq=magnitude / (2 * np.pi),
+                       damping_ratio=-oscillatory.real / magnitude + 0.0, real_poles=real)
