@@ -1,0 +1,88 @@
+"""``flexarm model``: closed-loop poles of the arm with the shoulder servo (eqs. A1-A3)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from flexarm import servo
+from flexarm.cli._common import emit_json, nonnegative_float, positive_float, positive_int
+from flexarm.modes import eigenfrequencies
+from flexarm.parameters import load_parameters
+from flexarm.statespace import closed_loop, closed_loop_poles
+
+
+def finite_float(text: str) -> float:
+    """An argparse type: any finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a finite number")
+    return value
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "model", help="closed-loop poles with the shoulder servo in the loop",
+        description="Closed-loop poles (natural frequency [Hz], damping ratio) of the arm's "
+                    "free-hub modal model under the proportional shoulder servo (A1-A2), "
+                    "next to the exact undamped eigenfrequencies with a clamped and with a "
+                    "spring-hinged shoulder (k = N_g K_m K_P / R_a, A3).")
+    p.add_argument("--theta2", type=finite_float, required=True, metavar="DEG",
+                   help="elbow angle [deg]")
+    p.add_argument("--kp", type=nonnegative_float, default=8.7, metavar="K_P",
+                   help="shoulder servo gain K_P [V/rad] (default 8.7, the paper's)")
+    p.add_argument("--n-modes", type=positive_int, default=5, metavar="N",
+                   help="free-hub system modes in the model, rigid-body mode included (5)")
+    p.add_argument("--damping-ratio", type=nonnegative_float, default=0.0, metavar="ZETA",
+                   help="structural modal damping of the flexible modes (0)")
+    p.add_argument("--servo-rate", type=positive_float, default=None, metavar="HZ",
+                   help="sampled controller at this rate [Hz] (default continuous)")
+    p.add_argument("--params", metavar="FILE", help="TOML file overriding Table 2 key by key")
+    p.add_argument("--format", choices=("table", "json"), default="table")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    params = load_parameters(args.params)
+    theta2 = math.radians(args.theta2)
+    system = closed_loop(params, theta2, args.kp, n_modes=args.n_modes,
+                         damping_ratio=args.damping_ratio, servo_rate_hz=args.servo_rate)
+    poles = closed_loop_poles(system)
+    k = servo.servo_stiffness(params.motor1, args.kp)
+    n_exact = max(poles.frequency_hz.size, 1)
+    clamped = eigenfrequencies(params, np.array([theta2]), n_exact,
+                               shoulder_stiffness=math.inf).frequencies_hz[0]
+    hinged = eigenfrequencies(params, np.array([theta2]), n_exact,
+                              shoulder_stiffness=k).frequencies_hz[0]
+    if args.format == "json":
+        emit_json({
+            "theta2_deg": args.theta2,
+            "kp_v_per_rad": args.kp,
+            "n_modes": args.n_modes,
+            "servo_stiffness_n_m_per_rad": k,
+            "servo_damping_n_m_s_per_rad": servo.servo_damping(params.motor1),
+            "poles": [{"frequency_hz": f, "damping_ratio": z}
+                      for f, z in zip(poles.frequency_hz, poles.damping_ratio, strict=True)],
+            "real_poles": poles.real_poles,
+            "exact_clamped_hz": clamped,
+            "exact_spring_hinged_hz": hinged,
+            "parameters": params.source,
+        })
+        return 0
+    print(f"# theta2 = {args.theta2:g} deg, K_P = {args.kp:g} V/rad, k = {k:.6g} N m/rad, "
+          f"c = {servo.servo_damping(params.motor1):.6g} N m s/rad, {args.n_modes} modes, "
+          + ("continuous" if args.servo_rate is None else f"sampled at {args.servo_rate:g} Hz"))
+    print(f"{'#':>3} {'pole f [Hz]':>12} {'zeta [-]':>10} {'clamped [Hz]':>13} "
+          f"{'spring-hinged [Hz]':>19}")
+    for i in range(n_exact):
+        f = f"{poles.frequency_hz[i]:12.6f}" if i < poles.frequency_hz.size else f"{'':12}"
+        z = f"{poles.damping_ratio[i]:10.6f}" if i < poles.damping_ratio.size else f"{'':10}"
+        print(f"{i + 1:>3} {f} {z} {clamped[i]:13.6f} {hinged[i]:19.6f}")
+    if poles.real_poles.size:
+        print("real poles [1/s]: " + ", ".join(f"{r:.6g}" for r in poles.real_poles))
+    return 0
