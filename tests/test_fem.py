@@ -242,8 +242,9 @@ def test_light_damping_matches_first_order_perturbation(table2, servo_hub):
                             n_elements=16)
     modes = fe_modes(table2, 0.5, 4, shoulder_stiffness=k, n_elements=16)
     expected = c_small * modes.hub_rotation**2 / (2 * modes.omega)
-    # The first-order result neglects the damping coupling of the modes, a relative error
-    # of order zeta (~1e-5 here) and of the modal overlap; 1e-3 covers it with margin.
+    # The first-order result neglects the damping coupling of the modes (off-diagonal
+    # c psi0_i psi0_j); the error is second order, measured <= 1e-4 here and growing linearly
+    # with c. At the full servo damping c the estimate fails (the damper pins the hub).
     np.testing.assert_allclose(poles.damping_ratio, expected, rtol=1e-3)
 
 

@@ -22,10 +22,12 @@ vector that gives its coordinate from ``q``; the joint springs add ``k r r^T`` t
 stiffness matrix. Then ``K = T^T K_b T + sum k r r^T`` and ``M = T^T M_b T + sum m r r^T``,
 symmetric by construction (the functional of ``MODEL.md`` is self-adjoint).
 
-Accuracy of the default mesh (``DEFAULT_N_ELEMENTS`` = 40 elements per link, 161 DOFs for
-the locked arm with a finite shoulder spring): against a Richardson extrapolation of the
-eigenvalues, the first five frequencies of the Table 2 arm (theta2 = 0, clamped shoulder)
-have relative errors of at most about 2e-8 (mode 5); see ``docs/fem.md`` for the table.
+Accuracy of the default mesh (``DEFAULT_N_ELEMENTS`` = 48 elements per link, 192 DOFs for
+the locked arm with a clamped shoulder): against a Richardson extrapolation of the
+eigenvalues (24 and 48 elements), the first five frequencies of the Table 2 arm at
+theta2 = 0 have relative errors 1e-11, 5e-11, 6e-9, 2.4e-8 and 6.9e-8 (the same at 90 deg);
+the discretisation error falls as n^-4, and the round-off floor of mode 1 is about 1e-9
+(it grows as n^4: 2e-8 at 64 elements). ``docs/fem.md`` has the table.
 
 References
 ----------
@@ -431,7 +433,7 @@ def _eigen(matrices: FEMatrices, shift: float,
 
     ``K phi = omega^2 M phi`` is solved as ``M v = mu (K + shift M) v`` for the largest mu,
     ``omega^2 = 1/mu - shift``. Solved directly, the lowest omega^2 would carry a round-off
-    error of about eps * omega_max^2 (1e-5 relative for the first Table 2 mode at 40
+    error of about eps * omega_max^2 (1e-6 relative for the first Table 2 mode at 40
     elements per link); inverted, the error is about eps * (omega^2 + shift) / shift relative,
     and the shift (> 0) keeps K + shift M positive definite for a free hub.
     """
@@ -485,7 +487,7 @@ def fe_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
         k1 and k2 [N m/rad], as in :func:`fe_matrices`.
     n_elements : int, default DEFAULT_N_ELEMENTS
         Hermite elements per link. The default gives the first five modes of Table 2 to
-        about 2e-8 relative (see the module docstring); the error falls as n^-4.
+        < 1e-7 relative (see the module docstring); the error falls as n^-4.
 
     Returns
     -------
