@@ -109,6 +109,64 @@ def test_single_link_free_hub_is_pinned_free(table2):
     assert modes.lam[1] == pytest.approx(PINNED_FREE_LAMBDA, rel=5e-8)
 
 
+def single_link_exact_lambda(link, hub_stiffness: float, hub_inertia: float,
+                             n_modes: int) -> np.ndarray:
+    """lambda = L (m omega^2 / EI)^(1/4) of the single link from the beam's exact solution.
+
+    w = A cos(bx) + B sin(bx) + C cosh(bx) + D sinh(bx), and the four conditions that
+    Hamilton's principle gives for the MODEL.md functional (derived by hand here):
+    w(0) = o_h w'(0); (omega^2 I_h - k) w'(0) + EI w''(0) - o_h EI w'''(0) = 0;
+    EI w'''(L) + omega^2 m_t (w + o_t w')(L) = 0;
+    -EI w''(L) + omega^2 (m_t o_t (w + o_t w') + I_t w')(L) = 0 (k = inf: w'(0) = 0).
+    """
+    ei, m, big_l = link.flexural_rigidity, link.mass_per_length, link.length
+    o_h, o_t, m_t, i_t = link.hub_offset, link.tip_offset, link.tip_mass, link.tip_inertia
+
+    def derivatives(b: float, x: float) -> np.ndarray:  # rows: w and its 3 derivatives
+        c, s, ch, sh = math.cos(b * x), math.sin(b * x), math.cosh(b * x), math.sinh(b * x)
+        return np.array([[c, s, ch, sh],
+                         [-b * s, b * c, b * sh, b * ch],
+                         [-b**2 * c, -b**2 * s, b**2 * ch, b**2 * sh],
+                         [b**3 * s, -b**3 * c, b**3 * sh, b**3 * ch]])
+
+    def determinant(lam: float) -> float:
+        b = lam / big_l
+        omega_sq = ei * b**4 / m
+        root, tip = derivatives(b, 0.0), derivatives(b, big_l)
+        if math.isinf(hub_stiffness):
+            hub = root[1]
+        else:
+            hub = ((omega_sq * hub_inertia - hub_stiffness) * root[1] + ei * root[2]
+                   - o_h * ei * root[3])
+        w_tip = tip[0] + o_t * tip[1]
+        rows = [root[0] - o_h * root[1], hub,
+                ei * tip[3] + omega_sq * m_t * w_tip,
+                -ei * tip[2] + omega_sq * (m_t * o_t * w_tip + i_t * tip[1])]
+        scale = np.array([1.0, ei * b**2, ei * b**3, ei * b**2])  # rows of like size
+        return float(np.linalg.det(np.array(rows) / scale[:, None]))
+
+    grid = np.linspace(0.05, 4.0 * (n_modes + 1), 800)
+    values = [determinant(x) for x in grid]
+    roots = [scipy.optimize.brentq(determinant, a, b, xtol=1e-14)
+             for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:])
+             if fa * fb < 0]
+    return np.array(roots[:n_modes])
+
+
+@pytest.mark.parametrize("link, hub_stiffness", [
+    (1, math.inf), (1, 10.0), (1, 0.0), (2, 5.0)],
+    ids=["link1-clamped", "link1-spring", "link1-free", "link2-spring"])
+def test_single_link_with_offsets_matches_exact_beam(table2, link, hub_stiffness):
+    # Table 2's hub and tip bodies with their offsets: every term of the single-link
+    # functional is exercised against an independently derived exact solution.
+    modes = fe_single_link(table2, link, 4, hub_stiffness=hub_stiffness, n_elements=96)
+    flexible = modes.lam[modes.omega > 0][:3]
+    exact = single_link_exact_lambda(table2.link(link), hub_stiffness,
+                                     table2.link(link).hub_inertia, 3)
+    # 96 elements: discretisation error of mode 3 ~1e-8, round-off ~1e-9; brentq to 1e-14.
+    np.testing.assert_allclose(flexible, exact, rtol=3e-8)
+
+
 # --------------------------------------------------------------------------- the arm's limits
 
 
@@ -125,6 +183,39 @@ def test_free_hub_has_one_rigid_mode(table2):
                                rtol=1e-9)  # round-off of the eigenvector only
     assert np.allclose(matrices.stiffness @ rigid, 0.0,
                        atol=1e-8 * np.abs(matrices.stiffness).max())
+
+
+def shoulder_moment_of_inertia(params: ArmParameters, theta2: float) -> float:
+    """The rigid arm's inertia about the shoulder axis from the geometry [kg m^2].
+
+    A point at distance s beyond E along link 2 is at squared distance
+    R^2 + 2 R s cos(theta2) + s^2 from the shoulder, R = o_h1 + L1 + o_t1.
+    """
+    link1, link2 = params.link1, params.link2
+    big_r = link1.hub_offset + link1.length + link1.tip_offset
+    a, b = link1.hub_offset, link1.hub_offset + link1.length
+    beam1 = link1.mass_per_length * (b**3 - a**3) / 3
+    a, b = link2.hub_offset, link2.hub_offset + link2.length
+    beam2 = link2.mass_per_length * (big_r**2 * link2.length
+                                     + big_r * math.cos(theta2) * (b**2 - a**2)
+                                     + (b**3 - a**3) / 3)
+    s = b + link2.tip_offset
+    payload = link2.tip_mass * (big_r**2 + 2 * big_r * s * math.cos(theta2) + s**2)
+    return (link1.hub_inertia + beam1 + link1.tip_mass * big_r**2 + link1.tip_inertia
+            + beam2 + payload + link2.tip_inertia)
+
+
+@pytest.mark.parametrize("theta2", [0.0, 0.7, -1.3, math.pi / 2], ids=["0deg", "40deg",
+                                                                         "-74deg", "90deg"])
+@pytest.mark.parametrize("elbow_stiffness", [math.inf, 5.0], ids=["locked", "hinged"])
+def test_rigid_mode_has_the_arm_inertia(table2, theta2, elbow_stiffness):
+    # Every offset, the elbow body, the axial term and the payload enter this inertia:
+    # a mass-normalised rigid rotation has psi0 = 1 / sqrt(J). Hermite cubics hold the
+    # linear rigid deflection exactly, so only round-off separates the two.
+    modes = fe_modes(table2, theta2, 1, shoulder_stiffness=0.0,
+                     elbow_stiffness=elbow_stiffness, n_elements=8)
+    inertia = 1.0 / modes.hub_rotation[0] ** 2
+    assert inertia == pytest.approx(shoulder_moment_of_inertia(table2, theta2), rel=1e-9)
 
 
 @pytest.mark.parametrize("theta2", [0.2, 0.7, 1.4], ids=["11deg", "40deg", "80deg"])
