@@ -363,7 +363,8 @@ def test_structural_damping_ratio(table2):
 
 
 @pytest.mark.parametrize("call, pattern", [
-    (lambda p: fe_modes(p, 0.0, n_elements=0), r"n_elements = 0"),
+    (lambda p: fe_modes(p, 0.0, n_elements=0),
+     r"^fe_modes: n_elements = 0: must be an integer >= 1$"),
     (lambda p: fe_modes(p, 0.0, n_elements=2.5), r"n_elements = 2\.5"),
     (lambda p: fe_modes(p, 0.0, n_modes=0), r"n_modes = 0"),
     (lambda p: fe_modes(p, float("nan")), r"theta2 = nan"),
@@ -379,9 +380,11 @@ def test_structural_damping_ratio(table2):
     (lambda p: fe_damped_poles(p, 0.0, hub_stiffness=1.0, hub_damping=0.0,
                                structural_damping=-1.0), r"structural_damping = -1\.0"),
     (lambda p: fe_eigenfrequencies(p, np.zeros((2, 2))), r"theta2 has shape \(2, 2\)"),
+    (lambda p: fe_damped_poles(p, 0.0, hub_stiffness=-1.0, hub_damping=0.0),
+     r"^fe_damped_poles: hub_stiffness = -1\.0: must not be negative$"),
 ], ids=["n_elements-0", "n_elements-float", "n_modes-0", "theta2-nan", "k1-negative",
         "k1-nan", "k2-minus-inf", "link-3", "hub-negative", "omega-negative",
-        "damping-nan", "structural-negative", "sweep-2d"])
+        "damping-nan", "structural-negative", "sweep-2d", "hub-k-negative"])
 def test_bad_arguments_are_refused(table2, call, pattern):
     with pytest.raises(ParameterError, match=pattern):
         call(table2)

@@ -318,7 +318,7 @@ class _Model:
         for value, combination in self._mass_terms:
             r = self.row(combination)
             mass += value * np.outer(r, r)
-        hub_index = self.labels.index(hub) if hub in self.labels else None
+        hub_index = None if hub is None else self.labels.index(hub)
         hub_row = self.row({hub: 1.0}) if hub is not None else np.zeros(nq)
         return FEMatrices(
             stiffness=stiffness, mass=mass, bending_stiffness=bending,
@@ -380,31 +380,40 @@ def fe_matrices(params: ArmParameters, theta2: float, *,
     ``m_t1 v_E^2``, ``I_t1 psi1^2``, ``(m_b2 + m_t2) u_a^2``, ``m_t2 w_P^2`` and
     ``I_t2 w2'(L2)^2`` in 2T, the energy functional of ``MODEL.md``.
     """
-    func = "fe_matrices"
+    return _arm_matrices(params, theta2, shoulder_stiffness, elbow_stiffness, n_elements,
+                         "fe_matrices")
+
+
+def _arm_matrices(params: ArmParameters, theta2: float, shoulder_stiffness: float,
+                  elbow_stiffness: float, n_elements: int, func: str,
+                  shoulder_name: str = "shoulder_stiffness") -> FEMatrices:
     n = _check_count(func, "n_elements", n_elements)
     theta2 = _check_real(func, "theta2", theta2, nonnegative=False)
     k2 = _check_real(func, "elbow_stiffness", elbow_stiffness, allow_inf=True)
     link1, link2 = params.link1, params.link2
     model = _Model(n)
-    hub = _hub(model, func, "shoulder_stiffness", shoulder_stiffness,
+    hub = _hub(model, func, shoulder_name, shoulder_stiffness,
                link1.hub_inertia + reflected_inertia(params.motor1))
+    # w1(0) = o_h1 psi0, w1'(0) = psi0
     model.beam("link1", link1, {"w": {"psi0": link1.hub_offset}, "slope": {"psi0": 1.0}})
     w1_tip, psi1 = f"link1.w[{n}]", f"link1.slope[{n}]"
-    v_e = {w1_tip: 1.0, psi1: link1.tip_offset}
-    if math.isinf(k2):
+    v_e = {w1_tip: 1.0, psi1: link1.tip_offset}  # v_E = w1(L1) + o_t1 psi1
+    if math.isinf(k2):  # locked elbow: psi2 = psi1
         model.fixed("psi2", {psi1: 1.0})
     else:
         model.free("psi2")
         relative = {"psi2": 1.0, psi1: -1.0}
         model.spring(k2, relative)
         model.mass(link2.hub_inertia + reflected_inertia(params.motor2), relative)
+    # w2(0) = v_E cos(theta2) + o_h2 psi2, w2'(0) = psi2
     w2_root = {key: value * math.cos(theta2) for key, value in v_e.items()}
     w2_root["psi2"] = link2.hub_offset
     model.beam("link2", link2, {"w": w2_root, "slope": {"psi2": 1.0}})
+    # u_a = v_E sin(theta2) carries link 2 and the payload axially
     model.mass(link1.tip_mass, v_e)
     model.mass(link1.tip_inertia, {psi1: 1.0})
     model.mass((link2.beam_mass + link2.tip_mass) * math.sin(theta2) ** 2, v_e)
-    w_p = {f"link2.w[{n}]": 1.0, f"link2.slope[{n}]": link2.tip_offset}
+    w_p = {f"link2.w[{n}]": 1.0, f"link2.slope[{n}]": link2.tip_offset}  # w2 + o_t2 w2'
     model.mass(link2.tip_mass, w_p)
     model.mass(link2.tip_inertia, {f"link2.slope[{n}]": 1.0})
     return model.matrices(hub=hub, tip=w_p, theta2=theta2)
@@ -506,8 +515,8 @@ def fe_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
     Solves ``K phi = omega^2 M phi`` with :func:`scipy.linalg.eigh` (``subset_by_index``).
     FE eigenvalues are upper bounds of the exact ones (Rayleigh-Ritz).
     """
-    matrices = fe_matrices(params, theta2, shoulder_stiffness=shoulder_stiffness,
-                           elbow_stiffness=elbow_stiffness, n_elements=n_elements)
+    matrices = _arm_matrices(params, theta2, shoulder_stiffness, elbow_stiffness, n_elements,
+                             "fe_modes")
     return _solve(matrices, n_modes, "fe_modes", params.total_length,
                   params.link1.mass_per_length, params.link1.flexural_rigidity)
 
@@ -570,8 +579,8 @@ def fe_count_below(params: ArmParameters, theta2: float, omega: float, *,
         the two agree when omega is not within the discretisation error of a frequency.
     """
     omega = _check_real("fe_count_below", "omega", omega)
-    matrices = fe_matrices(params, theta2, shoulder_stiffness=shoulder_stiffness,
-                           elbow_stiffness=elbow_stiffness, n_elements=n_elements)
+    matrices = _arm_matrices(params, theta2, shoulder_stiffness, elbow_stiffness, n_elements,
+                             "fe_count_below")
     shift = _reference_shift(params.total_length, params.link1.mass_per_length,
                              params.link1.flexural_rigidity)
     mu = scipy.linalg.eigh(matrices.mass, matrices.stiffness + shift * matrices.mass,
@@ -658,14 +667,14 @@ def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: floa
         d/dt [Omega eta; eta'] = [[0, Omega], [-Omega, -Phi^T C Phi]] [Omega eta; eta']
 
     whose norm is the highest FE frequency rather than its square, so the low poles keep
-    their accuracy; the 2n eigenvalues come from :func:`scipy.linalg.eig`.
+    their accuracy; the 2n eigenvalues come from :func:`scipy.linalg.eigvals`.
     """
     func = "fe_damped_poles"
     c = _check_real(func, "hub_damping", hub_damping)
     beta = _check_real(func, "structural_damping", structural_damping)
     n_modes = _check_count(func, "n_modes", n_modes)
-    matrices = fe_matrices(params, theta2, shoulder_stiffness=hub_stiffness,
-                           elbow_stiffness=elbow_stiffness, n_elements=n_elements)
+    matrices = _arm_matrices(params, theta2, hub_stiffness, elbow_stiffness, n_elements,
+                             func, shoulder_name="hub_stiffness")
     shift = _reference_shift(params.total_length, params.link1.mass_per_length,
                              params.link1.flexural_rigidity)
     omega_sq, phi = _eigen(matrices, shift)
