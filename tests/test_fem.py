@@ -353,10 +353,14 @@ def test_structural_damping_ratio(table2):
     beta = 1e-5
     poles = fe_damped_poles(params, 0.0, hub_stiffness=math.inf, hub_damping=0.0,
                             structural_damping=beta, n_modes=3, n_elements=16)
-    # Kelvin-Voigt damping C = beta K gives zeta = beta omega / 2 exactly (clamped hub).
-    np.testing.assert_allclose(poles.damping_ratio, beta * 2 * np.pi * poles.freq / 2
-                               / np.sqrt(1 - (beta * 2 * np.pi * poles.freq / 2) ** 2),
+    # Kelvin-Voigt damping C = beta K (no joint spring when clamped) decouples in the modes:
+    # s = -beta omega^2 / 2 + j omega sqrt(1 - zeta^2), so |s| = omega and zeta = beta omega / 2
+    # exactly. Round-off: eigvals errs by ~eps * omega_max ~ 1e-11 rad/s in s, which is
+    # ~1e-8 of mode 1's Re(s) = -5e-5 1/s; 1e-6 leaves margin.
+    np.testing.assert_allclose(poles.damping_ratio, beta * 2 * np.pi * poles.freq / 2,
                                rtol=1e-6)
+    undamped = fe_modes(params, 0.0, 3, n_elements=16).frequencies_hz
+    np.testing.assert_allclose(poles.freq, undamped, rtol=1e-9)
 
 
 # --------------------------------------------------------------------------- bad arguments
