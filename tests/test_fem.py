@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
 import pytest
 import scipy.optimize
 
+from flexarm import fem
 from flexarm.errors import ModelError, ParameterError
 from flexarm.fem import (
     DEFAULT_N_ELEMENTS,
@@ -401,3 +403,15 @@ def test_too_many_modes_is_a_model_error(table2):
 
 def test_default_mesh_is_documented():
     assert DEFAULT_N_ELEMENTS == 48
+
+
+@pytest.mark.parametrize("name", [n for n in fem.__all__ if callable(getattr(fem, n))
+                                  and not isinstance(getattr(fem, n), type)])
+def test_every_parameter_is_documented(name):
+    function = getattr(fem, name)
+    documented = set()
+    for line in (function.__doc__ or "").splitlines():
+        head, sep, _ = line.strip().partition(" : ")
+        if sep:
+            documented.update(part.strip() for part in head.split(","))
+    assert set(inspect.signature(function).parameters) <= documented
