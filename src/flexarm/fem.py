@@ -352,6 +352,7 @@ def fe_matrices(params: ArmParameters, theta2: float, *,
     ----------
     params : ArmParameters
         Links, bodies and motors (Table 2 of [1]).
+        Links, bodies and motors (Table 2 of [1]).
     theta2 : float
         Elbow angle theta2 [rad].
     shoulder_stiffness : float, default math.inf
@@ -488,6 +489,7 @@ def fe_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
     Parameters
     ----------
     params : ArmParameters
+        Links, bodies and motors (Table 2 of [1]).
     theta2 : float
         Elbow angle [rad].
     n_modes : int, default 5
@@ -529,9 +531,11 @@ def fe_single_link(params: ArmParameters, link: int, n_modes: int = 4, *,
     Parameters
     ----------
     params : ArmParameters
+        Links, bodies and motors (Table 2 of [1]).
     link : {1, 2}
         Link 1 (tip body: the elbow motor m_t1, I_t1) or link 2 (tip body: the payload).
     n_modes : int, default 4
+        Number of modes, lowest first.
     hub_stiffness : float, default math.inf
         k_l [N m/rad]; ``math.inf`` clamps the hub, 0 leaves it free.
     n_elements : int, default DEFAULT_N_ELEMENTS
@@ -563,6 +567,7 @@ def fe_count_below(params: ArmParameters, theta2: float, omega: float, *,
     Parameters
     ----------
     params : ArmParameters
+        Links, bodies and motors (Table 2 of [1]).
     theta2 : float
         Elbow angle [rad].
     omega : float
@@ -570,6 +575,7 @@ def fe_count_below(params: ArmParameters, theta2: float, omega: float, *,
     shoulder_stiffness, elbow_stiffness : float
         k1, k2 [N m/rad] as in :func:`fe_matrices`.
     n_elements : int
+        Hermite elements per link (default DEFAULT_N_ELEMENTS).
 
     Returns
     -------
@@ -597,12 +603,15 @@ def fe_eigenfrequencies(params: ArmParameters, theta2: Sequence[float] | np.ndar
     Parameters
     ----------
     params : ArmParameters
+        Links, bodies and motors (Table 2 of [1]).
     theta2 : array_like of float, shape (n_angles,)
         Elbow angles [rad].
     n_modes : int, default 5
+        Number of modes, lowest first.
     shoulder_stiffness, elbow_stiffness : float
         k1, k2 [N m/rad] as in :func:`fe_matrices`.
     n_elements : int
+        Hermite elements per link (default DEFAULT_N_ELEMENTS).
 
     Returns
     -------
@@ -631,6 +640,7 @@ def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: floa
     Parameters
     ----------
     params : ArmParameters
+        Links, bodies and motors (Table 2 of [1]).
     theta2 : float
         Elbow angle [rad].
     hub_stiffness : float
@@ -645,6 +655,7 @@ def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: floa
     elbow_stiffness : float, default math.inf
         k2 [N m/rad] as in :func:`fe_matrices`.
     n_elements : int
+        Hermite elements per link (default DEFAULT_N_ELEMENTS).
 
     Returns
     -------
