@@ -1,0 +1,81 @@
+"""Tests of the ``flexarm model`` and ``flexarm simulate`` subcommands."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from flexarm import default_parameters, servo
+from flexarm.cli import main
+from flexarm.logs import read_log
+from flexarm.modes import eigenfrequencies
+
+
+def run_json(capsys, argv):
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.mark.parametrize("theta2_deg", [0.0, 90.0], ids=lambda t: f"theta2={t:g}deg")
+def test_model_json(capsys, theta2_deg):
+    out = run_json(capsys, ["model", "--theta2", str(theta2_deg), "--kp", "8.7",
+                            "--n-modes", "6", "--format", "json"])
+    freq = [p["frequency_hz"] for p in out["poles"]]
+    assert freq == sorted(freq)
+    assert all(0 < p["damping_ratio"] < 1 for p in out["poles"])
+    assert len(out["real_poles"]) == 2  # the overdamped hub mode
+    params = default_parameters()
+    k = servo.servo_stiffness(params.motor1, 8.7)
+    theta2 = np.array([math.radians(theta2_deg)])
+    n = len(freq)
+    np.testing.assert_allclose(out["exact_spring_hinged_hz"],
+                               eigenfrequencies(params, theta2, n,
+                                                shoulder_stiffness=k).frequencies_hz[0],
+                               rtol=1e-12)  # the same call: identical up to JSON's repr
+    clamped = eigenfrequencies(params, theta2, n).frequencies_hz[0]
+    np.testing.assert_allclose(out["exact_clamped_hz"], clamped, rtol=1e-12)
+    # with the back-EMF damper the flexible poles 3.. sit near the clamped frequencies
+    np.testing.assert_allclose(freq[2:4], clamped[2:4], rtol=0.01)
+
+
+def test_model_table(capsys):
+    assert main(["model", "--theta2", "45", "--n-modes", "4"]) == 0
+    out = capsys.readouterr().out
+    assert "clamped" in out and "spring-hinged" in out and "real poles" in out
+
+
+@pytest.mark.parametrize("argv", [
+    ["model", "--theta2", "abc"],
+    ["model", "--theta2", "0", "--kp", "-1"],
+    ["model", "--theta2", "0", "--n-modes", "0"],
+    ["model", "--theta2", "nan"],
+    ["model", "--theta2", "0", "--params", "/nonexistent/p.toml"],
+    ["simulate", "--theta2", "0", "--duration", "1", "--seed", "1", "--fs", "300",
+     "--out", "x.csv"],
+    ["simulate", "--theta2", "0", "--duration", "1", "--seed", "-2", "--out", "x.csv"],
+], ids=["theta2-text", "negative-kp", "zero-modes", "nan-angle", "missing-params",
+        "fs-not-divisor", "negative-seed"])
+def test_bad_arguments_exit_2_with_one_line(capsys, tmp_path, monkeypatch, argv):
+    monkeypatch.chdir(tmp_path)
+    try:
+        status = main(argv)
+    except SystemExit as exc:  # argparse refusals
+        status = exc.code
+    assert status == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "error" in err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_simulate_writes_log(capsys, tmp_path):
+    out = tmp_path / "sub" / "log.csv"
+    assert main(["simulate", "--theta2", "45", "--kp", "8.7", "--duration", "10", "--fs",
+                 "100", "--seed", "4", "--n-modes", "5", "--out", str(out)]) == 0
+    log = read_log(out)
+    assert log.n_samples == 1000
+    assert log.metadata["elbow_angle_deg"] == pytest.approx(45.0)
+    assert log.metadata["kp_v_per_rad"] == pytest.approx(8.7)
+    assert "wrote 1000 samples" in capsys.readouterr().err
