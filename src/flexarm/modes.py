@@ -48,6 +48,7 @@ __all__ = [
     "Eigenfrequencies",
     "SystemModes",
     "eigenfrequencies",
+    "mode_count",
     "single_link_eigenfrequencies",
     "single_link_modes",
     "system_modes",
@@ -75,6 +76,7 @@ class _Assembly:
     mass: np.ndarray  # (batch, n, n) rigid bodies
     rows: dict[str, np.ndarray]  # named outputs as (batch, n) rows of the DOF vector
     reference: ArmParameters
+    mechanisms: np.ndarray  # (batch,) number of zero-frequency modes (free joints)
 
     @property
     def batch(self) -> int:
@@ -87,7 +89,8 @@ class _Assembly:
             tuple(_Beam(b.flexural_rigidity, b.mass_per_length, b.length, b.link,
                         b.transform[index]) for b in self.beams),
             self.stiffness[index], self.mass[index],
-            {k: v[index] for k, v in self.rows.items()}, self.reference)
+            {k: v[index] for k, v in self.rows.items()}, self.reference,
+            self.mechanisms[index])
 
     def matrix(self, omega: np.ndarray) -> np.ndarray:
         """K(omega) for each configuration (omega has shape (batch,))."""
@@ -170,9 +173,12 @@ def _two_link_assembly(params: ArmParameters, theta2: np.ndarray, shoulder_stiff
                     or (locked and name == "link2_root_rotation"))]
     beams = (_Beam(l1.flexural_rigidity, l1.mass_per_length, l1.length, 1, t1[:, :, keep]),
              _Beam(l2.flexural_rigidity, l2.mass_per_length, l2.length, 2, t2[:, :, keep]))
+    # every beam has EI > 0, so the only mechanisms are free joints: a free hub (k1 = 0)
+    # and a free hinge (k2 = 0)
+    mechanisms = (k1 == 0).astype(int) + (k2 == 0).astype(int)
     return _Assembly(tuple(names[i] for i in keep), beams,
                      stiffness[:, keep][:, :, keep], mass[:, keep][:, :, keep],
-                     {k: v[:, keep] for k, v in rows.items()}, params)
+                     {k: v[:, keep] for k, v in rows.items()}, params, mechanisms)
 
 
 def _single_link_assembly(params: ArmParameters, link: int,
@@ -204,7 +210,7 @@ def _single_link_assembly(params: ArmParameters, link: int,
     beam = _Beam(lk.flexural_rigidity, lk.mass_per_length, lk.length, link, t[:, :, keep])
     return _Assembly(tuple(names[i] for i in keep), (beam,), stiffness[:, keep][:, :, keep],
                      mass[:, keep][:, :, keep], {n: r[:, keep] for n, r in rows.items()},
-                     params)
+                     params, (k == 0).astype(int))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -234,14 +240,6 @@ def _count(asm: _Assembly, omega: np.ndarray) -> np.ndarray:
     return asm.beam_count(omega) + _negative_count(k)
 
 
-def _rigid_count(asm: _Assembly) -> np.ndarray:
-    """Number of zero-frequency (mechanism) modes: the nullity of the static stiffness."""
-    k = asm.matrix(np.zeros(asm.batch))
-    scale = 1.0 / np.sqrt(np.abs(np.diagonal(k, axis1=1, axis2=2)) + 1e-300)
-    ev = np.linalg.eigvalsh(k * scale[:, :, None] * scale[:, None, :])
-    return np.sum(np.abs(ev) < 1e-9 * np.max(np.abs(ev), axis=1, keepdims=True), axis=1)
-
-
 def _first_guess(asm: _Assembly) -> float:
     """A frequency of the order of the first flexible mode [rad/s]."""
     b = min(asm.beams, key=lambda b: b.length)
@@ -255,7 +253,7 @@ def _solve(asm: _Assembly, n_modes: int, tol: float) -> tuple[np.ndarray, np.nda
     if not (0 < tol < 1e-3):
         raise ParameterError(f"tol = {tol!r}: must lie in (0, 1e-3)")
     nb = asm.batch
-    rigid = _rigid_count(asm)
+    rigid = asm.mechanisms
     hi = np.full(nb, _first_guess(asm))
     for _ in range(200):
         short = _count(asm, hi) < n_modes
@@ -570,6 +568,22 @@ def system_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
                              elbow_stiffness)
     omega, rigid = _solve(asm, n_modes, tol)
     return _modes_from(asm, omega[0], rigid[0], float(theta2))
+
+
+def mode_count(params: ArmParameters, theta2: float, omega: float, *,
+               shoulder_stiffness: float = math.inf,
+               elbow_stiffness: float = math.inf) -> int:
+    """Number of natural frequencies of the arm strictly below ``omega`` [rad/s].
+
+    This is the Wittrick-Williams count J(omega) [2] on which the root search rests: the sum
+    of the beams' clamped-clamped counts and the number of negative eigenvalues of the
+    characteristic matrix K(omega).
+    """
+    if not (math.isfinite(omega) and omega > 0):
+        raise ParameterError(f"omega = {omega!r}: must be a positive frequency [rad/s]")
+    asm = _two_link_assembly(params, np.array([float(theta2)]), shoulder_stiffness,
+                             elbow_stiffness)
+    return int(_count(asm, np.array([float(omega)]))[0])
 
 
 def single_link_eigenfrequencies(params: ArmParameters, link: int,

@@ -1,0 +1,93 @@
+"""``flexarm modes``: exact eigenfrequencies over elbow angles."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+
+import numpy as np
+
+from flexarm import servo
+from flexarm.cli._common import angle_list, emit_json, nonnegative_float, positive_int
+from flexarm.modes import eigenfrequencies
+from flexarm.parameters import load_parameters
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "modes", help="exact eigenfrequencies of the arm over elbow angles",
+        description="Natural frequencies [Hz] and eigenvalues lambda (eq. 23, L = L1 + L2) of "
+                    "the two-link arm with a locked (or spring-hinged) elbow.")
+    p.add_argument("--theta2", type=angle_list, default=angle_list("0:90:15"),
+                   help="elbow angles [deg]: a list 0,30,90 or a range 0:90:15 (default)")
+    p.add_argument("--n-modes", type=positive_int, default=3, help="modes per angle (3)")
+    sh = p.add_mutually_exclusive_group()
+    sh.add_argument("--shoulder", choices=("clamped", "free"), default=None,
+                    help="clamped shoulder (default) or free hub (k1 = 0)")
+    sh.add_argument("--shoulder-stiffness", type=nonnegative_float, metavar="K",
+                    help="spring-hinged shoulder, k1 [N m/rad]")
+    sh.add_argument("--kp", type=nonnegative_float, metavar="K_P",
+                    help="spring-hinged shoulder from the servo gain K_P [V/rad] (eq. A3)")
+    el = p.add_mutually_exclusive_group()
+    el.add_argument("--elbow", choices=("locked",), default=None,
+                    help="locked elbow (default, as in the paper)")
+    el.add_argument("--elbow-stiffness", type=nonnegative_float, metavar="K",
+                    help="spring-hinged elbow, k2 [N m/rad]")
+    el.add_argument("--elbow-kp", type=nonnegative_float, metavar="K_P",
+                    help="spring-hinged elbow from the elbow servo gain K_P [V/rad] (eq. A3)")
+    p.add_argument("--params", metavar="FILE", help="TOML file overriding Table 2 key by key")
+    p.add_argument("--method", choices=("exact", "fem"), default="exact",
+                   help="exact dynamic-stiffness solver (default) or the finite-element model")
+    p.add_argument("--format", choices=("table", "csv", "json"), default="table")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    params = load_parameters(args.params)
+    if args.kp is not None:
+        k1, shoulder = servo.servo_stiffness(params.motor1, args.kp), f"K_P = {args.kp} V/rad"
+    elif args.shoulder_stiffness is not None:
+        k1, shoulder = args.shoulder_stiffness, f"k1 = {args.shoulder_stiffness} N m/rad"
+    elif args.shoulder == "free":
+        k1, shoulder = 0.0, "free"
+    else:
+        k1, shoulder = math.inf, "clamped"
+    if args.elbow_kp is not None:
+        k2, elbow = servo.servo_stiffness(params.motor2, args.elbow_kp), (
+            f"K_P = {args.elbow_kp} V/rad")
+    elif args.elbow_stiffness is not None:
+        k2, elbow = args.elbow_stiffness, f"k2 = {args.elbow_stiffness} N m/rad"
+    else:
+        k2, elbow = math.inf, "locked"
+    result = eigenfrequencies(params, np.radians(args.theta2), args.n_modes,
+                              shoulder_stiffness=k1, elbow_stiffness=k2, method=args.method)
+    if args.format == "json":
+        emit_json({
+            "theta2_deg": args.theta2,
+            "frequencies_hz": result.frequencies_hz,
+            "lambda": result.lam,
+            "rigid_body": result.rigid_body,
+            "shoulder": shoulder,
+            "shoulder_stiffness_n_m_per_rad": None if math.isinf(k1) else k1,
+            "elbow": elbow,
+            "elbow_stiffness_n_m_per_rad": None if math.isinf(k2) else k2,
+            "method": args.method,
+            "parameters": params.source,
+        })
+        return 0
+    header = ["theta2_deg"] + [f"f{i + 1}_hz" for i in range(args.n_modes)] + [
+        f"lambda{i + 1}" for i in range(args.n_modes)]
+    rows = [[t, *f, *lam] for t, f, lam in zip(args.theta2, result.frequencies_hz, result.lam)]
+    if args.format == "csv":
+        writer = csv.writer(sys.stdout, lineterminator="\n")
+        writer.writerow(header)
+        writer.writerows([[f"{v:.12g}" for v in row] for row in rows])
+        return 0
+    print(f"# shoulder {shoulder}, elbow {elbow}, method {args.method}, "
+          f"parameters {params.source}")
+    print("  ".join(f"{h:>12}" for h in header))
+    for row in rows:
+        print("  ".join([f"{row[0]:>12.3f}"] + [f"{v:>12.6f}" for v in row[1:]]))
+    return 0
