@@ -15,11 +15,11 @@ The data flow, chunk by chunk so that the memory stays bounded for records of an
 Only the logging-rate record is held; the internal-rate signals exist one chunk at a time.
 
 :class:`DiscreteSimulator` evaluates x[k+1] = A x[k] + B u[k], y[k] = C x[k] + D u[k] in
-blocks of M samples: within a block the output is a lower-triangular Toeplitz product of
-the Markov parameters with the block's input plus the free response C A^k x0, and only the
+blocks of M samples: within a block the output is the convolution of the block's input with
+the first M Markov parameters (by FFT) plus the free response C A^k x0, and only the
 block-start states are propagated one by one (x0' = A^M x0 + [A^(M-1) B ... B] u_block). All
-blocks of a chunk go through a few matrix products, so an hour at 1 kHz takes a fraction of
-a second, and no eigendecomposition is needed (so it stays exact when the servo makes a
+blocks of a chunk go through a few array operations, so an hour at 1 kHz takes a fraction
+of a second, and no eigendecomposition is needed (so it stays exact when the servo makes a
 pair of poles nearly repeated).
 """
 
@@ -101,7 +101,8 @@ class DiscreteSimulator:
     a, b, c, d : array_like
         Discrete state-space matrices, shapes (n, n), (n, m), (p, n), (p, m).
     block_len : int
-        Block length M of the Toeplitz evaluation [samples]; 128-512 is fastest.
+        Block length M [samples]. Long blocks make the per-block Python work negligible;
+        the in-block convolution is done by FFT, so its cost grows only as log M.
     x0 : array_like, optional
         Initial state (default zero).
 
@@ -112,10 +113,13 @@ class DiscreteSimulator:
         y[k] = C A^k x0 + sum_{j<=k} h[k-j] u[j],   h[0] = D, h[i] = C A^(i-1) B,
 
     and the next block starts in A^M x0 + sum_j A^(M-1-j) B u[j]. The powers of A are formed
-    once. The result equals the plain recursion to rounding (about M eps relative).
+    once; the convolution with the M Markov parameters is a zero-padded (linear, not
+    circular) FFT product; only the block-start states are propagated one at a time. The
+    result equals the plain recursion to rounding: about 1e-12 relative for the arm's
+    models (the benchmark measures it against ``control.forced_response``).
     """
 
-    def __init__(self, a, b, c, d, *, block_len: int = 256, x0=None) -> None:
+    def __init__(self, a, b, c, d, *, block_len: int = 4096, x0=None) -> None:
         a, b, c, d = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (a, b, c, d))
         n, m, p = a.shape[0], b.shape[1], c.shape[0]
         if a.shape != (n, n) or b.shape != (n, m) or c.shape != (p, n) or d.shape != (p, m):
@@ -131,23 +135,26 @@ class DiscreteSimulator:
         for k in range(1, big_m + 1):
             powers[k] = powers[k - 1] @ a
         self._a_pow = powers
-        # Free response: O[k] = C A^k, k = 0..M-1, laid out (n, M*p) for x0 @ O.
-        obs = np.einsum("pi,kij->kpj", c, powers[:big_m])       # (M, p, n)
-        self._obs = obs.transpose(2, 0, 1).reshape(n, big_m * p)
-        # Reachability: G[:, j] = A^(M-1-j) B, laid out (M*m, n) for u_block @ G.
-        reach = np.einsum("kij,jm->kim", powers[:big_m], b)     # (M, n, m): A^k B
-        self._reach = reach[::-1].transpose(0, 2, 1).reshape(big_m * m, n)
-        self._reach_single = reach                              # A^k B for partial blocks
-        # Markov parameters h[0] = D, h[i] = C A^(i-1) B and the block Toeplitz matrix
-        # T[(j, i), (k, q)] = h[k - j][q, i] for k >= j, laid out (M*m, M*p).
+        # Free response O[k] = C A^k, k = 0..M-1, laid out (n, M, p) for x0 @ O.
+        self._obs = np.einsum("pi,kij->jkp", c, powers[:big_m])
+        # A^k B, k = 0..M-1; reversed it maps a block's inputs to the next start state.
+        self._reach = np.einsum("kij,jm->kim", powers[:big_m], b)      # (M, n, m)
+        # Markov parameters h[0] = D, h[i] = C A^(i-1) B and their spectrum (length 2M).
         markov = np.empty((big_m, p, m))
         markov[0] = d
-        markov[1:] = np.einsum("pi,kim->kpm", c, reach[:big_m - 1])
-        toeplitz = np.zeros((big_m, m, big_m, p))
-        for j in range(big_m):
-            toeplitz[j, :, j:, :] = markov[:big_m - j].transpose(2, 0, 1)
-        self._toeplitz = toeplitz.reshape(big_m * m, big_m * p)
+        markov[1:] = np.einsum("pi,kim->kpm", c, self._reach[:big_m - 1])
+        self._n_fft = 2 * big_m
+        self._markov_f = np.fft.rfft(markov, n=self._n_fft, axis=0)    # (M+1, p, m)
         self.state = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
+
+    def _outputs(self, ub: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        """Outputs (n_blocks, r, p) of blocks of r <= M inputs ub (n_blocks, r, m)."""
+        r = ub.shape[1]
+        u_f = np.fft.rfft(ub, n=self._n_fft, axis=1)                   # (nb, M+1, m)
+        y_f = np.einsum("fpm,bfm->bfp", self._markov_f, u_f)
+        forced = np.fft.irfft(y_f, n=self._n_fft, axis=1)[:, :r, :]
+        free = np.einsum("bi,ikp->bkp", starts, self._obs[:, :r, :])
+        return forced + free
 
     def run(self, u: np.ndarray) -> np.ndarray:
         """Advance by ``u.shape[-1]`` samples; returns the outputs and updates ``state``.
@@ -172,10 +179,8 @@ class DiscreteSimulator:
         n_blocks, tail = divmod(total, big_m)
         y = np.empty((p, total))
         if n_blocks:
-            # (n_blocks, M*m): block b, sample j, input i at [b, j*m + i]
             ub = u[:, :n_blocks * big_m].reshape(m, n_blocks, big_m).transpose(1, 2, 0)
-            ub = ub.reshape(n_blocks, big_m * m)
-            drive = ub @ self._reach                        # (n_blocks, n)
+            drive = np.einsum("kim,bkm->bi", self._reach[::-1], ub)     # (nb, n)
             starts = np.empty((n_blocks, self.n_states))
             x = self.state
             a_m = self._a_pow[big_m]
@@ -183,21 +188,14 @@ class DiscreteSimulator:
                 starts[blk] = x
                 x = a_m @ x + drive[blk]
             self.state = x
-            yb = ub @ self._toeplitz + starts @ self._obs    # (n_blocks, M*p)
+            yb = self._outputs(ub, starts)                              # (nb, M, p)
             y[:, :n_blocks * big_m] = yb.reshape(n_blocks * big_m, p).T
         if tail:
-            y[:, n_blocks * big_m:] = self._run_partial(u[:, n_blocks * big_m:])
-        return y
-
-    def _run_partial(self, u: np.ndarray) -> np.ndarray:
-        """Fewer than M samples, with the first columns of the block operators."""
-        big_m, m, p, r = self.block_len, self.n_inputs, self.n_outputs, u.shape[1]
-        flat = u.T.reshape(1, r * m)
-        toe = self._toeplitz.reshape(big_m, m, big_m, p)[:r, :, :r, :].reshape(r * m, r * p)
-        obs = self._obs.reshape(self.n_states, big_m, p)[:, :r, :].reshape(-1, r * p)
-        y = (flat @ toe + self.state @ obs).reshape(r, p).T
-        reach = self._reach_single[:r][::-1]                # A^(r-1-j) B, j = 0..r-1
-        self.state = self._a_pow[r] @ self.state + np.einsum("jim,mj->i", reach, u)
+            ut = u[:, n_blocks * big_m:].T[np.newaxis]                  # (1, r, m)
+            y[:, n_blocks * big_m:] = self._outputs(ut, self.state[np.newaxis])[0].T
+            reach = self._reach[:tail][::-1]                # A^(r-1-j) B, j = 0..r-1
+            self.state = self._a_pow[tail] @ self.state + np.einsum("jim,jm->i", reach,
+                                                                     ut[0])
         return y
 
 
