@@ -72,33 +72,29 @@ _KRYLOV_LIMIT = 2.0
 def _entries(x: np.ndarray) -> dict[str, np.ndarray]:
     """The six distinct entries of D L^3/EI (without the powers of L) at x = beta L."""
     x = np.asarray(x, dtype=float)
-    out = {}
+    out = {name: np.empty_like(x) for name in _SERIES}
     small = x < _SERIES_LIMIT
-    xs = np.where(small, x, 0.0)
-    x4 = xs**4
-    for name, coeffs in _SERIES.items():
-        acc = np.zeros_like(x4)
-        for c in reversed(coeffs):
-            acc = acc * x4 + c
-        out[name] = acc
-    if np.all(small):
-        return out
-    xl = np.where(small, 1.0, x)
-    s, c = np.sin(xl), np.cos(xl)
-    ex = np.exp(-xl)
-    sech = 2.0 * ex / (1.0 + ex * ex)
-    tanh = np.tanh(xl)
-    delta = sech - c  # (1 - cos x cosh x) / cosh x
-    closed = {
-        "d00": xl**3 * (s + c * tanh) / delta,
-        "d01": xl**2 * s * tanh / delta,
-        "d02": -(xl**3) * (s * sech + tanh) / delta,
-        "d03": xl**2 * (1.0 - c * sech) / delta,
-        "d11": xl * (s - c * tanh) / delta,
-        "d13": xl * (tanh - s * sech) / delta,
-    }
-    for name in out:
-        out[name] = np.where(small, out[name], closed[name])
+    if np.any(small):
+        x4 = x[small] ** 4
+        for name, coeffs in _SERIES.items():
+            acc = np.zeros_like(x4)
+            for c in reversed(coeffs):
+                acc = acc * x4 + c
+            out[name][small] = acc
+    large = ~small
+    if np.any(large):
+        xl = x[large]
+        s, c = np.sin(xl), np.cos(xl)
+        ex = np.exp(-xl)
+        sech = 2.0 * ex / (1.0 + ex * ex)
+        tanh = np.tanh(xl)
+        delta = sech - c  # (1 - cos x cosh x) / cosh x
+        out["d00"][large] = xl**3 * (s + c * tanh) / delta
+        out["d01"][large] = xl**2 * s * tanh / delta
+        out["d02"][large] = -(xl**3) * (s * sech + tanh) / delta
+        out["d03"][large] = xl**2 * (1.0 - c * sech) / delta
+        out["d11"][large] = xl * (s - c * tanh) / delta
+        out["d13"][large] = xl * (tanh - s * sech) / delta
     return out
 
 

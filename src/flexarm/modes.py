@@ -97,7 +97,7 @@ class _Assembly:
         k = self.stiffness - (omega**2)[:, None, None] * self.mass
         for b in self.beams:
             d = beam_dynamic_stiffness(b.flexural_rigidity, b.mass_per_length, b.length, omega)
-            k = k + np.einsum("bia,bij,bjc->bac", b.transform, d, b.transform)
+            k = k + np.swapaxes(b.transform, 1, 2) @ (d @ b.transform)
         return k
 
     def beam_count(self, omega: np.ndarray) -> np.ndarray:
@@ -229,15 +229,25 @@ def _negative_count(k: np.ndarray) -> np.ndarray:
     return np.sum(np.linalg.eigvalsh(ks) < 0.0, axis=1)
 
 
-def _count(asm: _Assembly, omega: np.ndarray) -> np.ndarray:
-    """J(omega): natural frequencies strictly below omega (omega > 0), per configuration."""
-    with np.errstate(divide="ignore", invalid="ignore"):
+def _evaluate(asm: _Assembly, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """J(omega), the beams' J_m sum and det K(omega), per configuration (omega > 0).
+
+    J counts the natural frequencies strictly below omega. det K is continuous between two
+    beam clamped-clamped frequencies, where it changes sign at each natural frequency.
+    """
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         k = asm.matrix(omega)
     bad = ~np.all(np.isfinite(k), axis=(1, 2))
     if np.any(bad):  # omega exactly on a beam's clamped-clamped frequency: step off it
         omega = np.where(bad, omega * (1 + 1e-13), omega)
         k = asm.matrix(omega)
-    return asm.beam_count(omega) + _negative_count(k)
+    beams = asm.beam_count(omega)
+    return beams + _negative_count(k), beams, np.linalg.det(k)
+
+
+def _count(asm: _Assembly, omega: np.ndarray) -> np.ndarray:
+    """J(omega): natural frequencies strictly below omega (omega > 0), per configuration."""
+    return _evaluate(asm, omega)[0]
 
 
 def _first_guess(asm: _Assembly) -> float:
@@ -247,7 +257,13 @@ def _first_guess(asm: _Assembly) -> float:
 
 
 def _solve(asm: _Assembly, n_modes: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """omega (batch, n_modes) and the rigid-body mask, by bisection on the count."""
+    """omega (batch, n_modes) and the rigid-body mask.
+
+    Each root i is kept in a bracket [lo, up] with J(lo) < i <= J(up) (the count decides
+    which end moves, so the root's identity is never in doubt); the trial point is a
+    bisection until the root is alone between two beam poles, then Illinois regula falsi
+    on det K, guarded to stay inside the bracket. Stops at (up - lo) <= tol * up.
+    """
     if not isinstance(n_modes, int | np.integer) or n_modes < 1:
         raise ParameterError(f"n_modes = {n_modes!r}: must be a positive whole number")
     if not (0 < tol < 1e-3):
@@ -266,22 +282,45 @@ def _solve(asm: _Assembly, n_modes: int, tol: float) -> tuple[np.ndarray, np.nda
     target = np.broadcast_to(order, (nb, n_modes)).ravel()
     which = np.repeat(np.arange(nb), n_modes)
     sub = asm.take(which)
-    lo = np.zeros(target.size)
-    up = hi[which].copy()
     active = target > rigid[which]
+    lo, up = np.zeros(target.size), hi[which].copy()
+    # the bracket's ends: counts below them, beam counts and det K there
+    j_lo, b_lo, f_lo = rigid[which].astype(int), np.zeros(target.size, int), np.ones(target.size)
+    j_up, b_up, f_up = _evaluate(sub, up)
+    last_side = np.zeros(target.size, int)  # +1 upper end moved last, -1 lower end, 0 none
     for _ in range(400):
         if not np.any(active):
             break
-        # arithmetic bisection until lo > 0, then geometric (relative accuracy per step)
-        mid = np.where((lo > 0) & (up > 4 * lo), np.sqrt(lo * up), 0.5 * (lo + up))
         idx = np.nonzero(active)[0]
-        j = _count(sub.take(idx), mid[idx])
+        a_, b_ = lo[idx], up[idx]
+        # one root isolated between two consecutive beam poles: det K changes sign once,
+        # so regula falsi (Illinois) is safe; otherwise bisect on the count
+        isolated = ((j_lo[idx] == target[idx] - 1) & (j_up[idx] == target[idx])
+                    & (b_lo[idx] == b_up[idx]) & (a_ > 0)
+                    & (np.sign(f_lo[idx]) * np.sign(f_up[idx]) < 0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            secant = (a_ * f_up[idx] - b_ * f_lo[idx]) / (f_up[idx] - f_lo[idx])
+        guard = 0.25 * tol * b_
+        secant = np.clip(secant, a_ + guard, b_ - guard)
+        bisect = np.where((a_ > 0) & (b_ > 4 * a_), np.sqrt(a_ * b_), 0.5 * (a_ + b_))
+        trial = np.where(isolated & np.isfinite(secant), secant, bisect)
+        j, beams, f = _evaluate(sub.take(idx), trial)
         above = j >= target[idx]
-        up[idx] = np.where(above, mid[idx], up[idx])
-        lo[idx] = np.where(above, lo[idx], mid[idx])
+        # Illinois: an end kept twice in a row has its function value halved
+        keep_lo = above & (last_side[idx] == 1)
+        keep_up = ~above & (last_side[idx] == -1)
+        f_lo[idx] = np.where(keep_lo, 0.5 * f_lo[idx], f_lo[idx])
+        f_up[idx] = np.where(keep_up, 0.5 * f_up[idx], f_up[idx])
+        up[idx], j_up[idx], b_up[idx], f_up[idx] = (
+            np.where(above, trial, b_), np.where(above, j, j_up[idx]),
+            np.where(above, beams, b_up[idx]), np.where(above, f, f_up[idx]))
+        lo[idx], j_lo[idx], b_lo[idx], f_lo[idx] = (
+            np.where(above, a_, trial), np.where(above, j_lo[idx], j),
+            np.where(above, b_lo[idx], beams), np.where(above, f_lo[idx], f))
+        last_side[idx] = np.where(above, 1, -1)
         active[idx] = (up[idx] - lo[idx]) > tol * up[idx]
     else:  # pragma: no cover
-        raise SolverError("bisection did not converge")
+        raise SolverError("root bracketing did not converge")
     omega = np.where(target > rigid[which], 0.5 * (lo + up), 0.0).reshape(nb, n_modes)
     return omega, (target <= rigid[which]).reshape(nb, n_modes)
 
