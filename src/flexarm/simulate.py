@@ -134,7 +134,8 @@ class DiscreteSimulator:
         powers[0] = np.eye(n)
         for k in range(1, big_m + 1):
             powers[k] = powers[k - 1] @ a
-        self._a_pow = powers
+        self._a = a
+        self._a_m = powers[big_m]           # the powers themselves are not kept (memory)
         # Free response O[k] = C A^k, k = 0..M-1, laid out (n, M, p) for x0 @ O.
         self._obs = np.einsum("pi,kij->jkp", c, powers[:big_m])
         # A^k B, k = 0..M-1; reversed it maps a block's inputs to the next start state.
@@ -183,7 +184,7 @@ class DiscreteSimulator:
             drive = np.einsum("kim,bkm->bi", self._reach[::-1], ub)     # (nb, n)
             starts = np.empty((n_blocks, self.n_states))
             x = self.state
-            a_m = self._a_pow[big_m]
+            a_m = self._a_m
             for blk in range(n_blocks):
                 starts[blk] = x
                 x = a_m @ x + drive[blk]
@@ -194,7 +195,8 @@ class DiscreteSimulator:
             ut = u[:, n_blocks * big_m:].T[np.newaxis]                  # (1, r, m)
             y[:, n_blocks * big_m:] = self._outputs(ut, self.state[np.newaxis])[0].T
             reach = self._reach[:tail][::-1]                # A^(r-1-j) B, j = 0..r-1
-            self.state = self._a_pow[tail] @ self.state + np.einsum("jim,jm->i", reach,
+            a_r = np.linalg.matrix_power(self._a, tail)
+            self.state = a_r @ self.state + np.einsum("jim,jm->i", reach,
                                                                      ut[0])
         return y
 
