@@ -390,6 +390,8 @@ def _locate_bad_cell(path: Path, first_line: int, sep: str, decimal: str,
             line = raw.rstrip("\r\n")
             if not line.strip():
                 return f"line {number}: empty line inside the data"
+            if line.lstrip().startswith("#"):
+                return f"line {number}: comment line inside the data"
             cells = _split_header(line, sep)
             if len(cells) != len(names):
                 return (f"line {number}: {len(cells)} fields, the header has {len(names)} "
@@ -575,12 +577,11 @@ def _check_time(path: Path, time_s: np.ndarray, first_line: int, name: str,
         i = int(bad[0])
         what = "repeats" if step[i] == 0 else "decreases from"
         raise LogFormatError(
-            f"{path}: line {first_line + i + 1}, column {name!r}: time {time_s[i + 1]!r} "
-            f"{what} {time_s[i]!r} on line {first_line + i} (must increase strictly)")
+            f"{path}: line {first_line + i + 1}, column {name!r}: time {float(time_s[i + 1])!r} "
+            f"{what} {float(time_s[i])!r} on line {first_line + i} (must increase strictly)")
     median = float(np.median(step))
     deviation = np.abs(step - median) / median
-    i = int(np.argmax(deviation))
-    jitter = float(deviation[i])
+    jitter = float(np.max(deviation))
     gaps = np.flatnonzero(step > gap_factor * median)
     if gaps.size:
         g = int(gaps[0])
@@ -589,6 +590,7 @@ def _check_time(path: Path, time_s: np.ndarray, first_line: int, name: str,
             f"after line {first_line + g} ({step[g] / median:.3g} times the median step "
             f"{median:.6g} s)")
     if jitter > tolerance:
+        i = int(np.flatnonzero(deviation > tolerance)[0])
         raise LogFormatError(
             f"{path}: line {first_line + i + 1}, column {name!r}: time step {step[i]:.6g} s "
             f"deviates from the median {median:.6g} s by {jitter:.3g} (relative; tolerance "
