@@ -15,7 +15,7 @@ from flexarm.servo import servo_stiffness
 
 def test_match_nearest_by_ratio_each_used_once():
     assert match_modes([0.8, 4.4], [0.18, 0.8, 4.5]) == [None, 0, 1]
-    assert match_modes([0.5, 0.55], [0.52]) == [1]  # the closer of two candidates
+    assert match_modes([0.5, 0.55], [0.52]) == [0]  # the closer (in ratio) of two candidates
     assert match_modes([10.0], [0.18, 0.8]) == [None, None]  # too far from both
 
 
