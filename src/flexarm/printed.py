@@ -106,7 +106,7 @@ def printed_eigenfrequencies(params: ArmParameters, theta2: float, n_modes: int 
                              corrections: Iterable[str] = (),
                              shoulder_stiffness: float = math.inf,
                              omega_max: float | None = None,
-                             grid_points: int = 4000) -> np.ndarray:
+                             grid_points: int = 1500) -> np.ndarray:
     """Natural frequencies [Hz] from the printed eqs. (7)-(14), with chosen corrections.
 
     Parameters
@@ -121,8 +121,8 @@ def printed_eigenfrequencies(params: ArmParameters, theta2: float, n_modes: int 
     shoulder_stiffness : float
         k1 [N m/rad]; ``inf`` clamps the shoulder (w1'(0) = 0 replaces eq. 8).
     omega_max : float, optional
-        Upper end of the root scan [rad/s]; by default 4x the clamped-free frequency of the
-        stiffer link's n-th mode.
+        Upper end of the root scan [rad/s]; by default twice the consistent model's n-th
+        natural frequency.
     grid_points : int
         Points of the logarithmic scan; roots closer than one grid step can be missed.
 
@@ -143,16 +143,17 @@ def printed_eigenfrequencies(params: ArmParameters, theta2: float, n_modes: int 
     if unknown:
         raise ParameterError(f"corrections: unknown {sorted(unknown)}; "
                              f"expected some of {sorted(CORRECTIONS)}")
-    if omega_max is None:
-        lk = max((params.link1, params.link2), key=lambda lk: lk.length)
-        lam = (n_modes + 1.5) * math.pi
-        omega_max = 4 * lam**2 / lk.length**2 * math.sqrt(lk.flexural_rigidity
-                                                         / lk.mass_per_length)
+    if omega_max is None:  # the printed roots lie near the consistent ones
+        from flexarm.modes import eigenfrequencies
+
+        omega_max = 2.0 * float(eigenfrequencies(params, theta2, n_modes,
+                                                 shoulder_stiffness=shoulder_stiffness
+                                                 ).omega[0, -1])
 
     def det(omega: float) -> float:
         return float(np.linalg.det(_matrix(params, theta2, omega, shoulder_stiffness, chosen)))
 
-    grid = np.geomspace(omega_max * 1e-5, omega_max, grid_points)
+    grid = np.geomspace(omega_max * 1e-4, omega_max, grid_points)
     values = np.array([det(w) for w in grid])
     roots = []
     for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:]):

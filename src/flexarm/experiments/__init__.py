@@ -1,0 +1,65 @@
+"""The studies that reproduce the paper, one module each, each with its settings in one place.
+
+Every study module defines a frozen settings dataclass with ``FULL`` and ``QUICK`` instances
+and ``run(params, settings, out_dir, progress=...)``, which writes its CSV tables and PNG
+figures into ``out_dir`` (atomically, file by file) and returns a result object with the
+numbers the report quotes. ``flexarm reproduce`` runs them all and writes the report; the
+scripts in the repository's top-level ``experiments/`` folder run one study each.
+
+* :mod:`.figure3` - configuration dependence and the virtual identification experiment
+* :mod:`.figure_a2` - single-link eigenvalues against the servo gain (Appendix)
+* :mod:`.gain_map` - frequencies over elbow angle and shoulder gain; locked-elbow check
+* :mod:`.printed_bcs` - the printed boundary conditions against the consistent model
+* :mod:`.report` - the Markdown report and its JSON summary
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from flexarm.tools import atomic_path, atomic_write
+
+__all__ = ["Progress", "new_figure", "save_figure", "stderr_progress", "write_csv"]
+
+Progress = Callable[[str], None]
+
+
+def stderr_progress(message: str) -> None:
+    """Progress lines on stderr."""
+    print(f"[flexarm] {message}", file=sys.stderr, flush=True)
+
+
+def quiet(message: str) -> None:
+    """No progress output."""
+
+
+def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]]) -> Path:
+    """A CSV table, written atomically; floats with 10 significant digits."""
+    def fmt(v: object) -> object:
+        return f"{v:.10g}" if isinstance(v, float) else ("" if v is None else v)
+
+    with atomic_write(path) as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(header)
+        writer.writerows([[fmt(v) for v in row] for row in rows])
+    return path
+
+
+def new_figure(**kwargs) -> Figure:
+    """A matplotlib Figure on an Agg canvas (no pyplot state)."""
+    fig = Figure(layout="constrained", **kwargs)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save_figure(fig: Figure, path: Path, dpi: int = 120) -> Path:
+    """Write ``fig`` as PNG, atomically."""
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+    return path

@@ -1,0 +1,233 @@
+"""Figure 3: eigenfrequencies against elbow angle, exact and identified (section 4).
+
+The exact (clamped-shoulder, locked-elbow) eigenfrequencies of modes 1-3 on a fine grid of
+elbow angles, the closed-loop poles of the servo-in-the-loop model, and the frequencies
+identified by the virtual experiment at the tested angles: simulate -> log file -> read ->
+H1 -> peaks and modal fit, at the paper's two resolutions, exactly the path a real log takes.
+With user logs, their identified frequencies are overlaid (elbow angle from each header).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from flexarm.errors import LogFormatError
+from flexarm.experiments import Progress, new_figure, quiet, save_figure, write_csv
+from flexarm.identify import Identification, identify_log
+from flexarm.logs import read_log
+from flexarm.modes import eigenfrequencies
+from flexarm.parameters import ArmParameters
+from flexarm.simulate import simulate_experiment
+from flexarm.statespace import closed_loop, closed_loop_poles
+
+__all__ = ["FULL", "QUICK", "Figure3Result", "Figure3Settings", "run"]
+
+
+@dataclass(frozen=True)
+class Figure3Settings:
+    """Settings of the Figure 3 study.
+
+    Attributes
+    ----------
+    fine_step_deg : float
+        Step of the exact sweep over 0-90 deg [deg].
+    tested_deg : tuple of float
+        Elbow angles of the virtual experiment [deg].
+    resolutions_hz : tuple of float
+        Requested H1 resolutions [Hz] (the paper's 0.049 and 0.098).
+    kp : float
+        Shoulder servo gain [V/rad] (the Appendix's 8.7).
+    duration_s, fs_hz : float
+        Record length [s] and logging rate [Hz] of each virtual log.
+    seed : int
+        Base seed; the log at angle index i uses ``seed + i``.
+    n_model_modes : int
+        Free-hub system modes in the simulated model (rigid mode included).
+    n_modes : int
+        Modes plotted and identified.
+    """
+
+    fine_step_deg: float = 0.5
+    tested_deg: tuple[float, ...] = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
+    resolutions_hz: tuple[float, ...] = (0.049, 0.098)
+    kp: float = 8.7
+    duration_s: float = 600.0
+    fs_hz: float = 100.0
+    seed: int = 1999
+    n_model_modes: int = 8
+    n_modes: int = 3
+
+
+FULL = Figure3Settings()
+QUICK = Figure3Settings(fine_step_deg=5.0, tested_deg=(0.0, 90.0), duration_s=300.0)
+
+
+@dataclass(frozen=True)
+class Figure3Result:
+    """Numbers of the Figure 3 study (frequencies in Hz, angles in degrees)."""
+
+    settings: Figure3Settings
+    fine_deg: np.ndarray
+    exact_hz: np.ndarray  # (n_fine, n_modes), clamped shoulder
+    loop_deg: np.ndarray
+    loop_hz: np.ndarray  # (n_loop, n_modes) closed-loop natural frequencies
+    identified: list[dict] = field(default_factory=list)  # one row per angle/res/mode
+    user_logs: list[dict] = field(default_factory=list)
+    log_paths: list[Path] = field(default_factory=list)
+
+
+def _closed_loop_modes(params: ArmParameters, theta2: float, kp: float, clamped: np.ndarray,
+                       n_model_modes: int) -> np.ndarray:
+    """Closed-loop natural frequencies nearest each clamped mode [Hz]."""
+    poles = closed_loop_poles(closed_loop(params, theta2, kp, n_modes=n_model_modes))
+    f = poles.frequency_hz
+    return np.array([f[np.argmin(np.abs(np.log(f / c)))] for c in clamped])
+
+
+def _rows(ident: Identification, theta2_deg: float, exact: np.ndarray, loop: np.ndarray | None,
+          source: str) -> list[dict]:
+    """Identified peaks and fits matched to the model's modes (nearest in ratio)."""
+    from flexarm.compare import match_modes
+
+    peaks = np.array([p.frequency_hz for p in ident.peaks])
+    fits = ident.fits
+    peak_of = match_modes(peaks, exact)
+    fit_of = match_modes(np.array([f.frequency_hz for f in fits]), exact)
+    rows = []
+    for j, ref in enumerate(exact):
+        fit = None if fit_of[j] is None else fits[fit_of[j]]
+        rows.append({
+            "source": source, "theta2_deg": theta2_deg,
+            "requested_resolution_hz": ident.estimate.requested_resolution_hz,
+            "resolution_hz": ident.estimate.resolution_hz, "mode": j + 1,
+            "exact_clamped_hz": float(ref),
+            "closed_loop_hz": None if loop is None else float(loop[j]),
+            "peak_hz": None if peak_of[j] is None else float(peaks[peak_of[j]]),
+            "fit_hz": None if fit is None else fit.frequency_hz,
+            "fit_ci95_lo_hz": None if fit is None else fit.ci95_hz[0],
+            "fit_ci95_hi_hz": None if fit is None else fit.ci95_hz[1],
+            "fit_damping_ratio": None if fit is None else fit.damping_ratio,
+        })
+    return rows
+
+
+def run(params: ArmParameters, settings: Figure3Settings, out_dir: Path, *,
+        logs_dir: Path | None = None, progress: Progress = quiet) -> Figure3Result:
+    """Run the study and write ``figure3*.csv``, ``figure3.png`` and ``logs/*.csv``."""
+    out_dir = Path(out_dir)
+    n = settings.n_modes
+    fine = np.arange(0.0, 90.0 + 1e-9, settings.fine_step_deg)
+    exact = eigenfrequencies(params, np.radians(fine), n).frequencies_hz
+    progress(f"figure 3: exact sweep over {fine.size} elbow angles done")
+    loop_deg = np.arange(0.0, 91.0, 5.0 if settings.fine_step_deg <= 5 else 15.0)
+    loop = np.array([_closed_loop_modes(params, math.radians(t), settings.kp, e,
+                                        settings.n_model_modes)
+                     for t, e in zip(loop_deg, eigenfrequencies(
+                         params, np.radians(loop_deg), n).frequencies_hz)])
+    result = Figure3Result(settings, fine, exact, loop_deg, loop)
+    tested_exact = eigenfrequencies(params, np.radians(settings.tested_deg), n).frequencies_hz
+    for i, (deg, ex) in enumerate(zip(settings.tested_deg, tested_exact)):
+        th = math.radians(deg)
+        experiment = simulate_experiment(params, th, settings.kp, settings.duration_s,
+                                         settings.fs_hz, seed=settings.seed + i,
+                                         n_modes=settings.n_model_modes)
+        path = experiment.to_log(out_dir / "logs" / f"virtual_theta{deg:04.1f}.csv")
+        result.log_paths.append(path)
+        log = read_log(path)
+        cl = _closed_loop_modes(params, th, settings.kp, ex, settings.n_model_modes)
+        for res in settings.resolutions_hz:
+            ident = identify_log(log, resolution_hz=res, n_peaks=n)
+            result.identified.extend(_rows(ident, deg, ex, cl, path.name))
+        progress(f"figure 3: virtual experiment at {deg:g} deg identified "
+                 f"({i + 1}/{len(settings.tested_deg)})")
+    if logs_dir is not None:
+        result.user_logs.extend(_user_logs(params, settings, Path(logs_dir), progress))
+    _write(result, out_dir)
+    return result
+
+
+def _user_logs(params: ArmParameters, settings: Figure3Settings, logs_dir: Path,
+               progress: Progress) -> list[dict]:
+    rows: list[dict] = []
+    files = sorted(p for p in logs_dir.iterdir() if p.suffix.lower() in {".csv", ".tsv",
+                                                                         ".txt"})
+    if not files:
+        raise LogFormatError(f"{logs_dir}: no .csv/.tsv/.txt logs in this folder")
+    for path in files:
+        log = read_log(path)
+        if log.elbow_angle_deg is None:
+            raise LogFormatError(f"{path}: no elbow_angle_deg in the header; "
+                                 "the overlay needs each log's elbow angle")
+        ex = eigenfrequencies(params, math.radians(log.elbow_angle_deg),
+                              settings.n_modes).frequencies_hz[0]
+        for res in settings.resolutions_hz:
+            ident = identify_log(log, resolution_hz=res, n_peaks=settings.n_modes)
+            rows.extend(_rows(ident, log.elbow_angle_deg, ex, None, path.name))
+        progress(f"figure 3: user log {path.name} identified")
+    return rows
+
+
+_COLUMNS = ("source", "theta2_deg", "requested_resolution_hz", "resolution_hz", "mode",
+            "exact_clamped_hz", "closed_loop_hz", "peak_hz", "fit_hz", "fit_ci95_lo_hz",
+            "fit_ci95_hi_hz", "fit_damping_ratio")
+
+
+def _write(result: Figure3Result, out_dir: Path) -> None:
+    n = result.settings.n_modes
+    write_csv(out_dir / "figure3_exact.csv",
+              ["theta2_deg", *[f"f{i + 1}_clamped_hz" for i in range(n)]],
+              [[float(t), *map(float, f)] for t, f in zip(result.fine_deg, result.exact_hz)])
+    write_csv(out_dir / "figure3_closed_loop.csv",
+              ["theta2_deg", *[f"f{i + 1}_closed_loop_hz" for i in range(n)]],
+              [[float(t), *map(float, f)] for t, f in zip(result.loop_deg, result.loop_hz)])
+    write_csv(out_dir / "figure3_identified.csv", _COLUMNS,
+              [[r[c] for c in _COLUMNS] for r in result.identified])
+    if result.user_logs:
+        write_csv(out_dir / "figure3_user_logs.csv", _COLUMNS,
+                  [[r[c] for c in _COLUMNS] for r in result.user_logs])
+    save_figure(plot(result), out_dir / "figure3.png")
+
+
+def plot(result: Figure3Result):
+    """Three panels (mode 3 on top), exact lines, closed-loop dashes, identified markers."""
+    n = result.settings.n_modes
+    fig = new_figure(figsize=(7.5, 2.6 * n))
+    axes = fig.subplots(n, 1, sharex=True)
+    markers = {0: ("*", "C1"), 1: ("+", "C3")}
+    for k, ax in enumerate(axes):
+        mode = n - k
+        ax.plot(result.fine_deg, result.exact_hz[:, mode - 1], color="C0", lw=1.8,
+                label="exact, clamped shoulder")
+        ax.plot(result.loop_deg, result.loop_hz[:, mode - 1], color="C2", lw=1, ls="--",
+                label=f"closed-loop poles (K_P = {result.settings.kp:g} V/rad)")
+        for r_i, res in enumerate(result.settings.resolutions_hz):
+            rows = [r for r in result.identified if r["mode"] == mode and
+                    r["requested_resolution_hz"] == res and r["peak_hz"] is not None]
+            if not rows:
+                continue
+            marker, colour = markers.get(r_i, ("x", "C4"))
+            offset = (r_i - 0.5) * 1.2  # side by side so both error bars show
+            ax.errorbar([r["theta2_deg"] + offset for r in rows], [r["peak_hz"] for r in rows],
+                        yerr=[r["resolution_hz"] for r in rows], fmt=marker, color=colour,
+                        ms=9, capsize=3, label=f"virtual experiment, peak (Δf = {res} Hz)")
+        fit_rows = [r for r in result.identified if r["mode"] == mode and r["fit_hz"] is not None
+                    and r["requested_resolution_hz"] == result.settings.resolutions_hz[0]]
+        if fit_rows:
+            ax.plot([r["theta2_deg"] for r in fit_rows], [r["fit_hz"] for r in fit_rows], "o",
+                    mfc="none", color="k", ms=6, label="modal fit (sub-bin)")
+        user = [r for r in result.user_logs if r["mode"] == mode and r["peak_hz"] is not None]
+        if user:
+            ax.errorbar([r["theta2_deg"] for r in user], [r["peak_hz"] for r in user],
+                        yerr=[r["resolution_hz"] for r in user], fmt="s", color="C5",
+                        capsize=3, label="your logs, peak")
+        ax.set_ylabel(f"mode {mode}: f [Hz]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
+    axes[-1].set_xlabel("elbow angle θ2 [deg]")
+    axes[-1].set_xlim(-4, 94)
+    fig.suptitle("Configuration-dependent eigenfrequencies (Table 2 arm, locked elbow)")
+    return fig
