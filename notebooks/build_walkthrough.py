@@ -108,9 +108,8 @@ mode2_fall_percent = 100.0 * (ends[0, 1] - ends[1, 1]) / ends[0, 1]
 print(f"mode 2: {ends[0, 1]:.4f} Hz at 0 deg, {ends[1, 1]:.4f} Hz at 90 deg")
 print(f"fall: {mode2_fall_percent:.2f} % (paper: {PAPER_MODE2_FALL_PERCENT} %)")"""),
     ("md", """\
-The exact model gives a fall close to the paper's 31.7 %. The paper's figure is read from its
-own computation with rounded Table 2 values, so agreement to a few tenths of a per cent is
-what to expect.
+The exact clamped-shoulder model gives a fall within a few tenths of a per cent of the paper's
+31.7 % (docs/servo.md: 31.9 % from the closed-loop poles, 31.5 % spring-hinged).
 
 ## 3. Mode shapes along the arm
 
