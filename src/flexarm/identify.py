@@ -89,6 +89,8 @@ class FRFEstimate:
         Sample rate [Hz].
     window : str
         Segment window name.
+    detrend : str or bool
+        The detrending (see :func:`frf_estimate`).
     suu, syy : ndarray
         Auto spectral densities of input and output [unit²/Hz].
     suy : ndarray of complex
@@ -111,6 +113,7 @@ class FRFEstimate:
     noverlap: int
     sample_rate_hz: float
     window: str
+    detrend: str | bool
     suu: np.ndarray
     syy: np.ndarray
     suy: np.ndarray
@@ -186,8 +189,9 @@ class ModalFitResult:
         return self.frequency_hz * math.sqrt(max(0.0, 1.0 - self.damping_ratio**2))
 
 
-def nperseg_for_resolution(sample_rate_hz: float, resolution_hz: float) -> int:
-    """Segment length giving the bin width nearest ``resolution_hz``: round(fs / df).
+def nperseg_for_resolution(sample_rate_hz: float, resolution_hz: float, *,
+                           power_of_two: bool = True) -> int:
+    """Segment length for a requested bin width.
 
     Parameters
     ----------
@@ -195,21 +199,28 @@ def nperseg_for_resolution(sample_rate_hz: float, resolution_hz: float) -> int:
         Sample rate [Hz].
     resolution_hz : float
         Requested bin width [Hz].
+    power_of_two : bool, optional
+        True (default, the paper's convention): the power of two nearest ``fs / df`` on a
+        log scale, so 100 Hz with 0.049 Hz gives 2048 points (0.0488 Hz) and 0.098 Hz gives
+        1024 (0.0977 Hz). False: ``round(fs / df)`` (2041 points, 0.04900 Hz).
 
     Returns
     -------
     int
-        ``nperseg``; the resolution used is ``sample_rate_hz / nperseg`` (100 Hz with 0.049 Hz
-        gives 2048 and 0.0488 Hz).
+        ``nperseg``; the resolution used is ``sample_rate_hz / nperseg`` [Hz].
     """
     if not (math.isfinite(resolution_hz) and resolution_hz > 0):
         raise IdentificationError(f"resolution {resolution_hz!r} Hz is not a positive number")
-    return max(2, round(sample_rate_hz / resolution_hz))
+    points = sample_rate_hz / resolution_hz
+    if power_of_two:
+        return 2 ** max(1, round(math.log2(points)))
+    return max(2, round(points))
 
 
 def frf_estimate(u, y, fs: float, *, resolution_hz: float | None = None,
                  nperseg: int | None = None, window: str = "hann", overlap: float = 0.5,
-                 estimator: str = "H1", n_blocks: int = 10) -> FRFEstimate:
+                 estimator: str = "H1", detrend: str | bool = "record",
+                 n_blocks: int = 10) -> FRFEstimate:
     """Welch estimate of the FRF from input ``u`` to output ``y``.
 
     Parameters
@@ -219,7 +230,9 @@ def frf_estimate(u, y, fs: float, *, resolution_hz: float | None = None,
     fs : float
         Sample rate [Hz].
     resolution_hz : float, optional
-        Requested bin width [Hz]; ``nperseg = round(fs / resolution_hz)``.
+        Requested bin width [Hz]; ``nperseg`` is the nearest power of two to
+        ``fs / resolution_hz`` (see :func:`nperseg_for_resolution`); pass ``nperseg`` for any
+        other length.
     nperseg : int, optional
         Segment length [samples]; give this or ``resolution_hz`` (default 2048 samples).
     window : str, optional
@@ -228,6 +241,11 @@ def frf_estimate(u, y, fs: float, *, resolution_hz: float | None = None,
         Fraction of a segment shared with the next, 0 <= overlap < 1.
     estimator : {"H1", "H2"}
         H1 = S_uy / S_uu (noise on the output), H2 = S_yy / S_yu (noise on the input).
+    detrend : {"record", "constant", False}
+        ``"record"`` (default) subtracts the mean of the whole record and then calls scipy with
+        ``detrend=False``; ``"constant"`` is scipy's per-segment mean removal, which with a
+        Hann window also biases bin 1 (bad for a mode near 0.2 Hz at 0.098 Hz bins); False
+        leaves the data alone.
     n_blocks : int, optional
         Contiguous blocks of segments kept for the jackknife interval of :func:`fit_modes`.
 
@@ -262,22 +280,35 @@ def frf_estimate(u, y, fs: float, *, resolution_hz: float | None = None,
             f"record of {u.size} samples ({u.size / fs:.6g} s) is too short for two segments "
             f"of {nperseg} samples ({nperseg / fs:.6g} s, resolution {fs / nperseg:.6g} Hz, "
             f"overlap {noverlap}); need at least {nperseg + step} samples")
-    kwargs = dict(fs=fs, window=window, nperseg=nperseg, noverlap=noverlap)
+    try:
+        signal.get_window(window, 8)
+    except ValueError as exc:
+        raise IdentificationError(f"window {window!r}: {exc}") from None
+    if detrend not in ("record", "constant", False):
+        raise IdentificationError(f"detrend {detrend!r} is not one of 'record', 'constant', "
+                                  "False")
+    if detrend == "record":
+        u, y = u - u.mean(), y - y.mean()
+    scipy_detrend = "constant" if detrend == "constant" else False
+    kwargs = dict(fs=fs, window=window, nperseg=nperseg, noverlap=noverlap,
+                  detrend=scipy_detrend)
     freq, suu = signal.welch(u, **kwargs)
     _, syy = signal.welch(y, **kwargs)
     _, suy = signal.csd(u, y, **kwargs)
     with np.errstate(divide="ignore", invalid="ignore"):
         frf = suy / suu if estimator == "H1" else syy / np.conj(suy)
         coherence = np.abs(suy) ** 2 / (suu * syy)
-    blocks, counts = _block_spectra(u, y, fs, window, nperseg, step, n_segments, n_blocks)
+    blocks, counts = _block_spectra(u, y, fs, window, nperseg, step, n_segments, n_blocks,
+                                    scipy_detrend == "constant")
     return FRFEstimate(freq=freq, frf=frf, coherence=coherence, resolution_hz=fs / nperseg,
                        requested_resolution_hz=resolution_hz, n_segments=n_segments,
                        estimator=estimator, nperseg=nperseg, noverlap=noverlap,
-                       sample_rate_hz=float(fs), window=window, suu=suu, syy=syy, suy=suy,
+                       sample_rate_hz=float(fs), window=window, detrend=detrend,
+                       suu=suu, syy=syy, suy=suy,
                        block_spectra=blocks, block_counts=counts)
 
 
-def _block_spectra(u, y, fs, window, nperseg, step, n_segments, n_blocks):
+def _block_spectra(u, y, fs, window, nperseg, step, n_segments, n_blocks, segment_mean):
     """Spectra averaged over contiguous blocks of segments (same scaling as scipy's welch)."""
     win = signal.get_window(window, nperseg)
     scale = 1.0 / (fs * np.sum(win**2))
@@ -289,8 +320,10 @@ def _block_spectra(u, y, fs, window, nperseg, step, n_segments, n_blocks):
         starts = np.arange(edges[b], edges[b + 1]) * step
         idx = starts[:, None] + np.arange(nperseg)
         su, sy = u[idx], y[idx]
-        su = (su - su.mean(axis=1, keepdims=True)) * win
-        sy = (sy - sy.mean(axis=1, keepdims=True)) * win
+        if segment_mean:
+            su = su - su.mean(axis=1, keepdims=True)
+            sy = sy - sy.mean(axis=1, keepdims=True)
+        su, sy = su * win, sy * win
         fu, fy = np.fft.rfft(su, axis=1), np.fft.rfft(sy, axis=1)
         one_sided = np.full(n_freq, 2.0)
         one_sided[0] = 1.0
@@ -357,9 +390,9 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
     if band is not None:
         usable &= (freq >= band[0]) & (freq <= band[1])
     usable &= ~_in_intervals(freq, exclude)
-    values = np.where(usable, log_mag, -np.inf)
-    floor = np.min(log_mag[usable]) - 1.0 if usable.any() else 0.0
-    values = np.where(usable, log_mag, floor)
+    # Peaks are local maxima of |H| itself; the band and exclusions only discard some, so
+    # that the edge of an excluded interval is never mistaken for a peak.
+    values = np.where(np.isfinite(log_mag), log_mag, np.nanmin(log_mag[np.isfinite(log_mag)]))
     index, props = signal.find_peaks(values, prominence=prominence)
     keep = usable[index] & (estimate.coherence[index] >= min_coherence)
     index, prom = index[keep], props["prominences"][keep]
@@ -448,8 +481,9 @@ def _fit_once(theta0, model, h, sqrt_w, lower, upper):
     def residual(theta):
         return _solve_linear(theta, model, h, sqrt_w)[1]
 
+    # A well-posed fit converges in 5-30 evaluations; 200 bounds the time on poor data.
     return optimize.least_squares(residual, theta0, bounds=(lower, upper), x_scale="jac",
-                                  method="trf")
+                                  method="trf", max_nfev=200)
 
 
 def _weights(h, coherence, max_coherence=0.9999):
@@ -461,7 +495,9 @@ def _weights(h, coherence, max_coherence=0.9999):
 def _fit_band(estimate, peaks, band, exclude):
     freq = estimate.freq
     f_peaks = np.array([p.frequency_hz for p in peaks])
-    lo = max(2 * estimate.resolution_hz, 0.5 * f_peaks.min())
+    # Per-segment mean removal biases bin 1 (the Hann window spreads DC over +-1 bin).
+    first_bin = 2 if estimate.detrend == "constant" else 1
+    lo = max(first_bin * estimate.resolution_hz, 0.5 * f_peaks.min())
     hi = min(freq[-1] - 2 * estimate.resolution_hz, 1.5 * f_peaks.max())
     mask = (freq >= lo) & (freq <= hi) & np.isfinite(estimate.frf)
     if band is not None:
@@ -530,11 +566,15 @@ def fit_modes(estimate: FRFEstimate, peaks: Sequence[Peak], *,
     f0 = np.array([p.frequency_hz for p in peaks])
     z0 = np.array([_initial_damping(estimate, p) for p in peaks])
     theta0 = np.concatenate([f0, np.log(z0 / (1 - z0))])
-    lower = np.concatenate([f0 - 0.5 * np.maximum(f0 * 0.5, 2 * estimate.resolution_hz),
-                            np.full(n_modes, -9.0)])
-    lower[:n_modes] = np.maximum(lower[:n_modes], estimate.resolution_hz * 0.5)
-    upper = np.concatenate([f0 + 0.5 * np.maximum(f0 * 0.5, 2 * estimate.resolution_hz),
-                            np.full(n_modes, 3.0)])
+    # Each natural frequency stays within 30% + 3 bins of its peak (a heavily damped
+    # acceleration peak lies above f_n by 1/sqrt(1 - 2 zeta^2)) and between the midpoints to
+    # the neighbouring peaks, so that modes cannot swap.
+    reach = 0.3 * f0 + 3 * estimate.resolution_hz
+    mid = 0.5 * (f0[1:] + f0[:-1])
+    f_lo = np.maximum(f0 - reach, np.concatenate([[0.5 * estimate.resolution_hz], mid]))
+    f_hi = np.minimum(f0 + reach, np.concatenate([mid, [estimate.freq[-1]]]))
+    lower = np.concatenate([f_lo, np.full(n_modes, -9.0)])  # zeta > 1.2e-4
+    upper = np.concatenate([f_hi, np.full(n_modes, 3.0)])  # zeta < 0.95
     theta0 = np.clip(theta0, lower + 1e-9, upper - 1e-9)
 
     def fit(h, coherence, start):

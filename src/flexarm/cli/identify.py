@@ -1,0 +1,170 @@
+"""``flexarm identify LOG``: resonances of a log (H1, peaks, modal fit) and their exports."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import importlib
+import math
+from pathlib import Path
+
+from flexarm.cli._common import emit_json, positive_float, positive_int
+from flexarm.errors import LogFormatError
+from flexarm.identify import identify_log
+from flexarm.logs import COLUMNS, read_log
+from flexarm.tools import atomic_write
+
+__all__ = ["register"]
+
+
+def _mapping(text: str) -> tuple[str, str]:
+    name, sep, file_name = text.partition("=")
+    if not sep or name.strip() not in COLUMNS or not file_name:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected CANONICAL=FILE_COLUMN with CANONICAL one of "
+            f"{', '.join(COLUMNS)}")
+    return name.strip(), file_name
+
+
+def _interval(text: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(p) for p in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected LO:HI in Hz") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected 0 <= LO < HI in Hz")
+    return lo, hi
+
+
+def _separator(text: str) -> str:
+    named = {"tab": "\t", "\\t": "\t", "comma": ",", "semicolon": ";", "whitespace": r"\s+"}
+    value = named.get(text.lower(), text)
+    if len(value) != 1 and value != r"\s+":
+        raise argparse.ArgumentTypeError(f"{text!r}: expected one character, tab, comma, "
+                                         "semicolon or whitespace")
+    return value
+
+
+def register(subparsers) -> None:
+    """Add the ``identify`` subcommand."""
+    parser = subparsers.add_parser(
+        "identify", help="identify resonances of a log (H1, peaks, modal fit)",
+        description=__doc__.splitlines()[0])
+    parser.add_argument("log", type=Path, metavar="LOG", help="log file (CSV, MODEL.md format)")
+    parser.add_argument("--resolution", type=positive_float, default=0.049, metavar="HZ",
+                        help="requested frequency resolution [Hz] (default 0.049)")
+    parser.add_argument("--n-peaks", type=positive_int, default=3, metavar="N",
+                        help="number of resonances (default 3)")
+    parser.add_argument("--estimator", choices=("H1", "H2"), default="H1")
+    parser.add_argument("--window", default="hann",
+                        help="segment window (scipy.signal.get_window name; default hann)")
+    parser.add_argument("--band", type=_interval, metavar="LO:HI",
+                        help="frequency band searched [Hz]")
+    parser.add_argument("--exclude", type=_interval, action="append", default=[],
+                        metavar="LO:HI", help="frequency interval ignored [Hz] (repeatable)")
+    parser.add_argument("--theta2", type=float, metavar="DEG",
+                        help="elbow angle [deg] for the model comparison (default: header)")
+    parser.add_argument("--plot", type=Path, metavar="PNG", help="write the FRF figure")
+    parser.add_argument("--csv", type=Path, metavar="FILE", help="write peaks and fits as CSV")
+    parser.add_argument("--uff", type=Path, metavar="FILE",
+                        help="write FRF and coherence as UFF data-set 58")
+    parser.add_argument("--format", choices=("table", "json"), default="table")
+    reader = parser.add_argument_group("log reader")
+    reader.add_argument("--column", type=_mapping, action="append", default=[],
+                        metavar="NAME=COLUMN",
+                        help="map a file column, e.g. time_s=X_Value (repeatable)")
+    reader.add_argument("--separator", type=_separator, help="field separator (default: "
+                        "detected)")
+    reader.add_argument("--decimal", choices=(".", ","), help="decimal mark (default: "
+                        "detected)")
+    reader.add_argument("--accel-unit", choices=("g", "m/s2", "m/s^2"),
+                        help="acceleration unit of the file")
+    reader.add_argument("--sample-rate", type=positive_float, metavar="HZ",
+                        help="sample rate [Hz] when there is no time column")
+    parser.set_defaults(run=run)
+
+
+def _comparison(identification, theta2_deg: float | None) -> dict | None:
+    """Model comparison hook.
+
+    HOOK (issue #4, model comparison): when an elbow angle is known and ``flexarm.compare``
+    exists, call ``flexarm.compare.compare_identification(identification, params,
+    theta2_rad)`` and return its dict; otherwise None (the key is omitted).
+    """
+    if theta2_deg is None:
+        return None
+    try:
+        compare = importlib.import_module("flexarm.compare")
+    except ModuleNotFoundError as exc:
+        if exc.name != "flexarm.compare":
+            raise
+        return None
+    from flexarm.parameters import default_parameters
+
+    return compare.compare_identification(identification, default_parameters(),
+                                          math.radians(theta2_deg))
+
+
+def _write_csv(identification, path: Path) -> None:
+    with atomic_write(path) as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(["kind", "index", "frequency_hz", "magnitude", "coherence",
+                         "uncertainty_hz", "damping_ratio", "ci95_low_hz", "ci95_high_hz",
+                         "ci95_damping_low", "ci95_damping_high"])
+        for i, p in enumerate(identification.peaks, start=1):
+            writer.writerow(["peak", i, repr(p.frequency_hz), repr(p.magnitude),
+                             repr(p.coherence), repr(p.uncertainty_hz), "", "", "", "", ""])
+        for i, f in enumerate(identification.fits, start=1):
+            writer.writerow(["fit", i, repr(f.frequency_hz), "", "", repr(f.std_hz),
+                             repr(f.damping_ratio), repr(f.ci95_hz[0]), repr(f.ci95_hz[1]),
+                             repr(f.ci95_damping[0]), repr(f.ci95_damping[1])])
+
+
+def _table(payload: dict) -> str:
+    lines = [f"{payload['source']}: {payload['estimator']} at {payload['resolution_hz']:.5g} Hz "
+             f"(requested {payload['requested_resolution_hz']:g} Hz), "
+             f"{payload['n_segments']} segments",
+             f"{'mode':>4} {'peak [Hz]':>10} {'coh':>6} {'fit f_n [Hz]':>13} "
+             f"{'95% CI [Hz]':>23} {'zeta':>8}"]
+    for i, (p, f) in enumerate(zip(payload["peaks"], payload["fit"], strict=True), start=1):
+        lines.append(f"{i:>4} {p['frequency_hz']:>10.4f} {p['coherence']:>6.3f} "
+                     f"{f['frequency_hz']:>13.5f} "
+                     f"[{f['ci95_hz'][0]:>9.5f}, {f['ci95_hz'][1]:>9.5f}] "
+                     f"{f['damping_ratio']:>8.4f}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Read, identify, then (only when all that succeeded) write the requested outputs."""
+    columns = dict(args.column)
+    if len(columns) != len(args.column):
+        raise LogFormatError(f"{args.log}: --column given twice for the same name")
+    accel_unit = None if args.accel_unit is None else args.accel_unit.replace("m/s2", "m/s^2")
+    log = read_log(args.log, columns=columns or None, separator=args.separator,
+                   decimal=args.decimal, accel_unit=accel_unit,
+                   sample_rate_hz=args.sample_rate)
+    identification = identify_log(log, resolution_hz=args.resolution, n_peaks=args.n_peaks,
+                                  band=args.band, exclude=args.exclude,
+                                  estimator=args.estimator, window=args.window)
+    payload = identification.to_dict()
+    theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
+    comparison = _comparison(identification, theta2_deg)
+    if comparison is not None:
+        payload["comparison"] = comparison
+    # Outputs last, each atomic: a failure above leaves no file behind.
+    if args.plot is not None:
+        from flexarm.plots import plot_identification
+
+        plot_identification(identification, args.plot)
+    if args.csv is not None:
+        _write_csv(identification, args.csv)
+    if args.uff is not None:
+        from flexarm.uff import write_uff58
+
+        write_uff58(identification.estimate, args.uff, input_name=log.input_name,
+                    output_name=log.output_name)
+    if args.format == "json":
+        emit_json(payload)
+    else:
+        print(_table(payload))
+    return 0

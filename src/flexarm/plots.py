@@ -1,0 +1,86 @@
+"""Figures of the identification (matplotlib, Agg, no pyplot global state).
+
+Every figure is a :class:`matplotlib.figure.Figure` drawn on an Agg canvas and written with
+:func:`flexarm.tools.atomic_path`, so a failed plot leaves no file behind.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from flexarm.tools import atomic_path
+
+__all__ = ["plot_identification"]
+
+
+def plot_identification(identification, path: str | Path, *,
+                        exact_hz: Sequence[float] | None = None, dpi: int = 120) -> Path:
+    """FRF magnitude and phase, coherence, picked peaks and fitted frequencies, as a PNG.
+
+    Parameters
+    ----------
+    identification : flexarm.identify.Identification
+        The result to draw.
+    path : str or Path
+        Output PNG, written atomically.
+    exact_hz : sequence of float, optional
+        Model (exact) frequencies to mark [Hz].
+    dpi : int, optional
+        Resolution [dots per inch].
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    est = identification.estimate
+    fits, peaks = identification.fits, identification.peaks
+    freq = est.freq[1:]
+    frf = est.frf[1:]
+    f_top = max([p.frequency_hz for p in peaks] + [f.frequency_hz for f in fits]
+                + list(exact_hz or []) + [est.resolution_hz])
+    f_max = min(freq[-1], 1.5 * f_top)
+    shown = freq <= f_max
+
+    fig = Figure(figsize=(8, 8), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax_mag, ax_phase, ax_coh = fig.subplots(3, 1, sharex=True,
+                                            gridspec_kw={"height_ratios": [3, 1.5, 1]})
+    ax_mag.semilogy(freq[shown], np.abs(frf[shown]), color="C0", lw=1,
+                    label=f"{est.estimator} ({est.resolution_hz:.4g} Hz bins, "
+                          f"{est.n_segments} segments)")
+    ax_mag.plot([p.frequency_hz for p in peaks], [p.magnitude for p in peaks], "o",
+                color="C1", label="picked peaks")
+    ax_phase.plot(freq[shown], np.degrees(np.angle(frf[shown])), color="C0", lw=1)
+    ax_coh.plot(freq[shown], est.coherence[1:][shown], color="C0", lw=1)
+    for i, fit in enumerate(fits):
+        for ax in (ax_mag, ax_phase, ax_coh):
+            ax.axvspan(*fit.ci95_hz, color="C2", alpha=0.3, lw=0)
+            ax.axvline(fit.frequency_hz, color="C2", lw=1, ls="--",
+                       label=("fitted $f_n$ (95% CI)" if (i == 0 and ax is ax_mag) else None))
+    for i, f in enumerate(exact_hz or []):
+        for ax in (ax_mag, ax_phase, ax_coh):
+            ax.axvline(f, color="C3", lw=1, ls=":",
+                       label=("model" if (i == 0 and ax is ax_mag) else None))
+    ax_mag.set_ylabel(f"|H| [{identification.output_name} / {identification.input_name}]")
+    ax_phase.set_ylabel("phase [deg]")
+    ax_phase.set_ylim(-190, 190)
+    ax_phase.set_yticks([-180, -90, 0, 90, 180])
+    ax_coh.set_ylabel("coherence [-]")
+    ax_coh.set_ylim(0, 1.05)
+    ax_coh.set_xlabel("frequency [Hz]")
+    ax_coh.set_xlim(0, f_max)
+    ax_mag.legend(loc="best", fontsize="small")
+    if identification.source:
+        ax_mag.set_title(Path(identification.source).name, fontsize="medium")
+    for ax in (ax_mag, ax_phase, ax_coh):
+        ax.grid(True, which="both", alpha=0.3)
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+    return path

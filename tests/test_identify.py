@@ -1,0 +1,236 @@
+"""Tests of flexarm.identify: H1/H2 against scipy, phase sign, peaks, modal fit, coverage."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import signal
+from synthetic_system import MODES, simulate
+
+from flexarm.errors import IdentificationError
+from flexarm.identify import (
+    fit_modes,
+    frf_estimate,
+    identify_log,
+    nperseg_for_resolution,
+    pick_peaks,
+)
+from flexarm.logs import read_log
+
+IMPACT = Path(__file__).resolve().parents[2] / "shared" / "data" / "impact_test_1.tsv"
+TRUE_FREQ = np.array([m[0] for m in MODES])
+TRUE_ZETA = np.array([m[1] for m in MODES])
+
+
+@pytest.fixture(scope="module")
+def record():
+    return simulate(seed=0)
+
+
+@pytest.mark.parametrize(("fs", "resolution", "nperseg", "used"), [
+    (100.0, 0.049, 2048, 0.048828125), (100.0, 0.098, 1024, 0.09765625),
+    (25600.0, 4.0, 8192, 3.125)], ids=["paper-0.049", "paper-0.098", "impact-4Hz"])
+def test_nperseg_from_resolution(fs, resolution, nperseg, used):
+    assert nperseg_for_resolution(fs, resolution) == nperseg
+    u = np.random.default_rng(1).standard_normal(3 * nperseg)
+    est = frf_estimate(u, u, fs, resolution_hz=resolution)
+    assert est.nperseg == nperseg
+    assert est.resolution_hz == used  # fs / nperseg, exact in binary
+    assert est.requested_resolution_hz == resolution
+
+
+@pytest.mark.parametrize("detrend", ["record", "constant", False],
+                         ids=["record-mean", "segment-mean", "none"])
+@pytest.mark.parametrize("estimator", ["H1", "H2"])
+def test_estimate_equals_direct_scipy(record, estimator, detrend):
+    u, y, fs = record
+    u = u + 0.3  # a mean, so that the detrend options differ
+    est = frf_estimate(u, y, fs, resolution_hz=0.049, estimator=estimator, detrend=detrend)
+    uu, yy = (u - u.mean(), y - y.mean()) if detrend == "record" else (u, y)
+    kw = dict(fs=fs, nperseg=2048, noverlap=1024, window="hann",
+              detrend="constant" if detrend == "constant" else False)
+    _, suu = signal.welch(uu, **kw)
+    _, syy = signal.welch(yy, **kw)
+    _, suy = signal.csd(uu, yy, **kw)
+    _, coh = signal.coherence(uu, yy, **kw)
+    expected = suy / suu if estimator == "H1" else syy / np.conj(suy)
+    # Same scipy calls and one division: only rounding differs.
+    np.testing.assert_allclose(est.frf[1:], expected[1:], rtol=1e-12)
+    np.testing.assert_allclose(est.coherence[1:], coh[1:], rtol=1e-12)
+    # The jackknife blocks average to the same spectra (own FFTs: rounding, 1e-12).
+    total = np.tensordot(est.block_counts, est.block_spectra, axes=(0, 0)) / est.n_segments
+    np.testing.assert_allclose(total[2, 1:], suy[1:], rtol=1e-10,
+                               atol=1e-12 * np.abs(suy).max())
+    np.testing.assert_allclose(total[0, 1:].real, suu[1:], rtol=1e-10)
+
+
+@pytest.mark.parametrize("delay", [1, 3], ids=["delay-1", "delay-3"])
+def test_phase_sign_of_a_pure_delay(delay):
+    u = np.random.default_rng(2).standard_normal(2**15)
+    y = np.concatenate([np.zeros(delay), u[:-delay]])
+    est = frf_estimate(u, y, 100.0, nperseg=1024)
+    expected = np.exp(-2j * np.pi * est.freq * delay / 100.0)
+    # A delay of a few samples in a 1024-sample segment: the lost overlap biases |H| by
+    # about delay/1024 and the phase not at all; 1e-2 absolute covers that plus noise.
+    np.testing.assert_allclose(est.frf[1:-1], expected[1:-1], atol=1e-2 * delay)
+    # The conjugate mistake would give a phase lead: check it is a lag.
+    assert np.angle(est.frf[10]) < 0
+
+
+def test_phase_of_a_first_order_lowpass():
+    fs, fc = 100.0, 2.0
+    b, a = signal.butter(1, fc, fs=fs)
+    u = np.random.default_rng(3).standard_normal(2**16)
+    y = signal.lfilter(b, a, u)
+    est = frf_estimate(u, y, fs, nperseg=2048)
+    _, h = signal.freqz(b, a, worN=est.freq, fs=fs)
+    # Noise-free, but the response inside a segment to input before it acts as noise
+    # (transient leakage, time constant 80 ms in 20 s segments): measured 5e-3, allow 1e-2.
+    np.testing.assert_allclose(est.frf[1:], h[1:], atol=1e-2)
+    assert np.degrees(np.angle(est.frf[np.argmin(abs(est.freq - fc))])) == pytest.approx(
+        -45.0, abs=1.0)  # -45 deg at the corner, within the bin offset and noise
+
+
+def test_too_short_record_is_refused():
+    u = np.zeros(3000)
+    with pytest.raises(IdentificationError,
+                       match=r"record of 3000 samples \(30 s\) is too short for two segments "
+                             r"of 2048 samples \(20\.48 s, resolution 0\.0488281 Hz"):
+        frf_estimate(u, u, 100.0, resolution_hz=0.049)
+
+
+@pytest.mark.parametrize(("options", "pattern"), [
+    ({"estimator": "H3"}, r"estimator 'H3' is not one of H1, H2"),
+    ({"overlap": 1.0}, r"overlap 1\.0 is not in \[0, 1\)"),
+    ({"resolution_hz": -1.0}, r"resolution -1\.0 Hz is not a positive number"),
+    ({"window": "nosuch"}, r"window 'nosuch'"),
+    ({"resolution_hz": 0.1, "nperseg": 10}, r"give resolution_hz or nperseg, not both"),
+], ids=["estimator", "overlap", "resolution", "window", "both"])
+def test_bad_estimate_options(record, options, pattern):
+    u, y, fs = record
+    with pytest.raises(IdentificationError, match=pattern):
+        frf_estimate(u, y, fs, **options)
+
+
+@pytest.mark.parametrize("resolution", [0.049, 0.098], ids=["0.049Hz", "0.098Hz"])
+def test_peaks_of_the_known_system(record, resolution):
+    u, y, fs = record
+    est = frf_estimate(u, y, fs, resolution_hz=resolution)
+    peaks = pick_peaks(est, 3)
+    assert [p.uncertainty_hz for p in peaks] == [est.resolution_hz] * 3
+    f_peak = np.array([p.frequency_hz for p in peaks])
+    # Where |H| of an acceleration mode peaks: f_n / sqrt(1 - 2 zeta^2) (0.21 -> 0.212,
+    # 1.9 -> 2.10 Hz), then leakage and the flank of the next mode: 3 bins.
+    expected = TRUE_FREQ / np.sqrt(1 - 2 * TRUE_ZETA**2)
+    assert np.all(np.abs(f_peak - expected) <= 3 * est.resolution_hz), f_peak
+
+
+def test_band_and_exclusion(record):
+    u, y, fs = record
+    est = frf_estimate(u, y, fs, resolution_hz=0.049)
+    only = pick_peaks(est, 1, band=(5.0, 10.0))
+    assert only[0].frequency_hz == pytest.approx(7.3, abs=est.resolution_hz)
+    with pytest.raises(IdentificationError, match=r"found 0 peak\(s\) in 6-9 Hz"):
+        pick_peaks(est, 1, band=(6.0, 9.0), exclude=[(6.5, 8.5)])
+    with pytest.raises(IdentificationError,
+                       match=r"band interval 3\.0:1\.0 Hz must have 0 <= low < high"):
+        pick_peaks(est, 1, band=(3.0, 1.0))
+
+
+@pytest.mark.parametrize("resolution", [0.049, 0.098], ids=["0.049Hz", "0.098Hz"])
+def test_fit_recovers_the_known_poles(record, resolution):
+    u, y, fs = record
+    est = frf_estimate(u, y, fs, resolution_hz=resolution)
+    fits = fit_modes(est, pick_peaks(est, 3))
+    f = np.array([x.frequency_hz for x in fits])
+    z = np.array([x.damping_ratio for x in fits])
+    # The issue's target: within 0.1 bin (measured over 20 seeds: <= 0.04 bin at 0.049 Hz,
+    # <= 0.14 bin for the 0.21 Hz mode at 0.098 Hz; seed 0 is well inside).
+    np.testing.assert_array_less(np.abs(f - TRUE_FREQ), 0.1 * est.resolution_hz)
+    # Damping: 20% relative (the weak 0.21 Hz mode scatters by up to 18% at 0.049 Hz).
+    np.testing.assert_allclose(z, TRUE_ZETA, rtol=0.2)
+    assert all(x.ci_method == "jackknife" for x in fits)
+    assert all(x.ci95_hz[0] < x.frequency_hz < x.ci95_hz[1] for x in fits)
+
+
+def test_fit_without_leakage_model_overestimates_light_damping(record):
+    u, y, fs = record
+    est = frf_estimate(u, y, fs, resolution_hz=0.049)
+    peaks = pick_peaks(est, 3)
+    raw = fit_modes(est, peaks, leakage=False)
+    # The 7.3 Hz mode (half-power bandwidth 0.07 Hz, 1.5 bins) is broadened by the Hann
+    # window: measured +4% to +7% over 20 seeds; require at least +2%.
+    assert raw[2].damping_ratio > 1.02 * TRUE_ZETA[2]
+
+
+def _coverage(resolution, seeds):
+    inside, errors = [], []
+    for seed in seeds:
+        u, y, fs = simulate(seed)
+        est = frf_estimate(u, y, fs, resolution_hz=resolution)
+        fits = fit_modes(est, pick_peaks(est, 3))
+        inside.append([lo <= t <= hi for (lo, hi), t in
+                       zip([x.ci95_hz for x in fits], TRUE_FREQ, strict=True)])
+        errors.append([(x.frequency_hz - t) / est.resolution_hz
+                       for x, t in zip(fits, TRUE_FREQ, strict=True)])
+    return np.mean(inside, axis=0), np.abs(errors).max(axis=0)
+
+
+def test_ci_coverage_over_20_seeds_at_0049():
+    coverage, worst = _coverage(0.049, range(20))
+    # Target of the issue: >= 90% of 20 seeds (measured 100%, 95%, 100%).
+    assert np.all(coverage >= 0.9), coverage
+    assert np.all(worst < 0.1), worst  # measured 0.038, 0.029, 0.012 bins
+
+
+@pytest.mark.slow
+def test_ci_coverage_over_20_seeds_at_0098():
+    coverage, worst = _coverage(0.098, range(20))
+    # Measured 85%, 95%, 95%: the 0.21 Hz mode sits on bin 2 at this resolution; 80% is the
+    # floor we hold it to (see docs/identification.md).
+    assert np.all(coverage >= 0.8), coverage
+    assert np.all(worst[1:] < 0.1), worst  # the 0.21 Hz mode: up to 0.14 bin
+
+
+def test_impact_test_resonances_agree_with_plain_scipy():
+    if not IMPACT.exists():
+        pytest.skip(f"{IMPACT} not present")
+    log = read_log(IMPACT, columns={"time_s": "X_Value", "voltage_v": "Force (N)",
+                                    "tip_accel_m_s2": "Acceleration (m/s^2)"})
+    ident = identify_log(log, resolution_hz=4.0, n_peaks=3, band=(700.0, 1000.0),
+                         window="boxcar", prominence=0.3)
+    # Plain scipy: boxcar segments of 8192 samples (3.125 Hz), half overlap, H1 = csd / welch.
+    u, y, fs = log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz
+    kw = dict(fs=fs, nperseg=8192, noverlap=4096, window="boxcar", detrend=False)
+    f, suu = signal.welch(u - u.mean(), **kw)
+    _, suy = signal.csd(u - u.mean(), y - y.mean(), **kw)
+    _, coh = signal.coherence(u - u.mean(), y - y.mean(), **kw)
+    mag = np.abs(suy / suu)
+    index, _ = signal.find_peaks(np.log10(mag), prominence=0.3)
+    index = index[(f[index] >= 700) & (f[index] <= 1000) & (coh[index] >= 0.3)]
+    top = np.sort(index[np.argsort(-signal.peak_prominences(np.log10(mag), index)[0])[:3]])
+    assert [p.frequency_hz for p in ident.peaks] == pytest.approx(f[top], abs=1e-9)
+    # The bins (k * 3.125 Hz) of the structure's resonances near 810, 850 and 900 Hz.
+    assert [p.frequency_hz for p in ident.peaks] == pytest.approx(
+        [809.375, 850.0, 900.0], abs=1e-3)  # fs is 25600 to 2.5e-9 relative
+    # The fit moves each resonance by less than one bin from its peak (lightly damped).
+    for peak, fit in zip(ident.peaks, ident.fits, strict=True):
+        assert abs(fit.frequency_hz - peak.frequency_hz) < ident.estimate.resolution_hz
+        assert 0 < fit.damping_ratio < 0.05
+        assert math.isfinite(fit.ci95_hz[0]) and math.isfinite(fit.ci95_hz[1])
+
+
+def test_identification_to_dict_layout(record):
+    u, y, fs = record
+    est = frf_estimate(u, y, fs, resolution_hz=0.098)
+    peaks = pick_peaks(est, 3)
+    from flexarm.identify import Identification
+
+    d = Identification(est, peaks, fit_modes(est, peaks)).to_dict()
+    assert d["resolution_hz"] == est.resolution_hz
+    assert set(d["peaks"][0]) >= {"frequency_hz", "coherence"}
+    assert set(d["fit"][0]) >= {"frequency_hz", "damping_ratio", "ci95_hz"}
+    assert len(d["fit"][0]["ci95_hz"]) == 2
