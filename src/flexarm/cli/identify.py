@@ -84,12 +84,13 @@ def register(subparsers) -> None:
     parser.set_defaults(run=run)
 
 
-def _comparison(identification, theta2_deg: float | None) -> dict | None:
+def _comparison(identification, theta2_deg: float | None, kp: object) -> dict | None:
     """Model comparison hook.
 
     HOOK (issue #4, model comparison): when an elbow angle is known and ``flexarm.compare``
     exists, call ``flexarm.compare.compare_identification(identification, params,
-    theta2_rad)`` and return its dict; otherwise None (the key is omitted).
+    theta2_rad)`` (with the header's ``kp_v_per_rad`` when it has one) and return its dict;
+    otherwise None (the key is omitted).
     """
     if theta2_deg is None:
         return None
@@ -101,8 +102,9 @@ def _comparison(identification, theta2_deg: float | None) -> dict | None:
         return None
     from flexarm.parameters import default_parameters
 
+    extra = {"kp": float(kp)} if isinstance(kp, int | float) else {}
     return compare.compare_identification(identification, default_parameters(),
-                                          math.radians(theta2_deg))
+                                          math.radians(theta2_deg), **extra)
 
 
 def _write_csv(identification, path: Path) -> None:
@@ -148,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
                                   estimator=args.estimator, window=args.window)
     payload = identification.to_dict()
     theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
-    comparison = _comparison(identification, theta2_deg)
+    comparison = _comparison(identification, theta2_deg, log.metadata.get("kp_v_per_rad"))
     if comparison is not None:
         payload["comparison"] = comparison
     # Outputs last, each atomic: a failure above leaves no file behind.

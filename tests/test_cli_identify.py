@@ -1,0 +1,123 @@
+"""Tests of ``flexarm identify``: outputs, JSON layout, refusals with exit 2 and no files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import pyuff
+from synthetic_system import MODES, simulate
+
+from flexarm.cli import main
+from flexarm.logs import write_log
+
+MALFORMED = Path(__file__).resolve().parent / "data" / "malformed"
+IMPACT = Path(__file__).resolve().parents[2] / "shared" / "data" / "impact_test_1.tsv"
+
+
+@pytest.fixture(scope="module")
+def synthetic_log(tmp_path_factory):
+    u, y, fs = simulate(seed=1)
+    path = tmp_path_factory.mktemp("logs") / "synthetic.csv"
+    return write_log(path, np.arange(u.size) / fs, u, y,
+                     {"sample_rate_hz": fs, "seed": 1, "note": "3-mode test system"})
+
+
+def _run(capsys, argv):
+    status = main(argv)
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_json_layout_and_all_outputs(tmp_path, capsys, synthetic_log):
+    outputs = {"--plot": tmp_path / "frf.png", "--csv": tmp_path / "modes.csv",
+               "--uff": tmp_path / "frf.uff"}
+    argv = ["identify", str(synthetic_log), "--format", "json", "--resolution", "0.049"]
+    for option, path in outputs.items():
+        argv += [option, str(path)]
+    status, out, err = _run(capsys, argv)
+    assert status == 0, err
+    payload = json.loads(out)
+    assert payload["resolution_hz"] == pytest.approx(100 / 2048, rel=1e-12)  # fs/nperseg
+    assert len(payload["peaks"]) == 3 and len(payload["fit"]) == 3
+    assert {"frequency_hz", "coherence"} <= set(payload["peaks"][0])
+    truth = [m[0] for m in MODES]
+    for fit, f_true in zip(payload["fit"], truth, strict=True):
+        assert set(fit) >= {"frequency_hz", "damping_ratio", "ci95_hz"}
+        # the target of the issue: 0.1 bin
+        assert abs(fit["frequency_hz"] - f_true) < 0.1 * payload["resolution_hz"]
+    assert "comparison" not in payload  # no elbow angle in this log
+    assert outputs["--plot"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rows = outputs["--csv"].read_text().splitlines()
+    assert rows[0].startswith("kind,index,frequency_hz") and len(rows) == 7
+    sets = pyuff.UFF(str(outputs["--uff"])).read_sets()
+    assert [s["func_type"] for s in sets] == [4, 6]  # FRF, coherence
+    assert not list(tmp_path.glob(".*.tmp*"))  # no temporary files left
+
+
+def test_table_output(capsys, synthetic_log):
+    status, out, _ = _run(capsys, ["identify", str(synthetic_log), "--resolution", "0.098",
+                                   "--n-peaks", "2", "--band", "1:10"])
+    assert status == 0
+    lines = out.splitlines()
+    assert "H1 at 0.097656 Hz (requested 0.098 Hz)" in lines[0]
+    assert len(lines) == 4  # title, column heads, two modes
+
+
+def test_comparison_hook_at_the_elbow_angle(capsys, synthetic_log):
+    pytest.importorskip("flexarm.compare")
+    status, out, err = _run(capsys, ["identify", str(synthetic_log), "--format", "json",
+                                     "--theta2", "45"])
+    assert status == 0, err
+    payload = json.loads(out)
+    assert isinstance(payload["comparison"], dict)
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in MALFORMED.glob("*.csv")),
+                         ids=lambda n: n.removesuffix(".csv"))
+def test_bad_log_exits_2_with_one_line_and_no_outputs(tmp_path, capsys, name):
+    plot, table, uff = tmp_path / "a.png", tmp_path / "a.csv", tmp_path / "a.uff"
+    status, out, err = _run(capsys, ["identify", str(MALFORMED / name), "--plot", str(plot),
+                                     "--csv", str(table), "--uff", str(uff)])
+    assert status == 2
+    assert out == ""
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("flexarm identify: error: ")
+    assert str(MALFORMED / name) in lines[0]
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_record_too_short_exits_2(tmp_path, capsys):
+    path = write_log(tmp_path / "short.csv", np.arange(100) / 100.0, np.ones(100),
+                     np.ones(100), {})
+    status, _, err = _run(capsys, ["identify", str(path), "--plot", str(tmp_path / "p.png")])
+    assert status == 2
+    assert "too short for two segments of 2048 samples" in err
+    assert not (tmp_path / "p.png").exists()
+
+
+@pytest.mark.parametrize("argv", [["--column", "tim=X"], ["--band", "3:1"],
+                                  ["--exclude", "x"], ["--accel-unit", "furlong"]],
+                         ids=["bad-mapping", "empty-band", "bad-exclude", "bad-unit"])
+def test_bad_options_exit_2(capsys, synthetic_log, argv):
+    with pytest.raises(SystemExit) as info:
+        main(["identify", str(synthetic_log), *argv])
+    assert info.value.code == 2
+    assert len(capsys.readouterr().err.splitlines()) == 1
+
+
+def test_impact_test_through_the_cli(capsys):
+    if not IMPACT.exists():
+        pytest.skip(f"{IMPACT} not present")
+    status, out, err = _run(capsys, [
+        "identify", str(IMPACT), "--column", "time_s=X_Value",
+        "--column", "voltage_v=Force (N)", "--column", "tip_accel_m_s2=Acceleration (m/s^2)",
+        "--separator", "tab", "--resolution", "4", "--window", "boxcar", "--band", "700:1000",
+        "--format", "json"])
+    assert status == 0, err
+    peaks = [p["frequency_hz"] for p in json.loads(out)["peaks"]]
+    # 3.125 Hz bins; the resonances near 810, 850, 900 Hz (see test_identify).
+    assert peaks == pytest.approx([809.375, 850.0, 900.0], abs=1e-3)
