@@ -152,7 +152,7 @@ def test_fit_recovers_the_known_poles(record, resolution):
     np.testing.assert_array_less(np.abs(f - TRUE_FREQ), 0.1 * est.resolution_hz)
     # Damping: 20% relative (the weak 0.21 Hz mode scatters by up to 18% at 0.049 Hz).
     np.testing.assert_allclose(z, TRUE_ZETA, rtol=0.2)
-    assert all(x.ci_method == "jackknife" for x in fits)
+    assert all(x.ci_method == "covariance" for x in fits)
     assert all(x.ci95_hz[0] < x.frequency_hz < x.ci95_hz[1] for x in fits)
 
 
@@ -166,12 +166,12 @@ def test_fit_without_leakage_model_overestimates_light_damping(record):
     assert raw[2].damping_ratio > 1.02 * TRUE_ZETA[2]
 
 
-def _coverage(resolution, seeds):
+def _coverage(resolution, seeds, ci="covariance"):
     inside, errors = [], []
     for seed in seeds:
         u, y, fs = simulate(seed)
         est = frf_estimate(u, y, fs, resolution_hz=resolution)
-        fits = fit_modes(est, pick_peaks(est, 3))
+        fits = fit_modes(est, pick_peaks(est, 3), ci=ci)
         inside.append([lo <= t <= hi for (lo, hi), t in
                        zip([x.ci95_hz for x in fits], TRUE_FREQ, strict=True)])
         errors.append([(x.frequency_hz - t) / est.resolution_hz
@@ -181,18 +181,32 @@ def _coverage(resolution, seeds):
 
 def test_ci_coverage_over_20_seeds_at_0049():
     coverage, worst = _coverage(0.049, range(20))
-    # Target of the issue: >= 90% of 20 seeds (measured 100%, 95%, 100%).
+    # Target of the issue: >= 90% of 20 seeds (measured 100%, 100%, 100%).
     assert np.all(coverage >= 0.9), coverage
-    assert np.all(worst < 0.1), worst  # measured 0.038, 0.029, 0.012 bins
+    assert np.all(worst < 0.1), worst  # measured 0.045, 0.028, 0.012 bins
 
 
 @pytest.mark.slow
 def test_ci_coverage_over_20_seeds_at_0098():
     coverage, worst = _coverage(0.098, range(20))
-    # Measured 85%, 95%, 95%: the 0.21 Hz mode sits on bin 2 at this resolution; 80% is the
-    # floor we hold it to (see docs/identification.md).
-    assert np.all(coverage >= 0.8), coverage
-    assert np.all(worst[1:] < 0.1), worst  # the 0.21 Hz mode: up to 0.14 bin
+    # Measured 90%, 95%, 100%: the target holds, just, for the 0.21 Hz mode on bin 2.
+    assert np.all(coverage >= 0.9), coverage
+    assert np.all(worst[1:] < 0.1), worst  # the 0.21 Hz mode itself: up to 0.13 bin
+
+
+@pytest.mark.slow
+def test_jackknife_ci_coverage_over_20_seeds_at_0049():
+    coverage, _ = _coverage(0.049, range(20), ci="jackknife")
+    assert np.all(coverage >= 0.9), coverage  # measured 100%, 95%, 100%
+
+
+def test_jackknife_interval_is_available(record):
+    u, y, fs = record
+    est = frf_estimate(u, y, fs, resolution_hz=0.049)
+    fits = fit_modes(est, pick_peaks(est, 3), ci="jackknife")
+    assert [x.ci_method for x in fits] == ["jackknife"] * 3
+    for x, f_true in zip(fits, TRUE_FREQ, strict=True):
+        assert x.ci95_hz[0] < f_true < x.ci95_hz[1]  # seed 0 is inside for every mode
 
 
 def test_impact_test_resonances_agree_with_plain_scipy():

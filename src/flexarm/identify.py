@@ -24,8 +24,9 @@ with :math:`K` the normalised window kernel, :math:`p_m = \\omega_m(-\\zeta_m +
 i\\sqrt{1-\\zeta_m^2})`. The residues and residual terms are linear and solved inside each
 step (variable projection); the natural frequencies and damping ratios are fitted by
 ``scipy.optimize.least_squares`` with weights :math:`\\gamma^2/((1-\\gamma^2)|H_1|^2)` (the
-inverse variance of H1). The 95% intervals come from a delete-one-block jackknife over
-contiguous blocks of Welch segments. See docs/identification.md for the choice.
+inverse variance of H1). The 95% intervals come from the fit's covariance (or, on request,
+a delete-one-block jackknife over contiguous blocks of Welch segments). See
+docs/identification.md for the choice and the measured coverage.
 
 References
 ----------
@@ -170,7 +171,7 @@ class ModalFitResult:
     peak_frequency_hz : float
         Frequency of the peak the fit started from [Hz].
     ci_method : str
-        ``"jackknife"`` (over blocks of Welch segments) or ``"covariance"``.
+        ``"covariance"`` or ``"jackknife"`` (over blocks of Welch segments).
     """
 
     frequency_hz: float
@@ -343,9 +344,11 @@ def _in_intervals(freq: np.ndarray, intervals: Sequence[tuple[float, float]]) ->
 
 
 def _check_intervals(band, exclude):
-    for name, interval in [("band", band)] * (band is not None) + [
-            ("exclude", e) for e in exclude]:
-        lo, hi = interval
+    """Refuse a band or exclusion interval that is not 0 <= low < high [Hz]."""
+    named = [("exclude", interval) for interval in exclude]
+    if band is not None:
+        named.insert(0, ("band", band))
+    for name, (lo, hi) in named:
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
             raise IdentificationError(f"{name} interval {lo!r}:{hi!r} Hz must have "
                                       "0 <= low < high")
@@ -523,7 +526,7 @@ def _initial_damping(estimate, peak):
 def fit_modes(estimate: FRFEstimate, peaks: Sequence[Peak], *,
               band: tuple[float, float] | None = None,
               exclude: Sequence[tuple[float, float]] = (),
-              leakage: bool = True) -> list[ModalFitResult]:
+              leakage: bool = True, ci: str = "covariance") -> list[ModalFitResult]:
     """Natural frequency and damping ratio of each picked resonance, with 95% intervals.
 
     All peaks are fitted together with the leakage-aware pole-residue model of the module
@@ -542,6 +545,11 @@ def fit_modes(estimate: FRFEstimate, peaks: Sequence[Peak], *,
     leakage : bool, optional
         Model the Welch window's leakage (True) or fit the raw rational fraction (False, for
         comparison; biased damping when the half-power bandwidth is below a few bins).
+    ci : {"covariance", "jackknife"}, optional
+        95% intervals from the Gauss-Newton covariance of the fit, scaled by the residual
+        variance (default; measured coverage 90-100% on the test system), or from a
+        delete-one-block jackknife over the estimate's blocks of Welch segments (85-100%,
+        five times slower).
 
     Returns
     -------
@@ -555,6 +563,8 @@ def fit_modes(estimate: FRFEstimate, peaks: Sequence[Peak], *,
     """
     if not peaks:
         raise IdentificationError("no peaks to fit")
+    if ci not in ("covariance", "jackknife"):
+        raise IdentificationError(f"ci {ci!r} is not one of 'covariance', 'jackknife'")
     _check_intervals(band, exclude)
     mask = _fit_band(estimate, peaks, band, exclude)
     n_modes = len(peaks)
@@ -585,7 +595,9 @@ def fit_modes(estimate: FRFEstimate, peaks: Sequence[Peak], *,
     _, f_n, zeta = _poles(full.x)
     coef, _ = _solve_linear(full.x, model, estimate.frf[mask],
                             np.sqrt(_weights(estimate.frf[mask], estimate.coherence[mask])))
-    std_f, std_z, method, t95 = _jackknife(estimate, mask, fit, full.x)
+    method = None
+    if ci == "jackknife":
+        std_f, std_z, method, t95 = _jackknife(estimate, mask, fit, full.x)
     if method is None:
         std_f, std_z = _covariance_std(full, zeta, n_modes, n_linear)
         method, t95 = "covariance", float(stats.norm.ppf(0.975))
@@ -675,7 +687,8 @@ def identify_log(log, *, resolution_hz: float = 0.049, n_peaks: int = 3,
                  band: tuple[float, float] | None = None,
                  exclude: Sequence[tuple[float, float]] = (), estimator: str = "H1",
                  window: str = "hann", overlap: float = 0.5, min_coherence: float = 0.3,
-                 prominence: float = 0.02, fit: bool = True) -> Identification:
+                 prominence: float = 0.02, fit: bool = True,
+                 ci: str = "covariance") -> Identification:
     """H1/H2 estimate, peak picking and modal fit of a :class:`flexarm.logs.Log`.
 
     Parameters
@@ -692,6 +705,8 @@ def identify_log(log, *, resolution_hz: float = 0.049, n_peaks: int = 3,
         See :func:`frf_estimate`.
     fit : bool, optional
         Run :func:`fit_modes` (True) or only pick peaks.
+    ci : {"covariance", "jackknife"}, optional
+        Interval method of :func:`fit_modes`.
 
     Returns
     -------
@@ -702,7 +717,7 @@ def identify_log(log, *, resolution_hz: float = 0.049, n_peaks: int = 3,
                             estimator=estimator)
     peaks = pick_peaks(estimate, n_peaks, band=band, exclude=exclude,
                        min_coherence=min_coherence, prominence=prominence)
-    fits = fit_modes(estimate, peaks, band=band, exclude=exclude) if fit else []
+    fits = fit_modes(estimate, peaks, band=band, exclude=exclude, ci=ci) if fit else []
     return Identification(estimate=estimate, peaks=peaks, fits=fits,
                           source=None if log.source is None else str(log.source),
                           elbow_angle_deg=log.elbow_angle_deg, input_name=log.input_name,
