@@ -14,7 +14,7 @@ from flexarm.cli import main
 from flexarm.logs import write_log
 
 MALFORMED = Path(__file__).resolve().parent / "data" / "malformed"
-IMPACT = Path(__file__).resolve().parents[2] / "shared" / "data" / "impact_test_1.tsv"
+IMPACT = Path(__file__).resolve().parents[1] / "data" / "impact_test_1.tsv"
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +67,6 @@ def test_table_output(capsys, synthetic_log):
 
 
 def test_comparison_hook_at_the_elbow_angle(capsys, synthetic_log):
-    pytest.importorskip("flexarm.compare")
     status, out, err = _run(capsys, ["identify", str(synthetic_log), "--format", "json",
                                      "--theta2", "45"])
     assert status == 0, err
@@ -110,8 +109,6 @@ def test_bad_options_exit_2(capsys, synthetic_log, argv):
 
 
 def test_impact_test_through_the_cli(capsys):
-    if not IMPACT.exists():
-        pytest.skip(f"{IMPACT} not present")
     status, out, err = _run(capsys, [
         "identify", str(IMPACT), "--column", "time_s=X_Value",
         "--column", "voltage_v=Force (N)", "--column", "tip_accel_m_s2=Acceleration (m/s^2)",

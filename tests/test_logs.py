@@ -14,7 +14,7 @@ from flexarm.logs import G_M_S2, read_log, write_log, write_log_frame
 
 DATA = Path(__file__).resolve().parent / "data"
 MALFORMED = DATA / "malformed"
-IMPACT = Path(__file__).resolve().parents[2] / "shared" / "data" / "impact_test_1.tsv"
+IMPACT = Path(__file__).resolve().parents[1] / "data" / "impact_test_1.tsv"
 
 
 def _signals(n=200, fs=100.0, seed=0):
@@ -116,8 +116,6 @@ def test_trailing_blank_lines_and_crlf_are_accepted(tmp_path):
 
 
 def test_impact_test_read_with_mapping_alone():
-    if not IMPACT.exists():
-        pytest.skip(f"{IMPACT} not present")
     log = read_log(IMPACT, columns={"time_s": "X_Value", "voltage_v": "Force (N)",
                                     "tip_accel_m_s2": "Acceleration (m/s^2)"})
     assert log.n_samples == 25600
@@ -129,8 +127,6 @@ def test_impact_test_read_with_mapping_alone():
 
 
 def test_unmapped_impact_columns_are_refused():
-    if not IMPACT.exists():
-        pytest.skip(f"{IMPACT} not present")
     with pytest.raises(LogFormatError, match=r"impact_test_1\.tsv: line 3: column 1 'X_Value' "
                                              r"is unknown"):
         read_log(IMPACT)
