@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flexarm.errors import LogFormatError
+from flexarm.errors import IdentificationError, LogFormatError
 from flexarm.experiments import Progress, new_figure, quiet, save_figure, write_csv
 from flexarm.identify import Identification, identify_log
 from flexarm.logs import read_log
@@ -49,6 +49,9 @@ class Figure3Settings:
         Free-hub system modes in the simulated model (rigid mode included).
     n_modes : int
         Modes plotted and identified.
+    band_hz : tuple of float
+        Frequency band searched for the resonances [Hz]: modes 1-3 of the Table 2 arm lie
+        in 0.15-4.6 Hz, mode 4 near 8.9 Hz.
     """
 
     fine_step_deg: float = 0.5
@@ -60,6 +63,7 @@ class Figure3Settings:
     seed: int = 1999
     n_model_modes: int = 8
     n_modes: int = 3
+    band_hz: tuple[float, float] = (0.1, 6.0)
 
 
 FULL = Figure3Settings()
@@ -88,13 +92,26 @@ def _closed_loop_modes(params: ArmParameters, theta2: float, kp: float, clamped:
     return np.array([f[np.argmin(np.abs(np.log(f / c)))] for c in clamped])
 
 
-def _rows(ident: Identification, theta2_deg: float, exact: np.ndarray, loop: np.ndarray | None,
-          source: str) -> list[dict]:
-    """Identified peaks and fits matched to the model's modes (nearest in ratio)."""
+def _identify(log, resolution_hz: float, settings: Figure3Settings,
+              progress: Progress) -> Identification | None:
+    """identify_log with the study's settings; None (and a progress note) if it finds none."""
+    try:
+        return identify_log(log, resolution_hz=resolution_hz, n_peaks=settings.n_modes,
+                            band=settings.band_hz)
+    except IdentificationError as exc:
+        progress(f"figure 3: {log.source}: nothing identified at {resolution_hz} Hz: {exc}")
+        return None
+
+
+def _rows(ident: Identification | None, requested_hz: float, theta2_deg: float,
+          exact: np.ndarray, loop: np.ndarray | None, source: str) -> list[dict]:
+    """Identified peaks and fits matched to the model's modes (nearest in ratio); a mode
+    with nothing identified keeps its row with empty values."""
     from flexarm.compare import match_modes
 
-    peaks = np.array([p.frequency_hz for p in ident.peaks])
-    fits = ident.fits
+    peaks = np.array([] if ident is None else [p.frequency_hz for p in ident.peaks])
+    fits = [] if ident is None else ident.fits
+    resolution = None if ident is None else ident.estimate.resolution_hz
     peak_of = match_modes(peaks, exact)
     fit_of = match_modes(np.array([f.frequency_hz for f in fits]), exact)
     rows = []
@@ -102,9 +119,8 @@ def _rows(ident: Identification, theta2_deg: float, exact: np.ndarray, loop: np.
         fit = None if fit_of[j] is None else fits[fit_of[j]]
         rows.append({
             "source": source, "theta2_deg": theta2_deg,
-            "requested_resolution_hz": ident.estimate.requested_resolution_hz,
-            "resolution_hz": ident.estimate.resolution_hz, "mode": j + 1,
-            "exact_clamped_hz": float(ref),
+            "requested_resolution_hz": requested_hz, "resolution_hz": resolution,
+            "mode": j + 1, "exact_clamped_hz": float(ref),
             "closed_loop_hz": None if loop is None else float(loop[j]),
             "peak_hz": None if peak_of[j] is None else float(peaks[peak_of[j]]),
             "fit_hz": None if fit is None else fit.frequency_hz,
@@ -140,8 +156,8 @@ def run(params: ArmParameters, settings: Figure3Settings, out_dir: Path, *,
         log = read_log(path)
         cl = _closed_loop_modes(params, th, settings.kp, ex, settings.n_model_modes)
         for res in settings.resolutions_hz:
-            ident = identify_log(log, resolution_hz=res, n_peaks=n)
-            result.identified.extend(_rows(ident, deg, ex, cl, path.name))
+            ident = _identify(log, res, settings, progress)
+            result.identified.extend(_rows(ident, res, deg, ex, cl, path.name))
         progress(f"figure 3: virtual experiment at {deg:g} deg identified "
                  f"({i + 1}/{len(settings.tested_deg)})")
     if logs_dir is not None:
@@ -165,8 +181,8 @@ def _user_logs(params: ArmParameters, settings: Figure3Settings, logs_dir: Path,
         ex = eigenfrequencies(params, math.radians(log.elbow_angle_deg),
                               settings.n_modes).frequencies_hz[0]
         for res in settings.resolutions_hz:
-            ident = identify_log(log, resolution_hz=res, n_peaks=settings.n_modes)
-            rows.extend(_rows(ident, log.elbow_angle_deg, ex, None, path.name))
+            ident = _identify(log, res, settings, progress)
+            rows.extend(_rows(ident, res, log.elbow_angle_deg, ex, None, path.name))
         progress(f"figure 3: user log {path.name} identified")
     return rows
 

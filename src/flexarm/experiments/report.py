@@ -146,7 +146,7 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
     for r in fig3.identified:
         ci = ("–" if r["fit_ci95_lo_hz"] is None
               else f"{r['fit_ci95_lo_hz']:.4f} – {r['fit_ci95_hi_hz']:.4f}")
-        lines.append(f"| {r['theta2_deg']:g} | {r['resolution_hz']:.4f} | {r['mode']} | "
+        lines.append(f"| {r['theta2_deg']:g} | {_fmt(r['resolution_hz'], 4)} | {r['mode']} | "
                      f"{r['exact_clamped_hz']:.4f} | {_fmt(r['closed_loop_hz'], 5)} | "
                      f"{_fmt(r['peak_hz'], 5)} | {_fmt(r['fit_hz'], 5)} | {ci} |")
     fit = s["fit_vs_closed_loop"]
