@@ -12,6 +12,7 @@ import pytest
 
 from flexarm import default_parameters
 from flexarm.cli import main
+from flexarm.experiments import figure3
 from flexarm.identify import identify_log
 from flexarm.logs import read_log
 from flexarm.modes import eigenfrequencies
@@ -90,7 +91,10 @@ def test_identified_rows_recomputed_from_the_logs(run):
     for r in rows[:3]:
         log = read_log(out / "logs" / r["source"])
         assert log.elbow_angle_deg == float(r["theta2_deg"])
-        ident = identify_log(log, resolution_hz=float(r["requested_resolution_hz"]), n_peaks=3)
+        q = figure3.QUICK
+        ident = identify_log(log, resolution_hz=float(r["requested_resolution_hz"]), n_peaks=3,
+                             band=q.band_hz, min_coherence=q.min_coherence,
+                             prominence=q.prominence)
         peaks = [p.frequency_hz for p in ident.peaks]
         assert min(abs(p - float(r["peak_hz"])) for p in peaks) < 1e-9
 

@@ -52,6 +52,9 @@ class Figure3Settings:
     band_hz : tuple of float
         Frequency band searched for the resonances [Hz]: modes 1-3 of the Table 2 arm lie
         in 0.15-4.6 Hz, mode 4 near 8.9 Hz.
+    min_coherence, prominence : float
+        Peak acceptance (see :func:`flexarm.identify.pick_peaks`): the lightly damped modes
+        leak in 10-20 s segments, so the coherence at their peaks is only 0.1-0.4.
     """
 
     fine_step_deg: float = 0.5
@@ -64,6 +67,8 @@ class Figure3Settings:
     n_model_modes: int = 8
     n_modes: int = 3
     band_hz: tuple[float, float] = (0.1, 6.0)
+    min_coherence: float = 0.05
+    prominence: float = 0.01
 
 
 FULL = Figure3Settings()
@@ -97,7 +102,8 @@ def _identify(log, resolution_hz: float, settings: Figure3Settings,
     """identify_log with the study's settings; None (and a progress note) if it finds none."""
     try:
         return identify_log(log, resolution_hz=resolution_hz, n_peaks=settings.n_modes,
-                            band=settings.band_hz)
+                            band=settings.band_hz, min_coherence=settings.min_coherence,
+                            prominence=settings.prominence)
     except IdentificationError as exc:
         progress(f"figure 3: {log.source}: nothing identified at {resolution_hz} Hz: {exc}")
         return None
