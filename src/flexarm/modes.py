@@ -477,7 +477,10 @@ def _mode_vectors(asm: _Assembly, omega: np.ndarray) -> list[np.ndarray]:
         mult = j - i
         k = asm.matrix(np.array([omega[i]]))[0]
         if not np.all(np.isfinite(k)):
-            # a root on a beam's clamped-clamped frequency: its nodes are at rest
+            # A root exactly on a beam's clamped-clamped frequency: possible only when the
+            # beam's end displacements are orthogonal to that mode's end forces (a mode with
+            # every node at rest cannot balance the free end). K is finite on that subspace,
+            # so the shape is taken a relative 1e-10 off the pole.
             k = asm.matrix(np.array([omega[i] * (1 + 1e-10)]))[0]
         scale = 1.0 / np.sqrt(np.abs(np.diag(k)) + 1e-300)
         _, _, vh = np.linalg.svd(k * scale[:, None] * scale[None, :])
