@@ -1,4 +1,6 @@
-"""Tests of flexarm.identify: H1/H2 against scipy, phase sign, peaks, modal fit, coverage."""
+"""Tests of flexarm.identify on the colleague's 3-mode test system and the impact test: H1/H2
+against scipy, phase sign, peaks, the record-spectrum modal fit, coverage. The targets on the
+project's real virtual experiment are in test_virtual_identification.py."""
 
 from __future__ import annotations
 
@@ -12,11 +14,15 @@ from synthetic_system import MODES, simulate
 
 from flexarm.errors import IdentificationError
 from flexarm.identify import (
+    Identification,
+    default_band,
     fit_modes,
     frf_estimate,
     identify_log,
     nperseg_for_resolution,
     pick_peaks,
+    record_spectrum,
+    zero_coherence_level,
 )
 from flexarm.logs import read_log
 
@@ -60,11 +66,15 @@ def test_estimate_equals_direct_scipy(record, estimator, detrend):
     # Same scipy calls and one division: only rounding differs.
     np.testing.assert_allclose(est.frf[1:], expected[1:], rtol=1e-12)
     np.testing.assert_allclose(est.coherence[1:], coh[1:], rtol=1e-12)
-    # The jackknife blocks average to the same spectra (own FFTs: rounding, 1e-12).
-    total = np.tensordot(est.block_counts, est.block_spectra, axes=(0, 0)) / est.n_segments
-    np.testing.assert_allclose(total[2, 1:], suy[1:], rtol=1e-10,
-                               atol=1e-12 * np.abs(suy).max())
-    np.testing.assert_allclose(total[0, 1:].real, suu[1:], rtol=1e-10)
+
+
+def test_record_spectrum_is_the_dft_of_the_record(record):
+    u, y, fs = record
+    spectrum = record_spectrum(u + 0.3, y, fs)
+    assert spectrum.resolution_hz == pytest.approx(1 / 600.0, rel=1e-12)
+    np.testing.assert_allclose(spectrum.input_dft, np.fft.rfft(u - u.mean()), rtol=1e-12,
+                               atol=1e-9)
+    assert spectrum.input_dft[0] == pytest.approx(0.0, abs=1e-9)  # the mean is removed
 
 
 @pytest.mark.parametrize("delay", [1, 3], ids=["delay-1", "delay-3"])
@@ -121,6 +131,7 @@ def test_peaks_of_the_known_system(record, resolution):
     est = frf_estimate(u, y, fs, resolution_hz=resolution)
     peaks = pick_peaks(est, 3)
     assert [p.uncertainty_hz for p in peaks] == [est.resolution_hz] * 3
+    assert [p.picked_on for p in peaks] == ["|H|"] * 3  # all three are maxima of |H|
     f_peak = np.array([p.frequency_hz for p in peaks])
     # Where |H| of an acceleration mode peaks: f_n / sqrt(1 - 2 zeta^2) (0.21 -> 0.212,
     # 1.9 -> 2.10 Hz), then leakage and the flank of the next mode: 3 bins.
@@ -133,45 +144,89 @@ def test_band_and_exclusion(record):
     est = frf_estimate(u, y, fs, resolution_hz=0.049)
     only = pick_peaks(est, 1, band=(5.0, 10.0))
     assert only[0].frequency_hz == pytest.approx(7.3, abs=est.resolution_hz)
-    with pytest.raises(IdentificationError, match=r"found 0 peak\(s\) in 6-9 Hz"):
-        pick_peaks(est, 1, band=(6.0, 9.0), exclude=[(6.5, 8.5)])
+    # Nothing qualifies: an empty list, not an error (a study over many logs goes on).
+    assert pick_peaks(est, 1, band=(6.0, 9.0), exclude=[(6.5, 8.5)]) == []
     with pytest.raises(IdentificationError,
                        match=r"band interval 3\.0:1\.0 Hz must have 0 <= low < high"):
         pick_peaks(est, 1, band=(3.0, 1.0))
+
+
+def test_default_band_stops_below_the_anti_alias_corner(record):
+    u, y, fs = record
+    est = frf_estimate(u, y, fs, resolution_hz=0.049)
+    # White input up to Nyquist: the band is bin 1 to 0.4 fs (the DAQ's corner).
+    assert default_band(est) == (pytest.approx(est.resolution_hz), pytest.approx(40.0, abs=0.05))
+    lowpassed = signal.sosfilt(signal.butter(8, 10.0, fs=fs, output="sos"), u)
+    est = frf_estimate(lowpassed, y, fs, resolution_hz=0.049)
+    # Input 10 dB below its maximum: above about 10 Hz for an 8th-order lowpass at 10 Hz.
+    assert 10.0 < default_band(est)[1] < 11.5
+
+
+@pytest.mark.parametrize(("n_segments", "level"), [(57, 0.052), (116, 0.026), (2, 0.95)])
+def test_zero_coherence_level(n_segments, level):
+    assert zero_coherence_level(n_segments) == pytest.approx(level, abs=1e-3)
+
+
+def test_lowest_or_most_prominent_peaks(record):
+    u, y, fs = record
+    est = frf_estimate(u, y, fs, resolution_hz=0.049)
+    lowest = pick_peaks(est, 2)
+    prominent = pick_peaks(est, 2, select="prominent")
+    assert [p.frequency_hz for p in lowest] == pytest.approx([0.244, 2.148], abs=0.1)
+    # The heavily damped (zeta 0.3) 1.9 Hz mode is the least prominent of the three.
+    assert [p.frequency_hz for p in prominent] == pytest.approx([0.244, 7.3], abs=0.1)
+    with pytest.raises(IdentificationError, match=r"select 'first' is not one of"):
+        pick_peaks(est, 2, select="first")
+
+
+def test_identify_log_notes_fewer_peaks_instead_of_failing(record, tmp_path):
+    from flexarm.logs import write_log
+
+    u, y, fs = record
+    log = read_log(write_log(tmp_path / "three.csv", np.arange(u.size) / fs, u, y,
+                             {"sample_rate_hz": fs}))
+    ident = identify_log(log, n_peaks=5)
+    assert len(ident.peaks) == len(ident.fits) == 3
+    assert ident.notes and ident.notes[0].startswith("found 3 of 5 peak(s) in 0.04883-39.99 Hz")
 
 
 @pytest.mark.parametrize("resolution", [0.049, 0.098], ids=["0.049Hz", "0.098Hz"])
 def test_fit_recovers_the_known_poles(record, resolution):
     u, y, fs = record
     est = frf_estimate(u, y, fs, resolution_hz=resolution)
-    fits = fit_modes(est, pick_peaks(est, 3))
+    fits = fit_modes(record_spectrum(u, y, fs), pick_peaks(est, 3))
     f = np.array([x.frequency_hz for x in fits])
     z = np.array([x.damping_ratio for x in fits])
-    # The issue's target: within 0.1 bin (measured over 20 seeds: <= 0.04 bin at 0.049 Hz,
-    # <= 0.14 bin for the 0.21 Hz mode at 0.098 Hz; seed 0 is well inside).
+    # The issue's target: within 0.1 bin (measured over 20 seeds: <= 0.003 / 0.084 / 0.0004
+    # bin at 0.049 Hz; seed 0 is inside).
     np.testing.assert_array_less(np.abs(f - TRUE_FREQ), 0.1 * est.resolution_hz)
-    # Damping: 20% relative (the weak 0.21 Hz mode scatters by up to 18% at 0.049 Hz).
-    np.testing.assert_allclose(z, TRUE_ZETA, rtol=0.2)
+    # Damping: 5% relative (measured over 20 seeds: at most 0.8%, 1.0%, 0.06%).
+    np.testing.assert_allclose(z, TRUE_ZETA, rtol=0.05)
     assert all(x.ci_method == "covariance" for x in fits)
     assert all(x.ci95_hz[0] < x.frequency_hz < x.ci95_hz[1] for x in fits)
+    assert all(x.resolution_hz == pytest.approx(1 / 600.0) for x in fits)
 
 
-def test_fit_without_leakage_model_overestimates_light_damping(record):
-    u, y, fs = record
+def test_fit_is_exact_on_a_noise_free_record():
+    u, y, fs = simulate(0, noise_ratio=0.0)
     est = frf_estimate(u, y, fs, resolution_hz=0.049)
-    peaks = pick_peaks(est, 3)
-    raw = fit_modes(est, peaks, leakage=False)
-    # The 7.3 Hz mode (half-power bandwidth 0.07 Hz, 1.5 bins) is broadened by the Hann
-    # window: measured +4% to +7% over 20 seeds; require at least +2%.
-    assert raw[2].damping_ratio > 1.02 * TRUE_ZETA[2]
+    fits = fit_modes(record_spectrum(u, y, fs), pick_peaks(est, 3))
+    f = np.array([x.frequency_hz for x in fits])
+    z = np.array([x.damping_ratio for x in fits])
+    # The model (modes + transient term + polynomials for the other modes) is exact up to
+    # the polynomials: measured 6e-7 / 5e-6 / 6e-14 in f, 2e-6 / 3e-5 / 1e-11 in zeta (the
+    # 0.21 and 1.9 Hz modes share a 0.04-3.6 Hz band, where the 7.3 Hz mode's flank is a
+    # polynomial only approximately).
+    np.testing.assert_allclose(f, TRUE_FREQ, rtol=2e-5)
+    np.testing.assert_allclose(z, TRUE_ZETA, rtol=1e-4)
 
 
-def _coverage(resolution, seeds, ci="covariance"):
+def _coverage(resolution, seeds):
     inside, errors = [], []
     for seed in seeds:
         u, y, fs = simulate(seed)
         est = frf_estimate(u, y, fs, resolution_hz=resolution)
-        fits = fit_modes(est, pick_peaks(est, 3), ci=ci)
+        fits = fit_modes(record_spectrum(u, y, fs), pick_peaks(est, 3))
         inside.append([lo <= t <= hi for (lo, hi), t in
                        zip([x.ci95_hz for x in fits], TRUE_FREQ, strict=True)])
         errors.append([(x.frequency_hz - t) / est.resolution_hz
@@ -179,34 +234,21 @@ def _coverage(resolution, seeds, ci="covariance"):
     return np.mean(inside, axis=0), np.abs(errors).max(axis=0)
 
 
+@pytest.mark.slow
 def test_ci_coverage_over_20_seeds_at_0049():
     coverage, worst = _coverage(0.049, range(20))
     # Target of the issue: >= 90% of 20 seeds (measured 100%, 100%, 100%).
     assert np.all(coverage >= 0.9), coverage
-    assert np.all(worst < 0.1), worst  # measured 0.045, 0.028, 0.012 bins
+    assert np.all(worst < 0.1), worst  # measured 0.003, 0.084, 0.0004 bins
 
 
-@pytest.mark.slow
-def test_ci_coverage_over_20_seeds_at_0098():
-    coverage, worst = _coverage(0.098, range(20))
-    # Measured 90%, 95%, 100%: the target holds, just, for the 0.21 Hz mode on bin 2.
-    assert np.all(coverage >= 0.9), coverage
-    assert np.all(worst[1:] < 0.1), worst  # the 0.21 Hz mode itself: up to 0.13 bin
-
-
-@pytest.mark.slow
-def test_jackknife_ci_coverage_over_20_seeds_at_0049():
-    coverage, _ = _coverage(0.049, range(20), ci="jackknife")
-    assert np.all(coverage >= 0.9), coverage  # measured 100%, 95%, 100%
-
-
-def test_jackknife_interval_is_available(record):
-    u, y, fs = record
-    est = frf_estimate(u, y, fs, resolution_hz=0.049)
-    fits = fit_modes(est, pick_peaks(est, 3), ci="jackknife")
-    assert [x.ci_method for x in fits] == ["jackknife"] * 3
-    for x, f_true in zip(fits, TRUE_FREQ, strict=True):
-        assert x.ci95_hz[0] < f_true < x.ci95_hz[1]  # seed 0 is inside for every mode
+def test_ci_coverage_over_8_seeds_at_0098():
+    # The fit does not depend on the requested resolution beyond its start, so one
+    # resolution in the normal run; the 20-seed run at 0.049 Hz is marked slow.
+    coverage, worst = _coverage(0.098, range(8))
+    # 7 of 8 (88%) is the threshold here: 20 seeds measured 100%, 100%, 100%.
+    assert np.all(coverage >= 7 / 8), coverage
+    assert np.all(worst < 0.1), worst  # measured over 20 seeds: 0.002, 0.042, 0.0002 bins
 
 
 def test_impact_test_resonances_agree_with_plain_scipy():
@@ -241,10 +283,10 @@ def test_identification_to_dict_layout(record):
     u, y, fs = record
     est = frf_estimate(u, y, fs, resolution_hz=0.098)
     peaks = pick_peaks(est, 3)
-    from flexarm.identify import Identification
-
-    d = Identification(est, peaks, fit_modes(est, peaks)).to_dict()
+    d = Identification(est, peaks, fit_modes(record_spectrum(u, y, fs), peaks)).to_dict()
     assert d["resolution_hz"] == est.resolution_hz
     assert set(d["peaks"][0]) >= {"frequency_hz", "coherence"}
     assert set(d["fit"][0]) >= {"frequency_hz", "damping_ratio", "ci95_hz"}
     assert len(d["fit"][0]["ci95_hz"]) == 2
+    assert d["peaks"][0]["picked_on"] == "|H|"
+    assert d["notes"] == []

@@ -3,7 +3,8 @@
 The virtual experiment of [1]_ (section 4.2) reads the first resonances of the voltage-to-tip-
 acceleration FRF off an H1 estimate at 0.049 or 0.098 Hz resolution. This module does that
 (:func:`frf_estimate`, :func:`pick_peaks`) and adds a sub-bin estimate of each resonance's
-natural frequency and damping ratio with a 95% confidence interval (:func:`fit_modes`).
+natural frequency and damping ratio with a 95% confidence interval (:func:`fit_modes`), fitted
+to the DFT of the whole record (:func:`record_spectrum`), not to the Welch estimate.
 
 Notes
 -----
@@ -12,21 +13,28 @@ H1 and H2 are built on ``scipy.signal.csd`` / ``welch`` with the convention
 
 .. math:: H_1 = S_{uy} / S_{uu}, \\qquad H_2 = S_{yy} / S_{yu} = S_{yy} / \\overline{S_{uy}}.
 
-The modal fit is a leakage-aware rational-fraction least-squares fit. For stationary input the
-expected Welch cross spectrum is the true one convolved with the spectral window
-:math:`|W(f)|^2` of the segment window, so the fitted model is
+The modal fit is a frequency-domain output-error fit to the DFTs :math:`U_k, Y_k` of the whole
+record (bin :math:`1/T`). For a linear system observed over :math:`[0, T)` the DFT obeys
+exactly ([3]_, ch. 6)
 
-.. math:: \\hat H_1(f_k) = \\sum_j K_j \\, H(f_k - \\nu_j), \\quad
-          H(f) = \\sum_m \\Big(\\frac{r_m}{s - p_m} + \\frac{\\bar r_m}{s - \\bar p_m}\\Big)
-          + c_0 + c_1 s, \\quad s = 2\\pi i f,
+.. math:: Y_k = G(s_k) U_k + T(s_k) + N_k, \\qquad s_k = 2\\pi i f_k,
 
-with :math:`K` the normalised window kernel, :math:`p_m = \\omega_m(-\\zeta_m +
-i\\sqrt{1-\\zeta_m^2})`. The residues and residual terms are linear and solved inside each
-step (variable projection); the natural frequencies and damping ratios are fitted by
-``scipy.optimize.least_squares`` with weights :math:`\\gamma^2/((1-\\gamma^2)|H_1|^2)` (the
-inverse variance of H1). The 95% intervals come from the fit's covariance (or, on request,
-a delete-one-block jackknife over contiguous blocks of Welch segments). See
-docs/identification.md for the choice and the measured coverage.
+where the transient term :math:`T(s) = C (sI - A)^{-1} (x(0) - x(T))` has the same poles as
+:math:`G` (it carries what the Welch estimate calls leakage) and :math:`N_k` is the DFT of the
+output noise, white across bins for white noise. Around one or a few modes, in a band
+:math:`f_c \\pm h`,
+
+.. math:: Y_k = \\sum_m \\Big[\\Big(\\frac{r_m}{s_k - p_m} + \\frac{\\bar r_m}{s_k - \\bar p_m}
+          \\Big) U_k + \\frac{t_m}{s_k - p_m} + \\frac{\\bar t_m}{s_k - \\bar p_m}\\Big]
+          + U_k \\sum_{j<6} a_j x_k^j + \\sum_{j<4} b_j x_k^j,
+          \\quad x_k = (f_k - f_c) / h,
+
+with :math:`p_m = 2\\pi f_m(-\\zeta_m + i\\sqrt{1-\\zeta_m^2})`; the polynomials stand for the
+modes outside the band. Residues, transient coefficients and polynomial coefficients are linear
+and solved inside each step (variable projection); :math:`f_m, \\zeta_m` are fitted by
+``scipy.optimize.least_squares`` without weights (the noise is white across bins). The 95%
+intervals come from the Gauss-Newton covariance scaled by the residual variance. See
+docs/identification.md for the choice and the measured accuracy and coverage.
 
 References
 ----------
@@ -35,6 +43,9 @@ References
    191-207, 1999. https://doi.org/10.1006/jsvi.1998.2020
 .. [2] J. S. Bendat and A. G. Piersol, Random Data, 4th ed., Wiley, 2010, ch. 9 (random errors
    of frequency response estimates).
+.. [3] R. Pintelon and J. Schoukens, System Identification: A Frequency Domain Approach, 2nd
+   ed., Wiley-IEEE Press, 2012, ch. 6 (transient term of the DFT of a finite record).
+   https://doi.org/10.1002/9781118287422
 """
 
 from __future__ import annotations
@@ -53,15 +64,32 @@ __all__ = [
     "Identification",
     "ModalFitResult",
     "Peak",
+    "RecordSpectrum",
+    "default_band",
     "fit_modes",
     "frf_estimate",
     "identify_log",
     "pick_peaks",
+    "record_spectrum",
+    "zero_coherence_level",
 ]
 
 _ESTIMATORS = ("H1", "H2")
-_KERNEL_OVERSAMPLING = 8  # kernel points per frequency bin
-_KERNEL_HALF_WIDTH_BINS = 4  # Hann |W|^2 beyond 4 bins is below 1e-6 of its peak
+_PICKED_ON = ("|H|", "|H|/omega^2")
+_ANTI_ALIAS_FRACTION = 0.4  # the DAQ's anti-alias corner, 0.4 fs (MODEL.md)
+_INPUT_FLOOR = 0.1  # default band: input spectrum within 10 dB of its maximum
+# Peaks: bins 0-1 of a Hann-window estimate lie in the main lobe of DC (removed with the
+# mean), and two maxima within the main lobe (+-2 bins) are one resonance.
+_FIRST_BIN = 2
+_MAIN_LOBE_BINS = 2
+# Modal fit (measured on the Table 2 logs, docs/identification.md section 4):
+_INPUT_POLY_TERMS = 6  # a_0 .. a_5: out-of-band modes in G
+_TRANSIENT_POLY_TERMS = 4  # b_0 .. b_3: out-of-band modes in the transient term
+_BAND_HALF_POWER_WIDTHS = 8.0  # fit band f_n +- 8 zeta f_n (8 half-power half-widths) ...
+_BAND_MIN_BINS = 20  # ... but at least +-20 record bins ...
+_BAND_MAX_FRACTION = 0.9  # ... and at most +-0.9 f_n (heavily damped modes)
+_START_PROMINENCE = 0.02  # decades, of the 5-bin-averaged record H1
+_START_DAMPING = (0.002, 0.006, 0.02, 0.06, 0.2)  # grid of starting damping ratios
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,11 +124,6 @@ class FRFEstimate:
         Auto spectral densities of input and output [unit²/Hz].
     suy : ndarray of complex
         Cross spectral density ``csd(u, y)`` [unit·unit/Hz].
-    block_spectra : ndarray, shape (n_blocks, 3, n_freq), complex
-        ``suu, syy, suy`` averaged over contiguous blocks of segments, for the jackknife; each
-        row weighted by ``block_counts``.
-    block_counts : ndarray of int
-        Segments per block.
     """
 
     freq: np.ndarray
@@ -118,8 +141,30 @@ class FRFEstimate:
     suu: np.ndarray
     syy: np.ndarray
     suy: np.ndarray
-    block_spectra: np.ndarray = field(repr=False)
-    block_counts: np.ndarray = field(repr=False)
+
+
+@dataclass(frozen=True, eq=False)
+class RecordSpectrum:
+    """DFTs of a whole record, the data of :func:`fit_modes`.
+
+    Attributes
+    ----------
+    freq : ndarray
+        Frequencies [Hz], 0 to Nyquist, spacing ``resolution_hz``.
+    input_dft, output_dft : ndarray of complex
+        ``numpy.fft.rfft`` of the input and the output, record means removed
+        [input unit], [output unit].
+    resolution_hz : float
+        Bin width ``1/T = fs/n`` [Hz].
+    sample_rate_hz : float
+        Sample rate [Hz].
+    """
+
+    freq: np.ndarray
+    input_dft: np.ndarray
+    output_dft: np.ndarray
+    resolution_hz: float
+    sample_rate_hz: float
 
 
 @dataclass(frozen=True)
@@ -139,7 +184,12 @@ class Peak:
     index : int
         Bin index.
     prominence : float
-        Prominence of :math:`\\log_{10}|H|` [decades].
+        Prominence of :math:`\\log_{10}` of the picked curve [decades].
+    picked_on : str
+        ``"|H|"``: a local maximum of :math:`|H|` itself (the paper's reading);
+        ``"|H|/omega^2"``: a local maximum of :math:`|H|/\\omega^2` only, i.e. of the
+        displacement-like FRF, for a weak mode on the rising flank of a stronger one whose
+        :math:`|H|` has no maximum of its own (see :func:`pick_peaks`).
     """
 
     frequency_hz: float
@@ -148,6 +198,7 @@ class Peak:
     uncertainty_hz: float
     index: int
     prominence: float
+    picked_on: str = "|H|"
 
 
 @dataclass(frozen=True)
@@ -167,11 +218,18 @@ class ModalFitResult:
     std_hz, std_damping : float
         Standard errors [Hz], [-].
     residue : complex
-        Residue of the pole with positive imaginary part [output unit·rad/s / input unit].
+        Residue :math:`r_m` of the pole with positive imaginary part
+        [output unit·rad/s / input unit].
     peak_frequency_hz : float
         Frequency of the peak the fit started from [Hz].
     ci_method : str
-        ``"covariance"`` or ``"jackknife"`` (over blocks of Welch segments).
+        ``"covariance"`` (the only method; see :func:`fit_modes`).
+    band_hz : tuple of float
+        Frequency band of the record spectrum the mode was fitted on [Hz].
+    n_bins : int
+        Record-spectrum bins in that band.
+    resolution_hz : float
+        Bin width of the record spectrum, ``1/T`` [Hz].
     """
 
     frequency_hz: float
@@ -183,6 +241,9 @@ class ModalFitResult:
     residue: complex
     peak_frequency_hz: float
     ci_method: str
+    band_hz: tuple[float, float] = (math.nan, math.nan)
+    n_bins: int = 0
+    resolution_hz: float = math.nan
 
     @property
     def damped_frequency_hz(self) -> float:
@@ -220,8 +281,7 @@ def nperseg_for_resolution(sample_rate_hz: float, resolution_hz: float, *,
 
 def frf_estimate(u, y, fs: float, *, resolution_hz: float | None = None,
                  nperseg: int | None = None, window: str = "hann", overlap: float = 0.5,
-                 estimator: str = "H1", detrend: str | bool = "record",
-                 n_blocks: int = 10) -> FRFEstimate:
+                 estimator: str = "H1", detrend: str | bool = "record") -> FRFEstimate:
     """Welch estimate of the FRF from input ``u`` to output ``y``.
 
     Parameters
@@ -247,8 +307,6 @@ def frf_estimate(u, y, fs: float, *, resolution_hz: float | None = None,
         ``detrend=False``; ``"constant"`` is scipy's per-segment mean removal, which with a
         Hann window also biases bin 1 (bad for a mode near 0.2 Hz at 0.098 Hz bins); False
         leaves the data alone.
-    n_blocks : int, optional
-        Contiguous blocks of segments kept for the jackknife interval of :func:`fit_modes`.
 
     Returns
     -------
@@ -299,41 +357,11 @@ def frf_estimate(u, y, fs: float, *, resolution_hz: float | None = None,
     with np.errstate(divide="ignore", invalid="ignore"):
         frf = suy / suu if estimator == "H1" else syy / np.conj(suy)
         coherence = np.abs(suy) ** 2 / (suu * syy)
-    blocks, counts = _block_spectra(u, y, fs, window, nperseg, step, n_segments, n_blocks,
-                                    scipy_detrend == "constant")
     return FRFEstimate(freq=freq, frf=frf, coherence=coherence, resolution_hz=fs / nperseg,
                        requested_resolution_hz=resolution_hz, n_segments=n_segments,
                        estimator=estimator, nperseg=nperseg, noverlap=noverlap,
                        sample_rate_hz=float(fs), window=window, detrend=detrend,
-                       suu=suu, syy=syy, suy=suy,
-                       block_spectra=blocks, block_counts=counts)
-
-
-def _block_spectra(u, y, fs, window, nperseg, step, n_segments, n_blocks, segment_mean):
-    """Spectra averaged over contiguous blocks of segments (same scaling as scipy's welch)."""
-    win = signal.get_window(window, nperseg)
-    scale = 1.0 / (fs * np.sum(win**2))
-    n_blocks = max(1, min(n_blocks, n_segments))
-    edges = np.linspace(0, n_segments, n_blocks + 1).round().astype(int)
-    n_freq = nperseg // 2 + 1
-    blocks = np.empty((n_blocks, 3, n_freq), dtype=complex)
-    for b in range(n_blocks):
-        starts = np.arange(edges[b], edges[b + 1]) * step
-        idx = starts[:, None] + np.arange(nperseg)
-        su, sy = u[idx], y[idx]
-        if segment_mean:
-            su = su - su.mean(axis=1, keepdims=True)
-            sy = sy - sy.mean(axis=1, keepdims=True)
-        su, sy = su * win, sy * win
-        fu, fy = np.fft.rfft(su, axis=1), np.fft.rfft(sy, axis=1)
-        one_sided = np.full(n_freq, 2.0)
-        one_sided[0] = 1.0
-        if nperseg % 2 == 0:
-            one_sided[-1] = 1.0
-        blocks[b, 0] = np.mean(np.abs(fu) ** 2, axis=0) * scale * one_sided
-        blocks[b, 1] = np.mean(np.abs(fy) ** 2, axis=0) * scale * one_sided
-        blocks[b, 2] = np.mean(np.conj(fu) * fy, axis=0) * scale * one_sided
-    return blocks, np.diff(edges)
+                       suu=suu, syy=syy, suy=suy)
 
 
 def _in_intervals(freq: np.ndarray, intervals: Sequence[tuple[float, float]]) -> np.ndarray:
@@ -354,11 +382,114 @@ def _check_intervals(band, exclude):
                                       "0 <= low < high")
 
 
+
+
+def record_spectrum(u, y, fs: float) -> RecordSpectrum:
+    """DFTs of the whole record of input ``u`` and output ``y``, means removed.
+
+    Parameters
+    ----------
+    u, y : array_like, shape (n,)
+        Input [V] and output [m/s²] samples.
+    fs : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    RecordSpectrum
+        Bin width ``fs / n`` [Hz].
+
+    Raises
+    ------
+    IdentificationError
+        Different lengths, a bad sample rate, fewer than 64 samples.
+    """
+    u = np.asarray(u, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    if u.size != y.size:
+        raise IdentificationError(f"input has {u.size} samples, output {y.size}")
+    if not (math.isfinite(fs) and fs > 0):
+        raise IdentificationError(f"sample rate {fs!r} Hz is not a positive number")
+    if u.size < 64:
+        raise IdentificationError(f"record of {u.size} samples is too short for a modal fit")
+    return RecordSpectrum(freq=np.fft.rfftfreq(u.size, 1.0 / fs),
+                          input_dft=np.fft.rfft(u - u.mean()),
+                          output_dft=np.fft.rfft(y - y.mean()),
+                          resolution_hz=fs / u.size, sample_rate_hz=float(fs))
+
+
+def default_band(estimate: FRFEstimate) -> tuple[float, float]:
+    """The band searched for peaks when none is given [Hz].
+
+    From the first bin up to the highest frequency below the anti-alias corner (0.4 fs, the
+    DAQ of MODEL.md) at which the input auto spectrum is within 10 dB of its maximum there:
+    above that the FRF is noise over noise (the peaks near 48 Hz of an unrestricted search).
+
+    Parameters
+    ----------
+    estimate : FRFEstimate
+        The FRF estimate.
+
+    Returns
+    -------
+    (float, float)
+        Lowest and highest frequency [Hz].
+    """
+    freq = estimate.freq
+    below = (freq > 0) & (freq <= _ANTI_ALIAS_FRACTION * estimate.sample_rate_hz)
+    if not below.any():
+        raise IdentificationError("no frequency bin below the anti-alias corner")
+    level = np.max(estimate.suu[below])
+    fed = below & (estimate.suu >= _INPUT_FLOOR * level)
+    return float(freq[1]), float(freq[fed].max())
+
+
+def zero_coherence_level(n_segments: int, alpha: float = 0.05) -> float:
+    """Coherence that an estimate over ``n_segments`` segments of unrelated signals exceeds
+    with probability ``alpha``: :math:`1 - \\alpha^{1/(n_d - 1)}` [2]_ [-]."""
+    return 1.0 - alpha ** (1.0 / max(1, n_segments - 1))
+
+
+def _maxima(values: np.ndarray, usable: np.ndarray, prominence: float, distance: int = 1):
+    """Local maxima of ``values`` (non-finite treated as its minimum) that are ``usable``,
+    at least ``distance`` bins apart (the less prominent of two closer ones dropped)."""
+    finite = np.isfinite(values)
+    if not finite.any():
+        return np.array([], dtype=int), np.array([])
+    values = np.where(finite, values, np.min(values[finite]))
+    # Local maxima of the whole curve; the band and exclusions only discard some, so that
+    # the edge of an excluded interval is never mistaken for a peak.
+    index, props = signal.find_peaks(values, prominence=prominence, distance=distance)
+    keep = usable[index]
+    return index[keep], props["prominences"][keep]
+
+
+def _unclaimed(flank: np.ndarray, own: np.ndarray) -> np.ndarray:
+    """Maxima of |H|/omega^2 that are neither the nearest one to a maximum of |H| nor
+    within the main lobe (two bins) of one."""
+    if own.size == 0 or flank.size == 0:
+        return flank
+    claimed = {int(flank[np.argmin(np.abs(flank - i))]) for i in own}
+    return np.array([i for i in flank if int(i) not in claimed
+                     and np.min(np.abs(own - i)) > _MAIN_LOBE_BINS], dtype=int)
+
+
 def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
                band: tuple[float, float] | None = None,
-               exclude: Sequence[tuple[float, float]] = (), min_coherence: float = 0.3,
-               prominence: float = 0.02) -> list[Peak]:
-    """The ``n_peaks`` most prominent local maxima of :math:`|H|`, in order of frequency.
+               exclude: Sequence[tuple[float, float]] = (),
+               min_coherence: float | None = None, prominence: float = 0.02,
+               select: str | None = None,
+               flank: bool = True) -> list[Peak]:
+    """The first ``n_peaks`` resonances read off the FRF estimate, in order of frequency.
+
+    A resonance is a local maximum of :math:`|H|` (the paper's reading) with a prominence of
+    :math:`\\log_{10}|H|` of at least ``prominence`` and a coherence of at least
+    ``min_coherence``, inside the band and outside the excluded intervals. A weak mode on the
+    rising flank of a stronger one may have no maximum of :math:`|H|` at all (mode 1 of the
+    Table 2 arm at 0.098 Hz bins); with ``flank`` the maxima of :math:`|H|/\\omega^2` (the
+    same estimate divided by a smooth known function, which removes the :math:`\\omega^2`
+    rise of an acceleration FRF) that are not the nearest such maximum to any maximum of
+    :math:`|H|` are resonances too, marked ``picked_on="|H|/omega^2"``.
 
     Parameters
     ----------
@@ -367,103 +498,80 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
     n_peaks : int
         Number of peaks wanted.
     band : (float, float), optional
-        Frequency interval searched [Hz]; default from the second bin to Nyquist.
+        Frequency interval searched [Hz]; default :func:`default_band` (below the anti-alias
+        corner, where the input spectrum is within 10 dB of its maximum).
     exclude : sequence of (float, float), optional
         Frequency intervals ignored [Hz] (mains, known disturbances).
     min_coherence : float, optional
-        Peaks where the coherence is lower are ignored [-].
+        Peaks where the coherence is lower are ignored [-]. Default: the level that zero
+        coherence exceeds with probability 5% over the estimate's :math:`n_d` segments,
+        :math:`1 - 0.05^{1/(n_d - 1)}` [2]_ (0.052 for 57 segments, 0.026 for 116). It is
+        low on purpose: a lightly damped mode that rings longer than a segment leaks, and
+        leakage alone pulls the coherence at its peak down to 0.04-0.4 (Table 2 logs).
     prominence : float, optional
         Least prominence of :math:`\\log_{10}|H|` [decades] (0.02 is 5%).
+    select : {"lowest", "prominent"}, optional
+        Keep the ``n_peaks`` lowest in frequency (the first resonances) or the ``n_peaks``
+        most prominent. Default: the most prominent when a ``band`` is given (the user has
+        said where the resonances are; an impact test's band holds weaker side peaks), the
+        lowest otherwise (the default band of a Table 2 log holds six modes, and modes 4-5
+        are more prominent than mode 1).
+    flank : bool, optional
+        Also look for resonances on the flank of stronger ones (see above).
 
     Returns
     -------
     list of Peak
+        At most ``n_peaks``, fewer when fewer qualify (never an error: a study over many
+        logs goes on; :func:`identify_log` notes the shortfall).
 
     Raises
     ------
     IdentificationError
-        Fewer than ``n_peaks`` peaks qualify.
+        ``n_peaks`` below 1, a bad band, exclusion or ``select``.
     """
     if n_peaks < 1:
         raise IdentificationError(f"n_peaks {n_peaks!r} must be at least 1")
+    if select is None:
+        select = "lowest" if band is None else "prominent"
+    if select not in ("lowest", "prominent"):
+        raise IdentificationError(f"select {select!r} is not one of 'lowest', 'prominent'")
     _check_intervals(band, exclude)
     freq = estimate.freq
-    log_mag = np.log10(np.abs(estimate.frf))
-    usable = np.isfinite(log_mag) & (np.arange(freq.size) >= 1)
-    if band is not None:
-        usable &= (freq >= band[0]) & (freq <= band[1])
-    usable &= ~_in_intervals(freq, exclude)
-    # Peaks are local maxima of |H| itself; the band and exclusions only discard some, so
-    # that the edge of an excluded interval is never mistaken for a peak.
-    values = np.where(np.isfinite(log_mag), log_mag, np.nanmin(log_mag[np.isfinite(log_mag)]))
-    index, props = signal.find_peaks(values, prominence=prominence)
-    keep = usable[index] & (estimate.coherence[index] >= min_coherence)
-    index, prom = index[keep], props["prominences"][keep]
-    if index.size < n_peaks:
-        found = ", ".join(f"{freq[i]:.4g} Hz" for i in index) or "none"
-        where = f" in {band[0]:g}-{band[1]:g} Hz" if band is not None else ""
-        raise IdentificationError(
-            f"found {index.size} peak(s){where} with prominence >= {prominence:g} decades and "
-            f"coherence >= {min_coherence:g} ({found}), {n_peaks} wanted")
-    best = np.sort(index[np.argsort(prom)[::-1][:n_peaks]])
-    prom_of = dict(zip(index.tolist(), prom.tolist(), strict=True))
+    lo, hi = default_band(estimate) if band is None else band
+    if min_coherence is None:
+        min_coherence = zero_coherence_level(estimate.n_segments)
+    first = np.arange(freq.size) >= _FIRST_BIN
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_mag = np.log10(np.abs(estimate.frf))
+        usable = (first & (freq >= lo) & (freq <= hi) & ~_in_intervals(freq, exclude)
+                  & (estimate.coherence >= min_coherence))
+    distance = _MAIN_LOBE_BINS + 1
+    own, own_prom = _maxima(log_mag, usable, prominence, distance)
+    found = [(int(i), float(p), _PICKED_ON[0]) for i, p in zip(own, own_prom, strict=True)]
+    if flank:
+        # Bins 0-1 are left out of the displacement-like curve altogether, so that it may
+        # peak at its first bin: a mode at or below bin 2 on the flank of the next.
+        with np.errstate(divide="ignore"):
+            log_disp = np.where(first, log_mag - 2 * np.log10(2 * np.pi * freq), -np.inf)
+        disp, disp_prom = _maxima(log_disp, usable, prominence, distance)
+        extra = set(_unclaimed(disp, own).tolist())
+        found += [(int(i), float(p), _PICKED_ON[1])
+                  for i, p in zip(disp, disp_prom, strict=True) if int(i) in extra]
+    if select == "lowest":
+        found.sort(key=lambda item: item[0])
+    else:
+        found.sort(key=lambda item: -item[1])
+    chosen = sorted(found[:n_peaks], key=lambda item: item[0])
     return [Peak(frequency_hz=float(freq[i]), magnitude=float(abs(estimate.frf[i])),
                  coherence=float(estimate.coherence[i]),
-                 uncertainty_hz=estimate.resolution_hz, index=int(i),
-                 prominence=float(prom_of[int(i)])) for i in best]
+                 uncertainty_hz=estimate.resolution_hz, index=i, prominence=prom,
+                 picked_on=kind) for i, prom, kind in chosen]
 
 
-# --- modal fit ------------------------------------------------------------------------------
+# --- modal fit on the record spectrum -------------------------------------------------------
 
-class _Model:
-    """The leakage-smoothed pole-residue model on the bins ``select`` of a uniform grid.
-
-    :math:`H` is evaluated on a grid ``_KERNEL_OVERSAMPLING`` times finer than the bins and
-    convolved with the spectral window :math:`|W(f)|^2` of the segment window; without
-    leakage the kernel is a single point.
-    """
-
-    def __init__(self, estimate: FRFEstimate, mask: np.ndarray, leakage: bool):
-        index = np.flatnonzero(mask)
-        first, last = index[0], index[-1]
-        self.select = index - first
-        df = estimate.resolution_hz
-        if leakage:
-            win = signal.get_window(estimate.window, estimate.nperseg)
-            self.oversampling = _KERNEL_OVERSAMPLING
-            half = _KERNEL_HALF_WIDTH_BINS * self.oversampling
-            n_fft = estimate.nperseg * self.oversampling
-            power = np.abs(np.fft.fft(win, n_fft)) ** 2
-            kernel = power[np.arange(-half, half + 1) % n_fft]
-            self.kernel = kernel / kernel.sum()
-        else:
-            self.oversampling, half, self.kernel = 1, 0, np.ones(1)
-        step = df / self.oversampling
-        n_fine = (last - first) * self.oversampling + 2 * half + 1
-        fine = estimate.freq[first] + (np.arange(n_fine) - half) * step
-        self.s_fine = 2j * np.pi * fine
-        self.s_bins = 2j * np.pi * estimate.freq[index]
-
-    def _smooth(self, values: np.ndarray) -> np.ndarray:
-        # Real and imaginary parts separately: np.convolve of complex with real is fine too.
-        out = np.convolve(values, self.kernel[::-1], mode="valid")
-        return out[:: self.oversampling][self.select]
-
-    def basis(self, poles: np.ndarray) -> np.ndarray:
-        """Columns linear in (Re r_m, Im r_m) per mode, then c_0 and c_1 (residual terms)."""
-        cols = []
-        for p in poles:
-            a = 1.0 / (self.s_fine - p)
-            b = 1.0 / (self.s_fine - np.conj(p))
-            # r/(s-p) + conj(r)/(s-conj p) = Re r (a + b) + Im r i (a - b)
-            cols.append(self._smooth(a + b))
-            cols.append(self._smooth(1j * (a - b)))
-        cols.append(np.ones(self.s_bins.size, dtype=complex))
-        cols.append(self._smooth(self.s_fine))
-        return np.stack(cols, axis=1)
-
-
-def _poles(theta):
+def _poles(theta: np.ndarray):
     n = theta.size // 2
     f_n = theta[:n]
     zeta = 1.0 / (1.0 + np.exp(-theta[n:]))  # logistic: 0 < zeta < 1
@@ -471,188 +579,261 @@ def _poles(theta):
     return omega * (-zeta + 1j * np.sqrt(1 - zeta**2)), f_n, zeta
 
 
-def _solve_linear(theta, model, h, sqrt_w):
-    poles, _, _ = _poles(theta)
-    basis = model.basis(poles) * sqrt_w[:, None]
-    a = np.concatenate([basis.real, basis.imag])
-    b = np.concatenate([(h * sqrt_w).real, (h * sqrt_w).imag])
-    coef, *_ = np.linalg.lstsq(a, b, rcond=None)
-    return coef, a @ coef - b
+def _logit(zeta):
+    return np.log(zeta / (1 - zeta))
 
 
-def _fit_once(theta0, model, h, sqrt_w, lower, upper):
+class _Band:
+    """The record-spectrum bins of one fit band and the linear part of the model there."""
+
+    def __init__(self, spectrum: RecordSpectrum, select: np.ndarray):
+        freq = spectrum.freq[select]
+        self.freq = freq
+        self.s = 2j * np.pi * freq
+        self.u = spectrum.input_dft[select]
+        self.y = spectrum.output_dft[select]
+        centre, half = 0.5 * (freq[0] + freq[-1]), 0.5 * (freq[-1] - freq[0])
+        x = (freq - centre) / half
+        powers = [x**j for j in range(max(_INPUT_POLY_TERMS, _TRANSIENT_POLY_TERMS))]
+        # Complex coefficients: a real column and an imaginary one per power.
+        poly = ([p * self.u for p in powers[:_INPUT_POLY_TERMS]]
+                + [p + 0j for p in powers[:_TRANSIENT_POLY_TERMS]])
+        self.poly = np.stack([c for p in poly for c in (p, 1j * p)], axis=1)
+        self.target = np.concatenate([self.y.real, self.y.imag])
+
+    def columns(self, poles: np.ndarray) -> np.ndarray:
+        """Columns with real coefficients: Re r, Im r, Re t, Im t per mode, then the polys."""
+        cols = []
+        for p in poles:
+            a = 1.0 / (self.s - p)
+            b = 1.0 / (self.s - np.conj(p))
+            # r/(s-p) + conj(r)/(s-conj p) = Re r (a + b) + Im r i (a - b)
+            even, odd = a + b, 1j * (a - b)
+            cols += [even * self.u, odd * self.u, even, odd]
+        return np.concatenate([np.stack(cols, axis=1), self.poly], axis=1)
+
+    def solve(self, poles: np.ndarray):
+        """Least-squares linear coefficients for these poles and the residual vector."""
+        cols = self.columns(poles)
+        a = np.concatenate([cols.real, cols.imag])
+        scale = np.linalg.norm(a, axis=0)
+        scale[scale == 0] = 1.0
+        coef, *_ = np.linalg.lstsq(a / scale, self.target, rcond=None)
+        coef = coef / scale
+        return coef, a @ coef - self.target
+
+
+def _smoothed_frf(spectrum: RecordSpectrum, n_avg: int = 5) -> np.ndarray:
+    """H1 of the record spectrum averaged over ``n_avg`` neighbouring bins (Daniell)."""
+    kernel = np.ones(n_avg)
+    cross = np.convolve(np.conj(spectrum.input_dft) * spectrum.output_dft, kernel, "same")
+    power = np.convolve(np.abs(spectrum.input_dft) ** 2, kernel, "same")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return cross / power
+
+
+def _half_power_damping(magnitude, index, df):
+    """Damping ratio from the half-power width around bin ``index``, in [0.002, 0.6]."""
+    level = magnitude[index] / math.sqrt(2)
+    left = index
+    while left > 1 and magnitude[left] > level:
+        left -= 1
+    right = index
+    while right < magnitude.size - 1 and magnitude[right] > level:
+        right += 1
+    return float(np.clip((right - left) * df / (2 * index * df), 0.002, 0.6))
+
+
+def _start(spectrum, usable, smooth, peak, window):
+    """Starting (f_n, zeta) for one peak: the smoothed record FRF's highest maximum in the
+    window and its half-power damping, then the best single-mode fit on a grid of
+    frequencies around it and damping ratios."""
+    freq, df = spectrum.freq, spectrum.resolution_hz
+    inside = usable & (freq >= window[0]) & (freq <= window[1])
+    with np.errstate(divide="ignore"):
+        curve = np.log10(np.abs(smooth))
+        if peak.picked_on == _PICKED_ON[1]:
+            curve = curve - 2 * np.log10(2 * np.pi * freq)
+    index, _ = _maxima(curve, inside, _START_PROMINENCE)
+    if index.size:
+        i_start = int(index[np.argmax(curve[index])])
+    else:
+        i_start = int(np.argmin(np.abs(freq - peak.frequency_hz)))
+    f_start = float(freq[i_start])
+    zeta_hp = _half_power_damping(np.abs(smooth), i_start, df)
+    near = usable & (np.abs(freq - f_start) <= _half_width(f_start, zeta_hp, df))
+    if near.sum() < 2 * (_INPUT_POLY_TERMS + _TRANSIENT_POLY_TERMS) + 8:
+        return f_start, zeta_hp
+    band = _Band(spectrum, near)
+    best = (math.inf, f_start, zeta_hp)
+    for f in f_start + df * np.arange(-10, 11):
+        for zeta in (*_START_DAMPING, zeta_hp):
+            poles, _, _ = _poles(np.array([f, _logit(zeta)]))
+            cost = float(np.sum(band.solve(poles)[1] ** 2))
+            if cost < best[0]:
+                best = (cost, float(f), zeta)
+    return best[1], best[2]
+
+
+def _half_width(f_n, zeta, df):
+    return float(np.clip(_BAND_HALF_POWER_WIDTHS * zeta * f_n, _BAND_MIN_BINS * df,
+                         _BAND_MAX_FRACTION * f_n))
+
+
+def _clusters(f_n, half):
+    """Groups of modes whose bands f_n +- half overlap (fitted together)."""
+    groups, current = [], [0]
+    for m in range(1, f_n.size):
+        if f_n[m] - half[m] <= f_n[current[-1]] + half[current[-1]]:
+            current.append(m)
+        else:
+            groups.append(current)
+            current = [m]
+    groups.append(current)
+    return groups
+
+
+def _fit_cluster(spectrum, usable, f0, z0, lower, upper):
+    """Joint fit of the modes f0, z0 (arrays) on their merged band; None if too few bins."""
+    half = np.array([_half_width(f, z, spectrum.resolution_hz) for f, z in zip(f0, z0,
+                                                                                 strict=True)])
+    lo, hi = float(np.min(f0 - half)), float(np.max(f0 + half))
+    select = usable & (spectrum.freq >= lo) & (spectrum.freq <= hi)
+    n_modes = f0.size
+    n_linear = 4 * n_modes + 2 * (_INPUT_POLY_TERMS + _TRANSIENT_POLY_TERMS)
+    n_obs = 2 * int(select.sum())
+    if n_obs < n_linear + 2 * n_modes + 8:
+        return None
+    band = _Band(spectrum, select)
+    theta0 = np.concatenate([f0, _logit(z0)])
+    bounds_lo = np.concatenate([np.maximum(lower, lo), np.full(n_modes, -9.0)])
+    bounds_hi = np.concatenate([np.minimum(upper, hi), np.full(n_modes, 3.0)])
+    theta0 = np.clip(theta0, bounds_lo + 1e-12, bounds_hi - 1e-12)
+
     def residual(theta):
-        return _solve_linear(theta, model, h, sqrt_w)[1]
+        return band.solve(_poles(theta)[0])[1]
 
     # A well-posed fit converges in 5-30 evaluations; 200 bounds the time on poor data.
-    return optimize.least_squares(residual, theta0, bounds=(lower, upper), x_scale="jac",
-                                  method="trf", max_nfev=200)
+    result = optimize.least_squares(residual, theta0, bounds=(bounds_lo, bounds_hi),
+                                    x_scale="jac", method="trf", max_nfev=200)
+    poles, f_n, zeta = _poles(result.x)
+    coef, _ = band.solve(poles)
+    dof = max(1, n_obs - n_linear - 2 * n_modes)
+    s2 = 2 * result.cost / dof
+    cov = s2 * np.linalg.pinv(result.jac.T @ result.jac)
+    std = np.sqrt(np.diag(cov))
+    return dict(f_n=f_n, zeta=zeta, std_f=std[:n_modes],
+                std_z=std[n_modes:] * zeta * (1 - zeta),  # d zeta / d theta (logistic)
+                residue=coef[0:4 * n_modes:4] + 1j * coef[1:4 * n_modes:4],
+                band=(float(band.freq[0]), float(band.freq[-1])), n_bins=int(select.sum()))
 
 
-def _weights(h, coherence, max_coherence=0.9999):
-    """Inverse variance of H1 up to a constant: gamma²/((1-gamma²)|H|²) [2]_ (eq. 9.73)."""
-    gamma2 = np.clip(coherence, 1e-6, max_coherence)
-    return gamma2 / ((1 - gamma2) * np.abs(h) ** 2)
-
-
-def _fit_band(estimate, peaks, band, exclude):
-    freq = estimate.freq
-    f_peaks = np.array([p.frequency_hz for p in peaks])
-    # Per-segment mean removal biases bin 1 (the Hann window spreads DC over +-1 bin).
-    first_bin = 2 if estimate.detrend == "constant" else 1
-    lo = max(first_bin * estimate.resolution_hz, 0.5 * f_peaks.min())
-    hi = min(freq[-1] - 2 * estimate.resolution_hz, 1.5 * f_peaks.max())
-    mask = (freq >= lo) & (freq <= hi) & np.isfinite(estimate.frf)
-    if band is not None:
-        mask &= (freq >= band[0]) & (freq <= band[1])
-    mask &= ~_in_intervals(freq, exclude)
-    return mask
-
-
-def _initial_damping(estimate, peak):
-    """Half-power bandwidth estimate of the damping ratio, clipped to [0.002, 0.6]."""
-    mag = np.abs(estimate.frf)
-    i, level = peak.index, mag[peak.index] / math.sqrt(2)
-    left = i
-    while left > 1 and mag[left] > level:
-        left -= 1
-    right = i
-    while right < mag.size - 1 and mag[right] > level:
-        right += 1
-    width = (right - left) * estimate.resolution_hz
-    return float(np.clip(width / (2 * peak.frequency_hz), 0.002, 0.6))
-
-
-def fit_modes(estimate: FRFEstimate, peaks: Sequence[Peak], *,
+def fit_modes(spectrum: RecordSpectrum, peaks: Sequence[Peak], *,
               band: tuple[float, float] | None = None,
-              exclude: Sequence[tuple[float, float]] = (),
-              leakage: bool = True, ci: str = "covariance") -> list[ModalFitResult]:
+              exclude: Sequence[tuple[float, float]] = ()) -> list[ModalFitResult]:
     """Natural frequency and damping ratio of each picked resonance, with 95% intervals.
 
-    All peaks are fitted together with the leakage-aware pole-residue model of the module
-    notes over the band from half the lowest to 1.5 times the highest peak frequency.
+    The output-error model of the module notes is fitted to the record spectrum around each
+    mode, on the band :math:`f_n \\pm 8 \\zeta f_n` (at least 20 record bins, at most
+    :math:`0.9 f_n`, each side); modes whose bands overlap are fitted together. The start:
+    the highest maximum of the record H1 averaged over 5 bins (of :math:`|H|/\\omega^2` for
+    a peak picked on that) within 1.5 peak bins of the peak, its half-power damping, then
+    the best single-mode fit on a grid of 21 frequencies (one record bin apart) and 6
+    damping ratios. Each natural frequency stays within 30% + 3 peak bins of its peak and
+    between the midpoints to the neighbouring peaks, so that modes cannot swap. The band is
+    set again from each fit until it settles (at most three fits).
 
     Parameters
     ----------
-    estimate : FRFEstimate
-        The FRF estimate (its block spectra give the jackknife interval).
+    spectrum : RecordSpectrum
+        DFTs of the record (:func:`record_spectrum`).
     peaks : sequence of Peak
-        Starting points, one per mode.
+        Starting points, one per mode (from :func:`pick_peaks`).
     band : (float, float), optional
         Restrict the fit to this frequency interval [Hz].
     exclude : sequence of (float, float), optional
         Frequency intervals left out of the fit [Hz].
-    leakage : bool, optional
-        Model the Welch window's leakage (True) or fit the raw rational fraction (False, for
-        comparison; biased damping when the half-power bandwidth is below a few bins).
-    ci : {"covariance", "jackknife"}, optional
-        95% intervals from the Gauss-Newton covariance of the fit, scaled by the residual
-        variance (default; measured coverage 90-100% on the test system), or from a
-        delete-one-block jackknife over the estimate's blocks of Welch segments (85-100%,
-        five times slower).
 
     Returns
     -------
     list of ModalFitResult
-        In the order of ``peaks``.
+        In the order of ``peaks``. Intervals: estimate ± 1.96 standard errors of the
+        Gauss-Newton covariance :math:`s^2 (J^T J)^{-1}`, with :math:`s^2` the residual
+        variance (measured coverage on the Table 2 logs in docs/identification.md).
 
     Raises
     ------
     IdentificationError
-        No peaks, too few frequency points for the model.
+        No peaks, too few record bins around a mode.
     """
     if not peaks:
         raise IdentificationError("no peaks to fit")
-    if ci not in ("covariance", "jackknife"):
-        raise IdentificationError(f"ci {ci!r} is not one of 'covariance', 'jackknife'")
     _check_intervals(band, exclude)
-    mask = _fit_band(estimate, peaks, band, exclude)
-    n_modes = len(peaks)
-    n_linear = 2 * n_modes + 2
-    if 2 * mask.sum() < n_linear + 2 * n_modes + 4:
-        raise IdentificationError(
-            f"{mask.sum()} frequency points in the fit band, too few for {n_modes} mode(s)")
-    model = _Model(estimate, mask, leakage)
-    f0 = np.array([p.frequency_hz for p in peaks])
-    z0 = np.array([_initial_damping(estimate, p) for p in peaks])
-    theta0 = np.concatenate([f0, np.log(z0 / (1 - z0))])
-    # Each natural frequency stays within 30% + 3 bins of its peak (a heavily damped
-    # acceleration peak lies above f_n by 1/sqrt(1 - 2 zeta^2)) and between the midpoints to
-    # the neighbouring peaks, so that modes cannot swap.
-    reach = 0.3 * f0 + 3 * estimate.resolution_hz
-    mid = 0.5 * (f0[1:] + f0[:-1])
-    f_lo = np.maximum(f0 - reach, np.concatenate([[0.5 * estimate.resolution_hz], mid]))
-    f_hi = np.minimum(f0 + reach, np.concatenate([mid, [estimate.freq[-1]]]))
-    lower = np.concatenate([f_lo, np.full(n_modes, -9.0)])  # zeta > 1.2e-4
-    upper = np.concatenate([f_hi, np.full(n_modes, 3.0)])  # zeta < 0.95
-    theta0 = np.clip(theta0, lower + 1e-9, upper - 1e-9)
-
-    def fit(h, coherence, start):
-        sqrt_w = np.sqrt(_weights(h, coherence))
-        return _fit_once(start, model, h, sqrt_w, lower, upper)
-
-    full = fit(estimate.frf[mask], estimate.coherence[mask], theta0)
-    _, f_n, zeta = _poles(full.x)
-    coef, _ = _solve_linear(full.x, model, estimate.frf[mask],
-                            np.sqrt(_weights(estimate.frf[mask], estimate.coherence[mask])))
-    method = None
-    if ci == "jackknife":
-        std_f, std_z, method, t95 = _jackknife(estimate, mask, fit, full.x)
-    if method is None:
-        std_f, std_z = _covariance_std(full, zeta, n_modes, n_linear)
-        method, t95 = "covariance", float(stats.norm.ppf(0.975))
-    results = []
-    for m, peak in enumerate(peaks):
-        results.append(ModalFitResult(
-            frequency_hz=float(f_n[m]), damping_ratio=float(zeta[m]),
-            ci95_hz=(float(f_n[m] - t95 * std_f[m]), float(f_n[m] + t95 * std_f[m])),
-            ci95_damping=(float(max(0.0, zeta[m] - t95 * std_z[m])),
-                          float(zeta[m] + t95 * std_z[m])),
-            std_hz=float(std_f[m]), std_damping=float(std_z[m]),
-            residue=complex(coef[2 * m], coef[2 * m + 1]),
-            peak_frequency_hz=peak.frequency_hz, ci_method=method))
+    freq, df = spectrum.freq, spectrum.resolution_hz
+    usable = (freq > 0) & (freq < 0.5 * spectrum.sample_rate_hz) & ~_in_intervals(freq,
+                                                                                  exclude)
+    if band is not None:
+        usable &= (freq >= band[0]) & (freq <= band[1])
+    order = np.argsort([p.frequency_hz for p in peaks], kind="stable")
+    ordered = [peaks[i] for i in order]
+    f_peak = np.array([p.frequency_hz for p in ordered])
+    reach = 0.3 * f_peak + 3 * np.array([p.uncertainty_hz for p in ordered])
+    mid = 0.5 * (f_peak[1:] + f_peak[:-1])
+    lower = np.maximum(f_peak - reach, np.concatenate([[0.5 * df], mid]))
+    upper = np.minimum(f_peak + reach, np.concatenate([mid, [freq[-1]]]))
+    smooth = _smoothed_frf(spectrum)
+    # The start is looked for within 1.5 peak bins (and above half the peak frequency).
+    bins = np.array([p.uncertainty_hz for p in ordered])
+    look_lo = np.maximum(lower, np.maximum(f_peak - 1.5 * bins, 0.5 * f_peak))
+    look_hi = np.minimum(upper, f_peak + 1.5 * bins)
+    starts = [_start(spectrum, usable, smooth, p, (lo, hi))
+              for p, lo, hi in zip(ordered, look_lo, look_hi, strict=True)]
+    f_n = np.array([s[0] for s in starts])
+    zeta = np.array([s[1] for s in starts])
+    fits: list[dict | None] = [None] * f_n.size
+    for _ in range(3):
+        half = np.array([_half_width(f, z, df) for f, z in zip(f_n, zeta, strict=True)])
+        for group in _clusters(f_n, half):
+            g = np.array(group)
+            result = _fit_cluster(spectrum, usable, f_n[g], zeta[g], lower[g], upper[g])
+            if result is None:
+                raise IdentificationError(
+                    f"too few record bins around {', '.join(f'{f:.4g}' for f in f_n[g])} Hz "
+                    "for a modal fit")
+            for k, m in enumerate(group):
+                fits[m] = {key: (value[k] if isinstance(value, np.ndarray) else value)
+                           for key, value in result.items()}
+        new_f = np.array([fit["f_n"] for fit in fits])
+        new_zeta = np.array([fit["zeta"] for fit in fits])
+        new_half = np.array([_half_width(f, z, df) for f, z in zip(new_f, new_zeta,
+                                                                   strict=True)])
+        settled = np.all(np.abs(new_half - half) <= 0.1 * half)
+        f_n, zeta = new_f, new_zeta
+        if settled:
+            break
+    z95 = float(stats.norm.ppf(0.975))
+    results: list[ModalFitResult | None] = [None] * len(peaks)
+    for m, fit in enumerate(fits):
+        f, z, sf, sz = fit["f_n"], fit["zeta"], fit["std_f"], fit["std_z"]
+        results[order[m]] = ModalFitResult(
+            frequency_hz=float(f), damping_ratio=float(z),
+            ci95_hz=(float(f - z95 * sf), float(f + z95 * sf)),
+            ci95_damping=(float(max(0.0, z - z95 * sz)), float(z + z95 * sz)),
+            std_hz=float(sf), std_damping=float(sz), residue=complex(fit["residue"]),
+            peak_frequency_hz=ordered[m].frequency_hz, ci_method="covariance",
+            band_hz=fit["band"], n_bins=fit["n_bins"], resolution_hz=df)
     return results
-
-
-def _jackknife(estimate, mask, fit, theta):
-    """Delete-one-block jackknife standard errors of f_n and zeta, and the t quantile."""
-    blocks, counts = estimate.block_spectra, estimate.block_counts
-    n_blocks = counts.size
-    if n_blocks < 3:
-        return None, None, None, None
-    total = np.tensordot(counts, blocks, axes=(0, 0))
-    f_all, z_all = [], []
-    for b in range(n_blocks):
-        suu, syy, suy = (total - counts[b] * blocks[b])[:, mask]
-        suu, syy = suu.real, syy.real
-        h = suy / suu if estimate.estimator == "H1" else syy / np.conj(suy)
-        coherence = np.abs(suy) ** 2 / (suu * syy)
-        result = fit(h, coherence, theta)
-        _, f_n, zeta = _poles(result.x)
-        f_all.append(f_n)
-        z_all.append(zeta)
-    f_all, z_all = np.array(f_all), np.array(z_all)
-    factor = (n_blocks - 1) / n_blocks
-    std_f = np.sqrt(factor * np.sum((f_all - f_all.mean(axis=0)) ** 2, axis=0))
-    std_z = np.sqrt(factor * np.sum((z_all - z_all.mean(axis=0)) ** 2, axis=0))
-    return std_f, std_z, "jackknife", float(stats.t.ppf(0.975, n_blocks - 1))
-
-
-def _covariance_std(result, zeta, n_modes, n_linear):
-    """Standard errors from the Gauss-Newton covariance s² (JᵀJ)⁻¹ of the final fit."""
-    jac = result.jac
-    dof = max(1, jac.shape[0] - jac.shape[1] - n_linear)
-    s2 = 2 * result.cost / dof
-    cov = s2 * np.linalg.pinv(jac.T @ jac)
-    std = np.sqrt(np.diag(cov))
-    return std[:n_modes], std[n_modes:] * zeta * (1 - zeta)  # d zeta / d theta (logistic)
 
 
 # --- one call from a log --------------------------------------------------------------------
 
 @dataclass(frozen=True, eq=False)
 class Identification:
-    """The result of :func:`identify_log`: the estimate, the picked peaks and the fits."""
+    """The result of :func:`identify_log`: the estimate, the picked peaks and the fits.
+
+    ``notes`` says what fell short (fewer peaks than asked for); ``spectrum`` is the record
+    spectrum the fits were made on (None without a fit).
+    """
 
     estimate: FRFEstimate
     peaks: list[Peak]
@@ -661,6 +842,8 @@ class Identification:
     elbow_angle_deg: float | None = None
     input_name: str = "voltage_v"
     output_name: str = "tip_accel_m_s2"
+    notes: tuple[str, ...] = ()
+    spectrum: RecordSpectrum | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, object]:
         """The JSON layout of ``flexarm identify --format json``."""
@@ -675,20 +858,24 @@ class Identification:
             "n_segments": est.n_segments,
             "elbow_angle_deg": self.elbow_angle_deg,
             "peaks": [{"frequency_hz": p.frequency_hz, "magnitude": p.magnitude,
-                       "coherence": p.coherence, "uncertainty_hz": p.uncertainty_hz}
+                       "coherence": p.coherence, "uncertainty_hz": p.uncertainty_hz,
+                       "picked_on": p.picked_on}
                       for p in self.peaks],
             "fit": [{"frequency_hz": f.frequency_hz, "damping_ratio": f.damping_ratio,
                      "ci95_hz": list(f.ci95_hz), "ci95_damping": list(f.ci95_damping),
-                     "ci_method": f.ci_method} for f in self.fits],
+                     "ci_method": f.ci_method, "band_hz": list(f.band_hz),
+                     "fit_resolution_hz": f.resolution_hz} for f in self.fits],
+            "notes": list(self.notes),
         }
 
 
 def identify_log(log, *, resolution_hz: float = 0.049, n_peaks: int = 3,
                  band: tuple[float, float] | None = None,
                  exclude: Sequence[tuple[float, float]] = (), estimator: str = "H1",
-                 window: str = "hann", overlap: float = 0.5, min_coherence: float = 0.3,
-                 prominence: float = 0.02, fit: bool = True,
-                 ci: str = "covariance") -> Identification:
+                 window: str = "hann", overlap: float = 0.5,
+                 min_coherence: float | None = None,
+                 prominence: float = 0.02, fit: bool = True, ci: str = "covariance",
+                 select: str | None = None, flank: bool = True) -> Identification:
     """H1/H2 estimate, peak picking and modal fit of a :class:`flexarm.logs.Log`.
 
     Parameters
@@ -696,29 +883,48 @@ def identify_log(log, *, resolution_hz: float = 0.049, n_peaks: int = 3,
     log : flexarm.logs.Log
         The record (input ``voltage_v``, output ``tip_accel_m_s2``).
     resolution_hz : float, optional
-        Requested bin width [Hz] (0.049 and 0.098 in [1]_).
+        Requested bin width of the estimate the peaks are read from [Hz] (0.049 and 0.098 in
+        [1]_). The fit does not depend on it beyond its starting points: it uses the whole
+        record (bin ``1/T``).
     n_peaks : int, optional
-        Number of resonances.
-    band, exclude, min_coherence, prominence
-        See :func:`pick_peaks`.
+        Number of resonances: without a band the lowest in frequency, with one the most
+        prominent in it (see ``select``).
+    band, exclude, min_coherence, prominence, select, flank
+        See :func:`pick_peaks`; ``band`` and ``exclude`` restrict the fit too.
     estimator, window, overlap
         See :func:`frf_estimate`.
     fit : bool, optional
         Run :func:`fit_modes` (True) or only pick peaks.
-    ci : {"covariance", "jackknife"}, optional
-        Interval method of :func:`fit_modes`.
+    ci : {"covariance"}, optional
+        Interval method of :func:`fit_modes` (kept for callers of earlier versions, which
+        also offered a Welch-segment jackknife; see docs/identification.md).
 
     Returns
     -------
     Identification
+        With fewer peaks (and fits) than ``n_peaks`` when fewer qualify; ``notes`` says so.
     """
+    if ci != "covariance":
+        raise IdentificationError(f"ci {ci!r} is not 'covariance'")
     estimate = frf_estimate(log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz,
                             resolution_hz=resolution_hz, window=window, overlap=overlap,
                             estimator=estimator)
     peaks = pick_peaks(estimate, n_peaks, band=band, exclude=exclude,
-                       min_coherence=min_coherence, prominence=prominence)
-    fits = fit_modes(estimate, peaks, band=band, exclude=exclude, ci=ci) if fit else []
+                       min_coherence=min_coherence, prominence=prominence, select=select,
+                       flank=flank)
+    notes = []
+    if len(peaks) < n_peaks:
+        lo, hi = default_band(estimate) if band is None else band
+        level = (zero_coherence_level(estimate.n_segments) if min_coherence is None
+                 else min_coherence)
+        notes.append(f"found {len(peaks)} of {n_peaks} peak(s) in {lo:.4g}-{hi:.4g} Hz with "
+                     f"prominence >= {prominence:g} decades and coherence >= {level:.3g}")
+    spectrum, fits = None, []
+    if fit and peaks:
+        spectrum = record_spectrum(log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz)
+        fits = fit_modes(spectrum, peaks, band=band, exclude=exclude)
     return Identification(estimate=estimate, peaks=peaks, fits=fits,
                           source=None if log.source is None else str(log.source),
                           elbow_angle_deg=log.elbow_angle_deg, input_name=log.input_name,
-                          output_name=log.output_name)
+                          output_name=log.output_name, notes=tuple(notes),
+                          spectrum=spectrum)
