@@ -15,7 +15,8 @@ H1 and H2 are built on ``scipy.signal.csd`` / ``welch`` with the convention
 
 The modal fit is a frequency-domain output-error fit to the DFTs :math:`U_k, Y_k` of the whole
 record (bin :math:`1/T`). For a linear system observed over :math:`[0, T)` the DFT obeys
-exactly ([3]_, ch. 6)
+([2]_, ch. 6; exact in the z domain, and in the s form below up to terms that the band
+polynomials absorb)
 
 .. math:: Y_k = G(s_k) U_k + T(s_k) + N_k, \\qquad s_k = 2\\pi i f_k,
 
@@ -41,11 +42,13 @@ References
 .. [1] J. Milford and S. Asokanthan, "Configuration dependent eigenfrequencies for a two-link
    flexible manipulator: experimental verification", Journal of Sound and Vibration 222(2),
    191-207, 1999. https://doi.org/10.1006/jsvi.1998.2020
-.. [2] J. S. Bendat and A. G. Piersol, Random Data, 4th ed., Wiley, 2010, ch. 9 (random errors
-   of frequency response estimates).
-.. [3] R. Pintelon and J. Schoukens, System Identification: A Frequency Domain Approach, 2nd
+.. [2] R. Pintelon and J. Schoukens, System Identification: A Frequency Domain Approach, 2nd
    ed., Wiley-IEEE Press, 2012, ch. 6 (transient term of the DFT of a finite record).
    https://doi.org/10.1002/9781118287422
+.. [3] G. C. Carter, C. H. Knapp and A. H. Nuttall, "Estimation of the magnitude-squared
+   coherence function via overlapped fast Fourier transform processing", IEEE Transactions
+   on Audio and Electroacoustics 21(4), 337-344, 1973 (the distribution of the estimate for
+   unrelated signals). https://doi.org/10.1109/TAU.1973.1162496
 """
 
 from __future__ import annotations
@@ -446,7 +449,7 @@ def default_band(estimate: FRFEstimate) -> tuple[float, float]:
 
 def zero_coherence_level(n_segments: int, alpha: float = 0.05) -> float:
     """Coherence that an estimate over ``n_segments`` segments of unrelated signals exceeds
-    with probability ``alpha``: :math:`1 - \\alpha^{1/(n_d - 1)}` [2]_ [-]."""
+    with probability ``alpha``: :math:`1 - \\alpha^{1/(n_d - 1)}` [3]_ [-]."""
     return 1.0 - alpha ** (1.0 / max(1, n_segments - 1))
 
 
@@ -505,7 +508,7 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
     min_coherence : float, optional
         Peaks where the coherence is lower are ignored [-]. Default: the level that zero
         coherence exceeds with probability 5% over the estimate's :math:`n_d` segments,
-        :math:`1 - 0.05^{1/(n_d - 1)}` [2]_ (0.052 for 57 segments, 0.026 for 116). It is
+        :math:`1 - 0.05^{1/(n_d - 1)}` [3]_ (0.052 for 57 segments, 0.026 for 116). It is
         low on purpose: a lightly damped mode that rings longer than a segment leaks, and
         leakage alone pulls the coherence at its peak down to 0.04-0.4 (Table 2 logs).
     prominence : float, optional
