@@ -91,10 +91,8 @@ def test_identified_rows_recomputed_from_the_logs(run):
     for r in rows[:3]:
         log = read_log(out / "logs" / r["source"])
         assert log.elbow_angle_deg == float(r["theta2_deg"])
-        q = figure3.QUICK
         ident = identify_log(log, resolution_hz=float(r["requested_resolution_hz"]), n_peaks=3,
-                             band=q.band_hz, min_coherence=q.min_coherence,
-                             prominence=q.prominence)
+                             band=figure3.QUICK.band_hz)
         peaks = [p.frequency_hz for p in ident.peaks]
         assert min(abs(p - float(r["peak_hz"])) for p in peaks) < 1e-9
 

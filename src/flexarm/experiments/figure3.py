@@ -49,12 +49,9 @@ class Figure3Settings:
         Free-hub system modes in the simulated model (rigid mode included).
     n_modes : int
         Modes plotted and identified.
-    band_hz : tuple of float
-        Frequency band searched for the resonances [Hz]: modes 1-3 of the Table 2 arm lie
-        in 0.15-4.6 Hz, mode 4 near 8.9 Hz.
-    min_coherence, prominence : float
-        Peak acceptance (see :func:`flexarm.identify.pick_peaks`): the lightly damped modes
-        leak in 10-20 s segments, so the coherence at their peaks is only 0.1-0.4.
+    band_hz : tuple of float, optional
+        Band searched for the resonances [Hz]; None (default) reads the first ``n_modes``
+        resonances of the identifier's default band, as the paper read the first three.
     """
 
     fine_step_deg: float = 0.5
@@ -66,9 +63,7 @@ class Figure3Settings:
     seed: int = 1999
     n_model_modes: int = 8
     n_modes: int = 3
-    band_hz: tuple[float, float] = (0.1, 6.0)
-    min_coherence: float = 0.05
-    prominence: float = 0.01
+    band_hz: tuple[float, float] | None = None
 
 
 FULL = Figure3Settings()
@@ -102,8 +97,7 @@ def _identify(log, resolution_hz: float, settings: Figure3Settings,
     """identify_log with the study's settings; None (and a progress note) if it finds none."""
     try:
         return identify_log(log, resolution_hz=resolution_hz, n_peaks=settings.n_modes,
-                            band=settings.band_hz, min_coherence=settings.min_coherence,
-                            prominence=settings.prominence)
+                            band=settings.band_hz)
     except IdentificationError as exc:
         progress(f"figure 3: {log.source}: nothing identified at {resolution_hz} Hz: {exc}")
         return None
@@ -248,7 +242,8 @@ def plot(result: Figure3Result):
                         capsize=3, label="your logs, peak")
         ax.set_ylabel(f"mode {mode}: f [Hz]")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="best")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=8)
     axes[-1].set_xlabel("elbow angle θ2 [deg]")
     axes[-1].set_xlim(-4, 94)
     fig.suptitle("Configuration-dependent eigenfrequencies (Table 2 arm, locked elbow)")

@@ -65,6 +65,9 @@ def summarise(params: ArmParameters, fig3: Figure3Result, a2: FigureA2Result,
                                                   "exact_clamped_hz"),
         "mode2_peak_vs_closed_loop": _prediction_errors(fig3.identified, 2, "peak_hz",
                                                         "closed_loop_hz"),
+        "fit_vs_exact": {m: _prediction_errors(fig3.identified, m, "fit_hz",
+                                               "exact_clamped_hz")
+                         for m in range(1, fig3.settings.n_modes + 1)},
         "fit_vs_closed_loop": {m: _prediction_errors(fig3.identified, m, "fit_hz",
                                                      "closed_loop_hz")
                                for m in range(1, fig3.settings.n_modes + 1)},
@@ -121,6 +124,12 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
                      f"{PAPER_CLAIMS['mode2_prediction_pct']} % | worst {_fmt(err['worst_pct'])}"
                      f" %, mean {_fmt(err['mean_pct'])} % (virtual peaks vs exact, "
                      f"{err['found']}/{err['of']} angles) |")
+    fit2 = s["fit_vs_exact"][2]
+    lines.append("| mode 2 predicted within (sub-bin fit) | "
+                 f"{PAPER_CLAIMS['mode2_prediction_pct']} % | worst "
+                 + ", ".join(f"{_fmt(v['worst_pct'])} % (Δf = {res} Hz)"
+                             for res, v in fit2.items())
+                 + " (fit vs exact clamped: the servo's shift of the mode) |")
     kp = s["kp_for_xi50"]
     lines += [
         f"| K_P for ξ = 50, shoulder | {PAPER_CLAIMS['kp_shoulder_v_per_rad']} V/rad | "
