@@ -207,11 +207,12 @@ the DAQ's anti-alias filter and logs at 100 Hz with accelerometer noise. The log
 temporary folder as the MODEL.md CSV and is read back exactly as a rig's log would be.
 
 `identify_log` then forms H1 = S_uy / S_uu with Welch averaging at the paper's 0.049 Hz
-resolution (20 s segments), picks peaks and fits modal poles. We search 0.1-6 Hz. The
-resonances are so lightly damped that they ring longer than a segment (decay time 1/(ζω):
-about 50 s for mode 1, 15 s for modes 2 and 3, against 20 s), so leakage dips the coherence
-right at each resonance, most at mode 1; we accept peaks down to a coherence of
-0.05 to pick mode 1 at all."""),
+resolution (20 s segments) and reads the first three resonances off it, as the paper did.
+The resonances are so lightly damped that they ring longer than a segment (decay time
+1/(ζω): about 50 s for mode 1, 15 s for modes 2 and 3, against 20 s), so leakage dips the
+coherence right at each resonance, most at mode 1; the peak picker accepts a peak down to
+the 5 % significance level of zero coherence. The modal fit then uses the whole record
+(its DFT, with the transient term that Welch sees as leakage), not the 0.049 Hz bins."""),
     ("code", """\
 theta_exp = math.radians(THETA_EXPERIMENT_DEG)
 experiment = simulate_experiment(params, theta_exp, KP, duration_s=DURATION_S, seed=1)
@@ -221,8 +222,7 @@ with tempfile.TemporaryDirectory() as folder:
 print(f"{log.n_samples} samples at {log.sample_rate_hz:g} Hz, "
       f"elbow angle {log.elbow_angle_deg:g} deg (from the header)")
 
-identification = identify_log(log, resolution_hz=0.049, n_peaks=3, band=(0.1, 6.0),
-                              min_coherence=0.05, prominence=0.01)
+identification = identify_log(log, resolution_hz=0.049, n_peaks=3)
 est = identification.estimate
 print(f"{est.estimator}: {est.resolution_hz:.4f} Hz bins, {est.n_segments} segments")
 for peak in identification.peaks:
@@ -254,11 +254,9 @@ plt.show()"""),
 Because the back-EMF pins the hub, the peaks should agree with the **closed-loop poles** and,
 for modes 2 and 3, with the **clamped-shoulder** exact frequencies to within about a bin
 (0.049 Hz) and a per cent or so; mode 1 lies between the clamped and the spring-hinged value.
-A raw peak is only known to ± one bin. The modal fit does not refine every mode here: at
-0.049 Hz the leakage that dips the coherence also biases the fits of modes 1 and 2 (a few per
-cent low in frequency, the damping of mode 2 several times the pole's); mode 3 is
-fitted to a few tenths of a per cent. Finer resolution (a longer record
-with longer segments) is what fixes modes 1 and 2."""),
+A raw peak is only known to ± one bin. The sub-bin modal fit, from the whole record, lands
+on the closed-loop poles to a small fraction of a bin (docs/identification.md gives the
+errors and the 95 % interval coverage over 20 seeds)."""),
     ("code", """\
 comparison = compare_identification(identification, params, theta_exp, kp=KP)
 table = pd.DataFrame([{
