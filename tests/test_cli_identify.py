@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -10,8 +11,10 @@ import pytest
 import pyuff
 from synthetic_system import MODES, simulate
 
+from flexarm import default_parameters
 from flexarm.cli import main
 from flexarm.logs import write_log
+from flexarm.modes import eigenfrequencies
 
 MALFORMED = Path(__file__).resolve().parent / "data" / "malformed"
 IMPACT = Path(__file__).resolve().parents[1] / "data" / "impact_test_1.tsv"
@@ -71,7 +74,22 @@ def test_comparison_hook_at_the_elbow_angle(capsys, synthetic_log):
                                      "--theta2", "45"])
     assert status == 0, err
     payload = json.loads(out)
-    assert isinstance(payload["comparison"], dict)
+    exact = eigenfrequencies(default_parameters(), math.radians(45), 3).frequencies_hz[0]
+    rows = payload["comparison"]["modes"]
+    assert [r["exact_clamped_hz"] for r in rows] == pytest.approx(exact, rel=1e-12)
+    assert payload["comparison"]["kp_v_per_rad"] is None  # no K_P in this log's header
+
+
+def test_comparison_table_with_servo_gain_and_params(tmp_path, capsys, synthetic_log):
+    own = tmp_path / "mine.toml"
+    own.write_text("[link2]\ntip_mass = 0.5\n")
+    status, out, err = _run(capsys, ["identify", str(synthetic_log), "--theta2", "30",
+                                     "--kp", "8.7", "--params", str(own)])
+    assert status == 0, err
+    assert "model at theta2 = 30 deg, K_P = 8.7 V/rad" in out
+    heavy = default_parameters().replace(link2__tip_mass=0.5)
+    f1 = eigenfrequencies(heavy, math.radians(30), 3).frequencies_hz[0, 0]
+    assert f"{f1:.5f}" in out
 
 
 @pytest.mark.parametrize("name", sorted(p.name for p in MALFORMED.glob("*.csv")),

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import importlib
 import math
 from pathlib import Path
 
@@ -64,6 +63,11 @@ def register(subparsers) -> None:
                         metavar="LO:HI", help="frequency interval ignored [Hz] (repeatable)")
     parser.add_argument("--theta2", type=float, metavar="DEG",
                         help="elbow angle [deg] for the model comparison (default: header)")
+    parser.add_argument("--kp", type=positive_float, metavar="K_P",
+                        help="shoulder servo gain [V/rad] of the record, for the closed-loop "
+                             "comparison (default: the header's kp_v_per_rad)")
+    parser.add_argument("--params", metavar="FILE",
+                        help="TOML file overriding Table 2, for the model comparison")
     parser.add_argument("--plot", type=Path, metavar="PNG", help="write the FRF figure")
     parser.add_argument("--csv", type=Path, metavar="FILE", help="write peaks and fits as CSV")
     parser.add_argument("--uff", type=Path, metavar="FILE",
@@ -84,27 +88,17 @@ def register(subparsers) -> None:
     parser.set_defaults(run=run)
 
 
-def _comparison(identification, theta2_deg: float | None, kp: object) -> dict | None:
-    """Model comparison hook.
-
-    HOOK (issue #4, model comparison): when an elbow angle is known and ``flexarm.compare``
-    exists, call ``flexarm.compare.compare_identification(identification, params,
-    theta2_rad)`` (with the header's ``kp_v_per_rad`` when it has one) and return its dict;
-    otherwise None (the key is omitted).
-    """
+def _comparison(identification, params_file: str | None, theta2_deg: float | None,
+                kp: object) -> dict | None:
+    """The model comparison at the record's elbow angle, or None when it is unknown."""
     if theta2_deg is None:
         return None
-    try:
-        compare = importlib.import_module("flexarm.compare")
-    except ModuleNotFoundError as exc:
-        if exc.name != "flexarm.compare":
-            raise
-        return None
-    from flexarm.parameters import default_parameters
+    from flexarm.compare import compare_identification
+    from flexarm.parameters import load_parameters
 
     extra = {"kp": float(kp)} if isinstance(kp, int | float) else {}
-    return compare.compare_identification(identification, default_parameters(),
-                                          math.radians(theta2_deg), **extra)
+    return compare_identification(identification, load_parameters(params_file),
+                                  math.radians(theta2_deg), **extra)
 
 
 def _write_csv(identification, path: Path) -> None:
@@ -133,6 +127,25 @@ def _table(payload: dict) -> str:
                      f"{f['frequency_hz']:>13.5f} "
                      f"[{f['ci95_hz'][0]:>9.5f}, {f['ci95_hz'][1]:>9.5f}] "
                      f"{f['damping_ratio']:>8.4f}")
+    comparison = payload.get("comparison")
+    if comparison is not None:
+        kp = comparison["kp_v_per_rad"]
+        lines.append(f"model at theta2 = {comparison['theta2_deg']:g} deg"
+                     + ("" if kp is None else f", K_P = {kp:g} V/rad")
+                     + " (errors of the fit; bins of the estimate)")
+        lines.append(f"{'mode':>4} {'exact clamped':>14} {'closed loop':>12} {'fit':>10} "
+                     f"{'vs exact':>16} {'vs closed loop':>18}")
+
+        def cell(value, fmt):
+            return "-" if value is None else format(value, fmt)
+
+        for m in comparison["modes"]:
+            ve, vl = m["fit_vs_clamped"], m["fit_vs_closed_loop"]
+            lines.append(
+                f"{m['mode']:>4} {m['exact_clamped_hz']:>14.5f} "
+                f"{cell(m['closed_loop_hz'], '.5f'):>12} {cell(m['fit_hz'], '.5f'):>10} "
+                f"{cell(ve['percent'], '+.2f') + ' %':>9} {cell(ve['bins'], '+.2f'):>6} "
+                f"{cell(vl['percent'], '+.4f') + ' %':>11} {cell(vl['bins'], '+.3f'):>6}")
     return "\n".join(lines)
 
 
@@ -150,14 +163,17 @@ def run(args: argparse.Namespace) -> int:
                                   estimator=args.estimator, window=args.window)
     payload = identification.to_dict()
     theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
-    comparison = _comparison(identification, theta2_deg, log.metadata.get("kp_v_per_rad"))
+    kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
+    comparison = _comparison(identification, args.params, theta2_deg, kp)
     if comparison is not None:
         payload["comparison"] = comparison
     # Outputs last, each atomic: a failure above leaves no file behind.
     if args.plot is not None:
         from flexarm.plots import plot_identification
 
-        plot_identification(identification, args.plot)
+        exact = None if comparison is None else [m["exact_clamped_hz"]
+                                                 for m in comparison["modes"]]
+        plot_identification(identification, args.plot, exact_hz=exact)
     if args.csv is not None:
         _write_csv(identification, args.csv)
     if args.uff is not None:
