@@ -58,6 +58,11 @@ def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = N
 
     Parameters
     ----------
+    params : ArmParameters
+    theta2 : float
+        Elbow angle [rad].
+    kp : float, optional
+        Shoulder servo gain K_P [V/rad]; None gives only the clamped reference.
     n_modes : int
         Exact modes to report.
     n_model_modes : int
@@ -82,6 +87,15 @@ def match_modes(identified_hz: np.ndarray, model_hz: np.ndarray,
 
     Nearness is the ratio of the frequencies; each identified frequency serves one model
     mode at most (closest pairs first) and only within a factor ``max_ratio``.
+
+    Parameters
+    ----------
+    identified_hz : array_like
+        Identified frequencies [Hz].
+    model_hz : array_like
+        Model frequencies [Hz].
+    max_ratio : float
+        Largest accepted ratio between matched frequencies [-].
     """
     identified_hz = np.asarray(identified_hz, float)
     pairs = sorted((abs(math.log(f / m)), j, i) for j, m in enumerate(model_hz)

@@ -189,6 +189,10 @@ def field_coefficients(mass_per_length: float, flexural_rigidity: float, length:
 
     Parameters
     ----------
+    mass_per_length, flexural_rigidity, length : float
+        The beam's m [kg/m], EI [N m^2] and L [m].
+    omega : float
+        Circular frequency [rad/s] (0 gives the static, Hermite-cubic field).
     ends : ndarray, shape (4,) or (4, k)
         [w(0), w'(0), w(L), w'(L)] [m, rad, m, rad]; several columns at once allowed.
 
@@ -223,8 +227,25 @@ def field_values(basis: str, coefficients: np.ndarray, mass_per_length: float,
                  derivative: int = 0) -> np.ndarray:
     """Deflection (or its ``derivative``-th derivative, 0 to 3) of the field at points ``x``.
 
-    ``coefficients`` comes from :func:`field_coefficients`; the result has shape
-    ``x.shape + coefficients.shape[1:]``.
+    Parameters
+    ----------
+    basis : str
+        As returned by :func:`field_coefficients`.
+    coefficients : ndarray
+        As returned by :func:`field_coefficients`.
+    mass_per_length, flexural_rigidity, length : float
+        The beam's m [kg/m], EI [N m^2] and L [m].
+    omega : float
+        The field's circular frequency [rad/s].
+    x : array_like
+        Positions from the beam's root [m].
+    derivative : {0, 1, 2, 3}
+        Order of the derivative in x.
+
+    Returns
+    -------
+    ndarray
+        Shape ``x.shape + coefficients.shape[1:]``; units [m] / [m]^(1 - derivative).
     """
     x = np.asarray(x, dtype=float)
     if basis == "hermite":

@@ -138,6 +138,21 @@ def band_limited_noise(n_samples: int, sample_rate_hz: float, *, rms_v: float,
     """``n_samples`` of band-limited Gaussian noise voltage at once [V].
 
     The same as ``NoiseSource(...).draw(n_samples)``; see :class:`NoiseSource`.
+
+    Parameters
+    ----------
+    n_samples : int
+        Number of samples.
+    sample_rate_hz : float
+        Rate of the samples (the internal rate of the simulation) [Hz].
+    rms_v : float
+        Expected RMS of the voltage [V].
+    band_hz : tuple of float
+        (low, high) band edges [Hz]; low = 0 gives a lowpass.
+    seed : int, Generator or SeedSequence
+        Source of randomness; the same seed gives the same samples.
+    order : int
+        Butterworth filter order.
     """
     return NoiseSource(sample_rate_hz, rms_v=rms_v, band_hz=band_hz, seed=seed,
                        order=order).draw(n_samples)

@@ -602,9 +602,24 @@ def system_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
                  tol: float = 1e-12) -> SystemModes:
     """Exact, mass-normalised system modes of the two-link arm at one elbow angle.
 
-    Parameters are as for :func:`eigenfrequencies` (``theta2`` a single angle [rad]). The
-    mode shapes are the null vectors of the characteristic matrix (eq. 25 of [1], by SVD)
+    The mode shapes are the null vectors of the characteristic matrix (eq. 25 of [1], by SVD)
     carried into the exact beam fields (eq. 4).
+
+    Parameters
+    ----------
+    params : ArmParameters
+    theta2 : float
+        Elbow angle [rad].
+    n_modes : int
+        Number of modes from the lowest (a free hub's rigid mode included).
+    shoulder_stiffness, elbow_stiffness : float
+        k1, k2 [N m/rad] as in :func:`eigenfrequencies`.
+    tol : float
+        Relative width of the final root bracket [-].
+
+    Returns
+    -------
+    SystemModes
     """
     asm = _two_link_assembly(params, np.array([float(theta2)]), shoulder_stiffness,
                              elbow_stiffness)
@@ -620,6 +635,16 @@ def mode_count(params: ArmParameters, theta2: float, omega: float, *,
     This is the Wittrick-Williams count J(omega) [2] on which the root search rests: the sum
     of the beams' clamped-clamped counts and the number of negative eigenvalues of the
     characteristic matrix K(omega).
+
+    Parameters
+    ----------
+    params : ArmParameters
+    theta2 : float
+        Elbow angle [rad].
+    omega : float
+        Circular frequency [rad/s], > 0.
+    shoulder_stiffness, elbow_stiffness : float
+        k1, k2 [N m/rad] as in :func:`eigenfrequencies`.
     """
     if not (math.isfinite(omega) and omega > 0):
         raise ParameterError(f"omega = {omega!r}: must be a positive frequency [rad/s]")
@@ -634,9 +659,24 @@ def single_link_eigenfrequencies(params: ArmParameters, link: int,
     """Natural frequencies of link ``link`` on its own (the Appendix's Figure A2).
 
     The link's hub (inertia I_hl plus the reflected rotor inertia) is on the ground with the
-    joint spring ``hub_stiffness`` [N m/rad] (an array sweeps it); its tip carries m_tl and
-    I_tl with the offsets o_hl and o_tl. ``lam`` uses L = L1 + L2 and link 1's beam, as in
-    eq. (23); for link l's own lambda_l = beta_l L_l use :attr:`omega`.
+    joint spring; its tip carries m_tl and I_tl with the offsets o_hl and o_tl.
+
+    Parameters
+    ----------
+    params : ArmParameters
+    link : {1, 2}
+    hub_stiffness : float or array_like
+        k_l [N m/rad]; ``inf`` clamps, 0 frees the hub; an array sweeps it.
+    n_modes : int
+        Number of modes from the lowest.
+    tol : float
+        Relative width of the final root bracket [-].
+
+    Returns
+    -------
+    Eigenfrequencies
+        One row per hub stiffness. ``lam`` uses L = L1 + L2 and link 1's beam, as in
+        eq. (23); for the link's own lambda_l = beta_l L_l start from ``omega``.
     """
     asm = _single_link_assembly(params, link, hub_stiffness)
     omega, rigid = _solve(asm, n_modes, tol)
@@ -646,8 +686,24 @@ def single_link_eigenfrequencies(params: ArmParameters, link: int,
 
 def single_link_modes(params: ArmParameters, link: int, hub_stiffness: float = math.inf,
                       n_modes: int = 4, *, tol: float = 1e-12) -> SystemModes:
-    """Mass-normalised exact modes of one link on its own (see
-    :func:`single_link_eigenfrequencies`)."""
+    """Mass-normalised exact modes of one link on its own.
+
+    Parameters
+    ----------
+    params : ArmParameters
+    link : {1, 2}
+    hub_stiffness : float
+        k_l [N m/rad] (one value).
+    n_modes : int
+        Number of modes from the lowest.
+    tol : float
+        Relative width of the final root bracket [-].
+
+    Returns
+    -------
+    SystemModes
+        See :func:`single_link_eigenfrequencies` for the model.
+    """
     asm = _single_link_assembly(params, link, hub_stiffness)
     if asm.batch != 1:
         raise ParameterError("hub_stiffness: give a single value for mode shapes")

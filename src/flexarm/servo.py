@@ -27,7 +27,13 @@ __all__ = [
 
 
 def torque_per_volt(motor: Motor) -> float:
-    """b = N_g K_m / R_a, joint torque per armature volt [N m/V] (eq. A1)."""
+    """b = N_g K_m / R_a, joint torque per armature volt [N m/V] (eq. A1).
+
+    Parameters
+    ----------
+    motor : Motor
+        The servo motor (``params.motor1`` for the shoulder).
+    """
     return motor.gear_ratio * motor.torque_constant / motor.armature_resistance
 
 
@@ -44,14 +50,24 @@ def servo_stiffness(motor: Motor, kp: float) -> float:
 
 
 def servo_damping(motor: Motor) -> float:
-    """c = N_g^2 (K_m K_b / R_a + c_v), back-EMF plus friction damping [N m s/rad] (eq. A1)."""
+    """c = N_g^2 (K_m K_b / R_a + c_v), back-EMF plus friction damping [N m s/rad] (eq. A1).
+
+    Parameters
+    ----------
+    motor : Motor
+    """
     return motor.gear_ratio**2 * (
         motor.torque_constant * motor.back_emf_constant / motor.armature_resistance
         + motor.viscous_friction)
 
 
 def reflected_inertia(motor: Motor) -> float:
-    """I_m N_g^2, the rotor inertia seen at the joint [kg m^2] (eq. A1)."""
+    """I_m N_g^2, the rotor inertia seen at the joint [kg m^2] (eq. A1).
+
+    Parameters
+    ----------
+    motor : Motor
+    """
     return motor.rotor_inertia * motor.gear_ratio**2
 
 
@@ -77,6 +93,17 @@ def gain_for_xi(params: ArmParameters, joint: int, xi: float,
 
 def xi_for_stiffness(params: ArmParameters, joint: int, stiffness: float,
                      length: float | None = None) -> float:
-    """xi_l = k L / EI_l for a joint stiffness k [N m/rad] (Table 1)."""
+    """xi_l = k L / EI_l for a joint stiffness k [N m/rad] (Table 1).
+
+    Parameters
+    ----------
+    params : ArmParameters
+    joint : {1, 2}
+        1 for the shoulder (EI_1), 2 for the elbow (EI_2).
+    stiffness : float
+        Joint stiffness k [N m/rad].
+    length : float, optional
+        Reference length L [m]; default L = L1 + L2.
+    """
     big_l = params.total_length if length is None else length
     return stiffness * big_l / params.link(joint).flexural_rigidity

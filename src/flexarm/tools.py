@@ -44,7 +44,17 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 
 @contextlib.contextmanager
 def atomic_write(path: str | Path, mode: str = "w", **open_kwargs) -> Iterator[IO]:
-    """Open a temporary file beside ``path`` for writing; rename it into place when done."""
+    """Open a temporary file beside ``path`` for writing; rename it into place when done.
+
+    Parameters
+    ----------
+    path : str or Path
+        The final file.
+    mode : str
+        ``open`` mode, ``"w"`` (text, UTF-8, no newline translation) or ``"wb"``.
+    **open_kwargs
+        Passed to :func:`open`.
+    """
     if "b" not in mode:
         open_kwargs.setdefault("encoding", "utf-8")
         open_kwargs.setdefault("newline", "")
