@@ -203,6 +203,14 @@ def test_exact_equals_fem_with_spring_hinged_elbow(table2):
     assert exact.omega[0, 0] == 0.0
 
 
+def test_twenty_table2_modes_equal_fem(table2):
+    exact = eigenfrequencies(table2, 0.7, 20).omega[0]
+    fe = fem.fe_modes(table2, 0.7, 20, n_elements=160).omega
+    # 160 elements per link: FE error grows with the mode (h^4) to 5.4e-7 at mode 20
+    assert fe == pytest.approx(exact, rel=1e-6)
+    assert np.all(np.diff(exact) > 0)
+
+
 def test_single_link_equals_fem(table2):
     for link in (1, 2):
         for k in (0.0, 3.0, math.inf):
