@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flexarm.compare import match_modes, model_frequencies
 from flexarm.errors import IdentificationError, LogFormatError
 from flexarm.experiments import Progress, new_figure, quiet, save_figure, write_csv
 from flexarm.identify import Identification, identify_log
@@ -22,7 +23,6 @@ from flexarm.logs import read_log
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
 from flexarm.simulate import simulate_experiment
-from flexarm.statespace import closed_loop, closed_loop_poles
 
 __all__ = ["FULL", "QUICK", "Figure3Result", "Figure3Settings", "run"]
 
@@ -84,12 +84,14 @@ class Figure3Result:
     log_paths: list[Path] = field(default_factory=list)
 
 
-def _closed_loop_modes(params: ArmParameters, theta2: float, kp: float, clamped: np.ndarray,
-                       n_model_modes: int) -> np.ndarray:
-    """Closed-loop natural frequencies nearest each clamped mode [Hz]."""
-    poles = closed_loop_poles(closed_loop(params, theta2, kp, n_modes=n_model_modes))
-    f = poles.frequency_hz
-    return np.array([f[np.argmin(np.abs(np.log(f / c)))] for c in clamped])
+def _closed_loop_modes(params: ArmParameters, theta2: float,
+                       settings: Figure3Settings) -> np.ndarray:
+    """Closed-loop natural frequencies of modes 1..n, matched to the clamped modes [Hz]
+    (NaN where none matches); the model is the one the virtual logs are simulated with."""
+    model = model_frequencies(params, theta2, settings.kp, n_modes=settings.n_modes,
+                              n_model_modes=settings.n_model_modes)
+    which = match_modes(model.closed_loop_hz, model.clamped_hz)
+    return np.array([np.nan if i is None else model.closed_loop_hz[i] for i in which])
 
 
 def _identify(log, resolution_hz: float, settings: Figure3Settings,
@@ -107,8 +109,6 @@ def _rows(ident: Identification | None, requested_hz: float, theta2_deg: float,
           exact: np.ndarray, loop: np.ndarray | None, source: str) -> list[dict]:
     """Identified peaks and fits matched to the model's modes (nearest in ratio); a mode
     with nothing identified keeps its row with empty values."""
-    from flexarm.compare import match_modes
-
     peaks = np.array([] if ident is None else [p.frequency_hz for p in ident.peaks])
     fits = [] if ident is None else ident.fits
     resolution = None if ident is None else ident.estimate.resolution_hz
@@ -121,7 +121,8 @@ def _rows(ident: Identification | None, requested_hz: float, theta2_deg: float,
             "source": source, "theta2_deg": theta2_deg,
             "requested_resolution_hz": requested_hz, "resolution_hz": resolution,
             "mode": j + 1, "exact_clamped_hz": float(ref),
-            "closed_loop_hz": None if loop is None else float(loop[j]),
+            "closed_loop_hz": (None if loop is None or not np.isfinite(loop[j])
+                               else float(loop[j])),
             "peak_hz": None if peak_of[j] is None else float(peaks[peak_of[j]]),
             "fit_hz": None if fit is None else fit.frequency_hz,
             "fit_ci95_lo_hz": None if fit is None else fit.ci95_hz[0],
@@ -140,10 +141,7 @@ def run(params: ArmParameters, settings: Figure3Settings, out_dir: Path, *,
     exact = eigenfrequencies(params, np.radians(fine), n).frequencies_hz
     progress(f"figure 3: exact sweep over {fine.size} elbow angles done")
     loop_deg = np.arange(0.0, 91.0, 5.0 if settings.fine_step_deg <= 5 else 15.0)
-    loop = np.array([_closed_loop_modes(params, math.radians(t), settings.kp, e,
-                                        settings.n_model_modes)
-                     for t, e in zip(loop_deg, eigenfrequencies(
-                         params, np.radians(loop_deg), n).frequencies_hz)])
+    loop = np.array([_closed_loop_modes(params, math.radians(t), settings) for t in loop_deg])
     result = Figure3Result(settings, fine, exact, loop_deg, loop)
     tested_exact = eigenfrequencies(params, np.radians(settings.tested_deg), n).frequencies_hz
     for i, (deg, ex) in enumerate(zip(settings.tested_deg, tested_exact)):
@@ -154,7 +152,7 @@ def run(params: ArmParameters, settings: Figure3Settings, out_dir: Path, *,
         path = experiment.to_log(out_dir / "logs" / f"virtual_theta{deg:04.1f}.csv")
         result.log_paths.append(path)
         log = read_log(path)
-        cl = _closed_loop_modes(params, th, settings.kp, ex, settings.n_model_modes)
+        cl = _closed_loop_modes(params, th, settings)
         for res in settings.resolutions_hz:
             ident = _identify(log, res, settings, progress)
             result.identified.extend(_rows(ident, res, deg, ex, cl, path.name))
