@@ -28,3 +28,9 @@ class IdentificationError(FlexarmError, ValueError):
 
 class ModelError(FlexarmError, ValueError):
     """A state-space model or simulation request is inconsistent (bad rate, gain, ...)."""
+
+
+class OutputError(FlexarmError, OSError):
+    """An output cannot be written where asked: it would replace an input, it is a device, a
+    FIFO or a folder, or the operating system refused it (read-only, missing folder, disk
+    full, over quota). Nothing is left half-written."""

@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from flexarm.errors import LogFormatError
-from flexarm.tools import atomic_write
+from flexarm.tools import atomic_write, note_input
 
 __all__ = ["COLUMNS", "G_M_S2", "Log", "read_log", "write_log", "write_log_frame"]
 
@@ -463,6 +463,7 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
         what is wrong.
     """
     path = Path(path)
+    note_input(path)
     if accel_unit is not None and accel_unit.strip().lower() not in _ACCEL_UNITS:
         raise LogFormatError(f"{path}: accel_unit {accel_unit!r} is not one of g, m/s^2")
     if sample_rate_hz is not None and not (math.isfinite(sample_rate_hz)

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from flexarm.errors import ParameterError
+from flexarm.tools import note_input
 
 __all__ = [
     "ArmParameters",
@@ -313,6 +314,7 @@ def load_parameters(path: str | Path | None = None) -> ArmParameters:
     if path is None:
         return base
     path = Path(path)
+    note_input(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:

@@ -1,4 +1,4 @@
-"""Small helpers shared by the modules: atomic output files and argument parsing."""
+"""Small helpers shared by the modules: atomic output files that never replace an input."""
 
 from __future__ import annotations
 
@@ -9,7 +9,33 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_path", "atomic_write"]
+from flexarm.errors import OutputError
+
+__all__ = ["atomic_path", "atomic_write", "forget_inputs", "note_input"]
+
+#: Resolved paths of every file this process has read as an input (logs, parameter files).
+_INPUTS: set[Path] = set()
+
+
+def note_input(path: str | Path) -> None:
+    """Remember ``path`` as an input of this process: no output may then replace it.
+
+    Readers (:func:`flexarm.logs.read_log`, :func:`flexarm.parameters.load_parameters`, ...)
+    call this, so ``flexarm identify log.csv --csv log.csv`` is refused before anything is
+    written.
+    """
+    _INPUTS.add(Path(path).resolve())
+
+
+def forget_inputs() -> None:
+    """Clear the record of inputs (for long-lived processes that read many files)."""
+    _INPUTS.clear()
+
+
+def _check_not_input(path: Path) -> None:
+    resolved = path.resolve()
+    if resolved in _INPUTS:
+        raise OutputError(f"{path}: is an input of this run; refusing to write over it")
 
 
 def _umask() -> int:
@@ -27,6 +53,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     previous content, if any.
     """
     path = Path(path)
+    _check_not_input(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix,
                                dir=path.parent)
