@@ -13,6 +13,7 @@ import numpy as np
 __all__ = [
     "angle_list",
     "emit_json",
+    "frequency_band",
     "nonnegative_float",
     "positive_float",
     "positive_int",
@@ -43,6 +44,22 @@ def angle_list(text: str) -> np.ndarray:
     if values.size == 0 or not np.all(np.isfinite(values)):
         raise argparse.ArgumentTypeError(f"{text!r}: angles must be finite numbers")
     return values
+
+
+def frequency_band(text: str) -> tuple[float, float]:
+    """Parse a frequency band ``LO:HI`` [Hz] with 0 <= LO < HI (the one syntax of every command).
+
+    The space-separated form ``LO HI`` is not accepted; the message says how to write it.
+    """
+    parts = text.split(":")
+    try:
+        lo, hi = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected a band LO:HI in Hz, e.g. --band 0:20") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected 0 <= LO < HI in Hz")
+    return lo, hi
 
 
 def _number(text: str, kind: str, test, cast=float):
