@@ -108,8 +108,8 @@ def test_bad_log_exits_2_with_one_line_and_no_outputs(tmp_path, capsys, name):
 
 
 def test_record_too_short_exits_2(tmp_path, capsys):
-    path = write_log(tmp_path / "short.csv", np.arange(100) / 100.0, np.ones(100),
-                     np.ones(100), {})
+    ramp = np.arange(100) / 100.0  # not constant: a constant channel is refused as silent
+    path = write_log(tmp_path / "short.csv", ramp, ramp, ramp, {})
     status, _, err = _run(capsys, ["identify", str(path), "--plot", str(tmp_path / "p.png")])
     assert status == 2
     assert "too short for two segments of 2048 samples" in err

@@ -20,7 +20,8 @@ from __future__ import annotations
 import csv
 import math
 import re
-from collections.abc import Mapping
+import shlex
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -137,26 +138,57 @@ def write_log_frame(path: str | Path, frame: pd.DataFrame,
 #: Standard gravity [m/s²] (CGPM 1901), the factor of an acceleration given in g.
 G_M_S2 = 9.80665
 
-# Column names recognised without a mapping, after lower-casing and removing a unit suffix
-# such as " (g)" or " [m/s^2]".
+# Column names recognised without a mapping, after lower-casing, spaces and dashes as '_', and
+# removing a unit, either in brackets (``accel (g)``, ``time [ms]``) or as a last '_' token
+# (``accel_g``, ``time_ms``, ``tip_accel_m_s2``: the canonical names are alias + unit).
 _ALIASES = {
-    "time_s": ("time_s", "time", "t", "times", "timestamp", "time_sec"),
-    "voltage_v": ("voltage_v", "voltage", "volt", "volts", "v", "u", "input", "servo_voltage",
+    "time_s": ("time", "t", "times", "timestamp"),
+    "voltage_v": ("voltage", "volt", "volts", "v", "u", "input", "servo_voltage",
                   "input_voltage", "voltage_in"),
-    "tip_accel_m_s2": ("tip_accel_m_s2", "tip_accel", "accel", "acceleration", "acc", "a",
-                       "tip_acceleration", "output", "accel_m_s2", "acceleration_m_s2"),
+    "tip_accel_m_s2": ("tip_accel", "accel", "acceleration", "acc", "a", "tip_acceleration",
+                       "output"),
 }
 _ALIAS_TO_NAME = {alias: name for name, aliases in _ALIASES.items() for alias in aliases}
 
-# Units: scale factor to SI, per quantity.
+# Units: scale factor to SI, per quantity; the keys are the spellings accepted in brackets.
 _ACCEL_UNITS = {"g": G_M_S2, "m/s2": 1.0, "m/s^2": 1.0, "m/s²": 1.0, "m_s2": 1.0,
                 "m s-2": 1.0, "ms-2": 1.0, "m/s/s": 1.0}
-_TIME_UNITS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6}
+_TIME_UNITS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "μs": 1e-6}
 _VOLTAGE_UNITS = {"v": 1.0, "mv": 1e-3}
+_UNITS = {"time_s": _TIME_UNITS, "voltage_v": _VOLTAGE_UNITS, "tip_accel_m_s2": _ACCEL_UNITS}
+# Units written as the last '_' tokens of a name (``accel_g``), longest first.
+_NAME_SUFFIXES = {
+    "time_s": (("sec", "s"), ("ms", "ms"), ("us", "us"), ("s", "s")),
+    "voltage_v": (("mv", "mV"), ("v", "V")),
+    "tip_accel_m_s2": (("m_s_2", "m/s^2"), ("m_s2", "m/s^2"), ("ms2", "m/s^2"),
+                       ("mps2", "m/s^2"), ("g", "g")),
+}
+#: Values of the ``time_unit`` option and their factor to seconds.
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
+_TIME_UNIT_WORDS = {"s": "seconds", "ms": "milliseconds", "us": "microseconds"}
 
 _UNIT_SUFFIX = re.compile(r"^(?P<base>.*?)\s*[(\[](?P<unit>[^)\]]*)[)\]]\s*$")
 _METADATA_KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
+_INT = re.compile(r"[+-]?[0-9]+", re.ASCII)
+_FLOAT = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+_NON_FINITE = re.compile(r"[+-]?(?:inf|infinity|nan)", re.ASCII | re.IGNORECASE)
+_BLANK = " \t\v\f"  # what the C parser skips around a number (C isspace without newlines)
 _MIN_SAMPLES = 8
+
+# Bounds on what downstream numerics can take. A record of 1e10 samples whose values reach
+# 1e100 gives segment sums up to 1e110, squared 1e220, and divided by a sample rate down to
+# 1e-9 Hz 1e229: still far below the float64 maximum 1.8e308. A channel whose largest value
+# is 1e-100 squares to 1e-200, far above the smallest normal float 2.2e-308 (below it,
+# spectra lose their precision and intervals become [-inf, inf]). No sensor gives either.
+#: Largest accepted magnitude of any value in SI units.
+MAX_ABS_VALUE = 1e100
+#: Smallest accepted largest-magnitude of a signal channel (that is not all zero) in SI units.
+MIN_SIGNAL_PEAK = 1e-100
+#: Accepted sample rates [Hz]: 1 GHz is beyond any accelerometer DAQ (they stop near 100
+#: kHz), and the identification's segment lengths (fs / resolution) must stay countable;
+#: 1e-9 Hz is one sample in 30 years.
+SAMPLE_RATE_BOUNDS_HZ = (1e-9, 1e9)
+_SHOW = 60  # longest name or cell quoted in a message
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,6 +218,19 @@ class Log:
         ``"column"`` or ``"sample_rate"``.
     comments : tuple of str
         Comment lines that are not ``key: value`` metadata.
+    notes : tuple of str
+        Every assumption the reader made, one sentence each: a unit assumed because neither
+        the column name nor the header states one, a unit read from a column name, a sample
+        rate inferred from the time column and stated nowhere else. Empty for a log whose
+        names and header state everything (as the simulator writes them).
+    time_unit : str
+        Unit of the file's time column (``"s"``, ``"ms"`` or ``"us"``); ``data`` is in s.
+    sample_rate_note : str
+        Where the sample rate comes from, as a sentence, e.g. ``"sample rate 0.1 Hz inferred
+        from column 'time' read as seconds (...; if it is in ms use --time-unit ms)"``; for
+        messages that concern the rate.
+    ignored_columns : tuple of str
+        The file's columns left out (``ignore_columns``).
     """
 
     data: pd.DataFrame
@@ -198,6 +243,10 @@ class Log:
     accel_unit: str = "m/s^2"
     time_source: str = "column"
     comments: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+    time_unit: str = "s"
+    sample_rate_note: str = ""
+    ignored_columns: tuple[str, ...] = ()
 
     @property
     def time_s(self) -> np.ndarray:
@@ -226,38 +275,111 @@ class Log:
         return None if value is None else float(value)
 
 
+def _show(text: str) -> str:
+    """``repr`` of a name or cell, shortened so that a message stays one readable line."""
+    if len(text) > _SHOW:
+        return repr(text[:_SHOW]) + f"... ({len(text)} characters)"
+    return repr(text)
+
+
+def _show_names(names: list[str]) -> str:
+    shown = ", ".join(n[:_SHOW] for n in names[:8])
+    return shown + (f", ... ({len(names)} columns)" if len(names) > 8 else "")
+
+
+def _cli(*words: str) -> str:
+    """An option as a user types it in a shell (quoted where needed)."""
+    return " ".join(shlex.quote(w) for w in words)
+
+
 def _parse_value(text: str) -> object:
-    """A metadata value as int, float or (stripped) str."""
-    try:
+    """A metadata value as int, finite float or (stripped) str; ASCII digits only."""
+    if _INT.fullmatch(text) and len(text) <= 4000:
         return int(text)
-    except ValueError:
-        pass
+    if _FLOAT.fullmatch(text):
+        value = float(text)
+        if math.isfinite(value):
+            return value
+    return text
+
+
+def _lines(handle) -> Iterator[tuple[int, bytes]]:
+    """(1-based line number, bytes without terminator) of a binary file.
+
+    Lines end at LF, CR LF or a lone CR, as pandas' C parser counts them.
+    """
+    number = 0
+    for raw in handle:
+        body = raw[:-1] if raw.endswith(b"\n") else raw
+        if body.endswith(b"\r"):
+            body = body[:-1]
+        for part in body.split(b"\r"):
+            number += 1
+            yield number, part
+
+
+def _decode(path: Path, number: int, raw: bytes) -> str:
+    if number == 1 and raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]
     try:
-        return float(text)
-    except ValueError:
-        return text
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise LogFormatError(
+            f"{path}: line {number}: byte 0x{raw[exc.start]:02x} at position {exc.start + 1} "
+            "is not UTF-8 text (save the log as UTF-8)") from None
 
 
-def _split_header(line: str, sep: str) -> list[str]:
+def _split(line: str, sep: str) -> list[str]:
+    """A data line's cells, split as the C parser splits them (no quoting)."""
     if sep == r"\s+":
-        return line.split()
-    return [c.strip() for c in next(csv.reader([line], delimiter=sep))]
+        return re.split(r"[ \t]+", line.strip(" \t"))
+    return line.split(sep)
+
+
+def _split_header(path: Path, number: int, line: str, sep: str) -> list[str]:
+    if sep == r"\s+":
+        return _split(line, sep)
+    try:
+        return [c.strip() for c in next(csv.reader([line], delimiter=sep))]
+    except csv.Error as exc:
+        raise LogFormatError(f"{path}: line {number}: the header cannot be split ({exc})"
+                             ) from None
 
 
 def _detect_separator(header: str) -> str:
     for sep in ("\t", ";", ","):
         if sep in header:
             return sep
-    if header.strip() and len(header.split()) > 1:
+    if len(header.split()) > 1:
         return r"\s+"
     return ","
 
 
 def _normalise(name: str) -> tuple[str, str | None]:
-    """(lower-case base name with spaces as '_', unit or None) of a column name."""
+    """(lower-case base name with spaces as '_', unit in brackets or None) of a column name."""
     match = _UNIT_SUFFIX.match(name)
     base, unit = (match["base"], match["unit"].strip()) if match else (name, None)
     return re.sub(r"[\s\-]+", "_", base.strip().lower()), unit
+
+
+def _name_unit(base: str, canonical: str, any_head: bool) -> str | None:
+    """The unit written as the last '_' tokens of ``base`` (``accel_g``), or None."""
+    for suffix, unit in _NAME_SUFFIXES[canonical]:
+        head = base[: -len(suffix) - 1]
+        if base.endswith("_" + suffix) and head and (any_head or head in _ALIASES[canonical]):
+            return unit
+    return None
+
+
+def _recognise(name: str) -> str | None:
+    """The canonical name a column name is an alias of (with or without unit), or None."""
+    base, _ = _normalise(name)
+    if base in _ALIAS_TO_NAME:
+        return _ALIAS_TO_NAME[base]
+    for canonical in COLUMNS:
+        if _name_unit(base, canonical, any_head=False) is not None:
+            return canonical
+    return None
 
 
 def _scan_head(path: Path) -> tuple[list[tuple[int, str]], int, str | None, str | None]:
@@ -265,26 +387,43 @@ def _scan_head(path: Path) -> tuple[list[tuple[int, str]], int, str | None, str 
     comments: list[tuple[int, str]] = []
     header_line, header, first = 0, None, None
     try:
-        with open(path, encoding="utf-8-sig", newline="") as handle:
-            for number, raw in enumerate(handle, start=1):
-                line = raw.rstrip("\r\n")
+        if not path.is_file() and path.exists():
+            raise LogFormatError(f"{path}: not a regular file")
+        with open(path, "rb") as handle:
+            for number, raw in _lines(handle):
+                line = _decode(path, number, raw)
+                stripped = line.strip()
                 if header is None:
-                    stripped = line.strip()
                     if stripped.startswith("#"):
                         comments.append((number, stripped[1:].strip()))
                     elif stripped:
                         header_line, header = number, line
-                elif line.strip():
+                elif stripped:
                     first = line
                     break
-                else:
-                    break
-    except UnicodeDecodeError as exc:
-        raise LogFormatError(f"{path}: not a UTF-8 text file ({exc.reason} at byte "
-                             f"{exc.start})") from None
     except OSError as exc:
         raise LogFormatError(f"{path}: cannot read ({exc.strerror})") from None
     return comments, header_line, header, first
+
+
+def _number(value: object) -> float | None:
+    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) \
+        else None
+
+
+# Header keys that the reader checks: key -> (test of the number, what it must be). The
+# bounds are those the model and the identification can take (see SAMPLE_RATE_BOUNDS_HZ).
+_LO, _HI = SAMPLE_RATE_BOUNDS_HZ
+_METADATA_CHECKS = {
+    "sample_rate_hz": (lambda v: _LO <= v <= _HI, f"a sample rate in [{_LO:g}, {_HI:g}] Hz"),
+    "servo_rate_hz": (lambda v: _LO <= v <= _HI, f"a rate in [{_LO:g}, {_HI:g}] Hz"),
+    # One turn either way: beyond it an angle is a typing error, not an arm configuration.
+    "elbow_angle_deg": (lambda v: abs(v) <= 360, "an angle in [-360, 360] deg"),
+    # A servo gain of a MV per radian drives no real servo; the model's poles stay finite.
+    "kp_v_per_rad": (lambda v: 0 <= v <= 1e6, "a gain in [0, 1e6] V/rad"),
+}
+_METADATA_INTS = {"n_modes": (1, 1000), "seed": (0, 2**128 - 1)}
+_TEXT_KEYS = ("accel_unit", "params_sha256")
 
 
 def _metadata(path: Path, comments: list[tuple[int, str]]
@@ -299,149 +438,325 @@ def _metadata(path: Path, comments: list[tuple[int, str]]
             free.append(text)
             continue
         if key in metadata:
-            raise LogFormatError(f"{path}: line {number}: metadata key {key!r} repeats line "
-                                 f"{lines[key]}")
-        metadata[key] = _parse_value(value.strip())
+            raise LogFormatError(f"{path}: line {number}: metadata "
+                                 f"key {key!r} repeats line {lines[key]}")
+        value = value.strip()
+        metadata[key] = value if key in _TEXT_KEYS else _parse_value(value)
         lines[key] = number
-    for key in ("sample_rate_hz", "elbow_angle_deg"):
+    for key, (test, need) in _METADATA_CHECKS.items():
+        if key == "servo_rate_hz" and metadata.get(key) == "continuous":
+            continue  # the simulator's word for a continuous-time servo
+        if key in metadata:
+            number = _number(metadata[key])
+            shown = _show(metadata[key]) if number is None else repr(metadata[key])
+            if key.endswith("_hz") and (number is None or number <= 0):
+                need = "a positive number"
+            if number is None or not test(number):
+                raise LogFormatError(f"{path}: line {lines[key]}: metadata {key}: {shown} "
+                                     f"is not {need}")
+    for key, (lo, hi) in _METADATA_INTS.items():
         if key in metadata:
             value = metadata[key]
-            ok = isinstance(value, int | float) and math.isfinite(value)
-            if ok and key == "sample_rate_hz":
-                ok = value > 0
-            if not ok:
-                need = "a positive number" if key == "sample_rate_hz" else "a finite number"
+            if not (isinstance(value, int) and lo <= value <= hi):
                 raise LogFormatError(f"{path}: line {lines[key]}: metadata {key}: "
-                                     f"{value!r} is not {need}")
+                                     f"{_show(str(value))} is not a whole number in "
+                                     f"[{lo}, {hi if hi < 1e6 else f'2^{hi.bit_length()}-1'}]")
     if "accel_unit" in metadata:
-        unit = str(metadata["accel_unit"]).strip().lower()
+        unit = str(metadata["accel_unit"]).lower()
         if unit not in _ACCEL_UNITS:
             raise LogFormatError(f"{path}: line {lines['accel_unit']}: metadata accel_unit: "
-                                 f"{metadata['accel_unit']!r} is not one of g, m/s^2")
+                                 f"{_show(str(metadata['accel_unit']))} is not one of g, "
+                                 "m/s^2")
+    if "params_sha256" in metadata:
+        if not re.fullmatch(r"[0-9a-fA-F]{64}", str(metadata["params_sha256"])):
+            raise LogFormatError(f"{path}: line {lines['params_sha256']}: metadata "
+                                 f"params_sha256: {_show(str(metadata['params_sha256']))} is "
+                                 "not 64 hexadecimal digits")
     return metadata, lines, tuple(free)
 
 
+def _check_names(where: str, names: list[str]) -> dict[str, int]:
+    """Name -> index; refuses empty and repeated names (in one pass: linear in the width)."""
+    index: dict[str, int] = {}
+    for i, name in enumerate(names):
+        if not name:
+            raise LogFormatError(f"{where}: column {i + 1} has an empty name")
+        if name in index:
+            raise LogFormatError(f"{where}: column {i + 1} {_show(name)} duplicates column "
+                                 f"{index[name] + 1}")
+        index[name] = i
+    return index
+
+
 def _assign_columns(path: Path, header_line: int, names: list[str],
-                    columns: Mapping[str, str] | None) -> dict[str, int]:
+                    columns: Mapping[str, str] | None, ignore: tuple[str, ...]
+                    ) -> dict[str, int]:
     """Canonical name -> column index in the file."""
     where = f"{path}: line {header_line}"
-    for index, name in enumerate(names):
-        if not name:
-            raise LogFormatError(f"{where}: column {index + 1} has an empty name")
-        if names.index(name) != index:
-            raise LogFormatError(f"{where}: column {index + 1} {name!r} duplicates column "
-                                 f"{names.index(name) + 1}")
+    index = _check_names(where, names)
     assigned: dict[str, int] = {}
     for canonical, file_name in (columns or {}).items():
         if canonical not in COLUMNS:
             raise LogFormatError(f"{path}: column mapping {canonical}={file_name}: "
                                  f"{canonical!r} is not one of {', '.join(COLUMNS)}")
-        if file_name not in names:
+        if file_name not in index:
             raise LogFormatError(f"{where}: column mapping {canonical}={file_name}: no column "
-                                 f"{file_name!r} in the header ({', '.join(names)})")
-        assigned[canonical] = names.index(file_name)
-    mapped = set(assigned.values())
-    for index, name in enumerate(names):
-        if index in mapped:
+                                 f"{_show(str(file_name))} in the header "
+                                 f"({_show_names(names)})")
+        if file_name in ignore:
+            raise LogFormatError(f"{where}: column {_show(file_name)} is both mapped to "
+                                 f"{canonical} and ignored")
+        assigned[canonical] = index[file_name]
+    for name in ignore:
+        if name not in index:
+            raise LogFormatError(f"{where}: ignored column {_show(str(name))} is not in the "
+                                 f"header ({_show_names(names)})")
+    skip = set(assigned.values()) | {index[name] for name in ignore}
+    unknown = []
+    for i, name in enumerate(names):
+        if i in skip:
             continue
-        canonical = _ALIAS_TO_NAME.get(_normalise(name)[0])
+        canonical = _recognise(name)
         if canonical is None:
-            raise LogFormatError(
-                f"{where}: column {index + 1} {name!r} is unknown (expected "
-                f"{', '.join(COLUMNS)} or an alias; map it, e.g. columns="
-                f"{{'tip_accel_m_s2': {name!r}}})")
+            unknown.append(i)
+            continue
         if canonical in assigned:
-            raise LogFormatError(f"{where}: columns {assigned[canonical] + 1} "
-                                 f"{names[assigned[canonical]]!r} and {index + 1} {name!r} "
-                                 f"both give {canonical}")
-        assigned[canonical] = index
+            j = assigned[canonical]
+            raise LogFormatError(
+                f"{where}: columns {j + 1} {_show(names[j])} and {i + 1} {_show(name)} both "
+                f"give {canonical} (leave one out with {_cli('--ignore-column', name)})")
+        assigned[canonical] = i
+    missing = [c for c in COLUMNS if c not in assigned]
+    if unknown:
+        i = unknown[0]
+        name = names[i]
+        ignore_hint = f"leave it out with {_cli('--ignore-column', name)}"
+        if len(missing) == 1:
+            hint = f"read it with {_cli('--column', f'{missing[0]}={name}')} or {ignore_hint}"
+        elif missing:
+            hint = (f"read it with {_cli('--column', f'NAME={name}')} (NAME one of "
+                    f"{', '.join(missing)}) or {ignore_hint}")
+        else:
+            hint = ignore_hint
+        raise LogFormatError(f"{where}: column {i + 1} {_show(name)} is unknown (expected "
+                             f"{', '.join(COLUMNS)} or an alias); {hint}")
     for canonical in ("voltage_v", "tip_accel_m_s2"):
         if canonical not in assigned:
             raise LogFormatError(f"{where}: no {canonical} column (header: "
-                                 f"{', '.join(names)}); map one with columns=")
+                                 f"{_show_names(names)}); name one with "
+                                 f"{_cli('--column', f'{canonical}=COLUMN')}")
     return assigned
 
 
-def _unit_scale(path: Path, header_line: int, canonical: str, name: str,
-                explicit: bool) -> tuple[float, str | None]:
-    """(scale to SI, unit text) from a unit suffix in a column name."""
-    unit = _normalise(name)[1]
-    if unit is None:
-        return 1.0, None
-    table = {"time_s": _TIME_UNITS, "voltage_v": _VOLTAGE_UNITS,
-             "tip_accel_m_s2": _ACCEL_UNITS}[canonical]
-    key = unit.lower().replace(" ", "") if canonical != "tip_accel_m_s2" else unit.lower()
+def _column_unit(path: Path, header_line: int, canonical: str, name: str,
+                 explicit: bool) -> tuple[float, str | None]:
+    """(scale to SI, unit) stated by a column name, in brackets or as a suffix; 1, None when
+    it states none. A mapped input (``explicit`` voltage_v, a force say) keeps its own unit."""
+    base, bracket = _normalise(name)
+    table = _UNITS[canonical]
+    suffix = _name_unit(base, canonical, any_head=explicit)
+    if bracket is None:
+        if suffix is None:
+            return 1.0, None
+        return table[suffix.lower()], suffix
+    key = bracket.lower() if canonical == "tip_accel_m_s2" else bracket.lower().replace(" ", "")
     key = key.replace("**", "^")
-    if key in table:
-        return table[key], unit
-    if canonical == "voltage_v" and explicit:
-        return 1.0, unit  # a mapped input (a force, say) keeps its own unit
-    raise LogFormatError(f"{path}: line {header_line}: column {name!r}: unit {unit!r} is not "
-                         f"one of {', '.join(sorted(table))}")
+    if key not in table:
+        if canonical == "voltage_v" and explicit:
+            return 1.0, bracket
+        raise LogFormatError(f"{path}: line {header_line}: column {_show(name)}: unit "
+                             f"{bracket!r} is not one of {', '.join(sorted(table))}")
+    if suffix is not None and table[suffix.lower()] != table[key]:
+        raise LogFormatError(f"{path}: line {header_line}: column {_show(name)} states two "
+                             f"units, {suffix} and {bracket}")
+    return table[key], bracket
+
+
+def _accel_word(unit: str) -> str:
+    return "g" if unit.strip().lower() == "g" else "m/s^2"
+
+
+def _time_word(unit: str) -> str:
+    unit = unit.strip().lower()
+    return {"sec": "s", "µs": "us", "μs": "us"}.get(unit, unit)
+
+
+def _resolve(path: Path, quantity: str, stated: dict[str, str]) -> str | None:
+    if len(set(stated.values())) > 1:
+        raise LogFormatError(f"{path}: {quantity} unit stated differently: "
+                             + ", ".join(f"{k} says {v}" for k, v in stated.items()))
+    return next(iter(stated.values()), None)
+
+
+_NUMBER_CACHE: dict[str, re.Pattern] = {}
+
+
+def _number_pattern(decimal: str) -> re.Pattern:
+    if decimal not in _NUMBER_CACHE:
+        d = re.escape(decimal)
+        _NUMBER_CACHE[decimal] = re.compile(
+            rf"[+-]?(?:[0-9]+(?:{d}[0-9]*)?|{d}[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+    return _NUMBER_CACHE[decimal]
+
+
+def _cell_problem(cell: str, decimal: str) -> str | None:
+    """Why one data cell is not a finite number as the C parser reads it, or None."""
+    text = cell.strip(_BLANK)
+    if not text:
+        return "is empty"
+    if _number_pattern(decimal).fullmatch(text):
+        value = float(text.replace(decimal, "."))
+        return None if math.isfinite(value) else f"{_show(text)} is not finite"
+    if _NON_FINITE.fullmatch(text):
+        return f"{text} is not finite"
+    hint = ""
+    if decimal == "." and _number_pattern(",").fullmatch(text):
+        hint = " (a decimal comma? use --decimal ,)"
+    return f"{_show(cell)} is not a number{hint}"
 
 
 def _locate_bad_cell(path: Path, first_line: int, sep: str, decimal: str,
-                     names: list[str]) -> str:
-    """Slow path after the C reader failed: the first line that is not numbers, explained."""
-    with open(path, encoding="utf-8-sig", newline="") as handle:
-        for number, raw in enumerate(handle, start=1):
+                     names: list[str], used: list[int]) -> tuple[str | None, int]:
+    """After the C reader failed or gave a non-finite value: the first line from
+    ``first_line`` on that is not numbers, explained; or (None, number of good lines before
+    trailing blank lines) when there is none. One pass, linear in the file size."""
+    blank_from = None
+    good = 0
+    with open(path, "rb") as handle:
+        for number, raw in _lines(handle):
             if number < first_line:
                 continue
-            line = raw.rstrip("\r\n")
-            if not line.strip():
-                return f"line {number}: empty line inside the data"
-            if line.lstrip().startswith("#"):
-                return f"line {number}: comment line inside the data"
-            cells = _split_header(line, sep)
+            line = _decode(path, number, raw)
+            if not line.strip(_BLANK):
+                blank_from = blank_from or number
+                continue
+            if blank_from is not None:
+                return f"line {blank_from}: empty line inside the data", good
+            if line.lstrip(_BLANK).startswith("#"):
+                return f"line {number}: comment line inside the data", good
+            cells = _split(line, sep)
             if len(cells) != len(names):
                 return (f"line {number}: {len(cells)} fields, the header has {len(names)} "
-                        f"({sep!r}-separated)")
-            for name, cell in zip(names, cells, strict=True):
-                text = cell.strip()
-                if decimal != ".":
-                    text = text.replace(".", "\0").replace(decimal, ".")
-                try:
-                    value = float(text)
-                except ValueError:
-                    return f"line {number}, column {name!r}: {cell!r} is not a number"
-                if not math.isfinite(value):
-                    return f"line {number}, column {name!r}: {cell.strip()} is not finite"
-    return "the C reader failed but no bad line was found (report this)"
+                        f"({sep!r}-separated)"), good
+            for i in used:
+                problem = _cell_problem(cells[i], decimal)
+                if problem is not None:
+                    return f"line {number}, column {_show(names[i])}: {problem}", good
+            good += 1
+    return None, good
 
 
-def _resolve_accel_unit(path: Path, stated: dict[str, str]) -> str:
-    units = {k: ("g" if v.strip().lower() == "g" else "m/s^2") for k, v in stated.items()}
-    if len(set(units.values())) > 1:
-        raise LogFormatError(f"{path}: acceleration unit stated differently: "
-                             + ", ".join(f"{k} says {v}" for k, v in units.items()))
-    return next(iter(units.values()), "m/s^2")
+def _read_values(path: Path, header_line: int, sep: str, decimal: str, names: list[str],
+                 used: list[int]) -> np.ndarray:
+    """The used columns as float64, shape (n, len(used)), or a LogFormatError at the first
+    line that is not numbers where they are needed. Trailing blank lines are ignored."""
+    first = header_line + 1
+    # Every column is parsed (ignored ones as text): with ``usecols`` the C parser would
+    # accept rows with too many fields without a word.
+    dtypes = {name: (np.float64 if i in used else object) for i, name in enumerate(names)}
+
+    def parse(nrows: int | None) -> pd.DataFrame:
+        return pd.read_csv(
+            path, sep=sep, decimal=decimal, header=None, names=names, skiprows=header_line,
+            nrows=nrows, dtype=dtypes, engine="c", skip_blank_lines=False,
+            encoding="utf-8-sig", quoting=csv.QUOTE_NONE, keep_default_na=False,
+            na_values=[""])
+
+    try:
+        frame = parse(None)
+    except (ValueError, pd.errors.ParserError) as exc:
+        problem, good = _locate_bad_cell(path, first, sep, decimal, names, used)
+        if problem is not None:
+            raise LogFormatError(f"{path}: {problem}") from None
+        if good == 0:
+            return np.empty((0, len(used)))
+        try:
+            frame = parse(good)
+        except (ValueError, pd.errors.ParserError):
+            # The line-by-line check found every line numbers: the two parsers disagree.
+            detail = " ".join(str(exc).split())[:200]
+            raise LogFormatError(f"{path}: lines {first} on cannot be read as numbers "
+                                 f"({detail})") from None
+    values = frame[[names[i] for i in used]].to_numpy(dtype=np.float64)
+    suspect = ~np.isfinite(values).all(axis=1)
+    if len(used) < len(names):  # a missing field of an ignored column: a short row?
+        suspect |= frame[[n for i, n in enumerate(names) if i not in used]].isna().to_numpy(
+            ).any(axis=1)
+    if suspect.any():
+        start = int(np.argmax(suspect))
+        problem, good = _locate_bad_cell(path, first + start, sep, decimal, names, used)
+        if problem is not None:
+            raise LogFormatError(f"{path}: {problem}")
+        values = values[:start + good]  # only blank lines after those
+    return values
+
+
+def _check_values(path: Path, first_line: int, name: str, column: np.ndarray,
+                  signal: bool) -> None:
+    """Refuse values the numerics cannot take, and a silent (constant) signal channel."""
+    magnitude = np.abs(column)
+    peak = int(np.argmax(magnitude))
+    if magnitude[peak] > MAX_ABS_VALUE:
+        raise LogFormatError(
+            f"{path}: line {first_line + peak}, column {_show(name)}: {column[peak]:.6g} "
+            f"(in SI units) is beyond +-{MAX_ABS_VALUE:g}, which the spectra cannot square")
+    if not signal:
+        return
+    if np.all(column == column[0]):
+        raise LogFormatError(
+            f"{path}: column {_show(name)} is constant ({column[0]:.6g} on all {column.size} "
+            f"data lines): a silent channel; check the wiring or the column mapping")
+    if magnitude[peak] < MIN_SIGNAL_PEAK:
+        raise LogFormatError(
+            f"{path}: column {_show(name)}: its largest magnitude {magnitude[peak]:.3g} (in SI "
+            f"units) is below {MIN_SIGNAL_PEAK:g}, where squares underflow; rescale it")
+
+
+def _check_rate(where: str, rate: float, origin: str) -> None:
+    lo, hi = SAMPLE_RATE_BOUNDS_HZ
+    if not (math.isfinite(rate) and lo <= rate <= hi):
+        raise LogFormatError(f"{where}: sample rate {rate:.6g} Hz {origin} is outside "
+                             f"[{lo:g}, {hi:g}] Hz")
 
 
 def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
-             separator: str | None = None, decimal: str | None = None,
-             accel_unit: str | None = None, sample_rate_hz: float | None = None,
+             ignore_columns: str | Sequence[str] = (), separator: str | None = None,
+             decimal: str | None = None, accel_unit: str | None = None,
+             time_unit: str | None = None, sample_rate_hz: float | None = None,
              time_tolerance: float = 1e-3, gap_factor: float = 1.5,
              min_samples: int = _MIN_SAMPLES) -> Log:
-    """Read a log (MODEL.md format or a rig's variant) into a uniformly sampled record.
+    """Read a log (the flexarm format or a rig's variant) into a uniformly sampled record.
+
+    The format, its aliases and units, and every refusal are described in
+    ``docs/log-format.md``.
 
     Parameters
     ----------
     path : str or Path
-        The CSV file.
+        The CSV file (UTF-8).
     columns : mapping of str to str, optional
         Canonical name (``time_s``, ``voltage_v``, ``tip_accel_m_s2``) -> the file's column
         name, e.g. ``{"voltage_v": "Force (N)", "tip_accel_m_s2": "Acceleration (m/s^2)"}``.
         Unmapped columns are recognised by aliases (``time``, ``t``, ``voltage``, ``u``,
-        ``accel``, ``acceleration``, ... with an optional unit suffix such as ``accel (g)``).
+        ``accel``, ``acceleration``, ... with an optional unit, ``accel (g)`` or ``accel_g``).
+        A mapped column's name states its unit the same way (``time_ms`` is in ms).
+    ignore_columns : str or sequence of str, optional
+        Columns of the file to leave out (a temperature, a sample index); each must be in the
+        header. Their cells are not read as numbers.
     separator : str, optional
-        Field separator; detected from the header line when omitted (tab, ``;``, ``,``, or
-        whitespace, in that order).
-    decimal : str, optional
+        Field separator, one character or ``r"\\s+"`` (runs of spaces and tabs); detected
+        from the header line when omitted (tab, ``;``, ``,``, or whitespace, in that order).
+    decimal : {".", ","}, optional
         Decimal mark; ``,`` is detected for ``;``- or tab-separated files whose first data
         line has commas and no points.
     accel_unit : {"g", "m/s^2"}, optional
         Acceleration unit of the file. Also read from a ``# accel_unit:`` header or a unit in
-        the column name; statements that disagree are refused. Default m/s². g = 9.80665 m/s².
+        the column name; statements that disagree are refused. When none states it, m/s² is
+        assumed and said in ``notes``. g = 9.80665 m/s².
+    time_unit : {"s", "ms", "us"}, optional
+        Unit of the time column; also read from its name (``time_ms``, ``t (ms)``). When none
+        states it, seconds are assumed and said in ``notes`` (unless the header's
+        ``sample_rate_hz`` confirms it).
     sample_rate_hz : float, optional
         Sample rate [Hz], needed when there is no time column (or read from a
         ``# sample_rate_hz:`` header). With a time column it must agree with it.
@@ -450,26 +765,34 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
     gap_factor : float, optional
         A time step longer than ``gap_factor`` times the median is reported as a gap [-].
     min_samples : int, optional
-        Fewest samples accepted.
+        Fewest samples accepted (at least 2).
 
     Returns
     -------
     Log
+        With ``notes`` saying every assumption made.
 
     Raises
     ------
     LogFormatError
         One line naming the file, the line (1-based, comment lines counted) or column, and
-        what is wrong.
+        what is wrong. Hints are written as the command line's options (``--column
+        tip_accel_m_s2=accel``, ``--ignore-column temp``, ``--time-unit ms``); in Python they
+        are the parameters ``columns``, ``ignore_columns``, ``time_unit``.
+
+    Notes
+    -----
+    Every check is one pass over the file or its columns, so any input is read or refused in
+    time linear in its size. Values beyond :data:`MAX_ABS_VALUE`, signal channels whose
+    largest value is below :data:`MIN_SIGNAL_PEAK` or that are constant, and sample rates
+    outside :data:`SAMPLE_RATE_BOUNDS_HZ` are refused: the spectra and fits downstream could
+    not take them.
     """
     path = Path(path)
     note_input(path)
-    if accel_unit is not None and accel_unit.strip().lower() not in _ACCEL_UNITS:
-        raise LogFormatError(f"{path}: accel_unit {accel_unit!r} is not one of g, m/s^2")
-    if sample_rate_hz is not None and not (math.isfinite(sample_rate_hz)
-                                           and sample_rate_hz > 0):
-        raise LogFormatError(f"{path}: sample_rate_hz {sample_rate_hz!r} is not a positive "
-                             "number")
+    ignore = (ignore_columns,) if isinstance(ignore_columns, str) else tuple(ignore_columns)
+    _check_options(path, separator, decimal, accel_unit, time_unit, sample_rate_hz,
+                   time_tolerance, gap_factor, min_samples)
     comments, header_line, header, first = _scan_head(path)
     if header is None:
         what = "only comment lines" if comments else "empty file"
@@ -477,62 +800,93 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
     metadata, meta_lines, free = _metadata(path, comments)
 
     sep = separator if separator is not None else _detect_separator(header)
-    names = _split_header(header, sep)
+    names = _split_header(path, header_line, header, sep)
     if decimal is None:
         decimal = "."
         if sep != "," and first is not None:
-            cells = _split_header(first, sep)
+            cells = _split(first, sep)
             if any("," in c for c in cells) and not any("." in c for c in cells):
                 decimal = ","
     if decimal == sep:
         raise LogFormatError(f"{path}: decimal mark and separator are both {sep!r}")
-    assigned = _assign_columns(path, header_line, names, columns)
+    assigned = _assign_columns(path, header_line, names, columns, ignore)
     explicit = set((columns or {}).keys())
     if first is None:
         raise LogFormatError(f"{path}: line {header_line}: header only, no data rows")
+    if time_unit is not None and "time_s" not in assigned:
+        raise LogFormatError(f"{path}: line {header_line}: time_unit {time_unit!r} given but "
+                             "the file has no time column")
 
+    notes: list[str] = []
+    scales, units = {}, {}
+    for canonical, index in assigned.items():
+        scales[canonical], units[canonical] = _column_unit(
+            path, header_line, canonical, names[index], canonical in explicit)
+    # The format's own names state the SI unit, but as a default: a header or option may
+    # say otherwise (``tip_accel_m_s2`` with ``# accel_unit: g``) without a conflict.
+    standard = {c for c, i in assigned.items() if names[i] == c}
+    for canonical in standard:
+        scales[canonical], units[canonical] = 1.0, None
+    accel_name = names[assigned["tip_accel_m_s2"]]
     stated_accel: dict[str, str] = {}
     if accel_unit is not None:
-        stated_accel["option accel_unit"] = accel_unit
+        stated_accel["option accel_unit"] = _accel_word(accel_unit)
     if "accel_unit" in metadata:
-        stated_accel[f"line {meta_lines['accel_unit']} accel_unit"] = str(
-            metadata["accel_unit"])
-    scales = {}
-    for canonical, index in assigned.items():
-        scale, unit = _unit_scale(path, header_line, canonical, names[index],
-                                  canonical in explicit)
-        scales[canonical] = scale
-        if canonical == "tip_accel_m_s2" and unit is not None:
-            stated_accel[f"column {names[index]!r}"] = unit
-    unit_name = _resolve_accel_unit(path, stated_accel)
-    scales["tip_accel_m_s2"] = _ACCEL_UNITS[unit_name]
+        stated_accel[f"line {meta_lines['accel_unit']} accel_unit"] = _accel_word(
+            str(metadata["accel_unit"]))
+    if units["tip_accel_m_s2"] is not None:
+        stated_accel[f"column {_show(accel_name)}"] = _accel_word(units["tip_accel_m_s2"])
+    accel_word = _resolve(path, "acceleration", stated_accel)
+    if accel_word is None:
+        accel_word = "m/s^2"
+    if not stated_accel and "tip_accel_m_s2" not in standard:
+        notes.append(f"acceleration column {_show(accel_name)} read in m/s^2: neither its name "
+                     "nor the header states a unit (if it is in g use --accel-unit g)")
+    elif accel_word == "g" and len(stated_accel) == 1 and units["tip_accel_m_s2"] is not None:
+        notes.append(f"acceleration column {_show(accel_name)} read in g, as its name states "
+                     f"(x {G_M_S2} m/s^2)")
+    scales["tip_accel_m_s2"] = _ACCEL_UNITS[accel_word]
 
+    input_name = names[assigned["voltage_v"]]
+    if units["voltage_v"] is None:
+        if "voltage_v" not in standard:
+            notes.append(f"input column {_show(input_name)} read in V: its name states no "
+                         "unit")
+    elif units["voltage_v"].lower() not in _VOLTAGE_UNITS:
+        notes.append(f"input column {_show(input_name)} kept in its own unit "
+                     f"{units['voltage_v']} (mapped to voltage_v)")
+    elif units["voltage_v"].lower() == "mv":
+        notes.append(f"input column {_show(input_name)} read in mV, as its name states")
+
+    time_word = "s"
+    time_assumed = False
+    if "time_s" in assigned:
+        time_name = names[assigned["time_s"]]
+        stated_time: dict[str, str] = {}
+        if time_unit is not None:
+            stated_time["option time_unit"] = _time_word(time_unit)
+        if units["time_s"] is not None:
+            stated_time[f"column {_show(time_name)}"] = _time_word(units["time_s"])
+        resolved = _resolve(path, "time", stated_time)
+        time_assumed = resolved is None and "time_s" not in standard
+        time_word = resolved or "s"
+        scales["time_s"] = TIME_UNITS[time_word]
+
+    used = sorted(assigned.values())
+    values = _read_values(path, header_line, sep, decimal, names, used)
+    position = {index: k for k, index in enumerate(used)}
     first_data_line = header_line + 1
-    try:
-        frame = pd.read_csv(
-            path, sep=sep, decimal=decimal, header=None, names=names, skiprows=header_line,
-            dtype=np.float64, engine="c", skip_blank_lines=False, encoding="utf-8-sig")
-    except (ValueError, pd.errors.ParserError):
-        raise LogFormatError(f"{path}: "
-                             + _locate_bad_cell(path, first_data_line, sep, decimal, names)
-                             ) from None
-    values = frame.to_numpy(copy=False)
-    finite = np.isfinite(values)
-    if not finite.all():
-        bad_rows = np.flatnonzero(~finite.all(axis=1))
-        blank = np.isnan(values[bad_rows]).all(axis=1)
-        # Trailing blank lines are tolerated; anything else not finite is located.
-        tail = len(values) - np.arange(1, len(bad_rows) + 1)[::-1]
-        if not (blank.all() and np.array_equal(bad_rows, tail)):
-            raise LogFormatError(f"{path}: " + _locate_bad_cell(
-                path, first_data_line + int(bad_rows[0]), sep, decimal, names))
-        values = values[: bad_rows[0]]
     n = len(values)
     if n == 0:
         raise LogFormatError(f"{path}: line {header_line}: header only, no data rows")
     if n < min_samples:
         raise LogFormatError(f"{path}: lines {first_data_line}-{first_data_line + n - 1}: "
                              f"too few samples ({n}, need at least {min_samples})")
+    signals = {}
+    for canonical, index in assigned.items():
+        signals[canonical] = values[:, position[index]] * scales[canonical]
+        _check_values(path, first_data_line, names[index], signals[canonical],
+                      signal=canonical != "time_s")
 
     rates: dict[str, float] = {}
     if sample_rate_hz is not None:
@@ -541,45 +895,92 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
         rates[f"line {meta_lines['sample_rate_hz']} sample_rate_hz"] = float(
             metadata["sample_rate_hz"])
     if "time_s" in assigned:
-        time_s = values[:, assigned["time_s"]] * scales["time_s"]
-        fs, jitter = _check_time(path, time_s, first_data_line, names[assigned["time_s"]],
-                                 time_tolerance, gap_factor)
-        rates["time column"] = fs
+        reading = (f"column {_show(time_name)} read as {_TIME_UNIT_WORDS[time_word]}"
+                   + (" (its name states no unit; if it is in ms use --time-unit ms)"
+                      if time_assumed else ""))
+        time_s = signals["time_s"]
+        fs, jitter = _check_time(path, time_s, values[:, position[assigned["time_s"]]],
+                                 first_data_line, time_name, time_tolerance, gap_factor)
+        if any(abs(r - fs) > time_tolerance * fs for r in rates.values()):
+            raise LogFormatError(f"{path}: sample rate stated differently: "
+                                 + ", ".join(f"{k} {v:.9g} Hz" for k, v in rates.items())
+                                 + f", time column {fs:.9g} Hz ({reading})")
+        _check_rate(str(path), fs, f"inferred from {reading}")
         time_source = "column"
+        if rates:
+            rate_note = (f"sample rate {fs:.9g} Hz from {reading}, as "
+                         f"{next(iter(rates))} states")
+        else:
+            rate_note = f"sample rate {fs:.9g} Hz inferred from {reading}"
+            notes.append(rate_note + "; no sample_rate_hz header or option states it")
     else:
         if not rates:
             raise LogFormatError(f"{path}: line {header_line}: no time column and no sample "
-                                 "rate (add '# sample_rate_hz: ...' or give sample_rate_hz)")
-        fs = next(iter(rates.values()))
+                                 "rate (add '# sample_rate_hz: ...' or give --sample-rate)")
+        origin, fs = next(iter(rates.items()))
+        if any(abs(r - fs) > time_tolerance * fs for r in rates.values()):
+            raise LogFormatError(f"{path}: sample rate stated differently: "
+                                 + ", ".join(f"{k} {v:.9g} Hz" for k, v in rates.items()))
         time_s = np.arange(n) / fs
         jitter = 0.0
         time_source = "sample_rate"
-    if any(abs(r - fs) > time_tolerance * fs for r in rates.values()):
-        raise LogFormatError(f"{path}: sample rate stated differently: "
-                             + ", ".join(f"{k} {v:.9g} Hz" for k, v in rates.items()))
+        rate_note = f"sample rate {fs:.9g} Hz from {origin} (no time column)"
+        notes.append(f"no time column: times built from the sample rate {fs:.9g} Hz of "
+                     f"{origin}, starting at 0 s")
 
-    data = pd.DataFrame({
-        "time_s": time_s,
-        "voltage_v": values[:, assigned["voltage_v"]] * scales["voltage_v"],
-        "tip_accel_m_s2": values[:, assigned["tip_accel_m_s2"]] * scales["tip_accel_m_s2"],
-    }, copy=False)
+    data = pd.DataFrame({"time_s": time_s, "voltage_v": signals["voltage_v"],
+                         "tip_accel_m_s2": signals["tip_accel_m_s2"]}, copy=False)
     return Log(data=data, sample_rate_hz=float(fs), metadata=metadata, source=path,
-               jitter=float(jitter), input_name=names[assigned["voltage_v"]],
-               output_name=names[assigned["tip_accel_m_s2"]], accel_unit=unit_name,
-               time_source=time_source, comments=free)
+               jitter=float(jitter), input_name=input_name, output_name=accel_name,
+               accel_unit=accel_word, time_source=time_source, comments=free,
+               notes=tuple(notes), time_unit=time_word, sample_rate_note=rate_note,
+               ignored_columns=ignore)
 
 
-def _check_time(path: Path, time_s: np.ndarray, first_line: int, name: str,
+def _check_options(path: Path, separator, decimal, accel_unit, time_unit, sample_rate_hz,
+                   time_tolerance, gap_factor, min_samples) -> None:
+    """Refuse option values by name before the file is opened."""
+    if separator is not None and not (
+            separator == r"\s+" or (isinstance(separator, str) and len(separator) == 1
+                                    and separator not in "\r\n\"")):
+        raise LogFormatError(f"{path}: separator {separator!r} is not one character (other "
+                             "than a quote or newline) or \\s+")
+    if decimal is not None and decimal not in (".", ","):
+        raise LogFormatError(f"{path}: decimal {decimal!r} is not '.' or ','")
+    if accel_unit is not None and str(accel_unit).strip().lower() not in _ACCEL_UNITS:
+        raise LogFormatError(f"{path}: accel_unit {accel_unit!r} is not one of g, m/s^2")
+    if time_unit is not None and time_unit not in TIME_UNITS:
+        raise LogFormatError(f"{path}: time_unit {time_unit!r} is not one of "
+                             f"{', '.join(TIME_UNITS)}")
+    if sample_rate_hz is not None:
+        rate = _number(sample_rate_hz)
+        if rate is None or not (math.isfinite(rate) and rate > 0):
+            raise LogFormatError(f"{path}: sample_rate_hz {sample_rate_hz!r} is not a positive "
+                                 "number")
+        _check_rate(str(path), rate, "given as option sample_rate_hz")
+    for name, value in (("time_tolerance", time_tolerance), ("gap_factor", gap_factor)):
+        number = _number(value)
+        if number is None or not (math.isfinite(number) and number > 0):
+            raise LogFormatError(f"{path}: {name} {value!r} is not a positive number")
+    if not (isinstance(min_samples, int) and min_samples >= 2):
+        raise LogFormatError(f"{path}: min_samples {min_samples!r} is not a whole number >= 2")
+
+
+def _check_time(path: Path, time_s: np.ndarray, raw: np.ndarray, first_line: int, name: str,
                 tolerance: float, gap_factor: float) -> tuple[float, float]:
-    """(sample rate [Hz], jitter [-]) of a time column, or a LogFormatError."""
+    """(sample rate [Hz], jitter [-]) of a time column, or a LogFormatError.
+
+    ``time_s`` is in seconds, ``raw`` as the file has it (for the messages).
+    """
     step = np.diff(time_s)
     bad = np.flatnonzero(step <= 0)
     if bad.size:
         i = int(bad[0])
         what = "repeats" if step[i] == 0 else "decreases from"
         raise LogFormatError(
-            f"{path}: line {first_line + i + 1}, column {name!r}: time {float(time_s[i + 1])!r} "
-            f"{what} {float(time_s[i])!r} on line {first_line + i} (must increase strictly)")
+            f"{path}: line {first_line + i + 1}, column {_show(name)}: time "
+            f"{float(raw[i + 1])!r} {what} {float(raw[i])!r} on line {first_line + i} (must "
+            "increase strictly)")
     median = float(np.median(step))
     deviation = np.abs(step - median) / median
     jitter = float(np.max(deviation))
@@ -587,14 +988,14 @@ def _check_time(path: Path, time_s: np.ndarray, first_line: int, name: str,
     if gaps.size:
         g = int(gaps[0])
         raise LogFormatError(
-            f"{path}: line {first_line + g + 1}, column {name!r}: gap of {step[g]:.6g} s "
+            f"{path}: line {first_line + g + 1}, column {_show(name)}: gap of {step[g]:.6g} s "
             f"after line {first_line + g} ({step[g] / median:.3g} times the median step "
             f"{median:.6g} s)")
     if jitter > tolerance:
         i = int(np.flatnonzero(deviation > tolerance)[0])
         raise LogFormatError(
-            f"{path}: line {first_line + i + 1}, column {name!r}: time step {step[i]:.6g} s "
-            f"deviates from the median {median:.6g} s by {jitter:.3g} (relative; tolerance "
-            f"{tolerance:g}): the record is not uniformly sampled")
+            f"{path}: line {first_line + i + 1}, column {_show(name)}: time step "
+            f"{step[i]:.6g} s deviates from the median {median:.6g} s by {jitter:.3g} "
+            f"(relative; tolerance {tolerance:g}): the record is not uniformly sampled")
     # The mean step over the whole record: the timestamps' rounding averages out.
     return (len(step)) / float(time_s[-1] - time_s[0]), jitter
