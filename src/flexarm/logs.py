@@ -189,6 +189,9 @@ MIN_SIGNAL_PEAK = 1e-100
 #: 1e-9 Hz is one sample in 30 years.
 SAMPLE_RATE_BOUNDS_HZ = (1e-9, 1e9)
 _SHOW = 60  # longest name or cell quoted in a message
+#: Widest header accepted: the reader uses three columns and each other one must be named in
+#: ``ignore_columns``; a wider header is not a log (and is refused before any per-column work).
+MAX_COLUMNS = 1024
 
 
 @dataclass(frozen=True, eq=False)
@@ -458,8 +461,9 @@ def _metadata(path: Path, comments: list[tuple[int, str]]
         if key in metadata:
             value = metadata[key]
             if not (isinstance(value, int) and lo <= value <= hi):
+                shown = _show(value) if isinstance(value, str) else repr(value)
                 raise LogFormatError(f"{path}: line {lines[key]}: metadata {key}: "
-                                     f"{_show(str(value))} is not a whole number in "
+                                     f"{shown} is not a whole number in "
                                      f"[{lo}, {hi if hi < 1e6 else f'2^{hi.bit_length()}-1'}]")
     if "accel_unit" in metadata:
         unit = str(metadata["accel_unit"]).lower()
@@ -801,6 +805,9 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
 
     sep = separator if separator is not None else _detect_separator(header)
     names = _split_header(path, header_line, header, sep)
+    if len(names) > MAX_COLUMNS:
+        raise LogFormatError(f"{path}: line {header_line}: {len(names)} columns "
+                             f"({sep!r}-separated); a log has at most {MAX_COLUMNS}")
     if decimal is None:
         decimal = "."
         if sep != "," and first is not None:

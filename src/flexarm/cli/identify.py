@@ -8,9 +8,9 @@ import math
 from pathlib import Path
 
 from flexarm.cli._common import emit_json, positive_float, positive_int
-from flexarm.errors import LogFormatError
+from flexarm.cli._reader import add_reader_arguments, read_log_from_args
 from flexarm.identify import identify_log
-from flexarm.logs import COLUMNS, read_log
+from flexarm.logs import COLUMNS
 from flexarm.tools import atomic_write
 
 __all__ = ["register"]
@@ -73,18 +73,7 @@ def register(subparsers) -> None:
     parser.add_argument("--uff", type=Path, metavar="FILE",
                         help="write FRF and coherence as UFF data-set 58")
     parser.add_argument("--format", choices=("table", "json"), default="table")
-    reader = parser.add_argument_group("log reader")
-    reader.add_argument("--column", type=_mapping, action="append", default=[],
-                        metavar="NAME=COLUMN",
-                        help="map a file column, e.g. time_s=X_Value (repeatable)")
-    reader.add_argument("--separator", type=_separator, help="field separator (default: "
-                        "detected)")
-    reader.add_argument("--decimal", choices=(".", ","), help="decimal mark (default: "
-                        "detected)")
-    reader.add_argument("--accel-unit", choices=("g", "m/s2", "m/s^2"),
-                        help="acceleration unit of the file")
-    reader.add_argument("--sample-rate", type=positive_float, metavar="HZ",
-                        help="sample rate [Hz] when there is no time column")
+    add_reader_arguments(parser)
     parser.set_defaults(run=run)
 
 
@@ -151,13 +140,7 @@ def _table(payload: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Read, identify, then (only when all that succeeded) write the requested outputs."""
-    columns = dict(args.column)
-    if len(columns) != len(args.column):
-        raise LogFormatError(f"{args.log}: --column given twice for the same name")
-    accel_unit = None if args.accel_unit is None else args.accel_unit.replace("m/s2", "m/s^2")
-    log = read_log(args.log, columns=columns or None, separator=args.separator,
-                   decimal=args.decimal, accel_unit=accel_unit,
-                   sample_rate_hz=args.sample_rate)
+    log = read_log_from_args(args.log, args)
     identification = identify_log(log, resolution_hz=args.resolution, n_peaks=args.n_peaks,
                                   band=args.band, exclude=args.exclude,
                                   estimator=args.estimator, window=args.window)

@@ -1,0 +1,108 @@
+"""The log reader's command-line options, shared by every command that reads logs.
+
+``add_reader_arguments(parser)`` adds them; ``read_log_from_args(path, args)`` reads a log
+with them. Where the notes of the returned log go (stderr, JSON) is the command's choice.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from flexarm.cli._common import positive_float
+from flexarm.errors import LogFormatError
+from flexarm.logs import COLUMNS, TIME_UNITS, Log, read_log
+
+__all__ = ["add_reader_arguments", "read_log_from_args"]
+
+_SEPARATORS = {"tab": "\t", "\\t": "\t", "comma": ",", "semicolon": ";", "whitespace": r"\s+"}
+
+
+def _mapping(text: str) -> tuple[str, str]:
+    name, sep, file_name = text.partition("=")
+    if not sep or name.strip() not in COLUMNS or not file_name:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected NAME=COLUMN with NAME one of {', '.join(COLUMNS)}, "
+            "e.g. --column time_s=X_Value")
+    return name.strip(), file_name
+
+
+def _column_name(text: str) -> str:
+    if not text:
+        raise argparse.ArgumentTypeError("expected a column name of the file")
+    return text
+
+
+def _separator(text: str) -> str:
+    value = _SEPARATORS.get(text.lower(), text)
+    if value != r"\s+" and (len(value) != 1 or value in "\r\n\""):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected one character, tab, comma, "
+                                         "semicolon or whitespace")
+    return value
+
+
+def add_reader_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the "log reader" option group: --column, --ignore-column, --separator,
+    --decimal, --accel-unit, --time-unit, --sample-rate."""
+    group = parser.add_argument_group(
+        "log reader", "how the log file is read; the format is described in "
+                      "docs/log-format.md")
+    group.add_argument(
+        "--column", type=_mapping, action="append", default=[], metavar="NAME=COLUMN",
+        help="read the file's column COLUMN as NAME (time_s, voltage_v or tip_accel_m_s2), "
+             "e.g. --column time_s=X_Value; a unit in the column name is used, as in "
+             "accel_g or 'accel (g)' (repeatable)")
+    group.add_argument(
+        "--ignore-column", type=_column_name, action="append", default=[], metavar="COLUMN",
+        help="leave the file's column COLUMN out, e.g. a temperature or a sample index "
+             "(repeatable)")
+    group.add_argument(
+        "--separator", type=_separator, metavar="SEP",
+        help="field separator: one character, tab, comma, semicolon or whitespace "
+             "(default: detected from the header line)")
+    group.add_argument("--decimal", choices=(".", ","),
+                       help="decimal mark (default: detected from the first data line)")
+    group.add_argument(
+        "--accel-unit", choices=("g", "m/s2", "m/s^2"),
+        help="acceleration unit of the file (default: from the column name or the "
+             "accel_unit header line, else m/s^2, which is then noted)")
+    group.add_argument(
+        "--time-unit", choices=tuple(TIME_UNITS),
+        help="unit of the time column (default: from its name, e.g. time_ms, else seconds, "
+             "which is then noted)")
+    group.add_argument(
+        "--sample-rate", type=positive_float, metavar="HZ",
+        help="sample rate in Hz, for a log without a time column (with one, it must agree)")
+
+
+def read_log_from_args(path: str | Path, args: argparse.Namespace) -> Log:
+    """Read the log at ``path`` with the options of :func:`add_reader_arguments`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file.
+    args : argparse.Namespace
+        The parsed options (``column``, ``ignore_column``, ``separator``, ``decimal``,
+        ``accel_unit``, ``time_unit``, ``sample_rate``).
+
+    Returns
+    -------
+    Log
+        As :func:`flexarm.logs.read_log` returns it; its ``notes`` are left to the caller.
+
+    Raises
+    ------
+    LogFormatError
+        For a NAME given twice in ``--column``, and everything ``read_log`` refuses.
+    """
+    columns: dict[str, str] = {}
+    for name, file_name in args.column:
+        if name in columns:
+            raise LogFormatError(f"{path}: --column {name}=... given twice ({columns[name]} "
+                                 f"and {file_name})")
+        columns[name] = file_name
+    accel_unit = None if args.accel_unit is None else args.accel_unit.replace("m/s2", "m/s^2")
+    return read_log(path, columns=columns or None, ignore_columns=tuple(args.ignore_column),
+                    separator=args.separator, decimal=args.decimal, accel_unit=accel_unit,
+                    time_unit=args.time_unit, sample_rate_hz=args.sample_rate)
