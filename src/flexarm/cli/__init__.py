@@ -3,21 +3,25 @@
 Each subcommand lives in its own module of this package and provides
 ``register(subparsers)``, which adds its parser and sets ``run=<callable(args) -> int>``.
 Bad input raises :class:`flexarm.errors.FlexarmError`; :func:`main` turns it into one line on
-stderr and exit status 2, never a traceback.
+stderr and exit status 2, never a traceback. An operating-system error that no writer turned
+into an OutputError is also one line with status 2. SIGTERM and SIGHUP unwind the command like
+Ctrl-C does (temporary files removed) and exit with status 128 + the signal number.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from flexarm import __version__
 from flexarm.errors import FlexarmError
 
-__all__ = ["main"]
+__all__ = ["Terminated", "main", "terminate_on_signals"]
 
 # Subcommand modules, in the order of the data flow.
 _COMMANDS = ("modes", "model", "simulate", "identify", "reproduce")
@@ -47,21 +51,71 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """Raised in the main thread by SIGTERM or SIGHUP, so every ``with`` block unwinds (the
+    atomic writers remove their temporary files) before the process exits."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP")
+                 if hasattr(signal, name))
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    for sig in _SIGNALS:  # a second signal must not interrupt the clean-up it starts
+        signal.signal(sig, signal.SIG_IGN)
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def terminate_on_signals() -> Iterator[None]:
+    """While active, SIGTERM and SIGHUP raise :class:`Terminated` in the main thread.
+
+    The previous handlers are restored on exit. Outside the main thread (where Python
+    cannot install handlers) nothing changes.
+    """
+    try:
+        previous = {sig: signal.signal(sig, _raise_terminated) for sig in _SIGNALS}
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the tool; returns the exit status (0 success, 2 bad input)."""
+    """Run the tool; returns the exit status (0 success, 2 bad input or an OS refusal,
+    130 on Ctrl-C, 128 + N on signal N = SIGTERM or SIGHUP)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.run(args) or 0)
+        with terminate_on_signals():
+            return int(args.run(args) or 0)
     except FlexarmError as exc:
         print(f"flexarm {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("flexarm: interrupted", file=sys.stderr)
         return 130
+    except Terminated as exc:
+        print(f"flexarm: stopped by {signal.Signals(exc.signum).name}", file=sys.stderr)
+        return 128 + exc.signum
     except BrokenPipeError:  # output piped into `head` and the like: not an error
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:  # last resort: an OS error no writer or reader named
+        from flexarm.tools import os_error_message
+
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"flexarm {args.command}: error: {where}{os_error_message(exc)}",
+              file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover
