@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 
 from flexarm import default_parameters
-from flexarm.cli import main
+from flexarm.cli import build_parser, main
+from flexarm.compare import model_frequencies
 from flexarm.experiments import figure3
+from flexarm.experiments.report import finite_json
 from flexarm.identify import identify_log
 from flexarm.logs import read_log
 from flexarm.modes import eigenfrequencies
@@ -59,7 +61,9 @@ def test_every_output_is_written(run):
         assert (out / name).stat().st_size > 0, name
     assert sorted(p.name for p in (out / "logs").iterdir()) == [
         "virtual_theta00.0.csv", "virtual_theta90.0.csv"]
-    assert not list(out.rglob("*.tmp*"))  # atomic writes leave no temporaries
+    assert not list(out.parent.rglob("*flexarm-tmp*"))  # no temporaries, files or folders
+    assert not list(out.parent.glob("*flexarm-lock"))  # the lock is gone with the run
+    assert (out / ".flexarm-reproduce").is_file()
 
 
 def test_stdout_json_is_the_summary_file(run):
@@ -118,6 +122,89 @@ def test_virtual_logs_are_deterministic(run):
     simulate_experiment(default_parameters(), 0.0, 8.7, 300.0, 100.0, seed=1999,
                         n_modes=8).to_log(again)
     assert again.read_bytes() == (out / "logs" / "virtual_theta00.0.csv").read_bytes()
+
+
+def test_user_logs_reach_summary_and_report_with_the_closed_loop(run, table2):
+    """The user log was simulated at 30 deg, K_P = 8.7, with simulate_experiment's default
+    model size; its header says so, and the closed-loop column is that model's poles."""
+    out, s = run
+    user = s["user_logs"]
+    header = read_log(out.parent / "mylogs" / "rig_30deg.csv").metadata
+    # math.degrees(math.radians(30)) is 29.999999999999996: 1e-12 allows that round trip
+    assert user["files"]["rig_30deg.csv"] == {
+        "theta2_deg": pytest.approx(30.0, rel=1e-12), "closed_loop_kp_v_per_rad": 8.7,
+        "closed_loop_model_modes": header["n_modes"], "closed_loop_from": "log header"}
+    model = model_frequencies(table2, math.radians(30), 8.7, n_modes=3,
+                              n_model_modes=header["n_modes"])
+    rows = user["rows"]
+    assert rows and all(r["closed_loop_hz"] is not None for r in rows)
+    for r in rows:
+        # the closed-loop pole nearest the clamped mode of the row (ratio distance)
+        near = min(model.closed_loop_hz, key=lambda f, r=r: abs(math.log(
+            f / r["exact_clamped_hz"])))
+        assert r["closed_loop_hz"] == pytest.approx(near, rel=1e-9)
+    # the log came from this very model: every fit of mode 2 (a strong, isolated peak)
+    # lies within 1 % of its pole (the virtual study measures ~0.1 % at 200-600 s)
+    fits = [r for r in rows if r["mode"] == 2 and r["fit_hz"] is not None]
+    assert fits and all(abs(r["fit_hz"] / r["closed_loop_hz"] - 1) < 0.01 for r in fits)
+    report = (out / "report.md").read_text()
+    assert "## Your logs" in report and "| rig_30deg.csv | 30 |" in report
+    assert user["fit_vs_closed_loop"]["2"]["0.049"]["worst_pct"] is not None
+
+
+def test_confidence_intervals_are_printed_to_their_width(run):
+    out, _ = run
+    report = (out / "report.md").read_text()
+    rows = [r for r in _rows(out / "figure3_identified.csv") if r["fit_ci95_lo_hz"]]
+    assert rows
+    for r in rows:
+        lo, hi = float(r["fit_ci95_lo_hz"]), float(r["fit_ci95_hi_hz"])
+        # two significant figures of the width: 10^(floor(log10 w) - 1) decides the decimals
+        decimals = max(0, 1 - math.floor(math.log10(hi - lo)))
+        text = f"[{lo:.{decimals}f}, {hi:.{decimals}f}]"
+        assert text in report
+        assert f"{lo:.{decimals}f}" != f"{hi:.{decimals}f}"
+
+
+def test_the_length_conclusion_is_computed(run, table2):
+    """L for which eq. (A4), xi = k L / EI, gives the paper's K_P: L = xi EI / (K_P b),
+    b = N_g K_m / R_a, written out from Table 2 here."""
+    out, s = run
+    for name, link, kp in (("shoulder", 1, 8.7), ("elbow", 2, 43.9)):
+        m = table2.motor(link)
+        b = m.gear_ratio * m.torque_constant / m.armature_resistance
+        expected = 50.0 * table2.link(link).flexural_rigidity / (kp * b)
+        assert s["length_for_paper_kp_m"][name] == pytest.approx(expected, rel=1e-12)
+        assert f"L = {expected:.3g} m for the {name}" in (out / "report.md").read_text()
+
+
+def test_summary_json_is_strict_json(run):
+    out, _ = run
+
+    def refuse(name):
+        raise ValueError(f"non-finite {name} in summary.json")
+
+    json.loads((out / "summary.json").read_text(), parse_constant=refuse)
+
+
+def test_finite_json_replaces_every_non_finite_number():
+    value = {"a": float("nan"), 2: [np.inf, np.float64(-np.inf), 1.5],
+             "b": np.array([1.0, np.nan]), "c": (np.int64(3), None, "x")}
+    clean = finite_json(value)
+    assert clean == {"a": None, "2": [None, None, 1.5], "b": [1.0, None], "c": [3, None, "x"]}
+    json.dumps(clean, allow_nan=False)
+
+
+def test_help_explains_every_option_without_markup(capsys):
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices["reproduce"]
+    for action in sub._actions:
+        assert action.help, action.option_strings
+    with pytest.raises(SystemExit):
+        main(["reproduce", "--help"])
+    text = capsys.readouterr().out
+    for markup in ("``", ":func:", ":class:", ":mod:", ".. "):
+        assert markup not in text
 
 
 def test_bad_logs_folder_is_one_line(capsys, tmp_path):

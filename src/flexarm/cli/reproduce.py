@@ -16,19 +16,39 @@ def register(sub: argparse._SubParsersAction) -> None:
         "reproduce", help="reproduce the paper's figures, tables and report",
         description="Figure 3 (exact and virtually identified eigenfrequencies over elbow "
                     "angle), Figure A2 (single links against the servo gain), the gain map, "
-                    "the printed-vs-consistent boundary conditions, and a Markdown report.")
+                    "the printed-vs-consistent boundary conditions, and a Markdown report "
+                    "with its JSON summary. Everything is written into a temporary folder "
+                    "beside --out that replaces --out only when the run is complete.")
     p.add_argument("--out", default="results", metavar="DIR",
-                   help="output folder (default: results/)")
+                   help="output folder (default: results). It must be new, empty, or the "
+                        "output of an earlier run, which is replaced as a whole; a folder "
+                        "with other files is refused, and so is a second run into the same "
+                        "folder while one is writing")
     p.add_argument("--logs", metavar="DIR",
-                   help="folder of your own logs to identify and overlay on Figure 3")
+                   help="folder of your own logs (*.csv, *.tsv, *.txt, each with "
+                        "elbow_angle_deg in its header), checked before anything is "
+                        "simulated, then identified, overlaid on Figure 3 and compared with "
+                        "the closed-loop model in the report")
     p.add_argument("--quick", action="store_true",
                    help="coarse grids and short logs (about 20 s; for tests)")
-    p.add_argument("--seed", type=int, default=None, help="base seed of the virtual logs")
-    p.add_argument("--params", metavar="FILE", help="TOML file overriding Table 2")
+    p.add_argument("--seed", type=int, default=None, metavar="N",
+                   help="base seed of the virtual logs; the log at the i-th tested angle "
+                        "uses N + i (default: 1999)")
+    p.add_argument("--params", metavar="FILE",
+                   help="TOML file overriding Table 2 key by key")
     p.add_argument("--format", choices=("table", "json"), default="table",
-                   help="what to print when done: a short table or the JSON summary")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+                   help="what to print on stdout when done: a few headline lines (table, "
+                        "the default) or the JSON summary, the same as summary.json")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(run=run)
+
+
+def _pct(value: float | None, spec: str = ".1f") -> str:
+    return "-" if value is None else f"{value:{spec}} %"
+
+
+def _kp(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f} V/rad"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,14 +64,19 @@ def run(args: argparse.Namespace) -> int:
         emit_json(s)
         return 0
     print(f"wrote {result.out_dir}/report.md with figures and tables ({result.seconds:.0f} s)")
-    print(f"mode 2 falls {s['mode2_fall_pct']:.1f} % from 0 to 90 deg (paper: 31.7 %)")
-    ch = ", ".join(f"{v:+.1f} %" for v in s["change_0_to_90_pct"])
+    print(f"mode 2 falls {_pct(s['mode2_fall_pct'])} from 0 to 90 deg (paper: 31.7 %)")
+    ch = ", ".join("-" if v is None else f"{v:+.1f} %" for v in s["change_0_to_90_pct"])
     print(f"change of modes 1-3 from 0 to 90 deg: {ch}")
     for res, err in s["mode2_peak_vs_exact"].items():
-        worst = err["worst_pct"]
         print(f"mode 2 virtual peak vs exact at {res} Hz resolution: worst "
-              f"{'-' if worst is None else f'{worst:.2f} %'} (paper: about 2.2 %)")
+              f"{_pct(err['worst_pct'], '.2f')} (paper: about 2.2 %)")
     kp = s["kp_for_xi50"]
-    print(f"K_P for xi = 50 (L = L1 + L2): shoulder {kp['shoulder']['L = L1 + L2']:.2f} V/rad "
-          f"(paper 8.7), elbow {kp['elbow']['L = L1 + L2']:.2f} V/rad (paper 43.9)")
+    print(f"K_P for xi = 50 (L = L1 + L2): shoulder {_kp(kp['shoulder']['L = L1 + L2'])} "
+          f"(paper 8.7), elbow {_kp(kp['elbow']['L = L1 + L2'])} (paper 43.9)")
+    user = s.get("user_logs")
+    if user:
+        worst = ", ".join(f"mode {m} {_pct(v['worst_pct'], '.2f')} (Δf = {res} Hz)"
+                          for m, by_res in user["fit_vs_closed_loop"].items()
+                          for res, v in by_res.items())
+        print(f"your {len(user['files'])} log(s), fit vs closed loop, worst: {worst}")
     return 0

@@ -4,13 +4,15 @@ The exact (clamped-shoulder, locked-elbow) eigenfrequencies of modes 1-3 on a fi
 elbow angles, the closed-loop poles of the servo-in-the-loop model, and the frequencies
 identified by the virtual experiment at the tested angles: simulate -> log file -> read ->
 H1 -> peaks and modal fit, at the paper's two resolutions, exactly the path a real log takes.
-With user logs, their identified frequencies are overlaid (elbow angle from each header).
+With user logs, their identified frequencies are overlaid (elbow angle from each header) and
+compared with the closed-loop model of the K_P and model size the header states (the study's
+own where it states none). The user logs are read and checked before anything is simulated.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -19,12 +21,16 @@ from flexarm.compare import match_modes, model_frequencies
 from flexarm.errors import IdentificationError, LogFormatError
 from flexarm.experiments import Progress, new_figure, quiet, save_figure, write_csv
 from flexarm.identify import Identification, identify_log
-from flexarm.logs import read_log
+from flexarm.logs import Log, read_log
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
 from flexarm.simulate import simulate_experiment
 
-__all__ = ["FULL", "QUICK", "Figure3Result", "Figure3Settings", "run"]
+__all__ = ["FULL", "LOG_SUFFIXES", "QUICK", "Figure3Result", "Figure3Settings", "UserLog",
+           "read_user_logs", "run"]
+
+#: File name endings taken as logs in a folder of user logs.
+LOG_SUFFIXES = (".csv", ".tsv", ".txt")
 
 
 @dataclass(frozen=True)
@@ -84,6 +90,88 @@ class Figure3Result:
     log_paths: list[Path] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class UserLog:
+    """A user log read and checked before the study runs.
+
+    Attributes
+    ----------
+    path : Path
+        The file.
+    log : Log
+        What :func:`flexarm.logs.read_log` read.
+    kp : float
+        Shoulder gain K_P of the closed-loop comparison [V/rad]: the header's
+        ``kp_v_per_rad``, or the study's when the header has none.
+    n_model_modes : int
+        Free-hub modes of that model: the header's ``n_modes``, or the study's.
+    model_source : str
+        ``"log header"`` or ``"study settings"``.
+    """
+
+    path: Path
+    log: Log
+    kp: float
+    n_model_modes: int
+    model_source: str
+
+
+def _header_number(log: Log, key: str, kind: type) -> float | int | None:
+    value = log.metadata.get(key)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    if not (math.isfinite(value) and value > 0) or (kind is int and value != int(value)):
+        return None
+    return kind(value)
+
+
+def read_user_logs(logs_dir: str | Path, settings: Figure3Settings) -> list[UserLog]:
+    """Read and check every log of ``logs_dir`` (``*.csv``, ``*.tsv``, ``*.txt``, not hidden).
+
+    Raises :class:`~flexarm.errors.LogFormatError` (one line naming the folder or file) for a
+    folder that is missing, unreadable or holds no log, and for a log that cannot be read or
+    has no ``elbow_angle_deg`` in its header; nothing is simulated or written before.
+
+    Parameters
+    ----------
+    logs_dir : str or Path
+        The folder.
+    settings : Figure3Settings
+        The study's settings (K_P and model size where a header states none).
+    """
+    from flexarm.tools import os_error_message
+
+    folder = Path(logs_dir)
+    if not folder.is_dir():
+        raise LogFormatError(f"{folder}: not a folder (expected a folder of logs)")
+    try:
+        files = sorted(p for p in folder.iterdir() if p.suffix.lower() in LOG_SUFFIXES
+                       and not p.name.startswith(".") and p.is_file())
+    except OSError as exc:
+        raise LogFormatError(f"{folder}: cannot list the folder: {os_error_message(exc)}") \
+            from None
+    if not files:
+        raise LogFormatError(f"{folder}: no {'/'.join(LOG_SUFFIXES)} logs in this folder")
+    logs = []
+    for path in files:
+        try:
+            log = read_log(path)
+        except LogFormatError:
+            raise
+        except OSError as exc:
+            raise LogFormatError(f"{path}: cannot read: {os_error_message(exc)}") from None
+        if log.elbow_angle_deg is None:
+            raise LogFormatError(f"{path}: no elbow_angle_deg in the header; "
+                                 "the overlay needs each log's elbow angle")
+        kp = _header_number(log, "kp_v_per_rad", float)
+        n_model = _header_number(log, "n_modes", int)
+        from_header = kp is not None
+        logs.append(UserLog(path, log, settings.kp if kp is None else kp,
+                            settings.n_model_modes if n_model is None else n_model,
+                            "log header" if from_header else "study settings"))
+    return logs
+
+
 def _closed_loop_modes(params: ArmParameters, theta2: float,
                        settings: Figure3Settings) -> np.ndarray:
     """Closed-loop natural frequencies of modes 1..n, matched to the clamped modes [Hz]
@@ -133,9 +221,26 @@ def _rows(ident: Identification | None, requested_hz: float, theta2_deg: float,
 
 
 def run(params: ArmParameters, settings: Figure3Settings, out_dir: Path, *,
-        logs_dir: Path | None = None, progress: Progress = quiet) -> Figure3Result:
-    """Run the study and write ``figure3*.csv``, ``figure3.png`` and ``logs/*.csv``."""
+        logs_dir: Path | None = None, user_logs: list[UserLog] | None = None,
+        progress: Progress = quiet) -> Figure3Result:
+    """Run the study and write ``figure3*.csv``, ``figure3.png`` and ``logs/*.csv``.
+
+    Parameters
+    ----------
+    params : ArmParameters
+    settings : Figure3Settings
+    out_dir : Path
+        Output folder.
+    logs_dir : Path, optional
+        Folder of user logs, read and checked (:func:`read_user_logs`) before simulating.
+    user_logs : list of UserLog, optional
+        User logs already read by :func:`read_user_logs` (instead of ``logs_dir``).
+    progress : callable
+        Receives one line per step.
+    """
     out_dir = Path(out_dir)
+    if logs_dir is not None and user_logs is None:
+        user_logs = read_user_logs(logs_dir, settings)
     n = settings.n_modes
     fine = np.arange(0.0, 90.0 + 1e-9, settings.fine_step_deg)
     exact = eigenfrequencies(params, np.radians(fine), n).frequencies_hz
@@ -158,36 +263,35 @@ def run(params: ArmParameters, settings: Figure3Settings, out_dir: Path, *,
             result.identified.extend(_rows(ident, res, deg, ex, cl, path.name))
         progress(f"figure 3: virtual experiment at {deg:g} deg identified "
                  f"({i + 1}/{len(settings.tested_deg)})")
-    if logs_dir is not None:
-        result.user_logs.extend(_user_logs(params, settings, Path(logs_dir), progress))
+    for user in user_logs or ():
+        result.user_logs.extend(_user_log_rows(params, settings, user, progress))
     _write(result, out_dir)
     return result
 
 
-def _user_logs(params: ArmParameters, settings: Figure3Settings, logs_dir: Path,
-               progress: Progress) -> list[dict]:
-    rows: list[dict] = []
-    files = sorted(p for p in logs_dir.iterdir() if p.suffix.lower() in {".csv", ".tsv",
-                                                                         ".txt"})
-    if not files:
-        raise LogFormatError(f"{logs_dir}: no .csv/.tsv/.txt logs in this folder")
-    for path in files:
-        log = read_log(path)
-        if log.elbow_angle_deg is None:
-            raise LogFormatError(f"{path}: no elbow_angle_deg in the header; "
-                                 "the overlay needs each log's elbow angle")
-        ex = eigenfrequencies(params, math.radians(log.elbow_angle_deg),
-                              settings.n_modes).frequencies_hz[0]
-        for res in settings.resolutions_hz:
-            ident = _identify(log, res, settings, progress)
-            rows.extend(_rows(ident, res, log.elbow_angle_deg, ex, None, path.name))
-        progress(f"figure 3: user log {path.name} identified")
+def _user_log_rows(params: ArmParameters, settings: Figure3Settings, user: UserLog,
+                   progress: Progress) -> list[dict]:
+    """Rows of one user log, compared with the closed loop of its own K_P and model size."""
+    th = math.radians(user.log.elbow_angle_deg)
+    ex = eigenfrequencies(params, th, settings.n_modes).frequencies_hz[0]
+    cl = _closed_loop_modes(params, th, replace(settings, kp=user.kp,
+                                                n_model_modes=user.n_model_modes))
+    rows = []
+    for res in settings.resolutions_hz:
+        ident = _identify(user.log, res, settings, progress)
+        for row in _rows(ident, res, user.log.elbow_angle_deg, ex, cl, user.path.name):
+            rows.append({**row, "closed_loop_kp_v_per_rad": user.kp,
+                         "closed_loop_model_modes": user.n_model_modes,
+                         "closed_loop_from": user.model_source})
+    progress(f"figure 3: user log {user.path.name} identified")
     return rows
 
 
 _COLUMNS = ("source", "theta2_deg", "requested_resolution_hz", "resolution_hz", "mode",
             "exact_clamped_hz", "closed_loop_hz", "peak_hz", "fit_hz", "fit_ci95_lo_hz",
             "fit_ci95_hi_hz", "fit_damping_ratio")
+_USER_COLUMNS = (*_COLUMNS, "closed_loop_kp_v_per_rad", "closed_loop_model_modes",
+                 "closed_loop_from")
 
 
 def _write(result: Figure3Result, out_dir: Path) -> None:
@@ -201,9 +305,13 @@ def _write(result: Figure3Result, out_dir: Path) -> None:
     write_csv(out_dir / "figure3_identified.csv", _COLUMNS,
               [[r[c] for c in _COLUMNS] for r in result.identified])
     if result.user_logs:
-        write_csv(out_dir / "figure3_user_logs.csv", _COLUMNS,
-                  [[r[c] for c in _COLUMNS] for r in result.user_logs])
+        write_csv(out_dir / "figure3_user_logs.csv", _USER_COLUMNS,
+                  [[r[c] for c in _USER_COLUMNS] for r in result.user_logs])
     save_figure(plot(result), out_dir / "figure3.png")
+
+
+# Markers of the user logs, one per requested resolution (filled: peak; open: fit).
+_USER_MARKERS = (("s", "C5"), ("D", "C6"), ("v", "C7"), ("^", "C8"))
 
 
 def plot(result: Figure3Result):
@@ -233,15 +341,30 @@ def plot(result: Figure3Result):
         if fit_rows:
             ax.plot([r["theta2_deg"] for r in fit_rows], [r["fit_hz"] for r in fit_rows], "o",
                     mfc="none", color="k", ms=6, label="modal fit (sub-bin)")
-        user = [r for r in result.user_logs if r["mode"] == mode and r["peak_hz"] is not None]
-        if user:
-            ax.errorbar([r["theta2_deg"] for r in user], [r["peak_hz"] for r in user],
-                        yerr=[r["resolution_hz"] for r in user], fmt="s", color="C5",
-                        capsize=3, label="your logs, peak")
+        for r_i, res in enumerate(result.settings.resolutions_hz):
+            mine = [r for r in result.user_logs if r["mode"] == mode
+                    and r["requested_resolution_hz"] == res]
+            marker, colour = _USER_MARKERS[r_i % len(_USER_MARKERS)]
+            peaks = [r for r in mine if r["peak_hz"] is not None]
+            offset = (r_i - 0.5) * 1.2
+            if peaks:
+                ax.errorbar([r["theta2_deg"] + offset for r in peaks],
+                            [r["peak_hz"] for r in peaks],
+                            yerr=[r["resolution_hz"] for r in peaks], fmt=marker,
+                            color=colour, ms=6, capsize=3,
+                            label=f"your logs, peak (Δf = {res} Hz)")
+            fits = [r for r in mine if r["fit_hz"] is not None]
+            if fits:
+                ax.plot([r["theta2_deg"] + offset for r in fits], [r["fit_hz"] for r in fits],
+                        marker, mfc="none", mec="k", ms=9, ls="none",
+                        label=f"your logs, modal fit (Δf = {res} Hz)")
         ax.set_ylabel(f"mode {mode}: f [Hz]")
         ax.grid(alpha=0.3)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=8)
+    legend: dict[str, object] = {}  # every entry once, whichever panel has it
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            legend.setdefault(label, handle)
+    fig.legend(list(legend.values()), list(legend), loc="outside lower center", ncol=2, fontsize=8)
     axes[-1].set_xlabel("elbow angle θ2 [deg]")
     axes[-1].set_xlim(-4, 94)
     fig.suptitle("Configuration-dependent eigenfrequencies (Table 2 arm, locked elbow)")

@@ -10,7 +10,7 @@ the paper's 8.7 V/rad (shoulder) and 43.9 V/rad (elbow) for several choices of t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -50,6 +50,8 @@ class FigureA2Result:
     clamped: dict[int, np.ndarray]
     pinned: dict[int, np.ndarray]
     kp_xi: dict[int, dict[str, float]]  # link -> {length label: K_P}
+    #: link -> the reference length L [m] for which eq. (A4) gives the paper's K_P at xi
+    length_for_paper_kp: dict[int, float] = field(default_factory=dict)
 
 
 def _link_lambda(params: ArmParameters, link: int, omega: np.ndarray) -> np.ndarray:
@@ -62,7 +64,7 @@ def run(params: ArmParameters, settings: FigureA2Settings, out_dir, *,
     """Run the study; writes ``figure_a2.csv``, ``figure_a2_kp_xi50.csv``, ``figure_a2.png``."""
     s = settings
     kp = np.geomspace(s.kp_min, s.kp_max, s.n_kp)
-    lam, clamped, pinned, kp_xi = {}, {}, {}, {}
+    lam, clamped, pinned, kp_xi, length_for_paper = {}, {}, {}, {}, {}
     for link in (1, 2):
         k = servo_stiffness(params.motor(link), 1.0) * kp
         om = single_link_eigenfrequencies(params, link, k, s.n_modes).omega
@@ -74,8 +76,10 @@ def run(params: ArmParameters, settings: FigureA2Settings, out_dir, *,
         lengths = {"L = L1 + L2": params.total_length, "L = L_l": params.link(link).length}
         kp_xi[link] = {name: gain_for_xi(params, link, s.xi, length)
                        for name, length in lengths.items()}
+        # eq. (A4): K_P = xi EI / (L k_per_volt) is proportional to 1/L
+        length_for_paper[link] = gain_for_xi(params, link, s.xi, 1.0) / PAPER_KP[link]
         progress(f"figure A2: link {link} swept over {kp.size} gains")
-    result = FigureA2Result(s, kp, lam, clamped, pinned, kp_xi)
+    result = FigureA2Result(s, kp, lam, clamped, pinned, kp_xi, length_for_paper)
     write_csv(out_dir / "figure_a2.csv",
               ["kp_v_per_rad", *[f"link{lk}_lambda{i + 1}" for lk in (1, 2)
                                  for i in range(s.n_modes)]],

@@ -16,10 +16,11 @@ from flexarm.experiments.figure3 import Figure3Result
 from flexarm.experiments.figure_a2 import PAPER_KP, FigureA2Result
 from flexarm.experiments.gain_map import PAPER_ELBOW_KP, GainMapResult
 from flexarm.experiments.printed_bcs import PrintedResult
+from flexarm.formatting import format_interval
 from flexarm.parameters import ArmParameters
 from flexarm.tools import atomic_write
 
-__all__ = ["PAPER_CLAIMS", "summarise", "write_report"]
+__all__ = ["PAPER_CLAIMS", "finite_json", "summarise", "write_report"]
 
 #: What the paper states (section 4, conclusions, Appendix).
 PAPER_CLAIMS = {
@@ -44,9 +45,57 @@ def _prediction_errors(rows: list[dict], mode: int, key: str, reference: str) ->
     return out
 
 
+def finite_json(value: object) -> object:
+    """``value`` with numpy types made plain and every non-finite float made None.
+
+    The result serialises with ``json.dump(..., allow_nan=False)``: no ``NaN`` or
+    ``Infinity`` (not JSON) ever reaches summary.json or stdout.
+
+    Parameters
+    ----------
+    value : object
+        Nested dicts, lists, tuples, numpy arrays and scalars, str, int, float, None.
+    """
+    if isinstance(value, dict):
+        return {str(k): finite_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple | np.ndarray):
+        return [finite_json(v) for v in (value.tolist() if isinstance(value, np.ndarray)
+                                         else value)]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _user_log_summary(fig3: Figure3Result) -> dict:
+    """The user logs: per file and for all, identified against exact and closed loop."""
+    rows = fig3.user_logs
+    files = {}
+    for r in rows:
+        files.setdefault(r["source"], {
+            "theta2_deg": r["theta2_deg"], "closed_loop_kp_v_per_rad":
+            r["closed_loop_kp_v_per_rad"], "closed_loop_model_modes":
+            r["closed_loop_model_modes"], "closed_loop_from": r["closed_loop_from"]})
+    n = fig3.settings.n_modes
+    return {
+        "files": files,
+        "fit_vs_closed_loop": {m: _prediction_errors(rows, m, "fit_hz", "closed_loop_hz")
+                               for m in range(1, n + 1)},
+        "fit_vs_exact": {m: _prediction_errors(rows, m, "fit_hz", "exact_clamped_hz")
+                         for m in range(1, n + 1)},
+        "rows": rows,
+    }
+
+
 def summarise(params: ArmParameters, fig3: Figure3Result, a2: FigureA2Result,
               gmap: GainMapResult, printed: PrintedResult) -> dict:
-    """The headline numbers as a JSON-ready dict."""
+    """The headline numbers as a JSON-ready dict (non-finite numbers as None)."""
+    return finite_json(_summary(params, fig3, a2, gmap, printed))
+
+
+def _summary(params: ArmParameters, fig3: Figure3Result, a2: FigureA2Result,
+             gmap: GainMapResult, printed: PrintedResult) -> dict:
     ex = fig3.exact_hz
     i0, i90 = 0, int(np.argmin(np.abs(fig3.fine_deg - 90.0)))
     change = 100 * (ex[i90] - ex[i0]) / ex[i0]
@@ -72,6 +121,10 @@ def summarise(params: ArmParameters, fig3: Figure3Result, a2: FigureA2Result,
                                                      "closed_loop_hz")
                                for m in range(1, fig3.settings.n_modes + 1)},
         "kp_for_xi50": {("shoulder", "elbow")[lk - 1]: a2.kp_xi[lk] for lk in (1, 2)},
+        "length_for_paper_kp_m": {("shoulder", "elbow")[lk - 1]: a2.length_for_paper_kp[lk]
+                                  for lk in (1, 2)},
+        "lengths_m": {"L1 + L2": params.total_length, "L1": params.link(1).length,
+                      "L2": params.link(2).length},
         "printed_change_pct_clamped": {
             f"{r['theta2_deg']:g}": r["change_pct"][: fig3.settings.n_modes].tolist()
             for r in printed_clamped},
@@ -85,6 +138,7 @@ def summarise(params: ArmParameters, fig3: Figure3Result, a2: FigureA2Result,
                      "tested_deg": list(fig3.settings.tested_deg),
                      "resolutions_hz": list(fig3.settings.resolutions_hz)},
         "parameters": params.source,
+        "user_logs": _user_log_summary(fig3) if fig3.user_logs else None,
     }
 
 
@@ -94,11 +148,66 @@ def _fmt(value, digits: int = 3) -> str:
     return f"{value:.{digits}g}"
 
 
+def _ci(r: dict) -> str:
+    lo, hi = r["fit_ci95_lo_hz"], r["fit_ci95_hi_hz"]
+    if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)):
+        return "–"
+    return format_interval(lo, hi)
+
+
+def _row(r: dict) -> str:
+    return (f"| {r['theta2_deg']:g} | {_fmt(r['resolution_hz'], 4)} | {r['mode']} | "
+            f"{r['exact_clamped_hz']:.4f} | {_fmt(r['closed_loop_hz'], 5)} | "
+            f"{_fmt(r['peak_hz'], 5)} | {_fmt(r['fit_hz'], 5)} | {_ci(r)} |")
+
+
+def _worst_sentence(by_mode: dict) -> str:
+    return "; ".join(f"mode {m}: " + ", ".join(
+        f"Δf = {res} Hz {_fmt(v['worst_pct'])} %" for res, v in errors.items())
+        for m, errors in by_mode.items())
+
+
+def _length_sentence(s: dict) -> str:
+    """Which reference length L reproduces the Appendix's gains (computed, eq. A4)."""
+    need = s["length_for_paper_kp_m"]
+    lengths = s["lengths_m"]
+
+    def nearest(value: float) -> str:
+        name, length = min(lengths.items(), key=lambda kv: abs(kv[1] - value))
+        return f"{name} = {length:.3g} m, {100 * (value - length) / length:+.1f} %"
+
+    return ("Eq. (A4) gives the Appendix's K_P for ξ = 50 with L = "
+            f"{need['shoulder']:.3g} m for the shoulder ({PAPER_CLAIMS['kp_shoulder_v_per_rad']}"
+            f" V/rad; nearest of the lengths {nearest(need['shoulder'])}) and L = "
+            f"{need['elbow']:.3g} m for the elbow ({PAPER_CLAIMS['kp_elbow_v_per_rad']} V/rad; "
+            f"nearest {nearest(need['elbow'])}).")
+
+
+def _user_log_lines(s: dict) -> list[str]:
+    user = s.get("user_logs")
+    if not user:
+        return []
+    lines = ["## Your logs", "",
+             "Identified exactly as the virtual logs. The closed-loop column is the model with "
+             "the K_P and model size stated in each log's header (the study's own where the "
+             "header states none):", ""]
+    lines += [f"- {name}: θ2 = {f['theta2_deg']:g}°, K_P = {f['closed_loop_kp_v_per_rad']:g} "
+              f"V/rad, {f['closed_loop_model_modes']} model modes (from the "
+              f"{f['closed_loop_from']})" for name, f in user["files"].items()]
+    lines += ["", "| log | θ2 [deg] | Δf [Hz] | mode | exact [Hz] | closed loop [Hz] "
+              "| peak [Hz] | fit [Hz] | fit 95 % CI [Hz] |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['source']} {_row(r)}" for r in user["rows"]]
+    lines += ["", "Sub-bin fit of your logs against the closed-loop poles (worst over the "
+              "logs): " + _worst_sentence(user["fit_vs_closed_loop"]) + ".", ""]
+    return lines
+
+
 def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
     """``report.md`` (figures embedded by relative path) and ``summary.json``."""
-    s = summary
+    s = finite_json(summary)
     with atomic_write(out_dir / "summary.json") as handle:
-        json.dump(s, handle, indent=2)
+        json.dump(s, handle, indent=2, allow_nan=False)
         handle.write("\n")
     ch = s["change_0_to_90_pct"]
     lines = [
@@ -124,7 +233,7 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
                      f"{PAPER_CLAIMS['mode2_prediction_pct']} % | worst {_fmt(err['worst_pct'])}"
                      f" %, mean {_fmt(err['mean_pct'])} % (virtual peaks vs exact, "
                      f"{err['found']}/{err['of']} angles) |")
-    fit2 = s["fit_vs_exact"][2]
+    fit2 = s["fit_vs_exact"]["2"]  # JSON keys are strings
     lines.append("| mode 2 predicted within (sub-bin fit) | "
                  f"{PAPER_CLAIMS['mode2_prediction_pct']} % | worst "
                  + ", ".join(f"{_fmt(v['worst_pct'])} % (Δf = {res} Hz)"
@@ -137,8 +246,7 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
         f"| K_P for ξ = 50, elbow | {PAPER_CLAIMS['kp_elbow_v_per_rad']} V/rad | "
         + ", ".join(f"{v:.2f} V/rad ({k})" for k, v in kp["elbow"].items()) + " |",
         "",
-        "The shoulder gain of the Appendix is reproduced with L = L1 + L2 (Table 1's L); no "
-        "length reproduces the elbow's 43.9 V/rad (it would need L ≈ 0.72 m).",
+        _length_sentence(s),
         "",
         "## Figure 3: configuration dependence",
         "",
@@ -152,20 +260,11 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
         "| fit 95 % CI [Hz] |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for r in fig3.identified:
-        ci = ("–" if r["fit_ci95_lo_hz"] is None
-              else f"{r['fit_ci95_lo_hz']:.4f} – {r['fit_ci95_hi_hz']:.4f}")
-        lines.append(f"| {r['theta2_deg']:g} | {_fmt(r['resolution_hz'], 4)} | {r['mode']} | "
-                     f"{r['exact_clamped_hz']:.4f} | {_fmt(r['closed_loop_hz'], 5)} | "
-                     f"{_fmt(r['peak_hz'], 5)} | {_fmt(r['fit_hz'], 5)} | {ci} |")
-    fit = s["fit_vs_closed_loop"]
+    lines += [_row(r) for r in fig3.identified]
+    lines += ["", "Sub-bin fit against the closed-loop poles (worst over the tested angles): "
+              + _worst_sentence(s["fit_vs_closed_loop"]) + ".", ""]
+    lines += _user_log_lines(s)
     lines += [
-        "",
-        "Sub-bin fit against the closed-loop poles (worst over the tested angles): "
-        + "; ".join(f"mode {m}: " + ", ".join(
-            f"Δf = {res} Hz {_fmt(v['worst_pct'])} %" for res, v in fit[m].items())
-            for m in fit) + ".",
-        "",
         "## Figure A2: single links against the servo gain",
         "",
         "![Figure A2](figure_a2.png)",
@@ -196,7 +295,8 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
         "",
         "figure3_exact.csv, figure3_closed_loop.csv, figure3_identified.csv, figure_a2.csv, "
         "figure_a2_kp_xi50.csv, gain_map.csv, elbow_lock.csv, printed_bcs.csv, summary.json, "
-        "logs/ (the virtual logs, in the log format real rigs write).",
+        + ("figure3_user_logs.csv, " if s.get("user_logs") else "")
+        + "logs/ (the virtual logs, in the log format real rigs write).",
         "",
     ]
     with atomic_write(out_dir / "report.md") as handle:

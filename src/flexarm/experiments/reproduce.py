@@ -1,16 +1,46 @@
-"""Run every study and write the report: the body of ``flexarm reproduce``."""
+"""Run every study and write the report: the body of ``flexarm reproduce``.
+
+The output folder is written as a whole: every file goes into a fresh temporary folder beside
+``out_dir`` (``.NAME.flexarm-tmp.PID.RANDOM``), which replaces ``out_dir`` only when the run is
+complete, so files of an earlier run never mix with a new one. A run marks its folder with the
+file :data:`MARKER`; a non-empty folder without it is the user's and is refused, never
+replaced. A lock beside the folder (``.NAME.flexarm-lock``, ``fcntl.flock``) refuses a second
+run into the same folder while one is writing.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import json
+import os
+import shutil
+import tempfile
 import time
-from dataclasses import dataclass
+from collections.abc import Iterator
+from dataclasses import dataclass, replace
 from pathlib import Path
 
+from flexarm import __version__
+from flexarm.errors import OutputError
 from flexarm.experiments import Progress, figure3, figure_a2, gain_map, printed_bcs, quiet
 from flexarm.experiments.report import summarise, write_report
 from flexarm.parameters import ArmParameters
+from flexarm.tools import (
+    inputs_inside,
+    output_error,
+    remove_stale_temporaries,
+    temporary_prefix,
+)
 
-__all__ = ["Reproduction", "reproduce"]
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not reached on Linux or macOS
+    fcntl = None
+
+__all__ = ["MARKER", "Reproduction", "output_folder", "reproduce"]
+
+#: The file that marks a folder as written by ``flexarm reproduce`` (so it may be replaced).
+MARKER = ".flexarm-reproduce"
 
 
 @dataclass(frozen=True)
@@ -26,20 +56,141 @@ class Reproduction:
     seconds: float
 
 
+def _check_replaceable(out: Path) -> None:
+    """Refuse an ``out`` that is not a folder, or a non-empty folder this tool did not write."""
+    try:
+        if out.is_symlink() or (out.exists() and not out.is_dir()):
+            raise OutputError(f"{out}: exists and is not a folder; --out names a folder "
+                              "(it is replaced as a whole)")
+        if not out.exists():
+            return
+        entries = [p.name for p in out.iterdir()]
+    except OSError as exc:
+        if isinstance(exc, OutputError):
+            raise
+        raise output_error(out, exc, "cannot read the folder") from None
+    if entries and MARKER not in entries:
+        raise OutputError(f"{out}: folder is not empty and was not written by flexarm "
+                          "reproduce; choose a new folder or empty this one")
+    inside = inputs_inside(out)
+    if inside:
+        raise OutputError(f"{out}: holds an input of this run ({inside[0]}); it would be "
+                          "replaced: copy the input elsewhere or choose another --out")
+
+
+@contextlib.contextmanager
+def _lock(out: Path) -> Iterator[None]:
+    """Hold ``.NAME.flexarm-lock`` beside ``out``; refuse if another process holds it."""
+    path = out.parent / f".{out.name}.flexarm-lock"
+    if fcntl is None:  # pragma: no cover - no advisory locks on this system
+        yield
+        return
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError as exc:
+            raise output_error(out, exc, "cannot create its lock file") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode("ascii", "replace").strip() or "unknown"
+            os.close(fd)
+            raise OutputError(f"{out}: another flexarm reproduce is writing here "
+                              f"(pid {holder})") from None
+        # the holder before us may have removed the file after we opened it: lock anew
+        try:
+            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            path.unlink()  # while still locked: a waiter re-checks the inode
+        os.close(fd)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def output_folder(out_dir: str | Path) -> Iterator[Path]:
+    """Yield a fresh temporary folder beside ``out_dir``; it replaces ``out_dir`` on success.
+
+    Refuses (:class:`OutputError`, before anything is written) an ``out_dir`` that is a file,
+    a non-empty folder without the :data:`MARKER` of an earlier run, a folder holding an input
+    of this run, or one another run is writing. On any exception, SIGTERM included (under the
+    CLI), the temporary folder is removed and ``out_dir`` keeps its earlier content.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The output folder.
+    """
+    out = Path(out_dir)
+    _check_replaceable(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise output_error(out, exc, f"cannot create the folder {out.parent}") from None
+    with _lock(out):
+        _check_replaceable(out)  # again, now that no other run can change it
+        remove_stale_temporaries(out)
+        try:
+            tmp = Path(tempfile.mkdtemp(prefix=temporary_prefix(out), dir=out.parent))
+        except OSError as exc:
+            raise output_error(out, exc) from None
+        old = None
+        try:
+            yield tmp
+            try:
+                marker = {"tool": "flexarm reproduce", "version": __version__,
+                          "pid": os.getpid(), "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}
+                (tmp / MARKER).write_text(json.dumps(marker) + "\n", encoding="utf-8")
+                os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it private
+                if out.exists():
+                    old = Path(tempfile.mkdtemp(prefix=temporary_prefix(out),
+                                                dir=out.parent))
+                    os.replace(out, old)  # an empty placeholder is replaced by the old run
+                os.replace(tmp, out)
+            except OSError as exc:
+                if old is not None and not out.exists():
+                    with contextlib.suppress(OSError):
+                        os.replace(old, out)  # put the earlier run back
+                        old = None
+                raise output_error(out, exc) from None
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+
+
 def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False,
               logs_dir: str | Path | None = None, seed: int | None = None,
               progress: Progress = quiet) -> Reproduction:
     """Reproduce the paper's results into ``out_dir`` (figures, tables, report).
 
+    ``logs_dir`` is read and checked first; then every study writes into a temporary folder
+    that replaces ``out_dir`` as a whole at the end (see :func:`output_folder`).
+
     Parameters
     ----------
     params : ArmParameters
     out_dir : path
-        Output folder (created).
+        Output folder: new, empty, or the output of an earlier run (replaced whole).
     quick : bool
         Use each study's ``QUICK`` settings (coarser grids, shorter logs) instead of ``FULL``.
     logs_dir : path, optional
-        Folder of the user's own logs, identified and overlaid on Figure 3.
+        Folder of the user's own logs, identified and overlaid on Figure 3 and compared in
+        the report.
     seed : int, optional
         Base seed of the virtual experiment (default: the study's own).
     progress : callable
@@ -47,20 +198,20 @@ def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False
     """
     start = time.perf_counter()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     pick = "QUICK" if quick else "FULL"
     s3 = getattr(figure3, pick)
     if seed is not None:
-        from dataclasses import replace
-
         s3 = replace(s3, seed=seed)
-    r3 = figure3.run(params, s3, out, logs_dir=None if logs_dir is None else Path(logs_dir),
-                     progress=progress)
-    ra2 = figure_a2.run(params, getattr(figure_a2, pick), out, progress=progress)
-    rg = gain_map.run(params, getattr(gain_map, pick), out, progress=progress)
-    rp = printed_bcs.run(params, getattr(printed_bcs, pick), out, progress=progress)
-    summary = summarise(params, r3, ra2, rg, rp)
-    write_report(summary, r3, out)
+    user_logs = None if logs_dir is None else figure3.read_user_logs(logs_dir, s3)
+    with output_folder(out) as tmp:
+        r3 = figure3.run(params, s3, tmp, user_logs=user_logs, progress=progress)
+        ra2 = figure_a2.run(params, getattr(figure_a2, pick), tmp, progress=progress)
+        rg = gain_map.run(params, getattr(gain_map, pick), tmp, progress=progress)
+        rp = printed_bcs.run(params, getattr(printed_bcs, pick), tmp, progress=progress)
+        summary = summarise(params, r3, ra2, rg, rp)
+        write_report(summary, r3, tmp)
+    # the files now live under out, not the temporary folder
+    r3 = replace(r3, log_paths=[out / p.relative_to(tmp) for p in r3.log_paths])
     seconds = time.perf_counter() - start
     progress(f"report written to {out / 'report.md'} ({seconds:.1f} s)")
     return Reproduction(out, r3, ra2, rg, rp, summary, seconds)
