@@ -20,12 +20,26 @@ def _err_line(capsys) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize("device", ["/dev/full", "/dev/null"])
-def test_simulate_to_a_device_is_refused(capsys, device):
-    assert main([*SIM, "--out", device]) == 2
+def test_simulate_to_a_device_is_refused(capsys, tmp_path):
+    device = tmp_path / "full"
+    try:  # a private /dev/full (the machine's /dev may have been damaged by other processes)
+        os.mknod(device, stat.S_IFCHR | 0o666, os.makedev(1, 7))
+    except PermissionError:
+        pytest.skip("mknod needs root (CI runs as root)")
+    assert main([*SIM, "--out", str(device)]) == 2
     assert _err_line(capsys) == (f"flexarm simulate: error: {device}: is a device, not a "
                                  "regular file; outputs are written to files")
     assert stat.S_ISCHR(os.stat(device).st_mode)
+    assert [p.name for p in tmp_path.iterdir()] == ["full"]
+
+
+@pytest.mark.parametrize("device", ["/dev/full", "/dev/null"])
+def test_simulate_to_dev_full_or_null_is_refused(capsys, device):
+    before = os.lstat(device)
+    assert main([*SIM, "--out", device]) == 2
+    assert _err_line(capsys).startswith(f"flexarm simulate: error: {device}: ")
+    after = os.lstat(device)
+    assert (after.st_ino, after.st_mode) == (before.st_ino, before.st_mode)
 
 
 def test_simulate_to_a_folder_and_to_proc(capsys, tmp_path):

@@ -53,15 +53,37 @@ def _one_line(exc: BaseException) -> str:
     return text
 
 
-@pytest.mark.parametrize("device", ["/dev/null", "/dev/full"])
-def test_a_device_is_refused_before_writing(device):
-    before = os.stat(device)
-    with pytest.raises(OutputError, match=rf"^{device}: is a device, not a regular file"), \
-            atomic_write(device) as handle:
+@pytest.fixture
+def full_device(tmp_path):
+    """A private /dev/full (char 1:7), made with mknod (the tests run as root), so the test
+    does not depend on the machine's /dev, which other processes may have damaged."""
+    device = tmp_path / "full"
+    try:
+        os.mknod(device, stat.S_IFCHR | 0o666, os.makedev(1, 7))
+    except PermissionError:
+        pytest.skip("mknod needs root (CI runs as root)")
+    return device
+
+
+def test_a_device_is_refused_before_writing(full_device):
+    before = os.stat(full_device)
+    with pytest.raises(OutputError, match=r"full: is a device, not a regular file"), \
+            atomic_write(full_device) as handle:
         handle.write("x")
-    after = os.stat(device)
+    after = os.stat(full_device)
     # still the character device (as root, a replace would have made it a regular file)
     assert stat.S_ISCHR(after.st_mode) and after.st_rdev == before.st_rdev
+    assert after.st_ino == before.st_ino
+
+
+@pytest.mark.parametrize("device", ["/dev/null", "/dev/full"])
+def test_the_system_devices_are_refused_and_untouched(device):
+    before = os.lstat(device)
+    with pytest.raises(OutputError, match=rf"^{device}: "), atomic_write(device) as handle:
+        handle.write("x")
+    after = os.lstat(device)
+    assert (after.st_ino, after.st_mode, after.st_size) == (before.st_ino, before.st_mode,
+                                                            before.st_size)
 
 
 def test_a_fifo_is_refused(tmp_path):
@@ -82,9 +104,9 @@ def test_a_folder_is_refused(tmp_path):
     assert list(folder.iterdir()) == [] and [p.name for p in tmp_path.iterdir()] == ["out"]
 
 
-def test_a_link_to_a_device_is_a_device(tmp_path):
+def test_a_link_to_a_device_is_a_device(tmp_path, full_device):
     link = tmp_path / "link.csv"
-    link.symlink_to("/dev/null")
+    link.symlink_to(full_device)
     with pytest.raises(OutputError, match="is a device"), atomic_write(link):
         pass
     assert link.is_symlink()
