@@ -74,7 +74,7 @@ def test_comparison_hook_at_the_elbow_angle(capsys, synthetic_log):
                                      "--theta2", "45"])
     assert status == 0, err
     payload = json.loads(out)
-    exact = eigenfrequencies(default_parameters(), math.radians(45), 3).frequencies_hz[0]
+    exact = eigenfrequencies(default_parameters(), math.radians(45), 3).frequency_hz[0]
     rows = payload["comparison"]["modes"]
     assert [r["exact_clamped_hz"] for r in rows] == pytest.approx(exact, rel=1e-12)
     assert payload["comparison"]["kp_v_per_rad"] is None  # no K_P in this log's header
@@ -88,7 +88,7 @@ def test_comparison_table_with_servo_gain_and_params(tmp_path, capsys, synthetic
     assert status == 0, err
     assert "model at theta2 = 30 deg, K_P = 8.7 V/rad" in out
     heavy = default_parameters().replace(link2__tip_mass=0.5)
-    f1 = eigenfrequencies(heavy, math.radians(30), 3).frequencies_hz[0, 0]
+    f1 = eigenfrequencies(heavy, math.radians(30), 3).frequency_hz[0, 0]
     assert f"{f1:.5f}" in out
 
 

@@ -33,9 +33,9 @@ def test_model_json(capsys, theta2_deg):
     n = len(freq)
     np.testing.assert_allclose(out["exact_spring_hinged_hz"],
                                eigenfrequencies(params, theta2, n,
-                                                shoulder_stiffness=k).frequencies_hz[0],
+                                                shoulder_stiffness=k).frequency_hz[0],
                                rtol=1e-12)  # the same call: identical up to JSON's repr
-    clamped = eigenfrequencies(params, theta2, n).frequencies_hz[0]
+    clamped = eigenfrequencies(params, theta2, n).frequency_hz[0]
     np.testing.assert_allclose(out["exact_clamped_hz"], clamped, rtol=1e-12)
     # with the back-EMF damper the flexible poles 3.. sit near the clamped frequencies
     np.testing.assert_allclose(freq[2:4], clamped[2:4], rtol=0.01)

@@ -22,7 +22,7 @@ def test_json_layout_and_values(capsys, table2):
     out = _json(capsys, ["modes", "--theta2", "0,45,90", "--n-modes", "3", "--format", "json"])
     assert out["theta2_deg"] == [0.0, 45.0, 90.0]
     ref = eigenfrequencies(table2, np.radians([0, 45, 90]), 3)
-    assert np.array(out["frequencies_hz"]) == pytest.approx(ref.frequencies_hz, rel=1e-12)
+    assert np.array(out["frequencies_hz"]) == pytest.approx(ref.frequency_hz, rel=1e-12)
     assert np.array(out["lambda"]) == pytest.approx(ref.lam, rel=1e-12)
 
 
@@ -32,7 +32,7 @@ def test_range_and_servo_gain(capsys, table2):
     k1 = servo.servo_stiffness(table2.motor1, 8.7)
     assert out["shoulder_stiffness_n_m_per_rad"] == pytest.approx(k1)
     ref = eigenfrequencies(table2, np.radians(out["theta2_deg"]), 3, shoulder_stiffness=k1)
-    assert np.array(out["frequencies_hz"]) == pytest.approx(ref.frequencies_hz, rel=1e-12)
+    assert np.array(out["frequencies_hz"]) == pytest.approx(ref.frequency_hz, rel=1e-12)
 
 
 def test_free_hub_and_elbow_spring(capsys):
@@ -63,7 +63,7 @@ def test_params_file_override(capsys, tmp_path, table2):
     f = tmp_path / "heavy.toml"
     f.write_text("[link2]\ntip_mass = 1.0\n")
     out = _json(capsys, ["modes", "--theta2", "0", "--params", str(f), "--format", "json"])
-    ref = eigenfrequencies(table2.replace(link2__tip_mass=1.0), 0.0, 3).frequencies_hz
+    ref = eigenfrequencies(table2.replace(link2__tip_mass=1.0), 0.0, 3).frequency_hz
     assert np.array(out["frequencies_hz"]) == pytest.approx(ref, rel=1e-12)
 
 

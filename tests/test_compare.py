@@ -22,9 +22,9 @@ def test_match_nearest_by_ratio_each_used_once():
 def test_model_references_at_table2(table2):
     th = math.radians(45)
     ref = model_frequencies(table2, th, 8.7)
-    assert ref.clamped_hz == pytest.approx(eigenfrequencies(table2, th, 3).frequencies_hz[0])
+    assert ref.clamped_hz == pytest.approx(eigenfrequencies(table2, th, 3).frequency_hz[0])
     k1 = servo_stiffness(table2.motor1, 8.7)
-    hinged = eigenfrequencies(table2, th, 4, shoulder_stiffness=k1).frequencies_hz[0]
+    hinged = eigenfrequencies(table2, th, 4, shoulder_stiffness=k1).frequency_hz[0]
     assert ref.spring_hinged_hz == pytest.approx(hinged)
     # the back-EMF damping pins the hub: the closed-loop modes 2-3 lie next to the clamped
     # ones (within 1.5 %), not the spring-hinged hub mode (docs/servo.md)
@@ -34,7 +34,7 @@ def test_model_references_at_table2(table2):
 
 def test_comparison_of_an_identification_equal_to_the_model(table2):
     th = math.radians(30)
-    exact = eigenfrequencies(table2, th, 3).frequencies_hz[0]
+    exact = eigenfrequencies(table2, th, 3).frequency_hz[0]
     fake = SimpleNamespace(
         peaks=[SimpleNamespace(frequency_hz=f) for f in exact[1:]],
         fits=[SimpleNamespace(frequency_hz=f * 1.01, ci95_hz=(f, f * 1.02), damping_ratio=0.01)

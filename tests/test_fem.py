@@ -175,8 +175,8 @@ def test_single_link_with_offsets_matches_exact_beam(table2, link, hub_stiffness
 def test_free_hub_has_one_rigid_mode(table2):
     modes = fe_modes(table2, 0.3, 3, shoulder_stiffness=0.0)
     assert modes.omega[0] == 0.0  # clipped from round-off to exactly zero
-    assert modes.frequencies_hz[1] > 0.1  # the next mode is a flexible one
-    rigid = modes.shapes[:, 0]
+    assert modes.frequency_hz[1] > 0.1  # the next mode is a flexible one
+    rigid = modes.dof_vectors[0]
     matrices = modes.matrices
     # A rigid rotation about the shoulder axis: link 1 deflects as (o_h1 + x) psi0.
     x1 = matrices.node_positions[0]
@@ -226,7 +226,7 @@ def test_mirror_elbow_angle(table2, theta2, elbow_stiffness):
     plus = fe_modes(table2, theta2, 5, elbow_stiffness=elbow_stiffness, n_elements=12)
     minus = fe_modes(table2, -theta2, 5, elbow_stiffness=elbow_stiffness, n_elements=12)
     # theta2 enters through cos and sin^2 only: equal up to round-off.
-    np.testing.assert_allclose(plus.frequencies_hz, minus.frequencies_hz, rtol=1e-10)
+    np.testing.assert_allclose(plus.frequency_hz, minus.frequency_hz, rtol=1e-10)
 
 
 @pytest.mark.parametrize("body", ["link1__tip_mass", "link2__tip_mass"],
@@ -234,21 +234,21 @@ def test_mirror_elbow_angle(table2, theta2, elbow_stiffness):
 def test_added_mass_lowers_every_frequency(table2, body):
     section, _, key = body.partition("__")
     heavier = table2.replace(**{body: getattr(table2.link(int(section[-1])), key) + 0.1})
-    before = fe_modes(table2, 0.5, 5, n_elements=16).frequencies_hz
-    after = fe_modes(heavier, 0.5, 5, n_elements=16).frequencies_hz
+    before = fe_modes(table2, 0.5, 5, n_elements=16).frequency_hz
+    after = fe_modes(heavier, 0.5, 5, n_elements=16).frequency_hz
     assert np.all(after < before)
 
 
 def test_stiffer_shoulder_raises_every_frequency(table2):
-    rows = [fe_modes(table2, 0.5, 5, shoulder_stiffness=k, n_elements=16).frequencies_hz
+    rows = [fe_modes(table2, 0.5, 5, shoulder_stiffness=k, n_elements=16).frequency_hz
             for k in (0.0, 1.0, 10.0, 100.0, math.inf)]
     assert np.all(np.diff(np.array(rows), axis=0) > 0)
 
 
 def test_stiff_elbow_approaches_locked(table2):
-    locked = fe_modes(table2, 0.5, 5, n_elements=16).frequencies_hz
+    locked = fe_modes(table2, 0.5, 5, n_elements=16).frequency_hz
     gaps = [np.max(np.abs(fe_modes(table2, 0.5, 5, elbow_stiffness=k, n_elements=16)
-                          .frequencies_hz / locked - 1)) for k in (1e2, 1e4, 1e6)]
+                          .frequency_hz / locked - 1)) for k in (1e2, 1e4, 1e6)]
     # The constraint is approached as 1/k2: each factor 100 in k2 cuts the gap ~100 times.
     assert gaps[0] > 10 * gaps[1] > 100 * gaps[2]
     assert gaps[2] < 1e-5
@@ -261,7 +261,7 @@ def test_stiff_elbow_approaches_locked(table2):
 ], ids=["clamped", "spring-hub", "free-hub-hinged"])
 def test_modes_are_mass_normalised(table2, case):
     modes = fe_modes(table2, n_modes=6, **case)
-    m, k, phi = modes.matrices.mass, modes.matrices.stiffness, modes.shapes
+    m, k, phi = modes.matrices.mass, modes.matrices.stiffness, modes.dof_vectors.T
     assert np.array_equal(m, m.T) and np.array_equal(k, k.T)  # symmetrised exactly
     # Orthonormality holds to the eigensolver's round-off, scaled by the matrices' norms.
     np.testing.assert_allclose(phi.T @ m @ phi, np.eye(6), atol=1e-9)
@@ -274,7 +274,7 @@ def test_lam_is_eq23(table2):
     big_l, link1 = table2.total_length, table2.link1
     freq = modes.lam**2 / (2 * np.pi * big_l**2) * math.sqrt(
         link1.flexural_rigidity / link1.mass_per_length)
-    np.testing.assert_allclose(freq, modes.frequencies_hz, rtol=1e-12)  # round-off only
+    np.testing.assert_allclose(freq, modes.frequency_hz, rtol=1e-12)  # round-off only
 
 
 def test_rows_read_hub_and_payload(table2):
@@ -293,10 +293,10 @@ def test_rows_read_hub_and_payload(table2):
 def test_sweep_matches_single_angles(table2):
     angles = np.array([0.0, 0.6, 1.5])
     sweep = fe_eigenfrequencies(table2, angles, 3, n_elements=8)
-    assert sweep.frequencies_hz.shape == (3, 3)
-    for angle, row in zip(angles, sweep.frequencies_hz):
+    assert sweep.frequency_hz.shape == (3, 3)
+    for angle, row in zip(angles, sweep.frequency_hz):
         np.testing.assert_array_equal(row, fe_modes(table2, angle, 3, n_elements=8)
-                                      .frequencies_hz)
+                                      .frequency_hz)
 
 
 @pytest.mark.parametrize("k1", [math.inf, 10.0, 0.0], ids=["clamped", "spring", "free"])
@@ -323,7 +323,7 @@ def test_undamped_poles_are_the_modes(table2, servo_hub):
     poles = fe_damped_poles(table2, 0.5, hub_stiffness=k, hub_damping=0.0, n_elements=16)
     modes = fe_modes(table2, 0.5, 4, shoulder_stiffness=k, n_elements=16)
     # Both are eigenvalues of the same matrices; only round-off separates them.
-    np.testing.assert_allclose(poles.freq, modes.frequencies_hz, rtol=1e-9)
+    np.testing.assert_allclose(poles.frequency_hz, modes.frequency_hz, rtol=1e-9)
     np.testing.assert_allclose(poles.poles.real, 0.0, atol=1e-9 * modes.omega[-1])
     assert poles.real_poles.size == 0
 
@@ -359,10 +359,10 @@ def test_structural_damping_ratio(table2):
     # s = -beta omega^2 / 2 + j omega sqrt(1 - zeta^2), so |s| = omega and zeta = beta omega / 2
     # exactly. Round-off: eigvals errs by ~eps * omega_max ~ 1e-11 rad/s in s, which is
     # ~1e-8 of mode 1's Re(s) = -5e-5 1/s; 1e-6 leaves margin.
-    np.testing.assert_allclose(poles.damping_ratio, beta * 2 * np.pi * poles.freq / 2,
+    np.testing.assert_allclose(poles.damping_ratio, beta * 2 * np.pi * poles.frequency_hz / 2,
                                rtol=1e-6)
-    undamped = fe_modes(params, 0.0, 3, n_elements=16).frequencies_hz
-    np.testing.assert_allclose(poles.freq, undamped, rtol=1e-9)
+    undamped = fe_modes(params, 0.0, 3, n_elements=16).frequency_hz
+    np.testing.assert_allclose(poles.frequency_hz, undamped, rtol=1e-9)
 
 
 # --------------------------------------------------------------------------- bad arguments
@@ -370,7 +370,7 @@ def test_structural_damping_ratio(table2):
 
 @pytest.mark.parametrize("call, pattern", [
     (lambda p: fe_modes(p, 0.0, n_elements=0),
-     r"^fe_modes: n_elements = 0: must be an integer >= 1$"),
+     r"^fe_modes: n_elements = 0: must be a whole number >= 1$"),
     (lambda p: fe_modes(p, 0.0, n_elements=2.5), r"n_elements = 2\.5"),
     (lambda p: fe_modes(p, 0.0, n_modes=0), r"n_modes = 0"),
     (lambda p: fe_modes(p, float("nan")), r"theta2 = nan"),
@@ -387,7 +387,7 @@ def test_structural_damping_ratio(table2):
                                structural_damping=-1.0), r"structural_damping = -1\.0"),
     (lambda p: fe_eigenfrequencies(p, np.zeros((2, 2))), r"theta2 has shape \(2, 2\)"),
     (lambda p: fe_damped_poles(p, 0.0, hub_stiffness=-1.0, hub_damping=0.0),
-     r"^fe_damped_poles: hub_stiffness = -1\.0: must not be negative$"),
+     r"^fe_damped_poles: hub_stiffness = -1\.0: must not be negative \[N m/rad\]$"),
 ], ids=["n_elements-0", "n_elements-float", "n_modes-0", "theta2-nan", "k1-negative",
         "k1-nan", "k2-minus-inf", "link-3", "hub-negative", "omega-negative",
         "damping-nan", "structural-negative", "sweep-2d", "hub-k-negative"])
@@ -415,3 +415,24 @@ def test_every_parameter_is_documented(name):
         if sep:
             documented.update(part.strip() for part in head.split(","))
     assert set(inspect.signature(function).parameters) <= documented
+
+
+@pytest.mark.parametrize(("link", "pattern"), [
+    (1, r"^fe_modes: mode 1: estimated round-off error .* exceeds 0\.0001: the FE model is "
+        r"ill-conditioned"),
+    (2, r"^fe_modes: the FE matrices are too ill-conditioned for this geometry"),
+], ids=["link1-1um", "link2-1um"])
+def test_an_ill_conditioned_mesh_is_refused_by_name(table2, link, pattern):
+    """Issue 8: a 1 um link gave mode 1 at 0.576 Hz (link 1) where the exact solver gives
+    1.0968 Hz, or a LinAlgError (link 2). The element stiffness EI / h^3 of a 20 nm element
+    is 1e22 times the arm's: no double-precision mesh can resolve both."""
+    with pytest.raises(ModelError, match=pattern):
+        fe_modes(table2.replace(**{f"link{link}__length": 1e-6}), 0.0, 4)
+
+
+def test_roundoff_estimate_bounds_the_measured_error(table2):
+    """Table 2, clamped: the round-off estimate lies above the FE-exact disagreement's
+    round-off part; measured error 7e-11 on mode 1 at 48 elements, estimate 3.8e-8."""
+    modes = fe_modes(table2, 0.0, 2)
+    assert np.all(modes.roundoff_error > 0) and np.all(modes.roundoff_error < 1e-6)
+    assert np.all(fe_modes(table2, 0.0, 2, shoulder_stiffness=0.0).roundoff_error[:1] == 0.0)

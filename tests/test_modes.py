@@ -165,7 +165,7 @@ def test_added_mass_lowers_every_frequency(table2, change):
 
 def test_free_hub_reports_its_rigid_mode(table2):
     res = eigenfrequencies(table2, [0.0, 1.2], 4, shoulder_stiffness=0.0)
-    assert np.all(res.frequencies_hz[:, 0] == 0.0)
+    assert np.all(res.frequency_hz[:, 0] == 0.0)
     assert res.rigid_body[:, 0].all() and not res.rigid_body[:, 1:].any()
 
 
@@ -254,11 +254,17 @@ def test_rigid_mode_shape_is_a_rigid_rotation(table2):
 
 # --- the count never misses or invents a mode (property test) ----------------------------
 
+def _zero_or(hi):
+    """0 or a value in [1e-9 hi, hi]: parameters.py refuses nonzero values below 1e-12 (the
+    numerics' bound), and a subnormal inertia (2.2e-309, once drawn) is no arm."""
+    return st.one_of(st.just(0.0), st.floats(1e-9 * hi, hi))
+
+
 links = st.fixed_dictionaries({
     "length": st.floats(0.2, 1.5), "beam_mass": st.floats(0.05, 1.0),
-    "flexural_rigidity": st.floats(0.05, 5.0), "hub_inertia": st.floats(0.0, 0.05),
-    "tip_mass": st.floats(0.0, 2.0), "tip_inertia": st.floats(0.0, 5e-3),
-    "hub_offset": st.floats(0.0, 0.05), "tip_offset": st.floats(0.0, 0.05)})
+    "flexural_rigidity": st.floats(0.05, 5.0), "hub_inertia": _zero_or(0.05),
+    "tip_mass": _zero_or(2.0), "tip_inertia": _zero_or(5e-3),
+    "hub_offset": _zero_or(0.05), "tip_offset": _zero_or(0.05)})
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow],
@@ -270,8 +276,15 @@ def test_exact_and_fem_agree_on_random_arms(table2, l1, l2, theta2, k1, frac):
                        **{f"link2__{k}": v for k, v in l2.items()})
     exact = eigenfrequencies(p, theta2, 4, shoulder_stiffness=k1).omega[0]
     fe = fem.fe_modes(p, theta2, 4, shoulder_stiffness=k1)
-    # default 48 elements per link: FE error < 1e-6 for the first 4 modes of such arms
-    _assert_same_modes(fe.omega, exact, rel=2e-6)
+    # default 48 elements per link: FE discretisation error < 1e-6 for the first 4 modes of
+    # such arms; a soft hub on a massless hub (k1 = 0.5, I_h1 = 0) adds FE round-off (7.9e-6
+    # measured on mode 1, once drawn), which the FE model must itself bound: its
+    # roundoff_error (2.7e-5 there) covers the disagreement
+    flex = exact > 0
+    rel = np.maximum(2e-6, fe.roundoff_error[flex])
+    assert np.all(np.abs(fe.omega[flex] / exact[flex] - 1) <= rel)
+    assert np.all(fe.omega[~flex] == 0.0) and np.all(exact[~flex] == 0.0)
+    assert np.array_equal(fe.rigid_body, ~flex)
     # the counts agree at a frequency between two modes (away from either)
     omega = exact[1] + frac * (exact[2] - exact[1])
     assume(min(omega - exact[1], exact[2] - omega) > 1e-4 * omega)

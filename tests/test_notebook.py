@@ -74,7 +74,7 @@ def test_last_cell_prints_the_exact_mode2_fall(executed):
     text = "".join(out["text"] for out in last.outputs if out.output_type == "stream")
     match = FALL.search(text)
     assert match, f"no mode-2 fall in the last cell's output: {text!r}"
-    f2 = eigenfrequencies(load_parameters(), np.radians([0.0, 90.0]), 3).frequencies_hz[:, 1]
+    f2 = eigenfrequencies(load_parameters(), np.radians([0.0, 90.0]), 3).frequency_hz[:, 1]
     expected = 100.0 * (f2[0] - f2[1]) / f2[0]
     # printed with 12 decimals; the root bracket is 1e-12 relative, so 1e-9 % is ample
     assert math.isclose(float(match["percent"]), expected, rel_tol=0.0, abs_tol=1e-9)

@@ -96,3 +96,32 @@ def test_packaged_table_is_found_from_any_directory(tmp_path):
                          text=True, check=True)
     assert out.stdout.strip() == "0.5"
 
+
+
+@pytest.mark.parametrize(
+    ("text", "pattern"),
+    [
+        ("[link1]\nlength = " + "9" * 400 + "\n",
+         r"mine\.toml: link1\.length = 9+\.\.\.9+: too large for a floating-point number"),
+        ("[link1]\nlength = 5e-324\n",
+         r"mine\.toml: link1\.length = 5e-324: outside the range the solvers can take"),
+        ("[link1]\nlength = 1e13\n", r"link1\.length = 10000000000000\.0: outside the range"),
+        ("[link2]\ntip_mass = 1e-300\n", r"link2\.tip_mass = 1e-300: outside .* or 0$"),
+        ("[link1]\nlength = " + "[" * 5000 + "1" + "]" * 5000 + "\n",
+         r"mine\.toml: not a parameter file: arrays or tables nested too deeply"),
+        ("[link1]\nlength = [[[[[[1]]]]]]\n", r"link1\.length = \[\[\[\.\.\.\]\]\]: not a number"),
+    ],
+    ids=["400-digit-integer", "subnormal-length", "huge-length", "tiny-mass", "deep-nesting",
+         "nested-array"],
+)
+def test_values_the_numerics_cannot_take_are_refused_by_key(tmp_path, text, pattern):
+    """Issue 8: each of these raised OverflowError, ZeroDivisionError or RecursionError."""
+    f = tmp_path / "mine.toml"
+    f.write_text(text)
+    with pytest.raises(ParameterError, match=pattern):
+        load_parameters(f)
+
+
+def test_zero_and_bounds_of_nonnegative_values_are_accepted(table2):
+    p = table2.replace(link2__tip_mass=0.0, link1__hub_offset=1e-12, link1__length=1e-6)
+    assert (p.link2.tip_mass, p.link1.hub_offset, p.link1.length) == (0.0, 1e-12, 1e-6)

@@ -25,7 +25,7 @@ OFFSETS = {f"{lk}__{k}": 0.0 for lk in ("link1", "link2") for k in ("hub_offset"
 @pytest.mark.parametrize("k1", [math.inf, 3.0], ids=["clamped", "spring"])
 def test_corrected_printed_equations_are_the_exact_model(table2, theta2_deg, k1):
     th = math.radians(theta2_deg)
-    exact = eigenfrequencies(table2, th, 3, shoulder_stiffness=k1).frequencies_hz[0]
+    exact = eigenfrequencies(table2, th, 3, shoulder_stiffness=k1).frequency_hz[0]
     bvp = printed_eigenfrequencies(table2, th, 3, corrections=CORRECTIONS,
                                    shoulder_stiffness=k1)
     # Brent on the determinant to 1e-14 against a 1e-12 bracket: 1e-10 is comfortable
@@ -34,13 +34,13 @@ def test_corrected_printed_equations_are_the_exact_model(table2, theta2_deg, k1)
 
 def test_without_offsets_the_printed_equations_are_exact(table2):
     p = table2.replace(**OFFSETS)
-    exact = eigenfrequencies(p, 1.1, 3, shoulder_stiffness=2.0).frequencies_hz[0]
+    exact = eigenfrequencies(p, 1.1, 3, shoulder_stiffness=2.0).frequency_hz[0]
     printed = printed_eigenfrequencies(p, 1.1, 3, shoulder_stiffness=2.0)
     assert printed == pytest.approx(exact, rel=1e-10)
 
 
 def test_printed_offsets_change_the_table2_frequencies(table2):
-    exact = eigenfrequencies(table2, 0.0, 3).frequencies_hz[0]
+    exact = eigenfrequencies(table2, 0.0, 3).frequency_hz[0]
     printed = printed_eigenfrequencies(table2, 0.0, 3)
     # the missing continuity offsets stiffen modes 1 and 3 by several per cent (docs/model.md)
     assert np.all(np.abs(printed - exact) / exact > np.array([0.01, 0.001, 0.01]))

@@ -69,7 +69,7 @@ def test_stdout_json_is_the_summary_file(run):
 
 def test_mode2_fall_and_changes_recomputed(run, table2):
     out, s = run
-    f = eigenfrequencies(table2, [0.0, math.pi / 2], 3).frequencies_hz
+    f = eigenfrequencies(table2, [0.0, math.pi / 2], 3).frequency_hz
     change = 100 * (f[1] - f[0]) / f[0]
     assert s["change_0_to_90_pct"] == pytest.approx(change, rel=1e-9)
     assert s["mode2_fall_pct"] == pytest.approx(-change[1], rel=1e-9)
@@ -106,7 +106,7 @@ def test_user_logs_are_overlaid_with_their_header_angle(run):
 
 def test_printed_changes_recomputed(run, table2):
     _, s = run
-    exact = eigenfrequencies(table2, 0.0, 3).frequencies_hz[0]
+    exact = eigenfrequencies(table2, 0.0, 3).frequency_hz[0]
     printed = printed_eigenfrequencies(table2, 0.0, 3)
     assert np.array(s["printed_change_pct_clamped"]["0"]) == pytest.approx(
         100 * (printed - exact) / exact, rel=1e-8)

@@ -12,7 +12,7 @@ import pytest
 import scipy.linalg
 
 from flexarm import default_parameters, servo
-from flexarm.errors import ModelError
+from flexarm.errors import ParameterError
 from flexarm.fem import fe_damped_poles
 from flexarm.modes import eigenfrequencies, system_modes
 from flexarm.statespace import (
@@ -31,7 +31,7 @@ class LumpedModes:
     """Mass-normalised modes of a hand-made hub + tip-mass system (the SystemModes fields)."""
 
     omega: np.ndarray
-    frequencies_hz: np.ndarray
+    frequency_hz: np.ndarray
     rigid_body: np.ndarray
     hub_rotation: np.ndarray
     tip_displacement: np.ndarray
@@ -104,7 +104,7 @@ def test_all_modes_reproduce_spring_hinged_exactly(undamped_servo, kp):
     sys = closed_loop(undamped_servo, 0.0, kp, modes=lumped_modes())
     poles = closed_loop_poles(sys)
     # two small eigenproblems of the same matrices: rounding only
-    np.testing.assert_allclose(poles.frequency_hz, lumped_modes(k).frequencies_hz, rtol=1e-10)
+    np.testing.assert_allclose(poles.frequency_hz, lumped_modes(k).frequency_hz, rtol=1e-10)
     np.testing.assert_allclose(poles.damping_ratio, 0.0, atol=1e-12)
 
 
@@ -124,7 +124,7 @@ def test_a3_spring_hinged_convergence(undamped_servo, theta2_deg):
     theta2 = math.radians(theta2_deg)
     k = servo.servo_stiffness(undamped_servo.motor1, KP)
     exact = eigenfrequencies(undamped_servo, np.array([theta2]), 3,
-                             shoulder_stiffness=k).frequencies_hz[0]
+                             shoulder_stiffness=k).frequency_hz[0]
     errors = []
     for n in (3, 5, 10, 20):
         f = closed_loop_poles(closed_loop(undamped_servo, theta2, KP,
@@ -144,12 +144,16 @@ def test_damped_poles_match_fe(params, theta2_deg):
     poles = closed_loop_poles(closed_loop(params, theta2, KP, n_modes=10))
     fe = fe_damped_poles(params, theta2, hub_stiffness=servo.servo_stiffness(params.motor1, KP),
                          hub_damping=servo.servo_damping(params.motor1), n_modes=3,
-                         n_elements=8)  # 8 elements: modes 1-3 within 1e-5 of 48, 100x faster
-    # the brief's tolerances: 0.5 % in frequency, 10 % in damping ratio (measured ~1e-6)
-    np.testing.assert_allclose(poles.frequency_hz[:3], fe.freq, rtol=5e-3)
-    np.testing.assert_allclose(poles.damping_ratio[:3], fe.damping_ratio, rtol=0.1)
-    # the hub mode is overdamped by the back-EMF: two real poles like the FE's
-    np.testing.assert_allclose(np.sort(poles.real_poles), np.sort(fe.real_poles), rtol=0.01)
+                         n_elements=16)
+    # Measured at 0, 45 and 90 deg (16 elements per link, 10 modes in the loop): frequencies
+    # agree to 4.6e-7 - 4.8e-7 (the FE mesh: 8.4e-6 at 8 elements, 7.5e-8 at 48), damping
+    # ratios to 6.9e-6 and the two real poles to 1.03e-4 (both the loop's 10-mode truncation:
+    # unchanged from 16 to 48 elements). Tolerances about twice the measured agreement.
+    np.testing.assert_allclose(poles.frequency_hz[:3], fe.frequency_hz, rtol=1e-6)
+    np.testing.assert_allclose(poles.damping_ratio[:3], fe.damping_ratio, rtol=1.5e-5)
+    # the hub mode is overdamped by the back-EMF: two real poles like the FE's, and both
+    # results order them alike (ascending |s|, flexarm.poles)
+    np.testing.assert_allclose(poles.real_poles, fe.real_poles, rtol=2e-4)
 
 
 @pytest.mark.parametrize("rate_hz", [200.0, 1000.0, 5000.0], ids=lambda r: f"servo={r:g}Hz")
@@ -169,7 +173,7 @@ def test_poles_split_real_and_oscillatory():
     sys = control.ss(np.diag([-1.0, -3.0]), np.ones((2, 1)), np.ones((1, 2)), 0.0)
     pair = control.ss([[0, 1], [-4.0, -0.4]], [[0], [1]], [[1, 0]], 0.0)
     poles = closed_loop_poles(control.append(sys, pair))
-    np.testing.assert_allclose(poles.real_poles, [-3.0, -1.0])
+    np.testing.assert_allclose(poles.real_poles, [-1.0, -3.0])  # ascending |s|
     # omega_n = 2 rad/s and zeta = 0.4 / (2 * 2) exactly, up to eigvals' rounding
     np.testing.assert_allclose(poles.frequency_hz, [2 / (2 * np.pi)], rtol=1e-12)
     np.testing.assert_allclose(poles.damping_ratio, [0.1], rtol=1e-12)
@@ -179,9 +183,13 @@ def test_poles_split_real_and_oscillatory():
     ({"kp": -1.0}, r"kp = -1\.0"),
     ({"kp": math.nan}, r"kp = nan"),
     ({"kp": KP, "servo_rate_hz": 0.0}, r"servo_rate_hz = 0\.0"),
+    ({"kp": KP, "servo_rate_hz": 5e-324}, r"servo_rate_hz = 5e-324: must lie in"),
+    ({"kp": 10**400}, r"kp = .*too large"),
     ({"kp": KP, "n_modes": 0}, r"n_modes = 0"),
     ({"kp": KP, "damping_ratio": -0.1, "modes": lumped_modes()}, r"damping_ratio"),
-], ids=["negative-gain", "nan-gain", "zero-rate", "no-modes", "negative-damping"])
+], ids=["negative-gain", "nan-gain", "zero-rate", "subnormal-rate", "huge-gain", "no-modes",
+        "negative-damping"])
 def test_bad_requests_refused(params, kwargs, match):
-    with pytest.raises(ModelError, match=match):
+    # a bad argument is a ParameterError here as in flexarm.modes (n_modes, issue 9)
+    with pytest.raises(ParameterError, match=match):
         closed_loop(params, 0.0, **kwargs)

@@ -68,7 +68,7 @@ def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = N
     n_model_modes : int
         Free-hub modes kept in the closed-loop model (12 converge modes 1-3 to < 1e-6).
     """
-    clamped = eigenfrequencies(params, theta2, n_modes).frequencies_hz[0]
+    clamped = eigenfrequencies(params, theta2, n_modes).frequency_hz[0]
     if kp is None:
         return ModelFrequencies(theta2, None, clamped, None, None, None)
     from flexarm.statespace import closed_loop, closed_loop_poles  # the servo layer
@@ -77,7 +77,7 @@ def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = N
                               shoulder_stiffness=servo_stiffness(params.motor1, kp))
     poles = closed_loop_poles(closed_loop(params, theta2, kp, n_modes=n_model_modes))
     keep = poles.frequency_hz <= 1.5 * clamped[-1]
-    return ModelFrequencies(theta2, kp, clamped, hinged.frequencies_hz[0],
+    return ModelFrequencies(theta2, kp, clamped, hinged.frequency_hz[0],
                             poles.frequency_hz[keep], poles.damping_ratio[keep])
 
 

@@ -47,13 +47,15 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from flexarm import validation
 from flexarm.errors import ModelError, ParameterError
 from flexarm.parameters import ArmParameters, Link
+from flexarm.poles import Poles, split_poles
 from flexarm.servo import reflected_inertia
 
 __all__ = [
     "DEFAULT_N_ELEMENTS",
-    "DampedPoles",
+    "MAX_ROUNDOFF",
     "FEFrequencySweep",
     "FEMatrices",
     "FEModes",
@@ -67,6 +69,10 @@ __all__ = [
 
 DEFAULT_N_ELEMENTS = 48
 """Elements per link of the default mesh: first five modes of Table 2 to < 1e-7 relative."""
+
+MAX_ROUNDOFF = 1e-4
+"""Largest estimated round-off error (relative, in omega) that :func:`fe_modes` returns; a
+model whose estimate exceeds it is refused with a ModelError (``FEModes.roundoff_error``)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,6 +98,11 @@ class FEMatrices:
     tip_displacement_row : ndarray, shape (n,)
         Row vector p with ``w_P = p @ q``, the payload's transverse displacement [m]
         (for a single link, ``w(L) + o_t w'(L)``).
+    tip_deflection_row : ndarray, shape (n,)
+        Row vector of ``w_P - R_P psi0``, w_P less the rigid rotation about the shoulder (R_P
+        the payload's lever arm along link 2's normal, as in ``flexarm.modes``) [m].
+    n_mechanisms : int
+        Number of zero-frequency (rigid-body) modes: a free hub and a free elbow add one each.
     deflection_rows : tuple of ndarray, shape (n_elements + 1, n) each
         For each beam, the rows giving its nodal deflections w [m] from q.
     node_positions : tuple of ndarray, shape (n_elements + 1,) each
@@ -109,6 +120,8 @@ class FEMatrices:
     hub_rotation_index: int | None
     hub_rotation_row: np.ndarray
     tip_displacement_row: np.ndarray
+    tip_deflection_row: np.ndarray
+    n_mechanisms: int
     deflection_rows: tuple[np.ndarray, ...]
     node_positions: tuple[np.ndarray, ...]
     theta2: float
@@ -124,32 +137,49 @@ class FEMatrices:
 class FEModes:
     """The lowest undamped modes of the FE model.
 
+    It has the fields of ``flexarm.modes.SystemModes`` that :func:`flexarm.statespace.
+    structure_system` needs (the ``ModalModel`` protocol), with the same layout: one row per
+    mode.
+
     Attributes
     ----------
     omega : ndarray, shape (n_modes,)
         Natural angular frequencies [rad/s], ascending; rigid-body modes are exactly 0.
-    frequencies_hz : ndarray, shape (n_modes,)
+    frequency_hz : ndarray, shape (n_modes,)
         ``omega / (2 pi)`` [Hz].
     lam : ndarray, shape (n_modes,)
         Dimensionless frequency ``lambda = L (m_ref omega^2 / EI_ref)^(1/4)`` [-]: eq. (23)
         of [1] with L = L1 + L2 and link 1's m1, EI1 for the arm; the link's own L_l, m_l,
         EI_l for a single link.
-    shapes : ndarray, shape (n_dofs, n_modes)
-        Mode vectors, mass-normalised: ``shapes.T @ M @ shapes = I``.
+    rigid_body : ndarray of bool, shape (n_modes,)
+        True for the zero-frequency (mechanism) modes of a free hub or elbow.
+    dof_vectors : ndarray, shape (n_modes, n_dofs)
+        Mode vectors, mass-normalised: ``dof_vectors @ M @ dof_vectors.T = I``.
     hub_rotation : ndarray, shape (n_modes,)
         psi0 of each mass-normalised mode [rad / (kg^0.5 m)]; 0 for a clamped hub.
     tip_displacement : ndarray, shape (n_modes,)
         w_P of each mass-normalised mode.
+    tip_deflection : ndarray, shape (n_modes,)
+        w_P less the rigid rotation psi0 R_P (as in ``flexarm.modes.SystemModes``).
+    roundoff_error : ndarray, shape (n_modes,)
+        Estimated relative round-off error of ``omega`` (0 for a rigid mode): the larger of
+        the a-priori bound ``eps omega_h^2 / shift`` (omega_h^2 = EI / (m h^4) of the
+        stiffest element) and the cancellation ``eps |phi|^T |K| |phi| / omega^2`` of the
+        mode's Rayleigh quotient, halved (omega, not omega^2). It overestimates the measured
+        error 2-20x (docs/fem.md). Discretisation error is not in it.
     matrices : FEMatrices
         The model that was solved.
     """
 
     omega: np.ndarray
-    frequencies_hz: np.ndarray
+    frequency_hz: np.ndarray
     lam: np.ndarray
-    shapes: np.ndarray
+    rigid_body: np.ndarray
+    dof_vectors: np.ndarray
     hub_rotation: np.ndarray
     tip_displacement: np.ndarray
+    tip_deflection: np.ndarray
+    roundoff_error: np.ndarray
     matrices: FEMatrices
 
 
@@ -161,60 +191,18 @@ class FEFrequencySweep:
     ----------
     theta2 : ndarray, shape (n_angles,)
         Elbow angles [rad].
-    frequencies_hz : ndarray, shape (n_angles, n_modes)
+    frequency_hz : ndarray, shape (n_angles, n_modes)
         Natural frequencies [Hz] at each angle, ascending along a row.
     lam : ndarray, shape (n_angles, n_modes)
         The same as dimensionless frequencies lambda (eq. 23 of [1]).
+    rigid_body : ndarray of bool, shape (n_angles, n_modes)
+        True for the zero-frequency modes of a free hub or elbow.
     """
 
     theta2: np.ndarray
-    frequencies_hz: np.ndarray
+    frequency_hz: np.ndarray
     lam: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)
-class DampedPoles:
-    """Poles of the FE model with a viscously damped hub spring, ``(s^2 M + s C + K) x = 0``.
-
-    Attributes
-    ----------
-    poles : ndarray of complex, shape (n_modes,)
-        Oscillatory poles with positive imaginary part, ascending natural frequency [rad/s].
-        Their complex conjugates are poles too.
-    freq : ndarray, shape (n_modes,)
-        Natural frequencies ``|s| / (2 pi)`` [Hz].
-    damping_ratio : ndarray, shape (n_modes,)
-        ``-Re(s) / |s|`` [-].
-    real_poles : ndarray, shape (n_real,)
-        The real (non-oscillatory) poles [1/s], ascending magnitude; a free hub gives one at 0.
-    """
-
-    poles: np.ndarray
-    freq: np.ndarray
-    damping_ratio: np.ndarray
-    real_poles: np.ndarray
-
-
-# --------------------------------------------------------------------------- validation
-
-
-def _check_count(func: str, name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ParameterError(f"{func}: {name} = {value!r}: must be an integer >= 1")
-    return int(value)
-
-
-def _check_real(func: str, name: str, value: object, *, allow_inf: bool = False,
-                nonnegative: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ParameterError(f"{func}: {name} = {value!r}: not a number")
-    value = float(value)
-    if math.isnan(value) or (math.isinf(value) and not (allow_inf and value > 0)):
-        allowed = "a number >= 0 or math.inf" if allow_inf else "a finite number"
-        raise ParameterError(f"{func}: {name} = {value!r}: must be {allowed}")
-    if nonnegative and value < 0:
-        raise ParameterError(f"{func}: {name} = {value!r}: must not be negative")
-    return value
+    rigid_body: np.ndarray
 
 
 # --------------------------------------------------------------------------- beam elements
@@ -292,8 +280,8 @@ class _Model:
                 out[j] += coef * c
         return out
 
-    def matrices(self, *, hub: str | None, tip: dict[str, float],
-                 theta2: float) -> FEMatrices:
+    def matrices(self, *, hub: str | None, tip: dict[str, float], radius: float,
+                 n_mechanisms: int, theta2: float) -> FEMatrices:
         n = self.n_elements
         nq = len(self.labels)
         bending = np.zeros((nq, nq))
@@ -320,17 +308,19 @@ class _Model:
             mass += value * np.outer(r, r)
         hub_index = None if hub is None else self.labels.index(hub)
         hub_row = self.row({hub: 1.0}) if hub is not None else np.zeros(nq)
+        tip_row = self.row(tip)
         return FEMatrices(
             stiffness=stiffness, mass=mass, bending_stiffness=bending,
             dof_labels=tuple(self.labels), hub_rotation_index=hub_index,
-            hub_rotation_row=hub_row, tip_displacement_row=self.row(tip),
+            hub_rotation_row=hub_row, tip_displacement_row=tip_row,
+            tip_deflection_row=tip_row - radius * hub_row, n_mechanisms=n_mechanisms,
             deflection_rows=tuple(deflection_rows), node_positions=tuple(positions),
             theta2=theta2, n_elements=n)
 
 
 def _hub(model: _Model, func: str, name: str, stiffness: float, inertia: float) -> str | None:
     """Add the hub rotation (independent unless clamped) with its inertia and spring."""
-    stiffness = _check_real(func, name, stiffness, allow_inf=True)
+    stiffness = validation.nonnegative(name, stiffness, "N m/rad", where=func, allow_inf=True)
     if math.isinf(stiffness):
         model.fixed("psi0", {})
         return None
@@ -351,7 +341,6 @@ def fe_matrices(params: ArmParameters, theta2: float, *,
     Parameters
     ----------
     params : ArmParameters
-        Links, bodies and motors (Table 2 of [1]).
         Links, bodies and motors (Table 2 of [1]).
     theta2 : float
         Elbow angle theta2 [rad].
@@ -388,9 +377,10 @@ def fe_matrices(params: ArmParameters, theta2: float, *,
 def _arm_matrices(params: ArmParameters, theta2: float, shoulder_stiffness: float,
                   elbow_stiffness: float, n_elements: int, func: str,
                   shoulder_name: str = "shoulder_stiffness") -> FEMatrices:
-    n = _check_count(func, "n_elements", n_elements)
-    theta2 = _check_real(func, "theta2", theta2, nonnegative=False)
-    k2 = _check_real(func, "elbow_stiffness", elbow_stiffness, allow_inf=True)
+    n = validation.count("n_elements", n_elements, where=func)
+    theta2 = validation.finite("theta2", theta2, "rad", where=func)
+    k2 = validation.nonnegative("elbow_stiffness", elbow_stiffness, "N m/rad", where=func,
+                                allow_inf=True)
     link1, link2 = params.link1, params.link2
     model = _Model(n)
     hub = _hub(model, func, shoulder_name, shoulder_stiffness,
@@ -417,14 +407,18 @@ def _arm_matrices(params: ArmParameters, theta2: float, shoulder_stiffness: floa
     w_p = {f"link2.w[{n}]": 1.0, f"link2.slope[{n}]": link2.tip_offset}  # w2 + o_t2 w2'
     model.mass(link2.tip_mass, w_p)
     model.mass(link2.tip_inertia, {f"link2.slope[{n}]": 1.0})
-    return model.matrices(hub=hub, tip=w_p, theta2=theta2)
+    radius = ((link1.hub_offset + link1.length + link1.tip_offset) * math.cos(theta2)
+              + link2.hub_offset + link2.length + link2.tip_offset)
+    mechanisms = int(shoulder_stiffness == 0) + int(k2 == 0)
+    return model.matrices(hub=hub, tip=w_p, radius=radius, n_mechanisms=mechanisms,
+                          theta2=theta2)
 
 
 def _single_link_matrices(params: ArmParameters, link: int, hub_stiffness: float,
                           n_elements: int, func: str) -> FEMatrices:
     if link not in (1, 2) or isinstance(link, bool):
         raise ParameterError(f"{func}: link = {link!r}: must be 1 or 2")
-    n = _check_count(func, "n_elements", n_elements)
+    n = validation.count("n_elements", n_elements, where=func)
     beam = params.link(link)
     model = _Model(n)
     hub = _hub(model, func, "hub_stiffness", hub_stiffness,
@@ -434,7 +428,9 @@ def _single_link_matrices(params: ArmParameters, link: int, hub_stiffness: float
     tip = {f"{name}.w[{n}]": 1.0, f"{name}.slope[{n}]": beam.tip_offset}
     model.mass(beam.tip_mass, tip)
     model.mass(beam.tip_inertia, {f"{name}.slope[{n}]": 1.0})
-    return model.matrices(hub=hub, tip=tip, theta2=math.nan)
+    return model.matrices(hub=hub, tip=tip,
+                          radius=beam.hub_offset + beam.length + beam.tip_offset,
+                          n_mechanisms=int(hub_stiffness == 0), theta2=math.nan)
 
 
 def _eigen(matrices: FEMatrices, shift: float,
@@ -463,22 +459,55 @@ def _reference_shift(length: float, mass_per_length: float, flexural_rigidity: f
     return flexural_rigidity / (mass_per_length * length**4)
 
 
-def _solve(matrices: FEMatrices, n_modes: int, func: str, length: float,
-           mass_per_length: float, flexural_rigidity: float) -> FEModes:
-    n_modes = _check_count(func, "n_modes", n_modes)
+def _roundoff(matrices: FEMatrices, links: Sequence[Link], shift: float,
+              omega_sq: np.ndarray, vectors: np.ndarray, rigid: np.ndarray) -> np.ndarray:
+    """Estimated relative round-off error of each omega (see ``FEModes.roundoff_error``)."""
+    eps = np.finfo(float).eps
+    h = [lk.length / matrices.n_elements for lk in links]
+    element = max(lk.flexural_rigidity / (lk.mass_per_length * hl**4)
+                  for lk, hl in zip(links, h))
+    a_priori = eps * element / shift
+    magnitude = np.abs(vectors)
+    cancellation = np.einsum("mi,ij,mj->m", magnitude, np.abs(matrices.stiffness), magnitude)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rayleigh = eps * cancellation / omega_sq
+    return np.where(rigid, 0.0, 0.5 * np.maximum(a_priori, rayleigh))
+
+
+def _solve(matrices: FEMatrices, n_modes: int, func: str, links: Sequence[Link],
+           length: float, mass_per_length: float, flexural_rigidity: float) -> FEModes:
+    n_modes = validation.count("n_modes", n_modes, where=func)
     if n_modes > matrices.n_dofs:
         raise ModelError(f"{func}: n_modes = {n_modes}: the model has only "
                          f"{matrices.n_dofs} DOFs; refine n_elements")
     shift = _reference_shift(length, mass_per_length, flexural_rigidity)
-    omega_sq, shapes = _eigen(matrices, shift, n_modes)
-    tip = matrices.tip_displacement_row @ shapes
-    shapes = shapes * np.where(tip < 0, -1.0, 1.0)  # sign convention: w_P >= 0
+    try:
+        omega_sq, shapes = _eigen(matrices, shift, n_modes)
+    except np.linalg.LinAlgError:  # K + shift M not positive definite in floating point
+        raise ModelError(f"{func}: the FE matrices are too ill-conditioned for this geometry "
+                         f"at n_elements = {matrices.n_elements} (K + shift M lost "
+                         "definiteness); use the exact solver") from None
+    rigid = np.arange(n_modes) < matrices.n_mechanisms
+    omega_sq = np.where(rigid, 0.0, omega_sq)  # a mechanism is exactly 0 Hz
+    vectors = shapes.T  # one row per mode, as SystemModes.dof_vectors
+    tip = vectors @ matrices.tip_displacement_row
+    vectors = vectors * np.where(tip < 0, -1.0, 1.0)[:, None]  # sign convention: w_P >= 0
+    error = _roundoff(matrices, links, shift, omega_sq, vectors, rigid)
+    if np.any(error > MAX_ROUNDOFF):
+        worst = int(np.argmax(error))
+        raise ModelError(
+            f"{func}: mode {worst + 1}: estimated round-off error {error[worst]:.2g} (relative) "
+            f"exceeds {MAX_ROUNDOFF:g}: the FE model is ill-conditioned for this geometry at "
+            f"n_elements = {matrices.n_elements} (fewer elements, or the exact solver)")
     omega = np.sqrt(omega_sq)
     return FEModes(
-        omega=omega, frequencies_hz=omega / (2 * np.pi),
-        lam=length * (omega_sq * mass_per_length / flexural_rigidity) ** 0.25, shapes=shapes,
-        hub_rotation=matrices.hub_rotation_row @ shapes,
-        tip_displacement=matrices.tip_displacement_row @ shapes, matrices=matrices)
+        omega=omega, frequency_hz=omega / (2 * np.pi),
+        lam=length * (omega_sq * mass_per_length / flexural_rigidity) ** 0.25,
+        rigid_body=rigid, dof_vectors=vectors,
+        hub_rotation=vectors @ matrices.hub_rotation_row,
+        tip_displacement=vectors @ matrices.tip_displacement_row,
+        tip_deflection=vectors @ matrices.tip_deflection_row, roundoff_error=error,
+        matrices=matrices)
 
 
 def fe_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
@@ -510,7 +539,9 @@ def fe_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
     ParameterError
         Bad theta2, stiffness, ``n_modes`` or ``n_elements``.
     ModelError
-        ``n_modes`` larger than the number of DOFs.
+        ``n_modes`` larger than the number of DOFs, or an estimated round-off error above
+        :data:`MAX_ROUNDOFF` (a geometry the mesh cannot resolve in floating point, e.g. a
+        1 um link beside a 0.5 m one).
 
     Notes
     -----
@@ -519,7 +550,8 @@ def fe_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
     """
     matrices = _arm_matrices(params, theta2, shoulder_stiffness, elbow_stiffness, n_elements,
                              "fe_modes")
-    return _solve(matrices, n_modes, "fe_modes", params.total_length,
+    return _solve(matrices, n_modes, "fe_modes", (params.link1, params.link2),
+                  params.total_length,
                   params.link1.mass_per_length, params.link1.flexural_rigidity)
 
 
@@ -555,7 +587,8 @@ def fe_single_link(params: ArmParameters, link: int, n_modes: int = 4, *,
     matrices = _single_link_matrices(params, link, hub_stiffness, n_elements,
                                      "fe_single_link")
     beam = params.link(link)
-    return _solve(matrices, n_modes, "fe_single_link", beam.length, beam.mass_per_length,
+    return _solve(matrices, n_modes, "fe_single_link", (beam,), beam.length,
+                  beam.mass_per_length,
                   beam.flexural_rigidity)
 
 
@@ -584,7 +617,7 @@ def fe_count_below(params: ArmParameters, theta2: float, omega: float, *,
         upper bounds of the exact ones, so this count is never above the exact count J;
         the two agree when omega is not within the discretisation error of a frequency.
     """
-    omega = _check_real("fe_count_below", "omega", omega)
+    omega = validation.nonnegative("omega", omega, "rad/s", where="fe_count_below")
     matrices = _arm_matrices(params, theta2, shoulder_stiffness, elbow_stiffness, n_elements,
                              "fe_count_below")
     shift = _reference_shift(params.total_length, params.link1.mass_per_length,
@@ -616,7 +649,7 @@ def fe_eigenfrequencies(params: ArmParameters, theta2: Sequence[float] | np.ndar
     Returns
     -------
     FEFrequencySweep
-        ``frequencies_hz`` and ``lam`` of shape (n_angles, n_modes).
+        ``frequency_hz``, ``lam`` and ``rigid_body`` of shape (n_angles, n_modes).
     """
     angles = np.atleast_1d(np.asarray(theta2, dtype=float))
     if angles.ndim != 1:
@@ -627,14 +660,15 @@ def fe_eigenfrequencies(params: ArmParameters, theta2: Sequence[float] | np.ndar
                for a in angles]
     return FEFrequencySweep(
         theta2=angles,
-        frequencies_hz=np.array([r.frequencies_hz for r in results]).reshape(len(angles), -1),
-        lam=np.array([r.lam for r in results]).reshape(len(angles), -1))
+        frequency_hz=np.array([r.frequency_hz for r in results]).reshape(len(angles), -1),
+        lam=np.array([r.lam for r in results]).reshape(len(angles), -1),
+        rigid_body=np.array([r.rigid_body for r in results]).reshape(len(angles), -1))
 
 
 def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: float,
                     hub_damping: float, n_modes: int = 4, structural_damping: float = 0.0,
                     elbow_stiffness: float = math.inf,
-                    n_elements: int = DEFAULT_N_ELEMENTS) -> DampedPoles:
+                    n_elements: int = DEFAULT_N_ELEMENTS) -> Poles:
     """Poles of the arm with a spring-damper hub (the proportional DC servo, eqs. A1-A3).
 
     Parameters
@@ -659,7 +693,9 @@ def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: floa
 
     Returns
     -------
-    DampedPoles
+    Poles
+        The first ``n_modes`` oscillatory pairs and every real pole, ordered as in
+        :mod:`flexarm.poles` (the type :func:`flexarm.statespace.closed_loop_poles` returns).
 
     Raises
     ------
@@ -681,9 +717,9 @@ def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: floa
     their accuracy; the 2n eigenvalues come from :func:`scipy.linalg.eigvals`.
     """
     func = "fe_damped_poles"
-    c = _check_real(func, "hub_damping", hub_damping)
-    beta = _check_real(func, "structural_damping", structural_damping)
-    n_modes = _check_count(func, "n_modes", n_modes)
+    c = validation.nonnegative("hub_damping", hub_damping, "N m s/rad", where=func)
+    beta = validation.nonnegative("structural_damping", structural_damping, "s", where=func)
+    n_modes = validation.count("n_modes", n_modes, where=func)
     matrices = _arm_matrices(params, theta2, hub_stiffness, elbow_stiffness, n_elements,
                              func, shoulder_name="hub_stiffness")
     shift = _reference_shift(params.total_length, params.link1.mass_per_length,
@@ -695,19 +731,14 @@ def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: floa
     n = len(omega)
     state = np.block([[np.zeros((n, n)), np.diag(omega)],
                       [-np.diag(omega), -damping]])
-    poles = scipy.linalg.eigvals(state)
-    scale = max(float(omega[-1]), 1.0)
-    # LAPACK returns real eigenvalues with an exactly zero imaginary part; the tolerance
-    # only catches the split of a double zero pole (free hub, c = 0) by round-off.
-    is_real = np.abs(poles.imag) <= 1e-9 * scale
-    oscillatory = poles[~is_real & (poles.imag > 0)]
-    oscillatory = oscillatory[np.argsort(np.abs(oscillatory))]
-    if len(oscillatory) < n_modes:
-        raise ModelError(f"{func}: n_modes = {n_modes}: only {len(oscillatory)} "
+    # LAPACK returns real eigenvalues with an exactly zero imaginary part; the absolute floor
+    # (scale) only catches the split of a double zero pole (free hub, c = 0) by round-off.
+    split = split_poles(scipy.linalg.eigvals(state), scale=max(float(omega[-1]), 1.0))
+    if split.frequency_hz.size < n_modes:
+        raise ModelError(f"{func}: n_modes = {n_modes}: only {split.frequency_hz.size} "
                          "oscillatory poles")
-    oscillatory = oscillatory[:n_modes]
-    real = poles[is_real].real
-    real = real[np.argsort(np.abs(real))]
-    magnitude = np.abs(oscillatory)
-    return DampedPoles(poles=oscillatory, freq=magnitude / (2 * np.pi),
-                       damping_ratio=-oscillatory.real / magnitude + 0.0, real_poles=real)
+    n_real = split.real_poles.size
+    return Poles(frequency_hz=split.frequency_hz[:n_modes],
+                 damping_ratio=split.damping_ratio[:n_modes], real_poles=split.real_poles,
+                 poles=np.concatenate([split.poles[:n_modes],
+                                       split.poles[len(split.poles) - n_real:]]))

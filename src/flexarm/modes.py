@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexarm import validation
 from flexarm.dynamic_stiffness import (
     beam_dynamic_stiffness,
     clamped_clamped_count,
@@ -109,6 +110,11 @@ class _Assembly:
         return total
 
 
+def _outer(row: np.ndarray, weight: np.ndarray | float) -> np.ndarray:
+    """weight r r^T for each configuration of a batch of rows r, shape (batch, n, n)."""
+    return np.asarray(weight).reshape(-1, 1, 1) * row[:, :, None] * row[:, None, :]
+
+
 def _check_stiffness(name: str, value: np.ndarray) -> None:
     if np.any(np.isnan(value)) or np.any(value < 0):
         raise ParameterError(f"{name} = {value!r}: must be >= 0 [N m/rad] (inf = rigid)")
@@ -147,22 +153,19 @@ def _two_link_assembly(params: ArmParameters, theta2: np.ndarray, shoulder_stiff
     t1 = np.stack([l1.hub_offset * psi0, psi0, v_e - l1.tip_offset * psi1, psi1], axis=1)
     t2 = np.stack([cos2[:, None] * v_e + l2.hub_offset * psi2, psi2, w_t, th_t], axis=1)
 
-    def outer(row: np.ndarray, weight: np.ndarray | float) -> np.ndarray:
-        return np.asarray(weight).reshape(-1, 1, 1) * row[:, :, None] * row[:, None, :]
-
     w_p = w_t + l2.tip_offset * th_t
-    mass = (outer(psi0, l1.hub_inertia + reflected_inertia(params.motor1))
-            + outer(v_e, l1.tip_mass + (l2.beam_mass + l2.tip_mass) * sin2**2)
-            + outer(psi1, l1.tip_inertia)
-            + outer(w_p, l2.tip_mass)
-            + outer(th_t, l2.tip_inertia))
+    mass = (_outer(psi0, l1.hub_inertia + reflected_inertia(params.motor1))
+            + _outer(v_e, l1.tip_mass + (l2.beam_mass + l2.tip_mass) * sin2**2)
+            + _outer(psi1, l1.tip_inertia)
+            + _outer(w_p, l2.tip_mass)
+            + _outer(th_t, l2.tip_inertia))
     stiffness = np.zeros((nb, n, n))
     if not clamped:
-        stiffness += outer(psi0, k1)
+        stiffness += _outer(psi0, k1)
     if not locked:
         rel = psi2 - psi1
-        mass += outer(rel, l2.hub_inertia + reflected_inertia(params.motor2))
-        stiffness += outer(rel, k2)
+        mass += _outer(rel, l2.hub_inertia + reflected_inertia(params.motor2))
+        stiffness += _outer(rel, k2)
     radius = (l1.hub_offset + l1.length + l1.tip_offset) * cos2 + (
         l2.hub_offset + l2.length + l2.tip_offset)
     rows = {"hub_rotation": psi0, "elbow_displacement": v_e, "elbow_rotation": psi1,
@@ -196,12 +199,9 @@ def _single_link_assembly(params: ArmParameters, link: int,
     t = np.stack([lk.hub_offset * psi0, psi0, w_t, th_t], axis=1)
     w_p = w_t + lk.tip_offset * th_t
 
-    def outer(row: np.ndarray, weight: np.ndarray | float) -> np.ndarray:
-        return np.asarray(weight).reshape(-1, 1, 1) * row[:, :, None] * row[:, None, :]
-
-    mass = (outer(psi0, lk.hub_inertia + reflected_inertia(params.motor(link)))
-            + outer(w_p, lk.tip_mass) + outer(th_t, lk.tip_inertia))
-    stiffness = np.zeros((nb, 3, 3)) if clamped else outer(psi0, k)
+    mass = (_outer(psi0, lk.hub_inertia + reflected_inertia(params.motor(link)))
+            + _outer(w_p, lk.tip_mass) + _outer(th_t, lk.tip_inertia))
+    stiffness = np.zeros((nb, 3, 3)) if clamped else _outer(psi0, k)
     radius = lk.hub_offset + lk.length + lk.tip_offset
     rows = {"hub_rotation": psi0, "tip_displacement": w_p,
             "tip_deflection": w_p - radius * psi0, "tip_rotation": th_t}
@@ -264,9 +264,8 @@ def _solve(asm: _Assembly, n_modes: int, tol: float) -> tuple[np.ndarray, np.nda
     bisection until the root is alone between two beam poles, then Illinois regula falsi
     on det K, guarded to stay inside the bracket. Stops at (up - lo) <= tol * up.
     """
-    if not isinstance(n_modes, int | np.integer) or n_modes < 1:
-        raise ParameterError(f"n_modes = {n_modes!r}: must be a positive whole number")
-    if not (0 < tol < 1e-3):
+    n_modes = validation.count("n_modes", n_modes)
+    if validation.positive("tol", tol) >= 1e-3:
         raise ParameterError(f"tol = {tol!r}: must lie in (0, 1e-3)")
     nb = asm.batch
     rigid = asm.mechanisms
@@ -345,7 +344,7 @@ class Eigenfrequencies:
         Elbow angles [rad] (zeros for a single link).
     omega : ndarray, shape (n_configs, n_modes)
         Natural circular frequencies [rad/s].
-    frequencies_hz : ndarray, shape (n_configs, n_modes)
+    frequency_hz : ndarray, shape (n_configs, n_modes)
         Natural frequencies [Hz].
     lam : ndarray, shape (n_configs, n_modes)
         Eigenvalues lambda of eq. (23) (L = L1 + L2) [-].
@@ -355,7 +354,7 @@ class Eigenfrequencies:
 
     theta2: np.ndarray
     omega: np.ndarray
-    frequencies_hz: np.ndarray
+    frequency_hz: np.ndarray
     lam: np.ndarray
     rigid_body: np.ndarray
 
@@ -377,7 +376,7 @@ class SystemModes:
     ----------
     theta2 : float
         Elbow angle [rad].
-    omega, frequencies_hz, lam, rigid_body : ndarray, shape (n_modes,)
+    omega, frequency_hz, lam, rigid_body : ndarray, shape (n_modes,)
         As in :class:`Eigenfrequencies`.
     dof_names : tuple of str
         Names of the assembly's degrees of freedom (rotations [rad], displacements [m]).
@@ -396,7 +395,7 @@ class SystemModes:
 
     theta2: float
     omega: np.ndarray
-    frequencies_hz: np.ndarray
+    frequency_hz: np.ndarray
     lam: np.ndarray
     rigid_body: np.ndarray
     dof_names: tuple[str, ...]
@@ -547,8 +546,7 @@ def _modes_from(asm: _Assembly, omega: np.ndarray, rigid: np.ndarray,
 def eigenfrequencies(params: ArmParameters, theta2: float | np.ndarray, n_modes: int = 5, *,
                      shoulder_stiffness: float | np.ndarray = math.inf,
                      elbow_stiffness: float | np.ndarray = math.inf,
-                     method: str = "exact", tol: float = 1e-12,
-                     n_elements: int | None = None) -> Eigenfrequencies:
+                     tol: float = 1e-12) -> Eigenfrequencies:
     """Exact natural frequencies of the two-link arm over elbow angles (eqs. 15-24 of [1]).
 
     Parameters
@@ -565,12 +563,8 @@ def eigenfrequencies(params: ArmParameters, theta2: float | np.ndarray, n_modes:
     elbow_stiffness : float or array_like
         k2 [N m/rad]: ``inf`` is the paper's locked elbow; finite values give the
         spring-hinged elbow of MODEL.md with the elbow hub inertia I_h2.
-    method : {"exact", "fem"}
-        ``"fem"`` runs the independent finite-element model :mod:`flexarm.fem` instead.
     tol : float
-        Relative width of the final bracket of each root (exact method) [-].
-    n_elements : int, optional
-        Elements per link for ``method="fem"``.
+        Relative width of the final bracket of each root [-].
 
     Returns
     -------
@@ -579,20 +573,8 @@ def eigenfrequencies(params: ArmParameters, theta2: float | np.ndarray, n_modes:
     theta_b, k1_b, k2_b = np.broadcast_arrays(np.atleast_1d(np.asarray(theta2, float)),
                                               np.asarray(shoulder_stiffness, float),
                                               np.asarray(elbow_stiffness, float))
-    if method == "fem":
-        from flexarm import fem  # local import: the FE model is optional at run time
-
-        kwargs = {} if n_elements is None else {"n_elements": n_elements}
-        freqs = np.array([fem.fe_modes(params, float(t), n_modes, shoulder_stiffness=float(a),
-                                       elbow_stiffness=float(b), **kwargs).omega
-                          for t, a, b in zip(theta_b.ravel(), k1_b.ravel(), k2_b.ravel())])
-        omega = freqs.reshape(theta_b.size, n_modes)
-        rigid = omega == 0.0
-    elif method == "exact":
-        asm = _two_link_assembly(params, theta_b, k1_b, k2_b)
-        omega, rigid = _solve(asm, n_modes, tol)
-    else:
-        raise ParameterError(f"method = {method!r}: must be 'exact' or 'fem'")
+    asm = _two_link_assembly(params, theta_b, k1_b, k2_b)
+    omega, rigid = _solve(asm, n_modes, tol)
     return Eigenfrequencies(theta_b.ravel().copy(), omega, omega / (2 * np.pi),
                             _lam(params, omega), rigid)
 
@@ -646,8 +628,7 @@ def mode_count(params: ArmParameters, theta2: float, omega: float, *,
     shoulder_stiffness, elbow_stiffness : float
         k1, k2 [N m/rad] as in :func:`eigenfrequencies`.
     """
-    if not (math.isfinite(omega) and omega > 0):
-        raise ParameterError(f"omega = {omega!r}: must be a positive frequency [rad/s]")
+    omega = validation.positive("omega", omega, "rad/s")
     asm = _two_link_assembly(params, np.array([float(theta2)]), shoulder_stiffness,
                              elbow_stiffness)
     return int(_count(asm, np.array([float(omega)]))[0])

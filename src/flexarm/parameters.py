@@ -14,7 +14,6 @@ References
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -22,6 +21,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from flexarm import validation
 from flexarm.errors import ParameterError
 from flexarm.tools import note_input
 
@@ -34,7 +34,8 @@ __all__ = [
     "load_parameters",
 ]
 
-# (rule, text) for each key: "positive" > 0, "nonnegative" >= 0, "finite" any real number.
+# The rule for each key: "positive" (> 0) or "nonnegative" (>= 0), checked by flexarm.validation.
+# Both are also bounded by the range the numerics can take (_SMALLEST, _LARGEST below).
 _LINK_RULES = {
     "length": "positive",
     "thickness": "positive",
@@ -57,6 +58,15 @@ _MOTOR_RULES = {
 }
 _SECTIONS = {"link1": _LINK_RULES, "link2": _LINK_RULES, "motor1": _MOTOR_RULES,
              "motor2": _MOTOR_RULES}
+
+#: Physical bounds of every value in SI units. Why: the solvers form products of up to about
+#: eight parameters (EI / (m L^4), m omega^2 L^4 / EI, inertia ratios, squared gear ratios);
+#: with every factor in [1e-12, 1e12] those stay within 1e+-100, far inside the floating-point
+#: range (1e+-308), so no intermediate overflows, underflows to 0 or divides by 0 (a length of
+#: 5e-324 did: L^2 = 0). A positive value must lie in [_SMALLEST, _LARGEST]; a nonnegative
+#: one is 0 or in that range too. Table 2 spans 1.3e-4 (I_t2) to 66 (N_g2).
+_SMALLEST = 1e-12
+_LARGEST = 1e12
 
 
 @dataclass(frozen=True)
@@ -183,7 +193,7 @@ class ArmParameters:
         for section, rules in _SECTIONS.items():
             obj = getattr(self, section)
             for key, rule in rules.items():
-                _check_value(self.source, f"{section}.{key}", getattr(obj, key), rule)
+                _checked(self.source, f"{section}.{key}", getattr(obj, key), rule)
 
     @property
     def total_length(self) -> float:
@@ -259,9 +269,9 @@ class ArmParameters:
             for key, rule in rules.items():
                 if key not in values:
                     raise ParameterError(f"{source}: {section}.{key}: missing")
-                _check_value(source, f"{section}.{key}", values[key], rule)
+                values[key] = _checked(source, f"{section}.{key}", values[key], rule)
             kind = Link if rules is _LINK_RULES else Motor
-            built[section] = kind(**{f.name: float(values[f.name]) for f in fields(kind)})
+            built[section] = kind(**{f.name: values[f.name] for f in fields(kind)})
         return cls(**built, source=source)
 
     def dimensionless(self) -> DimensionlessGroups:
@@ -284,15 +294,16 @@ class ArmParameters:
         )
 
 
-def _check_value(source: str, name: str, value: Any, rule: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(f"{source}: {name} = {value!r}: not a number")
-    if not math.isfinite(value):
-        raise ParameterError(f"{source}: {name} = {value!r}: must be finite")
-    if rule == "positive" and value <= 0:
-        raise ParameterError(f"{source}: {name} = {value!r}: must be positive")
-    if rule == "nonnegative" and value < 0:
-        raise ParameterError(f"{source}: {name} = {value!r}: must not be negative")
+def _checked(source: str, name: str, value: Any, rule: str) -> float:
+    """The value of key ``name`` under its rule and the physical bounds, as a float."""
+    check = validation.positive if rule == "positive" else validation.nonnegative
+    out = check(name, value, where=source)
+    if out != 0 and not _SMALLEST <= out <= _LARGEST:
+        raise ParameterError(
+            f"{source}: {name} = {out!r}: outside the range the solvers can take "
+            f"[{_SMALLEST:g}, {_LARGEST:g}] (SI units)"
+            + ("" if rule == "positive" else " or 0"))
+    return out
 
 
 def default_parameters() -> ArmParameters:
@@ -323,4 +334,7 @@ def load_parameters(path: str | Path | None = None) -> ArmParameters:
         raise ParameterError(f"{path}: cannot read: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib recurses into nested arrays and inline tables
+        raise ParameterError(f"{path}: not a parameter file: arrays or tables nested too "
+                             "deeply") from None
     return ArmParameters.from_mapping(data, source=str(path), base=base)

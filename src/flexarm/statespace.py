@@ -24,15 +24,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Protocol
 
 import control
 import numpy as np
 
-from flexarm import servo
-from flexarm.errors import ModelError
+from flexarm import servo, validation
+from flexarm.errors import ModelError, ParameterError
 from flexarm.parameters import ArmParameters, Motor
+from flexarm.poles import Poles, split_poles
 
 __all__ = [
     "STRUCTURE_OUTPUTS",
@@ -53,7 +53,8 @@ CLOSED_LOOP_OUTPUTS = (*STRUCTURE_OUTPUTS, "v_a", "tau")
 
 
 class ModalModel(Protocol):
-    """What :func:`structure_system` needs of a set of modes (``flexarm.modes.SystemModes``).
+    """What :func:`structure_system` needs of a set of modes: ``flexarm.modes.SystemModes``
+    (exact) or ``flexarm.fem.FEModes`` (finite elements) both provide it.
 
     Every attribute is an array with one entry per mass-normalised mode.
     """
@@ -63,32 +64,6 @@ class ModalModel(Protocol):
     hub_rotation: np.ndarray      #: psi_0 of the mode [rad per unit modal coordinate]
     tip_displacement: np.ndarray  #: payload transverse displacement w_P [m per unit]
     tip_deflection: np.ndarray    #: w_P minus the rigid rotation psi_0 R [m per unit]
-
-
-@dataclass(frozen=True)
-class Poles:
-    """Poles of a (closed-loop) system, as continuous-time equivalents s [rad/s].
-
-    Attributes
-    ----------
-    frequency_hz : numpy.ndarray
-        Natural frequency |s| / (2 pi) of each oscillatory pole pair, ascending [Hz].
-    damping_ratio : numpy.ndarray
-        Damping ratio -Re(s) / |s| of each pair, in the order of ``frequency_hz`` [-].
-    real_poles : numpy.ndarray
-        The real poles s, ascending [1/s].
-    poles : numpy.ndarray
-        Every pole s (one of each conjugate pair with Im s > 0, then the real ones) [rad/s].
-    dt : float or None
-        Sample time of the system the poles came from [s]; None for continuous time. For a
-        discrete system s = ln(z) / dt.
-    """
-
-    frequency_hz: np.ndarray
-    damping_ratio: np.ndarray
-    real_poles: np.ndarray
-    poles: np.ndarray
-    dt: float | None
 
 
 def _modal_arrays(modes: ModalModel) -> dict[str, np.ndarray]:
@@ -142,10 +117,10 @@ def structure_system(modes: ModalModel, *, damping_ratio: float | Sequence[float
     n = omega.size
     zeta = np.asarray(damping_ratio, dtype=float).ravel()
     if zeta.size not in (1, n):
-        raise ModelError(f"damping_ratio: expected one value or {n}, got {zeta.size}")
+        raise ParameterError(f"damping_ratio: expected one value or {n}, got {zeta.size}")
     zeta = np.broadcast_to(zeta, (n,)).copy()
     if not np.all(np.isfinite(zeta)) or np.any(zeta < 0):
-        raise ModelError(f"damping_ratio = {damping_ratio!r}: must be finite and >= 0")
+        raise ParameterError(f"damping_ratio = {damping_ratio!r}: must be finite and >= 0")
     zeta[arr["rigid_body"].astype(bool)] = 0.0
     a = np.zeros((2 * n, 2 * n))
     b = np.zeros((2 * n, 1))
@@ -219,15 +194,8 @@ def controller_system(kp: float, *, dt: float | None = None,
         No states; inputs ``theta_d`` [rad], ``hub_angle`` [rad], ``v_n`` [V]; output
         ``v_a`` = K_P (theta_d - hub_angle) + v_n [V].
     """
-    _check_gain(kp)
+    validation.nonnegative("kp", kp, "V/rad")
     return _static([kp, -kp, 1.0], ["theta_d", "hub_angle", "v_n"], "v_a", name, dt)
-
-
-def _check_gain(kp: float) -> None:
-    if isinstance(kp, bool) or not isinstance(kp, int | float | np.floating) \
-            or not math.isfinite(kp) or kp < 0:
-        raise ModelError(f"kp = {kp!r}: the proportional gain must be a finite number >= 0 "
-                         "[V/rad]")
 
 
 def _default_modes(params: ArmParameters, theta2: float, n_modes: int,
@@ -236,6 +204,22 @@ def _default_modes(params: ArmParameters, theta2: float, n_modes: int,
 
     return system_modes(params, theta2, n_modes, shoulder_stiffness=0.0,
                         elbow_stiffness=elbow_stiffness)
+
+
+#: Bounds of a sampled servo's rate [Hz]. Why: below 1e-3 Hz (a sample every 17 minutes) the
+#: zero-order hold of modes up to ~1 kHz is exp(A dt) of a matrix with entries ~1e7 and
+#: overflows (5e-324 Hz gave LinAlgError); above 1e9 Hz dt = 1e-9 s makes exp(A dt) - I lose
+#: every digit of the slow modes. A rate outside them is refused by name.
+SERVO_RATE_BOUNDS_HZ = (1e-3, 1e9)
+
+
+def _servo_rate(servo_rate_hz: float) -> float:
+    rate = validation.positive("servo_rate_hz", servo_rate_hz, "Hz")
+    lo, hi = SERVO_RATE_BOUNDS_HZ
+    if not lo <= rate <= hi:
+        raise ParameterError(
+            f"servo_rate_hz = {rate!r}: must lie in [{lo:g}, {hi:g}] [Hz] (a sampled servo)")
+    return rate
 
 
 def closed_loop(params: ArmParameters, theta2: float, kp: float, *, n_modes: int = 5,
@@ -279,28 +263,24 @@ def closed_loop(params: ArmParameters, theta2: float, kp: float, *, n_modes: int
 
     Raises
     ------
-    ModelError
-        A negative or non-finite gain, a bad servo rate or number of modes.
+    ParameterError
+        A negative or non-finite gain, a servo rate outside ``SERVO_RATE_BOUNDS_HZ`` or a
+        bad number of modes (the same error as :func:`flexarm.modes.system_modes`).
     """
-    _check_gain(kp)
+    validation.nonnegative("kp", kp, "V/rad")
+    dt = None if servo_rate_hz is None else 1.0 / _servo_rate(servo_rate_hz)
     if modes is None:
-        if isinstance(n_modes, bool) or not isinstance(n_modes, int | np.integer) \
-                or n_modes < 1:
-            raise ModelError(f"n_modes = {n_modes!r}: must be a whole number >= 1")
-        modes = _default_modes(params, theta2, int(n_modes), elbow_stiffness)
+        modes = _default_modes(params, theta2, validation.count("n_modes", n_modes),
+                               elbow_stiffness)
     structure = structure_system(modes, damping_ratio=damping_ratio, name="arm")
     motor = motor_system(params.motor1)
     inputs = ["theta_d", "v_n"]
     outputs = list(CLOSED_LOOP_OUTPUTS)
-    if servo_rate_hz is None:
+    if dt is None:
         controller = controller_system(kp)
         return control.interconnect([structure, motor, controller], inplist=inputs,
                                     outlist=outputs, inputs=inputs, outputs=outputs,
                                     name=name)
-    if not (isinstance(servo_rate_hz, int | float | np.floating)
-            and math.isfinite(servo_rate_hz) and servo_rate_hz > 0):
-        raise ModelError(f"servo_rate_hz = {servo_rate_hz!r}: must be a positive rate [Hz]")
-    dt = 1.0 / float(servo_rate_hz)
     plant_outputs = [*STRUCTURE_OUTPUTS, "tau"]
     plant = control.interconnect([structure, motor], inplist=["v_a"], outlist=plant_outputs,
                                  inputs=["v_a"], outputs=plant_outputs, name="plant")
@@ -323,7 +303,8 @@ def closed_loop_poles(sys: control.StateSpace, *, real_tol: float = 1e-9) -> Pol
     Returns
     -------
     Poles
-        For a discrete system the poles z are mapped to s = ln(z) / dt first.
+        For a discrete system the poles z are mapped to s = ln(z) / dt first. Ordering as in
+        :mod:`flexarm.poles` (real poles by ascending magnitude).
     """
     p = np.linalg.eigvals(np.asarray(sys.A, dtype=float)) if sys.nstates else np.zeros(0)
     dt = None
@@ -331,13 +312,4 @@ def closed_loop_poles(sys: control.StateSpace, *, real_tol: float = 1e-9) -> Pol
         dt = float(sys.dt)
         with np.errstate(divide="ignore"):
             p = np.log(p.astype(complex)) / dt
-    p = p.astype(complex)
-    magnitude = np.abs(p)
-    is_real = np.abs(p.imag) <= real_tol * magnitude
-    osc = p[~is_real & (p.imag > 0)]
-    osc = osc[np.argsort(np.abs(osc))]
-    real = np.sort(p[is_real].real)
-    freq = np.abs(osc) / (2 * np.pi)
-    zeta = -osc.real / np.abs(osc) if osc.size else np.zeros(0)
-    return Poles(frequency_hz=freq, damping_ratio=zeta, real_poles=real,
-                 poles=np.concatenate([osc, real.astype(complex)]), dt=dt)
+    return split_poles(p, real_tol=real_tol, dt=dt)

@@ -56,9 +56,9 @@ def run(args: argparse.Namespace) -> int:
     k = servo.servo_stiffness(params.motor1, args.kp)
     n_exact = max(poles.frequency_hz.size, 1)
     clamped = eigenfrequencies(params, np.array([theta2]), n_exact,
-                               shoulder_stiffness=math.inf).frequencies_hz[0]
+                               shoulder_stiffness=math.inf).frequency_hz[0]
     hinged = eigenfrequencies(params, np.array([theta2]), n_exact,
-                              shoulder_stiffness=k).frequencies_hz[0]
+                              shoulder_stiffness=k).frequency_hz[0]
     if args.format == "json":
         emit_json({
             "theta2_deg": args.theta2,

@@ -11,6 +11,7 @@ import numpy as np
 
 from flexarm import servo
 from flexarm.cli._common import angle_list, emit_json, nonnegative_float, positive_int
+from flexarm.fem import fe_eigenfrequencies
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import load_parameters
 
@@ -61,12 +62,13 @@ def run(args: argparse.Namespace) -> int:
         k2, elbow = args.elbow_stiffness, f"k2 = {args.elbow_stiffness} N m/rad"
     else:
         k2, elbow = math.inf, "locked"
-    result = eigenfrequencies(params, np.radians(args.theta2), args.n_modes,
-                              shoulder_stiffness=k1, elbow_stiffness=k2, method=args.method)
+    solve = fe_eigenfrequencies if args.method == "fem" else eigenfrequencies  # the dispatch
+    result = solve(params, np.radians(args.theta2), args.n_modes,
+                   shoulder_stiffness=k1, elbow_stiffness=k2)
     if args.format == "json":
         emit_json({
             "theta2_deg": args.theta2,
-            "frequencies_hz": result.frequencies_hz,
+            "frequencies_hz": result.frequency_hz,
             "lambda": result.lam,
             "rigid_body": result.rigid_body,
             "shoulder": shoulder,
@@ -79,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     header = ["theta2_deg"] + [f"f{i + 1}_hz" for i in range(args.n_modes)] + [
         f"lambda{i + 1}" for i in range(args.n_modes)]
-    rows = [[t, *f, *lam] for t, f, lam in zip(args.theta2, result.frequencies_hz, result.lam)]
+    rows = [[t, *f, *lam] for t, f, lam in zip(args.theta2, result.frequency_hz, result.lam)]
     if args.format == "csv":
         writer = csv.writer(sys.stdout, lineterminator="\n")
         writer.writerow(header)

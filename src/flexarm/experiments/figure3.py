@@ -138,12 +138,12 @@ def run(params: ArmParameters, settings: Figure3Settings, out_dir: Path, *,
     out_dir = Path(out_dir)
     n = settings.n_modes
     fine = np.arange(0.0, 90.0 + 1e-9, settings.fine_step_deg)
-    exact = eigenfrequencies(params, np.radians(fine), n).frequencies_hz
+    exact = eigenfrequencies(params, np.radians(fine), n).frequency_hz
     progress(f"figure 3: exact sweep over {fine.size} elbow angles done")
     loop_deg = np.arange(0.0, 91.0, 5.0 if settings.fine_step_deg <= 5 else 15.0)
     loop = np.array([_closed_loop_modes(params, math.radians(t), settings) for t in loop_deg])
     result = Figure3Result(settings, fine, exact, loop_deg, loop)
-    tested_exact = eigenfrequencies(params, np.radians(settings.tested_deg), n).frequencies_hz
+    tested_exact = eigenfrequencies(params, np.radians(settings.tested_deg), n).frequency_hz
     for i, (deg, ex) in enumerate(zip(settings.tested_deg, tested_exact)):
         th = math.radians(deg)
         experiment = simulate_experiment(params, th, settings.kp, settings.duration_s,
@@ -177,7 +177,7 @@ def _user_logs(params: ArmParameters, settings: Figure3Settings, logs_dir: Path,
             raise LogFormatError(f"{path}: no elbow_angle_deg in the header; "
                                  "the overlay needs each log's elbow angle")
         ex = eigenfrequencies(params, math.radians(log.elbow_angle_deg),
-                              settings.n_modes).frequencies_hz[0]
+                              settings.n_modes).frequency_hz[0]
         for res in settings.resolutions_hz:
             ident = _identify(log, res, settings, progress)
             rows.extend(_rows(ident, res, log.elbow_angle_deg, ex, None, path.name))

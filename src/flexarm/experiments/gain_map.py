@@ -65,16 +65,16 @@ def run(params: ArmParameters, settings: GainMapSettings, out_dir, *,
     k1 = servo_stiffness(params.motor1, 1.0) * kk
     # the spring-hinged shoulder adds the hub mode: keep n + 1 and drop none (all plotted)
     freq = eigenfrequencies(params, np.radians(tt.ravel()), s.n_modes,
-                            shoulder_stiffness=k1.ravel()).frequencies_hz.reshape(
+                            shoulder_stiffness=k1.ravel()).frequency_hz.reshape(
         theta.size, kp.size, s.n_modes)
     progress(f"gain map: {tt.size} (angle, K_P) configurations solved")
     elbow_kp = np.geomspace(s.elbow_kp_min, s.elbow_kp_max, s.n_elbow_kp)
     th_e = np.radians(np.asarray(s.elbow_theta2_deg))
-    locked = eigenfrequencies(params, th_e, s.n_modes).frequencies_hz
+    locked = eigenfrequencies(params, th_e, s.n_modes).frequency_hz
     t2, e2 = np.meshgrid(th_e, elbow_kp, indexing="ij")
     hinged = eigenfrequencies(params, t2.ravel(), s.n_modes,
                               elbow_stiffness=servo_stiffness(params.motor2, 1.0) * e2.ravel()
-                              ).frequencies_hz.reshape(th_e.size, elbow_kp.size, s.n_modes)
+                              ).frequency_hz.reshape(th_e.size, elbow_kp.size, s.n_modes)
     error = np.max(np.abs(hinged - locked[:, None, :]) / locked[:, None, :], axis=(0, 2))
     ok = np.nonzero(error <= s.tolerance)[0]
     # the error falls monotonically with the gain: the first gain below tolerance
@@ -90,7 +90,7 @@ def run(params: ArmParameters, settings: GainMapSettings, out_dir, *,
     xi_tol = (None if kp_tol is None else servo_stiffness(params.motor2, kp_tol)
               * params.total_length / params.link2.flexural_rigidity)
     at_paper = eigenfrequencies(params, th_e, s.n_modes, elbow_stiffness=servo_stiffness(
-        params.motor2, PAPER_ELBOW_KP)).frequencies_hz
+        params.motor2, PAPER_ELBOW_KP)).frequency_hz
     error_paper = float(np.max(np.abs(at_paper - locked) / locked))
     progress("gain map: locked-elbow check done")
     result = GainMapResult(s, theta, kp, freq, elbow_kp, error, kp_tol, xi_tol, error_paper)

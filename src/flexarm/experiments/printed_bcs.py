@@ -56,7 +56,7 @@ def run(params: ArmParameters, settings: PrintedSettings, out_dir, *,
         for deg in s.theta2_deg:
             th = math.radians(deg)
             exact = eigenfrequencies(params, th, n_exact,
-                                     shoulder_stiffness=k1).frequencies_hz[0]
+                                     shoulder_stiffness=k1).frequency_hz[0]
             rows.append({"shoulder": shoulder, "theta2_deg": deg, "variant": "consistent",
                          "freq_hz": exact, "change_pct": np.zeros(n_exact)})
             for name, corr in variants:
