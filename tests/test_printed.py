@@ -58,3 +58,28 @@ def test_bare_uniform_beam(table2):
 def test_unknown_correction_is_refused(table2):
     with pytest.raises(ParameterError, match=r"corrections: unknown \['typo'\]"):
         printed_eigenfrequencies(table2, 0.0, 3, corrections=["typo"])
+
+
+@pytest.mark.parametrize("k1", [math.inf, 3.0, 0.0], ids=["clamped", "spring", "free"])
+def test_scan_ceiling_bounds_the_exact_frequencies(table2, k1):
+    """The closed-form ceiling is above the exact solver's n-th frequency at every angle
+    (Courant's minimax: a clamped elbow and bare beams raise every eigenvalue), so printed.py
+    places its scan without calling the exact solver."""
+    from flexarm.printed import _frequency_ceiling
+
+    for n in (1, 3, 6):
+        ceiling = _frequency_ceiling(table2, n)
+        exact = eigenfrequencies(table2, np.radians([0, 45, 90, 135, 180]), n,
+                                 shoulder_stiffness=k1).omega[:, -1]
+        assert np.all(exact < ceiling)
+
+
+def test_printed_does_not_import_a_solver():
+    import ast
+
+    import flexarm.printed as printed
+
+    tree = ast.parse(open(printed.__file__, encoding="utf-8").read())
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert not imported & {"flexarm.modes", "flexarm.fem", "flexarm.statespace"}

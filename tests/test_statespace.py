@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from flexarm import default_parameters, servo
+from flexarm import default_parameters, paper, servo
 from flexarm.errors import ParameterError
 from flexarm.fem import fe_damped_poles
 from flexarm.modes import eigenfrequencies, system_modes
@@ -23,7 +23,7 @@ from flexarm.statespace import (
     structure_system,
 )
 
-KP = 8.7  # the paper's shoulder gain [V/rad]
+KP = paper.SHOULDER_KP_V_PER_RAD  # the paper's shoulder gain [V/rad]
 
 
 @dataclass(frozen=True)
@@ -193,3 +193,36 @@ def test_bad_requests_refused(params, kwargs, match):
     # a bad argument is a ParameterError here as in flexarm.modes (n_modes, issue 9)
     with pytest.raises(ParameterError, match=match):
         closed_loop(params, 0.0, **kwargs)
+
+
+@pytest.mark.parametrize("theta2", [0.0, 0.8], ids=lambda t: f"theta2={t:g}rad")
+def test_fe_modes_feed_the_closed_loop_like_exact_modes(params, theta2):
+    """FEModes satisfies the ModalModel protocol: the loop built on 8 free-hub FE modes
+    (48 elements) matches the loop on 8 exact modes to the FE accuracy. Measured: natural
+    frequencies 5.1e-7 (the FE error of mode 8), damping ratios 6.4e-7, real poles 6.3e-10;
+    tolerances about twice that."""
+    from flexarm.fem import fe_modes
+
+    exact = closed_loop_poles(closed_loop(
+        params, theta2, KP, modes=system_modes(params, theta2, 8, shoulder_stiffness=0.0)))
+    fe = fe_modes(params, theta2, 8, shoulder_stiffness=0.0)
+    assert fe.rigid_body.tolist() == [True] + [False] * 7
+    from_fe = closed_loop_poles(closed_loop(params, theta2, KP, modes=fe))
+    np.testing.assert_allclose(from_fe.frequency_hz, exact.frequency_hz, rtol=1e-6)
+    np.testing.assert_allclose(from_fe.damping_ratio, exact.damping_ratio, rtol=1.5e-6)
+    np.testing.assert_allclose(from_fe.real_poles, exact.real_poles, rtol=5e-9)
+
+
+def test_poles_table_and_picture():
+    """Poles.to_dataframe has one row per pole; plot draws on a given axes (no pyplot)."""
+    from matplotlib.figure import Figure
+
+    sys = control.ss([[0, 1], [-4.0, -0.4]], [[0], [1]], [[1, 0]], 0.0)
+    poles = closed_loop_poles(control.append(sys, control.ss(-1.0, 1.0, 1.0, 0.0)))
+    table = poles.to_dataframe()
+    assert table["kind"].tolist() == ["oscillatory", "real"]
+    # omega_n = 2 rad/s, zeta = 0.1; the real pole -1 has |s| / 2 pi Hz
+    np.testing.assert_allclose(table["frequency_hz"], [1 / np.pi, 1 / (2 * np.pi)], rtol=1e-12)
+    np.testing.assert_allclose(table["damping_ratio"], [0.1, 1.0], rtol=1e-12)
+    ax = Figure().subplots()
+    assert poles.plot(ax) is ax and len(ax.lines) == 1

@@ -40,9 +40,9 @@ class Poles:
 
     Examples
     --------
-    >>> p = split_poles(np.array([-1.0, -0.4 + 2j, -0.4 - 2j]))
+    >>> p = split_poles(np.array([-1.0, -0.4 + 2j, -0.4 - 2j]))  # |s| = sqrt(4.16) rad/s
     >>> p.frequency_hz.round(4), p.real_poles
-    (array([0.3267]), array([-1.]))
+    (array([0.3246]), array([-1.]))
     """
 
     frequency_hz: np.ndarray

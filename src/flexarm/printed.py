@@ -102,6 +102,27 @@ def _matrix(params: ArmParameters, theta2: float, omega: float, k1: float,
     return m / np.linalg.norm(m, axis=1, keepdims=True)
 
 
+def _frequency_ceiling(params: ArmParameters, n: int) -> float:
+    """An upper bound [rad/s] on the consistent model's n-th natural frequency, in closed form.
+
+    Clamping the elbow (w and w' fixed) is a constraint and removing the rigid bodies removes
+    mass; both raise every eigenvalue (Courant's minimax principle), so the n-th frequency of
+    the arm, at any elbow angle and any shoulder spring (at most the clamped one), is at most
+    the n-th of the union of link 1 clamped-clamped and link 2 clamped-free, bare beams:
+    lambda_k < (k + 1/2) pi + 0.02 and lambda_k < (k - 1/2) pi + 0.31 respectively (Blevins,
+    Table 8-1: 4.7300, 7.8532, ... and 1.8751, 4.6941, ...), omega = lambda^2 / L^2
+    sqrt(EI / m). Used only to place the root scan; the count n + 1 covers a free hub's
+    rigid mode.
+    """
+    k = np.arange(1, n + 1)
+    out = []
+    for link, lam in ((params.link1, (k + 0.5) * math.pi + 0.02),
+                      (params.link2, (k - 0.5) * math.pi + 0.31)):
+        out.append(lam**2 / link.length**2
+                   * math.sqrt(link.flexural_rigidity / link.mass_per_length))
+    return float(np.sort(np.concatenate(out))[n - 1])
+
+
 def printed_eigenfrequencies(params: ArmParameters, theta2: float, n_modes: int = 3, *,
                              corrections: Iterable[str] = (),
                              shoulder_stiffness: float = math.inf,
@@ -121,8 +142,9 @@ def printed_eigenfrequencies(params: ArmParameters, theta2: float, n_modes: int 
     shoulder_stiffness : float
         k1 [N m/rad]; ``inf`` clamps the shoulder (w1'(0) = 0 replaces eq. 8).
     omega_max : float, optional
-        Upper end of the root scan [rad/s]; by default twice the consistent model's n-th
-        natural frequency.
+        Upper end of the root scan [rad/s]; by default twice a closed-form upper bound of the
+        consistent model's (n + 1)-th natural frequency (link 1 clamped-clamped and link 2
+        clamped-free, see ``_frequency_ceiling``), so this module needs no solver of its own.
     grid_points : int
         Points of the logarithmic scan; roots closer than one grid step can be missed.
 
@@ -144,11 +166,7 @@ def printed_eigenfrequencies(params: ArmParameters, theta2: float, n_modes: int 
         raise ParameterError(f"corrections: unknown {sorted(unknown)}; "
                              f"expected some of {sorted(CORRECTIONS)}")
     if omega_max is None:  # the printed roots lie near the consistent ones
-        from flexarm.modes import eigenfrequencies
-
-        omega_max = 2.0 * float(eigenfrequencies(params, theta2, n_modes,
-                                                 shoulder_stiffness=shoulder_stiffness
-                                                 ).omega[0, -1])
+        omega_max = 2.0 * _frequency_ceiling(params, n_modes + 1)
 
     def det(omega: float) -> float:
         return float(np.linalg.det(_matrix(params, theta2, omega, shoulder_stiffness, chosen)))

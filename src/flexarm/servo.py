@@ -14,6 +14,8 @@ References
 
 from __future__ import annotations
 
+from flexarm import validation
+from flexarm.errors import ParameterError
 from flexarm.parameters import ArmParameters, Motor
 
 __all__ = [
@@ -46,7 +48,7 @@ def servo_stiffness(motor: Motor, kp: float) -> float:
     kp : float
         Proportional gain K_P [V/rad].
     """
-    return torque_per_volt(motor) * kp
+    return torque_per_volt(motor) * validation.nonnegative("kp", kp, "V/rad")
 
 
 def servo_damping(motor: Motor) -> float:
@@ -86,8 +88,8 @@ def gain_for_xi(params: ArmParameters, joint: int, xi: float,
         The reference length L of Table 1 [m]; the default is L = L1 + L2 as in Table 1.
         The Appendix's numbers may have used another (see docs/servo.md).
     """
-    big_l = params.total_length if length is None else length
-    stiffness = xi * params.link(joint).flexural_rigidity / big_l
+    big_l = _reference_length(params, length)
+    stiffness = validation.nonnegative("xi", xi) * _link(params, joint).flexural_rigidity / big_l
     return stiffness / torque_per_volt(params.motor(joint))
 
 
@@ -105,5 +107,17 @@ def xi_for_stiffness(params: ArmParameters, joint: int, stiffness: float,
     length : float, optional
         Reference length L [m]; default L = L1 + L2.
     """
-    big_l = params.total_length if length is None else length
-    return stiffness * big_l / params.link(joint).flexural_rigidity
+    big_l = _reference_length(params, length)
+    k = validation.nonnegative("stiffness", stiffness, "N m/rad", allow_inf=True)
+    return k * big_l / _link(params, joint).flexural_rigidity
+
+
+def _reference_length(params: ArmParameters, length: float | None) -> float:
+    return params.total_length if length is None else validation.positive("length", length,
+                                                                          "m")
+
+
+def _link(params: ArmParameters, joint: int):  # -> Link
+    if isinstance(joint, bool) or joint not in (1, 2):
+        raise ParameterError(f"joint = {joint!r}: must be 1 (shoulder) or 2 (elbow)")
+    return params.link(joint)

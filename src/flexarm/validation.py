@@ -199,6 +199,6 @@ def count(name: str, value: object, lo: int = 1, hi: int | None = None, *,
 def _real(name: str, value: object, unit: str, where: str | None, allow_inf: bool) -> float:
     out = number(name, value, unit, where=where)
     if math.isnan(out) or (math.isinf(out) and not (allow_inf and out > 0)):
-        allowed = "a number or inf" if allow_inf else "finite"
+        allowed = "finite or +inf" if allow_inf else "finite"
         raise ParameterError(f"{_prefix(where, name, value)}: must be {allowed}{_unit(unit)}")
     return out
