@@ -243,12 +243,12 @@ def run(params: ArmParameters, settings: Figure3Settings, out_dir: Path, *,
         user_logs = read_user_logs(logs_dir, settings)
     n = settings.n_modes
     fine = np.arange(0.0, 90.0 + 1e-9, settings.fine_step_deg)
-    exact = eigenfrequencies(params, np.radians(fine), n).frequencies_hz
+    exact = eigenfrequencies(params, np.radians(fine), n).frequency_hz
     progress(f"figure 3: exact sweep over {fine.size} elbow angles done")
     loop_deg = np.arange(0.0, 91.0, 5.0 if settings.fine_step_deg <= 5 else 15.0)
     loop = np.array([_closed_loop_modes(params, math.radians(t), settings) for t in loop_deg])
     result = Figure3Result(settings, fine, exact, loop_deg, loop)
-    tested_exact = eigenfrequencies(params, np.radians(settings.tested_deg), n).frequencies_hz
+    tested_exact = eigenfrequencies(params, np.radians(settings.tested_deg), n).frequency_hz
     for i, (deg, ex) in enumerate(zip(settings.tested_deg, tested_exact)):
         th = math.radians(deg)
         experiment = simulate_experiment(params, th, settings.kp, settings.duration_s,
@@ -273,7 +273,7 @@ def _user_log_rows(params: ArmParameters, settings: Figure3Settings, user: UserL
                    progress: Progress) -> list[dict]:
     """Rows of one user log, compared with the closed loop of its own K_P and model size."""
     th = math.radians(user.log.elbow_angle_deg)
-    ex = eigenfrequencies(params, th, settings.n_modes).frequencies_hz[0]
+    ex = eigenfrequencies(params, th, settings.n_modes).frequency_hz[0]
     cl = _closed_loop_modes(params, th, replace(settings, kp=user.kp,
                                                 n_model_modes=user.n_model_modes))
     rows = []
