@@ -1,4 +1,4 @@
-"""The measurement log: writing and reading the CSV format of MODEL.md.
+"""The measurement log: writing and reading the CSV format of ``docs/log-format.md``.
 
 A log is CSV with optional ``# key: value`` comment lines, one header row and one row per
 sample::
@@ -8,29 +8,34 @@ sample::
     time_s,voltage_v,tip_accel_m_s2
     0.00,0.8131,-0.00172
 
-The writer produces exactly that (floats with round-trip precision, atomically). The reader
-also accepts what real rigs write: other column names, ``;`` or tab separators, decimal
-commas, acceleration in g, no time column but a sample rate. Anything it cannot read as a
-uniformly sampled record raises :class:`flexarm.errors.LogFormatError` with one line naming
-the file, the line (1-based, comment lines counted) or column, and what is wrong.
+The writer produces exactly that (floats with round-trip precision, atomically), either from
+whole arrays (:func:`write_log`, :func:`write_log_frame`) or chunk by chunk
+(:func:`log_writer`), byte for byte the same. The reader also accepts what real rigs write:
+other column names, ``;`` or tab separators, decimal commas, acceleration in g, no time column
+but a sample rate. Anything it cannot read as a uniformly sampled record raises
+:class:`flexarm.errors.LogFormatError` with one line naming the file, the line (1-based,
+comment lines counted) or column, and what is wrong.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 import pandas as pd
 
-from flexarm.errors import LogFormatError
+from flexarm.errors import LogFormatError, OutputError
 from flexarm.tools import atomic_write, note_input
 
-__all__ = ["COLUMNS", "G_M_S2", "Log", "read_log", "write_log", "write_log_frame"]
+__all__ = ["COLUMNS", "G_M_S2", "Log", "LogWriter", "log_writer", "read_log", "write_log",
+           "write_log_frame"]
 
 #: The canonical column names, in file order: time [s], servo voltage [V], tip acceleration
 #: [m/s²].
@@ -57,9 +62,120 @@ def _metadata_lines(metadata: Mapping[str, object], path: Path) -> list[str]:
     return lines
 
 
+class LogWriter:
+    """Rows appended to a log that :func:`log_writer` is writing.
+
+    Parameters
+    ----------
+    handle : file object
+        The open (temporary) text file, positioned after the header row.
+    path : Path
+        The final file, for messages.
+
+    Attributes
+    ----------
+    n_rows : int
+        Rows written so far.
+    """
+
+    def __init__(self, handle: IO[str], path: Path) -> None:
+        self._handle = handle
+        self.path = path
+        self.n_rows = 0
+
+    def write(self, time_s, voltage_v, tip_accel_m_s2) -> None:
+        """Append rows: one per sample of the three equally long arrays.
+
+        Parameters
+        ----------
+        time_s : array_like, shape (n,)
+            Sample times [s].
+        voltage_v : array_like, shape (n,)
+            Servo input voltage [V].
+        tip_accel_m_s2 : array_like, shape (n,)
+            Tip (payload) absolute acceleration [m/s²].
+        """
+        arrays = [np.asarray(a, dtype=float).ravel() for a in (time_s, voltage_v,
+                                                                 tip_accel_m_s2)]
+        if len({a.size for a in arrays}) != 1:
+            raise LogFormatError(
+                f"{self.path}: columns have different lengths "
+                + ", ".join(f"{n}={a.size}" for n, a in zip(COLUMNS, arrays, strict=True)))
+        self.write_frame(pd.DataFrame(dict(zip(COLUMNS, arrays, strict=True)), copy=False))
+
+    def write_frame(self, frame: pd.DataFrame) -> None:
+        """Append the rows of a frame holding exactly the columns of :data:`COLUMNS`.
+
+        Parameters
+        ----------
+        frame : pandas.DataFrame
+            Columns ``time_s, voltage_v, tip_accel_m_s2`` (any order; written in that order)
+            in their units [s, V, m/s²].
+        """
+        missing = [c for c in COLUMNS if c not in frame.columns]
+        extra = [str(c) for c in frame.columns if c not in COLUMNS]
+        if missing or extra:
+            raise LogFormatError(f"{self.path}: frame columns must be {', '.join(COLUMNS)} "
+                                 f"(missing {missing}, unknown {extra})")
+        # No float_format: pandas writes repr(), the shortest string that round-trips float64,
+        # one value at a time, so rows written in pieces are the bytes of one call.
+        with _os_errors(self.path):
+            frame.loc[:, list(COLUMNS)].to_csv(self._handle, index=False, header=False,
+                                               lineterminator="\n")
+        self.n_rows += len(frame)
+
+
+@contextlib.contextmanager
+def _os_errors(path: Path) -> Iterator[None]:
+    """Turn an operating-system refusal (disk full, quota, I/O error) into one OutputError."""
+    try:
+        yield
+    except OutputError:
+        raise
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write: {exc.strerror or exc}") from None
+
+
+@contextlib.contextmanager
+def log_writer(path: str | Path,
+               metadata: Mapping[str, object] | None = None) -> Iterator[LogWriter]:
+    """Write a log chunk by chunk into a temporary file; move it onto ``path`` at the end.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file; its directory is created if needed. When the ``with`` block raises, the
+        temporary file is removed and ``path`` keeps its earlier content, if any.
+    metadata : mapping of str to object, optional
+        ``# key: value`` header lines, see :func:`write_log`.
+
+    Yields
+    ------
+    LogWriter
+        Its :meth:`LogWriter.write` appends rows. The file is the same, byte for byte, as
+        :func:`write_log` of the concatenated arrays.
+
+    Examples
+    --------
+    >>> with log_writer("log.csv", {"sample_rate_hz": 100.0}) as log:  # doctest: +SKIP
+    ...     for k in range(10):
+    ...         t = np.arange(100 * k, 100 * (k + 1)) / 100.0
+    ...         log.write(t, np.sin(t), np.cos(t))
+    """
+    path = Path(path)
+    lines = _metadata_lines(metadata or {}, path)
+    with atomic_write(path) as handle:
+        with _os_errors(path):
+            handle.writelines(lines)
+            handle.write(",".join(COLUMNS) + "\n")
+        yield LogWriter(handle, path)
+        with _os_errors(path):
+            handle.flush()
+
+
 def write_log(path: str | Path, time_s, voltage_v, tip_accel_m_s2,
               metadata: Mapping[str, object] | None = None) -> Path:
-    """Write a log in the format of MODEL.md, atomically.
+    """Write a log in the format of ``docs/log-format.md``, atomically.
 
     Parameters
     ----------
@@ -122,11 +238,8 @@ def write_log_frame(path: str | Path, frame: pd.DataFrame,
     if missing or extra:
         raise LogFormatError(f"{path}: frame columns must be {', '.join(COLUMNS)} "
                              f"(missing {missing}, unknown {extra})")
-    lines = _metadata_lines(metadata or {}, path)
-    with atomic_write(path) as handle:
-        handle.writelines(lines)
-        # No float_format: pandas writes repr(), the shortest string that round-trips float64.
-        frame.loc[:, list(COLUMNS)].to_csv(handle, index=False, lineterminator="\n")
+    with log_writer(path, metadata) as log:
+        log.write_frame(frame)
     return path
 
 

@@ -324,3 +324,33 @@ def load_parameters(path: str | Path | None = None) -> ArmParameters:
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{path}: not valid TOML: {exc}") from None
     return ArmParameters.from_mapping(data, source=str(path), base=base)
+
+
+def parameters_digest(params: ArmParameters) -> str:
+    """SHA-256 of the parameter values: two equal parameter sets give the same digest.
+
+    Parameters
+    ----------
+    params : ArmParameters
+        The parameter set (its ``source`` name does not enter the digest).
+
+    Returns
+    -------
+    str
+        64 lower-case hex digits: SHA-256 of the canonical JSON of ``params.to_dict()``
+        (keys sorted, no spaces, floats as ``repr``, UTF-8). A simulated log writes it in
+        its header (``params_sha256``), so a reader can tell which parameters made it.
+
+    Examples
+    --------
+    >>> parameters_digest(default_parameters()) == parameters_digest(default_parameters())
+    True
+    """
+    # only this function needs them
+    import hashlib
+    import json
+
+    values = {section: {key: float(value) for key, value in table.items()}
+              for section, table in params.to_dict().items()}
+    text = json.dumps(values, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
