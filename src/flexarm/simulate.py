@@ -12,7 +12,11 @@ The data flow, chunk by chunk so that the memory stays bounded for records of an
 4. accelerometer noise (white, Gaussian, at the logging rate) and an optional quantisation
    are added to the acceleration.
 
-Only the logging-rate record is held; the internal-rate signals exist one chunk at a time.
+The internal-rate signals exist one chunk at a time. :func:`simulate_experiment` keeps the
+logging-rate record in memory (an :class:`Experiment`); :func:`simulate_to_log` writes each
+chunk to the log file as it is made, so its memory does not grow with the duration, and
+refuses up front a record that would not fit on the disk. Both give the same numbers: the
+log of one is byte for byte the log of the other.
 
 :class:`DiscreteSimulator` evaluates x[k+1] = A x[k] + B u[k], y[k] = C x[k] + D u[k] in
 blocks of M samples: within a block the output is the convolution of the block's input with
@@ -26,7 +30,9 @@ pair of poles nearly repeated).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import os
+import shutil
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,16 +42,21 @@ import numpy as np
 import pandas as pd
 from scipy import linalg, signal
 
-from flexarm.errors import ModelError
+from flexarm import __version__
+from flexarm.errors import ModelError, OutputError
 from flexarm.excitation import NoiseSource
-from flexarm.parameters import ArmParameters
+from flexarm.logs import log_writer
+from flexarm.parameters import ArmParameters, parameters_digest
 from flexarm.statespace import ModalModel, closed_loop
 
 __all__ = [
     "DEFAULTS",
     "DiscreteSimulator",
     "Experiment",
+    "SimulatedLog",
+    "estimate_log_bytes",
     "simulate_experiment",
+    "simulate_to_log",
     "zoh_discretise",
 ]
 
@@ -221,12 +232,37 @@ class Experiment:
     system: control.StateSpace | None = None
 
     def to_log(self, path: str | Path) -> Path:
-        """Write the MODEL.md CSV log with the metadata header, atomically."""
+        """Write the CSV log of ``docs/log-format.md`` with the metadata header, atomically."""
         from flexarm.logs import write_log
 
         return write_log(path, self.data["time_s"].to_numpy(),
                          self.data["voltage_v"].to_numpy(),
                          self.data["tip_accel_m_s2"].to_numpy(), self.metadata)
+
+
+@dataclass(frozen=True)
+class SimulatedLog:
+    """A log that :func:`simulate_to_log` wrote, and how it was made.
+
+    Attributes
+    ----------
+    path : Path
+        The log file.
+    n_samples : int
+        Rows written.
+    duration_s : float
+        Record length n_samples / sample rate [s].
+    metadata : dict
+        The header written (the same as :attr:`Experiment.metadata`).
+    system : control.StateSpace
+        The continuous (or servo-rate) closed loop that was simulated.
+    """
+
+    path: Path
+    n_samples: int
+    duration_s: float
+    metadata: dict[str, Any] = field(default_factory=dict)
+    system: control.StateSpace | None = None
 
 
 def _positive(name: str, value: Any, unit: str) -> float:
@@ -245,11 +281,231 @@ def _nonnegative(name: str, value: Any, unit: str) -> float:
 
 def _decimation(internal_rate_hz: float, fs_hz: float) -> int:
     ratio = internal_rate_hz / fs_hz
+    if not math.isfinite(ratio):
+        raise ModelError(f"internal_rate_hz = {internal_rate_hz:g} over fs_hz = {fs_hz:g} "
+                         "overflows")
     factor = round(ratio)
     if factor < 1 or abs(ratio - factor) > 1e-9 * ratio:
         raise ModelError(f"internal_rate_hz = {internal_rate_hz:g} must be a whole multiple of "
                          f"the logging rate fs_hz = {fs_hz:g}")
     return int(factor)
+
+
+#: Most internal-rate samples a request may ask for: beyond 2^53 the sample index is no
+#: longer exact in float64 (and the run would take millennia).
+_MAX_INTERNAL_SAMPLES = 2**53
+
+#: Bytes per value of the voltage and acceleration columns assumed by the size estimate: a
+#: sign, "0.", leading zeros and the up to 17 significant digits of a round-trip repr
+#: (measured on simulated logs: 18 to 20 on average).
+_BYTES_PER_SIGNAL_VALUE = 22
+
+#: Bytes an in-memory record holds per sample: three float64 columns, and once more while the
+#: DataFrame is built from them.
+_MEMORY_BYTES_PER_SAMPLE = 48
+
+
+def _size(n_bytes: float) -> str:
+    """``n_bytes`` in binary units, three significant digits (``745 GiB``)."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n_bytes) < 1024 or unit == "PiB":
+            return f"{n_bytes:.3g} {unit}"
+        n_bytes /= 1024
+    raise AssertionError("unreachable")
+
+
+def _sample_count(duration_s: float, fs_hz: float, factor: int) -> int:
+    """Logging samples of the request, refused when none or absurdly many."""
+    samples = duration_s * fs_hz
+    if not math.isfinite(samples) or samples * factor > _MAX_INTERNAL_SAMPLES:
+        raise ModelError(f"duration_s = {duration_s:g} at fs_hz = {fs_hz:g}: {samples:.3g} "
+                         f"samples ({samples * factor:.3g} at the internal rate) are more "
+                         f"than a record can hold (2^53 internal samples)")
+    n_log = math.floor(samples + 1e-9)
+    if n_log < 1:
+        raise ModelError(f"duration_s = {duration_s:g}: shorter than one logging sample")
+    return n_log
+
+
+def estimate_log_bytes(n_samples: int, fs_hz: float) -> int:
+    """An estimate, on the high side, of the size of a simulated log of ``n_samples`` rows.
+
+    Parameters
+    ----------
+    n_samples : int
+        Rows of the log.
+    fs_hz : float
+        Logging rate [Hz] (the time column's widest value is (n_samples - 1) / fs_hz).
+
+    Returns
+    -------
+    int
+        Bytes: per row the width of the last time value, 22 bytes for each of the voltage
+        and acceleration values (a round-trip ``repr``: measured 18 to 20 on average) and
+        three separators; plus 2 KiB for the header.
+    """
+    time_width = len(repr((n_samples - 1) / fs_hz))
+    return n_samples * (time_width + 2 * _BYTES_PER_SIGNAL_VALUE + 3) + 2048
+
+
+def _existing_folder(path: Path) -> Path:
+    folder = path.absolute().parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    return folder
+
+
+def _check_disk(path: Path, n_log: int, fs_hz: float) -> None:
+    """Refuse a log that would not fit in the free space of its folder."""
+    folder = _existing_folder(path)
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return  # no figure to compare with: the write itself reports a full disk
+    need = estimate_log_bytes(n_log, fs_hz)
+    if need > free:
+        raise OutputError(f"{path}: the log would take about {_size(need)} ({n_log} rows of "
+                          f"~{need // n_log} bytes) but {folder} has {_size(free)} free")
+
+
+def _check_memory(duration_s: float, n_log: int) -> None:
+    """Refuse an in-memory record larger than the machine's memory."""
+    need = n_log * _MEMORY_BYTES_PER_SAMPLE
+    try:
+        total = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):
+        return  # not a POSIX system that tells: numpy's MemoryError is the refusal there
+    if need > total:
+        raise ModelError(f"duration_s = {duration_s:g}: {n_log} samples need about "
+                         f"{_size(need)} in memory, more than this machine's {_size(total)}; "
+                         "simulate_to_log streams them to a file instead")
+
+
+def _display_degrees(theta2: float, given_deg: float | None) -> float | int:
+    """The elbow angle for the header: the degrees given, else degrees(theta2) to 12 digits.
+
+    A whole number of degrees is written without a fraction (``30``, not ``30.0``).
+    """
+    exact = math.degrees(theta2)
+    if given_deg is None:
+        value = float(f"{exact:.12g}")
+    else:
+        value = float(given_deg)
+        if not math.isfinite(value) or abs(value - exact) > 1e-9 * max(1.0, abs(exact)):
+            raise ModelError(f"elbow_angle_deg = {given_deg!r} is not theta2 = {theta2!r} rad "
+                             f"({exact!r} deg)")
+    return int(value) if value.is_integer() and abs(value) < 1e15 else value
+
+
+@dataclass(frozen=True)
+class _Run:
+    """A checked request: the model to run, its DAQ stage and the header to write."""
+
+    n_log: int
+    fs_hz: float
+    factor: int
+    plant: DiscreteSimulator
+    source: NoiseSource
+    sensor_rng: np.random.Generator
+    anti_alias: np.ndarray
+    accel_noise_rms: float
+    quantisation_lsb: float | None
+    chunk_log: int
+    system: control.StateSpace
+    metadata: dict[str, Any]
+
+
+def _checked(duration_s, fs_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb,
+             chunk_s, seed, servo_rate_hz) -> tuple[float, float, float, float, float | None,
+                                                    float, int, int]:
+    """The request's numbers checked (before any model is built)."""
+    duration_s = _positive("duration_s", duration_s, "s")
+    fs_hz = _positive("fs_hz", fs_hz, "Hz")
+    internal_rate_hz = _positive("internal_rate_hz", internal_rate_hz, "Hz")
+    accel_noise_rms = _nonnegative("accel_noise_rms", accel_noise_rms, "m/s^2")
+    if quantisation_lsb is not None:
+        quantisation_lsb = _positive("quantisation_lsb", quantisation_lsb, "m/s^2")
+    chunk_s = _positive("chunk_s", chunk_s, "s")
+    factor = _decimation(internal_rate_hz, fs_hz)
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ModelError(f"seed = {seed!r}: must be a whole number >= 0")
+    if servo_rate_hz is not None and abs(servo_rate_hz - internal_rate_hz) > 1e-9 * fs_hz:
+        raise ModelError(f"servo_rate_hz = {servo_rate_hz!r}: a sampled controller must run "
+                         f"at the internal rate {internal_rate_hz:g} Hz")
+    n_log = _sample_count(duration_s, fs_hz, factor)
+    return (duration_s, fs_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s,
+            factor, n_log)
+
+
+def _build(params, theta2, kp, fs_hz, internal_rate_hz, factor, n_log, *, seed, n_modes,
+           noise_rms_v, band_hz, accel_noise_rms, quantisation_lsb, damping_ratio,
+           servo_rate_hz, anti_alias_order, chunk_s, modes, elbow_angle_deg) -> _Run:
+    """The closed loop, its exact discretisation, the noise streams and the header."""
+    system = closed_loop(params, theta2, kp, n_modes=n_modes, damping_ratio=damping_ratio,
+                         servo_rate_hz=servo_rate_hz, modes=modes)
+    inp = system.input_labels.index("v_n")
+    out = system.output_labels.index("tip_accel")
+    a = np.asarray(system.A, dtype=float)
+    b = np.asarray(system.B, dtype=float)[:, [inp]]
+    c = np.asarray(system.C, dtype=float)[[out], :]
+    d = np.asarray(system.D, dtype=float)[[out]][:, [inp]]
+    if servo_rate_hz is None:
+        a, b = zoh_discretise(a, b, 1.0 / internal_rate_hz)
+    seeds = np.random.SeedSequence(int(seed)).spawn(2)
+    source = NoiseSource(internal_rate_hz, rms_v=noise_rms_v, band_hz=band_hz, seed=seeds[0])
+    anti_alias = signal.butter(anti_alias_order, DEFAULTS["anti_alias_fraction"] * fs_hz,
+                               btype="lowpass", fs=internal_rate_hz, output="sos")
+    metadata: dict[str, Any] = {
+        "elbow_angle_deg": _display_degrees(theta2, elbow_angle_deg),
+        "sample_rate_hz": fs_hz,
+        "kp_v_per_rad": float(kp),
+        "seed": int(seed),
+        "n_modes": int(system.nstates // 2),
+        "internal_rate_hz": internal_rate_hz,
+        "servo_rate_hz": "continuous" if servo_rate_hz is None else float(servo_rate_hz),
+        "noise_rms_v": float(noise_rms_v),
+        "band_hz": f"{float(band_hz[0]):g}:{float(band_hz[1]):g}",
+        "accel_noise_rms_m_s2": accel_noise_rms,
+        "quantisation_lsb_m_s2": "none" if quantisation_lsb is None else quantisation_lsb,
+        "damping_ratio": float(damping_ratio),
+        "anti_alias": f"butterworth order {anti_alias_order} at "
+                      f"{DEFAULTS['anti_alias_fraction'] * fs_hz:g} Hz",
+        "model": "flexarm.statespace.closed_loop (free-hub system modes, servo A1-A2)",
+        "params_sha256": parameters_digest(params),
+        "flexarm_version": __version__,
+    }
+    return _Run(n_log=n_log, fs_hz=fs_hz, factor=factor, plant=DiscreteSimulator(a, b, c, d),
+                source=source, sensor_rng=np.random.default_rng(seeds[1]),
+                anti_alias=anti_alias, accel_noise_rms=accel_noise_rms,
+                quantisation_lsb=quantisation_lsb, chunk_log=max(1, int(chunk_s * fs_hz)),
+                system=system, metadata=metadata)
+
+
+def _chunks(run: _Run, progress: ProgressCallback | None
+            ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(time, voltage, acceleration) at the logging rate, one chunk at a time.
+
+    The accelerometer noise is drawn chunk by chunk from one generator: numpy's
+    ``Generator.standard_normal(n)`` drawn in pieces gives the numbers of one call, so the
+    record does not depend on the chunk length through the noise.
+    """
+    zi = np.zeros((run.anti_alias.shape[0], 2, 2))          # (sections, channels, 2)
+    done = 0
+    while done < run.n_log:
+        count = min(run.chunk_log, run.n_log - done)
+        v_int = run.source.draw(count * run.factor)
+        a_int = run.plant.run(v_int)[0]
+        both, zi = signal.sosfilt(run.anti_alias, np.vstack([v_int, a_int]), axis=-1, zi=zi)
+        voltage = both[0, ::run.factor]
+        accel = both[1, ::run.factor]
+        if run.accel_noise_rms > 0:
+            accel += run.accel_noise_rms * run.sensor_rng.standard_normal(count)
+        if run.quantisation_lsb is not None:
+            accel = run.quantisation_lsb * np.round(accel / run.quantisation_lsb)
+        yield np.arange(done, done + count) / run.fs_hz, voltage, accel
+        done += count
+        if progress is not None:
+            progress(done / run.n_log)
 
 
 def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAULTS["kp"],
@@ -265,8 +521,12 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
                         anti_alias_order: int = DEFAULTS["anti_alias_order"],
                         chunk_s: float = 60.0,
                         modes: ModalModel | None = None,
-                        progress: ProgressCallback | None = None) -> Experiment:
+                        progress: ProgressCallback | None = None,
+                        elbow_angle_deg: float | None = None) -> Experiment:
     """Simulate the virtual experiment: noise voltage into the shoulder servo, tip accel out.
+
+    The record is held in memory; :func:`simulate_to_log` writes the same record to a file
+    as it is made, for records of any length.
 
     Parameters
     ----------
@@ -303,96 +563,118 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
     anti_alias_order : int
         Order of the DAQ's Butterworth anti-alias lowpass at 0.4 ``fs_hz``.
     chunk_s : float
-        Length of the chunks processed at a time [s]; bounds the memory.
+        Length of the chunks processed at a time [s]; bounds the memory of the
+        internal-rate signals.
     modes : SystemModes, optional
         Free-hub modes to use instead of computing them (see
         :func:`flexarm.statespace.closed_loop`).
     progress : callable, optional
         Called with the fraction done (0..1] after each chunk.
+    elbow_angle_deg : float, optional
+        The elbow angle as the caller wrote it [deg], for the header's ``elbow_angle_deg``
+        (it must be ``theta2`` in degrees to 1e-9). None: degrees(theta2) rounded to 12
+        significant digits, so 30 deg reads ``30``, not ``29.999999999999996``.
 
     Returns
     -------
     Experiment
-        The log at ``fs_hz`` and its metadata.
+        The log at ``fs_hz`` and its metadata: the header records the model (n_modes,
+        kp_v_per_rad, servo_rate_hz, damping_ratio, internal_rate_hz, anti_alias), the seed,
+        ``params_sha256`` (:func:`flexarm.parameters.parameters_digest`) and
+        ``flexarm_version``.
 
     Raises
     ------
     ModelError
-        A non-positive duration or rate, rates that are not whole multiples, a bad band, ...
+        A non-positive duration or rate, rates that are not whole multiples, a bad band, a
+        sample count past 2^53, a record larger than the machine's memory, ...
     """
-    duration_s = _positive("duration_s", duration_s, "s")
-    fs_hz = _positive("fs_hz", fs_hz, "Hz")
-    internal_rate_hz = _positive("internal_rate_hz", internal_rate_hz, "Hz")
-    accel_noise_rms = _nonnegative("accel_noise_rms", accel_noise_rms, "m/s^2")
-    if quantisation_lsb is not None:
-        quantisation_lsb = _positive("quantisation_lsb", quantisation_lsb, "m/s^2")
-    chunk_s = _positive("chunk_s", chunk_s, "s")
-    factor = _decimation(internal_rate_hz, fs_hz)
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ModelError(f"seed = {seed!r}: must be a whole number >= 0")
-    dt = 1.0 / internal_rate_hz
-    if servo_rate_hz is not None and abs(servo_rate_hz - internal_rate_hz) > 1e-9 * fs_hz:
-        raise ModelError(f"servo_rate_hz = {servo_rate_hz!r}: a sampled controller must run "
-                         f"at the internal rate {internal_rate_hz:g} Hz")
-
-    system = closed_loop(params, theta2, kp, n_modes=n_modes, damping_ratio=damping_ratio,
-                         servo_rate_hz=servo_rate_hz, modes=modes)
-    inp = system.input_labels.index("v_n")
-    out = system.output_labels.index("tip_accel")
-    a = np.asarray(system.A, dtype=float)
-    b = np.asarray(system.B, dtype=float)[:, [inp]]
-    c = np.asarray(system.C, dtype=float)[[out], :]
-    d = np.asarray(system.D, dtype=float)[[out]][:, [inp]]
-    if servo_rate_hz is None:
-        a, b = zoh_discretise(a, b, dt)
-    plant = DiscreteSimulator(a, b, c, d)
-
-    n_log = math.floor(duration_s * fs_hz + 1e-9)
-    if n_log < 1:
-        raise ModelError(f"duration_s = {duration_s:g}: shorter than one logging sample")
-    seeds = np.random.SeedSequence(int(seed)).spawn(2)
-    source = NoiseSource(internal_rate_hz, rms_v=noise_rms_v, band_hz=band_hz, seed=seeds[0])
-    sensor_rng = np.random.default_rng(seeds[1])
-    anti_alias = signal.butter(anti_alias_order, DEFAULTS["anti_alias_fraction"] * fs_hz,
-                               btype="lowpass", fs=internal_rate_hz, output="sos")
-    zi = np.zeros((anti_alias.shape[0], 2, 2))          # (sections, channels, 2)
-
-    voltage = np.empty(n_log)
-    accel = np.empty(n_log)
-    chunk_log = max(1, int(chunk_s * fs_hz))
+    (duration_s, fs_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s, factor,
+     n_log) = _checked(duration_s, fs_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb,
+                       chunk_s, seed, servo_rate_hz)
+    _check_memory(duration_s, n_log)
+    run = _build(params, theta2, kp, fs_hz, internal_rate_hz, factor, n_log, seed=seed,
+                 n_modes=n_modes, noise_rms_v=noise_rms_v, band_hz=band_hz,
+                 accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
+                 damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
+                 anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
+                 elbow_angle_deg=elbow_angle_deg)
+    time_s, voltage, accel = np.empty(n_log), np.empty(n_log), np.empty(n_log)
     done = 0
-    while done < n_log:
-        count = min(chunk_log, n_log - done)
-        v_int = source.draw(count * factor)
-        a_int = plant.run(v_int)[0]
-        both, zi = signal.sosfilt(anti_alias, np.vstack([v_int, a_int]), axis=-1, zi=zi)
-        voltage[done:done + count] = both[0, ::factor]
-        accel[done:done + count] = both[1, ::factor]
-        done += count
-        if progress is not None:
-            progress(done / n_log)
-    if accel_noise_rms > 0:
-        accel += accel_noise_rms * sensor_rng.standard_normal(n_log)
-    if quantisation_lsb is not None:
-        accel = quantisation_lsb * np.round(accel / quantisation_lsb)
+    for t, v, acc in _chunks(run, progress):
+        time_s[done:done + t.size] = t
+        voltage[done:done + t.size] = v
+        accel[done:done + t.size] = acc
+        done += t.size
+    data = pd.DataFrame({"time_s": time_s, "voltage_v": voltage, "tip_accel_m_s2": accel})
+    return Experiment(data=data, metadata=run.metadata, system=run.system)
 
-    data = pd.DataFrame({"time_s": np.arange(n_log) / fs_hz, "voltage_v": voltage,
-                         "tip_accel_m_s2": accel})
-    metadata: dict[str, Any] = {
-        "elbow_angle_deg": math.degrees(theta2),
-        "sample_rate_hz": fs_hz,
-        "kp_v_per_rad": float(kp),
-        "seed": int(seed),
-        "n_modes": int(system.nstates // 2),
-        "internal_rate_hz": internal_rate_hz,
-        "servo_rate_hz": "continuous" if servo_rate_hz is None else float(servo_rate_hz),
-        "noise_rms_v": float(noise_rms_v),
-        "band_hz": f"{float(band_hz[0]):g}-{float(band_hz[1]):g}",
-        "accel_noise_rms_m_s2": accel_noise_rms,
-        "quantisation_lsb_m_s2": "none" if quantisation_lsb is None else quantisation_lsb,
-        "damping_ratio": float(damping_ratio),
-        "anti_alias": f"butterworth order {anti_alias_order} at "
-                      f"{DEFAULTS['anti_alias_fraction'] * fs_hz:g} Hz",
-        "model": "flexarm.statespace.closed_loop (free-hub system modes, servo A1-A2)",
-    }
-    return Experiment(data=data, metadata=metadata, system=system)
+
+def simulate_to_log(path: str | Path, params: ArmParameters, theta2: float,
+                    kp: float = DEFAULTS["kp"], duration_s: float = 600.0,
+                    fs_hz: float = DEFAULTS["fs_hz"], *,
+                    seed: int = 0, n_modes: int = DEFAULTS["n_modes"],
+                    internal_rate_hz: float = DEFAULTS["internal_rate_hz"],
+                    noise_rms_v: float = DEFAULTS["noise_rms_v"],
+                    band_hz: tuple[float, float] = DEFAULTS["band_hz"],
+                    accel_noise_rms: float = DEFAULTS["accel_noise_rms"],
+                    quantisation_lsb: float | None = None,
+                    damping_ratio: float = 0.0,
+                    servo_rate_hz: float | None = None,
+                    anti_alias_order: int = DEFAULTS["anti_alias_order"],
+                    chunk_s: float = 60.0,
+                    modes: ModalModel | None = None,
+                    progress: ProgressCallback | None = None,
+                    elbow_angle_deg: float | None = None) -> SimulatedLog:
+    """Simulate the virtual experiment straight into a log file, in bounded memory.
+
+    Each chunk of ``chunk_s`` is written as it is made into a temporary file beside ``path``
+    (:func:`flexarm.logs.log_writer`), which is moved onto ``path`` when the record is
+    complete; on any error nothing is left under ``path``. The file is byte for byte
+    ``simulate_experiment(...).to_log(path)`` with the same arguments.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log to write; its folder is created if needed.
+    params, theta2, kp, duration_s, fs_hz : see :func:`simulate_experiment`
+        Arm, elbow angle [rad], K_P [V/rad], record length [s], logging rate [Hz].
+    seed, n_modes, internal_rate_hz, noise_rms_v, band_hz : see :func:`simulate_experiment`
+        Seed, model size, internal rate [Hz], voltage RMS [V], voltage band [Hz].
+    accel_noise_rms, quantisation_lsb, damping_ratio : see :func:`simulate_experiment`
+        Accelerometer noise [m/s^2], quantisation step [m/s^2], modal damping [-].
+    servo_rate_hz, anti_alias_order, chunk_s, modes : see :func:`simulate_experiment`
+        Sampled controller rate [Hz], anti-alias order, chunk length [s], free-hub modes.
+    progress, elbow_angle_deg : see :func:`simulate_experiment`
+        Progress callback (fraction done), the elbow angle for the header [deg].
+
+    Returns
+    -------
+    SimulatedLog
+        The path, the number of rows, the duration and the header written.
+
+    Raises
+    ------
+    ModelError
+        As :func:`simulate_experiment` (but no memory limit).
+    OutputError
+        The estimated size (:func:`estimate_log_bytes`) exceeds the free space of the
+        target's folder (refused before anything is simulated; the message gives both
+        figures), or the system refuses the write.
+    """
+    path = Path(path)
+    (_, fs_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s, factor,
+     n_log) = _checked(duration_s, fs_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb,
+                       chunk_s, seed, servo_rate_hz)
+    _check_disk(path, n_log, fs_hz)
+    run = _build(params, theta2, kp, fs_hz, internal_rate_hz, factor, n_log, seed=seed,
+                 n_modes=n_modes, noise_rms_v=noise_rms_v, band_hz=band_hz,
+                 accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
+                 damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
+                 anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
+                 elbow_angle_deg=elbow_angle_deg)
+    with log_writer(path, run.metadata) as log:
+        for t, v, acc in _chunks(run, progress):
+            log.write(t, v, acc)
+    return SimulatedLog(path=path, n_samples=log.n_rows, duration_s=log.n_rows / fs_hz,
+                        metadata=run.metadata, system=run.system)

@@ -4,16 +4,48 @@ from __future__ import annotations
 
 import argparse
 import math
+import textwrap
 import time
 
-from flexarm.cli._common import nonnegative_float, positive_float, positive_int, progress
+from flexarm.cli._common import (
+    emit_json,
+    frequency_band,
+    nonnegative_float,
+    positive_float,
+    positive_int,
+    progress,
+)
 from flexarm.cli.model import finite_float
 from flexarm.errors import ModelError
 from flexarm.parameters import load_parameters
-from flexarm.simulate import DEFAULTS, simulate_experiment
+from flexarm.simulate import DEFAULTS, simulate_to_log
 
-#: Records whose simulation may take long enough to deserve progress lines [s].
-_PROGRESS_FROM_S = 3600.0
+#: Runs longer than this get progress lines on stderr [s of wall time].
+_PROGRESS_AFTER_S = 2.0
+
+
+def _band(text: str) -> tuple[float, float]:
+    """``--band LO:HI``; a lone number (the old ``--band LO HI``) is told the new form."""
+    try:
+        return frequency_band(text)
+    except argparse.ArgumentTypeError as exc:
+        refusal = exc
+    try:
+        lo = float(text)
+    except ValueError:
+        raise refusal from None
+    raise argparse.ArgumentTypeError(
+        f"{text!r}: a band is one argument LO:HI in Hz, not two numbers "
+        f"(use --band {lo:g}:HI, e.g. --band 0:20)")
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """The default help layout, but never breaking a line inside a hyphenated path."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        text = self._whitespace_matcher.sub(" ", text).strip()
+        return textwrap.fill(text, width, initial_indent=indent, subsequent_indent=indent,
+                             break_on_hyphens=False)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,8 +53,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "simulate", help="simulate the noise-excitation experiment and write a log",
         description="Band-limited white-noise voltage into the shoulder servo, tip "
                     "accelerometer out, through an exact ZOH model of the closed loop and a "
-                    "DAQ stage (anti-alias lowpass, decimation, sensor noise); writes the "
-                    "CSV log of MODEL.md with a metadata header.")
+                    "DAQ stage (anti-alias lowpass, decimation, sensor noise). Writes the "
+                    "CSV log chunk by chunk (the memory does not grow with --duration), "
+                    "with a header that records the model, the seed and a digest of the "
+                    "parameters. A record that would not fit on the disk is refused before "
+                    "it starts.",
+        epilog="The log format and its header keys are described in docs/log-format.md.",
+        formatter_class=_HelpFormatter)
     p.add_argument("--theta2", type=finite_float, required=True, metavar="DEG",
                    help="elbow angle [deg]")
     p.add_argument("--kp", type=nonnegative_float, default=DEFAULTS["kp"], metavar="K_P",
@@ -32,25 +69,35 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fs", type=positive_float, default=DEFAULTS["fs_hz"], metavar="HZ",
                    help="logging rate [Hz] (default 100)")
     p.add_argument("--seed", type=int, required=True, metavar="N",
-                   help="seed of the excitation and sensor noise (whole number >= 0)")
-    p.add_argument("--out", required=True, metavar="LOG.csv", help="output log file")
+                   help="seed of the excitation and sensor noise (whole number >= 0); the "
+                        "same seed gives the same log")
+    p.add_argument("--out", required=True, metavar="LOG.csv",
+                   help="output log file (written atomically; its folder is created)")
     p.add_argument("--n-modes", type=positive_int, default=DEFAULTS["n_modes"], metavar="N",
-                   help="free-hub system modes, rigid-body mode included (5)")
+                   help="free-hub system modes in the model, rigid-body mode included "
+                        "(default 5)")
     p.add_argument("--internal-rate", type=positive_float,
                    default=DEFAULTS["internal_rate_hz"], metavar="HZ",
-                   help="internal simulation rate [Hz], a multiple of --fs (1000)")
+                   help="internal simulation rate [Hz], a whole multiple of --fs "
+                        "(default 1000)")
     p.add_argument("--noise-rms", type=nonnegative_float, default=DEFAULTS["noise_rms_v"],
-                   metavar="V", help="injected voltage RMS [V] (1)")
-    p.add_argument("--band", type=positive_float, nargs=2, default=None,
-                   metavar=("LO", "HI"), help="excitation band [Hz] (default 0 20)")
+                   metavar="V", help="injected voltage RMS [V] (default 1)")
+    lo, hi = DEFAULTS["band_hz"]
+    p.add_argument("--band", type=_band, default=DEFAULTS["band_hz"], metavar="LO:HI",
+                   help=f"band of the injected voltage [Hz] (default {lo:g}:{hi:g})")
     p.add_argument("--accel-noise", type=nonnegative_float,
                    default=DEFAULTS["accel_noise_rms"], metavar="RMS",
-                   help="accelerometer noise RMS [m/s^2] (0.001)")
+                   help="accelerometer noise RMS [m/s^2] (default 0.001)")
     p.add_argument("--lsb", type=positive_float, default=None, metavar="LSB",
-                   help="acceleration quantisation step [m/s^2] (none)")
+                   help="acceleration quantisation step [m/s^2] (default none)")
     p.add_argument("--damping-ratio", type=nonnegative_float, default=0.0, metavar="ZETA",
-                   help="structural modal damping of the flexible modes (0)")
-    p.add_argument("--params", metavar="FILE", help="TOML file overriding Table 2 key by key")
+                   help="structural modal damping ratio of the flexible modes (default 0)")
+    p.add_argument("--params", metavar="FILE",
+                   help="TOML file overriding Table 2 key by key (its digest goes in the "
+                        "header)")
+    p.add_argument("--format", choices=("table", "json"), default="table",
+                   help="table: one line on stderr; json: a summary on stdout (path, "
+                        "samples, duration, header)")
     p.set_defaults(run=run)
 
 
@@ -58,22 +105,26 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ModelError(f"--seed {args.seed}: must be a whole number >= 0")
     params = load_parameters(args.params)
-    band = DEFAULTS["band_hz"] if args.band is None else tuple(args.band)
     start = time.monotonic()
     last = [-1]
 
     def report(fraction: float) -> None:
+        elapsed = time.monotonic() - start
         percent = int(100 * fraction)
-        if percent // 10 > last[0]:
+        if elapsed >= _PROGRESS_AFTER_S and percent // 10 > last[0] and fraction < 1:
             last[0] = percent // 10
-            progress(f"flexarm simulate: {percent:3d}% ({time.monotonic() - start:.1f} s)")
+            progress(f"flexarm simulate: {percent:3d}% ({elapsed:.1f} s)")
 
-    experiment = simulate_experiment(
-        params, math.radians(args.theta2), args.kp, args.duration, args.fs, seed=args.seed,
-        n_modes=args.n_modes, internal_rate_hz=args.internal_rate, noise_rms_v=args.noise_rms,
-        band_hz=band, accel_noise_rms=args.accel_noise, quantisation_lsb=args.lsb,
-        damping_ratio=args.damping_ratio,
-        progress=report if args.duration >= _PROGRESS_FROM_S else None)
-    path = experiment.to_log(args.out)
-    progress(f"flexarm simulate: wrote {len(experiment.data)} samples to {path}")
+    written = simulate_to_log(
+        args.out, params, math.radians(args.theta2), args.kp, args.duration, args.fs,
+        seed=args.seed, n_modes=args.n_modes, internal_rate_hz=args.internal_rate,
+        noise_rms_v=args.noise_rms, band_hz=args.band, accel_noise_rms=args.accel_noise,
+        quantisation_lsb=args.lsb, damping_ratio=args.damping_ratio, progress=report,
+        elbow_angle_deg=args.theta2)
+    if args.format == "json":
+        emit_json({"path": str(written.path), "samples": written.n_samples,
+                   "duration_s": written.duration_s, "header": written.metadata})
+    else:
+        progress(f"flexarm simulate: wrote {written.n_samples} samples "
+                 f"({written.duration_s:g} s) to {written.path}")
     return 0
