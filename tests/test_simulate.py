@@ -2,19 +2,35 @@
 
 from __future__ import annotations
 
+import argparse
 import itertools
+import json
 import math
+import os
+import re
+import shutil
+from pathlib import Path
+from types import SimpleNamespace
 
 import control
 import numpy as np
 import pytest
 from scipy import signal
 
+import flexarm
 from flexarm import default_parameters
-from flexarm.errors import ModelError
-from flexarm.logs import read_log
+from flexarm.cli import build_parser, main
+from flexarm.errors import ModelError, OutputError
+from flexarm.logs import LogWriter, _metadata_lines, read_log
 from flexarm.modes import system_modes
-from flexarm.simulate import DiscreteSimulator, simulate_experiment, zoh_discretise
+from flexarm.parameters import parameters_digest
+from flexarm.simulate import (
+    DiscreteSimulator,
+    estimate_log_bytes,
+    simulate_experiment,
+    simulate_to_log,
+    zoh_discretise,
+)
 from flexarm.statespace import closed_loop, closed_loop_poles
 
 KP = 8.7
@@ -212,3 +228,206 @@ def test_spectrum_matches_closed_loop(params, theta2_deg):
         window = (freq > 0.8 * f_res) & (freq < 1.2 * f_res)
         peak = freq[window][np.argmax(np.abs(h1[window]))]
         assert abs(peak - f_res) <= bin_hz
+
+
+# ---------------------------------------------------------------------------------------------
+# Streaming to a log, the header, and refusals made before anything is simulated
+# ---------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("pieces", [[1, 999, 4000], [7] * 100 + [4300], [5000]],
+                         ids=["uneven", "many-small", "one"])
+def test_normal_draws_in_pieces_equal_one_draw(pieces):
+    """The premise of drawing the sensor noise chunk by chunk: numpy's Generator draws
+    standard normals without carrying state between calls (no cached second value)."""
+    whole = np.random.default_rng(11).standard_normal(5000)
+    rng = np.random.default_rng(11)
+    parts = np.concatenate([rng.standard_normal(n) for n in pieces])
+    np.testing.assert_array_equal(parts, whole)
+
+
+@pytest.mark.parametrize("extra", [{}, {"quantisation_lsb": 1e-3, "accel_noise_rms": 0.02}],
+                         ids=["default-daq", "quantised-noisy"])
+def test_streamed_log_is_byte_identical_to_in_memory(params, modes0, tmp_path, extra):
+    args = (params, math.radians(30.0), KP, 25.0, 100.0)
+    kwargs = {"seed": 5, "modes": modes0, "chunk_s": 3.7, **extra}     # 7 chunks, last short
+    streamed = simulate_to_log(tmp_path / "streamed.csv", *args, **kwargs)
+    in_memory = simulate_experiment(*args, **kwargs).to_log(tmp_path / "in_memory.csv")
+    assert (tmp_path / "streamed.csv").read_bytes() == in_memory.read_bytes()
+    assert streamed.n_samples == 2500 and streamed.duration_s == 25.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in_memory.csv", "streamed.csv"]
+
+
+def test_stream_writes_each_chunk_as_it_is_made(params, modes0, tmp_path, monkeypatch):
+    """The file grows chunk by chunk: when a chunk is written, the ones before it are on disk
+    already (not held back in memory)."""
+    sizes, rows = [], []
+    original = LogWriter.write
+
+    def spy(self, time_s, voltage_v, tip_accel_m_s2):
+        self._handle.flush()
+        sizes.append(os.fstat(self._handle.fileno()).st_size)
+        rows.append(len(time_s))
+        original(self, time_s, voltage_v, tip_accel_m_s2)
+
+    monkeypatch.setattr(LogWriter, "write", spy)
+    calls = []
+    simulate_to_log(tmp_path / "log.csv", params, 0.0, KP, 20.0, 100.0, seed=1, modes=modes0,
+                    chunk_s=5.0, progress=calls.append)
+    assert rows == [500] * 4
+    assert all(later > earlier for earlier, later in itertools.pairwise(sizes))
+    assert calls == [0.25, 0.5, 0.75, 1.0]
+
+
+def test_header_says_how_the_log_was_made(params, tmp_path):
+    path = simulate_to_log(tmp_path / "log.csv", params, math.radians(30.0), 7.5, 2.0, 100.0,
+                           seed=9, n_modes=4, damping_ratio=0.01).path
+    lines = path.read_text(encoding="utf-8").splitlines()
+    # degrees(radians(30)) is 29.999999999999996; the header shows the angle for display
+    assert "# elbow_angle_deg: 30" in lines
+    meta = read_log(path).metadata
+    assert meta["n_modes"] == 4
+    assert meta["kp_v_per_rad"] == 7.5
+    assert meta["seed"] == 9
+    assert meta["damping_ratio"] == 0.01
+    assert meta["internal_rate_hz"] == 1000.0
+    assert meta["servo_rate_hz"] == "continuous"
+    assert meta["anti_alias"] == "butterworth order 8 at 40 Hz"     # 0.4 x 100 Hz
+    assert meta["params_sha256"] == parameters_digest(params)
+    assert meta["params_sha256"] != parameters_digest(params.replace(link2__tip_mass=0.3))
+    assert meta["flexarm_version"] == flexarm.__version__
+    assert meta["band_hz"] == "0:20"
+
+
+@pytest.mark.parametrize(("theta2", "given", "line"), [
+    (math.radians(30.0), None, "# elbow_angle_deg: 30"),
+    (math.radians(-12.5), None, "# elbow_angle_deg: -12.5"),
+    (math.radians(1 / 3), None, "# elbow_angle_deg: 0.333333333333"),      # 12 digits
+    (math.radians(1 / 3), 1 / 3, "# elbow_angle_deg: 0.3333333333333333"),  # as given
+], ids=["30deg", "negative", "rounded-12-digits", "given-degrees"])
+def test_header_angle_for_display(params, modes0, theta2, given, line):
+    exp = simulate_experiment(params, theta2, KP, 0.1, 100.0, modes=modes0,
+                              elbow_angle_deg=given)
+    assert line + "\n" in _metadata_lines(exp.metadata, Path("x"))
+
+
+def test_given_degrees_must_be_theta2(params, modes0):
+    with pytest.raises(ModelError, match=r"elbow_angle_deg = 31\.0 is not theta2"):
+        simulate_experiment(params, math.radians(30.0), KP, 0.1, 100.0, modes=modes0,
+                            elbow_angle_deg=31.0)
+
+
+def test_log_that_does_not_fit_on_the_disk_is_refused(params, tmp_path, monkeypatch):
+    free = 50_000
+    monkeypatch.setattr(shutil, "disk_usage", lambda _: SimpleNamespace(
+        total=10**9, used=10**9 - free, free=free))
+    target = tmp_path / "sub" / "log.csv"
+    # 10 s at 100 Hz: 1000 rows of at least 40 bytes (three numbers of ~12-20 digits), so
+    # more than 50 kB however the estimate is made
+    with pytest.raises(OutputError, match=r"log\.csv: the log would take about .* \(1000 rows "
+                                          r"of ~\d+ bytes\) but .* has 48\.8 KiB free"):
+        simulate_to_log(target, params, 0.0, KP, 10.0, 100.0)
+    assert list(tmp_path.iterdir()) == []          # refused before any folder or file
+
+
+def test_size_estimate_is_on_the_high_side(params, modes0, tmp_path):
+    path = simulate_to_log(tmp_path / "log.csv", params, 0.0, KP, 60.0, 100.0,
+                           modes=modes0, accel_noise_rms=0.0).path
+    actual = path.stat().st_size
+    estimate = estimate_log_bytes(6000, 100.0)
+    # above the real size, but not absurdly: within 1.5x (the margin of 22 bytes a value)
+    assert actual < estimate < 1.5 * actual
+
+
+@pytest.mark.parametrize(("duration_s", "match"), [
+    (1e300, r"2\^53 internal samples"),
+    (1e9, r"need about 4\.\d+ TiB in memory"),       # 1e11 samples x 48 bytes
+], ids=["overflow", "larger-than-memory"])
+def test_absurd_in_memory_requests_refused_up_front(params, duration_s, match):
+    with pytest.raises(ModelError, match=match):
+        simulate_experiment(params, 0.0, KP, duration_s, 100.0)
+
+
+def test_absurd_streamed_request_refused(params, tmp_path):
+    with pytest.raises(ModelError, match=r"1e\+302 samples"):
+        simulate_to_log(tmp_path / "log.csv", params, 0.0, KP, 1e300, 100.0)
+    assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------------------------------------
+# flexarm simulate
+# ---------------------------------------------------------------------------------------------
+
+_SIM = ["simulate", "--theta2", "30", "--duration", "2", "--seed", "3", "--n-modes", "3"]
+
+
+def _exit_status(argv):
+    try:
+        return main(argv)
+    except SystemExit as exc:   # argparse refusals
+        return exc.code
+
+
+def test_cli_band_lo_hi_and_default_accepted(tmp_path):
+    assert main([*_SIM, "--band", "0:20", "--out", str(tmp_path / "a.csv")]) == 0
+    assert main([*_SIM, "--out", str(tmp_path / "b.csv")]) == 0
+    # the documented default 0:20 is the default: the same log byte for byte
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+    assert main([*_SIM, "--band", "2:15", "--out", str(tmp_path / "c.csv")]) == 0
+    assert read_log(tmp_path / "c.csv").metadata["band_hz"] == "2:15"
+
+
+@pytest.mark.parametrize(("band", "hint"), [
+    (["0", "20"], r"'0': a band is one argument LO:HI .*use --band 0:HI, e\.g\. --band 0:20"),
+    (["5", "30"], r"use --band 5:HI"),
+    (["20:5"], r"'20:5': expected 0 <= LO < HI"),
+    (["x"], r"'x': expected a band LO:HI in Hz, e\.g\. --band 0:20"),
+], ids=["old-form-default", "old-form", "empty-band", "text"])
+def test_cli_band_refusals_name_the_syntax(tmp_path, capsys, band, hint):
+    status = _exit_status([*_SIM, "--band", *band, "--out", str(tmp_path / "log.csv")])
+    err = capsys.readouterr().err.strip()
+    assert status == 2
+    assert len(err.splitlines()) == 1 and err.startswith("flexarm simulate: error:")
+    assert re.search(hint, err), err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_json_summary(tmp_path, capsys):
+    out = tmp_path / "log.csv"
+    assert main([*_SIM, "--format", "json", "--out", str(out)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["path"] == str(out)
+    assert summary["samples"] == 200 and summary["duration_s"] == 2.0    # 2 s at 100 Hz
+    assert summary["header"]["elbow_angle_deg"] == 30
+    assert summary["header"]["n_modes"] == 3
+    assert summary["header"] == read_log(out).metadata
+
+
+def test_cli_header_keeps_the_degrees_given(tmp_path):
+    out = tmp_path / "log.csv"
+    assert main([*_SIM[:2], "12.3456789012345", *_SIM[3:], "--out", str(out)]) == 0
+    assert "# elbow_angle_deg: 12.3456789012345\n" in out.read_text(encoding="utf-8")
+
+
+def test_cli_refuses_a_log_larger_than_the_disk(tmp_path, capsys):
+    """The issue's case: --duration 1e9 at 100 Hz is 1e11 rows, terabytes of CSV."""
+    status = _exit_status(["simulate", "--theta2", "30", "--duration", "1e9", "--seed", "1",
+                           "--out", str(tmp_path / "log.csv")])
+    err = capsys.readouterr().err.strip()
+    assert status == 2
+    assert re.fullmatch(r"flexarm simulate: error: .*log\.csv: the log would take about "
+                        r"[\d.]+ TiB \(100000000000 rows of ~\d+ bytes\) but .* free", err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_help_is_plain_and_points_to_the_log_format(capsys):
+    with pytest.raises(SystemExit):
+        main(["simulate", "--help"])
+    text = capsys.readouterr().out
+    assert "docs/log-format.md" in text
+    assert "MODEL.md" not in text
+    assert not re.search(r"``|:func:|:class:|:math:", text)       # no RST markup
+    parser = build_parser()
+    simulate = next(a for a in parser._actions
+                    if isinstance(a, argparse._SubParsersAction)).choices["simulate"]
+    unexplained = [a.option_strings for a in simulate._actions if not a.help]
+    assert unexplained == []
