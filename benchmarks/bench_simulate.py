@@ -4,7 +4,10 @@ One hour at a 1 kHz internal rate through the 20-state closed loop (10 free-hub 
 shoulder servo K_P = 8.7 V/rad, theta2 = 0), ZOH-discretised; the same discrete system and
 the same input go through :class:`flexarm.simulate.DiscreteSimulator` (in 60 s chunks, as
 ``simulate_experiment`` does) and through ``control.forced_response`` (one shot). Then the
-peak memory of a 10-hour ``simulate_experiment`` (100 Hz log).
+time of one hour written to a log, in memory then written (``simulate_experiment`` +
+``to_log``) and streamed (``simulate_to_log``), and the peak memory of a 10-hour
+``simulate_experiment`` (100 Hz log). The peak RSS of the streamed command at 10 h and 100 h
+is measured by ``bench_memory.py``.
 
 Run: ``/tmp/venv/bin/python benchmarks/bench_simulate.py [--hours H] [--long-hours H]``.
 """
@@ -13,15 +16,22 @@ from __future__ import annotations
 
 import argparse
 import resource
+import tempfile
 import time
 import tracemalloc
 
 import control
 import numpy as np
+from _machine import describe
 
 from flexarm import default_parameters
 from flexarm.modes import system_modes
-from flexarm.simulate import DiscreteSimulator, simulate_experiment, zoh_discretise
+from flexarm.simulate import (
+    DiscreteSimulator,
+    simulate_experiment,
+    simulate_to_log,
+    zoh_discretise,
+)
 from flexarm.statespace import closed_loop
 
 RATE_HZ = 1000.0
@@ -35,6 +45,7 @@ def main() -> None:
                         help="record for the memory measurement (10)")
     args = parser.parse_args()
 
+    print(f"machine: {describe()}")
     params = default_parameters()
     modes = system_modes(params, 0.0, 10, shoulder_stiffness=0.0)
     sys = closed_loop(params, 0.0, KP, modes=modes)
@@ -67,6 +78,20 @@ def main() -> None:
     simulate_experiment(params, 0.0, KP, 3600.0 * args.hours, 100.0, seed=0, modes=modes)
     print(f"simulate_experiment, {args.hours:g} h (noise, model, DAQ): "
           f"{time.perf_counter() - start:.2f} s")
+
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        simulate_experiment(params, 0.0, KP, 3600.0 * args.hours, 100.0, seed=0,
+                            modes=modes).to_log(f"{folder}/a.csv")
+        t_memory = time.perf_counter() - start
+        start = time.perf_counter()
+        simulate_to_log(f"{folder}/b.csv", params, 0.0, KP, 3600.0 * args.hours, 100.0,
+                        seed=0, modes=modes)
+        t_stream = time.perf_counter() - start
+        with open(f"{folder}/a.csv", "rb") as a, open(f"{folder}/b.csv", "rb") as b:
+            same = a.read() == b.read()
+    print(f"{args.hours:g} h to a log: in memory then written {t_memory:.2f} s, streamed "
+          f"{t_stream:.2f} s (byte-identical: {same}; most of it is formatting the CSV)")
 
     tracemalloc.start()
     start = time.perf_counter()
