@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -79,3 +80,42 @@ def test_simulate_writes_log(capsys, tmp_path):
     assert log.metadata["elbow_angle_deg"] == pytest.approx(45.0)
     assert log.metadata["kp_v_per_rad"] == pytest.approx(8.7)
     assert "wrote 1000 samples" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("rate", ["5e-324", "1", "50"], ids=lambda r: f"rate={r}")
+def test_model_refuses_servo_rate_below_nyquist_of_loop(capsys, rate):
+    # the Table 2 loop at 5 modes has its fastest pole at |s| = 158.4 1/s (the back-EMF
+    # damped hub pole, 25.2 Hz); twice that, 50.4 Hz, is the least rate that holds it
+    assert main(["model", "--theta2", "30", "--servo-rate", rate]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert re.search(rf"--servo-rate {rate}: below twice the fastest pole .* use at least "
+                     r"50\.\d+ Hz", err[0]), err
+
+
+def test_model_sampled_loop_near_continuous(capsys):
+    # at 1 kHz (20 x the bound) the sampled poles sit close to the continuous ones; the ZOH
+    # adds about half a step of delay, so agreement within 2 % on frequency is expected
+    cont = run_json(capsys, ["model", "--theta2", "30", "--format", "json"])
+    disc = run_json(capsys, ["model", "--theta2", "30", "--servo-rate", "1000",
+                             "--format", "json"])
+    assert disc["servo_rate_hz"] == 1000.0
+    np.testing.assert_allclose([p["frequency_hz"] for p in disc["poles"]],
+                               [p["frequency_hz"] for p in cont["poles"]], rtol=0.02)
+
+
+def test_model_one_mode_is_singular(capsys):
+    assert main(["model", "--theta2", "30", "--n-modes", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "1 mode," in out and "1 modes" not in out
+
+
+def test_model_help_without_markup(capsys):
+    with pytest.raises(SystemExit):
+        main(["model", "--help"])
+    text = capsys.readouterr().out
+    assert not re.search(r"``|:func:|:mod:|:class:", text)
+    for option in ("--theta2", "--kp", "--n-modes", "--damping-ratio", "--servo-rate",
+                   "--params", "--format"):
+        # argparse prints an option with no help as a bare line; each must have text after it
+        assert re.search(rf"{option}\b[^\n]*\n?\s+\S", text), option

@@ -10,6 +10,7 @@ import pytest
 
 from flexarm import servo
 from flexarm.cli import main
+from flexarm.cli._common import display_number, emit_json, join_negative_values, plural
 from flexarm.modes import eigenfrequencies
 
 
@@ -98,3 +99,114 @@ def test_bad_params_value_is_one_line(capsys, tmp_path):
     assert main(["modes", "--params", str(f)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"flexarm modes: error: {f}: link1.length = -0.5: must be positive"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["modes", "--theta2", "-30:30:15"], ["modes", "--theta2=-30:30:15"]),
+        (["modes", "--theta2", "-30,0"], ["modes", "--theta2=-30,0"]),
+        (["modes", "--theta2", "-1.5e1"], ["modes", "--theta2=-1.5e1"]),
+        (["modes", "--theta2", "-.5,.5"], ["modes", "--theta2=-.5,.5"]),
+        (["modes", "--theta2", "30", "-h"], ["modes", "--theta2", "30", "-h"]),
+        (["modes", "--theta2", "--n-modes", "2"], ["modes", "--theta2", "--n-modes", "2"]),
+        (["modes", "--theta2=-5", "-1"], ["modes", "--theta2=-5", "-1"]),
+        (["identify", "--", "--band", "-1"], ["identify", "--", "--band", "-1"]),
+        (["modes", "--theta2", "-30:x"], ["modes", "--theta2", "-30:x"]),
+    ],
+    ids=["range", "list", "exponent", "leading-dot", "help-flag-kept", "option-kept",
+         "already-joined", "after-double-dash", "not-a-number"],
+)
+def test_join_negative_values(argv, expected):
+    assert join_negative_values(argv) == expected
+
+
+def test_negative_angles_in_lists_and_ranges(capsys, table2):
+    out = _json(capsys, join_negative_values(["modes", "--theta2", "-30:30:15", "--format",
+                                              "json"]))
+    assert out["theta2_deg"] == [-30.0, -15.0, 0.0, 15.0, 30.0]
+    out = _json(capsys, join_negative_values(["modes", "--theta2", "-30,0", "--format",
+                                              "json"]))
+    # theta2 -> -theta2 is a mirror image of the arm: the same frequencies (docs/model.md)
+    ref = eigenfrequencies(table2, np.radians([30, 0]), 3).frequencies_hz
+    assert np.array(out["frequencies_hz"]) == pytest.approx(ref, rel=1e-9)
+
+
+def test_angles_shown_rounded(capsys):
+    # 0.1 + 2 * 0.1 is 0.30000000000000004 in floating point; shown as 0.3
+    out = _json(capsys, ["modes", "--theta2", "0.1:0.3:0.1", "--format", "json"])
+    assert out["theta2_deg"] == [0.1, 0.2, 0.3]
+    assert main(["modes", "--theta2", "0.1:0.3:0.1", "--format", "csv"]) == 0
+    assert [line.split(",")[0] for line in capsys.readouterr().out.splitlines()[1:]] == [
+        "0.1", "0.2", "0.3"]
+
+
+def test_display_number_and_plural():
+    assert display_number(np.degrees(np.radians(30.0))) == 30.0
+    assert display_number(29.999999999999996) == 30.0
+    assert display_number(0.1 + 0.2) == 0.3
+    assert display_number(1.234567890123456) == 1.23456789012  # 12 significant figures
+    assert display_number(float("nan")) != display_number(float("nan"))  # NaN passes
+    assert (plural(1, "mode"), plural(0, "mode"), plural(2, "axis", "axes")) == (
+        "1 mode", "0 modes", "2 axes")
+
+
+def test_fem_mesh_option(capsys, table2):
+    coarse = _json(capsys, ["modes", "--theta2", "0", "--method", "fem", "--n-elements", "4",
+                            "--format", "json"])
+    assert coarse["n_elements"] == 4
+    exact = eigenfrequencies(table2, 0.0, 3).frequencies_hz[0]
+    error = abs(np.array(coarse["frequencies_hz"][0]) / exact - 1)
+    # 4 Hermite elements per link: mode 3 errs by more than the 48-element mesh (< 1e-7,
+    # docs/fem.md) but the mesh is still a fair model (error falls as n^-4)
+    assert 1e-7 < error[2] < 1e-2
+
+
+@pytest.mark.parametrize(
+    ("argv", "pattern"),
+    [
+        (["--method", "fem", "--n-modes", "1000"],
+         r"--n-modes 1000: the finite-element model with --n-elements 48 has only \d+ "
+         r"degrees of freedom; use --n-elements \d+ or more"),
+        (["--n-elements", "8"], r"--n-elements 8: applies to --method fem only"),
+        (["--method", "fem", "--n-elements", "0"], r"--n-elements: '0': expected a positive"),
+    ],
+    ids=["fem-too-many-modes", "mesh-without-fem", "zero-elements"],
+)
+def test_fem_mesh_refusals(capsys, argv, pattern):
+    try:
+        status = main(["modes", "--theta2", "0", *argv])
+    except SystemExit as exc:
+        status = exc.code
+    assert status == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(pattern, err[0]), err
+
+
+def test_json_never_writes_nan(capsys):
+    emit_json({"a": float("nan"), "b": [1.0, np.inf, np.float64(-np.inf)], "notes": []})
+    out = json.loads(capsys.readouterr().out)  # strict JSON: no NaN/Infinity tokens
+    assert out["a"] is None and out["b"] == [1.0, None, None]
+    assert out["notes"] == ["not a finite number, written as null: a, b[1], b[2]"]
+    emit_json({"x": np.array([np.nan])})  # no notes list: still valid JSON
+    assert json.loads(capsys.readouterr().out) == {"x": [None]}
+
+
+def test_help_has_no_markup_and_explains_every_option(capsys):
+    with pytest.raises(SystemExit):
+        main(["modes", "--help"])
+    text = capsys.readouterr().out
+    assert not re.search(r"``|:func:|:mod:|:class:|:math:", text)
+    # every option line in the help is followed by an explanation
+    parser_actions = [a for a in _modes_parser()._actions if a.option_strings]
+    assert all(a.help for a in parser_actions), [a.dest for a in parser_actions if not a.help]
+
+
+def _modes_parser():
+    import argparse
+
+    from flexarm.cli import modes
+
+    sub = argparse.ArgumentParser().add_subparsers()
+    modes.register(sub)
+    return sub.choices["modes"]

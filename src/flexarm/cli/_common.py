@@ -5,20 +5,96 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 __all__ = [
     "angle_list",
+    "display_number",
     "emit_json",
+    "finite_json",
     "frequency_band",
+    "join_negative_values",
     "nonnegative_float",
+    "plural",
     "positive_float",
     "positive_int",
     "progress",
 ]
+
+#: A number, a list of numbers (``-30,0``) or a range (``-30:30:15``) that starts with a minus
+#: sign: argparse would take it for an option. Digits only after the sign, so ``-h`` and
+#: ``--theta2`` never match.
+_NEGATIVE_VALUE = re.compile(
+    r"-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?([,:][+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?)*")
+
+
+def join_negative_values(argv: Sequence[str]) -> list[str]:
+    """Join ``--opt -30:30:15`` into ``--opt=-30:30:15`` so that argparse takes the value.
+
+    argparse reads a token that starts with ``-`` as an option unless it is a plain negative
+    number, so ``--theta2 -30,0`` and ``--theta2 -30:30:15`` fail with "expected one
+    argument". A long option without ``=`` that is followed by a negative number, number
+    list or range gets the value attached; everything else (and anything after ``--``) is
+    left as it is.
+
+    Examples
+    --------
+    >>> join_negative_values(["modes", "--theta2", "-30:30:15", "--n-modes", "2"])
+    ['modes', '--theta2=-30:30:15', '--n-modes', '2']
+    >>> join_negative_values(["modes", "--theta2", "-x"])
+    ['modes', '--theta2', '-x']
+    """
+    out: list[str] = []
+    tokens = list(argv)
+    i = 0
+    while i < len(tokens):
+        token = tokens[i]
+        if token == "--":
+            out.extend(tokens[i:])
+            break
+        following = tokens[i + 1] if i + 1 < len(tokens) else None
+        if (token.startswith("--") and len(token) > 2 and "=" not in token
+                and following is not None and _NEGATIVE_VALUE.fullmatch(following)):
+            out.append(f"{token}={following}")
+            i += 2
+            continue
+        out.append(token)
+        i += 1
+    return out
+
+
+def display_number(value: float, digits: int = 12) -> float:
+    """``value`` rounded to ``digits`` significant figures, for tables and JSON only.
+
+    Degrees computed from radians (or a range built by repeated steps) carry round-off such as
+    ``29.999999999999996``; shown to 12 significant figures it is 30. The computation keeps
+    the exact value; this is for the edge where numbers meet people. Non-finite values pass.
+
+    Examples
+    --------
+    >>> display_number(29.999999999999996)
+    30.0
+    """
+    value = float(value)
+    if not math.isfinite(value) or value == 0:
+        return value
+    return float(f"{value:.{digits}g}")
+
+
+def plural(count: int, noun: str, plural_form: str | None = None) -> str:
+    """``"1 mode"``, ``"3 modes"``.
+
+    Examples
+    --------
+    >>> plural(1, "mode"), plural(2, "mode")
+    ('1 mode', '2 modes')
+    """
+    return f"{count} {noun if count == 1 else (plural_form or noun + 's')}"
 
 
 def angle_list(text: str) -> np.ndarray:
@@ -84,17 +160,48 @@ def positive_int(text: str) -> int:
     return _number(text, "a positive whole number", lambda v: v > 0, int)
 
 
-def emit_json(payload: Any) -> None:
-    """Write ``payload`` as JSON on stdout (numpy arrays and scalars converted)."""
+def finite_json(payload: Any) -> tuple[Any, list[str]]:
+    """``payload`` with numpy values converted and every NaN/inf float replaced by None.
 
-    def convert(obj: Any) -> Any:
+    Returns the converted payload and the paths (``poles[2].damping_ratio``) of the values
+    that were replaced, so the caller can say so.
+    """
+    replaced: list[str] = []
+
+    def walk(obj: Any, path: str) -> Any:
         if isinstance(obj, np.ndarray):
-            return obj.tolist()
-        if isinstance(obj, np.generic):
-            return obj.item()
-        raise TypeError(f"cannot serialise {type(obj).__name__}")
+            obj = obj.tolist()
+        elif isinstance(obj, np.generic):
+            obj = obj.item()
+        if isinstance(obj, dict):
+            return {key: walk(value, f"{path}.{key}" if path else str(key))
+                    for key, value in obj.items()}
+        if isinstance(obj, list | tuple):
+            return [walk(value, f"{path}[{i}]") for i, value in enumerate(obj)]
+        if isinstance(obj, float) and not math.isfinite(obj):
+            replaced.append(path or "value")
+            return None
+        if obj is None or isinstance(obj, str | bool | int | float):
+            return obj
+        raise TypeError(f"{path or 'value'}: cannot serialise {type(obj).__name__} as JSON")
 
-    json.dump(payload, sys.stdout, default=convert, indent=2)
+    return walk(payload, ""), replaced
+
+
+def emit_json(payload: Any) -> None:
+    """Write ``payload`` as JSON on stdout: the one JSON writer of every command.
+
+    numpy arrays and scalars are converted; a non-finite number (NaN, inf) is never written
+    (it is not JSON) but becomes ``null``. When ``payload`` is a dict with a ``notes`` list,
+    a note names the fields that were replaced; the writer itself refuses NaN
+    (``allow_nan=False``), so nothing invalid can slip through.
+    """
+    converted, replaced = finite_json(payload)
+    if replaced and isinstance(converted, dict) and isinstance(converted.get("notes"), list):
+        shown = ", ".join(replaced[:5]) + (f" and {len(replaced) - 5} more"
+                                           if len(replaced) > 5 else "")
+        converted["notes"].append(f"not a finite number, written as null: {shown}")
+    sys.stdout.write(json.dumps(converted, indent=2, allow_nan=False))
     sys.stdout.write("\n")
 
 

@@ -8,7 +8,15 @@ import math
 import numpy as np
 
 from flexarm import servo
-from flexarm.cli._common import emit_json, nonnegative_float, positive_float, positive_int
+from flexarm.cli._common import (
+    display_number,
+    emit_json,
+    nonnegative_float,
+    plural,
+    positive_float,
+    positive_int,
+)
+from flexarm.errors import ParameterError
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import load_parameters
 from flexarm.statespace import closed_loop, closed_loop_poles
@@ -41,15 +49,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--damping-ratio", type=nonnegative_float, default=0.0, metavar="ZETA",
                    help="structural modal damping of the flexible modes (0)")
     p.add_argument("--servo-rate", type=positive_float, default=None, metavar="HZ",
-                   help="sampled controller at this rate [Hz] (default continuous)")
-    p.add_argument("--params", metavar="FILE", help="TOML file overriding Table 2 key by key")
-    p.add_argument("--format", choices=("table", "json"), default="table")
+                   help="sampled (zero-order-hold) controller at this rate [Hz], at least "
+                        "twice the fastest pole of the continuous loop (default: continuous)")
+    p.add_argument("--params", metavar="FILE",
+                   help="TOML file overriding Table 2 key by key (see docs/model.md)")
+    p.add_argument("--format", choices=("table", "json"), default="table",
+                   help="table for people (default) or json for machines")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     params = load_parameters(args.params)
     theta2 = math.radians(args.theta2)
+    if args.servo_rate is not None:
+        _check_servo_rate(args, params, theta2)
     system = closed_loop(params, theta2, args.kp, n_modes=args.n_modes,
                          damping_ratio=args.damping_ratio, servo_rate_hz=args.servo_rate)
     poles = closed_loop_poles(system)
@@ -61,9 +74,10 @@ def run(args: argparse.Namespace) -> int:
                               shoulder_stiffness=k).frequencies_hz[0]
     if args.format == "json":
         emit_json({
-            "theta2_deg": args.theta2,
+            "theta2_deg": display_number(args.theta2),
             "kp_v_per_rad": args.kp,
             "n_modes": args.n_modes,
+            "servo_rate_hz": args.servo_rate,
             "servo_stiffness_n_m_per_rad": k,
             "servo_damping_n_m_s_per_rad": servo.servo_damping(params.motor1),
             "poles": [{"frequency_hz": f, "damping_ratio": z}
@@ -75,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
         })
         return 0
     print(f"# theta2 = {args.theta2:g} deg, K_P = {args.kp:g} V/rad, k = {k:.6g} N m/rad, "
-          f"c = {servo.servo_damping(params.motor1):.6g} N m s/rad, {args.n_modes} modes, "
+          f"c = {servo.servo_damping(params.motor1):.6g} N m s/rad, "
+          f"{plural(args.n_modes, 'mode')}, "
           + ("continuous" if args.servo_rate is None else f"sampled at {args.servo_rate:g} Hz"))
     print(f"{'#':>3} {'pole f [Hz]':>12} {'zeta [-]':>10} {'clamped [Hz]':>13} "
           f"{'spring-hinged [Hz]':>19}")
@@ -86,3 +101,34 @@ def run(args: argparse.Namespace) -> int:
     if poles.real_poles.size:
         print("real poles [1/s]: " + ", ".join(f"{r:.6g}" for r in poles.real_poles))
     return 0
+
+
+#: A sampled loop must hold its fastest pole below the Nyquist frequency of the servo rate.
+_NYQUIST_FACTOR = 2.0
+
+
+def _check_servo_rate(args: argparse.Namespace, params, theta2: float) -> None:
+    """Refuse a servo rate that cannot represent the loop it samples.
+
+    The discrete poles are mapped back by s = ln(z) / dt, which is unique only for
+    |Im s| < pi / dt: a pole faster than half the servo rate is reported at an aliased
+    frequency (at 1 Hz the Table 2 loop shows six "modes" below 1 Hz), and at an absurd rate
+    (5e-324 Hz) the discretisation itself fails. The bound is twice the fastest pole
+    |s| / (2 pi) of the continuous loop, real poles included (a time constant shorter than
+    the sampling step is not resolved either).
+    """
+    continuous = closed_loop_poles(closed_loop(params, theta2, args.kp, n_modes=args.n_modes,
+                                               damping_ratio=args.damping_ratio))
+    fastest_hz = float(np.max(np.abs(continuous.poles), initial=0.0)) / (2 * math.pi)
+    minimum_hz = _NYQUIST_FACTOR * fastest_hz
+    if args.servo_rate < minimum_hz:
+        raise ParameterError(
+            f"--servo-rate {_shown(args.servo_rate)}: below twice the fastest pole of the "
+            f"continuous loop ({fastest_hz:.4g} Hz with {plural(args.n_modes, 'mode')}); "
+            f"the sampled poles would alias: use at least {minimum_hz:.4g} Hz")
+
+
+def _shown(value: float) -> str:
+    """A number as the user would have typed it: 50 not 50.0, 5e-324 not 4.94066e-324."""
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text

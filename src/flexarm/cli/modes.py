@@ -9,8 +9,15 @@ import sys
 
 import numpy as np
 
-from flexarm import servo
-from flexarm.cli._common import angle_list, emit_json, nonnegative_float, positive_int
+from flexarm import fem, servo
+from flexarm.cli._common import (
+    angle_list,
+    display_number,
+    emit_json,
+    nonnegative_float,
+    positive_int,
+)
+from flexarm.errors import ParameterError
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import load_parameters
 
@@ -37,10 +44,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="spring-hinged elbow, k2 [N m/rad]")
     el.add_argument("--elbow-kp", type=nonnegative_float, metavar="K_P",
                     help="spring-hinged elbow from the elbow servo gain K_P [V/rad] (eq. A3)")
-    p.add_argument("--params", metavar="FILE", help="TOML file overriding Table 2 key by key")
+    p.add_argument("--params", metavar="FILE",
+                   help="TOML file overriding Table 2 key by key (see docs/model.md)")
     p.add_argument("--method", choices=("exact", "fem"), default="exact",
-                   help="exact dynamic-stiffness solver (default) or the finite-element model")
-    p.add_argument("--format", choices=("table", "csv", "json"), default="table")
+                   help="exact: the dynamic-stiffness solver (default); fem: the independent "
+                        "finite-element model, a cross-check")
+    p.add_argument("--n-elements", type=positive_int, default=None, metavar="N",
+                   help=f"elements per link of the finite-element model, with --method fem "
+                        f"only (default {fem.DEFAULT_N_ELEMENTS}; 4 DOFs per element, so "
+                        f"--n-modes must not exceed about 4 N)")
+    p.add_argument("--format", choices=("table", "csv", "json"), default="table",
+                   help="table for people (default), csv, or json for machines")
     p.set_defaults(run=run)
 
 
@@ -61,11 +75,14 @@ def run(args: argparse.Namespace) -> int:
         k2, elbow = args.elbow_stiffness, f"k2 = {args.elbow_stiffness} N m/rad"
     else:
         k2, elbow = math.inf, "locked"
+    n_elements = _check_mesh(args, params, k1, k2)
     result = eigenfrequencies(params, np.radians(args.theta2), args.n_modes,
-                              shoulder_stiffness=k1, elbow_stiffness=k2, method=args.method)
+                              shoulder_stiffness=k1, elbow_stiffness=k2, method=args.method,
+                              n_elements=n_elements)
+    theta2_deg = [display_number(t) for t in args.theta2]
     if args.format == "json":
         emit_json({
-            "theta2_deg": args.theta2,
+            "theta2_deg": theta2_deg,
             "frequencies_hz": result.frequencies_hz,
             "lambda": result.lam,
             "rigid_body": result.rigid_body,
@@ -74,20 +91,45 @@ def run(args: argparse.Namespace) -> int:
             "elbow": elbow,
             "elbow_stiffness_n_m_per_rad": None if math.isinf(k2) else k2,
             "method": args.method,
+            "n_elements": n_elements,
             "parameters": params.source,
         })
         return 0
     header = ["theta2_deg"] + [f"f{i + 1}_hz" for i in range(args.n_modes)] + [
         f"lambda{i + 1}" for i in range(args.n_modes)]
-    rows = [[t, *f, *lam] for t, f, lam in zip(args.theta2, result.frequencies_hz, result.lam)]
+    rows = [[t, *f, *lam] for t, f, lam in zip(theta2_deg, result.frequencies_hz, result.lam)]
     if args.format == "csv":
         writer = csv.writer(sys.stdout, lineterminator="\n")
         writer.writerow(header)
         writer.writerows([[f"{v:.12g}" for v in row] for row in rows])
         return 0
-    print(f"# shoulder {shoulder}, elbow {elbow}, method {args.method}, "
+    mesh = "" if n_elements is None else f" ({n_elements} elements per link)"
+    print(f"# shoulder {shoulder}, elbow {elbow}, method {args.method}{mesh}, "
           f"parameters {params.source}")
     print("  ".join(f"{h:>12}" for h in header))
     for row in rows:
         print("  ".join([f"{row[0]:>12.3f}"] + [f"{v:>12.6f}" for v in row[1:]]))
     return 0
+
+
+def _check_mesh(args: argparse.Namespace, params, k1: float, k2: float) -> int | None:
+    """Elements per link for ``--method fem`` (None for the exact solver), checked up front.
+
+    The FE model has a fixed number of degrees of freedom; asking for more modes than it has
+    is refused here in the CLI's own terms (``--n-elements``), before any solve.
+    """
+    if args.method != "fem":
+        if args.n_elements is not None:
+            raise ParameterError(f"--n-elements {args.n_elements}: applies to --method fem "
+                                 "only (the exact solver has no mesh)")
+        return None
+    n_elements = fem.DEFAULT_N_ELEMENTS if args.n_elements is None else args.n_elements
+    n_dofs = fem.fe_matrices(params, float(np.radians(args.theta2[0])), shoulder_stiffness=k1,
+                             elbow_stiffness=k2, n_elements=n_elements).n_dofs
+    if args.n_modes > n_dofs:
+        needed = math.ceil(n_elements * args.n_modes / n_dofs)
+        raise ParameterError(
+            f"--n-modes {args.n_modes}: the finite-element model with --n-elements "
+            f"{n_elements} has only {n_dofs} degrees of freedom; use --n-elements "
+            f"{needed} or more, or --method exact")
+    return n_elements
