@@ -97,6 +97,12 @@ def plural(count: int, noun: str, plural_form: str | None = None) -> str:
     return f"{count} {noun if count == 1 else (plural_form or noun + 's')}"
 
 
+#: The most angles one list or range may hold: far more than any sweep needs (a 0.01 deg step
+#: over 0..90 is 9001), and few enough that a typo such as 0:90:1e-9 is refused at once instead
+#: of allocating and solving 9e10 configurations.
+MAX_ANGLES = 100_000
+
+
 def angle_list(text: str) -> np.ndarray:
     """Parse ``0,30,90`` or ``0:90:15`` (start:stop:step, stop included) in degrees."""
     text = text.strip()
@@ -106,13 +112,23 @@ def angle_list(text: str) -> np.ndarray:
             if len(parts) != 3:
                 raise ValueError
             start, stop, step = parts
+            if not all(math.isfinite(v) for v in parts):
+                raise argparse.ArgumentTypeError(f"{text!r}: angles must be finite numbers")
             if step <= 0 or stop < start:
                 raise argparse.ArgumentTypeError(
                     f"{text!r}: a range is start:stop:step with step > 0 and stop >= start")
-            count = math.floor((stop - start) / step + 1e-9) + 1
+            span = (stop - start) / step
+            if not span < MAX_ANGLES:
+                raise argparse.ArgumentTypeError(
+                    f"{text!r}: a range of more than {MAX_ANGLES} angles; use a larger step")
+            count = math.floor(span + 1e-9) + 1
             values = start + step * np.arange(count)
         else:
-            values = np.array([float(p) for p in text.split(",")])
+            items = text.split(",")
+            if len(items) > MAX_ANGLES:
+                raise argparse.ArgumentTypeError(
+                    f"{text[:40]!r}...: a list of more than {MAX_ANGLES} angles")
+            values = np.array([float(p) for p in items])
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"{text!r}: expected angles in degrees as a list (0,30,90) or a range (0:90:15)"
