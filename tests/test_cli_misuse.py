@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib
 import json
 import os
 import re
@@ -66,7 +67,8 @@ class Run:
     seconds: float
 
 
-def _child(argv: list[str], cwd: Path, out: Path, err: Path) -> None:  # pragma: no cover
+def _child(argv: list[str], cwd: Path, out: Path, err: Path,
+           target: Callable[[], None] | None = None) -> None:  # pragma: no cover
     """Body of a forked case: ``python -m flexarm ARGV`` in ``cwd``; never returns."""
     code = 1
     try:
@@ -83,7 +85,10 @@ def _child(argv: list[str], cwd: Path, out: Path, err: Path) -> None:  # pragma:
         for name in ("SIGTERM", "SIGINT", "SIGHUP"):  # what pytest changed, back to defaults
             signal.signal(getattr(signal, name), signal.SIG_DFL)
         signal.signal(signal.SIGINT, signal.default_int_handler)
-        # the warning filters of a fresh interpreter, not pytest's
+        # the warnings machinery of a fresh interpreter, not pytest's: pytest records
+        # warnings (catch_warnings(record=True) replaces the function that prints them), so
+        # the module is re-executed to get the printing function back, then the filters reset
+        importlib.reload(warnings)
         warnings.resetwarnings()
         for action, category in (("ignore", DeprecationWarning),
                                  ("ignore", PendingDeprecationWarning),
@@ -94,7 +99,10 @@ def _child(argv: list[str], cwd: Path, out: Path, err: Path) -> None:  # pragma:
         tools.forget_inputs()  # the test process's own reads are not this run's inputs
         sys.argv = ["flexarm", *argv]
         try:
-            runpy.run_module("flexarm", run_name="__main__", alter_sys=True)
+            if target is None:
+                runpy.run_module("flexarm", run_name="__main__", alter_sys=True)
+            else:
+                target()
             code = 0
         except SystemExit as exc:
             if exc.code is None:
@@ -116,14 +124,15 @@ def _child(argv: list[str], cwd: Path, out: Path, err: Path) -> None:  # pragma:
         os._exit(code)
 
 
-def run_forked(argv: list[str], cwd: Path, scratch: Path) -> Run:
+def run_forked(argv: list[str], cwd: Path, scratch: Path,
+               target: Callable[[], None] | None = None) -> Run:
     out, err = scratch / "stdout", scratch / "stderr"
     sys.stdout.flush()
     sys.stderr.flush()
     start = time.monotonic()
     pid = os.fork()
     if pid == 0:  # pragma: no cover - the child
-        _child(argv, cwd, out, err)
+        _child(argv, cwd, out, err, target)
     while True:
         done, status = os.waitpid(pid, os.WNOHANG)
         if done:
@@ -560,6 +569,26 @@ def _difference(before: dict, after: dict) -> str:
     gone = sorted(set(before) - set(after))
     changed = sorted(k for k in set(before) & set(after) if before[k] != after[k])
     return f"new: {new}, removed: {gone}, changed: {changed}"
+
+
+def test_harness_sees_tracebacks_exit_codes_and_hidden_files(tmp_path):
+    # the checks must be able to fail: an uncaught exception, a hidden temporary left behind
+    folder, scratch = tmp_path / "f", tmp_path / "s"
+    folder.mkdir()
+    scratch.mkdir()
+    before = snapshot(folder)
+
+    def crash() -> None:
+        Path(".x.csv.tmp").write_text("half")
+        raise ZeroDivisionError("boom")
+
+    run = run_forked([], folder, scratch, target=crash)
+    assert run.status == 1 and "Traceback" in run.stderr and "ZeroDivisionError" in run.stderr
+    assert _difference(before, snapshot(folder)) == "new: ['.x.csv.tmp'], removed: [], changed: []"
+    run = run_forked([], folder, scratch, target=lambda: sys.exit(2))
+    assert run.status == 2
+    run = run_forked([], folder, scratch, target=lambda: np.log(np.zeros(1)))
+    assert "RuntimeWarning: divide by zero" in run.stderr  # a leaked warning is seen
 
 
 def test_corpus_is_large_and_ids_unique():
