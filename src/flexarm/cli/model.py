@@ -52,7 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="sampled (zero-order-hold) controller at this rate [Hz], at least "
                         "twice the fastest pole of the continuous loop (default: continuous)")
     p.add_argument("--params", metavar="FILE",
-                   help="TOML file overriding Table 2 key by key (see docs/model.md)")
+                   help="TOML file overriding Table 2 key by key, in the layout of the "
+                        "built-in flexarm/data/table2.toml ([link1] length = 0.5, ...)")
     p.add_argument("--format", choices=("table", "json"), default="table",
                    help="table for people (default) or json for machines")
     p.set_defaults(run=run)

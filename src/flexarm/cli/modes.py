@@ -27,9 +27,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "modes", help="exact eigenfrequencies of the arm over elbow angles",
         description="Natural frequencies [Hz] and eigenvalues lambda (eq. 23, L = L1 + L2) of "
                     "the two-link arm with a locked (or spring-hinged) elbow.")
-    p.add_argument("--theta2", type=angle_list, default=angle_list("0:90:15"),
-                   help="elbow angles [deg]: a list 0,30,90 or a range 0:90:15 (default)")
-    p.add_argument("--n-modes", type=positive_int, default=3, help="modes per angle (3)")
+    p.add_argument("--theta2", type=angle_list, default=angle_list("0:90:15"), metavar="DEG",
+                   help="elbow angles [deg]: a list 0,30,90 or a range start:stop:step, "
+                        "stop included; negative angles too (-30:30:15); default 0:90:15")
+    p.add_argument("--n-modes", type=positive_int, default=3, metavar="N",
+                   help="modes per angle, rigid-body modes included (3)")
     sh = p.add_mutually_exclusive_group()
     sh.add_argument("--shoulder", choices=("clamped", "free"), default=None,
                     help="clamped shoulder (default) or free hub (k1 = 0)")
@@ -45,7 +47,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     el.add_argument("--elbow-kp", type=nonnegative_float, metavar="K_P",
                     help="spring-hinged elbow from the elbow servo gain K_P [V/rad] (eq. A3)")
     p.add_argument("--params", metavar="FILE",
-                   help="TOML file overriding Table 2 key by key (see docs/model.md)")
+                   help="TOML file overriding Table 2 key by key, in the layout of the "
+                        "built-in flexarm/data/table2.toml ([link1] length = 0.5, ...)")
     p.add_argument("--method", choices=("exact", "fem"), default="exact",
                    help="exact: the dynamic-stiffness solver (default); fem: the independent "
                         "finite-element model, a cross-check")
