@@ -19,6 +19,7 @@ import sys
 from collections.abc import Iterator, Sequence
 
 from flexarm import __version__
+from flexarm.cli._common import join_negative_values
 from flexarm.errors import FlexarmError
 
 __all__ = ["Terminated", "main", "terminate_on_signals"]
@@ -93,7 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the tool; returns the exit status (0 success, 2 bad input or an OS refusal,
     130 on Ctrl-C, 128 + N on signal N = SIGTERM or SIGHUP)."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         with terminate_on_signals():
             return int(args.run(args) or 0)
