@@ -1,0 +1,1012 @@
+"""Polyreference least-squares complex-frequency estimator (p-LSCF, "PolyMAX").
+
+The array-level core of the stabilisation-diagram identification: from frequencies [Hz] and an
+FRF array ``frf`` of shape ``(n_freq, n_outputs, n_inputs)`` it estimates poles over a range of
+model orders (:func:`lscf_poles`, :func:`stabilisation`), flags each pole stable in frequency,
+damping and mode vector against the previous order, selects the physical poles by clustering
+the stable ones across orders (:func:`select_poles`), and fits residues and mode shapes with
+the poles fixed (:func:`modal_residues`, an LSFD fit). :func:`lscf` runs all of it.
+
+Self-contained (numpy/scipy; pandas and matplotlib imported inside the methods that need them)
+so that it can move into an identification subpackage unchanged.
+
+Notes
+-----
+Model (right matrix-fraction description, eq. 1-3 of [2]): for output ``o`` the row
+``H_o(w)`` (1 x n_inputs) is ``B_o(z) A(z)^-1`` with ``z = exp(i w dt)``,
+``B_o(z) = sum_r z^r beta_{o,r}`` (1 x n_inputs rows) and the common denominator matrix
+polynomial ``A(z) = sum_r z^r alpha_r`` (n_inputs x n_inputs), ``r = 0..n`` (``n`` is the
+model order). ``dt = 1 / (2 f_top)`` with ``f_top`` the top of the band, so ``w dt`` runs over
+``(0, pi]`` ([2], section 2). The linearised error ``w_o(w_f) (B_o - H_o A)`` is linear in the
+coefficients; with real coefficients its squared norm is the real quadratic form of the
+normal equations ``R_o = Re(X_o^H X_o)``, ``S_o = Re(X_o^H Y_o)``, ``T_o = Re(Y_o^H Y_o)``
+(eq. 6 of [1]); eliminating ``beta_o = -R_o^-1 S_o alpha`` leaves the reduced normal equations
+``M alpha = 0`` with ``M = 2 sum_o (T_o - S_o^T R_o^-1 S_o)`` (eq. 7-8 of [1]), solved with the
+highest coefficient ``alpha_n = I`` (the PolyMAX constraint, eq. 9 of [2]). Here ``M`` is
+never formed: each ``X_o`` is orthogonalised (QR), ``Y_o`` projected on its complement, and the
+stacked projections solved by least squares, which is the same solution as the reduced normal
+equations with the condition number of ``M`` square-rooted (it reaches 1e-6 relative poles on
+noise-free data where forming ``M`` stalls near 1e-4).
+
+The poles are the eigenvalues ``z_k`` of the block companion matrix of ``A(z)`` (scipy.linalg.eig),
+``s_k = ln(z_k) / dt``; physical poles of ``H = sum r_k / (i w - s_k) + conj`` have
+``|z_k| < 1``. The left eigenvectors give the participation factors ``l_k`` (``l_k^T A(z_k)
+= 0``), the right ones ``u_k`` (``A(z_k) u_k = 0``), and ``B(z_k) u_k`` is the mode vector over
+the outputs at that order, used for the MAC between orders. Unstable poles (``Re s >= 0``),
+poles above ``max_damping`` and poles outside the band are dropped.
+
+Sign convention: ``frf`` as ``flexarm.identify`` builds it, ``H1 = csd(u, y) / welch(u)``
+(``E[conj(U) Y]``, time dependence ``exp(+i w t)``), so a stable mode is ``r / (i w - s)`` with
+``Re s < 0``.
+
+References
+----------
+.. [1] P. Guillaume, P. Verboven, S. Vanlanduit, H. Van der Auweraer, B. Peeters, "A
+   poly-reference implementation of the least-squares complex frequency-domain estimator",
+   Proc. IMAC XXI, Kissimmee (FL), 2003.
+.. [2] B. Peeters, H. Van der Auweraer, P. Guillaume, J. Leuridan, "The PolyMAX
+   frequency-domain method: a new standard for modal parameter estimation?", Shock and
+   Vibration 11 (2004) 395-409. https://doi.org/10.1155/2004/523692
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from scipy.cluster import hierarchy
+
+from flexarm.errors import IdentificationError
+
+__all__ = ["LSCFResult", "ModalResidues", "OrderPoles", "SelectedPole", "StabilisationDiagram",
+           "lscf", "lscf_poles", "mac", "modal_residues", "select_poles", "stabilisation"]
+
+
+# ---------------------------------------------------------------------------------------------
+# input checks
+# ---------------------------------------------------------------------------------------------
+
+def _check_frf(freq, frf) -> tuple[np.ndarray, np.ndarray]:
+    freq = np.asarray(freq, dtype=float)
+    frf = np.asarray(frf)
+    if freq.ndim != 1 or freq.size < 2:
+        raise IdentificationError(f"freq: need a 1-D array of at least 2 frequencies, got shape "
+                                  f"{freq.shape}")
+    if frf.ndim == 1:
+        frf = frf[:, None, None]
+    elif frf.ndim == 2:
+        frf = frf[:, :, None]
+    if frf.ndim != 3 or frf.shape[0] != freq.size:
+        raise IdentificationError(f"frf: shape {frf.shape} is not (n_freq={freq.size}, "
+                                  "n_outputs, n_inputs)")
+    if np.any(np.diff(freq) <= 0):
+        raise IdentificationError("freq: frequencies are not strictly increasing")
+    return freq, frf.astype(complex)
+
+
+def _check_weights(weights, freq, frf) -> np.ndarray:
+    """Weights as (n_freq, n_outputs), all finite and >= 0."""
+    n_freq, n_out = frf.shape[:2]
+    if weights is None:
+        return np.ones((n_freq, n_out))
+    w = np.asarray(weights, dtype=float)
+    if w.shape == (n_freq,):
+        w = np.repeat(w[:, None], n_out, axis=1)
+    if w.shape != (n_freq, n_out):
+        raise IdentificationError(f"weights: shape {np.shape(weights)} is not (n_freq,) or "
+                                  f"(n_freq, n_outputs) = {(n_freq, n_out)}")
+    if not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise IdentificationError("weights: not all finite and >= 0")
+    return w
+
+
+def _band_mask(freq, frf, band) -> tuple[np.ndarray, tuple[float, float]]:
+    finite = np.all(np.isfinite(frf), axis=(1, 2)) & (freq > 0)
+    if band is None:
+        if not finite.any():
+            raise IdentificationError("frf: no finite value above 0 Hz")
+        lo, hi = float(freq[finite][0]), float(freq[finite][-1])
+    else:
+        lo, hi = (float(b) for b in band)
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+            raise IdentificationError(f"band: {band!r} is not 0 <= low < high [Hz]")
+    mask = finite & (freq >= lo) & (freq <= hi)
+    return mask, (lo, hi)
+
+
+# ---------------------------------------------------------------------------------------------
+# one model order
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class OrderPoles:
+    """Poles of one model order (stable, in band), from :func:`lscf_poles`.
+
+    Attributes
+    ----------
+    order : int
+        Model order ``n`` (degree of the matrix polynomials).
+    pole : ndarray of complex, shape (k,)
+        Continuous poles ``s = ln(z) / dt`` [rad/s], positive imaginary part.
+    frequency_hz : ndarray, shape (k,)
+        Undamped natural frequency ``|s| / 2 pi`` [Hz].
+    damping_ratio : ndarray, shape (k,)
+        ``-Re(s) / |s|`` [-].
+    participation : ndarray of complex, shape (k, n_inputs)
+        Participation factors ``l_k`` (left null vectors of ``A(z_k)``, unit norm).
+    mode_shape : ndarray of complex, shape (k, n_outputs)
+        ``B(z_k) u_k`` (unit norm): the mode vector over the outputs at this order.
+    """
+
+    order: int
+    pole: np.ndarray
+    frequency_hz: np.ndarray
+    damping_ratio: np.ndarray
+    participation: np.ndarray
+    mode_shape: np.ndarray
+
+
+def _design(freq_band: np.ndarray, order: int, dt: float) -> np.ndarray:
+    """``Omega_r(w_f) = exp(i w_f dt r)``, shape (n_freq, order + 1)."""
+    phase = 2 * np.pi * freq_band * dt
+    return np.exp(1j * phase[:, None] * np.arange(order + 1)[None, :])
+
+
+def _real(a: np.ndarray) -> np.ndarray:
+    return np.concatenate([a.real, a.imag], axis=0)
+
+
+def _denominator(omega_basis, h, w, order):
+    """Solve the reduced normal equations (alpha_n = I); return alpha and the numerators.
+
+    alpha : (order + 1, m, m); beta : (n_out, order + 1, m) real arrays.
+    """
+    n_freq, n_out, m = h.shape
+    blocks, projectors = [], []
+    for o in range(n_out):
+        x = w[:, o, None] * omega_basis                                    # X_o (n_freq, n+1)
+        y = -(x[:, :, None] * h[:, o, None, :]).reshape(n_freq, (order + 1) * m)   # Y_o
+        xr, yr = _real(x), _real(y)
+        q, r = np.linalg.qr(xr)
+        qty = q.T @ yr
+        blocks.append(yr - q @ qty)                      # (I - P_X) Y_o: reduced problem
+        projectors.append((r, qty))
+    z = np.concatenate(blocks, axis=0)
+    nm = order * m
+    sol, *_ = np.linalg.lstsq(z[:, :nm], -z[:, nm:], rcond=None)
+    alpha = np.concatenate([sol, np.eye(m)], axis=0)                       # ((n+1) m, m)
+    beta = np.empty((n_out, order + 1, m))
+    for o, (r, qty) in enumerate(projectors):
+        beta[o] = -scipy.linalg.solve_triangular(r, qty @ alpha)          # beta_o = -R^-1 S a
+    return alpha.reshape(order + 1, m, m), beta
+
+
+def _companion(alpha: np.ndarray) -> np.ndarray:
+    """Block companion matrix of ``A(z) = sum alpha_r z^r`` with ``alpha_n = I``."""
+    n, m = alpha.shape[0] - 1, alpha.shape[1]
+    c = np.zeros((n * m, n * m))
+    if n > 1:
+        c[:-m, m:] = np.eye((n - 1) * m)
+    c[-m:, :] = -np.concatenate(list(alpha[:-1]), axis=1)
+    return c
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(norm > 0, norm, 1.0)
+
+
+def lscf_poles(freq, frf, order: int, *, weights=None, band: tuple[float, float] | None = None,
+               max_damping: float = 0.2) -> OrderPoles:
+    """p-LSCF poles, participation factors and mode vectors of one model order.
+
+    Parameters
+    ----------
+    freq : array_like, shape (n_freq,)
+        Frequencies [Hz], increasing; bins at 0 Hz or with a non-finite FRF are skipped.
+    frf : array_like, shape (n_freq, n_outputs, n_inputs)
+        FRF ``H[f, o, i]`` (``(n_freq,)`` or ``(n_freq, n_outputs)`` for one input)
+        [output unit / input unit].
+    order : int
+        Model order ``n`` >= 1: degree of ``A(z)``, ``n * n_inputs`` poles before the
+        conjugate pairs are halved.
+    weights : array_like, shape (n_freq,) or (n_freq, n_outputs), optional
+        Weight ``w_o(w_f)`` of each output's equation error (eq. 4 of [1]), e.g. the inverse
+        standard deviation of H or ``sqrt(coh / (1 - coh))``; default 1.
+    band : (float, float), optional
+        Frequencies used [Hz]; default all finite bins above 0 Hz. Poles outside it are dropped.
+    max_damping : float, optional
+        Poles with a damping ratio at or above this are dropped [-].
+
+    Returns
+    -------
+    OrderPoles
+        Sorted by frequency.
+
+    Raises
+    ------
+    IdentificationError
+        Bad shapes, a band with too few bins for the order.
+
+    Notes
+    -----
+    See the module docstring: ``z = exp(i w dt)``, ``dt = 1 / (2 f_top)``, reduced normal
+    equations of [1] with ``alpha_n = I`` as in [2], block companion eigenproblem.
+
+    References
+    ----------
+    .. [1] P. Guillaume et al., Proc. IMAC XXI, 2003. .. [2] B. Peeters et al., Shock and
+       Vibration 11 (2004) 395-409.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.linspace(1, 20, 400)
+    >>> s = 2 * np.pi * 10 * (-0.02 + 1j * np.sqrt(1 - 0.02**2))  # 10 Hz, 2 %
+    >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
+    >>> round(float(lscf_poles(f, h, 12).frequency_hz[0]), 6)
+    10.0
+    """
+    freq, frf = _check_frf(freq, frf)
+    w = _check_weights(weights, freq, frf)
+    mask, (lo, hi) = _band_mask(freq, frf, band)
+    order = int(order)
+    m = frf.shape[2]
+    if order < 1:
+        raise IdentificationError(f"order: {order} is not >= 1")
+    if 2 * mask.sum() < (order + 1) * (m + 1):
+        raise IdentificationError(f"band {lo:g}-{hi:g} Hz: {mask.sum()} bins are too few for "
+                                  f"model order {order} with {m} input(s)")
+    dt = 1.0 / (2.0 * hi)
+    basis = _design(freq[mask], order, dt)
+    alpha, beta = _denominator(basis, frf[mask], w[mask], order)
+    eigval, vl, vr = scipy.linalg.eig(_companion(alpha), left=True, right=True)
+    with np.errstate(divide="ignore"):
+        s = np.log(eigval.astype(complex)) / dt
+    wn = np.abs(s)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        zeta = -s.real / wn
+    f_n = wn / (2 * np.pi)
+    keep = (np.isfinite(s) & (s.imag > 0) & (zeta > 0) & (zeta < max_damping)
+            & (f_n >= lo) & (f_n <= hi))
+    idx = np.flatnonzero(keep)
+    idx = idx[np.argsort(f_n[idx])]
+    participation = _unit(np.conj(vl[-m:, idx]).T)
+    u = vr[:m, idx]                                                        # (m, k)
+    zk = eigval[idx]
+    powers = zk[None, :] ** np.arange(order + 1)[:, None]                  # (n+1, k)
+    b_at = np.einsum("orm,rk->okm", beta, powers)                          # B_o(z_k)
+    shape = np.einsum("okm,mk->ko", b_at, u)                               # B(z_k) u_k
+    return OrderPoles(order=order, pole=s[idx], frequency_hz=f_n[idx],
+                      damping_ratio=zeta[idx], participation=participation,
+                      mode_shape=_unit(shape))
+
+
+def mac(a, b) -> np.ndarray:
+    """Modal assurance criterion ``|a^H b|^2 / (|a|^2 |b|^2)`` of complex vectors.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (..., n)
+        Mode vectors (broadcast against each other) [-].
+
+    Returns
+    -------
+    ndarray
+        MAC in [0, 1], shape of the broadcast leading axes.
+    """
+    a, b = np.asarray(a, complex), np.asarray(b, complex)
+    num = np.abs(np.sum(np.conj(a) * b, axis=-1)) ** 2
+    den = np.sum(np.abs(a) ** 2, axis=-1) * np.sum(np.abs(b) ** 2, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, num / den, 0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# residues with the poles fixed (LSFD)
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class ModalResidues:
+    """Residues and mode shapes with the poles fixed, from :func:`modal_residues`.
+
+    Attributes
+    ----------
+    pole : ndarray of complex, shape (k,)
+        The fixed poles [rad/s].
+    residues : ndarray of complex, shape (k, n_outputs, n_inputs)
+        ``R_k`` of ``H = sum_k R_k / (i w - s_k) + conj(R_k) / (i w - conj(s_k)) + residuals``
+        [output unit / input unit · rad/s].
+    mode_shape : ndarray of complex, shape (k, n_outputs)
+        First left singular vector of each ``R_k`` (its only column with one input), unit norm,
+        largest component real and positive.
+    residual_powers : tuple of int
+        Powers ``p`` of the residual terms ``c_p (i w / w_c)^p``.
+    residual_coefficients : ndarray, shape (n_residual_terms, n_outputs, n_inputs)
+        Their real coefficients ``c_p`` [output unit / input unit].
+    omega_c : float
+        Reference frequency ``w_c`` of the residual terms (centre of the band) [rad/s].
+    """
+
+    pole: np.ndarray
+    residues: np.ndarray
+    mode_shape: np.ndarray
+    residual_powers: tuple[int, ...]
+    residual_coefficients: np.ndarray
+    omega_c: float
+
+    def synthesize(self, freq) -> np.ndarray:
+        """The fitted FRF at ``freq`` [Hz], shape (n_freq, n_outputs, n_inputs).
+
+        Parameters
+        ----------
+        freq : array_like, shape (n_freq,)
+            Frequencies [Hz].
+        """
+        iw = 2j * np.pi * np.asarray(freq, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h = np.einsum("fk,kom->fom", 1 / (iw[:, None] - self.pole[None, :]), self.residues)
+            h = h + np.einsum("fk,kom->fom", 1 / (iw[:, None] - np.conj(self.pole)[None, :]),
+                              np.conj(self.residues))
+            for p, c in zip(self.residual_powers, self.residual_coefficients):
+                h = h + ((iw / self.omega_c) ** p)[:, None, None] * c[None]
+        return h
+
+
+def _phase_normalised(v: np.ndarray) -> np.ndarray:
+    v = _unit(v)
+    big = np.argmax(np.abs(v), axis=-1)
+    ref = np.take_along_axis(v, big[..., None], axis=-1)
+    return v * np.conj(ref) / np.where(np.abs(ref) > 0, np.abs(ref), 1.0)
+
+
+def modal_residues(freq, frf, poles, *, weights=None, band: tuple[float, float] | None = None,
+                   residual_powers: Sequence[int] = (-2, 0, 2)) -> ModalResidues:
+    """Least-squares residues and residual terms with the poles fixed (LSFD).
+
+    Parameters
+    ----------
+    freq : array_like, shape (n_freq,)
+        Frequencies [Hz].
+    frf : array_like, shape (n_freq, n_outputs, n_inputs)
+        FRF [output unit / input unit].
+    poles : array_like of complex, shape (k,)
+        Continuous poles ``s_k`` [rad/s] (their conjugates are added).
+    weights : array_like, shape (n_freq,) or (n_freq, n_outputs), optional
+        Weight of each equation (as in :func:`lscf_poles`); default 1.
+    band : (float, float), optional
+        Frequencies fitted [Hz]; default all finite bins above 0 Hz.
+    residual_powers : sequence of int, optional
+        Residual terms ``c_p (i w / w_c)^p`` with real ``c_p``, ``w_c`` the band centre:
+        ``-2`` the lower residual of a receptance (modes below the band), ``0`` a constant
+        (upper residual of a receptance, lower one of an accelerance), ``2`` the upper residual
+        of an accelerance. ``()`` fits the modes alone.
+
+    Returns
+    -------
+    ModalResidues
+
+    Notes
+    -----
+    The model, real-linear in ``Re R_k``, ``Im R_k`` and ``c_p``, is fitted to the real and
+    imaginary parts of each FRF by ``numpy.linalg.lstsq``; every output and input has the same
+    columns, so one solve per output gives all its inputs. This is the least-squares
+    frequency-domain (LSFD) step of [2], with full residue matrices rather than mode shapes
+    times fixed participation factors.
+
+    References
+    ----------
+    .. [2] B. Peeters et al., Shock and Vibration 11 (2004) 395-409.
+    """
+    freq, frf = _check_frf(freq, frf)
+    w = _check_weights(weights, freq, frf)
+    mask, (lo, hi) = _band_mask(freq, frf, band)
+    poles = np.atleast_1d(np.asarray(poles, dtype=complex))
+    powers = tuple(int(p) for p in residual_powers)
+    n_col = 2 * poles.size + len(powers)
+    if 2 * mask.sum() < n_col:
+        raise IdentificationError(f"band {lo:g}-{hi:g} Hz: {mask.sum()} bins are too few for "
+                                  f"{poles.size} poles and {len(powers)} residual terms")
+    iw = 2j * np.pi * freq[mask]
+    omega_c = float(np.pi * (lo + hi)) if lo > 0 else float(np.pi * hi)
+    a = 1 / (iw[:, None] - poles[None, :])
+    b = 1 / (iw[:, None] - np.conj(poles)[None, :])
+    cols = [a + b, 1j * (a - b)] + [((iw / omega_c) ** p)[:, None] for p in powers]
+    g = np.concatenate(cols, axis=1)                                      # (n_f, n_col)
+    n_out, m = frf.shape[1:]
+    k = poles.size
+    residues = np.empty((k, n_out, m), complex)
+    coeff = np.empty((len(powers), n_out, m))
+    h = frf[mask]
+    for o in range(n_out):
+        wo = w[mask, o][:, None]
+        sol, *_ = np.linalg.lstsq(_real(wo * g), _real(wo * h[:, o, :]), rcond=None)
+        residues[:, o, :] = sol[:k] + 1j * sol[k:2 * k]
+        coeff[:, o, :] = sol[2 * k:]
+    if m == 1:
+        shape = residues[:, :, 0]
+    else:
+        shape = np.array([np.linalg.svd(r)[0][:, 0] for r in residues]).reshape(k, n_out)
+    return ModalResidues(pole=poles, residues=residues, mode_shape=_phase_normalised(shape),
+                         residual_powers=powers, residual_coefficients=coeff, omega_c=omega_c)
+
+
+# ---------------------------------------------------------------------------------------------
+# stabilisation across orders
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class StabilisationDiagram:
+    """Poles over model orders with their stability flags, from :func:`stabilisation`.
+
+    One entry per pole (all orders concatenated, in order then frequency), so the diagram is
+    one table (:meth:`to_dataframe`).
+
+    Attributes
+    ----------
+    orders : ndarray of int
+        The model orders, increasing.
+    order : ndarray of int, shape (n_poles,)
+        Model order of each pole.
+    pole : ndarray of complex, shape (n_poles,)
+        Continuous poles [rad/s].
+    frequency_hz, damping_ratio : ndarray, shape (n_poles,)
+        Undamped natural frequency [Hz] and damping ratio [-].
+    mode_shape : ndarray of complex, shape (n_poles, n_outputs)
+        Mode vector at that order (unit norm).
+    participation : ndarray of complex, shape (n_poles, n_inputs)
+        Participation factors at that order (unit norm).
+    mac_previous : ndarray, shape (n_poles,)
+        MAC with the nearest-frequency pole of the previous order (NaN at the first order or
+        when the previous order has no pole).
+    stable_frequency, stable_damping, stable_vector : ndarray of bool, shape (n_poles,)
+        Relative frequency change < ``f_tol``, relative damping change < ``zeta_tol``, MAC >
+        ``mac_tol`` against that pole (``stable_vector`` is True with one output: a single
+        output has no mode vector to compare).
+    f_tol, zeta_tol, mac_tol : float
+        The criteria used.
+    freq : ndarray, shape (n_freq,)
+        Frequencies of the data [Hz].
+    frf : ndarray of complex, shape (n_freq, n_outputs, n_inputs)
+        The FRF the poles were estimated from.
+    weights : ndarray, shape (n_freq, n_outputs)
+        The equation weights used.
+    coherence : ndarray, shape (n_freq,) or None
+        Coherence to draw behind the poles (mean over channels), if given.
+    band : (float, float)
+        Frequencies fitted [Hz].
+    """
+
+    orders: np.ndarray
+    order: np.ndarray
+    pole: np.ndarray
+    frequency_hz: np.ndarray
+    damping_ratio: np.ndarray
+    mode_shape: np.ndarray
+    participation: np.ndarray
+    mac_previous: np.ndarray
+    stable_frequency: np.ndarray
+    stable_damping: np.ndarray
+    stable_vector: np.ndarray
+    f_tol: float
+    zeta_tol: float
+    mac_tol: float
+    freq: np.ndarray
+    frf: np.ndarray
+    weights: np.ndarray
+    coherence: np.ndarray | None
+    band: tuple[float, float]
+
+    @property
+    def stable(self) -> np.ndarray:
+        """Stable in frequency, damping and vector (bool, shape (n_poles,))."""
+        return self.stable_frequency & self.stable_damping & self.stable_vector
+
+    def at_order(self, order: int) -> np.ndarray:
+        """Indices of the poles of one model order.
+
+        Parameters
+        ----------
+        order : int
+            A model order of :attr:`orders`.
+        """
+        return np.flatnonzero(self.order == order)
+
+    def to_dataframe(self):
+        """The diagram as a table, one row per pole (CSV-able with ``.to_csv``).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns order, frequency_hz, damping_ratio, mac_previous, stable_frequency,
+            stable_damping, stable_vector, stable.
+        """
+        import pandas as pd
+
+        return pd.DataFrame({
+            "order": self.order, "frequency_hz": self.frequency_hz,
+            "damping_ratio": self.damping_ratio, "mac_previous": self.mac_previous,
+            "stable_frequency": self.stable_frequency, "stable_damping": self.stable_damping,
+            "stable_vector": self.stable_vector, "stable": self.stable})
+
+    def plot(self, ax=None, *, selected: Sequence[SelectedPole] = (),
+             expected_hz=None):
+        """Draw the stabilisation diagram: poles by order over frequency, the FRF behind.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; default a new :class:`matplotlib.figure.Figure` (no pyplot state).
+        selected : sequence of SelectedPole, optional
+            Poles to highlight (vertical line and star at their median order).
+        expected_hz : array_like, shape (n_modes, 3), optional
+            Model frequencies (centre, low, high) [Hz]: a dotted line and a shaded interval.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            The diagram's axes (its twins hold the FRF and the coherence).
+        """
+        if ax is None:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(9, 6), layout="constrained")
+            FigureCanvasAgg(fig)
+            ax = fig.add_subplot()
+        lo, hi = self.band
+        shown = (self.freq >= lo) & (self.freq <= hi)
+        ax_h = ax.twinx()
+        ax_h.semilogy(self.freq[shown], np.sum(np.abs(self.frf[shown]), axis=(1, 2)),
+                      color="0.6", lw=1, zorder=0, label="sum |H|")
+        ax_h.set_ylabel("sum of |H|")
+        if self.coherence is not None:
+            ax_c = ax.twinx()
+            ax_c.spines.right.set_position(("axes", 1.1))
+            ax_c.plot(self.freq[shown], self.coherence[shown], color="C9", lw=0.8, alpha=0.6,
+                      label="coherence")
+            ax_c.set_ylim(0, 1.05)
+            ax_c.set_ylabel("coherence", color="C9")
+        ax.set_zorder(ax_h.get_zorder() + 2)
+        ax.patch.set_visible(False)
+        sf, sd, sv = self.stable_frequency, self.stable_damping, self.stable_vector
+        groups = [(~sf, ".", "0.5", "new / unstable"),
+                  (sf & ~sd & ~sv, "+", "C1", "stable frequency"),
+                  (sf & sd & ~sv, "x", "C2", "stable frequency, damping"),
+                  (sf & ~sd & sv, "^", "C4", "stable frequency, vector"),
+                  (sf & sd & sv, "o", "C0", "stable frequency, damping, vector")]
+        for mask, marker, color, label in groups:
+            if mask.any():
+                ax.plot(self.frequency_hz[mask], self.order[mask], marker, color=color, ms=5,
+                        ls="none", mfc="none" if marker == "o" else color, label=label)
+        if expected_hz is not None:
+            for i, (f, f_lo, f_hi) in enumerate(_check_expected(expected_hz)):
+                ax.axvspan(f_lo, f_hi, color="C3", alpha=0.08, lw=0)
+                ax.axvline(f, color="C3", ls=":", lw=1, label="model" if i == 0 else None)
+        for i, p in enumerate(selected):
+            ax.axvline(p.frequency_hz, color="k", lw=0.8, alpha=0.6)
+            ax.plot(p.frequency_hz, p.median_order, "*", color="C3", ms=14, mec="k",
+                    label="selected" if i == 0 else None)
+        ax.set_xlim(lo, hi)
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel("model order")
+        ax.legend(loc="upper left", fontsize="small", framealpha=0.8)
+        return ax
+
+
+def _nearest(f_prev: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Index into sorted ``f_prev`` of the frequency nearest each ``f``."""
+    j = np.clip(np.searchsorted(f_prev, f), 1, f_prev.size - 1) if f_prev.size > 1 else \
+        np.zeros(f.size, int)
+    if f_prev.size > 1:
+        left = np.abs(f - f_prev[j - 1]) <= np.abs(f_prev[j] - f)
+        j = np.where(left, j - 1, j)
+    return j
+
+
+def stabilisation(freq, frf, orders: Iterable[int], *, weights=None,
+                  band: tuple[float, float] | None = None, f_tol: float = 0.01,
+                  zeta_tol: float = 0.05, mac_tol: float = 0.98, max_damping: float = 0.2,
+                  coherence=None) -> StabilisationDiagram:
+    """p-LSCF poles over a range of model orders, flagged stable against the previous order.
+
+    Parameters
+    ----------
+    freq : array_like, shape (n_freq,)
+        Frequencies [Hz].
+    frf : array_like, shape (n_freq, n_outputs, n_inputs)
+        FRF [output unit / input unit].
+    orders : iterable of int
+        Model orders (each >= 1); used in increasing order.
+    weights : array_like, shape (n_freq,) or (n_freq, n_outputs), optional
+        Equation weights (see :func:`lscf_poles`).
+    band : (float, float), optional
+        Frequencies fitted [Hz].
+    f_tol : float, optional
+        Stable in frequency: ``|f - f_prev| / f_prev < f_tol`` [-] (1 %).
+    zeta_tol : float, optional
+        Stable in damping: ``|zeta - zeta_prev| / zeta_prev < zeta_tol`` [-] (5 %).
+    mac_tol : float, optional
+        Stable in vector: ``MAC(psi, psi_prev) > mac_tol`` [-] (0.98); with one output every
+        pole passes.
+    max_damping : float, optional
+        Poles at or above this damping ratio are dropped [-].
+    coherence : array_like, shape (n_freq,) or (n_freq, n_outputs, n_inputs), optional
+        Coherence, only drawn behind the diagram (mean over channels) [-].
+
+    Returns
+    -------
+    StabilisationDiagram
+
+    Notes
+    -----
+    "Previous order" is the previous entry of ``orders``; the comparison pole is the one
+    nearest in frequency. These are the classic criteria of a stabilisation diagram ([2],
+    section 3).
+
+    References
+    ----------
+    .. [2] B. Peeters et al., Shock and Vibration 11 (2004) 395-409.
+    """
+    freq, frf = _check_frf(freq, frf)
+    w = _check_weights(weights, freq, frf)
+    orders = np.array(sorted({int(n) for n in orders}), dtype=int)
+    if orders.size == 0:
+        raise IdentificationError("orders: no model order given")
+    for name, value in (("f_tol", f_tol), ("zeta_tol", zeta_tol), ("max_damping", max_damping)):
+        if not (math.isfinite(value) and value > 0):
+            raise IdentificationError(f"{name}: {value!r} is not a positive number")
+    if not 0 <= mac_tol <= 1:
+        raise IdentificationError(f"mac_tol: {mac_tol!r} is not in [0, 1]")
+    _, band = _band_mask(freq, frf, band)
+    if coherence is not None:
+        coherence = np.asarray(coherence, dtype=float)
+        if coherence.ndim == 3:
+            coherence = coherence.mean(axis=(1, 2))
+        if coherence.shape != freq.shape:
+            raise IdentificationError(f"coherence: shape {coherence.shape} does not match "
+                                      f"freq {freq.shape}")
+    single_output = frf.shape[1] == 1
+    rows = []
+    previous = None
+    for n in orders:
+        cur = lscf_poles(freq, frf, n, weights=w, band=band, max_damping=max_damping)
+        k = cur.pole.size
+        mac_prev = np.full(k, np.nan)
+        sf = np.zeros(k, bool)
+        sd = np.zeros(k, bool)
+        if previous is not None and previous.pole.size and k:
+            j = _nearest(previous.frequency_hz, cur.frequency_hz)
+            fp, zp = previous.frequency_hz[j], previous.damping_ratio[j]
+            sf = np.abs(cur.frequency_hz - fp) < f_tol * fp
+            sd = np.abs(cur.damping_ratio - zp) < zeta_tol * zp
+            mac_prev = mac(cur.mode_shape, previous.mode_shape[j])
+        sv = np.ones(k, bool) if single_output else mac_prev > mac_tol
+        rows.append((cur, mac_prev, sf, sd, sv & np.isfinite(mac_prev)))
+        previous = cur
+
+    def cat(get):
+        return np.concatenate([get(r) for r in rows])
+
+    return StabilisationDiagram(
+        orders=orders, order=cat(lambda r: np.full(r[0].pole.size, r[0].order)),
+        pole=cat(lambda r: r[0].pole), frequency_hz=cat(lambda r: r[0].frequency_hz),
+        damping_ratio=cat(lambda r: r[0].damping_ratio),
+        mode_shape=np.concatenate([r[0].mode_shape for r in rows], axis=0),
+        participation=np.concatenate([r[0].participation for r in rows], axis=0),
+        mac_previous=cat(lambda r: r[1]), stable_frequency=cat(lambda r: r[2]),
+        stable_damping=cat(lambda r: r[3]), stable_vector=cat(lambda r: r[4]),
+        f_tol=float(f_tol), zeta_tol=float(zeta_tol), mac_tol=float(mac_tol), freq=freq,
+        frf=frf, weights=w, coherence=coherence, band=band)
+
+
+# ---------------------------------------------------------------------------------------------
+# automatic selection
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class SelectedPole:
+    """A physical pole chosen by :func:`select_poles`.
+
+    Attributes
+    ----------
+    frequency_hz : float
+        Median undamped natural frequency over the cluster [Hz].
+    damping_ratio : float
+        Median damping ratio over the cluster [-].
+    pole : complex
+        The continuous pole of that frequency and damping [rad/s].
+    n_stable_orders : int
+        Number of model orders at which the pole was stable (the cluster's size).
+    frequency_std_hz : float
+        Standard deviation of the frequency over the cluster [Hz].
+    damping_std : float
+        Standard deviation of the damping ratio over the cluster [-].
+    median_order : float
+        Median model order of the cluster (where the diagram draws it).
+    mode_shape : ndarray of complex, shape (n_outputs,)
+        Mode vector from the residue fit with the selected poles fixed (unit norm).
+    residue : ndarray of complex, shape (n_outputs, n_inputs)
+        Its residue matrix [output unit / input unit · rad/s].
+    model_mode : int or None
+        Index of the model mode (row of ``expected_hz``) whose interval holds this pole.
+    """
+
+    frequency_hz: float
+    damping_ratio: float
+    pole: complex
+    n_stable_orders: int
+    frequency_std_hz: float
+    damping_std: float
+    median_order: float
+    mode_shape: np.ndarray
+    residue: np.ndarray
+    model_mode: int | None
+
+
+def _check_expected(expected_hz) -> np.ndarray:
+    e = np.asarray(expected_hz, dtype=float)
+    if e.ndim == 1 and e.size == 3:
+        e = e[None, :]
+    if e.ndim != 2 or e.shape[1] != 3 or not np.all(np.isfinite(e)):
+        raise IdentificationError(f"expected_hz: shape {np.shape(expected_hz)} is not "
+                                  "(n_modes, 3) finite (frequency, low, high) [Hz]")
+    bad = np.flatnonzero(~((e[:, 1] <= e[:, 0]) & (e[:, 0] <= e[:, 2])))
+    if bad.size:
+        raise IdentificationError(f"expected_hz: row {bad[0]} is not low <= frequency <= high")
+    return e
+
+
+def _s_pole(frequency_hz: float, damping_ratio: float) -> complex:
+    wn = 2 * np.pi * frequency_hz
+    return complex(-damping_ratio * wn, wn * math.sqrt(max(1 - damping_ratio ** 2, 0.0)))
+
+
+def _clusters(diagram: StabilisationDiagram, idx: np.ndarray, cluster_distance: float):
+    """Complete-linkage clusters of the poles ``idx``: lists of indices."""
+    if idx.size == 0:
+        return []
+    if idx.size == 1:
+        return [idx]
+    f = diagram.frequency_hz[idx]
+    d_f = np.abs(f[:, None] - f[None, :]) / np.maximum(f[:, None], f[None, :])
+    if diagram.frf.shape[1] > 1:
+        v = diagram.mode_shape[idx]
+        d_f = d_f + (1 - mac(v[:, None, :], v[None, :, :]))
+    np.fill_diagonal(d_f, 0.0)
+    condensed = d_f[np.triu_indices(idx.size, 1)]
+    tree = hierarchy.linkage(condensed, method="complete")
+    label = hierarchy.fcluster(tree, t=cluster_distance, criterion="distance")
+    return [idx[label == c] for c in np.unique(label)]
+
+
+def _one_per_order(diagram: StabilisationDiagram, members: np.ndarray) -> np.ndarray:
+    """Keep, at each order, the member nearest the cluster's median frequency."""
+    f_med = np.median(diagram.frequency_hz[members])
+    keep = []
+    for n in np.unique(diagram.order[members]):
+        at = members[diagram.order[members] == n]
+        keep.append(at[np.argmin(np.abs(diagram.frequency_hz[at] - f_med))])
+    return np.array(keep)
+
+
+def select_poles(diagram: StabilisationDiagram, *, min_fraction: float = 0.5,
+                 cluster_distance: float | None = None, expected_hz=None,
+                 residual_powers: Sequence[int] = (-2, 0, 2)) -> tuple[SelectedPole, ...]:
+    """Physical poles: clusters of stable poles that repeat over enough model orders.
+
+    Parameters
+    ----------
+    diagram : StabilisationDiagram
+        From :func:`stabilisation`.
+    min_fraction : float, optional
+        A cluster is kept when it holds poles of at least ``min_fraction`` of the diagram's
+        orders [-] (0.5).
+    cluster_distance : float, optional
+        Cut of the complete-linkage tree [-]: every two poles of one cluster are within this
+        distance. Default ``f_tol / 2`` of the diagram.
+    expected_hz : array_like, shape (n_modes, 3), optional
+        Model frequencies (centre, low, high) [Hz]; each selected pole whose frequency lies in
+        a row's interval gets that row as ``model_mode`` (the nearest centre if several).
+    residual_powers : sequence of int, optional
+        Residual terms of the residue fit (see :func:`modal_residues`).
+
+    Returns
+    -------
+    tuple of SelectedPole
+        Sorted by frequency.
+
+    Notes
+    -----
+    Rule: the poles stable in frequency, damping and vector are clustered by hierarchical
+    clustering (``scipy.cluster.hierarchy``, complete linkage) on the distance
+    ``d_ij = |f_i - f_j| / max(f_i, f_j) + (1 - MAC_ij)`` (the MAC term only with several
+    outputs). A physical pole is estimated again at every order once the order suffices, at
+    nearly the same frequency and with the same shape, so its cluster grows with the number
+    of orders; a noise or computational pole moves with the order and rarely meets the
+    stability criteria at the same place twice. Complete linkage bounds the spread inside a
+    cluster (a chain of slowly drifting poles does not merge two modes), and the default cut of
+    half the frequency tolerance keeps apart two modes that are one ``f_tol`` apart. A cluster
+    is a pole when it spans at least ``min_fraction`` of the orders: half, so that a mode that
+    needs the upper half of the order range to appear is still found. Its representative is the
+    median frequency and damping over the cluster (one pole per order, the nearest the median);
+    the residues and mode shapes then come from :func:`modal_residues` with all selected poles
+    fixed.
+    """
+    if not 0 < min_fraction <= 1:
+        raise IdentificationError(f"min_fraction: {min_fraction!r} is not in (0, 1]")
+    if cluster_distance is None:
+        cluster_distance = diagram.f_tol / 2
+    if not (math.isfinite(cluster_distance) and cluster_distance > 0):
+        raise IdentificationError(f"cluster_distance: {cluster_distance!r} is not a positive "
+                                  "number")
+    expected = None if expected_hz is None else _check_expected(expected_hz)
+    min_size = min_fraction * diagram.orders.size
+    picked = []
+    for members in _clusters(diagram, np.flatnonzero(diagram.stable), cluster_distance):
+        members = _one_per_order(diagram, members)
+        if members.size >= min_size:
+            picked.append(members)
+    picked.sort(key=lambda m: np.median(diagram.frequency_hz[m]))
+    stats = []
+    for members in picked:
+        f, z = diagram.frequency_hz[members], diagram.damping_ratio[members]
+        stats.append((float(np.median(f)), float(np.median(z)), members.size,
+                      float(np.std(f)), float(np.std(z)),
+                      float(np.median(diagram.order[members]))))
+    if not stats:
+        return ()
+    poles = np.array([_s_pole(s[0], s[1]) for s in stats])
+    fit = modal_residues(diagram.freq, diagram.frf, poles, weights=diagram.weights,
+                         band=diagram.band, residual_powers=residual_powers)
+    out = []
+    for k, (f, z, n, f_std, z_std, n_med) in enumerate(stats):
+        model_mode = None
+        if expected is not None:
+            inside = np.flatnonzero((expected[:, 1] <= f) & (f <= expected[:, 2]))
+            if inside.size:
+                model_mode = int(inside[np.argmin(np.abs(expected[inside, 0] - f))])
+        out.append(SelectedPole(frequency_hz=f, damping_ratio=z, pole=complex(poles[k]),
+                                n_stable_orders=int(n), frequency_std_hz=f_std,
+                                damping_std=z_std, median_order=n_med,
+                                mode_shape=fit.mode_shape[k], residue=fit.residues[k],
+                                model_mode=model_mode))
+    return tuple(out)
+
+
+@dataclass(frozen=True, eq=False)
+class LSCFResult:
+    """Stabilisation diagram, selected poles and their match to the model, from :func:`lscf`.
+
+    Attributes
+    ----------
+    diagram : StabilisationDiagram
+    poles : tuple of SelectedPole
+        The automatically selected physical poles, by frequency.
+    expected_hz : ndarray, shape (n_modes, 3) or None
+        Model frequencies (centre, low, high) [Hz], if given.
+    not_found : tuple of int
+        Rows of ``expected_hz`` inside the band that no selected pole matches: modes the model
+        predicts but the data does not show.
+    """
+
+    diagram: StabilisationDiagram
+    poles: tuple[SelectedPole, ...]
+    expected_hz: np.ndarray | None
+    not_found: tuple[int, ...]
+
+    def to_dataframe(self):
+        """The selected poles, then the model modes not found, as one table.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per selected pole (``kind`` "selected") and per model mode not found
+            (``kind`` "not found"), columns kind, frequency_hz, damping_ratio,
+            n_stable_orders, frequency_std_hz, damping_std, model_mode, model_frequency_hz.
+        """
+        import pandas as pd
+
+        rows = []
+        for p in self.poles:
+            rows.append({"kind": "selected", "frequency_hz": p.frequency_hz,
+                         "damping_ratio": p.damping_ratio, "n_stable_orders": p.n_stable_orders,
+                         "frequency_std_hz": p.frequency_std_hz, "damping_std": p.damping_std,
+                         "model_mode": p.model_mode,
+                         "model_frequency_hz": (None if p.model_mode is None
+                                                else float(self.expected_hz[p.model_mode, 0]))})
+        for j in self.not_found:
+            rows.append({"kind": "not found", "frequency_hz": None, "damping_ratio": None,
+                         "n_stable_orders": 0, "frequency_std_hz": None, "damping_std": None,
+                         "model_mode": j, "model_frequency_hz": float(self.expected_hz[j, 0])})
+        columns = ["kind", "frequency_hz", "damping_ratio", "n_stable_orders",
+                   "frequency_std_hz", "damping_std", "model_mode", "model_frequency_hz"]
+        return pd.DataFrame(rows, columns=columns)
+
+    def plot(self, ax=None):
+        """The stabilisation diagram with the selected poles and the model frequencies.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; default a new Figure (no pyplot state).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        return self.diagram.plot(ax, selected=self.poles, expected_hz=self.expected_hz)
+
+
+def lscf(freq, frf, orders: Iterable[int], *, weights=None,
+         band: tuple[float, float] | None = None, f_tol: float = 0.01, zeta_tol: float = 0.05,
+         mac_tol: float = 0.98, max_damping: float = 0.2, min_fraction: float = 0.5,
+         cluster_distance: float | None = None, expected_hz=None, coherence=None,
+         residual_powers: Sequence[int] = (-2, 0, 2)) -> LSCFResult:
+    """p-LSCF stabilisation diagram and automatic selection of the physical poles.
+
+    Parameters
+    ----------
+    freq : array_like, shape (n_freq,)
+        Frequencies [Hz].
+    frf : array_like, shape (n_freq, n_outputs, n_inputs)
+        FRF, averaged by the caller [output unit / input unit].
+    orders : iterable of int
+        Model orders of the diagram.
+    weights : array_like, shape (n_freq,) or (n_freq, n_outputs), optional
+        Equation weights (see :func:`lscf_poles`).
+    band : (float, float), optional
+        Frequencies fitted [Hz].
+    f_tol, zeta_tol, mac_tol : float, optional
+        Stability criteria (see :func:`stabilisation`) [-].
+    max_damping : float, optional
+        Poles at or above this damping ratio are dropped [-].
+    min_fraction, cluster_distance : float, optional
+        Selection rule (see :func:`select_poles`) [-].
+    expected_hz : array_like, shape (n_modes, 3), optional
+        Model frequencies (centre, low, high) [Hz], e.g. the exact model's with their
+        intervals.
+    coherence : array_like, optional
+        Coherence drawn behind the diagram [-].
+    residual_powers : sequence of int, optional
+        Residual terms of the residue fit (see :func:`modal_residues`).
+
+    Returns
+    -------
+    LSCFResult
+
+    References
+    ----------
+    .. [1] P. Guillaume, P. Verboven, S. Vanlanduit, H. Van der Auweraer, B. Peeters, "A
+       poly-reference implementation of the least-squares complex frequency-domain
+       estimator", Proc. IMAC XXI, 2003.
+    .. [2] B. Peeters, H. Van der Auweraer, P. Guillaume, J. Leuridan, "The PolyMAX
+       frequency-domain method: a new standard for modal parameter estimation?", Shock and
+       Vibration 11 (2004) 395-409.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.linspace(1, 20, 400)
+    >>> s = 2 * np.pi * 10 * (-0.02 + 1j * np.sqrt(1 - 0.02**2))  # 10 Hz, 2 %
+    >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
+    >>> res = lscf(f, h, range(2, 21))
+    >>> [round(p.frequency_hz, 6) for p in res.poles]
+    [10.0]
+    """
+    diagram = stabilisation(freq, frf, orders, weights=weights, band=band, f_tol=f_tol,
+                            zeta_tol=zeta_tol, mac_tol=mac_tol, max_damping=max_damping,
+                            coherence=coherence)
+    poles = select_poles(diagram, min_fraction=min_fraction, cluster_distance=cluster_distance,
+                         expected_hz=expected_hz, residual_powers=residual_powers)
+    expected = None if expected_hz is None else _check_expected(expected_hz)
+    not_found: tuple[int, ...] = ()
+    if expected is not None:
+        lo, hi = diagram.band
+        matched = {p.model_mode for p in poles}
+        not_found = tuple(j for j in range(expected.shape[0])
+                          if j not in matched and expected[j, 2] >= lo and expected[j, 1] <= hi)
+    return LSCFResult(diagram=diagram, poles=poles, expected_hz=expected, not_found=not_found)
