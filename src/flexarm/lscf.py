@@ -23,10 +23,12 @@ normal equations ``R_o = Re(X_o^H X_o)``, ``S_o = Re(X_o^H Y_o)``, ``T_o = Re(Y_
 (eq. 6 of [1]); eliminating ``beta_o = -R_o^-1 S_o alpha`` leaves the reduced normal equations
 ``M alpha = 0`` with ``M = 2 sum_o (T_o - S_o^T R_o^-1 S_o)`` (eq. 7-8 of [1]), solved with the
 highest coefficient ``alpha_n = I`` (the PolyMAX constraint, eq. 9 of [2]). Here ``M`` is
-never formed: each ``X_o`` is orthogonalised (QR), ``Y_o`` projected on its complement, and the
-stacked projections solved by least squares, which is the same solution as the reduced normal
-equations with the condition number of ``M`` square-rooted (it reaches 1e-6 relative poles on
-noise-free data where forming ``M`` stalls near 1e-4).
+never formed: the real equations ``[X_o Y_o]`` of each output are triangularised once (QR,
+columns interleaved by power so that every lower order is a leading block), each output's
+numerator is eliminated by a second small QR, and the stacked remainders are solved by least
+squares. That is the same solution as the reduced normal equations with the condition number
+of ``M`` square-rooted: on the five-mode synthetic system of the tests, order 40, the worst
+relative pole error is 4e-13 this way and 2e-9 by forming and solving ``M``.
 
 The poles are the eigenvalues ``z_k`` of the block companion matrix of ``A(z)`` (scipy.linalg.eig),
 ``s_k = ln(z_k) / dt``; physical poles of ``H = sum r_k / (i w - s_k) + conj`` have
@@ -159,28 +161,52 @@ def _real(a: np.ndarray) -> np.ndarray:
     return np.concatenate([a.real, a.imag], axis=0)
 
 
-def _denominator(omega_basis, h, w, order):
-    """Solve the reduced normal equations (alpha_n = I); return alpha and the numerators.
+def _triangular_factors(freq_band, h, w, max_order, dt) -> np.ndarray:
+    """R factors of each output's real equations for orders up to ``max_order``.
 
-    alpha : (order + 1, m, m); beta : (n_out, order + 1, m) real arrays.
+    Columns are interleaved by power, ``[beta_0, alpha_0 (m), beta_1, alpha_1 (m), ...]``, so
+    that the factor of order ``n`` is the leading ``(n + 1)(m + 1)`` block of that of
+    ``max_order``: one QR of the tall matrix serves every order of a diagram.
+    Shape (n_out, k, k) with ``k = (max_order + 1)(m + 1)``.
     """
     n_freq, n_out, m = h.shape
-    blocks, projectors = [], []
+    omega_basis = _design(freq_band, max_order, dt)                      # (n_f, n+1)
+    k = (max_order + 1) * (m + 1)
+    factors = np.empty((n_out, k, k))
     for o in range(n_out):
-        x = w[:, o, None] * omega_basis                                    # X_o (n_freq, n+1)
-        y = -(x[:, :, None] * h[:, o, None, :]).reshape(n_freq, (order + 1) * m)   # Y_o
-        xr, yr = _real(x), _real(y)
-        q, r = np.linalg.qr(xr)
-        qty = q.T @ yr
-        blocks.append(yr - q @ qty)                      # (I - P_X) Y_o: reduced problem
-        projectors.append((r, qty))
+        x = w[:, o, None] * omega_basis                                    # X_o
+        y = -x[:, :, None] * h[:, o, None, :]                              # Y_o, (n_f, n+1, m)
+        xy = np.concatenate([x[:, :, None], y], axis=2).reshape(n_freq, k)
+        r = np.linalg.qr(_real(xy), mode="r")
+        factors[o, :r.shape[0]] = r
+        factors[o, r.shape[0]:] = 0.0
+    return factors
+
+
+def _denominator(factors: np.ndarray, order: int, m: int):
+    """Solve the reduced problem of order ``order`` with ``alpha_n = I``.
+
+    Eliminating each output's numerator (a second, small QR with the numerator columns first)
+    leaves the triangular block ``R_aa`` whose Gram matrix is that output's share of the
+    reduced normal matrix ``T - S^T R^-1 S`` of [1]; the blocks of all outputs are stacked and
+    solved by least squares. Returns alpha (order + 1, m, m) and beta (n_out, order + 1, m).
+    """
+    k = (order + 1) * (m + 1)
+    cols = np.arange(k).reshape(order + 1, m + 1)
+    b_idx, a_idx = cols[:, 0], cols[:, 1:].ravel()
+    nb = order + 1
+    blocks, eliminations = [], []
+    for r_full in factors:
+        r2 = np.linalg.qr(r_full[:k, :k][:, np.concatenate([b_idx, a_idx])], mode="r")
+        blocks.append(r2[nb:, nb:])
+        eliminations.append((r2[:nb, :nb], r2[:nb, nb:]))
     z = np.concatenate(blocks, axis=0)
     nm = order * m
     sol, *_ = np.linalg.lstsq(z[:, :nm], -z[:, nm:], rcond=None)
     alpha = np.concatenate([sol, np.eye(m)], axis=0)                       # ((n+1) m, m)
-    beta = np.empty((n_out, order + 1, m))
-    for o, (r, qty) in enumerate(projectors):
-        beta[o] = -scipy.linalg.solve_triangular(r, qty @ alpha)          # beta_o = -R^-1 S a
+    beta = np.empty((factors.shape[0], nb, m))
+    for o, (r_bb, r_ba) in enumerate(eliminations):
+        beta[o] = -scipy.linalg.solve_triangular(r_bb, r_ba @ alpha)      # beta_o = -R^-1 S a
     return alpha.reshape(order + 1, m, m), beta
 
 
@@ -253,16 +279,26 @@ def lscf_poles(freq, frf, order: int, *, weights=None, band: tuple[float, float]
     freq, frf = _check_frf(freq, frf)
     w = _check_weights(weights, freq, frf)
     mask, (lo, hi) = _band_mask(freq, frf, band)
+    order = _check_order(order, mask.sum(), frf.shape[2], lo, hi)
+    dt = 1.0 / (2.0 * hi)
+    factors = _triangular_factors(freq[mask], frf[mask], w[mask], order, dt)
+    return _order_poles(factors, order, frf.shape[2], dt, (lo, hi), max_damping)
+
+
+def _check_order(order, n_bins: int, m: int, lo: float, hi: float) -> int:
     order = int(order)
-    m = frf.shape[2]
     if order < 1:
         raise IdentificationError(f"order: {order} is not >= 1")
-    if 2 * mask.sum() < (order + 1) * (m + 1):
-        raise IdentificationError(f"band {lo:g}-{hi:g} Hz: {mask.sum()} bins are too few for "
+    if 2 * n_bins < (order + 1) * (m + 1):
+        raise IdentificationError(f"band {lo:g}-{hi:g} Hz: {n_bins} bins are too few for "
                                   f"model order {order} with {m} input(s)")
-    dt = 1.0 / (2.0 * hi)
-    basis = _design(freq[mask], order, dt)
-    alpha, beta = _denominator(basis, frf[mask], w[mask], order)
+    return order
+
+
+def _order_poles(factors, order: int, m: int, dt: float, band, max_damping: float):
+    """Poles of one order from the shared triangular factors (see :func:`lscf_poles`)."""
+    lo, hi = band
+    alpha, beta = _denominator(factors, order, m)
     eigval, vl, vr = scipy.linalg.eig(_companion(alpha), left=True, right=True)
     with np.errstate(divide="ignore"):
         s = np.log(eigval.astype(complex)) / dt
@@ -593,7 +629,7 @@ class StabilisationDiagram:
         ax.set_xlim(lo, hi)
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("model order")
-        ax.legend(loc="upper left", fontsize="small", framealpha=0.8)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4, fontsize="small")
         return ax
 
 
@@ -661,7 +697,12 @@ def stabilisation(freq, frf, orders: Iterable[int], *, weights=None,
             raise IdentificationError(f"{name}: {value!r} is not a positive number")
     if not 0 <= mac_tol <= 1:
         raise IdentificationError(f"mac_tol: {mac_tol!r} is not in [0, 1]")
-    _, band = _band_mask(freq, frf, band)
+    mask, band = _band_mask(freq, frf, band)
+    m = frf.shape[2]
+    for n in orders:
+        _check_order(n, mask.sum(), m, *band)
+    dt = 1.0 / (2.0 * band[1])
+    factors = _triangular_factors(freq[mask], frf[mask], w[mask], int(orders[-1]), dt)
     if coherence is not None:
         coherence = np.asarray(coherence, dtype=float)
         if coherence.ndim == 3:
@@ -673,7 +714,7 @@ def stabilisation(freq, frf, orders: Iterable[int], *, weights=None,
     rows = []
     previous = None
     for n in orders:
-        cur = lscf_poles(freq, frf, n, weights=w, band=band, max_damping=max_damping)
+        cur = _order_poles(factors, int(n), m, dt, band, max_damping)
         k = cur.pole.size
         mac_prev = np.full(k, np.nan)
         sf = np.zeros(k, bool)
@@ -765,6 +806,20 @@ def _s_pole(frequency_hz: float, damping_ratio: float) -> complex:
     return complex(-damping_ratio * wn, wn * math.sqrt(max(1 - damping_ratio ** 2, 0.0)))
 
 
+_APART = 1e6   # distance of two poles of one order: never in one cluster (finite for scipy)
+_FLAGS = ("frequency", "damping", "vector")
+
+
+def _candidates(diagram: StabilisationDiagram, require: Sequence[str]) -> np.ndarray:
+    unknown = [r for r in require if r not in _FLAGS]
+    if unknown:
+        raise IdentificationError(f"require: {unknown[0]!r} is not one of {', '.join(_FLAGS)}")
+    ok = np.ones(diagram.order.size, bool)
+    for name in require:
+        ok &= getattr(diagram, f"stable_{name}")
+    return np.flatnonzero(ok)
+
+
 def _clusters(diagram: StabilisationDiagram, idx: np.ndarray, cluster_distance: float):
     """Complete-linkage clusters of the poles ``idx``: lists of indices."""
     if idx.size == 0:
@@ -775,7 +830,9 @@ def _clusters(diagram: StabilisationDiagram, idx: np.ndarray, cluster_distance: 
     d_f = np.abs(f[:, None] - f[None, :]) / np.maximum(f[:, None], f[None, :])
     if diagram.frf.shape[1] > 1:
         v = diagram.mode_shape[idx]
-        d_f = d_f + (1 - mac(v[:, None, :], v[None, :, :]))
+        d_f = d_f + np.clip(1 - mac(v[:, None, :], v[None, :, :]), 0.0, None)
+    order = diagram.order[idx]
+    d_f[order[:, None] == order[None, :]] = _APART     # one pole per order in a cluster
     np.fill_diagonal(d_f, 0.0)
     condensed = d_f[np.triu_indices(idx.size, 1)]
     tree = hierarchy.linkage(condensed, method="complete")
@@ -783,18 +840,9 @@ def _clusters(diagram: StabilisationDiagram, idx: np.ndarray, cluster_distance: 
     return [idx[label == c] for c in np.unique(label)]
 
 
-def _one_per_order(diagram: StabilisationDiagram, members: np.ndarray) -> np.ndarray:
-    """Keep, at each order, the member nearest the cluster's median frequency."""
-    f_med = np.median(diagram.frequency_hz[members])
-    keep = []
-    for n in np.unique(diagram.order[members]):
-        at = members[diagram.order[members] == n]
-        keep.append(at[np.argmin(np.abs(diagram.frequency_hz[at] - f_med))])
-    return np.array(keep)
-
-
-def select_poles(diagram: StabilisationDiagram, *, min_fraction: float = 0.5,
-                 cluster_distance: float | None = None, expected_hz=None,
+def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None = None,
+                 min_fraction: float = 0.5, cluster_distance: float | None = None,
+                 expected_hz=None,
                  residual_powers: Sequence[int] = (-2, 0, 2)) -> tuple[SelectedPole, ...]:
     """Physical poles: clusters of stable poles that repeat over enough model orders.
 
@@ -802,12 +850,16 @@ def select_poles(diagram: StabilisationDiagram, *, min_fraction: float = 0.5,
     ----------
     diagram : StabilisationDiagram
         From :func:`stabilisation`.
+    require : sequence of {"frequency", "damping", "vector"}, optional
+        Stability flags a pole needs to be clustered. Default ``("frequency", "vector")`` with
+        several outputs, ``("frequency", "damping")`` with one.
     min_fraction : float, optional
         A cluster is kept when it holds poles of at least ``min_fraction`` of the diagram's
         orders [-] (0.5).
     cluster_distance : float, optional
         Cut of the complete-linkage tree [-]: every two poles of one cluster are within this
-        distance. Default ``f_tol / 2`` of the diagram.
+        distance. Default 0.1 with several outputs (frequency and shape), the diagram's
+        ``f_tol`` with one (frequency alone).
     expected_hz : array_like, shape (n_modes, 3), optional
         Model frequencies (centre, low, high) [Hz]; each selected pole whose frequency lies in
         a row's interval gets that row as ``model_mode`` (the nearest centre if several).
@@ -821,33 +873,46 @@ def select_poles(diagram: StabilisationDiagram, *, min_fraction: float = 0.5,
 
     Notes
     -----
-    Rule: the poles stable in frequency, damping and vector are clustered by hierarchical
-    clustering (``scipy.cluster.hierarchy``, complete linkage) on the distance
+    Rule. The poles that carry the ``require`` flags are clustered by hierarchical clustering
+    (``scipy.cluster.hierarchy``, complete linkage) on the distance
     ``d_ij = |f_i - f_j| / max(f_i, f_j) + (1 - MAC_ij)`` (the MAC term only with several
-    outputs). A physical pole is estimated again at every order once the order suffices, at
-    nearly the same frequency and with the same shape, so its cluster grows with the number
-    of orders; a noise or computational pole moves with the order and rarely meets the
-    stability criteria at the same place twice. Complete linkage bounds the spread inside a
-    cluster (a chain of slowly drifting poles does not merge two modes), and the default cut of
-    half the frequency tolerance keeps apart two modes that are one ``f_tol`` apart. A cluster
-    is a pole when it spans at least ``min_fraction`` of the orders: half, so that a mode that
-    needs the upper half of the order range to appear is still found. Its representative is the
-    median frequency and damping over the cluster (one pole per order, the nearest the median);
-    the residues and mode shapes then come from :func:`modal_residues` with all selected poles
-    fixed.
+    outputs), two poles of the same order being never in one cluster. A cluster is a physical
+    pole when it holds poles of at least ``min_fraction`` of the orders.
+
+    Why. A physical pole is estimated again at every order once the order suffices, at nearly
+    the same frequency and with the same shape, so its cluster grows with the number of orders;
+    a noise or computational pole moves with the order and rarely meets the stability criteria
+    at the same place twice. A mode appears at most once per order, so two modes closer than
+    the cut (two modes 1 % apart, found at the same orders) still make two clusters; complete
+    linkage bounds the spread inside a cluster, so a chain of drifting poles does not merge
+    neighbours. Half of the orders lets a mode that needs the upper half of the range to
+    appear still count. With several outputs the mode vector is the second check and damping
+    is not required: on a synthetic five-mode system at 40 dB SNR the damping of a mode 40 dB
+    below its neighbour moves by 10-30 % between orders (a known bias and scatter of the
+    linearised estimator at low SNR) and requiring it lost that mode in 20 of 20 seeds, while
+    frequency and vector alone selected the five true poles and no other in 20 of 20 (and no
+    spurious pole at 30 dB). Its MAC between distant orders falls to 0.85, hence the cut of
+    0.1. With one output there is no vector and damping is the second check; the cut is then
+    a frequency spread of ``f_tol``.
+
+    Each selected pole is reported with the median frequency and damping over its cluster,
+    their standard deviations and the cluster's size (``n_stable_orders``); the residues and
+    mode shapes come from :func:`modal_residues` with all selected poles fixed.
     """
     if not 0 < min_fraction <= 1:
         raise IdentificationError(f"min_fraction: {min_fraction!r} is not in (0, 1]")
+    several = diagram.frf.shape[1] > 1
+    if require is None:
+        require = ("frequency", "vector") if several else ("frequency", "damping")
     if cluster_distance is None:
-        cluster_distance = diagram.f_tol / 2
+        cluster_distance = 0.1 if several else diagram.f_tol
     if not (math.isfinite(cluster_distance) and cluster_distance > 0):
         raise IdentificationError(f"cluster_distance: {cluster_distance!r} is not a positive "
                                   "number")
     expected = None if expected_hz is None else _check_expected(expected_hz)
     min_size = min_fraction * diagram.orders.size
     picked = []
-    for members in _clusters(diagram, np.flatnonzero(diagram.stable), cluster_distance):
-        members = _one_per_order(diagram, members)
+    for members in _clusters(diagram, _candidates(diagram, require), cluster_distance):
         if members.size >= min_size:
             picked.append(members)
     picked.sort(key=lambda m: np.median(diagram.frequency_hz[m]))
@@ -943,7 +1008,8 @@ class LSCFResult:
 
 def lscf(freq, frf, orders: Iterable[int], *, weights=None,
          band: tuple[float, float] | None = None, f_tol: float = 0.01, zeta_tol: float = 0.05,
-         mac_tol: float = 0.98, max_damping: float = 0.2, min_fraction: float = 0.5,
+         mac_tol: float = 0.98, max_damping: float = 0.2,
+         require: Sequence[str] | None = None, min_fraction: float = 0.5,
          cluster_distance: float | None = None, expected_hz=None, coherence=None,
          residual_powers: Sequence[int] = (-2, 0, 2)) -> LSCFResult:
     """p-LSCF stabilisation diagram and automatic selection of the physical poles.
@@ -964,6 +1030,8 @@ def lscf(freq, frf, orders: Iterable[int], *, weights=None,
         Stability criteria (see :func:`stabilisation`) [-].
     max_damping : float, optional
         Poles at or above this damping ratio are dropped [-].
+    require : sequence of str, optional
+        Stability flags a pole needs for the selection (see :func:`select_poles`).
     min_fraction, cluster_distance : float, optional
         Selection rule (see :func:`select_poles`) [-].
     expected_hz : array_like, shape (n_modes, 3), optional
@@ -1000,7 +1068,8 @@ def lscf(freq, frf, orders: Iterable[int], *, weights=None,
     diagram = stabilisation(freq, frf, orders, weights=weights, band=band, f_tol=f_tol,
                             zeta_tol=zeta_tol, mac_tol=mac_tol, max_damping=max_damping,
                             coherence=coherence)
-    poles = select_poles(diagram, min_fraction=min_fraction, cluster_distance=cluster_distance,
+    poles = select_poles(diagram, require=require, min_fraction=min_fraction,
+                         cluster_distance=cluster_distance,
                          expected_hz=expected_hz, residual_powers=residual_powers)
     expected = None if expected_hz is None else _check_expected(expected_hz)
     not_found: tuple[int, ...] = ()

@@ -1,0 +1,309 @@
+"""p-LSCF estimator, stabilisation diagram and automatic pole selection (flexarm.lscf).
+
+The reference is a structure written here in closed form: three outputs, two inputs (at outputs
+0 and 2), real normal modes ``psi``, receptance residues ``R_k = psi_k psi_k[inputs]^T /
+(2 i omega_d,k)`` scaled to a chosen peak, ``H = sum_k R_k / (i w - s_k) + conj``. Five modes in
+the band 20-180 Hz: 40 Hz; 80 and 80.8 Hz (1 % apart, distinct shapes); 120 Hz; 135 Hz with a
+peak 40 dB below that of its neighbour at 120 Hz; and a sixth mode at 400 Hz outside the band,
+which the residual terms must absorb. Nothing here is taken from the code's output.
+"""
+
+from __future__ import annotations
+
+import doctest
+
+import numpy as np
+import pytest
+
+from flexarm import lscf as lscf_module
+from flexarm.errors import IdentificationError
+from flexarm.lscf import lscf, lscf_poles, mac, modal_residues, select_poles, stabilisation
+
+F_N = np.array([40.0, 80.0, 80.8, 120.0, 135.0, 400.0])            # [Hz]
+ZETA = np.array([0.010, 0.008, 0.008, 0.010, 0.010, 0.010])       # [-]
+PEAK = np.array([1.0, 1.0, 1.0, 1.0, 0.01, 1.0])  # max |R| / |Re s|: 135 Hz is 40 dB weaker
+PSI = np.array([[1.0, 0.8, 0.5], [1.0, 0.5, -0.8], [0.6, -1.0, 0.4],
+                [0.7, -0.4, 1.0], [-0.5, 1.0, 0.9], [1.0, -1.0, 1.0]])
+INPUTS = [0, 2]
+BAND = (20.0, 180.0)
+IN_BAND = slice(0, 5)
+FREQ = np.arange(0.0, 250.0 + 1e-9, 0.1)                           # [Hz], 0.1 Hz bins
+ORDERS = range(4, 41, 2)
+
+
+def true_poles() -> np.ndarray:
+    wn = 2 * np.pi * F_N
+    return wn * (-ZETA + 1j * np.sqrt(1 - ZETA ** 2))
+
+
+def true_residues() -> np.ndarray:
+    s = true_poles()
+    r = np.array([np.outer(PSI[k], PSI[k, INPUTS]) / (2j * s[k].imag) for k in range(s.size)])
+    peak = np.abs(r).max(axis=(1, 2)) / -s.real
+    return r * (PEAK / peak)[:, None, None]
+
+
+def closed_form_frf(freq: np.ndarray) -> np.ndarray:
+    iw = 2j * np.pi * freq
+    s, r = true_poles(), true_residues()
+    return (np.einsum("fk,koi->foi", 1 / (iw[:, None] - s), r)
+            + np.einsum("fk,koi->foi", 1 / (iw[:, None] - np.conj(s)), np.conj(r)))
+
+
+H = closed_form_frf(FREQ)
+
+
+def noisy(seed: int, snr_db: float = 40.0, frf: np.ndarray = H) -> np.ndarray:
+    """``frf`` plus circular complex Gaussian noise, per channel at ``snr_db`` below the rms of
+    that channel's |H| over the band."""
+    band = (FREQ >= BAND[0]) & (FREQ <= BAND[1])
+    rms = np.sqrt(np.mean(np.abs(frf[band]) ** 2, axis=0))
+    rng = np.random.default_rng(seed)
+    noise = (rng.standard_normal(frf.shape) + 1j * rng.standard_normal(frf.shape)) / np.sqrt(2)
+    return frf + noise * rms * 10 ** (-snr_db / 20)
+
+
+def relative_error(estimated, true) -> float:
+    return float(np.max(np.abs(np.asarray(estimated) - true) / np.abs(true)))
+
+
+def test_closed_form_is_what_it_says():
+    # the 40 dB claim and the 1 % spacing, checked on the closed form itself
+    s, r = true_poles(), true_residues()
+    assert np.abs(r[4]).max() / -s[4].real == pytest.approx(
+        0.01 * np.abs(r[3]).max() / -s[3].real, rel=1e-12)
+    assert F_N[2] / F_N[1] - 1 == pytest.approx(0.01)
+
+
+# --- one order ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("order", [20, 30, 40])
+def test_noise_free_poles_to_1e6(order):
+    # The z-domain model of order n only approximates the continuous modal sum, so the poles
+    # converge with the order; at 20 the worst of the five is ~1e-9, the target is 1e-6.
+    est = lscf_poles(FREQ, H, order, band=BAND)
+    s_true = true_poles()[IN_BAND]
+    nearest = [est.pole[np.argmin(np.abs(est.pole - s))] for s in s_true]
+    assert relative_error(nearest, s_true) < 1e-6
+
+
+def test_low_order_pole_is_an_approximation():
+    # the test above can fail: at order 6 the weak mode is still 2 % off (measured 2.2e-2)
+    est = lscf_poles(FREQ, H, 6, band=BAND)
+    s5 = true_poles()[4]
+    assert np.min(np.abs(est.pole - s5)) / abs(s5) > 1e-3
+
+
+def test_participation_factors_are_the_input_rows_of_the_shapes():
+    # H = sum psi_k l_k^T / (i w - s_k): l_k is proportional to psi_k[inputs]
+    est = lscf_poles(FREQ, H, 30, band=BAND)
+    for k in range(5):
+        j = np.argmin(np.abs(est.pole - true_poles()[k]))
+        assert mac(est.participation[j], PSI[k, INPUTS]) > 1 - 1e-9
+        assert mac(est.mode_shape[j], PSI[k]) > 1 - 1e-9
+
+
+def test_conjugated_frf_has_no_stable_pole():
+    # the exp(-i w t) convention mistake (conj of H) puts every physical pole at Re s > 0
+    est = lscf_poles(FREQ, np.conj(H), 20, band=BAND)
+    for f in F_N[IN_BAND]:
+        assert not np.any(np.abs(est.frequency_hz - f) < 0.05)
+
+
+def test_residues_with_the_true_poles():
+    # LSFD with the exact poles: the residues of the closed form. The 400 Hz mode outside the
+    # band is absorbed by the residual terms only approximately (its x^4 term is left), which
+    # limits the agreement: measured 4e-4 for the four strong modes, 1.5e-2 for the weak one.
+    fit = modal_residues(FREQ, H, true_poles()[IN_BAND], band=BAND)
+    r = true_residues()[IN_BAND]
+    for k, tol in enumerate([1e-3, 1e-3, 1e-3, 1e-3, 3e-2]):
+        assert np.abs(fit.residues[k] - r[k]).max() / np.abs(r[k]).max() < tol
+        assert mac(fit.mode_shape[k], PSI[k]) > 0.999
+    rebuilt = fit.synthesize(FREQ[(FREQ >= 20) & (FREQ <= 180)])
+    inside = H[(FREQ >= 20) & (FREQ <= 180)]
+    assert np.abs(rebuilt - inside).max() < 1e-3 * np.abs(inside).max()
+
+
+# --- stabilisation and selection ---------------------------------------------------------
+
+def test_stability_flags_follow_their_definition():
+    d = stabilisation(FREQ, noisy(0), ORDERS, band=BAND)
+    assert np.array_equal(d.orders, np.arange(4, 41, 2))
+    for i in range(d.order.size):
+        prev = np.flatnonzero(d.order == d.order[i] - 2)
+        if d.order[i] == 4 or prev.size == 0:
+            assert not (d.stable_frequency[i] or d.stable_damping[i] or d.stable_vector[i])
+            continue
+        j = prev[np.argmin(np.abs(d.frequency_hz[prev] - d.frequency_hz[i]))]
+        df = abs(d.frequency_hz[i] - d.frequency_hz[j]) / d.frequency_hz[j]
+        dz = abs(d.damping_ratio[i] - d.damping_ratio[j]) / d.damping_ratio[j]
+        v = np.vdot(d.mode_shape[j], d.mode_shape[i])
+        m = abs(v) ** 2 / (np.vdot(d.mode_shape[i], d.mode_shape[i]).real
+                           * np.vdot(d.mode_shape[j], d.mode_shape[j]).real)
+        assert d.stable_frequency[i] == (df < 0.01)
+        assert d.stable_damping[i] == (dz < 0.05)
+        assert d.stable_vector[i] == (m > 0.98)
+    assert np.all((d.frequency_hz >= 20) & (d.frequency_hz <= 180) & (d.damping_ratio > 0))
+
+
+@pytest.fixture(scope="module")
+def noise_free_diagram():
+    return stabilisation(FREQ, H, ORDERS, band=BAND)
+
+
+def test_noise_free_selection_is_exact():
+    res = lscf(FREQ, H, ORDERS, band=BAND)
+    assert len(res.poles) == 5
+    # medians over ~17 orders, all converged: measured 1.2e-12 (weak mode)
+    assert relative_error([p.pole for p in res.poles], true_poles()[IN_BAND]) < 1e-6
+    for k, p in enumerate(res.poles):
+        assert mac(p.mode_shape, PSI[k]) > 0.9999
+        assert p.n_stable_orders >= 10
+
+
+@pytest.fixture(scope="module")
+def forty_db_results():
+    return [lscf(FREQ, noisy(seed), ORDERS, band=BAND) for seed in range(20)]
+
+
+def test_selection_at_40_db_returns_exactly_the_true_poles(forty_db_results):
+    f_true = F_N[IN_BAND]
+    for seed, res in enumerate(forty_db_results):
+        f = np.array([p.frequency_hz for p in res.poles])
+        assert f.size == 5, f"seed {seed}: selected {np.round(f, 3)} Hz"
+        # one-to-one within a quarter of the 1 % spacing of the close pair; measured worst
+        # 8e-4 relative (the weak mode), 2e-5 for the others
+        assert np.all(np.abs(f - f_true) / f_true < 2.5e-3), f"seed {seed}: {f}"
+
+
+def test_selected_poles_at_40_db_accuracy_and_shapes(forty_db_results):
+    for res in forty_db_results:
+        p = res.poles
+        f = np.array([q.frequency_hz for q in p])
+        z = np.array([q.damping_ratio for q in p])
+        # strong modes: frequency measured within 2.1e-5, damping within 0.2 %
+        assert np.all(np.abs(f[[0, 1, 2, 3]] - F_N[[0, 1, 2, 3]]) / F_N[[0, 1, 2, 3]] < 1e-4)
+        assert np.all(np.abs(z[[0, 1, 2, 3]] - ZETA[[0, 1, 2, 3]]) / ZETA[[0, 1, 2, 3]] < 0.01)
+        # the weak mode's damping is biased high by the linearised estimator at 14 dB peak SNR
+        # (measured up to +43 %): it is found, not measured well
+        assert 0.5 * ZETA[4] < z[4] < 2.0 * ZETA[4]
+        # mode shapes from the residue fit: measured 1 - MAC <= 1e-6 (strong), 2.4e-3 (weak)
+        for k in range(5):
+            assert mac(p[k].mode_shape, PSI[k]) >= 0.99
+        assert all(q.frequency_std_hz >= 0 and q.damping_std >= 0 for q in p)
+        assert all(q.n_stable_orders >= 0.5 * len(ORDERS) for q in p)
+
+
+def test_requiring_damping_loses_the_weak_mode():
+    # the documented reason for the default require=("frequency", "vector"): can fail if the
+    # estimator's damping became stable enough, which would be good news
+    d = stabilisation(FREQ, noisy(0), ORDERS, band=BAND)
+    strict = select_poles(d, require=("frequency", "damping", "vector"))
+    assert not any(abs(p.frequency_hz - 135.0) < 1.0 for p in strict)
+    assert len(select_poles(d)) == 5
+
+
+def test_two_close_modes_are_not_merged_with_a_wide_cut(noise_free_diagram):
+    # one pole per order per cluster: even a 5 % cut keeps 80 and 80.8 Hz apart
+    f = [p.frequency_hz for p in select_poles(noise_free_diagram, cluster_distance=0.05)]
+    assert sum(abs(x - 80.4) < 1.0 for x in f) == 2
+
+
+def test_expected_modes_found_and_not_found():
+    expected = np.array([[40.5, 39.0, 42.0],       # 0: found (40 Hz)
+                         [60.0, 58.0, 62.0],       # 1: no mode there -> not found
+                         [81.0, 79.5, 82.5],       # 2: holds both 80 and 80.8 Hz
+                         [121.0, 118.0, 124.0],    # 3: found
+                         [300.0, 290.0, 310.0]])   # 4: outside the band: neither
+    res = lscf(FREQ, H, ORDERS, band=BAND, expected_hz=expected)
+    assert [p.model_mode for p in res.poles] == [0, 2, 2, 3, None]
+    assert res.not_found == (1,)
+    table = res.to_dataframe()
+    assert list(table["kind"]) == ["selected"] * 5 + ["not found"]
+    assert table["model_frequency_hz"].iloc[-1] == 60.0
+
+
+def test_single_output_default_rule():
+    # one output, one input: no vector; damping is the second check. Noise-free, all five
+    # modes come out (measured); at 40 dB one channel no longer separates the 1 % pair (it
+    # gives one pole between them, measured 80.17-80.25 Hz over 20 seeds) nor the weak mode,
+    # and nothing spurious is selected
+    res = lscf(FREQ, H[:, :1, :1], ORDERS, band=BAND)
+    assert relative_error([p.pole for p in res.poles], true_poles()[IN_BAND]) < 1e-6
+    res = lscf(FREQ, noisy(3, frf=H[:, :1, :1]), ORDERS, band=BAND)
+    f = np.array([p.frequency_hz for p in res.poles])
+    assert f.size == 3
+    assert abs(f[0] - 40.0) < 0.04 and 80.0 < f[1] < 80.8 and abs(f[2] - 120.0) < 0.12
+
+
+@pytest.mark.slow
+def test_no_spurious_pole_at_30_db_over_20_seeds():
+    # at 30 dB the weak mode is at the noise (4 dB peak SNR) and may be missed; nothing that is
+    # not a true pole may be selected (measured: none over 20 seeds)
+    for seed in range(20):
+        res = lscf(FREQ, noisy(seed, 30.0), ORDERS, band=BAND)
+        for p in res.poles:
+            assert np.min(np.abs(F_N[IN_BAND] - p.frequency_hz) / F_N[IN_BAND]) < 5e-3
+
+
+# --- result objects ----------------------------------------------------------------------
+
+def test_diagram_table_and_plot(tmp_path):
+    res = lscf(FREQ, noisy(1), range(10, 31, 4), band=BAND, coherence=np.full(FREQ.size, 0.9),
+               expected_hz=[[40.0, 39.0, 41.0], [135.0, 130.0, 140.0]])
+    table = res.diagram.to_dataframe()
+    assert list(table.columns) == ["order", "frequency_hz", "damping_ratio", "mac_previous",
+                                   "stable_frequency", "stable_damping", "stable_vector",
+                                   "stable"]
+    assert len(table) == res.diagram.order.size
+    path = tmp_path / "diagram.csv"
+    table.to_csv(path, index=False)
+    assert path.read_text().startswith("order,frequency_hz")
+    ax = res.plot()
+    labels = ax.get_legend_handles_labels()[1]
+    assert "selected" in labels and "model" in labels
+    assert ax.get_xlim() == BAND
+    ax.figure.savefig(tmp_path / "diagram.png")
+    assert (tmp_path / "diagram.png").stat().st_size > 10_000
+
+
+def test_plot_on_given_axes():
+    from matplotlib.figure import Figure
+
+    ax = Figure().add_subplot()
+    d = stabilisation(FREQ, H, range(10, 15, 2), band=BAND)
+    assert d.plot(ax) is ax
+
+
+def test_examples_in_docstrings():
+    assert doctest.testmod(lscf_module).failed == 0
+
+
+# --- refusals ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("call", "message"), [
+    (lambda: lscf_poles(FREQ, H[:-1], 10), r"frf: shape .* is not \(n_freq=2501"),
+    (lambda: lscf_poles(FREQ[::-1], H, 10), r"freq: .* not strictly increasing"),
+    (lambda: lscf_poles(FREQ, H, 0), r"order: 0 is not >= 1"),
+    (lambda: lscf_poles(FREQ, H, 40, band=(20, 21)), r"band 20-21 Hz: .* too few"),
+    (lambda: lscf_poles(FREQ, H, 10, band=(50, 20)), r"band: .* low < high"),
+    (lambda: lscf_poles(FREQ, H, 10, weights=np.ones(3)), r"weights: shape \(3,\)"),
+    (lambda: stabilisation(FREQ, H, [], band=BAND), r"orders: no model order"),
+    (lambda: stabilisation(FREQ, H, [10], f_tol=-1), r"f_tol: -1 is not a positive"),
+    (lambda: lscf(FREQ, H, [10, 12], band=BAND, require=("freq",)),
+     r"require: 'freq' is not one of"),
+    (lambda: lscf(FREQ, H, [10, 12], band=BAND, expected_hz=[[50, 60, 70]]),
+     r"expected_hz: row 0 is not low <= frequency <= high"),
+])
+def test_refusals(call, message):
+    with pytest.raises(IdentificationError, match=message):
+        call()
+
+
+def test_zero_hz_and_non_finite_bins_are_skipped():
+    # H1 of a measured record is not finite at 0 Hz; that bin is dropped, not an error
+    h = H.copy()
+    h[0] = np.nan
+    est = lscf_poles(FREQ, h, 20)
+    assert relative_error([est.pole[np.argmin(np.abs(est.pole - s))] for s in true_poles()[:5]],
+                          true_poles()[:5]) < 1e-6
