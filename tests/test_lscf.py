@@ -224,16 +224,16 @@ def test_expected_modes_found_and_not_found():
 
 
 def test_single_output_default_rule():
-    # one output, one input: no vector; damping is the second check. Noise-free, all five
-    # modes come out (measured); at 40 dB one channel no longer separates the 1 % pair (it
-    # gives one pole between them, measured 80.17-80.25 Hz over 20 seeds) nor the weak mode,
-    # and nothing spurious is selected
+    # one output, one input: no vector, so frequency alone selects. Noise-free, all five modes
+    # come out; at 40 dB one channel resolves the 1 % pair only roughly (measured over 20
+    # seeds: one or two poles within 0.2 Hz of 80-80.8 Hz) and not the weak mode, but the
+    # strong isolated modes come out to 5e-5 and every selected pole is near a true one
     res = lscf(FREQ, H[:, :1, :1], ORDERS, band=BAND)
     assert relative_error([p.pole for p in res.poles], true_poles()[IN_BAND]) < 1e-6
     res = lscf(FREQ, noisy(3, frf=H[:, :1, :1]), ORDERS, band=BAND)
     f = np.array([p.frequency_hz for p in res.poles])
-    assert f.size == 3
-    assert abs(f[0] - 40.0) < 0.04 and 80.0 < f[1] < 80.8 and abs(f[2] - 120.0) < 0.12
+    assert np.any(np.abs(f - 40.0) < 2e-3) and np.any(np.abs(f - 120.0) < 6e-3)
+    assert all(np.min(np.abs(F_N[IN_BAND] - x) / F_N[IN_BAND]) < 0.01 for x in f)
 
 
 @pytest.mark.slow

@@ -609,6 +609,8 @@ class StabilisationDiagram:
         ax.set_zorder(ax_h.get_zorder() + 2)
         ax.patch.set_visible(False)
         sf, sd, sv = self.stable_frequency, self.stable_damping, self.stable_vector
+        if self.frf.shape[1] == 1:
+            sv = np.zeros_like(sv)          # one output: no vector to be stable in
         groups = [(~sf, ".", "0.5", "new / unstable"),
                   (sf & ~sd & ~sv, "+", "C1", "stable frequency"),
                   (sf & sd & ~sv, "x", "C2", "stable frequency, damping"),
@@ -852,7 +854,7 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
         From :func:`stabilisation`.
     require : sequence of {"frequency", "damping", "vector"}, optional
         Stability flags a pole needs to be clustered. Default ``("frequency", "vector")`` with
-        several outputs, ``("frequency", "damping")`` with one.
+        several outputs, ``("frequency",)`` with one.
     min_fraction : float, optional
         A cluster is kept when it holds poles of at least ``min_fraction`` of the diagram's
         orders [-] (0.5).
@@ -886,14 +888,15 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     the cut (two modes 1 % apart, found at the same orders) still make two clusters; complete
     linkage bounds the spread inside a cluster, so a chain of drifting poles does not merge
     neighbours. Half of the orders lets a mode that needs the upper half of the range to
-    appear still count. With several outputs the mode vector is the second check and damping
-    is not required: on a synthetic five-mode system at 40 dB SNR the damping of a mode 40 dB
-    below its neighbour moves by 10-30 % between orders (a known bias and scatter of the
-    linearised estimator at low SNR) and requiring it lost that mode in 20 of 20 seeds, while
-    frequency and vector alone selected the five true poles and no other in 20 of 20 (and no
-    spurious pole at 30 dB). Its MAC between distant orders falls to 0.85, hence the cut of
-    0.1. With one output there is no vector and damping is the second check; the cut is then
-    a frequency spread of ``f_tol``.
+    appear still count. Damping is not required by default: it is the least well
+    estimated of the three (the linearised estimator's damping has a bias and a scatter at low
+    SNR). Measured on the synthetic five-mode system of the tests at 40 dB SNR, 20 seeds: with
+    three outputs, requiring damping lost the mode 40 dB below its neighbour (its damping moves
+    10-30 % between orders) in 20 of 20 seeds, while frequency and vector selected the five
+    true poles and no other in 20 of 20 (no spurious pole at 30 dB either); its MAC between
+    distant orders falls to 0.85, hence the cut of 0.1. With one output (no vector), frequency
+    alone at a cut of ``f_tol`` found the strong modes in 20 of 20 seeds, the 1 % pair in 17
+    and 19 of 20 and one spurious pole in 20 seeds; requiring damping as well lost the pair.
 
     Each selected pole is reported with the median frequency and damping over its cluster,
     their standard deviations and the cluster's size (``n_stable_orders``); the residues and
@@ -903,7 +906,7 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
         raise IdentificationError(f"min_fraction: {min_fraction!r} is not in (0, 1]")
     several = diagram.frf.shape[1] > 1
     if require is None:
-        require = ("frequency", "vector") if several else ("frequency", "damping")
+        require = ("frequency", "vector") if several else ("frequency",)
     if cluster_distance is None:
         cluster_distance = 0.1 if several else diagram.f_tol
     if not (math.isfinite(cluster_distance) and cluster_distance > 0):
