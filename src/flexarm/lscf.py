@@ -39,7 +39,12 @@ poles above ``max_damping`` and poles outside the band are dropped.
 
 Sign convention: ``frf`` as ``flexarm.identify`` builds it, ``H1 = csd(u, y) / welch(u)``
 (``E[conj(U) Y]``, time dependence ``exp(+i w t)``), so a stable mode is ``r / (i w - s)`` with
-``Re s < 0``.
+``Re s < 0`` and ``z = exp(s dt)`` lies inside the unit circle for the basis
+``exp(+i w dt r)``. Written for the opposite convention (``exp(-i w t)``, i.e. ``conj(H)``),
+the same estimator has the basis ``exp(-i w dt r)``; feeding a conjugated FRF to this one puts
+every physical pole outside the unit circle, where it is dropped (a test checks it).
+Frequency scaling: ``w dt`` is the frequency normalised by the band's top, so the powers
+``z^r`` stay on the unit circle and the columns of the equations are of one size.
 
 References
 ----------
@@ -264,8 +269,8 @@ def lscf_poles(freq, frf, order: int, *, weights=None, band: tuple[float, float]
 
     References
     ----------
-    .. [1] P. Guillaume et al., Proc. IMAC XXI, 2003. .. [2] B. Peeters et al., Shock and
-       Vibration 11 (2004) 395-409.
+    .. [1] P. Guillaume et al., Proc. IMAC XXI, 2003.
+    .. [2] B. Peeters et al., Shock and Vibration 11 (2004) 395-409.
 
     Examples
     --------
