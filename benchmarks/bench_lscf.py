@@ -14,7 +14,11 @@ removed. Band 600-1000 Hz. Three answers, side by side:
   does not. sdypy-EMA is a benchmark-only comparison, not a flexarm dependency; install it
   with ``pip install sdypy-EMA`` (the comparison is skipped when it is missing).
 
-Times are the best of several runs. Writes the diagram to docs/figures/stabilisation_impact.png.
+Times are the best of several runs. Also printed: each tool's answer for the FRF scaled by
+``1 + 1e-9``, which has the same poles in exact arithmetic, a check of conditioning (sdypy
+forms the reduced normal matrix and calls ``numpy.roots`` up to polynomial order 120; flexarm
+solves the same problem by QR and a companion eigenproblem). Writes the diagram to
+docs/figures/stabilisation_impact.png.
 
 Run: python benchmarks/bench_lscf.py
 """
@@ -106,6 +110,10 @@ def main() -> None:
                                             coherence=coherence), 5)
     t_120, result_120 = best_time(lambda: lscf(freq, frf, ORDERS_LIKE_SDYPY, band=BAND), 3)
     sdypy = sdypy_lscf(freq, frf, peak_hz)
+    # conditioning: the poles of H and of (1 + 1e-9) H are the same in exact arithmetic
+    scaled = frf * (1 + 1e-9)
+    result_scaled = lscf(freq, scaled, ORDERS, band=BAND)
+    sdypy_scaled = sdypy_lscf(freq, scaled, peak_hz)
 
     fig = Figure(figsize=(9, 6), layout="constrained")
     FigureCanvasAgg(fig)
@@ -129,6 +137,8 @@ def main() -> None:
     print(f"flexarm.lscf orders {ORDERS_LIKE_SDYPY.start}-{ORDERS_LIKE_SDYPY.stop - 1}: "
           f"{t_120 * 1e3:.0f} ms, selected "
           f"{', '.join(f'{p.frequency_hz:.2f}' for p in result_120.poles)} Hz")
+    print(f"flexarm.lscf on (1 + 1e-9) H: "
+          f"{', '.join(f'{p.frequency_hz:.2f}' for p in result_scaled.poles)} Hz")
     if sdypy is None:
         print("sdypy-EMA: not installed (pip install sdypy-EMA), comparison skipped")
     else:
@@ -139,6 +149,8 @@ def main() -> None:
         for f, z in zip(f_sd, zeta_sd):
             print(f"    {f:8.2f} Hz  zeta {z:.5f}")
         print(f"time ratio sdypy / flexarm (orders to 120 both): {seconds / t_120:.1f}x")
+        print("H scaled by (1 + 1e-9), same poles in exact arithmetic:")
+        print(f"    sdypy-EMA:    {', '.join(f'{f:.2f}' for f in sdypy_scaled[1])} Hz")
     print(f"figure: {FIGURE.relative_to(ROOT)}")
 
 

@@ -307,3 +307,21 @@ def test_zero_hz_and_non_finite_bins_are_skipped():
     est = lscf_poles(FREQ, h, 20)
     assert relative_error([est.pole[np.argmin(np.abs(est.pole - s))] for s in true_poles()[:5]],
                           true_poles()[:5]) < 1e-6
+
+
+def test_zero_weight_removes_corrupted_bins():
+    # bins 150-160 Hz replaced by random garbage: with weight 0 there the fit sees only clean
+    # bins and the poles are as good as on clean data (measured 2.2e-10 at order 20, clean
+    # 7e-10); with weight 1 they are not (measured 2.5e-5)
+    h = H.copy()
+    bad = (FREQ >= 150) & (FREQ <= 160)
+    rng = np.random.default_rng(7)
+    h[bad] = rng.standard_normal(h[bad].shape) * np.abs(H).max()
+    weights = np.where(bad, 0.0, 1.0)
+    s_true = true_poles()[IN_BAND]
+
+    def worst(est):
+        return relative_error([est.pole[np.argmin(np.abs(est.pole - s))] for s in s_true], s_true)
+
+    assert worst(lscf_poles(FREQ, h, 20, band=BAND, weights=weights)) < 1e-8
+    assert worst(lscf_poles(FREQ, h, 20, band=BAND)) > 1e-6
