@@ -1054,6 +1054,14 @@ def lscf(freq, frf, orders: Iterable[int], *, weights=None,
     -------
     LSCFResult
 
+    Notes
+    -----
+    Keep the number of unknowns of the highest order, ``(n + 1)(n_inputs + 1)`` per output,
+    well below the ``2 n_bins`` real equations of the band: near that limit the estimator fits
+    the noise and noise poles repeat too. On the shipped hammer record (128 bins in
+    600-1000 Hz, one channel) orders 2-60 select five poles and orders 2-120 (242 unknowns for
+    256 equations) nine.
+
     References
     ----------
     .. [1] P. Guillaume, P. Verboven, S. Vanlanduit, H. Van der Auweraer, B. Peeters, "A
