@@ -94,7 +94,7 @@ sweep = eigenfrequencies(params, np.radians(angles_deg), n_modes=3)
 
 fig, ax = plt.subplots(figsize=(7, 4))
 for mode in range(3):
-    ax.plot(sweep.theta2_deg, sweep.frequencies_hz[:, mode], marker=".", label=f"mode {mode + 1}")
+    ax.plot(sweep.theta2_deg, sweep.frequency_hz[:, mode], marker=".", label=f"mode {mode + 1}")
 ax.set_xlabel("elbow angle θ2 [deg]")
 ax.set_ylabel("natural frequency [Hz]")
 ax.set_yscale("log")
@@ -103,7 +103,7 @@ ax.grid(True, which="both", alpha=0.3)
 ax.legend()
 plt.show()"""),
     ("code", """\
-ends = eigenfrequencies(params, np.radians([0.0, 90.0]), n_modes=3).frequencies_hz
+ends = eigenfrequencies(params, np.radians([0.0, 90.0]), n_modes=3).frequency_hz
 mode2_fall_percent = 100.0 * (ends[0, 1] - ends[1, 1]) / ends[0, 1]
 print(f"mode 2: {ends[0, 1]:.4f} Hz at 0 deg, {ends[1, 1]:.4f} Hz at 90 deg")
 print(f"fall: {mode2_fall_percent:.2f} % (paper: {PAPER_MODE2_FALL_PERCENT} %)")"""),
@@ -133,7 +133,7 @@ for ax, angle in zip(axes, (0.0, 90.0)):
         phi1, phi2 = modes.shape(mode, 1, x1), modes.shape(mode, 2, x2)
         scale = max(np.abs(phi1).max(), np.abs(phi2).max())
         line, = ax.plot(x1, phi1 / scale,
-                        label=f"mode {mode + 1}, {modes.frequencies_hz[mode]:.3f} Hz")
+                        label=f"mode {mode + 1}, {modes.frequency_hz[mode]:.3f} Hz")
         ax.plot(root2 + x2, phi2 / scale, color=line.get_color())
     ax.axvspan(l1, root2, color="grey", alpha=0.2, lw=0)
     ax.set_title(f"θ2 = {angle:.0f}°, clamped shoulder")

@@ -128,7 +128,7 @@ def test_negative_angles_in_lists_and_ranges(capsys, table2):
     out = _json(capsys, join_negative_values(["modes", "--theta2", "-30,0", "--format",
                                               "json"]))
     # theta2 -> -theta2 is a mirror image of the arm: the same frequencies (docs/model.md)
-    ref = eigenfrequencies(table2, np.radians([30, 0]), 3).frequencies_hz
+    ref = eigenfrequencies(table2, np.radians([30, 0]), 3).frequency_hz
     assert np.array(out["frequencies_hz"]) == pytest.approx(ref, rel=1e-9)
 
 
@@ -155,7 +155,7 @@ def test_fem_mesh_option(capsys, table2):
     coarse = _json(capsys, ["modes", "--theta2", "0", "--method", "fem", "--n-elements", "4",
                             "--format", "json"])
     assert coarse["n_elements"] == 4
-    exact = eigenfrequencies(table2, 0.0, 3).frequencies_hz[0]
+    exact = eigenfrequencies(table2, 0.0, 3).frequency_hz[0]
     error = abs(np.array(coarse["frequencies_hz"][0]) / exact - 1)
     # 4 Hermite elements per link: mode 3 errs by more than the 48-element mesh (< 1e-7,
     # docs/fem.md) but the mesh is still a fair model (error falls as n^-4)
