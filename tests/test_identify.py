@@ -72,8 +72,14 @@ def test_record_spectrum_is_the_dft_of_the_record(record):
     u, y, fs = record
     spectrum = record_spectrum(u + 0.3, y, fs)
     assert spectrum.resolution_hz == pytest.approx(1 / 600.0, rel=1e-12)
-    np.testing.assert_allclose(spectrum.input_dft, np.fft.rfft(u - u.mean()), rtol=1e-12,
-                               atol=1e-9)
+    # The DFTs are of the normalised channels; times the scale (the RMS about the mean,
+    # computed here by numpy directly) they are the DFTs of the record in its units.
+    assert spectrum.input_scale == pytest.approx(np.std(u), rel=1e-12)
+    assert spectrum.output_scale == pytest.approx(np.std(y), rel=1e-12)
+    np.testing.assert_allclose(spectrum.input_dft * spectrum.input_scale,
+                               np.fft.rfft(u - u.mean()), rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(spectrum.output_dft * spectrum.output_scale,
+                               np.fft.rfft(y - y.mean()), rtol=1e-12, atol=1e-9)
     assert spectrum.input_dft[0] == pytest.approx(0.0, abs=1e-9)  # the mean is removed
 
 
@@ -187,7 +193,7 @@ def test_identify_log_notes_fewer_peaks_instead_of_failing(record, tmp_path):
                              {"sample_rate_hz": fs}))
     ident = identify_log(log, n_peaks=5)
     assert len(ident.peaks) == len(ident.fits) == 3
-    assert ident.notes and ident.notes[0].startswith("found 3 of 5 peak(s) in 0.04883-39.99 Hz")
+    assert ident.notes and ident.notes[0].startswith("found 3 of 5 peaks in 0.04883-39.99 Hz")
 
 
 @pytest.mark.parametrize("resolution", [0.049, 0.098], ids=["0.049Hz", "0.098Hz"])

@@ -61,6 +61,7 @@ import numpy as np
 from scipy import optimize, signal, stats
 
 from flexarm.errors import IdentificationError
+from flexarm.formatting import finite_or_none, plural
 
 __all__ = [
     "FRFEstimate",
@@ -93,6 +94,44 @@ _BAND_MIN_BINS = 20  # ... but at least +-20 record bins ...
 _BAND_MAX_FRACTION = 0.9  # ... and at most +-0.9 f_n (heavily damped modes)
 _START_PROMINENCE = 0.02  # decades, of the 5-bin-averaged record H1
 _START_DAMPING = (0.002, 0.006, 0.02, 0.06, 0.2)  # grid of starting damping ratios
+# A channel whose RMS variation is below 1e-12 of its largest magnitude is constant: rounding
+# of the mean of a constant leaves about 1e-16; any measured signal is far above 1e-12.
+_CONSTANT_LEVEL = 1e-12
+# Segments longer than this cannot be indexed by numpy on any machine (2**62 samples).
+_MAX_SEGMENT = 2**62
+_FIT_TOL = 1e-13  # least_squares ftol, xtol, gtol (on the normalised record)
+_POLISH_NFEV = 6  # evaluations of the polishing least_squares
+
+
+def _normalised(x: np.ndarray, name: str) -> tuple[np.ndarray, float]:
+    """``x`` with its mean removed, divided by its RMS, and that RMS [unit].
+
+    The identification works on the normalised channels, so that nothing in it (tolerances of
+    the optimiser, the floor of a least-squares solve, squares that overflow or underflow)
+    depends on the unit or the absolute level of a channel. The scale is taken in two steps
+    (the largest magnitude, then the RMS of the data divided by it), so that neither a level
+    of 1e300 nor one of 1e-300 overflows or underflows when squared.
+
+    Raises
+    ------
+    IdentificationError
+        A non-finite sample, or a constant (silent) channel.
+    """
+    if not np.all(np.isfinite(x)):
+        raise IdentificationError(f"{name}: the samples must be finite numbers")
+    peak = float(np.max(np.abs(x))) if x.size else 0.0
+    if peak == 0.0:
+        raise IdentificationError(f"{name} is zero throughout: a silent channel carries no "
+                                  "frequency response")
+    x = x / peak
+    x = x - x.mean()
+    rms = float(np.sqrt(np.mean(x * x)))
+    # A constant channel leaves only the rounding of its mean (1e-16 of its level).
+    if rms <= _CONSTANT_LEVEL:
+        raise IdentificationError(f"{name} is constant ({peak:.6g} in magnitude, variation "
+                                  f"{rms:.2g} of it): a silent channel carries no frequency "
+                                  "response")
+    return x / rms, peak * rms
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,9 +163,15 @@ class FRFEstimate:
     detrend : str or bool
         The detrending (see :func:`frf_estimate`).
     suu, syy : ndarray
-        Auto spectral densities of input and output [unit²/Hz].
+        Auto spectral densities of the normalised input and output [1/Hz]; times
+        ``input_scale**2`` (``output_scale**2``) they are in unit²/Hz.
     suy : ndarray of complex
-        Cross spectral density ``csd(u, y)`` [unit·unit/Hz].
+        Cross spectral density ``csd(u, y)`` of the normalised channels [1/Hz]; times
+        ``input_scale * output_scale`` in unit·unit/Hz.
+    input_scale, output_scale : float
+        RMS of each channel about its mean, by which it was divided [input unit], [output
+        unit]. The estimate is made on the normalised channels so that it does not depend on
+        their level (a level of 1e154 would overflow the squares); ``frf`` is scaled back.
     """
 
     freq: np.ndarray
@@ -144,6 +189,8 @@ class FRFEstimate:
     suu: np.ndarray
     syy: np.ndarray
     suy: np.ndarray
+    input_scale: float = 1.0
+    output_scale: float = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,12 +202,17 @@ class RecordSpectrum:
     freq : ndarray
         Frequencies [Hz], 0 to Nyquist, spacing ``resolution_hz``.
     input_dft, output_dft : ndarray of complex
-        ``numpy.fft.rfft`` of the input and the output, record means removed
-        [input unit], [output unit].
+        ``numpy.fft.rfft`` of the input and the output, record means removed, each divided
+        by its RMS ``input_scale`` / ``output_scale`` [-] (times the scale: the DFT in the
+        channel's unit).
     resolution_hz : float
         Bin width ``1/T = fs/n`` [Hz].
     sample_rate_hz : float
         Sample rate [Hz].
+    input_scale, output_scale : float
+        RMS of each channel about its mean [input unit], [output unit]. The fit works on
+        the normalised DFTs, so that its result does not depend on the channels' levels
+        (the optimiser's gradient tolerance is absolute; see :func:`fit_modes`).
     """
 
     freq: np.ndarray
@@ -168,6 +220,8 @@ class RecordSpectrum:
     output_dft: np.ndarray
     resolution_hz: float
     sample_rate_hz: float
+    input_scale: float = 1.0
+    output_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -276,7 +330,14 @@ def nperseg_for_resolution(sample_rate_hz: float, resolution_hz: float, *,
     """
     if not (math.isfinite(resolution_hz) and resolution_hz > 0):
         raise IdentificationError(f"resolution {resolution_hz!r} Hz is not a positive number")
+    if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
+        raise IdentificationError(f"sample rate {sample_rate_hz!r} Hz is not a positive number")
     points = sample_rate_hz / resolution_hz
+    if not (math.isfinite(points) and points <= _MAX_SEGMENT):
+        raise IdentificationError(
+            f"resolution {resolution_hz!r} Hz at {sample_rate_hz:.6g} Hz sampling needs "
+            f"segments of {points:.3g} samples, more than any record can hold "
+            f"({_MAX_SEGMENT:.3g})")
     if power_of_two:
         return 2 ** max(1, round(math.log2(points)))
     return max(2, round(points))
@@ -349,22 +410,29 @@ def frf_estimate(u, y, fs: float, *, resolution_hz: float | None = None,
     if detrend not in ("record", "constant", False):
         raise IdentificationError(f"detrend {detrend!r} is not one of 'record', 'constant', "
                                   "False")
-    if detrend == "record":
-        u, y = u - u.mean(), y - y.mean()
+    # Normalised channels (see _normalised): H and the coherence are computed on them and
+    # H is scaled back by the ratio of the scales, so no square of a sample is ever formed
+    # at the channel's own level. Without the record-mean detrend the mean is put back.
+    u_n, u_scale = _normalised(u, "input (voltage)")
+    y_n, y_scale = _normalised(y, "output (acceleration)")
+    if detrend != "record":
+        u_n = u_n + u.mean() / u_scale
+        y_n = y_n + y.mean() / y_scale
     scipy_detrend = "constant" if detrend == "constant" else False
     kwargs = dict(fs=fs, window=window, nperseg=nperseg, noverlap=noverlap,
                   detrend=scipy_detrend)
-    freq, suu = signal.welch(u, **kwargs)
-    _, syy = signal.welch(y, **kwargs)
-    _, suy = signal.csd(u, y, **kwargs)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    freq, suu = signal.welch(u_n, **kwargs)
+    _, syy = signal.welch(y_n, **kwargs)
+    _, suy = signal.csd(u_n, y_n, **kwargs)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         frf = suy / suu if estimator == "H1" else syy / np.conj(suy)
         coherence = np.abs(suy) ** 2 / (suu * syy)
+        frf = frf * (y_scale / u_scale)
     return FRFEstimate(freq=freq, frf=frf, coherence=coherence, resolution_hz=fs / nperseg,
                        requested_resolution_hz=resolution_hz, n_segments=n_segments,
                        estimator=estimator, nperseg=nperseg, noverlap=noverlap,
                        sample_rate_hz=float(fs), window=window, detrend=detrend,
-                       suu=suu, syy=syy, suy=suy)
+                       suu=suu, syy=syy, suy=suy, input_scale=u_scale, output_scale=y_scale)
 
 
 def _in_intervals(freq: np.ndarray, intervals: Sequence[tuple[float, float]]) -> np.ndarray:
@@ -387,6 +455,20 @@ def _check_intervals(band, exclude):
 
 
 
+def _check_band_has_bins(band: tuple[float, float], bins: np.ndarray, sample_rate_hz: float,
+                         what: str) -> None:
+    """Refuse a band above the Nyquist frequency or one that holds none of ``bins`` [Hz]."""
+    lo, hi = band
+    nyquist = 0.5 * sample_rate_hz
+    if lo >= nyquist:
+        raise IdentificationError(f"band {lo:g}:{hi:g} Hz lies above the Nyquist frequency "
+                                  f"{nyquist:.6g} Hz of the {sample_rate_hz:.6g} Hz record")
+    if not np.any((bins >= lo) & (bins <= hi)):
+        raise IdentificationError(f"band {lo:g}:{hi:g} Hz holds no frequency bin of {what} "
+                                  f"(bins {bins[1] - bins[0] if bins.size > 1 else 0:.4g} Hz "
+                                  "apart): widen it or refine the resolution")
+
+
 def record_spectrum(u, y, fs: float) -> RecordSpectrum:
     """DFTs of the whole record of input ``u`` and output ``y``, means removed.
 
@@ -405,7 +487,7 @@ def record_spectrum(u, y, fs: float) -> RecordSpectrum:
     Raises
     ------
     IdentificationError
-        Different lengths, a bad sample rate, fewer than 64 samples.
+        Different lengths, a bad sample rate, fewer than 64 samples, a constant channel.
     """
     u = np.asarray(u, dtype=float).ravel()
     y = np.asarray(y, dtype=float).ravel()
@@ -415,10 +497,12 @@ def record_spectrum(u, y, fs: float) -> RecordSpectrum:
         raise IdentificationError(f"sample rate {fs!r} Hz is not a positive number")
     if u.size < 64:
         raise IdentificationError(f"record of {u.size} samples is too short for a modal fit")
-    return RecordSpectrum(freq=np.fft.rfftfreq(u.size, 1.0 / fs),
-                          input_dft=np.fft.rfft(u - u.mean()),
-                          output_dft=np.fft.rfft(y - y.mean()),
-                          resolution_hz=fs / u.size, sample_rate_hz=float(fs))
+    u_n, u_scale = _normalised(u, "input (voltage)")
+    y_n, y_scale = _normalised(y, "output (acceleration)")
+    return RecordSpectrum(freq=np.arange(u.size // 2 + 1) * (fs / u.size),
+                          input_dft=np.fft.rfft(u_n), output_dft=np.fft.rfft(y_n),
+                          resolution_hz=fs / u.size, sample_rate_hz=float(fs),
+                          input_scale=u_scale, output_scale=y_scale)
 
 
 def default_band(estimate: FRFEstimate) -> tuple[float, float]:
@@ -477,6 +561,15 @@ def _unclaimed(flank: np.ndarray, own: np.ndarray) -> np.ndarray:
                      and np.min(np.abs(own - i)) > _MAIN_LOBE_BINS], dtype=int)
 
 
+def _normalised_frf(estimate: FRFEstimate) -> np.ndarray:
+    """The estimator of ``estimate`` on its normalised channels (``frf`` over the scale
+    ratio, computed without forming that ratio)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if estimate.estimator == "H1":
+            return estimate.suy / estimate.suu
+        return estimate.syy / np.conj(estimate.suy)
+
+
 def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
                band: tuple[float, float] | None = None,
                exclude: Sequence[tuple[float, float]] = (),
@@ -531,7 +624,8 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
     Raises
     ------
     IdentificationError
-        ``n_peaks`` below 1, a bad band, exclusion or ``select``.
+        ``n_peaks`` below 1, a bad band, exclusion or ``select``; a band above the Nyquist
+        frequency or without a bin of the estimate.
     """
     if n_peaks < 1:
         raise IdentificationError(f"n_peaks {n_peaks!r} must be at least 1")
@@ -541,12 +635,18 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
         raise IdentificationError(f"select {select!r} is not one of 'lowest', 'prominent'")
     _check_intervals(band, exclude)
     freq = estimate.freq
+    first = np.arange(freq.size) >= _FIRST_BIN
+    if band is not None:
+        _check_band_has_bins(band, freq[first], estimate.sample_rate_hz,
+                             f"the {estimate.resolution_hz:.4g} Hz estimate")
     lo, hi = default_band(estimate) if band is None else band
     if min_coherence is None:
         min_coherence = zero_coherence_level(estimate.n_segments)
-    first = np.arange(freq.size) >= _FIRST_BIN
     with np.errstate(divide="ignore", invalid="ignore"):
-        log_mag = np.log10(np.abs(estimate.frf))
+        # log|H| of the normalised channels: |H| less a constant (the log of the scale
+        # ratio), which neither the maxima nor their prominences see, and finite even where
+        # the ratio is beyond the float range.
+        log_mag = np.log10(np.abs(_normalised_frf(estimate)))
         usable = (first & (freq >= lo) & (freq <= hi) & ~_in_intervals(freq, exclude)
                   & (estimate.coherence >= min_coherence))
     distance = _MAIN_LOBE_BINS + 1
@@ -719,6 +819,16 @@ def _fit_cluster(spectrum, usable, f0, z0, lower, upper):
     # A well-posed fit converges in 5-30 evaluations; 200 bounds the time on poor data.
     result = optimize.least_squares(residual, theta0, bounds=(bounds_lo, bounds_hi),
                                     x_scale="jac", method="trf", max_nfev=200)
+    # Polish: a few steps with a central-difference Jacobian and tolerances far below the
+    # defaults, so that the converged point does not move with the rounding of the data (a
+    # channel scaled by 1e-12 gives the same f_n, zeta to 1e-9; with the forward-difference
+    # Jacobian alone they differ by up to 2.5e-9).
+    polish = optimize.least_squares(residual, result.x, bounds=(bounds_lo, bounds_hi),
+                                    x_scale="jac", method="trf", jac="3-point",
+                                    ftol=_FIT_TOL, xtol=_FIT_TOL, gtol=_FIT_TOL,
+                                    max_nfev=_POLISH_NFEV)
+    if polish.cost <= result.cost:
+        result = polish
     poles, f_n, zeta = _poles(result.x)
     coef, _ = band.solve(poles)
     dof = max(1, n_obs - n_linear - 2 * n_modes)
@@ -815,6 +925,8 @@ def fit_modes(spectrum: RecordSpectrum, peaks: Sequence[Peak], *,
         if settled:
             break
     z95 = float(stats.norm.ppf(0.975))
+    with np.errstate(over="ignore"):
+        ratio = spectrum.output_scale / spectrum.input_scale  # residues back in units
     results: list[ModalFitResult | None] = [None] * len(peaks)
     for m, fit in enumerate(fits):
         f, z, sf, sz = fit["f_n"], fit["zeta"], fit["std_f"], fit["std_z"]
@@ -822,7 +934,7 @@ def fit_modes(spectrum: RecordSpectrum, peaks: Sequence[Peak], *,
             frequency_hz=float(f), damping_ratio=float(z),
             ci95_hz=(float(f - z95 * sf), float(f + z95 * sf)),
             ci95_damping=(float(max(0.0, z - z95 * sz)), float(z + z95 * sz)),
-            std_hz=float(sf), std_damping=float(sz), residue=complex(fit["residue"]),
+            std_hz=float(sf), std_damping=float(sz), residue=complex(fit["residue"]) * ratio,
             peak_frequency_hz=ordered[m].frequency_hz, ci_method="covariance",
             band_hz=fit["band"], n_bins=fit["n_bins"], resolution_hz=df)
     return results
@@ -849,7 +961,20 @@ class Identification:
     spectrum: RecordSpectrum | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, object]:
-        """The JSON layout of ``flexarm identify --format json``."""
+        """The JSON layout of ``flexarm identify --format json``.
+
+        A number that is not finite (an FRF magnitude beyond the float range, an interval
+        that could not be formed) is given as None (JSON null), and a note says which.
+        """
+        bad: list[str] = []
+        clean = finite_or_none(self._raw_dict(), bad)
+        notes = list(self.notes)
+        if bad:
+            notes.append(f"not a finite number, given as null: {', '.join(bad)}")
+        clean["notes"] = notes
+        return clean
+
+    def _raw_dict(self) -> dict[str, object]:
         est = self.estimate
         return {
             "source": self.source,
@@ -868,7 +993,6 @@ class Identification:
                      "ci95_hz": list(f.ci95_hz), "ci95_damping": list(f.ci95_damping),
                      "ci_method": f.ci_method, "band_hz": list(f.band_hz),
                      "fit_resolution_hz": f.resolution_hz} for f in self.fits],
-            "notes": list(self.notes),
         }
 
 
@@ -920,8 +1044,10 @@ def identify_log(log, *, resolution_hz: float = 0.049, n_peaks: int = 3,
         lo, hi = default_band(estimate) if band is None else band
         level = (zero_coherence_level(estimate.n_segments) if min_coherence is None
                  else min_coherence)
-        notes.append(f"found {len(peaks)} of {n_peaks} peak(s) in {lo:.4g}-{hi:.4g} Hz with "
-                     f"prominence >= {prominence:g} decades and coherence >= {level:.3g}")
+        notes.append(f"found {len(peaks)} of {plural(n_peaks, 'peak')} in "
+                     f"{lo:.4g}-{hi:.4g} Hz with prominence >= {prominence:g} decades and "
+                     f"coherence >= {level:.3g} ({plural(estimate.n_segments, 'segment')} "
+                     "averaged)")
     spectrum, fits = None, []
     if fit and peaks:
         spectrum = record_spectrum(log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz)
