@@ -76,7 +76,8 @@ def test_comparison_hook_at_the_elbow_angle(capsys, synthetic_log):
     payload = json.loads(out)
     exact = eigenfrequencies(default_parameters(), math.radians(45), 3).frequencies_hz[0]
     rows = payload["comparison"]["modes"]
-    assert [r["exact_clamped_hz"] for r in rows] == pytest.approx(exact, rel=1e-12)
+    # Three model modes and more to reach the test system's 7.3 Hz mode.
+    assert [r["exact_clamped_hz"] for r in rows[:3]] == pytest.approx(exact, rel=1e-12)
     assert payload["comparison"]["kp_v_per_rad"] is None  # no K_P in this log's header
 
 

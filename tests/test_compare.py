@@ -35,11 +35,12 @@ def test_model_references_at_table2(table2):
 def test_comparison_of_an_identification_equal_to_the_model(table2):
     th = math.radians(30)
     exact = eigenfrequencies(table2, th, 3).frequencies_hz[0]
+    # Modes 2 and 3 found (peak i and fit i are one resonance), mode 1 not.
     fake = SimpleNamespace(
         peaks=[SimpleNamespace(frequency_hz=f) for f in exact[1:]],
         fits=[SimpleNamespace(frequency_hz=f * 1.01, ci95_hz=(f, f * 1.02), damping_ratio=0.01)
-              for f in exact],
-        estimate=SimpleNamespace(resolution_hz=0.05))
+              for f in exact[1:]],
+        estimate=SimpleNamespace(resolution_hz=0.05, n_segments=57))
     out = compare_identification(fake, table2, th)
     assert [m["mode"] for m in out["modes"]] == [1, 2, 3]
     assert out["modes"][0]["peak_hz"] is None  # mode 1 was not picked
@@ -47,3 +48,47 @@ def test_comparison_of_an_identification_equal_to_the_model(table2):
     assert out["modes"][2]["fit_vs_clamped"]["percent"] == pytest.approx(1.0)
     assert out["modes"][2]["fit_vs_clamped"]["bins"] == pytest.approx(0.01 * exact[2] / 0.05)
     assert out["kp_v_per_rad"] is None and out["modes"][0]["closed_loop_hz"] is None
+    # Labelled by the model mode they match, not by their order.
+    assert [r["label"] for r in out["resonances"]] == ["mode 2", "mode 3"]
+    assert len(out["notes"]) == 1
+    assert out["notes"][0].startswith(f"model mode 1 (exact clamped {exact[0]:.4g} Hz) matches "
+                                      "no identified resonance")
+
+
+def test_unmatched_resonance_and_reasons(table2):
+    th = math.radians(30)
+    exact = eigenfrequencies(table2, th, 3).frequencies_hz[0]
+    # A resonance at 3.3x mode 3 matches nothing below it; a model mode 1 under two bins
+    # of a coarse estimate, and a 4-segment average.
+    fake = SimpleNamespace(
+        peaks=[SimpleNamespace(frequency_hz=exact[1]), SimpleNamespace(frequency_hz=60.0)],
+        fits=[], estimate=SimpleNamespace(resolution_hz=0.5, n_segments=4),
+        band_hz=(0.5, 70.0))
+    out = compare_identification(fake, table2, th, n_modes=3)
+    assert [r["label"] for r in out["resonances"]] == ["mode 2", "unmatched"]
+    joined = "\n".join(out["notes"])
+    assert "model mode 1" in joined and "outside the band searched, 0.5-70 Hz" in joined
+    assert "below the resolution" in joined and "too few averages (4 segments" in joined
+    assert "identified resonance 2 at 60 Hz matches no model mode" in joined
+
+
+def test_closed_loop_of_the_log_header_model(table2):
+    from flexarm.compare import LogModel
+    from flexarm.statespace import closed_loop, closed_loop_poles
+
+    th = math.radians(30)
+    model = LogModel.from_metadata({"n_modes": 5, "servo_rate_hz": "continuous",
+                                    "damping_ratio": 0.0})
+    assert model == LogModel(5, None, 0.0)
+    assert LogModel.from_metadata({"seed": 1}) is None
+    fake = SimpleNamespace(peaks=[], fits=[], estimate=SimpleNamespace(resolution_hz=0.05,
+                                                                       n_segments=57))
+    out = compare_identification(fake, table2, th, kp=8.7, log_model=model)
+    # The closed-loop column is the 5-mode model's own poles (statespace directly).
+    poles = closed_loop_poles(closed_loop(table2, th, 8.7, n_modes=5))
+    osc = np.sort(poles.frequency_hz[poles.frequency_hz > 0])
+    assert [m["closed_loop_hz"] for m in out["modes"]] == pytest.approx(osc[:3], rel=1e-12)
+    assert out["closed_loop_model"] == ("closed loop, 5 modes as in the log header "
+                                        "(continuous servo, damping ratio 0)")
+    assert out["closed_loop_converged_model"] == "closed loop, converged 12 modes"
+    assert all("closed_loop_converged_hz" in m for m in out["modes"])

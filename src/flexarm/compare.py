@@ -19,11 +19,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexarm.formatting import plural
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
 from flexarm.servo import servo_stiffness
 
-__all__ = ["ModelFrequencies", "compare_identification", "match_modes", "model_frequencies"]
+__all__ = [
+    "LogModel",
+    "ModelFrequencies",
+    "compare_identification",
+    "match_modes",
+    "model_frequencies",
+]
+
+_CONVERGED_MODES = 12  # the default n_model_modes of model_frequencies
+# Fewer Welch segments than this: the coherence floor is high and the estimate noisy.
+_FEW_SEGMENTS = 10
+_EXTRA_MODES = 3  # model modes added at most to reach the highest identified resonance
+_REACH = 1.2  # ... until the highest model mode is within this factor of it
 
 
 @dataclass(frozen=True)
@@ -53,7 +66,9 @@ class ModelFrequencies:
 
 
 def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = None, *,
-                      n_modes: int = 3, n_model_modes: int = 12) -> ModelFrequencies:
+                      n_modes: int = 3, n_model_modes: int = 12,
+                      servo_rate_hz: float | None = None,
+                      damping_ratio: float = 0.0) -> ModelFrequencies:
     """The clamped, spring-hinged and closed-loop frequencies at ``theta2`` [rad].
 
     Parameters
@@ -66,7 +81,12 @@ def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = N
     n_modes : int
         Exact modes to report.
     n_model_modes : int
-        Free-hub modes kept in the closed-loop model (12 converge modes 1-3 to < 1e-6).
+        Free-hub modes kept in the closed-loop model (12 converge modes 1-3 to < 1e-6; a
+        log's header names the number its simulation used).
+    servo_rate_hz : float, optional
+        Rate of a sampled servo [Hz]; None: continuous (see ``statespace.closed_loop``).
+    damping_ratio : float
+        Modal damping ratio of the structure in the closed-loop model [-].
     """
     clamped = eigenfrequencies(params, theta2, n_modes).frequencies_hz[0]
     if kp is None:
@@ -75,7 +95,9 @@ def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = N
 
     hinged = eigenfrequencies(params, theta2, n_modes + 1,
                               shoulder_stiffness=servo_stiffness(params.motor1, kp))
-    poles = closed_loop_poles(closed_loop(params, theta2, kp, n_modes=n_model_modes))
+    poles = closed_loop_poles(closed_loop(params, theta2, kp, n_modes=n_model_modes,
+                                          servo_rate_hz=servo_rate_hz,
+                                          damping_ratio=damping_ratio))
     keep = poles.frequency_hz <= 1.5 * clamped[-1]
     return ModelFrequencies(theta2, kp, clamped, hinged.frequencies_hz[0],
                             poles.frequency_hz[keep], poles.damping_ratio[keep])
@@ -117,9 +139,110 @@ def _errors(value: float | None, reference: float | None, bin_hz: float) -> dict
     return {"hz": diff, "percent": 100.0 * diff / reference, "bins": diff / bin_hz}
 
 
+@dataclass(frozen=True)
+class LogModel:
+    """The closed-loop model a log was simulated with, as its header states it.
+
+    Attributes
+    ----------
+    n_modes : int
+        Free-hub modes kept (header ``n_modes``).
+    servo_rate_hz : float or None
+        Sampled-servo rate [Hz]; None: continuous (header ``servo_rate_hz: continuous``).
+    damping_ratio : float
+        Modal damping ratio of the structure [-] (header ``damping_ratio``, default 0).
+    """
+
+    n_modes: int
+    servo_rate_hz: float | None = None
+    damping_ratio: float = 0.0
+
+    @classmethod
+    def from_metadata(cls, metadata) -> LogModel | None:
+        """The model of a log header (``Log.metadata``), or None when it names none.
+
+        Parameters
+        ----------
+        metadata : mapping
+            The header's ``key: value`` pairs.
+        """
+        n_modes = metadata.get("n_modes")
+        if isinstance(n_modes, bool) or not isinstance(n_modes, int) or n_modes < 1:
+            return None
+        rate = metadata.get("servo_rate_hz", "continuous")
+        rate = (float(rate) if isinstance(rate, int | float) and not isinstance(rate, bool)
+                and math.isfinite(rate) and rate > 0 else None)
+        zeta = metadata.get("damping_ratio", 0.0)
+        zeta = (float(zeta) if isinstance(zeta, int | float) and not isinstance(zeta, bool)
+                and math.isfinite(zeta) and zeta >= 0 else 0.0)
+        return cls(n_modes, rate, zeta)
+
+    def describe(self) -> str:
+        """One phrase for the table and the JSON."""
+        servo = ("continuous servo" if self.servo_rate_hz is None
+                 else f"servo sampled at {self.servo_rate_hz:g} Hz")
+        return (f"closed loop, {plural(self.n_modes, 'mode')} as in the log header ({servo}, "
+                f"damping ratio {self.damping_ratio:g})")
+
+
+def _unmatched_reason(identification, frequency_hz: float) -> str:
+    """The likely reason why no resonance was found near a model mode at ``frequency_hz``."""
+    est = identification.estimate
+    band = getattr(identification, "band_hz", None)
+    reasons = []
+    if band is not None and not band[0] <= frequency_hz <= band[1]:
+        reasons.append(f"outside the band searched, {band[0]:.4g}-{band[1]:.4g} Hz")
+    first_bin = 2 * est.resolution_hz
+    if frequency_hz < first_bin:
+        reasons.append(f"below the resolution: peaks are read from bin 2 "
+                       f"({first_bin:.4g} Hz) up at {est.resolution_hz:.4g} Hz bins")
+    freq = getattr(est, "freq", None)
+    floor = getattr(identification, "coherence_floor", None)
+    if freq is not None and floor is not None and not reasons:
+        k = int(np.argmin(np.abs(np.asarray(freq) - frequency_hz)))
+        coherence = float(np.asarray(est.coherence)[k])
+        if not coherence >= floor:
+            reasons.append(f"low coherence there ({coherence:.2g} < {floor:.2g})")
+    n_segments = getattr(est, "n_segments", None)
+    if n_segments is not None and n_segments < _FEW_SEGMENTS:
+        reasons.append(f"too few averages ({plural(n_segments, 'segment')}; a longer "
+                       "record or a coarser resolution gives more)")
+    asked = getattr(identification, "n_peaks_requested", None)
+    if not reasons and asked is not None and len(identification.peaks) >= asked:
+        reasons.append(f"not among the {plural(asked, 'peak')} asked for (--n-peaks)")
+    if not reasons:
+        reasons.append("no peak of enough prominence near it")
+    return "; ".join(reasons)
+
+
+def _parameters_note(params: ArmParameters, metadata) -> str | None:
+    """A note when the header's parameter digest differs from ``params``' own."""
+    stated = metadata.get("params_sha256") if metadata else None
+    if stated is None:
+        return None
+    from flexarm import parameters as parameters_module
+
+    digest = getattr(parameters_module, "parameters_digest", None)
+    if digest is None:  # the digest function arrives with the simulate header change
+        return None
+    own = digest(params)
+    if str(stated).strip().lower() == own:
+        return None
+    return (f"the log header's params_sha256 {str(stated)[:12]}... differs from that of the "
+            f"parameters compared with ({own[:12]}...): the log was made with other "
+            "parameters")
+
+
 def compare_identification(identification, params: ArmParameters, theta2: float, *,
-                           kp: float | None = None, n_modes: int | None = None) -> dict:
+                           kp: float | None = None, n_modes: int | None = None,
+                           log_model: LogModel | None = None,
+                           metadata=None) -> dict:
     """Identified peaks and fits against the model at ``theta2`` [rad], as a plain dict.
+
+    Each identified resonance is labelled by the model mode it matches (nearest in ratio,
+    within a factor 1.5, each used once; the closed-loop frequency when known, else the
+    clamped one), or "unmatched"; a model mode that no resonance matches gets a note with
+    the likely reason.
 
     Parameters
     ----------
@@ -130,40 +253,73 @@ def compare_identification(identification, params: ArmParameters, theta2: float,
     kp : float, optional
         Shoulder servo gain of the record [V/rad]; without it only the clamped reference.
     n_modes : int, optional
-        Model modes to compare (default: the number of identified peaks, at least 3).
+        Model modes to compare (default: the number of identified peaks, at least 3, and
+        up to 3 more to reach the highest identified resonance).
+    log_model : LogModel, optional
+        The closed-loop model the log was made with (its header); the closed-loop columns
+        then use it, and the converged model is given beside it. Default: the converged
+        model (12 modes, continuous servo, no structural damping).
+    metadata : mapping, optional
+        The log header, for the parameter digest check (``params_sha256``).
 
     Returns
     -------
     dict
-        ``{"theta2_deg", "kp_v_per_rad", "resolution_hz", "modes": [{"mode",
-        "exact_clamped_hz", "exact_spring_hinged_hz", "closed_loop_hz",
+        ``{"theta2_deg", "kp_v_per_rad", "resolution_hz", "closed_loop_model",
+        "modes": [{"mode", "exact_clamped_hz", "exact_spring_hinged_hz", "closed_loop_hz",
         "closed_loop_damping_ratio", "peak_hz", "fit_hz", "fit_ci95_hz", "fit_damping_ratio",
-        "peak_vs_clamped", "fit_vs_clamped", "fit_vs_closed_loop", ...}]}`` with each
-        ``*_vs_*`` entry ``{"hz", "percent", "bins"}``.
+        "peak_vs_clamped", "fit_vs_clamped", "fit_vs_closed_loop", ...}],
+        "resonances": [{"index", "model_mode", "label"}], "notes"}`` with each ``*_vs_*``
+        entry ``{"hz", "percent", "bins"}``.
     """
     peaks = identification.peaks
     fits = identification.fits
+    # One resonance = peak i and fit i (fits are in the order of the peaks).
+    ident_hz = np.array([f.frequency_hz for f in fits] if fits
+                        else [p.frequency_hz for p in peaks])
     n = n_modes or max(3, len(peaks))
-    model = model_frequencies(params, theta2, kp, n_modes=n)
+    converged = model_frequencies(params, theta2, kp, n_modes=n)
+    # Without a given n_modes, enough model modes to reach the highest resonance (a
+    # resonance above the third model mode is labelled by its own mode, not "unmatched").
+    while (n_modes is None and ident_hz.size and n < len(peaks) + _EXTRA_MODES
+           and np.nanmax(ident_hz) > _REACH * converged.clamped_hz[-1]):
+        n += 1
+        converged = model_frequencies(params, theta2, kp, n_modes=n)
+    if log_model is not None and kp is not None:
+        model = model_frequencies(params, theta2, kp, n_modes=n,
+                                  n_model_modes=log_model.n_modes,
+                                  servo_rate_hz=log_model.servo_rate_hz,
+                                  damping_ratio=log_model.damping_ratio)
+        loop_name = log_model.describe()
+    else:
+        model = converged
+        loop_name = (None if kp is None
+                     else f"closed loop, converged {_CONVERGED_MODES} modes (continuous servo, "
+                          "no structural damping)")
     bin_hz = identification.estimate.resolution_hz
-    peak_hz = np.array([p.frequency_hz for p in peaks])
-    fit_hz = np.array([f.frequency_hz for f in fits])
-    peak_of = match_modes(peak_hz, model.clamped_hz)
-    fit_of = match_modes(fit_hz, model.clamped_hz)
-    loop_of = (match_modes(model.closed_loop_hz, model.clamped_hz)
-               if model.closed_loop_hz is not None else [None] * n)
+
+    def references(m: ModelFrequencies):
+        of = (match_modes(m.closed_loop_hz, m.clamped_hz) if m.closed_loop_hz is not None
+              else [None] * n)
+        return of, [m.clamped_hz[j] if of[j] is None else m.closed_loop_hz[of[j]]
+                    for j in range(n)]
+
+    loop_of, reference = references(model)
+    conv_of, _ = references(converged)
     hinged_of = (match_modes(model.spring_hinged_hz, model.clamped_hz)
                  if model.spring_hinged_hz is not None else [None] * n)
-    rows = []
+    resonance_of = match_modes(ident_hz, np.array(reference))
+    rows, notes = [], []
     for j in range(n):
-        peak = None if peak_of[j] is None else float(peak_hz[peak_of[j]])
-        fit = None if fit_of[j] is None else fits[fit_of[j]]
+        i = resonance_of[j]
+        peak = None if i is None or i >= len(peaks) else float(peaks[i].frequency_hz)
+        fit = None if i is None or i >= len(fits) else fits[i]
         loop = None if loop_of[j] is None else float(model.closed_loop_hz[loop_of[j]])
         hinged = (None if hinged_of[j] is None
                   else float(model.spring_hinged_hz[hinged_of[j]]))
         clamped = float(model.clamped_hz[j])
         fit_f = None if fit is None else fit.frequency_hz
-        rows.append({
+        row = {
             "mode": j + 1,
             "exact_clamped_hz": clamped,
             "exact_spring_hinged_hz": hinged,
@@ -178,6 +334,30 @@ def compare_identification(identification, params: ArmParameters, theta2: float,
             "fit_vs_clamped": _errors(fit_f, clamped, bin_hz),
             "peak_vs_closed_loop": _errors(peak, loop, bin_hz),
             "fit_vs_closed_loop": _errors(fit_f, loop, bin_hz),
-        })
+        }
+        if model is not converged:
+            conv = None if conv_of[j] is None else float(converged.closed_loop_hz[conv_of[j]])
+            row["closed_loop_converged_hz"] = conv
+            row["fit_vs_closed_loop_converged"] = _errors(fit_f, conv, bin_hz)
+        rows.append(row)
+        if i is None:
+            kind = "closed loop" if loop_of[j] is not None else "exact clamped"
+            reason = _unmatched_reason(identification, float(reference[j]))
+            notes.append(f"model mode {j + 1} ({kind} {float(reference[j]):.4g} Hz) matches "
+                         f"no identified resonance: {reason}")
+    matched = {i: j for j, i in enumerate(resonance_of) if i is not None}
+    resonances = [{"index": i + 1, "model_mode": None if i not in matched else matched[i] + 1,
+                   "label": "unmatched" if i not in matched else f"mode {matched[i] + 1}"}
+                  for i in range(ident_hz.size)]
+    for r in resonances:
+        if r["model_mode"] is None:
+            notes.append(f"identified resonance {r['index']} at {ident_hz[r['index'] - 1]:.4g} "
+                         "Hz matches no model mode within a factor 1.5")
+    digest_note = _parameters_note(params, metadata)
+    if digest_note is not None:
+        notes.append(digest_note)
     return {"theta2_deg": math.degrees(theta2), "kp_v_per_rad": kp,
-            "resolution_hz": bin_hz, "modes": rows}
+            "resolution_hz": bin_hz, "closed_loop_model": loop_name,
+            "closed_loop_converged_model": (None if model is converged else
+                                            f"closed loop, converged {_CONVERGED_MODES} modes"),
+            "modes": rows, "resonances": resonances, "notes": notes}

@@ -947,7 +947,10 @@ class Identification:
     """The result of :func:`identify_log`: the estimate, the picked peaks and the fits.
 
     ``notes`` says what fell short (fewer peaks than asked for); ``spectrum`` is the record
-    spectrum the fits were made on (None without a fit).
+    spectrum the fits were made on (None without a fit); ``band_hz``, ``n_peaks_requested``
+    and ``coherence_floor`` are the band searched [Hz], the number of peaks asked for and
+    the coherence below which a peak was ignored [-] (for the notes of
+    :func:`flexarm.compare.compare_identification`).
     """
 
     estimate: FRFEstimate
@@ -959,6 +962,9 @@ class Identification:
     output_name: str = "tip_accel_m_s2"
     notes: tuple[str, ...] = ()
     spectrum: RecordSpectrum | None = field(default=None, repr=False)
+    band_hz: tuple[float, float] | None = None
+    n_peaks_requested: int | None = None
+    coherence_floor: float | None = None
 
     def to_dict(self) -> dict[str, object]:
         """The JSON layout of ``flexarm identify --format json``.
@@ -1040,10 +1046,10 @@ def identify_log(log, *, resolution_hz: float = 0.049, n_peaks: int = 3,
                        min_coherence=min_coherence, prominence=prominence, select=select,
                        flank=flank)
     notes = []
+    lo, hi = default_band(estimate) if band is None else band
+    level = (zero_coherence_level(estimate.n_segments) if min_coherence is None
+             else min_coherence)
     if len(peaks) < n_peaks:
-        lo, hi = default_band(estimate) if band is None else band
-        level = (zero_coherence_level(estimate.n_segments) if min_coherence is None
-                 else min_coherence)
         notes.append(f"found {len(peaks)} of {plural(n_peaks, 'peak')} in "
                      f"{lo:.4g}-{hi:.4g} Hz with prominence >= {prominence:g} decades and "
                      f"coherence >= {level:.3g} ({plural(estimate.n_segments, 'segment')} "
@@ -1056,4 +1062,5 @@ def identify_log(log, *, resolution_hz: float = 0.049, n_peaks: int = 3,
                           source=None if log.source is None else str(log.source),
                           elbow_angle_deg=log.elbow_angle_deg, input_name=log.input_name,
                           output_name=log.output_name, notes=tuple(notes),
-                          spectrum=spectrum)
+                          spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=n_peaks,
+                          coherence_floor=level)

@@ -13,21 +13,25 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from flexarm.errors import OutputError
 from flexarm.tools import atomic_path
 
-__all__ = ["plot_identification"]
+__all__ = ["FIGURE_FORMATS", "plot_identification"]
+
+FIGURE_FORMATS = ("png", "pdf", "svg")  # matplotlib savefig formats, from the suffix
 
 
 def plot_identification(identification, path: str | Path, *,
                         exact_hz: Sequence[float] | None = None, dpi: int = 120) -> Path:
-    """FRF magnitude and phase, coherence, picked peaks and fitted frequencies, as a PNG.
+    """FRF magnitude and phase, coherence, picked peaks and fitted frequencies, as a figure.
 
     Parameters
     ----------
     identification : flexarm.identify.Identification
         The result to draw.
     path : str or Path
-        Output PNG, written atomically.
+        Output file, written atomically; the format follows its suffix: ``.png``, ``.pdf``
+        or ``.svg``.
     exact_hz : sequence of float, optional
         Model (exact) frequencies to mark [Hz].
     dpi : int, optional
@@ -37,7 +41,17 @@ def plot_identification(identification, path: str | Path, *,
     -------
     Path
         ``path``.
+
+    Raises
+    ------
+    OutputError
+        A suffix that is not one of the formats.
     """
+    path = Path(path)
+    image_format = path.suffix.lower().lstrip(".")
+    if image_format not in FIGURE_FORMATS:
+        raise OutputError(f"{path}: a figure is written as {', '.join(FIGURE_FORMATS)} (from "
+                          f"the suffix), not {image_format or 'a name without suffix'!r}")
     est = identification.estimate
     fits, peaks = identification.fits, identification.peaks
     freq = est.freq[1:]
@@ -60,7 +74,8 @@ def plot_identification(identification, path: str | Path, *,
     ax_coh.plot(freq[shown], est.coherence[1:][shown], color="C0", lw=1)
     for i, fit in enumerate(fits):
         for ax in (ax_mag, ax_phase, ax_coh):
-            ax.axvspan(*fit.ci95_hz, color="C2", alpha=0.3, lw=0)
+            if all(np.isfinite(fit.ci95_hz)):
+                ax.axvspan(*fit.ci95_hz, color="C2", alpha=0.3, lw=0)
             ax.axvline(fit.frequency_hz, color="C2", lw=1, ls="--",
                        label=("fitted $f_n$ (95% CI)" if (i == 0 and ax is ax_mag) else None))
     for i, f in enumerate(exact_hz or []):
@@ -80,7 +95,6 @@ def plot_identification(identification, path: str | Path, *,
         ax_mag.set_title(Path(identification.source).name, fontsize="medium")
     for ax in (ax_mag, ax_phase, ax_coh):
         ax.grid(True, which="both", alpha=0.3)
-    path = Path(path)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=dpi)
+        fig.savefig(tmp, format=image_format, dpi=dpi)
     return path

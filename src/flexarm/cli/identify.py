@@ -8,7 +8,8 @@ import math
 from pathlib import Path
 
 from flexarm.cli._common import emit_json, positive_float, positive_int
-from flexarm.errors import LogFormatError
+from flexarm.errors import LogFormatError, OutputError
+from flexarm.formatting import finite_or_none, format_interval, plural
 from flexarm.identify import identify_log
 from flexarm.logs import COLUMNS, read_log
 from flexarm.tools import atomic_write
@@ -54,7 +55,9 @@ def register(subparsers) -> None:
                         help="requested frequency resolution [Hz] (default 0.049)")
     parser.add_argument("--n-peaks", type=positive_int, default=3, metavar="N",
                         help="number of resonances (default 3)")
-    parser.add_argument("--estimator", choices=("H1", "H2"), default="H1")
+    parser.add_argument("--estimator", choices=("H1", "H2"), default="H1",
+                        help="H1 = S_uy/S_uu (noise on the acceleration, default) or "
+                             "H2 = S_yy/S_yu (noise on the voltage)")
     parser.add_argument("--window", default="hann",
                         help="segment window (scipy.signal.get_window name; default hann)")
     parser.add_argument("--band", type=_interval, metavar="LO:HI",
@@ -68,11 +71,14 @@ def register(subparsers) -> None:
                              "comparison (default: the header's kp_v_per_rad)")
     parser.add_argument("--params", metavar="FILE",
                         help="TOML file overriding Table 2, for the model comparison")
-    parser.add_argument("--plot", type=Path, metavar="PNG", help="write the FRF figure")
+    parser.add_argument("--plot", type=Path, metavar="FILE",
+                        help="write the FRF figure; the format follows the suffix "
+                             "(.png, .pdf or .svg)")
     parser.add_argument("--csv", type=Path, metavar="FILE", help="write peaks and fits as CSV")
     parser.add_argument("--uff", type=Path, metavar="FILE",
                         help="write FRF and coherence as UFF data-set 58")
-    parser.add_argument("--format", choices=("table", "json"), default="table")
+    parser.add_argument("--format", choices=("table", "json"), default="table",
+                        help="table (default; notes printed below it) or json on stdout")
     reader = parser.add_argument_group("log reader")
     reader.add_argument("--column", type=_mapping, action="append", default=[],
                         metavar="NAME=COLUMN",
@@ -89,16 +95,23 @@ def register(subparsers) -> None:
 
 
 def _comparison(identification, params_file: str | None, theta2_deg: float | None,
-                kp: object) -> dict | None:
-    """The model comparison at the record's elbow angle, or None when it is unknown."""
+                kp: object, metadata) -> dict | None:
+    """The model comparison at the record's elbow angle, or None when it is unknown.
+
+    When the header names the model the log was simulated with (``n_modes``,
+    ``servo_rate_hz``, ``damping_ratio``), the closed-loop columns use that same model.
+    """
     if theta2_deg is None:
         return None
-    from flexarm.compare import compare_identification
+    from flexarm.compare import LogModel, compare_identification
     from flexarm.parameters import load_parameters
 
-    extra = {"kp": float(kp)} if isinstance(kp, int | float) else {}
+    extra = ({"kp": float(kp)} if isinstance(kp, int | float) and not isinstance(kp, bool)
+             and math.isfinite(kp) and kp > 0 else {})
     return compare_identification(identification, load_parameters(params_file),
-                                  math.radians(theta2_deg), **extra)
+                                  math.radians(theta2_deg),
+                                  log_model=LogModel.from_metadata(metadata),
+                                  metadata=metadata, **extra)
 
 
 def _write_csv(identification, path: Path) -> None:
@@ -117,40 +130,71 @@ def _write_csv(identification, path: Path) -> None:
 
 
 def _table(payload: dict) -> str:
+    n_seg = payload["n_segments"]
     lines = [f"{payload['source']}: {payload['estimator']} at {payload['resolution_hz']:.5g} Hz "
              f"(requested {payload['requested_resolution_hz']:g} Hz), "
-             f"{payload['n_segments']} segments",
-             f"{'mode':>4} {'peak [Hz]':>10} {'coh':>6} {'fit f_n [Hz]':>13} "
-             f"{'95% CI [Hz]':>23} {'zeta':>8}"]
-    for i, (p, f) in enumerate(zip(payload["peaks"], payload["fit"], strict=True), start=1):
-        lines.append(f"{i:>4} {p['frequency_hz']:>10.4f} {p['coherence']:>6.3f} "
-                     f"{f['frequency_hz']:>13.5f} "
-                     f"[{f['ci95_hz'][0]:>9.5f}, {f['ci95_hz'][1]:>9.5f}] "
-                     f"{f['damping_ratio']:>8.4f}")
+             f"{plural(n_seg, 'segment')}"]
     comparison = payload.get("comparison")
+    labels = ([r["label"] for r in comparison["resonances"]] if comparison is not None
+              else [f"#{i}" for i in range(1, len(payload["peaks"]) + 1)])
+    head = "model mode" if comparison is not None else "resonance"
+    lines.append(f"{head:>10} {'peak [Hz]':>10} {'coh':>6} {'fit f_n [Hz]':>13} "
+                 f"{'95% CI [Hz]':>25} {'zeta':>8}")
+
+    def number(value, fmt):
+        return "-" if value is None else format(value, fmt)
+
+    for label, p, f in zip(labels, payload["peaks"], payload["fit"] or
+                           [None] * len(payload["peaks"]), strict=True):
+        if f is None:
+            fit_cells = f"{'-':>13} {'-':>25} {'-':>8}"
+        else:
+            lo, hi = f["ci95_hz"]
+            interval = "[-, -]" if lo is None or hi is None else format_interval(lo, hi)
+            fit_cells = (f"{number(f['frequency_hz'], '.6g'):>13} {interval:>25} "
+                         f"{number(f['damping_ratio'], '.4f'):>8}")
+        lines.append(f"{label:>10} {number(p['frequency_hz'], '.4f'):>10} "
+                     f"{number(p['coherence'], '.3f'):>6} {fit_cells}")
     if comparison is not None:
         kp = comparison["kp_v_per_rad"]
         lines.append(f"model at theta2 = {comparison['theta2_deg']:g} deg"
                      + ("" if kp is None else f", K_P = {kp:g} V/rad")
-                     + " (errors of the fit; bins of the estimate)")
-        lines.append(f"{'mode':>4} {'exact clamped':>14} {'closed loop':>12} {'fit':>10} "
-                     f"{'vs exact':>16} {'vs closed loop':>18}")
-
-        def cell(value, fmt):
-            return "-" if value is None else format(value, fmt)
-
+                     + " (errors of the fit, in % and in bins of the estimate)")
+        if comparison.get("closed_loop_model"):
+            lines.append(f"  closed loop column: {comparison['closed_loop_model']}")
+        lines.append(f"{'mode':>4} {'exact clamped':>14} {'closed loop':>12} {'fit':>12} "
+                     f"{'vs exact':>22} {'vs closed loop':>24}")
         for m in comparison["modes"]:
             ve, vl = m["fit_vs_clamped"], m["fit_vs_closed_loop"]
+            vs_exact = (f"{number(ve['percent'], '+.2f')} % "
+                        f"({number(ve['bins'], '+.2f')} bins)")
+            vs_loop = (f"{number(vl['percent'], '+.4f')} % "
+                       f"({number(vl['bins'], '+.3f')} bins)")
             lines.append(
                 f"{m['mode']:>4} {m['exact_clamped_hz']:>14.5f} "
-                f"{cell(m['closed_loop_hz'], '.5f'):>12} {cell(m['fit_hz'], '.5f'):>10} "
-                f"{cell(ve['percent'], '+.2f') + ' %':>9} {cell(ve['bins'], '+.2f'):>6} "
-                f"{cell(vl['percent'], '+.4f') + ' %':>11} {cell(vl['bins'], '+.3f'):>6}")
+                f"{number(m['closed_loop_hz'], '.5f'):>12} {number(m['fit_hz'], '.7g'):>12} "
+                f"{vs_exact:>22} {vs_loop:>24}")
+    for note in payload.get("notes", []):
+        lines.append(f"note: {note}")
     return "\n".join(lines)
+
+
+def _check_plot_suffix(path: Path | None) -> None:
+    """Refuse a figure name whose suffix is not a format the figure can be written in,
+    before the log is read."""
+    if path is None:
+        return
+    from flexarm.plots import FIGURE_FORMATS
+
+    suffix = path.suffix.lower().lstrip(".")
+    if suffix not in FIGURE_FORMATS:
+        raise OutputError(f"{path}: --plot writes {', '.join(FIGURE_FORMATS)} (from the file "
+                          f"name's suffix), not {suffix or 'a name without suffix'!r}")
 
 
 def run(args: argparse.Namespace) -> int:
     """Read, identify, then (only when all that succeeded) write the requested outputs."""
+    _check_plot_suffix(args.plot)
     columns = dict(args.column)
     if len(columns) != len(args.column):
         raise LogFormatError(f"{args.log}: --column given twice for the same name")
@@ -161,12 +205,16 @@ def run(args: argparse.Namespace) -> int:
     identification = identify_log(log, resolution_hz=args.resolution, n_peaks=args.n_peaks,
                                   band=args.band, exclude=args.exclude,
                                   estimator=args.estimator, window=args.window)
-    payload = identification.to_dict()
     theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
     kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
-    comparison = _comparison(identification, args.params, theta2_deg, kp)
+    comparison = _comparison(identification, args.params, theta2_deg, kp, log.metadata)
+    payload = identification.to_dict()
     if comparison is not None:
-        payload["comparison"] = comparison
+        bad: list[str] = []
+        payload["comparison"] = finite_or_none(comparison, bad, "comparison")
+        payload["notes"] += comparison["notes"]
+        if bad:
+            payload["notes"].append(f"not a finite number, given as null: {', '.join(bad)}")
     # Outputs last, each atomic: a failure above leaves no file behind.
     if args.plot is not None:
         from flexarm.plots import plot_identification
