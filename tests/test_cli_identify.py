@@ -137,3 +137,91 @@ def test_impact_test_through_the_cli(capsys):
     peaks = [p["frequency_hz"] for p in json.loads(out)["peaks"]]
     # 3.125 Hz bins; the resonances near 810, 850, 900 Hz (see test_identify).
     assert peaks == pytest.approx([809.375, 850.0, 900.0], abs=1e-3)
+
+
+@pytest.mark.parametrize(("suffix", "magic"), [(".png", b"\x89PNG\r\n\x1a\n"), (".pdf", b"%PDF-"),
+                                               (".svg", b"<?xml")], ids=["png", "pdf", "svg"])
+def test_plot_format_follows_the_suffix(tmp_path, capsys, synthetic_log, suffix, magic):
+    path = tmp_path / f"frf{suffix}"
+    status, _, err = _run(capsys, ["identify", str(synthetic_log), "--plot", str(path)])
+    assert status == 0, err
+    assert path.read_bytes()[:len(magic)] == magic
+
+
+@pytest.mark.parametrize("name", ["frf.jpg", "frf", "frf.png.txt"], ids=["jpg", "none", "txt"])
+def test_plot_with_another_suffix_is_refused_by_name(tmp_path, capsys, synthetic_log, name):
+    status, out, err = _run(capsys, ["identify", str(synthetic_log), "--plot",
+                                     str(tmp_path / name)])
+    assert status == 2 and out == ""
+    assert err.startswith(f"flexarm identify: error: {tmp_path / name}: --plot writes png, "
+                          "pdf, svg")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_uff58_round_trip_through_pyuff(tmp_path, capsys, synthetic_log):
+    from flexarm.identify import frf_estimate
+    from flexarm.logs import read_log
+
+    path = tmp_path / "frf.uff"
+    status, _, err = _run(capsys, ["identify", str(synthetic_log), "--resolution", "0.098",
+                                   "--uff", str(path)])
+    assert status == 0, err
+    log = read_log(synthetic_log)
+    est = frf_estimate(log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz,
+                       resolution_hz=0.098)
+    frf, coherence = pyuff.UFF(str(path)).read_sets()
+    for record, values in ((frf, est.frf), (coherence, est.coherence)):
+        assert record["abscissa_spacing"] == 1  # even
+        assert record["abscissa_min"] == 0.0
+        # pyuff writes the increment with 6 significant digits (%13.5e)
+        assert record["abscissa_inc"] == pytest.approx(est.resolution_hz, rel=5e-6)
+        np.testing.assert_allclose(record["x"], est.freq, rtol=5e-6, atol=1e-12)
+        # ASCII with 12 significant digits (%20.11e)
+        np.testing.assert_allclose(record["data"], values, rtol=1e-10, atol=1e-12)
+    assert frf["func_type"] == 4 and coherence["func_type"] == 6
+    assert frf["ordinate_axis_units_lab"] == "m/s^2"
+    assert frf["orddenom_axis_units_lab"] == "V"
+    assert frf["ordinate_spec_data_type"] == 12  # acceleration
+
+
+def test_table_prints_every_note(capsys, synthetic_log):
+    status, out, _ = _run(capsys, ["identify", str(synthetic_log), "--n-peaks", "6",
+                                   "--format", "json"])
+    notes = json.loads(out)["notes"]
+    status, out, _ = _run(capsys, ["identify", str(synthetic_log), "--n-peaks", "6"])
+    assert status == 0
+    assert notes and notes[0].startswith("found 3 of 6 peaks")
+    for note in notes:
+        assert f"note: {note}" in out.splitlines()
+
+
+def test_comparison_uses_the_model_of_the_log_header(tmp_path, capsys):
+    from flexarm.simulate import simulate_experiment
+
+    log = simulate_experiment(default_parameters(), math.radians(30), 8.7, 300.0, 100.0,
+                              seed=0, n_modes=5).to_log(tmp_path / "five.csv")
+    status, out, err = _run(capsys, ["identify", str(log)])
+    assert status == 0, err
+    assert "closed loop column: closed loop, 5 modes as in the log header" in out
+    # The labels are model modes (or "unmatched"), never bare indices.
+    table = out.splitlines()[2:5]
+    assert all(line.split()[0] in ("mode", "unmatched") for line in table), table
+    status, out, err = _run(capsys, ["identify", str(log), "--format", "json"])
+    comparison = json.loads(out)["comparison"]
+    assert comparison["closed_loop_model"].startswith("closed loop, 5 modes as in the log")
+    assert comparison["closed_loop_converged_model"] == "closed loop, converged 12 modes"
+
+
+def test_intervals_printed_to_their_width(capsys, synthetic_log):
+    from flexarm.formatting import format_interval
+
+    _, out, _ = _run(capsys, ["identify", str(synthetic_log), "--format", "json"])
+    fits = json.loads(out)["fit"]
+    status, out, _ = _run(capsys, ["identify", str(synthetic_log)])
+    assert status == 0
+
+    for fit in fits:
+        shown = format_interval(*fit["ci95_hz"])
+        assert shown in out
+        low, high = (float(x) for x in shown.strip("[]").split(", "))
+        assert low != high  # the two ends differ in the digits shown

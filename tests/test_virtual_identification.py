@@ -168,3 +168,47 @@ def test_ci_coverage_over_20_seeds_at_all_angles(resolution_hz):
     # most 17 of 20 with probability 7.5%, so one or two such cells in 21 are what honest
     # intervals give; the floor is 17/20.
     assert np.all(coverage >= 0.85), coverage
+
+
+def test_reported_sigma_against_the_scatter_over_seeds():
+    # The width of the 95% interval: the RMS standard error the fit reports against the
+    # RMS error of the fit about the simulated (8-mode) poles, pooled over 3 angles x 8
+    # seeds, per mode. Target [0.6, 1.7] (the issue); ten times inflated standard errors
+    # fail it.
+    ratios = []
+    for mode in range(3):
+        err, std = [], []
+        for theta2_deg in FEW_ANGLES:
+            f_true, _ = _truth(theta2_deg, n_model_modes=8)
+            for seed in FEW_SEEDS:
+                fit = _identify(theta2_deg, seed, 0.049).fits[mode]
+                err.append(fit.frequency_hz - f_true[mode])
+                std.append(fit.std_hz)
+        ratios.append(math.sqrt(np.mean(np.square(std)) / np.mean(np.square(err))))
+    assert np.all((np.array(ratios) >= 0.6) & (np.array(ratios) <= 1.7)), ratios
+
+
+def test_a_short_record_says_which_model_modes_it_did_not_find():
+    # 60 s at 30 deg: 4 Welch segments. The model's modes are 0.178, 0.855, 4.48 Hz (closed
+    # loop, the log header's 5 modes); whatever is found is labelled by the model mode it
+    # matches, and every model mode not found has a note with its reason.
+    from flexarm.compare import LogModel, compare_identification
+
+    experiment = simulate_experiment(default_parameters(), math.radians(30.0), KP, 60.0, 100.0,
+                                     seed=0)
+    log = Log(data=experiment.data, sample_rate_hz=100.0, metadata=experiment.metadata)
+    ident = identify_log(log, resolution_hz=0.049)
+    out = compare_identification(ident, default_parameters(), math.radians(30.0), kp=KP,
+                                 log_model=LogModel.from_metadata(log.metadata))
+    model_hz = [m["closed_loop_hz"] for m in out["modes"]]
+    for resonance, fit in zip(out["resonances"], ident.fits, strict=True):
+        if resonance["model_mode"] is not None:  # within a factor 1.5 of its model mode
+            ratio = fit.frequency_hz / model_hz[resonance["model_mode"] - 1]
+            assert 1 / 1.5 <= ratio <= 1.5
+    found = {r["model_mode"] for r in out["resonances"]}
+    for mode in (1, 2, 3):
+        if mode not in found:
+            assert any(n.startswith(f"model mode {mode} (closed loop") and
+                       ("too few averages (4 segments" in n or "low coherence" in n)
+                       for n in out["notes"]), out["notes"]
+    assert 1 not in found  # mode 1 (0.178 Hz) rings for 76 s: not in a 60 s record
