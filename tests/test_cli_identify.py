@@ -225,3 +225,30 @@ def test_intervals_printed_to_their_width(capsys, synthetic_log):
         assert shown in out
         low, high = (float(x) for x in shown.strip("[]").split(", "))
         assert low != high  # the two ends differ in the digits shown
+
+
+@pytest.mark.parametrize(("channel", "argv", "message"), [
+    ("voltage", [], r"input \(voltage\) is zero throughout"),
+    ("accel", [], r"output \(acceleration\) is zero throughout"),
+    (None, ["--band", "60:80"], r"band 60:80 Hz lies above the Nyquist frequency 50 Hz"),
+    (None, ["--resolution", "5e-324"], r"resolution 5e-324 Hz at 100 Hz sampling needs"),
+], ids=["zero-voltage", "zero-accel", "band-above-nyquist", "denormal-resolution"])
+def test_silent_channels_and_impossible_options_exit_2(tmp_path, capsys, channel, argv,
+                                                       message):
+    import re
+    import warnings
+
+    u, y, fs = simulate(seed=2, duration_s=120.0)
+    if channel == "voltage":
+        u = np.zeros_like(u)
+    elif channel == "accel":
+        y = np.zeros_like(y)
+    path = write_log(tmp_path / "log.csv", np.arange(u.size) / fs, u, y,
+                     {"sample_rate_hz": fs})
+    plot = tmp_path / "p.png"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy RuntimeWarning leaks
+        status, out, err = _run(capsys, ["identify", str(path), "--plot", str(plot), *argv])
+    assert status == 2 and out == ""
+    assert len(err.splitlines()) == 1 and re.search(message, err), err
+    assert not plot.exists()
