@@ -228,8 +228,8 @@ def test_intervals_printed_to_their_width(capsys, synthetic_log):
 
 
 @pytest.mark.parametrize(("channel", "argv", "message"), [
-    ("voltage", [], r"input \(voltage\) is zero throughout"),
-    ("accel", [], r"output \(acceleration\) is zero throughout"),
+    ("voltage", [], r"'voltage_v' is constant .*silent channel"),  # the reader refuses first
+    ("accel", [], r"'tip_accel_m_s2' is constant .*silent channel"),
     (None, ["--band", "60:80"], r"band 60:80 Hz lies above the Nyquist frequency 50 Hz"),
     (None, ["--resolution", "5e-324"], r"resolution 5e-324 Hz at 100 Hz sampling needs"),
 ], ids=["zero-voltage", "zero-accel", "band-above-nyquist", "denormal-resolution"])

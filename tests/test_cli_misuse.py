@@ -399,24 +399,28 @@ CASES = [
          r"/dev/null.*(regular file|device)"),
     case("simulate-out-fifo", f"{SIM} --out pipe.csv", r"pipe\.csv.*(regular file|FIFO|pipe)",
          fifo("pipe.csv")),
-    case("simulate-out-empty-name", [*SIM.split(), "--out", ""], r"--out"),
+    case("simulate-out-empty-name", [*SIM.split(), "--out", ""], r"--out.*empty file name"),
     case("simulate-duration-1e9", "simulate --theta2 0 --duration 1e9 --seed 1 --out x.csv",
-         r"--duration.*(disk|GB|GiB|too long|bytes)", max_seconds=20),
+         r"x\.csv.*log would take about .*(TiB|GiB).*free", max_seconds=20),
     # ---- silently wrong or empty: now refused by name ---------------------------------------
     case("identify-time-in-ms", "identify log_ms.csv", r"log_ms\.csv.*0\.1 Hz",
          derived("log_ms.csv", lambda m, h, r: ([], ["time", *h[1:]],
                                                 [[repr(float(x[0]) * 1000), *x[1:]]
                                                  for x in r]))),
     case("identify-band-above-nyquist", "identify log.csv --band 60:80",
-         r"--band.*(Nyquist|50 Hz)"),
+         r"log\.csv.*band 60:80 Hz.*Nyquist.*50 Hz"),
     case("identify-band-without-bins", "identify log.csv --band 1:1.01",
-         r"--band.*(no .*bin|bins?)"),
+         r"log\.csv.*band 1:1\.01 Hz holds no frequency bin"),
     case("identify-zero-voltage", "identify zero_u.csv", r"zero_u\.csv.*voltage_v.*constant",
          derived("zero_u.csv", constant(1, "0.0"))),
     case("identify-zero-accel", "identify zero_y.csv",
          r"zero_y\.csv.*tip_accel_m_s2.*constant", derived("zero_y.csv", constant(2, "0.0"))),
     case("identify-huge-constant-voltage", "identify big_u.csv",
-         r"big_u\.csv.*voltage_v.*constant", derived("big_u.csv", constant(1, "1.7e308"))),
+         r"big_u\.csv.*voltage_v.*(constant|beyond)", derived("big_u.csv", constant(1, "1.7e308"))),
+    case("identify-accel-times-1e-160", "identify tiny.csv --format json",
+         r"tiny\.csv.*tip_accel_m_s2.*below 1e-100", derived("tiny.csv", scaled(2, 1e-160))),
+    case("identify-accel-times-1e154", "identify huge.csv --format json",
+         r"huge\.csv.*tip_accel_m_s2.*beyond", derived("huge.csv", scaled(2, 1e154))),
     case("identify-plot-unknown-format", "identify log.csv --plot frf.xyz",
          r"frf\.xyz.*(format|png|pdf|svg)"),
     case("reproduce-out-foreign-folder", f"{REPRO} --out full", r"full.*(not empty|empty)",
@@ -473,7 +477,8 @@ CASES = [
     case("identify-sample-rate-1e308", "identify fast.csv", r"fast\.csv.*sample_rate_hz",
          derived("fast.csv", lambda m, h, r: (["# sample_rate_hz: 1e308"], h[1:],
                                               [x[1:] for x in r]))),
-    case("identify-resolution-5e-324", "identify log.csv --resolution 5e-324", r"--resolution"),
+    case("identify-resolution-5e-324", "identify log.csv --resolution 5e-324",
+         r"log\.csv.*resolution 5e-324 Hz.*segments"),
     case("identify-resolution-too-fine", "identify log.csv --resolution 0.001",
          r"resolution"),
     # ---- found by fuzzing: parameters and options ------------------------------------------
@@ -661,10 +666,11 @@ def _header_angle(_run: Run, base: Path) -> None:
     assert header == "# elbow_angle_deg: 30", header
 
 
-def _finite_fit(_run: Run, _base: Path) -> None:
-    out = strict_json(_run.stdout)
-    for fit in out["fit"]:
-        assert all(np.isfinite(v) for v in fit["ci95_hz"]), fit
+def _notes_in_table(pattern: str):
+    def check(run: Run, _base: Path) -> None:
+        assert re.search(rf"^note: .*{pattern}", run.stdout, re.M), run.stdout
+    return check
+
 
 
 def _same_fit_as_unscaled(reference: dict):
@@ -712,14 +718,10 @@ ACCEPTED = [
     accepted("identify-accel-without-unit", "identify glog.csv --theta2 30",
              derived("glog.csv", _g_log), stderr=r"accel.*(assum|m/s)"),
     accepted("identify-n-peaks-more-than-found", "identify log.csv --n-peaks 12",
-             stderr=r"(found \d+ of 12|unmatched|not found)"),
+             check=_notes_in_table(r"found \d+ of 12")),
     accepted("identify-short-record-notes", "identify short.csv --format json",
              derived("short.csv", lambda m, h, r: (m, h, r[:6000])),
              check=_has_notes),
-    accepted("identify-accel-times-1e-160", "identify tiny.csv --format json",
-             derived("tiny.csv", scaled(2, 1e-160)), check=_finite_fit),
-    accepted("identify-accel-times-1e154", "identify huge.csv --format json",
-             derived("huge.csv", scaled(2, 1e154)), check=_finite_fit),
 ]
 
 

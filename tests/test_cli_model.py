@@ -72,7 +72,7 @@ def test_bad_arguments_exit_2_with_one_line(capsys, tmp_path, monkeypatch, argv)
 
 
 def test_simulate_writes_log(capsys, tmp_path):
-    out = tmp_path / "sub" / "log.csv"
+    out = tmp_path / "log.csv"  # the folder must exist (cli._common.output_file)
     assert main(["simulate", "--theta2", "45", "--kp", "8.7", "--duration", "10", "--fs",
                  "100", "--seed", "4", "--n-modes", "5", "--out", str(out)]) == 0
     log = read_log(out)

@@ -57,7 +57,7 @@ def test_comparison_of_an_identification_equal_to_the_model(table2):
 
 def test_unmatched_resonance_and_reasons(table2):
     th = math.radians(30)
-    exact = eigenfrequencies(table2, th, 3).frequencies_hz[0]
+    exact = eigenfrequencies(table2, th, 3).frequency_hz[0]
     # A resonance at 3.3x mode 3 matches nothing below it; a model mode 1 under two bins
     # of a coarse estimate, and a 4-segment average.
     fake = SimpleNamespace(

@@ -19,7 +19,7 @@ class SolverError(FlexarmError, RuntimeError):
 
 
 class LogFormatError(FlexarmError, ValueError):
-    """A measurement or simulated log cannot be read as the log format of MODEL.md."""
+    """A measurement or simulated log cannot be read as the log format of docs/log-format.md."""
 
 
 class IdentificationError(FlexarmError, ValueError):

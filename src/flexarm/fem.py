@@ -1,14 +1,14 @@
 """An independent finite-element model of the arm (Hermite beam elements, consistent mass).
 
 This is the cross-check of the exact (dynamic-stiffness) eigenfrequencies: it is built from
-the kinematics and the energy functional of ``MODEL.md`` only, and shares no code with the
+the kinematics and the energy functional of docs/model.md only, and shares no code with the
 exact solver.
 
 Each link is an Euler-Bernoulli beam divided into ``n_elements`` equal Hermite-cubic
 elements (nodal transverse deflection w and slope w' at every node). The rigid bodies enter
 through a linear transformation ``u = T q`` from the independent degrees of freedom ``q`` to
 the nodal values ``u`` of both beams plus the hub rotations, written out from the kinematic
-constraints of ``MODEL.md``:
+constraints of docs/model.md:
 
 - shoulder hub: ``w1(0) = o_h1 psi0``, ``w1'(0) = psi0`` (psi0 removed when clamped);
 - elbow: ``psi1 = w1'(L1)``, ``v_E = w1(L1) + o_t1 psi1``,
@@ -20,7 +20,7 @@ constraints of ``MODEL.md``:
 Every rigid body adds a rank-one term ``m r r^T`` to the mass matrix, with ``r`` the row
 vector that gives its coordinate from ``q``; the joint springs add ``k r r^T`` to the
 stiffness matrix. Then ``K = T^T K_b T + sum k r r^T`` and ``M = T^T M_b T + sum m r r^T``,
-symmetric by construction (the functional of ``MODEL.md`` is self-adjoint).
+symmetric by construction (the functional of docs/model.md is self-adjoint).
 
 Accuracy of the default mesh (``DEFAULT_N_ELEMENTS`` = 48 elements per link, 192 DOFs for
 the locked arm with a clamped shoulder): against a Richardson extrapolation of the
@@ -336,7 +336,7 @@ def _hub(model: _Model, func: str, name: str, stiffness: float, inertia: float) 
 def fe_matrices(params: ArmParameters, theta2: float, *,
                 shoulder_stiffness: float = math.inf, elbow_stiffness: float = math.inf,
                 n_elements: int = DEFAULT_N_ELEMENTS) -> FEMatrices:
-    """Stiffness and mass matrices of the two-link arm (``MODEL.md``, "The arm").
+    """Stiffness and mass matrices of the two-link arm (docs/model.md, "The arm").
 
     Parameters
     ----------
@@ -368,7 +368,7 @@ def fe_matrices(params: ArmParameters, theta2: float, *,
     -----
     The hub inertia is ``I_h1 + I_m1 N_g1^2`` (eq. A1). The rigid-body terms are
     ``m_t1 v_E^2``, ``I_t1 psi1^2``, ``(m_b2 + m_t2) u_a^2``, ``m_t2 w_P^2`` and
-    ``I_t2 w2'(L2)^2`` in 2T, the energy functional of ``MODEL.md``.
+    ``I_t2 w2'(L2)^2`` in 2T, the energy functional of docs/model.md.
     """
     return _arm_matrices(params, theta2, shoulder_stiffness, elbow_stiffness, n_elements,
                          "fe_matrices")
@@ -558,7 +558,7 @@ def fe_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
 def fe_single_link(params: ArmParameters, link: int, n_modes: int = 4, *,
                    hub_stiffness: float = math.inf,
                    n_elements: int = DEFAULT_N_ELEMENTS) -> FEModes:
-    """Modes of one link alone on a grounded, spring-restrained hub (``MODEL.md``, Fig. A2).
+    """Modes of one link alone on a grounded, spring-restrained hub (docs/model.md, Fig. A2).
 
     Parameters
     ----------

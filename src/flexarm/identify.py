@@ -80,7 +80,7 @@ __all__ = [
 
 _ESTIMATORS = ("H1", "H2")
 _PICKED_ON = ("|H|", "|H|/omega^2")
-_ANTI_ALIAS_FRACTION = 0.4  # the DAQ's anti-alias corner, 0.4 fs (MODEL.md)
+_ANTI_ALIAS_FRACTION = 0.4  # the DAQ's anti-alias corner, 0.4 fs (docs/model.md)
 _INPUT_FLOOR = 0.1  # default band: input spectrum within 10 dB of its maximum
 # Peaks: bins 0-1 of a Hann-window estimate lie in the main lobe of DC (removed with the
 # mean), and two maxima within the main lobe (+-2 bins) are one resonance.
@@ -509,7 +509,7 @@ def default_band(estimate: FRFEstimate) -> tuple[float, float]:
     """The band searched for peaks when none is given [Hz].
 
     From the first bin up to the highest frequency below the anti-alias corner (0.4 fs, the
-    DAQ of MODEL.md) at which the input auto spectrum is within 10 dB of its maximum there:
+    DAQ of docs/model.md) at which the input auto spectrum is within 10 dB of its maximum there:
     above that the FRF is noise over noise (the peaks near 48 Hz of an unrestricted search).
 
     Parameters

@@ -2,8 +2,8 @@
 
 The characteristic matrix is the exact dynamic stiffness matrix K(omega) of the arm: the two
 beams' exact dynamic stiffnesses (:mod:`flexarm.dynamic_stiffness`) assembled with the rigid
-bodies of MODEL.md through their kinematics, plus the joint springs. Its entries are the
-natural boundary conditions of Hamilton's principle for MODEL.md's energy functional
+bodies of docs/model.md through their kinematics, plus the joint springs. Its entries are the
+natural boundary conditions of Hamilton's principle for docs/model.md's energy functional
 (docs/model.md derives them and shows that they reduce to eqs. 7-14 of [1] when the offsets
 vanish). K(omega) is real and symmetric, so the modes are orthogonal in the kinetic- and
 strain-energy inner products.
@@ -124,7 +124,7 @@ def _check_stiffness(name: str, value: np.ndarray) -> None:
 
 def _two_link_assembly(params: ArmParameters, theta2: np.ndarray, shoulder_stiffness: np.ndarray,
                        elbow_stiffness: np.ndarray) -> _Assembly:
-    """MODEL.md's arm: DOFs psi0, v_E, psi1, [psi2], w2(L2), w2'(L2)."""
+    """docs/model.md's arm: DOFs psi0, v_E, psi1, [psi2], w2(L2), w2'(L2)."""
     theta2, k1, k2 = np.broadcast_arrays(np.asarray(theta2, float),
                                          np.asarray(shoulder_stiffness, float),
                                          np.asarray(elbow_stiffness, float))
@@ -370,7 +370,7 @@ class SystemModes:
 
     The generalised coordinates q_i of these modes obey q_i'' + omega_i^2 q_i = Q_i, with the
     generalised force of a hub torque tau being ``hub_rotation[i] * tau``: the modal mass in
-    the kinetic-energy inner product of MODEL.md (beams and every rigid body) is 1.
+    the kinetic-energy inner product of docs/model.md (beams and every rigid body) is 1.
 
     Attributes
     ----------
@@ -562,7 +562,7 @@ def eigenfrequencies(params: ArmParameters, theta2: float | np.ndarray, n_modes:
         Broadcast against ``theta2``.
     elbow_stiffness : float or array_like
         k2 [N m/rad]: ``inf`` is the paper's locked elbow; finite values give the
-        spring-hinged elbow of MODEL.md with the elbow hub inertia I_h2.
+        spring-hinged elbow of docs/model.md with the elbow hub inertia I_h2.
     tol : float
         Relative width of the final bracket of each root [-].
 

@@ -5,7 +5,7 @@ module builds their 8x8 characteristic matrix literally, as a boundary-value pro
 coefficients of eq. (4), so that the effect of each difference on the frequencies can be
 measured: with every correction switched on it is the consistent model of
 :mod:`flexarm.modes` (an independent formulation of it, used as a cross-check in the tests);
-with none it is the paper as printed (the moment-arm garble of eq. 9 read as MODEL.md says).
+with none it is the paper as printed (the moment-arm garble of eq. 9 read as docs/model.md says).
 
 The printed set is not self-adjoint, so the Wittrick-Williams count does not apply: roots are
 found as sign changes of the (row-scaled) determinant on a fine logarithmic grid, refined with

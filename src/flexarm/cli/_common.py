@@ -8,6 +8,7 @@ import math
 import re
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,6 +21,7 @@ __all__ = [
     "frequency_band",
     "join_negative_values",
     "nonnegative_float",
+    "output_file",
     "plural",
     "positive_float",
     "positive_int",
@@ -136,6 +138,22 @@ def angle_list(text: str) -> np.ndarray:
     if values.size == 0 or not np.all(np.isfinite(values)):
         raise argparse.ArgumentTypeError(f"{text!r}: angles must be finite numbers")
     return values
+
+
+def output_file(text: str) -> Path:
+    """An output file of the user's: a non-empty name in a folder that exists.
+
+    Folders are not created for a file named on the command line: a mistyped folder name
+    would otherwise silently create a new tree. (``reproduce --out DIR`` creates its folder.)
+    """
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty file name; give the name of a file")
+    path = Path(text)
+    folder = path.parent
+    if not folder.is_dir():
+        what = "is not a folder" if folder.exists() else "does not exist"
+        raise argparse.ArgumentTypeError(f"{text!r}: the folder {str(folder)!r} {what}")
+    return path
 
 
 def frequency_band(text: str) -> tuple[float, float]:

@@ -8,9 +8,15 @@ import math
 import sys
 from pathlib import Path
 
-from flexarm.cli._common import emit_json, frequency_band, positive_float, positive_int
+from flexarm.cli._common import (
+    emit_json,
+    frequency_band,
+    output_file,
+    positive_float,
+    positive_int,
+)
 from flexarm.cli._reader import add_reader_arguments, read_log_from_args
-from flexarm.errors import OutputError
+from flexarm.errors import IdentificationError, OutputError
 from flexarm.formatting import finite_or_none, format_interval, plural
 from flexarm.identify import identify_log
 from flexarm.tools import atomic_write
@@ -25,8 +31,9 @@ def register(subparsers) -> None:
     """Add the ``identify`` subcommand."""
     parser = subparsers.add_parser(
         "identify", help="identify resonances of a log (H1, peaks, modal fit)",
-        description=__doc__.splitlines()[0])
-    parser.add_argument("log", type=Path, metavar="LOG", help="log file (CSV, MODEL.md format)")
+        description=__doc__.splitlines()[0].replace("``", ""))
+    parser.add_argument("log", type=Path, metavar="LOG",
+                        help="log file (CSV or TSV; format: docs/log-format.md)")
     parser.add_argument("--resolution", type=positive_float, default=0.049, metavar="HZ",
                         help="requested frequency resolution [Hz] (default 0.049)")
     parser.add_argument("--n-peaks", type=positive_int, default=3, metavar="N",
@@ -47,11 +54,12 @@ def register(subparsers) -> None:
                              "comparison (default: the header's kp_v_per_rad)")
     parser.add_argument("--params", metavar="FILE",
                         help="TOML file overriding Table 2, for the model comparison")
-    parser.add_argument("--plot", type=Path, metavar="FILE",
+    parser.add_argument("--plot", type=output_file, metavar="FILE",
                         help="write the FRF figure; the format follows the suffix "
                              "(.png, .pdf or .svg)")
-    parser.add_argument("--csv", type=Path, metavar="FILE", help="write peaks and fits as CSV")
-    parser.add_argument("--uff", type=Path, metavar="FILE",
+    parser.add_argument("--csv", type=output_file, metavar="FILE",
+                        help="write peaks and fits as CSV")
+    parser.add_argument("--uff", type=output_file, metavar="FILE",
                         help="write FRF and coherence as UFF data-set 58")
     parser.add_argument("--format", choices=("table", "json"), default="table",
                         help="table (default; notes printed below it) or json on stdout")
@@ -161,9 +169,12 @@ def run(args: argparse.Namespace) -> int:
     """Read, identify, then (only when all that succeeded) write the requested outputs."""
     _check_plot_suffix(args.plot)
     log = read_log_from_args(args.log, args)
-    identification = identify_log(log, resolution_hz=args.resolution, n_peaks=args.n_peaks,
-                                  band=args.band, exclude=args.exclude,
-                                  estimator=args.estimator, window=args.window)
+    try:
+        identification = identify_log(log, resolution_hz=args.resolution, n_peaks=args.n_peaks,
+                                      band=args.band, exclude=args.exclude,
+                                      estimator=args.estimator, window=args.window)
+    except IdentificationError as exc:  # name the file and how its sample rate was found
+        raise IdentificationError(f"{args.log}: {exc} ({log.sample_rate_note})") from None
     theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
     kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
     comparison = _comparison(identification, args.params, theta2_deg, kp, log.metadata)

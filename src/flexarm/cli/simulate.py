@@ -11,6 +11,7 @@ from flexarm.cli._common import (
     emit_json,
     frequency_band,
     nonnegative_float,
+    output_file,
     positive_float,
     positive_int,
     progress,
@@ -71,8 +72,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, required=True, metavar="N",
                    help="seed of the excitation and sensor noise (whole number >= 0); the "
                         "same seed gives the same log")
-    p.add_argument("--out", required=True, metavar="LOG.csv",
-                   help="output log file (written atomically; its folder is created)")
+    p.add_argument("--out", required=True, type=output_file, metavar="LOG.csv",
+                   help="output log file (written atomically, in a folder that exists)")
     p.add_argument("--n-modes", type=positive_int, default=DEFAULTS["n_modes"], metavar="N",
                    help="free-hub system modes in the model, rigid-body mode included "
                         "(default 5)")

@@ -1,6 +1,6 @@
 """Figure A2: single-link eigenvalues against the servo gain K_P (Appendix).
 
-Each link on its own (MODEL.md, "Single link"): its hub on the ground with the servo spring
+Each link on its own (docs/model.md, "Single link"): its hub on the ground with the servo spring
 k = N_g K_m K_P / R_a (A3), its tip bodies and offsets. The first four eigenvalues are
 plotted against K_P with the clamped-free (K_P -> inf) and pinned-free (K_P = 0) values of
 the same link as reference lines, and the K_P that gives xi = 50 by eq. (A4) is set beside
