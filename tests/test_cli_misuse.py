@@ -508,8 +508,8 @@ CASES = [
          r"--servo-rate 10.*at least \d"),
     case("model-angle-list", "model --theta2 0,30", r"--theta2: '0,30'"),
     case("model-zero-modes", "model --theta2 0 --n-modes 0", r"--n-modes: '0'"),
-    case("simulate-fs-not-divisor", "simulate --theta2 0 --duration 1 --seed 1 --fs 300 "
-         "--out x.csv", r"(--fs|--internal-rate|300)"),
+    case("simulate-rate-not-divisor", "simulate --theta2 0 --duration 1 --seed 1 --sample-rate 300 "
+         "--out x.csv", r"(--sample-rate|--internal-rate|300)"),
     case("simulate-negative-seed", "simulate --theta2 0 --duration 1 --seed -2 --out x.csv",
          r"--seed.*-2"),
     case("simulate-zero-duration", "simulate --theta2 0 --duration 0 --seed 1 --out x.csv",

@@ -24,14 +24,14 @@ def run_json(capsys, argv):
 def test_model_json(capsys, theta2_deg):
     out = run_json(capsys, ["model", "--theta2", str(theta2_deg), "--kp", "8.7",
                             "--n-modes", "6", "--format", "json"])
-    freq = [p["frequency_hz"] for p in out["poles"]]
-    assert freq == sorted(freq)
+    frequency_hz = [p["frequency_hz"] for p in out["poles"]]
+    assert frequency_hz == sorted(frequency_hz)
     assert all(0 < p["damping_ratio"] < 1 for p in out["poles"])
     assert len(out["real_poles"]) == 2  # the overdamped hub mode
     params = default_parameters()
     k = servo.servo_stiffness(params.motor1, 8.7)
     theta2 = np.array([math.radians(theta2_deg)])
-    n = len(freq)
+    n = len(frequency_hz)
     np.testing.assert_allclose(out["exact_spring_hinged_hz"],
                                eigenfrequencies(params, theta2, n,
                                                 shoulder_stiffness=k).frequency_hz[0],
@@ -39,7 +39,7 @@ def test_model_json(capsys, theta2_deg):
     clamped = eigenfrequencies(params, theta2, n).frequency_hz[0]
     np.testing.assert_allclose(out["exact_clamped_hz"], clamped, rtol=1e-12)
     # with the back-EMF damper the flexible poles 3.. sit near the clamped frequencies
-    np.testing.assert_allclose(freq[2:4], clamped[2:4], rtol=0.01)
+    np.testing.assert_allclose(frequency_hz[2:4], clamped[2:4], rtol=0.01)
 
 
 def test_model_table(capsys):
@@ -54,11 +54,11 @@ def test_model_table(capsys):
     ["model", "--theta2", "0", "--n-modes", "0"],
     ["model", "--theta2", "nan"],
     ["model", "--theta2", "0", "--params", "/nonexistent/p.toml"],
-    ["simulate", "--theta2", "0", "--duration", "1", "--seed", "1", "--fs", "300",
+    ["simulate", "--theta2", "0", "--duration", "1", "--seed", "1", "--sample-rate", "300",
      "--out", "x.csv"],
     ["simulate", "--theta2", "0", "--duration", "1", "--seed", "-2", "--out", "x.csv"],
 ], ids=["theta2-text", "negative-kp", "zero-modes", "nan-angle", "missing-params",
-        "fs-not-divisor", "negative-seed"])
+        "rate-not-divisor", "negative-seed"])
 def test_bad_arguments_exit_2_with_one_line(capsys, tmp_path, monkeypatch, argv):
     monkeypatch.chdir(tmp_path)
     try:
@@ -72,9 +72,9 @@ def test_bad_arguments_exit_2_with_one_line(capsys, tmp_path, monkeypatch, argv)
 
 
 def test_simulate_writes_log(capsys, tmp_path):
-    out = tmp_path / "sub" / "log.csv"
-    assert main(["simulate", "--theta2", "45", "--kp", "8.7", "--duration", "10", "--fs",
-                 "100", "--seed", "4", "--n-modes", "5", "--out", str(out)]) == 0
+    out = tmp_path / "log.csv"  # in an existing folder: a missing one is refused (misuse corpus)
+    assert main(["simulate", "--theta2", "45", "--kp", "8.7", "--duration", "10",
+                 "--sample-rate", "100", "--seed", "4", "--n-modes", "5", "--out", str(out)]) == 0
     log = read_log(out)
     assert log.n_samples == 1000
     assert log.metadata["elbow_angle_deg"] == pytest.approx(45.0)

@@ -23,7 +23,7 @@ def test_json_layout_and_values(capsys, table2):
     out = _json(capsys, ["modes", "--theta2", "0,45,90", "--n-modes", "3", "--format", "json"])
     assert out["theta2_deg"] == [0.0, 45.0, 90.0]
     ref = eigenfrequencies(table2, np.radians([0, 45, 90]), 3)
-    assert np.array(out["frequencies_hz"]) == pytest.approx(ref.frequency_hz, rel=1e-12)
+    assert np.array(out["frequency_hz"]) == pytest.approx(ref.frequency_hz, rel=1e-12)
     assert np.array(out["lambda"]) == pytest.approx(ref.lam, rel=1e-12)
 
 
@@ -33,13 +33,13 @@ def test_range_and_servo_gain(capsys, table2):
     k1 = servo.servo_stiffness(table2.motor1, 8.7)
     assert out["shoulder_stiffness_n_m_per_rad"] == pytest.approx(k1)
     ref = eigenfrequencies(table2, np.radians(out["theta2_deg"]), 3, shoulder_stiffness=k1)
-    assert np.array(out["frequencies_hz"]) == pytest.approx(ref.frequency_hz, rel=1e-12)
+    assert np.array(out["frequency_hz"]) == pytest.approx(ref.frequency_hz, rel=1e-12)
 
 
 def test_free_hub_and_elbow_spring(capsys):
     out = _json(capsys, ["modes", "--theta2", "30", "--shoulder", "free", "--elbow-stiffness",
                          "50", "--format", "json"])
-    assert out["frequencies_hz"][0][0] == 0.0 and out["rigid_body"][0][0] is True
+    assert out["frequency_hz"][0][0] == 0.0 and out["rigid_body"][0][0] is True
     assert out["elbow_stiffness_n_m_per_rad"] == 50.0
 
 
@@ -47,7 +47,7 @@ def test_fem_method_agrees(capsys):
     a = _json(capsys, ["modes", "--theta2", "60", "--format", "json"])
     b = _json(capsys, ["modes", "--theta2", "60", "--method", "fem", "--format", "json"])
     # FE default mesh: < 1e-7 for the first three modes (docs/fem.md)
-    assert np.array(b["frequencies_hz"]) == pytest.approx(np.array(a["frequencies_hz"]),
+    assert np.array(b["frequency_hz"]) == pytest.approx(np.array(a["frequency_hz"]),
                                                           rel=1e-6)
 
 
@@ -65,7 +65,7 @@ def test_params_file_override(capsys, tmp_path, table2):
     f.write_text("[link2]\ntip_mass = 1.0\n")
     out = _json(capsys, ["modes", "--theta2", "0", "--params", str(f), "--format", "json"])
     ref = eigenfrequencies(table2.replace(link2__tip_mass=1.0), 0.0, 3).frequency_hz
-    assert np.array(out["frequencies_hz"]) == pytest.approx(ref, rel=1e-12)
+    assert np.array(out["frequency_hz"]) == pytest.approx(ref, rel=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -129,7 +129,7 @@ def test_negative_angles_in_lists_and_ranges(capsys, table2):
                                               "json"]))
     # theta2 -> -theta2 is a mirror image of the arm: the same frequencies (docs/model.md)
     ref = eigenfrequencies(table2, np.radians([30, 0]), 3).frequency_hz
-    assert np.array(out["frequencies_hz"]) == pytest.approx(ref, rel=1e-9)
+    assert np.array(out["frequency_hz"]) == pytest.approx(ref, rel=1e-9)
 
 
 def test_angles_shown_rounded(capsys):
@@ -156,7 +156,7 @@ def test_fem_mesh_option(capsys, table2):
                             "--format", "json"])
     assert coarse["n_elements"] == 4
     exact = eigenfrequencies(table2, 0.0, 3).frequency_hz[0]
-    error = abs(np.array(coarse["frequencies_hz"][0]) / exact - 1)
+    error = abs(np.array(coarse["frequency_hz"][0]) / exact - 1)
     # 4 Hermite elements per link: mode 3 errs by more than the 48-element mesh (< 1e-7,
     # docs/fem.md) but the mesh is still a fair model (error falls as n^-4)
     assert 1e-7 < error[2] < 1e-2

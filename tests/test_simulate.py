@@ -20,7 +20,7 @@ from scipy import signal
 import flexarm
 from flexarm import default_parameters
 from flexarm.cli import build_parser, main
-from flexarm.errors import ModelError, OutputError
+from flexarm.errors import ModelError, OutputError, ParameterError
 from flexarm.logs import LogWriter, _metadata_lines, read_log
 from flexarm.modes import system_modes
 from flexarm.parameters import parameters_digest
@@ -66,11 +66,11 @@ def test_zoh_matches_cont2discrete(params, modes0):
     np.testing.assert_allclose(b, ref[1], rtol=1e-12, atol=1e-15)
 
 
-@pytest.mark.parametrize(("freq_hz", "zeta"), [(1.0, 0.01), (4.5, 0.0), (20.0, 0.2)],
+@pytest.mark.parametrize(("frequency_hz", "zeta"), [(1.0, 0.01), (4.5, 0.0), (20.0, 0.2)],
                          ids=["1Hz-lightly-damped", "4.5Hz-undamped", "20Hz-damped"])
-def test_single_mode_step_response_is_exact(freq_hz, zeta):
+def test_single_mode_step_response_is_exact(frequency_hz, zeta):
     """q'' + 2 zeta w q' + w^2 q = g u, unit step: the closed form at every sample."""
-    w, g = 2 * np.pi * freq_hz, 3.0
+    w, g = 2 * np.pi * frequency_hz, 3.0
     a_c = np.array([[0.0, 1.0], [-w**2, -2 * zeta * w]])
     a, b = zoh_discretise(a_c, np.array([[0.0], [g]]), DT)
     n = 20_000
@@ -182,18 +182,21 @@ def test_log_round_trip(params, modes0, tmp_path):
     np.testing.assert_array_equal(log.tip_accel_m_s2, exp.data["tip_accel_m_s2"].to_numpy())
 
 
-@pytest.mark.parametrize(("kwargs", "match"), [
-    ({"fs_hz": 300.0}, r"whole multiple"),
-    ({"duration_s": -1.0}, r"duration_s = -1\.0"),
-    ({"seed": -1}, r"seed = -1"),
-    ({"servo_rate_hz": 500.0}, r"servo_rate_hz = 500\.0"),
-    ({"accel_noise_rms": -0.1}, r"accel_noise_rms"),
+# A bad argument value is a ParameterError; valid values that do not fit together (rates
+# that are not whole multiples, a servo rate other than the internal rate) a ModelError.
+@pytest.mark.parametrize(("kwargs", "error", "match"), [
+    ({"sample_rate_hz": 300.0}, ModelError, r"whole multiple"),
+    ({"duration_s": -1.0}, ParameterError, r"duration_s = -1\.0"),
+    ({"seed": -1}, ParameterError, r"seed = -1"),
+    ({"servo_rate_hz": 500.0}, ModelError, r"servo_rate_hz = 500\.0"),
+    ({"accel_noise_rms": -0.1}, ParameterError, r"accel_noise_rms"),
+    ({"sample_rate_hz": True}, ParameterError, r"sample_rate_hz = True: not a number"),
 ], ids=["rate-not-multiple", "negative-duration", "negative-seed", "servo-rate",
-        "negative-noise"])
-def test_bad_requests_refused(params, modes0, kwargs, match):
-    args = {"duration_s": 1.0, "fs_hz": 100.0, "seed": 0}
+        "negative-noise", "bool-rate"])
+def test_bad_requests_refused(params, modes0, kwargs, error, match):
+    args = {"duration_s": 1.0, "sample_rate_hz": 100.0, "seed": 0}
     args.update(kwargs)
-    with pytest.raises(ModelError, match=match):
+    with pytest.raises(error, match=match):
         simulate_experiment(params, 0.0, KP, modes=modes0, **args)
 
 
@@ -203,7 +206,7 @@ def test_spectrum_matches_closed_loop(params, theta2_deg):
     theta2 = math.radians(theta2_deg)
     exp = simulate_experiment(params, theta2, KP, 600.0, 100.0, seed=3, n_modes=10)
     u, y = exp.data["voltage_v"].to_numpy(), exp.data["tip_accel_m_s2"].to_numpy()
-    freq, p_uy = signal.csd(u, y, fs=100.0, nperseg=2048)
+    frequency_hz, p_uy = signal.csd(u, y, fs=100.0, nperseg=2048)
     _, p_uu = signal.welch(u, fs=100.0, nperseg=2048)
     _, p_yy = signal.welch(y, fs=100.0, nperseg=2048)
     h1 = p_uy / p_uu
@@ -211,22 +214,22 @@ def test_spectrum_matches_closed_loop(params, theta2_deg):
     sys = exp.system[exp.system.output_labels.index("tip_accel"),
                      exp.system.input_labels.index("v_n")]
     sampled = control.sample_system(sys, DT, method="zoh")   # what was simulated
-    h_sampled = control.frequency_response(sampled, 2 * np.pi * freq).complex
-    h_cont = control.frequency_response(sys, 2 * np.pi * freq).complex
+    h_sampled = control.frequency_response(sampled, 2 * np.pi * frequency_hz).complex
+    h_cont = control.frequency_response(sys, 2 * np.pi * frequency_hz).complex
     good = coherence > 0.99
     assert good.sum() > 300  # most bins of the 0-20 Hz band and beyond are coherent
     # the brief's 5 %: random error of H1 at coherence 0.99 with 29 averages is ~2 %
     assert np.max(np.abs(h1[good] / h_sampled[good] - 1)) < 0.05
     # The continuous FRF differs from the 1 kHz ZOH one by about pi f T (the hold's
     # half-sample delay): 3.8 % at 12 Hz, so below 12 Hz the 5 % holds for it too.
-    low = good & (freq < 12.0)
+    low = good & (frequency_hz < 12.0)
     assert np.max(np.abs(h1[low] / h_cont[low] - 1)) < 0.05
     # |H1| peaks within one bin of the closed-loop resonances of modes 2 and 3
     poles = closed_loop_poles(sys)
-    bin_hz = freq[1]
+    bin_hz = frequency_hz[1]
     for f_res in poles.frequency_hz[1:3]:
-        window = (freq > 0.8 * f_res) & (freq < 1.2 * f_res)
-        peak = freq[window][np.argmax(np.abs(h1[window]))]
+        window = (frequency_hz > 0.8 * f_res) & (frequency_hz < 1.2 * f_res)
+        peak = frequency_hz[window][np.argmax(np.abs(h1[window]))]
         assert abs(peak - f_res) <= bin_hz
 
 

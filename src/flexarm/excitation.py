@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from flexarm.errors import ModelError
+from flexarm import validation
+from flexarm.errors import ModelError, ParameterError
 
 __all__ = ["NoiseSource", "band_limited_noise", "make_rng"]
 
@@ -38,11 +39,9 @@ def make_rng(seed: int | np.random.Generator | np.random.SeedSequence) -> np.ran
     """A numpy Generator from an int seed, a SeedSequence or an existing Generator."""
     if isinstance(seed, np.random.Generator):
         return seed
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer | np.random.SeedSequence):
-        raise ModelError(f"seed = {seed!r}: expected a whole number >= 0 or a numpy Generator")
-    if not isinstance(seed, np.random.SeedSequence) and seed < 0:
-        raise ModelError(f"seed = {seed!r}: must be >= 0")
-    return np.random.default_rng(seed)
+    if isinstance(seed, np.random.SeedSequence):
+        return np.random.default_rng(seed)
+    return np.random.default_rng(validation.count("seed", seed, lo=0))
 
 
 @dataclass(frozen=True)
@@ -53,22 +52,19 @@ class _Design:
 
 def _design(sample_rate_hz: float, band_hz: tuple[float, float], rms_v: float,
             order: int) -> _Design:
-    if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
-        raise ModelError(f"sample_rate_hz = {sample_rate_hz!r}: must be positive [Hz]")
-    if not (math.isfinite(rms_v) and rms_v >= 0):
-        raise ModelError(f"rms_v = {rms_v!r}: must be a finite RMS >= 0 [V]")
+    sample_rate_hz = validation.positive("sample_rate_hz", sample_rate_hz, "Hz")
+    rms_v = validation.nonnegative("rms_v", rms_v, "V")
     try:
         lo, hi = (float(f) for f in band_hz)
     except (TypeError, ValueError):
-        raise ModelError(f"band_hz = {band_hz!r}: expected (low, high) in Hz") from None
+        raise ParameterError(f"band_hz = {band_hz!r}: expected (low, high) in Hz") from None
     nyquist = sample_rate_hz / 2
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
-        raise ModelError(f"band_hz = {band_hz!r}: need 0 <= low < high [Hz]")
+        raise ParameterError(f"band_hz = {band_hz!r}: need 0 <= low < high [Hz]")
     if lo >= nyquist:
         raise ModelError(f"band_hz = {band_hz!r}: the band starts above the Nyquist frequency "
                          f"{nyquist:g} Hz of the {sample_rate_hz:g} Hz internal rate")
-    if isinstance(order, bool) or not isinstance(order, int) or order < 1:
-        raise ModelError(f"order = {order!r}: the filter order must be a whole number >= 1")
+    order = validation.count("order", order)
     if lo == 0 and hi >= nyquist:
         return _Design(None, rms_v)
     if lo == 0:
@@ -110,7 +106,7 @@ class NoiseSource:
     def __init__(self, sample_rate_hz: float, *, rms_v: float, band_hz: tuple[float, float],
                  seed: int | np.random.Generator | np.random.SeedSequence,
                  order: int = 8) -> None:
-        self._design = _design(float(sample_rate_hz), band_hz, float(rms_v), order)
+        self._design = _design(sample_rate_hz, band_hz, rms_v, order)
         self.sample_rate_hz = float(sample_rate_hz)
         self.rms_v = float(rms_v)
         self.band_hz = (float(band_hz[0]), float(band_hz[1]))
@@ -121,10 +117,7 @@ class NoiseSource:
 
     def draw(self, n_samples: int) -> np.ndarray:
         """The next ``n_samples`` voltage samples [V]."""
-        if isinstance(n_samples, bool) or not isinstance(n_samples, int | np.integer) \
-                or n_samples < 0:
-            raise ModelError(f"n_samples = {n_samples!r}: must be a whole number >= 0")
-        white = self._rng.standard_normal(int(n_samples))
+        white = self._rng.standard_normal(validation.count("n_samples", n_samples, lo=0))
         if self._design.sos is None:
             return self._design.scale * white
         out, self._zi = signal.sosfilt(self._design.sos, white, zi=self._zi)

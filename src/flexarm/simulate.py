@@ -42,7 +42,7 @@ import numpy as np
 import pandas as pd
 from scipy import linalg, signal
 
-from flexarm import __version__
+from flexarm import __version__, paper, validation
 from flexarm.errors import ModelError, OutputError
 from flexarm.excitation import NoiseSource
 from flexarm.logs import log_writer
@@ -54,6 +54,7 @@ __all__ = [
     "DiscreteSimulator",
     "Experiment",
     "SimulatedLog",
+    "check_log_fits",
     "estimate_log_bytes",
     "simulate_experiment",
     "simulate_to_log",
@@ -61,10 +62,10 @@ __all__ = [
 ]
 
 #: Defaults that reproduce the paper's experiment (section 4.2): 100 Hz logging, white noise
-#: up to 20 Hz into the shoulder servo, K_P = 8.7 V/rad.
+#: up to 20 Hz into the shoulder servo, the Appendix's K_P (:mod:`flexarm.paper`).
 DEFAULTS: dict[str, Any] = {
-    "kp": 8.7,                    # K_P [V/rad] of the shoulder servo (Appendix)
-    "fs_hz": 100.0,               # logging rate [Hz]
+    "kp": paper.SHOULDER_KP_V_PER_RAD,  # K_P [V/rad] of the shoulder servo (Appendix)
+    "sample_rate_hz": 100.0,      # logging rate [Hz]
     "internal_rate_hz": 1000.0,   # rate of the held voltage and of the exact ZOH model [Hz]
     "n_modes": 5,                 # free-hub system modes kept, rigid-body mode included
     "noise_rms_v": 1.0,           # injected voltage RMS [V]
@@ -265,29 +266,15 @@ class SimulatedLog:
     system: control.StateSpace | None = None
 
 
-def _positive(name: str, value: Any, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating) \
-            or not math.isfinite(value) or value <= 0:
-        raise ModelError(f"{name} = {value!r}: must be a positive number [{unit}]")
-    return float(value)
-
-
-def _nonnegative(name: str, value: Any, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating) \
-            or not math.isfinite(value) or value < 0:
-        raise ModelError(f"{name} = {value!r}: must be a number >= 0 [{unit}]")
-    return float(value)
-
-
-def _decimation(internal_rate_hz: float, fs_hz: float) -> int:
-    ratio = internal_rate_hz / fs_hz
+def _decimation(internal_rate_hz: float, sample_rate_hz: float) -> int:
+    ratio = internal_rate_hz / sample_rate_hz
     if not math.isfinite(ratio):
-        raise ModelError(f"internal_rate_hz = {internal_rate_hz:g} over fs_hz = {fs_hz:g} "
-                         "overflows")
+        raise ModelError(f"internal_rate_hz = {internal_rate_hz:g} over sample_rate_hz = "
+                         f"{sample_rate_hz:g} overflows")
     factor = round(ratio)
     if factor < 1 or abs(ratio - factor) > 1e-9 * ratio:
         raise ModelError(f"internal_rate_hz = {internal_rate_hz:g} must be a whole multiple of "
-                         f"the logging rate fs_hz = {fs_hz:g}")
+                         f"the logging rate sample_rate_hz = {sample_rate_hz:g}")
     return int(factor)
 
 
@@ -314,28 +301,29 @@ def _size(n_bytes: float) -> str:
     raise AssertionError("unreachable")
 
 
-def _sample_count(duration_s: float, fs_hz: float, factor: int) -> int:
+def _sample_count(duration_s: float, sample_rate_hz: float, factor: int) -> int:
     """Logging samples of the request, refused when none or absurdly many."""
-    samples = duration_s * fs_hz
+    samples = duration_s * sample_rate_hz
     if not math.isfinite(samples) or samples * factor > _MAX_INTERNAL_SAMPLES:
-        raise ModelError(f"duration_s = {duration_s:g} at fs_hz = {fs_hz:g}: {samples:.3g} "
-                         f"samples ({samples * factor:.3g} at the internal rate) are more "
-                         f"than a record can hold (2^53 internal samples)")
+        raise ModelError(f"duration_s = {duration_s:g} at sample_rate_hz = {sample_rate_hz:g}: "
+                         f"{samples:.3g} samples ({samples * factor:.3g} at the internal rate) "
+                         f"are more than a record can hold (2^53 internal samples)")
     n_log = math.floor(samples + 1e-9)
     if n_log < 1:
         raise ModelError(f"duration_s = {duration_s:g}: shorter than one logging sample")
     return n_log
 
 
-def estimate_log_bytes(n_samples: int, fs_hz: float) -> int:
+def estimate_log_bytes(n_samples: int, sample_rate_hz: float) -> int:
     """An estimate, on the high side, of the size of a simulated log of ``n_samples`` rows.
 
     Parameters
     ----------
     n_samples : int
         Rows of the log.
-    fs_hz : float
-        Logging rate [Hz] (the time column's widest value is (n_samples - 1) / fs_hz).
+    sample_rate_hz : float
+        Logging rate [Hz] (the time column's widest value is
+        (n_samples - 1) / sample_rate_hz).
 
     Returns
     -------
@@ -344,7 +332,7 @@ def estimate_log_bytes(n_samples: int, fs_hz: float) -> int:
         and acceleration values (a round-trip ``repr``: measured 18 to 20 on average) and
         three separators; plus 2 KiB for the header.
     """
-    time_width = len(repr((n_samples - 1) / fs_hz))
+    time_width = len(repr((n_samples - 1) / sample_rate_hz))
     return n_samples * (time_width + 2 * _BYTES_PER_SIGNAL_VALUE + 3) + 2048
 
 
@@ -355,14 +343,30 @@ def _existing_folder(path: Path) -> Path:
     return folder
 
 
-def _check_disk(path: Path, n_log: int, fs_hz: float) -> None:
-    """Refuse a log that would not fit in the free space of its folder."""
+def check_log_fits(path: str | Path, n_samples: int, sample_rate_hz: float) -> None:
+    """Refuse a log that would not fit in the free space of its folder.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file to be written (its nearest existing folder is measured).
+    n_samples : int
+        Rows of the log.
+    sample_rate_hz : float
+        Its sample rate [Hz] (see :func:`estimate_log_bytes`).
+
+    Raises
+    ------
+    OutputError
+        The estimated size exceeds the free space; the message gives both figures.
+    """
+    path, n_log = Path(path), n_samples
     folder = _existing_folder(path)
     try:
         free = shutil.disk_usage(folder).free
     except OSError:
         return  # no figure to compare with: the write itself reports a full disk
-    need = estimate_log_bytes(n_log, fs_hz)
+    need = estimate_log_bytes(n_log, sample_rate_hz)
     if need > free:
         raise OutputError(f"{path}: the log would take about {_size(need)} ({n_log} rows of "
                           f"~{need // n_log} bytes) but {folder} has {_size(free)} free")
@@ -402,7 +406,7 @@ class _Run:
     """A checked request: the model to run, its DAQ stage and the header to write."""
 
     n_log: int
-    fs_hz: float
+    sample_rate_hz: float
     factor: int
     plant: DiscreteSimulator
     source: NoiseSource
@@ -415,30 +419,30 @@ class _Run:
     metadata: dict[str, Any]
 
 
-def _checked(duration_s, fs_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb,
+def _checked(duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb,
              chunk_s, seed, servo_rate_hz) -> tuple[float, float, float, float, float | None,
                                                     float, int, int]:
     """The request's numbers checked (before any model is built)."""
-    duration_s = _positive("duration_s", duration_s, "s")
-    fs_hz = _positive("fs_hz", fs_hz, "Hz")
-    internal_rate_hz = _positive("internal_rate_hz", internal_rate_hz, "Hz")
-    accel_noise_rms = _nonnegative("accel_noise_rms", accel_noise_rms, "m/s^2")
+    duration_s = validation.positive("duration_s", duration_s, "s")
+    sample_rate_hz = validation.positive("sample_rate_hz", sample_rate_hz, "Hz")
+    internal_rate_hz = validation.positive("internal_rate_hz", internal_rate_hz, "Hz")
+    accel_noise_rms = validation.nonnegative("accel_noise_rms", accel_noise_rms, "m/s^2")
     if quantisation_lsb is not None:
-        quantisation_lsb = _positive("quantisation_lsb", quantisation_lsb, "m/s^2")
-    chunk_s = _positive("chunk_s", chunk_s, "s")
-    factor = _decimation(internal_rate_hz, fs_hz)
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ModelError(f"seed = {seed!r}: must be a whole number >= 0")
-    if servo_rate_hz is not None and abs(servo_rate_hz - internal_rate_hz) > 1e-9 * fs_hz:
+        quantisation_lsb = validation.positive("quantisation_lsb", quantisation_lsb, "m/s^2")
+    chunk_s = validation.positive("chunk_s", chunk_s, "s")
+    validation.count("seed", seed, lo=0)
+    factor = _decimation(internal_rate_hz, sample_rate_hz)
+    if servo_rate_hz is not None and \
+            abs(servo_rate_hz - internal_rate_hz) > 1e-9 * sample_rate_hz:
         raise ModelError(f"servo_rate_hz = {servo_rate_hz!r}: a sampled controller must run "
                          f"at the internal rate {internal_rate_hz:g} Hz")
-    n_log = _sample_count(duration_s, fs_hz, factor)
-    return (duration_s, fs_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s,
-            factor, n_log)
+    n_log = _sample_count(duration_s, sample_rate_hz, factor)
+    return (duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb,
+            chunk_s, factor, n_log)
 
 
-def _build(params, theta2, kp, fs_hz, internal_rate_hz, factor, n_log, *, seed, n_modes,
-           noise_rms_v, band_hz, accel_noise_rms, quantisation_lsb, damping_ratio,
+def _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, *, seed,
+           n_modes, noise_rms_v, band_hz, accel_noise_rms, quantisation_lsb, damping_ratio,
            servo_rate_hz, anti_alias_order, chunk_s, modes, elbow_angle_deg) -> _Run:
     """The closed loop, its exact discretisation, the noise streams and the header."""
     system = closed_loop(params, theta2, kp, n_modes=n_modes, damping_ratio=damping_ratio,
@@ -453,11 +457,12 @@ def _build(params, theta2, kp, fs_hz, internal_rate_hz, factor, n_log, *, seed, 
         a, b = zoh_discretise(a, b, 1.0 / internal_rate_hz)
     seeds = np.random.SeedSequence(int(seed)).spawn(2)
     source = NoiseSource(internal_rate_hz, rms_v=noise_rms_v, band_hz=band_hz, seed=seeds[0])
-    anti_alias = signal.butter(anti_alias_order, DEFAULTS["anti_alias_fraction"] * fs_hz,
-                               btype="lowpass", fs=internal_rate_hz, output="sos")
+    anti_alias = signal.butter(anti_alias_order,
+                               DEFAULTS["anti_alias_fraction"] * sample_rate_hz, btype="lowpass",
+                               fs=internal_rate_hz, output="sos")
     metadata: dict[str, Any] = {
         "elbow_angle_deg": _display_degrees(theta2, elbow_angle_deg),
-        "sample_rate_hz": fs_hz,
+        "sample_rate_hz": sample_rate_hz,
         "kp_v_per_rad": float(kp),
         "seed": int(seed),
         "n_modes": int(system.nstates // 2),
@@ -469,15 +474,17 @@ def _build(params, theta2, kp, fs_hz, internal_rate_hz, factor, n_log, *, seed, 
         "quantisation_lsb_m_s2": "none" if quantisation_lsb is None else quantisation_lsb,
         "damping_ratio": float(damping_ratio),
         "anti_alias": f"butterworth order {anti_alias_order} at "
-                      f"{DEFAULTS['anti_alias_fraction'] * fs_hz:g} Hz",
+                      f"{DEFAULTS['anti_alias_fraction'] * sample_rate_hz:g} Hz",
         "model": "flexarm.statespace.closed_loop (free-hub system modes, servo A1-A2)",
         "params_sha256": parameters_digest(params),
         "flexarm_version": __version__,
     }
-    return _Run(n_log=n_log, fs_hz=fs_hz, factor=factor, plant=DiscreteSimulator(a, b, c, d),
+    return _Run(n_log=n_log, sample_rate_hz=sample_rate_hz, factor=factor,
+                plant=DiscreteSimulator(a, b, c, d),
                 source=source, sensor_rng=np.random.default_rng(seeds[1]),
                 anti_alias=anti_alias, accel_noise_rms=accel_noise_rms,
-                quantisation_lsb=quantisation_lsb, chunk_log=max(1, int(chunk_s * fs_hz)),
+                quantisation_lsb=quantisation_lsb,
+                chunk_log=max(1, int(chunk_s * sample_rate_hz)),
                 system=system, metadata=metadata)
 
 
@@ -502,14 +509,15 @@ def _chunks(run: _Run, progress: ProgressCallback | None
             accel += run.accel_noise_rms * run.sensor_rng.standard_normal(count)
         if run.quantisation_lsb is not None:
             accel = run.quantisation_lsb * np.round(accel / run.quantisation_lsb)
-        yield np.arange(done, done + count) / run.fs_hz, voltage, accel
+        yield np.arange(done, done + count) / run.sample_rate_hz, voltage, accel
         done += count
         if progress is not None:
             progress(done / run.n_log)
 
 
 def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAULTS["kp"],
-                        duration_s: float = 600.0, fs_hz: float = DEFAULTS["fs_hz"], *,
+                        duration_s: float = 600.0,
+                        sample_rate_hz: float = DEFAULTS["sample_rate_hz"], *,
                         seed: int = 0, n_modes: int = DEFAULTS["n_modes"],
                         internal_rate_hz: float = DEFAULTS["internal_rate_hz"],
                         noise_rms_v: float = DEFAULTS["noise_rms_v"],
@@ -535,10 +543,11 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
     theta2 : float
         Elbow angle theta_2 [rad].
     kp : float
-        Shoulder servo gain K_P [V/rad] (eq. A2); default the paper's 8.7.
+        Shoulder servo gain K_P [V/rad] (eq. A2); default the Appendix's
+        (:data:`flexarm.paper.SHOULDER_KP_V_PER_RAD`).
     duration_s : float
         Record length [s].
-    fs_hz : float
+    sample_rate_hz : float
         Logging rate [Hz]; ``internal_rate_hz`` must be a whole multiple of it.
     seed : int
         Seed of the excitation and of the accelerometer noise (independent streams spawned
@@ -561,7 +570,7 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
         Sampled controller rate [Hz]; it must equal ``internal_rate_hz`` (the loop is then
         discrete at that rate). None: continuous controller.
     anti_alias_order : int
-        Order of the DAQ's Butterworth anti-alias lowpass at 0.4 ``fs_hz``.
+        Order of the DAQ's Butterworth anti-alias lowpass at 0.4 ``sample_rate_hz``.
     chunk_s : float
         Length of the chunks processed at a time [s]; bounds the memory of the
         internal-rate signals.
@@ -578,22 +587,26 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
     Returns
     -------
     Experiment
-        The log at ``fs_hz`` and its metadata: the header records the model (n_modes,
+        The log at ``sample_rate_hz`` and its metadata: the header records the model (n_modes,
         kp_v_per_rad, servo_rate_hz, damping_ratio, internal_rate_hz, anti_alias), the seed,
         ``params_sha256`` (:func:`flexarm.parameters.parameters_digest`) and
         ``flexarm_version``.
 
     Raises
     ------
+    ParameterError
+        A bad argument value: a non-positive duration or rate, a negative noise RMS or
+        seed, a reversed band, ...
     ModelError
-        A non-positive duration or rate, rates that are not whole multiples, a bad band, a
-        sample count past 2^53, a record larger than the machine's memory, ...
+        Valid arguments the experiment cannot meet: rates that are not whole multiples, a
+        band above the Nyquist frequency, a sample count past 2^53, a record larger than the
+        machine's memory, ...
     """
-    (duration_s, fs_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s, factor,
-     n_log) = _checked(duration_s, fs_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb,
-                       chunk_s, seed, servo_rate_hz)
+    (duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s,
+     factor, n_log) = _checked(duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms,
+                               quantisation_lsb, chunk_s, seed, servo_rate_hz)
     _check_memory(duration_s, n_log)
-    run = _build(params, theta2, kp, fs_hz, internal_rate_hz, factor, n_log, seed=seed,
+    run = _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, seed=seed,
                  n_modes=n_modes, noise_rms_v=noise_rms_v, band_hz=band_hz,
                  accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
                  damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
@@ -612,7 +625,7 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
 
 def simulate_to_log(path: str | Path, params: ArmParameters, theta2: float,
                     kp: float = DEFAULTS["kp"], duration_s: float = 600.0,
-                    fs_hz: float = DEFAULTS["fs_hz"], *,
+                    sample_rate_hz: float = DEFAULTS["sample_rate_hz"], *,
                     seed: int = 0, n_modes: int = DEFAULTS["n_modes"],
                     internal_rate_hz: float = DEFAULTS["internal_rate_hz"],
                     noise_rms_v: float = DEFAULTS["noise_rms_v"],
@@ -637,7 +650,7 @@ def simulate_to_log(path: str | Path, params: ArmParameters, theta2: float,
     ----------
     path : str or Path
         The log to write; its folder is created if needed.
-    params, theta2, kp, duration_s, fs_hz : see :func:`simulate_experiment`
+    params, theta2, kp, duration_s, sample_rate_hz : see :func:`simulate_experiment`
         Arm, elbow angle [rad], K_P [V/rad], record length [s], logging rate [Hz].
     seed, n_modes, internal_rate_hz, noise_rms_v, band_hz : see :func:`simulate_experiment`
         Seed, model size, internal rate [Hz], voltage RMS [V], voltage band [Hz].
@@ -655,7 +668,7 @@ def simulate_to_log(path: str | Path, params: ArmParameters, theta2: float,
 
     Raises
     ------
-    ModelError
+    ParameterError, ModelError
         As :func:`simulate_experiment` (but no memory limit).
     OutputError
         The estimated size (:func:`estimate_log_bytes`) exceeds the free space of the
@@ -663,11 +676,11 @@ def simulate_to_log(path: str | Path, params: ArmParameters, theta2: float,
         figures), or the system refuses the write.
     """
     path = Path(path)
-    (_, fs_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s, factor,
-     n_log) = _checked(duration_s, fs_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb,
-                       chunk_s, seed, servo_rate_hz)
-    _check_disk(path, n_log, fs_hz)
-    run = _build(params, theta2, kp, fs_hz, internal_rate_hz, factor, n_log, seed=seed,
+    (_, sample_rate_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s,
+     factor, n_log) = _checked(duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms,
+                               quantisation_lsb, chunk_s, seed, servo_rate_hz)
+    check_log_fits(path, n_log, sample_rate_hz)
+    run = _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, seed=seed,
                  n_modes=n_modes, noise_rms_v=noise_rms_v, band_hz=band_hz,
                  accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
                  damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
@@ -676,5 +689,5 @@ def simulate_to_log(path: str | Path, params: ArmParameters, theta2: float,
     with log_writer(path, run.metadata) as log:
         for t, v, acc in _chunks(run, progress):
             log.write(t, v, acc)
-    return SimulatedLog(path=path, n_samples=log.n_rows, duration_s=log.n_rows / fs_hz,
+    return SimulatedLog(path=path, n_samples=log.n_rows, duration_s=log.n_rows / sample_rate_hz,
                         metadata=run.metadata, system=run.system)

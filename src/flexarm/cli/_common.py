@@ -7,15 +7,20 @@ import json
 import math
 import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+from flexarm import paper, validation
+
 __all__ = [
+    "add_loop_arguments",
+    "add_params_argument",
     "angle_list",
     "display_number",
     "emit_json",
+    "finite_float",
     "finite_json",
     "frequency_band",
     "join_negative_values",
@@ -154,26 +159,63 @@ def frequency_band(text: str) -> tuple[float, float]:
     return lo, hi
 
 
-def _number(text: str, kind: str, test, cast=float):
+def _argument(text: str, kind: str, check: Callable[[str, Any], Any], cast=float):
+    """``check`` (a :mod:`flexarm.validation` function) on ``cast(text)``, for argparse.
+
+    The check is the library's own, so the CLI and the API accept and refuse the same
+    values; its :class:`~flexarm.errors.ParameterError` (a ValueError) becomes argparse's
+    ArgumentTypeError, which argparse prints after the option's name.
+    """
     try:
-        value = cast(text)
-    except ValueError:
+        return check("value", cast(text))
+    except ValueError:  # not a number, or refused by the check (ParameterError)
         raise argparse.ArgumentTypeError(f"{text!r}: expected {kind}") from None
-    if not (math.isfinite(value) and test(value)):
-        raise argparse.ArgumentTypeError(f"{text!r}: expected {kind}")
-    return value
+
+
+def finite_float(text: str) -> float:
+    """An argparse type: any finite number."""
+    return _argument(text, "a finite number", validation.finite)
 
 
 def positive_float(text: str) -> float:
-    return _number(text, "a positive number", lambda v: v > 0)
+    """An argparse type: a finite number > 0."""
+    return _argument(text, "a positive number", validation.positive)
 
 
 def nonnegative_float(text: str) -> float:
-    return _number(text, "a number >= 0", lambda v: v >= 0)
+    """An argparse type: a finite number >= 0."""
+    return _argument(text, "a number >= 0", validation.nonnegative)
 
 
 def positive_int(text: str) -> int:
-    return _number(text, "a positive whole number", lambda v: v > 0, int)
+    """An argparse type: a whole number >= 1."""
+    return _argument(text, "a positive whole number", validation.count, int)
+
+
+def add_loop_arguments(p: argparse.ArgumentParser, n_modes: int) -> None:
+    """``--theta2``, ``--kp``, ``--n-modes``, ``--damping-ratio``: the servo loop's model.
+
+    The options of ``flexarm model`` and ``flexarm simulate``, which build the same
+    closed loop (:func:`flexarm.statespace.closed_loop`).
+    """
+    kp = paper.SHOULDER_KP_V_PER_RAD
+    p.add_argument("--theta2", type=finite_float, required=True, metavar="DEG",
+                   help="elbow angle [deg]")
+    p.add_argument("--kp", type=nonnegative_float, default=kp, metavar="K_P",
+                   help=f"shoulder servo gain K_P [V/rad] (default {kp:g}, the paper's)")
+    p.add_argument("--n-modes", type=positive_int, default=n_modes, metavar="N",
+                   help=f"free-hub system modes in the model, rigid-body mode included "
+                        f"(default {n_modes})")
+    p.add_argument("--damping-ratio", type=nonnegative_float, default=0.0, metavar="ZETA",
+                   help="structural modal damping ratio of the flexible modes (default 0)")
+
+
+def add_params_argument(p: argparse.ArgumentParser, note: str = "") -> None:
+    """``--params FILE``: a TOML file over Table 2 (one help text for every command)."""
+    p.add_argument("--params", metavar="FILE",
+                   help="TOML file overriding Table 2 key by key, in the layout of the "
+                        "built-in flexarm/data/table2.toml ([link1] length = 0.5, ...)"
+                        + note)
 
 
 def finite_json(payload: Any) -> tuple[Any, list[str]]:

@@ -9,28 +9,17 @@ import numpy as np
 
 from flexarm import servo
 from flexarm.cli._common import (
+    add_loop_arguments,
+    add_params_argument,
     display_number,
     emit_json,
-    nonnegative_float,
     plural,
     positive_float,
-    positive_int,
 )
 from flexarm.errors import ParameterError
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import load_parameters
 from flexarm.statespace import closed_loop, closed_loop_poles
-
-
-def finite_float(text: str) -> float:
-    """An argparse type: any finite number."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a finite number")
-    return value
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,20 +29,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "free-hub modal model under the proportional shoulder servo (A1-A2), "
                     "next to the exact undamped eigenfrequencies with a clamped and with a "
                     "spring-hinged shoulder (k = N_g K_m K_P / R_a, A3).")
-    p.add_argument("--theta2", type=finite_float, required=True, metavar="DEG",
-                   help="elbow angle [deg]")
-    p.add_argument("--kp", type=nonnegative_float, default=8.7, metavar="K_P",
-                   help="shoulder servo gain K_P [V/rad] (default 8.7, the paper's)")
-    p.add_argument("--n-modes", type=positive_int, default=5, metavar="N",
-                   help="free-hub system modes in the model, rigid-body mode included (5)")
-    p.add_argument("--damping-ratio", type=nonnegative_float, default=0.0, metavar="ZETA",
-                   help="structural modal damping of the flexible modes (0)")
+    add_loop_arguments(p, n_modes=5)
     p.add_argument("--servo-rate", type=positive_float, default=None, metavar="HZ",
                    help="sampled (zero-order-hold) controller at this rate [Hz], at least "
                         "twice the fastest pole of the continuous loop (default: continuous)")
-    p.add_argument("--params", metavar="FILE",
-                   help="TOML file overriding Table 2 key by key, in the layout of the "
-                        "built-in flexarm/data/table2.toml ([link1] length = 0.5, ...)")
+    add_params_argument(p)
     p.add_argument("--format", choices=("table", "json"), default="table",
                    help="table for people (default) or json for machines")
     p.set_defaults(run=run)

@@ -11,6 +11,7 @@ import numpy as np
 
 from flexarm import fem, servo
 from flexarm.cli._common import (
+    add_params_argument,
     angle_list,
     display_number,
     emit_json,
@@ -46,9 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="spring-hinged elbow, k2 [N m/rad]")
     el.add_argument("--elbow-kp", type=nonnegative_float, metavar="K_P",
                     help="spring-hinged elbow from the elbow servo gain K_P [V/rad] (eq. A3)")
-    p.add_argument("--params", metavar="FILE",
-                   help="TOML file overriding Table 2 key by key, in the layout of the "
-                        "built-in flexarm/data/table2.toml ([link1] length = 0.5, ...)")
+    add_params_argument(p)
     p.add_argument("--method", choices=("exact", "fem"), default="exact",
                    help="exact: the dynamic-stiffness solver (default); fem: the independent "
                         "finite-element model, a cross-check")
@@ -90,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "json":
         emit_json({
             "theta2_deg": theta2_deg,
-            "frequencies_hz": result.frequency_hz,
+            "frequency_hz": result.frequency_hz,
             "lambda": result.lam,
             "rigid_body": result.rigid_body,
             "shoulder": shoulder,

@@ -6,19 +6,20 @@ import argparse
 import math
 import textwrap
 import time
+from pathlib import Path
 
 from flexarm.cli._common import (
+    add_loop_arguments,
+    add_params_argument,
     emit_json,
     frequency_band,
     nonnegative_float,
     positive_float,
-    positive_int,
     progress,
 )
-from flexarm.cli.model import finite_float
-from flexarm.errors import ModelError
+from flexarm.errors import OutputError, ParameterError
 from flexarm.parameters import load_parameters
-from flexarm.simulate import DEFAULTS, simulate_to_log
+from flexarm.simulate import DEFAULTS, check_log_fits, simulate_to_log
 
 #: Runs longer than this get progress lines on stderr [s of wall time].
 _PROGRESS_AFTER_S = 2.0
@@ -60,26 +61,22 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "it starts.",
         epilog="The log format and its header keys are described in docs/log-format.md.",
         formatter_class=_HelpFormatter)
-    p.add_argument("--theta2", type=finite_float, required=True, metavar="DEG",
-                   help="elbow angle [deg]")
-    p.add_argument("--kp", type=nonnegative_float, default=DEFAULTS["kp"], metavar="K_P",
-                   help="shoulder servo gain K_P [V/rad] (default 8.7)")
+    add_loop_arguments(p, n_modes=DEFAULTS["n_modes"])
     p.add_argument("--duration", type=positive_float, required=True, metavar="S",
                    help="record length [s]")
-    p.add_argument("--fs", type=positive_float, default=DEFAULTS["fs_hz"], metavar="HZ",
-                   help="logging rate [Hz] (default 100)")
+    rate = DEFAULTS["sample_rate_hz"]
+    p.add_argument("--sample-rate", type=positive_float, default=rate, metavar="HZ",
+                   help=f"sample rate of the log (the DAQ's logging rate) [Hz] "
+                        f"(default {rate:g})")
     p.add_argument("--seed", type=int, required=True, metavar="N",
                    help="seed of the excitation and sensor noise (whole number >= 0); the "
                         "same seed gives the same log")
     p.add_argument("--out", required=True, metavar="LOG.csv",
-                   help="output log file (written atomically; its folder is created)")
-    p.add_argument("--n-modes", type=positive_int, default=DEFAULTS["n_modes"], metavar="N",
-                   help="free-hub system modes in the model, rigid-body mode included "
-                        "(default 5)")
+                   help="output log file in an existing folder (written atomically)")
     p.add_argument("--internal-rate", type=positive_float,
                    default=DEFAULTS["internal_rate_hz"], metavar="HZ",
-                   help="internal simulation rate [Hz], a whole multiple of --fs "
-                        "(default 1000)")
+                   help="internal simulation rate [Hz], a whole multiple of --sample-rate "
+                        f"(default {DEFAULTS['internal_rate_hz']:g})")
     p.add_argument("--noise-rms", type=nonnegative_float, default=DEFAULTS["noise_rms_v"],
                    metavar="V", help="injected voltage RMS [V] (default 1)")
     lo, hi = DEFAULTS["band_hz"]
@@ -90,20 +87,43 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="accelerometer noise RMS [m/s^2] (default 0.001)")
     p.add_argument("--lsb", type=positive_float, default=None, metavar="LSB",
                    help="acceleration quantisation step [m/s^2] (default none)")
-    p.add_argument("--damping-ratio", type=nonnegative_float, default=0.0, metavar="ZETA",
-                   help="structural modal damping ratio of the flexible modes (default 0)")
-    p.add_argument("--params", metavar="FILE",
-                   help="TOML file overriding Table 2 key by key (its digest goes in the "
-                        "header)")
+    add_params_argument(p, "; its digest goes in the header")
     p.add_argument("--format", choices=("table", "json"), default="table",
                    help="table: one line on stderr; json: a summary on stdout (path, "
                         "samples, duration, header)")
     p.set_defaults(run=run)
 
 
+def _check_out(text: str) -> Path:
+    """``--out``: a file name in a folder that exists (a typo in the folder is refused)."""
+    if not text.strip():
+        raise ParameterError("--out '': an empty file name; give the log's file name")
+    out = Path(text)
+    if not out.parent.is_dir():
+        raise OutputError(f"--out {text}: the folder {out.parent} does not exist "
+                          f"(create it first)")
+    return out
+
+
+def _check_size(args: argparse.Namespace, out: Path) -> None:
+    """Refuse, by its option, a ``--duration`` whose log would not fit on the disk.
+
+    A request past 2^53 samples is left to :func:`~flexarm.simulate.simulate_to_log`.
+    """
+    samples = args.duration * args.sample_rate
+    if not math.isfinite(samples) or samples > 2**53:
+        return
+    try:
+        check_log_fits(out, math.floor(samples + 1e-9), args.sample_rate)
+    except OutputError as exc:
+        raise OutputError(f"--duration {args.duration:g}: {exc}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
-        raise ModelError(f"--seed {args.seed}: must be a whole number >= 0")
+        raise ParameterError(f"--seed {args.seed}: must be a whole number >= 0")
+    out = _check_out(args.out)
+    _check_size(args, out)
     params = load_parameters(args.params)
     start = time.monotonic()
     last = [-1]
@@ -116,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
             progress(f"flexarm simulate: {percent:3d}% ({elapsed:.1f} s)")
 
     written = simulate_to_log(
-        args.out, params, math.radians(args.theta2), args.kp, args.duration, args.fs,
+        out, params, math.radians(args.theta2), args.kp, args.duration, args.sample_rate,
         seed=args.seed, n_modes=args.n_modes, internal_rate_hz=args.internal_rate,
         noise_rms_v=args.noise_rms, band_hz=args.band, accel_noise_rms=args.accel_noise,
         quantisation_lsb=args.lsb, damping_ratio=args.damping_ratio, progress=report,

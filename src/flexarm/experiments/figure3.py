@@ -47,7 +47,7 @@ class Figure3Settings:
         Requested H1 resolutions [Hz] (the paper's 0.049 and 0.098).
     kp : float
         Shoulder servo gain [V/rad] (the Appendix's 8.7).
-    duration_s, fs_hz : float
+    duration_s, sample_rate_hz : float
         Record length [s] and logging rate [Hz] of each virtual log.
     seed : int
         Base seed; the log at angle index i uses ``seed + i``.
@@ -65,7 +65,7 @@ class Figure3Settings:
     resolutions_hz: tuple[float, ...] = (0.049, 0.098)
     kp: float = 8.7
     duration_s: float = 600.0
-    fs_hz: float = 100.0
+    sample_rate_hz: float = 100.0
     seed: int = 1999
     n_model_modes: int = 8
     n_modes: int = 3
@@ -252,7 +252,7 @@ def run(params: ArmParameters, settings: Figure3Settings, out_dir: Path, *,
     for i, (deg, ex) in enumerate(zip(settings.tested_deg, tested_exact)):
         th = math.radians(deg)
         experiment = simulate_experiment(params, th, settings.kp, settings.duration_s,
-                                         settings.fs_hz, seed=settings.seed + i,
+                                         settings.sample_rate_hz, seed=settings.seed + i,
                                          n_modes=settings.n_model_modes)
         path = experiment.to_log(out_dir / "logs" / f"virtual_theta{deg:04.1f}.csv")
         result.log_paths.append(path)

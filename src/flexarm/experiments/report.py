@@ -134,7 +134,7 @@ def _summary(params: ArmParameters, fig3: Figure3Result, a2: FigureA2Result,
         "elbow_xi_for_1pct": gmap.elbow_xi_for_tolerance,
         "elbow_error_at_paper_kp_pct": 100 * gmap.elbow_error_at_paper_kp,
         "settings": {"kp": fig3.settings.kp, "duration_s": fig3.settings.duration_s,
-                     "fs_hz": fig3.settings.fs_hz, "seed": fig3.settings.seed,
+                     "sample_rate_hz": fig3.settings.sample_rate_hz, "seed": fig3.settings.seed,
                      "tested_deg": list(fig3.settings.tested_deg),
                      "resolutions_hz": list(fig3.settings.resolutions_hz)},
         "parameters": params.source,
@@ -215,7 +215,7 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
         "",
         f"Parameters: {s['parameters']} (Table 2). Virtual experiment: K_P = "
         f"{s['settings']['kp']:g} V/rad, {s['settings']['duration_s']:g} s logs at "
-        f"{s['settings']['fs_hz']:g} Hz, seed {s['settings']['seed']}, elbow angles "
+        f"{s['settings']['sample_rate_hz']:g} Hz, seed {s['settings']['seed']}, elbow angles "
         f"{', '.join(f'{t:g}' for t in s['settings']['tested_deg'])} deg.",
         "",
         "## The paper's claims beside this project's numbers",
