@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from flexarm import paper
 from flexarm.cli._common import emit_json
 from flexarm.errors import LogFormatError
 from flexarm.experiments import quiet, stderr_progress
@@ -64,15 +65,19 @@ def run(args: argparse.Namespace) -> int:
         emit_json(s)
         return 0
     print(f"wrote {result.out_dir}/report.md with figures and tables ({result.seconds:.0f} s)")
-    print(f"mode 2 falls {_pct(s['mode2_fall_pct'])} from 0 to 90 deg (paper: 31.7 %)")
+    claims = paper.CLAIMS
+    print(f"mode 2 falls {_pct(s['mode2_fall_pct'])} from 0 to 90 deg "
+          f"(paper: {claims['mode2_fall_pct']:g} %)")
     ch = ", ".join("-" if v is None else f"{v:+.1f} %" for v in s["change_0_to_90_pct"])
     print(f"change of modes 1-3 from 0 to 90 deg: {ch}")
     for res, err in s["mode2_peak_vs_exact"].items():
         print(f"mode 2 virtual peak vs exact at {res} Hz resolution: worst "
-              f"{_pct(err['worst_pct'], '.2f')} (paper: about 2.2 %)")
+              f"{_pct(err['worst_pct'], '.2f')} "
+              f"(paper: about {claims['mode2_prediction_pct']:g} %)")
     kp = s["kp_for_xi50"]
     print(f"K_P for xi = 50 (L = L1 + L2): shoulder {_kp(kp['shoulder']['L = L1 + L2'])} "
-          f"(paper 8.7), elbow {_kp(kp['elbow']['L = L1 + L2'])} (paper 43.9)")
+          f"(paper {paper.SHOULDER_KP_V_PER_RAD:g}), elbow {_kp(kp['elbow']['L = L1 + L2'])} "
+          f"(paper {paper.ELBOW_KP_V_PER_RAD:g})")
     user = s.get("user_logs")
     if user:
         worst = ", ".join(f"mode {m} {_pct(v['worst_pct'], '.2f')} (Δf = {res} Hz)"

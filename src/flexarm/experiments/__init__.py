@@ -25,9 +25,14 @@ from matplotlib.figure import Figure
 
 from flexarm.tools import atomic_path, atomic_write
 
-__all__ = ["Progress", "new_figure", "save_figure", "stderr_progress", "write_csv"]
+__all__ = ["TESTED_DEG", "Progress", "new_figure", "save_figure", "stderr_progress",
+           "write_csv"]
 
 Progress = Callable[[str], None]
+
+#: The elbow angles of the paper's experiment, 0-90 deg by 15 (Figure 3) [deg]: the tested
+#: angles of the Figure 3 study and the elbow-lock check of the gain map.
+TESTED_DEG: tuple[float, ...] = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
 
 
 def stderr_progress(message: str) -> None:

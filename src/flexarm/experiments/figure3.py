@@ -17,9 +17,17 @@ from pathlib import Path
 
 import numpy as np
 
+from flexarm import paper
 from flexarm.compare import match_modes, model_frequencies
 from flexarm.errors import IdentificationError, LogFormatError
-from flexarm.experiments import Progress, new_figure, quiet, save_figure, write_csv
+from flexarm.experiments import (
+    TESTED_DEG,
+    Progress,
+    new_figure,
+    quiet,
+    save_figure,
+    write_csv,
+)
 from flexarm.identify import Identification, identify_log
 from flexarm.logs import Log, read_log
 from flexarm.modes import eigenfrequencies
@@ -44,9 +52,9 @@ class Figure3Settings:
     tested_deg : tuple of float
         Elbow angles of the virtual experiment [deg].
     resolutions_hz : tuple of float
-        Requested H1 resolutions [Hz] (the paper's 0.049 and 0.098).
+        Requested H1 resolutions [Hz] (the paper's two, :data:`flexarm.paper.RESOLUTIONS_HZ`).
     kp : float
-        Shoulder servo gain [V/rad] (the Appendix's 8.7).
+        Shoulder servo gain [V/rad] (the Appendix's, :data:`flexarm.paper.SHOULDER_KP_V_PER_RAD`).
     duration_s, sample_rate_hz : float
         Record length [s] and logging rate [Hz] of each virtual log.
     seed : int
@@ -61,9 +69,9 @@ class Figure3Settings:
     """
 
     fine_step_deg: float = 0.5
-    tested_deg: tuple[float, ...] = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
-    resolutions_hz: tuple[float, ...] = (0.049, 0.098)
-    kp: float = 8.7
+    tested_deg: tuple[float, ...] = TESTED_DEG
+    resolutions_hz: tuple[float, ...] = paper.RESOLUTIONS_HZ
+    kp: float = paper.SHOULDER_KP_V_PER_RAD
     duration_s: float = 600.0
     sample_rate_hz: float = 100.0
     seed: int = 1999
@@ -241,23 +249,27 @@ def run(params: ArmParameters, settings: Figure3Settings, out_dir: Path, *,
     out_dir = Path(out_dir)
     if logs_dir is not None and user_logs is None:
         user_logs = read_user_logs(logs_dir, settings)
-    n = settings.n_modes
     fine = np.arange(0.0, 90.0 + 1e-9, settings.fine_step_deg)
-    exact = eigenfrequencies(params, np.radians(fine), n).frequency_hz
-    progress(f"figure 3: exact sweep over {fine.size} elbow angles done")
+    # each angle solved once: the exact sweep covers the fine grid and the tested angles off
+    # it, the closed loop the plotted grid and the tested angles off it
+    tested = [float(t) for t in settings.tested_deg]
+    swept = np.concatenate([fine, [t for t in tested if not np.isin(t, fine)]])
+    swept_hz = eigenfrequencies(params, np.radians(swept), settings.n_modes).frequency_hz
+    exact_at = {float(t): f for t, f in zip(swept, swept_hz)}
+    progress(f"figure 3: exact sweep over {swept.size} elbow angles done")
     loop_deg = np.arange(0.0, 91.0, 5.0 if settings.fine_step_deg <= 5 else 15.0)
-    loop = np.array([_closed_loop_modes(params, math.radians(t), settings) for t in loop_deg])
-    result = Figure3Result(settings, fine, exact, loop_deg, loop)
-    tested_exact = eigenfrequencies(params, np.radians(settings.tested_deg), n).frequency_hz
-    for i, (deg, ex) in enumerate(zip(settings.tested_deg, tested_exact)):
-        th = math.radians(deg)
+    loop_at = {t: _closed_loop_modes(params, math.radians(t), settings)
+               for t in dict.fromkeys([*map(float, loop_deg), *tested])}
+    result = Figure3Result(settings, fine, swept_hz[:fine.size], loop_deg,
+                           np.array([loop_at[float(t)] for t in loop_deg]))
+    for i, deg in enumerate(tested):
+        th, ex, cl = math.radians(deg), exact_at[deg], loop_at[deg]
         experiment = simulate_experiment(params, th, settings.kp, settings.duration_s,
                                          settings.sample_rate_hz, seed=settings.seed + i,
                                          n_modes=settings.n_model_modes)
         path = experiment.to_log(out_dir / "logs" / f"virtual_theta{deg:04.1f}.csv")
         result.log_paths.append(path)
         log = read_log(path)
-        cl = _closed_loop_modes(params, th, settings)
         for res in settings.resolutions_hz:
             ident = _identify(log, res, settings, progress)
             result.identified.extend(_rows(ident, res, deg, ex, cl, path.name))

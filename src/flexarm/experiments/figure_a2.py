@@ -4,7 +4,8 @@ Each link on its own (MODEL.md, "Single link"): its hub on the ground with the s
 k = N_g K_m K_P / R_a (A3), its tip bodies and offsets. The first four eigenvalues are
 plotted against K_P with the clamped-free (K_P -> inf) and pinned-free (K_P = 0) values of
 the same link as reference lines, and the K_P that gives xi = 50 by eq. (A4) is set beside
-the paper's 8.7 V/rad (shoulder) and 43.9 V/rad (elbow) for several choices of the length L.
+the paper's K_P of the shoulder and of the elbow (:mod:`flexarm.paper`) for several choices
+of the length L.
 """
 
 from __future__ import annotations
@@ -14,15 +15,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flexarm import paper
 from flexarm.experiments import Progress, new_figure, quiet, save_figure, write_csv
 from flexarm.modes import single_link_eigenfrequencies
 from flexarm.parameters import ArmParameters
 from flexarm.servo import gain_for_xi, servo_stiffness
 
-__all__ = ["FULL", "PAPER_KP", "QUICK", "FigureA2Result", "FigureA2Settings", "run"]
+__all__ = ["FULL", "QUICK", "FigureA2Result", "FigureA2Settings", "run"]
 
-#: The Appendix's gains for xi = 50 [V/rad].
-PAPER_KP = {1: 8.7, 2: 43.9}
+#: The Appendix's gains for xi = 50 [V/rad], by joint (1 shoulder, 2 elbow).
+_PAPER_KP = {1: paper.SHOULDER_KP_V_PER_RAD, 2: paper.ELBOW_KP_V_PER_RAD}
 
 
 @dataclass(frozen=True)
@@ -33,7 +35,7 @@ class FigureA2Settings:
     kp_max: float = 1e4
     n_kp: int = 121
     n_modes: int = 4
-    xi: float = 50.0
+    xi: float = paper.XI
 
 
 FULL = FigureA2Settings()
@@ -77,7 +79,7 @@ def run(params: ArmParameters, settings: FigureA2Settings, out_dir, *,
         kp_xi[link] = {name: gain_for_xi(params, link, s.xi, length)
                        for name, length in lengths.items()}
         # eq. (A4): K_P = xi EI / (L k_per_volt) is proportional to 1/L
-        length_for_paper[link] = gain_for_xi(params, link, s.xi, 1.0) / PAPER_KP[link]
+        length_for_paper[link] = gain_for_xi(params, link, s.xi, 1.0) / _PAPER_KP[link]
         progress(f"figure A2: link {link} swept over {kp.size} gains")
     result = FigureA2Result(s, kp, lam, clamped, pinned, kp_xi, length_for_paper)
     write_csv(out_dir / "figure_a2.csv",
@@ -89,7 +91,7 @@ def run(params: ArmParameters, settings: FigureA2Settings, out_dir, *,
               ["servo", "length_choice", "length_m", "kp_v_per_rad", "paper_kp_v_per_rad"],
               [[("shoulder", "elbow")[lk - 1], name,
                 params.total_length if "L1 + L2" in name else params.link(lk).length,
-                value, PAPER_KP[lk]] for lk in (1, 2) for name, value in kp_xi[lk].items()])
+                value, _PAPER_KP[lk]] for lk in (1, 2) for name, value in kp_xi[lk].items()])
     save_figure(plot(result), out_dir / "figure_a2.png")
     return result
 
@@ -109,10 +111,10 @@ def plot(result: FigureA2Result):
         ax.plot([], [], "k:", lw=0.9, label="pinned-free (K_P = 0)")
         kp_sum = result.kp_xi[link]["L = L1 + L2"]
         ax.axvline(kp_sum, color="0.4", lw=1)
-        ax.axvline(PAPER_KP[link], color="C3", lw=1, ls="-.")
+        ax.axvline(_PAPER_KP[link], color="C3", lw=1, ls="-.")
         ax.text(kp_sum, ax.get_ylim()[1] * 0.97, f" ξ=50: {kp_sum:.1f}", fontsize=7,
                 va="top", color="0.3")
-        ax.text(PAPER_KP[link], ax.get_ylim()[1] * 0.90, f" paper: {PAPER_KP[link]}",
+        ax.text(_PAPER_KP[link], ax.get_ylim()[1] * 0.90, f" paper: {_PAPER_KP[link]}",
                 fontsize=7, va="top", color="C3")
         ax.set_xlabel("servo gain K_P [V/rad]")
         ax.set_ylabel("eigenvalue λ_l = L_l (m_l ω² / EI_l)^¼ [-]")

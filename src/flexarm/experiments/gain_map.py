@@ -8,16 +8,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexarm.experiments import Progress, new_figure, quiet, save_figure, write_csv
+from flexarm import paper
+from flexarm.experiments import TESTED_DEG, Progress, new_figure, quiet, save_figure, write_csv
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
-from flexarm.servo import servo_stiffness
+from flexarm.servo import servo_stiffness, xi_for_stiffness
 
-__all__ = ["FULL", "PAPER_ELBOW_KP", "QUICK", "GainMapResult", "GainMapSettings", "run"]
-
-#: The Appendix's near-clamped elbow gain (xi = 50) [V/rad].
-PAPER_ELBOW_KP = 43.9
-
+__all__ = ["FULL", "QUICK", "GainMapResult", "GainMapSettings", "run"]
 
 @dataclass(frozen=True)
 class GainMapSettings:
@@ -30,7 +27,7 @@ class GainMapSettings:
     elbow_kp_min: float = 0.1
     elbow_kp_max: float = 1e5
     n_elbow_kp: int = 61
-    elbow_theta2_deg: tuple[float, ...] = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
+    elbow_theta2_deg: tuple[float, ...] = TESTED_DEG
     n_modes: int = 3
     tolerance: float = 0.01
 
@@ -42,17 +39,17 @@ QUICK = GainMapSettings(theta2_step_deg=15.0, n_kp=9, n_elbow_kp=25,
 
 @dataclass(frozen=True)
 class GainMapResult:
-    """freq_hz (n_theta, n_kp, n_modes) with the shoulder spring from K_P; the elbow check."""
+    """frequency_hz (n_theta, n_kp, n_modes) with the shoulder spring from K_P; the elbow check."""
 
     settings: GainMapSettings
     theta2_deg: np.ndarray
     kp: np.ndarray
-    freq_hz: np.ndarray
+    frequency_hz: np.ndarray
     elbow_kp: np.ndarray
     elbow_error: np.ndarray  # (n_elbow_kp,) worst relative error vs locked, modes 1..n
     elbow_kp_for_tolerance: float | None
     elbow_xi_for_tolerance: float | None
-    elbow_error_at_paper_kp: float  # worst error at the Appendix's 43.9 V/rad
+    elbow_error_at_paper_kp: float  # worst error at the Appendix's elbow K_P (flexarm.paper)
 
 
 def run(params: ArmParameters, settings: GainMapSettings, out_dir, *,
@@ -63,8 +60,8 @@ def run(params: ArmParameters, settings: GainMapSettings, out_dir, *,
     kp = np.geomspace(s.kp_min, s.kp_max, s.n_kp)
     tt, kk = np.meshgrid(theta, kp, indexing="ij")
     k1 = servo_stiffness(params.motor1, 1.0) * kk
-    # the spring-hinged shoulder adds the hub mode: keep n + 1 and drop none (all plotted)
-    freq = eigenfrequencies(params, np.radians(tt.ravel()), s.n_modes,
+    # with a spring-hinged shoulder the hub mode is mode 1: the first n modes, hub included
+    frequency_hz = eigenfrequencies(params, np.radians(tt.ravel()), s.n_modes,
                             shoulder_stiffness=k1.ravel()).frequency_hz.reshape(
         theta.size, kp.size, s.n_modes)
     progress(f"gain map: {tt.size} (angle, K_P) configurations solved")
@@ -87,16 +84,16 @@ def run(params: ArmParameters, settings: GainMapSettings, out_dir, *,
             x0, x1 = np.log(elbow_kp[j - 1]), np.log(elbow_kp[j])
             y0, y1 = np.log(error[j - 1]), np.log(error[j])
             kp_tol = float(np.exp(x0 + (np.log(s.tolerance) - y0) * (x1 - x0) / (y1 - y0)))
-    xi_tol = (None if kp_tol is None else servo_stiffness(params.motor2, kp_tol)
-              * params.total_length / params.link2.flexural_rigidity)
+    xi_tol = (None if kp_tol is None else
+              xi_for_stiffness(params, 2, servo_stiffness(params.motor2, kp_tol)))
     at_paper = eigenfrequencies(params, th_e, s.n_modes, elbow_stiffness=servo_stiffness(
-        params.motor2, PAPER_ELBOW_KP)).frequency_hz
+        params.motor2, paper.ELBOW_KP_V_PER_RAD)).frequency_hz
     error_paper = float(np.max(np.abs(at_paper - locked) / locked))
     progress("gain map: locked-elbow check done")
-    result = GainMapResult(s, theta, kp, freq, elbow_kp, error, kp_tol, xi_tol, error_paper)
+    result = GainMapResult(s, theta, kp, frequency_hz, elbow_kp, error, kp_tol, xi_tol, error_paper)
     write_csv(out_dir / "gain_map.csv",
               ["theta2_deg", "kp_v_per_rad", *[f"f{i + 1}_hz" for i in range(s.n_modes)]],
-              [[float(theta[a]), float(kp[b]), *map(float, freq[a, b])]
+              [[float(theta[a]), float(kp[b]), *map(float, frequency_hz[a, b])]
                for a in range(theta.size) for b in range(kp.size)])
     write_csv(out_dir / "elbow_lock.csv",
               ["elbow_kp_v_per_rad", "elbow_stiffness_n_m_per_rad",
@@ -114,9 +111,9 @@ def plot(result: GainMapResult):
     axes = fig.subplots(1, s.n_modes + 1)
     for i in range(s.n_modes):
         ax = axes[i]
-        cs = ax.contourf(result.kp, result.theta2_deg, result.freq_hz[:, :, i], levels=14,
+        cs = ax.contourf(result.kp, result.theta2_deg, result.frequency_hz[:, :, i], levels=14,
                          cmap="viridis")
-        ax.contour(result.kp, result.theta2_deg, result.freq_hz[:, :, i], levels=14,
+        ax.contour(result.kp, result.theta2_deg, result.frequency_hz[:, :, i], levels=14,
                    colors="k", linewidths=0.3)
         fig.colorbar(cs, ax=ax, label=f"mode {i + 1} frequency [Hz]")
         ax.set_xscale("log")

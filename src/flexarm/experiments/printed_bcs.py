@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexarm import paper
 from flexarm.experiments import Progress, new_figure, quiet, save_figure, write_csv
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
@@ -27,7 +28,7 @@ class PrintedSettings:
     """Elbow angles [deg], shoulder servo gain for the spring-hinged case [V/rad], modes."""
 
     theta2_deg: tuple[float, ...] = (0.0, 45.0, 90.0)
-    kp: float = 8.7
+    kp: float = paper.SHOULDER_KP_V_PER_RAD
     n_modes: int = 3
 
 
@@ -58,12 +59,12 @@ def run(params: ArmParameters, settings: PrintedSettings, out_dir, *,
             exact = eigenfrequencies(params, th, n_exact,
                                      shoulder_stiffness=k1).frequency_hz[0]
             rows.append({"shoulder": shoulder, "theta2_deg": deg, "variant": "consistent",
-                         "freq_hz": exact, "change_pct": np.zeros(n_exact)})
+                         "frequency_hz": exact, "change_pct": np.zeros(n_exact)})
             for name, corr in variants:
                 f = printed_eigenfrequencies(params, th, n_exact, corrections=corr,
                                              shoulder_stiffness=k1)
                 rows.append({"shoulder": shoulder, "theta2_deg": deg, "variant": name,
-                             "freq_hz": f, "change_pct": 100 * (f - exact) / exact})
+                             "frequency_hz": f, "change_pct": 100 * (f - exact) / exact})
         progress(f"printed boundary conditions: {shoulder} shoulder done")
     result = PrintedResult(s, rows)
     n = s.n_modes + 1
@@ -71,8 +72,8 @@ def run(params: ArmParameters, settings: PrintedSettings, out_dir, *,
               ["shoulder", "theta2_deg", "variant", *[f"f{i + 1}_hz" for i in range(n)],
                *[f"change{i + 1}_pct" for i in range(n)]],
               [[r["shoulder"], r["theta2_deg"], r["variant"],
-                *[float(v) for v in r["freq_hz"]] + [None] * (n - r["freq_hz"].size),
-                *[float(v) for v in r["change_pct"]] + [None] * (n - r["freq_hz"].size)]
+                *[float(v) for v in r["frequency_hz"]] + [None] * (n - r["frequency_hz"].size),
+                *[float(v) for v in r["change_pct"]] + [None] * (n - r["frequency_hz"].size)]
                for r in rows])
     save_figure(plot(result), out_dir / "printed_bcs.png")
     return result

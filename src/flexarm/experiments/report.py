@@ -12,23 +12,23 @@ from pathlib import Path
 
 import numpy as np
 
+from flexarm import paper
 from flexarm.experiments.figure3 import Figure3Result
-from flexarm.experiments.figure_a2 import PAPER_KP, FigureA2Result
-from flexarm.experiments.gain_map import PAPER_ELBOW_KP, GainMapResult
+from flexarm.experiments.figure_a2 import FigureA2Result
+from flexarm.experiments.gain_map import GainMapResult
 from flexarm.experiments.printed_bcs import PrintedResult
 from flexarm.formatting import format_interval
 from flexarm.parameters import ArmParameters
 from flexarm.tools import atomic_write
 
-__all__ = ["PAPER_CLAIMS", "finite_json", "summarise", "write_report"]
+__all__ = ["finite_json", "summarise", "write_report"]
 
-#: What the paper states (section 4, conclusions, Appendix).
-PAPER_CLAIMS = {
-    "mode2_fall_pct": 31.7,
-    "variation_up_to_pct": 30.0,
-    "mode2_prediction_pct": 2.2,
-    "kp_shoulder_v_per_rad": PAPER_KP[1],
-    "kp_elbow_v_per_rad": PAPER_KP[2],
+#: What the paper states (section 4, conclusions, Appendix), as written into the summary:
+#: :data:`flexarm.paper.CLAIMS` and the Appendix's two gains.
+_PAPER = {
+    **paper.CLAIMS,
+    "kp_shoulder_v_per_rad": paper.SHOULDER_KP_V_PER_RAD,
+    "kp_elbow_v_per_rad": paper.ELBOW_KP_V_PER_RAD,
 }
 
 
@@ -104,7 +104,7 @@ def _summary(params: ArmParameters, fig3: Figure3Result, a2: FigureA2Result,
                        and r["variant"] == "printed"]
     printed_all = [r for r in printed.rows if r["variant"] != "consistent"]
     return {
-        "paper": PAPER_CLAIMS,
+        "paper": _PAPER,
         "exact_hz_at_0_deg": ex[i0].tolist(),
         "exact_hz_at_90_deg": ex[i90].tolist(),
         "change_0_to_90_pct": change.tolist(),
@@ -177,9 +177,9 @@ def _length_sentence(s: dict) -> str:
         return f"{name} = {length:.3g} m, {100 * (value - length) / length:+.1f} %"
 
     return ("Eq. (A4) gives the Appendix's K_P for ξ = 50 with L = "
-            f"{need['shoulder']:.3g} m for the shoulder ({PAPER_CLAIMS['kp_shoulder_v_per_rad']}"
+            f"{need['shoulder']:.3g} m for the shoulder ({_PAPER['kp_shoulder_v_per_rad']}"
             f" V/rad; nearest of the lengths {nearest(need['shoulder'])}) and L = "
-            f"{need['elbow']:.3g} m for the elbow ({PAPER_CLAIMS['kp_elbow_v_per_rad']} V/rad; "
+            f"{need['elbow']:.3g} m for the elbow ({_PAPER['kp_elbow_v_per_rad']} V/rad; "
             f"nearest {nearest(need['elbow'])}).")
 
 
@@ -222,28 +222,28 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
         "",
         "| claim | paper | flexarm |",
         "|---|---|---|",
-        f"| fall of mode 2 from 0° to 90° | {PAPER_CLAIMS['mode2_fall_pct']} % | "
+        f"| fall of mode 2 from 0° to 90° | {_PAPER['mode2_fall_pct']} % | "
         f"{s['mode2_fall_pct']:.1f} % (exact, clamped shoulder) |",
-        f"| frequencies vary by up to | {PAPER_CLAIMS['variation_up_to_pct']:g} % | "
+        f"| frequencies vary by up to | {_PAPER['variation_up_to_pct']:g} % | "
         f"change 0° → 90°: mode 1 {ch[0]:+.1f} %, mode 2 {ch[1]:+.1f} %, mode 3 "
         f"{ch[2]:+.1f} % |",
     ]
     for res, err in s["mode2_peak_vs_exact"].items():
         lines.append(f"| mode 2 predicted within (Δf = {res} Hz) | "
-                     f"{PAPER_CLAIMS['mode2_prediction_pct']} % | worst {_fmt(err['worst_pct'])}"
+                     f"{_PAPER['mode2_prediction_pct']} % | worst {_fmt(err['worst_pct'])}"
                      f" %, mean {_fmt(err['mean_pct'])} % (virtual peaks vs exact, "
                      f"{err['found']}/{err['of']} angles) |")
     fit2 = s["fit_vs_exact"]["2"]  # JSON keys are strings
     lines.append("| mode 2 predicted within (sub-bin fit) | "
-                 f"{PAPER_CLAIMS['mode2_prediction_pct']} % | worst "
+                 f"{_PAPER['mode2_prediction_pct']} % | worst "
                  + ", ".join(f"{_fmt(v['worst_pct'])} % (Δf = {res} Hz)"
                              for res, v in fit2.items())
                  + " (fit vs exact clamped: the servo's shift of the mode) |")
     kp = s["kp_for_xi50"]
     lines += [
-        f"| K_P for ξ = 50, shoulder | {PAPER_CLAIMS['kp_shoulder_v_per_rad']} V/rad | "
+        f"| K_P for ξ = 50, shoulder | {_PAPER['kp_shoulder_v_per_rad']} V/rad | "
         + ", ".join(f"{v:.2f} V/rad ({k})" for k, v in kp["shoulder"].items()) + " |",
-        f"| K_P for ξ = 50, elbow | {PAPER_CLAIMS['kp_elbow_v_per_rad']} V/rad | "
+        f"| K_P for ξ = 50, elbow | {_PAPER['kp_elbow_v_per_rad']} V/rad | "
         + ", ".join(f"{v:.2f} V/rad ({k})" for k, v in kp["elbow"].items()) + " |",
         "",
         _length_sentence(s),
@@ -276,7 +276,7 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
         f"The locked-elbow assumption holds to 1 % (modes 1–3, every tested angle, clamped "
         f"shoulder) once the elbow gain exceeds K_P2 = {_fmt(s['elbow_kp_for_1pct'])} V/rad "
         f"(ξ2 = {_fmt(s['elbow_xi_for_1pct'])}). At the Appendix's "
-        f"{PAPER_ELBOW_KP} V/rad the worst difference is "
+        f"{paper.ELBOW_KP_V_PER_RAD} V/rad the worst difference is "
         f"{_fmt(s['elbow_error_at_paper_kp_pct'])} %.",
         "",
         "## Printed boundary conditions",
