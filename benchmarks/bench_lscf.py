@@ -68,29 +68,30 @@ def h1(record: Path):
     t = table["X_Value"].to_numpy()
     u = table["Force (N)"].to_numpy()
     y = table["Acceleration (m/s^2)"].to_numpy()
-    fs = (t.size - 1) / (t[-1] - t[0])
-    nperseg = round(fs / RESOLUTION_HZ)
-    kw = dict(fs=fs, window="boxcar", nperseg=nperseg, noverlap=nperseg // 2, detrend=False)
+    sample_rate_hz = (t.size - 1) / (t[-1] - t[0])
+    nperseg = round(sample_rate_hz / RESOLUTION_HZ)
+    kw = dict(fs=sample_rate_hz, window="boxcar", nperseg=nperseg, noverlap=nperseg // 2,
+              detrend=False)
     u, y = u - u.mean(), y - y.mean()
-    freq, suu = signal.welch(u, **kw)
+    frequency_hz, suu = signal.welch(u, **kw)
     _, syy = signal.welch(y, **kw)
     _, suy = signal.csd(u, y, **kw)          # conj(U) Y: H1 = S_uy / S_uu
     with np.errstate(divide="ignore", invalid="ignore"):
-        return freq, suy / suu, np.abs(suy) ** 2 / (suu * syy), (u, y, fs)
+        return frequency_hz, suy / suu, np.abs(suy) ** 2 / (suu * syy), (u, y, sample_rate_hz)
 
 
-def sdypy_lscf(freq, frf, approx_hz):
+def sdypy_lscf(frequency_hz, frf, approx_hz):
     """sdypy-EMA's LSCF and closest-pole selection; None when it is not installed."""
     try:
         from sdypy import EMA
     except ImportError:
         return None
-    keep = freq > 0                    # the 0 Hz bin of an H1 is not a modal datum
+    keep = frequency_hz > 0                    # the 0 Hz bin of an H1 is not a modal datum
     quiet = io.StringIO()              # sdypy prints a progress bar in select_closest_poles
 
     def run():
         with contextlib.redirect_stderr(quiet):
-            model = EMA.Model(frf=frf[None, keep], freq=freq[keep], lower=BAND[0],
+            model = EMA.Model(frf=frf[None, keep], freq=frequency_hz[keep], lower=BAND[0],
                               upper=BAND[1], pol_order_high=60)
             model.get_poles(show_progress=False)
             model.select_closest_poles(list(approx_hz))
@@ -101,19 +102,19 @@ def sdypy_lscf(freq, frf, approx_hz):
 
 
 def main() -> None:
-    freq, frf, coherence, (u, y, fs) = h1(RECORD)
-    estimate = frf_estimate(u, y, fs, resolution_hz=RESOLUTION_HZ, window="boxcar")
+    frequency_hz, frf, coherence, (u, y, sample_rate_hz) = h1(RECORD)
+    estimate = frf_estimate(u, y, sample_rate_hz, resolution_hz=RESOLUTION_HZ, window="boxcar")
     peaks = pick_peaks(estimate, 3, band=BAND)
     peak_hz = [p.frequency_hz for p in peaks]
 
-    t_lscf, result = best_time(lambda: lscf(freq, frf, ORDERS, band=BAND,
+    t_lscf, result = best_time(lambda: lscf(frequency_hz, frf, ORDERS, band=BAND,
                                             coherence=coherence), 5)
-    t_120, result_120 = best_time(lambda: lscf(freq, frf, ORDERS_LIKE_SDYPY, band=BAND), 3)
-    sdypy = sdypy_lscf(freq, frf, peak_hz)
+    t_120, result_120 = best_time(lambda: lscf(frequency_hz, frf, ORDERS_LIKE_SDYPY, band=BAND), 3)
+    sdypy = sdypy_lscf(frequency_hz, frf, peak_hz)
     # conditioning: the poles of H and of (1 + 1e-9) H are the same in exact arithmetic
     scaled = frf * (1 + 1e-9)
-    result_scaled = lscf(freq, scaled, ORDERS, band=BAND)
-    sdypy_scaled = sdypy_lscf(freq, scaled, peak_hz)
+    result_scaled = lscf(frequency_hz, scaled, ORDERS, band=BAND)
+    sdypy_scaled = sdypy_lscf(frequency_hz, scaled, peak_hz)
 
     fig = Figure(figsize=(9, 6), layout="constrained")
     FigureCanvasAgg(fig)
@@ -123,9 +124,9 @@ def main() -> None:
     with atomic_path(FIGURE) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
 
-    n_bins = int(np.sum((freq >= BAND[0]) & (freq <= BAND[1])))
+    n_bins = int(np.sum((frequency_hz >= BAND[0]) & (frequency_hz <= BAND[1])))
     print(f"machine: {describe()}")
-    print(f"record: {RECORD.name}, {fs:.1f} Hz, H1 boxcar {RESOLUTION_HZ} Hz bins, "
+    print(f"record: {RECORD.name}, {sample_rate_hz:.1f} Hz, H1 boxcar {RESOLUTION_HZ} Hz bins, "
           f"{n_bins} bins in {BAND[0]:g}-{BAND[1]:g} Hz")
     print(f"peaks (flexarm pick_peaks, 3):   {', '.join(f'{f:.2f}' for f in peak_hz)} Hz")
     print(f"flexarm.lscf orders {ORDERS.start}-{ORDERS.stop - 1} ({len(ORDERS)} orders), "

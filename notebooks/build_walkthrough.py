@@ -50,6 +50,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from flexarm import paper
 from flexarm.compare import compare_identification, model_frequencies
 from flexarm.identify import identify_log
 from flexarm.logs import read_log
@@ -59,8 +60,8 @@ from flexarm.servo import servo_damping, servo_stiffness
 from flexarm.simulate import simulate_experiment
 from flexarm.statespace import closed_loop, closed_loop_poles
 
-KP = 8.7                        # shoulder servo gain of the paper [V/rad]
-PAPER_MODE2_FALL_PERCENT = 31.7  # mode-2 fall from 0 to 90 deg quoted in the paper [%]
+KP = paper.SHOULDER_KP_V_PER_RAD                         # the Appendix's shoulder gain [V/rad]
+PAPER_MODE2_FALL_PERCENT = paper.CLAIMS["mode2_fall_pct"]  # paper's mode-2 fall 0-90 deg [%]
 print(f"QUICK = {QUICK}, DURATION_S = {DURATION_S} s")"""),
     ("md", """\
 ## 1. Parameters and the dimensionless groups
@@ -184,12 +185,12 @@ identification experiment will see. The dotted lines are the exact clamped frequ
 THETA_EXPERIMENT_DEG = 90.0
 loop = closed_loop(params, math.radians(THETA_EXPERIMENT_DEG), KP)
 siso = loop[loop.output_labels.index("tip_accel"), loop.input_labels.index("v_n")]
-freq_hz = np.logspace(-1.3, 1.3, 2000)
-response = control.frequency_response(siso, 2 * np.pi * freq_hz)
+frequency_hz = np.logspace(-1.3, 1.3, 2000)
+response = control.frequency_response(siso, 2 * np.pi * frequency_hz)
 clamped_exp = model_frequencies(params, math.radians(THETA_EXPERIMENT_DEG)).clamped_hz
 
 fig, ax = plt.subplots(figsize=(7, 4))
-ax.loglog(freq_hz, response.magnitude, label="closed loop, v_n → tip_accel")
+ax.loglog(frequency_hz, response.magnitude, label="closed loop, v_n → tip_accel")
 for i, f in enumerate(clamped_exp):
     ax.axvline(f, color="C3", ls=":", lw=1, label="exact, clamped" if i == 0 else None)
 ax.set_xlabel("frequency [Hz]")

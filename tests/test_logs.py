@@ -17,9 +17,9 @@ MALFORMED = DATA / "malformed"
 IMPACT = Path(__file__).resolve().parents[1] / "data" / "impact_test_1.tsv"
 
 
-def _signals(n=200, fs=100.0, seed=0):
+def _signals(n=200, sample_rate_hz=100.0, seed=0):
     rng = np.random.default_rng(seed)
-    return np.arange(n) / fs, rng.standard_normal(n), 1e-3 * rng.standard_normal(n)
+    return np.arange(n) / sample_rate_hz, rng.standard_normal(n), 1e-3 * rng.standard_normal(n)
 
 
 def test_write_read_round_trip_is_bit_exact(tmp_path):
@@ -37,9 +37,9 @@ def test_write_read_round_trip_is_bit_exact(tmp_path):
     np.testing.assert_array_equal(log.time_s, t)
     assert log.metadata == meta
     assert log.elbow_angle_deg == 45.0
-    # fs = (n-1)/(t_last - t_0): exact up to float rounding of t, hence rel 1e-12.
+    # sample_rate_hz = (n-1)/(t_last - t_0): exact up to float rounding of t, hence rel 1e-12.
     assert log.sample_rate_hz == pytest.approx(100.0, rel=1e-12)
-    assert log.jitter < 1e-9  # float rounding of i/fs only
+    assert log.jitter < 1e-9  # float rounding of i/sample_rate_hz only
 
 
 def test_write_log_frame_and_refusals(tmp_path):
@@ -213,9 +213,9 @@ def test_missing_file_is_a_log_format_error(tmp_path):
 # Robustness, bounds, notes, time_unit, ignore_columns (issue 8)
 # ---------------------------------------------------------------------------------------------
 
-def _rows(n=40, fs=100.0, time_scale=1.0, extra=None):
+def _rows(n=40, sample_rate_hz=100.0, time_scale=1.0, extra=None):
     """CSV rows time,voltage,accel[,extra] of a seeded noise record; times x time_scale."""
-    t, v, a = _signals(n, fs)
+    t, v, a = _signals(n, sample_rate_hz)
     rows = []
     for x, y, z in zip(t, v, a, strict=True):
         cells = [repr(float(x * time_scale)), repr(float(y)), repr(float(z))]

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from flexarm import lscf as lscf_module
-from flexarm.errors import IdentificationError
+from flexarm.errors import IdentificationError, ParameterError
 from flexarm.lscf import lscf, lscf_poles, mac, modal_residues, select_poles, stabilisation
 
 F_N = np.array([40.0, 80.0, 80.8, 120.0, 135.0, 400.0])            # [Hz]
@@ -43,8 +43,8 @@ def true_residues() -> np.ndarray:
     return r * (PEAK / peak)[:, None, None]
 
 
-def closed_form_frf(freq: np.ndarray) -> np.ndarray:
-    iw = 2j * np.pi * freq
+def closed_form_frf(frequency_hz: np.ndarray) -> np.ndarray:
+    iw = 2j * np.pi * frequency_hz
     s, r = true_poles(), true_residues()
     return (np.einsum("fk,koi->foi", 1 / (iw[:, None] - s), r)
             + np.einsum("fk,koi->foi", 1 / (iw[:, None] - np.conj(s)), np.conj(r)))
@@ -281,22 +281,33 @@ def test_examples_in_docstrings():
 
 # --- refusals ----------------------------------------------------------------------------
 
+# A bad argument value (order, tolerances) is a ParameterError, as everywhere in flexarm; data
+# the method cannot use (shapes, bands, too few bins) an IdentificationError.
 @pytest.mark.parametrize(("call", "message"), [
     (lambda: lscf_poles(FREQ, H[:-1], 10), r"frf: shape .* is not \(n_freq=2501"),
-    (lambda: lscf_poles(FREQ[::-1], H, 10), r"freq: .* not strictly increasing"),
-    (lambda: lscf_poles(FREQ, H, 0), r"order: 0 is not >= 1"),
+    (lambda: lscf_poles(FREQ[::-1], H, 10), r"frequency_hz: .* not strictly increasing"),
     (lambda: lscf_poles(FREQ, H, 40, band=(20, 21)), r"band 20-21 Hz: .* too few"),
     (lambda: lscf_poles(FREQ, H, 10, band=(50, 20)), r"band: .* low < high"),
     (lambda: lscf_poles(FREQ, H, 10, weights=np.ones(3)), r"weights: shape \(3,\)"),
     (lambda: stabilisation(FREQ, H, [], band=BAND), r"orders: no model order"),
-    (lambda: stabilisation(FREQ, H, [10], f_tol=-1), r"f_tol: -1 is not a positive"),
-    (lambda: lscf(FREQ, H, [10, 12], band=BAND, require=("freq",)),
-     r"require: 'freq' is not one of"),
+    (lambda: lscf(FREQ, H, [10, 12], band=BAND, require=("stable",)),
+     r"require: 'stable' is not one of"),
     (lambda: lscf(FREQ, H, [10, 12], band=BAND, expected_hz=[[50, 60, 70]]),
      r"expected_hz: row 0 is not low <= frequency <= high"),
 ])
 def test_refusals(call, message):
     with pytest.raises(IdentificationError, match=message):
+        call()
+
+
+@pytest.mark.parametrize(("call", "message"), [
+    (lambda: lscf_poles(FREQ, H, 0), r"order = 0: must be a whole number >= 1"),
+    (lambda: stabilisation(FREQ, H, [10], f_tol=-1), r"f_tol = -1: must be positive"),
+    (lambda: stabilisation(FREQ, H, [10], band=BAND, mac_tol=1.5),
+     r"mac_tol = 1\.5: must lie in \[0, 1\]"),
+], ids=["zero-order", "negative-f-tol", "mac-tol-above-1"])
+def test_bad_argument_values_are_parameter_errors(call, message):
+    with pytest.raises(ParameterError, match=message):
         call()
 
 

@@ -298,8 +298,8 @@ MAX_ABS_VALUE = 1e100
 #: Smallest accepted largest-magnitude of a signal channel (that is not all zero) in SI units.
 MIN_SIGNAL_PEAK = 1e-100
 #: Accepted sample rates [Hz]: 1 GHz is beyond any accelerometer DAQ (they stop near 100
-#: kHz), and the identification's segment lengths (fs / resolution) must stay countable;
-#: 1e-9 Hz is one sample in 30 years.
+#: kHz), and the identification's segment lengths (sample_rate_hz / resolution) must stay
+#: countable; 1e-9 Hz is one sample in 30 years.
 SAMPLE_RATE_BOUNDS_HZ = (1e-9, 1e9)
 _SHOW = 60  # longest name or cell quoted in a message
 #: Widest header accepted: the reader uses three columns and each other one must be named in
@@ -1019,38 +1019,38 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
                    + (" (its name states no unit; if it is in ms use --time-unit ms)"
                       if time_assumed else ""))
         time_s = signals["time_s"]
-        fs, jitter = _check_time(path, time_s, values[:, position[assigned["time_s"]]],
+        sample_rate_hz, jitter = _check_time(path, time_s, values[:, position[assigned["time_s"]]],
                                  first_data_line, time_name, time_tolerance, gap_factor)
-        if any(abs(r - fs) > time_tolerance * fs for r in rates.values()):
+        if any(abs(r - sample_rate_hz) > time_tolerance * sample_rate_hz for r in rates.values()):
             raise LogFormatError(f"{path}: sample rate stated differently: "
                                  + ", ".join(f"{k} {v:.9g} Hz" for k, v in rates.items())
-                                 + f", time column {fs:.9g} Hz ({reading})")
-        _check_rate(str(path), fs, f"inferred from {reading}")
+                                 + f", time column {sample_rate_hz:.9g} Hz ({reading})")
+        _check_rate(str(path), sample_rate_hz, f"inferred from {reading}")
         time_source = "column"
         if rates:
-            rate_note = (f"sample rate {fs:.9g} Hz from {reading}, as "
+            rate_note = (f"sample rate {sample_rate_hz:.9g} Hz from {reading}, as "
                          f"{next(iter(rates))} states")
         else:
-            rate_note = f"sample rate {fs:.9g} Hz inferred from {reading}"
+            rate_note = f"sample rate {sample_rate_hz:.9g} Hz inferred from {reading}"
             notes.append(rate_note + "; no sample_rate_hz header or option states it")
     else:
         if not rates:
             raise LogFormatError(f"{path}: line {header_line}: no time column and no sample "
                                  "rate (add '# sample_rate_hz: ...' or give --sample-rate)")
-        origin, fs = next(iter(rates.items()))
-        if any(abs(r - fs) > time_tolerance * fs for r in rates.values()):
+        origin, sample_rate_hz = next(iter(rates.items()))
+        if any(abs(r - sample_rate_hz) > time_tolerance * sample_rate_hz for r in rates.values()):
             raise LogFormatError(f"{path}: sample rate stated differently: "
                                  + ", ".join(f"{k} {v:.9g} Hz" for k, v in rates.items()))
-        time_s = np.arange(n) / fs
+        time_s = np.arange(n) / sample_rate_hz
         jitter = 0.0
         time_source = "sample_rate"
-        rate_note = f"sample rate {fs:.9g} Hz from {origin} (no time column)"
-        notes.append(f"no time column: times built from the sample rate {fs:.9g} Hz of "
+        rate_note = f"sample rate {sample_rate_hz:.9g} Hz from {origin} (no time column)"
+        notes.append(f"no time column: times built from the sample rate {sample_rate_hz:.9g} Hz of "
                      f"{origin}, starting at 0 s")
 
     data = pd.DataFrame({"time_s": time_s, "voltage_v": signals["voltage_v"],
                          "tip_accel_m_s2": signals["tip_accel_m_s2"]}, copy=False)
-    return Log(data=data, sample_rate_hz=float(fs), metadata=metadata, source=path,
+    return Log(data=data, sample_rate_hz=float(sample_rate_hz), metadata=metadata, source=path,
                jitter=float(jitter), input_name=input_name, output_name=accel_name,
                accel_unit=accel_word, time_source=time_source, comments=free,
                notes=tuple(notes), time_unit=time_word, sample_rate_note=rate_note,

@@ -66,7 +66,8 @@ import numpy as np
 import scipy.linalg
 from scipy.cluster import hierarchy
 
-from flexarm.errors import IdentificationError
+from flexarm import validation
+from flexarm.errors import IdentificationError, ParameterError
 
 __all__ = ["LSCFResult", "ModalResidues", "OrderPoles", "SelectedPole", "StabilisationDiagram",
            "lscf", "lscf_poles", "mac", "modal_residues", "select_poles", "stabilisation"]
@@ -76,25 +77,25 @@ __all__ = ["LSCFResult", "ModalResidues", "OrderPoles", "SelectedPole", "Stabili
 # input checks
 # ---------------------------------------------------------------------------------------------
 
-def _check_frf(freq, frf) -> tuple[np.ndarray, np.ndarray]:
-    freq = np.asarray(freq, dtype=float)
+def _check_frf(frequency_hz, frf) -> tuple[np.ndarray, np.ndarray]:
+    frequency_hz = np.asarray(frequency_hz, dtype=float)
     frf = np.asarray(frf)
-    if freq.ndim != 1 or freq.size < 2:
-        raise IdentificationError(f"freq: need a 1-D array of at least 2 frequencies, got shape "
-                                  f"{freq.shape}")
+    if frequency_hz.ndim != 1 or frequency_hz.size < 2:
+        raise IdentificationError(f"frequency_hz: need a 1-D array of at least 2 frequencies, "
+                                  f"got shape {frequency_hz.shape}")
     if frf.ndim == 1:
         frf = frf[:, None, None]
     elif frf.ndim == 2:
         frf = frf[:, :, None]
-    if frf.ndim != 3 or frf.shape[0] != freq.size:
-        raise IdentificationError(f"frf: shape {frf.shape} is not (n_freq={freq.size}, "
+    if frf.ndim != 3 or frf.shape[0] != frequency_hz.size:
+        raise IdentificationError(f"frf: shape {frf.shape} is not (n_freq={frequency_hz.size}, "
                                   "n_outputs, n_inputs)")
-    if np.any(np.diff(freq) <= 0):
-        raise IdentificationError("freq: frequencies are not strictly increasing")
-    return freq, frf.astype(complex)
+    if np.any(np.diff(frequency_hz) <= 0):
+        raise IdentificationError("frequency_hz: frequencies are not strictly increasing")
+    return frequency_hz, frf.astype(complex)
 
 
-def _check_weights(weights, freq, frf) -> np.ndarray:
+def _check_weights(weights, frequency_hz, frf) -> np.ndarray:
     """Weights as (n_freq, n_outputs), all finite and >= 0."""
     n_freq, n_out = frf.shape[:2]
     if weights is None:
@@ -110,17 +111,17 @@ def _check_weights(weights, freq, frf) -> np.ndarray:
     return w
 
 
-def _band_mask(freq, frf, band) -> tuple[np.ndarray, tuple[float, float]]:
-    finite = np.all(np.isfinite(frf), axis=(1, 2)) & (freq > 0)
+def _band_mask(frequency_hz, frf, band) -> tuple[np.ndarray, tuple[float, float]]:
+    finite = np.all(np.isfinite(frf), axis=(1, 2)) & (frequency_hz > 0)
     if band is None:
         if not finite.any():
             raise IdentificationError("frf: no finite value above 0 Hz")
-        lo, hi = float(freq[finite][0]), float(freq[finite][-1])
+        lo, hi = float(frequency_hz[finite][0]), float(frequency_hz[finite][-1])
     else:
         lo, hi = (float(b) for b in band)
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
             raise IdentificationError(f"band: {band!r} is not 0 <= low < high [Hz]")
-    mask = finite & (freq >= lo) & (freq <= hi)
+    mask = finite & (frequency_hz >= lo) & (frequency_hz <= hi)
     return mask, (lo, hi)
 
 
@@ -230,13 +231,13 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.where(norm > 0, norm, 1.0)
 
 
-def lscf_poles(freq, frf, order: int, *, weights=None, band: tuple[float, float] | None = None,
-               max_damping: float = 0.2) -> OrderPoles:
+def lscf_poles(frequency_hz, frf, order: int, *, weights=None,
+               band: tuple[float, float] | None = None, max_damping: float = 0.2) -> OrderPoles:
     """p-LSCF poles, participation factors and mode vectors of one model order.
 
     Parameters
     ----------
-    freq : array_like, shape (n_freq,)
+    frequency_hz : array_like, shape (n_freq,)
         Frequencies [Hz], increasing; bins at 0 Hz or with a non-finite FRF are skipped.
     frf : array_like, shape (n_freq, n_outputs, n_inputs)
         FRF ``H[f, o, i]`` (``(n_freq,)`` or ``(n_freq, n_outputs)`` for one input)
@@ -281,19 +282,17 @@ def lscf_poles(freq, frf, order: int, *, weights=None, band: tuple[float, float]
     >>> round(float(lscf_poles(f, h, 12).frequency_hz[0]), 6)
     10.0
     """
-    freq, frf = _check_frf(freq, frf)
-    w = _check_weights(weights, freq, frf)
-    mask, (lo, hi) = _band_mask(freq, frf, band)
+    frequency_hz, frf = _check_frf(frequency_hz, frf)
+    w = _check_weights(weights, frequency_hz, frf)
+    mask, (lo, hi) = _band_mask(frequency_hz, frf, band)
     order = _check_order(order, mask.sum(), frf.shape[2], lo, hi)
     dt = 1.0 / (2.0 * hi)
-    factors = _triangular_factors(freq[mask], frf[mask], w[mask], order, dt)
+    factors = _triangular_factors(frequency_hz[mask], frf[mask], w[mask], order, dt)
     return _order_poles(factors, order, frf.shape[2], dt, (lo, hi), max_damping)
 
 
 def _check_order(order, n_bins: int, m: int, lo: float, hi: float) -> int:
-    order = int(order)
-    if order < 1:
-        raise IdentificationError(f"order: {order} is not >= 1")
+    order = validation.count("order", order)
     if 2 * n_bins < (order + 1) * (m + 1):
         raise IdentificationError(f"band {lo:g}-{hi:g} Hz: {n_bins} bins are too few for "
                                   f"model order {order} with {m} input(s)")
@@ -379,15 +378,15 @@ class ModalResidues:
     residual_coefficients: np.ndarray
     omega_c: float
 
-    def synthesize(self, freq) -> np.ndarray:
-        """The fitted FRF at ``freq`` [Hz], shape (n_freq, n_outputs, n_inputs).
+    def synthesize(self, frequency_hz) -> np.ndarray:
+        """The fitted FRF at ``frequency_hz`` [Hz], shape (n_freq, n_outputs, n_inputs).
 
         Parameters
         ----------
-        freq : array_like, shape (n_freq,)
+        frequency_hz : array_like, shape (n_freq,)
             Frequencies [Hz].
         """
-        iw = 2j * np.pi * np.asarray(freq, dtype=float)
+        iw = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
         with np.errstate(divide="ignore", invalid="ignore"):
             h = np.einsum("fk,kom->fom", 1 / (iw[:, None] - self.pole[None, :]), self.residues)
             h = h + np.einsum("fk,kom->fom", 1 / (iw[:, None] - np.conj(self.pole)[None, :]),
@@ -404,13 +403,14 @@ def _phase_normalised(v: np.ndarray) -> np.ndarray:
     return v * np.conj(ref) / np.where(np.abs(ref) > 0, np.abs(ref), 1.0)
 
 
-def modal_residues(freq, frf, poles, *, weights=None, band: tuple[float, float] | None = None,
+def modal_residues(frequency_hz, frf, poles, *, weights=None,
+                   band: tuple[float, float] | None = None,
                    residual_powers: Sequence[int] = (-2, 0, 2)) -> ModalResidues:
     """Least-squares residues and residual terms with the poles fixed (LSFD).
 
     Parameters
     ----------
-    freq : array_like, shape (n_freq,)
+    frequency_hz : array_like, shape (n_freq,)
         Frequencies [Hz].
     frf : array_like, shape (n_freq, n_outputs, n_inputs)
         FRF [output unit / input unit].
@@ -442,16 +442,16 @@ def modal_residues(freq, frf, poles, *, weights=None, band: tuple[float, float] 
     ----------
     .. [2] B. Peeters et al., Shock and Vibration 11 (2004) 395-409.
     """
-    freq, frf = _check_frf(freq, frf)
-    w = _check_weights(weights, freq, frf)
-    mask, (lo, hi) = _band_mask(freq, frf, band)
+    frequency_hz, frf = _check_frf(frequency_hz, frf)
+    w = _check_weights(weights, frequency_hz, frf)
+    mask, (lo, hi) = _band_mask(frequency_hz, frf, band)
     poles = np.atleast_1d(np.asarray(poles, dtype=complex))
     powers = tuple(int(p) for p in residual_powers)
     n_col = 2 * poles.size + len(powers)
     if 2 * mask.sum() < n_col:
         raise IdentificationError(f"band {lo:g}-{hi:g} Hz: {mask.sum()} bins are too few for "
                                   f"{poles.size} poles and {len(powers)} residual terms")
-    iw = 2j * np.pi * freq[mask]
+    iw = 2j * np.pi * frequency_hz[mask]
     omega_c = float(np.pi * (lo + hi)) if lo > 0 else float(np.pi * hi)
     a = 1 / (iw[:, None] - poles[None, :])
     b = 1 / (iw[:, None] - np.conj(poles)[None, :])
@@ -509,8 +509,8 @@ class StabilisationDiagram:
         output has no mode vector to compare).
     f_tol, zeta_tol, mac_tol : float
         The criteria used.
-    freq : ndarray, shape (n_freq,)
-        Frequencies of the data [Hz].
+    frf_frequency_hz : ndarray, shape (n_freq,)
+        Frequencies of the data [Hz] (``frequency_hz`` are the poles').
     frf : ndarray of complex, shape (n_freq, n_outputs, n_inputs)
         The FRF the poles were estimated from.
     weights : ndarray, shape (n_freq, n_outputs)
@@ -535,7 +535,7 @@ class StabilisationDiagram:
     f_tol: float
     zeta_tol: float
     mac_tol: float
-    freq: np.ndarray
+    frf_frequency_hz: np.ndarray
     frf: np.ndarray
     weights: np.ndarray
     coherence: np.ndarray | None
@@ -599,16 +599,16 @@ class StabilisationDiagram:
             FigureCanvasAgg(fig)
             ax = fig.add_subplot()
         lo, hi = self.band
-        shown = (self.freq >= lo) & (self.freq <= hi)
+        shown = (self.frf_frequency_hz >= lo) & (self.frf_frequency_hz <= hi)
         ax_h = ax.twinx()
-        ax_h.semilogy(self.freq[shown], np.sum(np.abs(self.frf[shown]), axis=(1, 2)),
+        ax_h.semilogy(self.frf_frequency_hz[shown], np.sum(np.abs(self.frf[shown]), axis=(1, 2)),
                       color="0.6", lw=1, zorder=0, label="sum |H|")
         ax_h.set_ylabel("sum of |H|")
         if self.coherence is not None:
             ax_c = ax.twinx()
             ax_c.spines.right.set_position(("axes", 1.1))
-            ax_c.plot(self.freq[shown], self.coherence[shown], color="C9", lw=0.8, alpha=0.6,
-                      label="coherence")
+            ax_c.plot(self.frf_frequency_hz[shown], self.coherence[shown], color="C9", lw=0.8,
+                      alpha=0.6, label="coherence")
             ax_c.set_ylim(0, 1.05)
             ax_c.set_ylabel("coherence", color="C9")
         ax.set_zorder(ax_h.get_zorder() + 2)
@@ -650,7 +650,7 @@ def _nearest(f_prev: np.ndarray, f: np.ndarray) -> np.ndarray:
     return j
 
 
-def stabilisation(freq, frf, orders: Iterable[int], *, weights=None,
+def stabilisation(frequency_hz, frf, orders: Iterable[int], *, weights=None,
                   band: tuple[float, float] | None = None, f_tol: float = 0.01,
                   zeta_tol: float = 0.05, mac_tol: float = 0.98, max_damping: float = 0.2,
                   coherence=None) -> StabilisationDiagram:
@@ -658,7 +658,7 @@ def stabilisation(freq, frf, orders: Iterable[int], *, weights=None,
 
     Parameters
     ----------
-    freq : array_like, shape (n_freq,)
+    frequency_hz : array_like, shape (n_freq,)
         Frequencies [Hz].
     frf : array_like, shape (n_freq, n_outputs, n_inputs)
         FRF [output unit / input unit].
@@ -694,29 +694,27 @@ def stabilisation(freq, frf, orders: Iterable[int], *, weights=None,
     ----------
     .. [2] B. Peeters et al., Shock and Vibration 11 (2004) 395-409.
     """
-    freq, frf = _check_frf(freq, frf)
-    w = _check_weights(weights, freq, frf)
+    frequency_hz, frf = _check_frf(frequency_hz, frf)
+    w = _check_weights(weights, frequency_hz, frf)
     orders = np.array(sorted({int(n) for n in orders}), dtype=int)
     if orders.size == 0:
         raise IdentificationError("orders: no model order given")
     for name, value in (("f_tol", f_tol), ("zeta_tol", zeta_tol), ("max_damping", max_damping)):
-        if not (math.isfinite(value) and value > 0):
-            raise IdentificationError(f"{name}: {value!r} is not a positive number")
-    if not 0 <= mac_tol <= 1:
-        raise IdentificationError(f"mac_tol: {mac_tol!r} is not in [0, 1]")
-    mask, band = _band_mask(freq, frf, band)
+        validation.positive(name, value)
+    validation.within("mac_tol", mac_tol, 0.0, 1.0)
+    mask, band = _band_mask(frequency_hz, frf, band)
     m = frf.shape[2]
     for n in orders:
         _check_order(n, mask.sum(), m, *band)
     dt = 1.0 / (2.0 * band[1])
-    factors = _triangular_factors(freq[mask], frf[mask], w[mask], int(orders[-1]), dt)
+    factors = _triangular_factors(frequency_hz[mask], frf[mask], w[mask], int(orders[-1]), dt)
     if coherence is not None:
         coherence = np.asarray(coherence, dtype=float)
         if coherence.ndim == 3:
             coherence = coherence.mean(axis=(1, 2))
-        if coherence.shape != freq.shape:
+        if coherence.shape != frequency_hz.shape:
             raise IdentificationError(f"coherence: shape {coherence.shape} does not match "
-                                      f"freq {freq.shape}")
+                                      f"frequency_hz {frequency_hz.shape}")
     single_output = frf.shape[1] == 1
     rows = []
     previous = None
@@ -747,8 +745,8 @@ def stabilisation(freq, frf, orders: Iterable[int], *, weights=None,
         participation=np.concatenate([r[0].participation for r in rows], axis=0),
         mac_previous=cat(lambda r: r[1]), stable_frequency=cat(lambda r: r[2]),
         stable_damping=cat(lambda r: r[3]), stable_vector=cat(lambda r: r[4]),
-        f_tol=float(f_tol), zeta_tol=float(zeta_tol), mac_tol=float(mac_tol), freq=freq,
-        frf=frf, weights=w, coherence=coherence, band=band)
+        f_tol=float(f_tol), zeta_tol=float(zeta_tol), mac_tol=float(mac_tol),
+        frf_frequency_hz=frequency_hz, frf=frf, weights=w, coherence=coherence, band=band)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -907,16 +905,14 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     their standard deviations and the cluster's size (``n_stable_orders``); the residues and
     mode shapes come from :func:`modal_residues` with all selected poles fixed.
     """
-    if not 0 < min_fraction <= 1:
-        raise IdentificationError(f"min_fraction: {min_fraction!r} is not in (0, 1]")
+    if validation.positive("min_fraction", min_fraction) > 1:
+        raise ParameterError(f"min_fraction = {min_fraction!r}: must lie in (0, 1]")
     several = diagram.frf.shape[1] > 1
     if require is None:
         require = ("frequency", "vector") if several else ("frequency",)
     if cluster_distance is None:
         cluster_distance = 0.1 if several else diagram.f_tol
-    if not (math.isfinite(cluster_distance) and cluster_distance > 0):
-        raise IdentificationError(f"cluster_distance: {cluster_distance!r} is not a positive "
-                                  "number")
+    validation.positive("cluster_distance", cluster_distance)
     expected = None if expected_hz is None else _check_expected(expected_hz)
     min_size = min_fraction * diagram.orders.size
     picked = []
@@ -933,7 +929,7 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     if not stats:
         return ()
     poles = np.array([_s_pole(s[0], s[1]) for s in stats])
-    fit = modal_residues(diagram.freq, diagram.frf, poles, weights=diagram.weights,
+    fit = modal_residues(diagram.frf_frequency_hz, diagram.frf, poles, weights=diagram.weights,
                          band=diagram.band, residual_powers=residual_powers)
     out = []
     for k, (f, z, n, f_std, z_std, n_med) in enumerate(stats):
@@ -1014,7 +1010,7 @@ class LSCFResult:
         return self.diagram.plot(ax, selected=self.poles, expected_hz=self.expected_hz)
 
 
-def lscf(freq, frf, orders: Iterable[int], *, weights=None,
+def lscf(frequency_hz, frf, orders: Iterable[int], *, weights=None,
          band: tuple[float, float] | None = None, f_tol: float = 0.01, zeta_tol: float = 0.05,
          mac_tol: float = 0.98, max_damping: float = 0.2,
          require: Sequence[str] | None = None, min_fraction: float = 0.5,
@@ -1024,7 +1020,7 @@ def lscf(freq, frf, orders: Iterable[int], *, weights=None,
 
     Parameters
     ----------
-    freq : array_like, shape (n_freq,)
+    frequency_hz : array_like, shape (n_freq,)
         Frequencies [Hz].
     frf : array_like, shape (n_freq, n_outputs, n_inputs)
         FRF, averaged by the caller [output unit / input unit].
@@ -1081,7 +1077,7 @@ def lscf(freq, frf, orders: Iterable[int], *, weights=None,
     >>> [round(p.frequency_hz, 6) for p in res.poles]
     [10.0]
     """
-    diagram = stabilisation(freq, frf, orders, weights=weights, band=band, f_tol=f_tol,
+    diagram = stabilisation(frequency_hz, frf, orders, weights=weights, band=band, f_tol=f_tol,
                             zeta_tol=zeta_tol, mac_tol=mac_tol, max_damping=max_damping,
                             coherence=coherence)
     poles = select_poles(diagram, require=require, min_fraction=min_fraction,

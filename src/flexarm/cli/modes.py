@@ -18,7 +18,7 @@ from flexarm.cli._common import (
     nonnegative_float,
     positive_int,
 )
-from flexarm.errors import ParameterError
+from flexarm.errors import ModelError, ParameterError
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import load_parameters
 
@@ -79,9 +79,13 @@ def run(args: argparse.Namespace) -> int:
         k2, elbow = math.inf, "locked"
     n_elements = _check_mesh(args, params, k1, k2)
     if args.method == "fem":  # the dispatch lives here, not in the exact solver's module
-        result = fem.fe_eigenfrequencies(params, np.radians(args.theta2), args.n_modes,
-                                         shoulder_stiffness=k1, elbow_stiffness=k2,
-                                         n_elements=n_elements)
+        try:
+            result = fem.fe_eigenfrequencies(params, np.radians(args.theta2), args.n_modes,
+                                             shoulder_stiffness=k1, elbow_stiffness=k2,
+                                             n_elements=n_elements)
+        except ModelError as exc:  # the model's limit, told in the options that change it
+            raise ModelError(f"--method fem --n-elements {n_elements}: {exc}; try fewer "
+                             f"--n-elements, or --method exact") from None
     else:
         result = eigenfrequencies(params, np.radians(args.theta2), args.n_modes,
                                   shoulder_stiffness=k1, elbow_stiffness=k2)
