@@ -19,7 +19,7 @@ def test_rms_and_band(band):
     v = band_limited_noise(N, RATE, rms_v=2.0, band_hz=band, seed=11)
     lo, hi = band
     width = min(hi, RATE / 2) - lo
-    # statistical scaling: relative standard error sqrt(fs / (2 B N)) (module notes), at
+    # statistical scaling: relative standard error sqrt(f_s / (2 B N)) (module notes), at
     # most 0.8 % here; 4 % is five standard errors
     assert np.sqrt(np.mean(v**2)) == pytest.approx(2.0, rel=max(0.04, 5 * np.sqrt(
         RATE / (2 * width * N))))
