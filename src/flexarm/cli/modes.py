@@ -11,6 +11,7 @@ import numpy as np
 
 from flexarm import fem, servo
 from flexarm.cli._common import (
+    add_params_argument,
     angle_list,
     display_number,
     emit_json,
@@ -46,9 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="spring-hinged elbow, k2 [N m/rad]")
     el.add_argument("--elbow-kp", type=nonnegative_float, metavar="K_P",
                     help="spring-hinged elbow from the elbow servo gain K_P [V/rad] (eq. A3)")
-    p.add_argument("--params", metavar="FILE",
-                   help="TOML file overriding Table 2 key by key, in the layout of the "
-                        "built-in flexarm/data/table2.toml ([link1] length = 0.5, ...)")
+    add_params_argument(p)
     p.add_argument("--method", choices=("exact", "fem"), default="exact",
                    help="exact: the dynamic-stiffness solver (default); fem: the independent "
                         "finite-element model, a cross-check")
@@ -84,9 +83,9 @@ def run(args: argparse.Namespace) -> int:
             result = fem.fe_eigenfrequencies(params, np.radians(args.theta2), args.n_modes,
                                              shoulder_stiffness=k1, elbow_stiffness=k2,
                                              n_elements=n_elements)
-        except ModelError as exc:
-            raise ModelError(f"{params.source}: {exc}; try another --n-elements, or "
-                             "--method exact") from None
+        except ModelError as exc:  # the model's limit, told in the options that change it
+            raise ModelError(f"--method fem --n-elements {n_elements}: {exc}; try fewer "
+                             f"--n-elements, or --method exact") from None
     else:
         result = eigenfrequencies(params, np.radians(args.theta2), args.n_modes,
                                   shoulder_stiffness=k1, elbow_stiffness=k2)
@@ -94,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "json":
         emit_json({
             "theta2_deg": theta2_deg,
-            "frequencies_hz": result.frequency_hz,
+            "frequency_hz": result.frequency_hz,
             "lambda": result.lam,
             "rigid_body": result.rigid_body,
             "shoulder": shoulder,
