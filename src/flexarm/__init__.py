@@ -1,17 +1,52 @@
 """flexarm: exact configuration-dependent modes, servo-in-the-loop simulation and
-identification of a two-link flexible manipulator (Milford & Asokanthan, JSV 1999)."""
+identification of a two-link flexible manipulator (Milford & Asokanthan, JSV 1999).
 
-from flexarm.errors import (
-    FlexarmError,
-    IdentificationError,
-    LogFormatError,
-    ModelError,
-    ParameterError,
-    SolverError,
-)
-from flexarm.parameters import ArmParameters, default_parameters, load_parameters
+The names a user needs are here, imported on first use (PEP 562), so ``import flexarm`` stays
+cheap and does not import python-control, pandas or matplotlib:
+
+>>> import flexarm
+>>> params = flexarm.default_parameters()
+>>> result = flexarm.eigenfrequencies(params, theta2=0.0, n_modes=2)
+>>> result.frequency_hz.shape
+(1, 2)
+
+See ``docs/api.md`` for each concept and the module that is its single home.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
+
+#: Public name -> the module that defines it (its single home).
+_HOMES = {
+    # parameters
+    "ArmParameters": "flexarm.parameters",
+    "default_parameters": "flexarm.parameters",
+    "load_parameters": "flexarm.parameters",
+    # exact modes
+    "eigenfrequencies": "flexarm.modes",
+    "system_modes": "flexarm.modes",
+    # closed loop
+    "closed_loop": "flexarm.statespace",
+    "closed_loop_poles": "flexarm.statespace",
+    # virtual experiment, logs, identification, comparison, studies
+    "simulate_experiment": "flexarm.simulate",
+    "read_log": "flexarm.logs",
+    "identify_log": "flexarm.identify",
+    "compare_identification": "flexarm.compare",
+    "reproduce": "flexarm.experiments.reproduce",
+    # errors
+    "FlexarmError": "flexarm.errors",
+    "IdentificationError": "flexarm.errors",
+    "LogFormatError": "flexarm.errors",
+    "ModelError": "flexarm.errors",
+    "OutputError": "flexarm.errors",
+    "ParameterError": "flexarm.errors",
+    "SolverError": "flexarm.errors",
+}
 
 __all__ = [
     "ArmParameters",
@@ -19,8 +54,52 @@ __all__ = [
     "IdentificationError",
     "LogFormatError",
     "ModelError",
+    "OutputError",
     "ParameterError",
     "SolverError",
+    "closed_loop",
+    "closed_loop_poles",
+    "compare_identification",
     "default_parameters",
+    "eigenfrequencies",
+    "identify_log",
     "load_parameters",
+    "read_log",
+    "reproduce",
+    "simulate_experiment",
+    "system_modes",
 ]
+
+if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from __getattr__
+    from flexarm.compare import compare_identification
+    from flexarm.errors import (
+        FlexarmError,
+        IdentificationError,
+        LogFormatError,
+        ModelError,
+        OutputError,
+        ParameterError,
+        SolverError,
+    )
+    from flexarm.experiments.reproduce import reproduce
+    from flexarm.identify import identify_log
+    from flexarm.logs import read_log
+    from flexarm.modes import eigenfrequencies, system_modes
+    from flexarm.parameters import ArmParameters, default_parameters, load_parameters
+    from flexarm.simulate import simulate_experiment
+    from flexarm.statespace import closed_loop, closed_loop_poles
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name from its home module on first access (PEP 562)."""
+    try:
+        home = _HOMES[name]
+    except KeyError:
+        raise AttributeError(f"module 'flexarm' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(home), name)
+    globals()[name] = value  # later look-ups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

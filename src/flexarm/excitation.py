@@ -23,9 +23,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
+from flexarm._lazy import lazy_module
 from flexarm.errors import ModelError
+
+signal = lazy_module("scipy.signal")  # imported on first use: start-up time (issue 14)
 
 __all__ = ["NoiseSource", "band_limited_noise", "make_rng"]
 

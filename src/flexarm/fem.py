@@ -45,13 +45,16 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from flexarm import validation
+from flexarm._lazy import lazy_module
 from flexarm.errors import ModelError, ParameterError
 from flexarm.parameters import ArmParameters, Link
 from flexarm.poles import Poles, split_poles
 from flexarm.servo import reflected_inertia
+
+# scipy.linalg is loaded on first use (scipy's lazy submodules): start-up time (issue 14)
+scipy = lazy_module("scipy")
 
 __all__ = [
     "DEFAULT_N_ELEMENTS",

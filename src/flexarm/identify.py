@@ -58,9 +58,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import optimize, signal, stats
 
+from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError
+
+# imported on first use: start-up time (issue 14)
+optimize = lazy_module("scipy.optimize")
+signal = lazy_module("scipy.signal")
+stats = lazy_module("scipy.stats")
 
 __all__ = [
     "FRFEstimate",

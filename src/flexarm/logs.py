@@ -30,10 +30,12 @@ from pathlib import Path
 from typing import IO
 
 import numpy as np
-import pandas as pd
 
+from flexarm._lazy import lazy_module
 from flexarm.errors import LogFormatError, OutputError
 from flexarm.tools import atomic_write, note_input
+
+pd = lazy_module("pandas")  # imported on first use: start-up time (issue 14)
 
 __all__ = ["COLUMNS", "G_M_S2", "Log", "LogWriter", "log_writer", "read_log", "write_log",
            "write_log_frame"]

@@ -37,17 +37,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import control
 import numpy as np
-import pandas as pd
-from scipy import linalg, signal
 
 from flexarm import __version__
+from flexarm._lazy import lazy_module
 from flexarm.errors import ModelError, OutputError
 from flexarm.excitation import NoiseSource
 from flexarm.logs import log_writer
 from flexarm.parameters import ArmParameters, parameters_digest
 from flexarm.statespace import ModalModel, closed_loop
+
+control = lazy_module("control")  # imported on first use: start-up time (issue 14)
+linalg = lazy_module("scipy.linalg")
+pd = lazy_module("pandas")
+signal = lazy_module("scipy.signal")
 
 __all__ = [
     "DEFAULTS",

@@ -26,13 +26,15 @@ import math
 from collections.abc import Sequence
 from typing import Protocol
 
-import control
 import numpy as np
 
 from flexarm import servo, validation
+from flexarm._lazy import lazy_module
 from flexarm.errors import ModelError, ParameterError
 from flexarm.parameters import ArmParameters, Motor
 from flexarm.poles import Poles, split_poles
+
+control = lazy_module("control")  # imported on first use: start-up time (issue 14)
 
 __all__ = [
     "STRUCTURE_OUTPUTS",

@@ -19,7 +19,6 @@ import sys
 from collections.abc import Iterator, Sequence
 
 from flexarm import __version__
-from flexarm.cli._common import join_negative_values
 from flexarm.errors import FlexarmError
 
 __all__ = ["Terminated", "main", "terminate_on_signals"]
@@ -93,8 +92,14 @@ def terminate_on_signals() -> Iterator[None]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the tool; returns the exit status (0 success, 2 bad input or an OS refusal,
     130 on Ctrl-C, 128 + N on signal N = SIGTERM or SIGHUP)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv == ["--version"]:  # answered without registering the subcommands (start-up time)
+        print(f"flexarm {__version__}")
+        return 0
+    from flexarm.cli._common import join_negative_values  # numpy: not needed for --version
+
     parser = build_parser()
-    args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
+    args = parser.parse_args(join_negative_values(argv))
     try:
         with terminate_on_signals():
             return int(args.run(args) or 0)

@@ -19,11 +19,12 @@ import csv
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
+from typing import TYPE_CHECKING
 
 from flexarm.tools import atomic_path, atomic_write
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["Progress", "new_figure", "save_figure", "stderr_progress", "write_csv"]
 
@@ -53,6 +54,9 @@ def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]
 
 def new_figure(**kwargs) -> Figure:
     """A matplotlib Figure on an Agg canvas (no pyplot state)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # heavy: only when drawing
+    from matplotlib.figure import Figure
+
     fig = Figure(layout="constrained", **kwargs)
     FigureCanvasAgg(fig)
     return fig

@@ -1,0 +1,55 @@
+"""Deferred imports of the heavy libraries (python-control, pandas, scipy.signal).
+
+``control = lazy_module("control")`` at a module's top stands for ``import control``: the
+library is imported on the first attribute access (``control.ss``), not when flexarm is
+imported, so ``flexarm --help`` and ``flexarm modes`` do not pay for python-control, pandas
+or scipy.signal they never use. The proxy never enters :data:`sys.modules`; once loaded it
+forwards every attribute to the real module. Type hints name the real module under
+``if TYPE_CHECKING:``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+from typing import Any
+
+__all__ = ["lazy_module"]
+
+
+class _LazyModule:
+    """Stands for the module ``name`` and imports it on first attribute access."""
+
+    __slots__ = ("_module", "_name")
+
+    def __init__(self, name: str) -> None:
+        self._name = name
+        self._module: ModuleType | None = None
+
+    def _load(self) -> ModuleType:
+        if self._module is None:
+            self._module = importlib.import_module(self._name)
+        return self._module
+
+    def __getattr__(self, attr: str) -> Any:
+        return getattr(self._load(), attr)
+
+    def __repr__(self) -> str:
+        state = "loaded" if self._module is not None else "not yet imported"
+        return f"<lazy module {self._name!r} ({state})>"
+
+
+def lazy_module(name: str) -> Any:
+    """A stand-in for ``import name`` that imports the module when first used.
+
+    Parameters
+    ----------
+    name : str
+        Absolute module name, e.g. ``"scipy.signal"``.
+
+    Returns
+    -------
+    object
+        A proxy whose attributes are those of the module, imported on first access.
+    """
+    return _LazyModule(name)

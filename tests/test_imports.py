@@ -1,0 +1,72 @@
+"""Start-up (issue 14): `import flexarm` and building the CLI parser pull in no heavy library.
+
+Each check runs a fresh interpreter, since this test process has long imported everything.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+HEAVY = ("matplotlib", "pandas", "control")
+
+# Prints the heavy top-level packages present in sys.modules after running SNIPPET.
+_PROBE = """
+import json, sys
+{snippet}
+print(json.dumps(sorted({{m.split('.')[0] for m in sys.modules}} & set({heavy!r}))))
+"""
+
+
+def _heavy_after(snippet: str) -> list[str]:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(SRC), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    run = subprocess.run([sys.executable, "-c", _PROBE.format(snippet=snippet, heavy=HEAVY)],
+                         capture_output=True, text=True, env=env, timeout=120, check=False)
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout.splitlines()[-1])
+
+
+@pytest.mark.parametrize("snippet", [
+    "import flexarm",
+    "import flexarm; flexarm.__all__; dir(flexarm)",
+    "import flexarm.cli; flexarm.cli.build_parser()",
+    "import flexarm.cli; flexarm.cli.build_parser().format_help()",
+    # the library modules themselves import the heavy libraries only when first used
+    "import flexarm.statespace, flexarm.simulate, flexarm.logs, flexarm.identify",
+], ids=["import", "dir", "build_parser", "help-text", "library-modules"])
+def test_no_heavy_imports(snippet):
+    assert _heavy_after(snippet) == []
+
+
+def test_the_probe_can_fail():
+    """The probe sees a heavy import when there is one (so an empty list means something)."""
+    assert _heavy_after("import flexarm; flexarm.closed_loop") == []  # attribute only
+    assert "control" in _heavy_after(
+        "import flexarm; flexarm.closed_loop(flexarm.default_parameters(), 0.0, 8.7)")
+
+
+def test_front_door_names_resolve():
+    import flexarm
+    from flexarm import compare, errors, identify, logs, modes, parameters, simulate, statespace
+    from flexarm.experiments import reproduce
+
+    homes = {"compare_identification": compare, "identify_log": identify, "read_log": logs,
+             "eigenfrequencies": modes, "system_modes": modes, "closed_loop": statespace,
+             "closed_loop_poles": statespace, "simulate_experiment": simulate,
+             "reproduce": reproduce, "ArmParameters": parameters,
+             "default_parameters": parameters, "load_parameters": parameters}
+    for name in flexarm.__all__:
+        home = homes.get(name, errors)
+        assert getattr(flexarm, name) is getattr(home, name), name
+    assert set(homes) <= set(flexarm.__all__)
+    assert list(flexarm.__all__) == sorted(flexarm.__all__)
+    assert set(flexarm.__all__) <= set(dir(flexarm))
+    with pytest.raises(AttributeError, match="no attribute 'frequencies'"):
+        flexarm.frequencies  # noqa: B018

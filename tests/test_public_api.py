@@ -1,0 +1,233 @@
+"""Meta-test of the public API (issue 9): one vocabulary, typed and documented entry points.
+
+Walks every name in ``flexarm.__all__`` and in each public module's ``__all__`` and fails on
+- a result type (a frozen dataclass that a public function returns) without ``to_dataframe``;
+- a public function without type hints (every parameter and the return) or without a numpydoc
+  ``Examples`` section;
+- a retired name anywhere in the API (names, parameter names, dataclass fields, attributes),
+  in the CLI's option names, or in the keys of the CLI's JSON and the columns of its CSV.
+It also runs every public module's Examples as doctests (ELLIPSIS | NORMALIZE_WHITESPACE).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import doctest
+import importlib
+import inspect
+import io
+import json
+import re
+
+import pytest
+
+import flexarm
+
+PUBLIC_MODULES = [
+    "flexarm.parameters", "flexarm.servo", "flexarm.dynamic_stiffness", "flexarm.modes",
+    "flexarm.fem", "flexarm.printed", "flexarm.poles", "flexarm.statespace",
+    "flexarm.excitation", "flexarm.simulate", "flexarm.logs", "flexarm.identify",
+    "flexarm.compare", "flexarm.lscf", "flexarm.plots", "flexarm.uff", "flexarm.validation",
+    "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
+]
+
+#: Names retired by issue 9 (one name per quantity: frequency_hz, sample_rate_hz).
+RETIRED = {"freq", "freq_hz", "frequencies_hz", "fs", "fs_hz", "DampedPoles"}
+
+
+def _public_objects():
+    """(qualified name, object) for flexarm.__all__ and every public module's __all__."""
+    seen = {}
+    for name in flexarm.__all__:
+        seen.setdefault(id(getattr(flexarm, name)), (f"flexarm.{name}", getattr(flexarm, name)))
+    for module_name in PUBLIC_MODULES:
+        module = importlib.import_module(module_name)
+        for name in getattr(module, "__all__", []):
+            obj = getattr(module, name)
+            seen.setdefault(id(obj), (f"{module_name}.{name}", obj))
+    return list(seen.values())
+
+
+OBJECTS = _public_objects()
+FUNCTIONS = [(n, o) for n, o in OBJECTS if inspect.isfunction(o)]
+CLASSES = [(n, o) for n, o in OBJECTS if inspect.isclass(o)]
+FROZEN = {o.__name__: (n, o) for n, o in CLASSES
+          if dataclasses.is_dataclass(o) and o.__dataclass_params__.frozen}
+
+
+def _ids(value):
+    return value if isinstance(value, str) else ""
+
+
+@pytest.mark.parametrize(("name", "func"), FUNCTIONS, ids=_ids)
+def test_public_function_is_fully_typed(name, func):
+    sig = inspect.signature(func)
+    untyped = [p.name for p in sig.parameters.values() if p.annotation is inspect.Parameter.empty]
+    assert not untyped, f"{name}: parameters without type hints: {untyped}"
+    assert sig.return_annotation is not inspect.Signature.empty, f"{name}: no return type hint"
+
+
+@pytest.mark.parametrize(("name", "func"), FUNCTIONS, ids=_ids)
+def test_public_function_has_examples(name, func):
+    doc = inspect.getdoc(func) or ""
+    assert re.search(r"^Examples\n-{8,}\n\s*>>> ", doc, re.M), \
+        f"{name}: no numpydoc Examples section with a runnable '>>>' line"
+
+
+def _returned_result_types():
+    """Frozen public dataclasses named in the return annotation of a public function."""
+    found = {}
+    for name, func in FUNCTIONS:
+        annotation = inspect.signature(func).return_annotation
+        text = annotation if isinstance(annotation, str) else getattr(
+            annotation, "__name__", str(annotation))
+        for word in re.findall(r"\w+", str(text)):
+            if word in FROZEN:
+                found.setdefault(FROZEN[word][0], (FROZEN[word][1], name))
+    return sorted(found.items())
+
+
+@pytest.mark.parametrize(("name", "entry"), _returned_result_types(), ids=_ids)
+def test_result_type_has_to_dataframe(name, entry):
+    cls, returned_by = entry
+    assert callable(getattr(cls, "to_dataframe", None)), \
+        f"{name} (returned by {returned_by}) has no to_dataframe()"
+
+
+def test_the_result_type_walk_finds_the_known_results():
+    """Guard: the walk sees the results issue 9 names, so an empty list cannot pass silently."""
+    names = {n.rsplit(".", 1)[1] for n, _ in _returned_result_types()}
+    assert {"Eigenfrequencies", "SystemModes", "Poles"} <= names, names
+
+
+def _api_names():
+    """(where, name) for every public name, parameter, dataclass field and class attribute."""
+    for name, _ in OBJECTS:
+        yield name, name.rsplit(".", 1)[1]
+    for name, func in FUNCTIONS:
+        for param in inspect.signature(func).parameters:
+            yield f"{name}({param})", param
+    for name, cls in CLASSES:
+        if dataclasses.is_dataclass(cls):
+            for f in dataclasses.fields(cls):
+                yield f"{name}.{f.name}", f.name
+        for attr in vars(cls):
+            if not attr.startswith("_"):
+                yield f"{name}.{attr}", attr
+                member = vars(cls)[attr]
+                if inspect.isfunction(member):
+                    for param in inspect.signature(member).parameters:
+                        yield f"{name}.{attr}({param})", param
+
+
+def test_no_retired_name_in_the_api():
+    hits = sorted({where for where, word in _api_names() if word in RETIRED})
+    assert not hits, f"retired names in the API: {hits}"
+
+
+def test_no_retired_module_attribute():
+    hits = [f"{m}.{name}" for m in PUBLIC_MODULES for name in RETIRED
+            if hasattr(importlib.import_module(m), name)]
+    assert not hits, f"retired names still defined: {hits}"
+
+
+def test_fe_modes_has_no_shapes():
+    from flexarm.fem import FEModes
+
+    names = {f.name for f in dataclasses.fields(FEModes)} | set(dir(FEModes))
+    assert "shapes" not in names, "FEModes.shapes is retired: use dof_vectors (n_modes, n_dofs)"
+
+
+# --- the CLI's edge: option names, JSON keys, CSV columns -----------------------------------
+
+def _run_cli(argv):
+    from flexarm.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main(argv)
+    assert status == 0, f"flexarm {' '.join(argv)}: exit {status}: {err.getvalue()}"
+    return out.getvalue()
+
+
+def _keys(payload):
+    if isinstance(payload, dict):
+        for key, value in payload.items():
+            yield str(key)
+            yield from _keys(value)
+    elif isinstance(payload, list):
+        for value in payload:
+            yield from _keys(value)
+
+
+def _retired_in(words):
+    return sorted({w for w in words if w in RETIRED or w.split(".")[0] in RETIRED})
+
+
+@pytest.fixture(scope="module")
+def small_log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("log") / "log.csv"
+    simulate = ["simulate", "--theta2", "30", "--duration", "60", "--seed", "1",
+                "--out", str(path)]
+    _run_cli(simulate)
+    return path
+
+
+JSON_COMMANDS = {
+    "modes": ["modes", "--theta2", "0,30", "--format", "json"],
+    "modes-kp": ["modes", "--theta2", "30", "--kp", "8.7", "--format", "json"],
+    "modes-fem": ["modes", "--theta2", "30", "--method", "fem", "--n-elements", "8",
+                  "--format", "json"],
+    "model": ["model", "--theta2", "30", "--format", "json"],
+    "simulate": None,  # needs an output path: built in the test
+    "identify": None,  # needs a log: built in the test
+}
+
+
+@pytest.mark.parametrize("command", JSON_COMMANDS)
+def test_no_retired_key_in_cli_json(command, small_log, tmp_path):
+    argv = JSON_COMMANDS[command]
+    if command == "simulate":
+        argv = ["simulate", "--theta2", "30", "--duration", "10", "--seed", "2",
+                "--out", str(tmp_path / "s.csv"), "--format", "json"]
+    elif command == "identify":
+        argv = ["identify", str(small_log), "--theta2", "30", "--kp", "8.7",
+                "--format", "json"]
+    payload = json.loads(_run_cli(argv))
+    assert not _retired_in(_keys(payload)), f"flexarm {command} JSON keys"
+
+
+def test_no_retired_column_in_cli_csv(small_log, tmp_path):
+    columns = next(csv.reader(io.StringIO(
+        _run_cli(["modes", "--theta2", "0,30", "--format", "csv"]))))
+    _run_cli(["identify", str(small_log), "--csv", str(tmp_path / "fit.csv")])
+    with open(tmp_path / "fit.csv", newline="", encoding="utf-8") as handle:
+        columns += next(csv.reader(handle))
+    with open(small_log, newline="", encoding="utf-8") as handle:
+        columns += next(row for row in csv.reader(handle) if row and not row[0].startswith("#"))
+    assert not _retired_in(columns), f"CSV columns: {columns}"
+
+
+def test_no_retired_cli_option():
+    from flexarm.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.choices and "modes" in a.choices)
+    hits = []
+    for command, subparser in sub.choices.items():
+        for action in subparser._actions:
+            words = [action.dest, *(s.lstrip("-").replace("-", "_") for s in action.option_strings)]
+            hits += [f"{command} {w}" for w in _retired_in(words)]
+    assert not hits, f"retired CLI options: {hits}"
+
+
+# --- Examples run as doctests ------------------------------------------------------------
+
+@pytest.mark.parametrize("module_name", ["flexarm", *PUBLIC_MODULES])
+def test_examples_run_as_doctests(module_name):
+    module = importlib.import_module(module_name)
+    flags = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+    result = doctest.testmod(module, optionflags=flags, report=True, verbose=False)
+    assert result.failed == 0, f"{module_name}: {result.failed} of {result.attempted} failed"
