@@ -569,6 +569,15 @@ def eigenfrequencies(params: ArmParameters, theta2: float | np.ndarray, n_modes:
     Returns
     -------
     Eigenfrequencies
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm import default_parameters
+    >>> result = eigenfrequencies(default_parameters(), np.radians([0.0, 90.0]), n_modes=2)
+    >>> result.frequency_hz.round(3)
+    array([[0.179, 0.925],
+           [0.224, 0.634]])
     """
     theta_b, k1_b, k2_b = np.broadcast_arrays(np.atleast_1d(np.asarray(theta2, float)),
                                               np.asarray(shoulder_stiffness, float),
@@ -602,6 +611,15 @@ def system_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
     Returns
     -------
     SystemModes
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> modes = system_modes(default_parameters(), 0.0, n_modes=3)
+    >>> modes.frequency_hz.round(3)
+    array([0.179, 0.925, 4.505])
+    >>> modes.dof_vectors.shape  # (n_modes, n_dofs)
+    (3, 4)
     """
     asm = _two_link_assembly(params, np.array([float(theta2)]), shoulder_stiffness,
                              elbow_stiffness)
@@ -627,6 +645,13 @@ def mode_count(params: ArmParameters, theta2: float, omega: float, *,
         Circular frequency [rad/s], > 0.
     shoulder_stiffness, elbow_stiffness : float
         k1, k2 [N m/rad] as in :func:`eigenfrequencies`.
+
+    Examples
+    --------
+    >>> import math
+    >>> from flexarm import default_parameters
+    >>> mode_count(default_parameters(), 0.0, 2 * math.pi * 1.0)  # modes below 1 Hz
+    2
     """
     omega = validation.positive("omega", omega, "rad/s")
     asm = _two_link_assembly(params, np.array([float(theta2)]), shoulder_stiffness,
@@ -658,6 +683,12 @@ def single_link_eigenfrequencies(params: ArmParameters, link: int,
     Eigenfrequencies
         One row per hub stiffness. ``lam`` uses L = L1 + L2 and link 1's beam, as in
         eq. (23); for the link's own lambda_l = beta_l L_l start from ``omega``.
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> single_link_eigenfrequencies(default_parameters(), 1, n_modes=2).frequency_hz.round(3)
+    array([[0.389, 4.866]])
     """
     asm = _single_link_assembly(params, link, hub_stiffness)
     omega, rigid = _solve(asm, n_modes, tol)
@@ -684,6 +715,13 @@ def single_link_modes(params: ArmParameters, link: int, hub_stiffness: float = m
     -------
     SystemModes
         See :func:`single_link_eigenfrequencies` for the model.
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> modes = single_link_modes(default_parameters(), 1, n_modes=2)
+    >>> modes.frequency_hz.round(3)
+    array([0.389, 4.866])
     """
     asm = _single_link_assembly(params, link, hub_stiffness)
     if asm.batch != 1:

@@ -307,7 +307,14 @@ def _checked(source: str, name: str, value: Any, rule: str) -> float:
 
 
 def default_parameters() -> ArmParameters:
-    """Table 2 of [1], read from the packaged ``table2.toml``."""
+    """Table 2 of [1], read from the packaged ``table2.toml``.
+
+    Examples
+    --------
+    >>> params = default_parameters()
+    >>> params.link1.length, params.link1.tip_mass
+    (0.5, 0.61)
+    """
     text = resources.files("flexarm").joinpath("data/table2.toml").read_text(encoding="utf-8")
     return ArmParameters.from_mapping(tomllib.loads(text), source="table2.toml")
 
@@ -320,6 +327,11 @@ def load_parameters(path: str | Path | None = None) -> ArmParameters:
     ParameterError
         The file is missing, is not valid TOML, or holds an unknown, misspelt or out-of-range
         key; the message names the file and the key.
+
+    Examples
+    --------
+    >>> load_parameters() == default_parameters()  # no file: Table 2
+    True
     """
     base = default_parameters()
     if path is None:

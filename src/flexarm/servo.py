@@ -35,6 +35,12 @@ def torque_per_volt(motor: Motor) -> float:
     ----------
     motor : Motor
         The servo motor (``params.motor1`` for the shoulder).
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> round(torque_per_volt(default_parameters().motor1), 4)
+    1.1037
     """
     return motor.gear_ratio * motor.torque_constant / motor.armature_resistance
 
@@ -47,6 +53,12 @@ def servo_stiffness(motor: Motor, kp: float) -> float:
     motor : Motor
     kp : float
         Proportional gain K_P [V/rad].
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> round(servo_stiffness(default_parameters().motor1, 8.7), 4)
+    9.6022
     """
     return torque_per_volt(motor) * validation.nonnegative("kp", kp, "V/rad")
 
@@ -57,6 +69,12 @@ def servo_damping(motor: Motor) -> float:
     Parameters
     ----------
     motor : Motor
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> round(servo_damping(default_parameters().motor1), 4)
+    3.3496
     """
     return motor.gear_ratio**2 * (
         motor.torque_constant * motor.back_emf_constant / motor.armature_resistance
@@ -69,6 +87,12 @@ def reflected_inertia(motor: Motor) -> float:
     Parameters
     ----------
     motor : Motor
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> reflected_inertia(default_parameters().motor1)
+    0.0
     """
     return motor.rotor_inertia * motor.gear_ratio**2
 
@@ -87,6 +111,14 @@ def gain_for_xi(params: ArmParameters, joint: int, xi: float,
     length : float, optional
         The reference length L of Table 1 [m]; the default is L = L1 + L2 as in Table 1.
         The Appendix's numbers may have used another (see docs/servo.md).
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> params = default_parameters()
+    >>> xi = xi_for_stiffness(params, 1, servo_stiffness(params.motor1, 8.7))
+    >>> round(gain_for_xi(params, 1, xi), 6)  # the inverse of xi_for_stiffness
+    8.7
     """
     big_l = _reference_length(params, length)
     stiffness = validation.nonnegative("xi", xi) * _link(params, joint).flexural_rigidity / big_l
@@ -106,6 +138,13 @@ def xi_for_stiffness(params: ArmParameters, joint: int, stiffness: float,
         Joint stiffness k [N m/rad].
     length : float, optional
         Reference length L [m]; default L = L1 + L2.
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> params = default_parameters()
+    >>> round(xi_for_stiffness(params, 1, servo_stiffness(params.motor1, 8.7)), 2)
+    49.19
     """
     big_l = _reference_length(params, length)
     k = validation.nonnegative("stiffness", stiffness, "N m/rad", allow_inf=True)

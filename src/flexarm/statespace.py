@@ -268,6 +268,15 @@ def closed_loop(params: ArmParameters, theta2: float, kp: float, *, n_modes: int
     ParameterError
         A negative or non-finite gain, a servo rate outside ``SERVO_RATE_BOUNDS_HZ`` or a
         bad number of modes (the same error as :func:`flexarm.modes.system_modes`).
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> system = closed_loop(default_parameters(), 0.0, kp=8.7, n_modes=3)
+    >>> system.input_labels
+    ['theta_d', 'v_n']
+    >>> system.nstates
+    6
     """
     validation.nonnegative("kp", kp, "V/rad")
     dt = None if servo_rate_hz is None else 1.0 / _servo_rate(servo_rate_hz)
@@ -307,6 +316,13 @@ def closed_loop_poles(sys: control.StateSpace, *, real_tol: float = 1e-9) -> Pol
     Poles
         For a discrete system the poles z are mapped to s = ln(z) / dt first. Ordering as in
         :mod:`flexarm.poles` (real poles by ascending magnitude).
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> poles = closed_loop_poles(closed_loop(default_parameters(), 0.0, kp=8.7, n_modes=3))
+    >>> poles.frequency_hz.round(3), poles.damping_ratio.round(4)
+    (array([0.174, 0.919]), array([0.0121, 0.014 ]))
     """
     p = np.linalg.eigvals(np.asarray(sys.A, dtype=float)) if sys.nstates else np.zeros(0)
     dt = None
