@@ -76,6 +76,14 @@ def test_public_function_has_examples(name, func):
         f"{name}: no numpydoc Examples section with a runnable '>>>' line"
 
 
+#: Frozen dataclasses returned by public functions that are not results (no table to give).
+NOT_RESULTS = {
+    "ArmParameters",  # an input: its table form is the TOML layout (to_dict)
+    "FEMatrices",  # the assembled M, K matrices: a matrix pair, not a table
+    "Reproduction",  # a bundle of the studies' results, each its own result type
+}
+
+
 def _returned_result_types():
     """Frozen public dataclasses named in the return annotation of a public function."""
     found = {}
@@ -84,7 +92,7 @@ def _returned_result_types():
         text = annotation if isinstance(annotation, str) else getattr(
             annotation, "__name__", str(annotation))
         for word in re.findall(r"\w+", str(text)):
-            if word in FROZEN:
+            if word in FROZEN and word not in NOT_RESULTS:
                 found.setdefault(FROZEN[word][0], (FROZEN[word][1], name))
     return sorted(found.items())
 
