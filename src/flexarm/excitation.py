@@ -23,10 +23,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from flexarm import validation
+from flexarm._lazy import lazy_module
 from flexarm.errors import ModelError, ParameterError
+
+signal = lazy_module("scipy.signal")  # imported on first use: start-up time (issue 14)
 
 __all__ = ["NoiseSource", "band_limited_noise", "make_rng"]
 
