@@ -1,0 +1,1182 @@
+"""Calibration: physical parameters of the arm from identified frequencies across configurations.
+
+Given natural frequencies identified at several elbow angles (and, optionally, several shoulder
+servo gains), :func:`calibrate` estimates chosen parameters of the consistent model by weighted
+nonlinear least squares on the exact model (or on the damped closed-loop poles when the gain is
+known):
+
+    minimise  chi^2(x) = sum_i ((f_model,i(p(x)) - f_i) / sigma_i)^2,    p_j = p_start,j exp(x_j)
+
+The parameters are fitted as logarithms: they stay positive, and every column of the Jacobian
+is a relative sensitivity, so the singular values of the weighted Jacobian compare parameters
+of different units on one scale. docs/calibration.md explains the method, the mode matching,
+the identifiability check and which parameters each mode is sensitive to.
+
+Mode matching is part of the problem: each measured frequency carries a model mode number or
+none; a missing mode is simply absent; a frequency that matches no model mode within
+``k_sigma`` standard errors plus a relative window is *spurious*: rejected from the fit and
+reported. The matching is redone after every fit until the accepted set no longer changes.
+
+References
+----------
+.. [1] J. Milford and S. Asokanthan, "Configuration dependent eigenfrequencies for a two-link
+   flexible manipulator: experimental verification", J. Sound Vib. 222(2), 191-207, 1999.
+   https://doi.org/10.1006/jsvi.1998.2020
+.. [2] Y. Bard, *Nonlinear Parameter Estimation*, Academic Press, 1974 (weighted least
+   squares, linearised covariance, chi-square test of fit).
+.. [3] M. I. Friswell and J. E. Mottershead, *Finite Element Model Updating in Structural
+   Dynamics*, Kluwer, 1995 (sensitivity-based updating, mode pairing, ill-conditioning).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy import optimize, stats
+
+from flexarm.errors import IdentificationError, LogFormatError, ParameterError, SolverError
+from flexarm.modes import eigenfrequencies
+from flexarm.parameters import ArmParameters
+from flexarm.servo import servo_stiffness
+from flexarm.tools import atomic_write, note_input
+
+__all__ = [
+    "TABLE_COLUMNS",
+    "CalibrationResult",
+    "calibrate",
+    "frequency_table_from_identifications",
+    "frequency_table_from_logs",
+    "model_frequencies_hz",
+    "parameter_label",
+    "plot_sensitivity",
+    "read_frequency_table",
+    "resolve_parameter",
+    "save_sensitivity_figure",
+    "sensitivity",
+]
+
+#: Columns of a frequency table (CSV and DataFrame), in order.
+TABLE_COLUMNS = ("theta2_deg", "kp_v_per_rad", "mode", "frequency_hz", "sigma_hz")
+
+_LINK_KEYS = ("length", "beam_mass", "flexural_rigidity", "hub_inertia", "tip_mass",
+              "tip_inertia", "hub_offset", "tip_offset")
+_MOTOR_KEYS = ("gear_ratio", "torque_constant", "back_emf_constant", "armature_resistance",
+               "viscous_friction", "rotor_inertia")
+#: The structural modal damping ratio of the closed-loop model (not an ArmParameters key).
+DAMPING = "damping_ratio"
+_SHORT = {"flexural_rigidity": "EI"}
+
+
+def _aliases() -> dict[str, str]:
+    table = {DAMPING: DAMPING, "zeta": DAMPING}
+    for number in (1, 2):
+        for key in _LINK_KEYS:
+            canonical = f"link{number}.{key}"
+            table[f"{_SHORT.get(key, key)}{number}"] = canonical
+            table[f"{key}{number}"] = canonical
+        for key in _MOTOR_KEYS:
+            table[f"{key}{number}"] = f"motor{number}.{key}"
+    table["payload"] = "link2.tip_mass"
+    return {k.lower(): v for k, v in table.items()}
+
+
+_ALIASES = _aliases()
+
+
+def resolve_parameter(name: str) -> str:
+    """The canonical ``section.key`` of a parameter name (or ``"damping_ratio"``).
+
+    Parameters
+    ----------
+    name : str
+        ``link1.flexural_rigidity``, ``link1__flexural_rigidity``, or a short name: ``EI1``,
+        ``EI2``, ``beam_mass1``, ``tip_mass2`` (also ``payload``), ``hub_inertia2``,
+        ``tip_offset1``, ``torque_constant1``, ... (the key followed by the link or motor
+        number), or ``damping_ratio`` (structural damping of the closed-loop model).
+
+    Raises
+    ------
+    ParameterError
+        An unknown name; the message lists the short names.
+    """
+    text = str(name).strip()
+    dotted = text.replace("__", ".")
+    section, sep, key = dotted.partition(".")
+    if sep:
+        keys = _LINK_KEYS if section in ("link1", "link2") else (
+            _MOTOR_KEYS if section in ("motor1", "motor2") else ())
+        if key in keys:
+            return f"{section}.{key}"
+    elif text.lower() in _ALIASES:
+        return _ALIASES[text.lower()]
+    raise ParameterError(
+        f"free parameter {name!r}: unknown (use section.key, e.g. link1.flexural_rigidity, or "
+        "a short name: EI1, EI2, beam_mass1, tip_mass2, tip_inertia1, hub_inertia1, "
+        "hub_offset2, torque_constant1, damping_ratio, ...)")
+
+
+def parameter_label(canonical: str) -> str:
+    """The short name of a canonical parameter (``link1.flexural_rigidity`` -> ``EI1``).
+
+    Parameters
+    ----------
+    canonical : str
+        A name returned by :func:`resolve_parameter`.
+    """
+    if canonical == DAMPING:
+        return DAMPING
+    section, _, key = canonical.partition(".")
+    return f"{_SHORT.get(key, key)}{section[-1]}"
+
+
+def _get(params: ArmParameters, canonical: str) -> float:
+    section, _, key = canonical.partition(".")
+    return float(getattr(getattr(params, section), key))
+
+
+def _with(params: ArmParameters, names: Sequence[str], values: Sequence[float]
+          ) -> tuple[ArmParameters, float | None]:
+    """``params`` with the named values set; the structural damping ratio returned apart."""
+    changes, zeta = {}, None
+    for name, value in zip(names, values):
+        if name == DAMPING:
+            zeta = float(value)
+        else:
+            changes[name.replace(".", "__")] = float(value)
+    return (params.replace(**changes) if changes else params), zeta
+
+
+# ---------------------------------------------------------------------------------------------
+# Model frequencies per configuration
+# ---------------------------------------------------------------------------------------------
+
+def _frequency_hz(result: Any) -> np.ndarray:
+    """The frequency array of an Eigenfrequencies or Poles result [Hz].
+
+    One place for the attribute name, which is being unified to ``frequency_hz``.
+    """
+    value = getattr(result, "frequency_hz", None)
+    if value is None:
+        value = result.frequencies_hz
+    return np.asarray(value, float)
+
+
+def model_frequencies_hz(params: ArmParameters, theta2: Sequence[float] | np.ndarray,
+                         kp: Sequence[float] | np.ndarray | None = None, *, n_modes: int = 4,
+                         model: str = "exact", damping_ratio: float = 0.0,
+                         elbow_stiffness: float = math.inf,
+                         closed_loop_modes: int = 8) -> np.ndarray:
+    """Model natural frequencies at each configuration, shape (n_configs, n_modes) [Hz].
+
+    Parameters
+    ----------
+    params : ArmParameters
+    theta2 : array_like
+        Elbow angles [rad].
+    kp : array_like, optional
+        Shoulder servo gain of each configuration [V/rad]; NaN (or no array) for a clamped
+        shoulder.
+    n_modes : int
+        Modes per configuration, counted from the lowest oscillatory one.
+    model : {"exact", "closed_loop"}
+        ``"exact"``: undamped eigenfrequencies, the shoulder a spring k1 = N_g K_m K_P / R_a
+        (eq. A3) where the gain is known. ``"closed_loop"``: natural frequencies |s|/2pi of
+        the oscillatory closed-loop poles (eqs. A1-A2, back-EMF damping and ``damping_ratio``
+        included) where the gain is known. Clamped configurations use the exact clamped model
+        in both cases.
+    damping_ratio : float
+        Structural modal damping ratio of the closed-loop model [-].
+    elbow_stiffness : float
+        Elbow joint stiffness [N m/rad]; inf locks the elbow.
+    closed_loop_modes : int
+        Free-hub modes kept in the closed-loop model (the simulator's default is 8).
+
+    Returns
+    -------
+    numpy.ndarray
+        NaN where the model has fewer oscillatory modes than ``n_modes``.
+    """
+    if model not in ("exact", "closed_loop"):
+        raise ParameterError(f"model = {model!r}: must be 'exact' or 'closed_loop'")
+    theta2 = np.atleast_1d(np.asarray(theta2, float))
+    kp = np.full(theta2.shape, np.nan) if kp is None else np.broadcast_to(
+        np.asarray(kp, float), theta2.shape)
+    out = np.full((theta2.size, n_modes), np.nan)
+    clamped = np.isnan(kp)
+    if np.any(clamped):
+        out[clamped] = _frequency_hz(eigenfrequencies(
+            params, theta2[clamped], n_modes, elbow_stiffness=elbow_stiffness))
+    hinged = ~clamped
+    if not np.any(hinged):
+        return out
+    if model == "exact":
+        k1 = servo_stiffness(params.motor1, 1.0) * kp[hinged]
+        out[hinged] = _frequency_hz(eigenfrequencies(
+            params, theta2[hinged], n_modes, shoulder_stiffness=k1,
+            elbow_stiffness=elbow_stiffness))
+        return out
+    from flexarm.statespace import closed_loop, closed_loop_poles  # the servo layer
+
+    for i in np.flatnonzero(hinged):
+        poles = closed_loop_poles(closed_loop(params, float(theta2[i]), float(kp[i]),
+                                              n_modes=closed_loop_modes,
+                                              damping_ratio=damping_ratio,
+                                              elbow_stiffness=elbow_stiffness))
+        freq = _frequency_hz(poles)[:n_modes]
+        out[i, :freq.size] = freq
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Frequency tables
+# ---------------------------------------------------------------------------------------------
+
+def _check_table(table: pd.DataFrame, source: str = "frequency table") -> pd.DataFrame:
+    missing = [c for c in TABLE_COLUMNS if c not in table.columns]
+    if missing:
+        raise ParameterError(f"{source}: missing column(s) {', '.join(missing)} "
+                             f"(expected {', '.join(TABLE_COLUMNS)})")
+    out = pd.DataFrame({
+        "theta2_deg": np.asarray(table["theta2_deg"], float),
+        "kp_v_per_rad": np.asarray(table["kp_v_per_rad"], float),
+        "mode": pd.array(table["mode"], dtype="Int64"),
+        "frequency_hz": np.asarray(table["frequency_hz"], float),
+        "sigma_hz": np.asarray(table["sigma_hz"], float),
+    })
+    if "source" in table.columns:
+        out["source"] = list(table["source"])
+    checks = (("theta2_deg", np.isfinite(out["theta2_deg"])),
+              ("kp_v_per_rad", np.isnan(out["kp_v_per_rad"]) | (out["kp_v_per_rad"] > 0)),
+              ("mode", out["mode"].isna().to_numpy() | (out["mode"].fillna(1) >= 1).to_numpy()),
+              ("frequency_hz", np.isfinite(out["frequency_hz"]) & (out["frequency_hz"] > 0)),
+              ("sigma_hz", np.isfinite(out["sigma_hz"]) & (out["sigma_hz"] > 0)))
+    for column, ok in checks:
+        bad = np.flatnonzero(~np.asarray(ok, bool))
+        if bad.size:
+            raise ParameterError(f"{source}: row {bad[0] + 1}: {column} = "
+                                 f"{table[column].iloc[bad[0]]!r}: out of range")
+    return out
+
+
+def read_frequency_table(path: str | Path) -> pd.DataFrame:
+    """Read a CSV of identified frequencies (columns :data:`TABLE_COLUMNS`).
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV with a header row ``theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz`` (any
+        order, more columns ignored; lines starting with ``#`` are comments).
+        ``kp_v_per_rad`` empty for a clamped shoulder, ``mode`` empty when unknown,
+        ``sigma_hz`` the standard error of the frequency.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The five columns plus ``source`` (``path:line``).
+
+    Raises
+    ------
+    LogFormatError
+        The file is missing, has no such header, or a cell is not a number or out of range;
+        the message names the file, line and column.
+    """
+    path = Path(path)
+    note_input(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        raise LogFormatError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LogFormatError(f"{path}: cannot read: {exc}") from None
+    content = [(n, line) for n, line in enumerate(lines, 1)
+               if line.strip() and not line.lstrip().startswith("#")]
+    if not content:
+        raise LogFormatError(f"{path}: empty (expected a header {','.join(TABLE_COLUMNS)})")
+    header_line, header = content[0]
+    names = [h.strip() for h in header.split(",")]
+    missing = [c for c in TABLE_COLUMNS if c not in names]
+    if missing:
+        raise LogFormatError(f"{path}:{header_line}: missing column(s) {', '.join(missing)} "
+                             f"(expected {','.join(TABLE_COLUMNS)})")
+    where = {c: names.index(c) for c in TABLE_COLUMNS}
+    rows: dict[str, list] = {c: [] for c in (*TABLE_COLUMNS, "source")}
+    for number, line in content[1:]:
+        cells = [c.strip() for c in line.split(",")]
+        if len(cells) != len(names):
+            raise LogFormatError(f"{path}:{number}: {len(cells)} cells, the header has "
+                                 f"{len(names)}")
+        for column in TABLE_COLUMNS:
+            rows[column].append(_cell(path, number, column, cells[where[column]]))
+        rows["source"].append(f"{path.name}:{number}")
+    if not rows["source"]:
+        raise LogFormatError(f"{path}: no rows after the header")
+    return pd.DataFrame(rows).pipe(_check_table, str(path))
+
+
+def _cell(path: Path, line: int, column: str, text: str) -> float | None:
+    if text == "" and column in ("kp_v_per_rad", "mode"):
+        return math.nan if column == "kp_v_per_rad" else None
+    try:
+        value = float(text)
+    except ValueError:
+        raise LogFormatError(f"{path}:{line}: column {column}: {text!r} is not a number") \
+            from None
+    ok = {"theta2_deg": math.isfinite(value),
+          "kp_v_per_rad": math.isfinite(value) and value > 0,
+          "mode": math.isfinite(value) and value >= 1 and value == round(value),
+          "frequency_hz": math.isfinite(value) and value > 0,
+          "sigma_hz": math.isfinite(value) and value > 0}[column]
+    if not ok:
+        rule = {"mode": "a whole number >= 1 or empty",
+                "kp_v_per_rad": "a positive gain or empty (clamped shoulder)",
+                "theta2_deg": "finite"}.get(column, "positive")
+        raise LogFormatError(f"{path}:{line}: column {column}: {text!r} must be {rule}")
+    return int(value) if column == "mode" else value
+
+
+def frequency_table_from_identifications(
+        identifications: Iterable[Any], kp: Sequence[float | None] | None = None,
+        theta2_deg: Sequence[float] | None = None) -> pd.DataFrame:
+    """A frequency table from :class:`flexarm.identify.Identification` results.
+
+    Parameters
+    ----------
+    identifications : iterable of Identification
+        One per log; each fitted resonance becomes a row with its standard error ``std_hz``
+        and no mode number (the identifier numbers resonances by frequency, which need not
+        be the model's numbering; :func:`calibrate` matches them).
+    kp : sequence of float or None, optional
+        Shoulder servo gain of each identification [V/rad]; None for a clamped shoulder.
+        Default: None for all.
+    theta2_deg : sequence of float, optional
+        Elbow angle of each [deg]; default each identification's ``elbow_angle_deg``.
+
+    Raises
+    ------
+    IdentificationError
+        An identification without an elbow angle, or without any fitted resonance.
+    """
+    identifications = list(identifications)
+    kp = [None] * len(identifications) if kp is None else list(kp)
+    rows = []
+    for i, ident in enumerate(identifications):
+        name = ident.source or f"identification {i + 1}"
+        angle = ident.elbow_angle_deg if theta2_deg is None else theta2_deg[i]
+        if angle is None:
+            raise IdentificationError(f"{name}: no elbow_angle_deg (in the log header or given)")
+        if not ident.fits:
+            raise IdentificationError(f"{name}: no fitted resonance to calibrate on")
+        for fit in ident.fits:
+            rows.append({"theta2_deg": float(angle),
+                         "kp_v_per_rad": math.nan if kp[i] is None else float(kp[i]),
+                         "mode": None, "frequency_hz": fit.frequency_hz,
+                         "sigma_hz": fit.std_hz, "source": name})
+    return _check_table(pd.DataFrame(rows), "identifications")
+
+
+def frequency_table_from_logs(logs: Iterable[Any], *, resolution_hz: float = 0.049,
+                              n_peaks: int = 3,
+                              progress: Callable[[str], None] | None = None) -> pd.DataFrame:
+    """Identify each log (:func:`flexarm.identify.identify_log`) and tabulate the fits.
+
+    Parameters
+    ----------
+    logs : iterable of path or flexarm.logs.Log
+        The logs; the elbow angle (``elbow_angle_deg``) and the shoulder gain
+        (``kp_v_per_rad``; absent: clamped shoulder) come from each header.
+    resolution_hz : float
+        Resolution of the estimate the peaks are picked from [Hz].
+    n_peaks : int
+        Resonances to identify per log.
+    progress : callable, optional
+        Called with one line of text per log.
+    """
+    from flexarm.identify import identify_log
+    from flexarm.logs import read_log
+
+    idents, gains = [], []
+    for item in logs:
+        log = item if hasattr(item, "metadata") else read_log(item)
+        ident = identify_log(log, resolution_hz=resolution_hz, n_peaks=n_peaks)
+        gain = log.metadata.get("kp_v_per_rad")
+        idents.append(ident)
+        gains.append(None if gain in (None, "", "none") else float(gain))
+        if progress is not None:
+            progress(f"identified {ident.source or 'log'}: "
+                     + ", ".join(f"{f.frequency_hz:.4f}" for f in ident.fits) + " Hz")
+    return frequency_table_from_identifications(idents, gains)
+
+
+# ---------------------------------------------------------------------------------------------
+# Matching
+# ---------------------------------------------------------------------------------------------
+
+def _match(table: pd.DataFrame, model_hz: np.ndarray, groups: np.ndarray, *, k_sigma: float,
+           rel_window: float) -> np.ndarray:
+    """Model mode index (0-based) of each row, -1 where spurious.
+
+    A numbered row is accepted when it lies within the gate of its own mode; an unnumbered
+    row takes the nearest unclaimed mode (in units of the gate) within the gate. Each model
+    mode of a configuration takes one row at most: the nearest wins.
+    """
+    f = table["frequency_hz"].to_numpy()
+    sigma = table["sigma_hz"].to_numpy()
+    modes = table["mode"].to_numpy(dtype=float, na_value=np.nan)
+    assigned = np.full(f.size, -1)
+    for g in np.unique(groups):
+        rows = np.flatnonzero(groups == g)
+        model = model_hz[g]
+        candidates = []
+        for i in rows:
+            gate = k_sigma * sigma[i] + rel_window * model
+            distance = np.abs(f[i] - model) / gate
+            if not np.isnan(modes[i]):
+                j = int(modes[i]) - 1
+                if j < model.size and np.isfinite(distance[j]) and distance[j] <= 1:
+                    candidates.append((0, distance[j], i, j))  # numbered rows claim first
+                continue
+            for j in np.flatnonzero(np.isfinite(distance) & (distance <= 1)):
+                candidates.append((1, distance[j], i, j))
+        taken: set[int] = set()
+        for _, _, i, j in sorted(candidates):
+            if assigned[i] < 0 and j not in taken:
+                assigned[i] = j
+                taken.add(j)
+    return assigned
+
+
+# ---------------------------------------------------------------------------------------------
+# Identifiability
+# ---------------------------------------------------------------------------------------------
+
+def _join(names: Sequence[str]) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def _direction_sentence(vector: np.ndarray, labels: Sequence[str], significant: float = 0.2
+                        ) -> tuple[str, list[int]]:
+    """A sentence naming the parameter combination along a (near-)null direction."""
+    v = vector / np.max(np.abs(vector))
+    involved = [j for j in np.argsort(-np.abs(v)) if abs(v[j]) >= significant]
+    names = [labels[j] for j in involved]
+    if len(involved) == 1:
+        return (f"the frequencies do not depend on {names[0]} (in this model and these "
+                f"configurations): it cannot be estimated; fix it", involved)
+    signs = np.sign(v[involved])
+    if np.all(signs == signs[0]):
+        spread = np.abs(v[involved])
+        together = "in proportion" if spread.min() > 0.7 else "together"
+        return (f"{_join(names)} move {together}: scaling them by one factor leaves the "
+                "frequencies unchanged, so only their ratios are informative; fix one of them",
+                involved)
+    up = [labels[j] for j in involved if v[j] > 0]
+    down = [labels[j] for j in involved if v[j] < 0]
+    return (f"the data cannot separate {_join(up)} from {_join(down)}: raising the first and "
+            "lowering the second (in relative terms) leaves the frequencies unchanged; fix "
+            "one of them", involved)
+
+
+# ---------------------------------------------------------------------------------------------
+# The result
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class CalibrationResult:
+    """The outcome of :func:`calibrate`.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Canonical free parameters (``link1.flexural_rigidity``, ..., ``damping_ratio``).
+    labels : tuple of str
+        Their short names (``EI1``, ...).
+    start, estimate : numpy.ndarray
+        Starting values and estimates [SI units of each parameter]; an estimate is NaN when
+        the data cannot identify the parameter (see ``identifiability``).
+    std_error : numpy.ndarray
+        Standard errors, ``estimate * sigma_log`` with ``sigma_log`` from the covariance of
+        the log-parameters (linearised; see ``covariance_scaled``).
+    ci95 : numpy.ndarray, shape (n, 2)
+        95% intervals ``estimate * exp(+-1.96 sigma_log)`` (normal in log-parameter space).
+    covariance_log : numpy.ndarray
+        Covariance of the log-parameters ln p [-], (J_w^T J_w)^-1 with the weighted
+        Jacobian J_w (times chi^2/dof when ``covariance_scaled``).
+    correlation : numpy.ndarray
+        Correlation matrix of the estimates.
+    singular_values : numpy.ndarray
+        Singular values of the weighted Jacobian in relative parameter units, descending: a
+        direction with singular value s is determined to a relative standard error 1/s.
+    singular_vectors : numpy.ndarray
+        Right singular vectors, one per column, in the order of ``singular_values``.
+    identifiable : bool
+        False when some direction is determined worse than ``max_relative_sigma``.
+    identifiability : tuple of str
+        One sentence per unidentified direction, naming the parameters involved.
+    residuals : pandas.DataFrame
+        Every input row with ``model_mode`` (1-based, <NA> when spurious), ``model_hz``,
+        ``residual_hz`` (measured minus model), ``residual_percent``, ``residual_sigma``
+        and ``status`` (``"fitted"`` or ``"spurious"``).
+    missing_modes : tuple of (theta2_deg, kp, mode)
+        Model modes up to the highest fitted mode with no measured frequency.
+    chi_square : float
+        sum of squared weighted residuals of the fitted rows at the estimate.
+    dof : int
+        Fitted rows minus free parameters.
+    p_value : float
+        P(chi^2_dof >= chi_square) (scipy.stats.chi2.sf).
+    alpha : float
+        Level below which the fit is rejected.
+    verdict : str
+        A sentence: whether the model explains the data, with chi^2, dof and p.
+    params_start, params : ArmParameters
+        The parameters before and after (unidentified ones left at their start values).
+    model : str
+        ``"exact"`` or ``"closed_loop"``.
+    damping_ratio : float
+        Structural damping ratio used (estimated when free).
+    elbow_stiffness : float
+        Elbow stiffness of the model [N m/rad].
+    covariance_scaled : bool
+        Whether the covariance was multiplied by chi^2/dof.
+    n_model_evaluations : int
+        Evaluations of the model at all configurations (Jacobian columns included).
+    n_outer_iterations : int
+        Match-then-fit rounds.
+    n_modes : int
+        Modes per configuration in the model.
+    closed_loop_modes : int
+        Free-hub modes in the closed-loop model.
+    """
+
+    names: tuple[str, ...]
+    labels: tuple[str, ...]
+    start: np.ndarray
+    estimate: np.ndarray
+    std_error: np.ndarray
+    ci95: np.ndarray
+    covariance_log: np.ndarray
+    correlation: np.ndarray
+    singular_values: np.ndarray
+    singular_vectors: np.ndarray
+    identifiable: bool
+    identifiability: tuple[str, ...]
+    residuals: pd.DataFrame
+    missing_modes: tuple[tuple[float, float | None, int], ...]
+    chi_square: float
+    dof: int
+    p_value: float
+    alpha: float
+    verdict: str
+    params_start: ArmParameters
+    params: ArmParameters
+    model: str
+    damping_ratio: float
+    elbow_stiffness: float
+    covariance_scaled: bool
+    n_model_evaluations: int
+    n_outer_iterations: int
+    n_modes: int
+    closed_loop_modes: int = 8
+
+    @property
+    def fit_accepted(self) -> bool:
+        """True when the chi-square test does not reject the model at level ``alpha``."""
+        return bool(self.p_value >= self.alpha)
+
+    @property
+    def rejected(self) -> pd.DataFrame:
+        """The input rows rejected as spurious (matching no model mode)."""
+        return self.residuals[self.residuals["status"] == "spurious"]
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per free parameter: start, estimate, std_error, 95% interval, change."""
+        return pd.DataFrame({
+            "parameter": self.labels, "name": self.names, "start": self.start,
+            "estimate": self.estimate, "std_error": self.std_error,
+            "ci95_low": self.ci95[:, 0], "ci95_high": self.ci95[:, 1],
+            "change_percent": 100.0 * (self.estimate / self.start - 1.0),
+        })
+
+    def to_dict(self) -> dict[str, object]:
+        """A JSON-ready summary (parameters, fit statistics, residuals, identifiability)."""
+        def clean(x):
+            return None if x is None or (isinstance(x, float) and not math.isfinite(x)) else x
+
+        params = [{k: clean(v.item() if hasattr(v, "item") else v) for k, v in row.items()}
+                  for row in self.to_dataframe().to_dict("records")]
+        residuals = [{k: clean(None if v is pd.NA else (v.item() if hasattr(v, "item") else v))
+                      for k, v in row.items()}
+                     for row in self.residuals.to_dict("records")]
+        return {"model": self.model, "parameters": params,
+                "correlation": self.correlation.tolist(),
+                "singular_values": self.singular_values.tolist(),
+                "identifiable": self.identifiable,
+                "identifiability": list(self.identifiability),
+                "chi_square": self.chi_square, "dof": self.dof, "p_value": self.p_value,
+                "fit_accepted": self.fit_accepted, "verdict": self.verdict,
+                "covariance_scaled": self.covariance_scaled, "residuals": residuals,
+                "missing_modes": [list(m) for m in self.missing_modes],
+                "n_model_evaluations": self.n_model_evaluations}
+
+    def parameter_changes(self) -> dict[str, dict[str, float]]:
+        """The changed ArmParameters keys as a TOML-shaped mapping (identified ones only)."""
+        out: dict[str, dict[str, float]] = {}
+        for name, value in zip(self.names, self.estimate):
+            if name != DAMPING and math.isfinite(value):
+                section, _, key = name.partition(".")
+                out.setdefault(section, {})[key] = float(value)
+        return out
+
+    def write_parameters(self, path: str | Path, *, provenance: Sequence[str] = ()) -> Path:
+        """Write a parameter TOML with only the changed keys, atomically.
+
+        The file overrides Table 2 key by key (``--params FILE``). A comment header records
+        the fit: model, free parameters, chi^2, dof, p, the estimates with standard errors,
+        and the lines of ``provenance`` (input files, command, date).
+
+        Parameters
+        ----------
+        path : str or Path
+            The TOML file.
+        provenance : sequence of str
+            Extra comment lines (e.g. the input files).
+
+        Raises
+        ------
+        IdentificationError
+            No parameter was identified (nothing to write).
+        """
+        changes = self.parameter_changes()
+        if not changes:
+            raise IdentificationError(f"{path}: no identified parameter to write")
+        lines = ["# flexarm calibration: parameters fitted to identified frequencies",
+                 f"# model: {self.model}, elbow stiffness {self.elbow_stiffness:g} N m/rad, "
+                 f"free: {', '.join(self.labels)}",
+                 f"# chi^2 = {self.chi_square:.4g} for {self.dof} dof, p = {self.p_value:.3g}: "
+                 f"{self.verdict}",
+                 f"# covariance {'scaled by chi^2/dof' if self.covariance_scaled else 'unscaled'}"]
+        for label, est, se in zip(self.labels, self.estimate, self.std_error):
+            lines.append(f"# {label} = {est:.6g} +- {se:.2g} (1 sigma)")
+        lines += [f"# {p}" for p in provenance]
+        for section, values in changes.items():
+            lines += ["", f"[{section}]"]
+            lines += [f"{key} = {value!r}" for key, value in values.items()]
+        path = Path(path)
+        with atomic_write(path) as handle:
+            handle.write("\n".join(lines) + "\n")
+        return path
+
+    def band(self, theta2: np.ndarray, kp: float | None = None, *, coverage: float = 0.95
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Model before, after, and the after-model's half-width band on an angle grid [Hz].
+
+        The band is linearised: ``z sqrt(diag(J_theta C J_theta^T))`` with J_theta the
+        derivative of the frequencies on the grid with respect to the log-parameters
+        (forward differences, step 1e-6) and C = ``covariance_log``.
+
+        Parameters
+        ----------
+        theta2 : array_like
+            Elbow angles [rad].
+        kp : float, optional
+            Shoulder gain [V/rad]; None for the clamped shoulder.
+        coverage : float
+            Two-sided coverage of the band (0.95: z = 1.96).
+        """
+        theta2 = np.asarray(theta2, float)
+        gains = None if kp is None else np.full(theta2.shape, float(kp))
+        before = self._frequencies(self.params_start, self._start_zeta(), theta2, gains)
+        x = np.log(np.where(np.isfinite(self.estimate), self.estimate, self.start))
+        after = self._frequencies(*_with(self.params_start, self.names, np.exp(x)), theta2,
+                                  gains, default_zeta=self.damping_ratio)
+        step = 1e-6
+        jac = np.empty((*after.shape, x.size))
+        for j in range(x.size):
+            xs = x.copy()
+            xs[j] += step
+            jac[..., j] = (self._frequencies(*_with(self.params_start, self.names, np.exp(xs)),
+                                             theta2, gains, default_zeta=self.damping_ratio)
+                           - after) / step
+        cov = np.nan_to_num(self.covariance_log)
+        var = np.einsum("...i,ij,...j->...", jac, cov, jac)
+        z = stats.norm.ppf(0.5 + coverage / 2)
+        return before, after, z * np.sqrt(np.maximum(var, 0.0))
+
+    def _start_zeta(self) -> float:
+        if DAMPING in self.names:
+            return float(self.start[self.names.index(DAMPING)])
+        return self.damping_ratio
+
+    def _frequencies(self, params, zeta, theta2, kp, default_zeta=None):
+        zeta = default_zeta if zeta is None else zeta
+        return model_frequencies_hz(params, theta2, kp, n_modes=self.n_modes, model=self.model,
+                                    damping_ratio=0.0 if zeta is None else zeta,
+                                    elbow_stiffness=self.elbow_stiffness,
+                                    closed_loop_modes=self.closed_loop_modes)
+
+    def plot(self, ax=None, *, n_angles: int = 46):
+        """Frequency against elbow angle: measurements, model before and after, 95% band.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on; default a new Figure (Agg canvas, no pyplot state).
+        n_angles : int
+            Angles of the model curves over the measured range.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        if ax is None:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(7.0, 5.0))
+            FigureCanvasAgg(fig)
+            ax = fig.add_subplot()
+        res = self.residuals
+        lo, hi = res["theta2_deg"].min(), res["theta2_deg"].max()
+        grid_deg = np.linspace(lo, hi, n_angles) if hi > lo else np.array([lo])
+        fitted_modes = res["model_mode"].dropna()
+        top = int(fitted_modes.max()) if len(fitted_modes) else self.n_modes
+        gains = sorted(set(res["kp_v_per_rad"].fillna(-1.0)))
+        markers = "osD^v"
+        for gi, gain in enumerate(gains):
+            kp = None if gain < 0 else gain
+            tag = "clamped" if kp is None else f"K_P {kp:g} V/rad"
+            before, after, half = self.band(np.radians(grid_deg), kp)
+            for m in range(top):
+                first = m == 0
+                ax.fill_between(grid_deg, after[:, m] - half[:, m], after[:, m] + half[:, m],
+                                color=f"C{gi}", alpha=0.25, lw=0,
+                                label=f"after, 95% band ({tag})" if first else None)
+                ax.plot(grid_deg, after[:, m], color=f"C{gi}", lw=1.2,
+                        label=f"after ({tag})" if first else None)
+                ax.plot(grid_deg, before[:, m], color=f"C{gi}", lw=1.0, ls="--",
+                        label=f"before ({tag})" if first else None)
+            rows = res[res["kp_v_per_rad"].fillna(-1.0) == gain]
+            for status, face in (("fitted", f"C{gi}"), ("spurious", "none")):
+                sel = rows[rows["status"] == status]
+                if len(sel):
+                    ax.errorbar(sel["theta2_deg"], sel["frequency_hz"], yerr=sel["sigma_hz"],
+                                fmt=markers[gi % len(markers)], mfc=face, mec=f"C{gi}",
+                                ecolor=f"C{gi}", ms=4, capsize=2, ls="none",
+                                label=f"measured ({tag})" if status == "fitted"
+                                else f"rejected as spurious ({tag})")
+        ax.set_yscale("log")
+        ax.set_xlabel("elbow angle θ2 [deg]")
+        ax.set_ylabel("natural frequency [Hz]")
+        ax.set_title(f"calibration ({self.model}): χ² = {self.chi_square:.3g}, "
+                     f"{self.dof} dof, p = {self.p_value:.2g}", fontsize=9)
+        ax.legend(fontsize=7, loc="best")
+        return ax
+
+
+# ---------------------------------------------------------------------------------------------
+# The fit
+# ---------------------------------------------------------------------------------------------
+
+def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *,
+              model: str = "exact", start: Mapping[str, float] | None = None,
+              damping_ratio: float = 0.0, elbow_stiffness: float = math.inf,
+              k_sigma: float = 5.0, rel_window: float = 0.05, max_ratio: float = 1.5,
+              alpha: float = 0.01, max_relative_sigma: float = 1.0,
+              scale_covariance: bool = False, on_unidentifiable: str = "raise",
+              closed_loop_modes: int = 8, max_outer: int = 8, diff_step: float = 1e-6,
+              progress: Callable[[str], None] | None = None) -> CalibrationResult:
+    """Estimate free parameters of the arm from identified frequencies (weighted NLS).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Columns :data:`TABLE_COLUMNS` (see :func:`read_frequency_table`): elbow angle [deg],
+        shoulder gain [V/rad] (NaN: clamped shoulder), model mode number (1-based; <NA>:
+        unknown), frequency [Hz] and its standard error [Hz].
+    free : sequence of str
+        Parameters to estimate, by any name :func:`resolve_parameter` accepts.
+    params : ArmParameters
+        The model; its values are the starting point and hold the fixed parameters.
+    model : {"exact", "closed_loop"}
+        Model of configurations with a known gain (see :func:`model_frequencies_hz`).
+    start : mapping, optional
+        Starting values of some free parameters (by any accepted name), overriding
+        ``params`` (and ``damping_ratio``).
+    damping_ratio : float
+        Structural modal damping of the closed-loop model (start value when freed) [-].
+    elbow_stiffness : float
+        Elbow stiffness of the model [N m/rad]; inf locks the elbow.
+    k_sigma, rel_window : float
+        Gate of the mode matching: a frequency matches a model mode when it is within
+        ``k_sigma * sigma_hz + rel_window * f_model`` of it.
+    max_ratio : float
+        Gate of the first match from the starting values (frequency ratio), before the robust
+        pre-fit; wide so that starting values tens of per cent off still pair the modes.
+    alpha : float
+        Level of the chi-square test: the fit is rejected when p < alpha.
+    max_relative_sigma : float
+        A direction of the log-parameters whose standard error exceeds this is not
+        identified (1.0: not even the factor e is known).
+    scale_covariance : bool
+        Multiply the covariance by chi^2/dof (for standard errors that are known only up to a
+        common factor). Default False: ``sigma_hz`` are taken as the true standard errors.
+    on_unidentifiable : {"raise", "report"}
+        ``"raise"``: refuse with an IdentificationError whose message is the sentence naming
+        the inseparable parameters. ``"report"``: return a result with NaN for them.
+    closed_loop_modes : int
+        Free-hub modes in the closed-loop model.
+    max_outer : int
+        Most match-then-fit rounds.
+    diff_step : float
+        Forward-difference step of the Jacobian in log-parameters (relative step) [-].
+    progress : callable, optional
+        Called with one line of text per round.
+
+    Returns
+    -------
+    CalibrationResult
+
+    Raises
+    ------
+    ParameterError
+        An unknown parameter name, a parameter freed twice, a zero start value (log space),
+        the damping ratio freed with the exact model, or a bad option.
+    IdentificationError
+        Too few matched frequencies for the free parameters, a parameter that drives the
+        model out of its physical range, or (``on_unidentifiable="raise"``) parameters the
+        data cannot separate.
+
+    Notes
+    -----
+    The fit is ``scipy.optimize.least_squares`` (trust region reflective) on
+    x = ln(p / p_start), with residuals (f_model - f) / sigma. Matching first pairs each row
+    with a model mode at the starting values (numbered rows with their own mode, others with
+    the nearest mode within a factor ``max_ratio``) and runs a robust pre-fit (``soft_l1``,
+    scale 3 sigma) so that a wrong pairing or a spurious peak cannot pull it far; then rows
+    are re-matched with the strict gate and refitted with the ordinary quadratic loss until
+    the accepted set repeats. The covariance, chi-square and p-value are those of the last,
+    ordinary weighted least-squares fit on the accepted rows, so they have their textbook
+    meaning.
+    """
+    if model not in ("exact", "closed_loop"):
+        raise ParameterError(f"model = {model!r}: must be 'exact' or 'closed_loop'")
+    if on_unidentifiable not in ("raise", "report"):
+        raise ParameterError(f"on_unidentifiable = {on_unidentifiable!r}: must be 'raise' or "
+                             "'report'")
+    table = _check_table(table)
+    names = [resolve_parameter(n) for n in free]
+    if not names:
+        raise ParameterError("free: no parameter to estimate")
+    dupes = {n for n in names if names.count(n) > 1}
+    if dupes:
+        raise ParameterError(f"free: {', '.join(sorted(dupes))} given twice")
+    if DAMPING in names and model != "closed_loop":
+        raise ParameterError("free: damping_ratio enters only model='closed_loop'")
+    labels = tuple(parameter_label(n) for n in names)
+    overrides = {resolve_parameter(k): float(v) for k, v in (start or {}).items()}
+    for key in overrides:
+        if key not in names:
+            raise ParameterError(f"start: {key} is not a free parameter")
+    if DAMPING in overrides:
+        damping_ratio = overrides.pop(DAMPING)
+    params0, _ = _with(params, list(overrides), list(overrides.values()))
+    p_start = np.array([damping_ratio if n == DAMPING else _get(params0, n) for n in names])
+    for label, value in zip(labels, p_start):
+        if not value > 0:
+            raise ParameterError(f"free: {label} starts at {value!r}; parameters are fitted as "
+                                 "logarithms, give a positive start value")
+
+    theta = np.radians(table["theta2_deg"].to_numpy())
+    gains = table["kp_v_per_rad"].to_numpy()
+    configs = pd.DataFrame({"t": theta, "k": np.nan_to_num(gains, nan=-1.0)})
+    keys, groups = np.unique(configs.to_numpy(), axis=0, return_inverse=True)
+    groups = groups.ravel()
+    cfg_theta = keys[:, 0]
+    cfg_kp = np.where(keys[:, 1] < 0, np.nan, keys[:, 1])
+    numbered = table["mode"].dropna()
+    n_modes = max(int(numbered.max()) if len(numbered) else 0, 3) + 1
+    f = table["frequency_hz"].to_numpy()
+    sigma = table["sigma_hz"].to_numpy()
+    counter = [0]
+
+    def frequencies(x: np.ndarray) -> np.ndarray:
+        counter[0] += 1
+        values = p_start * np.exp(x)
+        try:
+            arm, zeta = _with(params0, names, values)
+            return model_frequencies_hz(arm, cfg_theta, cfg_kp, n_modes=n_modes, model=model,
+                                        damping_ratio=damping_ratio if zeta is None else zeta,
+                                        elbow_stiffness=elbow_stiffness,
+                                        closed_loop_modes=closed_loop_modes)
+        except (ParameterError, SolverError) as exc:
+            detail = ", ".join(f"{lb} = {v:.4g}" for lb, v in zip(labels, values))
+            raise IdentificationError(f"the model became unphysical during the fit at {detail}: "
+                                      f"{exc}") from None
+
+    def residual_fn(rows: np.ndarray, modes: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+        def fn(x: np.ndarray) -> np.ndarray:
+            model_hz = frequencies(x)[groups[rows], modes]
+            if not np.all(np.isfinite(model_hz)):
+                bad = rows[~np.isfinite(model_hz)][0]
+                raise IdentificationError(
+                    f"row {bad + 1}: the {model} model lost mode {modes[rows == bad][0] + 1} at "
+                    f"theta2 = {table['theta2_deg'].iloc[bad]:g} deg during the fit")
+            return (model_hz - f[rows]) / sigma[rows]
+        return fn
+
+    def fit(x0: np.ndarray, assigned: np.ndarray, loss: str) -> optimize.OptimizeResult:
+        # the robust pre-fit only has to bring the model near enough for the strict match
+        tol = 1e-4 if loss != "linear" else 1e-8
+        rows = np.flatnonzero(assigned >= 0)
+        if rows.size <= len(names):
+            raise IdentificationError(
+                f"{rows.size} matched frequencies for {len(names)} free parameter(s) "
+                f"({', '.join(labels)}): need more frequencies than unknowns")
+        bound = math.log(20.0)
+        return optimize.least_squares(residual_fn(rows, assigned[rows]), x0, jac="2-point",
+                                      diff_step=diff_step, loss=loss, f_scale=3.0,
+                                      bounds=(-bound * np.ones(x0.size), bound * np.ones(x0.size)),
+                                      x_scale=1.0, xtol=tol, ftol=tol, gtol=tol,
+                                      max_nfev=200)
+
+    # first pairing at the starting values, wide gate, then a robust pre-fit
+    x = np.zeros(len(names))
+    model0 = frequencies(x)
+    assigned = _match(table, model0, groups, k_sigma=0.0, rel_window=max_ratio - 1.0)
+    strict = _match(table, model0, groups, k_sigma=k_sigma, rel_window=rel_window)
+    if not np.array_equal(assigned, strict):  # some pairing is in doubt: robust pre-fit
+        x = fit(x, assigned, "soft_l1").x
+    assigned = _match(table, frequencies(x), groups, k_sigma=k_sigma, rel_window=rel_window)
+    for outer in range(1, max_outer + 1):
+        sol = fit(x, assigned, "linear")
+        x = sol.x
+        rematched = _match(table, frequencies(x), groups, k_sigma=k_sigma,
+                           rel_window=rel_window)
+        if progress is not None:
+            progress(f"round {outer}: {int(np.sum(assigned >= 0))} frequencies fitted, "
+                     f"chi^2 = {2 * sol.cost:.4g}")
+        if np.array_equal(rematched, assigned):
+            break
+        assigned = rematched
+    if np.any(np.abs(np.abs(x) - math.log(20.0)) < 1e-6):
+        j = int(np.argmax(np.abs(x)))
+        raise IdentificationError(f"{labels[j]} ran to a factor 20 from its start value: the "
+                                  "model cannot fit the data physically with these parameters")
+
+    rows = np.flatnonzero(assigned >= 0)
+    jac = np.asarray(sol.jac)
+    chi_square = float(np.sum(sol.fun**2))
+    dof = int(rows.size - len(names))
+    p_value = float(stats.chi2.sf(chi_square, dof))
+    _, s, vt = np.linalg.svd(jac, full_matrices=False)
+    threshold = max(1.0 / max_relative_sigma, s[0] * 1e-9)
+    weak = s < threshold
+    sentences, involved = [], set()
+    for k in np.flatnonzero(weak):
+        text, who = _direction_sentence(vt[k], labels)
+        sentences.append(text)
+        involved.update(who)
+    if sentences and on_unidentifiable == "raise":
+        raise IdentificationError("not identifiable: " + "; ".join(sentences))
+    inv_s2 = np.where(weak, 0.0, 1.0 / np.where(weak, 1.0, s) ** 2)
+    cov = (vt.T * inv_s2) @ vt
+    scale = chi_square / dof if scale_covariance and dof > 0 else 1.0
+    cov = cov * scale
+    sd_log = np.sqrt(np.diag(cov))
+    values = p_start * np.exp(x)
+    nan_mask = np.zeros(len(names), bool)
+    nan_mask[list(involved)] = True
+    estimate = np.where(nan_mask, np.nan, values)
+    std_error = np.where(nan_mask, np.nan, values * sd_log)
+    ci95 = np.column_stack([estimate * np.exp(-1.959963984540054 * sd_log),
+                            estimate * np.exp(1.959963984540054 * sd_log)])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(sd_log, sd_log)
+    corr[nan_mask, :] = np.nan
+    corr[:, nan_mask] = np.nan
+    cov[nan_mask, :] = np.nan
+    cov[:, nan_mask] = np.nan
+
+    kept = np.where(nan_mask, p_start, values)
+    params_after, zeta_after = _with(params0, names, kept)
+    final_hz = frequencies(x)
+    residuals = _residual_frame(table, groups, assigned, final_hz)
+    missing = []
+    top = int(assigned.max()) + 1 if rows.size else 0
+    for g in range(len(keys)):
+        have = set(assigned[(groups == g) & (assigned >= 0)])
+        for m in range(top):
+            if m not in have:
+                kp = None if np.isnan(cfg_kp[g]) else float(cfg_kp[g])
+                missing.append((float(np.degrees(cfg_theta[g])), kp, m + 1))
+    verdict = _verdict(chi_square, dof, p_value, alpha, residuals)
+    return CalibrationResult(
+        names=tuple(names), labels=labels, start=p_start, estimate=estimate,
+        std_error=std_error, ci95=ci95, covariance_log=cov, correlation=corr,
+        singular_values=s, singular_vectors=vt.T, identifiable=not sentences,
+        identifiability=tuple(sentences), residuals=residuals, missing_modes=tuple(missing),
+        chi_square=chi_square, dof=dof, p_value=p_value, alpha=alpha, verdict=verdict,
+        params_start=params0, params=params_after, model=model,
+        damping_ratio=damping_ratio if zeta_after is None else zeta_after,
+        elbow_stiffness=float(elbow_stiffness), covariance_scaled=bool(scale_covariance),
+        n_model_evaluations=counter[0], n_outer_iterations=outer, n_modes=n_modes,
+        closed_loop_modes=closed_loop_modes)
+
+
+def _residual_frame(table: pd.DataFrame, groups: np.ndarray, assigned: np.ndarray,
+                    model_hz: np.ndarray) -> pd.DataFrame:
+    out = table.copy()
+    ok = assigned >= 0
+    mhz = np.full(len(table), np.nan)
+    mhz[ok] = model_hz[groups[ok], assigned[ok]]
+    out["model_mode"] = pd.array(np.where(ok, assigned + 1, 0), dtype="Int64")
+    out.loc[~ok, "model_mode"] = pd.NA
+    out["model_hz"] = mhz
+    out["residual_hz"] = out["frequency_hz"] - mhz
+    out["residual_percent"] = 100.0 * out["residual_hz"] / mhz
+    out["residual_sigma"] = out["residual_hz"] / out["sigma_hz"]
+    out["status"] = np.where(ok, "fitted", "spurious")
+    return out
+
+
+def _verdict(chi_square: float, dof: int, p_value: float, alpha: float,
+             residuals: pd.DataFrame) -> str:
+    head = f"chi^2 = {chi_square:.4g} for {dof} degrees of freedom (p = {p_value:.3g})"
+    fitted = residuals[residuals["status"] == "fitted"]
+    if p_value >= alpha:
+        return f"{head}: the model explains the data within their standard errors"
+    worst = fitted.loc[fitted["residual_sigma"].abs().idxmax()]
+    return (f"{head}: the model cannot explain the data (rejected at the {alpha:g} level; "
+            f"chi^2/dof = {chi_square / max(dof, 1):.3g}); the largest residual is "
+            f"{worst['residual_sigma']:+.3g} sigma ({worst['residual_percent']:+.3g} %) for "
+            f"mode {int(worst['model_mode'])} at theta2 = {worst['theta2_deg']:g} deg: a feature "
+            "the model lacks, or standard errors that are too small")
+
+
+# ---------------------------------------------------------------------------------------------
+# Sensitivities
+# ---------------------------------------------------------------------------------------------
+
+def sensitivity(params: ArmParameters, theta2: Sequence[float] | np.ndarray,
+                names: Sequence[str], *, n_modes: int = 3, kp: float | None = None,
+                model: str = "exact", elbow_stiffness: float = math.inf,
+                step: float = 1e-4) -> np.ndarray:
+    """Normalised sensitivities (p / f) df/dp of the modes, shape (n_angles, n_modes, n_names).
+
+    Parameters
+    ----------
+    params : ArmParameters
+    theta2 : array_like
+        Elbow angles [rad].
+    names : sequence of str
+        Parameters (any name :func:`resolve_parameter` accepts); each must be > 0.
+    n_modes : int
+        Modes, from the lowest.
+    kp : float, optional
+        Shoulder gain [V/rad]; None for a clamped shoulder.
+    model : {"exact", "closed_loop"}
+        As in :func:`model_frequencies_hz`.
+    elbow_stiffness : float
+        Elbow stiffness [N m/rad].
+    step : float
+        Central-difference step in ln p (1e-4: truncation error ~1e-8, far above the solver's
+        1e-12 bracket) [-].
+
+    Notes
+    -----
+    d ln f / d ln p: a value of 0.5 means 1 % more p gives 0.5 % more f. With a clamped shoulder
+    and locked elbow, the sensitivities to every stiffness sum to +1/2 and to every mass and
+    inertia to -1/2 (dimensional analysis: f scales as sqrt(EI / m)).
+    """
+    theta2 = np.atleast_1d(np.asarray(theta2, float))
+    canon = [resolve_parameter(n) for n in names]
+    gains = None if kp is None else np.full(theta2.shape, float(kp))
+    out = np.empty((theta2.size, n_modes, len(canon)))
+    for j, name in enumerate(canon):
+        value = 0.0 if name == DAMPING else _get(params, name)
+        if not value > 0:
+            raise ParameterError(f"sensitivity: {parameter_label(name)} = {value!r} must be > 0")
+        sides = []
+        for sign in (1.0, -1.0):
+            arm, zeta = _with(params, [name], [value * math.exp(sign * step)])
+            sides.append(model_frequencies_hz(arm, theta2, gains, n_modes=n_modes, model=model,
+                                              damping_ratio=zeta or 0.0,
+                                              elbow_stiffness=elbow_stiffness))
+        out[:, :, j] = (np.log(sides[0]) - np.log(sides[1])) / (2 * step)
+    return out
+
+
+#: Parameters of the sensitivity figure.
+SENSITIVITY_NAMES = ("EI1", "EI2", "beam_mass1", "beam_mass2", "tip_mass1", "tip_inertia1",
+                     "tip_mass2", "tip_inertia2", "tip_offset1", "hub_offset2")
+
+
+def plot_sensitivity(params: ArmParameters, *, names: Sequence[str] = SENSITIVITY_NAMES,
+                     n_modes: int = 3, n_angles: int = 31, fig=None):
+    """One panel per mode: (p/f) df/dp against the elbow angle (0-90 deg), clamped shoulder.
+
+    Parameters
+    ----------
+    params : ArmParameters
+    names : sequence of str
+        Parameters to show.
+    n_modes : int
+        Modes (panels).
+    n_angles : int
+        Angles from 0 to 90 deg.
+    fig : matplotlib.figure.Figure, optional
+        Figure to draw on; default a new one on an Agg canvas.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    if fig is None:
+        fig = Figure(figsize=(11.0, 3.8), layout="constrained")
+        FigureCanvasAgg(fig)
+    deg = np.linspace(0.0, 90.0, n_angles)
+    values = sensitivity(params, np.radians(deg), names, n_modes=n_modes)
+    axes = fig.subplots(1, n_modes, sharey=True)
+    styles = ["-", "--", ":", "-."]
+    for m, ax in enumerate(np.atleast_1d(axes)):
+        for j, name in enumerate(names):
+            ax.plot(deg, values[:, m, j], ls=styles[j // 10 % 4], color=f"C{j % 10}",
+                    label=parameter_label(resolve_parameter(name)))
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_title(f"mode {m + 1}")
+        ax.set_xlabel("elbow angle θ2 [deg]")
+    np.atleast_1d(axes)[0].set_ylabel("(p / f) df/dp [-]")
+    np.atleast_1d(axes)[-1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    return fig
+
+
+def save_sensitivity_figure(path: str | Path, params: ArmParameters | None = None, *,
+                            dpi: int = 120) -> Path:
+    """Write :func:`plot_sensitivity` of ``params`` (default Table 2) as a PNG, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output PNG (docs/figures/sensitivity.png in the docs).
+    params : ArmParameters, optional
+        Default Table 2.
+    dpi : int
+        Resolution [dots per inch].
+    """
+    from flexarm.parameters import default_parameters
+    from flexarm.tools import atomic_path
+
+    fig = plot_sensitivity(params or default_parameters())
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+    return path
