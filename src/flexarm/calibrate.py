@@ -463,7 +463,7 @@ def _direction_sentence(vector: np.ndarray, labels: Sequence[str], significant: 
                         ) -> tuple[str, list[int]]:
     """A sentence naming the parameter combination along a (near-)null direction."""
     v = vector / np.max(np.abs(vector))
-    involved = [j for j in np.argsort(-np.abs(v)) if abs(v[j]) >= significant]
+    involved = [j for j in range(v.size) if abs(v[j]) >= significant]  # in the order given
     names = [labels[j] for j in involved]
     if len(involved) == 1:
         return (f"the frequencies do not depend on {names[0]} (in this model and these "
@@ -889,8 +889,8 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
     p_start = np.array([damping_ratio if n == DAMPING else _get(params0, n) for n in names])
     for label, value in zip(labels, p_start):
         if not value > 0:
-            raise ParameterError(f"free: {label} starts at {value!r}; parameters are fitted as "
-                                 "logarithms, give a positive start value")
+            raise ParameterError(f"free: {label} starts at {float(value)!r}; parameters are "
+                                 "fitted as logarithms, give a positive start value")
 
     theta = np.radians(table["theta2_deg"].to_numpy())
     gains = table["kp_v_per_rad"].to_numpy()
@@ -900,7 +900,10 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
     cfg_theta = keys[:, 0]
     cfg_kp = np.where(keys[:, 1] < 0, np.nan, keys[:, 1])
     numbered = table["mode"].dropna()
-    n_modes = max(int(numbered.max()) if len(numbered) else 0, 3) + 1
+    # one model mode beyond the data, for unnumbered rows to be matched against (and not
+    # forced onto the highest mode); numbered rows need only their own modes
+    top_numbered = int(numbered.max()) if len(numbered) else 0
+    n_modes = top_numbered if len(numbered) == len(table) else max(top_numbered, 3) + 1
     f = table["frequency_hz"].to_numpy()
     sigma = table["sigma_hz"].to_numpy()
     counter = [0]
@@ -930,25 +933,66 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
             return (model_hz - f[rows]) / sigma[rows]
         return fn
 
+    def jacobian(fn: Callable[[np.ndarray], np.ndarray], x: np.ndarray,
+                 r0: np.ndarray | None = None) -> np.ndarray:
+        """Forward differences in ln p: one model evaluation per free parameter."""
+        r0 = fn(x) if r0 is None else r0
+        return np.column_stack([(fn(x + diff_step * e) - r0) / diff_step
+                                for e in np.eye(x.size)])
+
+    def cached(fn: Callable[[np.ndarray], np.ndarray]):
+        """fn and its Jacobian, sharing the evaluation at x (least_squares asks for both)."""
+        last: dict[str, Any] = {}
+
+        def value(x):
+            last["x"], last["r"] = np.array(x, float), fn(x)
+            return last["r"]
+
+        def jac(x):
+            same = "x" in last and np.array_equal(last["x"], x)
+            return jacobian(fn, x, last["r"] if same else None)
+        return value, jac
+
     def fit(x0: np.ndarray, assigned: np.ndarray, loss: str) -> optimize.OptimizeResult:
         # the robust pre-fit only has to bring the model near enough for the strict match
-        tol = 1e-4 if loss != "linear" else 1e-8
+        tol = 1e-3 if loss != "linear" else 1e-8
         rows = np.flatnonzero(assigned >= 0)
         if rows.size <= len(names):
             raise IdentificationError(
                 f"{rows.size} matched frequencies for {len(names)} free parameter(s) "
                 f"({', '.join(labels)}): need more frequencies than unknowns")
-        bound = math.log(20.0)
-        return optimize.least_squares(residual_fn(rows, assigned[rows]), x0, jac="2-point",
-                                      diff_step=diff_step, loss=loss, f_scale=3.0,
-                                      bounds=(-bound * np.ones(x0.size), bound * np.ones(x0.size)),
-                                      x_scale=1.0, xtol=tol, ftol=tol, gtol=tol,
-                                      max_nfev=200)
+        value, jac = cached(residual_fn(rows, assigned[rows]))
+        # robust scale: the median residual at the start (at least 3 sigma), so that the
+        # pre-fit is least squares for the bulk of the rows and L1 for the outliers
+        scale = max(3.0, float(np.median(np.abs(value(x0))))) if loss != "linear" else 1.0
+        sol = optimize.least_squares(value, x0, jac=jac, loss=loss,
+                                      f_scale=scale, method="trf", x_scale=1.0, xtol=tol,
+                                      ftol=tol, gtol=tol, max_nfev=100)
+        return sol
+
+    def unidentified(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str], set[int]]:
+        _, s, vt = np.linalg.svd(jac, full_matrices=False)
+        weak = s < max(1.0 / max_relative_sigma, s[0] * 1e-9)
+        sentences, involved = [], set()
+        for k in np.flatnonzero(weak):
+            text, who = _direction_sentence(vt[k], labels)
+            sentences.append(text)
+            involved.update(who)
+        return s, vt, sentences, involved
 
     # first pairing at the starting values, wide gate, then a robust pre-fit
     x = np.zeros(len(names))
     model0 = frequencies(x)
     assigned = _match(table, model0, groups, k_sigma=0.0, rel_window=max_ratio - 1.0)
+    if on_unidentifiable == "raise":
+        # the weighted Jacobian depends on the parameters and the sigmas, not on the measured
+        # values: an exact invariance (a scaling, a parameter without effect) shows at the
+        # start already, and is refused before a fit that could only wander along it
+        rows0 = np.flatnonzero(assigned >= 0)
+        if rows0.size > len(names):
+            sentences = unidentified(jacobian(residual_fn(rows0, assigned[rows0]), x))[2]
+            if sentences:
+                raise IdentificationError("not identifiable: " + "; ".join(sentences))
     strict = _match(table, model0, groups, k_sigma=k_sigma, rel_window=rel_window)
     if not np.array_equal(assigned, strict):  # some pairing is in doubt: robust pre-fit
         x = fit(x, assigned, "soft_l1").x
@@ -970,18 +1014,16 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
                                   "model cannot fit the data physically with these parameters")
 
     rows = np.flatnonzero(assigned >= 0)
-    jac = np.asarray(sol.jac)
-    chi_square = float(np.sum(sol.fun**2))
+    # the Jacobian at the solution itself (least_squares' own may date from an earlier
+    # iterate): forward differences in ln p
+    fn = residual_fn(rows, assigned[rows])
+    r0 = fn(x)
+    jac = jacobian(fn, x)
+    chi_square = float(np.sum(r0**2))
     dof = int(rows.size - len(names))
     p_value = float(stats.chi2.sf(chi_square, dof))
-    _, s, vt = np.linalg.svd(jac, full_matrices=False)
-    threshold = max(1.0 / max_relative_sigma, s[0] * 1e-9)
-    weak = s < threshold
-    sentences, involved = [], set()
-    for k in np.flatnonzero(weak):
-        text, who = _direction_sentence(vt[k], labels)
-        sentences.append(text)
-        involved.update(who)
+    s, vt, sentences, involved = unidentified(jac)
+    weak = s < max(1.0 / max_relative_sigma, s[0] * 1e-9)
     if sentences and on_unidentifiable == "raise":
         raise IdentificationError("not identifiable: " + "; ".join(sentences))
     inv_s2 = np.where(weak, 0.0, 1.0 / np.where(weak, 1.0, s) ** 2)
