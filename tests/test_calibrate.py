@@ -425,3 +425,24 @@ def test_recovery_from_identified_600s_logs_20_seeds(table2, truth):
     assert covered[0].all()
     assert covered.mean() >= 0.85
     assert np.all((ratio > 0.6) & (ratio < 1.7))
+
+
+def test_table_from_logs_takes_angle_and_gain_from_each_header(tmp_path, table2):
+    from flexarm.calibrate import frequency_table_from_logs
+    from flexarm.simulate import simulate_experiment
+
+    paths = []
+    for deg in (0.0, 90.0):
+        exp = simulate_experiment(table2, math.radians(deg), 8.7, 120.0, 100.0, seed=1,
+                                  n_modes=8)
+        paths.append(exp.to_log(tmp_path / f"log_{deg:g}.csv"))
+    lines = []
+    table = frequency_table_from_logs(paths, progress=lines.append)
+    assert sorted(set(table["theta2_deg"])) == [0.0, 90.0]
+    assert set(table["kp_v_per_rad"]) == {8.7}
+    assert len(lines) == 2 and table["mode"].isna().all()
+    # the identified frequencies are the closed-loop poles of the simulated model
+    model = model_frequencies_hz(table2, np.radians([0.0, 90.0]), [8.7, 8.7], n_modes=3,
+                                 model="closed_loop")
+    first = table[table["theta2_deg"] == 0.0]["frequency_hz"].to_numpy()
+    assert np.allclose(first, model[0, :first.size], rtol=1e-3)
