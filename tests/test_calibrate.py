@@ -422,8 +422,12 @@ def test_recovery_from_identified_600s_logs_20_seeds(table2, truth):
     print("coverage:", covered.mean(axis=0), "chi2:", chi)
     ratio = sigmas.mean(axis=0) / estimates.std(axis=0, ddof=1)
     print("width ratio:", ratio)
-    assert covered[0].all()
-    assert covered.mean() >= 0.85
+    # per parameter, the target: the 95 % interval covers the truth in >= 85 % of seeds
+    assert np.all(covered.mean(axis=0) >= 0.85)
+    # all four at once in one seed: for four correlated 95 % intervals between 0.95^4 = 0.81
+    # and 0.95; 20 seeds scatter that by ~0.09, so >= 0.7 (measured: 17 of 20; seed 0 has
+    # tip_mass2 at -2.30 and tip_inertia1 at -2.10 sigma)
+    assert covered.all(axis=1).mean() >= 0.7
     assert np.all((ratio > 0.6) & (ratio < 1.7))
 
 
