@@ -71,6 +71,8 @@ _MOTOR_KEYS = ("gear_ratio", "torque_constant", "back_emf_constant", "armature_r
 #: The structural modal damping ratio of the closed-loop model (not an ArmParameters key).
 DAMPING = "damping_ratio"
 _SHORT = {"flexural_rigidity": "EI"}
+#: Free parameters stay within a factor 20 of their start values (in ln p).
+_LOG_BOUND = math.log(20.0)
 
 
 def _aliases() -> dict[str, str]:
@@ -965,10 +967,10 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
         # robust scale: the median residual at the start (at least 3 sigma), so that the
         # pre-fit is least squares for the bulk of the rows and L1 for the outliers
         scale = max(3.0, float(np.median(np.abs(value(x0))))) if loss != "linear" else 1.0
-        sol = optimize.least_squares(value, x0, jac=jac, loss=loss,
+        limit = np.full(x0.size, _LOG_BOUND)  # a factor 20 either way from the start
+        return optimize.least_squares(value, x0, jac=jac, bounds=(-limit, limit), loss=loss,
                                       f_scale=scale, method="trf", x_scale=1.0, xtol=tol,
                                       ftol=tol, gtol=tol, max_nfev=100)
-        return sol
 
     def unidentified(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str], set[int]]:
         _, s, vt = np.linalg.svd(jac, full_matrices=False)
@@ -1008,7 +1010,7 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
         if np.array_equal(rematched, assigned):
             break
         assigned = rematched
-    if np.any(np.abs(np.abs(x) - math.log(20.0)) < 1e-6):
+    if np.any(np.abs(x) > _LOG_BOUND * (1 - 1e-6)):
         j = int(np.argmax(np.abs(x)))
         raise IdentificationError(f"{labels[j]} ran to a factor 20 from its start value: the "
                                   "model cannot fit the data physically with these parameters")
