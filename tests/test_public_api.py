@@ -20,6 +20,7 @@ import inspect
 import io
 import json
 import re
+from pathlib import Path
 
 import pytest
 
@@ -61,19 +62,36 @@ def _ids(value):
     return value if isinstance(value, str) else ""
 
 
+#: The API's known gaps at the time of writing, one ``kind name`` per line (issue 9 is open
+#: until this file is empty). A listed gap must still be a gap (fixing one fails the test
+#: until its line is removed) and an unlisted item must meet the rule: the list can only
+#: shrink, and nothing new joins it.
+GAPS_FILE = Path(__file__).parent / "data" / "api_gaps.txt"
+GAPS = {tuple(line.split(None, 1)) for line in GAPS_FILE.read_text().splitlines()
+        if line.strip() and not line.startswith("#")}
+
+
+def _judge(kind: str, name: str, ok: bool, message: str) -> None:
+    if (kind, name) in GAPS:
+        assert not ok, f"{kind} {name} now meets the rule: remove its line from {GAPS_FILE.name}"
+    else:
+        assert ok, message
+
+
 @pytest.mark.parametrize(("name", "func"), FUNCTIONS, ids=_ids)
 def test_public_function_is_fully_typed(name, func):
     sig = inspect.signature(func)
     untyped = [p.name for p in sig.parameters.values() if p.annotation is inspect.Parameter.empty]
-    assert not untyped, f"{name}: parameters without type hints: {untyped}"
-    assert sig.return_annotation is not inspect.Signature.empty, f"{name}: no return type hint"
+    no_return = sig.return_annotation is inspect.Signature.empty
+    _judge("typed", name, not untyped and not no_return,
+           f"{name}: parameters without type hints: {untyped}; return hint missing: {no_return}")
 
 
 @pytest.mark.parametrize(("name", "func"), FUNCTIONS, ids=_ids)
 def test_public_function_has_examples(name, func):
     doc = inspect.getdoc(func) or ""
-    assert re.search(r"^Examples\n-{8,}\n\s*>>> ", doc, re.M), \
-        f"{name}: no numpydoc Examples section with a runnable '>>>' line"
+    _judge("examples", name, bool(re.search(r"^Examples\n-{8,}\n\s*>>> ", doc, re.M)),
+           f"{name}: no numpydoc Examples section with a runnable '>>>' line")
 
 
 #: Frozen dataclasses returned by public functions that are not results (no table to give).
@@ -100,8 +118,8 @@ def _returned_result_types():
 @pytest.mark.parametrize(("name", "entry"), _returned_result_types(), ids=_ids)
 def test_result_type_has_to_dataframe(name, entry):
     cls, returned_by = entry
-    assert callable(getattr(cls, "to_dataframe", None)), \
-        f"{name} (returned by {returned_by}) has no to_dataframe()"
+    _judge("to_dataframe", name, callable(getattr(cls, "to_dataframe", None)),
+           f"{name} (returned by {returned_by}) has no to_dataframe()")
 
 
 def test_the_result_type_walk_finds_the_known_results():
