@@ -230,10 +230,10 @@ for peak in identification.peaks:
     print(f"  peak {peak.frequency_hz:.4f} Hz ± {peak.uncertainty_hz:.4f} Hz, "
           f"coherence {peak.coherence:.2f}")"""),
     ("code", """\
-shown = (est.freq > 0) & (est.freq <= 8.0)
+shown = (est.frequency_hz > 0) & (est.frequency_hz <= 8.0)
 fig, (ax_mag, ax_coh) = plt.subplots(2, 1, figsize=(8, 6), sharex=True,
                                      gridspec_kw={"height_ratios": [3, 1]})
-ax_mag.semilogy(est.freq[shown], np.abs(est.frf[shown]), lw=1, label="|H1|")
+ax_mag.semilogy(est.frequency_hz[shown], np.abs(est.frf[shown]), lw=1, label="|H1|")
 ax_mag.plot([p.frequency_hz for p in identification.peaks],
             [p.magnitude for p in identification.peaks], "o", label="picked peaks")
 for i, f in enumerate(clamped_exp):
@@ -241,7 +241,7 @@ for i, f in enumerate(clamped_exp):
 ax_mag.set_ylabel("|H1| [(m/s²)/V]")
 ax_mag.set_title(f"Identified FRF, θ2 = {THETA_EXPERIMENT_DEG:.0f}°, {DURATION_S} s record")
 ax_mag.legend()
-ax_coh.plot(est.freq[shown], est.coherence[shown], lw=1)
+ax_coh.plot(est.frequency_hz[shown], est.coherence[shown], lw=1)
 ax_coh.set_ylim(0, 1.05)
 ax_coh.set_xlabel("frequency [Hz]")
 ax_coh.set_ylabel("coherence γ² [-]")

@@ -19,17 +19,17 @@ MODES = ((0.21, 0.10, 0.3), (1.9, 0.30, 1.0), (7.3, 0.005, 0.3))
 NOISE_RATIO = 0.01  # output noise std / output std
 
 
-def simulate(seed: int, duration_s: float = DURATION_S, fs: float = SAMPLE_RATE_HZ,
+def simulate(seed: int, duration_s: float = DURATION_S, sample_rate_hz: float = SAMPLE_RATE_HZ,
              modes=MODES, noise_ratio: float = NOISE_RATIO):
-    """(u [V], y [m/s²], fs [Hz]) of one seeded record."""
+    """(u [V], y [m/s²], sample_rate_hz [Hz]) of one seeded record."""
     rng = np.random.default_rng(seed)
-    n = round(duration_s * fs)
+    n = round(duration_s * sample_rate_hz)
     u = rng.standard_normal(n)
     y = np.zeros(n)
     for f_n, zeta, gain in modes:
         omega = 2 * np.pi * f_n
         b, a, _ = signal.cont2discrete(([gain, 0.0, 0.0], [1.0, 2 * zeta * omega, omega**2]),
-                                       1 / fs, method="zoh")
+                                       1 / sample_rate_hz, method="zoh")
         y += signal.lfilter(b.ravel(), a, u)
     y += noise_ratio * np.std(y) * rng.standard_normal(n)
-    return u, y, fs
+    return u, y, sample_rate_hz

@@ -22,10 +22,10 @@ IMPACT = Path(__file__).resolve().parents[1] / "data" / "impact_test_1.tsv"
 
 @pytest.fixture(scope="module")
 def synthetic_log(tmp_path_factory):
-    u, y, fs = simulate(seed=1)
+    u, y, sample_rate_hz = simulate(seed=1)
     path = tmp_path_factory.mktemp("logs") / "synthetic.csv"
-    return write_log(path, np.arange(u.size) / fs, u, y,
-                     {"sample_rate_hz": fs, "seed": 1, "note": "3-mode test system"})
+    return write_log(path, np.arange(u.size) / sample_rate_hz, u, y,
+                     {"sample_rate_hz": sample_rate_hz, "seed": 1, "note": "3-mode test system"})
 
 
 def _run(capsys, argv):
@@ -43,7 +43,7 @@ def test_json_layout_and_all_outputs(tmp_path, capsys, synthetic_log):
     status, out, err = _run(capsys, argv)
     assert status == 0, err
     payload = json.loads(out)
-    assert payload["resolution_hz"] == pytest.approx(100 / 2048, rel=1e-12)  # fs/nperseg
+    assert payload["resolution_hz"] == pytest.approx(100 / 2048, rel=1e-12)  # rate/nperseg
     assert len(payload["peaks"]) == 3 and len(payload["fit"]) == 3
     assert {"frequency_hz", "coherence"} <= set(payload["peaks"][0])
     truth = [m[0] for m in MODES]
@@ -175,7 +175,7 @@ def test_uff58_round_trip_through_pyuff(tmp_path, capsys, synthetic_log):
         assert record["abscissa_min"] == 0.0
         # pyuff writes the increment with 6 significant digits (%13.5e)
         assert record["abscissa_inc"] == pytest.approx(est.resolution_hz, rel=5e-6)
-        np.testing.assert_allclose(record["x"], est.freq, rtol=5e-6, atol=1e-12)
+        np.testing.assert_allclose(record["x"], est.frequency_hz, rtol=5e-6, atol=1e-12)
         # ASCII with 12 significant digits (%20.11e)
         np.testing.assert_allclose(record["data"], values, rtol=1e-10, atol=1e-12)
     assert frf["func_type"] == 4 and coherence["func_type"] == 6
@@ -238,13 +238,13 @@ def test_silent_channels_and_impossible_options_exit_2(tmp_path, capsys, channel
     import re
     import warnings
 
-    u, y, fs = simulate(seed=2, duration_s=120.0)
+    u, y, sample_rate_hz = simulate(seed=2, duration_s=120.0)
     if channel == "voltage":
         u = np.zeros_like(u)
     elif channel == "accel":
         y = np.zeros_like(y)
-    path = write_log(tmp_path / "log.csv", np.arange(u.size) / fs, u, y,
-                     {"sample_rate_hz": fs})
+    path = write_log(tmp_path / "log.csv", np.arange(u.size) / sample_rate_hz, u, y,
+                     {"sample_rate_hz": sample_rate_hz})
     plot = tmp_path / "p.png"
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no numpy RuntimeWarning leaks

@@ -37,15 +37,15 @@ def record():
     return simulate(seed=0)
 
 
-@pytest.mark.parametrize(("fs", "resolution", "nperseg", "used"), [
+@pytest.mark.parametrize(("sample_rate_hz", "resolution", "nperseg", "used"), [
     (100.0, 0.049, 2048, 0.048828125), (100.0, 0.098, 1024, 0.09765625),
     (25600.0, 4.0, 8192, 3.125)], ids=["paper-0.049", "paper-0.098", "impact-4Hz"])
-def test_nperseg_from_resolution(fs, resolution, nperseg, used):
-    assert nperseg_for_resolution(fs, resolution) == nperseg
+def test_nperseg_from_resolution(sample_rate_hz, resolution, nperseg, used):
+    assert nperseg_for_resolution(sample_rate_hz, resolution) == nperseg
     u = np.random.default_rng(1).standard_normal(3 * nperseg)
-    est = frf_estimate(u, u, fs, resolution_hz=resolution)
+    est = frf_estimate(u, u, sample_rate_hz, resolution_hz=resolution)
     assert est.nperseg == nperseg
-    assert est.resolution_hz == used  # fs / nperseg, exact in binary
+    assert est.resolution_hz == used  # sample_rate_hz / nperseg, exact in binary
     assert est.requested_resolution_hz == resolution
 
 
@@ -53,11 +53,12 @@ def test_nperseg_from_resolution(fs, resolution, nperseg, used):
                          ids=["record-mean", "segment-mean", "none"])
 @pytest.mark.parametrize("estimator", ["H1", "H2"])
 def test_estimate_equals_direct_scipy(record, estimator, detrend):
-    u, y, fs = record
+    u, y, sample_rate_hz = record
     u = u + 0.3  # a mean, so that the detrend options differ
-    est = frf_estimate(u, y, fs, resolution_hz=0.049, estimator=estimator, detrend=detrend)
+    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.049, estimator=estimator,
+                       detrend=detrend)
     uu, yy = (u - u.mean(), y - y.mean()) if detrend == "record" else (u, y)
-    kw = dict(fs=fs, nperseg=2048, noverlap=1024, window="hann",
+    kw = dict(fs=sample_rate_hz, nperseg=2048, noverlap=1024, window="hann",
               detrend="constant" if detrend == "constant" else False)
     _, suu = signal.welch(uu, **kw)
     _, syy = signal.welch(yy, **kw)
@@ -70,8 +71,8 @@ def test_estimate_equals_direct_scipy(record, estimator, detrend):
 
 
 def test_record_spectrum_is_the_dft_of_the_record(record):
-    u, y, fs = record
-    spectrum = record_spectrum(u + 0.3, y, fs)
+    u, y, sample_rate_hz = record
+    spectrum = record_spectrum(u + 0.3, y, sample_rate_hz)
     assert spectrum.resolution_hz == pytest.approx(1 / 600.0, rel=1e-12)
     # The DFTs are of the normalised channels; times the scale (the RMS about the mean,
     # computed here by numpy directly) they are the DFTs of the record in its units.
@@ -89,7 +90,7 @@ def test_phase_sign_of_a_pure_delay(delay):
     u = np.random.default_rng(2).standard_normal(2**15)
     y = np.concatenate([np.zeros(delay), u[:-delay]])
     est = frf_estimate(u, y, 100.0, nperseg=1024)
-    expected = np.exp(-2j * np.pi * est.freq * delay / 100.0)
+    expected = np.exp(-2j * np.pi * est.frequency_hz * delay / 100.0)
     # A delay of a few samples in a 1024-sample segment: the lost overlap biases |H| by
     # about delay/1024 and the phase not at all; 1e-2 absolute covers that plus noise.
     np.testing.assert_allclose(est.frf[1:-1], expected[1:-1], atol=1e-2 * delay)
@@ -98,16 +99,16 @@ def test_phase_sign_of_a_pure_delay(delay):
 
 
 def test_phase_of_a_first_order_lowpass():
-    fs, fc = 100.0, 2.0
-    b, a = signal.butter(1, fc, fs=fs)
+    sample_rate_hz, fc = 100.0, 2.0
+    b, a = signal.butter(1, fc, fs=sample_rate_hz)
     u = np.random.default_rng(3).standard_normal(2**16)
     y = signal.lfilter(b, a, u)
-    est = frf_estimate(u, y, fs, nperseg=2048)
-    _, h = signal.freqz(b, a, worN=est.freq, fs=fs)
+    est = frf_estimate(u, y, sample_rate_hz, nperseg=2048)
+    _, h = signal.freqz(b, a, worN=est.frequency_hz, fs=sample_rate_hz)
     # Noise-free, but the response inside a segment to input before it acts as noise
     # (transient leakage, time constant 80 ms in 20 s segments): measured 5e-3, allow 1e-2.
     np.testing.assert_allclose(est.frf[1:], h[1:], atol=1e-2)
-    assert np.degrees(np.angle(est.frf[np.argmin(abs(est.freq - fc))])) == pytest.approx(
+    assert np.degrees(np.angle(est.frf[np.argmin(abs(est.frequency_hz - fc))])) == pytest.approx(
         -45.0, abs=1.0)  # -45 deg at the corner, within the bin offset and noise
 
 
@@ -127,15 +128,15 @@ def test_too_short_record_is_refused():
     ({"resolution_hz": 0.1, "nperseg": 10}, r"give resolution_hz or nperseg, not both"),
 ], ids=["estimator", "overlap", "resolution", "window", "both"])
 def test_bad_estimate_options(record, options, pattern):
-    u, y, fs = record
+    u, y, sample_rate_hz = record
     with pytest.raises(IdentificationError, match=pattern):
-        frf_estimate(u, y, fs, **options)
+        frf_estimate(u, y, sample_rate_hz, **options)
 
 
 @pytest.mark.parametrize("resolution", [0.049, 0.098], ids=["0.049Hz", "0.098Hz"])
 def test_peaks_of_the_known_system(record, resolution):
-    u, y, fs = record
-    est = frf_estimate(u, y, fs, resolution_hz=resolution)
+    u, y, sample_rate_hz = record
+    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=resolution)
     peaks = pick_peaks(est, 3)
     assert [p.uncertainty_hz for p in peaks] == [est.resolution_hz] * 3
     assert [p.picked_on for p in peaks] == ["|H|"] * 3  # all three are maxima of |H|
@@ -147,8 +148,8 @@ def test_peaks_of_the_known_system(record, resolution):
 
 
 def test_band_and_exclusion(record):
-    u, y, fs = record
-    est = frf_estimate(u, y, fs, resolution_hz=0.049)
+    u, y, sample_rate_hz = record
+    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.049)
     only = pick_peaks(est, 1, band=(5.0, 10.0))
     assert only[0].frequency_hz == pytest.approx(7.3, abs=est.resolution_hz)
     # Nothing qualifies: an empty list, not an error (a study over many logs goes on).
@@ -159,12 +160,12 @@ def test_band_and_exclusion(record):
 
 
 def test_default_band_stops_below_the_anti_alias_corner(record):
-    u, y, fs = record
-    est = frf_estimate(u, y, fs, resolution_hz=0.049)
-    # White input up to Nyquist: the band is bin 1 to 0.4 fs (the DAQ's corner).
+    u, y, sample_rate_hz = record
+    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.049)
+    # White input up to Nyquist: the band is bin 1 to 0.4 of the sample rate (the DAQ's corner).
     assert default_band(est) == (pytest.approx(est.resolution_hz), pytest.approx(40.0, abs=0.05))
-    lowpassed = signal.sosfilt(signal.butter(8, 10.0, fs=fs, output="sos"), u)
-    est = frf_estimate(lowpassed, y, fs, resolution_hz=0.049)
+    lowpassed = signal.sosfilt(signal.butter(8, 10.0, fs=sample_rate_hz, output="sos"), u)
+    est = frf_estimate(lowpassed, y, sample_rate_hz, resolution_hz=0.049)
     # Input 10 dB below its maximum: above about 10 Hz for an 8th-order lowpass at 10 Hz.
     assert 10.0 < default_band(est)[1] < 11.5
 
@@ -175,19 +176,19 @@ def test_zero_coherence_level(n_segments, level):
 
 
 def test_lowest_or_most_prominent_peaks(record):
-    u, y, fs = record
-    est = frf_estimate(u, y, fs, resolution_hz=0.049)
+    u, y, sample_rate_hz = record
+    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.049)
     lowest = pick_peaks(est, 2)
     prominent = pick_peaks(est, 2, select="prominent")
     # The maxima of |H| of the continuous system (the sum of the three modes of MODES on a
     # 5e-5 Hz grid): 0.2119 and 2.1989 Hz (7.3018 Hz for the third). A raw peak is a grid
     # point read off a noisy, leaking estimate: measured over seeds 0-7 at most 0.66 and
     # 1.03 bins off, so 1.1 bins.
-    freq = np.linspace(0.05, 10.0, 199_001)
-    s = 2j * np.pi * freq
+    frequency_hz = np.linspace(0.05, 10.0, 199_001)
+    s = 2j * np.pi * frequency_hz
     h = sum(g * s**2 / (s**2 + 4 * np.pi * z * f_n * s + (2 * np.pi * f_n) ** 2)
             for f_n, z, g in MODES)
-    h_max = freq[signal.find_peaks(np.abs(h))[0]]
+    h_max = frequency_hz[signal.find_peaks(np.abs(h))[0]]
     tol = 1.1 * est.resolution_hz
     assert [p.frequency_hz for p in lowest] == pytest.approx(h_max[:2], abs=tol)
     # The heavily damped (zeta 0.3) 1.9 Hz mode is the least prominent of the three.
@@ -199,9 +200,9 @@ def test_lowest_or_most_prominent_peaks(record):
 def test_identify_log_notes_fewer_peaks_instead_of_failing(record, tmp_path):
     from flexarm.logs import write_log
 
-    u, y, fs = record
-    log = read_log(write_log(tmp_path / "three.csv", np.arange(u.size) / fs, u, y,
-                             {"sample_rate_hz": fs}))
+    u, y, sample_rate_hz = record
+    log = read_log(write_log(tmp_path / "three.csv", np.arange(u.size) / sample_rate_hz, u, y,
+                             {"sample_rate_hz": sample_rate_hz}))
     ident = identify_log(log, n_peaks=5)
     assert len(ident.peaks) == len(ident.fits) == 3
     assert ident.notes and ident.notes[0].startswith("found 3 of 5 peaks in 0.04883-39.99 Hz")
@@ -209,9 +210,9 @@ def test_identify_log_notes_fewer_peaks_instead_of_failing(record, tmp_path):
 
 @pytest.mark.parametrize("resolution", [0.049, 0.098], ids=["0.049Hz", "0.098Hz"])
 def test_fit_recovers_the_known_poles(record, resolution):
-    u, y, fs = record
-    est = frf_estimate(u, y, fs, resolution_hz=resolution)
-    fits = fit_modes(record_spectrum(u, y, fs), pick_peaks(est, 3))
+    u, y, sample_rate_hz = record
+    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=resolution)
+    fits = fit_modes(record_spectrum(u, y, sample_rate_hz), pick_peaks(est, 3))
     f = np.array([x.frequency_hz for x in fits])
     z = np.array([x.damping_ratio for x in fits])
     # The issue's target: within 0.1 bin (measured over 20 seeds: <= 0.003 / 0.084 / 0.0004
@@ -225,9 +226,9 @@ def test_fit_recovers_the_known_poles(record, resolution):
 
 
 def test_fit_is_exact_on_a_noise_free_record():
-    u, y, fs = simulate(0, noise_ratio=0.0)
-    est = frf_estimate(u, y, fs, resolution_hz=0.049)
-    fits = fit_modes(record_spectrum(u, y, fs), pick_peaks(est, 3))
+    u, y, sample_rate_hz = simulate(0, noise_ratio=0.0)
+    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.049)
+    fits = fit_modes(record_spectrum(u, y, sample_rate_hz), pick_peaks(est, 3))
     f = np.array([x.frequency_hz for x in fits])
     z = np.array([x.damping_ratio for x in fits])
     # The model (modes + transient term + polynomials for the other modes) is exact up to
@@ -241,9 +242,9 @@ def test_fit_is_exact_on_a_noise_free_record():
 def _coverage(resolution, seeds):
     inside, errors = [], []
     for seed in seeds:
-        u, y, fs = simulate(seed)
-        est = frf_estimate(u, y, fs, resolution_hz=resolution)
-        fits = fit_modes(record_spectrum(u, y, fs), pick_peaks(est, 3))
+        u, y, sample_rate_hz = simulate(seed)
+        est = frf_estimate(u, y, sample_rate_hz, resolution_hz=resolution)
+        fits = fit_modes(record_spectrum(u, y, sample_rate_hz), pick_peaks(est, 3))
         inside.append([lo <= t <= hi for (lo, hi), t in
                        zip([x.ci95_hz for x in fits], TRUE_FREQ, strict=True)])
         errors.append([(x.frequency_hz - t) / est.resolution_hz
@@ -274,8 +275,8 @@ def test_impact_test_resonances_agree_with_plain_scipy():
     ident = identify_log(log, resolution_hz=4.0, n_peaks=3, band=(700.0, 1000.0),
                          window="boxcar", prominence=0.3)
     # Plain scipy: boxcar segments of 8192 samples (3.125 Hz), half overlap, H1 = csd / welch.
-    u, y, fs = log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz
-    kw = dict(fs=fs, nperseg=8192, noverlap=4096, window="boxcar", detrend=False)
+    u, y, sample_rate_hz = log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz
+    kw = dict(fs=sample_rate_hz, nperseg=8192, noverlap=4096, window="boxcar", detrend=False)
     f, suu = signal.welch(u - u.mean(), **kw)
     _, suy = signal.csd(u - u.mean(), y - y.mean(), **kw)
     _, coh = signal.coherence(u - u.mean(), y - y.mean(), **kw)
@@ -286,7 +287,7 @@ def test_impact_test_resonances_agree_with_plain_scipy():
     assert [p.frequency_hz for p in ident.peaks] == pytest.approx(f[top], abs=1e-9)
     # The bins (k * 3.125 Hz) of the structure's resonances near 810, 850 and 900 Hz.
     assert [p.frequency_hz for p in ident.peaks] == pytest.approx(
-        [809.375, 850.0, 900.0], abs=1e-3)  # fs is 25600 to 2.5e-9 relative
+        [809.375, 850.0, 900.0], abs=1e-3)  # sample_rate_hz is 25600 to 2.5e-9 relative
     # The fit moves each resonance by less than one bin from its peak (lightly damped).
     for peak, fit in zip(ident.peaks, ident.fits, strict=True):
         assert abs(fit.frequency_hz - peak.frequency_hz) < ident.estimate.resolution_hz
@@ -295,10 +296,11 @@ def test_impact_test_resonances_agree_with_plain_scipy():
 
 
 def test_identification_to_dict_layout(record):
-    u, y, fs = record
-    est = frf_estimate(u, y, fs, resolution_hz=0.098)
+    u, y, sample_rate_hz = record
+    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.098)
     peaks = pick_peaks(est, 3)
-    d = Identification(est, peaks, fit_modes(record_spectrum(u, y, fs), peaks)).to_dict()
+    spectrum = record_spectrum(u, y, sample_rate_hz)
+    d = Identification(est, peaks, fit_modes(spectrum, peaks)).to_dict()
     assert d["resolution_hz"] == est.resolution_hz
     assert set(d["peaks"][0]) >= {"frequency_hz", "coherence"}
     assert set(d["fit"][0]) >= {"frequency_hz", "damping_ratio", "ci95_hz"}
@@ -309,9 +311,9 @@ def test_identification_to_dict_layout(record):
 
 # --- invariance to the channels' scale, refusals, finite outputs ---------------------------
 
-def _fit(u, y, fs, resolution=0.049):
-    est = frf_estimate(u, y, fs, resolution_hz=resolution)
-    fits = fit_modes(record_spectrum(u, y, fs), pick_peaks(est, 3))
+def _fit(u, y, sample_rate_hz, resolution=0.049):
+    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=resolution)
+    fits = fit_modes(record_spectrum(u, y, sample_rate_hz), pick_peaks(est, 3))
     return np.array([[x.frequency_hz, x.damping_ratio] for x in fits])
 
 
@@ -325,10 +327,11 @@ def reference_fit(record):
     ids=["u-1e-12", "u-1e12", "y-1e-12", "y-1e12", "y-1e-5", "y-1e-8"])
 def test_fit_is_invariant_to_the_scale_of_either_channel(record, reference_fit, u_scale,
                                                          y_scale):
-    u, y, fs = record
+    u, y, sample_rate_hz = record
     # The issue's target: the same f_n and zeta to 1e-9 relative. Measured at most 6e-12
     # (the scaled record differs from the original by the rounding of each sample).
-    np.testing.assert_allclose(_fit(u * u_scale, y * y_scale, fs), reference_fit, rtol=1e-9)
+    np.testing.assert_allclose(_fit(u * u_scale, y * y_scale, sample_rate_hz), reference_fit,
+                               rtol=1e-9)
 
 
 @pytest.mark.parametrize(("u_scale", "y_scale"), [(1.0, 1e154), (1.0, 1e-160),
@@ -341,11 +344,12 @@ def test_extreme_levels_give_the_same_fit_and_valid_json(record, reference_fit, 
 
     from flexarm.logs import Log
 
-    u, y, fs = record
+    u, y, sample_rate_hz = record
     import pandas as pd
 
-    log = Log(data=pd.DataFrame({"time_s": np.arange(u.size) / fs, "voltage_v": u * u_scale,
-                                 "tip_accel_m_s2": y * y_scale}), sample_rate_hz=fs)
+    log = Log(data=pd.DataFrame({"time_s": np.arange(u.size) / sample_rate_hz,
+                                 "voltage_v": u * u_scale,
+                                 "tip_accel_m_s2": y * y_scale}), sample_rate_hz=sample_rate_hz)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no numpy overflow or invalid-value warning leaks
         ident = identify_log(log, resolution_hz=0.049)
@@ -365,15 +369,15 @@ def test_extreme_levels_give_the_same_fit_and_valid_json(record, reference_fit, 
 def test_a_constant_channel_is_refused_by_name(record, channel, value):
     import warnings
 
-    u, y, fs = record
+    u, y, sample_rate_hz = record
     u, y = (np.full_like(u, value), y) if channel == "u" else (u, np.full_like(y, value))
     name = "input (voltage)" if channel == "u" else "output (acceleration)"
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         with pytest.raises(IdentificationError, match=rf"{re.escape(name)} is (zero|constant)"):
-            frf_estimate(u, y, fs, resolution_hz=0.049)
+            frf_estimate(u, y, sample_rate_hz, resolution_hz=0.049)
         with pytest.raises(IdentificationError, match=rf"{re.escape(name)} is (zero|constant)"):
-            record_spectrum(u, y, fs)
+            record_spectrum(u, y, sample_rate_hz)
 
 
 @pytest.mark.parametrize(("band", "pattern"), [
@@ -382,28 +386,28 @@ def test_a_constant_channel_is_refused_by_name(record, channel, value):
     ((1.01, 1.02), r"band 1\.01:1\.02 Hz holds no frequency bin of the 0\.04883 Hz estimate"),
 ], ids=["above-nyquist", "between-bins"])
 def test_a_band_without_bins_is_refused(record, band, pattern):
-    u, y, fs = record
-    est = frf_estimate(u, y, fs, resolution_hz=0.049)
+    u, y, sample_rate_hz = record
+    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.049)
     with pytest.raises(IdentificationError, match=pattern):
         pick_peaks(est, 3, band=band)
 
 
-@pytest.mark.parametrize(("fs", "resolution", "pattern"), [
+@pytest.mark.parametrize(("sample_rate_hz", "resolution", "pattern"), [
     (100.0, 5e-324, r"resolution 5e-324 Hz at 100 Hz sampling needs segments of inf samples"),
     (1e308, 0.049, r"resolution 0\.049 Hz at 1e\+308 Hz sampling needs segments of inf"),
     (100.0, 1e-17, r"needs segments of 1e\+19 samples, more than any record can hold"),
     (100.0, math.inf, r"resolution inf Hz is not a positive number"),
 ], ids=["denormal", "huge-rate", "beyond-int64", "infinite"])
-def test_a_resolution_the_numerics_cannot_take_is_refused(fs, resolution, pattern):
+def test_a_resolution_the_numerics_cannot_take_is_refused(sample_rate_hz, resolution, pattern):
     with pytest.raises(IdentificationError, match=pattern):
-        nperseg_for_resolution(fs, resolution)
+        nperseg_for_resolution(sample_rate_hz, resolution)
 
 
 def test_a_resolution_finer_than_the_record_is_refused_with_the_figures(record):
-    u, y, fs = record
+    u, y, sample_rate_hz = record
     with pytest.raises(IdentificationError, match=r"record of 60000 samples \(600 s\) is too "
                                                   r"short for two segments of 1048576"):
-        frf_estimate(u, y, fs, resolution_hz=1e-4)
+        frf_estimate(u, y, sample_rate_hz, resolution_hz=1e-4)
 
 
 def test_reported_sigma_against_the_scatter_over_seeds():
@@ -416,9 +420,9 @@ def test_reported_sigma_against_the_scatter_over_seeds():
     # three modes are within [0.6, 1.7]). Ten times inflated standard errors give 10-18.
     f_err, f_std = [], []
     for seed in range(8):
-        u, y, fs = simulate(seed)
-        est = frf_estimate(u, y, fs, resolution_hz=0.098)
-        fits = fit_modes(record_spectrum(u, y, fs), pick_peaks(est, 3))
+        u, y, sample_rate_hz = simulate(seed)
+        est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.098)
+        fits = fit_modes(record_spectrum(u, y, sample_rate_hz), pick_peaks(est, 3))
         f_err.append([x.frequency_hz for x in fits] - TRUE_FREQ)
         f_std.append([x.std_hz for x in fits])
     ratio = (np.sqrt(np.mean(np.square(f_std), axis=0))

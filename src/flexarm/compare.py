@@ -196,10 +196,10 @@ def _unmatched_reason(identification, frequency_hz: float) -> str:
     if frequency_hz < first_bin:
         reasons.append(f"below the resolution: peaks are read from bin 2 "
                        f"({first_bin:.4g} Hz) up at {est.resolution_hz:.4g} Hz bins")
-    freq = getattr(est, "freq", None)
+    axis_hz = getattr(est, "frequency_hz", None)
     floor = getattr(identification, "coherence_floor", None)
-    if freq is not None and floor is not None and not reasons:
-        k = int(np.argmin(np.abs(np.asarray(freq) - frequency_hz)))
+    if axis_hz is not None and floor is not None and not reasons:
+        k = int(np.argmin(np.abs(np.asarray(axis_hz) - frequency_hz)))
         coherence = float(np.asarray(est.coherence)[k])
         if not coherence >= floor:
             reasons.append(f"low coherence there ({coherence:.2g} < {floor:.2g})")

@@ -62,6 +62,7 @@ import numpy as np
 from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError
 from flexarm.formatting import finite_or_none, plural
+from flexarm.paper import RESOLUTIONS_HZ
 
 # imported on first use: start-up time (issue 14)
 optimize = lazy_module("scipy.optimize")
@@ -85,7 +86,7 @@ __all__ = [
 
 _ESTIMATORS = ("H1", "H2")
 _PICKED_ON = ("|H|", "|H|/omega^2")
-_ANTI_ALIAS_FRACTION = 0.4  # the DAQ's anti-alias corner, 0.4 fs (docs/model.md)
+_ANTI_ALIAS_FRACTION = 0.4  # the DAQ's anti-alias corner, 0.4 of the sample rate (docs/model.md)
 _INPUT_FLOOR = 0.1  # default band: input spectrum within 10 dB of its maximum
 # Peaks: bins 0-1 of a Hann-window estimate lie in the main lobe of DC (removed with the
 # mean), and two maxima within the main lobe (+-2 bins) are one resonance.
@@ -145,14 +146,14 @@ class FRFEstimate:
 
     Attributes
     ----------
-    freq : ndarray
+    frequency_hz : ndarray
         Frequencies [Hz], 0 to Nyquist, spacing ``resolution_hz``.
     frf : ndarray of complex
         H1 or H2 [output unit / input unit].
     coherence : ndarray
         Ordinary coherence :math:`\\gamma^2` [-].
     resolution_hz : float
-        Bin width actually used, ``fs / nperseg`` [Hz].
+        Bin width actually used, ``sample_rate_hz / nperseg`` [Hz].
     requested_resolution_hz : float or None
         The resolution asked for [Hz].
     n_segments : int
@@ -179,7 +180,7 @@ class FRFEstimate:
         their level (a level of 1e154 would overflow the squares); ``frf`` is scaled back.
     """
 
-    freq: np.ndarray
+    frequency_hz: np.ndarray
     frf: np.ndarray
     coherence: np.ndarray
     resolution_hz: float
@@ -204,14 +205,14 @@ class RecordSpectrum:
 
     Attributes
     ----------
-    freq : ndarray
+    frequency_hz : ndarray
         Frequencies [Hz], 0 to Nyquist, spacing ``resolution_hz``.
     input_dft, output_dft : ndarray of complex
         ``numpy.fft.rfft`` of the input and the output, record means removed, each divided
         by its RMS ``input_scale`` / ``output_scale`` [-] (times the scale: the DFT in the
         channel's unit).
     resolution_hz : float
-        Bin width ``1/T = fs/n`` [Hz].
+        Bin width ``1/T = sample_rate_hz/n`` [Hz].
     sample_rate_hz : float
         Sample rate [Hz].
     input_scale, output_scale : float
@@ -220,7 +221,7 @@ class RecordSpectrum:
         (the optimiser's gradient tolerance is absolute; see :func:`fit_modes`).
     """
 
-    freq: np.ndarray
+    frequency_hz: np.ndarray
     input_dft: np.ndarray
     output_dft: np.ndarray
     resolution_hz: float
@@ -324,9 +325,10 @@ def nperseg_for_resolution(sample_rate_hz: float, resolution_hz: float, *,
     resolution_hz : float
         Requested bin width [Hz].
     power_of_two : bool, optional
-        True (default, the paper's convention): the power of two nearest ``fs / df`` on a
-        log scale, so 100 Hz with 0.049 Hz gives 2048 points (0.0488 Hz) and 0.098 Hz gives
-        1024 (0.0977 Hz). False: ``round(fs / df)`` (2041 points, 0.04900 Hz).
+        True (default, the paper's convention): the power of two nearest
+        ``sample_rate_hz / df`` on a log scale, so 100 Hz with 0.049 Hz gives 2048 points
+        (0.0488 Hz) and 0.098 Hz gives 1024 (0.0977 Hz). False: ``round(sample_rate_hz / df)``
+        (2041 points, 0.04900 Hz).
 
     Returns
     -------
@@ -348,7 +350,7 @@ def nperseg_for_resolution(sample_rate_hz: float, resolution_hz: float, *,
     return max(2, round(points))
 
 
-def frf_estimate(u, y, fs: float, *, resolution_hz: float | None = None,
+def frf_estimate(u, y, sample_rate_hz: float, *, resolution_hz: float | None = None,
                  nperseg: int | None = None, window: str = "hann", overlap: float = 0.5,
                  estimator: str = "H1", detrend: str | bool = "record") -> FRFEstimate:
     """Welch estimate of the FRF from input ``u`` to output ``y``.
@@ -357,12 +359,12 @@ def frf_estimate(u, y, fs: float, *, resolution_hz: float | None = None,
     ----------
     u, y : array_like, shape (n,)
         Input [V] and output [m/s²] samples.
-    fs : float
+    sample_rate_hz : float
         Sample rate [Hz].
     resolution_hz : float, optional
         Requested bin width [Hz]; ``nperseg`` is the nearest power of two to
-        ``fs / resolution_hz`` (see :func:`nperseg_for_resolution`); pass ``nperseg`` for any
-        other length.
+        ``sample_rate_hz / resolution_hz`` (see :func:`nperseg_for_resolution`); pass
+        ``nperseg`` for any other length.
     nperseg : int, optional
         Segment length [samples]; give this or ``resolution_hz`` (default 2048 samples).
     window : str, optional
@@ -392,21 +394,23 @@ def frf_estimate(u, y, fs: float, *, resolution_hz: float | None = None,
         raise IdentificationError(f"estimator {estimator!r} is not one of H1, H2")
     if u.size != y.size:
         raise IdentificationError(f"input has {u.size} samples, output {y.size}")
-    if not (math.isfinite(fs) and fs > 0):
-        raise IdentificationError(f"sample rate {fs!r} Hz is not a positive number")
+    if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
+        raise IdentificationError(f"sample rate {sample_rate_hz!r} Hz is not a positive number")
     if not 0 <= overlap < 1:
         raise IdentificationError(f"overlap {overlap!r} is not in [0, 1)")
     if resolution_hz is not None and nperseg is not None:
         raise IdentificationError("give resolution_hz or nperseg, not both")
     if nperseg is None:
-        nperseg = 2048 if resolution_hz is None else nperseg_for_resolution(fs, resolution_hz)
+        nperseg = (2048 if resolution_hz is None
+                   else nperseg_for_resolution(sample_rate_hz, resolution_hz))
     noverlap = round(overlap * nperseg)
     step = nperseg - noverlap
     n_segments = 0 if u.size < nperseg else (u.size - nperseg) // step + 1
     if n_segments < 2:
         raise IdentificationError(
-            f"record of {u.size} samples ({u.size / fs:.6g} s) is too short for two segments "
-            f"of {nperseg} samples ({nperseg / fs:.6g} s, resolution {fs / nperseg:.6g} Hz, "
+            f"record of {u.size} samples ({u.size / sample_rate_hz:.6g} s) is too short for two "
+            f"segments of {nperseg} samples ({nperseg / sample_rate_hz:.6g} s, "
+            f"resolution {sample_rate_hz / nperseg:.6g} Hz, "
             f"overlap {noverlap}); need at least {nperseg + step} samples")
     try:
         signal.get_window(window, 8)
@@ -424,26 +428,27 @@ def frf_estimate(u, y, fs: float, *, resolution_hz: float | None = None,
         u_n = u_n + u.mean() / u_scale
         y_n = y_n + y.mean() / y_scale
     scipy_detrend = "constant" if detrend == "constant" else False
-    kwargs = dict(fs=fs, window=window, nperseg=nperseg, noverlap=noverlap,
+    kwargs = dict(fs=sample_rate_hz, window=window, nperseg=nperseg, noverlap=noverlap,
                   detrend=scipy_detrend)
-    freq, suu = signal.welch(u_n, **kwargs)
+    frequency_hz, suu = signal.welch(u_n, **kwargs)
     _, syy = signal.welch(y_n, **kwargs)
     _, suy = signal.csd(u_n, y_n, **kwargs)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         frf = suy / suu if estimator == "H1" else syy / np.conj(suy)
         coherence = np.abs(suy) ** 2 / (suu * syy)
         frf = frf * (y_scale / u_scale)
-    return FRFEstimate(freq=freq, frf=frf, coherence=coherence, resolution_hz=fs / nperseg,
+    return FRFEstimate(frequency_hz=frequency_hz, frf=frf, coherence=coherence,
+                       resolution_hz=sample_rate_hz / nperseg,
                        requested_resolution_hz=resolution_hz, n_segments=n_segments,
                        estimator=estimator, nperseg=nperseg, noverlap=noverlap,
-                       sample_rate_hz=float(fs), window=window, detrend=detrend,
+                       sample_rate_hz=float(sample_rate_hz), window=window, detrend=detrend,
                        suu=suu, syy=syy, suy=suy, input_scale=u_scale, output_scale=y_scale)
 
 
-def _in_intervals(freq: np.ndarray, intervals: Sequence[tuple[float, float]]) -> np.ndarray:
-    mask = np.zeros(freq.shape, dtype=bool)
+def _in_intervals(frequency_hz: np.ndarray, intervals: Sequence[tuple[float, float]]) -> np.ndarray:
+    mask = np.zeros(frequency_hz.shape, dtype=bool)
     for lo, hi in intervals:
-        mask |= (freq >= lo) & (freq <= hi)
+        mask |= (frequency_hz >= lo) & (frequency_hz <= hi)
     return mask
 
 
@@ -474,20 +479,20 @@ def _check_band_has_bins(band: tuple[float, float], bins: np.ndarray, sample_rat
                                   "apart): widen it or refine the resolution")
 
 
-def record_spectrum(u, y, fs: float) -> RecordSpectrum:
+def record_spectrum(u, y, sample_rate_hz: float) -> RecordSpectrum:
     """DFTs of the whole record of input ``u`` and output ``y``, means removed.
 
     Parameters
     ----------
     u, y : array_like, shape (n,)
         Input [V] and output [m/s²] samples.
-    fs : float
+    sample_rate_hz : float
         Sample rate [Hz].
 
     Returns
     -------
     RecordSpectrum
-        Bin width ``fs / n`` [Hz].
+        Bin width ``sample_rate_hz / n`` [Hz].
 
     Raises
     ------
@@ -498,24 +503,26 @@ def record_spectrum(u, y, fs: float) -> RecordSpectrum:
     y = np.asarray(y, dtype=float).ravel()
     if u.size != y.size:
         raise IdentificationError(f"input has {u.size} samples, output {y.size}")
-    if not (math.isfinite(fs) and fs > 0):
-        raise IdentificationError(f"sample rate {fs!r} Hz is not a positive number")
+    if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
+        raise IdentificationError(f"sample rate {sample_rate_hz!r} Hz is not a positive number")
     if u.size < 64:
         raise IdentificationError(f"record of {u.size} samples is too short for a modal fit")
     u_n, u_scale = _normalised(u, "input (voltage)")
     y_n, y_scale = _normalised(y, "output (acceleration)")
-    return RecordSpectrum(freq=np.arange(u.size // 2 + 1) * (fs / u.size),
+    return RecordSpectrum(frequency_hz=np.arange(u.size // 2 + 1) * (sample_rate_hz / u.size),
                           input_dft=np.fft.rfft(u_n), output_dft=np.fft.rfft(y_n),
-                          resolution_hz=fs / u.size, sample_rate_hz=float(fs),
+                          resolution_hz=sample_rate_hz / u.size,
+                          sample_rate_hz=float(sample_rate_hz),
                           input_scale=u_scale, output_scale=y_scale)
 
 
 def default_band(estimate: FRFEstimate) -> tuple[float, float]:
     """The band searched for peaks when none is given [Hz].
 
-    From the first bin up to the highest frequency below the anti-alias corner (0.4 fs, the
-    DAQ of docs/model.md) at which the input auto spectrum is within 10 dB of its maximum there:
-    above that the FRF is noise over noise (the peaks near 48 Hz of an unrestricted search).
+    From the first bin up to the highest frequency below the anti-alias corner (0.4 of the sample
+    rate, the DAQ of docs/model.md) at which the input auto spectrum is within 10 dB of its
+    maximum there: above that the FRF is noise over noise (the peaks near 48 Hz of an
+    unrestricted search).
 
     Parameters
     ----------
@@ -527,13 +534,13 @@ def default_band(estimate: FRFEstimate) -> tuple[float, float]:
     (float, float)
         Lowest and highest frequency [Hz].
     """
-    freq = estimate.freq
-    below = (freq > 0) & (freq <= _ANTI_ALIAS_FRACTION * estimate.sample_rate_hz)
+    frequency_hz = estimate.frequency_hz
+    below = (frequency_hz > 0) & (frequency_hz <= _ANTI_ALIAS_FRACTION * estimate.sample_rate_hz)
     if not below.any():
         raise IdentificationError("no frequency bin below the anti-alias corner")
     level = np.max(estimate.suu[below])
     fed = below & (estimate.suu >= _INPUT_FLOOR * level)
-    return float(freq[1]), float(freq[fed].max())
+    return float(frequency_hz[1]), float(frequency_hz[fed].max())
 
 
 def zero_coherence_level(n_segments: int, alpha: float = 0.05) -> float:
@@ -639,10 +646,10 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
     if select not in ("lowest", "prominent"):
         raise IdentificationError(f"select {select!r} is not one of 'lowest', 'prominent'")
     _check_intervals(band, exclude)
-    freq = estimate.freq
-    first = np.arange(freq.size) >= _FIRST_BIN
+    frequency_hz = estimate.frequency_hz
+    first = np.arange(frequency_hz.size) >= _FIRST_BIN
     if band is not None:
-        _check_band_has_bins(band, freq[first], estimate.sample_rate_hz,
+        _check_band_has_bins(band, frequency_hz[first], estimate.sample_rate_hz,
                              f"the {estimate.resolution_hz:.4g} Hz estimate")
     lo, hi = default_band(estimate) if band is None else band
     if min_coherence is None:
@@ -652,7 +659,8 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
         # ratio), which neither the maxima nor their prominences see, and finite even where
         # the ratio is beyond the float range.
         log_mag = np.log10(np.abs(_normalised_frf(estimate)))
-        usable = (first & (freq >= lo) & (freq <= hi) & ~_in_intervals(freq, exclude)
+        usable = (first & (frequency_hz >= lo) & (frequency_hz <= hi)
+                  & ~_in_intervals(frequency_hz, exclude)
                   & (estimate.coherence >= min_coherence))
     distance = _MAIN_LOBE_BINS + 1
     own, own_prom = _maxima(log_mag, usable, prominence, distance)
@@ -661,7 +669,7 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
         # Bins 0-1 are left out of the displacement-like curve altogether, so that it may
         # peak at its first bin: a mode at or below bin 2 on the flank of the next.
         with np.errstate(divide="ignore"):
-            log_disp = np.where(first, log_mag - 2 * np.log10(2 * np.pi * freq), -np.inf)
+            log_disp = np.where(first, log_mag - 2 * np.log10(2 * np.pi * frequency_hz), -np.inf)
         disp, disp_prom = _maxima(log_disp, usable, prominence, distance)
         extra = set(_unclaimed(disp, own).tolist())
         found += [(int(i), float(p), _PICKED_ON[1])
@@ -671,7 +679,7 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
     else:
         found.sort(key=lambda item: -item[1])
     chosen = sorted(found[:n_peaks], key=lambda item: item[0])
-    return [Peak(frequency_hz=float(freq[i]), magnitude=float(abs(estimate.frf[i])),
+    return [Peak(frequency_hz=float(frequency_hz[i]), magnitude=float(abs(estimate.frf[i])),
                  coherence=float(estimate.coherence[i]),
                  uncertainty_hz=estimate.resolution_hz, index=i, prominence=prom,
                  picked_on=kind) for i, prom, kind in chosen]
@@ -695,13 +703,14 @@ class _Band:
     """The record-spectrum bins of one fit band and the linear part of the model there."""
 
     def __init__(self, spectrum: RecordSpectrum, select: np.ndarray):
-        freq = spectrum.freq[select]
-        self.freq = freq
-        self.s = 2j * np.pi * freq
+        frequency_hz = spectrum.frequency_hz[select]
+        self.frequency_hz = frequency_hz
+        self.s = 2j * np.pi * frequency_hz
         self.u = spectrum.input_dft[select]
         self.y = spectrum.output_dft[select]
-        centre, half = 0.5 * (freq[0] + freq[-1]), 0.5 * (freq[-1] - freq[0])
-        x = (freq - centre) / half
+        centre = 0.5 * (frequency_hz[0] + frequency_hz[-1])
+        half = 0.5 * (frequency_hz[-1] - frequency_hz[0])
+        x = (frequency_hz - centre) / half
         powers = [x**j for j in range(max(_INPUT_POLY_TERMS, _TRANSIENT_POLY_TERMS))]
         # Complex coefficients: a real column and an imaginary one per power.
         poly = ([p * self.u for p in powers[:_INPUT_POLY_TERMS]]
@@ -756,20 +765,20 @@ def _start(spectrum, usable, smooth, peak, window):
     """Starting (f_n, zeta) for one peak: the smoothed record FRF's highest maximum in the
     window and its half-power damping, then the best single-mode fit on a grid of
     frequencies around it and damping ratios."""
-    freq, df = spectrum.freq, spectrum.resolution_hz
-    inside = usable & (freq >= window[0]) & (freq <= window[1])
+    frequency_hz, df = spectrum.frequency_hz, spectrum.resolution_hz
+    inside = usable & (frequency_hz >= window[0]) & (frequency_hz <= window[1])
     with np.errstate(divide="ignore"):
         curve = np.log10(np.abs(smooth))
         if peak.picked_on == _PICKED_ON[1]:
-            curve = curve - 2 * np.log10(2 * np.pi * freq)
+            curve = curve - 2 * np.log10(2 * np.pi * frequency_hz)
     index, _ = _maxima(curve, inside, _START_PROMINENCE)
     if index.size:
         i_start = int(index[np.argmax(curve[index])])
     else:
-        i_start = int(np.argmin(np.abs(freq - peak.frequency_hz)))
-    f_start = float(freq[i_start])
+        i_start = int(np.argmin(np.abs(frequency_hz - peak.frequency_hz)))
+    f_start = float(frequency_hz[i_start])
     zeta_hp = _half_power_damping(np.abs(smooth), i_start, df)
-    near = usable & (np.abs(freq - f_start) <= _half_width(f_start, zeta_hp, df))
+    near = usable & (np.abs(frequency_hz - f_start) <= _half_width(f_start, zeta_hp, df))
     if near.sum() < 2 * (_INPUT_POLY_TERMS + _TRANSIENT_POLY_TERMS) + 8:
         return f_start, zeta_hp
     band = _Band(spectrum, near)
@@ -806,7 +815,7 @@ def _fit_cluster(spectrum, usable, f0, z0, lower, upper):
     half = np.array([_half_width(f, z, spectrum.resolution_hz) for f, z in zip(f0, z0,
                                                                                  strict=True)])
     lo, hi = float(np.min(f0 - half)), float(np.max(f0 + half))
-    select = usable & (spectrum.freq >= lo) & (spectrum.freq <= hi)
+    select = usable & (spectrum.frequency_hz >= lo) & (spectrum.frequency_hz <= hi)
     n_modes = f0.size
     n_linear = 4 * n_modes + 2 * (_INPUT_POLY_TERMS + _TRANSIENT_POLY_TERMS)
     n_obs = 2 * int(select.sum())
@@ -843,7 +852,8 @@ def _fit_cluster(spectrum, usable, f0, z0, lower, upper):
     return dict(f_n=f_n, zeta=zeta, std_f=std[:n_modes],
                 std_z=std[n_modes:] * zeta * (1 - zeta),  # d zeta / d theta (logistic)
                 residue=coef[0:4 * n_modes:4] + 1j * coef[1:4 * n_modes:4],
-                band=(float(band.freq[0]), float(band.freq[-1])), n_bins=int(select.sum()))
+                band=(float(band.frequency_hz[0]), float(band.frequency_hz[-1])),
+                n_bins=int(select.sum()))
 
 
 def fit_modes(spectrum: RecordSpectrum, peaks: Sequence[Peak], *,
@@ -887,18 +897,18 @@ def fit_modes(spectrum: RecordSpectrum, peaks: Sequence[Peak], *,
     if not peaks:
         raise IdentificationError("no peaks to fit")
     _check_intervals(band, exclude)
-    freq, df = spectrum.freq, spectrum.resolution_hz
-    usable = (freq > 0) & (freq < 0.5 * spectrum.sample_rate_hz) & ~_in_intervals(freq,
-                                                                                  exclude)
+    frequency_hz, df = spectrum.frequency_hz, spectrum.resolution_hz
+    usable = ((frequency_hz > 0) & (frequency_hz < 0.5 * spectrum.sample_rate_hz)
+              & ~_in_intervals(frequency_hz, exclude))
     if band is not None:
-        usable &= (freq >= band[0]) & (freq <= band[1])
+        usable &= (frequency_hz >= band[0]) & (frequency_hz <= band[1])
     order = np.argsort([p.frequency_hz for p in peaks], kind="stable")
     ordered = [peaks[i] for i in order]
     f_peak = np.array([p.frequency_hz for p in ordered])
     reach = 0.3 * f_peak + 3 * np.array([p.uncertainty_hz for p in ordered])
     mid = 0.5 * (f_peak[1:] + f_peak[:-1])
     lower = np.maximum(f_peak - reach, np.concatenate([[0.5 * df], mid]))
-    upper = np.minimum(f_peak + reach, np.concatenate([mid, [freq[-1]]]))
+    upper = np.minimum(f_peak + reach, np.concatenate([mid, [frequency_hz[-1]]]))
     smooth = _smoothed_frf(spectrum)
     # The start is looked for within 1.5 peak bins (and above half the peak frequency).
     bins = np.array([p.uncertainty_hz for p in ordered])
@@ -1007,7 +1017,7 @@ class Identification:
         }
 
 
-def identify_log(log, *, resolution_hz: float = 0.049, n_peaks: int = 3,
+def identify_log(log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks: int = 3,
                  band: tuple[float, float] | None = None,
                  exclude: Sequence[tuple[float, float]] = (), estimator: str = "H1",
                  window: str = "hann", overlap: float = 0.5,

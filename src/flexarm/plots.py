@@ -54,24 +54,24 @@ def plot_identification(identification, path: str | Path, *,
                           f"the suffix), not {image_format or 'a name without suffix'!r}")
     est = identification.estimate
     fits, peaks = identification.fits, identification.peaks
-    freq = est.freq[1:]
+    frequency_hz = est.frequency_hz[1:]
     frf = est.frf[1:]
     f_top = max([p.frequency_hz for p in peaks] + [f.frequency_hz for f in fits]
                 + list(exact_hz or []) + [est.resolution_hz])
-    f_max = min(freq[-1], 1.5 * f_top)
-    shown = freq <= f_max
+    f_max = min(frequency_hz[-1], 1.5 * f_top)
+    shown = frequency_hz <= f_max
 
     fig = Figure(figsize=(8, 8), layout="constrained")
     FigureCanvasAgg(fig)
     ax_mag, ax_phase, ax_coh = fig.subplots(3, 1, sharex=True,
                                             gridspec_kw={"height_ratios": [3, 1.5, 1]})
-    ax_mag.semilogy(freq[shown], np.abs(frf[shown]), color="C0", lw=1,
+    ax_mag.semilogy(frequency_hz[shown], np.abs(frf[shown]), color="C0", lw=1,
                     label=f"{est.estimator} ({est.resolution_hz:.4g} Hz bins, "
                           f"{est.n_segments} segments)")
     ax_mag.plot([p.frequency_hz for p in peaks], [p.magnitude for p in peaks], "o",
                 color="C1", label="picked peaks")
-    ax_phase.plot(freq[shown], np.degrees(np.angle(frf[shown])), color="C0", lw=1)
-    ax_coh.plot(freq[shown], est.coherence[1:][shown], color="C0", lw=1)
+    ax_phase.plot(frequency_hz[shown], np.degrees(np.angle(frf[shown])), color="C0", lw=1)
+    ax_coh.plot(frequency_hz[shown], est.coherence[1:][shown], color="C0", lw=1)
     for i, fit in enumerate(fits):
         for ax in (ax_mag, ax_phase, ax_coh):
             if all(np.isfinite(fit.ci95_hz)):

@@ -75,7 +75,7 @@ def write_uff58(estimate, path: str | Path, *, input_name: str = "voltage_v",
     Path
         ``path``.
     """
-    freq = np.asarray(estimate.freq, dtype=float)
+    frequency_hz = np.asarray(estimate.frequency_hz, dtype=float)
     input_unit = channel_unit(input_name, "V")
     output_unit = channel_unit(output_name, "m/s^2")
     common = dict(
@@ -85,8 +85,8 @@ def write_uff58(estimate, path: str | Path, *, input_name: str = "voltage_v",
         id4=f"input {input_name} [{input_unit}]"[:80],
         id5=f"output {output_name} [{output_unit}]"[:80],
         rsp_node=1, rsp_dir=1, ref_node=1, ref_dir=1, abscissa_spec_data_type=_SPEC_FREQUENCY,
-        abscissa_axis_units_lab="Hz", abscissa_spacing=_EVEN, abscissa_min=float(freq[0]),
-        abscissa_inc=float(estimate.resolution_hz), num_pts=freq.size, x=freq)
+        abscissa_axis_units_lab="Hz", abscissa_spacing=_EVEN, abscissa_min=float(frequency_hz[0]),
+        abscissa_inc=float(estimate.resolution_hz), num_pts=frequency_hz.size, x=frequency_hz)
     records = [
         pyuff.prepare_58(func_type=_FRF, id2=f"{estimate.estimator} FRF",
                          ordinate_spec_data_type=_SPEC_ACCELERATION,

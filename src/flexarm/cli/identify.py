@@ -19,6 +19,7 @@ from flexarm.cli._reader import add_reader_arguments, read_log_from_args
 from flexarm.errors import IdentificationError, OutputError
 from flexarm.formatting import finite_or_none, format_interval, plural
 from flexarm.identify import identify_log
+from flexarm.paper import RESOLUTIONS_HZ
 from flexarm.tools import atomic_write
 
 __all__ = ["register"]
@@ -34,8 +35,9 @@ def register(subparsers) -> None:
         description=__doc__.splitlines()[0].replace("``", ""))
     parser.add_argument("log", type=Path, metavar="LOG",
                         help="log file (CSV or TSV; format: docs/log-format.md)")
-    parser.add_argument("--resolution", type=positive_float, default=0.049, metavar="HZ",
-                        help="requested frequency resolution [Hz] (default 0.049)")
+    parser.add_argument("--resolution", type=positive_float, default=RESOLUTIONS_HZ[0],
+                        metavar="HZ",
+                        help="requested frequency resolution [Hz] (default %(default)g)")
     parser.add_argument("--n-peaks", type=positive_int, default=3, metavar="N",
                         help="number of resonances (default 3)")
     parser.add_argument("--estimator", choices=("H1", "H2"), default="H1",
