@@ -158,16 +158,6 @@ def _with(params: ArmParameters, names: Sequence[str], values: Sequence[float]
 # Model frequencies per configuration
 # ---------------------------------------------------------------------------------------------
 
-def _frequency_hz(result: Any) -> np.ndarray:
-    """The frequency array of an Eigenfrequencies or Poles result [Hz].
-
-    One place for the attribute name, which is being unified to ``frequency_hz``.
-    """
-    value = getattr(result, "frequency_hz", None)
-    if value is None:
-        value = result.frequencies_hz
-    return np.asarray(value, float)
-
 
 def model_frequencies_hz(params: ArmParameters, theta2: Sequence[float] | np.ndarray,
                          kp: Sequence[float] | np.ndarray | None = None, *, n_modes: int = 4,
@@ -212,16 +202,16 @@ def model_frequencies_hz(params: ArmParameters, theta2: Sequence[float] | np.nda
     out = np.full((theta2.size, n_modes), np.nan)
     clamped = np.isnan(kp)
     if np.any(clamped):
-        out[clamped] = _frequency_hz(eigenfrequencies(
-            params, theta2[clamped], n_modes, elbow_stiffness=elbow_stiffness))
+        out[clamped] = eigenfrequencies(
+            params, theta2[clamped], n_modes, elbow_stiffness=elbow_stiffness).frequency_hz
     hinged = ~clamped
     if not np.any(hinged):
         return out
     if model == "exact":
         k1 = servo_stiffness(params.motor1, 1.0) * kp[hinged]
-        out[hinged] = _frequency_hz(eigenfrequencies(
+        out[hinged] = eigenfrequencies(
             params, theta2[hinged], n_modes, shoulder_stiffness=k1,
-            elbow_stiffness=elbow_stiffness))
+            elbow_stiffness=elbow_stiffness).frequency_hz
         return out
     from flexarm.statespace import closed_loop, closed_loop_poles  # the servo layer
 
@@ -230,7 +220,7 @@ def model_frequencies_hz(params: ArmParameters, theta2: Sequence[float] | np.nda
                                               n_modes=closed_loop_modes,
                                               damping_ratio=damping_ratio,
                                               elbow_stiffness=elbow_stiffness))
-        freq = _frequency_hz(poles)[:n_modes]
+        freq = np.asarray(poles.frequency_hz, float)[:n_modes]
         out[i, :freq.size] = freq
     return out
 
