@@ -518,6 +518,24 @@ def _chunks(run: _Run, progress: ProgressCallback | None
             progress(done / run.n_log)
 
 
+def _prepare(params, theta2, kp, duration_s, sample_rate_hz, *, seed, n_modes,
+             internal_rate_hz, noise_rms_v, band_hz, accel_noise_rms, quantisation_lsb,
+             damping_ratio, servo_rate_hz, anti_alias_order, chunk_s, modes, elbow_angle_deg,
+             admit: Callable[[float, int, float], None]) -> _Run:
+    """Check the request, let ``admit(duration_s, n_log, sample_rate_hz)`` refuse its size
+    (memory or disk) before anything is built, then build the run."""
+    (duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s,
+     factor, n_log) = _checked(duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms,
+                               quantisation_lsb, chunk_s, seed, servo_rate_hz)
+    admit(duration_s, n_log, sample_rate_hz)
+    return _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log,
+                  seed=seed, n_modes=n_modes, noise_rms_v=noise_rms_v, band_hz=band_hz,
+                  accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
+                  damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
+                  anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
+                  elbow_angle_deg=elbow_angle_deg)
+
+
 def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAULTS["kp"],
                         duration_s: float = 600.0,
                         sample_rate_hz: float = DEFAULTS["sample_rate_hz"], *,
@@ -605,16 +623,14 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
         band above the Nyquist frequency, a sample count past 2^53, a record larger than the
         machine's memory, ...
     """
-    (duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s,
-     factor, n_log) = _checked(duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms,
-                               quantisation_lsb, chunk_s, seed, servo_rate_hz)
-    _check_memory(duration_s, n_log)
-    run = _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, seed=seed,
-                 n_modes=n_modes, noise_rms_v=noise_rms_v, band_hz=band_hz,
-                 accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
-                 damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
-                 anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
-                 elbow_angle_deg=elbow_angle_deg)
+    run = _prepare(params, theta2, kp, duration_s, sample_rate_hz, seed=seed, n_modes=n_modes,
+                   internal_rate_hz=internal_rate_hz, noise_rms_v=noise_rms_v, band_hz=band_hz,
+                   accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
+                   damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
+                   anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
+                   elbow_angle_deg=elbow_angle_deg,
+                   admit=lambda duration, n_log, _rate: _check_memory(duration, n_log))
+    n_log = run.n_log
     time_s, voltage, accel = np.empty(n_log), np.empty(n_log), np.empty(n_log)
     done = 0
     for t, v, acc in _chunks(run, progress):
@@ -679,18 +695,15 @@ def simulate_to_log(path: str | Path, params: ArmParameters, theta2: float,
         figures), or the system refuses the write.
     """
     path = Path(path)
-    (_, sample_rate_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s,
-     factor, n_log) = _checked(duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms,
-                               quantisation_lsb, chunk_s, seed, servo_rate_hz)
-    check_log_fits(path, n_log, sample_rate_hz)
-    run = _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, seed=seed,
-                 n_modes=n_modes, noise_rms_v=noise_rms_v, band_hz=band_hz,
-                 accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
-                 damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
-                 anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
-                 elbow_angle_deg=elbow_angle_deg)
+    run = _prepare(params, theta2, kp, duration_s, sample_rate_hz, seed=seed, n_modes=n_modes,
+                   internal_rate_hz=internal_rate_hz, noise_rms_v=noise_rms_v, band_hz=band_hz,
+                   accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
+                   damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
+                   anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
+                   elbow_angle_deg=elbow_angle_deg,
+                   admit=lambda _duration, n_log, rate: check_log_fits(path, n_log, rate))
     with log_writer(path, run.metadata) as log:
         for t, v, acc in _chunks(run, progress):
             log.write(t, v, acc)
-    return SimulatedLog(path=path, n_samples=log.n_rows, duration_s=log.n_rows / sample_rate_hz,
+    return SimulatedLog(path=path, n_samples=log.n_rows, duration_s=log.n_rows / run.sample_rate_hz,
                         metadata=run.metadata, system=run.system)
