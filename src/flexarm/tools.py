@@ -77,6 +77,27 @@ def note_input(path: str | Path) -> None:
     ----------
     path : str or Path
         The file read.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.errors import OutputError
+    >>> from flexarm.tools import atomic_write, forget_inputs, note_input
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> log = Path(tmp.name) / "log.csv"
+    >>> _ = log.write_text("t,u\\n")
+    >>> note_input(log)
+    >>> try:
+    ...     with atomic_write(log) as handle:
+    ...         _ = handle.write("replaced")
+    ... except OutputError as exc:
+    ...     print(str(exc).split(": ", 1)[1])
+    is an input of this run; refusing to write over it
+    >>> log.read_text()
+    't,u\\n'
+    >>> forget_inputs()
+    >>> tmp.cleanup()
     """
     path = Path(path)
     _INPUTS.add(path.resolve())
@@ -86,7 +107,22 @@ def note_input(path: str | Path) -> None:
 
 
 def forget_inputs() -> None:
-    """Clear the record of inputs (for long-lived processes that read many files)."""
+    """Clear the record of inputs (for long-lived processes that read many files).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.tools import forget_inputs, inputs_inside, note_input
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> note_input(Path(tmp.name) / "params.toml")
+    >>> len(inputs_inside(tmp.name))
+    1
+    >>> forget_inputs()
+    >>> inputs_inside(tmp.name)
+    []
+    >>> tmp.cleanup()
+    """
     _INPUTS.clear()
     _INPUT_IDS.clear()
 
@@ -98,6 +134,20 @@ def os_error_message(exc: OSError) -> str:
     ----------
     exc : OSError
         The error raised by the operating system.
+
+    Returns
+    -------
+    str
+        The reason and, where known, the errno name in brackets.
+
+    Examples
+    --------
+    >>> import errno, os
+    >>> from flexarm.tools import os_error_message
+    >>> os_error_message(OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)))
+    'No space left on device (ENOSPC)'
+    >>> os_error_message(OSError("no errno"))
+    'no errno'
     """
     code = errno.errorcode.get(exc.errno) if exc.errno is not None else None
     reason = exc.strerror or (os.strerror(exc.errno) if exc.errno is not None else None)
@@ -116,6 +166,21 @@ def output_error(path: str | Path, exc: OSError, doing: str = "cannot write") ->
         The operating system's error.
     doing : str
         What could not be done, e.g. ``"cannot write"`` or ``"cannot create the folder"``.
+
+    Returns
+    -------
+    OutputError
+        The error to raise; its ``errno`` is that of ``exc``.
+
+    Examples
+    --------
+    >>> import errno, os
+    >>> from flexarm.tools import output_error
+    >>> error = output_error("out/fit.csv", OSError(errno.EROFS, os.strerror(errno.EROFS)))
+    >>> print(error)
+    out/fit.csv: cannot write: Read-only file system (EROFS)
+    >>> error.errno == errno.EROFS
+    True
     """
     error = OutputError(f"{path}: {doing}: {os_error_message(exc)}")
     error.errno = exc.errno  # kept for callers; str() stays the one line above
@@ -134,6 +199,30 @@ def check_not_input(path: str | Path) -> None:
     ----------
     path : str or Path
         The output.
+
+    Raises
+    ------
+    OutputError
+        When ``path`` resolves to an input noted by :func:`note_input` (or is a hard link to
+        one).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.errors import OutputError
+    >>> from flexarm.tools import check_not_input, forget_inputs, note_input
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> log = Path(tmp.name) / "log.csv"
+    >>> note_input(log)
+    >>> check_not_input(Path(tmp.name) / "fit.csv")  # another file: accepted
+    >>> try:
+    ...     check_not_input(Path(tmp.name) / "." / "log.csv")
+    ... except OutputError:
+    ...     print("refused")
+    refused
+    >>> forget_inputs()
+    >>> tmp.cleanup()
     """
     path = Path(path)
     if path.resolve() in _INPUTS:
@@ -155,6 +244,25 @@ def inputs_inside(folder: str | Path) -> list[Path]:
     ----------
     folder : str or Path
         A folder about to be replaced as a whole.
+
+    Returns
+    -------
+    list of Path
+        The noted inputs equal to ``folder`` or below it.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.tools import forget_inputs, inputs_inside, note_input
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> note_input(Path(tmp.name) / "results" / "log.csv")
+    >>> [p.name for p in inputs_inside(Path(tmp.name) / "results")]
+    ['log.csv']
+    >>> inputs_inside(Path(tmp.name) / "other")
+    []
+    >>> forget_inputs()
+    >>> tmp.cleanup()
     """
     root = Path(folder).resolve()
     return sorted(p for p in _INPUTS if p == root or root in p.parents)
@@ -203,6 +311,18 @@ def temporary_prefix(path: str | Path) -> str:
     ----------
     path : str or Path
         The final file or folder.
+
+    Returns
+    -------
+    str
+        The prefix; the random part and the suffix follow it.
+
+    Examples
+    --------
+    >>> import os
+    >>> from flexarm.tools import temporary_prefix
+    >>> temporary_prefix("out/fit.csv") == f".fit.csv.flexarm-tmp.{os.getpid()}."
+    True
     """
     return f".{Path(path).name[:_NAME_KEEP]}{TMP_TAG}{os.getpid()}."
 
@@ -249,6 +369,29 @@ def remove_stale_temporaries(path: str | Path) -> list[Path]:
     ----------
     path : str or Path
         The final file or folder.
+
+    Returns
+    -------
+    list of Path
+        The temporaries removed.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.tools import remove_stale_temporaries, temporary_prefix
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> target = Path(tmp.name) / "fit.csv"
+    >>> # left by a process that has ended (2**22 + 1 is above Linux's largest pid)
+    >>> stale = target.with_name(f".fit.csv.flexarm-tmp.{2**22 + 1}.abc.csv")
+    >>> _ = stale.write_text("half")
+    >>> mine = target.with_name(temporary_prefix(target) + "xyz.csv")  # this process's: kept
+    >>> _ = mine.write_text("in progress")
+    >>> [p.name for p in remove_stale_temporaries(target)]
+    ['.fit.csv.flexarm-tmp.4194305.abc.csv']
+    >>> mine.exists()
+    True
+    >>> tmp.cleanup()
     """
     path = Path(path)
     head = f".{path.name[:_NAME_KEEP]}{TMP_TAG}"
@@ -306,6 +449,34 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     path : str or Path
         The final file. Refused (OutputError) when it is an input of this run, a folder, a
         device, a FIFO or a socket, or lies in a system folder (/dev, /proc, /sys).
+
+    Yields
+    ------
+    Path
+        The temporary file to write (its suffix is that of ``path``).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.tools import atomic_path
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> target = Path(tmp.name) / "plot.svg"
+    >>> with atomic_path(target) as part:
+    ...     _ = part.write_text("<svg/>")
+    ...     print(part.suffix, target.exists())
+    .svg False
+    >>> target.read_text()
+    '<svg/>'
+    >>> try:
+    ...     with atomic_path(target) as part:
+    ...         _ = part.write_text("half")
+    ...         raise RuntimeError("the writer failed")
+    ... except RuntimeError:
+    ...     pass
+    >>> target.read_text(), sorted(p.name for p in Path(tmp.name).iterdir())
+    ('<svg/>', ['plot.svg'])
+    >>> tmp.cleanup()
     """
     path = Path(path)
     _check_target(path)
@@ -363,6 +534,24 @@ def atomic_write(path: str | Path, mode: str = "w", *, encoding: str | None = "u
         Text encoding (default UTF-8); ignored in binary mode.
     newline : str, optional
         Newline translation of :func:`open` (default ``""``: none); ignored in binary mode.
+
+    Yields
+    ------
+    IO
+        The open file object (text or binary as ``mode`` says).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.tools import atomic_write
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> target = Path(tmp.name) / "modes.csv"
+    >>> with atomic_write(target) as handle:
+    ...     _ = handle.write("mode,frequency_hz\\n1,4.53\\n")
+    >>> target.read_text().splitlines()
+    ['mode,frequency_hz', '1,4.53']
+    >>> tmp.cleanup()
     """
     text = "b" not in mode
     with atomic_path(path) as tmp:

@@ -72,6 +72,19 @@ def number(name: str, value: object, unit: str = "", *, where: str | None = None
     ------
     ParameterError
         Not a real number, or an integer too large for a float.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm.validation import number
+    >>> number("mass", np.float32(0.25), "kg")
+    0.25
+    >>> number("mass", float("nan"))
+    nan
+    >>> number("mass", "0.25", "kg", where="params.toml")
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.ParameterError: params.toml: mass = '0.25': not a number [kg]
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ParameterError(f"{_prefix(where, name, value)}: not a number{_unit(unit)}")
@@ -93,6 +106,16 @@ def finite(name: str, value: object, unit: str = "", *, where: str | None = None
     ------
     ParameterError
         Not a number, NaN or infinite.
+
+    Examples
+    --------
+    >>> from flexarm.validation import finite
+    >>> finite("theta2", -1.5, "rad")
+    -1.5
+    >>> finite("theta2", float("inf"), "rad")
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.ParameterError: theta2 = inf: must be finite [rad]
     """
     out = number(name, value, unit, where=where)
     if not math.isfinite(out):
@@ -114,6 +137,18 @@ def positive(name: str, value: object, unit: str = "", *, where: str | None = No
     ------
     ParameterError
         Not a number, NaN, infinite (unless allowed), or <= 0.
+
+    Examples
+    --------
+    >>> from flexarm.validation import positive
+    >>> positive("sample_rate_hz", 200, "Hz")
+    200.0
+    >>> positive("joint_stiffness", float("inf"), "N m/rad", allow_inf=True)
+    inf
+    >>> positive("length", 0.0, "m", where="link1")
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.ParameterError: link1: length = 0.0: must be positive [m]
     """
     out = _real(name, value, unit, where, allow_inf)
     if out <= 0:
@@ -133,6 +168,16 @@ def nonnegative(name: str, value: object, unit: str = "", *, where: str | None =
     ------
     ParameterError
         Not a number, NaN, infinite (unless allowed), or < 0.
+
+    Examples
+    --------
+    >>> from flexarm.validation import nonnegative
+    >>> nonnegative("payload_mass", 0, "kg")
+    0.0
+    >>> nonnegative("payload_mass", -0.1, "kg")
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.ParameterError: payload_mass = -0.1: must not be negative [kg]
     """
     out = _real(name, value, unit, where, allow_inf)
     if out < 0:
@@ -153,6 +198,16 @@ def within(name: str, value: object, lo: float, hi: float, unit: str = "", *,
     ------
     ParameterError
         Not a finite number, or outside [lo, hi].
+
+    Examples
+    --------
+    >>> from flexarm.validation import within
+    >>> within("overlap", 0.5, 0.0, 0.95)
+    0.5
+    >>> within("overlap", 1.0, 0.0, 0.95)
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.ParameterError: overlap = 1.0: must lie in [0, 0.95]
     """
     out = finite(name, value, unit, where=where)
     if not lo <= out <= hi:
@@ -184,6 +239,21 @@ def count(name: str, value: object, lo: int = 1, hi: int | None = None, *,
     ------
     ParameterError
         Not a whole number, or out of range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm.validation import count
+    >>> count("n_modes", np.int64(3))
+    3
+    >>> count("n_elements", 2.0)
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.ParameterError: n_elements = 2.0: must be a whole number >= 1
+    >>> count("n_modes", 7, hi=6, where="fe_modes")
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.ParameterError: fe_modes: n_modes = 7: must be a whole number <= 6
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ParameterError(f"{_prefix(where, name, value)}: must be a whole number >= {lo}")
