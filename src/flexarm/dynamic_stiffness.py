@@ -126,6 +126,22 @@ def beam_dynamic_stiffness(flexural_rigidity: float, mass_per_length: float, len
 
     where s, c = sin x, cos x and S, C = sinh x, cosh x. At omega = 0 it is the static
     stiffness of the Hermite cubic.
+
+    Examples
+    --------
+    >>> import numpy as np
+
+    At omega = 0 the matrix is the static stiffness, whose first entry is 12 EI / L^3
+    (= 46.875 N/m for EI = 2 N m^2, L = 0.8 m); it stays symmetric at every frequency:
+
+    >>> from flexarm.dynamic_stiffness import beam_dynamic_stiffness
+    >>> D = beam_dynamic_stiffness(2.0, 0.5, 0.8, np.array([0.0, 50.0]))
+    >>> D.shape
+    (2, 4, 4)
+    >>> round(float(D[0, 0, 0]), 6)
+    46.875
+    >>> bool(np.allclose(D, np.swapaxes(D, -1, -2)))
+    True
     """
     omega = np.asarray(omega, dtype=float)
     beta = (mass_per_length * omega**2 / flexural_rigidity) ** 0.25
@@ -149,6 +165,23 @@ def clamped_clamped_count(x: np.ndarray) -> np.ndarray:
     (x = 4.730, 7.853, 10.996, ...) below ``x``::
 
         J_m = i - (1 - (-1)^i sgn(1 - cos x cosh x)) / 2,   i = floor(x / pi)
+
+    Parameters
+    ----------
+    x : array_like
+        beta L [-], any shape.
+
+    Returns
+    -------
+    ndarray of int
+        J_m, the shape of ``x``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm.dynamic_stiffness import clamped_clamped_count
+    >>> clamped_clamped_count(np.array([4.0, 5.0, 8.0, 11.5])).tolist()
+    [0, 1, 2, 3]
     """
     x = np.asarray(x, dtype=float)
     i = np.floor(x / np.pi)
@@ -201,6 +234,20 @@ def field_coefficients(mass_per_length: float, flexural_rigidity: float, length:
     basis : str
         ``"hermite"`` (omega = 0), ``"krylov"`` (beta L < 2) or ``"exponential"``.
     coefficients : ndarray, shape (4,) or (4, k)
+
+    Examples
+    --------
+    >>> import numpy as np
+
+    The field through given end displacements (here the far end moved 1 mm, beta L = 1.79):
+
+    >>> from flexarm.dynamic_stiffness import field_coefficients, field_values
+    >>> ends = np.array([0.0, 0.0, 1e-3, 0.0])
+    >>> basis, coeffs = field_coefficients(0.5, 2.0, 0.8, 10.0, ends)
+    >>> basis, coeffs.shape
+    ('krylov', (4,))
+    >>> field_values(basis, coeffs, 0.5, 2.0, 0.8, 10.0, np.array([0.0, 0.8])).round(12)
+    array([0.   , 0.001])
     """
     ends = np.asarray(ends, dtype=float)
     beta = (mass_per_length * omega**2 / flexural_rigidity) ** 0.25
@@ -246,6 +293,21 @@ def field_values(basis: str, coefficients: np.ndarray, mass_per_length: float,
     -------
     ndarray
         Shape ``x.shape + coefficients.shape[1:]``; units [m] / [m]^(1 - derivative).
+
+    Examples
+    --------
+    >>> import numpy as np
+
+    The shear EI d3w/dx3 at the root of the exact field is the first end force D d:
+
+    >>> from flexarm.dynamic_stiffness import (beam_dynamic_stiffness, field_coefficients,
+    ...                                        field_values)
+    >>> ends = np.array([0.0, 0.0, 1e-3, 0.0])
+    >>> basis, coeffs = field_coefficients(0.5, 2.0, 0.8, 200.0, ends)
+    >>> shear = 2.0 * field_values(basis, coeffs, 0.5, 2.0, 0.8, 200.0, np.array(0.0), 3)
+    >>> force = beam_dynamic_stiffness(2.0, 0.5, 0.8, np.array(200.0)) @ ends
+    >>> basis, bool(np.isclose(shear, force[0], rtol=1e-9))
+    ('exponential', True)
     """
     x = np.asarray(x, dtype=float)
     if basis == "hermite":

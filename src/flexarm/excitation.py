@@ -38,7 +38,31 @@ _GAIN_SAMPLES = 1 << 18
 
 
 def make_rng(seed: int | np.random.Generator | np.random.SeedSequence) -> np.random.Generator:
-    """A numpy Generator from an int seed, a SeedSequence or an existing Generator."""
+    """A numpy Generator from an int seed, a SeedSequence or an existing Generator.
+
+    Parameters
+    ----------
+    seed : int, SeedSequence or numpy.random.Generator
+        A whole number >= 0, a SeedSequence, or a Generator (returned as it is).
+
+    Returns
+    -------
+    numpy.random.Generator
+
+    Raises
+    ------
+    ParameterError
+        ``seed`` is a negative or non-whole number.
+
+    Examples
+    --------
+    >>> from flexarm.excitation import make_rng
+    >>> int(make_rng(7).integers(100)) == int(make_rng(7).integers(100))
+    True
+    >>> rng = make_rng(7)
+    >>> make_rng(rng) is rng
+    True
+    """
     if isinstance(seed, np.random.Generator):
         return seed
     if isinstance(seed, np.random.SeedSequence):
@@ -148,6 +172,28 @@ def band_limited_noise(n_samples: int, sample_rate_hz: float, *, rms_v: float,
         Source of randomness; the same seed gives the same samples.
     order : int
         Butterworth filter order.
+
+    Returns
+    -------
+    ndarray, shape (n_samples,)
+        The voltage [V].
+
+    Examples
+    --------
+    >>> import numpy as np
+
+    20 s at 1 kHz in the 1-50 Hz band: the RMS is within the statistical error
+    sqrt(f_s / (2 B N)) = 2.3 % of the 0.5 V asked for, and the seed fixes the samples:
+
+    >>> from flexarm.excitation import band_limited_noise
+    >>> v = band_limited_noise(20000, 1000.0, rms_v=0.5, band_hz=(1.0, 50.0), seed=3)
+    >>> v.shape
+    (20000,)
+    >>> bool(abs(np.sqrt(np.mean(v**2)) / 0.5 - 1) < 0.05)
+    True
+    >>> again = band_limited_noise(20000, 1000.0, rms_v=0.5, band_hz=(1.0, 50.0), seed=3)
+    >>> bool(np.array_equal(v, again))
+    True
     """
     return NoiseSource(sample_rate_hz, rms_v=rms_v, band_hz=band_hz, seed=seed,
                        order=order).draw(n_samples)
