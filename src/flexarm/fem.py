@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -52,6 +53,9 @@ from flexarm.errors import ModelError, ParameterError
 from flexarm.parameters import ArmParameters, Link
 from flexarm.poles import Poles, split_poles
 from flexarm.servo import reflected_inertia
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 # scipy.linalg is loaded on first use (scipy's lazy submodules): start-up time (issue 14)
 scipy = lazy_module("scipy")
@@ -185,6 +189,44 @@ class FEModes:
     roundoff_error: np.ndarray
     matrices: FEMatrices
 
+    def to_dataframe(self) -> pd.DataFrame:
+        """The modes as a table, one row per mode (the DOF vectors and matrices left out).
+
+        The first columns are those of :meth:`flexarm.modes.SystemModes.to_dataframe`, so the
+        FE and exact tables can be set side by side.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``theta2_deg`` [deg] (NaN for a single link), ``mode`` (1 = the lowest),
+            ``frequency_hz`` [Hz], ``omega`` [rad/s], ``lam`` [-], ``rigid_body`` (bool),
+            the mass-normalised modal values ``hub_rotation``, ``tip_displacement`` and
+            ``tip_deflection`` (SI, as in the attributes), and ``roundoff_error`` [-].
+
+        Examples
+        --------
+        >>> from flexarm import default_parameters
+        >>> from flexarm.fem import fe_modes
+        >>> modes = fe_modes(default_parameters(), 0.0, 3, shoulder_stiffness=0.0,
+        ...                  n_elements=8)
+        >>> table = modes.to_dataframe()
+        >>> print(table[["mode", "frequency_hz", "rigid_body"]].round(4).to_string(index=False))
+         mode  frequency_hz  rigid_body
+            1        0.0000        True
+            2        0.6022       False
+            3        1.4778       False
+        >>> bool((table["roundoff_error"] < 1e-10).all())
+        True
+        """
+        import pandas as pd
+
+        return pd.DataFrame({
+            "theta2_deg": math.degrees(self.matrices.theta2),
+            "mode": np.arange(1, self.omega.size + 1), "frequency_hz": self.frequency_hz,
+            "omega": self.omega, "lam": self.lam, "rigid_body": self.rigid_body,
+            "hub_rotation": self.hub_rotation, "tip_displacement": self.tip_displacement,
+            "tip_deflection": self.tip_deflection, "roundoff_error": self.roundoff_error})
+
 
 @dataclass(frozen=True, eq=False)
 class FEFrequencySweep:
@@ -206,6 +248,40 @@ class FEFrequencySweep:
     frequency_hz: np.ndarray
     lam: np.ndarray
     rigid_body: np.ndarray
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The sweep as a table, one row per angle and mode (angles outer).
+
+        The columns are those of :meth:`flexarm.modes.Eigenfrequencies.to_dataframe`.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``theta2_deg`` [deg], ``mode`` (1 = the lowest), ``frequency_hz`` [Hz],
+            ``omega`` [rad/s], ``lam`` [-] and ``rigid_body`` (bool).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexarm import default_parameters
+        >>> from flexarm.fem import fe_eigenfrequencies
+        >>> sweep = fe_eigenfrequencies(default_parameters(), np.radians([0.0, 90.0]), 2,
+        ...                             n_elements=8)
+        >>> print(sweep.to_dataframe().round(3).to_string(index=False))
+         theta2_deg  mode  frequency_hz  omega   lam  rigid_body
+                0.0     1         0.179  1.126 1.153       False
+                0.0     2         0.925  5.813 2.620       False
+               90.0     1         0.224  1.404 1.288       False
+               90.0     2         0.634  3.985 2.169       False
+        """
+        import pandas as pd
+
+        n_angles, n_modes = self.frequency_hz.shape
+        frequency_hz = self.frequency_hz.ravel()
+        return pd.DataFrame({"theta2_deg": np.repeat(np.degrees(self.theta2), n_modes),
+                             "mode": np.tile(np.arange(1, n_modes + 1), n_angles),
+                             "frequency_hz": frequency_hz, "omega": 2 * np.pi * frequency_hz,
+                             "lam": self.lam.ravel(), "rigid_body": self.rigid_body.ravel()})
 
 
 # --------------------------------------------------------------------------- beam elements
@@ -372,6 +448,24 @@ def fe_matrices(params: ArmParameters, theta2: float, *,
     The hub inertia is ``I_h1 + I_m1 N_g1^2`` (eq. A1). The rigid-body terms are
     ``m_t1 v_E^2``, ``I_t1 psi1^2``, ``(m_b2 + m_t2) u_a^2``, ``m_t2 w_P^2`` and
     ``I_t2 w2'(L2)^2`` in 2T, the energy functional of docs/model.md.
+
+    Examples
+    --------
+    >>> import numpy as np
+
+    Eight elements per link, a deflection and a slope at each of the 8 + 8 nodes beyond the
+    clamped root: 32 DOFs; a free hub adds psi0 (a mechanism):
+
+    >>> from flexarm import default_parameters
+    >>> from flexarm.fem import fe_matrices
+    >>> clamped = fe_matrices(default_parameters(), 0.0, n_elements=8)
+    >>> clamped.n_dofs, clamped.dof_labels[:2], clamped.n_mechanisms
+    (32, ('link1.w[1]', 'link1.slope[1]'), 0)
+    >>> free = fe_matrices(default_parameters(), 0.0, shoulder_stiffness=0.0, n_elements=8)
+    >>> free.n_dofs, free.dof_labels[free.hub_rotation_index], free.n_mechanisms
+    (33, 'psi0', 1)
+    >>> bool(np.allclose(free.mass, free.mass.T) and np.all(np.linalg.eigvalsh(free.mass) > 0))
+    True
     """
     return _arm_matrices(params, theta2, shoulder_stiffness, elbow_stiffness, n_elements,
                          "fe_matrices")
@@ -550,6 +644,26 @@ def fe_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
     -----
     Solves ``K phi = omega^2 M phi`` with :func:`scipy.linalg.eigh` (``subset_by_index``).
     FE eigenvalues are upper bounds of the exact ones (Rayleigh-Ritz).
+
+    Examples
+    --------
+    >>> import numpy as np
+
+    Even eight elements per link give the exact frequencies (:mod:`flexarm.modes`) to about
+    1e-5, from above; the modes are mass-normalised:
+
+    >>> from flexarm import default_parameters, eigenfrequencies
+    >>> from flexarm.fem import fe_matrices, fe_modes
+    >>> params = default_parameters()
+    >>> fe = fe_modes(params, 0.0, 3, n_elements=8)
+    >>> fe.frequency_hz.round(3)
+    array([0.179, 0.925, 4.505])
+    >>> exact = eigenfrequencies(params, 0.0, 3).frequency_hz[0]
+    >>> bool(np.all(fe.frequency_hz >= exact) and np.all(fe.frequency_hz / exact - 1 < 2e-5))
+    True
+    >>> M = fe.matrices.mass
+    >>> bool(np.allclose(fe.dof_vectors @ M @ fe.dof_vectors.T, np.eye(3)))
+    True
     """
     matrices = _arm_matrices(params, theta2, shoulder_stiffness, elbow_stiffness, n_elements,
                              "fe_modes")
@@ -586,6 +700,17 @@ def fe_single_link(params: ArmParameters, link: int, n_modes: int = 4, *,
     -----
     Hub inertia ``I_hl + I_ml N_gl^2``, ``w(0) = o_hl psi0``, ``w'(0) = psi0``;
     ``2 T_tip = m_tl (w(L) + o_tl w'(L))'^2 + I_tl w'(L)'^2``.
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> from flexarm.fem import fe_single_link
+    >>> from flexarm.modes import single_link_eigenfrequencies
+    >>> params = default_parameters()
+    >>> fe_single_link(params, 1, 2, n_elements=8).frequency_hz.round(3)
+    array([0.389, 4.866])
+    >>> single_link_eigenfrequencies(params, 1, n_modes=2).frequency_hz[0].round(3)  # exact
+    array([0.389, 4.866])
     """
     matrices = _single_link_matrices(params, link, hub_stiffness, n_elements,
                                      "fe_single_link")
@@ -619,6 +744,17 @@ def fe_count_below(params: ArmParameters, theta2: float, omega: float, *,
         The number of FE natural frequencies strictly below ``omega``. FE eigenvalues are
         upper bounds of the exact ones, so this count is never above the exact count J;
         the two agree when omega is not within the discretisation error of a frequency.
+
+    Examples
+    --------
+    >>> import math
+    >>> from flexarm import default_parameters
+    >>> from flexarm.fem import fe_count_below
+    >>> from flexarm.modes import mode_count
+    >>> params = default_parameters()
+    >>> omega = 2 * math.pi * 10.0  # 10 Hz
+    >>> fe_count_below(params, 0.0, omega, n_elements=8), mode_count(params, 0.0, omega)
+    (4, 4)
     """
     omega = validation.nonnegative("omega", omega, "rad/s", where="fe_count_below")
     matrices = _arm_matrices(params, theta2, shoulder_stiffness, elbow_stiffness, n_elements,
@@ -653,6 +789,17 @@ def fe_eigenfrequencies(params: ArmParameters, theta2: Sequence[float] | np.ndar
     -------
     FEFrequencySweep
         ``frequency_hz``, ``lam`` and ``rigid_body`` of shape (n_angles, n_modes).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm import default_parameters
+    >>> from flexarm.fem import fe_eigenfrequencies
+    >>> sweep = fe_eigenfrequencies(default_parameters(), np.radians([0.0, 90.0]), 2,
+    ...                             n_elements=8)
+    >>> sweep.frequency_hz.round(3)
+    array([[0.179, 0.925],
+           [0.224, 0.634]])
     """
     angles = np.atleast_1d(np.asarray(theta2, dtype=float))
     if angles.ndim != 1:
@@ -718,6 +865,28 @@ def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: floa
 
     whose norm is the highest FE frequency rather than its square, so the low poles keep
     their accuracy; the 2n eigenvalues come from :func:`scipy.linalg.eigvals`.
+
+    Examples
+    --------
+    >>> import numpy as np
+
+    The shoulder servo at K_P = 8.7 V/rad as a spring-damper hub (eqs. A1-A3). Without the
+    damper the pole frequencies are the undamped modes of the spring-hinged arm:
+
+    >>> from flexarm import default_parameters, servo
+    >>> from flexarm.fem import fe_damped_poles, fe_modes
+    >>> params = default_parameters()
+    >>> k = servo.servo_stiffness(params.motor1, 8.7)
+    >>> c = servo.servo_damping(params.motor1)
+    >>> poles = fe_damped_poles(params, 0.0, hub_stiffness=k, hub_damping=c, n_modes=2,
+    ...                         n_elements=8)
+    >>> poles.frequency_hz.round(3), poles.damping_ratio.round(4)
+    (array([0.173, 0.919]), array([0.0121, 0.014 ]))
+    >>> undamped = fe_damped_poles(params, 0.0, hub_stiffness=k, hub_damping=0.0, n_modes=2,
+    ...                            n_elements=8)
+    >>> modes = fe_modes(params, 0.0, 2, shoulder_stiffness=k, n_elements=8)
+    >>> bool(np.allclose(undamped.frequency_hz, modes.frequency_hz, rtol=1e-9))
+    True
     """
     func = "fe_damped_poles"
     c = validation.nonnegative("hub_damping", hub_damping, "N m s/rad", where=func)

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -44,6 +45,9 @@ from flexarm.dynamic_stiffness import (
 from flexarm.errors import ParameterError, SolverError
 from flexarm.parameters import ArmParameters
 from flexarm.servo import reflected_inertia
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "Eigenfrequencies",
@@ -363,6 +367,40 @@ class Eigenfrequencies:
         """Elbow angles [deg]."""
         return np.degrees(self.theta2)
 
+    def to_dataframe(self) -> pd.DataFrame:
+        """The sweep as a table, one row per configuration and mode (configurations outer).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``theta2_deg`` [deg], ``mode`` (1 = the lowest, a rigid-body mode
+            included), ``frequency_hz`` [Hz], ``omega`` [rad/s], ``lam`` [-] and
+            ``rigid_body`` (bool).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexarm import default_parameters, eigenfrequencies
+        >>> sweep = eigenfrequencies(default_parameters(), np.radians([0.0, 90.0]), n_modes=2)
+        >>> table = sweep.to_dataframe()
+        >>> table.shape
+        (4, 6)
+        >>> print(table.round(3).to_string(index=False))
+         theta2_deg  mode  frequency_hz  omega   lam  rigid_body
+                0.0     1         0.179  1.126 1.153       False
+                0.0     2         0.925  5.813 2.620       False
+               90.0     1         0.224  1.404 1.288       False
+               90.0     2         0.634  3.985 2.169       False
+        """
+        import pandas as pd
+
+        n_configs, n_modes = self.omega.shape
+        return pd.DataFrame({
+            "theta2_deg": np.repeat(self.theta2_deg, n_modes),
+            "mode": np.tile(np.arange(1, n_modes + 1), n_configs),
+            "frequency_hz": self.frequency_hz.ravel(), "omega": self.omega.ravel(),
+            "lam": self.lam.ravel(), "rigid_body": self.rigid_body.ravel()})
+
 
 @dataclass(frozen=True)
 class SystemModes:
@@ -409,7 +447,42 @@ class SystemModes:
 
     @property
     def n_modes(self) -> int:
+        """Number of modes."""
         return self.omega.size
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The modes as a table, one row per mode (the DOF vectors and fields left out).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``theta2_deg`` [deg], ``mode`` (1 = the lowest), ``frequency_hz`` [Hz],
+            ``omega`` [rad/s], ``lam`` [-], ``rigid_body`` (bool), then the mass-normalised
+            modal values ``hub_rotation`` [rad], ``tip_displacement``, ``tip_deflection`` and
+            ``elbow_displacement`` [m] (per unit modal coordinate, SI as in the attributes).
+
+        Examples
+        --------
+        >>> from flexarm import default_parameters, system_modes
+        >>> modes = system_modes(default_parameters(), 0.0, n_modes=3, shoulder_stiffness=0.0)
+        >>> table = modes.to_dataframe()
+        >>> list(table.columns)  # doctest: +NORMALIZE_WHITESPACE
+        ['theta2_deg', 'mode', 'frequency_hz', 'omega', 'lam', 'rigid_body', 'hub_rotation',
+         'tip_displacement', 'tip_deflection', 'elbow_displacement']
+        >>> print(table[["mode", "frequency_hz", "rigid_body"]].round(4).to_string(index=False))
+         mode  frequency_hz  rigid_body
+            1        0.0000        True
+            2        0.6022       False
+            3        1.4778       False
+        """
+        import pandas as pd
+
+        return pd.DataFrame({
+            "theta2_deg": math.degrees(self.theta2), "mode": np.arange(1, self.n_modes + 1),
+            "frequency_hz": self.frequency_hz, "omega": self.omega, "lam": self.lam,
+            "rigid_body": self.rigid_body, "hub_rotation": self.hub_rotation,
+            "tip_displacement": self.tip_displacement, "tip_deflection": self.tip_deflection,
+            "elbow_displacement": self.elbow_displacement})
 
     @property
     def links(self) -> tuple[int, ...]:
