@@ -27,13 +27,16 @@ import shlex
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
 
 from flexarm._lazy import lazy_module
 from flexarm.errors import LogFormatError, OutputError
 from flexarm.tools import atomic_write, note_input
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 pd = lazy_module("pandas")  # imported on first use: start-up time (issue 14)
 
@@ -176,8 +179,8 @@ def log_writer(path: str | Path,
             handle.flush()
 
 
-def write_log(path: str | Path, time_s, voltage_v, tip_accel_m_s2,
-              metadata: Mapping[str, object] | None = None) -> Path:
+def write_log(path: str | Path, time_s: ArrayLike, voltage_v: ArrayLike,
+              tip_accel_m_s2: ArrayLike, metadata: Mapping[str, object] | None = None) -> Path:
     """Write a log in the format of ``docs/log-format.md``, atomically.
 
     Parameters
@@ -205,6 +208,28 @@ def write_log(path: str | Path, time_s, voltage_v, tip_accel_m_s2,
     -----
     Floats are written with ``repr`` precision (the shortest decimal string that reads back
     to the same float64), so a written and re-read log is bit-identical.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from flexarm.logs import read_log, write_log
+    >>> from flexarm.tools import forget_inputs
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> t = np.arange(200) / 100.0
+    >>> u, a = np.sin(2 * np.pi * t), 0.1 * np.cos(2 * np.pi * t) / 3
+    >>> path = write_log(Path(tmp.name) / "log.csv", t, u, a,
+    ...                  {"elbow_angle_deg": 30, "sample_rate_hz": 100.0})
+    >>> path.read_text().splitlines()[:3]
+    ['# elbow_angle_deg: 30', '# sample_rate_hz: 100.0', 'time_s,voltage_v,tip_accel_m_s2']
+    >>> log = read_log(path)
+    >>> log.sample_rate_hz, log.elbow_angle_deg, log.notes
+    (100.0, 30.0, ())
+    >>> bool(np.array_equal(log.tip_accel_m_s2, a))  # bit-identical round trip
+    True
+    >>> forget_inputs()  # the log was noted as an input of this process
+    >>> tmp.cleanup()
     """
     path = Path(path)
     arrays = [np.asarray(a, dtype=float).ravel() for a in (time_s, voltage_v, tip_accel_m_s2)]
@@ -234,6 +259,20 @@ def write_log_frame(path: str | Path, frame: pd.DataFrame,
     -------
     Path
         ``path``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import pandas as pd
+    >>> from flexarm.logs import write_log_frame
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> frame = pd.DataFrame({"voltage_v": [0.0, 0.5], "time_s": [0.0, 0.01],
+    ...                       "tip_accel_m_s2": [0.0, -0.02]})
+    >>> path = write_log_frame(Path(tmp.name) / "log.csv", frame, {"sample_rate_hz": 100.0})
+    >>> path.read_text().splitlines()
+    ['# sample_rate_hz: 100.0', 'time_s,voltage_v,tip_accel_m_s2', '0.0,0.0,0.0', '0.01,0.5,-0.02']
+    >>> tmp.cleanup()
     """
     path = Path(path)
     missing = [c for c in COLUMNS if c not in frame.columns]
@@ -391,6 +430,40 @@ class Log:
         """The header's ``elbow_angle_deg`` [deg], or None."""
         value = self.metadata.get("elbow_angle_deg")
         return None if value is None else float(value)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The record as a table, one row per sample (a copy of :attr:`data`).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``time_s`` [s], ``voltage_v`` [V], ``tip_accel_m_s2`` [m/s²]; its
+            ``attrs`` hold ``sample_rate_hz`` [Hz] and the header's ``metadata``.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> from pathlib import Path
+        >>> from flexarm.logs import read_log
+        >>> from flexarm.tools import forget_inputs
+        >>> tmp = tempfile.TemporaryDirectory()
+        >>> path = Path(tmp.name) / "rig.csv"
+        >>> rows = [f"{10 * k},{0.1 * k:.1f},{0.01 * k:.2f}" for k in range(10)]
+        >>> _ = path.write_text("\\n".join(["t (ms),u,accel (g)", *rows]) + "\\n")
+        >>> table = read_log(path).to_dataframe()  # ms and g read from the names
+        >>> print(table.head(3).round(4).to_string(index=False))
+         time_s  voltage_v  tip_accel_m_s2
+           0.00        0.0          0.0000
+           0.01        0.1          0.0981
+           0.02        0.2          0.1961
+        >>> table.attrs["sample_rate_hz"]
+        100.0
+        >>> forget_inputs()
+        >>> tmp.cleanup()
+        """
+        frame = self.data.copy()
+        frame.attrs = {"sample_rate_hz": self.sample_rate_hz, "metadata": dict(self.metadata)}
+        return frame
 
 
 def _show(text: str) -> str:
@@ -906,6 +979,33 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
     largest value is below :data:`MIN_SIGNAL_PEAK` or that are constant, and sample rates
     outside :data:`SAMPLE_RATE_BOUNDS_HZ` are refused: the spectra and fits downstream could
     not take them.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm import read_log
+    >>> from flexarm.tools import forget_inputs
+    >>> tmp = tempfile.TemporaryDirectory()
+
+    A rig's log with its own names, time in ms and acceleration in g (stated in the names):
+
+    >>> path = Path(tmp.name) / "rig.csv"
+    >>> rows = [f"{10 * k},{0.1 * k:.1f},{0.01 * k:.2f}" for k in range(10)]
+    >>> _ = path.write_text("\\n".join(["t (ms),u,accel (g)", *rows]) + "\\n")
+    >>> log = read_log(path)
+    >>> log.n_samples, log.sample_rate_hz, log.time_unit, log.accel_unit
+    (10, 100.0, 'ms', 'g')
+    >>> round(float(log.tip_accel_m_s2[1]), 7)  # 0.01 g in m/s^2
+    0.0980665
+    >>> for note in log.notes:
+    ...     print(note)
+    acceleration column 'accel (g)' read in g, as its name states (x 9.80665 m/s^2)
+    input column 'u' read in V: its name states no unit
+    sample rate 100 Hz inferred from column 't (ms)' read as milliseconds; no sample_rate_hz
+    header or option states it
+    >>> forget_inputs()  # read_log noted the file as an input of this process
+    >>> tmp.cleanup()
     """
     path = Path(path)
     note_input(path)

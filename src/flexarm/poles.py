@@ -113,6 +113,21 @@ def split_poles(p: np.ndarray, *, real_tol: float = 1e-9, scale: float = 0.0,
     Returns
     -------
     Poles
+
+    Examples
+    --------
+    >>> import numpy as np
+
+    The pair s = -0.1 +- 1j has |s| = sqrt(1.01) rad/s (0.15995 Hz) and damping ratio
+    0.1 / sqrt(1.01) = 0.0995; the real poles come by ascending magnitude:
+
+    >>> from flexarm.poles import split_poles
+    >>> s = np.array([-2.0, 0.0, -0.5 + 3j, -0.5 - 3j, -0.1 + 1j, -0.1 - 1j])
+    >>> poles = split_poles(s)
+    >>> poles.frequency_hz.round(5), poles.damping_ratio.round(4)
+    (array([0.15995, 0.48405]), array([0.0995, 0.1644]))
+    >>> poles.real_poles
+    array([ 0., -2.])
     """
     p = np.asarray(p, dtype=complex).ravel()
     is_real = np.abs(p.imag) <= real_tol * np.maximum(np.abs(p), scale)

@@ -159,6 +159,24 @@ def printed_eigenfrequencies(params: ArmParameters, theta2: float, n_modes: int 
         An unknown correction name.
     SolverError
         Fewer than ``n_modes`` sign changes below ``omega_max``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm import default_parameters, eigenfrequencies
+    >>> from flexarm.printed import CORRECTIONS, printed_eigenfrequencies
+    >>> params = default_parameters()
+
+    With every correction the printed equations give the consistent model's frequencies
+    (:mod:`flexarm.modes`, an independent formulation); as printed, the first is 3.5 % high:
+
+    >>> consistent = printed_eigenfrequencies(params, 0.0, 2, corrections=CORRECTIONS,
+    ...                                       grid_points=200)
+    >>> exact = eigenfrequencies(params, 0.0, 2).frequency_hz[0]
+    >>> bool(np.allclose(consistent, exact, rtol=1e-9))
+    True
+    >>> printed_eigenfrequencies(params, 0.0, 2, grid_points=200).round(4)
+    array([0.1855, 0.921 ])
     """
     chosen = frozenset(corrections)
     unknown = chosen - set(CORRECTIONS)

@@ -97,6 +97,18 @@ def zoh_discretise(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray,
     -------
     (numpy.ndarray, numpy.ndarray)
         A_d and B_d, from the exponential of the augmented matrix [[A, B], [0, 0]] dt.
+
+    Examples
+    --------
+    >>> import numpy as np
+
+    A double integrator held for dt = 0.1 s: A_d = [[1, dt], [0, 1]], B_d = [dt^2/2, dt]:
+
+    >>> from flexarm.simulate import zoh_discretise
+    >>> a_d, b_d = zoh_discretise(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]),
+    ...                           0.1)
+    >>> a_d.round(12).tolist(), b_d.round(12).ravel().tolist()
+    ([[1.0, 0.1], [0.0, 1.0]], [0.005, 0.1])
     """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
@@ -235,6 +247,33 @@ class Experiment:
     metadata: dict[str, Any] = field(default_factory=dict)
     system: control.StateSpace | None = None
 
+    def to_dataframe(self) -> pd.DataFrame:
+        """The record as a table, one row per logged sample (a copy of :attr:`data`).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``time_s`` [s], ``voltage_v`` [V], ``tip_accel_m_s2`` [m/s^2]; its
+            ``attrs`` hold ``sample_rate_hz`` [Hz] and the header's ``metadata``, as
+            :meth:`flexarm.logs.Log.to_dataframe` gives them for the log read back.
+
+        Examples
+        --------
+        >>> import math
+        >>> from flexarm import default_parameters, simulate_experiment
+        >>> experiment = simulate_experiment(default_parameters(), math.radians(30),
+        ...                                  duration_s=20.0, seed=1, n_modes=3)
+        >>> table = experiment.to_dataframe()
+        >>> table.shape, list(table.columns)
+        ((2000, 3), ['time_s', 'voltage_v', 'tip_accel_m_s2'])
+        >>> table.attrs["sample_rate_hz"], table.attrs["metadata"]["kp_v_per_rad"]
+        (100.0, 8.7)
+        """
+        frame = self.data.copy()
+        frame.attrs = {"sample_rate_hz": float(self.metadata["sample_rate_hz"]),
+                       "metadata": dict(self.metadata)}
+        return frame
+
     def to_log(self, path: str | Path) -> Path:
         """Write the CSV log of ``docs/log-format.md`` with the metadata header, atomically."""
         from flexarm.logs import write_log
@@ -267,6 +306,42 @@ class SimulatedLog:
     duration_s: float
     metadata: dict[str, Any] = field(default_factory=dict)
     system: control.StateSpace | None = None
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The log's samples read back from :attr:`path`, one row per sample.
+
+        The whole file is read into memory (float64); for a log too long
+        for that, read it in pieces with ``pandas.read_csv(..., chunksize=...)``. The file is
+        not recorded as an input (unlike :func:`flexarm.logs.read_log`).
+
+        Returns
+        -------
+        pandas.DataFrame
+            The columns and ``attrs`` of :meth:`Experiment.to_dataframe`, the same numbers
+            as ``simulate_experiment`` with the same arguments.
+
+        Examples
+        --------
+        >>> import math, tempfile
+        >>> from pathlib import Path
+        >>> from flexarm import default_parameters, simulate_experiment
+        >>> from flexarm.simulate import simulate_to_log
+        >>> tmp = tempfile.TemporaryDirectory()
+        >>> params, theta2 = default_parameters(), math.radians(30)
+        >>> written = simulate_to_log(Path(tmp.name) / "log.csv", params, theta2,
+        ...                           duration_s=20.0, seed=1, n_modes=3)
+        >>> table = written.to_dataframe()
+        >>> table.shape
+        (2000, 3)
+        >>> in_memory = simulate_experiment(params, theta2, duration_s=20.0, seed=1, n_modes=3)
+        >>> bool(table.equals(in_memory.to_dataframe()))
+        True
+        >>> tmp.cleanup()
+        """
+        frame = pd.read_csv(self.path, comment="#", dtype=float, engine="c")
+        frame.attrs = {"sample_rate_hz": float(self.metadata["sample_rate_hz"]),
+                       "metadata": dict(self.metadata)}
+        return frame
 
 
 def _decimation(internal_rate_hz: float, sample_rate_hz: float) -> int:
@@ -334,6 +409,18 @@ def estimate_log_bytes(n_samples: int, sample_rate_hz: float) -> int:
         Bytes: per row the width of the last time value, 22 bytes for each of the voltage
         and acceleration values (a round-trip ``repr``: measured 18 to 20 on average) and
         three separators; plus 2 KiB for the header.
+
+    Examples
+    --------
+    >>> from flexarm.simulate import estimate_log_bytes
+
+    An hour at 100 Hz: 360 000 rows of len("3599.99") = 7 bytes of time, 2 x 22 bytes of
+    values and 3 separators, plus the 2 KiB allowed for the header:
+
+    >>> estimate_log_bytes(360_000, 100.0)
+    19442048
+    >>> 360_000 * (len("3599.99") + 2 * 22 + 3) + 2048
+    19442048
     """
     time_width = len(repr((n_samples - 1) / sample_rate_hz))
     return n_samples * (time_width + 2 * _BYTES_PER_SIGNAL_VALUE + 3) + 2048
@@ -362,6 +449,21 @@ def check_log_fits(path: str | Path, n_samples: int, sample_rate_hz: float) -> N
     ------
     OutputError
         The estimated size exceeds the free space; the message gives both figures.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.errors import OutputError
+    >>> from flexarm.simulate import check_log_fits
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> check_log_fits(Path(tmp.name) / "log.csv", 60_000, 100.0)  # 10 minutes: fits
+    >>> try:  # 10^15 rows (300 000 years at 100 Hz) fit on no disk
+    ...     check_log_fits(Path(tmp.name) / "log.csv", 10**15, 100.0)
+    ... except OutputError as exc:
+    ...     print(str(exc).split(": ", 1)[1])
+    the log would take about 56 PiB (1000000000000000 rows of ~63 bytes) but ... free
+    >>> tmp.cleanup()
     """
     path, n_log = Path(path), n_samples
     folder = _existing_folder(path)
@@ -622,6 +724,23 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
         Valid arguments the experiment cannot meet: rates that are not whole multiples, a
         band above the Nyquist frequency, a sample count past 2^53, a record larger than the
         machine's memory, ...
+
+    Examples
+    --------
+    >>> import math
+    >>> from flexarm import default_parameters, simulate_experiment
+    >>> experiment = simulate_experiment(default_parameters(), math.radians(30),
+    ...                                  duration_s=20.0, seed=1, n_modes=3)
+    >>> experiment.data.shape
+    (2000, 3)
+    >>> {k: experiment.metadata[k] for k in ("elbow_angle_deg", "sample_rate_hz", "seed")}
+    {'elbow_angle_deg': 30, 'sample_rate_hz': 100.0, 'seed': 1}
+
+    The injected voltage has the 1 V RMS asked for, within the statistical error
+    sqrt(f_s / (2 B N)) = 3.5 % of a 20 s record (:mod:`flexarm.excitation`):
+
+    >>> round(float(experiment.data["voltage_v"].std()), 1)
+    1.0
     """
     run = _prepare(params, theta2, kp, duration_s, sample_rate_hz, seed=seed, n_modes=n_modes,
                    internal_rate_hz=internal_rate_hz, noise_rms_v=noise_rms_v, band_hz=band_hz,
@@ -693,6 +812,21 @@ def simulate_to_log(path: str | Path, params: ArmParameters, theta2: float,
         The estimated size (:func:`estimate_log_bytes`) exceeds the free space of the
         target's folder (refused before anything is simulated; the message gives both
         figures), or the system refuses the write.
+
+    Examples
+    --------
+    >>> import math, tempfile
+    >>> from pathlib import Path
+    >>> from flexarm import default_parameters
+    >>> from flexarm.simulate import simulate_to_log
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> written = simulate_to_log(Path(tmp.name) / "log.csv", default_parameters(),
+    ...                           math.radians(30), duration_s=20.0, seed=1, n_modes=3)
+    >>> written.n_samples, written.duration_s
+    (2000, 20.0)
+    >>> written.path.read_text().splitlines()[0]
+    '# elbow_angle_deg: 30'
+    >>> tmp.cleanup()
     """
     path = Path(path)
     run = _prepare(params, theta2, kp, duration_s, sample_rate_hz, seed=seed, n_modes=n_modes,

@@ -112,6 +112,27 @@ def structure_system(modes: ModalModel, *, damping_ratio: float | Sequence[float
 
     with phi_Pi the ``tip_displacement`` of mode i: the direct feedthrough
     D = sum phi_Pi psi_0i is what a truncated modal model of an accelerometer needs.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm import default_parameters, system_modes
+    >>> from flexarm.statespace import closed_loop_poles, structure_system
+    >>> modes = system_modes(default_parameters(), 0.0, 3, shoulder_stiffness=0.0)
+    >>> arm = structure_system(modes, damping_ratio=0.01)
+    >>> arm.nstates, arm.input_labels
+    (6, ['tau'])
+    >>> arm.output_labels
+    ['hub_angle', 'hub_rate', 'tip_accel', 'tip_displacement', 'tip_deflection']
+
+    Its poles are the flexible modes' (at the damping asked for) and the rigid mode's
+    double pole at s = 0:
+
+    >>> poles = closed_loop_poles(arm)
+    >>> bool(np.allclose(poles.frequency_hz, modes.frequency_hz[1:])), poles.damping_ratio
+    (True, array([0.01, 0.01]))
+    >>> bool(np.allclose(poles.real_poles, 0.0))
+    True
     """
     arr = _modal_arrays(modes)
     omega, psi0 = arr["omega"].astype(float), arr["hub_rotation"].astype(float)
@@ -172,6 +193,19 @@ def motor_system(motor: Motor, *, name: str = "motor") -> control.StateSpace:
     b = N_g K_m / R_a (:func:`flexarm.servo.torque_per_volt`) and c = N_g^2 (K_m K_b / R_a
     + c_v) (:func:`flexarm.servo.servo_damping`). The rotor-inertia term -I_m N_g^2 theta''
     of eq. (A1) is not here: it belongs to the hub inertia of the structure's modes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm import default_parameters, servo
+    >>> from flexarm.statespace import motor_system
+    >>> motor = default_parameters().motor1
+    >>> block = motor_system(motor)
+    >>> block.nstates, block.input_labels, block.output_labels
+    (0, ['v_a', 'hub_rate'], ['tau'])
+    >>> expected = [servo.torque_per_volt(motor), -servo.servo_damping(motor)]
+    >>> bool(np.allclose(block.D, [expected]))
+    True
     """
     return _static([servo.torque_per_volt(motor), -servo.servo_damping(motor)],
                    ["v_a", "hub_rate"], "tau", name, None)
@@ -195,6 +229,15 @@ def controller_system(kp: float, *, dt: float | None = None,
     control.StateSpace
         No states; inputs ``theta_d`` [rad], ``hub_angle`` [rad], ``v_n`` [V]; output
         ``v_a`` = K_P (theta_d - hub_angle) + v_n [V].
+
+    Examples
+    --------
+    >>> from flexarm.statespace import controller_system
+    >>> controller = controller_system(8.7, dt=0.001)
+    >>> controller.input_labels, controller.dt
+    (['theta_d', 'hub_angle', 'v_n'], 0.001)
+    >>> controller.D.tolist()
+    [[8.7, -8.7, 1.0]]
     """
     validation.nonnegative("kp", kp, "V/rad")
     return _static([kp, -kp, 1.0], ["theta_d", "hub_angle", "v_n"], "v_a", name, dt)

@@ -134,6 +134,37 @@ def output_folder(out_dir: str | Path) -> Iterator[Path]:
     ----------
     out_dir : str or Path
         The output folder.
+
+    Yields
+    ------
+    Path
+        The temporary folder to write into.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.experiments.reproduce import MARKER, output_folder
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> out = Path(tmp.name) / "results"
+    >>> with output_folder(out) as folder:
+    ...     _ = (folder / "report.md").write_text("# report\\n")
+    ...     print(out.exists())
+    False
+    >>> sorted(p.name for p in out.iterdir()) == sorted([MARKER, "report.md"])
+    True
+
+    A run that fails leaves the earlier results in place:
+
+    >>> try:
+    ...     with output_folder(out) as folder:
+    ...         _ = (folder / "report.md").write_text("half")
+    ...         raise RuntimeError("a study failed")
+    ... except RuntimeError:
+    ...     pass
+    >>> (out / "report.md").read_text()
+    '# report\\n'
+    >>> tmp.cleanup()
     """
     out = Path(out_dir)
     _check_replaceable(out)
@@ -195,6 +226,42 @@ def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False
         Base seed of the virtual experiment (default: the study's own).
     progress : callable
         Receives one line per step.
+
+    Returns
+    -------
+    Reproduction
+        Every study's result, the summary that ``report.md`` is written from, and the time.
+
+    Raises
+    ------
+    OutputError
+        ``out_dir`` cannot be replaced (see :func:`output_folder`); checked before any study
+        runs.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm import OutputError, default_parameters, reproduce
+    >>> tmp = tempfile.TemporaryDirectory()
+
+    A folder of someone else's files is refused before any study runs:
+
+    >>> _ = (Path(tmp.name) / "notes.txt").write_text("mine")
+    >>> try:
+    ...     reproduce(default_parameters(), tmp.name, quick=True)
+    ... except OutputError as exc:
+    ...     print(str(exc).split(": ", 1)[1])
+    folder is not empty and was not written by flexarm reproduce; choose a new folder or
+    empty this one
+
+    The quick run itself takes about 40 s:
+
+    >>> result = reproduce(default_parameters(), Path(tmp.name) / "out",
+    ...                    quick=True)  # doctest: +SKIP
+    >>> (result.out_dir / "report.md").exists()  # doctest: +SKIP
+    True
+    >>> tmp.cleanup()
     """
     start = time.perf_counter()
     out = Path(out_dir)
