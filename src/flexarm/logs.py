@@ -24,7 +24,7 @@ import csv
 import math
 import re
 import shlex
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -561,6 +561,13 @@ def _metadata(path: Path, comments: list[tuple[int, str]]
         value = value.strip()
         metadata[key] = value if key in _TEXT_KEYS else _parse_value(value)
         lines[key] = number
+    _check_metadata(path, metadata, {key: f"line {number}" for key, number in lines.items()})
+    return metadata, lines, tuple(free)
+
+
+def _check_metadata(path: Path, metadata: Mapping[str, object],
+                    where: Mapping[str, str]) -> None:
+    """Refuse metadata values out of their range; ``where[key]`` locates a key ("line 3")."""
     for key, (test, need) in _METADATA_CHECKS.items():
         if key == "servo_rate_hz" and metadata.get(key) == "continuous":
             continue  # the simulator's word for a continuous-time servo
@@ -570,28 +577,27 @@ def _metadata(path: Path, comments: list[tuple[int, str]]
             if key.endswith("_hz") and (number is None or number <= 0):
                 need = "a positive number"
             if number is None or not test(number):
-                raise LogFormatError(f"{path}: line {lines[key]}: metadata {key}: {shown} "
+                raise LogFormatError(f"{path}: {where[key]}: metadata {key}: {shown} "
                                      f"is not {need}")
     for key, (lo, hi) in _METADATA_INTS.items():
         if key in metadata:
             value = metadata[key]
             if not (isinstance(value, int) and lo <= value <= hi):
                 shown = _show(value) if isinstance(value, str) else repr(value)
-                raise LogFormatError(f"{path}: line {lines[key]}: metadata {key}: "
+                raise LogFormatError(f"{path}: {where[key]}: metadata {key}: "
                                      f"{shown} is not a whole number in "
                                      f"[{lo}, {hi if hi < 1e6 else f'2^{hi.bit_length()}-1'}]")
     if "accel_unit" in metadata:
         unit = str(metadata["accel_unit"]).lower()
         if unit not in _ACCEL_UNITS:
-            raise LogFormatError(f"{path}: line {lines['accel_unit']}: metadata accel_unit: "
+            raise LogFormatError(f"{path}: {where['accel_unit']}: metadata accel_unit: "
                                  f"{_show(str(metadata['accel_unit']))} is not one of g, "
                                  "m/s^2")
     if "params_sha256" in metadata:
         if not re.fullmatch(r"[0-9a-fA-F]{64}", str(metadata["params_sha256"])):
-            raise LogFormatError(f"{path}: line {lines['params_sha256']}: metadata "
+            raise LogFormatError(f"{path}: {where['params_sha256']}: metadata "
                                  f"params_sha256: {_show(str(metadata['params_sha256']))} is "
                                  "not 64 hexadecimal digits")
-    return metadata, lines, tuple(free)
 
 
 def _check_names(where: str, names: list[str]) -> dict[str, int]:
@@ -607,11 +613,11 @@ def _check_names(where: str, names: list[str]) -> dict[str, int]:
     return index
 
 
-def _assign_columns(path: Path, header_line: int, names: list[str],
+def _assign_columns(path: Path, header_where: str, names: list[str],
                     columns: Mapping[str, str] | None, ignore: tuple[str, ...]
                     ) -> dict[str, int]:
     """Canonical name -> column index in the file."""
-    where = f"{path}: line {header_line}"
+    where = f"{path}: {header_where}"
     index = _check_names(where, names)
     assigned: dict[str, int] = {}
     for canonical, file_name in (columns or {}).items():
@@ -667,7 +673,7 @@ def _assign_columns(path: Path, header_line: int, names: list[str],
     return assigned
 
 
-def _column_unit(path: Path, header_line: int, canonical: str, name: str,
+def _column_unit(path: Path, header_where: str, canonical: str, name: str,
                  explicit: bool) -> tuple[float, str | None]:
     """(scale to SI, unit) stated by a column name, in brackets or as a suffix; 1, None when
     it states none. A mapped input (``explicit`` voltage_v, a force say) keeps its own unit."""
@@ -683,10 +689,10 @@ def _column_unit(path: Path, header_line: int, canonical: str, name: str,
     if key not in table:
         if canonical == "voltage_v" and explicit:
             return 1.0, bracket
-        raise LogFormatError(f"{path}: line {header_line}: column {_show(name)}: unit "
+        raise LogFormatError(f"{path}: {header_where}: column {_show(name)}: unit "
                              f"{bracket!r} is not one of {', '.join(sorted(table))}")
     if suffix is not None and table[suffix.lower()] != table[key]:
-        raise LogFormatError(f"{path}: line {header_line}: column {_show(name)} states two "
+        raise LogFormatError(f"{path}: {header_where}: column {_show(name)} states two "
                              f"units, {suffix} and {bracket}")
     return table[key], bracket
 
@@ -811,13 +817,13 @@ def _read_values(path: Path, header_line: int, sep: str, decimal: str, names: li
 
 
 def _check_values(path: Path, first_line: int, name: str, column: np.ndarray,
-                  signal: bool) -> None:
+                  signal: bool, row: str = "line") -> None:
     """Refuse values the numerics cannot take, and a silent (constant) signal channel."""
     magnitude = np.abs(column)
     peak = int(np.argmax(magnitude))
     if magnitude[peak] > MAX_ABS_VALUE:
         raise LogFormatError(
-            f"{path}: line {first_line + peak}, column {_show(name)}: {column[peak]:.6g} "
+            f"{path}: {row} {first_line + peak}, column {_show(name)}: {column[peak]:.6g} "
             f"(in SI units) is beyond +-{MAX_ABS_VALUE:g}, which the spectra cannot square")
     if not signal:
         return
@@ -931,19 +937,47 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
                 decimal = ","
     if decimal == sep:
         raise LogFormatError(f"{path}: decimal mark and separator are both {sep!r}")
-    assigned = _assign_columns(path, header_line, names, columns, ignore)
+    return _build_log(
+        path, names, lambda used: _read_values(path, header_line, sep, decimal, names, used),
+        has_rows=first is not None, columns=columns, ignore=ignore, metadata=metadata,
+        meta_where={key: f"line {number}" for key, number in meta_lines.items()}, free=free,
+        accel_unit=accel_unit, time_unit=time_unit, sample_rate_hz=sample_rate_hz,
+        time_tolerance=time_tolerance, gap_factor=gap_factor, min_samples=min_samples,
+        header_where=f"line {header_line}", row="line", first_row=header_line + 1)
+
+
+def _build_log(path: Path, names: list[str],
+               read_values: Callable[[list[int]], np.ndarray], *, has_rows: bool,
+               columns: Mapping[str, str] | None, ignore: tuple[str, ...],
+               metadata: dict[str, object], meta_where: Mapping[str, str],
+               free: tuple[str, ...], accel_unit: str | None, time_unit: str | None,
+               sample_rate_hz: float | None, time_tolerance: float, gap_factor: float,
+               min_samples: int, header_where: str, row: str, first_row: int,
+               unit_names: Sequence[str] | None = None) -> Log:
+    """The checks and the :class:`Log` shared by :func:`read_log` and the other formats'
+    readers (:mod:`flexarm.daq`): column mapping, units, values, time and sample rate.
+
+    ``names`` are the channels' names as the file has them; ``read_values(used)`` gives the
+    used channels (indices into ``names``) as float64 of shape (n, len(used)). Messages name
+    ``header_where`` (``"line 3"``, ``"channels"``) for the channel list, ``meta_where[key]``
+    for a metadata key, and rows as ``f"{row} {k}"`` counted from ``first_row``.
+    ``unit_names`` (default ``names``) are the names whose bracket or suffix states a unit,
+    e.g. ``"Force (N)"`` for a channel named ``Force`` whose file property says ``N``.
+    """
+    unit_names = names if unit_names is None else list(unit_names)
+    assigned = _assign_columns(path, header_where, names, columns, ignore)
     explicit = set((columns or {}).keys())
-    if first is None:
-        raise LogFormatError(f"{path}: line {header_line}: header only, no data rows")
+    if not has_rows:
+        raise LogFormatError(f"{path}: {header_where}: header only, no data rows")
     if time_unit is not None and "time_s" not in assigned:
-        raise LogFormatError(f"{path}: line {header_line}: time_unit {time_unit!r} given but "
+        raise LogFormatError(f"{path}: {header_where}: time_unit {time_unit!r} given but "
                              "the file has no time column")
 
     notes: list[str] = []
     scales, units = {}, {}
     for canonical, index in assigned.items():
         scales[canonical], units[canonical] = _column_unit(
-            path, header_line, canonical, names[index], canonical in explicit)
+            path, header_where, canonical, unit_names[index], canonical in explicit)
     # The format's own names state the SI unit, but as a default: a header or option may
     # say otherwise (``tip_accel_m_s2`` with ``# accel_unit: g``) without a conflict.
     standard = {c for c, i in assigned.items() if names[i] == c}
@@ -954,7 +988,7 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
     if accel_unit is not None:
         stated_accel["option accel_unit"] = _accel_word(accel_unit)
     if "accel_unit" in metadata:
-        stated_accel[f"line {meta_lines['accel_unit']} accel_unit"] = _accel_word(
+        stated_accel[f"{meta_where['accel_unit']} accel_unit"] = _accel_word(
             str(metadata["accel_unit"]))
     if units["tip_accel_m_s2"] is not None:
         stated_accel[f"column {_show(accel_name)}"] = _accel_word(units["tip_accel_m_s2"])
@@ -995,26 +1029,26 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
         scales["time_s"] = TIME_UNITS[time_word]
 
     used = sorted(assigned.values())
-    values = _read_values(path, header_line, sep, decimal, names, used)
+    values = read_values(used)
     position = {index: k for k, index in enumerate(used)}
-    first_data_line = header_line + 1
+    first_data_line = first_row
     n = len(values)
     if n == 0:
-        raise LogFormatError(f"{path}: line {header_line}: header only, no data rows")
+        raise LogFormatError(f"{path}: {header_where}: header only, no data rows")
     if n < min_samples:
-        raise LogFormatError(f"{path}: lines {first_data_line}-{first_data_line + n - 1}: "
+        raise LogFormatError(f"{path}: {row}s {first_data_line}-{first_data_line + n - 1}: "
                              f"too few samples ({n}, need at least {min_samples})")
     signals = {}
     for canonical, index in assigned.items():
         signals[canonical] = values[:, position[index]] * scales[canonical]
         _check_values(path, first_data_line, names[index], signals[canonical],
-                      signal=canonical != "time_s")
+                      signal=canonical != "time_s", row=row)
 
     rates: dict[str, float] = {}
     if sample_rate_hz is not None:
         rates["option sample_rate_hz"] = float(sample_rate_hz)
     if "sample_rate_hz" in metadata:
-        rates[f"line {meta_lines['sample_rate_hz']} sample_rate_hz"] = float(
+        rates[f"{meta_where['sample_rate_hz']} sample_rate_hz"] = float(
             metadata["sample_rate_hz"])
     if "time_s" in assigned:
         reading = (f"column {_show(time_name)} read as {_TIME_UNIT_WORDS[time_word]}"
@@ -1022,7 +1056,8 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
                       if time_assumed else ""))
         time_s = signals["time_s"]
         sample_rate_hz, jitter = _check_time(path, time_s, values[:, position[assigned["time_s"]]],
-                                 first_data_line, time_name, time_tolerance, gap_factor)
+                                 first_data_line, time_name, time_tolerance, gap_factor,
+                                 row=row)
         if any(abs(r - sample_rate_hz) > time_tolerance * sample_rate_hz for r in rates.values()):
             raise LogFormatError(f"{path}: sample rate stated differently: "
                                  + ", ".join(f"{k} {v:.9g} Hz" for k, v in rates.items())
@@ -1037,7 +1072,7 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
             notes.append(rate_note + "; no sample_rate_hz header or option states it")
     else:
         if not rates:
-            raise LogFormatError(f"{path}: line {header_line}: no time column and no sample "
+            raise LogFormatError(f"{path}: {header_where}: no time column and no sample "
                                  "rate (add '# sample_rate_hz: ...' or give --sample-rate)")
         origin, sample_rate_hz = next(iter(rates.items()))
         if any(abs(r - sample_rate_hz) > time_tolerance * sample_rate_hz for r in rates.values()):
@@ -1089,7 +1124,8 @@ def _check_options(path: Path, separator, decimal, accel_unit, time_unit, sample
 
 
 def _check_time(path: Path, time_s: np.ndarray, raw: np.ndarray, first_line: int, name: str,
-                tolerance: float, gap_factor: float) -> tuple[float, float]:
+                tolerance: float, gap_factor: float, row: str = "line"
+                ) -> tuple[float, float]:
     """(sample rate [Hz], jitter [-]) of a time column, or a LogFormatError.
 
     ``time_s`` is in seconds, ``raw`` as the file has it (for the messages).
@@ -1100,8 +1136,8 @@ def _check_time(path: Path, time_s: np.ndarray, raw: np.ndarray, first_line: int
         i = int(bad[0])
         what = "repeats" if step[i] == 0 else "decreases from"
         raise LogFormatError(
-            f"{path}: line {first_line + i + 1}, column {_show(name)}: time "
-            f"{float(raw[i + 1])!r} {what} {float(raw[i])!r} on line {first_line + i} (must "
+            f"{path}: {row} {first_line + i + 1}, column {_show(name)}: time "
+            f"{float(raw[i + 1])!r} {what} {float(raw[i])!r} on {row} {first_line + i} (must "
             "increase strictly)")
     median = float(np.median(step))
     deviation = np.abs(step - median) / median
@@ -1110,13 +1146,13 @@ def _check_time(path: Path, time_s: np.ndarray, raw: np.ndarray, first_line: int
     if gaps.size:
         g = int(gaps[0])
         raise LogFormatError(
-            f"{path}: line {first_line + g + 1}, column {_show(name)}: gap of {step[g]:.6g} s "
-            f"after line {first_line + g} ({step[g] / median:.3g} times the median step "
+            f"{path}: {row} {first_line + g + 1}, column {_show(name)}: gap of {step[g]:.6g} s "
+            f"after {row} {first_line + g} ({step[g] / median:.3g} times the median step "
             f"{median:.6g} s)")
     if jitter > tolerance:
         i = int(np.flatnonzero(deviation > tolerance)[0])
         raise LogFormatError(
-            f"{path}: line {first_line + i + 1}, column {_show(name)}: time step "
+            f"{path}: {row} {first_line + i + 1}, column {_show(name)}: time step "
             f"{step[i]:.6g} s deviates from the median {median:.6g} s by {jitter:.3g} "
             f"(relative; tolerance {tolerance:g}): the record is not uniformly sampled")
     # The mean step over the whole record: the timestamps' rounding averages out.
