@@ -283,3 +283,31 @@ def test_messages_locate_samples_not_lines(tmp_path):
     with pytest.raises(LogFormatError) as exc:
         daq.read_hdf5(path, columns=NAMES)
     assert re.search(r"sample 8, column 'accel': 1e\+200", str(exc.value)), exc.value
+
+
+def test_tdms_groups_name_channels_and_a_time_channel_in_ms(tmp_path):
+    from nptdms import ChannelObject, TdmsWriter
+
+    r = make_files.record()
+    path = tmp_path / "groups.tdms"
+    with TdmsWriter(path) as writer:
+        writer.write_segment([
+            ChannelObject("hammer", "force", r["force"], properties={"unit_string": "N"}),
+            ChannelObject("sensors", "tip", r["accel"] / 9.80665,
+                          properties={"unit_string": "g"}),
+            ChannelObject("sensors", "time", 1e3 * r["time_s"],
+                          properties={"unit_string": "ms"})])
+    log = daq.read_tdms(path, columns={"voltage_v": "hammer/force",
+                                       "tip_accel_m_s2": "sensors/tip",
+                                       "time_s": "sensors/time"})
+    # the time channel in ms, read through read_log's unit rules: 2048 Hz, times in s
+    assert log.time_unit == "ms" and log.accel_unit == "g"
+    assert log.sample_rate_hz == pytest.approx(make_files.SAMPLE_RATE_HZ, rel=1e-12)
+    np.testing.assert_allclose(log.time_s, r["time_s"], rtol=1e-15, atol=1e-18)
+    np.testing.assert_allclose(log.tip_accel_m_s2, r["accel"], rtol=0, atol=1e-13)
+
+
+def test_text_metadata_keys_stay_text(tmp_path):
+    path = _h5(tmp_path / "sha.h5", sample_rate_hz=100.0, params_sha256="1" * 64)
+    log = daq.read_hdf5(path, columns=NAMES)
+    assert log.metadata["params_sha256"] == "1" * 64

@@ -83,7 +83,8 @@ class _Channels:
         self.problems.append(problem)
 
     def meta(self, key: str, value: object, where: str) -> None:
-        value = _plain(value)
+        # Text keys (accel_unit, params_sha256) stay text, as read_log keeps them.
+        value = _plain(value, text=key in logs._TEXT_KEYS)
         if value is None:
             return
         if not _KEY.match(key) or key in self.metadata:
@@ -93,7 +94,7 @@ class _Channels:
         self.where[key] = where
 
 
-def _plain(value: object) -> object:
+def _plain(value: object, text: bool = False) -> object:
     """A metadata value as int, float or str (None for what cannot be one)."""
     if isinstance(value, bytes | np.bytes_):
         value = bytes(value).decode("utf-8", errors="replace")
@@ -110,10 +111,11 @@ def _plain(value: object) -> object:
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, str):
-        text = value.strip()
+        stripped = value.strip()
+        if not stripped:
+            return None
         # A string that states a number is that number, as in a CSV header.
-        number = logs._parse_value(text)
-        return number if text else None
+        return stripped if text else logs._parse_value(stripped)
     return str(value)
 
 
