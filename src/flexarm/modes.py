@@ -169,6 +169,7 @@ def _two_link_assembly(params: ArmParameters, theta2: np.ndarray, shoulder_stiff
     radius = (l1.hub_offset + l1.length + l1.tip_offset) * cos2 + (
         l2.hub_offset + l2.length + l2.tip_offset)
     rows = {"hub_rotation": psi0, "elbow_displacement": v_e, "elbow_rotation": psi1,
+            "elbow_relative_rotation": psi2 - psi1,  # the elbow encoder; 0 when locked
             "tip_displacement": w_p, "tip_deflection": w_p - radius[:, None] * psi0,
             "tip_rotation": th_t}
     keep = [i for i, name in enumerate(names)
@@ -410,6 +411,19 @@ class SystemModes:
     @property
     def n_modes(self) -> int:
         return self.omega.size
+
+    @property
+    def elbow_relative_rotation(self) -> np.ndarray:
+        """psi2 - psi1 of each mode, the elbow encoder's reading [rad per unit modal coordinate].
+
+        Link 2's root rotation relative to link 1's tip body: zero for a locked elbow, NaN for
+        a single link. It is also the generalised force of a unit elbow gearbox torque tau2,
+        whose virtual work is tau2 (delta psi2 - delta psi1) (docs/model.md).
+        """
+        row = self._asm.rows.get("elbow_relative_rotation")
+        if row is None:
+            return np.full(self.n_modes, np.nan)
+        return self.dof_vectors @ row[0]
 
     @property
     def links(self) -> tuple[int, ...]:
