@@ -129,6 +129,9 @@ class FEMatrices:
     node_positions: tuple[np.ndarray, ...]
     theta2: float
     n_elements: int
+    #: Row vector e with ``psi2 - psi1 = e @ q``, the elbow's relative rotation (the elbow
+    #: encoder) [rad]; all zero for a locked elbow or a single link.
+    elbow_relative_rotation_row: np.ndarray | None = None
 
     @property
     def n_dofs(self) -> int:
@@ -184,6 +187,14 @@ class FEModes:
     tip_deflection: np.ndarray
     roundoff_error: np.ndarray
     matrices: FEMatrices
+
+    @property
+    def elbow_relative_rotation(self) -> np.ndarray:
+        """psi2 - psi1 of each mode, the elbow encoder's reading (0 for a locked elbow)."""
+        row = self.matrices.elbow_relative_rotation_row
+        if row is None:
+            return np.zeros(self.omega.size)
+        return self.dof_vectors @ row
 
 
 @dataclass(frozen=True, eq=False)
@@ -284,7 +295,8 @@ class _Model:
         return out
 
     def matrices(self, *, hub: str | None, tip: dict[str, float], radius: float,
-                 n_mechanisms: int, theta2: float) -> FEMatrices:
+                 n_mechanisms: int, theta2: float,
+                 elbow: dict[str, float] | None = None) -> FEMatrices:
         n = self.n_elements
         nq = len(self.labels)
         bending = np.zeros((nq, nq))
@@ -318,7 +330,8 @@ class _Model:
             hub_rotation_row=hub_row, tip_displacement_row=tip_row,
             tip_deflection_row=tip_row - radius * hub_row, n_mechanisms=n_mechanisms,
             deflection_rows=tuple(deflection_rows), node_positions=tuple(positions),
-            theta2=theta2, n_elements=n)
+            theta2=theta2, n_elements=n,
+            elbow_relative_rotation_row=np.zeros(nq) if elbow is None else self.row(elbow))
 
 
 def _hub(model: _Model, func: str, name: str, stiffness: float, inertia: float) -> str | None:
@@ -392,6 +405,7 @@ def _arm_matrices(params: ArmParameters, theta2: float, shoulder_stiffness: floa
     model.beam("link1", link1, {"w": {"psi0": link1.hub_offset}, "slope": {"psi0": 1.0}})
     w1_tip, psi1 = f"link1.w[{n}]", f"link1.slope[{n}]"
     v_e = {w1_tip: 1.0, psi1: link1.tip_offset}  # v_E = w1(L1) + o_t1 psi1
+    relative = None
     if math.isinf(k2):  # locked elbow: psi2 = psi1
         model.fixed("psi2", {psi1: 1.0})
     else:
@@ -414,7 +428,7 @@ def _arm_matrices(params: ArmParameters, theta2: float, shoulder_stiffness: floa
               + link2.hub_offset + link2.length + link2.tip_offset)
     mechanisms = int(shoulder_stiffness == 0) + int(k2 == 0)
     return model.matrices(hub=hub, tip=w_p, radius=radius, n_mechanisms=mechanisms,
-                          theta2=theta2)
+                          theta2=theta2, elbow=relative)
 
 
 def _single_link_matrices(params: ArmParameters, link: int, hub_stiffness: float,
@@ -670,7 +684,7 @@ def fe_eigenfrequencies(params: ArmParameters, theta2: Sequence[float] | np.ndar
 
 def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: float,
                     hub_damping: float, n_modes: int = 4, structural_damping: float = 0.0,
-                    elbow_stiffness: float = math.inf,
+                    elbow_stiffness: float = math.inf, elbow_damping: float = 0.0,
                     n_elements: int = DEFAULT_N_ELEMENTS) -> Poles:
     """Poles of the arm with a spring-damper hub (the proportional DC servo, eqs. A1-A3).
 
@@ -690,7 +704,12 @@ def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: floa
         Kelvin-Voigt coefficient beta [s] of the beams: ``beta T^T K_b T`` is added to C,
         which gives a clamped beam's mode a damping ratio ``beta omega / 2``.
     elbow_stiffness : float, default math.inf
-        k2 [N m/rad] as in :func:`fe_matrices`.
+        k2 [N m/rad] as in :func:`fe_matrices`: the elbow servo's spring
+        ``servo.servo_stiffness(params.motor2, kp2)`` on the relative rotation psi2 - psi1.
+    elbow_damping : float, default 0.0
+        c2 [N m s/rad] on the relative rate psi2' - psi1', e.g.
+        ``servo.servo_damping(params.motor2)``: the elbow motor's back-EMF and friction
+        (docs/model.md, "Both joints servo-driven"). Needs a finite ``elbow_stiffness``.
     n_elements : int
         Hermite elements per link (default DEFAULT_N_ELEMENTS).
 
@@ -709,7 +728,8 @@ def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: floa
 
     Notes
     -----
-    ``(s^2 M + s C + K) x = 0`` with ``C = c h h^T + beta K_b`` (h the hub rotation row).
+    ``(s^2 M + s C + K) x = 0`` with ``C = c h h^T + c2 e e^T + beta K_b`` (h the hub
+    rotation row, e the elbow's relative rotation row).
     It is written in the coordinates of all undamped mass-normalised modes, ``x = Phi eta``
     (an exact change of basis, no truncation), and linearised in the companion form with the
     state ``(Omega eta, eta')``::
@@ -722,15 +742,21 @@ def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: floa
     func = "fe_damped_poles"
     c = validation.nonnegative("hub_damping", hub_damping, "N m s/rad", where=func)
     beta = validation.nonnegative("structural_damping", structural_damping, "s", where=func)
+    c2 = validation.nonnegative("elbow_damping", elbow_damping, "N m s/rad", where=func)
     n_modes = validation.count("n_modes", n_modes, where=func)
     matrices = _arm_matrices(params, theta2, hub_stiffness, elbow_stiffness, n_elements,
                              func, shoulder_name="hub_stiffness")
+    if c2 > 0 and math.isinf(elbow_stiffness):
+        raise ParameterError(f"{func}: elbow_damping = {c2!r} needs a finite elbow_stiffness "
+                             "(a locked elbow has no relative rate to damp)")
     shift = _reference_shift(params.total_length, params.link1.mass_per_length,
                              params.link1.flexural_rigidity)
     omega_sq, phi = _eigen(matrices, shift)
     omega = np.sqrt(omega_sq)
     hub = matrices.hub_rotation_row @ phi
-    damping = c * np.outer(hub, hub) + beta * (phi.T @ matrices.bending_stiffness @ phi)
+    elbow = matrices.elbow_relative_rotation_row @ phi
+    damping = (c * np.outer(hub, hub) + c2 * np.outer(elbow, elbow)
+               + beta * (phi.T @ matrices.bending_stiffness @ phi))
     n = len(omega)
     state = np.block([[np.zeros((n, n)), np.diag(omega)],
                       [-np.diag(omega), -damping]])
