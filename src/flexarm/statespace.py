@@ -45,11 +45,18 @@ __all__ = [
     "controller_system",
     "motor_system",
     "structure_system",
+    "two_joint_structure",
+    "two_servo_loop",
 ]
 
 #: Output signals of :func:`structure_system`, in order.
 STRUCTURE_OUTPUTS = ("hub_angle", "hub_rate", "tip_accel", "tip_displacement",
                      "tip_deflection")
+#: Output signals of :func:`two_joint_structure`, in order.
+TWO_JOINT_STRUCTURE_OUTPUTS = ("hub_angle", "elbow_angle", "hub_rate", "elbow_rate",
+                               "tip_accel", "tip_displacement", "tip_deflection")
+#: Output signals of :func:`two_servo_loop` (``closed_loop`` with kp = (K_P1, K_P2)), in order.
+TWO_SERVO_OUTPUTS = ("tip_accel", "hub_angle", "elbow_angle", "i1", "i2")
 #: Output signals of :func:`closed_loop`, in order.
 CLOSED_LOOP_OUTPUTS = (*STRUCTURE_OUTPUTS, "v_a", "tau")
 
@@ -224,7 +231,8 @@ def _servo_rate(servo_rate_hz: float) -> float:
     return rate
 
 
-def closed_loop(params: ArmParameters, theta2: float, kp: float, *, n_modes: int = 5,
+def closed_loop(params: ArmParameters, theta2: float, kp: float | tuple[float, float], *,
+                n_modes: int = 5,
                 damping_ratio: float | Sequence[float] = 0.0,
                 servo_rate_hz: float | None = None, elbow_stiffness: float = math.inf,
                 modes: ModalModel | None = None,
@@ -237,8 +245,10 @@ def closed_loop(params: ArmParameters, theta2: float, kp: float, *, n_modes: int
         Arm and motor parameters; the shoulder motor is ``params.motor1``.
     theta2 : float
         Elbow angle theta_2 [rad].
-    kp : float
-        Proportional gain K_P [V/rad] (eq. A2).
+    kp : float or (float, float)
+        Proportional gain K_P [V/rad] (eq. A2). A pair (K_P1, K_P2) closes both joint loops
+        and returns the two-input model of :func:`two_servo_loop` (``elbow_stiffness`` is
+        then not used; ``modes`` must be the free-free modes).
     n_modes : int
         Number of free-hub system modes kept, the rigid-body mode included.
     damping_ratio : float or sequence of float
@@ -278,6 +288,10 @@ def closed_loop(params: ArmParameters, theta2: float, kp: float, *, n_modes: int
     >>> system.nstates
     6
     """
+    if isinstance(kp, (tuple, list, np.ndarray)):
+        return two_servo_loop(params, theta2, kp, n_modes=n_modes,
+                              damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
+                              modes=modes, name=name)
     validation.nonnegative("kp", kp, "V/rad")
     dt = None if servo_rate_hz is None else 1.0 / _servo_rate(servo_rate_hz)
     if modes is None:
@@ -331,3 +345,198 @@ def closed_loop_poles(sys: control.StateSpace, *, real_tol: float = 1e-9) -> Pol
         with np.errstate(divide="ignore"):
             p = np.log(p.astype(complex)) / dt
     return split_poles(p, real_tol=real_tol, dt=dt)
+
+
+# ---------------------------------------------------------------------------------------------
+# Both joints servo-driven (docs/model.md, "Both joints servo-driven")
+# ---------------------------------------------------------------------------------------------
+
+def two_joint_structure(modes: ModalModel, *, damping_ratio: float | Sequence[float] = 0.0,
+                        name: str = "arm") -> control.StateSpace:
+    """The arm's modal model driven by both joint torques.
+
+    Parameters
+    ----------
+    modes : SystemModes or FEModes
+        Mass-normalised modes with both joints free, e.g.
+        ``flexarm.modes.system_modes(..., shoulder_stiffness=0.0, elbow_stiffness=0.0)``;
+        they must have ``elbow_relative_rotation`` (psi2 - psi1 of each mode).
+    damping_ratio : float or sequence of float
+        Structural modal damping of the flexible modes [-] (rigid-body modes get none).
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``tau1`` (shoulder gearbox torque on psi0) and ``tau2`` (elbow gearbox torque on
+        psi2 - psi1) [N m]; outputs :data:`TWO_JOINT_STRUCTURE_OUTPUTS`: ``hub_angle`` psi0
+        and ``elbow_angle`` psi2 - psi1 [rad] (the two encoders), their rates [rad/s],
+        ``tip_accel`` [m/s^2], ``tip_displacement`` and ``tip_deflection`` [m].
+
+    Notes
+    -----
+    q_i'' + 2 zeta_i omega_i q_i' + omega_i^2 q_i = psi_0i tau1 + r_i tau2, with r_i the
+    mode's ``elbow_relative_rotation``: tau2's virtual work is tau2 (delta psi2 - delta psi1).
+    The accelerometer's feedthrough is sum phi_Pi psi_0i for tau1 and sum phi_Pi r_i for tau2.
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> from flexarm.modes import system_modes
+    >>> modes = system_modes(default_parameters(), 0.0, 3, shoulder_stiffness=0.0,
+    ...                      elbow_stiffness=0.0)
+    >>> two_joint_structure(modes).input_labels
+    ['tau1', 'tau2']
+    """
+    arr = _modal_arrays(modes)
+    rel = np.atleast_1d(np.asarray(getattr(modes, "elbow_relative_rotation", np.nan), float))
+    if rel.shape != arr["omega"].shape or not np.all(np.isfinite(rel)):
+        raise ModelError("modes: elbow_relative_rotation must be finite, one per mode (the "
+                         "modes of a two-link arm)")
+    one = structure_system(modes, damping_ratio=damping_ratio, name=name)
+    a = np.asarray(one.A, dtype=float)
+    n = arr["omega"].size
+    b = np.zeros((2 * n, 2))
+    b[:, 0] = np.asarray(one.B, dtype=float)[:, 0]
+    b[1::2, 1] = rel
+    c_one = np.asarray(one.C, dtype=float)
+    c = np.zeros((len(TWO_JOINT_STRUCTURE_OUTPUTS), 2 * n))
+    c[0], c[2] = c_one[0], c_one[1]
+    c[1, 0::2], c[3, 1::2] = rel, rel
+    c[4:] = c_one[2:]
+    d = np.zeros((len(TWO_JOINT_STRUCTURE_OUTPUTS), 2))
+    phi_p = arr["tip_displacement"].astype(float)
+    d[4] = [np.sum(phi_p * arr["hub_rotation"]), np.sum(phi_p * rel)]
+    return control.ss(a, b, c, d, inputs=["tau1", "tau2"],
+                      outputs=list(TWO_JOINT_STRUCTURE_OUTPUTS), states=one.state_labels,
+                      name=name)
+
+
+#: Structure outputs the two-servo loop does not report (the closed loop's outputs are the
+#: rig's sensors: accelerometer, encoders, current sensors).
+_UNUSED = ("tip_displacement", "tip_deflection")
+
+
+def _joint_motor(motor: Motor, joint: int) -> control.StateSpace:
+    """Motor ``joint`` (eq. A1, no inductance): tau and armature current from v_a and rate.
+
+    tau = b v_a - c rate and i = (v_a - K_b N_g rate) / R_a, with b and c of
+    :func:`motor_system`.
+    """
+    rate = "hub_rate" if joint == 1 else "elbow_rate"
+    gain = np.array([[servo.torque_per_volt(motor), -servo.servo_damping(motor)],
+                     [1.0 / motor.armature_resistance,
+                      -motor.back_emf_constant * motor.gear_ratio / motor.armature_resistance]])
+    return control.ss(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)), gain,
+                      inputs=[f"v_a{joint}", rate], outputs=[f"tau{joint}", f"i{joint}"],
+                      name=f"motor{joint}")
+
+
+def _joint_controller(kp: float, joint: int, dt: float | None) -> control.StateSpace:
+    """v_a = -K_P angle + v (set point zero, eq. A2 with the excitation voltage v)."""
+    angle = "hub_angle" if joint == 1 else "elbow_angle"
+    return _static([-kp, 1.0], [angle, f"v{joint}"], f"v_a{joint}", f"controller{joint}", dt)
+
+
+def two_servo_loop(params: ArmParameters, theta2: float, kp: Sequence[float], *,
+                   n_modes: int = 5, damping_ratio: float | Sequence[float] = 0.0,
+                   servo_rate_hz: float | None = None, modes: ModalModel | None = None,
+                   name: str = "closed_loop") -> control.StateSpace:
+    """The arm as built: both joints driven by DC servos under proportional control.
+
+    Parameters
+    ----------
+    params : ArmParameters
+        Arm and motors: ``params.motor1`` drives the shoulder, ``params.motor2`` the elbow.
+    theta2 : float
+        Elbow angle theta_2 [rad] of the configuration.
+    kp : (float, float)
+        (K_P1, K_P2) [V/rad] (eq. A2). K_P2 = inf locks the elbow: the elbow loop is then
+        dropped and the result is the single-servo loop of :func:`closed_loop` with inputs
+        and outputs renamed (no ``i2``: ``v2`` is kept and drives nothing).
+    n_modes : int
+        Free-free system modes kept (both rigid-body modes included).
+    damping_ratio : float or sequence of float
+        Structural modal damping of the flexible modes [-].
+    servo_rate_hz : float, optional
+        Both controllers sampled at this rate with a zero-order hold (as in
+        :func:`closed_loop`); None: continuous time.
+    modes : SystemModes or FEModes, optional
+        Modes with both joints free to use instead of the exact ones.
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``v1``, ``v2`` (excitation voltages added to each controller's output) [V];
+        outputs :data:`TWO_SERVO_OUTPUTS`: ``tip_accel`` [m/s^2], ``hub_angle`` and
+        ``elbow_angle`` (psi0 and psi2 - psi1) [rad], ``i1``, ``i2`` (armature currents) [A].
+
+    Notes
+    -----
+    Each loop is a spring k_l = N_gl K_ml K_Pl / R_al and a damper
+    c_l = N_gl^2 (K_ml K_bl / R_al + c_vl) on its joint's angle (eq. A3), the elbow's on the
+    relative rotation psi2 - psi1 since its stator rides on link 1's tip body.
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> system = two_servo_loop(default_parameters(), 0.0, (8.7, 43.9), n_modes=4)
+    >>> system.input_labels, system.output_labels
+    (['v1', 'v2'], ['tip_accel', 'hub_angle', 'elbow_angle', 'i1', 'i2'])
+    """
+    gains = np.asarray(kp, dtype=float).ravel()
+    if gains.size != 2:
+        raise ParameterError(f"kp = {kp!r}: give one gain or a pair (K_P1, K_P2) [V/rad]")
+    kp1 = validation.nonnegative("kp[0]", float(gains[0]), "V/rad")
+    kp2 = validation.nonnegative("kp[1]", float(gains[1]), "V/rad", allow_inf=True)
+    dt = None if servo_rate_hz is None else 1.0 / _servo_rate(servo_rate_hz)
+    inputs = ["v1", "v2"]
+    if math.isinf(kp2):
+        return _locked_elbow_loop(params, theta2, kp1, n_modes, damping_ratio, servo_rate_hz,
+                                  modes, name)
+    if modes is None:
+        from flexarm.modes import system_modes  # a separate layer
+
+        modes = system_modes(params, theta2, validation.count("n_modes", n_modes),
+                             shoulder_stiffness=0.0, elbow_stiffness=0.0)
+    structure = two_joint_structure(modes, damping_ratio=damping_ratio)
+    motors = [_joint_motor(params.motor1, 1), _joint_motor(params.motor2, 2)]
+    outputs = list(TWO_SERVO_OUTPUTS)
+    controllers = [_joint_controller(kp1, 1, dt), _joint_controller(kp2, 2, dt)]
+    if dt is None:
+        return control.interconnect([structure, *motors, *controllers], inplist=inputs,
+                                    outlist=outputs, inputs=inputs, outputs=outputs,
+                                    ignore_outputs=list(_UNUSED), name=name)
+    plant_in = ["v_a1", "v_a2"]
+    plant_out = ["tip_accel", "hub_angle", "elbow_angle", "i1", "i2"]
+    plant = control.interconnect([structure, *motors], inplist=plant_in, outlist=plant_out,
+                                 inputs=plant_in, outputs=plant_out,
+                                 ignore_outputs=list(_UNUSED), name="plant")
+    plant_d = control.sample_system(plant, dt, method="zoh", name="plant_d")
+    return control.interconnect([plant_d, *controllers], inplist=inputs, outlist=outputs,
+                                inputs=inputs, outputs=outputs, name=name, dt=dt)
+
+
+def _locked_elbow_loop(params: ArmParameters, theta2: float, kp1: float, n_modes: int,
+                       damping_ratio: float | Sequence[float], servo_rate_hz: float | None,
+                       modes: ModalModel | None, name: str) -> control.StateSpace:
+    """K_P2 = inf: the single-servo loop with the two-servo signal names."""
+    single = closed_loop(params, theta2, kp1, n_modes=n_modes, damping_ratio=damping_ratio,
+                         servo_rate_hz=servo_rate_hz, modes=modes, name="single")
+    dt = single.dt if single.isdtime(strict=True) else None
+    motor = params.motor1
+    # i1 = (v_a - K_b N_g hub_rate) / R_a from the single loop's v_a and hub_rate
+    current = _static([1.0 / motor.armature_resistance,
+                       -motor.back_emf_constant * motor.gear_ratio / motor.armature_resistance],
+                      ["v_a", "hub_rate"], "i1", "current1", dt)
+    rename = _static([1.0, 0.0], ["v1", "v2"], "v_n", "inputs", dt)
+    outputs = ["tip_accel", "hub_angle", "i1"]
+    return control.interconnect([rename, single, current], inplist=["v1", "v2"],
+                                outlist=outputs, inputs=["v1", "v2"], outputs=outputs,
+                                ignore_inputs=["theta_d"],
+                                ignore_outputs=["tip_displacement",
+                                                "tip_deflection", "tau"],
+                                name=name, dt=dt)
