@@ -513,6 +513,11 @@ CASES = [
          r"--servo-rate 10.*at least \d"),
     case("model-angle-list", "model --theta2 0,30", r"--theta2: '0,30'"),
     case("model-zero-modes", "model --theta2 0 --n-modes 0", r"--n-modes: '0'"),
+    case("model-kp2-negative", "model --theta2 0 --kp2 -1", r"--kp2: '-1'"),
+    case("model-kp2-inf", "model --theta2 0 --kp2 inf", r"--kp2: 'inf'"),
+    case("model-kp2-one-mode", "model --theta2 0 --kp2 43.9 --n-modes 1",
+         r"--n-modes 1.*--kp2.*rigid-body"),
+    case("model-kp2-absurd", "model --theta2 0 --kp2 1e300", r"--kp2 1e\+300.*round-off"),
     case("simulate-rate-not-divisor", "simulate --theta2 0 --duration 1 --seed 1 --sample-rate 300 "
          "--out x.csv", r"(--sample-rate|--internal-rate|300)"),
     case("simulate-negative-seed", "simulate --theta2 0 --duration 1 --seed -2 --out x.csv",

@@ -119,3 +119,33 @@ def test_model_help_without_markup(capsys):
                    "--params", "--format"):
         # argparse prints an option with no help as a bare line; each must have text after it
         assert re.search(rf"{option}\b[^\n]*\n?\s+\S", text), option
+
+
+def test_model_two_servo_json(capsys):
+    """--kp2: the two-servo loop's poles; the exact spring-hinged column uses k1 and k2."""
+    out = run_json(capsys, ["model", "--theta2", "45", "--kp", "8.7", "--kp2", "43.9",
+                            "--n-modes", "8", "--format", "json"])
+    params = default_parameters()
+    k2 = servo.servo_stiffness(params.motor2, 43.9)
+    assert out["kp2_v_per_rad"] == 43.9
+    # k2 = N_g K_m K_P / R_a by hand from Table 2's motor 2
+    m2 = params.motor2
+    assert out["elbow_servo_stiffness_n_m_per_rad"] == pytest.approx(
+        m2.gear_ratio * m2.torque_constant * 43.9 / m2.armature_resistance, rel=1e-12)
+    exact = eigenfrequencies(params, np.array([math.radians(45)]), 8,
+                             shoulder_stiffness=servo.servo_stiffness(params.motor1, 8.7),
+                             elbow_stiffness=k2).frequency_hz[0]
+    shown = out["exact_spring_hinged_hz"]
+    np.testing.assert_allclose(shown, exact[:len(shown)], rtol=1e-12)
+    frequency_hz = [p["frequency_hz"] for p in out["poles"]]
+    locked = [p["frequency_hz"] for p in out["locked_elbow_poles"]]
+    # the elbow servo softens the arm: mode 2 below the locked elbow's, above the undamped
+    # spring-hinged one (the elbow back-EMF damper stiffens it dynamically)
+    assert exact[1] < frequency_hz[1] < locked[1]
+    assert len(out["real_poles"]) == 2
+
+
+def test_model_two_servo_table(capsys):
+    assert main(["model", "--theta2", "0", "--kp2", "200", "--n-modes", "6"]) == 0
+    out = capsys.readouterr().out
+    assert "K_P2 = 200 V/rad" in out and "locked f [Hz]" in out and "spring-hinged" in out

@@ -502,6 +502,11 @@ def two_servo_loop(params: ArmParameters, theta2: float, kp: Sequence[float], *,
 
         modes = system_modes(params, theta2, validation.count("n_modes", n_modes),
                              shoulder_stiffness=0.0, elbow_stiffness=0.0)
+    if np.asarray(modes.omega).size < 2:
+        raise ParameterError(f"n_modes = {np.asarray(modes.omega).size}: the two-servo loop "
+                             "needs both rigid-body modes of the free-free arm (n_modes >= 2)")
+    _check_conditioning(modes, (servo.servo_stiffness(params.motor1, kp1),
+                                servo.servo_stiffness(params.motor2, kp2)))
     structure = two_joint_structure(modes, damping_ratio=damping_ratio)
     motors = [_joint_motor(params.motor1, 1), _joint_motor(params.motor2, 2)]
     outputs = list(TWO_SERVO_OUTPUTS)
@@ -518,6 +523,27 @@ def two_servo_loop(params: ArmParameters, theta2: float, kp: Sequence[float], *,
     plant_d = control.sample_system(plant, dt, method="zoh", name="plant_d")
     return control.interconnect([plant_d, *controllers], inplist=inputs, outlist=outputs,
                                 inputs=inputs, outputs=outputs, name=name, dt=dt)
+
+
+#: Largest ratio of a joint spring's modal stiffness k r_i^2 to the highest kept omega_i^2.
+#: Why: beyond it the state matrix spans more than 12 decades and the eigenvalues keep fewer
+#: than 4 digits (K_P2 = 1e300 V/rad gave poles at 1e142 rad/s with positive real parts).
+MAX_JOINT_STIFFNESS_RATIO = 1e12
+
+
+def _check_conditioning(modes: ModalModel, stiffness: tuple[float, float]) -> None:
+    omega = np.asarray(modes.omega, dtype=float)
+    scale = max(float(np.max(omega)) ** 2, 1e-300)
+    rows = (np.asarray(modes.hub_rotation, float),
+            np.asarray(modes.elbow_relative_rotation, float))
+    for joint, (k, r) in enumerate(zip(stiffness, rows, strict=True), start=1):
+        ratio = k * float(np.max(r**2)) / scale
+        if ratio > MAX_JOINT_STIFFNESS_RATIO:
+            raise ModelError(
+                f"kp[{joint - 1}]: joint {joint}'s servo stiffness {k:.3g} N m/rad is "
+                f"{ratio:.2g} times the highest kept mode's (more than "
+                f"{MAX_JOINT_STIFFNESS_RATIO:g}): the poles would be round-off; "
+                + ("lock the elbow with kp = (K_P1, inf)" if joint == 2 else "lower K_P1"))
 
 
 def _locked_elbow_loop(params: ArmParameters, theta2: float, kp1: float, n_modes: int,

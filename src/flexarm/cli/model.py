@@ -1,4 +1,5 @@
-"""``flexarm model``: closed-loop poles of the arm with the shoulder servo (eqs. A1-A3)."""
+"""``flexarm model``: closed-loop poles of the arm with the shoulder servo (eqs. A1-A3), or
+with both joint servos (``--kp2``, docs/model.md "Both joints servo-driven")."""
 
 from __future__ import annotations
 
@@ -7,16 +8,17 @@ import math
 
 import numpy as np
 
-from flexarm import servo
+from flexarm import paper, servo
 from flexarm.cli._common import (
     add_loop_arguments,
     add_params_argument,
     display_number,
     emit_json,
+    nonnegative_float,
     plural,
     positive_float,
 )
-from flexarm.errors import ParameterError
+from flexarm.errors import ModelError, ParameterError
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import load_parameters
 from flexarm.statespace import closed_loop, closed_loop_poles
@@ -30,6 +32,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "next to the exact undamped eigenfrequencies with a clamped and with a "
                     "spring-hinged shoulder (k = N_g K_m K_P / R_a, A3).")
     add_loop_arguments(p, n_modes=5)
+    p.add_argument("--kp2", type=nonnegative_float, default=None, metavar="K_P2",
+                   help="close the elbow loop too, with this elbow servo gain K_P2 [V/rad] "
+                        f"(the paper's is {paper.ELBOW_KP_V_PER_RAD:g}); the model then uses "
+                        "modes with both joints free, --n-modes counting both rigid-body "
+                        "modes (default: elbow locked)")
     p.add_argument("--servo-rate", type=positive_float, default=None, metavar="HZ",
                    help="sampled (zero-order-hold) controller at this rate [Hz], at least "
                         "twice the fastest pole of the continuous loop (default: continuous)")
@@ -44,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
     theta2 = math.radians(args.theta2)
     if args.servo_rate is not None:
         _check_servo_rate(args, params, theta2)
+    if args.kp2 is not None:
+        return _run_two_servo(args, params, theta2)
     system = closed_loop(params, theta2, args.kp, n_modes=args.n_modes,
                          damping_ratio=args.damping_ratio, servo_rate_hz=args.servo_rate)
     poles = closed_loop_poles(system)
@@ -98,7 +107,8 @@ def _check_servo_rate(args: argparse.Namespace, params, theta2: float) -> None:
     |s| / (2 pi) of the continuous loop, real poles included (a time constant shorter than
     the sampling step is not resolved either).
     """
-    continuous = closed_loop_poles(closed_loop(params, theta2, args.kp, n_modes=args.n_modes,
+    kp = args.kp if args.kp2 is None else (args.kp, args.kp2)
+    continuous = closed_loop_poles(closed_loop(params, theta2, kp, n_modes=args.n_modes,
                                                damping_ratio=args.damping_ratio))
     fastest_hz = float(np.max(np.abs(continuous.poles), initial=0.0)) / (2 * math.pi)
     minimum_hz = _NYQUIST_FACTOR * fastest_hz
@@ -113,3 +123,63 @@ def _shown(value: float) -> str:
     """A number as the user would have typed it: 50 not 50.0, 5e-324 not 4.94066e-324."""
     text = repr(float(value))
     return text[:-2] if text.endswith(".0") else text
+
+
+def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
+    """Both loops closed: the damped poles, beside the exact undamped spring-hinged
+    frequencies (k1, k2 from A3) and the locked-elbow loop's poles."""
+    if args.n_modes < 2:
+        raise ParameterError(f"--n-modes {args.n_modes}: with --kp2 the model needs both "
+                             "rigid-body modes of the free-free arm (at least 2)")
+    try:
+        system = closed_loop(params, theta2, (args.kp, args.kp2), n_modes=args.n_modes,
+                             damping_ratio=args.damping_ratio, servo_rate_hz=args.servo_rate)
+    except ModelError as error:
+        raise ModelError(f"--kp2 {args.kp2:g}: {error}") from None
+    poles = closed_loop_poles(system)
+    locked = closed_loop_poles(closed_loop(params, theta2, args.kp, n_modes=args.n_modes,
+                                           damping_ratio=args.damping_ratio,
+                                           servo_rate_hz=args.servo_rate))
+    k1 = servo.servo_stiffness(params.motor1, args.kp)
+    k2 = servo.servo_stiffness(params.motor2, args.kp2)
+    c1, c2 = servo.servo_damping(params.motor1), servo.servo_damping(params.motor2)
+    n_exact = max(poles.frequency_hz.size, 1)
+    hinged = eigenfrequencies(params, np.array([theta2]), n_exact, shoulder_stiffness=k1,
+                              elbow_stiffness=k2)
+    hinged_hz = hinged.frequency_hz[0][~hinged.rigid_body[0]]
+    if args.format == "json":
+        emit_json({
+            "theta2_deg": display_number(args.theta2),
+            "kp_v_per_rad": args.kp,
+            "kp2_v_per_rad": args.kp2,
+            "n_modes": args.n_modes,
+            "servo_rate_hz": args.servo_rate,
+            "servo_stiffness_n_m_per_rad": k1,
+            "servo_damping_n_m_s_per_rad": c1,
+            "elbow_servo_stiffness_n_m_per_rad": k2,
+            "elbow_servo_damping_n_m_s_per_rad": c2,
+            "poles": [{"frequency_hz": f, "damping_ratio": z}
+                      for f, z in zip(poles.frequency_hz, poles.damping_ratio, strict=True)],
+            "real_poles": poles.real_poles,
+            "locked_elbow_poles": [
+                {"frequency_hz": f, "damping_ratio": z}
+                for f, z in zip(locked.frequency_hz, locked.damping_ratio, strict=True)],
+            "exact_spring_hinged_hz": hinged_hz,
+            "parameters": params.source,
+        })
+        return 0
+    print(f"# theta2 = {args.theta2:g} deg, K_P1 = {args.kp:g} V/rad (k1 = {k1:.6g} N m/rad, "
+          f"c1 = {c1:.6g} N m s/rad), K_P2 = {args.kp2:g} V/rad (k2 = {k2:.6g} N m/rad, "
+          f"c2 = {c2:.6g} N m s/rad), {plural(args.n_modes, 'free-free mode')}, "
+          + ("continuous" if args.servo_rate is None else f"sampled at {args.servo_rate:g} Hz"))
+    print(f"{'#':>3} {'pole f [Hz]':>12} {'zeta [-]':>10} {'locked f [Hz]':>14} "
+          f"{'locked zeta':>12} {'spring-hinged [Hz]':>19}")
+    columns = ((poles.frequency_hz, 12), (poles.damping_ratio, 10), (locked.frequency_hz, 14),
+               (locked.damping_ratio, 12), (hinged_hz, 19))
+    for i in range(n_exact):
+        cells = [f"{values[i]:{width}.6f}" if i < values.size else " " * width
+                 for values, width in columns]
+        print(f"{i + 1:>3} " + " ".join(cells))
+    if poles.real_poles.size:
+        print("real poles [1/s]: " + ", ".join(f"{r:.6g}" for r in poles.real_poles))
+    return 0
