@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from flexarm import paper
+from flexarm.experiments.elbow_servo import ElbowServoResult
 from flexarm.experiments.figure3 import Figure3Result
 from flexarm.experiments.figure_a2 import FigureA2Result
 from flexarm.experiments.gain_map import GainMapResult
@@ -89,9 +90,69 @@ def _user_log_summary(fig3: Figure3Result) -> dict:
 
 
 def summarise(params: ArmParameters, fig3: Figure3Result, a2: FigureA2Result,
-              gmap: GainMapResult, printed: PrintedResult) -> dict:
+              gmap: GainMapResult, printed: PrintedResult, *,
+              elbow: ElbowServoResult | None = None) -> dict:
     """The headline numbers as a JSON-ready dict (non-finite numbers as None)."""
-    return finite_json(_summary(params, fig3, a2, gmap, printed))
+    summary = _summary(params, fig3, a2, gmap, printed)
+    if elbow is not None:
+        summary["elbow_servo"] = _elbow_summary(elbow)
+    return finite_json(summary)
+
+
+def _elbow_summary(r: ElbowServoResult) -> dict:
+    """Both joints servo-driven against the locked elbow (flexarm.experiments.elbow_servo)."""
+    j = int(np.argmin(np.abs(r.elbow_kp - paper.ELBOW_KP_V_PER_RAD)))
+    a = int(np.argmin(np.abs(r.theta2_deg - r.settings.map_theta2_deg)))
+    return {
+        "shoulder_kp_v_per_rad": paper.SHOULDER_KP_V_PER_RAD,
+        "kp2_for_1pct_damped": r.kp_lock,
+        "xi2_for_1pct_damped": r.xi_lock,
+        "kp2_for_1pct_undamped_springs": r.kp_lock_undamped,
+        "worst_gap_at_paper_kp2_pct": 100 * r.error_at_paper_kp,
+        "worst_gap_below_lock_pct": 100 * float(np.nanmax(r.error)),
+        "worst_gap_below_lock_undamped_pct": 100 * float(np.nanmax(r.undamped_error)),
+        "damping_at_paper_kp2": {
+            "theta2_deg": float(r.theta2_deg[a]),
+            "as_built": r.damping_ratio[a, j].tolist(),
+            "no_elbow_back_emf": r.no_back_emf_damping_ratio[a, j].tolist(),
+            "locked": r.locked_damping_ratio[a].tolist(),
+        },
+    }
+
+
+def _elbow_lines(s: dict, static_kp: float | None) -> list[str]:
+    e = s.get("elbow_servo")
+    if not e:
+        return []
+    d = e["damping_at_paper_kp2"]
+    ratio = [b / lk for b, lk in zip(d["as_built"], d["locked"], strict=True)]
+    no_emf = [b / lk for b, lk in zip(d["no_elbow_back_emf"], d["locked"], strict=True)]
+    return [
+        "## Both joints servo-driven: the locked elbow tested dynamically",
+        "",
+        "![Elbow servo](elbow_servo.png)",
+        "",
+        f"With both loops closed (K_P1 = {_fmt(e['shoulder_kp_v_per_rad'])} V/rad, each motor's "
+        "back-EMF and friction in the loop, the elbow's on the relative rotation), modes 1–3 "
+        f"agree with the locked-elbow closed loop to 1 % at every tested angle once "
+        f"K_P2 > {_fmt(e['kp2_for_1pct_damped'])} V/rad (ξ2 = {_fmt(e['xi2_for_1pct_damped'])}); "
+        f"with both motors' damping removed the same criterion gives "
+        f"{_fmt(e['kp2_for_1pct_undamped_springs'])} V/rad, and the static check above "
+        f"(clamped shoulder, undamped springs) {_fmt(static_kp)} V/rad. At the paper's "
+        f"{paper.ELBOW_KP_V_PER_RAD} V/rad the worst gap is "
+        f"{_fmt(e['worst_gap_at_paper_kp2_pct'])} %"
+        + (": the paper's elbow gain does not make a locked elbow to 1 %. "
+           if e["worst_gap_at_paper_kp2_pct"] > 1.0 else ", within 1 %. ")
+        + "Below the lock gain the elbow back-EMF keeps the gap small: "
+        f"at most {_fmt(e['worst_gap_below_lock_pct'])} % over the whole range, against "
+        f"{_fmt(e['worst_gap_below_lock_undamped_pct'])} % with springs alone (there the soft "
+        "hinge adds a low mode). At θ2 = "
+        f"{_fmt(d['theta2_deg'])}° and the paper's gains the elbow servo changes the modal "
+        "damping of modes 1–3 by the factors "
+        + ", ".join(f"{v:.2f}" for v in ratio) + " of the locked elbow's ("
+        + ", ".join(f"{v:.2f}" for v in no_emf) + " without the elbow back-EMF).",
+        "",
+    ]
 
 
 def _summary(params: ArmParameters, fig3: Figure3Result, a2: FigureA2Result,
@@ -279,6 +340,7 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
         f"{paper.ELBOW_KP_V_PER_RAD} V/rad the worst difference is "
         f"{_fmt(s['elbow_error_at_paper_kp_pct'])} %.",
         "",
+        *_elbow_lines(s, s["elbow_kp_for_1pct"]),
         "## Printed boundary conditions",
         "",
         "![Printed boundary conditions](printed_bcs.png)",
@@ -295,6 +357,7 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
         "",
         "figure3_exact.csv, figure3_closed_loop.csv, figure3_identified.csv, figure_a2.csv, "
         "figure_a2_kp_xi50.csv, gain_map.csv, elbow_lock.csv, printed_bcs.csv, summary.json, "
+        + ("elbow_servo.csv, elbow_servo_map.csv, " if s.get("elbow_servo") else "")
         + ("figure3_user_logs.csv, " if s.get("user_logs") else "")
         + "logs/ (the virtual logs, in the log format real rigs write).",
         "",

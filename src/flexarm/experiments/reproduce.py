@@ -22,7 +22,15 @@ from pathlib import Path
 
 from flexarm import __version__
 from flexarm.errors import OutputError
-from flexarm.experiments import Progress, figure3, figure_a2, gain_map, printed_bcs, quiet
+from flexarm.experiments import (
+    Progress,
+    elbow_servo,
+    figure3,
+    figure_a2,
+    gain_map,
+    printed_bcs,
+    quiet,
+)
 from flexarm.experiments.report import summarise, write_report
 from flexarm.parameters import ArmParameters
 from flexarm.tools import (
@@ -54,6 +62,7 @@ class Reproduction:
     printed: printed_bcs.PrintedResult
     summary: dict
     seconds: float
+    elbow_servo: elbow_servo.ElbowServoResult | None = None
 
 
 def _check_replaceable(out: Path) -> None:
@@ -208,10 +217,11 @@ def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False
         ra2 = figure_a2.run(params, getattr(figure_a2, pick), tmp, progress=progress)
         rg = gain_map.run(params, getattr(gain_map, pick), tmp, progress=progress)
         rp = printed_bcs.run(params, getattr(printed_bcs, pick), tmp, progress=progress)
-        summary = summarise(params, r3, ra2, rg, rp)
+        re = elbow_servo.run(params, getattr(elbow_servo, pick), tmp, progress=progress)
+        summary = summarise(params, r3, ra2, rg, rp, elbow=re)
         write_report(summary, r3, tmp)
     # the files now live under out, not the temporary folder
     r3 = replace(r3, log_paths=[out / p.relative_to(tmp) for p in r3.log_paths])
     seconds = time.perf_counter() - start
     progress(f"report written to {out / 'report.md'} ({seconds:.1f} s)")
-    return Reproduction(out, r3, ra2, rg, rp, summary, seconds)
+    return Reproduction(out, r3, ra2, rg, rp, summary, seconds, re)
