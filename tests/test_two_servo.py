@@ -194,3 +194,12 @@ def test_undamped_servos_give_exact_spring_hinged_frequencies(undamped, theta2_d
     np.testing.assert_allclose(poles.frequency_hz[:4], exact.frequency_hz[0], rtol=1e-9)
     assert np.all(poles.frequency_hz[:4] >= exact.frequency_hz[0] * (1 - 1e-11))
     np.testing.assert_allclose(poles.damping_ratio[:4], 0.0, atol=1e-12)
+
+
+def test_fe_elbow_damping_needs_a_finite_elbow_spring(params):
+    with pytest.raises(ParameterError, match=r"elbow_damping.*finite elbow_stiffness"):
+        fe_damped_poles(params, 0.0, hub_stiffness=1.0, hub_damping=0.1, elbow_damping=0.5,
+                        n_elements=4)
+    with pytest.raises(ParameterError, match="elbow_damping"):
+        fe_damped_poles(params, 0.0, hub_stiffness=1.0, hub_damping=0.1, elbow_stiffness=1.0,
+                        elbow_damping=-1.0, n_elements=4)
