@@ -173,6 +173,7 @@ def _two_link_assembly(params: ArmParameters, theta2: np.ndarray, shoulder_stiff
     radius = (l1.hub_offset + l1.length + l1.tip_offset) * cos2 + (
         l2.hub_offset + l2.length + l2.tip_offset)
     rows = {"hub_rotation": psi0, "elbow_displacement": v_e, "elbow_rotation": psi1,
+            "elbow_relative_rotation": psi2 - psi1,  # the elbow encoder; 0 when locked
             "tip_displacement": w_p, "tip_deflection": w_p - radius[:, None] * psi0,
             "tip_rotation": th_t}
     keep = [i for i, name in enumerate(names)
@@ -483,6 +484,19 @@ class SystemModes:
             "rigid_body": self.rigid_body, "hub_rotation": self.hub_rotation,
             "tip_displacement": self.tip_displacement, "tip_deflection": self.tip_deflection,
             "elbow_displacement": self.elbow_displacement})
+
+    @property
+    def elbow_relative_rotation(self) -> np.ndarray:
+        """psi2 - psi1 of each mode, the elbow encoder's reading [rad per unit modal coordinate].
+
+        Link 2's root rotation relative to link 1's tip body: zero for a locked elbow, NaN for
+        a single link. It is also the generalised force of a unit elbow gearbox torque tau2,
+        whose virtual work is tau2 (delta psi2 - delta psi1) (docs/model.md).
+        """
+        row = self._asm.rows.get("elbow_relative_rotation")
+        if row is None:
+            return np.full(self.n_modes, np.nan)
+        return self.dof_vectors @ row[0]
 
     @property
     def links(self) -> tuple[int, ...]:
