@@ -117,10 +117,9 @@ def resolve_parameter(name: str) -> str:
             return f"{section}.{key}"
     elif text.lower() in _ALIASES:
         return _ALIASES[text.lower()]
-    raise ParameterError(
-        f"free parameter {name!r}: unknown (use section.key, e.g. link1.flexural_rigidity, or "
-        "a short name: EI1, EI2, beam_mass1, tip_mass2, tip_inertia1, hub_inertia1, "
-        "hub_offset2, torque_constant1, damping_ratio, ...)")
+    known = ", ".join(dict.fromkeys(parameter_label(v) for v in _ALIASES.values()))
+    raise ParameterError(f"free parameter {name!r}: unknown; the short names are {known} "
+                         "(payload = tip_mass2), or section.key, e.g. link1.flexural_rigidity")
 
 
 def parameter_label(canonical: str) -> str:
@@ -617,16 +616,28 @@ class CalibrationResult:
                 "n_model_evaluations": self.n_model_evaluations}
 
     def parameter_changes(self) -> dict[str, dict[str, float]]:
-        """The changed ArmParameters keys as a TOML-shaped mapping (identified ones only)."""
+        """The ArmParameters keys to write as a TOML-shaped mapping.
+
+        The identified estimates, and every other key of the starting parameters that
+        differs from Table 2 (an override of the ``--params`` file the fit started from), so
+        that the file read on top of Table 2 gives :attr:`params`.
+        """
+        from flexarm.parameters import default_parameters
+
         out: dict[str, dict[str, float]] = {}
         for name, value in zip(self.names, self.estimate):
             if name != DAMPING and math.isfinite(value):
                 section, _, key = name.partition(".")
                 out.setdefault(section, {})[key] = float(value)
+        table2 = default_parameters().to_dict()
+        for section, values in self.params.to_dict().items():
+            for key, value in values.items():
+                if key not in out.get(section, {}) and value != table2[section][key]:
+                    out.setdefault(section, {})[key] = float(value)
         return out
 
     def write_parameters(self, path: str | Path, *, provenance: Sequence[str] = ()) -> Path:
-        """Write a parameter TOML with only the changed keys, atomically.
+        """Write a parameter TOML with the changed keys (:meth:`parameter_changes`), atomically.
 
         The file overrides Table 2 key by key (``--params FILE``). A comment header records
         the fit: model, free parameters, chi^2, dof, p, the estimates with standard errors,
@@ -650,8 +661,7 @@ class CalibrationResult:
         lines = ["# flexarm calibration: parameters fitted to identified frequencies",
                  f"# model: {self.model}, elbow stiffness {self.elbow_stiffness:g} N m/rad, "
                  f"free: {', '.join(self.labels)}",
-                 f"# chi^2 = {self.chi_square:.4g} for {self.dof} dof, p = {self.p_value:.3g}: "
-                 f"{self.verdict}",
+                 f"# {self.verdict}",
                  f"# covariance {'scaled by chi^2/dof' if self.covariance_scaled else 'unscaled'}"]
         for label, est, se in zip(self.labels, self.estimate, self.std_error):
             lines.append(f"# {label} = {est:.6g} +- {se:.2g} (1 sigma)")
@@ -769,6 +779,72 @@ class CalibrationResult:
                      f"{self.dof} dof, p = {self.p_value:.2g}", fontsize=9)
         ax.legend(fontsize=7, loc="best")
         return ax
+
+    def plot_figure(self, fig=None, *, n_angles: int = 46):
+        """The calibration figure: :meth:`plot` above, and per mode the deviation from the
+        after-model in per cent below (where the error bars and the 95 % band, a fraction of
+        a per cent, can be seen).
+
+        Parameters
+        ----------
+        fig : matplotlib.figure.Figure, optional
+            Figure to draw on; default a new one on an Agg canvas (no pyplot state).
+        n_angles : int
+            Angles of the model curves over the measured range.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        res = self.residuals
+        fitted_modes = res["model_mode"].dropna()
+        top = int(fitted_modes.max()) if len(fitted_modes) else self.n_modes
+        if fig is None:
+            fig = Figure(figsize=(max(7.0, 3.2 * top), 8.0), layout="constrained")
+            FigureCanvasAgg(fig)
+        grid = fig.add_gridspec(2, top, height_ratios=(1.6, 1.0))
+        self.plot(fig.add_subplot(grid[0, :]), n_angles=n_angles)
+        lo, hi = res["theta2_deg"].min(), res["theta2_deg"].max()
+        grid_deg = np.linspace(lo, hi, n_angles) if hi > lo else np.array([lo])
+        gains = sorted(set(res["kp_v_per_rad"].fillna(-1.0)))
+        curves = {g: self.band(np.radians(grid_deg), None if g < 0 else g) for g in gains}
+        for m in range(top):
+            ax = fig.add_subplot(grid[1, m])
+            extent, shift = [], []
+            for gi, gain in enumerate(gains):
+                before, after, half = curves[gain]
+                scale = 100.0 / after[:, m]
+                ax.fill_between(grid_deg, -half[:, m] * scale, half[:, m] * scale,
+                                color=f"C{gi}", alpha=0.25, lw=0)
+                ax.plot(grid_deg, (before[:, m] - after[:, m]) * scale, color=f"C{gi}",
+                        ls="--", lw=1.0)
+                ax.axhline(0.0, color=f"C{gi}", lw=1.0)
+                extent.append(np.nanmax(half[:, m] * scale))
+                shift.append((before[:, m] - after[:, m]) * scale)
+                rows = res[(res["kp_v_per_rad"].fillna(-1.0) == gain)
+                           & (res["model_mode"] == m + 1)].dropna(subset=["model_hz"])
+                if len(rows):
+                    bar = 100.0 * rows["sigma_hz"] / rows["model_hz"]
+                    ax.errorbar(rows["theta2_deg"], rows["residual_percent"], yerr=bar,
+                                fmt="o", color=f"C{gi}", ms=3, capsize=2, ls="none")
+                    extent.append(float(np.max(np.abs(rows["residual_percent"]) + bar)))
+            # the scale of the measurements and the band; the before-model, often many
+            # per cent away, is then named in the title instead of squashing them
+            limit = 1.3 * max(extent) if extent and max(extent) > 0 else 1.0
+            ax.set_ylim(-limit, limit)
+            shift = np.concatenate(shift)
+            title = f"mode {m + 1}: measured − after [%]"
+            if np.nanmax(np.abs(shift)) > limit:
+                title += (f"\nbefore − after: {np.nanmin(shift):+.3g} to "
+                          f"{np.nanmax(shift):+.3g} % (off scale)")
+            ax.set_title(title, fontsize=8)
+            ax.set_xlabel("elbow angle θ2 [deg]")
+            if m == 0:
+                ax.set_ylabel("deviation from the after-model [%]")
+        return fig
 
 
 # ---------------------------------------------------------------------------------------------

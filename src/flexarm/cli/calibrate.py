@@ -1,0 +1,397 @@
+"""``flexarm calibrate INPUT...``: physical parameters of the arm from identified frequencies.
+
+Inputs are logs (identified on the way; each log's elbow angle and servo gain from its
+header), folders of logs, or CSV tables of frequencies (theta2_deg, kp_v_per_rad, mode,
+frequency_hz, sigma_hz). The fit is :func:`flexarm.calibrate.calibrate`; docs/calibration.md
+explains it. With ``--out DIR`` the command writes, each file atomically: calibrated.toml (the
+parameter file every command takes with --params), calibration.png, calibration.json,
+parameters.csv, residuals.csv and correlation.csv.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from pathlib import Path
+
+from flexarm.cli._common import (
+    add_params_argument,
+    emit_json,
+    positive_float,
+    positive_int,
+    progress,
+)
+from flexarm.cli._reader import add_reader_arguments, read_log_from_args
+from flexarm.errors import IdentificationError, LogFormatError, OutputError, ParameterError
+from flexarm.paper import RESOLUTIONS_HZ
+
+__all__ = ["DEFAULT_FREE", "register"]
+
+#: Parameters freed when --free is not given: the three a lab most often does not know (the
+#: two beams' stiffness and the payload), well determined by 3 modes over the elbow angles.
+DEFAULT_FREE = ("EI1", "EI2", "tip_mass2")
+#: File names written into --out.
+OUTPUT_NAMES = ("calibrated.toml", "calibration.png", "calibration.json", "parameters.csv",
+                "residuals.csv", "correlation.csv")
+#: File name endings taken as logs in a folder given as input.
+LOG_SUFFIXES = (".csv", ".tsv", ".txt")
+_TABLE_COLUMNS = ("theta2_deg", "kp_v_per_rad", "mode", "frequency_hz", "sigma_hz")
+
+
+def free_list(text: str) -> tuple[str, ...]:
+    """An argparse type: ``EI1,EI2,tip_mass2`` checked against the known parameter names."""
+    from flexarm.calibrate import resolve_parameter  # light: no pandas until calibrate runs
+
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected parameter names, e.g. "
+                                         "EI1,EI2,tip_mass2")
+    for name in names:
+        try:
+            resolve_parameter(name)
+        except ParameterError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return names
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``calibrate`` subcommand."""
+    p = sub.add_parser(
+        "calibrate", help="fit physical parameters of the arm to identified frequencies",
+        description="Estimate chosen parameters of the model (EI, masses, inertias, offsets, "
+                    "servo constants) by weighted nonlinear least squares on frequencies "
+                    "identified at several elbow angles, with standard errors, an "
+                    "identifiability check and a chi-square test of fit "
+                    "(docs/calibration.md).")
+    p.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
+                   help="log files (format: docs/log-format.md; elbow_angle_deg and, for a "
+                        "servo-driven shoulder, kp_v_per_rad in each header), folders of logs "
+                        "(*.csv, *.tsv, *.txt), or CSV tables with the columns "
+                        + ",".join(_TABLE_COLUMNS) + " (kp_v_per_rad empty for a clamped "
+                        "shoulder, mode empty when unknown)")
+    p.add_argument("--free", type=free_list, default=DEFAULT_FREE, metavar="NAMES",
+                   help="parameters to estimate, comma-separated: EI1, EI2, beam_mass1, "
+                        "tip_mass2 (payload), tip_inertia1, hub_inertia1, hub_offset2, "
+                        "tip_offset1, torque_constant1, damping_ratio, ... or section.key "
+                        f"(default {','.join(DEFAULT_FREE)})")
+    add_params_argument(p, "; its values are the starting point and hold the fixed "
+                           "parameters")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="folder to write " + ", ".join(OUTPUT_NAMES) + " into (created if "
+                        "missing; its parent must exist); default: print only")
+    p.add_argument("--model", choices=("auto", "exact", "closed_loop"), default="auto",
+                   help="model of a configuration with a known servo gain: exact (the "
+                        "shoulder a spring, eq. A3) or closed_loop (natural frequencies of "
+                        "the damped closed-loop poles, what a servo-driven rig measures); "
+                        "auto (default): closed_loop when some input has a gain, else exact. "
+                        "A clamped shoulder always uses the exact clamped model")
+    p.add_argument("--closed-loop-modes", type=positive_int, metavar="N",
+                   help="free-hub modes of the closed-loop model (default: the n_modes the "
+                        "logs' headers state when they agree, else 8)")
+    p.add_argument("--elbow-stiffness", type=positive_float, default=math.inf, metavar="K",
+                   help="elbow joint stiffness of the model [N m/rad] (default: locked)")
+    p.add_argument("--alpha", type=positive_float, default=0.01, metavar="P",
+                   help="level of the chi-square test: the fit is rejected when p < P "
+                        "(default 0.01)")
+    p.add_argument("--scale-covariance", action="store_true",
+                   help="scale the covariance by chi^2/dof (standard errors known only up to "
+                        "a common factor); default: the sigma_hz are the true standard errors")
+    p.add_argument("--resolution", type=positive_float, default=RESOLUTIONS_HZ[0],
+                   metavar="HZ",
+                   help="resolution of the identification of logs [Hz] (default %(default)g)")
+    p.add_argument("--n-peaks", type=positive_int, default=3, metavar="N",
+                   help="resonances identified per log (default 3)")
+    p.add_argument("--format", choices=("table", "json"), default="table",
+                   help="table (default; the verdict and every note below it) or json on "
+                        "stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    add_reader_arguments(p)
+    p.set_defaults(run=run)
+
+
+# ---------------------------------------------------------------------------------------------
+# Inputs
+# ---------------------------------------------------------------------------------------------
+
+def _header_fields(path: Path) -> list[str]:
+    """The comma-separated fields of the first line that is neither blank nor a comment."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as handle:
+            for _, line in zip(range(1000), handle):
+                if line.strip() and not line.lstrip().startswith("#"):
+                    return [f.strip() for f in line.split(",")]
+    except OSError:
+        return []  # read_log names the problem
+    return []
+
+
+def _expand(paths: list[Path]) -> list[Path]:
+    """Folders replaced by their logs (sorted, hidden files left out)."""
+    from flexarm.tools import os_error_message
+
+    out = []
+    for path in paths:
+        if not path.is_dir():
+            out.append(path)
+            continue
+        try:
+            files = sorted(p for p in path.iterdir() if p.suffix.lower() in LOG_SUFFIXES
+                           and not p.name.startswith(".") and p.is_file())
+        except OSError as exc:
+            raise LogFormatError(f"{path}: cannot list the folder: {os_error_message(exc)}") \
+                from None
+        if not files:
+            raise LogFormatError(f"{path}: no {'/'.join(LOG_SUFFIXES)} logs in this folder")
+        out.extend(files)
+    return out
+
+
+def read_inputs(paths: list[Path], args: argparse.Namespace, say) -> tuple[object, list, list]:
+    """The frequency table of every input, the logs read, and the notes.
+
+    Every file is read and checked (a log's elbow angle too) before any log is identified.
+    """
+    import pandas as pd
+
+    from flexarm.calibrate import frequency_table_from_logs, read_frequency_table
+
+    tables, logs, notes = [], [], []
+    for path in _expand(paths):
+        fields = _header_fields(path)
+        if "frequency_hz" in fields or "theta2_deg" in fields:
+            tables.append(read_frequency_table(path))
+            continue
+        try:
+            log = read_log_from_args(path, args)
+        except LogFormatError as exc:
+            detail = str(exc).removeprefix(f"{path}:").strip()
+            raise LogFormatError(f"{path}: neither a frequency table (a header "
+                                 f"{','.join(_TABLE_COLUMNS)}) nor a log: {detail}") from None
+        if log.elbow_angle_deg is None:
+            raise LogFormatError(f"{path}: no elbow_angle_deg in the header; calibration "
+                                 "needs each log's elbow angle")
+        notes += [f"{path.name}: {note}" for note in log.notes]
+        logs.append((path, log))
+    for path, log in logs:
+        try:
+            tables.append(frequency_table_from_logs(
+                [log], resolution_hz=args.resolution, n_peaks=args.n_peaks, progress=say))
+        except IdentificationError as exc:
+            raise IdentificationError(f"{path}: {exc}") from None
+    return pd.concat(tables, ignore_index=True), logs, notes
+
+
+def _header_model(logs: list, notes: list[str]) -> tuple[int | None, float]:
+    """The closed-loop model size and damping the logs' headers state, when they agree."""
+    from flexarm.compare import LogModel
+
+    models = {LogModel.from_metadata(log.metadata) for _, log in logs
+              if log.metadata.get("kp_v_per_rad") not in (None, "", "none")}
+    models.discard(None)
+    if len(models) != 1:
+        if len(models) > 1:
+            notes.append("the logs' headers state different closed-loop models; using 8 "
+                         "free-hub modes and no structural damping (--closed-loop-modes)")
+        return None, 0.0
+    (model,) = models
+    if model.servo_rate_hz is not None:
+        notes.append(f"the logs were simulated with a servo sampled at "
+                     f"{model.servo_rate_hz:g} Hz; the calibration's closed loop is "
+                     "continuous")
+    return model.n_modes, model.damping_ratio
+
+
+def _check_out(out: Path | None) -> None:
+    """Refuse an --out that cannot be a folder, before anything is read or fitted."""
+    if out is None:
+        return
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{out}: exists and is not a folder; --out names a folder")
+    if not out.exists() and not out.parent.is_dir():
+        raise OutputError(f"{out}: the folder {str(out.parent)!r} does not exist")
+
+
+def _check_not_replacing_inputs(out: Path | None) -> None:
+    """Refuse, before the fit, an --out whose output names are inputs of this run."""
+    from flexarm.tools import inputs_inside
+
+    if out is None or not out.is_dir():
+        return
+    for path in inputs_inside(out):
+        if path.parent == out.resolve() and path.name in OUTPUT_NAMES:
+            raise OutputError(f"{out / path.name}: an input of this run; --out would "
+                              "replace it (choose another folder)")
+
+
+# ---------------------------------------------------------------------------------------------
+# Outputs
+# ---------------------------------------------------------------------------------------------
+
+def _payload(result, inputs: list[Path], notes: list[str], model_note: str | None) -> dict:
+    payload = result.to_dict()
+    payload["inputs"] = [str(p) for p in inputs]
+    payload["free"] = list(result.labels)
+    payload["closed_loop_modes"] = result.closed_loop_modes if result.model == "closed_loop" \
+        else None
+    payload["elbow_stiffness"] = result.elbow_stiffness
+    payload["n_frequencies"] = len(result.residuals)
+    payload["n_fitted"] = int((result.residuals["status"] == "fitted").sum())
+    payload["notes"] = _notes(result, notes, model_note)
+    return payload
+
+
+def _notes(result, notes: list[str], model_note: str | None) -> list[str]:
+    out = list(notes)
+    if model_note:
+        out.append(model_note)
+    for _, row in result.rejected.iterrows():
+        out.append(f"rejected as spurious (matches no model mode): {row['frequency_hz']:.6g} "
+                   f"Hz at theta2 = {row['theta2_deg']:g} deg"
+                   + (f" ({row['source']})" if row.get("source") else ""))
+    for theta, kp, mode in result.missing_modes:
+        out.append(f"no measured frequency for model mode {mode} at theta2 = {theta:g} deg"
+                   + ("" if kp is None else f", K_P = {kp:g} V/rad"))
+    out += [f"not identifiable: {s}" for s in result.identifiability]
+    out.append("standard errors: the covariance is scaled by chi^2/dof" if
+               result.covariance_scaled else
+               "standard errors: sigma_hz taken as the true standard errors (covariance not "
+               "scaled; --scale-covariance scales it by chi^2/dof)")
+    return out
+
+
+def _write_outputs(result, payload: dict, out: Path, provenance: list[str]) -> list[Path]:
+    import json
+
+    from flexarm.cli._common import finite_json
+    from flexarm.tools import atomic_path, atomic_write, output_error
+
+    try:
+        out.mkdir(exist_ok=True)
+    except OSError as exc:
+        raise output_error(out, exc, "cannot create the folder") from None
+    written = [result.write_parameters(out / "calibrated.toml", provenance=provenance)]
+    fig = result.plot_figure()
+    with atomic_path(out / "calibration.png") as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    written.append(out / "calibration.png")
+    body, _ = finite_json({**payload, "files": [str(out / n) for n in OUTPUT_NAMES]})
+    with atomic_write(out / "calibration.json") as handle:
+        json.dump(body, handle, indent=2, allow_nan=False)
+        handle.write("\n")
+    written.append(out / "calibration.json")
+    for name, frame in (("parameters.csv", result.to_dataframe()),
+                        ("residuals.csv", result.residuals)):
+        with atomic_write(out / name) as handle:
+            frame.to_csv(handle, index=False, lineterminator="\n")
+        written.append(out / name)
+    with atomic_write(out / "correlation.csv") as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(["parameter", *result.labels])
+        for label, row in zip(result.labels, result.correlation):
+            writer.writerow([label, *("" if not math.isfinite(v) else repr(float(v))
+                                      for v in row)])
+    written.append(out / "correlation.csv")
+    return written
+
+
+def _number(value, spec: str) -> str:
+    return "-" if value is None or not math.isfinite(value) else format(value, spec)
+
+
+def _table(result, payload: dict) -> str:
+    import pandas as pd
+
+    res = result.residuals
+    configs = sorted({(float(t), None if math.isnan(k) else float(k))
+                      for t, k in zip(res["theta2_deg"], res["kp_v_per_rad"])},
+                     key=lambda c: (c[1] or -1.0, c[0]))
+    model = result.model + (f" ({result.closed_loop_modes} free-hub modes)"
+                            if result.model == "closed_loop" else "")
+    lines = [f"calibration of {', '.join(result.labels)} on {payload['n_fitted']} of "
+             f"{payload['n_frequencies']} frequencies at {len(configs)} configurations, "
+             f"model {model}",
+             f"{'parameter':<14} {'start':>12} {'estimate':>12} {'std error':>10} "
+             f"{'95% interval':>27} {'change':>9}"]
+    for row in result.to_dataframe().itertuples():
+        interval = f"[{_number(row.ci95_low, '.6g')}, {_number(row.ci95_high, '.6g')}]"
+        lines.append(f"{row.parameter:<14} {row.start:>12.6g} {_number(row.estimate, '.6g'):>12}"
+                     f" {_number(row.std_error, '.3g'):>10} {interval:>27} "
+                     f"{_number(row.change_percent, '+.2f'):>7} %")
+    if len(result.labels) > 1:
+        lines.append("correlation")
+        lines.append(" " * 14 + "".join(f"{label:>12}" for label in result.labels))
+        for label, row in zip(result.labels, result.correlation):
+            lines.append(f"{label:<14}" + "".join(f"{_number(v, '.3f'):>12}" for v in row))
+    lines.append(f"{'theta2 [deg]':>12} {'K_P [V/rad]':>11} {'mode':>4} {'measured [Hz]':>14} "
+                 f"{'sigma [Hz]':>10} {'model [Hz]':>12} {'resid [Hz]':>11} {'[%]':>8} "
+                 f"{'[sigma]':>8}  status")
+    for r in res.itertuples():
+        kp = "clamped" if math.isnan(r.kp_v_per_rad) else f"{r.kp_v_per_rad:g}"
+        mode = "-" if pd.isna(r.model_mode) else str(int(r.model_mode))
+        lines.append(f"{r.theta2_deg:>12g} {kp:>11} {mode:>4} {r.frequency_hz:>14.7g} "
+                     f"{r.sigma_hz:>10.3g} {_number(r.model_hz, '.7g'):>12} "
+                     f"{_number(r.residual_hz, '+.3g'):>11} "
+                     f"{_number(r.residual_percent, '+.3f'):>8} "
+                     f"{_number(r.residual_sigma, '+.2f'):>8}  {r.status}")
+    lines.append(f"verdict: {result.verdict}")
+    lines += [f"note: {note}" for note in payload["notes"]]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# The command
+# ---------------------------------------------------------------------------------------------
+
+def run(args: argparse.Namespace) -> int:
+    """Read and check every input, identify the logs, fit, then write the outputs."""
+    from flexarm.calibrate import calibrate
+    from flexarm.parameters import load_parameters
+
+    _check_out(args.out)
+    say = (lambda message: None) if args.quiet else (
+        lambda message: progress(f"flexarm calibrate: {message}"))
+    params = load_parameters(args.params)
+    table, logs, notes = read_inputs(list(args.inputs), args, say)
+    _check_not_replacing_inputs(args.out)
+    if len(table) <= len(args.free):
+        raise IdentificationError(
+            f"{len(table)} frequencies for {len(args.free)} free parameter(s) "
+            f"({', '.join(args.free)}): need more frequencies than unknowns; add angles, "
+            "modes or logs, or free fewer parameters")
+    has_gain = bool(table["kp_v_per_rad"].notna().any())
+    model, model_note = args.model, None
+    if model == "auto":
+        model = "closed_loop" if has_gain else "exact"
+        if has_gain:
+            model_note = ("model: closed_loop (auto: some inputs have a servo gain; --model "
+                          "exact fits the spring-hinged exact model instead)")
+    header_modes, zeta = _header_model(logs, notes) if model == "closed_loop" else (None, 0.0)
+    closed_loop_modes = args.closed_loop_modes or header_modes or 8
+    if model == "closed_loop" and has_gain:
+        say(f"fitting {len(table)} frequencies on the closed-loop model "
+            f"({closed_loop_modes} modes): about 1 s per round and configuration")
+    result = calibrate(table, args.free, params, model=model, damping_ratio=zeta,
+                       elbow_stiffness=args.elbow_stiffness, alpha=args.alpha,
+                       scale_covariance=args.scale_covariance,
+                       closed_loop_modes=closed_loop_modes, progress=say)
+    payload = _payload(result, list(args.inputs), notes, model_note)
+    if args.out is not None:
+        provenance = ["inputs: " + ", ".join(str(p) for p in args.inputs),
+                      f"start: {params.source}"]
+        written = _write_outputs(result, payload, args.out, provenance)
+        payload["files"] = [str(p) for p in written]
+    else:
+        payload["files"] = []
+        payload["notes"].append("no files written (--out DIR writes the parameter file, the "
+                                "figure and the tables)")
+    if args.format == "json":
+        emit_json(payload)
+    else:
+        print(_table(result, payload))
+        if payload["files"]:
+            print("wrote " + ", ".join(payload["files"]))
+            print(f"use it: flexarm modes --params {args.out / 'calibrated.toml'}")
+    sys.stdout.flush()
+    return 0
