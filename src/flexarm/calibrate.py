@@ -1026,6 +1026,12 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
         tol = 1e-3 if loss != "linear" else 1e-8
         rows = np.flatnonzero(assigned >= 0)
         if rows.size <= len(names):
+            if first_match[0] is not None and np.sum(first_match[0] >= 0) > len(names):
+                raise IdentificationError(
+                    f"only {rows.size} of {len(table)} frequencies stay within the matching "
+                    f"gate of a model mode with {', '.join(labels)} free: the model cannot "
+                    "come near the data with these parameters (free others, or check that "
+                    "the frequencies are this arm's)")
             raise IdentificationError(
                 f"{rows.size} matched frequencies for {len(names)} free parameter(s) "
                 f"({', '.join(labels)}): need more frequencies than unknowns")
@@ -1048,10 +1054,20 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
             involved.update(who)
         return s, vt, sentences, involved
 
+    first_match: list[np.ndarray | None] = [None]  # the wide first pairing, for messages
+
+    def at_bound(x: np.ndarray) -> None:
+        if np.any(np.abs(x) > _LOG_BOUND * (1 - 1e-6)):
+            j = int(np.argmax(np.abs(x)))
+            raise IdentificationError(
+                f"{labels[j]} ran to a factor 20 from its start value: the model cannot fit "
+                "the data physically with these parameters")
+
     # first pairing at the starting values, wide gate, then a robust pre-fit
     x = np.zeros(len(names))
     model0 = frequencies(x)
     assigned = _match(table, model0, groups, k_sigma=0.0, rel_window=max_ratio - 1.0)
+    first_match[0] = assigned
     if on_unidentifiable == "raise":
         # the weighted Jacobian depends on the parameters and the sigmas, not on the measured
         # values: an exact invariance (a scaling, a parameter without effect) shows at the
@@ -1064,6 +1080,7 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
     strict = _match(table, model0, groups, k_sigma=k_sigma, rel_window=rel_window)
     if not np.array_equal(assigned, strict):  # some pairing is in doubt: robust pre-fit
         x = fit(x, assigned, "soft_l1").x
+        at_bound(x)  # before the strict match, which a runaway parameter would empty
     assigned = _match(table, frequencies(x), groups, k_sigma=k_sigma, rel_window=rel_window)
     for outer in range(1, max_outer + 1):
         sol = fit(x, assigned, "linear")
@@ -1076,10 +1093,7 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
         if np.array_equal(rematched, assigned):
             break
         assigned = rematched
-    if np.any(np.abs(x) > _LOG_BOUND * (1 - 1e-6)):
-        j = int(np.argmax(np.abs(x)))
-        raise IdentificationError(f"{labels[j]} ran to a factor 20 from its start value: the "
-                                  "model cannot fit the data physically with these parameters")
+    at_bound(x)
 
     rows = np.flatnonzero(assigned >= 0)
     # the Jacobian at the solution itself (least_squares' own may date from an earlier

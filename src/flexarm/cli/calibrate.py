@@ -25,13 +25,11 @@ from flexarm.cli._common import (
 )
 from flexarm.cli._reader import add_reader_arguments, read_log_from_args
 from flexarm.errors import IdentificationError, LogFormatError, OutputError, ParameterError
+from flexarm.experiments.calibration import DEFAULT_FREE
 from flexarm.paper import RESOLUTIONS_HZ
 
-__all__ = ["DEFAULT_FREE", "register"]
+__all__ = ["free_list", "register"]
 
-#: Parameters freed when --free is not given: the three a lab most often does not know (the
-#: two beams' stiffness and the payload), well determined by 3 modes over the elbow angles.
-DEFAULT_FREE = ("EI1", "EI2", "tip_mass2")
 #: File names written into --out.
 OUTPUT_NAMES = ("calibrated.toml", "calibration.png", "calibration.json", "parameters.csv",
                 "residuals.csv", "correlation.csv")
@@ -313,11 +311,11 @@ def _table(result, payload: dict) -> str:
              f"{payload['n_frequencies']} frequencies at {len(configs)} configurations, "
              f"model {model}",
              f"{'parameter':<14} {'start':>12} {'estimate':>12} {'std error':>10} "
-             f"{'95% interval':>27} {'change':>9}"]
+             f"{'95% interval':>29} {'change':>9}"]
     for row in result.to_dataframe().itertuples():
-        interval = f"[{_number(row.ci95_low, '.6g')}, {_number(row.ci95_high, '.6g')}]"
+        interval = f"[{_number(row.ci95_low, '.7g')}, {_number(row.ci95_high, '.7g')}]"
         lines.append(f"{row.parameter:<14} {row.start:>12.6g} {_number(row.estimate, '.6g'):>12}"
-                     f" {_number(row.std_error, '.3g'):>10} {interval:>27} "
+                     f" {_number(row.std_error, '.3g'):>10} {interval:>29} "
                      f"{_number(row.change_percent, '+.2f'):>7} %")
     if len(result.labels) > 1:
         lines.append("correlation")
@@ -333,7 +331,7 @@ def _table(result, payload: dict) -> str:
         lines.append(f"{r.theta2_deg:>12g} {kp:>11} {mode:>4} {r.frequency_hz:>14.7g} "
                      f"{r.sigma_hz:>10.3g} {_number(r.model_hz, '.7g'):>12} "
                      f"{_number(r.residual_hz, '+.3g'):>11} "
-                     f"{_number(r.residual_percent, '+.3f'):>8} "
+                     f"{_number(r.residual_percent, '+.2g'):>8} "
                      f"{_number(r.residual_sigma, '+.2f'):>8}  {r.status}")
     lines.append(f"verdict: {result.verdict}")
     lines += [f"note: {note}" for note in payload["notes"]]
@@ -371,7 +369,7 @@ def run(args: argparse.Namespace) -> int:
     closed_loop_modes = args.closed_loop_modes or header_modes or 8
     if model == "closed_loop" and has_gain:
         say(f"fitting {len(table)} frequencies on the closed-loop model "
-            f"({closed_loop_modes} modes): about 1 s per round and configuration")
+            f"({closed_loop_modes} free-hub modes)")
     result = calibrate(table, args.free, params, model=model, damping_ratio=zeta,
                        elbow_stiffness=args.elbow_stiffness, alpha=args.alpha,
                        scale_covariance=args.scale_covariance,

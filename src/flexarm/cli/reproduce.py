@@ -9,6 +9,7 @@ from flexarm import paper
 from flexarm.cli._common import emit_json
 from flexarm.errors import LogFormatError
 from flexarm.experiments import quiet, stderr_progress
+from flexarm.experiments.calibration import DEFAULT_FREE
 from flexarm.parameters import load_parameters
 
 
@@ -30,6 +31,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "elbow_angle_deg in its header), checked before anything is "
                         "simulated, then identified, overlaid on Figure 3 and compared with "
                         "the closed-loop model in the report")
+    p.add_argument("--calibrate", type=_free_or_none, default=DEFAULT_FREE, metavar="NAMES",
+                   help="with --logs: parameters calibrated on your logs, comma-separated "
+                        f"(default {','.join(DEFAULT_FREE)}; none: no calibration); the "
+                        "report gets "
+                        "the estimates, the chi-square verdict and the figure")
     p.add_argument("--quick", action="store_true",
                    help="coarse grids and short logs (about 20 s; for tests)")
     p.add_argument("--seed", type=int, default=None, metavar="N",
@@ -42,6 +48,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the default) or the JSON summary, the same as summary.json")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(run=run)
+
+
+def _free_or_none(text: str) -> tuple[str, ...]:
+    from flexarm.cli.calibrate import free_list
+
+    return () if text.strip().lower() == "none" else free_list(text)
 
 
 def _pct(value: float | None, spec: str = ".1f") -> str:
@@ -59,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
     if args.logs is not None and not Path(args.logs).is_dir():
         raise LogFormatError(f"{args.logs}: --logs must be a folder of logs")
     result = reproduce(params, args.out, quick=args.quick, logs_dir=args.logs,
-                       seed=args.seed, progress=quiet if args.quiet else stderr_progress)
+                       seed=args.seed, calibrate=args.calibrate,
+                       progress=quiet if args.quiet else stderr_progress)
     s = result.summary
     if args.format == "json":
         emit_json(s)
@@ -84,4 +97,13 @@ def run(args: argparse.Namespace) -> int:
                           for m, by_res in user["fit_vs_closed_loop"].items()
                           for res, v in by_res.items())
         print(f"your {len(user['files'])} log(s), fit vs closed loop, worst: {worst}")
+    cal = s.get("calibration")
+    if cal:
+        if cal["calibrated"]:
+            change = ", ".join(f"{p['parameter']} {p['change_percent']:+.2f} %"
+                               if p["change_percent"] is not None else f"{p['parameter']} -"
+                               for p in cal["parameters"])
+            print(f"calibration on your logs: {change}; {cal['verdict']}")
+        else:
+            print(f"calibration on your logs: not calibrated: {cal['reason']}")
     return 0

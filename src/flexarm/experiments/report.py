@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from flexarm import paper
+from flexarm.experiments.calibration import report_lines as calibration_lines
 from flexarm.experiments.figure3 import Figure3Result
 from flexarm.experiments.figure_a2 import FigureA2Result
 from flexarm.experiments.gain_map import GainMapResult
@@ -264,6 +265,7 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
     lines += ["", "Sub-bin fit against the closed-loop poles (worst over the tested angles): "
               + _worst_sentence(s["fit_vs_closed_loop"]) + ".", ""]
     lines += _user_log_lines(s)
+    lines += calibration_lines(s)
     lines += [
         "## Figure A2: single links against the servo gain",
         "",
@@ -296,6 +298,8 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
         "figure3_exact.csv, figure3_closed_loop.csv, figure3_identified.csv, figure_a2.csv, "
         "figure_a2_kp_xi50.csv, gain_map.csv, elbow_lock.csv, printed_bcs.csv, summary.json, "
         + ("figure3_user_logs.csv, " if s.get("user_logs") else "")
+        + ("calibration.json, calibrated.toml, "
+           if (s.get("calibration") or {}).get("calibrated") else "")
         + "logs/ (the virtual logs, in the log format real rigs write).",
         "",
     ]

@@ -16,13 +16,22 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from flexarm import __version__
 from flexarm.errors import OutputError
-from flexarm.experiments import Progress, figure3, figure_a2, gain_map, printed_bcs, quiet
+from flexarm.experiments import (
+    Progress,
+    calibration,
+    figure3,
+    figure_a2,
+    gain_map,
+    printed_bcs,
+    quiet,
+)
+from flexarm.experiments.calibration import DEFAULT_FREE
 from flexarm.experiments.report import summarise, write_report
 from flexarm.parameters import ArmParameters
 from flexarm.tools import (
@@ -175,6 +184,7 @@ def output_folder(out_dir: str | Path) -> Iterator[Path]:
 
 def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False,
               logs_dir: str | Path | None = None, seed: int | None = None,
+              calibrate: Sequence[str] | None = DEFAULT_FREE,
               progress: Progress = quiet) -> Reproduction:
     """Reproduce the paper's results into ``out_dir`` (figures, tables, report).
 
@@ -193,6 +203,9 @@ def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False
         the report.
     seed : int, optional
         Base seed of the virtual experiment (default: the study's own).
+    calibrate : sequence of str, optional
+        Parameters calibrated on the user logs (:mod:`flexarm.experiments.calibration`);
+        None or empty: no calibration. Ignored without ``logs_dir``.
     progress : callable
         Receives one line per step.
     """
@@ -209,6 +222,9 @@ def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False
         rg = gain_map.run(params, getattr(gain_map, pick), tmp, progress=progress)
         rp = printed_bcs.run(params, getattr(printed_bcs, pick), tmp, progress=progress)
         summary = summarise(params, r3, ra2, rg, rp)
+        if user_logs and calibrate:
+            summary["calibration"] = calibration.run(params, s3, user_logs, tmp,
+                                                     free=calibrate, progress=progress)
         write_report(summary, r3, tmp)
     # the files now live under out, not the temporary folder
     r3 = replace(r3, log_paths=[out / p.relative_to(tmp) for p in r3.log_paths])
