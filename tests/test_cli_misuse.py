@@ -336,6 +336,14 @@ def _without_angle(text: str) -> str:
 
 
 PARAMS = "[link2]\ntip_mass = 0.3\n"  # a valid override: a lighter payload
+#: Frequencies of Table 2 (exact, clamped shoulder, 4 digits) at 0 and 90 deg, as a calibration
+#: table; CAL_CSV_FAR the same 10 % higher (an arm no offset can make).
+CAL_CSV = ("theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\n0,,1,0.1792,0.0002\n"
+           "0,,2,0.9251,0.001\n0,,3,4.5052,0.005\n90,,1,0.2235,0.0002\n"
+           "90,,2,0.6342,0.0007\n90,,3,4.426,0.005\n")
+CAL_CSV_FAR = ("theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\n0,,1,0.1971,0.0002\n"
+               "0,,2,1.0176,0.001\n0,,3,4.9557,0.005\n90,,1,0.2459,0.0002\n"
+               "90,,2,0.6976,0.0007\n90,,3,4.8686,0.005\n")
 
 
 # --------------------------------------------------------------------------------------------
@@ -537,6 +545,40 @@ CASES = [
                    "no_time_no_rate.csv", "negative_sample_rate.csv", "bad_accel_unit.csv",
                    "conflicting_sample_rate.csv", "too_few_samples.csv")),
     case("reproduce-negative-seed", f"{REPRO} --seed -1 --out res", r"seed.*-1"),
+    # ---- calibrate (issue 13) ----------------------------------------------------------------
+    case("calibrate-unknown-parameter", "calibrate f.csv --free EI1,EI3",
+         r"--free.*'EI3'.*unknown.*short names are .*EI1.*tip_mass2",
+         text_file("f.csv", CAL_CSV)),
+    case("calibrate-too-few-frequencies", "calibrate log.csv --quiet",
+         r"\d frequencies for 3 free parameter.*EI1, EI2, tip_mass2.*more frequencies than"),
+    case("calibrate-unidentifiable", "calibrate f.csv --free EI1,hub_inertia2",
+         r"not identifiable: the frequencies do not depend on hub_inertia2.*fix it",
+         text_file("f.csv", CAL_CSV)),
+    case("calibrate-unphysical", "calibrate far.csv --free hub_offset2 --quiet",
+         r"hub_offset2 ran to a factor 20 from its start value.*physically",
+         text_file("far.csv", CAL_CSV_FAR)),
+    case("calibrate-not-logs-or-table", "calibrate notes.txt",
+         r"notes\.txt: neither a frequency table.*nor a log",
+         text_file("notes.txt", "the rig was tested on Monday\n")),
+    case("calibrate-log-without-angle", "calibrate noangle.csv",
+         r"noangle\.csv.*elbow_angle_deg", derived(
+             "noangle.csv", lambda m, h, r: ([x for x in m if "elbow_angle_deg" not in x], h, r))),
+    case("calibrate-table-bad-cell", "calibrate bad.csv",
+         r"bad\.csv:3: column frequency_hz: 'fast'",
+         text_file("bad.csv", CAL_CSV.replace("0.9251", "fast"))),
+    case("calibrate-table-missing-column", "calibrate nosigma.csv",
+         r"nosigma\.csv:1: missing column\(s\) sigma_hz",
+         text_file("nosigma.csv", "theta2_deg,kp_v_per_rad,mode,frequency_hz\n0,,1,0.18\n")),
+    case("calibrate-empty-folder", "calibrate mylogs", r"mylogs.*no .*logs", logs_folder()),
+    case("calibrate-missing-input", "calibrate nope.csv", r"nope\.csv.*(no such|not found)"),
+    case("calibrate-out-is-file", "calibrate f.csv --out existing.csv",
+         r"existing\.csv.*not a folder", text_file("f.csv", CAL_CSV),
+         text_file("existing.csv", "a,b\n")),
+    case("calibrate-out-over-params", "calibrate f.csv --params cal/calibrated.toml --out cal",
+         r"cal/calibrated\.toml.*input", text_file("f.csv", CAL_CSV),
+         text_file("cal/calibrated.toml", PARAMS)),
+    case("calibrate-free-empty", ["calibrate", "f.csv", "--free", ","], r"--free.*expected",
+         text_file("f.csv", CAL_CSV)),
 ]
 
 #: Cases run a second time through a real ``python -m flexarm`` subprocess.
