@@ -317,6 +317,29 @@ def test_plot_draws_points_curves_and_band(seeds_fits):
     assert any("95% band" in t for t in labels) and any("before" in t for t in labels)
 
 
+def test_figure_shows_each_mode_relative_to_the_after_model(table2, truth):
+    # with a spurious row (hollow on the top panel, absent below) and a missing mode
+    clean = _table(truth, 0)
+    drop = (clean["theta2_deg"] == 45.0) & (clean["mode"] == 2)
+    spurious = pd.DataFrame({"theta2_deg": [30.0], "kp_v_per_rad": np.nan, "mode": [None],
+                             "frequency_hz": [2.1], "sigma_hz": [2e-3]})
+    result = calibrate(pd.concat([clean[~drop], spurious], ignore_index=True), FREE, table2)
+    fig = result.plot_figure(n_angles=7)
+    top, *modes = fig.axes
+    assert len(modes) == 3
+    for m, ax in enumerate(modes, start=1):
+        # one error-bar container per mode panel, holding that mode's fitted rows
+        (bars,) = ax.containers
+        x, y = bars.lines[0].get_data()
+        fitted = result.residuals[(result.residuals["status"] == "fitted")
+                                  & (result.residuals["model_mode"] == m).fillna(False)]
+        assert len(x) == len(fitted) == (6 if m == 2 else 7)
+        assert np.allclose(y, fitted["residual_percent"])
+        # the data are 0.1 % about the truth, Table 2 is 4-9 % away: off this scale
+        assert "off scale" in ax.get_title()
+    assert any("spurious" in t.get_text() for t in top.get_legend().get_texts())
+
+
 def test_band_is_linearised_propagation(seeds_fits):
     result = seeds_fits[0]
     th = np.radians([0.0, 45.0, 90.0])
