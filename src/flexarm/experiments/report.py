@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from flexarm import paper
+from flexarm.experiments.calibration import report_lines as calibration_lines
 from flexarm.experiments.elbow_servo import ElbowServoResult
 from flexarm.experiments.figure3 import Figure3Result
 from flexarm.experiments.figure_a2 import FigureA2Result
@@ -325,6 +326,7 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
     lines += ["", "Sub-bin fit against the closed-loop poles (worst over the tested angles): "
               + _worst_sentence(s["fit_vs_closed_loop"]) + ".", ""]
     lines += _user_log_lines(s)
+    lines += calibration_lines(s)
     lines += [
         "## Figure A2: single links against the servo gain",
         "",
@@ -359,6 +361,8 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
         "figure_a2_kp_xi50.csv, gain_map.csv, elbow_lock.csv, printed_bcs.csv, summary.json, "
         + ("elbow_servo.csv, elbow_servo_map.csv, " if s.get("elbow_servo") else "")
         + ("figure3_user_logs.csv, " if s.get("user_logs") else "")
+        + ("calibration.json, calibrated.toml, "
+           if (s.get("calibration") or {}).get("calibrated") else "")
         + "logs/ (the virtual logs, in the log format real rigs write).",
         "",
     ]

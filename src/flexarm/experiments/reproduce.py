@@ -16,7 +16,7 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -24,6 +24,7 @@ from flexarm import __version__
 from flexarm.errors import OutputError
 from flexarm.experiments import (
     Progress,
+    calibration,
     elbow_servo,
     figure3,
     figure_a2,
@@ -31,6 +32,7 @@ from flexarm.experiments import (
     printed_bcs,
     quiet,
 )
+from flexarm.experiments.calibration import DEFAULT_FREE
 from flexarm.experiments.report import summarise, write_report
 from flexarm.parameters import ArmParameters
 from flexarm.tools import (
@@ -215,6 +217,7 @@ def output_folder(out_dir: str | Path) -> Iterator[Path]:
 
 def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False,
               logs_dir: str | Path | None = None, seed: int | None = None,
+              calibrate: Sequence[str] | None = DEFAULT_FREE,
               progress: Progress = quiet) -> Reproduction:
     """Reproduce the paper's results into ``out_dir`` (figures, tables, report).
 
@@ -233,6 +236,9 @@ def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False
         the report.
     seed : int, optional
         Base seed of the virtual experiment (default: the study's own).
+    calibrate : sequence of str, optional
+        Parameters calibrated on the user logs (:mod:`flexarm.experiments.calibration`);
+        None or empty: no calibration. Ignored without ``logs_dir``.
     progress : callable
         Receives one line per step.
 
@@ -286,6 +292,9 @@ def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False
         rp = printed_bcs.run(params, getattr(printed_bcs, pick), tmp, progress=progress)
         re = elbow_servo.run(params, getattr(elbow_servo, pick), tmp, progress=progress)
         summary = summarise(params, r3, ra2, rg, rp, elbow=re)
+        if user_logs and calibrate:
+            summary["calibration"] = calibration.run(params, s3, user_logs, tmp,
+                                                     free=calibrate, progress=progress)
         write_report(summary, r3, tmp)
     # the files now live under out, not the temporary folder
     r3 = replace(r3, log_paths=[out / p.relative_to(tmp) for p in r3.log_paths])
