@@ -61,6 +61,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
@@ -69,8 +70,12 @@ from scipy.cluster import hierarchy
 from flexarm import validation
 from flexarm.errors import IdentificationError, ParameterError
 
+if TYPE_CHECKING:
+    from flexarm.identify import Peak
+
 __all__ = ["LSCFResult", "ModalResidues", "OrderPoles", "SelectedPole", "StabilisationDiagram",
-           "lscf", "lscf_poles", "mac", "modal_residues", "select_poles", "stabilisation"]
+           "coherence_weights", "fit_start", "lscf", "lscf_poles", "mac", "modal_residues",
+           "select_poles", "stabilisation"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -109,6 +114,56 @@ def _check_weights(weights, frequency_hz, frf) -> np.ndarray:
     if not np.all(np.isfinite(w)) or np.any(w < 0):
         raise IdentificationError("weights: not all finite and >= 0")
     return w
+
+
+def coherence_weights(frf, coherence) -> np.ndarray:
+    """Equation weights ``1 / std(H)`` of an H1 estimate from its coherence (up to a constant).
+
+    Parameters
+    ----------
+    frf : array_like of complex, shape (n_freq,) or (n_freq, n_outputs[, n_inputs])
+        The H1 estimate [output unit / input unit].
+    coherence : array_like, shape of ``frf`` or (n_freq,)
+        Its ordinary coherence ``gamma^2`` [-].
+
+    Returns
+    -------
+    ndarray, shape (n_freq, n_outputs)
+        ``sqrt(gamma^2 / (1 - gamma^2)) / |H|`` (averaged over the inputs), 0 where that is not
+        finite (the 0 Hz bin, a coherence of exactly 0) [input unit / output unit].
+
+    Notes
+    -----
+    The variance of the H1 estimate over ``n_d`` averages is ``|H|^2 (1 - gamma^2) /
+    (2 n_d gamma^2)`` ([3], eq. 9.90), so this is ``1 / std(H)`` times ``1 / sqrt(2 n_d)``, a
+    constant that does not change the least-squares solution: the weighting of the
+    maximum-likelihood and weighted-LSCF estimators ([1], eq. 4; [2], section 2). Without it the
+    cost is the squared error of ``H`` itself, dominated by the largest peak (on a servo
+    arm's accelerance, which rises like ``omega^2``, the top mode). With it every bin counts by
+    its information: a low-frequency mode of small ``|H|`` weighs as much as a large one, and
+    the bins where leakage biases H1 (a mode narrower than the bin: the coherence falls there)
+    count less.
+
+    References
+    ----------
+    .. [3] J. S. Bendat, A. G. Piersol, "Random data: analysis and measurement procedures",
+       4th ed., Wiley, 2010.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> coherence_weights(np.array([2.0, 0.5j]), np.array([0.8, 0.5]))[:, 0].tolist()
+    [1.0, 2.0]
+    """
+    h = np.asarray(frf)
+    h = h[:, None] if h.ndim == 1 else h
+    c = np.asarray(coherence, dtype=float)
+    if c.ndim == 1 and h.ndim >= 2:
+        c = c.reshape((-1,) + (1,) * (h.ndim - 1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.sqrt(c / (1.0 - c)) / np.abs(h)
+    w = np.where(np.isfinite(w) & (w >= 0), w, 0.0)
+    return w.mean(axis=2) if w.ndim == 3 else w
 
 
 def _band_mask(frequency_hz, frf, band) -> tuple[np.ndarray, tuple[float, float]]:
@@ -509,6 +564,9 @@ class StabilisationDiagram:
         output has no mode vector to compare).
     f_tol, zeta_tol, mac_tol : float
         The criteria used.
+    f_tol_hz : float
+        Absolute floor of the frequency tolerance [Hz] (``stable_frequency`` is
+        ``|f - f_prev| < max(f_tol f_prev, f_tol_hz)``).
     frf_frequency_hz : ndarray, shape (n_freq,)
         Frequencies of the data [Hz] (``frequency_hz`` are the poles').
     frf : ndarray of complex, shape (n_freq, n_outputs, n_inputs)
@@ -535,6 +593,7 @@ class StabilisationDiagram:
     f_tol: float
     zeta_tol: float
     mac_tol: float
+    f_tol_hz: float
     frf_frequency_hz: np.ndarray
     frf: np.ndarray
     weights: np.ndarray
@@ -640,6 +699,14 @@ class StabilisationDiagram:
         return ax
 
 
+def _coherence_like(coherence, frequency_hz, frf) -> np.ndarray:
+    c = np.asarray(coherence, dtype=float)
+    if c.shape != frequency_hz.shape and c.shape != frf.shape:
+        raise IdentificationError(f"coherence: shape {c.shape} matches neither frequency_hz "
+                                  f"{frequency_hz.shape} nor frf {frf.shape}")
+    return c
+
+
 def _nearest(f_prev: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Index into sorted ``f_prev`` of the frequency nearest each ``f``."""
     j = np.clip(np.searchsorted(f_prev, f), 1, f_prev.size - 1) if f_prev.size > 1 else \
@@ -653,7 +720,7 @@ def _nearest(f_prev: np.ndarray, f: np.ndarray) -> np.ndarray:
 def stabilisation(frequency_hz, frf, orders: Iterable[int], *, weights=None,
                   band: tuple[float, float] | None = None, f_tol: float = 0.01,
                   zeta_tol: float = 0.05, mac_tol: float = 0.98, max_damping: float = 0.2,
-                  coherence=None) -> StabilisationDiagram:
+                  coherence=None, f_tol_hz: float | None = None) -> StabilisationDiagram:
     """p-LSCF poles over a range of model orders, flagged stable against the previous order.
 
     Parameters
@@ -665,11 +732,12 @@ def stabilisation(frequency_hz, frf, orders: Iterable[int], *, weights=None,
     orders : iterable of int
         Model orders (each >= 1); used in increasing order.
     weights : array_like, shape (n_freq,) or (n_freq, n_outputs), optional
-        Equation weights (see :func:`lscf_poles`).
+        Equation weights (see :func:`lscf_poles`). Default: with ``coherence``, the inverse
+        standard deviation of H1, :func:`coherence_weights`; without, 1.
     band : (float, float), optional
         Frequencies fitted [Hz].
     f_tol : float, optional
-        Stable in frequency: ``|f - f_prev| / f_prev < f_tol`` [-] (1 %).
+        Stable in frequency: ``|f - f_prev| < max(f_tol f_prev, f_tol_hz)`` [-] (1 %).
     zeta_tol : float, optional
         Stable in damping: ``|zeta - zeta_prev| / zeta_prev < zeta_tol`` [-] (5 %).
     mac_tol : float, optional
@@ -678,7 +746,13 @@ def stabilisation(frequency_hz, frf, orders: Iterable[int], *, weights=None,
     max_damping : float, optional
         Poles at or above this damping ratio are dropped [-].
     coherence : array_like, shape (n_freq,) or (n_freq, n_outputs, n_inputs), optional
-        Coherence, only drawn behind the diagram (mean over channels) [-].
+        Coherence of the H1 estimate: the default weights, and drawn behind the diagram (mean
+        over channels) [-].
+    f_tol_hz : float, optional
+        Absolute floor of the frequency tolerance [Hz]; default half the bin width of the
+        data in the band. Below ``f_tol_hz / f_tol`` (50 bins) a relative tolerance asks more
+        than the data hold: a mode a few bins above 0 Hz moves by a few per cent between orders
+        while staying within a fraction of a bin.
 
     Returns
     -------
@@ -695,6 +769,8 @@ def stabilisation(frequency_hz, frf, orders: Iterable[int], *, weights=None,
     .. [2] B. Peeters et al., Shock and Vibration 11 (2004) 395-409.
     """
     frequency_hz, frf = _check_frf(frequency_hz, frf)
+    if weights is None and coherence is not None:
+        weights = coherence_weights(frf, _coherence_like(coherence, frequency_hz, frf))
     w = _check_weights(weights, frequency_hz, frf)
     orders = np.array(sorted({int(n) for n in orders}), dtype=int)
     if orders.size == 0:
@@ -703,18 +779,19 @@ def stabilisation(frequency_hz, frf, orders: Iterable[int], *, weights=None,
         validation.positive(name, value)
     validation.within("mac_tol", mac_tol, 0.0, 1.0)
     mask, band = _band_mask(frequency_hz, frf, band)
+    if f_tol_hz is None:
+        f_tol_hz = 0.5 * float(np.median(np.diff(frequency_hz[mask]))) if mask.sum() > 1 else 0.0
+    else:
+        validation.nonnegative("f_tol_hz", f_tol_hz)
     m = frf.shape[2]
     for n in orders:
         _check_order(n, mask.sum(), m, *band)
     dt = 1.0 / (2.0 * band[1])
     factors = _triangular_factors(frequency_hz[mask], frf[mask], w[mask], int(orders[-1]), dt)
     if coherence is not None:
-        coherence = np.asarray(coherence, dtype=float)
+        coherence = _coherence_like(coherence, frequency_hz, frf)
         if coherence.ndim == 3:
             coherence = coherence.mean(axis=(1, 2))
-        if coherence.shape != frequency_hz.shape:
-            raise IdentificationError(f"coherence: shape {coherence.shape} does not match "
-                                      f"frequency_hz {frequency_hz.shape}")
     single_output = frf.shape[1] == 1
     rows = []
     previous = None
@@ -727,7 +804,7 @@ def stabilisation(frequency_hz, frf, orders: Iterable[int], *, weights=None,
         if previous is not None and previous.pole.size and k:
             j = _nearest(previous.frequency_hz, cur.frequency_hz)
             fp, zp = previous.frequency_hz[j], previous.damping_ratio[j]
-            sf = np.abs(cur.frequency_hz - fp) < f_tol * fp
+            sf = np.abs(cur.frequency_hz - fp) < np.maximum(f_tol * fp, f_tol_hz)
             sd = np.abs(cur.damping_ratio - zp) < zeta_tol * zp
             mac_prev = mac(cur.mode_shape, previous.mode_shape[j])
         sv = np.ones(k, bool) if single_output else mac_prev > mac_tol
@@ -746,6 +823,7 @@ def stabilisation(frequency_hz, frf, orders: Iterable[int], *, weights=None,
         mac_previous=cat(lambda r: r[1]), stable_frequency=cat(lambda r: r[2]),
         stable_damping=cat(lambda r: r[3]), stable_vector=cat(lambda r: r[4]),
         f_tol=float(f_tol), zeta_tol=float(zeta_tol), mac_tol=float(mac_tol),
+        f_tol_hz=float(f_tol_hz),
         frf_frequency_hz=frequency_hz, frf=frf, weights=w, coherence=coherence, band=band)
 
 
@@ -832,7 +910,11 @@ def _clusters(diagram: StabilisationDiagram, idx: np.ndarray, cluster_distance: 
     if idx.size == 1:
         return [idx]
     f = diagram.frequency_hz[idx]
-    d_f = np.abs(f[:, None] - f[None, :]) / np.maximum(f[:, None], f[None, :])
+    # relative distance, measured against at least f_tol_hz / f_tol (the frequency below
+    # which the stability criterion is absolute): the same floor as the criterion's
+    f_floor = diagram.f_tol_hz / diagram.f_tol
+    d_f = np.abs(f[:, None] - f[None, :]) / np.maximum(np.maximum(f[:, None], f[None, :]),
+                                                       f_floor)
     if diagram.frf.shape[1] > 1:
         v = diagram.mode_shape[idx]
         d_f = d_f + np.clip(1 - mac(v[:, None, :], v[None, :, :]), 0.0, None)
@@ -1015,7 +1097,8 @@ def lscf(frequency_hz, frf, orders: Iterable[int], *, weights=None,
          mac_tol: float = 0.98, max_damping: float = 0.2,
          require: Sequence[str] | None = None, min_fraction: float = 0.5,
          cluster_distance: float | None = None, expected_hz=None, coherence=None,
-         residual_powers: Sequence[int] = (-2, 0, 2)) -> LSCFResult:
+         residual_powers: Sequence[int] = (-2, 0, 2),
+         f_tol_hz: float | None = None) -> LSCFResult:
     """p-LSCF stabilisation diagram and automatic selection of the physical poles.
 
     Parameters
@@ -1027,11 +1110,14 @@ def lscf(frequency_hz, frf, orders: Iterable[int], *, weights=None,
     orders : iterable of int
         Model orders of the diagram.
     weights : array_like, shape (n_freq,) or (n_freq, n_outputs), optional
-        Equation weights (see :func:`lscf_poles`).
+        Equation weights (see :func:`lscf_poles`); default with ``coherence`` the inverse
+        standard deviation of H1 (:func:`coherence_weights`), without it 1.
     band : (float, float), optional
         Frequencies fitted [Hz].
     f_tol, zeta_tol, mac_tol : float, optional
         Stability criteria (see :func:`stabilisation`) [-].
+    f_tol_hz : float, optional
+        Absolute floor of the frequency tolerance (see :func:`stabilisation`) [Hz].
     max_damping : float, optional
         Poles at or above this damping ratio are dropped [-].
     require : sequence of str, optional
@@ -1042,7 +1128,7 @@ def lscf(frequency_hz, frf, orders: Iterable[int], *, weights=None,
         Model frequencies (centre, low, high) [Hz], e.g. the exact model's with their
         intervals.
     coherence : array_like, optional
-        Coherence drawn behind the diagram [-].
+        Coherence of the H1 estimate [-]: the default weights, and drawn behind the diagram.
     residual_powers : sequence of int, optional
         Residual terms of the residue fit (see :func:`modal_residues`).
 
@@ -1079,7 +1165,7 @@ def lscf(frequency_hz, frf, orders: Iterable[int], *, weights=None,
     """
     diagram = stabilisation(frequency_hz, frf, orders, weights=weights, band=band, f_tol=f_tol,
                             zeta_tol=zeta_tol, mac_tol=mac_tol, max_damping=max_damping,
-                            coherence=coherence)
+                            coherence=coherence, f_tol_hz=f_tol_hz)
     poles = select_poles(diagram, require=require, min_fraction=min_fraction,
                          cluster_distance=cluster_distance,
                          expected_hz=expected_hz, residual_powers=residual_powers)
@@ -1091,3 +1177,72 @@ def lscf(frequency_hz, frf, orders: Iterable[int], *, weights=None,
         not_found = tuple(j for j in range(expected.shape[0])
                           if j not in matched and expected[j, 2] >= lo and expected[j, 1] <= hi)
     return LSCFResult(diagram=diagram, poles=poles, expected_hz=expected, not_found=not_found)
+
+
+# ---------------------------------------------------------------------------------------------
+# starting values of the whole-record fit
+# ---------------------------------------------------------------------------------------------
+
+def fit_start(result: LSCFResult, *, model_seeds: bool = False) -> list[Peak]:
+    """The selected poles as the starting points of :func:`flexarm.identify.fit_modes`.
+
+    Parameters
+    ----------
+    result : LSCFResult
+        From :func:`lscf` on an FRF of one input and one output.
+    model_seeds : bool, optional
+        Also start a fit at the centre frequency of every model mode the selection did not
+        find (``result.not_found``, rows of ``result.expected_hz``): the exact model seeds
+        what the diagram could not show (a mode a few bins above 0 Hz at a coarse
+        resolution). Those peaks have ``picked_on`` ``"|H|/omega^2"`` and ``prominence`` 0.
+
+    Returns
+    -------
+    list of flexarm.identify.Peak
+        By frequency. For each selected pole: ``frequency_hz`` its natural frequency,
+        ``uncertainty_hz`` the bin width of the FRF the diagram was built from (the fit looks
+        for its start within 1.5 of it), ``magnitude`` and ``coherence`` those of the nearest
+        bin, ``prominence`` NaN (no peak was picked), ``picked_on`` ``"|H|"``.
+
+    Raises
+    ------
+    IdentificationError
+        Several outputs or inputs (the whole-record fit is single-channel).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.linspace(1, 20, 400)
+    >>> s = 2 * np.pi * 10 * (-0.02 + 1j * np.sqrt(1 - 0.02**2))  # 10 Hz, 2 %
+    >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
+    >>> [round(p.frequency_hz, 6) for p in fit_start(lscf(f, h, range(2, 21)))]
+    [10.0]
+    """
+    from flexarm.identify import Peak
+
+    diagram = result.diagram
+    if diagram.frf.shape[1:] != (1, 1):
+        raise IdentificationError(f"frf: {diagram.frf.shape[1]} outputs and "
+                                  f"{diagram.frf.shape[2]} inputs; the whole-record fit takes "
+                                  "one of each")
+    f_grid = diagram.frf_frequency_hz
+    lo, hi = diagram.band
+    inside = (f_grid >= lo) & (f_grid <= hi)
+    bin_hz = float(np.median(np.diff(f_grid[inside]))) if inside.sum() > 1 else \
+        float(np.median(np.diff(f_grid)))
+    peaks = []
+    for pole in result.poles:
+        i = int(np.argmin(np.abs(f_grid - pole.frequency_hz)))
+        coherence = math.nan if diagram.coherence is None else float(diagram.coherence[i])
+        peaks.append(Peak(frequency_hz=float(pole.frequency_hz),
+                          magnitude=float(np.abs(diagram.frf[i, 0, 0])), coherence=coherence,
+                          uncertainty_hz=bin_hz, index=i, prominence=math.nan))
+    if model_seeds and result.expected_hz is not None:
+        for j in result.not_found:
+            f = float(result.expected_hz[j, 0])
+            i = int(np.argmin(np.abs(f_grid - f)))
+            coherence = math.nan if diagram.coherence is None else float(diagram.coherence[i])
+            peaks.append(Peak(frequency_hz=f, magnitude=float(np.abs(diagram.frf[i, 0, 0])),
+                              coherence=coherence, uncertainty_hz=bin_hz, index=i,
+                              prominence=0.0, picked_on="|H|/omega^2"))
+    return sorted(peaks, key=lambda p: p.frequency_hz)

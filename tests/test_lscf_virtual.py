@@ -1,0 +1,166 @@
+"""p-LSCF selection and the whole-record fit started from it, on the virtual experiment.
+
+Logs: ``simulate_experiment(default_parameters(), theta2, 8.7, 600, 100, seed=s, n_modes=8)``
+(Table 2 arm, K_P = 8.7 V/rad, 600 s at 100 Hz), as in test_virtual_identification.py. The
+FRF is ``frf_estimate`` at each resolution of ``flexarm.paper.RESOLUTIONS_HZ``; the diagram
+is ``lscf`` over orders 2-40 (0.049 Hz) or 2-30 (0.098 Hz) on 0.03-6 Hz with the estimate's
+coherence (hence the inverse-std weights) and ``max_damping`` 0.5. References, computed
+independently of the estimator: the closed-loop poles of ``compare.model_frequencies`` (12
+model modes) for the accuracy, those of the 8-mode model the logs were simulated with for the
+interval coverage (the fit resolves the difference, see test_virtual_identification.py).
+
+What the selection is held to (measured on 3 angles x 8 seeds, docs/lscf.md):
+
+* no spurious pole in 0.1-6 Hz: every selected pole lies within one FRF bin of a closed-loop
+  mode, at most one per mode, and within half a bin of it (the Welch estimate is biased by
+  leakage: every mode is narrower than a bin; measured at most 0.35 bin at 0.049 Hz and
+  0.26 bin at 0.098 Hz);
+* modes 2 and 3 selected in every log at both resolutions; mode 1 (0.17-0.22 Hz, 3-4 bins
+  above 0 Hz, coherence 0.1-0.4 there) in 21 of 24 at 0.049 Hz, and listed in
+  ``not_found`` otherwise. At 0.098 Hz mode 1 has 2-3 bins with coherence below 0.3 and is
+  never selected: the issue's target is not met there (the floors below are the measured
+  counts, to catch a regression, not the target).
+
+The fit: ``fit_modes`` from ``fit_start(result, model_seeds=True)`` (the selected poles, and
+the model's frequency for a mode not found) meets the targets of the peak method: within 0.1
+bin of the closed-loop poles, 95 % intervals covering the simulated poles in >= 90 %.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import numpy as np
+import pytest
+
+from flexarm import default_parameters
+from flexarm.compare import model_frequencies
+from flexarm.identify import fit_modes, frf_estimate, record_spectrum
+from flexarm.lscf import fit_start, lscf
+from flexarm.paper import RESOLUTIONS_HZ
+from flexarm.simulate import simulate_experiment
+
+KP = 8.7
+FEW_ANGLES = (0.0, 45.0, 90.0)
+ALL_ANGLES = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
+FEW_SEEDS = range(8)
+ALL_SEEDS = range(20)
+# Orders: the highest keeps the unknowns, 2 (n + 1) for one input, at or below half the 2 n_bins
+# real equations of the band (122 bins at 0.049 Hz, 61 at 0.098 Hz). Orders 2-40 at 0.098 Hz
+# (82 unknowns for 122 equations) fitted noise: a spurious pole at 1.81 Hz in 1 of 24 logs.
+ORDERS = {RESOLUTIONS_HZ[0]: range(2, 41, 2), RESOLUTIONS_HZ[1]: range(2, 31, 2)}
+BAND = (0.03, 6.0)
+SELECTED_TOLERANCE_BINS = 0.5
+FIT_TOLERANCE_BINS = 0.1
+RES_IDS = [f"{r:g}Hz" for r in RESOLUTIONS_HZ]
+
+
+@cache
+def _record(theta2_deg: float, seed: int):
+    experiment = simulate_experiment(default_parameters(), math.radians(theta2_deg), KP, 600.0,
+                                     100.0, seed=seed, n_modes=8)
+    return (experiment.data["voltage_v"].to_numpy(),
+            experiment.data["tip_accel_m_s2"].to_numpy())
+
+
+@cache
+def _truth(theta2_deg: float, n_model_modes: int = 12) -> np.ndarray:
+    model = model_frequencies(default_parameters(), math.radians(theta2_deg), KP,
+                              n_model_modes=n_model_modes)
+    return np.asarray(model.closed_loop_hz[:3])
+
+
+@cache
+def _lscf(theta2_deg: float, seed: int, resolution_hz: float):
+    u, y = _record(theta2_deg, seed)
+    est = frf_estimate(u, y, 100.0, resolution_hz=resolution_hz)
+    f = _truth(theta2_deg)
+    bin_hz = est.resolution_hz
+    expected = np.column_stack([f, f - bin_hz, f + bin_hz])   # one bin either side
+    result = lscf(est.frequency_hz, est.frf, ORDERS[resolution_hz], band=BAND,
+                  coherence=est.coherence, max_damping=0.5, expected_hz=expected)
+    return result, bin_hz
+
+
+@cache
+def _fit(theta2_deg: float, seed: int, resolution_hz: float):
+    result, bin_hz = _lscf(theta2_deg, seed, resolution_hz)
+    u, y = _record(theta2_deg, seed)
+    return fit_modes(record_spectrum(u, y, 100.0), fit_start(result, model_seeds=True)), bin_hz
+
+
+def _check_selection(theta2_deg: float, seed: int, resolution_hz: float) -> set[int]:
+    """No spurious pole; each selected pole near its mode. Returns the modes found."""
+    result, bin_hz = _lscf(theta2_deg, seed, resolution_hz)
+    f = _truth(theta2_deg)
+    in_band = [p for p in result.poles if 0.1 <= p.frequency_hz <= 6.0]
+    modes = [p.model_mode for p in in_band]
+    assert None not in modes, [(p.frequency_hz, p.model_mode) for p in in_band]
+    assert len(set(modes)) == len(modes), modes
+    for p in in_band:
+        assert abs(p.frequency_hz - f[p.model_mode]) <= SELECTED_TOLERANCE_BINS * bin_hz
+    assert set(modes) | set(result.not_found) == {0, 1, 2}
+    return set(modes)
+
+
+# measured over 3 angles x 8 seeds (24 logs): modes found [mode 1, mode 2, mode 3]
+# (21, 24, 24) at 0.049 Hz, (0, 24, 24) at 0.098 Hz; mode 1's floor one below the count
+FOUND_FLOOR = {RESOLUTIONS_HZ[0]: (20, 24, 24), RESOLUTIONS_HZ[1]: (0, 24, 24)}
+
+
+@pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
+def test_selection_has_no_spurious_pole(resolution_hz):
+    found = np.zeros(3, int)
+    for theta2_deg in FEW_ANGLES:
+        for seed in FEW_SEEDS:
+            for mode in _check_selection(theta2_deg, seed, resolution_hz):
+                found[mode] += 1
+    assert np.all(found >= FOUND_FLOOR[resolution_hz]), found
+
+
+@pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
+def test_fit_from_the_selection_meets_the_targets(resolution_hz):
+    worst = np.zeros(3)
+    inside = np.zeros(3)
+    n = 0
+    for theta2_deg in FEW_ANGLES:
+        f12, f8 = _truth(theta2_deg), _truth(theta2_deg, 8)
+        for seed in FEW_SEEDS:
+            fits, bin_hz = _fit(theta2_deg, seed, resolution_hz)
+            assert len(fits) == 3
+            got = np.array([x.frequency_hz for x in fits])
+            worst = np.maximum(worst, np.abs(got - f12) / bin_hz)
+            inside += [lo <= f <= hi for (lo, hi), f in zip([x.ci95_hz for x in fits], f8,
+                                                            strict=True)]
+            n += 1
+    assert np.all(worst < FIT_TOLERANCE_BINS), worst
+    # 24 intervals per mode: >= 21 covered is the issue's 90 % less one interval (as in
+    # test_virtual_identification.py)
+    assert np.all(inside >= 21), inside / n
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
+@pytest.mark.parametrize("theta2_deg", ALL_ANGLES, ids=lambda d: f"{d:g}deg")
+def test_all_angles_over_20_seeds(theta2_deg, resolution_hz):
+    inside = np.zeros(3)
+    f12, f8 = _truth(theta2_deg), _truth(theta2_deg, 8)
+    for seed in ALL_SEEDS:
+        _check_selection(theta2_deg, seed, resolution_hz)
+        fits, bin_hz = _fit(theta2_deg, seed, resolution_hz)
+        got = np.array([x.frequency_hz for x in fits])
+        assert np.all(np.abs(got - f12) / bin_hz < FIT_TOLERANCE_BINS)
+        inside += [lo <= f <= hi for (lo, hi), f in zip([x.ci95_hz for x in fits], f8,
+                                                        strict=True)]
+    # 20 seeds: an honest 95 % interval covers at least 17 (as in
+    # test_virtual_identification.py)
+    assert np.all(inside >= 17), inside
+
+
+def test_fit_start_of_a_selected_pole():
+    # the adapter's Peak: the selected frequency, the FRF's bin as its uncertainty
+    result, bin_hz = _lscf(45.0, 0, RESOLUTIONS_HZ[0])
+    peaks = fit_start(result)
+    assert [p.frequency_hz for p in peaks] == [p.frequency_hz for p in result.poles]
+    assert all(p.uncertainty_hz == pytest.approx(bin_hz) for p in peaks)
