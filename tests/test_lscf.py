@@ -336,3 +336,34 @@ def test_zero_weight_removes_corrupted_bins():
 
     assert worst(lscf_poles(FREQ, h, 20, band=BAND, weights=weights)) < 1e-8
     assert worst(lscf_poles(FREQ, h, 20, band=BAND)) > 1e-6
+
+
+# --- weighting, tolerance floor, tables ---------------------------------------------------
+
+def test_coherence_weights_are_the_inverse_h1_deviation():
+    # var(H1) = |H|^2 (1 - g) / (2 n_d g) (Bendat & Piersol 9.90): the weight times
+    # std(H1) is the constant 1 / sqrt(2 n_d) at every bin, whatever |H| and g
+    h = np.array([2.0, 0.5j, 10 + 10j])
+    g = np.array([0.9, 0.2, 0.99])
+    n_d = 50
+    std = np.abs(h) * np.sqrt((1 - g) / (2 * n_d * g))
+    w = lscf_module.coherence_weights(h, g)[:, 0]
+    assert w * std == pytest.approx(np.full(3, 1 / np.sqrt(2 * n_d)), rel=1e-12)
+
+
+def test_coherence_gives_the_default_weights_and_a_half_bin_floor():
+    coherence = np.full(FREQ.size, 0.9)
+    d = stabilisation(FREQ, noisy(0), range(10, 21, 2), band=BAND, coherence=coherence)
+    assert np.allclose(d.weights, lscf_module.coherence_weights(noisy(0), coherence))
+    assert d.f_tol_hz == pytest.approx(0.05)     # half the 0.1 Hz bin
+
+
+def test_tables_of_the_result_types():
+    est = lscf_poles(FREQ, H, 20, band=BAND)
+    assert len(est.to_dataframe()) == est.pole.size
+    fit = modal_residues(FREQ, H, true_poles()[IN_BAND], band=BAND)
+    table = fit.to_dataframe()
+    assert len(table) == 5 * 3 * 2
+    assert table["frequency_hz"].iloc[0] == pytest.approx(F_N[0])
+    picked = select_poles(stabilisation(FREQ, H, ORDERS, band=BAND))
+    assert picked[0].to_dataframe()["frequency_hz"].iloc[0] == pytest.approx(F_N[0], rel=1e-6)

@@ -65,6 +65,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 from scipy.cluster import hierarchy
 
 from flexarm import validation
@@ -116,7 +117,7 @@ def _check_weights(weights, frequency_hz, frf) -> np.ndarray:
     return w
 
 
-def coherence_weights(frf, coherence) -> np.ndarray:
+def coherence_weights(frf: ArrayLike, coherence: ArrayLike) -> np.ndarray:
     """Equation weights ``1 / std(H)`` of an H1 estimate from its coherence (up to a constant).
 
     Parameters
@@ -211,6 +212,21 @@ class OrderPoles:
     participation: np.ndarray
     mode_shape: np.ndarray
 
+    def to_dataframe(self):
+        """The poles as a table, one row per pole.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns order, frequency_hz, damping_ratio, pole_real, pole_imag [rad/s].
+        """
+        import pandas as pd
+
+        return pd.DataFrame({"order": np.full(self.pole.size, self.order),
+                             "frequency_hz": self.frequency_hz,
+                             "damping_ratio": self.damping_ratio,
+                             "pole_real": self.pole.real, "pole_imag": self.pole.imag})
+
 
 def _design(freq_band: np.ndarray, order: int, dt: float) -> np.ndarray:
     """``Omega_r(w_f) = exp(i w_f dt r)``, shape (n_freq, order + 1)."""
@@ -286,7 +302,8 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.where(norm > 0, norm, 1.0)
 
 
-def lscf_poles(frequency_hz, frf, order: int, *, weights=None,
+def lscf_poles(frequency_hz: ArrayLike, frf: ArrayLike, order: int, *,
+               weights: ArrayLike | None = None,
                band: tuple[float, float] | None = None, max_damping: float = 0.2) -> OrderPoles:
     """p-LSCF poles, participation factors and mode vectors of one model order.
 
@@ -380,7 +397,7 @@ def _order_poles(factors, order: int, m: int, dt: float, band, max_damping: floa
                       mode_shape=_unit(shape))
 
 
-def mac(a, b) -> np.ndarray:
+def mac(a: ArrayLike, b: ArrayLike) -> np.ndarray:
     """Modal assurance criterion ``|a^H b|^2 / (|a|^2 |b|^2)`` of complex vectors.
 
     Parameters
@@ -392,6 +409,11 @@ def mac(a, b) -> np.ndarray:
     -------
     ndarray
         MAC in [0, 1], shape of the broadcast leading axes.
+
+    Examples
+    --------
+    >>> float(mac([1, 1j], [2, 2j])), float(mac([1, 0], [0, 1]))
+    (1.0, 0.0)
     """
     a, b = np.asarray(a, complex), np.asarray(b, complex)
     num = np.abs(np.sum(np.conj(a) * b, axis=-1)) ** 2
@@ -433,6 +455,29 @@ class ModalResidues:
     residual_coefficients: np.ndarray
     omega_c: float
 
+    def to_dataframe(self):
+        """The residues as a table, one row per pole, output and input.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns mode (index of the pole), output, input, frequency_hz, damping_ratio,
+            residue_real, residue_imag [output unit / input unit · rad/s].
+        """
+        import pandas as pd
+
+        k, n_out, m = self.residues.shape
+        mode, out, inp = np.meshgrid(np.arange(k), np.arange(n_out), np.arange(m),
+                                     indexing="ij")
+        wn = np.abs(self.pole)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            zeta = -self.pole.real / wn
+        r = self.residues.ravel()
+        return pd.DataFrame({"mode": mode.ravel(), "output": out.ravel(), "input": inp.ravel(),
+                             "frequency_hz": (wn / (2 * np.pi))[mode.ravel()],
+                             "damping_ratio": zeta[mode.ravel()],
+                             "residue_real": r.real, "residue_imag": r.imag})
+
     def synthesize(self, frequency_hz) -> np.ndarray:
         """The fitted FRF at ``frequency_hz`` [Hz], shape (n_freq, n_outputs, n_inputs).
 
@@ -458,7 +503,8 @@ def _phase_normalised(v: np.ndarray) -> np.ndarray:
     return v * np.conj(ref) / np.where(np.abs(ref) > 0, np.abs(ref), 1.0)
 
 
-def modal_residues(frequency_hz, frf, poles, *, weights=None,
+def modal_residues(frequency_hz: ArrayLike, frf: ArrayLike, poles: ArrayLike, *,
+                   weights: ArrayLike | None = None,
                    band: tuple[float, float] | None = None,
                    residual_powers: Sequence[int] = (-2, 0, 2)) -> ModalResidues:
     """Least-squares residues and residual terms with the poles fixed (LSFD).
@@ -496,6 +542,17 @@ def modal_residues(frequency_hz, frf, poles, *, weights=None,
     References
     ----------
     .. [2] B. Peeters et al., Shock and Vibration 11 (2004) 395-409.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.linspace(1, 20, 400)
+    >>> s = 2 * np.pi * 10 * (-0.02 + 1j * np.sqrt(1 - 0.02**2))  # 10 Hz, 2 %
+    >>> h = 3j / (2j * np.pi * f - s) - 3j / (2j * np.pi * f - np.conj(s))
+    >>> fit = modal_residues(f, h, [s], residual_powers=())
+    >>> r = complex(fit.residues[0, 0, 0])
+    >>> round(abs(r.real), 9), round(r.imag, 9)
+    (0.0, 3.0)
     """
     frequency_hz, frf = _check_frf(frequency_hz, frf)
     w = _check_weights(weights, frequency_hz, frf)
@@ -717,10 +774,12 @@ def _nearest(f_prev: np.ndarray, f: np.ndarray) -> np.ndarray:
     return j
 
 
-def stabilisation(frequency_hz, frf, orders: Iterable[int], *, weights=None,
+def stabilisation(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
+                  weights: ArrayLike | None = None,
                   band: tuple[float, float] | None = None, f_tol: float = 0.01,
                   zeta_tol: float = 0.05, mac_tol: float = 0.98, max_damping: float = 0.2,
-                  coherence=None, f_tol_hz: float | None = None) -> StabilisationDiagram:
+                  coherence: ArrayLike | None = None,
+                  f_tol_hz: float | None = None) -> StabilisationDiagram:
     """p-LSCF poles over a range of model orders, flagged stable against the previous order.
 
     Parameters
@@ -767,6 +826,16 @@ def stabilisation(frequency_hz, frf, orders: Iterable[int], *, weights=None,
     References
     ----------
     .. [2] B. Peeters et al., Shock and Vibration 11 (2004) 395-409.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.linspace(1, 20, 400)
+    >>> s = 2 * np.pi * 10 * (-0.02 + 1j * np.sqrt(1 - 0.02**2))  # 10 Hz, 2 %
+    >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
+    >>> d = stabilisation(f, h, range(2, 11, 2))
+    >>> [round(float(x), 3) for x in d.frequency_hz[d.stable_frequency]]
+    [10.0, 10.0, 10.0, 10.0]
     """
     frequency_hz, frf = _check_frf(frequency_hz, frf)
     if weights is None and coherence is not None:
@@ -870,6 +939,25 @@ class SelectedPole:
     residue: np.ndarray
     model_mode: int | None
 
+    def to_dataframe(self):
+        """The pole as a one-row table (``pandas.concat`` several for a list).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns frequency_hz, damping_ratio, n_stable_orders, frequency_std_hz,
+            damping_std, median_order, model_mode.
+        """
+        import pandas as pd
+
+        return pd.DataFrame([{"frequency_hz": self.frequency_hz,
+                              "damping_ratio": self.damping_ratio,
+                              "n_stable_orders": self.n_stable_orders,
+                              "frequency_std_hz": self.frequency_std_hz,
+                              "damping_std": self.damping_std,
+                              "median_order": self.median_order,
+                              "model_mode": self.model_mode}])
+
 
 def _check_expected(expected_hz) -> np.ndarray:
     e = np.asarray(expected_hz, dtype=float)
@@ -929,7 +1017,7 @@ def _clusters(diagram: StabilisationDiagram, idx: np.ndarray, cluster_distance: 
 
 def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None = None,
                  min_fraction: float = 0.5, cluster_distance: float | None = None,
-                 expected_hz=None,
+                 expected_hz: ArrayLike | None = None,
                  residual_powers: Sequence[int] = (-2, 0, 2)) -> tuple[SelectedPole, ...]:
     """Physical poles: clusters of stable poles that repeat over enough model orders.
 
@@ -986,6 +1074,16 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     Each selected pole is reported with the median frequency and damping over its cluster,
     their standard deviations and the cluster's size (``n_stable_orders``); the residues and
     mode shapes come from :func:`modal_residues` with all selected poles fixed.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.linspace(1, 20, 400)
+    >>> s = 2 * np.pi * 10 * (-0.02 + 1j * np.sqrt(1 - 0.02**2))  # 10 Hz, 2 %
+    >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
+    >>> picked = select_poles(stabilisation(f, h, range(2, 21)), expected_hz=[10, 9, 11])
+    >>> [(round(p.frequency_hz, 6), p.model_mode) for p in picked]
+    [(10.0, 0)]
     """
     if validation.positive("min_fraction", min_fraction) > 1:
         raise ParameterError(f"min_fraction = {min_fraction!r}: must lie in (0, 1]")
@@ -1092,12 +1190,13 @@ class LSCFResult:
         return self.diagram.plot(ax, selected=self.poles, expected_hz=self.expected_hz)
 
 
-def lscf(frequency_hz, frf, orders: Iterable[int], *, weights=None,
+def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
+         weights: ArrayLike | None = None,
          band: tuple[float, float] | None = None, f_tol: float = 0.01, zeta_tol: float = 0.05,
          mac_tol: float = 0.98, max_damping: float = 0.2,
          require: Sequence[str] | None = None, min_fraction: float = 0.5,
-         cluster_distance: float | None = None, expected_hz=None, coherence=None,
-         residual_powers: Sequence[int] = (-2, 0, 2),
+         cluster_distance: float | None = None, expected_hz: ArrayLike | None = None,
+         coherence: ArrayLike | None = None, residual_powers: Sequence[int] = (-2, 0, 2),
          f_tol_hz: float | None = None) -> LSCFResult:
     """p-LSCF stabilisation diagram and automatic selection of the physical poles.
 
