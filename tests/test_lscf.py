@@ -351,9 +351,10 @@ def test_coherence_weights_are_the_inverse_h1_deviation():
     assert w * std == pytest.approx(np.full(3, 1 / np.sqrt(2 * n_d)), rel=1e-12)
 
 
-def test_coherence_gives_the_default_weights_and_a_half_bin_floor():
+def test_coherence_weighting_and_a_half_bin_floor():
     coherence = np.full(FREQ.size, 0.9)
-    d = stabilisation(FREQ, noisy(0), range(10, 21, 2), band=BAND, coherence=coherence)
+    d = stabilisation(FREQ, noisy(0), range(10, 21, 2), band=BAND, coherence=coherence,
+                      weights="coherence")
     assert np.allclose(d.weights, lscf_module.coherence_weights(noisy(0), coherence))
     assert d.f_tol_hz == pytest.approx(0.05)     # half the 0.1 Hz bin
 
@@ -367,3 +368,8 @@ def test_tables_of_the_result_types():
     assert table["frequency_hz"].iloc[0] == pytest.approx(F_N[0])
     picked = select_poles(stabilisation(FREQ, H, ORDERS, band=BAND))
     assert picked[0].to_dataframe()["frequency_hz"].iloc[0] == pytest.approx(F_N[0], rel=1e-6)
+
+
+def test_coherence_weighting_needs_a_coherence():
+    with pytest.raises(IdentificationError, match="weights"):
+        stabilisation(FREQ, H, [10], band=BAND, weights="coherence")

@@ -4,10 +4,11 @@ Logs: ``simulate_experiment(default_parameters(), theta2, 8.7, 600, 100, seed=s,
 (Table 2 arm, K_P = 8.7 V/rad, 600 s at 100 Hz), as in test_virtual_identification.py. The
 FRF is ``frf_estimate`` at each resolution of ``flexarm.paper.RESOLUTIONS_HZ``; the diagram
 is ``lscf`` over orders 2-40 (0.049 Hz) or 2-30 (0.098 Hz) on 0.03-6 Hz with the estimate's
-coherence (hence the inverse-std weights) and ``max_damping`` 0.5. References, computed
-independently of the estimator: the closed-loop poles of ``compare.model_frequencies`` (12
-model modes) for the accuracy, those of the 8-mode model the logs were simulated with for the
-interval coverage (the fit resolves the difference, see test_virtual_identification.py).
+coherence, ``weights="coherence"`` (inverse-std weights) and ``max_damping`` 0.5.
+References, computed independently of the estimator: the closed-loop poles of
+``compare.model_frequencies`` (12 model modes) for the accuracy, those of the 8-mode model
+the logs were simulated with for the interval coverage (the fit resolves the difference, see
+test_virtual_identification.py).
 
 What the selection is held to (measured on 3 angles x 8 seeds, docs/lscf.md):
 
@@ -79,7 +80,8 @@ def _lscf(theta2_deg: float, seed: int, resolution_hz: float):
     bin_hz = est.resolution_hz
     expected = np.column_stack([f, f - bin_hz, f + bin_hz])   # one bin either side
     result = lscf(est.frequency_hz, est.frf, ORDERS[resolution_hz], band=BAND,
-                  coherence=est.coherence, max_damping=0.5, expected_hz=expected)
+                  coherence=est.coherence, weights="coherence", max_damping=0.5,
+                  expected_hz=expected)
     return result, bin_hz
 
 

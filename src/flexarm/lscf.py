@@ -775,7 +775,7 @@ def _nearest(f_prev: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 
 def stabilisation(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
-                  weights: ArrayLike | None = None,
+                  weights: ArrayLike | str | None = None,
                   band: tuple[float, float] | None = None, f_tol: float = 0.01,
                   zeta_tol: float = 0.05, mac_tol: float = 0.98, max_damping: float = 0.2,
                   coherence: ArrayLike | None = None,
@@ -790,9 +790,10 @@ def stabilisation(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int]
         FRF [output unit / input unit].
     orders : iterable of int
         Model orders (each >= 1); used in increasing order.
-    weights : array_like, shape (n_freq,) or (n_freq, n_outputs), optional
-        Equation weights (see :func:`lscf_poles`). Default: with ``coherence``, the inverse
-        standard deviation of H1, :func:`coherence_weights`; without, 1.
+    weights : array_like, shape (n_freq,) or (n_freq, n_outputs), or "coherence", optional
+        Equation weights (see :func:`lscf_poles`); ``"coherence"``: the inverse standard
+        deviation of H1 from ``coherence`` (:func:`coherence_weights`), the weighting to use
+        when the coherence rests on many averages; default 1.
     band : (float, float), optional
         Frequencies fitted [Hz].
     f_tol : float, optional
@@ -805,8 +806,8 @@ def stabilisation(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int]
     max_damping : float, optional
         Poles at or above this damping ratio are dropped [-].
     coherence : array_like, shape (n_freq,) or (n_freq, n_outputs, n_inputs), optional
-        Coherence of the H1 estimate: the default weights, and drawn behind the diagram (mean
-        over channels) [-].
+        Coherence of the H1 estimate: drawn behind the diagram (mean over channels), and the
+        weights with ``weights="coherence"`` [-].
     f_tol_hz : float, optional
         Absolute floor of the frequency tolerance [Hz]; default half the bin width of the
         data in the band. Below ``f_tol_hz / f_tol`` (50 bins) a relative tolerance asks more
@@ -838,7 +839,10 @@ def stabilisation(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int]
     [10.0, 10.0, 10.0, 10.0]
     """
     frequency_hz, frf = _check_frf(frequency_hz, frf)
-    if weights is None and coherence is not None:
+    if isinstance(weights, str):
+        if weights != "coherence" or coherence is None:
+            raise IdentificationError(f"weights: {weights!r} is neither an array nor "
+                                      "'coherence' with a coherence given")
         weights = coherence_weights(frf, _coherence_like(coherence, frequency_hz, frf))
     w = _check_weights(weights, frequency_hz, frf)
     orders = np.array(sorted({int(n) for n in orders}), dtype=int)
@@ -1191,7 +1195,7 @@ class LSCFResult:
 
 
 def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
-         weights: ArrayLike | None = None,
+         weights: ArrayLike | str | None = None,
          band: tuple[float, float] | None = None, f_tol: float = 0.01, zeta_tol: float = 0.05,
          mac_tol: float = 0.98, max_damping: float = 0.2,
          require: Sequence[str] | None = None, min_fraction: float = 0.5,
@@ -1209,8 +1213,8 @@ def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
     orders : iterable of int
         Model orders of the diagram.
     weights : array_like, shape (n_freq,) or (n_freq, n_outputs), optional
-        Equation weights (see :func:`lscf_poles`); default with ``coherence`` the inverse
-        standard deviation of H1 (:func:`coherence_weights`), without it 1.
+        Equation weights (see :func:`lscf_poles`), or ``"coherence"`` for the inverse standard
+        deviation of H1 (:func:`coherence_weights`, see :func:`stabilisation`); default 1.
     band : (float, float), optional
         Frequencies fitted [Hz].
     f_tol, zeta_tol, mac_tol : float, optional
@@ -1227,7 +1231,8 @@ def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
         Model frequencies (centre, low, high) [Hz], e.g. the exact model's with their
         intervals.
     coherence : array_like, optional
-        Coherence of the H1 estimate [-]: the default weights, and drawn behind the diagram.
+        Coherence of the H1 estimate [-]: drawn behind the diagram, and the weights with
+        ``weights="coherence"``.
     residual_powers : sequence of int, optional
         Residual terms of the residue fit (see :func:`modal_residues`).
 
