@@ -6,7 +6,8 @@ example: boxcar window, 8192-sample segments (3.125 Hz bins), half overlap, reco
 removed. Band 600-1000 Hz. Three answers, side by side:
 
 * flexarm's raw peaks (``flexarm.identify.pick_peaks``, the README command's peak step);
-* ``flexarm.lscf.lscf``: diagram over polynomial orders 2-60 and the automatic selection
+* ``flexarm.lscf.lscf``: diagram over polynomial orders 2-60 and the automatic selection, unit
+  weights (also shown with ``weights="coherence"``, which needs many averages to be reliable)
   (no frequency given); also timed at orders 2-120, the range sdypy's ``pol_order_high=60``
   spans (it steps the polynomial order 2, 4, ..., 2 * 60);
 * sdypy-EMA's LSCF, ``pol_order_high=60``, band 600-1000 Hz, and ``select_closest_poles``
@@ -110,6 +111,8 @@ def main() -> None:
     t_lscf, result = best_time(lambda: lscf(frequency_hz, frf, ORDERS, band=BAND,
                                             coherence=coherence), 5)
     t_120, result_120 = best_time(lambda: lscf(frequency_hz, frf, ORDERS_LIKE_SDYPY, band=BAND), 3)
+    weighted = lscf(frequency_hz, frf, ORDERS, band=BAND, coherence=coherence,
+                    weights="coherence")
     sdypy = sdypy_lscf(frequency_hz, frf, peak_hz)
     # conditioning: the poles of H and of (1 + 1e-9) H are the same in exact arithmetic
     scaled = frf * (1 + 1e-9)
@@ -138,6 +141,9 @@ def main() -> None:
     print(f"flexarm.lscf orders {ORDERS_LIKE_SDYPY.start}-{ORDERS_LIKE_SDYPY.stop - 1}: "
           f"{t_120 * 1e3:.0f} ms, selected "
           f"{', '.join(f'{p.frequency_hz:.2f}' for p in result_120.poles)} Hz")
+    print(f"flexarm.lscf weights='coherence' (inverse std of H1; the record has "
+          f"{estimate.n_segments} segments): "
+          f"{', '.join(f'{p.frequency_hz:.2f}' for p in weighted.poles)} Hz")
     print(f"flexarm.lscf on (1 + 1e-9) H: "
           f"{', '.join(f'{p.frequency_hz:.2f}' for p in result_scaled.poles)} Hz")
     if sdypy is None:
