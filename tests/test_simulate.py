@@ -434,3 +434,90 @@ def test_cli_help_is_plain_and_points_to_the_log_format(capsys):
                     if isinstance(a, argparse._SubParsersAction)).choices["simulate"]
     unexplained = [a.option_strings for a in simulate._actions if not a.help]
     assert unexplained == []
+
+
+# ---------------------------------------------------------------------------------------------
+# The fast CSV writer: its bytes against the format it replaced, pandas' to_csv (numpy's
+# astype(str), which is Python's repr for float64), derived here without flexarm's writer.
+# ---------------------------------------------------------------------------------------------
+
+def _reference_rows(columns) -> bytes:
+    """Rows as the writer wrote them before the fast path: pandas to_csv, no float_format."""
+    import io
+
+    import pandas as pd
+
+    buffer = io.StringIO()
+    pd.DataFrame(dict(zip(("time_s", "voltage_v", "tip_accel_m_s2"), columns, strict=True))
+                 ).to_csv(buffer, index=False, header=False, lineterminator="\n")
+    return buffer.getvalue().encode()
+
+
+def _rows_written(tmp_path, columns, **metadata) -> bytes:
+    """The rows (below the header row) of a log written by write_log."""
+    from flexarm.logs import write_log
+
+    path = write_log(tmp_path / "log.csv", *columns, metadata=metadata or None)
+    text = path.read_bytes()
+    return text[text.index(b"tip_accel_m_s2\n") + len(b"tip_accel_m_s2\n"):]
+
+
+_ADVERSARIAL = [0.0, -0.0, 1.0, -3.0, 100.0, 36000.0, 2.0**53, 2.0**53 + 2, 1e15, 1e16,
+                -1e16, 9.999999999999998e15, 1.5e16, 1e22, 1e23, 1.7976931348623157e308,
+                1e-4, 9.999999999999999e-05, 1e-5, -1e-5, 1.5e-5, 9.99e-5, 1e-5 * (1 + 2**-52),
+                9.99e-6, 1e-6, 1e-7, 1e-9, 1e-10, 1.2345e-10, 1e-100, 1e-300,
+                2.2250738585072014e-308, 2.225073858507201e-308, 5e-324, -5e-324, 4e-320,
+                0.1, 0.2, 0.30000000000000004, 10.00001, 100.00001, 0.00010000001, 1 / 3]
+
+
+def test_fast_writer_bytes_equal_pandas_for_adversarial_values(tmp_path):
+    values = np.array(_ADVERSARIAL)
+    columns = (values, values[::-1].copy(), -values)
+    expected = _reference_rows(columns)
+    # the reference is also Python's repr, value by value (the documented format)
+    assert expected == "".join(f"{a!r},{b!r},{c!r}\n" for a, b, c in
+                               zip(*(c.tolist() for c in columns), strict=True)).encode()
+    assert _rows_written(tmp_path, columns) == expected
+    import flexarm.logs
+
+    assert flexarm.logs._fast_formatter()       # the fast path was the one tested
+
+
+@pytest.mark.parametrize("draw", ["bit-patterns", "log-uniform"])
+def test_fast_writer_bytes_equal_pandas_for_random_doubles(tmp_path, draw):
+    """300 000 random doubles: every exponent (random bits) or every decade 1e-320..1e308
+    with both signs; the fast path (orjson + two rewrites) must give pandas' bytes."""
+    rng = np.random.default_rng(14)
+    if draw == "bit-patterns":
+        values = rng.integers(0, 2**64, size=400_000, dtype=np.uint64).view(np.float64)
+        values = values[np.isfinite(values)][:300_000]
+    else:
+        values = (rng.choice([-1.0, 1.0], 300_000)
+                  * 10.0 ** rng.uniform(-320, 308, 300_000))
+    columns = tuple(values.reshape(3, -1))
+    assert _rows_written(tmp_path, columns) == _reference_rows(columns)
+
+
+def test_fast_writer_blocks_and_non_finite_fallback(tmp_path, monkeypatch):
+    """Rows split into blocks of 7, one block holding NaN and inf (written by pandas: NaN as
+    an empty cell, inf as 'inf'): the bytes of one pandas call."""
+    import flexarm.logs
+
+    monkeypatch.setattr(flexarm.logs, "_BLOCK_ROWS", 7)
+    rng = np.random.default_rng(3)
+    columns = [np.arange(40) / 100.0, rng.standard_normal(40), rng.standard_normal(40) * 1e-4]
+    columns[1][9], columns[2][11] = np.nan, -np.inf
+    assert _rows_written(tmp_path, columns) == _reference_rows(columns)
+
+
+def test_fast_writer_simulated_ten_minutes_equal_pandas(params, modes0, tmp_path):
+    """A simulated 10 min log at 100 Hz (60 000 rows, noisy and quantised: tiny values and
+    exact multiples) is, below its header, pandas' bytes of the same record."""
+    args = (params, math.radians(45.0), KP, 600.0, 100.0)
+    kwargs = {"seed": 11, "modes": modes0, "accel_noise_rms": 1e-4, "quantisation_lsb": 1e-6}
+    path = simulate_to_log(tmp_path / "log.csv", *args, **kwargs).path
+    data = simulate_experiment(*args, **kwargs).data
+    text = path.read_bytes()
+    rows = text[text.index(b"tip_accel_m_s2\n") + len(b"tip_accel_m_s2\n"):]
+    assert rows == _reference_rows([data[c].to_numpy() for c in data.columns])
+    assert rows.count(b"\n") == 60_000

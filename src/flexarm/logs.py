@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import functools
 import math
 import re
 import shlex
@@ -65,6 +66,58 @@ def _metadata_lines(metadata: Mapping[str, object], path: Path) -> list[str]:
     return lines
 
 
+# The fast formatter. pandas writes a float64 column as ``values.astype(str)``: numpy's
+# shortest round-trip digits, positional for 1e-4 <= |x| < 1e16, else scientific with an
+# exponent of at least two digits (``1e-05``, ``1e+16``): the format of Python's repr. orjson
+# (Ryu-family shortest round-trip, about 30 times faster than repr) writes the same digits
+# with two differences of form only, both rewritten here: positional also for
+# 1e-5 <= |x| < 1e-4 (``0.0000123`` for ``1.23e-05``) and one-digit negative exponents
+# (``1e-6`` for ``1e-06``). It writes NaN and inf as ``null``; a block holding one goes through
+# pandas. tests/test_simulate.py proves the identity on random bit patterns and edge values.
+_BLOCK_ROWS = 1 << 18  # rows formatted at a time: about 12 MB of text
+_SMALL_POSITIONAL = re.compile(rb"0\.0000([1-9])([0-9]*)")
+_SHORT_EXPONENT = re.compile(rb"e-([1-9])(?![0-9])")
+
+
+def _small_to_scientific(match: re.Match) -> bytes:
+    """``0.0000D...`` (a whole number in [1e-5, 1e-4)) as repr writes it, ``D.…e-05``."""
+    start = match.start()
+    if start and match.string[start - 1] not in b"[,-":
+        return match.group(0)                   # inside a number: 10.00001
+    digit, rest = match.group(1), match.group(2)
+    return digit + (b"." + rest if rest else b"") + b"e-05"
+
+
+def _orjson_rows(block: np.ndarray) -> bytes:
+    """The CSV rows of a finite float64 (n, 3) block, byte for byte pandas' ``to_csv``."""
+    import orjson
+
+    text = orjson.dumps(np.ascontiguousarray(block), option=orjson.OPT_SERIALIZE_NUMPY)
+    magnitude = np.abs(block)
+    if np.any((magnitude < 1e-4) & (magnitude > 0)):
+        text = _SHORT_EXPONENT.sub(rb"e-0\1", _SMALL_POSITIONAL.sub(_small_to_scientific, text))
+    return text.replace(b"],[", b"\n")[2:-2] + b"\n"
+
+
+# Values where the two formats are known to part (exponent thresholds and widths, subnormals,
+# the largest double, -0.0, whole numbers): a later orjson that formats any of them otherwise
+# turns the fast path off instead of changing the files.
+_PROBE = np.array([[0.0, -0.0, 1.0], [1e16, -9.999999999999998e15, 1e-4], [9.99e-5, 1e-5, -1.5e-5],
+                   [9.99e-6, 1e-7, 1.2345e-10], [5e-324, 2.2250738585072014e-308, 1e-100],
+                   [1.7976931348623157e308, 1e22, 123456789012345680.0], [0.1, 100.0, -3.0],
+                   [10.00001, 0.30000000000000004, 36000.01]])
+
+
+@functools.cache
+def _fast_formatter() -> bool:
+    """Whether orjson is importable and formats the probe values as pandas does."""
+    try:
+        fast = _orjson_rows(_PROBE)
+    except ImportError:
+        return False
+    return fast == "".join(",".join(row) + "\n" for row in _PROBE.astype(str)).encode()
+
+
 class LogWriter:
     """Rows appended to a log that :func:`log_writer` is writing.
 
@@ -104,7 +157,22 @@ class LogWriter:
             raise LogFormatError(
                 f"{self.path}: columns have different lengths "
                 + ", ".join(f"{n}={a.size}" for n, a in zip(COLUMNS, arrays, strict=True)))
-        self.write_frame(pd.DataFrame(dict(zip(COLUMNS, arrays, strict=True)), copy=False))
+        self._write_columns(arrays)
+
+    def _write_columns(self, arrays: list[np.ndarray]) -> None:
+        """Append float64 columns in blocks: the fast formatter where its bytes are pandas',
+        pandas itself for a block holding a non-finite value."""
+        n = arrays[0].size
+        for start in range(0, n, _BLOCK_ROWS):
+            block = np.column_stack([a[start:start + _BLOCK_ROWS] for a in arrays])
+            with _os_errors(self.path):
+                if _fast_formatter() and np.isfinite(block).all():
+                    self._handle.flush()
+                    self._handle.buffer.write(_orjson_rows(block))
+                else:
+                    pd.DataFrame(block, columns=list(COLUMNS), copy=False).to_csv(
+                        self._handle, index=False, header=False, lineterminator="\n")
+            self.n_rows += len(block)
 
     def write_frame(self, frame: pd.DataFrame) -> None:
         """Append the rows of a frame holding exactly the columns of :data:`COLUMNS`.
@@ -120,6 +188,9 @@ class LogWriter:
         if missing or extra:
             raise LogFormatError(f"{self.path}: frame columns must be {', '.join(COLUMNS)} "
                                  f"(missing {missing}, unknown {extra})")
+        if all(frame[c].dtype == np.float64 for c in COLUMNS):
+            self._write_columns([frame[c].to_numpy() for c in COLUMNS])
+            return
         # No float_format: pandas writes repr(), the shortest string that round-trips float64,
         # one value at a time, so rows written in pieces are the bytes of one call.
         with _os_errors(self.path):
