@@ -75,17 +75,25 @@ def _metadata_lines(metadata: Mapping[str, object], path: Path) -> list[str]:
 # (``1e-6`` for ``1e-06``). It writes NaN and inf as ``null``; a block holding one goes through
 # pandas. tests/test_simulate.py proves the identity on random bit patterns and edge values.
 _BLOCK_ROWS = 1 << 18  # rows formatted at a time: about 12 MB of text
-_SMALL_POSITIONAL = re.compile(rb"0\.0000([1-9])([0-9]*)")
 _SHORT_EXPONENT = re.compile(rb"e-([1-9])(?![0-9])")
+_DIGITS = re.compile(rb"[1-9][0-9]*")
 
 
-def _small_to_scientific(match: re.Match) -> bytes:
-    """``0.0000D...`` (a whole number in [1e-5, 1e-4)) as repr writes it, ``D.…e-05``."""
-    start = match.start()
-    if start and match.string[start - 1] not in b"[,-":
-        return match.group(0)                   # inside a number: 10.00001
-    digit, rest = match.group(1), match.group(2)
-    return digit + (b"." + rest if rest else b"") + b"e-05"
+def _small_to_scientific(text: bytes) -> bytes:
+    """Every number ``0.0000D...`` (in [1e-5, 1e-4)) of orjson's text as repr writes it,
+    ``D.…e-05``; found with bytes.find (a regex scan of the whole text costs 4 times more)."""
+    pieces, last = [], 0
+    at = text.find(b".0000")
+    while at >= 0:
+        digits = _DIGITS.match(text, at + 5)
+        # a number's start: "0.0000" after '[', ',' or '-' (not 10.00001, 3.00002)
+        if digits and text[at - 1] == ord("0") and text[at - 2] in b"[,-":
+            found = digits.group()
+            pieces += [text[last:at - 1], found[:1], b"." + found[1:] if found[1:] else b"",
+                       b"e-05"]
+            last = digits.end()
+        at = text.find(b".0000", at + 5)
+    return b"".join([*pieces, text[last:]]) if pieces else text
 
 
 def _orjson_rows(block: np.ndarray) -> bytes:
@@ -94,8 +102,10 @@ def _orjson_rows(block: np.ndarray) -> bytes:
 
     text = orjson.dumps(np.ascontiguousarray(block), option=orjson.OPT_SERIALIZE_NUMPY)
     magnitude = np.abs(block)
-    if np.any((magnitude < 1e-4) & (magnitude > 0)):
-        text = _SHORT_EXPONENT.sub(rb"e-0\1", _SMALL_POSITIONAL.sub(_small_to_scientific, text))
+    if np.any((magnitude < 1e-4) & (magnitude >= 1e-5)):
+        text = _small_to_scientific(text)
+    if np.any((magnitude < 1e-5) & (magnitude > 0)):
+        text = _SHORT_EXPONENT.sub(rb"e-0\1", text)
     return text.replace(b"],[", b"\n")[2:-2] + b"\n"
 
 
