@@ -3,7 +3,11 @@
 91 elbow angles x 5 modes of the Table 2 arm (clamped shoulder), the exact solver with its
 root bracket at 1e-12 relative, against the FE model on the coarsest mesh that reaches 1e-6
 relative on all 455 frequencies (FE converges from above as h^4). Prints both times (best
-of several runs), their ratio and the accuracy of each.
+of several runs), their ratio and the accuracy of each. The FE baseline is timed twice: as a
+user calls it (``fe_modes`` per angle: assembly and solve) and in its fair, strongest form
+(the K, M matrices of every angle assembled once, outside the timed loop; only the
+generalized symmetric eigensolve, eigenvalues only, in the shift-inverted form ``fe_modes``
+uses, is timed).
 
 Run: python benchmarks/bench_modes.py
 """
@@ -17,6 +21,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small dense problems: no t
 import time
 
 import numpy as np
+import scipy.linalg
 from _machine import describe
 from scipy.optimize import brentq
 
@@ -50,6 +55,23 @@ def main() -> None:
             break
     t_fe = best_time(lambda: fe_sweep(n_el), 3)
 
+    # the fair baseline: assembly done once, only the eigensolve timed
+    assembled = [fem.fe_matrices(params, t, n_elements=n_el) for t in theta2]
+    link1 = params.link1
+    shift = link1.flexural_rigidity / (link1.mass_per_length * params.total_length**4)
+
+    def fe_solve_only() -> np.ndarray:
+        out = np.empty((theta2.size, n_modes))
+        for row, mats in enumerate(assembled):
+            n = mats.n_dofs
+            mu = scipy.linalg.eigh(mats.mass, mats.stiffness + shift * mats.mass,
+                                   subset_by_index=[n - n_modes, n - 1], eigvals_only=True)
+            out[row] = np.sqrt(1.0 / mu[::-1] - shift)
+        return out
+
+    err_solve = np.max(np.abs(fe_solve_only() - exact) / exact)
+    t_fe_solve = best_time(fe_solve_only, 5)
+
     # the exact solver's own accuracy, on the uniform beam against cos l cosh l = -1
     p = default_parameters()
     bare = {f"{lk}__{k}": 0.0 for lk in ("link1", "link2")
@@ -67,7 +89,10 @@ def main() -> None:
           f"textbook error {exact_err:.1e}")
     print(f"FE ({n_el} Hermite elements/link):     {t_fe * 1e3:8.1f} ms   "
           f"max error vs exact {err:.1e}")
-    print(f"ratio FE / exact: {t_fe / t_exact:.1f}x")
+    print(f"FE, assembled once, eigensolve only:  {t_fe_solve * 1e3:8.1f} ms   "
+          f"max error vs exact {err_solve:.1e}")
+    print(f"ratio FE / exact: {t_fe / t_exact:.1f}x (fe_modes per angle), "
+          f"{t_fe_solve / t_exact:.1f}x (fair: assembly once, the strongest baseline)")
 
 
 if __name__ == "__main__":
