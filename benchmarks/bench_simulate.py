@@ -81,12 +81,12 @@ def modal_lfilter(a, b, c, d, u: np.ndarray) -> np.ndarray:
     return y
 
 
-def best_of(repeat: int, func):
-    """(shortest wall time, result) of ``repeat`` calls."""
+def best_of(repeat: int, func, *args):
+    """(shortest wall time, result) of ``repeat`` calls ``func(*args)``."""
     best, result = np.inf, None
     for _ in range(repeat):
         start = time.perf_counter()
-        result = func()
+        result = func(*args)
         best = min(best, time.perf_counter() - start)
     return best, result
 
@@ -126,13 +126,14 @@ def main() -> None:
 
     chunk = int(60 * RATE_HZ)
 
-    def simulator() -> np.ndarray:
+    def simulator(record: np.ndarray) -> np.ndarray:
         sim = DiscreteSimulator(a, b, c, d)
-        return np.concatenate([sim.run(u[k:k + chunk])[0] for k in range(0, n, chunk)])
+        return np.concatenate([sim.run(record[k:k + chunk])[0]
+                               for k in range(0, record.size, chunk)])
 
     # best of 3: the machine may be shared; the slow baselines run once
-    t_ours, ours = best_of(3, simulator)
-    t_lfilter, ref = best_of(3, lambda: modal_lfilter(a, b, c, d, u))
+    t_ours, ours = best_of(3, simulator, u)
+    t_lfilter, ref = best_of(3, modal_lfilter, a, b, c, d, u)
     rel = float(np.max(np.abs(ours - ref)) / np.max(np.abs(ref)))
     del ref
 
