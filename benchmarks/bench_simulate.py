@@ -186,7 +186,7 @@ def main() -> None:
         with open(f"{folder}/a.csv", "rb") as a, open(f"{folder}/b.csv", "rb") as b:
             same = a.read() == b.read()
     print(f"{args.hours:g} h to a log: in memory then written {t_memory:.2f} s, streamed "
-          f"{t_stream:.2f} s (byte-identical: {same}; most of it is formatting the CSV)")
+          f"{t_stream:.2f} s (byte-identical: {same})")
 
     tracemalloc.start()
     start = time.perf_counter()
