@@ -24,7 +24,7 @@ from flexarm.errors import FlexarmError
 __all__ = ["Terminated", "main", "terminate_on_signals"]
 
 # Subcommand modules, in the order of the data flow.
-_COMMANDS = ("modes", "model", "simulate", "identify", "reproduce")
+_COMMANDS = ("modes", "model", "simulate", "identify", "reproduce", "plan")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,154 @@
+"""``flexarm plan``: how long to record at each angle to identify each mode within a target."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from flexarm import paper
+from flexarm.cli._common import (
+    add_params_argument,
+    angle_list,
+    emit_json,
+    finite_json,
+    nonnegative_float,
+    positive_int,
+    progress,
+)
+
+
+def _positive_list(kind: str):
+    def parse(text: str) -> tuple[float, ...]:
+        try:
+            values = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: expected {kind} as a comma-separated list") from None
+        if not all(math.isfinite(v) and v > 0 for v in values):
+            raise argparse.ArgumentTypeError(f"{text!r}: every {kind[:-1]} must be > 0")
+        if len(set(values)) != len(values):
+            raise argparse.ArgumentTypeError(f"{text!r}: a value is listed twice")
+        return values
+    return parse
+
+
+def target_fraction(text: str) -> float:
+    """``0.5%`` (per cent) or ``0.005`` (a fraction) → 0.005."""
+    raw = text.strip()
+    percent = raw.endswith("%")
+    try:
+        value = float(raw[:-1] if percent else raw)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected a relative error such as 0.5% or 0.005") from None
+    value = value / 100 if percent else value
+    if not (math.isfinite(value) and 0 < value < 1):
+        hint = f" (did you mean {raw}%?)" if not percent and 1 <= value < 100 else ""
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected a relative error between 0 and 100 %{hint}")
+    return value
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    kp = paper.SHOULDER_KP_V_PER_RAD
+    p = sub.add_parser(
+        "plan", help="experiment planning: record length needed per mode and angle",
+        description="Run the virtual experiment over angles x durations x resolutions x "
+                    "seeds on a dask cluster, identify every log and report, per mode and "
+                    "angle, the error distribution against the closed-loop model, the "
+                    "interval coverage and the shortest duration that meets the target at "
+                    "95 %% confidence (p95 of |error| <= target and coverage >= 90 %%).")
+    p.add_argument("--theta2", type=angle_list, default=angle_list("0:90:15"), metavar="DEG",
+                   help="elbow angles [deg], a list or start:stop:step (default 0:90:15)")
+    p.add_argument("--durations", type=_positive_list("durations"),
+                   default=(150.0, 300.0, 600.0, 1200.0), metavar="S,S,...",
+                   help="record lengths [s] (default 150,300,600,1200)")
+    p.add_argument("--resolutions", type=_positive_list("resolutions"),
+                   default=tuple(paper.RESOLUTIONS_HZ), metavar="HZ,HZ,...",
+                   help="resolutions of the estimate the peaks are read from [Hz] "
+                        "(default the paper's, "
+                        + ",".join(f"{r:g}" for r in paper.RESOLUTIONS_HZ) + ")")
+    p.add_argument("--seeds", type=positive_int, default=40, metavar="N",
+                   help="records per angle and duration (default 40)")
+    p.add_argument("--base-seed", type=int, default=0, metavar="N",
+                   help="seed of the plan; each record's seed is derived from it (default 0)")
+    p.add_argument("--target", type=target_fraction, default=0.005, metavar="X",
+                   help="target relative error of each frequency, 0.5%% or 0.005 "
+                        "(default 0.5%%)")
+    p.add_argument("--n-modes", type=positive_int, default=3, metavar="N",
+                   help="modes to identify and report (default 3)")
+    p.add_argument("--kp", type=nonnegative_float, default=kp, metavar="K_P",
+                   help=f"shoulder servo gain K_P [V/rad] (default {kp:g}, the paper's)")
+    add_params_argument(p)
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="run on an existing dask scheduler instead of a local cluster")
+    where.add_argument("--workers", type=positive_int, default=None, metavar="N",
+                       help="worker processes of the local cluster (default: one per core)")
+    p.add_argument("--out", type=Path, default=Path("flexarm-plan"), metavar="DIR",
+                   help="folder of the run: plan.json, tasks.jsonl (streamed), summary.csv, "
+                        "summary.json, error_vs_duration.png (default flexarm-plan)")
+    p.add_argument("--resume", action="store_true",
+                   help="finish a plan started in --out with the same options, skipping "
+                        "the tasks it already finished")
+    p.add_argument("--format", choices=("table", "json"), default="table",
+                   help="table for people (default) or json for machines")
+    p.set_defaults(run=run)
+
+
+def _reporter():
+    state = {"last": 0.0}
+
+    def report(done: int, total: int) -> None:
+        now = time.monotonic()
+        if done in (0, total) or now - state["last"] >= 1.0:
+            state["last"] = now
+            progress(f"flexarm plan: {done}/{total} tasks done")
+    return report
+
+
+def run(args: argparse.Namespace) -> int:
+    from flexarm.parameters import load_parameters
+    from flexarm.plan import PlanConfig, run_plan
+    from flexarm.tools import atomic_path, atomic_write
+
+    params = load_parameters(args.params)
+    config = PlanConfig(theta2_deg=tuple(float(t) for t in args.theta2),
+                        durations_s=args.durations, resolutions_hz=args.resolutions,
+                        n_seeds=args.seeds, target=args.target, base_seed=args.base_seed,
+                        n_modes=args.n_modes, kp=args.kp)
+    result = run_plan(config, params, args.out, scheduler=args.scheduler,
+                      n_workers=args.workers, resume=args.resume, progress=_reporter())
+    payload, _ = finite_json({**result.to_dict(), "notes": []})
+    with atomic_write(args.out / "summary.json") as handle:
+        json.dump(payload, handle, indent=2, allow_nan=False)
+        handle.write("\n")
+    with atomic_path(args.out / "summary.csv") as tmp:
+        result.to_dataframe().to_csv(tmp, index=False)
+    fig = result.plot()
+    with atomic_path(args.out / "error_vs_duration.png") as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    if args.format == "json":
+        emit_json({**result.to_dict(), "notes": []})
+        return 0
+    out = sys.stdout
+    out.write(f"target {100 * config.target:g} % at 95 % confidence "
+              f"(p95 of |error| <= target, coverage >= 90 %), {config.n_seeds} seeds\n")
+    out.write(f"{'mode':>4} {'theta2_deg':>10} {'res_hz':>7} {'shortest_s':>10}  "
+              "p95 [%] / coverage per duration\n")
+    for short in result.shortest:
+        rows = [r for r in result.rows if r["mode"] == short["mode"] and
+                r["theta2_deg"] == short["theta2_deg"] and
+                r["resolution_hz"] == short["resolution_hz"]]
+        cells = "  ".join(f"{r['duration_s']:g}s:{100 * r['p95']:.3g}/{r['coverage']:.2f}"
+                          for r in rows)
+        best = short["shortest_duration_s"]
+        out.write(f"{short['mode']:>4} {short['theta2_deg']:>10g} {short['resolution_hz']:>7g} "
+                  f"{'none' if best is None else f'{best:g}':>10}  {cells}\n")
+    out.write(f"written: {args.out / 'summary.csv'}, {args.out / 'summary.json'}, "
+              f"{args.out / 'error_vs_duration.png'}\n")
+    return 0
