@@ -31,7 +31,7 @@ PUBLIC_MODULES = [
     "flexarm.fem", "flexarm.printed", "flexarm.poles", "flexarm.statespace",
     "flexarm.excitation", "flexarm.simulate", "flexarm.logs", "flexarm.identify",
     "flexarm.compare", "flexarm.lscf", "flexarm.plots", "flexarm.uff", "flexarm.validation",
-    "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
+    "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce", "flexarm.plan",
 ]
 
 #: Names retired by issue 9 (one name per quantity: frequency_hz, sample_rate_hz).
