@@ -9,7 +9,8 @@ import re
 import pytest
 
 MODULES = ["parameters", "servo", "dynamic_stiffness", "modes", "fem", "printed", "statespace",
-           "excitation", "simulate", "logs", "identify", "compare", "plots", "uff", "tools"]
+           "excitation", "simulate", "logs", "identify", "identify.exports", "identify.figures",
+           "compare", "tools"]
 
 
 def _public_callables():

@@ -161,13 +161,20 @@ def test_band_and_exclusion(record):
 
 def test_default_band_stops_below_the_anti_alias_corner(record):
     u, y, sample_rate_hz = record
-    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.049)
-    # White input up to Nyquist: the band is bin 1 to 0.4 of the sample rate (the DAQ's corner).
+    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.049, anti_alias_hz=40.0)
+    # White input up to Nyquist, the corner given: the band is bin 1 to the corner.
     assert default_band(est) == (pytest.approx(est.resolution_hz), pytest.approx(40.0, abs=0.05))
+    # No corner known: the input-spectrum rule alone; a white input is within 10 dB of its
+    # maximum up to the last bin below Nyquist (the Hann-windowed Welch estimate halves the
+    # Nyquist bin's density, -3 dB, still inside 10 dB), so the band reaches 50 Hz.
+    est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.049)
+    assert default_band(est)[1] == pytest.approx(50.0, abs=0.05)
     lowpassed = signal.sosfilt(signal.butter(8, 10.0, fs=sample_rate_hz, output="sos"), u)
     est = frf_estimate(lowpassed, y, sample_rate_hz, resolution_hz=0.049)
     # Input 10 dB below its maximum: above about 10 Hz for an 8th-order lowpass at 10 Hz.
     assert 10.0 < default_band(est)[1] < 11.5
+    with pytest.raises(IdentificationError, match=r"anti-alias corner -1\.0 Hz"):
+        frf_estimate(u, y, sample_rate_hz, resolution_hz=0.049, anti_alias_hz=-1.0)
 
 
 @pytest.mark.parametrize(("n_segments", "level"), [(57, 0.052), (116, 0.026), (2, 0.95)])
@@ -201,8 +208,10 @@ def test_identify_log_notes_fewer_peaks_instead_of_failing(record, tmp_path):
     from flexarm.logs import write_log
 
     u, y, sample_rate_hz = record
+    # The header states the anti-alias corner as the simulator writes it: the band stops there.
     log = read_log(write_log(tmp_path / "three.csv", np.arange(u.size) / sample_rate_hz, u, y,
-                             {"sample_rate_hz": sample_rate_hz}))
+                             {"sample_rate_hz": sample_rate_hz,
+                              "anti_alias": "butterworth order 8 at 40 Hz"}))
     ident = identify_log(log, n_peaks=5)
     assert len(ident.peaks) == len(ident.fits) == 3
     assert ident.notes and ident.notes[0].startswith("found 3 of 5 peaks in 0.04883-39.99 Hz")
@@ -428,3 +437,30 @@ def test_reported_sigma_against_the_scatter_over_seeds():
     ratio = (np.sqrt(np.mean(np.square(f_std), axis=0))
              / np.sqrt(np.mean(np.square(f_err), axis=0)))
     assert np.all((ratio >= 0.6) & (ratio <= [1.7, 2.0, 1.7])), ratio
+
+
+@pytest.mark.parametrize(("value", "corner"), [
+    ("butterworth order 8 at 40 Hz", 40.0), (1250, 1250.0), ("2.5e3 Hz", 2500.0),
+], ids=["simulator-phrase", "number", "exponent"])
+def test_anti_alias_corner_from_the_header(value, corner):
+    from flexarm.identify import anti_alias_from_metadata
+
+    assert anti_alias_from_metadata({"anti_alias": value}) == corner
+
+
+@pytest.mark.parametrize("value", ["none", "at -3 Hz", 0, "40 kHz"])
+def test_anti_alias_header_without_a_frequency_is_refused(value):
+    from flexarm.identify import anti_alias_from_metadata
+
+    with pytest.raises(IdentificationError, match=r"header anti_alias .*expected a frequency"):
+        anti_alias_from_metadata({"anti_alias": value})
+
+
+def test_no_anti_alias_corner_is_said_in_the_notes(record):
+    from flexarm.identify import identify
+
+    u, y, sample_rate_hz = record
+    notes = identify(u, y, sample_rate_hz, fit=False).notes
+    assert any(n.startswith("no anti-alias corner known") for n in notes), notes
+    assert not any("anti-alias" in n for n in identify(u, y, sample_rate_hz, fit=False,
+                                                         anti_alias_hz=40.0).notes)

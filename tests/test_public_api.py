@@ -30,7 +30,9 @@ PUBLIC_MODULES = [
     "flexarm.parameters", "flexarm.servo", "flexarm.dynamic_stiffness", "flexarm.modes",
     "flexarm.fem", "flexarm.printed", "flexarm.poles", "flexarm.statespace",
     "flexarm.excitation", "flexarm.simulate", "flexarm.logs", "flexarm.identify",
-    "flexarm.compare", "flexarm.lscf", "flexarm.plots", "flexarm.uff", "flexarm.validation",
+    "flexarm.identify.spectra", "flexarm.identify.peaks", "flexarm.identify.modalfit",
+    "flexarm.identify.pipeline", "flexarm.identify.exports", "flexarm.identify.figures",
+    "flexarm.compare", "flexarm.lscf", "flexarm.validation",
     "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
 ]
 

@@ -15,14 +15,23 @@ Errors are given in Hz, in per cent and in frequency bins of the estimate.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from flexarm._lazy import lazy_module
 from flexarm.formatting import plural
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
 from flexarm.servo import servo_stiffness
+
+if TYPE_CHECKING:
+    from flexarm.identify import Identification
+
+pd = lazy_module("pandas")
 
 __all__ = [
     "LogModel",
@@ -64,6 +73,25 @@ class ModelFrequencies:
     closed_loop_hz: np.ndarray | None
     closed_loop_damping: np.ndarray | None
 
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per exact mode: ``mode``, ``clamped_hz`` and, when the gain is known,
+        ``spring_hinged_hz``; the closed-loop poles are in their own table
+        (:attr:`closed_loop_hz`, :attr:`closed_loop_damping`).
+
+        Examples
+        --------
+        >>> from flexarm import default_parameters
+        >>> model_frequencies(default_parameters(), 0.0).to_dataframe().round(4)
+           mode  clamped_hz
+        0     1      0.1792
+        1     2      0.9251
+        2     3      4.5052
+        """
+        table = {"mode": np.arange(1, self.clamped_hz.size + 1), "clamped_hz": self.clamped_hz}
+        if self.spring_hinged_hz is not None:
+            table["spring_hinged_hz"] = self.spring_hinged_hz[:self.clamped_hz.size]
+        return pd.DataFrame(table)
+
 
 def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = None, *,
                       n_modes: int = 3, n_model_modes: int = 12,
@@ -87,6 +115,16 @@ def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = N
         Rate of a sampled servo [Hz]; None: continuous (see ``statespace.closed_loop``).
     damping_ratio : float
         Modal damping ratio of the structure in the closed-loop model [-].
+
+    Returns
+    -------
+    ModelFrequencies
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> model_frequencies(default_parameters(), 0.0).clamped_hz.round(3)
+    array([0.179, 0.925, 4.505])
     """
     clamped = eigenfrequencies(params, theta2, n_modes).frequency_hz[0]
     if kp is None:
@@ -103,7 +141,7 @@ def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = N
                             poles.frequency_hz[keep], poles.damping_ratio[keep])
 
 
-def match_modes(identified_hz: np.ndarray, model_hz: np.ndarray,
+def match_modes(identified_hz: ArrayLike, model_hz: ArrayLike,
                 max_ratio: float = 1.5) -> list[int | None]:
     """For each model frequency, the index of the nearest identified one (or None).
 
@@ -118,6 +156,16 @@ def match_modes(identified_hz: np.ndarray, model_hz: np.ndarray,
         Model frequencies [Hz].
     max_ratio : float
         Largest accepted ratio between matched frequencies [-].
+
+    Returns
+    -------
+    list of int or None
+        One entry per model frequency.
+
+    Examples
+    --------
+    >>> match_modes([0.95, 4.4, 12.0], [0.18, 0.93, 4.5])
+    [None, 0, 1]
     """
     identified_hz = np.asarray(identified_hz, float)
     pairs = sorted((abs(math.log(f / m)), j, i) for j, m in enumerate(model_hz)
@@ -233,10 +281,10 @@ def _parameters_note(params: ArmParameters, metadata) -> str | None:
             "parameters")
 
 
-def compare_identification(identification, params: ArmParameters, theta2: float, *,
-                           kp: float | None = None, n_modes: int | None = None,
-                           log_model: LogModel | None = None,
-                           metadata=None) -> dict:
+def compare_identification(identification: Identification, params: ArmParameters,
+                           theta2: float, *, kp: float | None = None,
+                           n_modes: int | None = None, log_model: LogModel | None = None,
+                           metadata: Mapping[str, object] | None = None) -> dict:
     """Identified peaks and fits against the model at ``theta2`` [rad], as a plain dict.
 
     Each identified resonance is labelled by the model mode it matches (nearest in ratio,
@@ -271,6 +319,22 @@ def compare_identification(identification, params: ArmParameters, theta2: float,
         "peak_vs_clamped", "fit_vs_clamped", "fit_vs_closed_loop", ...}],
         "resonances": [{"index", "model_mode", "label"}], "notes"}`` with each ``*_vs_*``
         entry ``{"hz", "percent", "bins"}``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy import signal
+    >>> from flexarm import default_parameters
+    >>> from flexarm.identify import identify
+    >>> rng = np.random.default_rng(2)
+    >>> u = rng.standard_normal(20_000)       # a one-mode record near the arm's mode 3
+    >>> wn, zeta = 2 * np.pi * 4.4, 0.02
+    >>> z = np.exp(wn * (-zeta + 1j * np.sqrt(1 - zeta**2)) / 100.0)
+    >>> y = signal.lfilter([1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2], u)
+    >>> result = identify(u, y, 100.0, n_peaks=1, band=(2.0, 20.0))
+    >>> table = compare_identification(result, default_parameters(), 0.0)
+    >>> [r["label"] for r in table["resonances"]]
+    ['mode 3']
     """
     peaks = identification.peaks
     fits = identification.fits

@@ -7,6 +7,7 @@ import csv
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from flexarm.cli._common import (
     emit_json,
@@ -21,6 +22,9 @@ from flexarm.formatting import finite_or_none, format_interval, plural
 from flexarm.identify import identify_log
 from flexarm.paper import RESOLUTIONS_HZ
 from flexarm.tools import atomic_write
+
+if TYPE_CHECKING:
+    from flexarm.logs import Log
 
 __all__ = ["register"]
 
@@ -49,6 +53,11 @@ def register(subparsers) -> None:
                         help="frequency band searched [Hz]")
     parser.add_argument("--exclude", type=frequency_band, action="append", default=[],
                         metavar="LO:HI", help="frequency interval ignored [Hz] (repeatable)")
+    parser.add_argument("--anti-alias", type=positive_float, metavar="HZ",
+                        help="corner of the recording's anti-alias lowpass [Hz]; the default "
+                             "band stops there (default: the log header's anti_alias line, "
+                             "else not known: the band is where the input spectrum is within "
+                             "10 dB of its maximum)")
     parser.add_argument("--theta2", type=float, metavar="DEG",
                         help="elbow angle [deg] for the model comparison (default: header)")
     parser.add_argument("--kp", type=positive_float, metavar="K_P",
@@ -159,7 +168,7 @@ def _check_plot_suffix(path: Path | None) -> None:
     before the log is read."""
     if path is None:
         return
-    from flexarm.plots import FIGURE_FORMATS
+    from flexarm.identify.figures import FIGURE_FORMATS
 
     suffix = path.suffix.lower().lstrip(".")
     if suffix not in FIGURE_FORMATS:
@@ -167,14 +176,21 @@ def _check_plot_suffix(path: Path | None) -> None:
                           f"name's suffix), not {suffix or 'a name without suffix'!r}")
 
 
+def read_record(path: Path, args: argparse.Namespace) -> Log:
+    """Read one record file with the reader options: the one place where ``identify`` reads
+    files (CSV/TSV logs today; other DAQ formats plug in here)."""
+    return read_log_from_args(path, args)
+
+
 def run(args: argparse.Namespace) -> int:
     """Read, identify, then (only when all that succeeded) write the requested outputs."""
     _check_plot_suffix(args.plot)
-    log = read_log_from_args(args.log, args)
+    log = read_record(args.log, args)
     try:
         identification = identify_log(log, resolution_hz=args.resolution, n_peaks=args.n_peaks,
                                       band=args.band, exclude=args.exclude,
-                                      estimator=args.estimator, window=args.window)
+                                      estimator=args.estimator, window=args.window,
+                                      anti_alias_hz=args.anti_alias)
     except IdentificationError as exc:  # name the file and how its sample rate was found
         raise IdentificationError(f"{args.log}: {exc} ({log.sample_rate_note})") from None
     theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
@@ -194,7 +210,7 @@ def run(args: argparse.Namespace) -> int:
             payload["notes"].append(f"not a finite number, given as null: {', '.join(bad)}")
     # Outputs last, each atomic: a failure above leaves no file behind.
     if args.plot is not None:
-        from flexarm.plots import plot_identification
+        from flexarm.identify.figures import plot_identification
 
         exact = None if comparison is None else [m["exact_clamped_hz"]
                                                  for m in comparison["modes"]]
@@ -202,7 +218,7 @@ def run(args: argparse.Namespace) -> int:
     if args.csv is not None:
         _write_csv(identification, args.csv)
     if args.uff is not None:
-        from flexarm.uff import write_uff58
+        from flexarm.identify.exports import write_uff58
 
         write_uff58(identification.estimate, args.uff, input_name=log.input_name,
                     output_name=log.output_name)

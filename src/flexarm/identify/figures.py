@@ -8,20 +8,22 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from flexarm.errors import OutputError
 from flexarm.tools import atomic_path
+
+if TYPE_CHECKING:
+    from flexarm.identify.pipeline import Identification
 
 __all__ = ["FIGURE_FORMATS", "plot_identification"]
 
 FIGURE_FORMATS = ("png", "pdf", "svg")  # matplotlib savefig formats, from the suffix
 
 
-def plot_identification(identification, path: str | Path, *,
+def plot_identification(identification: Identification, path: str | Path, *,
                         exact_hz: Sequence[float] | None = None, dpi: int = 120) -> Path:
     """FRF magnitude and phase, coherence, picked peaks and fitted frequencies, as a figure.
 
@@ -46,12 +48,26 @@ def plot_identification(identification, path: str | Path, *,
     ------
     OutputError
         A suffix that is not one of the formats.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, pathlib
+    >>> from flexarm.identify import identify
+    >>> u = np.random.default_rng(0).standard_normal(8192)
+    >>> y = np.convolve(u, [1.0, -1.8, 0.95], "same")
+    >>> result = identify(u, y, 100.0, n_peaks=1, fit=False, band=(1.0, 40.0))
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "frf.png"
+    >>> plot_identification(result, path).stat().st_size > 0
+    True
     """
     path = Path(path)
     image_format = path.suffix.lower().lstrip(".")
     if image_format not in FIGURE_FORMATS:
         raise OutputError(f"{path}: a figure is written as {', '.join(FIGURE_FORMATS)} (from "
                           f"the suffix), not {image_format or 'a name without suffix'!r}")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # heavy: on first use
+    from matplotlib.figure import Figure
+
     est = identification.estimate
     fits, peaks = identification.fits, identification.peaks
     frequency_hz = est.frequency_hz[1:]

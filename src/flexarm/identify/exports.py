@@ -14,12 +14,15 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pyuff
 
 from flexarm.formatting import plural
 from flexarm.tools import atomic_path
+
+if TYPE_CHECKING:
+    from flexarm.identify.spectra import FRFEstimate
 
 __all__ = ["channel_unit", "write_uff58"]
 
@@ -41,6 +44,16 @@ def channel_unit(name: str, default: str) -> str:
         Channel name (canonical or the file's column).
     default : str
         Unit when the name states none.
+
+    Returns
+    -------
+    str
+        The unit.
+
+    Examples
+    --------
+    >>> channel_unit("Force (N)", "V"), channel_unit("tip_accel_m_s2", "-"), channel_unit("x", "V")
+    ('N', 'm/s^2', 'V')
     """
     if name in _KNOWN_UNITS:
         return _KNOWN_UNITS[name]
@@ -48,7 +61,7 @@ def channel_unit(name: str, default: str) -> str:
     return match.group(1) if match else default
 
 
-def write_uff58(estimate, path: str | Path, *, input_name: str = "voltage_v",
+def write_uff58(estimate: FRFEstimate, path: str | Path, *, input_name: str = "voltage_v",
                 output_name: str = "tip_accel_m_s2", title: str = "flexarm identify",
                 binary: bool = False) -> Path:
     """Write the FRF and coherence of ``estimate`` to ``path`` as UFF data-set 58.
@@ -74,7 +87,19 @@ def write_uff58(estimate, path: str | Path, *, input_name: str = "voltage_v",
     -------
     Path
         ``path``.
+
+    Examples
+    --------
+    >>> import numpy as np, pyuff, tempfile, pathlib
+    >>> from flexarm.identify import frf_estimate
+    >>> u = np.random.default_rng(0).standard_normal(4096)
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> path = write_uff58(frf_estimate(u, 2 * u, 100.0, nperseg=256), folder / "frf.uff")
+    >>> [record["func_type"] for record in pyuff.UFF(str(path)).read_sets()]
+    [4, 6]
     """
+    import pyuff  # on first use: start-up time
+
     frequency_hz = np.asarray(estimate.frequency_hz, dtype=float)
     input_unit = channel_unit(input_name, "V")
     output_unit = channel_unit(output_name, "m/s^2")

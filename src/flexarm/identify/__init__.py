@@ -1,0 +1,61 @@
+"""Identification of resonances from records: FRF estimates, peaks, the modal fit, exports.
+
+The virtual experiment of [1]_ (section 4.2) reads the first resonances of the
+voltage-to-tip-acceleration FRF off an H1 estimate at 0.049 or 0.098 Hz resolution. This
+subpackage does that and more, one module per job:
+
+* :mod:`~flexarm.identify.spectra`: the Welch FRF estimate (H1, H2), coherence, the DFT of a
+  whole record, the default band;
+* :mod:`~flexarm.identify.peaks`: peak picking on the estimate;
+* :mod:`~flexarm.identify.modalfit`: the whole-record modal fit with 95% intervals;
+* :mod:`~flexarm.identify.pipeline`: the three in one call, from arrays or from a log;
+* :mod:`~flexarm.identify.exports`: CSV and UFF 58 files;
+* :mod:`~flexarm.identify.figures`: the FRF figure.
+
+Its core takes numpy arrays and channel metadata and knows nothing of the arm or of the
+simulator; :mod:`flexarm.compare` sets its results beside the arm model.
+
+References
+----------
+.. [1] J. Milford and S. Asokanthan, "Configuration dependent eigenfrequencies for a two-link
+   flexible manipulator: experimental verification", Journal of Sound and Vibration 222(2),
+   191-207, 1999. https://doi.org/10.1006/jsvi.1998.2020
+"""
+
+from __future__ import annotations
+
+from flexarm.identify.modalfit import ModalFitResult, fit_modes
+from flexarm.identify.peaks import Peak, pick_peaks
+from flexarm.identify.pipeline import (
+    Identification,
+    anti_alias_from_metadata,
+    identify,
+    identify_log,
+)
+from flexarm.identify.spectra import (
+    FRFEstimate,
+    RecordSpectrum,
+    default_band,
+    frf_estimate,
+    nperseg_for_resolution,
+    record_spectrum,
+    zero_coherence_level,
+)
+
+__all__ = [
+    "FRFEstimate",
+    "Identification",
+    "ModalFitResult",
+    "Peak",
+    "RecordSpectrum",
+    "anti_alias_from_metadata",
+    "default_band",
+    "fit_modes",
+    "frf_estimate",
+    "identify",
+    "identify_log",
+    "nperseg_for_resolution",
+    "pick_peaks",
+    "record_spectrum",
+    "zero_coherence_level",
+]

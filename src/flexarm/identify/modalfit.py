@@ -1,0 +1,433 @@
+"""The whole-record modal fit: natural frequency, damping ratio and residue with 95% intervals.
+
+A sub-bin estimate of each resonance's natural frequency and damping ratio with a 95%
+confidence interval (:func:`fit_modes`), fitted to the DFT of the whole record
+(:func:`flexarm.identify.record_spectrum`), not to the Welch estimate.
+
+Notes
+-----
+The modal fit is a frequency-domain output-error fit to the DFTs :math:`U_k, Y_k` of the whole
+record (bin :math:`1/T`). For a linear system observed over :math:`[0, T)` the DFT obeys
+([2]_, ch. 6; exact in the z domain, and in the s form below up to terms that the band
+polynomials absorb)
+
+.. math:: Y_k = G(s_k) U_k + T(s_k) + N_k, \\qquad s_k = 2\\pi i f_k,
+
+where the transient term :math:`T(s) = C (sI - A)^{-1} (x(0) - x(T))` has the same poles as
+:math:`G` (it carries what the Welch estimate calls leakage) and :math:`N_k` is the DFT of the
+output noise, white across bins for white noise. Around one or a few modes, in a band
+:math:`f_c \\pm h`,
+
+.. math:: Y_k = \\sum_m \\Big[\\Big(\\frac{r_m}{s_k - p_m} + \\frac{\\bar r_m}{s_k - \\bar p_m}
+          \\Big) U_k + \\frac{t_m}{s_k - p_m} + \\frac{\\bar t_m}{s_k - \\bar p_m}\\Big]
+          + U_k \\sum_{j<6} a_j x_k^j + \\sum_{j<4} b_j x_k^j,
+          \\quad x_k = (f_k - f_c) / h,
+
+with :math:`p_m = 2\\pi f_m(-\\zeta_m + i\\sqrt{1-\\zeta_m^2})`; the polynomials stand for the
+modes outside the band. Residues, transient coefficients and polynomial coefficients are linear
+and solved inside each step (variable projection); :math:`f_m, \\zeta_m` are fitted by
+``scipy.optimize.least_squares`` without weights (the noise is white across bins). The 95%
+intervals come from the Gauss-Newton covariance scaled by the residual variance. See
+docs/identification.md for the choice and the measured accuracy and coverage.
+
+References
+----------
+.. [1] J. Milford and S. Asokanthan, "Configuration dependent eigenfrequencies for a two-link
+   flexible manipulator: experimental verification", Journal of Sound and Vibration 222(2),
+   191-207, 1999. https://doi.org/10.1006/jsvi.1998.2020
+.. [2] R. Pintelon and J. Schoukens, System Identification: A Frequency Domain Approach, 2nd
+   ed., Wiley-IEEE Press, 2012, ch. 6 (transient term of the DFT of a finite record).
+   https://doi.org/10.1002/9781118287422
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexarm._lazy import lazy_module
+from flexarm.errors import IdentificationError
+from flexarm.identify.peaks import _PICKED_ON, Peak, _maxima
+from flexarm.identify.spectra import RecordSpectrum, _check_intervals, _in_intervals
+
+optimize = lazy_module("scipy.optimize")
+stats = lazy_module("scipy.stats")
+pd = lazy_module("pandas")
+
+__all__ = ["ModalFitResult", "fit_modes"]
+
+# Modal fit (measured on the Table 2 logs, docs/identification.md section 4):
+_INPUT_POLY_TERMS = 6  # a_0 .. a_5: out-of-band modes in G
+_TRANSIENT_POLY_TERMS = 4  # b_0 .. b_3: out-of-band modes in the transient term
+_BAND_HALF_POWER_WIDTHS = 8.0  # fit band f_n +- 8 zeta f_n (8 half-power half-widths) ...
+_BAND_MIN_BINS = 20  # ... but at least +-20 record bins ...
+_BAND_MAX_FRACTION = 0.9  # ... and at most +-0.9 f_n (heavily damped modes)
+_START_PROMINENCE = 0.02  # decades, of the 5-bin-averaged record H1
+_START_DAMPING = (0.002, 0.006, 0.02, 0.06, 0.2)  # grid of starting damping ratios
+_FIT_TOL = 1e-13  # least_squares ftol, xtol, gtol (on the normalised record)
+_POLISH_NFEV = 6  # evaluations of the polishing least_squares
+
+
+@dataclass(frozen=True)
+class ModalFitResult:
+    """A fitted resonance.
+
+    Attributes
+    ----------
+    frequency_hz : float
+        Undamped natural frequency :math:`|p|/2\\pi` [Hz].
+    damping_ratio : float
+        :math:`\\zeta = -\\mathrm{Re}\\,p/|p|` [-].
+    ci95_hz : tuple of float
+        95% confidence interval of ``frequency_hz`` [Hz].
+    ci95_damping : tuple of float
+        95% confidence interval of ``damping_ratio`` [-].
+    std_hz, std_damping : float
+        Standard errors [Hz], [-].
+    residue : complex
+        Residue :math:`r_m` of the pole with positive imaginary part
+        [output unit·rad/s / input unit].
+    peak_frequency_hz : float
+        Frequency of the peak the fit started from [Hz].
+    ci_method : str
+        ``"covariance"`` (the only method; see :func:`fit_modes`).
+    band_hz : tuple of float
+        Frequency band of the record spectrum the mode was fitted on [Hz].
+    n_bins : int
+        Record-spectrum bins in that band.
+    resolution_hz : float
+        Bin width of the record spectrum, ``1/T`` [Hz].
+    """
+
+    frequency_hz: float
+    damping_ratio: float
+    ci95_hz: tuple[float, float]
+    ci95_damping: tuple[float, float]
+    std_hz: float
+    std_damping: float
+    residue: complex
+    peak_frequency_hz: float
+    ci_method: str
+    band_hz: tuple[float, float] = (math.nan, math.nan)
+    n_bins: int = 0
+    resolution_hz: float = math.nan
+
+    @property
+    def damped_frequency_hz(self) -> float:
+        """Damped natural frequency :math:`f\\sqrt{1-\\zeta^2}` [Hz]."""
+        return self.frequency_hz * math.sqrt(max(0.0, 1.0 - self.damping_ratio**2))
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The fit as a one-row table, intervals as ``*_low``/``*_high`` columns.
+
+        Examples
+        --------
+        >>> fit = ModalFitResult(2.0, 0.01, (1.99, 2.01), (0.008, 0.012), 0.005, 0.001, 1j,
+        ...                      2.0, "covariance")
+        >>> fit.to_dataframe()[["frequency_hz", "ci95_low_hz"]].to_numpy().tolist()
+        [[2.0, 1.99]]
+        """
+        return pd.DataFrame([{
+            "frequency_hz": self.frequency_hz, "damping_ratio": self.damping_ratio,
+            "ci95_low_hz": self.ci95_hz[0], "ci95_high_hz": self.ci95_hz[1],
+            "ci95_damping_low": self.ci95_damping[0], "ci95_damping_high": self.ci95_damping[1],
+            "std_hz": self.std_hz, "std_damping": self.std_damping,
+            "residue_re": self.residue.real, "residue_im": self.residue.imag,
+            "peak_frequency_hz": self.peak_frequency_hz, "ci_method": self.ci_method,
+            "band_low_hz": self.band_hz[0], "band_high_hz": self.band_hz[1],
+            "n_bins": self.n_bins, "resolution_hz": self.resolution_hz}])
+
+
+
+
+# --- modal fit on the record spectrum -------------------------------------------------------
+
+def _poles(theta: np.ndarray):
+    n = theta.size // 2
+    f_n = theta[:n]
+    zeta = 1.0 / (1.0 + np.exp(-theta[n:]))  # logistic: 0 < zeta < 1
+    omega = 2 * np.pi * f_n
+    return omega * (-zeta + 1j * np.sqrt(1 - zeta**2)), f_n, zeta
+
+
+def _logit(zeta):
+    return np.log(zeta / (1 - zeta))
+
+
+class _Band:
+    """The record-spectrum bins of one fit band and the linear part of the model there."""
+
+    def __init__(self, spectrum: RecordSpectrum, select: np.ndarray):
+        frequency_hz = spectrum.frequency_hz[select]
+        self.frequency_hz = frequency_hz
+        self.s = 2j * np.pi * frequency_hz
+        self.u = spectrum.input_dft[select]
+        self.y = spectrum.output_dft[select]
+        centre = 0.5 * (frequency_hz[0] + frequency_hz[-1])
+        half = 0.5 * (frequency_hz[-1] - frequency_hz[0])
+        x = (frequency_hz - centre) / half
+        powers = [x**j for j in range(max(_INPUT_POLY_TERMS, _TRANSIENT_POLY_TERMS))]
+        # Complex coefficients: a real column and an imaginary one per power.
+        poly = ([p * self.u for p in powers[:_INPUT_POLY_TERMS]]
+                + [p + 0j for p in powers[:_TRANSIENT_POLY_TERMS]])
+        self.poly = np.stack([c for p in poly for c in (p, 1j * p)], axis=1)
+        self.target = np.concatenate([self.y.real, self.y.imag])
+
+    def columns(self, poles: np.ndarray) -> np.ndarray:
+        """Columns with real coefficients: Re r, Im r, Re t, Im t per mode, then the polys."""
+        cols = []
+        for p in poles:
+            a = 1.0 / (self.s - p)
+            b = 1.0 / (self.s - np.conj(p))
+            # r/(s-p) + conj(r)/(s-conj p) = Re r (a + b) + Im r i (a - b)
+            even, odd = a + b, 1j * (a - b)
+            cols += [even * self.u, odd * self.u, even, odd]
+        return np.concatenate([np.stack(cols, axis=1), self.poly], axis=1)
+
+    def solve(self, poles: np.ndarray):
+        """Least-squares linear coefficients for these poles and the residual vector."""
+        cols = self.columns(poles)
+        a = np.concatenate([cols.real, cols.imag])
+        scale = np.linalg.norm(a, axis=0)
+        scale[scale == 0] = 1.0
+        coef, *_ = np.linalg.lstsq(a / scale, self.target, rcond=None)
+        coef = coef / scale
+        return coef, a @ coef - self.target
+
+
+def _smoothed_frf(spectrum: RecordSpectrum, n_avg: int = 5) -> np.ndarray:
+    """H1 of the record spectrum averaged over ``n_avg`` neighbouring bins (Daniell)."""
+    kernel = np.ones(n_avg)
+    cross = np.convolve(np.conj(spectrum.input_dft) * spectrum.output_dft, kernel, "same")
+    power = np.convolve(np.abs(spectrum.input_dft) ** 2, kernel, "same")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return cross / power
+
+
+def _half_power_damping(magnitude, index, df):
+    """Damping ratio from the half-power width around bin ``index``, in [0.002, 0.6]."""
+    level = magnitude[index] / math.sqrt(2)
+    left = index
+    while left > 1 and magnitude[left] > level:
+        left -= 1
+    right = index
+    while right < magnitude.size - 1 and magnitude[right] > level:
+        right += 1
+    return float(np.clip((right - left) * df / (2 * index * df), 0.002, 0.6))
+
+
+def _start(spectrum, usable, smooth, peak, window):
+    """Starting (f_n, zeta) for one peak: the smoothed record FRF's highest maximum in the
+    window and its half-power damping, then the best single-mode fit on a grid of
+    frequencies around it and damping ratios."""
+    frequency_hz, df = spectrum.frequency_hz, spectrum.resolution_hz
+    inside = usable & (frequency_hz >= window[0]) & (frequency_hz <= window[1])
+    with np.errstate(divide="ignore"):
+        curve = np.log10(np.abs(smooth))
+        if peak.picked_on == _PICKED_ON[1]:
+            curve = curve - 2 * np.log10(2 * np.pi * frequency_hz)
+    index, _ = _maxima(curve, inside, _START_PROMINENCE)
+    if index.size:
+        i_start = int(index[np.argmax(curve[index])])
+    else:
+        i_start = int(np.argmin(np.abs(frequency_hz - peak.frequency_hz)))
+    f_start = float(frequency_hz[i_start])
+    zeta_hp = _half_power_damping(np.abs(smooth), i_start, df)
+    near = usable & (np.abs(frequency_hz - f_start) <= _half_width(f_start, zeta_hp, df))
+    if near.sum() < 2 * (_INPUT_POLY_TERMS + _TRANSIENT_POLY_TERMS) + 8:
+        return f_start, zeta_hp
+    band = _Band(spectrum, near)
+    best = (math.inf, f_start, zeta_hp)
+    for f in f_start + df * np.arange(-10, 11):
+        for zeta in (*_START_DAMPING, zeta_hp):
+            poles, _, _ = _poles(np.array([f, _logit(zeta)]))
+            cost = float(np.sum(band.solve(poles)[1] ** 2))
+            if cost < best[0]:
+                best = (cost, float(f), zeta)
+    return best[1], best[2]
+
+
+def _half_width(f_n, zeta, df):
+    return float(np.clip(_BAND_HALF_POWER_WIDTHS * zeta * f_n, _BAND_MIN_BINS * df,
+                         _BAND_MAX_FRACTION * f_n))
+
+
+def _clusters(f_n, half):
+    """Groups of modes whose bands f_n +- half overlap (fitted together)."""
+    groups, current = [], [0]
+    for m in range(1, f_n.size):
+        if f_n[m] - half[m] <= f_n[current[-1]] + half[current[-1]]:
+            current.append(m)
+        else:
+            groups.append(current)
+            current = [m]
+    groups.append(current)
+    return groups
+
+
+def _fit_cluster(spectrum, usable, f0, z0, lower, upper):
+    """Joint fit of the modes f0, z0 (arrays) on their merged band; None if too few bins."""
+    half = np.array([_half_width(f, z, spectrum.resolution_hz) for f, z in zip(f0, z0,
+                                                                                 strict=True)])
+    lo, hi = float(np.min(f0 - half)), float(np.max(f0 + half))
+    select = usable & (spectrum.frequency_hz >= lo) & (spectrum.frequency_hz <= hi)
+    n_modes = f0.size
+    n_linear = 4 * n_modes + 2 * (_INPUT_POLY_TERMS + _TRANSIENT_POLY_TERMS)
+    n_obs = 2 * int(select.sum())
+    if n_obs < n_linear + 2 * n_modes + 8:
+        return None
+    band = _Band(spectrum, select)
+    theta0 = np.concatenate([f0, _logit(z0)])
+    bounds_lo = np.concatenate([np.maximum(lower, lo), np.full(n_modes, -9.0)])
+    bounds_hi = np.concatenate([np.minimum(upper, hi), np.full(n_modes, 3.0)])
+    theta0 = np.clip(theta0, bounds_lo + 1e-12, bounds_hi - 1e-12)
+
+    def residual(theta):
+        return band.solve(_poles(theta)[0])[1]
+
+    # A well-posed fit converges in 5-30 evaluations; 200 bounds the time on poor data.
+    result = optimize.least_squares(residual, theta0, bounds=(bounds_lo, bounds_hi),
+                                    x_scale="jac", method="trf", max_nfev=200)
+    # Polish: a few steps with a central-difference Jacobian and tolerances far below the
+    # defaults, so that the converged point does not move with the rounding of the data (a
+    # channel scaled by 1e-12 gives the same f_n, zeta to 1e-9; with the forward-difference
+    # Jacobian alone they differ by up to 2.5e-9).
+    polish = optimize.least_squares(residual, result.x, bounds=(bounds_lo, bounds_hi),
+                                    x_scale="jac", method="trf", jac="3-point",
+                                    ftol=_FIT_TOL, xtol=_FIT_TOL, gtol=_FIT_TOL,
+                                    max_nfev=_POLISH_NFEV)
+    if polish.cost <= result.cost:
+        result = polish
+    poles, f_n, zeta = _poles(result.x)
+    coef, _ = band.solve(poles)
+    dof = max(1, n_obs - n_linear - 2 * n_modes)
+    s2 = 2 * result.cost / dof
+    cov = s2 * np.linalg.pinv(result.jac.T @ result.jac)
+    std = np.sqrt(np.diag(cov))
+    return dict(f_n=f_n, zeta=zeta, std_f=std[:n_modes],
+                std_z=std[n_modes:] * zeta * (1 - zeta),  # d zeta / d theta (logistic)
+                residue=coef[0:4 * n_modes:4] + 1j * coef[1:4 * n_modes:4],
+                band=(float(band.frequency_hz[0]), float(band.frequency_hz[-1])),
+                n_bins=int(select.sum()))
+
+
+def fit_modes(spectrum: RecordSpectrum, peaks: Sequence[Peak], *,
+              band: tuple[float, float] | None = None,
+              exclude: Sequence[tuple[float, float]] = ()) -> list[ModalFitResult]:
+    """Natural frequency and damping ratio of each picked resonance, with 95% intervals.
+
+    The output-error model of the module notes is fitted to the record spectrum around each
+    mode, on the band :math:`f_n \\pm 8 \\zeta f_n` (at least 20 record bins, at most
+    :math:`0.9 f_n`, each side); modes whose bands overlap are fitted together. The start:
+    the highest maximum of the record H1 averaged over 5 bins (of :math:`|H|/\\omega^2` for
+    a peak picked on that) within 1.5 peak bins of the peak, its half-power damping, then
+    the best single-mode fit on a grid of 21 frequencies (one record bin apart) and 6
+    damping ratios. Each natural frequency stays within 30% + 3 peak bins of its peak and
+    between the midpoints to the neighbouring peaks, so that modes cannot swap. The band is
+    set again from each fit until it settles (at most three fits).
+
+    Parameters
+    ----------
+    spectrum : RecordSpectrum
+        DFTs of the record (:func:`record_spectrum`).
+    peaks : sequence of Peak
+        Starting points, one per mode (from :func:`pick_peaks`).
+    band : (float, float), optional
+        Restrict the fit to this frequency interval [Hz].
+    exclude : sequence of (float, float), optional
+        Frequency intervals left out of the fit [Hz].
+
+    Returns
+    -------
+    list of ModalFitResult
+        In the order of ``peaks``. Intervals: estimate ± 1.96 standard errors of the
+        Gauss-Newton covariance :math:`s^2 (J^T J)^{-1}`, with :math:`s^2` the residual
+        variance (measured coverage on the Table 2 logs in docs/identification.md).
+
+    Raises
+    ------
+    IdentificationError
+        No peaks, too few record bins around a mode.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy import signal
+    >>> rng = np.random.default_rng(1)
+    >>> u = rng.standard_normal(40_000)          # 400 s of white noise at 100 Hz
+    >>> wn, zeta = 2 * np.pi * 5.0, 0.02         # one mode: 5 Hz, 2 % damping
+    >>> z = np.exp(wn * (-zeta + 1j * np.sqrt(1 - zeta**2)) / 100.0)   # its z-plane pole
+    >>> b, a = [1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2]      # acceleration-like
+    >>> y = signal.lfilter(b, a, u) + 0.1 * rng.standard_normal(u.size)   # output noise
+    >>> from flexarm.identify import frf_estimate, pick_peaks, record_spectrum
+    >>> peaks = pick_peaks(frf_estimate(u, y, 100.0, resolution_hz=0.098), 1, band=(1.0, 20.0))
+    >>> fit, = fit_modes(record_spectrum(u, y, 100.0), peaks)
+    >>> round(fit.frequency_hz, 3), round(fit.damping_ratio, 3)
+    (5.0, 0.02)
+    >>> fit.ci95_hz[0] < 5.0 < fit.ci95_hz[1]
+    True
+    """
+    if not peaks:
+        raise IdentificationError("no peaks to fit")
+    _check_intervals(band, exclude)
+    frequency_hz, df = spectrum.frequency_hz, spectrum.resolution_hz
+    usable = ((frequency_hz > 0) & (frequency_hz < 0.5 * spectrum.sample_rate_hz)
+              & ~_in_intervals(frequency_hz, exclude))
+    if band is not None:
+        usable &= (frequency_hz >= band[0]) & (frequency_hz <= band[1])
+    order = np.argsort([p.frequency_hz for p in peaks], kind="stable")
+    ordered = [peaks[i] for i in order]
+    f_peak = np.array([p.frequency_hz for p in ordered])
+    reach = 0.3 * f_peak + 3 * np.array([p.uncertainty_hz for p in ordered])
+    mid = 0.5 * (f_peak[1:] + f_peak[:-1])
+    lower = np.maximum(f_peak - reach, np.concatenate([[0.5 * df], mid]))
+    upper = np.minimum(f_peak + reach, np.concatenate([mid, [frequency_hz[-1]]]))
+    smooth = _smoothed_frf(spectrum)
+    # The start is looked for within 1.5 peak bins (and above half the peak frequency).
+    bins = np.array([p.uncertainty_hz for p in ordered])
+    look_lo = np.maximum(lower, np.maximum(f_peak - 1.5 * bins, 0.5 * f_peak))
+    look_hi = np.minimum(upper, f_peak + 1.5 * bins)
+    starts = [_start(spectrum, usable, smooth, p, (lo, hi))
+              for p, lo, hi in zip(ordered, look_lo, look_hi, strict=True)]
+    f_n = np.array([s[0] for s in starts])
+    zeta = np.array([s[1] for s in starts])
+    fits: list[dict | None] = [None] * f_n.size
+    for _ in range(3):
+        half = np.array([_half_width(f, z, df) for f, z in zip(f_n, zeta, strict=True)])
+        for group in _clusters(f_n, half):
+            g = np.array(group)
+            result = _fit_cluster(spectrum, usable, f_n[g], zeta[g], lower[g], upper[g])
+            if result is None:
+                raise IdentificationError(
+                    f"too few record bins around {', '.join(f'{f:.4g}' for f in f_n[g])} Hz "
+                    "for a modal fit")
+            for k, m in enumerate(group):
+                fits[m] = {key: (value[k] if isinstance(value, np.ndarray) else value)
+                           for key, value in result.items()}
+        new_f = np.array([fit["f_n"] for fit in fits])
+        new_zeta = np.array([fit["zeta"] for fit in fits])
+        new_half = np.array([_half_width(f, z, df) for f, z in zip(new_f, new_zeta,
+                                                                   strict=True)])
+        settled = np.all(np.abs(new_half - half) <= 0.1 * half)
+        f_n, zeta = new_f, new_zeta
+        if settled:
+            break
+    z95 = float(stats.norm.ppf(0.975))
+    with np.errstate(over="ignore"):
+        ratio = spectrum.output_scale / spectrum.input_scale  # residues back in units
+    results: list[ModalFitResult | None] = [None] * len(peaks)
+    for m, fit in enumerate(fits):
+        f, z, sf, sz = fit["f_n"], fit["zeta"], fit["std_f"], fit["std_z"]
+        results[order[m]] = ModalFitResult(
+            frequency_hz=float(f), damping_ratio=float(z),
+            ci95_hz=(float(f - z95 * sf), float(f + z95 * sf)),
+            ci95_damping=(float(max(0.0, z - z95 * sz)), float(z + z95 * sz)),
+            std_hz=float(sf), std_damping=float(sz), residue=complex(fit["residue"]) * ratio,
+            peak_frequency_hz=ordered[m].frequency_hz, ci_method="covariance",
+            band_hz=fit["band"], n_bins=fit["n_bins"], resolution_hz=df)
+    return results
+
+

@@ -1,0 +1,230 @@
+"""Peak picking on an FRF estimate: the resonances read off |H| (and |H|/omega^2 on flanks)."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexarm._lazy import lazy_module
+from flexarm.errors import IdentificationError
+from flexarm.identify.spectra import (
+    FRFEstimate,
+    _check_band_has_bins,
+    _check_intervals,
+    _in_intervals,
+    default_band,
+    zero_coherence_level,
+)
+
+signal = lazy_module("scipy.signal")
+pd = lazy_module("pandas")
+
+__all__ = ["Peak", "pick_peaks"]
+
+_PICKED_ON = ("|H|", "|H|/omega^2")
+# Peaks: bins 0-1 of a Hann-window estimate lie in the main lobe of DC (removed with the
+# mean), and two maxima within the main lobe (+-2 bins) are one resonance.
+_FIRST_BIN = 2
+_MAIN_LOBE_BINS = 2
+
+
+@dataclass(frozen=True)
+class Peak:
+    """A peak of :math:`|H|` on the frequency grid.
+
+    Attributes
+    ----------
+    frequency_hz : float
+        Bin frequency of the local maximum [Hz].
+    magnitude : float
+        :math:`|H|` there [output unit / input unit].
+    coherence : float
+        Coherence there [-].
+    uncertainty_hz : float
+        The bin width [Hz]: a raw peak is known to ± one bin.
+    index : int
+        Bin index.
+    prominence : float
+        Prominence of :math:`\\log_{10}` of the picked curve [decades].
+    picked_on : str
+        ``"|H|"``: a local maximum of :math:`|H|` itself (the paper's reading);
+        ``"|H|/omega^2"``: a local maximum of :math:`|H|/\\omega^2` only, i.e. of the
+        displacement-like FRF, for a weak mode on the rising flank of a stronger one whose
+        :math:`|H|` has no maximum of its own (see :func:`pick_peaks`).
+    """
+
+    frequency_hz: float
+    magnitude: float
+    coherence: float
+    uncertainty_hz: float
+    index: int
+    prominence: float
+    picked_on: str = "|H|"
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The peak as a one-row table (its fields as columns).
+
+        Examples
+        --------
+        >>> Peak(2.0, 1.5, 0.9, 0.05, 41, 0.3).to_dataframe()["frequency_hz"].tolist()
+        [2.0]
+        """
+        return pd.DataFrame([dataclasses.asdict(self)])
+
+
+
+
+def _maxima(values: np.ndarray, usable: np.ndarray, prominence: float, distance: int = 1):
+    """Local maxima of ``values`` (non-finite treated as its minimum) that are ``usable``,
+    at least ``distance`` bins apart (the less prominent of two closer ones dropped)."""
+    finite = np.isfinite(values)
+    if not finite.any():
+        return np.array([], dtype=int), np.array([])
+    values = np.where(finite, values, np.min(values[finite]))
+    # Local maxima of the whole curve; the band and exclusions only discard some, so that
+    # the edge of an excluded interval is never mistaken for a peak.
+    index, props = signal.find_peaks(values, prominence=prominence, distance=distance)
+    keep = usable[index]
+    return index[keep], props["prominences"][keep]
+
+
+def _unclaimed(flank: np.ndarray, own: np.ndarray) -> np.ndarray:
+    """Maxima of |H|/omega^2 that are neither the nearest one to a maximum of |H| nor
+    within the main lobe (two bins) of one."""
+    if own.size == 0 or flank.size == 0:
+        return flank
+    claimed = {int(flank[np.argmin(np.abs(flank - i))]) for i in own}
+    return np.array([i for i in flank if int(i) not in claimed
+                     and np.min(np.abs(own - i)) > _MAIN_LOBE_BINS], dtype=int)
+
+
+def _normalised_frf(estimate: FRFEstimate) -> np.ndarray:
+    """The estimator of ``estimate`` on its normalised channels (``frf`` over the scale
+    ratio, computed without forming that ratio)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if estimate.estimator == "H1":
+            return estimate.suy / estimate.suu
+        return estimate.syy / np.conj(estimate.suy)
+
+
+def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
+               band: tuple[float, float] | None = None,
+               exclude: Sequence[tuple[float, float]] = (),
+               min_coherence: float | None = None, prominence: float = 0.02,
+               select: str | None = None,
+               flank: bool = True) -> list[Peak]:
+    """The first ``n_peaks`` resonances read off the FRF estimate, in order of frequency.
+
+    A resonance is a local maximum of :math:`|H|` (the paper's reading) with a prominence of
+    :math:`\\log_{10}|H|` of at least ``prominence`` and a coherence of at least
+    ``min_coherence``, inside the band and outside the excluded intervals. A weak mode on the
+    rising flank of a stronger one may have no maximum of :math:`|H|` at all (mode 1 of the
+    Table 2 arm at 0.098 Hz bins); with ``flank`` the maxima of :math:`|H|/\\omega^2` (the
+    same estimate divided by a smooth known function, which removes the :math:`\\omega^2`
+    rise of an acceleration FRF) that are not the nearest such maximum to any maximum of
+    :math:`|H|` are resonances too, marked ``picked_on="|H|/omega^2"``.
+
+    Parameters
+    ----------
+    estimate : FRFEstimate
+        The FRF estimate.
+    n_peaks : int
+        Number of peaks wanted.
+    band : (float, float), optional
+        Frequency interval searched [Hz]; default :func:`default_band` (below the anti-alias
+        corner, where the input spectrum is within 10 dB of its maximum).
+    exclude : sequence of (float, float), optional
+        Frequency intervals ignored [Hz] (mains, known disturbances).
+    min_coherence : float, optional
+        Peaks where the coherence is lower are ignored [-]. Default: the level that zero
+        coherence exceeds with probability 5% over the estimate's :math:`n_d` segments,
+        :math:`1 - 0.05^{1/(n_d - 1)}` [3]_ (0.052 for 57 segments, 0.026 for 116). It is
+        low on purpose: a lightly damped mode that rings longer than a segment leaks, and
+        leakage alone pulls the coherence at its peak down to 0.04-0.4 (Table 2 logs).
+    prominence : float, optional
+        Least prominence of :math:`\\log_{10}|H|` [decades] (0.02 is 5%).
+    select : {"lowest", "prominent"}, optional
+        Keep the ``n_peaks`` lowest in frequency (the first resonances) or the ``n_peaks``
+        most prominent. Default: the most prominent when a ``band`` is given (the user has
+        said where the resonances are; an impact test's band holds weaker side peaks), the
+        lowest otherwise (the default band of a Table 2 log holds six modes, and modes 4-5
+        are more prominent than mode 1).
+    flank : bool, optional
+        Also look for resonances on the flank of stronger ones (see above).
+
+    Returns
+    -------
+    list of Peak
+        At most ``n_peaks``, fewer when fewer qualify (never an error: a study over many
+        logs goes on; :func:`identify_log` notes the shortfall).
+
+    Raises
+    ------
+    IdentificationError
+        ``n_peaks`` below 1, a bad band, exclusion or ``select``; a band above the Nyquist
+        frequency or without a bin of the estimate.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy import signal
+    >>> rng = np.random.default_rng(1)
+    >>> u = rng.standard_normal(40_000)          # 400 s of white noise at 100 Hz
+    >>> wn, zeta = 2 * np.pi * 5.0, 0.02         # one mode: 5 Hz, 2 % damping
+    >>> z = np.exp(wn * (-zeta + 1j * np.sqrt(1 - zeta**2)) / 100.0)   # its z-plane pole
+    >>> b, a = [1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2]      # acceleration-like
+    >>> y = signal.lfilter(b, a, u) + 0.1 * rng.standard_normal(u.size)   # output noise
+    >>> from flexarm.identify import frf_estimate
+    >>> peaks = pick_peaks(frf_estimate(u, y, 100.0, resolution_hz=0.098), 1, band=(1.0, 20.0))
+    >>> round(peaks[0].frequency_hz, 2), peaks[0].picked_on
+    (4.98, '|H|')
+    """
+    if n_peaks < 1:
+        raise IdentificationError(f"n_peaks {n_peaks!r} must be at least 1")
+    if select is None:
+        select = "lowest" if band is None else "prominent"
+    if select not in ("lowest", "prominent"):
+        raise IdentificationError(f"select {select!r} is not one of 'lowest', 'prominent'")
+    _check_intervals(band, exclude)
+    frequency_hz = estimate.frequency_hz
+    first = np.arange(frequency_hz.size) >= _FIRST_BIN
+    if band is not None:
+        _check_band_has_bins(band, frequency_hz[first], estimate.sample_rate_hz,
+                             f"the {estimate.resolution_hz:.4g} Hz estimate")
+    lo, hi = default_band(estimate) if band is None else band
+    if min_coherence is None:
+        min_coherence = zero_coherence_level(estimate.n_segments)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # log|H| of the normalised channels: |H| less a constant (the log of the scale
+        # ratio), which neither the maxima nor their prominences see, and finite even where
+        # the ratio is beyond the float range.
+        log_mag = np.log10(np.abs(_normalised_frf(estimate)))
+        usable = (first & (frequency_hz >= lo) & (frequency_hz <= hi)
+                  & ~_in_intervals(frequency_hz, exclude)
+                  & (estimate.coherence >= min_coherence))
+    distance = _MAIN_LOBE_BINS + 1
+    own, own_prom = _maxima(log_mag, usable, prominence, distance)
+    found = [(int(i), float(p), _PICKED_ON[0]) for i, p in zip(own, own_prom, strict=True)]
+    if flank:
+        # Bins 0-1 are left out of the displacement-like curve altogether, so that it may
+        # peak at its first bin: a mode at or below bin 2 on the flank of the next.
+        with np.errstate(divide="ignore"):
+            log_disp = np.where(first, log_mag - 2 * np.log10(2 * np.pi * frequency_hz), -np.inf)
+        disp, disp_prom = _maxima(log_disp, usable, prominence, distance)
+        extra = set(_unclaimed(disp, own).tolist())
+        found += [(int(i), float(p), _PICKED_ON[1])
+                  for i, p in zip(disp, disp_prom, strict=True) if int(i) in extra]
+    if select == "lowest":
+        found.sort(key=lambda item: item[0])
+    else:
+        found.sort(key=lambda item: -item[1])
+    chosen = sorted(found[:n_peaks], key=lambda item: item[0])
+    return [Peak(frequency_hz=float(frequency_hz[i]), magnitude=float(abs(estimate.frf[i])),
+                 coherence=float(estimate.coherence[i]),
+                 uncertainty_hz=estimate.resolution_hz, index=i, prominence=prom,
+                 picked_on=kind) for i, prom, kind in chosen]
+
+

@@ -1,0 +1,310 @@
+"""The pipeline: FRF estimate, peaks and modal fit of a record (arrays) or of a log."""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from numpy.typing import ArrayLike
+
+from flexarm._lazy import lazy_module
+from flexarm.errors import IdentificationError
+from flexarm.formatting import finite_or_none, plural
+from flexarm.identify.modalfit import ModalFitResult, fit_modes
+from flexarm.identify.peaks import Peak, pick_peaks
+from flexarm.identify.spectra import (
+    FRFEstimate,
+    RecordSpectrum,
+    default_band,
+    frf_estimate,
+    record_spectrum,
+    zero_coherence_level,
+)
+from flexarm.paper import RESOLUTIONS_HZ
+
+pd = lazy_module("pandas")
+
+# A positive frequency in Hz inside a phrase ("butterworth order 8 at 40 Hz"); not "-3 Hz".
+_HZ = re.compile(r"(?<![-+.0-9])([0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)\s*Hz\b")
+
+if TYPE_CHECKING:
+    from flexarm.logs import Log
+
+__all__ = ["Identification", "anti_alias_from_metadata", "identify", "identify_log"]
+
+# --- one call from a log --------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class Identification:
+    """The result of :func:`identify_log`: the estimate, the picked peaks and the fits.
+
+    ``notes`` says what fell short (fewer peaks than asked for); ``spectrum`` is the record
+    spectrum the fits were made on (None without a fit); ``band_hz``, ``n_peaks_requested``
+    and ``coherence_floor`` are the band searched [Hz], the number of peaks asked for and
+    the coherence below which a peak was ignored [-] (for the notes of
+    :func:`flexarm.compare.compare_identification`).
+    """
+
+    estimate: FRFEstimate
+    peaks: list[Peak]
+    fits: list[ModalFitResult]
+    source: str | None = None
+    elbow_angle_deg: float | None = None
+    input_name: str = "voltage_v"
+    output_name: str = "tip_accel_m_s2"
+    notes: tuple[str, ...] = ()
+    spectrum: RecordSpectrum | None = field(default=None, repr=False)
+    band_hz: tuple[float, float] | None = None
+    n_peaks_requested: int | None = None
+    coherence_floor: float | None = None
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per resonance: the peak (``peak_*``) and its fit (``fit_*``, empty
+        without a fit).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> u = np.random.default_rng(0).standard_normal(8192)
+        >>> y = np.convolve(u, [1.0, -1.8, 0.95], "same")
+        >>> result = identify(u, y, 100.0, n_peaks=1, fit=False, band=(1.0, 40.0))
+        >>> result.to_dataframe().columns.tolist()[:3]
+        ['peak_frequency_hz', 'peak_magnitude', 'peak_coherence']
+        """
+        rows = []
+        for i, peak in enumerate(self.peaks):
+            row = {"peak_frequency_hz": peak.frequency_hz, "peak_magnitude": peak.magnitude,
+                   "peak_coherence": peak.coherence, "peak_uncertainty_hz": peak.uncertainty_hz,
+                   "picked_on": peak.picked_on}
+            if i < len(self.fits):
+                fit = self.fits[i].to_dataframe().iloc[0].to_dict()
+                row.update({f"fit_{key}": value for key, value in fit.items()
+                            if key != "peak_frequency_hz"})
+            rows.append(row)
+        return pd.DataFrame(rows)
+
+    def to_dict(self) -> dict[str, object]:
+        """The JSON layout of ``flexarm identify --format json``.
+
+        A number that is not finite (an FRF magnitude beyond the float range, an interval
+        that could not be formed) is given as None (JSON null), and a note says which.
+        """
+        bad: list[str] = []
+        clean = finite_or_none(self._raw_dict(), bad)
+        notes = list(self.notes)
+        if bad:
+            notes.append(f"not a finite number, given as null: {', '.join(bad)}")
+        clean["notes"] = notes
+        return clean
+
+    def _raw_dict(self) -> dict[str, object]:
+        est = self.estimate
+        return {
+            "source": self.source,
+            "estimator": est.estimator,
+            "sample_rate_hz": est.sample_rate_hz,
+            "requested_resolution_hz": est.requested_resolution_hz,
+            "resolution_hz": est.resolution_hz,
+            "nperseg": est.nperseg,
+            "n_segments": est.n_segments,
+            "elbow_angle_deg": self.elbow_angle_deg,
+            "peaks": [{"frequency_hz": p.frequency_hz, "magnitude": p.magnitude,
+                       "coherence": p.coherence, "uncertainty_hz": p.uncertainty_hz,
+                       "picked_on": p.picked_on}
+                      for p in self.peaks],
+            "fit": [{"frequency_hz": f.frequency_hz, "damping_ratio": f.damping_ratio,
+                     "ci95_hz": list(f.ci95_hz), "ci95_damping": list(f.ci95_damping),
+                     "ci_method": f.ci_method, "band_hz": list(f.band_hz),
+                     "fit_resolution_hz": f.resolution_hz} for f in self.fits],
+        }
+
+
+def anti_alias_from_metadata(metadata: Mapping[str, object]) -> float | None:
+    """The anti-alias corner [Hz] stated by a log header's ``anti_alias`` line, or None.
+
+    The line may be a number (Hz) or a phrase ending in a frequency, as the simulator writes
+    it (``butterworth order 8 at 40 Hz``).
+
+    Parameters
+    ----------
+    metadata : mapping
+        The header's ``key: value`` pairs (``Log.metadata``).
+
+    Returns
+    -------
+    float or None
+        The corner [Hz]; None when the header states none.
+
+    Raises
+    ------
+    IdentificationError
+        An ``anti_alias`` line that names no positive frequency.
+
+    Examples
+    --------
+    >>> anti_alias_from_metadata({"anti_alias": "butterworth order 8 at 40 Hz"})
+    40.0
+    >>> anti_alias_from_metadata({"anti_alias": 1250}), anti_alias_from_metadata({})
+    (1250.0, None)
+    """
+    value = metadata.get("anti_alias")
+    if value is None:
+        return None
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        corner = float(value)
+    else:
+        found = _HZ.findall(str(value))
+        corner = float(found[-1]) if found else math.nan
+    if not (math.isfinite(corner) and corner > 0):
+        raise IdentificationError(f"header anti_alias {value!r}: expected a frequency in Hz "
+                                  "(e.g. 40 or 'butterworth order 8 at 40 Hz')")
+    return corner
+
+
+def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
+             resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks: int = 3,
+             band: tuple[float, float] | None = None,
+             exclude: Sequence[tuple[float, float]] = (), estimator: str = "H1",
+             window: str = "hann", overlap: float = 0.5, min_coherence: float | None = None,
+             prominence: float = 0.02, fit: bool = True, select: str | None = None,
+             flank: bool = True, anti_alias_hz: float | None = None,
+             input_name: str = "input", output_name: str = "output",
+             source: str | None = None,
+             elbow_angle_deg: float | None = None) -> Identification:
+    """H1/H2 estimate, peak picking and modal fit of one record of input ``u``, output ``y``.
+
+    The core of the identification: arrays in, no knowledge of the arm or the simulator.
+
+    Parameters
+    ----------
+    u, y : array_like, shape (n,)
+        Input and output samples [input unit], [output unit].
+    sample_rate_hz : float
+        Sample rate [Hz].
+    resolution_hz : float, optional
+        Requested bin width of the estimate the peaks are read from [Hz] (0.049 and 0.098 in
+        the paper). The fit does not depend on it beyond its starting points: it uses the
+        whole record (bin ``1/T``).
+    n_peaks : int, optional
+        Number of resonances: without a band the lowest in frequency, with one the most
+        prominent in it (see ``select``).
+    band, exclude, min_coherence, prominence, select, flank
+        See :func:`flexarm.identify.pick_peaks`; ``band`` and ``exclude`` restrict the fit
+        too.
+    estimator, window, overlap, anti_alias_hz
+        See :func:`flexarm.identify.frf_estimate`. Without ``anti_alias_hz`` (not known) the
+        default band is the input-spectrum rule alone, and a note says so.
+    fit : bool, optional
+        Run :func:`flexarm.identify.fit_modes` (True) or only pick peaks.
+    input_name, output_name, source, elbow_angle_deg
+        Channel names, the record's origin and its elbow angle [deg], carried to the result.
+
+    Returns
+    -------
+    Identification
+        With fewer peaks (and fits) than ``n_peaks`` when fewer qualify; ``notes`` says so.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy import signal
+    >>> rng = np.random.default_rng(1)
+    >>> u = rng.standard_normal(40_000)
+    >>> wn, zeta = 2 * np.pi * 5.0, 0.02   # one mode at 5 Hz, sampled at 100 Hz
+    >>> z = np.exp(wn * (-zeta + 1j * np.sqrt(1 - zeta**2)) / 100.0)   # its z-plane pole
+    >>> b, a = [1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2]      # acceleration-like
+    >>> y = signal.lfilter(b, a, u) + 0.1 * rng.standard_normal(u.size)
+    >>> result = identify(u, y, 100.0, n_peaks=1, band=(1.0, 20.0))
+    >>> round(result.fits[0].frequency_hz, 2), round(result.fits[0].damping_ratio, 3)
+    (5.0, 0.02)
+    """
+    estimate = frf_estimate(u, y, sample_rate_hz, resolution_hz=resolution_hz, window=window,
+                            overlap=overlap, estimator=estimator, anti_alias_hz=anti_alias_hz)
+    peaks = pick_peaks(estimate, n_peaks, band=band, exclude=exclude,
+                       min_coherence=min_coherence, prominence=prominence, select=select,
+                       flank=flank)
+    notes = []
+    lo, hi = default_band(estimate) if band is None else band
+    level = (zero_coherence_level(estimate.n_segments) if min_coherence is None
+             else min_coherence)
+    if len(peaks) < n_peaks:
+        notes.append(f"found {len(peaks)} of {plural(n_peaks, 'peak')} in "
+                     f"{lo:.4g}-{hi:.4g} Hz with prominence >= {prominence:g} decades and "
+                     f"coherence >= {level:.3g} ({plural(estimate.n_segments, 'segment')} "
+                     "averaged)")
+    if band is None and anti_alias_hz is None:
+        notes.append("no anti-alias corner known (header line anti_alias or --anti-alias HZ): "
+                     "the band searched ends where the input spectrum falls 10 dB below its "
+                     f"maximum, {hi:.4g} Hz")
+    spectrum, fits = None, []
+    if fit and peaks:
+        spectrum = record_spectrum(u, y, sample_rate_hz)
+        fits = fit_modes(spectrum, peaks, band=band, exclude=exclude)
+    return Identification(estimate=estimate, peaks=peaks, fits=fits, source=source,
+                          elbow_angle_deg=elbow_angle_deg, input_name=input_name,
+                          output_name=output_name, notes=tuple(notes),
+                          spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=n_peaks,
+                          coherence_floor=level)
+
+
+def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks: int = 3,
+                 band: tuple[float, float] | None = None,
+                 exclude: Sequence[tuple[float, float]] = (), estimator: str = "H1",
+                 window: str = "hann", overlap: float = 0.5,
+                 min_coherence: float | None = None,
+                 prominence: float = 0.02, fit: bool = True, ci: str = "covariance",
+                 select: str | None = None, flank: bool = True,
+                 anti_alias_hz: float | None = None) -> Identification:
+    """:func:`identify` of a :class:`flexarm.logs.Log` (input ``voltage_v``, output
+    ``tip_accel_m_s2``).
+
+    Parameters
+    ----------
+    log : flexarm.logs.Log
+        The record.
+    resolution_hz, n_peaks, band, exclude, estimator, window, overlap, min_coherence
+        See :func:`identify`.
+    prominence, fit, select, flank
+        See :func:`identify`.
+    ci : {"covariance"}, optional
+        Interval method of :func:`flexarm.identify.fit_modes` (kept for callers of earlier
+        versions, which also offered a Welch-segment jackknife; see docs/identification.md).
+    anti_alias_hz : float, optional
+        Anti-alias corner of the recording [Hz]; default: the header's ``anti_alias`` line
+        (:func:`anti_alias_from_metadata`), else not known.
+
+    Returns
+    -------
+    Identification
+
+    Examples
+    --------
+    >>> import numpy as np, pandas as pd
+    >>> from scipy import signal
+    >>> from flexarm.logs import Log
+    >>> rng = np.random.default_rng(1)
+    >>> u = rng.standard_normal(40_000)
+    >>> wn, zeta = 2 * np.pi * 5.0, 0.02
+    >>> z = np.exp(wn * (-zeta + 1j * np.sqrt(1 - zeta**2)) / 100.0)   # its z-plane pole
+    >>> b, a = [1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2]      # acceleration-like
+    >>> data = pd.DataFrame({"time_s": np.arange(u.size) / 100.0, "voltage_v": u,
+    ...                      "tip_accel_m_s2": signal.lfilter(b, a, u)})
+    >>> log = Log(data, 100.0, metadata={"anti_alias": "butterworth order 8 at 40 Hz"})
+    >>> round(identify_log(log, n_peaks=1, band=(1.0, 20.0)).fits[0].frequency_hz, 2)
+    5.0
+    """
+    if ci != "covariance":
+        raise IdentificationError(f"ci {ci!r} is not 'covariance'")
+    if anti_alias_hz is None:
+        anti_alias_hz = anti_alias_from_metadata(log.metadata)
+    return identify(log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz,
+                    resolution_hz=resolution_hz, n_peaks=n_peaks, band=band, exclude=exclude,
+                    estimator=estimator, window=window, overlap=overlap,
+                    min_coherence=min_coherence, prominence=prominence, fit=fit,
+                    select=select, flank=flank, anti_alias_hz=anti_alias_hz,
+                    input_name=log.input_name, output_name=log.output_name,
+                    source=None if log.source is None else str(log.source),
+                    elbow_angle_deg=log.elbow_angle_deg)

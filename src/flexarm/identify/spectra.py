@@ -1,0 +1,532 @@
+"""Spectra of records: the Welch FRF estimate (H1, H2, Hv), coherence, the whole-record DFT.
+
+The core of :mod:`flexarm.identify`: functions of numpy arrays (input ``u``, output ``y``,
+``sample_rate_hz``) that know nothing of the arm or of the simulator.
+
+Notes
+-----
+H1 and H2 are built on ``scipy.signal.csd`` / ``welch`` with the convention
+``csd(x, y) = E[conj(X) Y]``:
+
+.. math:: H_1 = S_{uy} / S_{uu}, \\qquad H_2 = S_{yy} / S_{yu} = S_{yy} / \\overline{S_{uy}}.
+
+References
+----------
+.. [1] J. S. Bendat and A. G. Piersol, Random Data: Analysis and Measurement Procedures,
+   4th ed., Wiley, 2010, ch. 9 (H1, H2, coherence and their random errors).
+   https://doi.org/10.1002/9781118032428
+.. [2] G. C. Carter, C. H. Knapp and A. H. Nuttall, "Estimation of the magnitude-squared
+   coherence function via overlapped fast Fourier transform processing", IEEE Transactions
+   on Audio and Electroacoustics 21(4), 337-344, 1973 (the distribution of the estimate for
+   unrelated signals). https://doi.org/10.1109/TAU.1973.1162496
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from flexarm._lazy import lazy_module
+from flexarm.errors import IdentificationError
+
+# imported on first use: start-up time (issue 14)
+signal = lazy_module("scipy.signal")
+pd = lazy_module("pandas")
+
+__all__ = [
+    "FRFEstimate",
+    "RecordSpectrum",
+    "default_band",
+    "frf_estimate",
+    "nperseg_for_resolution",
+    "record_spectrum",
+    "zero_coherence_level",
+]
+
+_ESTIMATORS = ("H1", "H2")
+_INPUT_FLOOR = 0.1  # default band: input spectrum within 10 dB of its maximum
+# A channel whose RMS variation is below 1e-12 of its largest magnitude is constant: rounding
+# of the mean of a constant leaves about 1e-16; any measured signal is far above 1e-12.
+_CONSTANT_LEVEL = 1e-12
+# Segments longer than this cannot be indexed by numpy on any machine (2**62 samples).
+_MAX_SEGMENT = 2**62
+# Fewer samples per segment give fewer than 8 bins above DC: not a spectrum to read modes from
+# (a time column in ms read as seconds gives 2-sample segments at 0.049 Hz).
+_MIN_SEGMENT = 16
+
+
+def _normalised(x: np.ndarray, name: str) -> tuple[np.ndarray, float]:
+    """``x`` with its mean removed, divided by its RMS, and that RMS [unit].
+
+    The identification works on the normalised channels, so that nothing in it (tolerances of
+    the optimiser, the floor of a least-squares solve, squares that overflow or underflow)
+    depends on the unit or the absolute level of a channel. The scale is taken in two steps
+    (the largest magnitude, then the RMS of the data divided by it), so that neither a level
+    of 1e300 nor one of 1e-300 overflows or underflows when squared.
+
+    Raises
+    ------
+    IdentificationError
+        A non-finite sample, or a constant (silent) channel.
+    """
+    if not np.all(np.isfinite(x)):
+        raise IdentificationError(f"{name}: the samples must be finite numbers")
+    peak = float(np.max(np.abs(x))) if x.size else 0.0
+    if peak == 0.0:
+        raise IdentificationError(f"{name} is zero throughout: a silent channel carries no "
+                                  "frequency response")
+    x = x / peak
+    x = x - x.mean()
+    rms = float(np.sqrt(np.mean(x * x)))
+    # A constant channel leaves only the rounding of its mean (1e-16 of its level).
+    if rms <= _CONSTANT_LEVEL:
+        raise IdentificationError(f"{name} is constant ({peak:.6g} in magnitude, variation "
+                                  f"{rms:.2g} of it): a silent channel carries no frequency "
+                                  "response")
+    return x / rms, peak * rms
+
+
+@dataclass(frozen=True, eq=False)
+class FRFEstimate:
+    """A Welch-averaged FRF estimate.
+
+    Attributes
+    ----------
+    frequency_hz : ndarray
+        Frequencies [Hz], 0 to Nyquist, spacing ``resolution_hz``.
+    frf : ndarray of complex
+        H1 or H2 [output unit / input unit].
+    coherence : ndarray
+        Ordinary coherence :math:`\\gamma^2` [-].
+    resolution_hz : float
+        Bin width actually used, ``sample_rate_hz / nperseg`` [Hz].
+    requested_resolution_hz : float or None
+        The resolution asked for [Hz].
+    n_segments : int
+        Number of Welch segments averaged.
+    estimator : str
+        ``"H1"`` or ``"H2"``.
+    nperseg, noverlap : int
+        Segment length and overlap [samples].
+    sample_rate_hz : float
+        Sample rate [Hz].
+    window : str
+        Segment window name.
+    detrend : str or bool
+        The detrending (see :func:`frf_estimate`).
+    suu, syy : ndarray
+        Auto spectral densities of the normalised input and output [1/Hz]; times
+        ``input_scale**2`` (``output_scale**2``) they are in unit²/Hz.
+    suy : ndarray of complex
+        Cross spectral density ``csd(u, y)`` of the normalised channels [1/Hz]; times
+        ``input_scale * output_scale`` in unit·unit/Hz.
+    input_scale, output_scale : float
+        RMS of each channel about its mean, by which it was divided [input unit], [output
+        unit]. The estimate is made on the normalised channels so that it does not depend on
+        their level (a level of 1e154 would overflow the squares); ``frf`` is scaled back.
+    anti_alias_hz : float or None
+        Corner of the recording's anti-alias filter [Hz], when known (it bounds
+        :func:`default_band`); None: not known.
+    """
+
+    frequency_hz: np.ndarray
+    frf: np.ndarray
+    coherence: np.ndarray
+    resolution_hz: float
+    requested_resolution_hz: float | None
+    n_segments: int
+    estimator: str
+    nperseg: int
+    noverlap: int
+    sample_rate_hz: float
+    window: str
+    detrend: str | bool
+    suu: np.ndarray
+    syy: np.ndarray
+    suy: np.ndarray
+    input_scale: float = 1.0
+    output_scale: float = 1.0
+    anti_alias_hz: float | None = None
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per bin: ``frequency_hz``, ``frf_re``, ``frf_im``, ``frf_abs``,
+        ``phase_rad``, ``coherence``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> u = np.random.default_rng(0).standard_normal(4096)
+        >>> frf_estimate(u, 2 * u, 100.0, nperseg=256).to_dataframe().columns.tolist()
+        ['frequency_hz', 'frf_re', 'frf_im', 'frf_abs', 'phase_rad', 'coherence']
+        """
+        return pd.DataFrame({"frequency_hz": self.frequency_hz, "frf_re": self.frf.real,
+                             "frf_im": self.frf.imag, "frf_abs": np.abs(self.frf),
+                             "phase_rad": np.angle(self.frf), "coherence": self.coherence})
+
+
+@dataclass(frozen=True, eq=False)
+class RecordSpectrum:
+    """DFTs of a whole record, the data of :func:`fit_modes`.
+
+    Attributes
+    ----------
+    frequency_hz : ndarray
+        Frequencies [Hz], 0 to Nyquist, spacing ``resolution_hz``.
+    input_dft, output_dft : ndarray of complex
+        ``numpy.fft.rfft`` of the input and the output, record means removed, each divided
+        by its RMS ``input_scale`` / ``output_scale`` [-] (times the scale: the DFT in the
+        channel's unit).
+    resolution_hz : float
+        Bin width ``1/T = sample_rate_hz/n`` [Hz].
+    sample_rate_hz : float
+        Sample rate [Hz].
+    input_scale, output_scale : float
+        RMS of each channel about its mean [input unit], [output unit]. The fit works on
+        the normalised DFTs, so that its result does not depend on the channels' levels
+        (the optimiser's gradient tolerance is absolute; see :func:`fit_modes`).
+    """
+
+    frequency_hz: np.ndarray
+    input_dft: np.ndarray
+    output_dft: np.ndarray
+    resolution_hz: float
+    sample_rate_hz: float
+    input_scale: float = 1.0
+    output_scale: float = 1.0
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per bin: ``frequency_hz``, the DFTs in the channels' units
+        (``input_re``, ``input_im``, ``output_re``, ``output_im``).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> u = np.random.default_rng(0).standard_normal(128)
+        >>> record_spectrum(u, 3 * u, 100.0).to_dataframe().shape
+        (65, 5)
+        """
+        u = self.input_dft * self.input_scale
+        y = self.output_dft * self.output_scale
+        return pd.DataFrame({"frequency_hz": self.frequency_hz, "input_re": u.real,
+                             "input_im": u.imag, "output_re": y.real, "output_im": y.imag})
+
+
+
+def nperseg_for_resolution(sample_rate_hz: float, resolution_hz: float, *,
+                           power_of_two: bool = True) -> int:
+    """Segment length for a requested bin width.
+
+    Parameters
+    ----------
+    sample_rate_hz : float
+        Sample rate [Hz].
+    resolution_hz : float
+        Requested bin width [Hz].
+    power_of_two : bool, optional
+        True (default, the paper's convention): the power of two nearest
+        ``sample_rate_hz / df`` on a log scale, so 100 Hz with 0.049 Hz gives 2048 points
+        (0.0488 Hz) and 0.098 Hz gives 1024 (0.0977 Hz). False: ``round(sample_rate_hz / df)``
+        (2041 points, 0.04900 Hz).
+
+    Returns
+    -------
+    int
+        ``nperseg``; the resolution used is ``sample_rate_hz / nperseg`` [Hz].
+
+    Examples
+    --------
+    >>> nperseg_for_resolution(100.0, 0.049), nperseg_for_resolution(100.0, 0.049,
+    ...                                                               power_of_two=False)
+    (2048, 2041)
+    """
+    if not (math.isfinite(resolution_hz) and resolution_hz > 0):
+        raise IdentificationError(f"resolution {resolution_hz!r} Hz is not a positive number")
+    if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
+        raise IdentificationError(f"sample rate {sample_rate_hz!r} Hz is not a positive number")
+    points = sample_rate_hz / resolution_hz
+    if not (math.isfinite(points) and points <= _MAX_SEGMENT):
+        raise IdentificationError(
+            f"resolution {resolution_hz!r} Hz at {sample_rate_hz:.6g} Hz sampling needs "
+            f"segments of {points:.3g} samples, more than any record can hold "
+            f"({_MAX_SEGMENT:.3g})")
+    if power_of_two:
+        return 2 ** max(1, round(math.log2(points)))
+    return max(2, round(points))
+
+
+def frf_estimate(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
+                 resolution_hz: float | None = None, nperseg: int | None = None,
+                 window: str = "hann", overlap: float = 0.5,
+                 estimator: str = "H1", detrend: str | bool = "record",
+                 anti_alias_hz: float | None = None) -> FRFEstimate:
+    """Welch estimate of the FRF from input ``u`` to output ``y``.
+
+    Parameters
+    ----------
+    u, y : array_like, shape (n,)
+        Input [V] and output [m/s²] samples.
+    sample_rate_hz : float
+        Sample rate [Hz].
+    resolution_hz : float, optional
+        Requested bin width [Hz]; ``nperseg`` is the nearest power of two to
+        ``sample_rate_hz / resolution_hz`` (see :func:`nperseg_for_resolution`); pass
+        ``nperseg`` for any other length.
+    nperseg : int, optional
+        Segment length [samples]; give this or ``resolution_hz`` (default 2048 samples).
+    window : str, optional
+        Window name for ``scipy.signal.get_window``.
+    overlap : float, optional
+        Fraction of a segment shared with the next, 0 <= overlap < 1.
+    estimator : {"H1", "H2"}
+        H1 = S_uy / S_uu (noise on the output), H2 = S_yy / S_yu (noise on the input).
+    detrend : {"record", "constant", False}
+        ``"record"`` (default) subtracts the mean of the whole record and then calls scipy with
+        ``detrend=False``; ``"constant"`` is scipy's per-segment mean removal, which with a
+        Hann window also biases bin 1 (bad for a mode near 0.2 Hz at 0.098 Hz bins); False
+        leaves the data alone.
+    anti_alias_hz : float, optional
+        Corner of the recording's anti-alias lowpass [Hz], kept on the estimate for
+        :func:`default_band`; None (default): not known.
+
+    Returns
+    -------
+    FRFEstimate
+
+    Raises
+    ------
+    IdentificationError
+        Record shorter than two segments, bad options.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy import signal
+    >>> rng = np.random.default_rng(1)
+    >>> u = rng.standard_normal(40_000)          # 400 s of white noise at 100 Hz
+    >>> wn, zeta = 2 * np.pi * 5.0, 0.02         # one mode: 5 Hz, 2 % damping
+    >>> z = np.exp(wn * (-zeta + 1j * np.sqrt(1 - zeta**2)) / 100.0)   # its z-plane pole
+    >>> b, a = [1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2]      # acceleration-like
+    >>> y = signal.lfilter(b, a, u) + 0.1 * rng.standard_normal(u.size)   # output noise
+    >>> est = frf_estimate(u, y, 100.0, resolution_hz=0.098)
+    >>> est.nperseg, est.n_segments, round(est.resolution_hz, 4)
+    (1024, 77, 0.0977)
+    >>> k = np.argmax(np.abs(est.frf)); round(float(est.frequency_hz[k]), 1)
+    5.0
+    """
+    u = np.asarray(u, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    if estimator not in _ESTIMATORS:
+        raise IdentificationError(f"estimator {estimator!r} is not one of H1, H2")
+    if u.size != y.size:
+        raise IdentificationError(f"input has {u.size} samples, output {y.size}")
+    if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
+        raise IdentificationError(f"sample rate {sample_rate_hz!r} Hz is not a positive number")
+    if not 0 <= overlap < 1:
+        raise IdentificationError(f"overlap {overlap!r} is not in [0, 1)")
+    if resolution_hz is not None and nperseg is not None:
+        raise IdentificationError("give resolution_hz or nperseg, not both")
+    if nperseg is None:
+        nperseg = (2048 if resolution_hz is None
+                   else nperseg_for_resolution(sample_rate_hz, resolution_hz))
+    if nperseg < _MIN_SEGMENT:
+        raise IdentificationError(
+            f"segments of {nperseg} samples (resolution "
+            f"{'-' if resolution_hz is None else format(resolution_hz, 'g')} Hz at "
+            f"{sample_rate_hz:.6g} Hz sampling) hold fewer than {_MIN_SEGMENT // 2} frequency "
+            "bins: check the sample rate, or refine the resolution")
+    noverlap = round(overlap * nperseg)
+    step = nperseg - noverlap
+    n_segments = 0 if u.size < nperseg else (u.size - nperseg) // step + 1
+    if n_segments < 2:
+        raise IdentificationError(
+            f"record of {u.size} samples ({u.size / sample_rate_hz:.6g} s) is too short for two "
+            f"segments of {nperseg} samples ({nperseg / sample_rate_hz:.6g} s, "
+            f"resolution {sample_rate_hz / nperseg:.6g} Hz, "
+            f"overlap {noverlap}); need at least {nperseg + step} samples")
+    try:
+        signal.get_window(window, 8)
+    except ValueError as exc:
+        raise IdentificationError(f"window {window!r}: {exc}") from None
+    if anti_alias_hz is not None and not (math.isfinite(anti_alias_hz) and anti_alias_hz > 0):
+        raise IdentificationError(f"anti-alias corner {anti_alias_hz!r} Hz is not a positive "
+                                  "number")
+    if detrend not in ("record", "constant", False):
+        raise IdentificationError(f"detrend {detrend!r} is not one of 'record', 'constant', "
+                                  "False")
+    # Normalised channels (see _normalised): H and the coherence are computed on them and
+    # H is scaled back by the ratio of the scales, so no square of a sample is ever formed
+    # at the channel's own level. Without the record-mean detrend the mean is put back.
+    u_n, u_scale = _normalised(u, "input (voltage)")
+    y_n, y_scale = _normalised(y, "output (acceleration)")
+    if detrend != "record":
+        u_n = u_n + u.mean() / u_scale
+        y_n = y_n + y.mean() / y_scale
+    scipy_detrend = "constant" if detrend == "constant" else False
+    kwargs = dict(fs=sample_rate_hz, window=window, nperseg=nperseg, noverlap=noverlap,
+                  detrend=scipy_detrend)
+    frequency_hz, suu = signal.welch(u_n, **kwargs)
+    _, syy = signal.welch(y_n, **kwargs)
+    _, suy = signal.csd(u_n, y_n, **kwargs)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        frf = suy / suu if estimator == "H1" else syy / np.conj(suy)
+        coherence = np.abs(suy) ** 2 / (suu * syy)
+        frf = frf * (y_scale / u_scale)
+    return FRFEstimate(frequency_hz=frequency_hz, frf=frf, coherence=coherence,
+                       resolution_hz=sample_rate_hz / nperseg,
+                       requested_resolution_hz=resolution_hz, n_segments=n_segments,
+                       estimator=estimator, nperseg=nperseg, noverlap=noverlap,
+                       sample_rate_hz=float(sample_rate_hz), window=window, detrend=detrend,
+                       suu=suu, syy=syy, suy=suy, input_scale=u_scale, output_scale=y_scale,
+                       anti_alias_hz=None if anti_alias_hz is None else float(anti_alias_hz))
+
+
+def _in_intervals(frequency_hz: np.ndarray, intervals: Sequence[tuple[float, float]]) -> np.ndarray:
+    mask = np.zeros(frequency_hz.shape, dtype=bool)
+    for lo, hi in intervals:
+        mask |= (frequency_hz >= lo) & (frequency_hz <= hi)
+    return mask
+
+
+def _check_intervals(band, exclude):
+    """Refuse a band or exclusion interval that is not 0 <= low < high [Hz]."""
+    named = [("exclude", interval) for interval in exclude]
+    if band is not None:
+        named.insert(0, ("band", band))
+    for name, (lo, hi) in named:
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+            raise IdentificationError(f"{name} interval {lo!r}:{hi!r} Hz must have "
+                                      "0 <= low < high")
+
+
+
+
+def _check_band_has_bins(band: tuple[float, float], bins: np.ndarray, sample_rate_hz: float,
+                         what: str) -> None:
+    """Refuse a band above the Nyquist frequency or one that holds none of ``bins`` [Hz]."""
+    lo, hi = band
+    nyquist = 0.5 * sample_rate_hz
+    if lo >= nyquist:
+        raise IdentificationError(f"band {lo:g}:{hi:g} Hz lies above the Nyquist frequency "
+                                  f"{nyquist:.6g} Hz of the {sample_rate_hz:.6g} Hz record")
+    if not np.any((bins >= lo) & (bins <= hi)):
+        raise IdentificationError(f"band {lo:g}:{hi:g} Hz holds no frequency bin of {what} "
+                                  f"(bins {bins[1] - bins[0] if bins.size > 1 else 0:.4g} Hz "
+                                  "apart): widen it or refine the resolution")
+
+
+def record_spectrum(u: ArrayLike, y: ArrayLike, sample_rate_hz: float) -> RecordSpectrum:
+    """DFTs of the whole record of input ``u`` and output ``y``, means removed.
+
+    Parameters
+    ----------
+    u, y : array_like, shape (n,)
+        Input [V] and output [m/s²] samples.
+    sample_rate_hz : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    RecordSpectrum
+        Bin width ``sample_rate_hz / n`` [Hz].
+
+    Raises
+    ------
+    IdentificationError
+        Different lengths, a bad sample rate, fewer than 64 samples, a constant channel.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(1000) / 100.0
+    >>> spectrum = record_spectrum(np.sin(2 * np.pi * 5 * t), np.cos(2 * np.pi * 5 * t), 100.0)
+    >>> spectrum.resolution_hz, float(spectrum.frequency_hz[np.argmax(abs(spectrum.input_dft))])
+    (0.1, 5.0)
+    """
+    u = np.asarray(u, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    if u.size != y.size:
+        raise IdentificationError(f"input has {u.size} samples, output {y.size}")
+    if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
+        raise IdentificationError(f"sample rate {sample_rate_hz!r} Hz is not a positive number")
+    if u.size < 64:
+        raise IdentificationError(f"record of {u.size} samples is too short for a modal fit")
+    u_n, u_scale = _normalised(u, "input (voltage)")
+    y_n, y_scale = _normalised(y, "output (acceleration)")
+    return RecordSpectrum(frequency_hz=np.arange(u.size // 2 + 1) * (sample_rate_hz / u.size),
+                          input_dft=np.fft.rfft(u_n), output_dft=np.fft.rfft(y_n),
+                          resolution_hz=sample_rate_hz / u.size,
+                          sample_rate_hz=float(sample_rate_hz),
+                          input_scale=u_scale, output_scale=y_scale)
+
+
+def default_band(estimate: FRFEstimate) -> tuple[float, float]:
+    """The band searched for peaks when none is given [Hz].
+
+    From the first bin up to the highest frequency at which the input auto spectrum is
+    within 10 dB of its maximum: above that the FRF is noise over noise (the peaks near
+    48 Hz of an unrestricted search of a 100 Hz log). When the recording's anti-alias corner
+    is known (``estimate.anti_alias_hz``, from a log header's ``anti_alias`` line or the
+    user), only bins up to it count: above it, the filter's own roll-off shapes both channels.
+
+    Parameters
+    ----------
+    estimate : FRFEstimate
+        The FRF estimate.
+
+    Returns
+    -------
+    (float, float)
+        Lowest and highest frequency [Hz].
+
+    Raises
+    ------
+    IdentificationError
+        No bin of the estimate at or below the anti-alias corner.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal(8192)
+    >>> y = np.convolve(u, [1.0, 0.5], "same")
+    >>> default_band(frf_estimate(u, y, 100.0, nperseg=256, anti_alias_hz=40.0))
+    (0.390625, 39.84375)
+    """
+    frequency_hz = estimate.frequency_hz
+    below = frequency_hz > 0
+    if estimate.anti_alias_hz is not None:
+        below &= frequency_hz <= estimate.anti_alias_hz
+    if not below.any():
+        raise IdentificationError(f"no frequency bin below the anti-alias corner "
+                                  f"{estimate.anti_alias_hz:.6g} Hz")
+    level = np.max(estimate.suu[below])
+    fed = below & (estimate.suu >= _INPUT_FLOOR * level)
+    return float(frequency_hz[1]), float(frequency_hz[fed].max())
+
+
+def zero_coherence_level(n_segments: int, alpha: float = 0.05) -> float:
+    """Coherence that an estimate over ``n_segments`` segments of unrelated signals exceeds
+    with probability ``alpha``: :math:`1 - \\alpha^{1/(n_d - 1)}` [2]_ [-].
+
+    Parameters
+    ----------
+    n_segments : int
+        Number of segments (or averages) :math:`n_d`.
+    alpha : float, optional
+        Probability of exceeding the level [-].
+
+    Returns
+    -------
+    float
+        The coherence level [-].
+
+    Examples
+    --------
+    >>> round(zero_coherence_level(57), 3)
+    0.052
+    """
+    return 1.0 - alpha ** (1.0 / max(1, n_segments - 1))
