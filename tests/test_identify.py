@@ -464,3 +464,21 @@ def test_no_anti_alias_corner_is_said_in_the_notes(record):
     assert any(n.startswith("no anti-alias corner known") for n in notes), notes
     assert not any("anti-alias" in n for n in identify(u, y, sample_rate_hz, fit=False,
                                                          anti_alias_hz=40.0).notes)
+
+
+def test_averaging_k_records_shrinks_the_reported_sigma_by_sqrt_k():
+    """K independent records of one length fitted together: K times the bins with the same
+    noise per bin, so the Gauss-Newton standard error falls as 1/sqrt(K) (the issue's target:
+    within 20 %). Synthetic system (known poles), 4 records of 150 s, the 7.3 Hz mode."""
+    from flexarm.identify import identify_records
+
+    k = 4
+    records = [simulate(seed, duration_s=150.0)[:2] for seed in range(10, 10 + k)]
+    single = [identify_records([r], 100.0, band=(6.0, 9.0), n_peaks=1).fits[0].std_hz
+              for r in records]
+    joint = identify_records(records, 100.0, band=(6.0, 9.0), n_peaks=1)
+    assert joint.estimate.n_records == k
+    assert joint.estimate.n_segments == k * ((15_000 - 2048) // 1024 + 1)
+    ratio = np.mean(single) / joint.fits[0].std_hz
+    assert ratio == pytest.approx(math.sqrt(k), rel=0.2)
+    assert abs(joint.fits[0].frequency_hz - TRUE_FREQ[2]) < 4 * joint.fits[0].std_hz

@@ -31,13 +31,16 @@ from flexarm.identify.pipeline import (
     anti_alias_from_metadata,
     identify,
     identify_log,
+    identify_records,
 )
 from flexarm.identify.spectra import (
     FRFEstimate,
     RecordSpectrum,
     default_band,
     frf_estimate,
+    frf_estimate_records,
     nperseg_for_resolution,
+    record_spectra,
     record_spectrum,
     zero_coherence_level,
 )
@@ -52,10 +55,13 @@ __all__ = [
     "default_band",
     "fit_modes",
     "frf_estimate",
+    "frf_estimate_records",
     "identify",
     "identify_log",
+    "identify_records",
     "nperseg_for_resolution",
     "pick_peaks",
+    "record_spectra",
     "record_spectrum",
     "zero_coherence_level",
 ]

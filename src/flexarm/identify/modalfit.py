@@ -158,34 +158,50 @@ def _logit(zeta):
 
 
 class _Band:
-    """The record-spectrum bins of one fit band and the linear part of the model there."""
+    """The record-spectrum bins of one fit band and the linear part of the model there.
 
-    def __init__(self, spectrum: RecordSpectrum, select: np.ndarray):
-        frequency_hz = spectrum.frequency_hz[select]
+    With several records (same length, common channel scales) the frequency response part
+    (residues :math:`r_m`, input polynomial) is common to all records and the transient part
+    (:math:`t_m`, transient polynomial) is each record's own.
+    """
+
+    def __init__(self, spectra: Sequence[RecordSpectrum], select: np.ndarray):
+        frequency_hz = spectra[0].frequency_hz[select]
         self.frequency_hz = frequency_hz
         self.s = 2j * np.pi * frequency_hz
-        self.u = spectrum.input_dft[select]
-        self.y = spectrum.output_dft[select]
+        self.u = [sp.input_dft[select] for sp in spectra]
         centre = 0.5 * (frequency_hz[0] + frequency_hz[-1])
         half = 0.5 * (frequency_hz[-1] - frequency_hz[0])
         x = (frequency_hz - centre) / half
         powers = [x**j for j in range(max(_INPUT_POLY_TERMS, _TRANSIENT_POLY_TERMS))]
         # Complex coefficients: a real column and an imaginary one per power.
-        poly = ([p * self.u for p in powers[:_INPUT_POLY_TERMS]]
-                + [p + 0j for p in powers[:_TRANSIENT_POLY_TERMS]])
-        self.poly = np.stack([c for p in poly for c in (p, 1j * p)], axis=1)
-        self.target = np.concatenate([self.y.real, self.y.imag])
+        self.input_poly = [np.stack([c for q in powers[:_INPUT_POLY_TERMS]
+                                     for c in (q * u, 1j * q * u)], axis=1) for u in self.u]
+        self.transient_poly = np.stack([c for q in powers[:_TRANSIENT_POLY_TERMS]
+                                        for c in (q + 0j, 1j * q)], axis=1)
+        y = np.concatenate([sp.output_dft[select] for sp in spectra])
+        self.target = np.concatenate([y.real, y.imag])
+        self.n_records = len(spectra)
 
     def columns(self, poles: np.ndarray) -> np.ndarray:
-        """Columns with real coefficients: Re r, Im r, Re t, Im t per mode, then the polys."""
-        cols = []
+        """Columns with real coefficients: Re r, Im r per mode and the input polynomial
+        (common), then per record Re t, Im t per mode and the transient polynomial."""
+        shapes = []
         for p in poles:
             a = 1.0 / (self.s - p)
             b = 1.0 / (self.s - np.conj(p))
             # r/(s-p) + conj(r)/(s-conj p) = Re r (a + b) + Im r i (a - b)
-            even, odd = a + b, 1j * (a - b)
-            cols += [even * self.u, odd * self.u, even, odd]
-        return np.concatenate([np.stack(cols, axis=1), self.poly], axis=1)
+            shapes += [a + b, 1j * (a - b)]
+        shapes = np.stack(shapes, axis=1)
+        transient = np.concatenate([shapes, self.transient_poly], axis=1)
+        n, k = self.s.size, self.n_records
+        blocks = []
+        for i, u in enumerate(self.u):
+            own = np.zeros((n, k * transient.shape[1]), dtype=complex)
+            own[:, i * transient.shape[1]:(i + 1) * transient.shape[1]] = transient
+            blocks.append(np.concatenate([shapes * u[:, None], self.input_poly[i], own],
+                                         axis=1))
+        return np.concatenate(blocks, axis=0)
 
     def solve(self, poles: np.ndarray):
         """Least-squares linear coefficients for these poles and the residual vector."""
@@ -198,11 +214,12 @@ class _Band:
         return coef, a @ coef - self.target
 
 
-def _smoothed_frf(spectrum: RecordSpectrum, n_avg: int = 5) -> np.ndarray:
+def _smoothed_frf(spectrum: Sequence[RecordSpectrum], n_avg: int = 5) -> np.ndarray:
     """H1 of the record spectrum averaged over ``n_avg`` neighbouring bins (Daniell)."""
     kernel = np.ones(n_avg)
-    cross = np.convolve(np.conj(spectrum.input_dft) * spectrum.output_dft, kernel, "same")
-    power = np.convolve(np.abs(spectrum.input_dft) ** 2, kernel, "same")
+    cross = sum(np.convolve(np.conj(sp.input_dft) * sp.output_dft, kernel, "same")
+                for sp in spectrum)
+    power = sum(np.convolve(np.abs(sp.input_dft) ** 2, kernel, "same") for sp in spectrum)
     with np.errstate(divide="ignore", invalid="ignore"):
         return cross / power
 
@@ -223,7 +240,7 @@ def _start(spectrum, usable, smooth, peak, window):
     """Starting (f_n, zeta) for one peak: the smoothed record FRF's highest maximum in the
     window and its half-power damping, then the best single-mode fit on a grid of
     frequencies around it and damping ratios."""
-    frequency_hz, df = spectrum.frequency_hz, spectrum.resolution_hz
+    frequency_hz, df = spectrum[0].frequency_hz, spectrum[0].resolution_hz
     inside = usable & (frequency_hz >= window[0]) & (frequency_hz <= window[1])
     with np.errstate(divide="ignore"):
         curve = np.log10(np.abs(smooth))
@@ -270,13 +287,15 @@ def _clusters(f_n, half):
 
 def _fit_cluster(spectrum, usable, f0, z0, lower, upper):
     """Joint fit of the modes f0, z0 (arrays) on their merged band; None if too few bins."""
-    half = np.array([_half_width(f, z, spectrum.resolution_hz) for f, z in zip(f0, z0,
-                                                                                 strict=True)])
+    half = np.array([_half_width(f, z, spectrum[0].resolution_hz)
+                     for f, z in zip(f0, z0, strict=True)])
     lo, hi = float(np.min(f0 - half)), float(np.max(f0 + half))
-    select = usable & (spectrum.frequency_hz >= lo) & (spectrum.frequency_hz <= hi)
+    select = usable & (spectrum[0].frequency_hz >= lo) & (spectrum[0].frequency_hz <= hi)
     n_modes = f0.size
-    n_linear = 4 * n_modes + 2 * (_INPUT_POLY_TERMS + _TRANSIENT_POLY_TERMS)
-    n_obs = 2 * int(select.sum())
+    k = len(spectrum)
+    n_linear = (2 * n_modes + 2 * _INPUT_POLY_TERMS
+                + k * (2 * n_modes + 2 * _TRANSIENT_POLY_TERMS))
+    n_obs = 2 * k * int(select.sum())
     if n_obs < n_linear + 2 * n_modes + 8:
         return None
     band = _Band(spectrum, select)
@@ -309,12 +328,31 @@ def _fit_cluster(spectrum, usable, f0, z0, lower, upper):
     std = np.sqrt(np.diag(cov))
     return dict(f_n=f_n, zeta=zeta, std_f=std[:n_modes],
                 std_z=std[n_modes:] * zeta * (1 - zeta),  # d zeta / d theta (logistic)
-                residue=coef[0:4 * n_modes:4] + 1j * coef[1:4 * n_modes:4],
+                residue=coef[0:2 * n_modes:2] + 1j * coef[1:2 * n_modes:2],
                 band=(float(band.frequency_hz[0]), float(band.frequency_hz[-1])),
                 n_bins=int(select.sum()))
 
 
-def fit_modes(spectrum: RecordSpectrum, peaks: Sequence[Peak], *,
+def _check_common(spectra: Sequence[RecordSpectrum]) -> None:
+    """Refuse records that cannot share one fit: none, other lengths, rates or scales."""
+    if not spectra:
+        raise IdentificationError("no record spectrum to fit")
+    first = spectra[0]
+    for i, other in enumerate(spectra[1:], start=2):
+        if (other.frequency_hz.size != first.frequency_hz.size
+                or other.sample_rate_hz != first.sample_rate_hz):
+            raise IdentificationError(
+                f"record {i} ({other.frequency_hz.size} bins at {other.sample_rate_hz:.6g} Hz) "
+                f"differs from record 1 ({first.frequency_hz.size} bins at "
+                f"{first.sample_rate_hz:.6g} Hz): the joint fit needs records of one length "
+                "and sample rate")
+        if (other.input_scale != first.input_scale
+                or other.output_scale != first.output_scale):
+            raise IdentificationError(f"record {i} is scaled differently from record 1: build "
+                                      "the spectra together with record_spectra")
+
+
+def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequence[Peak], *,
               band: tuple[float, float] | None = None,
               exclude: Sequence[tuple[float, float]] = ()) -> list[ModalFitResult]:
     """Natural frequency and damping ratio of each picked resonance, with 95% intervals.
@@ -331,8 +369,11 @@ def fit_modes(spectrum: RecordSpectrum, peaks: Sequence[Peak], *,
 
     Parameters
     ----------
-    spectrum : RecordSpectrum
-        DFTs of the record (:func:`record_spectrum`).
+    spectrum : RecordSpectrum or sequence of RecordSpectrum
+        DFTs of the record (:func:`flexarm.identify.record_spectrum`), or of several records
+        of one configuration (:func:`flexarm.identify.record_spectra`: the same length and
+        common channel scales), fitted together: one frequency response (poles, residues,
+        input polynomial) and each record's own transient term.
     peaks : sequence of Peak
         Starting points, one per mode (from :func:`pick_peaks`).
     band : (float, float), optional
@@ -372,6 +413,9 @@ def fit_modes(spectrum: RecordSpectrum, peaks: Sequence[Peak], *,
     """
     if not peaks:
         raise IdentificationError("no peaks to fit")
+    spectra = [spectrum] if isinstance(spectrum, RecordSpectrum) else list(spectrum)
+    _check_common(spectra)
+    spectrum = spectra[0]
     _check_intervals(band, exclude)
     frequency_hz, df = spectrum.frequency_hz, spectrum.resolution_hz
     usable = ((frequency_hz > 0) & (frequency_hz < 0.5 * spectrum.sample_rate_hz)
@@ -385,12 +429,12 @@ def fit_modes(spectrum: RecordSpectrum, peaks: Sequence[Peak], *,
     mid = 0.5 * (f_peak[1:] + f_peak[:-1])
     lower = np.maximum(f_peak - reach, np.concatenate([[0.5 * df], mid]))
     upper = np.minimum(f_peak + reach, np.concatenate([mid, [frequency_hz[-1]]]))
-    smooth = _smoothed_frf(spectrum)
+    smooth = _smoothed_frf(spectra)
     # The start is looked for within 1.5 peak bins (and above half the peak frequency).
     bins = np.array([p.uncertainty_hz for p in ordered])
     look_lo = np.maximum(lower, np.maximum(f_peak - 1.5 * bins, 0.5 * f_peak))
     look_hi = np.minimum(upper, f_peak + 1.5 * bins)
-    starts = [_start(spectrum, usable, smooth, p, (lo, hi))
+    starts = [_start(spectra, usable, smooth, p, (lo, hi))
               for p, lo, hi in zip(ordered, look_lo, look_hi, strict=True)]
     f_n = np.array([s[0] for s in starts])
     zeta = np.array([s[1] for s in starts])
@@ -399,7 +443,7 @@ def fit_modes(spectrum: RecordSpectrum, peaks: Sequence[Peak], *,
         half = np.array([_half_width(f, z, df) for f, z in zip(f_n, zeta, strict=True)])
         for group in _clusters(f_n, half):
             g = np.array(group)
-            result = _fit_cluster(spectrum, usable, f_n[g], zeta[g], lower[g], upper[g])
+            result = _fit_cluster(spectra, usable, f_n[g], zeta[g], lower[g], upper[g])
             if result is None:
                 raise IdentificationError(
                     f"too few record bins around {', '.join(f'{f:.4g}' for f in f_n[g])} Hz "

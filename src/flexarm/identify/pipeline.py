@@ -19,8 +19,8 @@ from flexarm.identify.spectra import (
     FRFEstimate,
     RecordSpectrum,
     default_band,
-    frf_estimate,
-    record_spectrum,
+    frf_estimate_records,
+    record_spectra,
     zero_coherence_level,
 )
 from flexarm.paper import RESOLUTIONS_HZ
@@ -33,7 +33,8 @@ _HZ = re.compile(r"(?<![-+.0-9])([0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)\s*Hz\b
 if TYPE_CHECKING:
     from flexarm.logs import Log
 
-__all__ = ["Identification", "anti_alias_from_metadata", "identify", "identify_log"]
+__all__ = ["Identification", "anti_alias_from_metadata", "identify", "identify_log",
+           "identify_records"]
 
 # --- one call from a log --------------------------------------------------------------------
 
@@ -110,6 +111,7 @@ class Identification:
             "resolution_hz": est.resolution_hz,
             "nperseg": est.nperseg,
             "n_segments": est.n_segments,
+            "n_records": est.n_records,
             "elbow_angle_deg": self.elbow_angle_deg,
             "peaks": [{"frequency_hz": p.frequency_hz, "magnitude": p.magnitude,
                        "coherence": p.coherence, "uncertainty_hz": p.uncertainty_hz,
@@ -221,8 +223,70 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     >>> round(result.fits[0].frequency_hz, 2), round(result.fits[0].damping_ratio, 3)
     (5.0, 0.02)
     """
-    estimate = frf_estimate(u, y, sample_rate_hz, resolution_hz=resolution_hz, window=window,
-                            overlap=overlap, estimator=estimator, anti_alias_hz=anti_alias_hz)
+    return identify_records([(u, y)], sample_rate_hz, resolution_hz=resolution_hz,
+                            n_peaks=n_peaks, band=band, exclude=exclude, estimator=estimator,
+                            window=window, overlap=overlap, min_coherence=min_coherence,
+                            prominence=prominence, fit=fit, select=select, flank=flank,
+                            anti_alias_hz=anti_alias_hz, input_name=input_name,
+                            output_name=output_name, source=source,
+                            elbow_angle_deg=elbow_angle_deg)
+
+
+def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate_hz: float, *,
+                     resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks: int = 3,
+                     band: tuple[float, float] | None = None,
+                     exclude: Sequence[tuple[float, float]] = (), estimator: str = "H1",
+                     window: str = "hann", overlap: float = 0.5,
+                     min_coherence: float | None = None, prominence: float = 0.02,
+                     fit: bool = True, select: str | None = None, flank: bool = True,
+                     anti_alias_hz: float | None = None, input_name: str = "input",
+                     output_name: str = "output", source: str | None = None,
+                     elbow_angle_deg: float | None = None) -> Identification:
+    """:func:`identify` of several records of one configuration, averaged.
+
+    The auto and cross spectra are averaged over the records and their segments
+    (:func:`flexarm.identify.frf_estimate_records`); the modal fit is one fit to all the
+    record spectra (:func:`flexarm.identify.record_spectra`): one frequency response, each
+    record's own transient. K records of one length give K times the bins, so the fit's
+    standard errors shrink by about :math:`\\sqrt K`.
+
+    Parameters
+    ----------
+    records : sequence of (u, y)
+        Input and output samples of each record; for the fit, all of one length.
+    sample_rate_hz : float
+        Sample rate of every record [Hz].
+    resolution_hz, n_peaks, band, exclude, estimator, window, overlap, min_coherence
+        See :func:`identify`.
+    prominence, fit, select, flank, anti_alias_hz, input_name, output_name, source
+        See :func:`identify`.
+    elbow_angle_deg : float, optional
+        See :func:`identify`.
+
+    Returns
+    -------
+    Identification
+        ``estimate.n_records`` records, ``estimate.n_segments`` averages.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy import signal
+    >>> rng = np.random.default_rng(3)
+    >>> wn, zeta = 2 * np.pi * 5.0, 0.02
+    >>> z = np.exp(wn * (-zeta + 1j * np.sqrt(1 - zeta**2)) / 100.0)
+    >>> a = [1.0, -2 * z.real, abs(z) ** 2]
+    >>> records = [(u, signal.lfilter([1.0, -2.0, 1.0], a, u)
+    ...             + 0.1 * rng.standard_normal(u.size)) for u in rng.standard_normal((3, 20_000))]
+    >>> result = identify_records(records, 100.0, n_peaks=1, band=(1.0, 20.0))
+    >>> result.estimate.n_records, result.estimate.n_segments
+    (3, 54)
+    >>> round(result.fits[0].frequency_hz, 2)
+    5.0
+    """
+    estimate = frf_estimate_records(records, sample_rate_hz, resolution_hz=resolution_hz,
+                                    window=window, overlap=overlap, estimator=estimator,
+                                    anti_alias_hz=anti_alias_hz)
     peaks = pick_peaks(estimate, n_peaks, band=band, exclude=exclude,
                        min_coherence=min_coherence, prominence=prominence, select=select,
                        flank=flank)
@@ -241,8 +305,9 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
                      f"maximum, {hi:.4g} Hz")
     spectrum, fits = None, []
     if fit and peaks:
-        spectrum = record_spectrum(u, y, sample_rate_hz)
-        fits = fit_modes(spectrum, peaks, band=band, exclude=exclude)
+        spectra = record_spectra(records, sample_rate_hz)
+        spectrum = spectra[0]
+        fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, source=source,
                           elbow_angle_deg=elbow_angle_deg, input_name=input_name,
                           output_name=output_name, notes=tuple(notes),

@@ -23,6 +23,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -42,7 +43,9 @@ __all__ = [
     "RecordSpectrum",
     "default_band",
     "frf_estimate",
+    "frf_estimate_records",
     "nperseg_for_resolution",
+    "record_spectra",
     "record_spectrum",
     "zero_coherence_level",
 ]
@@ -131,6 +134,9 @@ class FRFEstimate:
     anti_alias_hz : float or None
         Corner of the recording's anti-alias filter [Hz], when known (it bounds
         :func:`default_band`); None: not known.
+    n_records : int
+        Records averaged (:func:`frf_estimate_records`); ``n_segments`` counts the segments
+        of all of them, the number of averages.
     """
 
     frequency_hz: np.ndarray
@@ -151,6 +157,7 @@ class FRFEstimate:
     input_scale: float = 1.0
     output_scale: float = 1.0
     anti_alias_hz: float | None = None
+    n_records: int = 1
 
     def to_dataframe(self) -> pd.DataFrame:
         """One row per bin: ``frequency_hz``, ``frf_re``, ``frf_im``, ``frf_abs``,
@@ -384,6 +391,76 @@ def frf_estimate(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
                        anti_alias_hz=None if anti_alias_hz is None else float(anti_alias_hz))
 
 
+def frf_estimate_records(records: Sequence[tuple[ArrayLike, ArrayLike]],
+                         sample_rate_hz: float, *, resolution_hz: float | None = None,
+                         nperseg: int | None = None, window: str = "hann",
+                         overlap: float = 0.5, estimator: str = "H1",
+                         detrend: str | bool = "record",
+                         anti_alias_hz: float | None = None) -> FRFEstimate:
+    """Welch estimate averaged over several records of one configuration.
+
+    The auto and cross spectra of each record (its own segments averaged, as in
+    :func:`frf_estimate`) are averaged over the records, each weighted by its number of
+    segments, so that every segment of every record counts once; H1 or H2 and the coherence
+    are formed from the averaged spectra ([1]_, section 9.1). ``n_segments`` of the result is
+    the total number of averages.
+
+    Parameters
+    ----------
+    records : sequence of (u, y)
+        Input and output samples of each record (lengths may differ).
+    sample_rate_hz, resolution_hz, nperseg, window, overlap, estimator, detrend, anti_alias_hz
+        As for :func:`frf_estimate`.
+
+    Returns
+    -------
+    FRFEstimate
+        On the first record's channel scales; ``n_records`` records.
+
+    Raises
+    ------
+    IdentificationError
+        No record, and what :func:`frf_estimate` refuses for any record (named by number).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> records = [(u, np.convolve(u, [1.0, 0.5], "same")) for u in rng.standard_normal((3, 4096))]
+    >>> est = frf_estimate_records(records, 100.0, nperseg=256)
+    >>> est.n_records, est.n_segments
+    (3, 93)
+    """
+    if not records:
+        raise IdentificationError("no record given")
+    estimates = []
+    for k, (u, y) in enumerate(records, start=1):
+        try:
+            estimates.append(frf_estimate(u, y, sample_rate_hz, resolution_hz=resolution_hz,
+                                          nperseg=nperseg, window=window, overlap=overlap,
+                                          estimator=estimator, detrend=detrend,
+                                          anti_alias_hz=anti_alias_hz))
+        except IdentificationError as exc:
+            raise IdentificationError(f"record {k}: {exc}") from None
+    first = estimates[0]
+    if len(estimates) == 1:
+        return first
+    total = sum(e.n_segments for e in estimates)
+    # Each record's normalised spectra back onto the first record's scales, then averaged.
+    suu = sum(e.n_segments * e.suu * (e.input_scale / first.input_scale) ** 2
+              for e in estimates) / total
+    syy = sum(e.n_segments * e.syy * (e.output_scale / first.output_scale) ** 2
+              for e in estimates) / total
+    suy = sum(e.n_segments * e.suy * (e.input_scale / first.input_scale)
+              * (e.output_scale / first.output_scale) for e in estimates) / total
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        frf = suy / suu if estimator == "H1" else syy / np.conj(suy)
+        coherence = np.abs(suy) ** 2 / (suu * syy)
+        frf = frf * (first.output_scale / first.input_scale)
+    return dataclasses.replace(first, frf=frf, coherence=coherence, n_segments=total,
+                               suu=suu, syy=syy, suy=suy, n_records=len(estimates))
+
+
 def _in_intervals(frequency_hz: np.ndarray, intervals: Sequence[tuple[float, float]]) -> np.ndarray:
     mask = np.zeros(frequency_hz.shape, dtype=bool)
     for lo, hi in intervals:
@@ -461,6 +538,59 @@ def record_spectrum(u: ArrayLike, y: ArrayLike, sample_rate_hz: float) -> Record
                           resolution_hz=sample_rate_hz / u.size,
                           sample_rate_hz=float(sample_rate_hz),
                           input_scale=u_scale, output_scale=y_scale)
+
+
+def record_spectra(records: Sequence[tuple[ArrayLike, ArrayLike]],
+                   sample_rate_hz: float) -> list[RecordSpectrum]:
+    """DFTs of several records of one configuration, on common channel scales.
+
+    Each record's mean is removed; every record is divided by the first record's RMS (input
+    and output), so that the spectra can share one frequency response in
+    :func:`flexarm.identify.fit_modes`.
+
+    Parameters
+    ----------
+    records : sequence of (u, y)
+        Input and output samples of each record, all of the same length.
+    sample_rate_hz : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    list of RecordSpectrum
+
+    Raises
+    ------
+    IdentificationError
+        No record, records of different lengths, and what :func:`record_spectrum` refuses.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> records = [(u, 2 * u) for u in rng.standard_normal((3, 256))]
+    >>> spectra = record_spectra(records, 100.0)
+    >>> len(spectra), {sp.input_scale for sp in spectra} == {spectra[0].input_scale}
+    (3, True)
+    """
+    if not records:
+        raise IdentificationError("no record given")
+    first = record_spectrum(*records[0], sample_rate_hz)
+    spectra = [first]
+    n_first = np.asarray(records[0][0]).size
+    for k, (u, y) in enumerate(records[1:], start=2):
+        own = record_spectrum(u, y, sample_rate_hz)
+        if np.asarray(u).size != n_first:
+            raise IdentificationError(f"record {k} has {np.asarray(u).size} samples, record 1 "
+                                      f"{n_first}: records fitted together must have one "
+                                      "length")
+        spectra.append(RecordSpectrum(
+            frequency_hz=first.frequency_hz,
+            input_dft=own.input_dft * (own.input_scale / first.input_scale),
+            output_dft=own.output_dft * (own.output_scale / first.output_scale),
+            resolution_hz=first.resolution_hz, sample_rate_hz=first.sample_rate_hz,
+            input_scale=first.input_scale, output_scale=first.output_scale))
+    return spectra
 
 
 def default_band(estimate: FRFEstimate) -> tuple[float, float]:
