@@ -30,9 +30,11 @@ PUBLIC_MODULES = [
     "flexarm.parameters", "flexarm.servo", "flexarm.dynamic_stiffness", "flexarm.modes",
     "flexarm.fem", "flexarm.printed", "flexarm.poles", "flexarm.statespace",
     "flexarm.excitation", "flexarm.simulate", "flexarm.logs", "flexarm.identify",
-    "flexarm.compare", "flexarm.lscf", "flexarm.plots", "flexarm.uff", "flexarm.validation",
-    "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce", "flexarm.daq",
-    "flexarm.impact", "flexarm.plan",
+    "flexarm.identify.spectra", "flexarm.identify.peaks", "flexarm.identify.modalfit",
+    "flexarm.identify.pipeline", "flexarm.identify.exports", "flexarm.identify.figures",
+    "flexarm.compare", "flexarm.lscf", "flexarm.validation",
+    "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
+    "flexarm.daq", "flexarm.impact", "flexarm.plan",
 ]
 
 #: Names retired by issue 9 (one name per quantity: frequency_hz, sample_rate_hz).
