@@ -9,7 +9,10 @@ import re
 import pytest
 
 MODULES = ["parameters", "servo", "dynamic_stiffness", "modes", "fem", "printed", "statespace",
-           "excitation", "simulate", "logs", "identify", "compare", "plots", "uff", "tools"]
+           "excitation", "simulate", "logs", "identify", "compare", "plots", "uff", "tools",
+           "calibrate", "lscf", "daq", "impact", "plan", "poles"]
+# not yet "validation": finite, positive, nonnegative and within name their parameters only as
+# "Parameters as in :func:`number`" (name, value, unit, where are not named in their docstrings)
 
 
 def _public_callables():

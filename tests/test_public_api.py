@@ -32,7 +32,7 @@ PUBLIC_MODULES = [
     "flexarm.excitation", "flexarm.simulate", "flexarm.logs", "flexarm.identify",
     "flexarm.compare", "flexarm.lscf", "flexarm.plots", "flexarm.uff", "flexarm.validation",
     "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce", "flexarm.daq",
-    "flexarm.impact", "flexarm.plan",
+    "flexarm.impact", "flexarm.plan", "flexarm.calibrate",
 ]
 
 #: Names retired by issue 9 (one name per quantity: frequency_hz, sample_rate_hz).

@@ -34,7 +34,7 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -45,6 +45,10 @@ from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
 from flexarm.servo import servo_stiffness
 from flexarm.tools import atomic_write, note_input
+
+if TYPE_CHECKING:  # annotations only: matplotlib is imported where it is drawn
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 __all__ = [
     "TABLE_COLUMNS",
@@ -102,10 +106,27 @@ def resolve_parameter(name: str) -> str:
         ``tip_offset1``, ``torque_constant1``, ... (the key followed by the link or motor
         number), or ``damping_ratio`` (structural damping of the closed-loop model).
 
+    Returns
+    -------
+    str
+        ``link1.flexural_rigidity``, ``motor1.torque_constant``, ... or ``damping_ratio``.
+
     Raises
     ------
     ParameterError
         An unknown name; the message lists the short names.
+
+    Examples
+    --------
+    >>> from flexarm.calibrate import resolve_parameter
+    >>> resolve_parameter("EI1"), resolve_parameter("payload"), resolve_parameter("zeta")
+    ('link1.flexural_rigidity', 'link2.tip_mass', 'damping_ratio')
+    >>> resolve_parameter("link2__hub_offset"), resolve_parameter("torque_constant1")
+    ('link2.hub_offset', 'motor1.torque_constant')
+    >>> resolve_parameter("EI3")
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.ParameterError: free parameter 'EI3': unknown; the short names are ...
     """
     text = str(name).strip()
     dotted = text.replace("__", ".")
@@ -129,6 +150,19 @@ def parameter_label(canonical: str) -> str:
     ----------
     canonical : str
         A name returned by :func:`resolve_parameter`.
+
+    Returns
+    -------
+    str
+        The short name (``EI1``, ``tip_mass2``, ``torque_constant1``, ``damping_ratio``).
+
+    Examples
+    --------
+    >>> from flexarm.calibrate import parameter_label, resolve_parameter
+    >>> parameter_label("link1.flexural_rigidity"), parameter_label("motor1.torque_constant")
+    ('EI1', 'torque_constant1')
+    >>> parameter_label(resolve_parameter("payload"))
+    'tip_mass2'
     """
     if canonical == DAMPING:
         return DAMPING
@@ -192,6 +226,24 @@ def model_frequencies_hz(params: ArmParameters, theta2: Sequence[float] | np.nda
     -------
     numpy.ndarray
         NaN where the model has fewer oscillatory modes than ``n_modes``.
+
+    Examples
+    --------
+    >>> import math
+    >>> import numpy as np
+    >>> from flexarm import default_parameters
+    >>> from flexarm.calibrate import model_frequencies_hz
+    >>> params, theta2 = default_parameters(), np.radians([0.0, 90.0])
+
+    Table 2 at 0 and 90 deg with the shoulder clamped, then with the shoulder at 90 deg a
+    spring of K_P = 8.7 V/rad (the exact model), which adds the servo's hub mode (3.53 Hz):
+
+    >>> model_frequencies_hz(params, theta2, n_modes=3).round(3)
+    array([[0.179, 0.925, 4.505],
+           [0.224, 0.634, 4.426]])
+    >>> model_frequencies_hz(params, theta2, [math.nan, 8.7], n_modes=3).round(3)
+    array([[0.179, 0.925, 4.505],
+           [0.216, 0.613, 3.531]])
     """
     if model not in ("exact", "closed_loop"):
         raise ParameterError(f"model = {model!r}: must be 'exact' or 'closed_loop'")
@@ -276,6 +328,35 @@ def read_frequency_table(path: str | Path) -> pd.DataFrame:
     LogFormatError
         The file is missing, has no such header, or a cell is not a number or out of range;
         the message names the file, line and column.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.calibrate import read_frequency_table
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> path = Path(tmp.name) / "frequencies.csv"
+    >>> _ = path.write_text("# rig 2, accelerometer at the tip\\n"
+    ...                     "theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\\n"
+    ...                     "0,,1,0.1790,0.0002\\n"
+    ...                     "0,,2,0.9250,0.0009\\n"
+    ...                     "90,8.7,,0.6130,0.0006\\n")
+    >>> table = read_frequency_table(path)
+    >>> table.drop(columns="source")
+       theta2_deg  kp_v_per_rad  mode  frequency_hz  sigma_hz
+    0         0.0           NaN     1         0.179    0.0002
+    1         0.0           NaN     2         0.925    0.0009
+    2        90.0           8.7  <NA>         0.613    0.0006
+    >>> table["source"].tolist()
+    ['frequencies.csv:3', 'frequencies.csv:4', 'frequencies.csv:5']
+    >>> _ = path.write_text("theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\\n"
+    ...                     "0,,1.5,0.179,0.0002\\n")
+    >>> read_frequency_table(path)
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.LogFormatError: ...frequencies.csv:2: column mode: '1.5' must be a whole
+    number >= 1 or empty
+    >>> tmp.cleanup()
     """
     path = Path(path)
     note_input(path)
@@ -348,10 +429,41 @@ def frequency_table_from_identifications(
     theta2_deg : sequence of float, optional
         Elbow angle of each [deg]; default each identification's ``elbow_angle_deg``.
 
+    Returns
+    -------
+    pandas.DataFrame
+        The columns :data:`TABLE_COLUMNS` plus ``source`` (each identification's source).
+
     Raises
     ------
     IdentificationError
         An identification without an elbow angle, or without any fitted resonance.
+
+    Examples
+    --------
+    >>> import math, tempfile
+    >>> from pathlib import Path
+    >>> from flexarm import default_parameters, simulate_experiment
+    >>> from flexarm.calibrate import frequency_table_from_identifications
+    >>> from flexarm.identify import identify_log
+    >>> from flexarm.logs import read_log
+
+    A 60 s virtual experiment at 30 deg (K_P = 8.7 V/rad), identified at 0.098 Hz (the
+    identifier's standard errors on such a record are about 1e-6 Hz):
+
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> experiment = simulate_experiment(default_parameters(), math.radians(30),
+    ...                                  duration_s=60.0, seed=1)
+    >>> ident = identify_log(read_log(experiment.to_log(Path(tmp.name) / "log.csv")),
+    ...                      resolution_hz=0.098, n_peaks=2)
+    >>> table = frequency_table_from_identifications([ident], kp=[8.7])
+    >>> table[["theta2_deg", "kp_v_per_rad", "mode", "frequency_hz"]].round(3)
+       theta2_deg  kp_v_per_rad  mode  frequency_hz
+    0        30.0           8.7  <NA>         0.855
+    1        30.0           8.7  <NA>         4.483
+    >>> bool((table["sigma_hz"] < 1e-4).all())
+    True
+    >>> tmp.cleanup()
     """
     identifications = list(identifications)
     kp = [None] * len(identifications) if kp is None else list(kp)
@@ -387,6 +499,30 @@ def frequency_table_from_logs(logs: Iterable[Any], *, resolution_hz: float = 0.0
         Resonances to identify per log.
     progress : callable, optional
         Called with one line of text per log.
+
+    Returns
+    -------
+    pandas.DataFrame
+        As :func:`frequency_table_from_identifications`: one row per fitted resonance, no
+        mode number.
+
+    Examples
+    --------
+    >>> import math, tempfile
+    >>> from pathlib import Path
+    >>> from flexarm import default_parameters, simulate_experiment
+    >>> from flexarm.calibrate import frequency_table_from_logs
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> path = simulate_experiment(default_parameters(), math.radians(30), duration_s=60.0,
+    ...                            seed=1).to_log(Path(tmp.name) / "log30.csv")
+    >>> table = frequency_table_from_logs([path], resolution_hz=0.098, n_peaks=2,
+    ...                                   progress=print)
+    identified ...log30.csv: 0.855..., 4.48... Hz
+    >>> table[["theta2_deg", "kp_v_per_rad", "frequency_hz"]].round(3)
+       theta2_deg  kp_v_per_rad  frequency_hz
+    0        30.0           8.7         0.855
+    1        30.0           8.7         4.483
+    >>> tmp.cleanup()
     """
     from flexarm.identify import identify_log
     from flexarm.logs import read_log
@@ -722,7 +858,7 @@ class CalibrationResult:
                                     elbow_stiffness=self.elbow_stiffness,
                                     closed_loop_modes=self.closed_loop_modes)
 
-    def plot(self, ax=None, *, n_angles: int = 46):
+    def plot(self, ax: Axes | None = None, *, n_angles: int = 46) -> Axes:
         """Frequency against elbow angle: measurements, model before and after, 95% band.
 
         Parameters
@@ -780,7 +916,7 @@ class CalibrationResult:
         ax.legend(fontsize=7, loc="best")
         return ax
 
-    def plot_figure(self, fig=None, *, n_angles: int = 46):
+    def plot_figure(self, fig: Figure | None = None, *, n_angles: int = 46) -> Figure:
         """The calibration figure: :meth:`plot` above, and per mode the deviation from the
         after-model in per cent below (where the error bars and the 95 % band, a fraction of
         a per cent, can be seen).
@@ -931,6 +1067,51 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
     the accepted set repeats. The covariance, chi-square and p-value are those of the last,
     ordinary weighted least-squares fit on the accepted rows, so they have their textbook
     meaning.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pandas as pd
+    >>> from flexarm import default_parameters
+    >>> from flexarm.calibrate import calibrate, model_frequencies_hz
+
+    A rig whose link 1 is 5 % softer and whose payload is 10 % heavier than Table 2, measured
+    at three angles (clamped shoulder) with a standard error of 0.1 % on each frequency:
+
+    >>> table2 = default_parameters()
+    >>> rig = table2.replace(link1__flexural_rigidity=0.95 * table2.link1.flexural_rigidity,
+    ...                      link2__tip_mass=1.10 * table2.link2.tip_mass)
+    >>> angles_deg = [0.0, 45.0, 90.0]
+    >>> f = model_frequencies_hz(rig, np.radians(angles_deg), n_modes=3).ravel()
+    >>> sigma = 1e-3 * f
+    >>> measured = f + sigma * np.random.default_rng(0).standard_normal(f.size)
+    >>> table = pd.DataFrame({"theta2_deg": np.repeat(angles_deg, 3), "kp_v_per_rad": np.nan,
+    ...                       "mode": np.tile([1, 2, 3], 3), "frequency_hz": measured,
+    ...                       "sigma_hz": sigma})
+    >>> result = calibrate(table, ["EI1", "payload"], table2)
+    >>> result.to_dataframe()[["parameter", "change_percent"]].round(1)
+       parameter  change_percent
+    0        EI1            -5.0
+    1  tip_mass2             9.9
+    >>> (100 * result.std_error / result.estimate).round(1)  # relative standard errors [%]
+    array([0.2, 0.4])
+    >>> result.fit_accepted, result.dof, round(result.chi_square, 1)
+    (True, 7, 3.1)
+    >>> columns = ["theta2_deg", "model_mode", "residual_sigma", "status"]
+    >>> result.residuals[columns].head(3).round(1)
+       theta2_deg  model_mode  residual_sigma  status
+    0         0.0           1            -0.4  fitted
+    1         0.0           2            -0.3  fitted
+    2         0.0           3             0.6  fitted
+
+    A parameter the data cannot see (the shoulder motor's torque constant, with the shoulder
+    clamped) is refused before any fit, in words:
+
+    >>> calibrate(table, ["EI1", "torque_constant1"], table2)
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.IdentificationError: not identifiable: the frequencies do not depend on
+    torque_constant1 (in this model and these configurations): it cannot be estimated; fix it
     """
     if model not in ("exact", "closed_loop"):
         raise ParameterError(f"model = {model!r}: must be 'exact' or 'closed_loop'")
@@ -1217,6 +1398,30 @@ def sensitivity(params: ArmParameters, theta2: Sequence[float] | np.ndarray,
     d ln f / d ln p: a value of 0.5 means 1 % more p gives 0.5 % more f. With a clamped shoulder
     and locked elbow, the sensitivities to every stiffness sum to +1/2 and to every mass and
     inertia to -1/2 (dimensional analysis: f scales as sqrt(EI / m)).
+
+    Returns
+    -------
+    numpy.ndarray
+        d ln f / d ln p, shape (n_angles, n_modes, n_names) [-].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm import default_parameters
+    >>> from flexarm.calibrate import sensitivity
+
+    Mode 1 of Table 2 follows EI1 (about 0.46) against the payload; mode 2 at 90 deg feels
+    the payload as much as EI2:
+
+    >>> s = sensitivity(default_parameters(), np.radians([0.0, 90.0]), ["EI1", "tip_mass2"],
+    ...                 n_modes=2)
+    >>> s.shape
+    (2, 2, 2)
+    >>> s[:, 0, :].round(2)  # mode 1 at 0 and 90 deg: EI1, tip_mass2
+    array([[ 0.46, -0.32],
+           [ 0.46, -0.29]])
+    >>> s[1, 1, :].round(2)  # mode 2 at 90 deg
+    array([ 0.23, -0.26])
     """
     theta2 = np.atleast_1d(np.asarray(theta2, float))
     canon = [resolve_parameter(n) for n in names]
@@ -1242,7 +1447,8 @@ SENSITIVITY_NAMES = ("EI1", "EI2", "beam_mass1", "beam_mass2", "tip_mass1", "tip
 
 
 def plot_sensitivity(params: ArmParameters, *, names: Sequence[str] = SENSITIVITY_NAMES,
-                     n_modes: int = 3, n_angles: int = 31, fig=None):
+                     n_modes: int = 3, n_angles: int = 31, fig: Figure | None = None
+                     ) -> Figure:
     """One panel per mode: (p/f) df/dp against the elbow angle (0-90 deg), clamped shoulder.
 
     Parameters
@@ -1260,6 +1466,17 @@ def plot_sensitivity(params: ArmParameters, *, names: Sequence[str] = SENSITIVIT
     Returns
     -------
     matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> from flexarm.calibrate import plot_sensitivity
+    >>> fig = plot_sensitivity(default_parameters(), names=["EI1", "EI2", "tip_mass2"],
+    ...                        n_modes=2, n_angles=4)
+    >>> [ax.get_title() for ax in fig.axes]
+    ['mode 1', 'mode 2']
+    >>> [line.get_label() for line in fig.axes[0].get_lines()][:3]
+    ['EI1', 'EI2', 'tip_mass2']
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -1295,6 +1512,22 @@ def save_sensitivity_figure(path: str | Path, params: ArmParameters | None = Non
         Default Table 2.
     dpi : int
         Resolution [dots per inch].
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.calibrate import save_sensitivity_figure
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> png = save_sensitivity_figure(Path(tmp.name) / "sensitivity.png", dpi=40)
+    >>> png.name, png.read_bytes()[:4]
+    ('sensitivity.png', b'\x89PNG')
+    >>> tmp.cleanup()
     """
     from flexarm.parameters import default_parameters
     from flexarm.tools import atomic_path
