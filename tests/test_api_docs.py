@@ -10,7 +10,7 @@ import pytest
 
 MODULES = ["parameters", "servo", "dynamic_stiffness", "modes", "fem", "printed", "statespace",
            "excitation", "simulate", "logs", "identify", "identify.exports", "identify.figures",
-           "compare", "tools"]
+           "compare", "tools", "calibrate", "lscf", "daq", "impact", "plan", "poles", "validation"]
 
 
 def _public_callables():

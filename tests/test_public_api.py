@@ -34,7 +34,7 @@ PUBLIC_MODULES = [
     "flexarm.identify.pipeline", "flexarm.identify.exports", "flexarm.identify.figures",
     "flexarm.compare", "flexarm.lscf", "flexarm.validation",
     "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
-    "flexarm.daq", "flexarm.impact", "flexarm.plan",
+    "flexarm.daq", "flexarm.impact", "flexarm.plan", "flexarm.calibrate",
 ]
 
 #: Names retired by issue 9 (one name per quantity: frequency_hz, sample_rate_hz).

@@ -96,7 +96,9 @@ def number(name: str, value: object, unit: str = "", *, where: str | None = None
 
 
 def finite(name: str, value: object, unit: str = "", *, where: str | None = None) -> float:
-    """A finite real number (any sign). Parameters as in :func:`number`.
+    """A finite real number (any sign).
+
+    Parameters ``name``, ``value``, ``unit``, ``where`` as in :func:`number`.
 
     Returns
     -------
@@ -125,7 +127,9 @@ def finite(name: str, value: object, unit: str = "", *, where: str | None = None
 
 def positive(name: str, value: object, unit: str = "", *, where: str | None = None,
              allow_inf: bool = False) -> float:
-    """A real number > 0 (finite unless ``allow_inf``). Parameters as in :func:`number`.
+    """A real number > 0 (finite unless ``allow_inf``).
+
+    Parameters ``name``, ``value``, ``unit``, ``where`` as in :func:`number`.
 
     ``allow_inf`` : bool, default False, accepts ``+inf`` (e.g. a rigid joint).
 
@@ -158,7 +162,9 @@ def positive(name: str, value: object, unit: str = "", *, where: str | None = No
 
 def nonnegative(name: str, value: object, unit: str = "", *, where: str | None = None,
                 allow_inf: bool = False) -> float:
-    """A real number >= 0 (finite unless ``allow_inf``). Parameters as in :func:`positive`.
+    """A real number >= 0 (finite unless ``allow_inf``).
+
+    Parameters ``name``, ``value``, ``unit``, ``where``, ``allow_inf`` as in :func:`positive`.
 
     Returns
     -------
@@ -188,7 +194,9 @@ def nonnegative(name: str, value: object, unit: str = "", *, where: str | None =
 
 def within(name: str, value: object, lo: float, hi: float, unit: str = "", *,
            where: str | None = None) -> float:
-    """A finite real number with ``lo <= value <= hi``. Parameters as in :func:`number`.
+    """A finite real number with ``lo <= value <= hi``.
+
+    Parameters ``name``, ``value``, ``unit``, ``where`` as in :func:`number`.
 
     Returns
     -------
