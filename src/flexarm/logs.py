@@ -41,12 +41,15 @@ if TYPE_CHECKING:
 
 pd = lazy_module("pandas")  # imported on first use: start-up time (issue 14)
 
-__all__ = ["COLUMNS", "G_M_S2", "Log", "LogWriter", "log_writer", "read_log", "write_log",
-           "write_log_frame"]
+__all__ = ["COLUMNS", "G_M_S2", "TWO_INPUT_COLUMNS", "Log", "LogWriter", "log_writer",
+           "read_log", "write_log", "write_log_frame"]
 
 #: The canonical column names, in file order: time [s], servo voltage [V], tip acceleration
 #: [m/s²].
 COLUMNS = ("time_s", "voltage_v", "tip_accel_m_s2")
+#: The columns of a log with two excitation inputs: the canonical three, then the elbow
+#: servo's excitation voltage v2 [V] (last, so that a reader of the first three is unchanged).
+TWO_INPUT_COLUMNS = (*COLUMNS, "voltage2_v")
 
 
 def _metadata_lines(metadata: Mapping[str, object], path: Path) -> list[str]:
@@ -147,13 +150,15 @@ class LogWriter:
         Rows written so far.
     """
 
-    def __init__(self, handle: IO[str], path: Path) -> None:
+    def __init__(self, handle: IO[str], path: Path,
+                 columns: tuple[str, ...] = COLUMNS) -> None:
         self._handle = handle
         self.path = path
+        self.columns = columns
         self.n_rows = 0
 
-    def write(self, time_s, voltage_v, tip_accel_m_s2) -> None:
-        """Append rows: one per sample of the three equally long arrays.
+    def write(self, time_s, voltage_v, tip_accel_m_s2, voltage2_v=None) -> None:
+        """Append rows: one per sample of the equally long arrays.
 
         Parameters
         ----------
@@ -163,13 +168,21 @@ class LogWriter:
             Servo input voltage [V].
         tip_accel_m_s2 : array_like, shape (n,)
             Tip (payload) absolute acceleration [m/s²].
+        voltage2_v : array_like, shape (n,), optional
+            Elbow servo excitation voltage [V]: required when the log was opened with
+            :data:`TWO_INPUT_COLUMNS`, refused otherwise.
         """
-        arrays = [np.asarray(a, dtype=float).ravel() for a in (time_s, voltage_v,
-                                                                 tip_accel_m_s2)]
+        given = (time_s, voltage_v, tip_accel_m_s2)
+        if (voltage2_v is None) != (self.columns == COLUMNS):
+            raise LogFormatError(f"{self.path}: the log's columns are {', '.join(self.columns)}"
+                                 f"; voltage2_v {'missing' if voltage2_v is None else 'given'}")
+        if voltage2_v is not None:
+            given = (*given, voltage2_v)
+        arrays = [np.asarray(a, dtype=float).ravel() for a in given]
         if len({a.size for a in arrays}) != 1:
             raise LogFormatError(
                 f"{self.path}: columns have different lengths "
-                + ", ".join(f"{n}={a.size}" for n, a in zip(COLUMNS, arrays, strict=True)))
+                + ", ".join(f"{n}={a.size}" for n, a in zip(self.columns, arrays, strict=True)))
         self._write_columns(arrays)
 
     def _write_columns(self, arrays: list[np.ndarray]) -> None:
@@ -183,31 +196,33 @@ class LogWriter:
                     self._handle.flush()
                     self._handle.buffer.write(_orjson_rows(block))
                 else:
-                    pd.DataFrame(block, columns=list(COLUMNS), copy=False).to_csv(
+                    pd.DataFrame(block, columns=list(self.columns), copy=False).to_csv(
                         self._handle, index=False, header=False, lineterminator="\n")
             self.n_rows += len(block)
 
     def write_frame(self, frame: pd.DataFrame) -> None:
-        """Append the rows of a frame holding exactly the columns of :data:`COLUMNS`.
+        """Append the rows of a frame holding exactly the log's columns.
 
         Parameters
         ----------
         frame : pandas.DataFrame
-            Columns ``time_s, voltage_v, tip_accel_m_s2`` (any order; written in that order)
-            in their units [s, V, m/s²].
+            Columns ``time_s, voltage_v, tip_accel_m_s2`` (and ``voltage2_v`` for a log of
+            :data:`TWO_INPUT_COLUMNS`), any order, written in that order, in their units
+            [s, V, m/s², V].
         """
-        missing = [c for c in COLUMNS if c not in frame.columns]
-        extra = [str(c) for c in frame.columns if c not in COLUMNS]
+        columns = self.columns
+        missing = [c for c in columns if c not in frame.columns]
+        extra = [str(c) for c in frame.columns if c not in columns]
         if missing or extra:
-            raise LogFormatError(f"{self.path}: frame columns must be {', '.join(COLUMNS)} "
+            raise LogFormatError(f"{self.path}: frame columns must be {', '.join(columns)} "
                                  f"(missing {missing}, unknown {extra})")
-        if all(frame[c].dtype == np.float64 for c in COLUMNS):
-            self._write_columns([frame[c].to_numpy() for c in COLUMNS])
+        if all(frame[c].dtype == np.float64 for c in columns):
+            self._write_columns([frame[c].to_numpy() for c in columns])
             return
         # No float_format: pandas writes repr(), the shortest string that round-trips float64,
         # one value at a time, so rows written in pieces are the bytes of one call.
         with _os_errors(self.path):
-            frame.loc[:, list(COLUMNS)].to_csv(self._handle, index=False, header=False,
+            frame.loc[:, list(columns)].to_csv(self._handle, index=False, header=False,
                                                lineterminator="\n")
         self.n_rows += len(frame)
 
@@ -224,8 +239,8 @@ def _os_errors(path: Path) -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def log_writer(path: str | Path,
-               metadata: Mapping[str, object] | None = None) -> Iterator[LogWriter]:
+def log_writer(path: str | Path, metadata: Mapping[str, object] | None = None, *,
+               columns: tuple[str, ...] = COLUMNS) -> Iterator[LogWriter]:
     """Write a log chunk by chunk into a temporary file; move it onto ``path`` at the end.
 
     Parameters
@@ -235,6 +250,9 @@ def log_writer(path: str | Path,
         temporary file is removed and ``path`` keeps its earlier content, if any.
     metadata : mapping of str to object, optional
         ``# key: value`` header lines, see :func:`write_log`.
+    columns : tuple of str
+        :data:`COLUMNS` (default) or :data:`TWO_INPUT_COLUMNS` (a fourth column
+        ``voltage2_v``, the elbow servo's excitation voltage).
 
     Yields
     ------
@@ -250,18 +268,22 @@ def log_writer(path: str | Path,
     ...         log.write(t, np.sin(t), np.cos(t))
     """
     path = Path(path)
+    if columns not in (COLUMNS, TWO_INPUT_COLUMNS):
+        raise LogFormatError(f"{path}: columns {columns!r}: must be {COLUMNS!r} or "
+                             f"{TWO_INPUT_COLUMNS!r}")
     lines = _metadata_lines(metadata or {}, path)
     with atomic_write(path) as handle:
         with _os_errors(path):
             handle.writelines(lines)
-            handle.write(",".join(COLUMNS) + "\n")
-        yield LogWriter(handle, path)
+            handle.write(",".join(columns) + "\n")
+        yield LogWriter(handle, path, columns)
         with _os_errors(path):
             handle.flush()
 
 
 def write_log(path: str | Path, time_s: ArrayLike, voltage_v: ArrayLike,
-              tip_accel_m_s2: ArrayLike, metadata: Mapping[str, object] | None = None) -> Path:
+              tip_accel_m_s2: ArrayLike, metadata: Mapping[str, object] | None = None, *,
+              voltage2_v: ArrayLike | None = None) -> Path:
     """Write a log in the format of ``docs/log-format.md``, atomically.
 
     Parameters
@@ -279,6 +301,9 @@ def write_log(path: str | Path, time_s: ArrayLike, voltage_v: ArrayLike,
         Written as ``# key: value`` lines before the header, in mapping order (e.g.
         ``elbow_angle_deg``, ``sample_rate_hz``, ``kp_v_per_rad``, ``seed``). Floats are written
         with ``repr`` so that they read back exactly.
+    voltage2_v : array_like, shape (n,), optional
+        Elbow servo excitation voltage [V] of a two-input experiment, written as a fourth
+        column ``voltage2_v``; None (default): the three columns of :data:`COLUMNS`.
 
     Returns
     -------
@@ -313,12 +338,16 @@ def write_log(path: str | Path, time_s: ArrayLike, voltage_v: ArrayLike,
     >>> tmp.cleanup()
     """
     path = Path(path)
-    arrays = [np.asarray(a, dtype=float).ravel() for a in (time_s, voltage_v, tip_accel_m_s2)]
+    given = [time_s, voltage_v, tip_accel_m_s2]
+    names = COLUMNS if voltage2_v is None else TWO_INPUT_COLUMNS
+    if voltage2_v is not None:
+        given.append(voltage2_v)
+    arrays = [np.asarray(a, dtype=float).ravel() for a in given]
     if len({a.size for a in arrays}) != 1:
         raise LogFormatError(
             f"{path}: columns have different lengths "
-            + ", ".join(f"{n}={a.size}" for n, a in zip(COLUMNS, arrays, strict=True)))
-    frame = pd.DataFrame(dict(zip(COLUMNS, arrays, strict=True)), copy=False)
+            + ", ".join(f"{n}={a.size}" for n, a in zip(names, arrays, strict=True)))
+    frame = pd.DataFrame(dict(zip(names, arrays, strict=True)), copy=False)
     return write_log_frame(path, frame, metadata)
 
 
@@ -331,8 +360,9 @@ def write_log_frame(path: str | Path, frame: pd.DataFrame,
     path : str or Path
         Output file, written atomically.
     frame : pandas.DataFrame
-        Must hold exactly the three columns of :data:`COLUMNS` (any order; written in that
-        order) in their units [s, V, m/s²].
+        Must hold exactly the three columns of :data:`COLUMNS`, or the four of
+        :data:`TWO_INPUT_COLUMNS` (any order; written in that order) in their units
+        [s, V, m/s², V].
     metadata : mapping of str to object, optional
         ``# key: value`` header lines, see :func:`write_log`.
 
@@ -356,12 +386,13 @@ def write_log_frame(path: str | Path, frame: pd.DataFrame,
     >>> tmp.cleanup()
     """
     path = Path(path)
-    missing = [c for c in COLUMNS if c not in frame.columns]
-    extra = [str(c) for c in frame.columns if c not in COLUMNS]
+    names = TWO_INPUT_COLUMNS if "voltage2_v" in frame.columns else COLUMNS
+    missing = [c for c in names if c not in frame.columns]
+    extra = [str(c) for c in frame.columns if c not in names]
     if missing or extra:
-        raise LogFormatError(f"{path}: frame columns must be {', '.join(COLUMNS)} "
+        raise LogFormatError(f"{path}: frame columns must be {', '.join(names)} "
                              f"(missing {missing}, unknown {extra})")
-    with log_writer(path, metadata) as log:
+    with log_writer(path, metadata, columns=names) as log:
         log.write_frame(frame)
     return path
 
@@ -382,6 +413,8 @@ _ALIASES = {
                   "input_voltage", "voltage_in"),
     "tip_accel_m_s2": ("tip_accel", "accel", "acceleration", "acc", "a", "tip_acceleration",
                        "output"),
+    "voltage2_v": ("voltage2", "voltage_2", "v2", "u2", "input2", "input_2", "elbow_voltage",
+                   "voltage_elbow"),
 }
 _ALIAS_TO_NAME = {alias: name for name, aliases in _ALIASES.items() for alias in aliases}
 
@@ -390,11 +423,13 @@ _ACCEL_UNITS = {"g": G_M_S2, "m/s2": 1.0, "m/s^2": 1.0, "m/s²": 1.0, "m_s2": 1.
                 "m s-2": 1.0, "ms-2": 1.0, "m/s/s": 1.0}
 _TIME_UNITS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "μs": 1e-6}
 _VOLTAGE_UNITS = {"v": 1.0, "mv": 1e-3}
-_UNITS = {"time_s": _TIME_UNITS, "voltage_v": _VOLTAGE_UNITS, "tip_accel_m_s2": _ACCEL_UNITS}
+_UNITS = {"time_s": _TIME_UNITS, "voltage_v": _VOLTAGE_UNITS, "tip_accel_m_s2": _ACCEL_UNITS,
+          "voltage2_v": _VOLTAGE_UNITS}
 # Units written as the last '_' tokens of a name (``accel_g``), longest first.
 _NAME_SUFFIXES = {
     "time_s": (("sec", "s"), ("ms", "ms"), ("us", "us"), ("s", "s")),
     "voltage_v": (("mv", "mV"), ("v", "V")),
+    "voltage2_v": (("mv", "mV"), ("v", "V")),
     "tip_accel_m_s2": (("m_s_2", "m/s^2"), ("m_s2", "m/s^2"), ("ms2", "m/s^2"),
                        ("mps2", "m/s^2"), ("g", "g")),
 }
@@ -437,7 +472,8 @@ class Log:
     ----------
     data : pandas.DataFrame
         Columns ``time_s`` [s], ``voltage_v`` [V] (or whatever input was mapped to it, in its
-        own unit) and ``tip_accel_m_s2`` [m/s²], float64.
+        own unit) and ``tip_accel_m_s2`` [m/s²], float64; then ``voltage2_v`` [V] (the elbow
+        servo's excitation of a two-input log) when the file has that column.
     sample_rate_hz : float
         Sample rate [Hz]: (n - 1) / (last time - first time), or the stated rate when there is
         no time column.
@@ -469,6 +505,8 @@ class Log:
         messages that concern the rate.
     ignored_columns : tuple of str
         The file's columns left out (``ignore_columns``).
+    input2_name : str or None
+        The file's name of the second input column (``voltage2_v``), None when it has none.
     """
 
     data: pd.DataFrame
@@ -485,6 +523,7 @@ class Log:
     time_unit: str = "s"
     sample_rate_note: str = ""
     ignored_columns: tuple[str, ...] = ()
+    input2_name: str | None = None
 
     @property
     def time_s(self) -> np.ndarray:
@@ -495,6 +534,13 @@ class Log:
     def voltage_v(self) -> np.ndarray:
         """Input samples [V] (or the mapped input's unit)."""
         return self.data["voltage_v"].to_numpy()
+
+    @property
+    def voltage2_v(self) -> np.ndarray | None:
+        """Second input samples [V] (the elbow servo's excitation), or None if not logged."""
+        if "voltage2_v" not in self.data.columns:
+            return None
+        return self.data["voltage2_v"].to_numpy()
 
     @property
     def tip_accel_m_s2(self) -> np.ndarray:
@@ -648,7 +694,7 @@ def _recognise(name: str) -> str | None:
     base, _ = _normalise(name)
     if base in _ALIAS_TO_NAME:
         return _ALIAS_TO_NAME[base]
-    for canonical in COLUMNS:
+    for canonical in TWO_INPUT_COLUMNS:
         if _name_unit(base, canonical, any_head=False) is not None:
             return canonical
     return None
@@ -775,9 +821,9 @@ def _assign_columns(path: Path, header_where: str, names: list[str],
     index = _check_names(where, names)
     assigned: dict[str, int] = {}
     for canonical, file_name in (columns or {}).items():
-        if canonical not in COLUMNS:
+        if canonical not in TWO_INPUT_COLUMNS:
             raise LogFormatError(f"{path}: column mapping {canonical}={file_name}: "
-                                 f"{canonical!r} is not one of {', '.join(COLUMNS)}")
+                                 f"{canonical!r} is not one of {', '.join(TWO_INPUT_COLUMNS)}")
         if file_name not in index:
             raise LogFormatError(f"{where}: column mapping {canonical}={file_name}: no column "
                                  f"{_show(str(file_name))} in the header "
@@ -1194,6 +1240,14 @@ def _build_log(path: Path, names: list[str],
                      f"{units['voltage_v']} (mapped to voltage_v)")
     elif units["voltage_v"].lower() == "mv":
         notes.append(f"input column {_show(input_name)} read in mV, as its name states")
+    input2_name = names[assigned["voltage2_v"]] if "voltage2_v" in assigned else None
+    if input2_name is not None and "voltage2_v" not in standard:
+        if units["voltage2_v"] is None:
+            notes.append(f"second input column {_show(input2_name)} read in V: its name "
+                         "states no unit")
+        elif units["voltage2_v"].lower() == "mv":
+            notes.append(f"second input column {_show(input2_name)} read in mV, as its name "
+                         "states")
 
     time_word = "s"
     time_assumed = False
@@ -1222,8 +1276,13 @@ def _build_log(path: Path, names: list[str],
     signals = {}
     for canonical, index in assigned.items():
         signals[canonical] = values[:, position[index]] * scales[canonical]
+    # A two-input log may leave one input unexcited (all zero), never both.
+    quiet = {c for c in ("voltage_v", "voltage2_v")
+             if input2_name is not None and not np.any(signals[c])}
+    for canonical, index in assigned.items():
         _check_values(path, first_data_line, names[index], signals[canonical],
-                      signal=canonical != "time_s", row=row)
+                      signal=canonical != "time_s" and (canonical not in quiet
+                                                        or len(quiet) == 2), row=row)
 
     rates: dict[str, float] = {}
     if sample_rate_hz is not None:
@@ -1266,13 +1325,16 @@ def _build_log(path: Path, names: list[str],
         notes.append(f"no time column: times built from the sample rate {sample_rate_hz:.9g} Hz of "
                      f"{origin}, starting at 0 s")
 
-    data = pd.DataFrame({"time_s": time_s, "voltage_v": signals["voltage_v"],
-                         "tip_accel_m_s2": signals["tip_accel_m_s2"]}, copy=False)
+    channels = {"time_s": time_s, "voltage_v": signals["voltage_v"],
+                "tip_accel_m_s2": signals["tip_accel_m_s2"]}
+    if input2_name is not None:
+        channels["voltage2_v"] = signals["voltage2_v"]
+    data = pd.DataFrame(channels, copy=False)
     return Log(data=data, sample_rate_hz=float(sample_rate_hz), metadata=metadata, source=path,
                jitter=float(jitter), input_name=input_name, output_name=accel_name,
                accel_unit=accel_word, time_source=time_source, comments=free,
                notes=tuple(notes), time_unit=time_word, sample_rate_note=rate_note,
-               ignored_columns=ignore)
+               ignored_columns=ignore, input2_name=input2_name)
 
 
 def _check_options(path: Path, separator, decimal, accel_unit, time_unit, sample_rate_hz,

@@ -41,9 +41,9 @@ import numpy as np
 
 from flexarm import __version__, paper, validation
 from flexarm._lazy import lazy_module
-from flexarm.errors import ModelError, OutputError
+from flexarm.errors import ModelError, OutputError, ParameterError
 from flexarm.excitation import NoiseSource
-from flexarm.logs import log_writer
+from flexarm.logs import COLUMNS, TWO_INPUT_COLUMNS, log_writer
 from flexarm.parameters import ArmParameters, parameters_digest
 from flexarm.statespace import ModalModel, closed_loop
 
@@ -79,6 +79,10 @@ DEFAULTS: dict[str, Any] = {
 }
 
 ProgressCallback = Callable[[float], None]
+
+#: Which servo inputs the noise drives (``excite``): shoulder v1, elbow v2, or both with
+#: independent streams. Anything but the shoulder needs the elbow servo's gain ``kp2``.
+EXCITE = ("shoulder", "elbow", "both")
 
 
 def zoh_discretise(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -235,8 +239,9 @@ class Experiment:
     Attributes
     ----------
     data : pandas.DataFrame
-        Columns ``time_s`` [s], ``voltage_v`` (injected voltage v_n as logged) [V],
-        ``tip_accel_m_s2`` (payload absolute acceleration as logged) [m/s^2].
+        Columns ``time_s`` [s], ``voltage_v`` (injected voltage v_n, or v1, as logged) [V],
+        ``tip_accel_m_s2`` (payload absolute acceleration as logged) [m/s^2]; with ``kp2``
+        also ``voltage2_v`` (the elbow servo's excitation v2 as logged) [V].
     metadata : dict
         The header of the log (elbow_angle_deg, sample_rate_hz, kp_v_per_rad, seed, ...).
     system : control.StateSpace
@@ -278,9 +283,11 @@ class Experiment:
         """Write the CSV log of ``docs/log-format.md`` with the metadata header, atomically."""
         from flexarm.logs import write_log
 
+        second = self.data.get("voltage2_v")
         return write_log(path, self.data["time_s"].to_numpy(),
                          self.data["voltage_v"].to_numpy(),
-                         self.data["tip_accel_m_s2"].to_numpy(), self.metadata)
+                         self.data["tip_accel_m_s2"].to_numpy(), self.metadata,
+                         voltage2_v=None if second is None else second.to_numpy())
 
 
 @dataclass(frozen=True)
@@ -365,9 +372,9 @@ _MAX_INTERNAL_SAMPLES = 2**53
 #: (measured on simulated logs: 18 to 20 on average).
 _BYTES_PER_SIGNAL_VALUE = 22
 
-#: Bytes an in-memory record holds per sample: three float64 columns, and once more while the
-#: DataFrame is built from them.
-_MEMORY_BYTES_PER_SAMPLE = 48
+#: Bytes an in-memory record holds per sample and column: a float64, and once more while the
+#: DataFrame is built from the columns.
+_MEMORY_BYTES_PER_VALUE = 16
 
 
 def _size(n_bytes: float) -> str:
@@ -392,7 +399,7 @@ def _sample_count(duration_s: float, sample_rate_hz: float, factor: int) -> int:
     return n_log
 
 
-def estimate_log_bytes(n_samples: int, sample_rate_hz: float) -> int:
+def estimate_log_bytes(n_samples: int, sample_rate_hz: float, *, n_signals: int = 2) -> int:
     """An estimate, on the high side, of the size of a simulated log of ``n_samples`` rows.
 
     Parameters
@@ -402,13 +409,15 @@ def estimate_log_bytes(n_samples: int, sample_rate_hz: float) -> int:
     sample_rate_hz : float
         Logging rate [Hz] (the time column's widest value is
         (n_samples - 1) / sample_rate_hz).
+    n_signals : int
+        Columns besides the time: 2 (voltage and acceleration), 3 for a two-input log.
 
     Returns
     -------
     int
         Bytes: per row the width of the last time value, 22 bytes for each of the voltage
         and acceleration values (a round-trip ``repr``: measured 18 to 20 on average) and
-        three separators; plus 2 KiB for the header.
+        a separator or newline after each column; plus 2 KiB for the header.
 
     Examples
     --------
@@ -423,7 +432,7 @@ def estimate_log_bytes(n_samples: int, sample_rate_hz: float) -> int:
     19442048
     """
     time_width = len(repr((n_samples - 1) / sample_rate_hz))
-    return n_samples * (time_width + 2 * _BYTES_PER_SIGNAL_VALUE + 3) + 2048
+    return n_samples * (time_width + n_signals * (_BYTES_PER_SIGNAL_VALUE + 1) + 1) + 2048
 
 
 def _existing_folder(path: Path) -> Path:
@@ -433,7 +442,8 @@ def _existing_folder(path: Path) -> Path:
     return folder
 
 
-def check_log_fits(path: str | Path, n_samples: int, sample_rate_hz: float) -> None:
+def check_log_fits(path: str | Path, n_samples: int, sample_rate_hz: float, *,
+                   n_signals: int = 2) -> None:
     """Refuse a log that would not fit in the free space of its folder.
 
     Parameters
@@ -444,6 +454,8 @@ def check_log_fits(path: str | Path, n_samples: int, sample_rate_hz: float) -> N
         Rows of the log.
     sample_rate_hz : float
         Its sample rate [Hz] (see :func:`estimate_log_bytes`).
+    n_signals : int
+        Columns besides the time (see :func:`estimate_log_bytes`).
 
     Raises
     ------
@@ -471,15 +483,15 @@ def check_log_fits(path: str | Path, n_samples: int, sample_rate_hz: float) -> N
         free = shutil.disk_usage(folder).free
     except OSError:
         return  # no figure to compare with: the write itself reports a full disk
-    need = estimate_log_bytes(n_log, sample_rate_hz)
+    need = estimate_log_bytes(n_log, sample_rate_hz, n_signals=n_signals)
     if need > free:
         raise OutputError(f"{path}: the log would take about {_size(need)} ({n_log} rows of "
                           f"~{need // n_log} bytes) but {folder} has {_size(free)} free")
 
 
-def _check_memory(duration_s: float, n_log: int) -> None:
+def _check_memory(duration_s: float, n_log: int, n_columns: int) -> None:
     """Refuse an in-memory record larger than the machine's memory."""
-    need = n_log * _MEMORY_BYTES_PER_SAMPLE
+    need = n_log * n_columns * _MEMORY_BYTES_PER_VALUE
     try:
         total = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (AttributeError, OSError, ValueError):
@@ -514,7 +526,7 @@ class _Run:
     sample_rate_hz: float
     factor: int
     plant: DiscreteSimulator
-    source: NoiseSource
+    sources: tuple[NoiseSource | None, ...]     # one per plant input; None: held at zero
     sensor_rng: np.random.Generator
     anti_alias: np.ndarray
     accel_noise_rms: float
@@ -522,6 +534,11 @@ class _Run:
     chunk_log: int
     system: control.StateSpace
     metadata: dict[str, Any]
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The log's columns: :data:`~flexarm.logs.COLUMNS`, or with ``voltage2_v``."""
+        return COLUMNS if len(self.sources) == 1 else TWO_INPUT_COLUMNS
 
 
 def _checked(duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb,
@@ -546,22 +563,55 @@ def _checked(duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms, quan
             chunk_s, factor, n_log)
 
 
+def _checked_excite(kp2: float | None, excite: str) -> float | None:
+    """``kp2`` checked (finite, >= 0) and ``excite`` one of :data:`EXCITE` that it allows."""
+    if excite not in EXCITE:
+        raise ParameterError(f"excite = {excite!r}: must be one of {', '.join(EXCITE)}")
+    if kp2 is None:
+        if excite != "shoulder":
+            raise ParameterError(f"excite = {excite!r} needs kp2, the elbow servo's gain "
+                                 "[V/rad] (without it the elbow is locked and has no input)")
+        return None
+    return validation.nonnegative("kp2", kp2, "V/rad")
+
+
 def _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, *, seed,
            n_modes, noise_rms_v, band_hz, accel_noise_rms, quantisation_lsb, damping_ratio,
-           servo_rate_hz, anti_alias_order, chunk_s, modes, elbow_angle_deg) -> _Run:
-    """The closed loop, its exact discretisation, the noise streams and the header."""
-    system = closed_loop(params, theta2, kp, n_modes=n_modes, damping_ratio=damping_ratio,
-                         servo_rate_hz=servo_rate_hz, modes=modes)
-    inp = system.input_labels.index("v_n")
+           servo_rate_hz, anti_alias_order, chunk_s, modes, elbow_angle_deg, kp2,
+           excite) -> _Run:
+    """The closed loop, its exact discretisation, the noise streams and the header.
+
+    The seed's streams are SeedSequence children: 0 the shoulder voltage, 1 the
+    accelerometer noise (the single-servo record uses only these two), 2 the elbow voltage.
+    """
+    if kp2 is None:
+        system = closed_loop(params, theta2, kp, n_modes=n_modes, damping_ratio=damping_ratio,
+                             servo_rate_hz=servo_rate_hz, modes=modes)
+        inputs = ["v_n"]
+    else:
+        system = closed_loop(params, theta2, (kp, kp2), n_modes=n_modes,
+                             damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
+                             modes=modes)
+        inputs = ["v1", "v2"]
+    inp = [system.input_labels.index(name) for name in inputs]
     out = system.output_labels.index("tip_accel")
     a = np.asarray(system.A, dtype=float)
-    b = np.asarray(system.B, dtype=float)[:, [inp]]
+    b = np.asarray(system.B, dtype=float)[:, inp]
     c = np.asarray(system.C, dtype=float)[[out], :]
-    d = np.asarray(system.D, dtype=float)[[out]][:, [inp]]
+    d = np.asarray(system.D, dtype=float)[[out]][:, inp]
     if servo_rate_hz is None:
         a, b = zoh_discretise(a, b, 1.0 / internal_rate_hz)
-    seeds = np.random.SeedSequence(int(seed)).spawn(2)
-    source = NoiseSource(internal_rate_hz, rms_v=noise_rms_v, band_hz=band_hz, seed=seeds[0])
+    seeds = np.random.SeedSequence(int(seed)).spawn(2 if kp2 is None else 3)
+
+    def source(child: int) -> NoiseSource:
+        return NoiseSource(internal_rate_hz, rms_v=noise_rms_v, band_hz=band_hz,
+                           seed=seeds[child])
+
+    if kp2 is None:
+        sources: tuple[NoiseSource | None, ...] = (source(0),)
+    else:
+        sources = (source(0) if excite in ("shoulder", "both") else None,
+                   source(2) if excite in ("elbow", "both") else None)
     anti_alias = signal.butter(anti_alias_order,
                                DEFAULTS["anti_alias_fraction"] * sample_rate_hz, btype="lowpass",
                                fs=internal_rate_hz, output="sos")
@@ -569,6 +619,7 @@ def _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, 
         "elbow_angle_deg": _display_degrees(theta2, elbow_angle_deg),
         "sample_rate_hz": sample_rate_hz,
         "kp_v_per_rad": float(kp),
+        **({} if kp2 is None else {"kp2_v_per_rad": float(kp2), "excite": excite}),
         "seed": int(seed),
         "n_modes": int(system.nstates // 2),
         "internal_rate_hz": internal_rate_hz,
@@ -580,13 +631,15 @@ def _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, 
         "damping_ratio": float(damping_ratio),
         "anti_alias": f"butterworth order {anti_alias_order} at "
                       f"{DEFAULTS['anti_alias_fraction'] * sample_rate_hz:g} Hz",
-        "model": "flexarm.statespace.closed_loop (free-hub system modes, servo A1-A2)",
+        "model": ("flexarm.statespace.closed_loop (free-hub system modes, servo A1-A2)"
+                  if kp2 is None else "flexarm.statespace.closed_loop (both joints "
+                  "servo-driven: free-free system modes, servos A1-A2 at both joints)"),
         "params_sha256": parameters_digest(params),
         "flexarm_version": __version__,
     }
     return _Run(n_log=n_log, sample_rate_hz=sample_rate_hz, factor=factor,
                 plant=DiscreteSimulator(a, b, c, d),
-                source=source, sensor_rng=np.random.default_rng(seeds[1]),
+                sources=sources, sensor_rng=np.random.default_rng(seeds[1]),
                 anti_alias=anti_alias, accel_noise_rms=accel_noise_rms,
                 quantisation_lsb=quantisation_lsb,
                 chunk_log=max(1, int(chunk_s * sample_rate_hz)),
@@ -594,27 +647,34 @@ def _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, 
 
 
 def _chunks(run: _Run, progress: ProgressCallback | None
-            ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """(time, voltage, acceleration) at the logging rate, one chunk at a time.
+            ) -> Iterator[tuple[np.ndarray, ...]]:
+    """(time, voltage, acceleration[, voltage2]) at the logging rate, one chunk at a time.
 
     The accelerometer noise is drawn chunk by chunk from one generator: numpy's
     ``Generator.standard_normal(n)`` drawn in pieces gives the numbers of one call, so the
-    record does not depend on the chunk length through the noise.
+    record does not depend on the chunk length through the noise. The filtered channels are
+    (v, a) for one input and (v1, a, v2) for two; an input without a source is held at zero.
     """
-    zi = np.zeros((run.anti_alias.shape[0], 2, 2))          # (sections, channels, 2)
+    n_channels = len(run.sources) + 1
+    zi = np.zeros((run.anti_alias.shape[0], n_channels, 2))  # (sections, channels, 2)
     done = 0
     while done < run.n_log:
         count = min(run.chunk_log, run.n_log - done)
-        v_int = run.source.draw(count * run.factor)
+        n_int = count * run.factor
+        v_int = np.vstack([np.zeros(n_int) if src is None else src.draw(n_int)
+                           for src in run.sources])
         a_int = run.plant.run(v_int)[0]
-        both, zi = signal.sosfilt(run.anti_alias, np.vstack([v_int, a_int]), axis=-1, zi=zi)
-        voltage = both[0, ::run.factor]
-        accel = both[1, ::run.factor]
+        filtered, zi = signal.sosfilt(run.anti_alias, np.vstack([v_int[0], a_int, *v_int[1:]]),
+                                      axis=-1, zi=zi)
+        voltage = filtered[0, ::run.factor]
+        accel = filtered[1, ::run.factor]
         if run.accel_noise_rms > 0:
             accel += run.accel_noise_rms * run.sensor_rng.standard_normal(count)
         if run.quantisation_lsb is not None:
             accel = run.quantisation_lsb * np.round(accel / run.quantisation_lsb)
-        yield np.arange(done, done + count) / run.sample_rate_hz, voltage, accel
+        rows = (np.arange(done, done + count) / run.sample_rate_hz, voltage, accel,
+                *(filtered[2:, ::run.factor]))
+        yield rows
         done += count
         if progress is not None:
             progress(done / run.n_log)
@@ -623,19 +683,20 @@ def _chunks(run: _Run, progress: ProgressCallback | None
 def _prepare(params, theta2, kp, duration_s, sample_rate_hz, *, seed, n_modes,
              internal_rate_hz, noise_rms_v, band_hz, accel_noise_rms, quantisation_lsb,
              damping_ratio, servo_rate_hz, anti_alias_order, chunk_s, modes, elbow_angle_deg,
-             admit: Callable[[float, int, float], None]) -> _Run:
-    """Check the request, let ``admit(duration_s, n_log, sample_rate_hz)`` refuse its size
-    (memory or disk) before anything is built, then build the run."""
+             kp2, excite, admit: Callable[[float, int, float, int], None]) -> _Run:
+    """Check the request, let ``admit(duration_s, n_log, sample_rate_hz, n_signals)`` refuse
+    its size (memory or disk) before anything is built, then build the run."""
+    kp2 = _checked_excite(kp2, excite)
     (duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s,
      factor, n_log) = _checked(duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms,
                                quantisation_lsb, chunk_s, seed, servo_rate_hz)
-    admit(duration_s, n_log, sample_rate_hz)
+    admit(duration_s, n_log, sample_rate_hz, 2 if kp2 is None else 3)
     return _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log,
                   seed=seed, n_modes=n_modes, noise_rms_v=noise_rms_v, band_hz=band_hz,
                   accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
                   damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
                   anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
-                  elbow_angle_deg=elbow_angle_deg)
+                  elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite)
 
 
 def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAULTS["kp"],
@@ -653,7 +714,8 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
                         chunk_s: float = 60.0,
                         modes: ModalModel | None = None,
                         progress: ProgressCallback | None = None,
-                        elbow_angle_deg: float | None = None) -> Experiment:
+                        elbow_angle_deg: float | None = None,
+                        kp2: float | None = None, excite: str = "shoulder") -> Experiment:
     """Simulate the virtual experiment: noise voltage into the shoulder servo, tip accel out.
 
     The record is held in memory; :func:`simulate_to_log` writes the same record to a file
@@ -706,6 +768,20 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
         The elbow angle as the caller wrote it [deg], for the header's ``elbow_angle_deg``
         (it must be ``theta2`` in degrees to 1e-9). None: degrees(theta2) rounded to 12
         significant digits, so 30 deg reads ``30``, not ``29.999999999999996``.
+    kp2 : float, optional
+        Elbow servo gain K_P2 [V/rad] (finite, >= 0): the arm as built, both joints under
+        proportional control (:func:`flexarm.statespace.two_servo_loop`, inputs v1 and v2,
+        ``n_modes`` then counting both rigid-body modes), and the log gains the column
+        ``voltage2_v`` (v2 as logged). None (default): the single-servo loop, the elbow
+        locked; the log is that of a call without ``kp2``, byte for byte.
+    excite : {"shoulder", "elbow", "both"}
+        Which excitation voltages carry noise: v1, v2, or both with independent streams of
+        the same RMS and band (an input not excited is held at zero and logged as zeros).
+        Anything but ``"shoulder"`` needs ``kp2``. The shoulder stream and the accelerometer
+        noise are those of the single-servo record with the same seed; the elbow stream is a
+        third child of the seed, the same for ``"elbow"`` and ``"both"``, so a ``"both"``
+        record is the sum of the ``"shoulder"`` and ``"elbow"`` records (without sensor noise
+        and quantisation, to rounding).
 
     Returns
     -------
@@ -713,13 +789,13 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
         The log at ``sample_rate_hz`` and its metadata: the header records the model (n_modes,
         kp_v_per_rad, servo_rate_hz, damping_ratio, internal_rate_hz, anti_alias), the seed,
         ``params_sha256`` (:func:`flexarm.parameters.parameters_digest`) and
-        ``flexarm_version``.
+        ``flexarm_version``; with ``kp2``, also ``kp2_v_per_rad`` and ``excite``.
 
     Raises
     ------
     ParameterError
         A bad argument value: a non-positive duration or rate, a negative noise RMS or
-        seed, a reversed band, ...
+        seed, a reversed band, an ``excite`` other than shoulder without ``kp2``, ...
     ModelError
         Valid arguments the experiment cannot meet: rates that are not whole multiples, a
         band above the Nyquist frequency, a sample count past 2^53, a record larger than the
@@ -741,23 +817,34 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
 
     >>> round(float(experiment.data["voltage_v"].std()), 1)
     1.0
+
+    Both joints servo-driven and both excited, by independent streams:
+
+    >>> both = simulate_experiment(default_parameters(), math.radians(30), duration_s=20.0,
+    ...                            seed=1, n_modes=4, kp2=43.9, excite="both")
+    >>> list(both.data.columns)
+    ['time_s', 'voltage_v', 'tip_accel_m_s2', 'voltage2_v']
+    >>> both.metadata["kp2_v_per_rad"], both.metadata["excite"]
+    (43.9, 'both')
+    >>> bool(both.data["voltage_v"].equals(experiment.data["voltage_v"]))  # same v1 stream
+    True
     """
     run = _prepare(params, theta2, kp, duration_s, sample_rate_hz, seed=seed, n_modes=n_modes,
                    internal_rate_hz=internal_rate_hz, noise_rms_v=noise_rms_v, band_hz=band_hz,
                    accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
                    damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
                    anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
-                   elbow_angle_deg=elbow_angle_deg,
-                   admit=lambda duration, n_log, _rate: _check_memory(duration, n_log))
+                   elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite,
+                   admit=lambda duration, n_log, _rate, n_signals: _check_memory(
+                       duration, n_log, n_signals + 1))
     n_log = run.n_log
-    time_s, voltage, accel = np.empty(n_log), np.empty(n_log), np.empty(n_log)
+    columns = [np.empty(n_log) for _ in run.columns]
     done = 0
-    for t, v, acc in _chunks(run, progress):
-        time_s[done:done + t.size] = t
-        voltage[done:done + t.size] = v
-        accel[done:done + t.size] = acc
-        done += t.size
-    data = pd.DataFrame({"time_s": time_s, "voltage_v": voltage, "tip_accel_m_s2": accel})
+    for rows in _chunks(run, progress):
+        for column, values in zip(columns, rows, strict=True):
+            column[done:done + values.size] = values
+        done += rows[0].size
+    data = pd.DataFrame(dict(zip(run.columns, columns, strict=True)))
     return Experiment(data=data, metadata=run.metadata, system=run.system)
 
 
@@ -776,7 +863,8 @@ def simulate_to_log(path: str | Path, params: ArmParameters, theta2: float,
                     chunk_s: float = 60.0,
                     modes: ModalModel | None = None,
                     progress: ProgressCallback | None = None,
-                    elbow_angle_deg: float | None = None) -> SimulatedLog:
+                    elbow_angle_deg: float | None = None,
+                    kp2: float | None = None, excite: str = "shoulder") -> SimulatedLog:
     """Simulate the virtual experiment straight into a log file, in bounded memory.
 
     Each chunk of ``chunk_s`` is written as it is made into a temporary file beside ``path``
@@ -798,6 +886,8 @@ def simulate_to_log(path: str | Path, params: ArmParameters, theta2: float,
         Sampled controller rate [Hz], anti-alias order, chunk length [s], free-hub modes.
     progress, elbow_angle_deg : see :func:`simulate_experiment`
         Progress callback (fraction done), the elbow angle for the header [deg].
+    kp2, excite : see :func:`simulate_experiment`
+        Elbow servo gain K_P2 [V/rad] (None: elbow locked), which inputs are excited.
 
     Returns
     -------
@@ -834,10 +924,11 @@ def simulate_to_log(path: str | Path, params: ArmParameters, theta2: float,
                    accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
                    damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
                    anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
-                   elbow_angle_deg=elbow_angle_deg,
-                   admit=lambda _duration, n_log, rate: check_log_fits(path, n_log, rate))
-    with log_writer(path, run.metadata) as log:
-        for t, v, acc in _chunks(run, progress):
-            log.write(t, v, acc)
+                   elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite,
+                   admit=lambda _duration, n_log, rate, n_signals: check_log_fits(
+                       path, n_log, rate, n_signals=n_signals))
+    with log_writer(path, run.metadata, columns=run.columns) as log:
+        for rows in _chunks(run, progress):
+            log.write(*rows)
     return SimulatedLog(path=path, n_samples=log.n_rows, duration_s=log.n_rows / run.sample_rate_hz,
                         metadata=run.metadata, system=run.system)
