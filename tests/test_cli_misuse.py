@@ -536,6 +536,20 @@ CASES = [
          r"--duration: '-5'"),
     case("simulate-band-backwards", f"{SIM} --band 20:0 --out x.csv", r"--band.*'20:0'"),
     case("simulate-band-negative", f"{SIM} --band -5:20 --out x.csv", r"--band.*'-5:20'"),
+    # ---- simulate with both joint servos (issue 12) ------------------------------------------
+    case("simulate-excite-elbow-without-kp2", f"{SIM} --excite elbow --out x.csv",
+         r"--excite elbow needs --kp2"),
+    case("simulate-excite-both-without-kp2", f"{SIM} --excite both --out x.csv",
+         r"--excite both needs --kp2"),
+    case("simulate-excite-unknown", f"{SIM} --kp2 43.9 --excite wrist --out x.csv",
+         r"--excite.*'wrist'.*shoulder.*elbow.*both"),
+    case("simulate-kp2-negative", f"{SIM} --kp2 -1 --excite both --out x.csv",
+         r"--kp2: '-1'"),
+    case("simulate-kp2-inf", f"{SIM} --kp2 inf --out x.csv", r"--kp2: 'inf'"),
+    case("simulate-kp2-one-mode", f"{SIM} --kp2 43.9 --n-modes 1 --out x.csv",
+         r"--n-modes 1.*--kp2.*rigid-body"),
+    case("simulate-kp2-absurd", f"{SIM} --kp2 1e300 --excite both --out x.csv",
+         r"--kp2 1e\+300.*round-off"),
     case("identify-missing-log", "identify nope.csv", r"nope\.csv.*(no such|not found)"),
     case("identify-log-is-folder", "identify adir", r"adir", folder("adir")),
     case("identify-band-backwards", "identify log.csv --band 20:10", r"--band.*'20:10'"),
@@ -752,6 +766,8 @@ ACCEPTED = [
              check=_header_angle, outputs=("x.csv",)),
     accepted("simulate-band-lo-hi", "simulate --theta2 0 --duration 5 --seed 1 --band 0:20 "
              "--out x.csv", outputs=("x.csv",)),
+    accepted("simulate-two-inputs", "simulate --theta2 30 --duration 5 --seed 1 --kp 8.7 "
+             "--kp2 43.9 --excite both --n-modes 4 --out x.csv", outputs=("x.csv",)),
     accepted("simulate-format-json", "simulate --theta2 0 --duration 5 --seed 1 --out x.csv "
              "--format json", check=lambda run, _b: strict_json(run.stdout),
              outputs=("x.csv",)),

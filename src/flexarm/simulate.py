@@ -589,9 +589,12 @@ def _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, 
                              servo_rate_hz=servo_rate_hz, modes=modes)
         inputs = ["v_n"]
     else:
-        system = closed_loop(params, theta2, (kp, kp2), n_modes=n_modes,
-                             damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
-                             modes=modes)
+        try:
+            system = closed_loop(params, theta2, (kp, kp2), n_modes=n_modes,
+                                 damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
+                                 modes=modes)
+        except ModelError as error:
+            raise ModelError(f"kp2 = {kp2:g}: {error}") from None
         inputs = ["v1", "v2"]
     inp = [system.input_labels.index(name) for name in inputs]
     out = system.output_labels.index("tip_accel")

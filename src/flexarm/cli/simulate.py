@@ -8,6 +8,7 @@ import textwrap
 import time
 from pathlib import Path
 
+from flexarm import paper
 from flexarm.cli._common import (
     add_loop_arguments,
     add_params_argument,
@@ -18,9 +19,9 @@ from flexarm.cli._common import (
     positive_float,
     progress,
 )
-from flexarm.errors import OutputError, ParameterError
+from flexarm.errors import ModelError, OutputError, ParameterError
 from flexarm.parameters import load_parameters
-from flexarm.simulate import DEFAULTS, check_log_fits, simulate_to_log
+from flexarm.simulate import DEFAULTS, EXCITE, check_log_fits, simulate_to_log
 
 #: Runs longer than this get progress lines on stderr [s of wall time].
 _PROGRESS_AFTER_S = 2.0
@@ -53,7 +54,8 @@ class _HelpFormatter(argparse.HelpFormatter):
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "simulate", help="simulate the noise-excitation experiment and write a log",
-        description="Band-limited white-noise voltage into the shoulder servo, tip "
+        description="Band-limited white-noise voltage into the shoulder servo (with --kp2: "
+                    "into the shoulder, the elbow or both servos, by independent streams), tip "
                     "accelerometer out, through an exact ZOH model of the closed loop and a "
                     "DAQ stage (anti-alias lowpass, decimation, sensor noise). Writes the "
                     "CSV log chunk by chunk (the memory does not grow with --duration), "
@@ -63,6 +65,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="The log format and its header keys are described in docs/log-format.md.",
         formatter_class=_HelpFormatter)
     add_loop_arguments(p, n_modes=DEFAULTS["n_modes"])
+    p.add_argument("--kp2", type=nonnegative_float, default=None, metavar="K_P2",
+                   help="close the elbow loop too, with this elbow servo gain K_P2 [V/rad] "
+                        f"(the paper's is {paper.ELBOW_KP_V_PER_RAD:g}); the model then uses "
+                        "modes with both joints free, --n-modes counting both rigid-body "
+                        "modes, and the log gains a voltage2_v column (default: elbow locked)")
+    p.add_argument("--excite", choices=EXCITE, default=None,
+                   help="which servo inputs carry the noise: shoulder (v1, the default), "
+                        "elbow (v2) or both, by independent streams of the same RMS and band; "
+                        "elbow and both need --kp2")
     p.add_argument("--duration", type=positive_float, required=True, metavar="S",
                    help="record length [s]")
     rate = DEFAULTS["sample_rate_hz"]
@@ -96,6 +107,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 
+def _check_inputs(args: argparse.Namespace) -> str:
+    """The ``--excite`` asked for, refused by its option where ``--kp2`` does not allow it."""
+    excite = "shoulder" if args.excite is None else args.excite
+    if args.kp2 is None:
+        if excite != "shoulder":
+            raise ParameterError(f"--excite {excite} needs --kp2 (the elbow servo's gain "
+                                 "[V/rad]); without it the elbow is locked and has no input")
+        return excite
+    if args.n_modes < 2:
+        raise ParameterError(f"--n-modes {args.n_modes}: with --kp2 the model needs both "
+                             "rigid-body modes of the free-free arm (at least 2)")
+    return excite
+
+
 def _check_size(args: argparse.Namespace, out: Path) -> None:
     """Refuse, by its option, a ``--duration`` whose log would not fit on the disk.
 
@@ -105,7 +130,8 @@ def _check_size(args: argparse.Namespace, out: Path) -> None:
     if not math.isfinite(samples) or samples > 2**53:
         return
     try:
-        check_log_fits(out, math.floor(samples + 1e-9), args.sample_rate)
+        check_log_fits(out, math.floor(samples + 1e-9), args.sample_rate,
+                       n_signals=2 if args.kp2 is None else 3)
     except OutputError as exc:
         raise OutputError(f"--duration {args.duration:g}: {exc}") from None
 
@@ -113,6 +139,7 @@ def _check_size(args: argparse.Namespace, out: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ParameterError(f"--seed {args.seed}: must be a whole number >= 0")
+    excite = _check_inputs(args)
     out = args.out
     _check_size(args, out)
     params = load_parameters(args.params)
@@ -126,12 +153,19 @@ def run(args: argparse.Namespace) -> int:
             last[0] = percent // 10
             progress(f"flexarm simulate: {percent:3d}% ({elapsed:.1f} s)")
 
-    written = simulate_to_log(
-        out, params, math.radians(args.theta2), args.kp, args.duration, args.sample_rate,
-        seed=args.seed, n_modes=args.n_modes, internal_rate_hz=args.internal_rate,
-        noise_rms_v=args.noise_rms, band_hz=args.band, accel_noise_rms=args.accel_noise,
-        quantisation_lsb=args.lsb, damping_ratio=args.damping_ratio, progress=report,
-        elbow_angle_deg=args.theta2)
+    try:
+        written = simulate_to_log(
+            out, params, math.radians(args.theta2), args.kp, args.duration, args.sample_rate,
+            seed=args.seed, n_modes=args.n_modes, internal_rate_hz=args.internal_rate,
+            noise_rms_v=args.noise_rms, band_hz=args.band, accel_noise_rms=args.accel_noise,
+            quantisation_lsb=args.lsb, damping_ratio=args.damping_ratio, progress=report,
+            elbow_angle_deg=args.theta2, kp2=args.kp2, excite=excite)
+    except ModelError as error:
+        # The two-servo model's refusal of the gain names the API's field; name the option.
+        prefix = f"kp2 = {args.kp2:g}: " if args.kp2 is not None else None
+        if prefix is None or not str(error).startswith(prefix):
+            raise
+        raise ModelError(f"--kp2 {args.kp2:g}: {str(error).removeprefix(prefix)}") from None
     if args.format == "json":
         emit_json({"path": str(written.path), "samples": written.n_samples,
                    "duration_s": written.duration_s, "header": written.metadata})
