@@ -410,7 +410,8 @@ G_M_S2 = 9.80665
 _ALIASES = {
     "time_s": ("time", "t", "times", "timestamp"),
     "voltage_v": ("voltage", "volt", "volts", "v", "u", "input", "servo_voltage",
-                  "input_voltage", "voltage_in"),
+                  "input_voltage", "voltage_in", "voltage1", "voltage_1", "v1", "u1", "input1",
+                  "input_1", "shoulder_voltage", "voltage_shoulder"),
     "tip_accel_m_s2": ("tip_accel", "accel", "acceleration", "acc", "a", "tip_acceleration",
                        "output"),
     "voltage2_v": ("voltage2", "voltage_2", "v2", "u2", "input2", "input_2", "elbow_voltage",
