@@ -242,3 +242,15 @@ def test_cli_two_inputs(tmp_path, capsys):
     assert log.metadata["kp_v_per_rad"] == 8.7 and log.metadata["kp2_v_per_rad"] == 43.9
     assert log.metadata["excite"] == "both" and log.metadata["n_modes"] == 4
     assert log.voltage_v.any() and log.voltage2_v.any()
+
+
+@pytest.mark.parametrize(("line", "match"), [
+    ("# excite: wrist", r"line 1: metadata excite: 'wrist' is not one of shoulder, elbow, both"),
+    ("# kp2_v_per_rad: -3", r"line 1: metadata kp2_v_per_rad: -3 is not a gain in \[0, 1e6\]"),
+], ids=["excite", "kp2"])
+def test_reader_checks_the_two_servo_header(tmp_path, line, match):
+    t = np.arange(20) / 100.0
+    path = write_log(tmp_path / "log.csv", t, np.sin(t), np.cos(t), voltage2_v=np.sin(2 * t))
+    path.write_text(line + "\n" + path.read_text())
+    with pytest.raises(LogFormatError, match=match):
+        read_log(path)

@@ -41,8 +41,8 @@ if TYPE_CHECKING:
 
 pd = lazy_module("pandas")  # imported on first use: start-up time (issue 14)
 
-__all__ = ["COLUMNS", "G_M_S2", "TWO_INPUT_COLUMNS", "Log", "LogWriter", "log_writer",
-           "read_log", "write_log", "write_log_frame"]
+__all__ = ["COLUMNS", "EXCITE", "G_M_S2", "TWO_INPUT_COLUMNS", "Log", "LogWriter",
+           "log_writer", "read_log", "write_log", "write_log_frame"]
 
 #: The canonical column names, in file order: time [s], servo voltage [V], tip acceleration
 #: [m/s²].
@@ -740,7 +740,10 @@ _METADATA_CHECKS = {
     "elbow_angle_deg": (lambda v: abs(v) <= 360, "an angle in [-360, 360] deg"),
     # A servo gain of a MV per radian drives no real servo; the model's poles stay finite.
     "kp_v_per_rad": (lambda v: 0 <= v <= 1e6, "a gain in [0, 1e6] V/rad"),
+    "kp2_v_per_rad": (lambda v: 0 <= v <= 1e6, "a gain in [0, 1e6] V/rad"),
 }
+#: Values of the ``excite`` header: which servo inputs the simulator's noise drove.
+EXCITE = ("shoulder", "elbow", "both")
 _METADATA_INTS = {"n_modes": (1, 1000), "seed": (0, 2**128 - 1)}
 _TEXT_KEYS = ("accel_unit", "params_sha256")
 
@@ -794,6 +797,10 @@ def _check_metadata(path: Path, metadata: Mapping[str, object],
             raise LogFormatError(f"{path}: {where['accel_unit']}: metadata accel_unit: "
                                  f"{_show(str(metadata['accel_unit']))} is not one of g, "
                                  "m/s^2")
+    if "excite" in metadata and metadata["excite"] not in EXCITE:
+        raise LogFormatError(f"{path}: {where['excite']}: metadata excite: "
+                             f"{_show(str(metadata['excite']))} is not one of "
+                             f"{', '.join(EXCITE)}")
     if "params_sha256" in metadata:
         if not re.fullmatch(r"[0-9a-fA-F]{64}", str(metadata["params_sha256"])):
             raise LogFormatError(f"{path}: {where['params_sha256']}: metadata "

@@ -43,7 +43,7 @@ from flexarm import __version__, paper, validation
 from flexarm._lazy import lazy_module
 from flexarm.errors import ModelError, OutputError, ParameterError
 from flexarm.excitation import NoiseSource
-from flexarm.logs import COLUMNS, TWO_INPUT_COLUMNS, log_writer
+from flexarm.logs import COLUMNS, EXCITE, TWO_INPUT_COLUMNS, log_writer
 from flexarm.parameters import ArmParameters, parameters_digest
 from flexarm.statespace import ModalModel, closed_loop
 
@@ -80,9 +80,8 @@ DEFAULTS: dict[str, Any] = {
 
 ProgressCallback = Callable[[float], None]
 
-#: Which servo inputs the noise drives (``excite``): shoulder v1, elbow v2, or both with
-#: independent streams. Anything but the shoulder needs the elbow servo's gain ``kp2``.
-EXCITE = ("shoulder", "elbow", "both")
+# ``excite`` is one of flexarm.logs.EXCITE: the noise drives the shoulder v1, the elbow v2,
+# or both with independent streams; anything but the shoulder needs the elbow gain ``kp2``.
 
 
 def zoh_discretise(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -20,8 +20,9 @@ from flexarm.cli._common import (
     progress,
 )
 from flexarm.errors import ModelError, OutputError, ParameterError
+from flexarm.logs import EXCITE
 from flexarm.parameters import load_parameters
-from flexarm.simulate import DEFAULTS, EXCITE, check_log_fits, simulate_to_log
+from flexarm.simulate import DEFAULTS, check_log_fits, simulate_to_log
 
 #: Runs longer than this get progress lines on stderr [s of wall time].
 _PROGRESS_AFTER_S = 2.0
