@@ -113,7 +113,7 @@ def test_elbow_input_matches_python_control(params, modes):
     """The elbow-excited record rebuilt independently: the v2 stream (the seed's third child),
     python-control's ZOH discretisation and forced response of the two-servo loop from v2 to
     the tip acceleration, scipy's anti-alias filter and every 10th sample. Agreement to
-    1e-9 of the RMS (measured ~1e-13; the two simulators round differently)."""
+    1e-9 of the RMS (measured 3.6e-14; the two simulators round differently)."""
     seed, duration_s, internal_hz = 5, 20.0, 1000.0
     data = simulate_experiment(params, THETA2, KP1, duration_s, seed=seed, modes=modes,
                                kp2=KP2, excite="elbow", accel_noise_rms=0.0).data
