@@ -1,4 +1,5 @@
-"""``flexarm identify LOG``: resonances of a log (H1, peaks, modal fit) and their exports."""
+"""``flexarm identify RECORD...``: resonances of one or more records (H1, peaks, modal fit) and
+their exports."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from flexarm.cli._common import (
     emit_json,
     frequency_band,
@@ -16,10 +19,10 @@ from flexarm.cli._common import (
     positive_float,
     positive_int,
 )
-from flexarm.cli._reader import add_reader_arguments, read_log_from_args
-from flexarm.errors import IdentificationError, OutputError
+from flexarm.cli._reader import add_reader_arguments
+from flexarm.errors import IdentificationError, LogFormatError, OutputError
 from flexarm.formatting import finite_or_none, format_interval, plural
-from flexarm.identify import identify_log
+from flexarm.identify import anti_alias_from_metadata, identify_records
 from flexarm.paper import RESOLUTIONS_HZ
 from flexarm.tools import atomic_write
 
@@ -27,6 +30,9 @@ if TYPE_CHECKING:
     from flexarm.logs import Log
 
 __all__ = ["register"]
+
+#: ``--window`` values that are impact-test windows (flexarm.impact), not segment windows.
+IMPACT_WINDOWS = ("force", "exponential")
 
 
 
@@ -37,8 +43,10 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "identify", help="identify resonances of a log (H1, peaks, modal fit)",
         description=__doc__.splitlines()[0].replace("``", ""))
-    parser.add_argument("log", type=Path, metavar="LOG",
-                        help="log file (CSV or TSV; format: docs/log-format.md)")
+    parser.add_argument("log", type=Path, nargs="+", metavar="RECORD",
+                        help="record file(s) or folder(s) of one configuration: CSV/TSV log "
+                             "(docs/log-format.md), NI TDMS, UFF 58/58b, MATLAB .mat or HDF5; "
+                             "several records are averaged")
     parser.add_argument("--resolution", type=positive_float, default=RESOLUTIONS_HZ[0],
                         metavar="HZ",
                         help="requested frequency resolution [Hz] (default %(default)g)")
@@ -48,7 +56,22 @@ def register(subparsers) -> None:
                         help="H1 = S_uy/S_uu (noise on the acceleration, default) or "
                              "H2 = S_yy/S_yu (noise on the voltage)")
     parser.add_argument("--window", default="hann",
-                        help="segment window (scipy.signal.get_window name; default hann)")
+                        help="segment window (scipy.signal.get_window name; default hann), or "
+                             "an impact-test window on the whole record: force (a tapered "
+                             "rectangle on the input's pulse) or exponential (on input and "
+                             "output; the damping it adds is subtracted from the fit); both "
+                             "then use boxcar segments")
+    impact = parser.add_argument_group(
+        "impact test", "hammer records: each hit a record; double hits and clipping flagged "
+                       "(or refused with --strict) on every record")
+    impact.add_argument("--trigger", type=float, metavar="LEVEL",
+                        help="cut each file into hits where the input (force) reaches LEVEL "
+                             "(negative: falls to it) [input unit]")
+    impact.add_argument("--pre-trigger", type=_nonnegative_int, default=0, metavar="N",
+                        help="samples kept before each trigger (default 0; with --trigger)")
+    impact.add_argument("--strict", action="store_true",
+                        help="refuse a record with a double hit or a clipped channel instead "
+                             "of noting it")
     parser.add_argument("--band", type=frequency_band, metavar="LO:HI",
                         help="frequency band searched [Hz]")
     parser.add_argument("--exclude", type=frequency_band, action="append", default=[],
@@ -117,7 +140,9 @@ def _table(payload: dict) -> str:
     n_seg = payload["n_segments"]
     lines = [f"{payload['source']}: {payload['estimator']} at {payload['resolution_hz']:.5g} Hz "
              f"(requested {payload['requested_resolution_hz']:g} Hz), "
-             f"{plural(n_seg, 'segment')}"]
+             f"{plural(n_seg, 'segment')}"
+             + (f" over {payload['n_records']} records" if payload["n_records"] > 1 else "")
+             + f", n_averages = {payload['n_averages']}"]
     comparison = payload.get("comparison")
     labels = ([r["label"] for r in comparison["resonances"]] if comparison is not None
               else [f"#{i}" for i in range(1, len(payload["peaks"]) + 1)])
@@ -178,29 +203,209 @@ def _check_plot_suffix(path: Path | None) -> None:
 
 def read_record(path: Path, args: argparse.Namespace) -> Log:
     """Read one record file with the reader options: the one place where ``identify`` reads
-    files (CSV/TSV logs today; other DAQ formats plug in here)."""
-    return read_log_from_args(path, args)
+    files, any format :func:`flexarm.daq.read_measurement` knows (by the suffix)."""
+    from flexarm.daq import read_measurement
+
+    columns: dict[str, str] = {}
+    for name, file_name in args.column:
+        if name in columns:
+            raise LogFormatError(f"{path}: --column {name}=... given twice ({columns[name]} "
+                                 f"and {file_name})")
+        columns[name] = file_name
+    accel_unit = None if args.accel_unit is None else args.accel_unit.replace("m/s2", "m/s^2")
+    return read_measurement(path, columns=columns or None,
+                            ignore_columns=tuple(args.ignore_column), separator=args.separator,
+                            decimal=args.decimal, accel_unit=accel_unit,
+                            time_unit=args.time_unit, sample_rate_hz=args.sample_rate)
+
+
+def record_paths(paths: list[Path]) -> list[Path]:
+    """The record files named on the command line, a folder standing for its measurement
+    files (by suffix, sorted by name); a file named twice is refused."""
+    from flexarm.daq import SUFFIXES
+
+    found: list[Path] = []
+    for path in paths:
+        if path.is_dir():
+            inside = sorted(p for p in path.iterdir()
+                            if p.is_file() and p.suffix.lower() in SUFFIXES)
+            if not inside:
+                raise LogFormatError(f"{path}: folder holds no measurement file "
+                                     f"({', '.join(sorted(SUFFIXES))})")
+            found += inside
+        else:
+            found.append(path)
+    seen: dict[Path, Path] = {}
+    for path in found:
+        key = path.resolve()
+        if key in seen:
+            raise LogFormatError(f"{path}: record given twice (also as {seen[key]})")
+        seen[key] = path
+    return found
+
+
+def check_same_configuration(logs: list[Log]) -> None:
+    """Refuse records that disagree in sample rate, channels or header elbow angle, in one
+    line naming both files."""
+    first = logs[0]
+    for log in logs[1:]:
+        if not math.isclose(log.sample_rate_hz, first.sample_rate_hz, rel_tol=1e-9):
+            what = (f"sample rate {log.sample_rate_hz:.9g} Hz, {first.source} "
+                    f"{first.sample_rate_hz:.9g} Hz")
+        elif (log.input_name, log.output_name) != (first.input_name, first.output_name):
+            what = (f"channels {log.input_name} -> {log.output_name}, {first.source} "
+                    f"{first.input_name} -> {first.output_name}")
+        elif (log.elbow_angle_deg is None) != (first.elbow_angle_deg is None) or (
+                log.elbow_angle_deg is not None
+                and not math.isclose(log.elbow_angle_deg, first.elbow_angle_deg,
+                                     rel_tol=0.0, abs_tol=1e-9)):
+            what = (f"header elbow angle {log.elbow_angle_deg} deg, {first.source} "
+                    f"{first.elbow_angle_deg} deg")
+        else:
+            continue
+        raise LogFormatError(f"{log.source}: not the configuration of {first.source}: {what}; "
+                             "averaged records must agree")
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number >= 0")
+    return value
+
+
+def _name(log: Log) -> str:
+    return "record" if log.source is None else Path(log.source).name
+
+
+def _checked(notes: list[str], strict: bool, check, *args, **kwargs) -> None:
+    """Run an impact check (``refuse=True``): its one-line message becomes a note, or with
+    ``--strict`` the refusal."""
+    try:
+        check(*args, refuse=True, **kwargs)
+    except IdentificationError as exc:
+        if strict:
+            raise
+        notes.append(str(exc))
+
+
+def _impact_records(logs: list[Log], args: argparse.Namespace
+                    ) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str], object]:
+    """The records of an impact test: each file, or each hit of it (``--trigger``), checked
+    for a double hit and clipping, with the force or exponential window applied.
+
+    Returns the (u, y) records, the notes and the exponential window (None without one).
+    """
+    from flexarm.impact import (
+        check_clipping,
+        check_double_hit,
+        exponential_window,
+        force_window,
+        split_hits,
+    )
+
+    pieces: list[tuple[str, Log, np.ndarray, np.ndarray]] = []
+    notes: list[str] = []
+    for log in logs:
+        u = np.asarray(log.voltage_v, dtype=float)
+        y = np.asarray(log.tip_accel_m_s2, dtype=float)
+        if args.trigger is None:
+            pieces.append((_name(log), log, u, y))
+            continue
+        hits = split_hits(u, log.sample_rate_hz, level=args.trigger,
+                          pretrigger_samples=args.pre_trigger)
+        if hits.n_hits == 0:
+            raise IdentificationError(f"{log.source}: no complete hit at --trigger "
+                                      f"{args.trigger:g} with --pre-trigger {args.pre_trigger} "
+                                      f"({len(hits.dropped)} too near the record's ends)")
+        for k in range(hits.n_hits):
+            pieces.append((f"{_name(log)} hit {k + 1}", log, hits.segment(k, u),
+                           hits.segment(k, y)))
+    length = min(u.size for _, _, u, _ in pieces)
+    if any(u.size > length for _, _, u, _ in pieces):
+        notes.append(f"records cut to the shortest, {length} samples, for the common fit")
+    records, window = [], None
+    for name, log, u, y in pieces:
+        u, y = u[:length], y[:length]
+        rate = log.sample_rate_hz
+        _checked(notes, args.strict, check_double_hit, u, rate, name=name)
+        _checked(notes, args.strict, check_clipping, u, name=name, channel=log.input_name)
+        _checked(notes, args.strict, check_clipping, y, name=name, channel=log.output_name)
+        if args.window == "force":
+            u = force_window(u, rate).apply(u)
+        elif args.window == "exponential":
+            start = args.pre_trigger if args.trigger is not None else 0
+            window = exponential_window(length, rate, start=start)
+            u, y = window.apply(u), window.apply(y)
+        records.append((u, y))
+    return records, notes, window
+
+
+def _correct_damping(payload: dict, window) -> None:
+    """The fits' damping before the exponential window (its exact pole shift), stated."""
+    for fit in payload["fit"]:
+        zeta, f_n = fit["damping_ratio"], fit["frequency_hz"]
+        if zeta is None or f_n is None:
+            continue
+        fit["damping_ratio_windowed"] = zeta
+        fit["damping_ratio"] = window.corrected_damping(zeta, f_n)
+        fit["ci95_damping"] = [None if z is None else window.corrected_damping(max(z, 0.0), f_n)
+                               for z in fit["ci95_damping"]]
+        payload["notes"].append(
+            f"exponential window (tau = {window.tau_s:.6g} s, {100 * window.end_fraction:g} % "
+            f"at the record's end) added {window.added_damping(f_n):.4g} damping at "
+            f"{f_n:.6g} Hz: zeta {zeta:.4g} corrected to {fit['damping_ratio']:.4g}")
+    payload["exponential_window"] = {"tau_s": window.tau_s,
+                                     "end_fraction": window.end_fraction,
+                                     "start_sample": window.start}
 
 
 def run(args: argparse.Namespace) -> int:
     """Read, identify, then (only when all that succeeded) write the requested outputs."""
     _check_plot_suffix(args.plot)
-    log = read_record(args.log, args)
+    logs = [read_record(path, args) for path in record_paths(args.log)]
+    check_same_configuration(logs)
+    log = logs[0]
+    if args.pre_trigger and args.trigger is None and args.window != "exponential":
+        raise IdentificationError(f"--pre-trigger {args.pre_trigger}: applies with --trigger "
+                                  "or --window exponential only")
+    impact = args.window in IMPACT_WINDOWS or args.trigger is not None
+    if impact:
+        records, impact_notes, window = _impact_records(logs, args)
+        segment_window = "boxcar" if args.window in IMPACT_WINDOWS else args.window
+    else:
+        records = [(entry.voltage_v, entry.tip_accel_m_s2) for entry in logs]
+        impact_notes, window, segment_window = [], None, args.window
+    names = [_name(entry) for entry in logs]
+    source = (str(log.source) if len(logs) == 1
+              else f"{names[0]} and {plural(len(logs) - 1, 'more record')}")
+    anti_alias = (args.anti_alias if args.anti_alias is not None
+                  else anti_alias_from_metadata(log.metadata))
     try:
-        identification = identify_log(log, resolution_hz=args.resolution, n_peaks=args.n_peaks,
-                                      band=args.band, exclude=args.exclude,
-                                      estimator=args.estimator, window=args.window,
-                                      anti_alias_hz=args.anti_alias)
+        identification = identify_records(
+            records, log.sample_rate_hz, resolution_hz=args.resolution, n_peaks=args.n_peaks,
+            band=args.band, exclude=args.exclude, estimator=args.estimator,
+            window=segment_window, anti_alias_hz=anti_alias, input_name=log.input_name,
+            output_name=log.output_name, source=source, elbow_angle_deg=log.elbow_angle_deg)
     except IdentificationError as exc:  # name the file and how its sample rate was found
-        raise IdentificationError(f"{args.log}: {exc} ({log.sample_rate_note})") from None
+        where = args.log[0] if len(logs) == 1 else f"{names[0]} (and {len(logs) - 1} more)"
+        raise IdentificationError(f"{where}: {exc} ({log.sample_rate_note})") from None
     theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
     kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
     comparison = _comparison(identification, args.params, theta2_deg, kp, log.metadata)
     payload = identification.to_dict()
+    payload["records"] = [str(entry.source) for entry in logs]
+    payload["n_averages"] = identification.estimate.n_segments
     # what the reader assumed (units, sample rate): in the JSON notes, and on stderr with a table
-    payload["notes"] = [*log.notes, *payload["notes"]]
+    reader_notes = list(dict.fromkeys(note for entry in logs for note in entry.notes))
+    payload["notes"] = [*reader_notes, *impact_notes, *payload["notes"]]
+    if window is not None:
+        _correct_damping(payload, window)
     if args.format != "json":
-        for note in log.notes:
+        for note in reader_notes:
             print(f"flexarm identify: note: {note}", file=sys.stderr)
     if comparison is not None:
         bad: list[str] = []
@@ -225,5 +430,5 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "json":
         emit_json(payload)
     else:  # the reader's notes went to stderr above
-        print(_table({**payload, "notes": payload["notes"][len(log.notes):]}))
+        print(_table({**payload, "notes": payload["notes"][len(reader_notes):]}))
     return 0
