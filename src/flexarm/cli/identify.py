@@ -94,7 +94,20 @@ def register(subparsers) -> None:
     parser.add_argument("--csv", type=output_file, metavar="FILE",
                         help="write peaks and fits as CSV")
     parser.add_argument("--uff", type=output_file, metavar="FILE",
-                        help="write FRF and coherence as UFF data-set 58")
+                        help="write FRF and coherence as UFF data-set 58 (ID line 3 states "
+                             "n_averages)")
+    parser.add_argument("--frf-csv", type=output_file, metavar="FILE",
+                        help="write the FRF as CSV: frequency_hz, re, im, abs, phase_deg, "
+                             "coherence, n_averages")
+    parser.add_argument("--shapes-csv", type=output_file, metavar="FILE",
+                        help="write the fitted modes' residue at each response channel (the "
+                             "mode shape at the sensors) as CSV")
+    parser.add_argument("--phase-unwrap", action="store_true",
+                        help="with --plot: draw the phase unwrapped")
+    parser.add_argument("--xscale", choices=("linear", "log"), default="linear",
+                        help="with --plot: frequency axis scale (default linear)")
+    parser.add_argument("--yscale", choices=("linear", "log"), default="log",
+                        help="with --plot: |H| axis scale (default log)")
     parser.add_argument("--format", choices=("table", "json"), default="table",
                         help="table (default; notes printed below it) or json on stdout")
     add_reader_arguments(parser)
@@ -344,23 +357,28 @@ def _impact_records(logs: list[Log], args: argparse.Namespace
     return records, notes, window
 
 
-def _correct_damping(payload: dict, window) -> None:
-    """The fits' damping before the exponential window (its exact pole shift), stated."""
-    for fit in payload["fit"]:
-        zeta, f_n = fit["damping_ratio"], fit["frequency_hz"]
-        if zeta is None or f_n is None:
+def _correct_damping(identification, window) -> tuple[object, list[str], list[float]]:
+    """The fits' damping before the exponential window (the exact shift of each pole's real
+    part, :meth:`flexarm.impact.ExponentialWindow.corrected_damping`), with a note per mode
+    and the damping identified on the windowed records."""
+    import dataclasses
+
+    fits, notes, windowed = [], [], []
+    for fit in identification.fits:
+        zeta, f_n = fit.damping_ratio, fit.frequency_hz
+        windowed.append(zeta)
+        if not (math.isfinite(zeta) and math.isfinite(f_n) and 0 <= zeta < 1 and f_n > 0):
+            fits.append(fit)
             continue
-        fit["damping_ratio_windowed"] = zeta
-        fit["damping_ratio"] = window.corrected_damping(zeta, f_n)
-        fit["ci95_damping"] = [None if z is None else window.corrected_damping(max(z, 0.0), f_n)
-                               for z in fit["ci95_damping"]]
-        payload["notes"].append(
+        low, high = (window.corrected_damping(min(max(z, 0.0), 1 - 1e-12), f_n)
+                     if math.isfinite(z) else z for z in fit.ci95_damping)
+        corrected = window.corrected_damping(zeta, f_n)
+        fits.append(dataclasses.replace(fit, damping_ratio=corrected, ci95_damping=(low, high)))
+        notes.append(
             f"exponential window (tau = {window.tau_s:.6g} s, {100 * window.end_fraction:g} % "
             f"at the record's end) added {window.added_damping(f_n):.4g} damping at "
-            f"{f_n:.6g} Hz: zeta {zeta:.4g} corrected to {fit['damping_ratio']:.4g}")
-    payload["exponential_window"] = {"tau_s": window.tau_s,
-                                     "end_fraction": window.end_fraction,
-                                     "start_sample": window.start}
+            f"{f_n:.6g} Hz: zeta {zeta:.4g} on the windowed records, {corrected:.4g} corrected")
+    return dataclasses.replace(identification, fits=fits), notes, windowed
 
 
 def run(args: argparse.Namespace) -> int:
@@ -393,6 +411,11 @@ def run(args: argparse.Namespace) -> int:
     except IdentificationError as exc:  # name the file and how its sample rate was found
         where = args.log[0] if len(logs) == 1 else f"{names[0]} (and {len(logs) - 1} more)"
         raise IdentificationError(f"{where}: {exc} ({log.sample_rate_note})") from None
+    window_notes: list[str] = []
+    if window is not None:
+        identification, window_notes, windowed = _correct_damping(identification, window)
+    if args.shapes_csv is not None and not identification.fits:
+        raise IdentificationError(f"--shapes-csv {args.shapes_csv}: no fitted mode to write")
     theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
     kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
     comparison = _comparison(identification, args.params, theta2_deg, kp, log.metadata)
@@ -401,9 +424,13 @@ def run(args: argparse.Namespace) -> int:
     payload["n_averages"] = identification.estimate.n_segments
     # what the reader assumed (units, sample rate): in the JSON notes, and on stderr with a table
     reader_notes = list(dict.fromkeys(note for entry in logs for note in entry.notes))
-    payload["notes"] = [*reader_notes, *impact_notes, *payload["notes"]]
+    payload["notes"] = [*reader_notes, *impact_notes, *window_notes, *payload["notes"]]
     if window is not None:
-        _correct_damping(payload, window)
+        payload["exponential_window"] = {"tau_s": window.tau_s,
+                                         "end_fraction": window.end_fraction,
+                                         "start_sample": window.start}
+        for fit, zeta in zip(payload["fit"], windowed, strict=True):
+            fit["damping_ratio_windowed"] = zeta if math.isfinite(zeta) else None
     if args.format != "json":
         for note in reader_notes:
             print(f"flexarm identify: note: {note}", file=sys.stderr)
@@ -419,7 +446,9 @@ def run(args: argparse.Namespace) -> int:
 
         exact = None if comparison is None else [m["exact_clamped_hz"]
                                                  for m in comparison["modes"]]
-        plot_identification(identification, args.plot, exact_hz=exact)
+        plot_identification(identification, args.plot, exact_hz=exact,
+                            phase_unwrap=args.phase_unwrap, xscale=args.xscale,
+                            yscale=args.yscale)
     if args.csv is not None:
         _write_csv(identification, args.csv)
     if args.uff is not None:
@@ -427,6 +456,14 @@ def run(args: argparse.Namespace) -> int:
 
         write_uff58(identification.estimate, args.uff, input_name=log.input_name,
                     output_name=log.output_name)
+    if args.frf_csv is not None:
+        from flexarm.identify.exports import write_frf_csv
+
+        write_frf_csv(identification.estimate, args.frf_csv)
+    if args.shapes_csv is not None:
+        from flexarm.identify.exports import write_shapes_csv
+
+        write_shapes_csv(identification, args.shapes_csv)
     if args.format == "json":
         emit_json(payload)
     else:  # the reader's notes went to stderr above

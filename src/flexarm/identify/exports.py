@@ -1,8 +1,10 @@
-"""Export of an FRF estimate as Universal File Format data-set 58 (via pyuff).
+"""Exports of an identification: the FRF as CSV and as Universal File Format data-set 58 (via
+pyuff), the fitted mode shapes (residues at the sensors) as CSV.
 
-Two records are written: the FRF (function type 4, complex) and the coherence (function type
-6, real), both on the even frequency axis of the estimate [Hz]. Other modal-analysis programs
-read them directly.
+UFF 58: two records are written, the FRF (function type 4, complex) and the coherence
+(function type 6, real), both on the even frequency axis of the estimate [Hz]. Other
+modal-analysis programs read them directly. Data-set 58 has no field for the number of
+averages; ID line 3 states it (``n_averages 93``).
 
 References
 ----------
@@ -12,6 +14,7 @@ References
 
 from __future__ import annotations
 
+import csv
 import re
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -19,12 +22,20 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from flexarm.formatting import plural
-from flexarm.tools import atomic_path
+from flexarm.tools import atomic_path, atomic_write
 
 if TYPE_CHECKING:
+    from flexarm.identify.pipeline import Identification
     from flexarm.identify.spectra import FRFEstimate
 
-__all__ = ["channel_unit", "write_uff58"]
+__all__ = ["FRF_CSV_COLUMNS", "SHAPES_CSV_COLUMNS", "channel_unit", "write_frf_csv",
+           "write_shapes_csv", "write_uff58"]
+
+#: Columns of :func:`write_frf_csv`.
+FRF_CSV_COLUMNS = ("frequency_hz", "re", "im", "abs", "phase_deg", "coherence", "n_averages")
+#: Columns of :func:`write_shapes_csv`.
+SHAPES_CSV_COLUMNS = ("mode", "frequency_hz", "damping_ratio", "channel", "unit",
+                      "residue_re", "residue_im", "residue_abs", "residue_phase_deg")
 
 _FRF, _COHERENCE = 4, 6  # data-set 58 function types
 _EVEN = 1  # abscissa spacing: even
@@ -106,7 +117,8 @@ def write_uff58(estimate: FRFEstimate, path: str | Path, *, input_name: str = "v
     common = dict(
         binary=int(binary), id1=title[:80],
         id3=f"{estimate.estimator} {estimate.resolution_hz:.6g} Hz, "
-            f"{plural(estimate.n_segments, 'segment')}"[:80],
+            f"n_averages {estimate.n_segments}, "
+            f"{plural(estimate.n_records, 'record')}"[:80],
         id4=f"input {input_name} [{input_unit}]"[:80],
         id5=f"output {output_name} [{output_unit}]"[:80],
         rsp_node=1, rsp_dir=1, ref_node=1, ref_dir=1, abscissa_spec_data_type=_SPEC_FREQUENCY,
@@ -134,4 +146,102 @@ def write_uff58(estimate: FRFEstimate, path: str | Path, *, input_name: str = "v
     path = Path(path)
     with atomic_path(path) as tmp:
         pyuff.UFF(str(tmp)).write_sets(records, mode="overwrite")
+    return path
+
+
+def write_frf_csv(estimate: FRFEstimate, path: str | Path) -> Path:
+    """Write the FRF of ``estimate`` as CSV, one row per frequency bin.
+
+    Columns (:data:`FRF_CSV_COLUMNS`): ``frequency_hz`` [Hz]; ``re``, ``im``, ``abs`` of H
+    [output unit / input unit]; ``phase_deg`` (wrapped, (-180, 180]) [deg]; ``coherence``
+    [-]; ``n_averages``, the number of segments averaged (the same on every row). Numbers
+    are written with ``repr``, so they read back exactly; a bin where H is not defined
+    (no input power) reads ``nan``.
+
+    Parameters
+    ----------
+    estimate : flexarm.identify.FRFEstimate
+        The estimate to export.
+    path : str or Path
+        Output file, written atomically.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import numpy as np, pandas as pd, tempfile, pathlib
+    >>> from flexarm.identify import frf_estimate
+    >>> u = np.random.default_rng(0).standard_normal(4096)
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> path = write_frf_csv(frf_estimate(u, 2 * u, 100.0, nperseg=256), folder / "frf.csv")
+    >>> table = pd.read_csv(path)
+    >>> float(table["abs"].iloc[5]), int(table["n_averages"].iloc[0])
+    (2.0, 31)
+    """
+    frequency_hz = np.asarray(estimate.frequency_hz, dtype=float)
+    frf = np.asarray(estimate.frf, dtype=complex)
+    coherence = np.asarray(estimate.coherence, dtype=float)
+    phase_deg = np.degrees(np.angle(frf))
+    path = Path(path)
+    with atomic_write(path) as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(FRF_CSV_COLUMNS)
+        for f, h, phase, coh in zip(frequency_hz.tolist(), frf.tolist(), phase_deg.tolist(),
+                                    coherence.tolist(), strict=True):
+            writer.writerow([repr(f), repr(h.real), repr(h.imag), repr(abs(h)), repr(phase),
+                             repr(coh), estimate.n_segments])
+    return path
+
+
+def write_shapes_csv(identification: Identification, path: str | Path) -> Path:
+    """Write the fitted modes' residues at each response channel (the mode shape at the
+    sensors, up to a scale) as CSV, one row per mode and channel.
+
+    Columns (:data:`SHAPES_CSV_COLUMNS`): ``mode`` (1, 2, ...), ``frequency_hz`` [Hz],
+    ``damping_ratio`` [-], ``channel`` (its name), ``unit`` (of the residue: output unit per
+    input unit times rad/s), ``residue_re``, ``residue_im``, ``residue_abs``,
+    ``residue_phase_deg`` [deg]. With one response channel each mode has one row: its
+    residue, the shape's single entry.
+
+    Parameters
+    ----------
+    identification : flexarm.identify.Identification
+        A result with fits.
+    path : str or Path
+        Output file, written atomically.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, pathlib
+    >>> from scipy import signal
+    >>> from flexarm.identify import identify
+    >>> rng = np.random.default_rng(1)
+    >>> u = rng.standard_normal(40_000)
+    >>> z = np.exp(2 * np.pi * 5.0 * (-0.02 + 1j * np.sqrt(1 - 0.02**2)) / 100.0)
+    >>> y = signal.lfilter([1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2], u)
+    >>> result = identify(u, y, 100.0, n_peaks=1, band=(1.0, 20.0))
+    >>> path = write_shapes_csv(result, pathlib.Path(tempfile.mkdtemp()) / "shapes.csv")
+    >>> path.read_text().splitlines()[0].split(",")[:4]
+    ['mode', 'frequency_hz', 'damping_ratio', 'channel']
+    """
+    output = identification.output_name
+    unit = (f"({channel_unit(output, 'm/s^2')})*rad/s/"
+            f"{channel_unit(identification.input_name, 'V')}")
+    path = Path(path)
+    with atomic_write(path) as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(SHAPES_CSV_COLUMNS)
+        for mode, fit in enumerate(identification.fits, start=1):
+            residue = complex(fit.residue)
+            writer.writerow([mode, repr(fit.frequency_hz), repr(fit.damping_ratio), output,
+                             unit, repr(residue.real), repr(residue.imag), repr(abs(residue)),
+                             repr(float(np.degrees(np.angle(residue))))])
     return path

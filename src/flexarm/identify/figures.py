@@ -12,19 +12,54 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from flexarm.errors import OutputError
+from flexarm.errors import OutputError, ParameterError
 from flexarm.tools import atomic_path
 
 if TYPE_CHECKING:
     from flexarm.identify.pipeline import Identification
 
-__all__ = ["FIGURE_FORMATS", "plot_identification"]
+__all__ = ["AXIS_SCALES", "FIGURE_FORMATS", "frf_axis_label", "plot_identification"]
 
 FIGURE_FORMATS = ("png", "pdf", "svg")  # matplotlib savefig formats, from the suffix
+AXIS_SCALES = ("linear", "log")
+
+
+def frf_axis_label(input_name: str, output_name: str) -> str:
+    """The |H| axis label with the units of the channels (not their names).
+
+    Parameters
+    ----------
+    input_name, output_name : str
+        Channel names; the units come from :func:`flexarm.identify.exports.channel_unit`
+        (V and m/s^2 when the name states none).
+
+    Returns
+    -------
+    str
+        ``|H| [(output unit)/input unit]``.
+
+    Examples
+    --------
+    >>> frf_axis_label("voltage_v", "tip_accel_m_s2")
+    '|H| [(m/s^2)/V]'
+    >>> frf_axis_label("Force (N)", "Acceleration (m/s^2)")
+    '|H| [(m/s^2)/N]'
+    """
+    from flexarm.identify.exports import channel_unit
+
+    output_unit = channel_unit(output_name, "m/s^2")
+    input_unit = channel_unit(input_name, "V")
+    if "/" in output_unit or "*" in output_unit:
+        output_unit = f"({output_unit})"
+    if "/" in input_unit or "*" in input_unit:
+        input_unit = f"({input_unit})"
+    return f"|H| [{output_unit}/{input_unit}]"
 
 
 def plot_identification(identification: Identification, path: str | Path, *,
-                        exact_hz: Sequence[float] | None = None, dpi: int = 120) -> Path:
+                        exact_hz: Sequence[float] | None = None, dpi: int = 120,
+                        phase_unwrap: bool = False, xscale: str = "linear",
+                        yscale: str = "log") -> Path:
     """FRF magnitude and phase, coherence, picked peaks and fitted frequencies, as a figure.
 
     Parameters
@@ -38,6 +73,11 @@ def plot_identification(identification: Identification, path: str | Path, *,
         Model (exact) frequencies to mark [Hz].
     dpi : int, optional
         Resolution [dots per inch].
+    phase_unwrap : bool, optional
+        Draw the phase unwrapped over the bins shown (``numpy.unwrap``) instead of wrapped to
+        [-180, 180] deg.
+    xscale, yscale : {"linear", "log"}, optional
+        Scale of the frequency axis (default linear) and of the |H| axis (default log).
 
     Returns
     -------
@@ -48,6 +88,8 @@ def plot_identification(identification: Identification, path: str | Path, *,
     ------
     OutputError
         A suffix that is not one of the formats.
+    ParameterError
+        A scale that is not linear or log.
 
     Examples
     --------
@@ -65,6 +107,9 @@ def plot_identification(identification: Identification, path: str | Path, *,
     if image_format not in FIGURE_FORMATS:
         raise OutputError(f"{path}: a figure is written as {', '.join(FIGURE_FORMATS)} (from "
                           f"the suffix), not {image_format or 'a name without suffix'!r}")
+    for name, scale in (("xscale", xscale), ("yscale", yscale)):
+        if scale not in AXIS_SCALES:
+            raise ParameterError(f"{name} {scale!r}: expected one of {', '.join(AXIS_SCALES)}")
     from matplotlib.backends.backend_agg import FigureCanvasAgg  # heavy: on first use
     from matplotlib.figure import Figure
 
@@ -81,12 +126,16 @@ def plot_identification(identification: Identification, path: str | Path, *,
     FigureCanvasAgg(fig)
     ax_mag, ax_phase, ax_coh = fig.subplots(3, 1, sharex=True,
                                             gridspec_kw={"height_ratios": [3, 1.5, 1]})
-    ax_mag.semilogy(frequency_hz[shown], np.abs(frf[shown]), color="C0", lw=1,
+    ax_mag.plot(frequency_hz[shown], np.abs(frf[shown]), color="C0", lw=1,
                     label=f"{est.estimator} ({est.resolution_hz:.4g} Hz bins, "
                           f"{est.n_segments} segments)")
     ax_mag.plot([p.frequency_hz for p in peaks], [p.magnitude for p in peaks], "o",
                 color="C1", label="picked peaks")
-    ax_phase.plot(frequency_hz[shown], np.degrees(np.angle(frf[shown])), color="C0", lw=1)
+    phase = np.angle(frf[shown])
+    if phase_unwrap:
+        finite = np.isfinite(phase)
+        phase[finite] = np.unwrap(phase[finite])
+    ax_phase.plot(frequency_hz[shown], np.degrees(phase), color="C0", lw=1)
     ax_coh.plot(frequency_hz[shown], est.coherence[1:][shown], color="C0", lw=1)
     for i, fit in enumerate(fits):
         for ax in (ax_mag, ax_phase, ax_coh):
@@ -98,14 +147,20 @@ def plot_identification(identification: Identification, path: str | Path, *,
         for ax in (ax_mag, ax_phase, ax_coh):
             ax.axvline(f, color="C3", lw=1, ls=":",
                        label=("model" if (i == 0 and ax is ax_mag) else None))
-    ax_mag.set_ylabel(f"|H| [{identification.output_name} / {identification.input_name}]")
-    ax_phase.set_ylabel("phase [deg]")
-    ax_phase.set_ylim(-190, 190)
-    ax_phase.set_yticks([-180, -90, 0, 90, 180])
+    ax_mag.set_ylabel(frf_axis_label(identification.input_name, identification.output_name))
+    ax_mag.set_yscale(yscale)
+    ax_phase.set_ylabel("phase [deg]" + (" (unwrapped)" if phase_unwrap else ""))
+    if not phase_unwrap:
+        ax_phase.set_ylim(-190, 190)
+        ax_phase.set_yticks([-180, -90, 0, 90, 180])
     ax_coh.set_ylabel("coherence [-]")
     ax_coh.set_ylim(0, 1.05)
     ax_coh.set_xlabel("frequency [Hz]")
-    ax_coh.set_xlim(0, f_max)
+    if xscale == "log":
+        ax_coh.set_xscale("log")
+        ax_coh.set_xlim(frequency_hz[0], f_max)
+    else:
+        ax_coh.set_xlim(0, f_max)
     ax_mag.legend(loc="best", fontsize="small")
     if identification.source:
         ax_mag.set_title(Path(identification.source).name, fontsize="medium")
