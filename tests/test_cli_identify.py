@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -252,3 +253,206 @@ def test_silent_channels_and_impossible_options_exit_2(tmp_path, capsys, channel
     assert status == 2 and out == ""
     assert len(err.splitlines()) == 1 and re.search(message, err), err
     assert not plot.exists()
+
+
+# --- several records, impact tests, exports (issue 10) ---------------------------------------
+
+IMPACT_COLUMNS = ["--column", "time_s=X_Value", "--column", "voltage_v=Force (N)",
+                  "--column", "tip_accel_m_s2=Acceleration (m/s^2)"]
+IMPACT_HEADER = "X_Value\tForce (N)\tAcceleration (m/s^2)"
+
+
+def _impact_data():
+    return np.loadtxt(IMPACT, skiprows=3)
+
+
+def _write_impact(path, data):
+    np.savetxt(path, data, delimiter="\t", header=IMPACT_HEADER, comments="", fmt="%.9g")
+    return path
+
+
+def _welch_h1(records, nperseg):
+    """H1 averaged over records and segments, by scipy alone: sum of csd / sum of welch (each
+    record's mean removed first, hann, half overlap; every record of one length, so every
+    record weighs alike)."""
+    from scipy import signal
+
+    suu = suy = 0
+    for u, y in records:
+        u, y = u - u.mean(), y - y.mean()
+        kw = dict(fs=100.0, nperseg=nperseg, noverlap=nperseg // 2, detrend=False)
+        suu = suu + signal.welch(u, **kw)[1]
+        suy = suy + signal.csd(u, y, **kw)[1]
+    return suy / suu
+
+
+def test_several_records_are_averaged(tmp_path, capsys):
+    records, paths = [], []
+    folder = tmp_path / "runs"
+    folder.mkdir()
+    for seed in (1, 2, 3):
+        u, y, rate = simulate(seed=seed)
+        records.append((u, y))
+        paths.append(write_log(folder / f"run{seed}.csv", np.arange(u.size) / rate, u, y,
+                               {"sample_rate_hz": rate}))
+    frf_csv = tmp_path / "frf.csv"
+    status, out, err = _run(capsys, ["identify", *map(str, paths), "--resolution", "0.098",
+                                     "--frf-csv", str(frf_csv), "--format", "json"])
+    assert status == 0, err
+    payload = json.loads(out)
+    n = records[0][0].size
+    per_record = (n - 1024) // 512 + 1  # 1024-point segments (100 Hz / 0.098 Hz), half overlap
+    assert payload["n_records"] == 3
+    assert payload["n_averages"] == payload["n_segments"] == 3 * per_record
+    assert payload["records"] == [str(p) for p in paths]
+    table = np.genfromtxt(frf_csv, delimiter=",", names=True)
+    h = _welch_h1(records, 1024)
+    np.testing.assert_allclose(table["frequency_hz"], np.arange(513) * 100 / 1024, rtol=1e-15)
+    # repr in the file; the estimate normalises each channel before the spectra: 1e-9
+    np.testing.assert_allclose(table["re"] + 1j * table["im"], h, rtol=1e-9, atol=1e-12)
+    assert set(table["n_averages"]) == {3 * per_record}
+    truth = [m[0] for m in MODES]
+    for fit, f_true in zip(payload["fit"], truth, strict=True):
+        assert abs(fit["frequency_hz"] - f_true) < 0.1 * payload["resolution_hz"]
+    # a folder stands for its records, sorted by name: the same result
+    status, out_folder, err = _run(capsys, ["identify", str(folder), "--resolution", "0.098",
+                                            "--format", "json"])
+    assert status == 0, err
+    assert json.loads(out_folder)["n_averages"] == payload["n_averages"]
+    status, out, _ = _run(capsys, ["identify", *map(str, paths), "--resolution", "0.098"])
+    assert f"over 3 records, n_averages = {3 * per_record}" in out.splitlines()[0]
+
+
+@pytest.mark.parametrize(("change", "pattern"), [
+    ("rate", r"sample rate 50 Hz, .*a\.csv 100 Hz"),
+    ("angle", r"header elbow angle 30\.0 deg, .*a\.csv 0\.0 deg"),
+    ("channel", r"channels voltage_v -> accel_g, .*a\.csv voltage_v -> tip_accel_m_s2"),
+], ids=["sample-rate", "elbow-angle", "channels"])
+def test_records_of_another_configuration_are_refused(tmp_path, capsys, change, pattern):
+    rng = np.random.default_rng(0)
+    u, y = rng.standard_normal((2, 6000))
+    t = np.arange(u.size) / 100.0
+    write_log(tmp_path / "a.csv", t, u, y, {"elbow_angle_deg": 0.0})
+    b = tmp_path / "b.csv"
+    if change == "rate":
+        write_log(b, 2 * t, u, y, {"elbow_angle_deg": 0.0})
+    elif change == "angle":
+        write_log(b, t, u, y, {"elbow_angle_deg": 30.0})
+    else:
+        b.write_text("# elbow_angle_deg: 0.0\ntime_s,voltage_v,accel_g\n"
+                     + "".join(f"{a!r},{c!r},{d!r}\n" for a, c, d
+                             in zip(t.tolist(), u.tolist(), y.tolist(), strict=True)))
+    status, out, err = _run(capsys, ["identify", str(tmp_path / "a.csv"), str(b)])
+    assert status == 2 and out == ""
+    lines = [line for line in err.splitlines() if "error" in line]
+    assert len(lines) == 1 and re.search(rf"error: {re.escape(str(b))}: not the configuration "
+                                         rf"of .*a\.csv: {pattern}", lines[0]), err
+
+
+def test_impact_windows_and_the_exponential_damping_correction(capsys):
+    base = ["identify", str(IMPACT), *IMPACT_COLUMNS, "--resolution", "4", "--band",
+            "700:1000", "--format", "json"]
+    results = {}
+    for window in ("boxcar", "force", "exponential"):
+        status, out, err = _run(capsys, [*base, "--window", window])
+        assert status == 0, err
+        results[window] = json.loads(out)
+    exp = results["exponential"]
+    tau = exp["exponential_window"]["tau_s"]
+    # 25600 samples at 25.6 kHz to 1 %: tau = (n - 1) / rate / ln(100), by hand
+    assert tau == pytest.approx(25599 / 25600.0 / math.log(100.0), rel=1e-6)
+    for fit in exp["fit"]:
+        zeta_w, zeta = fit["damping_ratio_windowed"], fit["damping_ratio"]
+        wn = 2 * math.pi * fit["frequency_hz"]
+        # the window adds 1/tau to the decay rate: zeta_w wn = zeta wn + 1/tau (first order
+        # in zeta; exact form in corrected_damping): 1e-6 absolute
+        assert zeta_w * wn - 1 / tau == pytest.approx(zeta * wn, abs=1e-6 * wn)
+    assert sum("exponential window" in n for n in exp["notes"]) == len(exp["fit"])
+    # Corrected damping agrees with the unwindowed record's (the response has died out by
+    # the record's end: boxcar is fair). Measured: within 4 % of zeta; 10 % allowed.
+    for fit_exp, fit_box in zip(exp["fit"], results["boxcar"]["fit"], strict=True):
+        assert fit_exp["damping_ratio"] == pytest.approx(fit_box["damping_ratio"], rel=0.10)
+        assert fit_exp["frequency_hz"] == pytest.approx(fit_box["frequency_hz"], abs=0.3)
+    # no double hit, no clipping in the shipped record: no impact note
+    for result in results.values():
+        assert not [n for n in result["notes"] if "double hit" in n or "clipped" in n]
+
+
+def test_double_hit_and_clipping_flagged_or_refused_by_name(tmp_path, capsys):
+    data = _impact_data()
+    peak = int(np.argmax(np.abs(data[:, 1])))
+    bounce = data.copy()
+    delay = round(0.3 * 25600)  # a second pulse 0.3 s later, half the first
+    bounce[peak + delay - 20:peak + delay + 20, 1] += 0.5 * data[peak - 20:peak + 20, 1]
+    clipped = data.copy()
+    level = 0.3 * np.abs(data[:, 2]).max()
+    clipped[:, 2] = np.clip(data[:, 2], -level, level)
+    files = {"bounce": _write_impact(tmp_path / "bounce.tsv", bounce),
+             "clipped": _write_impact(tmp_path / "clipped.tsv", clipped)}
+    for kind, path in files.items():
+        argv = ["identify", str(path), *IMPACT_COLUMNS, "--resolution", "4", "--band",
+                "700:1000", "--window", "force"]
+        status, out, err = _run(capsys, [*argv, "--format", "json"])
+        assert status == 0, err
+        what = "double hit" if kind == "bounce" else "channel Acceleration (m/s^2) clipped"
+        flagged = [n for n in json.loads(out)["notes"] if what in n]
+        assert len(flagged) == 1 and flagged[0].startswith(f"{path.name}: "), out
+        status, out, err = _run(capsys, [*argv, "--strict", "--uff", str(tmp_path / "x.uff")])
+        assert status == 2 and out == ""
+        lines = [line for line in err.splitlines() if "error" in line]
+        assert len(lines) == 1 and lines[0].startswith(
+            f"flexarm identify: error: {path.name}: {what}"), err
+        assert not (tmp_path / "x.uff").exists()
+
+
+def test_trigger_cuts_hits_into_averaged_records(tmp_path, capsys):
+    data = _impact_data()
+    two = np.vstack([data, data])
+    two[:, 0] = np.arange(two.shape[0]) / 25600.0
+    path = _write_impact(tmp_path / "two_hits.tsv", two)
+    peak = float(np.abs(data[:, 1]).max())
+    status, out, err = _run(capsys, [
+        "identify", str(path), *IMPACT_COLUMNS, "--resolution", "4", "--band", "700:1000",
+        "--window", "exponential", "--trigger", str(0.2 * peak), "--pre-trigger", "16",
+        "--format", "json"])
+    assert status == 0, err
+    payload = json.loads(out)
+    assert payload["n_records"] == 2
+    # the pulse crosses 20 % at sample 20: hit 1 is samples 4..25603, hit 2 25604..51199
+    # (25596 samples), both cut to 25596; 8192-point segments, half overlap
+    assert payload["n_averages"] == 2 * ((25596 - 8192) // 4096 + 1)
+    assert "records cut to the shortest, 25596 samples, for the common fit" in payload["notes"]
+    assert payload["exponential_window"]["start_sample"] == 16
+    peaks = [p["frequency_hz"] for p in payload["peaks"]]
+    assert peaks == pytest.approx([809.375, 850.0, 900.0], abs=1e-3)
+
+
+def test_exports_of_the_impact_test_round_trip(tmp_path, capsys):
+    paths = {"--frf-csv": tmp_path / "frf.csv", "--uff": tmp_path / "frf.uff",
+             "--shapes-csv": tmp_path / "shapes.csv", "--plot": tmp_path / "frf.png"}
+    argv = ["identify", str(IMPACT), *IMPACT_COLUMNS, "--resolution", "4", "--band",
+            "700:1000", "--window", "force", "--phase-unwrap", "--xscale", "log",
+            "--yscale", "linear", "--format", "json"]
+    for option, path in paths.items():
+        argv += [option, str(path)]
+    status, out, err = _run(capsys, argv)
+    assert status == 0, err
+    payload = json.loads(out)
+    table = np.genfromtxt(paths["--frf-csv"], delimiter=",", names=True)
+    frf_set, coherence_set = pyuff.UFF(str(paths["--uff"])).read_sets()
+    # the two exports hold one FRF: UFF ASCII has 12 significant digits
+    np.testing.assert_allclose(frf_set["data"], table["re"] + 1j * table["im"], rtol=1e-10,
+                               atol=1e-9)
+    np.testing.assert_allclose(coherence_set["data"], table["coherence"], rtol=1e-10)
+    np.testing.assert_allclose(table["abs"], np.hypot(table["re"], table["im"]), rtol=1e-14)
+    np.testing.assert_allclose(table["phase_deg"],
+                               np.degrees(np.arctan2(table["im"], table["re"])), atol=1e-12)
+    assert f"n_averages {payload['n_averages']}" in frf_set["id3"]
+    assert frf_set["orddenom_axis_units_lab"] == "N"
+    shapes = np.genfromtxt(paths["--shapes-csv"], delimiter=",", names=True, dtype=None,
+                           encoding="utf-8")
+    assert shapes.size == len(payload["fit"])
+    np.testing.assert_allclose(shapes["frequency_hz"],
+                               [f["frequency_hz"] for f in payload["fit"]], rtol=1e-12)
+    assert set(shapes["channel"]) == {"Acceleration (m/s^2)"}
+    assert paths["--plot"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -584,6 +584,43 @@ CASES = [
          text_file("cal/calibrated.toml", PARAMS)),
     case("calibrate-free-empty", ["calibrate", "f.csv", "--free", ","], r"--free.*expected",
          text_file("f.csv", CAL_CSV)),
+    # ---- several records, impact tests, exports (issue 10) -------------------------------
+    case("identify-records-sample-rate-differs", "identify log.csv slow.csv",
+         r"slow\.csv: not the configuration of log\.csv: sample rate 50 Hz, log\.csv 100 Hz",
+         derived("slow.csv", lambda meta, header, rows: scaled(0, 2.0)(
+             [m for m in meta if "sample_rate" not in m], header, rows))),
+    case("identify-records-elbow-angle-differs", "identify log.csv other.csv",
+         r"other\.csv: not the configuration of log\.csv: header elbow angle 45",
+         derived("other.csv", lambda meta, header, rows: (
+             [("# elbow_angle_deg: 45" if m.startswith("# elbow_angle_deg") else m)
+              for m in meta], header, rows))),
+    case("identify-records-channels-differ", "identify log.csv g.csv",
+         r"g\.csv: not the configuration of log\.csv: channels voltage_v -> accel_g",
+         derived("g.csv", lambda meta, header, rows: (
+             meta, [("accel_g" if h == "tip_accel_m_s2" else h) for h in header], rows))),
+    case("identify-record-given-twice", "identify log.csv ./log.csv",
+         r"log\.csv: record given twice"),
+    case("identify-empty-folder", "identify empty", r"empty: folder holds no measurement",
+         folder("empty")),
+    case("identify-pre-trigger-without-trigger", "identify log.csv --pre-trigger 10",
+         r"--pre-trigger 10: applies with --trigger"),
+    case("identify-pre-trigger-negative", "identify log.csv --pre-trigger -3",
+         r"--pre-trigger.*-3.*whole number >= 0"),
+    case("identify-trigger-zero", "identify log.csv --trigger 0",
+         r"--trigger.*'0'.*other than 0"),
+    case("identify-trigger-nan", "identify log.csv --trigger nan", r"--trigger.*'nan'"),
+    case("identify-trigger-never-reached", "identify log.csv --trigger 1e6",
+         r"log\.csv: no complete hit at --trigger 1e\+06"),
+    case("identify-strict-noise-is-no-hammer-record",
+         "identify log.csv --window force --strict", r"log\.csv: double hit"),
+    case("identify-xscale-unknown", "identify log.csv --plot f.png --xscale dB",
+         r"--xscale.*'dB'"),
+    case("identify-frf-csv-over-log", "identify log.csv --frf-csv log.csv",
+         r"log\.csv.*input"),
+    case("identify-shapes-csv-over-log", "identify log.csv --shapes-csv log.csv",
+         r"log\.csv.*input"),
+    case("identify-unknown-format", "identify log.xyz", r"log\.xyz: unknown measurement format",
+         text_file("log.xyz", "1,2,3\n")),
 ]
 
 #: Cases run a second time through a real ``python -m flexarm`` subprocess.

@@ -64,7 +64,7 @@ def register(subparsers) -> None:
     impact = parser.add_argument_group(
         "impact test", "hammer records: each hit a record; double hits and clipping flagged "
                        "(or refused with --strict) on every record")
-    impact.add_argument("--trigger", type=float, metavar="LEVEL",
+    impact.add_argument("--trigger", type=_trigger_level, metavar="LEVEL",
                         help="cut each file into hits where the input (force) reaches LEVEL "
                              "(negative: falls to it) [input unit]")
     impact.add_argument("--pre-trigger", type=_nonnegative_int, default=0, metavar="N",
@@ -290,6 +290,17 @@ def _nonnegative_int(text: str) -> int:
     return value
 
 
+def _trigger_level(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value) or value == 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a finite level other than 0 "
+                                         "(negative: a falling trigger)")
+    return value
+
+
 def _name(log: Log) -> str:
     return "record" if log.source is None else Path(log.source).name
 
@@ -384,12 +395,12 @@ def _correct_damping(identification, window) -> tuple[object, list[str], list[fl
 def run(args: argparse.Namespace) -> int:
     """Read, identify, then (only when all that succeeded) write the requested outputs."""
     _check_plot_suffix(args.plot)
-    logs = [read_record(path, args) for path in record_paths(args.log)]
-    check_same_configuration(logs)
-    log = logs[0]
     if args.pre_trigger and args.trigger is None and args.window != "exponential":
         raise IdentificationError(f"--pre-trigger {args.pre_trigger}: applies with --trigger "
                                   "or --window exponential only")
+    logs = [read_record(path, args) for path in record_paths(args.log)]
+    check_same_configuration(logs)
+    log = logs[0]
     impact = args.window in IMPACT_WINDOWS or args.trigger is not None
     if impact:
         records, impact_notes, window = _impact_records(logs, args)
