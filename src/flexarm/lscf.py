@@ -59,7 +59,7 @@ References
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -690,7 +690,7 @@ class StabilisationDiagram:
             "stable_vector": self.stable_vector, "stable": self.stable})
 
     def plot(self, ax=None, *, selected: Sequence[SelectedPole] = (),
-             expected_hz=None):
+             expected_hz=None, reference_hz: Mapping[str, ArrayLike] | None = None):
         """Draw the stabilisation diagram: poles by order over frequency, the FRF behind.
 
         Parameters
@@ -701,6 +701,9 @@ class StabilisationDiagram:
             Poles to highlight (vertical line and star at their median order).
         expected_hz : array_like, shape (n_modes, 3), optional
             Model frequencies (centre, low, high) [Hz]: a dotted line and a shaded interval.
+        reference_hz : mapping of str to array_like, optional
+            Further model frequencies [Hz] drawn as dashed vertical lines, one colour per
+            label (e.g. ``{"exact clamped": ..., "closed loop": ...}``).
 
         Returns
         -------
@@ -745,6 +748,11 @@ class StabilisationDiagram:
             for i, (f, f_lo, f_hi) in enumerate(_check_expected(expected_hz)):
                 ax.axvspan(f_lo, f_hi, color="C3", alpha=0.08, lw=0)
                 ax.axvline(f, color="C3", ls=":", lw=1, label="model" if i == 0 else None)
+        for k, (label, freqs) in enumerate((reference_hz or {}).items()):
+            for i, f in enumerate(np.atleast_1d(np.asarray(freqs, dtype=float))):
+                if lo <= f <= hi:
+                    ax.axvline(f, color=("C5", "C6", "C8")[k % 3], ls="--", lw=1,
+                               label=label if i == 0 else None)
         for i, p in enumerate(selected):
             ax.axvline(p.frequency_hz, color="k", lw=0.8, alpha=0.6)
             ax.plot(p.frequency_hz, p.median_order, "*", color="C3", ms=14, mec="k",
@@ -1179,19 +1187,73 @@ class LSCFResult:
                    "frequency_std_hz", "damping_std", "model_mode", "model_frequency_hz"]
         return pd.DataFrame(rows, columns=columns)
 
-    def plot(self, ax=None):
+    def plot(self, ax=None, *, reference_hz: Mapping[str, ArrayLike] | None = None):
         """The stabilisation diagram with the selected poles and the model frequencies.
 
         Parameters
         ----------
         ax : matplotlib.axes.Axes, optional
             Where to draw; default a new Figure (no pyplot state).
+        reference_hz : mapping of str to array_like, optional
+            Further model frequencies [Hz] as dashed lines (see
+            :meth:`StabilisationDiagram.plot`).
 
         Returns
         -------
         matplotlib.axes.Axes
         """
-        return self.diagram.plot(ax, selected=self.poles, expected_hz=self.expected_hz)
+        return self.diagram.plot(ax, selected=self.poles, expected_hz=self.expected_hz,
+                                 reference_hz=reference_hz)
+
+    def to_long_dataframe(self, reference_hz: Mapping[str, ArrayLike] | None = None):
+        """Everything the diagram draws, as one long table (the CLI's ``--stabilisation``
+        CSV).
+
+        Parameters
+        ----------
+        reference_hz : mapping of str to array_like, optional
+            Model frequencies [Hz] by label, as given to :meth:`plot`.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Column ``kind``: ``"pole"`` rows (order, frequency_hz, damping_ratio,
+            mac_previous, stable_frequency, stable_damping, stable_vector, stable),
+            ``"selected"`` rows (frequency_hz, damping_ratio, n_stable_orders,
+            frequency_std_hz, damping_std, order = median order, model_mode numbered from
+            1), ``"model"`` rows (label, model_mode, frequency_hz) and ``"frf"`` rows
+            (frequency_hz, sum_abs_frf, coherence) for the band.
+        """
+        import pandas as pd
+
+        d = self.diagram
+        poles = d.to_dataframe()
+        poles.insert(0, "kind", "pole")
+        selected = pd.DataFrame([{"kind": "selected", "order": p.median_order,
+                                  "frequency_hz": p.frequency_hz,
+                                  "damping_ratio": p.damping_ratio,
+                                  "n_stable_orders": p.n_stable_orders,
+                                  "frequency_std_hz": p.frequency_std_hz,
+                                  "damping_std": p.damping_std,
+                                  "model_mode": None if p.model_mode is None
+                                  else p.model_mode + 1} for p in self.poles])
+        models = []
+        for label, freqs in (reference_hz or {}).items():
+            for j, f in enumerate(np.atleast_1d(np.asarray(freqs, dtype=float))):
+                models.append({"kind": "model", "label": label, "model_mode": j + 1,
+                               "frequency_hz": float(f)})
+        lo, hi = d.band
+        shown = (d.frf_frequency_hz >= lo) & (d.frf_frequency_hz <= hi)
+        frf = pd.DataFrame({"kind": "frf", "frequency_hz": d.frf_frequency_hz[shown],
+                            "sum_abs_frf": np.sum(np.abs(d.frf[shown]), axis=(1, 2)),
+                            "coherence": (np.nan if d.coherence is None
+                                          else d.coherence[shown])})
+        columns = ["kind", "order", "frequency_hz", "damping_ratio", "mac_previous",
+                   "stable_frequency", "stable_damping", "stable_vector", "stable",
+                   "n_stable_orders", "frequency_std_hz", "damping_std", "model_mode", "label",
+                   "sum_abs_frf", "coherence"]
+        parts = [t for t in (poles, selected, pd.DataFrame(models), frf) if not t.empty]
+        return pd.concat(parts, ignore_index=True).reindex(columns=columns)
 
 
 def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,

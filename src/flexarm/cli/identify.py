@@ -17,7 +17,7 @@ from flexarm.cli._common import (
     positive_int,
 )
 from flexarm.cli._reader import add_reader_arguments, read_log_from_args
-from flexarm.errors import IdentificationError, OutputError
+from flexarm.errors import IdentificationError, OutputError, ParameterError
 from flexarm.formatting import finite_or_none, format_interval, plural
 from flexarm.identify import identify_log
 from flexarm.paper import RESOLUTIONS_HZ
@@ -28,8 +28,22 @@ if TYPE_CHECKING:
 
 __all__ = ["register"]
 
+STABILISATION_FORMATS = ("png", "pdf", "svg", "csv")
 
 
+def order_range(text: str) -> range:
+    """Model orders ``LO:HI[:STEP]`` (HI included), e.g. ``2:40:2``."""
+    parts = text.split(":")
+    try:
+        numbers = [int(p) for p in parts]
+    except ValueError:
+        numbers = []
+    if len(numbers) not in (2, 3) or not (1 <= numbers[0] <= numbers[1]) or (
+            len(numbers) == 3 and numbers[2] < 1):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected model orders LO:HI[:STEP], integers 1 <= LO <= HI, e.g. 2:40:2")
+    step = numbers[2] if len(numbers) == 3 else 1
+    return range(numbers[0], numbers[1] + 1, step)
 
 
 def register(subparsers) -> None:
@@ -72,6 +86,22 @@ def register(subparsers) -> None:
                         help="write peaks and fits as CSV")
     parser.add_argument("--uff", type=output_file, metavar="FILE",
                         help="write FRF and coherence as UFF data-set 58")
+    parser.add_argument("--method", choices=("peaks", "lscf"), default="peaks",
+                        help="start the modal fit at peaks of |H1| (default) or at the poles "
+                             "a p-LSCF stabilisation diagram selects. Measured on 24 virtual "
+                             "logs: lscf selects mode 1 in 21/24 at 0.049 Hz and 0/24 at "
+                             "0.098 Hz, peaks meets the targets at both (docs/identification.md)")
+    parser.add_argument("--orders", type=order_range, metavar="LO:HI[:STEP]",
+                        help="model orders of the lscf diagram (default 2:N:2, N the highest "
+                             "even order with 2(N+1) unknowns at most the number of bins in "
+                             "the band, at most 40)")
+    parser.add_argument("--stabilisation", type=output_file, action="append", default=[],
+                        metavar="FILE",
+                        help="with --method lscf: write the stabilisation diagram; .png, "
+                             ".pdf or .svg draws it, .csv writes its data (repeatable)")
+    parser.add_argument("--seed-from-model", action="store_true",
+                        help="with --method lscf: also start a fit at the model frequency of "
+                             "each model mode the diagram did not select (a note says so)")
     parser.add_argument("--format", choices=("table", "json"), default="table",
                         help="table (default; notes printed below it) or json on stdout")
     add_reader_arguments(parser)
@@ -122,7 +152,8 @@ def _table(payload: dict) -> str:
     labels = ([r["label"] for r in comparison["resonances"]] if comparison is not None
               else [f"#{i}" for i in range(1, len(payload["peaks"]) + 1)])
     head = "model mode" if comparison is not None else "resonance"
-    lines.append(f"{head:>10} {'peak [Hz]':>10} {'coh':>6} {'fit f_n [Hz]':>13} "
+    start = "pole [Hz]" if payload.get("method") == "lscf" else "peak [Hz]"
+    lines.append(f"{head:>10} {start:>10} {'coh':>6} {'fit f_n [Hz]':>13} "
                  f"{'95% CI [Hz]':>25} {'zeta':>8}")
 
     def number(value, fmt):
@@ -176,6 +207,62 @@ def _check_plot_suffix(path: Path | None) -> None:
                           f"name's suffix), not {suffix or 'a name without suffix'!r}")
 
 
+def _check_stabilisation(args: argparse.Namespace) -> None:
+    """Refuse --stabilisation without lscf, or with a suffix it cannot write, before reading."""
+    for path in args.stabilisation:
+        if args.method != "lscf":
+            raise OutputError(f"{path}: --stabilisation needs --method lscf")
+        suffix = path.suffix.lower().lstrip(".")
+        if suffix not in STABILISATION_FORMATS:
+            raise OutputError(f"{path}: --stabilisation writes "
+                              f"{', '.join(STABILISATION_FORMATS)} (from the file name's "
+                              f"suffix), not {suffix or 'a name without suffix'!r}")
+    if (args.orders is not None or args.seed_from_model) and args.method != "lscf":
+        raise ParameterError("--orders and --seed-from-model need --method lscf")
+
+
+def _model_lines(params_file: str | None, theta2_deg: float | None, kp: object,
+                 metadata) -> dict[str, list[float]]:
+    """Model frequencies of modes 1-3 at the record's angle: exact clamped and, with a gain,
+    closed loop (the log's own model when the header names it); empty when the angle is
+    unknown."""
+    if theta2_deg is None:
+        return {}
+    from flexarm.compare import LogModel, match_modes, model_frequencies
+    from flexarm.parameters import load_parameters
+
+    gain = (float(kp) if isinstance(kp, int | float) and not isinstance(kp, bool)
+            and math.isfinite(kp) and kp > 0 else None)
+    log_model = LogModel.from_metadata(metadata)
+    extra = ({} if log_model is None else
+             {"n_model_modes": log_model.n_modes, "servo_rate_hz": log_model.servo_rate_hz,
+              "damping_ratio": log_model.damping_ratio})
+    model = model_frequencies(load_parameters(params_file), math.radians(theta2_deg), gain,
+                              **(extra if gain is not None else {}))
+    lines = {"exact clamped": [float(f) for f in model.clamped_hz]}
+    if model.closed_loop_hz is not None:
+        of = match_modes(model.closed_loop_hz, model.clamped_hz)
+        lines["closed loop"] = [float(model.clamped_hz[j]) if i is None
+                                else float(model.closed_loop_hz[i]) for j, i in enumerate(of)]
+    return lines
+
+
+def _write_stabilisation(identification, paths, lines: dict[str, list[float]]) -> None:
+    from flexarm.tools import atomic_path
+
+    result = identification.lscf
+    for path in paths:
+        if path.suffix.lower() == ".csv":
+            table = result.to_long_dataframe(lines)
+            with atomic_write(path) as handle:
+                table.to_csv(handle, index=False, lineterminator="\n")
+            continue
+        ax = result.plot(reference_hz=lines)
+        ax.set_title(f"{identification.source}: p-LSCF stabilisation diagram")
+        with atomic_path(path) as tmp:
+            ax.figure.savefig(tmp, format=path.suffix.lower().lstrip("."), dpi=120)
+
+
 def read_record(path: Path, args: argparse.Namespace) -> Log:
     """Read one record file with the reader options: the one place where ``identify`` reads
     files (CSV/TSV logs today; other DAQ formats plug in here)."""
@@ -185,16 +272,22 @@ def read_record(path: Path, args: argparse.Namespace) -> Log:
 def run(args: argparse.Namespace) -> int:
     """Read, identify, then (only when all that succeeded) write the requested outputs."""
     _check_plot_suffix(args.plot)
+    _check_stabilisation(args)
     log = read_record(args.log, args)
+    theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
+    kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
+    lines = (_model_lines(args.params, theta2_deg, kp, log.metadata)
+             if args.method == "lscf" else {})
+    model_hz = lines.get("closed loop", lines.get("exact clamped"))
     try:
         identification = identify_log(log, resolution_hz=args.resolution, n_peaks=args.n_peaks,
                                       band=args.band, exclude=args.exclude,
                                       estimator=args.estimator, window=args.window,
-                                      anti_alias_hz=args.anti_alias)
+                                      anti_alias_hz=args.anti_alias, method=args.method,
+                                      orders=args.orders, model_hz=model_hz,
+                                      seed_from_model=args.seed_from_model)
     except IdentificationError as exc:  # name the file and how its sample rate was found
         raise IdentificationError(f"{args.log}: {exc} ({log.sample_rate_note})") from None
-    theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
-    kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
     comparison = _comparison(identification, args.params, theta2_deg, kp, log.metadata)
     payload = identification.to_dict()
     # what the reader assumed (units, sample rate): in the JSON notes, and on stderr with a table
@@ -215,6 +308,8 @@ def run(args: argparse.Namespace) -> int:
         exact = None if comparison is None else [m["exact_clamped_hz"]
                                                  for m in comparison["modes"]]
         plot_identification(identification, args.plot, exact_hz=exact)
+    if args.stabilisation:
+        _write_stabilisation(identification, args.stabilisation, lines)
     if args.csv is not None:
         _write_csv(identification, args.csv)
     if args.uff is not None:

@@ -32,6 +32,14 @@ _HZ = re.compile(r"(?<![-+.0-9])([0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)\s*Hz\b
 
 if TYPE_CHECKING:
     from flexarm.logs import Log
+    from flexarm.lscf import LSCFResult
+
+METHODS = ("peaks", "lscf")
+LSCF_WEIGHTS = ("auto", "coherence", "unit")
+# Fewer Welch averages than this: the coherence is too uncertain to weight by (the hammer
+# record, 5 segments, loses its 851 Hz pole with coherence weights; docs/identification.md).
+_COHERENCE_WEIGHT_MIN_SEGMENTS = 10
+_MAX_DEFAULT_ORDER = 40
 
 __all__ = ["Identification", "anti_alias_from_metadata", "identify", "identify_log",
            "identify_records"]
@@ -46,7 +54,10 @@ class Identification:
     spectrum the fits were made on (None without a fit); ``band_hz``, ``n_peaks_requested``
     and ``coherence_floor`` are the band searched [Hz], the number of peaks asked for and
     the coherence below which a peak was ignored [-] (for the notes of
-    :func:`flexarm.compare.compare_identification`).
+    :func:`flexarm.compare.compare_identification`). ``method`` is how the fits were
+    started: ``"peaks"`` (picked on |H1|) or ``"lscf"``, in which case ``lscf`` holds the
+    stabilisation diagram and the selected poles and ``peaks`` are the starts made from them
+    (:func:`flexarm.lscf.fit_start`).
     """
 
     estimate: FRFEstimate
@@ -61,6 +72,8 @@ class Identification:
     band_hz: tuple[float, float] | None = None
     n_peaks_requested: int | None = None
     coherence_floor: float | None = None
+    method: str = "peaks"
+    lscf: LSCFResult | None = field(default=None, repr=False)
 
     def to_dataframe(self) -> pd.DataFrame:
         """One row per resonance: the peak (``peak_*``) and its fit (``fit_*``, empty
@@ -121,7 +134,32 @@ class Identification:
                      "ci95_hz": list(f.ci95_hz), "ci95_damping": list(f.ci95_damping),
                      "ci_method": f.ci_method, "band_hz": list(f.band_hz),
                      "fit_resolution_hz": f.resolution_hz} for f in self.fits],
+            "method": self.method,
+            **({} if self.lscf is None else {"lscf": _lscf_dict(self.lscf)}),
         }
+
+
+def _lscf_dict(result: LSCFResult) -> dict[str, object]:
+    """The diagram's summary and its selected poles (model modes numbered from 1)."""
+    d = result.diagram
+    expected = result.expected_hz
+
+    def model(j: int | None) -> dict[str, object]:
+        if j is None or expected is None:
+            return {"model_mode": None, "model_frequency_hz": None}
+        return {"model_mode": j + 1, "model_frequency_hz": float(expected[j, 0])}
+
+    return {
+        "orders": [int(n) for n in d.orders], "band_hz": list(d.band),
+        "n_poles": int(d.order.size), "f_tol": d.f_tol, "f_tol_hz": d.f_tol_hz,
+        "zeta_tol": d.zeta_tol,
+        "selected_poles": [{"frequency_hz": p.frequency_hz, "damping_ratio": p.damping_ratio,
+                            "n_stable_orders": p.n_stable_orders,
+                            "frequency_std_hz": p.frequency_std_hz,
+                            "damping_std": p.damping_std, **model(p.model_mode)}
+                           for p in result.poles],
+        "model_modes_not_selected": [model(j) for j in result.not_found],
+    }
 
 
 def anti_alias_from_metadata(metadata: Mapping[str, object]) -> float | None:
@@ -175,7 +213,10 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
              flank: bool = True, anti_alias_hz: float | None = None,
              input_name: str = "input", output_name: str = "output",
              source: str | None = None,
-             elbow_angle_deg: float | None = None) -> Identification:
+             elbow_angle_deg: float | None = None, method: str = "peaks",
+             orders: Sequence[int] | None = None, lscf_weights: str = "auto",
+             max_damping: float = 0.5, model_hz: ArrayLike | None = None,
+             seed_from_model: bool = False) -> Identification:
     """H1/H2 estimate, peak picking and modal fit of one record of input ``u``, output ``y``.
 
     The core of the identification: arrays in, no knowledge of the arm or the simulator.
@@ -203,6 +244,33 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         Run :func:`flexarm.identify.fit_modes` (True) or only pick peaks.
     input_name, output_name, source, elbow_angle_deg
         Channel names, the record's origin and its elbow angle [deg], carried to the result.
+    method : {"peaks", "lscf"}, optional
+        How the fits are started: at peaks picked on |H1| (default), or at the poles that the
+        p-LSCF stabilisation diagram of the estimate selects (:func:`flexarm.lscf.lscf`,
+        :func:`flexarm.lscf.fit_start`; ``n_peaks``, ``prominence``, ``select`` and ``flank``
+        are then unused). Measured on the virtual logs (docs/identification.md): lscf selects
+        mode 1 in 21 of 24 logs at 0.049 Hz and in none at 0.098 Hz, where the peaks meet the
+        targets at both; hence the default.
+    orders : sequence of int, optional
+        Model orders of the diagram (``"lscf"``). Default: 2, 4, ... up to the highest even
+        order whose unknowns ``2 (n + 1)`` are at most half the ``2 n_bins`` real equations of
+        the band, and at most 40.
+    lscf_weights : {"auto", "coherence", "unit"}, optional
+        Equation weights of the estimator: the inverse standard deviation of H1 from the
+        coherence (:func:`flexarm.lscf.coherence_weights`; best on the noise-excited logs),
+        unit weights (best on the 5-average hammer record), or ``"auto"``: coherence with at
+        least 10 Welch averages, else unit. A note says which was used.
+    max_damping : float, optional
+        Diagram poles at or above this damping ratio are dropped [-] (0.5: a mode seen through
+        leakage a few bins above 0 Hz has a large apparent damping at low orders).
+    model_hz : array_like, shape (n_modes,) or (n_modes, 3), optional
+        Model frequencies [Hz] (the closed-loop or exact model's), with ``(centre, low, high)``
+        rows or centres alone (interval one estimate bin either side). Each selected pole in
+        an interval is matched to that mode; a model mode in the band that the diagram did
+        not select gets a note.
+    seed_from_model : bool, optional
+        Also start a fit at the model frequency of each such mode (never done silently: the
+        note says so). Default False: only what the diagram selected is fitted.
 
     Returns
     -------
@@ -223,6 +291,16 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     >>> round(result.fits[0].frequency_hz, 2), round(result.fits[0].damping_ratio, 3)
     (5.0, 0.02)
     """
+    if method not in METHODS:
+        raise IdentificationError(f"method {method!r} is not one of {', '.join(METHODS)}")
+    if method == "lscf":
+        return _identify_lscf(
+            [(u, y)], sample_rate_hz, resolution_hz=resolution_hz, band=band, exclude=exclude,
+            estimator=estimator, window=window, overlap=overlap, fit=fit,
+            anti_alias_hz=anti_alias_hz, orders=orders, lscf_weights=lscf_weights,
+            max_damping=max_damping, model_hz=model_hz, seed_from_model=seed_from_model,
+            carried={"input_name": input_name, "output_name": output_name, "source": source,
+                     "elbow_angle_deg": elbow_angle_deg})
     return identify_records([(u, y)], sample_rate_hz, resolution_hz=resolution_hz,
                             n_peaks=n_peaks, band=band, exclude=exclude, estimator=estimator,
                             window=window, overlap=overlap, min_coherence=min_coherence,
@@ -230,6 +308,81 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
                             anti_alias_hz=anti_alias_hz, input_name=input_name,
                             output_name=output_name, source=source,
                             elbow_angle_deg=elbow_angle_deg)
+
+
+def _default_orders(n_bins: int) -> range:
+    """Default model orders of the diagram for one input and one output: 2, 4, ... up to the
+    highest even ``n`` with ``2 (n + 1) <= n_bins`` (half the real equations), at most 40."""
+    top = min(_MAX_DEFAULT_ORDER, (n_bins // 2 - 1) // 2 * 2)
+    if top < 2:
+        raise IdentificationError(f"{n_bins} bins in the band: too few for a stabilisation "
+                                  "diagram (order 2 needs 6)")
+    return range(2, top + 1, 2)
+
+
+def _model_intervals(model_hz, bin_hz: float):
+    import numpy as np
+
+    m = np.asarray(model_hz, dtype=float)
+    if m.ndim == 1:
+        m = np.column_stack([m, m - bin_hz, m + bin_hz])
+    return m
+
+
+def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band,
+                   exclude, estimator: str, window: str, overlap: float, fit: bool,
+                   anti_alias_hz, orders, lscf_weights: str, max_damping: float, model_hz,
+                   seed_from_model: bool, carried: dict) -> Identification:
+    """:func:`identify` with ``method="lscf"``: diagram, selection, fit started from it."""
+    import numpy as np
+
+    from flexarm.lscf import fit_start, lscf
+
+    if lscf_weights not in LSCF_WEIGHTS:
+        raise IdentificationError(f"lscf_weights {lscf_weights!r} is not one of "
+                                  f"{', '.join(LSCF_WEIGHTS)}")
+    estimate = frf_estimate_records(records, sample_rate_hz, resolution_hz=resolution_hz,
+                                    window=window, overlap=overlap, estimator=estimator,
+                                    anti_alias_hz=anti_alias_hz)
+    lo, hi = default_band(estimate) if band is None else band
+    notes = []
+    if band is None and anti_alias_hz is None:
+        notes.append("no anti-alias corner known (header line anti_alias or --anti-alias HZ): "
+                     "the band fitted ends where the input spectrum falls 10 dB below its "
+                     f"maximum, {hi:.4g} Hz")
+    f = estimate.frequency_hz
+    n_bins = int(np.count_nonzero((f >= lo) & (f <= hi) & (f > 0)))
+    orders = _default_orders(n_bins) if orders is None else list(orders)
+    if lscf_weights == "auto":
+        lscf_weights = ("coherence" if estimate.n_segments >= _COHERENCE_WEIGHT_MIN_SEGMENTS
+                        else "unit")
+        notes.append(f"lscf weights {lscf_weights} ({plural(estimate.n_segments, 'segment')} "
+                     f"averaged; coherence weights need >= {_COHERENCE_WEIGHT_MIN_SEGMENTS})")
+    expected = (None if model_hz is None
+                else _model_intervals(model_hz, estimate.resolution_hz))
+    result = lscf(f, estimate.frf, orders, band=(lo, hi), coherence=estimate.coherence,
+                  weights="coherence" if lscf_weights == "coherence" else None,
+                  max_damping=max_damping, expected_hz=expected)
+    for j in result.not_found:
+        action = ("the fit was started at the model's frequency (seed from model)"
+                  if seed_from_model else "not fitted (ask for --seed-from-model to start a fit "
+                  "at the model's frequency)")
+        notes.append(f"model mode {j + 1} at {expected[j, 0]:.4f} Hz not selected by the "
+                     f"diagram: {action}")
+    peaks = [p for p in fit_start(result, model_seeds=seed_from_model)
+             if not any(a <= p.frequency_hz <= b for a, b in exclude)]
+    if not result.poles:
+        notes.append(f"the diagram (orders {orders[0]}-{orders[-1]}) selected no pole in "
+                     f"{lo:.4g}-{hi:.4g} Hz")
+    spectrum, fits = None, []
+    if fit and peaks:
+        spectra = record_spectra(records, sample_rate_hz)
+        spectrum = spectra[0]
+        fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
+    return Identification(estimate=estimate, peaks=peaks, fits=fits, notes=tuple(notes),
+                          spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=len(peaks),
+                          coherence_floor=zero_coherence_level(estimate.n_segments),
+                          method="lscf", lscf=result, **carried)
 
 
 def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate_hz: float, *,
@@ -322,7 +475,10 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
                  min_coherence: float | None = None,
                  prominence: float = 0.02, fit: bool = True, ci: str = "covariance",
                  select: str | None = None, flank: bool = True,
-                 anti_alias_hz: float | None = None) -> Identification:
+                 anti_alias_hz: float | None = None, method: str = "peaks",
+                 orders: Sequence[int] | None = None, lscf_weights: str = "auto",
+                 max_damping: float = 0.5, model_hz: ArrayLike | None = None,
+                 seed_from_model: bool = False) -> Identification:
     """:func:`identify` of a :class:`flexarm.logs.Log` (input ``voltage_v``, output
     ``tip_accel_m_s2``).
 
@@ -340,6 +496,8 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
     anti_alias_hz : float, optional
         Anti-alias corner of the recording [Hz]; default: the header's ``anti_alias`` line
         (:func:`anti_alias_from_metadata`), else not known.
+    method, orders, lscf_weights, max_damping, model_hz, seed_from_model
+        See :func:`identify`.
 
     Returns
     -------
@@ -372,4 +530,6 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
                     select=select, flank=flank, anti_alias_hz=anti_alias_hz,
                     input_name=log.input_name, output_name=log.output_name,
                     source=None if log.source is None else str(log.source),
-                    elbow_angle_deg=log.elbow_angle_deg)
+                    elbow_angle_deg=log.elbow_angle_deg, method=method, orders=orders,
+                    lscf_weights=lscf_weights, max_damping=max_damping, model_hz=model_hz,
+                    seed_from_model=seed_from_model)
