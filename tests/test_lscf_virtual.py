@@ -166,3 +166,32 @@ def test_fit_start_of_a_selected_pole():
     peaks = fit_start(result)
     assert [p.frequency_hz for p in peaks] == [p.frequency_hz for p in result.poles]
     assert all(p.uncertainty_hz == pytest.approx(bin_hz) for p in peaks)
+
+
+@pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
+def test_identify_method_lscf_is_the_same_pipeline(resolution_hz):
+    # identify(method="lscf") with the model's closed-loop frequencies (intervals one bin
+    # either side, as above) selects what lscf() does here and fits within 0.1 bin; a model
+    # mode the diagram did not select is a note, and is fitted only with seed_from_model.
+    from flexarm.identify import identify
+
+    u, y = _record(45.0, 0)
+    truth = _truth(45.0)
+    reference, bin_hz = _lscf(45.0, 0, resolution_hz)
+    for seed in (False, True):
+        result = identify(u, y, 100.0, resolution_hz=resolution_hz, band=BAND, method="lscf",
+                          orders=ORDERS[resolution_hz], lscf_weights="coherence",
+                          model_hz=truth, seed_from_model=seed)
+        assert [p.frequency_hz for p in result.lscf.poles] == pytest.approx(
+            [p.frequency_hz for p in reference.poles], rel=1e-12)
+        missing = [f"model mode {j + 1} at {truth[j]:.4f} Hz not selected by the diagram"
+                   for j in reference.not_found]
+        assert [n for n in result.notes if "not selected" in n and
+                any(n.startswith(m) for m in missing)] == [n for n in result.notes
+                                                           if "not selected" in n]
+        fitted = {p.model_mode for p in reference.poles} | (set(reference.not_found) if seed
+                                                            else set())
+        assert len(result.fits) == len(fitted)
+        got = np.array([f.frequency_hz for f in result.fits])
+        want = truth[sorted(fitted)]
+        assert np.all(np.abs(got - want) < FIT_TOLERANCE_BINS * bin_hz), (got, want)

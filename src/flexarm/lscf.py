@@ -1253,7 +1253,9 @@ class LSCFResult:
                    "n_stable_orders", "frequency_std_hz", "damping_std", "model_mode", "label",
                    "sum_abs_frf", "coherence"]
         parts = [t for t in (poles, selected, pd.DataFrame(models), frf) if not t.empty]
-        return pd.concat(parts, ignore_index=True).reindex(columns=columns)
+        table = pd.concat(parts, ignore_index=True).reindex(columns=columns)
+        # counts and mode numbers stay integers beside the empty cells of other kinds
+        return table.astype({"n_stable_orders": "Int64", "model_mode": "Int64"})
 
 
 def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,

@@ -1,0 +1,148 @@
+"""``flexarm identify --method lscf``: the diagram's poles start the fit; the diagram's files.
+
+The virtual log is ``simulate_experiment(default_parameters(), 45 deg, 8.7, 600, 100, seed=1,
+n_modes=8)`` (Table 2 arm, K_P 8.7 V/rad, as in test_lscf_virtual.py). Its references are
+computed independently of the estimator: the closed-loop poles of
+``compare.model_frequencies`` (the converged 12-mode model, which the fit resolves to within
+1e-4 bin of, as test_lscf_virtual.py measures) for the fit, and the 8-mode model the log was
+simulated with for the note naming a model mode the diagram did not select.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexarm import default_parameters
+from flexarm.cli import main
+from flexarm.compare import model_frequencies
+
+IMPACT = Path(__file__).resolve().parents[1] / "data" / "impact_test_1.tsv"
+THETA2_DEG = 45.0
+KP = 8.7
+BAND = "0.03:6"
+PNG = b"\x89PNG\r\n\x1a\n"
+# the issue's target for the fit: within 0.1 bin of the closed-loop poles
+FIT_TOLERANCE_BINS = 0.1
+
+
+@pytest.fixture(scope="module")
+def virtual_log(tmp_path_factory):
+    from flexarm.simulate import simulate_experiment
+
+    path = tmp_path_factory.mktemp("logs") / "virtual45.csv"
+    return simulate_experiment(default_parameters(), math.radians(THETA2_DEG), KP, 600.0,
+                               100.0, seed=1, n_modes=8).to_log(path)
+
+
+def _closed_loop_hz(n_model_modes: int = 12) -> np.ndarray:
+    model = model_frequencies(default_parameters(), math.radians(THETA2_DEG), KP,
+                              n_model_modes=n_model_modes)
+    return np.asarray(model.closed_loop_hz[:3])
+
+
+def _run(capsys, argv):
+    status = main(argv)
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_lscf_on_a_virtual_log_fits_the_selected_modes_and_writes_the_diagram(
+        tmp_path, capsys, virtual_log):
+    png, table = tmp_path / "diagram.png", tmp_path / "diagram.csv"
+    status, out, err = _run(capsys, [
+        "identify", str(virtual_log), "--method", "lscf", "--band", BAND, "--format", "json",
+        "--stabilisation", str(png), "--stabilisation", str(table)])
+    assert status == 0, err
+    payload = json.loads(out)
+    assert payload["method"] == "lscf"
+    lscf = payload["lscf"]
+    selected = lscf["selected_poles"]
+    assert selected, payload["notes"]
+    bin_hz = payload["resolution_hz"]
+    truth = _closed_loop_hz()
+    # without --seed-from-model, one fit per selected pole, in the order of the poles
+    assert len(payload["fit"]) == len(selected)
+    for pole, fit in zip(selected, payload["fit"], strict=True):
+        assert pole["n_stable_orders"] >= len(lscf["orders"]) / 2   # the selection's rule
+        mode = pole["model_mode"]
+        assert mode is not None, pole                                # no spurious pole
+        assert abs(fit["frequency_hz"] - truth[mode - 1]) < FIT_TOLERANCE_BINS * bin_hz
+    # at 0.049 Hz this log shows modes 1-3 (docs/identification.md: 21/24 logs for mode 1)
+    assert [p["model_mode"] for p in selected] == [1, 2, 3]
+    assert any("lscf weights coherence" in n for n in payload["notes"])
+
+    assert png.read_bytes()[:8] == PNG
+    with table.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert list(rows[0]) == ["kind", "order", "frequency_hz", "damping_ratio", "mac_previous",
+                             "stable_frequency", "stable_damping", "stable_vector", "stable",
+                             "n_stable_orders", "frequency_std_hz", "damping_std",
+                             "model_mode", "label", "sum_abs_frf", "coherence"]
+    kinds = [r["kind"] for r in rows]
+    assert kinds.count("pole") == lscf["n_poles"]
+    assert kinds.count("selected") == len(selected)
+    models = [(r["label"], int(r["model_mode"])) for r in rows if r["kind"] == "model"]
+    assert models == [("exact clamped", 1), ("exact clamped", 2), ("exact clamped", 3),
+                      ("closed loop", 1), ("closed loop", 2), ("closed loop", 3)]
+    # the FRF behind the diagram: every bin of the band (0.03-6 Hz at 100/2048 Hz)
+    frf = [float(r["frequency_hz"]) for r in rows if r["kind"] == "frf"]
+    assert len(frf) == math.floor(6.0 / bin_hz) - math.ceil(0.03 / bin_hz) + 1
+    assert not list(tmp_path.glob(".*.tmp*"))
+
+
+def test_a_model_mode_not_selected_is_noted_and_seeded_only_on_request(capsys, virtual_log):
+    # At 0.098 Hz mode 1 (0.18 Hz, 2 bins above 0 Hz, coherence < 0.3) is never selected
+    # (0 of 24 logs, docs/identification.md).
+    argv = ["identify", str(virtual_log), "--method", "lscf", "--band", BAND,
+            "--resolution", "0.098", "--format", "json"]
+    f1 = _closed_loop_hz(8)[0]                  # the log's own model names the mode
+    note = f"model mode 1 at {f1:.4f} Hz not selected by the diagram"
+    status, out, err = _run(capsys, argv)
+    assert status == 0, err
+    payload = json.loads(out)
+    assert [p["model_mode"] for p in payload["lscf"]["selected_poles"]] == [2, 3]
+    assert payload["lscf"]["model_modes_not_selected"][0]["model_mode"] == 1
+    assert any(n.startswith(note) and "not fitted" in n for n in payload["notes"])
+    assert len(payload["fit"]) == 2
+
+    status, out, err = _run(capsys, [*argv, "--seed-from-model"])
+    assert status == 0, err
+    payload = json.loads(out)
+    assert any(n.startswith(note) and "started at the model" in n for n in payload["notes"])
+    bin_hz = payload["resolution_hz"]
+    got = np.array([f["frequency_hz"] for f in payload["fit"]])
+    assert np.all(np.abs(got - _closed_loop_hz()) < FIT_TOLERANCE_BINS * bin_hz), got
+
+
+def test_the_table_names_the_starts_poles(capsys, virtual_log):
+    status, out, err = _run(capsys, ["identify", str(virtual_log), "--method", "lscf",
+                                     "--band", BAND, "--orders", "2:30:2"])
+    assert status == 0, err
+    assert "pole [Hz]" in out.splitlines()[1]
+
+
+def test_hammer_record_in_600_to_1000_hz(tmp_path, capsys):
+    png = tmp_path / "impact.png"
+    status, out, err = _run(capsys, [
+        "identify", str(IMPACT), "--column", "time_s=X_Value",
+        "--column", "voltage_v=Force (N)", "--column", "tip_accel_m_s2=Acceleration (m/s^2)",
+        "--separator", "tab", "--window", "boxcar", "--resolution", "3.125",
+        "--band", "600:1000", "--method", "lscf", "--orders", "2:60:2", "--format", "json",
+        "--stabilisation", str(png)])
+    assert status == 0, err
+    payload = json.loads(out)
+    selected = [p["frequency_hz"] for p in payload["lscf"]["selected_poles"]]
+    # Reference independent of flexarm: sdypy-EMA's LSCF on the same H1 (orders up to 60,
+    # poles chosen near the peaks), 810.40, 850.56, 900.35 Hz (benchmarks/bench_lscf.py).
+    # Each is selected within half a 3.125 Hz bin, with no approximate frequencies given.
+    for f in (810.40, 850.56, 900.35):
+        assert min(abs(np.array(selected) - f)) < 0.5 * 3.125, selected
+    # 5 segments: too few averages to weight by the coherence
+    assert any("lscf weights unit" in n for n in payload["notes"])
+    assert png.read_bytes()[:8] == PNG
