@@ -15,6 +15,7 @@ from flexarm.cli._common import (
     output_file,
     positive_float,
     positive_int,
+    progress,
 )
 from flexarm.cli._reader import add_reader_arguments, read_log_from_args
 from flexarm.errors import IdentificationError, OutputError, ParameterError
@@ -279,6 +280,9 @@ def run(args: argparse.Namespace) -> int:
     lines = (_model_lines(args.params, theta2_deg, kp, log.metadata)
              if args.method == "lscf" else {})
     model_hz = lines.get("closed loop", lines.get("exact clamped"))
+    if args.method == "lscf":   # the diagram and a fit per selected pole: seconds
+        progress("flexarm identify: p-LSCF stabilisation diagram, then the whole-record fit "
+                 "from its selected poles")
     try:
         identification = identify_log(log, resolution_hz=args.resolution, n_peaks=args.n_peaks,
                                       band=args.band, exclude=args.exclude,
