@@ -10,7 +10,7 @@ References, computed independently of the estimator: the closed-loop poles of
 the logs were simulated with for the interval coverage (the fit resolves the difference, see
 test_virtual_identification.py).
 
-What the selection is held to (measured on 3 angles x 8 seeds, docs/lscf.md):
+What the selection is held to (measured on 3 angles x 8 seeds, docs/identification.md, section 9):
 
 * no spurious pole in 0.1-6 Hz: every selected pole lies within one FRF bin of a closed-loop
   mode, at most one per mode, and within half a bin of it (the Welch estimate is biased by

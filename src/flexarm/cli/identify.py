@@ -22,7 +22,7 @@ from flexarm.errors import IdentificationError, OutputError, ParameterError
 from flexarm.formatting import finite_or_none, format_interval, plural
 from flexarm.identify import identify_log
 from flexarm.paper import RESOLUTIONS_HZ
-from flexarm.tools import atomic_write
+from flexarm.tools import atomic_write, check_not_input
 
 if TYPE_CHECKING:
     from flexarm.logs import Log
@@ -280,6 +280,8 @@ def run(args: argparse.Namespace) -> int:
     lines = (_model_lines(args.params, theta2_deg, kp, log.metadata)
              if args.method == "lscf" else {})
     model_hz = lines.get("closed loop", lines.get("exact clamped"))
+    for path in args.stabilisation:   # refuse an output over an input before the work
+        check_not_input(path)
     if args.method == "lscf":   # the diagram and a fit per selected pole: seconds
         progress("flexarm identify: p-LSCF stabilisation diagram, then the whole-record fit "
                  "from its selected poles")
