@@ -8,6 +8,7 @@ subpackage does that and more, one module per job:
   whole record, the default band;
 * :mod:`~flexarm.identify.peaks`: peak picking on the estimate;
 * :mod:`~flexarm.identify.modalfit`: the whole-record modal fit with 95% intervals;
+* :mod:`~flexarm.identify.mimo`: several channels: common poles, mode shapes at the sensors;
 * :mod:`~flexarm.identify.pipeline`: the three in one call, from arrays or from a log;
 * :mod:`~flexarm.identify.exports`: CSV and UFF 58 files;
 * :mod:`~flexarm.identify.figures`: the FRF figure.
@@ -24,6 +25,7 @@ References
 
 from __future__ import annotations
 
+from flexarm.identify.mimo import ModeShapes, fit_mode_shapes, model_shapes_at
 from flexarm.identify.modalfit import ModalFitResult, fit_modes
 from flexarm.identify.peaks import Peak, pick_peaks
 from flexarm.identify.pipeline import (
@@ -35,10 +37,12 @@ from flexarm.identify.pipeline import (
 )
 from flexarm.identify.spectra import (
     FRFEstimate,
+    FRFMatrix,
     RecordSpectrum,
     default_band,
     frf_estimate,
     frf_estimate_records,
+    frf_matrix,
     nperseg_for_resolution,
     record_spectra,
     record_spectrum,
@@ -47,18 +51,23 @@ from flexarm.identify.spectra import (
 
 __all__ = [
     "FRFEstimate",
+    "FRFMatrix",
     "Identification",
     "ModalFitResult",
+    "ModeShapes",
     "Peak",
     "RecordSpectrum",
     "anti_alias_from_metadata",
     "default_band",
+    "fit_mode_shapes",
     "fit_modes",
     "frf_estimate",
     "frf_estimate_records",
+    "frf_matrix",
     "identify",
     "identify_log",
     "identify_records",
+    "model_shapes_at",
     "nperseg_for_resolution",
     "pick_peaks",
     "record_spectra",

@@ -40,10 +40,12 @@ pd = lazy_module("pandas")
 
 __all__ = [
     "FRFEstimate",
+    "FRFMatrix",
     "RecordSpectrum",
     "default_band",
     "frf_estimate",
     "frf_estimate_records",
+    "frf_matrix",
     "nperseg_for_resolution",
     "record_spectra",
     "record_spectrum",
@@ -660,3 +662,192 @@ def zero_coherence_level(n_segments: int, alpha: float = 0.05) -> float:
     0.052
     """
     return 1.0 - alpha ** (1.0 / max(1, n_segments - 1))
+
+
+@dataclass(frozen=True, eq=False)
+class FRFMatrix:
+    """A Welch-averaged FRF matrix of one or two inputs and any number of outputs.
+
+    Attributes
+    ----------
+    frequency_hz : ndarray, shape (n_freq,)
+        Frequencies [Hz], 0 to Nyquist, spacing ``resolution_hz``.
+    frf : ndarray of complex, shape (n_freq, n_outputs, n_inputs)
+        H1 = G_yu G_uu^-1 [output unit / input unit].
+    coherence : ndarray, shape (n_freq, n_outputs)
+        Multiple coherence of each output with all inputs [-] (the ordinary coherence with
+        one input).
+    n_averages : int
+        Welch segments averaged.
+    resolution_hz : float
+        Bin width ``sample_rate_hz / nperseg`` [Hz].
+    nperseg, noverlap : int
+        Segment length and overlap [samples].
+    sample_rate_hz : float
+        Sample rate [Hz].
+    window : str
+        Segment window name.
+    guu : ndarray of complex, shape (n_freq, n_inputs, n_inputs)
+        Input cross-spectral matrix, ``guu[:, i, j] = csd(u_i, u_j)`` [input unit²/Hz].
+    guy : ndarray of complex, shape (n_freq, n_inputs, n_outputs)
+        ``guy[:, i, o] = csd(u_i, y_o)`` [input unit · output unit/Hz].
+    gyy : ndarray, shape (n_freq, n_outputs)
+        Output auto spectra [output unit²/Hz].
+    h2, hv : ndarray of complex, shape (n_freq, n_outputs, 1), or None
+        With one input: H2 = G_yy / G_yu and Hv (|Hv| = sqrt(|H1| |H2|), the phase of H1);
+        None with two inputs.
+    """
+
+    frequency_hz: np.ndarray
+    frf: np.ndarray
+    coherence: np.ndarray
+    n_averages: int
+    resolution_hz: float
+    nperseg: int
+    noverlap: int
+    sample_rate_hz: float
+    window: str
+    guu: np.ndarray
+    guy: np.ndarray
+    gyy: np.ndarray
+    h2: np.ndarray | None = None
+    hv: np.ndarray | None = None
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """Long format: one row per bin, output and input; columns ``frequency_hz``,
+        ``output``, ``input`` (channel indices), ``frf_re``, ``frf_im``, ``frf_abs``,
+        ``phase_rad``, ``coherence`` (the output's multiple coherence), ``n_averages``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> u = np.random.default_rng(0).standard_normal((4096, 1))
+        >>> frf_matrix(u, np.hstack([2 * u, -u]), 100.0, nperseg=256).to_dataframe().shape
+        (258, 9)
+        """
+        n_f, n_out, n_in = self.frf.shape
+        f, out, inp = np.meshgrid(np.arange(n_f), np.arange(n_out), np.arange(n_in),
+                                  indexing="ij")
+        h = self.frf.ravel()
+        return pd.DataFrame({"frequency_hz": self.frequency_hz[f.ravel()],
+                             "output": out.ravel(), "input": inp.ravel(),
+                             "frf_re": h.real, "frf_im": h.imag, "frf_abs": np.abs(h),
+                             "phase_rad": np.angle(h),
+                             "coherence": self.coherence[f.ravel(), out.ravel()],
+                             "n_averages": self.n_averages})
+
+
+def _channels(x: ArrayLike, name: str, n_max: int | None) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 1:
+        x = x[:, np.newaxis]
+    if x.ndim != 2 or x.shape[1] < 1:
+        raise IdentificationError(f"{name}: expected shape (n_samples, n_channels), got "
+                                  f"{x.shape}")
+    if n_max is not None and x.shape[1] > n_max:
+        raise IdentificationError(f"{name}: {x.shape[1]} channels, at most {n_max} inputs "
+                                  "are supported")
+    return x
+
+
+def frf_matrix(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
+               resolution_hz: float | None = None, nperseg: int | None = None,
+               window: str = "hann", overlap: float = 0.5) -> FRFMatrix:
+    """Welch H1 FRF matrix of one or two inputs and several outputs, multiple coherence.
+
+    Parameters
+    ----------
+    u : array_like, shape (n,) or (n, n_inputs)
+        Input samples, one or two channels [input unit].
+    y : array_like, shape (n,) or (n, n_outputs)
+        Output samples [output unit].
+    sample_rate_hz : float
+        Sample rate [Hz].
+    resolution_hz : float, optional
+        Requested bin width [Hz] (:func:`nperseg_for_resolution`); or give ``nperseg``.
+        Default 2048 samples per segment.
+    nperseg : int, optional
+        Segment length [samples].
+    window : str, optional
+        Segment window (``scipy.signal.get_window`` name).
+    overlap : float, optional
+        Fraction of a segment shared with the next, in [0, 1).
+
+    Returns
+    -------
+    FRFMatrix
+
+    Raises
+    ------
+    IdentificationError
+        Channels of different lengths, more than two inputs, a silent or non-finite channel,
+        fewer than two segments, a bad window or overlap.
+
+    Notes
+    -----
+    With ``G_uu[i, j] = csd(u_i, u_j) = E[conj(U_i) U_j]`` and
+    ``G_uy[i, o] = csd(u_i, y_o)``, the model Y = H U gives G_uy = G_uu H^T, so per bin
+
+    .. math:: H_1^T = G_{uu}^{-1} G_{uy}, \\qquad
+              \\gamma^2_o = \\frac{G_{uy,o}^H G_{uu}^{-1} G_{uy,o}}{G_{yy,o}},
+
+    solved with ``numpy.linalg.solve`` (never an inverse); :math:`\\gamma^2_o` is the multiple
+    coherence of output o ([1]_, sections 7.3 and 9.2). Each channel is normalised by its RMS
+    before the spectra are formed (as in :func:`frf_estimate`), then scaled back. With two
+    inputs they must not be fully correlated (G_uu singular): independent excitations.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(1)
+    >>> u = rng.standard_normal((8192, 2))
+    >>> y = np.stack([2 * u[:, 0] - u[:, 1], 0.5 * u[:, 1]], axis=1)
+    >>> est = frf_matrix(u, y, 100.0, nperseg=256)
+    >>> est.frf.shape, est.frf[10].real.round(6).tolist()
+    ((129, 2, 2), [[2.0, -1.0], [0.0, 0.5]])
+    """
+    u = _channels(u, "u", 2)
+    y = _channels(y, "y", None)
+    if u.shape[0] != y.shape[0]:
+        raise IdentificationError(f"u has {u.shape[0]} samples, y {y.shape[0]}")
+    n_in, n_out = u.shape[1], y.shape[1]
+    # the checks of a single-channel estimate (segments, window, overlap) on the first pair
+    first = frf_estimate(u[:, 0], y[:, 0], sample_rate_hz, resolution_hz=resolution_hz,
+                         nperseg=nperseg, window=window, overlap=overlap)
+    nperseg, noverlap = first.nperseg, first.noverlap
+    scaled_u = [_normalised(u[:, i], f"input {i + 1}") for i in range(n_in)]
+    scaled_y = [_normalised(y[:, o], f"output {o + 1}") for o in range(n_out)]
+    kwargs = dict(fs=sample_rate_hz, window=window, nperseg=nperseg, noverlap=noverlap,
+                  detrend=False)
+    u_n = np.array([x for x, _ in scaled_u])
+    y_n = np.array([x for x, _ in scaled_y])
+    u_scale = np.array([s for _, s in scaled_u])
+    y_scale = np.array([s for _, s in scaled_y])
+    frequency_hz, guu = signal.csd(u_n[:, None, :], u_n[None, :, :], **kwargs)
+    _, guy = signal.csd(u_n[:, None, :], y_n[None, :, :], **kwargs)
+    _, gyy = signal.welch(y_n, **kwargs)
+    guu = np.moveaxis(guu, -1, 0)                      # (n_f, n_in, n_in)
+    guy = np.moveaxis(guy, -1, 0)                      # (n_f, n_in, n_out)
+    gyy = gyy.T                                        # (n_f, n_out)
+    # the DC bin of mean-free channels has G_uu = 0: solve only where it is regular
+    regular = np.abs(np.linalg.det(guu)) > 1e-12 * np.prod(
+        np.real(np.diagonal(guu, axis1=1, axis2=2)), axis=1).clip(min=1e-300)
+    ht = np.full((frequency_hz.size, n_in, n_out), np.nan + 0j)
+    ht[regular] = np.linalg.solve(guu[regular], guy[regular])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coherence = np.real(np.sum(np.conj(guy) * ht, axis=1)) / gyy
+    frf_n = np.swapaxes(ht, 1, 2)                      # (n_f, n_out, n_in), normalised units
+    ratio = y_scale[:, None] / u_scale[None, :]
+    frf = frf_n * ratio
+    h2 = hv = None
+    if n_in == 1:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h2 = (gyy / np.conj(guy[:, 0, :]))[:, :, None] * ratio
+            hv = frf * np.sqrt(np.abs(h2) / np.abs(frf))
+    cross = u_scale[:, None] * u_scale[None, :]
+    return FRFMatrix(frequency_hz=frequency_hz, frf=frf, coherence=coherence,
+                     n_averages=first.n_segments, resolution_hz=first.resolution_hz,
+                     nperseg=nperseg, noverlap=noverlap, sample_rate_hz=float(sample_rate_hz),
+                     window=window, guu=guu * cross,
+                     guy=guy * (u_scale[:, None] * y_scale[None, :]),
+                     gyy=gyy * y_scale**2, h2=h2, hv=hv)

@@ -1,0 +1,135 @@
+"""Several channels and two inputs: the FRF matrix, common-pole mode shapes, MAC (issues 10, 12).
+
+The virtual records are simulated at 100 Hz from the continuous closed loop discretised with a
+zero-order hold (flexarm.simulate.zoh_discretise), driven by band-limited noise
+(flexarm.excitation.NoiseSource) drawn at 100 Hz and held over each sample: for a held input
+the discrete model is exact, so the FRF of the record is that of the ZOH-equivalent discrete
+system C (e^{jwT} I - A_d)^-1 B_d + D, against which the estimate is checked.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from flexarm import default_parameters
+from flexarm.errors import IdentificationError
+from flexarm.excitation import NoiseSource
+from flexarm.identify import fit_mode_shapes, frf_matrix, model_shapes_at
+from flexarm.identify.mimo import accelerometer_rows
+from flexarm.lscf import mac
+from flexarm.modes import system_modes
+from flexarm.simulate import DiscreteSimulator, zoh_discretise
+from flexarm.statespace import closed_loop
+
+RATE_HZ = 100.0
+DT = 1.0 / RATE_HZ
+THETA2 = math.radians(45.0)
+ZETA = 0.01
+
+
+def _simulate(system, c, d, inputs):
+    a_d, b_d = zoh_discretise(np.asarray(system.A), np.asarray(system.B), DT)
+    return DiscreteSimulator(a_d, b_d, c, d, block_len=4096).run(inputs).T
+
+
+def _discrete_frf(system, c, d, frequency_hz):
+    """C (z I - A_d)^-1 B_d + D at z = exp(j 2 pi f T), shape (n_f, n_out, n_in)."""
+    a_d, b_d = zoh_discretise(np.asarray(system.A), np.asarray(system.B), DT)
+    z = np.exp(2j * np.pi * np.asarray(frequency_hz) * DT)
+    eye = np.eye(a_d.shape[0])
+    return np.array([c @ np.linalg.solve(zk * eye - a_d, b_d) + d for zk in z])
+
+
+# ------------------------------------------------------------------ the estimator on known systems
+
+def test_h1_phase_sign_on_a_delay():
+    """y = u delayed 3 samples: H = exp(-j w 3T); the conjugate mistake flips the phase."""
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal((20000, 1))
+    y = np.roll(u, 3, axis=0)
+    est = frf_matrix(u, y, RATE_HZ, nperseg=512)
+    f = est.frequency_hz[1:100]
+    expected = np.exp(-2j * np.pi * f * 3 * DT)
+    # rtol 1e-2: the circular shift's wrap-around and the window's bias at 3 of 512 samples
+    np.testing.assert_allclose(est.frf[1:100, 0, 0], expected, atol=1e-2)
+    np.testing.assert_allclose(est.h2[1:100, 0, 0], expected, atol=1e-2)
+    np.testing.assert_allclose(est.hv[1:100, 0, 0], expected, atol=1e-2)
+
+
+def test_two_input_h1_separates_two_filters():
+    """Independent inputs through two known FIR filters: H1 recovers each; coherence 1."""
+    rng = np.random.default_rng(4)
+    u = rng.standard_normal((40000, 2))
+    b1, b2 = [1.0, 0.5], [0.2, -0.7, 0.1]
+    y = (signal.lfilter(b1, 1, u[:, 0]) + signal.lfilter(b2, 1, u[:, 1]))[:, None]
+    est = frf_matrix(u, y, RATE_HZ, nperseg=256)
+    _, h1 = signal.freqz(b1, worN=est.frequency_hz, fs=RATE_HZ)
+    _, h2 = signal.freqz(b2, worN=est.frequency_hz, fs=RATE_HZ)
+    # atol 2e-2: FIR responses are exact; the residual is segment-edge leakage (~ taps/nperseg)
+    np.testing.assert_allclose(est.frf[1:, 0, 0], h1[1:], atol=2e-2)
+    np.testing.assert_allclose(est.frf[1:, 0, 1], h2[1:], atol=2e-2)
+    assert np.min(est.coherence[1:, 0]) > 0.99
+    assert est.h2 is None and est.hv is None
+    assert est.to_dataframe().shape == (est.frequency_hz.size * 2, 9)
+
+
+def test_frf_matrix_refuses_three_inputs_and_mismatched_lengths():
+    rng = np.random.default_rng(0)
+    with pytest.raises(IdentificationError, match="at most 2 inputs"):
+        frf_matrix(rng.standard_normal((4096, 3)), rng.standard_normal(4096), RATE_HZ)
+    with pytest.raises(IdentificationError, match="u has 4096 samples, y 4000"):
+        frf_matrix(rng.standard_normal(4096), rng.standard_normal(4000), RATE_HZ)
+    with pytest.raises(IdentificationError, match="output 2"):
+        frf_matrix(rng.standard_normal(4096),
+                   np.stack([rng.standard_normal(4096), np.zeros(4096)], axis=1), RATE_HZ,
+                   nperseg=256)
+
+
+# ------------------------------------------------------------------ three accelerometers (issue 10)
+
+@pytest.fixture(scope="module")
+def three_sensor_record():
+    params = default_parameters()
+    modes = system_modes(params, THETA2, 5, shoulder_stiffness=0.0)
+    system = closed_loop(params, THETA2, 8.7, damping_ratio=ZETA, modes=modes)
+    positions = [(2, params.link2.length), (1, params.link1.length),
+                 (1, 0.5 * params.link1.length)]
+    c, d = accelerometer_rows(system, modes, positions)
+    d = d[:, 1:]        # input v_n only (theta_d = 0)
+    n = round(600 * RATE_HZ)
+    v = NoiseSource(RATE_HZ, rms_v=1.0, band_hz=(0.0, 20.0), seed=10).draw(n)
+    sys_v = system[:, 1]
+    y = _simulate(sys_v, c, d, v[np.newaxis])
+    return params, positions, system, v, y, c, d
+
+
+def test_accelerometer_row_at_the_payload_is_the_tip_accel_output(three_sensor_record):
+    """Phi q'' with the payload's w_P = w2(L2) + o_t2 w2'(L2) equals closed_loop's tip_accel."""
+    params, _, system, *_ = three_sensor_record
+    modes = system_modes(params, THETA2, 5, shoulder_stiffness=0.0)
+    c_tip, _ = accelerometer_rows(system, modes, [(2, params.link2.length)])
+    tip = list(system.output_labels).index("tip_accel")
+    n = modes.omega.size
+    offset = params.link2.tip_offset
+    slope = np.array([float(modes.shape(i, 2, params.link2.length, 1)) for i in range(n)])
+    rate = [list(system.state_labels).index(f"arm_q{i}_dot") for i in range(1, n + 1)]
+    c_payload = c_tip + offset * slope @ np.asarray(system.A)[rate]
+    np.testing.assert_allclose(c_payload[0], np.asarray(system.C)[tip], rtol=1e-8, atol=1e-8)
+
+
+def test_three_accelerometers_mode_shapes_mac(three_sensor_record):
+    params, positions, _, v, y, *_ = three_sensor_record
+    est = frf_matrix(v, y, RATE_HZ, resolution_hz=0.0122)
+    model = model_shapes_at(params, THETA2, positions, kp=8.7, damping_ratio=ZETA)
+    fit = fit_mode_shapes(est, bands=[(0.1, 0.3), (0.3, 1.5), (2.0, 7.0)])
+    print("identified", fit.frequency_hz, "model", model.frequency_hz)
+    for k in range(3):
+        j = int(np.argmin(np.abs(fit.frequency_hz - model.frequency_hz[k])))
+        value = float(mac(fit.mode_shape[j], model.mode_shape[k]))
+        print(f"mode {k + 1}: {fit.frequency_hz[j]:.4f} Hz vs {model.frequency_hz[k]:.4f} Hz, "
+              f"MAC {value:.6f}")
+        assert value >= 0.99
