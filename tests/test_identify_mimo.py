@@ -133,3 +133,59 @@ def test_three_accelerometers_mode_shapes_mac(three_sensor_record):
         print(f"mode {k + 1}: {fit.frequency_hz[j]:.4f} Hz vs {model.frequency_hz[k]:.4f} Hz, "
               f"MAC {value:.6f}")
         assert value >= 0.99
+
+
+# ----------------------------------------------------------- both joints excited at once (issue 12)
+
+def test_two_input_h1_matches_the_two_servo_closed_loop():
+    """Independent noise on v1 and v2 of the two-servo loop (K_P 8.7, 43.9 V/rad): the 2-input
+    H1 of the record is the closed loop's 1x2 FRF matrix (tip acceleration / v1, v2).
+
+    The record is the ZOH-held input through the exact discrete model, so the reference is
+    C (e^{jwT} I - A_d)^-1 B_d + D. Tolerance 5 % (the issue's) where the multiple coherence
+    exceeds 0.99. The error is measured against the size of the FRF row (both inputs'
+    elements together): H1's random error is set by the residual spectrum over the input
+    spectra, the same for both elements of a row, so an element near its own antiresonance
+    (where it is a small part of the row) is judged on the scale of the row, not on its own.
+    """
+    from flexarm import paper
+    from flexarm.statespace import closed_loop_poles
+
+    params = default_parameters()
+    system = closed_loop(params, THETA2, (paper.SHOULDER_KP_V_PER_RAD, paper.ELBOW_KP_V_PER_RAD),
+                         n_modes=6, damping_ratio=ZETA)
+    out = system.output_labels.index("tip_accel")
+    ins = [system.input_labels.index(name) for name in ("v1", "v2")]
+    a = np.asarray(system.A)
+    b = np.asarray(system.B)[:, ins]
+    c = np.asarray(system.C)[[out], :]
+    d = np.asarray(system.D)[[out]][:, ins]
+    seeds = np.random.SeedSequence(12).spawn(2)
+    n = int(600 * RATE_HZ)
+    u = np.column_stack([NoiseSource(RATE_HZ, rms_v=1.0, band_hz=(0.0, 20.0), seed=s).draw(n)
+                         for s in seeds])
+    a_d, b_d = zoh_discretise(a, b, DT)
+    y = DiscreteSimulator(a_d, b_d, c, d, block_len=4096).run(u.T).T
+    est = frf_matrix(u, y, RATE_HZ, resolution_hz=0.049)
+    z = np.exp(2j * np.pi * est.frequency_hz * DT)
+    eye = np.eye(a_d.shape[0])
+    ref = np.array([c @ np.linalg.solve(zk * eye - a_d, b_d) + d for zk in z])
+    good = (est.coherence[:, 0] > 0.99) & (est.frequency_hz > 0)
+    assert good.sum() > 100, good.sum()
+    row = np.linalg.norm(ref[good], axis=-1, keepdims=True)
+    err = np.abs(est.frf[good] - ref[good]) / row
+    assert err.max() < 0.05, err.max()  # measured 2.8 % worst over 845 bins, 57 averages
+    # each input's resonance peaks are the closed loop's lightly damped modes (maxima of
+    # |H| / omega^2, the displacement-like FRF, as the peak picker reads accelerance)
+    poles = closed_loop_poles(system)
+    light = poles.frequency_hz[(poles.damping_ratio < 0.1) & (poles.frequency_hz > 0.1)
+                               & (poles.frequency_hz < 6.0)]
+    bin_hz = est.frequency_hz[1] - est.frequency_hz[0]
+    for j in range(2):
+        f_all = est.frequency_hz
+        mag = np.abs(est.frf[:, 0, j]) / np.maximum(2 * np.pi * f_all, 1e-9) ** 2
+        inside = (f_all > 0.1) & (f_all < 6.0)
+        peaks, _ = signal.find_peaks(np.where(inside, np.log(mag), -np.inf), prominence=0.5)
+        found = est.frequency_hz[peaks]
+        for f in light:
+            assert np.min(np.abs(found - f)) <= 2 * bin_hz, (j, f, found)
