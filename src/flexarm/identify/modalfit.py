@@ -257,14 +257,73 @@ def _start(spectrum, usable, smooth, peak, window):
     if near.sum() < 2 * (_INPUT_POLY_TERMS + _TRANSIENT_POLY_TERMS) + 8:
         return f_start, zeta_hp
     band = _Band(spectrum, near)
-    best = (math.inf, f_start, zeta_hp)
-    for f in f_start + df * np.arange(-10, 11):
-        for zeta in (*_START_DAMPING, zeta_hp):
-            poles, _, _ = _poles(np.array([f, _logit(zeta)]))
-            cost = float(np.sum(band.solve(poles)[1] ** 2))
-            if cost < best[0]:
-                best = (cost, float(f), zeta)
-    return best[1], best[2]
+    grid_f = f_start + df * np.arange(-10, 11)
+    grid_zeta = (*_START_DAMPING, zeta_hp)
+    costs = _start_costs(band, grid_f, grid_zeta)
+    # The first minimum in the order (frequency, then damping) of the former loop.
+    i, j = np.unravel_index(int(np.argmin(costs)), costs.shape)
+    return float(grid_f[i]), grid_zeta[j]
+
+
+def _start_costs(band: _Band, grid_f: np.ndarray, grid_zeta: Sequence[float]) -> np.ndarray:
+    """Residual sum of squares of the single-mode fit of ``band`` for every pole of the grid
+    (rows: ``grid_f``, columns: ``grid_zeta``); the same numbers as ``band.solve``, to
+    round-off.
+
+    The pole-independent columns (both polynomials) are factorised once (Householder QR);
+    each pole's columns (its input and transient shapes) and the target are projected out of
+    their span, twice ("twice is enough": the second pass restores orthogonality lost when
+    a shape is nearly polynomial over the band), and the few remaining coefficients come
+    from Jacobi-scaled normal equations of the projected columns, whose condition number is
+    that of a 2 + 2k column problem (k records), not of the 24-column one. Each BLAS call is
+    one product over all dampings of a frequency, so that the search costs a few dozen
+    calls in place of 126 least-squares solutions.
+    """
+    n, k = band.s.size, band.n_records
+    fixed = []
+    for i in range(k):
+        own = np.zeros((n, k * band.transient_poly.shape[1]), dtype=complex)
+        own[:, i * band.transient_poly.shape[1]:(i + 1) * band.transient_poly.shape[1]] = (
+            band.transient_poly)
+        fixed.append(np.concatenate([band.input_poly[i], own], axis=1))
+    fixed = np.concatenate(fixed, axis=0)
+    fixed = np.concatenate([fixed.real, fixed.imag])
+    scale = np.linalg.norm(fixed, axis=0)
+    scale[scale == 0] = 1.0
+    q, _ = np.linalg.qr(fixed / scale)
+    target = band.target - q @ (q.T @ band.target)
+    target = target - q @ (q.T @ target)
+    n_zeta = len(grid_zeta)
+    logit = np.array([_logit(z) for z in grid_zeta])
+    costs = np.empty((grid_f.size, n_zeta))
+    for row, f in enumerate(grid_f):
+        poles = np.array([_poles(np.array([f, t]))[0][0] for t in logit])
+        a = 1.0 / (band.s[:, None] - poles)
+        b = 1.0 / (band.s[:, None] - np.conj(poles))
+        shapes = np.stack([a + b, 1j * (a - b)], axis=2)  # (n, zeta, 2)
+        # Per damping: the input shapes over all records, then each record's transient.
+        cols = np.zeros((k * n, n_zeta, 2 + 2 * k), dtype=complex)
+        for i in range(k):
+            rows = slice(i * n, (i + 1) * n)
+            cols[rows, :, :2] = shapes * band.u[i][:, None, None]
+            cols[rows, :, 2 + 2 * i:4 + 2 * i] = shapes
+        v = np.concatenate([cols.real, cols.imag]).reshape(2 * k * n, -1)
+        v = v - q @ (q.T @ v)
+        v = v - q @ (q.T @ v)
+        v = v.reshape(2 * k * n, n_zeta, 2 + 2 * k)
+        norm = np.sqrt(np.einsum("mzc,mzc->zc", v, v))
+        norm[norm == 0] = 1.0
+        v = v / norm
+        gram = np.einsum("mzc,mzd->zcd", v, v)
+        rhs = np.einsum("mzc,m->zc", v, target)
+        try:
+            coef = np.linalg.solve(gram, rhs[..., None])[..., 0]
+        except np.linalg.LinAlgError:  # a degenerate shape: the minimum-norm solution
+            coef = np.stack([np.linalg.lstsq(v[:, z], target, rcond=None)[0]
+                             for z in range(n_zeta)])
+        residual = target[:, None] - np.einsum("mzc,zc->mz", v, coef)
+        costs[row] = np.einsum("mz,mz->z", residual, residual)
+    return costs
 
 
 def _half_width(f_n, zeta, df):

@@ -85,10 +85,15 @@ def _maxima(values: np.ndarray, usable: np.ndarray, prominence: float, distance:
         return np.array([], dtype=int), np.array([])
     values = np.where(finite, values, np.min(values[finite]))
     # Local maxima of the whole curve; the band and exclusions only discard some, so that
-    # the edge of an excluded interval is never mistaken for a peak.
-    index, props = signal.find_peaks(values, prominence=prominence, distance=distance)
-    keep = usable[index]
-    return index[keep], props["prominences"][keep]
+    # the edge of an excluded interval is never mistaken for a peak. The prominences (which
+    # reach out over the whole curve) are computed only for the usable maxima: the same
+    # numbers and selection as find_peaks(values, prominence=..., distance=...), without the
+    # cost of every maximum of a long record curve.
+    index, _ = signal.find_peaks(values, distance=distance)
+    index = index[usable[index]]
+    prominences = signal.peak_prominences(values, index)[0]
+    keep = prominence <= prominences
+    return index[keep], prominences[keep]
 
 
 def _unclaimed(flank: np.ndarray, own: np.ndarray) -> np.ndarray:
