@@ -182,6 +182,66 @@ class _Band:
         y = np.concatenate([sp.output_dft[select] for sp in spectra])
         self.target = np.concatenate([y.real, y.imag])
         self.n_records = len(spectra)
+        # The pole-independent columns (both polynomials), factorised once: a = Q R.
+        fixed = self._fixed_columns()
+        scale = np.linalg.norm(fixed, axis=0)
+        scale[scale == 0] = 1.0
+        self._fixed_scale = scale
+        try:
+            # Stored as rows (columns x bins): einsum contracts fastest over the last axis.
+            self._q, self._r = _orthonormal(np.ascontiguousarray((fixed / scale).T))
+            self._target_perp = self._project(self.target)
+        except np.linalg.LinAlgError:  # degenerate polynomial columns: lstsq throughout
+            self._q = None
+
+    def _fixed_columns(self) -> np.ndarray:
+        """The input polynomial, then each record's transient polynomial (real columns)."""
+        n, k, width = self.s.size, self.n_records, self.transient_poly.shape[1]
+        blocks = []
+        for i in range(k):
+            own = np.zeros((n, k * width), dtype=complex)
+            own[:, i * width:(i + 1) * width] = self.transient_poly
+            blocks.append(np.concatenate([self.input_poly[i], own], axis=1))
+        fixed = np.concatenate(blocks, axis=0)
+        return np.concatenate([fixed.real, fixed.imag])
+
+    def _pole_columns(self, poles: np.ndarray) -> np.ndarray:
+        """The pole-dependent columns for a batch of pole sets ``poles`` (B, M), as rows:
+        shape (B, 2M + 2kM, bins), the input shapes (all records), then each record's
+        transient shapes; per mode Re, Im as in :meth:`columns`."""
+        n, k = self.s.size, self.n_records
+        batch, n_modes = poles.shape
+        a = 1.0 / (self.s - poles[..., None])
+        b = 1.0 / (self.s - np.conj(poles)[..., None])
+        shapes = np.stack([a + b, 1j * (a - b)], axis=2).reshape(batch, 2 * n_modes, n)
+        width = 2 * n_modes
+        cols = np.zeros((batch, width * (1 + k), k * n), dtype=complex)
+        for i, u in enumerate(self.u):
+            rows = slice(i * n, (i + 1) * n)
+            cols[:, :width, rows] = shapes * u
+            cols[:, width * (1 + i):width * (2 + i), rows] = shapes
+        return np.concatenate([cols.real, cols.imag], axis=-1)
+
+    def _project(self, v: np.ndarray) -> np.ndarray:
+        """``v`` (..., bins) without its component in the span of the fixed columns; two
+        passes ("twice is enough"), so that the result is orthogonal to them to round-off
+        even when ``v`` lies nearly in that span."""
+        for _ in range(2):
+            v = v - np.einsum("im,...i->...m", self._q, np.einsum("im,...m->...i", self._q, v))
+        return v
+
+    def _linear_fits(self, poles: np.ndarray):
+        """Pole-dependent coefficients (B, nv) and residuals target - model (B, bins) of the
+        least-squares fits for a batch of pole sets (B, M), by projection on the fixed
+        columns (Frisch-Waugh-Lovell) and CholeskyQR2 of the projected pole columns."""
+        v = self._project(self._pole_columns(poles))
+        norm = np.sqrt(np.einsum("bcm,bcm->bc", v, v))
+        norm[norm == 0] = 1.0
+        q, r = _orthonormal(v / norm[..., None])  # (B, nv, bins), (B, nv, nv)
+        proj = np.einsum("bcm,m->bc", q, self._target_perp)
+        residual = self._target_perp - np.einsum("bcm,bc->bm", q, proj)
+        coef = np.linalg.solve(r, proj[..., None])[..., 0] / norm
+        return coef, residual
 
     def columns(self, poles: np.ndarray) -> np.ndarray:
         """Columns with real coefficients: Re r, Im r per mode and the input polynomial
@@ -204,7 +264,37 @@ class _Band:
         return np.concatenate(blocks, axis=0)
 
     def solve(self, poles: np.ndarray):
-        """Least-squares linear coefficients for these poles and the residual vector."""
+        """Least-squares linear coefficients for these poles and the residual vector.
+
+        By projection (:meth:`_linear_fits`); plain ``lstsq`` on the whole matrix when a
+        factorisation meets (numerically) dependent columns.
+        """
+        if self._q is not None:
+            try:
+                var, residual = self._linear_fits(poles[None, :])
+            except np.linalg.LinAlgError:
+                return self._solve_lstsq(poles)
+            var, residual = var[0], residual[0]
+            # The fixed columns' coefficients: F c = P_F (target - V d).
+            rest = self.target - np.einsum("cm,c->m", self._pole_columns(poles[None, :])[0],
+                                           var)
+            fixed = np.linalg.solve(self._r, np.einsum("im,m->i", self._q, rest))
+            fixed = fixed / self._fixed_scale
+            n_modes, k = poles.size, self.n_records
+            width, n_poly = 2 * n_modes, 2 * _INPUT_POLY_TERMS
+            n_trans = 2 * _TRANSIENT_POLY_TERMS
+            coef = np.empty(var.size + fixed.size)
+            coef[:width] = var[:width]
+            coef[width:width + n_poly] = fixed[:n_poly]
+            for i in range(k):
+                base = width + n_poly + i * (width + n_trans)
+                coef[base:base + width] = var[width * (1 + i):width * (2 + i)]
+                coef[base + width:base + width + n_trans] = fixed[n_poly + i * n_trans:
+                                                                  n_poly + (i + 1) * n_trans]
+            return coef, -residual
+        return self._solve_lstsq(poles)
+
+    def _solve_lstsq(self, poles: np.ndarray):
         cols = self.columns(poles)
         a = np.concatenate([cols.real, cols.imag])
         scale = np.linalg.norm(a, axis=0)
@@ -267,63 +357,44 @@ def _start(spectrum, usable, smooth, peak, window):
 
 def _start_costs(band: _Band, grid_f: np.ndarray, grid_zeta: Sequence[float]) -> np.ndarray:
     """Residual sum of squares of the single-mode fit of ``band`` for every pole of the grid
-    (rows: ``grid_f``, columns: ``grid_zeta``); the same numbers as ``band.solve``, to
-    round-off.
-
-    The pole-independent columns (both polynomials) are factorised once (Householder QR);
-    each pole's columns (its input and transient shapes) and the target are projected out of
-    their span, twice ("twice is enough": the second pass restores orthogonality lost when
-    a shape is nearly polynomial over the band), and the few remaining coefficients come
-    from Jacobi-scaled normal equations of the projected columns, whose condition number is
-    that of a 2 + 2k column problem (k records), not of the 24-column one. Each BLAS call is
-    one product over all dampings of a frequency, so that the search costs a few dozen
-    calls in place of 126 least-squares solutions.
-    """
-    n, k = band.s.size, band.n_records
-    fixed = []
-    for i in range(k):
-        own = np.zeros((n, k * band.transient_poly.shape[1]), dtype=complex)
-        own[:, i * band.transient_poly.shape[1]:(i + 1) * band.transient_poly.shape[1]] = (
-            band.transient_poly)
-        fixed.append(np.concatenate([band.input_poly[i], own], axis=1))
-    fixed = np.concatenate(fixed, axis=0)
-    fixed = np.concatenate([fixed.real, fixed.imag])
-    scale = np.linalg.norm(fixed, axis=0)
-    scale[scale == 0] = 1.0
-    q, _ = np.linalg.qr(fixed / scale)
-    target = band.target - q @ (q.T @ band.target)
-    target = target - q @ (q.T @ target)
-    n_zeta = len(grid_zeta)
+    (rows: ``grid_f``, columns: ``grid_zeta``); the numbers of ``band.solve``, all dampings
+    of a frequency in one batch (:meth:`_Band._linear_fits`)."""
     logit = np.array([_logit(z) for z in grid_zeta])
-    costs = np.empty((grid_f.size, n_zeta))
+    costs = np.empty((grid_f.size, logit.size))
     for row, f in enumerate(grid_f):
-        poles = np.array([_poles(np.array([f, t]))[0][0] for t in logit])
-        a = 1.0 / (band.s[:, None] - poles)
-        b = 1.0 / (band.s[:, None] - np.conj(poles))
-        shapes = np.stack([a + b, 1j * (a - b)], axis=2)  # (n, zeta, 2)
-        # Per damping: the input shapes over all records, then each record's transient.
-        cols = np.zeros((k * n, n_zeta, 2 + 2 * k), dtype=complex)
-        for i in range(k):
-            rows = slice(i * n, (i + 1) * n)
-            cols[rows, :, :2] = shapes * band.u[i][:, None, None]
-            cols[rows, :, 2 + 2 * i:4 + 2 * i] = shapes
-        v = np.concatenate([cols.real, cols.imag]).reshape(2 * k * n, -1)
-        v = v - q @ (q.T @ v)
-        v = v - q @ (q.T @ v)
-        v = v.reshape(2 * k * n, n_zeta, 2 + 2 * k)
-        norm = np.sqrt(np.einsum("mzc,mzc->zc", v, v))
-        norm[norm == 0] = 1.0
-        v = v / norm
-        gram = np.einsum("mzc,mzd->zcd", v, v)
-        rhs = np.einsum("mzc,m->zc", v, target)
+        poles = np.array([_poles(np.array([f, t]))[0] for t in logit])  # (zeta, 1)
+        if band._q is None:
+            costs[row] = [np.sum(band.solve(p)[1] ** 2) for p in poles]
+            continue
         try:
-            coef = np.linalg.solve(gram, rhs[..., None])[..., 0]
-        except np.linalg.LinAlgError:  # a degenerate shape: the minimum-norm solution
-            coef = np.stack([np.linalg.lstsq(v[:, z], target, rcond=None)[0]
-                             for z in range(n_zeta)])
-        residual = target[:, None] - np.einsum("mzc,zc->mz", v, coef)
-        costs[row] = np.einsum("mz,mz->z", residual, residual)
+            residual = band._linear_fits(poles)[1]
+        except np.linalg.LinAlgError:
+            costs[row] = [np.sum(band.solve(p)[1] ** 2) for p in poles]
+            continue
+        costs[row] = np.einsum("zm,zm->z", residual, residual)
     return costs
+
+
+def _orthonormal(a: np.ndarray):
+    """``q, r`` with ``a = q r``, ``q`` orthonormal columns, ``r`` upper triangular, for
+    a few columns stored as rows: ``a`` and ``q`` of shape (..., columns, bins)
+    (CholeskyQR2).
+
+    Two passes of a Cholesky factorisation of the Gram matrix: the second restores the
+    orthogonality the first loses (error of the pair ~ eps for cond(a) below ~1e7, Yamamoto
+    et al. 2015, ETNA 44). Products by ``einsum``, which calls no BLAS: on a busy machine a
+    threaded BLAS spends far more waking its threads than computing these small products.
+    Raises ``numpy.linalg.LinAlgError`` when ``a`` is too ill-conditioned for that.
+    """
+    q, r = a, None
+    for _ in range(2):
+        upper = np.swapaxes(np.linalg.cholesky(np.einsum("...cm,...dm->...cd", q, q)), -1, -2)
+        diagonal = np.abs(np.diagonal(upper, axis1=-2, axis2=-1))
+        if r is None and np.any(diagonal.min(axis=-1) <= 1e-7 * diagonal.max(axis=-1)):
+            raise np.linalg.LinAlgError("columns too close to dependent for CholeskyQR2")
+        q = np.einsum("...cd,...cm->...dm", np.linalg.inv(upper), q)
+        r = upper if r is None else upper @ r
+    return q, r
 
 
 def _half_width(f_n, zeta, df):
