@@ -3,7 +3,10 @@
 Writes the log (a seeded 3-mode system at 100 Hz, 100 000 s) to a temporary directory in a
 child process, then reads and identifies it in this process and prints the wall time and the
 peak resident memory (``resource.getrusage``) and the peak of Python-traced allocations
-(``tracemalloc``, which counts numpy arrays). The file is deleted afterwards.
+(``tracemalloc``, which counts numpy arrays), with the CPU time of each step (on a machine
+shared with other jobs the wall time includes waiting for a core). The file is deleted
+afterwards. To time another checkout's code, run this script with that checkout's ``src``
+first on ``PYTHONPATH``.
 
 Usage: ``python benchmarks/bench_read_log.py [--rows N]``
 """
@@ -64,18 +67,20 @@ def main() -> int:
         print(f"wrote {args.rows} rows, {size_mib:.0f} MiB in {time.perf_counter() - t0:.1f} s")
         rss_before = _rss_mib()
         tracemalloc.start()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         log = read_log(path)
-        t_read = time.perf_counter() - t0
+        t_read, c_read = time.perf_counter() - t0, time.process_time() - c0
         _, peak_read = tracemalloc.get_traced_memory()
         tracemalloc.reset_peak()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         ident = identify_log(log, resolution_hz=0.049, n_peaks=3)
-        t_ident = time.perf_counter() - t0
+        t_ident, c_ident = time.perf_counter() - t0, time.process_time() - c0
         _, peak_ident = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        print(f"read_log:     {t_read:6.2f} s, traced peak {peak_read / 2**20:7.0f} MiB")
-        print(f"identify_log: {t_ident:6.2f} s, traced peak {peak_ident / 2**20:7.0f} MiB "
+        print(f"read_log:     {t_read:6.2f} s (CPU {c_read:6.2f} s), "
+              f"traced peak {peak_read / 2**20:7.0f} MiB")
+        print(f"identify_log: {t_ident:6.2f} s (CPU {c_ident:6.2f} s), "
+              f"traced peak {peak_ident / 2**20:7.0f} MiB "
               f"({ident.estimate.n_segments} segments)")
         print(f"process peak RSS {_rss_mib():.0f} MiB (before reading {rss_before:.0f} MiB)")
         for fit in ident.fits:
