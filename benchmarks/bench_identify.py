@@ -68,7 +68,7 @@ def main() -> int:
     parser.add_argument("--log", type=Path, help="log to identify (default: simulate one)")
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
-    print(describe())
+    print(describe(), flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         log = args.log
         if log is None:
@@ -85,6 +85,8 @@ def main() -> int:
             for name, src in codes.items():
                 wall, cpu, outputs[name] = _run(src, log)
                 times[name].append((wall, cpu))
+                print(f"  run {len(times[name])} {name:6s}: wall {wall:6.2f} s, CPU {cpu:6.2f} s",
+                      flush=True)
         print(f"flexarm identify {log.name}, {args.repeat} runs each (wall, CPU = user + sys)")
         for name, runs in times.items():
             walls, cpus = [w for w, _ in runs], [c for _, c in runs]
