@@ -210,6 +210,13 @@ def test_comparison_uses_the_model_of_the_log_header(tmp_path, capsys):
     comparison = json.loads(out)["comparison"]
     assert comparison["closed_loop_model"].startswith("closed loop, 5 modes as in the log")
     assert comparison["closed_loop_converged_model"] == "closed loop, converged 12 modes"
+    # The JSON layout of the comparison (Comparison.to_dict), key for key and in order.
+    assert list(comparison) == ["theta2_deg", "kp_v_per_rad", "resolution_hz",
+                                "closed_loop_model", "closed_loop_converged_model", "modes",
+                                "resonances", "notes"]
+    assert comparison["theta2_deg"] == pytest.approx(30.0, rel=1e-12)  # the header's angle
+    assert all(list(m)[-2:] == ["closed_loop_converged_hz", "fit_vs_closed_loop_converged"]
+               for m in comparison["modes"])
 
 
 def test_intervals_printed_to_their_width(capsys, synthetic_log):

@@ -200,15 +200,15 @@ def test_a_short_record_says_which_model_modes_it_did_not_find():
     ident = identify_log(log, resolution_hz=0.049)
     out = compare_identification(ident, default_parameters(), math.radians(30.0), kp=KP,
                                  log_model=LogModel.from_metadata(log.metadata))
-    model_hz = [m["closed_loop_hz"] for m in out["modes"]]
-    for resonance, fit in zip(out["resonances"], ident.fits, strict=True):
+    model_hz = [m["closed_loop_hz"] for m in out.modes]
+    for resonance, fit in zip(out.resonances, ident.fits, strict=True):
         if resonance["model_mode"] is not None:  # within a factor 1.5 of its model mode
             ratio = fit.frequency_hz / model_hz[resonance["model_mode"] - 1]
             assert 1 / 1.5 <= ratio <= 1.5
-    found = {r["model_mode"] for r in out["resonances"]}
+    found = {r["model_mode"] for r in out.resonances}
     for mode in (1, 2, 3):
         if mode not in found:
             assert any(n.startswith(f"model mode {mode} (closed loop") and
                        ("too few averages (4 segments" in n or "low coherence" in n)
-                       for n in out["notes"]), out["notes"]
+                       for n in out.notes), out.notes
     assert 1 not in found  # mode 1 (0.178 Hz) rings for 76 s: not in a 60 s record

@@ -14,6 +14,7 @@ Errors are given in Hz, in per cent and in frequency bins of the estimate.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -34,6 +35,7 @@ if TYPE_CHECKING:
 pd = lazy_module("pandas")
 
 __all__ = [
+    "Comparison",
     "LogModel",
     "ModelFrequencies",
     "compare_identification",
@@ -281,11 +283,95 @@ def _parameters_note(params: ArmParameters, metadata) -> str | None:
             "parameters")
 
 
+@dataclass(frozen=True)
+class Comparison:
+    """Identified resonances set beside the model at one elbow angle.
+
+    Attributes
+    ----------
+    theta2 : float
+        Elbow angle of the record [rad].
+    kp : float or None
+        Shoulder servo gain K_P [V/rad] (None: unknown, only the clamped reference).
+    resolution_hz : float
+        Frequency bin of the estimate [Hz]; the ``bins`` errors are in this unit.
+    closed_loop_model : str or None
+        The closed-loop model of the closed-loop columns (None without a gain).
+    closed_loop_converged_model : str or None
+        The converged model given beside it when the log header names another one.
+    modes : tuple of dict
+        One row per model mode: ``mode``, ``exact_clamped_hz``, ``exact_spring_hinged_hz``,
+        ``closed_loop_hz``, ``closed_loop_damping_ratio``, ``peak_hz``, ``fit_hz``,
+        ``fit_ci95_hz``, ``fit_damping_ratio`` and the errors ``peak_vs_clamped``,
+        ``fit_vs_clamped``, ``peak_vs_closed_loop``, ``fit_vs_closed_loop`` (and
+        ``closed_loop_converged_hz``, ``fit_vs_closed_loop_converged`` with a header model),
+        each error ``{"hz", "percent", "bins"}``.
+    resonances : tuple of dict
+        One per identified resonance: ``index``, ``model_mode`` (or None) and ``label``.
+    notes : tuple of str
+        Model modes not found (with the likely reason), resonances matching no mode, a
+        parameter digest that differs from the log header's.
+    """
+
+    theta2: float
+    kp: float | None
+    resolution_hz: float
+    closed_loop_model: str | None
+    closed_loop_converged_model: str | None
+    modes: tuple[dict, ...]
+    resonances: tuple[dict, ...]
+    notes: tuple[str, ...]
+
+    def to_dict(self) -> dict:
+        """The JSON layout of ``flexarm identify`` (``theta2_deg`` in degrees).
+
+        Examples
+        --------
+        >>> c = Comparison(0.0, None, 0.05, None, None, (), (), ("a note",))
+        >>> c.to_dict()["theta2_deg"], c.to_dict()["notes"]
+        (0.0, ['a note'])
+        """
+        return {"theta2_deg": math.degrees(self.theta2), "kp_v_per_rad": self.kp,
+                "resolution_hz": self.resolution_hz,
+                "closed_loop_model": self.closed_loop_model,
+                "closed_loop_converged_model": self.closed_loop_converged_model,
+                "modes": copy.deepcopy(list(self.modes)),
+                "resonances": copy.deepcopy(list(self.resonances)),
+                "notes": list(self.notes)}
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per model mode; each error ``X_vs_Y`` flattened to ``X_vs_Y_hz``,
+        ``X_vs_Y_percent`` and ``X_vs_Y_bins``, and ``fit_ci95_hz`` to ``fit_ci95_low_hz``,
+        ``fit_ci95_high_hz``; None becomes NaN.
+
+        Examples
+        --------
+        >>> row = {"mode": 1, "exact_clamped_hz": 0.9, "fit_ci95_hz": [0.8, 1.0],
+        ...        "fit_vs_clamped": {"hz": 0.05, "percent": 5.6, "bins": 1.0}}
+        >>> table = Comparison(0.0, None, 0.05, None, None, (row,), (), ()).to_dataframe()
+        >>> table.loc[0, ["fit_ci95_high_hz", "fit_vs_clamped_percent"]].tolist()
+        [1.0, 5.6]
+        """
+        rows = []
+        for mode in self.modes:
+            row: dict[str, object] = {}
+            for key, value in mode.items():
+                if isinstance(value, dict):
+                    row.update({f"{key}_{unit}": value[unit] for unit in value})
+                elif key == "fit_ci95_hz":
+                    low, high = (None, None) if value is None else value
+                    row.update(fit_ci95_low_hz=low, fit_ci95_high_hz=high)
+                else:
+                    row[key] = value
+            rows.append(row)
+        return pd.DataFrame(rows).fillna(np.nan).infer_objects()
+
+
 def compare_identification(identification: Identification, params: ArmParameters,
                            theta2: float, *, kp: float | None = None,
                            n_modes: int | None = None, log_model: LogModel | None = None,
-                           metadata: Mapping[str, object] | None = None) -> dict:
-    """Identified peaks and fits against the model at ``theta2`` [rad], as a plain dict.
+                           metadata: Mapping[str, object] | None = None) -> Comparison:
+    """Identified peaks and fits against the model at ``theta2`` [rad].
 
     Each identified resonance is labelled by the model mode it matches (nearest in ratio,
     within a factor 1.5, each used once; the closed-loop frequency when known, else the
@@ -312,13 +398,9 @@ def compare_identification(identification: Identification, params: ArmParameters
 
     Returns
     -------
-    dict
-        ``{"theta2_deg", "kp_v_per_rad", "resolution_hz", "closed_loop_model",
-        "modes": [{"mode", "exact_clamped_hz", "exact_spring_hinged_hz", "closed_loop_hz",
-        "closed_loop_damping_ratio", "peak_hz", "fit_hz", "fit_ci95_hz", "fit_damping_ratio",
-        "peak_vs_clamped", "fit_vs_clamped", "fit_vs_closed_loop", ...}],
-        "resonances": [{"index", "model_mode", "label"}], "notes"}`` with each ``*_vs_*``
-        entry ``{"hz", "percent", "bins"}``.
+    Comparison
+        The per-mode rows, the labels of the resonances and the notes;
+        :meth:`Comparison.to_dict` gives the JSON layout of ``flexarm identify``.
 
     Examples
     --------
@@ -333,7 +415,7 @@ def compare_identification(identification: Identification, params: ArmParameters
     >>> y = signal.lfilter([1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2], u)
     >>> result = identify(u, y, 100.0, n_peaks=1, band=(2.0, 20.0))
     >>> table = compare_identification(result, default_parameters(), 0.0)
-    >>> [r["label"] for r in table["resonances"]]
+    >>> [r["label"] for r in table.resonances]
     ['mode 3']
     """
     peaks = identification.peaks
@@ -420,8 +502,7 @@ def compare_identification(identification: Identification, params: ArmParameters
     digest_note = _parameters_note(params, metadata)
     if digest_note is not None:
         notes.append(digest_note)
-    return {"theta2_deg": math.degrees(theta2), "kp_v_per_rad": kp,
-            "resolution_hz": bin_hz, "closed_loop_model": loop_name,
-            "closed_loop_converged_model": (None if model is converged else
-                                            f"closed loop, converged {_CONVERGED_MODES} modes"),
-            "modes": rows, "resonances": resonances, "notes": notes}
+    return Comparison(theta2, kp, bin_hz, loop_name,
+                      None if model is converged else
+                      f"closed loop, converged {_CONVERGED_MODES} modes",
+                      tuple(rows), tuple(resonances), tuple(notes))

@@ -95,7 +95,7 @@ def _comparison(identification, params_file: str | None, theta2_deg: float | Non
     return compare_identification(identification, load_parameters(params_file),
                                   math.radians(theta2_deg),
                                   log_model=LogModel.from_metadata(metadata),
-                                  metadata=metadata, **extra)
+                                  metadata=metadata, **extra).to_dict()
 
 
 def _write_csv(identification, path: Path) -> None:
