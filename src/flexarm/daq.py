@@ -34,7 +34,7 @@ import logging
 import math
 import re
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -396,10 +396,19 @@ def _hdf5_channels(path: Path) -> _Channels:
 
 # --- public readers -------------------------------------------------------------------------
 
-def _options(path: Path, accel_unit, time_unit, sample_rate_hz, time_tolerance, gap_factor,
-             min_samples) -> None:
+def _read(path: str | Path, channels: Callable[[Path, float], _Channels],
+          columns: Mapping[str, str] | None, ignore_columns: str | Sequence[str],
+          accel_unit: str | None, time_unit: str | None, sample_rate_hz: float | None,
+          time_tolerance: float, gap_factor: float, min_samples: int) -> Log:
+    """What every reader does: open, check the options, read the channels (``channels(path,
+    time_tolerance)``) and build the Log; the arguments in the order of the readers'."""
+    path = _open(path)
     logs._check_options(path, None, None, accel_unit, time_unit, sample_rate_hz,
                         time_tolerance, gap_factor, min_samples)
+    return _build(path, channels(path, time_tolerance), columns=columns,
+                  ignore_columns=ignore_columns, accel_unit=accel_unit, time_unit=time_unit,
+                  sample_rate_hz=sample_rate_hz, time_tolerance=time_tolerance,
+                  gap_factor=gap_factor, min_samples=min_samples)
 
 
 def read_tdms(path: str | Path, *, columns: Mapping[str, str] | None = None,
@@ -445,13 +454,8 @@ def read_tdms(path: str | Path, *, columns: Mapping[str, str] | None = None,
     >>> log.sample_rate_hz, log.accel_unit
     (1000.0, 'g')
     """
-    path = _open(path)
-    _options(path, accel_unit, time_unit, sample_rate_hz, time_tolerance, gap_factor,
-             min_samples)
-    return _build(path, _tdms_channels(path, time_tolerance), columns=columns,
-                  ignore_columns=ignore_columns, accel_unit=accel_unit, time_unit=time_unit,
-                  sample_rate_hz=sample_rate_hz, time_tolerance=time_tolerance,
-                  gap_factor=gap_factor, min_samples=min_samples)
+    return _read(path, _tdms_channels, columns, ignore_columns, accel_unit, time_unit,
+                 sample_rate_hz, time_tolerance, gap_factor, min_samples)
 
 
 def read_uff(path: str | Path, *, columns: Mapping[str, str] | None = None,
@@ -500,13 +504,8 @@ def read_uff(path: str | Path, *, columns: Mapping[str, str] | None = None,
     >>> log.n_samples, log.input_name
     (64, 'force')
     """
-    path = _open(path)
-    _options(path, accel_unit, time_unit, sample_rate_hz, time_tolerance, gap_factor,
-             min_samples)
-    return _build(path, _uff_channels(path, time_tolerance), columns=columns,
-                  ignore_columns=ignore_columns, accel_unit=accel_unit, time_unit=time_unit,
-                  sample_rate_hz=sample_rate_hz, time_tolerance=time_tolerance,
-                  gap_factor=gap_factor, min_samples=min_samples)
+    return _read(path, _uff_channels, columns, ignore_columns, accel_unit, time_unit,
+                 sample_rate_hz, time_tolerance, gap_factor, min_samples)
 
 
 def read_mat(path: str | Path, *, columns: Mapping[str, str] | None = None,
@@ -549,12 +548,8 @@ def read_mat(path: str | Path, *, columns: Mapping[str, str] | None = None,
     >>> log.sample_rate_hz, log.elbow_angle_deg
     (1000.0, 30.0)
     """
-    path = _open(path)
-    _options(path, accel_unit, time_unit, sample_rate_hz, time_tolerance, gap_factor,
-             min_samples)
-    return _build(path, _mat_channels(path), columns=columns, ignore_columns=ignore_columns,
-                  accel_unit=accel_unit, time_unit=time_unit, sample_rate_hz=sample_rate_hz,
-                  time_tolerance=time_tolerance, gap_factor=gap_factor, min_samples=min_samples)
+    return _read(path, lambda file, _: _mat_channels(file), columns, ignore_columns, accel_unit,
+                 time_unit, sample_rate_hz, time_tolerance, gap_factor, min_samples)
 
 
 def read_hdf5(path: str | Path, *, columns: Mapping[str, str] | None = None,
@@ -600,12 +595,8 @@ def read_hdf5(path: str | Path, *, columns: Mapping[str, str] | None = None,
     >>> float(log.tip_accel_m_s2.max()) == float(np.sin(300 * t).max()) * 9.80665
     True
     """
-    path = _open(path)
-    _options(path, accel_unit, time_unit, sample_rate_hz, time_tolerance, gap_factor,
-             min_samples)
-    return _build(path, _hdf5_channels(path), columns=columns, ignore_columns=ignore_columns,
-                  accel_unit=accel_unit, time_unit=time_unit, sample_rate_hz=sample_rate_hz,
-                  time_tolerance=time_tolerance, gap_factor=gap_factor, min_samples=min_samples)
+    return _read(path, lambda file, _: _hdf5_channels(file), columns, ignore_columns, accel_unit,
+                 time_unit, sample_rate_hz, time_tolerance, gap_factor, min_samples)
 
 
 _READERS = {"tdms": read_tdms, "uff": read_uff, "mat": read_mat, "hdf5": read_hdf5}
