@@ -113,10 +113,7 @@ class ForceWindow:
         -------
         pandas.DataFrame
         """
-        import pandas as pd
-
-        time_s = np.arange(self.weights.size) / self.sample_rate_hz
-        return pd.DataFrame({"time_s": time_s, "weight": self.weights})
+        return _window_table(self.weights, self.sample_rate_hz)
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,10 +166,23 @@ class ExponentialWindow:
         -------
         pandas.DataFrame
         """
-        import pandas as pd
+        return _window_table(self.weights, self.sample_rate_hz)
 
-        time_s = np.arange(self.weights.size) / self.sample_rate_hz
-        return pd.DataFrame({"time_s": time_s, "weight": self.weights})
+
+def _window_table(weights: np.ndarray, sample_rate_hz: float):  # -> pandas.DataFrame
+    """A window's ``to_dataframe``: ``time_s`` [s] and ``weight`` per sample."""
+    import pandas as pd
+
+    return pd.DataFrame({"time_s": np.arange(weights.size) / sample_rate_hz,
+                         "weight": weights})
+
+
+def _one_row(check: object, index_field: str):  # -> pandas.DataFrame
+    """A check's ``to_dataframe``: one row with its fields, -1 for an ``index_field`` of None."""
+    import pandas as pd
+
+    index = getattr(check, index_field)
+    return pd.DataFrame([{**check.__dict__, index_field: -1 if index is None else index}])
 
 
 def _apply(weights: np.ndarray, values: object) -> np.ndarray:
@@ -389,10 +399,7 @@ class DoubleHitCheck:
         -------
         pandas.DataFrame
         """
-        import pandas as pd
-
-        return pd.DataFrame([{**self.__dict__, "second_index": -1 if self.second_index is None
-                              else self.second_index}])
+        return _one_row(self, "second_index")
 
 
 def check_double_hit(force: np.ndarray, sample_rate_hz: float, *, fraction: float = 0.1,
@@ -538,10 +545,7 @@ class ClippingCheck:
         -------
         pandas.DataFrame
         """
-        import pandas as pd
-
-        return pd.DataFrame([{**self.__dict__, "first_index": -1 if self.first_index is None
-                              else self.first_index}])
+        return _one_row(self, "first_index")
 
 
 def check_clipping(values: np.ndarray, *, adc_range: float | tuple[float, float] | None = None,
