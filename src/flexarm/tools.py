@@ -28,7 +28,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-from flexarm.errors import OutputError
+from flexarm.errors import LogFormatError, OutputError
 
 try:  # POSIX; on other systems temporaries are told stale by their process id alone
     import fcntl
@@ -36,18 +36,23 @@ except ImportError:  # pragma: no cover - not reached on Linux or macOS
     fcntl = None
 
 __all__ = [
+    "LOG_SUFFIXES",
     "TMP_TAG",
     "atomic_path",
     "atomic_write",
     "check_not_input",
     "forget_inputs",
     "inputs_inside",
+    "log_files",
     "note_input",
     "os_error_message",
     "output_error",
     "remove_stale_temporaries",
     "temporary_prefix",
 ]
+
+#: Suffixes of the log files taken from a folder of logs (case ignored).
+LOG_SUFFIXES = (".csv", ".tsv", ".txt")
 
 #: The part of a temporary name that marks it as flexarm's: ``.NAME`` + TMP_TAG + ``PID.``
 TMP_TAG = ".flexarm-tmp."
@@ -82,7 +87,7 @@ def note_input(path: str | Path) -> None:
     --------
     >>> import tempfile
     >>> from pathlib import Path
-    >>> from flexarm.errors import OutputError
+    >>> from flexarm.errors import LogFormatError, OutputError
     >>> from flexarm.tools import atomic_write, forget_inputs, note_input
     >>> tmp = tempfile.TemporaryDirectory()
     >>> log = Path(tmp.name) / "log.csv"
@@ -155,6 +160,46 @@ def os_error_message(exc: OSError) -> str:
     return f"{reason} ({code})" if code else reason
 
 
+def log_files(folder: str | Path) -> list[Path]:
+    """The logs of a folder: its regular files with a :data:`LOG_SUFFIXES` suffix, sorted,
+    hidden files left out.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The folder.
+
+    Returns
+    -------
+    list of Path
+
+    Raises
+    ------
+    LogFormatError
+        One line naming the folder: it cannot be listed, or it holds no log.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from flexarm.tools import log_files
+    >>> tmp = Path(tempfile.mkdtemp())
+    >>> for name in ("b.csv", "a.TSV", ".hidden.csv", "notes.md"):
+    ...     _ = (tmp / name).write_text("")
+    >>> [p.name for p in log_files(tmp)]
+    ['a.TSV', 'b.csv']
+    """
+    folder = Path(folder)
+    try:
+        files = sorted(p for p in folder.iterdir() if p.suffix.lower() in LOG_SUFFIXES
+                       and not p.name.startswith(".") and p.is_file())
+    except OSError as exc:
+        raise LogFormatError(f"{folder}: cannot list the folder: {os_error_message(exc)}") \
+            from None
+    if not files:
+        raise LogFormatError(f"{folder}: no {'/'.join(LOG_SUFFIXES)} logs in this folder")
+    return files
+
+
 def output_error(path: str | Path, exc: OSError, doing: str = "cannot write") -> OutputError:
     """An :class:`OutputError` for ``path`` from the operating system's ``exc`` (one line).
 
@@ -210,7 +255,7 @@ def check_not_input(path: str | Path) -> None:
     --------
     >>> import tempfile
     >>> from pathlib import Path
-    >>> from flexarm.errors import OutputError
+    >>> from flexarm.errors import LogFormatError, OutputError
     >>> from flexarm.tools import check_not_input, forget_inputs, note_input
     >>> tmp = tempfile.TemporaryDirectory()
     >>> log = Path(tmp.name) / "log.csv"

@@ -33,8 +33,6 @@ __all__ = ["free_list", "register"]
 #: File names written into --out.
 OUTPUT_NAMES = ("calibrated.toml", "calibration.png", "calibration.json", "parameters.csv",
                 "residuals.csv", "correlation.csv")
-#: File name endings taken as logs in a folder given as input.
-LOG_SUFFIXES = (".csv", ".tsv", ".txt")
 _TABLE_COLUMNS = ("theta2_deg", "kp_v_per_rad", "mode", "frequency_hz", "sigma_hz")
 
 
@@ -127,22 +125,11 @@ def _header_fields(path: Path) -> list[str]:
 
 def _expand(paths: list[Path]) -> list[Path]:
     """Folders replaced by their logs (sorted, hidden files left out)."""
-    from flexarm.tools import os_error_message
+    from flexarm.tools import log_files
 
     out = []
     for path in paths:
-        if not path.is_dir():
-            out.append(path)
-            continue
-        try:
-            files = sorted(p for p in path.iterdir() if p.suffix.lower() in LOG_SUFFIXES
-                           and not p.name.startswith(".") and p.is_file())
-        except OSError as exc:
-            raise LogFormatError(f"{path}: cannot list the folder: {os_error_message(exc)}") \
-                from None
-        if not files:
-            raise LogFormatError(f"{path}: no {'/'.join(LOG_SUFFIXES)} logs in this folder")
-        out.extend(files)
+        out.extend(log_files(path) if path.is_dir() else [path])
     return out
 
 

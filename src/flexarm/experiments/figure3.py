@@ -33,12 +33,11 @@ from flexarm.logs import Log, read_log
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
 from flexarm.simulate import simulate_experiment
+from flexarm.tools import LOG_SUFFIXES  # re-exported: the endings taken as logs in a folder
 
 __all__ = ["FULL", "LOG_SUFFIXES", "QUICK", "Figure3Result", "Figure3Settings", "UserLog",
            "read_user_logs", "run"]
 
-#: File name endings taken as logs in a folder of user logs.
-LOG_SUFFIXES = (".csv", ".tsv", ".txt")
 
 
 @dataclass(frozen=True)
@@ -147,21 +146,13 @@ def read_user_logs(logs_dir: str | Path, settings: Figure3Settings) -> list[User
     settings : Figure3Settings
         The study's settings (K_P and model size where a header states none).
     """
-    from flexarm.tools import os_error_message
+    from flexarm.tools import log_files, os_error_message
 
     folder = Path(logs_dir)
     if not folder.is_dir():
         raise LogFormatError(f"{folder}: not a folder (expected a folder of logs)")
-    try:
-        files = sorted(p for p in folder.iterdir() if p.suffix.lower() in LOG_SUFFIXES
-                       and not p.name.startswith(".") and p.is_file())
-    except OSError as exc:
-        raise LogFormatError(f"{folder}: cannot list the folder: {os_error_message(exc)}") \
-            from None
-    if not files:
-        raise LogFormatError(f"{folder}: no {'/'.join(LOG_SUFFIXES)} logs in this folder")
     logs = []
-    for path in files:
+    for path in log_files(folder):
         try:
             log = read_log(path)
         except LogFormatError:
