@@ -270,7 +270,7 @@ table = pd.DataFrame([{
     "fit ζ [-]": row["fit_damping_ratio"],
     "peak − closed loop [bins]": row["peak_vs_closed_loop"]["bins"],
     "peak − clamped [%]": row["peak_vs_clamped"]["percent"],
-} for row in comparison["modes"]]).set_index("mode")
+} for row in comparison.modes]).set_index("mode")
 table.astype(float).round(4)"""),
     ("md", """\
 ## Summary
