@@ -19,7 +19,7 @@ bookkeeping; the dense form would be 2 n^2 N), divided by this machine's flop ra
 a numpy float64 matmul. The target is the simulator within 3x that floor.
 
 Then the time of one hour written to a log, in memory then written (``simulate_experiment`` +
-``to_log``) and streamed (``simulate_to_log``), and the peak memory of a 10-hour
+``to_log``) and streamed (``simulate_experiment``), and the peak memory of a 10-hour
 ``simulate_experiment`` (100 Hz log). The peak RSS of the streamed command at 10 h and 100 h
 is measured by ``bench_memory.py``; the write rate and the long-record commands by
 ``bench_long_records.py``.
@@ -49,7 +49,6 @@ from flexarm.modes import system_modes
 from flexarm.simulate import (
     DiscreteSimulator,
     simulate_experiment,
-    simulate_to_log,
     zoh_discretise,
 )
 from flexarm.statespace import closed_loop
@@ -180,8 +179,8 @@ def main() -> None:
                             modes=modes).to_log(f"{folder}/a.csv")
         t_memory = time.perf_counter() - start
         start = time.perf_counter()
-        simulate_to_log(f"{folder}/b.csv", params, 0.0, KP, 3600.0 * args.hours, 100.0,
-                        seed=0, modes=modes)
+        simulate_experiment(params, 0.0, KP, 3600.0 * args.hours, 100.0,
+                        seed=0, modes=modes, out=f"{folder}/b.csv")
         t_stream = time.perf_counter() - start
         with open(f"{folder}/a.csv", "rb") as a, open(f"{folder}/b.csv", "rb") as b:
             same = a.read() == b.read()

@@ -28,7 +28,6 @@ from flexarm.simulate import (
     DiscreteSimulator,
     estimate_log_bytes,
     simulate_experiment,
-    simulate_to_log,
     zoh_discretise,
 )
 from flexarm.statespace import closed_loop, closed_loop_poles
@@ -253,7 +252,7 @@ def test_normal_draws_in_pieces_equal_one_draw(pieces):
 def test_streamed_log_is_byte_identical_to_in_memory(params, modes0, tmp_path, extra):
     args = (params, math.radians(30.0), KP, 25.0, 100.0)
     kwargs = {"seed": 5, "modes": modes0, "chunk_s": 3.7, **extra}     # 7 chunks, last short
-    streamed = simulate_to_log(tmp_path / "streamed.csv", *args, **kwargs)
+    streamed = simulate_experiment(*args, **kwargs, out=tmp_path / "streamed.csv")
     in_memory = simulate_experiment(*args, **kwargs).to_log(tmp_path / "in_memory.csv")
     assert (tmp_path / "streamed.csv").read_bytes() == in_memory.read_bytes()
     assert streamed.n_samples == 2500 and streamed.duration_s == 25.0
@@ -274,16 +273,16 @@ def test_stream_writes_each_chunk_as_it_is_made(params, modes0, tmp_path, monkey
 
     monkeypatch.setattr(LogWriter, "write", spy)
     calls = []
-    simulate_to_log(tmp_path / "log.csv", params, 0.0, KP, 20.0, 100.0, seed=1, modes=modes0,
-                    chunk_s=5.0, progress=calls.append)
+    simulate_experiment(params, 0.0, KP, 20.0, 100.0, seed=1, modes=modes0,
+                    chunk_s=5.0, progress=calls.append, out=tmp_path / "log.csv")
     assert rows == [500] * 4
     assert all(later > earlier for earlier, later in itertools.pairwise(sizes))
     assert calls == [0.25, 0.5, 0.75, 1.0]
 
 
 def test_header_says_how_the_log_was_made(params, tmp_path):
-    path = simulate_to_log(tmp_path / "log.csv", params, math.radians(30.0), 7.5, 2.0, 100.0,
-                           seed=9, n_modes=4, damping_ratio=0.01).path
+    path = simulate_experiment(params, math.radians(30.0), 7.5, 2.0, 100.0,
+                           seed=9, n_modes=4, damping_ratio=0.01, out=tmp_path / "log.csv").path
     lines = path.read_text(encoding="utf-8").splitlines()
     # degrees(radians(30)) is 29.999999999999996; the header shows the angle for display
     assert "# elbow_angle_deg: 30" in lines
@@ -328,13 +327,13 @@ def test_log_that_does_not_fit_on_the_disk_is_refused(params, tmp_path, monkeypa
     # more than 50 kB however the estimate is made
     with pytest.raises(OutputError, match=r"log\.csv: the log would take about .* \(1000 rows "
                                           r"of ~\d+ bytes\) but .* has 48\.8 KiB free"):
-        simulate_to_log(target, params, 0.0, KP, 10.0, 100.0)
+        simulate_experiment(params, 0.0, KP, 10.0, 100.0, out=target)
     assert list(tmp_path.iterdir()) == []          # refused before any folder or file
 
 
 def test_size_estimate_is_on_the_high_side(params, modes0, tmp_path):
-    path = simulate_to_log(tmp_path / "log.csv", params, 0.0, KP, 60.0, 100.0,
-                           modes=modes0, accel_noise_rms=0.0).path
+    path = simulate_experiment(params, 0.0, KP, 60.0, 100.0,
+                           modes=modes0, accel_noise_rms=0.0, out=tmp_path / "log.csv").path
     actual = path.stat().st_size
     estimate = estimate_log_bytes(6000, 100.0)
     # above the real size, but not absurdly: within 1.5x (the margin of 22 bytes a value)
@@ -352,7 +351,7 @@ def test_absurd_in_memory_requests_refused_up_front(params, duration_s, match):
 
 def test_absurd_streamed_request_refused(params, tmp_path):
     with pytest.raises(ModelError, match=r"1e\+302 samples"):
-        simulate_to_log(tmp_path / "log.csv", params, 0.0, KP, 1e300, 100.0)
+        simulate_experiment(params, 0.0, KP, 1e300, 100.0, out=tmp_path / "log.csv")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -515,7 +514,7 @@ def test_fast_writer_simulated_ten_minutes_equal_pandas(params, modes0, tmp_path
     exact multiples) is, below its header, pandas' bytes of the same record."""
     args = (params, math.radians(45.0), KP, 600.0, 100.0)
     kwargs = {"seed": 11, "modes": modes0, "accel_noise_rms": 1e-4, "quantisation_lsb": 1e-6}
-    path = simulate_to_log(tmp_path / "log.csv", *args, **kwargs).path
+    path = simulate_experiment(*args, **kwargs, out=tmp_path / "log.csv").path
     data = simulate_experiment(*args, **kwargs).data
     text = path.read_bytes()
     rows = text[text.index(b"tip_accel_m_s2\n") + len(b"tip_accel_m_s2\n"):]

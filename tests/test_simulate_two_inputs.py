@@ -17,7 +17,7 @@ from flexarm.errors import LogFormatError, ParameterError
 from flexarm.excitation import NoiseSource
 from flexarm.logs import TWO_INPUT_COLUMNS, read_log, write_log
 from flexarm.modes import system_modes
-from flexarm.simulate import simulate_experiment, simulate_to_log
+from flexarm.simulate import simulate_experiment
 from flexarm.statespace import closed_loop
 
 THETA2 = math.radians(30.0)
@@ -134,8 +134,8 @@ def test_elbow_input_matches_python_control(params, modes):
 
 def test_log_reads_back_both_voltage_channels(params, modes, tmp_path):
     path = tmp_path / "two.csv"
-    written = simulate_to_log(path, params, THETA2, KP1, 20.0, seed=1, modes=modes, kp2=KP2,
-                              excite="both")
+    written = simulate_experiment(params, THETA2, KP1, 20.0, seed=1, modes=modes, kp2=KP2,
+                              excite="both", out=path)
     in_memory = simulate_experiment(params, THETA2, KP1, 20.0, seed=1, modes=modes, kp2=KP2,
                                     excite="both")
     assert written.metadata["kp2_v_per_rad"] == KP2 and written.metadata["excite"] == "both"
@@ -152,8 +152,8 @@ def test_log_reads_back_both_voltage_channels(params, modes, tmp_path):
 
 
 def test_log_with_one_input_unexcited_reads_back(params, modes, tmp_path):
-    path = simulate_to_log(tmp_path / "shoulder.csv", params, THETA2, KP1, 5.0, seed=1,
-                           modes=modes, kp2=KP2, excite="shoulder").path
+    path = simulate_experiment(params, THETA2, KP1, 5.0, seed=1, modes=modes, kp2=KP2,
+                               excite="shoulder", out=tmp_path / "shoulder.csv").path
     log = read_log(path)
     assert not log.voltage2_v.any() and log.voltage_v.any()
 
@@ -165,11 +165,11 @@ def test_single_input_log_is_unchanged(params, tmp_path):
     path = tmp_path / "one.csv"
     kwargs = dict(duration_s=20.0, seed=7, n_modes=3, chunk_s=7.0, quantisation_lsb=1e-3,
                   accel_noise_rms=0.02)
-    simulate_to_log(path, params, THETA2, **kwargs)
+    simulate_experiment(params, THETA2, **kwargs, out=path)
     assert hashlib.sha256(path.read_bytes()).hexdigest() == (
         "addd2860020af3a7ef89c2fe2dcdb170c7803e631fc0dff3bb4f8afb6f001f6e")
-    again = simulate_to_log(tmp_path / "explicit.csv", params, THETA2, kp2=None,
-                            excite="shoulder", **kwargs)
+    again = simulate_experiment(params, THETA2, kp2=None,
+                            excite="shoulder", **kwargs, out=tmp_path / "explicit.csv")
     assert again.path.read_bytes() == path.read_bytes()
     log = read_log(path)
     assert log.voltage2_v is None and log.input2_name is None

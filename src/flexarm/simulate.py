@@ -13,7 +13,7 @@ The data flow, chunk by chunk so that the memory stays bounded for records of an
    are added to the acceleration.
 
 The internal-rate signals exist one chunk at a time. :func:`simulate_experiment` keeps the
-logging-rate record in memory (an :class:`Experiment`); :func:`simulate_to_log` writes each
+logging-rate record in memory (an :class:`Experiment`), or, given ``out``, writes each
 chunk to the log file as it is made, so its memory does not grow with the duration, and
 refuses up front a record that would not fit on the disk. Both give the same numbers: the
 log of one is byte for byte the log of the other.
@@ -60,7 +60,6 @@ __all__ = [
     "check_log_fits",
     "estimate_log_bytes",
     "simulate_experiment",
-    "simulate_to_log",
     "zoh_discretise",
 ]
 
@@ -291,7 +290,7 @@ class Experiment:
 
 @dataclass(frozen=True)
 class SimulatedLog:
-    """A log that :func:`simulate_to_log` wrote, and how it was made.
+    """A log that :func:`simulate_experiment` wrote (with ``out``), and how it was made.
 
     Attributes
     ----------
@@ -331,11 +330,10 @@ class SimulatedLog:
         >>> import math, tempfile
         >>> from pathlib import Path
         >>> from flexarm import default_parameters, simulate_experiment
-        >>> from flexarm.simulate import simulate_to_log
         >>> tmp = tempfile.TemporaryDirectory()
         >>> params, theta2 = default_parameters(), math.radians(30)
-        >>> written = simulate_to_log(Path(tmp.name) / "log.csv", params, theta2,
-        ...                           duration_s=20.0, seed=1, n_modes=3)
+        >>> written = simulate_experiment(params, theta2, duration_s=20.0, seed=1, n_modes=3,
+        ...                               out=Path(tmp.name) / "log.csv")
         >>> table = written.to_dataframe()
         >>> table.shape
         (2000, 3)
@@ -498,7 +496,7 @@ def _check_memory(duration_s: float, n_log: int, n_columns: int) -> None:
     if need > total:
         raise ModelError(f"duration_s = {duration_s:g}: {n_log} samples need about "
                          f"{_size(need)} in memory, more than this machine's {_size(total)}; "
-                         "simulate_to_log streams them to a file instead")
+                         "simulate_experiment(..., out=FILE) streams them to a file instead")
 
 
 def _display_degrees(theta2: float, given_deg: float | None) -> float | int:
@@ -717,11 +715,16 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
                         modes: ModalModel | None = None,
                         progress: ProgressCallback | None = None,
                         elbow_angle_deg: float | None = None,
-                        kp2: float | None = None, excite: str = "shoulder") -> Experiment:
+                        kp2: float | None = None, excite: str = "shoulder",
+                        out: str | Path | None = None) -> Experiment | SimulatedLog:
     """Simulate the virtual experiment: noise voltage into the shoulder servo, tip accel out.
 
-    The record is held in memory; :func:`simulate_to_log` writes the same record to a file
-    as it is made, for records of any length.
+    Without ``out`` the record is held in memory (an :class:`Experiment`). With ``out`` it is
+    written to that log file as it is made, chunk by chunk, in bounded memory for records of
+    any length (a :class:`SimulatedLog`): each chunk goes into a temporary file beside
+    ``out`` (:func:`flexarm.logs.log_writer`), moved onto ``out`` when the record is complete;
+    on any error nothing is left under ``out``. The file is byte for byte
+    ``simulate_experiment(...).to_log(out)`` with the same arguments.
 
     Parameters
     ----------
@@ -766,6 +769,9 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
         :func:`flexarm.statespace.closed_loop`).
     progress : callable, optional
         Called with the fraction done (0..1] after each chunk.
+    out : str or Path, optional
+        A log file to stream the record into; refused up front when the estimated size
+        (:func:`estimate_log_bytes`) exceeds its folder's free space.
     elbow_angle_deg : float, optional
         The elbow angle as the caller wrote it [deg], for the header's ``elbow_angle_deg``
         (it must be ``theta2`` in degrees to 1e-9). None: degrees(theta2) rounded to 12
@@ -787,8 +793,10 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
 
     Returns
     -------
-    Experiment
-        The log at ``sample_rate_hz`` and its metadata: the header records the model (n_modes,
+    Experiment or SimulatedLog
+        Without ``out``: the log at ``sample_rate_hz`` and its metadata; with ``out``: the
+        path, the number of rows, the duration and the header written. The header records
+        the model (n_modes,
         kp_v_per_rad, servo_rate_hz, damping_ratio, internal_rate_hz, anti_alias), the seed,
         ``params_sha256`` (:func:`flexarm.parameters.parameters_digest`) and
         ``flexarm_version``; with ``kp2``, also ``kp2_v_per_rad`` and ``excite``.
@@ -830,7 +838,35 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
     (43.9, 'both')
     >>> bool(both.data["voltage_v"].equals(experiment.data["voltage_v"]))  # same v1 stream
     True
+    >>> import math, tempfile
+    >>> from pathlib import Path
+    >>> from flexarm import default_parameters
+    >>> from flexarm.simulate import simulate_experiment
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> written = simulate_experiment(default_parameters(), math.radians(30), duration_s=20.0,
+    ...                               seed=1, n_modes=3, out=Path(tmp.name) / "log.csv")
+    >>> written.n_samples, written.duration_s
+    (2000, 20.0)
+    >>> written.path.read_text().splitlines()[0]
+    '# elbow_angle_deg: 30'
+    >>> tmp.cleanup()
     """
+    if out is not None:  # streamed to the file, bounded memory
+        path = Path(out)
+        run = _prepare(params, theta2, kp, duration_s, sample_rate_hz, seed=seed, n_modes=n_modes,
+                       internal_rate_hz=internal_rate_hz, noise_rms_v=noise_rms_v, band_hz=band_hz,
+                       accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
+                       damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
+                       anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
+                       elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite,
+                       admit=lambda _duration, n_log, rate, n_signals: check_log_fits(
+                           path, n_log, rate, n_signals=n_signals))
+        with log_writer(path, run.metadata, columns=run.columns) as log:
+            for rows in _chunks(run, progress):
+                log.write(*rows)
+        return SimulatedLog(path=path, n_samples=log.n_rows,
+                            duration_s=log.n_rows / run.sample_rate_hz,
+                            metadata=run.metadata, system=run.system)
     run = _prepare(params, theta2, kp, duration_s, sample_rate_hz, seed=seed, n_modes=n_modes,
                    internal_rate_hz=internal_rate_hz, noise_rms_v=noise_rms_v, band_hz=band_hz,
                    accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
@@ -848,89 +884,3 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
         done += rows[0].size
     data = pd.DataFrame(dict(zip(run.columns, columns, strict=True)))
     return Experiment(data=data, metadata=run.metadata, system=run.system)
-
-
-def simulate_to_log(path: str | Path, params: ArmParameters, theta2: float,
-                    kp: float = DEFAULTS["kp"], duration_s: float = 600.0,
-                    sample_rate_hz: float = DEFAULTS["sample_rate_hz"], *,
-                    seed: int = 0, n_modes: int = DEFAULTS["n_modes"],
-                    internal_rate_hz: float = DEFAULTS["internal_rate_hz"],
-                    noise_rms_v: float = DEFAULTS["noise_rms_v"],
-                    band_hz: tuple[float, float] = DEFAULTS["band_hz"],
-                    accel_noise_rms: float = DEFAULTS["accel_noise_rms"],
-                    quantisation_lsb: float | None = None,
-                    damping_ratio: float = 0.0,
-                    servo_rate_hz: float | None = None,
-                    anti_alias_order: int = DEFAULTS["anti_alias_order"],
-                    chunk_s: float = 60.0,
-                    modes: ModalModel | None = None,
-                    progress: ProgressCallback | None = None,
-                    elbow_angle_deg: float | None = None,
-                    kp2: float | None = None, excite: str = "shoulder") -> SimulatedLog:
-    """Simulate the virtual experiment straight into a log file, in bounded memory.
-
-    Each chunk of ``chunk_s`` is written as it is made into a temporary file beside ``path``
-    (:func:`flexarm.logs.log_writer`), which is moved onto ``path`` when the record is
-    complete; on any error nothing is left under ``path``. The file is byte for byte
-    ``simulate_experiment(...).to_log(path)`` with the same arguments.
-
-    Parameters
-    ----------
-    path : str or Path
-        The log to write; its folder is created if needed.
-    params, theta2, kp, duration_s, sample_rate_hz : see :func:`simulate_experiment`
-        Arm, elbow angle [rad], K_P [V/rad], record length [s], logging rate [Hz].
-    seed, n_modes, internal_rate_hz, noise_rms_v, band_hz : see :func:`simulate_experiment`
-        Seed, model size, internal rate [Hz], voltage RMS [V], voltage band [Hz].
-    accel_noise_rms, quantisation_lsb, damping_ratio : see :func:`simulate_experiment`
-        Accelerometer noise [m/s^2], quantisation step [m/s^2], modal damping [-].
-    servo_rate_hz, anti_alias_order, chunk_s, modes : see :func:`simulate_experiment`
-        Sampled controller rate [Hz], anti-alias order, chunk length [s], free-hub modes.
-    progress, elbow_angle_deg : see :func:`simulate_experiment`
-        Progress callback (fraction done), the elbow angle for the header [deg].
-    kp2, excite : see :func:`simulate_experiment`
-        Elbow servo gain K_P2 [V/rad] (None: elbow locked), which inputs are excited.
-
-    Returns
-    -------
-    SimulatedLog
-        The path, the number of rows, the duration and the header written.
-
-    Raises
-    ------
-    ParameterError, ModelError
-        As :func:`simulate_experiment` (but no memory limit).
-    OutputError
-        The estimated size (:func:`estimate_log_bytes`) exceeds the free space of the
-        target's folder (refused before anything is simulated; the message gives both
-        figures), or the system refuses the write.
-
-    Examples
-    --------
-    >>> import math, tempfile
-    >>> from pathlib import Path
-    >>> from flexarm import default_parameters
-    >>> from flexarm.simulate import simulate_to_log
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> written = simulate_to_log(Path(tmp.name) / "log.csv", default_parameters(),
-    ...                           math.radians(30), duration_s=20.0, seed=1, n_modes=3)
-    >>> written.n_samples, written.duration_s
-    (2000, 20.0)
-    >>> written.path.read_text().splitlines()[0]
-    '# elbow_angle_deg: 30'
-    >>> tmp.cleanup()
-    """
-    path = Path(path)
-    run = _prepare(params, theta2, kp, duration_s, sample_rate_hz, seed=seed, n_modes=n_modes,
-                   internal_rate_hz=internal_rate_hz, noise_rms_v=noise_rms_v, band_hz=band_hz,
-                   accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
-                   damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
-                   anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
-                   elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite,
-                   admit=lambda _duration, n_log, rate, n_signals: check_log_fits(
-                       path, n_log, rate, n_signals=n_signals))
-    with log_writer(path, run.metadata, columns=run.columns) as log:
-        for rows in _chunks(run, progress):
-            log.write(*rows)
-    return SimulatedLog(path=path, n_samples=log.n_rows, duration_s=log.n_rows / run.sample_rate_hz,
-                        metadata=run.metadata, system=run.system)

@@ -22,7 +22,7 @@ from flexarm.cli._common import (
 from flexarm.errors import ModelError, OutputError, ParameterError
 from flexarm.logs import EXCITE
 from flexarm.parameters import load_parameters
-from flexarm.simulate import DEFAULTS, check_log_fits, simulate_to_log
+from flexarm.simulate import DEFAULTS, check_log_fits, simulate_experiment
 
 #: Runs longer than this get progress lines on stderr [s of wall time].
 _PROGRESS_AFTER_S = 2.0
@@ -125,7 +125,7 @@ def _check_inputs(args: argparse.Namespace) -> str:
 def _check_size(args: argparse.Namespace, out: Path) -> None:
     """Refuse, by its option, a ``--duration`` whose log would not fit on the disk.
 
-    A request past 2^53 samples is left to :func:`~flexarm.simulate.simulate_to_log`.
+    A request past 2^53 samples is left to :func:`~flexarm.simulate.simulate_experiment`.
     """
     samples = args.duration * args.sample_rate
     if not math.isfinite(samples) or samples > 2**53:
@@ -155,12 +155,12 @@ def run(args: argparse.Namespace) -> int:
             progress(f"flexarm simulate: {percent:3d}% ({elapsed:.1f} s)")
 
     try:
-        written = simulate_to_log(
-            out, params, math.radians(args.theta2), args.kp, args.duration, args.sample_rate,
+        written = simulate_experiment(
+            params, math.radians(args.theta2), args.kp, args.duration, args.sample_rate,
             seed=args.seed, n_modes=args.n_modes, internal_rate_hz=args.internal_rate,
             noise_rms_v=args.noise_rms, band_hz=args.band, accel_noise_rms=args.accel_noise,
             quantisation_lsb=args.lsb, damping_ratio=args.damping_ratio, progress=report,
-            elbow_angle_deg=args.theta2, kp2=args.kp2, excite=excite)
+            elbow_angle_deg=args.theta2, kp2=args.kp2, excite=excite, out=out)
     except ModelError as error:
         # The two-servo model's refusal of the gain names the API's field; name the option.
         prefix = f"kp2 = {args.kp2:g}: " if args.kp2 is not None else None
