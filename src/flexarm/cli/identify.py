@@ -229,6 +229,16 @@ def _table(payload: dict) -> str:
                 f"{m['mode']:>4} {m['exact_clamped_hz']:>14.5f} "
                 f"{number(m['closed_loop_hz'], '.5f'):>12} {number(m['fit_hz'], '.7g'):>12} "
                 f"{vs_exact:>22} {vs_loop:>24}")
+    two = payload.get("two_input")
+    if two is not None:
+        coh = two["multiple_coherence"]
+        lines.append(f"two inputs ({two['estimator']}, {two['resolution_hz']:.5g} Hz, "
+                     f"n_averages = {two['n_averages']}; multiple coherence in the band: min "
+                     f"{number(coh['min'], '.3f')}, median {number(coh['median'], '.3f')})")
+        for entry in two["inputs"]:
+            cells = ", ".join(f"{p['frequency_hz']:.4f} Hz (|H| {p['magnitude']:.4g})"
+                              for p in entry["peaks"]) or "none"
+            lines.append(f"  {entry['input']}: peaks {cells}")
     for note in payload.get("notes", []):
         lines.append(f"note: {note}")
     return "\n".join(lines)
@@ -481,6 +491,67 @@ def _correct_damping(identification, window) -> tuple[object, list[str], list[fl
     return dataclasses.replace(identification, fits=fits), notes, windowed
 
 
+def _two_inputs(logs: list[Log]) -> tuple[str, list[str]]:
+    """Which inputs of the records drive the identification: ``"v1"`` (a one-input log, or v2
+    all zero), ``"v2"`` (v1 all zero: the single-input path runs on v2) or ``"both"``; and the
+    notes saying so."""
+    second = [entry.voltage2_v for entry in logs]
+    if any(v is None for v in second):
+        return "v1", []
+    first_zero = all(not np.any(np.asarray(entry.voltage_v, dtype=float)) for entry in logs)
+    second_zero = all(not np.any(np.asarray(v, dtype=float)) for v in second)
+    if second_zero:
+        return "v1", ["voltage2_v (v2) is all zero: one input, v1"]
+    if first_zero:
+        return "v2", ["voltage_v (v1) is all zero: one input, v2 (voltage2_v); peaks and fit "
+                      "are of tip acceleration / v2"]
+    return "both", ["two inputs: the peaks, fit and comparison are of the one-input estimate on "
+                    "v1 only (v2 taken as noise); two_input has the 2-input H1 per input"]
+
+
+def _two_input_peaks(logs: list[Log], resolution_hz: float, window: str,
+                     band: tuple[float, float] | None, n_peaks: int) -> dict:
+    """The 2-input H1 (input cross-spectral matrix, multiple coherence) of the records, the
+    ``n_peaks`` lowest resonances per input: maxima of |H|/omega^2 (the accelerance read as a
+    displacement-like FRF) with a prominence of at least 0.5 in ln in the band."""
+    from scipy import signal
+
+    from flexarm.identify import frf_matrix
+
+    estimates = [frf_matrix(np.column_stack([entry.voltage_v, entry.voltage2_v]),
+                            np.asarray(entry.tip_accel_m_s2, dtype=float)[:, None],
+                            entry.sample_rate_hz, resolution_hz=resolution_hz, window=window)
+                 for entry in logs]
+    est = estimates[0]
+    if len(estimates) > 1:   # records of one configuration: average the spectra
+        guu = np.mean([e.guu for e in estimates], axis=0)
+        guy = np.mean([e.guy for e in estimates], axis=0)
+        gyy = np.mean([e.gyy for e in estimates], axis=0)
+        frf = np.swapaxes(np.linalg.solve(guu, guy), 1, 2)
+        coherence = np.real(np.einsum("fio,fio->fo", np.conj(guy), np.linalg.solve(guu, guy))
+                            ) / gyy
+    else:
+        frf, coherence = est.frf, est.coherence
+    f = est.frequency_hz
+    lo, hi = band if band is not None else (f[1], f[-1])
+    inside = (f >= lo) & (f <= hi) & (f > 0)
+    inputs = []
+    for j, name in enumerate(("v1", "v2")):
+        with np.errstate(divide="ignore"):
+            mag = np.abs(frf[:, 0, j]) / np.maximum(2 * np.pi * f, 1e-300) ** 2
+            level = np.where(inside & (mag > 0), np.log(mag), -np.inf)
+        found, _ = signal.find_peaks(level, prominence=0.5)
+        inputs.append({"input": name, "peaks": [
+            {"frequency_hz": float(f[k]), "magnitude": float(np.abs(frf[k, 0, j])),
+             "coherence": float(coherence[k, 0])} for k in found[:n_peaks]]})
+    good = coherence[inside, 0]
+    return {"estimator": "H1 (2 inputs)", "resolution_hz": float(est.resolution_hz),
+            "n_averages": int(est.n_averages) * len(estimates), "band_hz": [float(lo), float(hi)],
+            "inputs": inputs,
+            "multiple_coherence": {"min": float(np.min(good)) if good.size else None,
+                                   "median": float(np.median(good)) if good.size else None}}
+
+
 def run(args: argparse.Namespace) -> int:
     """Read, identify, then (only when all that succeeded) write the requested outputs."""
     _check_plot_suffix(args.plot)
@@ -492,11 +563,16 @@ def run(args: argparse.Namespace) -> int:
     check_same_configuration(logs)
     log = logs[0]
     impact = args.window in IMPACT_WINDOWS or args.trigger is not None
+    used, input_notes = _two_inputs(logs)
+    if used != "v1" and (impact or args.method == "lscf"):
+        raise ParameterError(f"{args.log[0]}: a log excited on v2 takes the default --method "
+                             "peaks without an impact window or trigger")
     if impact:
         records, impact_notes, window = _impact_records(logs, args)
         segment_window = "boxcar" if args.window in IMPACT_WINDOWS else args.window
     else:
-        records = [(entry.voltage_v, entry.tip_accel_m_s2) for entry in logs]
+        records = [(entry.voltage_v if used != "v2" else entry.voltage2_v,
+                    entry.tip_accel_m_s2) for entry in logs]
         impact_notes, window, segment_window = [], None, args.window
     names = [_name(entry) for entry in logs]
     source = (str(log.source) if len(logs) == 1
@@ -528,7 +604,8 @@ def run(args: argparse.Namespace) -> int:
                 records, log.sample_rate_hz, resolution_hz=args.resolution,
                 n_peaks=args.n_peaks, band=args.band, exclude=args.exclude,
                 estimator=args.estimator, window=segment_window, anti_alias_hz=anti_alias,
-                input_name=log.input_name, output_name=log.output_name, source=source,
+                input_name="voltage2_v" if used == "v2" else log.input_name,
+                output_name=log.output_name, source=source,
                 elbow_angle_deg=log.elbow_angle_deg)
     except IdentificationError as exc:  # name the file and how its sample rate was found
         where = args.log[0] if len(logs) == 1 else f"{names[0]} (and {len(logs) - 1} more)"
@@ -544,7 +621,13 @@ def run(args: argparse.Namespace) -> int:
     payload["n_averages"] = identification.estimate.n_segments
     # what the reader assumed (units, sample rate): in the JSON notes, and on stderr with a table
     reader_notes = list(dict.fromkeys(note for entry in logs for note in entry.notes))
-    payload["notes"] = [*reader_notes, *impact_notes, *window_notes, *payload["notes"]]
+    payload["notes"] = [*reader_notes, *impact_notes, *window_notes, *input_notes,
+                        *payload["notes"]]
+    payload["input_name"] = identification.input_name
+    if used == "both":
+        payload["two_input"] = _two_input_peaks(logs, args.resolution, segment_window,
+                                                args.band or identification.band_hz,
+                                                args.n_peaks)
     if window is not None:
         payload["exponential_window"] = {"tau_s": window.tau_s,
                                          "end_fraction": window.end_fraction,
