@@ -57,7 +57,7 @@ def test_both_inputs_peaks_are_the_two_servo_modes(logs, capsys):
         assert all(p["magnitude"] > 0 for p in entry["peaks"])
         # 2 bins: a peak is read on the bin grid (half a bin) and leakage of a lightly damped
         # mode over a 20 s segment moves the maximum by up to about a bin (measured: up to
-        # 0.75 bin, mode 1 on v1 at 0.1465 Hz against 0.183 Hz)
+        # 0.92 bin, mode 2 on v2 at 0.7324 Hz against 0.7774 Hz)
         for f in light:
             assert np.min(np.abs(found - f)) <= 2 * bin_hz, (entry["input"], f, found)
     # the multiple coherence of noise-driven, lightly noisy records is near 1 over most bins
