@@ -16,7 +16,7 @@ import pytest
 
 from flexarm import default_parameters
 from flexarm.cli import main
-from flexarm.simulate import simulate_to_log
+from flexarm.simulate import simulate_experiment
 from flexarm.statespace import closed_loop, closed_loop_poles
 
 THETA2 = math.radians(45.0)
@@ -30,8 +30,8 @@ def logs(tmp_path_factory):
     paths = {}
     for excite in ("both", "shoulder", "elbow"):
         paths[excite] = folder / f"{excite}.csv"
-        simulate_to_log(paths[excite], params, THETA2, KP[0], 300.0, 100.0, seed=1, kp2=KP[1],
-                        excite=excite)
+        simulate_experiment(params, THETA2, KP[0], 300.0, 100.0, seed=1, kp2=KP[1],
+                            excite=excite, out=paths[excite])
     return paths
 
 
@@ -90,3 +90,10 @@ def test_one_input_all_zero_takes_the_single_input_path(logs, capsys, excite, wo
     bin_hz = payload["resolution_hz"]
     for f in light:
         assert np.min(np.abs(fitted - f)) <= 2 * bin_hz, (excite, f, fitted)
+
+
+def test_two_servo_log_says_its_closed_loop_column_is_the_locked_elbow(logs, capsys):
+    """A log made with K_P2 gets a note that the comparison's closed loop is the single-servo
+    model (the two differ by up to 2.3 % at the paper's gains): nothing silently wrong."""
+    notes = " ".join(_identify(logs["both"], capsys)["notes"])
+    assert "both joints servo-driven" in notes and "flexarm model --kp2" in notes

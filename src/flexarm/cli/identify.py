@@ -160,10 +160,18 @@ def _comparison(identification, params_file: str | None, theta2_deg: float | Non
 
     extra = ({"kp": float(kp)} if isinstance(kp, int | float) and not isinstance(kp, bool)
              and math.isfinite(kp) and kp > 0 else {})
-    return compare_identification(identification, load_parameters(params_file),
-                                  math.radians(theta2_deg),
-                                  log_model=LogModel.from_metadata(metadata),
-                                  metadata=metadata, **extra).to_dict()
+    result = compare_identification(identification, load_parameters(params_file),
+                                    math.radians(theta2_deg),
+                                    log_model=LogModel.from_metadata(metadata),
+                                    metadata=metadata, **extra).to_dict()
+    kp2 = metadata.get("kp2_v_per_rad")
+    if kp2 is not None:  # the comparison's closed loop is the single-servo (locked-elbow) one
+        result["notes"].append(
+            f"this log was made with both joints servo-driven (K_P2 = {kp2:g} V/rad in the "
+            "header); the closed-loop column is the locked-elbow single-servo model, which can "
+            "differ from it by percents (up to 2.3 % at K_P2 = 43.9 V/rad): compare with "
+            "flexarm model --kp2")
+    return result
 
 
 def _write_csv(identification, path: Path) -> None:
