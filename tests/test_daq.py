@@ -55,10 +55,13 @@ def test_every_format_gives_the_generated_record(name):
     assert log.n_samples == make_files.N_SAMPLES
     assert log.sample_rate_hz == pytest.approx(make_files.SAMPLE_RATE_HZ, rel=rate_rtol, abs=0)
     np.testing.assert_allclose(log.voltage_v, expected["force"], rtol=rtol, atol=0)
-    # acceleration: absolute tolerance of rtol at the channel's peak (rounding near zero)
+    # acceleration: absolute tolerance of rtol at the channel's peak (rounding near zero);
+    # at least 4 eps of it, as the record is recomputed here with numpy's exp and sin, whose
+    # SIMD paths differ by an ulp between CPUs (AVX2 against AVX-512: 3.6e-15 at a peak of 33
+    # seen between the machine that wrote the files and another)
     peak = np.max(np.abs(expected["accel"]))
     np.testing.assert_allclose(log.tip_accel_m_s2, expected["accel"], rtol=0,
-                               atol=max(rtol, 1e-300) * peak * 4)
+                               atol=max(rtol, np.finfo(float).eps) * peak * 4)
     np.testing.assert_allclose(log.time_s, np.arange(log.n_samples) / log.sample_rate_hz)
     assert log.source == DATA / name
     assert log.input_name == mapping["voltage_v"]
@@ -82,7 +85,12 @@ def test_units_stated_by_the_file():
 
 def test_the_same_record_through_read_log(tmp_path):
     """A CSV of the record and the TDMS file give the same Log data (one validation)."""
-    r = make_files.record()
+    from nptdms import TdmsFile
+
+    # the TDMS file's own samples (recomputing the record could differ by an ulp: see above)
+    group = TdmsFile.read(DATA / "hammer.tdms")["hammer test"]
+    r = {"time_s": make_files.record()["time_s"], "force": group["force"][:],
+         "accel": group["accel"][:]}
     csv = write_log(tmp_path / "hammer.csv", r["time_s"], r["force"], r["accel"],
                     {"sample_rate_hz": make_files.SAMPLE_RATE_HZ})
     a = daq.read_measurement(csv)
