@@ -40,6 +40,7 @@ single-mode system.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -290,7 +291,8 @@ def run_task(task: Mapping[str, Any], params: ArmParameters,
 
     exp = simulate_experiment(params, math.radians(task["theta2_deg"]), config["kp_v_per_rad"],
                               task["duration_s"], config["sample_rate_hz"], seed=task["seed"],
-                              elbow_angle_deg=task["theta2_deg"])
+                              elbow_angle_deg=task["theta2_deg"],
+                              modes=_log_modes(params, float(task["theta2_deg"])))
     u = exp.data["voltage_v"].to_numpy()
     y = exp.data["tip_accel_m_s2"].to_numpy()
     results = []
@@ -304,6 +306,16 @@ def run_task(task: Mapping[str, Any], params: ArmParameters,
         results.append({"resolution_hz": r, "fits": [list(fit) for fit in fits],
                         "error": error})
     return {**dict(task), "results": results}
+
+
+@functools.lru_cache(maxsize=64)
+def _log_modes(params: ArmParameters, theta2_deg: float):
+    """The free-hub modes ``simulate_experiment`` would solve for this angle, solved once per
+    worker process and angle (the same numbers: a pure function of its arguments; the exact
+    solve is about a fifth of a task's time)."""
+    from flexarm.modes import system_modes
+
+    return system_modes(params, math.radians(theta2_deg), _LOG_MODES, shoulder_stiffness=0.0)
 
 
 # --- the answer, from arrays ----------------------------------------------------------------
