@@ -4,13 +4,19 @@ One hour at a 1 kHz internal rate through the 20-state closed loop (10 free-hub 
 shoulder servo K_P = 8.7 V/rad, theta2 = 0), ZOH-discretised. The same discrete system and the
 same input go through
 
-* :class:`flexarm.simulate.DiscreteSimulator` (in 60 s chunks, as ``simulate_experiment``
-  does);
+* :class:`flexarm.simulate.DiscreteSimulator` (in the chunks ``simulate_experiment`` uses,
+  60 s);
 * ``scipy.signal.lfilter`` per mode: the system diagonalised, each complex pair (or real
-  pole) of A one real second-order (first-order) section, the sections run side by side (one
-  compiled ``lfilter`` loop each) and summed with D u: the strongest baseline;
+  pole) of A one real second-order (first-order) section, each section one compiled
+  ``lfilter`` loop, summed with D u: the strongest baseline, timed both over the whole record
+  and chunk by chunk with its state carried (the faster is quoted);
 * ``scipy.signal.dlsim`` and ``control.forced_response`` (both a Python-level loop or close
   to it), on a shorter record (``--short-hours``) and scaled linearly to the full one.
+
+The simulator and the lfilter baseline write into an output array that exists already: on
+this machine (a virtual machine) the first write to fresh memory costs several microseconds
+per 4 KiB page, ~25 ms for the hour's 29 MB output, as much as the arithmetic; the script
+prints that cost (a fresh ``np.ones``) beside the rest.
 
 Each ratio is printed, with the physical floor: the flops of the recursion in modal
 (block-diagonal) form, 7 n N for n states over N samples (per 2-state block and sample: a
@@ -34,6 +40,8 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one core: the floor is one core's rate
 
 import argparse
+import inspect
+import mmap
 import resource
 import tempfile
 import time
@@ -57,12 +65,12 @@ RATE_HZ = 1000.0
 KP = 8.7
 
 
-def modal_lfilter(a, b, c, d, u: np.ndarray) -> np.ndarray:
-    """y of the discrete system (a, b, c, d) for input u: one real section per mode, each run
-    by ``scipy.signal.lfilter`` (a compiled loop), summed with D u."""
+def modal_sections(a, b, c, d):
+    """H(z) = D + sum of one real section per mode of the discrete system (a, b, c, d): a
+    list of (numerator, denominator) pairs for ``scipy.signal.lfilter`` and D."""
     lam, vec = np.linalg.eig(a)
     residue = (c @ vec)[0] * np.linalg.solve(vec, b)[:, 0]     # H(z) = D + sum r / (z - lam)
-    y = d[0, 0] * u
+    sections = []
     done = np.zeros(lam.size, dtype=bool)
     for k in np.argsort(-np.abs(lam.imag)):
         if done[k]:
@@ -72,12 +80,25 @@ def modal_lfilter(a, b, c, d, u: np.ndarray) -> np.ndarray:
             partner = np.argmin(np.where(done, np.inf, np.abs(lam - np.conj(lam[k]))))
             done[partner] = True
             lk, rk = lam[k], residue[k]
-            num = [0.0, 2 * rk.real, -2 * (rk * np.conj(lk)).real]
-            den = [1.0, -2 * lk.real, abs(lk) ** 2]
+            sections.append(([0.0, 2 * rk.real, -2 * (rk * np.conj(lk)).real],
+                             [1.0, -2 * lk.real, abs(lk) ** 2]))
         else:
-            num, den = [0.0, residue[k].real], [1.0, -lam[k].real]
-        y = y + signal.lfilter(num, den, u)
-    return y
+            sections.append(([0.0, residue[k].real], [1.0, -lam[k].real]))
+    return sections, float(d[0, 0])
+
+
+def modal_lfilter(sections, d0: float, u: np.ndarray, out: np.ndarray, chunk: int) -> None:
+    """y of the discrete system for input u into ``out``: each mode's section run by
+    ``scipy.signal.lfilter`` (a compiled loop) chunk by chunk with its state carried, summed
+    with D u. ``chunk = u.size`` runs each section over the whole record at once."""
+    zi = [signal.lfiltic(num, den, [0.0]) for num, den in sections]
+    for start in range(0, u.size, chunk):
+        part = u[start:start + chunk]
+        acc = out[start:start + chunk]
+        np.multiply(d0, part, out=acc)
+        for k, (num, den) in enumerate(sections):
+            y, zi[k] = signal.lfilter(num, den, part, zi=zi[k])
+            acc += y
 
 
 def best_of(repeat: int, func, *args):
@@ -123,18 +144,35 @@ def main() -> None:
     print(f"model: {a.shape[0]} states; record: {n} samples ({args.hours:g} h at "
           f"{RATE_HZ:g} Hz)")
 
-    chunk = int(60 * RATE_HZ)
+    chunk_s = inspect.signature(simulate_experiment).parameters["chunk_s"].default
+    chunk = int(chunk_s * RATE_HZ)
+    # Every method writes into one output array touched beforehand: on this machine (a VM)
+    # the first write to fresh memory costs about 7 us per 4 KiB page, which for the 29 MB
+    # output alone is ~25 ms, more than the arithmetic; it is measured and printed below.
+    ours = np.zeros(n)
+    ref = np.zeros(n)
 
-    def simulator(record: np.ndarray) -> np.ndarray:
+    def simulator(record: np.ndarray, out: np.ndarray) -> None:
         sim = DiscreteSimulator(a, b, c, d)
-        return np.concatenate([sim.run(record[k:k + chunk])[0]
-                               for k in range(0, record.size, chunk)])
+        for k in range(0, record.size, chunk):
+            sim.run(record[k:k + chunk], out=out[np.newaxis, k:k + chunk])
 
+    sections, d0 = modal_sections(a, b, c, d)
     # best of 3: the machine may be shared; the slow baselines run once
-    t_ours, ours = best_of(3, simulator, u)
-    t_lfilter, ref = best_of(3, modal_lfilter, a, b, c, d, u)
+    t_ours, _ = best_of(3, simulator, u, ours)
+    t_lfilter_chunked, _ = best_of(3, modal_lfilter, sections, d0, u, ref, chunk)
+    t_lfilter_whole, _ = best_of(3, modal_lfilter, sections, d0, u, ref, n)
+    t_lfilter = min(t_lfilter_chunked, t_lfilter_whole)
     rel = float(np.max(np.abs(ours - ref)) / np.max(np.abs(ref)))
     del ref
+    fresh = mmap.mmap(-1, n * 8)                # fresh pages, as a new array would get
+    start = time.perf_counter()
+    np.frombuffer(fresh, dtype=float).fill(1.0)
+    t_fault = time.perf_counter() - start
+    start = time.perf_counter()
+    np.frombuffer(fresh, dtype=float).fill(2.0)
+    t_refill = time.perf_counter() - start
+    fresh.close()
 
     n_short = int(args.short_hours * 3600 * RATE_HZ)
     scale = n / n_short
@@ -156,10 +194,14 @@ def main() -> None:
     print(f"flop rate (numpy float64 matmul 1024^2, best of 5): {rate / 1e9:.1f} GFLOP/s")
     print(f"floor: modal recursion 7 n N = {flops_modal:.2e} flops -> {floor * 1e3:.1f} ms "
           f"(dense 2 n^2 N = {flops_dense:.2e} flops -> {flops_dense / rate * 1e3:.0f} ms)")
-    print(f"DiscreteSimulator:            {t_ours:8.3f} s   {t_ours / floor:6.1f}x the floor "
-          f"(target <= 3x)")
+    print(f"first write to a fresh {n * 8 / 1e6:.0f} MB array: {t_fault * 1e3:.0f} ms (page "
+          f"faults; writing it again {t_refill * 1e3:.0f} ms): not in the times below")
+    print(f"DiscreteSimulator ({chunk_s:g} s chunks, block_len 64): {t_ours:8.3f} s  "
+          f"{t_ours / floor:5.1f}x the floor (target <= 3x)")
     for name, t_ref, err, note in (
-            ("per-mode lfilter:", t_lfilter, rel, ""),
+            ("per-mode lfilter:", t_lfilter, rel,
+             f" (best of chunked {t_lfilter_chunked:.3f} s and whole-record "
+             f"{t_lfilter_whole:.3f} s)"),
             ("scipy.signal.dlsim:", t_dlsim, rel_dlsim, f" (scaled from {args.short_hours:g} h)"),
             ("control.forced_response:", t_ctrl, rel_ctrl,
              f" (scaled from {args.short_hours:g} h)")):

@@ -132,6 +132,87 @@ def test_mimo_matches_recursion(block_len):
     np.testing.assert_allclose(sim.state, x, rtol=0, atol=1e-12 * np.max(np.abs(x)))
 
 
+def _recursion(a, b, c, d, u, x0=None):
+    """The plain recursion, sample by sample: the reference the simulator must equal."""
+    x = np.zeros(a.shape[0]) if x0 is None else np.array(x0, dtype=float)
+    y = np.empty((c.shape[0], u.shape[1]))
+    for k in range(u.shape[1]):
+        y[:, k] = c @ x + d @ u[:, k]
+        x = a @ x + b @ u[:, k]
+    return y, x
+
+
+def test_ill_conditioned_basis_falls_back_to_the_original_coordinates():
+    """A defective A (a Jordan block, no eigenvector basis) and the arm's model with the
+    modal path switched off (max_condition = 0): both run with A^L and equal the recursion."""
+    a = np.array([[0.95, 1.0, 0.0], [0.0, 0.95, 1.0], [0.0, 0.0, 0.95]])
+    b, c, d = np.array([[0.0], [0.0], [1.0]]), np.array([[1.0, 0.0, 0.0]]), np.array([[0.5]])
+    u = np.random.default_rng(5).standard_normal((1, 2_000))
+    sim = DiscreteSimulator(a, b, c, d, block_len=16)
+    assert sim._rates is None                     # the basis was refused
+    ref, x = _recursion(a, b, c, d, u)
+    y = np.concatenate([sim.run(u[:, :777])[0], sim.run(u[:, 777:])[0]])
+    # rounding only (the Jordan block's transient grows to ~1e3 before it decays)
+    assert np.max(np.abs(y - ref[0])) < 1e-12 * np.max(np.abs(ref))
+    np.testing.assert_allclose(sim.state, x, rtol=1e-12, atol=0)
+
+
+def test_modal_and_original_coordinates_agree_on_the_arm(arm_discrete):
+    a, b, c, d = arm_discrete
+    u = np.random.default_rng(6).standard_normal(20_000)
+    modal = DiscreteSimulator(a, b, c, d)
+    dense = DiscreteSimulator(a, b, c, d, max_condition=0.0)
+    assert modal._rates is not None and dense._rates is None
+    ym, yd = modal.run(u)[0], dense.run(u)[0]
+    # the eigenvector basis of the arm's model has condition ~5e2: its rounding, ~1e-13 per
+    # block, accumulates over the record; measured 4e-12 of the largest output over 20 s
+    # (the original coordinates agree with the plain recursion to 8e-14)
+    assert np.max(np.abs(ym - yd)) < 1e-11 * np.max(np.abs(yd))
+    np.testing.assert_allclose(modal.state, dense.state, rtol=0,
+                               atol=1e-11 * np.max(np.abs(dense.state)))
+
+
+def test_initial_state_and_output_array(arm_discrete):
+    a, b, c, d = arm_discrete
+    x0 = np.random.default_rng(7).standard_normal(a.shape[0])
+    sim = DiscreteSimulator(a, b, c, d, x0=x0)
+    # the basis round trip: its condition (~5e2) times eps, 1e-13 of |x0|; measured 7e-14
+    np.testing.assert_allclose(sim.state, x0, rtol=0, atol=2e-13 * np.max(np.abs(x0)))
+    u = np.random.default_rng(8).standard_normal((1, 5_003))
+    out = np.full((1, 5_003), np.nan)
+    assert sim.run(u, out=out) is out
+    ref, x = _recursion(a, b, c, d, u, x0)
+    assert np.max(np.abs(out - ref)) < 1e-11 * np.max(np.abs(ref))
+    np.testing.assert_allclose(sim.state, x, rtol=0, atol=1e-11 * np.max(np.abs(x)))
+    with pytest.raises(ModelError, match=r"out: expected contiguous float64 rows of shape"):
+        sim.run(u, out=np.empty((1, 5_002)))
+    with pytest.raises(ModelError, match=r"out: expected"):
+        sim.run(u, out=np.empty((1, 10_006))[:, ::2])
+
+
+@pytest.mark.parametrize("total", [0, 1, 15, 16, 17, 31, 32, 33, 255, 256, 257, 4_099])
+@pytest.mark.parametrize("step", [2, 4, 16])
+def test_first_order_scan_equals_the_recursion(total, step):
+    """All columns at once, superblocks of ``step`` nested to any depth, ragged ends; rates
+    from a fast decay (1e-5) to nearly undamped (|mu| = 1 - 1e-9), and an exact zero."""
+    from flexarm.simulate import _first_order_scan
+
+    rng = np.random.default_rng(total + 100 * step)
+    mu = np.array([1e-5, 0.5 + 0.8j, (1 - 1e-9) * np.exp(0.3j), -0.9, 0.0])
+    e = rng.standard_normal((total, mu.size)) + 1j * rng.standard_normal((total, mu.size))
+    z0 = rng.standard_normal(mu.size) + 1j * rng.standard_normal(mu.size)
+    out = np.full((total, mu.size), np.nan, dtype=complex)
+    end = _first_order_scan(mu, e, z0, out, step=step)
+    z, ref = z0.copy(), np.empty_like(out)
+    for k in range(total):
+        ref[k] = z
+        z = mu * z + e[k]
+    # the same sums regrouped: rounding, relative to the largest state (about sqrt(N) here)
+    scale = max(1.0, np.max(np.abs(ref)) if total else 1.0)
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-13 * scale * max(1, total) ** 0.5)
+    np.testing.assert_allclose(end, z, rtol=0, atol=1e-13 * scale * max(1, total) ** 0.5)
+
+
 @pytest.mark.parametrize("chunks", [[10_000], [1, 255, 256, 257, 9_231], [999] * 10 + [10]],
                          ids=["one-shot", "odd-chunks", "equal-chunks"])
 def test_chunked_equals_one_shot(arm_discrete, chunks):

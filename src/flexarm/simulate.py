@@ -19,16 +19,18 @@ refuses up front a record that would not fit on the disk. Both give the same num
 log of one is byte for byte the log of the other.
 
 :class:`DiscreteSimulator` evaluates x[k+1] = A x[k] + B u[k], y[k] = C x[k] + D u[k] in
-blocks of M samples: within a block the output is the convolution of the block's input with
-the first M Markov parameters (by FFT) plus the free response C A^k x0, and only the
-block-start states are propagated one by one (x0' = A^M x0 + [A^(M-1) B ... B] u_block). All
-blocks of a chunk go through a few array operations, so an hour at 1 kHz takes a fraction
-of a second, and no eigendecomposition is needed (so it stays exact when the servo makes a
-pair of poles nearly repeated).
+blocks of L samples: a block's output is its inputs times the block-Toeplitz matrix of the
+first L Markov parameters plus the free response C A^k x_b of its start state, for all
+blocks of a chunk in one matrix product each; only the block-start states are recursive, and
+in the eigenvector basis of A they are one first-order recursion per mode, solved for all
+modes at once by a blocked scan (with a fall-back to A^L itself when that basis is
+ill-conditioned, e.g. when the servo makes a pair of poles nearly repeated). An hour at 1 kHz
+through the arm's 20-state model takes a few hundredths of a second.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import shutil
@@ -130,25 +132,40 @@ class DiscreteSimulator:
     a, b, c, d : array_like
         Discrete state-space matrices, shapes (n, n), (n, m), (p, n), (p, m).
     block_len : int
-        Block length M [samples]. Long blocks make the per-block Python work negligible;
-        the in-block convolution is done by FFT, so its cost grows only as log M.
+        Block length L [samples]. Per sample the in-block work is about 2 L m p + 4 n (m + p)
+        / 2 flops of matrix products, and the block-start recursion runs once per L samples;
+        64 balances the two for the arm's models.
     x0 : array_like, optional
         Initial state (default zero).
+    max_condition : float
+        Largest condition number of the eigenvector basis for which the block-start states
+        are propagated mode by mode (see Notes); above it they are propagated with A^L in
+        the original coordinates, more slowly but free of the basis's rounding.
 
     Notes
     -----
-    Within a block of M samples starting in state x0,
+    Within a block of L samples starting in state x_b,
 
-        y[k] = C A^k x0 + sum_{j<=k} h[k-j] u[j],   h[0] = D, h[i] = C A^(i-1) B,
+        y[bL + k] = C A^k x_b + sum_{j<=k} h[k-j] u[bL + j],   h[0] = D, h[i] = C A^(i-1) B,
 
-    and the next block starts in A^M x0 + sum_j A^(M-1-j) B u[j]. The powers of A are formed
-    once; the convolution with the M Markov parameters is a zero-padded (linear, not
-    circular) FFT product; only the block-start states are propagated one at a time. The
-    result equals the plain recursion to rounding: about 1e-12 relative for the arm's
-    models (the benchmark measures it against ``control.forced_response``).
+    and the next block starts in x_(b+1) = A^L x_b + sum_j A^(L-1-j) B u[bL + j]. With the
+    inputs of every block as the rows of one matrix U, the drives of all block starts are one
+    product U R, and once the starts X are known all outputs are U T + X O (T the
+    block-Toeplitz matrix of the L Markov parameters, O the free response C A^k): three
+    matrix products per chunk. Only the block-start recursion is sequential. In the
+    eigenvector basis of A (one complex coordinate per pole pair or real pole,
+    x = sum 2 Re(v z) over pairs + sum v z over real poles) it is a first-order recursion per
+    mode, z_(b+1) = lambda^L z_b + e_b, solved for all modes at once by a blocked scan
+    (:func:`_first_order_scan`). When that basis is ill-conditioned (nearly repeated or
+    defective poles: its condition number above ``max_condition``) the starts are propagated
+    with A^L itself, one block at a time. The result equals the plain recursion to rounding:
+    the basis's (about cond eps) and the phase of lambda^L accumulated over the record, which
+    the benchmark measures against ``control.forced_response`` (7e-11 of the largest output
+    over six minutes at 1 kHz of the arm's 20-state model).
     """
 
-    def __init__(self, a, b, c, d, *, block_len: int = 4096, x0=None) -> None:
+    def __init__(self, a, b, c, d, *, block_len: int = 64, x0=None,
+                 max_condition: float = 1e6) -> None:
         a, b, c, d = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (a, b, c, d))
         n, m, p = a.shape[0], b.shape[1], c.shape[0]
         if a.shape != (n, n) or b.shape != (n, m) or c.shape != (p, n) or d.shape != (p, m):
@@ -157,77 +174,226 @@ class DiscreteSimulator:
         if isinstance(block_len, bool) or not isinstance(block_len, int) or block_len < 1:
             raise ModelError(f"block_len = {block_len!r}: must be a whole number >= 1")
         self.n_states, self.n_inputs, self.n_outputs = n, m, p
-        big_m = block_len
-        self.block_len = big_m
-        powers = np.empty((big_m + 1, n, n))            # A^0 .. A^M
+        self.block_len = big_l = block_len
+        powers = np.empty((big_l + 1, n, n))            # A^0 .. A^L
         powers[0] = np.eye(n)
-        for k in range(1, big_m + 1):
+        for k in range(1, big_l + 1):
             powers[k] = powers[k - 1] @ a
-        self._a = a
-        self._a_m = powers[big_m]           # the powers themselves are not kept (memory)
-        # Free response O[k] = C A^k, k = 0..M-1, laid out (n, M, p) for x0 @ O.
-        self._obs = np.einsum("pi,kij->jkp", c, powers[:big_m])
-        # A^k B, k = 0..M-1; reversed it maps a block's inputs to the next start state.
-        self._reach = np.einsum("kij,jm->kim", powers[:big_m], b)      # (M, n, m)
-        # Markov parameters h[0] = D, h[i] = C A^(i-1) B and their spectrum (length 2M).
-        markov = np.empty((big_m, p, m))
+        self._powers = powers
+        reach = powers[:big_l] @ b                      # A^k B, (L, n, m)
+        markov = np.empty((big_l, p, m))                # h[0] = D, h[i] = C A^(i-1) B
         markov[0] = d
-        markov[1:] = np.einsum("pi,kim->kpm", c, self._reach[:big_m - 1])
-        self._n_fft = 2 * big_m
-        self._markov_f = np.fft.rfft(markov, n=self._n_fft, axis=0)    # (M+1, p, m)
-        self.state = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
+        markov[1:] = c @ reach[:big_l - 1]
+        # T[j m + r, k p + q] = h[k - j][q, r] for k >= j: a block's inputs to its outputs
+        toeplitz = np.zeros((big_l, m, big_l, p))
+        for lag in range(big_l):
+            j = np.arange(big_l - lag)
+            toeplitz[j, :, j + lag, :] = markov[lag].T
+        self._forced = toeplitz.reshape(big_l * m, big_l * p)
+        # R[j m + r, :] = (A^(L-1-j) B)[:, r]: a block's inputs to the next start state
+        drive = reach[::-1].transpose(0, 2, 1).reshape(big_l * m, n)
+        free = (c @ powers[:big_l]).reshape(big_l * p, n)               # C A^k, (L p, n)
+        self._basis, self._rates = self._modal_basis(a, max_condition)
+        if self._rates is None:                         # coordinates x themselves
+            self._drive, self._free = drive, np.ascontiguousarray(free.T)
+        else:
+            # w = (Re z_1, Im z_1, Re z_2, ...): x = basis @ w; read as complex, w is z
+            inverse = np.linalg.pinv(self._basis)
+            self._drive = np.ascontiguousarray(drive @ inverse.T)
+            self._free = np.ascontiguousarray((free @ self._basis).T)
+            # The per-block rates as Rayleigh quotients of A^L itself rather than lambda^L:
+            # the error of an approximate eigenpair enters them to second order, and the
+            # rates' error is what accumulates (as phase) over a long record.
+            block = inverse @ powers[big_l] @ self._basis
+            self._block_rates = block.diagonal()[0::2] + 1j * block.diagonal(-1)[0::2]
+        x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
+        self._w = np.linalg.lstsq(self._basis, x, rcond=None)[0]
+        self._work: dict[str, np.ndarray] = {}
 
-    def _outputs(self, ub: np.ndarray, starts: np.ndarray) -> np.ndarray:
-        """Outputs (n_blocks, r, p) of blocks of r <= M inputs ub (n_blocks, r, m)."""
-        r = ub.shape[1]
-        u_f = np.fft.rfft(ub, n=self._n_fft, axis=1)                   # (nb, M+1, m)
-        y_f = np.einsum("fpm,bfm->bfp", self._markov_f, u_f)
-        forced = np.fft.irfft(y_f, n=self._n_fft, axis=1)[:, :r, :]
-        free = np.einsum("bi,ikp->bkp", starts, self._obs[:, :r, :])
-        return forced + free
+    def _buffer(self, name: str, rows: int, columns: int) -> np.ndarray:
+        """A work array (rows, columns), kept between calls: chunk after chunk of one length
+        reuses its memory instead of mapping fresh pages (which costs as much as the
+        arithmetic here)."""
+        held = self._work.get(name)
+        if held is None or held.shape[0] < rows:
+            held = self._work[name] = np.empty((rows, columns))
+        return held[:rows]
 
-    def run(self, u: np.ndarray) -> np.ndarray:
+    @staticmethod
+    def _modal_basis(a: np.ndarray, max_condition: float):
+        """(basis, eigenvalues): x = basis @ w with w the interleaved (Re z, Im z) of one
+        coordinate per pole pair (x gets 2 Re(v z)) or real pole (Im z unused, its column
+        zero); or (identity, None) when the basis's condition number exceeds
+        ``max_condition``."""
+        n = a.shape[0]
+        lam, vec = np.linalg.eig(a)
+        keep = lam.imag >= 0
+        if 2 * np.count_nonzero(lam.imag > 0) + np.count_nonzero(lam.imag == 0) != n:
+            return np.eye(n), None
+        lam, vec = lam[keep], vec[:, keep] / np.linalg.norm(vec[:, keep], axis=0)
+        pair = lam.imag > 0
+        vec = np.where(pair, 2.0, 1.0) * vec            # x = sum Re(v z), pairs counted twice
+        basis = np.empty((n, 2 * lam.size))
+        basis[:, 0::2], basis[:, 1::2] = vec.real, -vec.imag * pair
+        used = np.concatenate([np.ones((lam.size, 1), bool), pair[:, np.newaxis]], axis=1)
+        condition = np.linalg.cond(basis[:, used.ravel()])
+        if not np.isfinite(condition) or condition > max_condition:
+            return np.eye(n), None
+        return basis, lam
+
+    @property
+    def state(self) -> np.ndarray:
+        """The state x after the samples run so far."""
+        return self._basis @ self._w
+
+    def _starts(self, drive: np.ndarray) -> np.ndarray:
+        """Block-start states w_0 .. w_(nb-1), one row each, for the drives (nb, len(w));
+        ``self._w`` becomes w_nb."""
+        starts = self._buffer("starts", *drive.shape)
+        if self._rates is None:
+            a_l, x = self._powers[-1], self._w
+            for blk in range(drive.shape[0]):
+                starts[blk] = x
+                x = a_l @ x + drive[blk]
+            self._w = x
+        else:
+            z_end = _first_order_scan(self._block_rates, drive.view(complex),
+                                      self._w.view(complex), starts.view(complex))
+            self._w = z_end.view(float)
+        return starts
+
+    def _advance(self, r: int) -> np.ndarray:
+        """A^r x for the current state, in the coordinates w (r < L)."""
+        if self._rates is None:
+            return self._powers[r] @ self._w
+        return (self._w.view(complex) * self._rates**r).view(float)
+
+    def run(self, u: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
         """Advance by ``u.shape[-1]`` samples; returns the outputs and updates ``state``.
 
         Parameters
         ----------
         u : numpy.ndarray, shape (m, N) or (N,) for one input
             Input samples u[0..N-1].
+        out : numpy.ndarray, shape (p, N), optional
+            Where to write the outputs (float64, each row contiguous): a caller that runs
+            chunk after chunk can reuse one array instead of new memory each time.
 
         Returns
         -------
         numpy.ndarray, shape (p, N)
-            Outputs y[0..N-1].
+            Outputs y[0..N-1] (``out`` when given).
         """
         u = np.asarray(u, dtype=float)
         if u.ndim == 1:
             u = u[np.newaxis, :]
         if u.ndim != 2 or u.shape[0] != self.n_inputs:
             raise ModelError(f"u: expected shape ({self.n_inputs}, N), got {u.shape}")
-        big_m, m, p = self.block_len, self.n_inputs, self.n_outputs
-        total = u.shape[1]
-        n_blocks, tail = divmod(total, big_m)
-        y = np.empty((p, total))
-        if n_blocks:
-            ub = u[:, :n_blocks * big_m].reshape(m, n_blocks, big_m).transpose(1, 2, 0)
-            drive = np.einsum("kim,bkm->bi", self._reach[::-1], ub)     # (nb, n)
-            starts = np.empty((n_blocks, self.n_states))
-            x = self.state
-            a_m = self._a_m
-            for blk in range(n_blocks):
-                starts[blk] = x
-                x = a_m @ x + drive[blk]
-            self.state = x
-            yb = self._outputs(ub, starts)                              # (nb, M, p)
-            y[:, :n_blocks * big_m] = yb.reshape(n_blocks * big_m, p).T
-        if tail:
-            ut = u[:, n_blocks * big_m:].T[np.newaxis]                  # (1, r, m)
-            y[:, n_blocks * big_m:] = self._outputs(ut, self.state[np.newaxis])[0].T
-            reach = self._reach[:tail][::-1]                # A^(r-1-j) B, j = 0..r-1
-            a_r = np.linalg.matrix_power(self._a, tail)
-            self.state = a_r @ self.state + np.einsum("jim,jm->i", reach,
-                                                                     ut[0])
+        p, total = self.n_outputs, u.shape[1]
+        n_blocks, tail = divmod(total, self.block_len)
+        if out is None:
+            y = np.empty((p, total))
+        elif out.shape != (p, total) or out.dtype != np.float64 or out.strides[1] != 8:
+            raise ModelError(f"out: expected contiguous float64 rows of shape ({p}, {total}), "
+                             f"got {out.dtype} {out.shape}")
+        else:
+            y = out
+        with _blas().limit(limits=1, user_api="blas"):
+            self._run_blocks(u, y, n_blocks, tail)
         return y
+
+    def _run_blocks(self, u: np.ndarray, y: np.ndarray, n_blocks: int, tail: int) -> None:
+        """:meth:`run`'s arithmetic, with BLAS held to one thread: its products are small
+        (a few hundred thousand flops each), and a threaded BLAS on a machine whose other
+        cores are busy makes them 10-20 times slower (measured here: 0.2 ms on one thread
+        against 4.5 ms on two for a 937 x 64 by 64 x 64 product on a shared machine)."""
+        big_l, m, p = self.block_len, self.n_inputs, self.n_outputs
+        done = n_blocks * big_l
+        if n_blocks:
+            # one row per block: its inputs (a view for one input), its outputs (a view of
+            # y for one output)
+            inputs = u[:, :done].T.reshape(n_blocks, big_l * m)
+            outputs = y[0, :done].reshape(n_blocks, big_l) if p == 1 else \
+                np.empty((n_blocks, big_l * p))
+            drive = np.matmul(inputs, self._drive,
+                              out=self._buffer("drive", n_blocks, self._drive.shape[1]))
+            starts = self._starts(drive)
+            np.matmul(inputs, self._forced, out=outputs)
+            outputs += np.matmul(starts, self._free,
+                                 out=self._buffer("free", n_blocks, big_l * p))
+            if p > 1:
+                y[:, :done] = outputs.reshape(-1, p).T
+        if tail:
+            ut = u[:, done:].T.reshape(tail * m)
+            y[:, done:] = (ut @ self._forced[:tail * m, :tail * p]
+                           + self._w @ self._free[:, :tail * p]).reshape(tail, p).T
+            self._w = self._advance(tail) + ut @ self._drive[(big_l - tail) * m:]
+
+
+@functools.cache
+def _blas() -> Any:
+    """The process's BLAS libraries, as threadpoolctl finds them (once: finding them takes
+    about a millisecond)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def _first_order_scan(mu: np.ndarray, e: np.ndarray, z0: np.ndarray, out: np.ndarray, *,
+                      step: int = 8) -> np.ndarray:
+    """z[b] into ``out[b]`` for z[b+1] = mu z[b] + e[b], z[0] = z0, all columns at once.
+
+    Parameters
+    ----------
+    mu, z0 : numpy.ndarray, shape (k,)
+        Rates and start values (complex).
+    e : numpy.ndarray, shape (N, k)
+        Inputs (complex).
+    out : numpy.ndarray, shape (N, k)
+        Receives z[0] .. z[N-1].
+    step : int
+        Superblock length S.
+
+    Returns
+    -------
+    numpy.ndarray, shape (k,)
+        z[N].
+
+    Notes
+    -----
+    The N steps (padded with zero inputs to a multiple of S) are cut into superblocks of S:
+    S vectorised steps give every superblock's response from a zero start; the
+    superblock-start states obey the same recursion with mu^S and those responses as inputs,
+    N / S long (solved by this function); one broadcast adds mu^j times each start. The
+    arithmetic is the recursion's own, regrouped; about (S + 6) log_S(N) array operations
+    serve all columns, which is what a chunk of a few thousand blocks costs.
+    """
+    total = e.shape[0]
+    if total <= step:
+        z = z0
+        for blk in range(total):
+            out[blk] = z
+            z = mu * z + e[blk]
+        return z
+    n_super = -(-total // step)
+    in_place = n_super * step == total
+    if in_place:
+        inputs, local = e.reshape(n_super, step, -1), out.reshape(n_super, step, -1)
+    else:                                   # pad with zero inputs; copy the states back
+        inputs = np.zeros((n_super, step, mu.size), dtype=complex)
+        inputs.reshape(n_super * step, -1)[:total] = e
+        local = np.empty_like(inputs)
+    acc = np.zeros((n_super, mu.size), dtype=complex)
+    for j in range(step):
+        local[:, j] = acc
+        acc *= mu
+        acc += inputs[:, j]
+    first = np.empty_like(acc)
+    _first_order_scan(mu**step, acc, z0, first, step=step)
+    local += first[:, np.newaxis, :] * mu ** np.arange(step)[:, np.newaxis]
+    if not in_place:
+        out[:] = local.reshape(n_super * step, -1)[:total]
+    return mu * out[total - 1] + e[total - 1]
 
 
 @dataclass(frozen=True)
