@@ -161,6 +161,20 @@ def test_noise_free_selection_is_exact():
         assert p.n_stable_orders >= 10
 
 
+def test_contribution_of_isolated_modes_is_one_and_the_rule_loses_the_weak_mode():
+    # An isolated mode's own term is the FRF at its peak: contribution 1 (40 and 120 Hz,
+    # measured 0.997 and 1.000; the other modes' tails add well under 1 % there). The mode
+    # 40 dB below its neighbour peaks at 0.01 on the neighbours' flanks (|H| about 0.05 at
+    # 135 Hz): contribution 0.2, so min_contribution=0.5 drops it; the rule is for
+    # leakage-bias poles (tests/test_lscf_virtual.py), not a default.
+    res = lscf(FREQ, H, ORDERS, band=BAND)
+    c = np.array([p.contribution for p in res.poles])
+    assert np.all(np.abs(c[[0, 3]] - 1) < 0.01), c
+    assert 0.1 < c[4] < 0.3, c
+    kept = lscf(FREQ, H, ORDERS, band=BAND, min_contribution=0.5).poles
+    assert np.allclose([p.frequency_hz for p in kept], F_N[:4], rtol=1e-6)
+
+
 @pytest.fixture(scope="module")
 def forty_db_results():
     return [lscf(FREQ, noisy(seed), ORDERS, band=BAND) for seed in range(20)]

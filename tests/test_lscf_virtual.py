@@ -17,10 +17,30 @@ What the selection is held to (measured on 3 angles x 8 seeds, docs/identificati
   leakage: every mode is narrower than a bin; measured at most 0.35 bin at 0.049 Hz and
   0.26 bin at 0.098 Hz);
 * modes 2 and 3 selected in every log at both resolutions; mode 1 (0.17-0.22 Hz, 3-4 bins
-  above 0 Hz, coherence 0.1-0.4 there) in 21 of 24 at 0.049 Hz, and listed in
-  ``not_found`` otherwise. At 0.098 Hz mode 1 has 2-3 bins with coherence below 0.3 and is
-  never selected: the issue's target is not met there (the floors below are the measured
-  counts, to catch a regression, not the target).
+  above 0 Hz, coherence 0.1-0.4 there) in 21 of 24 at 0.049 Hz with the default rule, 24 of
+  24 with the opt-in contribution rule (``min_fraction`` 0.45, ``min_contribution`` 0.5), and
+  listed in ``not_found`` otherwise. At 0.098 Hz mode 1 is never selected: the issue's target
+  is not met there (the floors below are the measured counts, to catch a regression, not the
+  target).
+
+Why not at 0.098 Hz (measured on the same 24 logs, orders 2-40, ``max_damping`` 0.95): mode 1
+(true damping 0.012-0.014, half-power width 0.004-0.006 Hz, decay time 58-76 s against
+10.24 s segments) sits at 1.8-2.2 bins; the three bins around it have coherence 0.01-0.55
+(median below 0.1 in the first two): leakage, not noise (the accelerometer noise's spectrum
+is five orders below the signal's there). The coherence weights give those bins 1/100-1/800
+of the weight of the 2-3.5 Hz bins between modes 2 and 3 (``sqrt(gamma^2 / (1 - gamma^2))``
+0.2-0.6 against 60-170), so the estimator puts no pole near mode 1 below
+order 18-24; above, a pole within one bin appears in 8-12 of the 20 orders, with an apparent
+damping of 0.25-0.49 (the Hann kernel's width, not the mode's) and a median offset of -0.19
+to +0.70 bin (scatter 0.06-0.31 bin over the orders). Under half the orders, it fails the
+clustering's count; lowering the count (0.25-0.45 of the orders, or "present in 80-90 % of
+the orders since its first appearance") admits poles in the high-coherence 1.8-3.9 Hz region
+that repeat as often (6-19 of 24 logs with a spurious pole), and the contribution rule that
+removes those leaves modes 2-3 split into two clusters less than a bin apart at orders
+above 30 (7-16 logs). No weighting tried changed this (a relative error floor of 0.3-10 % in
+the weights, the coherence capped at 0.5 or 0.9, weights 1/|H|, unit weights), nor the
+displacement FRF ``H / (i w)^2`` (mode 1 0 of 24, modes 2-3 lost in 5-6 logs), nor the 0 Hz
+bin in the band, nor a band 0.03-1.5 Hz (15 bins: orders up to 14; mode 1 in 6 of 24).
 
 The fit: ``fit_modes`` from ``fit_start(result, model_seeds=True)`` (the selected poles, and
 the model's frequency for a mode not found) meets the targets of the peak method: within 0.1
@@ -73,7 +93,7 @@ def _truth(theta2_deg: float, n_model_modes: int = 12) -> np.ndarray:
 
 
 @cache
-def _lscf(theta2_deg: float, seed: int, resolution_hz: float):
+def _lscf(theta2_deg: float, seed: int, resolution_hz: float, rule: tuple = ()):
     u, y = _record(theta2_deg, seed)
     est = frf_estimate(u, y, 100.0, resolution_hz=resolution_hz)
     f = _truth(theta2_deg)
@@ -81,7 +101,7 @@ def _lscf(theta2_deg: float, seed: int, resolution_hz: float):
     expected = np.column_stack([f, f - bin_hz, f + bin_hz])   # one bin either side
     result = lscf(est.frequency_hz, est.frf, ORDERS[resolution_hz], band=BAND,
                   coherence=est.coherence, weights="coherence", max_damping=0.5,
-                  expected_hz=expected)
+                  expected_hz=expected, **dict(rule))
     return result, bin_hz
 
 
@@ -92,9 +112,10 @@ def _fit(theta2_deg: float, seed: int, resolution_hz: float):
     return fit_modes(record_spectrum(u, y, 100.0), fit_start(result, model_seeds=True)), bin_hz
 
 
-def _check_selection(theta2_deg: float, seed: int, resolution_hz: float) -> set[int]:
+def _check_selection(theta2_deg: float, seed: int, resolution_hz: float,
+                     rule: tuple = ()) -> set[int]:
     """No spurious pole; each selected pole near its mode. Returns the modes found."""
-    result, bin_hz = _lscf(theta2_deg, seed, resolution_hz)
+    result, bin_hz = _lscf(theta2_deg, seed, resolution_hz, rule)
     f = _truth(theta2_deg)
     in_band = [p for p in result.poles if 0.1 <= p.frequency_hz <= 6.0]
     modes = [p.model_mode for p in in_band]
@@ -109,6 +130,13 @@ def _check_selection(theta2_deg: float, seed: int, resolution_hz: float) -> set[
 # measured over 3 angles x 8 seeds (24 logs): modes found [mode 1, mode 2, mode 3]
 # (21, 24, 24) at 0.049 Hz, (0, 24, 24) at 0.098 Hz; mode 1's floor one below the count
 FOUND_FLOOR = {RESOLUTIONS_HZ[0]: (20, 24, 24), RESOLUTIONS_HZ[1]: (0, 24, 24)}
+# The opt-in rule of select_poles: clusters over 45 % of the orders, each pole's own term
+# peaking at >= 0.5 |H| (min_contribution). Measured (24 logs): (24, 24, 24) at 0.049 Hz, no
+# spurious pole (min_fraction 0.45 alone: one, at 2.567 Hz, contribution 0.065; the modes'
+# contributions 1.19-11.5); (0, 24, 24) at 0.098 Hz, where mode 1 is not in enough orders
+# (see the module docstring). Floors one below the counts.
+CONTRIBUTION_RULE = (("min_fraction", 0.45), ("min_contribution", 0.5))
+CONTRIBUTION_FLOOR = {RESOLUTIONS_HZ[0]: (23, 24, 24), RESOLUTIONS_HZ[1]: (0, 24, 24)}
 
 
 @pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
@@ -119,6 +147,18 @@ def test_selection_has_no_spurious_pole(resolution_hz):
             for mode in _check_selection(theta2_deg, seed, resolution_hz):
                 found[mode] += 1
     assert np.all(found >= FOUND_FLOOR[resolution_hz]), found
+
+
+@pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
+def test_contribution_rule_selects_mode_1_at_0049_hz(resolution_hz):
+    found = np.zeros(3, int)
+    for theta2_deg in FEW_ANGLES:
+        for seed in FEW_SEEDS:
+            for mode in _check_selection(theta2_deg, seed, resolution_hz, CONTRIBUTION_RULE):
+                found[mode] += 1
+            result, _ = _lscf(theta2_deg, seed, resolution_hz, CONTRIBUTION_RULE)
+            assert all(p.contribution >= 0.5 for p in result.poles)
+    assert np.all(found >= CONTRIBUTION_FLOOR[resolution_hz]), found
 
 
 @pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)

@@ -938,6 +938,9 @@ class SelectedPole:
         Its residue matrix [output unit / input unit · rad/s].
     model_mode : int or None
         Index of the model mode (row of ``expected_hz``) whose interval holds this pole.
+    contribution : float
+        Peak of the mode's own term, ``||residue|| / (-Re pole)``, over ``||H||`` measured at
+        the bin nearest its frequency [-] (see :func:`select_poles`, ``min_contribution``).
     """
 
     frequency_hz: float
@@ -950,6 +953,7 @@ class SelectedPole:
     mode_shape: np.ndarray
     residue: np.ndarray
     model_mode: int | None
+    contribution: float = math.nan
 
     def to_dataframe(self):
         """The pole as a one-row table (``pandas.concat`` several for a list).
@@ -958,7 +962,7 @@ class SelectedPole:
         -------
         pandas.DataFrame
             Columns frequency_hz, damping_ratio, n_stable_orders, frequency_std_hz,
-            damping_std, median_order, model_mode.
+            damping_std, median_order, model_mode, contribution.
         """
         import pandas as pd
 
@@ -968,7 +972,8 @@ class SelectedPole:
                               "frequency_std_hz": self.frequency_std_hz,
                               "damping_std": self.damping_std,
                               "median_order": self.median_order,
-                              "model_mode": self.model_mode}])
+                              "model_mode": self.model_mode,
+                              "contribution": self.contribution}])
 
 
 def _check_expected(expected_hz) -> np.ndarray:
@@ -987,6 +992,17 @@ def _check_expected(expected_hz) -> np.ndarray:
 def _s_pole(frequency_hz: float, damping_ratio: float) -> complex:
     wn = 2 * np.pi * frequency_hz
     return complex(-damping_ratio * wn, wn * math.sqrt(max(1 - damping_ratio ** 2, 0.0)))
+
+
+def _contribution(diagram: StabilisationDiagram, fit: ModalResidues) -> np.ndarray:
+    """Peak of each mode's own term over the measured FRF there: ``||R_k|| / (-Re s_k)`` over
+    ``||H||`` at the bin nearest the pole's frequency (Frobenius norms over the channels)."""
+    wn = np.abs(fit.pole)
+    i = np.argmin(np.abs(diagram.frf_frequency_hz[:, None] - wn[None, :] / (2 * np.pi)), axis=0)
+    peak = np.linalg.norm(fit.residues, axis=(1, 2)) / -fit.pole.real
+    measured = np.linalg.norm(diagram.frf[i], axis=(1, 2))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(measured > 0, peak / measured, np.inf)
 
 
 _APART = 1e6   # distance of two poles of one order: never in one cluster (finite for scipy)
@@ -1030,7 +1046,8 @@ def _clusters(diagram: StabilisationDiagram, idx: np.ndarray, cluster_distance: 
 def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None = None,
                  min_fraction: float = 0.5, cluster_distance: float | None = None,
                  expected_hz: ArrayLike | None = None,
-                 residual_powers: Sequence[int] = (-2, 0, 2)) -> tuple[SelectedPole, ...]:
+                 residual_powers: Sequence[int] = (-2, 0, 2),
+                 min_contribution: float = 0.0) -> tuple[SelectedPole, ...]:
     """Physical poles: clusters of stable poles that repeat over enough model orders.
 
     Parameters
@@ -1052,6 +1069,11 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
         a row's interval gets that row as ``model_mode`` (the nearest centre if several).
     residual_powers : sequence of int, optional
         Residual terms of the residue fit (see :func:`modal_residues`).
+    min_contribution : float, optional
+        A kept cluster is a physical pole only if its mode's own term peaks at no less than
+        this fraction of the measured ``||H||`` at its frequency [-]; default 0 (off). The
+        least significant pole below it is dropped and the residues refitted until every
+        pole passes.
 
     Returns
     -------
@@ -1083,6 +1105,18 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     alone at a cut of ``f_tol`` found the strong modes in 20 of 20 seeds, the 1 % pair in 17
     and 19 of 20 and one spurious pole in 20 seeds; requiring damping as well lost the pair.
 
+    Modal contribution (``min_contribution``). With the residues fitted to all kept poles
+    (:func:`modal_residues`), the term of pole ``k`` peaks at ``||R_k|| / (-Re s_k)`` near its
+    damped frequency; a physical mode carries the FRF there (an isolated mode's peak is
+    ``|H|`` itself; narrower than the bin, the Welch estimate's peak is lower, so more than
+    ``|H|``), while a pole that only models a small systematic error of the estimate (leakage
+    bias between modes, where the coherence weights are largest) peaks at a few per cent of
+    ``|H|``. Measured on the virtual logs of docs/identification.md (24 logs, 0.049 Hz,
+    orders 2-40, ``min_fraction`` 0.45): the closed-loop modes 1.7 to 120, the poles that
+    repeat in the high-coherence 1.8-3.9 Hz region between modes 2 and 3 0.03 to 0.36;
+    statistically (in standard deviations of H1) those poles are as significant as the
+    modes, so the random error alone does not separate them.
+
     Each selected pole is reported with the median frequency and damping over its cluster,
     their standard deviations and the cluster's size (``n_stable_orders``); the residues and
     mode shapes come from :func:`modal_residues` with all selected poles fixed.
@@ -1099,6 +1133,7 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     """
     if validation.positive("min_fraction", min_fraction) > 1:
         raise ParameterError(f"min_fraction = {min_fraction!r}: must lie in (0, 1]")
+    validation.nonnegative("min_contribution", min_contribution)
     several = diagram.frf.shape[1] > 1
     if require is None:
         require = ("frequency", "vector") if several else ("frequency",)
@@ -1118,11 +1153,18 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
         stats.append((float(np.median(f)), float(np.median(z)), members.size,
                       float(np.std(f)), float(np.std(z)),
                       float(np.median(diagram.order[members]))))
-    if not stats:
-        return ()
-    poles = np.array([_s_pole(s[0], s[1]) for s in stats])
-    fit = modal_residues(diagram.frf_frequency_hz, diagram.frf, poles, weights=diagram.weights,
-                         band=diagram.band, residual_powers=residual_powers)
+    while True:
+        if not stats:
+            return ()
+        poles = np.array([_s_pole(s[0], s[1]) for s in stats])
+        fit = modal_residues(diagram.frf_frequency_hz, diagram.frf, poles,
+                             weights=diagram.weights, band=diagram.band,
+                             residual_powers=residual_powers)
+        contribution = _contribution(diagram, fit)
+        worst = int(np.argmin(contribution))
+        if contribution[worst] >= min_contribution:
+            break
+        del stats[worst]              # the least significant goes; refit the others
     out = []
     for k, (f, z, n, f_std, z_std, n_med) in enumerate(stats):
         model_mode = None
@@ -1134,7 +1176,8 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
                                 n_stable_orders=int(n), frequency_std_hz=f_std,
                                 damping_std=z_std, median_order=n_med,
                                 mode_shape=fit.mode_shape[k], residue=fit.residues[k],
-                                model_mode=model_mode))
+                                model_mode=model_mode,
+                                contribution=float(contribution[k])))
     return tuple(out)
 
 
@@ -1265,7 +1308,7 @@ def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
          require: Sequence[str] | None = None, min_fraction: float = 0.5,
          cluster_distance: float | None = None, expected_hz: ArrayLike | None = None,
          coherence: ArrayLike | None = None, residual_powers: Sequence[int] = (-2, 0, 2),
-         f_tol_hz: float | None = None) -> LSCFResult:
+         f_tol_hz: float | None = None, min_contribution: float = 0.0) -> LSCFResult:
     """p-LSCF stabilisation diagram and automatic selection of the physical poles.
 
     Parameters
@@ -1299,6 +1342,9 @@ def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
         ``weights="coherence"``.
     residual_powers : sequence of int, optional
         Residual terms of the residue fit (see :func:`modal_residues`).
+    min_contribution : float, optional
+        Smallest peak of a selected mode's own term relative to the measured FRF (see
+        :func:`select_poles`) [-]; default 0 (off).
 
     Returns
     -------
@@ -1336,7 +1382,8 @@ def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
                             coherence=coherence, f_tol_hz=f_tol_hz)
     poles = select_poles(diagram, require=require, min_fraction=min_fraction,
                          cluster_distance=cluster_distance,
-                         expected_hz=expected_hz, residual_powers=residual_powers)
+                         expected_hz=expected_hz, residual_powers=residual_powers,
+                         min_contribution=min_contribution)
     expected = None if expected_hz is None else _check_expected(expected_hz)
     not_found: tuple[int, ...] = ()
     if expected is not None:
