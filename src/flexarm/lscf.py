@@ -1112,10 +1112,13 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     ``|H|``), while a pole that only models a small systematic error of the estimate (leakage
     bias between modes, where the coherence weights are largest) peaks at a few per cent of
     ``|H|``. Measured on the virtual logs of docs/identification.md (24 logs, 0.049 Hz,
-    orders 2-40, ``min_fraction`` 0.45): the closed-loop modes 1.7 to 120, the poles that
-    repeat in the high-coherence 1.8-3.9 Hz region between modes 2 and 3 0.03 to 0.36;
-    statistically (in standard deviations of H1) those poles are as significant as the
-    modes, so the random error alone does not separate them.
+    orders 2-40, ``min_fraction`` 0.45): the closed-loop modes 1.19 to 11.5, the one pole
+    that repeats in the high-coherence region between modes 2 and 3 (2.57 Hz) 0.065; with
+    looser counts (0.3-0.4 of the orders, five logs checked) such poles at 1.8-3.9 Hz
+    0.035-0.36. In standard deviations of H1 those poles are as significant as the modes
+    (peaks 44-103 standard deviations against 11-30 for mode 1), so the random error alone
+    does not separate them. Not a default: a mode 40 dB below a neighbour peaks on the
+    neighbour's flank (the synthetic system of the tests: contribution 0.2).
 
     Each selected pole is reported with the median frequency and damping over its cluster,
     their standard deviations and the cluster's size (``n_stable_orders``); the residues and

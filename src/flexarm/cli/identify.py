@@ -128,7 +128,9 @@ def register(subparsers) -> None:
                         help="start the modal fit at peaks of |H1| (default) or at the poles "
                              "a p-LSCF stabilisation diagram selects. Measured on 24 virtual "
                              "logs: lscf selects mode 1 in 21/24 at 0.049 Hz and 0/24 at "
-                             "0.098 Hz, peaks meets the targets at both (docs/identification.md)")
+                             "0.098 Hz (mode 1 narrower than a 20th of the bin, seen at 8-12 of "
+                             "20 orders), peaks meets the targets at both "
+                             "(docs/identification.md)")
     parser.add_argument("--orders", type=order_range, metavar="LO:HI[:STEP]",
                         help="model orders of the lscf diagram (default 2:N:2, N the highest "
                              "even order with 2(N+1) unknowns at most the number of bins in "

@@ -249,7 +249,8 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         p-LSCF stabilisation diagram of the estimate selects (:func:`flexarm.lscf.lscf`,
         :func:`flexarm.lscf.fit_start`; ``n_peaks``, ``prominence``, ``select`` and ``flank``
         are then unused). Measured on the virtual logs (docs/identification.md): lscf selects
-        mode 1 in 21 of 24 logs at 0.049 Hz and in none at 0.098 Hz, where the peaks meet the
+        mode 1 in 21 of 24 logs at 0.049 Hz and in none at 0.098 Hz (there it is narrower than
+        a twentieth of the bin and shows at 8-12 of 20 orders only), where the peaks meet the
         targets at both; hence the default.
     orders : sequence of int, optional
         Model orders of the diagram (``"lscf"``). Default: 2, 4, ... up to the highest even
