@@ -1359,7 +1359,7 @@ def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
     well below the ``2 n_bins`` real equations of the band: near that limit the estimator fits
     the noise and noise poles repeat too. On the shipped hammer record (128 bins in
     600-1000 Hz, one channel) orders 2-60 select five poles and orders 2-120 (242 unknowns for
-    256 equations) nine.
+    256 equations) eight.
 
     References
     ----------
