@@ -159,9 +159,14 @@ class DiscreteSimulator:
     (:func:`_first_order_scan`). When that basis is ill-conditioned (nearly repeated or
     defective poles: its condition number above ``max_condition``) the starts are propagated
     with A^L itself, one block at a time. The result equals the plain recursion to rounding:
-    the basis's (about cond eps) and the phase of lambda^L accumulated over the record, which
-    the benchmark measures against ``control.forced_response`` (7e-11 of the largest output
-    over six minutes at 1 kHz of the arm's 20-state model).
+    the basis's (about cond eps per block, accumulating over the record; the per-block rates
+    are Rayleigh quotients of A^L, so their error is second order), measured at 4e-12 of the
+    largest output over 20 s of the arm's 20-state model at 1 kHz and 6e-12 against
+    ``scipy.signal.dlsim`` over six minutes (the original coordinates: 8e-14).
+
+    The products run on one BLAS thread (:mod:`threadpoolctl`), and for one input and one
+    output the Toeplitz product is a triangular one (``dtrmm``); the work arrays are kept from
+    chunk to chunk.
     """
 
     def __init__(self, a, b, c, d, *, block_len: int = 64, x0=None,
@@ -318,9 +323,18 @@ class DiscreteSimulator:
             drive = np.matmul(inputs, self._drive,
                               out=self._buffer("drive", n_blocks, self._drive.shape[1]))
             starts = self._starts(drive)
-            np.matmul(inputs, self._forced, out=outputs)
-            outputs += np.matmul(starts, self._free,
-                                 out=self._buffer("free", n_blocks, big_l * p))
+            # BLAS works on the transposes (Fortran order) of these row-major arrays, in place
+            blas = linalg.blas
+            if m == p == 1:                 # T is triangular: half the flops of a product
+                outputs[...] = inputs
+                forced = blas.dtrmm(1.0, self._forced.T, outputs.T, side=0, lower=1,
+                                    overwrite_b=1)
+            else:
+                forced = np.matmul(inputs, self._forced, out=outputs).T
+            total = blas.dgemm(1.0, self._free.T, starts.T, beta=1.0, c=forced,
+                               overwrite_c=1)                  # + the free responses
+            if not np.shares_memory(total, outputs):           # BLAS had to copy
+                outputs.T[...] = total
             if p > 1:
                 y[:, :done] = outputs.reshape(-1, p).T
         if tail:
@@ -334,6 +348,7 @@ class DiscreteSimulator:
 def _blas() -> Any:
     """The process's BLAS libraries, as threadpoolctl finds them (once: finding them takes
     about a millisecond)."""
+    from scipy.linalg import blas  # noqa: F401  (loads scipy's BLAS, so that it is held too)
     from threadpoolctl import ThreadpoolController
 
     return ThreadpoolController()
@@ -350,7 +365,7 @@ def _first_order_scan(mu: np.ndarray, e: np.ndarray, z0: np.ndarray, out: np.nda
     e : numpy.ndarray, shape (N, k)
         Inputs (complex).
     out : numpy.ndarray, shape (N, k)
-        Receives z[0] .. z[N-1].
+        Receives z[0] .. z[N-1] (C-contiguous, as ``e``).
     step : int
         Superblock length S.
 
@@ -361,39 +376,41 @@ def _first_order_scan(mu: np.ndarray, e: np.ndarray, z0: np.ndarray, out: np.nda
 
     Notes
     -----
-    The N steps (padded with zero inputs to a multiple of S) are cut into superblocks of S:
+    The N steps are cut into superblocks of S (the last N mod S steps are taken one by one):
     S vectorised steps give every superblock's response from a zero start; the
     superblock-start states obey the same recursion with mu^S and those responses as inputs,
-    N / S long (solved by this function); one broadcast adds mu^j times each start. The
-    arithmetic is the recursion's own, regrouped; about (S + 6) log_S(N) array operations
-    serve all columns, which is what a chunk of a few thousand blocks costs.
+    N / S long (solved by this function); S more steps add mu^j times each start. The
+    arithmetic is the recursion's own, regrouped; about 4 S log_S(N) array operations serve
+    all columns, which is what a chunk of a few thousand blocks costs. ``e`` and ``out`` must
+    be C-contiguous (the superblocks are views of them).
     """
+    if not (e.flags.c_contiguous and out.flags.c_contiguous):
+        raise ModelError("_first_order_scan: e and out must be C-contiguous")
     total = e.shape[0]
-    if total <= step:
-        z = z0
-        for blk in range(total):
-            out[blk] = z
-            z = mu * z + e[blk]
-        return z
-    n_super = -(-total // step)
-    in_place = n_super * step == total
-    if in_place:
-        inputs, local = e.reshape(n_super, step, -1), out.reshape(n_super, step, -1)
-    else:                                   # pad with zero inputs; copy the states back
-        inputs = np.zeros((n_super, step, mu.size), dtype=complex)
-        inputs.reshape(n_super * step, -1)[:total] = e
-        local = np.empty_like(inputs)
-    acc = np.zeros((n_super, mu.size), dtype=complex)
-    for j in range(step):
-        local[:, j] = acc
-        acc *= mu
-        acc += inputs[:, j]
-    first = np.empty_like(acc)
-    _first_order_scan(mu**step, acc, z0, first, step=step)
-    local += first[:, np.newaxis, :] * mu ** np.arange(step)[:, np.newaxis]
-    if not in_place:
-        out[:] = local.reshape(n_super * step, -1)[:total]
-    return mu * out[total - 1] + e[total - 1]
+    n_super = total // step
+    full = n_super * step
+    z = z0
+    if n_super >= 2:
+        # in place in ``out``, with only (n_super, k) temporaries: on a virtual machine the
+        # first write to freshly mapped memory costs as much as this arithmetic
+        inputs, local = e[:full].reshape(n_super, step, -1), out[:full].reshape(n_super, step, -1)
+        local[:, 0] = 0.0
+        for j in range(1, step):
+            np.multiply(local[:, j - 1], mu, out=local[:, j])
+            local[:, j] += inputs[:, j - 1]
+        acc = local[:, -1] * mu + inputs[:, -1]
+        first = np.empty_like(acc)
+        z = _first_order_scan(mu**step, acc, z0, first, step=step)
+        rate = np.ones_like(mu)
+        for j in range(step):
+            local[:, j] += first * rate
+            rate = rate * mu
+    else:
+        full = 0
+    for blk in range(full, total):          # the ragged end (or a short input), one by one
+        out[blk] = z
+        z = mu * z + e[blk]
+    return z
 
 
 @dataclass(frozen=True)
@@ -877,7 +894,7 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
                         damping_ratio: float = 0.0,
                         servo_rate_hz: float | None = None,
                         anti_alias_order: int = DEFAULTS["anti_alias_order"],
-                        chunk_s: float = 60.0,
+                        chunk_s: float = 300.0,
                         modes: ModalModel | None = None,
                         progress: ProgressCallback | None = None,
                         elbow_angle_deg: float | None = None,
@@ -929,7 +946,8 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
         Order of the DAQ's Butterworth anti-alias lowpass at 0.4 ``sample_rate_hz``.
     chunk_s : float
         Length of the chunks processed at a time [s]; bounds the memory of the
-        internal-rate signals.
+        internal-rate signals (300 s at 1 kHz: about 20 MB of them). Shorter chunks cost
+        time: the simulator's per-chunk work is a fixed ~0.2 ms.
     modes : SystemModes, optional
         Free-hub modes to use instead of computing them (see
         :func:`flexarm.statespace.closed_loop`).
