@@ -198,7 +198,7 @@ def _rate_from_increment(found: _Channels, path: Path, increments: dict[str, flo
 def _build(path: Path, found: _Channels, *, columns: Mapping[str, str] | None,
            ignore_columns: str | Sequence[str], accel_unit: str | None,
            time_unit: str | None, sample_rate_hz: float | None, time_tolerance: float,
-           gap_factor: float, min_samples: int) -> Log:
+           gap_factor: float, min_samples: int, channels: Sequence[str] | None = None) -> Log:
     """The channels through :func:`flexarm.logs.read_log`'s own checks."""
     ignore = (ignore_columns,) if isinstance(ignore_columns, str) else tuple(ignore_columns)
     logs._check_metadata(path, found.metadata, found.where)
@@ -233,7 +233,8 @@ def _build(path: Path, found: _Channels, *, columns: Mapping[str, str] | None,
         ignore=ignore, metadata=found.metadata, meta_where=found.where, free=tuple(found.free),
         accel_unit=accel_unit, time_unit=time_unit, sample_rate_hz=sample_rate_hz,
         time_tolerance=time_tolerance, gap_factor=gap_factor, min_samples=min_samples,
-        header_where=found.kind, row="sample", first_row=1, unit_names=unit_names)
+        header_where=found.kind, row="sample", first_row=1, unit_names=unit_names,
+        channels=channels)
 
 
 def _vector(value: np.ndarray) -> tuple[np.ndarray | None, str | None]:
@@ -399,7 +400,8 @@ def _hdf5_channels(path: Path) -> _Channels:
 def _read(path: str | Path, channels: Callable[[Path, float], _Channels],
           columns: Mapping[str, str] | None, ignore_columns: str | Sequence[str],
           accel_unit: str | None, time_unit: str | None, sample_rate_hz: float | None,
-          time_tolerance: float, gap_factor: float, min_samples: int) -> Log:
+          time_tolerance: float, gap_factor: float, min_samples: int,
+          output_channels: Sequence[str] | None = None) -> Log:
     """What every reader does: open, check the options, read the channels (``channels(path,
     time_tolerance)``) and build the Log; the arguments in the order of the readers'."""
     path = _open(path)
@@ -408,14 +410,15 @@ def _read(path: str | Path, channels: Callable[[Path, float], _Channels],
     return _build(path, channels(path, time_tolerance), columns=columns,
                   ignore_columns=ignore_columns, accel_unit=accel_unit, time_unit=time_unit,
                   sample_rate_hz=sample_rate_hz, time_tolerance=time_tolerance,
-                  gap_factor=gap_factor, min_samples=min_samples)
+                  gap_factor=gap_factor, min_samples=min_samples, channels=output_channels)
 
 
 def read_tdms(path: str | Path, *, columns: Mapping[str, str] | None = None,
               ignore_columns: str | Sequence[str] = (), accel_unit: str | None = None,
               time_unit: str | None = None, sample_rate_hz: float | None = None,
               time_tolerance: float = 1e-3, gap_factor: float = 1.5,
-              min_samples: int = 8) -> Log:
+              min_samples: int = 8,
+              channels: Sequence[str] | None = None) -> Log:
     """Read an NI TDMS file (npTDMS) into a :class:`~flexarm.logs.Log`.
 
     Parameters
@@ -425,7 +428,7 @@ def read_tdms(path: str | Path, *, columns: Mapping[str, str] | None = None,
     columns, ignore_columns, accel_unit, time_unit, sample_rate_hz : optional
         As in :func:`flexarm.logs.read_log`, with TDMS channel names (``group/channel`` when
         the file has several groups) for column names.
-    time_tolerance, gap_factor, min_samples : optional
+    time_tolerance, gap_factor, min_samples, channels : optional
         As in :func:`flexarm.logs.read_log`.
 
     Returns
@@ -455,14 +458,15 @@ def read_tdms(path: str | Path, *, columns: Mapping[str, str] | None = None,
     (1000.0, 'g')
     """
     return _read(path, _tdms_channels, columns, ignore_columns, accel_unit, time_unit,
-                 sample_rate_hz, time_tolerance, gap_factor, min_samples)
+                 sample_rate_hz, time_tolerance, gap_factor, min_samples, channels)
 
 
 def read_uff(path: str | Path, *, columns: Mapping[str, str] | None = None,
              ignore_columns: str | Sequence[str] = (), accel_unit: str | None = None,
              time_unit: str | None = None, sample_rate_hz: float | None = None,
              time_tolerance: float = 1e-3, gap_factor: float = 1.5,
-             min_samples: int = 8) -> Log:
+             min_samples: int = 8,
+              channels: Sequence[str] | None = None) -> Log:
     """Read the time-response data-sets 58/58b of a Universal File (pyuff) into a Log.
 
     Parameters
@@ -471,7 +475,7 @@ def read_uff(path: str | Path, *, columns: Mapping[str, str] | None = None,
         The ``.uff`` or ``.unv`` file.
     columns, ignore_columns, accel_unit, time_unit, sample_rate_hz : optional
         As in :func:`flexarm.logs.read_log`, with each data-set's ``id1`` line as its name.
-    time_tolerance, gap_factor, min_samples : optional
+    time_tolerance, gap_factor, min_samples, channels : optional
         As in :func:`flexarm.logs.read_log`.
 
     Returns
@@ -505,14 +509,15 @@ def read_uff(path: str | Path, *, columns: Mapping[str, str] | None = None,
     (64, 'force')
     """
     return _read(path, _uff_channels, columns, ignore_columns, accel_unit, time_unit,
-                 sample_rate_hz, time_tolerance, gap_factor, min_samples)
+                 sample_rate_hz, time_tolerance, gap_factor, min_samples, channels)
 
 
 def read_mat(path: str | Path, *, columns: Mapping[str, str] | None = None,
              ignore_columns: str | Sequence[str] = (), accel_unit: str | None = None,
              time_unit: str | None = None, sample_rate_hz: float | None = None,
              time_tolerance: float = 1e-3, gap_factor: float = 1.5,
-             min_samples: int = 8) -> Log:
+             min_samples: int = 8,
+              channels: Sequence[str] | None = None) -> Log:
     """Read a MATLAB .mat file (scipy.io; version 7.3 with h5py) into a Log.
 
     Parameters
@@ -522,7 +527,7 @@ def read_mat(path: str | Path, *, columns: Mapping[str, str] | None = None,
         metadata (``sample_rate_hz``, ``elbow_angle_deg``, ``accel_unit``).
     columns, ignore_columns, accel_unit, time_unit, sample_rate_hz : optional
         As in :func:`flexarm.logs.read_log`, with variable names for column names.
-    time_tolerance, gap_factor, min_samples : optional
+    time_tolerance, gap_factor, min_samples, channels : optional
         As in :func:`flexarm.logs.read_log`.
 
     Returns
@@ -549,14 +554,15 @@ def read_mat(path: str | Path, *, columns: Mapping[str, str] | None = None,
     (1000.0, 30.0)
     """
     return _read(path, lambda file, _: _mat_channels(file), columns, ignore_columns, accel_unit,
-                 time_unit, sample_rate_hz, time_tolerance, gap_factor, min_samples)
+                 time_unit, sample_rate_hz, time_tolerance, gap_factor, min_samples, channels)
 
 
 def read_hdf5(path: str | Path, *, columns: Mapping[str, str] | None = None,
               ignore_columns: str | Sequence[str] = (), accel_unit: str | None = None,
               time_unit: str | None = None, sample_rate_hz: float | None = None,
               time_tolerance: float = 1e-3, gap_factor: float = 1.5,
-              min_samples: int = 8) -> Log:
+              min_samples: int = 8,
+              channels: Sequence[str] | None = None) -> Log:
     """Read an HDF5 file (h5py) into a Log: datasets by path, attributes as metadata.
 
     Parameters
@@ -567,7 +573,7 @@ def read_hdf5(path: str | Path, *, columns: Mapping[str, str] | None = None,
         ``units`` attribute; the root's attributes and scalar or text datasets are metadata.
     columns, ignore_columns, accel_unit, time_unit, sample_rate_hz : optional
         As in :func:`flexarm.logs.read_log`, with dataset paths for column names.
-    time_tolerance, gap_factor, min_samples : optional
+    time_tolerance, gap_factor, min_samples, channels : optional
         As in :func:`flexarm.logs.read_log`.
 
     Returns
@@ -596,7 +602,7 @@ def read_hdf5(path: str | Path, *, columns: Mapping[str, str] | None = None,
     True
     """
     return _read(path, lambda file, _: _hdf5_channels(file), columns, ignore_columns, accel_unit,
-                 time_unit, sample_rate_hz, time_tolerance, gap_factor, min_samples)
+                 time_unit, sample_rate_hz, time_tolerance, gap_factor, min_samples, channels)
 
 
 _READERS = {"tdms": read_tdms, "uff": read_uff, "mat": read_mat, "hdf5": read_hdf5}
@@ -607,7 +613,8 @@ def read_measurement(path: str | Path, *, columns: Mapping[str, str] | None = No
                      decimal: str | None = None, accel_unit: str | None = None,
                      time_unit: str | None = None, sample_rate_hz: float | None = None,
                      time_tolerance: float = 1e-3, gap_factor: float = 1.5,
-                     min_samples: int = 8) -> Log:
+                     min_samples: int = 8,
+              channels: Sequence[str] | None = None) -> Log:
     """Read a measurement file of any supported format, chosen by its suffix.
 
     Parameters
@@ -620,7 +627,7 @@ def read_measurement(path: str | Path, *, columns: Mapping[str, str] | None = No
         CSV only (see :func:`flexarm.logs.read_log`); refused for the other formats.
     columns, ignore_columns, accel_unit, time_unit, sample_rate_hz : optional
         As in :func:`flexarm.logs.read_log`.
-    time_tolerance, gap_factor, min_samples : optional
+    time_tolerance, gap_factor, min_samples, channels : optional
         As in :func:`flexarm.logs.read_log`.
 
     Returns
@@ -653,7 +660,8 @@ def read_measurement(path: str | Path, *, columns: Mapping[str, str] | None = No
                              f"{', '.join(SUFFIXES)})")
     common = dict(columns=columns, ignore_columns=ignore_columns, accel_unit=accel_unit,
                   time_unit=time_unit, sample_rate_hz=sample_rate_hz,
-                  time_tolerance=time_tolerance, gap_factor=gap_factor, min_samples=min_samples)
+                  time_tolerance=time_tolerance, gap_factor=gap_factor, min_samples=min_samples,
+                  channels=channels)
     if kind == "csv":
         return logs.read_log(path, separator=separator, decimal=decimal, **common)
     for name, value in (("separator", separator), ("decimal", decimal)):

@@ -508,6 +508,13 @@ class Log:
         The file's columns left out (``ignore_columns``).
     input2_name : str or None
         The file's name of the second input column (``voltage2_v``), None when it has none.
+    channels : dict of str to ndarray
+        Response channels read as the file has them (``channels`` of :func:`read_log`, or
+        the header's ``outputs`` line), by column name, no unit applied; empty otherwise.
+        When the file has no acceleration column of its own, ``tip_accel_m_s2`` is the first
+        of them, as it is.
+    channel_units : dict of str to str or None
+        The unit each channel's name states (``elbow (V)``, ``mid_accel_g``), or None.
     """
 
     data: pd.DataFrame
@@ -525,6 +532,8 @@ class Log:
     sample_rate_note: str = ""
     ignored_columns: tuple[str, ...] = ()
     input2_name: str | None = None
+    channels: dict[str, np.ndarray] = field(default_factory=dict)
+    channel_units: dict[str, str | None] = field(default_factory=dict)
 
     @property
     def time_s(self) -> np.ndarray:
@@ -745,7 +754,76 @@ _METADATA_CHECKS = {
 #: Values of the ``excite`` header: which servo inputs the simulator's noise drove.
 EXCITE = ("shoulder", "elbow", "both")
 _METADATA_INTS = {"n_modes": (1, 1000), "seed": (0, 2**128 - 1)}
-_TEXT_KEYS = ("accel_unit", "params_sha256")
+_TEXT_KEYS = ("accel_unit", "params_sha256", "input", "outputs")
+#: Prefixes of the per-channel header keys, ``unit.COLUMN``, ``sensitivity.COLUMN`` and
+#: ``position.COLUMN`` (their values are kept as text and checked).
+CHANNEL_KEYS = ("unit", "sensitivity", "position")
+#: Physical units a sensor sensitivity may be per: SI factor and quantity.
+_SENSITIVITY_PER = {**{unit: (factor, "acceleration") for unit, factor in _ACCEL_UNITS.items()},
+                    "n": (1.0, "force")}
+_SENSITIVITY = re.compile(r"(?P<value>[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+                          r"|[+-]?(?:inf|infinity|nan))\s*(?P<volt>mv|v)\s*/\s*(?P<per>.+)",
+                          re.ASCII | re.IGNORECASE)
+_POSITION = re.compile(r"link\s*(?P<link>[0-9]+)\s*:\s*(?P<x>\S+)", re.ASCII | re.IGNORECASE)
+
+
+def _sensitivity(text: str) -> tuple[float, str, str]:
+    """A sensor sensitivity ``100mV/g``, ``1.02 V/(m/s^2)``, ``2.25 mV/N`` as (volts per SI
+    unit, quantity ``"acceleration"`` or ``"force"``, the unit it is per as written); a
+    ValueError saying what is wrong."""
+    match = _SENSITIVITY.fullmatch(text.strip())
+    if match is None:
+        raise ValueError(f"{text!r} is not a sensitivity NUMBER mV/UNIT or NUMBER V/UNIT "
+                         "(UNIT g, m/s^2 or N), e.g. 100mV/g")
+    per = match["per"].strip()
+    if per.startswith("(") and per.endswith(")"):
+        per = per[1:-1].strip()
+    key = per.lower().replace(" ", "").replace("**", "^")
+    if key not in _SENSITIVITY_PER:
+        raise ValueError(f"{text!r}: a sensitivity is per g, m/s^2 or N, not per {per!r}")
+    value = float(match["value"])
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{text!r}: a sensitivity must be a finite number > 0")
+    factor, quantity = _SENSITIVITY_PER[key]
+    volts = value * (1e-3 if match["volt"].lower() == "mv" else 1.0)
+    return volts / factor, quantity, per
+
+
+def _position(text: str) -> tuple[int, float]:
+    """A sensor position ``link2:0.5`` (link 1 or 2, metres from the link's root) as
+    (link, x); a ValueError saying what is wrong."""
+    match = _POSITION.fullmatch(text.strip())
+    x = None
+    if match is not None and _FLOAT.fullmatch(match["x"]):
+        x = float(match["x"])
+    if match is None or x is None:
+        raise ValueError(f"{text!r} is not a position linkN:X (N 1 or 2, X metres from the "
+                         "link's root), e.g. link2:0.5")
+    link = int(match["link"])
+    if link not in (1, 2):
+        raise ValueError(f"{text!r}: the arm has links 1 and 2, not {link}")
+    if not (math.isfinite(x) and x >= 0):
+        raise ValueError(f"{text!r}: the distance along the link must be a finite number >= 0")
+    return link, x
+
+
+def _stated_unit(name: str) -> str | None:
+    """The unit a column name states, in brackets (``elbow (V)``) or as a last ``_`` part
+    known for an acceleration or a voltage (``elbow_accel_g``, ``mid_m_s2``, ``force_mv``);
+    None when it states none."""
+    base, bracket = _normalise(name)
+    if bracket is not None:
+        return bracket
+    for canonical in ("tip_accel_m_s2", "voltage_v"):
+        unit = _name_unit(base, canonical, any_head=True)
+        if unit is not None:
+            return unit
+    return None
+
+
+def channel_names(text: str) -> list[str]:
+    """Column names of a comma list (``outputs`` header, ``--output a,b``), stripped."""
+    return [part.strip() for part in text.split(",")]
 
 
 def _metadata(path: Path, comments: list[tuple[int, str]]
@@ -763,7 +841,8 @@ def _metadata(path: Path, comments: list[tuple[int, str]]
             raise LogFormatError(f"{path}: line {number}: metadata "
                                  f"key {key!r} repeats line {lines[key]}")
         value = value.strip()
-        metadata[key] = value if key in _TEXT_KEYS else _parse_value(value)
+        text_key = key in _TEXT_KEYS or key.partition(".")[0] in CHANNEL_KEYS
+        metadata[key] = value if text_key else _parse_value(value)
         lines[key] = number
     _check_metadata(path, metadata, {key: f"line {number}" for key, number in lines.items()})
     return metadata, lines, tuple(free)
@@ -801,6 +880,24 @@ def _check_metadata(path: Path, metadata: Mapping[str, object],
         raise LogFormatError(f"{path}: {where['excite']}: metadata excite: "
                              f"{_show(str(metadata['excite']))} is not one of "
                              f"{', '.join(EXCITE)}")
+    for key, value in metadata.items():
+        kind, dot, column = key.partition(".")
+        if not (dot and column and kind in CHANNEL_KEYS):
+            continue
+        text = str(value)
+        try:
+            if kind == "sensitivity":
+                _sensitivity(text)
+            elif kind == "position":
+                _position(text)
+            elif text.lower().replace(" ", "").replace("**", "^") not in _ACCEL_UNITS:
+                raise ValueError(f"{_show(text)} is not one of g, m/s^2")
+        except ValueError as exc:
+            raise LogFormatError(f"{path}: {where[key]}: metadata {key}: {exc}") from None
+    for key in ("input", "outputs"):
+        if key in metadata and not all(channel_names(str(metadata[key]))):
+            raise LogFormatError(f"{path}: {where[key]}: metadata {key}: "
+                                 f"{_show(str(metadata[key]))} has an empty column name")
     if "params_sha256" in metadata:
         if not re.fullmatch(r"[0-9a-fA-F]{64}", str(metadata["params_sha256"])):
             raise LogFormatError(f"{path}: {where['params_sha256']}: metadata "
@@ -822,11 +919,33 @@ def _check_names(where: str, names: list[str]) -> dict[str, int]:
 
 
 def _assign_columns(path: Path, header_where: str, names: list[str],
-                    columns: Mapping[str, str] | None, ignore: tuple[str, ...]
-                    ) -> dict[str, int]:
-    """Canonical name -> column index in the file."""
+                    columns: Mapping[str, str] | None, ignore: tuple[str, ...],
+                    channels: tuple[str, ...] = ()) -> dict[str, int]:
+    """Canonical name -> column index in the file; ``channels`` (response channels read as
+    they are) are checked and left out of the recognition by alias."""
     where = f"{path}: {header_where}"
     index = _check_names(where, names)
+    mapped = {file_name: canonical for canonical, file_name in (columns or {}).items()}
+    seen: set[str] = set()
+    for name in channels:
+        if name in seen:
+            raise LogFormatError(f"{where}: output channel {_show(name)} given twice")
+        seen.add(name)
+        if name not in index:
+            raise LogFormatError(f"{where}: output channel {_show(name)}: no such column in "
+                                 f"the header ({_show_names(names)})")
+        if name in ignore:
+            raise LogFormatError(f"{where}: column {_show(name)} is both an output channel "
+                                 "and ignored")
+        if name in mapped:
+            role = "the input" if mapped[name].startswith("voltage") else mapped[name]
+            raise LogFormatError(f"{where}: column {_show(name)} is both an output channel "
+                                 f"and {role} ({mapped[name]})")
+        alias = _recognise(name)
+        if alias in ("time_s", "voltage_v", "voltage2_v") and alias not in (columns or {}):
+            role = "the time" if alias == "time_s" else "the input"
+            raise LogFormatError(f"{where}: column {_show(name)} is both an output channel "
+                                 f"and {role} ({alias}, by its name)")
     assigned: dict[str, int] = {}
     for canonical, file_name in (columns or {}).items():
         if canonical not in TWO_INPUT_COLUMNS:
@@ -844,7 +963,8 @@ def _assign_columns(path: Path, header_where: str, names: list[str],
         if name not in index:
             raise LogFormatError(f"{where}: ignored column {_show(str(name))} is not in the "
                                  f"header ({_show_names(names)})")
-    skip = set(assigned.values()) | {index[name] for name in ignore}
+    skip = (set(assigned.values()) | {index[name] for name in ignore}
+            | {index[name] for name in channels})
     unknown = []
     for i, name in enumerate(names):
         if i in skip:
@@ -859,7 +979,7 @@ def _assign_columns(path: Path, header_where: str, names: list[str],
                 f"{where}: columns {j + 1} {_show(names[j])} and {i + 1} {_show(name)} both "
                 f"give {canonical} (leave one out with {_cli('--ignore-column', name)})")
         assigned[canonical] = i
-    missing = [c for c in COLUMNS if c not in assigned]
+    missing = [c for c in COLUMNS if c not in assigned and not (channels and c == "tip_accel_m_s2")]
     if unknown:
         i = unknown[0]
         name = names[i]
@@ -873,7 +993,7 @@ def _assign_columns(path: Path, header_where: str, names: list[str],
             hint = ignore_hint
         raise LogFormatError(f"{where}: column {i + 1} {_show(name)} is unknown (expected "
                              f"{', '.join(COLUMNS)} or an alias); {hint}")
-    for canonical in ("voltage_v", "tip_accel_m_s2"):
+    for canonical in ("voltage_v",) if channels else ("voltage_v", "tip_accel_m_s2"):
         if canonical not in assigned:
             raise LogFormatError(f"{where}: no {canonical} column (header: "
                                  f"{_show_names(names)}); name one with "
@@ -1057,7 +1177,7 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
              decimal: str | None = None, accel_unit: str | None = None,
              time_unit: str | None = None, sample_rate_hz: float | None = None,
              time_tolerance: float = 1e-3, gap_factor: float = 1.5,
-             min_samples: int = _MIN_SAMPLES) -> Log:
+             min_samples: int = _MIN_SAMPLES, channels: Sequence[str] | None = None) -> Log:
     """Read a log (the flexarm format or a rig's variant) into a uniformly sampled record.
 
     The format, its aliases and units, and every refusal are described in
@@ -1099,6 +1219,13 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
         A time step longer than ``gap_factor`` times the median is reported as a gap [-].
     min_samples : int, optional
         Fewest samples accepted (at least 2).
+    channels : sequence of str, optional
+        Columns read as response channels (several accelerometers), as the file has them:
+        into :attr:`Log.channels`, no unit applied (:attr:`Log.channel_units` says what each
+        name states), with the value checks of the other columns. Each must be in the
+        header, once, and be neither ignored nor mapped in ``columns``; they are left out of
+        the recognition by alias, and the file then needs no acceleration column of its
+        own. Default: the header's ``outputs`` line, if any (docs/log-format.md).
 
     Returns
     -------
@@ -1178,7 +1305,8 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
         meta_where={key: f"line {number}" for key, number in meta_lines.items()}, free=free,
         accel_unit=accel_unit, time_unit=time_unit, sample_rate_hz=sample_rate_hz,
         time_tolerance=time_tolerance, gap_factor=gap_factor, min_samples=min_samples,
-        header_where=f"line {header_line}", row="line", first_row=header_line + 1)
+        header_where=f"line {header_line}", row="line", first_row=header_line + 1,
+        channels=channels)
 
 
 def _build_log(path: Path, names: list[str],
@@ -1188,7 +1316,8 @@ def _build_log(path: Path, names: list[str],
                free: tuple[str, ...], accel_unit: str | None, time_unit: str | None,
                sample_rate_hz: float | None, time_tolerance: float, gap_factor: float,
                min_samples: int, header_where: str, row: str, first_row: int,
-               unit_names: Sequence[str] | None = None) -> Log:
+               unit_names: Sequence[str] | None = None,
+               channels: Sequence[str] | None = None) -> Log:
     """The checks and the :class:`Log` shared by :func:`read_log` and the other formats'
     readers (:mod:`flexarm.daq`): column mapping, units, values, time and sample rate.
 
@@ -1198,9 +1327,16 @@ def _build_log(path: Path, names: list[str],
     for a metadata key, and rows as ``f"{row} {k}"`` counted from ``first_row``.
     ``unit_names`` (default ``names``) are the names whose bracket or suffix states a unit,
     e.g. ``"Force (N)"`` for a channel named ``Force`` whose file property says ``N``.
+    ``channels`` are response channels read as they are (None: the ``outputs`` header line's,
+    if any); the ``input`` header line names the input column unless ``columns`` does.
     """
     unit_names = names if unit_names is None else list(unit_names)
-    assigned = _assign_columns(path, header_where, names, columns, ignore)
+    if channels is None:
+        channels = (channel_names(str(metadata["outputs"])) if "outputs" in metadata else ())
+    channels = tuple(channels)
+    if "input" in metadata and "voltage_v" not in (columns or {}):
+        columns = {**(columns or {}), "voltage_v": str(metadata["input"]).strip()}
+    assigned = _assign_columns(path, header_where, names, columns, ignore, channels)
     explicit = set((columns or {}).keys())
     if not has_rows:
         raise LogFormatError(f"{path}: {header_where}: header only, no data rows")
@@ -1218,7 +1354,12 @@ def _build_log(path: Path, names: list[str],
     standard = {c for c, i in assigned.items() if names[i] == c}
     for canonical in standard:
         scales[canonical], units[canonical] = 1.0, None
-    accel_name = names[assigned["tip_accel_m_s2"]]
+    tip_index = assigned.get("tip_accel_m_s2")
+    if tip_index is None:  # a log read as channels: its first channel stands in, as it is
+        tip_index = names.index(channels[0])
+        units["tip_accel_m_s2"] = None
+        standard.add("tip_accel_m_s2")
+    accel_name = names[tip_index]
     stated_accel: dict[str, str] = {}
     if accel_unit is not None:
         stated_accel["option accel_unit"] = _accel_word(accel_unit)
@@ -1271,7 +1412,8 @@ def _build_log(path: Path, names: list[str],
         time_word = resolved or "s"
         scales["time_s"] = TIME_UNITS[time_word]
 
-    used = sorted(assigned.values())
+    channel_index = [names.index(name) for name in channels]
+    used = sorted(set(assigned.values()) | set(channel_index))
     values = read_values(used)
     position = {index: k for k, index in enumerate(used)}
     first_data_line = first_row
@@ -1291,6 +1433,12 @@ def _build_log(path: Path, names: list[str],
         _check_values(path, first_data_line, names[index], signals[canonical],
                       signal=canonical != "time_s" and (canonical not in quiet
                                                         or len(quiet) == 2), row=row)
+    raw_channels = {name: values[:, position[index]]
+                    for name, index in zip(channels, channel_index, strict=True)}
+    for name, column in raw_channels.items():
+        _check_values(path, first_data_line, name, column, signal=True, row=row)
+    if "tip_accel_m_s2" not in signals:
+        signals["tip_accel_m_s2"] = raw_channels[channels[0]]
 
     rates: dict[str, float] = {}
     if sample_rate_hz is not None:
@@ -1333,16 +1481,18 @@ def _build_log(path: Path, names: list[str],
         notes.append(f"no time column: times built from the sample rate {sample_rate_hz:.9g} Hz of "
                      f"{origin}, starting at 0 s")
 
-    channels = {"time_s": time_s, "voltage_v": signals["voltage_v"],
+    columns_out = {"time_s": time_s, "voltage_v": signals["voltage_v"],
                 "tip_accel_m_s2": signals["tip_accel_m_s2"]}
     if input2_name is not None:
-        channels["voltage2_v"] = signals["voltage2_v"]
-    data = pd.DataFrame(channels, copy=False)
+        columns_out["voltage2_v"] = signals["voltage2_v"]
+    data = pd.DataFrame(columns_out, copy=False)
     return Log(data=data, sample_rate_hz=float(sample_rate_hz), metadata=metadata, source=path,
                jitter=float(jitter), input_name=input_name, output_name=accel_name,
                accel_unit=accel_word, time_source=time_source, comments=free,
                notes=tuple(notes), time_unit=time_word, sample_rate_note=rate_note,
-               ignored_columns=ignore, input2_name=input2_name)
+               ignored_columns=ignore, input2_name=input2_name, channels=raw_channels,
+               channel_units={name: _stated_unit(unit_names[names.index(name)])
+                              for name in raw_channels})
 
 
 def _check_options(path: Path, separator, decimal, accel_unit, time_unit, sample_rate_hz,
