@@ -201,7 +201,8 @@ def fit_mode_shapes(estimate: FRFMatrix, *, band: tuple[float, float] | None = N
                        np.concatenate(all_residues)[order])
 
 
-def shape_matrix(modes: object, positions: Sequence[tuple[int, float]]) -> np.ndarray:
+def shape_matrix(modes: object, positions: Sequence[tuple[int, float]], *,
+                 params: ArmParameters | None = None) -> np.ndarray:
     """Shape values of every mode at the sensors: ``Phi[s, i] = phi_i(x_s)`` on link l_s.
 
     Parameters
@@ -209,12 +210,19 @@ def shape_matrix(modes: object, positions: Sequence[tuple[int, float]]) -> np.nd
     modes : SystemModes
         Exact modes (:func:`flexarm.modes.system_modes`).
     positions : sequence of (int, float)
-        Sensor positions: link (1 or 2) and distance from the link's root x [m].
+        Sensor positions: link (1 or 2) and distance from the link's root x [m], on the beam
+        (0 <= x <= L_l) or, with ``params``, on the rigid tip body beyond it
+        (L_l < x <= L_l + o_tl, the tip offset: link 2's payload centre at x = L_2 + o_t2).
+    params : ArmParameters, optional
+        The arm the modes are of; needed for points on the tip bodies only.
 
     Returns
     -------
     ndarray, shape (n_sensors, n_modes)
-        Transverse displacement per unit modal coordinate [m].
+        Transverse displacement per unit modal coordinate [m]: w_l(x), which in the model
+        (docs/model.md) is the absolute displacement across the link's undeformed axis, the
+        hub's and the elbow's rigid rotations included (w_1'(0) is the hub angle); on the tip
+        body w_l(L_l) + (x - L_l) w_l'(L_l), the point moving rigidly with the beam's end.
 
     Examples
     --------
@@ -231,12 +239,20 @@ def shape_matrix(modes: object, positions: Sequence[tuple[int, float]]) -> np.nd
     for s, (link, x) in enumerate(positions):
         if link not in (1, 2):
             raise ParameterError(f"positions[{s}]: link {link!r} must be 1 or 2")
-        rows.append([float(modes.shape(i, link, float(x))) for i in range(n)])
+        x = float(x)
+        beam = None if params is None else (params.link1 if link == 1 else params.link2)
+        if beam is not None and beam.length < x <= beam.length * (1 + 1e-12) + beam.tip_offset:
+            end = beam.length
+            rows.append([float(modes.shape(i, link, end) + (x - end) * modes.shape(i, link, end, 1))
+                         for i in range(n)])
+        else:
+            rows.append([float(modes.shape(i, link, x)) for i in range(n)])
     return np.array(rows)
 
 
 def accelerometer_rows(system: control.StateSpace, modes: object,
-                       positions: Sequence[tuple[int, float]]) -> tuple[np.ndarray, np.ndarray]:
+                       positions: Sequence[tuple[int, float]], *,
+                       params: ArmParameters | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Output rows (C, D) of accelerometers at ``positions`` for a continuous closed loop.
 
     The acceleration is ``Phi q''`` with ``q''`` read off the rows of ``A x + B u`` that
@@ -249,7 +265,9 @@ def accelerometer_rows(system: control.StateSpace, modes: object,
     modes : SystemModes
         The modes the loop was built from.
     positions : sequence of (int, float)
-        Sensor positions (link, x [m]).
+        Sensor positions (link, x [m]), as in :func:`shape_matrix`.
+    params : ArmParameters, optional
+        The arm, for points on the tip bodies (:func:`shape_matrix`).
 
     Returns
     -------
@@ -269,7 +287,7 @@ def accelerometer_rows(system: control.StateSpace, modes: object,
     ((1, 6), (1, 2))
     """
     a, b = np.asarray(system.A, float), np.asarray(system.B, float)
-    phi = shape_matrix(modes, positions)
+    phi = shape_matrix(modes, positions, params=params)
     n = phi.shape[1]
     labels = list(system.state_labels)
     rate = [next((k for k, name in enumerate(labels) if name.endswith(f"q{i}_dot")), None)
@@ -293,8 +311,9 @@ def model_shapes_at(params: ArmParameters, theta2: float,
     theta2 : float
         Elbow angle [rad].
     positions : sequence of (int, float)
-        Sensor positions (link, x [m]); the quantity is the transverse displacement (or
-        acceleration: the same shape) in the link's frame.
+        Sensor positions (link, x [m]) as in :func:`shape_matrix` (points on the tip bodies
+        included); the quantity is the absolute transverse displacement across the link's
+        undeformed axis (or acceleration: the same shape), rigid rotations included.
     kp : float or (float, float)
         K_P [V/rad] of the shoulder servo (elbow locked), or (K_P1, K_P2) for both servos.
     n_modes : int, optional
@@ -330,5 +349,5 @@ def model_shapes_at(params: ArmParameters, theta2: float,
     lam, vec = np.linalg.eig(a)
     osc = np.flatnonzero(lam.imag > 1e-9 * np.abs(lam))
     osc = osc[np.argsort(np.abs(lam[osc]))]
-    shapes = (shape_matrix(modes, positions) @ vec[disp][:, osc]).T
+    shapes = (shape_matrix(modes, positions, params=params) @ vec[disp][:, osc]).T
     return _from_poles(lam[osc], shapes, None)
