@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from flexarm.cli._channels import add_channel_arguments, channel_reader_options, resolve_channels
 from flexarm.cli._common import (
     emit_json,
     frequency_band,
@@ -21,7 +22,13 @@ from flexarm.cli._common import (
     progress,
 )
 from flexarm.cli._reader import add_reader_arguments
-from flexarm.errors import IdentificationError, LogFormatError, OutputError, ParameterError
+from flexarm.errors import (
+    FlexarmError,
+    IdentificationError,
+    LogFormatError,
+    OutputError,
+    ParameterError,
+)
 from flexarm.formatting import finite_or_none, format_interval, plural
 from flexarm.identify import anti_alias_from_metadata, identify_log, identify_records
 from flexarm.paper import RESOLUTIONS_HZ
@@ -144,6 +151,7 @@ def register(subparsers) -> None:
                              "each model mode the diagram did not select (a note says so)")
     parser.add_argument("--format", choices=("table", "json"), default="table",
                         help="table (default; notes printed below it) or json on stdout")
+    add_channel_arguments(parser)
     add_reader_arguments(parser)
     parser.set_defaults(run=run)
 
@@ -249,6 +257,7 @@ def _table(payload: dict) -> str:
             cells = ", ".join(f"{p['frequency_hz']:.4f} Hz (|H| {p['magnitude']:.4g})"
                               for p in entry["peaks"]) or "none"
             lines.append(f"  {entry['input']}: peaks {cells}")
+    lines += _channel_lines(payload)
     for note in payload.get("notes", []):
         lines.append(f"note: {note}")
     return "\n".join(lines)
@@ -328,17 +337,16 @@ def read_record(path: Path, args: argparse.Namespace) -> Log:
     files, any format :func:`flexarm.daq.read_measurement` knows (by the suffix)."""
     from flexarm.daq import read_measurement
 
-    columns: dict[str, str] = {}
-    for name, file_name in args.column:
-        if name in columns:
-            raise LogFormatError(f"{path}: --column {name}=... given twice ({columns[name]} "
-                                 f"and {file_name})")
-        columns[name] = file_name
+    try:
+        columns, outputs = channel_reader_options(args)
+    except FlexarmError as exc:
+        raise type(exc)(f"{path}: {exc}") from None
     accel_unit = None if args.accel_unit is None else args.accel_unit.replace("m/s2", "m/s^2")
     return read_measurement(path, columns=columns or None,
                             ignore_columns=tuple(args.ignore_column), separator=args.separator,
                             decimal=args.decimal, accel_unit=accel_unit,
-                            time_unit=args.time_unit, sample_rate_hz=args.sample_rate)
+                            time_unit=args.time_unit, sample_rate_hz=args.sample_rate,
+                            channels=outputs)
 
 
 def record_paths(paths: list[Path]) -> list[Path]:
@@ -532,16 +540,8 @@ def _two_input_peaks(logs: list[Log], resolution_hz: float, window: str,
                             np.asarray(entry.tip_accel_m_s2, dtype=float)[:, None],
                             entry.sample_rate_hz, resolution_hz=resolution_hz, window=window)
                  for entry in logs]
-    est = estimates[0]
-    if len(estimates) > 1:   # records of one configuration: average the spectra
-        guu = np.mean([e.guu for e in estimates], axis=0)
-        guy = np.mean([e.guy for e in estimates], axis=0)
-        gyy = np.mean([e.gyy for e in estimates], axis=0)
-        frf = np.swapaxes(np.linalg.solve(guu, guy), 1, 2)
-        coherence = np.real(np.einsum("fio,fio->fo", np.conj(guy), np.linalg.solve(guu, guy))
-                            ) / gyy
-    else:
-        frf, coherence = est.frf, est.coherence
+    est = _averaged(estimates)
+    frf, coherence = est.frf, est.coherence
     f = est.frequency_hz
     lo, hi = band if band is not None else (f[1], f[-1])
     inside = (f >= lo) & (f <= hi) & (f > 0)
@@ -556,10 +556,177 @@ def _two_input_peaks(logs: list[Log], resolution_hz: float, window: str,
              "coherence": float(coherence[k, 0])} for k in found[:n_peaks]]})
     good = coherence[inside, 0]
     return {"estimator": "H1 (2 inputs)", "resolution_hz": float(est.resolution_hz),
-            "n_averages": int(est.n_averages) * len(estimates), "band_hz": [float(lo), float(hi)],
+            "n_averages": int(est.n_averages), "band_hz": [float(lo), float(hi)],
             "inputs": inputs,
             "multiple_coherence": {"min": float(np.min(good)) if good.size else None,
                                    "median": float(np.median(good)) if good.size else None}}
+
+
+def _averaged(estimates: list):
+    """The FRF matrix of records of one configuration: their spectra averaged (each record
+    has the same number of segments), H1 and the multiple coherence from the averages."""
+    import dataclasses
+
+    est = estimates[0]
+    if len(estimates) == 1:
+        return est
+    guu = np.mean([e.guu for e in estimates], axis=0)
+    guy = np.mean([e.guy for e in estimates], axis=0)
+    gyy = np.mean([e.gyy for e in estimates], axis=0)
+    solved = np.linalg.solve(guu, guy)
+    frf = np.swapaxes(solved, 1, 2)
+    coherence = np.real(np.einsum("fio,fio->fo", np.conj(guy), solved)) / gyy
+    return dataclasses.replace(est, frf=frf, coherence=coherence, guu=guu, guy=guy, gyy=gyy,
+                               n_averages=sum(e.n_averages for e in estimates), h2=None,
+                               hv=None)
+
+
+def _shape_bands(f_n: list[float], top_hz: float) -> list[tuple[float, float]]:
+    """A band around each fitted frequency for its residues: from the geometric mean with
+    the mode below (half the frequency for the lowest) to that with the mode above (twice
+    the frequency, at most ``top_hz``, for the highest)."""
+    bands = []
+    for k, f in enumerate(f_n):
+        lo = math.sqrt(f * f_n[k - 1]) if k > 0 else 0.5 * f
+        hi = math.sqrt(f * f_n[k + 1]) if k + 1 < len(f_n) else min(2.0 * f, top_hz)
+        bands.append((lo, hi))
+    return bands
+
+
+def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarray],
+                 channels: list, args: argparse.Namespace, window: str, used: str,
+                 theta2_deg: float | None, kp: object, params) -> tuple[dict, object, list, list]:
+    """The FRF matrix of all response channels, the residue of every fitted mode at each of
+    them with the fit's poles (common to the channels) and, with positions, angle and K_P,
+    the MAC against the closed-loop model's shapes at the sensor positions.
+
+    Returns the JSON part, the estimate, the per-mode (index, fit, residues) and notes.
+    """
+    from flexarm.identify import fit_mode_shapes, frf_matrix
+    from flexarm.lscf import mac
+
+    outputs = [c for c in channels if c.role == "output"]
+    estimates = []
+    for entry in logs:
+        u = (np.column_stack([entry.voltage_v, entry.voltage2_v]) if used == "both"
+             else entry.voltage2_v if used == "v2" else entry.voltage_v)
+        estimates.append(frf_matrix(u, responses[str(entry.source)], entry.sample_rate_hz,
+                                    resolution_hz=args.resolution, window=window))
+    est = _averaged(estimates)
+    notes: list[str] = []
+    fits = [(k, fit) for k, fit in enumerate(identification.fits, start=1)
+            if math.isfinite(fit.frequency_hz) and math.isfinite(fit.damping_ratio)
+            and fit.frequency_hz > 0 and 0 <= fit.damping_ratio < 1]
+    bands = _shape_bands([fit.frequency_hz for _, fit in fits],
+                         float(est.frequency_hz[-1]))
+    modes, found = [], []
+    for (k, fit), band in zip(fits, bands, strict=True):
+        omega = 2 * math.pi * fit.frequency_hz
+        zeta = fit.damping_ratio
+        pole = complex(-zeta * omega, omega * math.sqrt(1 - zeta**2))
+        try:
+            shapes = fit_mode_shapes(est, band=band, poles=[pole])
+        except IdentificationError as exc:
+            notes.append(f"mode {k} ({fit.frequency_hz:.6g} Hz): no shape ({exc})")
+            continue
+        shape, residues = shapes.mode_shape[0], shapes.residues[0]
+        found.append((k, fit, residues))
+        modes.append({"mode": k, "frequency_hz": fit.frequency_hz, "damping_ratio": zeta,
+                      "band_hz": [band[0], band[1]],
+                      "shape": [{"channel": c.name, "re": float(v.real), "im": float(v.imag),
+                                 "abs": float(abs(v)),
+                                 "phase_deg": float(np.degrees(np.angle(v)))}
+                                for c, v in zip(outputs, shape, strict=True)],
+                      "mac": None, "model_frequency_hz": None, "model_mode": None})
+    model = None
+    missing = [c.name for c in outputs if c.position is None]
+    if missing:
+        notes.append(f"no MAC against the model: no position for {', '.join(missing)} "
+                     "(--position COLUMN=linkN:X or a position.COLUMN header line)")
+    elif theta2_deg is None:
+        notes.append("no MAC against the model: the elbow angle is unknown (header "
+                     "elbow_angle_deg or --theta2)")
+    elif not (isinstance(kp, int | float) and not isinstance(kp, bool) and math.isfinite(kp)
+              and kp > 0):
+        notes.append("no MAC against the model: the shoulder servo gain is unknown (header "
+                     "kp_v_per_rad or --kp)")
+    else:
+        from flexarm.compare import LogModel
+        from flexarm.identify import model_shapes_at
+
+        log_model = LogModel.from_metadata(logs[0].metadata)
+        kp2 = logs[0].metadata.get("kp2_v_per_rad")
+        gain = (float(kp), float(kp2)) if isinstance(kp2, int | float) and kp2 > 0 else float(kp)
+        extra = ({} if log_model is None else
+                 {"n_modes": log_model.n_modes, "damping_ratio": log_model.damping_ratio})
+        model = model_shapes_at(params, math.radians(theta2_deg),
+                                [c.position for c in outputs], kp=gain, **extra)
+        fitted = np.array([fit.frequency_hz for _, fit, _ in found])
+        for i, entry in enumerate(modes):
+            # mutual nearest in frequency: a spurious peak beside a mode is left unmatched
+            j = int(np.argmin(np.abs(np.log(model.frequency_hz / fitted[i]))))
+            if int(np.argmin(np.abs(np.log(fitted / model.frequency_hz[j])))) != i:
+                continue
+            value = float(mac(np.array([s["re"] + 1j * s["im"] for s in entry["shape"]]),
+                              model.mode_shape[j]))
+            entry.update(mac=value, model_frequency_hz=float(model.frequency_hz[j]),
+                         model_mode=j + 1)
+        notes.append(f"MAC against the closed-loop model at theta2 = {theta2_deg:g} deg, "
+                     f"K_P = {gain} V/rad, at the sensor positions (absolute transverse "
+                     "acceleration of each point, rigid rotations included); each mode "
+                     "against the closed-loop mode nearest in frequency, when it is also the "
+                     "fitted mode nearest to that one (else no MAC)")
+    part = {"method": "common poles (the fit's), a residue per channel in a band around each "
+                      "mode (flexarm.identify.fit_mode_shapes)",
+            "n_outputs": len(outputs), "outputs": [c.name for c in outputs],
+            "frf_matrix": {"resolution_hz": float(est.resolution_hz),
+                           "n_averages": int(est.n_averages),
+                           "n_inputs": int(est.frf.shape[2])},
+            "modes": modes, "model_compared": model is not None}
+    return part, est, found, notes
+
+
+def _write_channel_shapes(path: Path, found: list, outputs: list, input_unit: str) -> None:
+    """The mode shapes at the sensors as CSV (the columns of write_shapes_csv), one row per
+    mode and channel: the residue of the common-pole fit at that channel."""
+    from flexarm.identify.exports import SHAPES_CSV_COLUMNS
+
+    with atomic_write(path) as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(SHAPES_CSV_COLUMNS)
+        for k, fit, residues in found:
+            for c, r in zip(outputs, residues[:, 0], strict=True):
+                r = complex(r)
+                writer.writerow([k, repr(fit.frequency_hz), repr(fit.damping_ratio), c.name,
+                                 f"({c.unit})*rad/s/{input_unit}", repr(r.real), repr(r.imag),
+                                 repr(abs(r)), repr(float(np.degrees(np.angle(r))))])
+
+
+def _channel_lines(payload: dict) -> list[str]:
+    lines = []
+    for c in payload.get("channels", []):
+        where = ("" if c["position"] is None else
+                 f", at link {c['position']['link']} x = {c['position']['x_m']:g} m "
+                 f"({c['position_source']})")
+        lines.append(f"channel {c['name']} ({c['role']}, {c['unit']}): read {c['read_as']}"
+                     + (" [assumed]" if c["assumed"] else "") + where)
+    shapes = payload.get("mode_shapes")
+    if shapes is None:
+        return lines
+    matrix = shapes["frf_matrix"]
+    lines.append(f"mode shapes at {shapes['n_outputs']} sensors (FRF matrix "
+                 f"{matrix['resolution_hz']:.5g} Hz, n_averages = {matrix['n_averages']}; "
+                 "common poles, a residue per channel; |shape| and phase [deg])")
+    names = shapes["outputs"]
+    lines.append(f"{'mode':>4} {'f_n [Hz]':>10} " + " ".join(f"{n[:18]:>18}" for n in names)
+                 + f" {'MAC':>8} {'model [Hz]':>10}")
+    for m in shapes["modes"]:
+        cells = " ".join(f"{s['abs']:>8.4f} {s['phase_deg']:>+8.1f}" + " " for s in m["shape"])
+        mac_cell = "-" if m["mac"] is None else f"{m['mac']:.5f}"
+        model_cell = "-" if m["model_frequency_hz"] is None else f"{m['model_frequency_hz']:.5f}"
+        lines.append(f"{m['mode']:>4} {m['frequency_hz']:>10.5f} {cells}{mac_cell:>8} "
+                     f"{model_cell:>10}")
+    return lines
 
 
 def run(args: argparse.Namespace) -> int:
@@ -571,8 +738,18 @@ def run(args: argparse.Namespace) -> int:
                                   "or --window exponential only")
     logs = [read_record(path, args) for path in record_paths(args.log)]
     check_same_configuration(logs)
+    params = None
+    if args.position or any(key.startswith("position.") for key in logs[0].metadata):
+        from flexarm.parameters import load_parameters
+
+        params = load_parameters(args.params)
+    logs, channels, responses = resolve_channels(logs, args, params)
     log = logs[0]
     impact = args.window in IMPACT_WINDOWS or args.trigger is not None
+    several = responses is not None and len(log.channels) > 1
+    if several and (impact or args.method == "lscf"):
+        raise ParameterError(f"{args.log[0]}: several response channels take the default "
+                             "--method peaks without an impact window or trigger")
     used, input_notes = _two_inputs(logs)
     if used != "v1" and (impact or args.method == "lscf"):
         raise ParameterError(f"{args.log[0]}: a log excited on v2 takes the default --method "
@@ -626,13 +803,30 @@ def run(args: argparse.Namespace) -> int:
     if args.shapes_csv is not None and not identification.fits:
         raise IdentificationError(f"--shapes-csv {args.shapes_csv}: no fitted mode to write")
     comparison = _comparison(identification, args.params, theta2_deg, kp, log.metadata)
+    shapes_part, found, shape_notes = None, [], []
+    if several:
+        if params is None:
+            from flexarm.parameters import load_parameters
+
+            params = load_parameters(args.params)
+        progress(f"flexarm identify: FRF matrix of {len(log.channels)} channels and the mode "
+                 "shapes at the sensors")
+        shapes_part, _, found, shape_notes = _mode_shapes(
+            identification, logs, responses, channels, args, segment_window, used, theta2_deg,
+            kp, params)
     payload = identification.to_dict()
     payload["records"] = [str(entry.source) for entry in logs]
     payload["n_averages"] = identification.estimate.n_segments
     # what the reader assumed (units, sample rate): in the JSON notes, and on stderr with a table
     reader_notes = list(dict.fromkeys(note for entry in logs for note in entry.notes))
     payload["notes"] = [*reader_notes, *impact_notes, *window_notes, *input_notes,
-                        *payload["notes"]]
+                        *payload["notes"], *shape_notes]
+    if channels:
+        payload["channels"] = [c.to_dict() for c in channels]
+        payload["notes"] += [f"channel {c.name}: read {c.read_as}" for c in channels
+                             if c.assumed]
+    if shapes_part is not None:
+        payload["mode_shapes"] = shapes_part
     payload["input_name"] = identification.input_name
     if used == "both":
         payload["two_input"] = _two_input_peaks(logs, args.resolution, segment_window,
@@ -675,7 +869,11 @@ def run(args: argparse.Namespace) -> int:
         from flexarm.identify.exports import write_frf_csv
 
         write_frf_csv(identification.estimate, args.frf_csv)
-    if args.shapes_csv is not None:
+    if args.shapes_csv is not None and several:
+        _write_channel_shapes(args.shapes_csv, found,
+                              [c for c in channels if c.role == "output"],
+                              next(c.unit for c in channels if c.role == "input"))
+    elif args.shapes_csv is not None:
         from flexarm.identify.exports import write_shapes_csv
 
         write_shapes_csv(identification, args.shapes_csv)
