@@ -365,6 +365,98 @@ def case(id, argv, pattern, *prepare, forbid=None, max_seconds=None) -> Case:
                 tuple(prepare), forbid, max_seconds)
 
 
+def with_channels(*header_lines: str):
+    """The session log with two more response columns, elbow_accel_m_s2 (m/s^2 by its name)
+    and mid1_v (a voltage), and extra header lines."""
+    def change(meta, header, rows):
+        return ([*meta, *header_lines], [*header, "elbow_accel_m_s2", "mid1_v"],
+                [[*r, repr(0.5 * float(r[2])), repr(0.01 * float(r[2]))] for r in rows])
+    return change
+
+
+THREE = "--output tip_accel_m_s2,elbow_accel_m_s2,mid1_v --sensitivity mid1_v=100mV/g"
+#: (id, file, options, message) of the channel options' refusals; multi.csv is the session
+#: log with two more channels (with_channels).
+CHANNEL_CASES = [
+    ("unknown-column", "multi.csv", "--output tip_accel_m_s2 --output nosuch",
+     r"multi\.csv: line \d+: output channel 'nosuch': no such column in the header"),
+    ("sensitivity-unit", "multi.csv", "--output mid1_v --sensitivity mid1_v=100mV/psi",
+     r"--sensitivity.*per 'psi'"),
+    ("sensitivity-zero", "multi.csv", "--output mid1_v --sensitivity mid1_v=0mV/g",
+     r"--sensitivity.*'0mV/g'.*> 0"),
+    ("sensitivity-negative", "multi.csv", "--output mid1_v --sensitivity=mid1_v=-5mV/g",
+     r"--sensitivity.*'-5mV/g'.*> 0"),
+    ("sensitivity-no-number", "multi.csv", "--output mid1_v --sensitivity mid1_v=mV/g",
+     r"--sensitivity.*'mV/g' is not a sensitivity"),
+    ("sensitivity-not-a-channel", "multi.csv", f"{THREE} --sensitivity nosuch=100mV/g",
+     r"--sensitivity nosuch=100mV/g: 'nosuch' is not one of the channels"),
+    ("sensitivity-given-twice", "multi.csv", f"{THREE} --sensitivity mid1_v=10mV/g",
+     r"--sensitivity mid1_v=\.\.\.: given twice"),
+    ("sensitivity-without-outputs", "log.csv", "--sensitivity tip_accel_m_s2=100mV/g",
+     r"--sensitivity tip_accel_m_s2=100mV/g: 'tip_accel_m_s2' is not one of the channels"),
+    ("input-sensitivity-per-g", "multi.csv", f"{THREE} --sensitivity voltage_v=1V/g",
+     r"--sensitivity voltage_v=1V/g: the input's sensitivity is per N"),
+    ("output-sensitivity-per-newton", "multi.csv",
+     "--output mid1_v,elbow_accel_m_s2 --sensitivity mid1_v=2mV/N",
+     r"--sensitivity mid1_v=2mV/N: an output's sensitivity is per g or m/s\^2"),
+    ("sensitivity-on-an-acceleration", "multi.csv",
+     f"{THREE} --sensitivity tip_accel_m_s2=100mV/g",
+     r"multi\.csv: column 'tip_accel_m_s2' states unit 'm/s\^2', but a sensitivity converts"),
+    ("volts-without-sensitivity", "multi.csv",
+     "--output tip_accel_m_s2,mid1_v --ignore-column elbow_accel_m_s2",
+     r"multi\.csv: channel 'mid1_v': its name 'mid1_v' says unit 'V', not an acceleration "
+     r"unit.*--sensitivity mid1_v=100mV/g"),
+    ("position-beyond-link", "multi.csv", f"{THREE} --position elbow_accel_m_s2=link1:0.9",
+     r"--position elbow_accel_m_s2=link1:0\.9: 0\.9 m is beyond link 1 \(0\.5 m and its tip "
+     r"offset 0\.041 m\)"),
+    ("position-link-3", "multi.csv", f"{THREE} --position mid1_v=link3:0.1",
+     r"--position.*'link3:0\.1': the arm has links 1 and 2"),
+    ("position-negative", "multi.csv", f"{THREE} --position mid1_v=link1:-0.1",
+     r"--position.*'link1:-0\.1'.*>= 0"),
+    ("position-syntax", "multi.csv", f"{THREE} --position mid1_v=0.25",
+     r"--position.*'0\.25' is not a position linkN:X"),
+    ("position-of-the-input", "multi.csv", f"{THREE} --position voltage_v=link1:0.1",
+     r"--position voltage_v: the input has no sensor position"),
+    ("position-given-twice", "multi.csv",
+     f"{THREE} --position mid1_v=link1:0.1 --position mid1_v=link1:0.2",
+     r"--position mid1_v=\.\.\.: given twice"),
+    ("duplicate-output", "multi.csv", "--output tip_accel_m_s2,tip_accel_m_s2",
+     r"multi\.csv: --output tip_accel_m_s2: channel given twice"),
+    ("output-is-the-input", "multi.csv", "--input voltage_v --output voltage_v",
+     r"--output voltage_v: is also the input \(--input voltage_v\)"),
+    ("output-is-the-input-by-name", "multi.csv", "--output tip_accel_m_s2,voltage_v",
+     r"multi\.csv: line \d+: column 'voltage_v' is both an output channel and the input"),
+    ("output-is-the-time", "multi.csv", "--output time_s",
+     r"column 'time_s' is both an output channel and the time"),
+    ("output-ignored", "multi.csv", "--output mid1_v --ignore-column mid1_v",
+     r"column 'mid1_v' is both an output channel and ignored"),
+    ("three-inputs", "multi.csv", "--input a,b,c", r"--input a,b,c: at most two inputs"),
+    ("input-and-column", "multi.csv", "--input mid1_v --column voltage_v=voltage_v",
+     r"--input mid1_v: voltage_v is already --column voltage_v=voltage_v"),
+    ("empty-output-name", "multi.csv", "--output tip_accel_m_s2,", r"--output.*none empty"),
+    ("several-outputs-lscf", "multi.csv", f"{THREE} --method lscf",
+     r"several response channels take the default --method peaks"),
+    ("several-outputs-impact", "multi.csv", f"{THREE} --window force",
+     r"several response channels take the default --method peaks"),
+    ("header-sensitivity", "hdr.csv", "",
+     r"hdr\.csv: line \d+: metadata sensitivity\.mid1_v: .*per 'furlong'",
+     derived("hdr.csv", with_channels("# sensitivity.mid1_v: 100 mV/furlong"))),
+    ("header-position", "hdr.csv", "",
+     r"hdr\.csv: line \d+: metadata position\.mid1_v: 'link1' is not a position",
+     derived("hdr.csv", with_channels("# position.mid1_v: link1"))),
+    ("header-unit", "hdr.csv", "",
+     r"hdr\.csv: line \d+: metadata unit\.elbow_accel_m_s2: 'furlong' is not one of g",
+     derived("hdr.csv", with_channels("# unit.elbow_accel_m_s2: furlong"))),
+    ("header-outputs-unknown", "hdr.csv", "",
+     r"hdr\.csv: line \d+: output channel 'nosuch': no such column",
+     derived("hdr.csv", with_channels("# outputs: tip_accel_m_s2, nosuch"))),
+    ("header-and-option-disagree", "hdr.csv",
+     "--output tip_accel_m_s2,elbow_accel_m_s2,mid1_v --sensitivity mid1_v=10mV/g",
+     r"hdr\.csv: --sensitivity mid1_v=10mV/g disagrees with header sensitivity\.mid1_v: "
+     r"100 mV/g",
+     derived("hdr.csv", with_channels("# sensitivity.mid1_v: 100 mV/g"))),
+]
+
 SIM = "simulate --theta2 0 --duration 10 --seed 1"
 REPRO = "reproduce --quick --quiet"
 ANY_PROBLEM = r"(read-only|permission|not permitted|cannot write|not writable)"
@@ -645,6 +737,10 @@ CASES = [
          r"log\.csv.*input"),
     case("identify-unknown-format", "identify log.xyz", r"log\.xyz: unknown measurement format",
          text_file("log.xyz", "1,2,3\n")),
+    # ---- several response channels (issue 10) ---------------------------------------------
+    *(case(f"identify-channels-{id}", f"identify {file} {argv}", pattern,
+           derived("multi.csv", with_channels()), *extra)
+      for id, file, argv, pattern, *extra in CHANNEL_CASES),
 ]
 
 #: Cases run a second time through a real ``python -m flexarm`` subprocess.
