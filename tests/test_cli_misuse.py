@@ -853,6 +853,16 @@ def accepted(id, argv, *prepare, stderr=None, check=None, outputs=()) -> Accepte
     return Accepted(id, tuple(argv.split()), tuple(prepare), stderr, check, tuple(outputs))
 
 
+def _channels_json(run: Run, _folder: Path) -> None:
+    """Three channels accepted: mid1_v read in V through its sensitivity (its name states V),
+    the shapes reported, no MAC without positions (said in a note)."""
+    payload = strict_json(run.stdout)
+    channels = {c["name"]: c for c in payload["channels"]}
+    assert channels["mid1_v"]["read_as"] == "in V, as its name states, divided by 100mV/g"
+    assert payload["mode_shapes"]["n_outputs"] == 3
+    assert any("no MAC against the model: no position" in n for n in payload["notes"])
+
+
 def _angles(expected):
     def check(run: Run, _folder: Path) -> None:
         assert strict_json(run.stdout)["theta2_deg"] == expected
@@ -923,6 +933,8 @@ ACCEPTED = [
                                                    [[*x, "21.5"] for x in r]))),
     accepted("identify-accel-without-unit", "identify glog.csv --theta2 30",
              derived("glog.csv", _g_log), stderr=r"accel.*(assum|m/s)"),
+    accepted("identify-channels-volts-assumed", f"identify multi.csv {THREE} --format json",
+             derived("multi.csv", with_channels()), check=_channels_json),
     accepted("identify-n-peaks-more-than-found", "identify log.csv --n-peaks 12",
              check=_notes_in_table(r"found \d+ of 12")),
     accepted("identify-short-record-notes", "identify short.csv --format json",

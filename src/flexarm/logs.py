@@ -757,7 +757,7 @@ _METADATA_INTS = {"n_modes": (1, 1000), "seed": (0, 2**128 - 1)}
 _TEXT_KEYS = ("accel_unit", "params_sha256", "input", "outputs")
 #: Prefixes of the per-channel header keys, ``unit.COLUMN``, ``sensitivity.COLUMN`` and
 #: ``position.COLUMN`` (their values are kept as text and checked).
-CHANNEL_KEYS = ("unit", "sensitivity", "position")
+_CHANNEL_KEYS = ("unit", "sensitivity", "position")
 #: Physical units a sensor sensitivity may be per: SI factor and quantity.
 _SENSITIVITY_PER = {**{unit: (factor, "acceleration") for unit, factor in _ACCEL_UNITS.items()},
                     "n": (1.0, "force")}
@@ -821,7 +821,7 @@ def _stated_unit(name: str) -> str | None:
     return None
 
 
-def channel_names(text: str) -> list[str]:
+def _channel_names(text: str) -> list[str]:
     """Column names of a comma list (``outputs`` header, ``--output a,b``), stripped."""
     return [part.strip() for part in text.split(",")]
 
@@ -841,7 +841,7 @@ def _metadata(path: Path, comments: list[tuple[int, str]]
             raise LogFormatError(f"{path}: line {number}: metadata "
                                  f"key {key!r} repeats line {lines[key]}")
         value = value.strip()
-        text_key = key in _TEXT_KEYS or key.partition(".")[0] in CHANNEL_KEYS
+        text_key = key in _TEXT_KEYS or key.partition(".")[0] in _CHANNEL_KEYS
         metadata[key] = value if text_key else _parse_value(value)
         lines[key] = number
     _check_metadata(path, metadata, {key: f"line {number}" for key, number in lines.items()})
@@ -882,7 +882,7 @@ def _check_metadata(path: Path, metadata: Mapping[str, object],
                              f"{', '.join(EXCITE)}")
     for key, value in metadata.items():
         kind, dot, column = key.partition(".")
-        if not (dot and column and kind in CHANNEL_KEYS):
+        if not (dot and column and kind in _CHANNEL_KEYS):
             continue
         text = str(value)
         try:
@@ -895,7 +895,7 @@ def _check_metadata(path: Path, metadata: Mapping[str, object],
         except ValueError as exc:
             raise LogFormatError(f"{path}: {where[key]}: metadata {key}: {exc}") from None
     for key in ("input", "outputs"):
-        if key in metadata and not all(channel_names(str(metadata[key]))):
+        if key in metadata and not all(_channel_names(str(metadata[key]))):
             raise LogFormatError(f"{path}: {where[key]}: metadata {key}: "
                                  f"{_show(str(metadata[key]))} has an empty column name")
     if "params_sha256" in metadata:
@@ -1332,7 +1332,7 @@ def _build_log(path: Path, names: list[str],
     """
     unit_names = names if unit_names is None else list(unit_names)
     if channels is None:
-        channels = (channel_names(str(metadata["outputs"])) if "outputs" in metadata else ())
+        channels = (_channel_names(str(metadata["outputs"])) if "outputs" in metadata else ())
     channels = tuple(channels)
     if "input" in metadata and "voltage_v" not in (columns or {}):
         columns = {**(columns or {}), "voltage_v": str(metadata["input"]).strip()}

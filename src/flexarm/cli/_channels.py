@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from flexarm.errors import LogFormatError, ParameterError
-from flexarm.logs import _ACCEL_UNITS, G_M_S2, _position, _sensitivity, _stated_unit, channel_names
+from flexarm.logs import _ACCEL_UNITS, G_M_S2, _channel_names, _position, _sensitivity, _stated_unit
 
 if TYPE_CHECKING:
     from flexarm.logs import Log
@@ -54,7 +54,7 @@ class Channel:
 
 
 def _names(text: str) -> list[str]:
-    names = channel_names(text)
+    names = _channel_names(text)
     if not all(names):
         raise argparse.ArgumentTypeError(f"{text!r}: expected column names, comma-separated, "
                                          "none empty")
