@@ -9,6 +9,25 @@ afterwards. To time another checkout's code, run this script with that checkout'
 first on ``PYTHONPATH``.
 
 Usage: ``python benchmarks/bench_read_log.py [--rows N]``
+
+Measured (issue 10: "the 10 M-row single log is not slower than today"), this script run three
+times each, alternating, on the same machine (AMD EPYC, 2 cores, Python 3.11.7,
+``OPENBLAS_NUM_THREADS=1``; the machine shared with other jobs, load average 1.0-4.6, so the
+CPU times are the fair comparison), median of 3:
+
+=====================================  ==================  ==================  ==========
+step                                   main (23ce685)      before (d418140)    before/main
+=====================================  ==================  ==================  ==========
+``read_log`` CPU / wall                3.07 s / 2.93 s     3.10 s / 3.25 s     1.01 / 1.11
+``identify_log`` CPU / wall            107.6 s / 157.8 s   237.4 s / 255.5 s   2.21 / 1.62
+traced peak read / identify            710 / 1482 MiB      710 / 1467 MiB
+=====================================  ==================  ==================  ==========
+
+d418140 is the commit before identify.py became the identify subpackage (7ba994b); it ran
+with ``PYTHONPATH`` at a worktree of it and this same script. The three fits agree to the
+printed digits. The identification is not slower than before: it takes 2.2 times less CPU.
+(The README's earlier 6.5 s for this identification came from a version before the
+whole-record modal fit.)
 """
 
 from __future__ import annotations
