@@ -747,6 +747,17 @@ def run(args: argparse.Namespace) -> int:
     log = logs[0]
     impact = args.window in IMPACT_WINDOWS or args.trigger is not None
     several = responses is not None and len(log.channels) > 1
+    # names that state each channel's unit as read (a channel divided by its sensitivity is
+    # no longer in the unit its file name states): for the exports' unit fields
+    input_label, output_label = log.input_name, log.output_name
+    if channels:
+        from flexarm.identify.exports import channel_unit
+
+        ins = [c for c in channels if c.role == "input"]
+        outs = [c for c in channels if c.role == "output"]
+        input_label, output_label = (
+            c.name if channel_unit(c.name, c.unit) == c.unit else f"{c.name} [{c.unit}]"
+            for c in (ins[0], outs[0]))
     if several and (impact or args.method == "lscf"):
         raise ParameterError(f"{args.log[0]}: several response channels take the default "
                              "--method peaks without an impact window or trigger")
@@ -791,8 +802,8 @@ def run(args: argparse.Namespace) -> int:
                 records, log.sample_rate_hz, resolution_hz=args.resolution,
                 n_peaks=args.n_peaks, band=args.band, exclude=args.exclude,
                 estimator=args.estimator, window=segment_window, anti_alias_hz=anti_alias,
-                input_name="voltage2_v" if used == "v2" else log.input_name,
-                output_name=log.output_name, source=source,
+                input_name="voltage2_v" if used == "v2" else input_label,
+                output_name=output_label, source=source,
                 elbow_angle_deg=log.elbow_angle_deg)
     except IdentificationError as exc:  # name the file and how its sample rate was found
         where = args.log[0] if len(logs) == 1 else f"{names[0]} (and {len(logs) - 1} more)"
@@ -863,8 +874,8 @@ def run(args: argparse.Namespace) -> int:
     if args.uff is not None:
         from flexarm.identify.exports import write_uff58
 
-        write_uff58(identification.estimate, args.uff, input_name=log.input_name,
-                    output_name=log.output_name)
+        write_uff58(identification.estimate, args.uff, input_name=input_label,
+                    output_name=output_label)
     if args.frf_csv is not None:
         from flexarm.identify.exports import write_frf_csv
 
