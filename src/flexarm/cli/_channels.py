@@ -163,7 +163,8 @@ def _given(path: str, option: list[tuple[str, str]], metadata: dict, kind: str,
     for column, value in option:
         if column not in names:
             raise ParameterError(f"{option_name} {column}={value}: {column!r} is not one of "
-                                 f"the channels ({', '.join(names)})")
+                                 f"the channels ({', '.join(names)}; response channels are "
+                                 "named with --output or the header's outputs line)")
         if column in seen:
             raise ParameterError(f"{option_name} {column}=...: given twice")
         seen.add(column)
