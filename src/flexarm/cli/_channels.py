@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from flexarm.cli._reader import column_mapping
 from flexarm.errors import LogFormatError, ParameterError
 from flexarm.logs import _ACCEL_UNITS, G_M_S2, _channel_names, _position, _sensitivity, _stated_unit
 
@@ -132,12 +133,7 @@ def channel_reader_options(args: argparse.Namespace) -> tuple[dict[str, str], li
     for name in outputs:
         if name in inputs:
             raise ParameterError(f"--output {name}: is also the input (--input {name})")
-    columns: dict[str, str] = {}
-    for name, file_name in args.column:
-        if name in columns:
-            raise LogFormatError(f"--column {name}=... given twice ({columns[name]} "
-                                 f"and {file_name})")
-        columns[name] = file_name
+    columns = column_mapping(args)
     for canonical, name in zip(("voltage_v", "voltage2_v"), inputs, strict=False):
         if canonical in columns and columns[canonical] != name:
             raise ParameterError(f"--input {name}: {canonical} is already "

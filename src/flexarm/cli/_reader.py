@@ -75,6 +75,18 @@ def add_reader_arguments(parser: argparse.ArgumentParser) -> None:
         help="sample rate in Hz, for a log without a time column (with one, it must agree)")
 
 
+def column_mapping(args: argparse.Namespace, where: str = "") -> dict[str, str]:
+    """The ``--column NAME=COLUMN`` options as a mapping; a NAME given twice is refused
+    (a LogFormatError starting with ``where``)."""
+    columns: dict[str, str] = {}
+    for name, file_name in args.column:
+        if name in columns:
+            raise LogFormatError(f"{where}--column {name}=... given twice ({columns[name]} "
+                                 f"and {file_name})")
+        columns[name] = file_name
+    return columns
+
+
 def read_log_from_args(path: str | Path, args: argparse.Namespace) -> Log:
     """Read the log at ``path`` with the options of :func:`add_reader_arguments`.
 
@@ -96,12 +108,7 @@ def read_log_from_args(path: str | Path, args: argparse.Namespace) -> Log:
     LogFormatError
         For a NAME given twice in ``--column``, and everything ``read_log`` refuses.
     """
-    columns: dict[str, str] = {}
-    for name, file_name in args.column:
-        if name in columns:
-            raise LogFormatError(f"{path}: --column {name}=... given twice ({columns[name]} "
-                                 f"and {file_name})")
-        columns[name] = file_name
+    columns = column_mapping(args, f"{path}: ")
     accel_unit = None if args.accel_unit is None else args.accel_unit.replace("m/s2", "m/s^2")
     return read_log(path, columns=columns or None, ignore_columns=tuple(args.ignore_column),
                     separator=args.separator, decimal=args.decimal, accel_unit=accel_unit,
