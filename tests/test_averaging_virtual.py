@@ -27,8 +27,8 @@ CI test checks modes 2 and 3 at T = 200 s, the slow test mode 1 at 1600 s.
 sqrt(F) times the true ratio, F ~ F(S-1, S-1) for normal estimates, so ln r has standard
 deviation sqrt(psi'((S-1)/2) / 2) (psi' the trigamma function), 0.267 for S = 16: a 20 %
 tolerance on one mode at 95 % confidence needs about 117 seeds (5 records each): the slow
-test runs 120 seeds of 400 s and measured scatter ratios 2.17 (mode 2) and 2.45 (mode 3, +22 %,
-2.2 sd of the sampling spread); it asserts the 99 % band. The CI test uses 16 seeds and
+test runs 360 seeds of 400 s and measured scatter ratios 1.97 (mode 2) and 2.06 (mode 3),
+and asserts the issue's 20 % (3.4 sd of the sampling spread). The CI test uses 16 seeds and
 pools modes 2 and 3 (fitted on disjoint bands, so their errors are independent): the
 geometric mean of their two ratios has a log standard
 deviation of 0.189, and at 99 % confidence it lies within exp(+-2.576 * 0.189) = 0.61..1.63
@@ -62,9 +62,11 @@ def _closed_loop_hz() -> np.ndarray:
     return np.sort(poles.frequency_hz[light])[:3]
 
 
-def _fits(seconds: float, seeds: int, resolution_hz: float) -> tuple[np.ndarray, np.ndarray]:
-    """(single, joint): per seed and mode 1-3, fitted frequency and reported sigma [Hz]; NaN
-    where a mode was not fitted within 5 % of the closed loop's frequency."""
+def _fits(seconds: float, seeds: int, resolution_hz: float, first: int = 0
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """(single, joint): per seed index first..first+seeds-1 and mode 1-3, fitted frequency and
+    reported sigma [Hz]; NaN where a mode was not fitted within 5 % of the closed loop's
+    frequency."""
     params = default_parameters()
     modes = system_modes(params, THETA2, 5, shoulder_stiffness=0.0)
     reference = _closed_loop_hz()
@@ -84,9 +86,9 @@ def _fits(seconds: float, seeds: int, resolution_hz: float) -> tuple[np.ndarray,
                 out[j] = f.frequency_hz, f.std_hz
         return out
 
-    single = np.array([fit([record(100 + s)]) for s in range(seeds)])
+    single = np.array([fit([record(100 + s)]) for s in range(first, first + seeds)])
     joint = np.array([fit([record(10_000 + K * s + j) for j in range(K)])
-                      for s in range(seeds)])
+                      for s in range(first, first + seeds)])
     return single, joint
 
 
@@ -126,21 +128,23 @@ def test_k_records_shrink_sigma_and_scatter_by_sqrt_k():
 
 @pytest.mark.slow
 def test_k_records_full_size_modes_2_3():
-    """The scatter of each of modes 2 and 3 with 120 seeds of 400 s (about 10 minutes).
+    """The issue's 20 % on the scatter of each of modes 2 and 3: 360 seeds of 400 s (seed
+    indices 120-479; about 12 minutes on one core).
 
-    With 120 seeds the sd of the log ratio is 0.092: the issue's 20 % is 1.98 sd, so a true
-    ratio of exactly 2 would fail it in 5 % of runs per mode from sampling alone. The assertion
-    is the 99 % band, exp(+-2.576 * 0.092) = -21 %..+27 %. Measured: reported sigma ratio 2.05
-    and 2.10; scatter ratio 2.17 (mode 2, within 20 %) and 2.45 (mode 3: +22 %, 2.2 sd)."""
-    seeds = 120
-    single, joint = _fits(400.0, seeds, resolution_hz=0.098)
+    With 360 seeds the sd of the log ratio is 0.053, so 20 % is 3.4 sd: a true ratio of 2
+    fails it in under 0.1 % of runs per mode. Measured: reported sigma ratio 2.10 and 2.09,
+    scatter ratio 1.97 and 2.06 (mode 1 at 400 s: sigma 2.46, scatter 2.50, not found in 13
+    of the 360 single records: see the module notes). The first 120 seed indices alone gave
+    scatter ratios 2.17 and 2.45, the two halves of these 360 gave 1.87/2.16 and 2.08/1.95:
+    the spread the sampling formula predicts for 120 and 180 seeds."""
+    seeds = 360
+    single, joint = _fits(400.0, seeds, resolution_hz=0.098, first=120)
     sigma_ratio = np.nanmean(single[:, 1:, 1], axis=0) / np.nanmean(joint[:, 1:, 1], axis=0)
     scatter_ratio = (np.nanstd(single[:, 1:, 0], axis=0, ddof=1)
                      / np.nanstd(joint[:, 1:, 0], axis=0, ddof=1))
     print("sigma ratio", sigma_ratio, "scatter ratio", scatter_ratio)
     np.testing.assert_allclose(sigma_ratio, math.sqrt(K), rtol=0.2)
-    half_width = 2.576 * _log_ratio_sd(seeds)
-    assert np.all(np.abs(np.log(scatter_ratio / math.sqrt(K))) < half_width), scatter_ratio
+    np.testing.assert_allclose(scatter_ratio, math.sqrt(K), rtol=0.2)
 
 
 @pytest.mark.slow
