@@ -23,8 +23,17 @@ from flexarm.errors import FlexarmError
 
 __all__ = ["Terminated", "main", "terminate_on_signals"]
 
-# Subcommand modules, in the order of the data flow.
-_COMMANDS = ("modes", "model", "simulate", "identify", "calibrate", "reproduce", "plan")
+#: Subcommand modules, in the order of the data flow, with their one-line help (each module's
+#: ``register`` uses it; here it lets ``flexarm --help`` list them without importing them).
+COMMAND_HELP = {
+    "modes": "exact eigenfrequencies of the arm over elbow angles",
+    "model": "closed-loop poles with the shoulder servo in the loop",
+    "simulate": "simulate the noise-excitation experiment and write a log",
+    "identify": "identify resonances of a log (H1, peaks, modal fit)",
+    "calibrate": "fit physical parameters of the arm to identified frequencies",
+    "reproduce": "reproduce the paper's figures, tables and report",
+    "plan": "experiment planning: record length needed per mode and angle",
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -34,21 +43,25 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The top-level parser with every available subcommand registered."""
-    parser = _Parser(prog="flexarm", description=__doc__.splitlines()[0])
+def build_parser(commands: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The top-level parser with every subcommand registered, or only ``commands`` (the
+    others listed by name and help line, without importing their modules: start-up time)."""
+    parser = _Parser(prog="flexarm", description=__doc__.splitlines()[0].replace("``", ""))
     parser.add_argument("--version", action="version", version=f"flexarm {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for name in _COMMANDS:
-        try:
-            module = importlib.import_module(f"flexarm.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"flexarm.cli.{name}":
-                raise
+    for name, help_line in COMMAND_HELP.items():
+        if commands is not None and name not in commands:
+            sub.add_parser(name, help=help_line)
             continue
-        module.register(sub)
+        importlib.import_module(f"flexarm.cli.{name}").register(sub)
     return parser
+
+
+def _command(argv: Sequence[str]) -> str | None:
+    """The subcommand named in ``argv`` (its first word that is not an option), if any."""
+    first = next((word for word in argv if not word.startswith("-")), None)
+    return first if first in COMMAND_HELP else None
 
 
 class Terminated(BaseException):
@@ -96,10 +109,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if argv == ["--version"]:  # answered without registering the subcommands (start-up time)
         print(f"flexarm {__version__}")
         return 0
+    command = _command(argv)
+    if command is None:  # --help, no command or an unknown one: no subcommand is imported
+        build_parser(()).parse_args(argv)
     from flexarm.cli._common import join_negative_values  # numpy: not needed for --version
 
-    parser = build_parser()
-    args = parser.parse_args(join_negative_values(argv))
+    args = build_parser((command,)).parse_args(join_negative_values(argv))
     try:
         with terminate_on_signals():
             return int(args.run(args) or 0)

@@ -16,6 +16,7 @@ import math
 import sys
 from pathlib import Path
 
+from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import (
     add_params_argument,
     emit_json,
@@ -55,7 +56,7 @@ def free_list(text: str) -> tuple[str, ...]:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``calibrate`` subcommand."""
     p = sub.add_parser(
-        "calibrate", help="fit physical parameters of the arm to identified frequencies",
+        "calibrate", help=COMMAND_HELP["calibrate"],
         description="Estimate chosen parameters of the model (EI, masses, inertias, offsets, "
                     "servo constants) by weighted nonlinear least squares on frequencies "
                     "identified at several elbow angles, with standard errors, an "

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from flexarm.cli import COMMAND_HELP
 from flexarm.cli._channels import add_channel_arguments, channel_reader_options, resolve_channels
 from flexarm.cli._common import (
     emit_json,
@@ -64,7 +65,7 @@ def order_range(text: str) -> range:
 def register(subparsers) -> None:
     """Add the ``identify`` subcommand."""
     parser = subparsers.add_parser(
-        "identify", help="identify resonances of a log (H1, peaks, modal fit)",
+        "identify", help=COMMAND_HELP["identify"],
         description=__doc__.splitlines()[0].replace("``", ""))
     parser.add_argument("log", type=Path, nargs="+", metavar="RECORD",
                         help="record file(s) or folder(s) of one configuration: CSV/TSV log "

@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from flexarm import paper, servo
+from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import (
     add_loop_arguments,
     add_params_argument,
@@ -26,7 +27,7 @@ from flexarm.statespace import closed_loop, closed_loop_poles
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "model", help="closed-loop poles with the shoulder servo in the loop",
+        "model", help=COMMAND_HELP["model"],
         description="Closed-loop poles (natural frequency [Hz], damping ratio) of the arm's "
                     "free-hub modal model under the proportional shoulder servo (A1-A2), "
                     "next to the exact undamped eigenfrequencies with a clamped and with a "

@@ -10,6 +10,7 @@ import sys
 import numpy as np
 
 from flexarm import fem, servo
+from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import (
     add_params_argument,
     angle_list,
@@ -25,7 +26,7 @@ from flexarm.parameters import load_parameters
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "modes", help="exact eigenfrequencies of the arm over elbow angles",
+        "modes", help=COMMAND_HELP["modes"],
         description="Natural frequencies [Hz] and eigenvalues lambda (eq. 23, L = L1 + L2) of "
                     "the two-link arm with a locked (or spring-hinged) elbow.")
     p.add_argument("--theta2", type=angle_list, default=angle_list("0:90:15"), metavar="DEG",

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from flexarm import paper
+from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import (
     add_params_argument,
     angle_list,
@@ -56,7 +57,7 @@ def target_fraction(text: str) -> float:
 def register(sub: argparse._SubParsersAction) -> None:
     kp = paper.SHOULDER_KP_V_PER_RAD
     p = sub.add_parser(
-        "plan", help="experiment planning: record length needed per mode and angle",
+        "plan", help=COMMAND_HELP["plan"],
         description="Run the virtual experiment over angles x durations x resolutions x "
                     "seeds on a dask cluster, identify every log and report, per mode and "
                     "angle, the error distribution against the closed-loop model, the "

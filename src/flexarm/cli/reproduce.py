@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from flexarm import paper
+from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import emit_json
 from flexarm.errors import LogFormatError
 from flexarm.experiments import quiet, stderr_progress
@@ -15,7 +16,7 @@ from flexarm.parameters import load_parameters
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "reproduce", help="reproduce the paper's figures, tables and report",
+        "reproduce", help=COMMAND_HELP["reproduce"],
         description="Figure 3 (exact and virtually identified eigenfrequencies over elbow "
                     "angle), Figure A2 (single links against the servo gain), the gain map, "
                     "the printed-vs-consistent boundary conditions, and a Markdown report "

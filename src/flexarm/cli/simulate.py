@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from flexarm import paper
+from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import (
     add_loop_arguments,
     add_params_argument,
@@ -54,7 +55,7 @@ class _HelpFormatter(argparse.HelpFormatter):
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "simulate", help="simulate the noise-excitation experiment and write a log",
+        "simulate", help=COMMAND_HELP["simulate"],
         description="Band-limited white-noise voltage into the shoulder servo (with --kp2: "
                     "into the shoulder, the elbow or both servos, by independent streams), tip "
                     "accelerometer out, through an exact ZOH model of the closed loop and a "
