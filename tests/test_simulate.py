@@ -184,6 +184,11 @@ def test_initial_state_and_output_array(arm_discrete):
     ref, x = _recursion(a, b, c, d, u, x0)
     assert np.max(np.abs(out - ref)) < 1e-11 * np.max(np.abs(ref))
     np.testing.assert_allclose(sim.state, x, rtol=0, atol=1e-11 * np.max(np.abs(x)))
+    # out may be the input itself (outputs written over the samples they came from)
+    again = DiscreteSimulator(a, b, c, d, x0=x0)
+    v = u.copy()
+    assert again.run(v, out=v) is v
+    np.testing.assert_array_equal(v, out)
     with pytest.raises(ModelError, match=r"out: expected contiguous float64 rows of shape"):
         sim.run(u, out=np.empty((1, 5_002)))
     with pytest.raises(ModelError, match=r"out: expected"):

@@ -320,13 +320,15 @@ class DiscreteSimulator:
             inputs = u[:, :done].T.reshape(n_blocks, big_l * m)
             outputs = y[0, :done].reshape(n_blocks, big_l) if p == 1 else \
                 np.empty((n_blocks, big_l * p))
-            drive = np.matmul(inputs, self._drive,
+            triangular = m == p == 1        # T is triangular: half the flops of a product
+            if triangular:                  # computed in place over a copy of the inputs,
+                outputs[...] = inputs       # which the drives then read from the cache
+            drive = np.matmul(outputs if triangular else inputs, self._drive,
                               out=self._buffer("drive", n_blocks, self._drive.shape[1]))
             starts = self._starts(drive)
             # BLAS works on the transposes (Fortran order) of these row-major arrays, in place
             blas = linalg.blas
-            if m == p == 1:                 # T is triangular: half the flops of a product
-                outputs[...] = inputs
+            if triangular:
                 forced = blas.dtrmm(1.0, self._forced.T, outputs.T, side=0, lower=1,
                                     overwrite_b=1)
             else:
@@ -339,9 +341,9 @@ class DiscreteSimulator:
                 y[:, :done] = outputs.reshape(-1, p).T
         if tail:
             ut = u[:, done:].T.reshape(tail * m)
-            y[:, done:] = (ut @ self._forced[:tail * m, :tail * p]
-                           + self._w @ self._free[:, :tail * p]).reshape(tail, p).T
+            y_tail = ut @ self._forced[:tail * m, :tail * p] + self._w @ self._free[:, :tail * p]
             self._w = self._advance(tail) + ut @ self._drive[(big_l - tail) * m:]
+            y[:, done:] = y_tail.reshape(tail, p).T         # (after: out may be u itself)
 
 
 @functools.cache
