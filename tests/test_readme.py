@@ -88,3 +88,12 @@ def test_every_command_takes_format_json(command):
 def test_readme_band_syntax_is_lo_hi():
     for line in _commands():
         assert not re.search(r"--band \d+(\.\d+)? \d", line), line
+
+
+@pytest.mark.parametrize("page", sorted([README, *README.parent.joinpath("docs").glob("*.md")]),
+                         ids=lambda p: p.name)
+def test_docs_stand_alone(page):
+    """The README and docs/ point to no file outside the repository (the model page the
+    project was built from lives outside it; docs/model.md is the project's own)."""
+    text = page.read_text(encoding="utf-8")
+    assert "MODEL.md" not in text and "../shared" not in text and "STYLE.md" not in text
