@@ -132,9 +132,10 @@ class DiscreteSimulator:
     a, b, c, d : array_like
         Discrete state-space matrices, shapes (n, n), (n, m), (p, n), (p, m).
     block_len : int
-        Block length L [samples]. Per sample the in-block work is about 2 L m p + 4 n (m + p)
-        / 2 flops of matrix products, and the block-start recursion runs once per L samples;
-        64 balances the two for the arm's models.
+        Block length L [samples]. Per sample the in-block work is about 2 L m p (L for one
+        input and one output: a triangular product) + 2 n (m + p) flops of matrix products,
+        and the block-start recursion runs once per L samples; 48 to 96 cost the same for the
+        arm's 20-state model (measured), 64 is in the middle.
     x0 : array_like, optional
         Initial state (default zero).
     max_condition : float
