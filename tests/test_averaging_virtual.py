@@ -129,7 +129,7 @@ def test_k_records_shrink_sigma_and_scatter_by_sqrt_k():
 @pytest.mark.slow
 def test_k_records_full_size_modes_2_3():
     """The issue's 20 % on the scatter of each of modes 2 and 3: 360 seeds of 400 s (seed
-    indices 120-479; about 12 minutes on one core).
+    indices 120-479; about 5 minutes on a quiet machine).
 
     With 360 seeds the sd of the log ratio is 0.053, so 20 % is 3.4 sd: a true ratio of 2
     fails it in under 0.1 % of runs per mode. Measured: reported sigma ratio 2.10 and 2.09,
