@@ -205,7 +205,7 @@ plt.show()"""),
 `simulate_experiment` drives the shoulder servo with band-limited white noise (0-20 Hz, 1 V
 RMS), simulates the loop exactly for a zero-order hold at 1 kHz, passes both channels through
 the DAQ's anti-alias filter and logs at 100 Hz with accelerometer noise. The log goes to a
-temporary folder as the MODEL.md CSV and is read back exactly as a rig's log would be.
+temporary folder as the CSV of docs/log-format.md and is read back exactly as a rig's log would be.
 
 `identify_log` then forms H1 = S_uy / S_uu with Welch averaging at the paper's 0.049 Hz
 resolution (20 s segments) and reads the first three resonances off it, as the paper did.

@@ -2,7 +2,7 @@
 
 The truth is a perturbed arm: EI x 0.93 on both links, payload m_t2 x 1.15 and the inertia of
 the elbow body about the elbow axis, I_t1, x 1.3. (With the locked elbow of the model, the
-elbow hub inertia I_h2 of Table 2 does not enter any frequency, MODEL.md; the elbow body's
+elbow hub inertia I_h2 of Table 2 does not enter any frequency (docs/model.md); the elbow body's
 inertia I_t1 is the elbow inertia that does. A test below shows that freeing I_h2 with a
 locked elbow is refused.) Expected values are those multipliers, never the code's output.
 

@@ -116,7 +116,7 @@ def single_link_exact_lambda(link, hub_stiffness: float, hub_inertia: float,
     """lambda = L (m omega^2 / EI)^(1/4) of the single link from the beam's exact solution.
 
     w = A cos(bx) + B sin(bx) + C cosh(bx) + D sinh(bx), and the four conditions that
-    Hamilton's principle gives for the MODEL.md functional (derived by hand here):
+    Hamilton's principle gives for the energy functional of docs/model.md (derived by hand here):
     w(0) = o_h w'(0); (omega^2 I_h - k) w'(0) + EI w''(0) - o_h EI w'''(0) = 0;
     EI w'''(L) + omega^2 m_t (w + o_t w')(L) = 0;
     -EI w''(L) + omega^2 (m_t o_t (w + o_t w') + I_t w')(L) = 0 (k = inf: w'(0) = 0).

@@ -96,4 +96,5 @@ def test_docs_stand_alone(page):
     """The README and docs/ point to no file outside the repository (the model page the
     project was built from lives outside it; docs/model.md is the project's own)."""
     text = page.read_text(encoding="utf-8")
-    assert "MODEL.md" not in text and "../shared" not in text and "STYLE.md" not in text
+    assert "MODEL.md" not in text and "STYLE.md" not in text
+    assert not re.search(r"(?<![.\w])\.\./", text)       # no path out of the repository
