@@ -18,7 +18,7 @@ from scipy import signal
 from flexarm import default_parameters
 from flexarm.errors import IdentificationError
 from flexarm.excitation import NoiseSource
-from flexarm.identify import fit_mode_shapes, frf_matrix, model_shapes_at
+from flexarm.identify import fit_mode_shapes, frf_matrix, frf_matrix_records, model_shapes_at
 from flexarm.identify.mimo import accelerometer_rows
 from flexarm.lscf import mac
 from flexarm.modes import system_modes
@@ -189,3 +189,35 @@ def test_two_input_h1_matches_the_two_servo_closed_loop():
         found = est.frequency_hz[peaks]
         for f in light:
             assert np.min(np.abs(found - f)) <= 2 * bin_hz, (j, f, found)
+
+
+def test_records_of_unequal_length_average_to_the_known_system():
+    """Two independent inputs through a known FIR matrix, records of 3 and 9 segments' worth:
+    averaged, H1 is the system's response within the segments' leakage, the coherence 1 and
+    n_averages the segments' total; each record's spectra weigh by its segments."""
+    rng = np.random.default_rng(11)
+    taps = np.array([[[1.0, 0.5], [-0.3, 0.2]], [[0.0, 2.0], [0.7, -0.1]]])  # (out, in, lag)
+
+    def record(n):
+        u = rng.standard_normal((n, 2))
+        y = np.stack([sum(signal.lfilter(taps[o, i], [1.0], u[:, i]) for i in range(2))
+                      for o in range(2)], axis=1)
+        return frf_matrix(u, y, 100.0, nperseg=256)
+
+    short, long = record(512), record(1280)
+    both = frf_matrix_records([short, long])
+    assert both.n_averages == short.n_averages + long.n_averages == 3 + 9
+    z = np.exp(-2j * np.pi * both.frequency_hz / 100.0)
+    truth = taps[:, :, 0][None] + taps[:, :, 1][None] * z[:, None, None]
+    # a 2-tap FIR inside 256-sample Hann segments: the bias is the segments' edge leakage
+    # and the few averages; measured 0.025 averaged (the 3-segment record alone: 0.16)
+    np.testing.assert_allclose(both.frf[1:], truth[1:], rtol=0, atol=3e-2)
+    assert np.all(both.coherence[1:] > 0.999)
+    weighted = (3 * short.guu + 9 * long.guu) / 12
+    np.testing.assert_allclose(both.guu, weighted, rtol=1e-12)
+    with pytest.raises(IdentificationError, match=r"record 2: FRF matrix .* other bins"):
+        frf_matrix_records([short, frf_matrix(rng.standard_normal((1024, 2)),
+                                              rng.standard_normal((1024, 2)), 100.0,
+                                              nperseg=128)])
+    with pytest.raises(IdentificationError, match="no FRF matrix"):
+        frf_matrix_records([])

@@ -535,13 +535,13 @@ def _two_input_peaks(logs: list[Log], resolution_hz: float, window: str,
     displacement-like FRF) with a prominence of at least 0.5 in ln in the band."""
     from scipy import signal
 
-    from flexarm.identify import frf_matrix
+    from flexarm.identify import frf_matrix, frf_matrix_records
 
     estimates = [frf_matrix(np.column_stack([entry.voltage_v, entry.voltage2_v]),
                             np.asarray(entry.tip_accel_m_s2, dtype=float)[:, None],
                             entry.sample_rate_hz, resolution_hz=resolution_hz, window=window)
                  for entry in logs]
-    est = _averaged(estimates)
+    est = frf_matrix_records(estimates)
     frf, coherence = est.frf, est.coherence
     f = est.frequency_hz
     lo, hi = band if band is not None else (f[1], f[-1])
@@ -561,25 +561,6 @@ def _two_input_peaks(logs: list[Log], resolution_hz: float, window: str,
             "inputs": inputs,
             "multiple_coherence": {"min": float(np.min(good)) if good.size else None,
                                    "median": float(np.median(good)) if good.size else None}}
-
-
-def _averaged(estimates: list):
-    """The FRF matrix of records of one configuration: their spectra averaged (each record
-    has the same number of segments), H1 and the multiple coherence from the averages."""
-    import dataclasses
-
-    est = estimates[0]
-    if len(estimates) == 1:
-        return est
-    guu = np.mean([e.guu for e in estimates], axis=0)
-    guy = np.mean([e.guy for e in estimates], axis=0)
-    gyy = np.mean([e.gyy for e in estimates], axis=0)
-    solved = np.linalg.solve(guu, guy)
-    frf = np.swapaxes(solved, 1, 2)
-    coherence = np.real(np.einsum("fio,fio->fo", np.conj(guy), solved)) / gyy
-    return dataclasses.replace(est, frf=frf, coherence=coherence, guu=guu, guy=guy, gyy=gyy,
-                               n_averages=sum(e.n_averages for e in estimates), h2=None,
-                               hv=None)
 
 
 def _shape_bands(f_n: list[float], top_hz: float) -> list[tuple[float, float]]:
@@ -603,7 +584,7 @@ def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarra
 
     Returns the JSON part, the estimate, the per-mode (index, fit, residues) and notes.
     """
-    from flexarm.identify import fit_mode_shapes, frf_matrix
+    from flexarm.identify import fit_mode_shapes, frf_matrix, frf_matrix_records
     from flexarm.lscf import mac
 
     outputs = [c for c in channels if c.role == "output"]
@@ -613,7 +594,7 @@ def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarra
              else entry.voltage2_v if used == "v2" else entry.voltage_v)
         estimates.append(frf_matrix(u, responses[str(entry.source)], entry.sample_rate_hz,
                                     resolution_hz=args.resolution, window=window))
-    est = _averaged(estimates)
+    est = frf_matrix_records(estimates)
     notes: list[str] = []
     fits = [(k, fit) for k, fit in enumerate(identification.fits, start=1)
             if math.isfinite(fit.frequency_hz) and math.isfinite(fit.damping_ratio)

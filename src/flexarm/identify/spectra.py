@@ -46,6 +46,7 @@ __all__ = [
     "frf_estimate",
     "frf_estimate_records",
     "frf_matrix",
+    "frf_matrix_records",
     "nperseg_for_resolution",
     "record_spectra",
     "record_spectrum",
@@ -750,6 +751,76 @@ def _channels(x: ArrayLike, name: str, n_max: int | None) -> np.ndarray:
     return x
 
 
+def _from_spectra(guu: np.ndarray, guy: np.ndarray, gyy: np.ndarray, ratio: ArrayLike = 1.0
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """(H1, multiple coherence, H2, Hv) of the spectra of :class:`FRFMatrix`, H1, H2 and Hv
+    multiplied by ``ratio`` (output unit / input unit of spectra of normalised channels)."""
+    # the DC bin of mean-free channels has G_uu = 0: solve only where it is regular
+    regular = np.abs(np.linalg.det(guu)) > 1e-12 * np.prod(
+        np.real(np.diagonal(guu, axis1=1, axis2=2)), axis=1).clip(min=1e-300)
+    ht = np.full(guy.shape, np.nan + 0j)
+    ht[regular] = np.linalg.solve(guu[regular], guy[regular])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coherence = np.real(np.sum(np.conj(guy) * ht, axis=1)) / gyy
+    frf = np.swapaxes(ht, 1, 2) * ratio               # (n_f, n_out, n_in)
+    h2 = hv = None
+    if guu.shape[1] == 1:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h2 = (gyy / np.conj(guy[:, 0, :]))[:, :, None] * ratio
+            hv = frf * np.sqrt(np.abs(h2) / np.abs(frf))
+    return frf, coherence, h2, hv
+
+
+def frf_matrix_records(estimates: Sequence[FRFMatrix]) -> FRFMatrix:
+    """The FRF matrix of several records of one configuration: their spectra averaged.
+
+    The input, cross and output spectra of each record's :class:`FRFMatrix` are averaged,
+    each weighted by its number of segments (as :func:`frf_estimate_records` does for one
+    channel), and H1, the multiple coherence, H2 and Hv are formed from the averages.
+
+    Parameters
+    ----------
+    estimates : sequence of FRFMatrix
+        One per record, all with the same bins, inputs and outputs.
+
+    Returns
+    -------
+    FRFMatrix
+        ``n_averages`` is the total number of segments.
+
+    Raises
+    ------
+    IdentificationError
+        No estimate, or estimates whose bins or channels differ.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(2)
+    >>> records = [rng.standard_normal((4096, 1)) for _ in range(3)]
+    >>> each = [frf_matrix(u, np.hstack([2 * u, -u]), 100.0, nperseg=256) for u in records]
+    >>> both = frf_matrix_records(each)
+    >>> both.n_averages, both.frf[10, :, 0].real.round(6).tolist()
+    (93, [2.0, -1.0])
+    """
+    if not estimates:
+        raise IdentificationError("no FRF matrix to average")
+    first = estimates[0]
+    for k, est in enumerate(estimates[1:], start=2):
+        if est.frf.shape != first.frf.shape or not np.array_equal(est.frequency_hz,
+                                                                  first.frequency_hz):
+            raise IdentificationError(f"record {k}: FRF matrix {est.frf.shape} on other bins "
+                                      f"than record 1's {first.frf.shape}")
+    if len(estimates) == 1:
+        return first
+    total = sum(e.n_averages for e in estimates)
+    guu, guy, gyy = (sum(e.n_averages * getattr(e, name) for e in estimates) / total
+                     for name in ("guu", "guy", "gyy"))
+    frf, coherence, h2, hv = _from_spectra(guu, guy, gyy)
+    return dataclasses.replace(first, frf=frf, coherence=coherence, n_averages=total,
+                               guu=guu, guy=guy, gyy=gyy, h2=h2, hv=hv)
+
+
 def frf_matrix(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
                resolution_hz: float | None = None, nperseg: int | None = None,
                window: str = "hann", overlap: float = 0.5) -> FRFMatrix:
@@ -829,21 +900,7 @@ def frf_matrix(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     guu = np.moveaxis(guu, -1, 0)                      # (n_f, n_in, n_in)
     guy = np.moveaxis(guy, -1, 0)                      # (n_f, n_in, n_out)
     gyy = gyy.T                                        # (n_f, n_out)
-    # the DC bin of mean-free channels has G_uu = 0: solve only where it is regular
-    regular = np.abs(np.linalg.det(guu)) > 1e-12 * np.prod(
-        np.real(np.diagonal(guu, axis1=1, axis2=2)), axis=1).clip(min=1e-300)
-    ht = np.full((frequency_hz.size, n_in, n_out), np.nan + 0j)
-    ht[regular] = np.linalg.solve(guu[regular], guy[regular])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        coherence = np.real(np.sum(np.conj(guy) * ht, axis=1)) / gyy
-    frf_n = np.swapaxes(ht, 1, 2)                      # (n_f, n_out, n_in), normalised units
-    ratio = y_scale[:, None] / u_scale[None, :]
-    frf = frf_n * ratio
-    h2 = hv = None
-    if n_in == 1:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            h2 = (gyy / np.conj(guy[:, 0, :]))[:, :, None] * ratio
-            hv = frf * np.sqrt(np.abs(h2) / np.abs(frf))
+    frf, coherence, h2, hv = _from_spectra(guu, guy, gyy, y_scale[:, None] / u_scale[None, :])
     cross = u_scale[:, None] * u_scale[None, :]
     return FRFMatrix(frequency_hz=frequency_hz, frf=frf, coherence=coherence,
                      n_averages=first.n_segments, resolution_hz=first.resolution_hz,
