@@ -767,6 +767,12 @@ _SENSITIVITY = re.compile(r"(?P<value>[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[e
 _POSITION = re.compile(r"link\s*(?P<link>[0-9]+)\s*:\s*(?P<x>\S+)", re.ASCII | re.IGNORECASE)
 
 
+def _unit_key(text: str) -> str:
+    """A unit as written in a sensitivity or a channel's unit line, as the key of the unit
+    tables: lower case, no spaces, ``**`` read as ``^`` (``M/S**2`` -> ``m/s^2``)."""
+    return text.strip().lower().replace(" ", "").replace("**", "^")
+
+
 def _sensitivity(text: str) -> tuple[float, str, str]:
     """A sensor sensitivity ``100mV/g``, ``1.02 V/(m/s^2)``, ``2.25 mV/N`` as (volts per SI
     unit, quantity ``"acceleration"`` or ``"force"``, the unit it is per as written); a
@@ -778,7 +784,7 @@ def _sensitivity(text: str) -> tuple[float, str, str]:
     per = match["per"].strip()
     if per.startswith("(") and per.endswith(")"):
         per = per[1:-1].strip()
-    key = per.lower().replace(" ", "").replace("**", "^")
+    key = _unit_key(per)
     if key not in _SENSITIVITY_PER:
         raise ValueError(f"{text!r}: a sensitivity is per g, m/s^2 or N, not per {per!r}")
     value = float(match["value"])
@@ -890,7 +896,7 @@ def _check_metadata(path: Path, metadata: Mapping[str, object],
                 _sensitivity(text)
             elif kind == "position":
                 _position(text)
-            elif text.lower().replace(" ", "").replace("**", "^") not in _ACCEL_UNITS:
+            elif _unit_key(text) not in _ACCEL_UNITS:
                 raise ValueError(f"{_show(text)} is not one of g, m/s^2")
         except ValueError as exc:
             raise LogFormatError(f"{path}: {where[key]}: metadata {key}: {exc}") from None

@@ -19,7 +19,15 @@ import numpy as np
 
 from flexarm.cli._reader import column_mapping
 from flexarm.errors import LogFormatError, ParameterError
-from flexarm.logs import _ACCEL_UNITS, G_M_S2, _channel_names, _position, _sensitivity, _stated_unit
+from flexarm.logs import (
+    _ACCEL_UNITS,
+    G_M_S2,
+    _channel_names,
+    _position,
+    _sensitivity,
+    _stated_unit,
+    _unit_key,
+)
 
 if TYPE_CHECKING:
     from flexarm.logs import Log
@@ -62,28 +70,26 @@ def _names(text: str) -> list[str]:
     return names
 
 
-def _sensitivity_arg(text: str) -> tuple[str, str]:
-    column, sep, value = text.rpartition("=")
-    if not sep or not column:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected COLUMN=SENSITIVITY, e.g. "
-                                         "tip_accel=100mV/g or force=2.25mV/N")
-    try:
-        _sensitivity(value)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return column, value.strip()
+def _column_value(check, split, example: str):
+    """An argparse type for ``COLUMN=VALUE``: (column, value), the value checked by
+    ``check`` (its ValueError becomes the option's error); ``split`` is ``str.partition``
+    or ``str.rpartition`` (which ``=`` separates the two)."""
+    def parse(text: str) -> tuple[str, str]:
+        column, sep, value = split(text, "=")
+        if not sep or not column:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected {example}")
+        try:
+            check(value)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        return column, value.strip()
+    return parse
 
 
-def _position_arg(text: str) -> tuple[str, str]:
-    column, sep, value = text.partition("=")
-    if not sep or not column:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected COLUMN=linkN:X, e.g. "
-                                         "elbow_accel=link1:0.5")
-    try:
-        _position(value)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return column, value.strip()
+_sensitivity_arg = _column_value(_sensitivity, str.rpartition, "COLUMN=SENSITIVITY, e.g. "
+                                 "tip_accel=100mV/g or force=2.25mV/N")
+_position_arg = _column_value(_position, str.partition,
+                              "COLUMN=linkN:X, e.g. elbow_accel=link1:0.5")
 
 
 def add_channel_arguments(parser: argparse.ArgumentParser) -> None:
@@ -187,16 +193,14 @@ def _accel_unit(path: str, name: str, stated: dict[str, str]) -> tuple[float, st
     """(factor to m/s^2, how, assumed) of an acceleration channel without a sensitivity."""
     words = {source: ("g" if unit.strip().lower() == "g" else unit) for source, unit in
              stated.items()}
-    bad = {s: u for s, u in words.items()
-           if u.lower().replace(" ", "").replace("**", "^") not in _ACCEL_UNITS}
+    bad = {s: u for s, u in words.items() if _unit_key(u) not in _ACCEL_UNITS}
     if bad:
         source, unit = next(iter(bad.items()))
         hint = (f" (a voltage: give its sensitivity, --sensitivity {name}=100mV/g)"
                 if unit.strip().lower() in ("v", "mv") else "")
         raise LogFormatError(f"{path}: channel {name!r}: {source} says unit {unit!r}, not an "
                              f"acceleration unit (g, m/s^2){hint}")
-    factors = {s: _ACCEL_UNITS[u.lower().replace(" ", "").replace("**", "^")]
-               for s, u in words.items()}
+    factors = {s: _ACCEL_UNITS[_unit_key(u)] for s, u in words.items()}
     if len(set(factors.values())) > 1:
         raise LogFormatError(f"{path}: channel {name!r}: unit stated differently: "
                              + ", ".join(f"{s} says {u}" for s, u in words.items()))
