@@ -5,7 +5,8 @@ shoulder servo K_P = 8.7 V/rad, theta2 = 0), ZOH-discretised. The same discrete 
 same input go through
 
 * :class:`flexarm.simulate.DiscreteSimulator` (in the chunks ``simulate_experiment`` uses,
-  60 s);
+  300 s), with its block-start recursion as the numpy scan and, when numba is installed
+  (``flexarm[fast]``), as the compiled loop (the time quoted against the baselines);
 * ``scipy.signal.lfilter`` per mode: the system diagonalised, each complex pair (or real
   pole) of A one real second-order (first-order) section, each section one compiled
   ``lfilter`` loop, summed with D u: the strongest baseline, timed both over the whole record
@@ -152,13 +153,19 @@ def main() -> None:
     ours = np.zeros(n)
     ref = np.zeros(n)
 
-    def simulator(record: np.ndarray, out: np.ndarray) -> None:
-        sim = DiscreteSimulator(a, b, c, d)
+    def simulator(record: np.ndarray, out: np.ndarray, scan: str = "auto") -> None:
+        sim = DiscreteSimulator(a, b, c, d, scan=scan)
         for k in range(0, record.size, chunk):
             sim.run(record[k:k + chunk], out=out[np.newaxis, k:k + chunk])
 
     sections, d0 = modal_sections(a, b, c, d)
+    compiled = DiscreteSimulator(a, b, c, d).scan == "compiled"
+    if compiled:
+        start = time.perf_counter()
+        simulator(u[:chunk], ours[:chunk])       # numba's import and the loop's load, once
+        t_load = time.perf_counter() - start
     # best of 3: the machine may be shared; the slow baselines run once
+    t_numpy, _ = best_of(3, simulator, u, ours, "numpy")
     t_ours, _ = best_of(3, simulator, u, ours)
     t_lfilter_chunked, _ = best_of(3, modal_lfilter, sections, d0, u, ref, chunk)
     t_lfilter_whole, _ = best_of(3, modal_lfilter, sections, d0, u, ref, n)
@@ -196,8 +203,15 @@ def main() -> None:
           f"(dense 2 n^2 N = {flops_dense:.2e} flops -> {flops_dense / rate * 1e3:.0f} ms)")
     print(f"first write to a fresh {n * 8 / 1e6:.0f} MB array: {t_fault * 1e3:.0f} ms (page "
           f"faults; writing it again {t_refill * 1e3:.0f} ms): not in the times below")
-    print(f"DiscreteSimulator ({chunk_s:g} s chunks, block_len 64): {t_ours:8.3f} s  "
-          f"{t_ours / floor:5.1f}x the floor (target <= 3x)")
+    print(f"DiscreteSimulator ({chunk_s:g} s chunks, block_len 64), numpy scan: "
+          f"{t_numpy:8.3f} s  {t_numpy / floor:5.1f}x the floor")
+    if compiled:
+        print(f"DiscreteSimulator, compiled scan (numba, flexarm[fast]): {t_ours:8.3f} s  "
+              f"{t_ours / floor:5.1f}x the floor (target <= 3x); numba's import and the "
+              f"cached loop's load, once per process: {t_load:.2f} s")
+    else:
+        print("DiscreteSimulator, compiled scan: numba is not installed "
+              "(pip install 'flexarm[fast]'); the times below are the numpy scan's")
     for name, t_ref, err, note in (
             ("per-mode lfilter:", t_lfilter, rel,
              f" (best of chunked {t_lfilter_chunked:.3f} s and whole-record "

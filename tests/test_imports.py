@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src"
-HEAVY = ("matplotlib", "pandas", "control")
+HEAVY = ("matplotlib", "pandas", "control", "numba")
 
 # Prints the heavy top-level packages present in sys.modules after running SNIPPET.
 _PROBE = """

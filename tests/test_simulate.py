@@ -104,12 +104,15 @@ def test_single_mode_sine_response_is_exact():
     assert np.max(np.abs(y[tail] - steady[tail])) < 1e-9 * np.max(np.abs(steady))
 
 
-def test_matches_forced_response(arm_discrete):
+@pytest.mark.parametrize("scan", ["compiled", "numpy"])
+def test_matches_forced_response(arm_discrete, scan):
     a, b, c, d = arm_discrete
     u = np.random.default_rng(0).standard_normal(30_000)
     t = np.arange(u.size) * DT
     ref = control.forced_response(control.ss(a, b, c, d, DT), t, u).outputs
-    y = DiscreteSimulator(a, b, c, d).run(u)[0]
+    sim = DiscreteSimulator(a, b, c, d, scan=scan)
+    assert sim.scan == scan
+    y = sim.run(u)[0]
     # the brief's 1e-9 relative to the largest output; measured ~1e-13
     assert np.max(np.abs(y - ref)) < 1e-9 * np.max(np.abs(ref))
 
@@ -157,10 +160,11 @@ def test_ill_conditioned_basis_falls_back_to_the_original_coordinates():
     np.testing.assert_allclose(sim.state, x, rtol=1e-12, atol=0)
 
 
-def test_modal_and_original_coordinates_agree_on_the_arm(arm_discrete):
+@pytest.mark.parametrize("scan", ["compiled", "numpy"])
+def test_modal_and_original_coordinates_agree_on_the_arm(arm_discrete, scan):
     a, b, c, d = arm_discrete
     u = np.random.default_rng(6).standard_normal(20_000)
-    modal = DiscreteSimulator(a, b, c, d)
+    modal = DiscreteSimulator(a, b, c, d, scan=scan)
     dense = DiscreteSimulator(a, b, c, d, max_condition=0.0)
     assert modal._rates is not None and dense._rates is None
     ym, yd = modal.run(u)[0], dense.run(u)[0]
@@ -216,6 +220,42 @@ def test_first_order_scan_equals_the_recursion(total, step):
     scale = max(1.0, np.max(np.abs(ref)) if total else 1.0)
     np.testing.assert_allclose(out, ref, rtol=0, atol=1e-13 * scale * max(1, total) ** 0.5)
     np.testing.assert_allclose(end, z, rtol=0, atol=1e-13 * scale * max(1, total) ** 0.5)
+
+
+@pytest.mark.parametrize("total", [0, 1, 17, 4_099])
+def test_compiled_scan_equals_the_recursion(total):
+    """The compiled loop (numba, installed with the test extras: the test fails rather than
+    skips without it) on the rates of the numpy scan's test, against a Python loop."""
+    from flexarm.simulate import _compiled_scan
+
+    scan = _compiled_scan()
+    assert scan is not None, "numba is part of the test extras"
+    rng = np.random.default_rng(total)
+    mu = np.array([1e-5, 0.5 + 0.8j, (1 - 1e-9) * np.exp(0.3j), -0.9, 0.0])
+    e = rng.standard_normal((total, mu.size)) + 1j * rng.standard_normal((total, mu.size))
+    z0 = rng.standard_normal(mu.size) + 1j * rng.standard_normal(mu.size)
+    out = np.full((total, mu.size), np.nan, dtype=complex)
+    end = scan(mu, e, z0, out)
+    z, ref = z0.copy(), np.empty_like(out)
+    for k in range(total):
+        ref[k] = z
+        z = mu * z + e[k]
+    # the same operations in the same order; the compiled complex product may fuse its
+    # multiply-adds: rounding of one step, relative to the largest state
+    scale = max(1.0, np.max(np.abs(ref)) if total else 1.0)
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-14 * scale * max(1, total) ** 0.5)
+    np.testing.assert_allclose(end, z, rtol=0, atol=1e-14 * scale * max(1, total) ** 0.5)
+    np.testing.assert_array_equal(z0, z0.copy())            # the start is not modified
+
+
+def test_scan_choice_refusals(arm_discrete, monkeypatch):
+    a, b, c, d = arm_discrete
+    with pytest.raises(ModelError, match=r"scan = 'fast': must be 'auto', 'compiled' or"):
+        DiscreteSimulator(a, b, c, d, scan="fast")
+    monkeypatch.setattr("flexarm.simulate._compiled_scan", lambda: None)   # numba missing
+    with pytest.raises(ModelError, match=r"needs numba: pip install 'flexarm\[fast\]'"):
+        DiscreteSimulator(a, b, c, d, scan="compiled")
+    assert DiscreteSimulator(a, b, c, d).scan == "numpy"                  # auto falls back
 
 
 @pytest.mark.parametrize("chunks", [[10_000], [1, 255, 256, 257, 9_231], [999] * 10 + [10]],

@@ -142,6 +142,11 @@ class DiscreteSimulator:
         Largest condition number of the eigenvector basis for which the block-start states
         are propagated mode by mode (see Notes); above it they are propagated with A^L in
         the original coordinates, more slowly but free of the basis's rounding.
+    scan : {"auto", "compiled", "numpy"}
+        How the block-start recursion runs: ``"compiled"`` a loop compiled by numba (the
+        optional extra ``flexarm[fast]``), ``"numpy"`` the blocked scan in numpy,
+        ``"auto"`` (default) the compiled loop when numba is installed. Both give the
+        recursion to rounding; see Notes for what each costs.
 
     Notes
     -----
@@ -168,10 +173,18 @@ class DiscreteSimulator:
     The products run on one BLAS thread (:mod:`threadpoolctl`), and for one input and one
     output the Toeplitz product is a triangular one (``dtrmm``); the work arrays are kept from
     chunk to chunk.
+
+    Cost, measured on a 2-core AMD EPYC (1 h at 1 kHz through the arm's 20-state model,
+    ``benchmarks/bench_simulate.py``): the products about 26-30 ms; the numpy scan 12-15 ms
+    (S vectorised steps per level over 11 complex modes), the compiled loop 1.2 ms. numba
+    itself costs about 0.5 s to import and 0.35 s to load the cached loop (1.3 s to compile
+    it the first time) once per process, which the loop repays only after some 60 hours of
+    1 kHz simulation in that process: it serves long in-process studies and benchmarks, not
+    a single CLI run, hence an optional extra rather than a dependency.
     """
 
     def __init__(self, a, b, c, d, *, block_len: int = 64, x0=None,
-                 max_condition: float = 1e6) -> None:
+                 max_condition: float = 1e6, scan: str = "auto") -> None:
         a, b, c, d = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (a, b, c, d))
         n, m, p = a.shape[0], b.shape[1], c.shape[0]
         if a.shape != (n, n) or b.shape != (n, m) or c.shape != (p, n) or d.shape != (p, m):
@@ -179,6 +192,13 @@ class DiscreteSimulator:
                              f"C {c.shape}, D {d.shape}")
         if isinstance(block_len, bool) or not isinstance(block_len, int) or block_len < 1:
             raise ModelError(f"block_len = {block_len!r}: must be a whole number >= 1")
+        if scan not in ("auto", "compiled", "numpy"):
+            raise ModelError(f"scan = {scan!r}: must be 'auto', 'compiled' or 'numpy'")
+        compiled = _compiled_scan() if scan != "numpy" else None
+        if scan == "compiled" and compiled is None:
+            raise ModelError("scan = 'compiled' needs numba: pip install 'flexarm[fast]'")
+        self._scan = compiled or _first_order_scan
+        self.scan = "compiled" if compiled else "numpy"
         self.n_states, self.n_inputs, self.n_outputs = n, m, p
         self.block_len = big_l = block_len
         powers = np.empty((big_l + 1, n, n))            # A^0 .. A^L
@@ -263,8 +283,8 @@ class DiscreteSimulator:
                 x = a_l @ x + drive[blk]
             self._w = x
         else:
-            z_end = _first_order_scan(self._block_rates, drive.view(complex),
-                                      self._w.view(complex), starts.view(complex))
+            z_end = self._scan(self._block_rates, drive.view(complex),
+                               self._w.view(complex), starts.view(complex))
             self._w = z_end.view(float)
         return starts
 
@@ -355,6 +375,31 @@ def _blas() -> Any:
     from threadpoolctl import ThreadpoolController
 
     return ThreadpoolController()
+
+
+def _scan_loop(mu: np.ndarray, e: np.ndarray, z0: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """:func:`_first_order_scan`'s recursion as a plain loop, step by step: what
+    :func:`_compiled_scan` compiles."""
+    z = z0.copy()
+    for blk in range(e.shape[0]):
+        for i in range(mu.shape[0]):
+            out[blk, i] = z[i]
+            z[i] = mu[i] * z[i] + e[blk, i]
+    return z
+
+
+@functools.cache
+def _compiled_scan() -> Callable[..., np.ndarray] | None:
+    """:func:`_scan_loop` compiled by numba (cached on disk where numba can write), or
+    ``None`` when numba is not installed."""
+    try:
+        import numba
+    except ImportError:
+        return None
+    try:
+        return numba.njit(cache=True, nogil=True)(_scan_loop)
+    except RuntimeError:        # no writable cache location: compile in memory each process
+        return numba.njit(cache=False, nogil=True)(_scan_loop)
 
 
 def _first_order_scan(mu: np.ndarray, e: np.ndarray, z0: np.ndarray, out: np.ndarray, *,
