@@ -5,8 +5,9 @@ shoulder servo K_P = 8.7 V/rad, theta2 = 0), ZOH-discretised. The same discrete 
 same input go through
 
 * :class:`flexarm.simulate.DiscreteSimulator` (in the chunks ``simulate_experiment`` uses,
-  300 s), with its block-start recursion as the numpy scan and, when numba is installed
-  (``flexarm[fast]``), as the compiled loop (the time quoted against the baselines);
+  300 s), with its block-start recursion as the numpy scan (the default) and, when numba is
+  installed (``flexarm[fast]``), as the numba loop (``scan="numba"``, the time the ratios
+  below are of);
 * ``scipy.signal.lfilter`` per mode: the system diagonalised, each complex pair (or real
   pole) of A one real second-order (first-order) section, each section one compiled
   ``lfilter`` loop, summed with D u: the strongest baseline, timed both over the whole record
@@ -54,6 +55,7 @@ from _machine import describe
 from scipy import signal
 
 from flexarm import default_parameters
+from flexarm.errors import ModelError
 from flexarm.modes import system_modes
 from flexarm.simulate import (
     DiscreteSimulator,
@@ -153,20 +155,21 @@ def main() -> None:
     ours = np.zeros(n)
     ref = np.zeros(n)
 
-    def simulator(record: np.ndarray, out: np.ndarray, scan: str = "auto") -> None:
+    def simulator(record: np.ndarray, out: np.ndarray, scan: str = "numpy") -> None:
         sim = DiscreteSimulator(a, b, c, d, scan=scan)
         for k in range(0, record.size, chunk):
             sim.run(record[k:k + chunk], out=out[np.newaxis, k:k + chunk])
 
     sections, d0 = modal_sections(a, b, c, d)
-    compiled = DiscreteSimulator(a, b, c, d).scan == "compiled"
-    if compiled:
+    try:
         start = time.perf_counter()
-        simulator(u[:chunk], ours[:chunk])       # numba's import and the loop's load, once
-        t_load = time.perf_counter() - start
+        simulator(u[:chunk], ours[:chunk], "numba")  # numba's import and the loop's load, once
+        t_load, scan = time.perf_counter() - start, "numba"
+    except ModelError:                               # numba is not installed
+        scan = "numpy"
     # best of 3: the machine may be shared; the slow baselines run once
     t_numpy, _ = best_of(3, simulator, u, ours, "numpy")
-    t_ours, _ = best_of(3, simulator, u, ours)
+    t_ours, _ = best_of(3, simulator, u, ours, scan)
     t_lfilter_chunked, _ = best_of(3, modal_lfilter, sections, d0, u, ref, chunk)
     t_lfilter_whole, _ = best_of(3, modal_lfilter, sections, d0, u, ref, n)
     t_lfilter = min(t_lfilter_chunked, t_lfilter_whole)
@@ -205,13 +208,13 @@ def main() -> None:
           f"faults; writing it again {t_refill * 1e3:.0f} ms): not in the times below")
     print(f"DiscreteSimulator ({chunk_s:g} s chunks, block_len 64), numpy scan: "
           f"{t_numpy:8.3f} s  {t_numpy / floor:5.1f}x the floor")
-    if compiled:
-        print(f"DiscreteSimulator, compiled scan (numba, flexarm[fast]): {t_ours:8.3f} s  "
+    if scan == "numba":
+        print(f"DiscreteSimulator, scan='numba' (flexarm[fast]): {t_ours:8.3f} s  "
               f"{t_ours / floor:5.1f}x the floor (target <= 3x); numba's import and the "
               f"cached loop's load, once per process: {t_load:.2f} s")
     else:
-        print("DiscreteSimulator, compiled scan: numba is not installed "
-              "(pip install 'flexarm[fast]'); the times below are the numpy scan's")
+        print("DiscreteSimulator, scan='numba': numba is not installed "
+              "(pip install 'flexarm[fast]'); the ratios below are the numpy scan's")
     for name, t_ref, err, note in (
             ("per-mode lfilter:", t_lfilter, rel,
              f" (best of chunked {t_lfilter_chunked:.3f} s and whole-record "

@@ -104,7 +104,7 @@ def test_single_mode_sine_response_is_exact():
     assert np.max(np.abs(y[tail] - steady[tail])) < 1e-9 * np.max(np.abs(steady))
 
 
-@pytest.mark.parametrize("scan", ["compiled", "numpy"])
+@pytest.mark.parametrize("scan", ["numba", "numpy"])
 def test_matches_forced_response(arm_discrete, scan):
     a, b, c, d = arm_discrete
     u = np.random.default_rng(0).standard_normal(30_000)
@@ -160,7 +160,7 @@ def test_ill_conditioned_basis_falls_back_to_the_original_coordinates():
     np.testing.assert_allclose(sim.state, x, rtol=1e-12, atol=0)
 
 
-@pytest.mark.parametrize("scan", ["compiled", "numpy"])
+@pytest.mark.parametrize("scan", ["numba", "numpy"])
 def test_modal_and_original_coordinates_agree_on_the_arm(arm_discrete, scan):
     a, b, c, d = arm_discrete
     u = np.random.default_rng(6).standard_normal(20_000)
@@ -250,12 +250,12 @@ def test_compiled_scan_equals_the_recursion(total):
 
 def test_scan_choice_refusals(arm_discrete, monkeypatch):
     a, b, c, d = arm_discrete
-    with pytest.raises(ModelError, match=r"scan = 'fast': must be 'auto', 'compiled' or"):
+    assert DiscreteSimulator(a, b, c, d).scan == "numpy"                  # the default
+    with pytest.raises(ModelError, match=r"scan = 'fast': must be 'numpy' or 'numba'"):
         DiscreteSimulator(a, b, c, d, scan="fast")
     monkeypatch.setattr("flexarm.simulate._compiled_scan", lambda: None)   # numba missing
     with pytest.raises(ModelError, match=r"needs numba: pip install 'flexarm\[fast\]'"):
-        DiscreteSimulator(a, b, c, d, scan="compiled")
-    assert DiscreteSimulator(a, b, c, d).scan == "numpy"                  # auto falls back
+        DiscreteSimulator(a, b, c, d, scan="numba")
 
 
 @pytest.mark.parametrize("chunks", [[10_000], [1, 255, 256, 257, 9_231], [999] * 10 + [10]],

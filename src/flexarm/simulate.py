@@ -142,11 +142,10 @@ class DiscreteSimulator:
         Largest condition number of the eigenvector basis for which the block-start states
         are propagated mode by mode (see Notes); above it they are propagated with A^L in
         the original coordinates, more slowly but free of the basis's rounding.
-    scan : {"auto", "compiled", "numpy"}
-        How the block-start recursion runs: ``"compiled"`` a loop compiled by numba (the
-        optional extra ``flexarm[fast]``), ``"numpy"`` the blocked scan in numpy,
-        ``"auto"`` (default) the compiled loop when numba is installed. Both give the
-        recursion to rounding; see Notes for what each costs.
+    scan : {"numpy", "numba"}
+        How the block-start recursion runs: ``"numpy"`` (default) the blocked scan in numpy,
+        ``"numba"`` one loop compiled by numba (the optional extra ``flexarm[fast]``). Both
+        give the recursion to rounding; see Notes for what each costs.
 
     Notes
     -----
@@ -176,15 +175,16 @@ class DiscreteSimulator:
 
     Cost, measured on a 2-core AMD EPYC (1 h at 1 kHz through the arm's 20-state model,
     ``benchmarks/bench_simulate.py``): the products about 26-30 ms; the numpy scan 12-15 ms
-    (S vectorised steps per level over 11 complex modes), the compiled loop 1.2 ms. numba
+    (S vectorised steps per level over 11 complex modes), the numba loop 1.2 ms. numba
     itself costs about 0.5 s to import and 0.35 s to load the cached loop (1.3 s to compile
-    it the first time) once per process, which the loop repays only after some 60 hours of
-    1 kHz simulation in that process: it serves long in-process studies and benchmarks, not
-    a single CLI run, hence an optional extra rather than a dependency.
+    it the first time) once per process, and about 100 MB of resident memory (LLVM): a
+    10-hour ``flexarm simulate`` peaks at 270 MB with it against 170 MB without, and the loop
+    repays the load only after some 60 hours of 1 kHz simulation in one process. So it is
+    asked for (``scan="numba"``), not the default.
     """
 
     def __init__(self, a, b, c, d, *, block_len: int = 64, x0=None,
-                 max_condition: float = 1e6, scan: str = "auto") -> None:
+                 max_condition: float = 1e6, scan: str = "numpy") -> None:
         a, b, c, d = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (a, b, c, d))
         n, m, p = a.shape[0], b.shape[1], c.shape[0]
         if a.shape != (n, n) or b.shape != (n, m) or c.shape != (p, n) or d.shape != (p, m):
@@ -192,13 +192,14 @@ class DiscreteSimulator:
                              f"C {c.shape}, D {d.shape}")
         if isinstance(block_len, bool) or not isinstance(block_len, int) or block_len < 1:
             raise ModelError(f"block_len = {block_len!r}: must be a whole number >= 1")
-        if scan not in ("auto", "compiled", "numpy"):
-            raise ModelError(f"scan = {scan!r}: must be 'auto', 'compiled' or 'numpy'")
-        compiled = _compiled_scan() if scan != "numpy" else None
-        if scan == "compiled" and compiled is None:
-            raise ModelError("scan = 'compiled' needs numba: pip install 'flexarm[fast]'")
-        self._scan = compiled or _first_order_scan
-        self.scan = "compiled" if compiled else "numpy"
+        if scan not in ("numpy", "numba"):
+            raise ModelError(f"scan = {scan!r}: must be 'numpy' or 'numba'")
+        self._scan = _first_order_scan
+        if scan == "numba":
+            self._scan = _compiled_scan()
+            if self._scan is None:
+                raise ModelError("scan = 'numba' needs numba: pip install 'flexarm[fast]'")
+        self.scan = scan
         self.n_states, self.n_inputs, self.n_outputs = n, m, p
         self.block_len = big_l = block_len
         powers = np.empty((big_l + 1, n, n))            # A^0 .. A^L
