@@ -69,6 +69,7 @@ def test_lscf_on_a_virtual_log_fits_the_selected_modes_and_writes_the_diagram(
     # without --seed-from-model, one fit per selected pole, in the order of the poles
     assert len(payload["fit"]) == len(selected)
     for pole, fit in zip(selected, payload["fit"], strict=True):
+        assert pole["support"] == "data"                           # the count suffices
         assert pole["n_stable_orders"] >= len(lscf["orders"]) / 2   # the selection's rule
         mode = pole["model_mode"]
         assert mode is not None, pole                                # no spurious pole
@@ -83,7 +84,7 @@ def test_lscf_on_a_virtual_log_fits_the_selected_modes_and_writes_the_diagram(
     assert list(rows[0]) == ["kind", "order", "frequency_hz", "damping_ratio", "mac_previous",
                              "stable_frequency", "stable_damping", "stable_vector", "stable",
                              "n_stable_orders", "frequency_std_hz", "damping_std",
-                             "model_mode", "label", "sum_abs_frf", "coherence"]
+                             "model_mode", "support", "label", "sum_abs_frf", "coherence"]
     kinds = [r["kind"] for r in rows]
     assert kinds.count("pole") == lscf["n_poles"]
     assert kinds.count("selected") == len(selected)
@@ -96,12 +97,43 @@ def test_lscf_on_a_virtual_log_fits_the_selected_modes_and_writes_the_diagram(
     assert not list(tmp_path.glob(".*.tmp*"))
 
 
-def test_a_model_mode_not_selected_is_noted_and_seeded_only_on_request(capsys, virtual_log):
-    # At 0.098 Hz mode 1 (0.18 Hz, 2 bins above 0 Hz, coherence < 0.3) is never selected
-    # (0 of 24 logs, docs/identification.md).
+def test_at_0098_hz_mode_1_is_selected_with_the_models_support(capsys, virtual_log):
+    # At 0.098 Hz the data alone never select mode 1 (0.18 Hz, 2 bins above 0 Hz, coherence
+    # < 0.3; 0 of 24 logs, docs/identification.md); with the log's model (its header names
+    # one) it is selected with the model's support: marked in the JSON, the table and a note.
     argv = ["identify", str(virtual_log), "--method", "lscf", "--band", BAND,
-            "--resolution", "0.098", "--format", "json"]
+            "--resolution", "0.098"]
     f1 = _closed_loop_hz(8)[0]                  # the log's own model names the mode
+    status, out, err = _run(capsys, [*argv, "--format", "json"])
+    assert status == 0, err
+    payload = json.loads(out)
+    selected = payload["lscf"]["selected_poles"]
+    assert [(p["model_mode"], p["support"]) for p in selected] == [
+        (1, "model"), (2, "data"), (3, "data")]
+    assert payload["lscf"]["model_modes_not_selected"] == []
+    note = f"model mode 1 at {f1:.4f} Hz selected with the model's support"
+    assert sum(n.startswith(note) for n in payload["notes"]) == 1
+    assert not any("not selected" in n for n in payload["notes"])
+    bin_hz = payload["resolution_hz"]
+    # the model-supported pole lies in the model's interval, one bin either side
+    assert abs(selected[0]["frequency_hz"] - f1) <= bin_hz
+    got = np.array([f["frequency_hz"] for f in payload["fit"]])
+    assert np.all(np.abs(got - _closed_loop_hz()) < FIT_TOLERANCE_BINS * bin_hz), got
+
+    status, out, err = _run(capsys, argv)
+    assert status == 0, err
+    rows = [line for line in out.splitlines() if line.strip().startswith("mode 1 ")]
+    assert rows and f"{selected[0]['frequency_hz']:.4f}*" in rows[0]
+    assert any(line.startswith("* pole selected with the model's support") for line in
+               out.splitlines())
+
+
+def test_a_model_mode_not_selected_is_noted_and_seeded_only_on_request(capsys, virtual_log):
+    # Orders 2-10 at 0.098 Hz put no pole near mode 1 at all (modes 2-3 are then selected
+    # with the model's support): mode 1 is a note, and is fitted only on request.
+    argv = ["identify", str(virtual_log), "--method", "lscf", "--band", BAND,
+            "--resolution", "0.098", "--orders", "2:10:2", "--format", "json"]
+    f1 = _closed_loop_hz(8)[0]
     note = f"model mode 1 at {f1:.4f} Hz not selected by the diagram"
     status, out, err = _run(capsys, argv)
     assert status == 0, err

@@ -208,6 +208,47 @@ def test_selected_poles_at_40_db_accuracy_and_shapes(forty_db_results):
         assert all(q.n_stable_orders >= 0.5 * len(ORDERS) for q in p)
 
 
+@pytest.mark.parametrize("half_width_hz", [0.1, 1.0], ids=["1-bin", "10-bin"])
+def test_model_support_adds_nothing_where_the_model_is_wrong(forty_db_results, half_width_hz):
+    # Negative control of the model's support: the true modes' rows (1 Hz either side: the
+    # weak mode's selected frequency is up to 0.11 Hz off at 40 dB) and fake model modes at
+    # 60, 100 and 160 Hz (no mode there), intervals one and ten 0.1 Hz bins either side; at
+    # 40 dB over 20 seeds the selection stays exactly the five true poles. Measured: the
+    # diagram has poles in the fake intervals, their term peaking at at most 0.029 |H| (1 bin)
+    # and 0.037 |H| (10 bins), against the threshold 1.
+    fake = np.array([60.0, 100.0, 160.0])
+    expected = np.vstack([np.column_stack([F_N[IN_BAND], F_N[IN_BAND] - 1, F_N[IN_BAND] + 1]),
+                          np.column_stack([fake, fake - half_width_hz, fake + half_width_hz])])
+    candidates = 0
+    for seed, res in enumerate(forty_db_results):
+        picked = select_poles(res.diagram, expected_hz=expected, model_support=1.0)
+        assert [p.frequency_hz for p in picked] == [p.frequency_hz for p in res.poles], seed
+        assert [p.model_mode for p in picked] == [0, 1, 2, 3, 4], seed
+        assert all(p.support == "data" for p in picked)
+        # accepting any candidate puts poles in the fake intervals: the control is not empty
+        loose = select_poles(res.diagram, expected_hz=expected, model_support=1e-9)
+        candidates += sum(p.support == "model" and p.model_mode >= 5 for p in loose)
+    assert candidates >= 10, candidates      # measured 18 (1 bin) and 60 (10 bins)
+
+
+def test_model_support_selects_a_predicted_mode_the_count_misses():
+    # The weak 135 Hz mode with a count of 95 % of the orders is not a cluster (it needs the
+    # upper orders); with its model row and model_support it is selected by the model, at
+    # the true frequency (noise-free), and reported so; without the row it stays missing.
+    d = stabilisation(FREQ, H, ORDERS, band=BAND)
+    expected = np.column_stack([F_N[IN_BAND], F_N[IN_BAND] - 0.5, F_N[IN_BAND] + 0.5])
+    strict = select_poles(d, min_fraction=0.95, expected_hz=expected)
+    missing = set(range(5)) - {p.model_mode for p in strict}
+    assert missing, "the count no longer misses a mode: pick a stricter fraction"
+    picked = select_poles(d, min_fraction=0.95, expected_hz=expected, model_support=0.1)
+    assert sorted(p.model_mode for p in picked) == [0, 1, 2, 3, 4]
+    for p in picked:
+        assert p.support == ("model" if p.model_mode in missing else "data")
+        # noise-free: the median of the interval's poles is the true pole to 1e-6
+        assert p.frequency_hz == pytest.approx(F_N[p.model_mode], rel=1e-6)
+    assert picked[0].to_dataframe()["support"].iloc[0] in ("data", "model")
+
+
 def test_requiring_damping_loses_the_weak_mode():
     # the documented reason for the default require=("frequency", "vector"): can fail if the
     # estimator's damping became stable enough, which would be good news
@@ -319,7 +360,9 @@ def test_refusals(call, message):
     (lambda: stabilisation(FREQ, H, [10], f_tol=-1), r"f_tol = -1: must be positive"),
     (lambda: stabilisation(FREQ, H, [10], band=BAND, mac_tol=1.5),
      r"mac_tol = 1\.5: must lie in \[0, 1\]"),
-], ids=["zero-order", "negative-f-tol", "mac-tol-above-1"])
+    (lambda: lscf(FREQ, H, [10], band=BAND, expected_hz=[40, 39, 41], model_support=0),
+     r"model_support = 0: must be positive"),
+], ids=["zero-order", "negative-f-tol", "mac-tol-above-1", "zero-model-support"])
 def test_bad_argument_values_are_parameter_errors(call, message):
     with pytest.raises(ParameterError, match=message):
         call()

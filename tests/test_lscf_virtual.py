@@ -19,9 +19,19 @@ What the selection is held to (measured on 3 angles x 8 seeds, docs/identificati
 * modes 2 and 3 selected in every log at both resolutions; mode 1 (0.17-0.22 Hz, 3-4 bins
   above 0 Hz, coherence 0.1-0.4 there) in 21 of 24 at 0.049 Hz with the default rule, 24 of
   24 with the opt-in contribution rule (``min_fraction`` 0.45, ``min_contribution`` 0.5), and
-  listed in ``not_found`` otherwise. At 0.098 Hz mode 1 is never selected: the issue's target
-  is not met there (the floors below are the measured counts, to catch a regression, not the
-  target).
+  listed in ``not_found`` otherwise. At 0.098 Hz the data alone never select mode 1 (the
+  floors of the data-only rule are the measured counts, to catch a regression);
+* with the model's support (``model_support`` 1, what ``identify(method="lscf")`` uses with
+  model frequencies): modes 1-3 in 24 of 24 logs at both resolutions, no spurious pole,
+  mode 1 supported by the model in 24 logs at 0.098 Hz and in the 3 the count misses at
+  0.049 Hz. Its frequency is then the median of the diagram's poles in the model's interval
+  (one bin either side of the closed-loop mode): measured at most 0.72 bin off at 0.098 Hz
+  (0.44 at 0.049 Hz), so it is held to that interval, not to half a bin. The fit started
+  from that selection alone (``fit_start(result)``, no model seeds) meets the targets;
+* negative control: the same logs with fake model modes at 1.2, 3.0 and 5.5 Hz (where the
+  arm has none, intervals one bin either side) select no pole there in any log at either
+  resolution, and the selection of modes 1-3 is unchanged by the fake rows (the diagram's
+  poles in those intervals carry at most 0.62 of ``|H|``, mode 1's 1.47-10.7).
 
 Why not at 0.098 Hz (measured on the same 24 logs, orders 2-40, ``max_damping`` 0.95): mode 1
 (true damping 0.012-0.014, half-power width 0.004-0.006 Hz, decay time 58-76 s against
@@ -42,9 +52,16 @@ the weights, the coherence capped at 0.5 or 0.9, weights 1/|H|, unit weights), n
 displacement FRF ``H / (i w)^2`` (mode 1 0 of 24, modes 2-3 lost in 5-6 logs), nor the 0 Hz
 bin in the band, nor a band 0.03-1.5 Hz (15 bins: orders up to 14; mode 1 in 6 of 24).
 
+That is what the model's support answers: in the model's interval, and only there, the
+count is waived, and the pole must carry the FRF instead (its own term peaking at >= 1 |H|,
+``select_poles``). Mode 1 has a pole in its interval at 1-4 of the 14 default orders (2-28;
+none frequency-stable in 8 of 24 logs), fewer than a fake interval at 3.0 Hz (up to 8): a
+count alone cannot tell them apart, the contribution does.
+
 The fit: ``fit_modes`` from ``fit_start(result, model_seeds=True)`` (the selected poles, and
 the model's frequency for a mode not found) meets the targets of the peak method: within 0.1
-bin of the closed-loop poles, 95 % intervals covering the simulated poles in >= 90 %.
+bin of the closed-loop poles, 95 % intervals covering the simulated poles in >= 90 %; so does
+``fit_start(result)`` of the model-supported selection, without model seeds.
 """
 
 from __future__ import annotations
@@ -73,6 +90,12 @@ ALL_SEEDS = range(20)
 ORDERS = {RESOLUTIONS_HZ[0]: range(2, 41, 2), RESOLUTIONS_HZ[1]: range(2, 31, 2)}
 BAND = (0.03, 6.0)
 SELECTED_TOLERANCE_BINS = 0.5
+MODEL_SUPPORTED_TOLERANCE_BINS = 1.0
+# The pipeline's rule with model frequencies (flexarm.identify.pipeline._MODEL_SUPPORT): a
+# model mode no cluster matches is selected if the diagram's poles in its interval carry the
+# FRF (own term >= 1 |H|). Fake model modes where the arm has none, for the negative control.
+MODEL_RULE = (("model_support", 1.0),)
+FAKE_HZ = (1.2, 3.0, 5.5)
 FIT_TOLERANCE_BINS = 0.1
 RES_IDS = [f"{r:g}Hz" for r in RESOLUTIONS_HZ]
 
@@ -93,13 +116,19 @@ def _truth(theta2_deg: float, n_model_modes: int = 12) -> np.ndarray:
 
 
 @cache
-def _lscf(theta2_deg: float, seed: int, resolution_hz: float, rule: tuple = ()):
+def _estimate(theta2_deg: float, seed: int, resolution_hz: float):
     u, y = _record(theta2_deg, seed)
-    est = frf_estimate(u, y, 100.0, resolution_hz=resolution_hz)
-    f = _truth(theta2_deg)
+    return frf_estimate(u, y, 100.0, resolution_hz=resolution_hz)
+
+
+@cache
+def _lscf(theta2_deg: float, seed: int, resolution_hz: float, rule: tuple = (),
+          fake_hz: tuple = (), orders: tuple | None = None):
+    est = _estimate(theta2_deg, seed, resolution_hz)
+    f = np.concatenate([_truth(theta2_deg), fake_hz])
     bin_hz = est.resolution_hz
     expected = np.column_stack([f, f - bin_hz, f + bin_hz])   # one bin either side
-    result = lscf(est.frequency_hz, est.frf, ORDERS[resolution_hz], band=BAND,
+    result = lscf(est.frequency_hz, est.frf, orders or ORDERS[resolution_hz], band=BAND,
                   coherence=est.coherence, weights="coherence", max_damping=0.5,
                   expected_hz=expected, **dict(rule))
     return result, bin_hz
@@ -122,7 +151,11 @@ def _check_selection(theta2_deg: float, seed: int, resolution_hz: float,
     assert None not in modes, [(p.frequency_hz, p.model_mode) for p in in_band]
     assert len(set(modes)) == len(modes), modes
     for p in in_band:
-        assert abs(p.frequency_hz - f[p.model_mode]) <= SELECTED_TOLERANCE_BINS * bin_hz
+        # a pole the model supports is the median of the diagram's poles in the model's
+        # interval (one bin either side): held to that interval (measured at most 0.72 bin)
+        tolerance = MODEL_SUPPORTED_TOLERANCE_BINS if p.support == "model" else \
+            SELECTED_TOLERANCE_BINS
+        assert abs(p.frequency_hz - f[p.model_mode]) <= tolerance * bin_hz
     assert set(modes) | set(result.not_found) == {0, 1, 2}
     return set(modes)
 
@@ -159,6 +192,106 @@ def test_contribution_rule_selects_mode_1_at_0049_hz(resolution_hz):
             result, _ = _lscf(theta2_deg, seed, resolution_hz, CONTRIBUTION_RULE)
             assert all(p.contribution >= 0.5 for p in result.poles)
     assert np.all(found >= CONTRIBUTION_FLOOR[resolution_hz]), found
+
+
+@pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
+def test_model_support_selects_modes_1_to_3_in_every_log(resolution_hz):
+    # measured (24 logs): (24, 24, 24) at both resolutions, no spurious pole; the issue's
+    # target, so no floor below it. Without the rule mode 1 is 0 of 24 at 0.098 Hz and 21 at
+    # 0.049 Hz (test_selection_has_no_spurious_pole): this test fails without it.
+    found = np.zeros(3, int)
+    by_model = np.zeros(3, int)
+    for theta2_deg in FEW_ANGLES:
+        for seed in FEW_SEEDS:
+            for mode in _check_selection(theta2_deg, seed, resolution_hz, MODEL_RULE):
+                found[mode] += 1
+            result, _ = _lscf(theta2_deg, seed, resolution_hz, MODEL_RULE)
+            data_only, _ = _lscf(theta2_deg, seed, resolution_hz)
+            # the rule only adds: every pole the data select is still there, as it was
+            assert [p.frequency_hz for p in result.poles if p.support == "data"] == \
+                [p.frequency_hz for p in data_only.poles]
+            for p in result.poles:
+                if p.support == "model":
+                    by_model[p.model_mode] += 1
+                    assert p.contribution >= 1.0 and p.n_stable_orders >= 1
+                    assert p.model_mode in data_only.not_found
+    assert found.tolist() == [24, 24, 24], found
+    # mode 1 by the model in every log at 0.098 Hz, in the 3 the count misses at 0.049 Hz
+    # (mode 3 by the model in one log at 0.098 Hz, orders 2-28; none at 2-30)
+    assert by_model[0] == {RESOLUTIONS_HZ[0]: 3, RESOLUTIONS_HZ[1]: 24}[resolution_hz]
+
+
+@pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
+def test_model_support_negative_control_fake_model_modes(resolution_hz):
+    # fake model modes at 1.2, 3.0 and 5.5 Hz (the arm has none there; 3.0 Hz is in the
+    # high-coherence region where bias poles repeat, 5.5 Hz near the band's top): no pole may
+    # be selected in their intervals, and modes 1-3 must come out as without them. Measured:
+    # the diagram has poles in those intervals in up to 22 of 24 logs, their term peaking at
+    # at most 0.62 |H| (mode 1's: 1.47-10.7); none selected.
+    for theta2_deg in FEW_ANGLES:
+        for seed in FEW_SEEDS:
+            result, _ = _lscf(theta2_deg, seed, resolution_hz, MODEL_RULE, FAKE_HZ)
+            reference, _ = _lscf(theta2_deg, seed, resolution_hz, MODEL_RULE)
+            assert [p.model_mode for p in result.poles if p.model_mode is not None
+                    and p.model_mode >= 3] == [], (theta2_deg, seed)
+            assert [p.frequency_hz for p in result.poles] == \
+                [p.frequency_hz for p in reference.poles]
+            assert set(result.not_found) == {3, 4, 5}
+
+
+@pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
+def test_fit_from_the_model_supported_selection_meets_the_targets(resolution_hz):
+    # CI-sized: one log per angle, seed 0; fit_start(result) without model seeds, so mode 1's
+    # start is the diagram's pole (at 0.098 Hz the model-supported one). The 24-log count is
+    # test_model_supported_selection_through_identify_over_24_logs (slow).
+    for theta2_deg in FEW_ANGLES:
+        result, bin_hz = _lscf(theta2_deg, 0, resolution_hz, MODEL_RULE)
+        u, y = _record(theta2_deg, 0)
+        fits = fit_modes(record_spectrum(u, y, 100.0), fit_start(result))
+        assert len(fits) == 3
+        got = np.array([x.frequency_hz for x in fits])
+        assert np.all(np.abs(got - _truth(theta2_deg)) / bin_hz < FIT_TOLERANCE_BINS), got
+
+
+def test_the_diagram_marks_a_model_supported_pole(tmp_path):
+    # an open star on a dashed line, its own legend entry; the tables carry the support
+    result, _ = _lscf(45.0, 0, RESOLUTIONS_HZ[1], MODEL_RULE)
+    assert [p.support for p in result.poles] == ["model", "data", "data"]
+    labels = result.plot().get_legend_handles_labels()[1]
+    assert "selected (model-supported)" in labels and "selected" in labels
+    table = result.to_dataframe()
+    assert list(table["support"]) == ["model", "data", "data"]
+    long = result.to_long_dataframe()
+    assert list(long.loc[long["kind"] == "selected", "support"]) == ["model", "data", "data"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
+def test_model_supported_selection_through_identify_over_24_logs(resolution_hz):
+    # The issue's target through the pipeline with its defaults (orders 2-40 at 0.049 Hz,
+    # 2-28 at 0.098 Hz; model frequencies the closed-loop modes, one bin either side; no
+    # seed_from_model): modes 1-3 selected, no spurious pole, the fit within 0.1 bin and its
+    # 95 % intervals covering the simulated poles in >= 90 % (21 of 24, as above). Measured:
+    # (24, 24, 24) selected; fit within 1e-5 bin; covered 22, 23, 24 of 24 at both.
+    from flexarm.identify import identify
+
+    inside = np.zeros(3)
+    for theta2_deg in FEW_ANGLES:
+        truth, f8 = _truth(theta2_deg), _truth(theta2_deg, 8)
+        for seed in FEW_SEEDS:
+            u, y = _record(theta2_deg, seed)
+            result = identify(u, y, 100.0, resolution_hz=resolution_hz, band=BAND,
+                              method="lscf", model_hz=truth)
+            bin_hz = result.estimate.resolution_hz
+            poles = [p for p in result.lscf.poles if 0.1 <= p.frequency_hz <= 6.0]
+            assert sorted(p.model_mode for p in poles) == [0, 1, 2], (theta2_deg, seed)
+            assert not any("not selected" in n for n in result.notes)
+            assert len(result.fits) == 3
+            got = np.array([x.frequency_hz for x in result.fits])
+            assert np.all(np.abs(got - truth) / bin_hz < FIT_TOLERANCE_BINS), got
+            inside += [lo <= f <= hi for (lo, hi), f in zip([x.ci95_hz for x in result.fits],
+                                                            f8, strict=True)]
+    assert np.all(inside >= 21), inside
 
 
 @pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
@@ -211,13 +344,14 @@ def test_fit_start_of_a_selected_pole():
 @pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
 def test_identify_method_lscf_is_the_same_pipeline(resolution_hz):
     # identify(method="lscf") with the model's closed-loop frequencies (intervals one bin
-    # either side, as above) selects what lscf() does here and fits within 0.1 bin; a model
-    # mode the diagram did not select is a note, and is fitted only with seed_from_model.
+    # either side, as above) selects what lscf() with the model's support does here and fits
+    # within 0.1 bin; a model-supported pole is a note; a model mode still not selected is a
+    # note, and is fitted only with seed_from_model.
     from flexarm.identify import identify
 
     u, y = _record(45.0, 0)
     truth = _truth(45.0)
-    reference, bin_hz = _lscf(45.0, 0, resolution_hz)
+    reference, bin_hz = _lscf(45.0, 0, resolution_hz, MODEL_RULE)
     for seed in (False, True):
         result = identify(u, y, 100.0, resolution_hz=resolution_hz, band=BAND, method="lscf",
                           orders=ORDERS[resolution_hz], lscf_weights="coherence",
@@ -229,6 +363,12 @@ def test_identify_method_lscf_is_the_same_pipeline(resolution_hz):
         assert [n for n in result.notes if "not selected" in n and
                 any(n.startswith(m) for m in missing)] == [n for n in result.notes
                                                            if "not selected" in n]
+        supported = [f"model mode {p.model_mode + 1} at {truth[p.model_mode]:.4f} Hz selected "
+                     "with the model's support" for p in reference.poles if p.support == "model"]
+        assert [n for n in result.notes if "model's support" in n and
+                any(n.startswith(m) for m in supported)] == [n for n in result.notes
+                                                             if "model's support" in n]
+        assert len(supported) == sum("model's support" in n for n in result.notes)
         fitted = {p.model_mode for p in reference.poles} | (set(reference.not_found) if seed
                                                             else set())
         assert len(result.fits) == len(fitted)

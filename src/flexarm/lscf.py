@@ -698,7 +698,8 @@ class StabilisationDiagram:
         ax : matplotlib.axes.Axes, optional
             Where to draw; default a new :class:`matplotlib.figure.Figure` (no pyplot state).
         selected : sequence of SelectedPole, optional
-            Poles to highlight (vertical line and star at their median order).
+            Poles to highlight (vertical line and star at their median order; a
+            model-supported pole, ``support="model"``, an open star on a dashed line).
         expected_hz : array_like, shape (n_modes, 3), optional
             Model frequencies (centre, low, high) [Hz]: a dotted line and a shaded interval.
         reference_hz : mapping of str to array_like, optional
@@ -753,10 +754,16 @@ class StabilisationDiagram:
                 if lo <= f <= hi:
                     ax.axvline(f, color=("C5", "C6", "C8")[k % 3], ls="--", lw=1,
                                label=label if i == 0 else None)
-        for i, p in enumerate(selected):
-            ax.axvline(p.frequency_hz, color="k", lw=0.8, alpha=0.6)
+        labelled = set()
+        for p in selected:
+            by_model = p.support == "model"
+            label = "selected (model-supported)" if by_model else "selected"
+            ax.axvline(p.frequency_hz, color="k", lw=0.8, alpha=0.6, ls="--" if by_model
+                       else "-")
             ax.plot(p.frequency_hz, p.median_order, "*", color="C3", ms=14, mec="k",
-                    label="selected" if i == 0 else None)
+                    mfc="none" if by_model else "C3",
+                    label=None if label in labelled else label)
+            labelled.add(label)
         ax.set_xlim(lo, hi)
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("model order")
@@ -941,6 +948,14 @@ class SelectedPole:
     contribution : float
         Peak of the mode's own term, ``||residue|| / (-Re pole)``, over ``||H||`` measured at
         the bin nearest its frequency [-] (see :func:`select_poles`, ``min_contribution``).
+    support : {"data", "model"}
+        Why the pole was selected: ``"data"``, its cluster repeats over enough orders;
+        ``"model"``, no cluster did, but the model predicts a mode here and the diagram's
+        poles in that mode's interval carry the FRF (see :func:`select_poles`,
+        ``model_support``). A model-supported pole's frequency and damping are the medians
+        over the orders with a pole in the interval (``n_stable_orders`` counts those orders,
+        stable or not); its damping is then the width the estimate shows (the window's, for a
+        mode narrower than a bin), not the mode's.
     """
 
     frequency_hz: float
@@ -954,6 +969,7 @@ class SelectedPole:
     residue: np.ndarray
     model_mode: int | None
     contribution: float = math.nan
+    support: str = "data"
 
     def to_dataframe(self):
         """The pole as a one-row table (``pandas.concat`` several for a list).
@@ -962,7 +978,7 @@ class SelectedPole:
         -------
         pandas.DataFrame
             Columns frequency_hz, damping_ratio, n_stable_orders, frequency_std_hz,
-            damping_std, median_order, model_mode, contribution.
+            damping_std, median_order, model_mode, contribution, support.
         """
         import pandas as pd
 
@@ -973,7 +989,8 @@ class SelectedPole:
                               "damping_std": self.damping_std,
                               "median_order": self.median_order,
                               "model_mode": self.model_mode,
-                              "contribution": self.contribution}])
+                              "contribution": self.contribution,
+                              "support": self.support}])
 
 
 def _check_expected(expected_hz) -> np.ndarray:
@@ -1047,7 +1064,8 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
                  min_fraction: float = 0.5, cluster_distance: float | None = None,
                  expected_hz: ArrayLike | None = None,
                  residual_powers: Sequence[int] = (-2, 0, 2),
-                 min_contribution: float = 0.0) -> tuple[SelectedPole, ...]:
+                 min_contribution: float = 0.0,
+                 model_support: float | None = None) -> tuple[SelectedPole, ...]:
     """Physical poles: clusters of stable poles that repeat over enough model orders.
 
     Parameters
@@ -1074,6 +1092,13 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
         this fraction of the measured ``||H||`` at its frequency [-]; default 0 (off). The
         least significant pole below it is dropped and the residues refitted until every
         pole passes.
+    model_support : float, optional
+        With ``expected_hz``: the contribution a model-supported pole needs [-]; default None
+        (off). For each model mode in the band that no cluster matches, the diagram's poles
+        inside its interval (any order, stable or not, one per order) become one candidate
+        pole (``support="model"``), kept if its own term peaks at no less than
+        ``model_support`` times the measured ``||H||`` at its frequency; at most one per model
+        mode. ``flexarm.identify.identify`` uses 1 (see Notes).
 
     Returns
     -------
@@ -1120,6 +1145,23 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     does not separate them. Not a default: a mode 40 dB below a neighbour peaks on the
     neighbour's flank (the synthetic system of the tests: contribution 0.2).
 
+    Model support (``model_support``). The exact model is a prior: where it predicts a mode,
+    less evidence is asked of the data, and only there. A mode narrower than the Welch bin a
+    few bins above 0 Hz (mode 1 of the arm at 0.098 Hz) is a leakage bump of low coherence
+    that the coherence weights nearly ignore; the estimator puts a pole inside its interval at
+    1-4 of 14 orders only, too few for the count, and a count low enough to admit it admits
+    bias poles elsewhere. In the model's interval the count is therefore waived, and what is
+    asked instead is that the pole carries the FRF there: with the residues fitted to all
+    selected poles, its own term peaks at ``model_support`` times the measured ``||H||`` or
+    more (1: an isolated, resolved mode's term is ``|H|`` at its peak; a mode narrower than
+    the bin more). Measured on the 24 virtual logs (docs/identification.md, section 10, the
+    intervals one bin either side of the closed-loop modes): mode 1's candidates 1.47-10.7
+    (all 24 logs kept at 0.098 Hz and the three the count misses at 0.049 Hz), the
+    candidates in fake intervals at 1.2, 3.0 and 5.5 Hz at most 0.62 (none kept). A
+    model-supported pole is reported with the medians over the orders with a pole in the
+    interval (``n_stable_orders`` counts those orders); its damping is the width the estimate
+    shows, for a mode narrower than the bin the window's, not the mode's.
+
     Each selected pole is reported with the median frequency and damping over its cluster,
     their standard deviations and the cluster's size (``n_stable_orders``); the residues and
     mode shapes come from :func:`modal_residues` with all selected poles fixed.
@@ -1137,6 +1179,8 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     if validation.positive("min_fraction", min_fraction) > 1:
         raise ParameterError(f"min_fraction = {min_fraction!r}: must lie in (0, 1]")
     validation.nonnegative("min_contribution", min_contribution)
+    if model_support is not None:
+        validation.positive("model_support", model_support)
     several = diagram.frf.shape[1] > 1
     if require is None:
         require = ("frequency", "vector") if several else ("frequency",)
@@ -1149,39 +1193,104 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     for members in _clusters(diagram, _candidates(diagram, require), cluster_distance):
         if members.size >= min_size:
             picked.append(members)
-    picked.sort(key=lambda m: np.median(diagram.frequency_hz[m]))
-    stats = []
-    for members in picked:
+    stats = [_Candidate.of(diagram, members, "data", _model_mode(expected, members, diagram))
+             for members in picked]
+    thresholds = {"data": min_contribution, "model": model_support}
+    stats, fit, contribution = _refit(diagram, stats, thresholds, residual_powers)
+    if model_support is not None and expected is not None:
+        extra = _model_supported(diagram, expected, stats, picked)
+        if extra:
+            stats, fit, contribution = _refit(diagram, stats + extra, thresholds,
+                                              residual_powers)
+    out = []
+    for k, c in enumerate(stats):
+        out.append(SelectedPole(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
+                                pole=complex(fit.pole[k]), n_stable_orders=c.n_orders,
+                                frequency_std_hz=c.frequency_std_hz,
+                                damping_std=c.damping_std, median_order=c.median_order,
+                                mode_shape=fit.mode_shape[k], residue=fit.residues[k],
+                                model_mode=c.model_mode,
+                                contribution=float(contribution[k]), support=c.support))
+    return tuple(sorted(out, key=lambda p: p.frequency_hz))
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    """A pole proposed for the selection: the medians over its diagram poles."""
+
+    frequency_hz: float
+    damping_ratio: float
+    n_orders: int
+    frequency_std_hz: float
+    damping_std: float
+    median_order: float
+    support: str
+    model_mode: int | None
+
+    @classmethod
+    def of(cls, diagram: StabilisationDiagram, members: np.ndarray, support: str,
+           model_mode: int | None) -> _Candidate:
         f, z = diagram.frequency_hz[members], diagram.damping_ratio[members]
-        stats.append((float(np.median(f)), float(np.median(z)), members.size,
-                      float(np.std(f)), float(np.std(z)),
-                      float(np.median(diagram.order[members]))))
+        return cls(float(np.median(f)), float(np.median(z)), int(members.size),
+                   float(np.std(f)), float(np.std(z)),
+                   float(np.median(diagram.order[members])), support, model_mode)
+
+
+def _model_mode(expected, members: np.ndarray, diagram: StabilisationDiagram) -> int | None:
+    """The model mode whose interval holds the cluster's median (nearest centre if several)."""
+    if expected is None:
+        return None
+    f = float(np.median(diagram.frequency_hz[members]))
+    inside = np.flatnonzero((expected[:, 1] <= f) & (f <= expected[:, 2]))
+    return None if inside.size == 0 else int(inside[np.argmin(np.abs(expected[inside, 0] - f))])
+
+
+def _refit(diagram: StabilisationDiagram, stats: list[_Candidate], thresholds: dict,
+           residual_powers):
+    """Residues of all candidates; the least significant one below its support's threshold
+    of contribution is dropped and the rest refitted until every one passes."""
+    stats = list(stats)
     while True:
         if not stats:
-            return ()
-        poles = np.array([_s_pole(s[0], s[1]) for s in stats])
+            return [], None, np.zeros(0)
+        poles = np.array([_s_pole(c.frequency_hz, c.damping_ratio) for c in stats])
         fit = modal_residues(diagram.frf_frequency_hz, diagram.frf, poles,
                              weights=diagram.weights, band=diagram.band,
                              residual_powers=residual_powers)
         contribution = _contribution(diagram, fit)
-        worst = int(np.argmin(contribution))
-        if contribution[worst] >= min_contribution:
-            break
-        del stats[worst]              # the least significant goes; refit the others
+        need = np.array([thresholds[c.support] for c in stats], dtype=float)
+        failing = np.flatnonzero(contribution < need)
+        if failing.size == 0:
+            return stats, fit, contribution
+        del stats[int(failing[np.argmin(contribution[failing])])]
+
+
+def _model_supported(diagram: StabilisationDiagram, expected: np.ndarray,
+                     stats: list[_Candidate], picked: list[np.ndarray]) -> list[_Candidate]:
+    """One candidate per model mode in the band that no selected pole matches: the diagram's
+    poles inside the mode's interval (any order, stable or not; one per order, the nearest
+    the centre; none of a selected cluster)."""
+    lo, hi = diagram.band
+    matched = {c.model_mode for c in stats}
+    used = np.zeros(diagram.order.size, bool)
+    for members in picked:
+        used[members] = True
     out = []
-    for k, (f, z, n, f_std, z_std, n_med) in enumerate(stats):
-        model_mode = None
-        if expected is not None:
-            inside = np.flatnonzero((expected[:, 1] <= f) & (f <= expected[:, 2]))
-            if inside.size:
-                model_mode = int(inside[np.argmin(np.abs(expected[inside, 0] - f))])
-        out.append(SelectedPole(frequency_hz=f, damping_ratio=z, pole=complex(poles[k]),
-                                n_stable_orders=int(n), frequency_std_hz=f_std,
-                                damping_std=z_std, median_order=n_med,
-                                mode_shape=fit.mode_shape[k], residue=fit.residues[k],
-                                model_mode=model_mode,
-                                contribution=float(contribution[k])))
-    return tuple(out)
+    for j, (centre, f_lo, f_hi) in enumerate(expected):
+        if j in matched or f_hi < lo or f_lo > hi:
+            continue
+        inside = np.flatnonzero((diagram.frequency_hz >= f_lo) & (diagram.frequency_hz <= f_hi)
+                                & ~used)
+        nearest: dict[int, int] = {}
+        for i in inside:
+            n = int(diagram.order[i])
+            if n not in nearest or (abs(diagram.frequency_hz[i] - centre)
+                                    < abs(diagram.frequency_hz[nearest[n]] - centre)):
+                nearest[n] = int(i)
+        if nearest:
+            members = np.array(sorted(nearest.values()), dtype=int)
+            out.append(_Candidate.of(diagram, members, "model", j))
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -1213,7 +1322,8 @@ class LSCFResult:
         pandas.DataFrame
             One row per selected pole (``kind`` "selected") and per model mode not found
             (``kind`` "not found"), columns kind, frequency_hz, damping_ratio,
-            n_stable_orders, frequency_std_hz, damping_std, model_mode, model_frequency_hz.
+            n_stable_orders, frequency_std_hz, damping_std, model_mode, model_frequency_hz,
+            support (``"data"`` or ``"model"``, see :class:`SelectedPole`).
         """
         import pandas as pd
 
@@ -1224,13 +1334,16 @@ class LSCFResult:
                          "frequency_std_hz": p.frequency_std_hz, "damping_std": p.damping_std,
                          "model_mode": p.model_mode,
                          "model_frequency_hz": (None if p.model_mode is None
-                                                else float(self.expected_hz[p.model_mode, 0]))})
+                                                else float(self.expected_hz[p.model_mode, 0])),
+                         "support": p.support})
         for j in self.not_found:
             rows.append({"kind": "not found", "frequency_hz": None, "damping_ratio": None,
                          "n_stable_orders": 0, "frequency_std_hz": None, "damping_std": None,
-                         "model_mode": j, "model_frequency_hz": float(self.expected_hz[j, 0])})
+                         "model_mode": j, "model_frequency_hz": float(self.expected_hz[j, 0]),
+                         "support": None})
         columns = ["kind", "frequency_hz", "damping_ratio", "n_stable_orders",
-                   "frequency_std_hz", "damping_std", "model_mode", "model_frequency_hz"]
+                   "frequency_std_hz", "damping_std", "model_mode", "model_frequency_hz",
+                   "support"]
         return pd.DataFrame(rows, columns=columns)
 
     def plot(self, ax=None, *, reference_hz: Mapping[str, ArrayLike] | None = None):
@@ -1267,8 +1380,9 @@ class LSCFResult:
             mac_previous, stable_frequency, stable_damping, stable_vector, stable),
             ``"selected"`` rows (frequency_hz, damping_ratio, n_stable_orders,
             frequency_std_hz, damping_std, order = median order, model_mode numbered from
-            1), ``"model"`` rows (label, model_mode, frequency_hz) and ``"frf"`` rows
-            (frequency_hz, sum_abs_frf, coherence) for the band.
+            1, support ``"data"`` or ``"model"``), ``"model"`` rows (label, model_mode,
+            frequency_hz) and ``"frf"`` rows (frequency_hz, sum_abs_frf, coherence) for the
+            band.
         """
         import pandas as pd
 
@@ -1282,7 +1396,8 @@ class LSCFResult:
                                   "frequency_std_hz": p.frequency_std_hz,
                                   "damping_std": p.damping_std,
                                   "model_mode": None if p.model_mode is None
-                                  else p.model_mode + 1} for p in self.poles])
+                                  else p.model_mode + 1, "support": p.support}
+                                 for p in self.poles])
         models = []
         for label, freqs in (reference_hz or {}).items():
             for j, f in enumerate(np.atleast_1d(np.asarray(freqs, dtype=float))):
@@ -1296,8 +1411,8 @@ class LSCFResult:
                                           else d.coherence[shown])})
         columns = ["kind", "order", "frequency_hz", "damping_ratio", "mac_previous",
                    "stable_frequency", "stable_damping", "stable_vector", "stable",
-                   "n_stable_orders", "frequency_std_hz", "damping_std", "model_mode", "label",
-                   "sum_abs_frf", "coherence"]
+                   "n_stable_orders", "frequency_std_hz", "damping_std", "model_mode",
+                   "support", "label", "sum_abs_frf", "coherence"]
         parts = [t for t in (poles, selected, pd.DataFrame(models), frf) if not t.empty]
         table = pd.concat(parts, ignore_index=True).reindex(columns=columns)
         # counts and mode numbers stay integers beside the empty cells of other kinds
@@ -1311,7 +1426,8 @@ def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
          require: Sequence[str] | None = None, min_fraction: float = 0.5,
          cluster_distance: float | None = None, expected_hz: ArrayLike | None = None,
          coherence: ArrayLike | None = None, residual_powers: Sequence[int] = (-2, 0, 2),
-         f_tol_hz: float | None = None, min_contribution: float = 0.0) -> LSCFResult:
+         f_tol_hz: float | None = None, min_contribution: float = 0.0,
+         model_support: float | None = None) -> LSCFResult:
     """p-LSCF stabilisation diagram and automatic selection of the physical poles.
 
     Parameters
@@ -1348,6 +1464,11 @@ def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
     min_contribution : float, optional
         Smallest peak of a selected mode's own term relative to the measured FRF (see
         :func:`select_poles`) [-]; default 0 (off).
+    model_support : float, optional
+        With ``expected_hz``: select a pole where the model predicts a mode and no cluster
+        passed the count, if the diagram's poles in that mode's interval carry the FRF (their
+        term peaks at ``model_support`` times ``||H||`` or more; see :func:`select_poles`)
+        [-]; default None (off).
 
     Returns
     -------
@@ -1386,7 +1507,7 @@ def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,
     poles = select_poles(diagram, require=require, min_fraction=min_fraction,
                          cluster_distance=cluster_distance,
                          expected_hz=expected_hz, residual_powers=residual_powers,
-                         min_contribution=min_contribution)
+                         min_contribution=min_contribution, model_support=model_support)
     expected = None if expected_hz is None else _check_expected(expected_hz)
     not_found: tuple[int, ...] = ()
     if expected is not None:

@@ -135,10 +135,11 @@ def register(subparsers) -> None:
     parser.add_argument("--method", choices=("peaks", "lscf"), default="peaks",
                         help="start the modal fit at peaks of |H1| (default) or at the poles "
                              "a p-LSCF stabilisation diagram selects. Measured on 24 virtual "
-                             "logs: lscf selects mode 1 in 21/24 at 0.049 Hz and 0/24 at "
-                             "0.098 Hz (mode 1 narrower than a 20th of the bin, seen at 8-12 of "
-                             "20 orders), peaks meets the targets at both "
-                             "(docs/identification.md)")
+                             "logs: from the data alone lscf selects mode 1 in 21/24 at "
+                             "0.049 Hz and 0/24 at 0.098 Hz (mode 1 narrower than a 20th of "
+                             "the bin); with the model's frequencies in 24/24 at both, then "
+                             "marked as supported by the model; peaks meets the targets at "
+                             "both without a model (docs/identification.md)")
     parser.add_argument("--orders", type=order_range, metavar="LO:HI[:STEP]",
                         help="model orders of the lscf diagram (default 2:N:2, N the highest "
                              "even order with 2(N+1) unknowns at most the number of bins in "
@@ -218,6 +219,8 @@ def _table(payload: dict) -> str:
     def number(value, fmt):
         return "-" if value is None else format(value, fmt)
 
+    by_model = {p["frequency_hz"] for p in (payload.get("lscf") or {}).get("selected_poles", [])
+                if p.get("support") == "model"}
     for label, p, f in zip(labels, payload["peaks"], payload["fit"] or
                            [None] * len(payload["peaks"]), strict=True):
         if f is None:
@@ -227,8 +230,12 @@ def _table(payload: dict) -> str:
             interval = "[-, -]" if lo is None or hi is None else format_interval(lo, hi)
             fit_cells = (f"{number(f['frequency_hz'], '.6g'):>13} {interval:>25} "
                          f"{number(f['damping_ratio'], '.4f'):>8}")
-        lines.append(f"{label:>10} {number(p['frequency_hz'], '.4f'):>10} "
+        mark = "*" if p["frequency_hz"] in by_model else ""
+        lines.append(f"{label:>10} {number(p['frequency_hz'], '.4f') + mark:>10} "
                      f"{number(p['coherence'], '.3f'):>6} {fit_cells}")
+    if by_model:
+        lines.append("* pole selected with the model's support: no cluster of the diagram "
+                     "repeated over half the orders there (see the note)")
     if comparison is not None:
         kp = comparison["kp_v_per_rad"]
         lines.append(f"model at theta2 = {comparison['theta2_deg']:g} deg"

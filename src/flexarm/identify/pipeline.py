@@ -40,6 +40,10 @@ LSCF_WEIGHTS = ("auto", "coherence", "unit")
 # record, 5 segments, loses its 851 Hz pole with coherence weights; docs/identification.md).
 _COHERENCE_WEIGHT_MIN_SEGMENTS = 10
 _MAX_DEFAULT_ORDER = 40
+# With model frequencies, a model mode no cluster matches is selected if the diagram's poles
+# in its interval carry the FRF: their own term peaks at >= 1 |H| (flexarm.lscf.select_poles,
+# model_support; measured on the virtual logs, docs/identification.md section 10)
+_MODEL_SUPPORT = 1.0
 
 __all__ = ["Identification", "anti_alias_from_metadata", "identify", "identify_log",
            "identify_records"]
@@ -156,7 +160,8 @@ def _lscf_dict(result: LSCFResult) -> dict[str, object]:
         "selected_poles": [{"frequency_hz": p.frequency_hz, "damping_ratio": p.damping_ratio,
                             "n_stable_orders": p.n_stable_orders,
                             "frequency_std_hz": p.frequency_std_hz,
-                            "damping_std": p.damping_std, **model(p.model_mode)}
+                            "damping_std": p.damping_std, "support": p.support,
+                            **model(p.model_mode)}
                            for p in result.poles],
         "model_modes_not_selected": [model(j) for j in result.not_found],
     }
@@ -248,10 +253,12 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         How the fits are started: at peaks picked on |H1| (default), or at the poles that the
         p-LSCF stabilisation diagram of the estimate selects (:func:`flexarm.lscf.lscf`,
         :func:`flexarm.lscf.fit_start`; ``n_peaks``, ``prominence``, ``select`` and ``flank``
-        are then unused). Measured on the virtual logs (docs/identification.md): lscf selects
-        mode 1 in 21 of 24 logs at 0.049 Hz and in none at 0.098 Hz (there it is narrower than
-        a twentieth of the bin and shows at 8-12 of 20 orders only), where the peaks meet the
-        targets at both; hence the default.
+        are then unused). Measured on the virtual logs (docs/identification.md): from the
+        data alone lscf selects mode 1 in 21 of 24 logs at 0.049 Hz and in none at 0.098 Hz
+        (there it is narrower than a twentieth of the bin and shows at 1-4 of 14 orders
+        only); with the closed-loop model's frequencies (``model_hz``) in 24 of 24 at both,
+        then supported by the model. The peaks meet the targets at both without a model;
+        hence the default.
     orders : sequence of int, optional
         Model orders of the diagram (``"lscf"``). Default: 2, 4, ... up to the highest even
         order whose unknowns ``2 (n + 1)`` are at most half the ``2 n_bins`` real equations of
@@ -267,8 +274,10 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     model_hz : array_like, shape (n_modes,) or (n_modes, 3), optional
         Model frequencies [Hz] (the closed-loop or exact model's), with ``(centre, low, high)``
         rows or centres alone (interval one estimate bin either side). Each selected pole in
-        an interval is matched to that mode; a model mode in the band that the diagram did
-        not select gets a note.
+        an interval is matched to that mode. A model mode no cluster of the diagram matches
+        is selected with the model's support when the diagram's poles in its interval carry
+        the FRF (:func:`flexarm.lscf.select_poles`, ``model_support`` 1; a note says so);
+        one still not selected gets a note.
     seed_from_model : bool, optional
         Also start a fit at the model frequency of each such mode (never done silently: the
         note says so). Default False: only what the diagram selected is fitted.
@@ -363,7 +372,16 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
                 else _model_intervals(model_hz, estimate.resolution_hz))
     result = lscf(f, estimate.frf, orders, band=(lo, hi), coherence=estimate.coherence,
                   weights="coherence" if lscf_weights == "coherence" else None,
-                  max_damping=max_damping, expected_hz=expected)
+                  max_damping=max_damping, expected_hz=expected,
+                  model_support=None if expected is None else _MODEL_SUPPORT)
+    for p in result.poles:
+        if p.support == "model":
+            notes.append(
+                f"model mode {p.model_mode + 1} at {expected[p.model_mode, 0]:.4f} Hz selected "
+                f"with the model's support at {p.frequency_hz:.4f} Hz: a pole in the model's "
+                f"interval at {p.n_stable_orders} of {len(orders)} orders (a cluster needs half), "
+                f"its term peaking at {p.contribution:.2f} |H|; its damping "
+                f"{p.damping_ratio:.3f} is the estimate's width, not the mode's")
     for j in result.not_found:
         action = ("the fit was started at the model's frequency (seed from model)"
                   if seed_from_model else "not fitted (ask for --seed-from-model to start a fit "
