@@ -31,7 +31,7 @@ What the selection is held to (measured on 3 angles x 8 seeds, docs/identificati
 * negative control: the same logs with fake model modes at 1.2, 3.0 and 5.5 Hz (where the
   arm has none, intervals one bin either side) select no pole there in any log at either
   resolution, and the selection of modes 1-3 is unchanged by the fake rows (the diagram's
-  poles in those intervals carry at most 0.62 of ``|H|``, mode 1's 1.47-10.7).
+  poles in those intervals carry at most 0.66 of ``|H|``, mode 1's 1.96-8.35).
 
 Why not at 0.098 Hz (measured on the same 24 logs, orders 2-40, ``max_damping`` 0.95): mode 1
 (true damping 0.012-0.014, half-power width 0.004-0.006 Hz, decay time 58-76 s against
@@ -227,7 +227,7 @@ def test_model_support_negative_control_fake_model_modes(resolution_hz):
     # high-coherence region where bias poles repeat, 5.5 Hz near the band's top): no pole may
     # be selected in their intervals, and modes 1-3 must come out as without them. Measured:
     # the diagram has poles in those intervals in up to 22 of 24 logs, their term peaking at
-    # at most 0.62 |H| (mode 1's: 1.47-10.7); none selected.
+    # at most 0.66 |H| (mode 1's: 1.96-8.35); none selected.
     for theta2_deg in FEW_ANGLES:
         for seed in FEW_SEEDS:
             result, _ = _lscf(theta2_deg, seed, resolution_hz, MODEL_RULE, FAKE_HZ)

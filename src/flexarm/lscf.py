@@ -1155,9 +1155,9 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     selected poles, its own term peaks at ``model_support`` times the measured ``||H||`` or
     more (1: an isolated, resolved mode's term is ``|H|`` at its peak; a mode narrower than
     the bin more). Measured on the 24 virtual logs (docs/identification.md, section 10, the
-    intervals one bin either side of the closed-loop modes): mode 1's candidates 1.47-10.7
+    intervals one bin either side of the closed-loop modes): mode 1's candidates 1.65-10.5
     (all 24 logs kept at 0.098 Hz and the three the count misses at 0.049 Hz), the
-    candidates in fake intervals at 1.2, 3.0 and 5.5 Hz at most 0.62 (none kept). A
+    candidates in fake intervals at 1.2, 3.0 and 5.5 Hz at most 0.79 (none kept). A
     model-supported pole is reported with the medians over the orders with a pole in the
     interval (``n_stable_orders`` counts those orders); its damping is the width the estimate
     shows, for a mode narrower than the bin the window's, not the mode's.
