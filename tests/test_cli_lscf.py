@@ -128,6 +128,23 @@ def test_at_0098_hz_mode_1_is_selected_with_the_models_support(capsys, virtual_l
                out.splitlines())
 
 
+def test_no_model_support_selects_from_the_data_alone(capsys, virtual_log):
+    # the same log and resolution as above: without the model's support mode 1 is not
+    # selected (the data alone: 0 of 24 logs at 0.098 Hz) and is named in a note instead
+    argv = ["identify", str(virtual_log), "--method", "lscf", "--band", BAND,
+            "--resolution", "0.098", "--no-model-support", "--format", "json"]
+    status, out, err = _run(capsys, argv)
+    assert status == 0, err
+    payload = json.loads(out)
+    selected = payload["lscf"]["selected_poles"]
+    assert [(p["model_mode"], p["support"]) for p in selected] == [(2, "data"), (3, "data")]
+    assert [m["model_mode"] for m in payload["lscf"]["model_modes_not_selected"]] == [1]
+    f1 = _closed_loop_hz(8)[0]
+    assert any(n.startswith(f"model mode 1 at {f1:.4f} Hz not selected by the diagram")
+               for n in payload["notes"])
+    assert not any("with the model's support" in n for n in payload["notes"])
+
+
 def test_a_model_mode_not_selected_is_noted_and_seeded_only_on_request(capsys, virtual_log):
     # Orders 2-10 at 0.098 Hz put no pole near mode 1 at all (modes 2-3 are then selected
     # with the model's support): mode 1 is a note, and is fitted only on request.

@@ -151,6 +151,11 @@ def register(subparsers) -> None:
     parser.add_argument("--seed-from-model", action="store_true",
                         help="with --method lscf: also start a fit at the model frequency of "
                              "each model mode the diagram did not select (a note says so)")
+    parser.add_argument("--no-model-support", action="store_true",
+                        help="with --method lscf: select only the poles the diagram repeats "
+                             "over half its orders; by default a model mode none matches is "
+                             "also selected when the diagram's poles in its interval carry "
+                             "the FRF there (marked * and noted)")
     parser.add_argument("--format", choices=("table", "json"), default="table",
                         help="table (default; notes printed below it) or json on stdout")
     add_channel_arguments(parser)
@@ -294,8 +299,12 @@ def _check_stabilisation(args: argparse.Namespace) -> None:
             raise OutputError(f"{path}: --stabilisation writes "
                               f"{', '.join(STABILISATION_FORMATS)} (from the file name's "
                               f"suffix), not {suffix or 'a name without suffix'!r}")
-    if (args.orders is not None or args.seed_from_model) and args.method != "lscf":
-        raise ParameterError("--orders and --seed-from-model need --method lscf")
+    given = [name for name, value in (("--orders", args.orders is not None),
+                                      ("--seed-from-model", args.seed_from_model),
+                                      ("--no-model-support", args.no_model_support)) if value]
+    if given and args.method != "lscf":
+        raise ParameterError(f"{' and '.join(given)} need{'s' if len(given) == 1 else ''} "
+                             "--method lscf")
 
 
 def _model_lines(params_file: str | None, theta2_deg: float | None, kp: object,
@@ -785,7 +794,8 @@ def run(args: argparse.Namespace) -> int:
                 log, resolution_hz=args.resolution, n_peaks=args.n_peaks, band=args.band,
                 exclude=args.exclude, estimator=args.estimator, window=args.window,
                 anti_alias_hz=args.anti_alias, method=args.method, orders=args.orders,
-                model_hz=model_hz, seed_from_model=args.seed_from_model)
+                model_hz=model_hz, seed_from_model=args.seed_from_model,
+                **({"model_support": None} if args.no_model_support else {}))
         else:
             identification = identify_records(
                 records, log.sample_rate_hz, resolution_hz=args.resolution,

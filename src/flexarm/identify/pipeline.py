@@ -221,6 +221,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
              elbow_angle_deg: float | None = None, method: str = "peaks",
              orders: Sequence[int] | None = None, lscf_weights: str = "auto",
              max_damping: float = 0.5, model_hz: ArrayLike | None = None,
+             model_support: float | None = _MODEL_SUPPORT,
              seed_from_model: bool = False) -> Identification:
     """H1/H2 estimate, peak picking and modal fit of one record of input ``u``, output ``y``.
 
@@ -276,8 +277,13 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         rows or centres alone (interval one estimate bin either side). Each selected pole in
         an interval is matched to that mode. A model mode no cluster of the diagram matches
         is selected with the model's support when the diagram's poles in its interval carry
-        the FRF (:func:`flexarm.lscf.select_poles`, ``model_support`` 1; a note says so);
-        one still not selected gets a note.
+        the FRF (``model_support``; a note says so); one still not selected gets a note.
+    model_support : float or None, optional
+        With ``model_hz``: the least peak of such a pole's own term, as a fraction of the
+        measured ``|H|`` at its frequency, for it to be selected with the model's support
+        (:func:`flexarm.lscf.select_poles`); default 1 (the pole carries the FRF there:
+        measured on the virtual logs, docs/identification.md section 10). ``None``: only the
+        data's clusters are selected, whatever the model predicts.
     seed_from_model : bool, optional
         Also start a fit at the model frequency of each such mode (never done silently: the
         note says so). Default False: only what the diagram selected is fitted.
@@ -308,7 +314,8 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
             [(u, y)], sample_rate_hz, resolution_hz=resolution_hz, band=band, exclude=exclude,
             estimator=estimator, window=window, overlap=overlap, fit=fit,
             anti_alias_hz=anti_alias_hz, orders=orders, lscf_weights=lscf_weights,
-            max_damping=max_damping, model_hz=model_hz, seed_from_model=seed_from_model,
+            max_damping=max_damping, model_hz=model_hz, model_support=model_support,
+            seed_from_model=seed_from_model,
             carried={"input_name": input_name, "output_name": output_name, "source": source,
                      "elbow_angle_deg": elbow_angle_deg})
     return identify_records([(u, y)], sample_rate_hz, resolution_hz=resolution_hz,
@@ -342,7 +349,8 @@ def _model_intervals(model_hz, bin_hz: float):
 def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band,
                    exclude, estimator: str, window: str, overlap: float, fit: bool,
                    anti_alias_hz, orders, lscf_weights: str, max_damping: float, model_hz,
-                   seed_from_model: bool, carried: dict) -> Identification:
+                   model_support: float | None, seed_from_model: bool,
+                   carried: dict) -> Identification:
     """:func:`identify` with ``method="lscf"``: diagram, selection, fit started from it."""
     import numpy as np
 
@@ -373,7 +381,7 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
     result = lscf(f, estimate.frf, orders, band=(lo, hi), coherence=estimate.coherence,
                   weights="coherence" if lscf_weights == "coherence" else None,
                   max_damping=max_damping, expected_hz=expected,
-                  model_support=None if expected is None else _MODEL_SUPPORT)
+                  model_support=None if expected is None else model_support)
     for p in result.poles:
         if p.support == "model":
             notes.append(
@@ -497,6 +505,7 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
                  anti_alias_hz: float | None = None, method: str = "peaks",
                  orders: Sequence[int] | None = None, lscf_weights: str = "auto",
                  max_damping: float = 0.5, model_hz: ArrayLike | None = None,
+                 model_support: float | None = _MODEL_SUPPORT,
                  seed_from_model: bool = False) -> Identification:
     """:func:`identify` of a :class:`flexarm.logs.Log` (input ``voltage_v``, output
     ``tip_accel_m_s2``).
@@ -515,7 +524,7 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
     anti_alias_hz : float, optional
         Anti-alias corner of the recording [Hz]; default: the header's ``anti_alias`` line
         (:func:`anti_alias_from_metadata`), else not known.
-    method, orders, lscf_weights, max_damping, model_hz, seed_from_model
+    method, orders, lscf_weights, max_damping, model_hz, model_support, seed_from_model
         See :func:`identify`.
 
     Returns
@@ -551,4 +560,4 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
                     source=None if log.source is None else str(log.source),
                     elbow_angle_deg=log.elbow_angle_deg, method=method, orders=orders,
                     lscf_weights=lscf_weights, max_damping=max_damping, model_hz=model_hz,
-                    seed_from_model=seed_from_model)
+                    model_support=model_support, seed_from_model=seed_from_model)
