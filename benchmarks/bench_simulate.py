@@ -214,7 +214,7 @@ def main() -> None:
               f"cached loop's load, once per process: {t_load:.2f} s")
     else:
         print("DiscreteSimulator, scan='numba': numba is not installed "
-              "(pip install 'flexarm[fast]'); the ratios below are the numpy scan's")
+              "(pip install numba, or '.[fast]'); the ratios below are the numpy scan's")
     for name, t_ref, err, note in (
             ("per-mode lfilter:", t_lfilter, rel,
              f" (best of chunked {t_lfilter_chunked:.3f} s and whole-record "

@@ -254,7 +254,8 @@ def test_scan_choice_refusals(arm_discrete, monkeypatch):
     with pytest.raises(ModelError, match=r"scan = 'fast': must be 'numpy' or 'numba'"):
         DiscreteSimulator(a, b, c, d, scan="fast")
     monkeypatch.setattr("flexarm.simulate._compiled_scan", lambda: None)   # numba missing
-    with pytest.raises(ModelError, match=r"needs numba: pip install 'flexarm\[fast\]'"):
+    with pytest.raises(ModelError, match=r"needs numba: pip install numba \(or the extra: "
+                                         r"pip install '\.\[fast\]'"):
         DiscreteSimulator(a, b, c, d, scan="numba")
 
 

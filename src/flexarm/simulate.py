@@ -144,8 +144,8 @@ class DiscreteSimulator:
         the original coordinates, more slowly but free of the basis's rounding.
     scan : {"numpy", "numba"}
         How the block-start recursion runs: ``"numpy"`` (default) the blocked scan in numpy,
-        ``"numba"`` one loop compiled by numba (the optional extra ``flexarm[fast]``). Both
-        give the recursion to rounding; see Notes for what each costs.
+        ``"numba"`` one loop compiled by numba (the optional extra ``fast``). Both give the
+        recursion to rounding; see Notes for what each costs.
 
     Notes
     -----
@@ -198,7 +198,8 @@ class DiscreteSimulator:
         if scan == "numba":
             self._scan = _compiled_scan()
             if self._scan is None:
-                raise ModelError("scan = 'numba' needs numba: pip install 'flexarm[fast]'")
+                raise ModelError("scan = 'numba' needs numba: pip install numba (or the "
+                                 "extra: pip install '.[fast]' in the repository)")
         self.scan = scan
         self.n_states, self.n_inputs, self.n_outputs = n, m, p
         self.block_len = big_l = block_len
