@@ -71,6 +71,7 @@ def test_lscf_on_a_virtual_log_fits_the_selected_modes_and_writes_the_diagram(
     for pole, fit in zip(selected, payload["fit"], strict=True):
         assert pole["support"] == "data"                           # the count suffices
         assert pole["n_stable_orders"] >= len(lscf["orders"]) / 2   # the selection's rule
+        assert pole["n_orders"] == pole["n_stable_orders"]         # a cluster: all stable
         mode = pole["model_mode"]
         assert mode is not None, pole                                # no spurious pole
         assert abs(fit["frequency_hz"] - truth[mode - 1]) < FIT_TOLERANCE_BINS * bin_hz
@@ -83,7 +84,7 @@ def test_lscf_on_a_virtual_log_fits_the_selected_modes_and_writes_the_diagram(
         rows = list(csv.DictReader(handle))
     assert list(rows[0]) == ["kind", "order", "frequency_hz", "damping_ratio", "mac_previous",
                              "stable_frequency", "stable_damping", "stable_vector", "stable",
-                             "n_stable_orders", "frequency_std_hz", "damping_std",
+                             "n_stable_orders", "n_orders", "frequency_std_hz", "damping_std",
                              "model_mode", "support", "label", "sum_abs_frf", "coherence"]
     kinds = [r["kind"] for r in rows]
     assert kinds.count("pole") == lscf["n_poles"]

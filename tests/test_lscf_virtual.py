@@ -213,7 +213,8 @@ def test_model_support_selects_modes_1_to_3_in_every_log(resolution_hz):
             for p in result.poles:
                 if p.support == "model":
                     by_model[p.model_mode] += 1
-                    assert p.contribution >= 1.0 and p.n_stable_orders >= 1
+                    assert p.contribution >= 1.0 and p.n_orders >= 1
+                    assert 0 <= p.n_stable_orders <= p.n_orders
                     assert p.model_mode in data_only.not_found
     assert found.tolist() == [24, 24, 24], found
     # mode 1 by the model in every log at 0.098 Hz, in the 3 the count misses at 0.049 Hz

@@ -932,7 +932,9 @@ class SelectedPole:
     pole : complex
         The continuous pole of that frequency and damping [rad/s].
     n_stable_orders : int
-        Number of model orders at which the pole was stable (the cluster's size).
+        Number of model orders at which the pole was stable (carried the stability flags the
+        selection requires): a cluster's size; for a model-supported pole, how many of the
+        poles in the model's interval were stable.
     frequency_std_hz : float
         Standard deviation of the frequency over the cluster [Hz].
     damping_std : float
@@ -953,9 +955,12 @@ class SelectedPole:
         ``"model"``, no cluster did, but the model predicts a mode here and the diagram's
         poles in that mode's interval carry the FRF (see :func:`select_poles`,
         ``model_support``). A model-supported pole's frequency and damping are the medians
-        over the orders with a pole in the interval (``n_stable_orders`` counts those orders,
-        stable or not); its damping is then the width the estimate shows (the window's, for a
-        mode narrower than a bin), not the mode's.
+        over the orders with a pole in the interval (``n_orders`` of them, stable or not);
+        its damping is then the width the estimate shows (the window's, for a mode narrower
+        than a bin), not the mode's.
+    n_orders : int or None
+        Number of model orders with a pole in the cluster (equal to ``n_stable_orders``) or,
+        model-supported, in the model's interval.
     """
 
     frequency_hz: float
@@ -970,6 +975,7 @@ class SelectedPole:
     model_mode: int | None
     contribution: float = math.nan
     support: str = "data"
+    n_orders: int | None = None
 
     def to_dataframe(self):
         """The pole as a one-row table (``pandas.concat`` several for a list).
@@ -977,14 +983,15 @@ class SelectedPole:
         Returns
         -------
         pandas.DataFrame
-            Columns frequency_hz, damping_ratio, n_stable_orders, frequency_std_hz,
-            damping_std, median_order, model_mode, contribution, support.
+            Columns frequency_hz, damping_ratio, n_stable_orders, n_orders,
+            frequency_std_hz, damping_std, median_order, model_mode, contribution, support.
         """
         import pandas as pd
 
         return pd.DataFrame([{"frequency_hz": self.frequency_hz,
                               "damping_ratio": self.damping_ratio,
                               "n_stable_orders": self.n_stable_orders,
+                              "n_orders": self.n_orders,
                               "frequency_std_hz": self.frequency_std_hz,
                               "damping_std": self.damping_std,
                               "median_order": self.median_order,
@@ -1159,7 +1166,7 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     (all 24 logs kept at 0.098 Hz and the three the count misses at 0.049 Hz), the
     candidates in fake intervals at 1.2, 3.0 and 5.5 Hz at most 0.79 (none kept). A
     model-supported pole is reported with the medians over the orders with a pole in the
-    interval (``n_stable_orders`` counts those orders); its damping is the width the estimate
+    interval (``n_orders`` counts those orders); its damping is the width the estimate
     shows, for a mode narrower than the bin the window's, not the mode's.
 
     Each selected pole is reported with the median frequency and damping over its cluster,
@@ -1193,19 +1200,22 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     for members in _clusters(diagram, _candidates(diagram, require), cluster_distance):
         if members.size >= min_size:
             picked.append(members)
-    stats = [_Candidate.of(diagram, members, "data", _model_mode(expected, members, diagram))
-             for members in picked]
+    stable = np.zeros(diagram.order.size, bool)
+    stable[_candidates(diagram, require)] = True
+    stats = [_Candidate.of(diagram, members, "data", _model_mode(expected, members, diagram),
+                           stable) for members in picked]
     thresholds = {"data": min_contribution, "model": model_support}
     stats, fit, contribution = _refit(diagram, stats, thresholds, residual_powers)
     if model_support is not None and expected is not None:
-        extra = _model_supported(diagram, expected, stats, picked)
+        extra = _model_supported(diagram, expected, stats, picked, stable)
         if extra:
             stats, fit, contribution = _refit(diagram, stats + extra, thresholds,
                                               residual_powers)
     out = []
     for k, c in enumerate(stats):
         out.append(SelectedPole(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
-                                pole=complex(fit.pole[k]), n_stable_orders=c.n_orders,
+                                pole=complex(fit.pole[k]), n_stable_orders=c.n_stable,
+                                n_orders=c.n_orders,
                                 frequency_std_hz=c.frequency_std_hz,
                                 damping_std=c.damping_std, median_order=c.median_order,
                                 mode_shape=fit.mode_shape[k], residue=fit.residues[k],
@@ -1221,6 +1231,7 @@ class _Candidate:
     frequency_hz: float
     damping_ratio: float
     n_orders: int
+    n_stable: int
     frequency_std_hz: float
     damping_std: float
     median_order: float
@@ -1229,10 +1240,12 @@ class _Candidate:
 
     @classmethod
     def of(cls, diagram: StabilisationDiagram, members: np.ndarray, support: str,
-           model_mode: int | None) -> _Candidate:
+           model_mode: int | None, stable: np.ndarray) -> _Candidate:
+        """The candidate of the diagram poles ``members``; ``stable`` marks the diagram's
+        poles that carry the required stability flags."""
         f, z = diagram.frequency_hz[members], diagram.damping_ratio[members]
         return cls(float(np.median(f)), float(np.median(z)), int(members.size),
-                   float(np.std(f)), float(np.std(z)),
+                   int(np.count_nonzero(stable[members])), float(np.std(f)), float(np.std(z)),
                    float(np.median(diagram.order[members])), support, model_mode)
 
 
@@ -1266,7 +1279,8 @@ def _refit(diagram: StabilisationDiagram, stats: list[_Candidate], thresholds: d
 
 
 def _model_supported(diagram: StabilisationDiagram, expected: np.ndarray,
-                     stats: list[_Candidate], picked: list[np.ndarray]) -> list[_Candidate]:
+                     stats: list[_Candidate], picked: list[np.ndarray],
+                     stable: np.ndarray) -> list[_Candidate]:
     """One candidate per model mode in the band that no selected pole matches: the diagram's
     poles inside the mode's interval (any order, stable or not; one per order, the nearest
     the centre; none of a selected cluster)."""
@@ -1289,7 +1303,7 @@ def _model_supported(diagram: StabilisationDiagram, expected: np.ndarray,
                 nearest[n] = int(i)
         if nearest:
             members = np.array(sorted(nearest.values()), dtype=int)
-            out.append(_Candidate.of(diagram, members, "model", j))
+            out.append(_Candidate.of(diagram, members, "model", j, stable))
     return out
 
 
@@ -1322,8 +1336,9 @@ class LSCFResult:
         pandas.DataFrame
             One row per selected pole (``kind`` "selected") and per model mode not found
             (``kind`` "not found"), columns kind, frequency_hz, damping_ratio,
-            n_stable_orders, frequency_std_hz, damping_std, model_mode, model_frequency_hz,
-            support (``"data"`` or ``"model"``, see :class:`SelectedPole`).
+            n_stable_orders, n_orders, frequency_std_hz, damping_std, model_mode,
+            model_frequency_hz, support (``"data"`` or ``"model"``, see
+            :class:`SelectedPole`).
         """
         import pandas as pd
 
@@ -1331,6 +1346,7 @@ class LSCFResult:
         for p in self.poles:
             rows.append({"kind": "selected", "frequency_hz": p.frequency_hz,
                          "damping_ratio": p.damping_ratio, "n_stable_orders": p.n_stable_orders,
+                         "n_orders": p.n_orders,
                          "frequency_std_hz": p.frequency_std_hz, "damping_std": p.damping_std,
                          "model_mode": p.model_mode,
                          "model_frequency_hz": (None if p.model_mode is None
@@ -1338,10 +1354,10 @@ class LSCFResult:
                          "support": p.support})
         for j in self.not_found:
             rows.append({"kind": "not found", "frequency_hz": None, "damping_ratio": None,
-                         "n_stable_orders": 0, "frequency_std_hz": None, "damping_std": None,
-                         "model_mode": j, "model_frequency_hz": float(self.expected_hz[j, 0]),
-                         "support": None})
-        columns = ["kind", "frequency_hz", "damping_ratio", "n_stable_orders",
+                         "n_stable_orders": 0, "n_orders": 0, "frequency_std_hz": None,
+                         "damping_std": None, "model_mode": j,
+                         "model_frequency_hz": float(self.expected_hz[j, 0]), "support": None})
+        columns = ["kind", "frequency_hz", "damping_ratio", "n_stable_orders", "n_orders",
                    "frequency_std_hz", "damping_std", "model_mode", "model_frequency_hz",
                    "support"]
         return pd.DataFrame(rows, columns=columns)
@@ -1393,6 +1409,7 @@ class LSCFResult:
                                   "frequency_hz": p.frequency_hz,
                                   "damping_ratio": p.damping_ratio,
                                   "n_stable_orders": p.n_stable_orders,
+                                  "n_orders": p.n_orders,
                                   "frequency_std_hz": p.frequency_std_hz,
                                   "damping_std": p.damping_std,
                                   "model_mode": None if p.model_mode is None
@@ -1411,12 +1428,13 @@ class LSCFResult:
                                           else d.coherence[shown])})
         columns = ["kind", "order", "frequency_hz", "damping_ratio", "mac_previous",
                    "stable_frequency", "stable_damping", "stable_vector", "stable",
-                   "n_stable_orders", "frequency_std_hz", "damping_std", "model_mode",
-                   "support", "label", "sum_abs_frf", "coherence"]
+                   "n_stable_orders", "n_orders", "frequency_std_hz", "damping_std",
+                   "model_mode", "support", "label", "sum_abs_frf", "coherence"]
         parts = [t for t in (poles, selected, pd.DataFrame(models), frf) if not t.empty]
         table = pd.concat(parts, ignore_index=True).reindex(columns=columns)
         # counts and mode numbers stay integers beside the empty cells of other kinds
-        return table.astype({"n_stable_orders": "Int64", "model_mode": "Int64"})
+        return table.astype({"n_stable_orders": "Int64", "n_orders": "Int64",
+                             "model_mode": "Int64"})
 
 
 def lscf(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int], *,

@@ -158,7 +158,7 @@ def _lscf_dict(result: LSCFResult) -> dict[str, object]:
         "n_poles": int(d.order.size), "f_tol": d.f_tol, "f_tol_hz": d.f_tol_hz,
         "zeta_tol": d.zeta_tol,
         "selected_poles": [{"frequency_hz": p.frequency_hz, "damping_ratio": p.damping_ratio,
-                            "n_stable_orders": p.n_stable_orders,
+                            "n_stable_orders": p.n_stable_orders, "n_orders": p.n_orders,
                             "frequency_std_hz": p.frequency_std_hz,
                             "damping_std": p.damping_std, "support": p.support,
                             **model(p.model_mode)}
@@ -387,7 +387,8 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
             notes.append(
                 f"model mode {p.model_mode + 1} at {expected[p.model_mode, 0]:.4f} Hz selected "
                 f"with the model's support at {p.frequency_hz:.4f} Hz: a pole in the model's "
-                f"interval at {p.n_stable_orders} of {len(orders)} orders (a cluster needs half), "
+                f"interval at {p.n_orders} of {len(orders)} orders, {p.n_stable_orders} of them "
+                "stable in frequency (a cluster needs half), "
                 f"its term peaking at {p.contribution:.2f} |H|; its damping "
                 f"{p.damping_ratio:.3f} is the estimate's width, not the mode's")
     for j in result.not_found:
