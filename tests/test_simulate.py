@@ -199,23 +199,29 @@ def test_initial_state_and_output_array(arm_discrete):
         sim.run(u, out=np.empty((1, 10_006))[:, ::2])
 
 
-@pytest.mark.parametrize("total", [0, 1, 15, 16, 17, 31, 32, 33, 255, 256, 257, 4_099])
-@pytest.mark.parametrize("step", [2, 4, 16])
-def test_first_order_scan_equals_the_recursion(total, step):
-    """All columns at once, superblocks of ``step`` nested to any depth, ragged ends; rates
-    from a fast decay (1e-5) to nearly undamped (|mu| = 1 - 1e-9), and an exact zero."""
-    from flexarm.simulate import _first_order_scan
-
-    rng = np.random.default_rng(total + 100 * step)
+def _scan_case(total: int, seed: int):
+    """Rates from a fast decay (1e-5) to nearly undamped (|mu| = 1 - 1e-9), and an exact
+    zero; random inputs and start; the plain recursion's states and end."""
+    rng = np.random.default_rng(seed)
     mu = np.array([1e-5, 0.5 + 0.8j, (1 - 1e-9) * np.exp(0.3j), -0.9, 0.0])
     e = rng.standard_normal((total, mu.size)) + 1j * rng.standard_normal((total, mu.size))
     z0 = rng.standard_normal(mu.size) + 1j * rng.standard_normal(mu.size)
-    out = np.full((total, mu.size), np.nan, dtype=complex)
-    end = _first_order_scan(mu, e, z0, out, step=step)
-    z, ref = z0.copy(), np.empty_like(out)
+    z, ref = z0.copy(), np.empty((total, mu.size), dtype=complex)
     for k in range(total):
         ref[k] = z
         z = mu * z + e[k]
+    return mu, e, z0, ref, z
+
+
+@pytest.mark.parametrize("total", [0, 1, 15, 16, 17, 31, 32, 33, 255, 256, 257, 4_099])
+@pytest.mark.parametrize("step", [2, 4, 16])
+def test_first_order_scan_equals_the_recursion(total, step):
+    """All columns at once, superblocks of ``step`` nested to any depth, ragged ends."""
+    from flexarm.simulate import _first_order_scan
+
+    mu, e, z0, ref, z = _scan_case(total, total + 100 * step)
+    out = np.full_like(ref, np.nan)
+    end = _first_order_scan(mu, e, z0, out, step=step)
     # the same sums regrouped: rounding, relative to the largest state (about sqrt(N) here)
     scale = max(1.0, np.max(np.abs(ref)) if total else 1.0)
     np.testing.assert_allclose(out, ref, rtol=0, atol=1e-13 * scale * max(1, total) ** 0.5)
@@ -224,28 +230,22 @@ def test_first_order_scan_equals_the_recursion(total, step):
 
 @pytest.mark.parametrize("total", [0, 1, 17, 4_099])
 def test_compiled_scan_equals_the_recursion(total):
-    """The compiled loop (numba, installed with the test extras: the test fails rather than
-    skips without it) on the rates of the numpy scan's test, against a Python loop."""
+    """The numba loop (numba is in the test extras: the test fails rather than skips
+    without it), against the Python recursion."""
     from flexarm.simulate import _compiled_scan
 
     scan = _compiled_scan()
     assert scan is not None, "numba is part of the test extras"
-    rng = np.random.default_rng(total)
-    mu = np.array([1e-5, 0.5 + 0.8j, (1 - 1e-9) * np.exp(0.3j), -0.9, 0.0])
-    e = rng.standard_normal((total, mu.size)) + 1j * rng.standard_normal((total, mu.size))
-    z0 = rng.standard_normal(mu.size) + 1j * rng.standard_normal(mu.size)
-    out = np.full((total, mu.size), np.nan, dtype=complex)
+    mu, e, z0, ref, z = _scan_case(total, total)
+    start = z0.copy()
+    out = np.full_like(ref, np.nan)
     end = scan(mu, e, z0, out)
-    z, ref = z0.copy(), np.empty_like(out)
-    for k in range(total):
-        ref[k] = z
-        z = mu * z + e[k]
     # the same operations in the same order; the compiled complex product may fuse its
     # multiply-adds: rounding of one step, relative to the largest state
     scale = max(1.0, np.max(np.abs(ref)) if total else 1.0)
     np.testing.assert_allclose(out, ref, rtol=0, atol=1e-14 * scale * max(1, total) ** 0.5)
     np.testing.assert_allclose(end, z, rtol=0, atol=1e-14 * scale * max(1, total) ** 0.5)
-    np.testing.assert_array_equal(z0, z0.copy())            # the start is not modified
+    np.testing.assert_array_equal(z0, start)                # the start is not modified
 
 
 def test_scan_choice_refusals(arm_discrete, monkeypatch):
