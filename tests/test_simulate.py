@@ -248,6 +248,32 @@ def test_compiled_scan_equals_the_recursion(total):
     np.testing.assert_array_equal(z0, start)                # the start is not modified
 
 
+def test_compiled_scan_without_a_writable_cache(monkeypatch):
+    """numba refuses ``cache=True`` where it can write no cache (a read-only install and
+    home): the loop is then compiled in memory instead of failing."""
+    import numba
+
+    from flexarm.simulate import _compiled_scan
+
+    real = numba.njit
+
+    def no_cache(*args, cache=False, **kwargs):
+        if cache:
+            raise RuntimeError("cannot cache function '_scan_loop': no locator available")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(numba, "njit", no_cache)
+    _compiled_scan.cache_clear()
+    try:
+        scan = _compiled_scan()
+        mu, e, z0, ref, z = _scan_case(50, 3)
+        out = np.empty_like(ref)
+        np.testing.assert_allclose(scan(mu, e, z0, out), z, rtol=1e-13)
+        np.testing.assert_allclose(out, ref, rtol=0, atol=1e-13 * np.max(np.abs(ref)))
+    finally:
+        _compiled_scan.cache_clear()        # the next user compiles (or loads) the cached one
+
+
 def test_scan_choice_refusals(arm_discrete, monkeypatch):
     a, b, c, d = arm_discrete
     assert DiscreteSimulator(a, b, c, d).scan == "numpy"                  # the default
