@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from flexarm.cli._reader import column_mapping
+from flexarm.cli._reader import accel_unit_option, column_mapping
 from flexarm.errors import LogFormatError, ParameterError
 from flexarm.logs import (
     _ACCEL_UNITS,
@@ -289,7 +289,7 @@ def resolve_channels(logs: list[Log], args: argparse.Namespace, params: ArmParam
             elif header_unit is not None:
                 says["header accel_unit"] = str(header_unit)
             if args.accel_unit is not None:
-                says["option --accel-unit"] = args.accel_unit.replace("m/s2", "m/s^2")
+                says["option --accel-unit"] = accel_unit_option(args)
             factor, how, assumed = _accel_unit(path, name, says)
             out_scale[name] = factor
             described.append(Channel(name, "output", "m/s^2", how, assumed))

@@ -87,6 +87,11 @@ def column_mapping(args: argparse.Namespace, where: str = "") -> dict[str, str]:
     return columns
 
 
+def accel_unit_option(args: argparse.Namespace) -> str | None:
+    """``--accel-unit`` as the reader spells it (``m/s2`` read as ``m/s^2``), or None."""
+    return None if args.accel_unit is None else args.accel_unit.replace("m/s2", "m/s^2")
+
+
 def read_log_from_args(path: str | Path, args: argparse.Namespace) -> Log:
     """Read the log at ``path`` with the options of :func:`add_reader_arguments`.
 
@@ -109,7 +114,7 @@ def read_log_from_args(path: str | Path, args: argparse.Namespace) -> Log:
         For a NAME given twice in ``--column``, and everything ``read_log`` refuses.
     """
     columns = column_mapping(args, f"{path}: ")
-    accel_unit = None if args.accel_unit is None else args.accel_unit.replace("m/s2", "m/s^2")
     return read_log(path, columns=columns or None, ignore_columns=tuple(args.ignore_column),
-                    separator=args.separator, decimal=args.decimal, accel_unit=accel_unit,
+                    separator=args.separator, decimal=args.decimal,
+                    accel_unit=accel_unit_option(args),
                     time_unit=args.time_unit, sample_rate_hz=args.sample_rate)

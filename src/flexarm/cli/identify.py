@@ -22,7 +22,7 @@ from flexarm.cli._common import (
     positive_int,
     progress,
 )
-from flexarm.cli._reader import add_reader_arguments
+from flexarm.cli._reader import accel_unit_option, add_reader_arguments
 from flexarm.errors import (
     FlexarmError,
     IdentificationError,
@@ -358,10 +358,9 @@ def read_record(path: Path, args: argparse.Namespace) -> Log:
         columns, outputs = channel_reader_options(args)
     except FlexarmError as exc:
         raise type(exc)(f"{path}: {exc}") from None
-    accel_unit = None if args.accel_unit is None else args.accel_unit.replace("m/s2", "m/s^2")
     return read_measurement(path, columns=columns or None,
                             ignore_columns=tuple(args.ignore_column), separator=args.separator,
-                            decimal=args.decimal, accel_unit=accel_unit,
+                            decimal=args.decimal, accel_unit=accel_unit_option(args),
                             time_unit=args.time_unit, sample_rate_hz=args.sample_rate,
                             channels=outputs)
 
@@ -593,15 +592,15 @@ def _shape_bands(f_n: list[float], top_hz: float) -> list[tuple[float, float]]:
 
 def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarray],
                  channels: list, args: argparse.Namespace, window: str, used: str,
-                 theta2_deg: float | None, kp: object, params) -> tuple[dict, object, list, list]:
+                 theta2_deg: float | None, kp: object, params) -> tuple[dict, list, list]:
     """The FRF matrix of all response channels, the residue of every fitted mode at each of
     them with the fit's poles (common to the channels) and, with positions, angle and K_P,
     the MAC against the closed-loop model's shapes at the sensor positions.
 
-    Returns the JSON part, the estimate, the per-mode (index, fit, residues) and notes.
+    Returns the JSON part, the per-mode (index, fit, residues) and notes.
     """
     from flexarm.identify import fit_mode_shapes, frf_matrix, frf_matrix_records
-    from flexarm.lscf import mac
+    from flexarm.lscf import _s_pole, mac
 
     outputs = [c for c in channels if c.role == "output"]
     estimates = []
@@ -619,11 +618,9 @@ def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarra
                          float(est.frequency_hz[-1]))
     modes, found = [], []
     for (k, fit), band in zip(fits, bands, strict=True):
-        omega = 2 * math.pi * fit.frequency_hz
         zeta = fit.damping_ratio
-        pole = complex(-zeta * omega, omega * math.sqrt(1 - zeta**2))
         try:
-            shapes = fit_mode_shapes(est, band=band, poles=[pole])
+            shapes = fit_mode_shapes(est, band=band, poles=[_s_pole(fit.frequency_hz, zeta)])
         except IdentificationError as exc:
             notes.append(f"mode {k} ({fit.frequency_hz:.6g} Hz): no shape ({exc})")
             continue
@@ -681,7 +678,7 @@ def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarra
                            "n_averages": int(est.n_averages),
                            "n_inputs": int(est.frf.shape[2])},
             "modes": modes, "model_compared": model is not None}
-    return part, est, found, notes
+    return part, found, notes
 
 
 def _write_channel_shapes(path: Path, found: list, outputs: list, input_unit: str) -> None:
@@ -736,8 +733,9 @@ def run(args: argparse.Namespace) -> int:
                                   "or --window exponential only")
     logs = [read_record(path, args) for path in record_paths(args.log)]
     check_same_configuration(logs)
-    params = None
-    if args.position or any(key.startswith("position.") for key in logs[0].metadata):
+    params = None   # the arm, for sensor positions and the model's shapes at the sensors
+    if (args.position or len(logs[0].channels) > 1
+            or any(key.startswith("position.") for key in logs[0].metadata)):
         from flexarm.parameters import load_parameters
 
         params = load_parameters(args.params)
@@ -815,13 +813,9 @@ def run(args: argparse.Namespace) -> int:
     comparison = _comparison(identification, args.params, theta2_deg, kp, log.metadata)
     shapes_part, found, shape_notes = None, [], []
     if several:
-        if params is None:
-            from flexarm.parameters import load_parameters
-
-            params = load_parameters(args.params)
         progress(f"flexarm identify: FRF matrix of {len(log.channels)} channels and the mode "
                  "shapes at the sensors")
-        shapes_part, _, found, shape_notes = _mode_shapes(
+        shapes_part, found, shape_notes = _mode_shapes(
             identification, logs, responses, channels, args, segment_window, used, theta2_deg,
             kp, params)
     payload = identification.to_dict()
