@@ -417,8 +417,7 @@ def read_tdms(path: str | Path, *, columns: Mapping[str, str] | None = None,
               ignore_columns: str | Sequence[str] = (), accel_unit: str | None = None,
               time_unit: str | None = None, sample_rate_hz: float | None = None,
               time_tolerance: float = 1e-3, gap_factor: float = 1.5,
-              min_samples: int = 8,
-              channels: Sequence[str] | None = None) -> Log:
+              min_samples: int = 8, channels: Sequence[str] | None = None) -> Log:
     """Read an NI TDMS file (npTDMS) into a :class:`~flexarm.logs.Log`.
 
     Parameters
@@ -465,8 +464,7 @@ def read_uff(path: str | Path, *, columns: Mapping[str, str] | None = None,
              ignore_columns: str | Sequence[str] = (), accel_unit: str | None = None,
              time_unit: str | None = None, sample_rate_hz: float | None = None,
              time_tolerance: float = 1e-3, gap_factor: float = 1.5,
-             min_samples: int = 8,
-              channels: Sequence[str] | None = None) -> Log:
+             min_samples: int = 8, channels: Sequence[str] | None = None) -> Log:
     """Read the time-response data-sets 58/58b of a Universal File (pyuff) into a Log.
 
     Parameters
@@ -516,8 +514,7 @@ def read_mat(path: str | Path, *, columns: Mapping[str, str] | None = None,
              ignore_columns: str | Sequence[str] = (), accel_unit: str | None = None,
              time_unit: str | None = None, sample_rate_hz: float | None = None,
              time_tolerance: float = 1e-3, gap_factor: float = 1.5,
-             min_samples: int = 8,
-              channels: Sequence[str] | None = None) -> Log:
+             min_samples: int = 8, channels: Sequence[str] | None = None) -> Log:
     """Read a MATLAB .mat file (scipy.io; version 7.3 with h5py) into a Log.
 
     Parameters
@@ -561,8 +558,7 @@ def read_hdf5(path: str | Path, *, columns: Mapping[str, str] | None = None,
               ignore_columns: str | Sequence[str] = (), accel_unit: str | None = None,
               time_unit: str | None = None, sample_rate_hz: float | None = None,
               time_tolerance: float = 1e-3, gap_factor: float = 1.5,
-              min_samples: int = 8,
-              channels: Sequence[str] | None = None) -> Log:
+              min_samples: int = 8, channels: Sequence[str] | None = None) -> Log:
     """Read an HDF5 file (h5py) into a Log: datasets by path, attributes as metadata.
 
     Parameters
@@ -613,8 +609,7 @@ def read_measurement(path: str | Path, *, columns: Mapping[str, str] | None = No
                      decimal: str | None = None, accel_unit: str | None = None,
                      time_unit: str | None = None, sample_rate_hz: float | None = None,
                      time_tolerance: float = 1e-3, gap_factor: float = 1.5,
-                     min_samples: int = 8,
-              channels: Sequence[str] | None = None) -> Log:
+                     min_samples: int = 8, channels: Sequence[str] | None = None) -> Log:
     """Read a measurement file of any supported format, chosen by its suffix.
 
     Parameters

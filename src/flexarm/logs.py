@@ -1488,7 +1488,7 @@ def _build_log(path: Path, names: list[str],
                      f"{origin}, starting at 0 s")
 
     columns_out = {"time_s": time_s, "voltage_v": signals["voltage_v"],
-                "tip_accel_m_s2": signals["tip_accel_m_s2"]}
+                   "tip_accel_m_s2": signals["tip_accel_m_s2"]}
     if input2_name is not None:
         columns_out["voltage2_v"] = signals["voltage2_v"]
     data = pd.DataFrame(columns_out, copy=False)
