@@ -474,9 +474,9 @@ def test_averaging_k_records_shrinks_the_reported_sigma_by_sqrt_k():
 
     k = 4
     records = [simulate(seed, duration_s=150.0)[:2] for seed in range(10, 10 + k)]
-    single = [identify_records([r], 100.0, band=(6.0, 9.0), n_peaks=1).fits[0].std_hz
-              for r in records]
-    joint = identify_records(records, 100.0, band=(6.0, 9.0), n_peaks=1)
+    single = [identify_records([r], 100.0, band=(6.0, 9.0), n_peaks=1,
+                               resolution_hz=0.049).fits[0].std_hz for r in records]
+    joint = identify_records(records, 100.0, band=(6.0, 9.0), n_peaks=1, resolution_hz=0.049)
     assert joint.estimate.n_records == k
     assert joint.estimate.n_segments == k * ((15_000 - 2048) // 1024 + 1)
     ratio = np.mean(single) / joint.fits[0].std_hz

@@ -83,6 +83,9 @@ __all__ = ["LSCFResult", "ModalResidues", "OrderPoles", "SelectedPole", "Stabili
 # input checks
 # ---------------------------------------------------------------------------------------------
 
+# Floor of 1 - gamma^2 in the coherence weights (see coherence_weights).
+_UNCOHERENT_FLOOR = 1e-6
+
 def _check_frf(frequency_hz, frf) -> tuple[np.ndarray, np.ndarray]:
     frequency_hz = np.asarray(frequency_hz, dtype=float)
     frf = np.asarray(frf)
@@ -124,14 +127,19 @@ def coherence_weights(frf: ArrayLike, coherence: ArrayLike) -> np.ndarray:
     ----------
     frf : array_like of complex, shape (n_freq,) or (n_freq, n_outputs[, n_inputs])
         The H1 estimate [output unit / input unit].
-    coherence : array_like, shape of ``frf`` or (n_freq,)
-        Its ordinary coherence ``gamma^2`` [-].
+    coherence : array_like, shape of ``frf``, (n_freq, n_outputs) or (n_freq,)
+        Its ordinary (or, per output, multiple) coherence ``gamma^2`` [-]
+        (``FRFMatrix.coherence`` is of shape (n_freq, n_outputs)).
 
     Returns
     -------
     ndarray, shape (n_freq, n_outputs)
-        ``sqrt(gamma^2 / (1 - gamma^2)) / |H|`` (averaged over the inputs), 0 where that is not
-        finite (the 0 Hz bin, a coherence of exactly 0) [input unit / output unit].
+        ``sqrt(gamma^2 / max(1 - gamma^2, 1e-6)) / |H|`` (averaged over the inputs), 0 where
+        that is not finite (the 0 Hz bin, a non-finite coherence) or the coherence is 0
+        [input unit / output unit]. The floor 1e-6 of ``1 - gamma^2`` gives a bin of
+        coherence 1 (noise below the rounding, or one average, where the estimate is 1
+        everywhere) the largest weight, 1000 / |H|: the relative standard deviation of H it
+        stands for, 0.07 % over one average, is below what a transducer's calibration holds.
 
     Notes
     -----
@@ -161,8 +169,12 @@ def coherence_weights(frf: ArrayLike, coherence: ArrayLike) -> np.ndarray:
     c = np.asarray(coherence, dtype=float)
     if c.ndim == 1 and h.ndim >= 2:
         c = c.reshape((-1,) + (1,) * (h.ndim - 1))
+    elif c.ndim == 2 and h.ndim == 3:  # FRFMatrix.coherence: one per output
+        c = c[:, :, None]
+    # A coherence of 1 (noise below the rounding, or a single average) is the most reliable
+    # bin, not one to drop: 1 - gamma^2 is floored, so its weight is the largest one allowed.
     with np.errstate(divide="ignore", invalid="ignore"):
-        w = np.sqrt(c / (1.0 - c)) / np.abs(h)
+        w = np.sqrt(c / np.maximum(1.0 - c, _UNCOHERENT_FLOOR)) / np.abs(h)
     w = np.where(np.isfinite(w) & (w >= 0), w, 0.0)
     return w.mean(axis=2) if w.ndim == 3 else w
 
@@ -772,10 +784,13 @@ class StabilisationDiagram:
 
 
 def _coherence_like(coherence, frequency_hz, frf) -> np.ndarray:
+    """The coherence as given, of shape (n_freq,), (n_freq, n_outputs) (one per output, as
+    ``FRFMatrix.coherence``) or that of ``frf``; anything else refused."""
     c = np.asarray(coherence, dtype=float)
-    if c.shape != frequency_hz.shape and c.shape != frf.shape:
+    if c.shape not in (frequency_hz.shape, frf.shape[:2], frf.shape):
         raise IdentificationError(f"coherence: shape {c.shape} matches neither frequency_hz "
-                                  f"{frequency_hz.shape} nor frf {frf.shape}")
+                                  f"{frequency_hz.shape}, (n_freq, n_outputs) {frf.shape[:2]} "
+                                  f"nor frf {frf.shape}")
     return c
 
 
@@ -820,9 +835,10 @@ def stabilisation(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int]
         pole passes.
     max_damping : float, optional
         Poles at or above this damping ratio are dropped [-].
-    coherence : array_like, shape (n_freq,) or (n_freq, n_outputs, n_inputs), optional
-        Coherence of the H1 estimate: drawn behind the diagram (mean over channels), and the
-        weights with ``weights="coherence"`` [-].
+    coherence : array_like, shape (n_freq,), (n_freq, n_outputs) or (n_freq, n_outputs,
+        n_inputs), optional
+        Coherence of the H1 estimate (``FRFMatrix.coherence`` as it is): drawn behind the
+        diagram (mean over channels), and the weights with ``weights="coherence"`` [-].
     f_tol_hz : float, optional
         Absolute floor of the frequency tolerance [Hz]; default half the bin width of the
         data in the band. Below ``f_tol_hz / f_tol`` (50 bins) a relative tolerance asks more
@@ -878,8 +894,8 @@ def stabilisation(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int]
     factors = _triangular_factors(frequency_hz[mask], frf[mask], w[mask], int(orders[-1]), dt)
     if coherence is not None:
         coherence = _coherence_like(coherence, frequency_hz, frf)
-        if coherence.ndim == 3:
-            coherence = coherence.mean(axis=(1, 2))
+        if coherence.ndim > 1:
+            coherence = coherence.mean(axis=tuple(range(1, coherence.ndim)))
     single_output = frf.shape[1] == 1
     rows = []
     previous = None

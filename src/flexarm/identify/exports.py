@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from flexarm.errors import OutputError
 from flexarm.formatting import plural
 from flexarm.tools import atomic_path, atomic_write
 
@@ -28,8 +29,8 @@ if TYPE_CHECKING:
     from flexarm.identify.pipeline import Identification
     from flexarm.identify.spectra import FRFEstimate
 
-__all__ = ["FRF_CSV_COLUMNS", "SHAPES_CSV_COLUMNS", "channel_unit", "write_frf_csv",
-           "write_shapes_csv", "write_uff58"]
+__all__ = ["FRF_CSV_COLUMNS", "SHAPES_CSV_COLUMNS", "channel_unit", "uff_first_bin",
+           "write_frf_csv", "write_shapes_csv", "write_uff58"]
 
 #: Columns of :func:`write_frf_csv`.
 FRF_CSV_COLUMNS = ("frequency_hz", "re", "im", "abs", "phase_deg", "coherence", "n_averages")
@@ -72,14 +73,67 @@ def channel_unit(name: str, default: str) -> str:
     return match.group(1) if match else default
 
 
+def uff_first_bin(estimate: FRFEstimate) -> int:
+    """Index of the first bin that :func:`write_uff58` writes: the first where H and the
+    coherence are both finite numbers.
+
+    Data-set 58 has no mark for a value that is not known, and a 0 written in its place
+    would be read as a measured zero. The bins below the first finite one (the 0 Hz bin of a
+    mean-free record, where there is no input power and H is undefined) are left out: the
+    file's abscissa starts above them. A non-finite bin above that is not left out
+    silently: the export is refused.
+
+    Parameters
+    ----------
+    estimate : flexarm.identify.FRFEstimate
+        The estimate to export.
+
+    Returns
+    -------
+    int
+        Index of the first written bin (``abscissa_min`` is its frequency [Hz]).
+
+    Raises
+    ------
+    OutputError
+        No finite bin, or a non-finite bin after the first finite one (named by frequency).
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> import numpy as np
+    >>> from flexarm.identify import frf_estimate
+    >>> u = np.random.default_rng(0).standard_normal(4096)
+    >>> est = frf_estimate(u, 2 * u, 100.0, nperseg=256)
+    >>> uff_first_bin(est), uff_first_bin(dataclasses.replace(est, frf=np.r_[np.nan, est.frf[1:]]))
+    (0, 1)
+    """
+    finite = (np.isfinite(np.asarray(estimate.frf, dtype=complex))
+              & np.isfinite(np.asarray(estimate.coherence, dtype=float)))
+    if not finite.any():
+        raise OutputError("UFF 58: no bin of the FRF and coherence is a finite number")
+    first = int(np.argmax(finite))
+    gaps = np.flatnonzero(~finite[first:])
+    if gaps.size:
+        f = float(estimate.frequency_hz[first + gaps[0]])
+        raise OutputError(f"UFF 58: H or the coherence is not a finite number at {f:.6g} Hz "
+                          f"({plural(gaps.size, 'bin')} above {estimate.frequency_hz[first]:.6g}"
+                          " Hz); data-set 58 cannot mark a value as unknown, so it is not "
+                          "written")
+    return first
+
+
 def write_uff58(estimate: FRFEstimate, path: str | Path, *, input_name: str = "voltage_v",
                 output_name: str = "tip_accel_m_s2", title: str = "flexarm identify",
                 binary: bool = False) -> Path:
     """Write the FRF and coherence of ``estimate`` to ``path`` as UFF data-set 58.
 
-    Both records have an even abscissa (``abscissa_min`` 0, ``abscissa_inc`` the bin width
-    [Hz]); the FRF's ordinate unit is that of the output (m/s^2: the reader converts g) and
-    its denominator unit that of the input (V, or the unit a mapped column states, e.g. N).
+    Both records have an even abscissa (``abscissa_min`` the first written bin,
+    ``abscissa_inc`` the bin width [Hz]): bins where H or the coherence is not a finite
+    number are not written as numbers they are not (:func:`uff_first_bin`: the 0 Hz bin,
+    where H is undefined, is left out; any other is refused). The FRF's ordinate unit is that
+    of the output (m/s^2: the reader converts g) and its denominator unit that of the input
+    (V, or the unit a mapped column states, e.g. N).
 
     Parameters
     ----------
@@ -99,6 +153,11 @@ def write_uff58(estimate: FRFEstimate, path: str | Path, *, input_name: str = "v
     Path
         ``path``.
 
+    Raises
+    ------
+    OutputError
+        A non-finite bin above the first finite one (see :func:`uff_first_bin`).
+
     Examples
     --------
     >>> import numpy as np, pyuff, tempfile, pathlib
@@ -111,7 +170,8 @@ def write_uff58(estimate: FRFEstimate, path: str | Path, *, input_name: str = "v
     """
     import pyuff  # on first use: start-up time
 
-    frequency_hz = np.asarray(estimate.frequency_hz, dtype=float)
+    first = uff_first_bin(estimate)
+    frequency_hz = np.asarray(estimate.frequency_hz, dtype=float)[first:]
     input_unit = channel_unit(input_name, "V")
     output_unit = channel_unit(output_name, "m/s^2")
     common = dict(
@@ -131,13 +191,13 @@ def write_uff58(estimate: FRFEstimate, path: str | Path, *, input_name: str = "v
                          orddenom_spec_data_type=(_SPEC_FORCE if input_unit == "N"
                                                   else _SPEC_GENERAL),
                          orddenom_axis_units_lab=input_unit[:20],
-                         data=np.nan_to_num(np.asarray(estimate.frf, dtype=complex)),
+                         data=np.asarray(estimate.frf, dtype=complex)[first:],
                          **common),
         pyuff.prepare_58(func_type=_COHERENCE, id2="coherence",
                          ordinate_spec_data_type=_SPEC_UNKNOWN,
                          ordinate_axis_units_lab="-",
                          orddenom_spec_data_type=_SPEC_UNKNOWN, orddenom_axis_units_lab="-",
-                         data=np.nan_to_num(np.asarray(estimate.coherence, dtype=float)),
+                         data=np.asarray(estimate.coherence, dtype=float)[first:],
                          **common),
     ]
     # The axis labels (not the units) carry the channel names; prepare_58 has no argument

@@ -50,7 +50,7 @@ import numpy as np
 
 from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError
-from flexarm.identify.peaks import _PICKED_ON, Peak, _maxima
+from flexarm.identify.peaks import Peak, _maxima
 from flexarm.identify.spectra import RecordSpectrum, _check_intervals, _in_intervals
 
 optimize = lazy_module("scipy.optimize")
@@ -93,7 +93,11 @@ class ModalFitResult:
     peak_frequency_hz : float
         Frequency of the peak the fit started from [Hz].
     ci_method : str
-        ``"covariance"`` (the only method; see :func:`fit_modes`).
+        ``"covariance"`` (see :func:`fit_modes`), or ``"none: the fit ended on a bound"``.
+    at_bound : str or None
+        What of the fit ended on a bound of its search (``"damping ratio at the lower bound
+        of the search, 0.0001234"``): the fit found no minimum there, so its intervals and
+        standard errors are NaN (no interval); None for a fit that converged inside.
     band_hz : tuple of float
         Frequency band of the record spectrum the mode was fitted on [Hz].
     n_bins : int
@@ -114,6 +118,7 @@ class ModalFitResult:
     band_hz: tuple[float, float] = (math.nan, math.nan)
     n_bins: int = 0
     resolution_hz: float = math.nan
+    at_bound: str | None = None
 
     @property
     def damped_frequency_hz(self) -> float:
@@ -138,7 +143,8 @@ class ModalFitResult:
             "residue_re": self.residue.real, "residue_im": self.residue.imag,
             "peak_frequency_hz": self.peak_frequency_hz, "ci_method": self.ci_method,
             "band_low_hz": self.band_hz[0], "band_high_hz": self.band_hz[1],
-            "n_bins": self.n_bins, "resolution_hz": self.resolution_hz}])
+            "n_bins": self.n_bins, "resolution_hz": self.resolution_hz,
+            "at_bound": self.at_bound}])
 
 
 
@@ -334,8 +340,8 @@ def _start(spectrum, usable, smooth, peak, window):
     inside = usable & (frequency_hz >= window[0]) & (frequency_hz <= window[1])
     with np.errstate(divide="ignore"):
         curve = np.log10(np.abs(smooth))
-        if peak.picked_on == _PICKED_ON[1]:
-            curve = curve - 2 * np.log10(2 * np.pi * frequency_hz)
+        if peak.omega_power:  # the curve the peak was picked on, |H| / omega^p
+            curve = curve - peak.omega_power * np.log10(2 * np.pi * frequency_hz)
     index, _ = _maxima(curve, inside, _START_PROMINENCE)
     if index.size:
         i_start = int(index[np.argmax(curve[index])])
@@ -460,7 +466,34 @@ def _fit_cluster(spectrum, usable, f0, z0, lower, upper):
                 std_z=std[n_modes:] * zeta * (1 - zeta),  # d zeta / d theta (logistic)
                 residue=coef[0:2 * n_modes:2] + 1j * coef[1:2 * n_modes:2],
                 band=(float(band.frequency_hz[0]), float(band.frequency_hz[-1])),
-                n_bins=int(select.sum()))
+                n_bins=int(select.sum()),
+                at_bound=np.array(_at_bounds(result, bounds_lo, bounds_hi, n_modes),
+                                  dtype=object))
+
+
+def _at_bounds(result, lower, upper, n_modes: int) -> list[str | None]:
+    """For each mode, what of its fit ended on a bound of the search (None: nothing).
+
+    A least-squares fit stopped by a bound has not found a minimum: its Gauss-Newton
+    covariance describes a point the data did not choose, so no interval is formed from it.
+    A parameter is on a bound when ``least_squares`` says so (``active_mask``) or it lies
+    within 1e-6 (relative, at least 1e-6 absolute) of one.
+    """
+    x = result.x
+    near_lo = (result.active_mask < 0) | (x - lower <= 1e-6 * np.maximum(1.0, np.abs(lower)))
+    near_hi = (result.active_mask > 0) | (upper - x <= 1e-6 * np.maximum(1.0, np.abs(upper)))
+    found: list[str | None] = []
+    for m in range(n_modes):
+        parts = []
+        for k, what, show in ((m, "natural frequency", lambda v: f"{v:.6g} Hz"),
+                              (n_modes + m, "damping ratio",
+                               lambda v: f"{1.0 / (1.0 + math.exp(-v)):.4g}")):
+            if near_lo[k] or near_hi[k]:
+                side = "lower" if near_lo[k] else "upper"
+                bound = lower[k] if near_lo[k] else upper[k]
+                parts.append(f"{what} at the {side} bound of the search, {show(bound)}")
+        found.append("; ".join(parts) or None)
+    return found
 
 
 def _check_common(spectra: Sequence[RecordSpectrum]) -> None:
@@ -595,13 +628,18 @@ def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequen
     results: list[ModalFitResult | None] = [None] * len(peaks)
     for m, fit in enumerate(fits):
         f, z, sf, sz = fit["f_n"], fit["zeta"], fit["std_f"], fit["std_z"]
+        bound = fit["at_bound"]
+        if bound is not None:  # no minimum found: no interval (see _at_bounds)
+            sf = sz = math.nan
         results[order[m]] = ModalFitResult(
             frequency_hz=float(f), damping_ratio=float(z),
             ci95_hz=(float(f - z95 * sf), float(f + z95 * sf)),
-            ci95_damping=(float(max(0.0, z - z95 * sz)), float(z + z95 * sz)),
+            ci95_damping=((math.nan, math.nan) if bound is not None
+                          else (float(max(0.0, z - z95 * sz)), float(z + z95 * sz))),
             std_hz=float(sf), std_damping=float(sz), residue=complex(fit["residue"]) * ratio,
-            peak_frequency_hz=ordered[m].frequency_hz, ci_method="covariance",
-            band_hz=fit["band"], n_bins=fit["n_bins"], resolution_hz=df)
+            peak_frequency_hz=ordered[m].frequency_hz,
+            ci_method="covariance" if bound is None else "none: the fit ended on a bound",
+            band_hz=fit["band"], n_bins=fit["n_bins"], resolution_hz=df, at_bound=bound)
     return results
 
 

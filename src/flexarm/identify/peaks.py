@@ -25,6 +25,9 @@ pd = lazy_module("pandas")
 __all__ = ["Peak", "pick_peaks"]
 
 _PICKED_ON = ("|H|", "|H|/omega^2")
+# The power p of omega in the curve |H|/omega^p that each label names: what the modal fit's
+# start computes with (Peak.omega_power), so that no computation compares display labels.
+_OMEGA_POWER = {_PICKED_ON[0]: 0, _PICKED_ON[1]: 2}
 # Peaks: bins 0-1 of a Hann-window estimate lie in the main lobe of DC (removed with the
 # mean), and two maxima within the main lobe (+-2 bins) are one resonance.
 _FIRST_BIN = 2
@@ -63,6 +66,17 @@ class Peak:
     index: int
     prominence: float
     picked_on: str = "|H|"
+
+    def __post_init__(self) -> None:
+        if self.picked_on not in _OMEGA_POWER:
+            raise IdentificationError(f"picked_on {self.picked_on!r} is not one of "
+                                      f"{', '.join(map(repr, _PICKED_ON))}")
+
+    @property
+    def omega_power(self) -> int:
+        """The power p of the curve :math:`|H|/\\omega^p` the peak is a maximum of: 0 for
+        ``"|H|"``, 2 for ``"|H|/omega^2"`` [-]."""
+        return _OMEGA_POWER[self.picked_on]
 
     def to_dataframe(self) -> pd.DataFrame:
         """The peak as a one-row table (its fields as columns).

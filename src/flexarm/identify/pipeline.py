@@ -23,7 +23,6 @@ from flexarm.identify.spectra import (
     record_spectra,
     zero_coherence_level,
 )
-from flexarm.paper import RESOLUTIONS_HZ
 
 pd = lazy_module("pandas")
 
@@ -113,6 +112,9 @@ class Identification:
         bad: list[str] = []
         clean = finite_or_none(self._raw_dict(), bad)
         notes = list(self.notes)
+        notes += [f"fit {k} ({fit.frequency_hz:.6g} Hz): {fit.at_bound}: the fit found no "
+                  "minimum inside its search, so no interval is given (null)"
+                  for k, fit in enumerate(self.fits, start=1) if fit.at_bound is not None]
         if bad:
             notes.append(f"not a finite number, given as null: {', '.join(bad)}")
         clean["notes"] = notes
@@ -136,7 +138,8 @@ class Identification:
                       for p in self.peaks],
             "fit": [{"frequency_hz": f.frequency_hz, "damping_ratio": f.damping_ratio,
                      "ci95_hz": list(f.ci95_hz), "ci95_damping": list(f.ci95_damping),
-                     "ci_method": f.ci_method, "band_hz": list(f.band_hz),
+                     "ci_method": f.ci_method, "at_bound": f.at_bound,
+                     "band_hz": list(f.band_hz),
                      "fit_resolution_hz": f.resolution_hz} for f in self.fits],
             "method": self.method,
             **({} if self.lscf is None else {"lscf": _lscf_dict(self.lscf)}),
@@ -210,7 +213,7 @@ def anti_alias_from_metadata(metadata: Mapping[str, object]) -> float | None:
 
 
 def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
-             resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks: int = 3,
+             resolution_hz: float | None = None, n_peaks: int = 3,
              band: tuple[float, float] | None = None,
              exclude: Sequence[tuple[float, float]] = (), estimator: str = "H1",
              window: str = "hann", overlap: float = 0.5, min_coherence: float | None = None,
@@ -235,8 +238,10 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         Sample rate [Hz].
     resolution_hz : float, optional
         Requested bin width of the estimate the peaks are read from [Hz] (0.049 and 0.098 in
-        the paper). The fit does not depend on it beyond its starting points: it uses the
-        whole record (bin ``1/T``).
+        the paper, the defaults of ``flexarm identify`` and of the experiments). Default: from
+        the record, segments of :func:`flexarm.identify.default_nperseg` samples (the longest
+        power of two giving 32 segments; 2048 for 600 s at 100 Hz). The fit does not depend
+        on it beyond its starting points: it uses the whole record (bin ``1/T``).
     n_peaks : int, optional
         Number of resonances: without a band the lowest in frequency, with one the most
         prominent in it (see ``select``).
@@ -414,7 +419,7 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
 
 
 def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate_hz: float, *,
-                     resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks: int = 3,
+                     resolution_hz: float | None = None, n_peaks: int = 3,
                      band: tuple[float, float] | None = None,
                      exclude: Sequence[tuple[float, float]] = (), estimator: str = "H1",
                      window: str = "hann", overlap: float = 0.5,
@@ -461,7 +466,7 @@ def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate
     ...             + 0.1 * rng.standard_normal(u.size)) for u in rng.standard_normal((3, 20_000))]
     >>> result = identify_records(records, 100.0, n_peaks=1, band=(1.0, 20.0))
     >>> result.estimate.n_records, result.estimate.n_segments
-    (3, 54)
+    (3, 114)
     >>> round(result.fits[0].frequency_hz, 2)
     5.0
     """
@@ -496,7 +501,7 @@ def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate
                           coherence_floor=level)
 
 
-def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks: int = 3,
+def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int = 3,
                  band: tuple[float, float] | None = None,
                  exclude: Sequence[tuple[float, float]] = (), estimator: str = "H1",
                  window: str = "hann", overlap: float = 0.5,

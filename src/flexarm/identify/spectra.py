@@ -43,6 +43,7 @@ __all__ = [
     "FRFMatrix",
     "RecordSpectrum",
     "default_band",
+    "default_nperseg",
     "frf_estimate",
     "frf_estimate_records",
     "frf_matrix",
@@ -63,6 +64,11 @@ _MAX_SEGMENT = 2**62
 # Fewer samples per segment give fewer than 8 bins above DC: not a spectrum to read modes from
 # (a time column in ms read as seconds gives 2-sample segments at 0.049 Hz).
 _MIN_SEGMENT = 16
+# Default segment length: the longest power of two of which a record holds this many Welch
+# segments at half overlap. The paper's 2048 samples of a 600 s, 100 Hz record are 57 such
+# segments; 32 keeps the random error of |H1| at coherence 0.5 near 12 % (Bendat and Piersol
+# eq. 9.90: sqrt((1 - g2) / (2 n_d g2))), and gives that same 2048 on the paper's record.
+_DEFAULT_SEGMENTS = 32
 
 
 def _normalised(x: np.ndarray, name: str) -> tuple[np.ndarray, float]:
@@ -268,6 +274,35 @@ def nperseg_for_resolution(sample_rate_hz: float, resolution_hz: float, *,
     return max(2, round(points))
 
 
+def default_nperseg(n_samples: int) -> int:
+    """The segment length used when neither a resolution nor a length is given [samples].
+
+    The longest power of two of which ``n_samples`` hold at least 32 Welch segments at half
+    overlap, ``nperseg (32 + 1) / 2 <= n_samples``, and at least 16 samples (8 bins): derived
+    from the record, so that any record long enough for an estimate gets one (a 1 s hammer
+    record at 25.6 kHz as well as a 600 s log at 100 Hz, for which it is the paper's 2048).
+
+    Parameters
+    ----------
+    n_samples : int
+        Samples in the (shortest) record.
+
+    Returns
+    -------
+    int
+        ``nperseg`` [samples].
+
+    Examples
+    --------
+    >>> default_nperseg(60_000), default_nperseg(25_600), default_nperseg(100)
+    (2048, 1024, 16)
+    """
+    longest = 2 * int(n_samples) / (_DEFAULT_SEGMENTS + 1)
+    if longest < _MIN_SEGMENT:
+        return _MIN_SEGMENT
+    return 2 ** math.floor(math.log2(longest))
+
+
 def frf_estimate(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
                  resolution_hz: float | None = None, nperseg: int | None = None,
                  window: str = "hann", overlap: float = 0.5,
@@ -286,7 +321,8 @@ def frf_estimate(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         ``sample_rate_hz / resolution_hz`` (see :func:`nperseg_for_resolution`); pass
         ``nperseg`` for any other length.
     nperseg : int, optional
-        Segment length [samples]; give this or ``resolution_hz`` (default 2048 samples).
+        Segment length [samples]; give this or ``resolution_hz``. Default: derived from the
+        record (:func:`default_nperseg`: the longest power of two giving 32 segments).
     window : str, optional
         Window name for ``scipy.signal.get_window``.
     overlap : float, optional
@@ -340,7 +376,7 @@ def frf_estimate(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     if resolution_hz is not None and nperseg is not None:
         raise IdentificationError("give resolution_hz or nperseg, not both")
     if nperseg is None:
-        nperseg = (2048 if resolution_hz is None
+        nperseg = (default_nperseg(u.size) if resolution_hz is None
                    else nperseg_for_resolution(sample_rate_hz, resolution_hz))
     if nperseg < _MIN_SEGMENT:
         raise IdentificationError(
@@ -436,6 +472,8 @@ def frf_estimate_records(records: Sequence[tuple[ArrayLike, ArrayLike]],
     """
     if not records:
         raise IdentificationError("no record given")
+    if resolution_hz is None and nperseg is None:  # one length for all: the shortest's
+        nperseg = default_nperseg(min(np.asarray(u).size for u, _ in records))
     estimates = []
     for k, (u, y) in enumerate(records, start=1):
         try:
@@ -678,7 +716,7 @@ class FRFMatrix:
     coherence : ndarray, shape (n_freq, n_outputs)
         Multiple coherence of each output with all inputs [-] (the ordinary coherence with
         one input).
-    n_averages : int
+    n_averages : int or None
         Welch segments averaged.
     resolution_hz : float
         Bin width ``sample_rate_hz / nperseg`` [Hz].
@@ -697,22 +735,39 @@ class FRFMatrix:
     h2, hv : ndarray of complex, shape (n_freq, n_outputs, 1), or None
         With one input: H2 = G_yy / G_yu and Hv (|Hv| = sqrt(|H1| |H2|), the phase of H1);
         None with two inputs.
+    output_names, input_names : tuple of str
+        Channel names, when known (a measured FRF file names them; empty otherwise).
+    unit : str or None
+        Unit of the FRF (``"m/s^2/N"``), when known.
+    source : str or None
+        The file the FRFs were read from (:func:`flexarm.daq.read_frf`).
+
+    Notes
+    -----
+    A matrix read from a file of measured FRFs (:func:`flexarm.daq.read_frf`) has no spectra
+    and no segments: ``nperseg``, ``noverlap``, ``sample_rate_hz``, ``window``, ``guu``,
+    ``guy``, ``gyy`` are None, ``n_averages`` is what the file states (None if it states
+    nothing), and ``coherence`` is NaN where the file gives none (not known).
     """
 
     frequency_hz: np.ndarray
     frf: np.ndarray
     coherence: np.ndarray
-    n_averages: int
+    n_averages: int | None
     resolution_hz: float
-    nperseg: int
-    noverlap: int
-    sample_rate_hz: float
-    window: str
-    guu: np.ndarray
-    guy: np.ndarray
-    gyy: np.ndarray
+    nperseg: int | None = None
+    noverlap: int | None = None
+    sample_rate_hz: float | None = None
+    window: str | None = None
+    guu: np.ndarray | None = None
+    guy: np.ndarray | None = None
+    gyy: np.ndarray | None = None
     h2: np.ndarray | None = None
     hv: np.ndarray | None = None
+    output_names: tuple[str, ...] = ()
+    input_names: tuple[str, ...] = ()
+    unit: str | None = None
+    source: str | None = None
 
     def to_dataframe(self) -> pd.DataFrame:
         """Long format: one row per bin, output and input; columns ``frequency_hz``,
@@ -836,7 +891,7 @@ def frf_matrix(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         Sample rate [Hz].
     resolution_hz : float, optional
         Requested bin width [Hz] (:func:`nperseg_for_resolution`); or give ``nperseg``.
-        Default 2048 samples per segment.
+        Default: derived from the record (:func:`default_nperseg`).
     nperseg : int, optional
         Segment length [samples].
     window : str, optional
