@@ -254,8 +254,9 @@ def test_uff_other_than_a_time_response_is_refused(tmp_path):
         abscissa_spec_data_type=18, ordinate_spec_data_type=12,
         orddenom_spec_data_type=13, data=np.ones(16, complex), x=np.arange(16.0))
     pyuff.UFF(str(path)).write_sets([frf], mode="add")
-    with pytest.raises(LogFormatError, match=r"data-set 1 'H' has function type 4, not a "
-                                             r"time response"):
+    with pytest.raises(LogFormatError, match=r"data-set 1 'H' has function type 4 \(an FRF: "
+                                             r"read the file with flexarm\.daq\.read_frf.*\), "
+                                             r"not a time response"):
         daq.read_uff(path)
 
 

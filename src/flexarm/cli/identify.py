@@ -70,7 +70,10 @@ def register(subparsers) -> None:
     parser.add_argument("log", type=Path, nargs="+", metavar="RECORD",
                         help="record file(s) or folder(s) of one configuration: CSV/TSV log "
                              "(docs/log-format.md), NI TDMS, UFF 58/58b, MATLAB .mat or HDF5; "
-                             "several records are averaged")
+                             "several records are averaged. Or files of measured FRFs (UFF 58 "
+                             "FRFs, function type 4, or CSV in the layout --frf-csv writes): "
+                             "every FRF is a channel, identified with --method peaks or lscf "
+                             "and shapes over the FRFs")
     parser.add_argument("--resolution", type=positive_float, default=RESOLUTIONS_HZ[0],
                         metavar="HZ",
                         help="requested frequency resolution [Hz] (default %(default)g)")
@@ -363,6 +366,20 @@ def read_record(path: Path, args: argparse.Namespace) -> Log:
                             decimal=args.decimal, accel_unit=accel_unit_option(args),
                             time_unit=args.time_unit, sample_rate_hz=args.sample_rate,
                             channels=outputs)
+
+
+def _frf_files(paths: list[Path]) -> bool:
+    """Whether the files hold measured FRFs (all of them) rather than time records (none);
+    a mixture is refused."""
+    from flexarm.daq import is_frf_file
+
+    kinds = [is_frf_file(path) for path in paths]
+    if any(kinds) and not all(kinds):
+        frf, record = (next(p for p, k in zip(paths, kinds, strict=True) if k is want)
+                       for want in (True, False))
+        raise LogFormatError(f"{record}: a time record given with the measured FRFs of {frf}: "
+                             "identify takes either records or FRFs")
+    return all(kinds)
 
 
 def record_paths(paths: list[Path]) -> list[Path]:
@@ -731,7 +748,12 @@ def run(args: argparse.Namespace) -> int:
     if args.pre_trigger and args.trigger is None and args.window != "exponential":
         raise IdentificationError(f"--pre-trigger {args.pre_trigger}: applies with --trigger "
                                   "or --window exponential only")
-    logs = [read_record(path, args) for path in record_paths(args.log)]
+    paths = record_paths(args.log)
+    if _frf_files(paths):  # measured FRFs, not records: identified as FRFs
+        from flexarm.cli._frf import run_frf
+
+        return run_frf(args, paths)
+    logs = [read_record(path, args) for path in paths]
     check_same_configuration(logs)
     params = None   # the arm, for sensor positions and the model's shapes at the sensors
     if (args.position or len(logs[0].channels) > 1
@@ -865,10 +887,17 @@ def run(args: argparse.Namespace) -> int:
     if args.csv is not None:
         _write_csv(identification, args.csv)
     if args.uff is not None:
-        from flexarm.identify.exports import write_uff58
+        from flexarm.identify.exports import uff_first_bin, write_uff58
 
         write_uff58(identification.estimate, args.uff, input_name=input_label,
                     output_name=output_label)
+        first = uff_first_bin(identification.estimate)
+        if first:
+            start_hz = float(identification.estimate.frequency_hz[first])
+            payload["notes"].append(
+                f"--uff {args.uff}: the bins below {start_hz:.6g} Hz are not written (H "
+                "undefined there: no input power); the file's abscissa "
+                "starts at that bin")
     if args.frf_csv is not None:
         from flexarm.identify.exports import write_frf_csv
 

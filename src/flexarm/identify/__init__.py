@@ -10,6 +10,7 @@ subpackage does that and more, one module per job:
 * :mod:`~flexarm.identify.modalfit`: the whole-record modal fit with 95% intervals;
 * :mod:`~flexarm.identify.mimo`: several channels: common poles, mode shapes at the sensors;
 * :mod:`~flexarm.identify.pipeline`: the three in one call, from arrays or from a log;
+* :mod:`~flexarm.identify.frfinput`: the same on measured FRFs (a file of FRFs, no record);
 * :mod:`~flexarm.identify.exports`: CSV and UFF 58 files;
 * :mod:`~flexarm.identify.figures`: the FRF figure.
 
@@ -25,6 +26,12 @@ References
 
 from __future__ import annotations
 
+from flexarm.identify.frfinput import (
+    FRFIdentification,
+    fit_modes_frf,
+    identify_frf,
+    pick_peaks_frf,
+)
 from flexarm.identify.mimo import ModeShapes, fit_mode_shapes, model_shapes_at
 from flexarm.identify.modalfit import ModalFitResult, fit_modes
 from flexarm.identify.peaks import Peak, pick_peaks
@@ -53,6 +60,7 @@ from flexarm.identify.spectra import (
 
 __all__ = [
     "FRFEstimate",
+    "FRFIdentification",
     "FRFMatrix",
     "Identification",
     "ModalFitResult",
@@ -64,16 +72,19 @@ __all__ = [
     "default_nperseg",
     "fit_mode_shapes",
     "fit_modes",
+    "fit_modes_frf",
     "frf_estimate",
     "frf_estimate_records",
     "frf_matrix",
     "frf_matrix_records",
     "identify",
+    "identify_frf",
     "identify_log",
     "identify_records",
     "model_shapes_at",
     "nperseg_for_resolution",
     "pick_peaks",
+    "pick_peaks_frf",
     "record_spectra",
     "record_spectrum",
     "zero_coherence_level",

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from flexarm.daq import FRF_CSV_COLUMNS as _FRF_CSV_COLUMNS
 from flexarm.errors import OutputError
 from flexarm.formatting import plural
 from flexarm.tools import atomic_path, atomic_write
@@ -32,8 +33,8 @@ if TYPE_CHECKING:
 __all__ = ["FRF_CSV_COLUMNS", "SHAPES_CSV_COLUMNS", "channel_unit", "uff_first_bin",
            "write_frf_csv", "write_shapes_csv", "write_uff58"]
 
-#: Columns of :func:`write_frf_csv`.
-FRF_CSV_COLUMNS = ("frequency_hz", "re", "im", "abs", "phase_deg", "coherence", "n_averages")
+#: Columns of :func:`write_frf_csv` (what :func:`flexarm.daq.read_frf` reads back).
+FRF_CSV_COLUMNS = _FRF_CSV_COLUMNS
 #: Columns of :func:`write_shapes_csv`.
 SHAPES_CSV_COLUMNS = ("mode", "frequency_hz", "damping_ratio", "channel", "unit",
                       "residue_re", "residue_im", "residue_abs", "residue_phase_deg")
