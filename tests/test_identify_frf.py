@@ -99,8 +99,8 @@ def test_six_strong_modes_from_the_command_line_against_sdypy_ema(hammer_json):
     """Each strong mode: inside the range of sdypy-EMA's own poles over its orders, and within
     0.05 Hz of their median for the four where they are stable to a few tenths (810, 900,
     2640, 3035 Hz: measured 0.010, 0.049, 0.042, 0.047 Hz). At 851 and 3008 Hz sdypy's poles
-    spread over 2.1 and 2.3 Hz and the median differs by 0.25 and 0.34 Hz; there the fit of
-    the FRFs agrees with the time-domain fits of the hits (851.5-851.6 Hz)."""
+    spread over 2.1 and 2.3 Hz and the median differs by 0.25 and 0.34 Hz (at 851 Hz the
+    whole-record fit of hit 1's time record gives 851.602 Hz)."""
     fits = hammer_json["fit"]
     assert len(fits) == 8 and hammer_json["input"] == "frf"
     for f0, (median, low, high) in SDYPY_POLES_HZ.items():

@@ -32,7 +32,7 @@ PUBLIC_MODULES = [
     "flexarm.excitation", "flexarm.simulate", "flexarm.logs", "flexarm.identify",
     "flexarm.identify.spectra", "flexarm.identify.peaks", "flexarm.identify.modalfit",
     "flexarm.identify.pipeline", "flexarm.identify.exports", "flexarm.identify.figures",
-    "flexarm.identify.mimo",
+    "flexarm.identify.mimo", "flexarm.identify.frfinput",
     "flexarm.compare", "flexarm.lscf", "flexarm.validation",
     "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
     "flexarm.daq", "flexarm.impact", "flexarm.plan", "flexarm.calibrate",

@@ -898,7 +898,7 @@ def read_frf(*paths: str | Path, names: Sequence[str] | None = None) -> FRFMatri
     >>> import pyuff
     >>> path = Path(tempfile.mkdtemp()) / "frf.uff"
     >>> f = np.arange(1.0, 101.0)
-    >>> s = 2j * np.pi * 40.0 * (1j - 0.01)                  # a 40 Hz mode, 1 % damping
+    >>> s = 2 * np.pi * 40.0 * (-0.01 + 1j)                  # a 40 Hz mode, 1 % damping
     >>> h = -(2 * np.pi * f) ** 2 / ((2j * np.pi * f - s) * (2j * np.pi * f - np.conj(s)))
     >>> sets = [pyuff.prepare_58(
     ...     func_type=4, id1=name, rsp_node=k, rsp_dir=3, ref_node=1, ref_dir=3,

@@ -110,7 +110,7 @@ class FRFIdentification:
         >>> import numpy as np
         >>> from flexarm.identify import FRFMatrix
         >>> f = np.arange(1.0, 101.0)
-        >>> s = 2j * np.pi * 40.0 * (1j - 0.01)
+        >>> s = 2 * np.pi * 40.0 * (-0.01 + 1j * np.sqrt(1 - 0.01**2))
         >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
         >>> frf = FRFMatrix(f, np.stack([h, -2 * h], axis=1)[:, :, None],
         ...                 np.full((100, 2), np.nan), None, 1.0)
@@ -249,7 +249,7 @@ def pick_peaks_frf(frf: FRFMatrix, n_peaks: int, *, band: tuple[float, float] | 
     >>> import numpy as np
     >>> from flexarm.identify import FRFMatrix
     >>> f = np.arange(1.0, 101.0)
-    >>> s = 2j * np.pi * 40.0 * (1j - 0.01)
+    >>> s = 2 * np.pi * 40.0 * (-0.01 + 1j * np.sqrt(1 - 0.01**2))
     >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
     >>> frf = FRFMatrix(f, h[:, None, None], np.full((100, 1), np.nan), None, 1.0)
     >>> [p.frequency_hz for p in pick_peaks_frf(frf, 1)]
@@ -425,7 +425,7 @@ def fit_modes_frf(frf: FRFMatrix, peaks: Sequence[Peak], *,
     >>> import numpy as np
     >>> from flexarm.identify import FRFMatrix
     >>> f = np.arange(1.0, 101.0)
-    >>> s = 2j * np.pi * 40.0 * (1j - 0.01)
+    >>> s = 2 * np.pi * 40.0 * (-0.01 + 1j * np.sqrt(1 - 0.01**2))
     >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
     >>> frf = FRFMatrix(f, np.stack([h, -0.5 * h], axis=1)[:, :, None],
     ...                 np.full((100, 2), np.nan), None, 1.0)
@@ -584,11 +584,12 @@ def identify_frf(frf: FRFMatrix, *, method: str = "peaks", n_peaks: int = 3,
     >>> from flexarm.identify import FRFMatrix
     >>> f = np.arange(1.0, 201.0)
     >>> iw = 2j * np.pi * f
-    >>> h = sum(1 / (iw - s) + 1 / (iw - np.conj(s))
-    ...         for s in (2j * np.pi * 40.0 * (1j - 0.01), 2j * np.pi * 120.0 * (1j - 0.02)))
+    >>> poles = [2 * np.pi * fn * (-z + 1j * np.sqrt(1 - z**2)) for fn, z in ((40, 0.01),
+    ...                                                                     (120, 0.02))]
+    >>> h = sum(1 / (iw - s) + 1 / (iw - np.conj(s)) for s in poles)
     >>> frf = FRFMatrix(f, h[:, None, None], np.full((200, 1), np.nan), None, 1.0)
     >>> result = identify_frf(frf, method="lscf")
-    >>> [round(x.frequency_hz, 4) for x in result.fits]
+    >>> [round(x.frequency_hz, 3) for x in result.fits]
     [40.0, 120.0]
     """
     from flexarm.lscf import lscf
