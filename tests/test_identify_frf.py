@@ -277,3 +277,18 @@ def test_frfs_of_two_inputs_are_refused():
     frf = FRFMatrix(f, np.ones((f.size, 2, 2), complex), np.full((f.size, 2), np.nan), None, 1.0)
     with pytest.raises(IdentificationError, match=r"2 inputs"):
         identify_frf(frf)
+
+
+def test_auto_mac_tells_apart_what_the_sensors_can(hammer_json):
+    """Three points of the system written here: the shapes differ (AutoMAC off the diagonal
+    equal to that of the true shapes, to 1e-6); three hits at one point: every shape is the
+    same, and a note says that these FRFs cannot tell the shapes apart."""
+    from flexarm.identify import identify_frf
+    from flexarm.lscf import mac
+
+    frf, modes = _three_frfs()
+    auto = identify_frf(frf, n_peaks=3).auto_mac()
+    phi = np.array([m[2] for m in modes], dtype=complex)
+    np.testing.assert_allclose(auto, mac(phi[:, None, :], phi[None, :, :]), atol=1e-6)
+    assert np.max(np.array(hammer_json["auto_mac"]) - np.eye(8)) > 0.99
+    assert any("do not tell the modes' shapes apart" in n for n in hammer_json["notes"])

@@ -66,6 +66,9 @@ _MAX_DEFAULT_ORDER = 40
 # Fewer averages than this (or a coherence not known): unit LSCF weights; the rule of
 # flexarm.identify.identify for Welch estimates.
 _COHERENCE_WEIGHT_MIN_AVERAGES = 10
+# Two modes whose shapes over the FRFs have a MAC above this are not told apart by them (a
+# note says so): the usual threshold of a "consistent" correspondence (Allemang 2003).
+_ALIKE_MAC = 0.9
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,6 +131,30 @@ class FRFIdentification:
                              "shape_abs": abs(v), "shape_phase_deg": math.degrees(np.angle(v))})
         return pd.DataFrame(rows)
 
+    def auto_mac(self) -> np.ndarray:
+        """MAC between the fitted modes' shapes over the FRFs, shape (n_modes, n_modes) [-]:
+        near 1 off the diagonal, the FRFs cannot tell two modes' shapes apart.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexarm.identify import FRFMatrix
+        >>> f = np.arange(1.0, 201.0)
+        >>> iw = 2j * np.pi * f
+        >>> poles = [2 * np.pi * fn * (-0.01 + 1j * np.sqrt(1 - 0.01**2)) for fn in (40, 120)]
+        >>> h = [1 / (iw - s) + 1 / (iw - np.conj(s)) for s in poles]
+        >>> frf = FRFMatrix(f, np.stack([h[0] + h[1], h[0] - h[1]], axis=1)[:, :, None],
+        ...                 np.full((200, 2), np.nan), None, 1.0)
+        >>> identify_frf(frf, n_peaks=2).auto_mac().round(3).tolist()
+        [[1.0, 0.0], [0.0, 1.0]]
+        """
+        from flexarm.lscf import mac
+
+        if self.shapes is None:
+            return np.empty((0, 0))
+        v = self.shapes.mode_shape
+        return np.asarray(mac(v[:, None, :], v[None, :, :]), dtype=float)
+
     def to_dict(self) -> dict[str, object]:
         """The JSON layout of ``flexarm identify --format json`` for a file of FRFs; numbers
         that are not finite are given as null, with a note."""
@@ -156,6 +183,8 @@ class FRFIdentification:
                       for p in self.peaks],
             "fit": fits,
         }
+        if self.shapes is not None:
+            raw["auto_mac"] = self.auto_mac().tolist()
         if self.lscf is not None:
             from flexarm.identify.pipeline import _lscf_dict
 
@@ -165,6 +194,14 @@ class FRFIdentification:
         notes = list(self.notes)
         if not known:
             notes.append("the FRFs come without a coherence: not known (null)")
+        if self.shapes is not None and len(self.fits) > 1:
+            auto = self.auto_mac()
+            k, j = np.unravel_index(np.argmax(auto - np.eye(len(auto))), auto.shape)
+            if auto[k, j] > _ALIKE_MAC:
+                notes.append(
+                    f"the shapes of modes {k + 1} and {j + 1} have MAC {auto[k, j]:.4f} over "
+                    f"these {plural(self.frf.frf.shape[1], 'FRF')} (auto_mac): the FRFs do not "
+                    "tell the modes' shapes apart (sensors co-located or too few)")
         notes += [f"fit {k} ({fit.frequency_hz:.6g} Hz): {fit.at_bound}: the fit found no "
                   "minimum inside its search, so no interval is given (null)"
                   for k, fit in enumerate(self.fits, start=1) if fit.at_bound is not None]
