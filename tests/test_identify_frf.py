@@ -133,6 +133,26 @@ def test_shapes_over_the_three_frfs_against_sdypy_ema_lsfd(hammer_json):
         assert np.max(np.abs(shape - np.array(reference))) < 0.012, (f0, shape)
 
 
+def test_lscf_on_the_measured_frfs_selects_the_six_strong_modes():
+    """--method lscf --band 600:3100 --orders 2:60:2 (unit weights: one average, no
+    coherence): the diagram selects eight poles, the six strong modes among them, and their
+    fits meet the same checks against sdypy-EMA as the peaks' (measured 0.023, 0.049, 0.042,
+    0.047 Hz from sdypy's median at 810, 900, 2640, 3035 Hz). With the default orders (2-40)
+    or over 600-3200 Hz it misses 851 Hz (docs/identification.md, section 11)."""
+    from flexarm.daq import read_frf
+    from flexarm.identify import identify_frf
+
+    result = identify_frf(read_frf(HAMMER), method="lscf", band=(600.0, 3100.0),
+                          orders=range(2, 61, 2))
+    fits = [{"frequency_hz": fit.frequency_hz} for fit in result.fits]
+    assert result.lscf is not None and len(result.lscf.poles) == len(fits) == 8
+    for f0, (median, low, high) in SDYPY_POLES_HZ.items():
+        fit = _nearest(fits, f0)["frequency_hz"]
+        assert low <= fit <= high, (f0, fit)
+        if f0 in (810, 900, 2640, 3035):
+            assert abs(fit - median) <= 0.05, (f0, fit)
+
+
 def test_the_library_does_what_the_command_does(hammer_json):
     from flexarm.daq import read_frf
     from flexarm.identify import identify_frf
