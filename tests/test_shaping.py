@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from flexarm.errors import ModelError, ParameterError
+from flexarm.modes import system_modes
 from flexarm.move import simulate_move, simulate_moves
 from flexarm.shaping import (
     convolve,
@@ -176,8 +177,10 @@ def moves(table2):
     out = {}
     for deg in ANGLES:
         th = math.radians(deg)
-        own = scheduled_shaper(table2, th, 8.7)
-        out[deg] = simulate_moves(table2, th, 8.7, MOVE, [own, fixed0, fixed45])
+        structure = system_modes(table2, th, 8, shoulder_stiffness=0.0)
+        own = scheduled_shaper(table2, th, 8.7, structure=structure)
+        out[deg] = simulate_moves(table2, th, 8.7, MOVE, [own, fixed0, fixed45],
+                                  modes=structure)
     return out
 
 
@@ -241,3 +244,102 @@ def test_move_command_and_window(table2):
     assert move.hub_angle_rad[-1] == pytest.approx(MOVE, rel=1e-4)
     with pytest.raises(ModelError, match="residual window"):
         simulate_move(table2, 0.3, 8.7, MOVE, shaper, duration_s=8.0)
+
+
+# --- an independent plant: the finite-element arm, integrated here ------------------------------
+
+def _fe_move(params, theta2, kp, shaper, move, *, n_elements=6, dt=0.02, settle=2.0,
+             window=20.0):
+    """Peak tip deflection after the command of the FE arm (fem.fe_matrices: full M and K, no
+    modal truncation) under the P servo written out here: hub spring k = N_g K_m K_P / R_a
+    and damper c = N_g^2 (K_m K_b / R_a + c_v) (eqs. A1-A3), the reference entering as the
+    torque k theta_ref on psi0. Integrated exactly for the piecewise-constant reference by
+    the matrix exponential of the first-order system, interval by interval."""
+    from scipy import linalg
+
+    from flexarm.fem import fe_matrices
+
+    m1 = params.motor1
+    k = m1.gear_ratio * m1.torque_constant * kp / m1.armature_resistance
+    c = m1.gear_ratio**2 * (m1.torque_constant * m1.back_emf_constant
+                            / m1.armature_resistance + m1.viscous_friction)
+    fe = fe_matrices(params, theta2, shoulder_stiffness=k, n_elements=n_elements)
+    h = fe.hub_rotation_row
+    n = fe.n_dofs
+    minv = np.linalg.inv(fe.mass)
+    a = np.block([[np.zeros((n, n)), np.eye(n)],
+                  [-minv @ fe.stiffness, -minv @ (c * np.outer(h, h))]])
+    b = np.concatenate([np.zeros(n), minv @ (k * h)])
+    aug = np.zeros((2 * n + 1, 2 * n + 1))
+    aug[:2 * n, :2 * n], aug[:2 * n, 2 * n] = a, b
+    cache = {}
+
+    def step(x, u, tau):
+        key = round(tau, 12)
+        if key not in cache:
+            phi = linalg.expm(aug * tau)
+            cache[key] = phi[:2 * n, :2 * n], phi[:2 * n, 2 * n]
+        ad, bd = cache[key]
+        return ad @ x + bd * u
+
+    end = shaper.times_s[-1]
+    grid = np.arange(0.0, end + settle + window + dt / 2, dt)
+    breaks = np.union1d(grid, shaper.times_s)
+    on_grid = set(np.round(grid, 9).tolist())
+    levels = shaper.command(breaks, move)       # the reference held from each break on
+    x, t_prev, u, out = np.zeros(2 * n), 0.0, 0.0, []
+    for t, level in zip(breaks, levels, strict=True):
+        if t > t_prev:
+            x = step(x, u, t - t_prev)
+        t_prev, u = t, level
+        if t >= end + settle - 1e-9 and round(t, 9) in on_grid:
+            out.append(fe.tip_deflection_row @ x[:n])
+    return float(np.max(np.abs(out)))
+
+
+@pytest.mark.parametrize("deg", [30.0, 90.0])
+def test_scheduled_shaper_works_on_an_independent_finite_element_arm(table2, deg):
+    """The shaper from the exact model's closed-loop poles, applied to the FE arm with the
+    servo written out in the test (all FE modes, no truncation): <= 1 % of the FE arm's
+    unshaped residual, as on the model (measured 0.03-0.05 %; 6 elements per link put modes
+    1-3 within 1e-4 of the exact ones). The 0 deg shaper on the FE arm at 90 deg leaves far
+    more (> 5 %, measured ~13 %): the result is the plant's, not the simulator's."""
+    th = math.radians(deg)
+    own = scheduled_shaper(table2, th, 8.7)
+    step = _fe_move(table2, th, 8.7, design("none", 1.0), MOVE)
+    shaped = _fe_move(table2, th, 8.7, own, MOVE)
+    assert shaped / step <= 0.01
+    if deg == 90.0:
+        fixed = _fe_move(table2, th, 8.7, scheduled_shaper(table2, 0.0, 8.7), MOVE)
+        assert fixed / step > 0.05
+
+
+# --- a calibrated arm: the shaper from calibrated parameters on the rig they came from ---------
+
+def test_shaper_from_calibrated_parameters_beats_the_nominal_one(tmp_path, table2):
+    """The rig: Table 2 with link 1's EI 15 % low and the payload 10 % heavy. Its logs (60 s
+    of the noise experiment at 0 and 90 deg) are identified and EI1 and m_t2 calibrated on
+    them (flexarm.calibrate on the closed-loop model of each log's gain, the workflow of
+    ``flexarm calibrate``); then the shapers from the calibrated and from the nominal
+    parameters move the rig at 45 deg, an angle not logged. Measured: nominal 2.0 %,
+    calibrated 0.03 % of the unshaped residual; the bounds leave a factor 2-3 to each.
+    (The rig differs from the calibrated model only in the two parameters: the FE test
+    above is the check against a different plant.)"""
+    from flexarm.calibrate import calibrate, frequency_table_from_logs
+    from flexarm.simulate import simulate_experiment
+
+    rig = table2.replace(link1__flexural_rigidity=0.85 * table2.link1.flexural_rigidity,
+                         link2__tip_mass=1.10 * table2.link2.tip_mass)
+    logs = [simulate_experiment(rig, math.radians(deg), 8.7, 60.0, seed=7 + i, n_modes=8)
+            .to_log(tmp_path / f"rig_{deg}.csv") for i, deg in enumerate((0, 90))]
+    table = frequency_table_from_logs(logs, resolution_hz=0.098)
+    result = calibrate(table, ("EI1", "tip_mass2"), table2, model="closed_loop",
+                       closed_loop_modes=5)
+    assert result.fit_accepted
+    th = math.radians(45)
+    nominal, fitted = simulate_moves(rig, th, 8.7, MOVE, [
+        scheduled_shaper(table2, th, 8.7), scheduled_shaper(result.params, th, 8.7)])
+    r_nominal = nominal.ratio["tip_deflection_m"]["peak"]
+    r_fitted = fitted.ratio["tip_deflection_m"]["peak"]
+    assert r_nominal > 0.01
+    assert r_fitted < 0.001

@@ -38,12 +38,17 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from flexarm import validation
 from flexarm.errors import ModelError, ParameterError
 from flexarm.parameters import ArmParameters
+from flexarm.poles import Poles
+
+if TYPE_CHECKING:  # annotations only: the servo layer is imported where it is used
+    from flexarm.statespace import ModalModel
 
 __all__ = [
     "HINGE_DAMPING",
@@ -54,7 +59,9 @@ __all__ = [
     "ei",
     "residual_vibration",
     "scheduled_shaper",
+    "shaper_from_poles",
     "unshaped",
+    "vibration_modes",
     "zv",
     "zvd",
     "zvdd",
@@ -509,9 +516,29 @@ def convolve(*shapers: Shaper) -> Shaper:
                   notes=tuple(n for s in shapers for n in s.notes))
 
 
-def vibration_modes(poles) -> tuple[np.ndarray, np.ndarray]:
-    """Frequencies [Hz] and damping ratios of the oscillatory poles damped less than
-    :data:`HINGE_DAMPING`, ascending: the arm's vibration modes, numbered from 1."""
+def vibration_modes(poles: Poles) -> tuple[np.ndarray, np.ndarray]:
+    """The vibration modes among a system's poles, numbered from 1 by frequency.
+
+    Parameters
+    ----------
+    poles : Poles
+        The system's poles (:func:`flexarm.statespace.closed_loop_poles`).
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        Natural frequencies [Hz] and damping ratios [-] of the oscillatory poles damped less
+        than :data:`HINGE_DAMPING`, ascending in frequency.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm.poles import split_poles
+    >>> from flexarm.shaping import vibration_modes
+    >>> poles = split_poles(np.array([-0.05 + 3j, -0.05 - 3j, -5 + 4j, -5 - 4j, -2.0]))
+    >>> [a.round(4) for a in vibration_modes(poles)]  # the pole with zeta 0.78 left out
+    [array([0.4775]), array([0.0167])]
+    """
     keep = np.asarray(poles.damping_ratio) < HINGE_DAMPING
     return (np.asarray(poles.frequency_hz)[keep], np.asarray(poles.damping_ratio)[keep])
 
@@ -519,8 +546,8 @@ def vibration_modes(poles) -> tuple[np.ndarray, np.ndarray]:
 def scheduled_shaper(params: ArmParameters, theta2: float, kp: float,
                      modes: Sequence[int] = (1, 2, 3), kind: str = "zvd", *,
                      kp2: float | None = None, n_modes: int = 8,
-                     damping_ratio: float = 0.0, vibration_tolerance: float = 0.05
-                     ) -> Shaper:
+                     damping_ratio: float = 0.0, vibration_tolerance: float = 0.05,
+                     structure: ModalModel | None = None) -> Shaper:
     """The shaper for the closed loop's own modes at the elbow angle ``theta2``.
 
     Parameters
@@ -545,6 +572,10 @@ def scheduled_shaper(params: ArmParameters, theta2: float, kp: float,
         Structural modal damping ratio of the flexible modes [-].
     vibration_tolerance : float
         V_tol of an EI shaper [-].
+    structure : ModalModel, optional
+        The structure's modes to close the loop on instead of the exact ones (the ``modes``
+        of :func:`flexarm.statespace.closed_loop`: free hub, or free-free with ``kp2``),
+        e.g. computed once for a shaper and a simulated move at the same angle.
 
     Returns
     -------
@@ -570,16 +601,50 @@ def scheduled_shaper(params: ArmParameters, theta2: float, kp: float,
     """
     from flexarm.statespace import closed_loop, closed_loop_poles  # the servo layer
 
+    gain = kp if kp2 is None else (kp, kp2)
+    poles = closed_loop_poles(closed_loop(params, theta2, gain, n_modes=n_modes,
+                                          damping_ratio=damping_ratio, modes=structure))
+    return shaper_from_poles(poles, modes, kind, vibration_tolerance=vibration_tolerance)
+
+
+def shaper_from_poles(poles: Poles, modes: Sequence[int] = (1, 2, 3), kind: str = "zvd", *,
+                      vibration_tolerance: float = 0.05) -> Shaper:
+    """The shaper for chosen vibration modes among a system's poles.
+
+    Parameters
+    ----------
+    poles : Poles
+        E.g. :func:`flexarm.statespace.closed_loop_poles` of a closed loop, or
+        :func:`flexarm.fem.fe_damped_poles`.
+    modes : sequence of int
+        Vibration modes to shape, 1 = the lowest oscillatory pole damped less than
+        :data:`HINGE_DAMPING` (see :func:`vibration_modes`).
+    kind : str
+        One of :data:`KINDS`.
+    vibration_tolerance : float
+        V_tol of an EI shaper [-].
+
+    Returns
+    -------
+    Shaper
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm.poles import split_poles
+    >>> from flexarm.shaping import shaper_from_poles
+    >>> s = -0.01 * 2 * np.pi + 2j * np.pi * np.sqrt(1 - 0.01**2)   # 1 Hz, zeta 0.01
+    >>> shaper = shaper_from_poles(split_poles(np.array([s, np.conj(s)])), modes=(1,))
+    >>> shaper.frequency_hz.round(6), shaper.damping_ratio.round(6), shaper.n_impulses
+    (array([1.]), array([0.01]), 3)
+    """
     wanted = [validation.count("modes", m) for m in modes]
     if not wanted or len(set(wanted)) != len(wanted):
         raise ParameterError(f"modes = {tuple(modes)!r}: give distinct mode numbers >= 1")
-    gain = kp if kp2 is None else (kp, kp2)
-    poles = closed_loop_poles(closed_loop(params, theta2, gain, n_modes=n_modes,
-                                          damping_ratio=damping_ratio))
     f, z = vibration_modes(poles)
     if max(wanted) > f.size:
-        raise ParameterError(f"modes = {tuple(modes)!r}: the closed loop with n_modes = "
-                             f"{n_modes} has {f.size} vibration modes; give more n_modes")
+        raise ParameterError(f"modes = {tuple(modes)!r}: the model has {f.size} vibration "
+                             "modes (give the closed loop more n_modes)")
     index = np.array(wanted) - 1
     shaper = design(kind, f[index], z[index], vibration_tolerance=vibration_tolerance)
     notes = []
