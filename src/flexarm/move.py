@@ -226,7 +226,8 @@ def simulate_move(params: ArmParameters, theta2: float, kp: float, move_rad: flo
                   shaper: Shaper | None = None, *, duration_s: float | None = None,
                   sample_rate_hz: float = 100.0, kp2: float | None = None, n_modes: int = 8,
                   damping_ratio: float = 0.0, modes: ModalModel | None = None,
-                  elbow_angle_deg: float | None = None) -> MoveResponse:
+                  elbow_angle_deg: float | None = None, accel_noise_rms: float = 0.0,
+                  seed: int | None = None) -> MoveResponse:
     """A shaped (or unshaped) step of the shoulder's reference angle, simulated exactly.
 
     Parameters
@@ -258,6 +259,11 @@ def simulate_move(params: ArmParameters, theta2: float, kp: float, move_rad: flo
         shoulder free), as in :func:`flexarm.statespace.closed_loop`.
     elbow_angle_deg : float, optional
         The elbow angle as the caller wrote it, for the header [deg].
+    accel_noise_rms : float
+        RMS of white Gaussian accelerometer noise added to ``tip_accel_m_s2`` as logged
+        [m/s^2]; the residuals are measured on the noise-free outputs.
+    seed : int, optional
+        Seed of that noise.
 
     Returns
     -------
@@ -283,7 +289,8 @@ def simulate_move(params: ArmParameters, theta2: float, kp: float, move_rad: flo
     return simulate_moves(params, theta2, kp, move_rad, [shaper], duration_s=duration_s,
                           sample_rate_hz=sample_rate_hz, kp2=kp2, n_modes=n_modes,
                           damping_ratio=damping_ratio, modes=modes,
-                          elbow_angle_deg=elbow_angle_deg)[0]
+                          elbow_angle_deg=elbow_angle_deg, accel_noise_rms=accel_noise_rms,
+                          seed=seed)[0]
 
 
 def simulate_moves(params: ArmParameters, theta2: float, kp: float, move_rad: float,
@@ -291,7 +298,8 @@ def simulate_moves(params: ArmParameters, theta2: float, kp: float, move_rad: fl
                    sample_rate_hz: float = 100.0, kp2: float | None = None,
                    n_modes: int = 8, damping_ratio: float = 0.0,
                    modes: ModalModel | None = None,
-                   elbow_angle_deg: float | None = None) -> tuple[MoveResponse, ...]:
+                   elbow_angle_deg: float | None = None, accel_noise_rms: float = 0.0,
+                   seed: int | None = None) -> tuple[MoveResponse, ...]:
     """:func:`simulate_move` for several shapers on one closed loop (built once).
 
     Parameters
@@ -306,6 +314,9 @@ def simulate_moves(params: ArmParameters, theta2: float, kp: float, move_rad: fl
         compared with, has the length the longest shaper leaves.
     sample_rate_hz, kp2, n_modes, damping_ratio, modes, elbow_angle_deg
         As in :func:`simulate_move`.
+    accel_noise_rms, seed
+        As in :func:`simulate_move`; each move's noise is drawn from its own stream of the
+        seed.
 
     Returns
     -------
@@ -353,8 +364,10 @@ def simulate_moves(params: ArmParameters, theta2: float, kp: float, move_rad: fl
     time = np.arange(math.floor(duration * rate + 1e-9) + 1) / rate
     y0 = _response(a, b, c, d, unshaped(), move, time)
     reference = _residuals(y0, time, settle, length)
+    noise = validation.nonnegative("accel_noise_rms", accel_noise_rms, "m/s^2")
+    streams = np.random.SeedSequence(seed).spawn(len(shapers))
     out = []
-    for shaper in shapers:
+    for shaper, stream in zip(shapers, streams, strict=True):
         y = y0 if shaper.kind == "none" else _response(a, b, c, d, shaper, move, time)
         start = shaper.duration_s + settle
         residual = _residuals(y, time, start, length)
@@ -362,11 +375,15 @@ def simulate_moves(params: ArmParameters, theta2: float, kp: float, move_rad: fl
                      for k in ("peak", "rms")} for s in residual}
         out.append(MoveResponse(
             time_s=time, reference_rad=shaper.command(time, move), hub_angle_rad=y[1],
-            tip_accel_m_s2=y[0], tip_deflection_m=y[2], shaper=shaper, move_rad=move,
+            tip_accel_m_s2=y[0] + noise * np.random.default_rng(stream).standard_normal(
+                time.size) if noise > 0 else y[0],
+            tip_deflection_m=y[2], shaper=shaper, move_rad=move,
             command_end_s=shaper.duration_s, settle_s=settle, window_s=(start, start + length),
             residual=residual, unshaped_residual=reference, ratio=ratio,
-            metadata=_header(params, theta2, kp, kp2, move, shaper, rate, n_modes,
-                             damping_ratio, elbow_angle_deg)))
+            metadata={**_header(params, theta2, kp, kp2, move, shaper, rate, n_modes,
+                                damping_ratio, elbow_angle_deg),
+                      "accel_noise_rms_m_s2": noise,
+                      "seed": "none" if seed is None else int(seed)}))
     return tuple(out)
 
 
@@ -409,7 +426,7 @@ def _header(params, theta2, kp, kp2, move, shaper, rate, n_modes, damping_ratio,
         "command_end_s": f"{shaper.duration_s:.9g}", "n_modes": int(n_modes),
         "damping_ratio": float(damping_ratio),
         "model": "flexarm.statespace.closed_loop, reference input theta_d (exact step "
-                 "responses, no sensor noise)",
+                 "responses)",
         "params_sha256": parameters_digest(params), "flexarm_version": __version__,
     }
 

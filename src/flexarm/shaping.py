@@ -57,8 +57,10 @@ __all__ = [
     "convolve",
     "design",
     "ei",
+    "guaranteed_residual",
     "residual_vibration",
     "scheduled_shaper",
+    "sensitivity",
     "shaper_from_poles",
     "unshaped",
     "vibration_modes",
@@ -641,6 +643,8 @@ def shaper_from_poles(poles: Poles, modes: Sequence[int] = (1, 2, 3), kind: str 
     wanted = [validation.count("modes", m) for m in modes]
     if not wanted or len(set(wanted)) != len(wanted):
         raise ParameterError(f"modes = {tuple(modes)!r}: give distinct mode numbers >= 1")
+    if kind == "none":
+        return unshaped()
     f, z = vibration_modes(poles)
     if max(wanted) > f.size:
         raise ParameterError(f"modes = {tuple(modes)!r}: the model has {f.size} vibration "
@@ -656,3 +660,82 @@ def shaper_from_poles(poles: Poles, modes: Sequence[int] = (1, 2, 3), kind: str 
                   frequency_hz=f[index], damping_ratio=z[index],
                   vibration_tolerance=shaper.vibration_tolerance, modes=tuple(wanted),
                   notes=tuple(notes))
+
+
+def sensitivity(shaper: Shaper, frequency_error: np.ndarray | Sequence[float] = (
+        -0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3)) -> np.ndarray:
+    """Residual vibration of each design mode when its frequency is off by a fraction.
+
+    Parameters
+    ----------
+    shaper : Shaper
+        A shaper with its design modes (``frequency_hz``, ``damping_ratio``).
+    frequency_error : array_like
+        Relative errors e of the natural frequency: the mode is at f (1 + e) [-], > -1.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_errors, n_modes)
+        V of the whole shaper at (2 pi f_k (1 + e), zeta_k) for each error and mode [-].
+
+    Examples
+    --------
+    >>> from flexarm.shaping import sensitivity, zv
+    >>> sensitivity(zv(1.0), [-0.1, 0.0, 0.1]).round(4).ravel().tolist()
+    [0.1564, 0.0, 0.1564]
+    """
+    e = np.atleast_1d(np.asarray(frequency_error, dtype=float))
+    if np.any(~np.isfinite(e)) or np.any(e <= -1):
+        raise ParameterError("frequency_error: must be finite and > -1 [-]")
+    if shaper.frequency_hz.size == 0:
+        return np.ones((e.size, 0))
+    omega = 2 * np.pi * np.outer(1 + e, shaper.frequency_hz)
+    zeta = np.broadcast_to(shaper.damping_ratio, omega.shape)
+    return shaper.residual(omega, zeta)
+
+
+def guaranteed_residual(shaper: Shaper, frequency_interval_hz: np.ndarray,
+                        damping_interval: np.ndarray, *, n_grid: int = 41) -> np.ndarray:
+    """The largest residual vibration of each mode over its interval of frequency and damping.
+
+    Parameters
+    ----------
+    shaper : Shaper
+        The shaper.
+    frequency_interval_hz : array_like, shape (n_modes, 2)
+        Each mode's natural-frequency interval (low, high) [Hz], e.g. an identification's
+        95 % interval.
+    damping_interval : array_like, shape (n_modes, 2)
+        Each mode's damping-ratio interval (low, high) [-], clipped to [0, 0.99].
+    n_grid : int
+        Grid points across each frequency interval (7 across each damping interval).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_modes,)
+        max V over the grid of each mode's box [-]: the residual the shaper guarantees for a
+        mode whose frequency and damping lie in their intervals (to the grid's resolution);
+        NaN where an interval is not finite (no guarantee).
+
+    Examples
+    --------
+    >>> from flexarm.shaping import guaranteed_residual, zvd
+    >>> shaper = zvd(1.0, 0.01)
+    >>> guaranteed_residual(shaper, [[0.99, 1.01]], [[0.005, 0.015]]).round(5).tolist()
+    [0.0003]
+    """
+    f = np.asarray(frequency_interval_hz, dtype=float).reshape(-1, 2)
+    z = np.asarray(damping_interval, dtype=float).reshape(-1, 2)
+    if f.shape != z.shape:
+        raise ParameterError(f"frequency_interval_hz {f.shape} and damping_interval "
+                             f"{z.shape}: one (low, high) row per mode each")
+    n_grid = validation.count("n_grid", n_grid, lo=2)
+    out = np.full(f.shape[0], np.nan)
+    for k, ((f_lo, f_hi), (z_lo, z_hi)) in enumerate(zip(f, z, strict=True)):
+        if not np.all(np.isfinite([f_lo, f_hi, z_lo, z_hi])) or f_lo <= 0:
+            continue
+        freq = np.linspace(f_lo, f_hi, n_grid)
+        zeta = np.clip(np.linspace(z_lo, z_hi, 7), 0.0, 0.99)
+        omega, damping = np.meshgrid(2 * np.pi * freq, zeta)
+        out[k] = float(np.max(shaper.residual(omega, damping)))
+    return out

@@ -31,6 +31,7 @@ COMMAND_HELP = {
     "simulate": "simulate the noise-excitation experiment and write a log",
     "identify": "identify resonances of a log (H1, peaks, modal fit)",
     "calibrate": "fit physical parameters of the arm to identified frequencies",
+    "shape": "input shapers scheduled on the elbow angle (ZV, ZVD, ZVDD, EI)",
     "reproduce": "reproduce the paper's figures, tables and report",
     "plan": "experiment planning: record length needed per mode and angle",
 }

@@ -20,6 +20,7 @@ from flexarm.cli._common import (
     positive_float,
     progress,
 )
+from flexarm.cli._move import add_move_arguments, run_move
 from flexarm.errors import ModelError, OutputError, ParameterError
 from flexarm.logs import EXCITE
 from flexarm.parameters import load_parameters
@@ -105,6 +106,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--format", choices=("table", "json"), default="table",
                    help="table: one line on stderr; json: a summary on stdout (path, "
                         "samples, duration, header)")
+    add_move_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -141,6 +143,8 @@ def _check_size(args: argparse.Namespace, out: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ParameterError(f"--seed {args.seed}: must be a whole number >= 0")
+    if args.move is not None or args.shaper is not None:  # a point-to-point move instead
+        return run_move(args)
     excite = _check_inputs(args)
     out = args.out
     _check_size(args, out)

@@ -1,0 +1,247 @@
+"""``flexarm shape``: input shapers scheduled on the elbow angle, from the model or from logs."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+from flexarm import paper
+from flexarm.cli import COMMAND_HELP
+from flexarm.cli._common import (
+    add_params_argument,
+    angle_list,
+    display_number,
+    emit_json,
+    nonnegative_float,
+    output_file,
+    positive_float,
+    positive_int,
+    progress,
+)
+from flexarm.errors import IdentificationError, OutputError, ParameterError
+
+#: Frequency errors of the sensitivity table [-].
+ERRORS = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3)
+#: The normal quantile of the 95 % intervals propagated from an identification.
+Z95 = 1.959963984540054
+
+EXAMPLES = """\
+examples:
+  flexarm shape --theta2 0:90:15 --kp 8.7 --modes 1,2,3 --shaper zvd
+  flexarm shape --theta2 0:90:5 --shaper ei --tolerance 0.05 --csv shapers.csv
+  flexarm shape --theta2 45 --kp 8.7 --kp2 43.9 --shaper zvdd --format json
+  flexarm shape --theta2 0,45,90 --params calibrated.toml --shaper zvd
+  flexarm shape --from-log rig_0.csv rig_45.csv --modes 1,2 --shaper zvd
+"""
+
+
+def _modes(text: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected mode numbers such as 1,2,3") \
+            from None
+    if not values or min(values) < 1 or len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"{text!r}: distinct mode numbers >= 1, e.g. 1,2,3")
+    return values
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from flexarm.shaping import KINDS
+
+    p = sub.add_parser(
+        "shape", help=COMMAND_HELP["shape"],
+        description="Input shapers (ZV, ZVD, ZVDD, EI, convolved over the chosen modes) "
+                    "designed on the closed loop's poles at each elbow angle (the shoulder "
+                    "servo, or both servos with --kp2), or on the frequencies and damping "
+                    "identified in logs (--from-log). For each: the impulse times [s] and "
+                    "amplitudes, the duration (the delay it adds to a move), and the residual "
+                    "vibration of each mode when its frequency is off by -30 to +30 %%. With "
+                    "--from-log, each mode's 95 %% interval is propagated to the residual the "
+                    "shaper guarantees. docs/shaping.md explains the method.",
+        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--theta2", type=angle_list, metavar="LIST",
+                        help="elbow angles [deg]: a list (0,45,90) or a range (0:90:15)")
+    source.add_argument("--from-log", nargs="+", type=Path, metavar="LOG",
+                        help="design from the resonances identified in these logs, each at "
+                             "the elbow angle its header states")
+    kp = paper.SHOULDER_KP_V_PER_RAD
+    p.add_argument("--kp", type=nonnegative_float, default=kp, metavar="K_P",
+                   help=f"shoulder servo gain K_P [V/rad] (default {kp:g}, the paper's)")
+    p.add_argument("--kp2", type=nonnegative_float, default=None, metavar="K_P2",
+                   help="close the elbow loop too, with this gain [V/rad] (default: elbow "
+                        "locked)")
+    p.add_argument("--modes", type=_modes, default=(1, 2, 3), metavar="LIST",
+                   help="vibration modes to shape, 1 = the lowest (default 1,2,3)")
+    p.add_argument("--shaper", choices=KINDS[1:], default="zvd",
+                   help="shaper kind (default zvd)")
+    p.add_argument("--tolerance", type=positive_float, default=0.05, metavar="V",
+                   help="vibration tolerance of the EI shaper [-] (default 0.05)")
+    p.add_argument("--n-modes", type=positive_int, default=8, metavar="N",
+                   help="system modes in the closed-loop model (default 8)")
+    p.add_argument("--damping-ratio", type=nonnegative_float, default=0.0, metavar="ZETA",
+                   help="structural modal damping ratio of the flexible modes (default 0)")
+    p.add_argument("--resolution", type=positive_float, default=paper.RESOLUTIONS_HZ[0],
+                   metavar="HZ", help="frequency resolution of the identification of "
+                                      "--from-log logs [Hz] (default %(default)g)")
+    add_params_argument(p, " (e.g. the calibrated.toml of flexarm calibrate)")
+    p.add_argument("--csv", type=output_file, metavar="FILE",
+                   help="write the lookup table (one row per angle and impulse) to this new "
+                        "file; an existing file is refused")
+    p.add_argument("--format", choices=("table", "json"), default="table",
+                   help="table for people (default) or json for machines")
+    p.set_defaults(run=run)
+
+
+def _from_model(args, params) -> list[dict]:
+    from flexarm.shaping import scheduled_shaper, sensitivity
+
+    rows = []
+    for deg in args.theta2:
+        shaper = scheduled_shaper(params, math.radians(deg), args.kp, args.modes,
+                                  args.shaper, kp2=args.kp2, n_modes=args.n_modes,
+                                  damping_ratio=args.damping_ratio,
+                                  vibration_tolerance=args.tolerance)
+        rows.append({"theta2_deg": display_number(deg), "source": "model", "shaper": shaper,
+                     "sensitivity": sensitivity(shaper, ERRORS), "guaranteed": None})
+    return rows
+
+
+def _from_logs(args) -> list[dict]:
+    from flexarm.identify import identify_log
+    from flexarm.logs import read_log
+    from flexarm.shaping import design, guaranteed_residual, sensitivity
+
+    rows = []
+    need = max(args.modes)
+    for path in args.from_log:
+        log = read_log(path)
+        ident = identify_log(log, resolution_hz=args.resolution, n_peaks=need)
+        if ident.elbow_angle_deg is None:
+            raise IdentificationError(f"{path}: no elbow_angle_deg in the header; the "
+                                      "shaper's angle must be known")
+        fits = sorted(ident.fits, key=lambda fit: fit.frequency_hz)
+        if len(fits) < need:
+            raise IdentificationError(
+                f"{path}: {len(fits)} resonance(s) identified, mode {need} asked for "
+                "(--modes)")
+        chosen = [fits[m - 1] for m in args.modes]
+        f = np.array([fit.frequency_hz for fit in chosen])
+        z = np.array([fit.damping_ratio for fit in chosen])
+        sf = np.array([fit.std_hz for fit in chosen])
+        sz = np.array([fit.std_damping for fit in chosen])
+        shaper = design(args.shaper, f, z, vibration_tolerance=args.tolerance)
+        bound = guaranteed_residual(shaper, np.column_stack([f - Z95 * sf, f + Z95 * sf]),
+                                    np.column_stack([z - Z95 * sz, z + Z95 * sz]))
+        notes = ["modes numbered by the identified resonances' frequencies (the lowest is "
+                 "mode 1); a missed or spurious resonance shifts the numbering"]
+        notes += [f"mode {m}: no finite interval, no residual guaranteed"
+                  for m, b in zip(args.modes, bound, strict=True) if not np.isfinite(b)]
+        progress(f"flexarm shape: {path}: " + ", ".join(
+            f"{fi:.4f} Hz (zeta {zi:.4f})" for fi, zi in zip(f, z, strict=True)))
+        rows.append({"theta2_deg": display_number(float(ident.elbow_angle_deg)),
+                     "source": str(path), "shaper": shaper,
+                     "sensitivity": sensitivity(shaper, ERRORS),
+                     "guaranteed": {"frequency_hz": f, "std_hz": sf, "damping_ratio": z,
+                                    "std_damping": sz, "residual_bound": bound},
+                     "notes": notes})
+    return rows
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    from flexarm.tools import atomic_write
+
+    if path.exists():
+        raise OutputError(f"{path}: exists; --csv writes a new file (choose another name)")
+    with atomic_write(path) as handle:
+        handle.write("theta2_deg,impulse,time_s,amplitude,duration_s\n")
+        for row in rows:
+            s = row["shaper"]
+            for i, (t, a) in enumerate(zip(s.times_s, s.amplitudes, strict=True), start=1):
+                handle.write(f"{row['theta2_deg']:g},{i},{t!r},{a!r},{s.duration_s!r}\n")
+
+
+def run(args: argparse.Namespace) -> int:
+    from flexarm.parameters import load_parameters
+
+    if args.csv is not None and args.csv.exists():
+        raise OutputError(f"{args.csv}: exists; --csv writes a new file (choose another name)")
+    if args.from_log is not None and args.params is not None:
+        raise ParameterError("--params is not used with --from-log (the shaper comes from "
+                             "the identified frequencies); give one or the other")
+    if args.from_log is not None and args.kp2 is not None:
+        raise ParameterError("--kp2 is not used with --from-log (the logs' frequencies "
+                             "already hold the servos)")
+    if args.from_log is not None:
+        rows = _from_logs(args)
+        parameters = None
+    else:
+        params = load_parameters(args.params)
+        rows = _from_model(args, params)
+        parameters = params.source
+    if args.csv is not None:
+        _write_csv(args.csv, rows)
+    if args.format == "json":
+        emit_json(_payload(args, rows, parameters))
+        return 0
+    _print_table(args, rows, parameters)
+    return 0
+
+
+def _payload(args, rows, parameters) -> dict:
+    notes = []
+    shapers = []
+    for row in rows:
+        s = row["shaper"]
+        entry = {"theta2_deg": row["theta2_deg"], "source": row["source"], **s.to_dict(),
+                 "sensitivity": {"frequency_error": list(ERRORS),
+                                 "residual": row["sensitivity"].T.tolist()}}
+        if row["guaranteed"] is not None:
+            g = row["guaranteed"]
+            entry["identified"] = {k: np.asarray(v).tolist() for k, v in g.items()}
+            entry["notes"] = entry["notes"] + row["notes"]
+        shapers.append(entry)
+    if args.csv is not None:
+        notes.append(f"lookup table written to {args.csv}")
+    return {"kind": args.shaper, "modes": list(args.modes), "kp_v_per_rad": args.kp,
+            "kp2_v_per_rad": args.kp2, "vibration_tolerance": args.tolerance
+            if args.shaper == "ei" else None, "parameters": parameters, "shapers": shapers,
+            "notes": notes}
+
+
+def _print_table(args, rows, parameters) -> None:
+    servo = f"K_P = {args.kp:g} V/rad" + ("" if args.kp2 is None else
+                                           f", K_P2 = {args.kp2:g} V/rad")
+    origin = parameters if parameters is not None else "identified in the logs"
+    print(f"# {args.shaper.upper()} shaper on modes {','.join(map(str, args.modes))}, "
+          f"{servo}, from {origin}")
+    print("# columns -30% .. +30%: residual vibration V [-] of the mode when its frequency is "
+          "off by that much (1 = unshaped)"
+          + ("; guaranteed: the largest V over the mode's 95 % interval of frequency and "
+             "damping" if args.from_log else ""))
+    errors = " ".join(f"{f'{100 * e:+.0f}%':>6}" for e in ERRORS)
+    print(f"{'theta2':>7} {'mode':>4} {'f [Hz]':>9} {'zeta':>7} {'duration [s]':>12} "
+          f"{errors}" + ("  guaranteed" if args.from_log else ""))
+    for row in rows:
+        s = row["shaper"]
+        for k, mode in enumerate(args.modes):
+            first = k == 0
+            cells = " ".join(f"{v:6.4f}" for v in row["sensitivity"][:, k])
+            bound = ""
+            if row["guaranteed"] is not None:
+                b = row["guaranteed"]["residual_bound"][k]
+                bound = f"  {b:.2e}" if np.isfinite(b) else "  none"
+            print(f"{row['theta2_deg']:>7g} {mode:>4} {s.frequency_hz[k]:9.5f} "
+                  f"{s.damping_ratio[k]:7.5f} "
+                  + (f"{s.duration_s:12.4f}" if first else " " * 12)
+                  + f" {cells}{bound}")
+        print(f"{'':>7} impulses t [s]: " + " ".join(f"{t:.4f}" for t in s.times_s))
+        print(f"{'':>7} amplitudes:     " + " ".join(f"{a:.4f}" for a in s.amplitudes))
+        for note in s.notes + tuple(row.get("notes", ())):
+            print(f"{'':>7} note: {note}")
+    if args.csv is not None:
+        print(f"# lookup table written to {args.csv}")
