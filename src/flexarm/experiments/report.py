@@ -19,6 +19,7 @@ from flexarm.experiments.figure3 import Figure3Result
 from flexarm.experiments.figure_a2 import FigureA2Result
 from flexarm.experiments.gain_map import GainMapResult
 from flexarm.experiments.printed_bcs import PrintedResult
+from flexarm.experiments.shaping_study import report_lines as shaping_lines
 from flexarm.formatting import format_interval
 from flexarm.parameters import ArmParameters
 from flexarm.tools import atomic_write
@@ -343,6 +344,7 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
         f"{_fmt(s['elbow_error_at_paper_kp_pct'])} %.",
         "",
         *_elbow_lines(s, s["elbow_kp_for_1pct"]),
+        *shaping_lines(s.get("shaping")),
         "## Printed boundary conditions",
         "",
         "![Printed boundary conditions](printed_bcs.png)",
@@ -360,6 +362,7 @@ def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
         "figure3_exact.csv, figure3_closed_loop.csv, figure3_identified.csv, figure_a2.csv, "
         "figure_a2_kp_xi50.csv, gain_map.csv, elbow_lock.csv, printed_bcs.csv, summary.json, "
         + ("elbow_servo.csv, elbow_servo_map.csv, " if s.get("elbow_servo") else "")
+        + ("shaping.csv, " if s.get("shaping") else "")
         + ("figure3_user_logs.csv, " if s.get("user_logs") else "")
         + ("calibration.json, calibrated.toml, "
            if (s.get("calibration") or {}).get("calibrated") else "")

@@ -31,6 +31,7 @@ from flexarm.experiments import (
     gain_map,
     printed_bcs,
     quiet,
+    shaping_study,
 )
 from flexarm.experiments.calibration import DEFAULT_FREE
 from flexarm.experiments.report import summarise, write_report
@@ -65,6 +66,7 @@ class Reproduction:
     summary: dict
     seconds: float
     elbow_servo: elbow_servo.ElbowServoResult | None = None
+    shaping: shaping_study.ShapingResult | None = None
 
 
 def _check_replaceable(out: Path) -> None:
@@ -291,7 +293,9 @@ def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False
         rg = gain_map.run(params, getattr(gain_map, pick), tmp, progress=progress)
         rp = printed_bcs.run(params, getattr(printed_bcs, pick), tmp, progress=progress)
         re = elbow_servo.run(params, getattr(elbow_servo, pick), tmp, progress=progress)
+        rs = shaping_study.run(params, getattr(shaping_study, pick), tmp, progress=progress)
         summary = summarise(params, r3, ra2, rg, rp, elbow=re)
+        summary["shaping"] = shaping_study.summary(rs)
         if user_logs and calibrate:
             summary["calibration"] = calibration.run(params, s3, user_logs, tmp,
                                                      free=calibrate, progress=progress)
@@ -300,4 +304,4 @@ def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False
     r3 = replace(r3, log_paths=[out / p.relative_to(tmp) for p in r3.log_paths])
     seconds = time.perf_counter() - start
     progress(f"report written to {out / 'report.md'} ({seconds:.1f} s)")
-    return Reproduction(out, r3, ra2, rg, rp, summary, seconds, re)
+    return Reproduction(out, r3, ra2, rg, rp, summary, seconds, re, rs)
