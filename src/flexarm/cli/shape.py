@@ -162,7 +162,8 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
         for row in rows:
             s = row["shaper"]
             for i, (t, a) in enumerate(zip(s.times_s, s.amplitudes, strict=True), start=1):
-                handle.write(f"{row['theta2_deg']:g},{i},{t!r},{a!r},{s.duration_s!r}\n")
+                handle.write(f"{row['theta2_deg']:g},{i},{float(t)!r},{float(a)!r},"
+                             f"{float(s.duration_s)!r}\n")
 
 
 def run(args: argparse.Namespace) -> int:
