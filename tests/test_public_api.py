@@ -36,6 +36,7 @@ PUBLIC_MODULES = [
     "flexarm.compare", "flexarm.lscf", "flexarm.validation",
     "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
     "flexarm.daq", "flexarm.impact", "flexarm.plan", "flexarm.calibrate",
+    "flexarm.shaping", "flexarm.move",
 ]
 
 #: Names retired by issue 9 (one name per quantity: frequency_hz, sample_rate_hz).
@@ -211,6 +212,7 @@ JSON_COMMANDS = {
     "modes-fem": ["modes", "--theta2", "30", "--method", "fem", "--n-elements", "8",
                   "--format", "json"],
     "model": ["model", "--theta2", "30", "--format", "json"],
+    "shape": ["shape", "--theta2", "30", "--format", "json"],
     "simulate": None,  # needs an output path: built in the test
     "identify": None,  # needs a log: built in the test
 }

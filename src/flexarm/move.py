@@ -31,6 +31,7 @@ import numpy as np
 from flexarm import __version__, validation
 from flexarm.errors import ModelError
 from flexarm.parameters import ArmParameters, parameters_digest
+from flexarm.poles import Poles
 from flexarm.shaping import HINGE_DAMPING, Shaper, unshaped
 from flexarm.statespace import ModalModel
 
@@ -147,7 +148,7 @@ class MoveResponse:
         return ax
 
 
-def settle_time(poles) -> float:
+def settle_time(poles: Poles) -> float:
     """The wait before residual vibration is measured: :data:`SETTLE_TIME_CONSTANTS` time
     constants 1/|Re s| of the slowest real pole or pole damped more than
     :data:`~flexarm.shaping.HINGE_DAMPING` [s] (0 when there is none).
