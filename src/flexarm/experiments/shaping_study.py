@@ -111,12 +111,13 @@ def _figure(r: ShapingResult):
     left.semilogy(r.theta2_deg, 100 * r.scheduled_ratio, "o-", ms=4,
                   label="scheduled on θ2")
     left.axhline(1.0, color="0.6", lw=0.8)
-    left.annotate("1 %", (r.theta2_deg[0], 1.0), fontsize=8, color="0.4", va="bottom")
+    left.annotate("1 %", (r.theta2_deg[-1], 1.0), fontsize=8, color="0.4", va="bottom",
+                  ha="right")
     left.set_xlabel("elbow angle θ2 [deg]")
     left.set_ylabel("residual tip deflection [% of unshaped]")
     left.set_title(f"{s.kind.upper()} on modes {','.join(map(str, s.modes))}, "
                    f"{s.move_deg:g}° move", fontsize=10)
-    left.legend(fontsize=8)
+    left.legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, 0.92))
     right.plot(r.theta2_deg, r.scheduled_duration_s, "o-", ms=4, label="scheduled on θ2")
     for d, dur in zip(s.fixed_deg, r.fixed_duration_s, strict=True):
         right.axhline(dur, ls="--", lw=0.8, color="0.5")
