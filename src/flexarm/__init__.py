@@ -38,6 +38,9 @@ _HOMES = {
     "identify_log": "flexarm.identify",
     "compare_identification": "flexarm.compare",
     "reproduce": "flexarm.experiments.reproduce",
+    # vibration suppression
+    "scheduled_shaper": "flexarm.shaping",
+    "simulate_move": "flexarm.move",
     # errors
     "FlexarmError": "flexarm.errors",
     "IdentificationError": "flexarm.errors",
@@ -66,7 +69,9 @@ __all__ = [
     "load_parameters",
     "read_log",
     "reproduce",
+    "scheduled_shaper",
     "simulate_experiment",
+    "simulate_move",
     "system_modes",
 ]
 
@@ -85,7 +90,9 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from
     from flexarm.identify import identify_log
     from flexarm.logs import read_log
     from flexarm.modes import eigenfrequencies, system_modes
+    from flexarm.move import simulate_move
     from flexarm.parameters import ArmParameters, default_parameters, load_parameters
+    from flexarm.shaping import scheduled_shaper
     from flexarm.simulate import simulate_experiment
     from flexarm.statespace import closed_loop, closed_loop_poles
 

@@ -158,6 +158,23 @@ class Shaper:
 
         return pd.DataFrame({"times_s": self.times_s, "amplitudes": self.amplitudes})
 
+    def plot(self, ax=None):
+        """The impulses as stems (amplitude against time); returns the axes.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on; a new figure (no pyplot state) when None.
+        """
+        if ax is None:
+            from matplotlib.figure import Figure
+
+            ax = Figure().subplots()
+        ax.stem(self.times_s, self.amplitudes, basefmt=" ")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("impulse amplitude [-]")
+        return ax
+
 
 def residual_vibration(times_s: np.ndarray, amplitudes: np.ndarray,
                        omega: np.ndarray | float,

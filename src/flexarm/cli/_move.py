@@ -17,7 +17,7 @@ __all__ = ["add_move_arguments", "run_move"]
 
 #: Options of the noise experiment that a move does not use (dest, flag).
 _NOISE_ONLY = (("excite", "--excite"), ("band", "--band"), ("noise_rms", "--noise-rms"),
-               ("lsb", "--lsb"))
+               ("lsb", "--lsb"), ("internal_rate", "--internal-rate"))
 
 
 def _modes(text: str) -> tuple[int, ...]:
@@ -54,13 +54,15 @@ def _check(args: argparse.Namespace) -> None:
     if args.move is None:
         raise ParameterError("--shaper shapes a --move; give --move DEG")
     defaults = {"excite": None, "band": DEFAULTS["band_hz"],
-                "noise_rms": DEFAULTS["noise_rms_v"], "lsb": None}
+                "noise_rms": DEFAULTS["noise_rms_v"], "lsb": None,
+                "internal_rate": DEFAULTS["internal_rate_hz"]}
     if not math.isfinite(args.move) or args.move == 0:
         raise ParameterError(f"--move {args.move!r}: a finite, non-zero angle [deg]")
     for dest, flag in _NOISE_ONLY:
         if getattr(args, dest, None) != defaults.get(dest):
-            raise ParameterError(f"{flag} belongs to the noise experiment; a --move has no "
-                                 "injected noise")
+            raise ParameterError(f"{flag} belongs to the noise experiment; a --move is "
+                                 "computed exactly at the log's samples, with no injected "
+                                 "noise")
 
 
 def run_move(args: argparse.Namespace) -> int:

@@ -21,6 +21,7 @@ from flexarm.cli._common import (
     positive_int,
     progress,
 )
+from flexarm.cli._reader import add_reader_arguments, read_log_from_args
 from flexarm.errors import IdentificationError, OutputError, ParameterError
 
 #: Frequency errors of the sensitivity table [-].
@@ -89,6 +90,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    metavar="HZ", help="frequency resolution of the identification of "
                                       "--from-log logs [Hz] (default %(default)g)")
     add_params_argument(p, " (e.g. the calibrated.toml of flexarm calibrate)")
+    add_reader_arguments(p)
     p.add_argument("--csv", type=output_file, metavar="FILE",
                    help="write the lookup table (one row per angle and impulse) to this new "
                         "file; an existing file is refused")
@@ -113,13 +115,12 @@ def _from_model(args, params) -> list[dict]:
 
 def _from_logs(args) -> list[dict]:
     from flexarm.identify import identify_log
-    from flexarm.logs import read_log
     from flexarm.shaping import design, guaranteed_residual, sensitivity
 
     rows = []
     need = max(args.modes)
     for path in args.from_log:
-        log = read_log(path)
+        log = read_log_from_args(path, args)
         ident = identify_log(log, resolution_hz=args.resolution, n_peaks=need)
         if ident.elbow_angle_deg is None:
             raise IdentificationError(f"{path}: no elbow_angle_deg in the header; the "

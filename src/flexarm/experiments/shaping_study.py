@@ -42,7 +42,7 @@ class ShapingSettings:
 
 
 FULL = ShapingSettings()
-QUICK = ShapingSettings(theta2_deg=(0.0, 30.0, 45.0, 60.0, 90.0))
+QUICK = ShapingSettings(theta2_deg=(0.0, 45.0, 90.0))
 
 
 @dataclass(frozen=True)
