@@ -54,6 +54,8 @@ def test_the_probe_can_fail():
 
 def test_front_door_names_resolve():
     import flexarm
+    import flexarm.move
+    import flexarm.shaping
     from flexarm import compare, errors, identify, logs, modes, parameters, simulate, statespace
     from flexarm.experiments import reproduce
 
@@ -61,7 +63,8 @@ def test_front_door_names_resolve():
              "eigenfrequencies": modes, "system_modes": modes, "closed_loop": statespace,
              "closed_loop_poles": statespace, "simulate_experiment": simulate,
              "reproduce": reproduce, "ArmParameters": parameters,
-             "default_parameters": parameters, "load_parameters": parameters}
+             "default_parameters": parameters, "load_parameters": parameters,
+             "scheduled_shaper": flexarm.shaping, "simulate_move": flexarm.move}
     for name in flexarm.__all__:
         home = homes.get(name, errors)
         assert getattr(flexarm, name) is getattr(home, name), name
