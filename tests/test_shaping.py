@@ -343,3 +343,23 @@ def test_shaper_from_calibrated_parameters_beats_the_nominal_one(tmp_path, table
     r_fitted = fitted.ratio["tip_deflection_m"]["peak"]
     assert r_nominal > 0.01
     assert r_fitted < 0.001
+
+
+def test_sensitivity_and_guaranteed_residual_are_v_over_the_error():
+    from flexarm.shaping import guaranteed_residual, sensitivity
+
+    shaper = design("zvd", [0.4, 2.0], [0.01, 0.02])
+    table = sensitivity(shaper, [-0.2, 0.0, 0.2])
+    for k, (f, z) in enumerate([(0.4, 0.01), (2.0, 0.02)]):
+        for i, e in enumerate((-0.2, 0.0, 0.2)):
+            expected = _v(shaper.times_s.tolist(), shaper.amplitudes.tolist(),
+                          2 * math.pi * f * (1 + e), z)
+            assert table[i, k] == pytest.approx(expected, rel=1e-10, abs=1e-14)
+    # the bound over an interval is at least V at its corners and at most V at a wider one
+    bound = guaranteed_residual(shaper, [[0.38, 0.42], [1.9, 2.1]], [[0.0, 0.02], [0.01, 0.03]])
+    corner = _v(shaper.times_s.tolist(), shaper.amplitudes.tolist(), 2 * math.pi * 0.42, 0.0)
+    assert bound[0] >= corner * (1 - 1e-12)
+    assert bound[0] <= sensitivity(shaper, [0.1])[0, 0]  # 0.42 Hz is +5 %, 10 % is worse
+    # no finite interval, no guarantee
+    assert np.isnan(guaranteed_residual(shaper, [[np.nan, np.nan], [1.9, 2.1]],
+                                        [[0.0, 0.02], [0.01, 0.03]])[0])
