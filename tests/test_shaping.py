@@ -363,3 +363,29 @@ def test_sensitivity_and_guaranteed_residual_are_v_over_the_error():
     # no finite interval, no guarantee
     assert np.isnan(guaranteed_residual(shaper, [[np.nan, np.nan], [1.9, 2.1]],
                                         [[0.0, 0.02], [0.01, 0.03]])[0])
+
+
+def test_move_is_the_zero_order_hold_response_between_off_grid_impulses(table2):
+    """simulate_move's staircase response at its samples against scipy.signal.lsim on a grid
+    20 times finer that holds the impulse times (a zero-order hold of a piecewise-constant
+    input is exact there): the impulses fall between simulate_move's own samples."""
+    from scipy import signal
+
+    from flexarm.shaping import Shaper
+    from flexarm.statespace import closed_loop
+
+    shaper = Shaper(times_s=np.array([0.0, 0.321, 0.805]),
+                    amplitudes=np.array([0.3, 0.5, 0.2]), kind="zv")
+    move = simulate_move(table2, 0.4, 8.7, MOVE, shaper, duration_s=4.0, sample_rate_hz=50.0,
+                         n_modes=5)
+    system = closed_loop(table2, 0.4, 8.7, n_modes=5)
+    rows = [system.output_labels.index(n) for n in ("hub_angle", "tip_deflection")]
+    fine = np.arange(0, 4001) * 1e-3
+    u = shaper.command(fine, MOVE)
+    sys = signal.StateSpace(system.A, system.B[:, [0]], system.C[rows], system.D[rows][:, [0]])
+    _, y, _ = signal.lsim(sys, u, fine, interp=False)
+    coarse = y[::20]                                          # every 0.02 s
+    np.testing.assert_allclose(move.hub_angle_rad, coarse[:, 0], rtol=0,
+                               atol=1e-9 * MOVE)
+    np.testing.assert_allclose(move.tip_deflection_m, coarse[:, 1], rtol=0,
+                               atol=1e-9 * np.abs(coarse[:, 1]).max())
