@@ -117,6 +117,19 @@ def test_coverage_and_width_over_20_seeds(table2, seeds_fits):
     assert abs(chi.mean() - dof) < 3 * math.sqrt(2 * dof / 20)
 
 
+def test_a_right_model_is_rarely_rejected_or_widened(seeds_fits):
+    # Each fit runs the chi-square test and the score test of the 12 parameters not freed
+    # (Bonferroni), each at alpha = 0.01: a right model is rejected with probability at most
+    # 0.02 per seed. Over 20 seeds the number rejected is then at most Binomial(20, 0.02):
+    # P(>= 3) = 1 - binom.cdf(2, 20, 0.02) = 7.1e-3, so at most 2 (a false failure under
+    # 1 % of runs); the first seed's numbers are in docs/calibration.md, section 7.
+    rejected = [not r.fit_accepted for r in seeds_fits]
+    assert 1 - stats.binom.cdf(2, 20, 0.02) < 0.01
+    assert sum(rejected) <= 2, [r.verdict for r in seeds_fits if not r.fit_accepted]
+    assert all(r.widened == (not r.fit_accepted) for r in seeds_fits)
+    assert all(r.score_p_value is not None for r in seeds_fits)
+
+
 @pytest.mark.parametrize("factor", [0.7, 1.3], ids=["30pc_low", "30pc_high"])
 def test_starting_values_30_percent_off_converge(table2, truth, seeds_fits, factor):
     start = {n: factor * v for n, v in zip(FREE, _truth_values(table2))}
@@ -185,6 +198,11 @@ def test_ei_beam_masses_and_payload_are_flagged(table2):
     report = calibrate(data, ISSUE_SET, arm, on_unidentifiable="report")
     assert not report.identifiable and np.all(np.isnan(report.estimate))
     assert report.identifiability == (sentence,)
+    # an unidentified parameter has no variance (not a zero one): no band, said in the title
+    assert np.all(np.isnan(report.covariance_log))
+    _, after, half = report.band(np.radians([0.0, 45.0]))
+    assert np.all(np.isfinite(after)) and np.all(np.isnan(half))
+    assert "no band" in report.plot(n_angles=3).get_title()
     # relative units: the singular vector is the equal-weight direction (1,...,1)/sqrt(5)
     v = report.singular_vectors[:, -1]
     assert np.abs(np.abs(v) - 1 / math.sqrt(5)).max() < 1e-3
@@ -211,7 +229,7 @@ def test_motor_constants_only_as_their_ratio(table2):
     data = _table(table2, 0, angles=np.array([0.0, 45.0, 90.0]), kp=8.7, n_modes=4)
     with pytest.raises(IdentificationError, match=r"move in proportion|cannot separate "
                        r"torque_constant1 from armature_resistance1"):
-        calibrate(data, ("torque_constant1", "armature_resistance1"), table2)
+        calibrate(data, ("torque_constant1", "armature_resistance1"), table2, model="exact")
 
 
 # --- misfit -----------------------------------------------------------------------------------

@@ -171,15 +171,18 @@ def test_table_prints_the_verdict_and_every_note(tmp_path):
 
 def test_calibration_from_a_start_file_keeps_its_other_overrides(tmp_path):
     # the calibrated file is read on top of Table 2: the start file's own overrides must
-    # survive in it, or --params OUT/calibrated.toml would silently drop them
+    # survive in it, or --params OUT/calibrated.toml would silently drop them. (The data's
+    # arm has Table 2's beam_mass1, so this start model is wrong and the fit is rejected: the
+    # file is written on request, and says so.)
     start = tmp_path / "rig.toml"
     start.write_text("[link1]\nbeam_mass = 0.8\n", encoding="utf-8")
     table = _write_csv(tmp_path / "f.csv", _noisy_rows())
     code, _, err = _run(["calibrate", str(table), "--params", str(start), "--out",
-                         str(tmp_path / "cal"), "--quiet"])
+                         str(tmp_path / "cal"), "--quiet", "--accept-rejected"])
     assert code == 0, err
     loaded = load_parameters(tmp_path / "cal" / "calibrated.toml")
     assert loaded.link1.beam_mass == 0.8
+    assert "# REJECTED" in (tmp_path / "cal" / "calibrated.toml").read_text(encoding="utf-8")
 
 
 # --- logs: identified on the way, closed-loop model from their headers ------------------------

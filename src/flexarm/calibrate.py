@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -40,7 +40,13 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
-from flexarm.errors import IdentificationError, LogFormatError, ParameterError, SolverError
+from flexarm.errors import (
+    IdentificationError,
+    LogFormatError,
+    ModelError,
+    ParameterError,
+    SolverError,
+)
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
 from flexarm.servo import servo_stiffness
@@ -610,6 +616,265 @@ def _direction_sentence(vector: np.ndarray, labels: Sequence[str], significant: 
 
 
 # ---------------------------------------------------------------------------------------------
+# Diagnosis of a rejected fit: which parameter not freed would explain the residuals
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """A parameter not freed, scored by how much freeing it would lower chi^2.
+
+    Attributes
+    ----------
+    parameter : str
+        Short name (``tip_inertia1``).
+    name : str
+        Canonical name (``link1.tip_inertia``, or ``damping_ratio``).
+    model_value : float
+        Its value in the fitted model [SI].
+    chi_square_linear : float
+        chi^2 the score test predicts with it freed (the Gauss-Newton step from the estimate,
+        linearised) [-].
+    value_linear : float
+        The value that step gives it [SI].
+    equivalent : tuple of str
+        Other parameters not freed whose effect on these frequencies is the same (their
+        columns of the weighted Jacobian are parallel): the data cannot tell them apart.
+    chi_square_refit, dof_refit, p_value_refit : float, int, float or None
+        chi^2, degrees of freedom and p-value of the fit refitted with it freed as well; None
+        when not refitted.
+    value_refit : float or None
+        Its estimate in that refit [SI].
+    refit_note : str or None
+        Why a refit gave no result (the library's sentence).
+    """
+
+    parameter: str
+    name: str
+    model_value: float
+    chi_square_linear: float
+    value_linear: float
+    equivalent: tuple[str, ...] = ()
+    chi_square_refit: float | None = None
+    dof_refit: int | None = None
+    p_value_refit: float | None = None
+    value_refit: float | None = None
+    refit_note: str | None = None
+
+    @property
+    def chi_square_if_freed(self) -> float:
+        """The refit's chi^2 when refitted, else the score test's prediction."""
+        return self.chi_square_linear if self.chi_square_refit is None else \
+            self.chi_square_refit
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready (NaN and None as None)."""
+        def clean(x):
+            return None if x is None or (isinstance(x, float) and not math.isfinite(x)) else x
+        return {"parameter": self.parameter, "name": self.name,
+                "model_value": clean(self.model_value),
+                "chi_square_if_freed": clean(self.chi_square_if_freed),
+                "chi_square_linear": clean(self.chi_square_linear),
+                "value_linear": clean(self.value_linear),
+                "equivalent": list(self.equivalent),
+                "refitted": self.chi_square_refit is not None,
+                "chi_square_refit": clean(self.chi_square_refit),
+                "dof_refit": self.dof_refit, "p_value_refit": clean(self.p_value_refit),
+                "value_refit": clean(self.value_refit), "refit_note": self.refit_note}
+
+
+def _candidates(params: ArmParameters, free: Sequence[str], model: str, has_gain: bool,
+                elbow_stiffness: float) -> tuple[list[str], list[str]]:
+    """Parameters the diagnosis tries, and those left out because they are zero.
+
+    Only what can enter the model's frequencies: the links' keys; the shoulder motor's where
+    some configuration has a gain (it enters as the servo's spring and damper, eqs. A1-A3);
+    the elbow hub inertia only with a finite elbow stiffness (with a locked elbow it
+    multiplies a rotation that vanishes); the elbow motor never (the elbow is a locked joint or
+    the given stiffness); the structural damping ratio with the closed-loop model.
+    """
+    names = [f"link{n}.{key}" for n in (1, 2) for key in _LINK_KEYS]
+    if has_gain:
+        names += [f"motor1.{key}" for key in _MOTOR_KEYS]
+    if not math.isfinite(elbow_stiffness) and "link2.hub_inertia" in names:
+        names.remove("link2.hub_inertia")
+    if model == "closed_loop" and has_gain:
+        names.append(DAMPING)
+    names = [n for n in names if n not in free]
+    zero = [n for n in names if n != DAMPING and not _get(params, n) > 0]
+    return [n for n in names if n not in zero], zero
+
+
+def _score_test(jac: np.ndarray, r: np.ndarray, columns: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Score (Lagrange-multiplier) test of adding each column to a least-squares fit.
+
+    Parameters
+    ----------
+    jac : numpy.ndarray, shape (n, p)
+        Weighted Jacobian of the fit at its solution.
+    r : numpy.ndarray, shape (n,)
+        Weighted residuals (model - data) / sigma there.
+    columns : numpy.ndarray, shape (n, q)
+        Weighted Jacobian columns of the candidates.
+
+    Returns
+    -------
+    drop : numpy.ndarray, shape (q,)
+        Decrease of chi^2 the Gauss-Newton step with the candidate freed predicts,
+        (g_perp^T r)^2 / (g_perp^T g_perp), g_perp the column with the fitted directions
+        projected out (NaN where g_perp vanishes: no effect, or none the free parameters
+        cannot already give).
+    step : numpy.ndarray, shape (q,)
+        That step of the candidate, -(g_perp^T r) / (g_perp^T g_perp).
+    perp : numpy.ndarray, shape (n, q)
+        The projected columns g_perp.
+
+    Notes
+    -----
+    The score test's statistic [2]: at the solution J^T r = 0, so freeing one more parameter
+    with column g lowers the linearised chi^2 by exactly this amount.
+    """
+    q, _ = np.linalg.qr(jac)
+    perp = columns - q @ (q.T @ columns)
+    norm2 = np.sum(perp**2, axis=0)
+    scale = np.sum(columns**2, axis=0)
+    dot = perp.T @ r
+    usable = norm2 > 1e-12 * np.maximum(scale, np.finfo(float).tiny)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        drop = np.where(usable, dot**2 / norm2, np.nan)
+        step = np.where(usable, -dot / norm2, np.nan)
+    return drop, step, perp
+
+
+def _parallel_groups(perp: np.ndarray, order: Sequence[int], tol: float = 1e-6
+                     ) -> dict[int, list[int]]:
+    """Candidates (indices in ``order``, best first) grouped by parallel projected columns."""
+    unit = perp / np.maximum(np.linalg.norm(perp, axis=0), np.finfo(float).tiny)
+    groups: dict[int, list[int]] = {}
+    for i in order:
+        for lead in groups:
+            if abs(float(unit[:, lead] @ unit[:, i])) > 1 - tol:
+                groups[lead].append(i)
+                break
+        else:
+            groups[i] = []
+    return groups
+
+
+#: Absolute step of the structural damping ratio in the diagnosis (it is often zero) [-].
+_DAMPING_STEP = 1e-3
+
+
+def _score_candidates(tried: Sequence[str], params_fit: ArmParameters, zeta_fit: float,
+                      jac: np.ndarray, r0: np.ndarray, sigma_rows: np.ndarray,
+                      model_rows: Callable[[ArmParameters, float | None], np.ndarray],
+                      step: float) -> tuple[tuple[Diagnosis, ...], int, list[str]]:
+    """Score test of each parameter in ``tried``: entries best first, how many were scored,
+    notes."""
+    notes: list[str] = []
+    base = model_rows(params_fit, None)
+    columns, kept, start = [], [], []
+    failed, no_effect = [], []
+    for name in tried:
+        if name == DAMPING:
+            value, arm, zeta, h = zeta_fit, params_fit, zeta_fit + _DAMPING_STEP, _DAMPING_STEP
+        else:
+            value = _get(params_fit, name)
+            arm, zeta, h = _with(params_fit, [name], [value * math.exp(step)])[0], None, step
+        try:
+            hz = model_rows(arm, zeta)
+        except (ParameterError, SolverError, ModelError):
+            failed.append(parameter_label(name))
+            continue
+        if not np.all(np.isfinite(hz)):
+            failed.append(parameter_label(name))
+            continue
+        columns.append((hz - base) / h / sigma_rows)
+        kept.append(name)
+        start.append(value)
+    if failed:
+        notes.append(f"diagnosis: {_join(failed)} not scored (the model lost a mode when "
+                     "each was changed)")
+    if not kept:
+        return (), 0, notes
+    drop, gn_step, perp = _score_test(jac, r0, np.column_stack(columns))
+    chi_square = float(np.sum(r0**2))
+    entries: dict[int, Diagnosis] = {}
+    for i, name in enumerate(kept):
+        if not np.isfinite(drop[i]):
+            no_effect.append(parameter_label(name))
+            continue
+        if name == DAMPING:
+            value = start[i] + gn_step[i]
+            if value < 0:  # the step asks for negative damping: no physical improvement
+                value, drop[i] = 0.0, 0.0
+        else:
+            value = start[i] * math.exp(gn_step[i])
+        entries[i] = Diagnosis(parameter=parameter_label(name), name=name,
+                               model_value=float(start[i]),
+                               chi_square_linear=max(chi_square - float(drop[i]), 0.0),
+                               value_linear=float(value))
+    if no_effect:
+        notes.append(f"diagnosis: {_join(no_effect)}: no effect on these frequencies that the "
+                     "free parameters cannot already give")
+    order = sorted(entries, key=lambda i: -drop[i])
+    ranked = [replace(entries[lead], equivalent=tuple(entries[i].parameter for i in others))
+              for lead, others in _parallel_groups(perp, order).items()]
+    return tuple(ranked), len(entries), notes
+
+
+def _refit_best(ranked: Sequence[Diagnosis], refit: Callable[[str, float], CalibrationResult],
+                n_refits: int, progress: Callable[[str], None] | None
+                ) -> tuple[tuple[Diagnosis, ...], CalibrationResult | None]:
+    """Refit the best ``n_refits`` entries; the entries re-ranked (by the refit's chi^2
+    where refitted), and the refit with the lowest chi^2 (None without one)."""
+    ranked = list(ranked)
+    refits: list[CalibrationResult] = []
+    for k, entry in enumerate(ranked[:n_refits]):
+        if entry.name == DAMPING and entry.value_linear <= 0:
+            ranked[k] = replace(entry, refit_note="not refitted: the score test asks for "
+                                "negative damping")
+            continue
+        if entry.name == DAMPING:
+            first = entry.value_linear
+        else:  # the Gauss-Newton step, at most a factor 5, as the refit's start
+            ratio = min(max(entry.value_linear / entry.model_value, 0.2), 5.0)
+            first = entry.model_value * ratio
+        if progress is not None:
+            progress(f"diagnosis: refit with {entry.parameter} free as well")
+        try:
+            result = refit(entry.name, first)
+        except (IdentificationError, ParameterError, SolverError, ModelError) as exc:
+            ranked[k] = replace(entry, refit_note=f"refit failed: {exc}")
+            continue
+        refits.append(result)
+        ranked[k] = replace(entry, chi_square_refit=result.chi_square, dof_refit=result.dof,
+                            p_value_refit=result.p_value,
+                            value_refit=float(result.estimate[-1]))
+    ranked.sort(key=lambda d: d.chi_square_if_freed)
+    best = min(refits, key=lambda r: r.chi_square) if refits else None
+    return tuple(ranked), best
+
+
+def _diagnosis_sentence(entry: Diagnosis, chi_square: float, alpha: float) -> str:
+    """"the residual pattern is best explained by X: chi^2 A -> B if freed (...)"."""
+    if entry.chi_square_refit is not None:
+        value = entry.value_refit
+        how = "refitted"
+        if entry.p_value_refit is not None and entry.p_value_refit < alpha:
+            how += ", still rejected"
+    else:
+        value, how = entry.value_linear, "score test, linearised"
+    change = (f"{entry.parameter} {100 * (value / entry.model_value - 1):+.3g} %"
+              if entry.model_value > 0 else f"{entry.parameter} = {value:.3g}")
+    also = (f"; equally {_join(list(entry.equivalent))}, which the data cannot tell from it"
+            if entry.equivalent else "")
+    return (f"the residual pattern is best explained by {entry.parameter}: chi^2 "
+            f"{chi_square:.3g} -> {entry.chi_square_if_freed:.3g} if freed ({how}: {change}"
+            f"{also})")
+
+
+# ---------------------------------------------------------------------------------------------
 # The result
 # ---------------------------------------------------------------------------------------------
 
@@ -628,12 +893,15 @@ class CalibrationResult:
         the data cannot identify the parameter (see ``identifiability``).
     std_error : numpy.ndarray
         Standard errors, ``estimate * sigma_log`` with ``sigma_log`` from the covariance of
-        the log-parameters (linearised; see ``covariance_scaled``).
+        the log-parameters (linearised; see ``covariance_scaled``; times ``widening`` when
+        the fit is rejected).
     ci95 : numpy.ndarray, shape (n, 2)
-        95% intervals ``estimate * exp(+-1.96 sigma_log)`` (normal in log-parameter space).
+        95% intervals ``estimate * exp(+-1.96 sigma_log)`` (normal in log-parameter space);
+        when the fit is rejected, widened (``widened``, ``interval_note``).
     covariance_log : numpy.ndarray
         Covariance of the log-parameters ln p [-], (J_w^T J_w)^-1 with the weighted
-        Jacobian J_w (times chi^2/dof when ``covariance_scaled``).
+        Jacobian J_w (times chi^2/dof when ``covariance_scaled``, times ``widening``^2 when
+        widened); NaN in the rows and columns of an unidentified parameter.
     correlation : numpy.ndarray
         Correlation matrix of the estimates.
     singular_values : numpy.ndarray
@@ -679,6 +947,27 @@ class CalibrationResult:
         Modes per configuration in the model.
     closed_loop_modes : int
         Free-hub modes in the closed-loop model.
+    widened : bool
+        True when the chi-square test rejects the model and the intervals are therefore
+        widened by the fit's own evidence (docs/calibration.md, section 4).
+    widening : float
+        Factor applied to the standard errors: the Birge ratio sqrt(chi^2/dof) when widened
+        (1 when not, or when ``covariance_scaled`` already applied it) [-].
+    ci95_unwidened : numpy.ndarray, shape (n, 2)
+        The statistical 95% intervals before widening (equal to ``ci95`` when not widened).
+    interval_note : str
+        How the intervals were obtained, in words.
+    diagnosis : tuple of Diagnosis
+        Parameters not freed, best first: how much freeing each would lower chi^2 (empty
+        when the fit is accepted, unless asked for).
+    notes : tuple of str
+        What the fit assumed or left out, in words (the model chosen by ``auto``, a sigma
+        floor, candidates the diagnosis could not try).
+    sigma_floor : float
+        Relative floor applied to the standard errors of the frequencies [-].
+    score_p_value : float or None
+        p-value of the best score test of the parameters not freed, Bonferroni-corrected
+        over the parameters tried (None when the diagnosis did not run).
     """
 
     names: tuple[str, ...]
@@ -710,11 +999,21 @@ class CalibrationResult:
     n_outer_iterations: int
     n_modes: int
     closed_loop_modes: int = 8
+    widened: bool = False
+    widening: float = 1.0
+    ci95_unwidened: np.ndarray | None = None
+    interval_note: str = "statistical: linearised covariance of the weighted fit"
+    diagnosis: tuple[Diagnosis, ...] = ()
+    notes: tuple[str, ...] = ()
+    sigma_floor: float = 0.0
+    score_p_value: float | None = None
 
     @property
     def fit_accepted(self) -> bool:
-        """True when the chi-square test does not reject the model at level ``alpha``."""
-        return bool(self.p_value >= self.alpha)
+        """True when neither the chi-square test nor the score test of the parameters not
+        freed (``score_p_value``) rejects the model at level ``alpha``."""
+        return bool(self.p_value >= self.alpha
+                    and (self.score_p_value is None or self.score_p_value >= self.alpha))
 
     @property
     def rejected(self) -> pd.DataFrame:
@@ -722,12 +1021,15 @@ class CalibrationResult:
         return self.residuals[self.residuals["status"] == "spurious"]
 
     def to_dataframe(self) -> pd.DataFrame:
-        """One row per free parameter: start, estimate, std_error, 95% interval, change."""
+        """One row per free parameter: start, estimate, std_error, 95% interval, change, and
+        ``interval`` (``"widened"`` when the chi-square test rejected the model, else
+        ``"statistical"``)."""
         return pd.DataFrame({
             "parameter": self.labels, "name": self.names, "start": self.start,
             "estimate": self.estimate, "std_error": self.std_error,
             "ci95_low": self.ci95[:, 0], "ci95_high": self.ci95[:, 1],
             "change_percent": 100.0 * (self.estimate / self.start - 1.0),
+            "interval": "widened" if self.widened else "statistical",
         })
 
     def to_dict(self) -> dict[str, object]:
@@ -746,10 +1048,21 @@ class CalibrationResult:
                 "identifiable": self.identifiable,
                 "identifiability": list(self.identifiability),
                 "chi_square": self.chi_square, "dof": self.dof, "p_value": self.p_value,
-                "fit_accepted": self.fit_accepted, "verdict": self.verdict,
-                "covariance_scaled": self.covariance_scaled, "residuals": residuals,
+                "fit_accepted": self.fit_accepted, "score_p_value": self.score_p_value,
+                "verdict": self.verdict,
+                "covariance_scaled": self.covariance_scaled,
+                "intervals": {"widened": self.widened, "widening": self.widening,
+                              "method": self.interval_note,
+                              "unwidened": [[clean(float(v)) for v in row]
+                                            for row in self._unwidened()]},
+                "diagnosis": [d.to_dict() for d in self.diagnosis],
+                "sigma_floor": self.sigma_floor, "calibration_notes": list(self.notes),
+                "residuals": residuals,
                 "missing_modes": [list(m) for m in self.missing_modes],
                 "n_model_evaluations": self.n_model_evaluations}
+
+    def _unwidened(self) -> np.ndarray:
+        return self.ci95 if self.ci95_unwidened is None else self.ci95_unwidened
 
     def parameter_changes(self) -> dict[str, dict[str, float]]:
         """The ArmParameters keys to write as a TOML-shaped mapping.
@@ -772,12 +1085,14 @@ class CalibrationResult:
                     out.setdefault(section, {})[key] = float(value)
         return out
 
-    def write_parameters(self, path: str | Path, *, provenance: Sequence[str] = ()) -> Path:
+    def write_parameters(self, path: str | Path, *, provenance: Sequence[str] = (),
+                         accept_rejected: bool = False) -> Path:
         """Write a parameter TOML with the changed keys (:meth:`parameter_changes`), atomically.
 
         The file overrides Table 2 key by key (``--params FILE``). A comment header records
-        the fit: model, free parameters, chi^2, dof, p, the estimates with standard errors,
-        and the lines of ``provenance`` (input files, command, date).
+        the fit: model, free parameters, chi^2, dof, p, the verdict, the estimates with
+        standard errors and 95% intervals (marked when widened), and the lines of
+        ``provenance`` (input files, command, date).
 
         Parameters
         ----------
@@ -785,22 +1100,40 @@ class CalibrationResult:
             The TOML file.
         provenance : sequence of str
             Extra comment lines (e.g. the input files).
+        accept_rejected : bool
+            Write the file even when the chi-square test rejects the model; its header then
+            starts with ``# REJECTED`` and the verdict. Default False: refuse.
 
         Raises
         ------
         IdentificationError
-            No parameter was identified (nothing to write).
+            No parameter was identified (nothing to write), or the fit is rejected and
+            ``accept_rejected`` is False.
         """
+        if not self.fit_accepted and not accept_rejected:
+            raise IdentificationError(
+                f"{path}: not written: the chi-square test rejects the model (p = "
+                f"{self.p_value:.3g} < {self.alpha:g}), so these are not the rig's parameters; "
+                "accept_rejected=True (flexarm calibrate --accept-rejected) writes them with "
+                "the verdict in the header")
         changes = self.parameter_changes()
         if not changes:
             raise IdentificationError(f"{path}: no identified parameter to write")
-        lines = ["# flexarm calibration: parameters fitted to identified frequencies",
-                 f"# model: {self.model}, elbow stiffness {self.elbow_stiffness:g} N m/rad, "
-                 f"free: {', '.join(self.labels)}",
-                 f"# {self.verdict}",
-                 f"# covariance {'scaled by chi^2/dof' if self.covariance_scaled else 'unscaled'}"]
-        for label, est, se in zip(self.labels, self.estimate, self.std_error):
-            lines.append(f"# {label} = {est:.6g} +- {se:.2g} (1 sigma)")
+        lines = ["# flexarm calibration: parameters fitted to identified frequencies"]
+        if not self.fit_accepted:
+            lines.append("# REJECTED by the chi-square test, written on request "
+                         "(--accept-rejected): the model cannot explain the data")
+        lines += [f"# model: {self.model}, elbow stiffness {self.elbow_stiffness:g} N m/rad, "
+                  f"free: {', '.join(self.labels)}",
+                  f"# {self.verdict}",
+                  f"# covariance {'scaled by chi^2/dof' if self.covariance_scaled else 'unscaled'}"]
+        if self.widened:
+            lines.append(f"# intervals WIDENED: {self.interval_note}")
+        tag = ", widened" if self.widened else ""
+        for label, est, se, (lo, hi) in zip(self.labels, self.estimate, self.std_error,
+                                            self.ci95):
+            lines.append(f"# {label} = {est:.6g} +- {se:.2g} (1 sigma{tag}), 95 % interval "
+                         f"[{lo:.6g}, {hi:.6g}]{tag}")
         lines += [f"# {p}" for p in provenance]
         for section, values in changes.items():
             lines += ["", f"[{section}]"]
@@ -816,7 +1149,9 @@ class CalibrationResult:
 
         The band is linearised: ``z sqrt(diag(J_theta C J_theta^T))`` with J_theta the
         derivative of the frequencies on the grid with respect to the log-parameters
-        (forward differences, step 1e-6) and C = ``covariance_log``.
+        (forward differences, step 1e-6) and C = ``covariance_log`` (widened with it when
+        the fit is rejected). When a parameter is unidentified (NaN in C) the band is NaN:
+        its variance is unknown, not zero.
 
         Parameters
         ----------
@@ -841,9 +1176,13 @@ class CalibrationResult:
             jac[..., j] = (self._frequencies(*_with(self.params_start, self.names, np.exp(xs)),
                                              theta2, gains, default_zeta=self.damping_ratio)
                            - after) / step
-        cov = np.nan_to_num(self.covariance_log)
-        var = np.einsum("...i,ij,...j->...", jac, cov, jac)
+        cov = self.covariance_log
         z = stats.norm.ppf(0.5 + coverage / 2)
+        if not np.all(np.isfinite(cov)):
+            # an unidentified parameter has no variance (not a zero one): the after-model's
+            # uncertainty is unknown, and the band is NaN rather than too narrow
+            return before, after, np.full(after.shape, np.nan)
+        var = np.einsum("...i,ij,...j->...", jac, cov, jac)
         return before, after, z * np.sqrt(np.maximum(var, 0.0))
 
     def _start_zeta(self) -> float:
@@ -911,8 +1250,13 @@ class CalibrationResult:
         ax.set_yscale("log")
         ax.set_xlabel("elbow angle θ2 [deg]")
         ax.set_ylabel("natural frequency [Hz]")
-        ax.set_title(f"calibration ({self.model}): χ² = {self.chi_square:.3g}, "
-                     f"{self.dof} dof, p = {self.p_value:.2g}", fontsize=9)
+        title = (f"calibration ({self.model}): χ² = {self.chi_square:.3g}, "
+                 f"{self.dof} dof, p = {self.p_value:.2g}")
+        if self.widened:
+            title += f"; rejected: band widened ×{self.widening:.3g}"
+        if not np.all(np.isfinite(self.covariance_log)):
+            title += "; no band (a parameter is not identified)"
+        ax.set_title(title, fontsize=9)
         ax.legend(fontsize=7, loc="best")
         return ax
 
@@ -958,7 +1302,8 @@ class CalibrationResult:
                 ax.plot(grid_deg, (before[:, m] - after[:, m]) * scale, color=f"C{gi}",
                         ls="--", lw=1.0)
                 ax.axhline(0.0, color=f"C{gi}", lw=1.0)
-                extent.append(np.nanmax(half[:, m] * scale))
+                if np.any(np.isfinite(half[:, m])):  # NaN: no band (unidentified)
+                    extent.append(np.nanmax(half[:, m] * scale))
                 shift.append((before[:, m] - after[:, m]) * scale)
                 rows = res[(res["kp_v_per_rad"].fillna(-1.0) == gain)
                            & (res["model_mode"] == m + 1)].dropna(subset=["model_hz"])
@@ -988,12 +1333,14 @@ class CalibrationResult:
 # ---------------------------------------------------------------------------------------------
 
 def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *,
-              model: str = "exact", start: Mapping[str, float] | None = None,
+              model: str = "auto", start: Mapping[str, float] | None = None,
               damping_ratio: float = 0.0, elbow_stiffness: float = math.inf,
               k_sigma: float = 5.0, rel_window: float = 0.05, max_ratio: float = 1.5,
               alpha: float = 0.01, max_relative_sigma: float = 1.0,
               scale_covariance: bool = False, on_unidentifiable: str = "raise",
               closed_loop_modes: int = 8, max_outer: int = 8, diff_step: float = 1e-6,
+              sigma_floor: float = 0.0, diagnose: bool | None = None,
+              diagnose_refits: int = 1, candidates: Sequence[str] | None = None,
               progress: Callable[[str], None] | None = None) -> CalibrationResult:
     """Estimate free parameters of the arm from identified frequencies (weighted NLS).
 
@@ -1007,8 +1354,10 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
         Parameters to estimate, by any name :func:`resolve_parameter` accepts.
     params : ArmParameters
         The model; its values are the starting point and hold the fixed parameters.
-    model : {"exact", "closed_loop"}
+    model : {"auto", "exact", "closed_loop"}
         Model of configurations with a known gain (see :func:`model_frequencies_hz`).
+        ``"auto"`` (default, as ``flexarm calibrate``): ``"closed_loop"`` when some row has
+        a gain (what a servo-driven rig measures), else ``"exact"``; ``notes`` says which.
     start : mapping, optional
         Starting values of some free parameters (by any accepted name), overriding
         ``params`` (and ``damping_ratio``).
@@ -1039,6 +1388,22 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
         Most match-then-fit rounds.
     diff_step : float
         Forward-difference step of the Jacobian in log-parameters (relative step) [-].
+    sigma_floor : float
+        Relative floor of the standard errors: each ``sigma_hz`` is raised to at least
+        ``sigma_floor * frequency_hz`` (0.001 for 0.1 %; default 0: the table's values) [-].
+    diagnose : bool, optional
+        Rank the parameters not freed by how much freeing each would lower chi^2
+        (``diagnosis``, a score test: one model evaluation each). Default None: the score
+        test always (a significant one, Bonferroni over the parameters tried, rejects the
+        model as the chi-square test does), the refits only when the model is rejected.
+        True: refit even when accepted; False: no diagnosis.
+    diagnose_refits : int
+        How many of the best-ranked parameters are refitted (freed along with ``free``) to
+        give the chi^2 they actually reach; the others carry the score test's prediction.
+    candidates : sequence of str, optional
+        Parameters the diagnosis tries; default every parameter that can enter the model's
+        frequencies and is not zero (the links' keys, the shoulder motor's where a gain is
+        known, the damping ratio in the closed-loop model).
     progress : callable, optional
         Called with one line of text per round.
 
@@ -1067,6 +1432,13 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
     the accepted set repeats. The covariance, chi-square and p-value are those of the last,
     ordinary weighted least-squares fit on the accepted rows, so they have their textbook
     meaning.
+
+    When the chi-square test rejects the model, the statistical intervals are known to be
+    too narrow: the standard errors are multiplied by the Birge ratio sqrt(chi^2/dof), the
+    parameters not freed are ranked by the score test (the drop of chi^2 the Gauss-Newton
+    step with each one freed predicts; the best ``diagnose_refits`` refitted), and each
+    interval is extended to cover the interval of the best refit: the estimate if the missing
+    parameter the residuals point to were freed. ``widened`` and ``interval_note`` say so.
 
     Examples
     --------
@@ -1113,12 +1485,36 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
     flexarm.errors.IdentificationError: not identifiable: the frequencies do not depend on
     torque_constant1 (in this model and these configurations): it cannot be estimated; fix it
     """
-    if model not in ("exact", "closed_loop"):
-        raise ParameterError(f"model = {model!r}: must be 'exact' or 'closed_loop'")
+    if model not in ("auto", "exact", "closed_loop"):
+        raise ParameterError(f"model = {model!r}: must be 'auto', 'exact' or 'closed_loop'")
     if on_unidentifiable not in ("raise", "report"):
         raise ParameterError(f"on_unidentifiable = {on_unidentifiable!r}: must be 'raise' or "
                              "'report'")
+    if not (math.isfinite(sigma_floor) and 0.0 <= sigma_floor < 1.0):
+        raise ParameterError(f"sigma_floor = {sigma_floor!r}: must be a fraction in [0, 1) "
+                             "(0.001 for 0.1 %)")
+    if not (isinstance(diagnose_refits, int) and diagnose_refits >= 0):
+        raise ParameterError(f"diagnose_refits = {diagnose_refits!r}: must be a whole "
+                             "number >= 0")
     table = _check_table(table)
+    notes: list[str] = []
+    has_gain = bool(table["kp_v_per_rad"].notna().any())
+    if model == "auto":
+        model = "closed_loop" if has_gain else "exact"
+        notes.append(f"model: {model} (auto: "
+                     + ("some rows have a servo gain)" if has_gain else "no row has a servo "
+                        "gain, the shoulder is clamped)"))
+    if sigma_floor > 0:
+        floor = sigma_floor * table["frequency_hz"].to_numpy()
+        raised = table["sigma_hz"].to_numpy() < floor
+        if np.any(raised):
+            factor = float(np.max(floor[raised] / table["sigma_hz"].to_numpy()[raised]))
+            table["sigma_hz"] = np.maximum(table["sigma_hz"].to_numpy(), floor)
+            notes.append(f"sigma floor {100 * sigma_floor:g} %: {int(raised.sum())} of "
+                         f"{len(table)} standard errors raised to {100 * sigma_floor:g} % of "
+                         f"their frequency (by up to a factor {factor:.3g})")
+        else:
+            notes.append(f"sigma floor {100 * sigma_floor:g} %: no standard error below it")
     names = [resolve_parameter(n) for n in free]
     if not names:
         raise ParameterError("free: no parameter to estimate")
@@ -1298,15 +1694,6 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
     nan_mask = np.zeros(len(names), bool)
     nan_mask[list(involved)] = True
     estimate = np.where(nan_mask, np.nan, values)
-    std_error = np.where(nan_mask, np.nan, values * sd_log)
-    ci95 = np.column_stack([estimate * np.exp(-1.959963984540054 * sd_log),
-                            estimate * np.exp(1.959963984540054 * sd_log)])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(sd_log, sd_log)
-    corr[nan_mask, :] = np.nan
-    corr[:, nan_mask] = np.nan
-    cov[nan_mask, :] = np.nan
-    cov[:, nan_mask] = np.nan
 
     kept = np.where(nan_mask, p_start, values)
     params_after, zeta_after = _with(params0, names, kept)
@@ -1321,6 +1708,107 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
                 kp = None if np.isnan(cfg_kp[g]) else float(cfg_kp[g])
                 missing.append((float(np.degrees(cfg_theta[g])), kp, m + 1))
     verdict = _verdict(chi_square, dof, p_value, alpha, residuals)
+
+    # diagnosis: the score test of every parameter not freed (cheap: one model evaluation
+    # each); a significant one rejects the model even when the overall chi^2 test does not
+    diagnosis: tuple[Diagnosis, ...] = ()
+    best_refit: CalibrationResult | None = None
+    score_p = None
+    if diagnose is not False and sentences:
+        notes.append("diagnosis: not run, some free parameters are not identified")
+    elif diagnose is not False:
+        params_fit, zeta_fit = _with(params0, names, values)
+        zeta_fit = damping_ratio if zeta_fit is None else zeta_fit
+
+        def model_rows(arm: ArmParameters, zeta: float | None) -> np.ndarray:
+            counter[0] += 1
+            hz = model_frequencies_hz(
+                arm, cfg_theta, cfg_kp, n_modes=n_modes, model=model,
+                damping_ratio=zeta_fit if zeta is None else zeta,
+                elbow_stiffness=elbow_stiffness, closed_loop_modes=closed_loop_modes)
+            return hz[groups[rows], assigned[rows]]
+
+        if candidates is None:
+            tried, zero = _candidates(params_fit, names, model, has_gain, elbow_stiffness)
+            if zero:
+                notes.append("diagnosis: " + _join([parameter_label(n) for n in zero])
+                             + " not tried (zero in the model: no relative change)")
+        else:
+            tried = [n for n in dict.fromkeys(resolve_parameter(c) for c in candidates)
+                     if n not in names]
+        if progress is not None:
+            progress(f"diagnosis: score test of {len(tried)} parameters not freed")
+        diagnosis, n_scored, more = _score_candidates(tried, params_fit, zeta_fit, jac, r0,
+                                                      sigma[rows], model_rows, diff_step)
+        notes += more
+        if diagnosis:
+            # Bonferroni over the parameters scored: under a right model each drop of chi^2
+            # is chi^2 with 1 dof
+            score_best = diagnosis[0]
+            best_drop = chi_square - score_best.chi_square_linear
+            score_p = min(1.0, n_scored * float(stats.chi2.sf(best_drop, 1)))
+    rejected = p_value < alpha or (score_p is not None and score_p < alpha)
+    if diagnosis and (rejected or diagnose):
+        def refit(name: str, value: float) -> CalibrationResult:
+            first = dict(zip(names, values, strict=True))
+            return calibrate(
+                table, [*names, name], params0, model=model, start={**first, name: value},
+                damping_ratio=damping_ratio, elbow_stiffness=elbow_stiffness,
+                k_sigma=k_sigma, rel_window=rel_window, max_ratio=max_ratio, alpha=alpha,
+                max_relative_sigma=max_relative_sigma, scale_covariance=scale_covariance,
+                closed_loop_modes=closed_loop_modes, max_outer=max_outer,
+                diff_step=diff_step, diagnose=False, progress=None)
+
+        diagnosis, best_refit = _refit_best(diagnosis, refit, diagnose_refits, progress)
+
+    # a rejected fit: the sigma_hz do not describe the misfit; widen by the fit's own
+    # evidence, at least the Birge ratio
+    widening = (max(1.0, math.sqrt(chi_square / dof)) if rejected and not scale_covariance
+                else 1.0)
+    cov = cov * widening**2
+    z95 = 1.959963984540054
+    ci95_unwidened = np.column_stack([estimate * np.exp(-z95 * sd_log),
+                                      estimate * np.exp(z95 * sd_log)])
+    sd_log = sd_log * widening
+    std_error = np.where(nan_mask, np.nan, values * sd_log)
+    ci95 = np.column_stack([estimate * np.exp(-z95 * sd_log), estimate * np.exp(z95 * sd_log)])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(sd_log, sd_log)
+    corr[nan_mask, :] = np.nan
+    corr[:, nan_mask] = np.nan
+    cov[nan_mask, :] = np.nan
+    cov[:, nan_mask] = np.nan
+
+    interval_note = "statistical: linearised covariance of the weighted fit" + (
+        ", scaled by chi^2/dof" if scale_covariance else "")
+    if rejected:
+        why = ("the chi-square test rejects the model" if p_value < alpha else
+               f"freeing {score_best.parameter} would lower chi^2 by "
+               f"{best_drop:.3g} (score test, p = "
+               f"{score_p:.2g} over the {n_scored} parameters tried): the model lacks it")
+        parts = []
+        if widening > 1:
+            parts.append(f"standard errors multiplied by the Birge ratio sqrt(chi^2/dof) = "
+                         f"{widening:.3g}")
+        elif scale_covariance:
+            parts.append("standard errors already scaled by chi^2/dof")
+        if best_refit is not None:
+            k = len(names)
+            ci95 = np.column_stack([np.fmin(ci95[:, 0], best_refit.ci95[:k, 0]),
+                                    np.fmax(ci95[:, 1], best_refit.ci95[:k, 1])])
+            parts.append(f"each 95 % interval extended to cover that of the refit with "
+                         f"{best_refit.labels[-1]} free (chi^2 = {best_refit.chi_square:.4g} "
+                         f"for {best_refit.dof} dof)")
+        interval_note = f"widened, because {why}: " + "; ".join(parts or ["none"])
+        if p_value >= alpha:
+            verdict = (f"chi^2 = {chi_square:.4g} for {dof} degrees of freedom (p = "
+                       f"{p_value:.3g}) passes the chi-square test, but {why}")
+        if diagnosis:
+            verdict += "; " + _diagnosis_sentence(diagnosis[0], chi_square, alpha)
+        verdict += "; intervals widened (" + ", ".join(
+            (["Birge ratio"] if widening > 1 else [])
+            + ([f"the refit with {best_refit.labels[-1]} free"] if best_refit is not None
+               else [])) + ")"
     return CalibrationResult(
         names=tuple(names), labels=labels, start=p_start, estimate=estimate,
         std_error=std_error, ci95=ci95, covariance_log=cov, correlation=corr,
@@ -1331,7 +1819,10 @@ def calibrate(table: pd.DataFrame, free: Sequence[str], params: ArmParameters, *
         damping_ratio=damping_ratio if zeta_after is None else zeta_after,
         elbow_stiffness=float(elbow_stiffness), covariance_scaled=bool(scale_covariance),
         n_model_evaluations=counter[0], n_outer_iterations=outer, n_modes=n_modes,
-        closed_loop_modes=closed_loop_modes)
+        closed_loop_modes=closed_loop_modes, widened=bool(rejected), widening=widening,
+        score_p_value=score_p,
+        ci95_unwidened=ci95_unwidened, interval_note=interval_note, diagnosis=diagnosis,
+        notes=tuple(notes), sigma_floor=float(sigma_floor))
 
 
 def _residual_frame(table: pd.DataFrame, groups: np.ndarray, assigned: np.ndarray,

@@ -53,6 +53,20 @@ def free_list(text: str) -> tuple[str, ...]:
     return names
 
 
+def relative_floor(text: str) -> float:
+    """An argparse type: ``0.1%`` or ``0.001`` (a fraction in [0, 1))."""
+    body = text.strip()
+    percent = body.endswith("%")
+    try:
+        value = float(body.removesuffix("%")) / (100.0 if percent else 1.0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a relative floor such as 0.1% "
+                                         "or 0.001") from None
+    if not (math.isfinite(value) and 0.0 <= value < 1.0):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be at least 0 and below 100%")
+    return value
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``calibrate`` subcommand."""
     p = sub.add_parser(
@@ -92,6 +106,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--alpha", type=positive_float, default=0.01, metavar="P",
                    help="level of the chi-square test: the fit is rejected when p < P "
                         "(default 0.01)")
+    p.add_argument("--sigma-floor", type=relative_floor, default=0.0, metavar="REL",
+                   help="relative floor of each identified frequency's standard error, e.g. "
+                        "0.1%% (or 0.001): sigma_hz is raised to at least REL x the frequency "
+                        "(default none: the identifier's standard errors)")
+    p.add_argument("--accept-rejected", action="store_true",
+                   help="write calibrated.toml even when the chi-square test rejects the "
+                        "model (its header then says REJECTED and gives the widened "
+                        "intervals); default: a rejected fit writes every other output but "
+                        "not calibrated.toml")
     p.add_argument("--scale-covariance", action="store_true",
                    help="scale the covariance by chi^2/dof (standard errors known only up to "
                         "a common factor); default: the sigma_hz are the true standard errors")
@@ -240,6 +263,15 @@ def _notes(result, notes: list[str], model_note: str | None) -> list[str]:
         out.append(f"no measured frequency for model mode {mode} at theta2 = {theta:g} deg"
                    + ("" if kp is None else f", K_P = {kp:g} V/rad"))
     out += [f"not identifiable: {s}" for s in result.identifiability]
+    out += [n for n in result.notes if not n.startswith("model: ")]  # the CLI says its own
+    if result.widened:
+        out.append(f"intervals {result.interval_note}")
+    for d in result.diagnosis[:3]:
+        how = "refitted" if d.chi_square_refit is not None else "score test"
+        out.append(f"diagnosis: freeing {d.parameter} gives chi^2 = "
+                   f"{d.chi_square_if_freed:.4g} ({how})"
+                   + (f"; equally {', '.join(d.equivalent)}" if d.equivalent else "")
+                   + (f"; {d.refit_note}" if d.refit_note else ""))
     out.append("standard errors: the covariance is scaled by chi^2/dof" if
                result.covariance_scaled else
                "standard errors: sigma_hz taken as the true standard errors (covariance not "
@@ -247,7 +279,8 @@ def _notes(result, notes: list[str], model_note: str | None) -> list[str]:
     return out
 
 
-def _write_outputs(result, payload: dict, out: Path, provenance: list[str]) -> list[Path]:
+def _write_outputs(result, payload: dict, out: Path, provenance: list[str],
+                   accept_rejected: bool = False) -> list[Path]:
     import json
 
     from flexarm.cli._common import finite_json
@@ -257,12 +290,24 @@ def _write_outputs(result, payload: dict, out: Path, provenance: list[str]) -> l
         out.mkdir(exist_ok=True)
     except OSError as exc:
         raise output_error(out, exc, "cannot create the folder") from None
-    written = [result.write_parameters(out / "calibrated.toml", provenance=provenance)]
+    written = []
+    wrote_toml = result.fit_accepted or accept_rejected
+    if wrote_toml:
+        written.append(result.write_parameters(out / "calibrated.toml", provenance=provenance,
+                                               accept_rejected=accept_rejected))
+    else:
+        old = (" (the calibrated.toml already in that folder is left as it was: it is not "
+               "this fit's)" if (out / "calibrated.toml").exists() else "")
+        payload["notes"].append(
+            "calibrated.toml not written: the chi-square test rejects the model, so the "
+            "estimates are not the rig's parameters; the other files show why "
+            "(--accept-rejected writes it, with the verdict in its header)" + old)
     fig = result.plot_figure()
     with atomic_path(out / "calibration.png") as tmp:
         fig.savefig(tmp, dpi=120, format="png")
     written.append(out / "calibration.png")
-    body, _ = finite_json({**payload, "files": [str(out / n) for n in OUTPUT_NAMES]})
+    names = [n for n in OUTPUT_NAMES if n != "calibrated.toml" or wrote_toml]
+    body, _ = finite_json({**payload, "files": [str(out / n) for n in names]})
     with atomic_write(out / "calibration.json") as handle:
         json.dump(body, handle, indent=2, allow_nan=False)
         handle.write("\n")
@@ -295,11 +340,12 @@ def _table(result, payload: dict) -> str:
                      key=lambda c: (c[1] or -1.0, c[0]))
     model = result.model + (f" ({result.closed_loop_modes} free-hub modes)"
                             if result.model == "closed_loop" else "")
+    heading = "95% interval" + (" (WIDENED)" if result.widened else "")
     lines = [f"calibration of {', '.join(result.labels)} on {payload['n_fitted']} of "
              f"{payload['n_frequencies']} frequencies at {len(configs)} configurations, "
              f"model {model}",
              f"{'parameter':<14} {'start':>12} {'estimate':>12} {'std error':>10} "
-             f"{'95% interval':>29} {'change':>9}"]
+             f"{heading:>29} {'change':>9}"]
     for row in result.to_dataframe().itertuples():
         interval = f"[{_number(row.ci95_low, '.7g')}, {_number(row.ci95_high, '.7g')}]"
         lines.append(f"{row.parameter:<14} {row.start:>12.6g} {_number(row.estimate, '.6g'):>12}"
@@ -321,6 +367,8 @@ def _table(result, payload: dict) -> str:
                      f"{_number(r.residual_hz, '+.3g'):>11} "
                      f"{_number(r.residual_percent, '+.2g'):>8} "
                      f"{_number(r.residual_sigma, '+.2f'):>8}  {r.status}")
+    if result.widened:
+        lines.append(f"intervals: {result.interval_note}")
     lines.append(f"verdict: {result.verdict}")
     lines += [f"note: {note}" for note in payload["notes"]]
     return "\n".join(lines)
@@ -360,13 +408,13 @@ def run(args: argparse.Namespace) -> int:
             f"({closed_loop_modes} free-hub modes)")
     result = calibrate(table, args.free, params, model=model, damping_ratio=zeta,
                        elbow_stiffness=args.elbow_stiffness, alpha=args.alpha,
-                       scale_covariance=args.scale_covariance,
+                       scale_covariance=args.scale_covariance, sigma_floor=args.sigma_floor,
                        closed_loop_modes=closed_loop_modes, progress=say)
     payload = _payload(result, list(args.inputs), notes, model_note)
     if args.out is not None:
         provenance = ["inputs: " + ", ".join(str(p) for p in args.inputs),
                       f"start: {params.source}"]
-        written = _write_outputs(result, payload, args.out, provenance)
+        written = _write_outputs(result, payload, args.out, provenance, args.accept_rejected)
         payload["files"] = [str(p) for p in written]
     else:
         payload["files"] = []
@@ -378,6 +426,7 @@ def run(args: argparse.Namespace) -> int:
         print(_table(result, payload))
         if payload["files"]:
             print("wrote " + ", ".join(payload["files"]))
+        if any(Path(f).name == "calibrated.toml" for f in payload["files"]):
             print(f"use it: flexarm modes --params {args.out / 'calibrated.toml'}")
     sys.stdout.flush()
     return 0

@@ -96,11 +96,15 @@ def run(params: ArmParameters, settings: Figure3Settings,
     fig = result.plot_figure()
     with atomic_path(out_dir / "calibration.png") as tmp:
         fig.savefig(tmp, dpi=120, format="png")
-    result.write_parameters(out_dir / "calibrated.toml",
-                            provenance=["flexarm reproduce --logs: " + ", ".join(names)])
+    files = list(FILES)
+    if result.fit_accepted:
+        result.write_parameters(out_dir / "calibrated.toml",
+                                provenance=["flexarm reproduce --logs: " + ", ".join(names)])
+    else:  # a rejected model's estimates are not the rig's parameters: no parameter file
+        files.remove("calibrated.toml")
     from flexarm.experiments.report import finite_json
 
-    body = finite_json({**out, "calibrated": True, **result.to_dict(), "files": list(FILES)})
+    body = finite_json({**out, "calibrated": True, **result.to_dict(), "files": files})
     with atomic_write(out_dir / "calibration.json") as handle:
         json.dump(body, handle, indent=2, allow_nan=False)
         handle.write("\n")
@@ -146,8 +150,12 @@ def report_lines(summary: dict) -> list[str]:
               f"{len(fitted)} frequencies fitted"
               + (f", {spurious} rejected as spurious" if spurious else "")
               + f", {len(cal['missing_modes'])} model modes without a measured frequency. "
-              "The parameter file `calibrated.toml` holds the estimates (use it with "
-              "`--params`); `calibration.json` the correlation, the residuals per angle and "
-              "mode in Hz, % and σ, and the singular values.", "",
+              + ("The parameter file `calibrated.toml` holds the estimates (use it with "
+                 "`--params`); " if "calibrated.toml" in cal["files"] else
+                 "The chi-square test rejects the model, so no parameter file was written "
+                 "and the intervals above are widened (" + cal["intervals"]["method"]
+                 + "); ")
+              + "`calibration.json` holds the correlation, the residuals per angle and "
+              "mode in Hz, % and σ, the singular values and the diagnosis.", "",
               "![Calibration](calibration.png)", ""]
     return lines
