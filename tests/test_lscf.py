@@ -291,7 +291,6 @@ def test_single_output_default_rule():
     assert all(np.min(np.abs(F_N[IN_BAND] - x) / F_N[IN_BAND]) < 0.01 for x in f)
 
 
-@pytest.mark.slow
 def test_no_spurious_pole_at_30_db_over_20_seeds():
     # at 30 dB the weak mode is at the noise (4 dB peak SNR) and may be missed; nothing that is
     # not a true pole may be selected (measured: none over 20 seeds)

@@ -244,7 +244,7 @@ def test_model_support_negative_control_fake_model_modes(resolution_hz):
 def test_fit_from_the_model_supported_selection_meets_the_targets(resolution_hz):
     # CI-sized: one log per angle, seed 0; fit_start(result) without model seeds, so mode 1's
     # start is the diagram's pole (at 0.098 Hz the model-supported one). The 24-log count is
-    # test_model_supported_selection_through_identify_over_24_logs (slow).
+    # test_model_supported_selection_through_identify_over_24_logs (24 logs, in CI too).
     for theta2_deg in FEW_ANGLES:
         result, bin_hz = _lscf(theta2_deg, 0, resolution_hz, MODEL_RULE)
         u, y = _record(theta2_deg, 0)
@@ -266,7 +266,6 @@ def test_the_diagram_marks_a_model_supported_pole(tmp_path):
     assert list(long.loc[long["kind"] == "selected", "support"]) == ["model", "data", "data"]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
 def test_model_supported_selection_through_identify_over_24_logs(resolution_hz):
     # The issue's target through the pipeline with its defaults (orders 2-40 at 0.049 Hz,
@@ -316,7 +315,6 @@ def test_fit_from_the_selection_meets_the_targets(resolution_hz):
     assert np.all(inside >= 21), inside / n
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
 @pytest.mark.parametrize("theta2_deg", ALL_ANGLES, ids=lambda d: f"{d:g}deg")
 def test_all_angles_over_20_seeds(theta2_deg, resolution_hz):
