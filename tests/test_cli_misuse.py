@@ -629,7 +629,7 @@ CASES = [
     case("model-kp2-inf", "model --theta2 0 --kp2 inf", r"--kp2: 'inf'"),
     case("model-kp2-one-mode", "model --theta2 0 --kp2 43.9 --n-modes 1",
          r"--n-modes 1.*--kp2.*rigid-body"),
-    case("model-kp2-absurd", "model --theta2 0 --kp2 1e300", r"--kp2 1e\+300.*round-off"),
+    case("model-kp2-absurd", "model --theta2 0 --kp2 1e300", r"--kp2: '1e300'.*<= 1e\+06"),
     case("simulate-rate-not-divisor", "simulate --theta2 0 --duration 1 --seed 1 --sample-rate 300 "
          "--out x.csv", r"(--sample-rate|--internal-rate|300)"),
     case("simulate-negative-seed", "simulate --theta2 0 --duration 1 --seed -2 --out x.csv",
@@ -653,7 +653,7 @@ CASES = [
     case("simulate-kp2-one-mode", f"{SIM} --kp2 43.9 --n-modes 1 --out x.csv",
          r"--n-modes 1.*--kp2.*rigid-body"),
     case("simulate-kp2-absurd", f"{SIM} --kp2 1e300 --excite both --out x.csv",
-         r"--kp2 1e\+300.*round-off"),
+         r"--kp2: '1e300'.*<= 1e\+06"),
     case("identify-missing-log", "identify nope.csv", r"nope\.csv.*(no such|not found)"),
     case("identify-log-is-folder", "identify adir", r"adir", folder("adir")),
     case("identify-band-backwards", "identify log.csv --band 20:10", r"--band.*'20:10'"),

@@ -304,3 +304,79 @@ def test_sigterm_under_the_cli_handlers_removes_the_temporary(tmp_path):
     child.send_signal(signal.SIGTERM)
     assert child.wait(10) == 128 + signal.SIGTERM
     assert list(tmp_path.iterdir()) == []
+
+
+# --- the output rule: staged outputs moved into place together -------------------------------
+
+def test_a_failed_move_puts_every_earlier_output_back(tmp_path, monkeypatch):
+    # three outputs, two of which replace files (--overwrite); the move of the third fails:
+    # the first two are put back to their old content and the new file is not left
+    from flexarm import tools
+
+    a, b, c = (tmp_path / n for n in ("a.csv", "b.csv", "c.csv"))
+    a.write_text("old a")
+    b.write_text("old b")
+    real = os.replace
+
+    def fail_on_c(src, dst, *args, **kwargs):
+        if Path(dst) == c:
+            raise OSError(errno.EIO, os.strerror(errno.EIO), str(dst))
+        return real(src, dst, *args, **kwargs)
+
+    monkeypatch.setattr(tools.os, "replace", fail_on_c)
+    with pytest.raises(OutputError, match=r"c\.csv: cannot write: Input/output error"), \
+            tools.staged_outputs(overwrite=True):
+        for path in (a, b, c):
+            with atomic_write(path) as handle:
+                handle.write(f"new {path.stem}")
+    assert (a.read_text(), b.read_text(), c.exists()) == ("old a", "old b", False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "b.csv"]
+
+
+def test_an_output_written_twice_or_existing_is_refused_in_a_stage(tmp_path):
+    from flexarm import tools
+
+    target = tmp_path / "out.csv"
+    with pytest.raises(OutputError, match="written twice"), tools.staged_outputs():
+        for _ in range(2):
+            with atomic_write(target) as handle:
+                handle.write("x")
+    assert list(tmp_path.iterdir()) == []
+    target.write_text("mine")
+    with pytest.raises(OutputError, match="exists; refusing"), tools.staged_outputs(), \
+            atomic_write(target) as handle:
+        handle.write("x")
+    assert target.read_text() == "mine" and len(list(tmp_path.iterdir())) == 1
+
+
+def test_output_folder_that_is_holds_or_lies_inside_an_input(tmp_path):
+    from flexarm import tools
+
+    logs = tmp_path / "logs"
+    (logs / "sub").mkdir(parents=True)
+    try:
+        note_input(logs)
+        for folder, says in ((logs, "is an input"), (tmp_path, "holds an input"),
+                             (logs / "sub", "lies inside the input folder")):
+            with pytest.raises(OutputError, match=says):
+                tools.check_output_folder(folder)
+        tools.check_output_folder(tmp_path / "elsewhere")  # a sibling: accepted
+        with pytest.raises(OutputError, match="lies inside the input folder"):
+            tools.check_outputs([("--csv", logs / "fit.csv")])
+    finally:
+        forget_inputs()
+
+
+def test_inputs_that_are_not_regular_files_are_refused_without_opening(tmp_path):
+    from flexarm import tools
+    from flexarm.errors import LogFormatError
+
+    pipe = tmp_path / "pipe.csv"
+    os.mkfifo(pipe)  # opening it for reading would block this test for good
+    with pytest.raises(LogFormatError, match="is a FIFO"):
+        tools.check_input_file(pipe)
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"#" * 101)
+    with pytest.raises(LogFormatError, match="101 bytes, more than the 100 bytes"):
+        tools.check_input_file(big, max_bytes=100)
+    tools.check_input_file(big, max_bytes=101)

@@ -44,7 +44,7 @@ from flexarm.errors import IdentificationError, LogFormatError, ParameterError, 
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
 from flexarm.servo import servo_stiffness
-from flexarm.tools import atomic_write, note_input
+from flexarm.tools import MAX_TABLE_FILE_BYTES, atomic_write, check_input_file, note_input
 
 if TYPE_CHECKING:  # annotations only: matplotlib is imported where it is drawn
     from matplotlib.axes import Axes
@@ -280,6 +280,13 @@ def model_frequencies_hz(params: ArmParameters, theta2: Sequence[float] | np.nda
 # Frequency tables
 # ---------------------------------------------------------------------------------------------
 
+#: Highest mode number a frequency table may state (the model is built up to it; the beam
+#: model is far past its validity long before).
+MAX_MODE = 100
+#: Smallest sigma_hz / frequency_hz accepted: no measurement knows a frequency to better than
+#: 1e-9 relative, and a weight 1/sigma of 1e320 overflows the fit (1e-320 Hz was seen).
+MIN_RELATIVE_SIGMA = 1e-9
+
 def _check_table(table: pd.DataFrame, source: str = "frequency table") -> pd.DataFrame:
     missing = [c for c in TABLE_COLUMNS if c not in table.columns]
     if missing:
@@ -296,14 +303,20 @@ def _check_table(table: pd.DataFrame, source: str = "frequency table") -> pd.Dat
         out["source"] = list(table["source"])
     checks = (("theta2_deg", np.isfinite(out["theta2_deg"])),
               ("kp_v_per_rad", np.isnan(out["kp_v_per_rad"]) | (out["kp_v_per_rad"] > 0)),
-              ("mode", out["mode"].isna().to_numpy() | (out["mode"].fillna(1) >= 1).to_numpy()),
+              ("mode", out["mode"].isna().to_numpy()
+               | ((out["mode"].fillna(1) >= 1) & (out["mode"].fillna(1) <= MAX_MODE)).to_numpy()),
               ("frequency_hz", np.isfinite(out["frequency_hz"]) & (out["frequency_hz"] > 0)),
-              ("sigma_hz", np.isfinite(out["sigma_hz"]) & (out["sigma_hz"] > 0)))
+              ("sigma_hz", np.isfinite(out["sigma_hz"])
+               & (out["sigma_hz"] >= MIN_RELATIVE_SIGMA * out["frequency_hz"])))
     for column, ok in checks:
         bad = np.flatnonzero(~np.asarray(ok, bool))
         if bad.size:
+            rule = {"theta2_deg": "finite", "kp_v_per_rad": "> 0 or empty",
+                    "mode": f"from 1 to {MAX_MODE} or empty", "frequency_hz": "> 0",
+                    "sigma_hz": f">= {MIN_RELATIVE_SIGMA:g} x frequency_hz"}[column]
             raise ParameterError(f"{source}: row {bad[0] + 1}: {column} = "
-                                 f"{table[column].iloc[bad[0]]!r}: out of range")
+                                 f"{table[column].iloc[bad[0]]!r}: out of range (must be "
+                                 f"{rule})")
     return out
 
 
@@ -355,13 +368,14 @@ def read_frequency_table(path: str | Path) -> pd.DataFrame:
     Traceback (most recent call last):
     ...
     flexarm.errors.LogFormatError: ...frequencies.csv:2: column mode: '1.5' must be a whole
-    number >= 1 or empty
+    number from 1 to 100 or empty
     >>> tmp.cleanup()
     """
     path = Path(path)
     note_input(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+    check_input_file(path, max_bytes=MAX_TABLE_FILE_BYTES)
+    try:  # utf-8-sig: a table saved by a spreadsheet starts with a byte-order mark
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
     except FileNotFoundError:
         raise LogFormatError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -401,11 +415,11 @@ def _cell(path: Path, line: int, column: str, text: str) -> float | None:
             from None
     ok = {"theta2_deg": math.isfinite(value),
           "kp_v_per_rad": math.isfinite(value) and value > 0,
-          "mode": math.isfinite(value) and value >= 1 and value == round(value),
+          "mode": math.isfinite(value) and 1 <= value <= MAX_MODE and value == round(value),
           "frequency_hz": math.isfinite(value) and value > 0,
           "sigma_hz": math.isfinite(value) and value > 0}[column]
     if not ok:
-        rule = {"mode": "a whole number >= 1 or empty",
+        rule = {"mode": f"a whole number from 1 to {MAX_MODE} or empty",
                 "kp_v_per_rad": "a positive gain or empty (clamped shoulder)",
                 "theta2_deg": "finite"}.get(column, "positive")
         raise LogFormatError(f"{path}:{line}: column {column}: {text!r} must be {rule}")

@@ -43,7 +43,7 @@ import numpy as np
 from flexarm import logs
 from flexarm.errors import LogFormatError
 from flexarm.logs import Log
-from flexarm.tools import note_input
+from flexarm.tools import check_input_file, note_input
 
 __all__ = ["SUFFIXES", "read_hdf5", "read_mat", "read_measurement", "read_tdms", "read_uff"]
 
@@ -74,6 +74,7 @@ class _Channels:
     metadata: dict[str, object] = field(default_factory=dict)
     where: dict[str, str] = field(default_factory=dict)
     free: list[str] = field(default_factory=list)
+    nonfinite: list[tuple[str, str, float]] = field(default_factory=list)  # NaN, inf keys
 
     def add(self, name: str, array: np.ndarray | None, unit: str | None = None,
             problem: str | None = None) -> None:
@@ -84,14 +85,27 @@ class _Channels:
 
     def meta(self, key: str, value: object, where: str) -> None:
         # Text keys (accel_unit, params_sha256) stay text, as read_log keeps them.
+        raw = value
         value = _plain(value, text=key in logs._TEXT_KEYS)
         if value is None:
+            if _is_nonfinite(raw) and _KEY.match(key):  # stated, but not a number: refused
+                self.nonfinite.append((key, where, float(np.asarray(raw).reshape(-1)[0])))
             return
         if not _KEY.match(key) or key in self.metadata:
             self.free.append(f"{key}: {value}")
             return
         self.metadata[key] = value
         self.where[key] = where
+
+
+def _is_nonfinite(value: object) -> bool:
+    """Whether ``value`` is one real number that is NaN or infinite."""
+    try:
+        array = np.asarray(value)
+        return (array.size == 1 and array.dtype.kind == "f"
+                and not bool(np.isfinite(array.reshape(-1)[0])))
+    except (TypeError, ValueError):
+        return False
 
 
 def _plain(value: object, text: bool = False) -> object:
@@ -162,6 +176,7 @@ def _parsing(path: Path, what: str, logger: str | None = None) -> Iterator[None]
 def _open(path: str | Path) -> Path:
     path = Path(path)
     note_input(path)
+    check_input_file(path)
     if not path.is_file():
         raise LogFormatError(f"{path}: {'not a regular file' if path.exists() else 'no such file'}")
     return path
@@ -201,6 +216,9 @@ def _build(path: Path, found: _Channels, *, columns: Mapping[str, str] | None,
            gap_factor: float, min_samples: int, channels: Sequence[str] | None = None) -> Log:
     """The channels through :func:`flexarm.logs.read_log`'s own checks."""
     ignore = (ignore_columns,) if isinstance(ignore_columns, str) else tuple(ignore_columns)
+    for key, where, value in found.nonfinite:
+        raise LogFormatError(f"{path}: {where} {key} = {value!r}: not a finite number (a "
+                             "value that is not known is left out, not written as NaN)")
     logs._check_metadata(path, found.metadata, found.where)
     if not found.names:
         raise LogFormatError(f"{path}: {found.kind}: none found")
@@ -252,8 +270,11 @@ def _vector(value: np.ndarray) -> tuple[np.ndarray | None, str | None]:
 def _tdms_channels(path: Path, tolerance: float) -> _Channels:
     from nptdms import TdmsFile
 
-    with _parsing(path, "TDMS", logger="nptdms"):
-        tdms = TdmsFile.read(path)
+    # Read from an open file: given a path, npTDMS takes the metadata from NAME.tdms_index
+    # when one lies beside the file, even one left by another recording (its sample rate
+    # and properties then describe that recording). The file itself is the truth.
+    with _parsing(path, "TDMS", logger="nptdms"), open(path, "rb") as handle:
+        tdms = TdmsFile.read(handle)
         groups = tdms.groups()
         found = _Channels("TDMS channels")
         for key, value in tdms.properties.items():

@@ -34,7 +34,7 @@ import numpy as np
 
 from flexarm._lazy import lazy_module
 from flexarm.errors import LogFormatError, OutputError
-from flexarm.tools import atomic_write, note_input
+from flexarm.tools import atomic_write, check_input_file, note_input
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
@@ -715,6 +715,7 @@ def _scan_head(path: Path) -> tuple[list[tuple[int, str]], int, str | None, str 
     comments: list[tuple[int, str]] = []
     header_line, header, first = 0, None, None
     try:
+        check_input_file(path)  # a FIFO or a device, told before it is opened
         if not path.is_file() and path.exists():
             raise LogFormatError(f"{path}: not a regular file")
         with open(path, "rb") as handle:

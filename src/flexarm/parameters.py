@@ -23,7 +23,7 @@ from typing import Any
 
 from flexarm import validation
 from flexarm.errors import ParameterError
-from flexarm.tools import note_input
+from flexarm.tools import MAX_PARAMETER_FILE_BYTES, check_input_file, note_input
 
 __all__ = [
     "ArmParameters",
@@ -338,10 +338,13 @@ def load_parameters(path: str | Path | None = None) -> ArmParameters:
         return base
     path = Path(path)
     note_input(path)
+    check_input_file(path, ParameterError, max_bytes=MAX_PARAMETER_FILE_BYTES)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ParameterError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ParameterError(f"{path}: is a folder, not a parameter file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ParameterError(f"{path}: cannot read: {exc}") from None
     except tomllib.TOMLDecodeError as exc:

@@ -40,10 +40,12 @@ single-mode system.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
 import os
+import re
 import uuid
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -56,7 +58,7 @@ from flexarm import paper, validation
 from flexarm._lazy import lazy_module
 from flexarm.errors import FlexarmError, IdentificationError, OutputError, ParameterError
 from flexarm.parameters import ArmParameters, parameters_digest
-from flexarm.tools import atomic_write
+from flexarm.tools import atomic_write, unstaged
 
 pd = lazy_module("pandas")
 
@@ -82,6 +84,16 @@ QUANTILE = 0.95
 COVERAGE_MIN = 0.90
 #: File names inside a plan's output folder.
 MANIFEST, RECORDS = "plan.json", "tasks.jsonl"
+#: Longest wait for an existing scheduler to answer [s]: connection and handshake.
+SCHEDULER_TIMEOUT_S = 30.0
+#: Most tasks (angles x durations x seeds) of one plan: the task list is built in memory
+#: (about 1 kB a task) and every task simulates a record.
+MAX_TASKS = 100_000
+_ADDRESS = re.compile(r"(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
+#: Fewest and most samples of one record of a plan: a record shorter than 64 samples has no
+#: spectrum to read a peak from; one of 1e7 samples (28 h at 100 Hz) needs about 0.5 GB on a
+#: worker while it is simulated and identified.
+MIN_RECORD_SAMPLES, MAX_RECORD_SAMPLES = 64, 1e7
 #: Retries of a task that raised (a worker that died is the scheduler's ``allowed-failures``).
 RETRIES = 3
 _LOG_MODES = 5  # free-hub modes of the simulated logs (flexarm.simulate.DEFAULTS["n_modes"])
@@ -192,9 +204,23 @@ class PlanConfig:
             validation.finite(f"theta2_deg[{i}]", value, "deg")
         for i, value in enumerate(self.durations_s):
             validation.positive(f"durations_s[{i}]", value, "s")
+            samples = value * self.sample_rate_hz
+            if not MIN_RECORD_SAMPLES <= samples <= MAX_RECORD_SAMPLES:
+                raise ParameterError(
+                    f"durations_s[{i}] = {value:g}: {samples:.3g} samples at "
+                    f"{self.sample_rate_hz:g} Hz; a record of the plan holds "
+                    f"{MIN_RECORD_SAMPLES} to {MAX_RECORD_SAMPLES:g} samples "
+                    f"({MIN_RECORD_SAMPLES / self.sample_rate_hz:g} to "
+                    f"{MAX_RECORD_SAMPLES / self.sample_rate_hz:g} s)")
         for i, value in enumerate(self.resolutions_hz):
             validation.positive(f"resolutions_hz[{i}]", value, "Hz")
         validation.count("n_seeds", self.n_seeds)
+        n_tasks = len(self.theta2_deg) * len(self.durations_s) * self.n_seeds
+        if n_tasks > MAX_TASKS:
+            raise ParameterError(f"n_seeds = {self.n_seeds}: {n_tasks} tasks ("
+                                 f"{len(self.theta2_deg)} angles x {len(self.durations_s)} "
+                                 f"durations x {self.n_seeds} seeds); a plan has at most "
+                                 f"{MAX_TASKS}")
         validation.within("target", self.target, 0.0, 1.0)
         if self.target == 0:
             raise ParameterError("target = 0: expected a relative error > 0 (0.005 for 0.5 %)")
@@ -517,27 +543,91 @@ def _check_manifest(out_dir: Path, manifest: dict[str, Any], resume: bool) -> No
     if (out_dir / RECORDS).exists():
         raise OutputError(f"{out_dir / RECORDS}: task records without a {MANIFEST}; choose "
                           "another folder")
-    with atomic_write(path) as handle:
+    with unstaged(), atomic_write(path) as handle:  # before any record: --resume needs it
         json.dump(manifest, handle, indent=2)
         handle.write("\n")
 
 
 # --- running on dask ------------------------------------------------------------------------
 
+def check_scheduler_address(scheduler: str) -> str:
+    """Refuse a scheduler address that is not ``tcp://HOST:PORT`` (or ``tls://``), one line.
+
+    Examples
+    --------
+    >>> check_scheduler_address("tcp://10.0.0.5:8786")
+    'tcp://10.0.0.5:8786'
+    >>> try:
+    ...     check_scheduler_address("10.0.0.5")
+    ... except ParameterError as exc:
+    ...     print(exc)
+    scheduler '10.0.0.5': expected an address tcp://HOST:PORT (or tls://HOST:PORT)
+    """
+    match = _ADDRESS.fullmatch(scheduler.strip())
+    if match is None:
+        raise ParameterError(f"scheduler {scheduler!r}: expected an address tcp://HOST:PORT "
+                             "(or tls://HOST:PORT)")
+    if not 1 <= int(match.group(3)) <= 65535:
+        raise ParameterError(f"scheduler {scheduler!r}: port {match.group(3)} is not "
+                             "1 to 65535")
+    return scheduler.strip()
+
+
+def _probe_scheduler(address: str) -> None:
+    """Refuse, within :data:`SCHEDULER_TIMEOUT_S`, a ``tcp://`` address that is no dask
+    scheduler: nothing listening, or a port that accepts and never answers (dask's own
+    client would wait on that one for good). A scheduler sends its handshake as soon as it
+    accepts; TLS addresses (where the client speaks first) are left to dask."""
+    import socket
+
+    if not address.startswith("tcp://"):
+        return
+    host, port = address.removeprefix("tcp://").rsplit(":", 1)
+    host = host.strip("[]")
+    try:
+        with socket.create_connection((host, int(port)), timeout=SCHEDULER_TIMEOUT_S) as sock:
+            sock.settimeout(SCHEDULER_TIMEOUT_S)
+            if not sock.recv(1):
+                raise OutputError(f"scheduler {address}: closed the connection without a "
+                                  "word; not a dask scheduler")
+    except TimeoutError:
+        raise OutputError(f"scheduler {address}: no answer within {SCHEDULER_TIMEOUT_S:g} s "
+                          "(a dask scheduler answers at once); is it a dask scheduler's "
+                          "port?") from None
+    except OSError as exc:
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError(f"scheduler {address}: cannot connect "
+                          f"({exc.strerror or exc})") from None
+
+
 def _client(scheduler: str | None, n_workers: int | None):
-    """A dask client and the LocalCluster it owns (None for an existing scheduler)."""
+    """A dask client and the LocalCluster it owns (None for an existing scheduler).
+
+    An existing scheduler must answer within :data:`SCHEDULER_TIMEOUT_S` (a port that
+    accepts and never answers is refused then, not waited on for good). The local cluster's
+    workers log only errors of their own (a task's refusal reaches the caller as its one
+    line, not as the workers' "Compute Failed" blocks).
+    """
+    import logging
+
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
+        address = check_scheduler_address(scheduler)
+        _probe_scheduler(address)
         try:
-            return Client(scheduler, timeout="30s"), None
-        except OSError as exc:
-            raise OutputError(f"scheduler {scheduler}: cannot connect ({exc})") from None
+            return Client(address, timeout=f"{SCHEDULER_TIMEOUT_S:g}s"), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            detail = " ".join(str(exc).split())[:160] or type(exc).__name__
+            raise OutputError(f"scheduler {scheduler}: cannot connect within "
+                              f"{SCHEDULER_TIMEOUT_S:g} s ({detail})") from None
     n = ((os.cpu_count() or 1) if n_workers is None
          else validation.count("n_workers", n_workers))
     # Loopback only; the scheduler's HTTP server (health routes) on a free port, not 8787.
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address="127.0.0.1:0")
+                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                           silence_logs=logging.CRITICAL)
     return Client(cluster), cluster
 
 
@@ -595,10 +685,39 @@ def run_plan(config: PlanConfig, params: ArmParameters, out_dir: str | Path, *,
     ['mode', 'theta2_deg', 'resolution_hz', 'duration_s']
     """
     out_dir = Path(out_dir)
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
+    created = not out_dir.exists()
+    had_manifest = (out_dir / MANIFEST).exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"{out_dir}: cannot create the folder ({exc.strerror})") from None
+    try:
+        return _run_plan(config, params, out_dir, scheduler=scheduler, n_workers=n_workers,
+                         resume=resume, retries=retries, progress=progress,
+                         task_function=task_function)
+    except BaseException:
+        if not had_manifest:
+            _remove_unstarted(out_dir, created)
+        raise
+
+
+def _remove_unstarted(out_dir: Path, created: bool) -> None:
+    """After a failed run that finished no task: its manifest and empty record file
+    removed (a plain rerun is then not refused), and the folder if this run created it."""
+    records = out_dir / RECORDS
+    with contextlib.suppress(OSError):
+        if records.exists() and records.stat().st_size:
+            return  # finished tasks are kept for --resume
+        records.unlink(missing_ok=True)
+        (out_dir / MANIFEST).unlink(missing_ok=True)
+        if created:
+            out_dir.rmdir()
+
+
+def _run_plan(config: PlanConfig, params: ArmParameters, out_dir: Path, *, scheduler,
+              n_workers, resume, retries, progress, task_function) -> PlanResult:
     cfg = config.to_dict()
     _check_manifest(out_dir, {**cfg, "params_sha256": parameters_digest(params)}, resume)
     records_path = out_dir / RECORDS
@@ -611,9 +730,9 @@ def run_plan(config: PlanConfig, params: ArmParameters, out_dir: str | Path, *,
         raise OutputError(f"{records_path}: task {stray[0]!r} is not in this plan's grid")
     todo = [t for t in tasks if t["key"] not in done]
     total = len(tasks)
-    if progress is not None:
+    if progress is not None and not todo:
         progress(len(done), total)
-    if todo:
+    if todo:  # the first progress report once the cluster answers
         _compute(todo, params, cfg, records_path, done, total, scheduler=scheduler,
                  n_workers=n_workers, retries=retries, progress=progress,
                  task_function=task_function)
@@ -625,6 +744,8 @@ def _compute(todo, params, cfg, records_path: Path, done: dict, total: int, *, s
     from dask.distributed import KilledWorker, as_completed
 
     client, cluster = _client(scheduler, n_workers)
+    if progress is not None:
+        progress(len(done), total)
     try:
         run = uuid.uuid4().hex[:8]  # keys unique to this run on a shared scheduler
         futures = client.map(task_function, todo, params=params, config=cfg,

@@ -14,6 +14,14 @@ it), so every writer gets the same guarantees:
   reason, with nothing half-written and no temporary file left;
 * temporaries left by a process that was killed (``kill -9``, power loss) are removed by the
   next write of the same target, once their process is gone.
+
+The command-line tool adds one rule for every command on top (:func:`check_outputs`,
+:func:`check_output_folder`, :func:`staged_outputs`, :func:`folder_lock`): an existing output
+is refused unless ``--overwrite``; an output folder that is, holds or lies inside an input is
+refused; two outputs of one run may not be the same file; all outputs are checked before any
+work and moved into place together at the end (a failure leaves none of them); a command that
+writes a folder holds a lock on it. Inputs are checked to be regular files of bounded size
+before anything opens them (:func:`check_input_file`).
 """
 
 from __future__ import annotations
@@ -24,7 +32,7 @@ import os
 import shutil
 import stat
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO
 
@@ -37,10 +45,19 @@ except ImportError:  # pragma: no cover - not reached on Linux or macOS
 
 __all__ = [
     "LOG_SUFFIXES",
+    "MAX_PARAMETER_FILE_BYTES",
+    "MAX_TABLE_FILE_BYTES",
     "TMP_TAG",
     "atomic_path",
     "atomic_write",
+    "check_input_file",
     "check_not_input",
+    "check_output_folder",
+    "check_outputs",
+    "commit_outputs",
+    "discard_outputs",
+    "file_digest",
+    "folder_lock",
     "forget_inputs",
     "inputs_inside",
     "log_files",
@@ -48,7 +65,9 @@ __all__ = [
     "os_error_message",
     "output_error",
     "remove_stale_temporaries",
+    "staged_outputs",
     "temporary_prefix",
+    "unstaged",
 ]
 
 #: Suffixes of the log files taken from a folder of logs (case ignored).
@@ -525,6 +544,9 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     """
     path = Path(path)
     _check_target(path)
+    stage = _STAGE[-1] if _STAGE else None
+    if stage is not None:
+        stage.claim(path)
     _make_folder(path.parent, path)
     remove_stale_temporaries(path)
     suffix = path.suffix if len(path.suffix) <= _SUFFIX_KEEP else ""
@@ -551,7 +573,10 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
             # mkstemp creates the file private (0600); give it the mode a plain open() would
             os.chmod(tmp_path, 0o666 & ~_umask())
             _fsync(tmp_path)  # a full disk or quota shows here on delayed-allocation systems
-            os.replace(tmp_path, path)
+            if stage is not None:
+                stage.pending.append((tmp_path, path))  # moved into place at the commit
+            else:
+                os.replace(tmp_path, path)
         except OutputError:
             raise
         except OSError as exc:
@@ -607,3 +632,502 @@ def atomic_write(path: str | Path, mode: str = "w", *, encoding: str | None = "u
             raise output_error(path, exc) from None
         with handle:
             yield handle
+
+
+# --------------------------------------------------------------------------------------------
+# The output rule of every command (docs/log-format.md, "Outputs and bounds")
+
+#: Largest parameter file read [bytes]: Table 2 in TOML is 1.5 kB; a file past this is not a
+#: parameter file (and /dev/zero or a FIFO never ends).
+MAX_PARAMETER_FILE_BYTES = 1 << 20
+#: Largest frequency table read [bytes]: 16 MiB is about 300 000 rows.
+MAX_TABLE_FILE_BYTES = 16 << 20
+
+#: The open stages of :func:`staged_outputs` (the innermost last).
+_STAGE: list[_Stage] = []
+
+
+def check_input_file(path: str | Path, error: type[Exception] = LogFormatError, *,
+                     max_bytes: int | None = None) -> None:
+    """Refuse an input that is not a regular file, or is larger than ``max_bytes``, before
+    anything opens it.
+
+    A FIFO blocks a reader for good, ``/dev/zero`` and ``/dev/urandom`` never end: they are
+    told from the file's ``stat`` alone (which never blocks). A missing file or a folder is
+    left to the caller, which names it in its own terms.
+
+    Parameters
+    ----------
+    path : str or Path
+        The input.
+    error : type
+        The exception raised (:class:`~flexarm.errors.LogFormatError` for a record,
+        :class:`~flexarm.errors.ParameterError` for a parameter file).
+    max_bytes : int, optional
+        Largest size accepted [bytes]; None: any size.
+
+    Raises
+    ------
+    error
+        One line naming the file and what it is.
+
+    Examples
+    --------
+    >>> from flexarm.errors import ParameterError
+    >>> from flexarm.tools import check_input_file
+    >>> try:
+    ...     check_input_file("/dev/zero", ParameterError, max_bytes=1 << 20)
+    ... except ParameterError as exc:
+    ...     print(exc)
+    /dev/zero: is a device, not a regular file; an input must be a file
+    """
+    try:
+        st = os.stat(path)  # follows a link: a link to a FIFO is a FIFO
+    except OSError:
+        return
+    mode = st.st_mode
+    if stat.S_ISDIR(mode):
+        return
+    if not stat.S_ISREG(mode):
+        kind = ("a FIFO" if stat.S_ISFIFO(mode) else
+                "a socket" if stat.S_ISSOCK(mode) else "a device")
+        raise error(f"{path}: is {kind}, not a regular file; an input must be a file")
+    if max_bytes is not None and st.st_size > max_bytes:
+        raise error(f"{path}: {st.st_size} bytes, more than the {max_bytes} bytes this input "
+                    "may have")
+
+
+def file_digest(path: str | Path) -> str:
+    """SHA-256 of a file's content (hex): tells a copy of a record from another record.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file, read in blocks of 1 MiB.
+
+    Returns
+    -------
+    str
+        64 lower-case hex digits.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.tools import file_digest
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> a, b = Path(tmp.name) / "a.csv", Path(tmp.name) / "b.csv"
+    >>> _ = a.write_text("t,u\\n"), b.write_text("t,u\\n")
+    >>> file_digest(a) == file_digest(b)
+    True
+    >>> tmp.cleanup()
+    """
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _input_folder_holding(path: Path) -> Path | None:
+    """The input (a folder) that ``path`` lies inside, if any."""
+    resolved = path.resolve()
+    return next((p for p in sorted(_INPUTS) if p in resolved.parents), None)
+
+
+def _exists_error(path: Path, overwrite_option: bool = True) -> OutputError:
+    return _plain_output_error(
+        f"{path}: exists; refusing to replace it (choose another name"
+        + (", or pass --overwrite to replace it)" if overwrite_option else ")"))
+
+
+def check_output_folder(folder: str | Path, option: str = "--out") -> None:
+    """Refuse an output folder that is, holds or lies inside an input of this run.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The folder the run writes into.
+    option : str
+        The option that named it, for the message.
+
+    Raises
+    ------
+    OutputError
+        One line naming the folder and the input.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.errors import OutputError
+    >>> from flexarm.tools import check_output_folder, forget_inputs, note_input
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> logs = Path(tmp.name) / "rig_logs"
+    >>> note_input(logs)
+    >>> try:
+    ...     check_output_folder(logs)
+    ... except OutputError as exc:
+    ...     print(str(exc).split(": ", 1)[1])
+    --out is an input of this run; its outputs would be read as inputs by the next run
+    >>> forget_inputs()
+    >>> tmp.cleanup()
+    """
+    folder = Path(folder)
+    root = folder.resolve()
+    if root in _INPUTS:
+        raise _plain_output_error(f"{folder}: {option} is an input of this run; its outputs "
+                                  "would be read as inputs by the next run")
+    inside = inputs_inside(folder)
+    if inside:
+        raise _plain_output_error(f"{folder}: {option} holds an input of this run "
+                                  f"({inside[0]}); choose a folder of its own")
+    holder = _input_folder_holding(folder)
+    if holder is not None:
+        raise _plain_output_error(f"{folder}: {option} lies inside the input folder {holder}; "
+                                  "its outputs would be read as inputs by the next run")
+    if folder.exists() and not folder.is_dir():
+        raise _plain_output_error(f"{folder}: exists and is not a folder; {option} names a "
+                                  "folder")
+
+
+def check_outputs(files: Iterable[tuple[str, str | Path | None]], *,
+                  overwrite: bool = False) -> None:
+    """Check every output file of a run before any work: the one rule of every command.
+
+    Each output must be a file (not a folder, device or FIFO) outside the system folders;
+    it may not be an input of this run (:func:`note_input`, links included), nor lie inside
+    an input folder; an existing file is refused unless ``overwrite``; and two outputs may
+    not be the same file.
+
+    Parameters
+    ----------
+    files : iterable of (str, path or None)
+        (option, file) of each output asked for; None entries (not asked) are skipped.
+    overwrite : bool
+        Whether an existing output file may be replaced (``--overwrite``).
+
+    Raises
+    ------
+    OutputError
+        One line naming the file and the option.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.errors import OutputError
+    >>> from flexarm.tools import check_outputs
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> out = Path(tmp.name) / "out.csv"
+    >>> try:
+    ...     check_outputs([("--csv", out), ("--frf-csv", out)])
+    ... except OutputError as exc:
+    ...     print(str(exc).split(": ", 1)[1])
+    given as --csv and as --frf-csv; two outputs of one run must be different files
+    >>> _ = out.write_text("mine")
+    >>> try:
+    ...     check_outputs([("--csv", out)])
+    ... except OutputError as exc:
+    ...     print(str(exc).split(": ", 1)[1])
+    exists; refusing to replace it (choose another name, or pass --overwrite to replace it)
+    >>> check_outputs([("--csv", out)], overwrite=True)
+    >>> tmp.cleanup()
+    """
+    seen: dict[object, str] = {}
+    for option, path in files:
+        if path is None:
+            continue
+        path = Path(path)
+        _check_target(path)
+        holder = _input_folder_holding(path)
+        if holder is not None:
+            raise _plain_output_error(
+                f"{path}: {option} lies inside the input folder {holder}; the next run "
+                "reading that folder would take it for an input")
+        if not overwrite and os.path.lexists(path):
+            raise _exists_error(path)
+        keys = [path.resolve()]
+        with contextlib.suppress(OSError):
+            st = path.stat()
+            keys.append((st.st_dev, st.st_ino))
+        for key in keys:
+            if key in seen:
+                raise _plain_output_error(f"{path}: given as {seen[key]} and as {option}; "
+                                          "two outputs of one run must be different files")
+        for key in keys:
+            seen[key] = option
+
+
+class _Stage:
+    """The outputs written so far in a :func:`staged_outputs` block, not yet in place."""
+
+    def __init__(self, overwrite: bool) -> None:
+        self.overwrite = overwrite
+        self.pending: list[tuple[Path, Path]] = []  # (temporary, target)
+        self.targets: set[Path] = set()
+
+    def claim(self, path: Path) -> None:
+        key = path.resolve()
+        if key in self.targets:
+            raise _plain_output_error(f"{path}: written twice by this run; two outputs must "
+                                      "be different files")
+        if not self.overwrite and os.path.lexists(path):
+            raise _exists_error(path)
+        self.targets.add(key)
+
+    def discard(self) -> None:
+        for tmp, _ in self.pending:
+            with contextlib.suppress(OSError):
+                tmp.unlink(missing_ok=True)
+        self.pending = []
+
+    def commit(self) -> None:
+        """Move every staged output into place; on a failure none of them is left."""
+        pending, self.pending = self.pending, []
+        moved: list[tuple[Path, Path | None]] = []
+        backups: list[Path] = []
+        try:
+            for _, target in pending:
+                _check_target(target)
+                if not self.overwrite and os.path.lexists(target):
+                    raise _exists_error(target)  # created by someone else meanwhile
+            for tmp, target in pending:
+                backup = None
+                if os.path.lexists(target):  # kept until all are in place (a hard link)
+                    backup = target.with_name(f"{temporary_prefix(target)}old")
+                    try:
+                        os.link(target, backup, follow_symlinks=False)
+                        backups.append(backup)
+                    except OSError:
+                        backup = None
+                try:
+                    os.replace(tmp, target)
+                except OSError as exc:
+                    raise output_error(target, exc) from None
+                moved.append((target, backup))
+        except BaseException:
+            for target, backup in reversed(moved):
+                with contextlib.suppress(OSError):
+                    if backup is not None:
+                        os.replace(backup, target)
+                    else:
+                        target.unlink()
+            for tmp, _ in pending:
+                with contextlib.suppress(OSError):
+                    tmp.unlink(missing_ok=True)
+            raise
+        finally:
+            for backup in backups:
+                with contextlib.suppress(OSError):
+                    backup.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def staged_outputs(*, overwrite: bool = False) -> Iterator[_Stage]:
+    """Hold back every :func:`atomic_path` in the block; move them into place together at
+    the end, or remove them all when the block fails.
+
+    Inside the block an output that exists is refused unless ``overwrite``, and a file
+    written twice is refused. ``stage.commit()`` moves what is staged so far (a command
+    holding a folder lock commits before it lets go of the lock).
+
+    Parameters
+    ----------
+    overwrite : bool
+        Whether existing outputs may be replaced (``--overwrite``).
+
+    Yields
+    ------
+    _Stage
+        The stage; its ``commit()`` moves the outputs into place.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.tools import atomic_write, staged_outputs
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> a, b = Path(tmp.name) / "a.csv", Path(tmp.name) / "b.csv"
+    >>> try:
+    ...     with staged_outputs():
+    ...         with atomic_write(a) as handle:
+    ...             _ = handle.write("first")
+    ...         raise RuntimeError("the second output failed")
+    ... except RuntimeError:
+    ...     pass
+    >>> sorted(p.name for p in Path(tmp.name).iterdir())  # nothing left
+    []
+    >>> with staged_outputs():
+    ...     for path in (a, b):
+    ...         with atomic_write(path) as handle:
+    ...             _ = handle.write("done")
+    ...     print(a.exists())
+    False
+    >>> sorted(p.name for p in Path(tmp.name).iterdir())
+    ['a.csv', 'b.csv']
+    >>> tmp.cleanup()
+    """
+    stage = _Stage(overwrite)
+    _STAGE.append(stage)
+    try:
+        yield stage
+        stage.commit()
+    except BaseException:
+        stage.discard()
+        raise
+    finally:
+        _STAGE.remove(stage)
+
+
+def commit_outputs() -> None:
+    """Move the outputs staged so far (:func:`staged_outputs`) into place now, e.g. before a
+    command lets go of its folder lock; nothing happens outside a stage.
+
+    Raises
+    ------
+    OutputError
+        A move failed; the outputs moved before it are put back (none is left).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.tools import atomic_write, commit_outputs, staged_outputs
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> with staged_outputs():
+    ...     with atomic_write(Path(tmp.name) / "a.csv") as handle:
+    ...         _ = handle.write("done")
+    ...     commit_outputs()
+    ...     print(sorted(p.name for p in Path(tmp.name).iterdir()))
+    ['a.csv']
+    >>> tmp.cleanup()
+    """
+    if _STAGE:
+        _STAGE[-1].commit()
+
+
+def discard_outputs() -> None:
+    """Remove the temporaries staged so far (:func:`staged_outputs`), e.g. before a command
+    removes the folder it created for them; nothing happens outside a stage.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.tools import atomic_write, discard_outputs, staged_outputs
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> with staged_outputs():
+    ...     with atomic_write(Path(tmp.name) / "a.csv") as handle:
+    ...         _ = handle.write("not wanted")
+    ...     discard_outputs()
+    >>> sorted(p.name for p in Path(tmp.name).iterdir())
+    []
+    >>> tmp.cleanup()
+    """
+    if _STAGE:
+        _STAGE[-1].discard()
+
+
+@contextlib.contextmanager
+def unstaged() -> Iterator[None]:
+    """Write immediately inside a :func:`staged_outputs` block (a plan's manifest, which
+    must exist before its task records do; a folder built whole in a temporary folder).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.tools import atomic_write, staged_outputs, unstaged
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> with staged_outputs():
+    ...     with unstaged(), atomic_write(Path(tmp.name) / "plan.json") as handle:
+    ...         _ = handle.write("{}")
+    ...     print((Path(tmp.name) / "plan.json").exists())
+    True
+    >>> tmp.cleanup()
+    """
+    saved = list(_STAGE)
+    _STAGE.clear()
+    try:
+        yield
+    finally:
+        _STAGE[:] = saved
+
+
+def _lock_path(folder: Path) -> Path:
+    return folder.parent / f".{folder.name}.flexarm-lock"
+
+
+@contextlib.contextmanager
+def folder_lock(folder: str | Path, command: str = "flexarm") -> Iterator[None]:
+    """Hold ``.NAME.flexarm-lock`` beside ``folder`` (``fcntl.flock``); refuse the folder
+    while another process holds it.
+
+    Every command that writes a folder (``reproduce``, ``calibrate --out``, ``plan --out``)
+    takes this lock, so two runs never mix their files in one folder.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The output folder (its parent must exist).
+    command : str
+        The command taking the lock, e.g. ``"flexarm calibrate"``: written into the lock file
+        and named to a second run.
+
+    Raises
+    ------
+    OutputError
+        ``{folder}: another flexarm COMMAND is writing here (pid N)``, or the lock file
+        cannot be created.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.tools import folder_lock
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> with folder_lock(Path(tmp.name) / "out", "flexarm calibrate"):
+    ...     print(sorted(p.name for p in Path(tmp.name).iterdir()))
+    ['.out.flexarm-lock']
+    >>> sorted(p.name for p in Path(tmp.name).iterdir())
+    []
+    >>> tmp.cleanup()
+    """
+    folder = Path(folder)
+    path = _lock_path(folder)
+    if fcntl is None:  # pragma: no cover - no advisory locks on this system
+        yield
+        return
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError as exc:
+            raise output_error(folder, exc, "cannot create its lock file") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            text = os.read(fd, 200).decode("utf-8", "replace").split()
+            os.close(fd)
+            pid = text[0] if text else "unknown"
+            holder = " ".join(text[1:]) or "flexarm run"
+            raise OutputError(f"{folder}: another {holder} is writing here "
+                              f"(pid {pid})") from None
+        # the holder before us may have removed the file after we opened it: lock anew
+        try:
+            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()} {command}\n".encode())
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            path.unlink()  # while still locked: a waiter re-checks the inode
+        os.close(fd)

@@ -5,7 +5,10 @@ Each subcommand lives in its own module of this package and provides
 Bad input raises :class:`flexarm.errors.FlexarmError`; :func:`main` turns it into one line on
 stderr and exit status 2, never a traceback. An operating-system error that no writer turned
 into an OutputError is also one line with status 2. SIGTERM and SIGHUP unwind the command like
-Ctrl-C does (temporary files removed) and exit with status 128 + the signal number.
+Ctrl-C does (temporary files removed) and exit with status 128 + the signal number. Every
+output a command writes is held back under a temporary name and moved into place when the
+command succeeds (:func:`flexarm.tools.staged_outputs`): a failure leaves none of them, and
+an output that exists is refused unless ``--overwrite``.
 """
 
 from __future__ import annotations
@@ -112,11 +115,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = _command(argv)
     if command is None:  # --help, no command or an unknown one: no subcommand is imported
         build_parser(()).parse_args(argv)
-    from flexarm.cli._common import join_negative_values  # numpy: not needed for --version
+    from flexarm.cli._common import held_progress, join_negative_values  # numpy: not for
+    from flexarm.tools import staged_outputs  # --version
 
     args = build_parser((command,)).parse_args(join_negative_values(argv))
     try:
-        with terminate_on_signals():
+        # every output of the command is held back and moved into place when it succeeds
+        with terminate_on_signals(), held_progress(), \
+                staged_outputs(overwrite=getattr(args, "overwrite", False)):
             return int(args.run(args) or 0)
     except FlexarmError as exc:
         print(f"flexarm {args.command}: error: {exc}", file=sys.stderr)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -23,6 +24,7 @@ from flexarm.logs import (
     _ACCEL_UNITS,
     G_M_S2,
     _channel_names,
+    _check_values,
     _position,
     _sensitivity,
     _stated_unit,
@@ -306,6 +308,13 @@ def resolve_channels(logs: list[Log], args: argparse.Namespace, params: ArmParam
         data = entry.data.copy()
         for canonical, scale in input_scale:
             data[canonical] = data[canonical] * scale
+        # the reader's bounds again, on the values in SI units: a sensitivity can push a
+        # channel past what the spectra can square (or below where squares underflow)
+        where = Path(str(entry.source))
+        for name, column in [*zip(outputs, y.T, strict=True),
+                             *((c, data[c].to_numpy()) for c, _ in input_scale)]:
+            label = f"{name} (in SI units after its sensitivity or unit)"
+            _check_values(where, 1, label, np.asarray(column, dtype=float), True, "sample")
         data["tip_accel_m_s2"] = y[:, 0]
         converted.append(dataclasses.replace(entry, data=data, output_name=outputs[0],
                                              accel_unit="m/s^2"))

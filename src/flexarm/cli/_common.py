@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import re
 import sys
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -17,20 +19,28 @@ from flexarm import paper, validation
 
 __all__ = [
     "add_loop_arguments",
+    "add_overwrite_argument",
     "add_params_argument",
     "angle_list",
+    "bounded_float",
+    "bounded_int",
     "display_number",
+    "elbow_angle",
     "emit_json",
     "finite_float",
     "finite_json",
     "frequency_band",
+    "held_progress",
     "join_negative_values",
+    "mode_count",
     "nonnegative_float",
     "output_file",
     "plural",
     "positive_float",
     "positive_int",
+    "positive_servo_gain",
     "progress",
+    "servo_gain",
 ]
 
 #: A number, a list of numbers (``-30,0``) or a range (``-30:30:15``) that starts with a minus
@@ -108,6 +118,9 @@ def plural(count: int, noun: str, plural_form: str | None = None) -> str:
 #: over 0..90 is 9001), and few enough that a typo such as 0:90:1e-9 is refused at once instead
 #: of allocating and solving 9e10 configurations.
 MAX_ANGLES = 100_000
+#: Largest elbow angle magnitude [deg]: one turn either way (the model is periodic in it; a
+#: larger number is a typo, or radians given twice over).
+MAX_ANGLE_DEG = 360.0
 
 
 def angle_list(text: str) -> np.ndarray:
@@ -142,6 +155,9 @@ def angle_list(text: str) -> np.ndarray:
         ) from None
     if values.size == 0 or not np.all(np.isfinite(values)):
         raise argparse.ArgumentTypeError(f"{text!r}: angles must be finite numbers")
+    if np.max(np.abs(values)) > MAX_ANGLE_DEG:
+        raise argparse.ArgumentTypeError(f"{text[:40]!r}: angles must be within "
+                                         f"-{MAX_ANGLE_DEG:g} to {MAX_ANGLE_DEG:g} deg")
     return values
 
 
@@ -210,6 +226,95 @@ def positive_int(text: str) -> int:
     return _argument(text, "a positive whole number", validation.count, int)
 
 
+# Stated ranges of the options (docs/log-format.md, "Outputs and bounds"): checked by argparse
+# before any work, the bound in the message.
+
+#: Most modes of a closed-loop model, a fit or a plan: the Euler-Bernoulli model is far past
+#: its validity there (mode 10 of Table 2 is above 1 kHz), and a 100-mode closed loop takes
+#: about a minute to build.
+MAX_MODES = 100
+#: Most modes per angle of ``flexarm modes`` (the exact solver: 1000 modes in about 2 s).
+MAX_EXACT_MODES = 1000
+#: Most elements per link of ``modes --method fem``: at 1000 the FE model is ill-conditioned
+#: (a round-off estimate of 0.6 %) after two minutes and 0.9 GB.
+MAX_N_ELEMENTS = 400
+#: Largest servo gain K_P [V/rad]: above it the shoulder is clamped to six digits (the
+#: paper's gain is 8.7 V/rad); at 1e300 the closed loop's matrices overflow.
+MAX_KP_V_PER_RAD = 1e6
+#: Largest structural modal damping ratio: a flexible mode is underdamped (zeta < 1).
+MAX_DAMPING_RATIO = 1.0
+
+
+def bounded_int(lo: int, hi: int, why: str = "") -> Callable[[str], int]:
+    """An argparse type: a whole number in [lo, hi], the range in the refusal.
+
+    Examples
+    --------
+    >>> bounded_int(1, 100)("30")
+    30
+    >>> try:
+    ...     bounded_int(1, 100, "the model's validity")("30000")
+    ... except argparse.ArgumentTypeError as exc:
+    ...     print(exc)
+    '30000': expected a whole number from 1 to 100 (the model's validity)
+    """
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: expected a whole number from {lo} to {hi}"
+                + (f" ({why})" if why else ""))
+        return value
+    return parse
+
+
+def bounded_float(lo: float, hi: float, *, open_lo: bool = False, open_hi: bool = False,
+                  unit: str = "", why: str = "") -> Callable[[str], float]:
+    """An argparse type: a finite number in the range lo..hi (ends open or closed), the range
+    in the refusal.
+
+    Examples
+    --------
+    >>> bounded_float(0, 1, open_lo=True, open_hi=True)("0.05")
+    0.05
+    >>> try:
+    ...     bounded_float(0, 1, open_lo=True, open_hi=True)("5")
+    ... except argparse.ArgumentTypeError as exc:
+    ...     print(exc)
+    '5': expected a number > 0 and < 1
+    """
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        ok = (math.isfinite(value) and (value > lo if open_lo else value >= lo)
+              and (value < hi if open_hi else value <= hi))
+        if not ok:
+            units = f" {unit}" if unit else ""
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: expected a number {'>' if open_lo else '>='} {lo:g}{units} and "
+                f"{'<' if open_hi else '<='} {hi:g}{units}" + (f" ({why})" if why else ""))
+        return value
+    return parse
+
+
+#: ``--theta2`` [deg]: one angle, -MAX_ANGLE_DEG to MAX_ANGLE_DEG.
+elbow_angle = bounded_float(-MAX_ANGLE_DEG, MAX_ANGLE_DEG, unit="deg",
+                            why="one turn either way")
+#: ``--kp`` and ``--kp2`` [V/rad]: 0 (no servo) to MAX_KP_V_PER_RAD.
+servo_gain = bounded_float(0.0, MAX_KP_V_PER_RAD, unit="V/rad",
+                           why="above it the joint is as good as clamped (six digits)")
+#: ``identify --kp`` [V/rad]: a servo gain > 0, at most MAX_KP_V_PER_RAD.
+positive_servo_gain = bounded_float(0.0, MAX_KP_V_PER_RAD, open_lo=True, unit="V/rad",
+                                    why="above it the joint is as good as clamped (six digits)")
+#: ``--n-modes`` of the closed-loop model (and the fits): 1 to MAX_MODES.
+mode_count = bounded_int(1, MAX_MODES, "more modes are far past the beam model's validity")
+
+
 def add_loop_arguments(p: argparse.ArgumentParser, n_modes: int) -> None:
     """``--theta2``, ``--kp``, ``--n-modes``, ``--damping-ratio``: the servo loop's model.
 
@@ -217,15 +322,30 @@ def add_loop_arguments(p: argparse.ArgumentParser, n_modes: int) -> None:
     closed loop (:func:`flexarm.statespace.closed_loop`).
     """
     kp = paper.SHOULDER_KP_V_PER_RAD
-    p.add_argument("--theta2", type=finite_float, required=True, metavar="DEG",
-                   help="elbow angle [deg]")
-    p.add_argument("--kp", type=nonnegative_float, default=kp, metavar="K_P",
-                   help=f"shoulder servo gain K_P [V/rad] (default {kp:g}, the paper's)")
-    p.add_argument("--n-modes", type=positive_int, default=n_modes, metavar="N",
-                   help=f"free-hub system modes in the model, rigid-body mode included "
-                        f"(default {n_modes})")
-    p.add_argument("--damping-ratio", type=nonnegative_float, default=0.0, metavar="ZETA",
-                   help="structural modal damping ratio of the flexible modes (default 0)")
+    p.add_argument("--theta2", type=elbow_angle, required=True, metavar="DEG",
+                   help=f"elbow angle [deg], -{MAX_ANGLE_DEG:g} to {MAX_ANGLE_DEG:g}")
+    p.add_argument("--kp", type=servo_gain, default=kp, metavar="K_P",
+                   help=f"shoulder servo gain K_P [V/rad], 0 to {MAX_KP_V_PER_RAD:g} "
+                        f"(default {kp:g}, the paper's)")
+    p.add_argument("--n-modes", type=mode_count, default=n_modes, metavar="N",
+                   help=f"free-hub system modes in the model, rigid-body mode included, 1 to "
+                        f"{MAX_MODES} (default {n_modes})")
+    p.add_argument("--damping-ratio", default=0.0, metavar="ZETA",
+                   type=bounded_float(0.0, MAX_DAMPING_RATIO, open_hi=True,
+                                      why="a flexible mode is underdamped"),
+                   help="structural modal damping ratio of the flexible modes, 0 <= ZETA < 1 "
+                        "(default 0)")
+
+
+def add_overwrite_argument(p: argparse.ArgumentParser,
+                           what: str = "replace output files that exist") -> None:
+    """``--overwrite``: the one switch that lets a command replace an existing output.
+
+    Without it every command refuses an output that exists, before any work
+    (:func:`flexarm.tools.check_outputs`); :func:`flexarm.cli.main` reads ``args.overwrite``.
+    """
+    p.add_argument("--overwrite", action="store_true",
+                   help=f"{what} (default: an output that exists is refused before any work)")
 
 
 def add_params_argument(p: argparse.ArgumentParser, note: str = "") -> None:
@@ -281,6 +401,47 @@ def emit_json(payload: Any) -> None:
     sys.stdout.write("\n")
 
 
+#: Progress lines of a command's first seconds are held back this long [s]: a refusal in
+#: that time is then the command's one line on stderr, not the last of several.
+PROGRESS_HOLD_S = 2.0
+_held: list[str] | None = None
+_held_lock = threading.Lock()
+
+
+def _release_held() -> None:
+    global _held
+    with _held_lock:
+        lines, _held = _held, None
+        for line in lines or ():
+            print(line, file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def held_progress(seconds: float = PROGRESS_HOLD_S) -> Iterator[None]:
+    """Hold the :func:`progress` lines of the block's first ``seconds``: printed when that
+    time is up or the block succeeds, dropped when it fails (its refusal stands alone)."""
+    global _held
+    with _held_lock:
+        _held = []
+    timer = threading.Timer(seconds, _release_held)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    except BaseException:
+        with _held_lock:
+            _held = None
+        raise
+    finally:
+        timer.cancel()
+        _release_held()
+
+
 def progress(message: str) -> None:
-    """One progress line on stderr."""
+    """One progress line on stderr (held back in a command's first seconds, see
+    :func:`held_progress`)."""
+    with _held_lock:
+        if _held is not None:
+            _held.append(message)
+            return
     print(message, file=sys.stderr, flush=True)

@@ -13,7 +13,7 @@ from flexarm.cli._common import positive_float
 from flexarm.errors import LogFormatError
 from flexarm.logs import COLUMNS, TIME_UNITS, Log, read_log
 
-__all__ = ["add_reader_arguments", "read_log_from_args"]
+__all__ = ["add_reader_arguments", "check_distinct_records", "read_log_from_args"]
 
 _SEPARATORS = {"tab": "\t", "\\t": "\t", "comma": ",", "semicolon": ";", "whitespace": r"\s+"}
 
@@ -118,3 +118,22 @@ def read_log_from_args(path: str | Path, args: argparse.Namespace) -> Log:
                     separator=args.separator, decimal=args.decimal,
                     accel_unit=accel_unit_option(args),
                     time_unit=args.time_unit, sample_rate_hz=args.sample_rate)
+
+
+def check_distinct_records(paths: list[Path]) -> None:
+    """Refuse a record whose content is that of another one given (a copy or a hard link):
+    averaged as two, it would make the intervals too narrow by sqrt(2)."""
+    from flexarm.tools import check_input_file, file_digest
+
+    digests: dict[str, Path] = {}
+    for path in paths:
+        check_input_file(path)  # a FIFO or a device is never opened
+        try:
+            digest = file_digest(path)
+        except OSError:
+            continue  # the reader names the problem
+        if digest in digests:
+            raise LogFormatError(f"{path}: the same record as {digests[digest]} (identical "
+                                 "content: a copy or a link); averaging it twice would narrow "
+                                 "the intervals as if it were a second record")
+        digests[digest] = path

@@ -11,20 +11,24 @@ parameters.csv, residuals.csv and correlation.csv.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import math
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import (
+    add_overwrite_argument,
     add_params_argument,
+    bounded_float,
     emit_json,
+    mode_count,
     positive_float,
-    positive_int,
     progress,
 )
-from flexarm.cli._reader import add_reader_arguments, read_log_from_args
+from flexarm.cli._reader import add_reader_arguments, check_distinct_records, read_log_from_args
 from flexarm.errors import IdentificationError, LogFormatError, OutputError, ParameterError
 from flexarm.experiments.calibration import DEFAULT_FREE
 from flexarm.paper import RESOLUTIONS_HZ
@@ -78,27 +82,31 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, metavar="DIR",
                    help="folder to write " + ", ".join(OUTPUT_NAMES) + " into (created if "
                         "missing; its parent must exist); default: print only")
+    add_overwrite_argument(p, "replace those files in --out if they exist (other files in the "
+                              "folder are never touched)")
     p.add_argument("--model", choices=("auto", "exact", "closed_loop"), default="auto",
                    help="model of a configuration with a known servo gain: exact (the "
                         "shoulder a spring, eq. A3) or closed_loop (natural frequencies of "
                         "the damped closed-loop poles, what a servo-driven rig measures); "
                         "auto (default): closed_loop when some input has a gain, else exact. "
                         "A clamped shoulder always uses the exact clamped model")
-    p.add_argument("--closed-loop-modes", type=positive_int, metavar="N",
+    p.add_argument("--closed-loop-modes", type=mode_count, metavar="N",
                    help="free-hub modes of the closed-loop model (default: the n_modes the "
                         "logs' headers state when they agree, else 8)")
     p.add_argument("--elbow-stiffness", type=positive_float, default=math.inf, metavar="K",
                    help="elbow joint stiffness of the model [N m/rad] (default: locked)")
-    p.add_argument("--alpha", type=positive_float, default=0.01, metavar="P",
-                   help="level of the chi-square test: the fit is rejected when p < P "
-                        "(default 0.01)")
+    p.add_argument("--alpha", default=0.01, metavar="P",
+                   type=bounded_float(0.0, 1.0, open_lo=True, open_hi=True,
+                                      why="a level of the test, a probability"),
+                   help="level of the chi-square test, 0 < P < 1: the fit is rejected when "
+                        "p < P (default 0.01)")
     p.add_argument("--scale-covariance", action="store_true",
                    help="scale the covariance by chi^2/dof (standard errors known only up to "
                         "a common factor); default: the sigma_hz are the true standard errors")
     p.add_argument("--resolution", type=positive_float, default=RESOLUTIONS_HZ[0],
                    metavar="HZ",
                    help="resolution of the identification of logs [Hz] (default %(default)g)")
-    p.add_argument("--n-peaks", type=positive_int, default=3, metavar="N",
+    p.add_argument("--n-peaks", type=mode_count, default=3, metavar="N",
                    help="resonances identified per log (default 3)")
     p.add_argument("--format", choices=("table", "json"), default="table",
                    help="table (default; the verdict and every note below it) or json on "
@@ -125,12 +133,14 @@ def _header_fields(path: Path) -> list[str]:
 
 
 def _expand(paths: list[Path]) -> list[Path]:
-    """Folders replaced by their logs (sorted, hidden files left out)."""
+    """Folders replaced by their logs (sorted, hidden files left out), each file checked to
+    be a regular file before its header is peeked at."""
     from flexarm.tools import log_files
 
     out = []
     for path in paths:
         out.extend(log_files(path) if path.is_dir() else [path])
+    check_distinct_records(out)  # regular files, none a copy of another (counted twice)
     return out
 
 
@@ -189,26 +199,44 @@ def _header_model(logs: list, notes: list[str]) -> tuple[int | None, float]:
     return model.n_modes, model.damping_ratio
 
 
-def _check_out(out: Path | None) -> None:
-    """Refuse an --out that cannot be a folder, before anything is read or fitted."""
+def _check_out(args: argparse.Namespace) -> None:
+    """Refuse an --out that cannot be a folder, is, holds or lies inside an input, or whose
+    files exist (without --overwrite), before anything is read or fitted."""
+    from flexarm.tools import check_output_folder, check_outputs, note_input
+
+    for path in [*args.inputs, *([args.params] if args.params else [])]:
+        note_input(path)
+    out = args.out
     if out is None:
         return
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"{out}: exists and is not a folder; --out names a folder")
+    check_output_folder(out)
     if not out.exists() and not out.parent.is_dir():
         raise OutputError(f"{out}: the folder {str(out.parent)!r} does not exist")
+    check_outputs([(f"--out {out}", out / name) for name in OUTPUT_NAMES],
+                  overwrite=args.overwrite)
 
 
-def _check_not_replacing_inputs(out: Path | None) -> None:
-    """Refuse, before the fit, an --out whose output names are inputs of this run."""
-    from flexarm.tools import inputs_inside
+@contextlib.contextmanager
+def _claim_out(args: argparse.Namespace) -> Iterator[None]:
+    """Hold --out's lock (the one reproduce and plan take) for the whole run and move the
+    outputs into place before letting it go; a failed run leaves no file and no new folder."""
+    from flexarm.tools import commit_outputs, discard_outputs, folder_lock
 
-    if out is None or not out.is_dir():
+    if args.out is None:
+        yield
         return
-    for path in inputs_inside(out):
-        if path.parent == out.resolve() and path.name in OUTPUT_NAMES:
-            raise OutputError(f"{out / path.name}: an input of this run; --out would "
-                              "replace it (choose another folder)")
+    with folder_lock(args.out, "flexarm calibrate"):
+        _check_out(args)  # again, now that no other run can change it
+        created = not args.out.exists()
+        try:
+            yield
+            commit_outputs()
+        except BaseException:
+            discard_outputs()
+            if created:
+                with contextlib.suppress(OSError):
+                    args.out.rmdir()
+            raise
 
 
 # ---------------------------------------------------------------------------------------------
@@ -332,15 +360,20 @@ def _table(result, payload: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Read and check every input, identify the logs, fit, then write the outputs."""
+    _check_out(args)
+    with _claim_out(args):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from flexarm.calibrate import calibrate
     from flexarm.parameters import load_parameters
+    from flexarm.tools import commit_outputs
 
-    _check_out(args.out)
     say = (lambda message: None) if args.quiet else (
         lambda message: progress(f"flexarm calibrate: {message}"))
     params = load_parameters(args.params)
     table, logs, notes = read_inputs(list(args.inputs), args, say)
-    _check_not_replacing_inputs(args.out)
     if len(table) <= len(args.free):
         raise IdentificationError(
             f"{len(table)} frequencies for {len(args.free)} free parameter(s) "
@@ -367,6 +400,7 @@ def run(args: argparse.Namespace) -> int:
         provenance = ["inputs: " + ", ".join(str(p) for p in args.inputs),
                       f"start: {params.source}"]
         written = _write_outputs(result, payload, args.out, provenance)
+        commit_outputs()  # every file in place, or none of them, before the report
         payload["files"] = [str(p) for p in written]
     else:
         payload["files"] = []

@@ -15,14 +15,17 @@ import numpy as np
 from flexarm.cli import COMMAND_HELP
 from flexarm.cli._channels import add_channel_arguments, channel_reader_options, resolve_channels
 from flexarm.cli._common import (
+    add_overwrite_argument,
+    elbow_angle,
     emit_json,
     frequency_band,
+    mode_count,
     output_file,
     positive_float,
-    positive_int,
+    positive_servo_gain,
     progress,
 )
-from flexarm.cli._reader import accel_unit_option, add_reader_arguments
+from flexarm.cli._reader import accel_unit_option, add_reader_arguments, check_distinct_records
 from flexarm.errors import (
     FlexarmError,
     IdentificationError,
@@ -33,7 +36,7 @@ from flexarm.errors import (
 from flexarm.formatting import finite_or_none, format_interval, plural
 from flexarm.identify import anti_alias_from_metadata, identify_log, identify_records
 from flexarm.paper import RESOLUTIONS_HZ
-from flexarm.tools import atomic_write, check_not_input
+from flexarm.tools import atomic_write, check_outputs, commit_outputs, note_input
 
 if TYPE_CHECKING:
     from flexarm.logs import Log
@@ -74,7 +77,7 @@ def register(subparsers) -> None:
     parser.add_argument("--resolution", type=positive_float, default=RESOLUTIONS_HZ[0],
                         metavar="HZ",
                         help="requested frequency resolution [Hz] (default %(default)g)")
-    parser.add_argument("--n-peaks", type=positive_int, default=3, metavar="N",
+    parser.add_argument("--n-peaks", type=mode_count, default=3, metavar="N",
                         help="number of resonances (default 3)")
     parser.add_argument("--estimator", choices=("H1", "H2"), default="H1",
                         help="H1 = S_uy/S_uu (noise on the acceleration, default) or "
@@ -105,9 +108,9 @@ def register(subparsers) -> None:
                              "band stops there (default: the log header's anti_alias line, "
                              "else not known: the band is where the input spectrum is within "
                              "10 dB of its maximum)")
-    parser.add_argument("--theta2", type=float, metavar="DEG",
+    parser.add_argument("--theta2", type=elbow_angle, metavar="DEG",
                         help="elbow angle [deg] for the model comparison (default: header)")
-    parser.add_argument("--kp", type=positive_float, metavar="K_P",
+    parser.add_argument("--kp", type=positive_servo_gain, metavar="K_P",
                         help="shoulder servo gain [V/rad] of the record, for the closed-loop "
                              "comparison (default: the header's kp_v_per_rad)")
     parser.add_argument("--params", metavar="FILE",
@@ -126,6 +129,7 @@ def register(subparsers) -> None:
     parser.add_argument("--shapes-csv", type=output_file, metavar="FILE",
                         help="write the fitted modes' residue at each response channel (the "
                              "mode shape at the sensors) as CSV")
+    add_overwrite_argument(parser)
     parser.add_argument("--phase-unwrap", action="store_true",
                         help="with --plot: draw the phase unwrapped")
     parser.add_argument("--xscale", choices=("linear", "log"), default="linear",
@@ -387,6 +391,7 @@ def record_paths(paths: list[Path]) -> list[Path]:
         if key in seen:
             raise LogFormatError(f"{path}: record given twice (also as {seen[key]})")
         seen[key] = path
+    check_distinct_records(found)
     return found
 
 
@@ -401,6 +406,13 @@ def check_same_configuration(logs: list[Log]) -> None:
         elif (log.input_name, log.output_name) != (first.input_name, first.output_name):
             what = (f"channels {log.input_name} -> {log.output_name}, {first.source} "
                     f"{first.input_name} -> {first.output_name}")
+        elif list(log.channels) != list(first.channels):  # whichever record comes first
+            what = (f"response channels {', '.join(log.channels) or 'none of its own'}, "
+                    f"{first.source} {', '.join(first.channels) or 'none of its own'}")
+        elif (log.voltage2_v is None) != (first.voltage2_v is None):
+            count = {True: "one input", False: "two inputs"}
+            what = (f"{count[log.voltage2_v is None]}, {first.source} "
+                    f"{count[first.voltage2_v is None]}")
         elif (log.elbow_angle_deg is None) != (first.elbow_angle_deg is None) or (
                 log.elbow_angle_deg is not None
                 and not math.isclose(log.elbow_angle_deg, first.elbow_angle_deg,
@@ -532,8 +544,24 @@ def _two_inputs(logs: list[Log]) -> tuple[str, list[str]]:
     second = [entry.voltage2_v for entry in logs]
     if any(v is None for v in second):
         return "v1", []
+    for entry in logs:
+        if np.array_equal(np.asarray(entry.voltage_v, dtype=float),
+                          np.asarray(entry.voltage2_v, dtype=float)):
+            raise IdentificationError(
+                f"{entry.source}: voltage2_v (v2) is identical to voltage_v (v1): the two "
+                "inputs cannot be told apart (the response is the sum of both paths); record "
+                "independent inputs, or drop one column (--ignore-column)")
     first_zero = all(not np.any(np.asarray(entry.voltage_v, dtype=float)) for entry in logs)
     second_zero = all(not np.any(np.asarray(v, dtype=float)) for v in second)
+    for entry in logs:  # the header's excite line against the inputs that carry a signal
+        excite = entry.metadata.get("excite")
+        v1_zero = not np.any(np.asarray(entry.voltage_v, dtype=float))
+        v2_zero = not np.any(np.asarray(entry.voltage2_v, dtype=float))
+        silent = ("voltage2_v (v2)" if excite in ("elbow", "both") and v2_zero else
+                  "voltage_v (v1)" if excite in ("shoulder", "both") and v1_zero else None)
+        if silent is not None:
+            raise IdentificationError(f"{entry.source}: header excite: {excite}, but {silent} "
+                                      "is all zero; the header and the record disagree")
     if second_zero:
         return "v1", ["voltage2_v (v2) is all zero: one input, v1"]
     if first_zero:
@@ -731,6 +759,12 @@ def run(args: argparse.Namespace) -> int:
     if args.pre_trigger and args.trigger is None and args.window != "exponential":
         raise IdentificationError(f"--pre-trigger {args.pre_trigger}: applies with --trigger "
                                   "or --window exponential only")
+    for path in [*args.log, *([args.params] if args.params else [])]:
+        note_input(path)  # before the outputs are checked: none may be, or be in, an input
+    check_outputs([*((f"--{name.replace('_', '-')}", getattr(args, name))
+                     for name in ("plot", "csv", "uff", "frf_csv", "shapes_csv")),
+                   *(("--stabilisation", path) for path in args.stabilisation)],
+                  overwrite=args.overwrite)
     logs = [read_record(path, args) for path in record_paths(args.log)]
     check_same_configuration(logs)
     params = None   # the arm, for sensor positions and the model's shapes at the sensors
@@ -781,8 +815,6 @@ def run(args: argparse.Namespace) -> int:
     lines = (_model_lines(args.params, theta2_deg, kp, log.metadata)
              if args.method == "lscf" else {})
     model_hz = lines.get("closed loop", lines.get("exact clamped"))
-    for path in args.stabilisation:   # refuse an output over an input before the work
-        check_not_input(path)
     if args.method == "lscf":   # the diagram and a fit per selected pole: seconds
         progress("flexarm identify: p-LSCF stabilisation diagram, then the whole-record fit "
                  "from its selected poles")
@@ -881,6 +913,7 @@ def run(args: argparse.Namespace) -> int:
         from flexarm.identify.exports import write_shapes_csv
 
         write_shapes_csv(identification, args.shapes_csv)
+    commit_outputs()  # every output in place, or none of them, before the report
     if args.format == "json":
         emit_json(payload)
     else:  # the reader's notes went to stderr above

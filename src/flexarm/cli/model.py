@@ -15,9 +15,9 @@ from flexarm.cli._common import (
     add_params_argument,
     display_number,
     emit_json,
-    nonnegative_float,
     plural,
     positive_float,
+    servo_gain,
 )
 from flexarm.errors import ModelError, ParameterError
 from flexarm.modes import eigenfrequencies
@@ -33,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "next to the exact undamped eigenfrequencies with a clamped and with a "
                     "spring-hinged shoulder (k = N_g K_m K_P / R_a, A3).")
     add_loop_arguments(p, n_modes=5)
-    p.add_argument("--kp2", type=nonnegative_float, default=None, metavar="K_P2",
+    p.add_argument("--kp2", type=servo_gain, default=None, metavar="K_P2",
                    help="close the elbow loop too, with this elbow servo gain K_P2 [V/rad] "
                         f"(the paper's is {paper.ELBOW_KP_V_PER_RAD:g}); the model then uses "
                         "modes with both joints free, --n-modes counting both rigid-body "

@@ -12,12 +12,15 @@ import numpy as np
 from flexarm import fem, servo
 from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import (
+    MAX_EXACT_MODES,
+    MAX_N_ELEMENTS,
     add_params_argument,
     angle_list,
+    bounded_int,
     display_number,
     emit_json,
     nonnegative_float,
-    positive_int,
+    servo_gain,
 )
 from flexarm.errors import ModelError, ParameterError
 from flexarm.modes import eigenfrequencies
@@ -32,28 +35,32 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--theta2", type=angle_list, default=angle_list("0:90:15"), metavar="DEG",
                    help="elbow angles [deg]: a list 0,30,90 or a range start:stop:step, "
                         "stop included; negative angles too (-30:30:15); default 0:90:15")
-    p.add_argument("--n-modes", type=positive_int, default=3, metavar="N",
-                   help="modes per angle, rigid-body modes included (3)")
+    p.add_argument("--n-modes", type=bounded_int(1, MAX_EXACT_MODES), default=3, metavar="N",
+                   help=f"modes per angle, rigid-body modes included, 1 to {MAX_EXACT_MODES} "
+                        "(default 3)")
     sh = p.add_mutually_exclusive_group()
     sh.add_argument("--shoulder", choices=("clamped", "free"), default=None,
                     help="clamped shoulder (default) or free hub (k1 = 0)")
     sh.add_argument("--shoulder-stiffness", type=nonnegative_float, metavar="K",
                     help="spring-hinged shoulder, k1 [N m/rad]")
-    sh.add_argument("--kp", type=nonnegative_float, metavar="K_P",
+    sh.add_argument("--kp", type=servo_gain, metavar="K_P",
                     help="spring-hinged shoulder from the servo gain K_P [V/rad] (eq. A3)")
     el = p.add_mutually_exclusive_group()
     el.add_argument("--elbow", choices=("locked",), default=None,
                     help="locked elbow (default, as in the paper)")
     el.add_argument("--elbow-stiffness", type=nonnegative_float, metavar="K",
                     help="spring-hinged elbow, k2 [N m/rad]")
-    el.add_argument("--elbow-kp", type=nonnegative_float, metavar="K_P",
+    el.add_argument("--elbow-kp", type=servo_gain, metavar="K_P",
                     help="spring-hinged elbow from the elbow servo gain K_P [V/rad] (eq. A3)")
     add_params_argument(p)
     p.add_argument("--method", choices=("exact", "fem"), default="exact",
                    help="exact: the dynamic-stiffness solver (default); fem: the independent "
                         "finite-element model, a cross-check")
-    p.add_argument("--n-elements", type=positive_int, default=None, metavar="N",
-                   help=f"elements per link of the finite-element model, with --method fem "
+    p.add_argument("--n-elements", default=None, metavar="N",
+                   type=bounded_int(1, MAX_N_ELEMENTS, "the FE model is ill-conditioned "
+                                    "beyond a few hundred; --method exact is exact"),
+                   help=f"elements per link of the finite-element model, 1 to "
+                        f"{MAX_N_ELEMENTS}, with --method fem "
                         f"only (default {fem.DEFAULT_N_ELEMENTS}; 4 DOFs per element, so "
                         f"--n-modes must not exceed about 4 N)")
     p.add_argument("--format", choices=("table", "csv", "json"), default="table",

@@ -12,14 +12,23 @@ from pathlib import Path
 from flexarm import paper
 from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import (
+    add_overwrite_argument,
     add_params_argument,
     angle_list,
+    bounded_int,
     emit_json,
     finite_json,
-    nonnegative_float,
-    positive_int,
+    mode_count,
     progress,
+    servo_gain,
 )
+from flexarm.errors import OutputError
+
+#: Most records per angle and duration (--seeds); the plan's tasks are bounded by
+#: flexarm.plan.MAX_TASKS as well.
+MAX_SEEDS = 10_000
+#: Most worker processes of the local cluster (each a Python process of about 100 MB).
+MAX_WORKERS = 256
 
 
 def _positive_list(kind: str):
@@ -73,32 +82,41 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="resolutions of the estimate the peaks are read from [Hz] "
                         "(default the paper's, "
                         + ",".join(f"{r:g}" for r in paper.RESOLUTIONS_HZ) + ")")
-    p.add_argument("--seeds", type=positive_int, default=40, metavar="N",
-                   help="records per angle and duration (default 40)")
+    p.add_argument("--seeds", default=40, metavar="N",
+                   type=bounded_int(1, MAX_SEEDS, "and at most 100000 tasks in all"),
+                   help=f"records per angle and duration, 1 to {MAX_SEEDS} (default 40)")
     p.add_argument("--base-seed", type=int, default=0, metavar="N",
                    help="seed of the plan; each record's seed is derived from it (default 0)")
     p.add_argument("--target", type=target_fraction, default=0.005, metavar="X",
                    help="target relative error of each frequency, 0.5%% or 0.005 "
                         "(default 0.5%%)")
-    p.add_argument("--n-modes", type=positive_int, default=3, metavar="N",
+    p.add_argument("--n-modes", type=mode_count, default=3, metavar="N",
                    help="modes to identify and report (default 3)")
-    p.add_argument("--kp", type=nonnegative_float, default=kp, metavar="K_P",
+    p.add_argument("--kp", type=servo_gain, default=kp, metavar="K_P",
                    help=f"shoulder servo gain K_P [V/rad] (default {kp:g}, the paper's)")
     add_params_argument(p)
     where = p.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                        help="run on an existing dask scheduler instead of a local cluster")
-    where.add_argument("--workers", type=positive_int, default=None, metavar="N",
-                       help="worker processes of the local cluster (default: one per core)")
+    where.add_argument("--workers", type=bounded_int(1, MAX_WORKERS, "processes of this "
+                                                     "machine"), default=None, metavar="N",
+                       help=f"worker processes of the local cluster, 1 to {MAX_WORKERS} "
+                            "(default: one per core)")
     p.add_argument("--out", type=Path, default=Path("flexarm-plan"), metavar="DIR",
                    help="folder of the run: plan.json, tasks.jsonl (streamed), summary.csv, "
                         "summary.json, error_vs_duration.png (default flexarm-plan)")
+    add_overwrite_argument(p, "replace summary.csv, summary.json and error_vs_duration.png "
+                              "in --out if they exist")
     p.add_argument("--resume", action="store_true",
                    help="finish a plan started in --out with the same options, skipping "
                         "the tasks it already finished")
     p.add_argument("--format", choices=("table", "json"), default="table",
                    help="table for people (default) or json for machines")
     p.set_defaults(run=run)
+
+
+#: The files plan writes into --out at the end (besides plan.json and tasks.jsonl).
+SUMMARY_NAMES = ("summary.json", "summary.csv", "error_vs_duration.png")
 
 
 def _reporter():
@@ -114,14 +132,29 @@ def _reporter():
 
 def run(args: argparse.Namespace) -> int:
     from flexarm.parameters import load_parameters
-    from flexarm.plan import PlanConfig, run_plan
-    from flexarm.tools import atomic_path, atomic_write
+    from flexarm.plan import PlanConfig, check_scheduler_address
+    from flexarm.tools import check_output_folder, check_outputs, folder_lock
 
     params = load_parameters(args.params)
     config = PlanConfig(theta2_deg=tuple(float(t) for t in args.theta2),
                         durations_s=args.durations, resolutions_hz=args.resolutions,
                         n_seeds=args.seeds, target=args.target, base_seed=args.base_seed,
                         n_modes=args.n_modes, kp=args.kp)
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler)
+    if not args.out.parent.is_dir():
+        raise OutputError(f"{args.out}: the folder {str(args.out.parent)!r} does not exist")
+    check_output_folder(args.out)
+    check_outputs([(f"--out {args.out}", args.out / name) for name in SUMMARY_NAMES],
+                  overwrite=args.overwrite)
+    with folder_lock(args.out, "flexarm plan"):  # the lock reproduce and calibrate take
+        return _run(args, params, config)
+
+
+def _run(args: argparse.Namespace, params, config) -> int:
+    from flexarm.plan import run_plan
+    from flexarm.tools import atomic_path, atomic_write, commit_outputs
+
     result = run_plan(config, params, args.out, scheduler=args.scheduler,
                       n_workers=args.workers, resume=args.resume, progress=_reporter())
     payload, _ = finite_json({**result.to_dict(), "notes": []})
@@ -133,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
     fig = result.plot()
     with atomic_path(args.out / "error_vs_duration.png") as tmp:
         fig.savefig(tmp, format="png", dpi=120)
+    commit_outputs()  # in place before the folder's lock is let go
     if args.format == "json":
         emit_json({**result.to_dict(), "notes": []})
         return 0

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from flexarm import paper
 from flexarm.cli import COMMAND_HELP
-from flexarm.cli._common import emit_json
+from flexarm.cli._common import add_overwrite_argument, emit_json
 from flexarm.errors import LogFormatError
 from flexarm.experiments import quiet, stderr_progress
 from flexarm.experiments.calibration import DEFAULT_FREE
@@ -23,10 +23,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "with its JSON summary. Everything is written into a temporary folder "
                     "beside --out that replaces --out only when the run is complete.")
     p.add_argument("--out", default="results", metavar="DIR",
-                   help="output folder (default: results). It must be new, empty, or the "
-                        "output of an earlier run, which is replaced as a whole; a folder "
-                        "with other files is refused, and so is a second run into the same "
-                        "folder while one is writing")
+                   help="output folder (default: results). It must be new, empty, or (with "
+                        "--overwrite) the output of an earlier run, which is replaced as a "
+                        "whole; a folder with other files is refused, and so is a second run "
+                        "into the same folder while one is writing")
+    add_overwrite_argument(p, "replace the folder of an earlier run (only the files that "
+                              "run wrote: a file added to it since is refused)")
     p.add_argument("--logs", metavar="DIR",
                    help="folder of your own logs (*.csv, *.tsv, *.txt, each with "
                         "elbow_angle_deg in its header), checked before anything is "
@@ -66,14 +68,22 @@ def _kp(value: float | None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flexarm.experiments.reproduce import reproduce  # heavy imports only when used
+    from flexarm.experiments.reproduce import (  # heavy imports only when used
+        check_replaceable,
+        reproduce,
+    )
+    from flexarm.tools import note_input
 
     params = load_parameters(args.params)
-    if args.logs is not None and not Path(args.logs).is_dir():
-        raise LogFormatError(f"{args.logs}: --logs must be a folder of logs")
+    if args.logs is not None:
+        if not Path(args.logs).is_dir():
+            raise LogFormatError(f"{args.logs}: --logs must be a folder of logs")
+        note_input(args.logs)
+    check_replaceable(Path(args.out), args.overwrite)  # before --logs is identified
     result = reproduce(params, args.out, quick=args.quick, logs_dir=args.logs,
                        seed=args.seed, calibrate=args.calibrate,
-                       progress=quiet if args.quiet else stderr_progress)
+                       progress=quiet if args.quiet else stderr_progress,
+                       overwrite=args.overwrite)
     s = result.summary
     if args.format == "json":
         emit_json(s)

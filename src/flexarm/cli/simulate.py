@@ -12,18 +12,30 @@ from flexarm import paper
 from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import (
     add_loop_arguments,
+    add_overwrite_argument,
     add_params_argument,
+    bounded_float,
     emit_json,
     frequency_band,
-    nonnegative_float,
     output_file,
     positive_float,
     progress,
+    servo_gain,
 )
 from flexarm.errors import ModelError, OutputError, ParameterError
-from flexarm.logs import EXCITE
+from flexarm.logs import EXCITE, SAMPLE_RATE_BOUNDS_HZ
 from flexarm.parameters import load_parameters
 from flexarm.simulate import DEFAULTS, check_log_fits, simulate_experiment
+from flexarm.tools import check_outputs, commit_outputs
+
+#: Ranges of the signal options: the rates those the log reader accepts; a voltage or an
+#: acceleration RMS past 1e6 (V, m/s^2) is beyond any amplifier or accelerometer, and its log
+#: would come near the reader's bound of 1e100 once the arm's response multiplies it.
+_RATE = bounded_float(*SAMPLE_RATE_BOUNDS_HZ, open_lo=False, unit="Hz",
+                      why="the rates a log may have")
+_SIGNAL = bounded_float(0.0, 1e6, why="beyond any amplifier or accelerometer")
+_LSB = bounded_float(0.0, 1e6, open_lo=True, unit="m/s^2",
+                     why="beyond any accelerometer's range")
 
 #: Runs longer than this get progress lines on stderr [s of wall time].
 _PROGRESS_AFTER_S = 2.0
@@ -67,7 +79,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="The log format and its header keys are described in docs/log-format.md.",
         formatter_class=_HelpFormatter)
     add_loop_arguments(p, n_modes=DEFAULTS["n_modes"])
-    p.add_argument("--kp2", type=nonnegative_float, default=None, metavar="K_P2",
+    p.add_argument("--kp2", type=servo_gain, default=None, metavar="K_P2",
                    help="close the elbow loop too, with this elbow servo gain K_P2 [V/rad] "
                         f"(the paper's is {paper.ELBOW_KP_V_PER_RAD:g}); the model then uses "
                         "modes with both joints free, --n-modes counting both rigid-body "
@@ -79,7 +91,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=positive_float, required=True, metavar="S",
                    help="record length [s]")
     rate = DEFAULTS["sample_rate_hz"]
-    p.add_argument("--sample-rate", type=positive_float, default=rate, metavar="HZ",
+    p.add_argument("--sample-rate", type=_RATE, default=rate, metavar="HZ",
                    help=f"sample rate of the log (the DAQ's logging rate) [Hz] "
                         f"(default {rate:g})")
     p.add_argument("--seed", type=int, required=True, metavar="N",
@@ -87,19 +99,20 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "same seed gives the same log")
     p.add_argument("--out", required=True, type=output_file, metavar="LOG.csv",
                    help="output log file in an existing folder (written atomically)")
-    p.add_argument("--internal-rate", type=positive_float,
+    add_overwrite_argument(p, "replace the --out log if it exists")
+    p.add_argument("--internal-rate", type=_RATE,
                    default=DEFAULTS["internal_rate_hz"], metavar="HZ",
                    help="internal simulation rate [Hz], a whole multiple of --sample-rate "
                         f"(default {DEFAULTS['internal_rate_hz']:g})")
-    p.add_argument("--noise-rms", type=nonnegative_float, default=DEFAULTS["noise_rms_v"],
+    p.add_argument("--noise-rms", type=_SIGNAL, default=DEFAULTS["noise_rms_v"],
                    metavar="V", help="injected voltage RMS [V] (default 1)")
     lo, hi = DEFAULTS["band_hz"]
     p.add_argument("--band", type=_band, default=DEFAULTS["band_hz"], metavar="LO:HI",
                    help=f"band of the injected voltage [Hz] (default {lo:g}:{hi:g})")
-    p.add_argument("--accel-noise", type=nonnegative_float,
+    p.add_argument("--accel-noise", type=_SIGNAL,
                    default=DEFAULTS["accel_noise_rms"], metavar="RMS",
                    help="accelerometer noise RMS [m/s^2] (default 0.001)")
-    p.add_argument("--lsb", type=positive_float, default=None, metavar="LSB",
+    p.add_argument("--lsb", type=_LSB, default=None, metavar="LSB",
                    help="acceleration quantisation step [m/s^2] (default none)")
     add_params_argument(p, "; its digest goes in the header")
     p.add_argument("--format", choices=("table", "json"), default="table",
@@ -143,8 +156,9 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--seed {args.seed}: must be a whole number >= 0")
     excite = _check_inputs(args)
     out = args.out
-    _check_size(args, out)
     params = load_parameters(args.params)
+    check_outputs([("--out", out)], overwrite=args.overwrite)
+    _check_size(args, out)
     start = time.monotonic()
     last = [-1]
 
@@ -168,6 +182,7 @@ def run(args: argparse.Namespace) -> int:
         if prefix is None or not str(error).startswith(prefix):
             raise
         raise ModelError(f"--kp2 {args.kp2:g}: {str(error).removeprefix(prefix)}") from None
+    commit_outputs()  # the log in place before it is reported written
     if args.format == "json":
         emit_json({"path": str(written.path), "samples": written.n_samples,
                    "duration_s": written.duration_s, "header": written.metadata})

@@ -36,18 +36,15 @@ from flexarm.experiments.calibration import DEFAULT_FREE
 from flexarm.experiments.report import summarise, write_report
 from flexarm.parameters import ArmParameters
 from flexarm.tools import (
-    inputs_inside,
+    check_output_folder,
+    folder_lock,
     output_error,
     remove_stale_temporaries,
     temporary_prefix,
+    unstaged,
 )
 
-try:
-    import fcntl
-except ImportError:  # pragma: no cover - not reached on Linux or macOS
-    fcntl = None
-
-__all__ = ["MARKER", "Reproduction", "output_folder", "reproduce"]
+__all__ = ["MARKER", "Reproduction", "check_replaceable", "output_folder", "reproduce"]
 
 #: The file that marks a folder as written by ``flexarm reproduce`` (so it may be replaced).
 MARKER = ".flexarm-reproduce"
@@ -67,63 +64,66 @@ class Reproduction:
     elbow_servo: elbow_servo.ElbowServoResult | None = None
 
 
-def _check_replaceable(out: Path) -> None:
-    """Refuse an ``out`` that is not a folder, or a non-empty folder this tool did not write."""
+def _written_files(folder: Path) -> list[str]:
+    """Every file under ``folder`` (relative paths, sorted): what a run wrote."""
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*")
+                  if not p.is_dir() and p.name != MARKER)
+
+
+def check_replaceable(out: Path, overwrite: bool) -> None:
+    """Refuse an ``out`` that is not a folder, a non-empty folder this tool did not write, an
+    earlier run's folder without ``overwrite``, one holding a file the earlier run did not
+    write (a file of the user's, which replacing the folder would delete) and one that is,
+    holds or lies inside an input.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> from flexarm.errors import OutputError
+    >>> from flexarm.experiments.reproduce import MARKER, check_replaceable
+    >>> out = Path(tempfile.mkdtemp()) / "results"
+    >>> out.mkdir()
+    >>> _ = (out / MARKER).write_text(json.dumps({"files": ["report.md"]}))
+    >>> _ = (out / "report.md").write_text("# report")
+    >>> check_replaceable(out, overwrite=True)  # an earlier run's folder: replaceable
+    >>> _ = (out / "notes.txt").write_text("mine")
+    >>> try:
+    ...     check_replaceable(out, overwrite=True)
+    ... except OutputError as exc:
+    ...     print(str(exc).split(", ")[0].rsplit("/", 1)[1])
+    notes.txt
+    """
     try:
         if out.is_symlink() or (out.exists() and not out.is_dir()):
             raise OutputError(f"{out}: exists and is not a folder; --out names a folder "
                               "(it is replaced as a whole)")
+        check_output_folder(out)
         if not out.exists():
             return
         entries = [p.name for p in out.iterdir()]
+        if not entries:
+            return
+        if MARKER not in entries:
+            raise OutputError(f"{out}: folder is not empty and was not written by flexarm "
+                              "reproduce; choose a new folder or empty this one")
+        if not overwrite:
+            raise OutputError(f"{out}: holds the output of an earlier run; pass --overwrite "
+                              "to replace it as a whole, or choose another folder")
+        try:
+            listed = json.loads((out / MARKER).read_text(encoding="utf-8")).get("files")
+        except (ValueError, AttributeError):
+            listed = None
+        if isinstance(listed, list):  # markers of older versions list no files: all theirs
+            extra = sorted(set(_written_files(out)) - set(map(str, listed)))
+            if extra:
+                raise OutputError(f"{out}: holds {out / extra[0]}, which the earlier run did "
+                                  "not write; replacing the folder would delete it: move it "
+                                  "out or choose another folder")
+    except OutputError:
+        raise
     except OSError as exc:
-        if isinstance(exc, OutputError):
-            raise
         raise output_error(out, exc, "cannot read the folder") from None
-    if entries and MARKER not in entries:
-        raise OutputError(f"{out}: folder is not empty and was not written by flexarm "
-                          "reproduce; choose a new folder or empty this one")
-    inside = inputs_inside(out)
-    if inside:
-        raise OutputError(f"{out}: holds an input of this run ({inside[0]}); it would be "
-                          "replaced: copy the input elsewhere or choose another --out")
-
-
-@contextlib.contextmanager
-def _lock(out: Path) -> Iterator[None]:
-    """Hold ``.NAME.flexarm-lock`` beside ``out``; refuse if another process holds it."""
-    path = out.parent / f".{out.name}.flexarm-lock"
-    if fcntl is None:  # pragma: no cover - no advisory locks on this system
-        yield
-        return
-    while True:
-        try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
-        except OSError as exc:
-            raise output_error(out, exc, "cannot create its lock file") from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.read(fd, 32).decode("ascii", "replace").strip() or "unknown"
-            os.close(fd)
-            raise OutputError(f"{out}: another flexarm reproduce is writing here "
-                              f"(pid {holder})") from None
-        # the holder before us may have removed the file after we opened it: lock anew
-        try:
-            same = os.fstat(fd).st_ino == os.stat(path).st_ino
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
-    try:
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
-        yield
-    finally:
-        with contextlib.suppress(OSError):
-            path.unlink()  # while still locked: a waiter re-checks the inode
-        os.close(fd)
 
 
 def _umask() -> int:
@@ -133,18 +133,24 @@ def _umask() -> int:
 
 
 @contextlib.contextmanager
-def output_folder(out_dir: str | Path) -> Iterator[Path]:
+def output_folder(out_dir: str | Path, *, overwrite: bool = True) -> Iterator[Path]:
     """Yield a fresh temporary folder beside ``out_dir``; it replaces ``out_dir`` on success.
 
     Refuses (:class:`OutputError`, before anything is written) an ``out_dir`` that is a file,
-    a non-empty folder without the :data:`MARKER` of an earlier run, a folder holding an input
-    of this run, or one another run is writing. On any exception, SIGTERM included (under the
-    CLI), the temporary folder is removed and ``out_dir`` keeps its earlier content.
+    a non-empty folder without the :data:`MARKER` of an earlier run, an earlier run's folder
+    when ``overwrite`` is false or when it holds a file that run did not write (the marker
+    lists what it wrote), a folder that is, holds or lies inside an input of this run, or one
+    another run is writing (:func:`flexarm.tools.folder_lock`). On any exception, SIGTERM
+    included (under the CLI), the temporary folder is removed and ``out_dir`` keeps its
+    earlier content.
 
     Parameters
     ----------
     out_dir : str or Path
         The output folder.
+    overwrite : bool
+        Whether an earlier run's folder may be replaced (``flexarm reproduce --overwrite``;
+        the API's default True).
 
     Yields
     ------
@@ -178,13 +184,13 @@ def output_folder(out_dir: str | Path) -> Iterator[Path]:
     >>> tmp.cleanup()
     """
     out = Path(out_dir)
-    _check_replaceable(out)
+    check_replaceable(out, overwrite)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise output_error(out, exc, f"cannot create the folder {out.parent}") from None
-    with _lock(out):
-        _check_replaceable(out)  # again, now that no other run can change it
+    with folder_lock(out, "flexarm reproduce"), unstaged():  # the folder is replaced whole
+        check_replaceable(out, overwrite)  # again, now that no other run can change it
         remove_stale_temporaries(out)
         try:
             tmp = Path(tempfile.mkdtemp(prefix=temporary_prefix(out), dir=out.parent))
@@ -195,7 +201,8 @@ def output_folder(out_dir: str | Path) -> Iterator[Path]:
             yield tmp
             try:
                 marker = {"tool": "flexarm reproduce", "version": __version__,
-                          "pid": os.getpid(), "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}
+                          "pid": os.getpid(), "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                          "files": _written_files(tmp)}
                 (tmp / MARKER).write_text(json.dumps(marker) + "\n", encoding="utf-8")
                 os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it private
                 if out.exists():
@@ -218,7 +225,7 @@ def output_folder(out_dir: str | Path) -> Iterator[Path]:
 def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False,
               logs_dir: str | Path | None = None, seed: int | None = None,
               calibrate: Sequence[str] | None = DEFAULT_FREE,
-              progress: Progress = quiet) -> Reproduction:
+              progress: Progress = quiet, overwrite: bool = True) -> Reproduction:
     """Reproduce the paper's results into ``out_dir`` (figures, tables, report).
 
     ``logs_dir`` is read and checked first; then every study writes into a temporary folder
@@ -241,6 +248,8 @@ def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False
         None or empty: no calibration. Ignored without ``logs_dir``.
     progress : callable
         Receives one line per step.
+    overwrite : bool
+        Whether the folder of an earlier run may be replaced (see :func:`output_folder`).
 
     Returns
     -------
@@ -285,7 +294,7 @@ def reproduce(params: ArmParameters, out_dir: str | Path, *, quick: bool = False
     if seed is not None:
         s3 = replace(s3, seed=seed)
     user_logs = None if logs_dir is None else figure3.read_user_logs(logs_dir, s3)
-    with output_folder(out) as tmp:
+    with output_folder(out, overwrite=overwrite) as tmp:
         r3 = figure3.run(params, s3, tmp, user_logs=user_logs, progress=progress)
         ra2 = figure_a2.run(params, getattr(figure_a2, pick), tmp, progress=progress)
         rg = gain_map.run(params, getattr(gain_map, pick), tmp, progress=progress)
