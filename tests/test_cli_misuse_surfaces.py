@@ -294,6 +294,9 @@ CASES: list[Case] = [
     case("identify-kp-1e308", "identify log.csv --kp 1e308",
          r"--kp: '1e308': expected a number > 0 V/rad and <= 1e\+06 V/rad"),
     # ---- silent wrong answers ---------------------------------------------------------------
+    # 1e15 N m/rad gave mode 1 at 0.250 Hz instead of the locked elbow's 0.179 Hz (round-off)
+    case("modes-elbow-stiffness-1e15", "modes --theta2 0 --elbow-stiffness 1e15",
+         r"elbow_stiffness = 1e\+15 N m/rad: xi2 = k2 L / EI2 = 5\.39e\+15 is above 1e\+09"),
     case("identify-record-copied", "identify log.csv copy.csv",
          r"copy\.csv: the same record as log\.csv \(identical content",
          copy("log.csv", "copy.csv")),

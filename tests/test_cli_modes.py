@@ -73,7 +73,7 @@ def test_params_file_override(capsys, tmp_path, table2):
     [
         (["--theta2", "abc"], r"--theta2: 'abc': expected angles"),
         (["--theta2", "90:0:15"], r"step > 0 and stop >= start"),
-        (["--n-modes", "0"], r"--n-modes: '0': expected a positive whole number"),
+        (["--n-modes", "0"], r"--n-modes: '0': expected a whole number from 1 to 1000"),
         (["--kp", "-1"], r"--kp: '-1': expected a number >= 0"),
         (["--kp", "1", "--shoulder", "clamped"], r"not allowed with argument"),
         (["--params", "/nonexistent/p.toml"], r"/nonexistent/p\.toml: no such file"),
@@ -169,7 +169,8 @@ def test_fem_mesh_option(capsys, table2):
          r"--n-modes 1000: the finite-element model with --n-elements 48 has only \d+ "
          r"degrees of freedom; use --n-elements \d+ or more"),
         (["--n-elements", "8"], r"--n-elements 8: applies to --method fem only"),
-        (["--method", "fem", "--n-elements", "0"], r"--n-elements: '0': expected a positive"),
+        (["--method", "fem", "--n-elements", "0"],
+         r"--n-elements: '0': expected a whole number from 1 to 400"),
     ],
     ids=["fem-too-many-modes", "mesh-without-fem", "zero-elements"],
 )

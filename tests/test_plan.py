@@ -179,7 +179,7 @@ def test_cli_writes_the_summary_of_a_finished_plan(reference, capsys):
     (["--target", "0%"], "between 0 and 100"),
     (["--durations", "0,10"], "must be > 0"),
     (["--durations", "10,10"], "listed twice"),
-    (["--seeds", "0"], "positive whole number"),
+    (["--seeds", "0"], "whole number from 1 to 10000"),
 ], ids=["target-not-a-fraction", "target-zero", "duration-zero", "duration-twice", "seeds-0"])
 def test_cli_misuse_is_one_line(argv, message, capsys, tmp_path):
     with pytest.raises(SystemExit) as exc:

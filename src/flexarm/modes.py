@@ -119,6 +119,13 @@ def _outer(row: np.ndarray, weight: np.ndarray | float) -> np.ndarray:
     return np.asarray(weight).reshape(-1, 1, 1) * row[:, :, None] * row[:, None, :]
 
 
+#: Largest finite elbow stiffness, as xi2 = k2 L / EI2 (Table 1): measured on Table 2 at 0 and
+#: 1 rad, the frequencies of a finite stiffness differ from the locked elbow's by 2.7e-8 at
+#: xi2 = 5e8 (round-off and the physics alike), 2.3e-7 at 5e9, 3.7e-6 at 5e10 and 7.7e-4 at
+#: 5e12: past 1e9 the round-off, not the joint, makes the difference.
+MAX_ELBOW_XI = 1e9
+
+
 def _check_stiffness(name: str, value: np.ndarray) -> None:
     if np.any(np.isnan(value)) or np.any(value < 0):
         raise ParameterError(f"{name} = {value!r}: must be >= 0 [N m/rad] (inf = rigid)")
@@ -138,6 +145,14 @@ def _two_link_assembly(params: ArmParameters, theta2: np.ndarray, shoulder_stiff
     _check_stiffness("shoulder_stiffness", k1)
     _check_stiffness("elbow_stiffness", k2)
     l1, l2 = params.link1, params.link2
+    xi2 = np.where(np.isinf(k2), 0.0, k2) * (l1.length + l2.length) / l2.flexural_rigidity
+    if np.max(xi2, initial=0.0) > MAX_ELBOW_XI:
+        worst = float(np.max(k2[np.isfinite(k2)]))
+        raise ParameterError(
+            f"elbow_stiffness = {worst:g} N m/rad: xi2 = k2 L / EI2 = {np.max(xi2):.3g} is "
+            f"above {MAX_ELBOW_XI:g}, where the solver loses digits to round-off (2e-7 "
+            "relative at 5e9, 8e-4 at 5e12) while the joint is locked to 8 digits: give inf "
+            "(a locked elbow)")
     clamped = bool(np.all(np.isinf(k1)))
     locked = bool(np.all(np.isinf(k2)))
     names = ["hub_rotation", "elbow_displacement", "elbow_rotation", "link2_root_rotation",

@@ -132,7 +132,7 @@ def _reporter():
 
 def run(args: argparse.Namespace) -> int:
     from flexarm.parameters import load_parameters
-    from flexarm.plan import PlanConfig, check_scheduler_address
+    from flexarm.plan import MANIFEST, PlanConfig, check_scheduler_address
     from flexarm.tools import check_output_folder, check_outputs, folder_lock
 
     params = load_parameters(args.params)
@@ -145,6 +145,9 @@ def run(args: argparse.Namespace) -> int:
     if not args.out.parent.is_dir():
         raise OutputError(f"{args.out}: the folder {str(args.out.parent)!r} does not exist")
     check_output_folder(args.out)
+    if not args.resume and (args.out / MANIFEST).exists():  # the likelier mistake, said first
+        raise OutputError(f"{args.out / MANIFEST}: a plan was already run into this folder; "
+                          "pass --resume to finish it, or choose another folder")
     check_outputs([(f"--out {args.out}", args.out / name) for name in SUMMARY_NAMES],
                   overwrite=args.overwrite)
     with folder_lock(args.out, "flexarm plan"):  # the lock reproduce and calibrate take
