@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -177,7 +178,8 @@ def test_logs_inside_the_output_are_refused(capsys, tmp_path):
     before = _snapshot(tmp_path)
     assert main(["reproduce", "--quick", "--quiet", "--out", str(out), "--logs",
                  str(out / "logs")]) == 2
-    assert "holds an input of this run" in _err_line(capsys)
+    assert re.search(r"results: --out holds .*results/logs, an input of this run",
+                     _err_line(capsys))
     assert _snapshot(tmp_path) == before
 
 

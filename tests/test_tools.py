@@ -356,7 +356,7 @@ def test_output_folder_that_is_holds_or_lies_inside_an_input(tmp_path):
     (logs / "sub").mkdir(parents=True)
     try:
         note_input(logs)
-        for folder, says in ((logs, "is an input"), (tmp_path, "holds an input"),
+        for folder, says in ((logs, "is an input"), (tmp_path, "holds .*an input"),
                              (logs / "sub", "lies inside the input folder")):
             with pytest.raises(OutputError, match=says):
                 tools.check_output_folder(folder)

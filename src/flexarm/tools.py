@@ -782,8 +782,9 @@ def check_output_folder(folder: str | Path, option: str = "--out") -> None:
                                   "would be read as inputs by the next run")
     inside = inputs_inside(folder)
     if inside:
-        raise _plain_output_error(f"{folder}: {option} holds an input of this run "
-                                  f"({inside[0]}); choose a folder of its own")
+        shown = folder / inside[0].relative_to(root)
+        raise _plain_output_error(f"{folder}: {option} holds {shown}, an input of this run; "
+                                  "choose a folder of its own")
     holder = _input_folder_holding(folder)
     if holder is not None:
         raise _plain_output_error(f"{folder}: {option} lies inside the input folder {holder}; "
