@@ -141,6 +141,23 @@ def test_stiff_joint_tends_to_rigid(table2, joint):
     assert np.all(gaps[-1] < 2e-4)
 
 
+def test_an_elbow_stiffer_than_round_off_allows_is_refused(table2):
+    # past xi2 = k2 L / EI2 = 1e9 round-off moved the frequencies (at 1e15 N m/rad mode 1 was
+    # 0.250 Hz, the locked elbow's 0.179 Hz); just below it they are the locked elbow's to
+    # 1e-6 relative (the compliance 1/xi2 is 1e-9; round-off measured 2.3e-7 at xi2 = 5e9)
+    from flexarm.errors import ParameterError
+    from flexarm.modes import MAX_ELBOW_XI
+
+    top = 0.99 * MAX_ELBOW_XI * table2.link2.flexural_rigidity / (
+        table2.link1.length + table2.link2.length)
+    locked = eigenfrequencies(table2, 0.7, 4).frequency_hz[0]
+    stiff = eigenfrequencies(table2, 0.7, 4, elbow_stiffness=top).frequency_hz[0]
+    assert stiff == pytest.approx(locked, rel=1e-6)
+    with pytest.raises(ParameterError, match=r"elbow_stiffness = .*xi2 = k2 L / EI2 = "
+                                             r"1\.0[0-9]e\+09 is above 1e\+09"):
+        eigenfrequencies(table2, 0.7, 4, elbow_stiffness=1.02 * top / 0.99)
+
+
 def test_mirror_configurations_agree(table2):
     th = np.array([0.3, 1.0, 1.5, 2.5])
     a = eigenfrequencies(table2, th, 5, shoulder_stiffness=5.0).omega
