@@ -508,6 +508,7 @@ def test_an_nptdms_record_beside_a_stale_index_is_read_from_the_file(case_folder
                               scratch).stdout)
     assert out["elbow_angle_deg"] == 30.0
     assert out["resolution_hz"] == reference["resolution_hz"]  # 100 Hz, not 50 Hz
+    assert any("rec.tdms_index beside the file was not used" in n for n in out["notes"])
     # the same samples as the CSV log: the same fit (CSV cells round-trip exactly)
     np.testing.assert_allclose([f["frequency_hz"] for f in out["fit"]],
                                [f["frequency_hz"] for f in reference["fit"]], rtol=1e-12)

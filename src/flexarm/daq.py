@@ -30,6 +30,7 @@ raises :class:`~flexarm.errors.LogFormatError` with one line naming the file.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import math
 import re
@@ -428,10 +429,16 @@ def _read(path: str | Path, channels: Callable[[Path, float], _Channels],
     path = _open(path)
     logs._check_options(path, None, None, accel_unit, time_unit, sample_rate_hz,
                         time_tolerance, gap_factor, min_samples)
-    return _build(path, channels(path, time_tolerance), columns=columns,
-                  ignore_columns=ignore_columns, accel_unit=accel_unit, time_unit=time_unit,
-                  sample_rate_hz=sample_rate_hz, time_tolerance=time_tolerance,
-                  gap_factor=gap_factor, min_samples=min_samples, channels=output_channels)
+    log = _build(path, channels(path, time_tolerance), columns=columns,
+                 ignore_columns=ignore_columns, accel_unit=accel_unit, time_unit=time_unit,
+                 sample_rate_hz=sample_rate_hz, time_tolerance=time_tolerance,
+                 gap_factor=gap_factor, min_samples=min_samples, channels=output_channels)
+    index = Path(f"{path}_index")
+    if path.suffix.lower() == ".tdms" and index.exists():
+        log = dataclasses.replace(log, notes=(*log.notes, (
+            f"{index.name} beside the file was not used: the channels and properties are "
+            "read from the TDMS file itself (an index may be left by another recording)")))
+    return log
 
 
 def read_tdms(path: str | Path, *, columns: Mapping[str, str] | None = None,
