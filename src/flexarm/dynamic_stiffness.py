@@ -69,33 +69,60 @@ _SERIES_LIMIT = 1.0
 _KRYLOV_LIMIT = 2.0
 
 
+_NAMES = tuple(_SERIES)
+_COEFFS = np.array([_SERIES[name] for name in _NAMES])  # (6, 8), powers x^0, x^4, ...
+
+
+def _entry_array(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The six distinct entries of D L^3/EI (order of ``_SERIES``) and the delta of each x.
+
+    Returns ``(entries, delta)``: entries of shape ``(6,) + x.shape`` and
+    delta = (1 - cos x cosh x) / cosh x, the clamped-clamped frequency determinant (zero at
+    the beam's poles; positive for 0 < x < 4.730). Only the branch each x needs is
+    evaluated; an array of x on one side of the limit is done without masks.
+    """
+    x = np.asarray(x, dtype=float)
+    out = np.empty((6, *x.shape))
+    delta = np.empty(x.shape)
+    small = x < _SERIES_LIMIT
+    if np.all(small):
+        out[...], delta[...] = _series_entries(x)
+    elif not np.any(small):
+        out[...], delta[...] = _closed_entries(x)
+    else:
+        out[:, small], delta[small] = _series_entries(x[small])
+        out[:, ~small], delta[~small] = _closed_entries(x[~small])
+    return out, delta
+
+
+def _series_entries(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    x4 = x**4
+    acc = np.zeros((6, *x.shape))
+    for c in _COEFFS.T[::-1]:
+        acc = acc * x4 + c.reshape((6,) + (1,) * x.ndim)
+    # 1 - cos x cosh x = x^4/6 - x^8/2520 + x^12/7484400 - ... (alternating, x < 1)
+    delta = x4 * (1 / 6 - x4 * (1 / 2520 - x4 / 7484400)) / np.cosh(x)
+    return acc, delta
+
+
+def _closed_entries(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    s, c = np.sin(x), np.cos(x)
+    ex = np.exp(-x)
+    sech = 2.0 * ex / (1.0 + ex * ex)
+    tanh = np.tanh(x)
+    delta = sech - c  # (1 - cos x cosh x) / cosh x
+    x2 = x * x / delta
+    x1 = x / delta
+    x3 = x2 * x
+    st = s * tanh
+    return np.stack([x3 * (s + c * tanh), x2 * st, -x3 * (s * sech + tanh),
+                     x2 * (1.0 - c * sech), x1 * (s - c * tanh), x1 * (tanh - s * sech)]), delta
+
+
 def _entries(x: np.ndarray) -> dict[str, np.ndarray]:
     """The six distinct entries of D L^3/EI (without the powers of L) at x = beta L."""
-    x = np.asarray(x, dtype=float)
-    out = {name: np.empty_like(x) for name in _SERIES}
-    small = x < _SERIES_LIMIT
-    if np.any(small):
-        x4 = x[small] ** 4
-        for name, coeffs in _SERIES.items():
-            acc = np.zeros_like(x4)
-            for c in reversed(coeffs):
-                acc = acc * x4 + c
-            out[name][small] = acc
-    large = ~small
-    if np.any(large):
-        xl = x[large]
-        s, c = np.sin(xl), np.cos(xl)
-        ex = np.exp(-xl)
-        sech = 2.0 * ex / (1.0 + ex * ex)
-        tanh = np.tanh(xl)
-        delta = sech - c  # (1 - cos x cosh x) / cosh x
-        out["d00"][large] = xl**3 * (s + c * tanh) / delta
-        out["d01"][large] = xl**2 * s * tanh / delta
-        out["d02"][large] = -(xl**3) * (s * sech + tanh) / delta
-        out["d03"][large] = xl**2 * (1.0 - c * sech) / delta
-        out["d11"][large] = xl * (s - c * tanh) / delta
-        out["d13"][large] = xl * (tanh - s * sech) / delta
-    return out
+    values, _ = _entry_array(x)
+    return dict(zip(_NAMES, values))
 
 
 def beam_dynamic_stiffness(flexural_rigidity: float, mass_per_length: float, length: float,

@@ -57,6 +57,8 @@ from flexarm.servo import reflected_inertia
 if TYPE_CHECKING:
     import pandas as pd
 
+    from flexarm.chain_parameters import ChainParameters
+
 # scipy.linalg is loaded on first use (scipy's lazy submodules): start-up time (issue 14)
 scipy = lazy_module("scipy")
 
@@ -66,6 +68,9 @@ __all__ = [
     "FEFrequencySweep",
     "FEMatrices",
     "FEModes",
+    "fe_chain_eigenfrequencies",
+    "fe_chain_matrices",
+    "fe_chain_modes",
     "fe_count_below",
     "fe_damped_poles",
     "fe_eigenfrequencies",
@@ -940,3 +945,195 @@ def fe_damped_poles(params: ArmParameters, theta2: float, *, hub_stiffness: floa
                  damping_ratio=split.damping_ratio[:n_modes], real_poles=split.real_poles,
                  poles=np.concatenate([split.poles[:n_modes],
                                        split.poles[len(split.poles) - n_real:]]))
+
+
+# --------------------------------------------------------------------------- N links
+
+
+def fe_chain_matrices(params: ChainParameters, joint_angles: Sequence[float], *,
+                      joint_stiffness: Sequence[float] | None = None,
+                      n_elements: int = DEFAULT_N_ELEMENTS) -> FEMatrices:
+    """Stiffness and mass matrices of an N-link arm (docs/model.md, "N links").
+
+    Parameters
+    ----------
+    params : flexarm.chain_parameters.ChainParameters
+        The N links and motors.
+    joint_angles : sequence of N - 1 floats
+        theta2 ... thetaN [rad] (empty for one link).
+    joint_stiffness : sequence of N floats, optional
+        k1 ... kN [N m/rad]: ``math.inf`` locks joint j (clamps the shoulder), 0 frees it.
+        Default: all locked, the shoulder clamped.
+    n_elements : int, default DEFAULT_N_ELEMENTS
+        Hermite elements per link.
+
+    Returns
+    -------
+    FEMatrices
+        ``theta2`` is theta2 (NaN for one link); ``elbow_relative_rotation_row`` is joint
+        2's relative rotation (zero when locked or for one link).
+
+    Notes
+    -----
+    The constraints, written out joint by joint as in :func:`fe_matrices`: link j's root
+    rotation is ``psi_j`` (free for a hinged joint, else equal to link j - 1's tip slope;
+    link 1's is the hub rotation psi0); the joint axis after link j moves across link j by
+    ``v_j = w_j(L_j) + o_tj w_j'(L_j)`` and, with link j, along it by ``u_j``; link j + 1
+    then translates along its axis by ``u_(j+1) = u_j cos theta + v_j sin theta`` and its
+    root is ``w_(j+1)(0) = v_j cos theta - u_j sin theta + o_h(j+1) psi_(j+1)``. Rigid-body
+    terms of 2T: ``(m_bj + m_tj) u_j^2``, ``m_tj v_j^2``, ``I_tj w_j'(L_j)^2`` and the hub
+    inertia ``I_hj + I_mj N_gj^2`` on the joint's relative rotation.
+
+    Examples
+    --------
+    >>> from flexarm.chain_parameters import load_chain_parameters
+    >>> from flexarm.fem import fe_chain_matrices, fe_matrices
+    >>> from flexarm import default_parameters
+    >>> chain = fe_chain_matrices(load_chain_parameters(), [0.5], n_elements=8)
+    >>> chain.n_dofs == fe_matrices(default_parameters(), 0.5, n_elements=8).n_dofs
+    True
+    """
+    func = "fe_chain_matrices"
+    n = validation.count("n_elements", n_elements, where=func)
+    n_links = params.n_links
+    angles = [validation.finite(f"joint_angles[{i}]", a, "rad", where=func)
+              for i, a in enumerate(joint_angles)]
+    if len(angles) != n_links - 1:
+        raise ParameterError(f"{func}: {len(angles)} joint angles for {n_links} links "
+                             f"(theta2..theta{n_links})")
+    stiff = [math.inf] * n_links if joint_stiffness is None else list(joint_stiffness)
+    if len(stiff) != n_links:
+        raise ParameterError(f"{func}: {len(stiff)} joint stiffnesses for {n_links} joints")
+    stiff = [validation.nonnegative(f"joint_stiffness[{j + 1}]", k, "N m/rad", where=func,
+                                    allow_inf=True) for j, k in enumerate(stiff)]
+    model = _Model(n)
+    first = params.link(1)
+    hub = _hub(model, func, "joint_stiffness[1]", stiff[0],
+               first.hub_inertia + reflected_inertia(params.motor(1)))
+    axial: dict[str, float] = {}  # u_(j-1), along link j - 1
+    across: dict[str, float] = {}  # v_(j-1), across link j - 1
+    tip_slope = None
+    relative_2 = None
+    direction = [0.0]
+    for j in range(1, n_links + 1):
+        link = params.link(j)
+        name = f"link{j}"
+        if j == 1:
+            root_slope = "psi0"
+            root_w: dict[str, float] = {"psi0": link.hub_offset}
+            u_j: dict[str, float] = {}
+        else:
+            theta = angles[j - 2]
+            direction.append(direction[-1] + theta)
+            c, s = math.cos(theta), math.sin(theta)
+            root_slope = f"psi{j}"
+            if math.isinf(stiff[j - 1]):
+                model.fixed(root_slope, {tip_slope: 1.0})
+            else:
+                model.free(root_slope)
+                relative = {root_slope: 1.0, tip_slope: -1.0}
+                model.spring(stiff[j - 1], relative)
+                model.mass(link.hub_inertia + reflected_inertia(params.motor(j)), relative)
+                if j == 2:
+                    relative_2 = relative
+            u_j = _combine((c, axial), (s, across))
+            root_w = _combine((c, across), (-s, axial))
+            root_w[root_slope] = root_w.get(root_slope, 0.0) + link.hub_offset
+        model.beam(name, link, {"w": root_w, "slope": {root_slope: 1.0}})
+        tip_slope = f"{name}.slope[{n}]"
+        v_j = {f"{name}.w[{n}]": 1.0, tip_slope: link.tip_offset}
+        model.mass(link.beam_mass + link.tip_mass, u_j)
+        model.mass(link.tip_mass, v_j)
+        model.mass(link.tip_inertia, {tip_slope: 1.0})
+        axial, across = u_j, v_j
+    radius = sum((lk.hub_offset + lk.length + lk.tip_offset)
+                 * math.cos(direction[-1] - direction[j]) for j, lk in enumerate(params.links))
+    mechanisms = sum(int(k == 0) for k in stiff)
+    return model.matrices(hub=hub, tip=across, radius=radius, n_mechanisms=mechanisms,
+                          theta2=angles[0] if angles else math.nan, elbow=relative_2)
+
+
+def _combine(*terms: tuple[float, dict[str, float]]) -> dict[str, float]:
+    """sum of coefficient * combination, as one combination of coordinate names."""
+    out: dict[str, float] = {}
+    for coef, combination in terms:
+        for key, value in combination.items():
+            out[key] = out.get(key, 0.0) + coef * value
+    return out
+
+
+def fe_chain_modes(params: ChainParameters, joint_angles: Sequence[float], n_modes: int = 5,
+                   *, joint_stiffness: Sequence[float] | None = None,
+                   n_elements: int = DEFAULT_N_ELEMENTS) -> FEModes:
+    """The lowest undamped modes of an N-link arm by finite elements.
+
+    Parameters
+    ----------
+    params : flexarm.chain_parameters.ChainParameters
+    joint_angles : sequence of N - 1 floats
+        theta2 ... thetaN [rad].
+    n_modes : int, default 5
+        Number of modes, lowest first.
+    joint_stiffness : sequence of N floats, optional
+        k1 ... kN [N m/rad] as in :func:`fe_chain_matrices`.
+    n_elements : int, default DEFAULT_N_ELEMENTS
+        Hermite elements per link.
+
+    Returns
+    -------
+    FEModes
+        ``lam = L (m_1 omega^2 / EI_1)^(1/4)``, L = L1 + ... + LN.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm.chain_parameters import load_chain_parameters
+    >>> from flexarm.fem import fe_chain_modes, fe_modes
+    >>> from flexarm import default_parameters
+    >>> chain = fe_chain_modes(load_chain_parameters(), [0.5], 3, n_elements=8)
+    >>> two = fe_modes(default_parameters(), 0.5, 3, n_elements=8)
+    >>> bool(np.allclose(chain.omega, two.omega, rtol=1e-12))
+    True
+    """
+    matrices = fe_chain_matrices(params, joint_angles, joint_stiffness=joint_stiffness,
+                                 n_elements=n_elements)
+    first = params.link(1)
+    return _solve(matrices, n_modes, "fe_chain_modes", params.links, params.total_length,
+                  first.mass_per_length, first.flexural_rigidity)
+
+
+def fe_chain_eigenfrequencies(params: ChainParameters, joint_angles: np.ndarray,
+                              n_modes: int = 5, *,
+                              joint_stiffness: Sequence[float] | None = None,
+                              n_elements: int = DEFAULT_N_ELEMENTS) -> np.ndarray:
+    """:func:`fe_chain_modes` frequencies [Hz] over configurations.
+
+    Parameters
+    ----------
+    params : flexarm.chain_parameters.ChainParameters
+    joint_angles : array_like, shape (n_configs, N - 1)
+        theta2 ... thetaN of each configuration [rad].
+    n_modes : int, default 5
+    joint_stiffness : sequence of N floats, optional
+        k1 ... kN [N m/rad] as in :func:`fe_chain_matrices`.
+    n_elements : int
+        Hermite elements per link.
+
+    Returns
+    -------
+    ndarray, shape (n_configs, n_modes)
+        Natural frequencies [Hz].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm.chain_parameters import load_chain_parameters
+    >>> from flexarm.fem import fe_chain_eigenfrequencies
+    >>> fe_chain_eigenfrequencies(load_chain_parameters(), np.radians([[0.0], [90.0]]), 2,
+    ...                           n_elements=8).round(3)
+    array([[0.179, 0.925],
+           [0.224, 0.634]])
+    """
+    angles = np.asarray(joint_angles, dtype=float).reshape(-1, params.n_links - 1)
+    return np.array([fe_chain_modes(params, row, n_modes, joint_stiffness=joint_stiffness,
+                                    n_elements=n_elements).frequency_hz for row in angles])

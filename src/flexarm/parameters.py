@@ -349,7 +349,18 @@ def load_parameters(path: str | Path | None = None) -> ArmParameters:
     except RecursionError:  # tomllib recurses into nested arrays and inline tables
         raise ParameterError(f"{path}: not a parameter file: arrays or tables nested too "
                              "deeply") from None
-    return ArmParameters.from_mapping(data, source=str(path), base=base)
+    return ArmParameters.from_mapping(_two_links(data, path), source=str(path), base=base)
+
+
+def _two_links(data: dict[str, Any], path: Path) -> dict[str, Any]:
+    """The file's sections without its ``links = 2``; another N is refused (two-link model)."""
+    if "links" not in data:
+        return data
+    if data["links"] != 2 or isinstance(data["links"], bool):
+        raise ParameterError(
+            f"{path}: links = {data['links']!r}: this reads a two-link arm; an arm of other "
+            "than 2 links is read by flexarm.chain_parameters.load_chain_parameters")
+    return {key: value for key, value in data.items() if key != "links"}
 
 
 def parameters_digest(params: ArmParameters) -> str:

@@ -1,0 +1,904 @@
+"""Exact modes of an arm of N >= 1 flexible links (dynamic stiffness, Wittrick-Williams).
+
+The arm is a planar chain: link 1's hub turns about the fixed shoulder axis, and joint
+j >= 2 sits at the axis E_(j-1) of link j - 1's tip body, where link j leaves at the joint
+angle theta_j from link j - 1. Every link is an inextensible Euler-Bernoulli beam with the
+bodies and offsets of one column of Table 2 (docs/model.md, "N links"):
+
+* link j's hub: its root is o_hj beyond the joint axis; its root rotation is
+  psi_j = psi_t(j-1) + r_j, with r_j the joint's rotation relative to link j - 1's tip body
+  (psi_t0 = 0: the ground). A locked (or clamped) joint has r_j = 0; otherwise the joint
+  spring k_j and the hub inertia I_hj + I_mj N_gj^2 act on r_j;
+* link j's tip body: mass m_tj and rotary inertia I_tj, its axis o_tj beyond the beam's
+  tip; it turns with the beam's tip slope psi_tj = w_j'(L_j) and moves across link j by
+  v_j = w_j(L_j) + o_tj psi_tj;
+* the chain's kinematics: link j and its tip body translate along link j's axis by
+  u_j = u_(j-1) cos theta_j + v_(j-1) sin theta_j (u_1 = 0), and the joint axis moves
+  across link j by t_j = v_(j-1) cos theta_j - u_(j-1) sin theta_j, so
+  w_j(0) = t_j + o_hj psi_j and w_j'(0) = psi_j.
+
+The characteristic matrix K(omega) is the sum of each beam's exact 4 x 4 dynamic stiffness
+(:func:`flexarm.dynamic_stiffness.beam_dynamic_stiffness`) carried to the chain's
+coordinates (r_j, v_j, psi_tj), plus the joint springs and minus omega^2 times the rigid
+bodies' mass matrix. For N = 2 it is the two-link arm of :mod:`flexarm.modes` in other
+coordinates. The number of natural frequencies below omega is the Wittrick-Williams count
+[1] J(omega) = sum_j J_m,j(omega) + s{K(omega)}, which brackets every root of every
+configuration; the frequencies of a sweep are solved all at once (numpy arrays over the
+configurations and modes) from the upper bounds of a Rayleigh-Ritz model of the same chain,
+so that a root needs a few Illinois steps, each guarded by the count.
+
+References
+----------
+.. [1] W. H. Wittrick and F. W. Williams, "A general algorithm for computing natural
+   frequencies of elastic structures", Q. J. Mech. Appl. Math. 24(3), 263-284, 1971.
+   https://doi.org/10.1093/qjmam/24.3.263
+.. [2] J. Milford and S. Asokanthan, "Configuration dependent eigenfrequencies for a two-link
+   flexible manipulator: experimental verification", J. Sound Vib. 222(2), 191-207, 1999.
+   https://doi.org/10.1006/jsvi.1998.2020
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from flexarm import validation
+from flexarm.chain_parameters import ChainParameters
+from flexarm.dynamic_stiffness import (
+    _entry_array,
+    clamped_clamped_count,
+    field_coefficients,
+    field_values,
+)
+from flexarm.errors import ParameterError, SolverError
+from flexarm.servo import reflected_inertia
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = [
+    "ChainEigenfrequencies",
+    "ChainModes",
+    "chain_eigenfrequencies",
+    "chain_mode_count",
+    "chain_modes",
+]
+
+# ---------------------------------------------------------------------------------------------
+# Assembly over a batch of configurations
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class _Beam:
+    flexural_rigidity: float
+    mass_per_length: float
+    length: float
+    link: int
+    transform: np.ndarray  # (batch, 4, n): chain DOFs -> [w(0), w'(0), w(L), w'(L)]
+
+
+@dataclass(frozen=True)
+class _Chain:
+    dof_names: tuple[str, ...]
+    beams: tuple[_Beam, ...]
+    stiffness: np.ndarray  # (batch, n, n) joint springs
+    mass: np.ndarray  # (batch, n, n) rigid bodies
+    terms: np.ndarray  # (6 n_beams, batch, n, n): T^T D T = sum_k e_k terms_k
+    rows: dict[str, np.ndarray]  # named outputs, (batch, n) rows of the DOF vector
+    mechanisms: np.ndarray  # (batch,) zero-frequency modes (free joints)
+    params: ChainParameters
+
+    @property
+    def batch(self) -> int:
+        return self.stiffness.shape[0]
+
+    def take(self, index: np.ndarray) -> _Chain:
+        """The configurations ``index`` (repeats allowed) of the batch."""
+        return _Chain(self.dof_names,
+                      tuple(_Beam(b.flexural_rigidity, b.mass_per_length, b.length, b.link,
+                                  b.transform[index]) for b in self.beams),
+                      self.stiffness[index], self.mass[index], self.terms[:, index],
+                      {k: v[index] for k, v in self.rows.items()}, self.mechanisms[index],
+                      self.params)
+
+    def beam_x(self, omega: np.ndarray) -> np.ndarray:
+        """beta_j L_j of every beam at omega, shape (n_beams,) + omega.shape."""
+        return np.array([(b.mass_per_length * omega**2 / b.flexural_rigidity) ** 0.25
+                         * b.length for b in self.beams])
+
+    def matrix(self, omega: np.ndarray, x: np.ndarray | None = None,
+               index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """K(omega) of each configuration and the beams' delta.
+
+        ``omega`` has shape (batch,), or the shape of ``index``, the configurations to
+        evaluate (repeats allowed). delta_j = (1 - cos x_j cosh x_j) / cosh x_j, shape
+        (n_beams,) + omega.shape, vanishes at beam j's clamped-clamped frequencies, the
+        poles of K.
+        """
+        x = self.beam_x(omega) if x is None else x
+        entries, delta = _entry_array(x)  # (6, n_beams, batch)
+        coeffs = np.swapaxes(entries, 0, 1).reshape(-1, omega.size)  # beam-major
+        if index is None:
+            springs, mass, terms = self.stiffness, self.mass, self.terms
+        else:
+            springs, mass, terms = self.stiffness[index], self.mass[index], self.terms[:, index]
+        k = springs - (omega**2)[:, None, None] * mass
+        return k + np.einsum("kb,kbij->bij", coeffs, terms), delta
+
+
+def _outer(row: np.ndarray, weight: np.ndarray | float) -> np.ndarray:
+    """weight r r^T for each configuration of a batch of rows r, shape (batch, n, n)."""
+    return np.asarray(weight, dtype=float).reshape(-1, 1, 1) * row[:, :, None] * row[:, None, :]
+
+
+def _beam_terms(beam: _Beam) -> np.ndarray:
+    """The six matrices C_k with T^T D T = sum_k e_k C_k (e_k the entries of D L^3 / EI).
+
+    D = EI/L^3 [[d00, L d01, d02, L d03], [L d01, L^2 d11, -L d03, L^2 d13],
+                [d02, -L d03, d00, -L d01], [L d03, L^2 d13, -L d01, L^2 d11]].
+    """
+    t0, t1, t2, t3 = (beam.transform[:, a] for a in range(4))
+    big_l = beam.length
+
+    def sym(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return a[:, :, None] * b[:, None, :] + b[:, :, None] * a[:, None, :]
+
+    scale = beam.flexural_rigidity / big_l**3
+    return scale * np.stack([
+        0.5 * (sym(t0, t0) + sym(t2, t2)),
+        big_l * (sym(t0, t1) - sym(t2, t3)),
+        sym(t0, t2),
+        big_l * (sym(t0, t3) - sym(t1, t2)),
+        0.5 * big_l**2 * (sym(t1, t1) + sym(t3, t3)),
+        big_l**2 * sym(t1, t3)])
+
+
+def _check_stiffness(joint: int, value: np.ndarray) -> None:
+    name = f"joint_stiffness[{joint}]"
+    if np.any(np.isnan(value)) or np.any(value < 0):
+        raise ParameterError(f"{name} = {value!r}: must be >= 0 [N m/rad] (inf = locked)")
+    if np.any(np.isinf(value)) and not np.all(np.isinf(value)):
+        raise ParameterError(f"{name}: mixes infinite (locked) and finite values in one sweep")
+
+
+def _configurations(params: ChainParameters, joint_angles, joint_stiffness,
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Angles (batch, N - 1) [rad] and stiffnesses (batch, N) [N m/rad], broadcast."""
+    n = params.n_links
+    angles = np.asarray(joint_angles, dtype=float)
+    if n == 1:
+        if angles.size != 0:
+            raise ParameterError(f"joint_angles: a single link has no joint angle, got "
+                                 f"shape {angles.shape}")
+        angles = np.zeros((angles.shape[0] if angles.ndim == 2 else 1, 0))
+    else:
+        if angles.ndim == 1 and angles.shape[0] == n - 1:
+            angles = angles[None, :]
+        if angles.ndim != 2 or angles.shape[1] != n - 1:
+            raise ParameterError(
+                f"joint_angles has shape {angles.shape}: expected (n_configs, {n - 1}), the "
+                f"angles theta2..theta{n} [rad] of each configuration")
+        if not np.all(np.isfinite(angles)):
+            raise ParameterError("joint_angles: must be finite [rad]")
+    if joint_stiffness is None:
+        joint_stiffness = [math.inf] * n
+    if not hasattr(joint_stiffness, "__len__") or isinstance(joint_stiffness, str):
+        raise ParameterError(f"joint_stiffness = {joint_stiffness!r}: give one value (or "
+                             f"array) per joint, {n} in all")
+    if len(joint_stiffness) != n:
+        raise ParameterError(f"joint_stiffness: {len(joint_stiffness)} values for {n} joints")
+    stiff = [np.asarray(k, dtype=float) for k in joint_stiffness]
+    nb = max([angles.shape[0]] + [k.size for k in stiff])
+    if angles.shape[0] not in (1, nb):
+        raise ParameterError(f"joint_angles: {angles.shape[0]} configurations against "
+                             f"{nb} joint stiffnesses")
+    angles = np.broadcast_to(angles, (nb, n - 1)).copy()
+    columns = []
+    for j, k in enumerate(stiff, start=1):
+        k = k.ravel()
+        if k.size not in (1, nb):
+            raise ParameterError(f"joint_stiffness[{j}]: {k.size} values for {nb} "
+                                 "configurations")
+        k = np.broadcast_to(k, (nb,))
+        _check_stiffness(j, k)
+        columns.append(k)
+    return angles, np.stack(columns, axis=1)
+
+
+def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) -> _Chain:
+    """The chain's matrices for each configuration (module docstring's kinematics)."""
+    n_links = params.n_links
+    nb = angles.shape[0]
+    rigid = [bool(np.all(np.isinf(stiff[:, j]))) for j in range(n_links)]
+    names: list[str] = []
+    for j in range(1, n_links + 1):
+        if not rigid[j - 1]:
+            names.append(f"joint{j}_rotation")
+        names += [f"link{j}_tip_displacement", f"link{j}_tip_rotation"]
+    n = len(names)
+    index = {name: i for i, name in enumerate(names)}
+
+    def unit(name: str) -> np.ndarray:
+        row = np.zeros((nb, n))
+        row[:, index[name]] = 1.0
+        return row
+
+    zero = np.zeros((nb, n))
+    u_prev = v_prev = tip_prev = zero  # the ground
+    mass = np.zeros((nb, n, n))
+    springs = np.zeros((nb, n, n))
+    beams = []
+    rows: dict[str, np.ndarray] = {}
+    absolute = np.zeros(nb)  # link j's direction from link 1's [rad]
+    directions = []
+    for j in range(1, n_links + 1):
+        lk, motor = params.link(j), params.motor(j)
+        if j == 1:
+            u, t_root = zero, zero
+        else:
+            c, s = np.cos(angles[:, j - 2])[:, None], np.sin(angles[:, j - 2])[:, None]
+            u = c * u_prev + s * v_prev
+            t_root = c * v_prev - s * u_prev
+            absolute = absolute + angles[:, j - 2]
+        directions.append(absolute.copy())
+        r = zero if rigid[j - 1] else unit(f"joint{j}_rotation")
+        psi_root = tip_prev + r
+        v, psi_t = unit(f"link{j}_tip_displacement"), unit(f"link{j}_tip_rotation")
+        transform = np.stack([t_root + lk.hub_offset * psi_root, psi_root,
+                              v - lk.tip_offset * psi_t, psi_t], axis=1)
+        beams.append(_Beam(lk.flexural_rigidity, lk.mass_per_length, lk.length, j, transform))
+        mass += (_outer(u, lk.beam_mass + lk.tip_mass) + _outer(v, lk.tip_mass)
+                 + _outer(psi_t, lk.tip_inertia))
+        if not rigid[j - 1]:
+            mass += _outer(r, lk.hub_inertia + reflected_inertia(motor))
+            springs += _outer(r, stiff[:, j - 1])
+        rows[f"joint{j}_relative_rotation"] = r
+        rows[f"link{j}_root_rotation"] = psi_root
+        rows[f"link{j}_tip_displacement"] = v
+        rows[f"link{j}_tip_rotation"] = psi_t
+        rows[f"link{j}_axial_displacement"] = u
+        u_prev, v_prev, tip_prev = u, v, psi_t
+    rows["hub_rotation"] = rows["joint1_relative_rotation"]
+    rows["tip_displacement"] = rows[f"link{n_links}_tip_displacement"]
+    # lever arm of the payload across link N about the shoulder axis
+    radius = sum((lk.hub_offset + lk.length + lk.tip_offset)
+                 * np.cos(directions[-1] - directions[j])
+                 for j, lk in enumerate(params.links))
+    rows["tip_deflection"] = rows["tip_displacement"] - radius[:, None] * rows["hub_rotation"]
+    terms = np.concatenate([_beam_terms(b) for b in beams], axis=0)
+    mechanisms = np.sum(stiff == 0, axis=1).astype(int)
+    return _Chain(tuple(names), tuple(beams), springs, mass, terms, rows, mechanisms, params)
+
+
+# ---------------------------------------------------------------------------------------------
+# Count, determinant and the Rayleigh-Ritz start
+# ---------------------------------------------------------------------------------------------
+
+def _inertia_and_det(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Negative eigenvalues and determinant of each symmetric matrix of a batch.
+
+    Symmetric Gaussian elimination without interchanges (the form of [1]): the signs of its
+    pivots are the inertia (Sylvester's law) and their product is det K. Where a pivot
+    other than the last is within round-off of zero (relative to its row of K), the
+    elimination cannot be trusted, and those matrices are counted by their eigenvalues
+    instead (after a diagonal congruence, which keeps the inertia).
+    """
+    a = k.copy()
+    n = a.shape[1]
+    negative = np.zeros(a.shape[0], dtype=int)
+    det = np.ones(a.shape[0])
+    row_size = np.max(np.abs(k), axis=2)
+    shaky = np.zeros(a.shape[0], dtype=bool)
+    for p in range(n):
+        pivot = a[:, p, p]
+        negative += pivot < 0
+        det = det * pivot
+        if p + 1 < n:
+            shaky |= np.abs(pivot) <= 1e-10 * row_size[:, p]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                col = a[:, p + 1:, p] / pivot[:, None]
+            a[:, p + 1:, p + 1:] -= col[:, :, None] * a[:, None, p, p + 1:]
+    if np.any(shaky):
+        bad = np.nonzero(shaky)[0]
+        kb = k[bad]
+        scale = 1.0 / np.sqrt(np.abs(np.diagonal(kb, axis1=1, axis2=2)) + 1e-300)
+        ks = kb * scale[:, :, None] * scale[:, None, :]
+        negative[bad] = np.sum(np.linalg.eigvalsh(ks) < 0.0, axis=1)
+        det[bad] = np.linalg.det(kb)
+    return negative, det
+
+
+def _evaluate(chain: _Chain, omega: np.ndarray, index: np.ndarray | None = None,
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """J(omega) (natural frequencies strictly below omega > 0), the beams' J_m sum, and
+    F(omega) = det K(omega) prod_j delta_j(omega), for the configurations ``index`` (all
+    if None).
+
+    The factors delta_j cancel the poles of det K at the beams' clamped-clamped
+    frequencies, so F is continuous and changes sign at a root, poles or not; it only
+    proposes trial points, the count decides.
+    """
+    x = chain.beam_x(omega)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        k, delta = chain.matrix(omega, x, index)
+    bad = ~np.all(np.isfinite(k), axis=(1, 2))
+    if np.any(bad):  # omega exactly on a beam's clamped-clamped frequency: step off it
+        omega = np.where(bad, omega * (1 + 1e-13), omega)
+        x = chain.beam_x(omega)
+        k, delta = chain.matrix(omega, x, index)
+    beams = np.sum(clamped_clamped_count(x), axis=0)
+    negative, det = _inertia_and_det(k)
+    return beams + negative, beams, det * np.prod(delta, axis=0)
+
+
+def _hermite_element(link_length: float, n_el: int, flexural_rigidity: float,
+                     mass_per_length: float) -> tuple[np.ndarray, np.ndarray]:
+    """Assembled Hermite stiffness and consistent mass of a beam in ``n_el`` elements."""
+    h = link_length / n_el
+    ke = flexural_rigidity / h**3 * np.array([
+        [12.0, 6 * h, -12.0, 6 * h], [6 * h, 4 * h**2, -6 * h, 2 * h**2],
+        [-12.0, -6 * h, 12.0, -6 * h], [6 * h, 2 * h**2, -6 * h, 4 * h**2]])
+    me = mass_per_length * h / 420.0 * np.array([
+        [156.0, 22 * h, 54.0, -13 * h], [22 * h, 4 * h**2, 13 * h, -3 * h**2],
+        [54.0, 13 * h, 156.0, -22 * h], [-13 * h, -3 * h**2, -22 * h, 4 * h**2]])
+    size = 2 * (n_el + 1)
+    kb, mb = np.zeros((size, size)), np.zeros((size, size))
+    for e in range(n_el):
+        kb[2 * e:2 * e + 4, 2 * e:2 * e + 4] += ke
+        mb[2 * e:2 * e + 4, 2 * e:2 * e + 4] += me
+    return kb, mb
+
+
+def _ritz_upper_bounds(chain: _Chain, n_modes: int, n_el: int) -> np.ndarray:
+    """omega (batch, n_modes) of a Rayleigh-Ritz model of the same chain, each beam cut in
+    ``n_el`` Hermite elements: upper bounds of the exact frequencies (the cubic fields are
+    admissible fields of the same energy functional), used only as starting brackets.
+    """
+    nb, n = chain.stiffness.shape[:2]
+    inner = 2 * (n_el - 1)
+    total = n + inner * len(chain.beams)
+    big_k = np.zeros((nb, total, total))
+    big_m = np.zeros((nb, total, total))
+    big_k[:, :n, :n] = chain.stiffness
+    big_m[:, :n, :n] = chain.mass
+    for i, b in enumerate(chain.beams):
+        kb, mb = _hermite_element(b.length, n_el, b.flexural_rigidity, b.mass_per_length)
+        g = np.zeros((nb, 2 * (n_el + 1), total))
+        g[:, :2, :n] = b.transform[:, :2]
+        g[:, -2:, :n] = b.transform[:, 2:]
+        start = n + i * inner
+        g[:, 2:-2, start:start + inner] = np.eye(inner)
+        gt = np.swapaxes(g, 1, 2)
+        big_k += gt @ kb @ g
+        big_m += gt @ mb @ g
+    chol = np.linalg.cholesky(big_m)
+    left = np.linalg.solve(chol, big_k)
+    reduced = np.linalg.solve(chol, np.swapaxes(left, 1, 2))
+    reduced = 0.5 * (reduced + np.swapaxes(reduced, 1, 2))
+    omega_sq = np.linalg.eigvalsh(reduced)[:, :n_modes]
+    return np.sqrt(np.clip(omega_sq, 0.0, None))
+
+
+#: Hermite cubic elements overestimate omega by about 4.2e-4 (beta h)^4 (measured on the
+#: Table 2 arm over angles and joint conditions, modes 1-8); the lower end of each starting
+#: bracket is placed 2.5 times that below the Ritz value, and the count checks it.
+_RITZ_ERROR = 1e-3
+#: Largest beta h of the Ritz mesh at the highest requested mode before it is refined.
+_RITZ_BETA_H = 2.0
+
+
+def _elements_for(chain: _Chain, n_modes: int) -> int:
+    """Hermite elements per beam for the Ritz start: enough DOFs for n_modes, at least 3."""
+    n = chain.stiffness.shape[1]
+    per_beam = math.ceil(max(0, n_modes + 2 - n) / (2 * len(chain.beams))) + 1
+    return max(3, per_beam + 1)
+
+
+def _ritz_start(chain: _Chain, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Ritz upper bounds (batch, n_modes) and their estimated relative error."""
+    n_el = _elements_for(chain, n_modes)
+    for _ in range(4):
+        guess = _ritz_upper_bounds(chain, n_modes, n_el)
+        beta_h = np.max(chain.beam_x(guess[:, -1]), axis=0) / n_el
+        if np.max(beta_h) <= _RITZ_BETA_H:
+            break
+        n_el = math.ceil(n_el * np.max(beta_h) / (0.75 * _RITZ_BETA_H))
+    x = np.max(chain.beam_x(guess), axis=0)  # (batch, n_modes)
+    return guess, _RITZ_ERROR * (x / n_el) ** 4
+
+
+def _bound_scale(chain: _Chain) -> float:
+    """A frequency of the order of the first flexible mode [rad/s] (for absolute floors)."""
+    b = min(chain.beams, key=lambda b: b.length)
+    return 1.875**2 / b.length**2 * math.sqrt(b.flexural_rigidity / b.mass_per_length)
+
+
+# ---------------------------------------------------------------------------------------------
+# The root search
+# ---------------------------------------------------------------------------------------------
+
+def _solve(chain: _Chain, n_modes: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """omega (batch, n_modes) [rad/s] and the rigid-body mask.
+
+    Root i of each configuration is kept in a bracket [lo, up] with J(lo) < i <= J(up): the
+    count at every trial point decides which end moves, so a root is never skipped, counted
+    twice or confused with a pole of det K. The brackets start at the Ritz upper bound of
+    the root (up) and its estimated error below it (lo), each checked by the count and
+    widened until it holds; then bisection until the bracket holds this root alone, and
+    Illinois regula falsi on F = det K prod delta_j there, to (up - lo) <= tol * up.
+    """
+    n_modes = validation.count("n_modes", n_modes)
+    if validation.positive("tol", tol) >= 1e-3:
+        raise ParameterError(f"tol = {tol!r}: must lie in (0, 1e-3)")
+    nb = chain.batch
+    rigid = chain.mechanisms
+    guess, error = _ritz_start(chain, n_modes)
+    target = np.broadcast_to(np.arange(1, n_modes + 1), (nb, n_modes)).ravel()
+    which = np.repeat(np.arange(nb), n_modes)
+    flexible = target > rigid[which]
+    omega = np.zeros(target.size)
+    sub_index = np.nonzero(flexible)[0]
+    if sub_index.size:
+        omega[sub_index] = _bracket_roots(chain, which[sub_index], target[sub_index],
+                                          guess.ravel()[sub_index], error.ravel()[sub_index],
+                                          rigid[which[sub_index]],
+                                          tol, _bound_scale(chain))
+    return omega.reshape(nb, n_modes), (~flexible).reshape(nb, n_modes)
+
+
+def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, guess: np.ndarray,
+                   error: np.ndarray, rigid: np.ndarray, tol: float,
+                   scale: float) -> np.ndarray:
+    """Root ``target[i]`` of configuration ``config[i]`` of ``chain``, from its Ritz upper
+    bound ``guess[i]`` (estimated relative error ``error[i]``)."""
+    size = target.size
+    floor = 1e-9 * scale
+    step = np.clip(error, 1e-10, 0.5)
+    up = np.maximum(guess, floor) * (1 + 1e-10)
+    lo = up * (1 - step)
+    step_up = step.copy()
+    step_lo = step.copy()
+    j_up, b_up, f_up = (np.empty(size, int), np.empty(size, int), np.empty(size))
+    j_lo, b_lo, f_lo = (np.empty(size, int), np.empty(size, int), np.empty(size))
+    fix_up = fix_lo = np.ones(size, dtype=bool)  # ends whose count is still to be taken
+    for _ in range(200):
+        redo_up, redo_lo = np.nonzero(fix_up)[0], np.nonzero(fix_lo)[0]
+        j, beams, f = _evaluate(chain, np.concatenate([up[redo_up], lo[redo_lo]]),
+                                np.concatenate([config[redo_up], config[redo_lo]]))
+        n_up = redo_up.size
+        j_up[redo_up], b_up[redo_up], f_up[redo_up] = j[:n_up], beams[:n_up], f[:n_up]
+        j_lo[redo_lo], b_lo[redo_lo], f_lo[redo_lo] = j[n_up:], beams[n_up:], f[n_up:]
+        fix_up = j_up < target
+        fix_lo = j_lo >= target
+        if not (np.any(fix_up) or np.any(fix_lo)):
+            break
+        # widen: up grows, lo falls geometrically; lo = 0 holds every root below it, and
+        # J(0+) is the number of mechanisms, below every flexible root
+        step_up = np.where(fix_up, step_up * 2, step_up)
+        step_lo = np.where(fix_lo, np.minimum(step_lo * 2, 1.0), step_lo)
+        up = np.where(fix_up, up * (1 + step_up), up)
+        lo = np.where(fix_lo, np.where(step_lo >= 1.0, 0.0, up * (1 - step_lo)), lo)
+        zero_lo = fix_lo & (lo == 0.0)
+        j_lo, b_lo, f_lo = (np.where(zero_lo, rigid, j_lo), np.where(zero_lo, 0, b_lo),
+                            np.where(zero_lo, 1.0, f_lo))
+        fix_lo = fix_lo & ~zero_lo
+    else:  # pragma: no cover - only for absurd parameters
+        raise SolverError("could not bracket the requested modes from their Ritz bounds")
+    active = (up - lo) > tol * up
+    last_side = np.zeros(size, int)
+    true_lo, true_up = f_lo.copy(), f_up.copy()  # F at the ends, before Illinois' halving
+    width_1ago = np.full(size, np.inf)
+    width_2ago = np.full(size, np.inf)
+    for _ in range(400):
+        if not np.any(active):
+            break
+        idx = np.nonzero(active)[0]
+        a_, b_ = lo[idx], up[idx]
+        isolated = ((j_lo[idx] == target[idx] - 1) & (j_up[idx] == target[idx]) & (a_ > 0)
+                    & (np.sign(f_lo[idx]) * np.sign(f_up[idx]) < 0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            secant = (a_ * f_up[idx] - b_ * f_lo[idx]) / (f_up[idx] - f_lo[idx])
+        # the end that moved last is the one the regula-falsi points approach; stepping as
+        # far again past the point makes the next count move the other end as well, so
+        # the bracket shrinks from both sides (instead of one end creeping in)
+        # (at least half the tolerance, so that an end already at the root is crossed)
+        moved = np.where(last_side[idx] == 1, b_, a_)
+        past = np.maximum(np.abs(secant - moved), 0.5 * tol * b_)
+        secant = np.where(last_side[idx] == 0, secant,
+                          secant + np.where(last_side[idx] == 1, -past, past))
+        guard = 0.25 * tol * b_
+        secant = np.clip(secant, a_ + guard, b_ - guard)
+        bisect = np.where((a_ > 0) & (b_ > 4 * a_), np.sqrt(a_ * b_), 0.5 * (a_ + b_))
+        # a bracket that has not halved in two steps is bisected (a guaranteed rate)
+        stalled = (b_ - a_) > 0.5 * width_2ago[idx]
+        trial = np.where(isolated & np.isfinite(secant) & ~stalled, secant, bisect)
+        j, beams, f = _evaluate(chain, trial, config[idx])
+        above = j >= target[idx]
+        keep_lo = above & (last_side[idx] == 1)
+        keep_up = ~above & (last_side[idx] == -1)
+        f_lo[idx] = np.where(keep_lo, 0.5 * f_lo[idx], f_lo[idx])
+        f_up[idx] = np.where(keep_up, 0.5 * f_up[idx], f_up[idx])
+        up[idx], j_up[idx], b_up[idx], f_up[idx] = (
+            np.where(above, trial, b_), np.where(above, j, j_up[idx]),
+            np.where(above, beams, b_up[idx]), np.where(above, f, f_up[idx]))
+        lo[idx], j_lo[idx], b_lo[idx], f_lo[idx] = (
+            np.where(above, a_, trial), np.where(above, j_lo[idx], j),
+            np.where(above, b_lo[idx], beams), np.where(above, f_lo[idx], f))
+        true_up[idx] = np.where(above, f, true_up[idx])
+        true_lo[idx] = np.where(above, true_lo[idx], f)
+        last_side[idx] = np.where(above, 1, -1)
+        width_2ago[idx] = np.where(stalled, np.inf, width_1ago[idx])
+        width_1ago[idx] = b_ - a_
+        active[idx] = (up[idx] - lo[idx]) > tol * up[idx]
+    else:  # pragma: no cover
+        raise SolverError("root bracketing did not converge")
+    # the root: the regula-falsi point of the final bracket where F changes sign once in
+    # it (far inside the bracket's width), else its midpoint
+    with np.errstate(divide="ignore", invalid="ignore"):
+        secant = (lo * true_up - up * true_lo) / (true_up - true_lo)
+    single = ((j_lo == target - 1) & (j_up == target)
+              & (np.sign(true_lo) * np.sign(true_up) < 0)
+              & np.isfinite(secant) & (secant >= lo) & (secant <= up))
+    return np.where(single, secant, 0.5 * (lo + up))
+
+
+# ---------------------------------------------------------------------------------------------
+# Results
+# ---------------------------------------------------------------------------------------------
+
+def _lam(params: ChainParameters, omega: np.ndarray) -> np.ndarray:
+    """lambda = beta_1 L with L = L1 + ... + LN (eq. 23 of [2], generalised)."""
+    l1 = params.link(1)
+    return params.total_length * (l1.mass_per_length * omega**2 / l1.flexural_rigidity) ** 0.25
+
+
+def _angle_columns(n_links: int) -> list[str]:
+    return [f"theta{j}_deg" for j in range(2, n_links + 1)]
+
+
+@dataclass(frozen=True)
+class ChainEigenfrequencies:
+    """Natural frequencies of an N-link arm over a sweep of configurations.
+
+    Attributes
+    ----------
+    joint_angles : ndarray, shape (n_configs, N - 1)
+        theta2 ... thetaN of each configuration [rad].
+    joint_stiffness : ndarray, shape (n_configs, N)
+        k1 ... kN [N m/rad] (inf: locked joint or clamped shoulder; 0: free).
+    omega : ndarray, shape (n_configs, n_modes)
+        Natural circular frequencies [rad/s].
+    frequency_hz : ndarray, shape (n_configs, n_modes)
+        Natural frequencies [Hz].
+    lam : ndarray, shape (n_configs, n_modes)
+        lambda = beta_1 L, L = L1 + ... + LN [-] (eq. 23 of [2] with the whole length).
+    rigid_body : ndarray of bool, shape (n_configs, n_modes)
+        True for the zero-frequency modes of free joints.
+    """
+
+    joint_angles: np.ndarray
+    joint_stiffness: np.ndarray
+    omega: np.ndarray
+    frequency_hz: np.ndarray
+    lam: np.ndarray
+    rigid_body: np.ndarray
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per configuration and mode: ``theta2_deg`` ... ``thetaN_deg`` [deg],
+        ``mode``, ``frequency_hz`` [Hz], ``omega`` [rad/s], ``lam`` [-], ``rigid_body``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexarm.chain import chain_eigenfrequencies
+        >>> from flexarm.chain_parameters import load_chain_parameters
+        >>> sweep = chain_eigenfrequencies(load_chain_parameters(), np.radians([[0.0]]), 2)
+        >>> print(sweep.to_dataframe().round(3).to_string(index=False))
+         theta2_deg  mode  frequency_hz  omega   lam  rigid_body
+                0.0     1         0.179  1.126 1.153       False
+                0.0     2         0.925  5.813 2.620       False
+        """
+        import pandas as pd
+
+        n_configs, n_modes = self.omega.shape
+        table = {name: np.repeat(np.degrees(self.joint_angles[:, i]), n_modes)
+                 for i, name in enumerate(_angle_columns(self.joint_angles.shape[1] + 1))}
+        table.update({"mode": np.tile(np.arange(1, n_modes + 1), n_configs),
+                      "frequency_hz": self.frequency_hz.ravel(), "omega": self.omega.ravel(),
+                      "lam": self.lam.ravel(), "rigid_body": self.rigid_body.ravel()})
+        return pd.DataFrame(table)
+
+
+@dataclass(frozen=True)
+class ChainModes:
+    """Mass-normalised exact modes of an N-link arm at one configuration.
+
+    The modal coordinates q_i obey q_i'' + omega_i^2 q_i = Q_i: the modal mass in the
+    kinetic-energy inner product (beams, their axial translations and every rigid body) is 1.
+
+    Attributes
+    ----------
+    joint_angles : ndarray, shape (N - 1,)
+        theta2 ... thetaN [rad].
+    omega, frequency_hz, lam, rigid_body : ndarray, shape (n_modes,)
+        As in :class:`ChainEigenfrequencies`.
+    dof_names : tuple of str
+        The chain's coordinates: ``jointJ_rotation`` (r_J, relative to link J - 1's tip body
+        [rad]; absent for a locked joint), ``linkJ_tip_displacement`` (v_J [m]),
+        ``linkJ_tip_rotation`` (psi_tJ [rad]).
+    dof_vectors : ndarray, shape (n_modes, n_dofs)
+        The modes' values of those coordinates (mass-normalised).
+    hub_rotation : ndarray
+        r_1 = psi0 of each mode, the shoulder encoder's reading [rad] (0 when clamped).
+    tip_displacement : ndarray
+        v_N, the payload's displacement across link N [m].
+    tip_deflection : ndarray
+        v_N less the rigid rotation psi0 R_P about the shoulder [m].
+    """
+
+    joint_angles: np.ndarray
+    omega: np.ndarray
+    frequency_hz: np.ndarray
+    lam: np.ndarray
+    rigid_body: np.ndarray
+    dof_names: tuple[str, ...]
+    dof_vectors: np.ndarray
+    hub_rotation: np.ndarray
+    tip_displacement: np.ndarray
+    tip_deflection: np.ndarray
+    _chain: _Chain
+    _fields: tuple  # per mode, per beam: (basis, coefficients)
+
+    @property
+    def n_modes(self) -> int:
+        """Number of modes."""
+        return self.omega.size
+
+    @property
+    def n_links(self) -> int:
+        """N."""
+        return len(self._chain.beams)
+
+    def output(self, name: str) -> np.ndarray:
+        """A named modal output of each mode, per unit modal coordinate (SI).
+
+        Parameters
+        ----------
+        name : str
+            ``jointJ_relative_rotation`` (the joint encoder J [rad]), ``linkJ_root_rotation``
+            [rad], ``linkJ_tip_displacement`` [m], ``linkJ_tip_rotation`` [rad],
+            ``linkJ_axial_displacement`` [m], ``hub_rotation``, ``tip_displacement`` or
+            ``tip_deflection``.
+        """
+        if name not in self._chain.rows:
+            raise ParameterError(f"output {name!r}: unknown (one of "
+                                 f"{', '.join(sorted(self._chain.rows))})")
+        return self.dof_vectors @ self._chain.rows[name][0]
+
+    def shape(self, mode: int, link: int, x: np.ndarray, derivative: int = 0) -> np.ndarray:
+        """phi_l(x_l) of a mode (0-based index) on link ``link``, or a derivative of it.
+
+        Parameters
+        ----------
+        mode : int
+            Mode index, 0-based.
+        link : int
+            1 to N.
+        x : array_like
+            Positions along the beam from its root, 0 <= x <= L_l [m].
+        derivative : {0, 1, 2, 3}
+            0 deflection [m], 1 slope [rad], 2 curvature [1/m], 3 [1/m^2].
+        """
+        if isinstance(link, bool) or link not in range(1, self.n_links + 1):
+            raise ParameterError(f"link = {link!r}: must be 1 to {self.n_links}")
+        beam = self._chain.beams[link - 1]
+        x = np.asarray(x, dtype=float)
+        if np.any(x < -1e-12 * beam.length) or np.any(x > beam.length * (1 + 1e-12)):
+            raise ParameterError(f"x must lie in [0, {beam.length}] m on link {link}")
+        basis, coeffs = self._fields[mode][link - 1]
+        return field_values(basis, coeffs, beam.mass_per_length, beam.flexural_rigidity,
+                            beam.length, float(self.omega[mode]), x, derivative)
+
+    def energy_products(self) -> tuple[np.ndarray, np.ndarray]:
+        """Gram matrices (M, K) of the modes in the kinetic- and strain-energy products.
+
+        For exact mass-normalised modes M = I and K = diag(omega^2) (Gauss-Legendre
+        quadrature over every beam, plus the rigid bodies and the joint springs).
+        """
+        q = self.dof_vectors
+        big_m = q @ self._chain.mass[0] @ q.T
+        big_k = q @ self._chain.stiffness[0] @ q.T
+        for b in self._chain.beams:
+            x, w = _quadrature(b, float(np.max(self.omega)))
+            phi = np.array([self.shape(i, b.link, x) for i in range(self.n_modes)])
+            curv = np.array([self.shape(i, b.link, x, 2) for i in range(self.n_modes)])
+            big_m += b.mass_per_length * (phi * w) @ phi.T
+            big_k += b.flexural_rigidity * (curv * w) @ curv.T
+        return big_m, big_k
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per mode: the joint angles [deg], ``mode``, ``frequency_hz`` [Hz],
+        ``omega`` [rad/s], ``lam``, ``rigid_body``, ``hub_rotation`` [rad],
+        ``tip_displacement`` and ``tip_deflection`` [m] (per unit modal coordinate)."""
+        import pandas as pd
+
+        table = {name: float(np.degrees(self.joint_angles[i]))
+                 for i, name in enumerate(_angle_columns(self.n_links))}
+        table.update({"mode": np.arange(1, self.n_modes + 1),
+                      "frequency_hz": self.frequency_hz, "omega": self.omega,
+                      "lam": self.lam, "rigid_body": self.rigid_body,
+                      "hub_rotation": self.hub_rotation,
+                      "tip_displacement": self.tip_displacement,
+                      "tip_deflection": self.tip_deflection})
+        return pd.DataFrame(table, index=np.arange(self.n_modes))
+
+
+def _quadrature(beam: _Beam, omega: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [0, L], enough for the field at omega."""
+    x = (beam.mass_per_length * omega**2 / beam.flexural_rigidity) ** 0.25 * beam.length
+    nodes, weights = np.polynomial.legendre.leggauss(int(40 + 4 * math.ceil(x)))
+    return 0.5 * beam.length * (nodes + 1), 0.5 * beam.length * weights
+
+
+def _null_vectors(chain: _Chain, omega: np.ndarray) -> np.ndarray:
+    """Null vectors of K(omega_i) (one configuration), repeated roots grouped."""
+    vectors = np.zeros((omega.size, chain.stiffness.shape[1]))
+    i = 0
+    while i < omega.size:
+        j = i + 1
+        while j < omega.size and abs(omega[j] - omega[i]) <= 1e-9 * max(omega[i], 1e-300):
+            j += 1
+        k = chain.matrix(np.array([omega[i]]))[0][0]
+        if not np.all(np.isfinite(k)):  # a root on a beam's pole: shape taken just off it
+            k = chain.matrix(np.array([omega[i] * (1 + 1e-10)]))[0][0]
+        scale = 1.0 / np.sqrt(np.abs(np.diag(k)) + 1e-300)
+        _, _, vh = np.linalg.svd(k * scale[:, None] * scale[None, :])
+        for m in range(j - i):
+            vectors[i + m] = vh[-1 - m] * scale
+        i = j
+    return vectors
+
+
+def _fields_of(chain: _Chain, omega: np.ndarray, q: np.ndarray) -> tuple:
+    return tuple(tuple(field_coefficients(b.mass_per_length, b.flexural_rigidity, b.length,
+                                          float(omega[i]), b.transform[0] @ q[i])
+                       for b in chain.beams) for i in range(omega.size))
+
+
+def _modes_from(chain: _Chain, angles: np.ndarray, omega: np.ndarray,
+                rigid: np.ndarray) -> ChainModes:
+    q = _null_vectors(chain, omega)
+
+    def build(vectors: np.ndarray) -> ChainModes:
+        out = {name: vectors @ row[0] for name, row in chain.rows.items()}
+        return ChainModes(angles, omega, omega / (2 * np.pi), _lam(chain.params, omega),
+                          rigid, chain.dof_names, vectors, out["hub_rotation"],
+                          out["tip_displacement"], out["tip_deflection"], chain,
+                          _fields_of(chain, omega, vectors))
+
+    gram, _ = build(q).energy_products()
+    groups = np.concatenate([[0], np.cumsum(np.abs(np.diff(omega)) > 1e-9 * np.maximum(
+        omega[1:], 1e-300))])
+    transform = np.zeros_like(gram)
+    for g in np.unique(groups):
+        sel = np.nonzero(groups == g)[0]
+        transform[np.ix_(sel, sel)] = np.linalg.inv(np.linalg.cholesky(gram[np.ix_(sel, sel)])).T
+    q = transform.T @ q
+    tip = q @ chain.rows["tip_displacement"][0]
+    for i in range(omega.size):  # sign: largest |tip displacement| (else largest DOF) > 0
+        ref = tip[i] if abs(tip[i]) > 1e-12 * np.max(np.abs(q[i])) else q[i][
+            np.argmax(np.abs(q[i]))]
+        if ref < 0:
+            q[i] = -q[i]
+    return build(q)
+
+
+# ---------------------------------------------------------------------------------------------
+# Public functions
+# ---------------------------------------------------------------------------------------------
+
+def chain_eigenfrequencies(params: ChainParameters, joint_angles: np.ndarray,
+                           n_modes: int = 5, *, joint_stiffness=None,
+                           tol: float = 1e-12) -> ChainEigenfrequencies:
+    """Exact natural frequencies of an N-link arm over a sweep of configurations.
+
+    Parameters
+    ----------
+    params : ChainParameters
+        The links and motors.
+    joint_angles : array_like, shape (n_configs, N - 1) or (N - 1,)
+        theta2 ... thetaN of each configuration [rad]; link j leaves joint j at theta_j
+        from link j - 1's direction, counter-clockwise positive. For N = 1 give an empty
+        array (``np.zeros((1, 0))``).
+    n_modes : int
+        Modes per configuration, counted from the lowest (rigid modes of free joints
+        included).
+    joint_stiffness : sequence of N floats or arrays, optional
+        k1 ... kN [N m/rad], each a value or one per configuration: ``inf`` locks the
+        joint (clamps the shoulder), 0 frees it, a finite value is a spring-hinged or
+        servo-driven joint (e.g. ``servo.servo_stiffness(motor, kp)``, eq. A3). Default:
+        every joint locked and the shoulder clamped.
+    tol : float
+        Relative width of the final bracket of each root [-].
+
+    Returns
+    -------
+    ChainEigenfrequencies
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm.chain import chain_eigenfrequencies
+    >>> from flexarm.chain_parameters import load_chain_parameters
+    >>> arm = load_chain_parameters()  # Table 2's two links
+    >>> sweep = chain_eigenfrequencies(arm, np.radians([[0.0], [90.0]]), 2)
+    >>> sweep.frequency_hz.round(3)
+    array([[0.179, 0.925],
+           [0.224, 0.634]])
+    """
+    angles, stiff = _configurations(params, joint_angles, joint_stiffness)
+    chain = _assemble(params, angles, stiff)
+    omega, rigid = _solve(chain, n_modes, tol)
+    return ChainEigenfrequencies(angles, stiff, omega, omega / (2 * np.pi),
+                                 _lam(params, omega), rigid)
+
+
+def chain_modes(params: ChainParameters, joint_angles: np.ndarray, n_modes: int = 5, *,
+                joint_stiffness=None, tol: float = 1e-12) -> ChainModes:
+    """Exact, mass-normalised modes of an N-link arm at one configuration.
+
+    Parameters
+    ----------
+    params : ChainParameters
+    joint_angles : array_like, shape (N - 1,)
+        theta2 ... thetaN [rad].
+    n_modes : int
+        Number of modes from the lowest.
+    joint_stiffness : sequence of N floats, optional
+        k1 ... kN [N m/rad] as in :func:`chain_eigenfrequencies`.
+    tol : float
+        Relative width of the final root bracket [-].
+
+    Returns
+    -------
+    ChainModes
+
+    Examples
+    --------
+    >>> from flexarm.chain import chain_modes
+    >>> from flexarm.chain_parameters import load_chain_parameters
+    >>> modes = chain_modes(load_chain_parameters(), [0.0], 3)
+    >>> modes.frequency_hz.round(3)
+    array([0.179, 0.925, 4.505])
+    """
+    angles, stiff = _configurations(params, np.atleast_1d(np.asarray(joint_angles, float))
+                                    if params.n_links > 1 else np.zeros((1, 0)),
+                                    joint_stiffness)
+    if angles.shape[0] != 1:
+        raise ParameterError("chain_modes: give one configuration (one value per joint)")
+    chain = _assemble(params, angles, stiff)
+    omega, rigid = _solve(chain, n_modes, tol)
+    return _modes_from(chain, angles[0], omega[0], rigid[0])
+
+
+def chain_mode_count(params: ChainParameters, joint_angles: np.ndarray, omega: float, *,
+                     joint_stiffness=None) -> int:
+    """Number of natural frequencies strictly below ``omega`` [rad/s] (Wittrick-Williams).
+
+    Examples
+    --------
+    >>> import math
+    >>> from flexarm.chain import chain_mode_count
+    >>> from flexarm.chain_parameters import load_chain_parameters
+    >>> chain_mode_count(load_chain_parameters(), [0.0], 2 * math.pi * 1.0)
+    2
+    """
+    omega = validation.positive("omega", omega, "rad/s")
+    angles, stiff = _configurations(params, np.atleast_1d(np.asarray(joint_angles, float))
+                                    if params.n_links > 1 else np.zeros((1, 0)),
+                                    joint_stiffness)
+    chain = _assemble(params, angles[:1], stiff[:1])
+    return int(_evaluate(chain, np.array([float(omega)]))[0][0])

@@ -1,0 +1,339 @@
+"""The N-link exact solver against the two-link solver, closed forms, limits and the FE model.
+
+Closed forms are solved here with scipy.optimize.brentq on the classical characteristic
+equations; the finite-element model (flexarm.fem.fe_chain_modes) shares no code with the
+exact solver (flexarm.chain).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from flexarm import ParameterError, default_parameters
+from flexarm.chain import (
+    chain_eigenfrequencies,
+    chain_mode_count,
+    chain_modes,
+)
+from flexarm.chain_parameters import ChainParameters, load_chain_parameters
+from flexarm.fem import fe_chain_matrices, fe_chain_modes, fe_matrices
+from flexarm.modes import system_modes
+
+DEG = np.pi / 180
+THREE_LINK = Path(__file__).parent / "data" / "three_link.toml"
+INF = math.inf
+
+# Blevins, Formulas for Natural Frequency and Mode Shape (1979), Table 8-1: clamped-free
+BLEVINS_CLAMPED_FREE = [1.87510407, 4.69409113, 7.85475744, 10.99554073]
+
+
+def _roots(func, n, step=0.02, start=1e-3):
+    """The first n sign changes of func on (start, ...), refined by brentq."""
+    out, a = [], start
+    while len(out) < n:
+        b = a + step
+        if func(a) * func(b) < 0:
+            out.append(brentq(func, a, b, xtol=1e-15, rtol=1e-15))
+        a = b
+    return np.array(out)
+
+
+def _bare(link, **changes):
+    """A link without bodies and offsets (and with ``changes``)."""
+    bare = dict(hub_inertia=0.0, tip_mass=0.0, tip_inertia=0.0, hub_offset=0.0,
+                tip_offset=0.0)
+    return dataclasses.replace(link, **{**bare, **changes})
+
+
+@pytest.fixture(scope="module")
+def two() -> ChainParameters:
+    return ChainParameters.from_arm(default_parameters())
+
+
+@pytest.fixture(scope="module")
+def three() -> ChainParameters:
+    return load_chain_parameters(THREE_LINK)
+
+
+# --- N = 2 is today's two-link solver -------------------------------------------------------
+
+TWO_LINK_CASES = [
+    pytest.param(INF, INF, id="clamped-locked"),
+    pytest.param(0.0, INF, id="free-locked"),
+    pytest.param(0.0, 0.0, id="free-free"),
+    pytest.param(3.0, 5.0, id="springs"),
+    pytest.param(INF, 0.0, id="clamped-free-elbow"),
+    pytest.param(40.0, INF, id="servo-locked"),
+]
+
+
+@pytest.mark.parametrize(("k1", "k2"), TWO_LINK_CASES)
+def test_two_links_give_the_two_link_solver_frequencies_to_1e_12(two, k1, k2):
+    # The two-link solver (flexarm.modes, its own assembly in psi0, v_E, psi1, psi2, w2(L2),
+    # w2'(L2) and its own bracketing) brackets each root to 1e-12 relative, the chain solver
+    # to better than 1e-14: they agree to the 1e-12 the issue asks.
+    angles = np.radians([-75.0, -10.0, 0.0, 15.0, 45.0, 89.0, 90.0, 135.0])
+    chain = chain_eigenfrequencies(two, angles[:, None], 6, joint_stiffness=[k1, k2])
+    for row, theta in enumerate(angles):
+        old = system_modes(default_parameters(), theta, 6, shoulder_stiffness=k1,
+                           elbow_stiffness=k2)
+        assert np.array_equal(chain.rigid_body[row], old.rigid_body)
+        flex = ~old.rigid_body
+        assert chain.omega[row, flex] == pytest.approx(old.omega[flex], rel=1e-12, abs=0)
+        assert np.all(chain.omega[row, ~flex] == 0.0)
+        assert chain.lam[row, flex] == pytest.approx(old.lam[flex], rel=1e-12, abs=0)
+
+
+@pytest.mark.parametrize(("k1", "k2"), [(INF, INF), (3.0, 5.0), (0.0, INF)])
+def test_two_link_mode_shapes_are_the_two_link_solver_shapes(two, k1, k2):
+    # Mass-normalised with the same sign rule, the fields must coincide; 1e-9 of the
+    # largest value covers the SVD null vectors' round-off (cond K ~ 1e4 at these roots).
+    modes = chain_modes(two, [0.7], 5, joint_stiffness=[k1, k2])
+    old = system_modes(default_parameters(), 0.7, 5, shoulder_stiffness=k1,
+                       elbow_stiffness=k2)
+    for i in np.nonzero(~old.rigid_body)[0]:
+        for link, length in ((1, 0.5), (2, 0.54)):
+            x = np.linspace(0.0, length, 9)
+            for d in (0, 2):
+                ref = old.shape(i, link, x, d)
+                assert modes.shape(i, link, x, d) == pytest.approx(
+                    ref, abs=1e-9 * np.max(np.abs(ref)))
+    flex = ~old.rigid_body
+    assert modes.tip_displacement[flex] == pytest.approx(old.tip_displacement[flex],
+                                                         rel=1e-9, abs=1e-12)
+    assert modes.hub_rotation[flex] == pytest.approx(old.hub_rotation[flex], abs=1e-9)
+    assert modes.output("joint2_relative_rotation")[flex] == pytest.approx(
+        old.elbow_relative_rotation[flex], abs=1e-9)
+    assert modes.tip_deflection[flex] == pytest.approx(old.tip_deflection[flex], abs=1e-9)
+
+
+# --- N = 1: the classical clamped beam ------------------------------------------------------
+
+def test_one_bare_link_gives_blevins_clamped_free_values():
+    # Table values to their 9 printed digits (relative 1e-8 covers the rounding).
+    link = _bare(default_parameters().link1)
+    one = ChainParameters((link,), (default_parameters().motor1,))
+    lam = chain_eigenfrequencies(one, np.zeros((1, 0)), 4).lam[0]
+    assert lam == pytest.approx(BLEVINS_CLAMPED_FREE, rel=1e-8)
+
+
+@pytest.mark.parametrize(("mu", "j"), [(0.5, 0.0), (1.0, 0.02), (0.2, 0.1)])
+def test_one_link_with_a_tip_body_solves_the_classical_frequency_equation(mu, j):
+    # Cantilever with tip mass M = mu m L and rotary inertia J = j m L^3 (Laura, Pombo &
+    # Susemihl, J. Sound Vib. 37, 1974; Blevins Table 8-1 case 10 for J = 0):
+    #   1 + c C + l mu (c S - s C) - l^3 j (C s + S c) + l^4 mu j (1 - c C) = 0,
+    # divided by C = cosh l. brentq to 1e-15; the solver's 1e-12 bracket gives 1e-10.
+    base = default_parameters().link1
+    m, length = base.mass_per_length, base.length
+    link = _bare(base, tip_mass=mu * m * length, tip_inertia=j * m * length**3)
+    one = ChainParameters((link,), (default_parameters().motor1,))
+
+    def equation(x):
+        s, c, sh, ch = np.sin(x), np.cos(x), np.sinh(x), np.cosh(x)
+        return (1 + c * ch + x * mu * (c * sh - s * ch) - x**3 * j * (ch * s + sh * c)
+                + x**4 * mu * j * (1 - c * ch)) / ch
+
+    lam = chain_eigenfrequencies(one, np.zeros((1, 0)), 4).lam[0]
+    assert lam == pytest.approx(_roots(equation, 4), rel=1e-10)
+
+
+def test_one_link_equals_the_single_link_study_of_the_two_link_module():
+    # The Appendix's single link (flexarm.modes.single_link_eigenfrequencies, its own
+    # assembly), with hub and tip bodies and offsets, clamped, spring-hinged and free.
+    params = default_parameters()
+    one = ChainParameters((params.link1,), (params.motor1,))
+    from flexarm.modes import single_link_eigenfrequencies
+
+    for k in (INF, 7.0, 0.0):
+        ref = single_link_eigenfrequencies(params, 1, k, n_modes=4)
+        got = chain_eigenfrequencies(one, np.zeros((1, 0)), 4, joint_stiffness=[k])
+        assert np.array_equal(got.rigid_body, ref.rigid_body)
+        assert got.omega == pytest.approx(ref.omega, rel=1e-12, abs=0)
+
+
+# --- limits ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("lengths", [(0.3, 0.5, 0.2), (0.4, 0.4), (0.25, 0.25, 0.25, 0.25)],
+                         ids=["three", "two", "four"])
+def test_straight_bare_chain_is_one_beam_of_the_summed_length(lengths):
+    # Joints at 0 deg, no offsets, no joint bodies, equal EI and m: a uniform cantilever of
+    # length sum(L_j), lambda = beta L with L the summed length (Blevins, 9 digits).
+    base = default_parameters().link1
+    m = base.mass_per_length
+    links = tuple(_bare(base, length=lj, beam_mass=m * lj) for lj in lengths)
+    chain = ChainParameters(links, (default_parameters().motor1,) * len(links))
+    lam = chain_eigenfrequencies(chain, np.zeros((1, len(links) - 1)), 4).lam[0]
+    assert lam == pytest.approx(BLEVINS_CLAMPED_FREE, rel=1e-8)
+
+
+def _stub_arm(factor):
+    """Table 2's links 1 and 2 (new elbow body) and a link 3 of 0.2 m with EI x factor and
+    mass / factor of link 2's, carrying the payload; and the two-link arm whose tip body is
+    link 2's tip body and that payload joined rigidly (mass, centre and inertia combined)."""
+    params = default_parameters()
+    l1, l2 = params.link1, params.link2
+    payload = dict(tip_mass=0.224, tip_inertia=1.3e-4, tip_offset=0.02)
+    elbow_body = dict(tip_mass=0.3, tip_inertia=4e-4, tip_offset=0.01)
+    stub = dataclasses.replace(l2, length=0.2, beam_mass=l2.beam_mass / factor * 0.2 / l2.length,
+                               flexural_rigidity=l2.flexural_rigidity * factor,
+                               hub_inertia=0.0, hub_offset=0.03, **payload)
+    three = ChainParameters((l1, dataclasses.replace(l2, **elbow_body), stub),
+                            (params.motor1,) * 3)
+    # the joined body on link 2: masses at o_t2 and o_t2 + o_h3 + L3 + o_t3 beyond its tip
+    m_a, m_b = elbow_body["tip_mass"], payload["tip_mass"]
+    x_a = elbow_body["tip_offset"]
+    x_b = x_a + stub.hub_offset + stub.length + payload["tip_offset"]
+    total = m_a + m_b
+    centre = (m_a * x_a + m_b * x_b) / total
+    inertia = (elbow_body["tip_inertia"] + payload["tip_inertia"]
+               + m_a * (x_a - centre) ** 2 + m_b * (x_b - centre) ** 2)
+    joined = dataclasses.replace(l2, tip_mass=total, tip_inertia=inertia, tip_offset=centre)
+    return three, ChainParameters((l1, joined), (params.motor1,) * 2)
+
+
+@pytest.mark.parametrize(("theta2", "k1"), [(0.0, INF), (40 * DEG, INF), (-70 * DEG, 5.0)])
+def test_a_stiff_light_link_is_a_rigid_extension_of_the_arm_without_it(theta2, k1):
+    # Link 3 straight on (theta3 = 0, locked) made stiff and light by a factor f: the
+    # difference from the rigid extension is the link's compliance and mass, O(1/f). At
+    # f = 1e3 and 1e4 it must be below 0.2 / f (measured 0.11 / f at most) and fall tenfold
+    # from one to the other (measured 10.0 +- 0.1): the limit is reached, at the predicted
+    # rate. (Beyond a contrast of about 1e6 in EI / L^3 round-off takes over: docs/model.md.)
+    errors = []
+    for factor in (1e3, 1e4):
+        three, two = _stub_arm(factor)
+        got = chain_eigenfrequencies(three, [[theta2, 0.0]], 5, joint_stiffness=[k1, INF, INF])
+        ref = chain_eigenfrequencies(two, [[theta2]], 5, joint_stiffness=[k1, INF])
+        errors.append(np.abs(got.omega[0] / ref.omega[0] - 1))
+        assert np.all(errors[-1] < 0.2 / factor)
+    assert errors[0] / errors[1] == pytest.approx(10.0, rel=0.05)
+
+
+def test_mirrored_chain_has_the_same_frequencies(three):
+    # (theta2, theta3) -> (-theta2, -theta3) is the mirror image of the arm.
+    a = chain_eigenfrequencies(three, np.radians([[30.0, 45.0], [-20.0, 80.0]]), 5)
+    b = chain_eigenfrequencies(three, -np.radians([[30.0, 45.0], [-20.0, 80.0]]), 5)
+    assert a.omega == pytest.approx(b.omega, rel=1e-12)
+    # ... while bending link 3 the other way is another arm
+    c = chain_eigenfrequencies(three, np.radians([[30.0, -45.0]]), 5)
+    assert abs(c.omega[0, 1] / a.omega[0, 1] - 1) > 1e-3
+
+
+# --- N = 3 against the finite-element model -------------------------------------------------
+
+THREE_LINK_CASES = [
+    pytest.param((30.0, 45.0), (INF, INF, INF), id="clamped-locked"),
+    pytest.param((90.0, -60.0), (0.0, INF, INF), id="free-hub"),
+    pytest.param((10.0, 120.0), (25.0, 4.0, 2.0), id="springs"),
+    pytest.param((45.0, 45.0), (0.0, 0.0, 0.0), id="all-free"),
+    pytest.param((60.0, 0.0), (INF, 3.0, INF), id="one-hinge"),
+]
+
+
+@pytest.mark.parametrize(("angles_deg", "stiffness"), THREE_LINK_CASES)
+def test_three_links_agree_with_the_fe_model_within_its_convergence(three, angles_deg,
+                                                                    stiffness):
+    # Hermite FE converges from above as h^4: the 12 -> 24 element change estimates the
+    # 24-element error as (f12 - f24) / 15 (Richardson). The exact frequencies must lie
+    # below the FE ones and within twice that estimate of them (plus the FE round-off
+    # floor of 2e-9 relative, docs/fem.md).
+    angles = np.radians(angles_deg)
+    exact = chain_eigenfrequencies(three, [angles], 6, joint_stiffness=stiffness)
+    coarse = fe_chain_modes(three, angles, 6, joint_stiffness=stiffness, n_elements=12)
+    fine = fe_chain_modes(three, angles, 6, joint_stiffness=stiffness, n_elements=24)
+    assert np.array_equal(exact.rigid_body[0], fine.rigid_body)
+    flex = ~fine.rigid_body
+    omega = exact.omega[0, flex]
+    estimate = np.abs(coarse.omega[flex] - fine.omega[flex]) / 15
+    assert np.all(np.abs(fine.omega[flex] - omega) <= 2 * estimate + 2e-9 * omega)
+    assert np.all(fine.omega[flex] >= omega * (1 - 2e-9))
+    assert np.all(exact.omega[0, ~flex] == 0.0)
+
+
+def test_count_of_the_three_link_chain_agrees_with_the_fe_count(three):
+    # FE eigenvalues are upper bounds; away from every frequency the counts agree.
+    angles = np.radians([30.0, 45.0])
+    fe = fe_chain_modes(three, angles, 12, n_elements=24)
+    for omega in 0.5 * (fe.omega[:-1] + fe.omega[1:]):
+        assert chain_mode_count(three, angles, omega) == np.count_nonzero(fe.omega < omega)
+
+
+def test_three_link_modes_are_orthonormal_in_both_energies(three):
+    # Exact modes of a self-adjoint problem: M = I, K = diag(omega^2) to quadrature
+    # round-off (1e-10 relative).
+    modes = chain_modes(three, np.radians([30.0, 45.0]), 6, joint_stiffness=[0.0, 5.0, INF])
+    big_m, big_k = modes.energy_products()
+    assert big_m == pytest.approx(np.eye(6), abs=1e-10)
+    scale = np.max(modes.omega) ** 2
+    assert big_k / scale == pytest.approx(np.diag(modes.omega**2) / scale, abs=1e-10)
+    assert modes.rigid_body[0] and not modes.rigid_body[1]
+
+
+def test_three_link_shapes_match_the_fe_deflections(three):
+    # The exact field at the FE nodes against the FE mode (both mass-normalised, tip
+    # displacement positive); 24 elements carry the shapes to about 1e-6 of their size.
+    angles = np.radians([30.0, 45.0])
+    modes = chain_modes(three, angles, 4)
+    fe = fe_chain_modes(three, angles, 4, n_elements=24)
+    for i in range(4):
+        for link in (1, 2, 3):
+            rows = fe.matrices.deflection_rows[link - 1]
+            x = fe.matrices.node_positions[link - 1]
+            ref = rows @ fe.dof_vectors[i]
+            assert modes.shape(i, link, x) == pytest.approx(ref, abs=1e-5 * np.max(np.abs(ref)))
+
+
+def test_fe_chain_of_two_links_is_the_two_link_fe_model(two):
+    # The N-link FE assembly and the two-link one build the same matrices (same DOFs).
+    for k1, k2 in ((INF, INF), (0.0, 3.0)):
+        chain = fe_chain_matrices(two, [0.4], joint_stiffness=[k1, k2], n_elements=6)
+        ref = fe_matrices(default_parameters(), 0.4, shoulder_stiffness=k1,
+                          elbow_stiffness=k2, n_elements=6)
+        assert chain.dof_labels == ref.dof_labels
+        assert chain.stiffness == pytest.approx(ref.stiffness, rel=1e-13, abs=1e-12)
+        assert chain.mass == pytest.approx(ref.mass, rel=1e-13, abs=1e-15)
+        assert chain.tip_deflection_row == pytest.approx(ref.tip_deflection_row, abs=1e-14)
+
+
+# --- sweeps and refusals --------------------------------------------------------------------
+
+def test_a_sweep_is_the_configurations_one_by_one(three):
+    angles = np.radians([[0.0, 0.0], [30.0, 45.0], [90.0, 90.0]])
+    sweep = chain_eigenfrequencies(three, angles, 4, joint_stiffness=[INF, [1.0, 2.0, 3.0],
+                                                                      INF])
+    for row, k2 in enumerate((1.0, 2.0, 3.0)):
+        one = chain_eigenfrequencies(three, angles[row], 4, joint_stiffness=[INF, k2, INF])
+        assert sweep.omega[row] == pytest.approx(one.omega[0], rel=1e-12)
+    table = sweep.to_dataframe()
+    assert list(table.columns[:2]) == ["theta2_deg", "theta3_deg"]
+    assert table["theta3_deg"].tolist()[4] == pytest.approx(45.0)
+
+
+@pytest.mark.parametrize(("call", "message"), [
+    (lambda p: chain_eigenfrequencies(p, [[0.1]], 3), r"expected \(n_configs, 2\)"),
+    (lambda p: chain_eigenfrequencies(p, [[0.1, math.nan]], 3), "finite"),
+    (lambda p: chain_eigenfrequencies(p, [[0.1, 0.2]], 3, joint_stiffness=[INF, INF]),
+     "2 values for 3 joints"),
+    (lambda p: chain_eigenfrequencies(p, [[0.1, 0.2]], 3, joint_stiffness=[INF, -1.0, INF]),
+     r"joint_stiffness\[2\]"),
+    (lambda p: chain_eigenfrequencies(p, [[0.1, 0.2]] * 2, 3,
+                                      joint_stiffness=[[1.0, INF], INF, INF]),
+     "mixes infinite"),
+    (lambda p: chain_eigenfrequencies(p, [[0.1, 0.2]], 0), "n_modes"),
+    (lambda p: chain_modes(p, [0.1, 0.2], 3).shape(0, 4, [0.0]), "link = 4"),
+])
+def test_bad_requests_are_refused_in_one_line(three, call, message):
+    with pytest.raises(ParameterError, match=message):
+        call(three)
+
+
+def test_single_link_takes_no_joint_angle():
+    params = default_parameters()
+    one = ChainParameters((params.link1,), (params.motor1,))
+    with pytest.raises(ParameterError, match="no joint angle"):
+        chain_eigenfrequencies(one, [[0.3]], 2)
