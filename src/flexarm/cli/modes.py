@@ -10,7 +10,7 @@ import sys
 import numpy as np
 
 from flexarm import fem, servo
-from flexarm.cli import COMMAND_HELP
+from flexarm.cli import COMMAND_HELP, _chain_modes
 from flexarm.cli._common import (
     add_params_argument,
     angle_list,
@@ -48,6 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="spring-hinged elbow, k2 [N m/rad]")
     el.add_argument("--elbow-kp", type=nonnegative_float, metavar="K_P",
                     help="spring-hinged elbow from the elbow servo gain K_P [V/rad] (eq. A3)")
+    _chain_modes.add_chain_arguments(p)  # an arm of N links (parameter file: links = N)
     add_params_argument(p)
     p.add_argument("--method", choices=("exact", "fem"), default="exact",
                    help="exact: the dynamic-stiffness solver (default); fem: the independent "
@@ -62,6 +63,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if _chain_modes.requested(args):  # links != 2, --theta3 ... or --joint
+        return _chain_modes.run_chain_modes(args)
     params = load_parameters(args.params)
     if args.kp is not None:
         k1, shoulder = servo.servo_stiffness(params.motor1, args.kp), f"K_P = {args.kp} V/rad"
