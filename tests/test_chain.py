@@ -337,3 +337,53 @@ def test_single_link_takes_no_joint_angle():
     one = ChainParameters((params.link1,), (params.motor1,))
     with pytest.raises(ParameterError, match="no joint angle"):
         chain_eigenfrequencies(one, [[0.3]], 2)
+
+
+def test_root_strain_of_a_clamped_beam_follows_its_closed_form_mode():
+    # Cantilever mode phi = cosh bx - cos bx - s (sinh bx - sin bx): phi''(0) = 2 b^2 and
+    # |phi(L)| = 2, so the root strain -(h/2) w''(0) is -(h/2) b_n^2 (-1)^(n+1) times the tip
+    # displacement w(L) (b_n = lambda_n / L, Blevins' lambda_n). Tolerance 1e-8: the
+    # 9-digit table values.
+    base = default_parameters().link1
+    link = _bare(base)
+    one = ChainParameters((link,), (default_parameters().motor1,))
+    modes = chain_modes(one, [], 3)
+    ratio = modes.strain(1, 0.0) / modes.tip_displacement
+    beta = np.array(BLEVINS_CLAMPED_FREE[:3]) / link.length
+    signs = np.array([1.0, -1.0, 1.0])
+    assert ratio == pytest.approx(-0.5 * link.thickness * beta**2 * signs, rel=1e-8)
+
+
+def test_the_count_not_the_start_decides_which_root(three, monkeypatch):
+    # Every start moved onto the next mode's frequency (and told it is exact): the brackets
+    # must still end on the right roots, because each end is checked by the count.
+    import flexarm.chain as chain_module
+
+    angles = np.radians([[30.0, 45.0], [0.0, 90.0]])
+    reference = chain_eigenfrequencies(three, angles, 5).omega
+    honest = chain_module._quotient_roots
+
+    def misleading(chain, config, vectors, guess, error):
+        start, _ = honest(chain, config, vectors, guess, error)
+        return start * 1.7, np.full(start.shape, 1e-13) * start
+
+    monkeypatch.setattr(chain_module, "_quotient_roots", misleading)
+    assert chain_eigenfrequencies(three, angles, 5).omega == pytest.approx(reference,
+                                                                           rel=1e-12)
+
+
+def test_without_a_ritz_start_the_count_alone_finds_the_roots(three, monkeypatch):
+    # A mass matrix Cholesky cannot factor leaves no Ritz start: the brackets then grow
+    # from a rough guess by the count alone, to the same roots.
+    import flexarm.chain as chain_module
+
+    angles = np.radians([[30.0, 45.0]])
+    reference = chain_eigenfrequencies(three, angles, 5, joint_stiffness=[0.0, INF, 3.0])
+
+    def no_ritz(*args):
+        raise np.linalg.LinAlgError("not positive definite")
+
+    monkeypatch.setattr(chain_module, "_ritz_upper_bounds", no_ritz)
+    again = chain_eigenfrequencies(three, angles, 5, joint_stiffness=[0.0, INF, 3.0])
+    assert np.array_equal(again.rigid_body, reference.rigid_body)
+    assert again.omega == pytest.approx(reference.omega, rel=1e-12)

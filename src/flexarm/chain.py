@@ -23,9 +23,12 @@ coordinates (r_j, v_j, psi_tj), plus the joint springs and minus omega^2 times t
 bodies' mass matrix. For N = 2 it is the two-link arm of :mod:`flexarm.modes` in other
 coordinates. The number of natural frequencies below omega is the Wittrick-Williams count
 [1] J(omega) = sum_j J_m,j(omega) + s{K(omega)}, which brackets every root of every
-configuration; the frequencies of a sweep are solved all at once (numpy arrays over the
-configurations and modes) from the upper bounds of a Rayleigh-Ritz model of the same chain,
-so that a root needs a few Illinois steps, each guarded by the count.
+configuration. The frequencies of a sweep are solved all at once (numpy arrays over the
+configurations and modes): a Rayleigh-Ritz model of the same chain (a few Hermite elements
+per beam) gives upper bounds and mode vectors; the root of the exact Rayleigh quotient
+q^T K(omega) q of each vector is a far better start (its error is second order in the
+vector's); the count then checks a bracket about it and every later trial point, so the
+start only decides how fast a root is found, never which root.
 
 References
 ----------
@@ -113,20 +116,23 @@ class _Chain:
                index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """K(omega) of each configuration and the beams' delta.
 
-        ``omega`` has shape (batch,), or the shape of ``index``, the configurations to
-        evaluate (repeats allowed). delta_j = (1 - cos x_j cosh x_j) / cosh x_j, shape
-        (n_beams,) + omega.shape, vanishes at beam j's clamped-clamped frequencies, the
-        poles of K.
+        ``omega`` has the shape (r * m,): r frequencies for each of the m configurations
+        ``index`` (all of them, m = batch, if None), the r sets one after the other.
+        delta_j = (1 - cos x_j cosh x_j) / cosh x_j, shape (n_beams,) + omega.shape,
+        vanishes at beam j's clamped-clamped frequencies, the poles of K.
         """
         x = self.beam_x(omega) if x is None else x
-        entries, delta = _entry_array(x)  # (6, n_beams, batch)
-        coeffs = np.swapaxes(entries, 0, 1).reshape(-1, omega.size)  # beam-major
+        entries, delta = _entry_array(x)  # (6, n_beams, r m)
         if index is None:
             springs, mass, terms = self.stiffness, self.mass, self.terms
         else:
             springs, mass, terms = self.stiffness[index], self.mass[index], self.terms[:, index]
-        k = springs - (omega**2)[:, None, None] * mass
-        return k + np.einsum("kb,kbij->bij", coeffs, terms), delta
+        m = springs.shape[0]
+        repeat = omega.size // m
+        coeffs = np.swapaxes(entries, 0, 1).reshape(-1, repeat, m)  # beam-major
+        k = springs - (omega**2).reshape(repeat, m)[:, :, None, None] * mass
+        k = k + np.einsum("krb,kbij->rbij", coeffs, terms)
+        return k.reshape(omega.size, *springs.shape[1:]), delta
 
 
 def _outer(row: np.ndarray, weight: np.ndarray | float) -> np.ndarray:
@@ -288,19 +294,15 @@ def _inertia_and_det(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     a = k.copy()
     n = a.shape[1]
-    negative = np.zeros(a.shape[0], dtype=int)
-    det = np.ones(a.shape[0])
-    row_size = np.max(np.abs(k), axis=2)
-    shaky = np.zeros(a.shape[0], dtype=bool)
-    for p in range(n):
-        pivot = a[:, p, p]
-        negative += pivot < 0
-        det = det * pivot
-        if p + 1 < n:
-            shaky |= np.abs(pivot) <= 1e-10 * row_size[:, p]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                col = a[:, p + 1:, p] / pivot[:, None]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for p in range(n - 1):  # a[p, p] is the p-th pivot once rows < p are eliminated
+            col = a[:, p + 1:, p] / a[:, p, p, None]
             a[:, p + 1:, p + 1:] -= col[:, :, None] * a[:, None, p, p + 1:]
+    pivots = np.diagonal(a, axis1=1, axis2=2)
+    negative = np.count_nonzero(pivots < 0, axis=1)
+    det = np.prod(pivots, axis=1)
+    shaky = np.any(np.abs(pivots[:, :-1]) <= 1e-10 * np.max(np.abs(k[:, :-1]), axis=2), axis=1)
+    shaky |= ~np.isfinite(det)
     if np.any(shaky):
         bad = np.nonzero(shaky)[0]
         kb = k[bad]
@@ -352,10 +354,13 @@ def _hermite_element(link_length: float, n_el: int, flexural_rigidity: float,
     return kb, mb
 
 
-def _ritz_upper_bounds(chain: _Chain, n_modes: int, n_el: int) -> np.ndarray:
+def _ritz_upper_bounds(chain: _Chain, n_modes: int, n_el: int,
+                       ) -> tuple[np.ndarray, np.ndarray]:
     """omega (batch, n_modes) of a Rayleigh-Ritz model of the same chain, each beam cut in
-    ``n_el`` Hermite elements: upper bounds of the exact frequencies (the cubic fields are
-    admissible fields of the same energy functional), used only as starting brackets.
+    ``n_el`` Hermite elements, and its mode vectors' chain coordinates (batch, n, n_modes).
+
+    The frequencies are upper bounds of the exact ones (the cubic fields are admissible
+    fields of the same energy functional); both only start the search.
     """
     nb, n = chain.stiffness.shape[:2]
     inner = 2 * (n_el - 1)
@@ -378,36 +383,81 @@ def _ritz_upper_bounds(chain: _Chain, n_modes: int, n_el: int) -> np.ndarray:
     left = np.linalg.solve(chol, big_k)
     reduced = np.linalg.solve(chol, np.swapaxes(left, 1, 2))
     reduced = 0.5 * (reduced + np.swapaxes(reduced, 1, 2))
-    omega_sq = np.linalg.eigvalsh(reduced)[:, :n_modes]
-    return np.sqrt(np.clip(omega_sq, 0.0, None))
+    omega_sq, vectors = np.linalg.eigh(reduced)
+    vectors = np.linalg.solve(np.swapaxes(chol, 1, 2), vectors[:, :, :n_modes])
+    return np.sqrt(np.clip(omega_sq[:, :n_modes], 0.0, None)), vectors[:, :n]
 
 
 #: Hermite cubic elements overestimate omega by about 4.2e-4 (beta h)^4 (measured on the
-#: Table 2 arm over angles and joint conditions, modes 1-8); the lower end of each starting
-#: bracket is placed 2.5 times that below the Ritz value, and the count checks it.
+#: Table 2 arm over angles and joint conditions, modes 1-8); 1e-3 (beta h)^4 is the
+#: estimate used (it only sizes a first bracket, which the count then checks).
 _RITZ_ERROR = 1e-3
-#: Largest beta h of the Ritz mesh at the highest requested mode before it is refined.
-_RITZ_BETA_H = 2.0
+#: beta h of the Ritz mesh at the highest requested mode: up to 1.2 (a Ritz error of about
+#: 1e-3, which the exact quotient then reduces to about 1e-7).
+_RITZ_BETA_H = 1.2
 
 
-def _elements_for(chain: _Chain, n_modes: int) -> int:
-    """Hermite elements per beam for the Ritz start: enough DOFs for n_modes, at least 3."""
+def _ritz_start(chain: _Chain, n_modes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ritz upper bounds (batch, n_modes), their estimated relative error, and the Ritz
+    vectors' chain coordinates (batch, n, n_modes).
+
+    The mesh starts at two elements per beam (more if the chain has fewer DOFs than
+    n_modes) and is refined once to beta h <= 1.2 at the highest mode, so its cost follows
+    the modes asked for, not the number of links.
+    """
     n = chain.stiffness.shape[1]
-    per_beam = math.ceil(max(0, n_modes + 2 - n) / (2 * len(chain.beams))) + 1
-    return max(3, per_beam + 1)
-
-
-def _ritz_start(chain: _Chain, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
-    """Ritz upper bounds (batch, n_modes) and their estimated relative error."""
-    n_el = _elements_for(chain, n_modes)
-    for _ in range(4):
-        guess = _ritz_upper_bounds(chain, n_modes, n_el)
-        beta_h = np.max(chain.beam_x(guess[:, -1]), axis=0) / n_el
-        if np.max(beta_h) <= _RITZ_BETA_H:
-            break
-        n_el = math.ceil(n_el * np.max(beta_h) / (0.75 * _RITZ_BETA_H))
+    n_el = max(2, math.ceil(max(0, n_modes + 2 - n) / (2 * len(chain.beams))) + 1)
+    try:
+        for _ in range(4):
+            guess, vectors = _ritz_upper_bounds(chain, n_modes, n_el)
+            beta_h = float(np.max(chain.beam_x(guess[:, -1]))) / n_el
+            if beta_h <= _RITZ_BETA_H:
+                break
+            n_el = math.ceil(n_el * beta_h / _RITZ_BETA_H)
+    except np.linalg.LinAlgError:  # a mass matrix too ill-conditioned for Cholesky
+        guess = vectors = None
+    if guess is None or not np.all(np.isfinite(guess)):
+        # no start: a guess of the order of the modes with a 50 % "error", from which the
+        # count widens every bracket as far as it must (slower, as safe)
+        order = np.arange(1, n_modes + 1) ** 2
+        guess = np.broadcast_to(_bound_scale(chain) * order, (chain.batch, n_modes)).copy()
+        return guess, np.full(guess.shape, 0.5), None
     x = np.max(chain.beam_x(guess), axis=0)  # (batch, n_modes)
-    return guess, _RITZ_ERROR * (x / n_el) ** 4
+    return guess, _RITZ_ERROR * (x / n_el) ** 4, vectors
+
+
+def _quotient_roots(chain: _Chain, config: np.ndarray, vectors: np.ndarray,
+                    guess: np.ndarray, error: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Roots of the exact Rayleigh quotient q^T K(omega) q of each Ritz vector q, and a
+    conservative estimate of their error [rad/s].
+
+    K(omega) condenses the exact beams onto the chain's coordinates, so this quotient is
+    stationary at the exact null vector: an error e in q moves its root by O(e^2), far
+    less than the Ritz bound's error (measured on the Table 2 arm with 4 elements: 1e-7
+    to 3e-13 relative against 1e-3 to 6e-8). Secant steps from the Ritz bound; where they
+    leave the plausible range (a pole of K between, a flat quotient), the Ritz bound and its
+    error are kept. Only a start: the count brackets the root afterwards.
+    """
+    a, b = guess * (1 - error), guess.copy()
+
+    def quotient(omega: np.ndarray) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            k, _ = chain.matrix(omega, index=config)
+        return np.einsum("bi,bij,bj->b", vectors, k, vectors)
+
+    fa, fb = quotient(a), quotient(b)
+    for _ in range(2):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            step = fb * (b - a) / (fb - fa)
+        a, fa = b, fb
+        b = b - np.where(np.isfinite(step), step, 0.0)
+        fb = quotient(b)
+    plausible = (np.isfinite(b) & (b <= guess * (1 + 1e-9))
+                 & (b >= guess * (1 - 4 * error)))
+    spread = np.abs(guess - b)
+    estimate = np.maximum(4 * spread**2 / np.maximum(b, 1e-300), 10 * np.abs(b - a))
+    return (np.where(plausible, b, guess),
+            np.where(plausible, np.minimum(estimate, error * guess), error * guess))
 
 
 def _bound_scale(chain: _Chain) -> float:
@@ -425,40 +475,50 @@ def _solve(chain: _Chain, n_modes: int, tol: float) -> tuple[np.ndarray, np.ndar
 
     Root i of each configuration is kept in a bracket [lo, up] with J(lo) < i <= J(up): the
     count at every trial point decides which end moves, so a root is never skipped, counted
-    twice or confused with a pole of det K. The brackets start at the Ritz upper bound of
-    the root (up) and its estimated error below it (lo), each checked by the count and
-    widened until it holds; then bisection until the bracket holds this root alone, and
-    Illinois regula falsi on F = det K prod delta_j there, to (up - lo) <= tol * up.
+    twice or confused with a pole of det K. The brackets start about the root of the exact
+    Rayleigh quotient of the Ritz vector, as wide as its estimated error, each end checked
+    by the count and widened until it holds; then pairs of points about the regula-falsi
+    point of F = det K prod delta_j (bisection while the bracket holds more than this root
+    or stalls), to (up - lo) <= tol * up. The root returned is the regula-falsi point of
+    the final bracket, well inside it.
     """
     n_modes = validation.count("n_modes", n_modes)
     if validation.positive("tol", tol) >= 1e-3:
         raise ParameterError(f"tol = {tol!r}: must lie in (0, 1e-3)")
     nb = chain.batch
     rigid = chain.mechanisms
-    guess, error = _ritz_start(chain, n_modes)
+    guess, error, vectors = _ritz_start(chain, n_modes)
     target = np.broadcast_to(np.arange(1, n_modes + 1), (nb, n_modes)).ravel()
     which = np.repeat(np.arange(nb), n_modes)
     flexible = target > rigid[which]
     omega = np.zeros(target.size)
     sub_index = np.nonzero(flexible)[0]
     if sub_index.size:
-        omega[sub_index] = _bracket_roots(chain, which[sub_index], target[sub_index],
-                                          guess.ravel()[sub_index], error.ravel()[sub_index],
-                                          rigid[which[sub_index]],
-                                          tol, _bound_scale(chain))
+        config = which[sub_index]
+        modes = target[sub_index] - 1
+        if vectors is None:
+            start = guess.ravel()[sub_index]
+            spread = 0.5 * start
+        else:
+            start, spread = _quotient_roots(chain, config, vectors[config, :, modes],
+                                            guess.ravel()[sub_index],
+                                            error.ravel()[sub_index])
+        omega[sub_index] = _bracket_roots(chain, config, target[sub_index], start, spread,
+                                          rigid[config], tol, _bound_scale(chain))
     return omega.reshape(nb, n_modes), (~flexible).reshape(nb, n_modes)
 
 
-def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, guess: np.ndarray,
-                   error: np.ndarray, rigid: np.ndarray, tol: float,
+def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start: np.ndarray,
+                   spread: np.ndarray, rigid: np.ndarray, tol: float,
                    scale: float) -> np.ndarray:
-    """Root ``target[i]`` of configuration ``config[i]`` of ``chain``, from its Ritz upper
-    bound ``guess[i]`` (estimated relative error ``error[i]``)."""
+    """Root ``target[i]`` of configuration ``config[i]`` of ``chain``, from an estimate
+    ``start[i]`` whose error is about ``spread[i]`` [rad/s]."""
     size = target.size
-    floor = 1e-9 * scale
-    step = np.clip(error, 1e-10, 0.5)
-    up = np.maximum(guess, floor) * (1 + 1e-10)
-    lo = up * (1 - step)
+    sub = chain.take(config)
+    centre = np.maximum(start, 1e-9 * scale)
+    step = np.clip(spread / centre, 0.25 * tol, 0.5)
+    up = centre * (1 + step)
+    lo = centre * (1 - step)
     step_up = step.copy()
     step_lo = step.copy()
     j_up, b_up, f_up = (np.empty(size, int), np.empty(size, int), np.empty(size))
@@ -466,8 +526,11 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, guess:
     fix_up = fix_lo = np.ones(size, dtype=bool)  # ends whose count is still to be taken
     for _ in range(200):
         redo_up, redo_lo = np.nonzero(fix_up)[0], np.nonzero(fix_lo)[0]
-        j, beams, f = _evaluate(chain, np.concatenate([up[redo_up], lo[redo_lo]]),
-                                np.concatenate([config[redo_up], config[redo_lo]]))
+        if redo_up.size == redo_lo.size == size:  # the first pass: every end, no gather
+            j, beams, f = _evaluate(sub, np.concatenate([up, lo]))
+        else:
+            j, beams, f = _evaluate(chain, np.concatenate([up[redo_up], lo[redo_lo]]),
+                                    np.concatenate([config[redo_up], config[redo_lo]]))
         n_up = redo_up.size
         j_up[redo_up], b_up[redo_up], f_up[redo_up] = j[:n_up], beams[:n_up], f[:n_up]
         j_lo[redo_lo], b_lo[redo_lo], f_lo[redo_lo] = j[n_up:], beams[n_up:], f[n_up:]
@@ -485,11 +548,21 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, guess:
         j_lo, b_lo, f_lo = (np.where(zero_lo, rigid, j_lo), np.where(zero_lo, 0, b_lo),
                             np.where(zero_lo, 1.0, f_lo))
         fix_lo = fix_lo & ~zero_lo
+        if not (np.any(fix_up) or np.any(fix_lo)):
+            break
     else:  # pragma: no cover - only for absurd parameters
         raise SolverError("could not bracket the requested modes from their Ritz bounds")
+    # Each step evaluates two points, s - d and s + d, about the regula-falsi point s of
+    # the bracket (once the bracket holds this root alone and F changes sign across it):
+    # when they straddle the root, the bracket shrinks to 2 d from both sides, and the next
+    # s, from two close points on either side, is nearly a Newton step. d is half the last
+    # move of s (the error of the previous estimate), or less when the moves shrink
+    # quadratically, at least tol / 4; the first d follows from the bracket's width. A
+    # bracket that is not isolated, or did not halve in two steps, is bisected instead (a
+    # guaranteed rate).
     active = (up - lo) > tol * up
-    last_side = np.zeros(size, int)
-    true_lo, true_up = f_lo.copy(), f_up.copy()  # F at the ends, before Illinois' halving
+    previous = np.full(size, np.nan)
+    last_move = np.zeros(size)
     width_1ago = np.full(size, np.inf)
     width_2ago = np.full(size, np.inf)
     for _ in range(400):
@@ -497,44 +570,52 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, guess:
             break
         idx = np.nonzero(active)[0]
         a_, b_ = lo[idx], up[idx]
+        fa, fb = f_lo[idx], f_up[idx]
         isolated = ((j_lo[idx] == target[idx] - 1) & (j_up[idx] == target[idx]) & (a_ > 0)
-                    & (np.sign(f_lo[idx]) * np.sign(f_up[idx]) < 0))
+                    & (np.sign(fa) * np.sign(fb) < 0))
         with np.errstate(divide="ignore", invalid="ignore"):
-            secant = (a_ * f_up[idx] - b_ * f_lo[idx]) / (f_up[idx] - f_lo[idx])
-        # the end that moved last is the one the regula-falsi points approach; stepping as
-        # far again past the point makes the next count move the other end as well, so
-        # the bracket shrinks from both sides (instead of one end creeping in)
-        # (at least half the tolerance, so that an end already at the root is crossed)
-        moved = np.where(last_side[idx] == 1, b_, a_)
-        past = np.maximum(np.abs(secant - moved), 0.5 * tol * b_)
-        secant = np.where(last_side[idx] == 0, secant,
-                          secant + np.where(last_side[idx] == 1, -past, past))
-        guard = 0.25 * tol * b_
-        secant = np.clip(secant, a_ + guard, b_ - guard)
-        bisect = np.where((a_ > 0) & (b_ > 4 * a_), np.sqrt(a_ * b_), 0.5 * (a_ + b_))
-        # a bracket that has not halved in two steps is bisected (a guaranteed rate)
+            secant = (a_ * fb - b_ * fa) / (fb - fa)
         stalled = (b_ - a_) > 0.5 * width_2ago[idx]
-        trial = np.where(isolated & np.isfinite(secant) & ~stalled, secant, bisect)
-        j, beams, f = _evaluate(chain, trial, config[idx])
-        above = j >= target[idx]
-        keep_lo = above & (last_side[idx] == 1)
-        keep_up = ~above & (last_side[idx] == -1)
-        f_lo[idx] = np.where(keep_lo, 0.5 * f_lo[idx], f_lo[idx])
-        f_up[idx] = np.where(keep_up, 0.5 * f_up[idx], f_up[idx])
-        up[idx], j_up[idx], b_up[idx], f_up[idx] = (
-            np.where(above, trial, b_), np.where(above, j, j_up[idx]),
-            np.where(above, beams, b_up[idx]), np.where(above, f, f_up[idx]))
-        lo[idx], j_lo[idx], b_lo[idx], f_lo[idx] = (
-            np.where(above, a_, trial), np.where(above, j_lo[idx], j),
-            np.where(above, b_lo[idx], beams), np.where(above, f_lo[idx], f))
-        true_up[idx] = np.where(above, f, true_up[idx])
-        true_lo[idx] = np.where(above, true_lo[idx], f)
-        last_side[idx] = np.where(above, 1, -1)
+        use = isolated & np.isfinite(secant) & ~stalled
+        last = previous[idx]
+        move = np.abs(secant - last)
+        # the estimates converge about quadratically: after moves m1 then m2 the error of
+        # the newest is about m2^2 / m1; four times that, but never above m2 / 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            predicted = np.where(last_move[idx] > 0, 4 * move**2 / last_move[idx], np.inf)
+        # the first: regula falsi on [a, b] errs by about |F''/2F'| (r - a)(b - r), with
+        # |F''/F'| of the order of 1/omega between roots: a multiple of (b - a)^2 / b
+        first = np.minimum(0.05 * (b_ - a_), 20 * (b_ - a_) ** 2 / b_)
+        half = np.where(np.isnan(last), first, np.minimum(0.5 * move, predicted))
+        half = np.maximum(half, 0.25 * tol * b_)
+        centre = np.where(use, secant, np.where((a_ > 0) & (b_ > 4 * a_), np.sqrt(a_ * b_),
+                                                0.5 * (a_ + b_)))
+        low = np.where(use, np.maximum(centre - half, a_ + 0.1 * tol * b_), centre)
+        high = np.where(use, np.minimum(centre + half, b_ - 0.1 * tol * b_), centre)
+        pair = np.concatenate([low, high])
+        j, beams, f = _evaluate(sub, pair, None if idx.size == size else idx)
+        m = idx.size
+        for part in (slice(0, m), slice(m, 2 * m)):
+            t, jt, bt, ft = pair[part], j[part], beams[part], f[part]
+            above = jt >= target[idx]
+            tighter_up = above & (t < up[idx])
+            tighter_lo = ~above & (t > lo[idx])
+            up[idx] = np.where(tighter_up, t, up[idx])
+            j_up[idx] = np.where(tighter_up, jt, j_up[idx])
+            b_up[idx] = np.where(tighter_up, bt, b_up[idx])
+            f_up[idx] = np.where(tighter_up, ft, f_up[idx])
+            lo[idx] = np.where(tighter_lo, t, lo[idx])
+            j_lo[idx] = np.where(tighter_lo, jt, j_lo[idx])
+            b_lo[idx] = np.where(tighter_lo, bt, b_lo[idx])
+            f_lo[idx] = np.where(tighter_lo, ft, f_lo[idx])
+        last_move[idx] = np.where(use & ~np.isnan(last), move, 0.0)
+        previous[idx] = np.where(use, secant, np.nan)
         width_2ago[idx] = np.where(stalled, np.inf, width_1ago[idx])
         width_1ago[idx] = b_ - a_
         active[idx] = (up[idx] - lo[idx]) > tol * up[idx]
     else:  # pragma: no cover
         raise SolverError("root bracketing did not converge")
+    true_lo, true_up = f_lo, f_up
     # the root: the regula-falsi point of the final bracket where F changes sign once in
     # it (far inside the bracket's width), else its midpoint
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -701,6 +782,29 @@ class ChainModes:
         basis, coeffs = self._fields[mode][link - 1]
         return field_values(basis, coeffs, beam.mass_per_length, beam.flexural_rigidity,
                             beam.length, float(self.omega[mode]), x, derivative)
+
+    def strain(self, link: int, x: float) -> np.ndarray:
+        """Bending strain of each mode at position x on link ``link`` (a strain gauge) [-].
+
+        epsilon = -(h / 2) w''(x) on the beam's face on the side of positive deflection,
+        with h the link's ``thickness`` from the parameter file (per unit modal coordinate;
+        the opposite face reads the negative).
+
+        Parameters
+        ----------
+        link : int
+            1 to N.
+        x : float
+            Position from the beam's root, 0 <= x <= L_l [m].
+
+        Returns
+        -------
+        ndarray, shape (n_modes,)
+        """
+        half = 0.5 * self._chain.params.link(link).thickness
+        curvature = np.array([float(self.shape(i, link, np.array(float(x)), 2))
+                              for i in range(self.n_modes)])
+        return -half * curvature
 
     def energy_products(self) -> tuple[np.ndarray, np.ndarray]:
         """Gram matrices (M, K) of the modes in the kinetic- and strain-energy products.

@@ -669,10 +669,21 @@ def eigenfrequencies(params: ArmParameters, theta2: float | np.ndarray, n_modes:
     theta_b, k1_b, k2_b = np.broadcast_arrays(np.atleast_1d(np.asarray(theta2, float)),
                                               np.asarray(shoulder_stiffness, float),
                                               np.asarray(elbow_stiffness, float))
-    asm = _two_link_assembly(params, theta_b, k1_b, k2_b)
-    omega, rigid = _solve(asm, n_modes, tol)
-    return Eigenfrequencies(theta_b.ravel().copy(), omega, omega / (2 * np.pi),
-                            _lam(params, omega), rigid)
+    theta_b, k1_b, k2_b = theta_b.ravel(), k1_b.ravel(), k2_b.ravel()
+    if not np.all(np.isfinite(theta_b)):
+        raise ParameterError(f"theta2 = {theta_b!r}: must be finite [rad]")
+    _check_stiffness("shoulder_stiffness", k1_b)
+    _check_stiffness("elbow_stiffness", k2_b)
+    # the N-link solver (flexarm.chain) with N = 2: the same model in other coordinates,
+    # every angle at once from Ritz starts (docs/model.md, "N links"); 4-5x faster than
+    # this module's bracketing, which system_modes and mode_count keep
+    from flexarm.chain import chain_eigenfrequencies
+    from flexarm.chain_parameters import ChainParameters
+
+    sweep = chain_eigenfrequencies(ChainParameters.from_arm(params), theta_b[:, None],
+                                   n_modes, joint_stiffness=[k1_b, k2_b], tol=tol)
+    return Eigenfrequencies(theta_b.copy(), sweep.omega, sweep.frequency_hz,
+                            _lam(params, sweep.omega), sweep.rigid_body)
 
 
 def system_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
