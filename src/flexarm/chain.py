@@ -379,12 +379,12 @@ def _ritz_upper_bounds(chain: _Chain, n_modes: int, n_el: int,
         gt = np.swapaxes(g, 1, 2)
         big_k += gt @ kb @ g
         big_m += gt @ mb @ g
-    chol = np.linalg.cholesky(big_m)
-    left = np.linalg.solve(chol, big_k)
-    reduced = np.linalg.solve(chol, np.swapaxes(left, 1, 2))
+    inverse = np.linalg.inv(np.linalg.cholesky(big_m))  # L^-1, M = L L^T
+    inverse_t = np.swapaxes(inverse, 1, 2)
+    reduced = inverse @ big_k @ inverse_t
     reduced = 0.5 * (reduced + np.swapaxes(reduced, 1, 2))
     omega_sq, vectors = np.linalg.eigh(reduced)
-    vectors = np.linalg.solve(np.swapaxes(chol, 1, 2), vectors[:, :, :n_modes])
+    vectors = inverse_t @ vectors[:, :, :n_modes]
     return np.sqrt(np.clip(omega_sq[:, :n_modes], 0.0, None)), vectors[:, :n]
 
 
@@ -406,7 +406,13 @@ def _ritz_start(chain: _Chain, n_modes: int) -> tuple[np.ndarray, np.ndarray, np
     the modes asked for, not the number of links.
     """
     n = chain.stiffness.shape[1]
-    n_el = max(2, math.ceil(max(0, n_modes + 2 - n) / (2 * len(chain.beams))) + 1)
+    # a first mesh from the wavenumber the highest mode would have on a uniform cantilever
+    # of the whole length, (n_modes - 1/2) pi / L (bodies lower it: 0.6 of it), on the
+    # longest link; refined below if the Ritz frequencies need more
+    total = sum(b.length for b in chain.beams)
+    x_guess = 0.6 * (n_modes - 0.5) * math.pi * max(b.length for b in chain.beams) / total
+    n_el = max(2, math.ceil(max(0, n_modes + 2 - n) / (2 * len(chain.beams))) + 1,
+               math.ceil(x_guess / _RITZ_BETA_H))
     try:
         for _ in range(4):
             guess, vectors = _ritz_upper_bounds(chain, n_modes, n_el)
