@@ -77,7 +77,7 @@ TWO_LINK_CASES = [
 def test_two_links_give_the_two_link_solver_frequencies_to_1e_12(two, k1, k2):
     # The two-link solver (flexarm.modes, its own assembly in psi0, v_E, psi1, psi2, w2(L2),
     # w2'(L2) and its own bracketing) brackets each root to 1e-12 relative, the chain solver
-    # to better than 1e-14: they agree to the 1e-12 the issue asks.
+    # to better than 1e-14: they agree to 1e-12.
     angles = np.radians([-75.0, -10.0, 0.0, 15.0, 45.0, 89.0, 90.0, 135.0])
     chain = chain_eigenfrequencies(two, angles[:, None], 6, joint_stiffness=[k1, k2])
     for row, theta in enumerate(angles):

@@ -23,7 +23,7 @@ def _json(capsys, argv):
 
 
 def test_three_link_arm_agrees_with_an_independent_fe_model_to_2e_6(capsys):
-    # The check: the exact modes of the three-link arm at theta2 = 30, theta3 = 45
+    # The acceptance check: the exact modes of the three-link arm at theta2 = 30, theta3 = 45
     # against the FE model (no code shared with the exact solver) with 32 elements per link,
     # whose discretisation error is below 5e-8 for these modes (h^4 convergence: 12 -> 24
     # elements changes them by at most 1.4e-6, so 32 elements leave < 1.4e-6 / 15 * (24/32)^4).
