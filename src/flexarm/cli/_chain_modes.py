@@ -29,16 +29,23 @@ MAX_CONFIGURATIONS = 20_000
 
 def add_chain_arguments(p: argparse.ArgumentParser) -> None:
     """--theta3 ... --theta20 and the repeatable --joint J:SPEC."""
-    for j in range(3, MAX_LINKS + 1):
-        p.add_argument(f"--theta{j}", type=angle_list, default=None, metavar="DEG",
-                       help=("joint angles theta3 ... thetaN [deg] of an arm of N links "
-                             "(parameter file with links = N), each a value, a list or a "
-                             "range as --theta2; the sweep is over their product; "
-                             "default 0") if j == 3 else argparse.SUPPRESS)
+    add_angle_arguments(p)
     p.add_argument("--joint", action="append", default=None, metavar="J:SPEC",
                    help="condition of joint J >= 2 of an N-link arm: locked (default), free, "
                         "k=K (spring-hinged, K [N m/rad]) or kp=K_P (servo-driven, eq. A3 "
                         "with motor J's values [V/rad]); repeat for several joints")
+
+
+_SWEEP_HELP = ("joint angles theta3 ... thetaN [deg] of an arm of N links (parameter file "
+               "with links = N), each a value, a list or a range as --theta2; the sweep is "
+               "over their product; default 0")
+
+
+def add_angle_arguments(p: argparse.ArgumentParser, help_text: str = _SWEEP_HELP) -> None:
+    """--theta3 ... --theta20 (only --theta3 shown in --help)."""
+    for j in range(3, MAX_LINKS + 1):
+        p.add_argument(f"--theta{j}", type=angle_list, default=None, metavar="DEG",
+                       help=help_text if j == 3 else argparse.SUPPRESS)
 
 
 def requested(args: argparse.Namespace) -> bool:

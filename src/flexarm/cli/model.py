@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from flexarm import paper, servo
-from flexarm.cli import COMMAND_HELP
+from flexarm.cli import COMMAND_HELP, _chain_model
 from flexarm.cli._common import (
     add_loop_arguments,
     add_params_argument,
@@ -41,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--servo-rate", type=positive_float, default=None, metavar="HZ",
                    help="sampled (zero-order-hold) controller at this rate [Hz], at least "
                         "twice the fastest pole of the continuous loop (default: continuous)")
+    _chain_model.add_chain_arguments(p)  # an arm of N links (parameter file: links = N)
     add_params_argument(p)
     p.add_argument("--format", choices=("table", "json"), default="table",
                    help="table for people (default) or json for machines")
@@ -48,6 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if _chain_model.requested(args):  # links != 2, --kps or --theta3 ...
+        return _chain_model.run_chain_model(args)
     params = load_parameters(args.params)
     theta2 = math.radians(args.theta2)
     if args.servo_rate is not None:
