@@ -387,3 +387,35 @@ def test_without_a_ritz_start_the_count_alone_finds_the_roots(three, monkeypatch
     again = chain_eigenfrequencies(three, angles, 5, joint_stiffness=[0.0, INF, 3.0])
     assert np.array_equal(again.rigid_body, reference.rigid_body)
     assert again.omega == pytest.approx(reference.omega, rel=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_three_link_arms_agree_with_the_fe_model(seed):
+    # Arms drawn around Table 2 (every length, mass, EI, body and offset scaled by 1/3..3,
+    # random angles and joint conditions): the exact frequencies lie below the 24-element
+    # FE ones and within twice the Richardson estimate of them, plus the FE round-off floor:
+    # the FE model's own estimate of it (FEModes.roundoff_error, which overestimates the
+    # error 2-20x, docs/fem.md), at least 2e-9. Seeds 0-5.
+    rng = np.random.default_rng(1000 + seed)
+    base = default_parameters()
+    links = []
+    for lk in (base.link1, base.link2, base.link1):
+        scale = {key: float(np.exp(rng.uniform(np.log(1 / 3), np.log(3))))
+                 for key in ("length", "beam_mass", "flexural_rigidity", "hub_inertia",
+                             "tip_mass", "tip_inertia", "hub_offset", "tip_offset")}
+        links.append(dataclasses.replace(lk, **{k: getattr(lk, k) * v
+                                                for k, v in scale.items()}))
+    arm = ChainParameters(tuple(links), (base.motor1, base.motor2, base.motor2))
+    angles = rng.uniform(-np.pi, np.pi, 2)
+    choices = [INF, 0.0, float(rng.uniform(0.5, 50.0))]
+    stiffness = [choices[int(rng.integers(3))] for _ in range(3)]
+    exact = chain_eigenfrequencies(arm, [angles], 5, joint_stiffness=stiffness)
+    coarse = fe_chain_modes(arm, angles, 5, joint_stiffness=stiffness, n_elements=12)
+    fine = fe_chain_modes(arm, angles, 5, joint_stiffness=stiffness, n_elements=24)
+    assert np.array_equal(exact.rigid_body[0], fine.rigid_body)
+    flex = ~fine.rigid_body
+    omega = exact.omega[0, flex]
+    estimate = np.abs(coarse.omega[flex] - fine.omega[flex]) / 15
+    floor = np.maximum(fine.roundoff_error[flex], 2e-9) * omega
+    assert np.all(np.abs(fine.omega[flex] - omega) <= 2 * estimate + floor)
+    assert np.all(fine.omega[flex] >= omega - floor)
