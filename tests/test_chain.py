@@ -419,3 +419,28 @@ def test_random_three_link_arms_agree_with_the_fe_model(seed):
     floor = np.maximum(fine.roundoff_error[flex], 2e-9) * omega
     assert np.all(np.abs(fine.omega[flex] - omega) <= 2 * estimate + floor)
     assert np.all(fine.omega[flex] >= omega - floor)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_random_two_link_arms_match_the_two_link_solver(seed):
+    # modes.eigenfrequencies (which runs on the chain solver) against the two-link
+    # assembly and bracketing of modes.system_modes, on arms drawn around Table 2 (every
+    # value scaled by 1/3..3), random angles and joint conditions: 1e-12, the two-link
+    # solver's bracket (measured 7.7e-13 at worst over 60 other seeds).
+    from flexarm.modes import eigenfrequencies
+
+    rng = np.random.default_rng(2000 + seed)
+    base = default_parameters()
+    keys = ("length", "beam_mass", "flexural_rigidity", "hub_inertia", "tip_mass",
+            "tip_inertia", "hub_offset", "tip_offset")
+    params = base.replace(**{f"{link}__{key}": getattr(getattr(base, link), key)
+                             * float(np.exp(rng.uniform(np.log(1 / 3), np.log(3))))
+                             for link in ("link1", "link2") for key in keys})
+    angles = rng.uniform(-np.pi, np.pi, 3)
+    options = [INF, 0.0, float(np.exp(rng.uniform(-3, 4)))]
+    k1, k2 = options[int(rng.integers(3))], options[int(rng.integers(3))]
+    new = eigenfrequencies(params, angles, 6, shoulder_stiffness=k1, elbow_stiffness=k2)
+    for row, theta in enumerate(angles):
+        old = system_modes(params, theta, 6, shoulder_stiffness=k1, elbow_stiffness=k2)
+        assert np.array_equal(new.rigid_body[row], old.rigid_body)
+        assert new.omega[row] == pytest.approx(old.omega, rel=1e-12, abs=0)
