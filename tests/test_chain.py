@@ -444,3 +444,17 @@ def test_random_two_link_arms_match_the_two_link_solver(seed):
         old = system_modes(params, theta, 6, shoulder_stiffness=k1, elbow_stiffness=k2)
         assert np.array_equal(new.rigid_body[row], old.rigid_body)
         assert new.omega[row] == pytest.approx(old.omega, rel=1e-12, abs=0)
+
+
+def test_ten_modes_of_a_straight_bare_chain_to_round_off():
+    # Three bare links in line, equal EI and m: the uniform cantilever, cos l cosh l = -1
+    # solved by brentq to 1e-15. 4e-13 in lambda (8e-13 in omega, inside the 1e-12
+    # bracket): the count must be right to round-off at every mode, not only the first.
+    base = default_parameters().link1
+    m = base.mass_per_length
+    links = tuple(_bare(base, length=lj, beam_mass=m * lj) for lj in (0.3, 0.5, 0.2))
+    chain = ChainParameters(links, (default_parameters().motor1,) * 3)
+    ref = [brentq(lambda x: np.cos(x) + 1 / np.cosh(x), (k + 0.5) * np.pi - 1.4,
+                  (k + 0.5) * np.pi + 1.4, xtol=1e-15) for k in range(10)]
+    lam = chain_eigenfrequencies(chain, np.zeros((1, 2)), 10).lam[0]
+    assert lam == pytest.approx(ref, rel=4e-13)

@@ -283,14 +283,22 @@ def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) ->
 # Count, determinant and the Rayleigh-Ritz start
 # ---------------------------------------------------------------------------------------------
 
+#: A pivot (other than the last) below this fraction of its row's largest entry sends the
+#: matrix to the eigenvalue count. Why: elimination then grows entries by up to
+#: |a|^2 / |pivot|, which costs digits of the last pivot, the one whose sign changes at a
+#: root. Measured on the uniform beam (two bare links), mode 8: at 1e-10 the root was off by
+#: 3e-10, at 1e-2 by 2e-16 (as with the eigenvalue count everywhere), for about 20 % more time.
+_PIVOT_FLOOR = 1e-2
+
+
 def _inertia_and_det(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Negative eigenvalues and determinant of each symmetric matrix of a batch.
 
     Symmetric Gaussian elimination without interchanges (the form of [1]): the signs of its
     pivots are the inertia (Sylvester's law) and their product is det K. Where a pivot
-    other than the last is within round-off of zero (relative to its row of K), the
-    elimination cannot be trusted, and those matrices are counted by their eigenvalues
-    instead (after a diagonal congruence, which keeps the inertia).
+    other than the last is small against its row of K (``_PIVOT_FLOOR``), the elimination
+    is not trusted, and those matrices are counted by their eigenvalues instead (after a
+    diagonal congruence, which keeps the inertia).
     """
     a = k.copy()
     n = a.shape[1]
@@ -301,7 +309,8 @@ def _inertia_and_det(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     pivots = np.diagonal(a, axis1=1, axis2=2)
     negative = np.count_nonzero(pivots < 0, axis=1)
     det = np.prod(pivots, axis=1)
-    shaky = np.any(np.abs(pivots[:, :-1]) <= 1e-10 * np.max(np.abs(k[:, :-1]), axis=2), axis=1)
+    shaky = np.any(np.abs(pivots[:, :-1]) <= _PIVOT_FLOOR * np.max(np.abs(k[:, :-1]), axis=2),
+                   axis=1)
     shaky |= ~np.isfinite(det)
     if np.any(shaky):
         bad = np.nonzero(shaky)[0]
