@@ -287,7 +287,8 @@ def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) ->
 #: matrix to the eigenvalue count. Why: elimination then grows entries by up to
 #: |a|^2 / |pivot|, which costs digits of the last pivot, the one whose sign changes at a
 #: root. Measured on the uniform beam (two bare links), mode 8: at 1e-10 the root was off by
-#: 3e-10, at 1e-2 by 2e-16 (as with the eigenvalue count everywhere), for about 20 % more time.
+#: 3e-10, at 1e-2 by 2e-16 (as with the eigenvalue count everywhere), at a cost within the
+#: timing noise of the benchmark (benchmarks/bench_chain.py).
 _PIVOT_FLOOR = 1e-2
 
 
