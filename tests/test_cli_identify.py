@@ -67,7 +67,10 @@ def test_table_output(capsys, synthetic_log):
     assert status == 0
     lines = out.splitlines()
     assert "H1 at 0.097656 Hz (requested 0.098 Hz)" in lines[0]
-    assert len(lines) == 4  # title, column heads, two modes
+    # title, column heads, two modes, then only notes (the test system's modes are
+    # narrower than the 0.098 Hz bin: the leakage note)
+    assert len(lines) >= 4 and all(line.startswith("note: ") for line in lines[4:])
+    assert any("narrower than the 0.09766 Hz resolution" in line for line in lines[4:])
 
 
 def test_comparison_hook_at_the_elbow_angle(capsys, synthetic_log):
@@ -133,7 +136,7 @@ def test_impact_test_through_the_cli(capsys):
         "identify", str(IMPACT), "--column", "time_s=X_Value",
         "--column", "voltage_v=Force (N)", "--column", "tip_accel_m_s2=Acceleration (m/s^2)",
         "--separator", "tab", "--resolution", "4", "--window", "boxcar", "--band", "700:1000",
-        "--format", "json"])
+        "--select", "prominent", "--format", "json"])
     assert status == 0, err
     peaks = [p["frequency_hz"] for p in json.loads(out)["peaks"]]
     # 3.125 Hz bins; the resonances near 810, 850, 900 Hz (see test_identify).
@@ -212,7 +215,7 @@ def test_comparison_uses_the_model_of_the_log_header(tmp_path, capsys):
     assert comparison["closed_loop_model"].startswith("closed loop, 5 modes as in the log")
     assert comparison["closed_loop_converged_model"] == "closed loop, converged 12 modes"
     # The JSON layout of the comparison (Comparison.to_dict), key for key and in order.
-    assert list(comparison) == ["theta2_deg", "kp_v_per_rad", "resolution_hz",
+    assert list(comparison) == ["theta2_deg", "kp_v_per_rad", "kp2_v_per_rad", "resolution_hz",
                                 "closed_loop_model", "closed_loop_converged_model", "modes",
                                 "resonances", "notes"]
     assert comparison["theta2_deg"] == pytest.approx(30.0, rel=1e-12)  # the header's angle
@@ -358,7 +361,7 @@ def test_records_of_another_configuration_are_refused(tmp_path, capsys, change, 
 
 def test_impact_windows_and_the_exponential_damping_correction(capsys):
     base = ["identify", str(IMPACT), *IMPACT_COLUMNS, "--resolution", "4", "--band",
-            "700:1000", "--format", "json"]
+            "700:1000", "--select", "prominent", "--format", "json"]
     results = {}
     for window in ("boxcar", "force", "exponential"):
         status, out, err = _run(capsys, [*base, "--window", window])
@@ -398,7 +401,7 @@ def test_double_hit_and_clipping_flagged_or_refused_by_name(tmp_path, capsys):
              "clipped": _write_impact(tmp_path / "clipped.tsv", clipped)}
     for kind, path in files.items():
         argv = ["identify", str(path), *IMPACT_COLUMNS, "--resolution", "4", "--band",
-                "700:1000", "--window", "force"]
+                "700:1000", "--select", "prominent", "--window", "force"]
         status, out, err = _run(capsys, [*argv, "--format", "json"])
         assert status == 0, err
         what = "double hit" if kind == "bounce" else "channel Acceleration (m/s^2) clipped"
@@ -420,8 +423,8 @@ def test_trigger_cuts_hits_into_averaged_records(tmp_path, capsys):
     peak = float(np.abs(data[:, 1]).max())
     status, out, err = _run(capsys, [
         "identify", str(path), *IMPACT_COLUMNS, "--resolution", "4", "--band", "700:1000",
-        "--window", "exponential", "--trigger", str(0.2 * peak), "--pre-trigger", "16",
-        "--format", "json"])
+        "--select", "prominent", "--window", "exponential", "--trigger", str(0.2 * peak),
+        "--pre-trigger", "16", "--format", "json"])
     assert status == 0, err
     payload = json.loads(out)
     assert payload["n_records"] == 2
@@ -438,8 +441,8 @@ def test_exports_of_the_impact_test_round_trip(tmp_path, capsys):
     paths = {"--frf-csv": tmp_path / "frf.csv", "--uff": tmp_path / "frf.uff",
              "--shapes-csv": tmp_path / "shapes.csv", "--plot": tmp_path / "frf.png"}
     argv = ["identify", str(IMPACT), *IMPACT_COLUMNS, "--resolution", "4", "--band",
-            "700:1000", "--window", "force", "--phase-unwrap", "--xscale", "log",
-            "--yscale", "linear", "--format", "json"]
+            "700:1000", "--select", "prominent", "--window", "force", "--phase-unwrap",
+            "--xscale", "log", "--yscale", "linear", "--format", "json"]
     for option, path in paths.items():
         argv += [option, str(path)]
     status, out, err = _run(capsys, argv)

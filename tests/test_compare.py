@@ -95,8 +95,8 @@ def test_closed_loop_of_the_log_header_model(table2):
 
 
 # The JSON layout of ``flexarm identify``'s "comparison" (docs and scripts read these keys).
-JSON_KEYS = ["theta2_deg", "kp_v_per_rad", "resolution_hz", "closed_loop_model",
-             "closed_loop_converged_model", "modes", "resonances", "notes"]
+JSON_KEYS = ["theta2_deg", "kp_v_per_rad", "kp2_v_per_rad", "resolution_hz",
+             "closed_loop_model", "closed_loop_converged_model", "modes", "resonances", "notes"]
 ROW_KEYS = ["mode", "exact_clamped_hz", "exact_spring_hinged_hz", "closed_loop_hz",
             "closed_loop_damping_ratio", "peak_hz", "fit_hz", "fit_ci95_hz",
             "fit_damping_ratio", "peak_vs_clamped", "fit_vs_clamped", "peak_vs_closed_loop",

@@ -282,7 +282,7 @@ def test_impact_test_resonances_agree_with_plain_scipy():
     log = read_log(IMPACT, columns={"time_s": "X_Value", "voltage_v": "Force (N)",
                                     "tip_accel_m_s2": "Acceleration (m/s^2)"})
     ident = identify_log(log, resolution_hz=4.0, n_peaks=3, band=(700.0, 1000.0),
-                         window="boxcar", prominence=0.3)
+                         window="boxcar", prominence=0.3, select="prominent")
     # Plain scipy: boxcar segments of 8192 samples (3.125 Hz), half overlap, H1 = csd / welch.
     u, y, sample_rate_hz = log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz
     kw = dict(fs=sample_rate_hz, nperseg=8192, noverlap=4096, window="boxcar", detrend=False)

@@ -48,6 +48,7 @@ _CONVERGED_MODES = 12  # the default n_model_modes of model_frequencies
 _FEW_SEGMENTS = 10
 _EXTRA_MODES = 3  # model modes added at most to reach the highest identified resonance
 _REACH = 1.2  # ... until the highest model mode is within this factor of it
+_MATCH_RATIO = 1.5  # identified and model frequencies match within this factor (match_modes)
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,8 @@ class ModelFrequencies:
 def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = None, *,
                       n_modes: int = 3, n_model_modes: int = 12,
                       servo_rate_hz: float | None = None,
-                      damping_ratio: float = 0.0) -> ModelFrequencies:
+                      damping_ratio: float = 0.0,
+                      kp2: float | None = None) -> ModelFrequencies:
     """The clamped, spring-hinged and closed-loop frequencies at ``theta2`` [rad].
 
     Parameters
@@ -117,6 +119,11 @@ def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = N
         Rate of a sampled servo [Hz]; None: continuous (see ``statespace.closed_loop``).
     damping_ratio : float
         Modal damping ratio of the structure in the closed-loop model [-].
+    kp2 : float, optional
+        Elbow servo gain K_P2 [V/rad]: both joints servo-driven (the two-servo loop of
+        :func:`flexarm.statespace.two_servo_loop`, ``n_model_modes`` counting both
+        rigid-body modes; the spring-hinged reference has both joint springs). None (default):
+        the elbow locked.
 
     Returns
     -------
@@ -127,15 +134,20 @@ def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = N
     >>> from flexarm import default_parameters
     >>> model_frequencies(default_parameters(), 0.0).clamped_hz.round(3)
     array([0.179, 0.925, 4.505])
+    >>> model_frequencies(default_parameters(), 0.0, 8.7, kp2=43.9).closed_loop_hz.round(3)
+    array([0.173, 0.9  , 4.505, 6.241])
     """
     clamped = eigenfrequencies(params, theta2, n_modes).frequency_hz[0]
     if kp is None:
         return ModelFrequencies(theta2, None, clamped, None, None, None)
     from flexarm.statespace import closed_loop, closed_loop_poles  # the servo layer
 
+    elbow = math.inf if kp2 is None else servo_stiffness(params.motor2, kp2)
     hinged = eigenfrequencies(params, theta2, n_modes + 1,
-                              shoulder_stiffness=servo_stiffness(params.motor1, kp))
-    poles = closed_loop_poles(closed_loop(params, theta2, kp, n_modes=n_model_modes,
+                              shoulder_stiffness=servo_stiffness(params.motor1, kp),
+                              elbow_stiffness=elbow)
+    poles = closed_loop_poles(closed_loop(params, theta2, kp if kp2 is None else (kp, kp2),
+                                          n_modes=n_model_modes,
                                           servo_rate_hz=servo_rate_hz,
                                           damping_ratio=damping_ratio))
     keep = poles.frequency_hz <= 1.5 * clamped[-1]
@@ -246,22 +258,47 @@ def _unmatched_reason(identification, frequency_hz: float) -> str:
     if frequency_hz < first_bin:
         reasons.append(f"below the resolution: peaks are read from bin 2 "
                        f"({first_bin:.4g} Hz) up at {est.resolution_hz:.4g} Hz bins")
-    axis_hz = getattr(est, "frequency_hz", None)
+    # a maximum near the mode that the picking skipped or passed over, and why: the nearest
+    # in ratio within the matching factor (a leaking peak sits up to a few bins off)
+    near = [(abs(math.log(p.frequency_hz / frequency_hz)), p.frequency_hz, reason)
+            for p, reason in [*((q, "skipped") for q in getattr(identification, "skipped", ())),
+                              *((q, q.reason) for q in getattr(identification, "passed_over",
+                                                              ()))]
+            if p.frequency_hz > 0 and abs(math.log(p.frequency_hz / frequency_hz))
+            <= math.log(_MATCH_RATIO)]
     floor = getattr(identification, "coherence_floor", None)
-    if axis_hz is not None and floor is not None and not reasons:
-        k = int(np.argmin(np.abs(np.asarray(axis_hz) - frequency_hz)))
+    asked = getattr(identification, "n_peaks_requested", None)
+    if near and not reasons:
+        _, f, why = min(near)
+        if why == "coherence":
+            k = int(np.argmin(np.abs(np.asarray(est.frequency_hz) - f)))
+            reasons.append(f"the maximum at {f:.4g} Hz was passed over: its coherence "
+                           f"{float(np.asarray(est.coherence)[k]):.2g} is below the floor "
+                           f"{floor:.2g} (min_coherence lowers it)")
+        elif why == "skipped":
+            reasons.append(f"the peak at {f:.4g} Hz was skipped: below the lowest frequency "
+                           "the modal fit supports on this record (a longer record)")
+        elif asked is not None:
+            reasons.append(f"the maximum at {f:.4g} Hz is not among the "
+                           f"{plural(asked, 'peak')} asked for (n_peaks)")
+    if not reasons and floor is not None:
+        k = int(np.argmin(np.abs(np.asarray(est.frequency_hz) - frequency_hz)))
         coherence = float(np.asarray(est.coherence)[k])
         if not coherence >= floor:
             reasons.append(f"low coherence there ({coherence:.2g} < {floor:.2g})")
+    method = getattr(identification, "method", "peaks")
+    if method == "lscf" and not reasons:
+        reasons.append("the stabilisation diagram selected no pole near it")
     n_segments = getattr(est, "n_segments", None)
     if n_segments is not None and n_segments < _FEW_SEGMENTS:
         reasons.append(f"too few averages ({plural(n_segments, 'segment')}; a longer "
                        "record or a coarser resolution gives more)")
-    asked = getattr(identification, "n_peaks_requested", None)
-    if not reasons and asked is not None and len(identification.peaks) >= asked:
-        reasons.append(f"not among the {plural(asked, 'peak')} asked for (--n-peaks)")
+    if (not reasons and method != "lscf" and asked is not None
+            and len(identification.peaks) >= asked):
+        reasons.append(f"not among the {plural(asked, 'peak')} asked for (n_peaks)")
     if not reasons:
-        reasons.append("no peak of enough prominence near it")
+        reasons.append(f"no maximum of |H| with enough prominence within a factor "
+                       f"{_MATCH_RATIO:g} of it")
     return "; ".join(reasons)
 
 
@@ -311,6 +348,9 @@ class Comparison:
     notes : tuple of str
         Model modes not found (with the likely reason), resonances matching no mode, a
         parameter digest that differs from the log header's.
+    kp2 : float or None
+        Elbow servo gain K_P2 [V/rad] of the two-servo closed loop compared with (None: the
+        elbow locked).
     """
 
     theta2: float
@@ -321,6 +361,7 @@ class Comparison:
     modes: tuple[dict, ...]
     resonances: tuple[dict, ...]
     notes: tuple[str, ...]
+    kp2: float | None = None
 
     def to_dict(self) -> dict:
         """The JSON layout of ``flexarm identify`` (``theta2_deg`` in degrees).
@@ -332,7 +373,7 @@ class Comparison:
         (0.0, ['a note'])
         """
         return {"theta2_deg": math.degrees(self.theta2), "kp_v_per_rad": self.kp,
-                "resolution_hz": self.resolution_hz,
+                "kp2_v_per_rad": self.kp2, "resolution_hz": self.resolution_hz,
                 "closed_loop_model": self.closed_loop_model,
                 "closed_loop_converged_model": self.closed_loop_converged_model,
                 "modes": copy.deepcopy(list(self.modes)),
@@ -370,7 +411,8 @@ class Comparison:
 def compare_identification(identification: Identification, params: ArmParameters,
                            theta2: float, *, kp: float | None = None,
                            n_modes: int | None = None, log_model: LogModel | None = None,
-                           metadata: Mapping[str, object] | None = None) -> Comparison:
+                           metadata: Mapping[str, object] | None = None,
+                           kp2: float | None = None) -> Comparison:
     """Identified peaks and fits against the model at ``theta2`` [rad].
 
     Each identified resonance is labelled by the model mode it matches (nearest in ratio,
@@ -395,6 +437,10 @@ def compare_identification(identification: Identification, params: ArmParameters
         model (12 modes, continuous servo, no structural damping).
     metadata : mapping, optional
         The log header, for the parameter digest check (``params_sha256``).
+    kp2 : float, optional
+        Elbow servo gain of the record [V/rad] (header ``kp2_v_per_rad``): the closed-loop
+        columns are then the two-servo loop's (both joints servo-driven); None: the elbow
+        locked.
 
     Returns
     -------
@@ -424,24 +470,26 @@ def compare_identification(identification: Identification, params: ArmParameters
     ident_hz = np.array([f.frequency_hz for f in fits] if fits
                         else [p.frequency_hz for p in peaks])
     n = n_modes or max(3, len(peaks))
-    converged = model_frequencies(params, theta2, kp, n_modes=n)
+    two = {} if kp2 is None or kp is None else {"kp2": kp2}
+    converged = model_frequencies(params, theta2, kp, n_modes=n, **two)
     # Without a given n_modes, enough model modes to reach the highest resonance (a
     # resonance above the third model mode is labelled by its own mode, not "unmatched").
     while (n_modes is None and ident_hz.size and n < len(peaks) + _EXTRA_MODES
            and np.nanmax(ident_hz) > _REACH * converged.clamped_hz[-1]):
         n += 1
-        converged = model_frequencies(params, theta2, kp, n_modes=n)
+        converged = model_frequencies(params, theta2, kp, n_modes=n, **two)
+    servos = f", both joints servo-driven (K_P2 = {kp2:g} V/rad)" if two else ""
     if log_model is not None and kp is not None:
         model = model_frequencies(params, theta2, kp, n_modes=n,
                                   n_model_modes=log_model.n_modes,
                                   servo_rate_hz=log_model.servo_rate_hz,
-                                  damping_ratio=log_model.damping_ratio)
-        loop_name = log_model.describe()
+                                  damping_ratio=log_model.damping_ratio, **two)
+        loop_name = log_model.describe() + servos
     else:
         model = converged
         loop_name = (None if kp is None
                      else f"closed loop, converged {_CONVERGED_MODES} modes (continuous servo, "
-                          "no structural damping)")
+                          f"no structural damping){servos}")
     bin_hz = identification.estimate.resolution_hz
 
     def references(m: ModelFrequencies):
@@ -505,4 +553,5 @@ def compare_identification(identification: Identification, params: ArmParameters
     return Comparison(theta2, kp, bin_hz, loop_name,
                       None if model is converged else
                       f"closed loop, converged {_CONVERGED_MODES} modes",
-                      tuple(rows), tuple(resonances), tuple(notes))
+                      tuple(rows), tuple(resonances), tuple(notes),
+                      None if not two else float(kp2))

@@ -510,6 +510,33 @@ class Experiment:
                        "metadata": dict(self.metadata)}
         return frame
 
+    def as_log(self):
+        """The record as a :class:`flexarm.logs.Log` in memory, as :func:`flexarm.logs.read_log`
+        gives it for the file :meth:`to_log` writes: the step from a simulation to
+        :func:`flexarm.identify.identify_log` without a file.
+
+        Returns
+        -------
+        flexarm.logs.Log
+            Its ``data`` a copy of :attr:`data`, its ``metadata`` the header's.
+
+        Examples
+        --------
+        >>> import math
+        >>> from flexarm import default_parameters, simulate_experiment
+        >>> experiment = simulate_experiment(default_parameters(), math.radians(30),
+        ...                                  duration_s=20.0, seed=1, n_modes=3)
+        >>> log = experiment.as_log()
+        >>> log.sample_rate_hz, log.elbow_angle_deg, log.n_samples
+        (100.0, 30.0, 2000)
+        """
+        from flexarm.logs import Log
+
+        rate = float(self.metadata["sample_rate_hz"])
+        return Log(self.data.copy(), rate, metadata=dict(self.metadata),
+                   sample_rate_note=f"sample rate {rate:g} Hz from the simulation's header",
+                   input2_name="voltage2_v" if "voltage2_v" in self.data.columns else None)
+
     def to_log(self, path: str | Path) -> Path:
         """Write the CSV log of ``docs/log-format.md`` with the metadata header, atomically."""
         from flexarm.logs import write_log
@@ -920,6 +947,11 @@ def _prepare(params, theta2, kp, duration_s, sample_rate_hz, *, seed, n_modes,
     """Check the request, let ``admit(duration_s, n_log, sample_rate_hz, n_signals)`` refuse
     its size (memory or disk) before anything is built, then build the run."""
     kp2 = _checked_excite(kp2, excite)
+    theta2 = validation.finite("theta2", theta2, "rad")
+    if abs(theta2) > math.pi:
+        raise ParameterError(f"theta2 = {theta2!r} rad is beyond +-pi: the angle is in "
+                             f"radians (if {theta2:g} is in degrees, pass "
+                             f"math.radians({theta2:g}) = {math.radians(theta2):.6g})")
     (duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s,
      factor, n_log) = _checked(duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms,
                                quantisation_lsb, chunk_s, seed, servo_rate_hz)

@@ -31,7 +31,12 @@ from flexarm.errors import (
     ParameterError,
 )
 from flexarm.formatting import finite_or_none, format_interval, plural
-from flexarm.identify import anti_alias_from_metadata, identify_log, identify_records
+from flexarm.identify import (
+    anti_alias_from_metadata,
+    identify_log,
+    identify_records,
+    identify_two_inputs,
+)
 from flexarm.paper import RESOLUTIONS_HZ
 from flexarm.tools import atomic_write, check_not_input
 
@@ -75,7 +80,28 @@ def register(subparsers) -> None:
                         metavar="HZ",
                         help="requested frequency resolution [Hz] (default %(default)g)")
     parser.add_argument("--n-peaks", type=positive_int, default=3, metavar="N",
-                        help="number of resonances (default 3)")
+                        help="number of resonances reported (default 3). Which: the local "
+                             "maxima of |H| (and of |H|/omega^2 on a stronger mode's flank) "
+                             "in the band with a prominence of at least --prominence and a "
+                             "coherence of at least --min-coherence, then the N lowest in "
+                             "frequency (--select prominent: the N most prominent), with "
+                             "or without --band; a peak below the lowest frequency the "
+                             "modal fit supports on the record is skipped with a note")
+    parser.add_argument("--select", choices=("lowest", "prominent"), default="lowest",
+                        help="which N of the qualifying peaks are reported: the lowest in "
+                             "frequency (default) or the most prominent (an impact test's "
+                             "band with weaker side peaks)")
+    parser.add_argument("--prominence", type=positive_float, default=0.02,
+                        metavar="DECADES",
+                        help="least prominence of a peak in log10|H| (default 0.02, 5 %%; "
+                             "in a noisy estimate its variance makes wiggles that pass "
+                             "it where |H| is small: a band above them, a larger value or "
+                             "--select prominent keeps them out)")
+    parser.add_argument("--min-coherence", type=_coherence_level, metavar="LEVEL",
+                        help="coherence floor of a peak, 0 to 1 (default: the level zero "
+                             "coherence exceeds with probability 5 %% over the estimate's "
+                             "averages, 0.052 for 57; leakage of a mode narrower than the "
+                             "bin pulls its peak's coherence down, see the notes)")
     parser.add_argument("--estimator", choices=("H1", "H2"), default="H1",
                         help="H1 = S_uy/S_uu (noise on the acceleration, default) or "
                              "H2 = S_yy/S_yu (noise on the voltage)")
@@ -110,6 +136,10 @@ def register(subparsers) -> None:
     parser.add_argument("--kp", type=positive_float, metavar="K_P",
                         help="shoulder servo gain [V/rad] of the record, for the closed-loop "
                              "comparison (default: the header's kp_v_per_rad)")
+    parser.add_argument("--kp2", type=positive_float, metavar="K_P2",
+                        help="elbow servo gain [V/rad] of the record: the comparison is "
+                             "with both joints servo-driven (default: the header's "
+                             "kp2_v_per_rad, else the elbow locked)")
     parser.add_argument("--params", metavar="FILE",
                         help="TOML file overriding Table 2, for the model comparison")
     parser.add_argument("--plot", type=output_file, metavar="FILE",
@@ -163,32 +193,49 @@ def register(subparsers) -> None:
     parser.set_defaults(run=run)
 
 
+def _gain(value: object) -> float | None:
+    """A servo gain of the header or the command line, or None when it is not a positive
+    finite number."""
+    return (float(value) if isinstance(value, int | float) and not isinstance(value, bool)
+            and math.isfinite(value) and value > 0 else None)
+
+
 def _comparison(identification, params_file: str | None, theta2_deg: float | None,
-                kp: object, metadata) -> dict | None:
+                kp: object, metadata, kp2: object = None) -> dict | None:
     """The model comparison at the record's elbow angle, or None when it is unknown.
 
     When the header names the model the log was simulated with (``n_modes``,
-    ``servo_rate_hz``, ``damping_ratio``), the closed-loop columns use that same model.
+    ``servo_rate_hz``, ``damping_ratio``), the closed-loop columns use that same model;
+    with an elbow gain (``--kp2`` or the header's ``kp2_v_per_rad``) it is the two-servo
+    loop.
     """
     if theta2_deg is None:
         return None
     from flexarm.compare import LogModel, compare_identification
     from flexarm.parameters import load_parameters
 
-    extra = ({"kp": float(kp)} if isinstance(kp, int | float) and not isinstance(kp, bool)
-             and math.isfinite(kp) and kp > 0 else {})
+    extra = {} if _gain(kp) is None else {"kp": _gain(kp)}
+    if extra and _gain(kp2) is not None:
+        extra["kp2"] = _gain(kp2)
     result = compare_identification(identification, load_parameters(params_file),
                                     math.radians(theta2_deg),
                                     log_model=LogModel.from_metadata(metadata),
                                     metadata=metadata, **extra).to_dict()
-    kp2 = metadata.get("kp2_v_per_rad")
-    if kp2 is not None:  # the comparison's closed loop is the single-servo (locked-elbow) one
-        result["notes"].append(
-            f"this log was made with both joints servo-driven (K_P2 = {kp2:g} V/rad in the "
-            "header); the closed-loop column is the locked-elbow single-servo model, which can "
-            "differ from it by percents (up to 2.3 % at K_P2 = 43.9 V/rad): compare with "
-            "flexarm model --kp2")
     return result
+
+
+#: The library's names for what the command line spells as options (notes are written by
+#: the library, which names its own arguments; the command prints its own options).
+_CLI_WORDS = (("a lower min_coherence", "a lower --min-coherence"),
+              ("(min_coherence lowers it)", "(--min-coherence lowers it)"),
+              ("(n_peaks)", "(--n-peaks)"),
+              ("(a longer record, or fit=False for the peaks alone)", "(a longer record)"))
+
+
+def _cli_words(note: str) -> str:
+    for api, cli in _CLI_WORDS:
+        note = note.replace(api, cli)
+    return note
 
 
 def _write_csv(identification, path: Path) -> None:
@@ -242,9 +289,10 @@ def _table(payload: dict) -> str:
         lines.append("* pole selected with the model's support: no cluster of the diagram "
                      "repeated over half the orders there (see the note)")
     if comparison is not None:
-        kp = comparison["kp_v_per_rad"]
+        kp, kp2 = comparison["kp_v_per_rad"], comparison.get("kp2_v_per_rad")
         lines.append(f"model at theta2 = {comparison['theta2_deg']:g} deg"
                      + ("" if kp is None else f", K_P = {kp:g} V/rad")
+                     + ("" if kp2 is None else f", K_P2 = {kp2:g} V/rad")
                      + " (errors of the fit, in % and in bins of the estimate)")
         if comparison.get("closed_loop_model"):
             lines.append(f"  closed loop column: {comparison['closed_loop_model']}")
@@ -305,10 +353,17 @@ def _check_stabilisation(args: argparse.Namespace) -> None:
     if given and args.method != "lscf":
         raise ParameterError(f"{' and '.join(given)} need{'s' if len(given) == 1 else ''} "
                              "--method lscf")
+    peak_options = [name for name, value in (("--min-coherence", args.min_coherence is not None),
+                                             ("--select", args.select != "lowest"),
+                                             ("--prominence", args.prominence != 0.02))
+                    if value]
+    if peak_options and args.method == "lscf":
+        raise ParameterError(f"{' and '.join(peak_options)}: the peak rules of --method peaks; "
+                             "--method lscf selects poles from its diagram")
 
 
 def _model_lines(params_file: str | None, theta2_deg: float | None, kp: object,
-                 metadata) -> dict[str, list[float]]:
+                 metadata, kp2: object = None) -> dict[str, list[float]]:
     """Model frequencies of modes 1-3 at the record's angle: exact clamped and, with a gain,
     closed loop (the log's own model when the header names it); empty when the angle is
     unknown."""
@@ -323,6 +378,8 @@ def _model_lines(params_file: str | None, theta2_deg: float | None, kp: object,
     extra = ({} if log_model is None else
              {"n_model_modes": log_model.n_modes, "servo_rate_hz": log_model.servo_rate_hz,
               "damping_ratio": log_model.damping_ratio})
+    if gain is not None and _gain(kp2) is not None:
+        extra["kp2"] = _gain(kp2)
     model = model_frequencies(load_parameters(params_file), math.radians(theta2_deg), gain,
                               **(extra if gain is not None else {}))
     lines = {"exact clamped": [float(f) for f in model.clamped_hz]}
@@ -411,6 +468,16 @@ def check_same_configuration(logs: list[Log]) -> None:
             continue
         raise LogFormatError(f"{log.source}: not the configuration of {first.source}: {what}; "
                              "averaged records must agree")
+
+
+def _coherence_level(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 <= value <= 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a coherence level from 0 to 1")
+    return value
 
 
 def _nonnegative_int(text: str) -> int:
@@ -539,8 +606,7 @@ def _two_inputs(logs: list[Log]) -> tuple[str, list[str]]:
     if first_zero:
         return "v2", ["voltage_v (v1) is all zero: one input, v2 (voltage2_v); peaks and fit "
                       "are of tip acceleration / v2"]
-    return "both", ["two inputs: the peaks, fit and comparison are of the one-input estimate on "
-                    "v1 only (v2 taken as noise); two_input has the 2-input H1 per input"]
+    return "both", []
 
 
 def _two_input_peaks(logs: list[Log], resolution_hz: float, window: str,
@@ -761,6 +827,9 @@ def run(args: argparse.Namespace) -> int:
     if used != "v1" and (impact or args.method == "lscf"):
         raise ParameterError(f"{args.log[0]}: a log excited on v2 takes the default --method "
                              "peaks without an impact window or trigger")
+    if used == "both" and args.estimator != "H1":
+        raise ParameterError(f"{args.log[0]}: a log excited on both inputs takes --estimator "
+                             "H1 (the 2-input H1; H2 has no two-input form here)")
     if impact:
         records, impact_notes, window = _impact_records(logs, args)
         segment_window = "boxcar" if args.window in IMPACT_WINDOWS else args.window
@@ -778,7 +847,9 @@ def run(args: argparse.Namespace) -> int:
                              "trigger (use the default --method peaks for several records)")
     theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
     kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
-    lines = (_model_lines(args.params, theta2_deg, kp, log.metadata)
+    lines = (_model_lines(args.params, theta2_deg, kp, log.metadata,
+                          args.kp2 if args.kp2 is not None
+                          else log.metadata.get("kp2_v_per_rad"))
              if args.method == "lscf" else {})
     model_hz = lines.get("closed loop", lines.get("exact clamped"))
     for path in args.stabilisation:   # refuse an output over an input before the work
@@ -794,11 +865,23 @@ def run(args: argparse.Namespace) -> int:
                 anti_alias_hz=args.anti_alias, method=args.method, orders=args.orders,
                 model_hz=model_hz, seed_from_model=args.seed_from_model,
                 **({"model_support": None} if args.no_model_support else {}))
+        elif used == "both":
+            identification = identify_two_inputs(
+                [(entry.voltage_v, entry.voltage2_v, entry.tip_accel_m_s2) for entry in logs],
+                log.sample_rate_hz, resolution_hz=args.resolution, n_peaks=args.n_peaks,
+                band=args.band, exclude=args.exclude, window=segment_window,
+                min_coherence=args.min_coherence, select=args.select,
+                prominence=args.prominence,
+                anti_alias_hz=anti_alias, input_names=(input_label, "voltage2_v"),
+                output_name=output_label, source=source,
+                elbow_angle_deg=log.elbow_angle_deg)
         else:
             identification = identify_records(
                 records, log.sample_rate_hz, resolution_hz=args.resolution,
                 n_peaks=args.n_peaks, band=args.band, exclude=args.exclude,
                 estimator=args.estimator, window=segment_window, anti_alias_hz=anti_alias,
+                min_coherence=args.min_coherence, select=args.select,
+                prominence=args.prominence,
                 input_name="voltage2_v" if used == "v2" else input_label,
                 output_name=output_label, source=source,
                 elbow_angle_deg=log.elbow_angle_deg)
@@ -810,7 +893,8 @@ def run(args: argparse.Namespace) -> int:
         identification, window_notes, windowed = _correct_damping(identification, window)
     if args.shapes_csv is not None and not identification.fits:
         raise IdentificationError(f"--shapes-csv {args.shapes_csv}: no fitted mode to write")
-    comparison = _comparison(identification, args.params, theta2_deg, kp, log.metadata)
+    kp2 = args.kp2 if args.kp2 is not None else log.metadata.get("kp2_v_per_rad")
+    comparison = _comparison(identification, args.params, theta2_deg, kp, log.metadata, kp2)
     shapes_part, found, shape_notes = None, [], []
     if several:
         progress(f"flexarm identify: FRF matrix of {len(log.channels)} channels and the mode "
@@ -881,6 +965,7 @@ def run(args: argparse.Namespace) -> int:
         from flexarm.identify.exports import write_shapes_csv
 
         write_shapes_csv(identification, args.shapes_csv)
+    payload["notes"] = [_cli_words(note) for note in payload["notes"]]
     if args.format == "json":
         emit_json(payload)
     else:  # the reader's notes went to stderr above

@@ -27,13 +27,14 @@ from __future__ import annotations
 
 from flexarm.identify.mimo import ModeShapes, fit_mode_shapes, model_shapes_at
 from flexarm.identify.modalfit import ModalFitResult, fit_modes
-from flexarm.identify.peaks import Peak, pick_peaks
+from flexarm.identify.peaks import PassedOver, Peak, PeakSearch, pick_peaks, search_peaks
 from flexarm.identify.pipeline import (
     Identification,
     anti_alias_from_metadata,
     identify,
     identify_log,
     identify_records,
+    identify_two_inputs,
 )
 from flexarm.identify.spectra import (
     FRFEstimate,
@@ -56,7 +57,9 @@ __all__ = [
     "Identification",
     "ModalFitResult",
     "ModeShapes",
+    "PassedOver",
     "Peak",
+    "PeakSearch",
     "RecordSpectrum",
     "anti_alias_from_metadata",
     "default_band",
@@ -69,10 +72,12 @@ __all__ = [
     "identify",
     "identify_log",
     "identify_records",
+    "identify_two_inputs",
     "model_shapes_at",
     "nperseg_for_resolution",
     "pick_peaks",
     "record_spectra",
     "record_spectrum",
+    "search_peaks",
     "zero_coherence_level",
 ]

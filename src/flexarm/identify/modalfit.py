@@ -57,7 +57,7 @@ optimize = lazy_module("scipy.optimize")
 stats = lazy_module("scipy.stats")
 pd = lazy_module("pandas")
 
-__all__ = ["ModalFitResult", "fit_modes"]
+__all__ = ["ModalFitResult", "fit_modes", "lowest_fit_frequency_hz"]
 
 # Modal fit (measured on the Table 2 logs, docs/identification.md section 4):
 _INPUT_POLY_TERMS = 6  # a_0 .. a_5: out-of-band modes in G
@@ -169,14 +169,17 @@ class _Band:
         frequency_hz = spectra[0].frequency_hz[select]
         self.frequency_hz = frequency_hz
         self.s = 2j * np.pi * frequency_hz
-        self.u = [sp.input_dft[select] for sp in spectra]
+        # each record's input DFTs as columns (one per input: a record of two inputs has its
+        # frequency response, residues and input polynomial, per input)
+        self.u = [_input_columns(sp.input_dft)[select] for sp in spectra]
+        self.n_inputs = self.u[0].shape[1]
         centre = 0.5 * (frequency_hz[0] + frequency_hz[-1])
         half = 0.5 * (frequency_hz[-1] - frequency_hz[0])
         x = (frequency_hz - centre) / half
         powers = [x**j for j in range(max(_INPUT_POLY_TERMS, _TRANSIENT_POLY_TERMS))]
         # Complex coefficients: a real column and an imaginary one per power.
-        self.input_poly = [np.stack([c for q in powers[:_INPUT_POLY_TERMS]
-                                     for c in (q * u, 1j * q * u)], axis=1) for u in self.u]
+        self.input_poly = [np.stack([c for uj in u.T for q in powers[:_INPUT_POLY_TERMS]
+                                     for c in (q * uj, 1j * q * uj)], axis=1) for u in self.u]
         self.transient_poly = np.stack([c for q in powers[:_TRANSIENT_POLY_TERMS]
                                         for c in (q + 0j, 1j * q)], axis=1)
         y = np.concatenate([sp.output_dft[select] for sp in spectra])
@@ -215,11 +218,13 @@ class _Band:
         b = 1.0 / (self.s - np.conj(poles)[..., None])
         shapes = np.stack([a + b, 1j * (a - b)], axis=2).reshape(batch, 2 * n_modes, n)
         width = 2 * n_modes
-        cols = np.zeros((batch, width * (1 + k), k * n), dtype=complex)
+        width_in = width * self.n_inputs
+        cols = np.zeros((batch, width_in + width * k, k * n), dtype=complex)
         for i, u in enumerate(self.u):
             rows = slice(i * n, (i + 1) * n)
-            cols[:, :width, rows] = shapes * u
-            cols[:, width * (1 + i):width * (2 + i), rows] = shapes
+            for j in range(self.n_inputs):
+                cols[:, j * width:(j + 1) * width, rows] = shapes * u[:, j]
+            cols[:, width_in + width * i:width_in + width * (i + 1), rows] = shapes
         return np.concatenate([cols.real, cols.imag], axis=-1)
 
     def _project(self, v: np.ndarray) -> np.ndarray:
@@ -259,8 +264,8 @@ class _Band:
         for i, u in enumerate(self.u):
             own = np.zeros((n, k * transient.shape[1]), dtype=complex)
             own[:, i * transient.shape[1]:(i + 1) * transient.shape[1]] = transient
-            blocks.append(np.concatenate([shapes * u[:, None], self.input_poly[i], own],
-                                         axis=1))
+            blocks.append(np.concatenate([*(shapes * uj[:, None] for uj in u.T),
+                                          self.input_poly[i], own], axis=1))
         return np.concatenate(blocks, axis=0)
 
     def solve(self, poles: np.ndarray):
@@ -281,14 +286,15 @@ class _Band:
             fixed = np.linalg.solve(self._r, np.einsum("im,m->i", self._q, rest))
             fixed = fixed / self._fixed_scale
             n_modes, k = poles.size, self.n_records
-            width, n_poly = 2 * n_modes, 2 * _INPUT_POLY_TERMS
+            width = 2 * n_modes
+            width_in, n_poly = width * self.n_inputs, 2 * _INPUT_POLY_TERMS * self.n_inputs
             n_trans = 2 * _TRANSIENT_POLY_TERMS
             coef = np.empty(var.size + fixed.size)
-            coef[:width] = var[:width]
-            coef[width:width + n_poly] = fixed[:n_poly]
+            coef[:width_in] = var[:width_in]
+            coef[width_in:width_in + n_poly] = fixed[:n_poly]
             for i in range(k):
-                base = width + n_poly + i * (width + n_trans)
-                coef[base:base + width] = var[width * (1 + i):width * (2 + i)]
+                base = width_in + n_poly + i * (width + n_trans)
+                coef[base:base + width] = var[width_in + width * i:width_in + width * (i + 1)]
                 coef[base + width:base + width + n_trans] = fixed[n_poly + i * n_trans:
                                                                   n_poly + (i + 1) * n_trans]
             return coef, -residual
@@ -304,9 +310,28 @@ class _Band:
         return coef, a @ coef - self.target
 
 
+def _input_columns(dft: np.ndarray) -> np.ndarray:
+    """A record's input DFT as columns, shape (n_bins, n_inputs)."""
+    return dft[:, None] if dft.ndim == 1 else dft
+
+
 def _smoothed_frf(spectrum: Sequence[RecordSpectrum], n_avg: int = 5) -> np.ndarray:
-    """H1 of the record spectrum averaged over ``n_avg`` neighbouring bins (Daniell)."""
+    """H1 of the record spectrum averaged over ``n_avg`` neighbouring bins (Daniell); with
+    two inputs, the norm over the inputs of the 2-input H1 so averaged."""
     kernel = np.ones(n_avg)
+    if spectrum[0].input_dft.ndim == 2:
+        def smooth(x):
+            return np.apply_along_axis(np.convolve, 0, x, kernel, "same")
+
+        u = [_input_columns(sp.input_dft) for sp in spectrum]
+        guu = sum(smooth((np.conj(x)[:, :, None] * x[:, None, :]).reshape(x.shape[0], -1))
+                  for x in u).reshape(u[0].shape[0], u[0].shape[1], u[0].shape[1])
+        guy = sum(smooth(np.conj(x) * sp.output_dft[:, None])
+                  for x, sp in zip(u, spectrum, strict=True))
+        regular = np.abs(np.linalg.det(guu)) > 0
+        h = np.full(guy.shape, np.nan + 0j)
+        h[regular] = np.linalg.solve(guu[regular], guy[regular][..., None])[..., 0]
+        return np.linalg.norm(h, axis=1) + 0j
     cross = sum(np.convolve(np.conj(sp.input_dft) * sp.output_dft, kernel, "same")
                 for sp in spectrum)
     power = sum(np.convolve(np.abs(sp.input_dft) ** 2, kernel, "same") for sp in spectrum)
@@ -423,8 +448,7 @@ def _fit_cluster(spectrum, usable, f0, z0, lower, upper):
     select = usable & (spectrum[0].frequency_hz >= lo) & (spectrum[0].frequency_hz <= hi)
     n_modes = f0.size
     k = len(spectrum)
-    n_linear = (2 * n_modes + 2 * _INPUT_POLY_TERMS
-                + k * (2 * n_modes + 2 * _TRANSIENT_POLY_TERMS))
+    n_linear = _n_linear(n_modes, k, _input_columns(spectrum[0].input_dft).shape[1])
     n_obs = 2 * k * int(select.sum())
     if n_obs < n_linear + 2 * n_modes + 8:
         return None
@@ -461,6 +485,44 @@ def _fit_cluster(spectrum, usable, f0, z0, lower, upper):
                 residue=coef[0:2 * n_modes:2] + 1j * coef[1:2 * n_modes:2],
                 band=(float(band.frequency_hz[0]), float(band.frequency_hz[-1])),
                 n_bins=int(select.sum()))
+
+
+def _n_linear(n_modes: int, n_records: int, n_inputs: int = 1) -> int:
+    """Linear coefficients of a fit of ``n_modes`` modes to ``n_records`` records."""
+    return (n_inputs * (2 * n_modes + 2 * _INPUT_POLY_TERMS)
+            + n_records * (2 * n_modes + 2 * _TRANSIENT_POLY_TERMS))
+
+
+def lowest_fit_frequency_hz(record_resolution_hz: float, n_records: int = 1,
+                            n_inputs: int = 1) -> float:
+    r"""The lowest natural frequency a single-mode fit can be made at [Hz].
+
+    The fit band of a mode at :math:`f_n` reaches at most :math:`0.9 f_n` either side
+    (:func:`fit_modes`), so it holds about :math:`1.8 f_n / \Delta f` whole-record bins; the
+    fit needs at least as many real equations as unknowns plus 8 (its linear coefficients,
+    :math:`f_n`, :math:`\zeta`). Below the frequency returned a peak cannot be fitted.
+
+    Parameters
+    ----------
+    record_resolution_hz : float
+        Bin of the whole-record DFT, ``1/T`` [Hz].
+    n_records : int, optional
+        Records fitted together (each adds its own transient coefficients).
+    n_inputs : int, optional
+        Inputs of each record (each adds its residues and input polynomial).
+
+    Returns
+    -------
+    float
+        The frequency [Hz] (two bins of margin for the rounding of the band to bins).
+
+    Examples
+    --------
+    >>> round(lowest_fit_frequency_hz(0.005), 4)   # a 200 s record
+    0.0528
+    """
+    bins = (_n_linear(1, n_records, n_inputs) + 2 + 8) / (2 * n_records)
+    return (bins + 2.0) * record_resolution_hz / (2 * _BAND_MAX_FRACTION)
 
 
 def _check_common(spectra: Sequence[RecordSpectrum]) -> None:

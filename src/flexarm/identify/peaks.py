@@ -12,6 +12,7 @@ from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError
 from flexarm.identify.spectra import (
     FRFEstimate,
+    FRFMatrix,
     _check_band_has_bins,
     _check_intervals,
     _in_intervals,
@@ -22,7 +23,9 @@ from flexarm.identify.spectra import (
 signal = lazy_module("scipy.signal")
 pd = lazy_module("pandas")
 
-__all__ = ["Peak", "pick_peaks"]
+__all__ = ["PassedOver", "Peak", "PeakSearch", "pick_peaks", "search_peaks"]
+
+SELECT_RULES = ("lowest", "prominent")
 
 _PICKED_ON = ("|H|", "|H|/omega^2")
 # Peaks: bins 0-1 of a Hann-window estimate lie in the main lobe of DC (removed with the
@@ -77,6 +80,73 @@ class Peak:
 
 
 
+@dataclass(frozen=True)
+class PassedOver:
+    """A local maximum of the FRF that qualified on prominence but was not reported.
+
+    Attributes
+    ----------
+    frequency_hz : float
+        Bin frequency of the maximum [Hz].
+    coherence : float
+        Coherence there [-].
+    prominence : float
+        Prominence of :math:`\\log_{10}` of the picked curve [decades].
+    reason : str
+        ``"coherence"`` (below the coherence floor) or ``"rank"`` (not among the
+        ``n_peaks`` the selection rule keeps).
+    """
+
+    frequency_hz: float
+    coherence: float
+    prominence: float
+    reason: str
+
+
+@dataclass(frozen=True)
+class PeakSearch:
+    """The result of :func:`search_peaks`: the peaks reported and the maxima passed over.
+
+    Attributes
+    ----------
+    peaks : list of Peak
+        The peaks reported, in order of frequency.
+    passed_over : list of PassedOver
+        Maxima as prominent as a reported peak must be, inside the band, that were not
+        reported, with the reason (for notes that say why a resonance is missing).
+    band_hz : (float, float)
+        The band searched [Hz].
+    min_coherence : float
+        The coherence floor applied [-].
+    select : str
+        The selection rule applied (``"lowest"`` or ``"prominent"``).
+    """
+
+    peaks: list[Peak]
+    passed_over: list[PassedOver]
+    band_hz: tuple[float, float]
+    min_coherence: float
+    select: str
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per maximum, reported or passed over: ``frequency_hz``, ``coherence``,
+        ``prominence`` and ``status`` (``"reported"``, ``"coherence"`` or ``"rank"``).
+
+        Examples
+        --------
+        >>> PeakSearch([Peak(2.0, 1.5, 0.9, 0.05, 41, 0.3)], [PassedOver(0.5, 0.01, 0.1,
+        ...            "coherence")], (0.1, 10.0), 0.05, "lowest").to_dataframe()["status"].tolist()
+        ['coherence', 'reported']
+        """
+        rows = [{"frequency_hz": p.frequency_hz, "coherence": p.coherence,
+                 "prominence": p.prominence, "status": "reported"} for p in self.peaks]
+        rows += [{"frequency_hz": p.frequency_hz, "coherence": p.coherence,
+                  "prominence": p.prominence, "status": p.reason} for p in self.passed_over]
+        return pd.DataFrame(rows, columns=["frequency_hz", "coherence", "prominence",
+                                           "status"]).sort_values(
+            "frequency_hz", ignore_index=True)
+
+
 def _maxima(values: np.ndarray, usable: np.ndarray, prominence: float, distance: int = 1):
     """Local maxima of ``values`` (non-finite treated as its minimum) that are ``usable``,
     at least ``distance`` bins apart (the less prominent of two closer ones dropped)."""
@@ -119,7 +189,7 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
                band: tuple[float, float] | None = None,
                exclude: Sequence[tuple[float, float]] = (),
                min_coherence: float | None = None, prominence: float = 0.02,
-               select: str | None = None,
+               select: str = "lowest",
                flank: bool = True) -> list[Peak]:
     """The first ``n_peaks`` resonances read off the FRF estimate, in order of frequency.
 
@@ -152,11 +222,11 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
     prominence : float, optional
         Least prominence of :math:`\\log_{10}|H|` [decades] (0.02 is 5%).
     select : {"lowest", "prominent"}, optional
-        Keep the ``n_peaks`` lowest in frequency (the first resonances) or the ``n_peaks``
-        most prominent. Default: the most prominent when a ``band`` is given (the user has
-        said where the resonances are; an impact test's band holds weaker side peaks), the
-        lowest otherwise (the default band of a Table 2 log holds six modes, and modes 4-5
-        are more prominent than mode 1).
+        Which of the qualifying maxima are reported, with or without a ``band``: the
+        ``n_peaks`` lowest in frequency (default: the first resonances; the default band of
+        a Table 2 log holds six modes, and modes 4-5 are more prominent than mode 1), or
+        the ``n_peaks`` most prominent (an impact test's band that holds weaker side
+        peaks). ``None`` is read as ``"lowest"``.
     flank : bool, optional
         Also look for resonances on the flank of stronger ones (see above).
 
@@ -164,7 +234,8 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
     -------
     list of Peak
         At most ``n_peaks``, fewer when fewer qualify (never an error: a study over many
-        logs goes on; :func:`identify_log` notes the shortfall).
+        logs goes on; :func:`identify_log` notes the shortfall). :func:`search_peaks`
+        returns the same peaks with the maxima passed over and why.
 
     Raises
     ------
@@ -187,11 +258,68 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
     >>> round(peaks[0].frequency_hz, 2), peaks[0].picked_on
     (4.98, '|H|')
     """
+    return search_peaks(estimate, n_peaks, band=band, exclude=exclude,
+                        min_coherence=min_coherence, prominence=prominence, select=select,
+                        flank=flank).peaks
+
+
+def _peak_curve(estimate) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """log10 of the curve peaks are read from, its magnitude in units, the coherence and
+    the number of averages: |H| of an FRFEstimate; the norm of the FRF matrix's row over
+    its inputs (the mode indicator of one output) and the multiple coherence of an
+    FRFMatrix."""
+    if isinstance(estimate, FRFMatrix):
+        if estimate.frf.shape[1] != 1:
+            raise IdentificationError(f"an FRF matrix of {estimate.frf.shape[1]} outputs: "
+                                      "peaks are read from one output")
+        with np.errstate(invalid="ignore"):
+            magnitude = np.linalg.norm(estimate.frf[:, 0, :], axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            log_mag = np.log10(magnitude)
+        return log_mag, magnitude, estimate.coherence[:, 0], estimate.n_averages
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # log|H| of the normalised channels: |H| less a constant (the log of the scale
+        # ratio), which neither the maxima nor their prominences see, and finite even where
+        # the ratio is beyond the float range.
+        log_mag = np.log10(np.abs(_normalised_frf(estimate)))
+    return log_mag, np.abs(estimate.frf), estimate.coherence, estimate.n_segments
+
+
+def search_peaks(estimate: FRFEstimate | FRFMatrix, n_peaks: int, *,
+                 band: tuple[float, float] | None = None,
+                 exclude: Sequence[tuple[float, float]] = (),
+                 min_coherence: float | None = None, prominence: float = 0.02,
+                 select: str = "lowest", flank: bool = True) -> PeakSearch:
+    """:func:`pick_peaks`, with the maxima it passed over and why.
+
+    Parameters
+    ----------
+    estimate : FRFEstimate or FRFMatrix
+        The FRF estimate; an :class:`~flexarm.identify.FRFMatrix` of one output and one or
+        two inputs is read on the norm of its row over the inputs (one peak per pole that
+        either input excites) with the multiple coherence, and needs ``band``.
+    n_peaks, band, exclude, min_coherence, prominence, select, flank
+        See :func:`pick_peaks`.
+
+    Returns
+    -------
+    PeakSearch
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm.identify import frf_estimate
+    >>> u = np.random.default_rng(0).standard_normal(8192)
+    >>> y = np.convolve(u, [1.0, -1.8, 0.95], "same")
+    >>> found = search_peaks(frf_estimate(u, y, 100.0, nperseg=512), 1, band=(1.0, 40.0))
+    >>> len(found.peaks), found.select
+    (1, 'lowest')
+    """
     if n_peaks < 1:
         raise IdentificationError(f"n_peaks {n_peaks!r} must be at least 1")
     if select is None:
-        select = "lowest" if band is None else "prominent"
-    if select not in ("lowest", "prominent"):
+        select = "lowest"
+    if select not in SELECT_RULES:
         raise IdentificationError(f"select {select!r} is not one of 'lowest', 'prominent'")
     _check_intervals(band, exclude)
     frequency_hz = estimate.frequency_hz
@@ -199,37 +327,47 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
     if band is not None:
         _check_band_has_bins(band, frequency_hz[first], estimate.sample_rate_hz,
                              f"the {estimate.resolution_hz:.4g} Hz estimate")
+    elif isinstance(estimate, FRFMatrix):
+        raise IdentificationError("peaks of an FRF matrix need a band (default_band of one "
+                                  "of its inputs' estimates)")
     lo, hi = default_band(estimate) if band is None else band
+    log_mag, magnitude, coherence, n_averages = _peak_curve(estimate)
     if min_coherence is None:
-        min_coherence = zero_coherence_level(estimate.n_segments)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # log|H| of the normalised channels: |H| less a constant (the log of the scale
-        # ratio), which neither the maxima nor their prominences see, and finite even where
-        # the ratio is beyond the float range.
-        log_mag = np.log10(np.abs(_normalised_frf(estimate)))
-        usable = (first & (frequency_hz >= lo) & (frequency_hz <= hi)
-                  & ~_in_intervals(frequency_hz, exclude)
-                  & (estimate.coherence >= min_coherence))
+        min_coherence = zero_coherence_level(n_averages)
+    with np.errstate(invalid="ignore"):
+        searched = (first & (frequency_hz >= lo) & (frequency_hz <= hi)
+                    & ~_in_intervals(frequency_hz, exclude))
+        coherent = coherence >= min_coherence
     distance = _MAIN_LOBE_BINS + 1
-    own, own_prom = _maxima(log_mag, usable, prominence, distance)
+    own, own_prom = _maxima(log_mag, searched, prominence, distance)
     found = [(int(i), float(p), _PICKED_ON[0]) for i, p in zip(own, own_prom, strict=True)]
     if flank:
         # Bins 0-1 are left out of the displacement-like curve altogether, so that it may
         # peak at its first bin: a mode at or below bin 2 on the flank of the next.
         with np.errstate(divide="ignore"):
             log_disp = np.where(first, log_mag - 2 * np.log10(2 * np.pi * frequency_hz), -np.inf)
-        disp, disp_prom = _maxima(log_disp, usable, prominence, distance)
-        extra = set(_unclaimed(disp, own).tolist())
+        disp, disp_prom = _maxima(log_disp, searched, prominence, distance)
+        # coherent flank maxima are claimed by the coherent maxima of |H| (the picking);
+        # the others by any maximum of |H| (what is passed over for want of coherence)
+        extra = set(_unclaimed(disp[coherent[disp]], own[coherent[own]]).tolist())
+        extra |= set(_unclaimed(disp[~coherent[disp]], own).tolist())
         found += [(int(i), float(p), _PICKED_ON[1])
                   for i, p in zip(disp, disp_prom, strict=True) if int(i) in extra]
+    passed = [PassedOver(float(frequency_hz[i]), float(coherence[i]), prom, "coherence")
+              for i, prom, _ in found if not coherent[i]]
+    found = [item for item in found if coherent[item[0]]]
     if select == "lowest":
         found.sort(key=lambda item: item[0])
     else:
         found.sort(key=lambda item: -item[1])
     chosen = sorted(found[:n_peaks], key=lambda item: item[0])
-    return [Peak(frequency_hz=float(frequency_hz[i]), magnitude=float(abs(estimate.frf[i])),
-                 coherence=float(estimate.coherence[i]),
-                 uncertainty_hz=estimate.resolution_hz, index=i, prominence=prom,
-                 picked_on=kind) for i, prom, kind in chosen]
+    passed += [PassedOver(float(frequency_hz[i]), float(coherence[i]), prom, "rank")
+               for i, prom, _ in found[n_peaks:]]
+    peaks = [Peak(frequency_hz=float(frequency_hz[i]), magnitude=float(magnitude[i]),
+                  coherence=float(coherence[i]), uncertainty_hz=estimate.resolution_hz,
+                  index=i, prominence=prom, picked_on=kind) for i, prom, kind in chosen]
+    return PeakSearch(peaks=peaks, passed_over=sorted(passed, key=lambda p: p.frequency_hz),
+                      band_hz=(float(lo), float(hi)), min_coherence=float(min_coherence),
+                      select=select)
 
 

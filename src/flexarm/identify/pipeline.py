@@ -2,24 +2,30 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError
 from flexarm.formatting import finite_or_none, plural
-from flexarm.identify.modalfit import ModalFitResult, fit_modes
-from flexarm.identify.peaks import Peak, pick_peaks
+from flexarm.identify.modalfit import ModalFitResult, fit_modes, lowest_fit_frequency_hz
+from flexarm.identify.peaks import _MAIN_LOBE_BINS, PassedOver, Peak, search_peaks
 from flexarm.identify.spectra import (
     FRFEstimate,
+    FRFMatrix,
     RecordSpectrum,
     default_band,
     frf_estimate_records,
+    frf_matrix,
+    frf_matrix_records,
     record_spectra,
     zero_coherence_level,
 )
@@ -46,7 +52,7 @@ _MAX_DEFAULT_ORDER = 40
 _MODEL_SUPPORT = 1.0
 
 __all__ = ["Identification", "anti_alias_from_metadata", "identify", "identify_log",
-           "identify_records"]
+           "identify_records", "identify_two_inputs"]
 
 # --- one call from a log --------------------------------------------------------------------
 
@@ -61,7 +67,12 @@ class Identification:
     :func:`flexarm.compare.compare_identification`). ``method`` is how the fits were
     started: ``"peaks"`` (picked on |H1|) or ``"lscf"``, in which case ``lscf`` holds the
     stabilisation diagram and the selected poles and ``peaks`` are the starts made from them
-    (:func:`flexarm.lscf.fit_start`).
+    (:func:`flexarm.lscf.fit_start`). ``passed_over`` are the maxima that qualified on
+    prominence but were not reported, with the reason (coherence floor, rank), and
+    ``skipped`` the peaks below the lowest frequency the modal fit supports on the record
+    (:func:`flexarm.identify.modalfit.lowest_fit_frequency_hz`). ``frf_matrix`` is the
+    2-input H1 of a two-input record (:func:`identify_two_inputs`; ``estimate`` is then its
+    column of the first input with the multiple coherence), None otherwise.
     """
 
     estimate: FRFEstimate
@@ -78,6 +89,9 @@ class Identification:
     coherence_floor: float | None = None
     method: str = "peaks"
     lscf: LSCFResult | None = field(default=None, repr=False)
+    passed_over: tuple[PassedOver, ...] = ()
+    skipped: tuple[Peak, ...] = ()
+    frf_matrix: FRFMatrix | None = field(default=None, repr=False)
 
     def to_dataframe(self) -> pd.DataFrame:
         """One row per resonance: the peak (``peak_*``) and its fit (``fit_*``, empty
@@ -139,6 +153,12 @@ class Identification:
                      "ci_method": f.ci_method, "band_hz": list(f.band_hz),
                      "fit_resolution_hz": f.resolution_hz} for f in self.fits],
             "method": self.method,
+            "passed_over": [{"frequency_hz": p.frequency_hz, "coherence": p.coherence,
+                             "prominence": p.prominence, "reason": p.reason}
+                            for p in self.passed_over],
+            "skipped_peaks": [{"frequency_hz": p.frequency_hz, "coherence": p.coherence,
+                               "reason": "below the lowest frequency the modal fit supports"}
+                              for p in self.skipped],
             **({} if self.lscf is None else {"lscf": _lscf_dict(self.lscf)}),
         }
 
@@ -238,8 +258,12 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         the paper). The fit does not depend on it beyond its starting points: it uses the
         whole record (bin ``1/T``).
     n_peaks : int, optional
-        Number of resonances: without a band the lowest in frequency, with one the most
-        prominent in it (see ``select``).
+        Number of resonances: the lowest in frequency of the maxima that qualify, with or
+        without a band (``select="prominent"``: the most prominent; see
+        :func:`flexarm.identify.pick_peaks`). A maximum qualifies with a prominence of
+        ``prominence`` decades: in a noisy estimate its variance makes wiggles that pass
+        0.02 (5 %) where the FRF is small; a band that starts above them, a larger
+        ``prominence`` or ``select="prominent"`` keeps them out.
     band, exclude, min_coherence, prominence, select, flank
         See :func:`flexarm.identify.pick_peaks`; ``band`` and ``exclude`` restrict the fit
         too.
@@ -303,7 +327,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     >>> z = np.exp(wn * (-zeta + 1j * np.sqrt(1 - zeta**2)) / 100.0)   # its z-plane pole
     >>> b, a = [1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2]      # acceleration-like
     >>> y = signal.lfilter(b, a, u) + 0.1 * rng.standard_normal(u.size)
-    >>> result = identify(u, y, 100.0, n_peaks=1, band=(1.0, 20.0))
+    >>> result = identify(u, y, 100.0, n_peaks=1, band=(3.0, 20.0))
     >>> round(result.fits[0].frequency_hz, 2), round(result.fits[0].damping_ratio, 3)
     (5.0, 0.02)
     """
@@ -408,7 +432,7 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
         spectrum = spectra[0]
         fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, notes=tuple(notes),
-                          spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=len(peaks),
+                          spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=None,
                           coherence_floor=zero_coherence_level(estimate.n_segments),
                           method="lscf", lscf=result, **carried)
 
@@ -459,7 +483,7 @@ def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate
     >>> a = [1.0, -2 * z.real, abs(z) ** 2]
     >>> records = [(u, signal.lfilter([1.0, -2.0, 1.0], a, u)
     ...             + 0.1 * rng.standard_normal(u.size)) for u in rng.standard_normal((3, 20_000))]
-    >>> result = identify_records(records, 100.0, n_peaks=1, band=(1.0, 20.0))
+    >>> result = identify_records(records, 100.0, n_peaks=1, band=(3.0, 20.0))
     >>> result.estimate.n_records, result.estimate.n_segments
     (3, 54)
     >>> round(result.fits[0].frequency_hz, 2)
@@ -468,32 +492,294 @@ def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate
     estimate = frf_estimate_records(records, sample_rate_hz, resolution_hz=resolution_hz,
                                     window=window, overlap=overlap, estimator=estimator,
                                     anti_alias_hz=anti_alias_hz)
-    peaks = pick_peaks(estimate, n_peaks, band=band, exclude=exclude,
-                       min_coherence=min_coherence, prominence=prominence, select=select,
-                       flank=flank)
-    notes = []
     lo, hi = default_band(estimate) if band is None else band
-    level = (zero_coherence_level(estimate.n_segments) if min_coherence is None
-             else min_coherence)
-    if len(peaks) < n_peaks:
-        notes.append(f"found {len(peaks)} of {plural(n_peaks, 'peak')} in "
-                     f"{lo:.4g}-{hi:.4g} Hz with prominence >= {prominence:g} decades and "
-                     f"coherence >= {level:.3g} ({plural(estimate.n_segments, 'segment')} "
-                     "averaged)")
+    search, skipped, notes = _search(
+        estimate, estimate, n_peaks, band=band, exclude=exclude, min_coherence=min_coherence,
+        prominence=prominence, select=select, flank=flank, fit=fit,
+        record_length=np.asarray(records[0][0]).size, n_records=len(records))
+    if band is None and anti_alias_hz is None:
+        notes.append("no anti-alias corner known (header line anti_alias or --anti-alias HZ): "
+                     "the band searched ends where the input spectrum falls 10 dB below its "
+                     f"maximum, {hi:.4g} Hz")
+    peaks = search.peaks
+    spectrum, fits = None, []
+    if fit and peaks:
+        spectra = record_spectra(records, sample_rate_hz)
+        spectrum = spectra[0]
+        fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
+    notes += leakage_notes(estimate, peaks, fits)
+    return Identification(estimate=estimate, peaks=peaks, fits=fits, source=source,
+                          elbow_angle_deg=elbow_angle_deg, input_name=input_name,
+                          output_name=output_name, notes=tuple(notes),
+                          spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=n_peaks,
+                          coherence_floor=search.min_coherence,
+                          passed_over=tuple(search.passed_over), skipped=tuple(skipped))
+
+
+def identify_two_inputs(records: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]],
+                        sample_rate_hz: float, *, resolution_hz: float = RESOLUTIONS_HZ[0],
+                        n_peaks: int = 3, band: tuple[float, float] | None = None,
+                        exclude: Sequence[tuple[float, float]] = (), window: str = "hann",
+                        overlap: float = 0.5, min_coherence: float | None = None,
+                        prominence: float = 0.02, fit: bool = True,
+                        select: str | None = None, flank: bool = True,
+                        anti_alias_hz: float | None = None,
+                        input_names: tuple[str, str] = ("voltage_v", "voltage2_v"),
+                        output_name: str = "output", source: str | None = None,
+                        elbow_angle_deg: float | None = None) -> Identification:
+    """:func:`identify` of records driven by two independent inputs (both servos excited).
+
+    The peaks are read from the 2-input H1 (:func:`flexarm.identify.frf_matrix`, the input
+    cross-spectral matrix solved per bin): on the norm of its row over the two inputs, with
+    the multiple coherence, so that each pole shows once whichever input excites it, and
+    neither input's response is taken as noise on the other's. The modal fit is the
+    whole-record fit (:func:`flexarm.identify.fit_modes`) with both inputs: one set of
+    poles, residues and an out-of-band polynomial per input, each record's transient.
+
+    Parameters
+    ----------
+    records : sequence of (u1, u2, y)
+        The two inputs and the output of each record [input unit], [output unit].
+    sample_rate_hz : float
+        Sample rate [Hz].
+    resolution_hz, n_peaks, band, exclude, window, overlap, min_coherence
+        See :func:`identify` (the estimator is H1).
+    prominence, fit, select, flank, anti_alias_hz, output_name, source, elbow_angle_deg
+        See :func:`identify`.
+    input_names : (str, str), optional
+        Names of the two inputs.
+
+    Returns
+    -------
+    Identification
+        ``frf_matrix`` holds the 2-input H1; ``estimate`` is its first input's column with
+        the multiple coherence (the curve the figures and FRF exports show), and the peaks'
+        magnitudes are read from it.
+
+    Raises
+    ------
+    IdentificationError
+        Fully correlated inputs, and what :func:`identify_records` refuses.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy import signal
+    >>> rng = np.random.default_rng(4)
+    >>> u1, u2 = rng.standard_normal((2, 40_000))
+    >>> z = np.exp(2 * np.pi * 5.0 * (-0.02 + 1j * np.sqrt(1 - 0.02**2)) / 100.0)
+    >>> a = [1.0, -2 * z.real, abs(z) ** 2]
+    >>> y = signal.lfilter([1.0, -2.0, 1.0], a, u1) - 0.5 * signal.lfilter([1.0, 0, -1.0], a, u2)
+    >>> result = identify_two_inputs([(u1, u2, y)], 100.0, n_peaks=1, band=(1.0, 20.0))
+    >>> round(result.fits[0].frequency_hz, 2), result.frf_matrix.frf.shape[2]
+    (5.0, 2)
+    """
+    if not records:
+        raise IdentificationError("no record given")
+    matrices = [frf_matrix(np.column_stack([u1, u2]), np.asarray(y, dtype=float)[:, None],
+                           sample_rate_hz, resolution_hz=resolution_hz, window=window,
+                           overlap=overlap) for u1, u2, y in records]
+    matrix = frf_matrix_records(matrices)
+    first = frf_estimate_records([(u1, y) for u1, _, y in records], sample_rate_hz,
+                                 resolution_hz=resolution_hz, window=window, overlap=overlap,
+                                 anti_alias_hz=anti_alias_hz)
+    column = matrix.frf[:, 0, 0]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ratio = first.output_scale / first.input_scale
+        estimate = dataclasses.replace(
+            first, frf=column, coherence=matrix.coherence[:, 0],
+            suy=np.where(np.isfinite(column), column / ratio, np.nan) * first.suu)
+    lo, hi = default_band(estimate) if band is None else band
+    search, skipped, notes = _search(
+        estimate, matrix, n_peaks, band=(lo, hi), exclude=exclude,
+        min_coherence=min_coherence, prominence=prominence, select=select, flank=flank,
+        fit=fit, record_length=np.asarray(records[0][0]).size, n_records=len(records),
+        n_inputs=2)
+    peaks = [dataclasses.replace(p, magnitude=float(abs(column[p.index])))
+             for p in search.peaks]
+    skipped = [dataclasses.replace(p, magnitude=float(abs(column[p.index]))) for p in skipped]
+    notes.insert(0, f"two inputs, {input_names[0]} and {input_names[1]}: peaks of the 2-input "
+                    "H1 (norm over both inputs, multiple coherence); the whole-record modal "
+                    "fit has both inputs (residues, damping and intervals of the two-input "
+                    f"fit; the residues reported are {input_names[0]}'s)")
     if band is None and anti_alias_hz is None:
         notes.append("no anti-alias corner known (header line anti_alias or --anti-alias HZ): "
                      "the band searched ends where the input spectrum falls 10 dB below its "
                      f"maximum, {hi:.4g} Hz")
     spectrum, fits = None, []
     if fit and peaks:
-        spectra = record_spectra(records, sample_rate_hz)
+        first_in = record_spectra([(u1, y) for u1, _, y in records], sample_rate_hz)
+        second_in = record_spectra([(u2, y) for _, u2, y in records], sample_rate_hz)
+        # one frequency response per input (residues and polynomial per input), each input
+        # on its own scale; the residues reported are the first input's (its scale)
+        spectra = [dataclasses.replace(a, input_dft=np.column_stack([a.input_dft,
+                                                                     b.input_dft]))
+                   for a, b in zip(first_in, second_in, strict=True)]
         spectrum = spectra[0]
         fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
+    notes += leakage_notes(estimate, peaks, fits)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, source=source,
-                          elbow_angle_deg=elbow_angle_deg, input_name=input_name,
-                          output_name=output_name, notes=tuple(notes),
-                          spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=n_peaks,
-                          coherence_floor=level)
+                          elbow_angle_deg=elbow_angle_deg, input_name=input_names[0],
+                          output_name=output_name, notes=tuple(notes), spectrum=spectrum,
+                          band_hz=(lo, hi), n_peaks_requested=n_peaks,
+                          coherence_floor=search.min_coherence,
+                          passed_over=tuple(search.passed_over), skipped=tuple(skipped),
+                          frf_matrix=matrix)
+
+
+def _search(estimate: FRFEstimate, source, n_peaks: int, *, band, exclude, min_coherence,
+            prominence: float, select, flank: bool, fit: bool, record_length: int,
+            n_records: int, n_inputs: int = 1):
+    """Peaks of ``source`` (the estimate, or a two-input FRF matrix) above the lowest
+    frequency the modal fit supports on records of ``record_length`` samples; the peaks
+    skipped below it; and the notes on what was not reported and why."""
+    lo, hi = default_band(estimate) if band is None else band
+    notes: list[str] = []
+    floor = lo
+    if fit:
+        floor = lowest_fit_frequency_hz(estimate.sample_rate_hz / record_length, n_records,
+                                        n_inputs)
+        if floor >= hi:
+            raise IdentificationError(
+                f"the record ({record_length} samples) is too short for a modal fit below "
+                f"{hi:.4g} Hz, the top of the band: the fit needs f_n >= {floor:.4g} Hz "
+                "(a longer record, or fit=False for the peaks alone)")
+    skipped: list[Peak] = []
+    if floor > lo:
+        try:
+            skipped = search_peaks(source, 1000, band=(lo, floor), exclude=exclude,
+                                   min_coherence=min_coherence, prominence=prominence,
+                                   flank=flank).peaks
+        except IdentificationError:   # no bin of the estimate below the floor
+            skipped = []
+        skipped = [p for p in skipped if p.frequency_hz < floor]
+    search = search_peaks(source, n_peaks, band=(max(lo, floor), hi) if floor > lo
+                          else band if band is not None else (lo, hi),
+                          exclude=exclude, min_coherence=min_coherence,
+                          prominence=prominence, select=select, flank=flank)
+    if skipped:
+        df = estimate.sample_rate_hz / record_length
+        notes.append(
+            f"skipped {plural(len(skipped), 'peak')} below {floor:.4g} Hz, the lowest natural "
+            "frequency the modal fit supports on this record (its band f_n +- 0.9 f_n must "
+            f"hold enough whole-record bins of {df:.4g} Hz): "
+            + ", ".join(f"{p.frequency_hz:.4g} Hz" for p in skipped)
+            + "; the next peaks above were taken (a longer record fits lower)")
+    peaks = search.peaks
+    by_coherence = [p for p in search.passed_over if p.reason == "coherence"]
+    if len(peaks) < n_peaks:
+        notes.append(f"found {len(peaks)} of {plural(n_peaks, 'peak')} in "
+                     f"{search.band_hz[0]:.4g}-{hi:.4g} Hz with prominence >= {prominence:g} "
+                     f"decades and coherence >= {search.min_coherence:.3g} "
+                     f"({plural(_averages(source), 'segment')} averaged)")
+    top = peaks[-1].frequency_hz if len(peaks) == n_peaks else math.inf
+    lobe = (_MAIN_LOBE_BINS + 1) * estimate.resolution_hz   # one resonance with a peak
+    missing = [p for p in by_coherence if p.frequency_hz < top
+               and all(abs(p.frequency_hz - q.frequency_hz) > lobe for q in peaks)]
+    if missing:
+        notes.append(
+            f"passed over for coherence below the floor {search.min_coherence:.3g}: "
+            + ", ".join(f"the maximum at {p.frequency_hz:.4g} Hz (coherence {p.coherence:.3g})"
+                        for p in missing)
+            + "; a lower min_coherence reports it (leakage of a mode narrower than the bin "
+              "pulls the coherence at its peak down)")
+    return search, skipped, notes
+
+
+def _averages(source) -> int:
+    return source.n_averages if isinstance(source, FRFMatrix) else source.n_segments
+
+
+#: A resonance whose half-power width 2 zeta f_n is below this many Welch bins is narrower
+#: than the resolution: H1 and the coherence at its peak are biased low by leakage.
+_LEAKAGE_BINS = 1.0
+
+
+def leakage_notes(estimate: FRFEstimate, peaks: Sequence[Peak],
+                  fits: Sequence[ModalFitResult]) -> list[str]:
+    """Notes on the resonances narrower than the Welch bin (leakage), one for all.
+
+    With fits, a resonance's half-power width is ``2 zeta f_n`` of its fit; without, a peak
+    whose neighbouring bins are both below ``1/sqrt(2)`` of it is narrower than a bin.
+
+    Parameters
+    ----------
+    estimate : FRFEstimate
+        The Welch estimate the peaks were read from.
+    peaks : sequence of Peak
+        The reported peaks.
+    fits : sequence of ModalFitResult
+        Their fits (empty without a fit).
+
+    Returns
+    -------
+    list of str
+        No note, or one naming the narrow resonances and what the fit does about it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm.identify import frf_estimate
+    >>> u = np.random.default_rng(0).standard_normal(8192)
+    >>> leakage_notes(frf_estimate(u, u, 100.0, nperseg=512), [], [])
+    []
+    """
+    bin_hz = estimate.resolution_hz
+    narrow = []
+    if fits:
+        for fit in fits:
+            width = 2.0 * fit.damping_ratio * fit.frequency_hz
+            if math.isfinite(width) and width < _LEAKAGE_BINS * bin_hz:
+                narrow.append((fit.frequency_hz, width, fit.resolution_hz))
+    else:
+        magnitude = np.abs(estimate.frf)
+        for peak in peaks:
+            i = peak.index
+            if 0 < i < magnitude.size - 1 and max(magnitude[i - 1], magnitude[i + 1]) < (
+                    magnitude[i] / math.sqrt(2)):
+                narrow.append((peak.frequency_hz, None, None))
+    if not narrow:
+        return []
+    parts = []
+    for f, width, _ in narrow:
+        k = int(np.argmin(np.abs(estimate.frequency_hz - f)))
+        coherence = float(estimate.coherence[k])
+        parts.append(f"{f:.4g} Hz" + ("" if width is None else
+                                     f" (half-power width {width:.3g} Hz = "
+                                     f"{width / bin_hz:.2g} bin)")
+                     + f", coherence {coherence:.2g} there")
+    record_bins = [w / b for _, w, b in narrow if w is not None and b]
+    action = ("the modal fit uses the DFT of the whole record with its transient term, "
+              "which models that leakage, so its frequencies and damping are not biased by "
+              "it" + (f" (record bin {narrow[0][2]:.3g} Hz, "
+                      + (f"{min(record_bins):.2g}" if min(record_bins) == max(record_bins)
+                         else f"{min(record_bins):.2g}-{max(record_bins):.2g}")
+                      + " record bins per half-power width)" if record_bins else "")
+              if fits else "without a fit the peak magnitudes and damping are not usable; "
+              "the peak frequency is known to one bin")
+    return [f"resonance{'s' if len(narrow) > 1 else ''} narrower than the "
+            f"{bin_hz:.4g} Hz resolution: " + "; ".join(parts)
+            + ". Leakage biases |H1| and the coherence at such a peak low (a coherence well "
+              f"below 1 there does not mean noise); {action}"]
+
+
+def _as_log(log: object) -> Log:
+    """A :class:`flexarm.logs.Log` of what :func:`identify_log` was given, or a one-line
+    refusal."""
+    from flexarm.logs import Log
+
+    if isinstance(log, Log):
+        return log
+    as_log = getattr(log, "as_log", None)
+    if callable(as_log) and hasattr(log, "metadata") and hasattr(log, "data"):
+        return as_log()
+    if isinstance(log, str | os.PathLike):
+        raise IdentificationError(
+            f"log {str(log)!r} is a path: identify_log takes a Log; read the file first "
+            f"(flexarm.read_log({str(log)!r}), or flexarm.daq.read_measurement for TDMS, UFF, "
+            ".mat, HDF5)")
+    raise IdentificationError(f"log: expected a flexarm.logs.Log or a simulated Experiment, "
+                              f"got {type(log).__name__}")
 
 
 def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks: int = 3,
@@ -511,10 +797,16 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
     """:func:`identify` of a :class:`flexarm.logs.Log` (input ``voltage_v``, output
     ``tip_accel_m_s2``).
 
+    A log of two inputs (``voltage2_v``, both servos excited) is identified by
+    :func:`identify_two_inputs` (the 2-input H1 and fit); one whose ``voltage_v`` is all zero
+    on its second input alone.
+
     Parameters
     ----------
-    log : flexarm.logs.Log
-        The record.
+    log : flexarm.logs.Log or flexarm.simulate.Experiment
+        The record: a log read from a file (:func:`flexarm.logs.read_log`,
+        :func:`flexarm.daq.read_measurement`), or a simulated experiment in memory (its
+        :meth:`~flexarm.simulate.Experiment.as_log`). A path is refused: read it first.
     resolution_hz, n_peaks, band, exclude, estimator, window, overlap, min_coherence
         See :func:`identify`.
     prominence, fit, select, flank
@@ -531,6 +823,12 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
     Returns
     -------
     Identification
+
+    Raises
+    ------
+    IdentificationError
+        ``log`` neither a Log nor an Experiment (a path: read it first), and what
+        :func:`identify` refuses.
 
     Examples
     --------
@@ -550,8 +848,27 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
     """
     if ci != "covariance":
         raise IdentificationError(f"ci {ci!r} is not 'covariance'")
+    log = _as_log(log)
     if anti_alias_hz is None:
         anti_alias_hz = anti_alias_from_metadata(log.metadata)
+    second = log.voltage2_v
+    if second is not None and np.any(second) and np.any(log.voltage_v):
+        if method != "peaks" or estimator != "H1":
+            raise IdentificationError(f"{log.source or 'log'}: both inputs excited: "
+                                      "identified by method 'peaks' with the H1 estimator "
+                                      "(identify_two_inputs)")
+        return identify_two_inputs(
+            [(log.voltage_v, second, log.tip_accel_m_s2)], log.sample_rate_hz,
+            resolution_hz=resolution_hz, n_peaks=n_peaks, band=band, exclude=exclude,
+            window=window, overlap=overlap, min_coherence=min_coherence,
+            prominence=prominence, fit=fit, select=select, flank=flank,
+            anti_alias_hz=anti_alias_hz, input_names=(log.input_name, "voltage2_v"),
+            output_name=log.output_name,
+            source=None if log.source is None else str(log.source),
+            elbow_angle_deg=log.elbow_angle_deg)
+    if second is not None and np.any(second) and not np.any(log.voltage_v):
+        log = dataclasses.replace(log, data=log.data.assign(voltage_v=second),
+                                  input_name="voltage2_v")
     return identify(log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz,
                     resolution_hz=resolution_hz, n_peaks=n_peaks, band=band, exclude=exclude,
                     estimator=estimator, window=window, overlap=overlap,

@@ -189,7 +189,9 @@ class RecordSpectrum:
     input_dft, output_dft : ndarray of complex
         ``numpy.fft.rfft`` of the input and the output, record means removed, each divided
         by its RMS ``input_scale`` / ``output_scale`` [-] (times the scale: the DFT in the
-        channel's unit).
+        channel's unit). A record of two inputs (:func:`flexarm.identify.identify_two_inputs`)
+        has ``input_dft`` of shape (n_bins, 2), each input on its own scale, and
+        ``input_scale`` the first input's.
     resolution_hz : float
         Bin width ``1/T = sample_rate_hz/n`` [Hz].
     sample_rate_hz : float
@@ -219,7 +221,8 @@ class RecordSpectrum:
         >>> record_spectrum(u, 3 * u, 100.0).to_dataframe().shape
         (65, 5)
         """
-        u = self.input_dft * self.input_scale
+        u = (self.input_dft if self.input_dft.ndim == 1 else self.input_dft[:, 0]) * (
+            self.input_scale)
         y = self.output_dft * self.output_scale
         return pd.DataFrame({"frequency_hz": self.frequency_hz, "input_re": u.real,
                              "input_im": u.imag, "output_re": y.real, "output_im": y.imag})
