@@ -31,7 +31,8 @@ def test_model_json(capsys, theta2_deg):
     params = default_parameters()
     k = servo.servo_stiffness(params.motor1, 8.7)
     theta2 = np.array([math.radians(theta2_deg)])
-    n = len(frequency_hz)
+    n = len(out["modes"])   # one row per mode of the modal model (6), one of them overdamped
+    assert n == 6
     np.testing.assert_allclose(out["exact_spring_hinged_hz"],
                                eigenfrequencies(params, theta2, n,
                                                 shoulder_stiffness=k).frequency_hz[0],
@@ -149,3 +150,71 @@ def test_model_two_servo_table(capsys):
     assert main(["model", "--theta2", "0", "--kp2", "200", "--n-modes", "6"]) == 0
     out = capsys.readouterr().out
     assert "K_P2 = 200 V/rad" in out and "locked f [Hz]" in out and "spring-hinged" in out
+
+
+def _reference_branches(theta2, kp, n_modes, steps=40):
+    """Each spring-hinged mode's closed-loop pole, followed here along the servo damping
+    (both motors' back-EMF and friction scaled linearly from 0 to 1, nearest pole at each
+    step): a continuation written for the test, with its own schedule and matching."""
+    import dataclasses
+
+    from flexarm.statespace import closed_loop
+
+    params = default_parameters()
+
+    def poles(scale):
+        m1 = dataclasses.replace(params.motor1,
+                                 back_emf_constant=params.motor1.back_emf_constant * scale,
+                                 viscous_friction=params.motor1.viscous_friction * scale)
+        m2 = dataclasses.replace(params.motor2,
+                                 back_emf_constant=params.motor2.back_emf_constant * scale,
+                                 viscous_friction=params.motor2.viscous_friction * scale)
+        a = closed_loop(dataclasses.replace(params, motor1=m1, motor2=m2), theta2, kp,
+                        n_modes=n_modes).A
+        return np.linalg.eigvals(np.asarray(a))
+
+    start = poles(0.0)
+    branch = np.sort_complex(start[start.imag > 1e-9 * np.abs(start)])
+    branch = branch[np.argsort(branch.imag)]
+    for scale in np.linspace(0.0, 1.0, steps + 1)[1:] ** 2:  # finer near 0
+        now = poles(scale)
+        taken = set()
+        for i, b in enumerate(branch):
+            order = np.argsort(np.abs(now - b))
+            k = next(int(k) for k in order if int(k) not in taken)
+            taken.add(k)
+            branch[i] = now[k]
+    return branch
+
+
+@pytest.mark.parametrize("kp2", [None, 43.9], ids=["shoulder-servo", "two-servos"])
+def test_model_rows_pair_each_pole_with_the_mode_it_continues(capsys, kp2):
+    """--n-modes 8 gives 8 rows, one per spring-hinged mode; each row's pole is the one that
+    mode moves to as the servo damping grows from 0 (a continuation of the test's own), the
+    overdamped hub mode a row of its own, and every oscillatory pole in exactly one row."""
+    argv = ["model", "--theta2", "45", "--n-modes", "8", "--format", "json"]
+    out = run_json(capsys, argv + ([] if kp2 is None else ["--kp2", str(kp2)]))
+    rows = out["modes"]
+    assert [r["mode"] for r in rows] == list(range(1, 9))
+    kp = 8.7 if kp2 is None else (8.7, kp2)
+    reference = _reference_branches(math.radians(45), kp, 8)
+    for row, pole in zip(rows, reference, strict=True):
+        if abs(pole.imag) <= 1e-9 * abs(pole):
+            assert row["overdamped"], (row, pole)
+            continue
+        assert not row["overdamped"], (row, pole)
+        assert row["closed_loop_hz"] == pytest.approx(abs(pole) / (2 * math.pi), rel=1e-9)
+        assert row["closed_loop_damping_ratio"] == pytest.approx(-pole.real / abs(pole),
+                                                                 rel=1e-6)
+    found = sorted(r["closed_loop_hz"] for r in rows if not r["overdamped"])
+    assert found == pytest.approx(sorted(p["frequency_hz"] for p in out["poles"]), rel=1e-12)
+    # row by row would put the 4.46 Hz pole beside the hub's 3.53 Hz spring-hinged mode; the
+    # hub mode is overdamped (two real poles) and the 4.46 Hz pole continues the 4.6 Hz mode
+    # and ends, with the joint held, at clamped mode 3 (4.4623 Hz, eigenfrequencies)
+    third = next(r for r in rows if r["closed_loop_hz"] and 4.4 < r["closed_loop_hz"] < 4.5)
+    clamped = eigenfrequencies(default_parameters(), np.array([math.radians(45)]),
+                               3).frequency_hz[0]
+    assert third["clamped_mode"] == 3
+    assert third["exact_clamped_hz"] == pytest.approx(clamped[2], rel=1e-12)
+    assert third["exact_spring_hinged_hz"] > 4.5
+    assert rows[2]["overdamped"] and rows[2]["exact_spring_hinged_hz"] < 4.0

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -39,9 +40,11 @@ control = lazy_module("control")  # imported on first use: start-up time (issue 
 __all__ = [
     "STRUCTURE_OUTPUTS",
     "ModalModel",
+    "PoleBranches",
     "Poles",
     "closed_loop",
     "closed_loop_poles",
+    "continued_poles",
     "controller_system",
     "motor_system",
     "structure_system",
@@ -338,6 +341,7 @@ def closed_loop(params: ArmParameters, theta2: float, kp: float | tuple[float, f
     validation.nonnegative("kp", kp, "V/rad")
     dt = None if servo_rate_hz is None else 1.0 / _servo_rate(servo_rate_hz)
     if modes is None:
+        theta2 = validation.finite("theta2", theta2, "rad")
         modes = _default_modes(params, theta2, validation.count("n_modes", n_modes),
                                elbow_stiffness)
     structure = structure_system(modes, damping_ratio=damping_ratio, name="arm")
@@ -543,6 +547,7 @@ def two_servo_loop(params: ArmParameters, theta2: float, kp: Sequence[float], *,
     if modes is None:
         from flexarm.modes import system_modes  # a separate layer
 
+        theta2 = validation.finite("theta2", theta2, "rad")
         modes = system_modes(params, theta2, validation.count("n_modes", n_modes),
                              shoulder_stiffness=0.0, elbow_stiffness=0.0)
     if np.asarray(modes.omega).size < 2:
@@ -609,3 +614,171 @@ def _locked_elbow_loop(params: ArmParameters, theta2: float, kp1: float, n_modes
                                 ignore_outputs=["tip_displacement",
                                                 "tip_deflection", "tau"],
                                 name=name, dt=dt)
+
+
+# ---------------------------------------------------------------------------------------------
+# Which mode a closed-loop pole continues
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class PoleBranches:
+    """The closed-loop poles followed along the servo damping, one branch per mode.
+
+    Under proportional control each servo is a spring k and a damper c on its joint (eq.
+    A3). With c = 0 the loop's poles are the undamped spring-hinged modes of its modal model;
+    as c grows from 0 to the servo's value each of them moves to one closed-loop pole, and as
+    c grows on to infinity the joint is held and the pole ends at a clamped mode, or on the
+    real axis (the branch of the joint's own spring mode, overdamped). Row j is the branch
+    that starts at the j-th spring-hinged mode.
+
+    Attributes
+    ----------
+    undamped_hz : ndarray, shape (n,)
+        Frequency of each branch at c = 0: the modal model's spring-hinged modes [Hz].
+    pole : ndarray of complex, shape (n,)
+        The branch's closed-loop pole at the servo's damping, upper half plane [rad/s]; real
+        (imaginary part 0) when that mode is overdamped.
+    clamped_hz : ndarray, shape (n,)
+        Frequency at which the branch ends as c goes to infinity (the modal model with the
+        joint held) [Hz]; NaN when it ends on the real axis.
+    """
+
+    undamped_hz: np.ndarray
+    pole: np.ndarray
+    clamped_hz: np.ndarray
+
+    def to_dataframe(self):  # -> pandas.DataFrame (pandas imported here only)
+        """One row per branch: ``mode``, ``undamped_hz``, ``frequency_hz``,
+        ``damping_ratio`` (NaN when overdamped), ``clamped_hz``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> b = PoleBranches(np.array([1.0]), np.array([-0.1 + 6.0j]), np.array([1.1]))
+        >>> b.to_dataframe().columns.tolist()
+        ['mode', 'undamped_hz', 'frequency_hz', 'damping_ratio', 'clamped_hz']
+        """
+        import pandas as pd
+
+        return pd.DataFrame({"mode": np.arange(1, self.undamped_hz.size + 1),
+                             "undamped_hz": self.undamped_hz,
+                             "frequency_hz": self.frequency_hz,
+                             "damping_ratio": self.damping_ratio,
+                             "clamped_hz": self.clamped_hz})
+
+    @property
+    def oscillatory(self) -> np.ndarray:
+        """Whether each branch's pole at the servo's damping is oscillatory."""
+        return np.abs(self.pole.imag) > _REAL_TOL * np.abs(self.pole)
+
+    @property
+    def frequency_hz(self) -> np.ndarray:
+        """Natural frequency |s| / (2 pi) of each branch's pole [Hz] (NaN when real)."""
+        return np.where(self.oscillatory, np.abs(self.pole) / (2 * np.pi), np.nan)
+
+    @property
+    def damping_ratio(self) -> np.ndarray:
+        """Damping ratio -Re s / |s| of each branch's pole [-] (NaN when real)."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.oscillatory, -self.pole.real / np.abs(self.pole), np.nan)
+
+
+#: |Im s| <= this times |s|: a real pole (as closed_loop_poles' default real_tol).
+_REAL_TOL = 1e-9
+#: Damping scale factors of the continuation: 0, then 1e-3 .. 1 (the servo's damping), then
+#: on to 1e4 (the joint held); steps a factor 10**0.2 apart, small enough that no two poles
+#: trade places between steps on the Table 2 arm (checked by the continuity of each branch).
+_SCALES_UP = np.concatenate([[0.0], np.logspace(-3, 0, 16)])
+_SCALES_ON = np.logspace(0, 4, 21)[1:]
+
+
+def _damping_scaled(params: ArmParameters, scale: float, two: bool) -> ArmParameters:
+    import dataclasses
+
+    def scaled(motor: Motor) -> Motor:
+        return dataclasses.replace(motor, back_emf_constant=motor.back_emf_constant * scale,
+                                   viscous_friction=motor.viscous_friction * scale)
+
+    return dataclasses.replace(params, motor1=scaled(params.motor1),
+                               **({"motor2": scaled(params.motor2)} if two else {}))
+
+
+def _continuous_poles(sys: control.StateSpace) -> np.ndarray:
+    p = np.linalg.eigvals(np.asarray(sys.A, dtype=float)).astype(complex)
+    if sys.isdtime(strict=True):
+        with np.errstate(divide="ignore"):
+            p = np.log(p) / float(sys.dt)
+    return p
+
+
+def _follow(previous: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """``current`` reordered so that entry i is the pole nearest to ``previous[i]`` (an
+    assignment over all pairs, so that no two branches take the same pole)."""
+    from scipy.optimize import linear_sum_assignment
+
+    cost = np.abs(previous[:, None] - current[None, :])
+    cost[~np.isfinite(cost)] = 1e300
+    _, column = linear_sum_assignment(cost)
+    return current[column]
+
+
+def continued_poles(params: ArmParameters, theta2: float, kp: float | tuple[float, float], *,
+                    n_modes: int = 5, damping_ratio: float | Sequence[float] = 0.0,
+                    servo_rate_hz: float | None = None) -> PoleBranches:
+    """Each closed-loop pole with the mode it continues: the root locus over the servo damping.
+
+    The servo dampers (back-EMF and viscous friction, c = N_g^2 (K_m K_b / R_a + c_v)) are
+    scaled from 0 through their value (the closed loop of :func:`closed_loop`) to 1e4 times
+    it, and every pole is followed from step to step (nearest, each pole once). See
+    :class:`PoleBranches`.
+
+    Parameters
+    ----------
+    params, theta2, kp, n_modes, damping_ratio, servo_rate_hz
+        As in :func:`closed_loop` (a pair ``kp`` scales both joints' dampers).
+
+    Returns
+    -------
+    PoleBranches
+        One branch per spring-hinged mode of the modal model, in order of frequency.
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> b = continued_poles(default_parameters(), 0.0, 8.7, n_modes=5)
+    >>> b.undamped_hz.round(3)          # spring-hinged modes of the 5-mode model
+    array([0.173, 0.894, 3.528, 4.684, 8.933])
+    >>> b.frequency_hz.round(3)         # the hub's 3.5 Hz spring mode is overdamped
+    array([0.173, 0.919,   nan, 4.506, 8.902])
+    >>> b.clamped_hz.round(3)           # where each branch ends with the hub held
+    array([0.179, 0.925,   nan, 4.505, 8.899])
+    """
+    two = isinstance(kp, (tuple, list, np.ndarray))
+    if two:
+        from flexarm.modes import system_modes
+
+        theta2 = validation.finite("theta2", theta2, "rad")
+        modes = system_modes(params, theta2, validation.count("n_modes", n_modes),
+                             shoulder_stiffness=0.0, elbow_stiffness=0.0)
+    else:
+        theta2 = validation.finite("theta2", theta2, "rad")
+        modes = _default_modes(params, theta2, validation.count("n_modes", n_modes), math.inf)
+
+    def poles_at(scale: float) -> np.ndarray:
+        loop = closed_loop(_damping_scaled(params, scale, two), theta2, kp, modes=modes,
+                           damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz)
+        return _continuous_poles(loop)
+
+    track = poles_at(0.0)
+    upper = np.flatnonzero(track.imag > _REAL_TOL * np.abs(track))
+    upper = upper[np.argsort(np.abs(track[upper]))]
+    undamped_hz = np.abs(track[upper]) / (2 * np.pi)
+    for scale in _SCALES_UP[1:]:
+        track = _follow(track, poles_at(scale))
+    at_servo = track[upper].copy()
+    for scale in _SCALES_ON:
+        track = _follow(track, poles_at(scale))
+    end = track[upper]
+    held = np.abs(end.imag) > _REAL_TOL * np.abs(end)
+    clamped_hz = np.where(held, np.abs(end) / (2 * np.pi), np.nan)
+    return PoleBranches(undamped_hz=undamped_hz, pole=at_servo, clamped_hz=clamped_hz)

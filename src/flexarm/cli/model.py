@@ -18,11 +18,12 @@ from flexarm.cli._common import (
     nonnegative_float,
     plural,
     positive_float,
+    progress,
 )
 from flexarm.errors import ModelError, ParameterError
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import load_parameters
-from flexarm.statespace import closed_loop, closed_loop_poles
+from flexarm.statespace import closed_loop, closed_loop_poles, continued_poles
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -58,11 +59,13 @@ def run(args: argparse.Namespace) -> int:
                          damping_ratio=args.damping_ratio, servo_rate_hz=args.servo_rate)
     poles = closed_loop_poles(system)
     k = servo.servo_stiffness(params.motor1, args.kp)
-    n_exact = max(poles.frequency_hz.size, 1)
+    branches = _branches(args, params, theta2, args.kp)
+    n_exact = max(branches.undamped_hz.size, 1)
     clamped = eigenfrequencies(params, np.array([theta2]), n_exact,
                                shoulder_stiffness=math.inf).frequency_hz[0]
     hinged = eigenfrequencies(params, np.array([theta2]), n_exact,
                               shoulder_stiffness=k).frequency_hz[0]
+    rows = _mode_rows(branches, hinged, clamped)
     if args.format == "json":
         emit_json({
             "theta2_deg": display_number(args.theta2),
@@ -76,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
             "real_poles": poles.real_poles,
             "exact_clamped_hz": clamped,
             "exact_spring_hinged_hz": hinged,
+            "modes": rows,
             "parameters": params.source,
         })
         return 0
@@ -83,15 +87,78 @@ def run(args: argparse.Namespace) -> int:
           f"c = {servo.servo_damping(params.motor1):.6g} N m s/rad, "
           f"{plural(args.n_modes, 'mode')}, "
           + ("continuous" if args.servo_rate is None else f"sampled at {args.servo_rate:g} Hz"))
+    print(_PAIRING)
     print(f"{'#':>3} {'pole f [Hz]':>12} {'zeta [-]':>10} {'clamped [Hz]':>13} "
           f"{'spring-hinged [Hz]':>19}")
-    for i in range(n_exact):
-        f = f"{poles.frequency_hz[i]:12.6f}" if i < poles.frequency_hz.size else f"{'':12}"
-        z = f"{poles.damping_ratio[i]:10.6f}" if i < poles.damping_ratio.size else f"{'':10}"
-        print(f"{i + 1:>3} {f} {z} {clamped[i]:13.6f} {hinged[i]:19.6f}")
+    for row in rows:
+        print(f"{row['mode']:>3} {_pole_cells(row)} {_cell(row['exact_clamped_hz'], 13)} "
+              f"{_cell(row['exact_spring_hinged_hz'], 19)}")
     if poles.real_poles.size:
         print("real poles [1/s]: " + ", ".join(f"{r:.6g}" for r in poles.real_poles))
     return 0
+
+
+#: How the table's rows are made, printed above it.
+_PAIRING = ("# one row per mode: the spring-hinged mode (servo damping c = 0), the closed-loop "
+            "pole it moves to at the servo's damping, and the clamped mode it ends at as c "
+            "grows on (the joint held); overdamped: the mode's pole became real")
+
+
+def _branches(args: argparse.Namespace, params, theta2: float, kp):
+    """The loop's poles followed along the servo damping (the rows of the table)."""
+    progress("flexarm model: following each pole along the servo damping (a few seconds)")
+    return continued_poles(params, theta2, kp, n_modes=args.n_modes,
+                           damping_ratio=args.damping_ratio, servo_rate_hz=args.servo_rate)
+
+
+def _mode_rows(branches, hinged_hz: np.ndarray, clamped_hz: np.ndarray,
+               locked=None) -> list[dict]:
+    """One row per branch: its exact spring-hinged mode (same order as the modal model's),
+    the closed-loop pole, the exact clamped mode nearest to where it ends (within a factor
+    1.5), and, with ``locked`` branches, the locked-elbow loop's pole that ends at the same
+    clamped mode."""
+    from flexarm.compare import match_modes
+
+    ends = np.nan_to_num(branches.clamped_hz, nan=-1.0)   # a branch ending real: no match
+    of = match_modes(ends, clamped_hz)
+    clamped_of = {i: j for j, i in enumerate(of) if i is not None}
+    locked_of: dict[int, int] = {}
+    if locked is not None:
+        mine = match_modes(ends, clamped_hz)
+        theirs = match_modes(np.nan_to_num(locked.clamped_hz, nan=-1.0), clamped_hz)
+        locked_of = {i: t for i, t in zip(mine, theirs, strict=True)
+                     if i is not None and t is not None}
+    rows = []
+    for i in range(branches.undamped_hz.size):
+        oscillatory = bool(branches.oscillatory[i])
+        j = clamped_of.get(i)
+        row = {"mode": i + 1,
+               "exact_spring_hinged_hz": (float(hinged_hz[i]) if i < hinged_hz.size
+                                          else None),
+               "closed_loop_hz": float(branches.frequency_hz[i]) if oscillatory else None,
+               "closed_loop_damping_ratio": (float(branches.damping_ratio[i]) if oscillatory
+                                             else None),
+               "overdamped": not oscillatory,
+               "exact_clamped_hz": None if j is None else float(clamped_hz[j]),
+               "clamped_mode": None if j is None else j + 1}
+        if locked is not None:
+            t = locked_of.get(i)
+            real = t is None or not locked.oscillatory[t]
+            row["locked_elbow_hz"] = None if real else float(locked.frequency_hz[t])
+            row["locked_elbow_damping_ratio"] = (None if real
+                                                 else float(locked.damping_ratio[t]))
+        rows.append(row)
+    return rows
+
+
+def _cell(value, width: int, fmt: str = ".6f") -> str:
+    return f"{'-':>{width}}" if value is None or value != value else f"{value:{width}{fmt}}"
+
+
+def _pole_cells(row: dict) -> str:
+    if row["overdamped"]:
+        return f"{'overdamped':>12} {'-':>10}"
+    return f"{row['closed_loop_hz']:12.6f} {row['closed_loop_damping_ratio']:10.6f}"
 
 
 #: A sampled loop must hold its fastest pole below the Nyquist frequency of the servo rate.
@@ -144,10 +211,17 @@ def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
     k1 = servo.servo_stiffness(params.motor1, args.kp)
     k2 = servo.servo_stiffness(params.motor2, args.kp2)
     c1, c2 = servo.servo_damping(params.motor1), servo.servo_damping(params.motor2)
-    n_exact = max(poles.frequency_hz.size, 1)
+    branches = _branches(args, params, theta2, (args.kp, args.kp2))
+    locked_branches = continued_poles(params, theta2, args.kp, n_modes=args.n_modes,
+                                      damping_ratio=args.damping_ratio,
+                                      servo_rate_hz=args.servo_rate)
+    n_exact = max(branches.undamped_hz.size, 1)
     hinged = eigenfrequencies(params, np.array([theta2]), n_exact, shoulder_stiffness=k1,
                               elbow_stiffness=k2)
     hinged_hz = hinged.frequency_hz[0][~hinged.rigid_body[0]]
+    clamped = eigenfrequencies(params, np.array([theta2]), n_exact,
+                               shoulder_stiffness=math.inf).frequency_hz[0]
+    rows = _mode_rows(branches, hinged_hz, clamped, locked=locked_branches)
     if args.format == "json":
         emit_json({
             "theta2_deg": display_number(args.theta2),
@@ -166,6 +240,8 @@ def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
                 {"frequency_hz": f, "damping_ratio": z}
                 for f, z in zip(locked.frequency_hz, locked.damping_ratio, strict=True)],
             "exact_spring_hinged_hz": hinged_hz,
+            "exact_clamped_hz": clamped,
+            "modes": rows,
             "parameters": params.source,
         })
         return 0
@@ -173,14 +249,14 @@ def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
           f"c1 = {c1:.6g} N m s/rad), K_P2 = {args.kp2:g} V/rad (k2 = {k2:.6g} N m/rad, "
           f"c2 = {c2:.6g} N m s/rad), {plural(args.n_modes, 'free-free mode')}, "
           + ("continuous" if args.servo_rate is None else f"sampled at {args.servo_rate:g} Hz"))
+    print(_PAIRING + "; the locked-elbow pole is the one that ends at the same clamped mode")
     print(f"{'#':>3} {'pole f [Hz]':>12} {'zeta [-]':>10} {'locked f [Hz]':>14} "
-          f"{'locked zeta':>12} {'spring-hinged [Hz]':>19}")
-    columns = ((poles.frequency_hz, 12), (poles.damping_ratio, 10), (locked.frequency_hz, 14),
-               (locked.damping_ratio, 12), (hinged_hz, 19))
-    for i in range(n_exact):
-        cells = [f"{values[i]:{width}.6f}" if i < values.size else " " * width
-                 for values, width in columns]
-        print(f"{i + 1:>3} " + " ".join(cells))
+          f"{'locked zeta':>12} {'spring-hinged [Hz]':>19} {'clamped [Hz]':>13}")
+    for row in rows:
+        print(f"{row['mode']:>3} {_pole_cells(row)} {_cell(row['locked_elbow_hz'], 14)} "
+              f"{_cell(row['locked_elbow_damping_ratio'], 12)} "
+              f"{_cell(row['exact_spring_hinged_hz'], 19)} "
+              f"{_cell(row['exact_clamped_hz'], 13)}")
     if poles.real_poles.size:
         print("real poles [1/s]: " + ", ".join(f"{r:.6g}" for r in poles.real_poles))
     return 0
