@@ -130,7 +130,7 @@ def test_resume_after_an_interruption_computes_only_what_is_missing(reference, t
     assert len(kept) == 2
     with open(out / "tasks.jsonl", "a") as handle:  # a crash while a line was written
         handle.write('{"key": "theta2_deg=30.0 dur')
-    with pytest.raises(OutputError, match="--resume"):
+    with pytest.raises(OutputError, match="resume=True"):
         run_plan(TINY, PARAMS, out, scheduler=two_workers)
     with pytest.raises(OutputError, match="differs in n_seeds"):
         run_plan(PlanConfig(theta2_deg=(30.0,), durations_s=(40.0, 80.0),
@@ -253,8 +253,10 @@ def test_frequency_error_falls_as_one_over_sqrt_duration():
         est = np.full((n_seeds, 3), np.nan)
         for seed in range(n_seeds):
             u, y = _synthetic([int(duration), seed], duration)
+            # the one mode in the band: the most prominent maximum (the lowest can be a
+            # wiggle of the estimate near 1 Hz, where the noise is of the response's size)
             fits = identify_record(u, y, RATE_HZ, resolution_hz=0.05, n_peaks=1,
-                                   band_hz=(1.0, 3.0))
+                                   band_hz=(1.0, 3.0), select="prominent")
             if fits:
                 est[seed] = fits[0][:3]
         stats = error_statistics(est[:, 0], est[:, 1], est[:, 2], F_HZ)
@@ -263,3 +265,36 @@ def test_frequency_error_falls_as_one_over_sqrt_duration():
         sigma[duration] = stats["sigma"]
     ratio = sigma[100.0] / sigma[200.0]
     assert ratio == pytest.approx(math.sqrt(2.0), rel=0.15)
+
+
+def _import_the_model_stack(x):
+    import control  # noqa: F401  (what makes a worker slow to finalise: measured 2-12 s)
+    import scipy.signal  # noqa: F401
+    return x
+
+
+def test_local_cluster_closes_without_killing_a_worker(capfd):
+    """A finished run closes its local cluster without a warning or a traceback: the worker
+    processes are given time to exit on their own (the nanny's default is 4 s, and a worker
+    that imported python-control takes longer than that on a busy machine)."""
+    from dask.distributed import Client, LocalCluster
+
+    from flexarm.plan import _close_local
+
+    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address="127.0.0.1:0")
+    client = Client(cluster)
+    assert client.submit(_import_the_model_stack, 3).result() == 3
+    nannies = list(cluster.workers.values())
+    client.close()
+    _close_local(cluster)
+    err = capfd.readouterr().err
+    assert "killing" not in err and "Traceback" not in err, err
+    assert all(nanny.process is None or not nanny.process.is_alive() for nanny in nannies)
+
+
+def test_library_and_cli_name_resume_each_their_own_way(reference, capsys):
+    out, _ = reference
+    with pytest.raises(OutputError, match=r"pass resume=True to finish it") as info:
+        run_plan(TINY, PARAMS, out)
+    assert "--resume" not in str(info.value)

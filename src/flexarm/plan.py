@@ -91,7 +91,7 @@ _LOG_MODES = 5  # free-hub modes of the simulated logs (flexarm.simulate.DEFAULT
 
 def identify_record(voltage_v: np.ndarray, tip_accel_m_s2: np.ndarray, sample_rate_hz: float,
                     *, resolution_hz: float, n_peaks: int,
-                    band_hz: tuple[float, float] | None = None
+                    band_hz: tuple[float, float] | None = None, select: str = "lowest"
                     ) -> list[tuple[float, float, float, float]]:
     """Identify one record given as arrays: ``[(frequency_hz, ci_low_hz, ci_high_hz,
     damping_ratio), ...]``, one per fitted resonance, in the identification's order.
@@ -108,9 +108,12 @@ def identify_record(voltage_v: np.ndarray, tip_accel_m_s2: np.ndarray, sample_ra
     resolution_hz : float
         Requested bin width of the Welch estimate the peaks are read from [Hz].
     n_peaks : int
-        Resonances to look for: the lowest in frequency, or the most prominent in ``band_hz``.
+        Resonances to look for: the lowest in frequency (in ``band_hz`` when given), or
+        the most prominent with ``select="prominent"``.
     band_hz : tuple of float, optional
         Band searched and fitted [Hz]; None: the estimate's default band.
+    select : {"lowest", "prominent"}, optional
+        The selection rule of :func:`flexarm.identify.pick_peaks`.
 
     Returns
     -------
@@ -126,7 +129,8 @@ def identify_record(voltage_v: np.ndarray, tip_accel_m_s2: np.ndarray, sample_ra
     >>> w = 2 * np.pi * 2.0
     >>> b, a = signal.cont2discrete(([w * w], [1, 2 * 0.02 * w, w * w]), 0.05)[:2]
     >>> y = signal.lfilter(b.ravel(), a, u) + 1e-3 * rng.standard_normal(u.size)
-    >>> fits = identify_record(u, y, 20.0, resolution_hz=0.02, n_peaks=1, band_hz=(1, 3))
+    >>> fits = identify_record(u, y, 20.0, resolution_hz=0.02, n_peaks=1, band_hz=(1, 3),
+    ...                        select="prominent")
     >>> [round(f, 2) for f, *_ in fits]
     [2.0]
     """
@@ -137,7 +141,8 @@ def identify_record(voltage_v: np.ndarray, tip_accel_m_s2: np.ndarray, sample_ra
                          "voltage_v": np.asarray(voltage_v, float),
                          "tip_accel_m_s2": np.asarray(tip_accel_m_s2, float)})
     ident = identify_log(Log(data=data, sample_rate_hz=float(sample_rate_hz)),
-                         resolution_hz=resolution_hz, n_peaks=n_peaks, band=band_hz)
+                         resolution_hz=resolution_hz, n_peaks=n_peaks, band=band_hz,
+                         select=select)
     return [(float(f.frequency_hz), float(f.ci95_hz[0]), float(f.ci95_hz[1]),
              float(f.damping_ratio)) for f in ident.fits]
 
@@ -502,7 +507,7 @@ def _check_manifest(out_dir: Path, manifest: dict[str, Any], resume: bool) -> No
     if path.exists():
         if not resume:
             raise OutputError(f"{path}: a plan was already run into this folder; pass "
-                              "--resume (resume=True) to finish it, or choose another folder")
+                              "resume=True to finish it, or choose another folder")
         try:
             previous = json.loads(path.read_text(encoding="utf-8"))
         except ValueError:
@@ -643,7 +648,7 @@ def _compute(todo, params, cfg, records_path: Path, done: dict, total: int, *, s
         except KilledWorker as exc:
             raise FlexarmError(f"a task killed its workers too often ({exc}); "
                                f"{len(done)} of {total} tasks are kept in {records_path}, "
-                               "resume to finish") from None
+                               "run it again with resume=True to finish") from None
         except OSError as exc:
             raise OutputError(f"{records_path}: cannot append ({exc.strerror})") from None
         finally:
@@ -651,7 +656,28 @@ def _compute(todo, params, cfg, records_path: Path, done: dict, total: int, *, s
     finally:
         client.close()
         if cluster is not None:
-            cluster.close()
+            _close_local(cluster)
+
+
+#: Seconds a worker process of the local cluster is given to exit before it is killed. A
+#: worker that has imported scipy, pandas and python-control takes 2-12 s to finalise on a
+#: busy 2-core machine (measured), more than the 4 s the nanny allows by default on close
+#: (it then kills it and logs "Worker process still alive ... killing", or a traceback).
+_WORKER_EXIT_S = 60.0
+
+
+async def _close_workers(nannies, timeout: float) -> None:
+    import asyncio
+
+    await asyncio.gather(*(nanny.close(timeout=timeout) for nanny in nannies))
+
+
+def _close_local(cluster) -> None:
+    """Close the local cluster: its worker processes first, each given
+    :data:`_WORKER_EXIT_S` to exit on its own, then the scheduler (the client is closed
+    before): nothing is killed after a finished run, and nothing is logged."""
+    cluster.sync(_close_workers, list(cluster.workers.values()), _WORKER_EXIT_S)
+    cluster.close()
 
 
 # --- the summary ----------------------------------------------------------------------------

@@ -20,6 +20,7 @@ from flexarm.cli._common import (
     positive_int,
     progress,
 )
+from flexarm.errors import FlexarmError
 
 
 def _positive_list(kind: str):
@@ -122,8 +123,11 @@ def run(args: argparse.Namespace) -> int:
                         durations_s=args.durations, resolutions_hz=args.resolutions,
                         n_seeds=args.seeds, target=args.target, base_seed=args.base_seed,
                         n_modes=args.n_modes, kp=args.kp)
-    result = run_plan(config, params, args.out, scheduler=args.scheduler,
-                      n_workers=args.workers, resume=args.resume, progress=_reporter())
+    try:
+        result = run_plan(config, params, args.out, scheduler=args.scheduler,
+                          n_workers=args.workers, resume=args.resume, progress=_reporter())
+    except FlexarmError as exc:  # the library names its argument; the command its option
+        raise type(exc)(str(exc).replace("resume=True", "--resume")) from None
     payload, _ = finite_json({**result.to_dict(), "notes": []})
     with atomic_write(args.out / "summary.json") as handle:
         json.dump(payload, handle, indent=2, allow_nan=False)
