@@ -134,7 +134,10 @@ def test_defaults_search_below_the_anti_alias_corner_and_are_fast(tmp_path):
     assert [p.frequency_hz for p in ident.peaks] == pytest.approx(f_true,
                                                                   abs=2 * 100 / 2048)
     assert max(p.frequency_hz for p in ident.peaks) < 0.4 * log.sample_rate_hz
-    assert ident.notes == ()
+    # one note, and it is the leakage note: the Table 2 modes (2 zeta f_n = 0.005-0.03 Hz)
+    # are narrower than the 0.049 Hz bin
+    assert len(ident.notes) == 1
+    assert ident.notes[0].startswith("resonances narrower than the 0.04883 Hz resolution")
 
 
 def test_mode_1_on_the_flank_is_read_off_the_displacement_like_frf():
