@@ -764,10 +764,21 @@ def continued_poles(params: ArmParameters, theta2: float, kp: float | tuple[floa
         theta2 = validation.finite("theta2", theta2, "rad")
         modes = _default_modes(params, theta2, validation.count("n_modes", n_modes), math.inf)
 
-    def poles_at(scale: float) -> np.ndarray:
-        loop = closed_loop(_damping_scaled(params, scale, two), theta2, kp, modes=modes,
+    def loop_at(scale: float) -> control.StateSpace:
+        return closed_loop(_damping_scaled(params, scale, two), theta2, kp, modes=modes,
                            damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz)
-        return _continuous_poles(loop)
+
+    if servo_rate_hz is None:
+        # the continuous loop's state matrix is affine in the dampers (each adds -c times
+        # its joint rate to its joint torque): two builds, then A(s) = A0 + s (A1 - A0)
+        a0 = np.asarray(loop_at(0.0).A, dtype=float)
+        slope = np.asarray(loop_at(1.0).A, dtype=float) - a0
+
+        def poles_at(scale: float) -> np.ndarray:
+            return np.linalg.eigvals(a0 + scale * slope).astype(complex)
+    else:
+        def poles_at(scale: float) -> np.ndarray:
+            return _continuous_poles(loop_at(scale))
 
     track = poles_at(0.0)
     upper = np.flatnonzero(track.imag > _REAL_TOL * np.abs(track))
