@@ -243,3 +243,13 @@ def test_a_two_input_experiment_takes_the_two_input_path():
     loop = np.sort(np.abs(lam) / (2 * np.pi))[:3]
     fitted = np.array([f.frequency_hz for f in result.fits])
     assert fitted == pytest.approx(loop, abs=result.estimate.resolution_hz)
+
+
+def test_cli_simulate_refuses_an_angle_beyond_180_deg_in_degrees(tmp_path, capsys):
+    """The command line speaks degrees: its refusal does too (no hint about radians)."""
+    status = main(["simulate", "--theta2", "200", "--duration", "5", "--seed", "1",
+                   "--out", str(tmp_path / "x.csv")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1
+    assert "elbow angle 200.0 deg is beyond +-180 deg" in err[0] and "radians" not in err[0]
+    assert not (tmp_path / "x.csv").exists()

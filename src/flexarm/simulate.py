@@ -948,6 +948,8 @@ def _prepare(params, theta2, kp, duration_s, sample_rate_hz, *, seed, n_modes,
     its size (memory or disk) before anything is built, then build the run."""
     kp2 = _checked_excite(kp2, excite)
     theta2 = validation.finite("theta2", theta2, "rad")
+    if abs(theta2) > math.pi and elbow_angle_deg is not None:   # given in degrees (the CLI)
+        raise ParameterError(f"elbow angle {elbow_angle_deg} deg is beyond +-180 deg")
     if abs(theta2) > math.pi:
         raise ParameterError(f"theta2 = {theta2!r} rad is beyond +-pi: the angle is in "
                              f"radians (if {theta2:g} is in degrees, pass "
