@@ -22,7 +22,7 @@ from flexarm.cli._common import (
     progress,
     servo_gain,
 )
-from flexarm.errors import OutputError
+from flexarm.errors import FlexarmError, OutputError
 
 #: Most records per angle and duration (--seeds); the plan's tasks are bounded by
 #: flexarm.plan.MAX_TASKS as well.
@@ -158,8 +158,11 @@ def _run(args: argparse.Namespace, params, config) -> int:
     from flexarm.plan import run_plan
     from flexarm.tools import atomic_path, atomic_write, commit_outputs
 
-    result = run_plan(config, params, args.out, scheduler=args.scheduler,
-                      n_workers=args.workers, resume=args.resume, progress=_reporter())
+    try:
+        result = run_plan(config, params, args.out, scheduler=args.scheduler,
+                          n_workers=args.workers, resume=args.resume, progress=_reporter())
+    except FlexarmError as exc:  # the library names its argument; the command its option
+        raise type(exc)(str(exc).replace("resume=True", "--resume")) from None
     payload, _ = finite_json({**result.to_dict(), "notes": []})
     with atomic_write(args.out / "summary.json") as handle:
         json.dump(payload, handle, indent=2, allow_nan=False)
