@@ -132,21 +132,24 @@ def register(subparsers) -> None:
                         help="with --plot: frequency axis scale (default linear)")
     parser.add_argument("--yscale", choices=("linear", "log"), default="log",
                         help="with --plot: |H| axis scale (default log)")
-    parser.add_argument("--method", choices=("peaks", "lscf"), default="peaks",
+    parser.add_argument("--method", choices=("peaks", "lscf", "ssi"), default="peaks",
                         help="start the modal fit at peaks of |H1| (default) or at the poles "
                              "a p-LSCF stabilisation diagram selects. Measured on 24 virtual "
                              "logs: from the data alone lscf selects mode 1 in 21/24 at "
                              "0.049 Hz and 0/24 at 0.098 Hz (mode 1 narrower than a 20th of "
                              "the bin); with the model's frequencies in 24/24 at both, then "
                              "marked as supported by the model; peaks meets the targets at "
-                             "both without a model (docs/identification.md)")
+                             "both without a model; ssi: the poles of an input-output "
+                             "subspace diagram of the record (time domain; on independent "
+                             "finite-element logs modes 1-3 from the data alone at both "
+                             "resolutions; docs/identification.md)")
     parser.add_argument("--orders", type=order_range, metavar="LO:HI[:STEP]",
                         help="model orders of the lscf diagram (default 2:N:2, N the highest "
                              "even order with 2(N+1) unknowns at most the number of bins in "
                              "the band, at most 40)")
     parser.add_argument("--stabilisation", type=output_file, action="append", default=[],
                         metavar="FILE",
-                        help="with --method lscf: write the stabilisation diagram; .png, "
+                        help="with --method lscf or ssi: write the stabilisation diagram; .png, "
                              ".pdf or .svg draws it, .csv writes its data (repeatable)")
     parser.add_argument("--seed-from-model", action="store_true",
                         help="with --method lscf: also start a fit at the model frequency of "
@@ -217,7 +220,7 @@ def _table(payload: dict) -> str:
     labels = ([r["label"] for r in comparison["resonances"]] if comparison is not None
               else [f"#{i}" for i in range(1, len(payload["peaks"]) + 1)])
     head = "model mode" if comparison is not None else "resonance"
-    start = "pole [Hz]" if payload.get("method") == "lscf" else "peak [Hz]"
+    start = "pole [Hz]" if payload.get("method") in ("lscf", "ssi") else "peak [Hz]"
     lines.append(f"{head:>10} {start:>10} {'coh':>6} {'fit f_n [Hz]':>13} "
                  f"{'95% CI [Hz]':>25} {'zeta':>8}")
 
@@ -292,15 +295,16 @@ def _check_plot_suffix(path: Path | None) -> None:
 def _check_stabilisation(args: argparse.Namespace) -> None:
     """Refuse --stabilisation without lscf, or with a suffix it cannot write, before reading."""
     for path in args.stabilisation:
-        if args.method != "lscf":
-            raise OutputError(f"{path}: --stabilisation needs --method lscf")
+        if args.method not in ("lscf", "ssi"):
+            raise OutputError(f"{path}: --stabilisation needs --method lscf or ssi")
         suffix = path.suffix.lower().lstrip(".")
         if suffix not in STABILISATION_FORMATS:
             raise OutputError(f"{path}: --stabilisation writes "
                               f"{', '.join(STABILISATION_FORMATS)} (from the file name's "
                               f"suffix), not {suffix or 'a name without suffix'!r}")
-    given = [name for name, value in (("--orders", args.orders is not None),
-                                      ("--seed-from-model", args.seed_from_model),
+    if args.orders is not None and args.method not in ("lscf", "ssi"):
+        raise ParameterError("--orders needs --method lscf or ssi")
+    given = [name for name, value in (("--seed-from-model", args.seed_from_model),
                                       ("--no-model-support", args.no_model_support)) if value]
     if given and args.method != "lscf":
         raise ParameterError(f"{' and '.join(given)} need{'s' if len(given) == 1 else ''} "
@@ -344,7 +348,8 @@ def _write_stabilisation(identification, paths, lines: dict[str, list[float]]) -
                 table.to_csv(handle, index=False, lineterminator="\n")
             continue
         ax = result.plot(reference_hz=lines)
-        ax.set_title(f"{identification.source}: p-LSCF stabilisation diagram")
+        name = "p-LSCF" if identification.method == "lscf" else "input-output SSI"
+        ax.set_title(f"{identification.source}: {name} stabilisation diagram")
         with atomic_path(path) as tmp:
             ax.figure.savefig(tmp, format=path.suffix.lower().lstrip("."), dpi=120)
 
@@ -754,11 +759,11 @@ def run(args: argparse.Namespace) -> int:
         input_label, output_label = (
             c.name if channel_unit(c.name, c.unit) == c.unit else f"{c.name} [{c.unit}]"
             for c in (ins[0], outs[0]))
-    if several and (impact or args.method == "lscf"):
+    if several and (impact or args.method in ("lscf", "ssi")):
         raise ParameterError(f"{args.log[0]}: several response channels take the default "
                              "--method peaks without an impact window or trigger")
     used, input_notes = _two_inputs(logs)
-    if used != "v1" and (impact or args.method == "lscf"):
+    if used != "v1" and (impact or args.method in ("lscf", "ssi")):
         raise ParameterError(f"{args.log[0]}: a log excited on v2 takes the default --method "
                              "peaks without an impact window or trigger")
     if impact:
@@ -773,26 +778,28 @@ def run(args: argparse.Namespace) -> int:
               else f"{names[0]} and {plural(len(logs) - 1, 'more record')}")
     anti_alias = (args.anti_alias if args.anti_alias is not None
                   else anti_alias_from_metadata(log.metadata))
-    if args.method == "lscf" and (len(logs) > 1 or impact):
-        raise ParameterError("--method lscf: takes one record without an impact window or "
+    if args.method in ("lscf", "ssi") and (len(logs) > 1 or impact):
+        raise ParameterError(f"--method {args.method}: takes one record without an impact "
+                             "window or "
                              "trigger (use the default --method peaks for several records)")
     theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
     kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
     lines = (_model_lines(args.params, theta2_deg, kp, log.metadata)
-             if args.method == "lscf" else {})
+             if args.method in ("lscf", "ssi") else {})
     model_hz = lines.get("closed loop", lines.get("exact clamped"))
     for path in args.stabilisation:   # refuse an output over an input before the work
         check_not_input(path)
-    if args.method == "lscf":   # the diagram and a fit per selected pole: seconds
-        progress("flexarm identify: p-LSCF stabilisation diagram, then the whole-record fit "
-                 "from its selected poles")
+    if args.method in ("lscf", "ssi"):   # the diagram and a fit per selected pole: seconds
+        progress(f"flexarm identify: {'p-LSCF' if args.method == 'lscf' else 'SSI'} "
+                 "stabilisation diagram, then the whole-record fit from its selected poles")
     try:
-        if args.method == "lscf":
+        if args.method in ("lscf", "ssi"):
             identification = identify_log(
                 log, resolution_hz=args.resolution, n_peaks=args.n_peaks, band=args.band,
                 exclude=args.exclude, estimator=args.estimator, window=args.window,
                 anti_alias_hz=args.anti_alias, method=args.method, orders=args.orders,
-                model_hz=model_hz, seed_from_model=args.seed_from_model,
+                model_hz=model_hz if args.method == "lscf" else None,
+                seed_from_model=args.seed_from_model,
                 **({"model_support": None} if args.no_model_support else {}))
         else:
             identification = identify_records(

@@ -34,7 +34,7 @@ if TYPE_CHECKING:
     from flexarm.logs import Log
     from flexarm.lscf import LSCFResult
 
-METHODS = ("peaks", "lscf")
+METHODS = ("peaks", "lscf", "ssi")
 LSCF_WEIGHTS = ("auto", "coherence", "unit")
 # Fewer Welch averages than this: the coherence is too uncertain to weight by (the hammer
 # record, 5 segments, loses its 851 Hz pole with coherence weights; docs/identification.md).
@@ -139,7 +139,7 @@ class Identification:
                      "ci_method": f.ci_method, "band_hz": list(f.band_hz),
                      "fit_resolution_hz": f.resolution_hz} for f in self.fits],
             "method": self.method,
-            **({} if self.lscf is None else {"lscf": _lscf_dict(self.lscf)}),
+            **({} if self.lscf is None else {self.method: _lscf_dict(self.lscf)}),
         }
 
 
@@ -222,7 +222,8 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
              orders: Sequence[int] | None = None, lscf_weights: str = "auto",
              max_damping: float = 0.5, model_hz: ArrayLike | None = None,
              model_support: float | None = _MODEL_SUPPORT,
-             seed_from_model: bool = False) -> Identification:
+             seed_from_model: bool = False,
+             block_rows: int | None = None) -> Identification:
     """H1/H2 estimate, peak picking and modal fit of one record of input ``u``, output ``y``.
 
     The core of the identification: arrays in, no knowledge of the arm or the simulator.
@@ -250,12 +251,17 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         Run :func:`flexarm.identify.fit_modes` (True) or only pick peaks.
     input_name, output_name, source, elbow_angle_deg
         Channel names, the record's origin and its elbow angle [deg], carried to the result.
-    method : {"peaks", "lscf"}, optional
-        How the fits are started: at peaks picked on |H1| (default), or at the poles that the
+    method : {"peaks", "lscf", "ssi"}, optional
+        How the fits are started: at peaks picked on |H1| (default), at the poles that the
         p-LSCF stabilisation diagram of the estimate selects (:func:`flexarm.lscf.lscf`,
-        :func:`flexarm.lscf.fit_start`; ``n_peaks``, ``prominence``, ``select`` and ``flank``
-        are then unused). Measured on the virtual logs (docs/identification.md): from the
-        data alone lscf selects mode 1 in 21 of 24 logs at 0.049 Hz and in none at 0.098 Hz
+        :func:`flexarm.lscf.fit_start`), or at those of the input-output subspace diagram of
+        the record (:func:`flexarm.identify.ssi.ssi`, time domain, no FRF estimate;
+        ``model_hz`` is then unused); ``n_peaks``, ``prominence``, ``select`` and ``flank``
+        are unused by both. With a diagram, a fit that wandered off its start, whose interval
+        is wider than its band, or that ended on another start's mode is dropped with a note
+        (:func:`flexarm.identify.screen.screen_fits`), a data-selected pole's diagram
+        estimate reported instead. Measured on the virtual logs (docs/identification.md):
+        from the data alone lscf selects mode 1 in 21 of 24 logs at 0.049 Hz and in none at 0.098 Hz
         (there it is narrower than a twentieth of the bin and shows at 1-4 of 14 orders
         only); with the closed-loop model's frequencies (``model_hz``) in 24 of 24 at both,
         then supported by the model. The peaks meet the targets at both without a model;
@@ -287,6 +293,9 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     seed_from_model : bool, optional
         Also start a fit at the model frequency of each such mode (never done silently: the
         note says so). Default False: only what the diagram selected is fitted.
+    block_rows : int, optional
+        ``"ssi"``: block rows of the Hankel matrices; default the highest order, at least 40
+        (:func:`flexarm.identify.ssi.ssi_diagram`).
 
     Returns
     -------
@@ -309,6 +318,14 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     """
     if method not in METHODS:
         raise IdentificationError(f"method {method!r} is not one of {', '.join(METHODS)}")
+    if method == "ssi":
+        return _identify_ssi(
+            u, y, sample_rate_hz, resolution_hz=resolution_hz, band=band, exclude=exclude,
+            estimator=estimator, window=window, overlap=overlap, fit=fit,
+            anti_alias_hz=anti_alias_hz, orders=orders, max_damping=max_damping,
+            block_rows=block_rows,
+            carried={"input_name": input_name, "output_name": output_name, "source": source,
+                     "elbow_angle_deg": elbow_angle_deg})
     if method == "lscf":
         return _identify_lscf(
             [(u, y)], sample_rate_hz, resolution_hz=resolution_hz, band=band, exclude=exclude,
@@ -407,10 +424,90 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
         spectra = record_spectra(records, sample_rate_hz)
         spectrum = spectra[0]
         fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
+        peaks, fits = _screened(peaks, fits, result, spectrum.resolution_hz, notes)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, notes=tuple(notes),
                           spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=len(peaks),
                           coherence_floor=zero_coherence_level(estimate.n_segments),
                           method="lscf", lscf=result, **carried)
+
+
+def _screened(peaks, fits, result, record_bin_hz: float, notes: list[str]):
+    """:func:`screen_fits` with each start's scatter over the diagram (0 for a model seed)."""
+    import math
+
+    from flexarm.identify.screen import diagram_estimate, screen_fits
+
+    spread, estimates = [], []
+    for p, f in zip(peaks, fits, strict=True):
+        match = [q for q in result.poles if q.frequency_hz == p.frequency_hz]
+        spread.append(match[0].frequency_std_hz if match else math.nan)
+        estimates.append(diagram_estimate(match[0].frequency_hz, match[0].damping_ratio,
+                                          match[0].frequency_std_hz, match[0].damping_std,
+                                          f.band_hz, f.resolution_hz)
+                         if match and match[0].support == "data" else None)
+    kept_peaks, kept_fits, dropped = screen_fits(peaks, fits, spread, record_bin_hz, estimates)
+    notes.extend(dropped)
+    return kept_peaks, kept_fits
+
+
+def _identify_ssi(u, y, sample_rate_hz: float, *, resolution_hz: float, band, exclude,
+                  estimator: str, window: str, overlap: float, fit: bool, anti_alias_hz,
+                  orders, max_damping: float, block_rows, carried: dict) -> Identification:
+    """:func:`identify` with ``method="ssi"``: subspace diagram, selection, screened fit.
+
+    The starts' coherence is the Welch estimate's at the nearest bin."""
+    import dataclasses
+
+    import numpy as np
+
+    from flexarm.identify.ssi import DEFAULT_BLOCK_ROWS, DEFAULT_MAX_ORDER, ssi
+    from flexarm.lscf import fit_start
+
+    records = [(u, y)]
+    estimate = frf_estimate_records(records, sample_rate_hz, resolution_hz=resolution_hz,
+                                    window=window, overlap=overlap, estimator=estimator,
+                                    anti_alias_hz=anti_alias_hz)
+    lo, hi = default_band(estimate) if band is None else band
+    notes = []
+    if band is None and anti_alias_hz is None:
+        notes.append("no anti-alias corner known (header line anti_alias or --anti-alias HZ): "
+                     "the band fitted ends where the input spectrum falls 10 dB below its "
+                     f"maximum, {hi:.4g} Hz")
+    orders = (list(range(2, DEFAULT_MAX_ORDER + 1, 2)) if orders is None
+              else sorted({int(n) for n in orders}))
+    rows = max(DEFAULT_BLOCK_ROWS, orders[-1]) if block_rows is None else int(block_rows)
+    spectra = record_spectra(records, sample_rate_hz)
+    spectrum = spectra[0]
+    rf = spectrum.frequency_hz
+    inside = (rf >= lo) & (rf <= hi) & (np.abs(spectrum.input_dft) > 0)
+    h = (spectrum.output_dft[inside] / spectrum.input_dft[inside]
+         * (spectrum.output_scale / spectrum.input_scale))
+    result = ssi(u, y, sample_rate_hz, band=(lo, hi), orders=orders, block_rows=rows,
+                 max_damping=max_damping, frf=(rf[inside], h))
+    notes.append(f"ssi: PO-MOESP, {rows} block rows, orders {orders[0]}-{orders[-1]}, "
+                 f"decimated to {sample_rate_hz / _decimation(sample_rate_hz, hi):.6g} Hz; "
+                 f"{len(result.poles)} poles selected")
+    ef, coherence = estimate.frequency_hz, estimate.coherence
+    peaks = [dataclasses.replace(
+        p, coherence=float(coherence[np.argmin(np.abs(ef - p.frequency_hz))]))
+        for p in fit_start(result) if not any(a <= p.frequency_hz <= b for a, b in exclude)]
+    if not result.poles:
+        notes.append(f"the ssi diagram (orders {orders[0]}-{orders[-1]}) selected no pole in "
+                     f"{lo:.4g}-{hi:.4g} Hz")
+    fits = []
+    if fit and peaks:
+        fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
+        peaks, fits = _screened(peaks, fits, result, spectrum.resolution_hz, notes)
+    return Identification(estimate=estimate, peaks=peaks, fits=fits, notes=tuple(notes),
+                          spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=len(peaks),
+                          coherence_floor=zero_coherence_level(estimate.n_segments),
+                          method="ssi", lscf=result, **carried)
+
+
+def _decimation(sample_rate_hz: float, top_hz: float) -> int:
+    from flexarm.identify.ssi import decimation_factor
+
+    return decimation_factor(sample_rate_hz, top_hz)
 
 
 def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate_hz: float, *,
@@ -507,7 +604,8 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
                  orders: Sequence[int] | None = None, lscf_weights: str = "auto",
                  max_damping: float = 0.5, model_hz: ArrayLike | None = None,
                  model_support: float | None = _MODEL_SUPPORT,
-                 seed_from_model: bool = False) -> Identification:
+                 seed_from_model: bool = False,
+                 block_rows: int | None = None) -> Identification:
     """:func:`identify` of a :class:`flexarm.logs.Log` (input ``voltage_v``, output
     ``tip_accel_m_s2``).
 
@@ -526,6 +624,8 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
         Anti-alias corner of the recording [Hz]; default: the header's ``anti_alias`` line
         (:func:`anti_alias_from_metadata`), else not known.
     method, orders, lscf_weights, max_damping, model_hz, model_support, seed_from_model
+        See :func:`identify`.
+    block_rows : int, optional
         See :func:`identify`.
 
     Returns
@@ -561,4 +661,5 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
                     source=None if log.source is None else str(log.source),
                     elbow_angle_deg=log.elbow_angle_deg, method=method, orders=orders,
                     lscf_weights=lscf_weights, max_damping=max_damping, model_hz=model_hz,
-                    model_support=model_support, seed_from_model=seed_from_model)
+                    model_support=model_support, seed_from_model=seed_from_model,
+                    block_rows=block_rows)
