@@ -19,8 +19,12 @@ ring undamped into the band by aliasing.
 
 The record: a white-noise voltage held over each 10 ms sample (a DAC), exact zero-order-hold
 discretisation of the continuous closed loop (``scipy.signal.cont2discrete``), tip
-acceleration sampled at 100 Hz plus white accelerometer noise. No anti-alias filter and no
-gain in the log header. The reference is the closed loop's own eigenvalues.
+acceleration through the DAQ's analogue anti-alias lowpass (6th-order Butterworth at 30 Hz,
+part of the continuous system that is discretised), sampled at 100 Hz, plus white
+accelerometer noise. Without that filter the beams' element modes near 100 Hz alias into the
+band (a lightly damped pole at 2.4-2.6 Hz, measured): every real DAQ has one. The log header
+states neither the filter nor the gain. The reference is the closed loop's own eigenvalues
+(the filter's poles, at 30 Hz, are not modes of the arm).
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ ACCEL_NOISE_RMS = 2e-4          # accelerometer noise [m/s^2]
 VOLTAGE_RMS = 1.0               # injected voltage [V]
 ANGLES_DEG = (0.0, 30.0, 60.0, 90.0)
 N_ELEMENTS = 12                 # per link: mode 3 within 1.5e-6 relative of 24 elements
+ANTI_ALIAS = (6, 30.0)          # analogue Butterworth lowpass on the accelerometer (order, Hz)
 KELVIN_VOIGT_S = 2e-6           # beta of the beams' loss modulus, E* = E (1 + i w beta) [s]
 
 
@@ -164,7 +169,14 @@ def record(theta2_deg: float, seed: int, *, duration_s: float = DURATION_S,
     """A record of the rig: held white-noise voltage in, noisy tip acceleration out."""
     rig = build_rig(theta2_deg) if rig is None else rig
     dt = 1.0 / sample_rate_hz
-    ad, bd, cd, dd, _ = scipy.signal.cont2discrete((rig.a, rig.b, rig.c, rig.d), dt,
+    order, corner_hz = ANTI_ALIAS
+    af, bf, cf, _ = scipy.signal.zpk2ss(*scipy.signal.butter(order, 2 * math.pi * corner_hz,
+                                                             analog=True, output="zpk"))
+    nx, nf = rig.a.shape[0], af.shape[0]
+    a = np.block([[rig.a, np.zeros((nx, nf))], [bf @ rig.c, af]])
+    b = np.vstack([rig.b, bf @ rig.d])
+    c = np.hstack([np.zeros((1, nx)), cf])
+    ad, bd, cd, dd, _ = scipy.signal.cont2discrete((a, b, c, np.zeros((1, 1))), dt,
                                                    method="zoh")
     rng = np.random.default_rng(seed)
     n = round(duration_s * sample_rate_hz)

@@ -34,7 +34,8 @@ COLUMNS = {"time_s": "X_Value", "voltage_v": "Force (N)",
 # 5-hit FRF rising by 778 to 2e6 in chi^2 when any one is removed.
 STRONG_HZ = (810.4, 851.5, 900.0)
 PHYSICAL_HZ = (722.7, 810.4, 825.3, 851.5, 900.0, 906.2)
-PHYSICAL_TOL_HZ = 2.5       # matched to one of the six within 2.5 Hz: under half their least gap (6.2 Hz)
+# matched to one of the six within 2.5 Hz: under half their least gap (900 and 906.2 Hz)
+PHYSICAL_TOL_HZ = 2.5
 BAND = (0.1, 6.0)
 TEST_SEEDS = {0.0: 100, 30.0: 101, 60.0: 102, 90.0: 103}   # disjoint from tuning seeds 0-5
 
