@@ -14,7 +14,7 @@ Both channels are normalised by their RMS, then decimated by ``q`` with scipy's 
 (:func:`scipy.signal.decimate`, the same filter on both, so the input-output relation in the
 pass band is kept). With ``i`` block rows the Hankel matrices of the past and future inputs
 and outputs ``U_p, U_f, Y_p, Y_f`` (``i x j`` each, ``j = N - 2 i + 1``) are stacked as
-``[U_f; U_p; Y_p; Y_f]`` and triangularised (``scipy.linalg.qr`` of the transpose, the LQ
+``[U_f; U_p; Y_p; Y_f]`` and triangularised (``numpy.linalg.qr`` of the transpose, the LQ
 factorisation). The block ``L_32`` (future outputs against the past, the future inputs
 projected out) has the column space of the extended observability matrix: its SVD
 ``L_32 = U S V^T`` gives ``Gamma_n = U_n S_n^(1/2)`` for every order ``n`` at once, and
@@ -41,7 +41,6 @@ import math
 from collections.abc import Iterable, Sequence
 
 import numpy as np
-import scipy.linalg
 import scipy.signal
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import ArrayLike
@@ -88,7 +87,7 @@ def _observability_basis(u: np.ndarray, y: np.ndarray, block_rows: int):
     hu = sliding_window_view(u, j)[: 2 * i]
     hy = sliding_window_view(y, j)[: 2 * i]
     stacked = np.vstack([hu[i:], hu[:i], hy[:i], hy[i:]]) / math.sqrt(j)
-    r = scipy.linalg.qr(stacked.T, mode="r", check_finite=False)[0]
+    r = np.linalg.qr(stacked.T, mode="r")
     lower = r[: 4 * i].T
     l32 = lower[3 * i:, i:3 * i]
     basis, singular, _ = np.linalg.svd(l32)
