@@ -146,7 +146,8 @@ def register(subparsers) -> None:
     parser.add_argument("--orders", type=order_range, metavar="LO:HI[:STEP]",
                         help="model orders of the lscf diagram (default 2:N:2, N the highest "
                              "even order with 2(N+1) unknowns at most the number of bins in "
-                             "the band, at most 40)")
+                             "the band, at most 40; ssi: 2:40:2, its block rows the highest "
+                             "order, at least 40)")
     parser.add_argument("--stabilisation", type=output_file, action="append", default=[],
                         metavar="FILE",
                         help="with --method lscf or ssi: write the stabilisation diagram; .png, "
@@ -780,8 +781,8 @@ def run(args: argparse.Namespace) -> int:
                   else anti_alias_from_metadata(log.metadata))
     if args.method in ("lscf", "ssi") and (len(logs) > 1 or impact):
         raise ParameterError(f"--method {args.method}: takes one record without an impact "
-                             "window or "
-                             "trigger (use the default --method peaks for several records)")
+                             "window or trigger (use the default --method peaks for several "
+                             "records)")
     theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
     kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
     lines = (_model_lines(args.params, theta2_deg, kp, log.metadata)
