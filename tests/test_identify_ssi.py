@@ -69,18 +69,24 @@ def test_rig_log_has_no_gain_and_no_anti_alias_line(rig_logs):
     assert log.elbow_angle_deg == 30.0 and log.sample_rate_hz == pytest.approx(100.0)
 
 
+AUTOMATIC = {"ssi": {"method": "ssi"},
+             "lscf-record": {"method": "lscf", "lscf_diagram": "record", "model_support": None}}
+
+
+@pytest.mark.parametrize("how", list(AUTOMATIC))
 @pytest.mark.parametrize("resolution_hz", [0.049, 0.098], ids=["0.049Hz", "0.098Hz"])
-def test_ssi_finds_exactly_modes_1_to_3_on_rig_logs(rig_logs, resolution_hz):
+def test_automatic_path_finds_exactly_modes_1_to_3_on_rig_logs(rig_logs, resolution_hz, how):
     # From the data alone (no model, no gain in the header): exactly three fits in
     # 0.1-6 Hz, each within 0.1 bin of the rig's closed loop (measured on the tuning seeds:
-    # within 4e-6 bin). Interval: the 95 % intervals cover the rig's poles in at least 10 of
-    # the 12 (an exact interval does so with probability 0.98) and none is wider than 0.01 bin
-    # (measured half-widths 1e-5 to 4e-4 bin), so a tenfold widening would still pass but a
-    # wrong number with a tight interval would not.
+    # within 1.1e-5 bin); ssi, and lscf with its diagram on the whole-record ratio Y/U.
+    # Interval: the 95 % intervals cover the rig's poles in at least 10 of the 12 (an exact
+    # interval does so with probability 0.98), and none is wider than 0.02 bin (measured
+    # widths about 1e-5 bin: the bound catches an interval that no longer says anything, the
+    # coverage one that is too tight).
     covered, total = 0, 0
     for path, truth in rig_logs.values():
-        result = identify_log(read_log(path), method="ssi", band=BAND,
-                              resolution_hz=resolution_hz)
+        result = identify_log(read_log(path), band=BAND, resolution_hz=resolution_hz,
+                              **AUTOMATIC[how])
         bin_hz = result.estimate.resolution_hz
         got = np.array([f.frequency_hz for f in result.fits])
         assert got.size == 3, (path.name, got, result.notes)

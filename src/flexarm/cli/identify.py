@@ -148,6 +148,11 @@ def register(subparsers) -> None:
                              "even order with 2(N+1) unknowns at most the number of bins in "
                              "the band, at most 40; ssi: 2:40:2, its block rows the highest "
                              "order, at least 40)")
+    parser.add_argument("--lscf-diagram", choices=("welch", "record"), default="welch",
+                        help="with --method lscf: build the diagram on the Welch H1 (default) "
+                             "or on the whole-record ratio Y/U (leakage-free; orders 2:60:2; "
+                             "modes 1-3 of independent finite-element logs from the data "
+                             "alone, docs/identification.md)")
     parser.add_argument("--stabilisation", type=output_file, action="append", default=[],
                         metavar="FILE",
                         help="with --method lscf or ssi: write the stabilisation diagram; .png, "
@@ -801,6 +806,7 @@ def run(args: argparse.Namespace) -> int:
                 anti_alias_hz=args.anti_alias, method=args.method, orders=args.orders,
                 model_hz=model_hz if args.method == "lscf" else None,
                 seed_from_model=args.seed_from_model,
+                **({"lscf_diagram": args.lscf_diagram} if args.method == "lscf" else {}),
                 **({"model_support": None} if args.no_model_support else {}))
         else:
             identification = identify_records(

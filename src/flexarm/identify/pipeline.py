@@ -223,7 +223,8 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
              max_damping: float = 0.5, model_hz: ArrayLike | None = None,
              model_support: float | None = _MODEL_SUPPORT,
              seed_from_model: bool = False,
-             block_rows: int | None = None) -> Identification:
+             block_rows: int | None = None,
+             lscf_diagram: str = "welch") -> Identification:
     """H1/H2 estimate, peak picking and modal fit of one record of input ``u``, output ``y``.
 
     The core of the identification: arrays in, no knowledge of the arm or the simulator.
@@ -296,6 +297,12 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     block_rows : int, optional
         ``"ssi"``: block rows of the Hankel matrices; default the highest order, at least 40
         (:func:`flexarm.identify.ssi.ssi_diagram`).
+    lscf_diagram : {"welch", "record"}, optional
+        ``"lscf"``: the FRF the diagram is built on: the Welch estimate (default), or the
+        whole-record ratio ``Y_k / U_k`` with weights ``|U_k|`` (the equation error
+        ``A Y - B U``, leakage-free), orders 2-60, stability ``f_tol`` 0.02 and a cluster cut
+        of 0.03 (measured on finite-element rig logs, docs/identification.md section 11;
+        ``lscf_weights`` is then unused).
 
     Returns
     -------
@@ -329,6 +336,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     if method == "lscf":
         return _identify_lscf(
             [(u, y)], sample_rate_hz, resolution_hz=resolution_hz, band=band, exclude=exclude,
+            lscf_diagram=lscf_diagram,
             estimator=estimator, window=window, overlap=overlap, fit=fit,
             anti_alias_hz=anti_alias_hz, orders=orders, lscf_weights=lscf_weights,
             max_damping=max_damping, model_hz=model_hz, model_support=model_support,
@@ -364,7 +372,8 @@ def _model_intervals(model_hz, bin_hz: float):
 
 
 def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band,
-                   exclude, estimator: str, window: str, overlap: float, fit: bool,
+                   exclude, lscf_diagram: str, estimator: str, window: str, overlap: float,
+                   fit: bool,
                    anti_alias_hz, orders, lscf_weights: str, max_damping: float, model_hz,
                    model_support: float | None, seed_from_model: bool,
                    carried: dict) -> Identification:
@@ -387,6 +396,15 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
                      f"maximum, {hi:.4g} Hz")
     f = estimate.frequency_hz
     n_bins = int(np.count_nonzero((f >= lo) & (f <= hi) & (f > 0)))
+    if lscf_diagram not in ("welch", "record"):
+        raise IdentificationError(f"lscf_diagram {lscf_diagram!r} is not one of welch, record")
+    if lscf_diagram == "record":
+        return _identify_lscf_record(records, sample_rate_hz, estimate=estimate, lo=lo, hi=hi,
+                                     band=band, exclude=exclude, fit=fit, orders=orders,
+                                     max_damping=max_damping, model_hz=model_hz,
+                                     model_support=model_support,
+                                     seed_from_model=seed_from_model, notes=notes,
+                                     carried=carried)
     orders = _default_orders(n_bins) if orders is None else list(orders)
     if lscf_weights == "auto":
         lscf_weights = ("coherence" if estimate.n_segments >= _COHERENCE_WEIGHT_MIN_SEGMENTS
@@ -423,6 +441,59 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
     if fit and peaks:
         spectra = record_spectra(records, sample_rate_hz)
         spectrum = spectra[0]
+        fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
+        peaks, fits = _screened(peaks, fits, result, spectrum.resolution_hz, notes)
+    return Identification(estimate=estimate, peaks=peaks, fits=fits, notes=tuple(notes),
+                          spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=len(peaks),
+                          coherence_floor=zero_coherence_level(estimate.n_segments),
+                          method="lscf", lscf=result, **carried)
+
+
+_RECORD_DIAGRAM = {"orders": range(2, 61, 2), "f_tol": 0.02, "cluster_distance": 0.03}
+
+
+def _identify_lscf_record(records, sample_rate_hz: float, *, estimate, lo: float, hi: float,
+                          band, exclude, fit: bool, orders, max_damping: float, model_hz,
+                          model_support, seed_from_model: bool, notes: list[str],
+                          carried: dict) -> Identification:
+    """``lscf_diagram="record"``: the p-LSCF diagram on the whole-record ratio Y/U."""
+    import dataclasses
+
+    import numpy as np
+
+    from flexarm.lscf import fit_start, lscf
+
+    spectra = record_spectra(records, sample_rate_hz)
+    spectrum = spectra[0]
+    rf = spectrum.frequency_hz
+    inside = (rf >= lo) & (rf <= hi) & (rf > 0) & (np.abs(spectrum.input_dft) > 0)
+    h = (spectrum.output_dft[inside] / spectrum.input_dft[inside]
+         * (spectrum.output_scale / spectrum.input_scale))
+    orders = list(_RECORD_DIAGRAM["orders"] if orders is None else orders)
+    expected = (None if model_hz is None
+                else _model_intervals(model_hz, estimate.resolution_hz))
+    result = lscf(rf[inside], h, orders, band=(lo, hi),
+                  weights=np.abs(spectrum.input_dft[inside]), max_damping=max_damping,
+                  f_tol=_RECORD_DIAGRAM["f_tol"],
+                  cluster_distance=_RECORD_DIAGRAM["cluster_distance"], expected_hz=expected,
+                  model_support=None if expected is None else model_support)
+    notes.append(f"lscf diagram on the whole-record ratio Y/U ({int(inside.sum())} bins of "
+                 f"{spectrum.resolution_hz:.4g} Hz, weights |U|), orders "
+                 f"{orders[0]}-{orders[-1]}")
+    for j in result.not_found:
+        notes.append(f"model mode {j + 1} at {expected[j, 0]:.4f} Hz not selected by the "
+                     "diagram" + (": the fit was started at the model's frequency"
+                                  if seed_from_model else ""))
+    ef, coherence = estimate.frequency_hz, estimate.coherence
+    peaks = [dataclasses.replace(
+        p, coherence=float(coherence[np.argmin(np.abs(ef - p.frequency_hz))]))
+        for p in fit_start(result, model_seeds=seed_from_model)
+        if not any(a <= p.frequency_hz <= b for a, b in exclude)]
+    if not result.poles:
+        notes.append(f"the diagram (orders {orders[0]}-{orders[-1]}) selected no pole in "
+                     f"{lo:.4g}-{hi:.4g} Hz")
+    fits = []
+    if fit and peaks:
         fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
         peaks, fits = _screened(peaks, fits, result, spectrum.resolution_hz, notes)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, notes=tuple(notes),
@@ -605,7 +676,8 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
                  max_damping: float = 0.5, model_hz: ArrayLike | None = None,
                  model_support: float | None = _MODEL_SUPPORT,
                  seed_from_model: bool = False,
-                 block_rows: int | None = None) -> Identification:
+                 block_rows: int | None = None,
+                 lscf_diagram: str = "welch") -> Identification:
     """:func:`identify` of a :class:`flexarm.logs.Log` (input ``voltage_v``, output
     ``tip_accel_m_s2``).
 
@@ -625,7 +697,7 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
         (:func:`anti_alias_from_metadata`), else not known.
     method, orders, lscf_weights, max_damping, model_hz, model_support, seed_from_model
         See :func:`identify`.
-    block_rows : int, optional
+    block_rows, lscf_diagram : optional
         See :func:`identify`.
 
     Returns
@@ -662,4 +734,4 @@ def identify_log(log: Log, *, resolution_hz: float = RESOLUTIONS_HZ[0], n_peaks:
                     elbow_angle_deg=log.elbow_angle_deg, method=method, orders=orders,
                     lscf_weights=lscf_weights, max_damping=max_damping, model_hz=model_hz,
                     model_support=model_support, seed_from_model=seed_from_model,
-                    block_rows=block_rows)
+                    block_rows=block_rows, lscf_diagram=lscf_diagram)
