@@ -301,7 +301,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         ``"lscf"``: the FRF the diagram is built on: the Welch estimate (default), or the
         whole-record ratio ``Y_k / U_k`` with weights ``|U_k|`` (the equation error
         ``A Y - B U``, leakage-free), orders 2-60, stability ``f_tol`` 0.02 and a cluster cut
-        of 0.03 (measured on finite-element rig logs, docs/identification.md section 11;
+        of 0.03 (measured on finite-element rig logs, docs/identification.md section 12;
         ``lscf_weights`` is then unused).
 
     Returns
