@@ -39,7 +39,7 @@ from flexarm.parameters import (
     _checked,
     load_parameters,
 )
-from flexarm.tools import note_input
+from flexarm.tools import MAX_PARAMETER_FILE_BYTES, check_input_file, note_input
 
 __all__ = ["MAX_LINKS", "ChainParameters", "load_chain_parameters"]
 
@@ -212,6 +212,7 @@ def load_chain_parameters(path: str | Path | None = None) -> ChainParameters:
         return ChainParameters.from_arm(load_parameters())
     path = Path(path)
     note_input(path)
+    check_input_file(path, ParameterError, max_bytes=MAX_PARAMETER_FILE_BYTES)  # no FIFO
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
