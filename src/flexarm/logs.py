@@ -41,8 +41,8 @@ if TYPE_CHECKING:
 
 pd = lazy_module("pandas")  # imported on first use: start-up time (issue 14)
 
-__all__ = ["COLUMNS", "EXCITE", "G_M_S2", "TWO_INPUT_COLUMNS", "Log", "LogWriter",
-           "log_writer", "read_log", "write_log", "write_log_frame"]
+__all__ = ["COLUMNS", "EXCITE", "G_M_S2", "SIGNAL_COLUMNS", "TWO_INPUT_COLUMNS", "Log",
+           "LogWriter", "log_writer", "read_log", "write_log", "write_log_frame"]
 
 #: The canonical column names, in file order: time [s], servo voltage [V], tip acceleration
 #: [m/s²].
@@ -50,6 +50,27 @@ COLUMNS = ("time_s", "voltage_v", "tip_accel_m_s2")
 #: The columns of a log with two excitation inputs: the canonical three, then the elbow
 #: servo's excitation voltage v2 [V] (last, so that a reader of the first three is unchanged).
 TWO_INPUT_COLUMNS = (*COLUMNS, "voltage2_v")
+#: Columns a simulated log may carry besides the response channels: the encoders' angles
+#: [rad] and the armature currents [A]. A log's ``signals`` header line names those it has;
+#: the reader leaves them out as ``ignore_columns`` would (identification uses none of them).
+SIGNAL_COLUMNS = ("hub_angle_rad", "elbow_angle_rad", "motor_current_a", "motor2_current_a")
+_EXTRA_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]*")
+
+
+def _check_columns(path: Path, columns: tuple[str, ...]) -> tuple[str, ...]:
+    """A writer's columns: :data:`COLUMNS` or :data:`TWO_INPUT_COLUMNS`, then any further
+    columns (response channels, :data:`SIGNAL_COLUMNS`) named once each with letters, digits,
+    ``_``, ``.`` and ``-`` (names a header key can hold)."""
+    columns = tuple(columns)
+    base = TWO_INPUT_COLUMNS if columns[:4] == TWO_INPUT_COLUMNS else COLUMNS
+    extra = columns[len(base):]
+    bad = [c for c in extra if not isinstance(c, str) or not _EXTRA_NAME.fullmatch(c)
+           or c in TWO_INPUT_COLUMNS]
+    if columns[:len(base)] != base or bad or len(set(extra)) != len(extra):
+        raise LogFormatError(f"{path}: columns {columns!r}: must be {COLUMNS!r} or "
+                             f"{TWO_INPUT_COLUMNS!r}, then further columns named once each "
+                             "(letters, digits, _ . -)")
+    return columns
 
 
 def _metadata_lines(metadata: Mapping[str, object], path: Path) -> list[str]:
@@ -173,6 +194,9 @@ class LogWriter:
             :data:`TWO_INPUT_COLUMNS`, refused otherwise.
         """
         given = (time_s, voltage_v, tip_accel_m_s2)
+        if self.columns not in (COLUMNS, TWO_INPUT_COLUMNS):
+            raise LogFormatError(f"{self.path}: the log's columns are {', '.join(self.columns)}"
+                                 "; give them all with write_columns")
         if (voltage2_v is None) != (self.columns == COLUMNS):
             raise LogFormatError(f"{self.path}: the log's columns are {', '.join(self.columns)}"
                                  f"; voltage2_v {'missing' if voltage2_v is None else 'given'}")
@@ -183,6 +207,21 @@ class LogWriter:
             raise LogFormatError(
                 f"{self.path}: columns have different lengths "
                 + ", ".join(f"{n}={a.size}" for n, a in zip(self.columns, arrays, strict=True)))
+        self._write_columns(arrays)
+
+    def write_columns(self, *columns: ArrayLike) -> None:
+        """Append rows given one equally long array per column of the log, in its order.
+
+        Parameters
+        ----------
+        *columns : array_like, shape (n,) each
+            The values of every column of :attr:`columns` [their units], in that order.
+        """
+        arrays = [np.asarray(a, dtype=float).ravel() for a in columns]
+        if len(arrays) != len(self.columns) or len({a.size for a in arrays}) != 1:
+            raise LogFormatError(
+                f"{self.path}: expected {len(self.columns)} equally long columns "
+                f"({', '.join(self.columns)}), got sizes {[a.size for a in arrays]}")
         self._write_columns(arrays)
 
     def _write_columns(self, arrays: list[np.ndarray]) -> None:
@@ -252,7 +291,9 @@ def log_writer(path: str | Path, metadata: Mapping[str, object] | None = None, *
         ``# key: value`` header lines, see :func:`write_log`.
     columns : tuple of str
         :data:`COLUMNS` (default) or :data:`TWO_INPUT_COLUMNS` (a fourth column
-        ``voltage2_v``, the elbow servo's excitation voltage).
+        ``voltage2_v``, the elbow servo's excitation voltage), optionally followed by further
+        columns (more response channels, :data:`SIGNAL_COLUMNS`) that
+        :meth:`LogWriter.write_columns` fills.
 
     Yields
     ------
@@ -268,9 +309,7 @@ def log_writer(path: str | Path, metadata: Mapping[str, object] | None = None, *
     ...         log.write(t, np.sin(t), np.cos(t))
     """
     path = Path(path)
-    if columns not in (COLUMNS, TWO_INPUT_COLUMNS):
-        raise LogFormatError(f"{path}: columns {columns!r}: must be {COLUMNS!r} or "
-                             f"{TWO_INPUT_COLUMNS!r}")
+    columns = _check_columns(path, columns)
     lines = _metadata_lines(metadata or {}, path)
     with atomic_write(path) as handle:
         with _os_errors(path):
@@ -283,7 +322,8 @@ def log_writer(path: str | Path, metadata: Mapping[str, object] | None = None, *
 
 def write_log(path: str | Path, time_s: ArrayLike, voltage_v: ArrayLike,
               tip_accel_m_s2: ArrayLike, metadata: Mapping[str, object] | None = None, *,
-              voltage2_v: ArrayLike | None = None) -> Path:
+              voltage2_v: ArrayLike | None = None,
+              extra: Mapping[str, ArrayLike] | None = None) -> Path:
     """Write a log in the format of ``docs/log-format.md``, atomically.
 
     Parameters
@@ -304,6 +344,9 @@ def write_log(path: str | Path, time_s: ArrayLike, voltage_v: ArrayLike,
     voltage2_v : array_like, shape (n,), optional
         Elbow servo excitation voltage [V] of a two-input experiment, written as a fourth
         column ``voltage2_v``; None (default): the three columns of :data:`COLUMNS`.
+    extra : mapping of str to array_like, optional
+        Further columns, written after those in mapping order (more accelerometers [m/s²],
+        :data:`SIGNAL_COLUMNS`).
 
     Returns
     -------
@@ -347,6 +390,16 @@ def write_log(path: str | Path, time_s: ArrayLike, voltage_v: ArrayLike,
         raise LogFormatError(
             f"{path}: columns have different lengths "
             + ", ".join(f"{n}={a.size}" for n, a in zip(names, arrays, strict=True)))
+    if extra:
+        names = (*names, *(str(k) for k in extra))
+        arrays += [np.asarray(a, dtype=float).ravel() for a in extra.values()]
+        names = _check_columns(path, names)
+        if len({a.size for a in arrays}) != 1:
+            raise LogFormatError(f"{path}: columns have different lengths " + ", ".join(
+                f"{n}={a.size}" for n, a in zip(names, arrays, strict=True)))
+        with log_writer(path, metadata, columns=names) as log:
+            log.write_columns(*arrays)
+        return path
     frame = pd.DataFrame(dict(zip(names, arrays, strict=True)), copy=False)
     return write_log_frame(path, frame, metadata)
 
@@ -754,7 +807,7 @@ _METADATA_CHECKS = {
 #: Values of the ``excite`` header: which servo inputs the simulator's noise drove.
 EXCITE = ("shoulder", "elbow", "both")
 _METADATA_INTS = {"n_modes": (1, 1000), "seed": (0, 2**128 - 1)}
-_TEXT_KEYS = ("accel_unit", "params_sha256", "input", "outputs")
+_TEXT_KEYS = ("accel_unit", "params_sha256", "input", "outputs", "signals")
 #: Prefixes of the per-channel header keys, ``unit.COLUMN``, ``sensitivity.COLUMN`` and
 #: ``position.COLUMN`` (their values are kept as text and checked).
 _CHANNEL_KEYS = ("unit", "sensitivity", "position")
@@ -900,7 +953,7 @@ def _check_metadata(path: Path, metadata: Mapping[str, object],
                 raise ValueError(f"{_show(text)} is not one of g, m/s^2")
         except ValueError as exc:
             raise LogFormatError(f"{path}: {where[key]}: metadata {key}: {exc}") from None
-    for key in ("input", "outputs"):
+    for key in ("input", "outputs", "signals"):
         if key in metadata and not all(_channel_names(str(metadata[key]))):
             raise LogFormatError(f"{path}: {where[key]}: metadata {key}: "
                                  f"{_show(str(metadata[key]))} has an empty column name")
@@ -1342,6 +1395,11 @@ def _build_log(path: Path, names: list[str],
     channels = tuple(channels)
     if "input" in metadata and "voltage_v" not in (columns or {}):
         columns = {**(columns or {}), "voltage_v": str(metadata["input"]).strip()}
+    if "signals" in metadata:  # recorded signals identification does not use: left out
+        mapped = set((columns or {}).values())
+        ignore = (*ignore, *(name for name in _channel_names(str(metadata["signals"]))
+                             if name in names and name not in ignore and name not in mapped
+                             and name not in channels))
     assigned = _assign_columns(path, header_where, names, columns, ignore, channels)
     explicit = set((columns or {}).keys())
     if not has_rows:

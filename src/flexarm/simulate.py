@@ -34,7 +34,7 @@ import functools
 import math
 import os
 import shutil
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,6 +47,15 @@ from flexarm.errors import ModelError, OutputError, ParameterError
 from flexarm.excitation import NoiseSource
 from flexarm.logs import COLUMNS, EXCITE, TWO_INPUT_COLUMNS, log_writer
 from flexarm.parameters import ArmParameters, parameters_digest
+from flexarm.sensors import (
+    SENSOR_MODE_FACTOR,
+    SIGNALS,
+    check_sensors,
+    check_signals,
+    modes_below,
+    sensor_rows,
+    signal_rows,
+)
 from flexarm.statespace import ModalModel, closed_loop
 
 control = lazy_module("control")  # imported on first use: start-up time (issue 14)
@@ -515,10 +524,13 @@ class Experiment:
         from flexarm.logs import write_log
 
         second = self.data.get("voltage2_v")
+        extra = {name: self.data[name].to_numpy() for name in self.data.columns
+                 if name not in TWO_INPUT_COLUMNS}
         return write_log(path, self.data["time_s"].to_numpy(),
                          self.data["voltage_v"].to_numpy(),
                          self.data["tip_accel_m_s2"].to_numpy(), self.metadata,
-                         voltage2_v=None if second is None else second.to_numpy())
+                         voltage2_v=None if second is None else second.to_numpy(),
+                         extra=extra or None)
 
 
 @dataclass(frozen=True)
@@ -764,11 +776,16 @@ class _Run:
     chunk_log: int
     system: control.StateSpace
     metadata: dict[str, Any]
+    sensors: tuple[str, ...] = ()               # further accelerometers' columns
+    signals: tuple[str, ...] = ()               # recorded signals' columns (angles, currents)
+    sensor_rngs: tuple[np.random.Generator, ...] = ()
 
     @property
     def columns(self) -> tuple[str, ...]:
-        """The log's columns: :data:`~flexarm.logs.COLUMNS`, or with ``voltage2_v``."""
-        return COLUMNS if len(self.sources) == 1 else TWO_INPUT_COLUMNS
+        """The log's columns: :data:`~flexarm.logs.COLUMNS`, or with ``voltage2_v``; then the
+        further accelerometers and the recorded signals."""
+        base = COLUMNS if len(self.sources) == 1 else TWO_INPUT_COLUMNS
+        return (*base, *self.sensors, *self.signals)
 
 
 def _checked(duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb,
@@ -808,12 +825,21 @@ def _checked_excite(kp2: float | None, excite: str) -> float | None:
 def _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, *, seed,
            n_modes, noise_rms_v, band_hz, accel_noise_rms, quantisation_lsb, damping_ratio,
            servo_rate_hz, anti_alias_order, chunk_s, modes, elbow_angle_deg, kp2,
-           excite) -> _Run:
+           excite, sensors=None, signals=()) -> _Run:
     """The closed loop, its exact discretisation, the noise streams and the header.
 
     The seed's streams are SeedSequence children: 0 the shoulder voltage, 1 the
-    accelerometer noise (the single-servo record uses only these two), 2 the elbow voltage.
+    accelerometer noise (the single-servo record uses only these two), 2 the elbow voltage,
+    3, 4, ... the further accelerometers' noise, one each.
     """
+    sensors = sensors or {}
+    n_modes, mode_rule = _mode_count(params, theta2, n_modes, band_hz, sensors, kp2, modes)
+    if sensors and modes is None:
+        from flexarm.modes import system_modes  # a separate layer
+
+        modes = system_modes(params, theta2, validation.count("n_modes", n_modes),
+                             shoulder_stiffness=0.0,
+                             elbow_stiffness=math.inf if kp2 is None else 0.0)
     if kp2 is None:
         system = closed_loop(params, theta2, kp, n_modes=n_modes, damping_ratio=damping_ratio,
                              servo_rate_hz=servo_rate_hz, modes=modes)
@@ -832,9 +858,15 @@ def _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, 
     b = np.asarray(system.B, dtype=float)[:, inp]
     c = np.asarray(system.C, dtype=float)[[out], :]
     d = np.asarray(system.D, dtype=float)[[out]][:, inp]
+    if sensors:
+        c_s, d_s = sensor_rows(system, modes, list(sensors.values()), params,
+                               damping_ratio=damping_ratio)
+        c, d = np.vstack([c, c_s]), np.vstack([d, d_s[:, inp]])
+    signal_names, c_r, d_r = signal_rows(system, params, signals)
+    c, d = np.vstack([c, c_r]), np.vstack([d, d_r[:, inp]])
     if servo_rate_hz is None:
         a, b = zoh_discretise(a, b, 1.0 / internal_rate_hz)
-    seeds = np.random.SeedSequence(int(seed)).spawn(2 if kp2 is None else 3)
+    seeds = np.random.SeedSequence(int(seed)).spawn(3 + len(sensors))
 
     def source(child: int) -> NoiseSource:
         return NoiseSource(internal_rate_hz, rms_v=noise_rms_v, band_hz=band_hz,
@@ -870,13 +902,54 @@ def _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, 
         "params_sha256": parameters_digest(params),
         "flexarm_version": __version__,
     }
+    if mode_rule is not None:
+        metadata["n_modes_rule"] = mode_rule
+    metadata.update(_sensor_header(params, sensors))
+    if signal_names:
+        metadata["signals"] = ", ".join(signal_names)
     return _Run(n_log=n_log, sample_rate_hz=sample_rate_hz, factor=factor,
                 plant=DiscreteSimulator(a, b, c, d),
                 sources=sources, sensor_rng=np.random.default_rng(seeds[1]),
                 anti_alias=anti_alias, accel_noise_rms=accel_noise_rms,
                 quantisation_lsb=quantisation_lsb,
                 chunk_log=max(1, int(chunk_s * sample_rate_hz)),
-                system=system, metadata=metadata)
+                system=system, metadata=metadata, sensors=tuple(sensors),
+                signals=tuple(signal_names),
+                sensor_rngs=tuple(np.random.default_rng(s) for s in seeds[3:]))
+
+
+def _mode_count(params, theta2, n_modes, band_hz, sensors, kp2, modes
+                ) -> tuple[int, str | None]:
+    """``n_modes``, or the default: 5 for the tip alone, else every mode below
+    :data:`~flexarm.sensors.SENSOR_MODE_FACTOR` times the band's top, with the rule (for the
+    header's ``n_modes_rule``)."""
+    if n_modes is not None or modes is not None:
+        return (DEFAULTS["n_modes"] if n_modes is None else n_modes), None
+    if not sensors:
+        return DEFAULTS["n_modes"], None
+    top = SENSOR_MODE_FACTOR * float(band_hz[1])
+    count = modes_below(params, theta2, top, elbow_free=kp2 is not None,
+                        minimum=DEFAULTS["n_modes"])
+    kind = "free-hub" if kp2 is None else "free-free"
+    return count, (f"every {kind} mode below {top:g} Hz ({SENSOR_MODE_FACTOR:g} x the band's "
+                   f"top), for the accelerometers along the links")
+
+
+def _sensor_header(params, sensors) -> dict[str, Any]:
+    """The header lines of further accelerometers: ``outputs``, and a position for each
+    (the tip's too) and a unit where the name states none."""
+    if not sensors:
+        return {}
+    from flexarm.logs import _stated_unit
+
+    tip = params.link2.length + params.link2.tip_offset
+    header: dict[str, Any] = {"outputs": ", ".join(["tip_accel_m_s2", *sensors]),
+                              "position.tip_accel_m_s2": f"link2:{tip!r}"}
+    for name, (link, x) in sensors.items():
+        header[f"position.{name}"] = f"link{link}:{x!r}"
+        if _stated_unit(name) is None:
+            header[f"unit.{name}"] = "m/s^2"
+    return header
 
 
 def _chunks(run: _Run, progress: ProgressCallback | None
@@ -888,7 +961,8 @@ def _chunks(run: _Run, progress: ProgressCallback | None
     record does not depend on the chunk length through the noise. The filtered channels are
     (v, a) for one input and (v1, a, v2) for two; an input without a source is held at zero.
     """
-    n_channels = len(run.sources) + 1
+    n_out = 1 + len(run.sensors) + len(run.signals)
+    n_channels = len(run.sources) + n_out
     zi = np.zeros((run.anti_alias.shape[0], n_channels, 2))  # (sections, channels, 2)
     done = 0
     while done < run.n_log:
@@ -896,17 +970,21 @@ def _chunks(run: _Run, progress: ProgressCallback | None
         n_int = count * run.factor
         v_int = np.vstack([np.zeros(n_int) if src is None else src.draw(n_int)
                            for src in run.sources])
-        a_int = run.plant.run(v_int)[0]
-        filtered, zi = signal.sosfilt(run.anti_alias, np.vstack([v_int[0], a_int, *v_int[1:]]),
+        y_int = run.plant.run(v_int)
+        filtered, zi = signal.sosfilt(run.anti_alias, np.vstack([v_int[0], y_int, *v_int[1:]]),
                                       axis=-1, zi=zi)
         voltage = filtered[0, ::run.factor]
-        accel = filtered[1, ::run.factor]
-        if run.accel_noise_rms > 0:
-            accel += run.accel_noise_rms * run.sensor_rng.standard_normal(count)
+        # the tip and every further accelerometer: the same sensor noise and quantisation,
+        # each from its own stream (the tip's is the record's without further sensors)
+        accels = [filtered[1 + k, ::run.factor] for k in range(1 + len(run.sensors))]
+        for accel, rng in zip(accels, (run.sensor_rng, *run.sensor_rngs), strict=True):
+            if run.accel_noise_rms > 0:
+                accel += run.accel_noise_rms * rng.standard_normal(count)
         if run.quantisation_lsb is not None:
-            accel = run.quantisation_lsb * np.round(accel / run.quantisation_lsb)
-        rows = (np.arange(done, done + count) / run.sample_rate_hz, voltage, accel,
-                *(filtered[2:, ::run.factor]))
+            accels = [run.quantisation_lsb * np.round(a / run.quantisation_lsb) for a in accels]
+        recorded = filtered[1 + len(accels):n_out + 1, ::run.factor]
+        rows = (np.arange(done, done + count) / run.sample_rate_hz, voltage, accels[0],
+                *(filtered[n_out + 1:, ::run.factor]), *accels[1:], *recorded)
         yield rows
         done += count
         if progress is not None:
@@ -916,26 +994,32 @@ def _chunks(run: _Run, progress: ProgressCallback | None
 def _prepare(params, theta2, kp, duration_s, sample_rate_hz, *, seed, n_modes,
              internal_rate_hz, noise_rms_v, band_hz, accel_noise_rms, quantisation_lsb,
              damping_ratio, servo_rate_hz, anti_alias_order, chunk_s, modes, elbow_angle_deg,
-             kp2, excite, admit: Callable[[float, int, float, int], None]) -> _Run:
+             kp2, excite, admit: Callable[[float, int, float, int], None], sensors=None,
+             signals=()) -> _Run:
     """Check the request, let ``admit(duration_s, n_log, sample_rate_hz, n_signals)`` refuse
     its size (memory or disk) before anything is built, then build the run."""
     kp2 = _checked_excite(kp2, excite)
     (duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms, quantisation_lsb, chunk_s,
      factor, n_log) = _checked(duration_s, sample_rate_hz, internal_rate_hz, accel_noise_rms,
                                quantisation_lsb, chunk_s, seed, servo_rate_hz)
-    admit(duration_s, n_log, sample_rate_hz, 2 if kp2 is None else 3)
+    sensors = check_sensors(params, sensors)
+    signals = check_signals(signals)
+    n_recorded = sum(len(SIGNALS[s]) if kp2 is not None else 1 for s in signals)
+    admit(duration_s, n_log, sample_rate_hz,
+          (2 if kp2 is None else 3) + len(sensors) + n_recorded)
     return _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log,
                   seed=seed, n_modes=n_modes, noise_rms_v=noise_rms_v, band_hz=band_hz,
                   accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
                   damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
                   anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
-                  elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite)
+                  elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite, sensors=sensors,
+                  signals=signals)
 
 
 def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAULTS["kp"],
                         duration_s: float = 600.0,
                         sample_rate_hz: float = DEFAULTS["sample_rate_hz"], *,
-                        seed: int = 0, n_modes: int = DEFAULTS["n_modes"],
+                        seed: int = 0, n_modes: int | None = None,
                         internal_rate_hz: float = DEFAULTS["internal_rate_hz"],
                         noise_rms_v: float = DEFAULTS["noise_rms_v"],
                         band_hz: tuple[float, float] = DEFAULTS["band_hz"],
@@ -949,7 +1033,9 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
                         progress: ProgressCallback | None = None,
                         elbow_angle_deg: float | None = None,
                         kp2: float | None = None, excite: str = "shoulder",
-                        out: str | Path | None = None) -> Experiment | SimulatedLog:
+                        out: str | Path | None = None,
+                        sensors: Mapping[str, tuple[int, float]] | None = None,
+                        signals: Sequence[str] = ()) -> Experiment | SimulatedLog:
     """Simulate the virtual experiment: noise voltage into the shoulder servo, tip accel out.
 
     Without ``out`` the record is held in memory (an :class:`Experiment`). With ``out`` it is
@@ -975,8 +1061,12 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
     seed : int
         Seed of the excitation and of the accelerometer noise (independent streams spawned
         from it); the same seed gives the same log.
-    n_modes : int
-        Free-hub system modes in the model (rigid-body mode included).
+    n_modes : int, optional
+        Free-hub system modes in the model (rigid-body mode included). None (default): 5
+        (``DEFAULTS["n_modes"]``) for the tip accelerometer alone; with ``sensors``, every
+        mode below :data:`flexarm.sensors.SENSOR_MODE_FACTOR` times the top of ``band_hz``
+        (at least 5), since a point along a link needs more modes than the payload (13 for
+        the default 20 Hz band at 45 deg; the header's ``n_modes_rule`` says so).
     internal_rate_hz : float
         Rate at which the voltage is drawn and held and the model is discretised [Hz].
     noise_rms_v : float
@@ -1024,6 +1114,21 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
         third child of the seed, the same for ``"elbow"`` and ``"both"``, so a ``"both"``
         record is the sum of the ``"shoulder"`` and ``"elbow"`` records (without sensor noise
         and quantisation, to rounding).
+
+    sensors : mapping of str to (int, float), optional
+        Further accelerometers: column name -> (link 1 or 2, x [m] from the link's root, up
+        to L_l + o_tl on the tip body), each logging the absolute transverse acceleration
+        of its point [m/s^2] through the tip's DAQ stage, with its own noise stream of
+        ``accel_noise_rms`` and the same quantisation. The header gains ``outputs`` (the tip,
+        then these), ``position.COLUMN`` for each (the tip's too) and ``unit.COLUMN: m/s^2``
+        where the name states no unit, so that ``flexarm identify`` reads the positions from
+        it. With a sampled servo, modelled for the shoulder servo alone.
+    signals : sequence of str
+        Recorded signals, logged after the accelerometers through the same anti-alias stage
+        without sensor noise: ``"hub_angle"`` (column ``hub_angle_rad``, the shoulder
+        encoder psi0; with ``kp2`` also ``elbow_angle_rad``, psi2 - psi1) and
+        ``"motor_current"`` (``motor_current_a``; with ``kp2`` also ``motor2_current_a``).
+        The header's ``signals`` line names them; the reader leaves them out.
 
     Returns
     -------
@@ -1094,10 +1199,12 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
                        anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
                        elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite,
                        admit=lambda _duration, n_log, rate, n_signals: check_log_fits(
-                           path, n_log, rate, n_signals=n_signals))
+                           path, n_log, rate, n_signals=n_signals),
+                       sensors=sensors, signals=signals)
         with log_writer(path, run.metadata, columns=run.columns) as log:
+            write = log.write_columns if run.sensors or run.signals else log.write
             for rows in _chunks(run, progress):
-                log.write(*rows)
+                write(*rows)
         return SimulatedLog(path=path, n_samples=log.n_rows,
                             duration_s=log.n_rows / run.sample_rate_hz,
                             metadata=run.metadata, system=run.system)
@@ -1108,7 +1215,8 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
                    anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
                    elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite,
                    admit=lambda duration, n_log, _rate, n_signals: _check_memory(
-                       duration, n_log, n_signals + 1))
+                       duration, n_log, n_signals + 1),
+                   sensors=sensors, signals=signals)
     n_log = run.n_log
     columns = [np.empty(n_log) for _ in run.columns]
     done = 0

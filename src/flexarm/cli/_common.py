@@ -210,11 +210,13 @@ def positive_int(text: str) -> int:
     return _argument(text, "a positive whole number", validation.count, int)
 
 
-def add_loop_arguments(p: argparse.ArgumentParser, n_modes: int) -> None:
+def add_loop_arguments(p: argparse.ArgumentParser, n_modes: int | None,
+                       n_modes_default: str | None = None) -> None:
     """``--theta2``, ``--kp``, ``--n-modes``, ``--damping-ratio``: the servo loop's model.
 
     The options of ``flexarm model`` and ``flexarm simulate``, which build the same
-    closed loop (:func:`flexarm.statespace.closed_loop`).
+    closed loop (:func:`flexarm.statespace.closed_loop`). ``n_modes`` None leaves the
+    default to the command, ``n_modes_default`` saying what it is.
     """
     kp = paper.SHOULDER_KP_V_PER_RAD
     p.add_argument("--theta2", type=finite_float, required=True, metavar="DEG",
@@ -223,7 +225,7 @@ def add_loop_arguments(p: argparse.ArgumentParser, n_modes: int) -> None:
                    help=f"shoulder servo gain K_P [V/rad] (default {kp:g}, the paper's)")
     p.add_argument("--n-modes", type=positive_int, default=n_modes, metavar="N",
                    help=f"free-hub system modes in the model, rigid-body mode included "
-                        f"(default {n_modes})")
+                        f"(default {n_modes if n_modes_default is None else n_modes_default})")
     p.add_argument("--damping-ratio", type=nonnegative_float, default=0.0, metavar="ZETA",
                    help="structural modal damping ratio of the flexible modes (default 0)")
 

@@ -21,8 +21,9 @@ from flexarm.cli._common import (
     progress,
 )
 from flexarm.errors import ModelError, OutputError, ParameterError
-from flexarm.logs import EXCITE
+from flexarm.logs import EXCITE, _position
 from flexarm.parameters import load_parameters
+from flexarm.sensors import SENSOR_MODE_FACTOR, SIGNALS
 from flexarm.simulate import DEFAULTS, check_log_fits, simulate_experiment
 
 #: Runs longer than this get progress lines on stderr [s of wall time].
@@ -53,6 +54,18 @@ class _HelpFormatter(argparse.HelpFormatter):
                              break_on_hyphens=False)
 
 
+def _sensor(text: str) -> tuple[str, tuple[int, float]]:
+    """``--sensor NAME=linkN:X``."""
+    name, equals, where = text.partition("=")
+    if not equals or not name.strip():
+        raise argparse.ArgumentTypeError(f"{text!r}: give NAME=linkN:X, e.g. "
+                                         "mid1_accel_m_s2=link1:0.25")
+    try:
+        return name.strip(), _position(where)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r}: {exc}") from None
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "simulate", help=COMMAND_HELP["simulate"],
@@ -66,7 +79,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "it starts.",
         epilog="The log format and its header keys are described in docs/log-format.md.",
         formatter_class=_HelpFormatter)
-    add_loop_arguments(p, n_modes=DEFAULTS["n_modes"])
+    add_loop_arguments(p, n_modes=None, n_modes_default=(
+        f"{DEFAULTS['n_modes']}; with --sensor every mode below "
+        f"{SENSOR_MODE_FACTOR:g} x the band's top, which a point along a link needs"))
     p.add_argument("--kp2", type=nonnegative_float, default=None, metavar="K_P2",
                    help="close the elbow loop too, with this elbow servo gain K_P2 [V/rad] "
                         f"(the paper's is {paper.ELBOW_KP_V_PER_RAD:g}); the model then uses "
@@ -87,10 +102,22 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "same seed gives the same log")
     p.add_argument("--out", required=True, type=output_file, metavar="LOG.csv",
                    help="output log file in an existing folder (written atomically)")
-    p.add_argument("--internal-rate", type=positive_float,
-                   default=DEFAULTS["internal_rate_hz"], metavar="HZ",
+    p.add_argument("--internal-rate", type=positive_float, default=None, metavar="HZ",
                    help="internal simulation rate [Hz], a whole multiple of --sample-rate "
-                        f"(default {DEFAULTS['internal_rate_hz']:g})")
+                        f"(default {DEFAULTS['internal_rate_hz']:g}, or the --servo-rate)")
+    p.add_argument("--servo-rate", type=positive_float, default=None, metavar="HZ",
+                   help="sampled (zero-order-hold) servo controller at this rate [Hz], which "
+                        "is then the internal rate (default: continuous)")
+    p.add_argument("--sensor", action="append", type=_sensor, default=[],
+                   metavar="NAME=linkN:X",
+                   help="a further accelerometer logged as column NAME, X metres along link "
+                        "N from its root (up to the tip body's end), with the tip's DAQ "
+                        "stage and noise; its position goes in the header for identify "
+                        "(repeatable; default none)")
+    p.add_argument("--record", action="append", choices=tuple(SIGNALS), default=[],
+                   help="log a servo signal too: hub_angle (hub_angle_rad; with --kp2 also "
+                        "elbow_angle_rad) or motor_current (motor_current_a; with --kp2 "
+                        "also motor2_current_a) (repeatable; default none)")
     p.add_argument("--noise-rms", type=nonnegative_float, default=DEFAULTS["noise_rms_v"],
                    metavar="V", help="injected voltage RMS [V] (default 1)")
     lo, hi = DEFAULTS["band_hz"]
@@ -103,8 +130,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="acceleration quantisation step [m/s^2] (default none)")
     add_params_argument(p, "; its digest goes in the header")
     p.add_argument("--format", choices=("table", "json"), default="table",
-                   help="table: one line on stderr; json: a summary on stdout (path, "
-                        "samples, duration, header)")
+                   help="table: one line on stderr (default); json: a summary on stdout "
+                        "(path, samples, duration, header)")
     p.set_defaults(run=run)
 
 
@@ -117,10 +144,40 @@ def _check_inputs(args: argparse.Namespace) -> str:
             raise ParameterError(f"--excite {excite} needs --kp2 (the elbow servo's gain "
                                  "[V/rad]); without it the elbow is locked and has no input")
         return excite
-    if args.n_modes < 2:
+    if args.n_modes is not None and args.n_modes < 2:
         raise ParameterError(f"--n-modes {args.n_modes}: with --kp2 the model needs both "
                              "rigid-body modes of the free-free arm (at least 2)")
     return excite
+
+
+def _check_sensors(args: argparse.Namespace) -> dict[str, tuple[int, float]]:
+    """``--sensor`` options as the API's mapping; a name given twice refused by its option."""
+    sensors: dict[str, tuple[int, float]] = {}
+    for name, where in args.sensor:
+        if name in sensors:
+            raise ParameterError(f"--sensor {name}: given twice")
+        sensors[name] = where
+    if sensors and args.servo_rate is not None and args.kp2 is not None:
+        raise ParameterError("--sensor with --servo-rate and --kp2: the sampled two-servo "
+                             "loop's further accelerometers are not modelled; drop one")
+    return sensors
+
+
+def _internal_rate(args: argparse.Namespace) -> float:
+    """The internal rate: ``--internal-rate``, else the ``--servo-rate`` (a sampled servo runs
+    at it), else the default; a sampled servo too slow for the loop is refused."""
+    if args.servo_rate is None:
+        return DEFAULTS["internal_rate_hz"] if args.internal_rate is None else args.internal_rate
+    if args.internal_rate is not None and args.internal_rate != args.servo_rate:
+        raise ParameterError(f"--servo-rate {args.servo_rate:g}: a sampled servo runs at the "
+                             f"internal rate, but --internal-rate is {args.internal_rate:g}; "
+                             "give one of them")
+    from flexarm.cli.model import _check_servo_rate
+
+    check = argparse.Namespace(**{**vars(args), "n_modes": DEFAULTS["n_modes"]
+                                  if args.n_modes is None else args.n_modes})
+    _check_servo_rate(check, load_parameters(args.params), math.radians(args.theta2))
+    return args.servo_rate
 
 
 def _check_size(args: argparse.Namespace, out: Path) -> None:
@@ -131,9 +188,10 @@ def _check_size(args: argparse.Namespace, out: Path) -> None:
     samples = args.duration * args.sample_rate
     if not math.isfinite(samples) or samples > 2**53:
         return
+    recorded = len(set(args.record)) * (1 if args.kp2 is None else 2)
     try:
         check_log_fits(out, math.floor(samples + 1e-9), args.sample_rate,
-                       n_signals=2 if args.kp2 is None else 3)
+                       n_signals=(2 if args.kp2 is None else 3) + len(args.sensor) + recorded)
     except OutputError as exc:
         raise OutputError(f"--duration {args.duration:g}: {exc}") from None
 
@@ -142,6 +200,8 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ParameterError(f"--seed {args.seed}: must be a whole number >= 0")
     excite = _check_inputs(args)
+    sensors = _check_sensors(args)
+    internal_rate = _internal_rate(args)
     out = args.out
     _check_size(args, out)
     params = load_parameters(args.params)
@@ -158,10 +218,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         written = simulate_experiment(
             params, math.radians(args.theta2), args.kp, args.duration, args.sample_rate,
-            seed=args.seed, n_modes=args.n_modes, internal_rate_hz=args.internal_rate,
+            seed=args.seed, n_modes=args.n_modes, internal_rate_hz=internal_rate,
             noise_rms_v=args.noise_rms, band_hz=args.band, accel_noise_rms=args.accel_noise,
             quantisation_lsb=args.lsb, damping_ratio=args.damping_ratio, progress=report,
-            elbow_angle_deg=args.theta2, kp2=args.kp2, excite=excite, out=out)
+            elbow_angle_deg=args.theta2, kp2=args.kp2, excite=excite, out=out,
+            servo_rate_hz=args.servo_rate, sensors=sensors, signals=sorted(set(args.record)))
     except ModelError as error:
         # The two-servo model's refusal of the gain names the API's field; name the option.
         prefix = f"kp2 = {args.kp2:g}: " if args.kp2 is not None else None
