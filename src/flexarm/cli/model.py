@@ -19,9 +19,17 @@ from flexarm.cli._common import (
     plural,
     positive_float,
 )
+from flexarm.cli._response import (
+    TABLE_MODES,
+    add_response_arguments,
+    print_response,
+    response_modes,
+    run_response,
+)
 from flexarm.errors import ModelError, ParameterError
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import load_parameters
+from flexarm.sensors import SENSOR_MODE_FACTOR
 from flexarm.statespace import closed_loop, closed_loop_poles
 
 
@@ -32,7 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "free-hub modal model under the proportional shoulder servo (A1-A2), "
                     "next to the exact undamped eigenfrequencies with a clamped and with a "
                     "spring-hinged shoulder (k = N_g K_m K_P / R_a, A3).")
-    add_loop_arguments(p, n_modes=5)
+    add_loop_arguments(p, n_modes=None, n_modes_default=(
+        f"{TABLE_MODES}; for --frf-csv, --plot and --ss every mode below "
+        f"{SENSOR_MODE_FACTOR:g} x the top of --band"))
     p.add_argument("--kp2", type=nonnegative_float, default=None, metavar="K_P2",
                    help="close the elbow loop too, with this elbow servo gain K_P2 [V/rad] "
                         f"(the paper's is {paper.ELBOW_KP_V_PER_RAD:g}); the model then uses "
@@ -42,6 +52,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="sampled (zero-order-hold) controller at this rate [Hz], at least "
                         "twice the fastest pole of the continuous loop (default: continuous)")
     add_params_argument(p)
+    add_response_arguments(p)
     p.add_argument("--format", choices=("table", "json"), default="table",
                    help="table for people (default) or json for machines")
     p.set_defaults(run=run)
@@ -50,10 +61,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     params = load_parameters(args.params)
     theta2 = math.radians(args.theta2)
+    args.n_modes = response_modes(args, params, theta2)
     if args.servo_rate is not None:
         _check_servo_rate(args, params, theta2)
+    response = run_response(args, params, theta2)
     if args.kp2 is not None:
-        return _run_two_servo(args, params, theta2)
+        return _run_two_servo(args, params, theta2, response)
     system = closed_loop(params, theta2, args.kp, n_modes=args.n_modes,
                          damping_ratio=args.damping_ratio, servo_rate_hz=args.servo_rate)
     poles = closed_loop_poles(system)
@@ -77,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
             "exact_clamped_hz": clamped,
             "exact_spring_hinged_hz": hinged,
             "parameters": params.source,
+            **response,
         })
         return 0
     print(f"# theta2 = {args.theta2:g} deg, K_P = {args.kp:g} V/rad, k = {k:.6g} N m/rad, "
@@ -91,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{i + 1:>3} {f} {z} {clamped[i]:13.6f} {hinged[i]:19.6f}")
     if poles.real_poles.size:
         print("real poles [1/s]: " + ", ".join(f"{r:.6g}" for r in poles.real_poles))
+    print_response(response)
     return 0
 
 
@@ -126,7 +141,8 @@ def _shown(value: float) -> str:
     return text[:-2] if text.endswith(".0") else text
 
 
-def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
+def _run_two_servo(args: argparse.Namespace, params, theta2: float,
+                   response: dict) -> int:
     """Both loops closed: the damped poles, beside the exact undamped spring-hinged
     frequencies (k1, k2 from A3) and the locked-elbow loop's poles."""
     if args.n_modes < 2:
@@ -167,6 +183,7 @@ def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
                 for f, z in zip(locked.frequency_hz, locked.damping_ratio, strict=True)],
             "exact_spring_hinged_hz": hinged_hz,
             "parameters": params.source,
+            **response,
         })
         return 0
     print(f"# theta2 = {args.theta2:g} deg, K_P1 = {args.kp:g} V/rad (k1 = {k1:.6g} N m/rad, "
@@ -183,4 +200,5 @@ def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
         print(f"{i + 1:>3} " + " ".join(cells))
     if poles.real_poles.size:
         print("real poles [1/s]: " + ", ".join(f"{r:.6g}" for r in poles.real_poles))
+    print_response(response)
     return 0
