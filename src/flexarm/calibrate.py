@@ -909,6 +909,12 @@ class CalibrationResult:
                                 label=f"measured ({tag})" if status == "fitted"
                                 else f"rejected as spurious ({tag})")
         ax.set_yscale("log")
+        _readable_log_ticks(ax)
+        if gains:
+            _, after, _ = self.band(np.radians(grid_deg), None if gains[0] < 0 else gains[0])
+            for m in range(top):
+                ax.annotate(f"mode {m + 1}", (grid_deg[-1], after[-1, m]), xytext=(4, 0),
+                            textcoords="offset points", va="center", fontsize=8)
         ax.set_xlabel("elbow angle θ2 [deg]")
         ax.set_ylabel("natural frequency [Hz]")
         ax.set_title(f"calibration ({self.model}): χ² = {self.chi_square:.3g}, "
@@ -934,6 +940,7 @@ class CalibrationResult:
         """
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
+        from matplotlib.ticker import FuncFormatter
 
         res = self.residuals
         fitted_modes = res["model_mode"].dropna()
@@ -977,6 +984,8 @@ class CalibrationResult:
                 title += (f"\nbefore − after: {np.nanmin(shift):+.3g} to "
                           f"{np.nanmax(shift):+.3g} % (off scale)")
             ax.set_title(title, fontsize=8)
+            # deviations of 1e-5 % would get an offset label over the title: plain numbers
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:.2g}"))
             ax.set_xlabel("elbow angle θ2 [deg]")
             if m == 0:
                 ax.set_ylabel("deviation from the after-model [%]")
@@ -1445,6 +1454,20 @@ def sensitivity(params: ArmParameters, theta2: Sequence[float] | np.ndarray,
 SENSITIVITY_NAMES = ("EI1", "EI2", "beam_mass1", "beam_mass2", "tip_mass1", "tip_inertia1",
                      "tip_mass2", "tip_inertia2", "tip_offset1", "hub_offset2")
 
+
+def _readable_log_ticks(ax: Axes) -> None:
+    """Major ticks 1, 2, 5 per decade written as plain numbers (0.2, 0.5, 1, 2) on a log
+    frequency axis, no minor labels: a calibration's modes span one or two decades, where
+    the default labels are a few powers of ten or crowded minor labels."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
+
+    lo, hi = ax.get_ylim()
+    decades = range(math.floor(math.log10(lo)) - 1, math.ceil(math.log10(hi)) + 1)
+    ticks = [k * 10.0**d for d in decades for k in (1, 2, 5) if lo <= k * 10.0**d <= hi]
+    if len(ticks) >= 2:
+        ax.yaxis.set_major_locator(FixedLocator(ticks))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+        ax.yaxis.set_minor_formatter(NullFormatter())
 
 def plot_sensitivity(params: ArmParameters, *, names: Sequence[str] = SENSITIVITY_NAMES,
                      n_modes: int = 3, n_angles: int = 31, fig: Figure | None = None

@@ -733,6 +733,9 @@ class StabilisationDiagram:
             ax_c.set_ylabel("coherence", color="C9")
         ax.set_zorder(ax_h.get_zorder() + 2)
         ax.patch.set_visible(False)
+        if lo > 0 and hi >= 10 * lo:
+            # a band of a decade or more: on a linear axis its lowest modes crowd together
+            ax.set_xscale("log")
         sf, sd, sv = self.stable_frequency, self.stable_damping, self.stable_vector
         if self.frf.shape[1] == 1:
             sv = np.zeros_like(sv)          # one output: no vector to be stable in

@@ -707,15 +707,28 @@ class PlanResult:
             axes = fig.subplots(1, len(modes), squeeze=False)[0]
         else:
             fig, axes = ax.figure, [ax] * len(modes)
+        markers, styles = "osD^vP*Xh", ("-", "--", ":", "-.")
         for axis, mode in zip(axes, modes):
-            for theta in self.config.theta2_deg:
-                for res in self.config.resolutions_hz:
+            missing_label = "no estimate (mode not found)"
+            for i, theta in enumerate(self.config.theta2_deg):
+                for j, res in enumerate(self.config.resolutions_hz):
                     sel = [r for r in self.rows if r["mode"] == mode and
                            r["theta2_deg"] == theta and r["resolution_hz"] == res]
                     x = [r["duration_s"] for r in sel]
                     y = [r["p95"] if math.isfinite(r["p95"]) else math.nan for r in sel]
-                    axis.loglog(x, [100 * v for v in y], marker="o", ms=3,
-                                label=f"{theta:g}° / {res:g} Hz")
+                    # a marker per angle and a line style per resolution, open markers
+                    # growing with the curve's index: curves that coincide stay apart
+                    (line,) = axis.loglog(x, [100 * v for v in y],
+                                          marker=markers[i % len(markers)],
+                                          ms=3 + 1.5 * ((i + j) % 3), mfc="none",
+                                          ls=styles[j % len(styles)], lw=1,
+                                          label=f"{theta:g}° / {res:g} Hz")
+                    gone = [d for d, v in zip(x, y, strict=True) if not math.isfinite(v)]
+                    if gone:  # marked on the axis's floor, in the curve's colour
+                        axis.plot(gone, [0.03] * len(gone), "x", color=line.get_color(),
+                                  ms=7, mew=1.5, transform=axis.get_xaxis_transform(),
+                                  clip_on=False, label=missing_label)
+                        missing_label = None
             axis.axhline(100 * self.config.target, color="k", ls="--", lw=1, label="target")
             axis.set_title(f"mode {mode}")
             axis.set_xlabel("record length [s]")
