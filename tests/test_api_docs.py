@@ -10,7 +10,8 @@ import pytest
 
 MODULES = ["parameters", "servo", "dynamic_stiffness", "modes", "fem", "printed", "statespace",
            "excitation", "simulate", "logs", "identify", "identify.exports", "identify.figures",
-           "compare", "tools", "calibrate", "lscf", "daq", "impact", "plan", "poles", "validation"]
+           "compare", "tools", "calibrate", "lscf", "daq", "impact", "plan", "poles", "validation",
+           "sensors", "response"]
 
 
 def _public_callables():

@@ -36,6 +36,7 @@ PUBLIC_MODULES = [
     "flexarm.compare", "flexarm.lscf", "flexarm.validation",
     "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
     "flexarm.daq", "flexarm.impact", "flexarm.plan", "flexarm.calibrate",
+    "flexarm.sensors", "flexarm.response",
 ]
 
 #: Names retired by issue 9 (one name per quantity: frequency_hz, sample_rate_hz).

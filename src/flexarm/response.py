@@ -242,6 +242,10 @@ class LoopMargins:
         """The margins as a JSON-ready dict (inf as None is left to the caller)."""
         return dict(self.__dict__)
 
+    def to_dataframe(self) -> pd.DataFrame:
+        """The margins as a one-row table (the columns of :meth:`to_dict`)."""
+        return pd.DataFrame([self.to_dict()])
+
 
 def _open_loop(params: ArmParameters, theta2: float, kp: float | tuple[float, float],
                joint: int, **loop: Any) -> control.StateSpace:
@@ -351,6 +355,22 @@ def write_state_space(system: control.StateSpace, path: str | Path) -> Path:
     Path
         ``path``; the file holds ``A``, ``B``, ``C``, ``D``, ``dt`` (0 for continuous time
         [s]) and the ``inputs``, ``outputs`` and ``states`` labels.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from flexarm import default_parameters
+    >>> from flexarm.statespace import closed_loop
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> path = write_state_space(closed_loop(default_parameters(), 0.0, 8.7, n_modes=3),
+    ...                          Path(folder.name) / "loop.npz")
+    >>> data = np.load(path)
+    >>> data["A"].shape, [str(label) for label in data["inputs"]]
+    ((6, 6), ['theta_d', 'v_n'])
+    >>> data.close()
+    >>> folder.cleanup()
     """
     from flexarm.tools import atomic_path
 

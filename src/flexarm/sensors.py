@@ -120,6 +120,21 @@ def check_sensors(params: ArmParameters, sensors: Mapping[str, tuple[int, float]
 def check_signals(signals: Sequence[str] | None) -> tuple[str, ...]:
     """Recorded signals asked for (``"hub_angle"``, ``"motor_current"``), each once.
 
+    Parameters
+    ----------
+    signals : sequence of str, optional
+        Keys of :data:`SIGNALS`.
+
+    Returns
+    -------
+    tuple of str
+        The signals in the order of :data:`SIGNALS`.
+
+    Raises
+    ------
+    ParameterError
+        An unknown signal or one given twice.
+
     Examples
     --------
     >>> check_signals(["motor_current", "hub_angle"])
@@ -217,6 +232,18 @@ def sensor_rows(system: Any, modes: Any, positions: Sequence[tuple[int, float]],
     the loop's ``tau`` output (the held armature voltage less the motor's damping of the
     hub's rate then), so q_i'' = -omega_i^2 q_i - 2 zeta_i omega_i q_i' + psi_0i tau there,
     exactly; the sampled two-servo loop has no such output and is refused.
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> from flexarm.modes import system_modes
+    >>> from flexarm.statespace import closed_loop
+    >>> params = default_parameters()
+    >>> modes = system_modes(params, 0.0, 3, shoulder_stiffness=0.0)
+    >>> sampled = closed_loop(params, 0.0, 8.7, modes=modes, servo_rate_hz=1000.0)
+    >>> c, d = sensor_rows(sampled, modes, [(1, 0.25)], params)
+    >>> c.shape, d.shape
+    ((1, 6), (1, 2))
     """
     from flexarm.identify.mimo import accelerometer_rows, shape_matrix
     from flexarm.statespace import structure_system
@@ -269,6 +296,16 @@ def signal_rows(system: Any, params: ArmParameters, signals: Sequence[str]
     The shoulder loop has no current output; i = (v_a - K_b N_g theta') / R_a (eq. A1 with
     no inductance) from its ``v_a`` and ``hub_rate``. The two-servo loop has ``hub_angle``,
     ``elbow_angle``, ``i1`` and ``i2``.
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> from flexarm.statespace import closed_loop
+    >>> params = default_parameters()
+    >>> names, c, d = signal_rows(closed_loop(params, 0.0, 8.7, n_modes=3), params,
+    ...                           ["motor_current", "hub_angle"])
+    >>> names, c.shape
+    (['hub_angle_rad', 'motor_current_a'], (2, 6))
     """
     outputs = list(system.output_labels)
     c, d = np.asarray(system.C, float), np.asarray(system.D, float)

@@ -36,6 +36,71 @@ COMMAND_HELP = {
 }
 
 
+#: Example command lines that end each subcommand's ``--help`` (tests/test_cli_help.py parses
+#: every one), then where its documentation is.
+COMMAND_EXAMPLES = {
+    "modes": ["flexarm modes --theta2 0:90:15",
+              "flexarm modes --theta2 45 --shoulder free --n-modes 6 --format json",
+              "flexarm modes --theta2 30 --method fem --n-elements 24"],
+    "model": ["flexarm model --theta2 45",
+              "flexarm model --theta2 45 --frf-csv frf.csv --band 0.05:20 --plot bode.png",
+              "flexarm model --theta2 45 --kp2 43.9 --ss loop.npz --format json"],
+    "simulate": ["flexarm simulate --theta2 45 --duration 600 --seed 1 --out arm45.csv",
+                 "flexarm simulate --theta2 45 --duration 600 --seed 1 --out arm.csv "
+                 "--sensor mid1_accel_m_s2=link1:0.25 --record hub_angle",
+                 "flexarm simulate --theta2 30 --kp2 43.9 --excite both --duration 300 "
+                 "--seed 2 --out both.csv"],
+    "identify": ["flexarm identify arm45.csv --plot arm45.png",
+                 "flexarm identify arm45.csv --method lscf --band 0.1:10 --stabilisation "
+                 "stab.png",
+                 "flexarm identify rig.csv --column time_s=t --accel-unit g --theta2 45"],
+    "calibrate": ["flexarm calibrate logs/ --free EI1,EI2",
+                  "flexarm calibrate logs/ --free EI1,EI2,tip_mass2 --out calibration/ "
+                  "--format json"],
+    "reproduce": ["flexarm reproduce --quick --out report/",
+                  "flexarm reproduce --out report/ --logs my_logs/"],
+    "plan": ["flexarm plan --theta2 45 --durations 100,200,400 --seeds 8 --out plan/",
+             "flexarm plan --theta2 45 --seeds 8 --scheduler tcp://127.0.0.1:8786"],
+}
+#: Where each subcommand's documentation is, in the source tree (README.md lists the pages).
+COMMAND_DOCS = {"modes": "model.md", "model": "servo.md", "simulate": "log-format.md",
+                "identify": "identification.md", "calibrate": "calibration.md",
+                "reproduce": "model.md", "plan": "planning.md"}
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """The default layout with two changes: a paragraph whose lines start with two spaces
+    (the examples) is kept as written, and a line is never broken inside a hyphenated word
+    or path."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        import textwrap
+
+        paragraphs = []
+        for block in text.split("\n\n"):
+            if block.startswith("  "):
+                paragraphs.append("\n".join(indent + line for line in block.splitlines()))
+            else:
+                flat = self._whitespace_matcher.sub(" ", block).strip()
+                paragraphs.append(textwrap.fill(flat, width, initial_indent=indent,
+                                                subsequent_indent=indent,
+                                                break_on_hyphens=False))
+        return "\n\n".join(paragraphs)
+
+
+def _examples(name: str, parser: argparse.ArgumentParser) -> None:
+    """End ``parser``'s help with its examples and where its documentation is."""
+    lines = "\n".join(f"  {line}" for line in COMMAND_EXAMPLES[name])
+    docs = (f"Documentation: docs/{COMMAND_DOCS[name]} in the flexarm source tree (README.md "
+            "lists every page); the Python API's docstrings are installed with the package: "
+            "python -m pydoc flexarm")
+    epilog = f"examples:\n\n{lines}\n\n{docs}"
+    if parser.epilog:
+        epilog = f"{parser.epilog}\n\n{epilog}"
+    parser.epilog = epilog
+    parser.formatter_class = _HelpFormatter
+
+
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line and exit status 2."""
 
@@ -55,6 +120,7 @@ def build_parser(commands: Sequence[str] | None = None) -> argparse.ArgumentPars
             sub.add_parser(name, help=help_line)
             continue
         importlib.import_module(f"flexarm.cli.{name}").register(sub)
+        _examples(name, sub.choices[name])
     return parser
 
 

@@ -66,7 +66,9 @@ def register(subparsers) -> None:
     """Add the ``identify`` subcommand."""
     parser = subparsers.add_parser(
         "identify", help=COMMAND_HELP["identify"],
-        description=__doc__.splitlines()[0].replace("``", ""))
+        description="Identify the resonances of one or more records: the H1 (or H2) frequency "
+                    "response, its peaks and a modal fit with intervals, compared with the "
+                    "model when the angle and gain are known, and their exports.")
     parser.add_argument("log", type=Path, nargs="+", metavar="RECORD",
                         help="record file(s) or folder(s) of one configuration: CSV/TSV log "
                              "(docs/log-format.md), NI TDMS, UFF 58/58b, MATLAB .mat or HDF5; "
@@ -126,6 +128,10 @@ def register(subparsers) -> None:
     parser.add_argument("--shapes-csv", type=output_file, metavar="FILE",
                         help="write the fitted modes' residue at each response channel (the "
                              "mode shape at the sensors) as CSV")
+    parser.add_argument("--shapes-plot", type=output_file, metavar="FILE",
+                        help="with several response channels: draw each fitted mode's shape "
+                             "at the sensors, beside the model's when compared (.png, .pdf "
+                             "or .svg)")
     parser.add_argument("--phase-unwrap", action="store_true",
                         help="with --plot: draw the phase unwrapped")
     parser.add_argument("--xscale", choices=("linear", "log"), default="linear",
@@ -665,7 +671,11 @@ def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarra
             value = float(mac(np.array([s["re"] + 1j * s["im"] for s in entry["shape"]]),
                               model.mode_shape[j]))
             entry.update(mac=value, model_frequency_hz=float(model.frequency_hz[j]),
-                         model_mode=j + 1)
+                         model_mode=j + 1,
+                         model_shape=[{"channel": c.name, "re": float(v.real),
+                                       "im": float(v.imag)}
+                                      for c, v in zip(outputs, model.mode_shape[j],
+                                                      strict=True)])
         notes.append(f"MAC against the closed-loop model at theta2 = {theta2_deg:g} deg, "
                      f"K_P = {gain} V/rad, at the sensor positions (absolute transverse "
                      "acceleration of each point, rigid rotations included); each mode "
@@ -811,6 +821,9 @@ def run(args: argparse.Namespace) -> int:
     if args.shapes_csv is not None and not identification.fits:
         raise IdentificationError(f"--shapes-csv {args.shapes_csv}: no fitted mode to write")
     comparison = _comparison(identification, args.params, theta2_deg, kp, log.metadata)
+    if args.shapes_plot is not None and not several:
+        raise IdentificationError(f"--shapes-plot {args.shapes_plot}: needs several response "
+                                  "channels (--output or an outputs header line)")
     shapes_part, found, shape_notes = None, [], []
     if several:
         progress(f"flexarm identify: FRF matrix of {len(log.channels)} channels and the mode "
@@ -857,9 +870,12 @@ def run(args: argparse.Namespace) -> int:
 
         exact = None if comparison is None else [m["exact_clamped_hz"]
                                                  for m in comparison["modes"]]
+        closed = None if comparison is None else [m.get("closed_loop_hz")
+                                                  for m in comparison["modes"]]
         plot_identification(identification, args.plot, exact_hz=exact,
                             phase_unwrap=args.phase_unwrap, xscale=args.xscale,
-                            yscale=args.yscale)
+                            yscale=args.yscale, closed_loop_hz=closed,
+                            title=_figure_title(identification, comparison))
     if args.stabilisation:
         _write_stabilisation(identification, args.stabilisation, lines)
     if args.csv is not None:
@@ -873,6 +889,12 @@ def run(args: argparse.Namespace) -> int:
         from flexarm.identify.exports import write_frf_csv
 
         write_frf_csv(identification.estimate, args.frf_csv)
+    if args.shapes_plot is not None:
+        from flexarm.identify.figures import plot_channel_shapes
+
+        plot_channel_shapes(shapes_part, {c.name: c.position for c in channels
+                                          if c.role == "output"}, args.shapes_plot,
+                            title=_figure_title(identification, comparison))
     if args.shapes_csv is not None and several:
         _write_channel_shapes(args.shapes_csv, found,
                               [c for c in channels if c.role == "output"],
@@ -886,3 +908,16 @@ def run(args: argparse.Namespace) -> int:
     else:  # the reader's notes went to stderr above
         print(_table({**payload, "notes": payload["notes"][len(reader_notes):]}))
     return 0
+
+
+def _figure_title(identification, comparison) -> str:
+    """The identify figure's title: the record, the elbow angle and K_P of the comparison
+    (when known) and the resolution."""
+    name = Path(identification.source).name if identification.source else "record"
+    parts = [name]
+    if comparison is not None:
+        parts.append(f"theta2 = {comparison['theta2_deg']:g} deg")
+        if comparison.get("kp_v_per_rad") is not None:
+            parts.append(f"K_P = {comparison['kp_v_per_rad']:g} V/rad")
+    parts.append(f"resolution {identification.estimate.resolution_hz:.4g} Hz")
+    return ", ".join(parts)

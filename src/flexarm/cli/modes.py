@@ -33,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="elbow angles [deg]: a list 0,30,90 or a range start:stop:step, "
                         "stop included; negative angles too (-30:30:15); default 0:90:15")
     p.add_argument("--n-modes", type=positive_int, default=3, metavar="N",
-                   help="modes per angle, rigid-body modes included (3)")
+                   help="modes per angle, rigid-body modes included (default 3)")
     sh = p.add_mutually_exclusive_group()
     sh.add_argument("--shoulder", choices=("clamped", "free"), default=None,
                     help="clamped shoulder (default) or free hub (k1 = 0)")

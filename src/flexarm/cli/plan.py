@@ -62,7 +62,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "seeds on a dask cluster, identify every log and report, per mode and "
                     "angle, the error distribution against the closed-loop model, the "
                     "interval coverage and the shortest duration that meets the target at "
-                    "95 %% confidence (p95 of |error| <= target and coverage >= 90 %%).")
+                    "95 % confidence (p95 of |error| <= target and coverage >= 90 %).")
     p.add_argument("--theta2", type=angle_list, default=angle_list("0:90:15"), metavar="DEG",
                    help="elbow angles [deg], a list or start:stop:step (default 0:90:15)")
     p.add_argument("--durations", type=_positive_list("durations"),

@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "report gets "
                         "the estimates, the chi-square verdict and the figure")
     p.add_argument("--quick", action="store_true",
-                   help="coarse grids and short logs (about 20 s; for tests)")
+                   help="coarse grids and short logs (about 25 s of CPU time; for tests)")
     p.add_argument("--seed", type=int, default=None, metavar="N",
                    help="base seed of the virtual logs; the log at the i-th tested angle "
                         "uses N + i (default: 1999)")
