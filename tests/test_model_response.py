@@ -5,10 +5,10 @@ the hub; no code shared with the modal state space under test).
 Tolerance: 0.5 % (the issue's) on the complex FRF away from antiresonances, which are left
 out within 3 % in frequency of each local minimum of the FE |H| (there the relative error of
 either model is unbounded: the response goes through zero). Measured at theta2 = 45 deg,
-K_P = 8.7 V/rad, 0.05-20 Hz at the payload: largest error 0.03 % with the default model for
+K_P = 8.7 V/rad, 0.05-20 Hz at the payload: largest error 0.003 % with the default model for
 that band (13 modes, every free-hub mode below 120 Hz); mid-link 1 over 0.1-15 Hz (11 modes)
-MIDLINK. With --n-modes 5 (the pole table's default) the tip's is 47 %, which is why a
-response picks its modes from the band.
+0.11 %. With 5 modes (the pole table's default, which stop at 8.9 Hz) the tip's is 162 %,
+which is why a response picks its modes from the band.
 """
 
 from __future__ import annotations
