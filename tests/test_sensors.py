@@ -88,9 +88,11 @@ def test_each_sensor_matches_the_fe_frf_where_coherent(three_sensor_log):
         assert error[coherent].max() < 0.05, (name, error[coherent].max())
 
 
-def test_identify_gives_mac_from_header_positions_alone(three_sensor_log):
+def test_identify_gives_mac_from_header_positions_alone(three_sensor_log, tmp_path):
     path, _ = three_sensor_log
-    payload = _json(["identify", str(path)])
+    figure = tmp_path / "shapes.png"
+    payload = _json(["identify", str(path), "--shapes-plot", str(figure)])
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     channels = {c["name"]: c for c in payload["channels"]}
     assert channels["mid1_accel_m_s2"]["position"] == {"link": 1, "x_m": 0.25}
     assert channels["mid1_accel_m_s2"]["position_source"] == \

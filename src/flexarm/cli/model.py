@@ -64,9 +64,9 @@ def run(args: argparse.Namespace) -> int:
     args.n_modes = response_modes(args, params, theta2)
     if args.servo_rate is not None:
         _check_servo_rate(args, params, theta2)
-    response = run_response(args, params, theta2)
     if args.kp2 is not None:
-        return _run_two_servo(args, params, theta2, response)
+        return _run_two_servo(args, params, theta2)
+    response = run_response(args, params, theta2)
     system = closed_loop(params, theta2, args.kp, n_modes=args.n_modes,
                          damping_ratio=args.damping_ratio, servo_rate_hz=args.servo_rate)
     poles = closed_loop_poles(system)
@@ -141,8 +141,7 @@ def _shown(value: float) -> str:
     return text[:-2] if text.endswith(".0") else text
 
 
-def _run_two_servo(args: argparse.Namespace, params, theta2: float,
-                   response: dict) -> int:
+def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
     """Both loops closed: the damped poles, beside the exact undamped spring-hinged
     frequencies (k1, k2 from A3) and the locked-elbow loop's poles."""
     if args.n_modes < 2:
@@ -153,6 +152,7 @@ def _run_two_servo(args: argparse.Namespace, params, theta2: float,
                              damping_ratio=args.damping_ratio, servo_rate_hz=args.servo_rate)
     except ModelError as error:
         raise ModelError(f"--kp2 {args.kp2:g}: {error}") from None
+    response = run_response(args, params, theta2)
     poles = closed_loop_poles(system)
     locked = closed_loop_poles(closed_loop(params, theta2, args.kp, n_modes=args.n_modes,
                                            damping_ratio=args.damping_ratio,

@@ -235,4 +235,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         progress(f"flexarm simulate: wrote {written.n_samples} samples "
                  f"({written.duration_s:g} s) to {written.path}")
+        rule = written.metadata.get("n_modes_rule")
+        if rule is not None:
+            progress(f"flexarm simulate: note: {written.metadata['n_modes']} modes: {rule} "
+                     "(--n-modes N to choose)")
     return 0
