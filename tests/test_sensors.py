@@ -2,21 +2,21 @@
 an independent finite-element computation (tests/fe_rig.py) and identified from the header's
 positions alone; and the recorded servo signals.
 
-Tolerances and where they come from (measured on seed 3, asserted on seed 4): a 600 s record
-at 100 Hz, H1 by scipy's Welch estimate at 0.049 Hz (2048-point segments). A bin counts as
-coherent when the random error of |H1| that its coherence implies,
-sqrt(1 - g^2) / (|g| sqrt(2 n_d)) with n_d the record's non-overlapping segments (Bendat &
-Piersol, Random Data, 4th ed., table 9.6), is at most 2 %; there the simulated FRF must be
-within 5 % of the FE one (complex difference). Measured on seed 3: at most 3.1 % (tip),
-3.0 % (link 1 at 0.5 m), 3.8 % (link 1 at 0.25 m); on seed 4, the one asserted: 4.6 %, 4.3 %,
-4.5 %. The largest errors are 2.4 to 5.8 times the random error the coherence implies, a few
-bins from the lightly damped modes 4 and 5 (zeta 0.001-0.002): the leakage bias of H1 at
-0.049 Hz, which the coherence does not see; so the 5 % holds with little margin, and a
-finer resolution or a longer record is what would tighten it. The FE FRF is the continuous one times the
-zero-order hold of the 1 kHz internal rate, (1 - exp(-j w T)) / (j w T): the simulator holds
-the voltage over each internal sample, a 3.6 deg lag at 20 Hz, which the comparison would
-otherwise count as a 6 % error. MAC of modes 1-3 from ``identify`` with no option at all:
-0.9987, 0.9991, 0.9999 on seed 3 and 0.9976, 0.9990, 0.9998 on seed 4 (target 0.99).
+Tolerances and where they come from (measured on seed 3, asserted on seed 4): a 600 s record at
+100 Hz, H1 by scipy's Welch estimate at 0.049 Hz (2048-point segments). A bin counts as
+coherent when the random error of |H1| that its coherence implies, sqrt(1 - g^2) / (|g| sqrt(2
+n_d)) with n_d the record's non-overlapping segments (Bendat & Piersol, Random Data, 4th ed.,
+table 9.6), is at most 2 %; there the simulated FRF must be within 5 % of the FE one (complex
+difference). Measured on seed 3: at most 3.1 % (tip), 3.0 % (link 1 at 0.5 m), 3.8 % (link 1 at
+0.25 m); on seed 4, the one asserted: 4.6 %, 4.3 %, 4.5 %. The largest errors are 2.4 to 5.8
+times the random error the coherence implies, a few bins from the lightly damped modes 4 and 5
+(zeta 0.001-0.002): the leakage bias of H1 at 0.049 Hz, which the coherence does not see; so
+the 5 % holds with little margin, and a finer resolution or a longer record is what would
+tighten it. The FE FRF is the continuous one times the zero-order hold of the 1 kHz internal
+rate, (1 - exp(-j w T)) / (j w T): the simulator holds the voltage over each internal sample, a
+3.6 deg lag at 20 Hz, which the comparison would otherwise count as a 6 % error. MAC of modes
+1-3 from ``identify`` with no option at all: 0.9987, 0.9991, 0.9999 on seed 3 and 0.9976,
+0.9990, 0.9998 on seed 4 (target 0.99).
 """
 
 from __future__ import annotations
