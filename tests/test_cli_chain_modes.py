@@ -98,3 +98,15 @@ def test_bad_requests_exit_2_with_one_line(capsys, argv, message):
     import re
 
     assert re.search(message, err), err
+
+
+def test_a_very_stiff_elbow_tends_to_the_locked_elbow(capsys):
+    # A spring-hinged elbow of k2 = 1e15 N m/rad (xi2 = k2 L / EI2 ~ 5e15) is locked to far
+    # more digits than printed: the spring's compliance moves mode 1 by about 1/xi2. The
+    # two-link assembly of flexarm.modes loses digits to round-off there (7.7e-4 at
+    # xi2 = 5e12, hence its bound); the chain solver behind `flexarm modes` must not: it
+    # agrees with the locked elbow to 1e-9 relative (measured: the printed digits coincide).
+    stiff = _json(capsys, ["modes", "--theta2", "0,60", "--n-modes", "4",
+                           "--elbow-stiffness", "1e15"])
+    locked = _json(capsys, ["modes", "--theta2", "0,60", "--n-modes", "4"])
+    np.testing.assert_allclose(stiff["frequency_hz"], locked["frequency_hz"], rtol=1e-9)

@@ -37,6 +37,7 @@ PUBLIC_MODULES = [
     "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
     "flexarm.daq", "flexarm.impact", "flexarm.plan", "flexarm.calibrate",
     "flexarm.shaping", "flexarm.move",
+    "flexarm.sensors", "flexarm.response",
 ]
 
 #: Names retired by issue 9 (one name per quantity: frequency_hz, sample_rate_hz).

@@ -315,11 +315,13 @@ positive_servo_gain = bounded_float(0.0, MAX_KP_V_PER_RAD, open_lo=True, unit="V
 mode_count = bounded_int(1, MAX_MODES, "more modes are far past the beam model's validity")
 
 
-def add_loop_arguments(p: argparse.ArgumentParser, n_modes: int) -> None:
+def add_loop_arguments(p: argparse.ArgumentParser, n_modes: int | None,
+                       n_modes_default: str | None = None) -> None:
     """``--theta2``, ``--kp``, ``--n-modes``, ``--damping-ratio``: the servo loop's model.
 
     The options of ``flexarm model`` and ``flexarm simulate``, which build the same
-    closed loop (:func:`flexarm.statespace.closed_loop`).
+    closed loop (:func:`flexarm.statespace.closed_loop`). ``n_modes`` None leaves the
+    default to the command, ``n_modes_default`` saying what it is.
     """
     kp = paper.SHOULDER_KP_V_PER_RAD
     p.add_argument("--theta2", type=elbow_angle, required=True, metavar="DEG",
@@ -329,7 +331,8 @@ def add_loop_arguments(p: argparse.ArgumentParser, n_modes: int) -> None:
                         f"(default {kp:g}, the paper's)")
     p.add_argument("--n-modes", type=mode_count, default=n_modes, metavar="N",
                    help=f"free-hub system modes in the model, rigid-body mode included, 1 to "
-                        f"{MAX_MODES} (default {n_modes})")
+                        f"{MAX_MODES} (default "
+                        f"{n_modes if n_modes_default is None else n_modes_default})")
     p.add_argument("--damping-ratio", default=0.0, metavar="ZETA",
                    type=bounded_float(0.0, MAX_DAMPING_RATIO, open_hi=True,
                                       why="a flexible mode is underdamped"),

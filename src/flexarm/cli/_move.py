@@ -17,7 +17,8 @@ __all__ = ["add_move_arguments", "run_move"]
 
 #: Options of the noise experiment that a move does not use (dest, flag).
 _NOISE_ONLY = (("excite", "--excite"), ("band", "--band"), ("noise_rms", "--noise-rms"),
-               ("lsb", "--lsb"), ("internal_rate", "--internal-rate"))
+               ("lsb", "--lsb"), ("internal_rate", "--internal-rate"),
+               ("servo_rate", "--servo-rate"), ("sensor", "--sensor"), ("record", "--record"))
 
 
 def _modes(text: str) -> tuple[int, ...]:
@@ -55,7 +56,7 @@ def _check(args: argparse.Namespace) -> None:
         raise ParameterError("--shaper shapes a --move; give --move DEG")
     defaults = {"excite": None, "band": DEFAULTS["band_hz"],
                 "noise_rms": DEFAULTS["noise_rms_v"], "lsb": None,
-                "internal_rate": DEFAULTS["internal_rate_hz"]}
+                "internal_rate": None, "servo_rate": None, "sensor": [], "record": []}
     if not math.isfinite(args.move) or args.move == 0:
         raise ParameterError(f"--move {args.move!r}: a finite, non-zero angle [deg]")
     for dest, flag in _NOISE_ONLY:

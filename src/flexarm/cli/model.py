@@ -12,6 +12,7 @@ from flexarm import paper, servo
 from flexarm.cli import COMMAND_HELP, _chain_model
 from flexarm.cli._common import (
     add_loop_arguments,
+    add_overwrite_argument,
     add_params_argument,
     display_number,
     emit_json,
@@ -20,10 +21,19 @@ from flexarm.cli._common import (
     progress,
     servo_gain,
 )
+from flexarm.cli._response import (
+    TABLE_MODES,
+    add_response_arguments,
+    print_response,
+    response_modes,
+    run_response,
+)
 from flexarm.errors import ModelError, ParameterError
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import load_parameters
+from flexarm.sensors import SENSOR_MODE_FACTOR
 from flexarm.statespace import closed_loop, closed_loop_poles, continued_poles
+from flexarm.tools import check_outputs, note_input
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,7 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "free-hub modal model under the proportional shoulder servo (A1-A2), "
                     "next to the exact undamped eigenfrequencies with a clamped and with a "
                     "spring-hinged shoulder (k = N_g K_m K_P / R_a, A3).")
-    add_loop_arguments(p, n_modes=5)
+    add_loop_arguments(p, n_modes=None, n_modes_default=(
+        f"{TABLE_MODES}; for --frf-csv, --plot and --ss every mode below "
+        f"{SENSOR_MODE_FACTOR:g} x the top of --band"))
     p.add_argument("--kp2", type=servo_gain, default=None, metavar="K_P2",
                    help="close the elbow loop too, with this elbow servo gain K_P2 [V/rad] "
                         f"(the paper's is {paper.ELBOW_KP_V_PER_RAD:g}); the model then uses "
@@ -44,6 +56,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "twice the fastest pole of the continuous loop (default: continuous)")
     _chain_model.add_chain_arguments(p)  # an arm of N links (parameter file: links = N)
     add_params_argument(p)
+    add_response_arguments(p)
+    add_overwrite_argument(p, "replace the --frf-csv, --plot or --ss file if it exists")
     p.add_argument("--format", choices=("table", "json"), default="table",
                    help="table for people (default) or json for machines")
     p.set_defaults(run=run)
@@ -52,12 +66,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if _chain_model.requested(args):  # links != 2, --kps or --theta3 ...
         return _chain_model.run_chain_model(args)
+    if args.params is not None:
+        note_input(args.params)  # before the outputs are checked: none may be an input
+    check_outputs([("--frf-csv", args.frf_csv), ("--plot", args.plot), ("--ss", args.ss)],
+                  overwrite=args.overwrite)
     params = load_parameters(args.params)
     theta2 = math.radians(args.theta2)
+    args.n_modes = response_modes(args, params, theta2)
     if args.servo_rate is not None:
         _check_servo_rate(args, params, theta2)
     if args.kp2 is not None:
         return _run_two_servo(args, params, theta2)
+    response = run_response(args, params, theta2)
     system = closed_loop(params, theta2, args.kp, n_modes=args.n_modes,
                          damping_ratio=args.damping_ratio, servo_rate_hz=args.servo_rate)
     poles = closed_loop_poles(system)
@@ -84,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
             "exact_spring_hinged_hz": hinged,
             "modes": rows,
             "parameters": params.source,
+            **response,
         })
         return 0
     print(f"# theta2 = {args.theta2:g} deg, K_P = {args.kp:g} V/rad, k = {k:.6g} N m/rad, "
@@ -98,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
               f"{_cell(row['exact_spring_hinged_hz'], 19)}")
     if poles.real_poles.size:
         print("real poles [1/s]: " + ", ".join(f"{r:.6g}" for r in poles.real_poles))
+    print_response(response)
     return 0
 
 
@@ -207,6 +229,7 @@ def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
                              damping_ratio=args.damping_ratio, servo_rate_hz=args.servo_rate)
     except ModelError as error:
         raise ModelError(f"--kp2 {args.kp2:g}: {error}") from None
+    response = run_response(args, params, theta2)
     poles = closed_loop_poles(system)
     locked = closed_loop_poles(closed_loop(params, theta2, args.kp, n_modes=args.n_modes,
                                            damping_ratio=args.damping_ratio,
@@ -246,6 +269,7 @@ def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
             "exact_clamped_hz": clamped,
             "modes": rows,
             "parameters": params.source,
+            **response,
         })
         return 0
     print(f"# theta2 = {args.theta2:g} deg, K_P1 = {args.kp:g} V/rad (k1 = {k1:.6g} N m/rad, "
@@ -262,4 +286,5 @@ def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
               f"{_cell(row['exact_clamped_hz'], 13)}")
     if poles.real_poles.size:
         print("real poles [1/s]: " + ", ".join(f"{r:.6g}" for r in poles.real_poles))
+    print_response(response)
     return 0
