@@ -65,11 +65,15 @@ COMMAND_EXAMPLES = {
                   "flexarm reproduce --out report/ --logs my_logs/"],
     "plan": ["flexarm plan --theta2 45 --durations 100,200,400 --seeds 8 --out plan/",
              "flexarm plan --theta2 45 --seeds 8 --scheduler tcp://127.0.0.1:8786"],
+    "shape": ["flexarm shape --theta2 0:90:15 --kp 8.7 --modes 1,2,3 --shaper zvd",
+              "flexarm shape --theta2 0,45,90 --params calibrated.toml --shaper ei "
+              "--csv shapers.csv",
+              "flexarm shape --from-log rig_0.csv rig_45.csv --modes 1,2 --shaper zvd"],
 }
 #: Where each subcommand's documentation is, in the source tree (README.md lists the pages).
 COMMAND_DOCS = {"modes": "model.md", "model": "servo.md", "simulate": "log-format.md",
                 "identify": "identification.md", "calibrate": "calibration.md",
-                "reproduce": "model.md", "plan": "planning.md"}
+                "reproduce": "model.md", "plan": "planning.md", "shape": "shaping.md"}
 
 
 class _HelpFormatter(argparse.HelpFormatter):
@@ -92,12 +96,20 @@ class _HelpFormatter(argparse.HelpFormatter):
         return "\n\n".join(paragraphs)
 
 
+def _installed_docs() -> str:
+    """The folder where pip installs the documentation pages (pyproject's data-files)."""
+    import sysconfig
+
+    return os.path.join(sysconfig.get_path("data"), "share", "doc", "flexarm")
+
+
 def _examples(name: str, parser: argparse.ArgumentParser) -> None:
     """End ``parser``'s help with its examples and where its documentation is."""
     lines = "\n".join(f"  {line}" for line in COMMAND_EXAMPLES[name])
-    docs = (f"Documentation: docs/{COMMAND_DOCS[name]} in the flexarm source tree (README.md "
-            "lists every page); the Python API's docstrings are installed with the package: "
-            "python -m pydoc flexarm")
+    page = COMMAND_DOCS[name]
+    docs = (f"Documentation: docs/{page} in the flexarm source tree, installed with the "
+            f"package as {_installed_docs()}/{page} (README.md lists every page); the Python "
+            "API's docstrings are installed with the package: python -m pydoc flexarm")
     epilog = f"examples:\n\n{lines}\n\n{docs}"
     if parser.epilog:
         epilog = f"{parser.epilog}\n\n{epilog}"

@@ -11,32 +11,28 @@ import numpy as np
 from flexarm import paper
 from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import (
+    MAX_DAMPING_RATIO,
+    MAX_MODES,
+    add_overwrite_argument,
     add_params_argument,
     angle_list,
+    bounded_float,
     display_number,
     emit_json,
-    nonnegative_float,
+    mode_count,
     output_file,
     positive_float,
-    positive_int,
     progress,
+    servo_gain,
 )
 from flexarm.cli._reader import add_reader_arguments, read_log_from_args
-from flexarm.errors import IdentificationError, OutputError, ParameterError
+from flexarm.errors import IdentificationError, ParameterError
 
 #: Frequency errors of the sensitivity table [-].
 ERRORS = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3)
 #: The normal quantile of the 95 % intervals propagated from an identification.
 Z95 = 1.959963984540054
 
-EXAMPLES = """\
-examples:
-  flexarm shape --theta2 0:90:15 --kp 8.7 --modes 1,2,3 --shaper zvd
-  flexarm shape --theta2 0:90:5 --shaper ei --tolerance 0.05 --csv shapers.csv
-  flexarm shape --theta2 45 --kp 8.7 --kp2 43.9 --shaper zvdd --format json
-  flexarm shape --theta2 0,45,90 --params calibrated.toml --shaper zvd
-  flexarm shape --from-log rig_0.csv rig_45.csv --modes 1,2 --shaper zvd
-"""
 
 
 def _modes(text: str) -> tuple[int, ...]:
@@ -63,7 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "vibration of each mode when its frequency is off by -30 to +30 %%. With "
                     "--from-log, each mode's 95 %% interval is propagated to the residual the "
                     "shaper guarantees. docs/shaping.md explains the method.",
-        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+        )
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--theta2", type=angle_list, metavar="LIST",
                         help="elbow angles [deg]: a list (0,45,90) or a range (0:90:15)")
@@ -71,29 +67,35 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="design from the resonances identified in these logs, each at "
                              "the elbow angle its header states")
     kp = paper.SHOULDER_KP_V_PER_RAD
-    p.add_argument("--kp", type=nonnegative_float, default=kp, metavar="K_P",
+    p.add_argument("--kp", type=servo_gain, default=kp, metavar="K_P",
                    help=f"shoulder servo gain K_P [V/rad] (default {kp:g}, the paper's)")
-    p.add_argument("--kp2", type=nonnegative_float, default=None, metavar="K_P2",
+    p.add_argument("--kp2", type=servo_gain, default=None, metavar="K_P2",
                    help="close the elbow loop too, with this gain [V/rad] (default: elbow "
                         "locked)")
     p.add_argument("--modes", type=_modes, default=(1, 2, 3), metavar="LIST",
                    help="vibration modes to shape, 1 = the lowest (default 1,2,3)")
     p.add_argument("--shaper", choices=KINDS[1:], default="zvd",
                    help="shaper kind (default zvd)")
-    p.add_argument("--tolerance", type=positive_float, default=0.05, metavar="V",
-                   help="vibration tolerance of the EI shaper [-] (default 0.05)")
-    p.add_argument("--n-modes", type=positive_int, default=8, metavar="N",
-                   help="system modes in the closed-loop model (default 8)")
-    p.add_argument("--damping-ratio", type=nonnegative_float, default=0.0, metavar="ZETA",
-                   help="structural modal damping ratio of the flexible modes (default 0)")
+    p.add_argument("--tolerance", default=0.05, metavar="V",
+                   type=bounded_float(0.0, 1.0, open_lo=True, open_hi=True,
+                                      why="a fraction of the unshaped vibration"),
+                   help="vibration tolerance of the EI shaper [-], 0 < V < 1 (default 0.05)")
+    p.add_argument("--n-modes", type=mode_count, default=8, metavar="N",
+                   help=f"system modes in the closed-loop model, 1 to {MAX_MODES} (default 8)")
+    p.add_argument("--damping-ratio", default=0.0, metavar="ZETA",
+                   type=bounded_float(0.0, MAX_DAMPING_RATIO, open_hi=True,
+                                      why="a flexible mode is underdamped"),
+                   help="structural modal damping ratio of the flexible modes, 0 <= ZETA < 1 "
+                        "(default 0)")
     p.add_argument("--resolution", type=positive_float, default=paper.RESOLUTIONS_HZ[0],
                    metavar="HZ", help="frequency resolution of the identification of "
                                       "--from-log logs [Hz] (default %(default)g)")
     add_params_argument(p, " (e.g. the calibrated.toml of flexarm calibrate)")
     add_reader_arguments(p)
     p.add_argument("--csv", type=output_file, metavar="FILE",
-                   help="write the lookup table (one row per angle and impulse) to this new "
-                        "file; an existing file is refused")
+                   help="write the lookup table (one row per angle and impulse) to this "
+                        "file (default none; an existing file is refused unless --overwrite)")
+    add_overwrite_argument(p, "replace the --csv file if it exists")
     p.add_argument("--format", choices=("table", "json"), default="table",
                    help="table for people (default) or json for machines")
     p.set_defaults(run=run)
@@ -156,8 +158,6 @@ def _from_logs(args) -> list[dict]:
 def _write_csv(path: Path, rows: list[dict]) -> None:
     from flexarm.tools import atomic_write
 
-    if path.exists():
-        raise OutputError(f"{path}: exists; --csv writes a new file (choose another name)")
     with atomic_write(path) as handle:
         handle.write("theta2_deg,impulse,time_s,amplitude,duration_s\n")
         for row in rows:
@@ -169,9 +169,11 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from flexarm.parameters import load_parameters
+    from flexarm.tools import check_outputs, note_input
 
-    if args.csv is not None and args.csv.exists():
-        raise OutputError(f"{args.csv}: exists; --csv writes a new file (choose another name)")
+    for path in [*(args.from_log or []), *([args.params] if args.params else [])]:
+        note_input(path)  # before the outputs are checked: none may be an input
+    check_outputs([("--csv", args.csv)], overwrite=args.overwrite)
     if args.from_log is not None and args.params is not None:
         raise ParameterError("--params is not used with --from-log (the shaper comes from "
                              "the identified frequencies); give one or the other")
