@@ -127,8 +127,11 @@ def test_shape_help_ends_with_examples():
     out = io.StringIO()
     with contextlib.redirect_stdout(out), pytest.raises(SystemExit):
         main(["shape", "--help"])
-    lines = out.getvalue().strip().splitlines()
-    assert lines[-1].strip().startswith("flexarm shape")
+    text = out.getvalue()
+    examples = text.split("\nexamples:\n", 1)[1].split("\n\nDocumentation:", 1)[0]
+    lines = [line.strip() for line in examples.strip().splitlines()]
+    assert len(lines) >= 2 and all(line.startswith("flexarm shape") for line in lines)
+    assert "docs/shaping.md" in text
 
 
 def test_simulate_move_log_and_residual(tmp_path):

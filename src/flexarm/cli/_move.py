@@ -73,6 +73,10 @@ def run_move(args: argparse.Namespace) -> int:
     from flexarm.shaping import scheduled_shaper
 
     _check(args)
+    if args.n_modes is None:  # the simulator's default (a move logs the tip, not --sensor)
+        from flexarm.simulate import DEFAULTS
+
+        args.n_modes = DEFAULTS["n_modes"]
     params = load_parameters(args.params)
     theta2 = math.radians(args.theta2)
     kind = args.shaper or "none"

@@ -136,10 +136,13 @@ def run(args: argparse.Namespace) -> int:
     from flexarm.tools import check_output_folder, check_outputs, folder_lock
 
     params = load_parameters(args.params)
-    config = PlanConfig(theta2_deg=tuple(float(t) for t in args.theta2),
-                        durations_s=args.durations, resolutions_hz=args.resolutions,
-                        n_seeds=args.seeds, target=args.target, base_seed=args.base_seed,
-                        n_modes=args.n_modes, kp=args.kp)
+    try:
+        config = PlanConfig(theta2_deg=tuple(float(t) for t in args.theta2),
+                            durations_s=args.durations, resolutions_hz=args.resolutions,
+                            n_seeds=args.seeds, target=args.target, base_seed=args.base_seed,
+                            n_modes=args.n_modes, kp=args.kp)
+    except FlexarmError as exc:  # the library names its field; the command names its option
+        raise type(exc)(_option_words(str(exc))) from None
     if args.scheduler is not None:
         check_scheduler_address(args.scheduler)
     if not args.out.parent.is_dir():
@@ -152,6 +155,23 @@ def run(args: argparse.Namespace) -> int:
                   overwrite=args.overwrite)
     with folder_lock(args.out, "flexarm plan"):  # the lock reproduce and calibrate take
         return _run(args, params, config)
+
+
+#: The plan's fields as the command's options spell them (a refusal names the option).
+_OPTION_OF_FIELD = {"durations_s": "--durations", "theta2_deg": "--theta2",
+                    "resolutions_hz": "--resolutions", "n_seeds": "--seeds"}
+
+
+def _option_words(message: str) -> str:
+    """A PlanConfig refusal in the command's words: ``durations_s[0] = 0.01`` becomes
+    ``--durations value 1 = 0.01``."""
+    import re
+
+    for field, option in _OPTION_OF_FIELD.items():
+        message = re.sub(rf"\b{field}\[(\d+)\]",
+                         lambda m, o=option: f"{o} value {int(m.group(1)) + 1}", message)
+        message = re.sub(rf"\b{field}\b", option, message)
+    return message
 
 
 def _run(args: argparse.Namespace, params, config) -> int:

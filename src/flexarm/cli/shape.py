@@ -56,8 +56,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "servo, or both servos with --kp2), or on the frequencies and damping "
                     "identified in logs (--from-log). For each: the impulse times [s] and "
                     "amplitudes, the duration (the delay it adds to a move), and the residual "
-                    "vibration of each mode when its frequency is off by -30 to +30 %%. With "
-                    "--from-log, each mode's 95 %% interval is propagated to the residual the "
+                    "vibration of each mode when its frequency is off by -30 to +30 %. With "
+                    "--from-log, each mode's 95 % interval is propagated to the residual the "
                     "shaper guarantees. docs/shaping.md explains the method.",
         )
     source = p.add_mutually_exclusive_group(required=True)
