@@ -277,7 +277,8 @@ def test_cli_rejected_fit_writes_everything_but_the_parameter_file(inertia_csv, 
         assert {r["interval"] for r in csv.DictReader(handle)} == {"widened"}
     # with --accept-rejected the file is written, its header says so, and it loads
     code, stdout, err = _run(["calibrate", str(inertia_csv), "--free", "EI1,EI2", "--out",
-                              str(out), "--quiet", "--accept-rejected", "--format", "json"])
+                              str(out), "--quiet", "--accept-rejected", "--overwrite",
+                              "--format", "json"])
     assert code == 0, err
     text = (out / "calibrated.toml").read_text(encoding="utf-8")
     assert "# REJECTED by the chi-square test" in text

@@ -82,4 +82,4 @@ def test_several_channel_example_runs_as_printed(tmp_path, monkeypatch):
             macs.append({m["model_mode"]: m["mac"] for m in modes if m["model_mode"]})
     for k in (1, 2, 3):
         assert macs[0][k] >= 0.99 and macs[0][k] == pytest.approx(macs[1][k], abs=1e-12)
-    assert (tmp_path / "shapes.csv").exists()
+    assert (tmp_path / "shapes.csv").exists() and (tmp_path / "shapes_by_options.csv").exists()

@@ -155,7 +155,10 @@ def test_an_elbow_stiffer_than_round_off_allows_is_refused(table2):
     assert stiff == pytest.approx(locked, rel=1e-6)
     with pytest.raises(ParameterError, match=r"elbow_stiffness = .*xi2 = k2 L / EI2 = "
                                              r"1\.0[0-9]e\+09 is above 1e\+09"):
-        eigenfrequencies(table2, 0.7, 4, elbow_stiffness=1.02 * top / 0.99)
+        # the two-link assembly (system_modes: the state-space model, calibration) refuses;
+        # eigenfrequencies runs on the chain solver, which stays exact past the bound
+        # (test_cli_chain_modes.py: 1e15 N m/rad gives the locked elbow to 1e-9)
+        system_modes(table2, 0.7, 4, elbow_stiffness=1.02 * top / 0.99)
 
 
 def test_mirror_configurations_agree(table2):

@@ -487,7 +487,7 @@ def frequency_table_from_identifications(
     """
     identifications = list(identifications)
     kp = [None] * len(identifications) if kp is None else list(kp)
-    rows = []
+    rows, dropped = [], []
     for i, ident in enumerate(identifications):
         name = ident.source or f"identification {i + 1}"
         angle = ident.elbow_angle_deg if theta2_deg is None else theta2_deg[i]
@@ -496,11 +496,21 @@ def frequency_table_from_identifications(
         if not ident.fits:
             raise IdentificationError(f"{name}: no fitted resonance to calibrate on")
         for fit in ident.fits:
+            if not (math.isfinite(fit.std_hz) and fit.std_hz > 0):
+                # no interval (a fit ended on a bound of its search): a chi-square term needs
+                # a standard error, and zero or an invented one would be a silent assumption
+                dropped.append(f"{name}: the resonance at {fit.frequency_hz:.6g} Hz has no "
+                               "standard error (its fit ended on a bound) and is left out")
+                continue
             rows.append({"theta2_deg": float(angle),
                          "kp_v_per_rad": math.nan if kp[i] is None else float(kp[i]),
                          "mode": None, "frequency_hz": fit.frequency_hz,
                          "sigma_hz": fit.std_hz, "source": name})
-    return _check_table(pd.DataFrame(rows), "identifications")
+    if not rows:
+        raise IdentificationError("; ".join(dropped) or "no fitted resonance to calibrate on")
+    table = _check_table(pd.DataFrame(rows), "identifications")
+    table.attrs["notes"] = dropped  # said in the calibration's notes
+    return table
 
 
 def frequency_table_from_logs(logs: Iterable[Any], *, resolution_hz: float = 0.049,

@@ -80,6 +80,10 @@ def run_chain_model(args: argparse.Namespace) -> int:
                                  "angle")
         angles_deg.append(float(value[0]))
     gains = _gains(args, n)
+    if args.n_modes is None:  # the model table's default (a response is of two links only)
+        from flexarm.cli._response import TABLE_MODES
+
+        args.n_modes = TABLE_MODES
     model = servo_chain_model(params, np.radians(angles_deg), gains, n_modes=args.n_modes,
                               damping_ratio=args.damping_ratio)
     poles = closed_loop_poles(model.to_statespace())

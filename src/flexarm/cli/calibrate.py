@@ -195,10 +195,12 @@ def read_inputs(paths: list[Path], args: argparse.Namespace, say) -> tuple[objec
         logs.append((path, log))
     for path, log in logs:
         try:
-            tables.append(frequency_table_from_logs(
-                [log], resolution_hz=args.resolution, n_peaks=args.n_peaks, progress=say))
+            table = frequency_table_from_logs(
+                [log], resolution_hz=args.resolution, n_peaks=args.n_peaks, progress=say)
         except IdentificationError as exc:
             raise IdentificationError(f"{path}: {exc}") from None
+        tables.append(table)
+        notes += table.attrs.get("notes", [])
     return pd.concat(tables, ignore_index=True), logs, notes
 
 
