@@ -294,12 +294,14 @@ CASES: list[Case] = [
     case("identify-kp-1e308", "identify log.csv --kp 1e308",
          r"--kp: '1e308': expected a number > 0 V/rad and <= 1e\+06 V/rad"),
     # ---- silent wrong answers ---------------------------------------------------------------
-    # 1e15 N m/rad gave mode 1 at 0.250 Hz instead of the locked elbow's 0.179 Hz (round-off)
     case("identify-record-copied", "identify log.csv copy.csv",
          r"copy\.csv: the same record as log\.csv \(identical content",
          copy("log.csv", "copy.csv")),
     case("identify-record-hard-linked", "identify log.csv link.csv",
          r"link\.csv: the same record as log\.csv", hard_link("log.csv", "link.csv")),
+    case("reproduce-logs-with-a-copy", "reproduce --quick --logs mine --out res",
+         r"b\.csv: the same record as .*a\.csv \(identical content",
+         logs_folder("mine", "a.csv", "b.csv"), max_seconds=10),
     case("identify-record-twice-in-folders", "identify a b",
          r"b/log\.csv: the same record as a/log\.csv", logs_folder("a", "log.csv"),
          logs_folder("b", "log.csv")),

@@ -79,6 +79,10 @@ def run(args: argparse.Namespace) -> int:
         if not Path(args.logs).is_dir():
             raise LogFormatError(f"{args.logs}: --logs must be a folder of logs")
         note_input(args.logs)
+        from flexarm.cli._reader import check_distinct_records
+        from flexarm.tools import log_files
+
+        check_distinct_records(log_files(args.logs))  # a copied log would count twice
     check_replaceable(Path(args.out), args.overwrite)  # before --logs is identified
     result = reproduce(params, args.out, quick=args.quick, logs_dir=args.logs,
                        seed=args.seed, calibrate=args.calibrate,
