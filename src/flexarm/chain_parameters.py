@@ -23,7 +23,6 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,9 +36,9 @@ from flexarm.parameters import (
     Link,
     Motor,
     _checked,
+    _read_parameter_file,
     load_parameters,
 )
-from flexarm.tools import MAX_PARAMETER_FILE_BYTES, check_input_file, note_input
 
 __all__ = ["MAX_LINKS", "ChainParameters", "load_chain_parameters"]
 
@@ -211,19 +210,5 @@ def load_chain_parameters(path: str | Path | None = None) -> ChainParameters:
     if path is None:
         return ChainParameters.from_arm(load_parameters())
     path = Path(path)
-    note_input(path)
-    check_input_file(path, ParameterError, max_bytes=MAX_PARAMETER_FILE_BYTES)  # no FIFO
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParameterError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise ParameterError(f"{path}: is a folder, not a parameter file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"{path}: cannot read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{path}: not valid TOML: {exc}") from None
-    except RecursionError:
-        raise ParameterError(f"{path}: not a parameter file: arrays or tables nested too "
-                             "deeply") from None
+    data = _read_parameter_file(path)
     return ChainParameters.from_mapping(data, source=str(path))

@@ -337,6 +337,18 @@ def load_parameters(path: str | Path | None = None) -> ArmParameters:
     if path is None:
         return base
     path = Path(path)
+    data = _read_parameter_file(path)
+    return ArmParameters.from_mapping(_two_links(data, path), source=str(path), base=base)
+
+
+def _read_parameter_file(path: Path) -> dict[str, Any]:
+    """The TOML mapping of a parameter file, every failure one :class:`ParameterError` line.
+
+    The file is noted as an input of the run and must be a regular file of at most
+    ``MAX_PARAMETER_FILE_BYTES`` (a FIFO or ``/dev/zero`` is refused before it is opened).
+    Shared by the two-link loader (:func:`load_parameters`) and the N-link one
+    (:func:`flexarm.chain_parameters.load_chain_parameters`).
+    """
     note_input(path)
     check_input_file(path, ParameterError, max_bytes=MAX_PARAMETER_FILE_BYTES)
     try:
@@ -352,7 +364,7 @@ def load_parameters(path: str | Path | None = None) -> ArmParameters:
     except RecursionError:  # tomllib recurses into nested arrays and inline tables
         raise ParameterError(f"{path}: not a parameter file: arrays or tables nested too "
                              "deeply") from None
-    return ArmParameters.from_mapping(_two_links(data, path), source=str(path), base=base)
+    return data
 
 
 def _two_links(data: dict[str, Any], path: Path) -> dict[str, Any]:
