@@ -233,6 +233,15 @@ def anti_alias_from_metadata(metadata: Mapping[str, object]) -> float | None:
     return corner
 
 
+def _default_band_note(band, anti_alias_hz: float | None, hi: float, verb: str) -> list[str]:
+    """The note that the band's top was taken from the input spectrum (no band given and no
+    anti-alias corner known), or none."""
+    if band is not None or anti_alias_hz is not None:
+        return []
+    return ["no anti-alias corner known (header line anti_alias or --anti-alias HZ): the band "
+            f"{verb} ends where the input spectrum falls 10 dB below its maximum, {hi:.4g} Hz"]
+
+
 def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
              resolution_hz: float | None = None, n_peaks: int = 3,
              band: tuple[float, float] | None = None,
@@ -420,10 +429,7 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
                                     anti_alias_hz=anti_alias_hz)
     lo, hi = default_band(estimate) if band is None else band
     notes = []
-    if band is None and anti_alias_hz is None:
-        notes.append("no anti-alias corner known (header line anti_alias or --anti-alias HZ): "
-                     "the band fitted ends where the input spectrum falls 10 dB below its "
-                     f"maximum, {hi:.4g} Hz")
+    notes += _default_band_note(band, anti_alias_hz, hi, "fitted")
     f = estimate.frequency_hz
     n_bins = int(np.count_nonzero((f >= lo) & (f <= hi) & (f > 0)))
     if lscf_diagram not in ("welch", "record"):
@@ -570,10 +576,7 @@ def _identify_ssi(u, y, sample_rate_hz: float, *, resolution_hz: float, band, ex
                                     anti_alias_hz=anti_alias_hz)
     lo, hi = default_band(estimate) if band is None else band
     notes = []
-    if band is None and anti_alias_hz is None:
-        notes.append("no anti-alias corner known (header line anti_alias or --anti-alias HZ): "
-                     "the band fitted ends where the input spectrum falls 10 dB below its "
-                     f"maximum, {hi:.4g} Hz")
+    notes += _default_band_note(band, anti_alias_hz, hi, "fitted")
     orders = (list(range(2, DEFAULT_MAX_ORDER + 1, 2)) if orders is None
               else sorted({int(n) for n in orders}))
     rows = max(DEFAULT_BLOCK_ROWS, orders[-1]) if block_rows is None else int(block_rows)
@@ -671,10 +674,7 @@ def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate
         estimate, estimate, n_peaks, band=band, exclude=exclude, min_coherence=min_coherence,
         prominence=prominence, select=select, flank=flank, fit=fit,
         record_length=np.asarray(records[0][0]).size, n_records=len(records))
-    if band is None and anti_alias_hz is None:
-        notes.append("no anti-alias corner known (header line anti_alias or --anti-alias HZ): "
-                     "the band searched ends where the input spectrum falls 10 dB below its "
-                     f"maximum, {hi:.4g} Hz")
+    notes += _default_band_note(band, anti_alias_hz, hi, "searched")
     peaks = search.peaks
     spectrum, fits = None, []
     if fit and peaks:
@@ -779,10 +779,7 @@ def identify_two_inputs(records: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]
                     "H1 (norm over both inputs, multiple coherence); the whole-record modal "
                     "fit has both inputs (residues, damping and intervals of the two-input "
                     f"fit; the residues reported are {input_names[0]}'s)")
-    if band is None and anti_alias_hz is None:
-        notes.append("no anti-alias corner known (header line anti_alias or --anti-alias HZ): "
-                     "the band searched ends where the input spectrum falls 10 dB below its "
-                     f"maximum, {hi:.4g} Hz")
+    notes += _default_band_note(band, anti_alias_hz, hi, "searched")
     spectrum, fits = None, []
     if fit and peaks:
         first_in = record_spectra([(u1, y) for u1, _, y in records], sample_rate_hz)
