@@ -1,7 +1,8 @@
 """Long records: the log writer's rate, and a 10-hour log simulated and identified.
 
 1. The writer: a 10 h, 100 Hz simulated record (3.6 M rows, 3 columns) written with
-   :func:`flexarm.logs.write_log` (the fast path), median of ``--repeat`` runs, in rows/s of
+   :func:`flexarm.identify.records.write_log` (the fast path), median of ``--repeat`` runs, in
+   rows/s of
    wall and of CPU time (on a shared machine the CPU rate is the steadier figure), against
    the writer it replaced (pandas ``to_csv``, the same bytes: checked), run once.
 2. ``flexarm simulate --theta2 30 --duration 36000`` (10 h at 100 Hz, streamed to disk) and
@@ -26,7 +27,7 @@ from pathlib import Path
 from _machine import describe
 
 from flexarm import default_parameters
-from flexarm.logs import COLUMNS, write_log
+from flexarm.identify.records.logs import COLUMNS, write_log
 from flexarm.simulate import simulate_experiment
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")

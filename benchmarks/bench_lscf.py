@@ -6,7 +6,8 @@ example: boxcar window, 8192-sample segments (3.125 Hz bins), half overlap, reco
 removed. Band 600-1000 Hz. Three answers, side by side:
 
 * flexarm's raw peaks (``flexarm.identify.pick_peaks``, the README command's peak step);
-* ``flexarm.lscf.lscf``: diagram over polynomial orders 2-60 and the automatic selection, unit
+* ``flexarm.identify.lscf.lscf``: diagram over polynomial orders 2-60 and the automatic selection,
+unit
   weights (also shown with ``weights="coherence"``, which needs many averages to be reliable)
   (no frequency given); also timed at orders 2-120, the range sdypy's ``pol_order_high=60``
   spans (it steps the polynomial order 2, 4, ..., 2 * 60);
@@ -43,7 +44,7 @@ from matplotlib.figure import Figure
 from scipy import signal
 
 from flexarm.identify import frf_estimate, pick_peaks
-from flexarm.lscf import lscf
+from flexarm.identify.lscf import lscf
 from flexarm.tools import atomic_path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -132,19 +133,19 @@ def main() -> None:
     print(f"record: {RECORD.name}, {sample_rate_hz:.1f} Hz, H1 boxcar {RESOLUTION_HZ} Hz bins, "
           f"{n_bins} bins in {BAND[0]:g}-{BAND[1]:g} Hz")
     print(f"peaks (flexarm pick_peaks, 3):   {', '.join(f'{f:.2f}' for f in peak_hz)} Hz")
-    print(f"flexarm.lscf orders {ORDERS.start}-{ORDERS.stop - 1} ({len(ORDERS)} orders), "
+    print(f"flexarm.identify.lscf orders {ORDERS.start}-{ORDERS.stop - 1} ({len(ORDERS)} orders), "
           f"automatic: {t_lscf * 1e3:.0f} ms, {result.diagram.order.size} poles in the diagram")
     for p in result.poles:
         print(f"    {p.frequency_hz:8.2f} Hz  zeta {p.damping_ratio:.5f}  stable over "
               f"{p.n_stable_orders:2d} orders  std {p.frequency_std_hz:.3f} Hz / "
               f"{p.damping_std:.5f}")
-    print(f"flexarm.lscf orders {ORDERS_LIKE_SDYPY.start}-{ORDERS_LIKE_SDYPY.stop - 1}: "
+    print(f"flexarm.identify.lscf orders {ORDERS_LIKE_SDYPY.start}-{ORDERS_LIKE_SDYPY.stop - 1}: "
           f"{t_120 * 1e3:.0f} ms, selected "
           f"{', '.join(f'{p.frequency_hz:.2f}' for p in result_120.poles)} Hz")
-    print(f"flexarm.lscf weights='coherence' (inverse std of H1; the record has "
+    print(f"flexarm.identify.lscf weights='coherence' (inverse std of H1; the record has "
           f"{estimate.n_segments} segments): "
           f"{', '.join(f'{p.frequency_hz:.2f}' for p in weighted.poles)} Hz")
-    print(f"flexarm.lscf on (1 + 1e-9) H: "
+    print(f"flexarm.identify.lscf on (1 + 1e-9) H: "
           f"{', '.join(f'{p.frequency_hz:.2f}' for p in result_scaled.poles)} Hz")
     if sdypy is None:
         print("sdypy-EMA: not installed (pip install sdypy-EMA), comparison skipped")

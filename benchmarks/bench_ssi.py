@@ -24,8 +24,8 @@ import numpy as np
 import scipy.signal
 
 from flexarm.identify import frf_estimate
+from flexarm.identify.records.logs import read_log
 from flexarm.identify.ssi import ssi
-from flexarm.logs import read_log
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 COLUMNS = {"time_s": "X_Value", "voltage_v": "Force (N)",

@@ -1,4 +1,5 @@
-"""The DAQ-format readers (flexarm.daq): the same record from every format, and clean refusals.
+"""The DAQ-format readers (flexarm.identify.records.daq): the same record from every format, and
+clean refusals.
 
 The files in tests/data/daq were written by tests/data/daq/make_files.py with each format's
 own library (npTDMS, pyuff, scipy.io, h5py); the expected samples are its closed-form
@@ -14,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flexarm import daq
 from flexarm.errors import LogFormatError
-from flexarm.logs import read_log, write_log
+from flexarm.identify.records import daq
+from flexarm.identify.records.logs import read_log, write_log
 
 DATA = Path(__file__).parent / "data" / "daq"
 _spec = importlib.util.spec_from_file_location("make_files", DATA / "make_files.py")
@@ -255,7 +256,8 @@ def test_uff_other_than_a_time_response_is_refused(tmp_path):
         orddenom_spec_data_type=13, data=np.ones(16, complex), x=np.arange(16.0))
     pyuff.UFF(str(path)).write_sets([frf], mode="add")
     with pytest.raises(LogFormatError, match=r"data-set 1 'H' has function type 4 \(an FRF: "
-                                             r"read the file with flexarm\.daq\.read_frf.*\), "
+                                             r"read the file with "
+                                             r"flexarm\.identify\.records\.read_frf.*\), "
                                              r"not a time response"):
         daq.read_uff(path)
 

@@ -9,7 +9,7 @@ import pytest
 
 from flexarm.errors import OutputError
 from flexarm.identify.figures import plot_channel_shapes
-from flexarm.lscf import lscf
+from flexarm.identify.lscf import lscf
 from flexarm.plan import PlanConfig, PlanResult
 
 F_N = np.array([0.5, 2.0, 8.0])      # three modes over more than a decade [Hz]

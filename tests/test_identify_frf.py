@@ -74,7 +74,7 @@ def _nearest(fits, f0):
 # --- reading ---------------------------------------------------------------------------------
 
 def test_read_frf_of_the_measured_uff_file():
-    from flexarm.daq import is_frf_file, read_frf
+    from flexarm.identify.records.daq import is_frf_file, read_frf
 
     frf = read_frf(HAMMER)
     assert frf.frf.shape == (2701, 3, 1)
@@ -86,10 +86,10 @@ def test_read_frf_of_the_measured_uff_file():
 
 
 def test_the_time_reader_points_to_the_frf_reader():
-    from flexarm.daq import read_uff
+    from flexarm.identify.records.daq import read_uff
 
     with pytest.raises(LogFormatError, match=r"function type 4 \(an FRF: read the file with "
-                                             r"flexarm\.daq\.read_frf"):
+                                             r"flexarm\.identify\.records\.read_frf"):
         read_uff(HAMMER)
 
 
@@ -120,7 +120,7 @@ def test_shapes_over_the_three_frfs_against_sdypy_ema_lsfd(hammer_json):
     off this fit, and the MAC is 0.9957. The shapes of three hits at one point are nearly
     uniform (MAC >= 0.9989 against (1, 1, 1)), so the complex entries are compared too: each
     within 0.012 of sdypy's in absolute value (unit-norm shapes) for those five modes."""
-    from flexarm.lscf import mac
+    from flexarm.identify.lscf import mac
 
     for f0, reference in SDYPY_SHAPES.items():
         fit = _nearest(hammer_json["fit"], f0)
@@ -139,8 +139,8 @@ def test_lscf_on_the_measured_frfs_selects_the_six_strong_modes():
     fits meet the same checks against sdypy-EMA as the peaks' (measured 0.023, 0.049, 0.042,
     0.047 Hz from sdypy's median at 810, 900, 2640, 3035 Hz). With the default orders (2-40)
     or over 600-3200 Hz it misses 851 Hz (docs/identification.md, section 11)."""
-    from flexarm.daq import read_frf
     from flexarm.identify import identify_frf
+    from flexarm.identify.records.daq import read_frf
 
     result = identify_frf(read_frf(HAMMER), method="lscf", band=(600.0, 3100.0),
                           orders=range(2, 61, 2))
@@ -154,8 +154,8 @@ def test_lscf_on_the_measured_frfs_selects_the_six_strong_modes():
 
 
 def test_the_library_does_what_the_command_does(hammer_json):
-    from flexarm.daq import read_frf
     from flexarm.identify import identify_frf
+    from flexarm.identify.records.daq import read_frf
 
     result = identify_frf(read_frf(HAMMER), n_peaks=8, band=(600.0, 3100.0))
     assert [fit.frequency_hz for fit in result.fits] == pytest.approx(
@@ -166,7 +166,7 @@ def test_the_library_does_what_the_command_does(hammer_json):
 def test_frf_csv_files_as_channels_give_the_same_identification(tmp_path, hammer_json):
     """The three FRFs written as three CSV files in the layout of --frf-csv (repr numbers:
     exact) and given together: three channels, the same fits as the UFF file."""
-    from flexarm.daq import FRF_CSV_COLUMNS, read_frf
+    from flexarm.identify.records.daq import FRF_CSV_COLUMNS, read_frf
 
     frf = read_frf(HAMMER)
     paths = []
@@ -221,7 +221,7 @@ def _three_frfs(noise: float = 0.0, seed: int = 0):
 @pytest.mark.parametrize("method", ["peaks", "lscf"])
 def test_exact_frfs_give_the_poles_and_shapes(method):
     from flexarm.identify import identify_frf
-    from flexarm.lscf import mac
+    from flexarm.identify.lscf import mac
 
     frf, modes = _three_frfs()
     result = identify_frf(frf, method=method, n_peaks=3)
@@ -268,7 +268,7 @@ def test_record_options_are_refused_for_frfs(capsys):
 
 
 def test_frf_csv_whose_abs_disagrees_is_refused_with_its_line(tmp_path):
-    from flexarm.daq import FRF_CSV_COLUMNS, read_frf
+    from flexarm.identify.records.daq import FRF_CSV_COLUMNS, read_frf
 
     path = tmp_path / "bad.csv"
     path.write_text(",".join(FRF_CSV_COLUMNS) + "\n1.0,1.0,0.0,1.0,0.0,0.9,4\n"
@@ -278,7 +278,7 @@ def test_frf_csv_whose_abs_disagrees_is_refused_with_its_line(tmp_path):
 
 
 def test_frfs_on_other_frequencies_are_refused(tmp_path):
-    from flexarm.daq import FRF_CSV_COLUMNS, read_frf
+    from flexarm.identify.records.daq import FRF_CSV_COLUMNS, read_frf
 
     paths = []
     for name, step in (("a", 1.0), ("b", 2.0)):
@@ -304,7 +304,7 @@ def test_auto_mac_tells_apart_what_the_sensors_can(hammer_json):
     equal to that of the true shapes, to 1e-6); three hits at one point: every shape is the
     same, and a note says that these FRFs cannot tell the shapes apart."""
     from flexarm.identify import identify_frf
-    from flexarm.lscf import mac
+    from flexarm.identify.lscf import mac
 
     frf, modes = _three_frfs()
     auto = identify_frf(frf, n_peaks=3).auto_mac()

@@ -19,8 +19,8 @@ from flexarm import default_parameters
 from flexarm.errors import IdentificationError
 from flexarm.excitation import NoiseSource
 from flexarm.identify import fit_mode_shapes, frf_matrix, frf_matrix_records, model_shapes_at
+from flexarm.identify.lscf import mac
 from flexarm.identify.mimo import accelerometer_rows
-from flexarm.lscf import mac
 from flexarm.modes import system_modes
 from flexarm.simulate import DiscreteSimulator, zoh_discretise
 from flexarm.statespace import closed_loop

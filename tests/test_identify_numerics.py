@@ -74,7 +74,7 @@ def test_uff_export_refuses_a_non_finite_bin_inside_the_band(tmp_path):
 # --- coherence weights -----------------------------------------------------------------------
 
 def test_coherence_of_one_gets_the_largest_weight_not_zero():
-    from flexarm.lscf import coherence_weights
+    from flexarm.identify.lscf import coherence_weights
 
     w = coherence_weights(np.ones(4), np.array([0.5, 0.9, 0.999, 1.0]))[:, 0]
     # sqrt(g2 / (1 - g2)) for the first three (closed form); 1 - g2 floored at 1e-6 for the last
@@ -129,7 +129,7 @@ def test_json_of_a_fit_on_a_bound_gives_null_and_says_why():
 
 def test_lscf_takes_the_coherence_of_an_frf_matrix_as_it_is():
     from flexarm.identify import frf_matrix
-    from flexarm.lscf import coherence_weights, lscf
+    from flexarm.identify.lscf import coherence_weights, lscf
 
     u, y = _one_mode(0.02, seed=7, n=16_384)
     rng = np.random.default_rng(8)
@@ -169,7 +169,7 @@ def test_default_segment_length_comes_from_the_record():
 
 def test_identify_log_runs_by_default_on_the_shipped_hammer_record():
     from flexarm.identify import identify_log
-    from flexarm.logs import read_log
+    from flexarm.identify.records.logs import read_log
 
     log = read_log(IMPACT, columns={"time_s": "X_Value", "voltage_v": "Force (N)",
                                     "tip_accel_m_s2": "Acceleration (m/s^2)"})

@@ -20,9 +20,9 @@ from flexarm.cli import main
 from flexarm.identify import identify_log
 from flexarm.identify.modalfit import ModalFitResult
 from flexarm.identify.peaks import Peak
+from flexarm.identify.records.logs import read_log
 from flexarm.identify.screen import diagram_estimate, screen_fits
 from flexarm.identify.ssi import decimation_factor, ssi
-from flexarm.logs import read_log
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 HITS = [DATA / f"impact_test_{i}.tsv" for i in range(1, 6)]

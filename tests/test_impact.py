@@ -1,4 +1,4 @@
-"""Impact-test tools (flexarm.impact) on the shipped hammer record and on closed forms.
+"""Impact-test tools (flexarm.identify.impact) on the shipped hammer record and on closed forms.
 
 data/impact_test_1.tsv (pyFRF's public hammer test, 25.6 kHz, 1 s, 25600 samples) shows ONE
 hit: the force is below 1 N up to sample 19 (0.85 N), 36.5 N at sample 20 (0.781 ms), peaks
@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy.optimize import curve_fit
 
-from flexarm import impact
 from flexarm.errors import IdentificationError, ParameterError
-from flexarm.logs import read_log
+from flexarm.identify import impact
+from flexarm.identify.records.logs import read_log
 
 IMPACT = Path(__file__).parents[1] / "data" / "impact_test_1.tsv"
 COLUMNS = {"time_s": "X_Value", "voltage_v": "Force (N)",

@@ -1,4 +1,4 @@
-"""p-LSCF estimator, stabilisation diagram and automatic pole selection (flexarm.lscf).
+"""p-LSCF estimator, stabilisation diagram and automatic pole selection (flexarm.identify.lscf).
 
 The reference is a structure written here in closed form: three outputs, two inputs (at outputs
 0 and 2), real normal modes ``psi``, receptance residues ``R_k = psi_k psi_k[inputs]^T /
@@ -15,9 +15,9 @@ import doctest
 import numpy as np
 import pytest
 
-from flexarm import lscf as lscf_module
 from flexarm.errors import IdentificationError, ParameterError
-from flexarm.lscf import lscf, lscf_poles, mac, modal_residues, select_poles, stabilisation
+from flexarm.identify import lscf as lscf_module
+from flexarm.identify.lscf import lscf, lscf_poles, mac, modal_residues, select_poles, stabilisation
 
 F_N = np.array([40.0, 80.0, 80.8, 120.0, 135.0, 400.0])            # [Hz]
 ZETA = np.array([0.010, 0.008, 0.008, 0.010, 0.010, 0.010])       # [-]

@@ -75,7 +75,7 @@ import pytest
 from flexarm import default_parameters
 from flexarm.compare import model_frequencies
 from flexarm.identify import fit_modes, frf_estimate, record_spectrum
-from flexarm.lscf import fit_start, lscf
+from flexarm.identify.lscf import fit_start, lscf
 from flexarm.paper import RESOLUTIONS_HZ
 from flexarm.simulate import simulate_experiment
 

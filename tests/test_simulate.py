@@ -21,7 +21,7 @@ import flexarm
 from flexarm import default_parameters
 from flexarm.cli import build_parser, main
 from flexarm.errors import ModelError, OutputError, ParameterError
-from flexarm.logs import LogWriter, _metadata_lines, read_log
+from flexarm.identify.records.logs import LogWriter, _metadata_lines, read_log
 from flexarm.modes import system_modes
 from flexarm.parameters import parameters_digest
 from flexarm.simulate import (
@@ -607,7 +607,7 @@ def _reference_rows(columns) -> bytes:
 
 def _rows_written(tmp_path, columns, **metadata) -> bytes:
     """The rows (below the header row) of a log written by write_log."""
-    from flexarm.logs import write_log
+    from flexarm.identify.records.logs import write_log
 
     path = write_log(tmp_path / "log.csv", *columns, metadata=metadata or None)
     text = path.read_bytes()
@@ -630,9 +630,9 @@ def test_fast_writer_bytes_equal_pandas_for_adversarial_values(tmp_path):
     assert expected == "".join(f"{a!r},{b!r},{c!r}\n" for a, b, c in
                                zip(*(c.tolist() for c in columns), strict=True)).encode()
     assert _rows_written(tmp_path, columns) == expected
-    import flexarm.logs
+    import flexarm.identify.records.logs
 
-    assert flexarm.logs._fast_formatter()       # the fast path was the one tested
+    assert flexarm.identify.records.logs._fast_formatter()       # the fast path was the one tested
 
 
 @pytest.mark.parametrize("draw", ["bit-patterns", "log-uniform"])
@@ -653,9 +653,9 @@ def test_fast_writer_bytes_equal_pandas_for_random_doubles(tmp_path, draw):
 def test_fast_writer_blocks_and_non_finite_fallback(tmp_path, monkeypatch):
     """Rows split into blocks of 7, one block holding NaN and inf (written by pandas: NaN as
     an empty cell, inf as 'inf'): the bytes of one pandas call."""
-    import flexarm.logs
+    import flexarm.identify.records.logs
 
-    monkeypatch.setattr(flexarm.logs, "_BLOCK_ROWS", 7)
+    monkeypatch.setattr(flexarm.identify.records.logs, "_BLOCK_ROWS", 7)
     rng = np.random.default_rng(3)
     columns = [np.arange(40) / 100.0, rng.standard_normal(40), rng.standard_normal(40) * 1e-4]
     columns[1][9], columns[2][11] = np.nan, -np.inf

@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from flexarm import __version__, validation
+from flexarm import validation
+from flexarm._version import __version__
 from flexarm.errors import ModelError
 from flexarm.parameters import ArmParameters, parameters_digest
 from flexarm.poles import Poles

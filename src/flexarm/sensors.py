@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from flexarm.errors import ParameterError
-from flexarm.logs import SIGNAL_COLUMNS, TWO_INPUT_COLUMNS
+from flexarm.identify.records.logs import SIGNAL_COLUMNS, TWO_INPUT_COLUMNS
 from flexarm.parameters import ArmParameters
 
 __all__ = [
@@ -85,7 +85,7 @@ def check_sensors(params: ArmParameters, sensors: Mapping[str, tuple[int, float]
     >>> check_sensors(default_parameters(), {"mid1_accel_m_s2": (1, 0.25)})
     {'mid1_accel_m_s2': (1, 0.25)}
     """
-    from flexarm.logs import _stated_unit, _unit_key
+    from flexarm.identify.records.logs import _stated_unit, _unit_key
 
     checked: dict[str, tuple[int, float]] = {}
     for name, where in (sensors or {}).items():
@@ -288,7 +288,8 @@ def signal_rows(system: Any, params: ArmParameters, signals: Sequence[str]
     Returns
     -------
     (list of str, ndarray, ndarray)
-        The log columns (:data:`flexarm.logs.SIGNAL_COLUMNS`, the elbow's with two servos),
+        The log columns (:data:`flexarm.identify.records.SIGNAL_COLUMNS`, the elbow's with two
+        servos),
         and their C and D rows.
 
     Notes

@@ -41,11 +41,12 @@ from typing import Any
 
 import numpy as np
 
-from flexarm import __version__, paper, validation
+from flexarm import paper, validation
 from flexarm._lazy import lazy_module
+from flexarm._version import __version__
 from flexarm.errors import ModelError, OutputError, ParameterError
 from flexarm.excitation import NoiseSource
-from flexarm.logs import COLUMNS, EXCITE, TWO_INPUT_COLUMNS, log_writer
+from flexarm.identify.records.logs import COLUMNS, EXCITE, TWO_INPUT_COLUMNS, log_writer
 from flexarm.parameters import ArmParameters, parameters_digest
 from flexarm.sensors import (
     SENSOR_MODE_FACTOR,
@@ -90,7 +91,8 @@ DEFAULTS: dict[str, Any] = {
 
 ProgressCallback = Callable[[float], None]
 
-# ``excite`` is one of flexarm.logs.EXCITE: the noise drives the shoulder v1, the elbow v2,
+# ``excite`` is one of flexarm.identify.records.EXCITE: the noise drives the shoulder v1, the elbow
+# v2,
 # or both with independent streams; anything but the shoulder needs the elbow gain ``kp2``.
 
 
@@ -500,7 +502,7 @@ class Experiment:
         pandas.DataFrame
             Columns ``time_s`` [s], ``voltage_v`` [V], ``tip_accel_m_s2`` [m/s^2]; its
             ``attrs`` hold ``sample_rate_hz`` [Hz] and the header's ``metadata``, as
-            :meth:`flexarm.logs.Log.to_dataframe` gives them for the log read back.
+            :meth:`flexarm.identify.records.Log.to_dataframe` gives them for the log read back.
 
         Examples
         --------
@@ -520,13 +522,14 @@ class Experiment:
         return frame
 
     def as_log(self):
-        """The record as a :class:`flexarm.logs.Log` in memory, as :func:`flexarm.logs.read_log`
+        """The record as a :class:`flexarm.identify.records.Log` in memory, as
+        :func:`flexarm.identify.records.read_log`
         gives it for the file :meth:`to_log` writes: the step from a simulation to
         :func:`flexarm.identify.identify_log` without a file.
 
         Returns
         -------
-        flexarm.logs.Log
+        flexarm.identify.records.Log
             Its ``data`` a copy of :attr:`data`, its ``metadata`` the header's.
 
         Examples
@@ -539,7 +542,7 @@ class Experiment:
         >>> log.sample_rate_hz, log.elbow_angle_deg, log.n_samples
         (100.0, 30.0, 2000)
         """
-        from flexarm.logs import Log
+        from flexarm.identify.records.logs import Log
 
         rate = float(self.metadata["sample_rate_hz"])
         return Log(self.data.copy(), rate, metadata=dict(self.metadata),
@@ -548,7 +551,7 @@ class Experiment:
 
     def to_log(self, path: str | Path) -> Path:
         """Write the CSV log of ``docs/log-format.md`` with the metadata header, atomically."""
-        from flexarm.logs import write_log
+        from flexarm.identify.records.logs import write_log
 
         second = self.data.get("voltage2_v")
         extra = {name: self.data[name].to_numpy() for name in self.data.columns
@@ -589,7 +592,7 @@ class SimulatedLog:
 
         The whole file is read into memory (float64); for a log too long
         for that, read it in pieces with ``pandas.read_csv(..., chunksize=...)``. The file is
-        not recorded as an input (unlike :func:`flexarm.logs.read_log`).
+        not recorded as an input (unlike :func:`flexarm.identify.records.read_log`).
 
         Returns
         -------
@@ -809,7 +812,8 @@ class _Run:
 
     @property
     def columns(self) -> tuple[str, ...]:
-        """The log's columns: :data:`~flexarm.logs.COLUMNS`, or with ``voltage2_v``; then the
+        """The log's columns: :data:`~flexarm.identify.records.COLUMNS`, or with ``voltage2_v``;
+        then the
         further accelerometers and the recorded signals."""
         base = COLUMNS if len(self.sources) == 1 else TWO_INPUT_COLUMNS
         return (*base, *self.sensors, *self.signals)
@@ -967,7 +971,7 @@ def _sensor_header(params, sensors) -> dict[str, Any]:
     (the tip's too) and a unit where the name states none."""
     if not sensors:
         return {}
-    from flexarm.logs import _stated_unit
+    from flexarm.identify.records.logs import _stated_unit
 
     tip = params.link2.length + params.link2.tip_offset
     header: dict[str, Any] = {"outputs": ", ".join(["tip_accel_m_s2", *sensors]),
@@ -1075,7 +1079,8 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
     Without ``out`` the record is held in memory (an :class:`Experiment`). With ``out`` it is
     written to that log file as it is made, chunk by chunk, in bounded memory for records of
     any length (a :class:`SimulatedLog`): each chunk goes into a temporary file beside
-    ``out`` (:func:`flexarm.logs.log_writer`), moved onto ``out`` when the record is complete;
+    ``out`` (:func:`flexarm.identify.records.log_writer`), moved onto ``out`` when the record is
+    complete;
     on any error nothing is left under ``out``. The file is byte for byte
     ``simulate_experiment(...).to_log(out)`` with the same arguments.
 

@@ -93,7 +93,8 @@ _USER_FOLDERS_UNDER_KERNEL = (Path("/dev/shm"),)
 def note_input(path: str | Path) -> None:
     """Remember ``path`` as an input of this process: no output may then replace it.
 
-    Readers (:func:`flexarm.logs.read_log`, :func:`flexarm.parameters.load_parameters`, ...)
+    Readers (:func:`flexarm.identify.records.read_log`, :func:`flexarm.parameters.load_parameters`,
+    ...)
     call this, so ``flexarm identify log.csv --csv log.csv`` is refused before anything is
     written.
 

@@ -21,7 +21,7 @@ import signal
 import sys
 from collections.abc import Iterator, Sequence
 
-from flexarm import __version__
+from flexarm._version import __version__
 from flexarm.errors import FlexarmError
 
 __all__ = ["Terminated", "main", "terminate_on_signals"]

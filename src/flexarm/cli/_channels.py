@@ -20,7 +20,7 @@ import numpy as np
 
 from flexarm.cli._reader import accel_unit_option, column_mapping
 from flexarm.errors import LogFormatError, ParameterError
-from flexarm.logs import (
+from flexarm.identify.records.logs import (
     _ACCEL_UNITS,
     G_M_S2,
     _channel_names,
@@ -32,7 +32,7 @@ from flexarm.logs import (
 )
 
 if TYPE_CHECKING:
-    from flexarm.logs import Log
+    from flexarm.identify.records.logs import Log
     from flexarm.parameters import ArmParameters
 
 __all__ = ["Channel", "add_channel_arguments", "channel_reader_options", "resolve_channels"]

@@ -1,7 +1,8 @@
 """``flexarm identify`` on files of measured FRFs (UFF 58 FRFs, FRF CSV files).
 
 :func:`run_frf` is what ``identify`` runs when its files hold FRFs instead of time records
-(:func:`flexarm.daq.is_frf_file`): every FRF is a channel (several files: their FRFs joined),
+(:func:`flexarm.identify.records.is_frf_file`): every FRF is a channel (several files: their FRFs
+joined),
 identified with :func:`flexarm.identify.identify_frf`.
 """
 
@@ -118,8 +119,8 @@ def _write_shapes(result, path: Path) -> None:
 
 def run_frf(args: argparse.Namespace, paths: list[Path]) -> int:
     """Identify the measured FRFs of ``paths`` with the options of ``identify``."""
-    from flexarm.daq import read_frf
     from flexarm.identify import identify_frf
+    from flexarm.identify.records.daq import read_frf
     from flexarm.tools import check_not_input
 
     _check_options(args)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from flexarm.cli._common import positive_float
 from flexarm.errors import LogFormatError
-from flexarm.logs import COLUMNS, TIME_UNITS, Log, read_log
+from flexarm.identify.records.logs import COLUMNS, TIME_UNITS, Log, read_log
 
 __all__ = ["add_reader_arguments", "check_distinct_records", "read_log_from_args"]
 
@@ -106,7 +106,8 @@ def read_log_from_args(path: str | Path, args: argparse.Namespace) -> Log:
     Returns
     -------
     Log
-        As :func:`flexarm.logs.read_log` returns it; its ``notes`` are left to the caller.
+        As :func:`flexarm.identify.records.read_log` returns it; its ``notes`` are left to the
+        caller.
 
     Raises
     ------

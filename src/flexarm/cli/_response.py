@@ -72,7 +72,7 @@ def _frequencies(args: argparse.Namespace) -> np.ndarray:
 
 def _output_row(args, system, modes, params):
     """An accelerometer ``linkN:X`` as the output: its C, D rows (None for a model output)."""
-    from flexarm.logs import _position
+    from flexarm.identify.records.logs import _position
     from flexarm.sensors import check_sensors, sensor_rows
 
     if not args.frf_output.lower().startswith("link"):

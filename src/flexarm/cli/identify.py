@@ -44,11 +44,11 @@ from flexarm.paper import RESOLUTIONS_HZ
 from flexarm.tools import atomic_write, check_outputs, commit_outputs, note_input
 
 if TYPE_CHECKING:
-    from flexarm.logs import Log
+    from flexarm.identify.records.logs import Log
 
 __all__ = ["register"]
 
-#: ``--window`` values that are impact-test windows (flexarm.impact), not segment windows.
+#: ``--window`` values that are impact-test windows (flexarm.identify.impact), not segment windows.
 IMPACT_WINDOWS = ("force", "exponential")
 
 STABILISATION_FORMATS = ("png", "pdf", "svg", "csv")
@@ -432,8 +432,8 @@ def _write_stabilisation(identification, paths, lines: dict[str, list[float]]) -
 
 def read_record(path: Path, args: argparse.Namespace) -> Log:
     """Read one record file with the reader options: the one place where ``identify`` reads
-    files, any format :func:`flexarm.daq.read_measurement` knows (by the suffix)."""
-    from flexarm.daq import read_measurement
+    files, any format :func:`flexarm.identify.records.read_measurement` knows (by the suffix)."""
+    from flexarm.identify.records.daq import read_measurement
 
     try:
         columns, outputs = channel_reader_options(args)
@@ -449,7 +449,7 @@ def read_record(path: Path, args: argparse.Namespace) -> Log:
 def _frf_files(paths: list[Path]) -> bool:
     """Whether the files hold measured FRFs (all of them) rather than time records (none);
     a mixture is refused."""
-    from flexarm.daq import is_frf_file
+    from flexarm.identify.records.daq import is_frf_file
 
     kinds = [is_frf_file(path) for path in paths]
     if any(kinds) and not all(kinds):
@@ -463,7 +463,7 @@ def _frf_files(paths: list[Path]) -> bool:
 def record_paths(paths: list[Path]) -> list[Path]:
     """The record files named on the command line, a folder standing for its measurement
     files (by suffix, sorted by name); a file named twice is refused."""
-    from flexarm.daq import SUFFIXES
+    from flexarm.identify.records.daq import SUFFIXES
 
     found: list[Path] = []
     for path in paths:
@@ -569,7 +569,7 @@ def _impact_records(logs: list[Log], args: argparse.Namespace
 
     Returns the (u, y) records, the notes and the exponential window (None without one).
     """
-    from flexarm.impact import (
+    from flexarm.identify.impact import (
         check_clipping,
         check_double_hit,
         exponential_window,
@@ -616,7 +616,7 @@ def _impact_records(logs: list[Log], args: argparse.Namespace
 
 def _correct_damping(identification, window) -> tuple[object, list[str], list[float]]:
     """The fits' damping before the exponential window (the exact shift of each pole's real
-    part, :meth:`flexarm.impact.ExponentialWindow.corrected_damping`), with a note per mode
+    part, :meth:`flexarm.identify.impact.ExponentialWindow.corrected_damping`), with a note per mode
     and the damping identified on the windowed records."""
     import dataclasses
 
@@ -728,7 +728,7 @@ def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarra
     Returns the JSON part, the per-mode (index, fit, residues) and notes.
     """
     from flexarm.identify import fit_mode_shapes, frf_matrix, frf_matrix_records
-    from flexarm.lscf import _s_pole, mac
+    from flexarm.identify.lscf import _s_pole, mac
 
     outputs = [c for c in channels if c.role == "output"]
     estimates = []

@@ -24,7 +24,7 @@ from flexarm.cli._common import (
 )
 from flexarm.cli._move import add_move_arguments, run_move
 from flexarm.errors import ModelError, OutputError, ParameterError
-from flexarm.logs import EXCITE, SAMPLE_RATE_BOUNDS_HZ, _position
+from flexarm.identify.records.logs import EXCITE, SAMPLE_RATE_BOUNDS_HZ, _position
 from flexarm.parameters import load_parameters
 from flexarm.sensors import SENSOR_MODE_FACTOR, SIGNALS
 from flexarm.simulate import DEFAULTS, check_log_fits, simulate_experiment

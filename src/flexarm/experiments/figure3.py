@@ -29,7 +29,7 @@ from flexarm.experiments import (
     write_csv,
 )
 from flexarm.identify import Identification, identify_log
-from flexarm.logs import Log, read_log
+from flexarm.identify.records.logs import Log, read_log
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
 from flexarm.simulate import simulate_experiment
@@ -106,7 +106,7 @@ class UserLog:
     path : Path
         The file.
     log : Log
-        What :func:`flexarm.logs.read_log` read.
+        What :func:`flexarm.identify.records.read_log` read.
     kp : float
         Shoulder gain K_P of the closed-loop comparison [V/rad]: the header's
         ``kp_v_per_rad``, or the study's when the header has none.

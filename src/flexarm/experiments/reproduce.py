@@ -20,7 +20,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from flexarm import __version__
+from flexarm._version import __version__
 from flexarm.errors import OutputError
 from flexarm.experiments import (
     Progress,

@@ -21,9 +21,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from flexarm.daq import FRF_CSV_COLUMNS as _FRF_CSV_COLUMNS
 from flexarm.errors import OutputError
 from flexarm.formatting import plural
+from flexarm.identify.records.daq import FRF_CSV_COLUMNS as _FRF_CSV_COLUMNS
 from flexarm.tools import atomic_path, atomic_write
 
 if TYPE_CHECKING:
@@ -33,7 +33,7 @@ if TYPE_CHECKING:
 __all__ = ["FRF_CSV_COLUMNS", "SHAPES_CSV_COLUMNS", "channel_unit", "uff_first_bin",
            "write_frf_csv", "write_shapes_csv", "write_uff58"]
 
-#: Columns of :func:`write_frf_csv` (what :func:`flexarm.daq.read_frf` reads back).
+#: Columns of :func:`write_frf_csv` (what :func:`flexarm.identify.records.read_frf` reads back).
 FRF_CSV_COLUMNS = _FRF_CSV_COLUMNS
 #: Columns of :func:`write_shapes_csv`.
 SHAPES_CSV_COLUMNS = ("mode", "frequency_hz", "damping_ratio", "channel", "unit",

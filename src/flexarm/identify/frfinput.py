@@ -1,6 +1,7 @@
 """Identification of measured FRFs: peaks or p-LSCF poles, the modal fit, the mode shapes.
 
-The FRFs of a file (:func:`flexarm.daq.read_frf`: UFF data-set 58 FRFs, or FRF CSV files) are
+The FRFs of a file (:func:`flexarm.identify.records.read_frf`: UFF data-set 58 FRFs, or FRF CSV
+files) are
 the data, not a record: there is no record spectrum to fit and no segment to average, so the
 modal fit is made on the FRFs themselves, one set of poles common to all of them and a residue
 per FRF (:func:`fit_modes_frf`). :func:`identify_frf` runs what ``flexarm identify`` runs on
@@ -52,7 +53,7 @@ from flexarm.identify.peaks import _FIRST_BIN, _MAIN_LOBE_BINS, _PICKED_ON, Peak
 from flexarm.identify.spectra import FRFMatrix, _check_intervals, _in_intervals
 
 if TYPE_CHECKING:
-    from flexarm.lscf import LSCFResult
+    from flexarm.identify.lscf import LSCFResult
 
 optimize = lazy_module("scipy.optimize")
 stats = lazy_module("scipy.stats")
@@ -148,7 +149,7 @@ class FRFIdentification:
         >>> identify_frf(frf, n_peaks=2).auto_mac().round(3).tolist()
         [[1.0, 0.0], [0.0, 1.0]]
         """
-        from flexarm.lscf import mac
+        from flexarm.identify.lscf import mac
 
         if self.shapes is None:
             return np.empty((0, 0))
@@ -256,7 +257,7 @@ def pick_peaks_frf(frf: FRFMatrix, n_peaks: int, *, band: tuple[float, float] | 
     Parameters
     ----------
     frf : FRFMatrix
-        The FRFs (:func:`flexarm.daq.read_frf`), one input.
+        The FRFs (:func:`flexarm.identify.records.read_frf`), one input.
     n_peaks : int
         Number of peaks wanted.
     band : (float, float), optional
@@ -439,7 +440,7 @@ def fit_modes_frf(frf: FRFMatrix, peaks: Sequence[Peak], *,
     frf : FRFMatrix
         The FRFs (one input).
     peaks : sequence of Peak
-        Starting points (:func:`pick_peaks_frf` or :func:`flexarm.lscf.fit_start`).
+        Starting points (:func:`pick_peaks_frf` or :func:`flexarm.identify.lscf.fit_start`).
     band : (float, float), optional
         Restrict the fit to this interval [Hz].
     exclude : sequence of (float, float), optional
@@ -575,17 +576,18 @@ def identify_frf(frf: FRFMatrix, *, method: str = "peaks", n_peaks: int = 3,
 
     What ``flexarm identify`` runs on a file of FRFs; in Python::
 
-        from flexarm.daq import read_frf
+        from flexarm.identify.records.daq import read_frf
         result = identify_frf(read_frf("frfs.uff"), method="lscf", band=(600, 3200))
 
     Parameters
     ----------
     frf : FRFMatrix
-        Measured FRFs of one input (:func:`flexarm.daq.read_frf`).
+        Measured FRFs of one input (:func:`flexarm.identify.records.read_frf`).
     method : {"peaks", "lscf"}, optional
         Start the fits at the peaks of the summed |H| (:func:`pick_peaks_frf`; ``n_peaks``,
         ``prominence``, ``select``) or at the poles the p-LSCF stabilisation diagram of all
-        FRFs selects (:func:`flexarm.lscf.lscf`, :func:`flexarm.lscf.fit_start`: every
+        FRFs selects (:func:`flexarm.identify.lscf.lscf`, :func:`flexarm.identify.lscf.fit_start`:
+        every
         selected pole is fitted).
     n_peaks, prominence, select
         With ``"peaks"``: see :func:`pick_peaks_frf`.
@@ -629,7 +631,7 @@ def identify_frf(frf: FRFMatrix, *, method: str = "peaks", n_peaks: int = 3,
     >>> [round(x.frequency_hz, 3) for x in result.fits]
     [40.0, 120.0]
     """
-    from flexarm.lscf import lscf
+    from flexarm.identify.lscf import lscf
 
     if method not in METHODS:
         raise IdentificationError(f"method {method!r} is not one of {', '.join(METHODS)}")

@@ -1,10 +1,11 @@
 """Several response channels: mode shapes at the sensors from an FRF matrix, and the model's.
 
 :func:`fit_mode_shapes` fits one set of poles common to every channel (p-LSCF,
-:func:`flexarm.lscf.lscf`) and then a residue per channel with the poles fixed (LSFD,
-:func:`flexarm.lscf.modal_residues`): the residues of one mode across the outputs are its shape
+:func:`flexarm.identify.lscf.lscf`) and then a residue per channel with the poles fixed (LSFD,
+:func:`flexarm.identify.lscf.modal_residues`): the residues of one mode across the outputs are its
+shape
 at the sensors. :func:`model_shapes_at` gives the closed-loop model's shapes at the same
-sensor positions, to set beside them with :func:`flexarm.lscf.mac`.
+sensor positions, to set beside them with :func:`flexarm.identify.lscf.mac`.
 
 Notes
 -----
@@ -128,13 +129,14 @@ def fit_mode_shapes(estimate: FRFMatrix, *, band: tuple[float, float] | None = N
         least-squares fit over decades of an accelerance is ruled by its high-frequency end,
         so a mode an order of magnitude below the others needs its own band.
     orders : iterable of int, optional
-        Model orders of the p-LSCF stabilisation diagram (:func:`flexarm.lscf.lscf`); orders
+        Model orders of the p-LSCF stabilisation diagram (:func:`flexarm.identify.lscf.lscf`);
+        orders
         too high for a band's bins are dropped.
     poles : sequence of complex, optional
         Continuous poles [rad/s] to use instead (e.g. from :func:`flexarm.identify.fit_modes`)
         with one ``band``; then ``orders`` is not used.
     residual_powers : sequence of int, optional
-        Residual terms of the residue fit (:func:`flexarm.lscf.modal_residues`).
+        Residual terms of the residue fit (:func:`flexarm.identify.lscf.modal_residues`).
 
     Returns
     -------
@@ -162,7 +164,7 @@ def fit_mode_shapes(estimate: FRFMatrix, *, band: tuple[float, float] | None = N
     >>> fit.frequency_hz.round(1), fit.mode_shape.real.round(3)
     (array([10.]), array([[ 0.894, -0.447]]))
     """
-    from flexarm.lscf import lscf, modal_residues
+    from flexarm.identify.lscf import lscf, modal_residues
 
     if (band is None) == (bands is None):
         raise IdentificationError("give one band or several bands, not both or neither")

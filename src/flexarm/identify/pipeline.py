@@ -37,8 +37,8 @@ pd = lazy_module("pandas")
 _HZ = re.compile(r"(?<![-+.0-9])([0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)\s*Hz\b")
 
 if TYPE_CHECKING:
-    from flexarm.logs import Log
-    from flexarm.lscf import LSCFResult
+    from flexarm.identify.lscf import LSCFResult
+    from flexarm.identify.records.logs import Log
 
 METHODS = ("peaks", "lscf", "ssi")
 LSCF_WEIGHTS = ("auto", "coherence", "unit")
@@ -47,7 +47,8 @@ LSCF_WEIGHTS = ("auto", "coherence", "unit")
 _COHERENCE_WEIGHT_MIN_SEGMENTS = 10
 _MAX_DEFAULT_ORDER = 40
 # With model frequencies, a model mode no cluster matches is selected if the diagram's poles
-# in its interval carry the FRF: their own term peaks at >= 1 |H| (flexarm.lscf.select_poles,
+# in its interval carry the FRF: their own term peaks at >= 1 |H|
+# (flexarm.identify.lscf.select_poles,
 # model_support; measured on the virtual logs, docs/identification.md section 10)
 _MODEL_SUPPORT = 1.0
 
@@ -67,7 +68,7 @@ class Identification:
     :func:`flexarm.compare.compare_identification`). ``method`` is how the fits were
     started: ``"peaks"`` (picked on |H1|) or ``"lscf"``, in which case ``lscf`` holds the
     stabilisation diagram and the selected poles and ``peaks`` are the starts made from them
-    (:func:`flexarm.lscf.fit_start`). ``passed_over`` are the maxima that qualified on
+    (:func:`flexarm.identify.lscf.fit_start`). ``passed_over`` are the maxima that qualified on
     prominence but were not reported, with the reason (coherence floor, rank), and
     ``skipped`` the peaks below the lowest frequency the modal fit supports on the record
     (:func:`flexarm.identify.modalfit.lowest_fit_frequency_hz`). ``frf_matrix`` is the
@@ -293,8 +294,9 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         Channel names, the record's origin and its elbow angle [deg], carried to the result.
     method : {"peaks", "lscf", "ssi"}, optional
         How the fits are started: at peaks picked on |H1| (default), at the poles that the
-        p-LSCF stabilisation diagram of the estimate selects (:func:`flexarm.lscf.lscf`,
-        :func:`flexarm.lscf.fit_start`), or at those of the input-output subspace diagram of
+        p-LSCF stabilisation diagram of the estimate selects (:func:`flexarm.identify.lscf.lscf`,
+        :func:`flexarm.identify.lscf.fit_start`), or at those of the input-output subspace diagram
+        of
         the record (:func:`flexarm.identify.ssi.ssi`, time domain, no FRF estimate;
         ``model_hz`` is then unused); ``n_peaks``, ``prominence``, ``select`` and ``flank``
         are unused by both. With a diagram, a fit that wandered off its start, whose interval
@@ -312,7 +314,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         the band, and at most 40.
     lscf_weights : {"auto", "coherence", "unit"}, optional
         Equation weights of the estimator: the inverse standard deviation of H1 from the
-        coherence (:func:`flexarm.lscf.coherence_weights`; best on the noise-excited logs),
+        coherence (:func:`flexarm.identify.lscf.coherence_weights`; best on the noise-excited logs),
         unit weights (best on the 5-average hammer record), or ``"auto"``: coherence with at
         least 10 Welch averages, else unit. A note says which was used.
     max_damping : float, optional
@@ -327,7 +329,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     model_support : float or None, optional
         With ``model_hz``: the least peak of such a pole's own term, as a fraction of the
         measured ``|H|`` at its frequency, for it to be selected with the model's support
-        (:func:`flexarm.lscf.select_poles`); default 1 (the pole carries the FRF there:
+        (:func:`flexarm.identify.lscf.select_poles`); default 1 (the pole carries the FRF there:
         measured on the virtual logs, docs/identification.md section 10). ``None``: only the
         data's clusters are selected, whatever the model predicts.
     seed_from_model : bool, optional
@@ -419,7 +421,7 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
     """:func:`identify` with ``method="lscf"``: diagram, selection, fit started from it."""
     import numpy as np
 
-    from flexarm.lscf import fit_start, lscf
+    from flexarm.identify.lscf import fit_start, lscf
 
     if lscf_weights not in LSCF_WEIGHTS:
         raise IdentificationError(f"lscf_weights {lscf_weights!r} is not one of "
@@ -497,7 +499,7 @@ def _identify_lscf_record(records, sample_rate_hz: float, *, estimate, lo: float
 
     import numpy as np
 
-    from flexarm.lscf import fit_start, lscf
+    from flexarm.identify.lscf import fit_start, lscf
 
     spectra = record_spectra(records, sample_rate_hz)
     spectrum = spectra[0]
@@ -567,8 +569,8 @@ def _identify_ssi(u, y, sample_rate_hz: float, *, resolution_hz: float, band, ex
 
     import numpy as np
 
+    from flexarm.identify.lscf import fit_start
     from flexarm.identify.ssi import DEFAULT_BLOCK_ROWS, DEFAULT_MAX_ORDER, ssi
-    from flexarm.lscf import fit_start
 
     records = [(u, y)]
     estimate = frf_estimate_records(records, sample_rate_hz, resolution_hz=resolution_hz,
@@ -938,9 +940,9 @@ def leakage_notes(estimate: FRFEstimate, peaks: Sequence[Peak],
 
 
 def _as_log(log: object) -> Log:
-    """A :class:`flexarm.logs.Log` of what :func:`identify_log` was given, or a one-line
+    """A :class:`flexarm.identify.records.Log` of what :func:`identify_log` was given, or a one-line
     refusal."""
-    from flexarm.logs import Log
+    from flexarm.identify.records.logs import Log
 
     if isinstance(log, Log):
         return log
@@ -950,10 +952,10 @@ def _as_log(log: object) -> Log:
     if isinstance(log, str | os.PathLike):
         raise IdentificationError(
             f"log {str(log)!r} is a path: identify_log takes a Log; read the file first "
-            f"(flexarm.read_log({str(log)!r}), or flexarm.daq.read_measurement for TDMS, UFF, "
-            ".mat, HDF5)")
-    raise IdentificationError(f"log: expected a flexarm.logs.Log or a simulated Experiment, "
-                              f"got {type(log).__name__}")
+            f"(flexarm.read_log({str(log)!r}), or flexarm.identify.records.read_measurement "
+            "for TDMS, UFF, .mat, HDF5)")
+    raise IdentificationError("log: expected a flexarm.identify.records.Log or a simulated "
+                              f"Experiment, got {type(log).__name__}")
 
 
 def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int = 3,
@@ -970,7 +972,7 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
                  seed_from_model: bool = False,
                  block_rows: int | None = None,
                  lscf_diagram: str = "welch") -> Identification:
-    """:func:`identify` of a :class:`flexarm.logs.Log` (input ``voltage_v``, output
+    """:func:`identify` of a :class:`flexarm.identify.records.Log` (input ``voltage_v``, output
     ``tip_accel_m_s2``).
 
     A log of two inputs (``voltage2_v``, both servos excited) is identified by
@@ -979,9 +981,9 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
 
     Parameters
     ----------
-    log : flexarm.logs.Log or flexarm.simulate.Experiment
-        The record: a log read from a file (:func:`flexarm.logs.read_log`,
-        :func:`flexarm.daq.read_measurement`), or a simulated experiment in memory (its
+    log : flexarm.identify.records.Log or flexarm.simulate.Experiment
+        The record: a log read from a file (:func:`flexarm.identify.records.read_log`,
+        :func:`flexarm.identify.records.read_measurement`), or a simulated experiment in memory (its
         :meth:`~flexarm.simulate.Experiment.as_log`). A path is refused: read it first.
     resolution_hz, n_peaks, band, exclude, estimator, window, overlap, min_coherence
         See :func:`identify`.
@@ -1012,7 +1014,7 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
     --------
     >>> import numpy as np, pandas as pd
     >>> from scipy import signal
-    >>> from flexarm.logs import Log
+    >>> from flexarm.identify.records.logs import Log
     >>> rng = np.random.default_rng(1)
     >>> u = rng.standard_normal(40_000)
     >>> wn, zeta = 2 * np.pi * 5.0, 0.02

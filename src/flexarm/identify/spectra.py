@@ -743,11 +743,12 @@ class FRFMatrix:
     unit : str or None
         Unit of the FRF (``"m/s^2/N"``), when known.
     source : str or None
-        The file the FRFs were read from (:func:`flexarm.daq.read_frf`).
+        The file the FRFs were read from (:func:`flexarm.identify.records.read_frf`).
 
     Notes
     -----
-    A matrix read from a file of measured FRFs (:func:`flexarm.daq.read_frf`) has no spectra
+    A matrix read from a file of measured FRFs (:func:`flexarm.identify.records.read_frf`) has no
+    spectra
     and no segments: ``nperseg``, ``noverlap``, ``sample_rate_hz``, ``window``, ``guu``,
     ``guy``, ``gyy`` are None, ``n_averages`` is what the file states (None if it states
     nothing), and ``coherence`` is NaN where the file gives none (not known).

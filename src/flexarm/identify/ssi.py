@@ -3,8 +3,8 @@
 A time-domain estimator of the poles of one input-output record, for the cases where an FRF
 estimate cannot carry the modes (modes narrower than its bin, a few bins above 0 Hz, or a
 short transient record). Arrays in, no knowledge of the arm; the diagram and the automatic
-selection are :mod:`flexarm.lscf`'s (:class:`~flexarm.lscf.StabilisationDiagram`,
-:func:`~flexarm.lscf.select_poles`), so that both estimators are read, drawn and exported
+selection are :mod:`flexarm.identify.lscf`'s (:class:`~flexarm.identify.lscf.StabilisationDiagram`,
+:func:`~flexarm.identify.lscf.select_poles`), so that both estimators are read, drawn and exported
 alike.
 
 Notes
@@ -47,7 +47,7 @@ from numpy.typing import ArrayLike
 
 from flexarm import validation
 from flexarm.errors import IdentificationError
-from flexarm.lscf import LSCFResult, StabilisationDiagram, _nearest, select_poles
+from flexarm.identify.lscf import LSCFResult, StabilisationDiagram, _nearest, select_poles
 
 __all__ = ["decimation_factor", "ssi", "ssi_diagram"]
 
@@ -120,7 +120,7 @@ def ssi_diagram(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     max_damping : float, optional
         Poles at or above this damping ratio are dropped [-].
     f_tol, zeta_tol, f_tol_hz : float, optional
-        Stability criteria, as in :func:`flexarm.lscf.stabilisation`; ``f_tol_hz`` defaults
+        Stability criteria, as in :func:`flexarm.identify.lscf.stabilisation`; ``f_tol_hz`` defaults
         to half the bin of the record, ``1 / (2 T)`` [Hz].
     frf : (frequency_hz, frf), optional
         An FRF to draw behind the diagram and to fit the residues of the selection on;
@@ -128,7 +128,7 @@ def ssi_diagram(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
 
     Returns
     -------
-    flexarm.lscf.StabilisationDiagram
+    flexarm.identify.lscf.StabilisationDiagram
         Mode vectors and participation factors are 1 (one input, one output).
 
     Raises
@@ -230,7 +230,7 @@ def ssi(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *, band: tuple[float,
         frf: tuple[ArrayLike, ArrayLike] | None = None) -> LSCFResult:
     """SSI stabilisation diagram and its automatically selected poles.
 
-    The diagram of :func:`ssi_diagram`; the selection of :func:`flexarm.lscf.select_poles`
+    The diagram of :func:`ssi_diagram`; the selection of :func:`flexarm.identify.lscf.select_poles`
     (clusters of poles stable in frequency that repeat over ``min_fraction`` of the orders).
 
     Parameters
@@ -244,7 +244,7 @@ def ssi(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *, band: tuple[float,
 
     Returns
     -------
-    flexarm.lscf.LSCFResult
+    flexarm.identify.lscf.LSCFResult
         The diagram and the selected poles (``expected_hz`` None).
 
     Examples

@@ -363,7 +363,7 @@ def write_log(path: str | Path, time_s: ArrayLike, voltage_v: ArrayLike,
     >>> import tempfile
     >>> from pathlib import Path
     >>> import numpy as np
-    >>> from flexarm.logs import read_log, write_log
+    >>> from flexarm.identify.records.logs import read_log, write_log
     >>> from flexarm.tools import forget_inputs
     >>> tmp = tempfile.TemporaryDirectory()
     >>> t = np.arange(200) / 100.0
@@ -429,7 +429,7 @@ def write_log_frame(path: str | Path, frame: pd.DataFrame,
     >>> import tempfile
     >>> from pathlib import Path
     >>> import pandas as pd
-    >>> from flexarm.logs import write_log_frame
+    >>> from flexarm.identify.records.logs import write_log_frame
     >>> tmp = tempfile.TemporaryDirectory()
     >>> frame = pd.DataFrame({"voltage_v": [0.0, 0.5], "time_s": [0.0, 0.01],
     ...                       "tip_accel_m_s2": [0.0, -0.02]})
@@ -634,7 +634,7 @@ class Log:
         --------
         >>> import tempfile
         >>> from pathlib import Path
-        >>> from flexarm.logs import read_log
+        >>> from flexarm.identify.records.logs import read_log
         >>> from flexarm.tools import forget_inputs
         >>> tmp = tempfile.TemporaryDirectory()
         >>> path = Path(tmp.name) / "rig.csv"
@@ -1379,7 +1379,8 @@ def _build_log(path: Path, names: list[str],
                unit_names: Sequence[str] | None = None,
                channels: Sequence[str] | None = None) -> Log:
     """The checks and the :class:`Log` shared by :func:`read_log` and the other formats'
-    readers (:mod:`flexarm.daq`): column mapping, units, values, time and sample rate.
+    readers (:mod:`flexarm.identify.records.daq`): column mapping, units, values, time and sample
+    rate.
 
     ``names`` are the channels' names as the file has them; ``read_values(used)`` gives the
     used channels (indices into ``names``) as float64 of shape (n, len(used)). Messages name

@@ -1,6 +1,7 @@
-"""Measurement files of data-acquisition systems, read into the same :class:`~flexarm.logs.Log`.
+"""Measurement files of data-acquisition systems, read into the same
+:class:`~flexarm.identify.records.Log`.
 
-Besides the CSV/TSV logs of :func:`flexarm.logs.read_log`, a lab's DAQ exports
+Besides the CSV/TSV logs of :func:`flexarm.identify.records.read_log`, a lab's DAQ exports
 
 - NI TDMS (LabVIEW, DAQmx), read with npTDMS: one channel per TDMS channel, named by the
   channel (``group/channel`` when the file has several groups); the unit from the channel's
@@ -16,7 +17,7 @@ Besides the CSV/TSV logs of :func:`flexarm.logs.read_log`, a lab's DAQ exports
   (``sensors/tip``); its ``unit`` (or ``units``) attribute is its unit; the root group's
   attributes, and scalar or string datasets, are the metadata.
 
-Every reader hands its channels to the checks of :func:`flexarm.logs.read_log` (the same
+Every reader hands its channels to the checks of :func:`flexarm.identify.records.read_log` (the same
 code): mapping by name with ``columns`` and the aliases, ``ignore_columns`` for the rest,
 units (``g``, ``ms``, ``mV``), values beyond the numerics, silent (constant) channels, the
 time column's uniformity, sample rates stated twice that disagree, and the sample-rate bounds.
@@ -42,9 +43,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from flexarm import logs
 from flexarm.errors import LogFormatError
-from flexarm.logs import Log
+from flexarm.identify.records import logs
+from flexarm.identify.records.logs import Log
 from flexarm.tools import check_input_file, note_input
 
 if TYPE_CHECKING:
@@ -223,7 +224,7 @@ def _build(path: Path, found: _Channels, *, columns: Mapping[str, str] | None,
            ignore_columns: str | Sequence[str], accel_unit: str | None,
            time_unit: str | None, sample_rate_hz: float | None, time_tolerance: float,
            gap_factor: float, min_samples: int, channels: Sequence[str] | None = None) -> Log:
-    """The channels through :func:`flexarm.logs.read_log`'s own checks."""
+    """The channels through :func:`flexarm.identify.records.read_log`'s own checks."""
     ignore = (ignore_columns,) if isinstance(ignore_columns, str) else tuple(ignore_columns)
     for key, where, value in found.nonfinite:
         raise LogFormatError(f"{path}: {where} {key} = {value!r}: not a finite number (a "
@@ -329,8 +330,9 @@ def _uff_channels(path: Path, tolerance: float) -> _Channels:
         name = str(dataset.get("id1", "")).strip()
         func_type = dataset.get("func_type")
         if func_type != _UFF_TIME_RESPONSE:
-            what = (" (an FRF: read the file with flexarm.daq.read_frf; flexarm identify "
-                    "reads a file of FRFs as FRFs)" if func_type == _UFF_FRF else "")
+            what = (" (an FRF: read the file with flexarm.identify.records.read_frf; "
+                    "flexarm identify reads a file of FRFs as FRFs)"
+                    if func_type == _UFF_FRF else "")
             raise LogFormatError(f"{path}: data-set {number} {logs._show(name)} has function "
                                  f"type {func_type}{what}, not a time response "
                                  f"({_UFF_TIME_RESPONSE})")
@@ -456,17 +458,18 @@ def read_tdms(path: str | Path, *, columns: Mapping[str, str] | None = None,
               time_unit: str | None = None, sample_rate_hz: float | None = None,
               time_tolerance: float = 1e-3, gap_factor: float = 1.5,
               min_samples: int = 8, channels: Sequence[str] | None = None) -> Log:
-    """Read an NI TDMS file (npTDMS) into a :class:`~flexarm.logs.Log`.
+    """Read an NI TDMS file (npTDMS) into a :class:`~flexarm.identify.records.Log`.
 
     Parameters
     ----------
     path : str or Path
         The ``.tdms`` file.
     columns, ignore_columns, accel_unit, time_unit, sample_rate_hz : optional
-        As in :func:`flexarm.logs.read_log`, with TDMS channel names (``group/channel`` when
+        As in :func:`flexarm.identify.records.read_log`, with TDMS channel names (``group/channel``
+        when
         the file has several groups) for column names.
     time_tolerance, gap_factor, min_samples, channels : optional
-        As in :func:`flexarm.logs.read_log`.
+        As in :func:`flexarm.identify.records.read_log`.
 
     Returns
     -------
@@ -478,7 +481,7 @@ def read_tdms(path: str | Path, *, columns: Mapping[str, str] | None = None,
     ------
     LogFormatError
         One line naming the file: not TDMS, truncated, a channel missing or refused by the
-        checks of :func:`flexarm.logs.read_log`.
+        checks of :func:`flexarm.identify.records.read_log`.
 
     Examples
     --------
@@ -510,9 +513,10 @@ def read_uff(path: str | Path, *, columns: Mapping[str, str] | None = None,
     path : str or Path
         The ``.uff`` or ``.unv`` file.
     columns, ignore_columns, accel_unit, time_unit, sample_rate_hz : optional
-        As in :func:`flexarm.logs.read_log`, with each data-set's ``id1`` line as its name.
+        As in :func:`flexarm.identify.records.read_log`, with each data-set's ``id1`` line as its
+        name.
     time_tolerance, gap_factor, min_samples, channels : optional
-        As in :func:`flexarm.logs.read_log`.
+        As in :func:`flexarm.identify.records.read_log`.
 
     Returns
     -------
@@ -524,7 +528,7 @@ def read_uff(path: str | Path, *, columns: Mapping[str, str] | None = None,
     LogFormatError
         One line naming the file: not UFF, truncated, a data-set 58 that is not a time
         response (function type 1) or not evenly sampled, a channel missing or refused by the
-        checks of :func:`flexarm.logs.read_log`.
+        checks of :func:`flexarm.identify.records.read_log`.
 
     Examples
     --------
@@ -561,9 +565,9 @@ def read_mat(path: str | Path, *, columns: Mapping[str, str] | None = None,
         The ``.mat`` file. Vector variables are channels; scalar and text variables are the
         metadata (``sample_rate_hz``, ``elbow_angle_deg``, ``accel_unit``).
     columns, ignore_columns, accel_unit, time_unit, sample_rate_hz : optional
-        As in :func:`flexarm.logs.read_log`, with variable names for column names.
+        As in :func:`flexarm.identify.records.read_log`, with variable names for column names.
     time_tolerance, gap_factor, min_samples, channels : optional
-        As in :func:`flexarm.logs.read_log`.
+        As in :func:`flexarm.identify.records.read_log`.
 
     Returns
     -------
@@ -574,7 +578,7 @@ def read_mat(path: str | Path, *, columns: Mapping[str, str] | None = None,
     LogFormatError
         One line naming the file: not a MAT-file, truncated, a matrix or struct where a
         channel is wanted, a channel missing or refused by the checks of
-        :func:`flexarm.logs.read_log`.
+        :func:`flexarm.identify.records.read_log`.
 
     Examples
     --------
@@ -606,9 +610,9 @@ def read_hdf5(path: str | Path, *, columns: Mapping[str, str] | None = None,
         their path without the leading ``/`` (``sensors/tip``), their unit the ``unit`` or
         ``units`` attribute; the root's attributes and scalar or text datasets are metadata.
     columns, ignore_columns, accel_unit, time_unit, sample_rate_hz : optional
-        As in :func:`flexarm.logs.read_log`, with dataset paths for column names.
+        As in :func:`flexarm.identify.records.read_log`, with dataset paths for column names.
     time_tolerance, gap_factor, min_samples, channels : optional
-        As in :func:`flexarm.logs.read_log`.
+        As in :func:`flexarm.identify.records.read_log`.
 
     Returns
     -------
@@ -618,7 +622,7 @@ def read_hdf5(path: str | Path, *, columns: Mapping[str, str] | None = None,
     ------
     LogFormatError
         One line naming the file: not HDF5, truncated, a channel missing or refused by the
-        checks of :func:`flexarm.logs.read_log`.
+        checks of :func:`flexarm.identify.records.read_log`.
 
     Examples
     --------
@@ -653,15 +657,15 @@ def read_measurement(path: str | Path, *, columns: Mapping[str, str] | None = No
     Parameters
     ----------
     path : str or Path
-        ``.csv``, ``.tsv``, ``.txt`` (:func:`flexarm.logs.read_log`), ``.tdms``
+        ``.csv``, ``.tsv``, ``.txt`` (:func:`flexarm.identify.records.read_log`), ``.tdms``
         (:func:`read_tdms`), ``.uff``, ``.unv`` (:func:`read_uff`), ``.mat``
         (:func:`read_mat`), ``.h5``, ``.hdf5``, ``.hdf`` (:func:`read_hdf5`); case is ignored.
     separator, decimal : str, optional
-        CSV only (see :func:`flexarm.logs.read_log`); refused for the other formats.
+        CSV only (see :func:`flexarm.identify.records.read_log`); refused for the other formats.
     columns, ignore_columns, accel_unit, time_unit, sample_rate_hz : optional
-        As in :func:`flexarm.logs.read_log`.
+        As in :func:`flexarm.identify.records.read_log`.
     time_tolerance, gap_factor, min_samples, channels : optional
-        As in :func:`flexarm.logs.read_log`.
+        As in :func:`flexarm.identify.records.read_log`.
 
     Returns
     -------
@@ -675,7 +679,7 @@ def read_measurement(path: str | Path, *, columns: Mapping[str, str] | None = No
     Examples
     --------
     >>> import tempfile
-    >>> from flexarm.logs import write_log
+    >>> from flexarm.identify.records.logs import write_log
     >>> path = Path(tempfile.mkdtemp()) / "hit.csv"
     >>> t = np.arange(64) / 1000.0
     >>> _ = write_log(path, t, np.exp(-t / 0.005), np.sin(300 * t))

@@ -1,0 +1,4 @@
+"""The version of flexarm, in a module of its own so that any module can state it without
+importing the package's front door."""
+
+__version__ = "0.1.0"
