@@ -1,0 +1,29 @@
+"""The arm-specific layer above identification: what flexarm identifies from records set
+beside what the arm model predicts at the same configuration.
+
+* :mod:`~flexarm.compare.frequencies`: identified resonances against the model's clamped,
+  spring-hinged and closed-loop frequencies (:func:`compare_identification`).
+
+The identification package (:mod:`flexarm.identify`) knows nothing of the arm; everything
+that needs the model to judge an identified mode lives here.
+"""
+
+from __future__ import annotations
+
+from flexarm.compare.frequencies import (
+    Comparison,
+    LogModel,
+    ModelFrequencies,
+    compare_identification,
+    match_modes,
+    model_frequencies,
+)
+
+__all__ = [
+    "Comparison",
+    "LogModel",
+    "ModelFrequencies",
+    "compare_identification",
+    "match_modes",
+    "model_frequencies",
+]
