@@ -9,8 +9,9 @@ import re
 import pytest
 
 MODULES = ["parameters", "servo", "dynamic_stiffness", "modes", "fem", "printed", "statespace",
-           "excitation", "simulate", "logs", "identify", "identify.exports", "identify.figures",
-           "compare", "tools", "calibrate", "lscf", "daq", "impact", "plan", "poles", "validation",
+           "excitation", "simulate", "identify.records", "identify", "identify.exports",
+           "identify.figures", "compare", "tools", "calibrate", "identify.lscf", "identify.impact",
+           "plan", "poles", "validation",
            "shaping", "move",
            "sensors", "response"]
 
