@@ -217,7 +217,7 @@ def _scan_case(total: int, seed: int):
 @pytest.mark.parametrize("step", [2, 4, 16])
 def test_first_order_scan_equals_the_recursion(total, step):
     """All columns at once, superblocks of ``step`` nested to any depth, ragged ends."""
-    from flexarm.simulate import _first_order_scan
+    from flexarm.simulate.engine import _first_order_scan
 
     mu, e, z0, ref, z = _scan_case(total, total + 100 * step)
     out = np.full_like(ref, np.nan)
@@ -232,7 +232,7 @@ def test_first_order_scan_equals_the_recursion(total, step):
 def test_compiled_scan_equals_the_recursion(total):
     """The numba loop (numba is in the test extras: the test fails rather than skips
     without it), against the Python recursion."""
-    from flexarm.simulate import _compiled_scan
+    from flexarm.simulate.engine import _compiled_scan
 
     scan = _compiled_scan()
     assert scan is not None, "numba is part of the test extras"
@@ -253,7 +253,7 @@ def test_compiled_scan_without_a_writable_cache(monkeypatch):
     home): the loop is then compiled in memory instead of failing."""
     import numba
 
-    from flexarm.simulate import _compiled_scan
+    from flexarm.simulate.engine import _compiled_scan
 
     real = numba.njit
 
@@ -279,7 +279,7 @@ def test_scan_choice_refusals(arm_discrete, monkeypatch):
     assert DiscreteSimulator(a, b, c, d).scan == "numpy"                  # the default
     with pytest.raises(ModelError, match=r"scan = 'fast': must be 'numpy' or 'numba'"):
         DiscreteSimulator(a, b, c, d, scan="fast")
-    monkeypatch.setattr("flexarm.simulate._compiled_scan", lambda: None)   # numba missing
+    monkeypatch.setattr("flexarm.simulate.engine._compiled_scan", lambda: None)   # numba missing
     with pytest.raises(ModelError, match=r"needs numba: pip install numba \(or the extra: "
                                          r"pip install '\.\[fast\]'"):
         DiscreteSimulator(a, b, c, d, scan="numba")
@@ -410,6 +410,52 @@ def test_streamed_log_is_byte_identical_to_in_memory(params, modes0, tmp_path, e
     assert (tmp_path / "streamed.csv").read_bytes() == in_memory.read_bytes()
     assert streamed.n_samples == 2500 and streamed.duration_s == 25.0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in_memory.csv", "streamed.csv"]
+
+
+def test_simulate_experiment_returns_one_type_whatever_out(params, modes0, tmp_path):
+    """In memory or streamed, an Experiment: the streamed one has a path and no data, and
+    its methods read the file back to the numbers of the one held in memory."""
+    from flexarm.simulate import Experiment
+
+    args, kwargs = (params, math.radians(45.0), KP, 12.0, 100.0), {"seed": 3, "modes": modes0}
+    held = simulate_experiment(*args, **kwargs)
+    written = simulate_experiment(*args, **kwargs, out=tmp_path / "w.csv")
+    assert type(held) is Experiment and type(written) is Experiment
+    assert held.path is None and held.n_samples == 1200 and held.duration_s == 12.0
+    assert written.data is None and written.path == tmp_path / "w.csv"
+    assert written.n_samples == 1200 and written.duration_s == 12.0
+    assert written.metadata == held.metadata
+    assert written.to_dataframe().equals(held.to_dataframe())
+    assert written.as_log().data.equals(held.as_log().data)
+    copy = written.to_log(tmp_path / "copy.csv")
+    assert copy.read_bytes() == (tmp_path / "w.csv").read_bytes()
+    with pytest.raises(ParameterError, match="give its data or the path"):
+        Experiment(data=None)
+
+
+def test_experiment_plot_draws_the_record_on_its_own_figure(params, modes0):
+    """plot() draws the logged acceleration and voltage (their samples, not a copy of
+    something else) on a new Figure, or on the axes given, never on pyplot's."""
+    import matplotlib.pyplot as plt
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    experiment = simulate_experiment(params, 0.0, KP, 5.0, 100.0, seed=2, modes=modes0)
+    before = plt.get_fignums()
+    ax = experiment.plot()
+    assert isinstance(ax, Axes) and plt.get_fignums() == before
+    (accel,) = ax.get_lines()
+    np.testing.assert_array_equal(accel.get_ydata(), experiment.data["tip_accel_m_s2"])
+    twin = next(a for a in ax.figure.axes if a is not ax)
+    (volts,) = twin.get_lines()
+    np.testing.assert_array_equal(volts.get_ydata(), experiment.data["voltage_v"])
+    # the acceleration in the lower half of its scale, the voltage in the upper half
+    low, high = ax.get_ylim()
+    assert accel.get_ydata().max() < low + 0.5 * (high - low)
+    low, high = twin.get_ylim()
+    assert volts.get_ydata().min() > low + 0.5 * (high - low)
+    mine = Figure().subplots()
+    assert experiment.plot(ax=mine) is mine
 
 
 def test_stream_writes_each_chunk_as_it_is_made(params, modes0, tmp_path, monkeypatch):
