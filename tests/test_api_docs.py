@@ -11,7 +11,7 @@ import pytest
 MODULES = ["parameters", "servo", "dynamic_stiffness", "modes", "fem", "printed", "statespace",
            "excitation", "simulate", "identify.records", "identify", "identify.exports",
            "identify.figures", "compare", "tools", "calibrate", "identify.lscf", "identify.impact",
-           "plan", "poles", "validation",
+           "plan", "plan.figures", "poles", "validation",
            "shaping", "move",
            "sensors", "response"]
 

@@ -393,9 +393,9 @@ def test_a_scheduler_that_never_answers_is_refused_in_bounded_time(case_folder):
     def run_with_a_short_timeout() -> None:
         import runpy
 
-        import flexarm.plan
+        import flexarm.plan.runner
 
-        flexarm.plan.SCHEDULER_TIMEOUT_S = 2.0  # 30 s in use; the same code path
+        flexarm.plan.runner.SCHEDULER_TIMEOUT_S = 2.0  # 30 s in use; the same code path
         runpy.run_module("flexarm", run_name="__main__", alter_sys=True)
 
     argv = ["plan", "--theta2", "0", "--durations", "60", "--seeds", "1", "--scheduler",

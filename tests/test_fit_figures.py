@@ -41,9 +41,9 @@ def _plan(p95: dict) -> PlanResult:
 
 def test_plan_figure_marks_missing_points_and_separates_equal_curves():
     # the two angles give the same numbers: their curves coincide; one point has no estimate
-    fig = _plan({(0.0, 50.0): math.nan, (0.0, 100.0): 0.01,
-                 (90.0, 50.0): math.nan, (90.0, 100.0): 0.01}).plot()
-    (ax,) = fig.axes
+    ax = _plan({(0.0, 50.0): math.nan, (0.0, 100.0): 0.01,
+                (90.0, 50.0): math.nan, (90.0, 100.0): 0.01}).plot()
+    assert ax.figure.axes == [ax]
     lines = ax.get_lines()
     curves = [line for line in lines if "°" in str(line.get_label())]
     assert len(curves) == 2

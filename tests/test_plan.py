@@ -279,7 +279,7 @@ def test_local_cluster_closes_without_killing_a_worker(capfd):
     that imported python-control takes longer than that on a busy machine)."""
     from dask.distributed import Client, LocalCluster
 
-    from flexarm.plan import _close_local
+    from flexarm.plan.runner import _close_local
 
     cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                            host="127.0.0.1", dashboard_address="127.0.0.1:0")
@@ -298,3 +298,29 @@ def test_library_and_cli_name_resume_each_their_own_way(reference, capsys):
     with pytest.raises(OutputError, match=r"pass resume=True to finish it") as info:
         run_plan(TINY, PARAMS, out)
     assert "--resume" not in str(info.value)
+
+
+def test_plan_plot_returns_the_axes_it_drew_on():
+    """One panel per mode on a new Figure (the first returned), one mode on its own, or
+    everything on the axes given; never pyplot's figure."""
+    import matplotlib.pyplot as plt
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from flexarm.plan import PlanResult
+
+    config = PlanConfig(theta2_deg=(30.0,), durations_s=(50.0, 100.0),
+                        resolutions_hz=(0.098,), n_seeds=1, n_modes=2)
+    rows = [{"mode": m, "theta2_deg": 30.0, "resolution_hz": 0.098, "duration_s": d,
+             "p95": 0.01 * m * 50.0 / d} for m in (1, 2) for d in (50.0, 100.0)]
+    result = PlanResult(config=config, rows=rows, shortest=[])
+    before = plt.get_fignums()
+    ax = result.plot()
+    assert isinstance(ax, Axes) and plt.get_fignums() == before
+    assert [a.get_title() for a in ax.figure.axes] == ["mode 1", "mode 2"]
+    (curve,) = [line for line in ax.get_lines() if "°" in str(line.get_label())]
+    np.testing.assert_allclose(curve.get_ydata(), [1.0, 0.5])     # percent
+    only = result.plot(mode=2)
+    assert only.figure.axes == [only] and only.get_title() == "mode 2"
+    given = Figure().subplots()
+    assert result.plot(ax=given) is given

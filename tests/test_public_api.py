@@ -29,13 +29,16 @@ import flexarm
 PUBLIC_MODULES = [
     "flexarm.parameters", "flexarm.servo", "flexarm.dynamic_stiffness", "flexarm.modes",
     "flexarm.fem", "flexarm.printed", "flexarm.poles", "flexarm.statespace",
-    "flexarm.excitation", "flexarm.simulate", "flexarm.identify.records.logs", "flexarm.identify",
+    "flexarm.excitation", "flexarm.simulate", "flexarm.simulate.engine", "flexarm.simulate.daq",
+    "flexarm.simulate.budget", "flexarm.simulate.header", "flexarm.simulate.result",
+    "flexarm.simulate.experiment", "flexarm.identify.records.logs", "flexarm.identify",
     "flexarm.identify.spectra", "flexarm.identify.peaks", "flexarm.identify.modalfit",
     "flexarm.identify.pipeline", "flexarm.identify.exports", "flexarm.identify.figures",
     "flexarm.identify.mimo", "flexarm.identify.frfinput",
     "flexarm.compare", "flexarm.identify.lscf", "flexarm.validation",
     "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
-    "flexarm.identify.records.daq", "flexarm.identify.impact", "flexarm.plan", "flexarm.calibrate",
+    "flexarm.identify.records.daq", "flexarm.identify.impact", "flexarm.plan", "flexarm.plan.grid",
+    "flexarm.plan.criterion", "flexarm.plan.runner", "flexarm.plan.figures", "flexarm.calibrate",
     "flexarm.shaping", "flexarm.move",
     "flexarm.sensors", "flexarm.response",
 ]

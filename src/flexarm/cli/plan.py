@@ -189,9 +189,9 @@ def _run(args: argparse.Namespace, params, config) -> int:
         handle.write("\n")
     with atomic_path(args.out / "summary.csv") as tmp:
         result.to_dataframe().to_csv(tmp, index=False)
-    fig = result.plot()
+    figure = result.plot().figure
     with atomic_path(args.out / "error_vs_duration.png") as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
+        figure.savefig(tmp, format="png", dpi=120)
     commit_outputs()  # in place before the folder's lock is let go
     if args.format == "json":
         emit_json({**result.to_dict(), "notes": []})
