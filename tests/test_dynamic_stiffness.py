@@ -13,6 +13,7 @@ from flexarm.dynamic_stiffness import (
 )
 
 EI, M, L = 0.2, 0.24, 0.5
+BEAM = {"flexural_rigidity": EI, "mass_per_length": M, "length": L}
 
 
 def _omega(x):
@@ -39,7 +40,7 @@ def _reference(x):
 def test_matches_direct_inversion(x):
     # The direct inversion loses about x-dependent digits (cond(A) grows like e^x); 1e-9 is
     # what it can certify up to x = 15; small x exercises the Taylor branch.
-    d = beam_dynamic_stiffness(EI, M, L, _omega(x))
+    d = beam_dynamic_stiffness(_omega(x), **BEAM)
     ref = _reference(x)
     assert np.max(np.abs(d - ref)) <= 1e-9 * np.max(np.abs(ref))
 
@@ -47,7 +48,7 @@ def test_matches_direct_inversion(x):
 def test_static_limit_is_the_hermite_stiffness():
     k = EI / L**3 * np.array([[12, 6 * L, -12, 6 * L], [6 * L, 4 * L**2, -6 * L, 2 * L**2],
                               [-12, -6 * L, 12, -6 * L], [6 * L, 2 * L**2, -6 * L, 4 * L**2]])
-    assert np.allclose(beam_dynamic_stiffness(EI, M, L, 0.0), k, rtol=1e-15, atol=0)
+    assert np.allclose(beam_dynamic_stiffness(0.0, **BEAM), k, rtol=1e-15, atol=0)
 
 
 def test_low_frequency_expansion_is_stiffness_minus_consistent_mass():
@@ -57,14 +58,14 @@ def test_low_frequency_expansion_is_stiffness_minus_consistent_mass():
                                  [22 * L, 4 * L**2, 13 * L, -3 * L**2],
                                  [54, 13 * L, 156, -22 * L],
                                  [-13 * L, -3 * L**2, -22 * L, 4 * L**2]])
-    d0 = beam_dynamic_stiffness(EI, M, L, 0.0)
-    d = beam_dynamic_stiffness(EI, M, L, om)
+    d0 = beam_dynamic_stiffness(0.0, **BEAM)
+    d = beam_dynamic_stiffness(om, **BEAM)
     assert np.allclose((d0 - d) / om**2, mc, rtol=1e-6, atol=0)
 
 
 def test_symmetric_and_finite_at_high_frequency():
     for x in (50.0, 300.0, 700.0, 5000.0):  # cosh(700) ~ 1e304; the scaled form never forms it
-        d = beam_dynamic_stiffness(EI, M, L, _omega(x))
+        d = beam_dynamic_stiffness(_omega(x), **BEAM)
         assert np.all(np.isfinite(d)) and np.allclose(d, d.T, rtol=1e-14)
 
 
@@ -80,14 +81,24 @@ def test_clamped_clamped_count_against_roots():
 def test_field_meets_its_ends_and_the_beam_equation(x):
     om = _omega(x)
     ends = np.array([0.3, -0.7, 1.1, 0.4])
-    basis, c = field_coefficients(M, EI, L, om, ends)
-    got = [field_values(basis, c, M, EI, L, om, np.array(p), d) for p, d in
+    basis, c = field_coefficients(om, ends, **BEAM)
+    got = [field_values(basis, c, np.array(p), omega=om, derivative=d, **BEAM) for p, d in
            [(0.0, 0), (0.0, 1), (L, 0), (L, 1)]]
     assert np.allclose(got, ends, atol=1e-12)
     # end forces of the field equal D d (consistency of field and stiffness)
-    forces = [EI * field_values(basis, c, M, EI, L, om, np.array(0.0), 3),
-              -EI * field_values(basis, c, M, EI, L, om, np.array(0.0), 2),
-              -EI * field_values(basis, c, M, EI, L, om, np.array(L), 3),
-              EI * field_values(basis, c, M, EI, L, om, np.array(L), 2)]
-    ref = beam_dynamic_stiffness(EI, M, L, om) @ ends
+    forces = [EI * field_values(basis, c, np.array(0.0), omega=om, derivative=3, **BEAM),
+              -EI * field_values(basis, c, np.array(0.0), omega=om, derivative=2, **BEAM),
+              -EI * field_values(basis, c, np.array(L), omega=om, derivative=3, **BEAM),
+              EI * field_values(basis, c, np.array(L), omega=om, derivative=2, **BEAM)]
+    ref = beam_dynamic_stiffness(om, **BEAM) @ ends
     assert np.allclose(forces, ref, rtol=1e-9, atol=1e-9 * np.max(np.abs(ref)))
+
+
+def test_the_beam_properties_are_keyword_only():
+    """EI, m and L are three floats a caller could swap: none is taken by position."""
+    with pytest.raises(TypeError):
+        beam_dynamic_stiffness(EI, M, L, 1.0)
+    with pytest.raises(TypeError):
+        field_coefficients(M, EI, L, 1.0, np.zeros(4))
+    with pytest.raises(TypeError):
+        field_values("hermite", np.zeros(4), M, EI, L, 1.0, np.array(0.0))

@@ -796,8 +796,9 @@ class ChainModes:
         if np.any(x < -1e-12 * beam.length) or np.any(x > beam.length * (1 + 1e-12)):
             raise ParameterError(f"x must lie in [0, {beam.length}] m on link {link}")
         basis, coeffs = self._fields[mode][link - 1]
-        return field_values(basis, coeffs, beam.mass_per_length, beam.flexural_rigidity,
-                            beam.length, float(self.omega[mode]), x, derivative)
+        return field_values(basis, coeffs, x, flexural_rigidity=beam.flexural_rigidity,
+                            mass_per_length=beam.mass_per_length, length=beam.length,
+                            omega=float(self.omega[mode]), derivative=derivative)
 
     def strain(self, link: int, x: float) -> np.ndarray:
         """Bending strain of each mode at position x on link ``link`` (a strain gauge) [-].
@@ -883,8 +884,9 @@ def _null_vectors(chain: _Chain, omega: np.ndarray) -> np.ndarray:
 
 
 def _fields_of(chain: _Chain, omega: np.ndarray, q: np.ndarray) -> tuple:
-    return tuple(tuple(field_coefficients(b.mass_per_length, b.flexural_rigidity, b.length,
-                                          float(omega[i]), b.transform[0] @ q[i])
+    return tuple(tuple(field_coefficients(float(omega[i]), b.transform[0] @ q[i],
+                                          flexural_rigidity=b.flexural_rigidity,
+                                          mass_per_length=b.mass_per_length, length=b.length)
                        for b in chain.beams) for i in range(omega.size))
 
 

@@ -125,20 +125,23 @@ def _entries(x: np.ndarray) -> dict[str, np.ndarray]:
     return dict(zip(_NAMES, values))
 
 
-def beam_dynamic_stiffness(flexural_rigidity: float, mass_per_length: float, length: float,
-                           omega: np.ndarray) -> np.ndarray:
+def beam_dynamic_stiffness(omega: np.ndarray, *, flexural_rigidity: float,
+                           mass_per_length: float, length: float) -> np.ndarray:
     """Exact 4x4 dynamic stiffness matrices D(omega) of a uniform beam.
+
+    The beam's properties are keyword-only (three floats, easily swapped), as in
+    :func:`field_coefficients` and :func:`field_values`.
 
     Parameters
     ----------
+    omega : array_like
+        Circular frequencies [rad/s], any shape ``S``.
     flexural_rigidity : float
         EI [N m^2].
     mass_per_length : float
         m [kg/m].
     length : float
         L [m].
-    omega : array_like
-        Circular frequencies [rad/s], any shape ``S``.
 
     Returns
     -------
@@ -162,7 +165,8 @@ def beam_dynamic_stiffness(flexural_rigidity: float, mass_per_length: float, len
     (= 46.875 N/m for EI = 2 N m^2, L = 0.8 m); it stays symmetric at every frequency:
 
     >>> from flexarm.dynamic_stiffness import beam_dynamic_stiffness
-    >>> D = beam_dynamic_stiffness(2.0, 0.5, 0.8, np.array([0.0, 50.0]))
+    >>> D = beam_dynamic_stiffness(np.array([0.0, 50.0]), flexural_rigidity=2.0,
+    ...                            mass_per_length=0.5, length=0.8)
     >>> D.shape
     (2, 4, 4)
     >>> round(float(D[0, 0, 0]), 6)
@@ -243,18 +247,18 @@ def _krylov(xi: np.ndarray) -> np.ndarray:
     return out
 
 
-def field_coefficients(mass_per_length: float, flexural_rigidity: float, length: float,
-                       omega: float, ends: np.ndarray) -> tuple[str, np.ndarray]:
+def field_coefficients(omega: float, ends: np.ndarray, *, flexural_rigidity: float,
+                       mass_per_length: float, length: float) -> tuple[str, np.ndarray]:
     """Coefficients of the exact deflection field for given end displacements.
 
     Parameters
     ----------
-    mass_per_length, flexural_rigidity, length : float
-        The beam's m [kg/m], EI [N m^2] and L [m].
     omega : float
         Circular frequency [rad/s] (0 gives the static, Hermite-cubic field).
     ends : ndarray, shape (4,) or (4, k)
         [w(0), w'(0), w(L), w'(L)] [m, rad, m, rad]; several columns at once allowed.
+    flexural_rigidity, mass_per_length, length : float
+        The beam's EI [N m^2], m [kg/m] and L [m] (keyword-only).
 
     Returns
     -------
@@ -270,10 +274,11 @@ def field_coefficients(mass_per_length: float, flexural_rigidity: float, length:
 
     >>> from flexarm.dynamic_stiffness import field_coefficients, field_values
     >>> ends = np.array([0.0, 0.0, 1e-3, 0.0])
-    >>> basis, coeffs = field_coefficients(0.5, 2.0, 0.8, 10.0, ends)
+    >>> beam = {"flexural_rigidity": 2.0, "mass_per_length": 0.5, "length": 0.8}
+    >>> basis, coeffs = field_coefficients(10.0, ends, **beam)
     >>> basis, coeffs.shape
     ('krylov', (4,))
-    >>> field_values(basis, coeffs, 0.5, 2.0, 0.8, 10.0, np.array([0.0, 0.8])).round(12)
+    >>> field_values(basis, coeffs, np.array([0.0, 0.8]), omega=10.0, **beam).round(12)
     array([0.   , 0.001])
     """
     ends = np.asarray(ends, dtype=float)
@@ -296,9 +301,9 @@ def field_coefficients(mass_per_length: float, flexural_rigidity: float, length:
     return ("krylov" if x < _KRYLOV_LIMIT else kind), coeffs
 
 
-def field_values(basis: str, coefficients: np.ndarray, mass_per_length: float,
-                 flexural_rigidity: float, length: float, omega: float, x: np.ndarray,
-                 derivative: int = 0) -> np.ndarray:
+def field_values(basis: str, coefficients: np.ndarray, x: np.ndarray, *,
+                 flexural_rigidity: float, mass_per_length: float, length: float,
+                 omega: float, derivative: int = 0) -> np.ndarray:
     """Deflection (or its ``derivative``-th derivative, 0 to 3) of the field at points ``x``.
 
     Parameters
@@ -307,12 +312,12 @@ def field_values(basis: str, coefficients: np.ndarray, mass_per_length: float,
         As returned by :func:`field_coefficients`.
     coefficients : ndarray
         As returned by :func:`field_coefficients`.
-    mass_per_length, flexural_rigidity, length : float
-        The beam's m [kg/m], EI [N m^2] and L [m].
-    omega : float
-        The field's circular frequency [rad/s].
     x : array_like
         Positions from the beam's root [m].
+    flexural_rigidity, mass_per_length, length : float
+        The beam's EI [N m^2], m [kg/m] and L [m] (keyword-only, like what follows).
+    omega : float
+        The field's circular frequency [rad/s].
     derivative : {0, 1, 2, 3}
         Order of the derivative in x.
 
@@ -330,9 +335,11 @@ def field_values(basis: str, coefficients: np.ndarray, mass_per_length: float,
     >>> from flexarm.dynamic_stiffness import (beam_dynamic_stiffness, field_coefficients,
     ...                                        field_values)
     >>> ends = np.array([0.0, 0.0, 1e-3, 0.0])
-    >>> basis, coeffs = field_coefficients(0.5, 2.0, 0.8, 200.0, ends)
-    >>> shear = 2.0 * field_values(basis, coeffs, 0.5, 2.0, 0.8, 200.0, np.array(0.0), 3)
-    >>> force = beam_dynamic_stiffness(2.0, 0.5, 0.8, np.array(200.0)) @ ends
+    >>> beam = {"flexural_rigidity": 2.0, "mass_per_length": 0.5, "length": 0.8}
+    >>> basis, coeffs = field_coefficients(200.0, ends, **beam)
+    >>> shear = 2.0 * field_values(basis, coeffs, np.array(0.0), omega=200.0, derivative=3,
+    ...                            **beam)
+    >>> force = beam_dynamic_stiffness(np.array(200.0), **beam) @ ends
     >>> basis, bool(np.isclose(shear, force[0], rtol=1e-9))
     ('exponential', True)
     """

@@ -101,7 +101,8 @@ class _Assembly:
         """K(omega) for each configuration (omega has shape (batch,))."""
         k = self.stiffness - (omega**2)[:, None, None] * self.mass
         for b in self.beams:
-            d = beam_dynamic_stiffness(b.flexural_rigidity, b.mass_per_length, b.length, omega)
+            d = beam_dynamic_stiffness(omega, flexural_rigidity=b.flexural_rigidity,
+                                       mass_per_length=b.mass_per_length, length=b.length)
             k = k + np.swapaxes(b.transform, 1, 2) @ (d @ b.transform)
         return k
 
@@ -537,8 +538,9 @@ class SystemModes:
         if np.any(x < -1e-12 * beam.length) or np.any(x > beam.length * (1 + 1e-12)):
             raise ParameterError(f"x must lie in [0, {beam.length}] m on link {link}")
         basis, coeffs = self._fields[mode][beam_index]
-        return field_values(basis, coeffs, beam.mass_per_length, beam.flexural_rigidity,
-                            beam.length, float(self.omega[mode]), x, derivative)
+        return field_values(basis, coeffs, x, flexural_rigidity=beam.flexural_rigidity,
+                            mass_per_length=beam.mass_per_length, length=beam.length,
+                            omega=float(self.omega[mode]), derivative=derivative)
 
     def energy_products(self) -> tuple[np.ndarray, np.ndarray]:
         """Gram matrices of the modes in the kinetic- and strain-energy inner products.
@@ -601,8 +603,10 @@ def _modes_from(asm: _Assembly, omega: np.ndarray, rigid: np.ndarray,
         per_beam = []
         for b in asm.beams:
             ends = b.transform[0] @ q
-            per_beam.append(field_coefficients(b.mass_per_length, b.flexural_rigidity,
-                                               b.length, float(omega[i]), ends))
+            per_beam.append(field_coefficients(float(omega[i]), ends,
+                                               flexural_rigidity=b.flexural_rigidity,
+                                               mass_per_length=b.mass_per_length,
+                                               length=b.length))
         fields.append(per_beam)
         q_all.append(q)
     q_all = np.array(q_all)
@@ -629,9 +633,10 @@ def _modes_from(asm: _Assembly, omega: np.ndarray, rigid: np.ndarray,
             q_norm[i] = -q_norm[i]
     fields = []
     for i in range(omega.size):
-        fields.append(tuple(field_coefficients(b.mass_per_length, b.flexural_rigidity,
-                                               b.length, float(omega[i]),
-                                               b.transform[0] @ q_norm[i])
+        fields.append(tuple(field_coefficients(float(omega[i]), b.transform[0] @ q_norm[i],
+                                               flexural_rigidity=b.flexural_rigidity,
+                                               mass_per_length=b.mass_per_length,
+                                               length=b.length)
                             for b in asm.beams))
     out = {name: q_norm @ row[0] for name, row in asm.rows.items()}
     nan = np.full(omega.size, np.nan)
