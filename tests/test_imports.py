@@ -5,6 +5,7 @@ Each check runs a fresh interpreter, since this test process has long imported e
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import subprocess
@@ -58,9 +59,11 @@ def test_front_door_names_resolve():
     import flexarm.shaping
     from flexarm import compare, errors, identify, modes, parameters, simulate, statespace
     from flexarm.experiments import reproduce
-    from flexarm.identify.records import logs
+    from flexarm.identify import lscf, records
 
-    homes = {"compare_identification": compare, "identify_log": identify, "read_log": logs,
+    homes = {"compare_identification": compare, "identify_log": identify, "read_log": records,
+             "read_measurement": records, "frf_estimate": identify, "lscf": lscf,
+             "identify": identify, "calibrate": importlib.import_module("flexarm.calibrate"),
              "eigenfrequencies": modes, "system_modes": modes, "closed_loop": statespace,
              "closed_loop_poles": statespace, "simulate_experiment": simulate,
              "reproduce": reproduce, "ArmParameters": parameters,
@@ -68,6 +71,9 @@ def test_front_door_names_resolve():
              "scheduled_shaper": flexarm.shaping, "simulate_move": flexarm.move}
     for name in flexarm.__all__:
         home = homes.get(name, errors)
+        if name in ("identify", "calibrate"):  # the package is its own entry point
+            assert getattr(flexarm, name) is home and home.__entry_point__ is getattr(home, name)
+            continue
         assert getattr(flexarm, name) is getattr(home, name), name
     assert set(homes) <= set(flexarm.__all__)
     assert list(flexarm.__all__) == sorted(flexarm.__all__)
@@ -100,3 +106,26 @@ def test_every_subcommand_help_line_is_the_registered_one():
 
     choices = build_parser()._subparsers._group_actions[0]._choices_actions
     assert {a.dest: a.help for a in choices} == COMMAND_HELP
+
+
+@pytest.mark.parametrize("first", ["flexarm.identify", "flexarm.identify.spectra", "flexarm"],
+                         ids=["package-first", "submodule-first", "front-first"])
+def test_identify_on_the_front_door_is_the_callable_package(first):
+    """``flexarm.identify`` is the package and, called, ``flexarm.identify.identify``: the
+    same whichever is imported first (a fresh interpreter for each order)."""
+    probe = (f"import importlib; importlib.import_module({first!r})\n"
+             "import numpy as np, flexarm\n"
+             "from flexarm.identify import identify, spectra\n"
+             "rng = np.random.default_rng(1)\n"
+             "u = rng.standard_normal(4000); y = np.convolve(u, [1.0, 0.5], 'same')\n"
+             "a = flexarm.identify(u, y, 100.0, n_peaks=1, fit=False)\n"
+             "b = identify(u, y, 100.0, n_peaks=1, fit=False)\n"
+             "print(flexarm.identify.__name__, flexarm.identify.spectra is spectra,\n"
+             "      [p.frequency_hz for p in a.peaks] == [p.frequency_hz for p in b.peaks],\n"
+             "      flexarm.calibrate.calibrate is flexarm.calibrate.__entry_point__)")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(SRC), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    run = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         env=env, timeout=120, check=False)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["flexarm.identify", "True", "True", "True"]

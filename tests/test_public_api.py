@@ -96,6 +96,99 @@ def test_public_function_is_fully_typed(name, func):
            f"{name}: parameters without type hints: {untyped}; return hint missing: {no_return}")
 
 
+def _every_public_module():
+    """Every module of the package but the command line's and the private ones."""
+    import pkgutil
+
+    names = ["flexarm"]
+    for info in pkgutil.walk_packages(flexarm.__path__, "flexarm."):
+        parts = info.name.split(".")
+        if parts[1] != "cli" and not any(part.startswith("_") for part in parts):
+            names.append(info.name)
+    return names
+
+
+def _every_public_object():
+    """(qualified name, object) for the ``__all__`` of every public module."""
+    seen = {}
+    for module_name in _every_public_module():
+        module = importlib.import_module(module_name)
+        for name in getattr(module, "__all__", []):
+            obj = getattr(module, name)
+            seen.setdefault(id(obj), (f"{module_name}.{name}", obj))
+    return list(seen.values())
+
+
+def _members_without_return_annotation(objects=None):
+    """``module.Class.member`` for every public method and property of the public classes,
+    and every public function, that has no return annotation."""
+    objects = _every_public_object() if objects is None else objects
+    missing = set()
+    for name, func in objects:
+        if inspect.isfunction(func) and \
+                inspect.signature(func).return_annotation is inspect.Signature.empty:
+            missing.add(name)
+    for name, cls in [(n, o) for n, o in objects if inspect.isclass(o)]:
+        for attr, member in vars(cls).items():
+            if attr.startswith("_"):
+                continue
+            if isinstance(member, property):
+                member = member.fget
+            elif isinstance(member, (staticmethod, classmethod)):
+                member = member.__func__
+            if not inspect.isfunction(member):
+                continue
+            if inspect.signature(member).return_annotation is inspect.Signature.empty:
+                missing.add(f"{name}.{attr}")
+    return missing
+
+
+#: Members of the modules that other work owns today (identify/, calibrate, compare) still
+#: without a return annotation; the list may only shrink (a member annotated fails the test
+#: until it leaves the list) and no other module may join it.
+NOT_YET = {
+    "flexarm.identify.impact.ClippingCheck.to_dataframe",
+    "flexarm.identify.impact.DoubleHitCheck.to_dataframe",
+    "flexarm.identify.impact.ExponentialWindow.to_dataframe",
+    "flexarm.identify.impact.ForceWindow.to_dataframe",
+    "flexarm.identify.impact.Hits.to_dataframe",
+    "flexarm.identify.lscf.LSCFResult.plot",
+    "flexarm.identify.lscf.LSCFResult.to_dataframe",
+    "flexarm.identify.lscf.LSCFResult.to_long_dataframe",
+    "flexarm.identify.lscf.ModalResidues.to_dataframe",
+    "flexarm.identify.lscf.OrderPoles.to_dataframe",
+    "flexarm.identify.lscf.SelectedPole.to_dataframe",
+    "flexarm.identify.lscf.StabilisationDiagram.plot",
+    "flexarm.identify.lscf.StabilisationDiagram.to_dataframe",
+}
+_OWNED_ELSEWHERE = ("flexarm.identify.", "flexarm.calibrate.", "flexarm.compare.")
+assert all(name.startswith(_OWNED_ELSEWHERE) for name in NOT_YET)
+
+
+def test_every_public_function_method_and_property_has_a_return_annotation():
+    missing = _members_without_return_annotation()
+    assert not missing - NOT_YET, f"no return annotation: {sorted(missing - NOT_YET)}"
+    assert not NOT_YET - missing, f"annotated now, remove from NOT_YET: {sorted(NOT_YET - missing)}"
+
+
+def test_the_annotation_walk_can_fail():
+    """The walk sees methods and properties (a class without annotations is caught)."""
+    class Bare:
+        def method(self):
+            return 1
+
+        @property
+        def value(self):
+            return 2
+
+    def bare():
+        return 3
+
+    found = _members_without_return_annotation([("test.Bare", Bare), ("test.bare", bare)])
+    assert found == {"test.Bare.method", "test.Bare.value", "test.bare"}
+    assert "flexarm.chain" in _every_public_module()     # not only the doctested list
+
+
 @pytest.mark.parametrize(("name", "func"), FUNCTIONS, ids=_ids)
 def test_public_function_has_examples(name, func):
     doc = inspect.getdoc(func) or ""

@@ -10,6 +10,11 @@ cheap and does not import python-control, pandas or matplotlib:
 >>> result.frequency_hz.shape
 (1, 2)
 
+Two names are both a subpackage and its entry point: ``flexarm.identify`` is the
+identification package and, called, its arrays-in :func:`flexarm.identify.identify`;
+``flexarm.calibrate`` likewise calls :func:`flexarm.calibrate.calibrate`
+(:func:`flexarm._lazy.callable_module`).
+
 See ``docs/api.md`` for each concept and the module that is its single home.
 """
 
@@ -34,9 +39,14 @@ _HOMES = {
     "closed_loop_poles": "flexarm.statespace",
     # virtual experiment, logs, identification, comparison, studies
     "simulate_experiment": "flexarm.simulate",
-    "read_log": "flexarm.identify.records.logs",
+    "read_log": "flexarm.identify.records",
+    "read_measurement": "flexarm.identify.records",
+    "frf_estimate": "flexarm.identify",
+    "identify": "flexarm.identify",  # the package, callable as its arrays-in function
     "identify_log": "flexarm.identify",
+    "lscf": "flexarm.identify.lscf",
     "compare_identification": "flexarm.compare",
+    "calibrate": "flexarm.calibrate",  # the module, callable as its function
     "reproduce": "flexarm.experiments.reproduce",
     # vibration suppression
     "scheduled_shaper": "flexarm.shaping",
@@ -60,14 +70,19 @@ __all__ = [
     "OutputError",
     "ParameterError",
     "SolverError",
+    "calibrate",
     "closed_loop",
     "closed_loop_poles",
     "compare_identification",
     "default_parameters",
     "eigenfrequencies",
+    "frf_estimate",
+    "identify",
     "identify_log",
     "load_parameters",
+    "lscf",
     "read_log",
+    "read_measurement",
     "reproduce",
     "scheduled_shaper",
     "simulate_experiment",
@@ -76,6 +91,8 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from __getattr__
+    import flexarm.calibrate as calibrate
+    import flexarm.identify as identify
     from flexarm.compare import compare_identification
     from flexarm.errors import (
         FlexarmError,
@@ -87,8 +104,9 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from
         SolverError,
     )
     from flexarm.experiments.reproduce import reproduce
-    from flexarm.identify import identify_log
-    from flexarm.identify.records.logs import read_log
+    from flexarm.identify import frf_estimate, identify_log
+    from flexarm.identify.lscf import lscf
+    from flexarm.identify.records import read_log, read_measurement
     from flexarm.modes import eigenfrequencies, system_modes
     from flexarm.move import simulate_move
     from flexarm.parameters import ArmParameters, default_parameters, load_parameters
@@ -103,7 +121,9 @@ def __getattr__(name: str) -> Any:
         home = _HOMES[name]
     except KeyError:
         raise AttributeError(f"module 'flexarm' has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(home), name)
+    module = importlib.import_module(home)
+    # a subpackage that is also its entry point is the module itself (callable)
+    value = module if home == f"{__name__}.{name}" else getattr(module, name)
     globals()[name] = value  # later look-ups skip __getattr__
     return value
 

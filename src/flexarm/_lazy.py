@@ -1,4 +1,5 @@
-"""Deferred imports of the heavy libraries (python-control, pandas, scipy.signal).
+"""Deferred imports of the heavy libraries (python-control, pandas, scipy.signal), and the
+modules that are also their entry point (:func:`callable_module`).
 
 ``control = lazy_module("control")`` at a module's top stands for ``import control``: the
 library is imported on the first attribute access (``control.ss``), not when flexarm is
@@ -11,10 +12,12 @@ forwards every attribute to the real module. Type hints name the real module und
 from __future__ import annotations
 
 import importlib
+import sys
+from collections.abc import Callable
 from types import ModuleType
 from typing import Any
 
-__all__ = ["lazy_module"]
+__all__ = ["callable_module", "lazy_module"]
 
 
 class _LazyModule:
@@ -53,3 +56,36 @@ def lazy_module(name: str) -> Any:
         A proxy whose attributes are those of the module, imported on first access.
     """
     return _LazyModule(name)
+
+
+class _CallableModule(ModuleType):
+    """A module that, called, calls its entry-point function (``__entry_point__``)."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self.__entry_point__(*args, **kwargs)
+
+
+def callable_module(name: str, entry_point: Callable[..., Any]) -> None:
+    """Make the module ``name`` callable as ``entry_point``.
+
+    ``flexarm.identify`` is the identification package and, on the front door, its arrays-in
+    function: a package's submodule is an attribute of its parent once imported, so the
+    function cannot take the name there; called, the module is the function
+    (``flexarm.identify(u, y, sample_rate_hz)`` is ``flexarm.identify.identify(...)``), its
+    attributes stay the package's.
+
+    Parameters
+    ----------
+    name : str
+        The module's name (its ``__name__``), already in :data:`sys.modules`.
+    entry_point : callable
+        What a call of the module calls; its docstring becomes the module's ``__call__``
+        help.
+
+    Returns
+    -------
+    None
+    """
+    module = sys.modules[name]
+    module.__entry_point__ = entry_point
+    module.__class__ = _CallableModule

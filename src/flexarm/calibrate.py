@@ -40,6 +40,7 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
+from flexarm._lazy import callable_module
 from flexarm.errors import (
     IdentificationError,
     LogFormatError,
@@ -2075,3 +2076,6 @@ def save_sensitivity_figure(path: str | Path, params: ArmParameters | None = Non
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format="png")
     return path
+
+
+callable_module(__name__, calibrate)  # flexarm.calibrate(table, ...) on the front door

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +33,9 @@ from flexarm import servo, validation
 from flexarm.chain import ChainModes, chain_modes
 from flexarm.chain_parameters import ChainParameters
 from flexarm.errors import ModelError, ParameterError
+
+if TYPE_CHECKING:  # annotations only
+    import control
 
 __all__ = ["ServoChainModel", "servo_chain_model"]
 
@@ -67,7 +71,7 @@ class ServoChainModel:
         values = np.linalg.eigvals(self.a)
         return values[np.lexsort((values.real, values.imag))]
 
-    def to_statespace(self):
+    def to_statespace(self) -> control.StateSpace:
         """The model as a ``control.StateSpace`` with its labels."""
         import control
 

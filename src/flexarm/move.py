@@ -24,7 +24,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -35,6 +35,10 @@ from flexarm.parameters import ArmParameters, parameters_digest
 from flexarm.poles import Poles
 from flexarm.shaping import HINGE_DAMPING, Shaper, unshaped
 from flexarm.statespace import ModalModel
+
+if TYPE_CHECKING:  # annotations only
+    import pandas as pd
+    from matplotlib.axes import Axes
 
 __all__ = ["MOVE_COLUMNS", "SETTLE_TIME_CONSTANTS", "MoveResponse", "settle_time",
            "simulate_move", "simulate_moves"]
@@ -94,7 +98,7 @@ class MoveResponse:
     ratio: dict
     metadata: dict[str, Any] = field(default_factory=dict)
 
-    def to_dataframe(self):  # -> pandas.DataFrame
+    def to_dataframe(self) -> pd.DataFrame:
         """One row per sample, the columns :data:`MOVE_COLUMNS`.
 
         Returns
@@ -130,7 +134,7 @@ class MoveResponse:
                 "residual_window_s": list(self.window_s), "residual": self.residual,
                 "unshaped_residual": self.unshaped_residual, "ratio": self.ratio}
 
-    def plot(self, ax=None):
+    def plot(self, ax: Axes | None = None) -> Axes:
         """Tip deflection against time with the residual window shaded; returns the axes.
 
         Parameters

@@ -13,8 +13,13 @@ rigid pole at s = 0 comes first, then the slowest decay).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # annotations only
+    import pandas as pd
+    from matplotlib.axes import Axes
 
 __all__ = ["Poles", "split_poles"]
 
@@ -56,7 +61,7 @@ class Poles:
         """Undamped natural circular frequency |s| of each pair [rad/s]."""
         return 2 * np.pi * self.frequency_hz
 
-    def to_dataframe(self):  # -> pandas.DataFrame (pandas imported here only)
+    def to_dataframe(self) -> pd.DataFrame:  # pandas imported here only
         """One row per pole: ``kind`` (oscillatory/real), ``frequency_hz``, ``damping_ratio``,
         ``real`` and ``imag`` of s.
 
@@ -75,7 +80,7 @@ class Poles:
                                              np.where(self.real_poles < 0, 1.0, -1.0)]),
             "real": self.poles.real, "imag": self.poles.imag})
 
-    def plot(self, ax=None):
+    def plot(self, ax: Axes | None = None) -> Axes:
         """The poles in the s-plane (and their conjugates); returns the axes.
 
         Parameters

@@ -48,6 +48,9 @@ from flexarm.parameters import ArmParameters
 from flexarm.poles import Poles
 
 if TYPE_CHECKING:  # annotations only: the servo layer is imported where it is used
+    import pandas as pd
+    from matplotlib.axes import Axes
+
     from flexarm.statespace import ModalModel
 
 __all__ = [
@@ -147,7 +150,7 @@ class Shaper:
                 "duration_s": self.duration_s, "times_s": self.times_s.tolist(),
                 "amplitudes": self.amplitudes.tolist(), "notes": list(self.notes)}
 
-    def to_dataframe(self):  # -> pandas.DataFrame (pandas imported here only)
+    def to_dataframe(self) -> pd.DataFrame:  # pandas imported here only
         """One row per impulse: ``times_s`` [s], ``amplitudes`` [-].
 
         Returns
@@ -158,7 +161,7 @@ class Shaper:
 
         return pd.DataFrame({"times_s": self.times_s, "amplitudes": self.amplitudes})
 
-    def plot(self, ax=None):
+    def plot(self, ax: Axes | None = None) -> Axes:
         """The impulses as stems (amplitude against time); returns the axes.
 
         Parameters

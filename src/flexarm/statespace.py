@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -34,6 +34,9 @@ from flexarm._lazy import lazy_module
 from flexarm.errors import ModelError, ParameterError
 from flexarm.parameters import ArmParameters, Motor
 from flexarm.poles import Poles, split_poles
+
+if TYPE_CHECKING:  # annotations only
+    import pandas as pd
 
 control = lazy_module("control")  # imported on first use: start-up time (issue 14)
 
@@ -647,7 +650,7 @@ class PoleBranches:
     pole: np.ndarray
     clamped_hz: np.ndarray
 
-    def to_dataframe(self):  # -> pandas.DataFrame (pandas imported here only)
+    def to_dataframe(self) -> pd.DataFrame:  # pandas imported here only
         """One row per branch: ``mode``, ``undamped_hz``, ``frequency_hz``,
         ``damping_ratio`` (NaN when overdamped), ``clamped_hz``.
 

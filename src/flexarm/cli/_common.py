@@ -340,6 +340,19 @@ def add_loop_arguments(p: argparse.ArgumentParser, n_modes: int | None,
                         "(default 0)")
 
 
+def add_elbow_servo_argument(p: argparse.ArgumentParser, effect: str = "") -> None:
+    """``--kp2``: close the elbow's servo loop too (``flexarm model``, ``flexarm simulate``).
+
+    ``effect`` is what else the option changes for the command, appended to its help (e.g.
+    ``", and the log gains a voltage2_v column"``).
+    """
+    p.add_argument("--kp2", type=servo_gain, default=None, metavar="K_P2",
+                   help="close the elbow loop too, with this elbow servo gain K_P2 [V/rad] "
+                        f"(the paper's is {paper.ELBOW_KP_V_PER_RAD:g}); the model then uses "
+                        "modes with both joints free, --n-modes counting both rigid-body "
+                        f"modes{effect} (default: elbow locked)")
+
+
 def add_overwrite_argument(p: argparse.ArgumentParser,
                            what: str = "replace output files that exist") -> None:
     """``--overwrite``: the one switch that lets a command replace an existing output.

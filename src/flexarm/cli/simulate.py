@@ -8,9 +8,9 @@ import textwrap
 import time
 from pathlib import Path
 
-from flexarm import paper
 from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import (
+    add_elbow_servo_argument,
     add_loop_arguments,
     add_overwrite_argument,
     add_params_argument,
@@ -20,7 +20,6 @@ from flexarm.cli._common import (
     output_file,
     positive_float,
     progress,
-    servo_gain,
 )
 from flexarm.cli._move import add_move_arguments, run_move
 from flexarm.errors import ModelError, OutputError, ParameterError
@@ -95,11 +94,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_loop_arguments(p, n_modes=None, n_modes_default=(
         f"{DEFAULTS['n_modes']}; with --sensor every mode below "
         f"{SENSOR_MODE_FACTOR:g} x the band's top, which a point along a link needs"))
-    p.add_argument("--kp2", type=servo_gain, default=None, metavar="K_P2",
-                   help="close the elbow loop too, with this elbow servo gain K_P2 [V/rad] "
-                        f"(the paper's is {paper.ELBOW_KP_V_PER_RAD:g}); the model then uses "
-                        "modes with both joints free, --n-modes counting both rigid-body "
-                        "modes, and the log gains a voltage2_v column (default: elbow locked)")
+    add_elbow_servo_argument(p, ", and the log gains a voltage2_v column")
     p.add_argument("--excite", choices=EXCITE, default=None,
                    help="which servo inputs carry the noise: shoulder (v1, the default), "
                         "elbow (v2) or both, by independent streams of the same RMS and band; "

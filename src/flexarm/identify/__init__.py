@@ -26,6 +26,7 @@ References
 
 from __future__ import annotations
 
+from flexarm._lazy import callable_module
 from flexarm.identify.frfinput import (
     FRFIdentification,
     fit_modes_frf,
@@ -94,3 +95,5 @@ __all__ = [
     "search_peaks",
     "zero_coherence_level",
 ]
+
+callable_module(__name__, identify)  # flexarm.identify(u, y, rate) on the front door

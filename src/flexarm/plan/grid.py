@@ -66,15 +66,17 @@ def identify_record(voltage_v: np.ndarray, tip_accel_m_s2: np.ndarray, sample_ra
 
     Examples
     --------
+    A 2 Hz oscillator (damping ratio 0.02) driven by 1000 s of white noise at 20 Hz:
+
     >>> import numpy as np
     >>> from scipy import signal
-    >>> rng = np.random.default_rng(0)
-    >>> u = rng.standard_normal(20_000)
-    >>> w = 2 * np.pi * 2.0
-    >>> b, a = signal.cont2discrete(([w * w], [1, 2 * 0.02 * w, w * w]), 0.05)[:2]
-    >>> y = signal.lfilter(b.ravel(), a, u) + 1e-3 * rng.standard_normal(u.size)
-    >>> fits = identify_record(u, y, 20.0, resolution_hz=0.02, n_peaks=1, band_hz=(1, 3),
-    ...                        select="prominent")
+    >>> omega = 2 * np.pi * 2.0
+    >>> oscillator = signal.StateSpace([[0.0, 1.0], [-omega**2, -0.04 * omega]],
+    ...                                [[0.0], [omega**2]], [[1.0, 0.0]], [[0.0]])
+    >>> noise = np.random.default_rng(0).standard_normal(20_000)
+    >>> _, response, _ = signal.dlsim(oscillator.to_discrete(0.05), noise)
+    >>> fits = identify_record(noise, response.ravel(), 20.0, resolution_hz=0.02, n_peaks=1,
+    ...                        band_hz=(1, 3), select="prominent")
     >>> [round(f, 2) for f, *_ in fits]
     [2.0]
     """

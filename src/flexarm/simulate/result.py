@@ -131,13 +131,11 @@ class Experiment:
 
         Examples
         --------
-        >>> import math
         >>> from flexarm import default_parameters, simulate_experiment
-        >>> experiment = simulate_experiment(default_parameters(), math.radians(30),
-        ...                                  duration_s=20.0, seed=1, n_modes=3)
-        >>> log = experiment.as_log()
+        >>> log = simulate_experiment(default_parameters(), 0.0, duration_s=20.0, n_modes=3,
+        ...                           elbow_angle_deg=0.0).as_log()
         >>> log.sample_rate_hz, log.elbow_angle_deg, log.n_samples
-        (100.0, 30.0, 2000)
+        (100.0, 0.0, 2000)
         """
         from flexarm.identify.records import Log
 
@@ -177,11 +175,8 @@ class Experiment:
 
         Examples
         --------
-        >>> import math
         >>> from flexarm import default_parameters, simulate_experiment
-        >>> experiment = simulate_experiment(default_parameters(), math.radians(30),
-        ...                                  duration_s=20.0, seed=1, n_modes=3)
-        >>> ax = experiment.plot()
+        >>> ax = simulate_experiment(default_parameters(), 0.5, duration_s=5.0, n_modes=2).plot()
         >>> ax.get_xlabel(), len(ax.figure.axes)
         ('time [s]', 2)
         """
