@@ -462,32 +462,29 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
     '# elbow_angle_deg: 30'
     >>> tmp.cleanup()
     """
-    if out is not None:  # streamed to the file, bounded memory
-        path = Path(out)
-        run = _prepare(params, theta2, kp, duration_s, sample_rate_hz, seed=seed, n_modes=n_modes,
-                       internal_rate_hz=internal_rate_hz, noise_rms_v=noise_rms_v, band_hz=band_hz,
-                       accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
-                       damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
-                       anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
-                       elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite,
-                       admit=lambda _duration, n_log, rate, n_signals: check_log_fits(
-                           path, n_log, rate, n_signals=n_signals),
-                       sensors=sensors, signals=signals)
+    path = None if out is None else Path(out)
+
+    def admit(duration: float, n_log: int, rate: float, n_signals: int) -> None:
+        """Refuse, before anything is built, a record that would not fit where it goes."""
+        if path is not None:
+            check_log_fits(path, n_log, rate, n_signals=n_signals)
+        else:
+            check_memory_fits(duration, n_log, n_signals + 1)
+
+    run = _prepare(params, theta2, kp, duration_s, sample_rate_hz, seed=seed, n_modes=n_modes,
+                   internal_rate_hz=internal_rate_hz, noise_rms_v=noise_rms_v, band_hz=band_hz,
+                   accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
+                   damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
+                   anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
+                   elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite, admit=admit,
+                   sensors=sensors, signals=signals)
+    if path is not None:  # streamed to the file, bounded memory
         with log_writer(path, run.metadata, columns=run.columns) as log:
             write = log.write_columns if run.sensors or run.signals else log.write
             for rows in _chunks(run, progress):
                 write(*rows)
         return Experiment(data=None, metadata=run.metadata, system=run.system, path=path,
                           n_samples=log.n_rows)
-    run = _prepare(params, theta2, kp, duration_s, sample_rate_hz, seed=seed, n_modes=n_modes,
-                   internal_rate_hz=internal_rate_hz, noise_rms_v=noise_rms_v, band_hz=band_hz,
-                   accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
-                   damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
-                   anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
-                   elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite,
-                   admit=lambda duration, n_log, _rate, n_signals: check_memory_fits(
-                       duration, n_log, n_signals + 1),
-                   sensors=sensors, signals=signals)
     n_log = run.n_log
     columns = [np.empty(n_log) for _ in run.columns]
     done = 0
