@@ -360,3 +360,14 @@ def test_examples_run_as_doctests(module_name):
     flags = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
     result = doctest.testmod(module, optionflags=flags, report=True, verbose=False)
     assert result.failed == 0, f"{module_name}: {result.failed} of {result.attempted} failed"
+
+
+def test_the_package_is_marked_typed_and_ships_the_marker():
+    """PEP 561: ``py.typed`` beside the package, and in the package data of pyproject.toml
+    so that a wheel carries it (checked with ``pip wheel . --no-deps``: flexarm/py.typed)."""
+    import tomllib
+
+    assert (Path(flexarm.__file__).parent / "py.typed").is_file()
+    pyproject = Path(__file__).resolve().parents[1] / "pyproject.toml"
+    data = tomllib.loads(pyproject.read_text(encoding="utf-8"))
+    assert "py.typed" in data["tool"]["setuptools"]["package-data"]["flexarm"]
