@@ -61,11 +61,12 @@ def two_workers():
 
 
 def test_seed_is_a_pure_function_of_grid_point_and_index():
-    seeds = {task_seed(0, t, d, i) for t in (-30.0, 30.0) for d in (150.0, 300.0)
-             for i in range(3)}
+    seeds = {task_seed(0, theta2_deg=t, duration_s=d, seed_index=i)
+             for t in (-30.0, 30.0) for d in (150.0, 300.0) for i in range(3)}
     assert len(seeds) == 12  # distinct for every grid point and index, negative angles too
-    assert task_seed(0, 30.0, 150.0, 2) == task_seed(0, 30.0, 150.0, 2)
-    assert task_seed(1, 30.0, 150.0, 2) != task_seed(0, 30.0, 150.0, 2)
+    point = {"theta2_deg": 30.0, "duration_s": 150.0, "seed_index": 2}
+    assert task_seed(0, **point) == task_seed(0, **point)
+    assert task_seed(1, **point) != task_seed(0, **point)
     assert all(0 <= s < 2**63 for s in seeds)
 
 
@@ -219,9 +220,11 @@ def test_error_statistics_by_hand():
 
 
 def test_shortest_duration_needs_every_longer_duration_to_meet():
-    assert shortest_duration([600, 150, 300], [0.001, 0.02, 0.004], [0.9, 1, 1], 0.005) == 300
+    assert shortest_duration([600, 150, 300], p95=[0.001, 0.02, 0.004], coverage=[0.9, 1, 1],
+                             target=0.005) == 300
     # 300 s meets, 600 s does not (coverage 0.8): nothing is recommended below 600 s
-    assert shortest_duration([150, 300, 600], [0.02, 0.004, 0.003], [1, 1, 0.8], 0.005) is None
+    assert shortest_duration([150, 300, 600], p95=[0.02, 0.004, 0.003], coverage=[1, 1, 0.8],
+                             target=0.005) is None
 
 
 # --- the law: sigma_f ~ 1/sqrt(T) on a synthetic single-mode system -------------------------

@@ -79,7 +79,7 @@ def error_statistics(estimate_hz: np.ndarray, ci_low_hz: np.ndarray, ci_high_hz:
                            else math.nan)}
 
 
-def shortest_duration(durations_s: Sequence[float], p95: Sequence[float],
+def shortest_duration(durations_s: Sequence[float], *, p95: Sequence[float],
                       coverage: Sequence[float], target: float) -> float | None:
     """The shortest duration from which on every duration meets the target, or None.
 
@@ -102,9 +102,11 @@ def shortest_duration(durations_s: Sequence[float], p95: Sequence[float],
 
     Examples
     --------
-    >>> shortest_duration([150, 300, 600], [0.02, 0.004, 0.003], [0.95, 0.92, 0.9], 0.005)
+    >>> shortest_duration([150, 300, 600], p95=[0.02, 0.004, 0.003], coverage=[0.95, 0.92, 0.9],
+    ...                   target=0.005)
     300.0
-    >>> shortest_duration([150, 300], [0.004, 0.02], [0.95, 0.95], 0.005) is None
+    >>> shortest_duration([150, 300], p95=[0.004, 0.02], coverage=[0.95, 0.95],
+    ...                   target=0.005) is None
     True
     """
     order = np.argsort(np.asarray(durations_s, float))
@@ -117,7 +119,7 @@ def shortest_duration(durations_s: Sequence[float], p95: Sequence[float],
     return best
 
 
-def reference_frequencies(params: ArmParameters, theta2_deg: float, kp: float,
+def reference_frequencies(params: ArmParameters, theta2_deg: float, *, kp: float,
                           n_modes: int) -> np.ndarray:
     """Closed-loop natural frequencies of modes 1..n_modes of the model the logs come from.
 
@@ -144,7 +146,7 @@ def reference_frequencies(params: ArmParameters, theta2_deg: float, kp: float,
     Examples
     --------
     >>> from flexarm.parameters import load_parameters
-    >>> reference_frequencies(load_parameters(), 30.0, 8.7, 3).round(3)
+    >>> reference_frequencies(load_parameters(), 30.0, kp=8.7, n_modes=3).round(3)
     array([0.178, 0.855, 4.483])
     """
     from flexarm.compare import match_modes, model_frequencies
@@ -262,7 +264,7 @@ def summarise(config: PlanConfig, params: ArmParameters,
                                 []).append((rec["seed_index"], res["fits"]))
     rows, shortest = [], []
     for theta in config.theta2_deg:
-        reference = reference_frequencies(params, theta, config.kp, config.n_modes)
+        reference = reference_frequencies(params, theta, kp=config.kp, n_modes=config.n_modes)
         for res_hz in config.resolutions_hz:
             per_mode: dict[int, list] = {m: [] for m in range(config.n_modes)}
             for duration in config.durations_s:
@@ -286,8 +288,9 @@ def summarise(config: PlanConfig, params: ArmParameters,
                 shortest.append({"mode": m + 1, "theta2_deg": theta, "resolution_hz": res_hz,
                                  "shortest_duration_s": shortest_duration(
                                      [r["duration_s"] for r in mode_rows],
-                                     [r["p95"] for r in mode_rows],
-                                     [r["coverage"] for r in mode_rows], config.target)})
+                                     p95=[r["p95"] for r in mode_rows],
+                                     coverage=[r["coverage"] for r in mode_rows],
+                                     target=config.target)})
     rows.sort(key=lambda r: (r["mode"], r["theta2_deg"], r["resolution_hz"], r["duration_s"]))
     shortest.sort(key=lambda r: (r["mode"], r["theta2_deg"], r["resolution_hz"]))
     return PlanResult(config=config, rows=rows, shortest=shortest, records=list(records))

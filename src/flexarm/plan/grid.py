@@ -66,10 +66,11 @@ def identify_record(voltage_v: np.ndarray, tip_accel_m_s2: np.ndarray, sample_ra
 
     Examples
     --------
-    A 2 Hz oscillator (damping ratio 0.02) driven by 1000 s of white noise at 20 Hz:
-
     >>> import numpy as np
     >>> from scipy import signal
+
+    A 2 Hz oscillator (damping ratio 0.02) driven by 1000 s of white noise at 20 Hz:
+
     >>> omega = 2 * np.pi * 2.0
     >>> oscillator = signal.StateSpace([[0.0, 1.0], [-omega**2, -0.04 * omega]],
     ...                                [[0.0], [omega**2]], [[1.0, 0.0]], [[0.0]])
@@ -171,7 +172,8 @@ class PlanConfig:
     def tasks(self) -> list[dict[str, Any]]:
         """One task per (angle, duration, seed index), in a fixed order."""
         return [{"key": _task_key(t, d, i), "theta2_deg": t, "duration_s": d, "seed_index": i,
-                 "seed": task_seed(self.base_seed, t, d, i)}
+                 "seed": task_seed(self.base_seed, theta2_deg=t, duration_s=d,
+                                   seed_index=i)}
                 for t in self.theta2_deg for d in self.durations_s for i in range(self.n_seeds)]
 
 
@@ -179,7 +181,7 @@ def _task_key(theta2_deg: float, duration_s: float, seed_index: int) -> str:
     return f"theta2_deg={theta2_deg!r} duration_s={duration_s!r} seed_index={seed_index}"
 
 
-def task_seed(base_seed: int, theta2_deg: float, duration_s: float, seed_index: int) -> int:
+def task_seed(base_seed: int, *, theta2_deg: float, duration_s: float, seed_index: int) -> int:
     """The simulator's seed of one record: a pure function of the grid point and seed index.
 
     ``numpy.random.SeedSequence`` of (base_seed, angle in µdeg, duration in µs, seed index)
@@ -203,9 +205,10 @@ def task_seed(base_seed: int, theta2_deg: float, duration_s: float, seed_index: 
 
     Examples
     --------
-    >>> task_seed(0, 30.0, 150.0, 0) == task_seed(0, 30.0, 150.0, 0)
+    >>> point = {"theta2_deg": 30.0, "duration_s": 150.0}
+    >>> task_seed(0, **point, seed_index=0) == task_seed(0, **point, seed_index=0)
     True
-    >>> task_seed(0, 30.0, 150.0, 0) == task_seed(0, 30.0, 150.0, 1)
+    >>> task_seed(0, **point, seed_index=0) == task_seed(0, **point, seed_index=1)
     False
     """
     micro_deg = round(theta2_deg * 1e6)
