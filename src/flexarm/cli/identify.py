@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import re
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -34,12 +35,7 @@ from flexarm.errors import (
     ParameterError,
 )
 from flexarm.formatting import finite_or_none, format_interval, plural
-from flexarm.identify import (
-    anti_alias_from_metadata,
-    identify_log,
-    identify_records,
-    identify_two_inputs,
-)
+from flexarm.identify.campaign import IMPACT_WINDOWS, ImpactTest, identify_campaign
 from flexarm.paper import RESOLUTIONS_HZ
 from flexarm.tools import atomic_write, check_outputs, commit_outputs, note_input
 
@@ -47,9 +43,6 @@ if TYPE_CHECKING:
     from flexarm.identify.records.logs import Log
 
 __all__ = ["register"]
-
-#: ``--window`` values that are impact-test windows (flexarm.identify.impact), not segment windows.
-IMPACT_WINDOWS = ("force", "exponential")
 
 STABILISATION_FORMATS = ("png", "pdf", "svg", "csv")
 
@@ -254,10 +247,24 @@ _CLI_WORDS = (("a lower min_coherence", "a lower --min-coherence"),
               ("(a longer record, or fit=False for the peaks alone)", "(a longer record)"))
 
 
+#: The library's keywords in its refusals (``method='lscf'``, ``pre_trigger=10``) as options.
+_CLI_OPTIONS = re.compile(r"\b(method|estimator|window|trigger|pre_trigger)=('?)([^'\s:,)]*)\2")
+
+
 def _cli_words(note: str) -> str:
     for api, cli in _CLI_WORDS:
         note = note.replace(api, cli)
     return note
+
+
+def _in_cli_words(call, *args, **kwargs):
+    """``call(*args, **kwargs)``, its refusal reworded in the command's options."""
+    try:
+        return call(*args, **kwargs)
+    except FlexarmError as exc:
+        text = _CLI_OPTIONS.sub(lambda m: f"--{m[1].replace('_', '-')} {m[3]}".rstrip(),
+                                str(exc))
+        raise type(exc)(text) from None
 
 
 def _write_csv(identification, path: Path) -> None:
@@ -547,273 +554,7 @@ def _trigger_level(text: str) -> float:
     return value
 
 
-def _name(log: Log) -> str:
-    return "record" if log.source is None else Path(log.source).name
-
-
-def _checked(notes: list[str], strict: bool, check, *args, **kwargs) -> None:
-    """Run an impact check (``refuse=True``): its one-line message becomes a note, or with
-    ``--strict`` the refusal."""
-    try:
-        check(*args, refuse=True, **kwargs)
-    except IdentificationError as exc:
-        if strict:
-            raise
-        notes.append(str(exc))
-
-
-def _impact_records(logs: list[Log], args: argparse.Namespace
-                    ) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str], object]:
-    """The records of an impact test: each file, or each hit of it (``--trigger``), checked
-    for a double hit and clipping, with the force or exponential window applied.
-
-    Returns the (u, y) records, the notes and the exponential window (None without one).
-    """
-    from flexarm.identify.impact import (
-        check_clipping,
-        check_double_hit,
-        exponential_window,
-        force_window,
-        split_hits,
-    )
-
-    pieces: list[tuple[str, Log, np.ndarray, np.ndarray]] = []
-    notes: list[str] = []
-    for log in logs:
-        u = np.asarray(log.voltage_v, dtype=float)
-        y = np.asarray(log.tip_accel_m_s2, dtype=float)
-        if args.trigger is None:
-            pieces.append((_name(log), log, u, y))
-            continue
-        hits = split_hits(u, log.sample_rate_hz, level=args.trigger,
-                          pretrigger_samples=args.pre_trigger)
-        if hits.n_hits == 0:
-            raise IdentificationError(f"{log.source}: no complete hit at --trigger "
-                                      f"{args.trigger:g} with --pre-trigger {args.pre_trigger} "
-                                      f"({len(hits.dropped)} too near the record's ends)")
-        for k in range(hits.n_hits):
-            pieces.append((f"{_name(log)} hit {k + 1}", log, hits.segment(k, u),
-                           hits.segment(k, y)))
-    length = min(u.size for _, _, u, _ in pieces)
-    if any(u.size > length for _, _, u, _ in pieces):
-        notes.append(f"records cut to the shortest, {length} samples, for the common fit")
-    records, window = [], None
-    for name, log, u, y in pieces:
-        u, y = u[:length], y[:length]
-        rate = log.sample_rate_hz
-        _checked(notes, args.strict, check_double_hit, u, rate, name=name)
-        _checked(notes, args.strict, check_clipping, u, name=name, channel=log.input_name)
-        _checked(notes, args.strict, check_clipping, y, name=name, channel=log.output_name)
-        if args.window == "force":
-            u = force_window(u, rate).apply(u)
-        elif args.window == "exponential":
-            start = args.pre_trigger if args.trigger is not None else 0
-            window = exponential_window(length, rate, start=start)
-            u, y = window.apply(u), window.apply(y)
-        records.append((u, y))
-    return records, notes, window
-
-
-def _correct_damping(identification, window) -> tuple[object, list[str], list[float]]:
-    """The fits' damping before the exponential window (the exact shift of each pole's real
-    part, :meth:`flexarm.identify.impact.ExponentialWindow.corrected_damping`), with a note per mode
-    and the damping identified on the windowed records."""
-    import dataclasses
-
-    fits, notes, windowed = [], [], []
-    for fit in identification.fits:
-        zeta, f_n = fit.damping_ratio, fit.frequency_hz
-        windowed.append(zeta)
-        if not (math.isfinite(zeta) and math.isfinite(f_n) and 0 <= zeta < 1 and f_n > 0):
-            fits.append(fit)
-            continue
-        low, high = (window.corrected_damping(min(max(z, 0.0), 1 - 1e-12), f_n)
-                     if math.isfinite(z) else z for z in fit.ci95_damping)
-        corrected = window.corrected_damping(zeta, f_n)
-        fits.append(dataclasses.replace(fit, damping_ratio=corrected, ci95_damping=(low, high)))
-        notes.append(
-            f"exponential window (tau = {window.tau_s:.6g} s, {100 * window.end_fraction:g} % "
-            f"at the record's end) added {window.added_damping(f_n):.4g} damping at "
-            f"{f_n:.6g} Hz: zeta {zeta:.4g} on the windowed records, {corrected:.4g} corrected")
-    return dataclasses.replace(identification, fits=fits), notes, windowed
-
-
-def _two_inputs(logs: list[Log]) -> tuple[str, list[str]]:
-    """Which inputs of the records drive the identification: ``"v1"`` (a one-input log, or v2
-    all zero), ``"v2"`` (v1 all zero: the single-input path runs on v2) or ``"both"``; and the
-    notes saying so."""
-    second = [entry.voltage2_v for entry in logs]
-    if any(v is None for v in second):
-        return "v1", []
-    for entry in logs:
-        if np.array_equal(np.asarray(entry.voltage_v, dtype=float),
-                          np.asarray(entry.voltage2_v, dtype=float)):
-            raise IdentificationError(
-                f"{entry.source}: voltage2_v (v2) is identical to voltage_v (v1): the two "
-                "inputs cannot be told apart (the response is the sum of both paths); record "
-                "independent inputs, or drop one column (--ignore-column)")
-    first_zero = all(not np.any(np.asarray(entry.voltage_v, dtype=float)) for entry in logs)
-    second_zero = all(not np.any(np.asarray(v, dtype=float)) for v in second)
-    for entry in logs:  # the header's excite line against the inputs that carry a signal
-        excite = entry.metadata.get("excite")
-        v1_zero = not np.any(np.asarray(entry.voltage_v, dtype=float))
-        v2_zero = not np.any(np.asarray(entry.voltage2_v, dtype=float))
-        silent = ("voltage2_v (v2)" if excite in ("elbow", "both") and v2_zero else
-                  "voltage_v (v1)" if excite in ("shoulder", "both") and v1_zero else None)
-        if silent is not None:
-            raise IdentificationError(f"{entry.source}: header excite: {excite}, but {silent} "
-                                      "is all zero; the header and the record disagree")
-    if second_zero:
-        return "v1", ["voltage2_v (v2) is all zero: one input, v1"]
-    if first_zero:
-        return "v2", ["voltage_v (v1) is all zero: one input, v2 (voltage2_v); peaks and fit "
-                      "are of tip acceleration / v2"]
-    return "both", []
-
-
-def _two_input_peaks(logs: list[Log], resolution_hz: float, window: str,
-                     band: tuple[float, float] | None, n_peaks: int) -> dict:
-    """The 2-input H1 (input cross-spectral matrix, multiple coherence) of the records, the
-    ``n_peaks`` lowest resonances per input: maxima of |H|/omega^2 (the accelerance read as a
-    displacement-like FRF) with a prominence of at least 0.5 in ln in the band."""
-    from scipy import signal
-
-    from flexarm.identify import frf_matrix, frf_matrix_records
-
-    estimates = [frf_matrix(np.column_stack([entry.voltage_v, entry.voltage2_v]),
-                            np.asarray(entry.tip_accel_m_s2, dtype=float)[:, None],
-                            entry.sample_rate_hz, resolution_hz=resolution_hz, window=window)
-                 for entry in logs]
-    est = frf_matrix_records(estimates)
-    frf, coherence = est.frf, est.coherence
-    f = est.frequency_hz
-    lo, hi = band if band is not None else (f[1], f[-1])
-    inside = (f >= lo) & (f <= hi) & (f > 0)
-    inputs = []
-    for j, name in enumerate(("v1", "v2")):
-        with np.errstate(divide="ignore"):
-            mag = np.abs(frf[:, 0, j]) / np.maximum(2 * np.pi * f, 1e-300) ** 2
-            level = np.where(inside & (mag > 0), np.log(mag), -np.inf)
-        found, _ = signal.find_peaks(level, prominence=0.5)
-        inputs.append({"input": name, "peaks": [
-            {"frequency_hz": float(f[k]), "magnitude": float(np.abs(frf[k, 0, j])),
-             "coherence": float(coherence[k, 0])} for k in found[:n_peaks]]})
-    good = coherence[inside, 0]
-    return {"estimator": "H1 (2 inputs)", "resolution_hz": float(est.resolution_hz),
-            "n_averages": int(est.n_averages), "band_hz": [float(lo), float(hi)],
-            "inputs": inputs,
-            "multiple_coherence": {"min": float(np.min(good)) if good.size else None,
-                                   "median": float(np.median(good)) if good.size else None}}
-
-
-def _shape_bands(f_n: list[float], top_hz: float) -> list[tuple[float, float]]:
-    """A band around each fitted frequency for its residues: from the geometric mean with
-    the mode below (half the frequency for the lowest) to that with the mode above (twice
-    the frequency, at most ``top_hz``, for the highest)."""
-    bands = []
-    for k, f in enumerate(f_n):
-        lo = math.sqrt(f * f_n[k - 1]) if k > 0 else 0.5 * f
-        hi = math.sqrt(f * f_n[k + 1]) if k + 1 < len(f_n) else min(2.0 * f, top_hz)
-        bands.append((lo, hi))
-    return bands
-
-
-def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarray],
-                 channels: list, args: argparse.Namespace, window: str, used: str,
-                 theta2_deg: float | None, kp: object, params) -> tuple[dict, list, list]:
-    """The FRF matrix of all response channels, the residue of every fitted mode at each of
-    them with the fit's poles (common to the channels) and, with positions, angle and K_P,
-    the MAC against the closed-loop model's shapes at the sensor positions.
-
-    Returns the JSON part, the per-mode (index, fit, residues) and notes.
-    """
-    from flexarm.identify import fit_mode_shapes, frf_matrix, frf_matrix_records
-    from flexarm.identify.lscf import _s_pole, mac
-
-    outputs = [c for c in channels if c.role == "output"]
-    estimates = []
-    for entry in logs:
-        u = (np.column_stack([entry.voltage_v, entry.voltage2_v]) if used == "both"
-             else entry.voltage2_v if used == "v2" else entry.voltage_v)
-        estimates.append(frf_matrix(u, responses[str(entry.source)], entry.sample_rate_hz,
-                                    resolution_hz=args.resolution, window=window))
-    est = frf_matrix_records(estimates)
-    notes: list[str] = []
-    fits = [(k, fit) for k, fit in enumerate(identification.fits, start=1)
-            if math.isfinite(fit.frequency_hz) and math.isfinite(fit.damping_ratio)
-            and fit.frequency_hz > 0 and 0 <= fit.damping_ratio < 1]
-    bands = _shape_bands([fit.frequency_hz for _, fit in fits],
-                         float(est.frequency_hz[-1]))
-    modes, found = [], []
-    for (k, fit), band in zip(fits, bands, strict=True):
-        zeta = fit.damping_ratio
-        try:
-            shapes = fit_mode_shapes(est, band=band, poles=[_s_pole(fit.frequency_hz, zeta)])
-        except IdentificationError as exc:
-            notes.append(f"mode {k} ({fit.frequency_hz:.6g} Hz): no shape ({exc})")
-            continue
-        shape, residues = shapes.mode_shape[0], shapes.residues[0]
-        found.append((k, fit, residues))
-        modes.append({"mode": k, "frequency_hz": fit.frequency_hz, "damping_ratio": zeta,
-                      "band_hz": [band[0], band[1]],
-                      "shape": [{"channel": c.name, "re": float(v.real), "im": float(v.imag),
-                                 "abs": float(abs(v)),
-                                 "phase_deg": float(np.degrees(np.angle(v)))}
-                                for c, v in zip(outputs, shape, strict=True)],
-                      "mac": None, "model_frequency_hz": None, "model_mode": None})
-    model = None
-    missing = [c.name for c in outputs if c.position is None]
-    if missing:
-        notes.append(f"no MAC against the model: no position for {', '.join(missing)} "
-                     "(--position COLUMN=linkN:X or a position.COLUMN header line)")
-    elif theta2_deg is None:
-        notes.append("no MAC against the model: the elbow angle is unknown (header "
-                     "elbow_angle_deg or --theta2)")
-    elif not (isinstance(kp, int | float) and not isinstance(kp, bool) and math.isfinite(kp)
-              and kp > 0):
-        notes.append("no MAC against the model: the shoulder servo gain is unknown (header "
-                     "kp_v_per_rad or --kp)")
-    else:
-        from flexarm.compare import LogModel
-        from flexarm.identify import model_shapes_at
-
-        log_model = LogModel.from_metadata(logs[0].metadata)
-        kp2 = logs[0].metadata.get("kp2_v_per_rad")
-        gain = (float(kp), float(kp2)) if isinstance(kp2, int | float) and kp2 > 0 else float(kp)
-        extra = ({} if log_model is None else
-                 {"n_modes": log_model.n_modes, "damping_ratio": log_model.damping_ratio})
-        model = model_shapes_at(params, math.radians(theta2_deg),
-                                [c.position for c in outputs], kp=gain, **extra)
-        fitted = np.array([fit.frequency_hz for _, fit, _ in found])
-        for i, entry in enumerate(modes):
-            # mutual nearest in frequency: a spurious peak beside a mode is left unmatched
-            j = int(np.argmin(np.abs(np.log(model.frequency_hz / fitted[i]))))
-            if int(np.argmin(np.abs(np.log(fitted / model.frequency_hz[j])))) != i:
-                continue
-            value = float(mac(np.array([s["re"] + 1j * s["im"] for s in entry["shape"]]),
-                              model.mode_shape[j]))
-            entry.update(mac=value, model_frequency_hz=float(model.frequency_hz[j]),
-                         model_mode=j + 1,
-                         model_shape=[{"channel": c.name, "re": float(v.real),
-                                       "im": float(v.imag)}
-                                      for c, v in zip(outputs, model.mode_shape[j],
-                                                      strict=True)])
-        notes.append(f"MAC against the closed-loop model at theta2 = {theta2_deg:g} deg, "
-                     f"K_P = {gain} V/rad, at the sensor positions (absolute transverse "
-                     "acceleration of each point, rigid rotations included); each mode "
-                     "against the closed-loop mode nearest in frequency, when it is also the "
-                     "fitted mode nearest to that one (else no MAC)")
-    part = {"method": "common poles (the fit's), a residue per channel in a band around each "
-                      "mode (flexarm.identify.fit_mode_shapes)",
-            "n_outputs": len(outputs), "outputs": [c.name for c in outputs],
-            "frf_matrix": {"resolution_hz": float(est.resolution_hz),
-                           "n_averages": int(est.n_averages),
-                           "n_inputs": int(est.frf.shape[2])},
-            "modes": modes, "model_compared": model is not None}
-    return part, found, notes
-
-
-def _write_channel_shapes(path: Path, found: list, outputs: list, input_unit: str) -> None:
+def _write_channel_shapes(path: Path, shapes, outputs: list, input_unit: str) -> None:
     """The mode shapes at the sensors as CSV (the columns of write_shapes_csv), one row per
     mode and channel: the residue of the common-pole fit at that channel."""
     from flexarm.identify.exports import SHAPES_CSV_COLUMNS
@@ -821,12 +562,14 @@ def _write_channel_shapes(path: Path, found: list, outputs: list, input_unit: st
     with atomic_write(path) as handle:
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(SHAPES_CSV_COLUMNS)
-        for k, fit, residues in found:
-            for c, r in zip(outputs, residues[:, 0], strict=True):
+        for mode in shapes.modes:
+            fit = mode.fit
+            for c, r in zip(outputs, mode.residues[:, 0], strict=True):
                 r = complex(r)
-                writer.writerow([k, repr(fit.frequency_hz), repr(fit.damping_ratio), c.name,
-                                 f"({c.unit})*rad/s/{input_unit}", repr(r.real), repr(r.imag),
-                                 repr(abs(r)), repr(float(np.degrees(np.angle(r))))])
+                writer.writerow([mode.mode, repr(fit.frequency_hz), repr(fit.damping_ratio),
+                                 c.name, f"({c.unit})*rad/s/{input_unit}", repr(r.real),
+                                 repr(r.imag), repr(abs(r)),
+                                 repr(float(np.degrees(np.angle(r))))])
 
 
 def _channel_lines(payload: dict) -> list[str]:
@@ -856,13 +599,88 @@ def _channel_lines(payload: dict) -> list[str]:
     return lines
 
 
-def run(args: argparse.Namespace) -> int:
-    """Read, identify, then (only when all that succeeded) write the requested outputs."""
+def _labels(log: Log, channels: list) -> tuple[str, str]:
+    """The input's and the output's names for the exports' unit fields: a channel divided by
+    its sensitivity is no longer in the unit its column name states, so its unit is added."""
+    if not channels:
+        return log.input_name, log.output_name
+    from flexarm.identify.exports import channel_unit
+
+    first = [next(c for c in channels if c.role == role) for role in ("input", "output")]
+    return tuple(c.name if channel_unit(c.name, c.unit) == c.unit else f"{c.name} [{c.unit}]"
+                 for c in first)
+
+
+def _lscf_options(args: argparse.Namespace, model_hz) -> dict:
+    """The diagram's options of ``identify_log`` from the command line."""
+    if args.method == "ssi":
+        return {"seed_from_model": args.seed_from_model}
+    return {"model_hz": model_hz, "seed_from_model": args.seed_from_model,
+            "lscf_diagram": args.lscf_diagram,
+            **({"model_support": None} if args.no_model_support else {})}
+
+
+def _model_mac(shapes_part: dict, channels: list, params, theta2_deg: float | None,
+               kp: object, metadata) -> list[str]:
+    """The MAC of each identified shape against the closed-loop model's shapes at the
+    sensor positions (filled into ``shapes_part``), or the note why there is none."""
+    outputs = [c for c in channels if c.role == "output"]
+    missing = [c.name for c in outputs if c.position is None]
+    if missing:
+        return [f"no MAC against the model: no position for {', '.join(missing)} "
+                "(--position COLUMN=linkN:X or a position.COLUMN header line)"]
+    if theta2_deg is None:
+        return ["no MAC against the model: the elbow angle is unknown (header "
+                "elbow_angle_deg or --theta2)"]
+    if _gain(kp) is None:
+        return ["no MAC against the model: the shoulder servo gain is unknown (header "
+                "kp_v_per_rad or --kp)"]
+    from flexarm.compare import LogModel
+    from flexarm.identify import model_shapes_at
+    from flexarm.identify.lscf import mac
+
+    log_model = LogModel.from_metadata(metadata)
+    kp2 = metadata.get("kp2_v_per_rad")
+    gain = (float(kp), float(kp2)) if isinstance(kp2, int | float) and kp2 > 0 else float(kp)
+    extra = ({} if log_model is None else
+             {"n_modes": log_model.n_modes, "damping_ratio": log_model.damping_ratio})
+    model = model_shapes_at(params, math.radians(theta2_deg), [c.position for c in outputs],
+                            kp=gain, **extra)
+    modes = shapes_part["modes"]
+    fitted = np.array([m["frequency_hz"] for m in modes])
+    for i, entry in enumerate(modes):
+        # mutual nearest in frequency: a spurious peak beside a mode is left unmatched
+        j = int(np.argmin(np.abs(np.log(model.frequency_hz / fitted[i]))))
+        if int(np.argmin(np.abs(np.log(fitted / model.frequency_hz[j])))) != i:
+            continue
+        value = float(mac(np.array([s["re"] + 1j * s["im"] for s in entry["shape"]]),
+                          model.mode_shape[j]))
+        entry.update(mac=value, model_frequency_hz=float(model.frequency_hz[j]),
+                     model_mode=j + 1,
+                     model_shape=[{"channel": c.name, "re": float(v.real), "im": float(v.imag)}
+                                  for c, v in zip(outputs, model.mode_shape[j], strict=True)])
+    shapes_part["model_compared"] = True
+    return [f"MAC against the closed-loop model at theta2 = {theta2_deg:g} deg, "
+            f"K_P = {gain} V/rad, at the sensor positions (absolute transverse acceleration "
+            "of each point, rigid rotations included); each mode against the closed-loop "
+            "mode nearest in frequency, when it is also the fitted mode nearest to that one "
+            "(else no MAC)"]
+
+
+def _check_options(args: argparse.Namespace) -> ImpactTest | None:
+    """Refuse what the options alone rule out, before any file is read; the impact test."""
     _check_plot_suffix(args.plot)
     _check_stabilisation(args)
-    if args.pre_trigger and args.trigger is None and args.window != "exponential":
-        raise IdentificationError(f"--pre-trigger {args.pre_trigger}: applies with --trigger "
-                                  "or --window exponential only")
+    window = args.window if args.window in IMPACT_WINDOWS else None
+    if window is None and args.trigger is None and not args.pre_trigger:
+        return None
+    return _in_cli_words(ImpactTest, window=window, trigger=args.trigger,
+                         pre_trigger=args.pre_trigger, strict=args.strict)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Read, identify, then (only when all that succeeded) write the requested outputs."""
+    impact = _check_options(args)
     for path in [*args.log, *([args.params] if args.params else [])]:
         note_input(path)  # before the outputs are checked: none may be, or be in, an input
     check_outputs([*((f"--{name.replace('_', '-')}", getattr(args, name))
@@ -885,129 +703,45 @@ def run(args: argparse.Namespace) -> int:
         params = load_parameters(args.params)
     logs, channels, responses = resolve_channels(logs, args, params)
     log = logs[0]
-    impact = args.window in IMPACT_WINDOWS or args.trigger is not None
     several = responses is not None and len(log.channels) > 1
-    # names that state each channel's unit as read (a channel divided by its sensitivity is
-    # no longer in the unit its file name states): for the exports' unit fields
-    input_label, output_label = log.input_name, log.output_name
-    if channels:
-        from flexarm.identify.exports import channel_unit
-
-        ins = [c for c in channels if c.role == "input"]
-        outs = [c for c in channels if c.role == "output"]
-        input_label, output_label = (
-            c.name if channel_unit(c.name, c.unit) == c.unit else f"{c.name} [{c.unit}]"
-            for c in (ins[0], outs[0]))
-    if several and (impact or args.method in ("lscf", "ssi")):
-        raise ParameterError(f"{args.log[0]}: several response channels take the default "
-                             "--method peaks without an impact window or trigger")
-    used, input_notes = _two_inputs(logs)
-    if used != "v1" and (impact or args.method in ("lscf", "ssi")):
-        raise ParameterError(f"{args.log[0]}: a log excited on v2 takes the default --method "
-                             "peaks without an impact window or trigger")
-    if used == "both" and args.estimator != "H1":
-        raise ParameterError(f"{args.log[0]}: a log excited on both inputs takes --estimator "
-                             "H1 (the 2-input H1; H2 has no two-input form here)")
-    if impact:
-        records, impact_notes, window = _impact_records(logs, args)
-        segment_window = "boxcar" if args.window in IMPACT_WINDOWS else args.window
-    else:
-        records = [(entry.voltage_v if used != "v2" else entry.voltage2_v,
-                    entry.tip_accel_m_s2) for entry in logs]
-        impact_notes, window, segment_window = [], None, args.window
-    names = [_name(entry) for entry in logs]
-    source = (str(log.source) if len(logs) == 1
-              else f"{names[0]} and {plural(len(logs) - 1, 'more record')}")
-    anti_alias = (args.anti_alias if args.anti_alias is not None
-                  else anti_alias_from_metadata(log.metadata))
-    if args.method in ("lscf", "ssi") and (len(logs) > 1 or impact):
-        raise ParameterError(f"--method {args.method}: takes one record without an impact "
-                             "window or trigger (use the default --method peaks for several "
-                             "records)")
     theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
     kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
-    lines = (_model_lines(args.params, theta2_deg, kp, log.metadata,
-                          args.kp2 if args.kp2 is not None
-                          else log.metadata.get("kp2_v_per_rad"))
+    kp2 = args.kp2 if args.kp2 is not None else log.metadata.get("kp2_v_per_rad")
+    lines = (_model_lines(args.params, theta2_deg, kp, log.metadata, kp2)
              if args.method in ("lscf", "ssi") else {})
-    model_hz = lines.get("closed loop", lines.get("exact clamped"))
     if args.method in ("lscf", "ssi"):   # the diagram and a fit per selected pole: seconds
         progress(f"flexarm identify: {'p-LSCF' if args.method == 'lscf' else 'SSI'} "
                  "stabilisation diagram, then the whole-record fit from its selected poles")
-    try:
-        if args.method in ("lscf", "ssi"):
-            identification = identify_log(
-                log, resolution_hz=args.resolution, n_peaks=args.n_peaks, band=args.band,
-                exclude=args.exclude, estimator=args.estimator, window=args.window,
-                anti_alias_hz=args.anti_alias, method=args.method, orders=args.orders,
-                model_hz=model_hz if args.method == "lscf" else None,
-                seed_from_model=args.seed_from_model,
-                **({"lscf_diagram": args.lscf_diagram} if args.method == "lscf" else {}),
-                **({"model_support": None} if args.no_model_support else {}))
-        elif used == "both":
-            identification = identify_two_inputs(
-                [(entry.voltage_v, entry.voltage2_v, entry.tip_accel_m_s2) for entry in logs],
-                log.sample_rate_hz, resolution_hz=args.resolution, n_peaks=args.n_peaks,
-                band=args.band, exclude=args.exclude, window=segment_window,
-                min_coherence=args.min_coherence, select=args.select,
-                prominence=args.prominence,
-                anti_alias_hz=anti_alias, input_names=(input_label, "voltage2_v"),
-                output_name=output_label, source=source,
-                elbow_angle_deg=log.elbow_angle_deg)
-        else:
-            identification = identify_records(
-                records, log.sample_rate_hz, resolution_hz=args.resolution,
-                n_peaks=args.n_peaks, band=args.band, exclude=args.exclude,
-                estimator=args.estimator, window=segment_window, anti_alias_hz=anti_alias,
-                min_coherence=args.min_coherence, select=args.select,
-                prominence=args.prominence,
-                input_name="voltage2_v" if used == "v2" else input_label,
-                output_name=output_label, source=source,
-                elbow_angle_deg=log.elbow_angle_deg)
-    except IdentificationError as exc:  # name the file and how its sample rate was found
-        where = args.log[0] if len(logs) == 1 else f"{names[0]} (and {len(logs) - 1} more)"
-        raise IdentificationError(f"{where}: {exc} ({log.sample_rate_note})") from None
-    window_notes: list[str] = []
-    if window is not None:
-        identification, window_notes, windowed = _correct_damping(identification, window)
+    if several:
+        progress(f"flexarm identify: FRF matrix of {len(log.channels)} channels and the mode "
+                 "shapes at the sensors")
+    input_label, output_label = _labels(log, channels)
+    model_hz = lines.get("closed loop", lines.get("exact clamped"))
+    result = _in_cli_words(
+        identify_campaign, logs, resolution_hz=args.resolution, n_peaks=args.n_peaks,
+        band=args.band, exclude=args.exclude, estimator=args.estimator,
+        window=args.window if impact is None or impact.window is None else "boxcar",
+        min_coherence=args.min_coherence, prominence=args.prominence, select=args.select,
+        anti_alias_hz=args.anti_alias, impact=impact,
+        responses=responses, output_names=[c.name for c in channels if c.role == "output"],
+        input_name=input_label, output_name=output_label, method=args.method,
+        orders=args.orders, lscf_options=_lscf_options(args, model_hz))
+    identification = result.identification
     if args.shapes_csv is not None and not identification.fits:
         raise IdentificationError(f"--shapes-csv {args.shapes_csv}: no fitted mode to write")
-    kp2 = args.kp2 if args.kp2 is not None else log.metadata.get("kp2_v_per_rad")
     comparison = _comparison(identification, args.params, theta2_deg, kp, log.metadata, kp2)
     if args.shapes_plot is not None and not several:
         raise IdentificationError(f"--shapes-plot {args.shapes_plot}: needs several response "
                                   "channels (--output or an outputs header line)")
-    shapes_part, found, shape_notes = None, [], []
-    if several:
-        progress(f"flexarm identify: FRF matrix of {len(log.channels)} channels and the mode "
-                 "shapes at the sensors")
-        shapes_part, found, shape_notes = _mode_shapes(
-            identification, logs, responses, channels, args, segment_window, used, theta2_deg,
-            kp, params)
-    payload = identification.to_dict()
-    payload["records"] = [str(entry.source) for entry in logs]
-    payload["n_averages"] = identification.estimate.n_segments
-    # what the reader assumed (units, sample rate): in the JSON notes, and on stderr with a table
-    reader_notes = list(dict.fromkeys(note for entry in logs for note in entry.notes))
-    payload["notes"] = [*reader_notes, *impact_notes, *window_notes, *input_notes,
-                        *payload["notes"], *shape_notes]
+    payload = result.to_dict()
+    if result.shapes is not None:
+        payload["notes"] += _model_mac(payload["mode_shapes"], channels, params, theta2_deg,
+                                       kp, log.metadata)
+    reader_notes = list(result.reader_notes)
     if channels:
         payload["channels"] = [c.to_dict() for c in channels]
         payload["notes"] += [f"channel {c.name}: read {c.read_as}" for c in channels
                              if c.assumed]
-    if shapes_part is not None:
-        payload["mode_shapes"] = shapes_part
-    payload["input_name"] = identification.input_name
-    if used == "both":
-        payload["two_input"] = _two_input_peaks(logs, args.resolution, segment_window,
-                                                args.band or identification.band_hz,
-                                                args.n_peaks)
-    if window is not None:
-        payload["exponential_window"] = {"tau_s": window.tau_s,
-                                         "end_fraction": window.end_fraction,
-                                         "start_sample": window.start}
-        for fit, zeta in zip(payload["fit"], windowed, strict=True):
-            fit["damping_ratio_windowed"] = zeta if math.isfinite(zeta) else None
     if args.format != "json":
         for note in reader_notes:
             print(f"flexarm identify: note: {note}", file=sys.stderr)
@@ -1018,6 +752,22 @@ def run(args: argparse.Namespace) -> int:
         if bad:
             payload["notes"].append(f"not a finite number, given as null: {', '.join(bad)}")
     # Outputs last, each atomic: a failure above leaves no file behind.
+    _write_outputs(args, result, payload, comparison, lines, channels,
+                   (input_label, output_label))
+    payload["notes"] = [_cli_words(note) for note in payload["notes"]]
+    commit_outputs()  # every output in place, or none of them, before the report
+    if args.format == "json":
+        emit_json(payload)
+    else:  # the reader's notes went to stderr above
+        print(_table({**payload, "notes": payload["notes"][len(reader_notes):]}))
+    return 0
+
+
+def _write_outputs(args: argparse.Namespace, result, payload: dict, comparison: dict | None,
+                   lines: dict, channels: list, labels: tuple[str, str]) -> None:
+    """Write the requested files (each atomic; committed together by the caller)."""
+    identification = result.identification
+    title = _figure_title(identification, comparison)
     if args.plot is not None:
         from flexarm.identify.figures import plot_identification
 
@@ -1027,8 +777,7 @@ def run(args: argparse.Namespace) -> int:
                                                   for m in comparison["modes"]]
         plot_identification(identification, args.plot, exact_hz=exact,
                             phase_unwrap=args.phase_unwrap, xscale=args.xscale,
-                            yscale=args.yscale, closed_loop_hz=closed,
-                            title=_figure_title(identification, comparison))
+                            yscale=args.yscale, closed_loop_hz=closed, title=title)
     if args.stabilisation:
         _write_stabilisation(identification, args.stabilisation, lines)
     if args.csv is not None:
@@ -1036,8 +785,8 @@ def run(args: argparse.Namespace) -> int:
     if args.uff is not None:
         from flexarm.identify.exports import uff_first_bin, write_uff58
 
-        write_uff58(identification.estimate, args.uff, input_name=input_label,
-                    output_name=output_label)
+        write_uff58(identification.estimate, args.uff, input_name=labels[0],
+                    output_name=labels[1])
         first = uff_first_bin(identification.estimate)
         if first:
             start_hz = float(identification.estimate.frequency_hz[first])
@@ -1049,27 +798,19 @@ def run(args: argparse.Namespace) -> int:
         from flexarm.identify.exports import write_frf_csv
 
         write_frf_csv(identification.estimate, args.frf_csv)
+    outputs = [c for c in channels if c.role == "output"]
     if args.shapes_plot is not None:
         from flexarm.identify.figures import plot_channel_shapes
 
-        plot_channel_shapes(shapes_part, {c.name: c.position for c in channels
-                                          if c.role == "output"}, args.shapes_plot,
-                            title=_figure_title(identification, comparison))
-    if args.shapes_csv is not None and several:
-        _write_channel_shapes(args.shapes_csv, found,
-                              [c for c in channels if c.role == "output"],
+        plot_channel_shapes(payload["mode_shapes"], {c.name: c.position for c in outputs},
+                            args.shapes_plot, title=title)
+    if args.shapes_csv is not None and result.shapes is not None:
+        _write_channel_shapes(args.shapes_csv, result.shapes, outputs,
                               next(c.unit for c in channels if c.role == "input"))
     elif args.shapes_csv is not None:
         from flexarm.identify.exports import write_shapes_csv
 
         write_shapes_csv(identification, args.shapes_csv)
-    payload["notes"] = [_cli_words(note) for note in payload["notes"]]
-    commit_outputs()  # every output in place, or none of them, before the report
-    if args.format == "json":
-        emit_json(payload)
-    else:  # the reader's notes went to stderr above
-        print(_table({**payload, "notes": payload["notes"][len(reader_notes):]}))
-    return 0
 
 
 def _figure_title(identification, comparison) -> str:
