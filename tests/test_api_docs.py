@@ -10,7 +10,8 @@ import pytest
 
 MODULES = ["parameters", "servo", "dynamic_stiffness", "modes", "fem", "printed", "statespace",
            "excitation", "simulate", "identify.records", "identify", "identify.exports",
-           "identify.figures", "compare", "tools", "calibrate", "identify.lscf", "identify.impact",
+           "identify.figures", "identify.campaign", "compare", "compare.campaign", "tools",
+           "calibrate", "identify.lscf", "identify.impact",
            "plan", "poles", "validation",
            "shaping", "move",
            "sensors", "response"]

@@ -80,22 +80,6 @@ def _table(payload: dict) -> str:
     return "\n".join(lines)
 
 
-def _write_csv(result, path: Path) -> None:
-    """Peaks and fits as CSV (the columns of ``identify --csv``)."""
-    with atomic_write(path) as handle:
-        writer = csv.writer(handle, lineterminator="\n")
-        writer.writerow(["kind", "index", "frequency_hz", "magnitude", "coherence",
-                         "uncertainty_hz", "damping_ratio", "ci95_low_hz", "ci95_high_hz",
-                         "ci95_damping_low", "ci95_damping_high"])
-        for i, p in enumerate(result.peaks, start=1):
-            writer.writerow(["peak", i, repr(p.frequency_hz), repr(p.magnitude),
-                             repr(p.coherence), repr(p.uncertainty_hz), "", "", "", "", ""])
-        for i, f in enumerate(result.fits, start=1):
-            writer.writerow(["fit", i, repr(f.frequency_hz), "", "", repr(f.std_hz),
-                             repr(f.damping_ratio), repr(f.ci95_hz[0]), repr(f.ci95_hz[1]),
-                             repr(f.ci95_damping[0]), repr(f.ci95_damping[1])])
-
-
 def _write_shapes(result, path: Path) -> None:
     """The residue of every fitted mode at each FRF (the columns of ``--shapes-csv``)."""
     import numpy as np
@@ -145,9 +129,9 @@ def run_frf(args: argparse.Namespace, paths: list[Path]) -> int:
     payload["notes"] = notes + payload["notes"]
     if result.frf.n_averages is None:
         payload["notes"].append("the file states no number of averages")
-    if args.stabilisation:
-        from flexarm.cli.identify import _write_stabilisation
+    from flexarm.cli.identify import _write_csv, _write_stabilisation
 
+    if args.stabilisation:
         if result.lscf is None:
             raise ParameterError("--stabilisation needs --method lscf")
         _write_stabilisation(_Named(result), args.stabilisation, {})

@@ -35,7 +35,12 @@ from flexarm.errors import (
     ParameterError,
 )
 from flexarm.formatting import finite_or_none, format_interval, plural
-from flexarm.identify.campaign import IMPACT_WINDOWS, ImpactTest, identify_campaign
+from flexarm.identify.campaign import (
+    IMPACT_WINDOWS,
+    ImpactTest,
+    check_same_configuration,
+    identify_campaign,
+)
 from flexarm.paper import RESOLUTIONS_HZ
 from flexarm.tools import atomic_write, check_outputs, commit_outputs, note_input
 
@@ -46,6 +51,23 @@ __all__ = ["register"]
 
 STABILISATION_FORMATS = ("png", "pdf", "svg", "csv")
 
+#: The files ``identify`` writes (``--stabilisation`` repeatable): option and help.
+_OUTPUT_FILES = (
+    ("--plot", "write the FRF figure; the format follows the suffix "
+               "(.png, .pdf or .svg)"),
+    ("--csv", "write peaks and fits as CSV"),
+    ("--uff", "write FRF and coherence as UFF data-set 58 (ID line 3 states "
+              "n_averages)"),
+    ("--frf-csv", "write the FRF as CSV: frequency_hz, re, im, abs, phase_deg, "
+                  "coherence, n_averages"),
+    ("--shapes-csv", "write the fitted modes' residue at each response channel (the "
+                     "mode shape at the sensors) as CSV"),
+    ("--shapes-plot", "with several response channels: draw each fitted mode's shape "
+                      "at the sensors, beside the model's when compared (.png, .pdf "
+                      "or .svg)"),
+    ("--stabilisation", "with --method lscf or ssi: write the stabilisation diagram; .png, "
+                        ".pdf or .svg draws it, .csv writes its data (repeatable)"),
+)
 
 
 def order_range(text: str) -> range:
@@ -143,25 +165,11 @@ def register(subparsers) -> None:
                              "kp2_v_per_rad, else the elbow locked)")
     parser.add_argument("--params", metavar="FILE",
                         help="TOML file overriding Table 2, for the model comparison")
-    parser.add_argument("--plot", type=output_file, metavar="FILE",
-                        help="write the FRF figure; the format follows the suffix "
-                             "(.png, .pdf or .svg)")
-    parser.add_argument("--csv", type=output_file, metavar="FILE",
-                        help="write peaks and fits as CSV")
-    parser.add_argument("--uff", type=output_file, metavar="FILE",
-                        help="write FRF and coherence as UFF data-set 58 (ID line 3 states "
-                             "n_averages)")
-    parser.add_argument("--frf-csv", type=output_file, metavar="FILE",
-                        help="write the FRF as CSV: frequency_hz, re, im, abs, phase_deg, "
-                             "coherence, n_averages")
-    parser.add_argument("--shapes-csv", type=output_file, metavar="FILE",
-                        help="write the fitted modes' residue at each response channel (the "
-                             "mode shape at the sensors) as CSV")
+    for flag, text in _OUTPUT_FILES:
+        parser.add_argument(flag, type=output_file, metavar="FILE", help=text,
+                            **({"action": "append", "default": []}
+                               if flag == "--stabilisation" else {}))
     add_overwrite_argument(parser)
-    parser.add_argument("--shapes-plot", type=output_file, metavar="FILE",
-                        help="with several response channels: draw each fitted mode's shape "
-                             "at the sensors, beside the model's when compared (.png, .pdf "
-                             "or .svg)")
     parser.add_argument("--phase-unwrap", action="store_true",
                         help="with --plot: draw the phase unwrapped")
     parser.add_argument("--xscale", choices=("linear", "log"), default="linear",
@@ -189,10 +197,6 @@ def register(subparsers) -> None:
                              "or on the whole-record ratio Y/U (leakage-free; orders 2:60:2; "
                              "modes 1-3 of independent finite-element logs from the data "
                              "alone, docs/identification.md)")
-    parser.add_argument("--stabilisation", type=output_file, action="append", default=[],
-                        metavar="FILE",
-                        help="with --method lscf or ssi: write the stabilisation diagram; .png, "
-                             ".pdf or .svg draws it, .csv writes its data (repeatable)")
     parser.add_argument("--seed-from-model", action="store_true",
                         help="with --method lscf: also start a fit at the model frequency of "
                              "each model mode the diagram did not select (a note says so)")
@@ -268,6 +272,7 @@ def _in_cli_words(call, *args, **kwargs):
 
 
 def _write_csv(identification, path: Path) -> None:
+    """Peaks and fits as CSV (``--csv``; of records or of measured FRFs)."""
     with atomic_write(path) as handle:
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(["kind", "index", "frequency_hz", "magnitude", "coherence",
@@ -399,25 +404,13 @@ def _model_lines(params_file: str | None, theta2_deg: float | None, kp: object,
     unknown."""
     if theta2_deg is None:
         return {}
-    from flexarm.compare import LogModel, match_modes, model_frequencies
+    from flexarm.compare import LogModel
+    from flexarm.compare.campaign import reference_frequencies
     from flexarm.parameters import load_parameters
 
-    gain = (float(kp) if isinstance(kp, int | float) and not isinstance(kp, bool)
-            and math.isfinite(kp) and kp > 0 else None)
-    log_model = LogModel.from_metadata(metadata)
-    extra = ({} if log_model is None else
-             {"n_model_modes": log_model.n_modes, "servo_rate_hz": log_model.servo_rate_hz,
-              "damping_ratio": log_model.damping_ratio})
-    if gain is not None and _gain(kp2) is not None:
-        extra["kp2"] = _gain(kp2)
-    model = model_frequencies(load_parameters(params_file), math.radians(theta2_deg), gain,
-                              **(extra if gain is not None else {}))
-    lines = {"exact clamped": [float(f) for f in model.clamped_hz]}
-    if model.closed_loop_hz is not None:
-        of = match_modes(model.closed_loop_hz, model.clamped_hz)
-        lines["closed loop"] = [float(model.clamped_hz[j]) if i is None
-                                else float(model.closed_loop_hz[i]) for j, i in enumerate(of)]
-    return lines
+    return reference_frequencies(load_parameters(params_file), math.radians(theta2_deg),
+                                 kp=_gain(kp), kp2=_gain(kp2),
+                                 log_model=LogModel.from_metadata(metadata))
 
 
 def _write_stabilisation(identification, paths, lines: dict[str, list[float]]) -> None:
@@ -493,65 +486,23 @@ def record_paths(paths: list[Path]) -> list[Path]:
     return found
 
 
-def check_same_configuration(logs: list[Log]) -> None:
-    """Refuse records that disagree in sample rate, channels or header elbow angle, in one
-    line naming both files."""
-    first = logs[0]
-    for log in logs[1:]:
-        if not math.isclose(log.sample_rate_hz, first.sample_rate_hz, rel_tol=1e-9):
-            what = (f"sample rate {log.sample_rate_hz:.9g} Hz, {first.source} "
-                    f"{first.sample_rate_hz:.9g} Hz")
-        elif (log.input_name, log.output_name) != (first.input_name, first.output_name):
-            what = (f"channels {log.input_name} -> {log.output_name}, {first.source} "
-                    f"{first.input_name} -> {first.output_name}")
-        elif list(log.channels) != list(first.channels):  # whichever record comes first
-            what = (f"response channels {', '.join(log.channels) or 'none of its own'}, "
-                    f"{first.source} {', '.join(first.channels) or 'none of its own'}")
-        elif (log.voltage2_v is None) != (first.voltage2_v is None):
-            count = {True: "one input", False: "two inputs"}
-            what = (f"{count[log.voltage2_v is None]}, {first.source} "
-                    f"{count[first.voltage2_v is None]}")
-        elif (log.elbow_angle_deg is None) != (first.elbow_angle_deg is None) or (
-                log.elbow_angle_deg is not None
-                and not math.isclose(log.elbow_angle_deg, first.elbow_angle_deg,
-                                     rel_tol=0.0, abs_tol=1e-9)):
-            what = (f"header elbow angle {log.elbow_angle_deg} deg, {first.source} "
-                    f"{first.elbow_angle_deg} deg")
-        else:
-            continue
-        raise LogFormatError(f"{log.source}: not the configuration of {first.source}: {what}; "
-                             "averaged records must agree")
+def _option_type(convert, valid, expected: str):
+    """An argparse type: ``convert(text)``, refused with "expected ..." unless ``valid``."""
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            value = None
+        if value is None or not valid(value):
+            raise argparse.ArgumentTypeError(f"{text!r}: expected {expected}")
+        return value
+    return parse
 
 
-def _coherence_level(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not 0 <= value <= 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a coherence level from 0 to 1")
-    return value
-
-
-def _nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number >= 0")
-    return value
-
-
-def _trigger_level(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value) or value == 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a finite level other than 0 "
-                                         "(negative: a falling trigger)")
-    return value
+_coherence_level = _option_type(float, lambda v: 0 <= v <= 1, "a coherence level from 0 to 1")
+_nonnegative_int = _option_type(int, lambda v: v >= 0, "a whole number >= 0")
+_trigger_level = _option_type(float, lambda v: math.isfinite(v) and v != 0,
+                              "a finite level other than 0 (negative: a falling trigger)")
 
 
 def _write_channel_shapes(path: Path, shapes, outputs: list, input_unit: str) -> None:
@@ -620,7 +571,7 @@ def _lscf_options(args: argparse.Namespace, model_hz) -> dict:
             **({"model_support": None} if args.no_model_support else {})}
 
 
-def _model_mac(shapes_part: dict, channels: list, params, theta2_deg: float | None,
+def _model_mac(shapes, shapes_part: dict, channels: list, params, theta2_deg: float | None,
                kp: object, metadata) -> list[str]:
     """The MAC of each identified shape against the closed-loop model's shapes at the
     sensor positions (filled into ``shapes_part``), or the note why there is none."""
@@ -636,29 +587,16 @@ def _model_mac(shapes_part: dict, channels: list, params, theta2_deg: float | No
         return ["no MAC against the model: the shoulder servo gain is unknown (header "
                 "kp_v_per_rad or --kp)"]
     from flexarm.compare import LogModel
-    from flexarm.identify import model_shapes_at
-    from flexarm.identify.lscf import mac
+    from flexarm.compare.campaign import mac_against_model
 
-    log_model = LogModel.from_metadata(metadata)
-    kp2 = metadata.get("kp2_v_per_rad")
+    kp2 = metadata.get("kp2_v_per_rad")   # the header's: the model the record was made with
     gain = (float(kp), float(kp2)) if isinstance(kp2, int | float) and kp2 > 0 else float(kp)
-    extra = ({} if log_model is None else
-             {"n_modes": log_model.n_modes, "damping_ratio": log_model.damping_ratio})
-    model = model_shapes_at(params, math.radians(theta2_deg), [c.position for c in outputs],
-                            kp=gain, **extra)
-    modes = shapes_part["modes"]
-    fitted = np.array([m["frequency_hz"] for m in modes])
-    for i, entry in enumerate(modes):
-        # mutual nearest in frequency: a spurious peak beside a mode is left unmatched
-        j = int(np.argmin(np.abs(np.log(model.frequency_hz / fitted[i]))))
-        if int(np.argmin(np.abs(np.log(fitted / model.frequency_hz[j])))) != i:
-            continue
-        value = float(mac(np.array([s["re"] + 1j * s["im"] for s in entry["shape"]]),
-                          model.mode_shape[j]))
-        entry.update(mac=value, model_frequency_hz=float(model.frequency_hz[j]),
-                     model_mode=j + 1,
-                     model_shape=[{"channel": c.name, "re": float(v.real), "im": float(v.imag)}
-                                  for c, v in zip(outputs, model.mode_shape[j], strict=True)])
+    found = mac_against_model(shapes, params, math.radians(theta2_deg),
+                              [c.position for c in outputs], kp=gain,
+                              log_model=LogModel.from_metadata(metadata))
+    for entry, match in zip(shapes_part["modes"], found, strict=True):
+        if match is not None:
+            entry.update(match)
     shapes_part["model_compared"] = True
     return [f"MAC against the closed-loop model at theta2 = {theta2_deg:g} deg, "
             f"K_P = {gain} V/rad, at the sensor positions (absolute transverse acceleration "
@@ -683,10 +621,9 @@ def run(args: argparse.Namespace) -> int:
     impact = _check_options(args)
     for path in [*args.log, *([args.params] if args.params else [])]:
         note_input(path)  # before the outputs are checked: none may be, or be in, an input
-    check_outputs([*((f"--{name.replace('_', '-')}", getattr(args, name))
-                     for name in ("plot", "csv", "uff", "frf_csv", "shapes_csv",
-                                  "shapes_plot")),
-                   *(("--stabilisation", path) for path in args.stabilisation)],
+    given = {flag: getattr(args, flag[2:].replace("-", "_")) for flag, _ in _OUTPUT_FILES}
+    check_outputs([(flag, path) for flag, value in given.items()
+                   for path in (value if isinstance(value, list) else [value])],
                   overwrite=args.overwrite)
     paths = record_paths(args.log)
     if _frf_files(paths):  # measured FRFs, not records: identified as FRFs
@@ -735,8 +672,8 @@ def run(args: argparse.Namespace) -> int:
                                   "channels (--output or an outputs header line)")
     payload = result.to_dict()
     if result.shapes is not None:
-        payload["notes"] += _model_mac(payload["mode_shapes"], channels, params, theta2_deg,
-                                       kp, log.metadata)
+        payload["notes"] += _model_mac(result.shapes, payload["mode_shapes"], channels, params,
+                                       theta2_deg, kp, log.metadata)
     reader_notes = list(result.reader_notes)
     if channels:
         payload["channels"] = [c.to_dict() for c in channels]

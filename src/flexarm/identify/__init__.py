@@ -10,6 +10,8 @@ subpackage does that and more, one module per job:
 * :mod:`~flexarm.identify.modalfit`: the whole-record modal fit with 95% intervals;
 * :mod:`~flexarm.identify.mimo`: several channels: common poles, mode shapes at the sensors;
 * :mod:`~flexarm.identify.pipeline`: the three in one call, from arrays or from a log;
+* :mod:`~flexarm.identify.campaign`: what ``flexarm identify`` runs on records, in one call
+  (impact preprocessing, FRF, poles, fit, shapes at the sensors);
 * :mod:`~flexarm.identify.frfinput`: the same on measured FRFs (a file of FRFs, no record);
 * :mod:`~flexarm.identify.exports`: CSV and UFF 58 files;
 * :mod:`~flexarm.identify.figures`: the FRF figure.
@@ -26,6 +28,7 @@ References
 
 from __future__ import annotations
 
+from flexarm.identify.campaign import Campaign, ImpactTest, identify_campaign
 from flexarm.identify.frfinput import (
     FRFIdentification,
     fit_modes_frf,
@@ -60,10 +63,12 @@ from flexarm.identify.spectra import (
 )
 
 __all__ = [
+    "Campaign",
     "FRFEstimate",
     "FRFIdentification",
     "FRFMatrix",
     "Identification",
+    "ImpactTest",
     "ModalFitResult",
     "ModeShapes",
     "PassedOver",
@@ -81,6 +86,7 @@ __all__ = [
     "frf_matrix",
     "frf_matrix_records",
     "identify",
+    "identify_campaign",
     "identify_frf",
     "identify_log",
     "identify_records",

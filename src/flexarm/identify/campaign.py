@@ -32,7 +32,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from flexarm.errors import IdentificationError, ParameterError
+from flexarm._lazy import lazy_module
+from flexarm.errors import IdentificationError, LogFormatError, ParameterError
 from flexarm.formatting import plural
 from flexarm.identify.pipeline import (
     Identification,
@@ -49,9 +50,11 @@ if TYPE_CHECKING:
     from flexarm.identify.records.logs import Log
     from flexarm.identify.spectra import FRFMatrix
 
+pd = lazy_module("pandas")
+
 __all__ = ["IMPACT_WINDOWS", "Campaign", "ImpactTest", "InputPeaks", "SensorShape",
-           "SensorShapes", "corrected_damping", "excitation", "identify_campaign",
-           "impact_records", "input_peaks", "sensor_shapes"]
+           "SensorShapes", "check_same_configuration", "corrected_damping", "excitation",
+           "identify_campaign", "impact_records", "input_peaks", "sensor_shapes"]
 
 #: Impact-test windows on the whole record (not segment windows).
 IMPACT_WINDOWS = ("force", "exponential")
@@ -119,6 +122,16 @@ class InputPeaks:
     matrix: FRFMatrix = field(repr=False)
     band_hz: tuple[float, float]
     peaks: tuple[tuple[str, list[Peak]], ...]
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per peak: ``input``, ``frequency_hz``, ``magnitude``, ``coherence``,
+        ``picked_on``."""
+        return pd.DataFrame([{"input": name, "frequency_hz": p.frequency_hz,
+                              "magnitude": p.magnitude, "coherence": p.coherence,
+                              "picked_on": p.picked_on}
+                             for name, found in self.peaks for p in found],
+                            columns=["input", "frequency_hz", "magnitude", "coherence",
+                                     "picked_on"])
 
     def to_dict(self) -> dict[str, object]:
         """The ``two_input`` part of ``flexarm identify --format json``."""
@@ -194,8 +207,22 @@ class SensorShapes:
         """
         from flexarm.identify.lscf import mac
 
-        v = np.array([m.shape for m in self.modes], dtype=complex).reshape(len(self.modes), -1)
+        v = np.array([m.shape for m in self.modes], dtype=complex).reshape(
+            len(self.modes), len(self.output_names))
         return np.asarray(mac(v[:, None, :], v[None, :, :]), dtype=float)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per mode and channel: ``mode``, ``frequency_hz``, ``damping_ratio``,
+        ``channel``, ``shape_re``, ``shape_im``, ``shape_abs``, ``phase_deg``."""
+        return pd.DataFrame([{"mode": m.mode, "frequency_hz": m.fit.frequency_hz,
+                              "damping_ratio": m.fit.damping_ratio, "channel": name,
+                              "shape_re": float(v.real), "shape_im": float(v.imag),
+                              "shape_abs": float(abs(v)),
+                              "phase_deg": float(np.degrees(np.angle(v)))}
+                             for m in self.modes
+                             for name, v in zip(self.output_names, m.shape, strict=True)],
+                            columns=["mode", "frequency_hz", "damping_ratio", "channel",
+                                     "shape_re", "shape_im", "shape_abs", "phase_deg"])
 
     def to_dict(self) -> dict[str, object]:
         """The ``mode_shapes`` part of ``flexarm identify --format json`` (no model: ``mac``,
@@ -260,6 +287,15 @@ class Campaign:
     shapes: SensorShapes | None = field(default=None, repr=False)
     shape_notes: tuple[str, ...] = ()
 
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per resonance (:meth:`Identification.to_dataframe`); with an exponential
+        window, ``fit_damping_ratio_windowed`` too."""
+        table = self.identification.to_dataframe()
+        if self.exponential_window is not None and len(table):
+            windowed = list(self.windowed_damping) + [math.nan] * len(table)
+            table["fit_damping_ratio_windowed"] = windowed[:len(table)]
+        return table
+
     def to_dict(self) -> dict[str, object]:
         """The JSON layout of ``flexarm identify --format json`` without the model (the
         CLI adds ``channels``, ``comparison`` and the MAC against the model)."""
@@ -310,6 +346,16 @@ def excitation(logs: Sequence[Log]) -> tuple[str, list[str]]:
     ------
     IdentificationError
         Two identical inputs, or a header ``excite`` line naming an input that is all zero.
+
+    Examples
+    --------
+    >>> import numpy as np, pandas as pd
+    >>> from flexarm.identify.records import Log
+    >>> u = np.random.default_rng(0).standard_normal(1000)
+    >>> log = Log(pd.DataFrame({"time_s": np.arange(1000) / 100.0, "voltage_v": u,
+    ...                         "voltage2_v": 0.0 * u, "tip_accel_m_s2": u}), 100.0)
+    >>> excitation([log])
+    ('v1', ['voltage2_v (v2) is all zero: one input, v1'])
     """
     second = [entry.voltage2_v for entry in logs]
     if any(v is None for v in second):
@@ -335,6 +381,63 @@ def excitation(logs: Sequence[Log]) -> tuple[str, list[str]]:
         return "v2", ["voltage_v (v1) is all zero: one input, v2 (voltage2_v); peaks and fit "
                       "are of tip acceleration / v2"]
     return "both", []
+
+
+def check_same_configuration(logs: Sequence[Log]) -> None:
+    """Refuse records that disagree in sample rate, channels or header elbow angle, in one
+    line naming both files.
+
+    Parameters
+    ----------
+    logs : sequence of Log
+        Records meant to be averaged.
+
+    Raises
+    ------
+    LogFormatError
+        The first record that is not of the first one's configuration, and how.
+
+    Examples
+    --------
+    >>> import numpy as np, pandas as pd
+    >>> from pathlib import Path
+    >>> from flexarm.identify.records import Log
+    >>> frame = pd.DataFrame({"time_s": np.arange(10) / 100.0, "voltage_v": np.ones(10),
+    ...                       "tip_accel_m_s2": np.ones(10)})
+    >>> a, b = (Log(frame, rate, source=Path(name)) for rate, name in ((100.0, "a.csv"),
+    ...                                                                  (50.0, "b.csv")))
+    >>> check_same_configuration([a, a])   # they agree: nothing
+    >>> try:
+    ...     check_same_configuration([a, b])
+    ... except LogFormatError as exc:
+    ...     print(str(exc).split("; ")[0])
+    b.csv: not the configuration of a.csv: sample rate 50 Hz, a.csv 100 Hz
+    """
+    first = logs[0]
+    for log in logs[1:]:
+        if not math.isclose(log.sample_rate_hz, first.sample_rate_hz, rel_tol=1e-9):
+            what = (f"sample rate {log.sample_rate_hz:.9g} Hz, {first.source} "
+                    f"{first.sample_rate_hz:.9g} Hz")
+        elif (log.input_name, log.output_name) != (first.input_name, first.output_name):
+            what = (f"channels {log.input_name} -> {log.output_name}, {first.source} "
+                    f"{first.input_name} -> {first.output_name}")
+        elif list(log.channels) != list(first.channels):  # whichever record comes first
+            what = (f"response channels {', '.join(log.channels) or 'none of its own'}, "
+                    f"{first.source} {', '.join(first.channels) or 'none of its own'}")
+        elif (log.voltage2_v is None) != (first.voltage2_v is None):
+            count = {True: "one input", False: "two inputs"}
+            what = (f"{count[log.voltage2_v is None]}, {first.source} "
+                    f"{count[first.voltage2_v is None]}")
+        elif (log.elbow_angle_deg is None) != (first.elbow_angle_deg is None) or (
+                log.elbow_angle_deg is not None
+                and not math.isclose(log.elbow_angle_deg, first.elbow_angle_deg,
+                                     rel_tol=0.0, abs_tol=1e-9)):
+            what = (f"header elbow angle {log.elbow_angle_deg} deg, {first.source} "
+                    f"{first.elbow_angle_deg} deg")
+        else:
+            continue
+        raise LogFormatError(f"{log.source}: not the configuration of {first.source}: {what}; "
+                             "averaged records must agree")
 
 
 def _checked(notes: list[str], strict: bool, check, *args, **kwargs) -> None:
@@ -375,6 +478,17 @@ def impact_records(logs: Sequence[Log], impact: ImpactTest
     IdentificationError
         A record without a complete hit at the trigger; with ``strict``, a double hit or a
         clipped channel.
+
+    Examples
+    --------
+    >>> from flexarm.identify.records import read_measurement
+    >>> hammer = read_measurement("data/impact_test_1.tsv", columns={
+    ...     "time_s": "X_Value", "voltage_v": "Force (N)",
+    ...     "tip_accel_m_s2": "Acceleration (m/s^2)"})      # doctest: +SKIP
+    >>> records, notes, window = impact_records([hammer], ImpactTest(window="exponential"))
+    ... # doctest: +SKIP
+    >>> round(window.tau_s, 4), notes                        # doctest: +SKIP
+    (0.2171, [])
     """
     from flexarm.identify.impact import (
         check_clipping,
@@ -443,6 +557,13 @@ def corrected_damping(identification: Identification, window: ExponentialWindow
         A note per corrected mode.
     list of float
         Each fit's damping on the windowed records [-].
+
+    Examples
+    --------
+    >>> from flexarm.identify.impact import exponential_window
+    >>> window = exponential_window(25600, 25600.0)     # 1 s, 1 % left at its end
+    >>> round(window.corrected_damping(0.002, 850.0), 5)   # 0.002 windowed
+    0.00114
     """
     fits, notes, windowed = [], [], []
     for fit in identification.fits:
@@ -485,6 +606,21 @@ def input_peaks(identification: Identification, n_peaks: int, *,
     Returns
     -------
     InputPeaks
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy import signal
+    >>> from flexarm.identify import identify_two_inputs
+    >>> rng = np.random.default_rng(4)
+    >>> u1, u2 = rng.standard_normal((2, 40_000))
+    >>> z = np.exp(2 * np.pi * 5.0 * (-0.02 + 1j * np.sqrt(1 - 0.02**2)) / 100.0)
+    >>> a = [1.0, -2 * z.real, abs(z) ** 2]
+    >>> y = signal.lfilter([1.0, -2.0, 1.0], a, u1) - 0.5 * signal.lfilter([1.0, 0, -1.0], a, u2)
+    >>> both = identify_two_inputs([(u1, u2, y)], 100.0, n_peaks=1, band=(1.0, 20.0))
+    >>> found = input_peaks(both, 1, select="prominent")
+    >>> [(name, round(p[0].frequency_hz, 1)) for name, p in found.peaks]
+    [('v1', 5.0), ('v2', 5.0)]
     """
     from flexarm.identify.peaks import search_peaks
 
@@ -554,6 +690,21 @@ def sensor_shapes(identification: Identification, inputs: Sequence[ArrayLike],
     SensorShapes
     list of str
         A note per mode whose residues could not be fitted.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy import signal
+    >>> from flexarm.identify import identify
+    >>> rng = np.random.default_rng(2)
+    >>> u = rng.standard_normal(40_000)
+    >>> z = np.exp(2 * np.pi * 5.0 * (-0.02 + 1j * np.sqrt(1 - 0.02**2)) / 100.0)
+    >>> x = signal.lfilter([1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2], u)
+    >>> result = identify(u, x, 100.0, n_peaks=1, band=(1.0, 20.0))
+    >>> shapes, notes = sensor_shapes(result, [u], [np.column_stack([x, -0.5 * x])], 100.0,
+    ...                               output_names=["a", "b"])
+    >>> shapes.modes[0].shape.real.round(3), notes
+    (array([ 0.894, -0.447]), [])
     """
     from flexarm.identify.mimo import fit_mode_shapes
     from flexarm.identify.spectra import frf_matrix, frf_matrix_records
@@ -686,6 +837,7 @@ def identify_campaign(records: Sequence[Log], *, resolution_hz: float | None = N
     records = list(records)
     if not records:
         raise IdentificationError("no record given")
+    check_same_configuration(records)
     first = records[0]
     if responses is None and first.channels:
         responses = [np.column_stack([entry.channels[name] for name in first.channels])
