@@ -9,7 +9,6 @@ identified with :func:`flexarm.identify.identify_frf`.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 from pathlib import Path
 
@@ -17,7 +16,6 @@ from flexarm.cli._common import emit_json, progress
 from flexarm.errors import IdentificationError, ParameterError
 from flexarm.formatting import format_interval, plural
 from flexarm.paper import RESOLUTIONS_HZ
-from flexarm.tools import atomic_write
 
 __all__ = ["run_frf"]
 
@@ -82,23 +80,16 @@ def _table(payload: dict) -> str:
 
 def _write_shapes(result, path: Path) -> None:
     """The residue of every fitted mode at each FRF (the columns of ``--shapes-csv``)."""
-    import numpy as np
-
-    from flexarm.identify.exports import SHAPES_CSV_COLUMNS
+    from flexarm.cli.identify import _write_residues
     from flexarm.identify.frfinput import _names
 
     unit = f"({result.frf.unit or 'FRF unit'})*rad/s"
-    with atomic_write(path) as handle:
-        writer = csv.writer(handle, lineterminator="\n")
-        writer.writerow(SHAPES_CSV_COLUMNS)
-        ordered = sorted(result.fits, key=lambda fit: fit.frequency_hz)
-        for k, fit in enumerate(ordered, start=1):
-            for name, r in zip(_names(result.frf), result.shapes.residues[k - 1, :, 0],
-                               strict=True):
-                r = complex(r)
-                writer.writerow([k, repr(fit.frequency_hz), repr(fit.damping_ratio), name, unit,
-                                 repr(r.real), repr(r.imag), repr(abs(r)),
-                                 repr(float(np.degrees(np.angle(r))))])
+    ordered = sorted(result.fits, key=lambda fit: fit.frequency_hz)
+    _write_residues(path, ((k, fit, name, unit, r)
+                           for k, fit in enumerate(ordered, start=1)
+                           for name, r in zip(_names(result.frf),
+                                              result.shapes.residues[k - 1, :, 0],
+                                              strict=True)))
 
 
 def run_frf(args: argparse.Namespace, paths: list[Path]) -> int:

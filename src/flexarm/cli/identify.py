@@ -505,22 +505,19 @@ _trigger_level = _option_type(float, lambda v: math.isfinite(v) and v != 0,
                               "a finite level other than 0 (negative: a falling trigger)")
 
 
-def _write_channel_shapes(path: Path, shapes, outputs: list, input_unit: str) -> None:
-    """The mode shapes at the sensors as CSV (the columns of write_shapes_csv), one row per
-    mode and channel: the residue of the common-pole fit at that channel."""
+def _write_residues(path: Path, rows) -> None:
+    """Mode shapes as CSV (the columns of write_shapes_csv): one row per ``(mode, fit,
+    channel, unit, residue)``, the residue of the mode's pole at that channel."""
     from flexarm.identify.exports import SHAPES_CSV_COLUMNS
 
     with atomic_write(path) as handle:
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(SHAPES_CSV_COLUMNS)
-        for mode in shapes.modes:
-            fit = mode.fit
-            for c, r in zip(outputs, mode.residues[:, 0], strict=True):
-                r = complex(r)
-                writer.writerow([mode.mode, repr(fit.frequency_hz), repr(fit.damping_ratio),
-                                 c.name, f"({c.unit})*rad/s/{input_unit}", repr(r.real),
-                                 repr(r.imag), repr(abs(r)),
-                                 repr(float(np.degrees(np.angle(r))))])
+        for mode, fit, channel, unit, r in rows:
+            r = complex(r)
+            writer.writerow([mode, repr(fit.frequency_hz), repr(fit.damping_ratio), channel,
+                             unit, repr(r.real), repr(r.imag), repr(abs(r)),
+                             repr(float(np.degrees(np.angle(r))))])
 
 
 def _channel_lines(payload: dict) -> list[str]:
@@ -742,8 +739,12 @@ def _write_outputs(args: argparse.Namespace, result, payload: dict, comparison: 
         plot_channel_shapes(payload["mode_shapes"], {c.name: c.position for c in outputs},
                             args.shapes_plot, title=title)
     if args.shapes_csv is not None and result.shapes is not None:
-        _write_channel_shapes(args.shapes_csv, result.shapes, outputs,
-                              next(c.unit for c in channels if c.role == "input"))
+        unit = next(c.unit for c in channels if c.role == "input")
+        _write_residues(args.shapes_csv, ((mode.mode, mode.fit, c.name,
+                                           f"({c.unit})*rad/s/{unit}", r)
+                                          for mode in result.shapes.modes
+                                          for c, r in zip(outputs, mode.residues[:, 0],
+                                                          strict=True)))
     elif args.shapes_csv is not None:
         from flexarm.identify.exports import write_shapes_csv
 
