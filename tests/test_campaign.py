@@ -57,6 +57,8 @@ def test_hammer_record_as_the_command_and_the_strong_modes(capsys, window):
         assert library["exponential_window"] == payload["exponential_window"]
         assert [f["damping_ratio_windowed"] for f in library["fit"]] == [
             f["damping_ratio_windowed"] for f in payload["fit"]]
+        table = result.to_dataframe()
+        assert table["fit_damping_ratio_windowed"].tolist() == list(result.windowed_damping)
         # the window only adds damping: the windowed damping is above the corrected one
         assert all(w > f.damping_ratio for w, f in zip(result.windowed_damping,
                                                       result.identification.fits, strict=True))
@@ -127,6 +129,8 @@ def test_two_input_log_as_the_command_and_the_loops_modes(two_input_log, capsys)
     lam = lam[lam.imag > 0]
     f_ref = np.sort(np.abs(lam[-lam.real / np.abs(lam) < 0.1]) / (2 * np.pi))[:3]
     bin_hz = result.two_input.matrix.resolution_hz
+    table = result.two_input.to_dataframe()
+    assert table["input"].tolist() == ["v1"] * 3 + ["v2"] * 3
     for name, peaks in result.two_input.peaks:
         found = np.array([p.frequency_hz for p in peaks])
         assert found.size == 3, (name, found)
@@ -178,6 +182,9 @@ def test_three_channels_as_the_command_and_the_model_mac(three_channel_log, caps
     # sensors (auto-MAC off the diagonal well below 1; measured at most 0.28), and each
     # matches the model's shape (MAC >= 0.99, the target of the multi-channel work; measured
     # 0.9934, 0.9965, 0.9979 on this seed)
+    table = result.shapes.to_dataframe()
+    assert len(table) == 3 * len(result.shapes.modes)
+    assert table["shape_abs"].tolist() == [s["abs"] for m in command["modes"] for s in m["shape"]]
     auto = result.shapes.auto_mac()
     first = [i for i, m in enumerate(found) if m is not None and m["model_mode"] <= 3]
     assert len(first) == 3
