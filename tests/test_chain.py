@@ -458,3 +458,50 @@ def test_ten_modes_of_a_straight_bare_chain_to_round_off():
                   (k + 0.5) * np.pi + 1.4, xtol=1e-15) for k in range(10)]
     lam = chain_eigenfrequencies(chain, np.zeros((1, 2)), 10).lam[0]
     assert lam == pytest.approx(ref, rel=4e-13)
+
+
+# --- sweeps continued from seed configurations ---------------------------------------------
+
+def test_a_continued_sweep_equals_each_configuration_solved_alone(two):
+    # 91 elbow angles (continued from every sixth) against each angle solved on its own
+    # from its Ritz start: both brackets hold the root to 1e-12, so they agree to 1e-12.
+    angles = np.radians(np.arange(91.0))[:, None]
+    for stiffness in ([INF, INF], [0.0, INF], [3.0, 5.0]):
+        sweep = chain_eigenfrequencies(two, angles, 6, joint_stiffness=stiffness)
+        for row in (0, 1, 7, 44, 89, 90):
+            alone = chain_eigenfrequencies(two, angles[row], 6, joint_stiffness=stiffness)
+            assert np.array_equal(sweep.rigid_body[row], alone.rigid_body[0])
+            assert sweep.omega[row] == pytest.approx(alone.omega[0], rel=1e-12, abs=0)
+
+
+def test_the_count_not_the_continued_start_decides_which_root(two, monkeypatch):
+    # Every continued start moved onto the next mode's frequency and told it is exact: the
+    # count at each bracket end must still bring every root home.
+    import flexarm.chain as chain_module
+
+    angles = np.radians(np.arange(0.0, 91.0, 2.0))[:, None]
+    reference = np.array([chain_eigenfrequencies(two, a, 5).omega[0] for a in angles])
+    honest = chain_module._continued
+
+    def misleading(seeds, values, points, mechanisms):
+        start, _, same = honest(seeds, values, points, mechanisms)
+        return start * 1.7, 1e-13 * start, same
+
+    monkeypatch.setattr(chain_module, "_continued", misleading)
+    assert chain_eigenfrequencies(two, angles, 5).omega == pytest.approx(reference,
+                                                                         rel=1e-12, abs=0)
+
+
+def test_a_batch_that_is_no_sweep_is_solved_configuration_by_configuration(three):
+    # Random configurations in random order, some with a free joint (a rigid mode the
+    # neighbours lack): interpolation along the batch means nothing there, and the doubtful
+    # starts fall back to each configuration's Ritz start.
+    rng = np.random.default_rng(7)
+    angles = rng.uniform(-np.pi, np.pi, (30, 2))
+    k2 = np.where(rng.uniform(size=30) < 0.3, 0.0, rng.uniform(1.0, 20.0, 30))
+    sweep = chain_eigenfrequencies(three, angles, 5, joint_stiffness=[INF, k2, INF])
+    for row in range(0, 30, 4):
+        alone = chain_eigenfrequencies(three, angles[row], 5,
+                                       joint_stiffness=[INF, k2[row], INF])
+        assert np.array_equal(sweep.rigid_body[row], alone.rigid_body[0])
+        assert sweep.omega[row] == pytest.approx(alone.omega[0], rel=1e-12, abs=0)

@@ -89,50 +89,65 @@ class _Chain:
     beams: tuple[_Beam, ...]
     stiffness: np.ndarray  # (batch, n, n) joint springs
     mass: np.ndarray  # (batch, n, n) rigid bodies
-    terms: np.ndarray  # (6 n_beams, batch, n, n): T^T D T = sum_k e_k terms_k
+    #: (2 + 6 n_beams, n, n, batch): K(omega) = sum_k w_k(omega) coefficients_k with
+    #: w = [1, -omega^2, e_1 ... e_6 of beam 1, ...] (e the entries of D L^3 / EI); the
+    #: configurations last, so that the elimination runs on contiguous rows
+    coefficients: np.ndarray
     rows: dict[str, np.ndarray]  # named outputs, (batch, n) rows of the DOF vector
     mechanisms: np.ndarray  # (batch,) zero-frequency modes (free joints)
     params: ChainParameters
 
     @property
     def batch(self) -> int:
-        return self.stiffness.shape[0]
+        return self.coefficients.shape[-1]
+
+    def take_matrices(self, index: np.ndarray) -> _Chain:
+        """The configurations ``index`` of the batch, for :meth:`matrix_last` only (the
+        beams' transforms, the bodies and the output rows are left out)."""
+        return _Chain(self.dof_names, self.beams, self.stiffness[:0], self.mass[:0],
+                      self.coefficients[..., index], {}, self.mechanisms[index], self.params)
 
     def take(self, index: np.ndarray) -> _Chain:
         """The configurations ``index`` (repeats allowed) of the batch."""
         return _Chain(self.dof_names,
                       tuple(_Beam(b.flexural_rigidity, b.mass_per_length, b.length, b.link,
                                   b.transform[index]) for b in self.beams),
-                      self.stiffness[index], self.mass[index], self.terms[:, index],
+                      self.stiffness[index], self.mass[index], self.coefficients[..., index],
                       {k: v[index] for k, v in self.rows.items()}, self.mechanisms[index],
                       self.params)
 
     def beam_x(self, omega: np.ndarray) -> np.ndarray:
         """beta_j L_j of every beam at omega, shape (n_beams,) + omega.shape."""
-        return np.array([(b.mass_per_length * omega**2 / b.flexural_rigidity) ** 0.25
-                         * b.length for b in self.beams])
+        scale = np.array([(b.mass_per_length / b.flexural_rigidity) ** 0.25 * b.length
+                          for b in self.beams])
+        return scale.reshape((-1,) + (1,) * np.ndim(omega)) * np.sqrt(omega)
 
-    def matrix(self, omega: np.ndarray, x: np.ndarray | None = None,
-               index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """K(omega) of each configuration and the beams' delta.
+    def matrix_last(self, omega: np.ndarray, x: np.ndarray | None = None,
+                    index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """K(omega) of each point, shape (n, n, P), and the beams' delta, (n_beams, P).
 
         ``omega`` has the shape (r * m,): r frequencies for each of the m configurations
         ``index`` (all of them, m = batch, if None), the r sets one after the other.
-        delta_j = (1 - cos x_j cosh x_j) / cosh x_j, shape (n_beams,) + omega.shape,
-        vanishes at beam j's clamped-clamped frequencies, the poles of K.
+        delta_j = (1 - cos x_j cosh x_j) / cosh x_j vanishes at beam j's clamped-clamped
+        frequencies, the poles of K.
         """
         x = self.beam_x(omega) if x is None else x
-        entries, delta = _entry_array(x)  # (6, n_beams, r m)
-        if index is None:
-            springs, mass, terms = self.stiffness, self.mass, self.terms
-        else:
-            springs, mass, terms = self.stiffness[index], self.mass[index], self.terms[:, index]
-        m = springs.shape[0]
-        repeat = omega.size // m
-        coeffs = np.swapaxes(entries, 0, 1).reshape(-1, repeat, m)  # beam-major
-        k = springs - (omega**2).reshape(repeat, m)[:, :, None, None] * mass
-        k = k + np.einsum("krb,kbij->rbij", coeffs, terms)
-        return k.reshape(omega.size, *springs.shape[1:]), delta
+        entries, delta = _entry_array(x)  # (6, n_beams, P)
+        weights = np.empty((self.coefficients.shape[0], omega.size))
+        weights[0] = 1.0
+        weights[1] = -omega**2
+        weights[2:] = np.swapaxes(entries, 0, 1).reshape(-1, omega.size)  # beam-major
+        chosen = self.coefficients if index is None else self.coefficients[..., index]
+        n, m = chosen.shape[1], chosen.shape[3]
+        k = np.einsum("krm,kijm->ijrm", weights.reshape(-1, omega.size // m, m), chosen)
+        return k.reshape(n, n, omega.size), delta
+
+    def matrix(self, omega: np.ndarray, x: np.ndarray | None = None,
+               index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """K(omega) of each point, shape (P, n, n), and the beams' delta (as
+        :meth:`matrix_last`)."""
+        k, delta = self.matrix_last(omega, x, index)
+        return np.moveaxis(k, -1, 0), delta
 
 
 def _outer(row: np.ndarray, weight: np.ndarray | float) -> np.ndarray:
@@ -274,9 +289,12 @@ def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) ->
                  * np.cos(directions[-1] - directions[j])
                  for j, lk in enumerate(params.links))
     rows["tip_deflection"] = rows["tip_displacement"] - radius[:, None] * rows["hub_rotation"]
-    terms = np.concatenate([_beam_terms(b) for b in beams], axis=0)
+    coefficients = np.concatenate([springs[None], mass[None]]
+                                  + [_beam_terms(b) for b in beams], axis=0)
     mechanisms = np.sum(stiff == 0, axis=1).astype(int)
-    return _Chain(tuple(names), tuple(beams), springs, mass, terms, rows, mechanisms, params)
+    return _Chain(tuple(names), tuple(beams), springs, mass,
+                  np.ascontiguousarray(np.moveaxis(coefficients, 1, -1)), rows, mechanisms,
+                  params)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -293,41 +311,36 @@ _PIVOT_FLOOR = 1e-2
 
 
 def _inertia_and_det(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Negative eigenvalues and determinant of each symmetric matrix of a batch.
+    """Negative eigenvalues and determinant of each symmetric matrix k[:, :, p].
 
     Symmetric Gaussian elimination without interchanges (the form of [1]): the signs of its
     pivots are the inertia (Sylvester's law) and their product is det K. Where a pivot
     other than the last is small against its row of K (``_PIVOT_FLOOR``), the elimination
     is not trusted, and those matrices are counted by their eigenvalues instead (after a
-    diagonal congruence, which keeps the inertia).
+    diagonal congruence, which keeps the inertia). ``k`` (n, n, P) is overwritten.
     """
-    a = k.copy()
-    n = a.shape[1]
+    n = k.shape[0]
+    rows = np.max(np.abs(k[:-1]), axis=1)  # (n - 1, P): each row's largest entry
+    pivots = np.empty((n, k.shape[2]))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        for p in range(n - 1):  # a[p, p] is the p-th pivot once rows < p are eliminated
-            col = a[:, p + 1:, p] / a[:, p, p, None]
-            a[:, p + 1:, p + 1:] -= col[:, :, None] * a[:, None, p, p + 1:]
-    pivots = np.diagonal(a, axis1=1, axis2=2)
-    negative = np.count_nonzero(pivots < 0, axis=1)
-    det = np.prod(pivots, axis=1)
-    shaky = np.any(np.abs(pivots[:, :-1]) <= _PIVOT_FLOOR * np.max(np.abs(k[:, :-1]), axis=2),
-                   axis=1)
-    shaky |= ~np.isfinite(det)
+        for p in range(n - 1):  # k[p, p] is the p-th pivot once rows < p are eliminated
+            pivots[p] = k[p, p]
+            col = k[p + 1:, p] / pivots[p]
+            k[p + 1:, p + 1:] -= col[:, None] * k[p, p + 1:]
+        pivots[n - 1] = k[n - 1, n - 1]
+        det = np.prod(pivots, axis=0)
+    negative = np.count_nonzero(pivots < 0, axis=0)
+    shaky = np.any(np.abs(pivots[:-1]) <= _PIVOT_FLOOR * rows, axis=0) | ~np.isfinite(det)
     if np.any(shaky):
-        bad = np.nonzero(shaky)[0]
-        kb = k[bad]
-        scale = 1.0 / np.sqrt(np.abs(np.diagonal(kb, axis1=1, axis2=2)) + 1e-300)
-        ks = kb * scale[:, :, None] * scale[:, None, :]
-        negative[bad] = np.sum(np.linalg.eigvalsh(ks) < 0.0, axis=1)
-        det[bad] = np.linalg.det(kb)
-    return negative, det
+        return negative, det, np.nonzero(shaky)[0]
+    return negative, det, None
 
 
 def _evaluate(chain: _Chain, omega: np.ndarray, index: np.ndarray | None = None,
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """J(omega) (natural frequencies strictly below omega > 0), the beams' J_m sum, and
-    F(omega) = det K(omega) prod_j delta_j(omega), for the configurations ``index`` (all
-    if None).
+    F(omega) = det K(omega) prod_j delta_j(omega), of each point (configurations as in
+    :meth:`_Chain.matrix_last`).
 
     The factors delta_j cancel the poles of det K at the beams' clamped-clamped
     frequencies, so F is continuous and changes sign at a root, poles or not; it only
@@ -335,14 +348,21 @@ def _evaluate(chain: _Chain, omega: np.ndarray, index: np.ndarray | None = None,
     """
     x = chain.beam_x(omega)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        k, delta = chain.matrix(omega, x, index)
-    bad = ~np.all(np.isfinite(k), axis=(1, 2))
+        k, delta = chain.matrix_last(omega, x, index)
+    bad = ~np.all(np.isfinite(k), axis=(0, 1))
     if np.any(bad):  # omega exactly on a beam's clamped-clamped frequency: step off it
         omega = np.where(bad, omega * (1 + 1e-13), omega)
         x = chain.beam_x(omega)
-        k, delta = chain.matrix(omega, x, index)
+        k, delta = chain.matrix_last(omega, x, index)
     beams = np.sum(clamped_clamped_count(x), axis=0)
-    negative, det = _inertia_and_det(k)
+    original = k.copy()
+    negative, det, shaky = _inertia_and_det(k)
+    if shaky is not None:
+        kb = np.moveaxis(original[..., shaky], -1, 0)
+        scale = 1.0 / np.sqrt(np.abs(np.diagonal(kb, axis1=1, axis2=2)) + 1e-300)
+        ks = kb * scale[:, :, None] * scale[:, None, :]
+        negative[shaky] = np.sum(np.linalg.eigvalsh(ks) < 0.0, axis=1)
+        det[shaky] = np.linalg.det(kb)
     return beams + negative, beams, det * np.prod(delta, axis=0)
 
 
@@ -417,10 +437,10 @@ def _ritz_start(chain: _Chain, n_modes: int) -> tuple[np.ndarray, np.ndarray, np
     """
     n = chain.stiffness.shape[1]
     # a first mesh from the wavenumber the highest mode would have on a uniform cantilever
-    # of the whole length, (n_modes - 1/2) pi / L (bodies lower it: 0.6 of it), on the
+    # of the whole length, (n_modes - 1/2) pi / L (bodies lower it: 0.75 of it), on the
     # longest link; refined below if the Ritz frequencies need more
     total = sum(b.length for b in chain.beams)
-    x_guess = 0.6 * (n_modes - 0.5) * math.pi * max(b.length for b in chain.beams) / total
+    x_guess = 0.75 * (n_modes - 0.5) * math.pi * max(b.length for b in chain.beams) / total
     n_el = max(2, math.ceil(max(0, n_modes + 2 - n) / (2 * len(chain.beams))) + 1,
                math.ceil(x_guess / _RITZ_BETA_H))
     try:
@@ -458,8 +478,8 @@ def _quotient_roots(chain: _Chain, config: np.ndarray, vectors: np.ndarray,
 
     def quotient(omega: np.ndarray) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            k, _ = chain.matrix(omega, index=config)
-        return np.einsum("bi,bij,bj->b", vectors, k, vectors)
+            k, _ = chain.matrix_last(omega, index=config)
+        return np.einsum("bi,ijb,bj->b", vectors, k, vectors)
 
     fa, fb = quotient(a), quotient(b)
     for _ in range(2):
@@ -486,42 +506,138 @@ def _bound_scale(chain: _Chain) -> float:
 # The root search
 # ---------------------------------------------------------------------------------------------
 
+#: A sweep of at least this many configurations is solved in two passes: every
+#: ``_SEED_STRIDE``-th configuration (and the last) from its Ritz start, then the others
+#: from the seeds' roots, interpolated along the sweep (``_continued``).
+_CONTINUE_FROM = 12
+_SEED_STRIDE = 6
+#: Seeds per interpolation (a local Lagrange polynomial of degree 5 in the sweep's index).
+#: Measured on the Table 2 sweep (91 angles, 1 deg apart, seeds 6 deg apart): the start errs
+#: by 6e-7 relative at most (4e-6 with 4 seeds, 1e-7 with 8, which reach further than the
+#: smoothness of a veering pair of modes supports).
+_STENCIL = 6
+#: A configuration whose interpolated start is doubtful by more than this (relative) is
+#: started from its own Ritz model instead (a batch that is no sweep, a mode crossing).
+_CONTINUE_LIMIT = 1e-3
+_SPREAD = 4.0
+
+
 def _solve(chain: _Chain, n_modes: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
     """omega (batch, n_modes) [rad/s] and the rigid-body mask.
 
     Root i of each configuration is kept in a bracket [lo, up] with J(lo) < i <= J(up): the
     count at every trial point decides which end moves, so a root is never skipped, counted
-    twice or confused with a pole of det K. The brackets start about the root of the exact
-    Rayleigh quotient of the Ritz vector, as wide as its estimated error, each end checked
-    by the count and widened until it holds; then pairs of points about the regula-falsi
-    point of F = det K prod delta_j (bisection while the bracket holds more than this root
-    or stalls), to (up - lo) <= tol * up. The root returned is the regula-falsi point of
-    the final bracket, well inside it.
+    twice or confused with a pole of det K. The brackets start about an estimate of the
+    root, as wide as its estimated error, each end checked by the count and widened until
+    it holds; then pairs of points about the regula-falsi point of F = det K prod delta_j
+    (bisection while the bracket holds more than this root or stalls), to
+    (up - lo) <= tol * up. The root returned is the regula-falsi point of the final
+    bracket, well inside it.
+
+    The estimate is the root of the exact Rayleigh quotient of a Ritz vector, or, in a
+    sweep (a batch of at least ``_CONTINUE_FROM`` configurations), for all but every
+    ``_SEED_STRIDE``-th configuration, the same root at the neighbouring seed
+    configurations interpolated along the sweep: continuation, which saves the Ritz
+    eigenproblems and, being closer, a round of the search. The estimate only decides how
+    fast a root is found, never which root.
     """
     n_modes = validation.count("n_modes", n_modes)
     if validation.positive("tol", tol) >= 1e-3:
         raise ParameterError(f"tol = {tol!r}: must lie in (0, 1e-3)")
     nb = chain.batch
-    rigid = chain.mechanisms
-    guess, error, vectors = _ritz_start(chain, n_modes)
-    target = np.broadcast_to(np.arange(1, n_modes + 1), (nb, n_modes)).ravel()
-    which = np.repeat(np.arange(nb), n_modes)
-    flexible = target > rigid[which]
-    omega = np.zeros(target.size)
-    sub_index = np.nonzero(flexible)[0]
-    if sub_index.size:
-        config = which[sub_index]
-        modes = target[sub_index] - 1
-        if vectors is None:
-            start = guess.ravel()[sub_index]
-            spread = 0.5 * start
-        else:
-            start, spread = _quotient_roots(chain, config, vectors[config, :, modes],
-                                            guess.ravel()[sub_index],
-                                            error.ravel()[sub_index])
-        omega[sub_index] = _bracket_roots(chain, config, target[sub_index], start, spread,
-                                          rigid[config], tol, _bound_scale(chain))
-    return omega.reshape(nb, n_modes), (~flexible).reshape(nb, n_modes)
+    omega = np.zeros((nb, n_modes))
+    rigid = np.arange(1, n_modes + 1)[None, :] <= chain.mechanisms[:, None]
+    if nb < _CONTINUE_FROM:
+        every = np.arange(nb)
+        _bracket_all(chain, every, *_ritz_estimates(chain, every, n_modes), tol, omega)
+        return omega, rigid
+    seeds = np.unique(np.r_[np.arange(0, nb, _SEED_STRIDE), nb - 1])
+    rest = np.setdiff1d(np.arange(nb), seeds)
+    # the seeds' estimates (the roots of their exact Rayleigh quotients, 1e-7 or better,
+    # far inside the interpolation's error) continued to the other configurations
+    seed_start, seed_spread = _ritz_estimates(chain, seeds, n_modes)
+    start, spread, same = _continued(seeds, seed_start, rest, chain.mechanisms)
+    flexible = ~rigid[rest]
+    with np.errstate(invalid="ignore"):
+        doubtful = flexible & ~(spread <= _CONTINUE_LIMIT * start)
+    good = same & ~np.any(doubtful, axis=1)
+    configs = np.concatenate([seeds, rest[good]])
+    start = np.concatenate([seed_start, start[good]])
+    spread = np.concatenate([seed_spread, spread[good]])
+    if not np.all(good):  # the rest from their own Ritz starts
+        others = rest[~good]
+        other_start, other_spread = _ritz_estimates(chain, others, n_modes)
+        configs = np.concatenate([configs, others])
+        start = np.concatenate([start, other_start])
+        spread = np.concatenate([spread, other_spread])
+    _bracket_all(chain, configs, start, spread, tol, omega)
+    return omega, rigid
+
+
+def _ritz_estimates(chain: _Chain, configs: np.ndarray, n_modes: int,
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Estimates of the roots (len(configs), n_modes) of the configurations ``configs``
+    and of their errors [rad/s], from their Ritz models (NaN for rigid modes)."""
+    part = chain if configs.size == chain.batch else chain.take(configs)
+    guess, error, vectors = _ritz_start(part, n_modes)
+    start = np.full(guess.shape, np.nan)
+    spread = np.full(guess.shape, np.nan)
+    rows, modes = np.nonzero(np.arange(1, n_modes + 1)[None, :] > part.mechanisms[:, None])
+    if rows.size == 0:
+        return start, spread
+    if vectors is None:
+        start[rows, modes] = guess[rows, modes]
+        spread[rows, modes] = 0.5 * guess[rows, modes]
+    else:
+        start[rows, modes], spread[rows, modes] = _quotient_roots(
+            part, rows, vectors[rows, :, modes], guess[rows, modes], error[rows, modes])
+    return start, spread
+
+
+def _bracket_all(chain: _Chain, configs: np.ndarray, start: np.ndarray, spread: np.ndarray,
+                 tol: float, omega: np.ndarray) -> None:
+    """The flexible roots of the configurations ``configs`` from their estimates
+    (len(configs), n_modes), into ``omega[configs]``."""
+    n_modes = omega.shape[1]
+    rows, modes = np.nonzero(np.arange(1, n_modes + 1)[None, :]
+                             > chain.mechanisms[configs][:, None])
+    if rows.size == 0:
+        return
+    config = configs[rows]
+    omega[config, modes] = _bracket_roots(chain, config, modes + 1, start[rows, modes],
+                                          spread[rows, modes], chain.mechanisms[config],
+                                          tol, _bound_scale(chain))
+
+
+def _lagrange(positions: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Weights (n_points, k) of the Lagrange polynomial through ``positions`` (n_points, k)
+    at ``points`` (n_points,)."""
+    k = positions.shape[1]
+    gaps = positions[:, :, None] - positions[:, None, :]  # s_a - s_b
+    ratio = (points[:, None, None] - positions[:, None, :]) / np.where(np.eye(k, dtype=bool),
+                                                                       1.0, gaps)
+    ratio[:, np.arange(k), np.arange(k)] = 1.0
+    return np.prod(ratio, axis=2)
+
+
+def _continued(seeds: np.ndarray, values: np.ndarray, points: np.ndarray,
+               mechanisms: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roots at the configurations ``points`` continued from those at ``seeds`` (sorted
+    indices of the sweep, ``values`` (n_seeds, n_modes)): the Lagrange polynomial through
+    the ``_STENCIL`` nearest seeds in the sweep's index, an estimate of its error (twice
+    its difference from the polynomial through the middle four of them), and whether the
+    stencil's configurations have the configuration's number of mechanisms."""
+    def polynomial(order: int) -> tuple[np.ndarray, np.ndarray]:
+        order = min(order, seeds.size)
+        first = np.clip(np.searchsorted(seeds, points) - order // 2, 0, seeds.size - order)
+        stencil = first[:, None] + np.arange(order)
+        weights = _lagrange(seeds[stencil].astype(float), points.astype(float))
+        return np.einsum("pa,pam->pm", weights, values[stencil]), stencil
+
+    full, stencil = polynomial(_STENCIL)
+    lower, _ = polynomial(_STENCIL - 2)
+    same = np.all(mechanisms[seeds[stencil]] == mechanisms[points][:, None], axis=1)
+    return full, _SPREAD * np.abs(full - lower), same
 
 
 def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start: np.ndarray,
@@ -530,7 +646,7 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
     """Root ``target[i]`` of configuration ``config[i]`` of ``chain``, from an estimate
     ``start[i]`` whose error is about ``spread[i]`` [rad/s]."""
     size = target.size
-    sub = chain.take(config)
+    sub = chain.take_matrices(config)
     centre = np.maximum(start, 1e-9 * scale)
     step = np.clip(spread / centre, 0.25 * tol, 0.5)
     up = centre * (1 + step)
@@ -601,9 +717,11 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
             predicted = np.where(last_move[idx] > 0, 4 * move**2 / last_move[idx], np.inf)
         # the first: regula falsi on [a, b] errs by about |F''/2F'| (r - a)(b - r), with
         # |F''/F'| of the order of 1/omega between roots: a multiple of (b - a)^2 / b
-        first = np.minimum(0.05 * (b_ - a_), 20 * (b_ - a_) ** 2 / b_)
+        # (measured on the Table 2 sweep: 1.1 times it, 1.7 at most; a pair that misses
+        # the root only costs a step, the count keeps the bracket)
+        first = np.minimum(0.05 * (b_ - a_), 4 * (b_ - a_) ** 2 / b_)
         half = np.where(np.isnan(last), first, np.minimum(0.5 * move, predicted))
-        half = np.maximum(half, 0.25 * tol * b_)
+        half = np.maximum(half, 0.4 * tol * b_)
         centre = np.where(use, secant, np.where((a_ > 0) & (b_ > 4 * a_), np.sqrt(a_ * b_),
                                                 0.5 * (a_ + b_)))
         low = np.where(use, np.maximum(centre - half, a_ + 0.1 * tol * b_), centre)
@@ -624,7 +742,9 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
             j_lo[idx] = np.where(tighter_lo, jt, j_lo[idx])
             b_lo[idx] = np.where(tighter_lo, bt, b_lo[idx])
             f_lo[idx] = np.where(tighter_lo, ft, f_lo[idx])
-        last_move[idx] = np.where(use & ~np.isnan(last), move, 0.0)
+        # the first regula-falsi point errs by at most about half its bracket: taken as
+        # its "move", so that the next one, from a pair about it, may end the search
+        last_move[idx] = np.where(use, np.where(np.isnan(last), 0.5 * (b_ - a_), move), 0.0)
         previous[idx] = np.where(use, secant, np.nan)
         width_2ago[idx] = np.where(stalled, np.inf, width_1ago[idx])
         width_1ago[idx] = b_ - a_
