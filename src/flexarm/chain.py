@@ -656,16 +656,22 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
     j_up, b_up, f_up = (np.empty(size, int), np.empty(size, int), np.empty(size))
     j_lo, b_lo, f_lo = (np.empty(size, int), np.empty(size, int), np.empty(size))
     fix_up = fix_lo = np.ones(size, dtype=bool)  # ends whose count is still to be taken
+    moved = np.zeros(size, dtype=bool)  # brackets widened: their first three points differ
     for _ in range(200):
         redo_up, redo_lo = np.nonzero(fix_up)[0], np.nonzero(fix_lo)[0]
-        if redo_up.size == redo_lo.size == size:  # the first pass: every end, no gather
-            j, beams, f = _evaluate(sub, np.concatenate([up, lo]))
+        if redo_up.size == redo_lo.size == size:  # the first pass: every end and the centre
+            j, beams, f = _evaluate(sub, np.concatenate([up, lo, centre]))
+            j_c, b_c, f_c = j[2 * size:], beams[2 * size:], f[2 * size:]
         else:
+            moved[redo_up] = True
+            moved[redo_lo] = True
             j, beams, f = _evaluate(chain, np.concatenate([up[redo_up], lo[redo_lo]]),
                                     np.concatenate([config[redo_up], config[redo_lo]]))
         n_up = redo_up.size
         j_up[redo_up], b_up[redo_up], f_up[redo_up] = j[:n_up], beams[:n_up], f[:n_up]
-        j_lo[redo_lo], b_lo[redo_lo], f_lo[redo_lo] = j[n_up:], beams[n_up:], f[n_up:]
+        n_both = n_up + redo_lo.size
+        j_lo[redo_lo], b_lo[redo_lo], f_lo[redo_lo] = (j[n_up:n_both], beams[n_up:n_both],
+                                                       f[n_up:n_both])
         fix_up = j_up < target
         fix_lo = j_lo >= target
         if not (np.any(fix_up) or np.any(fix_lo)):
@@ -692,9 +698,30 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
     # quadratically, at least tol / 4; the first d follows from the bracket's width. A
     # bracket that is not isolated, or did not halve in two steps, is bisected instead (a
     # guaranteed rate).
+    # The first estimate: the inverse quadratic interpolant through lo, the centre and up
+    # (its error is of the third order in the bracket's width, where the regula-falsi
+    # point's is of the second); the regula-falsi point counts as the estimate before it,
+    # so that the step after it follows from their difference. The centre's count narrows
+    # the bracket like any trial point.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f0, f1, f2 = f_lo, f_c, f_up
+        iqi = (lo * f1 * f2 / ((f0 - f1) * (f0 - f2)) + centre * f0 * f2 / ((f1 - f0) * (f1 - f2))
+               + up * f0 * f1 / ((f2 - f0) * (f2 - f1)))
+        regula = (lo * f_up - up * f_lo) / (f_up - f_lo)
+    inside = ~moved & (centre > lo) & (centre < up)
+    width0 = up - lo
+    above = inside & (j_c >= target)
+    below = inside & (j_c < target)
+    up, j_up, b_up, f_up = (np.where(above, centre, up), np.where(above, j_c, j_up),
+                            np.where(above, b_c, b_up), np.where(above, f_c, f_up))
+    lo, j_lo, b_lo, f_lo = (np.where(below, centre, lo), np.where(below, j_c, j_lo),
+                            np.where(below, b_c, b_lo), np.where(below, f_c, f_lo))
+    override = np.where(inside & np.isfinite(iqi) & np.isfinite(regula) & (iqi > lo)
+                        & (iqi < up), iqi, np.nan)
+    first_pass = np.isfinite(override)
     active = (up - lo) > tol * up
-    previous = np.full(size, np.nan)
-    last_move = np.zeros(size)
+    previous = np.where(first_pass, regula, np.nan)
+    last_move = np.where(first_pass, 0.5 * width0, 0.0)
     width_1ago = np.full(size, np.inf)
     width_2ago = np.full(size, np.inf)
     for _ in range(400):
@@ -707,6 +734,8 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
                     & (np.sign(fa) * np.sign(fb) < 0))
         with np.errstate(divide="ignore", invalid="ignore"):
             secant = (a_ * fb - b_ * fa) / (fb - fa)
+        secant = np.where(np.isfinite(override[idx]), override[idx], secant)
+        override[idx] = np.nan
         stalled = (b_ - a_) > 0.5 * width_2ago[idx]
         use = isolated & np.isfinite(secant) & ~stalled
         last = previous[idx]
