@@ -475,13 +475,17 @@ def _quotient_roots(chain: _Chain, config: np.ndarray, vectors: np.ndarray,
     error are kept. Only a start: the count brackets the root afterwards.
     """
     a, b = guess * (1 - error), guess.copy()
+    sub = chain.take_matrices(config)
 
     def quotient(omega: np.ndarray) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            k, _ = chain.matrix_last(omega, index=config)
-        return np.einsum("bi,ijb,bj->b", vectors, k, vectors)
+            k, _ = sub.matrix_last(omega)
+        repeat = omega.size // config.size
+        return np.einsum("rbi,ijrb,rbj->rb", np.broadcast_to(vectors, (repeat, *vectors.shape)),
+                         k.reshape(*k.shape[:2], repeat, config.size),
+                         np.broadcast_to(vectors, (repeat, *vectors.shape))).ravel()
 
-    fa, fb = quotient(a), quotient(b)
+    fa, fb = np.split(quotient(np.concatenate([a, b])), 2)
     for _ in range(2):
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             step = fb * (b - a) / (fb - fa)
