@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.optimize import brentq
+from two_link_reference import _two_link_assembly, reference_eigenfrequencies
 
 from flexarm import ParameterError, default_parameters
 from flexarm.chain import (
@@ -75,42 +76,36 @@ TWO_LINK_CASES = [
 
 @pytest.mark.parametrize(("k1", "k2"), TWO_LINK_CASES)
 def test_two_links_give_the_two_link_solver_frequencies_to_1e_12(two, k1, k2):
-    # The two-link solver (flexarm.modes, its own assembly in psi0, v_E, psi1, psi2, w2(L2),
-    # w2'(L2) and its own bracketing) brackets each root to 1e-12 relative, the chain solver
-    # to better than 1e-14: they agree to 1e-12.
+    # The frozen two-link solver (tests/two_link_reference.py: its own assembly in psi0,
+    # v_E, psi1, psi2, w2(L2), w2'(L2) and its own bisection) brackets each root to 1e-12
+    # relative and returns the bracket's midpoint, the chain solver to better than 1e-14:
+    # they agree to 1e-12 (measured 5e-13).
     angles = np.radians([-75.0, -10.0, 0.0, 15.0, 45.0, 89.0, 90.0, 135.0])
     chain = chain_eigenfrequencies(two, angles[:, None], 6, joint_stiffness=[k1, k2])
-    for row, theta in enumerate(angles):
-        old = system_modes(default_parameters(), theta, 6, shoulder_stiffness=k1,
-                           elbow_stiffness=k2)
-        assert np.array_equal(chain.rigid_body[row], old.rigid_body)
-        flex = ~old.rigid_body
-        assert chain.omega[row, flex] == pytest.approx(old.omega[flex], rel=1e-12, abs=0)
-        assert np.all(chain.omega[row, ~flex] == 0.0)
-        assert chain.lam[row, flex] == pytest.approx(old.lam[flex], rel=1e-12, abs=0)
+    omega, rigid = reference_eigenfrequencies(default_parameters(), angles, 6,
+                                              shoulder_stiffness=k1, elbow_stiffness=k2)
+    assert np.array_equal(chain.rigid_body, rigid)
+    assert chain.omega[~rigid] == pytest.approx(omega[~rigid], rel=1e-12, abs=0)
+    assert np.all(chain.omega[rigid] == 0.0)
 
 
-@pytest.mark.parametrize(("k1", "k2"), [(INF, INF), (3.0, 5.0), (0.0, INF)])
-def test_two_link_mode_shapes_are_the_two_link_solver_shapes(two, k1, k2):
-    # Mass-normalised with the same sign rule, the fields must coincide; 1e-9 of the
-    # largest value covers the SVD null vectors' round-off (cond K ~ 1e4 at these roots).
-    modes = chain_modes(two, [0.7], 5, joint_stiffness=[k1, k2])
-    old = system_modes(default_parameters(), 0.7, 5, shoulder_stiffness=k1,
-                       elbow_stiffness=k2)
-    for i in np.nonzero(~old.rigid_body)[0]:
-        for link, length in ((1, 0.5), (2, 0.54)):
-            x = np.linspace(0.0, length, 9)
-            for d in (0, 2):
-                ref = old.shape(i, link, x, d)
-                assert modes.shape(i, link, x, d) == pytest.approx(
-                    ref, abs=1e-9 * np.max(np.abs(ref)))
-    flex = ~old.rigid_body
-    assert modes.tip_displacement[flex] == pytest.approx(old.tip_displacement[flex],
-                                                         rel=1e-9, abs=1e-12)
-    assert modes.hub_rotation[flex] == pytest.approx(old.hub_rotation[flex], abs=1e-9)
-    assert modes.output("joint2_relative_rotation")[flex] == pytest.approx(
-        old.elbow_relative_rotation[flex], abs=1e-9)
-    assert modes.tip_deflection[flex] == pytest.approx(old.tip_deflection[flex], abs=1e-9)
+@pytest.mark.parametrize(("k1", "k2"), [(INF, INF), (3.0, 5.0), (0.0, INF), (INF, 0.0)])
+def test_two_link_mode_vectors_are_null_vectors_of_the_reference_assembly(k1, k2):
+    # system_modes (the chain solver's modes in the two-link coordinates psi0, v_E, psi1,
+    # psi2, w2(L2), w2'(L2)) against the frozen assembly of those coordinates: each DOF
+    # vector must be a null vector of its K(omega_i), |K q| / (|K| |q|) at round-off
+    # (measured below 1e-12; 1e-10 leaves room for cond K ~ 1e4 and the root's 1e-12).
+    params = default_parameters()
+    modes = system_modes(params, 0.7, 5, shoulder_stiffness=k1, elbow_stiffness=k2)
+    asm = _two_link_assembly(params, np.array([0.7]), k1, k2)
+    assert modes.dof_names == asm.dof_names
+    for i in np.nonzero(~modes.rigid_body)[0]:
+        k = asm.matrix(np.array([modes.omega[i]]))[0]
+        q = modes.dof_vectors[i]
+        scale = 1.0 / np.sqrt(np.abs(np.diag(k)))  # rotations and displacements alike
+        ks = k * scale[:, None] * scale[None, :]
+        qs = q / scale
+        assert np.linalg.norm(ks @ qs) <= 1e-10 * np.linalg.norm(ks, 2) * np.linalg.norm(qs)
 
 
 # --- N = 1: the classical clamped beam ------------------------------------------------------
@@ -141,20 +136,6 @@ def test_one_link_with_a_tip_body_solves_the_classical_frequency_equation(mu, j)
 
     lam = chain_eigenfrequencies(one, np.zeros((1, 0)), 4).lam[0]
     assert lam == pytest.approx(_roots(equation, 4), rel=1e-10)
-
-
-def test_one_link_equals_the_single_link_study_of_the_two_link_module():
-    # The Appendix's single link (flexarm.modes.single_link_eigenfrequencies, its own
-    # assembly), with hub and tip bodies and offsets, clamped, spring-hinged and free.
-    params = default_parameters()
-    one = ChainParameters((params.link1,), (params.motor1,))
-    from flexarm.modes import single_link_eigenfrequencies
-
-    for k in (INF, 7.0, 0.0):
-        ref = single_link_eigenfrequencies(params, 1, k, n_modes=4)
-        got = chain_eigenfrequencies(one, np.zeros((1, 0)), 4, joint_stiffness=[k])
-        assert np.array_equal(got.rigid_body, ref.rigid_body)
-        assert got.omega == pytest.approx(ref.omega, rel=1e-12, abs=0)
 
 
 # --- limits ---------------------------------------------------------------------------------
@@ -423,10 +404,10 @@ def test_random_three_link_arms_agree_with_the_fe_model(seed):
 
 @pytest.mark.parametrize("seed", range(10))
 def test_random_two_link_arms_match_the_two_link_solver(seed):
-    # modes.eigenfrequencies (which runs on the chain solver) against the two-link
-    # assembly and bracketing of modes.system_modes, on arms drawn around Table 2 (every
-    # value scaled by 1/3..3), random angles and joint conditions: 1e-12, the two-link
-    # solver's bracket (measured 7.7e-13 at worst over 60 other seeds).
+    # modes.eigenfrequencies (which runs on the chain solver) against the frozen two-link
+    # assembly and bracketing (tests/two_link_reference.py), on arms drawn around Table 2
+    # (every value scaled by 1/3..3), random angles and joint conditions: 1e-12, the
+    # reference's bracket (measured 7.7e-13 at worst over 60 other seeds).
     from flexarm.modes import eigenfrequencies
 
     rng = np.random.default_rng(2000 + seed)
@@ -440,10 +421,10 @@ def test_random_two_link_arms_match_the_two_link_solver(seed):
     options = [INF, 0.0, float(np.exp(rng.uniform(-3, 4)))]
     k1, k2 = options[int(rng.integers(3))], options[int(rng.integers(3))]
     new = eigenfrequencies(params, angles, 6, shoulder_stiffness=k1, elbow_stiffness=k2)
-    for row, theta in enumerate(angles):
-        old = system_modes(params, theta, 6, shoulder_stiffness=k1, elbow_stiffness=k2)
-        assert np.array_equal(new.rigid_body[row], old.rigid_body)
-        assert new.omega[row] == pytest.approx(old.omega, rel=1e-12, abs=0)
+    omega, rigid = reference_eigenfrequencies(params, angles, 6, shoulder_stiffness=k1,
+                                              elbow_stiffness=k2)
+    assert np.array_equal(new.rigid_body, rigid)
+    assert new.omega == pytest.approx(omega, rel=1e-12, abs=0)
 
 
 def test_ten_modes_of_a_straight_bare_chain_to_round_off():
@@ -464,7 +445,8 @@ def test_ten_modes_of_a_straight_bare_chain_to_round_off():
 
 def test_a_continued_sweep_equals_each_configuration_solved_alone(two):
     # 91 elbow angles (continued from every sixth) against each angle solved on its own
-    # from its Ritz start: both brackets hold the root to 1e-12, so they agree to 1e-12.
+    # from its Ritz start: both brackets hold the root to 1e-12, so they agree to 1e-12;
+    # and the whole sweep against the frozen two-link solver to the same 1e-12.
     angles = np.radians(np.arange(91.0))[:, None]
     for stiffness in ([INF, INF], [0.0, INF], [3.0, 5.0]):
         sweep = chain_eigenfrequencies(two, angles, 6, joint_stiffness=stiffness)
@@ -472,6 +454,11 @@ def test_a_continued_sweep_equals_each_configuration_solved_alone(two):
             alone = chain_eigenfrequencies(two, angles[row], 6, joint_stiffness=stiffness)
             assert np.array_equal(sweep.rigid_body[row], alone.rigid_body[0])
             assert sweep.omega[row] == pytest.approx(alone.omega[0], rel=1e-12, abs=0)
+        omega, rigid = reference_eigenfrequencies(default_parameters(), angles[:, 0], 6,
+                                                  shoulder_stiffness=stiffness[0],
+                                                  elbow_stiffness=stiffness[1])
+        assert np.array_equal(sweep.rigid_body, rigid)
+        assert sweep.omega == pytest.approx(omega, rel=1e-12, abs=0)
 
 
 def test_the_count_not_the_continued_start_decides_which_root(two, monkeypatch):
@@ -505,3 +492,21 @@ def test_a_batch_that_is_no_sweep_is_solved_configuration_by_configuration(three
                                        joint_stiffness=[INF, k2[row], INF])
         assert np.array_equal(sweep.rigid_body[row], alone.rigid_body[0])
         assert sweep.omega[row] == pytest.approx(alone.omega[0], rel=1e-12, abs=0)
+
+
+def test_chain_figures_draw_on_their_own_figures(three):
+    import matplotlib.pyplot as plt
+
+    before = plt.get_fignums()
+    angles = np.radians([[30.0, 0.0], [30.0, 45.0], [30.0, 90.0]])
+    sweep = chain_eigenfrequencies(three, angles, 3)
+    ax = sweep.plot(joint=3)
+    assert ax.get_xlabel() == "theta3 [deg]"
+    assert ax.get_lines()[1].get_xdata() == pytest.approx([0.0, 45.0, 90.0])
+    assert ax.get_lines()[1].get_ydata() == pytest.approx(sweep.frequency_hz[:, 1])
+    with pytest.raises(ParameterError, match="joint = 4"):
+        sweep.plot(joint=4)
+    modes = chain_modes(three, angles[1], 2)
+    ax = modes.plot(n_points=5)
+    assert len([line for line in ax.get_lines() if len(line.get_xdata()) == 5]) == 2 * 3
+    assert plt.get_fignums() == before

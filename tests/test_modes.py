@@ -310,3 +310,47 @@ def test_exact_and_fem_agree_on_random_arms(table2, l1, l2, theta2, k1, frac):
     assume(min(omega - exact[1], exact[2] - omega) > 1e-4 * omega)
     assert mode_count(p, theta2, omega, shoulder_stiffness=k1) == 2
     assert fem.fe_count_below(p, theta2, omega, shoulder_stiffness=k1) == 2
+
+
+# --- figures -----------------------------------------------------------------------------
+
+def test_the_sweep_figure_draws_each_flexible_mode_against_the_angle_in_degrees(table2):
+    import matplotlib.pyplot as plt
+    from matplotlib.axes import Axes
+
+    before = plt.get_fignums()
+    sweep = eigenfrequencies(table2, np.radians([0.0, 30.0, 60.0, 90.0]), 4,
+                             shoulder_stiffness=0.0)
+    ax = sweep.plot()
+    assert isinstance(ax, Axes) and plt.get_fignums() == before  # its own Figure
+    lines = ax.get_lines()
+    assert len(lines) == 3  # the rigid mode 1 left out
+    for line, mode in zip(lines, (1, 2, 3)):
+        assert line.get_xdata() == pytest.approx([0.0, 30.0, 60.0, 90.0])
+        assert line.get_ydata() == pytest.approx(sweep.frequency_hz[:, mode], rel=1e-15)
+    assert ax.get_xlabel() == "theta2 [deg]"
+    from matplotlib.figure import Figure
+
+    given = Figure().add_subplot()
+    assert sweep.plot(given, color="k") is given
+
+
+def test_the_mode_shape_figure_draws_the_fields_along_the_arm(table2):
+    import matplotlib.pyplot as plt
+
+    before = plt.get_fignums()
+    modes = system_modes(table2, 0.4, 3)
+    ax = modes.plot(n_points=11)
+    assert plt.get_fignums() == before
+    lines = ax.get_lines()[:6]  # per mode: link 1, then link 2 (then the guides)
+    x1 = np.linspace(0.0, table2.link1.length, 11)
+    x2 = np.linspace(0.0, table2.link2.length, 11)
+    for i in range(3):
+        phi1, phi2 = modes.shape(i, 1, x1), modes.shape(i, 2, x2)
+        scale = max(np.max(np.abs(phi1)), np.max(np.abs(phi2)))
+        assert lines[2 * i].get_ydata() == pytest.approx(phi1 / scale, abs=1e-15)
+        assert lines[2 * i + 1].get_ydata() == pytest.approx(phi2 / scale, abs=1e-15)
+        start2 = (table2.link1.hub_offset + table2.link1.length + table2.link1.tip_offset
+                  + table2.link2.hub_offset)
+        assert lines[2 * i + 1].get_xdata() == pytest.approx(start2 + x2)
+        assert lines[2 * i].get_color() == lines[2 * i + 1].get_color()

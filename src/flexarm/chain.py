@@ -61,6 +61,7 @@ from flexarm.servo import reflected_inertia
 
 if TYPE_CHECKING:
     import pandas as pd
+    from matplotlib.axes import Axes
 
 __all__ = [
     "ChainEigenfrequencies",
@@ -809,6 +810,40 @@ def _angle_columns(n_links: int) -> list[str]:
     return [f"theta{j}_deg" for j in range(2, n_links + 1)]
 
 
+def _new_axes(ax: Axes | None) -> Axes:
+    """``ax``, or the axes of a new figure of its own (never pyplot's global state)."""
+    if ax is not None:
+        return ax
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(6.4, 4.2), layout="constrained").add_subplot()
+
+
+def _plot_sweep(ax: Axes | None, angle_deg: np.ndarray, frequency_hz: np.ndarray,
+                rigid_body: np.ndarray, xlabel: str, line_kwargs: dict) -> Axes:
+    """Frequencies [Hz] (n_configs, n_modes) against an angle [deg], one line per mode
+    that is flexible somewhere in the sweep (rigid-body entries left out), on a
+    logarithmic frequency axis when there are several."""
+    ax = _new_axes(ax)
+    order = np.argsort(angle_deg, kind="stable")
+    marker = "o" if angle_deg.size < 2 else None
+    for i in range(frequency_hz.shape[1]):
+        flexible = ~rigid_body[order, i]
+        if not np.any(flexible):
+            continue
+        values = np.where(flexible, frequency_hz[order, i], np.nan)
+        ax.plot(angle_deg[order], values, **{"marker": marker, "label": f"mode {i + 1}",
+                                              **line_kwargs})
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("natural frequency [Hz]")
+    if len(ax.get_lines()) > 1:  # modes a decade or more apart: each one's variation shows
+        ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    if ax.get_lines():
+        ax.legend(fontsize="small")
+    return ax
+
+
 @dataclass(frozen=True)
 class ChainEigenfrequencies:
     """Natural frequencies of an N-link arm over a sweep of configurations.
@@ -860,6 +895,47 @@ class ChainEigenfrequencies:
                       "frequency_hz": self.frequency_hz.ravel(), "omega": self.omega.ravel(),
                       "lam": self.lam.ravel(), "rigid_body": self.rigid_body.ravel()})
         return pd.DataFrame(table)
+
+    def plot(self, ax: Axes | None = None, *, joint: int = 2, **line_kwargs) -> Axes:
+        """The natural frequencies against one joint angle, one line per mode (as the
+        paper's Figure 3 for the elbow).
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; by default a new :class:`matplotlib.figure.Figure` of its own
+            (pyplot's global figures are never touched).
+        joint : int
+            The joint whose angle theta_joint [deg] is the abscissa, 2 to N (the others
+            are whatever the sweep holds); ignored for a single link, whose
+            configurations are then numbered.
+        **line_kwargs
+            Passed to :meth:`matplotlib.axes.Axes.plot`.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            Frequency [Hz] (a logarithmic axis when there are several modes) against
+            theta_joint [deg]; rigid-body modes left out.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexarm.chain import chain_eigenfrequencies
+        >>> from flexarm.chain_parameters import load_chain_parameters
+        >>> sweep = chain_eigenfrequencies(load_chain_parameters(),
+        ...                                np.radians(np.arange(91.0))[:, None], 3)
+        >>> sweep.plot().get_xlabel()
+        'theta2 [deg]'
+        """
+        n_links = self.joint_angles.shape[1] + 1
+        if n_links == 1:
+            x, label = np.arange(self.omega.shape[0], dtype=float), "configuration"
+        else:
+            if isinstance(joint, bool) or joint not in range(2, n_links + 1):
+                raise ParameterError(f"joint = {joint!r}: must be 2 to {n_links}")
+            x, label = np.degrees(self.joint_angles[:, joint - 2]), f"theta{joint} [deg]"
+        return _plot_sweep(ax, x, self.frequency_hz, self.rigid_body, label, line_kwargs)
 
 
 @dataclass(frozen=True)
@@ -991,6 +1067,73 @@ class ChainModes:
             big_m += b.mass_per_length * (phi * w) @ phi.T
             big_k += b.flexural_rigidity * (curv * w) @ curv.T
         return big_m, big_k
+
+    def plot(self, ax: Axes | None = None, *, n_points: int = 101,
+             link_numbers: tuple[int, ...] | None = None, **line_kwargs) -> Axes:
+        """The mode shapes along the arm: each mode's deflection on every link.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; by default a new :class:`matplotlib.figure.Figure` of its own
+            (pyplot's global figures are never touched).
+        n_points : int
+            Points along each link.
+        link_numbers : tuple of int, optional
+            The links' numbers in the labels (default 1 to N).
+        **line_kwargs
+            Passed to :meth:`matplotlib.axes.Axes.plot`.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            The deflection w_l(x) across each link, each mode scaled so that its largest
+            |w| over the arm is 1, against the distance along the arm from the shoulder
+            axis [m] (each link's hub offset, beam and tip offset laid end to end, the
+            joints' angles left out); dotted lines at the joints.
+
+        Examples
+        --------
+        >>> from flexarm.chain import chain_modes
+        >>> from flexarm.chain_parameters import load_chain_parameters
+        >>> ax = chain_modes(load_chain_parameters(), [0.5], 3).plot()
+        >>> ax.get_xlabel()
+        'distance along the arm [m]'
+        """
+        from flexarm.validation import count
+
+        n_points = count("n_points", n_points)
+        ax = _new_axes(ax)
+        numbers = tuple(range(1, self.n_links + 1)) if link_numbers is None else link_numbers
+        starts, here = [], 0.0
+        for lk in self._chain.params.links:
+            starts.append(here + lk.hub_offset)
+            here += lk.hub_offset + lk.length + lk.tip_offset
+        grids = [np.linspace(0.0, b.length, n_points) for b in self._chain.beams]
+        for i in range(self.n_modes):
+            fields = [self.shape(i, j + 1, x) for j, x in enumerate(grids)]
+            scale = max(float(np.max(np.abs(f))) for f in fields) or 1.0
+            kind = "rigid" if self.rigid_body[i] else f"{self.frequency_hz[i]:.3g} Hz"
+            color = None
+            for j, (x, f) in enumerate(zip(grids, fields)):
+                kwargs = {"label": f"mode {i + 1} ({kind})" if j == 0 else None,
+                          **line_kwargs}
+                if color is not None:
+                    kwargs.setdefault("color", color)
+                (line,) = ax.plot(starts[j] + x, f / scale, **kwargs)
+                color = line.get_color()
+        for j in range(1, self.n_links):
+            ax.axvline(starts[j] - self._chain.params.links[j].hub_offset, color="0.6",
+                       linestyle=":", linewidth=1)
+        ax.axhline(0.0, color="0.8", linewidth=0.8)
+        ax.set_xlabel("distance along the arm [m]")
+        ax.set_ylabel("deflection / largest deflection [-]")
+        angles = ", ".join(f"theta{j + 2} = {np.degrees(a):.4g} deg"
+                           for j, a in enumerate(self.joint_angles))
+        ax.set_title(f"mode shapes, links {', '.join(map(str, numbers))}"
+                     + (f" ({angles})" if angles else ""), fontsize="medium")
+        ax.legend(fontsize="small")
+        return ax
 
     def to_dataframe(self) -> pd.DataFrame:
         """One row per mode: the joint angles [deg], ``mode``, ``frequency_hz`` [Hz],
