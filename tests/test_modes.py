@@ -141,24 +141,22 @@ def test_stiff_joint_tends_to_rigid(table2, joint):
     assert np.all(gaps[-1] < 2e-4)
 
 
-def test_an_elbow_stiffer_than_round_off_allows_is_refused(table2):
-    # past xi2 = k2 L / EI2 = 1e9 round-off moved the frequencies (at 1e15 N m/rad mode 1 was
-    # 0.250 Hz, the locked elbow's 0.179 Hz); just below it they are the locked elbow's to
-    # 1e-6 relative (the compliance 1/xi2 is 1e-9; round-off measured 2.3e-7 at xi2 = 5e9)
-    from flexarm.errors import ParameterError
-    from flexarm.modes import MAX_ELBOW_XI
-
-    top = 0.99 * MAX_ELBOW_XI * table2.link2.flexural_rigidity / (
-        table2.link1.length + table2.link2.length)
-    locked = eigenfrequencies(table2, 0.7, 4).frequency_hz[0]
-    stiff = eigenfrequencies(table2, 0.7, 4, elbow_stiffness=top).frequency_hz[0]
-    assert stiff == pytest.approx(locked, rel=1e-6)
-    with pytest.raises(ParameterError, match=r"elbow_stiffness = .*xi2 = k2 L / EI2 = "
-                                             r"1\.0[0-9]e\+09 is above 1e\+09"):
-        # the two-link assembly (system_modes: the state-space model, calibration) refuses;
-        # eigenfrequencies runs on the chain solver, which stays exact past the bound
-        # (test_cli_chain_modes.py: 1e15 N m/rad gives the locked elbow to 1e-9)
-        system_modes(table2, 0.7, 4, elbow_stiffness=1.02 * top / 0.99)
+def test_a_very_stiff_elbow_tends_to_the_locked_one_at_the_rate_of_its_compliance(table2):
+    # xi2 = k2 L / EI2 from 1e9 to 1e13: the spring's compliance moves the frequencies and
+    # the tip displacement by O(1/xi2), so the difference from the locked elbow must fall
+    # tenfold per decade (9-11x allows round-off at 1e13, where it is ~1e-13) and stay
+    # below 1e-7 at xi2 = 1e9 (measured 1.7e-9). The previous two-link assembly lost digits
+    # to round-off there (2e-7 at 5e9, 8e-4 at 5e12) and had to refuse such a joint.
+    locked = system_modes(table2, 0.7, 4)
+    per_xi = table2.link2.flexural_rigidity / (table2.link1.length + table2.link2.length)
+    gaps = []
+    for xi in (1e9, 1e10, 1e11, 1e12, 1e13):
+        stiff = system_modes(table2, 0.7, 4, elbow_stiffness=xi * per_xi)
+        gaps.append(max(np.max(np.abs(stiff.omega / locked.omega - 1)),
+                        np.max(np.abs(stiff.tip_displacement / locked.tip_displacement - 1))))
+    gaps = np.array(gaps)
+    assert gaps[0] < 1e-7
+    assert np.all((gaps[:-1] / gaps[1:] > 9) & (gaps[:-1] / gaps[1:] < 11))
 
 
 def test_mirror_configurations_agree(table2):

@@ -64,13 +64,6 @@ __all__ = [
 ]
 
 
-#: Largest finite elbow stiffness, as xi2 = k2 L / EI2 (Table 1): measured on Table 2 at 0 and
-#: 1 rad, the frequencies of a finite stiffness differ from the locked elbow's by 2.7e-8 at
-#: xi2 = 5e8 (round-off and the physics alike), 2.3e-7 at 5e9, 3.7e-6 at 5e10 and 7.7e-4 at
-#: 5e12: past 1e9 the round-off, not the joint, makes the difference.
-MAX_ELBOW_XI = 1e9
-
-
 def _check_stiffness(name: str, value: np.ndarray) -> None:
     if np.any(np.isnan(value)) or np.any(value < 0):
         raise ParameterError(f"{name} = {value!r}: must be >= 0 [N m/rad] (inf = rigid)")
@@ -78,11 +71,9 @@ def _check_stiffness(name: str, value: np.ndarray) -> None:
         raise ParameterError(f"{name}: mixes infinite (rigid) and finite values in one sweep")
 
 
-def _two_link_sweep(theta2, shoulder_stiffness, elbow_stiffness, *,
-                    params: ArmParameters | None = None,
+def _two_link_sweep(theta2, shoulder_stiffness, elbow_stiffness,
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """theta2, k1, k2 broadcast to one configuration each (1-D) and checked; with
-    ``params``, also the elbow stiffness against ``MAX_ELBOW_XI``."""
+    """theta2, k1, k2 broadcast to one configuration each (1-D) and checked."""
     theta2, k1, k2 = np.broadcast_arrays(np.atleast_1d(np.asarray(theta2, float)),
                                          np.asarray(shoulder_stiffness, float),
                                          np.asarray(elbow_stiffness, float))
@@ -91,16 +82,6 @@ def _two_link_sweep(theta2, shoulder_stiffness, elbow_stiffness, *,
         raise ParameterError(f"theta2 = {theta2!r}: must be finite [rad]")
     _check_stiffness("shoulder_stiffness", k1)
     _check_stiffness("elbow_stiffness", k2)
-    if params is not None:
-        l1, l2 = params.link1, params.link2
-        xi2 = np.where(np.isinf(k2), 0.0, k2) * (l1.length + l2.length) / l2.flexural_rigidity
-        if np.max(xi2, initial=0.0) > MAX_ELBOW_XI:
-            worst = float(np.max(k2[np.isfinite(k2)]))
-            raise ParameterError(
-                f"elbow_stiffness = {worst:g} N m/rad: xi2 = k2 L / EI2 = {np.max(xi2):.3g} is "
-                f"above {MAX_ELBOW_XI:g}, where the solver loses digits to round-off (2e-7 "
-                "relative at 5e9, 8e-4 at 5e12) while the joint is locked to 8 digits: give "
-                "inf (a locked elbow)")
     return theta2, k1, k2
 
 
@@ -484,8 +465,7 @@ def system_modes(params: ArmParameters, theta2: float, n_modes: int = 5, *,
     >>> modes.dof_vectors.shape  # (n_modes, n_dofs)
     (3, 4)
     """
-    theta, k1, k2 = _two_link_sweep(float(theta2), shoulder_stiffness, elbow_stiffness,
-                                    params=params)
+    theta, k1, k2 = _two_link_sweep(float(theta2), shoulder_stiffness, elbow_stiffness)
     if theta.size != 1:
         raise ParameterError("system_modes: give one elbow angle and one value per joint "
                              "stiffness")
@@ -519,8 +499,7 @@ def mode_count(params: ArmParameters, theta2: float, omega: float, *,
     >>> mode_count(default_parameters(), 0.0, 2 * math.pi * 1.0)  # modes below 1 Hz
     2
     """
-    theta, k1, k2 = _two_link_sweep(float(theta2), shoulder_stiffness, elbow_stiffness,
-                                    params=params)
+    theta, k1, k2 = _two_link_sweep(float(theta2), shoulder_stiffness, elbow_stiffness)
     return chain_mode_count(ChainParameters.from_arm(params), theta, omega,
                             joint_stiffness=[float(k1[0]), float(k2[0])])
 
