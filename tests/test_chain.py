@@ -470,8 +470,8 @@ def test_the_count_not_the_continued_start_decides_which_root(two, monkeypatch):
     reference = np.array([chain_eigenfrequencies(two, a, 5).omega[0] for a in angles])
     honest = chain_module._continued
 
-    def misleading(seeds, values, points, mechanisms):
-        start, _, same = honest(seeds, values, points, mechanisms)
+    def misleading(seeds, values, errors, points, mechanisms):
+        start, _, same = honest(seeds, values, errors, points, mechanisms)
         return start * 1.7, 1e-13 * start, same
 
     monkeypatch.setattr(chain_module, "_continued", misleading)

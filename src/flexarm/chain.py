@@ -561,7 +561,8 @@ def _solve(chain: _Chain, n_modes: int, tol: float) -> tuple[np.ndarray, np.ndar
     # the seeds' estimates (the roots of their exact Rayleigh quotients, 1e-7 or better,
     # far inside the interpolation's error) continued to the other configurations
     seed_start, seed_spread = _ritz_estimates(chain, seeds, n_modes)
-    start, spread, same = _continued(seeds, seed_start, rest, chain.mechanisms)
+    start, spread, same = _continued(seeds, seed_start, seed_spread, rest,
+                                     chain.mechanisms)
     flexible = ~rigid[rest]
     with np.errstate(invalid="ignore"):
         doubtful = flexible & ~(spread <= _CONTINUE_LIMIT * start)
@@ -625,13 +626,15 @@ def _lagrange(positions: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.prod(ratio, axis=2)
 
 
-def _continued(seeds: np.ndarray, values: np.ndarray, points: np.ndarray,
+def _continued(seeds: np.ndarray, values: np.ndarray, errors: np.ndarray, points: np.ndarray,
                mechanisms: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Roots at the configurations ``points`` continued from those at ``seeds`` (sorted
-    indices of the sweep, ``values`` (n_seeds, n_modes)): the Lagrange polynomial through
-    the ``_STENCIL`` nearest seeds in the sweep's index, an estimate of its error (twice
-    its difference from the polynomial through the middle four of them), and whether the
-    stencil's configurations have the configuration's number of mechanisms."""
+    """Roots at the configurations ``points`` continued from the estimates ``values``
+    (n_seeds, n_modes) at ``seeds`` (sorted indices of the sweep), whose errors are about
+    ``errors``: the Lagrange polynomial through the ``_STENCIL`` nearest seeds in the
+    sweep's index; an estimate of its error (``_SPREAD`` times its difference from the
+    polynomial through the nearest ``_STENCIL - 2``, plus the largest error of the seeds it
+    rests on); and whether the stencil's configurations have the configuration's number of
+    mechanisms."""
     def polynomial(order: int) -> tuple[np.ndarray, np.ndarray]:
         order = min(order, seeds.size)
         first = np.clip(np.searchsorted(seeds, points) - order // 2, 0, seeds.size - order)
@@ -642,7 +645,7 @@ def _continued(seeds: np.ndarray, values: np.ndarray, points: np.ndarray,
     full, stencil = polynomial(_STENCIL)
     lower, _ = polynomial(_STENCIL - 2)
     same = np.all(mechanisms[seeds[stencil]] == mechanisms[points][:, None], axis=1)
-    return full, _SPREAD * np.abs(full - lower), same
+    return full, _SPREAD * np.abs(full - lower) + np.max(errors[stencil], axis=1), same
 
 
 def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start: np.ndarray,
@@ -681,10 +684,11 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
         fix_lo = j_lo >= target
         if not (np.any(fix_up) or np.any(fix_lo)):
             break
-        # widen: up grows, lo falls geometrically; lo = 0 holds every root below it, and
-        # J(0+) is the number of mechanisms, below every flexible root
-        step_up = np.where(fix_up, step_up * 2, step_up)
-        step_lo = np.where(fix_lo, np.minimum(step_lo * 2, 1.0), step_lo)
+        # widen: up grows, lo falls geometrically (eightfold a step: an estimate far off
+        # its error costs few steps); lo = 0 holds every root below it, and J(0+) is the
+        # number of mechanisms, below every flexible root
+        step_up = np.where(fix_up, step_up * 8, step_up)
+        step_lo = np.where(fix_lo, np.minimum(step_lo * 8, 1.0), step_lo)
         up = np.where(fix_up, up * (1 + step_up), up)
         lo = np.where(fix_lo, np.where(step_lo >= 1.0, 0.0, up * (1 - step_lo)), lo)
         zero_lo = fix_lo & (lo == 0.0)
@@ -756,14 +760,24 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
         first = np.minimum(0.05 * (b_ - a_), 4 * (b_ - a_) ** 2 / b_)
         half = np.where(np.isnan(last), first, np.minimum(0.5 * move, predicted))
         half = np.maximum(half, 0.4 * tol * b_)
-        centre = np.where(use, secant, np.where((a_ > 0) & (b_ > 4 * a_), np.sqrt(a_ * b_),
-                                                0.5 * (a_ + b_)))
-        low = np.where(use, np.maximum(centre - half, a_ + 0.1 * tol * b_), centre)
-        high = np.where(use, np.minimum(centre + half, b_ - 0.1 * tol * b_), centre)
-        pair = np.concatenate([low, high])
-        j, beams, f = _evaluate(sub, pair, None if idx.size == size else idx)
+        low = np.maximum(secant - half, a_ + 0.1 * tol * b_)
+        high = np.minimum(secant + half, b_ - 0.1 * tol * b_)
+        # a bracket that is bisected gets k points dividing it (geometrically if it spans
+        # more than a factor 4): two in a round of many roots, more in a round of a few,
+        # whose cost is the call rather than the points
         m = idx.size
-        for part in (slice(0, m), slice(m, 2 * m)):
+        k = 2 if m >= 32 else max(2, 64 // m)
+        fractions = np.arange(1, k + 1)[:, None] / (k + 1)
+        geometric = (a_ > 0) & (b_ > 4 * a_)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            divided = np.where(geometric, a_ * (b_ / np.where(geometric, a_, 1.0)) ** fractions,
+                               a_ + (b_ - a_) * fractions)
+        points = np.where(use, np.concatenate([low[None], np.broadcast_to(
+            high, (k - 1, m))]), divided)
+        pair = points.ravel()
+        j, beams, f = _evaluate(sub, pair, None if m == size else idx)
+        for r in range(k):
+            part = slice(r * m, (r + 1) * m)
             t, jt, bt, ft = pair[part], j[part], beams[part], f[part]
             above = jt >= target[idx]
             tighter_up = above & (t < up[idx])
