@@ -2,14 +2,14 @@
 
 91 elbow angles x 5 modes of the Table 2 arm (clamped shoulder), the exact solver with its
 root bracket at 1e-12 relative, against the FE model on the coarsest mesh that reaches 1e-6
-relative on all 455 frequencies (FE converges from above as h^4). Prints both times (best
-of several runs), their ratio and the accuracy of each. The FE baseline is timed twice: as a
-user calls it (``fe_modes`` per angle: assembly and solve) and in its fair, strongest form
-(the K, M matrices of every angle assembled once, outside the timed loop; only the
-generalized symmetric eigensolve, eigenvalues only, in the shift-inverted form ``fe_modes``
-uses, is timed).
+relative on all 455 frequencies (FE converges from above as h^4). Prints both times, their
+ratio and the accuracy of each. The FE baseline is timed twice: as a user calls it
+(``fe_modes`` per angle: assembly and solve) and in its fair, strongest form (the K, M
+matrices of every angle assembled once, outside the timed loop; only the generalized
+symmetric eigensolve, eigenvalues only, in the shift-inverted form ``fe_modes`` uses, is
+timed). Times as in benchmarks/_timing.py (CPU and wall clock, minimum and median).
 
-Run: python benchmarks/bench_modes.py
+Run: nice python benchmarks/bench_modes.py
 """
 
 from __future__ import annotations
@@ -18,24 +18,13 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small dense problems: no thread pool
 
-import time
-
 import numpy as np
-import scipy.linalg
 from _machine import describe
+from _timing import fe_sweep_baseline, load, timed
 from scipy.optimize import brentq
 
 from flexarm import default_parameters, fem
 from flexarm.modes import eigenfrequencies
-
-
-def best_time(func, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main() -> None:
@@ -43,7 +32,7 @@ def main() -> None:
     theta2 = np.radians(np.arange(91.0))
     n_modes = 5
     exact = eigenfrequencies(params, theta2, n_modes, tol=1e-12).omega
-    t_exact = best_time(lambda: eigenfrequencies(params, theta2, n_modes, tol=1e-12), 5)
+    t_exact = timed(lambda: eigenfrequencies(params, theta2, n_modes, tol=1e-12), 21)
 
     def fe_sweep(n_el: int) -> np.ndarray:
         return np.array([fem.fe_modes(params, t, n_modes, n_elements=n_el).omega
@@ -53,24 +42,11 @@ def main() -> None:
         err = np.max(np.abs(fe_sweep(n_el) - exact) / exact)
         if err <= 1e-6:
             break
-    t_fe = best_time(lambda: fe_sweep(n_el), 3)
+    t_fe = timed(lambda: fe_sweep(n_el), 3, warmup=0)
 
-    # the fair baseline: assembly done once, only the eigensolve timed
-    assembled = [fem.fe_matrices(params, t, n_elements=n_el) for t in theta2]
-    link1 = params.link1
-    shift = link1.flexural_rigidity / (link1.mass_per_length * params.total_length**4)
-
-    def fe_solve_only() -> np.ndarray:
-        out = np.empty((theta2.size, n_modes))
-        for row, mats in enumerate(assembled):
-            n = mats.n_dofs
-            mu = scipy.linalg.eigh(mats.mass, mats.stiffness + shift * mats.mass,
-                                   subset_by_index=[n - n_modes, n - 1], eigvals_only=True)
-            out[row] = np.sqrt(1.0 / mu[::-1] - shift)
-        return out
-
+    fe_solve_only = fe_sweep_baseline(params, theta2, n_modes, n_el)
     err_solve = np.max(np.abs(fe_solve_only() - exact) / exact)
-    t_fe_solve = best_time(fe_solve_only, 5)
+    t_fe_solve = timed(fe_solve_only, 5, warmup=1)
 
     # the exact solver's own accuracy, on the uniform beam against cos l cosh l = -1
     p = default_parameters()
@@ -83,16 +59,15 @@ def main() -> None:
                   (k + 0.5) * np.pi + 1.4, xtol=1e-15) for k in range(n_modes)]
     exact_err = np.max(np.abs(lam - ref) / ref)
 
-    print(f"machine: {describe()}")
+    print(f"machine: {describe()}, {load()}")
     print(f"sweep: {theta2.size} elbow angles x {n_modes} modes, Table 2, clamped shoulder")
-    print(f"exact (Wittrick-Williams, tol 1e-12): {t_exact * 1e3:8.1f} ms   "
-          f"textbook error {exact_err:.1e}")
-    print(f"FE ({n_el} Hermite elements/link):     {t_fe * 1e3:8.1f} ms   "
-          f"max error vs exact {err:.1e}")
-    print(f"FE, assembled once, eigensolve only:  {t_fe_solve * 1e3:8.1f} ms   "
-          f"max error vs exact {err_solve:.1e}")
-    print(f"ratio FE / exact: {t_fe / t_exact:.1f}x (fe_modes per angle), "
-          f"{t_fe_solve / t_exact:.1f}x (fair: assembly once, the strongest baseline)")
+    print(f"exact (Wittrick-Williams, tol 1e-12): {t_exact}   textbook error {exact_err:.1e}")
+    print(f"FE ({n_el} Hermite elements/link):     {t_fe}   max error vs exact {err:.1e}")
+    print(f"FE, assembled once, eigensolve only:  {t_fe_solve}   max error vs exact "
+          f"{err_solve:.1e}")
+    print(f"CPU-min ratio FE / exact: {t_fe.cpu_min / t_exact.cpu_min:.1f}x (fe_modes per "
+          f"angle), {t_fe_solve.cpu_min / t_exact.cpu_min:.1f}x (fair: assembly once, the "
+          "strongest baseline)")
 
 
 if __name__ == "__main__":

@@ -476,15 +476,13 @@ def _quotient_roots(chain: _Chain, config: np.ndarray, vectors: np.ndarray,
     error are kept. Only a start: the count brackets the root afterwards.
     """
     a, b = guess * (1 - error), guess.copy()
-    sub = chain.take_matrices(config)
+    sub, _ = _matrices_for(chain, config)
 
     def quotient(omega: np.ndarray) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             k, _ = sub.matrix_last(omega)
-        repeat = omega.size // config.size
-        return np.einsum("rbi,ijrb,rbj->rb", np.broadcast_to(vectors, (repeat, *vectors.shape)),
-                         k.reshape(*k.shape[:2], repeat, config.size),
-                         np.broadcast_to(vectors, (repeat, *vectors.shape))).ravel()
+        q = np.tile(vectors, (omega.size // config.size, 1))
+        return np.einsum("pi,ijp,pj->p", q, k, q)
 
     fa, fb = np.split(quotient(np.concatenate([a, b])), 2)
     for _ in range(2):
@@ -588,7 +586,8 @@ def _ritz_estimates(chain: _Chain, configs: np.ndarray, n_modes: int,
     guess, error, vectors = _ritz_start(part, n_modes)
     start = np.full(guess.shape, np.nan)
     spread = np.full(guess.shape, np.nan)
-    rows, modes = np.nonzero(np.arange(1, n_modes + 1)[None, :] > part.mechanisms[:, None])
+    # mode-major, so that the roots tile the configurations (see _matrices_for)
+    modes, rows = np.nonzero(np.arange(1, n_modes + 1)[:, None] > part.mechanisms[None, :])
     if rows.size == 0:
         return start, spread
     if vectors is None:
@@ -605,8 +604,8 @@ def _bracket_all(chain: _Chain, configs: np.ndarray, start: np.ndarray, spread: 
     """The flexible roots of the configurations ``configs`` from their estimates
     (len(configs), n_modes), into ``omega[configs]``."""
     n_modes = omega.shape[1]
-    rows, modes = np.nonzero(np.arange(1, n_modes + 1)[None, :]
-                             > chain.mechanisms[configs][:, None])
+    modes, rows = np.nonzero(np.arange(1, n_modes + 1)[:, None]
+                             > chain.mechanisms[configs][None, :])  # mode-major
     if rows.size == 0:
         return
     config = configs[rows]
@@ -648,13 +647,26 @@ def _continued(seeds: np.ndarray, values: np.ndarray, errors: np.ndarray, points
     return full, _SPREAD * np.abs(full - lower) + np.max(errors[stencil], axis=1), same
 
 
+def _matrices_for(chain: _Chain, config: np.ndarray) -> tuple[_Chain, np.ndarray]:
+    """The matrices of the configurations ``config`` of a list of roots, and the position
+    of each root's configuration in them. Where the roots repeat one list of distinct
+    configurations (all modes of a sweep, mode-major), each configuration is taken once and
+    the roots tile it, so an evaluation at every root needs no gather."""
+    period = np.unique(config).size
+    if config.size % period == 0 and np.array_equal(
+            config, np.tile(config[:period], config.size // period)):
+        return (chain.take_matrices(config[:period]),
+                np.tile(np.arange(period), config.size // period))
+    return chain.take_matrices(config), np.arange(config.size)
+
+
 def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start: np.ndarray,
                    spread: np.ndarray, rigid: np.ndarray, tol: float,
                    scale: float) -> np.ndarray:
     """Root ``target[i]`` of configuration ``config[i]`` of ``chain``, from an estimate
     ``start[i]`` whose error is about ``spread[i]`` [rad/s]."""
     size = target.size
-    sub = chain.take_matrices(config)
+    sub, position = _matrices_for(chain, config)
     centre = np.maximum(start, 1e-9 * scale)
     step = np.clip(spread / centre, 0.25 * tol, 0.5)
     up = centre * (1 + step)
@@ -775,7 +787,7 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
         points = np.where(use, np.concatenate([low[None], np.broadcast_to(
             high, (k - 1, m))]), divided)
         pair = points.ravel()
-        j, beams, f = _evaluate(sub, pair, None if m == size else idx)
+        j, beams, f = _evaluate(sub, pair, None if m == size else position[idx])
         for r in range(k):
             part = slice(r * m, (r + 1) * m)
             t, jt, bt, ft = pair[part], j[part], beams[part], f[part]
