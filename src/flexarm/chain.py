@@ -1030,13 +1030,13 @@ class ChainModes:
                                  f"{', '.join(sorted(self._chain.rows))})")
         return self.dof_vectors @ self._chain.rows[name][0]
 
-    def shape(self, mode: int, link: int, x: np.ndarray, derivative: int = 0) -> np.ndarray:
-        """phi_l(x_l) of a mode (0-based index) on link ``link``, or a derivative of it.
+    def shape(self, index: int, link: int, x: np.ndarray, derivative: int = 0) -> np.ndarray:
+        """phi_l(x_l) of the mode at ``index`` (0-based) on link ``link``, or a derivative.
 
         Parameters
         ----------
-        mode : int
-            Mode index, 0-based.
+        index : int
+            The mode's index, 0-based (mode ``index + 1``).
         link : int
             1 to N.
         x : array_like
@@ -1050,9 +1050,9 @@ class ChainModes:
         x = np.asarray(x, dtype=float)
         if np.any(x < -1e-12 * beam.length) or np.any(x > beam.length * (1 + 1e-12)):
             raise ParameterError(f"x must lie in [0, {beam.length}] m on link {link}")
-        basis, coeffs = self._fields[mode][link - 1]
+        basis, coeffs = self._fields[index][link - 1]
         return field_values(basis, coeffs, beam.mass_per_length, beam.flexural_rigidity,
-                            beam.length, float(self.omega[mode]), x, derivative)
+                            beam.length, float(self.omega[index]), x, derivative)
 
     def strain(self, link: int, x: float) -> np.ndarray:
         """Bending strain of each mode at position x on link ``link`` (a strain gauge) [-].

@@ -306,13 +306,13 @@ class SystemModes:
         """The link numbers whose beams the modes span."""
         return self._links
 
-    def shape(self, mode: int, link: int, x: np.ndarray, derivative: int = 0) -> np.ndarray:
-        """phi_l(x_l) of a mode (0-based index), or its ``derivative``-th derivative.
+    def shape(self, index: int, link: int, x: np.ndarray, derivative: int = 0) -> np.ndarray:
+        """phi_l(x_l) of the mode at ``index`` (0-based), or its ``derivative``-th derivative.
 
         Parameters
         ----------
-        mode : int
-            Mode index, 0-based.
+        index : int
+            The mode's index, 0-based (mode ``index + 1``).
         link : {1, 2}
         x : array_like
             Positions along the beam from its root, 0 <= x <= L_l [m].
@@ -322,7 +322,7 @@ class SystemModes:
         if link not in self._links:
             raise ParameterError(f"link = {link!r}: the modes span link(s) "
                                  f"{', '.join(map(str, self._links))}")
-        return self._modes.shape(mode, self._links.index(link) + 1, x, derivative)
+        return self._modes.shape(index, self._links.index(link) + 1, x, derivative)
 
     def energy_products(self) -> tuple[np.ndarray, np.ndarray]:
         """Gram matrices of the modes in the kinetic- and strain-energy inner products.
