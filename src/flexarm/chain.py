@@ -20,15 +20,18 @@ bodies and offsets of one column of Table 2 (docs/model.md, "N links"):
 The characteristic matrix K(omega) is the sum of each beam's exact 4 x 4 dynamic stiffness
 (:func:`flexarm.dynamic_stiffness.beam_dynamic_stiffness`) carried to the chain's
 coordinates (r_j, v_j, psi_tj), plus the joint springs and minus omega^2 times the rigid
-bodies' mass matrix. For N = 2 it is the two-link arm of :mod:`flexarm.modes` in other
-coordinates. The number of natural frequencies below omega is the Wittrick-Williams count
+bodies' mass matrix. For N = 2 it is the two-link arm of docs/model.md in other
+coordinates (:mod:`flexarm.modes` gives it in the two-link names). The number of natural
+frequencies below omega is the Wittrick-Williams count
 [1] J(omega) = sum_j J_m,j(omega) + s{K(omega)}, which brackets every root of every
 configuration. The frequencies of a sweep are solved all at once (numpy arrays over the
-configurations and modes): a Rayleigh-Ritz model of the same chain (a few Hermite elements
-per beam) gives upper bounds and mode vectors; the root of the exact Rayleigh quotient
-q^T K(omega) q of each vector is a far better start (its error is second order in the
-vector's); the count then checks a bracket about it and every later trial point, so the
-start only decides how fast a root is found, never which root.
+configurations and modes, the configurations last in memory): for every sixth
+configuration of a sweep (the seeds), a Rayleigh-Ritz model of the same chain (a few
+Hermite elements per beam) gives upper bounds and mode vectors, and the root of the exact
+Rayleigh quotient q^T K(omega) q of each vector is a far better start (its error is second
+order in the vector's); the other configurations start from the seeds' roots interpolated
+along the sweep (continuation). The count then checks a bracket about each start and every
+later trial point, so the start only decides how fast a root is found, never which root.
 
 References
 ----------
