@@ -512,9 +512,11 @@ def _bound_scale(chain: _Chain) -> float:
 # The root search
 # ---------------------------------------------------------------------------------------------
 
-#: A sweep of at least this many configurations is solved in two passes: every
-#: ``_SEED_STRIDE``-th configuration (and the last) from its Ritz start, then the others
-#: from the seeds' roots, interpolated along the sweep (``_continued``).
+#: In a sweep of at least this many configurations, every ``_SEED_STRIDE``-th one (and the
+#: last) is started from its Ritz model, the others from those seeds' estimates
+#: interpolated along the sweep (``_continued``); then all roots are bracketed together.
+#: Why 6: on the Table 2 sweep (1 deg apart) a stride of 6 gave the fewest rounds of the
+#: search and the least CPU time of 6, 8 and 10.
 _CONTINUE_FROM = 12
 _SEED_STRIDE = 6
 #: Seeds per interpolation (a local Lagrange polynomial of degree 5 in the sweep's index).
@@ -525,6 +527,10 @@ _STENCIL = 6
 #: A configuration whose interpolated start is doubtful by more than this (relative) is
 #: started from its own Ritz model instead (a batch that is no sweep, a mode crossing).
 _CONTINUE_LIMIT = 1e-3
+#: The interpolated start's error is taken as this many times its difference from the
+#: lower-order polynomial: that difference is 36 times the actual error in the median on the
+#: Table 2 sweep, but 0.4 times it at worst; 4 left no bracket to widen there, and a wider
+#: first bracket costs nothing (the first estimate's error is of third order in its width).
 _SPREAD = 4.0
 
 
