@@ -141,24 +141,22 @@ def test_stiff_joint_tends_to_rigid(table2, joint):
     assert np.all(gaps[-1] < 2e-4)
 
 
-def test_an_elbow_stiffer_than_round_off_allows_is_refused(table2):
-    # past xi2 = k2 L / EI2 = 1e9 round-off moved the frequencies (at 1e15 N m/rad mode 1 was
-    # 0.250 Hz, the locked elbow's 0.179 Hz); just below it they are the locked elbow's to
-    # 1e-6 relative (the compliance 1/xi2 is 1e-9; round-off measured 2.3e-7 at xi2 = 5e9)
-    from flexarm.errors import ParameterError
-    from flexarm.modes import MAX_ELBOW_XI
-
-    top = 0.99 * MAX_ELBOW_XI * table2.link2.flexural_rigidity / (
-        table2.link1.length + table2.link2.length)
-    locked = eigenfrequencies(table2, 0.7, 4).frequency_hz[0]
-    stiff = eigenfrequencies(table2, 0.7, 4, elbow_stiffness=top).frequency_hz[0]
-    assert stiff == pytest.approx(locked, rel=1e-6)
-    with pytest.raises(ParameterError, match=r"elbow_stiffness = .*xi2 = k2 L / EI2 = "
-                                             r"1\.0[0-9]e\+09 is above 1e\+09"):
-        # the two-link assembly (system_modes: the state-space model, calibration) refuses;
-        # eigenfrequencies runs on the chain solver, which stays exact past the bound
-        # (test_cli_chain_modes.py: 1e15 N m/rad gives the locked elbow to 1e-9)
-        system_modes(table2, 0.7, 4, elbow_stiffness=1.02 * top / 0.99)
+def test_a_very_stiff_elbow_tends_to_the_locked_one_at_the_rate_of_its_compliance(table2):
+    # xi2 = k2 L / EI2 from 1e9 to 1e13: the spring's compliance moves the frequencies and
+    # the tip displacement by O(1/xi2), so the difference from the locked elbow must fall
+    # tenfold per decade (9-11x allows round-off at 1e13, where it is ~1e-13) and stay
+    # below 1e-7 at xi2 = 1e9 (measured 1.7e-9). The previous two-link assembly lost digits
+    # to round-off there (2e-7 at 5e9, 8e-4 at 5e12) and had to refuse such a joint.
+    locked = system_modes(table2, 0.7, 4)
+    per_xi = table2.link2.flexural_rigidity / (table2.link1.length + table2.link2.length)
+    gaps = []
+    for xi in (1e9, 1e10, 1e11, 1e12, 1e13):
+        stiff = system_modes(table2, 0.7, 4, elbow_stiffness=xi * per_xi)
+        gaps.append(max(np.max(np.abs(stiff.omega / locked.omega - 1)),
+                        np.max(np.abs(stiff.tip_displacement / locked.tip_displacement - 1))))
+    gaps = np.array(gaps)
+    assert gaps[0] < 1e-7
+    assert np.all((gaps[:-1] / gaps[1:] > 9) & (gaps[:-1] / gaps[1:] < 11))
 
 
 def test_mirror_configurations_agree(table2):
@@ -310,3 +308,47 @@ def test_exact_and_fem_agree_on_random_arms(table2, l1, l2, theta2, k1, frac):
     assume(min(omega - exact[1], exact[2] - omega) > 1e-4 * omega)
     assert mode_count(p, theta2, omega, shoulder_stiffness=k1) == 2
     assert fem.fe_count_below(p, theta2, omega, shoulder_stiffness=k1) == 2
+
+
+# --- figures -----------------------------------------------------------------------------
+
+def test_the_sweep_figure_draws_each_flexible_mode_against_the_angle_in_degrees(table2):
+    import matplotlib.pyplot as plt
+    from matplotlib.axes import Axes
+
+    before = plt.get_fignums()
+    sweep = eigenfrequencies(table2, np.radians([0.0, 30.0, 60.0, 90.0]), 4,
+                             shoulder_stiffness=0.0)
+    ax = sweep.plot()
+    assert isinstance(ax, Axes) and plt.get_fignums() == before  # its own Figure
+    lines = ax.get_lines()
+    assert len(lines) == 3  # the rigid mode 1 left out
+    for line, mode in zip(lines, (1, 2, 3)):
+        assert line.get_xdata() == pytest.approx([0.0, 30.0, 60.0, 90.0])
+        assert line.get_ydata() == pytest.approx(sweep.frequency_hz[:, mode], rel=1e-15)
+    assert ax.get_xlabel() == "theta2 [deg]"
+    from matplotlib.figure import Figure
+
+    given = Figure().add_subplot()
+    assert sweep.plot(given, color="k") is given
+
+
+def test_the_mode_shape_figure_draws_the_fields_along_the_arm(table2):
+    import matplotlib.pyplot as plt
+
+    before = plt.get_fignums()
+    modes = system_modes(table2, 0.4, 3)
+    ax = modes.plot(n_points=11)
+    assert plt.get_fignums() == before
+    lines = ax.get_lines()[:6]  # per mode: link 1, then link 2 (then the guides)
+    x1 = np.linspace(0.0, table2.link1.length, 11)
+    x2 = np.linspace(0.0, table2.link2.length, 11)
+    for i in range(3):
+        phi1, phi2 = modes.shape(i, 1, x1), modes.shape(i, 2, x2)
+        scale = max(np.max(np.abs(phi1)), np.max(np.abs(phi2)))
+        assert lines[2 * i].get_ydata() == pytest.approx(phi1 / scale, abs=1e-15)
+        assert lines[2 * i + 1].get_ydata() == pytest.approx(phi2 / scale, abs=1e-15)
+        start2 = (table2.link1.hub_offset + table2.link1.length + table2.link1.tip_offset
+                  + table2.link2.hub_offset)
+        assert lines[2 * i + 1].get_xdata() == pytest.approx(start2 + x2)
+        assert lines[2 * i].get_color() == lines[2 * i + 1].get_color()

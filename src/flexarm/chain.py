@@ -20,15 +20,18 @@ bodies and offsets of one column of Table 2 (docs/model.md, "N links"):
 The characteristic matrix K(omega) is the sum of each beam's exact 4 x 4 dynamic stiffness
 (:func:`flexarm.dynamic_stiffness.beam_dynamic_stiffness`) carried to the chain's
 coordinates (r_j, v_j, psi_tj), plus the joint springs and minus omega^2 times the rigid
-bodies' mass matrix. For N = 2 it is the two-link arm of :mod:`flexarm.modes` in other
-coordinates. The number of natural frequencies below omega is the Wittrick-Williams count
+bodies' mass matrix. For N = 2 it is the two-link arm of docs/model.md in other
+coordinates (:mod:`flexarm.modes` gives it in the two-link names). The number of natural
+frequencies below omega is the Wittrick-Williams count
 [1] J(omega) = sum_j J_m,j(omega) + s{K(omega)}, which brackets every root of every
 configuration. The frequencies of a sweep are solved all at once (numpy arrays over the
-configurations and modes): a Rayleigh-Ritz model of the same chain (a few Hermite elements
-per beam) gives upper bounds and mode vectors; the root of the exact Rayleigh quotient
-q^T K(omega) q of each vector is a far better start (its error is second order in the
-vector's); the count then checks a bracket about it and every later trial point, so the
-start only decides how fast a root is found, never which root.
+configurations and modes, the configurations last in memory): for every sixth
+configuration of a sweep (the seeds), a Rayleigh-Ritz model of the same chain (a few
+Hermite elements per beam) gives upper bounds and mode vectors, and the root of the exact
+Rayleigh quotient q^T K(omega) q of each vector is a far better start (its error is second
+order in the vector's); the other configurations start from the seeds' roots interpolated
+along the sweep (continuation). The count then checks a bracket about each start and every
+later trial point, so the start only decides how fast a root is found, never which root.
 
 References
 ----------
@@ -61,6 +64,7 @@ from flexarm.servo import reflected_inertia
 
 if TYPE_CHECKING:
     import pandas as pd
+    from matplotlib.axes import Axes
 
 __all__ = [
     "ChainEigenfrequencies",
@@ -89,50 +93,65 @@ class _Chain:
     beams: tuple[_Beam, ...]
     stiffness: np.ndarray  # (batch, n, n) joint springs
     mass: np.ndarray  # (batch, n, n) rigid bodies
-    terms: np.ndarray  # (6 n_beams, batch, n, n): T^T D T = sum_k e_k terms_k
+    #: (2 + 6 n_beams, n, n, batch): K(omega) = sum_k w_k(omega) coefficients_k with
+    #: w = [1, -omega^2, e_1 ... e_6 of beam 1, ...] (e the entries of D L^3 / EI); the
+    #: configurations last, so that the elimination runs on contiguous rows
+    coefficients: np.ndarray
     rows: dict[str, np.ndarray]  # named outputs, (batch, n) rows of the DOF vector
     mechanisms: np.ndarray  # (batch,) zero-frequency modes (free joints)
     params: ChainParameters
 
     @property
     def batch(self) -> int:
-        return self.stiffness.shape[0]
+        return self.coefficients.shape[-1]
+
+    def take_matrices(self, index: np.ndarray) -> _Chain:
+        """The configurations ``index`` of the batch, for :meth:`matrix_last` only (the
+        beams' transforms, the bodies and the output rows are left out)."""
+        return _Chain(self.dof_names, self.beams, self.stiffness[:0], self.mass[:0],
+                      self.coefficients[..., index], {}, self.mechanisms[index], self.params)
 
     def take(self, index: np.ndarray) -> _Chain:
         """The configurations ``index`` (repeats allowed) of the batch."""
         return _Chain(self.dof_names,
                       tuple(_Beam(b.flexural_rigidity, b.mass_per_length, b.length, b.link,
                                   b.transform[index]) for b in self.beams),
-                      self.stiffness[index], self.mass[index], self.terms[:, index],
+                      self.stiffness[index], self.mass[index], self.coefficients[..., index],
                       {k: v[index] for k, v in self.rows.items()}, self.mechanisms[index],
                       self.params)
 
     def beam_x(self, omega: np.ndarray) -> np.ndarray:
         """beta_j L_j of every beam at omega, shape (n_beams,) + omega.shape."""
-        return np.array([(b.mass_per_length * omega**2 / b.flexural_rigidity) ** 0.25
-                         * b.length for b in self.beams])
+        scale = np.array([(b.mass_per_length / b.flexural_rigidity) ** 0.25 * b.length
+                          for b in self.beams])
+        return scale.reshape((-1,) + (1,) * np.ndim(omega)) * np.sqrt(omega)
 
-    def matrix(self, omega: np.ndarray, x: np.ndarray | None = None,
-               index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """K(omega) of each configuration and the beams' delta.
+    def matrix_last(self, omega: np.ndarray, x: np.ndarray | None = None,
+                    index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """K(omega) of each point, shape (n, n, P), and the beams' delta, (n_beams, P).
 
         ``omega`` has the shape (r * m,): r frequencies for each of the m configurations
         ``index`` (all of them, m = batch, if None), the r sets one after the other.
-        delta_j = (1 - cos x_j cosh x_j) / cosh x_j, shape (n_beams,) + omega.shape,
-        vanishes at beam j's clamped-clamped frequencies, the poles of K.
+        delta_j = (1 - cos x_j cosh x_j) / cosh x_j vanishes at beam j's clamped-clamped
+        frequencies, the poles of K.
         """
         x = self.beam_x(omega) if x is None else x
-        entries, delta = _entry_array(x)  # (6, n_beams, r m)
-        if index is None:
-            springs, mass, terms = self.stiffness, self.mass, self.terms
-        else:
-            springs, mass, terms = self.stiffness[index], self.mass[index], self.terms[:, index]
-        m = springs.shape[0]
-        repeat = omega.size // m
-        coeffs = np.swapaxes(entries, 0, 1).reshape(-1, repeat, m)  # beam-major
-        k = springs - (omega**2).reshape(repeat, m)[:, :, None, None] * mass
-        k = k + np.einsum("krb,kbij->rbij", coeffs, terms)
-        return k.reshape(omega.size, *springs.shape[1:]), delta
+        entries, delta = _entry_array(x)  # (6, n_beams, P)
+        weights = np.empty((self.coefficients.shape[0], omega.size))
+        weights[0] = 1.0
+        weights[1] = -omega**2
+        weights[2:] = np.swapaxes(entries, 0, 1).reshape(-1, omega.size)  # beam-major
+        chosen = self.coefficients if index is None else self.coefficients[..., index]
+        n, m = chosen.shape[1], chosen.shape[3]
+        k = np.einsum("krm,kijm->ijrm", weights.reshape(-1, omega.size // m, m), chosen)
+        return k.reshape(n, n, omega.size), delta
+
+    def matrix(self, omega: np.ndarray, x: np.ndarray | None = None,
+               index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """K(omega) of each point, shape (P, n, n), and the beams' delta (as
+        :meth:`matrix_last`)."""
+        k, delta = self.matrix_last(omega, x, index)
+        return np.moveaxis(k, -1, 0), delta
 
 
 def _outer(row: np.ndarray, weight: np.ndarray | float) -> np.ndarray:
@@ -274,9 +293,12 @@ def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) ->
                  * np.cos(directions[-1] - directions[j])
                  for j, lk in enumerate(params.links))
     rows["tip_deflection"] = rows["tip_displacement"] - radius[:, None] * rows["hub_rotation"]
-    terms = np.concatenate([_beam_terms(b) for b in beams], axis=0)
+    coefficients = np.concatenate([springs[None], mass[None]]
+                                  + [_beam_terms(b) for b in beams], axis=0)
     mechanisms = np.sum(stiff == 0, axis=1).astype(int)
-    return _Chain(tuple(names), tuple(beams), springs, mass, terms, rows, mechanisms, params)
+    return _Chain(tuple(names), tuple(beams), springs, mass,
+                  np.ascontiguousarray(np.moveaxis(coefficients, 1, -1)), rows, mechanisms,
+                  params)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -293,41 +315,36 @@ _PIVOT_FLOOR = 1e-2
 
 
 def _inertia_and_det(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Negative eigenvalues and determinant of each symmetric matrix of a batch.
+    """Negative eigenvalues and determinant of each symmetric matrix k[:, :, p].
 
     Symmetric Gaussian elimination without interchanges (the form of [1]): the signs of its
     pivots are the inertia (Sylvester's law) and their product is det K. Where a pivot
     other than the last is small against its row of K (``_PIVOT_FLOOR``), the elimination
     is not trusted, and those matrices are counted by their eigenvalues instead (after a
-    diagonal congruence, which keeps the inertia).
+    diagonal congruence, which keeps the inertia). ``k`` (n, n, P) is overwritten.
     """
-    a = k.copy()
-    n = a.shape[1]
+    n = k.shape[0]
+    rows = np.max(np.abs(k[:-1]), axis=1)  # (n - 1, P): each row's largest entry
+    pivots = np.empty((n, k.shape[2]))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        for p in range(n - 1):  # a[p, p] is the p-th pivot once rows < p are eliminated
-            col = a[:, p + 1:, p] / a[:, p, p, None]
-            a[:, p + 1:, p + 1:] -= col[:, :, None] * a[:, None, p, p + 1:]
-    pivots = np.diagonal(a, axis1=1, axis2=2)
-    negative = np.count_nonzero(pivots < 0, axis=1)
-    det = np.prod(pivots, axis=1)
-    shaky = np.any(np.abs(pivots[:, :-1]) <= _PIVOT_FLOOR * np.max(np.abs(k[:, :-1]), axis=2),
-                   axis=1)
-    shaky |= ~np.isfinite(det)
+        for p in range(n - 1):  # k[p, p] is the p-th pivot once rows < p are eliminated
+            pivots[p] = k[p, p]
+            col = k[p + 1:, p] / pivots[p]
+            k[p + 1:, p + 1:] -= col[:, None] * k[p, p + 1:]
+        pivots[n - 1] = k[n - 1, n - 1]
+        det = np.prod(pivots, axis=0)
+    negative = np.count_nonzero(pivots < 0, axis=0)
+    shaky = np.any(np.abs(pivots[:-1]) <= _PIVOT_FLOOR * rows, axis=0) | ~np.isfinite(det)
     if np.any(shaky):
-        bad = np.nonzero(shaky)[0]
-        kb = k[bad]
-        scale = 1.0 / np.sqrt(np.abs(np.diagonal(kb, axis1=1, axis2=2)) + 1e-300)
-        ks = kb * scale[:, :, None] * scale[:, None, :]
-        negative[bad] = np.sum(np.linalg.eigvalsh(ks) < 0.0, axis=1)
-        det[bad] = np.linalg.det(kb)
-    return negative, det
+        return negative, det, np.nonzero(shaky)[0]
+    return negative, det, None
 
 
 def _evaluate(chain: _Chain, omega: np.ndarray, index: np.ndarray | None = None,
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """J(omega) (natural frequencies strictly below omega > 0), the beams' J_m sum, and
-    F(omega) = det K(omega) prod_j delta_j(omega), for the configurations ``index`` (all
-    if None).
+    F(omega) = det K(omega) prod_j delta_j(omega), of each point (configurations as in
+    :meth:`_Chain.matrix_last`).
 
     The factors delta_j cancel the poles of det K at the beams' clamped-clamped
     frequencies, so F is continuous and changes sign at a root, poles or not; it only
@@ -335,14 +352,21 @@ def _evaluate(chain: _Chain, omega: np.ndarray, index: np.ndarray | None = None,
     """
     x = chain.beam_x(omega)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        k, delta = chain.matrix(omega, x, index)
-    bad = ~np.all(np.isfinite(k), axis=(1, 2))
+        k, delta = chain.matrix_last(omega, x, index)
+    bad = ~np.all(np.isfinite(k), axis=(0, 1))
     if np.any(bad):  # omega exactly on a beam's clamped-clamped frequency: step off it
         omega = np.where(bad, omega * (1 + 1e-13), omega)
         x = chain.beam_x(omega)
-        k, delta = chain.matrix(omega, x, index)
+        k, delta = chain.matrix_last(omega, x, index)
     beams = np.sum(clamped_clamped_count(x), axis=0)
-    negative, det = _inertia_and_det(k)
+    original = k.copy()
+    negative, det, shaky = _inertia_and_det(k)
+    if shaky is not None:
+        kb = np.moveaxis(original[..., shaky], -1, 0)
+        scale = 1.0 / np.sqrt(np.abs(np.diagonal(kb, axis1=1, axis2=2)) + 1e-300)
+        ks = kb * scale[:, :, None] * scale[:, None, :]
+        negative[shaky] = np.sum(np.linalg.eigvalsh(ks) < 0.0, axis=1)
+        det[shaky] = np.linalg.det(kb)
     return beams + negative, beams, det * np.prod(delta, axis=0)
 
 
@@ -417,10 +441,10 @@ def _ritz_start(chain: _Chain, n_modes: int) -> tuple[np.ndarray, np.ndarray, np
     """
     n = chain.stiffness.shape[1]
     # a first mesh from the wavenumber the highest mode would have on a uniform cantilever
-    # of the whole length, (n_modes - 1/2) pi / L (bodies lower it: 0.6 of it), on the
+    # of the whole length, (n_modes - 1/2) pi / L (bodies lower it: 0.75 of it), on the
     # longest link; refined below if the Ritz frequencies need more
     total = sum(b.length for b in chain.beams)
-    x_guess = 0.6 * (n_modes - 0.5) * math.pi * max(b.length for b in chain.beams) / total
+    x_guess = 0.75 * (n_modes - 0.5) * math.pi * max(b.length for b in chain.beams) / total
     n_el = max(2, math.ceil(max(0, n_modes + 2 - n) / (2 * len(chain.beams))) + 1,
                math.ceil(x_guess / _RITZ_BETA_H))
     try:
@@ -455,13 +479,15 @@ def _quotient_roots(chain: _Chain, config: np.ndarray, vectors: np.ndarray,
     error are kept. Only a start: the count brackets the root afterwards.
     """
     a, b = guess * (1 - error), guess.copy()
+    sub, _ = _matrices_for(chain, config)
 
     def quotient(omega: np.ndarray) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            k, _ = chain.matrix(omega, index=config)
-        return np.einsum("bi,bij,bj->b", vectors, k, vectors)
+            k, _ = sub.matrix_last(omega)
+        q = np.tile(vectors, (omega.size // config.size, 1))
+        return np.einsum("pi,ijp,pj->p", q, k, q)
 
-    fa, fb = quotient(a), quotient(b)
+    fa, fb = np.split(quotient(np.concatenate([a, b])), 2)
     for _ in range(2):
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             step = fb * (b - a) / (fb - fa)
@@ -486,42 +512,161 @@ def _bound_scale(chain: _Chain) -> float:
 # The root search
 # ---------------------------------------------------------------------------------------------
 
+#: In a sweep of at least this many configurations, every ``_SEED_STRIDE``-th one (and the
+#: last) is started from its Ritz model, the others from those seeds' estimates
+#: interpolated along the sweep (``_continued``); then all roots are bracketed together.
+#: Why 6: on the Table 2 sweep (1 deg apart) a stride of 6 gave the fewest rounds of the
+#: search and the least CPU time of 6, 8 and 10.
+_CONTINUE_FROM = 12
+_SEED_STRIDE = 6
+#: Seeds per interpolation (a local Lagrange polynomial of degree 5 in the sweep's index).
+#: Measured on the Table 2 sweep (91 angles, 1 deg apart, seeds 6 deg apart): the start errs
+#: by 6e-7 relative at most (4e-6 with 4 seeds, 1e-7 with 8, which reach further than the
+#: smoothness of a veering pair of modes supports).
+_STENCIL = 6
+#: A configuration whose interpolated start is doubtful by more than this (relative) is
+#: started from its own Ritz model instead (a batch that is no sweep, a mode crossing).
+_CONTINUE_LIMIT = 1e-3
+#: The interpolated start's error is taken as this many times its difference from the
+#: lower-order polynomial: that difference is 36 times the actual error in the median on the
+#: Table 2 sweep, but 0.4 times it at worst; 4 left no bracket to widen there, and a wider
+#: first bracket costs nothing (the first estimate's error is of third order in its width).
+_SPREAD = 4.0
+
+
 def _solve(chain: _Chain, n_modes: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
     """omega (batch, n_modes) [rad/s] and the rigid-body mask.
 
     Root i of each configuration is kept in a bracket [lo, up] with J(lo) < i <= J(up): the
     count at every trial point decides which end moves, so a root is never skipped, counted
-    twice or confused with a pole of det K. The brackets start about the root of the exact
-    Rayleigh quotient of the Ritz vector, as wide as its estimated error, each end checked
-    by the count and widened until it holds; then pairs of points about the regula-falsi
-    point of F = det K prod delta_j (bisection while the bracket holds more than this root
-    or stalls), to (up - lo) <= tol * up. The root returned is the regula-falsi point of
-    the final bracket, well inside it.
+    twice or confused with a pole of det K. The brackets start about an estimate of the
+    root, as wide as its estimated error, each end checked by the count and widened until
+    it holds; then pairs of points about the regula-falsi point of F = det K prod delta_j
+    (bisection while the bracket holds more than this root or stalls), to
+    (up - lo) <= tol * up. The root returned is the regula-falsi point of the final
+    bracket, well inside it.
+
+    The estimate is the root of the exact Rayleigh quotient of a Ritz vector, or, in a
+    sweep (a batch of at least ``_CONTINUE_FROM`` configurations), for all but every
+    ``_SEED_STRIDE``-th configuration, the same root at the neighbouring seed
+    configurations interpolated along the sweep: continuation, which saves the Ritz
+    eigenproblems and, being closer, a round of the search. The estimate only decides how
+    fast a root is found, never which root.
     """
     n_modes = validation.count("n_modes", n_modes)
     if validation.positive("tol", tol) >= 1e-3:
         raise ParameterError(f"tol = {tol!r}: must lie in (0, 1e-3)")
     nb = chain.batch
-    rigid = chain.mechanisms
-    guess, error, vectors = _ritz_start(chain, n_modes)
-    target = np.broadcast_to(np.arange(1, n_modes + 1), (nb, n_modes)).ravel()
-    which = np.repeat(np.arange(nb), n_modes)
-    flexible = target > rigid[which]
-    omega = np.zeros(target.size)
-    sub_index = np.nonzero(flexible)[0]
-    if sub_index.size:
-        config = which[sub_index]
-        modes = target[sub_index] - 1
-        if vectors is None:
-            start = guess.ravel()[sub_index]
-            spread = 0.5 * start
-        else:
-            start, spread = _quotient_roots(chain, config, vectors[config, :, modes],
-                                            guess.ravel()[sub_index],
-                                            error.ravel()[sub_index])
-        omega[sub_index] = _bracket_roots(chain, config, target[sub_index], start, spread,
-                                          rigid[config], tol, _bound_scale(chain))
-    return omega.reshape(nb, n_modes), (~flexible).reshape(nb, n_modes)
+    omega = np.zeros((nb, n_modes))
+    rigid = np.arange(1, n_modes + 1)[None, :] <= chain.mechanisms[:, None]
+    if nb < _CONTINUE_FROM:
+        every = np.arange(nb)
+        _bracket_all(chain, every, *_ritz_estimates(chain, every, n_modes), tol, omega)
+        return omega, rigid
+    seeds = np.unique(np.r_[np.arange(0, nb, _SEED_STRIDE), nb - 1])
+    rest = np.setdiff1d(np.arange(nb), seeds)
+    # the seeds' estimates (the roots of their exact Rayleigh quotients, 1e-7 or better,
+    # far inside the interpolation's error) continued to the other configurations
+    seed_start, seed_spread = _ritz_estimates(chain, seeds, n_modes)
+    start, spread, same = _continued(seeds, seed_start, seed_spread, rest,
+                                     chain.mechanisms)
+    flexible = ~rigid[rest]
+    with np.errstate(invalid="ignore"):
+        doubtful = flexible & ~(spread <= _CONTINUE_LIMIT * start)
+    good = same & ~np.any(doubtful, axis=1)
+    configs = np.concatenate([seeds, rest[good]])
+    start = np.concatenate([seed_start, start[good]])
+    spread = np.concatenate([seed_spread, spread[good]])
+    if not np.all(good):  # the rest from their own Ritz starts
+        others = rest[~good]
+        other_start, other_spread = _ritz_estimates(chain, others, n_modes)
+        configs = np.concatenate([configs, others])
+        start = np.concatenate([start, other_start])
+        spread = np.concatenate([spread, other_spread])
+    _bracket_all(chain, configs, start, spread, tol, omega)
+    return omega, rigid
+
+
+def _ritz_estimates(chain: _Chain, configs: np.ndarray, n_modes: int,
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Estimates of the roots (len(configs), n_modes) of the configurations ``configs``
+    and of their errors [rad/s], from their Ritz models (NaN for rigid modes)."""
+    part = chain if configs.size == chain.batch else chain.take(configs)
+    guess, error, vectors = _ritz_start(part, n_modes)
+    start = np.full(guess.shape, np.nan)
+    spread = np.full(guess.shape, np.nan)
+    # mode-major, so that the roots tile the configurations (see _matrices_for)
+    modes, rows = np.nonzero(np.arange(1, n_modes + 1)[:, None] > part.mechanisms[None, :])
+    if rows.size == 0:
+        return start, spread
+    if vectors is None:
+        start[rows, modes] = guess[rows, modes]
+        spread[rows, modes] = 0.5 * guess[rows, modes]
+    else:
+        start[rows, modes], spread[rows, modes] = _quotient_roots(
+            part, rows, vectors[rows, :, modes], guess[rows, modes], error[rows, modes])
+    return start, spread
+
+
+def _bracket_all(chain: _Chain, configs: np.ndarray, start: np.ndarray, spread: np.ndarray,
+                 tol: float, omega: np.ndarray) -> None:
+    """The flexible roots of the configurations ``configs`` from their estimates
+    (len(configs), n_modes), into ``omega[configs]``."""
+    n_modes = omega.shape[1]
+    modes, rows = np.nonzero(np.arange(1, n_modes + 1)[:, None]
+                             > chain.mechanisms[configs][None, :])  # mode-major
+    if rows.size == 0:
+        return
+    config = configs[rows]
+    omega[config, modes] = _bracket_roots(chain, config, modes + 1, start[rows, modes],
+                                          spread[rows, modes], chain.mechanisms[config],
+                                          tol, _bound_scale(chain))
+
+
+def _lagrange(positions: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Weights (n_points, k) of the Lagrange polynomial through ``positions`` (n_points, k)
+    at ``points`` (n_points,)."""
+    k = positions.shape[1]
+    gaps = positions[:, :, None] - positions[:, None, :]  # s_a - s_b
+    ratio = (points[:, None, None] - positions[:, None, :]) / np.where(np.eye(k, dtype=bool),
+                                                                       1.0, gaps)
+    ratio[:, np.arange(k), np.arange(k)] = 1.0
+    return np.prod(ratio, axis=2)
+
+
+def _continued(seeds: np.ndarray, values: np.ndarray, errors: np.ndarray, points: np.ndarray,
+               mechanisms: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roots at the configurations ``points`` continued from the estimates ``values``
+    (n_seeds, n_modes) at ``seeds`` (sorted indices of the sweep), whose errors are about
+    ``errors``: the Lagrange polynomial through the ``_STENCIL`` nearest seeds in the
+    sweep's index; an estimate of its error (``_SPREAD`` times its difference from the
+    polynomial through the nearest ``_STENCIL - 2``, plus the largest error of the seeds it
+    rests on); and whether the stencil's configurations have the configuration's number of
+    mechanisms."""
+    def polynomial(order: int) -> tuple[np.ndarray, np.ndarray]:
+        order = min(order, seeds.size)
+        first = np.clip(np.searchsorted(seeds, points) - order // 2, 0, seeds.size - order)
+        stencil = first[:, None] + np.arange(order)
+        weights = _lagrange(seeds[stencil].astype(float), points.astype(float))
+        return np.einsum("pa,pam->pm", weights, values[stencil]), stencil
+
+    full, stencil = polynomial(_STENCIL)
+    lower, _ = polynomial(_STENCIL - 2)
+    same = np.all(mechanisms[seeds[stencil]] == mechanisms[points][:, None], axis=1)
+    return full, _SPREAD * np.abs(full - lower) + np.max(errors[stencil], axis=1), same
+
+
+def _matrices_for(chain: _Chain, config: np.ndarray) -> tuple[_Chain, np.ndarray]:
+    """The matrices of the configurations ``config`` of a list of roots, and the position
+    of each root's configuration in them. Where the roots repeat one list of distinct
+    configurations (all modes of a sweep, mode-major), each configuration is taken once and
+    the roots tile it, so an evaluation at every root needs no gather."""
+    period = np.unique(config).size
+    if config.size % period == 0 and np.array_equal(
+            config, np.tile(config[:period], config.size // period)):
+        return (chain.take_matrices(config[:period]),
+                np.tile(np.arange(period), config.size // period))
+    return chain.take_matrices(config), np.arange(config.size)
 
 
 def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start: np.ndarray,
@@ -530,7 +675,7 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
     """Root ``target[i]`` of configuration ``config[i]`` of ``chain``, from an estimate
     ``start[i]`` whose error is about ``spread[i]`` [rad/s]."""
     size = target.size
-    sub = chain.take(config)
+    sub, position = _matrices_for(chain, config)
     centre = np.maximum(start, 1e-9 * scale)
     step = np.clip(spread / centre, 0.25 * tol, 0.5)
     up = centre * (1 + step)
@@ -540,24 +685,31 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
     j_up, b_up, f_up = (np.empty(size, int), np.empty(size, int), np.empty(size))
     j_lo, b_lo, f_lo = (np.empty(size, int), np.empty(size, int), np.empty(size))
     fix_up = fix_lo = np.ones(size, dtype=bool)  # ends whose count is still to be taken
+    moved = np.zeros(size, dtype=bool)  # brackets widened: their first three points differ
     for _ in range(200):
         redo_up, redo_lo = np.nonzero(fix_up)[0], np.nonzero(fix_lo)[0]
-        if redo_up.size == redo_lo.size == size:  # the first pass: every end, no gather
-            j, beams, f = _evaluate(sub, np.concatenate([up, lo]))
+        if redo_up.size == redo_lo.size == size:  # the first pass: every end and the centre
+            j, beams, f = _evaluate(sub, np.concatenate([up, lo, centre]))
+            j_c, b_c, f_c = j[2 * size:], beams[2 * size:], f[2 * size:]
         else:
+            moved[redo_up] = True
+            moved[redo_lo] = True
             j, beams, f = _evaluate(chain, np.concatenate([up[redo_up], lo[redo_lo]]),
                                     np.concatenate([config[redo_up], config[redo_lo]]))
         n_up = redo_up.size
         j_up[redo_up], b_up[redo_up], f_up[redo_up] = j[:n_up], beams[:n_up], f[:n_up]
-        j_lo[redo_lo], b_lo[redo_lo], f_lo[redo_lo] = j[n_up:], beams[n_up:], f[n_up:]
+        n_both = n_up + redo_lo.size
+        j_lo[redo_lo], b_lo[redo_lo], f_lo[redo_lo] = (j[n_up:n_both], beams[n_up:n_both],
+                                                       f[n_up:n_both])
         fix_up = j_up < target
         fix_lo = j_lo >= target
         if not (np.any(fix_up) or np.any(fix_lo)):
             break
-        # widen: up grows, lo falls geometrically; lo = 0 holds every root below it, and
-        # J(0+) is the number of mechanisms, below every flexible root
-        step_up = np.where(fix_up, step_up * 2, step_up)
-        step_lo = np.where(fix_lo, np.minimum(step_lo * 2, 1.0), step_lo)
+        # widen: up grows, lo falls geometrically (eightfold a step: an estimate far off
+        # its error costs few steps); lo = 0 holds every root below it, and J(0+) is the
+        # number of mechanisms, below every flexible root
+        step_up = np.where(fix_up, step_up * 8, step_up)
+        step_lo = np.where(fix_lo, np.minimum(step_lo * 8, 1.0), step_lo)
         up = np.where(fix_up, up * (1 + step_up), up)
         lo = np.where(fix_lo, np.where(step_lo >= 1.0, 0.0, up * (1 - step_lo)), lo)
         zero_lo = fix_lo & (lo == 0.0)
@@ -576,9 +728,30 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
     # quadratically, at least tol / 4; the first d follows from the bracket's width. A
     # bracket that is not isolated, or did not halve in two steps, is bisected instead (a
     # guaranteed rate).
+    # The first estimate: the inverse quadratic interpolant through lo, the centre and up
+    # (its error is of the third order in the bracket's width, where the regula-falsi
+    # point's is of the second); the regula-falsi point counts as the estimate before it,
+    # so that the step after it follows from their difference. The centre's count narrows
+    # the bracket like any trial point.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f0, f1, f2 = f_lo, f_c, f_up
+        iqi = (lo * f1 * f2 / ((f0 - f1) * (f0 - f2)) + centre * f0 * f2 / ((f1 - f0) * (f1 - f2))
+               + up * f0 * f1 / ((f2 - f0) * (f2 - f1)))
+        regula = (lo * f_up - up * f_lo) / (f_up - f_lo)
+    inside = ~moved & (centre > lo) & (centre < up)
+    width0 = up - lo
+    above = inside & (j_c >= target)
+    below = inside & (j_c < target)
+    up, j_up, b_up, f_up = (np.where(above, centre, up), np.where(above, j_c, j_up),
+                            np.where(above, b_c, b_up), np.where(above, f_c, f_up))
+    lo, j_lo, b_lo, f_lo = (np.where(below, centre, lo), np.where(below, j_c, j_lo),
+                            np.where(below, b_c, b_lo), np.where(below, f_c, f_lo))
+    override = np.where(inside & np.isfinite(iqi) & np.isfinite(regula) & (iqi > lo)
+                        & (iqi < up), iqi, np.nan)
+    first_pass = np.isfinite(override)
     active = (up - lo) > tol * up
-    previous = np.full(size, np.nan)
-    last_move = np.zeros(size)
+    previous = np.where(first_pass, regula, np.nan)
+    last_move = np.where(first_pass, 0.5 * width0, 0.0)
     width_1ago = np.full(size, np.inf)
     width_2ago = np.full(size, np.inf)
     for _ in range(400):
@@ -591,6 +764,8 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
                     & (np.sign(fa) * np.sign(fb) < 0))
         with np.errstate(divide="ignore", invalid="ignore"):
             secant = (a_ * fb - b_ * fa) / (fb - fa)
+        secant = np.where(np.isfinite(override[idx]), override[idx], secant)
+        override[idx] = np.nan
         stalled = (b_ - a_) > 0.5 * width_2ago[idx]
         use = isolated & np.isfinite(secant) & ~stalled
         last = previous[idx]
@@ -601,17 +776,29 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
             predicted = np.where(last_move[idx] > 0, 4 * move**2 / last_move[idx], np.inf)
         # the first: regula falsi on [a, b] errs by about |F''/2F'| (r - a)(b - r), with
         # |F''/F'| of the order of 1/omega between roots: a multiple of (b - a)^2 / b
-        first = np.minimum(0.05 * (b_ - a_), 20 * (b_ - a_) ** 2 / b_)
+        # (measured on the Table 2 sweep: 1.1 times it, 1.7 at most; a pair that misses
+        # the root only costs a step, the count keeps the bracket)
+        first = np.minimum(0.05 * (b_ - a_), 4 * (b_ - a_) ** 2 / b_)
         half = np.where(np.isnan(last), first, np.minimum(0.5 * move, predicted))
-        half = np.maximum(half, 0.25 * tol * b_)
-        centre = np.where(use, secant, np.where((a_ > 0) & (b_ > 4 * a_), np.sqrt(a_ * b_),
-                                                0.5 * (a_ + b_)))
-        low = np.where(use, np.maximum(centre - half, a_ + 0.1 * tol * b_), centre)
-        high = np.where(use, np.minimum(centre + half, b_ - 0.1 * tol * b_), centre)
-        pair = np.concatenate([low, high])
-        j, beams, f = _evaluate(sub, pair, None if idx.size == size else idx)
+        half = np.maximum(half, 0.4 * tol * b_)
+        low = np.maximum(secant - half, a_ + 0.1 * tol * b_)
+        high = np.minimum(secant + half, b_ - 0.1 * tol * b_)
+        # a bracket that is bisected gets k points dividing it (geometrically if it spans
+        # more than a factor 4): two in a round of many roots, more in a round of a few,
+        # whose cost is the call rather than the points
         m = idx.size
-        for part in (slice(0, m), slice(m, 2 * m)):
+        k = 2 if m >= 32 else max(2, 64 // m)
+        fractions = np.arange(1, k + 1)[:, None] / (k + 1)
+        geometric = (a_ > 0) & (b_ > 4 * a_)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            divided = np.where(geometric, a_ * (b_ / np.where(geometric, a_, 1.0)) ** fractions,
+                               a_ + (b_ - a_) * fractions)
+        points = np.where(use, np.concatenate([low[None], np.broadcast_to(
+            high, (k - 1, m))]), divided)
+        pair = points.ravel()
+        j, beams, f = _evaluate(sub, pair, None if m == size else position[idx])
+        for r in range(k):
+            part = slice(r * m, (r + 1) * m)
             t, jt, bt, ft = pair[part], j[part], beams[part], f[part]
             above = jt >= target[idx]
             tighter_up = above & (t < up[idx])
@@ -624,7 +811,9 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
             j_lo[idx] = np.where(tighter_lo, jt, j_lo[idx])
             b_lo[idx] = np.where(tighter_lo, bt, b_lo[idx])
             f_lo[idx] = np.where(tighter_lo, ft, f_lo[idx])
-        last_move[idx] = np.where(use & ~np.isnan(last), move, 0.0)
+        # the first regula-falsi point errs by at most about half its bracket: taken as
+        # its "move", so that the next one, from a pair about it, may end the search
+        last_move[idx] = np.where(use, np.where(np.isnan(last), 0.5 * (b_ - a_), move), 0.0)
         previous[idx] = np.where(use, secant, np.nan)
         width_2ago[idx] = np.where(stalled, np.inf, width_1ago[idx])
         width_1ago[idx] = b_ - a_
@@ -654,6 +843,40 @@ def _lam(params: ChainParameters, omega: np.ndarray) -> np.ndarray:
 
 def _angle_columns(n_links: int) -> list[str]:
     return [f"theta{j}_deg" for j in range(2, n_links + 1)]
+
+
+def _new_axes(ax: Axes | None) -> Axes:
+    """``ax``, or the axes of a new figure of its own (never pyplot's global state)."""
+    if ax is not None:
+        return ax
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(6.4, 4.2), layout="constrained").add_subplot()
+
+
+def _plot_sweep(ax: Axes | None, angle_deg: np.ndarray, frequency_hz: np.ndarray,
+                rigid_body: np.ndarray, xlabel: str, line_kwargs: dict) -> Axes:
+    """Frequencies [Hz] (n_configs, n_modes) against an angle [deg], one line per mode
+    that is flexible somewhere in the sweep (rigid-body entries left out), on a
+    logarithmic frequency axis when there are several."""
+    ax = _new_axes(ax)
+    order = np.argsort(angle_deg, kind="stable")
+    marker = "o" if angle_deg.size < 2 else None
+    for i in range(frequency_hz.shape[1]):
+        flexible = ~rigid_body[order, i]
+        if not np.any(flexible):
+            continue
+        values = np.where(flexible, frequency_hz[order, i], np.nan)
+        ax.plot(angle_deg[order], values, **{"marker": marker, "label": f"mode {i + 1}",
+                                              **line_kwargs})
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("natural frequency [Hz]")
+    if len(ax.get_lines()) > 1:  # modes a decade or more apart: each one's variation shows
+        ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    if ax.get_lines():
+        ax.legend(fontsize="small")
+    return ax
 
 
 @dataclass(frozen=True)
@@ -707,6 +930,47 @@ class ChainEigenfrequencies:
                       "frequency_hz": self.frequency_hz.ravel(), "omega": self.omega.ravel(),
                       "lam": self.lam.ravel(), "rigid_body": self.rigid_body.ravel()})
         return pd.DataFrame(table)
+
+    def plot(self, ax: Axes | None = None, *, joint: int = 2, **line_kwargs) -> Axes:
+        """The natural frequencies against one joint angle, one line per mode (as the
+        paper's Figure 3 for the elbow).
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; by default a new :class:`matplotlib.figure.Figure` of its own
+            (pyplot's global figures are never touched).
+        joint : int
+            The joint whose angle theta_joint [deg] is the abscissa, 2 to N (the others
+            are whatever the sweep holds); ignored for a single link, whose
+            configurations are then numbered.
+        **line_kwargs
+            Passed to :meth:`matplotlib.axes.Axes.plot`.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            Frequency [Hz] (a logarithmic axis when there are several modes) against
+            theta_joint [deg]; rigid-body modes left out.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from flexarm.chain import chain_eigenfrequencies
+        >>> from flexarm.chain_parameters import load_chain_parameters
+        >>> sweep = chain_eigenfrequencies(load_chain_parameters(),
+        ...                                np.radians(np.arange(91.0))[:, None], 3)
+        >>> sweep.plot().get_xlabel()
+        'theta2 [deg]'
+        """
+        n_links = self.joint_angles.shape[1] + 1
+        if n_links == 1:
+            x, label = np.arange(self.omega.shape[0], dtype=float), "configuration"
+        else:
+            if isinstance(joint, bool) or joint not in range(2, n_links + 1):
+                raise ParameterError(f"joint = {joint!r}: must be 2 to {n_links}")
+            x, label = np.degrees(self.joint_angles[:, joint - 2]), f"theta{joint} [deg]"
+        return _plot_sweep(ax, x, self.frequency_hz, self.rigid_body, label, line_kwargs)
 
 
 @dataclass(frozen=True)
@@ -775,13 +1039,13 @@ class ChainModes:
                                  f"{', '.join(sorted(self._chain.rows))})")
         return self.dof_vectors @ self._chain.rows[name][0]
 
-    def shape(self, mode: int, link: int, x: np.ndarray, derivative: int = 0) -> np.ndarray:
-        """phi_l(x_l) of a mode (0-based index) on link ``link``, or a derivative of it.
+    def shape(self, index: int, link: int, x: np.ndarray, derivative: int = 0) -> np.ndarray:
+        """phi_l(x_l) of the mode at ``index`` (0-based) on link ``link``, or a derivative.
 
         Parameters
         ----------
-        mode : int
-            Mode index, 0-based.
+        index : int
+            The mode's index, 0-based (mode ``index + 1``).
         link : int
             1 to N.
         x : array_like
@@ -795,10 +1059,10 @@ class ChainModes:
         x = np.asarray(x, dtype=float)
         if np.any(x < -1e-12 * beam.length) or np.any(x > beam.length * (1 + 1e-12)):
             raise ParameterError(f"x must lie in [0, {beam.length}] m on link {link}")
-        basis, coeffs = self._fields[mode][link - 1]
+        basis, coeffs = self._fields[index][link - 1]
         return field_values(basis, coeffs, x, flexural_rigidity=beam.flexural_rigidity,
                             mass_per_length=beam.mass_per_length, length=beam.length,
-                            omega=float(self.omega[mode]), derivative=derivative)
+                            omega=float(self.omega[index]), derivative=derivative)
 
     def strain(self, link: int, x: float) -> np.ndarray:
         """Bending strain of each mode at position x on link ``link`` (a strain gauge) [-].
@@ -839,6 +1103,73 @@ class ChainModes:
             big_m += b.mass_per_length * (phi * w) @ phi.T
             big_k += b.flexural_rigidity * (curv * w) @ curv.T
         return big_m, big_k
+
+    def plot(self, ax: Axes | None = None, *, n_points: int = 101,
+             link_numbers: tuple[int, ...] | None = None, **line_kwargs) -> Axes:
+        """The mode shapes along the arm: each mode's deflection on every link.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; by default a new :class:`matplotlib.figure.Figure` of its own
+            (pyplot's global figures are never touched).
+        n_points : int
+            Points along each link.
+        link_numbers : tuple of int, optional
+            The links' numbers in the labels (default 1 to N).
+        **line_kwargs
+            Passed to :meth:`matplotlib.axes.Axes.plot`.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            The deflection w_l(x) across each link, each mode scaled so that its largest
+            |w| over the arm is 1, against the distance along the arm from the shoulder
+            axis [m] (each link's hub offset, beam and tip offset laid end to end, the
+            joints' angles left out); dotted lines at the joints.
+
+        Examples
+        --------
+        >>> from flexarm.chain import chain_modes
+        >>> from flexarm.chain_parameters import load_chain_parameters
+        >>> ax = chain_modes(load_chain_parameters(), [0.5], 3).plot()
+        >>> ax.get_xlabel()
+        'distance along the arm [m]'
+        """
+        from flexarm.validation import count
+
+        n_points = count("n_points", n_points)
+        ax = _new_axes(ax)
+        numbers = tuple(range(1, self.n_links + 1)) if link_numbers is None else link_numbers
+        starts, here = [], 0.0
+        for lk in self._chain.params.links:
+            starts.append(here + lk.hub_offset)
+            here += lk.hub_offset + lk.length + lk.tip_offset
+        grids = [np.linspace(0.0, b.length, n_points) for b in self._chain.beams]
+        for i in range(self.n_modes):
+            fields = [self.shape(i, j + 1, x) for j, x in enumerate(grids)]
+            scale = max(float(np.max(np.abs(f))) for f in fields) or 1.0
+            kind = "rigid" if self.rigid_body[i] else f"{self.frequency_hz[i]:.3g} Hz"
+            color = None
+            for j, (x, f) in enumerate(zip(grids, fields)):
+                kwargs = {"label": f"mode {i + 1} ({kind})" if j == 0 else None,
+                          **line_kwargs}
+                if color is not None:
+                    kwargs.setdefault("color", color)
+                (line,) = ax.plot(starts[j] + x, f / scale, **kwargs)
+                color = line.get_color()
+        for j in range(1, self.n_links):
+            ax.axvline(starts[j] - self._chain.params.links[j].hub_offset, color="0.6",
+                       linestyle=":", linewidth=1)
+        ax.axhline(0.0, color="0.8", linewidth=0.8)
+        ax.set_xlabel("distance along the arm [m]")
+        ax.set_ylabel("deflection / largest deflection [-]")
+        angles = ", ".join(f"theta{j + 2} = {np.degrees(a):.4g} deg"
+                           for j, a in enumerate(self.joint_angles))
+        ax.set_title(f"mode shapes, links {', '.join(map(str, numbers))}"
+                     + (f" ({angles})" if angles else ""), fontsize="medium")
+        ax.legend(fontsize="small")
+        return ax
 
     def to_dataframe(self) -> pd.DataFrame:
         """One row per mode: the joint angles [deg], ``mode``, ``frequency_hz`` [Hz],
