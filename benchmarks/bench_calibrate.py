@@ -43,7 +43,7 @@ def data(arm, kp=None, model="exact") -> pd.DataFrame:
                          "kp_v_per_rad": np.nan if kp is None else kp,
                          "mode": np.tile([1, 2, 3], deg.size),
                          "frequency_hz": (freq + sigma * noise).ravel(),
-                         "sigma_hz": sigma.ravel()})
+                         "frequency_std_hz": sigma.ravel()})
 
 
 def run(table, params, model, repeat):

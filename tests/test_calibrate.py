@@ -71,7 +71,7 @@ def _table(arm, seed=0, *, angles=ANGLES_DEG, n_modes=3, kp=None, model="exact",
         "theta2_deg": np.repeat(angles, n_modes),
         "kp_v_per_rad": np.nan if kp is None else float(kp),
         "mode": np.tile(np.arange(1, n_modes + 1), angles.size) if numbered else None,
-        "frequency_hz": (freq + sigma * noise).ravel(), "sigma_hz": sigma.ravel()})
+        "frequency_hz": (freq + sigma * noise).ravel(), "frequency_std_hz": sigma.ravel()})
 
 
 @pytest.fixture(scope="module")
@@ -254,7 +254,7 @@ def test_spurious_peak_and_missing_mode_do_not_derail_the_fit(table2, truth, see
     drop = (clean["theta2_deg"] == 45.0) & (clean["mode"] == 2)
     spurious = pd.DataFrame({"theta2_deg": [30.0, 75.0], "kp_v_per_rad": np.nan,
                              "mode": [None, None], "frequency_hz": [2.1, 0.95],
-                             "sigma_hz": [2e-3, 1e-3]})
+                             "frequency_std_hz": [2e-3, 1e-3]})
     data = pd.concat([clean[~drop], spurious], ignore_index=True)
     result = calibrate(data, FREE, table2)
     rejected = result.rejected
@@ -290,7 +290,7 @@ def test_residuals_in_hz_percent_and_sigma(seeds_fits):
     res = seeds_fits[0].residuals
     assert np.allclose(res["residual_hz"], res["frequency_hz"] - res["model_hz"])
     assert np.allclose(res["residual_percent"], 100 * res["residual_hz"] / res["model_hz"])
-    assert np.allclose(res["residual_sigma"], res["residual_hz"] / res["sigma_hz"])
+    assert np.allclose(res["residual_sigma"], res["residual_hz"] / res["frequency_std_hz"])
     assert np.sum(res["residual_sigma"] ** 2) == pytest.approx(seeds_fits[0].chi_square)
     corr = seeds_fits[0].correlation
     assert np.allclose(np.diag(corr), 1.0) and np.allclose(corr, corr.T)
@@ -340,7 +340,7 @@ def test_figure_shows_each_mode_relative_to_the_after_model(table2, truth):
     clean = _table(truth, 0)
     drop = (clean["theta2_deg"] == 45.0) & (clean["mode"] == 2)
     spurious = pd.DataFrame({"theta2_deg": [30.0], "kp_v_per_rad": np.nan, "mode": [None],
-                             "frequency_hz": [2.1], "sigma_hz": [2e-3]})
+                             "frequency_hz": [2.1], "frequency_std_hz": [2e-3]})
     result = calibrate(pd.concat([clean[~drop], spurious], ignore_index=True), FREE, table2)
     fig = result.plot_figure(n_angles=7)
     top, *modes = fig.axes
@@ -372,7 +372,7 @@ def test_band_is_linearised_propagation(seeds_fits):
 
 def test_read_frequency_table(tmp_path):
     path = tmp_path / "f.csv"
-    path.write_text("# from a rig\ntheta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\n"
+    path.write_text("# from a rig\ntheta2_deg,kp_v_per_rad,mode,frequency_hz,frequency_std_hz\n"
                     "0,,1,0.179,0.001\n45,8.7,,0.79,0.002\n", encoding="utf-8")
     table = read_frequency_table(path)
     assert np.isnan(table["kp_v_per_rad"][0]) and table["kp_v_per_rad"][1] == 8.7
@@ -381,21 +381,33 @@ def test_read_frequency_table(tmp_path):
 
 
 @pytest.mark.parametrize(("body", "message"), [
-    ("theta2_deg,kp_v_per_rad,mode,frequency_hz\n", r"f.csv:1: missing column\(s\) sigma_hz"),
-    ("theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\n0,,1,abc,0.1\n",
+    ("theta2_deg,kp_v_per_rad,mode,frequency_hz\n",
+     r"f.csv:1: missing column\(s\) frequency_std_hz"),
+    # the column's old name is refused with the new one (no silent alias)
+    ("theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\n0,,1,0.2,0.1\n",
+     r"^[^\n]*f.csv:1: column sigma_hz is now called frequency_std_hz[^\n]*$"),
+    ("theta2_deg,kp_v_per_rad,mode,frequency_hz,frequency_std_hz\n0,,1,abc,0.1\n",
      r"f.csv:2: column frequency_hz: 'abc' is not a number"),
-    ("theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\n0,,1,0.2,0\n",
-     r"f.csv:2: column sigma_hz: '0' must be positive"),
-    ("theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\n0,,1.5,0.2,0.1\n",
+    ("theta2_deg,kp_v_per_rad,mode,frequency_hz,frequency_std_hz\n0,,1,0.2,0\n",
+     r"f.csv:2: column frequency_std_hz: '0' must be positive"),
+    ("theta2_deg,kp_v_per_rad,mode,frequency_hz,frequency_std_hz\n0,,1.5,0.2,0.1\n",
      r"f.csv:2: column mode: '1.5' must be a whole number"),
-    ("theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\n0,,1,0.2\n",
+    ("theta2_deg,kp_v_per_rad,mode,frequency_hz,frequency_std_hz\n0,,1,0.2\n",
      r"f.csv:2: 4 cells, the header has 5"),
-], ids=["missing_column", "not_a_number", "zero_sigma", "fractional_mode", "short_row"])
+], ids=["missing_column", "renamed_column", "not_a_number", "zero_sigma", "fractional_mode",
+        "short_row"])
 def test_frequency_table_refusals(tmp_path, body, message):
     path = tmp_path / "f.csv"
     path.write_text(body, encoding="utf-8")
     with pytest.raises(LogFormatError, match=message):
         read_frequency_table(path)
+
+
+def test_a_frame_with_the_old_column_name_is_refused_naming_the_new_one():
+    table = pd.DataFrame({"theta2_deg": [0.0], "kp_v_per_rad": [np.nan], "mode": [1],
+                          "frequency_hz": [0.18], "sigma_hz": [1e-4]})
+    with pytest.raises(ParameterError, match="sigma_hz is now called frequency_std_hz"):
+        calibrate(table, ["EI1"], load_parameters())
 
 
 def test_table_from_identifications():

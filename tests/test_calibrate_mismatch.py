@@ -32,7 +32,8 @@ import pytest
 from scipy import stats
 
 from flexarm import default_parameters, servo, tools
-from flexarm.calibrate import _score_test, calibrate
+from flexarm.calibrate import calibrate
+from flexarm.calibrate.diagnosis import score_test
 from flexarm.cli import main
 from flexarm.errors import IdentificationError
 from flexarm.fem import fe_damped_poles, fe_eigenfrequencies
@@ -64,7 +65,7 @@ def _table(freq, angles, seed, kp=math.nan, numbered=True):
     return pd.DataFrame({
         "theta2_deg": np.repeat(angles, n), "kp_v_per_rad": kp,
         "mode": np.tile(np.arange(1, n + 1), angles.size) if numbered else None,
-        "frequency_hz": (freq + sigma * noise).ravel(), "sigma_hz": sigma.ravel()})
+        "frequency_hz": (freq + sigma * noise).ravel(), "frequency_std_hz": sigma.ravel()})
 
 
 @pytest.fixture(scope="module")
@@ -90,14 +91,14 @@ def test_score_test_is_the_exact_drop_of_a_linear_refit():
     y = a @ [1.0, -2.0, 0.5] + 0.8 * c[:, 0] + rng.standard_normal(30)
     x, *_ = np.linalg.lstsq(a, y, rcond=None)
     r = a @ x - y
-    drop, step, _ = _score_test(a, r, c)
+    drop, step, _ = score_test(a, r, c)
     for j in range(2):
         full = np.column_stack([a, c[:, j]])
         xf, *_ = np.linalg.lstsq(full, y, rcond=None)
         assert drop[j] == pytest.approx(np.sum(r**2) - np.sum((full @ xf - y) ** 2), rel=1e-10)
         assert step[j] == pytest.approx(xf[-1], rel=1e-10)
     # a column the fitted ones already span has no score (not a zero one)
-    assert np.isnan(_score_test(a, r, a[:, :1] * 2.0)[0][0])
+    assert np.isnan(score_test(a, r, a[:, :1] * 2.0)[0][0])
 
 
 # --- inertia error: rejected, widened, diagnosed ----------------------------------------------
@@ -218,7 +219,7 @@ def test_sigma_floor_raises_small_standard_errors(inertia_freq):
     result = calibrate(table, ["EI1", "EI2", "tip_inertia1"], default_parameters(),
                        sigma_floor=1e-3)
     res = result.residuals
-    np.testing.assert_allclose(res["sigma_hz"], 1e-3 * table["frequency_hz"], rtol=1e-12)
+    np.testing.assert_allclose(res["frequency_std_hz"], 1e-3 * table["frequency_hz"], rtol=1e-12)
     assert np.sum(res["residual_sigma"] ** 2) == pytest.approx(result.chi_square)
     assert any(n.startswith("sigma floor 0.1 %: 15 of 15 standard errors raised") for n in
                result.notes)
@@ -244,10 +245,10 @@ def _run(argv):
 def _write_csv(path, table):
     with open(path, "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["theta2_deg", "kp_v_per_rad", "mode", "frequency_hz", "sigma_hz"])
+        writer.writerow(["theta2_deg", "kp_v_per_rad", "mode", "frequency_hz", "frequency_std_hz"])
         for row in table.itertuples():
             writer.writerow([f"{row.theta2_deg:g}", "", row.mode, repr(row.frequency_hz),
-                             repr(row.sigma_hz)])
+                             repr(row.frequency_std_hz)])
     return path
 
 
@@ -297,7 +298,7 @@ def test_cli_sigma_floor(inertia_csv, text, fraction):
     payload = json.loads(stdout)
     assert payload["sigma_floor"] == pytest.approx(fraction)
     rows = payload["residuals"]
-    assert all(r["sigma_hz"] == pytest.approx(fraction * r["frequency_hz"]) for r in rows)
+    assert all(r["frequency_std_hz"] == pytest.approx(fraction * r["frequency_hz"]) for r in rows)
     assert any(n.startswith("sigma floor") for n in payload["notes"])
 
 

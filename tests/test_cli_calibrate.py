@@ -54,7 +54,7 @@ def _expected():
 def _write_csv(path, rows):
     with open(path, "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["theta2_deg", "kp_v_per_rad", "mode", "frequency_hz", "sigma_hz"])
+        writer.writerow(["theta2_deg", "kp_v_per_rad", "mode", "frequency_hz", "frequency_std_hz"])
         writer.writerows(rows)
     return path
 
@@ -127,7 +127,7 @@ def test_outputs_are_written_and_agree_with_stdout(csv_run):
         assert float(r["residual_hz"]) == pytest.approx(hz, rel=1e-9, abs=1e-15)
         assert float(r["residual_percent"]) == pytest.approx(100 * hz / float(r["model_hz"]),
                                                             rel=1e-9, abs=1e-12)
-        assert float(r["residual_sigma"]) == pytest.approx(hz / float(r["sigma_hz"]),
+        assert float(r["residual_sigma"]) == pytest.approx(hz / float(r["frequency_std_hz"]),
                                                           rel=1e-9, abs=1e-12)
     with open(out / "correlation.csv", encoding="utf-8") as handle:
         corr = np.array([[float(v) for v in row[1:]] for row in list(csv.reader(handle))[1:]])
@@ -163,7 +163,7 @@ def test_table_prints_the_verdict_and_every_note(tmp_path):
     assert "verdict: chi^2 = " in out and "explains the data" in out
     assert "note: rejected as spurious (matches no model mode): 2.1 Hz at theta2 = 30 deg" in out
     assert "note: no measured frequency for model mode 2 at theta2 = 45 deg" in out
-    assert "note: standard errors: sigma_hz taken as the true standard errors" in out
+    assert "note: standard errors: frequency_std_hz taken as the true standard errors" in out
     assert "note: no files written" in out
     assert "round 1:" in err  # progress on stderr, nothing else there
     assert list(tmp_path.iterdir()) == [table]

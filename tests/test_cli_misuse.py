@@ -338,10 +338,10 @@ def _without_angle(text: str) -> str:
 PARAMS = "[link2]\ntip_mass = 0.3\n"  # a valid override: a lighter payload
 #: Frequencies of Table 2 (exact, clamped shoulder, 4 digits) at 0 and 90 deg, as a calibration
 #: table; CAL_CSV_FAR the same 10 % higher (an arm no offset can make).
-CAL_CSV = ("theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\n0,,1,0.1792,0.0002\n"
+CAL_CSV = ("theta2_deg,kp_v_per_rad,mode,frequency_hz,frequency_std_hz\n0,,1,0.1792,0.0002\n"
            "0,,2,0.9251,0.001\n0,,3,4.5052,0.005\n90,,1,0.2235,0.0002\n"
            "90,,2,0.6342,0.0007\n90,,3,4.426,0.005\n")
-CAL_CSV_FAR = ("theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\n0,,1,0.1971,0.0002\n"
+CAL_CSV_FAR = ("theta2_deg,kp_v_per_rad,mode,frequency_hz,frequency_std_hz\n0,,1,0.1971,0.0002\n"
                "0,,2,1.0176,0.001\n0,,3,4.9557,0.005\n90,,1,0.2459,0.0002\n"
                "90,,2,0.6976,0.0007\n90,,3,4.8686,0.005\n")
 
@@ -690,7 +690,7 @@ CASES = [
          r"bad\.csv:3: column frequency_hz: 'fast'",
          text_file("bad.csv", CAL_CSV.replace("0.9251", "fast"))),
     case("calibrate-table-missing-column", "calibrate nosigma.csv",
-         r"nosigma\.csv:1: missing column\(s\) sigma_hz",
+         r"nosigma\.csv:1: missing column\(s\) frequency_std_hz",
          text_file("nosigma.csv", "theta2_deg,kp_v_per_rad,mode,frequency_hz\n0,,1,0.18\n")),
     case("calibrate-empty-folder", "calibrate mylogs", r"mylogs.*no .*logs", logs_folder()),
     case("calibrate-missing-input", "calibrate nope.csv", r"nope\.csv.*(no such|not found)"),

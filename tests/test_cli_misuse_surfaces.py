@@ -185,7 +185,7 @@ def overflowing_mid(meta, header, rows):
     return meta, header, [[*r[:-1], repr(float(r[-1]) * 1e99 / 0.05)] for r in rows]
 
 
-TABLE_TWICE = "theta2_deg,kp_v_per_rad,mode,frequency_hz,sigma_hz\n"
+TABLE_TWICE = "theta2_deg,kp_v_per_rad,mode,frequency_hz,frequency_std_hz\n"
 
 
 def table_row(mode: str = "1", frequency: str = "0.1792", sigma: str = "0.0002") -> str:
@@ -289,7 +289,7 @@ CASES: list[Case] = [
     case("simulate-damping-ratio-1e300", f"{SIM} --damping-ratio 1e300 --out x.csv",
          r"--damping-ratio: '1e300': expected a number >= 0 and < 1"),
     case("calibrate-sigma-1e-320", "calibrate cal.csv",
-         r"cal\.csv: row 1: sigma_hz = .*out of range \(must be >= 1e-09 x frequency_hz\)",
+         r"cal\.csv: row 1: frequency_std_hz = .*out of range \(must be >= 1e-09 x frequency_hz\)",
          text_file("cal.csv", table_row(sigma="1e-320"))),
     case("identify-kp-1e308", "identify log.csv --kp 1e308",
          r"--kp: '1e308': expected a number > 0 V/rad and <= 1e\+06 V/rad"),

@@ -57,12 +57,12 @@ def test_plan_figure_marks_missing_points_and_separates_equal_curves():
 def test_calibration_ticks_are_plain_numbers():
     from matplotlib.figure import Figure
 
-    from flexarm.calibrate import _readable_log_ticks
+    from flexarm.calibrate.figures import readable_log_ticks
 
     ax = Figure().add_subplot()
     ax.set_yscale("log")
     ax.set_ylim(0.15, 6.0)
-    _readable_log_ticks(ax)
+    readable_log_ticks(ax)
     ticks = ax.get_yticks()
     np.testing.assert_allclose(ticks, [0.2, 0.5, 1.0, 2.0, 5.0])
     labels = ax.yaxis.get_major_formatter().format_ticks(ticks)

@@ -36,6 +36,11 @@ PUBLIC_MODULES = [
     "flexarm.compare", "flexarm.identify.lscf", "flexarm.validation",
     "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
     "flexarm.identify.records.daq", "flexarm.identify.impact", "flexarm.plan", "flexarm.calibrate",
+    "flexarm.calibrate.names", "flexarm.calibrate.model", "flexarm.calibrate.tables",
+    "flexarm.calibrate.identifiability", "flexarm.calibrate.fit", "flexarm.calibrate.diagnosis",
+    "flexarm.calibrate.result", "flexarm.calibrate.figures", "flexarm.calibrate.parameter_file",
+    "flexarm.compare.matching",
+    "flexarm.formatting",
     "flexarm.shaping", "flexarm.move",
     "flexarm.sensors", "flexarm.response",
 ]

@@ -14,7 +14,7 @@ from flexarm import default_parameters
 from flexarm.cli import build_parser, main
 from flexarm.compare import model_frequencies
 from flexarm.experiments import figure3
-from flexarm.experiments.report import finite_json
+from flexarm.formatting import finite_json
 from flexarm.identify import identify_log
 from flexarm.identify.records.logs import read_log
 from flexarm.modes import eigenfrequencies
@@ -190,8 +190,9 @@ def test_summary_json_is_strict_json(run):
 def test_finite_json_replaces_every_non_finite_number():
     value = {"a": float("nan"), 2: [np.inf, np.float64(-np.inf), 1.5],
              "b": np.array([1.0, np.nan]), "c": (np.int64(3), None, "x")}
-    clean = finite_json(value)
+    clean, replaced = finite_json(value)
     assert clean == {"a": None, "2": [None, None, 1.5], "b": [1.0, None], "c": [3, None, "x"]}
+    assert replaced == ["a", "2[0]", "2[1]", "b[1]"]  # said, so a caller can note them
     json.dumps(clean, allow_nan=False)
 
 

@@ -11,10 +11,12 @@ forwards every attribute to the real module. Type hints name the real module und
 from __future__ import annotations
 
 import importlib
+import sys
+from collections.abc import Callable, Mapping
 from types import ModuleType
 from typing import Any
 
-__all__ = ["lazy_module"]
+__all__ = ["lazy_exports", "lazy_module"]
 
 
 class _LazyModule:
@@ -53,3 +55,45 @@ def lazy_module(name: str) -> Any:
         A proxy whose attributes are those of the module, imported on first access.
     """
     return _LazyModule(name)
+
+
+def lazy_exports(package: str, homes: Mapping[str, str]
+                 ) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
+    """A package front's ``__getattr__`` and ``__dir__`` (PEP 562) for names imported on use.
+
+    Parameters
+    ----------
+    package : str
+        The package's name (``__name__``): the error message names it, and a name once
+        imported is kept in its namespace (later look-ups skip ``__getattr__``).
+    homes : mapping of str to str
+        Public name -> the module that defines it.
+
+    Returns
+    -------
+    getattr, dir : callable
+        Assign them to the package's ``__getattr__`` and ``__dir__``.
+
+    Examples
+    --------
+    >>> import types
+    >>> front = types.ModuleType("front")
+    >>> front.__getattr__, front.__dir__ = lazy_exports("front", {"sqrt": "math"})
+    >>> front.__getattr__("sqrt")(4.0), "sqrt" in front.__dir__()
+    (2.0, True)
+    """
+    def __getattr__(name: str) -> Any:
+        try:
+            home = homes[name]
+        except KeyError:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}") from None
+        value = getattr(importlib.import_module(home), name)
+        if package in sys.modules:
+            setattr(sys.modules[package], name, value)
+        return value
+
+    def __dir__() -> list[str]:
+        namespace = vars(sys.modules[package]) if package in sys.modules else {}
+        return sorted({*namespace, *homes})
+
+    return __getattr__, __dir__

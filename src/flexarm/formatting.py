@@ -1,11 +1,12 @@
-"""Numbers for people: intervals and estimates printed to the precision their width needs."""
+"""Numbers for people: intervals and estimates printed to the precision their width needs,
+and values made JSON-ready (:func:`finite_json`)."""
 
 from __future__ import annotations
 
 import math
 from typing import Any
 
-__all__ = ["finite_or_none", "format_interval", "plural", "significant_decimals"]
+__all__ = ["finite_json", "format_interval", "plural", "significant_decimals"]
 
 
 def significant_decimals(width: float, digits: int = 2) -> int:
@@ -60,38 +61,54 @@ def plural(count: int, word: str, plural_form: str | None = None) -> str:
     return f"{count} {word if count == 1 else (plural_form or word + 's')}"
 
 
-def finite_or_none(value: Any, bad: list[str], path: str = "") -> Any:
-    """A copy of a JSON-like ``value`` with every non-finite float replaced by None.
+def finite_json(value: Any, path: str = "") -> tuple[Any, list[str]]:
+    """A JSON-ready copy of ``value``, and the paths of the numbers that became None.
+
+    numpy arrays become lists and numpy scalars plain numbers, tuples become lists, mapping
+    keys strings; every non-finite float (NaN, inf; a complex with a non-finite part) becomes
+    None, since it is not JSON. The paths (``poles[2].damping_ratio``) let the caller say which
+    values were written as null. The result serialises with ``json.dump(...,
+    allow_nan=False)`` when ``value`` holds nothing else than those types, str, bool and None.
 
     Parameters
     ----------
-    value : dict, list, tuple, float or other
-        The structure to clean (dicts and lists are copied, other values kept).
-    bad : list of str
-        Receives the path (``fit[0].ci95_hz[1]``) of each replaced number.
+    value : object
+        Nested dicts, lists, tuples, numpy arrays and scalars, str, int, float, complex, None.
     path : str
-        Path of ``value`` itself (for the recursion).
+        The name of ``value`` itself, the prefix of the paths.
+
+    Returns
+    -------
+    clean : object
+        The copy.
+    replaced : list of str
+        The path of each number replaced by None, in order (``"value"`` for ``value`` itself
+        without a ``path``).
 
     Examples
     --------
-    >>> bad = []
-    >>> finite_or_none({"f": [1.0, float("inf")]}, bad), bad
-    ({'f': [1.0, None]}, ['f[1]'])
+    >>> import numpy as np
+    >>> finite_json({"f": [1.0, float("inf")], "n": np.int64(3)})
+    ({'f': [1.0, None], 'n': 3}, ['f[1]'])
+    >>> finite_json({2: np.array([np.nan, 0.5])}, "fit")
+    ({'2': [None, 0.5]}, ['fit.2[0]'])
     """
-    if isinstance(value, dict):
-        return {key: finite_or_none(item, bad, f"{path}.{key}" if path else str(key))
-                for key, item in value.items()}
-    if isinstance(value, list | tuple):
-        return [finite_or_none(item, bad, f"{path}[{i}]") for i, item in enumerate(value)]
-    if isinstance(value, complex):
-        if math.isfinite(value.real) and math.isfinite(value.imag):
-            return value
-        bad.append(path)
-        return None
-    if isinstance(value, float | int) and not isinstance(value, bool):
-        if isinstance(value, float) and not math.isfinite(value):
-            bad.append(path)
+    replaced: list[str] = []
+
+    def walk(obj: Any, where: str) -> Any:
+        if hasattr(obj, "tolist") and hasattr(obj, "dtype"):  # numpy array or scalar
+            obj = obj.tolist()
+        if isinstance(obj, dict):
+            return {str(key): walk(item, f"{where}.{key}" if where else str(key))
+                    for key, item in obj.items()}
+        if isinstance(obj, list | tuple):
+            return [walk(item, f"{where}[{i}]") for i, item in enumerate(obj)]
+        finite = (math.isfinite(obj.real) and math.isfinite(obj.imag)
+                  if isinstance(obj, complex) else
+                  not isinstance(obj, float) or math.isfinite(obj))
+        if not finite:
+            replaced.append(where or "value")
             return None
-    elif hasattr(value, "dtype") and getattr(value, "ndim", 1) == 0:  # numpy scalar
-        return finite_or_none(value.item(), bad, path)
-    return value
+        return obj
+
+    return walk(value, path), replaced

@@ -34,9 +34,12 @@ import stat
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 from flexarm.errors import LogFormatError, OutputError
+
+if TYPE_CHECKING:  # annotations only: matplotlib is the caller's
+    from matplotlib.figure import Figure
 
 try:  # POSIX; on other systems temporaries are told stale by their process id alone
     import fcntl
@@ -65,6 +68,7 @@ __all__ = [
     "os_error_message",
     "output_error",
     "remove_stale_temporaries",
+    "save_figure",
     "staged_outputs",
     "temporary_prefix",
     "unstaged",
@@ -588,6 +592,47 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         raise
     finally:
         os.close(fd)
+
+
+def save_figure(fig: Figure, path: str | Path, *, dpi: int = 120) -> Path:
+    """Write a matplotlib figure atomically (:func:`atomic_path`), in the format of the suffix.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (on any canvas; nothing of pyplot's state is used).
+    path : str or Path
+        Output file: ``.png`` (also the format of any other suffix), ``.pdf`` or ``.svg``.
+    dpi : int
+        Resolution of a raster format [dots per inch].
+
+    Returns
+    -------
+    Path
+        The file written (``path``).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from matplotlib.figure import Figure
+    >>> from flexarm.tools import save_figure
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> fig = Figure()
+    >>> _ = fig.add_subplot().plot([0, 1], [1, 0])
+    >>> png = save_figure(fig, Path(tmp.name) / "line.png", dpi=40)
+    >>> png.read_bytes()[:4], (Path(tmp.name) / "line.svg").exists()
+    (b'\x89PNG', False)
+    >>> save_figure(fig, Path(tmp.name) / "line.svg").read_text()[:5]
+    '<?xml'
+    >>> tmp.cleanup()
+    """
+    path = Path(path)
+    image_format = path.suffix.lower().lstrip(".")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=image_format if image_format in ("pdf", "svg")
+                    else "png")
+    return path
 
 
 @contextlib.contextmanager

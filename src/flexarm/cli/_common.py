@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from flexarm import paper, validation
+from flexarm.formatting import finite_json
 
 __all__ = [
     "add_loop_arguments",
@@ -28,7 +29,6 @@ __all__ = [
     "elbow_angle",
     "emit_json",
     "finite_float",
-    "finite_json",
     "frequency_band",
     "held_progress",
     "join_negative_values",
@@ -357,34 +357,6 @@ def add_params_argument(p: argparse.ArgumentParser, note: str = "") -> None:
                    help="TOML file overriding Table 2 key by key, in the layout of the "
                         "built-in flexarm/data/table2.toml ([link1] length = 0.5, ...)"
                         + note)
-
-
-def finite_json(payload: Any) -> tuple[Any, list[str]]:
-    """``payload`` with numpy values converted and every NaN/inf float replaced by None.
-
-    Returns the converted payload and the paths (``poles[2].damping_ratio``) of the values
-    that were replaced, so the caller can say so.
-    """
-    replaced: list[str] = []
-
-    def walk(obj: Any, path: str) -> Any:
-        if isinstance(obj, np.ndarray):
-            obj = obj.tolist()
-        elif isinstance(obj, np.generic):
-            obj = obj.item()
-        if isinstance(obj, dict):
-            return {key: walk(value, f"{path}.{key}" if path else str(key))
-                    for key, value in obj.items()}
-        if isinstance(obj, list | tuple):
-            return [walk(value, f"{path}[{i}]") for i, value in enumerate(obj)]
-        if isinstance(obj, float) and not math.isfinite(obj):
-            replaced.append(path or "value")
-            return None
-        if obj is None or isinstance(obj, str | bool | int | float):
-            return obj
-        raise TypeError(f"{path or 'value'}: cannot serialise {type(obj).__name__} as JSON")
-
-    return walk(payload, ""), replaced
 
 
 def emit_json(payload: Any) -> None:

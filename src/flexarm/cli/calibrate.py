@@ -2,7 +2,7 @@
 
 Inputs are logs (identified on the way; each log's elbow angle and servo gain from its
 header), folders of logs, or CSV tables of frequencies (theta2_deg, kp_v_per_rad, mode,
-frequency_hz, sigma_hz). The fit is :func:`flexarm.calibrate.calibrate`; docs/calibration.md
+frequency_hz, frequency_std_hz). The fit is :func:`flexarm.calibrate.calibrate`; docs/calibration.md
 explains it. With ``--out DIR`` the command writes, each file atomically: calibrated.toml (the
 parameter file every command takes with --params), calibration.png, calibration.json,
 parameters.csv, residuals.csv and correlation.csv.
@@ -18,6 +18,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+from flexarm.calibrate import DEFAULT_FREE, MODELS, TABLE_COLUMNS
 from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import (
     add_overwrite_argument,
@@ -30,7 +31,6 @@ from flexarm.cli._common import (
 )
 from flexarm.cli._reader import add_reader_arguments, check_distinct_records, read_log_from_args
 from flexarm.errors import IdentificationError, LogFormatError, OutputError, ParameterError
-from flexarm.experiments.calibration import DEFAULT_FREE
 from flexarm.paper import RESOLUTIONS_HZ
 
 __all__ = ["free_list", "register"]
@@ -38,7 +38,6 @@ __all__ = ["free_list", "register"]
 #: File names written into --out.
 OUTPUT_NAMES = ("calibrated.toml", "calibration.png", "calibration.json", "parameters.csv",
                 "residuals.csv", "correlation.csv")
-_TABLE_COLUMNS = ("theta2_deg", "kp_v_per_rad", "mode", "frequency_hz", "sigma_hz")
 
 
 def free_list(text: str) -> tuple[str, ...]:
@@ -84,7 +83,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="log files (format: docs/log-format.md; elbow_angle_deg and, for a "
                         "servo-driven shoulder, kp_v_per_rad in each header), folders of logs "
                         "(*.csv, *.tsv, *.txt), or CSV tables with the columns "
-                        + ",".join(_TABLE_COLUMNS) + " (kp_v_per_rad empty for a clamped "
+                        + ",".join(TABLE_COLUMNS) + " (kp_v_per_rad empty for a clamped "
                         "shoulder, mode empty when unknown)")
     p.add_argument("--free", type=free_list, default=DEFAULT_FREE, metavar="NAMES",
                    help="parameters to estimate, comma-separated: EI1, EI2, beam_mass1, "
@@ -98,7 +97,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "missing; its parent must exist); default: print only")
     add_overwrite_argument(p, "replace those files in --out if they exist (other files in the "
                               "folder are never touched)")
-    p.add_argument("--model", choices=("auto", "exact", "closed_loop"), default="auto",
+    p.add_argument("--model", choices=MODELS, default="auto",
                    help="model of a configuration with a known servo gain: exact (the "
                         "shoulder a spring, eq. A3) or closed_loop (natural frequencies of "
                         "the damped closed-loop poles, what a servo-driven rig measures); "
@@ -116,8 +115,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "p < P (default 0.01)")
     p.add_argument("--sigma-floor", type=relative_floor, default=0.0, metavar="REL",
                    help="relative floor of each identified frequency's standard error, e.g. "
-                        "0.1%% (or 0.001): sigma_hz is raised to at least REL x the frequency "
-                        "(default none: the identifier's standard errors)")
+                        "0.1%% (or 0.001): frequency_std_hz is raised to at least REL x the "
+                        "frequency (default none: the identifier's standard errors)")
     p.add_argument("--accept-rejected", action="store_true",
                    help="write calibrated.toml even when the chi-square test rejects the "
                         "model (its header then says REJECTED and gives the widened "
@@ -125,7 +124,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "not calibrated.toml")
     p.add_argument("--scale-covariance", action="store_true",
                    help="scale the covariance by chi^2/dof (standard errors known only up to "
-                        "a common factor); default: the sigma_hz are the true standard errors")
+                        "a common factor); default: the frequency_std_hz are the true standard "
+                        "errors")
     p.add_argument("--resolution", type=positive_float, default=RESOLUTIONS_HZ[0],
                    metavar="HZ",
                    help="resolution of the identification of logs [Hz] (default %(default)g)")
@@ -187,7 +187,7 @@ def read_inputs(paths: list[Path], args: argparse.Namespace, say) -> tuple[objec
         except LogFormatError as exc:
             detail = str(exc).removeprefix(f"{path}:").strip()
             raise LogFormatError(f"{path}: neither a frequency table (a header "
-                                 f"{','.join(_TABLE_COLUMNS)}) nor a log: {detail}") from None
+                                 f"{','.join(TABLE_COLUMNS)}) nor a log: {detail}") from None
         if log.elbow_angle_deg is None:
             raise LogFormatError(f"{path}: no elbow_angle_deg in the header; calibration "
                                  "needs each log's elbow angle")
@@ -202,26 +202,6 @@ def read_inputs(paths: list[Path], args: argparse.Namespace, say) -> tuple[objec
         tables.append(table)
         notes += table.attrs.get("notes", [])
     return pd.concat(tables, ignore_index=True), logs, notes
-
-
-def _header_model(logs: list, notes: list[str]) -> tuple[int | None, float]:
-    """The closed-loop model size and damping the logs' headers state, when they agree."""
-    from flexarm.compare import LogModel
-
-    models = {LogModel.from_metadata(log.metadata) for _, log in logs
-              if log.metadata.get("kp_v_per_rad") not in (None, "", "none")}
-    models.discard(None)
-    if len(models) != 1:
-        if len(models) > 1:
-            notes.append("the logs' headers state different closed-loop models; using 8 "
-                         "free-hub modes and no structural damping (--closed-loop-modes)")
-        return None, 0.0
-    (model,) = models
-    if model.servo_rate_hz is not None:
-        notes.append(f"the logs were simulated with a servo sampled at "
-                     f"{model.servo_rate_hz:g} Hz; the calibration's closed loop is "
-                     "continuous")
-    return model.n_modes, model.damping_ratio
 
 
 def _check_out(args: argparse.Namespace) -> None:
@@ -268,7 +248,7 @@ def _claim_out(args: argparse.Namespace) -> Iterator[None]:
 # Outputs
 # ---------------------------------------------------------------------------------------------
 
-def _payload(result, inputs: list[Path], notes: list[str], model_note: str | None) -> dict:
+def _payload(result, inputs: list[Path], notes: list[str]) -> dict:
     payload = result.to_dict()
     payload["inputs"] = [str(p) for p in inputs]
     payload["free"] = list(result.labels)
@@ -277,14 +257,12 @@ def _payload(result, inputs: list[Path], notes: list[str], model_note: str | Non
     payload["elbow_stiffness"] = result.elbow_stiffness
     payload["n_frequencies"] = len(result.residuals)
     payload["n_fitted"] = int((result.residuals["status"] == "fitted").sum())
-    payload["notes"] = _notes(result, notes, model_note)
+    payload["notes"] = _notes(result, notes)
     return payload
 
 
-def _notes(result, notes: list[str], model_note: str | None) -> list[str]:
+def _notes(result, notes: list[str]) -> list[str]:
     out = list(notes)
-    if model_note:
-        out.append(model_note)
     for _, row in result.rejected.iterrows():
         out.append(f"rejected as spurious (matches no model mode): {row['frequency_hz']:.6g} "
                    f"Hz at theta2 = {row['theta2_deg']:g} deg"
@@ -293,7 +271,7 @@ def _notes(result, notes: list[str], model_note: str | None) -> list[str]:
         out.append(f"no measured frequency for model mode {mode} at theta2 = {theta:g} deg"
                    + ("" if kp is None else f", K_P = {kp:g} V/rad"))
     out += [f"not identifiable: {s}" for s in result.identifiability]
-    out += [n for n in result.notes if not n.startswith("model: ")]  # the CLI says its own
+    out += list(result.notes)
     if result.widened:
         out.append(f"intervals {result.interval_note}")
     for d in result.diagnosis[:3]:
@@ -304,8 +282,8 @@ def _notes(result, notes: list[str], model_note: str | None) -> list[str]:
                    + (f"; {d.refit_note}" if d.refit_note else ""))
     out.append("standard errors: the covariance is scaled by chi^2/dof" if
                result.covariance_scaled else
-               "standard errors: sigma_hz taken as the true standard errors (covariance not "
-               "scaled; --scale-covariance scales it by chi^2/dof)")
+               "standard errors: frequency_std_hz taken as the true standard errors (covariance "
+               "not scaled; --scale-covariance scales it by chi^2/dof)")
     return out
 
 
@@ -313,8 +291,8 @@ def _write_outputs(result, payload: dict, out: Path, provenance: list[str],
                    accept_rejected: bool = False) -> list[Path]:
     import json
 
-    from flexarm.cli._common import finite_json
-    from flexarm.tools import atomic_path, atomic_write, output_error
+    from flexarm.formatting import finite_json
+    from flexarm.tools import atomic_write, output_error, save_figure
 
     try:
         out.mkdir(exist_ok=True)
@@ -332,10 +310,7 @@ def _write_outputs(result, payload: dict, out: Path, provenance: list[str],
             "calibrated.toml not written: the chi-square test rejects the model, so the "
             "estimates are not the rig's parameters; the other files show why "
             "(--accept-rejected writes it, with the verdict in its header)" + old)
-    fig = result.plot_figure()
-    with atomic_path(out / "calibration.png") as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    written.append(out / "calibration.png")
+    written.append(save_figure(result.plot_figure(), out / "calibration.png"))
     names = [n for n in OUTPUT_NAMES if n != "calibrated.toml" or wrote_toml]
     body, _ = finite_json({**payload, "files": [str(out / n) for n in names]})
     with atomic_write(out / "calibration.json") as handle:
@@ -393,7 +368,7 @@ def _table(result, payload: dict) -> str:
         kp = "clamped" if math.isnan(r.kp_v_per_rad) else f"{r.kp_v_per_rad:g}"
         mode = "-" if pd.isna(r.model_mode) else str(int(r.model_mode))
         lines.append(f"{r.theta2_deg:>12g} {kp:>11} {mode:>4} {r.frequency_hz:>14.7g} "
-                     f"{r.sigma_hz:>10.3g} {_number(r.model_hz, '.7g'):>12} "
+                     f"{r.frequency_std_hz:>10.3g} {_number(r.model_hz, '.7g'):>12} "
                      f"{_number(r.residual_hz, '+.3g'):>11} "
                      f"{_number(r.residual_percent, '+.2g'):>8} "
                      f"{_number(r.residual_sigma, '+.2f'):>8}  {r.status}")
@@ -416,7 +391,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from flexarm.calibrate import calibrate
+    from flexarm.calibrate import calibrate, choose_model, closed_loop_from_headers
     from flexarm.parameters import load_parameters
     from flexarm.tools import commit_outputs
 
@@ -430,22 +405,21 @@ def _run(args: argparse.Namespace) -> int:
             f"({', '.join(args.free)}): need more frequencies than unknowns; add angles, "
             "modes or logs, or free fewer parameters")
     has_gain = bool(table["kp_v_per_rad"].notna().any())
-    model, model_note = args.model, None
-    if model == "auto":
-        model = "closed_loop" if has_gain else "exact"
-        if has_gain:
-            model_note = ("model: closed_loop (auto: some inputs have a servo gain; --model "
-                          "exact fits the spring-hinged exact model instead)")
-    header_modes, zeta = _header_model(logs, notes) if model == "closed_loop" else (None, 0.0)
+    model, _ = choose_model(args.model, has_gain)  # the library's choice, to read the headers
+    header_modes, zeta = None, 0.0
+    if model == "closed_loop":
+        header_modes, zeta, header_notes = closed_loop_from_headers(
+            [log.metadata for _, log in logs])
+        notes += header_notes
     closed_loop_modes = args.closed_loop_modes or header_modes or 8
     if model == "closed_loop" and has_gain:
         say(f"fitting {len(table)} frequencies on the closed-loop model "
             f"({closed_loop_modes} free-hub modes)")
-    result = calibrate(table, args.free, params, model=model, damping_ratio=zeta,
+    result = calibrate(table, args.free, params, model=args.model, damping_ratio=zeta,
                        elbow_stiffness=args.elbow_stiffness, alpha=args.alpha,
                        scale_covariance=args.scale_covariance, sigma_floor=args.sigma_floor,
                        closed_loop_modes=closed_loop_modes, progress=say)
-    payload = _payload(result, list(args.inputs), notes, model_note)
+    payload = _payload(result, list(args.inputs), notes)
     if args.out is not None:
         provenance = ["inputs: " + ", ".join(str(p) for p in args.inputs),
                       f"start: {params.source}"]

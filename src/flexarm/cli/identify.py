@@ -33,7 +33,7 @@ from flexarm.errors import (
     OutputError,
     ParameterError,
 )
-from flexarm.formatting import finite_or_none, format_interval, plural
+from flexarm.formatting import finite_json, format_interval, plural
 from flexarm.identify import (
     anti_alias_from_metadata,
     identify_log,
@@ -774,7 +774,7 @@ def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarra
         notes.append("no MAC against the model: the shoulder servo gain is unknown (header "
                      "kp_v_per_rad or --kp)")
     else:
-        from flexarm.compare import LogModel
+        from flexarm.compare import LogModel, match_modes
         from flexarm.identify import model_shapes_at
 
         log_model = LogModel.from_metadata(logs[0].metadata)
@@ -785,11 +785,13 @@ def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarra
         model = model_shapes_at(params, math.radians(theta2_deg),
                                 [c.position for c in outputs], kp=gain, **extra)
         fitted = np.array([fit.frequency_hz for _, fit, _ in found])
+        # mutual nearest in frequency: a spurious peak beside a mode is left unmatched
+        of = match_modes(fitted, model.frequency_hz, max_ratio=math.inf, rule="mutual")
+        model_of = {i: j for j, i in enumerate(of) if i is not None}
         for i, entry in enumerate(modes):
-            # mutual nearest in frequency: a spurious peak beside a mode is left unmatched
-            j = int(np.argmin(np.abs(np.log(model.frequency_hz / fitted[i]))))
-            if int(np.argmin(np.abs(np.log(fitted / model.frequency_hz[j])))) != i:
+            if i not in model_of:
                 continue
+            j = model_of[i]
             value = float(mac(np.array([s["re"] + 1j * s["im"] for s in entry["shape"]]),
                               model.mode_shape[j]))
             entry.update(mac=value, model_frequency_hz=float(model.frequency_hz[j]),
@@ -1012,8 +1014,7 @@ def run(args: argparse.Namespace) -> int:
         for note in reader_notes:
             print(f"flexarm identify: note: {note}", file=sys.stderr)
     if comparison is not None:
-        bad: list[str] = []
-        payload["comparison"] = finite_or_none(comparison, bad, "comparison")
+        payload["comparison"], bad = finite_json(comparison, "comparison")
         payload["notes"] += comparison["notes"]
         if bad:
             payload["notes"].append(f"not a finite number, given as null: {', '.join(bad)}")

@@ -17,12 +17,12 @@ from flexarm.cli._common import (
     angle_list,
     bounded_int,
     emit_json,
-    finite_json,
     mode_count,
     progress,
     servo_gain,
 )
 from flexarm.errors import FlexarmError, OutputError
+from flexarm.formatting import finite_json
 
 #: Most records per angle and duration (--seeds); the plan's tasks are bounded by
 #: flexarm.plan.MAX_TASKS as well.

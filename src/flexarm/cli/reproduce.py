@@ -6,11 +6,11 @@ import argparse
 from pathlib import Path
 
 from flexarm import paper
+from flexarm.calibrate import DEFAULT_FREE
 from flexarm.cli import COMMAND_HELP
 from flexarm.cli._common import add_overwrite_argument, emit_json
 from flexarm.errors import LogFormatError
 from flexarm.experiments import quiet, stderr_progress
-from flexarm.experiments.calibration import DEFAULT_FREE
 from flexarm.parameters import load_parameters
 
 

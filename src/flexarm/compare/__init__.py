@@ -3,6 +3,8 @@ beside what the arm model predicts at the same configuration.
 
 * :mod:`~flexarm.compare.frequencies`: identified resonances against the model's clamped,
   spring-hinged and closed-loop frequencies (:func:`compare_identification`).
+* :mod:`~flexarm.compare.matching`: the one home of mode matching, identified frequencies
+  paired with model modes (:func:`match_modes`).
 
 The identification package (:mod:`flexarm.identify`) knows nothing of the arm; everything
 that needs the model to judge an identified mode lives here.
@@ -15,11 +17,12 @@ from flexarm.compare.frequencies import (
     LogModel,
     ModelFrequencies,
     compare_identification,
-    match_modes,
     model_frequencies,
 )
+from flexarm.compare.matching import MATCH_RULES, match_modes
 
 __all__ = [
+    "MATCH_RULES",
     "Comparison",
     "LogModel",
     "ModelFrequencies",

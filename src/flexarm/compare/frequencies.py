@@ -21,9 +21,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from flexarm._lazy import lazy_module
+from flexarm.compare.matching import MAX_RATIO as _MATCH_RATIO
+from flexarm.compare.matching import match_modes
 from flexarm.formatting import plural
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
@@ -39,7 +40,6 @@ __all__ = [
     "LogModel",
     "ModelFrequencies",
     "compare_identification",
-    "match_modes",
     "model_frequencies",
 ]
 
@@ -48,7 +48,6 @@ _CONVERGED_MODES = 12  # the default n_model_modes of model_frequencies
 _FEW_SEGMENTS = 10
 _EXTRA_MODES = 3  # model modes added at most to reach the highest identified resonance
 _REACH = 1.2  # ... until the highest model mode is within this factor of it
-_MATCH_RATIO = 1.5  # identified and model frequencies match within this factor (match_modes)
 
 
 @dataclass(frozen=True)
@@ -153,45 +152,6 @@ def model_frequencies(params: ArmParameters, theta2: float, kp: float | None = N
     keep = poles.frequency_hz <= 1.5 * clamped[-1]
     return ModelFrequencies(theta2, kp, clamped, hinged.frequency_hz[0],
                             poles.frequency_hz[keep], poles.damping_ratio[keep])
-
-
-def match_modes(identified_hz: ArrayLike, model_hz: ArrayLike,
-                max_ratio: float = 1.5) -> list[int | None]:
-    """For each model frequency, the index of the nearest identified one (or None).
-
-    Nearness is the ratio of the frequencies; each identified frequency serves one model
-    mode at most (closest pairs first) and only within a factor ``max_ratio``.
-
-    Parameters
-    ----------
-    identified_hz : array_like
-        Identified frequencies [Hz].
-    model_hz : array_like
-        Model frequencies [Hz].
-    max_ratio : float
-        Largest accepted ratio between matched frequencies [-].
-
-    Returns
-    -------
-    list of int or None
-        One entry per model frequency.
-
-    Examples
-    --------
-    >>> match_modes([0.95, 4.4, 12.0], [0.18, 0.93, 4.5])
-    [None, 0, 1]
-    """
-    identified_hz = np.asarray(identified_hz, float)
-    pairs = sorted((abs(math.log(f / m)), j, i) for j, m in enumerate(model_hz)
-                   for i, f in enumerate(identified_hz) if f > 0 and m > 0)
-    result: list[int | None] = [None] * len(model_hz)
-    used: set[int] = set()
-    for distance, j, i in pairs:
-        if distance > math.log(max_ratio) or result[j] is not None or i in used:
-            continue
-        result[j] = i
-        used.add(i)
-    return result
 
 
 def _errors(value: float | None, reference: float | None, bin_hz: float) -> dict:

@@ -21,7 +21,7 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from flexarm.tools import atomic_path, atomic_write
+from flexarm.tools import atomic_write, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -65,10 +65,3 @@ def new_figure(**kwargs) -> Figure:
     fig = Figure(layout="constrained", **kwargs)
     FigureCanvasAgg(fig)
     return fig
-
-
-def save_figure(fig: Figure, path: Path, dpi: int = 120) -> Path:
-    """Write ``fig`` as PNG, atomically."""
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
-    return path

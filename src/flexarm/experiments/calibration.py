@@ -17,20 +17,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from flexarm.calibrate import DEFAULT_FREE
 from flexarm.errors import IdentificationError, ParameterError, SolverError
 from flexarm.experiments import Progress, quiet
-from flexarm.tools import atomic_path, atomic_write
+from flexarm.formatting import finite_json
+from flexarm.tools import atomic_write, save_figure
 
-if TYPE_CHECKING:  # the CLI reads DEFAULT_FREE from here: keep this module light
+if TYPE_CHECKING:
     from flexarm.experiments.figure3 import Figure3Settings, UserLog
     from flexarm.parameters import ArmParameters
 
-__all__ = ["DEFAULT_FREE", "report_lines", "run"]
-
-#: Parameters calibrated by default (here and by ``flexarm calibrate``): the beams' stiffness
-#: and the payload, the three a lab most often does not know, well determined by 3 modes
-#: over the elbow angles.
-DEFAULT_FREE = ("EI1", "EI2", "tip_mass2")
+__all__ = ["report_lines", "run"]
 
 #: Files this section writes into the output folder.
 FILES = ("calibration.png", "calibration.json", "calibrated.toml")
@@ -64,7 +61,7 @@ def run(params: ArmParameters, settings: Figure3Settings,
         JSON-ready: ``free``, ``calibrated`` (bool), and either the result
         (:meth:`CalibrationResult.to_dict` plus ``files``) or ``reason`` (one sentence).
     """
-    from flexarm.calibrate import calibrate, frequency_table_from_identifications
+    from flexarm.calibrate import calibrate, choose_model, frequency_table_from_identifications
     from flexarm.identify import identify_log
 
     free = tuple(free)
@@ -80,31 +77,29 @@ def run(params: ArmParameters, settings: Figure3Settings,
         names.append(user.path.name)
     sizes = {u.n_model_modes for u in user_logs}
     closed_loop_modes = sizes.pop() if len(sizes) == 1 else settings.n_model_modes
-    out = {"free": list(free), "logs": names, "model": "closed_loop",
+    # the library's choice (the closed loop: every user log has a gain), as flexarm calibrate's
+    model, _ = choose_model("auto", any(gain is not None for gain in gains))
+    out = {"free": list(free), "logs": names, "model": model,
            "closed_loop_modes": closed_loop_modes,
            "resolution_hz": settings.resolutions_hz[0]}
     try:
         if not idents:
             raise IdentificationError("no log had an identified resonance")
         table = frequency_table_from_identifications(idents, gains)
-        result = calibrate(table, free, params, model="closed_loop",
+        result = calibrate(table, free, params, model=model,
                            closed_loop_modes=closed_loop_modes,
                            progress=lambda m: progress(f"calibration: {m}"))
     except (IdentificationError, ParameterError, SolverError) as exc:
         progress(f"calibration: not calibrated: {exc}")
         return {**out, "calibrated": False, "reason": str(exc)}
-    fig = result.plot_figure()
-    with atomic_path(out_dir / "calibration.png") as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
+    save_figure(result.plot_figure(), out_dir / "calibration.png")
     files = list(FILES)
     if result.fit_accepted:
         result.write_parameters(out_dir / "calibrated.toml",
                                 provenance=["flexarm reproduce --logs: " + ", ".join(names)])
     else:  # a rejected model's estimates are not the rig's parameters: no parameter file
         files.remove("calibrated.toml")
-    from flexarm.experiments.report import finite_json
-
-    body = finite_json({**out, "calibrated": True, **result.to_dict(), "files": files})
+    body, _ = finite_json({**out, "calibrated": True, **result.to_dict(), "files": files})
     with atomic_write(out_dir / "calibration.json") as handle:
         json.dump(body, handle, indent=2, allow_nan=False)
         handle.write("\n")

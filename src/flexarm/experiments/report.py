@@ -20,11 +20,11 @@ from flexarm.experiments.figure_a2 import FigureA2Result
 from flexarm.experiments.gain_map import GainMapResult
 from flexarm.experiments.printed_bcs import PrintedResult
 from flexarm.experiments.shaping_study import report_lines as shaping_lines
-from flexarm.formatting import format_interval
+from flexarm.formatting import finite_json, format_interval
 from flexarm.parameters import ArmParameters
 from flexarm.tools import atomic_write
 
-__all__ = ["finite_json", "summarise", "write_report"]
+__all__ = ["summarise", "write_report"]
 
 #: What the paper states (section 4, conclusions, Appendix), as written into the summary:
 #: :data:`flexarm.paper.CLAIMS` and the Appendix's two gains.
@@ -46,29 +46,6 @@ def _prediction_errors(rows: list[dict], mode: int, key: str, reference: str) ->
                            "mean_pct": float(np.mean(err)) if err else None,
                            "found": len(sel), "of": len({r["theta2_deg"] for r in rows})}
     return out
-
-
-def finite_json(value: object) -> object:
-    """``value`` with numpy types made plain and every non-finite float made None.
-
-    The result serialises with ``json.dump(..., allow_nan=False)``: no ``NaN`` or
-    ``Infinity`` (not JSON) ever reaches summary.json or stdout.
-
-    Parameters
-    ----------
-    value : object
-        Nested dicts, lists, tuples, numpy arrays and scalars, str, int, float, None.
-    """
-    if isinstance(value, dict):
-        return {str(k): finite_json(v) for k, v in value.items()}
-    if isinstance(value, list | tuple | np.ndarray):
-        return [finite_json(v) for v in (value.tolist() if isinstance(value, np.ndarray)
-                                         else value)]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def _user_log_summary(fig3: Figure3Result) -> dict:
@@ -98,7 +75,7 @@ def summarise(params: ArmParameters, fig3: Figure3Result, a2: FigureA2Result,
     summary = _summary(params, fig3, a2, gmap, printed)
     if elbow is not None:
         summary["elbow_servo"] = _elbow_summary(elbow)
-    return finite_json(summary)
+    return finite_json(summary)[0]
 
 
 def _elbow_summary(r: ElbowServoResult) -> dict:
@@ -268,7 +245,7 @@ def _user_log_lines(s: dict) -> list[str]:
 
 def write_report(summary: dict, fig3: Figure3Result, out_dir: Path) -> Path:
     """``report.md`` (figures embedded by relative path) and ``summary.json``."""
-    s = finite_json(summary)
+    s = finite_json(summary)[0]
     with atomic_write(out_dir / "summary.json") as handle:
         json.dump(s, handle, indent=2, allow_nan=False)
         handle.write("\n")

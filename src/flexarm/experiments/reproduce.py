@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from flexarm._version import __version__
+from flexarm.calibrate import DEFAULT_FREE
 from flexarm.errors import OutputError
 from flexarm.experiments import (
     Progress,
@@ -33,7 +34,6 @@ from flexarm.experiments import (
     quiet,
     shaping_study,
 )
-from flexarm.experiments.calibration import DEFAULT_FREE
 from flexarm.experiments.report import summarise, write_report
 from flexarm.parameters import ArmParameters
 from flexarm.tools import (

@@ -37,7 +37,7 @@ import numpy as np
 
 from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError
-from flexarm.formatting import finite_or_none, plural
+from flexarm.formatting import finite_json, plural
 from flexarm.identify.mimo import ModeShapes, _from_poles
 from flexarm.identify.modalfit import (
     _BAND_MIN_BINS,
@@ -190,8 +190,7 @@ class FRFIdentification:
             from flexarm.identify.pipeline import _lscf_dict
 
             raw["lscf"] = _lscf_dict(self.lscf)
-        bad: list[str] = []
-        clean = finite_or_none(raw, bad)
+        clean, bad = finite_json(raw)
         notes = list(self.notes)
         if not known:
             notes.append("the FRFs come without a coherence: not known (null)")

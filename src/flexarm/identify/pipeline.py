@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike
 
 from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError
-from flexarm.formatting import finite_or_none, plural
+from flexarm.formatting import finite_json, plural
 from flexarm.identify.modalfit import ModalFitResult, fit_modes, lowest_fit_frequency_hz
 from flexarm.identify.peaks import _MAIN_LOBE_BINS, PassedOver, Peak, search_peaks
 from flexarm.identify.spectra import (
@@ -125,8 +125,7 @@ class Identification:
         A number that is not finite (an FRF magnitude beyond the float range, an interval
         that could not be formed) is given as None (JSON null), and a note says which.
         """
-        bad: list[str] = []
-        clean = finite_or_none(self._raw_dict(), bad)
+        clean, bad = finite_json(self._raw_dict())
         notes = list(self.notes)
         notes += [f"fit {k} ({fit.frequency_hz:.6g} Hz): {fit.at_bound}: the fit found no "
                   "minimum inside its search, so no interval is given (null)"
