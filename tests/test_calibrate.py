@@ -527,3 +527,30 @@ def test_a_resonance_without_a_standard_error_is_left_out_with_a_note():
                             fits=[fit(frequency_hz=1.93, std_hz=math.nan)])
     with pytest.raises(IdentificationError, match=r"1\.93 Hz has no standard error"):
         frequency_table_from_identifications([alone])
+
+
+# --- the choice of model: one place decides, for the library and the command line ------------
+
+def test_auto_model_is_decided_by_choose_model(table2, truth):
+    from flexarm.calibrate import choose_model
+
+    assert choose_model("auto", True)[0] == "closed_loop"
+    assert choose_model("auto", False)[0] == "exact"
+    assert choose_model("closed_loop", False) == ("closed_loop", None)  # given: no note
+    with pytest.raises(ParameterError, match=r"model = 'fem': must be 'auto', 'exact' or"):
+        choose_model("fem", True)
+    result = calibrate(_table(truth, 3, angles=np.array([0.0, 45.0, 90.0])), ("EI1",), table2)
+    assert result.model == "exact"
+    assert result.notes[0] == choose_model("auto", False)[1]  # the library says the same
+
+
+def test_closed_loop_model_from_the_logs_headers():
+    from flexarm.calibrate import closed_loop_from_headers
+
+    six = {"kp_v_per_rad": 8.7, "n_modes": 6, "damping_ratio": 0.01}
+    assert closed_loop_from_headers([six, six, {"n_modes": 9}]) == (6, 0.01, [])  # clamped left out
+    n, zeta, notes = closed_loop_from_headers([six, {**six, "n_modes": 8}])
+    assert (n, zeta) == (None, 0.0) and "different closed-loop models" in notes[0]
+    n, _, notes = closed_loop_from_headers([{**six, "servo_rate_hz": 500.0}])
+    assert n == 6 and "sampled at 500 Hz" in notes[0]
+    assert closed_loop_from_headers([]) == (None, 0.0, [])
