@@ -247,21 +247,18 @@ def frequency_table_from_identifications(
 
     Examples
     --------
-    >>> import math, tempfile
-    >>> from pathlib import Path
+    >>> import math
     >>> from flexarm import default_parameters, simulate_experiment
     >>> from flexarm.calibrate import frequency_table_from_identifications
-    >>> from flexarm.identify import identify_log
-    >>> from flexarm.identify.records.logs import read_log
+    >>> from flexarm.identify import identify
 
-    A 60 s virtual experiment at 30 deg (K_P = 8.7 V/rad), identified at 0.098 Hz (the
-    identifier's standard errors on such a record are about 1e-6 Hz):
+    A 60 s virtual experiment at 30 deg (K_P = 8.7 V/rad, 100 Hz), identified at 0.098 Hz
+    (the identifier's standard errors on such a record are about 1e-6 Hz):
 
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> experiment = simulate_experiment(default_parameters(), math.radians(30),
-    ...                                  duration_s=60.0, seed=1)
-    >>> ident = identify_log(read_log(experiment.to_log(Path(tmp.name) / "log.csv")),
-    ...                      resolution_hz=0.098, n_peaks=2)
+    >>> data = simulate_experiment(default_parameters(), math.radians(30), duration_s=60.0,
+    ...                            seed=1).data
+    >>> ident = identify(data["voltage_v"], data["tip_accel_m_s2"], 100.0, resolution_hz=0.098,
+    ...                  n_peaks=2, elbow_angle_deg=30.0)
     >>> table = frequency_table_from_identifications([ident], kp=[8.7])
     >>> table[["theta2_deg", "kp_v_per_rad", "mode", "frequency_hz"]].round(3)
        theta2_deg  kp_v_per_rad  mode  frequency_hz
@@ -269,7 +266,6 @@ def frequency_table_from_identifications(
     1        30.0           8.7  <NA>         4.483
     >>> bool((table["frequency_std_hz"] < 1e-4).all())
     True
-    >>> tmp.cleanup()
     """
     identifications = list(identifications)
     kp = [None] * len(identifications) if kp is None else list(kp)
@@ -341,7 +337,7 @@ def frequency_table_from_logs(logs: Iterable[Any], *, resolution_hz: float = 0.0
     >>> tmp.cleanup()
     """
     from flexarm.identify import identify_log
-    from flexarm.identify.records.logs import read_log
+    from flexarm.identify.records import read_log
 
     idents, gains = [], []
     for item in logs:
