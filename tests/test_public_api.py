@@ -40,6 +40,11 @@ PUBLIC_MODULES = [
     "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
     "flexarm.identify.records.daq", "flexarm.identify.impact", "flexarm.plan", "flexarm.plan.grid",
     "flexarm.plan.criterion", "flexarm.plan.runner", "flexarm.plan.figures", "flexarm.calibrate",
+    "flexarm.calibrate.names", "flexarm.calibrate.model", "flexarm.calibrate.tables",
+    "flexarm.calibrate.identifiability", "flexarm.calibrate.fit", "flexarm.calibrate.diagnosis",
+    "flexarm.calibrate.result", "flexarm.calibrate.figures", "flexarm.calibrate.parameter_file",
+    "flexarm.compare.matching",
+    "flexarm.formatting",
     "flexarm.shaping", "flexarm.move",
     "flexarm.sensors", "flexarm.response",
 ]

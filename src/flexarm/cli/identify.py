@@ -34,7 +34,7 @@ from flexarm.errors import (
     OutputError,
     ParameterError,
 )
-from flexarm.formatting import finite_or_none, format_interval, plural
+from flexarm.formatting import finite_json, format_interval, plural
 from flexarm.identify.campaign import (
     IMPACT_WINDOWS,
     ImpactTest,
@@ -680,8 +680,7 @@ def run(args: argparse.Namespace) -> int:
         for note in reader_notes:
             print(f"flexarm identify: note: {note}", file=sys.stderr)
     if comparison is not None:
-        bad: list[str] = []
-        payload["comparison"] = finite_or_none(comparison, bad, "comparison")
+        payload["comparison"], bad = finite_json(comparison, "comparison")
         payload["notes"] += comparison["notes"]
         if bad:
             payload["notes"].append(f"not a finite number, given as null: {', '.join(bad)}")

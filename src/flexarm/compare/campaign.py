@@ -7,6 +7,7 @@ the model to judge its results is here.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -119,6 +120,7 @@ def mac_against_model(shapes: SensorShapes, params: ArmParameters, theta2: float
     ...  for m in mac_against_model(shapes, params, theta2, at, kp=8.7)]
     [(2, 1.0)]
     """
+    from flexarm.compare.matching import match_modes
     from flexarm.identify import model_shapes_at
     from flexarm.identify.lscf import mac
 
@@ -126,12 +128,15 @@ def mac_against_model(shapes: SensorShapes, params: ArmParameters, theta2: float
              {"n_modes": log_model.n_modes, "damping_ratio": log_model.damping_ratio})
     model = model_shapes_at(params, theta2, list(positions), kp=kp, **extra)
     fitted = np.array([m.fit.frequency_hz for m in shapes.modes])
+    # mutual nearest in frequency: a spurious peak beside a mode is left unmatched
+    of = match_modes(fitted, model.frequency_hz, max_ratio=math.inf, rule="mutual")
+    model_of = {i: j for j, i in enumerate(of) if i is not None}
     found: list[dict[str, object] | None] = []
     for i, mode in enumerate(shapes.modes):
-        j = int(np.argmin(np.abs(np.log(model.frequency_hz / fitted[i]))))
-        if int(np.argmin(np.abs(np.log(fitted / model.frequency_hz[j])))) != i:
+        if i not in model_of:
             found.append(None)
             continue
+        j = model_of[i]
         found.append({"mac": float(mac(mode.shape, model.mode_shape[j])),
                       "model_frequency_hz": float(model.frequency_hz[j]), "model_mode": j + 1,
                       "model_shape": [{"channel": name, "re": float(v.real),
