@@ -61,12 +61,16 @@ def lazy_module(name: str) -> Any:
 class _CallableModule(ModuleType):
     """A module that, called, calls its entry-point function (``__entry_point__``)."""
 
+    @property
+    def __entry_point__(self) -> Callable[..., Any]:
+        return getattr(self, self.__entry_name__)
+
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
         return self.__entry_point__(*args, **kwargs)
 
 
-def callable_module(name: str, entry_point: Callable[..., Any]) -> None:
-    """Make the module ``name`` callable as ``entry_point``.
+def callable_module(name: str, entry_point: str) -> None:
+    """Make the module ``name`` callable as its attribute ``entry_point``.
 
     ``flexarm.identify`` is the identification package and, on the front door, its arrays-in
     function: a package's submodule is an attribute of its parent once imported, so the
@@ -78,16 +82,16 @@ def callable_module(name: str, entry_point: Callable[..., Any]) -> None:
     ----------
     name : str
         The module's name (its ``__name__``), already in :data:`sys.modules`.
-    entry_point : callable
-        What a call of the module calls; its docstring becomes the module's ``__call__``
-        help.
+    entry_point : str
+        The name of the module's attribute a call of the module calls, looked up at each call
+        (so a package front that imports its names on first use stays light).
 
     Returns
     -------
     None
     """
     module = sys.modules[name]
-    module.__entry_point__ = entry_point
+    module.__entry_name__ = entry_point
     module.__class__ = _CallableModule
 
 

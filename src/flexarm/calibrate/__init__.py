@@ -137,11 +137,4 @@ if TYPE_CHECKING:  # the names as static analysers see them
 __getattr__, __dir__ = lazy_exports(__name__, _HOMES)
 
 
-def _calibrate(*args, **kwargs):
-    """:func:`flexarm.calibrate.fit.calibrate`, imported on the first call."""
-    from flexarm.calibrate.fit import calibrate
-
-    return calibrate(*args, **kwargs)
-
-
-callable_module(__name__, _calibrate)  # flexarm.calibrate(table, ...) on the front door
+callable_module(__name__, "calibrate")  # flexarm.calibrate(table, ...) on the front door

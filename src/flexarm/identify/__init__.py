@@ -102,4 +102,4 @@ __all__ = [
     "zero_coherence_level",
 ]
 
-callable_module(__name__, identify)  # flexarm.identify(u, y, rate) on the front door
+callable_module(__name__, "identify")  # flexarm.identify(u, y, rate) on the front door
