@@ -143,7 +143,7 @@ def main() -> None:
           f"{t_120 * 1e3:.0f} ms, selected "
           f"{', '.join(f'{p.frequency_hz:.2f}' for p in result_120.poles)} Hz")
     print(f"flexarm.identify.lscf weights='coherence' (inverse std of H1; the record has "
-          f"{estimate.n_segments} segments): "
+          f"{estimate.n_averages} segments): "
           f"{', '.join(f'{p.frequency_hz:.2f}' for p in weighted.poles)} Hz")
     print(f"flexarm.identify.lscf on (1 + 1e-9) H: "
           f"{', '.join(f'{p.frequency_hz:.2f}' for p in result_scaled.poles)} Hz")

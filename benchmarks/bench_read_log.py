@@ -100,7 +100,7 @@ def main() -> int:
               f"traced peak {peak_read / 2**20:7.0f} MiB")
         print(f"identify_log: {t_ident:6.2f} s (CPU {c_ident:6.2f} s), "
               f"traced peak {peak_ident / 2**20:7.0f} MiB "
-              f"({ident.estimate.n_segments} segments)")
+              f"({ident.estimate.n_averages} segments)")
         print(f"process peak RSS {_rss_mib():.0f} MiB (before reading {rss_before:.0f} MiB)")
         for fit in ident.fits:
             print(f"  f_n = {fit.frequency_hz:.5f} Hz, zeta = {fit.damping_ratio:.4f}, "

@@ -75,8 +75,8 @@ def sdypy_lscf(u, y, fs):
     quiet = io.StringIO()
     t = time.process_time()
     with contextlib.redirect_stderr(quiet), contextlib.redirect_stdout(quiet):
-        model = EMA.Model(frf=est.frf[None, keep], freq=est.frequency_hz[keep], lower=BAND[0],
-                          upper=BAND[1], pol_order_high=60)
+        model = EMA.Model(frf=est.siso().frf[None, keep], freq=est.frequency_hz[keep],
+                          lower=BAND[0], upper=BAND[1], pol_order_high=60)
         model.get_poles(show_progress=False)
         model.select_closest_poles(list(PHYSICAL_HZ))
     return time.process_time() - t, list(np.asarray(model.nat_freq))

@@ -225,15 +225,16 @@ print(f"{log.n_samples} samples at {log.sample_rate_hz:g} Hz, "
 
 identification = identify_log(log, resolution_hz=0.049, n_peaks=3)
 est = identification.estimate
-print(f"{est.estimator}: {est.resolution_hz:.4f} Hz bins, {est.n_segments} segments")
+print(f"{est.estimator}: {est.resolution_hz:.4f} Hz bins, {est.n_averages} segments")
 for peak in identification.peaks:
     print(f"  peak {peak.frequency_hz:.4f} Hz ± {peak.uncertainty_hz:.4f} Hz, "
           f"coherence {peak.coherence:.2f}")"""),
     ("code", """\
+h, coherence = est.siso()  # the one channel as 1-D arrays
 shown = (est.frequency_hz > 0) & (est.frequency_hz <= 8.0)
 fig, (ax_mag, ax_coh) = plt.subplots(2, 1, figsize=(8, 6), sharex=True,
                                      gridspec_kw={"height_ratios": [3, 1]})
-ax_mag.semilogy(est.frequency_hz[shown], np.abs(est.frf[shown]), lw=1, label="|H1|")
+ax_mag.semilogy(est.frequency_hz[shown], np.abs(h[shown]), lw=1, label="|H1|")
 ax_mag.plot([p.frequency_hz for p in identification.peaks],
             [p.magnitude for p in identification.peaks], "o", label="picked peaks")
 for i, f in enumerate(clamped_exp):
@@ -241,7 +242,7 @@ for i, f in enumerate(clamped_exp):
 ax_mag.set_ylabel("|H1| [(m/s²)/V]")
 ax_mag.set_title(f"Identified FRF, θ2 = {THETA_EXPERIMENT_DEG:.0f}°, {DURATION_S} s record")
 ax_mag.legend()
-ax_coh.plot(est.frequency_hz[shown], est.coherence[shown], lw=1)
+ax_coh.plot(est.frequency_hz[shown], coherence[shown], lw=1)
 ax_coh.set_ylim(0, 1.05)
 ax_coh.set_xlabel("frequency [Hz]")
 ax_coh.set_ylabel("coherence γ² [-]")

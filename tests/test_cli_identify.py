@@ -174,7 +174,7 @@ def test_uff58_round_trip_through_pyuff(tmp_path, capsys, synthetic_log):
     est = frf_estimate(log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz,
                        resolution_hz=0.098)
     frf, coherence = pyuff.UFF(str(path)).read_sets()
-    for record, values in ((frf, est.frf), (coherence, est.coherence)):
+    for record, values in zip((frf, coherence), est.siso(), strict=True):
         assert record["abscissa_spacing"] == 1  # even
         assert record["abscissa_min"] == 0.0
         # pyuff writes the increment with 6 significant digits (%13.5e)
@@ -313,7 +313,7 @@ def test_several_records_are_averaged(tmp_path, capsys):
     n = records[0][0].size
     per_record = (n - 1024) // 512 + 1  # 1024-point segments (100 Hz / 0.098 Hz), half overlap
     assert payload["n_records"] == 3
-    assert payload["n_averages"] == payload["n_segments"] == 3 * per_record
+    assert "n_segments" not in payload and payload["n_averages"] == 3 * per_record
     assert payload["records"] == [str(p) for p in paths]
     table = np.genfromtxt(frf_csv, delimiter=",", names=True)
     h = _welch_h1(records, 1024)

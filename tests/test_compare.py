@@ -40,7 +40,7 @@ def test_comparison_of_an_identification_equal_to_the_model(table2):
         peaks=[SimpleNamespace(frequency_hz=f) for f in exact[1:]],
         fits=[SimpleNamespace(frequency_hz=f * 1.01, ci95_hz=(f, f * 1.02), damping_ratio=0.01)
               for f in exact[1:]],
-        estimate=SimpleNamespace(resolution_hz=0.05, n_segments=57))
+        estimate=SimpleNamespace(resolution_hz=0.05, n_averages=57))
     out = compare_identification(fake, table2, th)
     assert [m["mode"] for m in out.modes] == [1, 2, 3]
     assert out.modes[0]["peak_hz"] is None  # mode 1 was not picked
@@ -62,7 +62,7 @@ def test_unmatched_resonance_and_reasons(table2):
     # of a coarse estimate, and a 4-segment average.
     fake = SimpleNamespace(
         peaks=[SimpleNamespace(frequency_hz=exact[1]), SimpleNamespace(frequency_hz=60.0)],
-        fits=[], estimate=SimpleNamespace(resolution_hz=0.5, n_segments=4),
+        fits=[], estimate=SimpleNamespace(resolution_hz=0.5, n_averages=4),
         band_hz=(0.5, 70.0))
     out = compare_identification(fake, table2, th, n_modes=3)
     assert [r["label"] for r in out.resonances] == ["mode 2", "unmatched"]
@@ -82,7 +82,7 @@ def test_closed_loop_of_the_log_header_model(table2):
     assert model == LogModel(5, None, 0.0)
     assert LogModel.from_metadata({"seed": 1}) is None
     fake = SimpleNamespace(peaks=[], fits=[], estimate=SimpleNamespace(resolution_hz=0.05,
-                                                                       n_segments=57))
+                                                                       n_averages=57))
     out = compare_identification(fake, table2, th, kp=8.7, log_model=model)
     # The closed-loop column is the 5-mode model's own poles (statespace directly).
     poles = closed_loop_poles(closed_loop(table2, th, 8.7, n_modes=5))
@@ -109,7 +109,7 @@ def _two_of_three_found(table2, th):
         peaks=[SimpleNamespace(frequency_hz=f) for f in exact[1:]],
         fits=[SimpleNamespace(frequency_hz=f * 1.01, ci95_hz=(f, f * 1.02), damping_ratio=0.01)
               for f in exact[1:]],
-        estimate=SimpleNamespace(resolution_hz=0.05, n_segments=57))
+        estimate=SimpleNamespace(resolution_hz=0.05, n_averages=57))
     return exact, compare_identification(fake, table2, th)
 
 

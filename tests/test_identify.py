@@ -67,8 +67,10 @@ def test_estimate_equals_direct_scipy(record, estimator, detrend):
     _, coh = signal.coherence(uu, yy, **kw)
     expected = suy / suu if estimator == "H1" else syy / np.conj(suy)
     # Same scipy calls and one division: only rounding differs.
-    np.testing.assert_allclose(est.frf[1:], expected[1:], rtol=1e-12)
-    np.testing.assert_allclose(est.coherence[1:], coh[1:], rtol=1e-12)
+    h, coherence = est.siso()
+    np.testing.assert_allclose(h[1:], expected[1:], rtol=1e-12)
+    np.testing.assert_allclose(coherence[1:], coh[1:], rtol=1e-12)
+    assert est.frf.shape == (coh.size, 1, 1) and est.coherence.shape == (coh.size, 1)
 
 
 def test_record_spectrum_is_the_dft_of_the_record(record):
@@ -94,9 +96,10 @@ def test_phase_sign_of_a_pure_delay(delay):
     expected = np.exp(-2j * np.pi * est.frequency_hz * delay / 100.0)
     # A delay of a few samples in a 1024-sample segment: the lost overlap biases |H| by
     # about delay/1024 and the phase not at all; 1e-2 absolute covers that plus noise.
-    np.testing.assert_allclose(est.frf[1:-1], expected[1:-1], atol=1e-2 * delay)
+    h = est.siso().frf
+    np.testing.assert_allclose(h[1:-1], expected[1:-1], atol=1e-2 * delay)
     # The conjugate mistake would give a phase lead: check it is a lag.
-    assert np.angle(est.frf[10]) < 0
+    assert np.angle(h[10]) < 0
 
 
 def test_phase_of_a_first_order_lowpass():
@@ -108,8 +111,9 @@ def test_phase_of_a_first_order_lowpass():
     _, h = signal.freqz(b, a, worN=est.frequency_hz, fs=sample_rate_hz)
     # Noise-free, but the response inside a segment to input before it acts as noise
     # (transient leakage, time constant 80 ms in 20 s segments): measured 5e-3, allow 1e-2.
-    np.testing.assert_allclose(est.frf[1:], h[1:], atol=1e-2)
-    assert np.degrees(np.angle(est.frf[np.argmin(abs(est.frequency_hz - fc))])) == pytest.approx(
+    h_est = est.siso().frf
+    np.testing.assert_allclose(h_est[1:], h[1:], atol=1e-2)
+    assert np.degrees(np.angle(h_est[np.argmin(abs(est.frequency_hz - fc))])) == pytest.approx(
         -45.0, abs=1.0)  # -45 deg at the corner, within the bin offset and noise
 
 
@@ -178,9 +182,9 @@ def test_default_band_stops_below_the_anti_alias_corner(record):
         frf_estimate(u, y, sample_rate_hz, resolution_hz=0.049, anti_alias_hz=-1.0)
 
 
-@pytest.mark.parametrize(("n_segments", "level"), [(57, 0.052), (116, 0.026), (2, 0.95)])
-def test_zero_coherence_level(n_segments, level):
-    assert zero_coherence_level(n_segments) == pytest.approx(level, abs=1e-3)
+@pytest.mark.parametrize(("n_averages", "level"), [(57, 0.052), (116, 0.026), (2, 0.95)])
+def test_zero_coherence_level(n_averages, level):
+    assert zero_coherence_level(n_averages) == pytest.approx(level, abs=1e-3)
 
 
 def test_lowest_or_most_prominent_peaks(record):
@@ -481,7 +485,7 @@ def test_averaging_k_records_shrinks_the_reported_sigma_by_sqrt_k():
                                resolution_hz=0.049).fits[0].std_hz for r in records]
     joint = identify_records(records, 100.0, band=(6.0, 9.0), n_peaks=1, resolution_hz=0.049)
     assert joint.estimate.n_records == k
-    assert joint.estimate.n_segments == k * ((15_000 - 2048) // 1024 + 1)
+    assert joint.estimate.n_averages == k * ((15_000 - 2048) // 1024 + 1)
     ratio = np.mean(single) / joint.fits[0].std_hz
     assert ratio == pytest.approx(math.sqrt(k), rel=0.2)
     assert abs(joint.fits[0].frequency_hz - TRUE_FREQ[2]) < 4 * joint.fits[0].std_hz

@@ -59,9 +59,10 @@ def test_frf_csv_reads_back_exactly(tmp_path):
         rows = list(csv.DictReader(handle))
     assert len(rows) == est.frequency_hz.size
     # repr: bit-exact
-    assert [float(r["re"]) for r in rows] == est.frf.real.tolist()
-    assert [float(r["im"]) for r in rows] == est.frf.imag.tolist()
-    assert [float(r["coherence"]) for r in rows] == est.coherence.tolist()
+    h, coherence = est.siso()
+    assert [float(r["re"]) for r in rows] == h.real.tolist()
+    assert [float(r["im"]) for r in rows] == h.imag.tolist()
+    assert [float(r["coherence"]) for r in rows] == coherence.tolist()
 
 
 def test_uff58_states_n_averages_and_records(tmp_path):

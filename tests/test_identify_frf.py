@@ -199,7 +199,7 @@ def test_frf_csv_files_as_channels_give_the_same_identification(tmp_path, hammer
 def _three_frfs(noise: float = 0.0, seed: int = 0):
     """Accelerances of a 3-mode system at three points (modal superposition written here),
     1-400 Hz at 0.5 Hz, optional complex noise relative to each FRF's RMS."""
-    from flexarm.identify import FRFMatrix
+    from flexarm.identify import FRF
 
     f = np.arange(1.0, 400.5, 0.5)
     iw = 2j * np.pi * f
@@ -214,7 +214,7 @@ def _three_frfs(noise: float = 0.0, seed: int = 0):
         rng = np.random.default_rng(seed)
         scale = np.sqrt(np.mean(np.abs(h) ** 2, axis=0))
         h += noise * scale * (rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape))
-    return FRFMatrix(f, h[:, :, None], np.full(h.shape, np.nan), None, 0.5,
+    return FRF(f, h[:, :, None], np.full(h.shape, np.nan), None, 0.5,
                      output_names=("a", "b", "c")), modes
 
 
@@ -291,10 +291,10 @@ def test_frfs_on_other_frequencies_are_refused(tmp_path):
 
 
 def test_frfs_of_two_inputs_are_refused():
-    from flexarm.identify import FRFMatrix, identify_frf
+    from flexarm.identify import FRF, identify_frf
 
     f = np.arange(1.0, 50.0)
-    frf = FRFMatrix(f, np.ones((f.size, 2, 2), complex), np.full((f.size, 2), np.nan), None, 1.0)
+    frf = FRF(f, np.ones((f.size, 2, 2), complex), np.full((f.size, 2), np.nan), None, 1.0)
     with pytest.raises(IdentificationError, match=r"2 inputs"):
         identify_frf(frf)
 

@@ -74,7 +74,10 @@ def test_two_input_h1_separates_two_filters():
     np.testing.assert_allclose(est.frf[1:, 0, 1], h2[1:], atol=2e-2)
     assert np.min(est.coherence[1:, 0]) > 0.99
     assert est.h2 is None and est.hv is None
-    assert est.to_dataframe().shape == (est.frequency_hz.size * 2, 9)
+    # one row per bin: frequency, re/im/abs/phase of each of the 2 channels, the coherence
+    frame = est.to_dataframe()
+    assert frame.shape == (est.frequency_hz.size, 1 + 2 * 4 + 1)
+    np.testing.assert_array_equal(frame["frf_re[y1/u2]"], est.frf[:, 0, 1].real)
 
 
 def test_frf_matrix_refuses_three_inputs_and_mismatched_lengths():
@@ -213,8 +216,11 @@ def test_records_of_unequal_length_average_to_the_known_system():
     # and the few averages; measured 0.025 averaged (the 3-segment record alone: 0.16)
     np.testing.assert_allclose(both.frf[1:], truth[1:], rtol=0, atol=3e-2)
     assert np.all(both.coherence[1:] > 0.999)
-    weighted = (3 * short.guu + 9 * long.guu) / 12
-    np.testing.assert_allclose(both.guu, weighted, rtol=1e-12)
+    def input_spectra(e):  # of the channels in their units (the FRF keeps normalised ones)
+        return e.guu * (e.input_scale[:, None] * e.input_scale[None, :])
+
+    weighted = (3 * input_spectra(short) + 9 * input_spectra(long)) / 12
+    np.testing.assert_allclose(input_spectra(both), weighted, rtol=1e-12)
     with pytest.raises(IdentificationError, match=r"record 2: FRF matrix .* other bins"):
         frf_matrix_records([short, frf_matrix(rng.standard_normal((1024, 2)),
                                               rng.standard_normal((1024, 2)), 100.0,

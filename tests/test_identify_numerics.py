@@ -48,11 +48,11 @@ def test_uff_export_leaves_out_the_undefined_0hz_bin_instead_of_writing_zero(tmp
     u, y = _one_mode(0.02, seed=3, n=8192)
     est = frf_estimate(u, y, RATE_HZ, nperseg=512)
     # the 0 Hz bin undefined, as where no input power reaches it (a mean-free boxcar segment)
-    frf, coherence = est.frf.copy(), est.coherence.copy()
+    frf, coherence = est.frf.copy(), est.coherence.copy()   # (n_freq, 1, 1), (n_freq, 1)
     frf[0], coherence[0] = np.nan, np.nan
     est = dataclasses.replace(est, frf=frf, coherence=coherence)
     frf_set, coherence_set = pyuff.UFF(str(write_uff58(est, tmp_path / "frf.uff"))).read_sets()
-    for record, values in ((frf_set, est.frf), (coherence_set, est.coherence)):
+    for record, values in zip((frf_set, coherence_set), est.siso(), strict=True):
         assert record["abscissa_min"] == pytest.approx(est.frequency_hz[1], rel=1e-5)  # E13.5
         assert record["num_pts"] == est.frequency_hz.size - 1
         np.testing.assert_allclose(record["data"], values[1:], rtol=1e-10)  # 12 digits

@@ -116,7 +116,7 @@ def test_coherence_floor_is_an_option_and_the_note_gives_the_real_reason(log_200
     assert min(abs(f / loop[0] - 1) for f in fitted) > 0.3   # mode 1 missing
     # its maximum was dropped by the coherence floor: scipy's coherence there is below the
     # floor zero coherence exceeds with 5 % probability over the estimate's segments
-    n_d = payload["n_segments"]
+    n_d = payload["n_averages"]
     level = 1 - 0.05 ** (1 / (n_d - 1))
     log = read_log(log_200s)
     nperseg = round(FS / payload["resolution_hz"])
@@ -183,7 +183,7 @@ def test_leakage_note_when_the_modes_are_narrower_than_the_bin(log_200s, capsys)
 def test_lscf_comparison_does_not_count_peaks_asked_for():
     fake = SimpleNamespace(peaks=[SimpleNamespace(frequency_hz=0.9)],
                            fits=[], method="lscf", n_peaks_requested=None,
-                           estimate=SimpleNamespace(resolution_hz=0.05, n_segments=57))
+                           estimate=SimpleNamespace(resolution_hz=0.05, n_averages=57))
     out = compare_identification(fake, default_parameters(), 0.0)
     notes = " ".join(out.notes)
     assert "asked for" not in notes

@@ -128,8 +128,9 @@ def _lscf(theta2_deg: float, seed: int, resolution_hz: float, rule: tuple = (),
     f = np.concatenate([_truth(theta2_deg), fake_hz])
     bin_hz = est.resolution_hz
     expected = np.column_stack([f, f - bin_hz, f + bin_hz])   # one bin either side
-    result = lscf(est.frequency_hz, est.frf, orders or ORDERS[resolution_hz], band=BAND,
-                  coherence=est.coherence, weights="coherence", max_damping=0.5,
+    h, coherence = est.siso()
+    result = lscf(est.frequency_hz, h, orders or ORDERS[resolution_hz], band=BAND,
+                  coherence=coherence, weights="coherence", max_damping=0.5,
                   expected_hz=expected, **dict(rule))
     return result, bin_hz
 

@@ -276,7 +276,7 @@ def _write_csv(identification, path: Path) -> None:
 
 
 def _table(payload: dict) -> str:
-    n_seg = payload["n_segments"]
+    n_seg = payload["n_averages"]
     lines = [f"{payload['source']}: {payload['estimator']} at {payload['resolution_hz']:.5g} Hz "
              f"(requested {payload['requested_resolution_hz']:g} Hz), "
              f"{plural(n_seg, 'segment')}"
@@ -986,7 +986,6 @@ def run(args: argparse.Namespace) -> int:
             kp, params)
     payload = identification.to_dict()
     payload["records"] = [str(entry.source) for entry in logs]
-    payload["n_averages"] = identification.estimate.n_segments
     # what the reader assumed (units, sample rate): in the JSON notes, and on stderr with a table
     reader_notes = list(dict.fromkeys(note for entry in logs for note in entry.notes))
     payload["notes"] = [*reader_notes, *impact_notes, *window_notes, *input_notes,

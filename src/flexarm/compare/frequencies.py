@@ -273,7 +273,7 @@ def _unmatched_reason(identification, frequency_hz: float) -> str:
         if why == "coherence":
             k = int(np.argmin(np.abs(np.asarray(est.frequency_hz) - f)))
             reasons.append(f"the maximum at {f:.4g} Hz was passed over: its coherence "
-                           f"{float(np.asarray(est.coherence)[k]):.2g} is below the floor "
+                           f"{float(est.siso().coherence[k]):.2g} is below the floor "
                            f"{floor:.2g} (min_coherence lowers it)")
         elif why == "skipped":
             reasons.append(f"the peak at {f:.4g} Hz was skipped: below the lowest frequency "
@@ -283,15 +283,15 @@ def _unmatched_reason(identification, frequency_hz: float) -> str:
                            f"{plural(asked, 'peak')} asked for (n_peaks)")
     if not reasons and floor is not None:
         k = int(np.argmin(np.abs(np.asarray(est.frequency_hz) - frequency_hz)))
-        coherence = float(np.asarray(est.coherence)[k])
+        coherence = float(est.siso().coherence[k])
         if not coherence >= floor:
             reasons.append(f"low coherence there ({coherence:.2g} < {floor:.2g})")
     method = getattr(identification, "method", "peaks")
     if method == "lscf" and not reasons:
         reasons.append("the stabilisation diagram selected no pole near it")
-    n_segments = getattr(est, "n_segments", None)
-    if n_segments is not None and n_segments < _FEW_SEGMENTS:
-        reasons.append(f"too few averages ({plural(n_segments, 'segment')}; a longer "
+    n_averages = getattr(est, "n_averages", None)
+    if n_averages is not None and n_averages < _FEW_SEGMENTS:
+        reasons.append(f"too few averages ({plural(n_averages, 'segment')}; a longer "
                        "record or a coarser resolution gives more)")
     if (not reasons and method != "lscf" and asked is not None
             and len(identification.peaks) >= asked):

@@ -44,8 +44,8 @@ from flexarm.identify.pipeline import (
     identify_two_inputs,
 )
 from flexarm.identify.spectra import (
-    FRFEstimate,
-    FRFMatrix,
+    FRF,
+    SISO,
     RecordSpectrum,
     default_band,
     default_nperseg,
@@ -60,9 +60,9 @@ from flexarm.identify.spectra import (
 )
 
 __all__ = [
-    "FRFEstimate",
+    "FRF",
+    "SISO",
     "FRFIdentification",
-    "FRFMatrix",
     "Identification",
     "ModalFitResult",
     "ModeShapes",

@@ -28,7 +28,7 @@ from flexarm.tools import atomic_path, atomic_write
 
 if TYPE_CHECKING:
     from flexarm.identify.pipeline import Identification
-    from flexarm.identify.spectra import FRFEstimate
+    from flexarm.identify.spectra import FRF
 
 __all__ = ["FRF_CSV_COLUMNS", "SHAPES_CSV_COLUMNS", "channel_unit", "uff_first_bin",
            "write_frf_csv", "write_shapes_csv", "write_uff58"]
@@ -74,7 +74,7 @@ def channel_unit(name: str, default: str) -> str:
     return match.group(1) if match else default
 
 
-def uff_first_bin(estimate: FRFEstimate) -> int:
+def uff_first_bin(estimate: FRF) -> int:
     """Index of the first bin that :func:`write_uff58` writes: the first where H and the
     coherence are both finite numbers.
 
@@ -86,7 +86,7 @@ def uff_first_bin(estimate: FRFEstimate) -> int:
 
     Parameters
     ----------
-    estimate : flexarm.identify.FRFEstimate
+    estimate : flexarm.identify.FRF
         The estimate to export.
 
     Returns
@@ -106,11 +106,12 @@ def uff_first_bin(estimate: FRFEstimate) -> int:
     >>> from flexarm.identify import frf_estimate
     >>> u = np.random.default_rng(0).standard_normal(4096)
     >>> est = frf_estimate(u, 2 * u, 100.0, nperseg=256)
-    >>> uff_first_bin(est), uff_first_bin(dataclasses.replace(est, frf=np.r_[np.nan, est.frf[1:]]))
+    >>> gap = est.frf.copy(); gap[0] = np.nan
+    >>> uff_first_bin(est), uff_first_bin(dataclasses.replace(est, frf=gap))
     (0, 1)
     """
-    finite = (np.isfinite(np.asarray(estimate.frf, dtype=complex))
-              & np.isfinite(np.asarray(estimate.coherence, dtype=float)))
+    frf, coherence = estimate.siso()
+    finite = np.isfinite(frf) & np.isfinite(coherence)
     if not finite.any():
         raise OutputError("UFF 58: no bin of the FRF and coherence is a finite number")
     first = int(np.argmax(finite))
@@ -124,7 +125,7 @@ def uff_first_bin(estimate: FRFEstimate) -> int:
     return first
 
 
-def write_uff58(estimate: FRFEstimate, path: str | Path, *, input_name: str = "voltage_v",
+def write_uff58(estimate: FRF, path: str | Path, *, input_name: str = "voltage_v",
                 output_name: str = "tip_accel_m_s2", title: str = "flexarm identify",
                 binary: bool = False) -> Path:
     """Write the FRF and coherence of ``estimate`` to ``path`` as UFF data-set 58.
@@ -138,7 +139,7 @@ def write_uff58(estimate: FRFEstimate, path: str | Path, *, input_name: str = "v
 
     Parameters
     ----------
-    estimate : flexarm.identify.FRFEstimate
+    estimate : flexarm.identify.FRF
         The estimate to export.
     path : str or Path
         Output file, written atomically.
@@ -172,13 +173,14 @@ def write_uff58(estimate: FRFEstimate, path: str | Path, *, input_name: str = "v
     import pyuff  # on first use: start-up time
 
     first = uff_first_bin(estimate)
+    frf, coherence = estimate.siso()
     frequency_hz = np.asarray(estimate.frequency_hz, dtype=float)[first:]
     input_unit = channel_unit(input_name, "V")
     output_unit = channel_unit(output_name, "m/s^2")
     common = dict(
         binary=int(binary), id1=title[:80],
         id3=f"{estimate.estimator} {estimate.resolution_hz:.6g} Hz, "
-            f"n_averages {estimate.n_segments}, "
+            f"n_averages {estimate.n_averages}, "
             f"{plural(estimate.n_records, 'record')}"[:80],
         id4=f"input {input_name} [{input_unit}]"[:80],
         id5=f"output {output_name} [{output_unit}]"[:80],
@@ -192,13 +194,13 @@ def write_uff58(estimate: FRFEstimate, path: str | Path, *, input_name: str = "v
                          orddenom_spec_data_type=(_SPEC_FORCE if input_unit == "N"
                                                   else _SPEC_GENERAL),
                          orddenom_axis_units_lab=input_unit[:20],
-                         data=np.asarray(estimate.frf, dtype=complex)[first:],
+                         data=np.asarray(frf, dtype=complex)[first:],
                          **common),
         pyuff.prepare_58(func_type=_COHERENCE, id2="coherence",
                          ordinate_spec_data_type=_SPEC_UNKNOWN,
                          ordinate_axis_units_lab="-",
                          orddenom_spec_data_type=_SPEC_UNKNOWN, orddenom_axis_units_lab="-",
-                         data=np.asarray(estimate.coherence, dtype=float)[first:],
+                         data=np.asarray(coherence, dtype=float)[first:],
                          **common),
     ]
     # The axis labels (not the units) carry the channel names; prepare_58 has no argument
@@ -210,7 +212,7 @@ def write_uff58(estimate: FRFEstimate, path: str | Path, *, input_name: str = "v
     return path
 
 
-def write_frf_csv(estimate: FRFEstimate, path: str | Path) -> Path:
+def write_frf_csv(estimate: FRF, path: str | Path) -> Path:
     """Write the FRF of ``estimate`` as CSV, one row per frequency bin.
 
     Columns (:data:`FRF_CSV_COLUMNS`): ``frequency_hz`` [Hz]; ``re``, ``im``, ``abs`` of H
@@ -221,7 +223,7 @@ def write_frf_csv(estimate: FRFEstimate, path: str | Path) -> Path:
 
     Parameters
     ----------
-    estimate : flexarm.identify.FRFEstimate
+    estimate : flexarm.identify.FRF
         The estimate to export.
     path : str or Path
         Output file, written atomically.
@@ -243,8 +245,7 @@ def write_frf_csv(estimate: FRFEstimate, path: str | Path) -> Path:
     (2.0, 31)
     """
     frequency_hz = np.asarray(estimate.frequency_hz, dtype=float)
-    frf = np.asarray(estimate.frf, dtype=complex)
-    coherence = np.asarray(estimate.coherence, dtype=float)
+    frf, coherence = estimate.siso()
     phase_deg = np.degrees(np.angle(frf))
     path = Path(path)
     with atomic_write(path) as handle:
@@ -253,7 +254,7 @@ def write_frf_csv(estimate: FRFEstimate, path: str | Path) -> Path:
         for f, h, phase, coh in zip(frequency_hz.tolist(), frf.tolist(), phase_deg.tolist(),
                                     coherence.tolist(), strict=True):
             writer.writerow([repr(f), repr(h.real), repr(h.imag), repr(abs(h)), repr(phase),
-                             repr(coh), estimate.n_segments])
+                             repr(coh), estimate.n_averages])
     return path
 
 

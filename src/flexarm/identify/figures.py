@@ -142,7 +142,8 @@ def plot_identification(identification: Identification, path: str | Path, *,
     est = identification.estimate
     fits, peaks = identification.fits, identification.peaks
     frequency_hz = est.frequency_hz[1:]
-    frf = est.frf[1:]
+    h, coherence = est.siso()
+    frf = h[1:]
     f_top = max([p.frequency_hz for p in peaks] + [f.frequency_hz for f in fits]
                 + list(exact_hz or []) + list(closed_loop_hz or []) + [est.resolution_hz])
     f_max = min(frequency_hz[-1], 1.5 * f_top)
@@ -154,7 +155,7 @@ def plot_identification(identification: Identification, path: str | Path, *,
                                             gridspec_kw={"height_ratios": [3, 1.5, 1]})
     ax_mag.plot(frequency_hz[shown], np.abs(frf[shown]), color="C0", lw=1,
                     label=f"{est.estimator} ({est.resolution_hz:.4g} Hz bins, "
-                          f"{est.n_segments} segments)")
+                          f"{est.n_averages} segments)")
     ax_mag.plot([p.frequency_hz for p in peaks], [p.magnitude for p in peaks], "o",
                 color="C1", label="picked peaks")
     fitted = _fitted_modes(fits, frequency_hz[shown])
@@ -172,7 +173,7 @@ def plot_identification(identification: Identification, path: str | Path, *,
             fitted_phase = np.unwrap(fitted_phase)
         ax_phase.plot(frequency_hz[shown], np.degrees(fitted_phase), color="C2", lw=1,
                       alpha=0.9)
-    ax_coh.plot(frequency_hz[shown], est.coherence[1:][shown], color="C0", lw=1)
+    ax_coh.plot(frequency_hz[shown], coherence[1:][shown], color="C0", lw=1)
     span = f_max - (frequency_hz[0] if xscale == "log" else 0.0)
     for i, fit in enumerate(fits):
         lo, hi = fit.ci95_hz

@@ -50,7 +50,7 @@ from flexarm.identify.modalfit import (
     _poles,
 )
 from flexarm.identify.peaks import _FIRST_BIN, _MAIN_LOBE_BINS, _PICKED_ON, Peak, _maxima
-from flexarm.identify.spectra import FRFMatrix, _check_intervals, _in_intervals
+from flexarm.identify.spectra import FRF, _check_intervals, _in_intervals
 
 if TYPE_CHECKING:
     from flexarm.identify.lscf import LSCFResult
@@ -78,7 +78,7 @@ class FRFIdentification:
 
     Attributes
     ----------
-    frf : FRFMatrix
+    frf : FRF
         The FRFs identified (one column per channel).
     method : str
         ``"peaks"`` (picked on the summed |H|) or ``"lscf"`` (selected by the diagram).
@@ -97,7 +97,7 @@ class FRFIdentification:
         The stabilisation diagram and its selection (``method="lscf"``).
     """
 
-    frf: FRFMatrix
+    frf: FRF
     method: str
     peaks: list[Peak]
     fits: list[ModalFitResult]
@@ -112,11 +112,11 @@ class FRFIdentification:
         Examples
         --------
         >>> import numpy as np
-        >>> from flexarm.identify import FRFMatrix
+        >>> from flexarm.identify import FRF
         >>> f = np.arange(1.0, 101.0)
         >>> s = 2 * np.pi * 40.0 * (-0.01 + 1j * np.sqrt(1 - 0.01**2))
         >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
-        >>> frf = FRFMatrix(f, np.stack([h, -2 * h], axis=1)[:, :, None],
+        >>> frf = FRF(f, np.stack([h, -2 * h], axis=1)[:, :, None],
         ...                 np.full((100, 2), np.nan), None, 1.0)
         >>> identify_frf(frf, n_peaks=1).to_dataframe().shape
         (2, 8)
@@ -139,12 +139,12 @@ class FRFIdentification:
         Examples
         --------
         >>> import numpy as np
-        >>> from flexarm.identify import FRFMatrix
+        >>> from flexarm.identify import FRF
         >>> f = np.arange(1.0, 201.0)
         >>> iw = 2j * np.pi * f
         >>> poles = [2 * np.pi * fn * (-0.01 + 1j * np.sqrt(1 - 0.01**2)) for fn in (40, 120)]
         >>> h = [1 / (iw - s) + 1 / (iw - np.conj(s)) for s in poles]
-        >>> frf = FRFMatrix(f, np.stack([h[0] + h[1], h[0] - h[1]], axis=1)[:, :, None],
+        >>> frf = FRF(f, np.stack([h[0] + h[1], h[0] - h[1]], axis=1)[:, :, None],
         ...                 np.full((200, 2), np.nan), None, 1.0)
         >>> identify_frf(frf, n_peaks=2).auto_mac().round(3).tolist()
         [[1.0, 0.0], [0.0, 1.0]]
@@ -212,13 +212,13 @@ class FRFIdentification:
         return clean
 
 
-def _names(frf: FRFMatrix) -> tuple[str, ...]:
+def _names(frf: FRF) -> tuple[str, ...]:
     n_out = frf.frf.shape[1]
     return frf.output_names if len(frf.output_names) == n_out else tuple(
         f"FRF {o + 1}" for o in range(n_out))
 
 
-def _check_matrix(frf: FRFMatrix) -> tuple[np.ndarray, np.ndarray]:
+def _check_matrix(frf: FRF) -> tuple[np.ndarray, np.ndarray]:
     """Frequencies and the FRFs of one input as (n_freq, n_outputs)."""
     f = np.asarray(frf.frequency_hz, dtype=float)
     h = np.asarray(frf.frf)
@@ -249,14 +249,14 @@ def _summed(h: np.ndarray, usable: np.ndarray) -> np.ndarray:
         return np.sum(np.where(np.isfinite(mag), mag, np.nan) / scale, axis=1)
 
 
-def pick_peaks_frf(frf: FRFMatrix, n_peaks: int, *, band: tuple[float, float] | None = None,
+def pick_peaks_frf(frf: FRF, n_peaks: int, *, band: tuple[float, float] | None = None,
                    exclude: Sequence[tuple[float, float]] = (), prominence: float = 0.02,
                    select: str | None = None) -> list[Peak]:
     """The resonances of measured FRFs: maxima of the summed |H| (each FRF over its RMS).
 
     Parameters
     ----------
-    frf : FRFMatrix
+    frf : FRF
         The FRFs (:func:`flexarm.identify.records.read_frf`), one input.
     n_peaks : int
         Number of peaks wanted.
@@ -285,11 +285,11 @@ def pick_peaks_frf(frf: FRFMatrix, n_peaks: int, *, band: tuple[float, float] | 
     Examples
     --------
     >>> import numpy as np
-    >>> from flexarm.identify import FRFMatrix
+    >>> from flexarm.identify import FRF
     >>> f = np.arange(1.0, 101.0)
     >>> s = 2 * np.pi * 40.0 * (-0.01 + 1j * np.sqrt(1 - 0.01**2))
     >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
-    >>> frf = FRFMatrix(f, h[:, None, None], np.full((100, 1), np.nan), None, 1.0)
+    >>> frf = FRF(f, h[:, None, None], np.full((100, 1), np.nan), None, 1.0)
     >>> [p.frequency_hz for p in pick_peaks_frf(frf, 1)]
     [40.0]
     """
@@ -422,7 +422,7 @@ def _fit_cluster(f, h, usable, f0, z0, lower, upper, band_lo, band_hi):
                 at_bound=_at_bounds(result, bounds_lo, bounds_hi, n_modes))
 
 
-def fit_modes_frf(frf: FRFMatrix, peaks: Sequence[Peak], *,
+def fit_modes_frf(frf: FRF, peaks: Sequence[Peak], *,
                   band: tuple[float, float] | None = None,
                   exclude: Sequence[tuple[float, float]] = ()
                   ) -> tuple[list[ModalFitResult], ModeShapes]:
@@ -437,7 +437,7 @@ def fit_modes_frf(frf: FRFMatrix, peaks: Sequence[Peak], *,
 
     Parameters
     ----------
-    frf : FRFMatrix
+    frf : FRF
         The FRFs (one input).
     peaks : sequence of Peak
         Starting points (:func:`pick_peaks_frf` or :func:`flexarm.identify.lscf.fit_start`).
@@ -461,11 +461,11 @@ def fit_modes_frf(frf: FRFMatrix, peaks: Sequence[Peak], *,
     Examples
     --------
     >>> import numpy as np
-    >>> from flexarm.identify import FRFMatrix
+    >>> from flexarm.identify import FRF
     >>> f = np.arange(1.0, 101.0)
     >>> s = 2 * np.pi * 40.0 * (-0.01 + 1j * np.sqrt(1 - 0.01**2))
     >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
-    >>> frf = FRFMatrix(f, np.stack([h, -0.5 * h], axis=1)[:, :, None],
+    >>> frf = FRF(f, np.stack([h, -0.5 * h], axis=1)[:, :, None],
     ...                 np.full((100, 2), np.nan), None, 1.0)
     >>> fits, shapes = fit_modes_frf(frf, pick_peaks_frf(frf, 1))
     >>> round(fits[0].frequency_hz, 6), round(fits[0].damping_ratio, 6)
@@ -537,7 +537,7 @@ def fit_modes_frf(frf: FRFMatrix, peaks: Sequence[Peak], *,
     return results, shapes
 
 
-def _pole_starts(frf: FRFMatrix, result: LSCFResult, exclude) -> list[Peak]:
+def _pole_starts(frf: FRF, result: LSCFResult, exclude) -> list[Peak]:
     """A start for the fit at each pole the diagram selected (outside ``exclude``): its
     frequency, the summed |H| and the mean coherence at the nearest bin, one bin of
     uncertainty (the fit looks for its start within 1.5 of it)."""
@@ -566,7 +566,7 @@ def _default_orders(n_bins: int, n_outputs: int) -> range:
     return range(2, top + 1, 2)
 
 
-def identify_frf(frf: FRFMatrix, *, method: str = "peaks", n_peaks: int = 3,
+def identify_frf(frf: FRF, *, method: str = "peaks", n_peaks: int = 3,
                  band: tuple[float, float] | None = None,
                  exclude: Sequence[tuple[float, float]] = (), prominence: float = 0.02,
                  select: str | None = None, fit: bool = True,
@@ -581,7 +581,7 @@ def identify_frf(frf: FRFMatrix, *, method: str = "peaks", n_peaks: int = 3,
 
     Parameters
     ----------
-    frf : FRFMatrix
+    frf : FRF
         Measured FRFs of one input (:func:`flexarm.identify.records.read_frf`).
     method : {"peaks", "lscf"}, optional
         Start the fits at the peaks of the summed |H| (:func:`pick_peaks_frf`; ``n_peaks``,
@@ -620,13 +620,13 @@ def identify_frf(frf: FRFMatrix, *, method: str = "peaks", n_peaks: int = 3,
     Examples
     --------
     >>> import numpy as np
-    >>> from flexarm.identify import FRFMatrix
+    >>> from flexarm.identify import FRF
     >>> f = np.arange(1.0, 201.0)
     >>> iw = 2j * np.pi * f
     >>> poles = [2 * np.pi * fn * (-z + 1j * np.sqrt(1 - z**2)) for fn, z in ((40, 0.01),
     ...                                                                     (120, 0.02))]
     >>> h = sum(1 / (iw - s) + 1 / (iw - np.conj(s)) for s in poles)
-    >>> frf = FRFMatrix(f, h[:, None, None], np.full((200, 1), np.nan), None, 1.0)
+    >>> frf = FRF(f, h[:, None, None], np.full((200, 1), np.nan), None, 1.0)
     >>> result = identify_frf(frf, method="lscf")
     >>> [round(x.frequency_hz, 3) for x in result.fits]
     [40.0, 120.0]

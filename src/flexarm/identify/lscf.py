@@ -129,7 +129,7 @@ def coherence_weights(frf: ArrayLike, coherence: ArrayLike) -> np.ndarray:
         The H1 estimate [output unit / input unit].
     coherence : array_like, shape of ``frf``, (n_freq, n_outputs) or (n_freq,)
         Its ordinary (or, per output, multiple) coherence ``gamma^2`` [-]
-        (``FRFMatrix.coherence`` is of shape (n_freq, n_outputs)).
+        (``FRF.coherence`` is of shape (n_freq, n_outputs)).
 
     Returns
     -------
@@ -169,7 +169,7 @@ def coherence_weights(frf: ArrayLike, coherence: ArrayLike) -> np.ndarray:
     c = np.asarray(coherence, dtype=float)
     if c.ndim == 1 and h.ndim >= 2:
         c = c.reshape((-1,) + (1,) * (h.ndim - 1))
-    elif c.ndim == 2 and h.ndim == 3:  # FRFMatrix.coherence: one per output
+    elif c.ndim == 2 and h.ndim == 3:  # FRF.coherence: one per output
         c = c[:, :, None]
     # A coherence of 1 (noise below the rounding, or a single average) is the most reliable
     # bin, not one to drop: 1 - gamma^2 is floored, so its weight is the largest one allowed.
@@ -788,7 +788,7 @@ class StabilisationDiagram:
 
 def _coherence_like(coherence, frequency_hz, frf) -> np.ndarray:
     """The coherence as given, of shape (n_freq,), (n_freq, n_outputs) (one per output, as
-    ``FRFMatrix.coherence``) or that of ``frf``; anything else refused."""
+    ``FRF.coherence``) or that of ``frf``; anything else refused."""
     c = np.asarray(coherence, dtype=float)
     if c.shape not in (frequency_hz.shape, frf.shape[:2], frf.shape):
         raise IdentificationError(f"coherence: shape {c.shape} matches neither frequency_hz "
@@ -840,7 +840,7 @@ def stabilisation(frequency_hz: ArrayLike, frf: ArrayLike, orders: Iterable[int]
         Poles at or above this damping ratio are dropped [-].
     coherence : array_like, shape (n_freq,), (n_freq, n_outputs) or (n_freq, n_outputs,
         n_inputs), optional
-        Coherence of the H1 estimate (``FRFMatrix.coherence`` as it is): drawn behind the
+        Coherence of the H1 estimate (``FRF.coherence`` as it is): drawn behind the
         diagram (mean over channels), and the weights with ``weights="coherence"`` [-].
     f_tol_hz : float, optional
         Absolute floor of the frequency tolerance [Hz]; default half the bin width of the

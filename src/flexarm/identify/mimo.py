@@ -37,7 +37,7 @@ import numpy as np
 
 from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError, ParameterError
-from flexarm.identify.spectra import FRFMatrix
+from flexarm.identify.spectra import FRF
 from flexarm.parameters import ArmParameters
 
 pd = lazy_module("pandas")
@@ -111,7 +111,7 @@ def _from_poles(pole: np.ndarray, shapes: np.ndarray,
                       mode_shape=_unit_shapes(shapes), residues=residues)
 
 
-def fit_mode_shapes(estimate: FRFMatrix, *, band: tuple[float, float] | None = None,
+def fit_mode_shapes(estimate: FRF, *, band: tuple[float, float] | None = None,
                     bands: Sequence[tuple[float, float]] | None = None,
                     orders: Iterable[int] = range(2, 41, 2),
                     poles: Sequence[complex] | None = None,
@@ -120,7 +120,7 @@ def fit_mode_shapes(estimate: FRFMatrix, *, band: tuple[float, float] | None = N
 
     Parameters
     ----------
-    estimate : FRFMatrix
+    estimate : FRF
         The FRF matrix (:func:`flexarm.identify.frf_matrix`).
     band : (float, float), optional
         Frequencies fitted [Hz] (one band); or give ``bands``.

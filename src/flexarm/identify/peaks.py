@@ -11,8 +11,7 @@ import numpy as np
 from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError
 from flexarm.identify.spectra import (
-    FRFEstimate,
-    FRFMatrix,
+    FRF,
     _check_band_has_bins,
     _check_intervals,
     _in_intervals,
@@ -190,16 +189,16 @@ def _unclaimed(flank: np.ndarray, own: np.ndarray) -> np.ndarray:
                      and np.min(np.abs(own - i)) > _MAIN_LOBE_BINS], dtype=int)
 
 
-def _normalised_frf(estimate: FRFEstimate) -> np.ndarray:
+def _normalised_frf(estimate: FRF) -> np.ndarray:
     """The estimator of ``estimate`` on its normalised channels (``frf`` over the scale
     ratio, computed without forming that ratio)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         if estimate.estimator == "H1":
-            return estimate.suy / estimate.suu
-        return estimate.syy / np.conj(estimate.suy)
+            return estimate.guy[:, 0, 0] / estimate.guu[:, 0, 0]
+        return estimate.gyy[:, 0] / np.conj(estimate.guy[:, 0, 0])
 
 
-def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
+def pick_peaks(estimate: FRF, n_peaks: int, *,
                band: tuple[float, float] | None = None,
                exclude: Sequence[tuple[float, float]] = (),
                min_coherence: float | None = None, prominence: float = 0.02,
@@ -218,7 +217,7 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
 
     Parameters
     ----------
-    estimate : FRFEstimate
+    estimate : FRF
         The FRF estimate.
     n_peaks : int
         Number of peaks wanted.
@@ -277,29 +276,30 @@ def pick_peaks(estimate: FRFEstimate, n_peaks: int, *,
                         flank=flank).peaks
 
 
-def _peak_curve(estimate) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def _peak_curve(estimate: FRF) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """log10 of the curve peaks are read from, its magnitude in units, the coherence and
-    the number of averages: |H| of an FRFEstimate; the norm of the FRF matrix's row over
-    its inputs (the mode indicator of one output) and the multiple coherence of an
-    FRFMatrix."""
-    if isinstance(estimate, FRFMatrix):
-        if estimate.frf.shape[1] != 1:
-            raise IdentificationError(f"an FRF matrix of {estimate.frf.shape[1]} outputs: "
-                                      "peaks are read from one output")
-        with np.errstate(invalid="ignore"):
-            magnitude = np.linalg.norm(estimate.frf[:, 0, :], axis=1)
+    the number of averages: |H| of one input (on the normalised channels when the spectra
+    are known); the norm of the FRF's row over its inputs (the mode indicator of one
+    output) and the multiple coherence with two."""
+    if estimate.n_outputs != 1:
+        raise IdentificationError(f"an FRF of {estimate.n_outputs} outputs: peaks are read "
+                                  "from one output")
+    coherence = estimate.coherence[:, 0]
+    if estimate.n_inputs == 1 and estimate.guu is not None:
         with np.errstate(divide="ignore", invalid="ignore"):
-            log_mag = np.log10(magnitude)
-        return log_mag, magnitude, estimate.coherence[:, 0], estimate.n_averages
+            # log|H| of the normalised channels: |H| less a constant (the log of the scale
+            # ratio), which neither the maxima nor their prominences see, and finite even
+            # where the ratio is beyond the float range.
+            log_mag = np.log10(np.abs(_normalised_frf(estimate)))
+        return log_mag, np.abs(estimate.frf[:, 0, 0]), coherence, estimate.n_averages
+    with np.errstate(invalid="ignore"):
+        magnitude = np.linalg.norm(estimate.frf[:, 0, :], axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        # log|H| of the normalised channels: |H| less a constant (the log of the scale
-        # ratio), which neither the maxima nor their prominences see, and finite even where
-        # the ratio is beyond the float range.
-        log_mag = np.log10(np.abs(_normalised_frf(estimate)))
-    return log_mag, np.abs(estimate.frf), estimate.coherence, estimate.n_segments
+        log_mag = np.log10(magnitude)
+    return log_mag, magnitude, coherence, estimate.n_averages
 
 
-def search_peaks(estimate: FRFEstimate | FRFMatrix, n_peaks: int, *,
+def search_peaks(estimate: FRF, n_peaks: int, *,
                  band: tuple[float, float] | None = None,
                  exclude: Sequence[tuple[float, float]] = (),
                  min_coherence: float | None = None, prominence: float = 0.02,
@@ -308,10 +308,10 @@ def search_peaks(estimate: FRFEstimate | FRFMatrix, n_peaks: int, *,
 
     Parameters
     ----------
-    estimate : FRFEstimate or FRFMatrix
-        The FRF estimate; an :class:`~flexarm.identify.FRFMatrix` of one output and one or
-        two inputs is read on the norm of its row over the inputs (one peak per pole that
-        either input excites) with the multiple coherence, and needs ``band``.
+    estimate : FRF
+        The FRF estimate of one output and one or two inputs; with two it is read on the
+        norm of its row over the inputs (one peak per pole that either input excites) with
+        the multiple coherence.
     n_peaks, band, exclude, min_coherence, prominence, select, flank
         See :func:`pick_peaks`.
 
@@ -341,9 +341,6 @@ def search_peaks(estimate: FRFEstimate | FRFMatrix, n_peaks: int, *,
     if band is not None:
         _check_band_has_bins(band, frequency_hz[first], estimate.sample_rate_hz,
                              f"the {estimate.resolution_hz:.4g} Hz estimate")
-    elif isinstance(estimate, FRFMatrix):
-        raise IdentificationError("peaks of an FRF matrix need a band (default_band of one "
-                                  "of its inputs' estimates)")
     lo, hi = default_band(estimate) if band is None else band
     log_mag, magnitude, coherence, n_averages = _peak_curve(estimate)
     if min_coherence is None:

@@ -19,8 +19,7 @@ from flexarm.formatting import finite_or_none, plural
 from flexarm.identify.modalfit import ModalFitResult, fit_modes, lowest_fit_frequency_hz
 from flexarm.identify.peaks import _MAIN_LOBE_BINS, PassedOver, Peak, search_peaks
 from flexarm.identify.spectra import (
-    FRFEstimate,
-    FRFMatrix,
+    FRF,
     RecordSpectrum,
     default_band,
     default_nperseg,
@@ -76,7 +75,7 @@ class Identification:
     column of the first input with the multiple coherence), None otherwise.
     """
 
-    estimate: FRFEstimate
+    estimate: FRF
     peaks: list[Peak]
     fits: list[ModalFitResult]
     source: str | None = None
@@ -92,7 +91,7 @@ class Identification:
     lscf: LSCFResult | None = field(default=None, repr=False)
     passed_over: tuple[PassedOver, ...] = ()
     skipped: tuple[Peak, ...] = ()
-    frf_matrix: FRFMatrix | None = field(default=None, repr=False)
+    frf_matrix: FRF | None = field(default=None, repr=False)
 
     def to_dataframe(self) -> pd.DataFrame:
         """One row per resonance: the peak (``peak_*``) and its fit (``fit_*``, empty
@@ -145,7 +144,7 @@ class Identification:
             "requested_resolution_hz": est.requested_resolution_hz,
             "resolution_hz": est.resolution_hz,
             "nperseg": est.nperseg,
-            "n_segments": est.n_segments,
+            "n_averages": est.n_averages,
             "n_records": est.n_records,
             "elbow_angle_deg": self.elbow_angle_deg,
             "peaks": [{"frequency_hz": p.frequency_hz, "magnitude": p.magnitude,
@@ -445,13 +444,14 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
                                      carried=carried)
     orders = _default_orders(n_bins) if orders is None else list(orders)
     if lscf_weights == "auto":
-        lscf_weights = ("coherence" if estimate.n_segments >= _COHERENCE_WEIGHT_MIN_SEGMENTS
+        lscf_weights = ("coherence" if estimate.n_averages >= _COHERENCE_WEIGHT_MIN_SEGMENTS
                         else "unit")
-        notes.append(f"lscf weights {lscf_weights} ({plural(estimate.n_segments, 'segment')} "
+        notes.append(f"lscf weights {lscf_weights} ({plural(estimate.n_averages, 'segment')} "
                      f"averaged; coherence weights need >= {_COHERENCE_WEIGHT_MIN_SEGMENTS})")
     expected = (None if model_hz is None
                 else _model_intervals(model_hz, estimate.resolution_hz))
-    result = lscf(f, estimate.frf, orders, band=(lo, hi), coherence=estimate.coherence,
+    h, coherence = estimate.siso()
+    result = lscf(f, h, orders, band=(lo, hi), coherence=coherence,
                   weights="coherence" if lscf_weights == "coherence" else None,
                   max_damping=max_damping, expected_hz=expected,
                   model_support=None if expected is None else model_support)
@@ -483,7 +483,7 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
         peaks, fits = _screened(peaks, fits, result, spectrum.resolution_hz, notes)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, notes=tuple(notes),
                           spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=None,
-                          coherence_floor=zero_coherence_level(estimate.n_segments),
+                          coherence_floor=zero_coherence_level(estimate.n_averages),
                           method="lscf", lscf=result, **carried)
 
 
@@ -522,7 +522,7 @@ def _identify_lscf_record(records, sample_rate_hz: float, *, estimate, lo: float
         notes.append(f"model mode {j + 1} at {expected[j, 0]:.4f} Hz not selected by the "
                      "diagram" + (": the fit was started at the model's frequency"
                                   if seed_from_model else ""))
-    ef, coherence = estimate.frequency_hz, estimate.coherence
+    ef, coherence = estimate.frequency_hz, estimate.siso().coherence
     peaks = [dataclasses.replace(
         p, coherence=float(coherence[np.argmin(np.abs(ef - p.frequency_hz))]))
         for p in fit_start(result, model_seeds=seed_from_model)
@@ -536,7 +536,7 @@ def _identify_lscf_record(records, sample_rate_hz: float, *, estimate, lo: float
         peaks, fits = _screened(peaks, fits, result, spectrum.resolution_hz, notes)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, notes=tuple(notes),
                           spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=len(peaks),
-                          coherence_floor=zero_coherence_level(estimate.n_segments),
+                          coherence_floor=zero_coherence_level(estimate.n_averages),
                           method="lscf", lscf=result, **carried)
 
 
@@ -593,7 +593,7 @@ def _identify_ssi(u, y, sample_rate_hz: float, *, resolution_hz: float, band, ex
     notes.append(f"ssi: PO-MOESP, {rows} block rows, orders {orders[0]}-{orders[-1]}, "
                  f"decimated to {sample_rate_hz / _decimation(sample_rate_hz, hi):.6g} Hz; "
                  f"{len(result.poles)} poles selected")
-    ef, coherence = estimate.frequency_hz, estimate.coherence
+    ef, coherence = estimate.frequency_hz, estimate.siso().coherence
     peaks = [dataclasses.replace(
         p, coherence=float(coherence[np.argmin(np.abs(ef - p.frequency_hz))]))
         for p in fit_start(result) if not any(a <= p.frequency_hz <= b for a, b in exclude)]
@@ -606,7 +606,7 @@ def _identify_ssi(u, y, sample_rate_hz: float, *, resolution_hz: float, band, ex
         peaks, fits = _screened(peaks, fits, result, spectrum.resolution_hz, notes)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, notes=tuple(notes),
                           spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=len(peaks),
-                          coherence_floor=zero_coherence_level(estimate.n_segments),
+                          coherence_floor=zero_coherence_level(estimate.n_averages),
                           method="ssi", lscf=result, **carried)
 
 
@@ -650,7 +650,7 @@ def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate
     Returns
     -------
     Identification
-        ``estimate.n_records`` records, ``estimate.n_segments`` averages.
+        ``estimate.n_records`` records, ``estimate.n_averages`` averages.
 
     Examples
     --------
@@ -663,7 +663,7 @@ def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate
     >>> records = [(u, signal.lfilter([1.0, -2.0, 1.0], a, u)
     ...             + 0.1 * rng.standard_normal(u.size)) for u in rng.standard_normal((3, 20_000))]
     >>> result = identify_records(records, 100.0, n_peaks=1, band=(3.0, 20.0))
-    >>> result.estimate.n_records, result.estimate.n_segments
+    >>> result.estimate.n_records, result.estimate.n_averages
     (3, 114)
     >>> round(result.fits[0].frequency_hz, 2)
     5.0
@@ -764,10 +764,11 @@ def identify_two_inputs(records: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]
                                  anti_alias_hz=anti_alias_hz)
     column = matrix.frf[:, 0, 0]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        ratio = first.output_scale / first.input_scale
+        ratio = first.output_scale[0] / first.input_scale[0]
+        guy = np.where(np.isfinite(column), column / ratio, np.nan) * first.guu[:, 0, 0]
         estimate = dataclasses.replace(
-            first, frf=column, coherence=matrix.coherence[:, 0],
-            suy=np.where(np.isfinite(column), column / ratio, np.nan) * first.suu)
+            first, frf=column[:, None, None], coherence=matrix.coherence[:, :1],
+            guy=guy[:, None, None], h2=None, hv=None)
     lo, hi = default_band(estimate) if band is None else band
     search, skipped, notes = _search(
         estimate, matrix, n_peaks, band=(lo, hi), exclude=exclude,
@@ -803,7 +804,7 @@ def identify_two_inputs(records: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]
                           frf_matrix=matrix)
 
 
-def _search(estimate: FRFEstimate, source, n_peaks: int, *, band, exclude, min_coherence,
+def _search(estimate: FRF, source, n_peaks: int, *, band, exclude, min_coherence,
             prominence: float, select, flank: bool, fit: bool, record_length: int,
             n_records: int, n_inputs: int = 1):
     """Peaks of ``source`` (the estimate, or a two-input FRF matrix) above the lowest
@@ -847,7 +848,7 @@ def _search(estimate: FRFEstimate, source, n_peaks: int, *, band, exclude, min_c
         notes.append(f"found {len(peaks)} of {plural(n_peaks, 'peak')} in "
                      f"{search.band_hz[0]:.4g}-{hi:.4g} Hz with prominence >= {prominence:g} "
                      f"decades and coherence >= {search.min_coherence:.3g} "
-                     f"({plural(_averages(source), 'segment')} averaged)")
+                     f"({plural(source.n_averages, 'segment')} averaged)")
     top = peaks[-1].frequency_hz if len(peaks) == n_peaks else math.inf
     lobe = (_MAIN_LOBE_BINS + 1) * estimate.resolution_hz   # one resonance with a peak
     missing = [p for p in by_coherence if p.frequency_hz < top
@@ -862,16 +863,12 @@ def _search(estimate: FRFEstimate, source, n_peaks: int, *, band, exclude, min_c
     return search, skipped, notes
 
 
-def _averages(source) -> int:
-    return source.n_averages if isinstance(source, FRFMatrix) else source.n_segments
-
-
 #: A resonance whose half-power width 2 zeta f_n is below this many Welch bins is narrower
 #: than the resolution: H1 and the coherence at its peak are biased low by leakage.
 _LEAKAGE_BINS = 1.0
 
 
-def leakage_notes(estimate: FRFEstimate, peaks: Sequence[Peak],
+def leakage_notes(estimate: FRF, peaks: Sequence[Peak],
                   fits: Sequence[ModalFitResult]) -> list[str]:
     """Notes on the resonances narrower than the Welch bin (leakage), one for all.
 
@@ -880,7 +877,7 @@ def leakage_notes(estimate: FRFEstimate, peaks: Sequence[Peak],
 
     Parameters
     ----------
-    estimate : FRFEstimate
+    estimate : FRF
         The Welch estimate the peaks were read from.
     peaks : sequence of Peak
         The reported peaks.
@@ -908,7 +905,7 @@ def leakage_notes(estimate: FRFEstimate, peaks: Sequence[Peak],
             if math.isfinite(width) and width < _LEAKAGE_BINS * bin_hz:
                 narrow.append((fit.frequency_hz, width, fit.resolution_hz))
     else:
-        magnitude = np.abs(estimate.frf)
+        magnitude = np.abs(estimate.siso().frf)
         for peak in peaks:
             i = peak.index
             if 0 < i < magnitude.size - 1 and max(magnitude[i - 1], magnitude[i + 1]) < (
@@ -919,7 +916,7 @@ def leakage_notes(estimate: FRFEstimate, peaks: Sequence[Peak],
     parts = []
     for f, width, _ in narrow:
         k = int(np.argmin(np.abs(estimate.frequency_hz - f)))
-        coherence = float(estimate.coherence[k])
+        coherence = float(estimate.siso().coherence[k])
         parts.append(f"{f:.4g} Hz" + ("" if width is None else
                                      f" (half-power width {width:.3g} Hz = "
                                      f"{width / bin_hz:.2g} bin)")

@@ -27,6 +27,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -34,13 +35,17 @@ from numpy.typing import ArrayLike
 from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError
 
+if TYPE_CHECKING:
+    import control
+    from matplotlib.axes import Axes
+
 # imported on first use: start-up time (issue 14)
 signal = lazy_module("scipy.signal")
 pd = lazy_module("pandas")
 
 __all__ = [
-    "FRFEstimate",
-    "FRFMatrix",
+    "FRF",
+    "SISO",
     "RecordSpectrum",
     "default_band",
     "default_nperseg",
@@ -102,75 +107,167 @@ def _normalised(x: np.ndarray, name: str) -> tuple[np.ndarray, float]:
     return x / rms, peak * rms
 
 
-@dataclass(frozen=True, eq=False)
-class FRFEstimate:
-    """A Welch-averaged FRF estimate.
+class SISO(NamedTuple):
+    """The one channel of a 1x1 :class:`FRF` (:meth:`FRF.siso`), as 1-D arrays.
 
     Attributes
     ----------
-    frequency_hz : ndarray
+    frf : ndarray of complex, shape (n_freq,)
+        The estimate [output unit / input unit].
+    coherence : ndarray, shape (n_freq,)
+        Its coherence [-].
+    """
+
+    frf: np.ndarray
+    coherence: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class FRF:
+    """A frequency response function estimate: any number of outputs, one or two inputs.
+
+    The Welch estimate of one input and one output (:func:`frf_estimate`) is the 1x1 case
+    (:meth:`siso` gives its channel as 1-D arrays); :func:`frf_matrix` estimates several
+    outputs and inputs; :func:`flexarm.identify.records.read_frf` reads measured FRFs.
+
+    Attributes
+    ----------
+    frequency_hz : ndarray, shape (n_freq,)
         Frequencies [Hz], 0 to Nyquist, spacing ``resolution_hz``.
-    frf : ndarray of complex
-        H1 or H2 [output unit / input unit].
-    coherence : ndarray
-        Ordinary coherence :math:`\\gamma^2` [-].
+    frf : ndarray of complex, shape (n_freq, n_outputs, n_inputs)
+        H1 = G_yu G_uu^-1 (or H2, ``estimator``) [output unit / input unit].
+    coherence : ndarray, shape (n_freq, n_outputs)
+        Multiple coherence of each output with all inputs [-] (the ordinary coherence with
+        one input); NaN where not known (a file that gives none).
+    n_averages : int or None
+        Welch segments averaged (over all records); None: not known.
     resolution_hz : float
-        Bin width actually used, ``sample_rate_hz / nperseg`` [Hz].
-    requested_resolution_hz : float or None
-        The resolution asked for [Hz].
-    n_segments : int
-        Number of Welch segments averaged.
-    estimator : str
-        ``"H1"`` or ``"H2"``.
-    nperseg, noverlap : int
+        Bin width ``sample_rate_hz / nperseg`` [Hz].
+    nperseg, noverlap : int or None
         Segment length and overlap [samples].
-    sample_rate_hz : float
+    sample_rate_hz : float or None
         Sample rate [Hz].
-    window : str
+    window : str or None
         Segment window name.
-    detrend : str or bool
-        The detrending (see :func:`frf_estimate`).
-    suu, syy : ndarray
-        Auto spectral densities of the normalised input and output [1/Hz]; times
-        ``input_scale**2`` (``output_scale**2``) they are in unit²/Hz.
-    suy : ndarray of complex
-        Cross spectral density ``csd(u, y)`` of the normalised channels [1/Hz]; times
-        ``input_scale * output_scale`` in unit·unit/Hz.
-    input_scale, output_scale : float
+    guu : ndarray of complex, shape (n_freq, n_inputs, n_inputs), or None
+        Input cross-spectral matrix of the normalised channels,
+        ``guu[:, i, j] = csd(u_i, u_j)`` [1/Hz]; times ``input_scale[i] * input_scale[j]``
+        in input unit²/Hz.
+    guy : ndarray of complex, shape (n_freq, n_inputs, n_outputs), or None
+        ``guy[:, i, o] = csd(u_i, y_o)`` of the normalised channels [1/Hz]; times
+        ``input_scale[i] * output_scale[o]`` in input unit · output unit/Hz.
+    gyy : ndarray, shape (n_freq, n_outputs), or None
+        Output auto spectra of the normalised channels [1/Hz]; times ``output_scale**2`` in
+        output unit²/Hz.
+    input_scale, output_scale : ndarray, shapes (n_inputs,), (n_outputs,), or None
         RMS of each channel about its mean, by which it was divided [input unit], [output
-        unit]. The estimate is made on the normalised channels so that it does not depend on
+        unit]. The spectra are formed on the normalised channels so that nothing depends on
         their level (a level of 1e154 would overflow the squares); ``frf`` is scaled back.
+    h2, hv : ndarray of complex, shape (n_freq, n_outputs, 1), or None
+        With one input: H2 = G_yy / G_yu and Hv (|Hv| = sqrt(|H1| |H2|), the phase of H1);
+        None with two inputs or without spectra.
+    output_names, input_names : tuple of str
+        Channel names, when known (a measured FRF file names them; empty otherwise).
+    unit : str or None
+        Unit of the FRF (``"m/s^2/N"``), when known.
+    source : str or None
+        The file the FRFs were read from (:func:`flexarm.identify.records.read_frf`).
+    estimator : {"H1", "H2"} or None
+        What ``frf`` holds; None: not known (a file).
+    requested_resolution_hz : float or None
+        The resolution asked for [Hz]; None: none was asked for.
+    detrend : str, bool or None
+        The detrending (see :func:`frf_estimate`); None: not known.
     anti_alias_hz : float or None
         Corner of the recording's anti-alias filter [Hz], when known (it bounds
-        :func:`default_band`); None: not known.
-    n_records : int
-        Records averaged (:func:`frf_estimate_records`); ``n_segments`` counts the segments
-        of all of them, the number of averages.
+        :func:`default_band`).
+    n_records : int or None
+        Records averaged (:func:`frf_estimate_records`, :func:`frf_matrix_records`);
+        ``n_averages`` counts the segments of all of them. None: not known.
+
+    Notes
+    -----
+    An FRF read from a file of measured FRFs has no spectra and no segments: ``nperseg``,
+    ``noverlap``, ``sample_rate_hz``, ``window``, the spectra and the scales are None,
+    ``n_averages`` is what the file states (None if it states nothing), and ``coherence`` is
+    NaN where the file gives none.
     """
 
     frequency_hz: np.ndarray
     frf: np.ndarray
     coherence: np.ndarray
+    n_averages: int | None
     resolution_hz: float
-    requested_resolution_hz: float | None
-    n_segments: int
-    estimator: str
-    nperseg: int
-    noverlap: int
-    sample_rate_hz: float
-    window: str
-    detrend: str | bool
-    suu: np.ndarray
-    syy: np.ndarray
-    suy: np.ndarray
-    input_scale: float = 1.0
-    output_scale: float = 1.0
+    nperseg: int | None = None
+    noverlap: int | None = None
+    sample_rate_hz: float | None = None
+    window: str | None = None
+    guu: np.ndarray | None = None
+    guy: np.ndarray | None = None
+    gyy: np.ndarray | None = None
+    input_scale: np.ndarray | None = None
+    output_scale: np.ndarray | None = None
+    h2: np.ndarray | None = None
+    hv: np.ndarray | None = None
+    output_names: tuple[str, ...] = ()
+    input_names: tuple[str, ...] = ()
+    unit: str | None = None
+    source: str | None = None
+    estimator: str | None = None
+    requested_resolution_hz: float | None = None
+    detrend: str | bool | None = None
     anti_alias_hz: float | None = None
-    n_records: int = 1
+    n_records: int | None = None
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs."""
+        return int(self.frf.shape[1])
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs."""
+        return int(self.frf.shape[2])
+
+    def siso(self) -> SISO:
+        """The FRF and coherence of a 1x1 estimate as 1-D arrays.
+
+        Returns
+        -------
+        SISO
+            ``frf`` [output unit / input unit] and ``coherence`` [-], shape (n_freq,).
+
+        Raises
+        ------
+        IdentificationError
+            More than one output or input.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> u = np.random.default_rng(0).standard_normal(4096)
+        >>> h, coherence = frf_estimate(u, 2 * u, 100.0, nperseg=256).siso()
+        >>> h.shape, float(h[10].real), float(coherence[10])
+        ((129,), 2.0, 1.0)
+        """
+        if self.frf.shape[1:] != (1, 1):
+            raise IdentificationError(f"an FRF of {self.n_outputs} outputs and "
+                                      f"{self.n_inputs} inputs has no single channel: index "
+                                      "frf[:, output, input]")
+        return SISO(self.frf[:, 0, 0], self.coherence[:, 0])
+
+    def _labels(self) -> tuple[list[str], list[str]]:
+        outs = list(self.output_names) or [f"y{o + 1}" for o in range(self.n_outputs)]
+        ins = list(self.input_names) or [f"u{i + 1}" for i in range(self.n_inputs)]
+        return outs, ins
 
     def to_dataframe(self) -> pd.DataFrame:
-        """One row per bin: ``frequency_hz``, ``frf_re``, ``frf_im``, ``frf_abs``,
-        ``phase_rad``, ``coherence``.
+        """One row per bin, the channels as columns.
+
+        ``frequency_hz``, then per output and input ``frf_re``, ``frf_im``, ``frf_abs``,
+        ``phase_rad`` and per output ``coherence``; the 1x1 estimate has these plain names,
+        an FRF of several channels suffixes them with ``[output/input]`` (``[output]`` for
+        the coherence), by channel name (``y1``, ``u1``... when not known).
 
         Examples
         --------
@@ -178,10 +275,107 @@ class FRFEstimate:
         >>> u = np.random.default_rng(0).standard_normal(4096)
         >>> frf_estimate(u, 2 * u, 100.0, nperseg=256).to_dataframe().columns.tolist()
         ['frequency_hz', 'frf_re', 'frf_im', 'frf_abs', 'phase_rad', 'coherence']
+        >>> u = u[:, None]
+        >>> frame = frf_matrix(u, np.hstack([2 * u, -u]), 100.0, nperseg=256).to_dataframe()
+        >>> frame.shape, frame.columns[1]
+        ((129, 11), 'frf_re[y1/u1]')
         """
-        return pd.DataFrame({"frequency_hz": self.frequency_hz, "frf_re": self.frf.real,
-                             "frf_im": self.frf.imag, "frf_abs": np.abs(self.frf),
-                             "phase_rad": np.angle(self.frf), "coherence": self.coherence})
+        outs, ins = self._labels()
+        one = self.frf.shape[1:] == (1, 1)
+        columns: dict[str, np.ndarray] = {"frequency_hz": self.frequency_hz}
+        for o, out in enumerate(outs):
+            for i, inp in enumerate(ins):
+                h = self.frf[:, o, i]
+                tag = "" if one else f"[{out}/{inp}]"
+                columns.update({f"frf_re{tag}": h.real, f"frf_im{tag}": h.imag,
+                                f"frf_abs{tag}": np.abs(h), f"phase_rad{tag}": np.angle(h)})
+            columns["coherence" if one else f"coherence[{out}]"] = self.coherence[:, o]
+        return pd.DataFrame(columns)
+
+    def plot(self, ax: Axes | None = None) -> Axes:
+        """|FRF| of every channel on a log scale, the coherence on a twin axis.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on; default a new ``matplotlib.figure.Figure``'s.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            The axes of the magnitude (the coherence is on its ``twinx``).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> u = np.random.default_rng(0).standard_normal(4096)
+        >>> ax = frf_estimate(u, np.convolve(u, [1.0, 0.5], "same"), 100.0).plot()
+        >>> ax.get_ylabel()
+        '|H| [output unit / input unit]'
+        """
+        if ax is None:
+            from matplotlib.figure import Figure
+
+            ax = Figure(figsize=(7.0, 3.6), layout="constrained").add_subplot()
+        outs, ins = self._labels()
+        shown = self.frequency_hz > 0
+        f = self.frequency_hz[shown]
+        for o, out in enumerate(outs):
+            for i, inp in enumerate(ins):
+                ax.semilogy(f, np.abs(self.frf[shown, o, i]), lw=1,
+                            label=f"|H| {out}/{inp}")
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel(f"|H| [{self.unit or 'output unit / input unit'}]")
+        ax.set_xlim(f[0] if f.size else 0.0, self.frequency_hz[-1])
+        ax.grid(True, which="both", alpha=0.3)
+        twin = ax.twinx()
+        if np.any(np.isfinite(self.coherence)):
+            for o, out in enumerate(outs):
+                twin.plot(f, self.coherence[shown, o], lw=0.8, ls="--", alpha=0.7,
+                          color=f"C{(self.n_inputs * self.n_outputs + o) % 10}",
+                          label=f"coherence {out}")
+        twin.set_ylim(0.0, 1.05)
+        twin.set_ylabel("coherence [-]")
+        handles = [h for a in (ax, twin) for h in a.get_legend_handles_labels()[0]]
+        if len(handles) > 1:
+            ax.legend(handles=handles, fontsize=8, loc="lower right")
+        return ax
+
+    def to_frd(self) -> control.FrequencyResponseData:
+        """The estimate as python-control's ``FrequencyResponseData``.
+
+        Bins at 0 Hz and bins where any channel is not finite are left out (no value is
+        made up for them); the frequencies become ``omega = 2 pi f`` [rad/s]. The FRD is
+        not smoothed: it is evaluated at its own frequencies, as the estimate is known
+        only there.
+
+        Returns
+        -------
+        control.FrequencyResponseData
+            ``n_outputs`` outputs, ``n_inputs`` inputs, named by the channels.
+
+        Raises
+        ------
+        IdentificationError
+            No finite bin above 0 Hz.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> u = np.random.default_rng(0).standard_normal(4096)
+        >>> frd = frf_estimate(u, 2 * u, 100.0, nperseg=256).to_frd()
+        >>> frd.ninputs, frd.noutputs, round(abs(complex(frd.eval(frd.omega[9]))), 6)
+        (1, 1, 2.0)
+        """
+        import control
+
+        keep = (self.frequency_hz > 0) & np.all(np.isfinite(self.frf), axis=(1, 2))
+        if not keep.any():
+            raise IdentificationError("the FRF has no finite bin above 0 Hz")
+        outs, ins = self._labels()
+        return control.FrequencyResponseData(
+            np.moveaxis(self.frf[keep], 0, -1), 2 * np.pi * self.frequency_hz[keep],
+            outputs=outs, inputs=ins)
 
 
 @dataclass(frozen=True, eq=False)
@@ -310,7 +504,7 @@ def frf_estimate(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
                  resolution_hz: float | None = None, nperseg: int | None = None,
                  window: str = "hann", overlap: float = 0.5,
                  estimator: str = "H1", detrend: str | bool = "record",
-                 anti_alias_hz: float | None = None) -> FRFEstimate:
+                 anti_alias_hz: float | None = None) -> FRF:
     """Welch estimate of the FRF from input ``u`` to output ``y``.
 
     Parameters
@@ -343,7 +537,7 @@ def frf_estimate(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
 
     Returns
     -------
-    FRFEstimate
+    FRF
 
     Raises
     ------
@@ -361,7 +555,7 @@ def frf_estimate(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     >>> b, a = [1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2]      # acceleration-like
     >>> y = signal.lfilter(b, a, u) + 0.1 * rng.standard_normal(u.size)   # output noise
     >>> est = frf_estimate(u, y, 100.0, resolution_hz=0.098)
-    >>> est.nperseg, est.n_segments, round(est.resolution_hz, 4)
+    >>> est.nperseg, est.n_averages, round(est.resolution_hz, 4)
     (1024, 77, 0.0977)
     >>> k = np.argmax(np.abs(est.frf)); round(float(est.frequency_hz[k]), 1)
     5.0
@@ -417,20 +611,54 @@ def frf_estimate(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     scipy_detrend = "constant" if detrend == "constant" else False
     kwargs = dict(fs=sample_rate_hz, window=window, nperseg=nperseg, noverlap=noverlap,
                   detrend=scipy_detrend)
-    frequency_hz, suu = signal.welch(u_n, **kwargs)
-    _, syy = signal.welch(y_n, **kwargs)
-    _, suy = signal.csd(u_n, y_n, **kwargs)
+    frequency_hz, guu = signal.welch(u_n, **kwargs)
+    _, gyy = signal.welch(y_n, **kwargs)
+    _, guy = signal.csd(u_n, y_n, **kwargs)
+    return _siso(frequency_hz, guu, guy, gyy, estimator=estimator,
+                 input_scale=np.array([u_scale]), output_scale=np.array([y_scale]),
+                 n_averages=n_segments, resolution_hz=sample_rate_hz / nperseg,
+                 requested_resolution_hz=resolution_hz, nperseg=nperseg, noverlap=noverlap,
+                 sample_rate_hz=float(sample_rate_hz), window=window, detrend=detrend,
+                 anti_alias_hz=None if anti_alias_hz is None else float(anti_alias_hz),
+                 n_records=1)
+
+
+def _siso(frequency_hz: np.ndarray, guu: np.ndarray, guy: np.ndarray, gyy: np.ndarray, *,
+          estimator: str, input_scale: np.ndarray, output_scale: np.ndarray,
+          **fields) -> FRF:
+    """The 1x1 :class:`FRF` of the auto spectra ``guu``, ``gyy`` and the cross spectrum
+    ``guy`` of normalised channels, each of shape (n_freq,): H1 = G_uy / G_uu or
+    H2 = G_yy / conj(G_uy), the coherence |G_uy|^2 / (G_uu G_yy), Hv; scaled back."""
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        frf = suy / suu if estimator == "H1" else syy / np.conj(suy)
-        coherence = np.abs(suy) ** 2 / (suu * syy)
-        frf = frf * (y_scale / u_scale)
-    return FRFEstimate(frequency_hz=frequency_hz, frf=frf, coherence=coherence,
-                       resolution_hz=sample_rate_hz / nperseg,
-                       requested_resolution_hz=resolution_hz, n_segments=n_segments,
-                       estimator=estimator, nperseg=nperseg, noverlap=noverlap,
-                       sample_rate_hz=float(sample_rate_hz), window=window, detrend=detrend,
-                       suu=suu, syy=syy, suy=suy, input_scale=u_scale, output_scale=y_scale,
-                       anti_alias_hz=None if anti_alias_hz is None else float(anti_alias_hz))
+        ratio = output_scale[0] / input_scale[0]   # may be beyond the float range
+        h1 = guy / guu * ratio
+        h2 = gyy / np.conj(guy) * ratio
+        coherence = np.abs(guy) ** 2 / (guu * gyy)
+        hv = h1 * np.sqrt(np.abs(h2) / np.abs(h1))
+    frf = h1 if estimator == "H1" else h2
+    return FRF(frequency_hz=frequency_hz, frf=frf[:, None, None],
+               coherence=coherence[:, None], guu=guu[:, None, None], guy=guy[:, None, None],
+               gyy=gyy[:, None], input_scale=input_scale, output_scale=output_scale,
+               h2=h2[:, None, None], hv=hv[:, None, None], estimator=estimator, **fields)
+
+
+# the fields of an FRF formed from its spectra (the rest describe how they were taken)
+_SPECTRA = ("frf", "coherence", "guu", "guy", "gyy", "h2", "hv")
+
+
+def _pooled(estimates: Sequence[FRF]) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The spectra of several records' estimates, each put on the first's channel scales,
+    averaged with the weight of each one's number of averages; and that total."""
+    first = estimates[0]
+    total = sum(e.n_averages for e in estimates)
+    guu = guy = gyy = 0.0
+    for e in estimates:
+        ri = e.input_scale / first.input_scale
+        ro = e.output_scale / first.output_scale
+        guu = guu + e.n_averages * e.guu * (ri[:, None] * ri[None, :])
+        guy = guy + e.n_averages * e.guy * (ri[:, None] * ro[None, :])
+        gyy = gyy + e.n_averages * e.gyy * ro**2
+    return guu / total, guy / total, gyy / total, total
 
 
 def frf_estimate_records(records: Sequence[tuple[ArrayLike, ArrayLike]],
@@ -438,13 +666,13 @@ def frf_estimate_records(records: Sequence[tuple[ArrayLike, ArrayLike]],
                          nperseg: int | None = None, window: str = "hann",
                          overlap: float = 0.5, estimator: str = "H1",
                          detrend: str | bool = "record",
-                         anti_alias_hz: float | None = None) -> FRFEstimate:
+                         anti_alias_hz: float | None = None) -> FRF:
     """Welch estimate averaged over several records of one configuration.
 
     The auto and cross spectra of each record (its own segments averaged, as in
     :func:`frf_estimate`) are averaged over the records, each weighted by its number of
     segments, so that every segment of every record counts once; H1 or H2 and the coherence
-    are formed from the averaged spectra ([1]_, section 9.1). ``n_segments`` of the result is
+    are formed from the averaged spectra ([1]_, section 9.1). ``n_averages`` of the result is
     the total number of averages.
 
     Parameters
@@ -456,7 +684,7 @@ def frf_estimate_records(records: Sequence[tuple[ArrayLike, ArrayLike]],
 
     Returns
     -------
-    FRFEstimate
+    FRF
         On the first record's channel scales; ``n_records`` records.
 
     Raises
@@ -470,7 +698,7 @@ def frf_estimate_records(records: Sequence[tuple[ArrayLike, ArrayLike]],
     >>> rng = np.random.default_rng(0)
     >>> records = [(u, np.convolve(u, [1.0, 0.5], "same")) for u in rng.standard_normal((3, 4096))]
     >>> est = frf_estimate_records(records, 100.0, nperseg=256)
-    >>> est.n_records, est.n_segments
+    >>> est.n_records, est.n_averages
     (3, 93)
     """
     if not records:
@@ -489,20 +717,13 @@ def frf_estimate_records(records: Sequence[tuple[ArrayLike, ArrayLike]],
     first = estimates[0]
     if len(estimates) == 1:
         return first
-    total = sum(e.n_segments for e in estimates)
-    # Each record's normalised spectra back onto the first record's scales, then averaged.
-    suu = sum(e.n_segments * e.suu * (e.input_scale / first.input_scale) ** 2
-              for e in estimates) / total
-    syy = sum(e.n_segments * e.syy * (e.output_scale / first.output_scale) ** 2
-              for e in estimates) / total
-    suy = sum(e.n_segments * e.suy * (e.input_scale / first.input_scale)
-              * (e.output_scale / first.output_scale) for e in estimates) / total
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        frf = suy / suu if estimator == "H1" else syy / np.conj(suy)
-        coherence = np.abs(suy) ** 2 / (suu * syy)
-        frf = frf * (first.output_scale / first.input_scale)
-    return dataclasses.replace(first, frf=frf, coherence=coherence, n_segments=total,
-                               suu=suu, syy=syy, suy=suy, n_records=len(estimates))
+    guu, guy, gyy, total = _pooled(estimates)
+    pooled = _siso(first.frequency_hz, guu[:, 0, 0], guy[:, 0, 0], gyy[:, 0],
+                   estimator=estimator, input_scale=first.input_scale,
+                   output_scale=first.output_scale, n_averages=total,
+                   resolution_hz=first.resolution_hz)
+    return dataclasses.replace(first, **{name: getattr(pooled, name) for name in _SPECTRA},
+                               n_averages=total, n_records=len(estimates))
 
 
 def _in_intervals(frequency_hz: np.ndarray, intervals: Sequence[tuple[float, float]]) -> np.ndarray:
@@ -637,7 +858,7 @@ def record_spectra(records: Sequence[tuple[ArrayLike, ArrayLike]],
     return spectra
 
 
-def default_band(estimate: FRFEstimate) -> tuple[float, float]:
+def default_band(estimate: FRF) -> tuple[float, float]:
     """The band searched for peaks when none is given [Hz].
 
     From the first bin up to the highest frequency at which the input auto spectrum is
@@ -648,7 +869,7 @@ def default_band(estimate: FRFEstimate) -> tuple[float, float]:
 
     Parameters
     ----------
-    estimate : FRFEstimate
+    estimate : FRF
         The FRF estimate.
 
     Returns
@@ -677,19 +898,24 @@ def default_band(estimate: FRFEstimate) -> tuple[float, float]:
     if not below.any():
         raise IdentificationError(f"no frequency bin below the anti-alias corner "
                                   f"{estimate.anti_alias_hz:.6g} Hz")
-    level = np.max(estimate.suu[below])
-    fed = below & (estimate.suu >= _INPUT_FLOOR * level)
+    if estimate.guu is None:
+        raise IdentificationError("the FRF carries no input spectrum (read from a file?): "
+                                  "give the band")
+    # the input spectrum: the trace of the input matrix (the one auto spectrum of one input)
+    level_of = np.real(np.trace(estimate.guu, axis1=1, axis2=2))
+    level = np.max(level_of[below])
+    fed = below & (level_of >= _INPUT_FLOOR * level)
     return float(frequency_hz[1]), float(frequency_hz[fed].max())
 
 
-def zero_coherence_level(n_segments: int, alpha: float = 0.05) -> float:
-    """Coherence that an estimate over ``n_segments`` segments of unrelated signals exceeds
+def zero_coherence_level(n_averages: int, alpha: float = 0.05) -> float:
+    """Coherence that an estimate over ``n_averages`` segments of unrelated signals exceeds
     with probability ``alpha``: :math:`1 - \\alpha^{1/(n_d - 1)}` [2]_ [-].
 
     Parameters
     ----------
-    n_segments : int
-        Number of segments (or averages) :math:`n_d`.
+    n_averages : int
+        Number of segments averaged :math:`n_d`.
     alpha : float, optional
         Probability of exceeding the level [-].
 
@@ -703,98 +929,7 @@ def zero_coherence_level(n_segments: int, alpha: float = 0.05) -> float:
     >>> round(zero_coherence_level(57), 3)
     0.052
     """
-    return 1.0 - alpha ** (1.0 / max(1, n_segments - 1))
-
-
-@dataclass(frozen=True, eq=False)
-class FRFMatrix:
-    """A Welch-averaged FRF matrix of one or two inputs and any number of outputs.
-
-    Attributes
-    ----------
-    frequency_hz : ndarray, shape (n_freq,)
-        Frequencies [Hz], 0 to Nyquist, spacing ``resolution_hz``.
-    frf : ndarray of complex, shape (n_freq, n_outputs, n_inputs)
-        H1 = G_yu G_uu^-1 [output unit / input unit].
-    coherence : ndarray, shape (n_freq, n_outputs)
-        Multiple coherence of each output with all inputs [-] (the ordinary coherence with
-        one input).
-    n_averages : int or None
-        Welch segments averaged.
-    resolution_hz : float
-        Bin width ``sample_rate_hz / nperseg`` [Hz].
-    nperseg, noverlap : int
-        Segment length and overlap [samples].
-    sample_rate_hz : float
-        Sample rate [Hz].
-    window : str
-        Segment window name.
-    guu : ndarray of complex, shape (n_freq, n_inputs, n_inputs)
-        Input cross-spectral matrix, ``guu[:, i, j] = csd(u_i, u_j)`` [input unit²/Hz].
-    guy : ndarray of complex, shape (n_freq, n_inputs, n_outputs)
-        ``guy[:, i, o] = csd(u_i, y_o)`` [input unit · output unit/Hz].
-    gyy : ndarray, shape (n_freq, n_outputs)
-        Output auto spectra [output unit²/Hz].
-    h2, hv : ndarray of complex, shape (n_freq, n_outputs, 1), or None
-        With one input: H2 = G_yy / G_yu and Hv (|Hv| = sqrt(|H1| |H2|), the phase of H1);
-        None with two inputs.
-    output_names, input_names : tuple of str
-        Channel names, when known (a measured FRF file names them; empty otherwise).
-    unit : str or None
-        Unit of the FRF (``"m/s^2/N"``), when known.
-    source : str or None
-        The file the FRFs were read from (:func:`flexarm.identify.records.read_frf`).
-
-    Notes
-    -----
-    A matrix read from a file of measured FRFs (:func:`flexarm.identify.records.read_frf`) has no
-    spectra
-    and no segments: ``nperseg``, ``noverlap``, ``sample_rate_hz``, ``window``, ``guu``,
-    ``guy``, ``gyy`` are None, ``n_averages`` is what the file states (None if it states
-    nothing), and ``coherence`` is NaN where the file gives none (not known).
-    """
-
-    frequency_hz: np.ndarray
-    frf: np.ndarray
-    coherence: np.ndarray
-    n_averages: int | None
-    resolution_hz: float
-    nperseg: int | None = None
-    noverlap: int | None = None
-    sample_rate_hz: float | None = None
-    window: str | None = None
-    guu: np.ndarray | None = None
-    guy: np.ndarray | None = None
-    gyy: np.ndarray | None = None
-    h2: np.ndarray | None = None
-    hv: np.ndarray | None = None
-    output_names: tuple[str, ...] = ()
-    input_names: tuple[str, ...] = ()
-    unit: str | None = None
-    source: str | None = None
-
-    def to_dataframe(self) -> pd.DataFrame:
-        """Long format: one row per bin, output and input; columns ``frequency_hz``,
-        ``output``, ``input`` (channel indices), ``frf_re``, ``frf_im``, ``frf_abs``,
-        ``phase_rad``, ``coherence`` (the output's multiple coherence), ``n_averages``.
-
-        Examples
-        --------
-        >>> import numpy as np
-        >>> u = np.random.default_rng(0).standard_normal((4096, 1))
-        >>> frf_matrix(u, np.hstack([2 * u, -u]), 100.0, nperseg=256).to_dataframe().shape
-        (258, 9)
-        """
-        n_f, n_out, n_in = self.frf.shape
-        f, out, inp = np.meshgrid(np.arange(n_f), np.arange(n_out), np.arange(n_in),
-                                  indexing="ij")
-        h = self.frf.ravel()
-        return pd.DataFrame({"frequency_hz": self.frequency_hz[f.ravel()],
-                             "output": out.ravel(), "input": inp.ravel(),
-                             "frf_re": h.real, "frf_im": h.imag, "frf_abs": np.abs(h),
-                             "phase_rad": np.angle(h),
-                             "coherence": self.coherence[f.ravel(), out.ravel()],
-                             "n_averages": self.n_averages})
+    return 1.0 - alpha ** (1.0 / max(1, n_averages - 1))
 
 
 def _channels(x: ArrayLike, name: str, n_max: int | None) -> np.ndarray:
@@ -812,7 +947,7 @@ def _channels(x: ArrayLike, name: str, n_max: int | None) -> np.ndarray:
 
 def _from_spectra(guu: np.ndarray, guy: np.ndarray, gyy: np.ndarray, ratio: ArrayLike = 1.0
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """(H1, multiple coherence, H2, Hv) of the spectra of :class:`FRFMatrix`, H1, H2 and Hv
+    """(H1, multiple coherence, H2, Hv) of the spectra of an :class:`FRF`, H1, H2 and Hv
     multiplied by ``ratio`` (output unit / input unit of spectra of normalised channels)."""
     # the DC bin of mean-free channels has G_uu = 0: solve only where it is regular
     regular = np.abs(np.linalg.det(guu)) > 1e-12 * np.prod(
@@ -830,21 +965,21 @@ def _from_spectra(guu: np.ndarray, guy: np.ndarray, gyy: np.ndarray, ratio: Arra
     return frf, coherence, h2, hv
 
 
-def frf_matrix_records(estimates: Sequence[FRFMatrix]) -> FRFMatrix:
+def frf_matrix_records(estimates: Sequence[FRF]) -> FRF:
     """The FRF matrix of several records of one configuration: their spectra averaged.
 
-    The input, cross and output spectra of each record's :class:`FRFMatrix` are averaged,
+    The input, cross and output spectra of each record's :class:`FRF` are averaged,
     each weighted by its number of segments (as :func:`frf_estimate_records` does for one
     channel), and H1, the multiple coherence, H2 and Hv are formed from the averages.
 
     Parameters
     ----------
-    estimates : sequence of FRFMatrix
+    estimates : sequence of FRF
         One per record, all with the same bins, inputs and outputs.
 
     Returns
     -------
-    FRFMatrix
+    FRF
         ``n_averages`` is the total number of segments.
 
     Raises
@@ -872,17 +1007,17 @@ def frf_matrix_records(estimates: Sequence[FRFMatrix]) -> FRFMatrix:
                                       f"than record 1's {first.frf.shape}")
     if len(estimates) == 1:
         return first
-    total = sum(e.n_averages for e in estimates)
-    guu, guy, gyy = (sum(e.n_averages * getattr(e, name) for e in estimates) / total
-                     for name in ("guu", "guy", "gyy"))
-    frf, coherence, h2, hv = _from_spectra(guu, guy, gyy)
+    guu, guy, gyy, total = _pooled(estimates)
+    frf, coherence, h2, hv = _from_spectra(
+        guu, guy, gyy, first.output_scale[:, None] / first.input_scale[None, :])
     return dataclasses.replace(first, frf=frf, coherence=coherence, n_averages=total,
-                               guu=guu, guy=guy, gyy=gyy, h2=h2, hv=hv)
+                               guu=guu, guy=guy, gyy=gyy, h2=h2, hv=hv,
+                               n_records=len(estimates))
 
 
 def frf_matrix(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
                resolution_hz: float | None = None, nperseg: int | None = None,
-               window: str = "hann", overlap: float = 0.5) -> FRFMatrix:
+               window: str = "hann", overlap: float = 0.5) -> FRF:
     """Welch H1 FRF matrix of one or two inputs and several outputs, multiple coherence.
 
     Parameters
@@ -905,7 +1040,7 @@ def frf_matrix(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
 
     Returns
     -------
-    FRFMatrix
+    FRF
 
     Raises
     ------
@@ -960,10 +1095,9 @@ def frf_matrix(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     guy = np.moveaxis(guy, -1, 0)                      # (n_f, n_in, n_out)
     gyy = gyy.T                                        # (n_f, n_out)
     frf, coherence, h2, hv = _from_spectra(guu, guy, gyy, y_scale[:, None] / u_scale[None, :])
-    cross = u_scale[:, None] * u_scale[None, :]
-    return FRFMatrix(frequency_hz=frequency_hz, frf=frf, coherence=coherence,
-                     n_averages=first.n_segments, resolution_hz=first.resolution_hz,
-                     nperseg=nperseg, noverlap=noverlap, sample_rate_hz=float(sample_rate_hz),
-                     window=window, guu=guu * cross,
-                     guy=guy * (u_scale[:, None] * y_scale[None, :]),
-                     gyy=gyy * y_scale**2, h2=h2, hv=hv)
+    return FRF(frequency_hz=frequency_hz, frf=frf, coherence=coherence,
+               n_averages=first.n_averages, resolution_hz=first.resolution_hz,
+               nperseg=nperseg, noverlap=noverlap, sample_rate_hz=float(sample_rate_hz),
+               window=window, guu=guu, guy=guy, gyy=gyy, input_scale=u_scale,
+               output_scale=y_scale, h2=h2, hv=hv, estimator="H1",
+               requested_resolution_hz=resolution_hz, detrend="record", n_records=1)

@@ -3,7 +3,7 @@ the readers of the other formats a lab's acquisition writes (TDMS, UFF 58, MATLA
 and of files of measured FRFs.
 
 Every reader gives a :class:`~flexarm.identify.records.logs.Log` (or, for a file of FRFs, an
-:class:`~flexarm.identify.spectra.FRFMatrix`) whose channels carry their names, units and the
+:class:`~flexarm.identify.spectra.FRF`) whose channels carry their names, units and the
 header's metadata; nothing here knows of the arm.
 """
 

@@ -49,7 +49,7 @@ from flexarm.identify.records.logs import Log
 from flexarm.tools import check_input_file, note_input
 
 if TYPE_CHECKING:
-    from flexarm.identify.spectra import FRFMatrix
+    from flexarm.identify.spectra import FRF
 
 __all__ = ["SUFFIXES", "is_frf_file", "read_frf", "read_hdf5", "read_mat", "read_measurement",
            "read_tdms", "read_uff"]
@@ -891,7 +891,7 @@ def _csv_frf(path: Path):
     return (path.stem, f, h, table["coherence"].to_numpy(), None, n_avg)
 
 
-def read_frf(*paths: str | Path, names: Sequence[str] | None = None) -> FRFMatrix:
+def read_frf(*paths: str | Path, names: Sequence[str] | None = None) -> FRF:
     """Read measured FRFs (UFF data-set 58 FRFs, or FRF CSV files) into one FRF matrix.
 
     Every FRF is one channel (an output, of one input): the FRF data-sets of a UFF file in
@@ -910,7 +910,7 @@ def read_frf(*paths: str | Path, names: Sequence[str] | None = None) -> FRFMatri
 
     Returns
     -------
-    flexarm.identify.FRFMatrix
+    flexarm.identify.FRF
         ``frf`` of shape (n_freq, n_channels, 1); ``coherence`` NaN where the file gives none
         (not known); ``n_averages`` as stated (the CSV column, or ``n_averages N`` on an ID
         line of the UFF), None if not stated or not the same in all channels;
@@ -944,7 +944,7 @@ def read_frf(*paths: str | Path, names: Sequence[str] | None = None) -> FRFMatri
     >>> frf.frf.shape, frf.output_names, frf.unit
     ((100, 2, 1), ('tip', 'root'), 'm/s^2/N')
     """
-    from flexarm.identify.spectra import FRFMatrix
+    from flexarm.identify.spectra import FRF
 
     if not paths:
         raise LogFormatError("read_frf: no file given")
@@ -971,7 +971,7 @@ def read_frf(*paths: str | Path, names: Sequence[str] | None = None) -> FRFMatri
         raise LogFormatError(f"names: {len(names)} given for {len(channels)} FRFs")
     units = {c[5] for c in channels}
     averages = {c[6] for c in channels}
-    return FRFMatrix(
+    return FRF(
         frequency_hz=f, frf=np.stack([c[3] for c in channels], axis=1)[:, :, None],
         coherence=np.stack([c[4] for c in channels], axis=1),
         n_averages=averages.pop() if len(averages) == 1 else None,
