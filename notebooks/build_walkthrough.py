@@ -227,7 +227,7 @@ identification = identify_log(log, resolution_hz=0.049, n_peaks=3)
 est = identification.estimate
 print(f"{est.estimator}: {est.resolution_hz:.4f} Hz bins, {est.n_averages} segments")
 for peak in identification.peaks:
-    print(f"  peak {peak.frequency_hz:.4f} Hz ± {peak.uncertainty_hz:.4f} Hz, "
+    print(f"  peak {peak.frequency_hz:.4f} Hz ± {peak.resolution_hz:.4f} Hz, "
           f"coherence {peak.coherence:.2f}")"""),
     ("code", """\
 h, coherence = est.siso()  # the one channel as 1-D arrays

@@ -83,7 +83,7 @@ def _fits(seconds: float, seeds: int, resolution_hz: float, first: int = 0
         for f in result.fits:
             j = int(np.argmin(np.abs(np.log(reference / f.frequency_hz))))
             if abs(math.log(reference[j] / f.frequency_hz)) < 0.05:
-                out[j] = f.frequency_hz, f.std_hz
+                out[j] = f.frequency_hz, f.frequency_std_hz
         return out
 
     single = np.array([fit([record(100 + s)]) for s in range(first, first + seeds)])

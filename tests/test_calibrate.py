@@ -401,7 +401,7 @@ def test_frequency_table_refusals(tmp_path, body, message):
 def test_table_from_identifications():
     from types import SimpleNamespace
 
-    fit = SimpleNamespace(frequency_hz=0.8, std_hz=1e-3)
+    fit = SimpleNamespace(frequency_hz=0.8, frequency_std_hz=1e-3)
     ident = SimpleNamespace(source="a.csv", elbow_angle_deg=30.0, fits=[fit])
     table = frequency_table_from_identifications([ident], kp=[8.7])
     assert table.iloc[0]["theta2_deg"] == 30.0 and table.iloc[0]["kp_v_per_rad"] == 8.7
@@ -494,7 +494,7 @@ def test_table_from_logs_takes_angle_and_gain_from_each_header(tmp_path, table2)
 
 
 def test_a_resonance_without_a_standard_error_is_left_out_with_a_note():
-    # A fit that ended on a bound of its search has no interval (std_hz NaN): a chi-square
+    # A fit that ended on a bound of its search has no interval (frequency_std_hz NaN): a chi-square
     # term needs a standard error, so the row is dropped and said, not given sigma 0 or
     # refused as a table error; with no usable row at all the reason is the refusal.
     from types import SimpleNamespace
@@ -504,14 +504,14 @@ def test_a_resonance_without_a_standard_error_is_left_out_with_a_note():
 
     fit = SimpleNamespace
     ident = SimpleNamespace(source="rig.csv", elbow_angle_deg=30.0,
-                            fits=[fit(frequency_hz=0.855, std_hz=2e-6),
-                                  fit(frequency_hz=1.93, std_hz=math.nan),
-                                  fit(frequency_hz=4.48, std_hz=5e-6)])
+                            fits=[fit(frequency_hz=0.855, frequency_std_hz=2e-6),
+                                  fit(frequency_hz=1.93, frequency_std_hz=math.nan),
+                                  fit(frequency_hz=4.48, frequency_std_hz=5e-6)])
     table = frequency_table_from_identifications([ident], kp=[8.7])
     assert list(table["frequency_hz"]) == [0.855, 4.48]
     assert len(table.attrs["notes"]) == 1 and "1.93 Hz has no standard error" in \
         table.attrs["notes"][0]
     alone = SimpleNamespace(source="rig.csv", elbow_angle_deg=30.0,
-                            fits=[fit(frequency_hz=1.93, std_hz=math.nan)])
+                            fits=[fit(frequency_hz=1.93, frequency_std_hz=math.nan)])
     with pytest.raises(IdentificationError, match=r"1\.93 Hz has no standard error"):
         frequency_table_from_identifications([alone])

@@ -46,7 +46,9 @@ def test_json_layout_and_all_outputs(tmp_path, capsys, synthetic_log):
     payload = json.loads(out)
     assert payload["resolution_hz"] == pytest.approx(100 / 2048, rel=1e-12)  # rate/nperseg
     assert len(payload["peaks"]) == 3 and len(payload["fit"]) == 3
-    assert {"frequency_hz", "coherence"} <= set(payload["peaks"][0])
+    assert {"frequency_hz", "coherence", "resolution_hz"} <= set(payload["peaks"][0])
+    assert "uncertainty_hz" not in payload["peaks"][0]   # a bin width is resolution_hz
+    assert [fit["mode"] for fit in payload["fit"]] == [1, 2, 3]   # 1-based, as users count
     truth = [m[0] for m in MODES]
     for fit, f_true in zip(payload["fit"], truth, strict=True):
         assert set(fit) >= {"frequency_hz", "damping_ratio", "ci95_hz"}
@@ -55,7 +57,13 @@ def test_json_layout_and_all_outputs(tmp_path, capsys, synthetic_log):
     assert "comparison" not in payload  # no elbow angle in this log
     assert outputs["--plot"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rows = outputs["--csv"].read_text().splitlines()
-    assert rows[0].startswith("kind,index,frequency_hz") and len(rows) == 7
+    assert rows[0].startswith("kind,mode,frequency_hz") and len(rows) == 7
+    table = [row.split(",") for row in rows]
+    assert [row[1] for row in table[1:]] == ["1", "2", "3"] * 2   # peaks, then fits
+    assert all(len(row) == len(table[0]) for row in table)
+    std = table[0].index("frequency_std_hz")
+    for row, fit in zip(table[4:], payload["fit"], strict=True):
+        assert float(row[std]) == pytest.approx(fit["frequency_std_hz"], rel=1e-12)
     sets = pyuff.UFF(str(outputs["--uff"])).read_sets()
     assert [s["func_type"] for s in sets] == [4, 6]  # FRF, coherence
     assert not list(tmp_path.glob(".*.tmp*"))  # no temporary files left

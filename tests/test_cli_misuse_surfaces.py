@@ -520,7 +520,7 @@ def test_overwrite_replaces_every_output_together(case_folder):  # noqa: F811
     (work / "frf.csv").write_text("old frf\n")
     _run_ok(["identify", "log.csv", "--csv", "fit.csv", "--frf-csv", "frf.csv", "--overwrite"],
             work, scratch, outputs=("fit.csv", "frf.csv"))
-    assert (work / "fit.csv").read_text().startswith("kind,index,frequency_hz")
+    assert (work / "fit.csv").read_text().startswith("kind,mode,frequency_hz")
     assert (work / "frf.csv").read_text().startswith("frequency_hz")
 
 

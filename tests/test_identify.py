@@ -143,7 +143,7 @@ def test_peaks_of_the_known_system(record, resolution):
     u, y, sample_rate_hz = record
     est = frf_estimate(u, y, sample_rate_hz, resolution_hz=resolution)
     peaks = pick_peaks(est, 3)
-    assert [p.uncertainty_hz for p in peaks] == [est.resolution_hz] * 3
+    assert [p.resolution_hz for p in peaks] == [est.resolution_hz] * 3
     assert [p.picked_on for p in peaks] == ["|H|"] * 3  # all three are maxima of |H|
     f_peak = np.array([p.frequency_hz for p in peaks])
     # Where |H| of an acceleration mode peaks: f_n / sqrt(1 - 2 zeta^2) (0.21 -> 0.212,
@@ -440,7 +440,7 @@ def test_reported_sigma_against_the_scatter_over_seeds():
         est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.098)
         fits = fit_modes(record_spectrum(u, y, sample_rate_hz), pick_peaks(est, 3))
         f_err.append([x.frequency_hz for x in fits] - TRUE_FREQ)
-        f_std.append([x.std_hz for x in fits])
+        f_std.append([x.frequency_std_hz for x in fits])
     ratio = (np.sqrt(np.mean(np.square(f_std), axis=0))
              / np.sqrt(np.mean(np.square(f_err), axis=0)))
     assert np.all((ratio >= 0.6) & (ratio <= [1.7, 2.0, 1.7])), ratio
@@ -482,10 +482,10 @@ def test_averaging_k_records_shrinks_the_reported_sigma_by_sqrt_k():
     k = 4
     records = [simulate(seed, duration_s=150.0)[:2] for seed in range(10, 10 + k)]
     single = [identify_records([r], 100.0, band=(6.0, 9.0), n_peaks=1,
-                               resolution_hz=0.049).fits[0].std_hz for r in records]
+                               resolution_hz=0.049).fits[0].frequency_std_hz for r in records]
     joint = identify_records(records, 100.0, band=(6.0, 9.0), n_peaks=1, resolution_hz=0.049)
     assert joint.estimate.n_records == k
     assert joint.estimate.n_averages == k * ((15_000 - 2048) // 1024 + 1)
-    ratio = np.mean(single) / joint.fits[0].std_hz
+    ratio = np.mean(single) / joint.fits[0].frequency_std_hz
     assert ratio == pytest.approx(math.sqrt(k), rel=0.2)
-    assert abs(joint.fits[0].frequency_hz - TRUE_FREQ[2]) < 4 * joint.fits[0].std_hz
+    assert abs(joint.fits[0].frequency_hz - TRUE_FREQ[2]) < 4 * joint.fits[0].frequency_std_hz

@@ -97,7 +97,7 @@ def test_fit_ending_on_the_damping_bound_is_marked_and_has_no_interval():
     u, y = _one_mode(1e-5, seed=1)
     fit, = fit_modes(record_spectrum(u, y, RATE_HZ), [Peak(5.0, 1.0, 1.0, 0.05, 100, 1.0)])
     assert fit.at_bound is not None and "damping ratio at the lower bound" in fit.at_bound
-    assert all(math.isnan(x) for x in (*fit.ci95_damping, *fit.ci95_hz, fit.std_damping))
+    assert all(math.isnan(x) for x in (*fit.ci95_damping, *fit.ci95_hz, fit.damping_ratio_std))
     assert fit.ci_method.startswith("none")
 
 

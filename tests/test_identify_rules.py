@@ -157,7 +157,7 @@ def test_lowest_fit_frequency_is_where_the_fit_starts_to_refuse(log_200s):
     assert 0.02 < floor < 0.1   # 10-11 record bins of 0.005 Hz
 
     def peak(f):
-        return Peak(frequency_hz=f, magnitude=1.0, coherence=1.0, uncertainty_hz=0.0122,
+        return Peak(frequency_hz=f, magnitude=1.0, coherence=1.0, resolution_hz=0.0122,
                     index=0, prominence=1.0)
 
     fit_modes(spectrum, [peak(1.02 * floor)])   # no error

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from flexarm.cli import main
-from flexarm.identify import identify_log
+from flexarm.identify import SSIOptions, identify_log
 from flexarm.identify.modalfit import ModalFitResult
 from flexarm.identify.peaks import Peak
 from flexarm.identify.records.logs import read_log
@@ -104,8 +104,8 @@ def hits():
     out = []
     for path in HITS:
         log = read_log(path, columns=COLUMNS)
-        out.append(identify_log(log, method="ssi", band=(600.0, 1000.0), resolution_hz=3.125,
-                                window="boxcar", orders=range(2, 81, 2)))
+        out.append(identify_log(log, method=SSIOptions(orders=range(2, 81, 2)),
+                                band=(600.0, 1000.0), resolution_hz=3.125, window="boxcar"))
     return out
 
 

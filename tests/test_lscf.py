@@ -204,7 +204,7 @@ def test_selected_poles_at_40_db_accuracy_and_shapes(forty_db_results):
         # mode shapes from the residue fit: measured 1 - MAC <= 1e-6 (strong), 2.4e-3 (weak)
         for k in range(5):
             assert mac(p[k].mode_shape, PSI[k]) >= 0.99
-        assert all(q.frequency_std_hz >= 0 and q.damping_std >= 0 for q in p)
+        assert all(q.frequency_std_hz >= 0 and q.damping_ratio_std >= 0 for q in p)
         assert all(q.n_stable_orders >= 0.5 * len(ORDERS) for q in p)
 
 

@@ -74,7 +74,7 @@ import pytest
 
 from flexarm import default_parameters
 from flexarm.compare import model_frequencies
-from flexarm.identify import fit_modes, frf_estimate, record_spectrum
+from flexarm.identify import LSCFOptions, fit_modes, frf_estimate, record_spectrum
 from flexarm.identify.lscf import fit_start, lscf
 from flexarm.paper import RESOLUTIONS_HZ
 from flexarm.simulate import simulate_experiment
@@ -282,7 +282,7 @@ def test_model_supported_selection_through_identify_over_24_logs(resolution_hz):
         for seed in FEW_SEEDS:
             u, y = _record(theta2_deg, seed)
             result = identify(u, y, 100.0, resolution_hz=resolution_hz, band=BAND,
-                              method="lscf", model_hz=truth)
+                              method=LSCFOptions(model_hz=truth))
             bin_hz = result.estimate.resolution_hz
             poles = [p for p in result.lscf.poles if 0.1 <= p.frequency_hz <= 6.0]
             assert sorted(p.model_mode for p in poles) == [0, 1, 2], (theta2_deg, seed)
@@ -338,7 +338,7 @@ def test_fit_start_of_a_selected_pole():
     result, bin_hz = _lscf(45.0, 0, RESOLUTIONS_HZ[0])
     peaks = fit_start(result)
     assert [p.frequency_hz for p in peaks] == [p.frequency_hz for p in result.poles]
-    assert all(p.uncertainty_hz == pytest.approx(bin_hz) for p in peaks)
+    assert all(p.resolution_hz == pytest.approx(bin_hz) for p in peaks)
 
 
 @pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
@@ -353,9 +353,9 @@ def test_identify_method_lscf_is_the_same_pipeline(resolution_hz):
     truth = _truth(45.0)
     reference, bin_hz = _lscf(45.0, 0, resolution_hz, MODEL_RULE)
     for seed in (False, True):
-        result = identify(u, y, 100.0, resolution_hz=resolution_hz, band=BAND, method="lscf",
-                          orders=ORDERS[resolution_hz], lscf_weights="coherence",
-                          model_hz=truth, seed_from_model=seed)
+        result = identify(u, y, 100.0, resolution_hz=resolution_hz, band=BAND,
+                          method=LSCFOptions(orders=ORDERS[resolution_hz], weights="coherence",
+                                             model_hz=truth, seed_from_model=seed))
         assert [p.frequency_hz for p in result.lscf.poles] == pytest.approx(
             [p.frequency_hz for p in reference.poles], rel=1e-12)
         missing = [f"model mode {j + 1} at {truth[j]:.4f} Hz not selected by the diagram"

@@ -152,7 +152,7 @@ def test_mode_1_on_the_flank_is_read_off_the_displacement_like_frf():
     on_flank = [p for p in picked if p.picked_on == "|H|/omega^2"]
     assert len(on_flank) >= 3, picked
     for p in on_flank:
-        assert abs(p.frequency_hz - f_true[0]) <= p.uncertainty_hz
+        assert abs(p.frequency_hz - f_true[0]) <= p.resolution_hz
 
 
 @pytest.mark.parametrize("resolution_hz", RESOLUTIONS, ids=["0.049Hz", "0.098Hz"])
@@ -189,7 +189,7 @@ def test_reported_sigma_against_the_scatter_over_seeds():
             for seed in FEW_SEEDS:
                 fit = _identify(theta2_deg, seed, 0.049).fits[mode]
                 err.append(fit.frequency_hz - f_true[mode])
-                std.append(fit.std_hz)
+                std.append(fit.frequency_std_hz)
         ratios.append(math.sqrt(np.mean(np.square(std)) / np.mean(np.square(err))))
     assert np.all((np.array(ratios) >= 0.6) & (np.array(ratios) <= 1.7)), ratios
 

@@ -496,7 +496,7 @@ def frequency_table_from_identifications(
         if not ident.fits:
             raise IdentificationError(f"{name}: no fitted resonance to calibrate on")
         for fit in ident.fits:
-            if not (math.isfinite(fit.std_hz) and fit.std_hz > 0):
+            if not (math.isfinite(fit.frequency_std_hz) and fit.frequency_std_hz > 0):
                 # no interval (a fit ended on a bound of its search): a chi-square term needs
                 # a standard error, and zero or an invented one would be a silent assumption
                 dropped.append(f"{name}: the resonance at {fit.frequency_hz:.6g} Hz has no "
@@ -505,7 +505,7 @@ def frequency_table_from_identifications(
             rows.append({"theta2_deg": float(angle),
                          "kp_v_per_rad": math.nan if kp[i] is None else float(kp[i]),
                          "mode": None, "frequency_hz": fit.frequency_hz,
-                         "sigma_hz": fit.std_hz, "source": name})
+                         "sigma_hz": fit.frequency_std_hz, "source": name})
     if not rows:
         raise IdentificationError("; ".join(dropped) or "no fitted resonance to calibrate on")
     table = _check_table(pd.DataFrame(rows), "identifications")

@@ -84,14 +84,14 @@ def _write_csv(result, path: Path) -> None:
     """Peaks and fits as CSV (the columns of ``identify --csv``)."""
     with atomic_write(path) as handle:
         writer = csv.writer(handle, lineterminator="\n")
-        writer.writerow(["kind", "index", "frequency_hz", "magnitude", "coherence",
-                         "uncertainty_hz", "damping_ratio", "ci95_low_hz", "ci95_high_hz",
-                         "ci95_damping_low", "ci95_damping_high"])
+        writer.writerow(["kind", "mode", "frequency_hz", "magnitude", "coherence",
+                         "resolution_hz", "frequency_std_hz", "damping_ratio", "ci95_low_hz",
+                         "ci95_high_hz", "ci95_damping_low", "ci95_damping_high"])
         for i, p in enumerate(result.peaks, start=1):
             writer.writerow(["peak", i, repr(p.frequency_hz), repr(p.magnitude),
-                             repr(p.coherence), repr(p.uncertainty_hz), "", "", "", "", ""])
+                             repr(p.coherence), repr(p.resolution_hz), "", "", "", "", "", ""])
         for i, f in enumerate(result.fits, start=1):
-            writer.writerow(["fit", i, repr(f.frequency_hz), "", "", repr(f.std_hz),
+            writer.writerow(["fit", i, repr(f.frequency_hz), "", "", "", repr(f.frequency_std_hz),
                              repr(f.damping_ratio), repr(f.ci95_hz[0]), repr(f.ci95_hz[1]),
                              repr(f.ci95_damping[0]), repr(f.ci95_damping[1])])
 

@@ -263,14 +263,14 @@ def _cli_words(note: str) -> str:
 def _write_csv(identification, path: Path) -> None:
     with atomic_write(path) as handle:
         writer = csv.writer(handle, lineterminator="\n")
-        writer.writerow(["kind", "index", "frequency_hz", "magnitude", "coherence",
-                         "uncertainty_hz", "damping_ratio", "ci95_low_hz", "ci95_high_hz",
-                         "ci95_damping_low", "ci95_damping_high"])
+        writer.writerow(["kind", "mode", "frequency_hz", "magnitude", "coherence",
+                         "resolution_hz", "frequency_std_hz", "damping_ratio", "ci95_low_hz",
+                         "ci95_high_hz", "ci95_damping_low", "ci95_damping_high"])
         for i, p in enumerate(identification.peaks, start=1):
             writer.writerow(["peak", i, repr(p.frequency_hz), repr(p.magnitude),
-                             repr(p.coherence), repr(p.uncertainty_hz), "", "", "", "", ""])
+                             repr(p.coherence), repr(p.resolution_hz), "", "", "", "", "", ""])
         for i, f in enumerate(identification.fits, start=1):
-            writer.writerow(["fit", i, repr(f.frequency_hz), "", "", repr(f.std_hz),
+            writer.writerow(["fit", i, repr(f.frequency_hz), "", "", "", repr(f.frequency_std_hz),
                              repr(f.damping_ratio), repr(f.ci95_hz[0]), repr(f.ci95_hz[1]),
                              repr(f.ci95_damping[0]), repr(f.ci95_damping[1])])
 
@@ -936,14 +936,18 @@ def run(args: argparse.Namespace) -> int:
                  "stabilisation diagram, then the whole-record fit from its selected poles")
     try:
         if args.method in ("lscf", "ssi"):
+            from flexarm.identify import LSCFOptions, SSIOptions
+
+            options = (LSCFOptions(orders=args.orders, model_hz=model_hz,
+                                   seed_from_model=args.seed_from_model,
+                                   diagram=args.lscf_diagram,
+                                   **({"model_support": None} if args.no_model_support
+                                      else {}))
+                       if args.method == "lscf" else SSIOptions(orders=args.orders))
             identification = identify_log(
                 log, resolution_hz=args.resolution, n_peaks=args.n_peaks, band=args.band,
                 exclude=args.exclude, estimator=args.estimator, window=args.window,
-                anti_alias_hz=args.anti_alias, method=args.method, orders=args.orders,
-                model_hz=model_hz if args.method == "lscf" else None,
-                seed_from_model=args.seed_from_model,
-                **({"lscf_diagram": args.lscf_diagram} if args.method == "lscf" else {}),
-                **({"model_support": None} if args.no_model_support else {}))
+                anti_alias_hz=args.anti_alias, method=options)
         elif used == "both":
             identification = identify_two_inputs(
                 [(entry.voltage_v, entry.voltage2_v, entry.tip_accel_m_s2) for entry in logs],

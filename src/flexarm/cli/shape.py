@@ -135,8 +135,8 @@ def _from_logs(args) -> list[dict]:
         chosen = [fits[m - 1] for m in args.modes]
         f = np.array([fit.frequency_hz for fit in chosen])
         z = np.array([fit.damping_ratio for fit in chosen])
-        sf = np.array([fit.std_hz for fit in chosen])
-        sz = np.array([fit.std_damping for fit in chosen])
+        sf = np.array([fit.frequency_std_hz for fit in chosen])
+        sz = np.array([fit.damping_ratio_std for fit in chosen])
         shaper = design(args.shaper, f, z, vibration_tolerance=args.tolerance)
         bound = guaranteed_residual(shaper, np.column_stack([f - Z95 * sf, f + Z95 * sf]),
                                     np.column_stack([z - Z95 * sz, z + Z95 * sz]))

@@ -37,6 +37,8 @@ from flexarm.identify.modalfit import ModalFitResult, fit_modes
 from flexarm.identify.peaks import PassedOver, Peak, PeakSearch, pick_peaks, search_peaks
 from flexarm.identify.pipeline import (
     Identification,
+    LSCFOptions,
+    SSIOptions,
     anti_alias_from_metadata,
     identify,
     identify_log,
@@ -64,12 +66,14 @@ __all__ = [
     "SISO",
     "FRFIdentification",
     "Identification",
+    "LSCFOptions",
     "ModalFitResult",
     "ModeShapes",
     "PassedOver",
     "Peak",
     "PeakSearch",
     "RecordSpectrum",
+    "SSIOptions",
     "anti_alias_from_metadata",
     "default_band",
     "default_nperseg",

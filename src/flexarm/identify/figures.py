@@ -16,10 +16,12 @@ from flexarm.errors import OutputError, ParameterError
 from flexarm.tools import atomic_path
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
     from flexarm.identify.pipeline import Identification
 
-__all__ = ["AXIS_SCALES", "FIGURE_FORMATS", "frf_axis_label", "plot_channel_shapes",
-           "plot_identification"]
+__all__ = ["AXIS_SCALES", "FIGURE_FORMATS", "frf_axis_label", "identification_axes",
+           "plot_channel_shapes", "plot_identification"]
 
 FIGURE_FORMATS = ("png", "pdf", "svg")  # matplotlib savefig formats, from the suffix
 AXIS_SCALES = ("linear", "log")
@@ -72,6 +74,82 @@ def _fitted_modes(fits, frequency_hz: np.ndarray) -> np.ndarray | None:
         total += r / (s - p) + np.conj(r) / (s - np.conj(p))
         used += 1
     return total if used else None
+
+
+def identification_axes(identification: Identification, ax: Axes | None = None) -> Axes:
+    """|H| of the estimate with the fitted modes' curve and each mode's 95 % interval.
+
+    The axes-level picture behind :meth:`Identification.plot
+    <flexarm.identify.Identification.plot>`: the Welch |H| (log scale), the picked peaks,
+    the FRF of the fitted modes alone (poles and residues, no residual terms, so it follows
+    |H| near the modes only) and, per fitted mode, its natural frequency (dashed) with its
+    95 % interval as a band and as an error bar above the curve, at least 0.4 % of the axis
+    wide so that an interval narrower than a line stays visible. A fit without an interval
+    (it ended on a bound) has its line and no band.
+
+    Parameters
+    ----------
+    identification : Identification
+        The result to draw (one input and one output).
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw on; default a new ``matplotlib.figure.Figure``'s.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes drawn on.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexarm.identify import identify
+    >>> u = np.random.default_rng(0).standard_normal(8192)
+    >>> y = np.convolve(u, [1.0, -1.8, 0.95], "same")
+    >>> ax = identification_axes(identify(u, y, 100.0, n_peaks=1, fit=False, band=(1.0, 40.0)))
+    >>> ax.get_xlabel()
+    'frequency [Hz]'
+    """
+    if ax is None:
+        from matplotlib.figure import Figure
+
+        ax = Figure(figsize=(8.0, 4.5), layout="constrained").add_subplot()
+    est = identification.estimate
+    fits, peaks = identification.fits, identification.peaks
+    h = est.siso().frf
+    frequency_hz = est.frequency_hz[1:]
+    f_top = max([p.frequency_hz for p in peaks] + [f.frequency_hz for f in fits]
+                + [est.resolution_hz])
+    f_max = min(frequency_hz[-1], 1.5 * f_top)
+    shown = frequency_hz <= f_max
+    f = frequency_hz[shown]
+    ax.semilogy(f, np.abs(h[1:][shown]), color="C0", lw=1,
+                label=f"{est.estimator} ({est.resolution_hz:.4g} Hz bins, "
+                      f"{est.n_averages} segments)")
+    ax.plot([p.frequency_hz for p in peaks], [p.magnitude for p in peaks], "o", color="C1",
+            label="picked peaks")
+    fitted = _fitted_modes(fits, f)
+    if fitted is not None:
+        ax.plot(f, np.abs(fitted), color="C2", lw=1, alpha=0.9,
+                label="fitted modes (poles and residues, no residual terms)")
+    for i, fit in enumerate(fits):
+        lo, hi = fit.ci95_hz
+        ax.axvline(fit.frequency_hz, color="C2", lw=1, ls="--",
+                   label="fitted $f_n$ with its 95% interval" if i == 0 else None)
+        if np.isfinite(lo) and np.isfinite(hi):
+            ax.axvspan(lo, hi, color="C2", alpha=0.35, lw=0)
+            half = max(0.5 * (hi - lo), 0.002 * f_max)
+            ax.errorbar([fit.frequency_hz], [0.93], xerr=[[half], [half]], color="C2",
+                        capsize=3, lw=1.5, transform=ax.get_xaxis_transform())
+            ax.annotate(f"{fit.frequency_hz:.6g} Hz\n± {0.5 * (hi - lo):.2g} (95%)",
+                        (fit.frequency_hz, 0.9), xycoords=("data", "axes fraction"),
+                        xytext=(3, -3 - 24 * (i % 2)), textcoords="offset points",
+                        va="top", fontsize="x-small", color="C2")
+    ax.set_xlim(0, f_max)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel(frf_axis_label(identification.input_name, identification.output_name))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="lower right", fontsize="x-small")
+    return ax
 
 
 def plot_identification(identification: Identification, path: str | Path, *,

@@ -180,7 +180,7 @@ class FRFIdentification:
             "band_hz": list(self.band_hz),
             "peaks": [{"frequency_hz": p.frequency_hz, "magnitude": p.magnitude,
                        "coherence": p.coherence if known else None,
-                       "uncertainty_hz": p.uncertainty_hz, "picked_on": p.picked_on}
+                       "resolution_hz": p.resolution_hz, "picked_on": p.picked_on}
                       for p in self.peaks],
             "fit": fits,
         }
@@ -275,7 +275,7 @@ def pick_peaks_frf(frf: FRF, n_peaks: int, *, band: tuple[float, float] | None =
     list of Peak
         At most ``n_peaks``, in order of frequency; ``magnitude`` is the summed curve there
         [-], ``coherence`` the mean coherence of the FRFs (NaN if not known),
-        ``uncertainty_hz`` the bin width.
+        ``resolution_hz`` the bin width.
 
     Raises
     ------
@@ -314,7 +314,7 @@ def pick_peaks_frf(frf: FRF, n_peaks: int, *, band: tuple[float, float] | None =
     coherence = np.nanmean(frf.coherence, axis=1) if np.any(np.isfinite(frf.coherence)) \
         else np.full(f.size, np.nan)
     return [Peak(frequency_hz=float(f[i]), magnitude=float(curve[i]),
-                 coherence=float(coherence[i]), uncertainty_hz=float(frf.resolution_hz),
+                 coherence=float(coherence[i]), resolution_hz=float(frf.resolution_hz),
                  index=int(i), prominence=float(p), picked_on=_PICKED_ON[0])
             for i, p in sorted(found[:n_peaks])]
 
@@ -349,7 +349,7 @@ class _FRFBand:
 def _start(f, h, usable, curve, peak: Peak, df: float):
     """Starting (f_n, zeta) for one peak: the summed curve's highest bin within 1.5 bins,
     its half-power damping, then the best single-mode fit on a grid around it."""
-    near_peak = usable & (np.abs(f - peak.frequency_hz) <= 1.5 * peak.uncertainty_hz + 1e-12)
+    near_peak = usable & (np.abs(f - peak.frequency_hz) <= 1.5 * peak.resolution_hz + 1e-12)
     i_start = (int(np.flatnonzero(near_peak)[np.argmax(curve[near_peak])]) if near_peak.any()
                else int(np.argmin(np.abs(f - peak.frequency_hz))))
     f_start = float(f[i_start])
@@ -483,7 +483,7 @@ def fit_modes_frf(frf: FRF, peaks: Sequence[Peak], *,
     order = np.argsort([p.frequency_hz for p in peaks], kind="stable")
     ordered = [peaks[i] for i in order]
     f_peak = np.array([p.frequency_hz for p in ordered])
-    reach = 0.3 * f_peak + 3 * np.array([p.uncertainty_hz for p in ordered])
+    reach = 0.3 * f_peak + 3 * np.array([p.resolution_hz for p in ordered])
     mid = 0.5 * (f_peak[1:] + f_peak[:-1])
     lower = np.maximum(f_peak - reach, np.concatenate([[0.5 * df], mid]))
     upper = np.minimum(f_peak + reach, np.concatenate([mid, [f[-1]]]))
@@ -526,7 +526,8 @@ def fit_modes_frf(frf: FRF, peaks: Sequence[Peak], *,
             ci95_hz=(float(fm - z95 * sf), float(fm + z95 * sf)),
             ci95_damping=((math.nan, math.nan) if bound is not None
                           else (float(max(0.0, zm - z95 * sz)), float(zm + z95 * sz))),
-            std_hz=float(sf), std_damping=float(sz), residue=complex(fit["residues"][0]),
+            frequency_std_hz=float(sf), damping_ratio_std=float(sz),
+            residue=complex(fit["residues"][0]),
             peak_frequency_hz=ordered[m].frequency_hz,
             ci_method="covariance" if bound is None else "none: the fit ended on a bound",
             band_hz=fit["band"], n_bins=fit["n_bins"], resolution_hz=df, at_bound=bound)
@@ -551,7 +552,7 @@ def _pole_starts(frf: FRF, result: LSCFResult, exclude) -> list[Peak]:
             continue
         i = int(np.argmin(np.abs(f - pole.frequency_hz)))
         starts.append(Peak(frequency_hz=float(pole.frequency_hz), magnitude=float(curve[i]),
-                           coherence=float(coherence[i]), uncertainty_hz=float(frf.resolution_hz),
+                           coherence=float(coherence[i]), resolution_hz=float(frf.resolution_hz),
                            index=i, prominence=0.0, picked_on=_PICKED_ON[0]))
     return sorted(starts, key=lambda p: p.frequency_hz)
 

@@ -956,7 +956,7 @@ class SelectedPole:
         poles in the model's interval were stable.
     frequency_std_hz : float
         Standard deviation of the frequency over the cluster [Hz].
-    damping_std : float
+    damping_ratio_std : float
         Standard deviation of the damping ratio over the cluster [-].
     median_order : float
         Median model order of the cluster (where the diagram draws it).
@@ -987,7 +987,7 @@ class SelectedPole:
     pole: complex
     n_stable_orders: int
     frequency_std_hz: float
-    damping_std: float
+    damping_ratio_std: float
     median_order: float
     mode_shape: np.ndarray
     residue: np.ndarray
@@ -1003,7 +1003,7 @@ class SelectedPole:
         -------
         pandas.DataFrame
             Columns frequency_hz, damping_ratio, n_stable_orders, n_orders,
-            frequency_std_hz, damping_std, median_order, model_mode, contribution, support.
+            frequency_std_hz, damping_ratio_std, median_order, model_mode, contribution, support.
         """
         import pandas as pd
 
@@ -1012,7 +1012,7 @@ class SelectedPole:
                               "n_stable_orders": self.n_stable_orders,
                               "n_orders": self.n_orders,
                               "frequency_std_hz": self.frequency_std_hz,
-                              "damping_std": self.damping_std,
+                              "damping_ratio_std": self.damping_ratio_std,
                               "median_order": self.median_order,
                               "model_mode": self.model_mode,
                               "contribution": self.contribution,
@@ -1236,7 +1236,7 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
                                 pole=complex(fit.pole[k]), n_stable_orders=c.n_stable,
                                 n_orders=c.n_orders,
                                 frequency_std_hz=c.frequency_std_hz,
-                                damping_std=c.damping_std, median_order=c.median_order,
+                                damping_ratio_std=c.damping_ratio_std, median_order=c.median_order,
                                 mode_shape=fit.mode_shape[k], residue=fit.residues[k],
                                 model_mode=c.model_mode,
                                 contribution=float(contribution[k]), support=c.support))
@@ -1252,7 +1252,7 @@ class _Candidate:
     n_orders: int
     n_stable: int
     frequency_std_hz: float
-    damping_std: float
+    damping_ratio_std: float
     median_order: float
     support: str
     model_mode: int | None
@@ -1355,7 +1355,7 @@ class LSCFResult:
         pandas.DataFrame
             One row per selected pole (``kind`` "selected") and per model mode not found
             (``kind`` "not found"), columns kind, frequency_hz, damping_ratio,
-            n_stable_orders, n_orders, frequency_std_hz, damping_std, model_mode,
+            n_stable_orders, n_orders, frequency_std_hz, damping_ratio_std, model_mode,
             model_frequency_hz, support (``"data"`` or ``"model"``, see
             :class:`SelectedPole`).
         """
@@ -1366,7 +1366,8 @@ class LSCFResult:
             rows.append({"kind": "selected", "frequency_hz": p.frequency_hz,
                          "damping_ratio": p.damping_ratio, "n_stable_orders": p.n_stable_orders,
                          "n_orders": p.n_orders,
-                         "frequency_std_hz": p.frequency_std_hz, "damping_std": p.damping_std,
+                         "frequency_std_hz": p.frequency_std_hz,
+                         "damping_ratio_std": p.damping_ratio_std,
                          "model_mode": p.model_mode,
                          "model_frequency_hz": (None if p.model_mode is None
                                                 else float(self.expected_hz[p.model_mode, 0])),
@@ -1374,10 +1375,10 @@ class LSCFResult:
         for j in self.not_found:
             rows.append({"kind": "not found", "frequency_hz": None, "damping_ratio": None,
                          "n_stable_orders": 0, "n_orders": 0, "frequency_std_hz": None,
-                         "damping_std": None, "model_mode": j,
+                         "damping_ratio_std": None, "model_mode": j,
                          "model_frequency_hz": float(self.expected_hz[j, 0]), "support": None})
         columns = ["kind", "frequency_hz", "damping_ratio", "n_stable_orders", "n_orders",
-                   "frequency_std_hz", "damping_std", "model_mode", "model_frequency_hz",
+                   "frequency_std_hz", "damping_ratio_std", "model_mode", "model_frequency_hz",
                    "support"]
         return pd.DataFrame(rows, columns=columns)
 
@@ -1414,7 +1415,7 @@ class LSCFResult:
             Column ``kind``: ``"pole"`` rows (order, frequency_hz, damping_ratio,
             mac_previous, stable_frequency, stable_damping, stable_vector, stable),
             ``"selected"`` rows (frequency_hz, damping_ratio, n_stable_orders,
-            frequency_std_hz, damping_std, order = median order, model_mode numbered from
+            frequency_std_hz, damping_ratio_std, order = median order, model_mode numbered from
             1, support ``"data"`` or ``"model"``), ``"model"`` rows (label, model_mode,
             frequency_hz) and ``"frf"`` rows (frequency_hz, sum_abs_frf, coherence) for the
             band.
@@ -1430,7 +1431,7 @@ class LSCFResult:
                                   "n_stable_orders": p.n_stable_orders,
                                   "n_orders": p.n_orders,
                                   "frequency_std_hz": p.frequency_std_hz,
-                                  "damping_std": p.damping_std,
+                                  "damping_ratio_std": p.damping_ratio_std,
                                   "model_mode": None if p.model_mode is None
                                   else p.model_mode + 1, "support": p.support}
                                  for p in self.poles])
@@ -1447,7 +1448,7 @@ class LSCFResult:
                                           else d.coherence[shown])})
         columns = ["kind", "order", "frequency_hz", "damping_ratio", "mac_previous",
                    "stable_frequency", "stable_damping", "stable_vector", "stable",
-                   "n_stable_orders", "n_orders", "frequency_std_hz", "damping_std",
+                   "n_stable_orders", "n_orders", "frequency_std_hz", "damping_ratio_std",
                    "model_mode", "support", "label", "sum_abs_frf", "coherence"]
         parts = [t for t in (poles, selected, pd.DataFrame(models), frf) if not t.empty]
         table = pd.concat(parts, ignore_index=True).reindex(columns=columns)
@@ -1576,7 +1577,7 @@ def fit_start(result: LSCFResult, *, model_seeds: bool = False) -> list[Peak]:
     -------
     list of flexarm.identify.Peak
         By frequency. For each selected pole: ``frequency_hz`` its natural frequency,
-        ``uncertainty_hz`` the bin width of the FRF the diagram was built from (the fit looks
+        ``resolution_hz`` the bin width of the FRF the diagram was built from (the fit looks
         for its start within 1.5 of it), ``magnitude`` and ``coherence`` those of the nearest
         bin, ``prominence`` NaN (no peak was picked), ``picked_on`` ``"|H|"``.
 
@@ -1612,13 +1613,13 @@ def fit_start(result: LSCFResult, *, model_seeds: bool = False) -> list[Peak]:
         coherence = math.nan if diagram.coherence is None else float(diagram.coherence[i])
         peaks.append(Peak(frequency_hz=float(pole.frequency_hz),
                           magnitude=float(np.abs(diagram.frf[i, 0, 0])), coherence=coherence,
-                          uncertainty_hz=bin_hz, index=i, prominence=math.nan))
+                          resolution_hz=bin_hz, index=i, prominence=math.nan))
     if model_seeds and result.expected_hz is not None:
         for j in result.not_found:
             f = float(result.expected_hz[j, 0])
             i = int(np.argmin(np.abs(f_grid - f)))
             coherence = math.nan if diagram.coherence is None else float(diagram.coherence[i])
             peaks.append(Peak(frequency_hz=f, magnitude=float(np.abs(diagram.frf[i, 0, 0])),
-                              coherence=coherence, uncertainty_hz=bin_hz, index=i,
+                              coherence=coherence, resolution_hz=bin_hz, index=i,
                               prominence=0.0, picked_on="|H|/omega^2"))
     return sorted(peaks, key=lambda p: p.frequency_hz)

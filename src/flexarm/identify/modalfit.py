@@ -85,8 +85,9 @@ class ModalFitResult:
         95% confidence interval of ``frequency_hz`` [Hz].
     ci95_damping : tuple of float
         95% confidence interval of ``damping_ratio`` [-].
-    std_hz, std_damping : float
-        Standard errors [Hz], [-].
+    frequency_std_hz, damping_ratio_std : float
+        Standard errors of ``frequency_hz`` [Hz] and ``damping_ratio`` [-]; NaN where no
+        interval could be formed (``at_bound``).
     residue : complex
         Residue :math:`r_m` of the pole with positive imaginary part
         [output unit·rad/s / input unit].
@@ -110,8 +111,8 @@ class ModalFitResult:
     damping_ratio: float
     ci95_hz: tuple[float, float]
     ci95_damping: tuple[float, float]
-    std_hz: float
-    std_damping: float
+    frequency_std_hz: float
+    damping_ratio_std: float
     residue: complex
     peak_frequency_hz: float
     ci_method: str
@@ -119,6 +120,15 @@ class ModalFitResult:
     n_bins: int = 0
     resolution_hz: float = math.nan
     at_bound: str | None = None
+
+    @property
+    def pole(self) -> complex:
+        r"""The continuous pole :math:`p = 2\pi f_n (-\zeta + i\sqrt{1-\zeta^2})` with
+        positive imaginary part [rad/s] (named as :attr:`flexarm.poles.Poles.poles` and the
+        stabilisation diagram's selected poles)."""
+        omega = 2 * math.pi * self.frequency_hz
+        zeta = self.damping_ratio
+        return complex(omega * -zeta, omega * math.sqrt(max(0.0, 1.0 - zeta**2)))
 
     @property
     def damped_frequency_hz(self) -> float:
@@ -139,7 +149,8 @@ class ModalFitResult:
             "frequency_hz": self.frequency_hz, "damping_ratio": self.damping_ratio,
             "ci95_low_hz": self.ci95_hz[0], "ci95_high_hz": self.ci95_hz[1],
             "ci95_damping_low": self.ci95_damping[0], "ci95_damping_high": self.ci95_damping[1],
-            "std_hz": self.std_hz, "std_damping": self.std_damping,
+            "frequency_std_hz": self.frequency_std_hz,
+            "damping_ratio_std": self.damping_ratio_std,
             "residue_re": self.residue.real, "residue_im": self.residue.imag,
             "peak_frequency_hz": self.peak_frequency_hz, "ci_method": self.ci_method,
             "band_low_hz": self.band_hz[0], "band_high_hz": self.band_hz[1],
@@ -650,13 +661,13 @@ def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequen
     order = np.argsort([p.frequency_hz for p in peaks], kind="stable")
     ordered = [peaks[i] for i in order]
     f_peak = np.array([p.frequency_hz for p in ordered])
-    reach = 0.3 * f_peak + 3 * np.array([p.uncertainty_hz for p in ordered])
+    reach = 0.3 * f_peak + 3 * np.array([p.resolution_hz for p in ordered])
     mid = 0.5 * (f_peak[1:] + f_peak[:-1])
     lower = np.maximum(f_peak - reach, np.concatenate([[0.5 * df], mid]))
     upper = np.minimum(f_peak + reach, np.concatenate([mid, [frequency_hz[-1]]]))
     smooth = _smoothed_frf(spectra)
     # The start is looked for within 1.5 peak bins (and above half the peak frequency).
-    bins = np.array([p.uncertainty_hz for p in ordered])
+    bins = np.array([p.resolution_hz for p in ordered])
     look_lo = np.maximum(lower, np.maximum(f_peak - 1.5 * bins, 0.5 * f_peak))
     look_hi = np.minimum(upper, f_peak + 1.5 * bins)
     starts = [_start(spectra, usable, smooth, p, (lo, hi))
@@ -698,7 +709,8 @@ def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequen
             ci95_hz=(float(f - z95 * sf), float(f + z95 * sf)),
             ci95_damping=((math.nan, math.nan) if bound is not None
                           else (float(max(0.0, z - z95 * sz)), float(z + z95 * sz))),
-            std_hz=float(sf), std_damping=float(sz), residue=complex(fit["residue"]) * ratio,
+            frequency_std_hz=float(sf), damping_ratio_std=float(sz),
+            residue=complex(fit["residue"]) * ratio,
             peak_frequency_hz=ordered[m].frequency_hz,
             ci_method="covariance" if bound is None else "none: the fit ended on a bound",
             band_hz=fit["band"], n_bins=fit["n_bins"], resolution_hz=df, at_bound=bound)

@@ -48,7 +48,7 @@ class Peak:
         :math:`|H|` there [output unit / input unit].
     coherence : float
         Coherence there [-].
-    uncertainty_hz : float
+    resolution_hz : float
         The bin width [Hz]: a raw peak is known to ± one bin.
     index : int
         Bin index.
@@ -64,7 +64,7 @@ class Peak:
     frequency_hz: float
     magnitude: float
     coherence: float
-    uncertainty_hz: float
+    resolution_hz: float
     index: int
     prominence: float
     picked_on: str = "|H|"
@@ -375,7 +375,7 @@ def search_peaks(estimate: FRF, n_peaks: int, *,
     passed += [PassedOver(float(frequency_hz[i]), float(coherence[i]), prom, "rank")
                for i, prom, _ in found[n_peaks:]]
     peaks = [Peak(frequency_hz=float(frequency_hz[i]), magnitude=float(magnitude[i]),
-                  coherence=float(coherence[i]), uncertainty_hz=estimate.resolution_hz,
+                  coherence=float(coherence[i]), resolution_hz=estimate.resolution_hz,
                   index=i, prominence=prom, picked_on=kind) for i, prom, kind in chosen]
     return PeakSearch(peaks=peaks, passed_over=sorted(passed, key=lambda p: p.frequency_hz),
                       band_hz=(float(lo), float(hi)), min_coherence=float(min_coherence),

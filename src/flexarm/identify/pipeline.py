@@ -36,6 +36,8 @@ pd = lazy_module("pandas")
 _HZ = re.compile(r"(?<![-+.0-9])([0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)\s*Hz\b")
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
     from flexarm.identify.lscf import LSCFResult
     from flexarm.identify.records.logs import Log
 
@@ -51,8 +53,8 @@ _MAX_DEFAULT_ORDER = 40
 # model_support; measured on the virtual logs, docs/identification.md section 10)
 _MODEL_SUPPORT = 1.0
 
-__all__ = ["Identification", "anti_alias_from_metadata", "identify", "identify_log",
-           "identify_records", "identify_two_inputs"]
+__all__ = ["Identification", "LSCFOptions", "SSIOptions", "anti_alias_from_metadata",
+           "identify", "identify_log", "identify_records", "identify_two_inputs"]
 
 # --- one call from a log --------------------------------------------------------------------
 
@@ -93,6 +95,27 @@ class Identification:
     skipped: tuple[Peak, ...] = ()
     frf_matrix: FRF | None = field(default=None, repr=False)
 
+    def plot(self, ax: Axes | None = None) -> Axes:
+        """|H| with the fitted modes' curve overlaid and each mode's 95 % interval.
+
+        See :func:`flexarm.identify.figures.identification_axes`; the file figure of
+        ``flexarm identify --plot`` (with phase and coherence) is
+        :func:`flexarm.identify.figures.plot_identification`.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on; default a new ``matplotlib.figure.Figure``'s.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            The axes drawn on.
+        """
+        from flexarm.identify.figures import identification_axes
+
+        return identification_axes(self, ax)
+
     def to_dataframe(self) -> pd.DataFrame:
         """One row per resonance: the peak (``peak_*``) and its fit (``fit_*``, empty
         without a fit).
@@ -109,7 +132,7 @@ class Identification:
         rows = []
         for i, peak in enumerate(self.peaks):
             row = {"peak_frequency_hz": peak.frequency_hz, "peak_magnitude": peak.magnitude,
-                   "peak_coherence": peak.coherence, "peak_uncertainty_hz": peak.uncertainty_hz,
+                   "peak_coherence": peak.coherence, "peak_resolution_hz": peak.resolution_hz,
                    "picked_on": peak.picked_on}
             if i < len(self.fits):
                 fit = self.fits[i].to_dataframe().iloc[0].to_dict()
@@ -148,14 +171,18 @@ class Identification:
             "n_records": est.n_records,
             "elbow_angle_deg": self.elbow_angle_deg,
             "peaks": [{"frequency_hz": p.frequency_hz, "magnitude": p.magnitude,
-                       "coherence": p.coherence, "uncertainty_hz": p.uncertainty_hz,
+                       "coherence": p.coherence, "resolution_hz": p.resolution_hz,
                        "picked_on": p.picked_on}
                       for p in self.peaks],
-            "fit": [{"frequency_hz": f.frequency_hz, "damping_ratio": f.damping_ratio,
+            "fit": [{"mode": k, "frequency_hz": f.frequency_hz,
+                     "damping_ratio": f.damping_ratio,
+                     "frequency_std_hz": f.frequency_std_hz,
+                     "damping_ratio_std": f.damping_ratio_std,
                      "ci95_hz": list(f.ci95_hz), "ci95_damping": list(f.ci95_damping),
                      "ci_method": f.ci_method, "at_bound": f.at_bound,
                      "band_hz": list(f.band_hz),
-                     "fit_resolution_hz": f.resolution_hz} for f in self.fits],
+                     "fit_resolution_hz": f.resolution_hz}
+                    for k, f in enumerate(self.fits, start=1)],
             "method": self.method,
             "passed_over": [{"frequency_hz": p.frequency_hz, "coherence": p.coherence,
                              "prominence": p.prominence, "reason": p.reason}
@@ -184,7 +211,7 @@ def _lscf_dict(result: LSCFResult) -> dict[str, object]:
         "selected_poles": [{"frequency_hz": p.frequency_hz, "damping_ratio": p.damping_ratio,
                             "n_stable_orders": p.n_stable_orders, "n_orders": p.n_orders,
                             "frequency_std_hz": p.frequency_std_hz,
-                            "damping_std": p.damping_std, "support": p.support,
+                            "damping_ratio_std": p.damping_ratio_std, "support": p.support,
                             **model(p.model_mode)}
                            for p in result.poles],
         "model_modes_not_selected": [model(j) for j in result.not_found],
@@ -233,6 +260,110 @@ def anti_alias_from_metadata(metadata: Mapping[str, object]) -> float | None:
     return corner
 
 
+@dataclass(frozen=True)
+class LSCFOptions:
+    """The options of :func:`identify` with the p-LSCF stabilisation diagram.
+
+    ``identify(..., method=LSCFOptions(...))``; ``method="lscf"`` is ``LSCFOptions()``.
+
+    Attributes
+    ----------
+    orders : sequence of int, optional
+        Model orders of the diagram. Default: 2, 4, ... up to the highest even order whose
+        unknowns ``2 (n + 1)`` are at most half the ``2 n_bins`` real equations of the band,
+        and at most 40 (``diagram="record"``: 2-60).
+    weights : {"auto", "coherence", "unit"}, optional
+        Equation weights of the estimator: the inverse standard deviation of H1 from the
+        coherence (:func:`flexarm.identify.lscf.coherence_weights`; best on the
+        noise-excited logs), unit weights (best on the 5-average hammer record), or
+        ``"auto"``: coherence with at least 10 Welch averages, else unit. A note says which
+        was used.
+    max_damping_ratio : float, optional
+        Diagram poles at or above this damping ratio are dropped [-] (0.5: a mode seen
+        through leakage a few bins above 0 Hz has a large apparent damping at low orders).
+    model_hz : array_like, shape (n_modes,) or (n_modes, 3), optional
+        Model frequencies [Hz] (the closed-loop or exact model's), with
+        ``(centre, low, high)`` rows or centres alone (interval one estimate bin either
+        side). Each selected pole in an interval is matched to that mode. A model mode no
+        cluster of the diagram matches is selected with the model's support when the
+        diagram's poles in its interval carry the FRF (``model_support``; a note says so);
+        one still not selected gets a note.
+    model_support : float or None, optional
+        With ``model_hz``: the least peak of such a pole's own term, as a fraction of the
+        measured ``|H|`` at its frequency, for it to be selected with the model's support
+        (:func:`flexarm.identify.lscf.select_poles`); default 1 (the pole carries the FRF
+        there: measured on the virtual logs, docs/identification.md section 10). ``None``:
+        only the data's clusters are selected, whatever the model predicts.
+    seed_from_model : bool, optional
+        Also start a fit at the model frequency of each such mode (never done silently: the
+        note says so). Default False: only what the diagram selected is fitted.
+    diagram : {"welch", "record"}, optional
+        The FRF the diagram is built on: the Welch estimate (default), or the whole-record
+        ratio ``Y_k / U_k`` with weights ``|U_k|`` (the equation error ``A Y - B U``,
+        leakage-free), orders 2-60, stability ``f_tol`` 0.02 and a cluster cut of 0.03
+        (measured on finite-element rig logs, docs/identification.md section 12;
+        ``weights`` is then unused).
+
+    Examples
+    --------
+    >>> LSCFOptions(orders=range(2, 21, 2), weights="unit").weights
+    'unit'
+    """
+
+    orders: Sequence[int] | None = None
+    weights: str = "auto"
+    max_damping_ratio: float = 0.5
+    model_hz: ArrayLike | None = None
+    model_support: float | None = _MODEL_SUPPORT
+    seed_from_model: bool = False
+    diagram: str = "welch"
+
+    def __post_init__(self) -> None:
+        if self.weights not in LSCF_WEIGHTS:
+            raise IdentificationError(f"lscf weights {self.weights!r} is not one of "
+                                      f"{', '.join(LSCF_WEIGHTS)}")
+        if self.diagram not in ("welch", "record"):
+            raise IdentificationError(f"lscf diagram {self.diagram!r} is not one of welch, "
+                                      "record")
+
+
+@dataclass(frozen=True)
+class SSIOptions:
+    """The options of :func:`identify` with the input-output subspace diagram.
+
+    ``identify(..., method=SSIOptions(...))``; ``method="ssi"`` is ``SSIOptions()``.
+
+    Attributes
+    ----------
+    orders : sequence of int, optional
+        State dimensions of the diagram; default 2, 4, ... 80
+        (:func:`flexarm.identify.ssi.ssi_diagram`).
+    block_rows : int, optional
+        Block rows of the Hankel matrices; default the highest order, at least 40.
+    max_damping_ratio : float, optional
+        Diagram poles at or above this damping ratio are dropped [-].
+
+    Examples
+    --------
+    >>> SSIOptions(orders=range(2, 41, 2)).block_rows is None
+    True
+    """
+
+    orders: Sequence[int] | None = None
+    block_rows: int | None = None
+    max_damping_ratio: float = 0.5
+
+
+def _options(method: str | LSCFOptions | SSIOptions) -> LSCFOptions | SSIOptions | None:
+    """The options of ``method`` (None for the peaks), or a one-line refusal."""
+    if isinstance(method, LSCFOptions | SSIOptions):
+        return method
+    if method not in METHODS:
+        raise IdentificationError(f"method {method!r} is not one of {', '.join(METHODS)}, "
+                                  "LSCFOptions, SSIOptions")
+    return {"peaks": None, "lscf": LSCFOptions(), "ssi": SSIOptions()}[method]
+
+
 def _default_band_note(band, anti_alias_hz: float | None, hi: float, verb: str) -> list[str]:
     """The note that the band's top was taken from the input spectrum (no band given and no
     anti-alias corner known), or none."""
@@ -250,14 +381,8 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
              prominence: float = 0.02, fit: bool = True, select: str | None = None,
              flank: bool = True, anti_alias_hz: float | None = None,
              input_name: str = "input", output_name: str = "output",
-             source: str | None = None,
-             elbow_angle_deg: float | None = None, method: str = "peaks",
-             orders: Sequence[int] | None = None, lscf_weights: str = "auto",
-             max_damping: float = 0.5, model_hz: ArrayLike | None = None,
-             model_support: float | None = _MODEL_SUPPORT,
-             seed_from_model: bool = False,
-             block_rows: int | None = None,
-             lscf_diagram: str = "welch") -> Identification:
+             source: str | None = None, elbow_angle_deg: float | None = None,
+             method: str | LSCFOptions | SSIOptions = "peaks") -> Identification:
     """H1/H2 estimate, peak picking and modal fit of one record of input ``u``, output ``y``.
 
     The core of the identification: arrays in, no knowledge of the arm or the simulator.
@@ -291,58 +416,21 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         Run :func:`flexarm.identify.fit_modes` (True) or only pick peaks.
     input_name, output_name, source, elbow_angle_deg
         Channel names, the record's origin and its elbow angle [deg], carried to the result.
-    method : {"peaks", "lscf", "ssi"}, optional
+    method : {"peaks", "lscf", "ssi"}, LSCFOptions or SSIOptions, optional
         How the fits are started: at peaks picked on |H1| (default), at the poles that the
-        p-LSCF stabilisation diagram of the estimate selects (:func:`flexarm.identify.lscf.lscf`,
-        :func:`flexarm.identify.lscf.fit_start`), or at those of the input-output subspace diagram
-        of
-        the record (:func:`flexarm.identify.ssi.ssi`, time domain, no FRF estimate;
-        ``model_hz`` is then unused); ``n_peaks``, ``prominence``, ``select`` and ``flank``
-        are unused by both. With a diagram, a fit that wandered off its start, whose interval
-        is wider than its band, or that ended on another start's mode is dropped with a note
+        p-LSCF stabilisation diagram of the estimate selects (``"lscf"``, or
+        :class:`LSCFOptions` for its options), or at those of the input-output subspace
+        diagram of the record (``"ssi"`` or :class:`SSIOptions`: time domain, no FRF
+        estimate); ``n_peaks``, ``prominence``, ``select`` and ``flank`` are unused by both.
+        With a diagram, a fit that wandered off its start, whose interval is wider than its
+        band, or that ended on another start's mode is dropped with a note
         (:func:`flexarm.identify.screen.screen_fits`), a data-selected pole's diagram
         estimate reported instead. Measured on the virtual logs (docs/identification.md):
-        from the data alone lscf selects mode 1 in 21 of 24 logs at 0.049 Hz and in none at 0.098 Hz
-        (there it is narrower than a twentieth of the bin and shows at 1-4 of 14 orders
-        only); with the closed-loop model's frequencies (``model_hz``) in 24 of 24 at both,
-        then supported by the model. The peaks meet the targets at both without a model;
-        hence the default.
-    orders : sequence of int, optional
-        Model orders of the diagram (``"lscf"``). Default: 2, 4, ... up to the highest even
-        order whose unknowns ``2 (n + 1)`` are at most half the ``2 n_bins`` real equations of
-        the band, and at most 40.
-    lscf_weights : {"auto", "coherence", "unit"}, optional
-        Equation weights of the estimator: the inverse standard deviation of H1 from the
-        coherence (:func:`flexarm.identify.lscf.coherence_weights`; best on the noise-excited logs),
-        unit weights (best on the 5-average hammer record), or ``"auto"``: coherence with at
-        least 10 Welch averages, else unit. A note says which was used.
-    max_damping : float, optional
-        Diagram poles at or above this damping ratio are dropped [-] (0.5: a mode seen through
-        leakage a few bins above 0 Hz has a large apparent damping at low orders).
-    model_hz : array_like, shape (n_modes,) or (n_modes, 3), optional
-        Model frequencies [Hz] (the closed-loop or exact model's), with ``(centre, low, high)``
-        rows or centres alone (interval one estimate bin either side). Each selected pole in
-        an interval is matched to that mode. A model mode no cluster of the diagram matches
-        is selected with the model's support when the diagram's poles in its interval carry
-        the FRF (``model_support``; a note says so); one still not selected gets a note.
-    model_support : float or None, optional
-        With ``model_hz``: the least peak of such a pole's own term, as a fraction of the
-        measured ``|H|`` at its frequency, for it to be selected with the model's support
-        (:func:`flexarm.identify.lscf.select_poles`); default 1 (the pole carries the FRF there:
-        measured on the virtual logs, docs/identification.md section 10). ``None``: only the
-        data's clusters are selected, whatever the model predicts.
-    seed_from_model : bool, optional
-        Also start a fit at the model frequency of each such mode (never done silently: the
-        note says so). Default False: only what the diagram selected is fitted.
-    block_rows : int, optional
-        ``"ssi"``: block rows of the Hankel matrices; default the highest order, at least 40
-        (:func:`flexarm.identify.ssi.ssi_diagram`).
-    lscf_diagram : {"welch", "record"}, optional
-        ``"lscf"``: the FRF the diagram is built on: the Welch estimate (default), or the
-        whole-record ratio ``Y_k / U_k`` with weights ``|U_k|`` (the equation error
-        ``A Y - B U``, leakage-free), orders 2-60, stability ``f_tol`` 0.02 and a cluster cut
-        of 0.03 (measured on finite-element rig logs, docs/identification.md section 12;
-        ``lscf_weights`` is then unused).
+        from the data alone lscf selects mode 1 in 21 of 24 logs at 0.049 Hz and in none at
+        0.098 Hz (there it is narrower than a twentieth of the bin and shows at 1-4 of 14
+        orders only); with the closed-loop model's frequencies (``LSCFOptions.model_hz``) in
+        24 of 24 at both, then supported by the model. The peaks meet the targets at both
+        without a model; hence the default.
 
     Returns
     -------
@@ -363,26 +451,19 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     >>> round(result.fits[0].frequency_hz, 2), round(result.fits[0].damping_ratio, 3)
     (5.0, 0.02)
     """
-    if method not in METHODS:
-        raise IdentificationError(f"method {method!r} is not one of {', '.join(METHODS)}")
-    if method == "ssi":
-        return _identify_ssi(
-            u, y, sample_rate_hz, resolution_hz=resolution_hz, band=band, exclude=exclude,
-            estimator=estimator, window=window, overlap=overlap, fit=fit,
-            anti_alias_hz=anti_alias_hz, orders=orders, max_damping=max_damping,
-            block_rows=block_rows,
-            carried={"input_name": input_name, "output_name": output_name, "source": source,
-                     "elbow_angle_deg": elbow_angle_deg})
-    if method == "lscf":
-        return _identify_lscf(
-            [(u, y)], sample_rate_hz, resolution_hz=resolution_hz, band=band, exclude=exclude,
-            lscf_diagram=lscf_diagram,
-            estimator=estimator, window=window, overlap=overlap, fit=fit,
-            anti_alias_hz=anti_alias_hz, orders=orders, lscf_weights=lscf_weights,
-            max_damping=max_damping, model_hz=model_hz, model_support=model_support,
-            seed_from_model=seed_from_model,
-            carried={"input_name": input_name, "output_name": output_name, "source": source,
-                     "elbow_angle_deg": elbow_angle_deg})
+    options = _options(method)
+    carried = {"input_name": input_name, "output_name": output_name, "source": source,
+               "elbow_angle_deg": elbow_angle_deg}
+    welch = {"resolution_hz": resolution_hz, "window": window, "overlap": overlap,
+             "estimator": estimator}
+    if isinstance(options, SSIOptions):
+        return _identify_ssi(u, y, sample_rate_hz, welch=welch, band=band, exclude=exclude,
+                             fit=fit, anti_alias_hz=anti_alias_hz, options=options,
+                             carried=carried)
+    if isinstance(options, LSCFOptions):
+        return _identify_lscf([(u, y)], sample_rate_hz, welch=welch, band=band,
+                              exclude=exclude, fit=fit, anti_alias_hz=anti_alias_hz,
+                              options=options, carried=carried)
     return identify_records([(u, y)], sample_rate_hz, resolution_hz=resolution_hz,
                             n_peaks=n_peaks, band=band, exclude=exclude, estimator=estimator,
                             window=window, overlap=overlap, min_coherence=min_coherence,
@@ -403,58 +484,79 @@ def _default_orders(n_bins: int) -> range:
 
 
 def _model_intervals(model_hz, bin_hz: float):
-    import numpy as np
-
     m = np.asarray(model_hz, dtype=float)
     if m.ndim == 1:
         m = np.column_stack([m, m - bin_hz, m + bin_hz])
     return m
 
 
-def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band,
-                   exclude, lscf_diagram: str, estimator: str, window: str, overlap: float,
-                   fit: bool,
-                   anti_alias_hz, orders, lscf_weights: str, max_damping: float, model_hz,
-                   model_support: float | None, seed_from_model: bool,
-                   carried: dict) -> Identification:
-    """:func:`identify` with ``method="lscf"``: diagram, selection, fit started from it."""
-    import numpy as np
-
-    from flexarm.identify.lscf import fit_start, lscf
-
-    if lscf_weights not in LSCF_WEIGHTS:
-        raise IdentificationError(f"lscf_weights {lscf_weights!r} is not one of "
-                                  f"{', '.join(LSCF_WEIGHTS)}")
-    estimate = frf_estimate_records(records, sample_rate_hz, resolution_hz=resolution_hz,
-                                    window=window, overlap=overlap, estimator=estimator,
-                                    anti_alias_hz=anti_alias_hz)
+def _welch_and_band(records, sample_rate_hz: float, welch: dict, band, anti_alias_hz):
+    """The Welch estimate of the records, the band (given, or the estimate's default) and
+    the note that the default band's top came from the input spectrum."""
+    estimate = frf_estimate_records(records, sample_rate_hz, anti_alias_hz=anti_alias_hz,
+                                    **welch)
     lo, hi = default_band(estimate) if band is None else band
-    notes = []
-    notes += _default_band_note(band, anti_alias_hz, hi, "fitted")
+    return estimate, lo, hi, _default_band_note(band, anti_alias_hz, hi, "fitted")
+
+
+def _record_ratio(spectrum: RecordSpectrum, inside: np.ndarray) -> np.ndarray:
+    """The whole-record ratio ``Y_k / U_k`` at the bins ``inside``, in the channels' units."""
+    return (spectrum.output_dft[inside] / spectrum.input_dft[inside]
+            * (spectrum.output_scale / spectrum.input_scale))
+
+
+def _diagram_fits(result, *, records, sample_rate_hz: float, estimate: FRF, spectra,
+                  label: str, orders: list[int], lo: float, hi: float, band, exclude, fit: bool,
+                  model_seeds: bool, coherence_at_starts: bool, notes: list[str]):
+    """The fits started at a diagram's selected poles (outside ``exclude``), screened, and
+    the record spectrum they were made on (``spectra`` computed here when None)."""
+    from flexarm.identify.lscf import fit_start
+
+    starts = fit_start(result, model_seeds=model_seeds)
+    if coherence_at_starts:   # the Welch estimate's coherence at the nearest bin
+        ef, coherence = estimate.frequency_hz, estimate.siso().coherence
+        starts = [dataclasses.replace(
+            p, coherence=float(coherence[np.argmin(np.abs(ef - p.frequency_hz))]))
+            for p in starts]
+    peaks = [p for p in starts if not any(a <= p.frequency_hz <= b for a, b in exclude)]
+    if not result.poles:
+        notes.append(f"the {label} (orders {orders[0]}-{orders[-1]}) selected no pole in "
+                     f"{lo:.4g}-{hi:.4g} Hz")
+    fits = []
+    if fit and peaks:
+        spectra = record_spectra(records, sample_rate_hz) if spectra is None else spectra
+        fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
+        peaks, fits = _screened(peaks, fits, result, spectra[0].resolution_hz, notes)
+    return peaks, fits, None if spectra is None else spectra[0]
+
+
+def _identify_lscf(records, sample_rate_hz: float, *, welch: dict, band, exclude, fit: bool,
+                   anti_alias_hz, options: LSCFOptions, carried: dict) -> Identification:
+    """:func:`identify` with ``method="lscf"``: diagram, selection, fit started from it."""
+    from flexarm.identify.lscf import lscf
+
+    estimate, lo, hi, notes = _welch_and_band(records, sample_rate_hz, welch, band,
+                                              anti_alias_hz)
+    if options.diagram == "record":
+        return _identify_lscf_record(records, sample_rate_hz, estimate=estimate, lo=lo, hi=hi,
+                                     band=band, exclude=exclude, fit=fit, options=options,
+                                     notes=notes, carried=carried)
     f = estimate.frequency_hz
     n_bins = int(np.count_nonzero((f >= lo) & (f <= hi) & (f > 0)))
-    if lscf_diagram not in ("welch", "record"):
-        raise IdentificationError(f"lscf_diagram {lscf_diagram!r} is not one of welch, record")
-    if lscf_diagram == "record":
-        return _identify_lscf_record(records, sample_rate_hz, estimate=estimate, lo=lo, hi=hi,
-                                     band=band, exclude=exclude, fit=fit, orders=orders,
-                                     max_damping=max_damping, model_hz=model_hz,
-                                     model_support=model_support,
-                                     seed_from_model=seed_from_model, notes=notes,
-                                     carried=carried)
-    orders = _default_orders(n_bins) if orders is None else list(orders)
-    if lscf_weights == "auto":
-        lscf_weights = ("coherence" if estimate.n_averages >= _COHERENCE_WEIGHT_MIN_SEGMENTS
-                        else "unit")
-        notes.append(f"lscf weights {lscf_weights} ({plural(estimate.n_averages, 'segment')} "
+    orders = _default_orders(n_bins) if options.orders is None else list(options.orders)
+    weights = options.weights
+    if weights == "auto":
+        weights = ("coherence" if estimate.n_averages >= _COHERENCE_WEIGHT_MIN_SEGMENTS
+                   else "unit")
+        notes.append(f"lscf weights {weights} ({plural(estimate.n_averages, 'segment')} "
                      f"averaged; coherence weights need >= {_COHERENCE_WEIGHT_MIN_SEGMENTS})")
-    expected = (None if model_hz is None
-                else _model_intervals(model_hz, estimate.resolution_hz))
+    expected = (None if options.model_hz is None
+                else _model_intervals(options.model_hz, estimate.resolution_hz))
     h, coherence = estimate.siso()
     result = lscf(f, h, orders, band=(lo, hi), coherence=coherence,
-                  weights="coherence" if lscf_weights == "coherence" else None,
-                  max_damping=max_damping, expected_hz=expected,
-                  model_support=None if expected is None else model_support)
+                  weights="coherence" if weights == "coherence" else None,
+                  max_damping=options.max_damping_ratio, expected_hz=expected,
+                  model_support=None if expected is None else options.model_support)
     for p in result.poles:
         if p.support == "model":
             notes.append(
@@ -466,21 +568,15 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
                 f"{p.damping_ratio:.3f} is the estimate's width, not the mode's")
     for j in result.not_found:
         action = ("the fit was started at the model's frequency (seed from model)"
-                  if seed_from_model else "not fitted (ask for --seed-from-model to start a fit "
-                  "at the model's frequency)")
+                  if options.seed_from_model else "not fitted (ask for --seed-from-model to "
+                  "start a fit at the model's frequency)")
         notes.append(f"model mode {j + 1} at {expected[j, 0]:.4f} Hz not selected by the "
                      f"diagram: {action}")
-    peaks = [p for p in fit_start(result, model_seeds=seed_from_model)
-             if not any(a <= p.frequency_hz <= b for a, b in exclude)]
-    if not result.poles:
-        notes.append(f"the diagram (orders {orders[0]}-{orders[-1]}) selected no pole in "
-                     f"{lo:.4g}-{hi:.4g} Hz")
-    spectrum, fits = None, []
-    if fit and peaks:
-        spectra = record_spectra(records, sample_rate_hz)
-        spectrum = spectra[0]
-        fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
-        peaks, fits = _screened(peaks, fits, result, spectrum.resolution_hz, notes)
+    peaks, fits, spectrum = _diagram_fits(
+        result, records=records, sample_rate_hz=sample_rate_hz, estimate=estimate,
+        spectra=None, label="diagram", orders=orders, lo=lo, hi=hi, band=band,
+        exclude=exclude, fit=fit, model_seeds=options.seed_from_model,
+        coherence_at_starts=False, notes=notes)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, notes=tuple(notes),
                           spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=None,
                           coherence_floor=zero_coherence_level(estimate.n_averages),
@@ -490,50 +586,36 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
 _RECORD_DIAGRAM = {"orders": range(2, 61, 2), "f_tol": 0.02, "cluster_distance": 0.03}
 
 
-def _identify_lscf_record(records, sample_rate_hz: float, *, estimate, lo: float, hi: float,
-                          band, exclude, fit: bool, orders, max_damping: float, model_hz,
-                          model_support, seed_from_model: bool, notes: list[str],
-                          carried: dict) -> Identification:
-    """``lscf_diagram="record"``: the p-LSCF diagram on the whole-record ratio Y/U."""
-    import dataclasses
-
-    import numpy as np
-
-    from flexarm.identify.lscf import fit_start, lscf
+def _identify_lscf_record(records, sample_rate_hz: float, *, estimate: FRF, lo: float,
+                          hi: float, band, exclude, fit: bool, options: LSCFOptions,
+                          notes: list[str], carried: dict) -> Identification:
+    """``LSCFOptions(diagram="record")``: the p-LSCF diagram on the whole-record ratio Y/U."""
+    from flexarm.identify.lscf import lscf
 
     spectra = record_spectra(records, sample_rate_hz)
     spectrum = spectra[0]
     rf = spectrum.frequency_hz
     inside = (rf >= lo) & (rf <= hi) & (rf > 0) & (np.abs(spectrum.input_dft) > 0)
-    h = (spectrum.output_dft[inside] / spectrum.input_dft[inside]
-         * (spectrum.output_scale / spectrum.input_scale))
-    orders = list(_RECORD_DIAGRAM["orders"] if orders is None else orders)
-    expected = (None if model_hz is None
-                else _model_intervals(model_hz, estimate.resolution_hz))
-    result = lscf(rf[inside], h, orders, band=(lo, hi),
-                  weights=np.abs(spectrum.input_dft[inside]), max_damping=max_damping,
-                  f_tol=_RECORD_DIAGRAM["f_tol"],
+    orders = list(_RECORD_DIAGRAM["orders"] if options.orders is None else options.orders)
+    expected = (None if options.model_hz is None
+                else _model_intervals(options.model_hz, estimate.resolution_hz))
+    result = lscf(rf[inside], _record_ratio(spectrum, inside), orders, band=(lo, hi),
+                  weights=np.abs(spectrum.input_dft[inside]),
+                  max_damping=options.max_damping_ratio, f_tol=_RECORD_DIAGRAM["f_tol"],
                   cluster_distance=_RECORD_DIAGRAM["cluster_distance"], expected_hz=expected,
-                  model_support=None if expected is None else model_support)
+                  model_support=None if expected is None else options.model_support)
     notes.append(f"lscf diagram on the whole-record ratio Y/U ({int(inside.sum())} bins of "
                  f"{spectrum.resolution_hz:.4g} Hz, weights |U|), orders "
                  f"{orders[0]}-{orders[-1]}")
     for j in result.not_found:
         notes.append(f"model mode {j + 1} at {expected[j, 0]:.4f} Hz not selected by the "
                      "diagram" + (": the fit was started at the model's frequency"
-                                  if seed_from_model else ""))
-    ef, coherence = estimate.frequency_hz, estimate.siso().coherence
-    peaks = [dataclasses.replace(
-        p, coherence=float(coherence[np.argmin(np.abs(ef - p.frequency_hz))]))
-        for p in fit_start(result, model_seeds=seed_from_model)
-        if not any(a <= p.frequency_hz <= b for a, b in exclude)]
-    if not result.poles:
-        notes.append(f"the diagram (orders {orders[0]}-{orders[-1]}) selected no pole in "
-                     f"{lo:.4g}-{hi:.4g} Hz")
-    fits = []
-    if fit and peaks:
-        fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
-        peaks, fits = _screened(peaks, fits, result, spectrum.resolution_hz, notes)
+                                  if options.seed_from_model else ""))
+    peaks, fits, spectrum = _diagram_fits(
+        result, records=records, sample_rate_hz=sample_rate_hz, estimate=estimate,
+        spectra=spectra, label="diagram", orders=orders, lo=lo, hi=hi, band=band,
+        exclude=exclude, fit=fit, model_seeds=options.seed_from_model,
+        coherence_at_starts=True, notes=notes)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, notes=tuple(notes),
                           spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=len(peaks),
                           coherence_floor=zero_coherence_level(estimate.n_averages),
@@ -542,8 +624,6 @@ def _identify_lscf_record(records, sample_rate_hz: float, *, estimate, lo: float
 
 def _screened(peaks, fits, result, record_bin_hz: float, notes: list[str]):
     """:func:`screen_fits` with each start's scatter over the diagram (0 for a model seed)."""
-    import math
-
     from flexarm.identify.screen import diagram_estimate, screen_fits
 
     spread, estimates = [], []
@@ -551,7 +631,7 @@ def _screened(peaks, fits, result, record_bin_hz: float, notes: list[str]):
         match = [q for q in result.poles if q.frequency_hz == p.frequency_hz]
         spread.append(match[0].frequency_std_hz if match else math.nan)
         estimates.append(diagram_estimate(match[0].frequency_hz, match[0].damping_ratio,
-                                          match[0].frequency_std_hz, match[0].damping_std,
+                                          match[0].frequency_std_hz, match[0].damping_ratio_std,
                                           f.band_hz, f.resolution_hz)
                          if match and match[0].support == "data" else None)
     kept_peaks, kept_fits, dropped = screen_fits(peaks, fits, spread, record_bin_hz, estimates)
@@ -559,51 +639,33 @@ def _screened(peaks, fits, result, record_bin_hz: float, notes: list[str]):
     return kept_peaks, kept_fits
 
 
-def _identify_ssi(u, y, sample_rate_hz: float, *, resolution_hz: float, band, exclude,
-                  estimator: str, window: str, overlap: float, fit: bool, anti_alias_hz,
-                  orders, max_damping: float, block_rows, carried: dict) -> Identification:
+def _identify_ssi(u, y, sample_rate_hz: float, *, welch: dict, band, exclude, fit: bool,
+                  anti_alias_hz, options: SSIOptions, carried: dict) -> Identification:
     """:func:`identify` with ``method="ssi"``: subspace diagram, selection, screened fit.
 
     The starts' coherence is the Welch estimate's at the nearest bin."""
-    import dataclasses
-
-    import numpy as np
-
-    from flexarm.identify.lscf import fit_start
     from flexarm.identify.ssi import DEFAULT_BLOCK_ROWS, DEFAULT_MAX_ORDER, ssi
 
     records = [(u, y)]
-    estimate = frf_estimate_records(records, sample_rate_hz, resolution_hz=resolution_hz,
-                                    window=window, overlap=overlap, estimator=estimator,
-                                    anti_alias_hz=anti_alias_hz)
-    lo, hi = default_band(estimate) if band is None else band
-    notes = []
-    notes += _default_band_note(band, anti_alias_hz, hi, "fitted")
-    orders = (list(range(2, DEFAULT_MAX_ORDER + 1, 2)) if orders is None
-              else sorted({int(n) for n in orders}))
-    rows = max(DEFAULT_BLOCK_ROWS, orders[-1]) if block_rows is None else int(block_rows)
+    estimate, lo, hi, notes = _welch_and_band(records, sample_rate_hz, welch, band,
+                                              anti_alias_hz)
+    orders = (list(range(2, DEFAULT_MAX_ORDER + 1, 2)) if options.orders is None
+              else sorted({int(n) for n in options.orders}))
+    rows = (max(DEFAULT_BLOCK_ROWS, orders[-1]) if options.block_rows is None
+            else int(options.block_rows))
     spectra = record_spectra(records, sample_rate_hz)
-    spectrum = spectra[0]
-    rf = spectrum.frequency_hz
-    inside = (rf >= lo) & (rf <= hi) & (np.abs(spectrum.input_dft) > 0)
-    h = (spectrum.output_dft[inside] / spectrum.input_dft[inside]
-         * (spectrum.output_scale / spectrum.input_scale))
+    rf = spectra[0].frequency_hz
+    inside = (rf >= lo) & (rf <= hi) & (np.abs(spectra[0].input_dft) > 0)
     result = ssi(u, y, sample_rate_hz, band=(lo, hi), orders=orders, block_rows=rows,
-                 max_damping=max_damping, frf=(rf[inside], h))
+                 max_damping=options.max_damping_ratio,
+                 frf=(rf[inside], _record_ratio(spectra[0], inside)))
     notes.append(f"ssi: PO-MOESP, {rows} block rows, orders {orders[0]}-{orders[-1]}, "
                  f"decimated to {sample_rate_hz / _decimation(sample_rate_hz, hi):.6g} Hz; "
                  f"{len(result.poles)} poles selected")
-    ef, coherence = estimate.frequency_hz, estimate.siso().coherence
-    peaks = [dataclasses.replace(
-        p, coherence=float(coherence[np.argmin(np.abs(ef - p.frequency_hz))]))
-        for p in fit_start(result) if not any(a <= p.frequency_hz <= b for a, b in exclude)]
-    if not result.poles:
-        notes.append(f"the ssi diagram (orders {orders[0]}-{orders[-1]}) selected no pole in "
-                     f"{lo:.4g}-{hi:.4g} Hz")
-    fits = []
-    if fit and peaks:
-        fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
-        peaks, fits = _screened(peaks, fits, result, spectrum.resolution_hz, notes)
+    peaks, fits, spectrum = _diagram_fits(
+        result, records=records, sample_rate_hz=sample_rate_hz, estimate=estimate,
+        spectra=spectra, label="ssi diagram", orders=orders, lo=lo, hi=hi, band=band,
+        exclude=exclude, fit=fit, model_seeds=False, coherence_at_starts=True, notes=notes)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, notes=tuple(notes),
                           spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=len(peaks),
                           coherence_floor=zero_coherence_level(estimate.n_averages),
@@ -960,15 +1022,10 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
                  exclude: Sequence[tuple[float, float]] = (), estimator: str = "H1",
                  window: str = "hann", overlap: float = 0.5,
                  min_coherence: float | None = None,
-                 prominence: float = 0.02, fit: bool = True, ci: str = "covariance",
+                 prominence: float = 0.02, fit: bool = True,
                  select: str | None = None, flank: bool = True,
-                 anti_alias_hz: float | None = None, method: str = "peaks",
-                 orders: Sequence[int] | None = None, lscf_weights: str = "auto",
-                 max_damping: float = 0.5, model_hz: ArrayLike | None = None,
-                 model_support: float | None = _MODEL_SUPPORT,
-                 seed_from_model: bool = False,
-                 block_rows: int | None = None,
-                 lscf_diagram: str = "welch") -> Identification:
+                 anti_alias_hz: float | None = None,
+                 method: str | LSCFOptions | SSIOptions = "peaks") -> Identification:
     """:func:`identify` of a :class:`flexarm.identify.records.Log` (input ``voltage_v``, output
     ``tip_accel_m_s2``).
 
@@ -986,15 +1043,10 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
         See :func:`identify`.
     prominence, fit, select, flank
         See :func:`identify`.
-    ci : {"covariance"}, optional
-        Interval method of :func:`flexarm.identify.fit_modes` (kept for callers of earlier
-        versions, which also offered a Welch-segment jackknife; see docs/identification.md).
     anti_alias_hz : float, optional
         Anti-alias corner of the recording [Hz]; default: the header's ``anti_alias`` line
         (:func:`anti_alias_from_metadata`), else not known.
-    method, orders, lscf_weights, max_damping, model_hz, model_support, seed_from_model
-        See :func:`identify`.
-    block_rows, lscf_diagram : optional
+    method : {"peaks", "lscf", "ssi"}, LSCFOptions or SSIOptions, optional
         See :func:`identify`.
 
     Returns
@@ -1023,14 +1075,13 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
     >>> round(identify_log(log, n_peaks=1, band=(1.0, 20.0)).fits[0].frequency_hz, 2)
     5.0
     """
-    if ci != "covariance":
-        raise IdentificationError(f"ci {ci!r} is not 'covariance'")
+    options = _options(method)
     log = _as_log(log)
     if anti_alias_hz is None:
         anti_alias_hz = anti_alias_from_metadata(log.metadata)
     second = log.voltage2_v
     if second is not None and np.any(second) and np.any(log.voltage_v):
-        if method != "peaks" or estimator != "H1":
+        if options is not None or estimator != "H1":
             raise IdentificationError(f"{log.source or 'log'}: both inputs excited: "
                                       "identified by method 'peaks' with the H1 estimator "
                                       "(identify_two_inputs)")
@@ -1053,7 +1104,4 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
                     select=select, flank=flank, anti_alias_hz=anti_alias_hz,
                     input_name=log.input_name, output_name=log.output_name,
                     source=None if log.source is None else str(log.source),
-                    elbow_angle_deg=log.elbow_angle_deg, method=method, orders=orders,
-                    lscf_weights=lscf_weights, max_damping=max_damping, model_hz=model_hz,
-                    model_support=model_support, seed_from_model=seed_from_model,
-                    block_rows=block_rows, lscf_diagram=lscf_diagram)
+                    elbow_angle_deg=log.elbow_angle_deg, method=method)

@@ -32,7 +32,7 @@ def screen_fits(peaks: Sequence[Peak], fits: Sequence[ModalFitResult],
     1. the interval is not finite, or wider than the band: ``b - a > hi - lo`` (the data do
        not fix the frequency where the fit was made);
     2. the fit wandered: ``|f - f_k| > max(1 record bin, 1.5 u_k, 3 sigma_k)``, ``u_k`` the
-       start's ``uncertainty_hz`` (the fit's own start search spans 1.5 of it): it now
+       start's ``resolution_hz`` (the fit's own start search spans 1.5 of it): it now
        describes something else than the pole it started from;
     3. two kept fits whose intervals overlap, or closer than a record bin: one mode, two
        starts. The fit whose start is farther from the common frequency is dropped.
@@ -73,7 +73,7 @@ def screen_fits(peaks: Sequence[Peak], fits: Sequence[ModalFitResult],
     for k, (peak, fit) in enumerate(zip(peaks, list(fits), strict=True)):
         lo, hi = fit.ci95_hz
         band_width = fit.band_hz[1] - fit.band_hz[0]
-        tol = max(record_bin_hz, 1.5 * peak.uncertainty_hz,
+        tol = max(record_bin_hz, 1.5 * peak.resolution_hz,
                   3.0 * (spread_hz[k] if math.isfinite(spread_hz[k]) else 0.0))
         fallback = None if diagram_estimates is None else diagram_estimates[k]
         head = (f"start {peak.frequency_hz:.6g} Hz: whole-record fit dropped"
@@ -114,7 +114,7 @@ def screen_fits(peaks: Sequence[Peak], fits: Sequence[ModalFitResult],
 
 
 def diagram_estimate(frequency_hz: float, damping_ratio: float, frequency_std_hz: float,
-                     damping_std: float, band_hz: tuple[float, float],
+                     damping_ratio_std: float, band_hz: tuple[float, float],
                      resolution_hz: float = math.nan) -> ModalFitResult:
     """A selected pole as a result: its median frequency and damping over the diagram's
     orders, with ``estimate +- 1.96 std`` of their scatter over the orders as the interval
@@ -125,11 +125,12 @@ def diagram_estimate(frequency_hz: float, damping_ratio: float, frequency_std_hz
     >>> diagram_estimate(851.6, 0.0012, 0.05, 1e-4, (800.0, 900.0)).ci_method
     'diagram'
     """
-    half_f, half_z = 1.96 * frequency_std_hz, 1.96 * damping_std
+    half_f, half_z = 1.96 * frequency_std_hz, 1.96 * damping_ratio_std
     return ModalFitResult(
         frequency_hz=float(frequency_hz), damping_ratio=float(damping_ratio),
         ci95_hz=(frequency_hz - half_f, frequency_hz + half_f),
         ci95_damping=(damping_ratio - half_z, damping_ratio + half_z),
-        std_hz=float(frequency_std_hz), std_damping=float(damping_std), residue=complex("nan"),
+        frequency_std_hz=float(frequency_std_hz), damping_ratio_std=float(damping_ratio_std),
+        residue=complex("nan"),
         peak_frequency_hz=float(frequency_hz), ci_method="diagram",
         band_hz=(float(band_hz[0]), float(band_hz[1])), resolution_hz=float(resolution_hz))
