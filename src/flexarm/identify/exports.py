@@ -142,7 +142,7 @@ def write_uff58(estimate: FRF, path: str | Path, *, input_name: str = "voltage_v
     estimate : flexarm.identify.FRF
         The estimate to export.
     path : str or Path
-        Output file, written atomically.
+        Output UFF file, written atomically.
     input_name, output_name : str
         Channel names for the ID lines and the units.
     title : str
@@ -153,7 +153,7 @@ def write_uff58(estimate: FRF, path: str | Path, *, input_name: str = "voltage_v
     Returns
     -------
     Path
-        ``path``.
+        ``path``, holding the FRF and the coherence records.
 
     Raises
     ------
@@ -226,12 +226,12 @@ def write_frf_csv(estimate: FRF, path: str | Path) -> Path:
     estimate : flexarm.identify.FRF
         The estimate to export.
     path : str or Path
-        Output file, written atomically.
+        Output CSV file, written atomically.
 
     Returns
     -------
     Path
-        ``path``.
+        ``path``, one row per frequency bin.
 
     Examples
     --------
@@ -273,12 +273,12 @@ def write_shapes_csv(identification: Identification, path: str | Path) -> Path:
     identification : flexarm.identify.Identification
         A result with fits.
     path : str or Path
-        Output file, written atomically.
+        Output CSV file (written to a temporary name, then moved into place).
 
     Returns
     -------
     Path
-        ``path``.
+        ``path``, one row per mode and channel.
 
     Examples
     --------

@@ -59,6 +59,16 @@ def frf_axis_label(input_name: str, output_name: str) -> str:
     return f"|H| [{output_unit}/{input_unit}]"
 
 
+def _figure_path(path: str | Path) -> tuple[Path, str]:
+    """``path`` and its image format (from the suffix), or a one-line refusal."""
+    path = Path(path)
+    image_format = path.suffix.lower().lstrip(".")
+    if image_format not in FIGURE_FORMATS:
+        raise OutputError(f"{path}: a figure is written as {', '.join(FIGURE_FORMATS)} (from "
+                          f"the suffix), not {image_format or 'a name without suffix'!r}")
+    return path, image_format
+
+
 def _fitted_modes(fits, frequency_hz: np.ndarray) -> np.ndarray | None:
     """The fitted modes' FRF, sum of r / (j w - p) + conj(r) / (j w - conj(p)) over the fits
     (None without a finite fit): the poles and residues alone, without the residual terms
@@ -97,7 +107,7 @@ def identification_axes(identification: Identification, ax: Axes | None = None) 
     Returns
     -------
     matplotlib.axes.Axes
-        The axes drawn on.
+        ``ax``, or the new axes, with |H| and the fitted modes.
 
     Examples
     --------
@@ -186,7 +196,7 @@ def plot_identification(identification: Identification, path: str | Path, *,
     Returns
     -------
     Path
-        ``path``.
+        ``path``, the figure written there.
 
     Raises
     ------
@@ -206,11 +216,7 @@ def plot_identification(identification: Identification, path: str | Path, *,
     >>> plot_identification(result, path).stat().st_size > 0
     True
     """
-    path = Path(path)
-    image_format = path.suffix.lower().lstrip(".")
-    if image_format not in FIGURE_FORMATS:
-        raise OutputError(f"{path}: a figure is written as {', '.join(FIGURE_FORMATS)} (from "
-                          f"the suffix), not {image_format or 'a name without suffix'!r}")
+    path, image_format = _figure_path(path)
     for name, scale in (("xscale", xscale), ("yscale", yscale)):
         if scale not in AXIS_SCALES:
             raise ParameterError(f"{name} {scale!r}: expected one of {', '.join(AXIS_SCALES)}")
@@ -330,7 +336,7 @@ def plot_channel_shapes(part: dict, positions: dict, path: str | Path, *,
     Returns
     -------
     Path
-        ``path``.
+        ``path``, one panel per mode written there.
 
     Notes
     -----
@@ -348,11 +354,7 @@ def plot_channel_shapes(part: dict, positions: dict, path: str | Path, *,
     >>> plot_channel_shapes(part, {"tip": (2, 0.56), "mid": (1, 0.25)}, path).exists()
     True
     """
-    path = Path(path)
-    image_format = path.suffix.lower().lstrip(".")
-    if image_format not in FIGURE_FORMATS:
-        raise OutputError(f"{path}: a figure is written as {', '.join(FIGURE_FORMATS)} (from "
-                          f"the suffix), not {image_format or 'a name without suffix'!r}")
+    path, image_format = _figure_path(path)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

@@ -631,20 +631,23 @@ def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequen
 
     Examples
     --------
+    A displacement-like resonance: the AR(2) filter of one z-plane pole pair, whose
+    s-plane pole ``ln(z) f_s`` the fit recovers.
+
     >>> import numpy as np
     >>> from scipy import signal
-    >>> rng = np.random.default_rng(1)
-    >>> u = rng.standard_normal(40_000)          # 400 s of white noise at 100 Hz
-    >>> wn, zeta = 2 * np.pi * 5.0, 0.02         # one mode: 5 Hz, 2 % damping
-    >>> z = np.exp(wn * (-zeta + 1j * np.sqrt(1 - zeta**2)) / 100.0)   # its z-plane pole
-    >>> b, a = [1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2]      # acceleration-like
-    >>> y = signal.lfilter(b, a, u) + 0.1 * rng.standard_normal(u.size)   # output noise
     >>> from flexarm.identify import frf_estimate, pick_peaks, record_spectrum
+    >>> u = np.random.default_rng(1).standard_normal(40_000)   # 400 s at 100 Hz
+    >>> a = [1.0, -1.8, 0.95]                                    # poles 0.9 +- 0.37j
+    >>> y = signal.lfilter([1.0], a, u) + 0.1 * np.random.default_rng(2).standard_normal(u.size)
+    >>> s = np.log(np.roots(a)[0]) * 100.0                       # [rad/s]
+    >>> round(float(abs(s)) / (2 * np.pi), 3), round(float(-s.real / abs(s)), 3)
+    (6.284, 0.065)
     >>> peaks = pick_peaks(frf_estimate(u, y, 100.0, resolution_hz=0.098), 1, band=(1.0, 20.0))
     >>> fit, = fit_modes(record_spectrum(u, y, 100.0), peaks)
     >>> round(fit.frequency_hz, 3), round(fit.damping_ratio, 3)
-    (5.0, 0.02)
-    >>> fit.ci95_hz[0] < 5.0 < fit.ci95_hz[1]
+    (6.284, 0.065)
+    >>> bool(fit.ci95_hz[0] < abs(s) / (2 * np.pi) < fit.ci95_hz[1])
     True
     """
     if not peaks:

@@ -260,16 +260,12 @@ def pick_peaks(estimate: FRF, n_peaks: int, *,
     --------
     >>> import numpy as np
     >>> from scipy import signal
-    >>> rng = np.random.default_rng(1)
-    >>> u = rng.standard_normal(40_000)          # 400 s of white noise at 100 Hz
-    >>> wn, zeta = 2 * np.pi * 5.0, 0.02         # one mode: 5 Hz, 2 % damping
-    >>> z = np.exp(wn * (-zeta + 1j * np.sqrt(1 - zeta**2)) / 100.0)   # its z-plane pole
-    >>> b, a = [1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2]      # acceleration-like
-    >>> y = signal.lfilter(b, a, u) + 0.1 * rng.standard_normal(u.size)   # output noise
     >>> from flexarm.identify import frf_estimate
+    >>> u = np.random.default_rng(1).standard_normal(40_000)   # 400 s at 100 Hz
+    >>> y = signal.lfilter([1.0], [1.0, -1.8, 0.95], u)         # one resonance, 6.28 Hz
     >>> peaks = pick_peaks(frf_estimate(u, y, 100.0, resolution_hz=0.098), 1, band=(1.0, 20.0))
-    >>> round(peaks[0].frequency_hz, 2), peaks[0].picked_on
-    (4.98, '|H|')
+    >>> round(peaks[0].frequency_hz, 2), peaks[0].picked_on     # to one bin (0.098 Hz)
+    (6.25, '|H|')
     """
     return search_peaks(estimate, n_peaks, band=band, exclude=exclude,
                         min_coherence=min_coherence, prominence=prominence, select=select,

@@ -110,7 +110,8 @@ class Identification:
         Returns
         -------
         matplotlib.axes.Axes
-            The axes drawn on.
+            ``ax`` (or new axes) with the magnitude: the phase and the coherence are in the
+            file figure.
         """
         from flexarm.identify.figures import identification_axes
 

@@ -538,6 +538,7 @@ def frf_estimate(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     Returns
     -------
     FRF
+        The 1x1 estimate (:meth:`FRF.siso` gives its channel as 1-D arrays).
 
     Raises
     ------
@@ -1041,6 +1042,7 @@ def frf_matrix(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     Returns
     -------
     FRF
+        ``frf`` of shape (n_freq, n_outputs, n_inputs), the multiple coherence per output.
 
     Raises
     ------
