@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from flexarm.cli import main
-from flexarm.identify import SSIOptions, identify_log
+from flexarm.identify import LSCFOptions, SSIOptions, identify_log
 from flexarm.identify.modalfit import ModalFitResult
 from flexarm.identify.peaks import Peak
 from flexarm.identify.records.logs import read_log
@@ -70,7 +70,7 @@ def test_rig_log_has_no_gain_and_no_anti_alias_line(rig_logs):
 
 
 AUTOMATIC = {"ssi": {"method": "ssi"},
-             "lscf-record": {"method": "lscf", "lscf_diagram": "record", "model_support": None}}
+             "lscf-record": {"method": LSCFOptions(diagram="record", model_support=None)}}
 
 
 @pytest.mark.parametrize("how", list(AUTOMATIC))
