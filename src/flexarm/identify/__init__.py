@@ -4,8 +4,9 @@ The virtual experiment of [1]_ (section 4.2) reads the first resonances of the
 voltage-to-tip-acceleration FRF off an H1 estimate at 0.049 or 0.098 Hz resolution. This
 subpackage does that and more, one module per job:
 
-* :mod:`~flexarm.identify.spectra`: the Welch FRF estimate (H1, H2), coherence, the DFT of a
-  whole record, the default band;
+* :mod:`~flexarm.identify.spectra`: the one FRF type (:class:`FRF`; the Welch estimate of
+  one channel, H1 or H2, is its 1x1 case, the FRF matrix of several channels the general
+  one), coherence, the DFT of a whole record, the default band;
 * :mod:`~flexarm.identify.peaks`: peak picking on the estimate;
 * :mod:`~flexarm.identify.modalfit`: the whole-record modal fit with 95% intervals;
 * :mod:`~flexarm.identify.mimo`: several channels: common poles, mode shapes at the sensors;
