@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from flexarm.cli import main
-from flexarm.identify import identify_log
+from flexarm.identify import LSCFOptions, SSIOptions, identify_log
 from flexarm.identify.modalfit import ModalFitResult
 from flexarm.identify.peaks import Peak
 from flexarm.identify.records.logs import read_log
@@ -70,7 +70,7 @@ def test_rig_log_has_no_gain_and_no_anti_alias_line(rig_logs):
 
 
 AUTOMATIC = {"ssi": {"method": "ssi"},
-             "lscf-record": {"method": "lscf", "lscf_diagram": "record", "model_support": None}}
+             "lscf-record": {"method": LSCFOptions(diagram="record", model_support=None)}}
 
 
 @pytest.mark.parametrize("how", list(AUTOMATIC))
@@ -104,8 +104,8 @@ def hits():
     out = []
     for path in HITS:
         log = read_log(path, columns=COLUMNS)
-        out.append(identify_log(log, method="ssi", band=(600.0, 1000.0), resolution_hz=3.125,
-                                window="boxcar", orders=range(2, 81, 2)))
+        out.append(identify_log(log, method=SSIOptions(orders=range(2, 81, 2)),
+                                band=(600.0, 1000.0), resolution_hz=3.125, window="boxcar"))
     return out
 
 

@@ -275,20 +275,20 @@ def _write_csv(identification, path: Path) -> None:
     """Peaks and fits as CSV (``--csv``; of records or of measured FRFs)."""
     with atomic_write(path) as handle:
         writer = csv.writer(handle, lineterminator="\n")
-        writer.writerow(["kind", "index", "frequency_hz", "magnitude", "coherence",
-                         "uncertainty_hz", "damping_ratio", "ci95_low_hz", "ci95_high_hz",
-                         "ci95_damping_low", "ci95_damping_high"])
+        writer.writerow(["kind", "mode", "frequency_hz", "magnitude", "coherence",
+                         "resolution_hz", "frequency_std_hz", "damping_ratio", "ci95_low_hz",
+                         "ci95_high_hz", "ci95_damping_low", "ci95_damping_high"])
         for i, p in enumerate(identification.peaks, start=1):
             writer.writerow(["peak", i, repr(p.frequency_hz), repr(p.magnitude),
-                             repr(p.coherence), repr(p.uncertainty_hz), "", "", "", "", ""])
+                             repr(p.coherence), repr(p.resolution_hz), "", "", "", "", "", ""])
         for i, f in enumerate(identification.fits, start=1):
-            writer.writerow(["fit", i, repr(f.frequency_hz), "", "", repr(f.std_hz),
+            writer.writerow(["fit", i, repr(f.frequency_hz), "", "", "", repr(f.frequency_std_hz),
                              repr(f.damping_ratio), repr(f.ci95_hz[0]), repr(f.ci95_hz[1]),
                              repr(f.ci95_damping[0]), repr(f.ci95_damping[1])])
 
 
 def _table(payload: dict) -> str:
-    n_seg = payload["n_segments"]
+    n_seg = payload["n_averages"]
     lines = [f"{payload['source']}: {payload['estimator']} at {payload['resolution_hz']:.5g} Hz "
              f"(requested {payload['requested_resolution_hz']:g} Hz), "
              f"{plural(n_seg, 'segment')}"
@@ -559,13 +559,18 @@ def _labels(log: Log, channels: list) -> tuple[str, str]:
                  for c in first)
 
 
-def _lscf_options(args: argparse.Namespace, model_hz) -> dict:
-    """The diagram's options of ``identify_log`` from the command line."""
+def _method(args: argparse.Namespace, model_hz):
+    """The method of ``identify_campaign`` from the command line: a name, or the diagram's
+    options."""
+    from flexarm.identify import LSCFOptions, SSIOptions
+
     if args.method == "ssi":
-        return {"seed_from_model": args.seed_from_model}
-    return {"model_hz": model_hz, "seed_from_model": args.seed_from_model,
-            "lscf_diagram": args.lscf_diagram,
-            **({"model_support": None} if args.no_model_support else {})}
+        return SSIOptions(orders=args.orders)
+    if args.method == "lscf":
+        return LSCFOptions(orders=args.orders, model_hz=model_hz,
+                           seed_from_model=args.seed_from_model, diagram=args.lscf_diagram,
+                           **({"model_support": None} if args.no_model_support else {}))
+    return args.method
 
 
 def _model_mac(shapes, shapes_part: dict, channels: list, params, theta2_deg: float | None,
@@ -658,8 +663,8 @@ def run(args: argparse.Namespace) -> int:
         min_coherence=args.min_coherence, prominence=args.prominence, select=args.select,
         anti_alias_hz=args.anti_alias, impact=impact,
         responses=responses, output_names=[c.name for c in channels if c.role == "output"],
-        input_name=input_label, output_name=output_label, method=args.method,
-        orders=args.orders, lscf_options=_lscf_options(args, model_hz))
+        input_name=input_label, output_name=output_label,
+        method=_method(args, model_hz))
     identification = result.identification
     if args.shapes_csv is not None and not identification.fits:
         raise IdentificationError(f"--shapes-csv {args.shapes_csv}: no fitted mode to write")

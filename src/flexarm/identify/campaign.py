@@ -37,6 +37,8 @@ from flexarm.errors import IdentificationError, LogFormatError, ParameterError
 from flexarm.formatting import plural
 from flexarm.identify.pipeline import (
     Identification,
+    LSCFOptions,
+    SSIOptions,
     anti_alias_from_metadata,
     identify_log,
     identify_records,
@@ -48,7 +50,7 @@ if TYPE_CHECKING:
     from flexarm.identify.modalfit import ModalFitResult
     from flexarm.identify.peaks import Peak
     from flexarm.identify.records.logs import Log
-    from flexarm.identify.spectra import FRFMatrix
+    from flexarm.identify.spectra import FRF
 
 pd = lazy_module("pandas")
 
@@ -109,7 +111,7 @@ class InputPeaks:
 
     Attributes
     ----------
-    matrix : FRFMatrix
+    matrix : FRF
         The 2-input H1 (one output, two inputs) with its multiple coherence.
     band_hz : (float, float)
         The band searched [Hz].
@@ -119,7 +121,7 @@ class InputPeaks:
         flank maxima, the multiple coherence's floor, the selection rule).
     """
 
-    matrix: FRFMatrix = field(repr=False)
+    matrix: FRF = field(repr=False)
     band_hz: tuple[float, float]
     peaks: tuple[tuple[str, list[Peak]], ...]
 
@@ -181,14 +183,14 @@ class SensorShapes:
     ----------
     output_names : tuple of str
         The response channels, in the order of the shapes' components.
-    matrix : FRFMatrix
+    matrix : FRF
         The FRF matrix of all response channels.
     modes : tuple of SensorShape
         One per fitted mode whose residues could be fitted (the others are noted).
     """
 
     output_names: tuple[str, ...]
-    matrix: FRFMatrix = field(repr=False)
+    matrix: FRF = field(repr=False)
     modes: tuple[SensorShape, ...]
 
     def auto_mac(self) -> np.ndarray:
@@ -302,7 +304,7 @@ class Campaign:
         identification = self.identification
         payload = identification.to_dict()
         payload["records"] = [str(s) for s in self.sources]
-        payload["n_averages"] = identification.estimate.n_segments
+        payload["n_averages"] = identification.estimate.n_averages
         payload["notes"] = [*self.reader_notes, *self.notes, *payload["notes"],
                             *self.shape_notes]
         if self.shapes is not None:
@@ -760,8 +762,7 @@ def identify_campaign(records: Sequence[Log], *, resolution_hz: float | None = N
                       responses: Mapping[str, ArrayLike] | Sequence[ArrayLike] | None = None,
                       output_names: Sequence[str] | None = None,
                       input_name: str | None = None, output_name: str | None = None,
-                      method: str = "peaks", orders: Sequence[int] | None = None,
-                      lscf_options: Mapping[str, object] | None = None) -> Campaign:
+                      method: str | LSCFOptions | SSIOptions = "peaks") -> Campaign:
     """Identify the records of one configuration: preprocessing, FRF, peaks or poles, fit,
     mode shapes at the sensors.
 
@@ -797,15 +798,11 @@ def identify_campaign(records: Sequence[Log], *, resolution_hz: float | None = N
     input_name, output_name : str, optional
         Names of the input and the output stated in the results and exports (default the
         records' column names).
-    method : {"peaks", "lscf", "ssi"}, optional
+    method : {"peaks", "lscf", "ssi"}, LSCFOptions or SSIOptions, optional
         Start the fit at peaks, or at the poles of a p-LSCF or SSI stabilisation diagram
-        (one record, no impact preprocessing, one response channel, one input).
-    orders : sequence of int, optional
-        Model orders of the diagram.
-    lscf_options : mapping, optional
-        Further keywords of :func:`~flexarm.identify.pipeline.identify_log` for the diagram:
-        ``lscf_diagram``, ``model_hz``, ``model_support``, ``seed_from_model``,
-        ``lscf_weights``, ``block_rows``.
+        (one record, no impact preprocessing, one response channel, one input); the options
+        of a diagram as :class:`~flexarm.identify.pipeline.LSCFOptions` or
+        :class:`~flexarm.identify.pipeline.SSIOptions`.
 
     Returns
     -------
@@ -848,7 +845,9 @@ def identify_campaign(records: Sequence[Log], *, resolution_hz: float | None = N
         output_names = list(first.channels)
     several = responses is not None and len(output_names) > 1
     preparing = impact is not None and (impact.window is not None or impact.trigger is not None)
-    checks = dict(several=several, impact=preparing, method=method, estimator=estimator,
+    method_name = ("lscf" if isinstance(method, LSCFOptions)
+                   else "ssi" if isinstance(method, SSIOptions) else method)
+    checks = dict(several=several, impact=preparing, method=method_name, estimator=estimator,
                   n_records=len(records))
     _refuse_combinations(first, excited=None, **checks)
     excited, input_notes = excitation(records)
@@ -872,11 +871,10 @@ def identify_campaign(records: Sequence[Log], *, resolution_hz: float | None = N
     carried = dict(output_name=output_name, source=source,
                    elbow_angle_deg=first.elbow_angle_deg)
     try:  # the identification's refusals name the record and how its rate was found
-        if method in ("lscf", "ssi"):
+        if method_name in ("lscf", "ssi"):
             identification = identify_log(
                 first, resolution_hz=resolution_hz, n_peaks=n_peaks, band=band, exclude=exclude,
-                estimator=estimator, window=window, anti_alias_hz=anti_alias_hz, method=method,
-                orders=orders, **(lscf_options or {}))
+                estimator=estimator, window=window, anti_alias_hz=anti_alias_hz, method=method)
         elif excited == "both":
             identification = identify_two_inputs(
                 [(entry.voltage_v, entry.voltage2_v, entry.tip_accel_m_s2) for entry in records],
