@@ -198,7 +198,8 @@ def test_the_annotation_walk_can_fail():
 @pytest.mark.parametrize(("name", "func"), FUNCTIONS, ids=_ids)
 def test_public_function_has_examples(name, func):
     doc = inspect.getdoc(func) or ""
-    _judge("examples", name, bool(re.search(r"^Examples\n-{8,}\n\s*>>> ", doc, re.M)),
+    found = re.search(r"^Examples\n-{8,}\n(?:[^\n]*\n)*?\s*>>> ", doc, re.M)  # prose may lead
+    _judge("examples", name, bool(found),
            f"{name}: no numpydoc Examples section with a runnable '>>>' line")
 
 

@@ -633,7 +633,10 @@ def input_peaks(identification: Identification, n_peaks: int, *,
     band = identification.band_hz if band is None else band
     found = []
     for j, name in enumerate(("v1", "v2")):
-        column = dataclasses.replace(matrix, frf=matrix.frf[:, :, j:j + 1])
+        # one input's column of the 2-input H1 (its spectra belong to both inputs: left out,
+        # so the peaks are read from |H_1j| itself)
+        column = dataclasses.replace(matrix, frf=matrix.frf[:, :, j:j + 1], guu=None,
+                                     guy=None)
         found.append((name, search_peaks(column, n_peaks, band=band, exclude=exclude,
                                          min_coherence=min_coherence, prominence=prominence,
                                          select=select).peaks))
