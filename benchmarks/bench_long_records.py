@@ -27,7 +27,7 @@ from pathlib import Path
 from _machine import describe
 
 from flexarm import default_parameters
-from flexarm.identify.records.logs import COLUMNS, write_log
+from flexarm.identify.records import COLUMNS, write_log
 from flexarm.simulate import simulate_experiment
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")

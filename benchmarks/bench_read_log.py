@@ -45,7 +45,7 @@ import numpy as np
 from scipy import signal
 
 from flexarm.identify import identify_log
-from flexarm.identify.records.logs import read_log, write_log
+from flexarm.identify.records import read_log, write_log
 
 MODES = ((0.21, 0.10, 0.3), (1.9, 0.30, 1.0), (7.3, 0.005, 0.3))  # f_n [Hz], zeta, gain
 FS = 100.0

@@ -24,7 +24,7 @@ import numpy as np
 import scipy.signal
 
 from flexarm.identify import frf_estimate
-from flexarm.identify.records.logs import read_log
+from flexarm.identify.records import read_log
 from flexarm.identify.ssi import ssi
 
 DATA = Path(__file__).resolve().parents[1] / "data"

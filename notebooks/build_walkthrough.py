@@ -53,7 +53,7 @@ import pandas as pd
 from flexarm import paper
 from flexarm.compare import compare_identification, model_frequencies
 from flexarm.identify import identify_log
-from flexarm.identify.records.logs import read_log
+from flexarm.identify.records import read_log
 from flexarm.modes import eigenfrequencies, system_modes
 from flexarm.parameters import load_parameters
 from flexarm.servo import servo_damping, servo_stiffness

@@ -439,7 +439,7 @@ def test_public_functions_document_every_parameter():
 @pytest.mark.slow
 def test_recovery_from_identified_600s_logs_20_seeds(table2, truth):
     from flexarm.identify import identify_log
-    from flexarm.identify.records.logs import Log
+    from flexarm.identify.records import Log
     from flexarm.simulate import simulate_experiment
 
     expected = _truth_values(table2)

@@ -14,7 +14,7 @@ from synthetic_system import MODES, simulate
 
 from flexarm import default_parameters
 from flexarm.cli import main
-from flexarm.identify.records.logs import write_log
+from flexarm.identify.records import write_log
 from flexarm.modes import eigenfrequencies
 
 MALFORMED = Path(__file__).resolve().parent / "data" / "malformed"
@@ -164,7 +164,7 @@ def test_plot_with_another_suffix_is_refused_by_name(tmp_path, capsys, synthetic
 
 def test_uff58_round_trip_through_pyuff(tmp_path, capsys, synthetic_log):
     from flexarm.identify import frf_estimate
-    from flexarm.identify.records.logs import read_log
+    from flexarm.identify.records import read_log
 
     path = tmp_path / "frf.uff"
     status, _, err = _run(capsys, ["identify", str(synthetic_log), "--resolution", "0.098",

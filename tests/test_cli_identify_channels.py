@@ -24,7 +24,7 @@ from flexarm import default_parameters
 from flexarm.cli import main
 from flexarm.excitation import NoiseSource
 from flexarm.identify.mimo import accelerometer_rows, shape_matrix
-from flexarm.identify.records.logs import G_M_S2
+from flexarm.identify.records import G_M_S2
 from flexarm.modes import system_modes
 from flexarm.simulate import DiscreteSimulator, zoh_discretise
 from flexarm.statespace import closed_loop

@@ -11,7 +11,7 @@ import pytest
 
 from flexarm import default_parameters, servo
 from flexarm.cli import main
-from flexarm.identify.records.logs import read_log
+from flexarm.identify.records import read_log
 from flexarm.modes import eigenfrequencies
 
 

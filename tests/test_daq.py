@@ -16,8 +16,7 @@ import numpy as np
 import pytest
 
 from flexarm.errors import LogFormatError
-from flexarm.identify.records import daq
-from flexarm.identify.records.logs import read_log, write_log
+from flexarm.identify.records import daq, read_log, write_log
 
 DATA = Path(__file__).parent / "data" / "daq"
 _spec = importlib.util.spec_from_file_location("make_files", DATA / "make_files.py")

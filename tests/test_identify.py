@@ -26,7 +26,7 @@ from flexarm.identify import (
     record_spectrum,
     zero_coherence_level,
 )
-from flexarm.identify.records.logs import read_log
+from flexarm.identify.records import read_log
 
 IMPACT = Path(__file__).resolve().parents[1] / "data" / "impact_test_1.tsv"
 TRUE_FREQ = np.array([m[0] for m in MODES])
@@ -206,7 +206,7 @@ def test_lowest_or_most_prominent_peaks(record):
 
 
 def test_identify_log_notes_fewer_peaks_instead_of_failing(record, tmp_path):
-    from flexarm.identify.records.logs import write_log
+    from flexarm.identify.records import write_log
 
     u, y, sample_rate_hz = record
     # The header states the anti-alias corner as the simulator writes it: the band stops there.
@@ -354,7 +354,7 @@ def test_extreme_levels_give_the_same_fit_and_valid_json(record, reference_fit, 
     import json
     import warnings
 
-    from flexarm.identify.records.logs import Log
+    from flexarm.identify.records import Log
 
     u, y, sample_rate_hz = record
     import pandas as pd

@@ -74,7 +74,7 @@ def _nearest(fits, f0):
 # --- reading ---------------------------------------------------------------------------------
 
 def test_read_frf_of_the_measured_uff_file():
-    from flexarm.identify.records.daq import is_frf_file, read_frf
+    from flexarm.identify.records import is_frf_file, read_frf
 
     frf = read_frf(HAMMER)
     assert frf.frf.shape == (2701, 3, 1)
@@ -86,7 +86,7 @@ def test_read_frf_of_the_measured_uff_file():
 
 
 def test_the_time_reader_points_to_the_frf_reader():
-    from flexarm.identify.records.daq import read_uff
+    from flexarm.identify.records import read_uff
 
     with pytest.raises(LogFormatError, match=r"function type 4 \(an FRF: read the file with "
                                              r"flexarm\.identify\.records\.read_frf"):
@@ -140,7 +140,7 @@ def test_lscf_on_the_measured_frfs_selects_the_six_strong_modes():
     0.047 Hz from sdypy's median at 810, 900, 2640, 3035 Hz). With the default orders (2-40)
     or over 600-3200 Hz it misses 851 Hz (docs/identification.md, section 11)."""
     from flexarm.identify import identify_frf
-    from flexarm.identify.records.daq import read_frf
+    from flexarm.identify.records import read_frf
 
     result = identify_frf(read_frf(HAMMER), method="lscf", band=(600.0, 3100.0),
                           orders=range(2, 61, 2))
@@ -155,7 +155,7 @@ def test_lscf_on_the_measured_frfs_selects_the_six_strong_modes():
 
 def test_the_library_does_what_the_command_does(hammer_json):
     from flexarm.identify import identify_frf
-    from flexarm.identify.records.daq import read_frf
+    from flexarm.identify.records import read_frf
 
     result = identify_frf(read_frf(HAMMER), n_peaks=8, band=(600.0, 3100.0))
     assert [fit.frequency_hz for fit in result.fits] == pytest.approx(
@@ -166,7 +166,7 @@ def test_the_library_does_what_the_command_does(hammer_json):
 def test_frf_csv_files_as_channels_give_the_same_identification(tmp_path, hammer_json):
     """The three FRFs written as three CSV files in the layout of --frf-csv (repr numbers:
     exact) and given together: three channels, the same fits as the UFF file."""
-    from flexarm.identify.records.daq import FRF_CSV_COLUMNS, read_frf
+    from flexarm.identify.records import FRF_CSV_COLUMNS, read_frf
 
     frf = read_frf(HAMMER)
     paths = []
@@ -268,7 +268,7 @@ def test_record_options_are_refused_for_frfs(capsys):
 
 
 def test_frf_csv_whose_abs_disagrees_is_refused_with_its_line(tmp_path):
-    from flexarm.identify.records.daq import FRF_CSV_COLUMNS, read_frf
+    from flexarm.identify.records import FRF_CSV_COLUMNS, read_frf
 
     path = tmp_path / "bad.csv"
     path.write_text(",".join(FRF_CSV_COLUMNS) + "\n1.0,1.0,0.0,1.0,0.0,0.9,4\n"
@@ -278,7 +278,7 @@ def test_frf_csv_whose_abs_disagrees_is_refused_with_its_line(tmp_path):
 
 
 def test_frfs_on_other_frequencies_are_refused(tmp_path):
-    from flexarm.identify.records.daq import FRF_CSV_COLUMNS, read_frf
+    from flexarm.identify.records import FRF_CSV_COLUMNS, read_frf
 
     paths = []
     for name, step in (("a", 1.0), ("b", 2.0)):

@@ -169,7 +169,7 @@ def test_default_segment_length_comes_from_the_record():
 
 def test_identify_log_runs_by_default_on_the_shipped_hammer_record():
     from flexarm.identify import identify_log
-    from flexarm.identify.records.logs import read_log
+    from flexarm.identify.records import read_log
 
     log = read_log(IMPACT, columns={"time_s": "X_Value", "voltage_v": "Force (N)",
                                     "tip_accel_m_s2": "Acceleration (m/s^2)"})

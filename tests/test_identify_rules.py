@@ -32,7 +32,7 @@ from flexarm.identify import (
     record_spectrum,
 )
 from flexarm.identify.modalfit import lowest_fit_frequency_hz
-from flexarm.identify.records.logs import read_log
+from flexarm.identify.records import read_log
 from flexarm.statespace import closed_loop
 
 FS = 100.0

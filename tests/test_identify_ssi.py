@@ -20,7 +20,7 @@ from flexarm.cli import main
 from flexarm.identify import identify_log
 from flexarm.identify.modalfit import ModalFitResult
 from flexarm.identify.peaks import Peak
-from flexarm.identify.records.logs import read_log
+from flexarm.identify.records import read_log
 from flexarm.identify.screen import diagram_estimate, screen_fits
 from flexarm.identify.ssi import decimation_factor, ssi
 

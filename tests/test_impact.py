@@ -18,7 +18,7 @@ from scipy.optimize import curve_fit
 
 from flexarm.errors import IdentificationError, ParameterError
 from flexarm.identify import impact
-from flexarm.identify.records.logs import read_log
+from flexarm.identify.records import read_log
 
 IMPACT = Path(__file__).parents[1] / "data" / "impact_test_1.tsv"
 COLUMNS = {"time_s": "X_Value", "voltage_v": "Force (N)",

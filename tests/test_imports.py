@@ -39,7 +39,7 @@ def _heavy_after(snippet: str) -> list[str]:
     "import flexarm.cli; flexarm.cli.build_parser()",
     "import flexarm.cli; flexarm.cli.build_parser().format_help()",
     # the library modules themselves import the heavy libraries only when first used
-    "import flexarm.statespace, flexarm.simulate, flexarm.identify.records.logs, flexarm.identify",
+    "import flexarm.statespace, flexarm.simulate, flexarm.identify.records, flexarm.identify",
 ], ids=["import", "dir", "build_parser", "help-text", "library-modules"])
 def test_no_heavy_imports(snippet):
     assert _heavy_after(snippet) == []
@@ -58,9 +58,9 @@ def test_front_door_names_resolve():
     import flexarm.shaping
     from flexarm import compare, errors, identify, modes, parameters, simulate, statespace
     from flexarm.experiments import reproduce
-    from flexarm.identify.records import logs
+    from flexarm.identify import records
 
-    homes = {"compare_identification": compare, "identify_log": identify, "read_log": logs,
+    homes = {"compare_identification": compare, "identify_log": identify, "read_log": records,
              "eigenfrequencies": modes, "system_modes": modes, "closed_loop": statespace,
              "closed_loop_poles": statespace, "simulate_experiment": simulate,
              "reproduce": reproduce, "ArmParameters": parameters,

@@ -1,5 +1,5 @@
-"""Tests of flexarm.identify.records.logs: round trip, reader variants, and the malformed-log
-corpus."""
+"""Tests of the log reader and writer (flexarm.identify.records): round trip, reader variants,
+and the malformed-log corpus."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from flexarm.errors import LogFormatError
-from flexarm.identify.records.logs import G_M_S2, read_log, write_log, write_log_frame
+from flexarm.identify.records import G_M_S2, read_log, write_log, write_log_frame
 
 DATA = Path(__file__).resolve().parent / "data"
 MALFORMED = DATA / "malformed"

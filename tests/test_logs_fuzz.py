@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from flexarm.errors import FlexarmError, LogFormatError
-from flexarm.identify.records.logs import MAX_ABS_VALUE, read_log
+from flexarm.identify.records import MAX_ABS_VALUE, read_log
 
 # Each read of these small files takes milliseconds; 2 s is a bound that only a super-linear
 # path (the quadratic duplicate check, a retry loop) would reach.

@@ -29,14 +29,18 @@ import flexarm
 PUBLIC_MODULES = [
     "flexarm.parameters", "flexarm.servo", "flexarm.dynamic_stiffness", "flexarm.modes",
     "flexarm.fem", "flexarm.printed", "flexarm.poles", "flexarm.statespace",
-    "flexarm.excitation", "flexarm.simulate", "flexarm.identify.records.logs", "flexarm.identify",
+    "flexarm.excitation", "flexarm.simulate", "flexarm.identify.records", "flexarm.identify",
     "flexarm.identify.spectra", "flexarm.identify.peaks", "flexarm.identify.modalfit",
     "flexarm.identify.pipeline", "flexarm.identify.exports", "flexarm.identify.figures",
     "flexarm.identify.mimo", "flexarm.identify.frfinput",
     "flexarm.compare", "flexarm.identify.lscf", "flexarm.validation",
     "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
-    "flexarm.identify.records.daq", "flexarm.identify.impact", "flexarm.plan", "flexarm.calibrate",
-    "flexarm.shaping", "flexarm.move",
+    "flexarm.identify.records.daq", "flexarm.identify.records.frffile",
+    "flexarm.identify.records.log", "flexarm.identify.records.writer",
+    "flexarm.identify.records.text", "flexarm.identify.records.header",
+    "flexarm.identify.records.units", "flexarm.identify.records.columns",
+    "flexarm.identify.records.assemble", "flexarm.identify.impact", "flexarm.plan",
+    "flexarm.calibrate", "flexarm.shaping", "flexarm.move",
     "flexarm.sensors", "flexarm.response",
 ]
 

@@ -16,7 +16,7 @@ from flexarm.compare import model_frequencies
 from flexarm.experiments import figure3
 from flexarm.experiments.report import finite_json
 from flexarm.identify import identify_log
-from flexarm.identify.records.logs import read_log
+from flexarm.identify.records import read_log
 from flexarm.modes import eigenfrequencies
 from flexarm.printed import printed_eigenfrequencies
 from flexarm.servo import gain_for_xi

@@ -34,7 +34,7 @@ from scipy import signal
 from flexarm import default_parameters
 from flexarm.cli import main
 from flexarm.errors import ParameterError
-from flexarm.identify.records.logs import read_log
+from flexarm.identify.records import read_log
 from flexarm.simulate import simulate_experiment
 
 THETA2_DEG = 45.0

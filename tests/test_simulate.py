@@ -21,7 +21,8 @@ import flexarm
 from flexarm import default_parameters
 from flexarm.cli import build_parser, main
 from flexarm.errors import ModelError, OutputError, ParameterError
-from flexarm.identify.records.logs import LogWriter, _metadata_lines, read_log
+from flexarm.identify.records import LogWriter, read_log
+from flexarm.identify.records.header import metadata_lines
 from flexarm.modes import system_modes
 from flexarm.parameters import parameters_digest
 from flexarm.simulate import (
@@ -462,7 +463,7 @@ def test_header_says_how_the_log_was_made(params, tmp_path):
 def test_header_angle_for_display(params, modes0, theta2, given, line):
     exp = simulate_experiment(params, theta2, KP, 0.1, 100.0, modes=modes0,
                               elbow_angle_deg=given)
-    assert line + "\n" in _metadata_lines(exp.metadata, Path("x"))
+    assert line + "\n" in metadata_lines(exp.metadata, Path("x"))
 
 
 def test_given_degrees_must_be_theta2(params, modes0):
@@ -607,7 +608,7 @@ def _reference_rows(columns) -> bytes:
 
 def _rows_written(tmp_path, columns, **metadata) -> bytes:
     """The rows (below the header row) of a log written by write_log."""
-    from flexarm.identify.records.logs import write_log
+    from flexarm.identify.records import write_log
 
     path = write_log(tmp_path / "log.csv", *columns, metadata=metadata or None)
     text = path.read_bytes()
@@ -630,9 +631,9 @@ def test_fast_writer_bytes_equal_pandas_for_adversarial_values(tmp_path):
     assert expected == "".join(f"{a!r},{b!r},{c!r}\n" for a, b, c in
                                zip(*(c.tolist() for c in columns), strict=True)).encode()
     assert _rows_written(tmp_path, columns) == expected
-    import flexarm.identify.records.logs
+    import flexarm.identify.records.writer
 
-    assert flexarm.identify.records.logs._fast_formatter()       # the fast path was the one tested
+    assert flexarm.identify.records.writer.fast_formatter()       # the fast path was the one tested
 
 
 @pytest.mark.parametrize("draw", ["bit-patterns", "log-uniform"])
@@ -653,9 +654,9 @@ def test_fast_writer_bytes_equal_pandas_for_random_doubles(tmp_path, draw):
 def test_fast_writer_blocks_and_non_finite_fallback(tmp_path, monkeypatch):
     """Rows split into blocks of 7, one block holding NaN and inf (written by pandas: NaN as
     an empty cell, inf as 'inf'): the bytes of one pandas call."""
-    import flexarm.identify.records.logs
+    import flexarm.identify.records.writer
 
-    monkeypatch.setattr(flexarm.identify.records.logs, "_BLOCK_ROWS", 7)
+    monkeypatch.setattr(flexarm.identify.records.writer, "_BLOCK_ROWS", 7)
     rng = np.random.default_rng(3)
     columns = [np.arange(40) / 100.0, rng.standard_normal(40), rng.standard_normal(40) * 1e-4]
     columns[1][9], columns[2][11] = np.nan, -np.inf

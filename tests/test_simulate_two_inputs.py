@@ -15,7 +15,7 @@ from flexarm import default_parameters
 from flexarm.cli import main
 from flexarm.errors import LogFormatError, ParameterError
 from flexarm.excitation import NoiseSource
-from flexarm.identify.records.logs import TWO_INPUT_COLUMNS, read_log, write_log
+from flexarm.identify.records import TWO_INPUT_COLUMNS, read_log, write_log
 from flexarm.modes import system_modes
 from flexarm.simulate import simulate_experiment
 from flexarm.statespace import closed_loop

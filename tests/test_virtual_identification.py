@@ -30,7 +30,7 @@ from binomial_bounds import count_ceiling, coverage_floor
 from flexarm import default_parameters
 from flexarm.compare import model_frequencies
 from flexarm.identify import identify_log
-from flexarm.identify.records.logs import Log, read_log
+from flexarm.identify.records import Log, read_log
 from flexarm.simulate import simulate_experiment
 
 KP = 8.7

@@ -34,7 +34,7 @@ _HOMES = {
     "closed_loop_poles": "flexarm.statespace",
     # virtual experiment, logs, identification, comparison, studies
     "simulate_experiment": "flexarm.simulate",
-    "read_log": "flexarm.identify.records.logs",
+    "read_log": "flexarm.identify.records",
     "identify_log": "flexarm.identify",
     "compare_identification": "flexarm.compare",
     "reproduce": "flexarm.experiments.reproduce",
@@ -88,7 +88,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from
     )
     from flexarm.experiments.reproduce import reproduce
     from flexarm.identify import identify_log
-    from flexarm.identify.records.logs import read_log
+    from flexarm.identify.records import read_log
     from flexarm.modes import eigenfrequencies, system_modes
     from flexarm.move import simulate_move
     from flexarm.parameters import ArmParameters, default_parameters, load_parameters

@@ -466,7 +466,7 @@ def frequency_table_from_identifications(
     >>> from flexarm import default_parameters, simulate_experiment
     >>> from flexarm.calibrate import frequency_table_from_identifications
     >>> from flexarm.identify import identify_log
-    >>> from flexarm.identify.records.logs import read_log
+    >>> from flexarm.identify.records import read_log
 
     A 60 s virtual experiment at 30 deg (K_P = 8.7 V/rad), identified at 0.098 Hz (the
     identifier's standard errors on such a record are about 1e-6 Hz):
@@ -555,7 +555,7 @@ def frequency_table_from_logs(logs: Iterable[Any], *, resolution_hz: float = 0.0
     >>> tmp.cleanup()
     """
     from flexarm.identify import identify_log
-    from flexarm.identify.records.logs import read_log
+    from flexarm.identify.records import read_log
 
     idents, gains = [], []
     for item in logs:

@@ -147,7 +147,7 @@ def identify_record(voltage_v: np.ndarray, tip_accel_m_s2: np.ndarray, sample_ra
     [2.0]
     """
     from flexarm.identify import identify_log  # the identification layer, on first use
-    from flexarm.identify.records.logs import Log
+    from flexarm.identify.records import Log
 
     data = pd.DataFrame({"time_s": np.arange(len(voltage_v)) / sample_rate_hz,
                          "voltage_v": np.asarray(voltage_v, float),

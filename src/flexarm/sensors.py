@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from flexarm.errors import ParameterError
-from flexarm.identify.records.logs import SIGNAL_COLUMNS, TWO_INPUT_COLUMNS
+from flexarm.identify.records import SIGNAL_COLUMNS, TWO_INPUT_COLUMNS
 from flexarm.parameters import ArmParameters
 
 __all__ = [
@@ -85,7 +85,7 @@ def check_sensors(params: ArmParameters, sensors: Mapping[str, tuple[int, float]
     >>> check_sensors(default_parameters(), {"mid1_accel_m_s2": (1, 0.25)})
     {'mid1_accel_m_s2': (1, 0.25)}
     """
-    from flexarm.identify.records.logs import _stated_unit, _unit_key
+    from flexarm.identify.records import stated_unit, unit_key
 
     checked: dict[str, tuple[int, float]] = {}
     for name, where in (sensors or {}).items():
@@ -95,8 +95,8 @@ def check_sensors(params: ArmParameters, sensors: Mapping[str, tuple[int, float]
         if name in TWO_INPUT_COLUMNS or name in SIGNAL_COLUMNS:
             raise ParameterError(f"sensor {name!r}: a column the log has already; name it "
                                  "otherwise, e.g. mid1_accel_m_s2")
-        unit = _stated_unit(name)
-        if unit is not None and _unit_key(unit) not in ("m/s^2", "m/s2", "m_s2"):
+        unit = stated_unit(name)
+        if unit is not None and unit_key(unit) not in ("m/s^2", "m/s2", "m_s2"):
             raise ParameterError(f"sensor {name!r}: its name states the unit {unit!r}, but "
                                  "the simulator logs m/s^2 (end it in _m_s2 or state no unit)")
         try:

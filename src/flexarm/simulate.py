@@ -46,7 +46,7 @@ from flexarm._lazy import lazy_module
 from flexarm._version import __version__
 from flexarm.errors import ModelError, OutputError, ParameterError
 from flexarm.excitation import NoiseSource
-from flexarm.identify.records.logs import COLUMNS, EXCITE, TWO_INPUT_COLUMNS, log_writer
+from flexarm.identify.records import COLUMNS, EXCITE, TWO_INPUT_COLUMNS, log_writer
 from flexarm.parameters import ArmParameters, parameters_digest
 from flexarm.sensors import (
     SENSOR_MODE_FACTOR,
@@ -542,7 +542,7 @@ class Experiment:
         >>> log.sample_rate_hz, log.elbow_angle_deg, log.n_samples
         (100.0, 30.0, 2000)
         """
-        from flexarm.identify.records.logs import Log
+        from flexarm.identify.records import Log
 
         rate = float(self.metadata["sample_rate_hz"])
         return Log(self.data.copy(), rate, metadata=dict(self.metadata),
@@ -551,7 +551,7 @@ class Experiment:
 
     def to_log(self, path: str | Path) -> Path:
         """Write the CSV log of ``docs/log-format.md`` with the metadata header, atomically."""
-        from flexarm.identify.records.logs import write_log
+        from flexarm.identify.records import write_log
 
         second = self.data.get("voltage2_v")
         extra = {name: self.data[name].to_numpy() for name in self.data.columns
@@ -971,14 +971,14 @@ def _sensor_header(params, sensors) -> dict[str, Any]:
     (the tip's too) and a unit where the name states none."""
     if not sensors:
         return {}
-    from flexarm.identify.records.logs import _stated_unit
+    from flexarm.identify.records import stated_unit
 
     tip = params.link2.length + params.link2.tip_offset
     header: dict[str, Any] = {"outputs": ", ".join(["tip_accel_m_s2", *sensors]),
                               "position.tip_accel_m_s2": f"link2:{tip!r}"}
     for name, (link, x) in sensors.items():
         header[f"position.{name}"] = f"link{link}:{x!r}"
-        if _stated_unit(name) is None:
+        if stated_unit(name) is None:
             header[f"unit.{name}"] = "m/s^2"
     return header
 

@@ -20,19 +20,19 @@ import numpy as np
 
 from flexarm.cli._reader import accel_unit_option, column_mapping
 from flexarm.errors import LogFormatError, ParameterError
-from flexarm.identify.records.logs import (
-    _ACCEL_UNITS,
+from flexarm.identify.records import (
+    ACCEL_UNITS,
     G_M_S2,
-    _channel_names,
-    _check_values,
-    _position,
-    _sensitivity,
-    _stated_unit,
-    _unit_key,
+    channel_names,
+    check_values,
+    parse_position,
+    parse_sensitivity,
+    stated_unit,
+    unit_key,
 )
 
 if TYPE_CHECKING:
-    from flexarm.identify.records.logs import Log
+    from flexarm.identify.records import Log
     from flexarm.parameters import ArmParameters
 
 __all__ = ["Channel", "add_channel_arguments", "channel_reader_options", "resolve_channels"]
@@ -65,7 +65,7 @@ class Channel:
 
 
 def _names(text: str) -> list[str]:
-    names = _channel_names(text)
+    names = channel_names(text)
     if not all(names):
         raise argparse.ArgumentTypeError(f"{text!r}: expected column names, comma-separated, "
                                          "none empty")
@@ -88,9 +88,9 @@ def _column_value(check, split, example: str):
     return parse
 
 
-_sensitivity_arg = _column_value(_sensitivity, str.rpartition, "COLUMN=SENSITIVITY, e.g. "
+_sensitivity_arg = _column_value(parse_sensitivity, str.rpartition, "COLUMN=SENSITIVITY, e.g. "
                                  "tip_accel=100mV/g or force=2.25mV/N")
-_position_arg = _column_value(_position, str.partition,
+_position_arg = _column_value(parse_position, str.partition,
                               "COLUMN=linkN:X, e.g. elbow_accel=link1:0.5")
 
 
@@ -195,14 +195,14 @@ def _accel_unit(path: str, name: str, stated: dict[str, str]) -> tuple[float, st
     """(factor to m/s^2, how, assumed) of an acceleration channel without a sensitivity."""
     words = {source: ("g" if unit.strip().lower() == "g" else unit) for source, unit in
              stated.items()}
-    bad = {s: u for s, u in words.items() if _unit_key(u) not in _ACCEL_UNITS}
+    bad = {s: u for s, u in words.items() if unit_key(u) not in ACCEL_UNITS}
     if bad:
         source, unit = next(iter(bad.items()))
         hint = (f" (a voltage: give its sensitivity, --sensitivity {name}=100mV/g)"
                 if unit.strip().lower() in ("v", "mv") else "")
         raise LogFormatError(f"{path}: channel {name!r}: {source} says unit {unit!r}, not an "
                              f"acceleration unit (g, m/s^2){hint}")
-    factors = {s: _ACCEL_UNITS[_unit_key(u)] for s, u in words.items()}
+    factors = {s: ACCEL_UNITS[unit_key(u)] for s, u in words.items()}
     if len(set(factors.values())) > 1:
         raise LogFormatError(f"{path}: channel {name!r}: unit stated differently: "
                              + ", ".join(f"{s} says {u}" for s, u in words.items()))
@@ -239,7 +239,7 @@ def resolve_channels(logs: list[Log], args: argparse.Namespace, params: ArmParam
                                  "named with --output (or the header's outputs line)")
         return logs, [], None
     for name, (text, source) in pos.items():
-        link, x = _position(text)
+        link, x = parse_position(text)
         if params is None:
             continue
         spec = params.link1 if link == 1 else params.link2
@@ -253,17 +253,17 @@ def resolve_channels(logs: list[Log], args: argparse.Namespace, params: ArmParam
         canonical = "voltage_v" if k == 0 else "voltage2_v"
         if name in sens:
             text, source = sens[name]
-            v_per_unit, quantity, _ = _sensitivity(text)
+            v_per_unit, quantity, _ = parse_sensitivity(text)
             if quantity != "force":
                 raise ParameterError(f"{source} {name}={text}: the input's sensitivity is "
                                      "per N (a force sensor), e.g. 2.25mV/N")
-            factor, how, assumed = _volt_scale(path, name, _stated_unit(name))
+            factor, how, assumed = _volt_scale(path, name, stated_unit(name))
             # the reader has already read mV as V for the input columns
             input_scale.append((canonical, 1.0 / v_per_unit))
             described.append(Channel(name, "input", "N", f"{how.replace('mV', 'V')}, "
                                      f"divided by {text}", assumed, text, source))
         else:
-            stated = _stated_unit(name)
+            stated = stated_unit(name)
             unit = "V" if stated is None or stated.lower() in ("v", "mv") else stated
             described.append(Channel(name, "input", unit,
                                      "in V (its name states no unit)" if stated is None
@@ -274,7 +274,7 @@ def resolve_channels(logs: list[Log], args: argparse.Namespace, params: ArmParam
         stated = log.channel_units.get(name)
         if name in sens:
             text, source = sens[name]
-            v_per_unit, quantity, _ = _sensitivity(text)
+            v_per_unit, quantity, _ = parse_sensitivity(text)
             if quantity != "acceleration":
                 raise ParameterError(f"{source} {name}={text}: an output's sensitivity is per "
                                      "g or m/s^2 (an accelerometer)")
@@ -295,7 +295,7 @@ def resolve_channels(logs: list[Log], args: argparse.Namespace, params: ArmParam
             factor, how, assumed = _accel_unit(path, name, says)
             out_scale[name] = factor
             described.append(Channel(name, "output", "m/s^2", how, assumed))
-    described = [dataclasses.replace(c, position=_position(pos[c.name][0]),
+    described = [dataclasses.replace(c, position=parse_position(pos[c.name][0]),
                                      position_source=pos[c.name][1])
                  if c.name in pos else c for c in described]
     converted, responses = [], {}
@@ -314,7 +314,7 @@ def resolve_channels(logs: list[Log], args: argparse.Namespace, params: ArmParam
         for name, column in [*zip(outputs, y.T, strict=True),
                              *((c, data[c].to_numpy()) for c, _ in input_scale)]:
             label = f"{name} (in SI units after its sensitivity or unit)"
-            _check_values(where, 1, label, np.asarray(column, dtype=float), True, "sample")
+            check_values(where, 1, label, np.asarray(column, dtype=float), True, "sample")
         data["tip_accel_m_s2"] = y[:, 0]
         converted.append(dataclasses.replace(entry, data=data, output_name=outputs[0],
                                              accel_unit="m/s^2"))

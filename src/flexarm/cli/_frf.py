@@ -120,7 +120,7 @@ def _write_shapes(result, path: Path) -> None:
 def run_frf(args: argparse.Namespace, paths: list[Path]) -> int:
     """Identify the measured FRFs of ``paths`` with the options of ``identify``."""
     from flexarm.identify import identify_frf
-    from flexarm.identify.records.daq import read_frf
+    from flexarm.identify.records import read_frf
     from flexarm.tools import check_not_input
 
     _check_options(args)

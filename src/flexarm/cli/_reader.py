@@ -11,7 +11,7 @@ from pathlib import Path
 
 from flexarm.cli._common import positive_float
 from flexarm.errors import LogFormatError
-from flexarm.identify.records.logs import COLUMNS, TIME_UNITS, Log, read_log
+from flexarm.identify.records import COLUMNS, TIME_UNITS, Log, read_log
 
 __all__ = ["add_reader_arguments", "check_distinct_records", "read_log_from_args"]
 

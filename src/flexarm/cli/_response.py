@@ -72,13 +72,13 @@ def _frequencies(args: argparse.Namespace) -> np.ndarray:
 
 def _output_row(args, system, modes, params):
     """An accelerometer ``linkN:X`` as the output: its C, D rows (None for a model output)."""
-    from flexarm.identify.records.logs import _position
+    from flexarm.identify.records import parse_position
     from flexarm.sensors import check_sensors, sensor_rows
 
     if not args.frf_output.lower().startswith("link"):
         return None
     try:
-        where = _position(args.frf_output)
+        where = parse_position(args.frf_output)
     except ValueError as exc:
         raise ParameterError(f"--frf-output {args.frf_output}: {exc}") from None
     check_sensors(params, {"accelerometer": where})

@@ -44,7 +44,7 @@ from flexarm.paper import RESOLUTIONS_HZ
 from flexarm.tools import atomic_write, check_outputs, commit_outputs, note_input
 
 if TYPE_CHECKING:
-    from flexarm.identify.records.logs import Log
+    from flexarm.identify.records import Log
 
 __all__ = ["register"]
 
@@ -433,7 +433,7 @@ def _write_stabilisation(identification, paths, lines: dict[str, list[float]]) -
 def read_record(path: Path, args: argparse.Namespace) -> Log:
     """Read one record file with the reader options: the one place where ``identify`` reads
     files, any format :func:`flexarm.identify.records.read_measurement` knows (by the suffix)."""
-    from flexarm.identify.records.daq import read_measurement
+    from flexarm.identify.records import read_measurement
 
     try:
         columns, outputs = channel_reader_options(args)
@@ -449,7 +449,7 @@ def read_record(path: Path, args: argparse.Namespace) -> Log:
 def _frf_files(paths: list[Path]) -> bool:
     """Whether the files hold measured FRFs (all of them) rather than time records (none);
     a mixture is refused."""
-    from flexarm.identify.records.daq import is_frf_file
+    from flexarm.identify.records import is_frf_file
 
     kinds = [is_frf_file(path) for path in paths]
     if any(kinds) and not all(kinds):
@@ -463,7 +463,7 @@ def _frf_files(paths: list[Path]) -> bool:
 def record_paths(paths: list[Path]) -> list[Path]:
     """The record files named on the command line, a folder standing for its measurement
     files (by suffix, sorted by name); a file named twice is refused."""
-    from flexarm.identify.records.daq import SUFFIXES
+    from flexarm.identify.records import SUFFIXES
 
     found: list[Path] = []
     for path in paths:

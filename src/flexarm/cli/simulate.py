@@ -24,7 +24,7 @@ from flexarm.cli._common import (
 )
 from flexarm.cli._move import add_move_arguments, run_move
 from flexarm.errors import ModelError, OutputError, ParameterError
-from flexarm.identify.records.logs import EXCITE, SAMPLE_RATE_BOUNDS_HZ, _position
+from flexarm.identify.records import EXCITE, SAMPLE_RATE_BOUNDS_HZ, parse_position
 from flexarm.parameters import load_parameters
 from flexarm.sensors import SENSOR_MODE_FACTOR, SIGNALS
 from flexarm.simulate import DEFAULTS, check_log_fits, simulate_experiment
@@ -74,7 +74,7 @@ def _sensor(text: str) -> tuple[str, tuple[int, float]]:
         raise argparse.ArgumentTypeError(f"{text!r}: give NAME=linkN:X, e.g. "
                                          "mid1_accel_m_s2=link1:0.25")
     try:
-        return name.strip(), _position(where)
+        return name.strip(), parse_position(where)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"{text!r}: {exc}") from None
 

@@ -29,7 +29,7 @@ from flexarm.experiments import (
     write_csv,
 )
 from flexarm.identify import Identification, identify_log
-from flexarm.identify.records.logs import Log, read_log
+from flexarm.identify.records import Log, read_log
 from flexarm.modes import eigenfrequencies
 from flexarm.parameters import ArmParameters
 from flexarm.simulate import simulate_experiment

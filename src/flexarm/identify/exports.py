@@ -23,7 +23,7 @@ import numpy as np
 
 from flexarm.errors import OutputError
 from flexarm.formatting import plural
-from flexarm.identify.records.daq import FRF_CSV_COLUMNS as _FRF_CSV_COLUMNS
+from flexarm.identify.records import FRF_CSV_COLUMNS as _FRF_CSV_COLUMNS
 from flexarm.tools import atomic_path, atomic_write
 
 if TYPE_CHECKING:

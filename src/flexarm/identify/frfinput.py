@@ -576,7 +576,7 @@ def identify_frf(frf: FRFMatrix, *, method: str = "peaks", n_peaks: int = 3,
 
     What ``flexarm identify`` runs on a file of FRFs; in Python::
 
-        from flexarm.identify.records.daq import read_frf
+        from flexarm.identify.records import read_frf
         result = identify_frf(read_frf("frfs.uff"), method="lscf", band=(600, 3200))
 
     Parameters

@@ -38,7 +38,7 @@ _HZ = re.compile(r"(?<![-+.0-9])([0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)\s*Hz\b
 
 if TYPE_CHECKING:
     from flexarm.identify.lscf import LSCFResult
-    from flexarm.identify.records.logs import Log
+    from flexarm.identify.records import Log
 
 METHODS = ("peaks", "lscf", "ssi")
 LSCF_WEIGHTS = ("auto", "coherence", "unit")
@@ -942,7 +942,7 @@ def leakage_notes(estimate: FRFEstimate, peaks: Sequence[Peak],
 def _as_log(log: object) -> Log:
     """A :class:`flexarm.identify.records.Log` of what :func:`identify_log` was given, or a one-line
     refusal."""
-    from flexarm.identify.records.logs import Log
+    from flexarm.identify.records import Log
 
     if isinstance(log, Log):
         return log
@@ -1014,7 +1014,7 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
     --------
     >>> import numpy as np, pandas as pd
     >>> from scipy import signal
-    >>> from flexarm.identify.records.logs import Log
+    >>> from flexarm.identify.records import Log
     >>> rng = np.random.default_rng(1)
     >>> u = rng.standard_normal(40_000)
     >>> wn, zeta = 2 * np.pi * 5.0, 0.02

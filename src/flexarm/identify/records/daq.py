@@ -25,7 +25,8 @@ Messages name the file and locate a row as ``sample N`` (1-based) and a key as i
 attribute or variable. A file that its library cannot parse (truncated, not of its kind)
 raises :class:`~flexarm.errors.LogFormatError` with one line naming the file.
 
-:func:`read_measurement` picks the reader by the file's suffix.
+:func:`read_measurement` picks the reader by the file's suffix. Files of measured FRFs
+(UFF FRF data-sets, FRF CSV files) are read by :mod:`flexarm.identify.records.frffile`.
 """
 
 from __future__ import annotations
@@ -39,20 +40,20 @@ import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from flexarm.errors import LogFormatError
-from flexarm.identify.records import logs
-from flexarm.identify.records.logs import Log
+from flexarm.identify.records.assemble import build_log, check_options
+from flexarm.identify.records.columns import split_name
+from flexarm.identify.records.header import METADATA_KEY, TEXT_KEYS, check_metadata, parse_value
+from flexarm.identify.records.log import MAX_COLUMNS, Log
+from flexarm.identify.records.messages import show
+from flexarm.identify.records.text import read_log
 from flexarm.tools import check_input_file, note_input
 
-if TYPE_CHECKING:
-    from flexarm.identify.spectra import FRFMatrix
-
-__all__ = ["SUFFIXES", "is_frf_file", "read_frf", "read_hdf5", "read_mat", "read_measurement",
-           "read_tdms", "read_uff"]
+__all__ = ["SUFFIXES", "open_record", "parsing", "read_hdf5", "read_mat", "read_measurement",
+           "read_tdms", "read_uff", "read_uff_sets"]
 
 #: File suffix (lower case) -> format read by :func:`read_measurement`.
 SUFFIXES = {
@@ -65,11 +66,10 @@ SUFFIXES = {
 
 # UFF data-set 58 function types of a time response, an FRF and a coherence, and the abscissa
 # spacing "even".
-_UFF_TIME_RESPONSE = 1
-_UFF_FRF = 4
-_UFF_COHERENCE = 6
-_UFF_EVEN = 1
-_KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")  # the metadata keys of a CSV log header
+UFF_TIME_RESPONSE = 1
+UFF_FRF = 4
+UFF_COHERENCE = 6
+UFF_EVEN = 1
 
 
 @dataclass
@@ -96,12 +96,12 @@ class _Channels:
     def meta(self, key: str, value: object, where: str) -> None:
         # Text keys (accel_unit, params_sha256) stay text, as read_log keeps them.
         raw = value
-        value = _plain(value, text=key in logs._TEXT_KEYS)
+        value = _plain(value, text=key in TEXT_KEYS)
         if value is None:
-            if _is_nonfinite(raw) and _KEY.match(key):  # stated, but not a number: refused
+            if _is_nonfinite(raw) and METADATA_KEY.match(key):  # stated, but not a number: refused
                 self.nonfinite.append((key, where, float(np.asarray(raw).reshape(-1)[0])))
             return
-        if not _KEY.match(key) or key in self.metadata:
+        if not METADATA_KEY.match(key) or key in self.metadata:
             self.free.append(f"{key}: {value}")
             return
         self.metadata[key] = value
@@ -139,7 +139,7 @@ def _plain(value: object, text: bool = False) -> object:
         if not stripped:
             return None
         # A string that states a number is that number, as in a CSV header.
-        return stripped if text else logs._parse_value(stripped)
+        return stripped if text else parse_value(stripped)
     return str(value)
 
 
@@ -155,13 +155,39 @@ class _Collect(logging.Handler):
 
 
 @contextlib.contextmanager
-def _parsing(path: Path, what: str, logger: str | None = None) -> Iterator[None]:
+def parsing(path: Path, what: str, logger: str | None = None) -> Iterator[None]:
     """Turn whatever a third-party parser raises on a corrupted file into one LogFormatError.
 
     npTDMS, pyuff, scipy.io and h5py raise many types (pyuff raises bare ``Exception``) on a
     truncated or foreign file, and some only warn and return part of the data: here a
     warning is an error too, so nothing is read from a file its library doubts; so is a
     warning of the library's ``logger``.
+
+    Parameters
+    ----------
+    path : Path
+        The file parsed, for the message.
+    what : str
+        Its format, for the message (``"TDMS"``, ``"UFF"``).
+    logger : str, optional
+        The name of the library's logger whose warnings count as errors too.
+
+    Yields
+    ------
+    None
+
+    Raises
+    ------
+    LogFormatError
+        ``{path}: not a readable {what} file ({detail})``.
+
+    Examples
+    --------
+    >>> with parsing(Path("hit.uff"), "UFF"):
+    ...     raise Exception("bad header")
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.LogFormatError: hit.uff: not a readable UFF file (bad header)
     """
     collect = _Collect()
     log = logging.getLogger(logger) if logger else None
@@ -183,7 +209,31 @@ def _parsing(path: Path, what: str, logger: str | None = None) -> Iterator[None]
             log.removeHandler(collect)
 
 
-def _open(path: str | Path) -> Path:
+def open_record(path: str | Path) -> Path:
+    """``path`` as a Path, noted as an input of this run, after checking it is a regular file
+    (not a FIFO or a device, which are refused before they are opened).
+
+    Parameters
+    ----------
+    path : str or Path
+        A measurement file.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    LogFormatError
+        No such file, or not a regular file.
+
+    Examples
+    --------
+    >>> open_record("no/such/record.tdms")
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.LogFormatError: no/such/record.tdms: no such file
+    """
     path = Path(path)
     note_input(path)
     check_input_file(path)
@@ -201,19 +251,19 @@ def _rate_from_increment(found: _Channels, path: Path, increments: dict[str, flo
     (first, step), *rest = increments.items()
     for name, other in rest:
         if not math.isclose(other, step, rel_tol=tolerance):
-            raise LogFormatError(f"{path}: channel {logs._show(first)} has {what} {step:.9g} s, "
-                                 f"channel {logs._show(name)} {other:.9g} s: one record has "
+            raise LogFormatError(f"{path}: channel {show(first)} has {what} {step:.9g} s, "
+                                 f"channel {show(name)} {other:.9g} s: one record has "
                                  "one sample rate")
     if not (math.isfinite(step) and step > 0):
-        raise LogFormatError(f"{path}: channel {logs._show(first)}: {what} {step!r} is not a "
+        raise LogFormatError(f"{path}: channel {show(first)}: {what} {step!r} is not a "
                              "positive time step")
     rate = 1.0 / step
-    origin = f"{what} of channel {logs._show(first)}, read as"
+    origin = f"{what} of channel {show(first)}, read as"
     stated = found.metadata.get("sample_rate_hz")
     if isinstance(stated, int | float) and not math.isclose(stated, rate, rel_tol=tolerance):
         raise LogFormatError(f"{path}: sample rate stated differently: "
                              f"{found.where['sample_rate_hz']} sample_rate_hz {stated:.9g} Hz, "
-                             f"{what} of channel {logs._show(first)} {step:.9g} s "
+                             f"{what} of channel {show(first)} {step:.9g} s "
                              f"({rate:.9g} Hz)")
     if "sample_rate_hz" not in found.metadata:
         found.metadata["sample_rate_hz"] = rate
@@ -229,34 +279,34 @@ def _build(path: Path, found: _Channels, *, columns: Mapping[str, str] | None,
     for key, where, value in found.nonfinite:
         raise LogFormatError(f"{path}: {where} {key} = {value!r}: not a finite number (a "
                              "value that is not known is left out, not written as NaN)")
-    logs._check_metadata(path, found.metadata, found.where)
+    check_metadata(path, found.metadata, found.where)
     if not found.names:
         raise LogFormatError(f"{path}: {found.kind}: none found")
-    if len(found.names) > logs.MAX_COLUMNS:
+    if len(found.names) > MAX_COLUMNS:
         raise LogFormatError(f"{path}: {len(found.names)} {found.kind}; a log has at most "
-                             f"{logs.MAX_COLUMNS}")
+                             f"{MAX_COLUMNS}")
     unit_names = []
     for name, unit in zip(found.names, found.units):
-        has_bracket = logs._UNIT_SUFFIX.match(name) is not None
+        has_bracket = split_name(name)[1] is not None
         unit_names.append(f"{name} ({unit})" if unit and not has_bracket else name)
 
     def read_values(used: list[int]) -> np.ndarray:
         arrays = []
         for i in used:
             if found.arrays[i] is None:
-                raise LogFormatError(f"{path}: {found.kind}: {logs._show(found.names[i])} "
+                raise LogFormatError(f"{path}: {found.kind}: {show(found.names[i])} "
                                      f"{found.problems[i] or 'is not a channel'}")
             arrays.append(found.arrays[i])
         sizes = {a.size for a in arrays}
         if len(sizes) > 1:
             raise LogFormatError(
                 f"{path}: channels have different lengths: "
-                + ", ".join(f"{logs._show(found.names[i])} {a.size}"
+                + ", ".join(f"{show(found.names[i])} {a.size}"
                             for i, a in zip(used, arrays)))
         return np.column_stack(arrays) if arrays else np.empty((0, 0))
 
     has_rows = all(a is None or a.size > 0 for a in found.arrays)
-    return logs._build_log(
+    return build_log(
         path, list(found.names), read_values, has_rows=has_rows, columns=columns,
         ignore=ignore, metadata=found.metadata, meta_where=found.where, free=tuple(found.free),
         accel_unit=accel_unit, time_unit=time_unit, sample_rate_hz=sample_rate_hz,
@@ -283,7 +333,7 @@ def _tdms_channels(path: Path, tolerance: float) -> _Channels:
     # Read from an open file: given a path, npTDMS takes the metadata from NAME.tdms_index
     # when one lies beside the file, even one left by another recording (its sample rate
     # and properties then describe that recording). The file itself is the truth.
-    with _parsing(path, "TDMS", logger="nptdms"), open(path, "rb") as handle:
+    with parsing(path, "TDMS", logger="nptdms"), open(path, "rb") as handle:
         tdms = TdmsFile.read(handle)
         groups = tdms.groups()
         found = _Channels("TDMS channels")
@@ -304,7 +354,35 @@ def _tdms_channels(path: Path, tolerance: float) -> _Channels:
 
 # --- UFF 58 ---------------------------------------------------------------------------------
 
-def _uff_channels(path: Path, tolerance: float) -> _Channels:
+def read_uff_sets(path: Path) -> list[dict]:
+    """The data-sets of a Universal File, as pyuff reads them (a dict each).
+
+    Parameters
+    ----------
+    path : Path
+        The ``.uff``/``.unv`` file.
+
+    Returns
+    -------
+    list of dict
+        Every data-set of the file, in its order.
+
+    Raises
+    ------
+    LogFormatError
+        One line naming the file: cut short (not ending with a data-set delimiter), or not
+        readable by pyuff (or pyuff warns).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> path = Path(tempfile.mkdtemp()) / "cut.uff"
+    >>> _ = path.write_text("    -1\\n    58\\n")
+    >>> read_uff_sets(path)
+    Traceback (most recent call last):
+    ...
+    flexarm.errors.LogFormatError: ...cut.uff: not a readable UFF file (it does not end with ...
+    """
     import pyuff
 
     with open(path, "rb") as handle:
@@ -314,12 +392,14 @@ def _uff_channels(path: Path, tolerance: float) -> _Channels:
     if not re.search(rb"(^|\s)-1$", end):
         raise LogFormatError(f"{path}: not a readable UFF file (it does not end with a "
                              "data-set delimiter '-1': truncated?)")
-    with _parsing(path, "UFF"):
+    with parsing(path, "UFF"):
         uff = pyuff.UFF(str(path))
-        types = list(uff.get_set_types())
-        sets = uff.read_sets() if types else []
-    if isinstance(sets, dict):
-        sets = [sets]
+        sets = uff.read_sets() if list(uff.get_set_types()) else []
+    return [sets] if isinstance(sets, dict) else list(sets)
+
+
+def _uff_channels(path: Path, tolerance: float) -> _Channels:
+    sets = read_uff_sets(path)
     if not sets:
         raise LogFormatError(f"{path}: not a readable UFF file (no data-set found)")
     found = _Channels("UFF data-sets")
@@ -329,20 +409,20 @@ def _uff_channels(path: Path, tolerance: float) -> _Channels:
             continue  # header (151), units (164), geometry: no samples
         name = str(dataset.get("id1", "")).strip()
         func_type = dataset.get("func_type")
-        if func_type != _UFF_TIME_RESPONSE:
+        if func_type != UFF_TIME_RESPONSE:
             what = (" (an FRF: read the file with flexarm.identify.records.read_frf; "
                     "flexarm identify reads a file of FRFs as FRFs)"
-                    if func_type == _UFF_FRF else "")
-            raise LogFormatError(f"{path}: data-set {number} {logs._show(name)} has function "
+                    if func_type == UFF_FRF else "")
+            raise LogFormatError(f"{path}: data-set {number} {show(name)} has function "
                                  f"type {func_type}{what}, not a time response "
-                                 f"({_UFF_TIME_RESPONSE})")
-        if dataset.get("abscissa_spacing") != _UFF_EVEN:
-            raise LogFormatError(f"{path}: data-set {number} {logs._show(name)}: uneven "
+                                 f"({UFF_TIME_RESPONSE})")
+        if dataset.get("abscissa_spacing") != UFF_EVEN:
+            raise LogFormatError(f"{path}: data-set {number} {show(name)}: uneven "
                                  "abscissa; a record is uniformly sampled")
         array, problem = _vector(np.asarray(dataset["data"]))
         declared = dataset.get("num_pts")
         if array is not None and declared != array.size:
-            raise LogFormatError(f"{path}: data-set {number} {logs._show(name)} has "
+            raise LogFormatError(f"{path}: data-set {number} {show(name)} has "
                                  f"{array.size} values, its header declares {declared} "
                                  "(truncated?)")
         found.add(name, array, str(dataset.get("ordinate_axis_units_lab", "")).strip(), problem)
@@ -363,7 +443,7 @@ def _mat_channels(path: Path) -> _Channels:
     # Bytes 124-125 are the version: 0x0200 (in either byte order) for 7.3, HDF5 inside.
     if len(header) == 128 and header[124:126] in (b"\x00\x02", b"\x02\x00"):
         return _mat73_channels(path)
-    with _parsing(path, "MAT"):
+    with parsing(path, "MAT"):
         variables = scipy.io.loadmat(path, squeeze_me=False, chars_as_strings=True)
     found = _Channels("MAT variables")
     for name, value in variables.items():
@@ -389,7 +469,7 @@ def _mat73_channels(path: Path) -> _Channels:
     import h5py
 
     found = _Channels("MAT variables")
-    with _parsing(path, "MAT (v7.3, HDF5)"), h5py.File(path, "r") as handle:
+    with parsing(path, "MAT (v7.3, HDF5)"), h5py.File(path, "r") as handle:
         for name, item in handle.items():
             if name.startswith("#"):
                 continue  # "#refs#", "#subsystem#": MATLAB's own
@@ -412,7 +492,7 @@ def _hdf5_channels(path: Path) -> _Channels:
     import h5py
 
     found = _Channels("HDF5 datasets")
-    with _parsing(path, "HDF5"), h5py.File(path, "r") as handle:
+    with parsing(path, "HDF5"), h5py.File(path, "r") as handle:
         for key, value in handle.attrs.items():
             found.meta(key, value, "root attribute")
         datasets: list[tuple[str, h5py.Dataset]] = []
@@ -438,8 +518,8 @@ def _read(path: str | Path, channels: Callable[[Path, float], _Channels],
           output_channels: Sequence[str] | None = None) -> Log:
     """What every reader does: open, check the options, read the channels (``channels(path,
     time_tolerance)``) and build the Log; the arguments in the order of the readers'."""
-    path = _open(path)
-    logs._check_options(path, None, None, accel_unit, time_unit, sample_rate_hz,
+    path = open_record(path)
+    check_options(path, None, None, accel_unit, time_unit, sample_rate_hz,
                         time_tolerance, gap_factor, min_samples)
     log = _build(path, channels(path, time_tolerance), columns=columns,
                  ignore_columns=ignore_columns, accel_unit=accel_unit, time_unit=time_unit,
@@ -679,7 +759,7 @@ def read_measurement(path: str | Path, *, columns: Mapping[str, str] | None = No
     Examples
     --------
     >>> import tempfile
-    >>> from flexarm.identify.records.logs import write_log
+    >>> from flexarm.identify.records import write_log
     >>> path = Path(tempfile.mkdtemp()) / "hit.csv"
     >>> t = np.arange(64) / 1000.0
     >>> _ = write_log(path, t, np.exp(-t / 0.005), np.sin(300 * t))
@@ -700,282 +780,9 @@ def read_measurement(path: str | Path, *, columns: Mapping[str, str] | None = No
                   time_tolerance=time_tolerance, gap_factor=gap_factor, min_samples=min_samples,
                   channels=channels)
     if kind == "csv":
-        return logs.read_log(path, separator=separator, decimal=decimal, **common)
+        return read_log(path, separator=separator, decimal=decimal, **common)
     for name, value in (("separator", separator), ("decimal", decimal)):
         if value is not None:
             raise LogFormatError(f"{path}: {name} applies to CSV logs only, not to a "
                                  f"{path.suffix} file")
     return _READERS[kind](path, **common)
-
-
-# --- measured FRFs --------------------------------------------------------------------------
-
-#: Columns of an FRF CSV file, as ``flexarm identify --frf-csv`` writes it.
-FRF_CSV_COLUMNS = ("frequency_hz", "re", "im", "abs", "phase_deg", "coherence", "n_averages")
-# |H| and the phase stated beside re, im must agree with them to this (relative; repr
-# round-trips exactly, a spreadsheet's 15 digits too).
-_FRF_CSV_AGREEMENT = 1e-9
-
-
-def _uff_sets(path: Path) -> list[dict]:
-    """The data-sets of a UFF file (pyuff), refused as ``_uff_channels`` refuses them."""
-    import pyuff
-
-    with open(path, "rb") as handle:
-        handle.seek(max(0, path.stat().st_size - 16))
-        end = handle.read().rstrip()
-    if not re.search(rb"(^|\s)-1$", end):
-        raise LogFormatError(f"{path}: not a readable UFF file (it does not end with a "
-                             "data-set delimiter '-1': truncated?)")
-    with _parsing(path, "UFF"):
-        uff = pyuff.UFF(str(path))
-        sets = uff.read_sets() if list(uff.get_set_types()) else []
-    return [sets] if isinstance(sets, dict) else list(sets)
-
-
-def _csv_header(path: Path) -> list[str] | None:
-    """The header row of a CSV file (after ``#`` lines), or None for an empty file."""
-    with open(path, encoding="utf-8-sig", errors="replace") as handle:
-        for line in handle:
-            if line.strip() and not line.lstrip().startswith("#"):
-                return [c.strip() for c in line.strip().split(",")]
-    return None
-
-
-def is_frf_file(path: str | Path) -> bool:
-    """Whether ``path`` holds measured FRFs rather than time records.
-
-    A UFF file whose data-sets 58 are FRFs (function type 4, with coherences, type 6, beside
-    them), or a CSV file whose header is that of ``flexarm identify --frf-csv``
-    (:data:`FRF_CSV_COLUMNS`). Other files (and other suffixes) are not.
-
-    Parameters
-    ----------
-    path : str or Path
-        A measurement file.
-
-    Returns
-    -------
-    bool
-
-    Raises
-    ------
-    LogFormatError
-        A UFF file that mixes FRFs and time responses, or that pyuff cannot read.
-
-    Examples
-    --------
-    >>> is_frf_file("record.tdms")
-    False
-    """
-    path = Path(path)
-    kind = SUFFIXES.get(path.suffix.lower())
-    if not path.is_file() or kind not in ("uff", "csv"):
-        return False
-    if kind == "csv":
-        return tuple(_csv_header(path) or ()) == FRF_CSV_COLUMNS
-    types = {d.get("func_type") for d in _uff_sets(path) if d.get("type") == 58}
-    if _UFF_FRF not in types:
-        return False
-    if _UFF_TIME_RESPONSE in types:
-        raise LogFormatError(f"{path}: holds both FRFs (function type 4) and time responses "
-                             "(1): one file is either records or FRFs")
-    return True
-
-
-def _uff_frfs(path: Path) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, str | None,
-                                         int | None]]:
-    """(name, frequency_hz, frf, coherence, unit, n_averages) of each FRF data-set of a UFF
-    file; a coherence data-set (type 6) pairs with the FRF of the same response and
-    reference DOF."""
-    def dof(d):
-        return tuple(d.get(k) for k in ("rsp_node", "rsp_dir", "ref_node", "ref_dir",
-                                        "load_case_id"))
-
-    def axis(number, d, name):
-        values = np.asarray(d["data"])
-        if values.size != d.get("num_pts"):
-            raise LogFormatError(f"{path}: data-set {number} {logs._show(name)} has "
-                                 f"{values.size} values, its header declares "
-                                 f"{d.get('num_pts')} (truncated?)")
-        x = np.asarray(d.get("x"), dtype=float).ravel()
-        if x.size != values.size or np.any(np.diff(x) <= 0) or not np.all(np.isfinite(x)):
-            raise LogFormatError(f"{path}: data-set {number} {logs._show(name)}: its "
-                                 "frequencies are not increasing finite numbers")
-        if d.get("abscissa_spec_data_type") not in (None, 0, 18):
-            raise LogFormatError(f"{path}: data-set {number} {logs._show(name)}: abscissa "
-                                 f"type {d.get('abscissa_spec_data_type')}, not a frequency "
-                                 "(18)")
-        return x, values
-
-    found, coherences = [], {}
-    for number, d in enumerate(_uff_sets(path), start=1):
-        if d.get("type") != 58:
-            continue
-        name = str(d.get("id1", "")).strip() or f"data-set {number}"
-        if d.get("func_type") == _UFF_COHERENCE:
-            x, values = axis(number, d, name)
-            coherences[dof(d)] = (x, np.real(values).astype(float))
-        elif d.get("func_type") == _UFF_FRF:
-            x, values = axis(number, d, name)
-            if not np.iscomplexobj(values):
-                raise LogFormatError(f"{path}: data-set {number} {logs._show(name)}: an FRF "
-                                     "must be complex (ordinate data type 5 or 6)")
-            top = str(d.get("ordinate_axis_units_lab", "")).strip()
-            bottom = str(d.get("orddenom_axis_units_lab", "")).strip()
-            unit = (f"{top}/{bottom}" if top and bottom and "NONE" not in (top, bottom)
-                    else None)
-            match = re.search(r"n_averages\s+(\d+)", " ".join(
-                str(d.get(k, "")) for k in ("id2", "id3", "id4", "id5")))
-            found.append((name, x, values.astype(complex), dof(d), unit,
-                          int(match.group(1)) if match else None))
-        else:
-            raise LogFormatError(f"{path}: data-set {number} {logs._show(name)} has function "
-                                 f"type {d.get('func_type')}; a file of FRFs holds FRFs (4) "
-                                 "and coherences (6)")
-    if not found:
-        raise LogFormatError(f"{path}: no FRF (data-set 58, function type 4) in the file")
-    result = []
-    for name, x, values, key, unit, n_avg in found:
-        coherence = np.full(x.size, np.nan)
-        if key in coherences:
-            cx, cv = coherences[key]
-            if cx.size != x.size or not np.allclose(cx, x, rtol=1e-9, atol=0):
-                raise LogFormatError(f"{path}: the coherence of {logs._show(name)} is on other "
-                                     "frequencies than the FRF")
-            coherence = cv
-        result.append((name, x, values, coherence, unit, n_avg))
-    return result
-
-
-def _csv_frf(path: Path):
-    """(name, frequency_hz, frf, coherence, unit, n_averages) of an FRF CSV file."""
-    import pandas as pd
-
-    try:
-        table = pd.read_csv(path, comment="#", dtype=float, skip_blank_lines=True)
-    except (ValueError, pd.errors.ParserError) as exc:
-        detail = " ".join(str(exc).split())[:160]
-        raise LogFormatError(f"{path}: not a readable FRF CSV file ({detail})") from None
-    if tuple(table.columns) != FRF_CSV_COLUMNS:
-        raise LogFormatError(f"{path}: columns {', '.join(table.columns)}; an FRF CSV file has "
-                             f"{', '.join(FRF_CSV_COLUMNS)}")
-    if table.empty:
-        raise LogFormatError(f"{path}: no rows")
-    f = table["frequency_hz"].to_numpy()
-    h = table["re"].to_numpy() + 1j * table["im"].to_numpy()
-    first_row = 2  # 1-based line of the first row when there are no comment lines
-    with open(path, encoding="utf-8-sig", errors="replace") as handle:
-        for line in handle:
-            if line.strip() and not line.lstrip().startswith("#"):
-                break
-            first_row += 1
-    if not np.all(np.isfinite(f)) or np.any(np.diff(f) <= 0):
-        bad = int(np.argmax(~np.isfinite(f) | np.r_[False, np.diff(f) <= 0]))
-        raise LogFormatError(f"{path}: line {first_row + bad}: frequency_hz "
-                             f"{float(table['frequency_hz'].iloc[bad])!r} is not above the "
-                             "previous row's finite frequency")
-    stated = table["abs"].to_numpy()
-    known = np.isfinite(h)
-    with np.errstate(invalid="ignore"):
-        off = known & ~(np.abs(np.abs(h) - stated) <= _FRF_CSV_AGREEMENT * np.abs(h) + 1e-300)
-    if off.any():
-        bad = int(np.argmax(off))
-        raise LogFormatError(f"{path}: line {first_row + bad}: abs {float(stated[bad])!r} is "
-                             f"not |re + i im| = {float(abs(h[bad]))!r}")
-    averages = table["n_averages"].dropna().unique()
-    if averages.size > 1:
-        raise LogFormatError(f"{path}: n_averages differs between rows ({averages[0]:g}, "
-                             f"{averages[1]:g}); one FRF has one number of averages")
-    n_avg = int(averages[0]) if averages.size else None
-    return (path.stem, f, h, table["coherence"].to_numpy(), None, n_avg)
-
-
-def read_frf(*paths: str | Path, names: Sequence[str] | None = None) -> FRFMatrix:
-    """Read measured FRFs (UFF data-set 58 FRFs, or FRF CSV files) into one FRF matrix.
-
-    Every FRF is one channel (an output, of one input): the FRF data-sets of a UFF file in
-    their order, named by their ``id1`` line, each paired with the coherence data-set
-    (function type 6) of the same response and reference DOF when there is one; an FRF CSV
-    file (the layout of ``flexarm identify --frf-csv``: :data:`FRF_CSV_COLUMNS`) is one
-    channel named by its file name. Several files are read one after the other, their
-    channels joined. All channels must share one frequency axis.
-
-    Parameters
-    ----------
-    *paths : str or Path
-        ``.uff``/``.unv`` or ``.csv`` files.
-    names : sequence of str, optional
-        Channel names instead of the files' (one per FRF).
-
-    Returns
-    -------
-    flexarm.identify.FRFMatrix
-        ``frf`` of shape (n_freq, n_channels, 1); ``coherence`` NaN where the file gives none
-        (not known); ``n_averages`` as stated (the CSV column, or ``n_averages N`` on an ID
-        line of the UFF), None if not stated or not the same in all channels;
-        ``resolution_hz`` the median spacing; ``output_names``, ``unit`` (``"m/s^2/N"``
-        from the UFF axis units) and ``source``. No spectra (see the class notes).
-
-    Raises
-    ------
-    LogFormatError
-        One line naming the file: not UFF or CSV, no FRF, a time response among the FRFs,
-        frequencies not increasing or differing between channels, a CSV row whose ``abs``
-        disagrees with its ``re``, ``im``.
-
-    Examples
-    --------
-    >>> import tempfile
-    >>> import pyuff
-    >>> path = Path(tempfile.mkdtemp()) / "frf.uff"
-    >>> f = np.arange(1.0, 101.0)
-    >>> s = 2 * np.pi * 40.0 * (-0.01 + 1j)                  # a 40 Hz mode, 1 % damping
-    >>> h = -(2 * np.pi * f) ** 2 / ((2j * np.pi * f - s) * (2j * np.pi * f - np.conj(s)))
-    >>> sets = [pyuff.prepare_58(
-    ...     func_type=4, id1=name, rsp_node=k, rsp_dir=3, ref_node=1, ref_dir=3,
-    ...     ord_data_type=6, num_pts=f.size, abscissa_spacing=1, abscissa_min=1.0,
-    ...     abscissa_inc=1.0, abscissa_spec_data_type=18, ordinate_spec_data_type=12,
-    ...     ordinate_axis_units_lab="m/s^2", orddenom_spec_data_type=13,
-    ...     orddenom_axis_units_lab="N", data=k * h, x=f)
-    ...     for k, name in ((1, "tip"), (2, "root"))]
-    >>> pyuff.UFF(str(path)).write_sets(sets, mode="add")
-    >>> frf = read_frf(path)
-    >>> frf.frf.shape, frf.output_names, frf.unit
-    ((100, 2, 1), ('tip', 'root'), 'm/s^2/N')
-    """
-    from flexarm.identify.spectra import FRFMatrix
-
-    if not paths:
-        raise LogFormatError("read_frf: no file given")
-    channels, sources = [], []
-    for path in paths:
-        path = _open(path)
-        kind = SUFFIXES.get(path.suffix.lower())
-        if kind == "uff":
-            channels += [(path, *c) for c in _uff_frfs(path)]
-        elif kind == "csv":
-            channels.append((path, *_csv_frf(path)))
-        else:
-            raise LogFormatError(f"{path}: FRFs are read from UFF (.uff, .unv) or FRF CSV "
-                                 f"(.csv) files, not {path.suffix or 'a file without suffix'}")
-        sources.append(str(path))
-    first_path, first_name, f = channels[0][0], channels[0][1], channels[0][2]
-    for path, name, x, *_ in channels[1:]:
-        if x.size != f.size or not np.allclose(x, f, rtol=1e-9, atol=1e-12 * abs(f[-1])):
-            raise LogFormatError(f"{path}: FRF {logs._show(name)} is on other frequencies "
-                                 f"({x.size} from {x[0]:.6g} Hz) than {logs._show(first_name)} "
-                                 f"of {first_path} ({f.size} from {f[0]:.6g} Hz): the FRFs "
-                                 "of one identification share one frequency axis")
-    if names is not None and len(names) != len(channels):
-        raise LogFormatError(f"names: {len(names)} given for {len(channels)} FRFs")
-    units = {c[5] for c in channels}
-    averages = {c[6] for c in channels}
-    return FRFMatrix(
-        frequency_hz=f, frf=np.stack([c[3] for c in channels], axis=1)[:, :, None],
-        coherence=np.stack([c[4] for c in channels], axis=1),
-        n_averages=averages.pop() if len(averages) == 1 else None,
-        resolution_hz=float(np.median(np.diff(f))) if f.size > 1 else math.nan,
-        output_names=tuple(names) if names is not None else tuple(c[1] for c in channels),
-        input_names=("input",), unit=units.pop() if len(units) == 1 else None,
-        source=", ".join(sources))
