@@ -15,14 +15,16 @@ from flexarm.identify.records import COLUMNS, TIME_UNITS, Log, read_log
 
 __all__ = ["add_reader_arguments", "check_distinct_records", "read_log_from_args"]
 
+# What --column may name: the schema's columns, the input a voltage or a hammer's force.
+_MAPPED = (*COLUMNS, "force_n")
 _SEPARATORS = {"tab": "\t", "\\t": "\t", "comma": ",", "semicolon": ";", "whitespace": r"\s+"}
 
 
 def _mapping(text: str) -> tuple[str, str]:
     name, sep, file_name = text.partition("=")
-    if not sep or name.strip() not in COLUMNS or not file_name:
+    if not sep or name.strip() not in _MAPPED or not file_name:
         raise argparse.ArgumentTypeError(
-            f"{text!r}: expected NAME=COLUMN with NAME one of {', '.join(COLUMNS)}, "
+            f"{text!r}: expected NAME=COLUMN with NAME one of {', '.join(_MAPPED)}, "
             "e.g. --column time_s=X_Value")
     return name.strip(), file_name
 
@@ -49,7 +51,8 @@ def add_reader_arguments(parser: argparse.ArgumentParser) -> None:
                       "docs/log-format.md")
     group.add_argument(
         "--column", type=_mapping, action="append", default=[], metavar="NAME=COLUMN",
-        help="read the file's column COLUMN as NAME (time_s, voltage_v or tip_accel_m_s2), "
+        help="read the file's column COLUMN as NAME (time_s, voltage_v, force_n for a "
+             "hammer's force, or tip_accel_m_s2), "
              "e.g. --column time_s=X_Value; a unit in the column name is used, as in "
              "accel_g or 'accel (g)' (repeatable)")
     group.add_argument(

@@ -580,7 +580,7 @@ def _impact_records(logs: list[Log], args: argparse.Namespace
     pieces: list[tuple[str, Log, np.ndarray, np.ndarray]] = []
     notes: list[str] = []
     for log in logs:
-        u = np.asarray(log.voltage_v, dtype=float)
+        u = np.asarray(log.input, dtype=float)
         y = np.asarray(log.tip_accel_m_s2, dtype=float)
         if args.trigger is None:
             pieces.append((_name(log), log, u, y))
@@ -734,7 +734,7 @@ def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarra
     estimates = []
     for entry in logs:
         u = (np.column_stack([entry.voltage_v, entry.voltage2_v]) if used == "both"
-             else entry.voltage2_v if used == "v2" else entry.voltage_v)
+             else entry.voltage2_v if used == "v2" else entry.input)
         estimates.append(frf_matrix(u, responses[str(entry.source)], entry.sample_rate_hz,
                                     resolution_hz=args.resolution, window=window))
     est = frf_matrix_records(estimates)
@@ -912,7 +912,7 @@ def run(args: argparse.Namespace) -> int:
         records, impact_notes, window = _impact_records(logs, args)
         segment_window = "boxcar" if args.window in IMPACT_WINDOWS else args.window
     else:
-        records = [(entry.voltage_v if used != "v2" else entry.voltage2_v,
+        records = [(entry.input if used != "v2" else entry.voltage2_v,
                     entry.tip_accel_m_s2) for entry in logs]
         impact_notes, window, segment_window = [], None, args.window
     names = [_name(entry) for entry in logs]

@@ -44,7 +44,7 @@ _EVEN = 1  # abscissa spacing: even
 # Specific data types of data-set 58: 0 unknown, 1 general, 12 acceleration, 13 excitation
 # force, 18 frequency.
 _SPEC_GENERAL, _SPEC_FREQUENCY, _SPEC_ACCELERATION, _SPEC_FORCE, _SPEC_UNKNOWN = 1, 18, 12, 13, 0
-_KNOWN_UNITS = {"voltage_v": "V", "tip_accel_m_s2": "m/s^2"}
+_KNOWN_UNITS = {"voltage_v": "V", "force_n": "N", "tip_accel_m_s2": "m/s^2"}
 
 
 def channel_unit(name: str, default: str) -> str:

@@ -1049,7 +1049,7 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
     if second is not None and np.any(second) and not np.any(log.voltage_v):
         log = dataclasses.replace(log, data=log.data.assign(voltage_v=second),
                                   input_name="voltage2_v")
-    return identify(log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz,
+    return identify(log.input, log.tip_accel_m_s2, log.sample_rate_hz,
                     resolution_hz=resolution_hz, n_peaks=n_peaks, band=band, exclude=exclude,
                     estimator=estimator, window=window, overlap=overlap,
                     min_coherence=min_coherence, prominence=prominence, fit=fit,

@@ -7,7 +7,7 @@ Every reader gives a :class:`Log` (or, for a file of FRFs, an
 header's metadata; nothing here knows of the arm. Import the names from here; the modules
 inside are, bottom up:
 
-- ``log``: the :class:`Log` type and the schema (:data:`COLUMNS`, bounds);
+- ``log``: the :class:`Log` type and the schema (:data:`COLUMNS`, :data:`INPUTS`, bounds);
 - ``units``: unit spellings, factors to SI, sensor sensitivities;
 - ``messages``: how messages quote names;
 - ``header``: the ``# key: value`` lines, written, parsed and checked;
@@ -36,6 +36,8 @@ from flexarm.identify.records.header import channel_names, parse_position
 from flexarm.identify.records.log import (
     COLUMNS,
     EXCITE,
+    FORCE_COLUMNS,
+    INPUTS,
     MAX_ABS_VALUE,
     MAX_COLUMNS,
     MIN_SIGNAL_PEAK,
@@ -54,7 +56,8 @@ from flexarm.identify.records.units import (
 )
 from flexarm.identify.records.writer import LogWriter, log_writer, write_log, write_log_frame
 
-__all__ = ["ACCEL_UNITS", "COLUMNS", "EXCITE", "FRF_CSV_COLUMNS", "G_M_S2", "MAX_ABS_VALUE",
+__all__ = ["ACCEL_UNITS", "COLUMNS", "EXCITE", "FORCE_COLUMNS", "FRF_CSV_COLUMNS", "G_M_S2",
+           "INPUTS", "MAX_ABS_VALUE",
            "MAX_COLUMNS", "MIN_SIGNAL_PEAK", "SAMPLE_RATE_BOUNDS_HZ", "SIGNAL_COLUMNS",
            "SUFFIXES", "TIME_UNITS", "TWO_INPUT_COLUMNS", "Log", "LogWriter", "channel_names",
            "check_values", "is_frf_file", "log_writer", "parse_position", "parse_sensitivity",

@@ -14,9 +14,15 @@ import numpy as np
 
 from flexarm._lazy import lazy_module
 from flexarm.errors import LogFormatError
-from flexarm.identify.records.columns import assign_columns, column_unit, stated_unit
+from flexarm.identify.records.columns import (
+    assign_columns,
+    column_unit,
+    recognise,
+    stated_unit,
+)
 from flexarm.identify.records.header import channel_names, number_or_none
 from flexarm.identify.records.log import (
+    INPUTS,
     MAX_ABS_VALUE,
     MIN_SIGNAL_PEAK,
     SAMPLE_RATE_BOUNDS_HZ,
@@ -28,9 +34,11 @@ from flexarm.identify.records.units import (
     G_M_S2,
     TIME_UNIT_WORDS,
     TIME_UNITS,
-    VOLTAGE_UNITS,
+    UNITS,
     canonical_accel_unit,
     canonical_time_unit,
+    input_quantity,
+    unit_key,
 )
 
 pd = lazy_module("pandas")  # imported on first use: start-up time
@@ -129,8 +137,10 @@ def build_log(path: Path, names: list[str],
     if channels is None:
         channels = (channel_names(str(metadata["outputs"])) if "outputs" in metadata else ())
     channels = tuple(channels)
-    if "input" in metadata and "voltage_v" not in (columns or {}):
-        columns = {**(columns or {}), "voltage_v": str(metadata["input"]).strip()}
+    if "input" in metadata and not {"voltage_v", "force_n"} & set(columns or {}):
+        name = str(metadata["input"]).strip()
+        columns = {**(columns or {}),
+                   "force_n" if recognise(name) == "force_n" else "voltage_v": name}
     if "signals" in metadata:  # recorded signals identification does not use: left out
         mapped = set((columns or {}).values())
         ignore = (*ignore, *(name for name in channel_names(str(metadata["signals"]))
@@ -179,16 +189,8 @@ def build_log(path: Path, names: list[str],
                      f"(x {G_M_S2} m/s^2)")
     scales["tip_accel_m_s2"] = ACCEL_UNITS[accel_word]
 
-    input_name = names[assigned["voltage_v"]]
-    if units["voltage_v"] is None:
-        if "voltage_v" not in standard:
-            notes.append(f"input column {show(input_name)} read in V: its name states no "
-                         "unit")
-    elif units["voltage_v"].lower() not in VOLTAGE_UNITS:
-        notes.append(f"input column {show(input_name)} kept in its own unit "
-                     f"{units['voltage_v']} (mapped to voltage_v)")
-    elif units["voltage_v"].lower() == "mv":
-        notes.append(f"input column {show(input_name)} read in mV, as its name states")
+    input_column, input_name, input_unit = _input(path, names, assigned, scales, units,
+                                                  standard, metadata, meta_where, notes)
     input2_name = names[assigned["voltage2_v"]] if "voltage2_v" in assigned else None
     if input2_name is not None and "voltage2_v" not in standard:
         if units["voltage2_v"] is None:
@@ -281,7 +283,7 @@ def build_log(path: Path, names: list[str],
         notes.append(f"no time column: times built from the sample rate {sample_rate_hz:.9g} Hz of "
                      f"{origin}, starting at 0 s")
 
-    columns_out = {"time_s": time_s, "voltage_v": signals["voltage_v"],
+    columns_out = {"time_s": time_s, input_column: signals[input_column],
                    "tip_accel_m_s2": signals["tip_accel_m_s2"]}
     if input2_name is not None:
         columns_out["voltage2_v"] = signals["voltage2_v"]
@@ -292,7 +294,49 @@ def build_log(path: Path, names: list[str],
                notes=tuple(notes), time_unit=time_word, sample_rate_note=rate_note,
                ignored_columns=ignore, input2_name=input2_name, channels=raw_channels,
                channel_units={name: stated_unit(unit_names[names.index(name)])
-                              for name in raw_channels})
+                              for name in raw_channels},
+               input_column=input_column, input_unit=input_unit)
+
+
+def _input(path: Path, names: list[str], assigned: Mapping[str, int], scales: dict,
+           units: dict, standard: set[str], metadata: Mapping[str, object],
+           meta_where: Mapping[str, str], notes: list[str]) -> tuple[str, str, str]:
+    """(schema name, file's name, unit) of the input column: a voltage (``voltage_v``) or a
+    hammer's force (``force_n``), its unit from its name or the header's ``input_unit``
+    (which must state the same quantity, and the same unit if both state one); its scale set
+    in ``scales`` and what was assumed said in ``notes``."""
+    column = "force_n" if "force_n" in assigned else "voltage_v"
+    name, unit = names[assigned[column]], units[column]
+    quantity, si = INPUTS[column]
+    if column == "voltage_v" and unit is not None and input_quantity(unit) != "voltage":
+        quantity = input_quantity(unit)  # a force (or another unit) mapped to voltage_v
+    if "input_unit" in metadata:
+        where, said = meta_where["input_unit"], str(metadata["input_unit"]).strip()
+        told = input_quantity(said)
+        if quantity is not None and told != quantity:
+            other = "force_n" if told == "force" else "voltage_v"
+            which = f"column {show(name)}" + (f" ({column})" if name != column else "")
+            raise LogFormatError(
+                f"{path}: {where}: metadata input_unit: {said} is a {told}, but the input "
+                f"{which} is a {quantity}; name a {told}'s column {other} "
+                f"(--column {other}=COLUMN)")
+        if unit is None:
+            unit = said
+            scales[column] = UNITS[column][unit_key(said)]
+            notes.append(f"input column {show(name)} read in {said}, as the header's "
+                         "input_unit states")
+        elif UNITS[column].get(unit_key(unit)) != UNITS[column].get(unit_key(said)):
+            raise LogFormatError(f"{path}: input unit stated differently: column "
+                                 f"{show(name)} says {unit}, {where} input_unit says {said}")
+    elif unit is None:
+        if column not in standard:
+            notes.append(f"input column {show(name)} read in {si}: its name states no unit")
+    elif quantity != INPUTS[column][0]:
+        notes.append(f"input column {show(name)} kept in its own unit {unit} (mapped to "
+                     f"{column})")
+    elif unit_key(unit) != si.lower():
+        notes.append(f"input column {show(name)} read in {unit}, as its name states")
+    return column, name, si if quantity == INPUTS[column][0] else unit
 
 
 def check_options(path: Path, separator, decimal, accel_unit, time_unit, sample_rate_hz,

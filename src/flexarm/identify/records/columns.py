@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from flexarm.errors import LogFormatError
-from flexarm.identify.records.log import COLUMNS, TWO_INPUT_COLUMNS
+from flexarm.identify.records.log import COLUMNS, SCHEMA_COLUMNS
 from flexarm.identify.records.messages import cli_option, show, show_names
 from flexarm.identify.records.units import UNITS
 
@@ -28,6 +28,7 @@ ALIASES = {
                        "output"),
     "voltage2_v": ("voltage2", "voltage_2", "v2", "u2", "input2", "input_2", "elbow_voltage",
                    "voltage_elbow"),
+    "force_n": ("force", "hammer", "hammer_force", "impact_force", "input_force", "force_in"),
 }
 _ALIAS_TO_NAME = {alias: name for name, aliases in ALIASES.items() for alias in aliases}
 # Units written as the last '_' tokens of a name (``accel_g``), longest first.
@@ -35,6 +36,7 @@ _NAME_SUFFIXES = {
     "time_s": (("sec", "s"), ("ms", "ms"), ("us", "us"), ("s", "s")),
     "voltage_v": (("mv", "mV"), ("v", "V")),
     "voltage2_v": (("mv", "mV"), ("v", "V")),
+    "force_n": (("kn", "kN"), ("n", "N")),
     "tip_accel_m_s2": (("m_s_2", "m/s^2"), ("m_s2", "m/s^2"), ("ms2", "m/s^2"),
                        ("mps2", "m/s^2"), ("g", "g")),
 }
@@ -77,11 +79,14 @@ def name_unit(base: str, canonical: str, any_head: bool) -> str | None:
 
 
 def recognise(name: str) -> str | None:
-    """The canonical name a column name is an alias of (with or without unit), or None."""
-    base, _ = split_name(name)
+    """The canonical name a column name is an alias of (with or without unit), or None. A
+    hammer's force is one only with a unit in its name (``force (N)``, ``hammer_kn``,
+    ``force_n``): a bare ``force`` or ``hammer`` may be a raw sensor signal in volts."""
+    base, bracket = split_name(name)
     if base in _ALIAS_TO_NAME:
-        return _ALIAS_TO_NAME[base]
-    for canonical in TWO_INPUT_COLUMNS:
+        canonical = _ALIAS_TO_NAME[base]
+        return None if canonical == "force_n" and bracket is None else canonical
+    for canonical in SCHEMA_COLUMNS:
         if name_unit(base, canonical, any_head=False) is not None:
             return canonical
     return None
@@ -149,19 +154,19 @@ def assign_columns(path: Path, header_where: str, names: list[str],
             raise LogFormatError(f"{where}: column {show(name)} is both an output channel "
                                  "and ignored")
         if name in mapped:
-            role = "the input" if mapped[name].startswith("voltage") else mapped[name]
+            role = "the input" if mapped[name] in _INPUT_NAMES else mapped[name]
             raise LogFormatError(f"{where}: column {show(name)} is both an output channel "
                                  f"and {role} ({mapped[name]})")
         alias = recognise(name)
-        if alias in ("time_s", "voltage_v", "voltage2_v") and alias not in (columns or {}):
+        if alias in ("time_s", *_INPUT_NAMES) and alias not in (columns or {}):
             role = "the time" if alias == "time_s" else "the input"
             raise LogFormatError(f"{where}: column {show(name)} is both an output channel "
                                  f"and {role} ({alias}, by its name)")
     assigned: dict[str, int] = {}
     for canonical, file_name in (columns or {}).items():
-        if canonical not in TWO_INPUT_COLUMNS:
+        if canonical not in SCHEMA_COLUMNS:
             raise LogFormatError(f"{path}: column mapping {canonical}={file_name}: "
-                                 f"{canonical!r} is not one of {', '.join(TWO_INPUT_COLUMNS)}")
+                                 f"{canonical!r} is not one of {', '.join(SCHEMA_COLUMNS)}")
         if file_name not in index:
             raise LogFormatError(f"{where}: column mapping {canonical}={file_name}: no column "
                                  f"{show(str(file_name))} in the header "
@@ -190,7 +195,9 @@ def assign_columns(path: Path, header_where: str, names: list[str],
                 f"{where}: columns {j + 1} {show(names[j])} and {i + 1} {show(name)} both "
                 f"give {canonical} (leave one out with {cli_option('--ignore-column', name)})")
         assigned[canonical] = i
-    missing = [c for c in COLUMNS if c not in assigned and not (channels and c == "tip_accel_m_s2")]
+    _check_one_input(where, names, assigned)
+    given = {*assigned, *(("voltage_v",) if "force_n" in assigned else ())}
+    missing = [c for c in COLUMNS if c not in given and not (channels and c == "tip_accel_m_s2")]
     if unknown:
         i = unknown[0]
         name = names[i]
@@ -205,21 +212,53 @@ def assign_columns(path: Path, header_where: str, names: list[str],
         raise LogFormatError(f"{where}: column {i + 1} {show(name)} is unknown (expected "
                              f"{', '.join(COLUMNS)} or an alias); {hint}")
     for canonical in ("voltage_v",) if channels else ("voltage_v", "tip_accel_m_s2"):
-        if canonical not in assigned:
+        if canonical not in given:
+            hint = " (force_n=COLUMN for a hammer's force)" if canonical == "voltage_v" else ""
             raise LogFormatError(f"{where}: no {canonical} column (header: "
                                  f"{show_names(names)}); name one with "
-                                 f"{cli_option('--column', f'{canonical}=COLUMN')}")
+                                 f"{cli_option('--column', f'{canonical}=COLUMN')}{hint}")
     return assigned
+
+
+_INPUT_NAMES = ("voltage_v", "voltage2_v", "force_n")
+
+
+def _check_one_input(where: str, names: list[str], assigned: Mapping[str, int]) -> None:
+    """Refuse a hammer's force beside a voltage input: a record has one kind of input."""
+    if "force_n" not in assigned:
+        return
+    for other in ("voltage_v", "voltage2_v"):
+        if other in assigned:
+            i, j = sorted((assigned[other], assigned["force_n"]))
+            first, second = (other, "force_n") if i == assigned[other] else ("force_n", other)
+            raise LogFormatError(
+                f"{where}: columns {i + 1} {show(names[i])} ({first}) and {j + 1} "
+                f"{show(names[j])} ({second}) are both an input: a record is driven by a "
+                f"voltage or by a hammer's force (leave one out with "
+                f"{cli_option('--ignore-column', names[j])})")
 
 
 def column_unit(path: Path, header_where: str, canonical: str, name: str,
                 explicit: bool) -> tuple[float, str | None]:
     """(scale to SI, unit) stated by a column name, in brackets or as a suffix; 1, None when
-    it states none. A mapped input (``explicit`` voltage_v, a force say) keeps its own unit."""
+    it states none. A mapped input (``explicit`` voltage_v, a force say) keeps its own unit;
+    a hammer's ``force_n`` whose name states a voltage is refused."""
     base, bracket = split_name(name)
     table = UNITS[canonical]
     suffix = name_unit(base, canonical, any_head=explicit)
+    if canonical == "force_n":
+        volts = bracket if bracket is not None else name_unit(base, "voltage_v", any_head=True)
+        if volts is not None and volts.replace(" ", "").lower() in UNITS["voltage_v"]:
+            raise LogFormatError(
+                f"{path}: {header_where}: column {show(name)} is the input force_n [N], but "
+                f"its name states {volts}, a voltage: map it to voltage_v "
+                f"({cli_option('--column', f'voltage_v={name}')})")
     if bracket is None:
+        if suffix is None and canonical == "voltage_v" and explicit:
+            # a hammer's column named as such (force_n, hammer_kn) mapped to voltage_v
+            suffix = name_unit(base, "force_n", any_head=False)
+            if suffix is not None:
+                return 1.0, suffix
         if suffix is None:
             return 1.0, None
         return table[suffix.lower()], suffix

@@ -18,7 +18,12 @@ import numpy as np
 from flexarm.errors import LogFormatError
 from flexarm.identify.records.log import EXCITE, SAMPLE_RATE_BOUNDS_HZ
 from flexarm.identify.records.messages import show
-from flexarm.identify.records.units import ACCEL_UNITS, parse_sensitivity, unit_key
+from flexarm.identify.records.units import (
+    ACCEL_UNITS,
+    input_quantity,
+    parse_sensitivity,
+    unit_key,
+)
 
 __all__ = ["TEXT_KEYS", "channel_names", "metadata_lines", "parse_position"]
 
@@ -102,7 +107,7 @@ _METADATA_CHECKS = {
 }
 _METADATA_INTS = {"n_modes": (1, 1000), "seed": (0, 2**128 - 1)}
 #: Header keys whose values stay text (a number-like value is not parsed).
-TEXT_KEYS = ("accel_unit", "params_sha256", "input", "outputs", "signals")
+TEXT_KEYS = ("accel_unit", "params_sha256", "input", "input_unit", "outputs", "signals")
 #: Prefixes of the per-channel header keys, ``unit.COLUMN``, ``sensitivity.COLUMN`` and
 #: ``position.COLUMN`` (their values are kept as text and checked).
 _CHANNEL_KEYS = ("unit", "sensitivity", "position")
@@ -223,6 +228,10 @@ def check_metadata(path: Path, metadata: Mapping[str, object],
             raise LogFormatError(f"{path}: {where['accel_unit']}: metadata accel_unit: "
                                  f"{show(str(metadata['accel_unit']))} is not one of g, "
                                  "m/s^2")
+    if "input_unit" in metadata and input_quantity(str(metadata["input_unit"])) is None:
+        raise LogFormatError(f"{path}: {where['input_unit']}: metadata input_unit: "
+                             f"{show(str(metadata['input_unit']))} is not one of V, mV (a "
+                             "voltage), N, kN (a hammer's force)")
     if "excite" in metadata and metadata["excite"] not in EXCITE:
         raise LogFormatError(f"{path}: {where['excite']}: metadata excite: "
                              f"{show(str(metadata['excite']))} is not one of "

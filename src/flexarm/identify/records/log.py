@@ -1,9 +1,10 @@
 """The record of a measurement, :class:`Log`, and its schema: the columns a log has, in their
 units, and the bounds of what the numerics downstream can take.
 
-A log holds the time [s], one input (the servo voltage [V]), the tip acceleration [m/s²] and,
-for a two-input experiment, the elbow servo's voltage [V]; further response channels and
-recorded signals beside them. ``docs/log-format.md`` describes the file format.
+A log holds the time [s], one input (the servo voltage [V], or an impact hammer's force [N]),
+the tip acceleration [m/s²] and, for a two-input experiment, the elbow servo's voltage [V];
+further response channels and recorded signals beside them. ``docs/log-format.md``
+describes the file format.
 """
 
 from __future__ import annotations
@@ -14,15 +15,22 @@ from pathlib import Path
 import numpy as np
 
 from flexarm._lazy import lazy_module
+from flexarm.errors import LogFormatError
 
 pd = lazy_module("pandas")  # imported on first use: start-up time
 
-__all__ = ["COLUMNS", "EXCITE", "MAX_ABS_VALUE", "MAX_COLUMNS", "MIN_SIGNAL_PEAK",
-           "SAMPLE_RATE_BOUNDS_HZ", "SIGNAL_COLUMNS", "TWO_INPUT_COLUMNS", "Log"]
+__all__ = ["COLUMNS", "EXCITE", "FORCE_COLUMNS", "INPUTS", "MAX_ABS_VALUE", "MAX_COLUMNS",
+           "MIN_SIGNAL_PEAK", "SAMPLE_RATE_BOUNDS_HZ", "SCHEMA_COLUMNS", "SIGNAL_COLUMNS",
+           "TWO_INPUT_COLUMNS", "Log"]
 
 #: The canonical column names, in file order: time [s], servo voltage [V], tip acceleration
 #: [m/s²].
 COLUMNS = ("time_s", "voltage_v", "tip_accel_m_s2")
+#: What the input column of a log may be, by its name: the quantity and its SI unit. A servo's
+#: (or a shaker amplifier's) voltage, or the force of an impact hammer.
+INPUTS = {"voltage_v": ("voltage", "V"), "force_n": ("force", "N")}
+#: The columns of an impact (hammer) record: the hammer's force [N] in place of the voltage.
+FORCE_COLUMNS = ("time_s", "force_n", "tip_accel_m_s2")
 #: The columns of a log with two excitation inputs: the canonical three, then the elbow
 #: servo's excitation voltage v2 [V] (last, so that a reader of the first three is unchanged).
 TWO_INPUT_COLUMNS = (*COLUMNS, "voltage2_v")
@@ -30,6 +38,8 @@ TWO_INPUT_COLUMNS = (*COLUMNS, "voltage2_v")
 #: [rad] and the armature currents [A]. A log's ``signals`` header line names those it has;
 #: the reader leaves them out as ``ignore_columns`` would (identification uses none of them).
 SIGNAL_COLUMNS = ("hub_angle_rad", "elbow_angle_rad", "motor_current_a", "motor2_current_a")
+#: Every column name of the schema: what a column mapping may name.
+SCHEMA_COLUMNS = (*TWO_INPUT_COLUMNS, "force_n")
 
 
 # Bounds on what downstream numerics can take. A record of 1e10 samples whose values reach
@@ -60,9 +70,10 @@ class Log:
     Attributes
     ----------
     data : pandas.DataFrame
-        Columns ``time_s`` [s], ``voltage_v`` [V] (or whatever input was mapped to it, in its
-        own unit) and ``tip_accel_m_s2`` [m/s²], float64; then ``voltage2_v`` [V] (the elbow
-        servo's excitation of a two-input log) when the file has that column.
+        Columns ``time_s`` [s], the input (``voltage_v`` [V], or ``force_n`` [N] for a
+        hammer's force; see :attr:`input_column`) and ``tip_accel_m_s2`` [m/s²], float64;
+        then ``voltage2_v`` [V] (the elbow servo's excitation of a two-input log) when the
+        file has that column.
     sample_rate_hz : float
         Sample rate [Hz]: (n - 1) / (last time - first time), or the stated rate when there is
         no time column.
@@ -103,6 +114,13 @@ class Log:
         of them, as it is.
     channel_units : dict of str to str or None
         The unit each channel's name states (``elbow (V)``, ``mid_accel_g``), or None.
+    input_column : str
+        What the input is, by its schema name (a key of :data:`INPUTS`): ``"voltage_v"`` or
+        ``"force_n"``; the name of its column in :attr:`data`.
+    input_unit : str
+        The unit of :attr:`input`: ``"V"`` for a voltage, ``"N"`` for a force, or the unit a
+        column mapped to ``voltage_v`` states when it is not a voltage (``"N"`` for
+        ``columns={"voltage_v": "Force (N)"}``).
     """
 
     data: pd.DataFrame
@@ -122,6 +140,8 @@ class Log:
     input2_name: str | None = None
     channels: dict[str, np.ndarray] = field(default_factory=dict)
     channel_units: dict[str, str | None] = field(default_factory=dict)
+    input_column: str = "voltage_v"
+    input_unit: str = "V"
 
     @property
     def time_s(self) -> np.ndarray:
@@ -129,9 +149,30 @@ class Log:
         return self.data["time_s"].to_numpy()
 
     @property
+    def input(self) -> np.ndarray:
+        """Input samples [:attr:`input_unit`]: the voltage [V] or the hammer's force [N]."""
+        return self.data[self.input_column].to_numpy()
+
+    @property
     def voltage_v(self) -> np.ndarray:
-        """Input samples [V] (or the mapped input's unit)."""
+        """Input voltage samples [V] (or the unit of a column mapped to ``voltage_v``).
+
+        Raises
+        ------
+        LogFormatError
+            When the input is not a voltage (a hammer's ``force_n``): use :attr:`input`.
+        """
+        if self.input_column != "voltage_v":
+            raise LogFormatError(f"{self.source or 'log'}: the input is {self.input_column} "
+                                 f"[{self.input_unit}], not a voltage (Log.input gives it)")
         return self.data["voltage_v"].to_numpy()
+
+    @property
+    def force_n(self) -> np.ndarray | None:
+        """The hammer's force [N] of an impact record, or None when the input is a voltage."""
+        if self.input_column != "force_n":
+            return None
+        return self.data["force_n"].to_numpy()
 
     @property
     def voltage2_v(self) -> np.ndarray | None:
@@ -162,8 +203,9 @@ class Log:
         Returns
         -------
         pandas.DataFrame
-            Columns ``time_s`` [s], ``voltage_v`` [V], ``tip_accel_m_s2`` [m/s²]; its
-            ``attrs`` hold ``sample_rate_hz`` [Hz] and the header's ``metadata``.
+            The columns of :attr:`data` (``time_s`` [s], ``voltage_v`` [V] or ``force_n``
+            [N], ``tip_accel_m_s2`` [m/s²]); its ``attrs`` hold ``sample_rate_hz`` [Hz], the
+            header's ``metadata`` and ``input_unit``.
 
         Examples
         --------
@@ -187,5 +229,6 @@ class Log:
         >>> tmp.cleanup()
         """
         frame = self.data.copy()
-        frame.attrs = {"sample_rate_hz": self.sample_rate_hz, "metadata": dict(self.metadata)}
+        frame.attrs = {"sample_rate_hz": self.sample_rate_hz, "metadata": dict(self.metadata),
+                       "input_unit": self.input_unit}
         return frame

@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 import re
 
-__all__ = ["ACCEL_UNITS", "G_M_S2", "TIME_UNITS", "VOLTAGE_UNITS", "parse_sensitivity",
-           "unit_key"]
+__all__ = ["ACCEL_UNITS", "FORCE_UNITS", "G_M_S2", "TIME_UNITS", "VOLTAGE_UNITS",
+           "input_quantity", "parse_sensitivity", "unit_key"]
 
 #: Standard gravity [m/s²] (CGPM 1901), the factor of an acceleration given in g.
 G_M_S2 = 9.80665
@@ -22,8 +22,10 @@ ACCEL_UNITS = {"g": G_M_S2, "m/s2": 1.0, "m/s^2": 1.0, "m/s²": 1.0, "m_s2": 1.0
                 "m s-2": 1.0, "ms-2": 1.0, "m/s/s": 1.0}
 TIME_SPELLINGS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "μs": 1e-6}
 VOLTAGE_UNITS = {"v": 1.0, "mv": 1e-3}
+FORCE_UNITS = {"n": 1.0, "kn": 1e3}
+#: The table of each schema column.
 UNITS = {"time_s": TIME_SPELLINGS, "voltage_v": VOLTAGE_UNITS, "tip_accel_m_s2": ACCEL_UNITS,
-          "voltage2_v": VOLTAGE_UNITS}
+         "voltage2_v": VOLTAGE_UNITS, "force_n": FORCE_UNITS}
 #: Values of the ``time_unit`` option and their factor to seconds.
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
 TIME_UNIT_WORDS = {"s": "seconds", "ms": "milliseconds", "us": "microseconds"}
@@ -107,6 +109,28 @@ def parse_sensitivity(text: str) -> tuple[float, str, str]:
     factor, quantity = _SENSITIVITY_PER[key]
     volts = value * (1e-3 if match["volt"].lower() == "mv" else 1.0)
     return volts / factor, quantity, per
+
+
+def input_quantity(unit: str) -> str | None:
+    """What an input in ``unit`` is: ``"voltage"`` (V, mV), ``"force"`` (N, kN) or None.
+
+    Parameters
+    ----------
+    unit : str
+        A unit as written.
+
+    Returns
+    -------
+    str or None
+        The quantity, None for a unit of neither.
+
+    Examples
+    --------
+    >>> input_quantity("mV"), input_quantity(" N "), input_quantity("lbf")
+    ('voltage', 'force', None)
+    """
+    key = unit_key(unit)
+    return "voltage" if key in VOLTAGE_UNITS else "force" if key in FORCE_UNITS else None
 
 
 def canonical_accel_unit(unit: str) -> str:

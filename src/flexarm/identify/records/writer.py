@@ -22,7 +22,13 @@ import numpy as np
 from flexarm._lazy import lazy_module
 from flexarm.errors import LogFormatError, OutputError
 from flexarm.identify.records.header import metadata_lines
-from flexarm.identify.records.log import COLUMNS, TWO_INPUT_COLUMNS
+from flexarm.identify.records.log import (
+    COLUMNS,
+    FORCE_COLUMNS,
+    INPUTS,
+    SCHEMA_COLUMNS,
+    TWO_INPUT_COLUMNS,
+)
 from flexarm.tools import atomic_write
 
 if TYPE_CHECKING:
@@ -36,18 +42,20 @@ _EXTRA_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]*")
 
 
 def _check_columns(path: Path, columns: tuple[str, ...]) -> tuple[str, ...]:
-    """A writer's columns: :data:`COLUMNS` or :data:`TWO_INPUT_COLUMNS`, then any further
-    columns (response channels, :data:`SIGNAL_COLUMNS`) named once each with letters, digits,
-    ``_``, ``.`` and ``-`` (names a header key can hold)."""
+    """A writer's columns: :data:`COLUMNS`, :data:`TWO_INPUT_COLUMNS` or
+    :data:`FORCE_COLUMNS`, then any further columns (response channels,
+    :data:`SIGNAL_COLUMNS`) named once each with letters, digits, ``_``, ``.`` and ``-``
+    (names a header key can hold)."""
     columns = tuple(columns)
-    base = TWO_INPUT_COLUMNS if columns[:4] == TWO_INPUT_COLUMNS else COLUMNS
+    base = (TWO_INPUT_COLUMNS if columns[:4] == TWO_INPUT_COLUMNS
+            else FORCE_COLUMNS if columns[:3] == FORCE_COLUMNS else COLUMNS)
     extra = columns[len(base):]
     bad = [c for c in extra if not isinstance(c, str) or not _EXTRA_NAME.fullmatch(c)
-           or c in TWO_INPUT_COLUMNS]
+           or c in SCHEMA_COLUMNS]
     if columns[:len(base)] != base or bad or len(set(extra)) != len(extra):
-        raise LogFormatError(f"{path}: columns {columns!r}: must be {COLUMNS!r} or "
-                             f"{TWO_INPUT_COLUMNS!r}, then further columns named once each "
-                             "(letters, digits, _ . -)")
+        raise LogFormatError(f"{path}: columns {columns!r}: must be {COLUMNS!r}, "
+                             f"{TWO_INPUT_COLUMNS!r} or {FORCE_COLUMNS!r}, then further "
+                             "columns named once each (letters, digits, _ . -)")
     return columns
 
 
@@ -259,8 +267,9 @@ def log_writer(path: str | Path, metadata: Mapping[str, object] | None = None, *
     metadata : mapping of str to object, optional
         ``# key: value`` header lines, see :func:`write_log`.
     columns : tuple of str
-        :data:`COLUMNS` (default) or :data:`TWO_INPUT_COLUMNS` (a fourth column
-        ``voltage2_v``, the elbow servo's excitation voltage), optionally followed by further
+        :data:`COLUMNS` (default), :data:`TWO_INPUT_COLUMNS` (a fourth column
+        ``voltage2_v``, the elbow servo's excitation voltage) or :data:`FORCE_COLUMNS` (a
+        hammer's force ``force_n`` [N] as the input), optionally followed by further
         columns (more response channels, :data:`SIGNAL_COLUMNS`) that
         :meth:`LogWriter.write_columns` fills.
 
@@ -289,9 +298,9 @@ def log_writer(path: str | Path, metadata: Mapping[str, object] | None = None, *
             handle.flush()
 
 
-def write_log(path: str | Path, time_s: ArrayLike, voltage_v: ArrayLike,
+def write_log(path: str | Path, time_s: ArrayLike, input_values: ArrayLike,
               tip_accel_m_s2: ArrayLike, metadata: Mapping[str, object] | None = None, *,
-              voltage2_v: ArrayLike | None = None,
+              input_column: str = "voltage_v", voltage2_v: ArrayLike | None = None,
               extra: Mapping[str, ArrayLike] | None = None) -> Path:
     """Write a log in the format of ``docs/log-format.md``, atomically.
 
@@ -302,14 +311,19 @@ def write_log(path: str | Path, time_s: ArrayLike, voltage_v: ArrayLike,
         writing fails.
     time_s : array_like, shape (n,)
         Sample times [s].
-    voltage_v : array_like, shape (n,)
-        Servo input voltage [V].
+    input_values : array_like, shape (n,)
+        The input, in the unit of ``input_column``: the servo voltage [V] or the hammer's
+        force [N].
     tip_accel_m_s2 : array_like, shape (n,)
         Tip (payload) absolute acceleration [m/s²].
     metadata : mapping of str to object, optional
         Written as ``# key: value`` lines before the header, in mapping order (e.g.
         ``elbow_angle_deg``, ``sample_rate_hz``, ``kp_v_per_rad``, ``seed``). Floats are written
         with ``repr`` so that they read back exactly.
+    input_column : {"voltage_v", "force_n"}
+        What the input is, the name of its column (:data:`~flexarm.identify.records.INPUTS`):
+        a voltage (default, :data:`COLUMNS`) or an impact hammer's force
+        (:data:`FORCE_COLUMNS`).
     voltage2_v : array_like, shape (n,), optional
         Elbow servo excitation voltage [V] of a two-input experiment, written as a fourth
         column ``voltage2_v``; None (default): the three columns of :data:`COLUMNS`.
@@ -346,12 +360,27 @@ def write_log(path: str | Path, time_s: ArrayLike, voltage_v: ArrayLike,
     (100.0, 30.0, ())
     >>> bool(np.array_equal(log.tip_accel_m_s2, a))  # bit-identical round trip
     True
-    >>> forget_inputs()  # the log was noted as an input of this process
+
+    A hammer's record, its input a force in N:
+
+    >>> path = write_log(Path(tmp.name) / "hit.csv", t, 50 * np.exp(-t / 0.02), a,
+    ...                  input_column="force_n")
+    >>> log = read_log(path)
+    >>> log.input_column, log.input_unit, log.data.columns.tolist()
+    ('force_n', 'N', ['time_s', 'force_n', 'tip_accel_m_s2'])
+    >>> forget_inputs()  # the logs were noted as inputs of this process
     >>> tmp.cleanup()
     """
     path = Path(path)
-    given = [time_s, voltage_v, tip_accel_m_s2]
-    names = COLUMNS if voltage2_v is None else TWO_INPUT_COLUMNS
+    if input_column not in INPUTS:
+        raise LogFormatError(f"{path}: input_column {input_column!r} is not one of "
+                             f"{', '.join(INPUTS)}")
+    if input_column == "force_n" and voltage2_v is not None:
+        raise LogFormatError(f"{path}: voltage2_v given with a hammer's force_n: a record is "
+                             "driven by voltages or by a hammer")
+    given = [time_s, input_values, tip_accel_m_s2]
+    names = (COLUMNS if input_column == "voltage_v" else FORCE_COLUMNS) if voltage2_v is None \
+        else TWO_INPUT_COLUMNS
     if voltage2_v is not None:
         given.append(voltage2_v)
     arrays = [np.asarray(a, dtype=float).ravel() for a in given]
@@ -375,15 +404,17 @@ def write_log(path: str | Path, time_s: ArrayLike, voltage_v: ArrayLike,
 
 def write_log_frame(path: str | Path, frame: pd.DataFrame,
                     metadata: Mapping[str, object] | None = None) -> Path:
-    """Write a DataFrame holding the columns ``time_s, voltage_v, tip_accel_m_s2`` as a log.
+    """Write a DataFrame holding the columns ``time_s, voltage_v, tip_accel_m_s2`` (or
+    ``force_n`` in place of ``voltage_v``) as a log.
 
     Parameters
     ----------
     path : str or Path
         Output file, written atomically.
     frame : pandas.DataFrame
-        Must hold exactly the three columns of :data:`COLUMNS`, or the four of
-        :data:`TWO_INPUT_COLUMNS` (any order; written in that order) in their units
+        Must hold exactly the three columns of :data:`COLUMNS` or :data:`FORCE_COLUMNS`,
+        or the four of :data:`TWO_INPUT_COLUMNS` (any order; written in that order) in their
+        units
         [s, V, m/s², V].
     metadata : mapping of str to object, optional
         ``# key: value`` header lines, see :func:`write_log`.
@@ -408,7 +439,8 @@ def write_log_frame(path: str | Path, frame: pd.DataFrame,
     >>> tmp.cleanup()
     """
     path = Path(path)
-    names = TWO_INPUT_COLUMNS if "voltage2_v" in frame.columns else COLUMNS
+    names = (TWO_INPUT_COLUMNS if "voltage2_v" in frame.columns
+             else FORCE_COLUMNS if "force_n" in frame.columns else COLUMNS)
     missing = [c for c in names if c not in frame.columns]
     extra = [str(c) for c in frame.columns if c not in names]
     if missing or extra:
