@@ -99,7 +99,7 @@ def stated_unit(name: str) -> str | None:
     Parameters
     ----------
     name : str
-        A column name as the file has it.
+        A channel's column name.
 
     Returns
     -------

@@ -216,11 +216,12 @@ def open_record(path: str | Path) -> Path:
     Parameters
     ----------
     path : str or Path
-        A measurement file.
+        The record's file.
 
     Returns
     -------
     Path
+        ``path``, checked.
 
     Raises
     ------

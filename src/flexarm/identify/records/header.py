@@ -133,7 +133,8 @@ def parse_position(text: str) -> tuple[int, float]:
     Raises
     ------
     ValueError
-        Saying what is wrong (the caller adds the file and the line).
+        Not ``linkN:X``, a link other than 1 or 2, or X negative or not finite (the caller
+        names the file and the line).
 
     Examples
     --------

@@ -209,24 +209,14 @@ class Log:
 
         Examples
         --------
-        >>> import tempfile
-        >>> from pathlib import Path
-        >>> from flexarm.identify.records import read_log
-        >>> from flexarm.tools import forget_inputs
-        >>> tmp = tempfile.TemporaryDirectory()
-        >>> path = Path(tmp.name) / "rig.csv"
-        >>> rows = [f"{10 * k},{0.1 * k:.1f},{0.01 * k:.2f}" for k in range(10)]
-        >>> _ = path.write_text("\\n".join(["t (ms),u,accel (g)", *rows]) + "\\n")
-        >>> table = read_log(path).to_dataframe()  # ms and g read from the names
-        >>> print(table.head(3).round(4).to_string(index=False))
-         time_s  voltage_v  tip_accel_m_s2
-           0.00        0.0          0.0000
-           0.01        0.1          0.0981
-           0.02        0.2          0.1961
-        >>> table.attrs["sample_rate_hz"]
-        100.0
-        >>> forget_inputs()
-        >>> tmp.cleanup()
+        >>> log = Log(data=pd.DataFrame({"time_s": [0.0, 0.01], "voltage_v": [0.0, 0.1],
+        ...                              "tip_accel_m_s2": [0.0, 0.098]}),
+        ...           sample_rate_hz=100.0, metadata={"seed": 1})
+        >>> table = log.to_dataframe()
+        >>> table.columns.tolist()
+        ['time_s', 'voltage_v', 'tip_accel_m_s2']
+        >>> table.attrs
+        {'sample_rate_hz': 100.0, 'metadata': {'seed': 1}, 'input_unit': 'V'}
         """
         frame = self.data.copy()
         frame.attrs = {"sample_rate_hz": self.sample_rate_hz, "metadata": dict(self.metadata),

@@ -295,14 +295,12 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
     Examples
     --------
     >>> import tempfile
-    >>> from pathlib import Path
-    >>> from flexarm import read_log
     >>> from flexarm.tools import forget_inputs
-    >>> tmp = tempfile.TemporaryDirectory()
+    >>> folder = Path(tempfile.mkdtemp())
 
     A rig's log with its own names, time in ms and acceleration in g (stated in the names):
 
-    >>> path = Path(tmp.name) / "rig.csv"
+    >>> path = folder / "rig.csv"
     >>> rows = [f"{10 * k},{0.1 * k:.1f},{0.01 * k:.2f}" for k in range(10)]
     >>> _ = path.write_text("\\n".join(["t (ms),u,accel (g)", *rows]) + "\\n")
     >>> log = read_log(path)
@@ -317,7 +315,6 @@ def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None,
     sample rate 100 Hz inferred from column 't (ms)' read as milliseconds; no sample_rate_hz
     header or option states it
     >>> forget_inputs()  # read_log noted the file as an input of this process
-    >>> tmp.cleanup()
     """
     path = Path(path)
     note_input(path)

@@ -334,7 +334,7 @@ def write_log(path: str | Path, time_s: ArrayLike, input_values: ArrayLike,
     Returns
     -------
     Path
-        ``path``.
+        The log written (``path``).
 
     Notes
     -----
@@ -344,14 +344,12 @@ def write_log(path: str | Path, time_s: ArrayLike, input_values: ArrayLike,
     Examples
     --------
     >>> import tempfile
-    >>> from pathlib import Path
-    >>> import numpy as np
-    >>> from flexarm.identify.records import read_log, write_log
+    >>> from flexarm.identify.records import read_log
     >>> from flexarm.tools import forget_inputs
-    >>> tmp = tempfile.TemporaryDirectory()
+    >>> folder = Path(tempfile.mkdtemp())
     >>> t = np.arange(200) / 100.0
     >>> u, a = np.sin(2 * np.pi * t), 0.1 * np.cos(2 * np.pi * t) / 3
-    >>> path = write_log(Path(tmp.name) / "log.csv", t, u, a,
+    >>> path = write_log(folder / "log.csv", t, u, a,
     ...                  {"elbow_angle_deg": 30, "sample_rate_hz": 100.0})
     >>> path.read_text().splitlines()[:3]
     ['# elbow_angle_deg: 30', '# sample_rate_hz: 100.0', 'time_s,voltage_v,tip_accel_m_s2']
@@ -363,13 +361,12 @@ def write_log(path: str | Path, time_s: ArrayLike, input_values: ArrayLike,
 
     A hammer's record, its input a force in N:
 
-    >>> path = write_log(Path(tmp.name) / "hit.csv", t, 50 * np.exp(-t / 0.02), a,
+    >>> path = write_log(folder / "hit.csv", t, 50 * np.exp(-t / 0.02), a,
     ...                  input_column="force_n")
     >>> log = read_log(path)
     >>> log.input_column, log.input_unit, log.data.columns.tolist()
     ('force_n', 'N', ['time_s', 'force_n', 'tip_accel_m_s2'])
     >>> forget_inputs()  # the logs were noted as inputs of this process
-    >>> tmp.cleanup()
     """
     path = Path(path)
     if input_column not in INPUTS:
@@ -414,29 +411,24 @@ def write_log_frame(path: str | Path, frame: pd.DataFrame,
     frame : pandas.DataFrame
         Must hold exactly the three columns of :data:`COLUMNS` or :data:`FORCE_COLUMNS`,
         or the four of :data:`TWO_INPUT_COLUMNS` (any order; written in that order) in their
-        units
-        [s, V, m/s², V].
+        units [s, V or N, m/s², V].
     metadata : mapping of str to object, optional
         ``# key: value`` header lines, see :func:`write_log`.
 
     Returns
     -------
     Path
-        ``path``.
+        The log written (``path``).
 
     Examples
     --------
     >>> import tempfile
-    >>> from pathlib import Path
-    >>> import pandas as pd
-    >>> from flexarm.identify.records import write_log_frame
-    >>> tmp = tempfile.TemporaryDirectory()
     >>> frame = pd.DataFrame({"voltage_v": [0.0, 0.5], "time_s": [0.0, 0.01],
     ...                       "tip_accel_m_s2": [0.0, -0.02]})
-    >>> path = write_log_frame(Path(tmp.name) / "log.csv", frame, {"sample_rate_hz": 100.0})
+    >>> path = write_log_frame(Path(tempfile.mkdtemp()) / "log.csv", frame,
+    ...                        {"sample_rate_hz": 100.0})
     >>> path.read_text().splitlines()
     ['# sample_rate_hz: 100.0', 'time_s,voltage_v,tip_accel_m_s2', '0.0,0.0,0.0', '0.01,0.5,-0.02']
-    >>> tmp.cleanup()
     """
     path = Path(path)
     names = (TWO_INPUT_COLUMNS if "voltage2_v" in frame.columns
