@@ -215,3 +215,24 @@ def test_the_cli_refuses_a_force_column_stating_volts_in_one_line(tmp_path, caps
     assert status == 2 and out == ""
     assert len(err.splitlines()) == 1
     assert "column 'force (V)' is the input force_n [N], but its name states V" in err
+
+
+def test_a_hammer_logged_in_volts_becomes_a_force_through_its_sensitivity(tmp_path):
+    """The CLI's channel path divides a voltage input by its sensitivity per N: the record's
+    input is then a force, and its Log says N (the samples are checked against the division
+    done here)."""
+    import argparse
+
+    from flexarm.cli._channels import resolve_channels
+
+    path = _hammer(tmp_path, "time_s,hammer,tip,mid",
+                   "# input: hammer\n# outputs: tip, mid\n# sensitivity.hammer: 2.25 mV/N\n"
+                   "# accel_unit: m/s^2\n")
+    log = read_log(path)
+    assert (log.input_column, log.input_unit) == ("voltage_v", "V")  # volts as logged
+    args = argparse.Namespace(sensitivity=[], position=[], accel_unit=None)
+    converted, channels, _ = resolve_channels([log], args, None)
+    raw = np.loadtxt(path, delimiter=",", skiprows=5)
+    assert converted[0].input_unit == "N"
+    assert np.allclose(converted[0].input, raw[:, 1] / 2.25e-3, rtol=1e-15, atol=0)
+    assert channels[0].unit == "N"

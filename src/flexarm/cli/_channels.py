@@ -299,6 +299,8 @@ def resolve_channels(logs: list[Log], args: argparse.Namespace, params: ArmParam
                                      position_source=pos[c.name][1])
                  if c.name in pos else c for c in described]
     converted, responses = [], {}
+    # a voltage divided by a sensitivity per N is the hammer's force: the Log says so
+    input_unit = {"input_unit": "N"} if any(c == "voltage_v" for c, _ in input_scale) else {}
     for entry in logs:
         if list(entry.channels) != outputs:
             raise LogFormatError(f"{entry.source}: not the configuration of {log.source}: "
@@ -317,6 +319,6 @@ def resolve_channels(logs: list[Log], args: argparse.Namespace, params: ArmParam
             check_values(where, 1, label, np.asarray(column, dtype=float), True, "sample")
         data["tip_accel_m_s2"] = y[:, 0]
         converted.append(dataclasses.replace(entry, data=data, output_name=outputs[0],
-                                             accel_unit="m/s^2"))
+                                             accel_unit="m/s^2", **input_unit))
         responses[str(entry.source)] = y
     return converted, described, responses
