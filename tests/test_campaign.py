@@ -153,7 +153,7 @@ def three_channel_log(tmp_path_factory):
 def test_three_channels_as_the_command_and_the_model_mac(three_channel_log, capsys):
     from flexarm.compare import LogModel
     from flexarm.compare.campaign import mac_against_model
-    from flexarm.identify.records.logs import G_M_S2
+    from flexarm.identify.records import G_M_S2
 
     path, params, positions = three_channel_log
     payload = _cli(capsys, path, "--sensitivity", "mid1_v=100mV/g", "--position",

@@ -40,7 +40,7 @@ def _heavy_after(snippet: str) -> list[str]:
     "import flexarm.cli; flexarm.cli.build_parser()",
     "import flexarm.cli; flexarm.cli.build_parser().format_help()",
     # the library modules themselves import the heavy libraries only when first used
-    "import flexarm.statespace, flexarm.simulate, flexarm.identify.records.logs, flexarm.identify",
+    "import flexarm.statespace, flexarm.simulate, flexarm.identify.records, flexarm.identify",
 ], ids=["import", "dir", "build_parser", "help-text", "library-modules"])
 def test_no_heavy_imports(snippet):
     assert _heavy_after(snippet) == []

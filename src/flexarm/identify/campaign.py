@@ -49,7 +49,7 @@ if TYPE_CHECKING:
     from flexarm.identify.impact import ExponentialWindow
     from flexarm.identify.modalfit import ModalFitResult
     from flexarm.identify.peaks import Peak
-    from flexarm.identify.records.logs import Log
+    from flexarm.identify.records import Log
     from flexarm.identify.spectra import FRF
 
 pd = lazy_module("pandas")
@@ -363,7 +363,7 @@ def excitation(logs: Sequence[Log]) -> tuple[str, list[str]]:
     if any(v is None for v in second):
         return "v1", []
     for entry in logs:
-        v1 = np.asarray(entry.voltage_v, dtype=float)
+        v1 = np.asarray(entry.input, dtype=float)
         v2 = np.asarray(entry.voltage2_v, dtype=float)
         if np.array_equal(v1, v2):
             raise IdentificationError(
@@ -379,7 +379,7 @@ def excitation(logs: Sequence[Log]) -> tuple[str, list[str]]:
                                       "is all zero; the header and the record disagree")
     if all(not np.any(np.asarray(v, dtype=float)) for v in second):
         return "v1", ["voltage2_v (v2) is all zero: one input, v1"]
-    if all(not np.any(np.asarray(entry.voltage_v, dtype=float)) for entry in logs):
+    if all(not np.any(np.asarray(entry.input, dtype=float)) for entry in logs):
         return "v2", ["voltage_v (v1) is all zero: one input, v2 (voltage2_v); peaks and fit "
                       "are of tip acceleration / v2"]
     return "both", []
@@ -503,7 +503,7 @@ def impact_records(logs: Sequence[Log], impact: ImpactTest
     pieces: list[tuple[str, Log, np.ndarray, np.ndarray]] = []
     notes: list[str] = []
     for log in logs:
-        u = np.asarray(log.voltage_v, dtype=float)
+        u = np.asarray(log.input, dtype=float)
         y = np.asarray(log.tip_accel_m_s2, dtype=float)
         if impact.trigger is None:
             pieces.append((_name(log), log, u, y))
@@ -862,7 +862,7 @@ def identify_campaign(records: Sequence[Log], *, resolution_hz: float | None = N
     if preparing:
         pairs, impact_notes, exp_window = impact_records(records, impact)
     else:
-        pairs = [(entry.voltage_v if excited != "v2" else entry.voltage2_v,
+        pairs = [(entry.input if excited != "v2" else entry.voltage2_v,
                   entry.tip_accel_m_s2) for entry in records]
         impact_notes, exp_window = [], None
     names = [_name(entry) for entry in records]
@@ -905,7 +905,7 @@ def identify_campaign(records: Sequence[Log], *, resolution_hz: float | None = N
     shapes, shape_notes = None, []
     if several:
         inputs = [np.column_stack([entry.voltage_v, entry.voltage2_v]) if excited == "both"
-                  else entry.voltage2_v if excited == "v2" else entry.voltage_v
+                  else entry.voltage2_v if excited == "v2" else entry.input
                   for entry in records]
         shapes, shape_notes = sensor_shapes(identification, inputs, responses,
                                             first.sample_rate_hz, output_names=output_names,

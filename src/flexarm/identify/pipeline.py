@@ -39,7 +39,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
     from flexarm.identify.lscf import LSCFResult
-    from flexarm.identify.records.logs import Log
+    from flexarm.identify.records import Log
 
 METHODS = ("peaks", "lscf", "ssi")
 LSCF_WEIGHTS = ("auto", "coherence", "unit")
@@ -1001,7 +1001,7 @@ def leakage_notes(estimate: FRF, peaks: Sequence[Peak],
 def _as_log(log: object) -> Log:
     """A :class:`flexarm.identify.records.Log` of what :func:`identify_log` was given, or a one-line
     refusal."""
-    from flexarm.identify.records.logs import Log
+    from flexarm.identify.records import Log
 
     if isinstance(log, Log):
         return log
@@ -1063,7 +1063,7 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
     --------
     >>> import numpy as np, pandas as pd
     >>> from scipy import signal
-    >>> from flexarm.identify.records.logs import Log
+    >>> from flexarm.identify.records import Log
     >>> rng = np.random.default_rng(1)
     >>> u = rng.standard_normal(40_000)
     >>> wn, zeta = 2 * np.pi * 5.0, 0.02
@@ -1097,7 +1097,7 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
     if second is not None and np.any(second) and not np.any(log.voltage_v):
         log = dataclasses.replace(log, data=log.data.assign(voltage_v=second),
                                   input_name="voltage2_v")
-    return identify(log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz,
+    return identify(log.input, log.tip_accel_m_s2, log.sample_rate_hz,
                     resolution_hz=resolution_hz, n_peaks=n_peaks, band=band, exclude=exclude,
                     estimator=estimator, window=window, overlap=overlap,
                     min_coherence=min_coherence, prominence=prominence, fit=fit,

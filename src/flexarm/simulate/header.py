@@ -86,13 +86,13 @@ def sensor_header(params: ArmParameters, sensors: Mapping[str, tuple[int, float]
     (the tip's too) and a unit where the name states none."""
     if not sensors:
         return {}
-    from flexarm.identify.records.logs import _stated_unit
+    from flexarm.identify.records import stated_unit
 
     tip = params.link2.length + params.link2.tip_offset
     header: dict[str, Any] = {"outputs": ", ".join(["tip_accel_m_s2", *sensors]),
                               "position.tip_accel_m_s2": f"link2:{tip!r}"}
     for name, (link, x) in sensors.items():
         header[f"position.{name}"] = f"link{link}:{x!r}"
-        if _stated_unit(name) is None:
+        if stated_unit(name) is None:
             header[f"unit.{name}"] = "m/s^2"
     return header
