@@ -292,6 +292,11 @@ def resolve_channels(logs: list[Log], args: argparse.Namespace, params: ArmParam
                 says["header accel_unit"] = str(header_unit)
             if args.accel_unit is not None:
                 says["option --accel-unit"] = accel_unit_option(args)
+            if says and all(_unit_key(u) == "strain" for u in says.values()):
+                out_scale[name] = 1.0  # a strain gauge: dimensionless, read as it is
+                described.append(Channel(name, "output", "strain",
+                                         f"strain, as {', '.join(says)} states", False))
+                continue
             factor, how, assumed = _accel_unit(path, name, says)
             out_scale[name] = factor
             described.append(Channel(name, "output", "m/s^2", how, assumed))

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from flexarm import paper
-from flexarm.cli import COMMAND_HELP
+from flexarm.cli import COMMAND_HELP, _chain_simulate
 from flexarm.cli._common import (
     add_loop_arguments,
     add_overwrite_argument,
@@ -122,12 +122,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--servo-rate", type=_RATE, default=None, metavar="HZ",
                    help="sampled (zero-order-hold) servo controller at this rate [Hz], which "
                         "is then the internal rate (default: continuous)")
-    p.add_argument("--sensor", action="append", type=_sensor, default=[],
-                   metavar="NAME=linkN:X",
+    p.add_argument("--sensor", action="append", type=_chain_simulate.sensor_type(_sensor),
+                   default=[], metavar="NAME=linkN:X[:strain]",
                    help="a further accelerometer logged as column NAME, X metres along link "
                         "N from its root (up to the tip body's end), with the tip's DAQ "
                         "stage and noise; its position goes in the header for identify "
-                        "(repeatable; default none)")
+                        "(repeatable; default none); NAME=linkN:X:strain: a strain gauge "
+                        "(N-link path, -c w''(X), c half the link's thickness)")
     p.add_argument("--record", action="append", choices=tuple(SIGNALS), default=[],
                    help="log a servo signal too: hub_angle (hub_angle_rad; with --kp2 also "
                         "elbow_angle_rad) or motor_current (motor_current_a; with --kp2 "
@@ -147,6 +148,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="table: one line on stderr (default); json: a summary on stdout "
                         "(path, samples, duration, header)")
     add_move_arguments(p)
+    _chain_simulate.add_chain_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -214,6 +216,8 @@ def _check_size(args: argparse.Namespace, out: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ParameterError(f"--seed {args.seed}: must be a whole number >= 0")
+    if _chain_simulate.requested(args):  # an N-link arm or a strain gauge
+        return _chain_simulate.run_chain_simulate(args)
     if args.move is not None or args.shaper is not None:  # a point-to-point move instead
         return run_move(args)
     excite = _check_inputs(args)

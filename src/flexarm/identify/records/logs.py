@@ -950,8 +950,8 @@ def _check_metadata(path: Path, metadata: Mapping[str, object],
                 _sensitivity(text)
             elif kind == "position":
                 _position(text)
-            elif _unit_key(text) not in _ACCEL_UNITS:
-                raise ValueError(f"{_show(text)} is not one of g, m/s^2")
+            elif _unit_key(text) not in _ACCEL_UNITS and _unit_key(text) != "strain":
+                raise ValueError(f"{_show(text)} is not one of g, m/s^2, strain")
         except ValueError as exc:
             raise LogFormatError(f"{path}: {where[key]}: metadata {key}: {exc}") from None
     for key in ("input", "outputs", "signals"):
