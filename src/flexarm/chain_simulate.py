@@ -275,6 +275,9 @@ def _prepare(params, joint_angles, kp, duration_s, sample_rate_hz, *, seed, n_mo
     excite = tuple(sorted(set(int(j) for j in excite)))
     if not excite or any(not 1 <= j <= n for j in excite):
         raise ParameterError(f"excite = {excite!r}: joints from 1 to {n}")
+    if 1 not in excite:
+        raise ParameterError(f"excite = {excite!r}: the log's input voltage_v is joint 1's "
+                             "and identification needs it excited; include joint 1")
     n_log = math.floor(duration_s * sample_rate_hz + 1e-9)
     if n_log < 8:
         raise ParameterError(f"duration_s = {duration_s:g}: fewer than 8 samples")
@@ -440,7 +443,8 @@ def simulate_chain_experiment(params: ChainParameters, joint_angles: Sequence[fl
         (default :data:`STRAIN_NOISE_RMS`).
     excite : sequence of int
         The joints whose servo input carries noise (each an independent stream of the same
-        RMS and band); the others are held at zero and logged as zeros.
+        RMS and band), joint 1 among them (the log's input ``voltage_v``, which
+        identification reads); the others are held at zero and logged as zeros.
     sensors : mapping of str to ChainSensor or (link, x[, kind])
         Further channels: column name -> sensor.
     signals : sequence of str

@@ -35,7 +35,9 @@ def sensor_type(two_link):
         except argparse.ArgumentTypeError as refusal:
             try:
                 return parse_chain_sensor(text)
-            except ParameterError:
+            except ParameterError as exc:
+                if text.partition("=")[2].count(":") == 2:  # meant as NAME=linkN:X:KIND
+                    raise argparse.ArgumentTypeError(str(exc)) from None
                 raise refusal from None
 
     return parse
