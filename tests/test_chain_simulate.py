@@ -185,3 +185,28 @@ def test_one_link_file_without_thickness_is_refused_naming_the_key(tmp_path, cap
                  "--sensor", "g=link1:0.01:strain"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "link1.thickness" in err
+
+
+def test_cli_identify_compares_with_the_n_link_closed_loop(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    _cli_json(capsys, [
+        "simulate", "--params", str(ONE_LINK), "--theta2", "0", "--kp", "2",
+        "--duration", "120", "--sample-rate", "200", "--band", "0:60", "--seed", "2",
+        "--out", str(out), "--sensor", "root_strain=link1:0.01:strain", "--n-modes", "5"])
+    found = _cli_json(capsys, ["identify", str(out), "--params", str(ONE_LINK), "--output",
+                               "root_strain", "--n-peaks", "2", "--band", "10:70"])
+    modes = found["comparison"]["modes"]
+    # clamped column: Blevins' cantilever, f_i = (beta_i L)^2 / (2 pi) sqrt(EI / (mu L^4))
+    # (the hub offset does not enter: the clamp holds the beam's root)
+    lk = load_chain_parameters(ONE_LINK).link(1)
+    scale = math.sqrt(lk.flexural_rigidity * lk.length / (lk.beam_mass * lk.length**4))
+    for row, beta_l in zip(modes, (1.875104069, 4.694091133, 7.854757438), strict=False):
+        assert row["exact_clamped_hz"] == pytest.approx(beta_l**2 / (2 * math.pi) * scale,
+                                                        rel=1e-8)
+    # the fits of modes 2 and 3 (23.2 and 63.8 Hz) against the closed loop of the header's
+    # model: the same model made the log, so this checks the plumbing, to 0.1 %
+    matched = [m for m in modes if m["fit_hz"] is not None]
+    assert [m["mode"] for m in matched] == [2, 3]
+    for m in matched:
+        assert abs(m["fit_vs_closed_loop"]["percent"]) < 0.1
+    assert "links = 1" not in " ".join(found["notes"])

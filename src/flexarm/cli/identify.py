@@ -231,6 +231,11 @@ def _comparison(identification, params_file: str | None, theta2_deg: float | Non
     with an elbow gain (``--kp2`` or the header's ``kp2_v_per_rad``) it is the two-servo
     loop.
     """
+    from flexarm.cli import _chain_identify
+
+    if _chain_identify.is_chain_file(params_file):  # an arm of N != 2 links
+        return _chain_identify.chain_comparison(identification, params_file, kp, metadata,
+                                                str(identification.source))
     if theta2_deg is None:
         return None
     from flexarm.compare import LogModel, compare_identification
@@ -880,9 +885,11 @@ def run(args: argparse.Namespace) -> int:
     params = None   # the arm, for sensor positions and the model's shapes at the sensors
     if (args.position or len(logs[0].channels) > 1
             or any(key.startswith("position.") for key in logs[0].metadata)):
+        from flexarm.cli._chain_identify import is_chain_file
         from flexarm.parameters import load_parameters
 
-        params = load_parameters(args.params)
+        # an N-link file has no two-link shapes: positions are then read unchecked
+        params = None if is_chain_file(args.params) else load_parameters(args.params)
     logs, channels, responses = resolve_channels(logs, args, params)
     log = logs[0]
     impact = args.window in IMPACT_WINDOWS or args.trigger is not None
