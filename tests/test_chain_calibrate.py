@@ -82,3 +82,59 @@ def test_refusals():
         calibrate_chain_ei([20.0], [0.01], arm, [], None)
     with pytest.raises(ModelError, match="no model mode"):
         calibrate_chain_ei([1000.0], [0.01], arm, [], [KP], model="clamped")
+
+
+def test_cli_calibrate_writes_the_calibrated_n_link_file(tmp_path, capsys):
+    import json
+
+    from flexarm.cli import main
+
+    arm = load_chain_parameters(ONE_LINK)
+    truth = 0.85 * arm.link(1).flexural_rigidity
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    simulate_chain_experiment(arm.replace_link(1, flexural_rigidity=truth), [], [KP], 60.0,
+                              200.0, seed=21, n_modes=5, band_hz=(0.0, 60.0),
+                              damping_ratio=0.01,
+                              sensors={"root_strain": (1, 0.01, "strain")},
+                              out=logs / "a.csv")
+    out = tmp_path / "cal"
+    assert main(["calibrate", str(logs), "--params", str(ONE_LINK), "--free", "EI1",
+                 "--channel", "root_strain", "--band", "10:70", "--n-peaks", "2",
+                 "--out", str(out), "--format", "json", "--quiet"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    lo, hi = payload["ci95"]
+    assert lo <= truth <= hi and (hi - lo) / truth < 1e-4
+    import tomllib
+
+    again = tomllib.loads((out / "calibrated.toml").read_text())
+    assert again["links"] == 1
+    assert again["link1"]["flexural_rigidity"] == pytest.approx(payload["estimate"], rel=1e-15)
+    assert sorted(p.name for p in out.iterdir()) == ["calibrated.toml", "calibration.json",
+                                                     "calibration.png"]
+    # the same command again refuses to replace the files
+    code = main(["calibrate", str(logs), "--params", str(ONE_LINK), "--free", "EI1",
+                 "--channel", "root_strain", "--out", str(out), "--quiet"])
+    assert code == 2 and "exists" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--free", "EI1,tip_mass1"], "one link's flexural rigidity"),
+    (["--free", "EI2"], "links 1 to 1"),
+])
+def test_cli_calibrate_refusals(tmp_path, capsys, argv, words):
+    from flexarm.cli import main
+
+    log = tmp_path / "a.csv"
+    simulate_chain_experiment(load_chain_parameters(ONE_LINK), [], [KP], 10.0, seed=1,
+                              n_modes=5, out=log)
+    code = main(["calibrate", str(log), "--params", str(ONE_LINK), *argv])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and words in err
+
+
+def test_cli_calibrate_channel_needs_an_n_link_file(tmp_path, capsys):
+    from flexarm.cli import main
+
+    code = main(["calibrate", str(tmp_path), "--channel", "root_strain"])
+    assert code == 2 and "N-link parameter file" in capsys.readouterr().err

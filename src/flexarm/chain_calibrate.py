@@ -113,8 +113,9 @@ class ChainCalibration:
         ax.set_xticks(list(self.mode))
         ax.set_xlabel("model mode")
         ax.set_ylabel("identified / model - 1 [%]")
-        ax.set_title(f"EI{self.link} = {self.estimate:.5g} N m$^2$ "
-                     f"[{self.ci95[0]:.5g}, {self.ci95[1]:.5g}] (95 %)")
+        half = 100 * _Z95 * self.std / self.estimate
+        ax.set_title(f"EI{self.link} = {self.estimate:.6g} N m$^2$ $\\pm$ {half:.2g} % (95 %), "
+                     f"start {self.start:.6g}")
         return ax
 
 

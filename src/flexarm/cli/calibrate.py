@@ -18,7 +18,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-from flexarm.cli import COMMAND_HELP
+from flexarm.cli import COMMAND_HELP, _chain_calibrate
 from flexarm.cli._common import (
     add_overwrite_argument,
     add_params_argument,
@@ -136,6 +136,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "stdout")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     add_reader_arguments(p)
+    _chain_calibrate.add_chain_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -410,6 +411,8 @@ def _table(result, payload: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Read and check every input, identify the logs, fit, then write the outputs."""
+    if _chain_calibrate.requested(args):  # an N-link parameter file
+        return _chain_calibrate.run_chain_calibrate(args)
     _check_out(args)
     with _claim_out(args):
         return _run(args)
