@@ -25,20 +25,17 @@ _PROGRESS_AFTER_S = 2.0
 
 
 def sensor_type(two_link):
-    """The ``--sensor`` option's type: the two-link ``NAME=linkN:X`` as ``two_link`` reads it,
-    else the N-link form (``NAME=linkN:X`` on any link, or ``NAME=linkN:X:strain``) as a
-    :class:`~flexarm.chain_simulate.ChainSensor`; the two-link refusal when neither reads it."""
+    """The ``--sensor`` option's type: ``NAME=linkN:X`` as ``two_link`` reads it (links 1
+    and 2), ``NAME=linkN:X:KIND`` (KIND ``strain`` or ``accel``, any link: the N-link path)
+    as a :class:`~flexarm.chain_simulate.ChainSensor`."""
 
     def parse(text: str):
-        try:
+        if text.partition("=")[2].count(":") != 2:
             return two_link(text)
-        except argparse.ArgumentTypeError as refusal:
-            try:
-                return parse_chain_sensor(text)
-            except ParameterError as exc:
-                if text.partition("=")[2].count(":") == 2:  # meant as NAME=linkN:X:KIND
-                    raise argparse.ArgumentTypeError(str(exc)) from None
-                raise refusal from None
+        try:
+            return parse_chain_sensor(text)
+        except ParameterError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
 
     return parse
 

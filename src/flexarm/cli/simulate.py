@@ -128,7 +128,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "N from its root (up to the tip body's end), with the tip's DAQ "
                         "stage and noise; its position goes in the header for identify "
                         "(repeatable; default none); NAME=linkN:X:strain: a strain gauge "
-                        "(N-link path, -c w''(X), c half the link's thickness)")
+                        "-c w''(X), c half the link's thickness, and NAME=linkN:X:accel an "
+                        "accelerometer on any link of an N-link arm (both the N-link path)")
     p.add_argument("--record", action="append", choices=tuple(SIGNALS), default=[],
                    help="log a servo signal too: hub_angle (hub_angle_rad; with --kp2 also "
                         "elbow_angle_rad) or motor_current (motor_current_a; with --kp2 "
