@@ -50,17 +50,20 @@ COMMAND_EXAMPLES = {
               "flexarm model --theta2 45 --frf-csv frf.csv --band 0.05:20 --plot bode.png",
               "flexarm model --theta2 45 --kp2 43.9 --ss loop.npz --format json"],
     "simulate": ["flexarm simulate --theta2 45 --duration 600 --seed 1 --out arm45.csv",
-                 "flexarm simulate --theta2 45 --duration 600 --seed 1 --out arm.csv "
-                 "--sensor mid1_accel_m_s2=link1:0.25 --record hub_angle",
                  "flexarm simulate --theta2 30 --kp2 43.9 --excite both --duration 300 "
-                 "--seed 2 --out both.csv"],
+                 "--seed 2 --out both.csv",
+                 "flexarm simulate --params data/single_link_example.toml --theta2 0 --kp 2 "
+                 "--duration 300 --sample-rate 200 --band 0:60 --seed 1 --out link.csv "
+                 "--sensor root_strain=link1:0.01:strain --record hub_angle"],
     "identify": ["flexarm identify arm45.csv --plot arm45.png",
-                 "flexarm identify arm45.csv --method lscf --band 0.1:10 --stabilisation "
-                 "stab.png",
-                 "flexarm identify rig.csv --column time_s=t --accel-unit g --theta2 45"],
+                 "flexarm identify rig.csv --column time_s=t --accel-unit g --theta2 45",
+                 "flexarm identify link.csv --params data/single_link_example.toml "
+                 "--output root_strain --band 10:70 --n-peaks 2"],
     "calibrate": ["flexarm calibrate logs/ --free EI1,EI2",
                   "flexarm calibrate logs/ --free EI1,EI2,tip_mass2 --out calibration/ "
-                  "--format json"],
+                  "--format json",
+                  "flexarm calibrate link_logs/ --params data/single_link_example.toml "
+                  "--free EI1 --channel root_strain --band 10:70 --n-peaks 2"],
     "reproduce": ["flexarm reproduce --quick --out report/",
                   "flexarm reproduce --out report/ --logs my_logs/"],
     "plan": ["flexarm plan --theta2 45 --durations 100,200,400 --seeds 8 --out plan/",
