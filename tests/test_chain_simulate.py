@@ -210,3 +210,22 @@ def test_cli_identify_compares_with_the_n_link_closed_loop(tmp_path, capsys):
     for m in matched:
         assert abs(m["fit_vs_closed_loop"]["percent"]) < 0.1
     assert "links = 1" not in " ".join(found["notes"])
+
+
+def test_gain_sweep_poles_tend_to_the_spring_hinged_modes_without_servo_damping():
+    # K_b = c_v = 0 leaves the servo a pure spring k = N_g K_m K_P / R_a (eq. A3): the
+    # closed loop's poles are then the exact spring-hinged modes, approached from above by
+    # the truncated modal model (measured 6.4e-7 at most with 8 free modes, 4.8e-8 with 12)
+    import dataclasses
+
+    from flexarm.chain_parameters import ChainParameters
+    from flexarm.chain_statespace import chain_gain_sweep
+
+    arm = load_chain_parameters(ONE_LINK)
+    motor = dataclasses.replace(arm.motor(1), back_emf_constant=1e-12, viscous_friction=0.0)
+    arm = ChainParameters(arm.links, (motor,), source="undamped servo")
+    sweep = chain_gain_sweep(arm, [], [1.0], [5.0, 50.0, 500.0], n_poles=3, n_modes=8)
+    excess = sweep.frequency_hz / sweep.spring_hinged_hz - 1
+    assert np.all(excess > -1e-12) and np.all(excess < 2e-6)
+    assert np.max(sweep.damping_ratio) < 1e-9
+    assert sweep.plot().get_xscale() == "log"

@@ -33,7 +33,7 @@ from flexarm.chain import ChainModes, chain_modes
 from flexarm.chain_parameters import ChainParameters
 from flexarm.errors import ModelError, ParameterError
 
-__all__ = ["ServoChainModel", "servo_chain_model"]
+__all__ = ["ChainGainSweep", "ServoChainModel", "chain_gain_sweep", "servo_chain_model"]
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,7 @@ def servo_chain_model(params: ChainParameters, joint_angles: Sequence[float],
                       kp: Sequence[float], *, n_modes: int = 8,
                       damping_ratio: float = 0.0,
                       strain_gauges: dict[str, tuple[int, float]] | None = None,
-                      ) -> ServoChainModel:
+                      modes: ChainModes | None = None) -> ServoChainModel:
     """The N-link arm with every joint driven by its servo under proportional control.
 
     Parameters
@@ -97,6 +97,9 @@ def servo_chain_model(params: ChainParameters, joint_angles: Sequence[float],
     strain_gauges : dict, optional
         ``{name: (link, x)}``: a gauge at x [m] from link's root; its output is the bending
         strain -(h/2) w''(x) (``ChainModes.strain``).
+    modes : ChainModes, optional
+        The free modes (every joint free) of ``params`` at ``joint_angles``, to reuse over
+        several gains; default computed (:func:`flexarm.chain.chain_modes`).
 
     Returns
     -------
@@ -119,7 +122,13 @@ def servo_chain_model(params: ChainParameters, joint_angles: Sequence[float],
         raise ParameterError(f"n_modes = {n_modes}: the free arm has {n_links} rigid-body "
                              "modes; keep them all (n_modes >= N)")
     zeta = validation.nonnegative("damping_ratio", damping_ratio)
-    modes = chain_modes(params, joint_angles, n_modes, joint_stiffness=[0.0] * n_links)
+    if modes is None:
+        modes = chain_modes(params, joint_angles, n_modes, joint_stiffness=[0.0] * n_links)
+    elif modes.n_modes != n_modes or modes.n_links != n_links or int(
+            np.count_nonzero(modes.rigid_body)) != n_links:
+        raise ParameterError(f"modes: {modes.n_modes} modes of {modes.n_links} links with "
+                             f"{int(np.count_nonzero(modes.rigid_body))} rigid-body ones; "
+                             f"expected the {n_modes} free modes of this {n_links}-link arm")
     omega = modes.omega
     rel = np.array([modes.output(f"joint{j}_relative_rotation")
                     for j in range(1, n_links + 1)])  # (N, n)
@@ -165,3 +174,124 @@ def servo_chain_model(params: ChainParameters, joint_angles: Sequence[float],
         c[row, 0::2] = modes.strain(link, x)
     return ServoChainModel(a, b, c, d, tuple(f"v{j}" for j in range(1, n_links + 1)),
                            tuple(labels), modes)
+
+
+@dataclass(frozen=True)
+class ChainGainSweep:
+    """The closed loop's oscillatory poles and the exact spring-hinged modes against one
+    joint's servo gain (the other joints' gains held).
+
+    Attributes
+    ----------
+    joint : int
+        The joint whose gain is swept (1-based).
+    kp : ndarray, shape (n_gains,)
+        Its gains K_P [V/rad].
+    frequency_hz, damping_ratio : ndarray, shape (n_gains, n_poles)
+        |s| / 2 pi [Hz] and -Re s / |s| of each oscillatory closed-loop pole, by frequency.
+    spring_hinged_hz : ndarray, shape (n_gains, n_poles)
+        The exact modes with every joint a spring k = N_g K_m K_P / R_a (eq. A3), no
+        servo damping [Hz].
+    clamped_hz : ndarray, shape (n_poles,)
+        The exact modes with every joint locked and the shoulder clamped [Hz].
+    """
+
+    joint: int
+    kp: np.ndarray
+    frequency_hz: np.ndarray
+    damping_ratio: np.ndarray
+    spring_hinged_hz: np.ndarray
+    clamped_hz: np.ndarray
+
+    def plot(self, ax=None):
+        """Pole frequencies (dots, coloured by damping) and spring-hinged modes (lines)
+        against K_P on a log axis; the clamped modes as dotted asymptotes.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        if ax is None:
+            from matplotlib.figure import Figure
+
+            ax = Figure(figsize=(6.4, 4.2)).subplots()
+        for j in range(self.spring_hinged_hz.shape[1]):
+            ax.plot(self.kp, self.spring_hinged_hz[:, j], color="0.5", lw=1,
+                    label="exact, spring-hinged (eq. A3)" if j == 0 else None)
+        for f in self.clamped_hz:
+            ax.axhline(f, color="0.3", ls=":", lw=0.8)
+        k = np.repeat(self.kp, self.frequency_hz.shape[1])
+        dots = ax.scatter(k, self.frequency_hz.ravel(), c=self.damping_ratio.ravel(), s=12,
+                          cmap="viridis", vmin=0.0, vmax=1.0, zorder=3,
+                          label="closed-loop poles")
+        ax.figure.colorbar(dots, ax=ax, label="damping ratio of the pole [-]")
+        ax.set_xscale("log")
+        ax.set_xlabel(f"servo gain K_P{self.joint} [V/rad]")
+        ax.set_ylabel("natural frequency [Hz]")
+        ax.set_ylim(0.0, 1.1 * float(np.max(self.clamped_hz)))
+        ax.legend(loc="center left", fontsize="small")
+        ax.set_title("clamped modes dotted")
+        return ax
+
+
+def chain_gain_sweep(params: ChainParameters, joint_angles: Sequence[float],
+                     kp: Sequence[float], gains: Sequence[float], *, joint: int = 1,
+                     n_poles: int = 3, n_modes: int = 10) -> ChainGainSweep:
+    """Closed-loop poles and spring-hinged modes over ``gains`` of one joint's servo.
+
+    Parameters
+    ----------
+    params : ChainParameters
+    joint_angles : sequence of N - 1 floats
+        theta2 ... thetaN [rad].
+    kp : sequence of N floats
+        Every servo's gain [V/rad]; the ``joint`` one is replaced by each of ``gains``.
+    gains : sequence of float
+        The swept gains K_P [V/rad], each > 0.
+    joint : int
+        The swept joint (1 to N).
+    n_poles : int
+        Oscillatory poles (and exact modes) kept per gain.
+    n_modes : int
+        Free modes of the closed-loop model.
+
+    Returns
+    -------
+    ChainGainSweep
+
+    Examples
+    --------
+    >>> from flexarm.chain_parameters import load_chain_parameters
+    >>> sweep = chain_gain_sweep(load_chain_parameters(), [0.0], [8.7, 43.9], [1.0, 10.0],
+    ...                          n_poles=2, n_modes=6)
+    >>> sweep.frequency_hz.shape
+    (2, 2)
+    """
+    from flexarm.chain import chain_eigenfrequencies
+
+    params.motor(joint)
+    grid = np.asarray(gains, dtype=float).reshape(-1)
+    if grid.size == 0 or not np.all(np.isfinite(grid)) or np.any(grid <= 0):
+        raise ParameterError("gains: finite and > 0 [V/rad], at least one")
+    base = [float(k) for k in kp]
+    angles = np.asarray(joint_angles, dtype=float).reshape(1, -1)
+    f = np.full((grid.size, n_poles), np.nan)
+    z = np.full((grid.size, n_poles), np.nan)
+    hinged = np.full((grid.size, n_poles), np.nan)
+    from flexarm.chain import chain_modes
+
+    free = chain_modes(params, angles[0], n_modes, joint_stiffness=[0.0] * params.n_links)
+    for i, g in enumerate(grid):
+        gains_i = list(base)
+        gains_i[joint - 1] = float(g)
+        model = servo_chain_model(params, angles[0], gains_i, n_modes=n_modes, modes=free)
+        poles = np.linalg.eigvals(model.a)
+        upper = poles[poles.imag > 1e-9 * np.max(np.abs(poles))]
+        upper = upper[np.argsort(np.abs(upper))][:n_poles]
+        f[i, :upper.size] = np.abs(upper) / (2 * math.pi)
+        z[i, :upper.size] = -upper.real / np.abs(upper)
+        stiff = [servo.servo_stiffness(params.motor(j + 1), k) for j, k in enumerate(gains_i)]
+        hinged[i] = chain_eigenfrequencies(params, angles, n_poles,
+                                           joint_stiffness=stiff).frequency_hz[0]
+    clamped = chain_eigenfrequencies(params, angles, n_poles).frequency_hz[0]
+    return ChainGainSweep(joint, grid, f, z, hinged, clamped)
