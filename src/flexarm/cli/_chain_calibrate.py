@@ -147,8 +147,9 @@ def run_chain_calibrate(args: argparse.Namespace) -> int:
         print(f"{row['mode']:>4} {row['frequency_hz']:>16.6f} {row['frequency_std_hz']:>10.2g}"
               f" {row['model_hz']:>12.6f}")
     lo, hi = result.ci95
-    print(f"EI{link} = {result.estimate:.6g} N m^2 (start {result.start:.6g}), std "
-          f"{result.std:.3g}, 95 % [{lo:.6g}, {hi:.6g}]; chi-square {result.chi_square:.3g} "
+    print(f"EI{link} = {result.estimate:.8g} N m^2 (start {result.start:.6g}), std "
+          f"{result.std:.3g} ({100 * result.std / result.estimate:.2g} %), 95 % "
+          f"[{lo:.8g}, {hi:.8g}]; chi-square {result.chi_square:.3g} "
           f"on {result.dof} dof" + ("" if result.p_value is None
                                     else f", p = {result.p_value:.3g}"))
     for note in payload["notes"]:

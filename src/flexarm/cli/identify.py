@@ -905,6 +905,8 @@ def run(args: argparse.Namespace) -> int:
         input_label, output_label = (
             c.name if channel_unit(c.name, c.unit) == c.unit else f"{c.name} [{c.unit}]"
             for c in (ins[0], outs[0]))
+        if outs[0].unit == "strain" and channel_unit(outs[0].name, "m/s^2") != "strain":
+            output_label = f"{outs[0].name} [strain]"  # a strain gauge: not the m/s^2 default
     if several and (impact or args.method in ("lscf", "ssi")):
         raise ParameterError(f"{args.log[0]}: several response channels take the default "
                              "--method peaks without an impact window or trigger")
