@@ -69,8 +69,8 @@ COMMAND_EXAMPLES = {
     "plan": ["flexarm plan --theta2 45 --durations 100,200,400 --seeds 8 --out plan/",
              "flexarm plan --theta2 45 --seeds 8 --scheduler tcp://127.0.0.1:8786"],
     "shape": ["flexarm shape --theta2 0:90:15 --kp 8.7 --modes 1,2,3 --shaper zvd",
-              "flexarm shape --theta2 0,45,90 --params calibrated.toml --shaper ei "
-              "--csv shapers.csv",
+              "flexarm shape --params data/single_link_example.toml --theta2 0 --kp 2 "
+              "--modes 1,2 --shaper ei --csv shapers.csv",
               "flexarm shape --from-log rig_0.csv rig_45.csv --modes 1,2 --shaper zvd"],
 }
 #: Where each subcommand's documentation is, in the source tree (README.md lists the pages).

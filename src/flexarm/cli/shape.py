@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from flexarm import paper
-from flexarm.cli import COMMAND_HELP
+from flexarm.cli import COMMAND_HELP, _chain_shape
 from flexarm.cli._common import (
     MAX_DAMPING_RATIO,
     MAX_MODES,
@@ -92,6 +92,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                       "--from-log logs [Hz] (default %(default)g)")
     add_params_argument(p, " (e.g. the calibrated.toml of flexarm calibrate)")
     add_reader_arguments(p)
+    _chain_shape.add_chain_arguments(p)
     p.add_argument("--csv", type=output_file, metavar="FILE",
                    help="write the lookup table (one row per angle and impulse) to this "
                         "file (default none; an existing file is refused unless --overwrite)")
@@ -174,6 +175,15 @@ def run(args: argparse.Namespace) -> int:
     for path in [*(args.from_log or []), *([args.params] if args.params else [])]:
         note_input(path)  # before the outputs are checked: none may be an input
     check_outputs([("--csv", args.csv)], overwrite=args.overwrite)
+    if _chain_shape.requested(args):  # an N-link arm
+        rows, parameters = _chain_shape.chain_rows(args, ERRORS)
+        if args.csv is not None:
+            _write_csv(args.csv, rows)
+        if args.format == "json":
+            emit_json(_payload(args, rows, parameters))
+        else:
+            _print_table(args, rows, parameters)
+        return 0
     if args.from_log is not None and args.params is not None:
         raise ParameterError("--params is not used with --from-log (the shaper comes from "
                              "the identified frequencies); give one or the other")
