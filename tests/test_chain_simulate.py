@@ -229,3 +229,24 @@ def test_gain_sweep_poles_tend_to_the_spring_hinged_modes_without_servo_damping(
     assert np.all(excess > -1e-12) and np.all(excess < 2e-6)
     assert np.max(sweep.damping_ratio) < 1e-9
     assert sweep.plot().get_xscale() == "log"
+
+
+def test_cli_model_lists_the_strain_gauge_and_the_encoder(capsys):
+    out = _cli_json(capsys, ["model", "--params", str(ONE_LINK), "--theta2", "0", "--kp", "2",
+                             "--n-modes", "5", "--sensor", "root=link1:0.01:strain"])
+    assert out["outputs"] == ["tip_accel", "joint1_angle", "i1", "strain_root"]
+    assert out["strain_gauges"] == [{"name": "root", "link": 1, "x_m": 0.01,
+                                     "half_thickness_m": 0.0004}]
+    assert main(["model", "--params", str(ONE_LINK), "--theta2", "0", "--kp", "2",
+                 "--sensor", "g=link1:0.5:strain"]) == 2
+    assert "beam's length" in capsys.readouterr().err
+
+
+def test_cli_identify_refuses_a_parameter_file_of_another_arm(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    simulate_chain_experiment(load_chain_parameters(ONE_LINK), [], [2.0], 40.0, seed=1,
+                              n_modes=5, out=out)
+    assert main(["identify", str(out), "--params", str(THREE_LINK), "--resolution",
+                 "0.1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "header links = 1" in err

@@ -45,6 +45,9 @@ def chain_comparison(identification, params_file: str, kp: object,
 
     params = load_chain_parameters(params_file)
     n = params.n_links
+    if metadata.get("links", n) != n:
+        raise ParameterError(f"{where}: header links = {metadata.get('links')!r}, but "
+                             f"{params_file} has {n}")
     if n == 1 and isinstance(kp, int | float) and not isinstance(kp, bool):
         gains = [float(kp)]
     elif "kps_v_per_rad" in metadata:

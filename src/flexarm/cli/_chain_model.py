@@ -30,10 +30,31 @@ def add_chain_arguments(p: argparse.ArgumentParser) -> None:
                    help="servo gains K_P [V/rad] of every joint of an N-link arm, one per "
                         "joint from the shoulder: every joint servo-driven (eqs. A1-A3 with "
                         "its motor's values)")
+    p.add_argument("--sensor", action="append", type=_gauge, default=[],
+                   metavar="NAME=linkN:X:strain",
+                   help="N-link servo model: a strain gauge X metres along link N, an output "
+                        "strain_NAME = -c w''(X), c half the link's thickness (repeatable)")
+
+
+def _gauge(text: str) -> tuple[str, tuple[int, float]]:
+    """``NAME=linkN:X:strain`` as (name, (link, x))."""
+    from flexarm.chain_simulate import parse_chain_sensor
+
+    try:
+        name, sensor = parse_chain_sensor(text)
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    if sensor.kind != "strain":
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: the model's outputs take strain gauges (NAME=linkN:X:strain); an "
+            "accelerometer along a link is flexarm simulate's --sensor")
+    return name, (sensor.link, sensor.x)
 
 
 def requested(args: argparse.Namespace) -> bool:
     """True when the request is for the N-link servo model."""
+    if args.sensor:
+        return True
     if args.kps is not None or any(getattr(args, f"theta{j}") is not None
                                    for j in range(3, MAX_LINKS + 1)):
         return True
@@ -84,8 +105,16 @@ def run_chain_model(args: argparse.Namespace) -> int:
         from flexarm.cli._response import TABLE_MODES
 
         args.n_modes = TABLE_MODES
+    gauges = {}
+    for name, (link, x) in args.sensor:
+        if name in gauges:
+            raise ParameterError(f"--sensor {name}: given twice")
+        from flexarm.chain_simulate import ChainSensor
+
+        ChainSensor(link, x, "strain").check(params, name)
+        gauges[name] = (link, x)
     model = servo_chain_model(params, np.radians(angles_deg), gains, n_modes=args.n_modes,
-                              damping_ratio=args.damping_ratio)
+                              damping_ratio=args.damping_ratio, strain_gauges=gauges)
     poles = closed_loop_poles(model.to_statespace())
     stiffness = [servo.servo_stiffness(params.motor(j + 1), g) for j, g in enumerate(gains)]
     n_exact = max(poles.frequency_hz.size, 1)
@@ -103,6 +132,9 @@ def run_chain_model(args: argparse.Namespace) -> int:
                       for f, z in zip(poles.frequency_hz, poles.damping_ratio, strict=True)],
             "real_poles": poles.real_poles, "exact_spring_hinged_hz": hinged,
             "inputs": list(model.input_labels), "outputs": list(model.output_labels),
+            "strain_gauges": [{"name": name, "link": link, "x_m": x,
+                               "half_thickness_m": 0.5 * params.link(link).thickness}
+                              for name, (link, x) in gauges.items()],
             "parameters": params.source, "notes": notes})
         return 0
     shown = ", ".join(f"{name[:-4]} = {a:g} deg" for name, a in zip(names, angles_deg))
