@@ -322,6 +322,9 @@ def _prepare(params, joint_angles, kp, duration_s, sample_rate_hz, *, seed, n_mo
         "sample_rate_hz": sample_rate_hz,
         "kp_v_per_rad": float(kp[0]),
         "kps_v_per_rad": ", ".join(f"{float(k)!r}" for k in kp),
+        # two links: the keys of the two-link reader and comparison (both servos closed)
+        **({"kp2_v_per_rad": float(kp[1]),
+            "excite": {(1,): "shoulder", (1, 2): "both"}[excite]} if n == 2 else {}),
         "excite_joints": ", ".join(str(j) for j in excite),
         "seed": int(seed),
         "n_modes": int(n_modes),
@@ -339,9 +342,9 @@ def _prepare(params, joint_angles, kp, duration_s, sample_rate_hz, *, seed, n_mo
                   f"{'s' if n > 1 else ''}, free modes, a servo A1-A2 per joint)"),
         "params_sha256": _digest(params, parameters_digest),
         "flexarm_version": __version__,
-        # the reader takes one or two inputs (voltage_v, voltage2_v): the voltages of joints
-        # 3..N are logged as recorded signals, which it leaves out
-        "input": "voltage_v, voltage2_v" if n == 2 else "voltage_v",
+        # the reader takes one or two inputs (voltage_v, and voltage2_v by its name): the
+        # voltages of joints 3..N are logged as recorded signals, which it leaves out
+        "input": "voltage_v",
         "outputs": ", ".join(["tip_accel_m_s2", *sensors]),
     }
     # the reader's positions are on links 1 and 2; a point on link 3.. is chain_position.
