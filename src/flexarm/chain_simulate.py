@@ -313,6 +313,10 @@ def _prepare(params, joint_angles, kp, duration_s, sample_rate_hz, *, seed, n_mo
     columns = ("time_s", "voltage_v", "tip_accel_m_s2",
                *(f"voltage{j}_v" for j in range(2, n + 1)), *sensors,
                *(col for col, _, _ in recorded))
+    taken = [name for name in sensors if columns.count(name) > 1]
+    if taken:
+        raise ParameterError(f"sensor {taken[0]}: a column the log has already (its "
+                             "voltages and recorded signals); choose another name")
     tip = params.link(n)
     metadata: dict[str, Any] = {
         "links": n,

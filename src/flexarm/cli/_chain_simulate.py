@@ -127,6 +127,10 @@ def run_chain_simulate(args: argparse.Namespace) -> int:
         angles_deg.append(float(value[0]))
     gains = _gains(args, n)
     sensors = _sensors(args)
+    internal = 1000.0 if args.internal_rate is None else args.internal_rate
+    if args.band[1] > 0.5 * internal:
+        raise ParameterError(f"--band {args.band[0]:g}:{args.band[1]:g}: above the internal "
+                             f"rate's Nyquist frequency {0.5 * internal:g} Hz (--internal-rate)")
     check_outputs([("--out", args.out)], overwrite=args.overwrite)
     start = time.monotonic()
     last = [-1]
@@ -141,7 +145,7 @@ def run_chain_simulate(args: argparse.Namespace) -> int:
     written = simulate_chain_experiment(
         params, np.radians(angles_deg), gains, args.duration, args.sample_rate,
         seed=args.seed, n_modes=args.n_modes,
-        internal_rate_hz=1000.0 if args.internal_rate is None else args.internal_rate,
+        internal_rate_hz=internal,
         noise_rms_v=args.noise_rms, band_hz=args.band, accel_noise_rms=args.accel_noise,
         strain_noise_rms=_strain_noise(args), damping_ratio=args.damping_ratio,
         excite=_excite(args, n), sensors=sensors, signals=sorted(set(args.record)),
