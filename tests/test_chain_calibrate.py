@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from flexarm import servo
-from flexarm.chain_calibrate import calibrate_chain_ei, chain_frequencies_from_logs
+from flexarm.calibrate_chain import calibrate_chain_ei, chain_frequencies_from_logs
 from flexarm.chain_parameters import load_chain_parameters
-from flexarm.chain_simulate import simulate_chain_experiment
 from flexarm.errors import ModelError, ParameterError
 from flexarm.fem import fe_chain_modes
+from flexarm.simulate_chain import simulate_chain_experiment
 
 ROOT = Path(__file__).parent.parent
 ONE_LINK = ROOT / "data" / "single_link_example.toml"

@@ -15,16 +15,16 @@ import numpy as np
 import pytest
 
 from flexarm.chain_parameters import load_chain_parameters
-from flexarm.chain_simulate import (
+from flexarm.chain_statespace import servo_chain_model
+from flexarm.cli import main
+from flexarm.errors import ParameterError
+from flexarm.identify.records import read_log
+from flexarm.simulate_chain import (
     ChainSensor,
     chain_sensor_rows,
     parse_chain_sensor,
     simulate_chain_experiment,
 )
-from flexarm.chain_statespace import servo_chain_model
-from flexarm.cli import main
-from flexarm.errors import ParameterError
-from flexarm.identify.records import read_log
 
 ROOT = Path(__file__).parent.parent
 ONE_LINK = ROOT / "data" / "single_link_example.toml"

@@ -3,7 +3,7 @@
 The two-link calibration stays in :mod:`flexarm.cli.calibrate`; with an N-link parameter
 file the logs (of one configuration, as ``flexarm simulate`` writes them for an N-link arm)
 are identified on one channel (``--channel``, e.g. a strain gauge's) and one link's EI is
-fitted to the frequencies (:func:`flexarm.chain_calibrate.calibrate_chain_ei`).
+fitted to the frequencies (:func:`flexarm.calibrate_chain.calibrate_chain_ei`).
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def _toml(params) -> str:
 
 def run_chain_calibrate(args: argparse.Namespace) -> int:
     """Identify the logs, fit one EI, print (and with --out write) the result."""
-    from flexarm.chain_calibrate import calibrate_chain_ei, chain_frequencies_from_logs
+    from flexarm.calibrate_chain import calibrate_chain_ei, chain_frequencies_from_logs
     from flexarm.identify.records import read_log
     from flexarm.tools import (
         atomic_path,

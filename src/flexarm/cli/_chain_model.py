@@ -38,7 +38,7 @@ def add_chain_arguments(p: argparse.ArgumentParser) -> None:
 
 def _gauge(text: str) -> tuple[str, tuple[int, float]]:
     """``NAME=linkN:X:strain`` as (name, (link, x))."""
-    from flexarm.chain_simulate import parse_chain_sensor
+    from flexarm.simulate_chain import parse_chain_sensor
 
     try:
         name, sensor = parse_chain_sensor(text)
@@ -109,7 +109,7 @@ def run_chain_model(args: argparse.Namespace) -> int:
     for name, (link, x) in args.sensor:
         if name in gauges:
             raise ParameterError(f"--sensor {name}: given twice")
-        from flexarm.chain_simulate import ChainSensor
+        from flexarm.simulate_chain import ChainSensor
 
         ChainSensor(link, x, "strain").check(params, name)
         gauges[name] = (link, x)

@@ -2,7 +2,7 @@
 
 The two-link path stays in :mod:`flexarm.cli.shape`; a parameter file with ``links = N``
 (N != 2), ``--kps`` or ``--theta3`` ... takes this one: a shaper per ``--theta2`` on the
-N-link closed loop's poles (:func:`flexarm.chain_shaping.chain_scheduled_shaper`).
+N-link closed loop's poles (:func:`flexarm.shaping_chain.chain_scheduled_shaper`).
 """
 
 from __future__ import annotations
@@ -39,8 +39,8 @@ def requested(args: argparse.Namespace) -> bool:
 
 def chain_rows(args: argparse.Namespace, errors) -> tuple[list[dict], str]:
     """The rows of ``flexarm shape``'s table (one per --theta2) and the parameter source."""
-    from flexarm.chain_shaping import chain_scheduled_shaper
     from flexarm.shaping import sensitivity
+    from flexarm.shaping_chain import chain_scheduled_shaper
 
     if args.from_log is not None:
         raise ParameterError("--from-log with an N-link arm: the shaper comes from the logs' "

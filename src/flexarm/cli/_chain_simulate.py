@@ -3,7 +3,7 @@
 The two-link path of ``flexarm simulate`` stays in :mod:`flexarm.cli.simulate`; a parameter
 file with ``links = N`` (N != 2), ``--kps``, ``--theta3`` ... or a strain gauge
 (``--sensor NAME=linkN:X:strain``) takes this one, which runs
-:func:`flexarm.chain_simulate.simulate_chain_experiment`.
+:func:`flexarm.simulate_chain.simulate_chain_experiment`.
 """
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ import time
 import numpy as np
 
 from flexarm.chain_parameters import MAX_LINKS, load_chain_parameters
-from flexarm.chain_simulate import STRAIN_NOISE_RMS, ChainSensor, parse_chain_sensor
 from flexarm.cli._chain_model import _gains
 from flexarm.cli._chain_modes import add_angle_arguments
 from flexarm.cli._common import emit_json, progress
 from flexarm.errors import ParameterError
+from flexarm.simulate_chain import STRAIN_NOISE_RMS, ChainSensor, parse_chain_sensor
 
 _PROGRESS_AFTER_S = 2.0
 
@@ -27,7 +27,7 @@ _PROGRESS_AFTER_S = 2.0
 def sensor_type(two_link):
     """The ``--sensor`` option's type: ``NAME=linkN:X`` as ``two_link`` reads it (links 1
     and 2), ``NAME=linkN:X:KIND`` (KIND ``strain`` or ``accel``, any link: the N-link path)
-    as a :class:`~flexarm.chain_simulate.ChainSensor`."""
+    as a :class:`~flexarm.simulate_chain.ChainSensor`."""
 
     def parse(text: str):
         if text.partition("=")[2].count(":") != 2:
@@ -99,7 +99,7 @@ def _strain_noise(args: argparse.Namespace) -> float:
 
 def run_chain_simulate(args: argparse.Namespace) -> int:
     """``flexarm simulate`` for the N-link arm of ``args.params``."""
-    from flexarm.chain_simulate import simulate_chain_experiment
+    from flexarm.simulate_chain import simulate_chain_experiment
     from flexarm.tools import check_outputs, commit_outputs
 
     params = load_chain_parameters(args.params)
