@@ -266,3 +266,16 @@ def test_two_link_chain_log_meets_the_two_servo_model(tmp_path, capsys):
     assert [m["mode"] for m in modes if m["fit_hz"] is not None] == [1, 2, 3]
     for m in modes:
         assert abs(m["fit_vs_closed_loop"]["percent"]) < 1e-2
+
+
+def test_servo_model_reuses_free_modes_and_refuses_others():
+    from flexarm.chain import chain_modes
+
+    arm = load_chain_parameters(ONE_LINK)
+    free = chain_modes(arm, [], 5, joint_stiffness=[0.0])
+    again = servo_chain_model(arm, [], [2.0], n_modes=5, modes=free)
+    fresh = servo_chain_model(arm, [], [2.0], n_modes=5)
+    assert np.array_equal(again.a, fresh.a) and np.array_equal(again.c, fresh.c)
+    clamped = chain_modes(arm, [], 5)  # no rigid-body mode: not the free arm's
+    with pytest.raises(ParameterError, match="free modes"):
+        servo_chain_model(arm, [], [2.0], n_modes=5, modes=clamped)
