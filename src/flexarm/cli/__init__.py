@@ -67,7 +67,10 @@ COMMAND_EXAMPLES = {
     "reproduce": ["flexarm reproduce --quick --out report/",
                   "flexarm reproduce --out report/ --logs my_logs/"],
     "plan": ["flexarm plan --theta2 45 --durations 100,200,400 --seeds 8 --out plan/",
-             "flexarm plan --theta2 45 --seeds 8 --scheduler tcp://127.0.0.1:8786"],
+             "flexarm plan --theta2 45 --seeds 8 --scheduler tcp://127.0.0.1:8786",
+             "flexarm plan --params data/single_link_example.toml --kp 2 --durations 30,60 "
+             "--seeds 8 --sample-rate 200 --noise-band 0:60 --band 10:70 "
+             "--sensor g=link1:0.01:strain --channel g --n-modes 2"],
     "shape": ["flexarm shape --theta2 0:90:15 --kp 8.7 --modes 1,2,3 --shaper zvd",
               "flexarm shape --params data/single_link_example.toml --theta2 0 --kp 2 "
               "--modes 1,2 --shaper ei --csv shapers.csv",

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from flexarm import paper
-from flexarm.cli import COMMAND_HELP
+from flexarm.cli import COMMAND_HELP, _chain_plan
 from flexarm.cli._common import (
     add_overwrite_argument,
     add_params_argument,
@@ -112,6 +112,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the tasks it already finished")
     p.add_argument("--format", choices=("table", "json"), default="table",
                    help="table for people (default) or json for machines")
+    _chain_plan.add_chain_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -135,6 +136,8 @@ def run(args: argparse.Namespace) -> int:
     from flexarm.plan import MANIFEST, PlanConfig, check_scheduler_address
     from flexarm.tools import check_output_folder, check_outputs, folder_lock
 
+    if _chain_plan.requested(args):  # an N-link parameter file
+        return _chain_plan.run_chain_plan(args)
     params = load_parameters(args.params)
     try:
         config = PlanConfig(theta2_deg=tuple(float(t) for t in args.theta2),

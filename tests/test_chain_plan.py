@@ -1,0 +1,56 @@
+"""``flexarm plan`` for a single flexible link (flexarm.plan_chain), in-process."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from flexarm.cli import main
+
+ROOT = Path(__file__).parent.parent
+ONE_LINK = str(ROOT / "data" / "single_link_example.toml")
+THREE_LINK = str(ROOT / "tests" / "data" / "three_link.toml")
+BASE = ["plan", "--params", ONE_LINK, "--kp", "2", "--resolutions", "0.1", "--n-modes", "2",
+        "--sample-rate", "200", "--noise-band", "0:60", "--band", "10:70",
+        "--sensor", "g=link1:0.01:strain", "--channel", "g"]
+
+
+def test_single_link_plan_on_the_strain_gauge(tmp_path, capsys):
+    out = tmp_path / "plan"
+    assert main([*BASE, "--durations", "60", "--seeds", "3", "--out", str(out),
+                 "--format", "json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    # the reference: the oscillatory poles of `flexarm model` (control's pole extraction)
+    assert main(["model", "--params", ONE_LINK, "--theta2", "0", "--kp", "2", "--n-modes",
+                 "8", "--format", "json"]) == 0
+    poles = [p["frequency_hz"] for p in json.loads(capsys.readouterr().out)["poles"]]
+    in_band = [f for f in poles if 10 <= f <= 70]
+    assert [m["reference_hz"] for m in payload["modes"]] == pytest.approx(in_band[:2],
+                                                                           rel=1e-9)
+    for mode in payload["modes"]:
+        row = mode["by_duration"][0]
+        # lightly damped modes of 60 s records: found in every seed, error far inside 0.5 %
+        assert row["n"] == 3 and row["found"] == 1.0 and row["p95"] < 1e-4
+        assert mode["shortest_duration_s"] == 60.0
+    assert json.loads((out / "plan_chain.json").read_text())["n_links"] == 1
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--workers", "2"], "--workers"),
+    (["--resume"], "--resume"),
+])
+def test_single_link_plan_refusals(tmp_path, capsys, argv, words):
+    code = main([*BASE, "--durations", "60", "--seeds", "3", "--out", str(tmp_path / "p"),
+                 *argv])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and words in err
+
+
+def test_plan_refuses_three_links_and_n_link_options_without_a_file(tmp_path, capsys):
+    assert main(["plan", "--params", THREE_LINK, "--kps", "1,1,1", "--durations", "60",
+                 "--seeds", "3", "--out", str(tmp_path / "p")]) == 2
+    assert "links = 3" in capsys.readouterr().err
+    assert main(["plan", "--channel", "g", "--out", str(tmp_path / "q")]) == 2
+    assert "N-link parameter file" in capsys.readouterr().err
