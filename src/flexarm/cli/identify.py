@@ -228,6 +228,11 @@ def _comparison(identification, params_file: str | None, theta2_deg: float | Non
     with an elbow gain (``--kp2`` or the header's ``kp2_v_per_rad``) it is the two-servo
     loop.
     """
+    from flexarm.cli import _chain_identify
+
+    if _chain_identify.is_chain_file(params_file):  # an arm of N != 2 links
+        return _chain_identify.chain_comparison(identification, params_file, kp, metadata,
+                                                str(identification.source))
     if theta2_deg is None:
         return None
     from flexarm.compare import LogModel, compare_identification
@@ -555,8 +560,12 @@ def _labels(log: Log, channels: list) -> tuple[str, str]:
     from flexarm.identify.exports import channel_unit
 
     first = [next(c for c in channels if c.role == role) for role in ("input", "output")]
-    return tuple(c.name if channel_unit(c.name, c.unit) == c.unit else f"{c.name} [{c.unit}]"
-                 for c in first)
+    input_label, output_label = (
+        c.name if channel_unit(c.name, c.unit) == c.unit else f"{c.name} [{c.unit}]"
+        for c in first)
+    if first[1].unit == "strain" and channel_unit(first[1].name, "m/s^2") != "strain":
+        output_label = f"{first[1].name} [strain]"  # a strain gauge: not the m/s^2 default
+    return input_label, output_label
 
 
 def _method(args: argparse.Namespace, model_hz):
@@ -637,9 +646,11 @@ def run(args: argparse.Namespace) -> int:
     params = None   # the arm, for sensor positions and the model's shapes at the sensors
     if (args.position or len(logs[0].channels) > 1
             or any(key.startswith("position.") for key in logs[0].metadata)):
+        from flexarm.cli._chain_identify import is_chain_file
         from flexarm.parameters import load_parameters
 
-        params = load_parameters(args.params)
+        # an N-link file has no two-link shapes: positions are then read unchecked
+        params = None if is_chain_file(args.params) else load_parameters(args.params)
     logs, channels, responses = resolve_channels(logs, args, params)
     log = logs[0]
     several = responses is not None and len(log.channels) > 1

@@ -247,8 +247,8 @@ def check_metadata(path: Path, metadata: Mapping[str, object],
                 parse_sensitivity(text)
             elif kind == "position":
                 parse_position(text)
-            elif unit_key(text) not in ACCEL_UNITS:
-                raise ValueError(f"{show(text)} is not one of g, m/s^2")
+            elif unit_key(text) not in ACCEL_UNITS and unit_key(text) != "strain":
+                raise ValueError(f"{show(text)} is not one of g, m/s^2, strain")
         except ValueError as exc:
             raise LogFormatError(f"{path}: {where[key]}: metadata {key}: {exc}") from None
     for key in ("input", "outputs", "signals"):
