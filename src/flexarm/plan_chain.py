@@ -150,7 +150,7 @@ def plan_chain(params: ChainParameters, joint_angles: Sequence[float], kp: Seque
                 progress(done / total)
         stats.append([error_statistics(fits[:, m, 0], fits[:, m, 1], fits[:, m, 2],
                                        float(reference[m])) for m in range(reference.size)])
-    shortest = [shortest_duration(durations, [s[m]["p95"] for s in stats],
-                                  [s[m]["coverage"] for s in stats], target)
+    shortest = [shortest_duration(durations, p95=[s[m]["p95"] for s in stats],
+                                  coverage=[s[m]["coverage"] for s in stats], target=target)
                 for m in range(reference.size)]
     return ChainPlan(durations, reference, stats, shortest, float(target), tuple(notes))

@@ -48,7 +48,6 @@ from flexarm.simulate import (
     DEFAULTS,
     DiscreteSimulator,
     Experiment,
-    SimulatedLog,
     check_log_fits,
     zoh_discretise,
 )
@@ -421,7 +420,7 @@ def simulate_chain_experiment(params: ChainParameters, joint_angles: Sequence[fl
                               anti_alias_order: int = DEFAULTS["anti_alias_order"],
                               chunk_s: float = 300.0, out: str | Path | None = None,
                               progress: Callable[[float], None] | None = None,
-                              ) -> Experiment | SimulatedLog:
+                              ) -> Experiment:
     """Simulate white-noise voltages into the servos of an N-link arm; log its sensors.
 
     Parameters
@@ -466,8 +465,9 @@ def simulate_chain_experiment(params: ChainParameters, joint_angles: Sequence[fl
 
     Returns
     -------
-    flexarm.simulate.Experiment or flexarm.simulate.SimulatedLog
-        ``system`` is the continuous closed loop's ``control.StateSpace``.
+    flexarm.simulate.Experiment
+        ``system`` is the continuous closed loop's ``control.StateSpace``; with ``out``,
+        ``path`` is the log written and ``data`` is None.
 
     Examples
     --------
@@ -493,9 +493,8 @@ def simulate_chain_experiment(params: ChainParameters, joint_angles: Sequence[fl
         with log_writer(path, run.metadata, columns=run.columns) as log:
             for rows in _chunks(run, chunk_log, progress):
                 log.write_columns(*rows)
-        return SimulatedLog(path=path, n_samples=log.n_rows,
-                            duration_s=log.n_rows / run.sample_rate_hz,
-                            metadata=run.metadata, system=system)
+        return Experiment(data=None, metadata=run.metadata, system=system, path=path,
+                          n_samples=log.n_rows)
     import pandas as pd
 
     parts = list(_chunks(run, chunk_log, progress))
