@@ -138,7 +138,7 @@ def main() -> None:
     for p in result.poles:
         print(f"    {p.frequency_hz:8.2f} Hz  zeta {p.damping_ratio:.5f}  stable over "
               f"{p.n_stable_orders:2d} orders  std {p.frequency_std_hz:.3f} Hz / "
-              f"{p.damping_std:.5f}")
+              f"{p.damping_ratio_std:.5f}")
     print(f"flexarm.identify.lscf orders {ORDERS_LIKE_SDYPY.start}-{ORDERS_LIKE_SDYPY.stop - 1}: "
           f"{t_120 * 1e3:.0f} ms, selected "
           f"{', '.join(f'{p.frequency_hz:.2f}' for p in result_120.poles)} Hz")

@@ -11,6 +11,7 @@ import pytest
 MODULES = ["parameters", "servo", "dynamic_stiffness", "modes", "fem", "printed", "statespace",
            "excitation", "simulate", "identify.records", "identify", "identify.exports",
            "identify.figures", "compare", "tools", "calibrate", "identify.lscf", "identify.impact",
+           "identify.shapes", "identify.stabilisation", "identify.ssi", "compare.shapes",
            "plan", "poles", "validation",
            "shaping", "move",
            "sensors", "response"]

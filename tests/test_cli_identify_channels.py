@@ -1,10 +1,10 @@
 """``flexarm identify`` with several response channels (issue 10): three accelerometers on the
 virtual arm written to a log file and identified end to end by the command line.
 
-The record is made as in tests/test_identify_mimo.py: the continuous closed loop (theta2 = 45
+The record is made as in tests/test_identify_shapes.py: the continuous closed loop (theta2 = 45
 deg, K_P = 8.7 V/rad, 5 modes, modal damping 0.01) discretised with a zero-order hold and
 driven by band-limited noise held over each 10 ms sample, so that the record is exact for the
-model. Its accelerometer rows (flexarm.identify.mimo.accelerometer_rows) are the absolute
+model. Its accelerometer rows (flexarm.compare.accelerometer_rows) are the absolute
 transverse acceleration of each point: the model's w_l(x) already holds the hub's and the
 elbow's rigid rotations (w_1'(0) is the hub angle, docs/model.md), and a point on the payload
 moves rigidly with link 2's end, w_2(L_2) + o_t2 w_2'(L_2), the closed loop's own tip
@@ -22,8 +22,8 @@ import pytest
 
 from flexarm import default_parameters
 from flexarm.cli import main
+from flexarm.compare import accelerometer_rows, shape_matrix
 from flexarm.excitation import NoiseSource
-from flexarm.identify.mimo import accelerometer_rows, shape_matrix
 from flexarm.identify.records.logs import G_M_S2
 from flexarm.modes import system_modes
 from flexarm.simulate import DiscreteSimulator, zoh_discretise
@@ -115,7 +115,7 @@ def test_three_accelerometers_end_to_end_mac(three_channel_log, tmp_path, capsys
     # The issue's target, MAC >= 0.99 for modes 1-3. Measured (seed 10, 300 s, 0.049 Hz, 28
     # averages): 0.99335, 0.99575, 0.99792. The record is noise-free; what is left is the
     # leakage bias of the 0.049 Hz Welch estimate in each mode's band (mode 1, at 0.18 Hz,
-    # has 6 bins in its band; at 0.024 Hz it reaches 0.998, tests/test_identify_mimo.py
+    # has 6 bins in its band; at 0.024 Hz it reaches 0.998, tests/test_identify_shapes.py
     # reaches 0.9998 at 0.012 Hz). The MAC is scale-sensitive per channel: reading mid1_v
     # without its 100 mV/g (a factor 98) would take it far below 0.99.
     for k in (1, 2, 3):

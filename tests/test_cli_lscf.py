@@ -84,7 +84,7 @@ def test_lscf_on_a_virtual_log_fits_the_selected_modes_and_writes_the_diagram(
         rows = list(csv.DictReader(handle))
     assert list(rows[0]) == ["kind", "order", "frequency_hz", "damping_ratio", "mac_previous",
                              "stable_frequency", "stable_damping", "stable_vector", "stable",
-                             "n_stable_orders", "n_orders", "frequency_std_hz", "damping_std",
+                             "n_stable_orders", "n_orders", "frequency_std_hz", "damping_ratio_std",
                              "model_mode", "support", "label", "sum_abs_frf", "coherence"]
     kinds = [r["kind"] for r in rows]
     assert kinds.count("pole") == lscf["n_poles"]

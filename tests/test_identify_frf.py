@@ -120,7 +120,7 @@ def test_shapes_over_the_three_frfs_against_sdypy_ema_lsfd(hammer_json):
     off this fit, and the MAC is 0.9957. The shapes of three hits at one point are nearly
     uniform (MAC >= 0.9989 against (1, 1, 1)), so the complex entries are compared too: each
     within 0.012 of sdypy's in absolute value (unit-norm shapes) for those five modes."""
-    from flexarm.identify.lscf import mac
+    from flexarm.identify.shapes import mac
 
     for f0, reference in SDYPY_SHAPES.items():
         fit = _nearest(hammer_json["fit"], f0)
@@ -221,7 +221,7 @@ def _three_frfs(noise: float = 0.0, seed: int = 0):
 @pytest.mark.parametrize("method", ["peaks", "lscf"])
 def test_exact_frfs_give_the_poles_and_shapes(method):
     from flexarm.identify import identify_frf
-    from flexarm.identify.lscf import mac
+    from flexarm.identify.shapes import mac
 
     frf, modes = _three_frfs()
     result = identify_frf(frf, method=method, n_peaks=3)
@@ -304,7 +304,7 @@ def test_auto_mac_tells_apart_what_the_sensors_can(hammer_json):
     equal to that of the true shapes, to 1e-6); three hits at one point: every shape is the
     same, and a note says that these FRFs cannot tell the shapes apart."""
     from flexarm.identify import identify_frf
-    from flexarm.identify.lscf import mac
+    from flexarm.identify.shapes import mac
 
     frf, modes = _three_frfs()
     auto = identify_frf(frf, n_peaks=3).auto_mac()

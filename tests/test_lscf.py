@@ -17,7 +17,9 @@ import pytest
 
 from flexarm.errors import IdentificationError, ParameterError
 from flexarm.identify import lscf as lscf_module
-from flexarm.identify.lscf import lscf, lscf_poles, mac, modal_residues, select_poles, stabilisation
+from flexarm.identify.lscf import lscf, lscf_diagram, lscf_poles
+from flexarm.identify.shapes import mac, modal_residues
+from flexarm.identify.stabilisation import select_poles
 
 F_N = np.array([40.0, 80.0, 80.8, 120.0, 135.0, 400.0])            # [Hz]
 ZETA = np.array([0.010, 0.008, 0.008, 0.010, 0.010, 0.010])       # [-]
@@ -127,7 +129,7 @@ def test_residues_with_the_true_poles():
 # --- stabilisation and selection ---------------------------------------------------------
 
 def test_stability_flags_follow_their_definition():
-    d = stabilisation(FREQ, noisy(0), ORDERS, band=BAND)
+    d = lscf_diagram(FREQ, noisy(0), ORDERS, band=BAND)
     assert np.array_equal(d.orders, np.arange(4, 41, 2))
     for i in range(d.order.size):
         prev = np.flatnonzero(d.order == d.order[i] - 2)
@@ -148,7 +150,7 @@ def test_stability_flags_follow_their_definition():
 
 @pytest.fixture(scope="module")
 def noise_free_diagram():
-    return stabilisation(FREQ, H, ORDERS, band=BAND)
+    return lscf_diagram(FREQ, H, ORDERS, band=BAND)
 
 
 def test_noise_free_selection_is_exact():
@@ -204,7 +206,7 @@ def test_selected_poles_at_40_db_accuracy_and_shapes(forty_db_results):
         # mode shapes from the residue fit: measured 1 - MAC <= 1e-6 (strong), 2.4e-3 (weak)
         for k in range(5):
             assert mac(p[k].mode_shape, PSI[k]) >= 0.99
-        assert all(q.frequency_std_hz >= 0 and q.damping_std >= 0 for q in p)
+        assert all(q.frequency_std_hz >= 0 and q.damping_ratio_std >= 0 for q in p)
         assert all(q.n_stable_orders >= 0.5 * len(ORDERS) for q in p)
 
 
@@ -235,7 +237,7 @@ def test_model_support_selects_a_predicted_mode_the_count_misses():
     # The weak 135 Hz mode with a count of 95 % of the orders is not a cluster (it needs the
     # upper orders); with its model row and model_support it is selected by the model, at
     # the true frequency (noise-free), and reported so; without the row it stays missing.
-    d = stabilisation(FREQ, H, ORDERS, band=BAND)
+    d = lscf_diagram(FREQ, H, ORDERS, band=BAND)
     expected = np.column_stack([F_N[IN_BAND], F_N[IN_BAND] - 0.5, F_N[IN_BAND] + 0.5])
     strict = select_poles(d, min_fraction=0.95, expected_hz=expected)
     missing = set(range(5)) - {p.model_mode for p in strict}
@@ -252,7 +254,7 @@ def test_model_support_selects_a_predicted_mode_the_count_misses():
 def test_requiring_damping_loses_the_weak_mode():
     # the documented reason for the default require=("frequency", "vector"): can fail if the
     # estimator's damping became stable enough, which would be good news
-    d = stabilisation(FREQ, noisy(0), ORDERS, band=BAND)
+    d = lscf_diagram(FREQ, noisy(0), ORDERS, band=BAND)
     strict = select_poles(d, require=("frequency", "damping", "vector"))
     assert not any(abs(p.frequency_hz - 135.0) < 1.0 for p in strict)
     assert len(select_poles(d)) == 5
@@ -325,7 +327,7 @@ def test_plot_on_given_axes():
     from matplotlib.figure import Figure
 
     ax = Figure().add_subplot()
-    d = stabilisation(FREQ, H, range(10, 15, 2), band=BAND)
+    d = lscf_diagram(FREQ, H, range(10, 15, 2), band=BAND)
     assert d.plot(ax) is ax
 
 
@@ -343,7 +345,7 @@ def test_examples_in_docstrings():
     (lambda: lscf_poles(FREQ, H, 40, band=(20, 21)), r"band 20-21 Hz: .* too few"),
     (lambda: lscf_poles(FREQ, H, 10, band=(50, 20)), r"band: .* low < high"),
     (lambda: lscf_poles(FREQ, H, 10, weights=np.ones(3)), r"weights: shape \(3,\)"),
-    (lambda: stabilisation(FREQ, H, [], band=BAND), r"orders: no model order"),
+    (lambda: lscf_diagram(FREQ, H, [], band=BAND), r"orders: no model order"),
     (lambda: lscf(FREQ, H, [10, 12], band=BAND, require=("stable",)),
      r"require: 'stable' is not one of"),
     (lambda: lscf(FREQ, H, [10, 12], band=BAND, expected_hz=[[50, 60, 70]]),
@@ -356,8 +358,8 @@ def test_refusals(call, message):
 
 @pytest.mark.parametrize(("call", "message"), [
     (lambda: lscf_poles(FREQ, H, 0), r"order = 0: must be a whole number >= 1"),
-    (lambda: stabilisation(FREQ, H, [10], f_tol=-1), r"f_tol = -1: must be positive"),
-    (lambda: stabilisation(FREQ, H, [10], band=BAND, mac_tol=1.5),
+    (lambda: lscf_diagram(FREQ, H, [10], f_tol=-1), r"f_tol = -1: must be positive"),
+    (lambda: lscf_diagram(FREQ, H, [10], band=BAND, mac_tol=1.5),
      r"mac_tol = 1\.5: must lie in \[0, 1\]"),
     (lambda: lscf(FREQ, H, [10], band=BAND, expected_hz=[40, 39, 41], model_support=0),
      r"model_support = 0: must be positive"),
@@ -409,7 +411,7 @@ def test_coherence_weights_are_the_inverse_h1_deviation():
 
 def test_coherence_weighting_and_a_half_bin_floor():
     coherence = np.full(FREQ.size, 0.9)
-    d = stabilisation(FREQ, noisy(0), range(10, 21, 2), band=BAND, coherence=coherence,
+    d = lscf_diagram(FREQ, noisy(0), range(10, 21, 2), band=BAND, coherence=coherence,
                       weights="coherence")
     assert np.allclose(d.weights, lscf_module.coherence_weights(noisy(0), coherence))
     assert d.f_tol_hz == pytest.approx(0.05)     # half the 0.1 Hz bin
@@ -422,10 +424,57 @@ def test_tables_of_the_result_types():
     table = fit.to_dataframe()
     assert len(table) == 5 * 3 * 2
     assert table["frequency_hz"].iloc[0] == pytest.approx(F_N[0])
-    picked = select_poles(stabilisation(FREQ, H, ORDERS, band=BAND))
+    picked = select_poles(lscf_diagram(FREQ, H, ORDERS, band=BAND))
     assert picked[0].to_dataframe()["frequency_hz"].iloc[0] == pytest.approx(F_N[0], rel=1e-6)
 
 
 def test_coherence_weighting_needs_a_coherence():
     with pytest.raises(IdentificationError, match="weights"):
-        stabilisation(FREQ, H, [10], band=BAND, weights="coherence")
+        lscf_diagram(FREQ, H, [10], band=BAND, weights="coherence")
+
+
+def test_modal_frf_is_the_transfer_function_of_its_poles():
+    """modal_frf against scipy.signal.freqs of the same modes written as one rational
+    function: r / (s - p) + conj(r) / (s - conj(p)) = (2 Re(r) s - 2 Re(r conj(p))) /
+    (s^2 - 2 Re(p) s + |p|^2), summed over the modes (agreement to 1e-12 relative: rounding)."""
+    from scipy import signal
+
+    from flexarm.identify.shapes import continuous_pole, modal_frf
+
+    f = np.linspace(1.0, 30.0, 600)
+    poles = np.array([continuous_pole(8.0, 0.02), continuous_pole(21.0, 0.05)])
+    residues = np.array([1.5 - 0.5j, -2.0 + 1.0j])
+    expected = np.zeros(f.size, complex)
+    for p, r in zip(poles, residues, strict=True):
+        b = [2 * r.real, -2 * (r * np.conj(p)).real]
+        a = [1.0, -2 * p.real, abs(p) ** 2]
+        expected += signal.freqs(b, a, worN=2 * np.pi * f)[1]
+    h = modal_frf(f, poles, residues)
+    assert h.shape == f.shape
+    assert np.max(np.abs(h - expected) / np.abs(expected)) < 1e-12
+    matrix = modal_frf(f, poles, residues[:, None, None] * np.array([[[1.0], [-2.0]]]))
+    assert matrix.shape == (f.size, 2, 1)
+    assert np.allclose(matrix[:, 1, 0], -2 * h, rtol=1e-12, atol=0)
+    assert continuous_pole(8.0, 0.02) == pytest.approx(
+        2 * np.pi * 8.0 * (-0.02 + 1j * np.sqrt(1 - 0.02 ** 2)), rel=1e-15)
+
+
+def test_fit_start_excludes_intervals_and_takes_another_estimates_coherence():
+    from types import SimpleNamespace
+
+    from flexarm.identify.stabilisation import fit_start
+
+    h = closed_form_frf(FREQ)[:, :1, :1]
+    result = lscf(FREQ, h, ORDERS, band=BAND)
+    picked = [round(p.frequency_hz, 1) for p in fit_start(result)]
+    assert picked[0] == 40.0 and 120.0 in picked
+    kept = fit_start(result, exclude=[(39.0, 41.0), (119.0, 121.0)])
+    assert [round(p.frequency_hz, 1) for p in kept] == [x for x in picked
+                                                        if x not in (40.0, 120.0)]
+    grid = np.arange(0.0, 200.0, 0.5)           # another estimate: coherence = f / 1000
+    starts = fit_start(result, coherence_of=SimpleNamespace(frequency_hz=grid,
+                                                            coherence=grid / 1000))
+    for p in starts:
+        nearest = grid[np.argmin(np.abs(grid - p.frequency_hz))]
+        assert p.coherence == pytest.approx(nearest / 1000, abs=1e-15)
+        assert abs(p.coherence - p.frequency_hz / 1000) <= 0.25 / 1000

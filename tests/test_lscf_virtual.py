@@ -4,7 +4,7 @@ Logs: ``simulate_experiment(default_parameters(), theta2, 8.7, 600, 100, seed=s,
 (Table 2 arm, K_P = 8.7 V/rad, 600 s at 100 Hz), as in test_virtual_identification.py. The
 FRF is ``frf_estimate`` at each resolution of ``flexarm.paper.RESOLUTIONS_HZ``; the diagram
 is ``lscf`` over orders 2-40 (0.049 Hz) or 2-30 (0.098 Hz) on 0.03-6 Hz with the estimate's
-coherence, ``weights="coherence"`` (inverse-std weights) and ``max_damping`` 0.5.
+coherence, ``weights="coherence"`` (inverse-std weights) and ``max_damping_ratio`` 0.5.
 References, computed independently of the estimator: the closed-loop poles of
 ``compare.model_frequencies`` (12 model modes) for the accuracy, those of the 8-mode model
 the logs were simulated with for the interval coverage (the fit resolves the difference, see
@@ -33,7 +33,7 @@ What the selection is held to (measured on 3 angles x 8 seeds, docs/identificati
   resolution, and the selection of modes 1-3 is unchanged by the fake rows (the diagram's
   poles in those intervals carry at most 0.66 of ``|H|``, mode 1's 1.96-8.35).
 
-Why not at 0.098 Hz (measured on the same 24 logs, orders 2-40, ``max_damping`` 0.95): mode 1
+Why not at 0.098 Hz (measured on the same 24 logs, orders 2-40, ``max_damping_ratio`` 0.95): mode 1
 (true damping 0.012-0.014, half-power width 0.004-0.006 Hz, decay time 58-76 s against
 10.24 s segments) sits at 1.8-2.2 bins; the three bins around it have coherence 0.01-0.55
 (median below 0.1 in the first two): leakage, not noise (the accelerometer noise's spectrum
@@ -75,7 +75,8 @@ import pytest
 from flexarm import default_parameters
 from flexarm.compare import model_frequencies
 from flexarm.identify import fit_modes, frf_estimate, record_spectrum
-from flexarm.identify.lscf import fit_start, lscf
+from flexarm.identify.lscf import lscf
+from flexarm.identify.stabilisation import fit_start
 from flexarm.paper import RESOLUTIONS_HZ
 from flexarm.simulate import simulate_experiment
 
@@ -129,7 +130,7 @@ def _lscf(theta2_deg: float, seed: int, resolution_hz: float, rule: tuple = (),
     bin_hz = est.resolution_hz
     expected = np.column_stack([f, f - bin_hz, f + bin_hz])   # one bin either side
     result = lscf(est.frequency_hz, est.frf, orders or ORDERS[resolution_hz], band=BAND,
-                  coherence=est.coherence, weights="coherence", max_damping=0.5,
+                  coherence=est.coherence, weights="coherence", max_damping_ratio=0.5,
                   expected_hz=expected, **dict(rule))
     return result, bin_hz
 

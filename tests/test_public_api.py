@@ -32,7 +32,8 @@ PUBLIC_MODULES = [
     "flexarm.excitation", "flexarm.simulate", "flexarm.identify.records.logs", "flexarm.identify",
     "flexarm.identify.spectra", "flexarm.identify.peaks", "flexarm.identify.modalfit",
     "flexarm.identify.pipeline", "flexarm.identify.exports", "flexarm.identify.figures",
-    "flexarm.identify.mimo", "flexarm.identify.frfinput",
+    "flexarm.identify.shapes", "flexarm.identify.stabilisation", "flexarm.identify.ssi",
+    "flexarm.identify.frfinput", "flexarm.compare.shapes",
     "flexarm.compare", "flexarm.identify.lscf", "flexarm.validation",
     "flexarm.tools", "flexarm.errors", "flexarm.experiments.reproduce",
     "flexarm.identify.records.daq", "flexarm.identify.impact", "flexarm.plan", "flexarm.calibrate",
@@ -42,6 +43,8 @@ PUBLIC_MODULES = [
 
 #: Names retired by issue 9 (one name per quantity: frequency_hz, sample_rate_hz).
 RETIRED = {"freq", "freq_hz", "frequencies_hz", "fs", "fs_hz", "DampedPoles"}
+#: Retired by the layout's naming rules: max_damping_ratio, damping_ratio_std.
+RETIRED |= {"max_damping", "damping_std"}
 
 
 def _public_objects():

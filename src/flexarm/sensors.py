@@ -2,7 +2,7 @@
 
 An accelerometer at x on link l reads the absolute transverse acceleration of that point,
 :math:`\\ddot w_l(x) = \\sum_i \\phi_{l,i}(x) \\ddot q_i` (docs/identification.md, "Positions
-and what the sensor measures"; :func:`flexarm.identify.mimo.accelerometer_rows`). This module
+and what the sensor measures"; :func:`flexarm.compare.shapes.accelerometer_rows`). This module
 checks the sensors a simulation asks for, chooses how many modes the model needs for them and
 gives the output rows (C, D) of the closed loop that the simulator appends to its tip
 accelerometer's.
@@ -227,7 +227,7 @@ def sensor_rows(system: Any, modes: Any, positions: Sequence[tuple[int, float]],
 
     Notes
     -----
-    Continuous: :func:`flexarm.identify.mimo.accelerometer_rows`, the modal accelerations
+    Continuous: :func:`flexarm.compare.shapes.accelerometer_rows`, the modal accelerations
     read off the closed loop's own rows. Sampled: at a sample instant the gearbox torque is
     the loop's ``tau`` output (the held armature voltage less the motor's damping of the
     hub's rate then), so q_i'' = -omega_i^2 q_i - 2 zeta_i omega_i q_i' + psi_0i tau there,
@@ -245,7 +245,7 @@ def sensor_rows(system: Any, modes: Any, positions: Sequence[tuple[int, float]],
     >>> c.shape, d.shape
     ((1, 6), (1, 2))
     """
-    from flexarm.identify.mimo import accelerometer_rows, shape_matrix
+    from flexarm.compare.shapes import accelerometer_rows, shape_matrix
     from flexarm.statespace import structure_system
 
     if not system.isdtime(strict=True):

@@ -728,7 +728,7 @@ def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarra
     Returns the JSON part, the per-mode (index, fit, residues) and notes.
     """
     from flexarm.identify import fit_mode_shapes, frf_matrix, frf_matrix_records
-    from flexarm.identify.lscf import _s_pole, mac
+    from flexarm.identify.shapes import continuous_pole, mac
 
     outputs = [c for c in channels if c.role == "output"]
     estimates = []
@@ -748,7 +748,8 @@ def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarra
     for (k, fit), band in zip(fits, bands, strict=True):
         zeta = fit.damping_ratio
         try:
-            shapes = fit_mode_shapes(est, band=band, poles=[_s_pole(fit.frequency_hz, zeta)])
+            shapes = fit_mode_shapes(est, band=band,
+                                     poles=[continuous_pole(fit.frequency_hz, zeta)])
         except IdentificationError as exc:
             notes.append(f"mode {k} ({fit.frequency_hz:.6g} Hz): no shape ({exc})")
             continue
@@ -774,8 +775,7 @@ def _mode_shapes(identification, logs: list[Log], responses: dict[str, np.ndarra
         notes.append("no MAC against the model: the shoulder servo gain is unknown (header "
                      "kp_v_per_rad or --kp)")
     else:
-        from flexarm.compare import LogModel
-        from flexarm.identify import model_shapes_at
+        from flexarm.compare import LogModel, model_shapes_at
 
         log_model = LogModel.from_metadata(logs[0].metadata)
         kp2 = logs[0].metadata.get("kp2_v_per_rad")

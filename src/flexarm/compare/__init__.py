@@ -2,7 +2,10 @@
 beside what the arm model predicts at the same configuration.
 
 * :mod:`~flexarm.compare.frequencies`: identified resonances against the model's clamped,
-  spring-hinged and closed-loop frequencies (:func:`compare_identification`).
+  spring-hinged and closed-loop frequencies (:func:`compare_identification`);
+* :mod:`~flexarm.compare.shapes`: the closed loop's mode shapes at sensor positions
+  (:func:`model_shapes_at`), to set beside the identified ones with
+  :func:`flexarm.identify.shapes.mac`.
 
 The identification package (:mod:`flexarm.identify`) knows nothing of the arm; everything
 that needs the model to judge an identified mode lives here.
@@ -18,12 +21,16 @@ from flexarm.compare.frequencies import (
     match_modes,
     model_frequencies,
 )
+from flexarm.compare.shapes import accelerometer_rows, model_shapes_at, shape_matrix
 
 __all__ = [
     "Comparison",
     "LogModel",
     "ModelFrequencies",
+    "accelerometer_rows",
     "compare_identification",
     "match_modes",
     "model_frequencies",
+    "model_shapes_at",
+    "shape_matrix",
 ]

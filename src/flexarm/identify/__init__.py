@@ -8,7 +8,12 @@ subpackage does that and more, one module per job:
   whole record, the default band;
 * :mod:`~flexarm.identify.peaks`: peak picking on the estimate;
 * :mod:`~flexarm.identify.modalfit`: the whole-record modal fit with 95% intervals;
-* :mod:`~flexarm.identify.mimo`: several channels: common poles, mode shapes at the sensors;
+* :mod:`~flexarm.identify.lscf`: the p-LSCF estimator over model orders; the poles common to
+  several channels and their shapes (:func:`fit_mode_shapes`);
+* :mod:`~flexarm.identify.stabilisation`: the stabilisation diagram, the automatic selection of
+  poles and the starts of the modal fit, shared by p-LSCF and :mod:`~flexarm.identify.ssi`;
+* :mod:`~flexarm.identify.shapes`: mode shapes, their residue fit with the poles fixed (LSFD),
+  the MAC;
 * :mod:`~flexarm.identify.pipeline`: the three in one call, from arrays or from a log;
 * :mod:`~flexarm.identify.frfinput`: the same on measured FRFs (a file of FRFs, no record);
 * :mod:`~flexarm.identify.exports`: CSV and UFF 58 files;
@@ -32,7 +37,7 @@ from flexarm.identify.frfinput import (
     identify_frf,
     pick_peaks_frf,
 )
-from flexarm.identify.mimo import ModeShapes, fit_mode_shapes, model_shapes_at
+from flexarm.identify.lscf import fit_mode_shapes
 from flexarm.identify.modalfit import ModalFitResult, fit_modes
 from flexarm.identify.peaks import PassedOver, Peak, PeakSearch, pick_peaks, search_peaks
 from flexarm.identify.pipeline import (
@@ -43,6 +48,7 @@ from flexarm.identify.pipeline import (
     identify_records,
     identify_two_inputs,
 )
+from flexarm.identify.shapes import ModeShapes, mac
 from flexarm.identify.spectra import (
     FRFEstimate,
     FRFMatrix,
@@ -85,7 +91,7 @@ __all__ = [
     "identify_log",
     "identify_records",
     "identify_two_inputs",
-    "model_shapes_at",
+    "mac",
     "nperseg_for_resolution",
     "pick_peaks",
     "pick_peaks_frf",

@@ -38,7 +38,7 @@ import numpy as np
 from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError
 from flexarm.formatting import finite_or_none, plural
-from flexarm.identify.mimo import ModeShapes, _from_poles
+from flexarm.identify.lscf import lscf
 from flexarm.identify.modalfit import (
     _BAND_MIN_BINS,
     _START_DAMPING,
@@ -48,12 +48,16 @@ from flexarm.identify.modalfit import (
     _half_width,
     _logit,
     _poles,
+    _search_intervals,
+    _settle,
 )
 from flexarm.identify.peaks import _FIRST_BIN, _MAIN_LOBE_BINS, _PICKED_ON, Peak, _maxima
+from flexarm.identify.shapes import ModeShapes, mac
 from flexarm.identify.spectra import FRFMatrix, _check_intervals, _in_intervals
+from flexarm.identify.stabilisation import DEFAULT_MAX_DAMPING_RATIO
 
 if TYPE_CHECKING:
-    from flexarm.identify.lscf import LSCFResult
+    from flexarm.identify.stabilisation import LSCFResult
 
 optimize = lazy_module("scipy.optimize")
 stats = lazy_module("scipy.stats")
@@ -111,13 +115,11 @@ class FRFIdentification:
 
         Examples
         --------
-        >>> import numpy as np
         >>> from flexarm.identify import FRFMatrix
-        >>> f = np.arange(1.0, 101.0)
-        >>> s = 2 * np.pi * 40.0 * (-0.01 + 1j * np.sqrt(1 - 0.01**2))
-        >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
-        >>> frf = FRFMatrix(f, np.stack([h, -2 * h], axis=1)[:, :, None],
-        ...                 np.full((100, 2), np.nan), None, 1.0)
+        >>> from flexarm.identify.shapes import continuous_pole, modal_frf
+        >>> f = np.arange(1.0, 101.0)                  # two FRFs of one mode, 40 Hz, 1 %
+        >>> h = modal_frf(f, [continuous_pole(40.0, 0.01)], [[[1.0], [-2.0]]])
+        >>> frf = FRFMatrix(f, h, np.full((100, 2), np.nan), None, 1.0)
         >>> identify_frf(frf, n_peaks=1).to_dataframe().shape
         (2, 8)
         """
@@ -138,19 +140,15 @@ class FRFIdentification:
 
         Examples
         --------
-        >>> import numpy as np
         >>> from flexarm.identify import FRFMatrix
-        >>> f = np.arange(1.0, 201.0)
-        >>> iw = 2j * np.pi * f
-        >>> poles = [2 * np.pi * fn * (-0.01 + 1j * np.sqrt(1 - 0.01**2)) for fn in (40, 120)]
-        >>> h = [1 / (iw - s) + 1 / (iw - np.conj(s)) for s in poles]
-        >>> frf = FRFMatrix(f, np.stack([h[0] + h[1], h[0] - h[1]], axis=1)[:, :, None],
-        ...                 np.full((200, 2), np.nan), None, 1.0)
+        >>> from flexarm.identify.shapes import continuous_pole, modal_frf
+        >>> f = np.arange(1.0, 201.0)          # 40 and 120 Hz, shapes (1, 1) and (1, -1)
+        >>> poles = [continuous_pole(40.0, 0.01), continuous_pole(120.0, 0.01)]
+        >>> h = modal_frf(f, poles, [[[1.0], [1.0]], [[1.0], [-1.0]]])
+        >>> frf = FRFMatrix(f, h, np.full((200, 2), np.nan), None, 1.0)
         >>> identify_frf(frf, n_peaks=2).auto_mac().round(3).tolist()
         [[1.0, 0.0], [0.0, 1.0]]
         """
-        from flexarm.identify.lscf import mac
-
         if self.shapes is None:
             return np.empty((0, 0))
         v = self.shapes.mode_shape
@@ -284,11 +282,10 @@ def pick_peaks_frf(frf: FRFMatrix, n_peaks: int, *, band: tuple[float, float] | 
 
     Examples
     --------
-    >>> import numpy as np
     >>> from flexarm.identify import FRFMatrix
+    >>> from flexarm.identify.shapes import continuous_pole, modal_frf
     >>> f = np.arange(1.0, 101.0)
-    >>> s = 2 * np.pi * 40.0 * (-0.01 + 1j * np.sqrt(1 - 0.01**2))
-    >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
+    >>> h = modal_frf(f, [continuous_pole(40.0, 0.01)])           # one mode: 40 Hz, 1 %
     >>> frf = FRFMatrix(f, h[:, None, None], np.full((100, 1), np.nan), None, 1.0)
     >>> [p.frequency_hz for p in pick_peaks_frf(frf, 1)]
     [40.0]
@@ -440,7 +437,8 @@ def fit_modes_frf(frf: FRFMatrix, peaks: Sequence[Peak], *,
     frf : FRFMatrix
         The FRFs (one input).
     peaks : sequence of Peak
-        Starting points (:func:`pick_peaks_frf` or :func:`flexarm.identify.lscf.fit_start`).
+        Starting points (:func:`pick_peaks_frf` or
+        :func:`flexarm.identify.stabilisation.fit_start`).
     band : (float, float), optional
         Restrict the fit to this interval [Hz].
     exclude : sequence of (float, float), optional
@@ -460,13 +458,11 @@ def fit_modes_frf(frf: FRFMatrix, peaks: Sequence[Peak], *,
 
     Examples
     --------
-    >>> import numpy as np
     >>> from flexarm.identify import FRFMatrix
-    >>> f = np.arange(1.0, 101.0)
-    >>> s = 2 * np.pi * 40.0 * (-0.01 + 1j * np.sqrt(1 - 0.01**2))
-    >>> h = 1 / (2j * np.pi * f - s) + 1 / (2j * np.pi * f - np.conj(s))
-    >>> frf = FRFMatrix(f, np.stack([h, -0.5 * h], axis=1)[:, :, None],
-    ...                 np.full((100, 2), np.nan), None, 1.0)
+    >>> from flexarm.identify.shapes import continuous_pole, modal_frf
+    >>> f = np.arange(1.0, 101.0)                  # two FRFs of one mode, 40 Hz, 1 %
+    >>> h = modal_frf(f, [continuous_pole(40.0, 0.01)], [[[1.0], [-0.5]]])
+    >>> frf = FRFMatrix(f, h, np.full((100, 2), np.nan), None, 1.0)
     >>> fits, shapes = fit_modes_frf(frf, pick_peaks_frf(frf, 1))
     >>> round(fits[0].frequency_hz, 6), round(fits[0].damping_ratio, 6)
     (40.0, 0.01)
@@ -482,17 +478,13 @@ def fit_modes_frf(frf: FRFMatrix, peaks: Sequence[Peak], *,
     curve = _summed(h, usable)
     order = np.argsort([p.frequency_hz for p in peaks], kind="stable")
     ordered = [peaks[i] for i in order]
-    f_peak = np.array([p.frequency_hz for p in ordered])
-    reach = 0.3 * f_peak + 3 * np.array([p.uncertainty_hz for p in ordered])
-    mid = 0.5 * (f_peak[1:] + f_peak[:-1])
-    lower = np.maximum(f_peak - reach, np.concatenate([[0.5 * df], mid]))
-    upper = np.minimum(f_peak + reach, np.concatenate([mid, [f[-1]]]))
+    f_peak, lower, upper = _search_intervals(ordered, df, f[-1])
     starts = [_start(f, h, usable, curve, p, df) for p in ordered]
     f_n = np.array([s[0] for s in starts])
     zeta = np.array([s[1] for s in starts])
-    fits: list[dict | None] = [None] * f_n.size
-    for _ in range(3):
-        half = np.array([_half_width(a, b, df) for a, b in zip(f_n, zeta, strict=True)])
+
+    def fit_pass(f_n, zeta, half):
+        fits: list[dict | None] = [None] * f_n.size
         band_lo, band_hi = _bands(f_n, zeta, df, f_peak)
         for group in _groups(band_lo, band_hi):
             g = np.array(group)
@@ -506,14 +498,9 @@ def fit_modes_frf(frf: FRFMatrix, peaks: Sequence[Peak], *,
                 fits[m] = {key: (value[k] if isinstance(value, np.ndarray | list) else value)
                            for key, value in result.items()}
                 fits[m]["residues"] = result["residues"][k]
-        new_f = np.array([fit["f_n"] for fit in fits])
-        new_zeta = np.array([fit["zeta"] for fit in fits])
-        new_half = np.array([_half_width(a, b, df) for a, b in zip(new_f, new_zeta,
-                                                                   strict=True)])
-        settled = np.all(np.abs(new_half - half) <= 0.1 * half)
-        f_n, zeta = new_f, new_zeta
-        if settled:
-            break
+        return fits
+
+    fits = _settle(f_n, zeta, df, fit_pass)
     z95 = float(stats.norm.ppf(0.975))
     results: list[ModalFitResult | None] = [None] * len(peaks)
     for m, fit in enumerate(fits):
@@ -533,7 +520,7 @@ def fit_modes_frf(frf: FRFMatrix, peaks: Sequence[Peak], *,
     pole = np.array([_poles(np.array([fit["f_n"], _logit(fit["zeta"])]))[0][0]
                      for fit in fits])
     residues = np.array([fit["residues"] for fit in fits])
-    shapes = _from_poles(pole, residues, residues[:, :, None])
+    shapes = ModeShapes.from_poles(pole, residues, residues[:, :, None])
     return results, shapes
 
 
@@ -571,7 +558,7 @@ def identify_frf(frf: FRFMatrix, *, method: str = "peaks", n_peaks: int = 3,
                  exclude: Sequence[tuple[float, float]] = (), prominence: float = 0.02,
                  select: str | None = None, fit: bool = True,
                  orders: Sequence[int] | None = None, lscf_weights: str = "auto",
-                 max_damping: float = 0.5) -> FRFIdentification:
+                 max_damping_ratio: float = DEFAULT_MAX_DAMPING_RATIO) -> FRFIdentification:
     """Identify measured FRFs: peaks or p-LSCF poles, the modal fit, the shapes over the FRFs.
 
     What ``flexarm identify`` runs on a file of FRFs; in Python::
@@ -586,9 +573,8 @@ def identify_frf(frf: FRFMatrix, *, method: str = "peaks", n_peaks: int = 3,
     method : {"peaks", "lscf"}, optional
         Start the fits at the peaks of the summed |H| (:func:`pick_peaks_frf`; ``n_peaks``,
         ``prominence``, ``select``) or at the poles the p-LSCF stabilisation diagram of all
-        FRFs selects (:func:`flexarm.identify.lscf.lscf`, :func:`flexarm.identify.lscf.fit_start`:
-        every
-        selected pole is fitted).
+        FRFs selects (:func:`flexarm.identify.lscf.lscf`,
+        :func:`flexarm.identify.stabilisation.fit_start`: every selected pole is fitted).
     n_peaks, prominence, select
         With ``"peaks"``: see :func:`pick_peaks_frf`.
     band : (float, float), optional
@@ -604,7 +590,7 @@ def identify_frf(frf: FRFMatrix, *, method: str = "peaks", n_peaks: int = 3,
         Equation weights of the diagram: ``"auto"`` takes the coherence weights when every
         FRF has a coherence and at least 10 averages are stated, else unit weights (a note
         says which).
-    max_damping : float, optional
+    max_damping_ratio : float, optional
         Diagram poles at or above this damping ratio are dropped [-].
 
     Returns
@@ -619,20 +605,15 @@ def identify_frf(frf: FRFMatrix, *, method: str = "peaks", n_peaks: int = 3,
 
     Examples
     --------
-    >>> import numpy as np
     >>> from flexarm.identify import FRFMatrix
+    >>> from flexarm.identify.shapes import continuous_pole, modal_frf
     >>> f = np.arange(1.0, 201.0)
-    >>> iw = 2j * np.pi * f
-    >>> poles = [2 * np.pi * fn * (-z + 1j * np.sqrt(1 - z**2)) for fn, z in ((40, 0.01),
-    ...                                                                     (120, 0.02))]
-    >>> h = sum(1 / (iw - s) + 1 / (iw - np.conj(s)) for s in poles)
+    >>> h = modal_frf(f, [continuous_pole(40.0, 0.01), continuous_pole(120.0, 0.02)])
     >>> frf = FRFMatrix(f, h[:, None, None], np.full((200, 1), np.nan), None, 1.0)
     >>> result = identify_frf(frf, method="lscf")
     >>> [round(x.frequency_hz, 3) for x in result.fits]
     [40.0, 120.0]
     """
-    from flexarm.identify.lscf import lscf
-
     if method not in METHODS:
         raise IdentificationError(f"method {method!r} is not one of {', '.join(METHODS)}")
     if lscf_weights not in ("auto", "coherence", "unit"):
@@ -673,7 +654,7 @@ def identify_frf(frf: FRFMatrix, *, method: str = "peaks", n_peaks: int = 3,
         coherence = np.asarray(frf.coherence) if known else None
         result = lscf(f, h[:, :, None], orders, band=(lo, hi), coherence=coherence,
                       weights="coherence" if lscf_weights == "coherence" else None,
-                      max_damping=max_damping)
+                      max_damping_ratio=max_damping_ratio)
         peaks = _pole_starts(frf, result, exclude)
         if not result.poles:
             notes.append(f"the diagram (orders {orders[0]}-{orders[-1]}) selected no pole in "

@@ -433,6 +433,36 @@ def _half_width(f_n, zeta, df):
                          _BAND_MAX_FRACTION * f_n))
 
 
+def _search_intervals(ordered, df: float, f_top: float):
+    """Peak frequencies of the starts (sorted) and the interval each fit may search: 30 % of
+    the frequency plus 3 peak bins either side, not past the midpoint to a neighbour, above
+    half a bin and below ``f_top`` [Hz]."""
+    f_peak = np.array([p.frequency_hz for p in ordered])
+    reach = 0.3 * f_peak + 3 * np.array([p.uncertainty_hz for p in ordered])
+    mid = 0.5 * (f_peak[1:] + f_peak[:-1])
+    lower = np.maximum(f_peak - reach, np.concatenate([[0.5 * df], mid]))
+    upper = np.minimum(f_peak + reach, np.concatenate([mid, [f_top]]))
+    return f_peak, lower, upper
+
+
+def _settle(f_n, zeta, df: float, fit_pass) -> list[dict]:
+    """The fits of ``fit_pass(f_n, zeta, half)`` (one dict per mode, ``f_n`` and ``zeta``
+    among its keys), refitted from their own result until every mode's fitted band
+    (:func:`_half_width`) moves by at most 10 %, three passes at most."""
+    for _ in range(3):
+        half = np.array([_half_width(f, z, df) for f, z in zip(f_n, zeta, strict=True)])
+        fits = fit_pass(f_n, zeta, half)
+        new_f = np.array([fit["f_n"] for fit in fits])
+        new_zeta = np.array([fit["zeta"] for fit in fits])
+        new_half = np.array([_half_width(f, z, df) for f, z in zip(new_f, new_zeta,
+                                                                   strict=True)])
+        settled = np.all(np.abs(new_half - half) <= 0.1 * half)
+        f_n, zeta = new_f, new_zeta
+        if settled:
+            break
+    return fits
+
+
 def _clusters(f_n, half):
     """Groups of modes whose bands f_n +- half overlap (fitted together)."""
     groups, current = [], [0]
@@ -649,11 +679,7 @@ def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequen
         usable &= (frequency_hz >= band[0]) & (frequency_hz <= band[1])
     order = np.argsort([p.frequency_hz for p in peaks], kind="stable")
     ordered = [peaks[i] for i in order]
-    f_peak = np.array([p.frequency_hz for p in ordered])
-    reach = 0.3 * f_peak + 3 * np.array([p.uncertainty_hz for p in ordered])
-    mid = 0.5 * (f_peak[1:] + f_peak[:-1])
-    lower = np.maximum(f_peak - reach, np.concatenate([[0.5 * df], mid]))
-    upper = np.minimum(f_peak + reach, np.concatenate([mid, [frequency_hz[-1]]]))
+    f_peak, lower, upper = _search_intervals(ordered, df, frequency_hz[-1])
     smooth = _smoothed_frf(spectra)
     # The start is looked for within 1.5 peak bins (and above half the peak frequency).
     bins = np.array([p.uncertainty_hz for p in ordered])
@@ -663,9 +689,9 @@ def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequen
               for p, lo, hi in zip(ordered, look_lo, look_hi, strict=True)]
     f_n = np.array([s[0] for s in starts])
     zeta = np.array([s[1] for s in starts])
-    fits: list[dict | None] = [None] * f_n.size
-    for _ in range(3):
-        half = np.array([_half_width(f, z, df) for f, z in zip(f_n, zeta, strict=True)])
+
+    def fit_pass(f_n, zeta, half):
+        fits: list[dict | None] = [None] * f_n.size
         for group in _clusters(f_n, half):
             g = np.array(group)
             result = _fit_cluster(spectra, usable, f_n[g], zeta[g], lower[g], upper[g])
@@ -676,14 +702,9 @@ def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequen
             for k, m in enumerate(group):
                 fits[m] = {key: (value[k] if isinstance(value, np.ndarray) else value)
                            for key, value in result.items()}
-        new_f = np.array([fit["f_n"] for fit in fits])
-        new_zeta = np.array([fit["zeta"] for fit in fits])
-        new_half = np.array([_half_width(f, z, df) for f, z in zip(new_f, new_zeta,
-                                                                   strict=True)])
-        settled = np.all(np.abs(new_half - half) <= 0.1 * half)
-        f_n, zeta = new_f, new_zeta
-        if settled:
-            break
+        return fits
+
+    fits = _settle(f_n, zeta, df, fit_pass)
     z95 = float(stats.norm.ppf(0.975))
     with np.errstate(over="ignore"):
         ratio = spectrum.output_scale / spectrum.input_scale  # residues back in units

@@ -37,8 +37,8 @@ pd = lazy_module("pandas")
 _HZ = re.compile(r"(?<![-+.0-9])([0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)\s*Hz\b")
 
 if TYPE_CHECKING:
-    from flexarm.identify.lscf import LSCFResult
     from flexarm.identify.records.logs import Log
+    from flexarm.identify.stabilisation import LSCFResult
 
 METHODS = ("peaks", "lscf", "ssi")
 LSCF_WEIGHTS = ("auto", "coherence", "unit")
@@ -48,7 +48,7 @@ _COHERENCE_WEIGHT_MIN_SEGMENTS = 10
 _MAX_DEFAULT_ORDER = 40
 # With model frequencies, a model mode no cluster matches is selected if the diagram's poles
 # in its interval carry the FRF: their own term peaks at >= 1 |H|
-# (flexarm.identify.lscf.select_poles,
+# (flexarm.identify.stabilisation.select_poles,
 # model_support; measured on the virtual logs, docs/identification.md section 10)
 _MODEL_SUPPORT = 1.0
 
@@ -68,8 +68,8 @@ class Identification:
     :func:`flexarm.compare.compare_identification`). ``method`` is how the fits were
     started: ``"peaks"`` (picked on |H1|) or ``"lscf"``, in which case ``lscf`` holds the
     stabilisation diagram and the selected poles and ``peaks`` are the starts made from them
-    (:func:`flexarm.identify.lscf.fit_start`). ``passed_over`` are the maxima that qualified on
-    prominence but were not reported, with the reason (coherence floor, rank), and
+    (:func:`flexarm.identify.stabilisation.fit_start`). ``passed_over`` are the maxima that
+    qualified on prominence but were not reported, with the reason (coherence floor, rank), and
     ``skipped`` the peaks below the lowest frequency the modal fit supports on the record
     (:func:`flexarm.identify.modalfit.lowest_fit_frequency_hz`). ``frf_matrix`` is the
     2-input H1 of a two-input record (:func:`identify_two_inputs`; ``estimate`` is then its
@@ -185,7 +185,7 @@ def _lscf_dict(result: LSCFResult) -> dict[str, object]:
         "selected_poles": [{"frequency_hz": p.frequency_hz, "damping_ratio": p.damping_ratio,
                             "n_stable_orders": p.n_stable_orders, "n_orders": p.n_orders,
                             "frequency_std_hz": p.frequency_std_hz,
-                            "damping_std": p.damping_std, "support": p.support,
+                            "damping_ratio_std": p.damping_ratio_std, "support": p.support,
                             **model(p.model_mode)}
                            for p in result.poles],
         "model_modes_not_selected": [model(j) for j in result.not_found],
@@ -254,7 +254,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
              source: str | None = None,
              elbow_angle_deg: float | None = None, method: str = "peaks",
              orders: Sequence[int] | None = None, lscf_weights: str = "auto",
-             max_damping: float = 0.5, model_hz: ArrayLike | None = None,
+             max_damping_ratio: float = 0.5, model_hz: ArrayLike | None = None,
              model_support: float | None = _MODEL_SUPPORT,
              seed_from_model: bool = False,
              block_rows: int | None = None,
@@ -295,8 +295,8 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     method : {"peaks", "lscf", "ssi"}, optional
         How the fits are started: at peaks picked on |H1| (default), at the poles that the
         p-LSCF stabilisation diagram of the estimate selects (:func:`flexarm.identify.lscf.lscf`,
-        :func:`flexarm.identify.lscf.fit_start`), or at those of the input-output subspace diagram
-        of
+        :func:`flexarm.identify.stabilisation.fit_start`), or at those of the input-output
+        subspace diagram of
         the record (:func:`flexarm.identify.ssi.ssi`, time domain, no FRF estimate;
         ``model_hz`` is then unused); ``n_peaks``, ``prominence``, ``select`` and ``flank``
         are unused by both. With a diagram, a fit that wandered off its start, whose interval
@@ -317,7 +317,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         coherence (:func:`flexarm.identify.lscf.coherence_weights`; best on the noise-excited logs),
         unit weights (best on the 5-average hammer record), or ``"auto"``: coherence with at
         least 10 Welch averages, else unit. A note says which was used.
-    max_damping : float, optional
+    max_damping_ratio : float, optional
         Diagram poles at or above this damping ratio are dropped [-] (0.5: a mode seen through
         leakage a few bins above 0 Hz has a large apparent damping at low orders).
     model_hz : array_like, shape (n_modes,) or (n_modes, 3), optional
@@ -329,7 +329,8 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     model_support : float or None, optional
         With ``model_hz``: the least peak of such a pole's own term, as a fraction of the
         measured ``|H|`` at its frequency, for it to be selected with the model's support
-        (:func:`flexarm.identify.lscf.select_poles`); default 1 (the pole carries the FRF there:
+        (:func:`flexarm.identify.stabilisation.select_poles`); default 1 (the pole carries the
+        FRF there:
         measured on the virtual logs, docs/identification.md section 10). ``None``: only the
         data's clusters are selected, whatever the model predicts.
     seed_from_model : bool, optional
@@ -370,7 +371,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         return _identify_ssi(
             u, y, sample_rate_hz, resolution_hz=resolution_hz, band=band, exclude=exclude,
             estimator=estimator, window=window, overlap=overlap, fit=fit,
-            anti_alias_hz=anti_alias_hz, orders=orders, max_damping=max_damping,
+            anti_alias_hz=anti_alias_hz, orders=orders, max_damping_ratio=max_damping_ratio,
             block_rows=block_rows,
             carried={"input_name": input_name, "output_name": output_name, "source": source,
                      "elbow_angle_deg": elbow_angle_deg})
@@ -380,7 +381,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
             lscf_diagram=lscf_diagram,
             estimator=estimator, window=window, overlap=overlap, fit=fit,
             anti_alias_hz=anti_alias_hz, orders=orders, lscf_weights=lscf_weights,
-            max_damping=max_damping, model_hz=model_hz, model_support=model_support,
+            max_damping_ratio=max_damping_ratio, model_hz=model_hz, model_support=model_support,
             seed_from_model=seed_from_model,
             carried={"input_name": input_name, "output_name": output_name, "source": source,
                      "elbow_angle_deg": elbow_angle_deg})
@@ -415,13 +416,14 @@ def _model_intervals(model_hz, bin_hz: float):
 def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band,
                    exclude, lscf_diagram: str, estimator: str, window: str, overlap: float,
                    fit: bool,
-                   anti_alias_hz, orders, lscf_weights: str, max_damping: float, model_hz,
+                   anti_alias_hz, orders, lscf_weights: str, max_damping_ratio: float, model_hz,
                    model_support: float | None, seed_from_model: bool,
                    carried: dict) -> Identification:
     """:func:`identify` with ``method="lscf"``: diagram, selection, fit started from it."""
     import numpy as np
 
-    from flexarm.identify.lscf import fit_start, lscf
+    from flexarm.identify.lscf import lscf
+    from flexarm.identify.stabilisation import fit_start
 
     if lscf_weights not in LSCF_WEIGHTS:
         raise IdentificationError(f"lscf_weights {lscf_weights!r} is not one of "
@@ -439,7 +441,7 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
     if lscf_diagram == "record":
         return _identify_lscf_record(records, sample_rate_hz, estimate=estimate, lo=lo, hi=hi,
                                      band=band, exclude=exclude, fit=fit, orders=orders,
-                                     max_damping=max_damping, model_hz=model_hz,
+                                     max_damping_ratio=max_damping_ratio, model_hz=model_hz,
                                      model_support=model_support,
                                      seed_from_model=seed_from_model, notes=notes,
                                      carried=carried)
@@ -453,7 +455,7 @@ def _identify_lscf(records, sample_rate_hz: float, *, resolution_hz: float, band
                 else _model_intervals(model_hz, estimate.resolution_hz))
     result = lscf(f, estimate.frf, orders, band=(lo, hi), coherence=estimate.coherence,
                   weights="coherence" if lscf_weights == "coherence" else None,
-                  max_damping=max_damping, expected_hz=expected,
+                  max_damping_ratio=max_damping_ratio, expected_hz=expected,
                   model_support=None if expected is None else model_support)
     for p in result.poles:
         if p.support == "model":
@@ -491,7 +493,7 @@ _RECORD_DIAGRAM = {"orders": range(2, 61, 2), "f_tol": 0.02, "cluster_distance":
 
 
 def _identify_lscf_record(records, sample_rate_hz: float, *, estimate, lo: float, hi: float,
-                          band, exclude, fit: bool, orders, max_damping: float, model_hz,
+                          band, exclude, fit: bool, orders, max_damping_ratio: float, model_hz,
                           model_support, seed_from_model: bool, notes: list[str],
                           carried: dict) -> Identification:
     """``lscf_diagram="record"``: the p-LSCF diagram on the whole-record ratio Y/U."""
@@ -499,7 +501,8 @@ def _identify_lscf_record(records, sample_rate_hz: float, *, estimate, lo: float
 
     import numpy as np
 
-    from flexarm.identify.lscf import fit_start, lscf
+    from flexarm.identify.lscf import lscf
+    from flexarm.identify.stabilisation import fit_start
 
     spectra = record_spectra(records, sample_rate_hz)
     spectrum = spectra[0]
@@ -511,7 +514,7 @@ def _identify_lscf_record(records, sample_rate_hz: float, *, estimate, lo: float
     expected = (None if model_hz is None
                 else _model_intervals(model_hz, estimate.resolution_hz))
     result = lscf(rf[inside], h, orders, band=(lo, hi),
-                  weights=np.abs(spectrum.input_dft[inside]), max_damping=max_damping,
+                  weights=np.abs(spectrum.input_dft[inside]), max_damping_ratio=max_damping_ratio,
                   f_tol=_RECORD_DIAGRAM["f_tol"],
                   cluster_distance=_RECORD_DIAGRAM["cluster_distance"], expected_hz=expected,
                   model_support=None if expected is None else model_support)
@@ -551,7 +554,7 @@ def _screened(peaks, fits, result, record_bin_hz: float, notes: list[str]):
         match = [q for q in result.poles if q.frequency_hz == p.frequency_hz]
         spread.append(match[0].frequency_std_hz if match else math.nan)
         estimates.append(diagram_estimate(match[0].frequency_hz, match[0].damping_ratio,
-                                          match[0].frequency_std_hz, match[0].damping_std,
+                                          match[0].frequency_std_hz, match[0].damping_ratio_std,
                                           f.band_hz, f.resolution_hz)
                          if match and match[0].support == "data" else None)
     kept_peaks, kept_fits, dropped = screen_fits(peaks, fits, spread, record_bin_hz, estimates)
@@ -561,7 +564,7 @@ def _screened(peaks, fits, result, record_bin_hz: float, notes: list[str]):
 
 def _identify_ssi(u, y, sample_rate_hz: float, *, resolution_hz: float, band, exclude,
                   estimator: str, window: str, overlap: float, fit: bool, anti_alias_hz,
-                  orders, max_damping: float, block_rows, carried: dict) -> Identification:
+                  orders, max_damping_ratio: float, block_rows, carried: dict) -> Identification:
     """:func:`identify` with ``method="ssi"``: subspace diagram, selection, screened fit.
 
     The starts' coherence is the Welch estimate's at the nearest bin."""
@@ -569,8 +572,8 @@ def _identify_ssi(u, y, sample_rate_hz: float, *, resolution_hz: float, band, ex
 
     import numpy as np
 
-    from flexarm.identify.lscf import fit_start
     from flexarm.identify.ssi import DEFAULT_BLOCK_ROWS, DEFAULT_MAX_ORDER, ssi
+    from flexarm.identify.stabilisation import fit_start
 
     records = [(u, y)]
     estimate = frf_estimate_records(records, sample_rate_hz, resolution_hz=resolution_hz,
@@ -589,7 +592,7 @@ def _identify_ssi(u, y, sample_rate_hz: float, *, resolution_hz: float, band, ex
     h = (spectrum.output_dft[inside] / spectrum.input_dft[inside]
          * (spectrum.output_scale / spectrum.input_scale))
     result = ssi(u, y, sample_rate_hz, band=(lo, hi), orders=orders, block_rows=rows,
-                 max_damping=max_damping, frf=(rf[inside], h))
+                 max_damping_ratio=max_damping_ratio, frf=(rf[inside], h))
     notes.append(f"ssi: PO-MOESP, {rows} block rows, orders {orders[0]}-{orders[-1]}, "
                  f"decimated to {sample_rate_hz / _decimation(sample_rate_hz, hi):.6g} Hz; "
                  f"{len(result.poles)} poles selected")
@@ -967,7 +970,7 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
                  select: str | None = None, flank: bool = True,
                  anti_alias_hz: float | None = None, method: str = "peaks",
                  orders: Sequence[int] | None = None, lscf_weights: str = "auto",
-                 max_damping: float = 0.5, model_hz: ArrayLike | None = None,
+                 max_damping_ratio: float = 0.5, model_hz: ArrayLike | None = None,
                  model_support: float | None = _MODEL_SUPPORT,
                  seed_from_model: bool = False,
                  block_rows: int | None = None,
@@ -995,7 +998,7 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
     anti_alias_hz : float, optional
         Anti-alias corner of the recording [Hz]; default: the header's ``anti_alias`` line
         (:func:`anti_alias_from_metadata`), else not known.
-    method, orders, lscf_weights, max_damping, model_hz, model_support, seed_from_model
+    method, orders, lscf_weights, max_damping_ratio, model_hz, model_support, seed_from_model
         See :func:`identify`.
     block_rows, lscf_diagram : optional
         See :func:`identify`.
@@ -1057,6 +1060,7 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
                     input_name=log.input_name, output_name=log.output_name,
                     source=None if log.source is None else str(log.source),
                     elbow_angle_deg=log.elbow_angle_deg, method=method, orders=orders,
-                    lscf_weights=lscf_weights, max_damping=max_damping, model_hz=model_hz,
+                    lscf_weights=lscf_weights, max_damping_ratio=max_damping_ratio,
+                    model_hz=model_hz,
                     model_support=model_support, seed_from_model=seed_from_model,
                     block_rows=block_rows, lscf_diagram=lscf_diagram)

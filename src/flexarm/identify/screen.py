@@ -114,7 +114,7 @@ def screen_fits(peaks: Sequence[Peak], fits: Sequence[ModalFitResult],
 
 
 def diagram_estimate(frequency_hz: float, damping_ratio: float, frequency_std_hz: float,
-                     damping_std: float, band_hz: tuple[float, float],
+                     damping_ratio_std: float, band_hz: tuple[float, float],
                      resolution_hz: float = math.nan) -> ModalFitResult:
     """A selected pole as a result: its median frequency and damping over the diagram's
     orders, with ``estimate +- 1.96 std`` of their scatter over the orders as the interval
@@ -125,11 +125,12 @@ def diagram_estimate(frequency_hz: float, damping_ratio: float, frequency_std_hz
     >>> diagram_estimate(851.6, 0.0012, 0.05, 1e-4, (800.0, 900.0)).ci_method
     'diagram'
     """
-    half_f, half_z = 1.96 * frequency_std_hz, 1.96 * damping_std
+    half_f, half_z = 1.96 * frequency_std_hz, 1.96 * damping_ratio_std
     return ModalFitResult(
         frequency_hz=float(frequency_hz), damping_ratio=float(damping_ratio),
         ci95_hz=(frequency_hz - half_f, frequency_hz + half_f),
         ci95_damping=(damping_ratio - half_z, damping_ratio + half_z),
-        std_hz=float(frequency_std_hz), std_damping=float(damping_std), residue=complex("nan"),
+        std_hz=float(frequency_std_hz), std_damping=float(damping_ratio_std),
+        residue=complex("nan"),
         peak_frequency_hz=float(frequency_hz), ci_method="diagram",
         band_hz=(float(band_hz[0]), float(band_hz[1])), resolution_hz=float(resolution_hz))

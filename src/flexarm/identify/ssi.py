@@ -3,9 +3,10 @@
 A time-domain estimator of the poles of one input-output record, for the cases where an FRF
 estimate cannot carry the modes (modes narrower than its bin, a few bins above 0 Hz, or a
 short transient record). Arrays in, no knowledge of the arm; the diagram and the automatic
-selection are :mod:`flexarm.identify.lscf`'s (:class:`~flexarm.identify.lscf.StabilisationDiagram`,
-:func:`~flexarm.identify.lscf.select_poles`), so that both estimators are read, drawn and exported
-alike.
+selection are those of the p-LSCF estimator (:mod:`flexarm.identify.stabilisation`:
+:func:`~flexarm.identify.stabilisation.diagram_from_orders`,
+:func:`~flexarm.identify.stabilisation.select_poles`), so that both estimators are read, drawn
+and exported alike.
 
 Notes
 -----
@@ -47,7 +48,14 @@ from numpy.typing import ArrayLike
 
 from flexarm import validation
 from flexarm.errors import IdentificationError
-from flexarm.identify.lscf import LSCFResult, StabilisationDiagram, _nearest, select_poles
+from flexarm.identify.stabilisation import (
+    DEFAULT_MAX_DAMPING_RATIO,
+    LSCFResult,
+    OrderPoles,
+    StabilisationDiagram,
+    diagram_from_orders,
+    select_poles,
+)
 
 __all__ = ["decimation_factor", "ssi", "ssi_diagram"]
 
@@ -97,7 +105,8 @@ def _observability_basis(u: np.ndarray, y: np.ndarray, block_rows: int):
 def ssi_diagram(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
                 band: tuple[float, float], orders: Iterable[int] | None = None,
                 block_rows: int = DEFAULT_BLOCK_ROWS, decimate: int | None = None,
-                max_damping: float = 0.5, f_tol: float = 0.01, zeta_tol: float = 0.05,
+                max_damping_ratio: float = DEFAULT_MAX_DAMPING_RATIO, f_tol: float = 0.01,
+                zeta_tol: float = 0.05,
                 f_tol_hz: float | None = None,
                 frf: tuple[ArrayLike, ArrayLike] | None = None) -> StabilisationDiagram:
     """Input-output SSI poles over model orders, flagged stable against the previous order.
@@ -117,10 +126,10 @@ def ssi_diagram(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         Block rows ``i`` of the Hankel matrices (default 40).
     decimate : int, optional
         Decimation factor ``q``; default :func:`decimation_factor` of the band's top.
-    max_damping : float, optional
+    max_damping_ratio : float, optional
         Poles at or above this damping ratio are dropped [-].
     f_tol, zeta_tol, f_tol_hz : float, optional
-        Stability criteria, as in :func:`flexarm.identify.lscf.stabilisation`; ``f_tol_hz`` defaults
+        Stability criteria, as in :func:`flexarm.identify.lscf.lscf_diagram`; ``f_tol_hz`` defaults
         to half the bin of the record, ``1 / (2 T)`` [Hz].
     frf : (frequency_hz, frf), optional
         An FRF to draw behind the diagram and to fit the residues of the selection on;
@@ -128,7 +137,7 @@ def ssi_diagram(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
 
     Returns
     -------
-    flexarm.identify.lscf.StabilisationDiagram
+    flexarm.identify.stabilisation.StabilisationDiagram
         Mode vectors and participation factors are 1 (one input, one output).
 
     Raises
@@ -175,8 +184,7 @@ def ssi_diagram(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     basis, singular = _observability_basis(uu, yy, i)
     if f_tol_hz is None:
         f_tol_hz = 0.5 * sample_rate_hz / n_samples
-    rows = []
-    previous = None
+    per_order = []
     for n in orders:
         gamma = basis[:, :n] * np.sqrt(singular[:n])
         a = np.linalg.lstsq(gamma[:-1], gamma[1:], rcond=None)[0]
@@ -185,18 +193,13 @@ def ssi_diagram(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         s = np.log(z) * fs
         f_hz = np.abs(s) / (2 * math.pi)
         zeta = -s.real / np.abs(s)
-        keep = (s.imag > 0) & (zeta > 0) & (zeta < max_damping) & (f_hz >= lo) & (f_hz <= hi)
+        keep = ((s.imag > 0) & (zeta > 0) & (zeta < max_damping_ratio)
+                & (f_hz >= lo) & (f_hz <= hi))
         order_idx = np.argsort(f_hz[keep])
         s, f_hz, zeta = s[keep][order_idx], f_hz[keep][order_idx], zeta[keep][order_idx]
-        sf = np.zeros(s.size, bool)
-        sd = np.zeros(s.size, bool)
-        if previous is not None and previous[1].size and s.size:
-            j = _nearest(previous[1], f_hz)
-            fp, zp = previous[1][j], previous[2][j]
-            sf = np.abs(f_hz - fp) < np.maximum(f_tol * fp, f_tol_hz)
-            sd = np.abs(zeta - zp) < zeta_tol * zp
-        rows.append((n, s, f_hz, zeta, sf, sd))
-        previous = (s, f_hz, zeta)
+        ones = np.ones((s.size, 1), complex)      # one input, one output: no vector
+        per_order.append(OrderPoles(order=int(n), pole=s, frequency_hz=f_hz,
+                                    damping_ratio=zeta, participation=ones, mode_shape=ones))
     if frf is None:
         uf, yf = np.fft.rfft(np.asarray(u, float) - np.mean(u)), np.fft.rfft(
             np.asarray(y, float) - np.mean(y))
@@ -205,37 +208,28 @@ def ssi_diagram(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         freq, h = freq[inside], (yf[inside] / uf[inside])
     else:
         freq, h = (np.asarray(frf[0], float), np.asarray(frf[1], complex))
-    h = h.reshape(-1, 1, 1)
-    count = sum(r[1].size for r in rows)
-
-    def cat(k):
-        return np.concatenate([r[k] for r in rows]) if rows else np.zeros(0)
-
-    return StabilisationDiagram(
-        orders=orders, order=np.concatenate([np.full(r[1].size, r[0]) for r in rows]),
-        pole=cat(1), frequency_hz=cat(2), damping_ratio=cat(3),
-        mode_shape=np.ones((count, 1), complex), participation=np.ones((count, 1), complex),
-        mac_previous=np.full(count, np.nan), stable_frequency=cat(4).astype(bool),
-        stable_damping=cat(5).astype(bool), stable_vector=np.ones(count, bool),
-        f_tol=float(f_tol), zeta_tol=float(zeta_tol), mac_tol=0.0, f_tol_hz=float(f_tol_hz),
-        frf_frequency_hz=freq, frf=h, weights=np.ones((freq.size, 1)), coherence=None,
-        band=(lo, hi))
+    return diagram_from_orders(per_order, f_tol=f_tol, zeta_tol=zeta_tol, f_tol_hz=f_tol_hz,
+                               mac_tol=None, frf_frequency_hz=freq, frf=h.reshape(-1, 1, 1),
+                               weights=np.ones((freq.size, 1)), coherence=None, band=(lo, hi))
 
 
 def ssi(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *, band: tuple[float, float],
         orders: Iterable[int] | None = None, block_rows: int = DEFAULT_BLOCK_ROWS,
-        decimate: int | None = None, max_damping: float = 0.5, f_tol: float = 0.01,
+        decimate: int | None = None, max_damping_ratio: float = DEFAULT_MAX_DAMPING_RATIO,
+        f_tol: float = 0.01,
         zeta_tol: float = 0.05, min_fraction: float = 0.5,
         require: Sequence[str] = ("frequency",),
         frf: tuple[ArrayLike, ArrayLike] | None = None) -> LSCFResult:
     """SSI stabilisation diagram and its automatically selected poles.
 
-    The diagram of :func:`ssi_diagram`; the selection of :func:`flexarm.identify.lscf.select_poles`
-    (clusters of poles stable in frequency that repeat over ``min_fraction`` of the orders).
+    The diagram of :func:`ssi_diagram`; the selection of
+    :func:`flexarm.identify.stabilisation.select_poles` (clusters of poles stable in frequency
+    that repeat over ``min_fraction`` of the orders).
 
     Parameters
     ----------
-    u, y, sample_rate_hz, band, orders, block_rows, decimate, max_damping, f_tol, zeta_tol, frf
+    u, y, sample_rate_hz, band, orders, block_rows, decimate, max_damping_ratio, f_tol, zeta_tol,
+    frf
         See :func:`ssi_diagram`.
     min_fraction : float, optional
         A cluster is a pole when it holds poles of this fraction of the orders [-] (0.5).
@@ -244,25 +238,26 @@ def ssi(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *, band: tuple[float,
 
     Returns
     -------
-    flexarm.identify.lscf.LSCFResult
+    flexarm.identify.stabilisation.LSCFResult
         The diagram and the selected poles (``expected_hz`` None).
 
     Examples
     --------
     >>> import numpy as np
     >>> from scipy import signal
-    >>> rng = np.random.default_rng(0)
-    >>> u = rng.standard_normal(20_000)
-    >>> z = np.exp(2 * np.pi * 5.0 * (-0.02 + 1j * np.sqrt(1 - 0.02**2)) / 100.0)
-    >>> y = signal.lfilter([1.0, -2.0, 1.0], [1.0, -2 * z.real, abs(z) ** 2], u)
-    >>> y = y + 0.01 * rng.standard_normal(u.size)
-    >>> [round(p.frequency_hz, 3) for p in ssi(u, y, 100.0, band=(1.0, 20.0)).poles]
-    [5.0]
+    >>> rng = np.random.default_rng(3)
+    >>> t = np.arange(20_000) / 100.0                    # 200 s at 100 Hz
+    >>> wn = 2 * np.pi * 5.0                             # one mode: 5 Hz, 2 % damping
+    >>> u = rng.standard_normal(t.size)                  # white-noise input
+    >>> _, y, _ = signal.lsim(([wn**2], [1.0, 0.04 * wn, wn**2]), u, t)
+    >>> result = ssi(u, y + 0.01 * rng.standard_normal(t.size), 100.0, band=(1.0, 20.0))
+    >>> [(round(p.frequency_hz, 3), round(p.damping_ratio, 3)) for p in result.poles]
+    [(5.0, 0.02)]
     """
     diagram = ssi_diagram(u, y, sample_rate_hz, band=band, orders=orders,
-                          block_rows=block_rows, decimate=decimate, max_damping=max_damping,
+                          block_rows=block_rows, decimate=decimate,
+                          max_damping_ratio=max_damping_ratio,
                           f_tol=f_tol, zeta_tol=zeta_tol, frf=frf)
-    if diagram.order.size == 0:
-        return LSCFResult(diagram=diagram, poles=(), expected_hz=None, not_found=())
-    poles = select_poles(diagram, require=require, min_fraction=min_fraction)
-    return LSCFResult(diagram=diagram, poles=poles, expected_hz=None, not_found=())
+    poles = (() if diagram.order.size == 0
+             else select_poles(diagram, require=require, min_fraction=min_fraction))
+    return LSCFResult.of(diagram, poles)
