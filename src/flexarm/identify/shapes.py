@@ -240,7 +240,7 @@ class ModalResidues:
     residual_coefficients: np.ndarray
     omega_c: float
 
-    def to_dataframe(self):
+    def to_dataframe(self) -> pd.DataFrame:
         """The residues as a table, one row per pole, output and input.
 
         Returns
