@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.signal
@@ -52,10 +53,12 @@ from flexarm.identify.stabilisation import (
     DEFAULT_MAX_DAMPING_RATIO,
     LSCFResult,
     OrderPoles,
-    StabilisationDiagram,
     diagram_from_orders,
     select_poles,
 )
+
+if TYPE_CHECKING:
+    from flexarm.identify.stabilisation import StabilisationDiagram
 
 __all__ = ["decimation_factor", "ssi", "ssi_diagram"]
 
