@@ -12,6 +12,7 @@ MODULES = ["parameters", "servo", "dynamic_stiffness", "modes", "fem", "printed"
            "excitation", "simulate", "identify.records", "identify", "identify.exports",
            "identify.figures", "identify.campaign", "compare", "compare.campaign", "tools",
            "calibrate", "identify.lscf", "identify.impact",
+           "identify.shapes", "identify.stabilisation", "identify.ssi", "compare.shapes",
            "plan", "plan.figures", "poles", "validation",
            "shaping", "move",
            "sensors", "response"]

@@ -78,7 +78,7 @@ def mac_against_model(shapes: SensorShapes, params: ArmParameters, theta2: float
     Each identified mode is set against the closed-loop mode nearest in frequency (ratio),
     when it is also the identified mode nearest to that one (a spurious peak beside a mode is
     left unmatched). The model's shapes are the absolute transverse acceleration of each
-    point, rigid rotations included (:func:`flexarm.identify.model_shapes_at`).
+    point, rigid rotations included (:func:`flexarm.compare.model_shapes_at`).
 
     Parameters
     ----------
@@ -105,7 +105,7 @@ def mac_against_model(shapes: SensorShapes, params: ArmParameters, theta2: float
     --------
     >>> import math     # the model's own shape of its mode 2, taken as identified: MAC 1
     >>> from flexarm import default_parameters
-    >>> from flexarm.identify import model_shapes_at
+    >>> from flexarm.compare import model_shapes_at
     >>> from flexarm.identify.campaign import SensorShape, SensorShapes
     >>> from flexarm.identify.modalfit import ModalFitResult
     >>> params, theta2 = default_parameters(), math.radians(45.0)
@@ -121,8 +121,8 @@ def mac_against_model(shapes: SensorShapes, params: ArmParameters, theta2: float
     [(2, 1.0)]
     """
     from flexarm.compare.matching import match_modes
-    from flexarm.identify import model_shapes_at
-    from flexarm.identify.lscf import mac
+    from flexarm.compare.shapes import model_shapes_at
+    from flexarm.identify.shapes import mac
 
     extra = ({} if log_model is None else
              {"n_modes": log_model.n_modes, "damping_ratio": log_model.damping_ratio})

@@ -207,7 +207,7 @@ class SensorShapes:
         >>> shapes.auto_mac().shape
         (0, 0)
         """
-        from flexarm.identify.lscf import mac
+        from flexarm.identify.shapes import mac
 
         v = np.array([m.shape for m in self.modes], dtype=complex).reshape(
             len(self.modes), len(self.output_names))
@@ -671,7 +671,7 @@ def sensor_shapes(identification: Identification, inputs: Sequence[ArrayLike],
 
     The FRF matrix of all response channels (averaged over the records) and, for each fitted
     mode, the residue at every channel of the fit's pole (common to the channels,
-    :func:`~flexarm.identify.mimo.fit_mode_shapes` with ``poles``) in a band around it.
+    :func:`~flexarm.identify.lscf.fit_mode_shapes` with ``poles``) in a band around it.
 
     Parameters
     ----------
@@ -711,7 +711,7 @@ def sensor_shapes(identification: Identification, inputs: Sequence[ArrayLike],
     >>> shapes.modes[0].shape.real.round(3), notes
     (array([ 0.894, -0.447]), [])
     """
-    from flexarm.identify.mimo import fit_mode_shapes
+    from flexarm.identify.lscf import fit_mode_shapes
     from flexarm.identify.spectra import frf_matrix, frf_matrix_records
 
     matrix = frf_matrix_records([frf_matrix(u, y, sample_rate_hz, resolution_hz=resolution_hz,

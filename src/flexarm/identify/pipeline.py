@@ -38,8 +38,8 @@ _HZ = re.compile(r"(?<![-+.0-9])([0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)\s*Hz\b
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from flexarm.identify.lscf import LSCFResult
     from flexarm.identify.records import Log
+    from flexarm.identify.stabilisation import LSCFResult
 
 METHODS = ("peaks", "lscf", "ssi")
 LSCF_WEIGHTS = ("auto", "coherence", "unit")
@@ -49,7 +49,7 @@ _COHERENCE_WEIGHT_MIN_SEGMENTS = 10
 _MAX_DEFAULT_ORDER = 40
 # With model frequencies, a model mode no cluster matches is selected if the diagram's poles
 # in its interval carry the FRF: their own term peaks at >= 1 |H|
-# (flexarm.identify.lscf.select_poles,
+# (flexarm.identify.stabilisation.select_poles,
 # model_support; measured on the virtual logs, docs/identification.md section 10)
 _MODEL_SUPPORT = 1.0
 
@@ -69,8 +69,8 @@ class Identification:
     :func:`flexarm.compare.compare_identification`). ``method`` is how the fits were
     started: ``"peaks"`` (picked on |H1|) or ``"lscf"``, in which case ``lscf`` holds the
     stabilisation diagram and the selected poles and ``peaks`` are the starts made from them
-    (:func:`flexarm.identify.lscf.fit_start`). ``passed_over`` are the maxima that qualified on
-    prominence but were not reported, with the reason (coherence floor, rank), and
+    (:func:`flexarm.identify.stabilisation.fit_start`). ``passed_over`` are the maxima that
+    qualified on prominence but were not reported, with the reason (coherence floor, rank), and
     ``skipped`` the peaks below the lowest frequency the modal fit supports on the record
     (:func:`flexarm.identify.modalfit.lowest_fit_frequency_hz`). ``frf_matrix`` is the
     2-input H1 of a two-input record (:func:`identify_two_inputs`; ``estimate`` is then its
@@ -510,7 +510,7 @@ def _diagram_fits(result, *, records, sample_rate_hz: float, estimate: FRF, spec
                   model_seeds: bool, coherence_at_starts: bool, notes: list[str]):
     """The fits started at a diagram's selected poles (outside ``exclude``), screened, and
     the record spectrum they were made on (``spectra`` computed here when None)."""
-    from flexarm.identify.lscf import fit_start
+    from flexarm.identify.stabilisation import fit_start
 
     starts = fit_start(result, model_seeds=model_seeds)
     if coherence_at_starts:   # the Welch estimate's coherence at the nearest bin
@@ -555,7 +555,7 @@ def _identify_lscf(records, sample_rate_hz: float, *, welch: dict, band, exclude
     h, coherence = estimate.siso()
     result = lscf(f, h, orders, band=(lo, hi), coherence=coherence,
                   weights="coherence" if weights == "coherence" else None,
-                  max_damping=options.max_damping_ratio, expected_hz=expected,
+                  max_damping_ratio=options.max_damping_ratio, expected_hz=expected,
                   model_support=None if expected is None else options.model_support)
     for p in result.poles:
         if p.support == "model":
@@ -601,7 +601,7 @@ def _identify_lscf_record(records, sample_rate_hz: float, *, estimate: FRF, lo: 
                 else _model_intervals(options.model_hz, estimate.resolution_hz))
     result = lscf(rf[inside], _record_ratio(spectrum, inside), orders, band=(lo, hi),
                   weights=np.abs(spectrum.input_dft[inside]),
-                  max_damping=options.max_damping_ratio, f_tol=_RECORD_DIAGRAM["f_tol"],
+                  max_damping_ratio=options.max_damping_ratio, f_tol=_RECORD_DIAGRAM["f_tol"],
                   cluster_distance=_RECORD_DIAGRAM["cluster_distance"], expected_hz=expected,
                   model_support=None if expected is None else options.model_support)
     notes.append(f"lscf diagram on the whole-record ratio Y/U ({int(inside.sum())} bins of "
@@ -657,7 +657,7 @@ def _identify_ssi(u, y, sample_rate_hz: float, *, welch: dict, band, exclude, fi
     rf = spectra[0].frequency_hz
     inside = (rf >= lo) & (rf <= hi) & (np.abs(spectra[0].input_dft) > 0)
     result = ssi(u, y, sample_rate_hz, band=(lo, hi), orders=orders, block_rows=rows,
-                 max_damping=options.max_damping_ratio,
+                 max_damping_ratio=options.max_damping_ratio,
                  frf=(rf[inside], _record_ratio(spectra[0], inside)))
     notes.append(f"ssi: PO-MOESP, {rows} block rows, orders {orders[0]}-{orders[-1]}, "
                  f"decimated to {sample_rate_hz / _decimation(sample_rate_hz, hi):.6g} Hz; "
