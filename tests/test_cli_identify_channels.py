@@ -22,10 +22,10 @@ import pytest
 
 from flexarm import default_parameters
 from flexarm.cli import main
-from flexarm.compare import accelerometer_rows, shape_matrix
 from flexarm.excitation import NoiseSource
 from flexarm.identify.records import G_M_S2
 from flexarm.modes import system_modes
+from flexarm.sensors import accelerometer_rows, shape_matrix
 from flexarm.simulate import DiscreteSimulator, zoh_discretise
 from flexarm.statespace import closed_loop
 

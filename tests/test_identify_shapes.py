@@ -16,11 +16,12 @@ import pytest
 from scipy import signal
 
 from flexarm import default_parameters
-from flexarm.compare import accelerometer_rows, model_shapes_at
+from flexarm.compare import model_shapes_at
 from flexarm.errors import IdentificationError
 from flexarm.excitation import NoiseSource
 from flexarm.identify import fit_mode_shapes, frf_matrix, frf_matrix_records, mac
 from flexarm.modes import system_modes
+from flexarm.sensors import accelerometer_rows
 from flexarm.simulate import DiscreteSimulator, zoh_discretise
 from flexarm.statespace import closed_loop
 

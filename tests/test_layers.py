@@ -49,10 +49,6 @@ GENERIC = frozenset({"flexarm.errors", "flexarm.validation", "flexarm.formatting
 #: of one strongly connected component. The integrator empties this list as they go: the test
 #: fails both on a cycle not listed and on a listed one that is gone.
 KNOWN_CYCLES_TO_REMOVE: list[frozenset[str]] = [
-    # the FRF-file branch of the identify command calls back into the command's writers
-    frozenset({"flexarm.cli._frf", "flexarm.cli.identify"}),
-    # the calibration study writes its report, and the report reads the study's tables
-    frozenset({"flexarm.experiments.calibration", "flexarm.experiments.report"}),
 ]
 
 
@@ -232,7 +228,7 @@ def _outside_identify(loaded: list[str]) -> list[str]:
 
 def test_importing_identify_loads_no_module_of_the_arm():
     modules = sorted(module_files(SRC, "flexarm.identify"))
-    assert "flexarm.identify.ssi" in modules and "flexarm.identify.records.logs" in modules
+    assert "flexarm.identify.ssi" in modules and "flexarm.identify.records.text" in modules
     loaded = loaded_after_importing(SRC, modules)
     assert set(modules) <= set(loaded)             # the probe did import them all
     assert _outside_identify(loaded) == [], (

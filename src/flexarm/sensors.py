@@ -2,7 +2,7 @@
 
 An accelerometer at x on link l reads the absolute transverse acceleration of that point,
 :math:`\\ddot w_l(x) = \\sum_i \\phi_{l,i}(x) \\ddot q_i` (docs/identification.md, "Positions
-and what the sensor measures"; :func:`flexarm.compare.shapes.accelerometer_rows`). This module
+and what the sensor measures"; :func:`accelerometer_rows`). This module
 checks the sensors a simulation asks for, chooses how many modes the model needs for them and
 gives the output rows (C, D) of the closed loop that the simulator appends to its tip
 accelerometer's.
@@ -28,17 +28,22 @@ from typing import Any
 
 import numpy as np
 
+from flexarm._lazy import lazy_module
 from flexarm.errors import ParameterError
 from flexarm.identify.records import SIGNAL_COLUMNS, TWO_INPUT_COLUMNS
 from flexarm.parameters import ArmParameters
 
+control = lazy_module("control")
+
 __all__ = [
     "SENSOR_MODE_FACTOR",
     "SIGNALS",
+    "accelerometer_rows",
     "check_sensors",
     "check_signals",
     "modes_below",
     "sensor_rows",
+    "shape_matrix",
     "signal_rows",
 ]
 
@@ -227,7 +232,7 @@ def sensor_rows(system: Any, modes: Any, positions: Sequence[tuple[int, float]],
 
     Notes
     -----
-    Continuous: :func:`flexarm.compare.shapes.accelerometer_rows`, the modal accelerations
+    Continuous: :func:`accelerometer_rows`, the modal accelerations
     read off the closed loop's own rows. Sampled: at a sample instant the gearbox torque is
     the loop's ``tau`` output (the held armature voltage less the motor's damping of the
     hub's rate then), so q_i'' = -omega_i^2 q_i - 2 zeta_i omega_i q_i' + psi_0i tau there,
@@ -245,7 +250,6 @@ def sensor_rows(system: Any, modes: Any, positions: Sequence[tuple[int, float]],
     >>> c.shape, d.shape
     ((1, 6), (1, 2))
     """
-    from flexarm.compare.shapes import accelerometer_rows, shape_matrix
     from flexarm.statespace import structure_system
 
     if not system.isdtime(strict=True):
@@ -337,3 +341,96 @@ def signal_rows(system: Any, params: ArmParameters, signals: Sequence[str]
     width_c, width_d = c.shape[1], d.shape[1]
     return (names, np.array(rows_c).reshape(-1, width_c), np.array(rows_d).reshape(-1, width_d))
 
+
+def shape_matrix(modes: object, positions: Sequence[tuple[int, float]], *,
+                 params: ArmParameters | None = None) -> np.ndarray:
+    """Shape values of every mode at the sensors: ``Phi[s, i] = phi_i(x_s)`` on link l_s.
+
+    Parameters
+    ----------
+    modes : SystemModes
+        Exact modes (:func:`flexarm.modes.system_modes`).
+    positions : sequence of (int, float)
+        Sensor positions: link (1 or 2) and distance from the link's root x [m], on the beam
+        (0 <= x <= L_l) or, with ``params``, on the rigid tip body beyond it
+        (L_l < x <= L_l + o_tl, the tip offset: link 2's payload centre at x = L_2 + o_t2).
+    params : ArmParameters, optional
+        The arm the modes are of; needed for points on the tip bodies only.
+
+    Returns
+    -------
+    ndarray, shape (n_sensors, n_modes)
+        Transverse displacement per unit modal coordinate [m]: w_l(x), which in the model
+        (docs/model.md) is the absolute displacement across the link's undeformed axis, the
+        hub's and the elbow's rigid rotations included (w_1'(0) is the hub angle); on the tip
+        body w_l(L_l) + (x - L_l) w_l'(L_l), the point moving rigidly with the beam's end.
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> modes = system_modes(default_parameters(), 0.0, 3, shoulder_stiffness=0.0)
+    >>> shape_matrix(modes, [(1, 0.25), (1, 0.5)]).shape
+    (2, 3)
+    """
+    if len(positions) == 0:
+        raise ParameterError("positions: give at least one (link, x) sensor position")
+    n = int(np.asarray(modes.omega).size)
+    rows = []
+    for s, (link, x) in enumerate(positions):
+        if link not in (1, 2):
+            raise ParameterError(f"positions[{s}]: link {link!r} must be 1 or 2")
+        x = float(x)
+        beam = None if params is None else (params.link1 if link == 1 else params.link2)
+        if beam is not None and beam.length < x <= beam.length * (1 + 1e-12) + beam.tip_offset:
+            end = beam.length
+            rows.append([float(modes.shape(i, link, end) + (x - end) * modes.shape(i, link, end, 1))
+                         for i in range(n)])
+        else:
+            rows.append([float(modes.shape(i, link, x)) for i in range(n)])
+    return np.array(rows)
+
+
+def accelerometer_rows(system: control.StateSpace, modes: object,
+                       positions: Sequence[tuple[int, float]], *,
+                       params: ArmParameters | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Output rows (C, D) of accelerometers at ``positions`` for a continuous closed loop.
+
+    The acceleration is ``Phi q''`` with ``q''`` read off the rows of ``A x + B u`` that
+    belong to the modal rates (states named ``..q<i>_dot``).
+
+    Parameters
+    ----------
+    system : control.StateSpace
+        Continuous closed loop built on ``modes`` (:func:`flexarm.statespace.closed_loop`).
+    modes : SystemModes
+        The modes the loop was built from.
+    positions : sequence of (int, float)
+        Sensor positions (link, x [m]), as in :func:`shape_matrix`.
+    params : ArmParameters, optional
+        The arm, for points on the tip bodies (:func:`shape_matrix`).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        C of shape (n_sensors, n_states) and D of shape (n_sensors, n_inputs) [m/s² per unit
+        state and per unit input].
+
+    Examples
+    --------
+    >>> from flexarm import default_parameters
+    >>> params = default_parameters()
+    >>> modes = system_modes(params, 0.0, 3, shoulder_stiffness=0.0)
+    >>> c, d = accelerometer_rows(closed_loop(params, 0.0, 8.7, modes=modes), modes, [(1, 0.5)])
+    >>> c.shape, d.shape
+    ((1, 6), (1, 2))
+    """
+    a, b = np.asarray(system.A, float), np.asarray(system.B, float)
+    phi = shape_matrix(modes, positions, params=params)
+    n = phi.shape[1]
+    labels = list(system.state_labels)
+    rate = [next((k for k, name in enumerate(labels) if name.endswith(f"q{i}_dot")), None)
+            for i in range(1, n + 1)]
+    if None in rate or system.isdtime(strict=True):
+        raise ParameterError("system: a continuous closed loop whose states are the modes' "
+                             "q<i>, q<i>_dot is needed")
+    return phi @ a[rate], phi @ b[rate]

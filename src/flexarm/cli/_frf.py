@@ -80,12 +80,12 @@ def _table(payload: dict) -> str:
 
 def _write_shapes(result, path: Path) -> None:
     """The residue of every fitted mode at each FRF (the columns of ``--shapes-csv``)."""
-    from flexarm.cli.identify import _write_residues
+    from flexarm.cli._identify_files import write_residues
     from flexarm.identify.frfinput import _names
 
     unit = f"({result.frf.unit or 'FRF unit'})*rad/s"
     ordered = sorted(result.fits, key=lambda fit: fit.frequency_hz)
-    _write_residues(path, ((k, fit, name, unit, r)
+    write_residues(path, ((k, fit, name, unit, r)
                            for k, fit in enumerate(ordered, start=1)
                            for name, r in zip(_names(result.frf),
                                               result.shapes.residues[k - 1, :, 0],
@@ -120,14 +120,14 @@ def run_frf(args: argparse.Namespace, paths: list[Path]) -> int:
     payload["notes"] = notes + payload["notes"]
     if result.frf.n_averages is None:
         payload["notes"].append("the file states no number of averages")
-    from flexarm.cli.identify import _write_csv, _write_stabilisation
+    from flexarm.cli._identify_files import write_csv, write_stabilisation
 
     if args.stabilisation:
         if result.lscf is None:
             raise ParameterError("--stabilisation needs --method lscf")
-        _write_stabilisation(_Named(result), args.stabilisation, {})
+        write_stabilisation(_Named(result), args.stabilisation, {})
     if args.csv is not None:
-        _write_csv(result, args.csv)
+        write_csv(result, args.csv)
     if args.shapes_csv is not None:
         if not result.fits:
             raise IdentificationError(f"--shapes-csv {args.shapes_csv}: no fitted mode to write")

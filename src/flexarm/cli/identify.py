@@ -4,14 +4,11 @@ their exports."""
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import re
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
-
-import numpy as np
 
 from flexarm.cli import COMMAND_HELP
 from flexarm.cli._channels import add_channel_arguments, channel_reader_options, resolve_channels
@@ -26,6 +23,7 @@ from flexarm.cli._common import (
     positive_servo_gain,
     progress,
 )
+from flexarm.cli._identify_files import write_csv, write_residues, write_stabilisation
 from flexarm.cli._reader import accel_unit_option, add_reader_arguments, check_distinct_records
 from flexarm.errors import (
     FlexarmError,
@@ -42,7 +40,7 @@ from flexarm.identify.campaign import (
     identify_campaign,
 )
 from flexarm.paper import RESOLUTIONS_HZ
-from flexarm.tools import atomic_write, check_outputs, commit_outputs, note_input
+from flexarm.tools import check_outputs, commit_outputs, note_input
 
 if TYPE_CHECKING:
     from flexarm.identify.records import Log
@@ -276,22 +274,6 @@ def _in_cli_words(call, *args, **kwargs):
         raise type(exc)(text) from None
 
 
-def _write_csv(identification, path: Path) -> None:
-    """Peaks and fits as CSV (``--csv``; of records or of measured FRFs)."""
-    with atomic_write(path) as handle:
-        writer = csv.writer(handle, lineterminator="\n")
-        writer.writerow(["kind", "mode", "frequency_hz", "magnitude", "coherence",
-                         "resolution_hz", "frequency_std_hz", "damping_ratio", "ci95_low_hz",
-                         "ci95_high_hz", "ci95_damping_low", "ci95_damping_high"])
-        for i, p in enumerate(identification.peaks, start=1):
-            writer.writerow(["peak", i, repr(p.frequency_hz), repr(p.magnitude),
-                             repr(p.coherence), repr(p.resolution_hz), "", "", "", "", "", ""])
-        for i, f in enumerate(identification.fits, start=1):
-            writer.writerow(["fit", i, repr(f.frequency_hz), "", "", "", repr(f.frequency_std_hz),
-                             repr(f.damping_ratio), repr(f.ci95_hz[0]), repr(f.ci95_hz[1]),
-                             repr(f.ci95_damping[0]), repr(f.ci95_damping[1])])
-
-
 def _table(payload: dict) -> str:
     n_seg = payload["n_averages"]
     lines = [f"{payload['source']}: {payload['estimator']} at {payload['resolution_hz']:.5g} Hz "
@@ -418,23 +400,6 @@ def _model_lines(params_file: str | None, theta2_deg: float | None, kp: object,
                                  log_model=LogModel.from_metadata(metadata))
 
 
-def _write_stabilisation(identification, paths, lines: dict[str, list[float]]) -> None:
-    from flexarm.tools import atomic_path
-
-    result = identification.lscf
-    for path in paths:
-        if path.suffix.lower() == ".csv":
-            table = result.to_long_dataframe(lines)
-            with atomic_write(path) as handle:
-                table.to_csv(handle, index=False, lineterminator="\n")
-            continue
-        ax = result.plot(reference_hz=lines)
-        name = "p-LSCF" if identification.method == "lscf" else "input-output SSI"
-        ax.set_title(f"{identification.source}: {name} stabilisation diagram")
-        with atomic_path(path) as tmp:
-            ax.figure.savefig(tmp, format=path.suffix.lower().lstrip("."), dpi=120)
-
-
 def read_record(path: Path, args: argparse.Namespace) -> Log:
     """Read one record file with the reader options: the one place where ``identify`` reads
     files, any format :func:`flexarm.identify.records.read_measurement` knows (by the suffix)."""
@@ -508,21 +473,6 @@ _coherence_level = _option_type(float, lambda v: 0 <= v <= 1, "a coherence level
 _nonnegative_int = _option_type(int, lambda v: v >= 0, "a whole number >= 0")
 _trigger_level = _option_type(float, lambda v: math.isfinite(v) and v != 0,
                               "a finite level other than 0 (negative: a falling trigger)")
-
-
-def _write_residues(path: Path, rows) -> None:
-    """Mode shapes as CSV (the columns of write_shapes_csv): one row per ``(mode, fit,
-    channel, unit, residue)``, the residue of the mode's pole at that channel."""
-    from flexarm.identify.exports import SHAPES_CSV_COLUMNS
-
-    with atomic_write(path) as handle:
-        writer = csv.writer(handle, lineterminator="\n")
-        writer.writerow(SHAPES_CSV_COLUMNS)
-        for mode, fit, channel, unit, r in rows:
-            r = complex(r)
-            writer.writerow([mode, repr(fit.frequency_hz), repr(fit.damping_ratio), channel,
-                             unit, repr(r.real), repr(r.imag), repr(abs(r)),
-                             repr(float(np.degrees(np.angle(r))))])
 
 
 def _channel_lines(payload: dict) -> list[str]:
@@ -728,9 +678,9 @@ def _write_outputs(args: argparse.Namespace, result, payload: dict, comparison: 
                             phase_unwrap=args.phase_unwrap, xscale=args.xscale,
                             yscale=args.yscale, closed_loop_hz=closed, title=title)
     if args.stabilisation:
-        _write_stabilisation(identification, args.stabilisation, lines)
+        write_stabilisation(identification, args.stabilisation, lines)
     if args.csv is not None:
-        _write_csv(identification, args.csv)
+        write_csv(identification, args.csv)
     if args.uff is not None:
         from flexarm.identify.exports import uff_first_bin, write_uff58
 
@@ -755,7 +705,7 @@ def _write_outputs(args: argparse.Namespace, result, payload: dict, comparison: 
                             args.shapes_plot, title=title)
     if args.shapes_csv is not None and result.shapes is not None:
         unit = next(c.unit for c in channels if c.role == "input")
-        _write_residues(args.shapes_csv, ((mode.mode, mode.fit, c.name,
+        write_residues(args.shapes_csv, ((mode.mode, mode.fit, c.name,
                                            f"({c.unit})*rad/s/{unit}", r)
                                           for mode in result.shapes.modes
                                           for c, r in zip(outputs, mode.residues[:, 0],

@@ -23,17 +23,15 @@ from flexarm.compare.frequencies import (
     model_frequencies,
 )
 from flexarm.compare.matching import MATCH_RULES, match_modes
-from flexarm.compare.shapes import accelerometer_rows, model_shapes_at, shape_matrix
+from flexarm.compare.shapes import model_shapes_at
 
 __all__ = [
     "MATCH_RULES",
     "Comparison",
     "LogModel",
     "ModelFrequencies",
-    "accelerometer_rows",
     "compare_identification",
     "match_modes",
     "model_frequencies",
     "model_shapes_at",
-    "shape_matrix",
 ]
