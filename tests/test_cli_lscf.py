@@ -56,8 +56,8 @@ def test_lscf_on_a_virtual_log_fits_the_selected_modes_and_writes_the_diagram(
         tmp_path, capsys, virtual_log):
     png, table = tmp_path / "diagram.png", tmp_path / "diagram.csv"
     status, out, err = _run(capsys, [
-        "identify", str(virtual_log), "--method", "lscf", "--band", BAND, "--format", "json",
-        "--stabilisation", str(png), "--stabilisation", str(table)])
+        "identify", str(virtual_log), "--method", "lscf", "--lscf-diagram", "welch", "--band",
+        BAND, "--format", "json", "--stabilisation", str(png), "--stabilisation", str(table)])
     assert status == 0, err
     payload = json.loads(out)
     assert payload["method"] == "lscf"
@@ -69,14 +69,18 @@ def test_lscf_on_a_virtual_log_fits_the_selected_modes_and_writes_the_diagram(
     # without --seed-from-model, one fit per selected pole, in the order of the poles
     assert len(payload["fit"]) == len(selected)
     for pole, fit in zip(selected, payload["fit"], strict=True):
-        assert pole["support"] == "data"                           # the count suffices
-        assert pole["n_stable_orders"] >= len(lscf["orders"]) / 2   # the selection's rule
-        assert pole["n_orders"] == pole["n_stable_orders"]         # a cluster: all stable
+        if pole["support"] == "data":
+            assert pole["n_stable_orders"] >= len(lscf["orders"]) / 2   # the selection's rule
+            assert pole["n_orders"] == pole["n_stable_orders"]         # a cluster: all stable
         mode = pole["model_mode"]
         assert mode is not None, pole                                # no spurious pole
         assert abs(fit["frequency_hz"] - truth[mode - 1]) < FIT_TOLERANCE_BINS * bin_hz
-    # at 0.049 Hz this log shows modes 1-3 (docs/identification.md: 21/24 logs for mode 1)
-    assert [p["model_mode"] for p in selected] == [1, 2, 3]
+    # The Welch diagram (fitted on 0.015-6.75 Hz, the band widened by 1/8 of its width)
+    # selects modes 2-3 from the data and mode 1, a bump two Welch bins wide, with the model's
+    # support; the default diagram (the whole record, test below) selects all three from
+    # the data.
+    assert [(p["model_mode"], p["support"]) for p in selected] == [
+        (1, "model"), (2, "data"), (3, "data")]
     assert any("lscf weights coherence" in n for n in payload["notes"])
 
     assert png.read_bytes()[:8] == PNG
@@ -92,9 +96,11 @@ def test_lscf_on_a_virtual_log_fits_the_selected_modes_and_writes_the_diagram(
     models = [(r["label"], int(r["model_mode"])) for r in rows if r["kind"] == "model"]
     assert models == [("exact clamped", 1), ("exact clamped", 2), ("exact clamped", 3),
                       ("closed loop", 1), ("closed loop", 2), ("closed loop", 3)]
-    # the FRF behind the diagram: every bin of the band (0.03-6 Hz at 100/2048 Hz)
+    # the FRF behind the diagram: every bin of the band it was fitted on (0.03-6 Hz widened
+    # by 1/8 of its width at each end, the lower end at least half of 0.03 Hz)
     frf = [float(r["frequency_hz"]) for r in rows if r["kind"] == "frf"]
-    assert len(frf) == math.floor(6.0 / bin_hz) - math.ceil(0.03 / bin_hz) + 1
+    lo, hi = max(0.03 - 5.97 / 8, 0.015), 6.0 + 5.97 / 8
+    assert len(frf) == math.floor(hi / bin_hz) - math.ceil(lo / bin_hz) + 1
     assert not list(tmp_path.glob(".*.tmp*"))
 
 
@@ -102,7 +108,8 @@ def test_at_0098_hz_mode_1_is_selected_with_the_models_support(capsys, virtual_l
     # At 0.098 Hz the data alone never select mode 1 (0.18 Hz, 2 bins above 0 Hz, coherence
     # < 0.3; 0 of 24 logs, docs/identification.md); with the log's model (its header names
     # one) it is selected with the model's support: marked in the JSON, the table and a note.
-    argv = ["identify", str(virtual_log), "--method", "lscf", "--band", BAND,
+    argv = ["identify", str(virtual_log), "--method", "lscf", "--lscf-diagram", "welch",
+            "--band", BAND,
             "--resolution", "0.098"]
     f1 = _closed_loop_hz(8)[0]                  # the log's own model names the mode
     status, out, err = _run(capsys, [*argv, "--format", "json"])
@@ -132,7 +139,8 @@ def test_at_0098_hz_mode_1_is_selected_with_the_models_support(capsys, virtual_l
 def test_no_model_support_selects_from_the_data_alone(capsys, virtual_log):
     # the same log and resolution as above: without the model's support mode 1 is not
     # selected (the data alone: 0 of 24 logs at 0.098 Hz) and is named in a note instead
-    argv = ["identify", str(virtual_log), "--method", "lscf", "--band", BAND,
+    argv = ["identify", str(virtual_log), "--method", "lscf", "--lscf-diagram", "welch",
+            "--band", BAND,
             "--resolution", "0.098", "--no-model-support", "--format", "json"]
     status, out, err = _run(capsys, argv)
     assert status == 0, err
@@ -149,7 +157,8 @@ def test_no_model_support_selects_from_the_data_alone(capsys, virtual_log):
 def test_a_model_mode_not_selected_is_noted_and_seeded_only_on_request(capsys, virtual_log):
     # Orders 2-10 at 0.098 Hz put no pole near mode 1 at all (modes 2-3 are then selected
     # with the model's support): mode 1 is a note, and is fitted only on request.
-    argv = ["identify", str(virtual_log), "--method", "lscf", "--band", BAND,
+    argv = ["identify", str(virtual_log), "--method", "lscf", "--lscf-diagram", "welch",
+            "--band", BAND,
             "--resolution", "0.098", "--orders", "2:10:2", "--format", "json"]
     f1 = _closed_loop_hz(8)[0]
     note = f"model mode 1 at {f1:.4f} Hz not selected by the diagram"
@@ -172,7 +181,8 @@ def test_a_model_mode_not_selected_is_noted_and_seeded_only_on_request(capsys, v
 
 def test_the_table_names_the_starts_poles(capsys, virtual_log):
     status, out, err = _run(capsys, ["identify", str(virtual_log), "--method", "lscf",
-                                     "--band", BAND, "--orders", "2:30:2"])
+                                     "--lscf-diagram", "welch", "--band", BAND,
+                                     "--orders", "2:30:2"])
     assert status == 0, err
     assert "pole [Hz]" in out.splitlines()[1]
 
@@ -196,3 +206,24 @@ def test_hammer_record_in_600_to_1000_hz(tmp_path, capsys):
     # 5 segments: too few averages to weight by the coherence
     assert any("lscf weights unit" in n for n in payload["notes"])
     assert png.read_bytes()[:8] == PNG
+
+
+@pytest.mark.parametrize("resolution", ["0.049", "0.098"])
+def test_the_default_diagram_of_a_long_noise_record_is_the_whole_record(capsys, virtual_log,
+                                                                         resolution):
+    # 600 s at 0.049/0.098 Hz: 57/116 Welch averages, so the default ("auto") builds the
+    # diagram on the whole-record ratio Y/U, where mode 1 (a 16th to a 22nd of a 0.098 Hz
+    # bin wide) is no leakage bump. From the data alone (no model support) it selects
+    # exactly the three modes in 0.03-6 Hz at both resolutions, each fit within 0.1 bin of
+    # the closed loop (the rig logs of tests/test_identify_ssi.py are the independent check;
+    # this is the project's own log, where the Welch diagram misses mode 1 at 0.098 Hz).
+    status, out, err = _run(capsys, [
+        "identify", str(virtual_log), "--method", "lscf", "--band", BAND, "--no-model-support",
+        "--resolution", resolution, "--format", "json"])
+    assert status == 0, err
+    payload = json.loads(out)
+    assert any("lscf diagram on the whole-record ratio Y/U" in n and "averaged" in n
+               for n in payload["notes"]), payload["notes"]
+    got = np.array([f["frequency_hz"] for f in payload["fit"]])
+    assert got.size == 3, (got, payload["notes"])
+    assert np.all(np.abs(got - _closed_loop_hz()) < FIT_TOLERANCE_BINS * payload["resolution_hz"])

@@ -448,7 +448,7 @@ def test_a_failed_second_output_leaves_the_first_unwritten(case_folder):  # noqa
 
         def fail(*args, **kwargs):
             raise OSError(28, "No space left on device")
-        identify._write_csv = fail
+        identify.write_csv = fail
         runpy.run_module("flexarm", run_name="__main__", alter_sys=True)
 
     run = run_forked(["identify", "log.csv", "--plot", "f.png", "--csv", "fit.csv"], work,

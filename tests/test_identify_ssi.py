@@ -70,6 +70,8 @@ def test_rig_log_has_no_gain_and_no_anti_alias_line(rig_logs):
 
 
 AUTOMATIC = {"ssi": {"method": "ssi"},
+             # the default diagram ("auto": the whole record with >= 10 Welch averages)
+             "lscf": {"method": LSCFOptions(model_support=None)},
              "lscf-record": {"method": LSCFOptions(diagram="record", model_support=None)}}
 
 
@@ -99,17 +101,25 @@ def test_automatic_path_finds_exactly_modes_1_to_3_on_rig_logs(rig_logs, resolut
     assert covered >= 10, f"{covered} of {total} intervals cover the rig's poles"
 
 
-@pytest.fixture(scope="module")
-def hits():
+HAMMER_METHODS = {"ssi": SSIOptions(orders=range(2, 81, 2)),
+                  # the default diagram ("auto": the Welch estimate with 5 averages), fitted on
+                  # 550-1050 Hz so that the edge poles of the out-of-band modes fall outside
+                  "lscf": LSCFOptions(orders=range(2, 61, 2), model_support=None)}
+
+
+@pytest.fixture(scope="module", params=list(HAMMER_METHODS))
+def hits(request):
     out = []
     for path in HITS:
         log = read_log(path, columns=COLUMNS)
-        out.append(identify_log(log, method=SSIOptions(orders=range(2, 81, 2)),
+        out.append(identify_log(log, method=HAMMER_METHODS[request.param],
                                 band=(600.0, 1000.0), resolution_hz=3.125, window="boxcar"))
     return out
 
 
-def test_ssi_on_every_hammer_hit(hits):
+def test_every_hammer_hit(hits):
+    # Measured: ssi finds 6, 5, 6, 6, 5 of the six physical poles, lscf 5, 5, 3, 5, 5 (hit
+    # 3: 810, 851, 900 Hz only); the strong modes within 0.16 Hz (ssi) and 0.11 Hz (lscf).
     found_counts = []
     for k, result in enumerate(hits, start=1):
         got = np.array([f.frequency_hz for f in result.fits])
@@ -185,3 +195,22 @@ def test_cli_ssi_json_and_diagram(rig_logs, tmp_path, capsys):
     status = main(["identify", str(path), "--method", "ssi", "--no-model-support"])
     assert status == 2
     assert "--method lscf" in capsys.readouterr().err
+
+
+def test_peaks_path_drops_a_fit_that_left_its_peak_on_a_real_hit():
+    # The default rule (the 3 lowest qualifying peaks) on hit 1 picks 721.9 and 825 Hz, weak
+    # poles whose whole-record fits end on a search bound (no interval) and on the strong
+    # 900 Hz mode (899.94 Hz, nearer the 900 Hz maximum the rule passed over than its own
+    # peak). Neither may be reported as the mode at its peak: both are dropped with a note,
+    # and what is reported stays on its peak.
+    log = read_log(HITS[0], columns=COLUMNS)
+    result = identify_log(log, band=(600.0, 1000.0), resolution_hz=3.125, window="boxcar")
+    dropped = [n for n in result.notes if "whole-record fit dropped" in n]
+    assert any(n.startswith("peak 825 Hz") and "ended at 899.9" in n for n in dropped)
+    assert any(n.startswith("start 721.875 Hz") and "no 95 % interval" in n for n in dropped)
+    assert len(result.peaks) == len(result.fits) >= 1
+    for peak, fit in zip(result.peaks, result.fits, strict=True):
+        assert abs(fit.frequency_hz - peak.frequency_hz) <= 1.5 * peak.resolution_hz
+    got = np.array([f.frequency_hz for f in result.fits])
+    assert np.all(np.min(np.abs(got[:, None] - np.array(PHYSICAL_HZ)), axis=1)
+                  < PHYSICAL_TOL_HZ), got

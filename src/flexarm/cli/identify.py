@@ -190,11 +190,13 @@ def register(subparsers) -> None:
                              "even order with 2(N+1) unknowns at most the number of bins in "
                              "the band, at most 40; ssi: 2:40:2, its block rows the highest "
                              "order, at least 40)")
-    parser.add_argument("--lscf-diagram", choices=("welch", "record"), default="welch",
-                        help="with --method lscf: build the diagram on the Welch H1 (default) "
-                             "or on the whole-record ratio Y/U (leakage-free; orders 2:60:2; "
-                             "modes 1-3 of independent finite-element logs from the data "
-                             "alone, docs/identification.md)")
+    parser.add_argument("--lscf-diagram", choices=("auto", "welch", "record"), default="auto",
+                        help="with --method lscf: build the diagram on the Welch H1 or on the "
+                             "whole-record ratio Y/U (leakage-free; orders 2:60:2); auto "
+                             "(default): the whole record with >= 10 Welch averages (long "
+                             "noise-excited records), Welch below (a few hammer hits); "
+                             "either way fitted on the band widened by 1/8 at each end, "
+                             "poles outside the band noted, not reported")
     parser.add_argument("--seed-from-model", action="store_true",
                         help="with --method lscf: also start a fit at the model frequency of "
                              "each model mode the diagram did not select (a note says so)")

@@ -46,6 +46,12 @@ LSCF_WEIGHTS = ("auto", "coherence", "unit")
 # Fewer Welch averages than this: the coherence is too uncertain to weight by (the hammer
 # record, 5 segments, loses its 851 Hz pole with coherence weights; docs/identification.md).
 _COHERENCE_WEIGHT_MIN_SEGMENTS = 10
+#: The p-LSCF diagram's FRFs (:class:`LSCFOptions`): chosen by the averages, the Welch
+#: estimate, the whole-record ratio.
+LSCF_DIAGRAMS = ("auto", "welch", "record")
+#: The diagram is fitted on the band widened by this fraction of its width at each end
+#: (the lower end at least at half the band's lower edge), and reports the poles inside it.
+_DIAGRAM_MARGIN = 0.125
 _MAX_DEFAULT_ORDER = 40
 # With model frequencies, a model mode no cluster matches is selected if the diagram's poles
 # in its interval carry the FRF: their own term peaks at >= 1 |H|
@@ -297,12 +303,18 @@ class LSCFOptions:
     seed_from_model : bool, optional
         Also start a fit at the model frequency of each such mode (never done silently: the
         note says so). Default False: only what the diagram selected is fitted.
-    diagram : {"welch", "record"}, optional
-        The FRF the diagram is built on: the Welch estimate (default), or the whole-record
-        ratio ``Y_k / U_k`` with weights ``|U_k|`` (the equation error ``A Y - B U``,
+    diagram : {"auto", "welch", "record"}, optional
+        The FRF the diagram is built on: the Welch estimate, or the whole-record ratio
+        ``Y_k / U_k`` with weights ``|U_k|`` (the equation error ``A Y - B U``,
         leakage-free), orders 2-60, stability ``f_tol`` 0.02 and a cluster cut of 0.03
-        (measured on finite-element rig logs, docs/identification.md section 12;
-        ``weights`` is then unused).
+        (``weights`` is then unused). ``"auto"`` (default): the whole record when the Welch
+        estimate averages at least 10 segments (a long noise-excited record, whose modes
+        may be narrower than a Welch bin), the Welch estimate below (a few hammer hits);
+        measured on finite-element rig logs and the hammer hits, docs/identification.md
+        section 12. A note says which. Either way the diagram is fitted on the band widened
+        by an eighth of its width at each end, and only the poles it selects inside the
+        band are reported (a rational fit puts poles at a band's edges for the modes
+        outside it; those fall in the margins, noted).
 
     Examples
     --------
@@ -316,15 +328,15 @@ class LSCFOptions:
     model_hz: ArrayLike | None = None
     model_support: float | None = _MODEL_SUPPORT
     seed_from_model: bool = False
-    diagram: str = "welch"
+    diagram: str = "auto"
 
     def __post_init__(self) -> None:
         if self.weights not in LSCF_WEIGHTS:
             raise IdentificationError(f"lscf weights {self.weights!r} is not one of "
                                       f"{', '.join(LSCF_WEIGHTS)}")
-        if self.diagram not in ("welch", "record"):
-            raise IdentificationError(f"lscf diagram {self.diagram!r} is not one of welch, "
-                                      "record")
+        if self.diagram not in LSCF_DIAGRAMS:
+            raise IdentificationError(f"lscf diagram {self.diagram!r} is not one of "
+                                      f"{', '.join(LSCF_DIAGRAMS)}")
 
 
 @dataclass(frozen=True)
@@ -530,6 +542,29 @@ def _diagram_fits(result, *, records, sample_rate_hz: float, estimate: FRF, spec
     return peaks, fits, None if spectra is None else spectra[0]
 
 
+def _diagram_band(lo: float, hi: float, top_hz: float) -> tuple[float, float]:
+    """The band a diagram is fitted on: ``(lo, hi)`` widened by :data:`_DIAGRAM_MARGIN` of
+    its width at each end, the lower end at least ``lo / 2``, the upper at most ``top_hz``."""
+    margin = _DIAGRAM_MARGIN * (hi - lo)
+    return max(lo - margin, 0.5 * lo), min(hi + margin, top_hz)
+
+
+def _in_band(result, lo: float, hi: float, fitted: tuple[float, float], notes: list[str]):
+    """``result`` with only the selected poles inside ``lo``-``hi``; a note names the others
+    (selected in the margins of the widened band ``fitted``)."""
+    outside = [p for p in result.poles if not lo <= p.frequency_hz <= hi]
+    if not outside:
+        return result
+    notes.append(
+        f"the diagram was fitted on {fitted[0]:.4g}-{fitted[1]:.4g} Hz (the band widened by "
+        f"{_DIAGRAM_MARGIN:g} of its width at each end) and selected "
+        f"{', '.join(f'{p.frequency_hz:.4g}' for p in outside)} Hz outside the band "
+        f"{lo:.4g}-{hi:.4g} Hz: not reported (a rational fit puts poles at a band's edges "
+        "for the modes beyond them)")
+    return dataclasses.replace(result, poles=tuple(p for p in result.poles
+                                                   if lo <= p.frequency_hz <= hi))
+
+
 def _identify_lscf(records, sample_rate_hz: float, *, welch: dict, band, exclude, fit: bool,
                    anti_alias_hz, options: LSCFOptions, carried: dict) -> Identification:
     """:func:`identify` with ``method="lscf"``: diagram, selection, fit started from it."""
@@ -537,12 +572,20 @@ def _identify_lscf(records, sample_rate_hz: float, *, welch: dict, band, exclude
 
     estimate, lo, hi, notes = _welch_and_band(records, sample_rate_hz, welch, band,
                                               anti_alias_hz)
-    if options.diagram == "record":
+    diagram = options.diagram
+    if diagram == "auto":
+        diagram = ("record" if estimate.n_averages >= _COHERENCE_WEIGHT_MIN_SEGMENTS
+                   else "welch")
+        what = "whole-record ratio Y/U" if diagram == "record" else "Welch estimate"
+        notes.append(f"lscf diagram on the {what} ({plural(estimate.n_averages, 'segment')} "
+                     f"averaged; the whole record from {_COHERENCE_WEIGHT_MIN_SEGMENTS})")
+    if diagram == "record":
         return _identify_lscf_record(records, sample_rate_hz, estimate=estimate, lo=lo, hi=hi,
                                      band=band, exclude=exclude, fit=fit, options=options,
                                      notes=notes, carried=carried)
     f = estimate.frequency_hz
-    n_bins = int(np.count_nonzero((f >= lo) & (f <= hi) & (f > 0)))
+    fitted = _diagram_band(lo, hi, float(f[-1]))
+    n_bins = int(np.count_nonzero((f >= fitted[0]) & (f <= fitted[1]) & (f > 0)))
     orders = _default_orders(n_bins) if options.orders is None else list(options.orders)
     weights = options.weights
     if weights == "auto":
@@ -553,10 +596,11 @@ def _identify_lscf(records, sample_rate_hz: float, *, welch: dict, band, exclude
     expected = (None if options.model_hz is None
                 else _model_intervals(options.model_hz, estimate.resolution_hz))
     h, coherence = estimate.siso()
-    result = lscf(f, h, orders, band=(lo, hi), coherence=coherence,
+    result = lscf(f, h, orders, band=fitted, coherence=coherence,
                   weights="coherence" if weights == "coherence" else None,
                   max_damping_ratio=options.max_damping_ratio, expected_hz=expected,
                   model_support=None if expected is None else options.model_support)
+    result = _in_band(result, lo, hi, fitted, notes)
     for p in result.poles:
         if p.support == "model":
             notes.append(
@@ -595,15 +639,18 @@ def _identify_lscf_record(records, sample_rate_hz: float, *, estimate: FRF, lo: 
     spectra = record_spectra(records, sample_rate_hz)
     spectrum = spectra[0]
     rf = spectrum.frequency_hz
-    inside = (rf >= lo) & (rf <= hi) & (rf > 0) & (np.abs(spectrum.input_dft) > 0)
+    fitted = _diagram_band(lo, hi, float(rf[-1]))
+    inside = ((rf >= fitted[0]) & (rf <= fitted[1]) & (rf > 0)
+              & (np.abs(spectrum.input_dft) > 0))
     orders = list(_RECORD_DIAGRAM["orders"] if options.orders is None else options.orders)
     expected = (None if options.model_hz is None
                 else _model_intervals(options.model_hz, estimate.resolution_hz))
-    result = lscf(rf[inside], _record_ratio(spectrum, inside), orders, band=(lo, hi),
+    result = lscf(rf[inside], _record_ratio(spectrum, inside), orders, band=fitted,
                   weights=np.abs(spectrum.input_dft[inside]),
                   max_damping_ratio=options.max_damping_ratio, f_tol=_RECORD_DIAGRAM["f_tol"],
                   cluster_distance=_RECORD_DIAGRAM["cluster_distance"], expected_hz=expected,
                   model_support=None if expected is None else options.model_support)
+    result = _in_band(result, lo, hi, fitted, notes)
     notes.append(f"lscf diagram on the whole-record ratio Y/U ({int(inside.sum())} bins of "
                  f"{spectrum.resolution_hz:.4g} Hz, weights |U|), orders "
                  f"{orders[0]}-{orders[-1]}")
@@ -620,6 +667,49 @@ def _identify_lscf_record(records, sample_rate_hz: float, *, estimate: FRF, lo: 
                           spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=len(peaks),
                           coherence_floor=zero_coherence_level(estimate.n_averages),
                           method="lscf", lscf=result, **carried)
+
+
+def _maxima_hz(search) -> list[float]:
+    """The qualifying maxima of a peak search: those picked and those passed over by the
+    rule's rank (coherent maxima; one passed over for its coherence is no resonance the
+    estimate shows)."""
+    return sorted({p.frequency_hz for p in search.peaks}
+                  | {p.frequency_hz for p in search.passed_over if p.reason == "rank"})
+
+
+def _screened_peaks(peaks, fits, maxima_hz, record_bin_hz: float, notes: list[str]):
+    """The fits started at picked peaks, less those that describe something else, each
+    dropped with its peak and a note (a peak has no estimate of its own to report instead):
+
+    * a fit that ended nearer another qualifying maximum of ``|H|`` (``maxima_hz``: the
+      peaks picked and the coherent ones passed over by rank) than its own peak: it found
+      that resonance, not this one (the fit's search around a peak spans 30 % of its
+      frequency, so a weak peak's fit can end on a strong neighbour);
+    * then :func:`flexarm.identify.screen.screen_fits` rules 1 and 3: no interval or one wider
+      than the band, or a second fit of one mode. Its "wandered" rule is not applied: a
+      peak is read off a leakage-biased estimate (several bins off a mode narrower than a
+      bin, or off a heavily damped mode's natural frequency), and the nearest-maximum rule
+      is what tells a fit that left its peak.
+    """
+    from flexarm.identify.screen import screen_fits
+
+    kept_peaks, kept_fits = [], []
+    for peak, fit in zip(peaks, fits, strict=True):
+        rivals = [m for m in maxima_hz if m != peak.frequency_hz]
+        nearest = min(rivals, key=lambda m: abs(m - fit.frequency_hz), default=None)
+        if nearest is not None and (abs(nearest - fit.frequency_hz)
+                                    < abs(peak.frequency_hz - fit.frequency_hz)):
+            notes.append(f"peak {peak.frequency_hz:.6g} Hz: whole-record fit dropped: it "
+                         f"ended at {fit.frequency_hz:.6g} Hz, nearer the maximum of |H| at "
+                         f"{nearest:.6g} Hz than its own peak: it describes that resonance")
+            continue
+        kept_peaks.append(peak)
+        kept_fits.append(fit)
+    kept_peaks, kept_fits, dropped = screen_fits(
+        kept_peaks, kept_fits, [0.0] * len(kept_peaks), record_bin_hz,
+        reach_hz=[math.inf] * len(kept_peaks))
+    notes.extend(dropped)
+    return kept_peaks, kept_fits
 
 
 def _screened(peaks, fits, result, record_bin_hz: float, notes: list[str]):
@@ -745,6 +835,8 @@ def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate
         spectra = record_spectra(records, sample_rate_hz)
         spectrum = spectra[0]
         fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
+        peaks, fits = _screened_peaks(peaks, fits, _maxima_hz(search), spectrum.resolution_hz,
+                                      notes)
     notes += leakage_notes(estimate, peaks, fits)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, source=source,
                           elbow_angle_deg=elbow_angle_deg, input_name=input_name,
@@ -856,6 +948,8 @@ def identify_two_inputs(records: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]
                    for a, b in zip(first_in, second_in, strict=True)]
         spectrum = spectra[0]
         fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
+        peaks, fits = _screened_peaks(peaks, fits, _maxima_hz(search), spectrum.resolution_hz,
+                                      notes)
     notes += leakage_notes(estimate, peaks, fits)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, source=source,
                           elbow_angle_deg=elbow_angle_deg, input_name=input_names[0],

@@ -21,7 +21,8 @@ __all__ = ["diagram_estimate", "screen_fits"]
 
 def screen_fits(peaks: Sequence[Peak], fits: Sequence[ModalFitResult],
                 spread_hz: Sequence[float], record_bin_hz: float,
-                diagram_estimates: Sequence[ModalFitResult | None] | None = None,
+                diagram_estimates: Sequence[ModalFitResult | None] | None = None, *,
+                reach_hz: Sequence[float] | None = None,
                 ) -> tuple[list[Peak], list[ModalFitResult], list[str]]:
     """Keep the fits that stayed on their start and are measurements; note the others.
 
@@ -31,9 +32,10 @@ def screen_fits(peaks: Sequence[Peak], fits: Sequence[ModalFitResult],
 
     1. the interval is not finite, or wider than the band: ``b - a > hi - lo`` (the data do
        not fix the frequency where the fit was made);
-    2. the fit wandered: ``|f - f_k| > max(1 record bin, 1.5 u_k, 3 sigma_k)``, ``u_k`` the
-       start's ``resolution_hz`` (the fit's own start search spans 1.5 of it): it now
-       describes something else than the pole it started from;
+    2. the fit wandered: ``|f - f_k| > max(1 record bin, 1.5 u_k, 3 sigma_k, r_k)``, ``u_k``
+       the start's ``resolution_hz`` (the fit's own start search spans 1.5 of it), ``r_k``
+       a further reach of start ``k`` (``reach_hz``): it now describes something else than
+       the pole it started from;
     3. two kept fits whose intervals overlap, or closer than a record bin: one mode, two
        starts. The fit whose start is farther from the common frequency is dropped.
 
@@ -47,6 +49,9 @@ def screen_fits(peaks: Sequence[Peak], fits: Sequence[ModalFitResult],
         Standard deviation of each start's frequency over the diagram's orders [Hz].
     record_bin_hz : float
         Bin of the record spectrum the fits were made on, ``1/T`` [Hz].
+    reach_hz : sequence of float, optional
+        A further distance each fit may lie from its start [Hz] (``inf``: the rule is not
+        applied); default none.
     diagram_estimates : sequence of ModalFitResult or None, optional
         For each start, the diagram's own estimate (``ci_method="diagram"``, see
         :func:`diagram_estimate`), reported in place of a fit dropped by rule 1 or 2, with a
@@ -74,12 +79,16 @@ def screen_fits(peaks: Sequence[Peak], fits: Sequence[ModalFitResult],
         lo, hi = fit.ci95_hz
         band_width = fit.band_hz[1] - fit.band_hz[0]
         tol = max(record_bin_hz, 1.5 * peak.resolution_hz,
-                  3.0 * (spread_hz[k] if math.isfinite(spread_hz[k]) else 0.0))
+                  3.0 * (spread_hz[k] if math.isfinite(spread_hz[k]) else 0.0),
+                  0.0 if reach_hz is None else reach_hz[k])
         fallback = None if diagram_estimates is None else diagram_estimates[k]
         head = (f"start {peak.frequency_hz:.6g} Hz: whole-record fit dropped"
                 + (", the diagram's estimate reported instead (its interval is the scatter "
                    "over the diagram's orders, not a fit's)" if fallback is not None else ""))
-        if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo > band_width:
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            reason = (f"it has no 95 % interval (it ended at {fit.frequency_hz:.6g} Hz on a "
+                      "bound of its search): the data do not fix it there")
+        elif hi - lo > band_width:
             reason = (f"95 % interval {lo:.6g}-{hi:.6g} Hz wider than the {band_width:.4g} Hz "
                       "band it was fitted on: the data do not fix it there")
         elif abs(fit.frequency_hz - peak.frequency_hz) > tol:
