@@ -45,11 +45,9 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 GENERIC = frozenset({"flexarm.errors", "flexarm.validation", "flexarm.formatting",
                      "flexarm.tools", "flexarm._lazy", "flexarm._version", "flexarm.poles"})
 
-#: Cycles in modules other helpers of the layout change own; each entry is the set of modules
-#: of one strongly connected component. The integrator empties this list as they go: the test
-#: fails both on a cycle not listed and on a listed one that is gone.
-KNOWN_CYCLES_TO_REMOVE: list[frozenset[str]] = [
-]
+#: Cycles tolerated, each the set of modules of one strongly connected component: none. The
+#: test fails both on a cycle not listed and on a listed one that is gone.
+KNOWN_CYCLES_TO_REMOVE: list[frozenset[str]] = []
 
 
 # --- the static import graph -------------------------------------------------------------
@@ -301,3 +299,28 @@ def test_the_foreign_import_check_can_fail(tmp_path, line):
                       "pkg/inner/mod.py": "from pkg import util\nfrom .. import util\n" + line})
     assert foreign_imports(tmp_path, "pkg", "pkg.inner", frozenset({"pkg.util"})) == [
         f"pkg/inner/mod.py:{2 + line.count(chr(10))} imports pkg.arm"]
+
+
+# --- (d) the layers of docs/api.md: no module imports a layer above its own ------------------
+
+def test_no_module_imports_a_layer_above_its_own():
+    """``python .ci/layers.py --check``: the layers of docs/api.md (utilities, identification,
+    arm model, simulation, comparison, calibration/planning/shaping/studies, command line),
+    every module in one, none importing a higher one (the command line and the front door
+    excepted), no cycle."""
+    script = Path(__file__).resolve().parents[1] / ".ci" / "layers.py"
+    run = subprocess.run([sys.executable, str(script), "--check", str(SRC)],
+                         capture_output=True, text=True, timeout=60, check=False)
+    assert run.returncode == 0, run.stdout + run.stderr
+
+
+def test_the_layer_check_can_fail(tmp_path):
+    """A package whose identification imports the arm model is refused by the same script."""
+    _write(tmp_path, {"flexarm/__init__.py": "", "flexarm/identify/__init__.py":
+                      "from flexarm.modes import eigenfrequencies\n",
+                      "flexarm/modes.py": "def eigenfrequencies():\n    pass\n"})
+    script = Path(__file__).resolve().parents[1] / ".ci" / "layers.py"
+    run = subprocess.run([sys.executable, str(script), "--check", str(tmp_path)],
+                         capture_output=True, text=True, timeout=60, check=False)
+    assert run.returncode == 1
+    assert "upward import: flexarm.identify imports flexarm.modes" in run.stdout
