@@ -2,8 +2,7 @@
 
 1. The writer: a 10 h, 100 Hz simulated record (3.6 M rows, 3 columns) written with
    :func:`flexarm.identify.records.write_log` (the fast path), median of ``--repeat`` runs, in
-   rows/s of
-   wall and of CPU time (on a shared machine the CPU rate is the steadier figure), against
+   rows/s of wall and of CPU time (on a shared machine the CPU rate is the steadier figure), against
    the writer it replaced (pandas ``to_csv``, the same bytes: checked), run once.
 2. ``flexarm simulate --theta2 30 --duration 36000`` (10 h at 100 Hz, streamed to disk) and
    ``flexarm identify`` of that log, each as a fresh process, median of ``--repeat`` runs.

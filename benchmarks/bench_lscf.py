@@ -7,8 +7,7 @@ removed. Band 600-1000 Hz. Three answers, side by side:
 
 * flexarm's raw peaks (``flexarm.identify.pick_peaks``, the README command's peak step);
 * ``flexarm.identify.lscf.lscf``: diagram over polynomial orders 2-60 and the automatic selection,
-unit
-  weights (also shown with ``weights="coherence"``, which needs many averages to be reliable)
+  unit weights (also shown with ``weights="coherence"``, which needs many averages to be reliable)
   (no frequency given); also timed at orders 2-120, the range sdypy's ``pol_order_high=60``
   spans (it steps the polynomial order 2, 4, ..., 2 * 60);
 * sdypy-EMA's LSCF, ``pol_order_high=60``, band 600-1000 Hz, and ``select_closest_poles``

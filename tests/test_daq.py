@@ -1,5 +1,5 @@
-"""The DAQ-format readers (flexarm.identify.records.daq): the same record from every format, and
-clean refusals.
+"""The DAQ-format readers (flexarm.identify.records.daq): the same record from every format,
+and clean refusals.
 
 The files in tests/data/daq were written by tests/data/daq/make_files.py with each format's
 own library (npTDMS, pyuff, scipy.io, h5py); the expected samples are its closed-form

@@ -293,8 +293,7 @@ def signal_rows(system: Any, params: ArmParameters, signals: Sequence[str]
     -------
     (list of str, ndarray, ndarray)
         The log columns (:data:`flexarm.identify.records.SIGNAL_COLUMNS`, the elbow's with two
-        servos),
-        and their C and D rows.
+        servos), and their C and D rows.
 
     Notes
     -----

@@ -2,8 +2,7 @@
 
 :func:`run_frf` is what ``identify`` runs when its files hold FRFs instead of time records
 (:func:`flexarm.identify.records.is_frf_file`): every FRF is a channel (several files: their FRFs
-joined),
-identified with :func:`flexarm.identify.identify_frf`.
+joined), identified with :func:`flexarm.identify.identify_frf`.
 """
 
 from __future__ import annotations

@@ -109,8 +109,8 @@ def read_log_from_args(path: str | Path, args: argparse.Namespace) -> Log:
     Returns
     -------
     Log
-        As :func:`flexarm.identify.records.read_log` returns it; its ``notes`` are left to the
-        caller.
+        As :func:`flexarm.identify.records.read_log` returns it; its ``notes`` are left to
+        the caller.
 
     Raises
     ------

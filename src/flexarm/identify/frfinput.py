@@ -1,8 +1,8 @@
 """Identification of measured FRFs: peaks or p-LSCF poles, the modal fit, the mode shapes.
 
 The FRFs of a file (:func:`flexarm.identify.records.read_frf`: UFF data-set 58 FRFs, or FRF CSV
-files) are
-the data, not a record: there is no record spectrum to fit and no segment to average, so the
+files) are the data, not a record: there is no record spectrum to fit and no segment to average, so
+the
 modal fit is made on the FRFs themselves, one set of poles common to all of them and a residue
 per FRF (:func:`fit_modes_frf`). :func:`identify_frf` runs what ``flexarm identify`` runs on
 such a file.

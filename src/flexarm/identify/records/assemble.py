@@ -121,8 +121,8 @@ def build_log(path: Path, names: list[str],
               unit_names: Sequence[str] | None = None,
               channels: Sequence[str] | None = None) -> Log:
     """The checks and the :class:`Log` shared by :func:`read_log` and the other formats'
-    readers (:mod:`flexarm.identify.records.daq`): column mapping, units, values, time and sample
-    rate.
+    readers (:mod:`flexarm.identify.records.daq`): column mapping, units, values, time and
+    sample rate.
 
     ``names`` are the channels' names as the file has them; ``read_values(used)`` gives the
     used channels (indices into ``names``) as float64 of shape (n, len(used)). Messages name

@@ -547,8 +547,7 @@ def read_tdms(path: str | Path, *, columns: Mapping[str, str] | None = None,
         The ``.tdms`` file.
     columns, ignore_columns, accel_unit, time_unit, sample_rate_hz : optional
         As in :func:`flexarm.identify.records.read_log`, with TDMS channel names (``group/channel``
-        when
-        the file has several groups) for column names.
+        when the file has several groups) for column names.
     time_tolerance, gap_factor, min_samples, channels : optional
         As in :func:`flexarm.identify.records.read_log`.
 
@@ -595,8 +594,7 @@ def read_uff(path: str | Path, *, columns: Mapping[str, str] | None = None,
         The ``.uff`` or ``.unv`` file.
     columns, ignore_columns, accel_unit, time_unit, sample_rate_hz : optional
         As in :func:`flexarm.identify.records.read_log`, with each data-set's ``id1`` line as its
-        name.
-    time_tolerance, gap_factor, min_samples, channels : optional
+    name. time_tolerance, gap_factor, min_samples, channels : optional
         As in :func:`flexarm.identify.records.read_log`.
 
     Returns
