@@ -193,8 +193,11 @@ def test_cli_identify_compares_with_the_n_link_closed_loop(tmp_path, capsys):
         "simulate", "--params", str(ONE_LINK), "--theta2", "0", "--kp", "2",
         "--duration", "120", "--sample-rate", "200", "--band", "0:60", "--seed", "2",
         "--out", str(out), "--sensor", "root_strain=link1:0.01:strain", "--n-modes", "5"])
+    # the 2 most prominent peaks: among the 2 lowest of this 120 s record is a maximum at
+    # 51.5 Hz that is no mode (its fit ends on mode 3 and is dropped with a note)
     found = _cli_json(capsys, ["identify", str(out), "--params", str(ONE_LINK), "--output",
-                               "root_strain", "--n-peaks", "2", "--band", "10:70"])
+                               "root_strain", "--n-peaks", "2", "--select", "prominent",
+                               "--band", "10:70"])
     modes = found["comparison"]["modes"]
     # clamped column: Blevins' cantilever, f_i = (beta_i L)^2 / (2 pi) sqrt(EI / (mu L^4))
     # (the hub offset does not enter: the clamp holds the beam's root)
