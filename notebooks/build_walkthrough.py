@@ -221,7 +221,7 @@ with tempfile.TemporaryDirectory() as folder:
     log_path = experiment.to_log(Path(folder) / f"sim_{THETA_EXPERIMENT_DEG:.0f}deg.csv")
     log = read_log(log_path)
 print(f"{log.n_samples} samples at {log.sample_rate_hz:g} Hz, "
-      f"elbow angle {log.elbow_angle_deg:g} deg (from the header)")
+      f"elbow angle {log.theta2_deg:g} deg (from the header)")
 
 identification = identify_log(log, resolution_hz=0.049, n_peaks=3)
 est = identification.estimate

@@ -414,13 +414,13 @@ def test_table_from_identifications():
     from types import SimpleNamespace
 
     fit = SimpleNamespace(frequency_hz=0.8, frequency_std_hz=1e-3)
-    ident = SimpleNamespace(source="a.csv", elbow_angle_deg=30.0, fits=[fit])
+    ident = SimpleNamespace(source="a.csv", theta2_deg=30.0, fits=[fit])
     table = frequency_table_from_identifications([ident], kp=[8.7])
     assert table.iloc[0]["theta2_deg"] == 30.0 and table.iloc[0]["kp_v_per_rad"] == 8.7
     assert table["mode"].isna().all()
     with pytest.raises(IdentificationError, match=r"b\.csv: no elbow_angle_deg"):
         frequency_table_from_identifications(
-            [SimpleNamespace(source="b.csv", elbow_angle_deg=None, fits=[fit])])
+            [SimpleNamespace(source="b.csv", theta2_deg=None, fits=[fit])])
 
 
 # --- sensitivity ------------------------------------------------------------------------------
@@ -515,7 +515,7 @@ def test_a_resonance_without_a_standard_error_is_left_out_with_a_note():
     from flexarm.errors import IdentificationError
 
     fit = SimpleNamespace
-    ident = SimpleNamespace(source="rig.csv", elbow_angle_deg=30.0,
+    ident = SimpleNamespace(source="rig.csv", theta2_deg=30.0,
                             fits=[fit(frequency_hz=0.855, frequency_std_hz=2e-6),
                                   fit(frequency_hz=1.93, frequency_std_hz=math.nan),
                                   fit(frequency_hz=4.48, frequency_std_hz=5e-6)])
@@ -523,7 +523,7 @@ def test_a_resonance_without_a_standard_error_is_left_out_with_a_note():
     assert list(table["frequency_hz"]) == [0.855, 4.48]
     assert len(table.attrs["notes"]) == 1 and "1.93 Hz has no standard error" in \
         table.attrs["notes"][0]
-    alone = SimpleNamespace(source="rig.csv", elbow_angle_deg=30.0,
+    alone = SimpleNamespace(source="rig.csv", theta2_deg=30.0,
                             fits=[fit(frequency_hz=1.93, frequency_std_hz=math.nan)])
     with pytest.raises(IdentificationError, match=r"1\.93 Hz has no standard error"):
         frequency_table_from_identifications([alone])

@@ -506,7 +506,7 @@ def test_an_nptdms_record_beside_a_stale_index_is_read_from_the_file(case_folder
                                     scratch).stdout)
     out = strict_json(_run_ok(["identify", "rec.tdms", "--format", "json"], work,
                               scratch).stdout)
-    assert out["elbow_angle_deg"] == 30.0
+    assert out["theta2_deg"] == 30.0
     assert out["resolution_hz"] == reference["resolution_hz"]  # 100 Hz, not 50 Hz
     assert any("rec.tdms_index beside the file was not used" in n for n in out["notes"])
     # the same samples as the CSV log: the same fit (CSV cells round-trip exactly)

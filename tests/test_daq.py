@@ -71,7 +71,7 @@ def test_every_format_gives_the_generated_record(name):
                                   "hammer.h5"])
 def test_metadata_from_properties_attributes_and_variables(name):
     log = daq.read_measurement(DATA / name, columns=FILES[name][0])
-    assert log.elbow_angle_deg == make_files.ELBOW_ANGLE_DEG
+    assert log.theta2_deg == make_files.ELBOW_ANGLE_DEG
 
 
 def test_units_stated_by_the_file():

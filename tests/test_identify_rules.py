@@ -228,7 +228,7 @@ def test_an_experiment_is_identified_in_memory_as_its_log_file(tmp_path):
     assert [f.frequency_hz for f in in_memory.fits] == pytest.approx(
         [f.frequency_hz for f in from_file.fits], rel=1e-12)
     assert len(in_memory.fits) == len(from_file.fits) >= 2
-    assert in_memory.elbow_angle_deg == 30.0
+    assert in_memory.theta2_deg == 30.0
 
 
 def test_a_two_input_experiment_takes_the_two_input_path():

@@ -66,7 +66,7 @@ def test_rig_is_converged_and_symmetric():
 def test_rig_log_has_no_gain_and_no_anti_alias_line(rig_logs):
     log = read_log(rig_logs[30.0][0])
     assert "kp_v_per_rad" not in log.metadata and "anti_alias" not in log.metadata
-    assert log.elbow_angle_deg == 30.0 and log.sample_rate_hz == pytest.approx(100.0)
+    assert log.theta2_deg == 30.0 and log.sample_rate_hz == pytest.approx(100.0)
 
 
 AUTOMATIC = {"ssi": {"method": "ssi"},

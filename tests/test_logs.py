@@ -37,7 +37,7 @@ def test_write_read_round_trip_is_bit_exact(tmp_path):
     np.testing.assert_array_equal(log.voltage_v, v)
     np.testing.assert_array_equal(log.time_s, t)
     assert log.metadata == meta
-    assert log.elbow_angle_deg == 45.0
+    assert log.theta2_deg == 45.0
     # sample_rate_hz = (n-1)/(t_last - t_0): exact up to float rounding of t, hence rel 1e-12.
     assert log.sample_rate_hz == pytest.approx(100.0, rel=1e-12)
     assert log.jitter < 1e-9  # float rounding of i/sample_rate_hz only

@@ -18,7 +18,7 @@ import pytest
 from flexarm.errors import IdentificationError, ParameterError
 from flexarm.identify import lscf as lscf_module
 from flexarm.identify.lscf import lscf, lscf_diagram, lscf_poles
-from flexarm.identify.shapes import mac, modal_residues
+from flexarm.identify.shapes import ModeShapes, mac, modal_residues
 from flexarm.identify.stabilisation import select_poles
 
 F_N = np.array([40.0, 80.0, 80.8, 120.0, 135.0, 400.0])            # [Hz]
@@ -225,11 +225,11 @@ def test_model_support_adds_nothing_where_the_model_is_wrong(forty_db_results, h
     for seed, res in enumerate(forty_db_results):
         picked = select_poles(res.diagram, expected_hz=expected, model_support=1.0)
         assert [p.frequency_hz for p in picked] == [p.frequency_hz for p in res.poles], seed
-        assert [p.model_mode for p in picked] == [0, 1, 2, 3, 4], seed
+        assert [p.model_mode for p in picked] == [1, 2, 3, 4, 5], seed
         assert all(p.support == "data" for p in picked)
         # accepting any candidate puts poles in the fake intervals: the control is not empty
         loose = select_poles(res.diagram, expected_hz=expected, model_support=1e-9)
-        candidates += sum(p.support == "model" and p.model_mode >= 5 for p in loose)
+        candidates += sum(p.support == "model" and p.model_mode >= 6 for p in loose)
     assert candidates >= 10, candidates      # measured 18 (1 bin) and 60 (10 bins)
 
 
@@ -240,14 +240,14 @@ def test_model_support_selects_a_predicted_mode_the_count_misses():
     d = lscf_diagram(FREQ, H, ORDERS, band=BAND)
     expected = np.column_stack([F_N[IN_BAND], F_N[IN_BAND] - 0.5, F_N[IN_BAND] + 0.5])
     strict = select_poles(d, min_fraction=0.95, expected_hz=expected)
-    missing = set(range(5)) - {p.model_mode for p in strict}
+    missing = set(range(1, 6)) - {p.model_mode for p in strict}
     assert missing, "the count no longer misses a mode: pick a stricter fraction"
     picked = select_poles(d, min_fraction=0.95, expected_hz=expected, model_support=0.1)
-    assert sorted(p.model_mode for p in picked) == [0, 1, 2, 3, 4]
+    assert sorted(p.model_mode for p in picked) == [1, 2, 3, 4, 5]
     for p in picked:
         assert p.support == ("model" if p.model_mode in missing else "data")
         # noise-free: the median of the interval's poles is the true pole to 1e-6
-        assert p.frequency_hz == pytest.approx(F_N[p.model_mode], rel=1e-6)
+        assert p.frequency_hz == pytest.approx(F_N[p.model_mode - 1], rel=1e-6)
     assert picked[0].to_dataframe()["support"].iloc[0] in ("data", "model")
 
 
@@ -267,17 +267,23 @@ def test_two_close_modes_are_not_merged_with_a_wide_cut(noise_free_diagram):
 
 
 def test_expected_modes_found_and_not_found():
-    expected = np.array([[40.5, 39.0, 42.0],       # 0: found (40 Hz)
-                         [60.0, 58.0, 62.0],       # 1: no mode there -> not found
-                         [81.0, 79.5, 82.5],       # 2: holds both 80 and 80.8 Hz
-                         [121.0, 118.0, 124.0],    # 3: found
-                         [300.0, 290.0, 310.0]])   # 4: outside the band: neither
+    # model modes are numbered from 1 (row model_mode - 1 of expected_hz)
+    expected = np.array([[40.5, 39.0, 42.0],       # mode 1: found (40 Hz)
+                         [60.0, 58.0, 62.0],       # mode 2: no mode there -> not found
+                         [81.0, 79.5, 82.5],       # mode 3: holds both 80 and 80.8 Hz
+                         [121.0, 118.0, 124.0],    # mode 4: found
+                         [300.0, 290.0, 310.0]])   # mode 5: outside the band: neither
     res = lscf(FREQ, H, ORDERS, band=BAND, expected_hz=expected)
-    assert [p.model_mode for p in res.poles] == [0, 2, 2, 3, None]
-    assert res.not_found == (1,)
+    assert [p.model_mode for p in res.poles] == [1, 3, 3, 4, None]
+    assert res.not_found == (2,)
     table = res.to_dataframe()
     assert list(table["kind"]) == ["selected"] * 5 + ["not found"]
+    assert table["model_mode"].tolist()[:4] == [1, 3, 3, 4]
+    assert table["model_mode"].iloc[-1] == 2
+    assert table["model_frequency_hz"].tolist()[:4] == [40.5, 81.0, 81.0, 121.0]
     assert table["model_frequency_hz"].iloc[-1] == 60.0
+    long = res.to_long_dataframe()
+    assert long.loc[long["kind"] == "selected", "model_mode"].tolist()[:4] == [1, 3, 3, 4]
 
 
 def test_single_output_default_rule():
@@ -423,6 +429,11 @@ def test_tables_of_the_result_types():
     fit = modal_residues(FREQ, H, true_poles()[IN_BAND], band=BAND)
     table = fit.to_dataframe()
     assert len(table) == 5 * 3 * 2
+    assert sorted(set(table["mode"])) == [1, 2, 3, 4, 5]     # numbered from 1
+    assert table.loc[table["mode"] == 2, "frequency_hz"].iloc[0] == pytest.approx(F_N[1])
+    shapes = ModeShapes.from_poles(fit.pole, fit.mode_shape).to_dataframe()
+    assert sorted(set(shapes["mode"])) == [1, 2, 3, 4, 5]
+    assert shapes.loc[shapes["mode"] == 5, "frequency_hz"].iloc[0] == pytest.approx(F_N[4])
     assert table["frequency_hz"].iloc[0] == pytest.approx(F_N[0])
     picked = select_poles(lscf_diagram(FREQ, H, ORDERS, band=BAND))
     assert picked[0].to_dataframe()["frequency_hz"].iloc[0] == pytest.approx(F_N[0], rel=1e-6)

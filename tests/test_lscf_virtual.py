@@ -145,7 +145,7 @@ def _fit(theta2_deg: float, seed: int, resolution_hz: float):
 
 def _check_selection(theta2_deg: float, seed: int, resolution_hz: float,
                      rule: tuple = ()) -> set[int]:
-    """No spurious pole; each selected pole near its mode. Returns the modes found."""
+    """No spurious pole; each selected pole near its mode. Returns the modes found (from 1)."""
     result, bin_hz = _lscf(theta2_deg, seed, resolution_hz, rule)
     f = _truth(theta2_deg)
     in_band = [p for p in result.poles if 0.1 <= p.frequency_hz <= 6.0]
@@ -157,8 +157,8 @@ def _check_selection(theta2_deg: float, seed: int, resolution_hz: float,
         # interval (one bin either side): held to that interval (measured at most 0.72 bin)
         tolerance = MODEL_SUPPORTED_TOLERANCE_BINS if p.support == "model" else \
             SELECTED_TOLERANCE_BINS
-        assert abs(p.frequency_hz - f[p.model_mode]) <= tolerance * bin_hz
-    assert set(modes) | set(result.not_found) == {0, 1, 2}
+        assert abs(p.frequency_hz - f[p.model_mode - 1]) <= tolerance * bin_hz
+    assert set(modes) | set(result.not_found) == {1, 2, 3}
     return set(modes)
 
 
@@ -180,7 +180,7 @@ def test_selection_has_no_spurious_pole(resolution_hz):
     for theta2_deg in FEW_ANGLES:
         for seed in FEW_SEEDS:
             for mode in _check_selection(theta2_deg, seed, resolution_hz):
-                found[mode] += 1
+                found[mode - 1] += 1
     assert np.all(found >= FOUND_FLOOR[resolution_hz]), found
 
 
@@ -190,7 +190,7 @@ def test_contribution_rule_selects_mode_1_at_0049_hz(resolution_hz):
     for theta2_deg in FEW_ANGLES:
         for seed in FEW_SEEDS:
             for mode in _check_selection(theta2_deg, seed, resolution_hz, CONTRIBUTION_RULE):
-                found[mode] += 1
+                found[mode - 1] += 1
             result, _ = _lscf(theta2_deg, seed, resolution_hz, CONTRIBUTION_RULE)
             assert all(p.contribution >= 0.5 for p in result.poles)
     assert np.all(found >= CONTRIBUTION_FLOOR[resolution_hz]), found
@@ -206,7 +206,7 @@ def test_model_support_selects_modes_1_to_3_in_every_log(resolution_hz):
     for theta2_deg in FEW_ANGLES:
         for seed in FEW_SEEDS:
             for mode in _check_selection(theta2_deg, seed, resolution_hz, MODEL_RULE):
-                found[mode] += 1
+                found[mode - 1] += 1
             result, _ = _lscf(theta2_deg, seed, resolution_hz, MODEL_RULE)
             data_only, _ = _lscf(theta2_deg, seed, resolution_hz)
             # the rule only adds: every pole the data select is still there, as it was
@@ -214,7 +214,7 @@ def test_model_support_selects_modes_1_to_3_in_every_log(resolution_hz):
                 [p.frequency_hz for p in data_only.poles]
             for p in result.poles:
                 if p.support == "model":
-                    by_model[p.model_mode] += 1
+                    by_model[p.model_mode - 1] += 1
                     assert p.contribution >= 1.0 and p.n_orders >= 1
                     assert 0 <= p.n_stable_orders <= p.n_orders
                     assert p.model_mode in data_only.not_found
@@ -236,10 +236,10 @@ def test_model_support_negative_control_fake_model_modes(resolution_hz):
             result, _ = _lscf(theta2_deg, seed, resolution_hz, MODEL_RULE, FAKE_HZ)
             reference, _ = _lscf(theta2_deg, seed, resolution_hz, MODEL_RULE)
             assert [p.model_mode for p in result.poles if p.model_mode is not None
-                    and p.model_mode >= 3] == [], (theta2_deg, seed)
+                    and p.model_mode >= 4] == [], (theta2_deg, seed)
             assert [p.frequency_hz for p in result.poles] == \
                 [p.frequency_hz for p in reference.poles]
-            assert set(result.not_found) == {3, 4, 5}
+            assert set(result.not_found) == {4, 5, 6}
 
 
 @pytest.mark.parametrize("resolution_hz", RESOLUTIONS_HZ, ids=RES_IDS)
@@ -286,7 +286,7 @@ def test_model_supported_selection_through_identify_over_24_logs(resolution_hz):
                               method=LSCFOptions(model_hz=truth))
             bin_hz = result.estimate.resolution_hz
             poles = [p for p in result.lscf.poles if 0.1 <= p.frequency_hz <= 6.0]
-            assert sorted(p.model_mode for p in poles) == [0, 1, 2], (theta2_deg, seed)
+            assert sorted(p.model_mode for p in poles) == [1, 2, 3], (theta2_deg, seed)
             assert not any("not selected" in n for n in result.notes)
             assert len(result.fits) == 3
             got = np.array([x.frequency_hz for x in result.fits])
@@ -359,12 +359,12 @@ def test_identify_method_lscf_is_the_same_pipeline(resolution_hz):
                                              model_hz=truth, seed_from_model=seed))
         assert [p.frequency_hz for p in result.lscf.poles] == pytest.approx(
             [p.frequency_hz for p in reference.poles], rel=1e-12)
-        missing = [f"model mode {j + 1} at {truth[j]:.4f} Hz not selected by the diagram"
+        missing = [f"model mode {j} at {truth[j - 1]:.4f} Hz not selected by the diagram"
                    for j in reference.not_found]
         assert [n for n in result.notes if "not selected" in n and
                 any(n.startswith(m) for m in missing)] == [n for n in result.notes
                                                            if "not selected" in n]
-        supported = [f"model mode {p.model_mode + 1} at {truth[p.model_mode]:.4f} Hz selected "
+        supported = [f"model mode {p.model_mode} at {truth[p.model_mode - 1]:.4f} Hz selected "
                      "with the model's support" for p in reference.poles if p.support == "model"]
         assert [n for n in result.notes if "model's support" in n and
                 any(n.startswith(m) for m in supported)] == [n for n in result.notes
@@ -374,5 +374,5 @@ def test_identify_method_lscf_is_the_same_pipeline(resolution_hz):
                                                             else set())
         assert len(result.fits) == len(fitted)
         got = np.array([f.frequency_hz for f in result.fits])
-        want = truth[sorted(fitted)]
+        want = truth[[m - 1 for m in sorted(fitted)]]
         assert np.all(np.abs(got - want) < FIT_TOLERANCE_BINS * bin_hz), (got, want)

@@ -94,7 +94,7 @@ def test_identified_rows_recomputed_from_the_logs(run):
     assert rows, "the virtual experiment identified nothing"
     for r in rows[:3]:
         log = read_log(out / "logs" / r["source"])
-        assert log.elbow_angle_deg == float(r["theta2_deg"])
+        assert log.theta2_deg == float(r["theta2_deg"])
         ident = identify_log(log, resolution_hz=float(r["requested_resolution_hz"]), n_peaks=3,
                              band=figure3.QUICK.band_hz)
         peaks = [p.frequency_hz for p in ident.peaks]

@@ -508,14 +508,14 @@ def test_header_says_how_the_log_was_made(params, tmp_path):
 ], ids=["30deg", "negative", "rounded-12-digits", "given-degrees"])
 def test_header_angle_for_display(params, modes0, theta2, given, line):
     exp = simulate_experiment(params, theta2, KP, 0.1, 100.0, modes=modes0,
-                              elbow_angle_deg=given)
+                              theta2_deg=given)
     assert line + "\n" in metadata_lines(exp.metadata, Path("x"))
 
 
 def test_given_degrees_must_be_theta2(params, modes0):
-    with pytest.raises(ModelError, match=r"elbow_angle_deg = 31\.0 is not theta2"):
+    with pytest.raises(ModelError, match=r"theta2_deg = 31\.0 is not theta2"):
         simulate_experiment(params, math.radians(30.0), KP, 0.1, 100.0, modes=modes0,
-                            elbow_angle_deg=31.0)
+                            theta2_deg=31.0)
 
 
 def test_log_that_does_not_fit_on_the_disk_is_refused(params, tmp_path, monkeypatch):

@@ -232,7 +232,7 @@ def simulate_move(params: ArmParameters, theta2: float, kp: float, move_rad: flo
                   shaper: Shaper | None = None, *, duration_s: float | None = None,
                   sample_rate_hz: float = 100.0, kp2: float | None = None, n_modes: int = 8,
                   damping_ratio: float = 0.0, modes: ModalModel | None = None,
-                  elbow_angle_deg: float | None = None, accel_noise_rms: float = 0.0,
+                  theta2_deg: float | None = None, accel_noise_rms: float = 0.0,
                   seed: int | None = None) -> MoveResponse:
     """A shaped (or unshaped) step of the shoulder's reference angle, simulated exactly.
 
@@ -263,7 +263,7 @@ def simulate_move(params: ArmParameters, theta2: float, kp: float, move_rad: flo
     modes : ModalModel, optional
         Modes to use instead of the exact ones (e.g. :func:`flexarm.fem.fe_modes` with the
         shoulder free), as in :func:`flexarm.statespace.closed_loop`.
-    elbow_angle_deg : float, optional
+    theta2_deg : float, optional
         The elbow angle as the caller wrote it, for the header [deg].
     accel_noise_rms : float
         RMS of white Gaussian accelerometer noise added to ``tip_accel_m_s2`` as logged
@@ -295,7 +295,7 @@ def simulate_move(params: ArmParameters, theta2: float, kp: float, move_rad: flo
     return simulate_moves(params, theta2, kp, move_rad, [shaper], duration_s=duration_s,
                           sample_rate_hz=sample_rate_hz, kp2=kp2, n_modes=n_modes,
                           damping_ratio=damping_ratio, modes=modes,
-                          elbow_angle_deg=elbow_angle_deg, accel_noise_rms=accel_noise_rms,
+                          theta2_deg=theta2_deg, accel_noise_rms=accel_noise_rms,
                           seed=seed)[0]
 
 
@@ -304,7 +304,7 @@ def simulate_moves(params: ArmParameters, theta2: float, kp: float, move_rad: fl
                    sample_rate_hz: float = 100.0, kp2: float | None = None,
                    n_modes: int = 8, damping_ratio: float = 0.0,
                    modes: ModalModel | None = None,
-                   elbow_angle_deg: float | None = None, accel_noise_rms: float = 0.0,
+                   theta2_deg: float | None = None, accel_noise_rms: float = 0.0,
                    seed: int | None = None) -> tuple[MoveResponse, ...]:
     """:func:`simulate_move` for several shapers on one closed loop (built once).
 
@@ -318,7 +318,7 @@ def simulate_moves(params: ArmParameters, theta2: float, kp: float, move_rad: fl
         Record length [s], the same for all; default the longest shaper's end, the
         settling time and 20 s. Every move's residual window, and the unshaped move's it is
         compared with, has the length the longest shaper leaves.
-    sample_rate_hz, kp2, n_modes, damping_ratio, modes, elbow_angle_deg
+    sample_rate_hz, kp2, n_modes, damping_ratio, modes, theta2_deg
         As in :func:`simulate_move`.
     accel_noise_rms, seed
         As in :func:`simulate_move`; each move's noise is drawn from its own stream of the
@@ -387,7 +387,7 @@ def simulate_moves(params: ArmParameters, theta2: float, kp: float, move_rad: fl
             command_end_s=shaper.duration_s, settle_s=settle, window_s=(start, start + length),
             residual=residual, unshaped_residual=reference, ratio=ratio,
             metadata={**_header(params, theta2, kp, kp2, move, shaper, rate, n_modes,
-                                damping_ratio, elbow_angle_deg),
+                                damping_ratio, theta2_deg),
                       "accel_noise_rms_m_s2": noise,
                       "seed": "none" if seed is None else int(seed)}))
     return tuple(out)
@@ -420,10 +420,10 @@ def _residuals(y: np.ndarray, time: np.ndarray, start: float, length: float) -> 
 
 
 def _header(params, theta2, kp, kp2, move, shaper, rate, n_modes, damping_ratio,
-            elbow_angle_deg) -> dict[str, Any]:
+            theta2_deg) -> dict[str, Any]:
     return {
-        "elbow_angle_deg": (f"{math.degrees(theta2):.12g}" if elbow_angle_deg is None
-                            else f"{elbow_angle_deg:g}"),
+        "elbow_angle_deg": (f"{math.degrees(theta2):.12g}" if theta2_deg is None
+                            else f"{theta2_deg:g}"),
         "sample_rate_hz": rate, "kp_v_per_rad": float(kp),
         **({} if kp2 is None else {"kp2_v_per_rad": float(kp2)}),
         "move_deg": f"{math.degrees(move):.12g}", "shaper": shaper.kind,

@@ -233,7 +233,7 @@ def frequency_table_from_identifications(
         Shoulder servo gain of each identification [V/rad]; None for a clamped shoulder.
         Default: None for all.
     theta2_deg : sequence of float, optional
-        Elbow angle of each [deg]; default each identification's ``elbow_angle_deg``.
+        Elbow angle of each [deg]; default each identification's ``theta2_deg``.
 
     Returns
     -------
@@ -258,7 +258,7 @@ def frequency_table_from_identifications(
     >>> data = simulate_experiment(default_parameters(), math.radians(30), duration_s=60.0,
     ...                            seed=1).data
     >>> ident = identify(data["voltage_v"], data["tip_accel_m_s2"], 100.0, resolution_hz=0.098,
-    ...                  n_peaks=2, elbow_angle_deg=30.0)
+    ...                  n_peaks=2, theta2_deg=30.0)
     >>> table = frequency_table_from_identifications([ident], kp=[8.7])
     >>> table[["theta2_deg", "kp_v_per_rad", "mode", "frequency_hz"]].round(3)
        theta2_deg  kp_v_per_rad  mode  frequency_hz
@@ -272,7 +272,7 @@ def frequency_table_from_identifications(
     rows, dropped = [], []
     for i, ident in enumerate(identifications):
         name = ident.source or f"identification {i + 1}"
-        angle = ident.elbow_angle_deg if theta2_deg is None else theta2_deg[i]
+        angle = ident.theta2_deg if theta2_deg is None else theta2_deg[i]
         if angle is None:
             raise IdentificationError(f"{name}: no elbow_angle_deg (in the log header or given)")
         if not ident.fits:

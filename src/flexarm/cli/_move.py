@@ -86,7 +86,7 @@ def run_move(args: argparse.Namespace) -> int:
     move = simulate_move(params, theta2, args.kp, math.radians(args.move), shaper,
                          duration_s=args.duration, sample_rate_hz=args.sample_rate,
                          kp2=args.kp2, n_modes=args.n_modes,
-                         damping_ratio=args.damping_ratio, elbow_angle_deg=args.theta2,
+                         damping_ratio=args.damping_ratio, theta2_deg=args.theta2,
                          accel_noise_rms=args.accel_noise, seed=args.seed)
     path = move.to_log(args.out)
     summary = {"path": str(path), "samples": int(move.time_s.size), **move.summary(),

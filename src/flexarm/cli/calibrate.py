@@ -189,7 +189,7 @@ def read_inputs(paths: list[Path], args: argparse.Namespace, say) -> tuple[objec
             detail = str(exc).removeprefix(f"{path}:").strip()
             raise LogFormatError(f"{path}: neither a frequency table (a header "
                                  f"{','.join(TABLE_COLUMNS)}) nor a log: {detail}") from None
-        if log.elbow_angle_deg is None:
+        if log.theta2_deg is None:
             raise LogFormatError(f"{path}: no elbow_angle_deg in the header; calibration "
                                  "needs each log's elbow angle")
         notes += [f"{path.name}: {note}" for note in log.notes]

@@ -604,7 +604,7 @@ def run(args: argparse.Namespace) -> int:
     logs, channels, responses = resolve_channels(logs, args, params)
     log = logs[0]
     several = responses is not None and len(log.channels) > 1
-    theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
+    theta2_deg = args.theta2 if args.theta2 is not None else log.theta2_deg
     kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
     kp2 = args.kp2 if args.kp2 is not None else log.metadata.get("kp2_v_per_rad")
     lines = (_model_lines(args.params, theta2_deg, kp, log.metadata, kp2)

@@ -125,7 +125,7 @@ def _from_logs(args) -> list[dict]:
     for path in args.from_log:
         log = read_log_from_args(path, args)
         ident = identify_log(log, resolution_hz=args.resolution, n_peaks=need)
-        if ident.elbow_angle_deg is None:
+        if ident.theta2_deg is None:
             raise IdentificationError(f"{path}: no elbow_angle_deg in the header; the "
                                       "shaper's angle must be known")
         fits = sorted(ident.fits, key=lambda fit: fit.frequency_hz)
@@ -147,7 +147,7 @@ def _from_logs(args) -> list[dict]:
                   for m, b in zip(args.modes, bound, strict=True) if not np.isfinite(b)]
         progress(f"flexarm shape: {path}: " + ", ".join(
             f"{fi:.4f} Hz (zeta {zi:.4f})" for fi, zi in zip(f, z, strict=True)))
-        rows.append({"theta2_deg": display_number(float(ident.elbow_angle_deg)),
+        rows.append({"theta2_deg": display_number(float(ident.theta2_deg)),
                      "source": str(path), "shaper": shaper,
                      "sensitivity": sensitivity(shaper, ERRORS),
                      "guaranteed": {"frequency_hz": f, "std_hz": sf, "damping_ratio": z,

@@ -239,7 +239,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed, n_modes=args.n_modes, internal_rate_hz=internal_rate,
             noise_rms_v=args.noise_rms, band_hz=args.band, accel_noise_rms=args.accel_noise,
             quantisation_lsb=args.lsb, damping_ratio=args.damping_ratio, progress=report,
-            elbow_angle_deg=args.theta2, kp2=args.kp2, excite=excite, out=out,
+            theta2_deg=args.theta2, kp2=args.kp2, excite=excite, out=out,
             servo_rate_hz=args.servo_rate, sensors=sensors, signals=sorted(set(args.record)))
     except ModelError as error:
         # The two-servo model's refusal of the gain names the API's field; name the option.

@@ -159,7 +159,7 @@ def read_user_logs(logs_dir: str | Path, settings: Figure3Settings) -> list[User
             raise
         except OSError as exc:
             raise LogFormatError(f"{path}: cannot read: {os_error_message(exc)}") from None
-        if log.elbow_angle_deg is None:
+        if log.theta2_deg is None:
             raise LogFormatError(f"{path}: no elbow_angle_deg in the header; "
                                  "the overlay needs each log's elbow angle")
         kp = _header_number(log, "kp_v_per_rad", float)
@@ -275,14 +275,14 @@ def run(params: ArmParameters, settings: Figure3Settings, out_dir: Path, *,
 def _user_log_rows(params: ArmParameters, settings: Figure3Settings, user: UserLog,
                    progress: Progress) -> list[dict]:
     """Rows of one user log, compared with the closed loop of its own K_P and model size."""
-    th = math.radians(user.log.elbow_angle_deg)
+    th = math.radians(user.log.theta2_deg)
     ex = eigenfrequencies(params, th, settings.n_modes).frequency_hz[0]
     cl = _closed_loop_modes(params, th, replace(settings, kp=user.kp,
                                                 n_model_modes=user.n_model_modes))
     rows = []
     for res in settings.resolutions_hz:
         ident = _identify(user.log, res, settings, progress)
-        for row in _rows(ident, res, user.log.elbow_angle_deg, ex, cl, user.path.name):
+        for row in _rows(ident, res, user.log.theta2_deg, ex, cl, user.path.name):
             rows.append({**row, "closed_loop_kp_v_per_rad": user.kp,
                          "closed_loop_model_modes": user.n_model_modes,
                          "closed_loop_from": user.model_source})

@@ -430,12 +430,12 @@ def check_same_configuration(logs: Sequence[Log]) -> None:
             count = {True: "one input", False: "two inputs"}
             what = (f"{count[log.voltage2_v is None]}, {first.source} "
                     f"{count[first.voltage2_v is None]}")
-        elif (log.elbow_angle_deg is None) != (first.elbow_angle_deg is None) or (
-                log.elbow_angle_deg is not None
-                and not math.isclose(log.elbow_angle_deg, first.elbow_angle_deg,
+        elif (log.theta2_deg is None) != (first.theta2_deg is None) or (
+                log.theta2_deg is not None
+                and not math.isclose(log.theta2_deg, first.theta2_deg,
                                      rel_tol=0.0, abs_tol=1e-9)):
-            what = (f"header elbow angle {log.elbow_angle_deg} deg, {first.source} "
-                    f"{first.elbow_angle_deg} deg")
+            what = (f"header elbow angle {log.theta2_deg} deg, {first.source} "
+                    f"{first.theta2_deg} deg")
         else:
             continue
         raise LogFormatError(f"{log.source}: not the configuration of {first.source}: {what}; "
@@ -872,7 +872,7 @@ def identify_campaign(records: Sequence[Log], *, resolution_hz: float | None = N
                   else anti_alias_from_metadata(first.metadata))
     peak_rule = dict(min_coherence=min_coherence, select=select, prominence=prominence)
     carried = dict(output_name=output_name, source=source,
-                   elbow_angle_deg=first.elbow_angle_deg)
+                   theta2_deg=first.theta2_deg)
     try:  # the identification's refusals name the record and how its rate was found
         if method_name in ("lscf", "ssi"):
             identification = identify_log(

@@ -81,7 +81,7 @@ class Identification:
     peaks: list[Peak]
     fits: list[ModalFitResult]
     source: str | None = None
-    elbow_angle_deg: float | None = None
+    theta2_deg: float | None = None
     input_name: str = "voltage_v"
     output_name: str = "tip_accel_m_s2"
     notes: tuple[str, ...] = ()
@@ -169,7 +169,7 @@ class Identification:
             "nperseg": est.nperseg,
             "n_averages": est.n_averages,
             "n_records": est.n_records,
-            "elbow_angle_deg": self.elbow_angle_deg,
+            "theta2_deg": self.theta2_deg,
             "peaks": [{"frequency_hz": p.frequency_hz, "magnitude": p.magnitude,
                        "coherence": p.coherence, "resolution_hz": p.resolution_hz,
                        "picked_on": p.picked_on}
@@ -199,10 +199,10 @@ def _lscf_dict(result: LSCFResult) -> dict[str, object]:
     d = result.diagram
     expected = result.expected_hz
 
-    def model(j: int | None) -> dict[str, object]:
-        if j is None or expected is None:
+    def model(mode: int | None) -> dict[str, object]:
+        if mode is None or expected is None:
             return {"model_mode": None, "model_frequency_hz": None}
-        return {"model_mode": j + 1, "model_frequency_hz": float(expected[j, 0])}
+        return {"model_mode": mode, "model_frequency_hz": float(expected[mode - 1, 0])}
 
     return {
         "orders": [int(n) for n in d.orders], "band_hz": list(d.band),
@@ -381,7 +381,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
              prominence: float = 0.02, fit: bool = True, select: str | None = None,
              flank: bool = True, anti_alias_hz: float | None = None,
              input_name: str = "input", output_name: str = "output",
-             source: str | None = None, elbow_angle_deg: float | None = None,
+             source: str | None = None, theta2_deg: float | None = None,
              method: str | LSCFOptions | SSIOptions = "peaks") -> Identification:
     """H1/H2 estimate, peak picking and modal fit of one record of input ``u``, output ``y``.
 
@@ -414,7 +414,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
         default band is the input-spectrum rule alone, and a note says so.
     fit : bool, optional
         Run :func:`flexarm.identify.fit_modes` (True) or only pick peaks.
-    input_name, output_name, source, elbow_angle_deg
+    input_name, output_name, source, theta2_deg
         Channel names, the record's origin and its elbow angle [deg], carried to the result.
     method : {"peaks", "lscf", "ssi"}, LSCFOptions or SSIOptions, optional
         How the fits are started: at peaks picked on |H1| (default), at the poles that the
@@ -453,7 +453,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     """
     options = _options(method)
     carried = {"input_name": input_name, "output_name": output_name, "source": source,
-               "elbow_angle_deg": elbow_angle_deg}
+               "theta2_deg": theta2_deg}
     welch = {"resolution_hz": resolution_hz, "window": window, "overlap": overlap,
              "estimator": estimator}
     if isinstance(options, SSIOptions):
@@ -470,7 +470,7 @@ def identify(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
                             prominence=prominence, fit=fit, select=select, flank=flank,
                             anti_alias_hz=anti_alias_hz, input_name=input_name,
                             output_name=output_name, source=source,
-                            elbow_angle_deg=elbow_angle_deg)
+                            theta2_deg=theta2_deg)
 
 
 def _default_orders(n_bins: int) -> range:
@@ -560,7 +560,7 @@ def _identify_lscf(records, sample_rate_hz: float, *, welch: dict, band, exclude
     for p in result.poles:
         if p.support == "model":
             notes.append(
-                f"model mode {p.model_mode + 1} at {expected[p.model_mode, 0]:.4f} Hz selected "
+                f"model mode {p.model_mode} at {expected[p.model_mode - 1, 0]:.4f} Hz selected "
                 f"with the model's support at {p.frequency_hz:.4f} Hz: a pole in the model's "
                 f"interval at {p.n_orders} of {len(orders)} orders, {p.n_stable_orders} of them "
                 "stable in frequency (a cluster needs half), "
@@ -570,7 +570,7 @@ def _identify_lscf(records, sample_rate_hz: float, *, welch: dict, band, exclude
         action = ("the fit was started at the model's frequency (seed from model)"
                   if options.seed_from_model else "not fitted (ask for --seed-from-model to "
                   "start a fit at the model's frequency)")
-        notes.append(f"model mode {j + 1} at {expected[j, 0]:.4f} Hz not selected by the "
+        notes.append(f"model mode {j} at {expected[j - 1, 0]:.4f} Hz not selected by the "
                      f"diagram: {action}")
     peaks, fits, spectrum = _diagram_fits(
         result, records=records, sample_rate_hz=sample_rate_hz, estimate=estimate,
@@ -608,7 +608,7 @@ def _identify_lscf_record(records, sample_rate_hz: float, *, estimate: FRF, lo: 
                  f"{spectrum.resolution_hz:.4g} Hz, weights |U|), orders "
                  f"{orders[0]}-{orders[-1]}")
     for j in result.not_found:
-        notes.append(f"model mode {j + 1} at {expected[j, 0]:.4f} Hz not selected by the "
+        notes.append(f"model mode {j} at {expected[j - 1, 0]:.4f} Hz not selected by the "
                      "diagram" + (": the fit was started at the model's frequency"
                                   if options.seed_from_model else ""))
     peaks, fits, spectrum = _diagram_fits(
@@ -687,7 +687,7 @@ def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate
                      fit: bool = True, select: str | None = None, flank: bool = True,
                      anti_alias_hz: float | None = None, input_name: str = "input",
                      output_name: str = "output", source: str | None = None,
-                     elbow_angle_deg: float | None = None) -> Identification:
+                     theta2_deg: float | None = None) -> Identification:
     """:func:`identify` of several records of one configuration, averaged.
 
     The auto and cross spectra are averaged over the records and their segments
@@ -706,7 +706,7 @@ def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate
         See :func:`identify`.
     prominence, fit, select, flank, anti_alias_hz, input_name, output_name, source
         See :func:`identify`.
-    elbow_angle_deg : float, optional
+    theta2_deg : float, optional
         See :func:`identify`.
 
     Returns
@@ -747,7 +747,7 @@ def identify_records(records: Sequence[tuple[ArrayLike, ArrayLike]], sample_rate
         fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
     notes += leakage_notes(estimate, peaks, fits)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, source=source,
-                          elbow_angle_deg=elbow_angle_deg, input_name=input_name,
+                          theta2_deg=theta2_deg, input_name=input_name,
                           output_name=output_name, notes=tuple(notes),
                           spectrum=spectrum, band_hz=(lo, hi), n_peaks_requested=n_peaks,
                           coherence_floor=search.min_coherence,
@@ -764,7 +764,7 @@ def identify_two_inputs(records: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]
                         anti_alias_hz: float | None = None,
                         input_names: tuple[str, str] = ("voltage_v", "voltage2_v"),
                         output_name: str = "output", source: str | None = None,
-                        elbow_angle_deg: float | None = None) -> Identification:
+                        theta2_deg: float | None = None) -> Identification:
     """:func:`identify` of records driven by two independent inputs (both servos excited).
 
     The peaks are read from the 2-input H1 (:func:`flexarm.identify.frf_matrix`, the input
@@ -782,7 +782,7 @@ def identify_two_inputs(records: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]
         Sample rate [Hz].
     resolution_hz, n_peaks, band, exclude, window, overlap, min_coherence
         See :func:`identify` (the estimator is H1).
-    prominence, fit, select, flank, anti_alias_hz, output_name, source, elbow_angle_deg
+    prominence, fit, select, flank, anti_alias_hz, output_name, source, theta2_deg
         See :func:`identify`.
     input_names : (str, str), optional
         Names of the two inputs.
@@ -858,7 +858,7 @@ def identify_two_inputs(records: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]
         fits = fit_modes(spectra, peaks, band=band, exclude=exclude)
     notes += leakage_notes(estimate, peaks, fits)
     return Identification(estimate=estimate, peaks=peaks, fits=fits, source=source,
-                          elbow_angle_deg=elbow_angle_deg, input_name=input_names[0],
+                          theta2_deg=theta2_deg, input_name=input_names[0],
                           output_name=output_name, notes=tuple(notes), spectrum=spectrum,
                           band_hz=(lo, hi), n_peaks_requested=n_peaks,
                           coherence_floor=search.min_coherence,
@@ -1093,7 +1093,7 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
             anti_alias_hz=anti_alias_hz, input_names=(log.input_name, "voltage2_v"),
             output_name=log.output_name,
             source=None if log.source is None else str(log.source),
-            elbow_angle_deg=log.elbow_angle_deg)
+            theta2_deg=log.theta2_deg)
     if second is not None and np.any(second) and not np.any(log.voltage_v):
         log = dataclasses.replace(log, data=log.data.assign(voltage_v=second),
                                   input_name="voltage2_v")
@@ -1104,4 +1104,4 @@ def identify_log(log: Log, *, resolution_hz: float | None = None, n_peaks: int =
                     select=select, flank=flank, anti_alias_hz=anti_alias_hz,
                     input_name=log.input_name, output_name=log.output_name,
                     source=None if log.source is None else str(log.source),
-                    elbow_angle_deg=log.elbow_angle_deg, method=method)
+                    theta2_deg=log.theta2_deg, method=method)

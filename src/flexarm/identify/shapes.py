@@ -60,21 +60,25 @@ class ModeShapes:
     residues: np.ndarray | None = None
 
     def to_dataframe(self) -> pd.DataFrame:
-        """One row per mode and sensor: ``mode``, ``sensor``, ``frequency_hz``,
-        ``damping_ratio``, ``shape_re``, ``shape_im``.
+        """One row per mode and sensor: ``mode`` (numbered from 1), ``sensor`` (index of
+        the sensor, from 0), ``frequency_hz``, ``damping_ratio``, ``shape_re``, ``shape_im``.
+
+        Returns
+        -------
+        pandas.DataFrame
 
         Examples
         --------
         >>> import numpy as np
         >>> s = ModeShapes(np.array([1.0]), np.array([0.01]), np.array([-0.06 + 6.28j]),
         ...                np.array([[1.0, 0.5j]]))
-        >>> s.to_dataframe().shape
-        (2, 6)
+        >>> s.to_dataframe()[["mode", "sensor"]].values.tolist()
+        [[1, 0], [1, 1]]
         """
         n_modes, n_sensors = self.mode_shape.shape
         mode, sensor = np.meshgrid(np.arange(n_modes), np.arange(n_sensors), indexing="ij")
         v = self.mode_shape.ravel()
-        return pd.DataFrame({"mode": mode.ravel(), "sensor": sensor.ravel(),
+        return pd.DataFrame({"mode": mode.ravel() + 1, "sensor": sensor.ravel(),
                              "frequency_hz": self.frequency_hz[mode.ravel()],
                              "damping_ratio": self.damping_ratio[mode.ravel()],
                              "shape_re": v.real, "shape_im": v.imag})
@@ -246,7 +250,8 @@ class ModalResidues:
         Returns
         -------
         pandas.DataFrame
-            Columns mode (index of the pole), output, input, frequency_hz, damping_ratio,
+            Columns mode (the pole's number, from 1), output, input (indices, from 0),
+            frequency_hz, damping_ratio,
             residue_real, residue_imag [output unit / input unit · rad/s].
         """
         k, n_out, m = self.residues.shape
@@ -256,7 +261,8 @@ class ModalResidues:
         with np.errstate(invalid="ignore", divide="ignore"):
             zeta = -self.pole.real / wn
         r = self.residues.ravel()
-        return pd.DataFrame({"mode": mode.ravel(), "output": out.ravel(), "input": inp.ravel(),
+        return pd.DataFrame({"mode": mode.ravel() + 1, "output": out.ravel(),
+                             "input": inp.ravel(),
                              "frequency_hz": (wn / (2 * np.pi))[mode.ravel()],
                              "damping_ratio": zeta[mode.ravel()],
                              "residue_real": r.real, "residue_imag": r.imag})

@@ -400,7 +400,8 @@ class SelectedPole:
     residue : ndarray of complex, shape (n_outputs, n_inputs)
         Its residue matrix [output unit / input unit · rad/s].
     model_mode : int or None
-        Index of the model mode (row of ``expected_hz``) whose interval holds this pole.
+        Number (from 1) of the model mode whose interval holds this pole: row
+        ``model_mode - 1`` of ``expected_hz``; None when no interval holds it.
     contribution : float
         Peak of the mode's own term, ``||residue|| / (-Re pole)``, over ``||H||`` measured at
         the bin nearest its frequency [-] (see :func:`select_poles`, ``min_contribution``).
@@ -539,7 +540,8 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
         ``f_tol`` with one (frequency alone).
     expected_hz : array_like, shape (n_modes, 3), optional
         Model frequencies (centre, low, high) [Hz]; each selected pole whose frequency lies in
-        a row's interval gets that row as ``model_mode`` (the nearest centre if several).
+        a row's interval gets that row's number (from 1) as ``model_mode`` (the nearest
+        centre if several).
     residual_powers : sequence of int, optional
         Residual terms of the residue fit (see :func:`flexarm.identify.shapes.modal_residues`).
     min_contribution : float, optional
@@ -629,7 +631,7 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
     >>> from flexarm.identify.lscf import lscf_diagram
     >>> picked = select_poles(lscf_diagram(f, h, range(2, 21)), expected_hz=[10, 9, 11])
     >>> [(round(p.frequency_hz, 6), p.model_mode) for p in picked]
-    [(10.0, 0)]
+    [(10.0, 1)]
     """
     if validation.positive("min_fraction", min_fraction) > 1:
         raise ParameterError(f"min_fraction = {min_fraction!r}: must lie in (0, 1]")
@@ -650,7 +652,7 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
             picked.append(members)
     stable = np.zeros(diagram.order.size, bool)
     stable[_candidates(diagram, require)] = True
-    stats = [_Candidate.of(diagram, members, "data", _model_mode(expected, members, diagram),
+    stats = [_Candidate.of(diagram, members, "data", _model_index(expected, members, diagram),
                            stable) for members in picked]
     thresholds = {"data": min_contribution, "model": model_support}
     stats, fit, contribution = _refit(diagram, stats, thresholds, residual_powers)
@@ -667,7 +669,8 @@ def select_poles(diagram: StabilisationDiagram, *, require: Sequence[str] | None
                                 frequency_std_hz=c.frequency_std_hz,
                                 damping_ratio_std=c.damping_ratio_std, median_order=c.median_order,
                                 mode_shape=fit.mode_shape[k], residue=fit.residues[k],
-                                model_mode=c.model_mode,
+                                model_mode=(None if c.model_index is None
+                                            else c.model_index + 1),
                                 contribution=float(contribution[k]), support=c.support))
     return tuple(sorted(out, key=lambda p: p.frequency_hz))
 
@@ -685,21 +688,22 @@ class _Candidate:
     damping_ratio_std: float
     median_order: float
     support: str
-    model_mode: int | None
+    model_index: int | None  # row of expected_hz (0-based); the pole's model_mode is this + 1
 
     @classmethod
     def of(cls, diagram: StabilisationDiagram, members: np.ndarray, support: str,
-           model_mode: int | None, stable: np.ndarray) -> _Candidate:
+           model_index: int | None, stable: np.ndarray) -> _Candidate:
         """The candidate of the diagram poles ``members``; ``stable`` marks the diagram's
         poles that carry the required stability flags."""
         f, z = diagram.frequency_hz[members], diagram.damping_ratio[members]
         return cls(float(np.median(f)), float(np.median(z)), int(members.size),
                    int(np.count_nonzero(stable[members])), float(np.std(f)), float(np.std(z)),
-                   float(np.median(diagram.order[members])), support, model_mode)
+                   float(np.median(diagram.order[members])), support, model_index)
 
 
-def _model_mode(expected, members: np.ndarray, diagram: StabilisationDiagram) -> int | None:
-    """The model mode whose interval holds the cluster's median (nearest centre if several)."""
+def _model_index(expected, members: np.ndarray, diagram: StabilisationDiagram) -> int | None:
+    """The row of ``expected`` whose interval holds the cluster's median (nearest centre if
+    several), or None."""
     if expected is None:
         return None
     f = float(np.median(diagram.frequency_hz[members]))
@@ -734,7 +738,7 @@ def _model_supported(diagram: StabilisationDiagram, expected: np.ndarray,
     poles inside the mode's interval (any order, stable or not; one per order, the nearest
     the centre; none of a selected cluster)."""
     lo, hi = diagram.band
-    matched = {c.model_mode for c in stats}
+    matched = {c.model_index for c in stats}
     used = np.zeros(diagram.order.size, bool)
     for members in picked:
         used[members] = True
@@ -770,8 +774,9 @@ class LSCFResult:
     expected_hz : ndarray, shape (n_modes, 3) or None
         Model frequencies (centre, low, high) [Hz], if given.
     not_found : tuple of int
-        Rows of ``expected_hz`` inside the band that no selected pole matches: modes the model
-        predicts but the data does not show.
+        Numbers (from 1, as ``SelectedPole.model_mode``) of the model modes inside the band
+        that no selected pole matches: modes the model predicts but the data does not show
+        (row ``j - 1`` of ``expected_hz`` for mode ``j``).
     """
 
     diagram: StabilisationDiagram
@@ -787,8 +792,8 @@ class LSCFResult:
         pandas.DataFrame
             One row per selected pole (``kind`` "selected") and per model mode not found
             (``kind`` "not found"), columns kind, frequency_hz, damping_ratio,
-            n_stable_orders, n_orders, frequency_std_hz, damping_ratio_std, model_mode,
-            model_frequency_hz, support (``"data"`` or ``"model"``, see
+            n_stable_orders, n_orders, frequency_std_hz, damping_ratio_std, model_mode
+            (numbered from 1), model_frequency_hz, support (``"data"`` or ``"model"``, see
             :class:`SelectedPole`).
         """
         rows = []
@@ -800,13 +805,15 @@ class LSCFResult:
                          "damping_ratio_std": p.damping_ratio_std,
                          "model_mode": p.model_mode,
                          "model_frequency_hz": (None if p.model_mode is None
-                                                else float(self.expected_hz[p.model_mode, 0])),
+                                                else float(self.expected_hz[p.model_mode - 1,
+                                                                            0])),
                          "support": p.support})
         for j in self.not_found:
             rows.append({"kind": "not found", "frequency_hz": None, "damping_ratio": None,
                          "n_stable_orders": 0, "n_orders": 0, "frequency_std_hz": None,
                          "damping_ratio_std": None, "model_mode": j,
-                         "model_frequency_hz": float(self.expected_hz[j, 0]), "support": None})
+                         "model_frequency_hz": float(self.expected_hz[j - 1, 0]),
+                         "support": None})
         columns = ["kind", "frequency_hz", "damping_ratio", "n_stable_orders", "n_orders",
                    "frequency_std_hz", "damping_ratio_std", "model_mode", "model_frequency_hz",
                    "support"]
@@ -846,8 +853,8 @@ class LSCFResult:
         Returns
         -------
         LSCFResult
-            ``not_found``: the rows of ``expected_hz`` whose interval meets the band and that
-            no pole's ``model_mode`` names.
+            ``not_found``: the numbers (from 1) of the model modes whose interval meets the
+            band and that no pole's ``model_mode`` names.
 
         Examples
         --------
@@ -858,7 +865,7 @@ class LSCFResult:
         >>> d = lscf_diagram(f, modal_frf(f, [continuous_pole(10.0, 0.02)]), range(2, 21))
         >>> expected = [[10, 9, 11], [15, 14, 16]]
         >>> LSCFResult.of(d, select_poles(d, expected_hz=expected), expected).not_found
-        (1,)
+        (2,)
         """
         poles = tuple(poles)
         expected = None if expected_hz is None else _check_expected(expected_hz)
@@ -866,8 +873,8 @@ class LSCFResult:
         if expected is not None:
             lo, hi = diagram.band
             matched = {p.model_mode for p in poles}
-            not_found = tuple(j for j in range(expected.shape[0])
-                              if j not in matched and expected[j, 2] >= lo
+            not_found = tuple(j + 1 for j in range(expected.shape[0])
+                              if j + 1 not in matched and expected[j, 2] >= lo
                               and expected[j, 1] <= hi)
         return cls(diagram=diagram, poles=poles, expected_hz=expected, not_found=not_found)
 
@@ -887,8 +894,8 @@ class LSCFResult:
             Column ``kind``: ``"pole"`` rows (order, frequency_hz, damping_ratio,
             mac_previous, stable_frequency, stable_damping, stable_vector, stable),
             ``"selected"`` rows (frequency_hz, damping_ratio, n_stable_orders,
-            frequency_std_hz, damping_ratio_std, order = median order, model_mode numbered from
-            1, support ``"data"`` or ``"model"``), ``"model"`` rows (label, model_mode,
+            frequency_std_hz, damping_ratio_std, order = median order, model_mode (numbered
+            from 1), support ``"data"`` or ``"model"``), ``"model"`` rows (label, model_mode,
             frequency_hz) and ``"frf"`` rows (frequency_hz, sum_abs_frf, coherence) for the
             band.
         """
@@ -902,8 +909,7 @@ class LSCFResult:
                                   "n_orders": p.n_orders,
                                   "frequency_std_hz": p.frequency_std_hz,
                                   "damping_ratio_std": p.damping_ratio_std,
-                                  "model_mode": None if p.model_mode is None
-                                  else p.model_mode + 1, "support": p.support}
+                                  "model_mode": p.model_mode, "support": p.support}
                                  for p in self.poles])
         models = []
         for label, freqs in (reference_hz or {}).items():
@@ -943,7 +949,7 @@ def fit_start(result: LSCFResult, *, model_seeds: bool = False,
         input and one output.
     model_seeds : bool, optional
         Also start a fit at the centre frequency of every model mode the selection did not
-        find (``result.not_found``, rows of ``result.expected_hz``): the exact model seeds
+        find (``result.not_found``, numbered from 1): the exact model seeds
         what the diagram could not show (a mode a few bins above 0 Hz at a coarse
         resolution). Those peaks have ``picked_on`` ``"|H|/omega^2"`` and ``prominence`` 0.
     exclude : sequence of (float, float), optional
@@ -995,7 +1001,7 @@ def fit_start(result: LSCFResult, *, model_seeds: bool = False,
                           resolution_hz=bin_hz, index=i, prominence=math.nan))
     if model_seeds and result.expected_hz is not None:
         for j in result.not_found:
-            f = float(result.expected_hz[j, 0])
+            f = float(result.expected_hz[j - 1, 0])
             i = int(np.argmin(np.abs(f_grid - f)))
             coherence = math.nan if diagram.coherence is None else float(diagram.coherence[i])
             peaks.append(Peak(frequency_hz=f, magnitude=float(np.abs(diagram.frf[i, 0, 0])),

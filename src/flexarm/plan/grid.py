@@ -250,7 +250,7 @@ def run_task(task: Mapping[str, Any], params: ArmParameters,
     """
     exp = simulate_experiment(params, math.radians(task["theta2_deg"]), config["kp_v_per_rad"],
                               task["duration_s"], config["sample_rate_hz"], seed=task["seed"],
-                              elbow_angle_deg=task["theta2_deg"],
+                              theta2_deg=task["theta2_deg"],
                               modes=_log_modes(params, float(task["theta2_deg"])))
     u = exp.data["voltage_v"].to_numpy()
     y = exp.data["tip_accel_m_s2"].to_numpy()

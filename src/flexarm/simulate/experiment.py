@@ -145,7 +145,7 @@ def _checked_excite(kp2: float | None, excite: str) -> float | None:
 
 def _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, *, seed,
            n_modes, noise_rms_v, band_hz, accel_noise_rms, quantisation_lsb, damping_ratio,
-           servo_rate_hz, anti_alias_order, chunk_s, modes, elbow_angle_deg, kp2,
+           servo_rate_hz, anti_alias_order, chunk_s, modes, theta2_deg, kp2,
            excite, sensors=None, signals=()) -> _Run:
     """The closed loop, its exact discretisation, the noise streams and the header.
 
@@ -204,7 +204,7 @@ def _build(params, theta2, kp, sample_rate_hz, internal_rate_hz, factor, n_log, 
                    n_signals=len(signal_names), accel_noise_rms=accel_noise_rms,
                    quantisation_lsb=quantisation_lsb, noise_rngs=sensor_rngs)
     metadata = experiment_header(
-        params, theta2, elbow_angle_deg=elbow_angle_deg, sample_rate_hz=sample_rate_hz, kp=kp,
+        params, theta2, theta2_deg=theta2_deg, sample_rate_hz=sample_rate_hz, kp=kp,
         kp2=kp2, excite=excite, seed=seed, n_modes=system.nstates // 2,
         internal_rate_hz=internal_rate_hz, servo_rate_hz=servo_rate_hz,
         noise_rms_v=noise_rms_v, band_hz=band_hz, accel_noise_rms=accel_noise_rms,
@@ -257,15 +257,15 @@ def _chunks(run: _Run, progress: ProgressCallback | None
 
 def _prepare(params, theta2, kp, duration_s, sample_rate_hz, *, seed, n_modes,
              internal_rate_hz, noise_rms_v, band_hz, accel_noise_rms, quantisation_lsb,
-             damping_ratio, servo_rate_hz, anti_alias_order, chunk_s, modes, elbow_angle_deg,
+             damping_ratio, servo_rate_hz, anti_alias_order, chunk_s, modes, theta2_deg,
              kp2, excite, admit: Callable[[float, int, float, int], None], sensors=None,
              signals=()) -> _Run:
     """Check the request, let ``admit(duration_s, n_log, sample_rate_hz, n_signals)`` refuse
     its size (memory or disk) before anything is built, then build the run."""
     kp2 = _checked_excite(kp2, excite)
     theta2 = validation.finite("theta2", theta2, "rad")
-    if abs(theta2) > math.pi and elbow_angle_deg is not None:   # given in degrees (the CLI)
-        raise ParameterError(f"elbow angle {elbow_angle_deg} deg is beyond +-180 deg")
+    if abs(theta2) > math.pi and theta2_deg is not None:   # given in degrees (the CLI)
+        raise ParameterError(f"elbow angle {theta2_deg} deg is beyond +-180 deg")
     if abs(theta2) > math.pi:
         raise ParameterError(f"theta2 = {theta2!r} rad is beyond +-pi: the angle is in "
                              f"radians (if {theta2:g} is in degrees, pass "
@@ -283,7 +283,7 @@ def _prepare(params, theta2, kp, duration_s, sample_rate_hz, *, seed, n_modes,
                   accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
                   damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
                   anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
-                  elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite, sensors=sensors,
+                  theta2_deg=theta2_deg, kp2=kp2, excite=excite, sensors=sensors,
                   signals=signals)
 
 
@@ -302,7 +302,7 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
                         chunk_s: float = 300.0,
                         modes: ModalModel | None = None,
                         progress: ProgressCallback | None = None,
-                        elbow_angle_deg: float | None = None,
+                        theta2_deg: float | None = None,
                         kp2: float | None = None, excite: str = "shoulder",
                         out: str | Path | None = None,
                         sensors: Mapping[str, tuple[int, float]] | None = None,
@@ -368,7 +368,7 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
     out : str or Path, optional
         A log file to stream the record into; refused up front when the estimated size
         (:func:`estimate_log_bytes`) exceeds its folder's free space.
-    elbow_angle_deg : float, optional
+    theta2_deg : float, optional
         The elbow angle as the caller wrote it [deg], for the header's ``elbow_angle_deg``
         (it must be ``theta2`` in degrees to 1e-9). None: degrees(theta2) rounded to 12
         significant digits, so 30 deg reads ``30``, not ``29.999999999999996``.
@@ -476,7 +476,7 @@ def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAUL
                    accel_noise_rms=accel_noise_rms, quantisation_lsb=quantisation_lsb,
                    damping_ratio=damping_ratio, servo_rate_hz=servo_rate_hz,
                    anti_alias_order=anti_alias_order, chunk_s=chunk_s, modes=modes,
-                   elbow_angle_deg=elbow_angle_deg, kp2=kp2, excite=excite, admit=admit,
+                   theta2_deg=theta2_deg, kp2=kp2, excite=excite, admit=admit,
                    sensors=sensors, signals=signals)
     if path is not None:  # streamed to the file, bounded memory
         with log_writer(path, run.metadata, columns=run.columns) as log:

@@ -31,12 +31,12 @@ def display_degrees(theta2: float, given_deg: float | None) -> float | int:
     else:
         value = float(given_deg)
         if not math.isfinite(value) or abs(value - exact) > 1e-9 * max(1.0, abs(exact)):
-            raise ModelError(f"elbow_angle_deg = {given_deg!r} is not theta2 = {theta2!r} rad "
+            raise ModelError(f"theta2_deg = {given_deg!r} is not theta2 = {theta2!r} rad "
                              f"({exact!r} deg)")
     return int(value) if value.is_integer() and abs(value) < 1e15 else value
 
 
-def experiment_header(params: ArmParameters, theta2: float, *, elbow_angle_deg: float | None,
+def experiment_header(params: ArmParameters, theta2: float, *, theta2_deg: float | None,
                       sample_rate_hz: float, kp: float, kp2: float | None, excite: str,
                       seed: int, n_modes: int, internal_rate_hz: float,
                       servo_rate_hz: float | None, noise_rms_v: float,
@@ -52,7 +52,7 @@ def experiment_header(params: ArmParameters, theta2: float, *, elbow_angle_deg: 
     :func:`flexarm.simulate.simulate_experiment` takes them.
     """
     metadata: dict[str, Any] = {
-        "elbow_angle_deg": display_degrees(theta2, elbow_angle_deg),
+        "elbow_angle_deg": display_degrees(theta2, theta2_deg),
         "sample_rate_hz": sample_rate_hz,
         "kp_v_per_rad": float(kp),
         **({} if kp2 is None else {"kp2_v_per_rad": float(kp2), "excite": excite}),

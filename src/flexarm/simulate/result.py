@@ -133,8 +133,8 @@ class Experiment:
         --------
         >>> from flexarm import default_parameters, simulate_experiment
         >>> log = simulate_experiment(default_parameters(), 0.0, duration_s=20.0, n_modes=3,
-        ...                           elbow_angle_deg=0.0).as_log()
-        >>> log.sample_rate_hz, log.elbow_angle_deg, log.n_samples
+        ...                           theta2_deg=0.0).as_log()
+        >>> log.sample_rate_hz, log.theta2_deg, log.n_samples
         (100.0, 0.0, 2000)
         """
         from flexarm.identify.records import Log

@@ -670,7 +670,7 @@ def read_mat(path: str | Path, *, columns: Mapping[str, str] | None = None,
     >>> scipy.io.savemat(path, {"force": np.exp(-t / 0.005), "accel": np.sin(300 * t),
     ...                         "sample_rate_hz": 1000.0, "elbow_angle_deg": 30.0})
     >>> log = read_mat(path, columns={"voltage_v": "force", "tip_accel_m_s2": "accel"})
-    >>> log.sample_rate_hz, log.elbow_angle_deg
+    >>> log.sample_rate_hz, log.theta2_deg
     (1000.0, 30.0)
     """
     return _read(path, lambda file, _: _mat_channels(file), columns, ignore_columns, accel_unit,

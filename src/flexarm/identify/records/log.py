@@ -192,8 +192,8 @@ class Log:
         return len(self.data)
 
     @property
-    def elbow_angle_deg(self) -> float | None:
-        """The header's ``elbow_angle_deg`` [deg], or None."""
+    def theta2_deg(self) -> float | None:
+        """The elbow angle θ₂ of the header's ``elbow_angle_deg`` line [deg], or None."""
         value = self.metadata.get("elbow_angle_deg")
         return None if value is None else float(value)
 

@@ -354,7 +354,7 @@ def write_log(path: str | Path, time_s: ArrayLike, input_values: ArrayLike,
     >>> path.read_text().splitlines()[:3]
     ['# elbow_angle_deg: 30', '# sample_rate_hz: 100.0', 'time_s,voltage_v,tip_accel_m_s2']
     >>> log = read_log(path)
-    >>> log.sample_rate_hz, log.elbow_angle_deg, log.notes
+    >>> log.sample_rate_hz, log.theta2_deg, log.notes
     (100.0, 30.0, ())
     >>> bool(np.array_equal(log.tip_accel_m_s2, a))  # bit-identical round trip
     True
