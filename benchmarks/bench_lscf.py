@@ -75,11 +75,11 @@ def h1(record: Path):
     kw = dict(fs=sample_rate_hz, window="boxcar", nperseg=nperseg, noverlap=nperseg // 2,
               detrend=False)
     u, y = u - u.mean(), y - y.mean()
-    frequency_hz, suu = signal.welch(u, **kw)
-    _, syy = signal.welch(y, **kw)
-    _, suy = signal.csd(u, y, **kw)          # conj(U) Y: H1 = S_uy / S_uu
+    frequency_hz, guu = signal.welch(u, **kw)
+    _, gyy = signal.welch(y, **kw)
+    _, guy = signal.csd(u, y, **kw)          # conj(U) Y: H1 = G_uy / G_uu
     with np.errstate(divide="ignore", invalid="ignore"):
-        return frequency_hz, suy / suu, np.abs(suy) ** 2 / (suu * syy), (u, y, sample_rate_hz)
+        return frequency_hz, guy / guu, np.abs(guy) ** 2 / (guu * gyy), (u, y, sample_rate_hz)
 
 
 def sdypy_lscf(frequency_hz, frf, approx_hz):

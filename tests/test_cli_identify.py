@@ -295,13 +295,13 @@ def _welch_h1(records, nperseg):
     record weighs alike)."""
     from scipy import signal
 
-    suu = suy = 0
+    guu = guy = 0
     for u, y in records:
         u, y = u - u.mean(), y - y.mean()
         kw = dict(fs=100.0, nperseg=nperseg, noverlap=nperseg // 2, detrend=False)
-        suu = suu + signal.welch(u, **kw)[1]
-        suy = suy + signal.csd(u, y, **kw)[1]
-    return suy / suu
+        guu = guu + signal.welch(u, **kw)[1]
+        guy = guy + signal.csd(u, y, **kw)[1]
+    return guy / guu
 
 
 def test_several_records_are_averaged(tmp_path, capsys):

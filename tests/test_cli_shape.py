@@ -101,8 +101,8 @@ def test_shape_from_a_log_propagates_the_interval(tmp_path):
     np.testing.assert_allclose(ident["frequency_hz"], poles.frequency_hz[:2], rtol=2e-3)
     shaper = design("zvd", ident["frequency_hz"], ident["damping_ratio"])
     for k in range(2):
-        f, sf = ident["frequency_hz"][k], ident["std_hz"][k]
-        z, sz = ident["damping_ratio"][k], ident["std_damping"][k]
+        f, sf = ident["frequency_hz"][k], ident["frequency_std_hz"][k]
+        z, sz = ident["damping_ratio"][k], ident["damping_ratio_std"][k]
         corners = [residual_vibration(shaper.times_s, shaper.amplitudes, 2 * math.pi * ff, zz)
                    for ff in (f - Z95 * sf, f + Z95 * sf)
                    for zz in (max(z - Z95 * sz, 0.0), z + Z95 * sz)]

@@ -61,11 +61,11 @@ def test_estimate_equals_direct_scipy(record, estimator, detrend):
     uu, yy = (u - u.mean(), y - y.mean()) if detrend == "record" else (u, y)
     kw = dict(fs=sample_rate_hz, nperseg=2048, noverlap=1024, window="hann",
               detrend="constant" if detrend == "constant" else False)
-    _, suu = signal.welch(uu, **kw)
-    _, syy = signal.welch(yy, **kw)
-    _, suy = signal.csd(uu, yy, **kw)
+    _, guu = signal.welch(uu, **kw)
+    _, gyy = signal.welch(yy, **kw)
+    _, guy = signal.csd(uu, yy, **kw)
     _, coh = signal.coherence(uu, yy, **kw)
-    expected = suy / suu if estimator == "H1" else syy / np.conj(suy)
+    expected = guy / guu if estimator == "H1" else gyy / np.conj(guy)
     # Same scipy calls and one division: only rounding differs.
     h, coherence = est.siso()
     np.testing.assert_allclose(h[1:], expected[1:], rtol=1e-12)
@@ -293,10 +293,10 @@ def test_impact_test_resonances_agree_with_plain_scipy():
     # Plain scipy: boxcar segments of 8192 samples (3.125 Hz), half overlap, H1 = csd / welch.
     u, y, sample_rate_hz = log.voltage_v, log.tip_accel_m_s2, log.sample_rate_hz
     kw = dict(fs=sample_rate_hz, nperseg=8192, noverlap=4096, window="boxcar", detrend=False)
-    f, suu = signal.welch(u - u.mean(), **kw)
-    _, suy = signal.csd(u - u.mean(), y - y.mean(), **kw)
+    f, guu = signal.welch(u - u.mean(), **kw)
+    _, guy = signal.csd(u - u.mean(), y - y.mean(), **kw)
     _, coh = signal.coherence(u - u.mean(), y - y.mean(), **kw)
-    mag = np.abs(suy / suu)
+    mag = np.abs(guy / guu)
     index, _ = signal.find_peaks(np.log10(mag), prominence=0.3)
     index = index[(f[index] >= 700) & (f[index] <= 1000) & (coh[index] >= 0.3)]
     top = np.sort(index[np.argsort(-signal.peak_prominences(np.log10(mag), index)[0])[:3]])

@@ -57,8 +57,13 @@ PUBLIC_MODULES = [
 
 #: Names retired by issue 9 (one name per quantity: frequency_hz, sample_rate_hz).
 RETIRED = {"freq", "freq_hz", "frequencies_hz", "fs", "fs_hz", "DampedPoles"}
-#: Retired by the layout's naming rules: max_damping_ratio, damping_ratio_std.
-RETIRED |= {"max_damping", "damping_std"}
+#: Retired by the layout's naming rules (max_damping_ratio; <quantity>_std; resolution_hz;
+#: n_averages; guu, gyy, guy; the one FRF type; Experiment; theta2 / theta2_deg).
+RETIRED |= {"max_damping", "damping_std", "std_hz", "sigma_hz", "std_damping", "uncertainty_hz",
+            "n_segments", "suu", "syy", "suy", "FRFEstimate", "FRFMatrix", "SimulatedLog"}
+#: Retired from Python names only: ``elbow_angle_deg`` stays the log header's key (and so a key
+#: of the header a command prints), the angle in Python is theta2 [rad] or theta2_deg [deg].
+RETIRED_IN_PYTHON = RETIRED | {"elbow_angle_deg"}
 
 
 def _public_objects():
@@ -157,32 +162,9 @@ def _members_without_return_annotation(objects=None):
     return missing
 
 
-#: Members of the modules that other work owns today (identify/, calibrate, compare) still
-#: without a return annotation; the list may only shrink (a member annotated fails the test
-#: until it leaves the list) and no other module may join it.
-NOT_YET = {
-    "flexarm.identify.impact.ClippingCheck.to_dataframe",
-    "flexarm.identify.impact.DoubleHitCheck.to_dataframe",
-    "flexarm.identify.impact.ExponentialWindow.to_dataframe",
-    "flexarm.identify.impact.ForceWindow.to_dataframe",
-    "flexarm.identify.impact.Hits.to_dataframe",
-    "flexarm.identify.lscf.LSCFResult.plot",
-    "flexarm.identify.lscf.LSCFResult.to_dataframe",
-    "flexarm.identify.lscf.LSCFResult.to_long_dataframe",
-    "flexarm.identify.lscf.ModalResidues.to_dataframe",
-    "flexarm.identify.lscf.OrderPoles.to_dataframe",
-    "flexarm.identify.lscf.SelectedPole.to_dataframe",
-    "flexarm.identify.lscf.StabilisationDiagram.plot",
-    "flexarm.identify.lscf.StabilisationDiagram.to_dataframe",
-}
-_OWNED_ELSEWHERE = ("flexarm.identify.", "flexarm.calibrate.", "flexarm.compare.")
-assert all(name.startswith(_OWNED_ELSEWHERE) for name in NOT_YET)
-
-
 def test_every_public_function_method_and_property_has_a_return_annotation():
     missing = _members_without_return_annotation()
-    assert not missing - NOT_YET, f"no return annotation: {sorted(missing - NOT_YET)}"
-    assert not NOT_YET - missing, f"annotated now, remove from NOT_YET: {sorted(NOT_YET - missing)}"
+    assert not missing, f"no return annotation: {sorted(missing)}"
 
 
 def test_the_annotation_walk_can_fail():
@@ -266,12 +248,12 @@ def _api_names():
 
 
 def test_no_retired_name_in_the_api():
-    hits = sorted({where for where, word in _api_names() if word in RETIRED})
+    hits = sorted({where for where, word in _api_names() if word in RETIRED_IN_PYTHON})
     assert not hits, f"retired names in the API: {hits}"
 
 
 def test_no_retired_module_attribute():
-    hits = [f"{m}.{name}" for m in PUBLIC_MODULES for name in RETIRED
+    hits = [f"{m}.{name}" for m in PUBLIC_MODULES for name in RETIRED_IN_PYTHON
             if hasattr(importlib.import_module(m), name)]
     assert not hits, f"retired names still defined: {hits}"
 

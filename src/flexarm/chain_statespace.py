@@ -36,6 +36,7 @@ from flexarm.errors import ModelError, ParameterError
 
 if TYPE_CHECKING:  # annotations only
     import control
+    from matplotlib.axes import Axes
 
 __all__ = ["ChainGainSweep", "ServoChainModel", "chain_gain_sweep", "servo_chain_model"]
 
@@ -207,7 +208,7 @@ class ChainGainSweep:
     spring_hinged_hz: np.ndarray
     clamped_hz: np.ndarray
 
-    def plot(self, ax=None):
+    def plot(self, ax=None) -> Axes:
         """Pole frequencies (dots, coloured by damping) and spring-hinged modes (lines)
         against K_P on a log axis; the clamped modes as dotted asymptotes.
 

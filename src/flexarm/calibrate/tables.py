@@ -226,9 +226,9 @@ def frequency_table_from_identifications(
     Parameters
     ----------
     identifications : iterable of Identification
-        One per log; each fitted resonance becomes a row with its standard error ``std_hz``
-        and no mode number (the identifier numbers resonances by frequency, which need not
-        be the model's numbering; :func:`calibrate` matches them).
+        One per log; each fitted resonance becomes a row with its standard error
+        ``frequency_std_hz`` and no mode number (the identifier numbers resonances by
+        frequency, which need not be the model's numbering; :func:`calibrate` matches them).
     kp : sequence of float or None, optional
         Shoulder servo gain of each identification [V/rad]; None for a clamped shoulder.
         Default: None for all.

@@ -150,8 +150,9 @@ def _from_logs(args) -> list[dict]:
         rows.append({"theta2_deg": display_number(float(ident.theta2_deg)),
                      "source": str(path), "shaper": shaper,
                      "sensitivity": sensitivity(shaper, ERRORS),
-                     "guaranteed": {"frequency_hz": f, "std_hz": sf, "damping_ratio": z,
-                                    "std_damping": sz, "residual_bound": bound},
+                     "guaranteed": {"frequency_hz": f, "frequency_std_hz": sf,
+                                    "damping_ratio": z, "damping_ratio_std": sz,
+                                    "residual_bound": bound},
                      "notes": notes})
     return rows
 

@@ -29,11 +29,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from flexarm import validation
 from flexarm.errors import IdentificationError, ParameterError
+
+if TYPE_CHECKING:  # annotations only: pandas is imported where a table is made
+    import pandas as pd
 
 __all__ = ["ClippingCheck", "DoubleHitCheck", "ExponentialWindow", "ForceWindow", "Hits",
            "check_clipping", "check_double_hit", "exponential_added_damping",
@@ -106,7 +110,7 @@ class ForceWindow:
         """The samples times the window (same length as the window)."""
         return _apply(self.weights, values)
 
-    def to_dataframe(self):  # -> pandas.DataFrame (pandas imported here only)
+    def to_dataframe(self) -> pd.DataFrame:
         """One row per sample: ``time_s`` [s] (from the record's first sample), ``weight``.
 
         Returns
@@ -159,7 +163,7 @@ class ExponentialWindow:
         omega_d = omega * math.sqrt(1.0 - zeta * zeta)
         return float(sigma / math.hypot(sigma, omega_d))
 
-    def to_dataframe(self):  # -> pandas.DataFrame (pandas imported here only)
+    def to_dataframe(self) -> pd.DataFrame:
         """One row per sample: ``time_s`` [s] (from the record's first sample), ``weight``.
 
         Returns
@@ -392,7 +396,7 @@ class DoubleHitCheck:
     delay_s: float
     fraction: float
 
-    def to_dataframe(self):  # -> pandas.DataFrame (pandas imported here only)
+    def to_dataframe(self) -> pd.DataFrame:
         """One row with the fields.
 
         Returns
@@ -538,7 +542,7 @@ class ClippingCheck:
     high: float
     min_run: int
 
-    def to_dataframe(self):  # -> pandas.DataFrame (pandas imported here only)
+    def to_dataframe(self) -> pd.DataFrame:
         """One row with the fields.
 
         Returns
@@ -679,7 +683,7 @@ class Hits:
         k = validation.count("hit", hit, 0, self.n_hits - 1)
         return np.asarray(values)[..., self.starts[k]:self.stops[k]]
 
-    def to_dataframe(self):  # -> pandas.DataFrame (pandas imported here only)
+    def to_dataframe(self) -> pd.DataFrame:
         """One row per hit: ``hit``, ``trigger``, ``trigger_time_s`` [s], ``start``, ``stop``,
         ``n_samples``.
 

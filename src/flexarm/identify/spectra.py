@@ -584,8 +584,8 @@ def frf_estimate(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
             "bins: check the sample rate, or refine the resolution")
     noverlap = round(overlap * nperseg)
     step = nperseg - noverlap
-    n_segments = 0 if u.size < nperseg else (u.size - nperseg) // step + 1
-    if n_segments < 2:
+    n_averages = 0 if u.size < nperseg else (u.size - nperseg) // step + 1
+    if n_averages < 2:
         raise IdentificationError(
             f"record of {u.size} samples ({u.size / sample_rate_hz:.6g} s) is too short for two "
             f"segments of {nperseg} samples ({nperseg / sample_rate_hz:.6g} s, "
@@ -617,7 +617,7 @@ def frf_estimate(u: ArrayLike, y: ArrayLike, sample_rate_hz: float, *,
     _, guy = signal.csd(u_n, y_n, **kwargs)
     return _siso(frequency_hz, guu, guy, gyy, estimator=estimator,
                  input_scale=np.array([u_scale]), output_scale=np.array([y_scale]),
-                 n_averages=n_segments, resolution_hz=sample_rate_hz / nperseg,
+                 n_averages=n_averages, resolution_hz=sample_rate_hz / nperseg,
                  requested_resolution_hz=resolution_hz, nperseg=nperseg, noverlap=noverlap,
                  sample_rate_hz=float(sample_rate_hz), window=window, detrend=detrend,
                  anti_alias_hz=None if anti_alias_hz is None else float(anti_alias_hz),
