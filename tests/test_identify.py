@@ -316,8 +316,13 @@ def test_identification_to_dict_layout(record):
     est = frf_estimate(u, y, sample_rate_hz, resolution_hz=0.098)
     peaks = pick_peaks(est, 3)
     spectrum = record_spectrum(u, y, sample_rate_hz)
-    d = Identification(est, peaks, fit_modes(spectrum, peaks)).to_dict()
+    result = Identification(est, peaks, fit_modes(spectrum, peaks), theta2_deg=30.0)
+    d = result.to_dict()
     assert d["resolution_hz"] == est.resolution_hz
+    # mode numbers a user sees count from 1, in the JSON and the table alike
+    assert [f["mode"] for f in d["fit"]] == [1, 2, 3]
+    assert result.to_dataframe()["mode"].tolist() == [1, 2, 3]
+    assert d["theta2_deg"] == 30.0 and "elbow_angle_deg" not in d
     assert set(d["peaks"][0]) >= {"frequency_hz", "coherence"}
     assert set(d["fit"][0]) >= {"frequency_hz", "damping_ratio", "ci95_hz"}
     assert len(d["fit"][0]["ci95_hz"]) == 2

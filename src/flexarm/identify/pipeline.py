@@ -74,7 +74,10 @@ class Identification:
     ``skipped`` the peaks below the lowest frequency the modal fit supports on the record
     (:func:`flexarm.identify.modalfit.lowest_fit_frequency_hz`). ``frf_matrix`` is the
     2-input H1 of a two-input record (:func:`identify_two_inputs`; ``estimate`` is then its
-    column of the first input with the multiple coherence), None otherwise.
+    column of the first input with the multiple coherence), None otherwise. ``theta2_deg``
+    is the record's elbow angle [deg] (a log header's ``elbow_angle_deg``), None if unknown.
+    The resonances are numbered from 1 in :meth:`to_dataframe`, the JSON and the CSV (mode
+    ``k`` is ``peaks[k - 1]`` and ``fits[k - 1]``).
     """
 
     estimate: FRF
@@ -118,8 +121,12 @@ class Identification:
         return identification_axes(self, ax)
 
     def to_dataframe(self) -> pd.DataFrame:
-        """One row per resonance: the peak (``peak_*``) and its fit (``fit_*``, empty
-        without a fit).
+        """One row per resonance: its number ``mode`` (from 1, by frequency), the peak
+        (``peak_*``) and its fit (``fit_*``, empty without a fit).
+
+        Returns
+        -------
+        pandas.DataFrame
 
         Examples
         --------
@@ -128,11 +135,12 @@ class Identification:
         >>> y = np.convolve(u, [1.0, -1.8, 0.95], "same")
         >>> result = identify(u, y, 100.0, n_peaks=1, fit=False, band=(1.0, 40.0))
         >>> result.to_dataframe().columns.tolist()[:3]
-        ['peak_frequency_hz', 'peak_magnitude', 'peak_coherence']
+        ['mode', 'peak_frequency_hz', 'peak_magnitude']
         """
         rows = []
         for i, peak in enumerate(self.peaks):
-            row = {"peak_frequency_hz": peak.frequency_hz, "peak_magnitude": peak.magnitude,
+            row = {"mode": i + 1,
+                   "peak_frequency_hz": peak.frequency_hz, "peak_magnitude": peak.magnitude,
                    "peak_coherence": peak.coherence, "peak_resolution_hz": peak.resolution_hz,
                    "picked_on": peak.picked_on}
             if i < len(self.fits):
