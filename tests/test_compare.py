@@ -66,6 +66,9 @@ def test_unmatched_resonance_and_reasons(table2):
         band_hz=(0.5, 70.0))
     out = compare_identification(fake, table2, th, n_modes=3)
     assert [r["label"] for r in out.resonances] == ["mode 2", "unmatched"]
+    # each resonance by its own number (from 1) and the model mode it matches
+    assert [(r["mode"], r["model_mode"]) for r in out.resonances] == [(1, 2), (2, None)]
+    assert "identified resonance 2 at 60 Hz matches no model mode" in "\n".join(out.notes)
     joined = "\n".join(out.notes)
     assert "model mode 1" in joined and "outside the band searched, 0.5-70 Hz" in joined
     assert "below the resolution" in joined and "too few averages (4 segments" in joined

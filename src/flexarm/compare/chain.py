@@ -133,13 +133,13 @@ def compare_chain_identification(identification, params: ChainParameters,
                          f"no identified resonance: "
                          f"{_unmatched_reason(identification, float(reference[j]))}")
     matched = {i: j for j, i in enumerate(resonance_of) if i is not None}
-    resonances = [{"index": i + 1, "model_mode": None if i not in matched else matched[i] + 1,
+    resonances = [{"mode": i + 1, "model_mode": None if i not in matched else matched[i] + 1,
                    "label": "unmatched" if i not in matched else f"mode {matched[i] + 1}"}
                   for i in range(ident_hz.size)]
     for r in resonances:
         if r["model_mode"] is None:
-            notes.append(f"identified resonance {r['index']} at "
-                         f"{ident_hz[r['index'] - 1]:.4g} Hz matches no model mode within a "
+            notes.append(f"identified resonance {r['mode']} at "
+                         f"{ident_hz[r['mode'] - 1]:.4g} Hz matches no model mode within a "
                          "factor 1.5")
     loop_name = (f"closed loop of {n_links} link{'s' if n_links > 1 else ''}, a servo per "
                  f"joint (K_P = {', '.join(f'{g:g}' for g in gains)} V/rad), {n_loop} free "

@@ -304,7 +304,8 @@ class Comparison:
         ``closed_loop_converged_hz``, ``fit_vs_closed_loop_converged`` with a header model),
         each error ``{"hz", "percent", "bins"}``.
     resonances : tuple of dict
-        One per identified resonance: ``index``, ``model_mode`` (or None) and ``label``.
+        One per identified resonance: ``mode`` (its number, from 1, as in the
+        identification's fits), ``model_mode`` (or None) and ``label``.
     notes : tuple of str
         Model modes not found (with the likely reason), resonances matching no mode, a
         parameter digest that differs from the log header's.
@@ -500,12 +501,12 @@ def compare_identification(identification: Identification, params: ArmParameters
             notes.append(f"model mode {j + 1} ({kind} {float(reference[j]):.4g} Hz) matches "
                          f"no identified resonance: {reason}")
     matched = {i: j for j, i in enumerate(resonance_of) if i is not None}
-    resonances = [{"index": i + 1, "model_mode": None if i not in matched else matched[i] + 1,
+    resonances = [{"mode": i + 1, "model_mode": None if i not in matched else matched[i] + 1,
                    "label": "unmatched" if i not in matched else f"mode {matched[i] + 1}"}
                   for i in range(ident_hz.size)]
     for r in resonances:
         if r["model_mode"] is None:
-            notes.append(f"identified resonance {r['index']} at {ident_hz[r['index'] - 1]:.4g} "
+            notes.append(f"identified resonance {r['mode']} at {ident_hz[r['mode'] - 1]:.4g} "
                          "Hz matches no model mode within a factor 1.5")
     digest_note = _parameters_note(params, metadata)
     if digest_note is not None:
