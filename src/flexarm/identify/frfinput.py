@@ -50,6 +50,8 @@ from flexarm.identify.modalfit import (
     _poles,
     _search_intervals,
     _settle,
+    fit_notes,
+    fit_result,
 )
 from flexarm.identify.peaks import _FIRST_BIN, _MAIN_LOBE_BINS, _PICKED_ON, Peak, _maxima
 from flexarm.identify.shapes import ModeShapes, mac
@@ -200,9 +202,7 @@ class FRFIdentification:
                     f"the shapes of modes {k + 1} and {j + 1} have MAC {auto[k, j]:.4f} over "
                     f"these {plural(self.frf.frf.shape[1], 'FRF')} (auto_mac): the FRFs do not "
                     "tell the modes' shapes apart (sensors co-located or too few)")
-        notes += [f"fit {k} ({fit.frequency_hz:.6g} Hz): {fit.at_bound}: the fit found no "
-                  "minimum inside its search, so no interval is given (null)"
-                  for k, fit in enumerate(self.fits, start=1) if fit.at_bound is not None]
+        notes += fit_notes(self.fits)
         if bad:
             notes.append(f"not a finite number, given as null: {', '.join(bad)}")
         clean["notes"] = notes
@@ -500,23 +500,10 @@ def fit_modes_frf(frf: FRF, peaks: Sequence[Peak], *,
         return fits
 
     fits = _settle(f_n, zeta, df, fit_pass)
-    z95 = float(stats.norm.ppf(0.975))
     results: list[ModalFitResult | None] = [None] * len(peaks)
     for m, fit in enumerate(fits):
-        fm, zm, sf, sz, bound = fit["f_n"], fit["zeta"], fit["std_f"], fit["std_z"], \
-            fit["at_bound"]
-        if bound is not None:
-            sf = sz = math.nan
-        results[order[m]] = ModalFitResult(
-            frequency_hz=float(fm), damping_ratio=float(zm),
-            ci95_hz=(float(fm - z95 * sf), float(fm + z95 * sf)),
-            ci95_damping=((math.nan, math.nan) if bound is not None
-                          else (float(max(0.0, zm - z95 * sz)), float(zm + z95 * sz))),
-            frequency_std_hz=float(sf), damping_ratio_std=float(sz),
-            residue=complex(fit["residues"][0]),
-            peak_frequency_hz=ordered[m].frequency_hz,
-            ci_method="covariance" if bound is None else "none: the fit ended on a bound",
-            band_hz=fit["band"], n_bins=fit["n_bins"], resolution_hz=df, at_bound=bound)
+        results[order[m]] = fit_result(fit, complex(fit["residues"][0]),
+                                       ordered[m].frequency_hz, df)
     pole = np.array([_poles(np.array([fit["f_n"], _logit(fit["zeta"])]))[0][0]
                      for fit in fits])
     residues = np.array([fit["residues"] for fit in fits])

@@ -719,25 +719,40 @@ def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequen
         return fits
 
     fits = _settle(f_n, zeta, df, fit_pass)
-    z95 = float(stats.norm.ppf(0.975))
     with np.errstate(over="ignore"):
         ratio = spectrum.output_scale / spectrum.input_scale  # residues back in units
     results: list[ModalFitResult | None] = [None] * len(peaks)
     for m, fit in enumerate(fits):
-        f, z, sf, sz = fit["f_n"], fit["zeta"], fit["std_f"], fit["std_z"]
-        bound = fit["at_bound"]
-        if bound is not None:  # no minimum found: no interval (see _at_bounds)
-            sf = sz = math.nan
-        results[order[m]] = ModalFitResult(
-            frequency_hz=float(f), damping_ratio=float(z),
-            ci95_hz=(float(f - z95 * sf), float(f + z95 * sf)),
-            ci95_damping=((math.nan, math.nan) if bound is not None
-                          else (float(max(0.0, z - z95 * sz)), float(z + z95 * sz))),
-            frequency_std_hz=float(sf), damping_ratio_std=float(sz),
-            residue=complex(fit["residue"]) * ratio,
-            peak_frequency_hz=ordered[m].frequency_hz,
-            ci_method="covariance" if bound is None else "none: the fit ended on a bound",
-            band_hz=fit["band"], n_bins=fit["n_bins"], resolution_hz=df, at_bound=bound)
+        results[order[m]] = fit_result(fit, complex(fit["residue"]) * ratio,
+                                       ordered[m].frequency_hz, df)
     return results
+
+
+def fit_result(fit: dict, residue: complex, peak_frequency_hz: float,
+               resolution_hz: float) -> ModalFitResult:
+    """The :class:`ModalFitResult` of one settled fit (``f_n``, ``zeta``, their standard
+    errors ``std_f``, ``std_z``, ``band``, ``n_bins``, ``at_bound``): 95 % intervals from the
+    standard errors, none for a fit that ended on a bound of its search (no minimum found)."""
+    z95 = float(stats.norm.ppf(0.975))
+    f, z, sf, sz, bound = fit["f_n"], fit["zeta"], fit["std_f"], fit["std_z"], fit["at_bound"]
+    if bound is not None:  # no minimum found: no interval (see _at_bounds)
+        sf = sz = math.nan
+    return ModalFitResult(
+        frequency_hz=float(f), damping_ratio=float(z),
+        ci95_hz=(float(f - z95 * sf), float(f + z95 * sf)),
+        ci95_damping=((math.nan, math.nan) if bound is not None
+                      else (float(max(0.0, z - z95 * sz)), float(z + z95 * sz))),
+        frequency_std_hz=float(sf), damping_ratio_std=float(sz), residue=residue,
+        peak_frequency_hz=peak_frequency_hz,
+        ci_method="covariance" if bound is None else "none: the fit ended on a bound",
+        band_hz=fit["band"], n_bins=fit["n_bins"], resolution_hz=resolution_hz,
+        at_bound=bound)
+
+
+def fit_notes(fits) -> list[str]:
+    """The note on each fit that ended on a bound of its search: no interval (JSON null)."""
+    return [f"fit {k} ({fit.frequency_hz:.6g} Hz): {fit.at_bound}: the fit found no "
+            "minimum inside its search, so no interval is given (null)"
+            for k, fit in enumerate(fits, start=1) if fit.at_bound is not None]
 
 

@@ -16,7 +16,12 @@ from numpy.typing import ArrayLike
 from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError
 from flexarm.formatting import finite_json, plural
-from flexarm.identify.modalfit import ModalFitResult, fit_modes, lowest_fit_frequency_hz
+from flexarm.identify.modalfit import (
+    ModalFitResult,
+    fit_modes,
+    fit_notes,
+    lowest_fit_frequency_hz,
+)
 from flexarm.identify.peaks import _MAIN_LOBE_BINS, PassedOver, Peak, search_peaks
 from flexarm.identify.spectra import (
     FRF,
@@ -164,9 +169,7 @@ class Identification:
         """
         clean, bad = finite_json(self._raw_dict())
         notes = list(self.notes)
-        notes += [f"fit {k} ({fit.frequency_hz:.6g} Hz): {fit.at_bound}: the fit found no "
-                  "minimum inside its search, so no interval is given (null)"
-                  for k, fit in enumerate(self.fits, start=1) if fit.at_bound is not None]
+        notes += fit_notes(self.fits)
         if bad:
             notes.append(f"not a finite number, given as null: {', '.join(bad)}")
         clean["notes"] = notes
