@@ -210,22 +210,10 @@ def register(subparsers) -> None:
     parser.set_defaults(run=run)
 
 
-def _gain(value: object) -> float | None:
-    """A servo gain of the header or the command line, or None when it is not a positive
-    finite number."""
-    return (float(value) if isinstance(value, int | float) and not isinstance(value, bool)
-            and math.isfinite(value) and value > 0 else None)
-
-
 def _comparison(identification, params_file: str | None, theta2_deg: float | None,
                 kp: object, metadata, kp2: object = None) -> dict | None:
-    """The model comparison at the record's elbow angle, or None when it is unknown.
-
-    When the header names the model the log was simulated with (``n_modes``,
-    ``servo_rate_hz``, ``damping_ratio``), the closed-loop columns use that same model;
-    with an elbow gain (``--kp2`` or the header's ``kp2_v_per_rad``) it is the two-servo
-    loop.
-    """
+    """The model comparison at the record's elbow angle, or None when it is unknown
+    (:func:`flexarm.compare.campaign.campaign_comparison`; an N-link file: its own)."""
     from flexarm.cli import _chain_identify
 
     if _chain_identify.is_chain_file(params_file):  # an arm of N != 2 links
@@ -233,17 +221,11 @@ def _comparison(identification, params_file: str | None, theta2_deg: float | Non
                                                 str(identification.source))
     if theta2_deg is None:
         return None
-    from flexarm.compare import LogModel, compare_identification
+    from flexarm.compare.campaign import campaign_comparison
     from flexarm.parameters import load_parameters
 
-    extra = {} if _gain(kp) is None else {"kp": _gain(kp)}
-    if extra and _gain(kp2) is not None:
-        extra["kp2"] = _gain(kp2)
-    result = compare_identification(identification, load_parameters(params_file),
-                                    math.radians(theta2_deg),
-                                    log_model=LogModel.from_metadata(metadata),
-                                    metadata=metadata, **extra).to_dict()
-    return result
+    return campaign_comparison(identification, load_parameters(params_file),
+                               math.radians(theta2_deg), kp, metadata, kp2)
 
 
 #: The library's names for what the command line spells as options (notes are written by
@@ -384,22 +366,6 @@ def _check_stabilisation(args: argparse.Namespace) -> None:
                              "--method lscf selects poles from its diagram")
 
 
-def _model_lines(params_file: str | None, theta2_deg: float | None, kp: object,
-                 metadata, kp2: object = None) -> dict[str, list[float]]:
-    """Model frequencies of modes 1-3 at the record's angle: exact clamped and, with a gain,
-    closed loop (the log's own model when the header names it); empty when the angle is
-    unknown."""
-    if theta2_deg is None:
-        return {}
-    from flexarm.compare import LogModel
-    from flexarm.compare.campaign import reference_frequencies
-    from flexarm.parameters import load_parameters
-
-    return reference_frequencies(load_parameters(params_file), math.radians(theta2_deg),
-                                 kp=_gain(kp), kp2=_gain(kp2),
-                                 log_model=LogModel.from_metadata(metadata))
-
-
 def read_record(path: Path, args: argparse.Namespace) -> Log:
     """Read one record file with the reader options: the one place where ``identify`` reads
     files, any format :func:`flexarm.identify.records.read_measurement` knows (by the suffix)."""
@@ -532,40 +498,6 @@ def _method(args: argparse.Namespace, model_hz):
     return args.method
 
 
-def _model_mac(shapes, shapes_part: dict, channels: list, params, theta2_deg: float | None,
-               kp: object, metadata) -> list[str]:
-    """The MAC of each identified shape against the closed-loop model's shapes at the
-    sensor positions (filled into ``shapes_part``), or the note why there is none."""
-    outputs = [c for c in channels if c.role == "output"]
-    missing = [c.name for c in outputs if c.position is None]
-    if missing:
-        return [f"no MAC against the model: no position for {', '.join(missing)} "
-                "(--position COLUMN=linkN:X or a position.COLUMN header line)"]
-    if theta2_deg is None:
-        return ["no MAC against the model: the elbow angle is unknown (header "
-                "elbow_angle_deg or --theta2)"]
-    if _gain(kp) is None:
-        return ["no MAC against the model: the shoulder servo gain is unknown (header "
-                "kp_v_per_rad or --kp)"]
-    from flexarm.compare import LogModel
-    from flexarm.compare.campaign import mac_against_model
-
-    kp2 = metadata.get("kp2_v_per_rad")   # the header's: the model the record was made with
-    gain = (float(kp), float(kp2)) if isinstance(kp2, int | float) and kp2 > 0 else float(kp)
-    found = mac_against_model(shapes, params, math.radians(theta2_deg),
-                              [c.position for c in outputs], kp=gain,
-                              log_model=LogModel.from_metadata(metadata))
-    for entry, match in zip(shapes_part["modes"], found, strict=True):
-        if match is not None:
-            entry.update(match)
-    shapes_part["model_compared"] = True
-    return [f"MAC against the closed-loop model at theta2 = {theta2_deg:g} deg, "
-            f"K_P = {gain} V/rad, at the sensor positions (absolute transverse acceleration "
-            "of each point, rigid rotations included); each mode against the closed-loop "
-            "mode nearest in frequency, when it is also the fitted mode nearest to that one "
-            "(else no MAC)"]
-
-
 def _check_options(args: argparse.Namespace) -> ImpactTest | None:
     """Refuse what the options alone rule out, before any file is read; the impact test."""
     _check_plot_suffix(args.plot)
@@ -607,8 +539,13 @@ def run(args: argparse.Namespace) -> int:
     theta2_deg = args.theta2 if args.theta2 is not None else log.elbow_angle_deg
     kp = args.kp if args.kp is not None else log.metadata.get("kp_v_per_rad")
     kp2 = args.kp2 if args.kp2 is not None else log.metadata.get("kp2_v_per_rad")
-    lines = (_model_lines(args.params, theta2_deg, kp, log.metadata, kp2)
-             if args.method in ("lscf", "ssi") else {})
+    lines = {}   # the model's frequencies for the diagram, when the angle is known
+    if args.method in ("lscf", "ssi") and theta2_deg is not None:
+        from flexarm.compare.campaign import reference_lines
+        from flexarm.parameters import load_parameters
+
+        lines = reference_lines(load_parameters(args.params), math.radians(theta2_deg), kp,
+                                log.metadata, kp2)
     if args.method in ("lscf", "ssi"):   # the diagram and a fit per selected pole: seconds
         progress(f"flexarm identify: {'p-LSCF' if args.method == 'lscf' else 'SSI'} "
                  "stabilisation diagram, then the whole-record fit from its selected poles")
@@ -635,8 +572,11 @@ def run(args: argparse.Namespace) -> int:
                                   "channels (--output or an outputs header line)")
     payload = result.to_dict()
     if result.shapes is not None:
-        payload["notes"] += _model_mac(result.shapes, payload["mode_shapes"], channels, params,
-                                       theta2_deg, kp, log.metadata)
+        from flexarm.compare.campaign import attach_model_mac
+
+        payload["notes"] += attach_model_mac(
+            result.shapes, payload["mode_shapes"], channels, params,
+            None if theta2_deg is None else math.radians(theta2_deg), kp, log.metadata)
     reader_notes = list(result.reader_notes)
     if channels:
         payload["channels"] = [c.to_dict() for c in channels]
