@@ -8,9 +8,10 @@ import math
 
 import numpy as np
 
-from flexarm import paper, servo
+from flexarm import servo
 from flexarm.cli import COMMAND_HELP, _chain_model
 from flexarm.cli._common import (
+    add_elbow_servo_argument,
     add_loop_arguments,
     add_overwrite_argument,
     add_params_argument,
@@ -19,7 +20,6 @@ from flexarm.cli._common import (
     plural,
     positive_float,
     progress,
-    servo_gain,
 )
 from flexarm.cli._response import (
     TABLE_MODES,
@@ -46,11 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_loop_arguments(p, n_modes=None, n_modes_default=(
         f"{TABLE_MODES}; for --frf-csv, --plot and --ss every mode below "
         f"{SENSOR_MODE_FACTOR:g} x the top of --band"))
-    p.add_argument("--kp2", type=servo_gain, default=None, metavar="K_P2",
-                   help="close the elbow loop too, with this elbow servo gain K_P2 [V/rad] "
-                        f"(the paper's is {paper.ELBOW_KP_V_PER_RAD:g}); the model then uses "
-                        "modes with both joints free, --n-modes counting both rigid-body "
-                        "modes (default: elbow locked)")
+    add_elbow_servo_argument(p)
     p.add_argument("--servo-rate", type=positive_float, default=None, metavar="HZ",
                    help="sampled (zero-order-hold) controller at this rate [Hz], at least "
                         "twice the fastest pole of the continuous loop (default: continuous)")
