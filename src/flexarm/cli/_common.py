@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import csv
 import json
 import math
 import re
@@ -16,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from flexarm import paper, validation
-from flexarm.formatting import finite_json
+from flexarm.formatting import finite_json, plural
 
 __all__ = [
     "add_loop_arguments",
@@ -39,6 +40,7 @@ __all__ = [
     "positive_float",
     "positive_int",
     "positive_servo_gain",
+    "print_csv",
     "progress",
     "servo_gain",
 ]
@@ -101,17 +103,6 @@ def display_number(value: float, digits: int = 12) -> float:
     if not math.isfinite(value) or value == 0:
         return value
     return float(f"{value:.{digits}g}")
-
-
-def plural(count: int, noun: str, plural_form: str | None = None) -> str:
-    """``"1 mode"``, ``"3 modes"``.
-
-    Examples
-    --------
-    >>> plural(1, "mode"), plural(2, "mode")
-    ('1 mode', '2 modes')
-    """
-    return f"{count} {noun if count == 1 else (plural_form or noun + 's')}"
 
 
 #: The most angles one list or range may hold: far more than any sweep needs (a 0.01 deg step
@@ -387,6 +378,13 @@ def emit_json(payload: Any) -> None:
         converted["notes"].append(f"not a finite number, written as null: {shown}")
     sys.stdout.write(json.dumps(converted, indent=2, allow_nan=False))
     sys.stdout.write("\n")
+
+
+def print_csv(header: Sequence[str], rows: Sequence[Sequence[float]]) -> None:
+    """Write a table of numbers as CSV on stdout (``--format csv``), each to 12 digits."""
+    writer = csv.writer(sys.stdout, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows([[f"{v:.12g}" for v in row] for row in rows])
 
 
 #: Progress lines of a command's first seconds are held back this long [s]: a refusal in

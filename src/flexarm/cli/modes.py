@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import csv
 import math
-import sys
 
 import numpy as np
 
@@ -20,6 +18,7 @@ from flexarm.cli._common import (
     display_number,
     emit_json,
     nonnegative_float,
+    print_csv,
     servo_gain,
 )
 from flexarm.errors import ModelError, ParameterError
@@ -120,9 +119,7 @@ def run(args: argparse.Namespace) -> int:
         f"lambda{i + 1}" for i in range(args.n_modes)]
     rows = [[t, *f, *lam] for t, f, lam in zip(theta2_deg, result.frequency_hz, result.lam)]
     if args.format == "csv":
-        writer = csv.writer(sys.stdout, lineterminator="\n")
-        writer.writerow(header)
-        writer.writerows([[f"{v:.12g}" for v in row] for row in rows])
+        print_csv(header, rows)
         return 0
     mesh = "" if n_elements is None else f" ({n_elements} elements per link)"
     print(f"# shoulder {shoulder}, elbow {elbow}, method {args.method}{mesh}, "
