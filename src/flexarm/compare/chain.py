@@ -18,7 +18,13 @@ from flexarm import servo
 from flexarm.chain import chain_eigenfrequencies
 from flexarm.chain_parameters import ChainParameters
 from flexarm.chain_statespace import servo_chain_model
-from flexarm.compare.frequencies import Comparison, _errors, _unmatched_reason, match_modes
+from flexarm.compare.frequencies import (
+    Comparison,
+    _errors,
+    _resonances,
+    _unmatched_mode_note,
+    match_modes,
+)
 from flexarm.errors import ParameterError
 
 __all__ = ["chain_closed_loop_hz", "compare_chain_identification"]
@@ -128,19 +134,9 @@ def compare_chain_identification(identification, params: ChainParameters,
             "fit_vs_closed_loop": _errors(fit_f, loop, bin_hz),
         })
         if i is None:
-            kind = "closed loop" if loop_of[j] is not None else "exact clamped"
-            notes.append(f"model mode {j + 1} ({kind} {float(reference[j]):.4g} Hz) matches "
-                         f"no identified resonance: "
-                         f"{_unmatched_reason(identification, float(reference[j]))}")
-    matched = {i: j for j, i in enumerate(resonance_of) if i is not None}
-    resonances = [{"index": i + 1, "model_mode": None if i not in matched else matched[i] + 1,
-                   "label": "unmatched" if i not in matched else f"mode {matched[i] + 1}"}
-                  for i in range(ident_hz.size)]
-    for r in resonances:
-        if r["model_mode"] is None:
-            notes.append(f"identified resonance {r['index']} at "
-                         f"{ident_hz[r['index'] - 1]:.4g} Hz matches no model mode within a "
-                         "factor 1.5")
+            notes.append(_unmatched_mode_note(identification, j, loop_of[j] is not None,
+                                              float(reference[j])))
+    resonances = _resonances(resonance_of, ident_hz, notes)
     loop_name = (f"closed loop of {n_links} link{'s' if n_links > 1 else ''}, a servo per "
                  f"joint (K_P = {', '.join(f'{g:g}' for g in gains)} V/rad), {n_loop} free "
                  f"modes{' as in the log header' if n_model_modes is not None else ''}, "

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -368,6 +368,30 @@ class Comparison:
         return pd.DataFrame(rows).fillna(np.nan).infer_objects()
 
 
+def _unmatched_mode_note(identification, j: int, closed_loop: bool, reference_hz: float
+                         ) -> str:
+    """The note of model mode ``j`` (0-based) that matches no identified resonance."""
+    kind = "closed loop" if closed_loop else "exact clamped"
+    reason = _unmatched_reason(identification, reference_hz)
+    return (f"model mode {j + 1} ({kind} {reference_hz:.4g} Hz) matches "
+            f"no identified resonance: {reason}")
+
+
+def _resonances(resonance_of: Sequence[int | None], ident_hz: np.ndarray,
+                notes: list[str]) -> list[dict]:
+    """Each identified resonance with the model mode matched to it (``resonance_of[j]``:
+    the resonance of model mode j), labelled; a note (appended) for each unmatched one."""
+    matched = {i: j for j, i in enumerate(resonance_of) if i is not None}
+    resonances = [{"index": i + 1, "model_mode": None if i not in matched else matched[i] + 1,
+                   "label": "unmatched" if i not in matched else f"mode {matched[i] + 1}"}
+                  for i in range(ident_hz.size)]
+    for r in resonances:
+        if r["model_mode"] is None:
+            notes.append(f"identified resonance {r['index']} at {ident_hz[r['index'] - 1]:.4g} "
+                         "Hz matches no model mode within a factor 1.5")
+    return resonances
+
+
 def compare_identification(identification: Identification, params: ArmParameters,
                            theta2: float, *, kp: float | None = None,
                            n_modes: int | None = None, log_model: LogModel | None = None,
@@ -495,18 +519,9 @@ def compare_identification(identification: Identification, params: ArmParameters
             row["fit_vs_closed_loop_converged"] = _errors(fit_f, conv, bin_hz)
         rows.append(row)
         if i is None:
-            kind = "closed loop" if loop_of[j] is not None else "exact clamped"
-            reason = _unmatched_reason(identification, float(reference[j]))
-            notes.append(f"model mode {j + 1} ({kind} {float(reference[j]):.4g} Hz) matches "
-                         f"no identified resonance: {reason}")
-    matched = {i: j for j, i in enumerate(resonance_of) if i is not None}
-    resonances = [{"index": i + 1, "model_mode": None if i not in matched else matched[i] + 1,
-                   "label": "unmatched" if i not in matched else f"mode {matched[i] + 1}"}
-                  for i in range(ident_hz.size)]
-    for r in resonances:
-        if r["model_mode"] is None:
-            notes.append(f"identified resonance {r['index']} at {ident_hz[r['index'] - 1]:.4g} "
-                         "Hz matches no model mode within a factor 1.5")
+            notes.append(_unmatched_mode_note(identification, j, loop_of[j] is not None,
+                                              float(reference[j])))
+    resonances = _resonances(resonance_of, ident_hz, notes)
     digest_note = _parameters_note(params, metadata)
     if digest_note is not None:
         notes.append(digest_note)
