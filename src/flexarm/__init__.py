@@ -20,9 +20,9 @@ See ``docs/api.md`` for each concept and the module that is its single home.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from flexarm._lazy import lazy_exports
 from flexarm._version import __version__ as __version__
 
 #: Public name -> the module that defines it (its single home).
@@ -115,18 +115,5 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from
     from flexarm.statespace import closed_loop, closed_loop_poles
 
 
-def __getattr__(name: str) -> Any:
-    """Import a public name from its home module on first access (PEP 562)."""
-    try:
-        home = _HOMES[name]
-    except KeyError:
-        raise AttributeError(f"module 'flexarm' has no attribute {name!r}") from None
-    module = importlib.import_module(home)
-    # a subpackage that is also its entry point is the module itself (callable)
-    value = module if home == f"{__name__}.{name}" else getattr(module, name)
-    globals()[name] = value  # later look-ups skip __getattr__
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *__all__})
+#: Import a public name from its home module on first access (PEP 562).
+__getattr__, __dir__ = lazy_exports(__name__, _HOMES)

@@ -105,7 +105,8 @@ def lazy_exports(package: str, homes: Mapping[str, str]
         The package's name (``__name__``): the error message names it, and a name once
         imported is kept in its namespace (later look-ups skip ``__getattr__``).
     homes : mapping of str to str
-        Public name -> the module that defines it.
+        Public name -> the module that defines it; a name whose home is the package's own
+        submodule of that name (``"identify": "flexarm.identify"``) is that module.
 
     Returns
     -------
@@ -125,7 +126,9 @@ def lazy_exports(package: str, homes: Mapping[str, str]
             home = homes[name]
         except KeyError:
             raise AttributeError(f"module {package!r} has no attribute {name!r}") from None
-        value = getattr(importlib.import_module(home), name)
+        module = importlib.import_module(home)
+        # a subpackage that is also its entry point (:func:`callable_module`) is the module
+        value = module if home == f"{package}.{name}" else getattr(module, name)
         if package in sys.modules:
             setattr(sys.modules[package], name, value)
         return value
