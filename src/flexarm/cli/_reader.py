@@ -13,7 +13,8 @@ from flexarm.cli._common import positive_float
 from flexarm.errors import LogFormatError
 from flexarm.identify.records import COLUMNS, TIME_UNITS, Log, read_log
 
-__all__ = ["add_reader_arguments", "check_distinct_records", "read_log_from_args"]
+__all__ = ["add_reader_arguments", "check_distinct_records", "frf_files", "read_log_from_args",
+           "record_paths"]
 
 # What --column may name: the schema's columns, the input a voltage or a hammer's force.
 _MAPPED = (*COLUMNS, "force_n")
@@ -141,3 +142,43 @@ def check_distinct_records(paths: list[Path]) -> None:
                                  "content: a copy or a link); averaging it twice would narrow "
                                  "the intervals as if it were a second record")
         digests[digest] = path
+
+
+def frf_files(paths: list[Path]) -> bool:
+    """Whether the files hold measured FRFs (all of them) rather than time records (none);
+    a mixture is refused."""
+    from flexarm.identify.records import is_frf_file
+
+    kinds = [is_frf_file(path) for path in paths]
+    if any(kinds) and not all(kinds):
+        frf, record = (next(p for p, k in zip(paths, kinds, strict=True) if k is want)
+                       for want in (True, False))
+        raise LogFormatError(f"{record}: a time record given with the measured FRFs of {frf}: "
+                             "identify takes either records or FRFs")
+    return all(kinds)
+
+
+def record_paths(paths: list[Path]) -> list[Path]:
+    """The record files named on the command line, a folder standing for its measurement
+    files (by suffix, sorted by name); a file named twice is refused."""
+    from flexarm.identify.records import SUFFIXES
+
+    found: list[Path] = []
+    for path in paths:
+        if path.is_dir():
+            inside = sorted(p for p in path.iterdir()
+                            if p.is_file() and p.suffix.lower() in SUFFIXES)
+            if not inside:
+                raise LogFormatError(f"{path}: folder holds no measurement file "
+                                     f"({', '.join(sorted(SUFFIXES))})")
+            found += inside
+        else:
+            found.append(path)
+    seen: dict[Path, Path] = {}
+    for path in found:
+        key = path.resolve()
+        if key in seen:
+            raise LogFormatError(f"{path}: record given twice (also as {seen[key]})")
+        seen[key] = path
+    check_distinct_records(found)
+    return found

@@ -23,16 +23,16 @@ from flexarm.cli._common import (
     positive_servo_gain,
     progress,
 )
-from flexarm.cli._identify_files import write_csv, write_residues, write_stabilisation
-from flexarm.cli._reader import accel_unit_option, add_reader_arguments, check_distinct_records
+from flexarm.cli._identify_files import export_labels, write_outputs
+from flexarm.cli._identify_table import identify_table
+from flexarm.cli._reader import accel_unit_option, add_reader_arguments, frf_files, record_paths
 from flexarm.errors import (
     FlexarmError,
     IdentificationError,
-    LogFormatError,
     OutputError,
     ParameterError,
 )
-from flexarm.formatting import finite_json, format_interval, plural
+from flexarm.formatting import finite_json
 from flexarm.identify.campaign import (
     IMPACT_WINDOWS,
     ImpactTest,
@@ -256,77 +256,6 @@ def _in_cli_words(call, *args, **kwargs):
         raise type(exc)(text) from None
 
 
-def _table(payload: dict) -> str:
-    n_seg = payload["n_averages"]
-    lines = [f"{payload['source']}: {payload['estimator']} at {payload['resolution_hz']:.5g} Hz "
-             f"(requested {payload['requested_resolution_hz']:g} Hz), "
-             f"{plural(n_seg, 'segment')}"
-             + (f" over {payload['n_records']} records" if payload["n_records"] > 1 else "")
-             + f", n_averages = {payload['n_averages']}"]
-    comparison = payload.get("comparison")
-    labels = ([r["label"] for r in comparison["resonances"]] if comparison is not None
-              else [f"#{i}" for i in range(1, len(payload["peaks"]) + 1)])
-    head = "model mode" if comparison is not None else "resonance"
-    start = "pole [Hz]" if payload.get("method") in ("lscf", "ssi") else "peak [Hz]"
-    lines.append(f"{head:>10} {start:>10} {'coh':>6} {'fit f_n [Hz]':>13} "
-                 f"{'95% CI [Hz]':>25} {'zeta':>8}")
-
-    def number(value, fmt):
-        return "-" if value is None else format(value, fmt)
-
-    by_model = {p["frequency_hz"] for p in (payload.get("lscf") or {}).get("selected_poles", [])
-                if p.get("support") == "model"}
-    for label, p, f in zip(labels, payload["peaks"], payload["fit"] or
-                           [None] * len(payload["peaks"]), strict=True):
-        if f is None:
-            fit_cells = f"{'-':>13} {'-':>25} {'-':>8}"
-        else:
-            lo, hi = f["ci95_hz"]
-            interval = "[-, -]" if lo is None or hi is None else format_interval(lo, hi)
-            fit_cells = (f"{number(f['frequency_hz'], '.6g'):>13} {interval:>25} "
-                         f"{number(f['damping_ratio'], '.4f'):>8}")
-        mark = "*" if p["frequency_hz"] in by_model else ""
-        lines.append(f"{label:>10} {number(p['frequency_hz'], '.4f') + mark:>10} "
-                     f"{number(p['coherence'], '.3f'):>6} {fit_cells}")
-    if by_model:
-        lines.append("* pole selected with the model's support: no cluster of the diagram "
-                     "repeated over half the orders there (see the note)")
-    if comparison is not None:
-        kp, kp2 = comparison["kp_v_per_rad"], comparison.get("kp2_v_per_rad")
-        lines.append(f"model at theta2 = {comparison['theta2_deg']:g} deg"
-                     + ("" if kp is None else f", K_P = {kp:g} V/rad")
-                     + ("" if kp2 is None else f", K_P2 = {kp2:g} V/rad")
-                     + " (errors of the fit, in % and in bins of the estimate)")
-        if comparison.get("closed_loop_model"):
-            lines.append(f"  closed loop column: {comparison['closed_loop_model']}")
-        lines.append(f"{'mode':>4} {'exact clamped':>14} {'closed loop':>12} {'fit':>12} "
-                     f"{'vs exact':>22} {'vs closed loop':>24}")
-        for m in comparison["modes"]:
-            ve, vl = m["fit_vs_clamped"], m["fit_vs_closed_loop"]
-            vs_exact = (f"{number(ve['percent'], '+.2f')} % "
-                        f"({number(ve['bins'], '+.2f')} bins)")
-            vs_loop = (f"{number(vl['percent'], '+.4f')} % "
-                       f"({number(vl['bins'], '+.3f')} bins)")
-            lines.append(
-                f"{m['mode']:>4} {m['exact_clamped_hz']:>14.5f} "
-                f"{number(m['closed_loop_hz'], '.5f'):>12} {number(m['fit_hz'], '.7g'):>12} "
-                f"{vs_exact:>22} {vs_loop:>24}")
-    two = payload.get("two_input")
-    if two is not None:
-        coh = two["multiple_coherence"]
-        lines.append(f"two inputs ({two['estimator']}, {two['resolution_hz']:.5g} Hz, "
-                     f"n_averages = {two['n_averages']}; multiple coherence in the band: min "
-                     f"{number(coh['min'], '.3f')}, median {number(coh['median'], '.3f')})")
-        for entry in two["inputs"]:
-            cells = ", ".join(f"{p['frequency_hz']:.4f} Hz (|H| {p['magnitude']:.4g})"
-                              for p in entry["peaks"]) or "none"
-            lines.append(f"  {entry['input']}: peaks {cells}")
-    lines += _channel_lines(payload)
-    for note in payload.get("notes", []):
-        lines.append(f"note: {note}")
-    return "\n".join(lines)
-
-
 def _check_plot_suffix(path: Path | None) -> None:
     """Refuse a figure name whose suffix is not a format the figure can be written in,
     before the log is read."""
@@ -382,46 +311,6 @@ def read_record(path: Path, args: argparse.Namespace) -> Log:
                             channels=outputs)
 
 
-def _frf_files(paths: list[Path]) -> bool:
-    """Whether the files hold measured FRFs (all of them) rather than time records (none);
-    a mixture is refused."""
-    from flexarm.identify.records import is_frf_file
-
-    kinds = [is_frf_file(path) for path in paths]
-    if any(kinds) and not all(kinds):
-        frf, record = (next(p for p, k in zip(paths, kinds, strict=True) if k is want)
-                       for want in (True, False))
-        raise LogFormatError(f"{record}: a time record given with the measured FRFs of {frf}: "
-                             "identify takes either records or FRFs")
-    return all(kinds)
-
-
-def record_paths(paths: list[Path]) -> list[Path]:
-    """The record files named on the command line, a folder standing for its measurement
-    files (by suffix, sorted by name); a file named twice is refused."""
-    from flexarm.identify.records import SUFFIXES
-
-    found: list[Path] = []
-    for path in paths:
-        if path.is_dir():
-            inside = sorted(p for p in path.iterdir()
-                            if p.is_file() and p.suffix.lower() in SUFFIXES)
-            if not inside:
-                raise LogFormatError(f"{path}: folder holds no measurement file "
-                                     f"({', '.join(sorted(SUFFIXES))})")
-            found += inside
-        else:
-            found.append(path)
-    seen: dict[Path, Path] = {}
-    for path in found:
-        key = path.resolve()
-        if key in seen:
-            raise LogFormatError(f"{path}: record given twice (also as {seen[key]})")
-        seen[key] = path
-    check_distinct_records(found)
-    return found
-
-
 def _option_type(convert, valid, expected: str):
     """An argparse type: ``convert(text)``, refused with "expected ..." unless ``valid``."""
     def parse(text: str):
@@ -439,49 +328,6 @@ _coherence_level = _option_type(float, lambda v: 0 <= v <= 1, "a coherence level
 _nonnegative_int = _option_type(int, lambda v: v >= 0, "a whole number >= 0")
 _trigger_level = _option_type(float, lambda v: math.isfinite(v) and v != 0,
                               "a finite level other than 0 (negative: a falling trigger)")
-
-
-def _channel_lines(payload: dict) -> list[str]:
-    lines = []
-    for c in payload.get("channels", []):
-        where = ("" if c["position"] is None else
-                 f", at link {c['position']['link']} x = {c['position']['x_m']:g} m "
-                 f"({c['position_source']})")
-        lines.append(f"channel {c['name']} ({c['role']}, {c['unit']}): read {c['read_as']}"
-                     + (" [assumed]" if c["assumed"] else "") + where)
-    shapes = payload.get("mode_shapes")
-    if shapes is None:
-        return lines
-    matrix = shapes["frf_matrix"]
-    lines.append(f"mode shapes at {shapes['n_outputs']} sensors (FRF matrix "
-                 f"{matrix['resolution_hz']:.5g} Hz, n_averages = {matrix['n_averages']}; "
-                 "common poles, a residue per channel; |shape| and phase [deg])")
-    names = shapes["outputs"]
-    lines.append(f"{'mode':>4} {'f_n [Hz]':>10} " + " ".join(f"{n[:18]:>18}" for n in names)
-                 + f" {'MAC':>8} {'model [Hz]':>10}")
-    for m in shapes["modes"]:
-        cells = " ".join(f"{s['abs']:>8.4f} {s['phase_deg']:>+8.1f}" + " " for s in m["shape"])
-        mac_cell = "-" if m["mac"] is None else f"{m['mac']:.5f}"
-        model_cell = "-" if m["model_frequency_hz"] is None else f"{m['model_frequency_hz']:.5f}"
-        lines.append(f"{m['mode']:>4} {m['frequency_hz']:>10.5f} {cells}{mac_cell:>8} "
-                     f"{model_cell:>10}")
-    return lines
-
-
-def _labels(log: Log, channels: list) -> tuple[str, str]:
-    """The input's and the output's names for the exports' unit fields: a channel divided by
-    its sensitivity is no longer in the unit its column name states, so its unit is added."""
-    if not channels:
-        return log.input_name, log.output_name
-    from flexarm.identify.exports import channel_unit
-
-    first = [next(c for c in channels if c.role == role) for role in ("input", "output")]
-    input_label, output_label = (
-        c.name if channel_unit(c.name, c.unit) == c.unit else f"{c.name} [{c.unit}]"
-        for c in first)
-    if first[1].unit == "strain" and channel_unit(first[1].name, "m/s^2") != "strain":
-        output_label = f"{first[1].name} [strain]"  # a strain gauge: not the m/s^2 default
-    return input_label, output_label
 
 
 def _method(args: argparse.Namespace, model_hz):
@@ -519,7 +365,7 @@ def run(args: argparse.Namespace) -> int:
                    for path in (value if isinstance(value, list) else [value])],
                   overwrite=args.overwrite)
     paths = record_paths(args.log)
-    if _frf_files(paths):  # measured FRFs, not records: identified as FRFs
+    if frf_files(paths):  # measured FRFs, not records: identified as FRFs
         from flexarm.cli._frf import run_frf
 
         return run_frf(args, paths)
@@ -552,7 +398,7 @@ def run(args: argparse.Namespace) -> int:
     if several:
         progress(f"flexarm identify: FRF matrix of {len(log.channels)} channels and the mode "
                  "shapes at the sensors")
-    input_label, output_label = _labels(log, channels)
+    input_label, output_label = export_labels(log, channels)
     model_hz = lines.get("closed loop", lines.get("exact clamped"))
     result = _in_cli_words(
         identify_campaign, logs, resolution_hz=args.resolution, n_peaks=args.n_peaks,
@@ -591,79 +437,12 @@ def run(args: argparse.Namespace) -> int:
         if bad:
             payload["notes"].append(f"not a finite number, given as null: {', '.join(bad)}")
     # Outputs last, each atomic: a failure above leaves no file behind.
-    _write_outputs(args, result, payload, comparison, lines, channels,
+    write_outputs(args, result, payload, comparison, lines, channels,
                    (input_label, output_label))
     payload["notes"] = [_cli_words(note) for note in payload["notes"]]
     commit_outputs()  # every output in place, or none of them, before the report
     if args.format == "json":
         emit_json(payload)
     else:  # the reader's notes went to stderr above
-        print(_table({**payload, "notes": payload["notes"][len(reader_notes):]}))
+        print(identify_table({**payload, "notes": payload["notes"][len(reader_notes):]}))
     return 0
-
-
-def _write_outputs(args: argparse.Namespace, result, payload: dict, comparison: dict | None,
-                   lines: dict, channels: list, labels: tuple[str, str]) -> None:
-    """Write the requested files (each atomic; committed together by the caller)."""
-    identification = result.identification
-    title = _figure_title(identification, comparison)
-    if args.plot is not None:
-        from flexarm.identify.figures import plot_identification
-
-        exact = None if comparison is None else [m["exact_clamped_hz"]
-                                                 for m in comparison["modes"]]
-        closed = None if comparison is None else [m.get("closed_loop_hz")
-                                                  for m in comparison["modes"]]
-        plot_identification(identification, args.plot, exact_hz=exact,
-                            phase_unwrap=args.phase_unwrap, xscale=args.xscale,
-                            yscale=args.yscale, closed_loop_hz=closed, title=title)
-    if args.stabilisation:
-        write_stabilisation(identification, args.stabilisation, lines)
-    if args.csv is not None:
-        write_csv(identification, args.csv)
-    if args.uff is not None:
-        from flexarm.identify.exports import uff_first_bin, write_uff58
-
-        write_uff58(identification.estimate, args.uff, input_name=labels[0],
-                    output_name=labels[1])
-        first = uff_first_bin(identification.estimate)
-        if first:
-            start_hz = float(identification.estimate.frequency_hz[first])
-            payload["notes"].append(
-                f"--uff {args.uff}: the bins below {start_hz:.6g} Hz are not written (H "
-                "undefined there: no input power); the file's abscissa "
-                "starts at that bin")
-    if args.frf_csv is not None:
-        from flexarm.identify.exports import write_frf_csv
-
-        write_frf_csv(identification.estimate, args.frf_csv)
-    outputs = [c for c in channels if c.role == "output"]
-    if args.shapes_plot is not None:
-        from flexarm.identify.figures import plot_channel_shapes
-
-        plot_channel_shapes(payload["mode_shapes"], {c.name: c.position for c in outputs},
-                            args.shapes_plot, title=title)
-    if args.shapes_csv is not None and result.shapes is not None:
-        unit = next(c.unit for c in channels if c.role == "input")
-        write_residues(args.shapes_csv, ((mode.mode, mode.fit, c.name,
-                                           f"({c.unit})*rad/s/{unit}", r)
-                                          for mode in result.shapes.modes
-                                          for c, r in zip(outputs, mode.residues[:, 0],
-                                                          strict=True)))
-    elif args.shapes_csv is not None:
-        from flexarm.identify.exports import write_shapes_csv
-
-        write_shapes_csv(identification, args.shapes_csv)
-
-
-def _figure_title(identification, comparison) -> str:
-    """The identify figure's title: the record, the elbow angle and K_P of the comparison
-    (when known) and the resolution."""
-    name = Path(identification.source).name if identification.source else "record"
-    parts = [name]
-    if comparison is not None:
-        parts.append(f"theta2 = {comparison['theta2_deg']:g} deg")
-        if comparison.get("kp_v_per_rad") is not None:
-            parts.append(f"K_P = {comparison['kp_v_per_rad']:g} V/rad")
-    parts.append(f"resolution {identification.estimate.resolution_hz:.4g} Hz")
-    return ", ".join(parts)
