@@ -10,6 +10,7 @@ import math
 import re
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,7 @@ __all__ = [
     "positive_servo_gain",
     "print_csv",
     "progress",
+    "progress_by_tenths",
     "servo_gain",
 ]
 
@@ -431,3 +433,20 @@ def progress(message: str) -> None:
             _held.append(message)
             return
     print(message, file=sys.stderr, flush=True)
+
+
+def progress_by_tenths(command: str, after_s: float = 2.0) -> Callable[[float], None]:
+    """A ``progress(fraction)`` callback for a long run: a :func:`progress` line at each tenth
+    done (``flexarm simulate:  40% (3.1 s)``) once the run, timed from this call, has taken
+    ``after_s`` [s of wall time]; none at the end (fraction 1)."""
+    start = time.monotonic()
+    last = [-1]
+
+    def report(fraction: float) -> None:
+        elapsed = time.monotonic() - start
+        percent = int(100 * fraction)
+        if elapsed >= after_s and percent // 10 > last[0] and fraction < 1:
+            last[0] = percent // 10
+            progress(f"{command}: {percent:3d}% ({elapsed:.1f} s)")
+
+    return report

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import math
 import textwrap
-import time
 from pathlib import Path
 
 from flexarm.cli import COMMAND_HELP, _chain_simulate
@@ -20,6 +19,7 @@ from flexarm.cli._common import (
     output_file,
     positive_float,
     progress,
+    progress_by_tenths,
 )
 from flexarm.cli._move import add_move_arguments, run_move
 from flexarm.errors import ModelError, OutputError, ParameterError
@@ -223,15 +223,7 @@ def run(args: argparse.Namespace) -> int:
     params = load_parameters(args.params)
     check_outputs([("--out", out)], overwrite=args.overwrite)
     _check_size(args, out)
-    start = time.monotonic()
-    last = [-1]
-
-    def report(fraction: float) -> None:
-        elapsed = time.monotonic() - start
-        percent = int(100 * fraction)
-        if elapsed >= _PROGRESS_AFTER_S and percent // 10 > last[0] and fraction < 1:
-            last[0] = percent // 10
-            progress(f"flexarm simulate: {percent:3d}% ({elapsed:.1f} s)")
+    report = progress_by_tenths("flexarm simulate", _PROGRESS_AFTER_S)
 
     try:
         written = simulate_experiment(
