@@ -35,6 +35,7 @@ from flexarm.parameters import ArmParameters, parameters_digest
 from flexarm.poles import Poles
 from flexarm.shaping import HINGE_DAMPING, Shaper, unshaped
 from flexarm.statespace import ModalModel
+from flexarm.tools import new_axes
 
 if TYPE_CHECKING:  # annotations only
     import pandas as pd
@@ -142,10 +143,7 @@ class MoveResponse:
         ax : matplotlib.axes.Axes, optional
             Axes to draw on; a new figure (no pyplot state) when None.
         """
-        if ax is None:
-            from matplotlib.figure import Figure
-
-            ax = Figure().subplots()
+        ax = new_axes(ax)
         ax.plot(self.time_s, 1e3 * self.tip_deflection_m, lw=0.8)
         ax.axvspan(*self.window_s, color="0.9")
         ax.set_xlabel("time [s]")

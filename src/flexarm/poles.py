@@ -88,10 +88,9 @@ class Poles:
         ax : matplotlib.axes.Axes, optional
             Axes to draw on; a new figure (no pyplot state) when None.
         """
-        if ax is None:
-            from matplotlib.figure import Figure
+        from flexarm.tools import new_axes
 
-            ax = Figure().subplots()
+        ax = new_axes(ax)
         s = np.concatenate([self.poles, np.conj(self.poles[:self.frequency_hz.size])])
         ax.plot(s.real, s.imag, "x")
         ax.set_xlabel("Re s [1/s]")

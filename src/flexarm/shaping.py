@@ -46,6 +46,7 @@ from flexarm import validation
 from flexarm.errors import ModelError, ParameterError
 from flexarm.parameters import ArmParameters
 from flexarm.poles import Poles
+from flexarm.tools import new_axes
 
 if TYPE_CHECKING:  # annotations only: the servo layer is imported where it is used
     import pandas as pd
@@ -169,10 +170,7 @@ class Shaper:
         ax : matplotlib.axes.Axes, optional
             Axes to draw on; a new figure (no pyplot state) when None.
         """
-        if ax is None:
-            from matplotlib.figure import Figure
-
-            ax = Figure().subplots()
+        ax = new_axes(ax)
         ax.stem(self.times_s, self.amplitudes, basefmt=" ")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("impulse amplitude [-]")

@@ -39,6 +39,7 @@ from typing import IO, TYPE_CHECKING
 from flexarm.errors import LogFormatError, OutputError
 
 if TYPE_CHECKING:  # annotations only: matplotlib is the caller's
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 try:  # POSIX; on other systems temporaries are told stale by their process id alone
@@ -64,6 +65,7 @@ __all__ = [
     "forget_inputs",
     "inputs_inside",
     "log_files",
+    "new_axes",
     "note_input",
     "os_error_message",
     "output_error",
@@ -592,6 +594,38 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         raise
     finally:
         os.close(fd)
+
+
+def new_axes(ax: Axes | None = None, **figure_options: object) -> Axes:
+    """``ax``, or the axes of a new figure of its own: where a ``plot(ax=None)`` draws.
+
+    The new figure is a :class:`matplotlib.figure.Figure` (object-oriented, never pyplot's
+    global state), so that drawing a result in a script or a test leaves no figure open.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw on; returned as they are.
+    **figure_options
+        Passed to :class:`~matplotlib.figure.Figure` for a new one (``figsize``,
+        ``layout``).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Examples
+    --------
+    >>> from flexarm.tools import new_axes
+    >>> ax = new_axes(figsize=(4, 3))
+    >>> new_axes(ax) is ax, ax.figure.get_size_inches().tolist()
+    (True, [4.0, 3.0])
+    """
+    if ax is not None:
+        return ax
+    from matplotlib.figure import Figure
+
+    return Figure(**figure_options).subplots()
 
 
 def save_figure(fig: Figure, path: str | Path, *, dpi: int = 120) -> Path:
