@@ -368,6 +368,7 @@ def shape_matrix(modes: object, positions: Sequence[tuple[int, float]], *,
     Examples
     --------
     >>> from flexarm import default_parameters
+    >>> from flexarm.modes import system_modes
     >>> modes = system_modes(default_parameters(), 0.0, 3, shoulder_stiffness=0.0)
     >>> shape_matrix(modes, [(1, 0.25), (1, 0.5)]).shape
     (2, 3)
@@ -418,6 +419,8 @@ def accelerometer_rows(system: control.StateSpace, modes: object,
     Examples
     --------
     >>> from flexarm import default_parameters
+    >>> from flexarm.modes import system_modes
+    >>> from flexarm.statespace import closed_loop
     >>> params = default_parameters()
     >>> modes = system_modes(params, 0.0, 3, shoulder_stiffness=0.0)
     >>> c, d = accelerometer_rows(closed_loop(params, 0.0, 8.7, modes=modes), modes, [(1, 0.5)])
