@@ -36,6 +36,12 @@ from flexarm.statespace import closed_loop, closed_loop_poles, continued_poles
 from flexarm.tools import check_outputs, note_input
 
 
+def _pole_list(poles) -> list[dict[str, float]]:
+    """The oscillatory poles of a :class:`~flexarm.poles.Poles` as JSON rows."""
+    return [{"frequency_hz": f, "damping_ratio": z}
+            for f, z in zip(poles.frequency_hz, poles.damping_ratio, strict=True)]
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "model", help=COMMAND_HELP["model"],
@@ -93,8 +99,7 @@ def run(args: argparse.Namespace) -> int:
             "servo_rate_hz": args.servo_rate,
             "servo_stiffness_n_m_per_rad": k,
             "servo_damping_n_m_s_per_rad": servo.servo_damping(params.motor1),
-            "poles": [{"frequency_hz": f, "damping_ratio": z}
-                      for f, z in zip(poles.frequency_hz, poles.damping_ratio, strict=True)],
+            "poles": _pole_list(poles),
             "real_poles": poles.real_poles,
             "exact_clamped_hz": clamped,
             "exact_spring_hinged_hz": hinged,
@@ -255,12 +260,9 @@ def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
             "servo_damping_n_m_s_per_rad": c1,
             "elbow_servo_stiffness_n_m_per_rad": k2,
             "elbow_servo_damping_n_m_s_per_rad": c2,
-            "poles": [{"frequency_hz": f, "damping_ratio": z}
-                      for f, z in zip(poles.frequency_hz, poles.damping_ratio, strict=True)],
+            "poles": _pole_list(poles),
             "real_poles": poles.real_poles,
-            "locked_elbow_poles": [
-                {"frequency_hz": f, "damping_ratio": z}
-                for f, z in zip(locked.frequency_hz, locked.damping_ratio, strict=True)],
+            "locked_elbow_poles": _pole_list(locked),
             "exact_spring_hinged_hz": hinged_hz,
             "exact_clamped_hz": clamped,
             "modes": rows,
