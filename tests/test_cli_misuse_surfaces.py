@@ -444,11 +444,11 @@ def test_a_failed_second_output_leaves_the_first_unwritten(case_folder):  # noqa
     def run_with_a_failing_csv() -> None:
         import runpy
 
-        import flexarm.cli.identify as identify
+        import flexarm.cli._identify_files as files  # where the identify command writes
 
         def fail(*args, **kwargs):
             raise OSError(28, "No space left on device")
-        identify._write_csv = fail
+        files.write_csv = fail
         runpy.run_module("flexarm", run_name="__main__", alter_sys=True)
 
     run = run_forked(["identify", "log.csv", "--plot", "f.png", "--csv", "fit.csv"], work,
