@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import csv
 import json
 import math
 import re
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -16,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from flexarm import paper, validation
-from flexarm.formatting import finite_json
+from flexarm.formatting import finite_json, plural
 
 __all__ = [
     "add_loop_arguments",
@@ -39,7 +41,9 @@ __all__ = [
     "positive_float",
     "positive_int",
     "positive_servo_gain",
+    "print_csv",
     "progress",
+    "progress_by_tenths",
     "servo_gain",
 ]
 
@@ -101,17 +105,6 @@ def display_number(value: float, digits: int = 12) -> float:
     if not math.isfinite(value) or value == 0:
         return value
     return float(f"{value:.{digits}g}")
-
-
-def plural(count: int, noun: str, plural_form: str | None = None) -> str:
-    """``"1 mode"``, ``"3 modes"``.
-
-    Examples
-    --------
-    >>> plural(1, "mode"), plural(2, "mode")
-    ('1 mode', '2 modes')
-    """
-    return f"{count} {noun if count == 1 else (plural_form or noun + 's')}"
 
 
 #: The most angles one list or range may hold: far more than any sweep needs (a 0.01 deg step
@@ -389,6 +382,13 @@ def emit_json(payload: Any) -> None:
     sys.stdout.write("\n")
 
 
+def print_csv(header: Sequence[str], rows: Sequence[Sequence[float]]) -> None:
+    """Write a table of numbers as CSV on stdout (``--format csv``), each to 12 digits."""
+    writer = csv.writer(sys.stdout, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows([[f"{v:.12g}" for v in row] for row in rows])
+
+
 #: Progress lines of a command's first seconds are held back this long [s]: a refusal in
 #: that time is then the command's one line on stderr, not the last of several.
 PROGRESS_HOLD_S = 2.0
@@ -433,3 +433,20 @@ def progress(message: str) -> None:
             _held.append(message)
             return
     print(message, file=sys.stderr, flush=True)
+
+
+def progress_by_tenths(command: str, after_s: float = 2.0) -> Callable[[float], None]:
+    """A ``progress(fraction)`` callback for a long run: a :func:`progress` line at each tenth
+    done (``flexarm simulate:  40% (3.1 s)``) once the run, timed from this call, has taken
+    ``after_s`` [s of wall time]; none at the end (fraction 1)."""
+    start = time.monotonic()
+    last = [-1]
+
+    def report(fraction: float) -> None:
+        elapsed = time.monotonic() - start
+        percent = int(100 * fraction)
+        if elapsed >= after_s and percent // 10 > last[0] and fraction < 1:
+            last[0] = percent // 10
+            progress(f"{command}: {percent:3d}% ({elapsed:.1f} s)")
+
+    return report

@@ -8,9 +8,10 @@ import math
 
 import numpy as np
 
-from flexarm import paper, servo
+from flexarm import servo
 from flexarm.cli import COMMAND_HELP, _chain_model
 from flexarm.cli._common import (
+    add_elbow_servo_argument,
     add_loop_arguments,
     add_overwrite_argument,
     add_params_argument,
@@ -19,7 +20,6 @@ from flexarm.cli._common import (
     plural,
     positive_float,
     progress,
-    servo_gain,
 )
 from flexarm.cli._response import (
     TABLE_MODES,
@@ -36,6 +36,12 @@ from flexarm.statespace import closed_loop, closed_loop_poles, continued_poles
 from flexarm.tools import check_outputs, note_input
 
 
+def _pole_list(poles) -> list[dict[str, float]]:
+    """The oscillatory poles of a :class:`~flexarm.poles.Poles` as JSON rows."""
+    return [{"frequency_hz": f, "damping_ratio": z}
+            for f, z in zip(poles.frequency_hz, poles.damping_ratio, strict=True)]
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "model", help=COMMAND_HELP["model"],
@@ -46,11 +52,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_loop_arguments(p, n_modes=None, n_modes_default=(
         f"{TABLE_MODES}; for --frf-csv, --plot and --ss every mode below "
         f"{SENSOR_MODE_FACTOR:g} x the top of --band"))
-    p.add_argument("--kp2", type=servo_gain, default=None, metavar="K_P2",
-                   help="close the elbow loop too, with this elbow servo gain K_P2 [V/rad] "
-                        f"(the paper's is {paper.ELBOW_KP_V_PER_RAD:g}); the model then uses "
-                        "modes with both joints free, --n-modes counting both rigid-body "
-                        "modes (default: elbow locked)")
+    add_elbow_servo_argument(p)
     p.add_argument("--servo-rate", type=positive_float, default=None, metavar="HZ",
                    help="sampled (zero-order-hold) controller at this rate [Hz], at least "
                         "twice the fastest pole of the continuous loop (default: continuous)")
@@ -97,8 +99,7 @@ def run(args: argparse.Namespace) -> int:
             "servo_rate_hz": args.servo_rate,
             "servo_stiffness_n_m_per_rad": k,
             "servo_damping_n_m_s_per_rad": servo.servo_damping(params.motor1),
-            "poles": [{"frequency_hz": f, "damping_ratio": z}
-                      for f, z in zip(poles.frequency_hz, poles.damping_ratio, strict=True)],
+            "poles": _pole_list(poles),
             "real_poles": poles.real_poles,
             "exact_clamped_hz": clamped,
             "exact_spring_hinged_hz": hinged,
@@ -259,12 +260,9 @@ def _run_two_servo(args: argparse.Namespace, params, theta2: float) -> int:
             "servo_damping_n_m_s_per_rad": c1,
             "elbow_servo_stiffness_n_m_per_rad": k2,
             "elbow_servo_damping_n_m_s_per_rad": c2,
-            "poles": [{"frequency_hz": f, "damping_ratio": z}
-                      for f, z in zip(poles.frequency_hz, poles.damping_ratio, strict=True)],
+            "poles": _pole_list(poles),
             "real_poles": poles.real_poles,
-            "locked_elbow_poles": [
-                {"frequency_hz": f, "damping_ratio": z}
-                for f, z in zip(locked.frequency_hz, locked.damping_ratio, strict=True)],
+            "locked_elbow_poles": _pole_list(locked),
             "exact_spring_hinged_hz": hinged_hz,
             "exact_clamped_hz": clamped,
             "modes": rows,
