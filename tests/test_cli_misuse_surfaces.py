@@ -341,7 +341,8 @@ CASES: list[Case] = [
          r"the same record as", logs_folder("rig_logs", "log.csv")),
     # ---- messages: nothing before the one line ----------------------------------------------
     case("identify-lscf-refusal-without-progress", "identify log.csv --method lscf "
-         "--band 1:1.01", r"log\.csv: 0 bins in the band: too few for a stabilisation diagram"),
+         "--band 1:1.01", r"log\.csv: band 0\.99875-1\.01125 Hz: 2 bins are too few for model "
+         r"order 2"),  # the band as the diagram is fitted on it, widened by 1/8 at each end
     case("identify-truncated-tdms-without-warnings", "identify cut.tdms",
          r"cut\.tdms: not a readable TDMS file", tdms("whole.tdms"),
          truncated("whole.tdms", "cut.tdms")),
