@@ -532,6 +532,14 @@ _CONTINUE_LIMIT = 1e-3
 #: Table 2 sweep, but 0.4 times it at worst; 4 left no bracket to widen there, and a wider
 #: first bracket costs nothing (the first estimate's error is of third order in its width).
 _SPREAD = 4.0
+#: The error of the first estimate (the inverse quadratic interpolant through the first
+#: three points s_a, s_c, s_b of a bracket) taken as this many times
+#: |(s - s_a)(s - s_c)(s - s_b)| / s_b^2. Measured over sweeps of the Table 2 arm (5 and 8
+#: modes; locked, servo-driven and free joints) and of chains of 1, 3 and 5 links, where
+#: the error exceeded 1e-13 relative: up to 510 times that product (the higher modes the
+#: most). It only places the first pair of trial points; a pair that misses the root
+#: costs a round, never the root.
+_IQI_ERROR = 1000.0
 
 
 def _solve(chain: _Chain, n_modes: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -732,7 +740,11 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
     # (its error is of the third order in the bracket's width, where the regula-falsi
     # point's is of the second); the regula-falsi point counts as the estimate before it,
     # so that the step after it follows from their difference. The centre's count narrows
-    # the bracket like any trial point.
+    # the bracket like any trial point. Its error is about |F'''/6F'| |(s - lo)(s - c)
+    # (s - up)|, and |F'''/F'| is of the order of 1/omega^2 between roots: the first pair
+    # is set at ``_IQI_ERROR`` times |(s - lo)(s - c)(s - up)| / up^2 from it (when that
+    # is less than the rule below), so that with an estimate this close the first pair
+    # already ends the search.
     with np.errstate(divide="ignore", invalid="ignore"):
         f0, f1, f2 = f_lo, f_c, f_up
         iqi = (lo * f1 * f2 / ((f0 - f1) * (f0 - f2)) + centre * f0 * f2 / ((f1 - f0) * (f1 - f2))
@@ -740,6 +752,8 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
         regula = (lo * f_up - up * f_lo) / (f_up - f_lo)
     inside = ~moved & (centre > lo) & (centre < up)
     width0 = up - lo
+    with np.errstate(invalid="ignore", over="ignore"):
+        iqi_error = _IQI_ERROR * np.abs((iqi - lo) * (iqi - centre) * (iqi - up)) / up**2
     above = inside & (j_c >= target)
     below = inside & (j_c < target)
     up, j_up, b_up, f_up = (np.where(above, centre, up), np.where(above, j_c, j_up),
@@ -752,6 +766,10 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
     active = (up - lo) > tol * up
     previous = np.where(first_pass, regula, np.nan)
     last_move = np.where(first_pass, 0.5 * width0, 0.0)
+    # a pair more than tol apart cannot end the search in this round: where the bound is
+    # of the order of tol, the pair is set just inside tol (one that misses costs a round)
+    first_error = np.where(first_pass, np.where(iqi_error < 10 * tol * up, 0.45 * tol * up,
+                                                iqi_error), np.inf)
     width_1ago = np.full(size, np.inf)
     width_2ago = np.full(size, np.inf)
     for _ in range(400):
@@ -780,7 +798,8 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
         # the root only costs a step, the count keeps the bracket)
         first = np.minimum(0.05 * (b_ - a_), 4 * (b_ - a_) ** 2 / b_)
         half = np.where(np.isnan(last), first, np.minimum(0.5 * move, predicted))
-        half = np.maximum(half, 0.4 * tol * b_)
+        half = np.maximum(np.minimum(half, first_error[idx]), 0.4 * tol * b_)
+        first_error[idx] = np.inf
         low = np.maximum(secant - half, a_ + 0.1 * tol * b_)
         high = np.minimum(secant + half, b_ - 0.1 * tol * b_)
         # a bracket that is bisected gets k points dividing it (geometrically if it spans
