@@ -357,12 +357,12 @@ def _evaluate(chain: _Chain, omega: np.ndarray, index: np.ndarray | None = None,
     x = chain.beam_x(omega)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         k, delta = chain.matrix_last(omega, x, index)
-    bad = ~np.all(np.isfinite(k), axis=(0, 1))
+    bad = ~np.isfinite(np.sum(k.reshape(-1, omega.size), axis=0))  # inf or NaN anywhere
     if np.any(bad):  # omega exactly on a beam's clamped-clamped frequency: step off it
         omega = np.where(bad, omega * (1 + 1e-13), omega)
         x = chain.beam_x(omega)
         k, delta = chain.matrix_last(omega, x, index)
-    beams = np.sum(clamped_clamped_count(x), axis=0)
+    beams = np.sum(clamped_clamped_count(x, delta), axis=0)
     original = k.copy()
     negative, det, shaky = _inertia_and_det(k)
     if shaky is not None:

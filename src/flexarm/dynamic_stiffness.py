@@ -189,7 +189,7 @@ def beam_dynamic_stiffness(omega: np.ndarray, *, flexural_rigidity: float,
     return out * (flexural_rigidity / L**3)
 
 
-def clamped_clamped_count(x: np.ndarray) -> np.ndarray:
+def clamped_clamped_count(x: np.ndarray, delta: np.ndarray | None = None) -> np.ndarray:
     """Number of clamped-clamped natural frequencies of a beam below x = beta L.
 
     This is J_m of the Wittrick-Williams algorithm [2]: the roots of cos x cosh x = 1
@@ -201,6 +201,9 @@ def clamped_clamped_count(x: np.ndarray) -> np.ndarray:
     ----------
     x : array_like
         beta L [-], any shape.
+    delta : array_like, optional
+        (1 - cos x cosh x) / cosh x at ``x`` if already computed (as by the dynamic
+        stiffness), whose sign is then used instead of evaluating it again.
 
     Returns
     -------
@@ -216,8 +219,10 @@ def clamped_clamped_count(x: np.ndarray) -> np.ndarray:
     """
     x = np.asarray(x, dtype=float)
     i = np.floor(x / np.pi)
-    ex = np.exp(-x)
-    sign = np.sign(2.0 * ex / (1.0 + ex * ex) - np.cos(x))
+    if delta is None:
+        ex = np.exp(-x)
+        delta = 2.0 * ex / (1.0 + ex * ex) - np.cos(x)
+    sign = np.sign(delta)
     parity = np.where(np.mod(i, 2) == 0, 1.0, -1.0)
     return (i - (1.0 - parity * sign) / 2.0).astype(int)
 
