@@ -810,14 +810,19 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
         # more than a factor 4): two in a round of many roots, more in a round of a few,
         # whose cost is the call rather than the points
         m = idx.size
-        k = 2 if m >= 32 else max(2, 64 // m)
-        fractions = np.arange(1, k + 1)[:, None] / (k + 1)
-        geometric = (a_ > 0) & (b_ > 4 * a_)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            divided = np.where(geometric, a_ * (b_ / np.where(geometric, a_, 1.0)) ** fractions,
-                               a_ + (b_ - a_) * fractions)
-        points = np.where(use, np.concatenate([low[None], np.broadcast_to(
-            high, (k - 1, m))]), divided)
+        if np.all(use):  # pairs only
+            k = 2
+            points = np.stack([low, high])
+        else:
+            k = 2 if m >= 32 else max(2, 64 // m)
+            fractions = np.arange(1, k + 1)[:, None] / (k + 1)
+            geometric = (a_ > 0) & (b_ > 4 * a_)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                divided = np.where(geometric,
+                                   a_ * (b_ / np.where(geometric, a_, 1.0)) ** fractions,
+                                   a_ + (b_ - a_) * fractions)
+            points = np.where(use, np.concatenate([low[None], np.broadcast_to(
+                high, (k - 1, m))]), divided)
         pair = points.ravel()
         j, beams, f = _evaluate(sub, pair, None if m == size else position[idx])
         for r in range(k):
