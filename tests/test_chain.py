@@ -23,7 +23,12 @@ from flexarm.chain import (
     chain_modes,
 )
 from flexarm.chain_parameters import ChainParameters, load_chain_parameters
-from flexarm.fem import fe_chain_matrices, fe_chain_modes, fe_matrices
+from flexarm.fem import (
+    fe_chain_eigenfrequencies,
+    fe_chain_matrices,
+    fe_chain_modes,
+    fe_matrices,
+)
 from flexarm.modes import system_modes
 
 DEG = np.pi / 180
@@ -116,6 +121,30 @@ def test_one_bare_link_gives_blevins_clamped_free_values():
     one = ChainParameters((link,), (default_parameters().motor1,))
     lam = chain_eigenfrequencies(one, np.zeros((1, 0)), 4).lam[0]
     assert lam == pytest.approx(BLEVINS_CLAMPED_FREE, rel=1e-8)
+
+
+def test_fe_of_one_bare_link_converges_to_blevins_clamped_free_values():
+    # The FE model of a single link (no joint angle: an empty (n_configs, 0) array) against
+    # Blevins' table: Hermite cubics are admissible, so each frequency lies above the
+    # exact one, by (lambda / n)^4 times 6.6e-4..6.9e-4 (measured, modes 1-4, 6-24
+    # elements); bound 1e-3 (lambda / n)^4, and the error falls as h^4 (16x per halving,
+    # 14-18 allowed: the constant drifts by 5 % between these meshes).
+    link = _bare(default_parameters().link1)
+    one = ChainParameters((link,), (default_parameters().motor1,))
+    lam = np.array(BLEVINS_CLAMPED_FREE)
+    exact = lam**2 * np.sqrt(link.flexural_rigidity
+                             / (link.mass_per_length * link.length**4)) / (2 * np.pi)
+    errors = []
+    for n in (12, 24):
+        hz = fe_chain_eigenfrequencies(one, np.zeros((2, 0)), 4, n_elements=n)
+        assert hz.shape == (2, 4)
+        error = hz[0] / exact - 1
+        assert np.all(error > 0)
+        assert np.all(error < 1e-3 * (lam / n) ** 4)
+        errors.append(error)
+    assert np.all((errors[0] / errors[1] > 14) & (errors[0] / errors[1] < 18))
+    with pytest.raises(ParameterError, match="no joint angle"):
+        fe_chain_eigenfrequencies(one, [0.3], 2, n_elements=4)
 
 
 @pytest.mark.parametrize(("mu", "j"), [(0.5, 0.0), (1.0, 0.02), (0.2, 0.1)])

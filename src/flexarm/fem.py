@@ -1112,7 +1112,8 @@ def fe_chain_eigenfrequencies(params: ChainParameters, joint_angles: np.ndarray,
     ----------
     params : flexarm.chain_parameters.ChainParameters
     joint_angles : array_like, shape (n_configs, N - 1)
-        theta2 ... thetaN of each configuration [rad].
+        theta2 ... thetaN of each configuration [rad]; for a single link (no joint angle)
+        an empty array, ``np.zeros((n_configs, 0))`` (one configuration if 1-D).
     n_modes : int, default 5
     joint_stiffness : sequence of N floats, optional
         k1 ... kN [N m/rad] as in :func:`fe_chain_matrices`.
@@ -1134,6 +1135,18 @@ def fe_chain_eigenfrequencies(params: ChainParameters, joint_angles: np.ndarray,
     array([[0.179, 0.925],
            [0.224, 0.634]])
     """
-    angles = np.asarray(joint_angles, dtype=float).reshape(-1, params.n_links - 1)
+    angles = np.asarray(joint_angles, dtype=float)
+    n_angles = params.n_links - 1
+    if n_angles == 0:
+        if angles.size != 0:
+            raise ParameterError(f"joint_angles: a single link has no joint angle, got shape "
+                                 f"{angles.shape}")
+        angles = np.zeros((angles.shape[0] if angles.ndim == 2 else 1, 0))
+    elif angles.ndim > 2 or angles.size % n_angles != 0 or (angles.ndim == 2
+                                                            and angles.shape[1] != n_angles):
+        raise ParameterError(f"joint_angles has shape {angles.shape}: expected (n_configs, "
+                             f"{n_angles}), the angles theta2..theta{params.n_links} [rad]")
+    else:
+        angles = angles.reshape(-1, n_angles)
     return np.array([fe_chain_modes(params, row, n_modes, joint_stiffness=joint_stiffness,
                                     n_elements=n_elements).frequency_hz for row in angles])
