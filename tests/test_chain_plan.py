@@ -23,7 +23,7 @@ def test_single_link_plan_on_the_strain_gauge(tmp_path, capsys):
                  "--format", "json"]) == 0
     payload = json.loads(capsys.readouterr().out)
     # the reference: the oscillatory poles of `flexarm model` (control's pole extraction)
-    assert main(["model", "--params", ONE_LINK, "--theta2", "0", "--kp", "2", "--n-modes",
+    assert main(["model", "--params", ONE_LINK, "--kp", "2", "--n-modes",
                  "8", "--format", "json"]) == 0
     poles = [p["frequency_hz"] for p in json.loads(capsys.readouterr().out)["poles"]]
     in_band = [f for f in poles if 10 <= f <= 70]

@@ -142,7 +142,7 @@ def _cli_json(capsys, argv):
 def test_cli_simulate_then_identify_the_strain_channel(tmp_path, capsys):
     out = tmp_path / "s.csv"
     summary = _cli_json(capsys, [
-        "simulate", "--params", str(ONE_LINK), "--theta2", "0", "--kp", "2",
+        "simulate", "--params", str(ONE_LINK), "--kp", "2",
         "--duration", "120", "--sample-rate", "200", "--band", "0:60", "--seed", "1",
         "--out", str(out), "--sensor", "root_strain=link1:0.01:strain", "--n-modes", "5"])
     assert summary["header"]["links"] == 1 and summary["samples"] == 24000
@@ -165,7 +165,7 @@ def test_cli_simulate_then_identify_the_strain_channel(tmp_path, capsys):
 ])
 def test_cli_simulate_refusals_are_one_line(tmp_path, capsys, argv, words):
     try:
-        code = main(["simulate", "--params", str(ONE_LINK), "--theta2", "0", "--kp", "2",
+        code = main(["simulate", "--params", str(ONE_LINK), "--kp", "2",
                      "--duration", "10", "--seed", "1", "--out", str(tmp_path / "x.csv"),
                      *argv])
     except SystemExit as exc:  # argparse's refusal of an option's text
@@ -175,12 +175,29 @@ def test_cli_simulate_refusals_are_one_line(tmp_path, capsys, argv, words):
     assert not (tmp_path / "x.csv").exists()
 
 
+@pytest.mark.parametrize("command", ["simulate", "model"])
+def test_cli_one_link_takes_no_theta2_and_two_links_need_it(tmp_path, capsys, command):
+    # a single link has no joint angle: --theta2 is refused in one line, not left unused;
+    # a two-link arm (Table 2, or a file of two links) cannot run without it
+    rest = (["--duration", "10", "--seed", "1", "--out", str(tmp_path / "x.csv")]
+            if command == "simulate" else [])
+    code = main([command, "--params", str(ONE_LINK), "--theta2", "0", "--kp", "2", *rest])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "single link, no joint angle; leave --theta2 out" in err
+    for argv in ([], ["--kps", "8.7,43.9"]):
+        code = main([command, "--kp", "2", *argv, *rest])
+        err = capsys.readouterr().err.strip()
+        assert code == 2 and len(err.splitlines()) == 1 and "--theta2: required" in err
+    assert not (tmp_path / "x.csv").exists()
+
+
 def test_one_link_file_without_thickness_is_refused_naming_the_key(tmp_path, capsys):
     text = "\n".join(line for line in ONE_LINK.read_text().splitlines()
                      if not line.startswith("thickness"))
     path = tmp_path / "no_thickness.toml"
     path.write_text(text)
-    code = main(["simulate", "--params", str(path), "--theta2", "0", "--duration", "10",
+    code = main(["simulate", "--params", str(path), "--duration", "10",
                  "--seed", "1", "--out", str(tmp_path / "x.csv"),
                  "--sensor", "g=link1:0.01:strain"])
     err = capsys.readouterr().err.strip()
@@ -190,7 +207,7 @@ def test_one_link_file_without_thickness_is_refused_naming_the_key(tmp_path, cap
 def test_cli_identify_compares_with_the_n_link_closed_loop(tmp_path, capsys):
     out = tmp_path / "s.csv"
     _cli_json(capsys, [
-        "simulate", "--params", str(ONE_LINK), "--theta2", "0", "--kp", "2",
+        "simulate", "--params", str(ONE_LINK), "--kp", "2",
         "--duration", "120", "--sample-rate", "200", "--band", "0:60", "--seed", "2",
         "--out", str(out), "--sensor", "root_strain=link1:0.01:strain", "--n-modes", "5"])
     found = _cli_json(capsys, ["identify", str(out), "--params", str(ONE_LINK), "--output",
@@ -232,12 +249,12 @@ def test_gain_sweep_poles_tend_to_the_spring_hinged_modes_without_servo_damping(
 
 
 def test_cli_model_lists_the_strain_gauge_and_the_encoder(capsys):
-    out = _cli_json(capsys, ["model", "--params", str(ONE_LINK), "--theta2", "0", "--kp", "2",
+    out = _cli_json(capsys, ["model", "--params", str(ONE_LINK), "--kp", "2",
                              "--n-modes", "5", "--sensor", "root=link1:0.01:strain"])
     assert out["outputs"] == ["tip_accel", "joint1_angle", "i1", "strain_root"]
     assert out["strain_gauges"] == [{"name": "root", "link": 1, "x_m": 0.01,
                                      "half_thickness_m": 0.0004}]
-    assert main(["model", "--params", str(ONE_LINK), "--theta2", "0", "--kp", "2",
+    assert main(["model", "--params", str(ONE_LINK), "--kp", "2",
                  "--sensor", "g=link1:0.5:strain"]) == 2
     assert "beam's length" in capsys.readouterr().err
 

@@ -50,12 +50,11 @@ def test_three_links_report_the_servo_model_and_the_spring_hinged_arm(capsys):
     assert len(out["exact_spring_hinged_hz"]) == len(out["poles"])
 
 
-def test_single_link_takes_kp_and_says_theta2_is_unused(capsys):
-    out = _json(capsys, ["model", "--params", ONE_LINK, "--theta2", "0", "--kp", "5",
-                         "--n-modes", "4"])
+def test_single_link_takes_kp_and_no_theta2(capsys):
+    out = _json(capsys, ["model", "--params", ONE_LINK, "--kp", "5", "--n-modes", "4"])
     assert out["n_links"] == 1 and out["kp_v_per_rad"] == [5.0]
-    assert "no joint angle" in out["notes"][0]
-    assert main(["model", "--params", ONE_LINK, "--theta2", "0", "--kp", "5"]) == 0
+    assert not any("theta2" in note for note in out["notes"])
+    assert main(["model", "--params", ONE_LINK, "--kp", "5"]) == 0
     assert capsys.readouterr().out.startswith("# 1 link;")
 
 

@@ -52,7 +52,7 @@ COMMAND_EXAMPLES = {
     "simulate": ["flexarm simulate --theta2 45 --duration 600 --seed 1 --out arm45.csv",
                  "flexarm simulate --theta2 30 --kp2 43.9 --excite both --duration 300 "
                  "--seed 2 --out both.csv",
-                 "flexarm simulate --params data/single_link_example.toml --theta2 0 --kp 2 "
+                 "flexarm simulate --params data/single_link_example.toml --kp 2 "
                  "--duration 300 --sample-rate 200 --band 0:60 --seed 1 --out link.csv "
                  "--sensor root_strain=link1:0.01:strain --record hub_angle"],
     "identify": ["flexarm identify arm45.csv --plot arm45.png",

@@ -61,6 +61,18 @@ def requested(args: argparse.Namespace) -> bool:
     return args.params is not None and load_chain_parameters(args.params).n_links != 2
 
 
+def check_theta2(args: argparse.Namespace, n_links: int, source: str = "") -> None:
+    """``--theta2`` as the arm needs it: required for two or more links, refused for one
+    (a single link has no joint angle; nothing given is silently left unused)."""
+    where = f"the arm of {source}" if source else "the arm"
+    if n_links == 1 and args.theta2 is not None:
+        raise ParameterError(f"--theta2: {where} has a single link, no joint angle; leave "
+                             "--theta2 out")
+    if n_links >= 2 and args.theta2 is None:
+        raise ParameterError(f"--theta2: required, the elbow angle [deg] of {where} "
+                             f"({n_links} links)")
+
+
 def _gains(args: argparse.Namespace, n: int) -> list[float]:
     if args.kps is None:
         if n == 1:
@@ -90,9 +102,8 @@ def run_chain_model(args: argparse.Namespace) -> int:
     if given and max(given) > n:
         raise ParameterError(f"--theta{max(given)}: the arm of {params.source} has {n} "
                              f"link{'s' if n > 1 else ''}")
+    check_theta2(args, n, params.source)
     angles_deg = [] if n == 1 else [args.theta2]
-    if n == 1:
-        notes.append("a single link has no joint angle: --theta2 is not used")
     for j in range(3, n + 1):
         value = getattr(args, f"theta{j}")
         value = np.array([0.0]) if value is None else np.asarray(value, float)

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from flexarm.chain_parameters import MAX_LINKS, load_chain_parameters
-from flexarm.cli._chain_model import _gains
+from flexarm.cli._chain_model import _gains, check_theta2
 from flexarm.cli._chain_modes import add_angle_arguments
 from flexarm.cli._common import emit_json, progress
 from flexarm.errors import ParameterError
@@ -115,9 +115,8 @@ def run_chain_simulate(args: argparse.Namespace) -> int:
         raise ParameterError(f"--theta{max(given)}: the arm of {params.source} has {n} "
                              f"link{'s' if n > 1 else ''}")
     notes = []
+    check_theta2(args, n, params.source)
     angles_deg = [] if n == 1 else [args.theta2]
-    if n == 1 and args.theta2 != 0:
-        notes.append("a single link has no joint angle: --theta2 is not used")
     for j in range(3, n + 1):
         value = getattr(args, f"theta{j}")
         value = np.array([0.0]) if value is None else np.asarray(value, float)

@@ -324,8 +324,9 @@ def add_loop_arguments(p: argparse.ArgumentParser, n_modes: int | None,
     default to the command, ``n_modes_default`` saying what it is.
     """
     kp = paper.SHOULDER_KP_V_PER_RAD
-    p.add_argument("--theta2", type=elbow_angle, required=True, metavar="DEG",
-                   help=f"elbow angle [deg], -{MAX_ANGLE_DEG:g} to {MAX_ANGLE_DEG:g}")
+    p.add_argument("--theta2", type=elbow_angle, metavar="DEG",
+                   help=f"elbow angle [deg], -{MAX_ANGLE_DEG:g} to {MAX_ANGLE_DEG:g} (required "
+                        "for an arm of two or more links; a single link has none)")
     p.add_argument("--kp", type=servo_gain, default=kp, metavar="K_P",
                    help=f"shoulder servo gain K_P [V/rad], 0 to {MAX_KP_V_PER_RAD:g} "
                         f"(default {kp:g}, the paper's)")

@@ -66,6 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if _chain_model.requested(args):  # links != 2, --kps or --theta3 ...
         return _chain_model.run_chain_model(args)
+    _chain_model.check_theta2(args, 2)
     if args.params is not None:
         note_input(args.params)  # before the outputs are checked: none may be an input
     check_outputs([("--frf-csv", args.frf_csv), ("--plot", args.plot), ("--ss", args.ss)],

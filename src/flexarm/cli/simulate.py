@@ -8,7 +8,7 @@ import textwrap
 import time
 from pathlib import Path
 
-from flexarm.cli import COMMAND_HELP, _chain_simulate
+from flexarm.cli import COMMAND_HELP, _chain_model, _chain_simulate
 from flexarm.cli._common import (
     add_elbow_servo_argument,
     add_loop_arguments,
@@ -214,6 +214,7 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--seed {args.seed}: must be a whole number >= 0")
     if _chain_simulate.requested(args):  # an N-link arm or a strain gauge
         return _chain_simulate.run_chain_simulate(args)
+    _chain_model.check_theta2(args, 2)
     if args.move is not None or args.shaper is not None:  # a point-to-point move instead
         return run_move(args)
     excite = _check_inputs(args)
