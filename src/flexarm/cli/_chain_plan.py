@@ -2,8 +2,9 @@
 
 The two-link plan stays in :mod:`flexarm.cli.plan`; with an N-link parameter file the plan
 is :func:`flexarm.plan_chain.plan_chain` over ``--durations`` x ``--seeds`` at one
-configuration, on the channel ``--channel`` of the sensors ``--sensor``, and its JSON goes
-to ``--out DIR/plan_chain.json``.
+configuration (``--theta2`` ... ``--thetaN``, one angle each, for N >= 3), on the
+channel ``--channel`` of the sensors ``--sensor``, and its JSON goes to
+``--out DIR/plan_chain.json``.
 """
 
 from __future__ import annotations
@@ -14,9 +15,10 @@ import math
 
 import numpy as np
 
-from flexarm.chain_parameters import load_chain_parameters
+from flexarm.chain_parameters import MAX_LINKS, load_chain_parameters
 from flexarm.cli._chain_identify import is_chain_file
 from flexarm.cli._chain_model import _gains
+from flexarm.cli._chain_modes import add_angle_arguments
 from flexarm.cli._common import emit_json, frequency_band, progress
 from flexarm.errors import ParameterError
 
@@ -50,6 +52,9 @@ def add_chain_arguments(p: argparse.ArgumentParser) -> None:
                        metavar="LO:HI", help="band of the injected voltage [Hz] (default 0:20)")
     group.add_argument("--sample-rate", type=float, default=100.0, metavar="HZ",
                        help="logging rate [Hz] (default 100)")
+    add_angle_arguments(group, "joint angles theta3 ... thetaN [deg] of an arm of N >= 3 "
+                               "links, one value each (default 0, said in the notes); "
+                               "with one --theta2 angle")
 
 
 def requested(args: argparse.Namespace) -> bool:
@@ -75,10 +80,7 @@ def run_chain_plan(args: argparse.Namespace) -> int:
             raise ParameterError(f"{option}: an N-link plan runs in this process")
     params = load_chain_parameters(args.params)
     n = params.n_links
-    if n != 1:  # plan has no --theta3 ...: its N-link path is the single link's
-        raise ParameterError(f"{params.source}: links = {n}: flexarm plan takes a single "
-                             "link (links = 1) or the two-link arm")
-    angles: list[float] = []
+    angles, angle_notes = _angles(args, params)
     rate = args.sample_rate
     if not (math.isfinite(rate) and 1e-3 <= rate <= 1e6):
         raise ParameterError(f"--sample-rate {rate:g}: a rate in [0.001, 1e6] Hz")
@@ -93,8 +95,11 @@ def run_chain_plan(args: argparse.Namespace) -> int:
                       search_band_hz=args.band, channel=args.channel, sensors=sensors,
                       base_seed=args.base_seed,
                       progress=lambda f: progress(f"flexarm plan: {100 * f:3.0f}%"))
-    payload = {"n_links": n, "parameters": params.source, "resolution_hz": args.resolutions[0],
+    payload = {"n_links": n, "parameters": params.source,
+               **{f"theta{j + 2}_deg": a for j, a in enumerate(angles)},
+               "resolution_hz": args.resolutions[0],
                "channel": args.channel or "tip_accel_m_s2", **plan.to_dict()}
+    payload["notes"] = angle_notes + payload["notes"]
     if len(args.resolutions) > 1:
         payload["notes"].append(f"an N-link plan uses one resolution: "
                                 f"{args.resolutions[0]:g} Hz (the first of --resolutions)")
@@ -125,6 +130,35 @@ def run_chain_plan(args: argparse.Namespace) -> int:
     for note in payload["notes"]:
         print(f"note: {note}")
     return 0
+
+
+def _angles(args: argparse.Namespace, params) -> tuple[list[float], list[str]]:
+    """theta2 ... thetaN [deg] of the plan's one configuration, and the notes on them.
+
+    A single link has none (``--theta2`` is not used: the option's default is the two-link
+    plan's sweep); N >= 3 links need one ``--theta2`` angle, and ``--theta3`` ...
+    ``--thetaN`` one value each (0 where not given, said in a note).
+    """
+    n = params.n_links
+    given = [j for j in range(3, MAX_LINKS + 1) if getattr(args, f"theta{j}") is not None]
+    if given and max(given) > n:
+        raise ParameterError(f"--theta{max(given)}: the arm of {params.source} has {n} "
+                             f"link{'s' if n > 1 else ''}")
+    if n == 1:
+        return [], []
+    if len(args.theta2) != 1:
+        raise ParameterError(f"--theta2: a plan of an arm of {n} links is of one "
+                             "configuration; give one angle (and one per --theta3 ...)")
+    angles, notes = [float(args.theta2[0])], []
+    for j in range(3, n + 1):
+        value = getattr(args, f"theta{j}")
+        if value is None:
+            notes.append(f"--theta{j} not given: theta{j} = 0 deg")
+            value = [0.0]
+        if len(value) != 1:
+            raise ParameterError(f"--theta{j}: a plan is of one configuration; give one angle")
+        angles.append(float(value[0]))
+    return angles, notes
 
 
 def _finite(value, where: str, bad: list[str]):
