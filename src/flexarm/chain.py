@@ -681,6 +681,29 @@ def _matrices_for(chain: _Chain, config: np.ndarray) -> tuple[_Chain, np.ndarray
     return chain.take_matrices(config), np.arange(config.size)
 
 
+#: Points dividing a bisected bracket of at most (this - 1) tol into pieces below tol.
+_NARROW_POINTS = 8
+
+
+def _tighten(rows: np.ndarray, t: np.ndarray, jt: np.ndarray, bt: np.ndarray, ft: np.ndarray,
+             target: np.ndarray, up: np.ndarray, j_up: np.ndarray, b_up: np.ndarray,
+             f_up: np.ndarray, lo: np.ndarray, j_lo: np.ndarray, b_lo: np.ndarray,
+             f_lo: np.ndarray) -> None:
+    """Move the ends of the brackets ``rows`` in place to the trial points ``t`` (one per
+    row) by their counts ``jt``: up where J(t) >= target, lo otherwise, if tighter."""
+    above = jt >= target[rows]
+    tighter_up = above & (t < up[rows])
+    tighter_lo = ~above & (t > lo[rows])
+    up[rows] = np.where(tighter_up, t, up[rows])
+    j_up[rows] = np.where(tighter_up, jt, j_up[rows])
+    b_up[rows] = np.where(tighter_up, bt, b_up[rows])
+    f_up[rows] = np.where(tighter_up, ft, f_up[rows])
+    lo[rows] = np.where(tighter_lo, t, lo[rows])
+    j_lo[rows] = np.where(tighter_lo, jt, j_lo[rows])
+    b_lo[rows] = np.where(tighter_lo, bt, b_lo[rows])
+    f_lo[rows] = np.where(tighter_lo, ft, f_lo[rows])
+
+
 def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start: np.ndarray,
                    spread: np.ndarray, rigid: np.ndarray, tol: float,
                    scale: float) -> np.ndarray:
@@ -827,18 +850,21 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
         j, beams, f = _evaluate(sub, pair, None if m == size else position[idx])
         for r in range(k):
             part = slice(r * m, (r + 1) * m)
-            t, jt, bt, ft = pair[part], j[part], beams[part], f[part]
-            above = jt >= target[idx]
-            tighter_up = above & (t < up[idx])
-            tighter_lo = ~above & (t > lo[idx])
-            up[idx] = np.where(tighter_up, t, up[idx])
-            j_up[idx] = np.where(tighter_up, jt, j_up[idx])
-            b_up[idx] = np.where(tighter_up, bt, b_up[idx])
-            f_up[idx] = np.where(tighter_up, ft, f_up[idx])
-            lo[idx] = np.where(tighter_lo, t, lo[idx])
-            j_lo[idx] = np.where(tighter_lo, jt, j_lo[idx])
-            b_lo[idx] = np.where(tighter_lo, bt, b_lo[idx])
-            f_lo[idx] = np.where(tighter_lo, ft, f_lo[idx])
+            _tighten(idx, pair[part], j[part], beams[part], f[part], target, up, j_up, b_up,
+                     f_up, lo, j_lo, b_lo, f_lo)
+        # a bisected bracket already within a few tol, where F's sign is rounding (it is
+        # not isolated): divided into pieces below tol in a second, small evaluation, so
+        # that it ends in this round instead of taking a round of its own
+        narrow = np.nonzero(~use & ((b_ - a_) <= (_NARROW_POINTS - 1) * tol * b_))[0]
+        if narrow.size and k < _NARROW_POINTS:
+            fine = (a_[narrow] + (b_ - a_)[narrow] * np.arange(1, _NARROW_POINTS + 1)[:, None]
+                    / (_NARROW_POINTS + 1))
+            rows = idx[narrow]
+            jf, bf, ff = _evaluate(sub, fine.ravel(), position[rows])
+            for r in range(_NARROW_POINTS):
+                part = slice(r * rows.size, (r + 1) * rows.size)
+                _tighten(rows, fine[r], jf[part], bf[part], ff[part], target, up, j_up, b_up,
+                         f_up, lo, j_lo, b_lo, f_lo)
         # the first regula-falsi point errs by at most about half its bracket: taken as
         # its "move", so that the next one, from a pair about it, may end the search
         last_move[idx] = np.where(use, np.where(np.isnan(last), 0.5 * (b_ - a_), move), 0.0)
