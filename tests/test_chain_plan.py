@@ -89,7 +89,7 @@ def test_three_link_plan_refusals(tmp_path, capsys, argv, words):
 
 def test_three_link_plan_says_an_angle_left_at_zero(tmp_path, capsys):
     assert main([*THREE, "--theta2", "30", "--durations", "60", "--seeds", "2",
-                 "--format", "json"]) == 0
+                 "--out", str(tmp_path / "p"), "--format", "json"]) == 0
     notes = json.loads(capsys.readouterr().out)["notes"]
     assert "--theta3 not given: theta3 = 0 deg" in notes
 
