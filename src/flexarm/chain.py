@@ -93,9 +93,9 @@ class _Chain:
     beams: tuple[_Beam, ...]
     stiffness: np.ndarray  # (batch, n, n) joint springs
     mass: np.ndarray  # (batch, n, n) rigid bodies
-    #: (batch, 2 + 6 n_beams, n, n): K(omega) = sum_k w_k(omega) coefficients_k with
-    #: w = [1, -omega^2, e_1 ... e_6 of beam 1, ...] (e the entries of D L^3 / EI), so that
-    #: K of every point of a configuration is one matrix product
+    #: (2 + 6 n_beams, n, n, batch): K(omega) = sum_k w_k(omega) coefficients_k with
+    #: w = [1, -omega^2, e_1 ... e_6 of beam 1, ...] (e the entries of D L^3 / EI); the
+    #: configurations last, so that the elimination runs on contiguous rows
     coefficients: np.ndarray
     rows: dict[str, np.ndarray]  # named outputs, (batch, n) rows of the DOF vector
     mechanisms: np.ndarray  # (batch,) zero-frequency modes (free joints)
@@ -103,20 +103,20 @@ class _Chain:
 
     @property
     def batch(self) -> int:
-        return self.coefficients.shape[0]
+        return self.coefficients.shape[-1]
 
     def take_matrices(self, index: np.ndarray) -> _Chain:
         """The configurations ``index`` of the batch, for :meth:`matrix_last` only (the
         beams' transforms, the bodies and the output rows are left out)."""
         return _Chain(self.dof_names, self.beams, self.stiffness[:0], self.mass[:0],
-                      self.coefficients[index], {}, self.mechanisms[index], self.params)
+                      self.coefficients[..., index], {}, self.mechanisms[index], self.params)
 
     def take(self, index: np.ndarray) -> _Chain:
         """The configurations ``index`` (repeats allowed) of the batch."""
         return _Chain(self.dof_names,
                       tuple(_Beam(b.flexural_rigidity, b.mass_per_length, b.length, b.link,
                                   b.transform[index]) for b in self.beams),
-                      self.stiffness[index], self.mass[index], self.coefficients[index],
+                      self.stiffness[index], self.mass[index], self.coefficients[..., index],
                       {k: v[index] for k, v in self.rows.items()}, self.mechanisms[index],
                       self.params)
 
@@ -137,18 +137,14 @@ class _Chain:
         """
         x = self.beam_x(omega) if x is None else x
         entries, delta = _entry_array(x)  # (6, n_beams, P)
-        weights = np.empty((self.coefficients.shape[1], omega.size))
+        weights = np.empty((self.coefficients.shape[0], omega.size))
         weights[0] = 1.0
         weights[1] = -omega**2
         weights[2:] = np.swapaxes(entries, 0, 1).reshape(-1, omega.size)  # beam-major
-        chosen = self.coefficients if index is None else self.coefficients[index]
-        m, n_terms, n = chosen.shape[:3]
-        # K[c, r] = sum_k w[k, r, c] C[c, k]: one matrix product per configuration c (with
-        # the configurations first, 3x faster than an einsum over the configurations last,
-        # measured on the Table 2 sweep); then the points last, for the elimination
-        w = weights.reshape(n_terms, omega.size // m, m).transpose(2, 1, 0)  # (c, r, k)
-        k = np.matmul(w, chosen.reshape(m, n_terms, n * n))  # (c, r, ij)
-        return np.ascontiguousarray(k.transpose(2, 1, 0)).reshape(n, n, omega.size), delta
+        chosen = self.coefficients if index is None else self.coefficients[..., index]
+        n, m = chosen.shape[1], chosen.shape[3]
+        k = np.einsum("krm,kijm->ijrm", weights.reshape(-1, omega.size // m, m), chosen)
+        return k.reshape(n, n, omega.size), delta
 
     def matrix(self, omega: np.ndarray, x: np.ndarray | None = None,
                index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -301,7 +297,7 @@ def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) ->
                                   + [_beam_terms(b) for b in beams], axis=0)
     mechanisms = np.sum(stiff == 0, axis=1).astype(int)
     return _Chain(tuple(names), tuple(beams), springs, mass,
-                  np.ascontiguousarray(np.moveaxis(coefficients, 1, 0)), rows, mechanisms,
+                  np.ascontiguousarray(np.moveaxis(coefficients, 1, -1)), rows, mechanisms,
                   params)
 
 
