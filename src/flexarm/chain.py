@@ -353,12 +353,12 @@ def _evaluate(chain: _Chain, omega: np.ndarray, index: np.ndarray | None = None,
     x = chain.beam_x(omega)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         k, delta = chain.matrix_last(omega, x, index)
-    bad = ~np.all(np.isfinite(k), axis=(0, 1))
+    bad = ~np.isfinite(np.sum(k.reshape(-1, omega.size), axis=0))  # inf or NaN anywhere
     if np.any(bad):  # omega exactly on a beam's clamped-clamped frequency: step off it
         omega = np.where(bad, omega * (1 + 1e-13), omega)
         x = chain.beam_x(omega)
         k, delta = chain.matrix_last(omega, x, index)
-    beams = np.sum(clamped_clamped_count(x), axis=0)
+    beams = np.sum(clamped_clamped_count(x, delta), axis=0)
     original = k.copy()
     negative, det, shaky = _inertia_and_det(k)
     if shaky is not None:
@@ -532,6 +532,14 @@ _CONTINUE_LIMIT = 1e-3
 #: Table 2 sweep, but 0.4 times it at worst; 4 left no bracket to widen there, and a wider
 #: first bracket costs nothing (the first estimate's error is of third order in its width).
 _SPREAD = 4.0
+#: The error of the first estimate (the inverse quadratic interpolant through the first
+#: three points s_a, s_c, s_b of a bracket) taken as this many times
+#: |(s - s_a)(s - s_c)(s - s_b)| / s_b^2. Measured over sweeps of the Table 2 arm (5 and 8
+#: modes; locked, servo-driven and free joints) and of chains of 1, 3 and 5 links, where
+#: the error exceeded 1e-13 relative: up to 510 times that product (the higher modes the
+#: most). It only places the first pair of trial points; a pair that misses the root
+#: costs a round, never the root.
+_IQI_ERROR = 1000.0
 
 
 def _solve(chain: _Chain, n_modes: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -669,6 +677,29 @@ def _matrices_for(chain: _Chain, config: np.ndarray) -> tuple[_Chain, np.ndarray
     return chain.take_matrices(config), np.arange(config.size)
 
 
+#: Points dividing a bisected bracket of at most (this - 1) tol into pieces below tol.
+_NARROW_POINTS = 8
+
+
+def _tighten(rows: np.ndarray, t: np.ndarray, jt: np.ndarray, bt: np.ndarray, ft: np.ndarray,
+             target: np.ndarray, up: np.ndarray, j_up: np.ndarray, b_up: np.ndarray,
+             f_up: np.ndarray, lo: np.ndarray, j_lo: np.ndarray, b_lo: np.ndarray,
+             f_lo: np.ndarray) -> None:
+    """Move the ends of the brackets ``rows`` in place to the trial points ``t`` (one per
+    row) by their counts ``jt``: up where J(t) >= target, lo otherwise, if tighter."""
+    above = jt >= target[rows]
+    tighter_up = above & (t < up[rows])
+    tighter_lo = ~above & (t > lo[rows])
+    up[rows] = np.where(tighter_up, t, up[rows])
+    j_up[rows] = np.where(tighter_up, jt, j_up[rows])
+    b_up[rows] = np.where(tighter_up, bt, b_up[rows])
+    f_up[rows] = np.where(tighter_up, ft, f_up[rows])
+    lo[rows] = np.where(tighter_lo, t, lo[rows])
+    j_lo[rows] = np.where(tighter_lo, jt, j_lo[rows])
+    b_lo[rows] = np.where(tighter_lo, bt, b_lo[rows])
+    f_lo[rows] = np.where(tighter_lo, ft, f_lo[rows])
+
+
 def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start: np.ndarray,
                    spread: np.ndarray, rigid: np.ndarray, tol: float,
                    scale: float) -> np.ndarray:
@@ -732,7 +763,11 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
     # (its error is of the third order in the bracket's width, where the regula-falsi
     # point's is of the second); the regula-falsi point counts as the estimate before it,
     # so that the step after it follows from their difference. The centre's count narrows
-    # the bracket like any trial point.
+    # the bracket like any trial point. Its error is about |F'''/6F'| |(s - lo)(s - c)
+    # (s - up)|, and |F'''/F'| is of the order of 1/omega^2 between roots: the first pair
+    # is set at ``_IQI_ERROR`` times |(s - lo)(s - c)(s - up)| / up^2 from it (when that
+    # is less than the rule below), so that with an estimate this close the first pair
+    # already ends the search.
     with np.errstate(divide="ignore", invalid="ignore"):
         f0, f1, f2 = f_lo, f_c, f_up
         iqi = (lo * f1 * f2 / ((f0 - f1) * (f0 - f2)) + centre * f0 * f2 / ((f1 - f0) * (f1 - f2))
@@ -740,6 +775,8 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
         regula = (lo * f_up - up * f_lo) / (f_up - f_lo)
     inside = ~moved & (centre > lo) & (centre < up)
     width0 = up - lo
+    with np.errstate(invalid="ignore", over="ignore"):
+        iqi_error = _IQI_ERROR * np.abs((iqi - lo) * (iqi - centre) * (iqi - up)) / up**2
     above = inside & (j_c >= target)
     below = inside & (j_c < target)
     up, j_up, b_up, f_up = (np.where(above, centre, up), np.where(above, j_c, j_up),
@@ -752,6 +789,10 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
     active = (up - lo) > tol * up
     previous = np.where(first_pass, regula, np.nan)
     last_move = np.where(first_pass, 0.5 * width0, 0.0)
+    # a pair more than tol apart cannot end the search in this round: where the bound is
+    # of the order of tol, the pair is set just inside tol (one that misses costs a round)
+    first_error = np.where(first_pass, np.where(iqi_error < 10 * tol * up, 0.45 * tol * up,
+                                                iqi_error), np.inf)
     width_1ago = np.full(size, np.inf)
     width_2ago = np.full(size, np.inf)
     for _ in range(400):
@@ -780,37 +821,46 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
         # the root only costs a step, the count keeps the bracket)
         first = np.minimum(0.05 * (b_ - a_), 4 * (b_ - a_) ** 2 / b_)
         half = np.where(np.isnan(last), first, np.minimum(0.5 * move, predicted))
-        half = np.maximum(half, 0.4 * tol * b_)
+        half = np.maximum(np.minimum(half, first_error[idx]), 0.4 * tol * b_)
+        first_error[idx] = np.inf
         low = np.maximum(secant - half, a_ + 0.1 * tol * b_)
         high = np.minimum(secant + half, b_ - 0.1 * tol * b_)
         # a bracket that is bisected gets k points dividing it (geometrically if it spans
         # more than a factor 4): two in a round of many roots, more in a round of a few,
         # whose cost is the call rather than the points
         m = idx.size
-        k = 2 if m >= 32 else max(2, 64 // m)
-        fractions = np.arange(1, k + 1)[:, None] / (k + 1)
-        geometric = (a_ > 0) & (b_ > 4 * a_)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            divided = np.where(geometric, a_ * (b_ / np.where(geometric, a_, 1.0)) ** fractions,
-                               a_ + (b_ - a_) * fractions)
-        points = np.where(use, np.concatenate([low[None], np.broadcast_to(
-            high, (k - 1, m))]), divided)
+        if np.all(use):  # pairs only
+            k = 2
+            points = np.stack([low, high])
+        else:
+            k = 2 if m >= 32 else max(2, 64 // m)
+            fractions = np.arange(1, k + 1)[:, None] / (k + 1)
+            geometric = (a_ > 0) & (b_ > 4 * a_)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                divided = np.where(geometric,
+                                   a_ * (b_ / np.where(geometric, a_, 1.0)) ** fractions,
+                                   a_ + (b_ - a_) * fractions)
+            points = np.where(use, np.concatenate([low[None], np.broadcast_to(
+                high, (k - 1, m))]), divided)
         pair = points.ravel()
         j, beams, f = _evaluate(sub, pair, None if m == size else position[idx])
         for r in range(k):
             part = slice(r * m, (r + 1) * m)
-            t, jt, bt, ft = pair[part], j[part], beams[part], f[part]
-            above = jt >= target[idx]
-            tighter_up = above & (t < up[idx])
-            tighter_lo = ~above & (t > lo[idx])
-            up[idx] = np.where(tighter_up, t, up[idx])
-            j_up[idx] = np.where(tighter_up, jt, j_up[idx])
-            b_up[idx] = np.where(tighter_up, bt, b_up[idx])
-            f_up[idx] = np.where(tighter_up, ft, f_up[idx])
-            lo[idx] = np.where(tighter_lo, t, lo[idx])
-            j_lo[idx] = np.where(tighter_lo, jt, j_lo[idx])
-            b_lo[idx] = np.where(tighter_lo, bt, b_lo[idx])
-            f_lo[idx] = np.where(tighter_lo, ft, f_lo[idx])
+            _tighten(idx, pair[part], j[part], beams[part], f[part], target, up, j_up, b_up,
+                     f_up, lo, j_lo, b_lo, f_lo)
+        # a bisected bracket already within a few tol, where F's sign is rounding (it is
+        # not isolated): divided into pieces below tol in a second, small evaluation, so
+        # that it ends in this round instead of taking a round of its own
+        narrow = np.nonzero(~use & ((b_ - a_) <= (_NARROW_POINTS - 1) * tol * b_))[0]
+        if narrow.size and k < _NARROW_POINTS:
+            fine = (a_[narrow] + (b_ - a_)[narrow] * np.arange(1, _NARROW_POINTS + 1)[:, None]
+                    / (_NARROW_POINTS + 1))
+            rows = idx[narrow]
+            jf, bf, ff = _evaluate(sub, fine.ravel(), position[rows])
+            for r in range(_NARROW_POINTS):
+                part = slice(r * rows.size, (r + 1) * rows.size)
+                _tighten(rows, fine[r], jf[part], bf[part], ff[part], target, up, j_up, b_up,
+                         f_up, lo, j_lo, b_lo, f_lo)
         # the first regula-falsi point errs by at most about half its bracket: taken as
         # its "move", so that the next one, from a pair about it, may end the search
         last_move[idx] = np.where(use, np.where(np.isnan(last), 0.5 * (b_ - a_), move), 0.0)
