@@ -124,13 +124,13 @@ def _estimate(theta2_deg: float, seed: int, resolution_hz: float):
 
 @cache
 def _lscf(theta2_deg: float, seed: int, resolution_hz: float, rule: tuple = (),
-          fake_hz: tuple = (), orders: tuple | None = None):
+          fake_hz: tuple = (), orders: tuple | None = None, band: tuple = BAND):
     est = _estimate(theta2_deg, seed, resolution_hz)
     f = np.concatenate([_truth(theta2_deg), fake_hz])
     bin_hz = est.resolution_hz
     expected = np.column_stack([f, f - bin_hz, f + bin_hz])   # one bin either side
     h, coherence = est.siso()
-    result = lscf(est.frequency_hz, h, orders or ORDERS[resolution_hz], band=BAND,
+    result = lscf(est.frequency_hz, h, orders or ORDERS[resolution_hz], band=band,
                   coherence=coherence, weights="coherence", max_damping_ratio=0.5,
                   expected_hz=expected, **dict(rule))
     return result, bin_hz
@@ -347,16 +347,22 @@ def test_identify_method_lscf_is_the_same_pipeline(resolution_hz):
     # identify(method="lscf") with the model's closed-loop frequencies (intervals one bin
     # either side, as above) selects what lscf() with the model's support does here and fits
     # within 0.1 bin; a model-supported pole is a note; a model mode still not selected is a
-    # note, and is fitted only with seed_from_model.
+    # note, and is fitted only with seed_from_model. The pipeline fits the Welch diagram on
+    # the band widened by 1/8 of its width at each end (the lower end at least half of it)
+    # and keeps the poles inside the band: the reference is lscf() on that widened band.
     from flexarm.identify import identify
 
     u, y = _record(45.0, 0)
     truth = _truth(45.0)
-    reference, bin_hz = _lscf(45.0, 0, resolution_hz, MODEL_RULE)
+    width = BAND[1] - BAND[0]
+    widened = (max(BAND[0] - width / 8, BAND[0] / 2), BAND[1] + width / 8)
+    reference, bin_hz = _lscf(45.0, 0, resolution_hz, MODEL_RULE, band=widened)
+    assert all(BAND[0] <= p.frequency_hz <= BAND[1] for p in reference.poles)
     for seed in (False, True):
         result = identify(u, y, 100.0, resolution_hz=resolution_hz, band=BAND,
                           method=LSCFOptions(orders=ORDERS[resolution_hz], weights="coherence",
-                                             model_hz=truth, seed_from_model=seed))
+                                             model_hz=truth, seed_from_model=seed,
+                                             diagram="welch"))
         assert [p.frequency_hz for p in result.lscf.poles] == pytest.approx(
             [p.frequency_hz for p in reference.poles], rel=1e-12)
         missing = [f"model mode {j} at {truth[j - 1]:.4f} Hz not selected by the diagram"
