@@ -228,17 +228,20 @@ def main() -> None:
     del ours, u, ref_dlsim, ref_ctrl
 
     start = time.perf_counter()
-    simulate_experiment(params, 0.0, KP, 3600.0 * args.hours, 100.0, seed=0, modes=modes)
+    simulate_experiment(params, 0.0, kp=KP, duration_s=3600.0 * args.hours, sample_rate_hz=100.0,
+                        seed=0, modes=modes)
     print(f"simulate_experiment, {args.hours:g} h (noise, model, DAQ): "
           f"{time.perf_counter() - start:.2f} s")
 
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
-        simulate_experiment(params, 0.0, KP, 3600.0 * args.hours, 100.0, seed=0,
+        simulate_experiment(params, 0.0, kp=KP, duration_s=3600.0 * args.hours,
+                            sample_rate_hz=100.0, seed=0,
                             modes=modes).to_log(f"{folder}/a.csv")
         t_memory = time.perf_counter() - start
         start = time.perf_counter()
-        simulate_experiment(params, 0.0, KP, 3600.0 * args.hours, 100.0,
+        simulate_experiment(params, 0.0, kp=KP, duration_s=3600.0 * args.hours,
+                            sample_rate_hz=100.0,
                         seed=0, modes=modes, out=f"{folder}/b.csv")
         t_stream = time.perf_counter() - start
         with open(f"{folder}/a.csv", "rb") as a, open(f"{folder}/b.csv", "rb") as b:
@@ -248,7 +251,8 @@ def main() -> None:
 
     tracemalloc.start()
     start = time.perf_counter()
-    exp = simulate_experiment(params, 0.0, KP, 3600.0 * args.long_hours, 100.0, seed=0,
+    exp = simulate_experiment(params, 0.0, kp=KP, duration_s=3600.0 * args.long_hours,
+                              sample_rate_hz=100.0, seed=0,
                               modes=modes)
     elapsed = time.perf_counter() - start
     _, peak = tracemalloc.get_traced_memory()

@@ -216,7 +216,7 @@ the 5 % significance level of zero coherence. The modal fit then uses the whole 
 (its DFT, with the transient term that Welch sees as leakage), not the 0.049 Hz bins."""),
     ("code", """\
 theta_exp = math.radians(THETA_EXPERIMENT_DEG)
-experiment = simulate_experiment(params, theta_exp, KP, duration_s=DURATION_S, seed=1)
+experiment = simulate_experiment(params, theta_exp, kp=KP, duration_s=DURATION_S, seed=1)
 with tempfile.TemporaryDirectory() as folder:
     log_path = experiment.to_log(Path(folder) / f"sim_{THETA_EXPERIMENT_DEG:.0f}deg.csv")
     log = read_log(log_path)

@@ -72,7 +72,8 @@ def _fits(seconds: float, seeds: int, resolution_hz: float, first: int = 0
     reference = _closed_loop_hz()
 
     def record(seed):
-        data = simulate_experiment(params, THETA2, KP, seconds, RATE_HZ, seed=seed,
+        data = simulate_experiment(params, THETA2, kp=KP, duration_s=seconds,
+                                   sample_rate_hz=RATE_HZ, seed=seed,
                                    modes=modes).data
         return data["voltage_v"].to_numpy(), data["tip_accel_m_s2"].to_numpy()
 

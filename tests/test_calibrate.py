@@ -459,7 +459,8 @@ def test_recovery_from_identified_600s_logs_20_seeds(table2, truth):
     for seed in range(20):
         idents, gains = [], []
         for k, deg in enumerate(ANGLES_DEG):
-            exp = simulate_experiment(truth, math.radians(deg), 8.7, 600.0, 100.0,
+            exp = simulate_experiment(truth, math.radians(deg), kp=8.7, duration_s=600.0,
+                                      sample_rate_hz=100.0,
                                       seed=100 * seed + k, n_modes=8)
             log = Log(data=exp.data, sample_rate_hz=100.0, metadata=exp.metadata)
             idents.append(identify_log(log))
@@ -490,7 +491,8 @@ def test_table_from_logs_takes_angle_and_gain_from_each_header(tmp_path, table2)
 
     paths = []
     for deg in (0.0, 90.0):
-        exp = simulate_experiment(table2, math.radians(deg), 8.7, 120.0, 100.0, seed=1,
+        exp = simulate_experiment(table2, math.radians(deg), kp=8.7, duration_s=120.0,
+                                  sample_rate_hz=100.0, seed=1,
                                   n_modes=8)
         paths.append(exp.to_log(tmp_path / f"log_{deg:g}.csv"))
     lines = []

@@ -102,7 +102,8 @@ def two_input_log(tmp_path_factory):
     from flexarm.simulate import simulate_experiment
 
     path = tmp_path_factory.mktemp("campaign") / "both.csv"
-    simulate_experiment(default_parameters(), math.radians(45.0), 8.7, 200.0, 100.0, seed=7,
+    simulate_experiment(default_parameters(), math.radians(45.0), kp=8.7, duration_s=200.0,
+                        sample_rate_hz=100.0, seed=7,
                         kp2=43.9, excite="both", out=path)
     return path
 

@@ -197,7 +197,8 @@ def truth_logs(tmp_path_factory):
     folder = tmp_path_factory.mktemp("calibrate-logs") / "rig"
     folder.mkdir()
     for k, deg in enumerate(LOG_ANGLES):
-        simulate_experiment(_truth(), math.radians(deg), 8.7, 120.0, 100.0,
+        simulate_experiment(_truth(), math.radians(deg), kp=8.7, duration_s=120.0,
+                            sample_rate_hz=100.0,
                             seed=30 + k).to_log(folder / f"rig_{deg:02.0f}.csv")
     tools.forget_inputs()
     return folder

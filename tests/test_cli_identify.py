@@ -210,7 +210,8 @@ def test_table_prints_every_note(capsys, synthetic_log):
 def test_comparison_uses_the_model_of_the_log_header(tmp_path, capsys):
     from flexarm.simulate import simulate_experiment
 
-    log = simulate_experiment(default_parameters(), math.radians(30), 8.7, 300.0, 100.0,
+    log = simulate_experiment(default_parameters(), math.radians(30), kp=8.7, duration_s=300.0,
+                              sample_rate_hz=100.0,
                               seed=0, n_modes=5).to_log(tmp_path / "five.csv")
     status, out, err = _run(capsys, ["identify", str(log)])
     assert status == 0, err

@@ -32,7 +32,8 @@ def logs(tmp_path_factory):
     paths = {}
     for excite in ("both", "shoulder", "elbow"):
         paths[excite] = folder / f"{excite}.csv"
-        simulate_experiment(params, THETA2, KP[0], 300.0, 100.0, seed=1, kp2=KP[1],
+        simulate_experiment(params, THETA2, kp=KP[0], duration_s=300.0, sample_rate_hz=100.0,
+                            seed=1, kp2=KP[1],
                             excite=excite, out=paths[excite])
     return paths
 

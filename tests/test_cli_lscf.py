@@ -36,8 +36,9 @@ def virtual_log(tmp_path_factory):
     from flexarm.simulate import simulate_experiment
 
     path = tmp_path_factory.mktemp("logs") / "virtual45.csv"
-    return simulate_experiment(default_parameters(), math.radians(THETA2_DEG), KP, 600.0,
-                               100.0, seed=1, n_modes=8).to_log(path)
+    return simulate_experiment(default_parameters(), math.radians(THETA2_DEG), kp=KP,
+                               duration_s=600.0,
+                               sample_rate_hz=100.0, seed=1, n_modes=8).to_log(path)
 
 
 def _closed_loop_hz(n_model_modes: int = 12) -> np.ndarray:

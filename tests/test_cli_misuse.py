@@ -226,8 +226,8 @@ def base_log(tmp_path_factory) -> Path:
     from flexarm.simulate import simulate_experiment
 
     path = tmp_path_factory.mktemp("misuse-inputs") / "log.csv"
-    experiment = simulate_experiment(default_parameters(), np.radians(THETA2_DEG), 8.7,
-                                     LOG_SECONDS, LOG_RATE_HZ, seed=1)
+    experiment = simulate_experiment(default_parameters(), np.radians(THETA2_DEG), kp=8.7,
+                                     duration_s=LOG_SECONDS, sample_rate_hz=LOG_RATE_HZ, seed=1)
     experiment.to_log(path)
     from flexarm import tools
 

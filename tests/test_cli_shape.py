@@ -87,7 +87,8 @@ def test_shape_from_a_log_propagates_the_interval(tmp_path):
     from flexarm.shaping import design, residual_vibration
     from flexarm.simulate import simulate_experiment
 
-    log = simulate_experiment(default_parameters(), math.radians(45), 8.7, 60.0, seed=4,
+    log = simulate_experiment(default_parameters(), math.radians(45), kp=8.7, duration_s=60.0,
+                              seed=4,
                               n_modes=8).to_log(tmp_path / "rig45.csv")
     status, out, _ = _run(["shape", "--from-log", str(log), "--modes", "1,2",
                            "--resolution", "0.098", "--format", "json"])

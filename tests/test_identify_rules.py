@@ -91,7 +91,8 @@ def test_cli_help_states_the_rule(capsys):
 def log_200s(tmp_path_factory):
     """A 200 s virtual log at 30 deg (K_P = 8.7 V/rad, 5 modes, seed 2)."""
     path = tmp_path_factory.mktemp("rules") / "s200.csv"
-    simulate_experiment(default_parameters(), math.radians(30.0), 8.7, 200.0, FS, seed=2,
+    simulate_experiment(default_parameters(), math.radians(30.0), kp=8.7, duration_s=200.0,
+                        sample_rate_hz=FS, seed=2,
                         out=path)
     return path
 
@@ -220,7 +221,8 @@ def test_api_mistakes_are_flexarm_errors_of_one_line():
 
 
 def test_an_experiment_is_identified_in_memory_as_its_log_file(tmp_path):
-    experiment = simulate_experiment(default_parameters(), math.radians(30.0), 8.7, 120.0,
+    experiment = simulate_experiment(default_parameters(), math.radians(30.0), kp=8.7,
+                                     duration_s=120.0,
                                      seed=4, n_modes=5)
     in_memory = identify_log(experiment)
     from_file = identify_log(read_log(experiment.to_log(tmp_path / "e.csv")))
@@ -232,7 +234,8 @@ def test_an_experiment_is_identified_in_memory_as_its_log_file(tmp_path):
 
 
 def test_a_two_input_experiment_takes_the_two_input_path():
-    experiment = simulate_experiment(default_parameters(), math.radians(45.0), 8.7, 200.0,
+    experiment = simulate_experiment(default_parameters(), math.radians(45.0), kp=8.7,
+                                     duration_s=200.0,
                                      seed=3, kp2=43.9, excite="both")
     result = identify_log(experiment)
     assert result.frf_matrix is not None and result.frf_matrix.frf.shape[2] == 2

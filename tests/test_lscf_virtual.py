@@ -103,8 +103,9 @@ RES_IDS = [f"{r:g}Hz" for r in RESOLUTIONS_HZ]
 
 @cache
 def _record(theta2_deg: float, seed: int):
-    experiment = simulate_experiment(default_parameters(), math.radians(theta2_deg), KP, 600.0,
-                                     100.0, seed=seed, n_modes=8)
+    experiment = simulate_experiment(default_parameters(), math.radians(theta2_deg), kp=KP,
+                                     duration_s=600.0,
+                                     sample_rate_hz=100.0, seed=seed, n_modes=8)
     return (experiment.data["voltage_v"].to_numpy(),
             experiment.data["tip_accel_m_s2"].to_numpy())
 

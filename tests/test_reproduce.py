@@ -30,7 +30,8 @@ def run(tmp_path_factory):
     base = tmp_path_factory.mktemp("reproduce")
     user = base / "mylogs"
     user.mkdir()
-    simulate_experiment(default_parameters(), math.radians(30), 8.7, 200.0, 100.0,
+    simulate_experiment(default_parameters(), math.radians(30), kp=8.7, duration_s=200.0,
+                        sample_rate_hz=100.0,
                         seed=5).to_log(user / "rig_30deg.csv")
     out = base / "results"
     import contextlib
@@ -119,7 +120,8 @@ def test_printed_changes_recomputed(run, table2):
 def test_virtual_logs_are_deterministic(run):
     out, _ = run
     again = out.parent / "again.csv"
-    simulate_experiment(default_parameters(), 0.0, 8.7, 300.0, 100.0, seed=1999,
+    simulate_experiment(default_parameters(), 0.0, kp=8.7, duration_s=300.0, sample_rate_hz=100.0,
+                        seed=1999,
                         n_modes=8).to_log(again)
     assert again.read_bytes() == (out / "logs" / "virtual_theta00.0.csv").read_bytes()
 

@@ -117,7 +117,8 @@ def test_a_second_concurrent_run_is_refused_by_name(capsys, tmp_path):
 
 
 def _good_log(path: Path) -> Path:
-    simulate_experiment(default_parameters(), math.radians(30), 8.7, 20.0, 50.0,
+    simulate_experiment(default_parameters(), math.radians(30), kp=8.7, duration_s=20.0,
+                        sample_rate_hz=50.0,
                         seed=1).to_log(path)
     return path
 

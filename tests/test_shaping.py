@@ -330,7 +330,8 @@ def test_shaper_from_calibrated_parameters_beats_the_nominal_one(tmp_path, table
 
     rig = table2.replace(link1__flexural_rigidity=0.85 * table2.link1.flexural_rigidity,
                          link2__tip_mass=1.10 * table2.link2.tip_mass)
-    logs = [simulate_experiment(rig, math.radians(deg), 8.7, 60.0, seed=7 + i, n_modes=8)
+    logs = [simulate_experiment(rig, math.radians(deg), kp=8.7, duration_s=60.0, seed=7 + i,
+                                n_modes=8)
             .to_log(tmp_path / f"rig_{deg}.csv") for i, deg in enumerate((0, 90))]
     table = frequency_table_from_logs(logs, resolution_hz=0.098)
     result = calibrate(table, ("EI1", "tip_mass2"), table2, model="closed_loop",

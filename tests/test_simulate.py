@@ -301,10 +301,14 @@ def test_chunked_equals_one_shot(arm_discrete, chunks):
 
 def test_experiment_chunking_and_seed(params, modes0):
     kwargs = {"seed": 7, "modes": modes0}
-    one = simulate_experiment(params, 0.0, KP, 30.0, 100.0, chunk_s=30.0, **kwargs)
-    many = simulate_experiment(params, 0.0, KP, 30.0, 100.0, chunk_s=0.37, **kwargs)
-    again = simulate_experiment(params, 0.0, KP, 30.0, 100.0, chunk_s=30.0, **kwargs)
-    other = simulate_experiment(params, 0.0, KP, 30.0, 100.0, seed=8, modes=modes0)
+    one = simulate_experiment(params, 0.0, kp=KP, duration_s=30.0, sample_rate_hz=100.0,
+                              chunk_s=30.0, **kwargs)
+    many = simulate_experiment(params, 0.0, kp=KP, duration_s=30.0, sample_rate_hz=100.0,
+                               chunk_s=0.37, **kwargs)
+    again = simulate_experiment(params, 0.0, kp=KP, duration_s=30.0, sample_rate_hz=100.0,
+                                chunk_s=30.0, **kwargs)
+    other = simulate_experiment(params, 0.0, kp=KP, duration_s=30.0, sample_rate_hz=100.0, seed=8,
+                                modes=modes0)
     assert len(one.data) == 3000
     assert one.data.equals(again.data)
     # re-blocked sums in the recursion and the filters: rounding only
@@ -315,7 +319,8 @@ def test_experiment_chunking_and_seed(params, modes0):
 
 def test_quantisation_and_progress(params, modes0):
     calls = []
-    exp = simulate_experiment(params, 0.0, KP, 20.0, 100.0, seed=1, modes=modes0,
+    exp = simulate_experiment(params, 0.0, kp=KP, duration_s=20.0, sample_rate_hz=100.0, seed=1,
+                              modes=modes0,
                               quantisation_lsb=0.01, chunk_s=5.0, progress=calls.append)
     steps = exp.data["tip_accel_m_s2"].to_numpy() / 0.01
     np.testing.assert_allclose(steps, np.round(steps), atol=1e-9)  # multiples of the LSB
@@ -323,7 +328,8 @@ def test_quantisation_and_progress(params, modes0):
 
 
 def test_log_round_trip(params, modes0, tmp_path):
-    exp = simulate_experiment(params, math.radians(45.0), KP, 5.0, 100.0, seed=2,
+    exp = simulate_experiment(params, math.radians(45.0), kp=KP, duration_s=5.0,
+                              sample_rate_hz=100.0, seed=2,
                               modes=modes0)
     path = exp.to_log(tmp_path / "sim.csv")
     log = read_log(path)
@@ -350,14 +356,15 @@ def test_bad_requests_refused(params, modes0, kwargs, error, match):
     args = {"duration_s": 1.0, "sample_rate_hz": 100.0, "seed": 0}
     args.update(kwargs)
     with pytest.raises(error, match=match):
-        simulate_experiment(params, 0.0, KP, modes=modes0, **args)
+        simulate_experiment(params, 0.0, kp=KP, modes=modes0, **args)
 
 
 @pytest.mark.parametrize("theta2_deg", [0.0, 90.0], ids=lambda t: f"theta2={t:g}deg")
 def test_spectrum_matches_closed_loop(params, theta2_deg):
     """H1 = csd(u, y) / welch(u) of a 600 s log against the closed-loop FRF v_n -> ẅ_P."""
     theta2 = math.radians(theta2_deg)
-    exp = simulate_experiment(params, theta2, KP, 600.0, 100.0, seed=3, n_modes=10)
+    exp = simulate_experiment(params, theta2, kp=KP, duration_s=600.0, sample_rate_hz=100.0,
+                              seed=3, n_modes=10)
     u, y = exp.data["voltage_v"].to_numpy(), exp.data["tip_accel_m_s2"].to_numpy()
     frequency_hz, p_uy = signal.csd(u, y, fs=100.0, nperseg=2048)
     _, p_uu = signal.welch(u, fs=100.0, nperseg=2048)
@@ -404,8 +411,9 @@ def test_normal_draws_in_pieces_equal_one_draw(pieces):
 @pytest.mark.parametrize("extra", [{}, {"quantisation_lsb": 1e-3, "accel_noise_rms": 0.02}],
                          ids=["default-daq", "quantised-noisy"])
 def test_streamed_log_is_byte_identical_to_in_memory(params, modes0, tmp_path, extra):
-    args = (params, math.radians(30.0), KP, 25.0, 100.0)
-    kwargs = {"seed": 5, "modes": modes0, "chunk_s": 3.7, **extra}     # 7 chunks, last short
+    args = (params, math.radians(30.0))
+    kwargs = {"kp": KP, "duration_s": 25.0, "sample_rate_hz": 100.0, "seed": 5,
+              "modes": modes0, "chunk_s": 3.7, **extra}     # 7 chunks, last short
     streamed = simulate_experiment(*args, **kwargs, out=tmp_path / "streamed.csv")
     in_memory = simulate_experiment(*args, **kwargs).to_log(tmp_path / "in_memory.csv")
     assert (tmp_path / "streamed.csv").read_bytes() == in_memory.read_bytes()
@@ -418,7 +426,8 @@ def test_simulate_experiment_returns_one_type_whatever_out(params, modes0, tmp_p
     its methods read the file back to the numbers of the one held in memory."""
     from flexarm.simulate import Experiment
 
-    args, kwargs = (params, math.radians(45.0), KP, 12.0, 100.0), {"seed": 3, "modes": modes0}
+    args = (params, math.radians(45.0))
+    kwargs = {"kp": KP, "duration_s": 12.0, "sample_rate_hz": 100.0, "seed": 3, "modes": modes0}
     held = simulate_experiment(*args, **kwargs)
     written = simulate_experiment(*args, **kwargs, out=tmp_path / "w.csv")
     assert type(held) is Experiment and type(written) is Experiment
@@ -441,7 +450,8 @@ def test_experiment_plot_draws_the_record_on_its_own_figure(params, modes0):
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    experiment = simulate_experiment(params, 0.0, KP, 5.0, 100.0, seed=2, modes=modes0)
+    experiment = simulate_experiment(params, 0.0, kp=KP, duration_s=5.0, sample_rate_hz=100.0,
+                                     seed=2, modes=modes0)
     before = plt.get_fignums()
     ax = experiment.plot()
     assert isinstance(ax, Axes) and plt.get_fignums() == before
@@ -473,7 +483,8 @@ def test_stream_writes_each_chunk_as_it_is_made(params, modes0, tmp_path, monkey
 
     monkeypatch.setattr(LogWriter, "write", spy)
     calls = []
-    simulate_experiment(params, 0.0, KP, 20.0, 100.0, seed=1, modes=modes0,
+    simulate_experiment(params, 0.0, kp=KP, duration_s=20.0, sample_rate_hz=100.0, seed=1,
+                        modes=modes0,
                     chunk_s=5.0, progress=calls.append, out=tmp_path / "log.csv")
     assert rows == [500] * 4
     assert all(later > earlier for earlier, later in itertools.pairwise(sizes))
@@ -481,7 +492,8 @@ def test_stream_writes_each_chunk_as_it_is_made(params, modes0, tmp_path, monkey
 
 
 def test_header_says_how_the_log_was_made(params, tmp_path):
-    path = simulate_experiment(params, math.radians(30.0), 7.5, 2.0, 100.0,
+    path = simulate_experiment(params, math.radians(30.0), kp=7.5, duration_s=2.0,
+                               sample_rate_hz=100.0,
                            seed=9, n_modes=4, damping_ratio=0.01, out=tmp_path / "log.csv").path
     lines = path.read_text(encoding="utf-8").splitlines()
     # degrees(radians(30)) is 29.999999999999996; the header shows the angle for display
@@ -507,14 +519,16 @@ def test_header_says_how_the_log_was_made(params, tmp_path):
     (math.radians(1 / 3), 1 / 3, "# elbow_angle_deg: 0.3333333333333333"),  # as given
 ], ids=["30deg", "negative", "rounded-12-digits", "given-degrees"])
 def test_header_angle_for_display(params, modes0, theta2, given, line):
-    exp = simulate_experiment(params, theta2, KP, 0.1, 100.0, modes=modes0,
+    exp = simulate_experiment(params, theta2, kp=KP, duration_s=0.1, sample_rate_hz=100.0,
+                              modes=modes0,
                               theta2_deg=given)
     assert line + "\n" in metadata_lines(exp.metadata, Path("x"))
 
 
 def test_given_degrees_must_be_theta2(params, modes0):
     with pytest.raises(ModelError, match=r"theta2_deg = 31\.0 is not theta2"):
-        simulate_experiment(params, math.radians(30.0), KP, 0.1, 100.0, modes=modes0,
+        simulate_experiment(params, math.radians(30.0), kp=KP, duration_s=0.1,
+                            sample_rate_hz=100.0, modes=modes0,
                             theta2_deg=31.0)
 
 
@@ -527,12 +541,12 @@ def test_log_that_does_not_fit_on_the_disk_is_refused(params, tmp_path, monkeypa
     # more than 50 kB however the estimate is made
     with pytest.raises(OutputError, match=r"log\.csv: the log would take about .* \(1000 rows "
                                           r"of ~\d+ bytes\) but .* has 48\.8 KiB free"):
-        simulate_experiment(params, 0.0, KP, 10.0, 100.0, out=target)
+        simulate_experiment(params, 0.0, kp=KP, duration_s=10.0, sample_rate_hz=100.0, out=target)
     assert list(tmp_path.iterdir()) == []          # refused before any folder or file
 
 
 def test_size_estimate_is_on_the_high_side(params, modes0, tmp_path):
-    path = simulate_experiment(params, 0.0, KP, 60.0, 100.0,
+    path = simulate_experiment(params, 0.0, kp=KP, duration_s=60.0, sample_rate_hz=100.0,
                            modes=modes0, accel_noise_rms=0.0, out=tmp_path / "log.csv").path
     actual = path.stat().st_size
     estimate = estimate_log_bytes(6000, 100.0)
@@ -546,12 +560,13 @@ def test_size_estimate_is_on_the_high_side(params, modes0, tmp_path):
 ], ids=["overflow", "larger-than-memory"])
 def test_absurd_in_memory_requests_refused_up_front(params, duration_s, match):
     with pytest.raises(ModelError, match=match):
-        simulate_experiment(params, 0.0, KP, duration_s, 100.0)
+        simulate_experiment(params, 0.0, kp=KP, duration_s=duration_s, sample_rate_hz=100.0)
 
 
 def test_absurd_streamed_request_refused(params, tmp_path):
     with pytest.raises(ModelError, match=r"1e\+302 samples"):
-        simulate_experiment(params, 0.0, KP, 1e300, 100.0, out=tmp_path / "log.csv")
+        simulate_experiment(params, 0.0, kp=KP, duration_s=1e300, sample_rate_hz=100.0,
+                            out=tmp_path / "log.csv")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -712,8 +727,9 @@ def test_fast_writer_blocks_and_non_finite_fallback(tmp_path, monkeypatch):
 def test_fast_writer_simulated_ten_minutes_equal_pandas(params, modes0, tmp_path):
     """A simulated 10 min log at 100 Hz (60 000 rows, noisy and quantised: tiny values and
     exact multiples) is, below its header, pandas' bytes of the same record."""
-    args = (params, math.radians(45.0), KP, 600.0, 100.0)
-    kwargs = {"seed": 11, "modes": modes0, "accel_noise_rms": 1e-4, "quantisation_lsb": 1e-6}
+    args = (params, math.radians(45.0))
+    kwargs = {"kp": KP, "duration_s": 600.0, "sample_rate_hz": 100.0, "seed": 11,
+              "modes": modes0, "accel_noise_rms": 1e-4, "quantisation_lsb": 1e-6}
     path = simulate_experiment(*args, **kwargs, out=tmp_path / "log.csv").path
     data = simulate_experiment(*args, **kwargs).data
     text = path.read_bytes()

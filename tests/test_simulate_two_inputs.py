@@ -38,7 +38,8 @@ def modes(params):
 
 
 def _run(params, modes, excite, duration_s=300.0, seed=3, **extra):
-    return simulate_experiment(params, THETA2, KP1, duration_s, seed=seed, modes=modes,
+    return simulate_experiment(params, THETA2, kp=KP1, duration_s=duration_s, seed=seed,
+                               modes=modes,
                                kp2=KP2, excite=excite, **extra).data
 
 
@@ -115,7 +116,8 @@ def test_elbow_input_matches_python_control(params, modes):
     the tip acceleration, scipy's anti-alias filter and every 10th sample. Agreement to
     1e-9 of the RMS (measured 3.6e-14; the two simulators round differently)."""
     seed, duration_s, internal_hz = 5, 20.0, 1000.0
-    data = simulate_experiment(params, THETA2, KP1, duration_s, seed=seed, modes=modes,
+    data = simulate_experiment(params, THETA2, kp=KP1, duration_s=duration_s, seed=seed,
+                               modes=modes,
                                kp2=KP2, excite="elbow", accel_noise_rms=0.0).data
     n_int = int(duration_s * internal_hz)
     v2 = NoiseSource(internal_hz, rms_v=1.0, band_hz=(0.0, BAND_HZ),
@@ -134,9 +136,11 @@ def test_elbow_input_matches_python_control(params, modes):
 
 def test_log_reads_back_both_voltage_channels(params, modes, tmp_path):
     path = tmp_path / "two.csv"
-    written = simulate_experiment(params, THETA2, KP1, 20.0, seed=1, modes=modes, kp2=KP2,
+    written = simulate_experiment(params, THETA2, kp=KP1, duration_s=20.0, seed=1, modes=modes,
+                                  kp2=KP2,
                               excite="both", out=path)
-    in_memory = simulate_experiment(params, THETA2, KP1, 20.0, seed=1, modes=modes, kp2=KP2,
+    in_memory = simulate_experiment(params, THETA2, kp=KP1, duration_s=20.0, seed=1, modes=modes,
+                                    kp2=KP2,
                                     excite="both")
     assert written.metadata["kp2_v_per_rad"] == KP2 and written.metadata["excite"] == "both"
     log = read_log(path)
@@ -152,7 +156,7 @@ def test_log_reads_back_both_voltage_channels(params, modes, tmp_path):
 
 
 def test_log_with_one_input_unexcited_reads_back(params, modes, tmp_path):
-    path = simulate_experiment(params, THETA2, KP1, 5.0, seed=1, modes=modes, kp2=KP2,
+    path = simulate_experiment(params, THETA2, kp=KP1, duration_s=5.0, seed=1, modes=modes, kp2=KP2,
                                excite="shoulder", out=tmp_path / "shoulder.csv").path
     log = read_log(path)
     assert not log.voltage2_v.any() and log.voltage_v.any()
@@ -179,7 +183,7 @@ def test_single_input_log_is_unchanged(params, tmp_path):
 
 def test_same_seed_shoulder_stream_with_and_without_the_elbow_servo(params, modes, records):
     """The shoulder stream is child 0 of the seed in both models: kp2 does not change v1."""
-    single = simulate_experiment(params, THETA2, KP1, 300.0, seed=3, n_modes=3,
+    single = simulate_experiment(params, THETA2, kp=KP1, duration_s=300.0, seed=3, n_modes=3,
                                  accel_noise_rms=0.0).data
     assert np.array_equal(single["voltage_v"], records["shoulder"]["voltage_v"])
 
@@ -194,7 +198,7 @@ def test_same_seed_shoulder_stream_with_and_without_the_elbow_servo(params, mode
 ], ids=["elbow-no-kp2", "both-no-kp2", "unknown-excite", "kp2-negative", "kp2-inf", "kp2-nan"])
 def test_bad_two_input_requests_refused(params, modes, kwargs, match):
     with pytest.raises(ParameterError, match=match):
-        simulate_experiment(params, THETA2, KP1, 1.0, modes=modes, **kwargs)
+        simulate_experiment(params, THETA2, kp=KP1, duration_s=1.0, modes=modes, **kwargs)
 
 
 @pytest.mark.parametrize(("header", "notes"), [

@@ -52,8 +52,9 @@ MISS_RATE_UPPER = 4.74 / 840
 
 @cache
 def _experiment(theta2_deg: float, seed: int):
-    return simulate_experiment(default_parameters(), math.radians(theta2_deg), KP, 600.0,
-                               100.0, seed=seed, n_modes=8)
+    return simulate_experiment(default_parameters(), math.radians(theta2_deg), kp=KP,
+                               duration_s=600.0,
+                               sample_rate_hz=100.0, seed=seed, n_modes=8)
 
 
 def _log(theta2_deg: float, seed: int) -> Log:
@@ -200,7 +201,8 @@ def test_a_short_record_says_which_model_modes_it_did_not_find():
     # matches, and every model mode not found has a note with its reason.
     from flexarm.compare import LogModel, compare_identification
 
-    experiment = simulate_experiment(default_parameters(), math.radians(30.0), KP, 60.0, 100.0,
+    experiment = simulate_experiment(default_parameters(), math.radians(30.0), kp=KP,
+                                     duration_s=60.0, sample_rate_hz=100.0,
                                      seed=0)
     log = Log(data=experiment.data, sample_rate_hz=100.0, metadata=experiment.metadata)
     ident = identify_log(log, resolution_hz=0.049)

@@ -17,7 +17,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from flexarm import validation
 from flexarm._lazy import lazy_module
 from flexarm.errors import ParameterError
 from flexarm.parameters import ArmParameters
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 control = lazy_module("control")
 pd = lazy_module("pandas")
@@ -84,20 +87,25 @@ class FrequencyResponse:
         """The response as python-control's ``FrequencyResponseData`` (omega in rad/s)."""
         return control.frd(self.response, 2 * np.pi * self.frequency_hz)
 
-    def plot(self, ax: Sequence[Any] | None = None, **line: Any) -> list[Any]:
-        """Bode plot: |H| (log) and phase [deg] over frequency [Hz].
+    def plot(self, ax: Axes | None = None, *, phase_ax: Axes | None = None,
+             **line: Any) -> Axes:
+        """Bode plot: |H| (log) over frequency [Hz], and the phase [deg] below it.
 
         Parameters
         ----------
-        ax : (Axes, Axes), optional
-            Magnitude and phase axes; new ones on a new figure (no pyplot state) otherwise.
+        ax : matplotlib.axes.Axes, optional
+            The magnitude's axes. Default: a new :class:`matplotlib.figure.Figure` of its own
+            (no pyplot state) with the magnitude above and the phase below
+            (``ax.figure.axes[1]``).
+        phase_ax : matplotlib.axes.Axes, optional
+            The phase's axes; with ``ax`` given and no ``phase_ax``, the phase is not drawn.
         **line
             Passed to :meth:`matplotlib.axes.Axes.plot` (e.g. ``label``, ``color``).
 
         Returns
         -------
-        list
-            The two lines drawn.
+        matplotlib.axes.Axes
+            The magnitude's axes.
         """
         if ax is None:
             from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -105,23 +113,27 @@ class FrequencyResponse:
 
             fig = Figure(figsize=(8, 6), layout="constrained")
             FigureCanvasAgg(fig)
-            ax = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [2, 1]})
-        ax_mag, ax_phase = ax
+            ax, phase_ax = fig.subplots(2, 1, sharex=True,
+                                        gridspec_kw={"height_ratios": [2, 1]})
         f = self.frequency_hz
-        (mag,) = ax_mag.plot(f, np.abs(self.response), **line)
-        (phase,) = ax_phase.plot(f, np.degrees(np.angle(self.response)),
-                                 **{k: v for k, v in line.items() if k != "label"})
-        ax_mag.set_yscale("log")
-        ax_mag.set_ylabel(f"|H| [{self.unit}]")
-        ax_phase.set_ylabel("phase [deg]")
-        ax_phase.set_ylim(-190, 190)
-        ax_phase.set_yticks([-180, -90, 0, 90, 180])
-        ax_phase.set_xlabel("frequency [Hz]")
+        ax.plot(f, np.abs(self.response), **line)
+        ax.set_yscale("log")
+        ax.set_ylabel(f"|H| [{self.unit}]")
+        drawn = [ax]
+        if phase_ax is not None:
+            phase_ax.plot(f, np.degrees(np.angle(self.response)),
+                          **{k: v for k, v in line.items() if k != "label"})
+            phase_ax.set_ylabel("phase [deg]")
+            phase_ax.set_ylim(-190, 190)
+            phase_ax.set_yticks([-180, -90, 0, 90, 180])
+            drawn.append(phase_ax)
+        drawn[-1].set_xlabel("frequency [Hz]")
         if f.size and f[0] > 0 and f[-1] >= 10 * f[0]:
-            ax_phase.set_xscale("log")
-        for a in (ax_mag, ax_phase):
+            for a in drawn:
+                a.set_xscale("log")
+        for a in drawn:
             a.grid(True, which="both", alpha=0.3)
-        return [mag, phase]
+        return ax
 
 
 def _unit(input_name: str, output_name: str) -> str:

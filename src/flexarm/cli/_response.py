@@ -154,10 +154,9 @@ def _plot(args: argparse.Namespace, frf, system) -> None:
     if image_format not in FIGURE_FORMATS:
         raise OutputError(f"--plot {path}: a figure is written as {', '.join(FIGURE_FORMATS)} "
                           f"(from the suffix), not {image_format or 'a name without suffix'!r}")
-    magnitude, phase = frf.plot(color="C0", lw=1.2,
-                                label=f"{frf.output_name} / {frf.input_name}")
-    ax_mag, ax_phase = magnitude.axes, phase.axes
+    ax_mag = frf.plot(color="C0", lw=1.2, label=f"{frf.output_name} / {frf.input_name}")
     fig = ax_mag.figure
+    ax_phase = fig.axes[1]
     poles = closed_loop_poles(system).frequency_hz
     shown = poles[(poles >= frf.frequency_hz[0]) & (poles <= frf.frequency_hz[-1])]
     for i, f in enumerate(shown):

@@ -228,7 +228,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         written = simulate_experiment(
-            params, math.radians(args.theta2), args.kp, args.duration, args.sample_rate,
+            params, math.radians(args.theta2), kp=args.kp, duration_s=args.duration,
+            sample_rate_hz=args.sample_rate,
             seed=args.seed, n_modes=args.n_modes, internal_rate_hz=internal_rate,
             noise_rms_v=args.noise_rms, band_hz=args.band, accel_noise_rms=args.accel_noise,
             quantisation_lsb=args.lsb, damping_ratio=args.damping_ratio, progress=report,

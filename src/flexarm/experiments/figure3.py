@@ -255,8 +255,10 @@ def run(params: ArmParameters, settings: Figure3Settings, out_dir: Path, *,
                            np.array([loop_at[float(t)] for t in loop_deg]))
     for i, deg in enumerate(tested):
         th, ex, cl = math.radians(deg), exact_at[deg], loop_at[deg]
-        experiment = simulate_experiment(params, th, settings.kp, settings.duration_s,
-                                         settings.sample_rate_hz, seed=settings.seed + i,
+        experiment = simulate_experiment(params, th, kp=settings.kp,
+                                         duration_s=settings.duration_s,
+                                         sample_rate_hz=settings.sample_rate_hz,
+                                         seed=settings.seed + i,
                                          n_modes=settings.n_model_modes)
         path = experiment.to_log(out_dir / "logs" / f"virtual_theta{deg:04.1f}.csv")
         result.log_paths.append(path)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -29,6 +30,9 @@ from numpy.typing import ArrayLike
 from flexarm._lazy import lazy_module
 from flexarm.errors import IdentificationError
 from flexarm.identify._arrays import band_mask, check_frf, check_weights, real_imag, unit_rows
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 pd = lazy_module("pandas")
 
@@ -82,6 +86,45 @@ class ModeShapes:
                              "frequency_hz": self.frequency_hz[mode.ravel()],
                              "damping_ratio": self.damping_ratio[mode.ravel()],
                              "shape_re": v.real, "shape_im": v.imag})
+
+    def plot(self, ax: Axes | None = None) -> Axes:
+        """Each mode's shape over the sensors: the real part of its unit shape (largest entry
+        real and positive) against the sensor number, one line per mode, labelled with its
+        frequency.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; by default a new :class:`matplotlib.figure.Figure` of its own (no
+            pyplot state).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> s = ModeShapes(np.array([1.0, 3.0]), np.array([0.01, 0.02]),
+        ...                np.array([-0.06 + 6.28j, -0.4 + 18.8j]),
+        ...                np.array([[0.6, 0.8], [0.8, -0.6]]))
+        >>> [line.get_label() for line in s.plot().get_lines()][:2]
+        ['mode 1, 1 Hz', 'mode 2, 3 Hz']
+        """
+        from flexarm.tools import new_axes
+
+        ax = new_axes(ax)
+        sensors = np.arange(1, self.mode_shape.shape[1] + 1)
+        for k, shape in enumerate(self.mode_shape):
+            ax.plot(sensors, shape.real, marker="o",
+                    label=f"mode {k + 1}, {self.frequency_hz[k]:.4g} Hz")
+        ax.axhline(0.0, color="0.6", lw=0.8)
+        ax.set_xticks(sensors)
+        ax.set_xlabel("sensor")
+        ax.set_ylabel("shape (real part, unit norm)")
+        ax.legend(fontsize="small")
+        ax.grid(True, alpha=0.3)
+        return ax
 
     @classmethod
     def from_poles(cls, pole: np.ndarray, shapes: np.ndarray,

@@ -248,8 +248,9 @@ def run_task(task: Mapping[str, Any], params: ArmParameters,
     >>> [round(f[0], 2) for f in record["results"][0]["fits"]]
     [0.18, 0.86, 4.48]
     """
-    exp = simulate_experiment(params, math.radians(task["theta2_deg"]), config["kp_v_per_rad"],
-                              task["duration_s"], config["sample_rate_hz"], seed=task["seed"],
+    exp = simulate_experiment(params, math.radians(task["theta2_deg"]), kp=config["kp_v_per_rad"],
+                              duration_s=task["duration_s"],
+                              sample_rate_hz=config["sample_rate_hz"], seed=task["seed"],
                               theta2_deg=task["theta2_deg"],
                               modes=_log_modes(params, float(task["theta2_deg"])))
     u = exp.data["voltage_v"].to_numpy()

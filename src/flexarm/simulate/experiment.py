@@ -287,9 +287,9 @@ def _prepare(params, theta2, kp, duration_s, sample_rate_hz, *, seed, n_modes,
                   signals=signals)
 
 
-def simulate_experiment(params: ArmParameters, theta2: float, kp: float = DEFAULTS["kp"],
+def simulate_experiment(params: ArmParameters, theta2: float, *, kp: float = DEFAULTS["kp"],
                         duration_s: float = 600.0,
-                        sample_rate_hz: float = DEFAULTS["sample_rate_hz"], *,
+                        sample_rate_hz: float = DEFAULTS["sample_rate_hz"],
                         seed: int = 0, n_modes: int | None = None,
                         internal_rate_hz: float = DEFAULTS["internal_rate_hz"],
                         noise_rms_v: float = DEFAULTS["noise_rms_v"],
