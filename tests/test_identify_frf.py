@@ -312,3 +312,67 @@ def test_auto_mac_tells_apart_what_the_sensors_can(hammer_json):
     np.testing.assert_allclose(auto, mac(phi[:, None, :], phi[None, :, :]), atol=1e-6)
     assert np.max(np.array(hammer_json["auto_mac"]) - np.eye(8)) > 0.99
     assert any("do not tell the modes' shapes apart" in n for n in hammer_json["notes"])
+
+
+# --- an independent fit of the same FRFs ---------------------------------------------------
+
+#: Bands around the six strong modes for the reference fit, each holding no other mode of the
+#: file (the weak 823 Hz mode is outside 795-818 Hz); 3008 and 3035 Hz are fitted together.
+REFERENCE_BANDS = (((810.3,), (795.0, 818.0)), ((851.6,), (840.0, 862.0)),
+                   ((900.0,), (890.0, 912.0)), ((2640.3,), (2625.0, 2655.0)),
+                   ((3007.6, 3035.3), (2990.0, 3050.0)))
+
+
+def _reference_fit(frequency_hz, frf, starts_hz, band):
+    """An independent modal fit written here: common poles of the FRFs in one band by
+    variable projection (the poles by scipy's Levenberg-Marquardt, and for each trial the
+    residues of every FRF and a quadratic residual term by linear least squares), unit weights.
+    A different model of the out-of-band modes (quadratic, against flexarm's cubic
+    background), other bands (fixed here, against f_n +- 8 zeta f_n) and another solver from
+    those of flexarm.identify.fit_modes_frf. Returns frequencies [Hz] and unit shapes."""
+    from scipy import optimize
+
+    inside = (frequency_hz >= band[0]) & (frequency_hz <= band[1])
+    w, h = 2j * np.pi * frequency_hz[inside], frf[inside]
+
+    def solve(p):
+        cols = []
+        for fn, zeta in np.reshape(p, (-1, 2)):
+            wn = 2 * np.pi * fn
+            s = wn * (-zeta + 1j * np.sqrt(1 - zeta**2))
+            cols += [1 / (w - s), 1 / (w - np.conj(s))]
+        a = np.column_stack([*cols, np.ones_like(w), w, w**2])
+        x = np.linalg.lstsq(a, h, rcond=None)[0]
+        r = a @ x - h
+        return np.concatenate([r.real.ravel(), r.imag.ravel()]), x
+
+    p0 = np.ravel([[f0, 1.3e-3] for f0 in starts_hz])
+    p = optimize.least_squares(lambda q: solve(q)[0], p0, method="lm",
+                               x_scale=np.ravel([[1.0, 1e-3]] * len(starts_hz))).x
+    residues = solve(p)[1]
+    return p[0::2], [residues[2 * k] / np.linalg.norm(residues[2 * k])
+                     for k in range(len(starts_hz))]
+
+
+def test_six_strong_modes_against_an_independent_fit(hammer_json):
+    """The command's six strong modes within 0.05 Hz of an independent fit of the same three
+    FRFs (measured 0.001-0.025 Hz: 810.2996, 851.5739, 899.9582, 2640.2618, 3007.5735,
+    3035.2983 Hz) and its shapes with MAC >= 0.999 (measured 0.99993 to 1.0). The three FRFs
+    are of one point, so the shapes are nearly uniform: the complex entries are compared as
+    well, within 0.02 (unit-norm shapes; measured at most 0.0066)."""
+    import pyuff
+
+    from flexarm.identify.shapes import mac
+
+    sets = [s for s in pyuff.UFF(str(HAMMER)).read_sets() if s.get("func_type") == 4]
+    frequency_hz = np.asarray(sets[0]["x"], dtype=float)
+    frf = np.column_stack([np.asarray(s["data"]) for s in sets])
+    for starts, band in REFERENCE_BANDS:
+        reference_hz, reference_shapes = _reference_fit(frequency_hz, frf, starts, band)
+        for f_ref, shape_ref in zip(reference_hz, reference_shapes, strict=True):
+            fit = _nearest(hammer_json["fit"], f_ref)
+            assert abs(fit["frequency_hz"] - f_ref) < 0.05, (fit["frequency_hz"], f_ref)
+            shape = np.array([s["re"] + 1j * s["im"] for s in fit["shape"]])
+            assert float(mac(shape, shape_ref)) >= 0.999, (f_ref, shape, shape_ref)
+            aligned = shape_ref * np.exp(1j * np.angle(np.vdot(shape_ref, shape)))
+            assert np.max(np.abs(shape - aligned)) < 0.02, (f_ref, shape, aligned)
