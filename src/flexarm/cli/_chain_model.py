@@ -16,7 +16,7 @@ from flexarm import servo
 from flexarm.chain import chain_eigenfrequencies
 from flexarm.chain_parameters import MAX_LINKS, load_chain_parameters
 from flexarm.chain_statespace import servo_chain_model
-from flexarm.cli._chain_modes import add_angle_arguments
+from flexarm.cli._chain_modes import add_angle_arguments, check_joint_count, fixed_joint_angles
 from flexarm.cli._common import display_number, emit_json, plural
 from flexarm.errors import ParameterError
 from flexarm.statespace import closed_loop_poles
@@ -98,19 +98,10 @@ def run_chain_model(args: argparse.Namespace) -> int:
         raise ParameterError(f"{option}: not available for the N-link servo model; give "
                              "every joint's gain with --kps (continuous time)")
     notes = []
-    given = [j for j in range(3, MAX_LINKS + 1) if getattr(args, f"theta{j}") is not None]
-    if given and max(given) > n:
-        raise ParameterError(f"--theta{max(given)}: the arm of {params.source} has {n} "
-                             f"link{'s' if n > 1 else ''}")
+    check_joint_count(args, params)
     check_theta2(args, n, params.source)
-    angles_deg = [] if n == 1 else [args.theta2]
-    for j in range(3, n + 1):
-        value = getattr(args, f"theta{j}")
-        value = np.array([0.0]) if value is None else np.asarray(value, float)
-        if value.size != 1:
-            raise ParameterError(f"--theta{j}: the model is of one configuration; give one "
-                                 "angle")
-        angles_deg.append(float(value[0]))
+    angles_deg = [] if n == 1 else [args.theta2, *fixed_joint_angles(
+        args, n, "the model is of one configuration; give one angle")]
     gains = _gains(args, n)
     if args.n_modes is None:  # the model table's default (a response is of two links only)
         from flexarm.cli._response import TABLE_MODES

@@ -113,15 +113,34 @@ def _joint_spec(given: str, text: str, params: ChainParameters) -> tuple[int, fl
     return joint, value, f"k = {value} N m/rad"
 
 
+def check_joint_count(args: argparse.Namespace, params) -> None:
+    """Refuse a ``--thetaJ`` beyond the arm's N links, in one line."""
+    n = params.n_links
+    given = [j for j in range(3, MAX_LINKS + 1) if getattr(args, f"theta{j}") is not None]
+    if given and max(given) > n:
+        raise ParameterError(f"--theta{max(given)}: the arm of {params.source} has {n} "
+                             f"link{'s' if n > 1 else ''} (joint angles theta2..theta{n})")
+
+
+def fixed_joint_angles(args: argparse.Namespace, n: int, why: str) -> list[float]:
+    """``--theta3`` ... ``--thetaN`` [deg], one value each (0 where not given); ``why``
+    completes the refusal of a list ("a record is of one configuration; give one angle")."""
+    angles = []
+    for j in range(3, n + 1):
+        value = getattr(args, f"theta{j}")
+        value = np.array([0.0]) if value is None else np.asarray(value, float)
+        if value.size != 1:
+            raise ParameterError(f"--theta{j}: {why}")
+        angles.append(float(value[0]))
+    return angles
+
+
 def run_chain_modes(args: argparse.Namespace) -> int:
     """``flexarm modes`` for the N-link arm of ``args.params``."""
     params = load_chain_parameters(args.params)
     n = params.n_links
     notes = []
-    given = [j for j in range(3, MAX_LINKS + 1) if getattr(args, f"theta{j}") is not None]
-    if given and max(given) > n:
-        raise ParameterError(f"--theta{max(given)}: the arm of {params.source} has {n} "
-                             f"link{'s' if n > 1 else ''} (joint angles theta2..theta{n})")
+    check_joint_count(args, params)
     stiffness, labels = _joint_conditions(args, params)
     if n == 1:
         angle_lists: list[np.ndarray] = []

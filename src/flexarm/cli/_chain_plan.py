@@ -15,10 +15,10 @@ import math
 
 import numpy as np
 
-from flexarm.chain_parameters import MAX_LINKS, load_chain_parameters
+from flexarm.chain_parameters import load_chain_parameters
 from flexarm.cli._chain_identify import is_chain_file
 from flexarm.cli._chain_model import _gains
-from flexarm.cli._chain_modes import add_angle_arguments
+from flexarm.cli._chain_modes import add_angle_arguments, check_joint_count
 from flexarm.cli._common import emit_json, frequency_band, progress
 from flexarm.errors import ParameterError
 
@@ -140,10 +140,7 @@ def _angles(args: argparse.Namespace, params) -> tuple[list[float], list[str]]:
     ``--thetaN`` one value each (0 where not given, said in a note).
     """
     n = params.n_links
-    given = [j for j in range(3, MAX_LINKS + 1) if getattr(args, f"theta{j}") is not None]
-    if given and max(given) > n:
-        raise ParameterError(f"--theta{max(given)}: the arm of {params.source} has {n} "
-                             f"link{'s' if n > 1 else ''}")
+    check_joint_count(args, params)
     if n == 1:
         return [], []
     if len(args.theta2) != 1:

@@ -15,7 +15,7 @@ import numpy as np
 
 from flexarm.chain_parameters import MAX_LINKS, load_chain_parameters
 from flexarm.cli._chain_model import _gains
-from flexarm.cli._chain_modes import add_angle_arguments
+from flexarm.cli._chain_modes import add_angle_arguments, check_joint_count, fixed_joint_angles
 from flexarm.cli._common import display_number
 from flexarm.errors import ParameterError
 
@@ -49,17 +49,8 @@ def chain_rows(args: argparse.Namespace, errors) -> tuple[list[dict], str]:
         raise ParameterError("--kp2: for an N-link arm give every joint's gain with --kps")
     params = load_chain_parameters(args.params)
     n = params.n_links
-    given = [j for j in range(3, MAX_LINKS + 1) if getattr(args, f"theta{j}") is not None]
-    if given and max(given) > n:
-        raise ParameterError(f"--theta{max(given)}: the arm of {params.source} has {n} "
-                             f"link{'s' if n > 1 else ''}")
-    rest = []
-    for j in range(3, n + 1):
-        value = getattr(args, f"theta{j}")
-        value = np.array([0.0]) if value is None else np.asarray(value, float)
-        if value.size != 1:
-            raise ParameterError(f"--theta{j}: one angle (the sweep is over --theta2)")
-        rest.append(float(value[0]))
+    check_joint_count(args, params)
+    rest = fixed_joint_angles(args, n, "one angle (the sweep is over --theta2)")
     gains = _gains(args, n)
     sweep = list(args.theta2) if n > 1 else [0.0]
     note = (f"N-link closed loop ({n} link{'s' if n > 1 else ''}): K_P = "

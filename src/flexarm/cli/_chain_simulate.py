@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
 
 import numpy as np
 
 from flexarm.chain_parameters import MAX_LINKS, load_chain_parameters
 from flexarm.cli._chain_model import _gains, check_theta2
-from flexarm.cli._chain_modes import add_angle_arguments
-from flexarm.cli._common import emit_json, progress
+from flexarm.cli._chain_modes import add_angle_arguments, check_joint_count, fixed_joint_angles
+from flexarm.cli._common import emit_json, progress, progress_by_tenths
 from flexarm.errors import ParameterError
 from flexarm.simulate_chain import STRAIN_NOISE_RMS, ChainSensor, parse_chain_sensor
 
@@ -110,20 +109,11 @@ def run_chain_simulate(args: argparse.Namespace) -> int:
         if value is not None:
             raise ParameterError(f"{option}: not available for the N-link simulator; give "
                                  "every joint's gain with --kps (continuous servos)")
-    given = [j for j in range(3, MAX_LINKS + 1) if getattr(args, f"theta{j}") is not None]
-    if given and max(given) > n:
-        raise ParameterError(f"--theta{max(given)}: the arm of {params.source} has {n} "
-                             f"link{'s' if n > 1 else ''}")
+    check_joint_count(args, params)
     notes = []
     check_theta2(args, n, params.source)
-    angles_deg = [] if n == 1 else [args.theta2]
-    for j in range(3, n + 1):
-        value = getattr(args, f"theta{j}")
-        value = np.array([0.0]) if value is None else np.asarray(value, float)
-        if value.size != 1:
-            raise ParameterError(f"--theta{j}: a record is of one configuration; give one "
-                                 "angle")
-        angles_deg.append(float(value[0]))
+    angles_deg = [] if n == 1 else [args.theta2, *fixed_joint_angles(
+        args, n, "a record is of one configuration; give one angle")]
     gains = _gains(args, n)
     sensors = _sensors(args)
     internal = 1000.0 if args.internal_rate is None else args.internal_rate
@@ -131,16 +121,7 @@ def run_chain_simulate(args: argparse.Namespace) -> int:
         raise ParameterError(f"--band {args.band[0]:g}:{args.band[1]:g}: above the internal "
                              f"rate's Nyquist frequency {0.5 * internal:g} Hz (--internal-rate)")
     check_outputs([("--out", args.out)], overwrite=args.overwrite)
-    start = time.monotonic()
-    last = [-1]
-
-    def report(fraction: float) -> None:
-        elapsed = time.monotonic() - start
-        percent = int(100 * fraction)
-        if elapsed >= _PROGRESS_AFTER_S and percent // 10 > last[0] and fraction < 1:
-            last[0] = percent // 10
-            progress(f"flexarm simulate: {percent:3d}% ({elapsed:.1f} s)")
-
+    report = progress_by_tenths("flexarm simulate", _PROGRESS_AFTER_S)
     written = simulate_chain_experiment(
         params, np.radians(angles_deg), gains, args.duration, args.sample_rate,
         seed=args.seed, n_modes=args.n_modes,
