@@ -8,17 +8,15 @@ with ``links = N`` (N != 2), or any of the options added here, takes this one, w
 from __future__ import annotations
 
 import argparse
-import csv
 import itertools
 import math
-import sys
 
 import numpy as np
 
 from flexarm import fem, servo
 from flexarm.chain import chain_eigenfrequencies
 from flexarm.chain_parameters import MAX_LINKS, ChainParameters, load_chain_parameters
-from flexarm.cli._common import angle_list, display_number, emit_json, progress
+from flexarm.cli._common import angle_list, display_number, emit_json, print_csv, progress
 from flexarm.errors import ModelError, ParameterError
 
 #: Largest number of configurations of one sweep (the product of the angle lists). Why: the
@@ -193,9 +191,7 @@ def run_chain_modes(args: argparse.Namespace) -> int:
         f"lambda{i + 1}" for i in range(args.n_modes)]
     rows = [[*a, *f, *lm] for a, f, lm in zip(shown, frequency_hz, lam)]
     if args.format == "csv":
-        writer = csv.writer(sys.stdout, lineterminator="\n")
-        writer.writerow(header)
-        writer.writerows([[f"{v:.12g}" for v in row] for row in rows])
+        print_csv(header, rows)
         return 0
     mesh = "" if n_elements is None else f" ({n_elements} elements per link)"
     joints = ", ".join(f"joint {j + 1} {label}" for j, label in enumerate(labels))
