@@ -96,10 +96,13 @@ def _entry_array(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _series_entries(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    x4 = x**4
-    acc = np.zeros((6, *x.shape))
-    for c in _COEFFS.T[::-1]:
-        acc = acc * x4 + c.reshape((6,) + (1,) * x.ndim)
+    x4 = x * x
+    x4 *= x4
+    powers = np.empty((*x.shape, _COEFFS.shape[1]))  # x^0, x^4, ..., x^28
+    powers[..., 0] = 1.0
+    for i in range(1, _COEFFS.shape[1]):
+        np.multiply(powers[..., i - 1], x4, out=powers[..., i])
+    acc = np.moveaxis(powers @ _COEFFS.T, -1, 0)  # (x^4 < 1: the terms fall fast)
     # 1 - cos x cosh x = x^4/6 - x^8/2520 + x^12/7484400 - ... (alternating, x < 1)
     delta = x4 * (1 / 6 - x4 * (1 / 2520 - x4 / 7484400)) / np.cosh(x)
     return acc, delta
@@ -108,15 +111,23 @@ def _series_entries(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _closed_entries(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     s, c = np.sin(x), np.cos(x)
     ex = np.exp(-x)
-    sech = 2.0 * ex / (1.0 + ex * ex)
-    tanh = np.tanh(x)
+    ex2 = ex * ex
+    inverse = 1.0 / (1.0 + ex2)
+    sech = 2.0 * ex * inverse
+    tanh = (1.0 - ex2) * inverse
     delta = sech - c  # (1 - cos x cosh x) / cosh x
-    x2 = x * x / delta
     x1 = x / delta
+    x2 = x1 * x
     x3 = x2 * x
-    st = s * tanh
-    return np.stack([x3 * (s + c * tanh), x2 * st, -x3 * (s * sech + tanh),
-                     x2 * (1.0 - c * sech), x1 * (s - c * tanh), x1 * (tanh - s * sech)]), delta
+    st, ct, ss = s * tanh, c * tanh, s * sech
+    out = np.empty((6, *x.shape))
+    np.multiply(x3, s + ct, out=out[0, ...])
+    np.multiply(x2, st, out=out[1, ...])
+    np.multiply(x3, -(ss + tanh), out=out[2, ...])
+    np.multiply(x2, 1.0 - c * sech, out=out[3, ...])
+    np.multiply(x1, s - ct, out=out[4, ...])
+    np.multiply(x1, tanh - ss, out=out[5, ...])
+    return out, delta
 
 
 def _entries(x: np.ndarray) -> dict[str, np.ndarray]:
