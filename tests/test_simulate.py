@@ -170,11 +170,13 @@ def test_modal_and_original_coordinates_agree_on_the_arm(arm_discrete, scan):
     assert modal._rates is not None and dense._rates is None
     ym, yd = modal.run(u)[0], dense.run(u)[0]
     # the eigenvector basis of the arm's model has condition ~5e2: its rounding, ~1e-13 per
-    # block, accumulates over the record; measured 4e-12 of the largest output over 20 s
+    # step, accumulates over the record like a random walk, ~1e-13 sqrt(20 000) = 1.6e-11;
+    # measured over eight input seeds and two roundings of the same modes (1e-13 apart):
+    # 1.3-3.6e-12 of the largest output, 2.0e-12-1.4e-11 of the largest final state
     # (the original coordinates agree with the plain recursion to 8e-14)
     assert np.max(np.abs(ym - yd)) < 1e-11 * np.max(np.abs(yd))
     np.testing.assert_allclose(modal.state, dense.state, rtol=0,
-                               atol=1e-11 * np.max(np.abs(dense.state)))
+                               atol=5e-11 * np.max(np.abs(dense.state)))
 
 
 def test_initial_state_and_output_array(arm_discrete):
