@@ -45,6 +45,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -93,9 +94,9 @@ class _Chain:
     beams: tuple[_Beam, ...]
     stiffness: np.ndarray  # (batch, n, n) joint springs
     mass: np.ndarray  # (batch, n, n) rigid bodies
-    #: (2 + 6 n_beams, n, n, batch): K(omega) = sum_k w_k(omega) coefficients_k with
-    #: w = [1, -omega^2, e_1 ... e_6 of beam 1, ...] (e the entries of D L^3 / EI); the
-    #: configurations last, so that the elimination runs on contiguous rows
+    #: (batch, n * n, 2 + 6 n_beams): K(omega) = sum_k w_k(omega) coefficients[..., k] with
+    #: w = [1, -omega^2, e_1 ... e_6 of beam 1, ...] (e the entries of D L^3 / EI): one
+    #: matrix product per configuration gives K at all of its frequencies
     coefficients: np.ndarray
     rows: dict[str, np.ndarray]  # named outputs, (batch, n) rows of the DOF vector
     mechanisms: np.ndarray  # (batch,) zero-frequency modes (free joints)
@@ -103,22 +104,22 @@ class _Chain:
 
     @property
     def batch(self) -> int:
-        return self.coefficients.shape[-1]
+        return self.coefficients.shape[0]
 
     def take_matrices(self, index: np.ndarray) -> _Chain:
         """The configurations ``index`` of the batch, for :meth:`matrix_last` only (the
         beams' transforms, the bodies and the output rows are left out)."""
         return _Chain(self.dof_names, self.beams, self.stiffness[:0], self.mass[:0],
-                      self.coefficients[..., index], {}, self.mechanisms[index], self.params)
+                      self.coefficients[index], {}, self.mechanisms[index], self.params)
 
     def take(self, index: np.ndarray) -> _Chain:
-        """The configurations ``index`` (repeats allowed) of the batch."""
+        """The configurations ``index`` (repeats allowed) of the batch, for the root search
+        (the output rows are left out)."""
         return _Chain(self.dof_names,
                       tuple(_Beam(b.flexural_rigidity, b.mass_per_length, b.length, b.link,
                                   b.transform[index]) for b in self.beams),
-                      self.stiffness[index], self.mass[index], self.coefficients[..., index],
-                      {k: v[index] for k, v in self.rows.items()}, self.mechanisms[index],
-                      self.params)
+                      self.stiffness[index], self.mass[index], self.coefficients[index],
+                      {}, self.mechanisms[index], self.params)
 
     def beam_x(self, omega: np.ndarray) -> np.ndarray:
         """beta_j L_j of every beam at omega, shape (n_beams,) + omega.shape."""
@@ -137,14 +138,18 @@ class _Chain:
         """
         x = self.beam_x(omega) if x is None else x
         entries, delta = _entry_array(x)  # (6, n_beams, P)
-        weights = np.empty((self.coefficients.shape[0], omega.size))
+        chosen = self.coefficients if index is None else self.coefficients[index]
+        m, n_terms = chosen.shape[0], chosen.shape[2]
+        r = omega.size // m
+        # the weights of each configuration's r frequencies, (m, n_terms, r)
+        weights = np.empty((n_terms, r, m))
         weights[0] = 1.0
-        weights[1] = -omega**2
-        weights[2:] = np.swapaxes(entries, 0, 1).reshape(-1, omega.size)  # beam-major
-        chosen = self.coefficients if index is None else self.coefficients[..., index]
-        n, m = chosen.shape[1], chosen.shape[3]
-        k = np.einsum("krm,kijm->ijrm", weights.reshape(-1, omega.size // m, m), chosen)
-        return k.reshape(n, n, omega.size), delta
+        weights[1] = -(omega**2).reshape(r, m)
+        weights[2:] = np.swapaxes(entries, 0, 1).reshape(-1, r, m)  # beam-major
+        k = np.matmul(chosen, np.moveaxis(weights, 2, 0))  # (m, n * n, r)
+        n = math.isqrt(chosen.shape[1])
+        # points last and contiguous: the elimination's rows are then contiguous arrays
+        return np.ascontiguousarray(np.moveaxis(k, 0, 2)).reshape(n, n, omega.size), delta
 
     def matrix(self, omega: np.ndarray, x: np.ndarray | None = None,
                index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -159,26 +164,30 @@ def _outer(row: np.ndarray, weight: np.ndarray | float) -> np.ndarray:
     return np.asarray(weight, dtype=float).reshape(-1, 1, 1) * row[:, :, None] * row[:, None, :]
 
 
+def _beam_basis(length: float) -> np.ndarray:
+    """The six 4 x 4 matrices B_k with D L^3 / EI = sum_k e_k B_k (e_k the entries of
+    ``_SERIES``): D = EI/L^3 [[d00, L d01, d02, L d03], [L d01, L^2 d11, -L d03, L^2 d13],
+    [d02, -L d03, d00, -L d01], [L d03, L^2 d13, -L d01, L^2 d11]]."""
+    basis = np.zeros((6, 4, 4))
+    for k, entries in enumerate((
+            [(0, 0, 1), (2, 2, 1)],                                      # d00
+            [(0, 1, length), (2, 3, -length)],                           # d01
+            [(0, 2, 1)],                                                 # d02
+            [(0, 3, length), (1, 2, -length)],                           # d03
+            [(1, 1, length**2), (3, 3, length**2)],                      # d11
+            [(1, 3, length**2)])):                                       # d13
+        for i, j, value in entries:
+            basis[k, i, j] = basis[k, j, i] = value
+    return basis
+
+
 def _beam_terms(beam: _Beam) -> np.ndarray:
-    """The six matrices C_k with T^T D T = sum_k e_k C_k (e_k the entries of D L^3 / EI).
-
-    D = EI/L^3 [[d00, L d01, d02, L d03], [L d01, L^2 d11, -L d03, L^2 d13],
-                [d02, -L d03, d00, -L d01], [L d03, L^2 d13, -L d01, L^2 d11]].
-    """
-    t0, t1, t2, t3 = (beam.transform[:, a] for a in range(4))
-    big_l = beam.length
-
-    def sym(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return a[:, :, None] * b[:, None, :] + b[:, :, None] * a[:, None, :]
-
-    scale = beam.flexural_rigidity / big_l**3
-    return scale * np.stack([
-        0.5 * (sym(t0, t0) + sym(t2, t2)),
-        big_l * (sym(t0, t1) - sym(t2, t3)),
-        sym(t0, t2),
-        big_l * (sym(t0, t3) - sym(t1, t2)),
-        0.5 * big_l**2 * (sym(t1, t1) + sym(t3, t3)),
-        big_l**2 * sym(t1, t3)])
+    """The six matrices C_k = T^T B_k T EI / L^3 (batch, n, n) with T^T D T = sum_k e_k C_k
+    (:func:`_beam_basis`; T the beam's transform)."""
+    scale = beam.flexural_rigidity / beam.length**3
+    transform = beam.transform[None]  # (1, batch, 4, n)
+    return scale * (np.swapaxes(transform, 2, 3) @ (_beam_basis(beam.length)[:, None]
+                                                    @ transform))
 
 
 def _check_stiffness(joint: int, value: np.ndarray) -> None:
@@ -297,7 +306,8 @@ def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) ->
                                   + [_beam_terms(b) for b in beams], axis=0)
     mechanisms = np.sum(stiff == 0, axis=1).astype(int)
     return _Chain(tuple(names), tuple(beams), springs, mass,
-                  np.ascontiguousarray(np.moveaxis(coefficients, 1, -1)), rows, mechanisms,
+                  np.ascontiguousarray(np.moveaxis(coefficients, 0, -1).reshape(nb, n * n, -1)),
+                  rows, mechanisms,
                   params)
 
 
@@ -306,7 +316,8 @@ def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) ->
 # ---------------------------------------------------------------------------------------------
 
 #: A pivot (other than the last) below this fraction of its row's largest entry sends the
-#: matrix to the eigenvalue count. Why: elimination then grows entries by up to
+#: matrix to the elimination with the largest remaining diagonal first, and where that too
+#: meets one, to the eigenvalue count. Why: elimination then grows entries by up to
 #: |a|^2 / |pivot|, which costs digits of the last pivot, the one whose sign changes at a
 #: root. Measured on the uniform beam (two bare links), mode 8: at 1e-10 the root was off by
 #: 3e-10, at 1e-2 by 2e-16 (as with the eigenvalue count everywhere), at a cost within the
@@ -314,30 +325,72 @@ def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) ->
 _PIVOT_FLOOR = 1e-2
 
 
-def _inertia_and_det(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Negative eigenvalues and determinant of each symmetric matrix k[:, :, p].
+def _inertia_and_det(k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Negative eigenvalues and determinant of each symmetric matrix k[:, :, p], and the
+    points whose elimination is not trusted (None if none).
 
     Symmetric Gaussian elimination without interchanges (the form of [1]): the signs of its
     pivots are the inertia (Sylvester's law) and their product is det K. Where a pivot
     other than the last is small against its row of K (``_PIVOT_FLOOR``), the elimination
-    is not trusted, and those matrices are counted by their eigenvalues instead (after a
-    diagonal congruence, which keeps the inertia). ``k`` (n, n, P) is overwritten.
+    is not trusted, and those points are returned for :func:`_pivoted_inertia_and_det`.
+    ``k`` (n, n, ...) is overwritten; the results are flat over its trailing axes.
     """
     n = k.shape[0]
-    rows = np.max(np.abs(k[:-1]), axis=1)  # (n - 1, P): each row's largest entry
-    pivots = np.empty((n, k.shape[2]))
+    rows = np.max(np.abs(k[:-1]), axis=1)  # (n - 1, ...): each row's largest entry
+    pivots = np.empty((n, *k.shape[2:]))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for p in range(n - 1):  # k[p, p] is the p-th pivot once rows < p are eliminated
             pivots[p] = k[p, p]
             col = k[p + 1:, p] / pivots[p]
             k[p + 1:, p + 1:] -= col[:, None] * k[p, p + 1:]
         pivots[n - 1] = k[n - 1, n - 1]
-        det = np.prod(pivots, axis=0)
-    negative = np.count_nonzero(pivots < 0, axis=0)
-    shaky = np.any(np.abs(pivots[:-1]) <= _PIVOT_FLOOR * rows, axis=0) | ~np.isfinite(det)
+        det = np.prod(pivots, axis=0).ravel()
+    negative = np.count_nonzero(pivots < 0, axis=0).ravel()
+    shaky = (np.any(np.abs(pivots[:-1]) <= _PIVOT_FLOOR * rows, axis=0).ravel()
+             | ~np.isfinite(det))
     if np.any(shaky):
         return negative, det, np.nonzero(shaky)[0]
     return negative, det, None
+
+
+def _pivoted_inertia_and_det(k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """As :func:`_inertia_and_det`, eliminating at each step the remaining diagonal entry
+    of largest magnitude (a symmetric permutation P^T K P, which keeps the inertia and the
+    determinant); returns the points still not trusted (a remaining diagonal small
+    against its row: only a 2 x 2 pivot would do) as a boolean mask.
+
+    Why: the chain's coordinates in their natural order give small pivots at 0.2 % of the
+    points of the two-link sweep but 23 % of a five-link one (measured on
+    benchmarks/bench_chain.py's chains near their roots); with the largest diagonal first
+    none of those points had a pivot below 1e-4 of its row. ``k`` (n, n, P) is overwritten.
+    """
+    n, _, size = k.shape
+    points = np.arange(size)
+    diagonal = np.arange(n)
+    rows = np.max(np.abs(k), axis=1)  # (n, P)
+    pivots = np.empty((n, size))
+    live = np.ones((n, size), dtype=bool)
+    shaky = np.zeros(size, dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for p in range(n):
+            chosen = np.argmax(np.where(live, np.abs(k[diagonal, diagonal]), -1.0), axis=0)
+            row = k[chosen, :, points].T  # (n, P): the pivot's row
+            pivot = row[chosen, points]
+            pivots[p] = pivot
+            if p < n - 1:
+                shaky |= np.abs(pivot) <= _PIVOT_FLOOR * rows[chosen, points]
+            live[chosen, points] = False
+            k -= row[:, None, :] * (row / pivot)[None, :, :]
+        det = np.prod(pivots, axis=0)
+    return np.count_nonzero(pivots < 0, axis=0), det, shaky | ~np.isfinite(det)
+
+
+#: Up to this many untrusted points are counted by their eigenvalues directly, more by
+#: :func:`_pivoted_inertia_and_det` first: the pivoted elimination's cost is a dozen numpy
+#: calls per coordinate (0.15 ms for a 4 x 4 K at any number of points, against 0.02 ms
+#: for the eigenvalues of three), while at hundreds of points (a five-link sweep) it is
+#: the cheaper, and its count agrees with the sign of its own determinant.
+_FEW_POINTS = 32
 
 
 def _evaluate(chain: _Chain, omega: np.ndarray, index: np.ndarray | None = None,
@@ -353,7 +406,7 @@ def _evaluate(chain: _Chain, omega: np.ndarray, index: np.ndarray | None = None,
     x = chain.beam_x(omega)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         k, delta = chain.matrix_last(omega, x, index)
-    bad = ~np.isfinite(np.sum(k.reshape(-1, omega.size), axis=0))  # inf or NaN anywhere
+    bad = ~np.isfinite(np.sum(k, axis=(0, 1)).ravel())  # inf or NaN anywhere
     if np.any(bad):  # omega exactly on a beam's clamped-clamped frequency: step off it
         omega = np.where(bad, omega * (1 + 1e-13), omega)
         x = chain.beam_x(omega)
@@ -361,7 +414,10 @@ def _evaluate(chain: _Chain, omega: np.ndarray, index: np.ndarray | None = None,
     beams = np.sum(clamped_clamped_count(x, delta), axis=0)
     original = k.copy()
     negative, det, shaky = _inertia_and_det(k)
-    if shaky is not None:
+    if shaky is not None and shaky.size > _FEW_POINTS:
+        negative[shaky], det[shaky], still = _pivoted_inertia_and_det(original[..., shaky])
+        shaky = shaky[still]
+    if shaky is not None and shaky.size:  # by the eigenvalues, after a diagonal congruence
         kb = np.moveaxis(original[..., shaky], -1, 0)
         scale = 1.0 / np.sqrt(np.abs(np.diagonal(kb, axis1=1, axis2=2)) + 1e-300)
         ks = kb * scale[:, :, None] * scale[:, None, :]
@@ -370,9 +426,11 @@ def _evaluate(chain: _Chain, omega: np.ndarray, index: np.ndarray | None = None,
     return beams + negative, beams, det * np.prod(delta, axis=0)
 
 
+@functools.lru_cache(maxsize=64)
 def _hermite_element(link_length: float, n_el: int, flexural_rigidity: float,
                      mass_per_length: float) -> tuple[np.ndarray, np.ndarray]:
-    """Assembled Hermite stiffness and consistent mass of a beam in ``n_el`` elements."""
+    """Assembled Hermite stiffness and consistent mass of a beam in ``n_el`` elements
+    (kept for the next sweep of the same beam: read-only)."""
     h = link_length / n_el
     ke = flexural_rigidity / h**3 * np.array([
         [12.0, 6 * h, -12.0, 6 * h], [6 * h, 4 * h**2, -6 * h, 2 * h**2],
@@ -385,6 +443,7 @@ def _hermite_element(link_length: float, n_el: int, flexural_rigidity: float,
     for e in range(n_el):
         kb[2 * e:2 * e + 4, 2 * e:2 * e + 4] += ke
         mb[2 * e:2 * e + 4, 2 * e:2 * e + 4] += me
+    kb.flags.writeable = mb.flags.writeable = False
     return kb, mb
 
 
@@ -426,9 +485,12 @@ def _ritz_upper_bounds(chain: _Chain, n_modes: int, n_el: int,
 #: Table 2 arm over angles and joint conditions, modes 1-8); 1e-3 (beta h)^4 is the
 #: estimate used (it only sizes a first bracket, which the count then checks).
 _RITZ_ERROR = 1e-3
-#: beta h of the Ritz mesh at the highest requested mode: up to 1.2 (a Ritz error of about
-#: 1e-3, which the exact quotient then reduces to about 1e-7).
-_RITZ_BETA_H = 1.2
+#: beta h of the Ritz mesh at the highest requested mode: up to 1.5. Measured on the Table 2
+#: sweep's seeds (5 modes): the Ritz bounds err by up to 1.4e-3, the exact quotient's roots
+#: by 2.8e-7 (at 1.2: 5.9e-4 and 4.8e-8, with a mesh of 5 elements per link instead of 4);
+#: either leaves two rounds of the search, and the smaller Ritz eigenproblem saved 5-10 % of
+#: the sweep; at 1.8 some sweeps need a third round.
+_RITZ_BETA_H = 1.5
 
 
 def _ritz_start(chain: _Chain, n_modes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -466,6 +528,12 @@ def _ritz_start(chain: _Chain, n_modes: int) -> tuple[np.ndarray, np.ndarray, np
     return guess, _RITZ_ERROR * (x / n_el) ** 4, vectors
 
 
+#: Where the root of each Ritz vector's exact quotient is sought: guess (1 - e s) for these
+#: s, e the Ritz bound's estimated relative error (the bound is above the root, by about
+#: 0.4 e measured, by 4 e at most allowed).
+_QUOTIENT_POINTS = np.array([0.0, 1.0, 2.5, 4.0])
+
+
 def _quotient_roots(chain: _Chain, config: np.ndarray, vectors: np.ndarray,
                     guess: np.ndarray, error: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Roots of the exact Rayleigh quotient q^T K(omega) q of each Ritz vector q, and a
@@ -474,31 +542,30 @@ def _quotient_roots(chain: _Chain, config: np.ndarray, vectors: np.ndarray,
     K(omega) condenses the exact beams onto the chain's coordinates, so this quotient is
     stationary at the exact null vector: an error e in q moves its root by O(e^2), far
     less than the Ritz bound's error (measured on the Table 2 arm with 4 elements: 1e-7
-    to 3e-13 relative against 1e-3 to 6e-8). Secant steps from the Ritz bound; where they
-    leave the plausible range (a pole of K between, a flat quotient), the Ritz bound and its
-    error are kept. Only a start: the count brackets the root afterwards.
+    to 3e-13 relative against 1e-3 to 6e-8). The quotient is evaluated at four points
+    below the Ritz bound (``_QUOTIENT_POINTS``), all in one evaluation, and its root is the
+    inverse cubic interpolant at 0 (the quotient falls monotonically between the poles of
+    K: d(q^T K q)/d omega is -2 omega times a kinetic energy); over a span of 4e-3 of the
+    root its error is of the order of (4e-3)^4, far below the quotient's own. Where the
+    result leaves the plausible range (a pole of K between, a flat quotient), the Ritz bound
+    and its error are kept. Only a start: the count brackets the root afterwards.
     """
-    a, b = guess * (1 - error), guess.copy()
     sub, _ = _matrices_for(chain, config)
-
-    def quotient(omega: np.ndarray) -> np.ndarray:
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            k, _ = sub.matrix_last(omega)
-        q = np.tile(vectors, (omega.size // config.size, 1))
-        return np.einsum("pi,ijp,pj->p", q, k, q)
-
-    fa, fb = np.split(quotient(np.concatenate([a, b])), 2)
-    for _ in range(2):
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            step = fb * (b - a) / (fb - fa)
-        a, fa = b, fb
-        b = b - np.where(np.isfinite(step), step, 0.0)
-        fb = quotient(b)
-    plausible = (np.isfinite(b) & (b <= guess * (1 + 1e-9))
-                 & (b >= guess * (1 - 4 * error)))
-    spread = np.abs(guess - b)
-    estimate = np.maximum(4 * spread**2 / np.maximum(b, 1e-300), 10 * np.abs(b - a))
-    return (np.where(plausible, b, guess),
+    points = guess[None, :] * (1 - error[None, :] * _QUOTIENT_POINTS[:, None])  # (4, R)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        k, _ = sub.matrix_last(points.ravel())
+        q = np.tile(vectors, (_QUOTIENT_POINTS.size, 1))
+        f = np.einsum("pi,ijp,pj->p", q, k, q).reshape(points.shape)
+        # Lagrange weights in f at f = 0: the inverse interpolants of order 3 (all four
+        # points) and 2 (the three nearest the bound), whose difference sizes the error
+        weights = _lagrange(f.T, np.zeros(f.shape[1]))  # (R, 4)
+        root = np.sum(weights * points.T, axis=1)
+        lower = np.sum(_lagrange(f[:3].T, np.zeros(f.shape[1])) * points[:3].T, axis=1)
+    plausible = (np.isfinite(root) & (root <= guess * (1 + 1e-9))
+                 & (root >= guess * (1 - 4 * error)))
+    spread = np.abs(guess - root)
+    estimate = np.maximum(4 * spread**2 / np.maximum(root, 1e-300), 10 * np.abs(root - lower))
+    return (np.where(plausible, root, guess),
             np.where(plausible, np.minimum(estimate, error * guess), error * guess))
 
 
@@ -571,8 +638,10 @@ def _solve(chain: _Chain, n_modes: int, tol: float) -> tuple[np.ndarray, np.ndar
         every = np.arange(nb)
         _bracket_all(chain, every, *_ritz_estimates(chain, every, n_modes), tol, omega)
         return omega, rigid
-    seeds = np.unique(np.r_[np.arange(0, nb, _SEED_STRIDE), nb - 1])
-    rest = np.setdiff1d(np.arange(nb), seeds)
+    is_seed = np.zeros(nb, dtype=bool)
+    is_seed[::_SEED_STRIDE] = True
+    is_seed[-1] = True
+    seeds, rest = np.nonzero(is_seed)[0], np.nonzero(~is_seed)[0]
     # the seeds' estimates (the roots of their exact Rayleigh quotients, 1e-7 or better,
     # far inside the interpolation's error) continued to the other configurations
     seed_start, seed_spread = _ritz_estimates(chain, seeds, n_modes)
@@ -685,19 +754,25 @@ def _tighten(rows: np.ndarray, t: np.ndarray, jt: np.ndarray, bt: np.ndarray, ft
              target: np.ndarray, up: np.ndarray, j_up: np.ndarray, b_up: np.ndarray,
              f_up: np.ndarray, lo: np.ndarray, j_lo: np.ndarray, b_lo: np.ndarray,
              f_lo: np.ndarray) -> None:
-    """Move the ends of the brackets ``rows`` in place to the trial points ``t`` (one per
-    row) by their counts ``jt``: up where J(t) >= target, lo otherwise, if tighter."""
+    """Move the ends of the brackets ``rows`` (m of them) in place to the trial points
+    ``t`` (k points per row, flattened row-fastest: shape (k * m,)) by their counts ``jt``:
+    up to the lowest point with J(t) >= target, lo to the highest below, if tighter."""
+    m = rows.size
+    t, jt, bt, ft = (a.reshape(-1, m) for a in (t, jt, bt, ft))
+    columns = np.arange(m)
     above = jt >= target[rows]
-    tighter_up = above & (t < up[rows])
-    tighter_lo = ~above & (t > lo[rows])
-    up[rows] = np.where(tighter_up, t, up[rows])
-    j_up[rows] = np.where(tighter_up, jt, j_up[rows])
-    b_up[rows] = np.where(tighter_up, bt, b_up[rows])
-    f_up[rows] = np.where(tighter_up, ft, f_up[rows])
-    lo[rows] = np.where(tighter_lo, t, lo[rows])
-    j_lo[rows] = np.where(tighter_lo, jt, j_lo[rows])
-    b_lo[rows] = np.where(tighter_lo, bt, b_lo[rows])
-    f_lo[rows] = np.where(tighter_lo, ft, f_lo[rows])
+    first_up = np.argmin(np.where(above, t, np.inf), axis=0)
+    last_lo = np.argmax(np.where(above, -np.inf, t), axis=0)
+    for pick, is_up, end, j_end, b_end, f_end in (
+            (first_up, True, up, j_up, b_up, f_up), (last_lo, False, lo, j_lo, b_lo, f_lo)):
+        value = t[pick, columns]
+        side = above[pick, columns] if is_up else ~above[pick, columns]
+        tighter = side & ((value < end[rows]) if is_up else (value > end[rows]))
+        moved = rows[tighter]
+        end[moved] = value[tighter]
+        j_end[moved] = jt[pick, columns][tighter]
+        b_end[moved] = bt[pick, columns][tighter]
+        f_end[moved] = ft[pick, columns][tighter]
 
 
 def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start: np.ndarray,
@@ -844,10 +919,7 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
                 high, (k - 1, m))]), divided)
         pair = points.ravel()
         j, beams, f = _evaluate(sub, pair, None if m == size else position[idx])
-        for r in range(k):
-            part = slice(r * m, (r + 1) * m)
-            _tighten(idx, pair[part], j[part], beams[part], f[part], target, up, j_up, b_up,
-                     f_up, lo, j_lo, b_lo, f_lo)
+        _tighten(idx, pair, j, beams, f, target, up, j_up, b_up, f_up, lo, j_lo, b_lo, f_lo)
         # a bisected bracket already within a few tol, where F's sign is rounding (it is
         # not isolated): divided into pieces below tol in a second, small evaluation, so
         # that it ends in this round instead of taking a round of its own
@@ -857,10 +929,8 @@ def _bracket_roots(chain: _Chain, config: np.ndarray, target: np.ndarray, start:
                     / (_NARROW_POINTS + 1))
             rows = idx[narrow]
             jf, bf, ff = _evaluate(sub, fine.ravel(), position[rows])
-            for r in range(_NARROW_POINTS):
-                part = slice(r * rows.size, (r + 1) * rows.size)
-                _tighten(rows, fine[r], jf[part], bf[part], ff[part], target, up, j_up, b_up,
-                         f_up, lo, j_lo, b_lo, f_lo)
+            _tighten(rows, fine.ravel(), jf, bf, ff, target, up, j_up, b_up, f_up, lo, j_lo,
+                     b_lo, f_lo)
         # the first regula-falsi point errs by at most about half its bracket: taken as
         # its "move", so that the next one, from a pair about it, may end the search
         last_move[idx] = np.where(use, np.where(np.isnan(last), 0.5 * (b_ - a_), move), 0.0)
