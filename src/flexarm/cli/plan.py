@@ -27,6 +27,8 @@ from flexarm.formatting import finite_json
 #: Most records per angle and duration (--seeds); the plan's tasks are bounded by
 #: flexarm.plan.MAX_TASKS as well.
 MAX_SEEDS = 10_000
+#: The elbow angles [deg] planned when --theta2 is not given.
+DEFAULT_THETA2 = "0:90:15"
 #: Most worker processes of the local cluster (each a Python process of about 100 MB).
 MAX_WORKERS = 256
 
@@ -71,9 +73,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "seeds on a dask cluster, identify every log and report, per mode and "
                     "angle, the error distribution against the closed-loop model, the "
                     "interval coverage and the shortest duration that meets the target at "
-                    "95 % confidence (p95 of |error| <= target and coverage >= 90 %).")
-    p.add_argument("--theta2", type=angle_list, default=angle_list("0:90:15"), metavar="DEG",
-                   help="elbow angles [deg], a list or start:stop:step (default 0:90:15)")
+                    "95 % confidence (p95 of |error| <= target and coverage >= 90 %). "
+                    "With --params FILE of an arm of N != 2 links the plan runs in this "
+                    "process over the product of --theta2 ... --thetaN and every "
+                    "--resolutions value, and adds the worst configuration per mode.")
+    p.add_argument("--theta2", type=angle_list, default=None, metavar="DEG",
+                   help="elbow angles [deg], a list or start:stop:step (default "
+                        f"{DEFAULT_THETA2}); of an N-link arm the sweep is over the product "
+                        "with --theta3 ... --thetaN")
     p.add_argument("--durations", type=_positive_list("durations"),
                    default=(150.0, 300.0, 600.0, 1200.0), metavar="S,S,...",
                    help="record lengths [s] (default 150,300,600,1200)")
@@ -86,7 +93,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    type=bounded_int(1, MAX_SEEDS, "and at most 100000 tasks in all"),
                    help=f"records per angle and duration, 1 to {MAX_SEEDS} (default 40)")
     p.add_argument("--base-seed", type=int, default=0, metavar="N",
-                   help="seed of the plan; each record's seed is derived from it (default 0)")
+                   help="seed of the plan; each record's seed is derived from it (of an "
+                        "N-link arm: record k has seed base + k at every configuration and "
+                        "duration) (default 0)")
     p.add_argument("--target", type=target_fraction, default=0.005, metavar="X",
                    help="target relative error of each frequency, 0.5%% or 0.005 "
                         "(default 0.5%%)")
@@ -137,10 +146,11 @@ def run(args: argparse.Namespace) -> int:
     from flexarm.tools import check_output_folder, check_outputs, folder_lock
 
     if _chain_plan.requested(args):  # an N-link parameter file
-        return _chain_plan.run_chain_plan(args)
+        return _chain_plan.run_chain_plan(args, DEFAULT_THETA2)
     params = load_parameters(args.params)
     try:
-        config = PlanConfig(theta2_deg=tuple(float(t) for t in args.theta2),
+        theta2 = angle_list(DEFAULT_THETA2) if args.theta2 is None else args.theta2
+        config = PlanConfig(theta2_deg=tuple(float(t) for t in theta2),
                             durations_s=args.durations, resolutions_hz=args.resolutions,
                             n_seeds=args.seeds, target=args.target, base_seed=args.base_seed,
                             n_modes=args.n_modes, kp=args.kp)
