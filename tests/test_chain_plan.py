@@ -138,7 +138,7 @@ def test_three_link_plan_over_a_product_of_angles_as_a_table(tmp_path, capsys):
     (["--theta2", "0:90:1", "--theta3", "0:90:30"],
      "364 configuration x resolution cells (364 configurations x 1 resolutions), more "
      "than 200"),
-    (["--theta2", "0:90:15", "--theta3", "0:90:30", "--resolutions",
+    (["--theta3", "0:90:30", "--resolutions",  # --theta2 not given: 0:90:15, 7 angles
       "0.05,0.1,0.2,0.3,0.4,0.5,0.6,0.8"],
      "224 configuration x resolution cells (28 configurations x 8 resolutions)"),
 ])

@@ -27,9 +27,19 @@ OPTIONS = {"resolutions_hz": (0.1, 0.2), "n_peaks": 2, "sample_rate_hz": 100.0,
 DURATIONS = (20.0, 40.0)
 
 
+PROGRESS: list[float] = []
+
+
 @pytest.fixture(scope="module")
 def sweep():
-    return plan_chain(ARM, CONFIGURATIONS, KP, DURATIONS, 2, **OPTIONS)
+    return plan_chain(ARM, CONFIGURATIONS, KP, DURATIONS, 2, progress=PROGRESS.append,
+                      **OPTIONS)
+
+
+def test_progress_runs_over_the_whole_campaign(sweep):
+    # one call per record: 4 configurations x 2 durations x 2 seeds, every resolution
+    # reading the same records
+    assert PROGRESS == pytest.approx([k / 16 for k in range(1, 17)], rel=1e-12)
 
 
 def test_the_sweep_has_every_configuration_resolution_duration_and_mode(sweep):

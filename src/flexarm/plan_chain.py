@@ -13,9 +13,11 @@ the shortest length meeting the target are :func:`flexarm.plan.error_statistics`
 
 The plan runs in this process. The two-link plan's Dask runner (:func:`flexarm.plan.run_plan`)
 is built on the two-link grid (:class:`flexarm.plan.PlanConfig`: elbow angles, the two-link
-simulator and its reference modes); an N-link campaign is the few hundred records a
-configuration x resolution limit of the command admits, minutes on one core (about 0.2 s per
-record of 120 s at 100 Hz for three links).
+simulator and its reference modes), and the N-link simulator and reference poles are other
+functions. Here the records run one after the other: on the three-link test arm at 100 Hz a
+record of 120-1200 s takes 0.07-0.22 s to simulate and 0.3-0.7 s to identify at one
+resolution (measured on a 2-core machine under load), so a configuration at the command's
+defaults (4 durations up to 1200 s, 40 seeds) is about 1.5 min per resolution.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ pd = lazy_module("pandas")
 __all__ = ["ChainPlan", "plan_chain"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ChainPlan:
     """Per configuration, resolution, duration and mode, the error of the identified
     frequency over seeds; per mode the worst configuration.
@@ -366,5 +368,5 @@ def _outcome_notes(plan: ChainPlan) -> list[str]:
             where = "; ".join(_where(plan.joint_angles[c]) for c in w["never_met"])
             notes.append(f"mode {m + 1}: no duration meets the target {plan.target:g} at "
                          f"{len(w['never_met'])} of {len(plan.joint_angles)} "
-                         f"configuration(s) ({where}); no worst case")
+                         f"configuration(s) ({where}): the worst case has no duration")
     return notes

@@ -28,16 +28,16 @@ from flexarm.cli._common import (
     progress_by_tenths,
 )
 from flexarm.errors import ParameterError
-from flexarm.formatting import finite_json
+from flexarm.formatting import finite_json, plural
 
 #: The file ``--out DIR`` gets for an N-link plan.
 CHAIN_PLAN_NAME = "plan_chain.json"
 #: Most configuration x resolution cells of one N-link plan (the product of the angle lists
 #: times the number of --resolutions). Why: each cell is --durations x --seeds records
 #: simulated and identified in this process, one after the other; at the command's defaults
-#: (150 ... 1200 s, 40 seeds) a configuration of the three-link test arm takes about a minute
-#: per resolution on one core, so 200 cells are already hours: a larger product is likelier
-#: a mistyped step than a plan.
+#: (150 ... 1200 s, 40 seeds) a cell of the three-link test arm takes about 1.5 min on one
+#: core (flexarm.plan_chain's figures), so 200 cells are about five hours, a night's run: a
+#: larger product is likelier a mistyped step (0:90:1) than a plan.
 MAX_PLAN_CELLS = 200
 
 
@@ -182,7 +182,7 @@ def _print_table(payload: dict, args: argparse.Namespace, names: list[str]) -> N
     """One row per configuration x resolution x mode, then the worst case per mode."""
     seeds = payload["seeds"]
     print(f"# N-link plan of {payload['parameters']}: channel {payload['channel']}, "
-          f"{len(payload['configurations'])} configurations, {len(seeds)} seeds per "
+          f"{plural(len(payload['configurations']), 'configuration')}, {len(seeds)} seeds per "
           f"configuration and duration (seeds {seeds[0]}..{seeds[-1]} at every one), "
           f"target {100 * args.target:g} % (p95 of |error| <= target, coverage >= 90 %)")
     head = [*names, "resolution_hz", "mode", "reference_hz", "shortest_s"]
