@@ -135,6 +135,7 @@ def test_three_link_plan_over_a_product_of_angles_as_a_table(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, words", [
     (["--theta2", "30", "--theta4", "10"], "has 3 links"),
+    (["--theta2", "30", "--base-seed", "-1"], "--base-seed -1: a whole number >= 0"),
     (["--theta2", "0:90:1", "--theta3", "0:90:30"],
      "364 configuration x resolution cells (364 configurations x 1 resolutions), more "
      "than 200"),

@@ -104,6 +104,8 @@ def run_chain_plan(args: argparse.Namespace, default_theta2: str) -> int:
     if not (math.isfinite(rate) and 1e-3 <= rate <= 1e6):
         raise ParameterError(f"--sample-rate {rate:g}: a rate in [0.001, 1e6] Hz")
     gains = _gains(args, n)
+    if args.base_seed < 0:
+        raise ParameterError(f"--base-seed {args.base_seed}: a whole number >= 0")
     if args.out is not None:
         check_output_folder(args.out)
         check_outputs([(f"--out {args.out}", args.out / CHAIN_PLAN_NAME)],
