@@ -45,6 +45,24 @@ def timed(func, repeat: int, warmup: int = 2) -> Timing:
     return Timing(min(cpu), statistics.median(cpu), min(wall), statistics.median(wall))
 
 
+def timed_together(funcs: dict, repeat: int, warmup: int = 2) -> dict:
+    """Time every ``funcs[name]()`` ``repeat`` times, one call of each in turn (so that a
+    burst of load on a shared machine falls on all of them alike)."""
+    for _ in range(warmup):
+        for func in funcs.values():
+            func()
+    cpu = {name: [] for name in funcs}
+    wall = {name: [] for name in funcs}
+    for _ in range(repeat):
+        for name, func in funcs.items():
+            c0, w0 = time.process_time(), time.perf_counter()
+            func()
+            cpu[name].append(time.process_time() - c0)
+            wall[name].append(time.perf_counter() - w0)
+    return {name: Timing(min(cpu[name]), statistics.median(cpu[name]), min(wall[name]),
+                         statistics.median(wall[name])) for name in funcs}
+
+
 def load() -> str:
     """The machine's load averages (1, 5, 15 min)."""
     return "load average " + ", ".join(f"{v:.1f}" for v in os.getloadavg())

@@ -470,6 +470,80 @@ def test_ten_modes_of_a_straight_bare_chain_to_round_off():
     assert lam == pytest.approx(ref, rel=4e-13)
 
 
+# --- the count link by link -------------------------------------------------------------
+
+def _chain_of(n_links):
+    params = default_parameters()
+    link = dataclasses.replace(params.link1, tip_mass=0.2, tip_inertia=2e-4, hub_offset=0.02,
+                               tip_offset=0.03)
+    return ChainParameters((link,) * n_links, (params.motor1,) * n_links)
+
+
+CONDENSED_CASES = [
+    pytest.param(1, (INF,), id="one-clamped"),
+    pytest.param(1, (0.0,), id="one-free"),
+    pytest.param(2, (INF, INF), id="two-locked"),
+    pytest.param(2, (0.0, 3.0), id="two-free-spring"),
+    pytest.param(3, (40.0, INF, 0.0), id="three-mixed"),
+    pytest.param(5, (INF,) * 5, id="five-locked"),
+    pytest.param(5, (0.0, 2.0, INF, 5.0, INF), id="five-mixed"),
+]
+
+
+@pytest.mark.parametrize(("n_links", "stiffness"), CONDENSED_CASES)
+def test_link_by_link_count_and_determinant_are_those_of_k(n_links, stiffness, monkeypatch):
+    # The elimination from the tip link to the shoulder (flexarm.chain's long-chain count,
+    # forced here on every chain) against LAPACK's eigenvalues and determinant of K
+    # assembled point by point in the chain's coordinates (springs - omega^2 bodies +
+    # T^T D T): near every root (1e-3 off, where the last pivot is small) and between them.
+    # The count is exact at every trusted point; the determinant agrees to 1e-7 relative
+    # (measured 8e-12 .. 1.1e-8 on chains of 1-8 links: K's condition near a root); at most
+    # 15 % of the points are left to the pivoted fallback (measured 0-8 %).
+    import flexarm.chain as chain_module
+    from flexarm.dynamic_stiffness import _entry_array
+
+    monkeypatch.setattr(chain_module, "_DENSE_LIMIT", 0)
+    arm = _chain_of(n_links)
+    rng = np.random.default_rng(n_links)
+    angles = rng.uniform(-np.pi, np.pi, (7, n_links - 1))
+    roots = chain_eigenfrequencies(arm, angles, 6, joint_stiffness=list(stiffness)).omega
+    flexible = roots[:, np.all(roots > 0, axis=0)]
+    between = 0.5 * (flexible[:, :-1] + flexible[:, 1:])
+    near = flexible * (1 + rng.choice([-1e-3, 1e-3], flexible.shape))
+    omega = np.concatenate([near, between], axis=1).T.ravel()  # mode-major, 7 configurations
+    chain = chain_module._assemble(arm, *chain_module._configurations(
+        arm, angles, list(stiffness)))
+    assert chain.coefficients is None and len(chain.links) == n_links
+    entries, _ = _entry_array(chain.beam_x(omega))
+    negative, det, shaky = chain_module._condensed_inertia_and_det(chain, omega, entries, None)
+    k, _ = chain.matrix_last(omega)
+    k = np.moveaxis(k, -1, 0)
+    trusted = np.ones(omega.size, dtype=bool)
+    if shaky is not None:
+        trusted[shaky] = False
+    assert np.count_nonzero(~trusted) <= 0.15 * omega.size
+    assert np.array_equal(negative[trusted],
+                          np.count_nonzero(np.linalg.eigvalsh(k) < 0, axis=1)[trusted])
+    np.testing.assert_allclose(det[trusted], np.linalg.det(k)[trusted], rtol=1e-7)
+
+
+@pytest.mark.parametrize(("n_links", "stiffness"), [CONDENSED_CASES[3], CONDENSED_CASES[4],
+                                                     CONDENSED_CASES[6]])
+def test_both_counts_give_the_same_sweep(n_links, stiffness, monkeypatch):
+    # The same 31-configuration sweep counted on K (every chain dense) and link by link
+    # (none dense): each holds every root in a bracket of 1e-12, so they agree to 2e-12.
+    import flexarm.chain as chain_module
+
+    arm = _chain_of(n_links)
+    angles = np.linspace(0.0, np.pi / 2, 31)[:, None] * np.linspace(1.0, 0.4, n_links - 1)
+    results = []
+    for limit in (10_000, 0):
+        monkeypatch.setattr(chain_module, "_DENSE_LIMIT", limit)
+        results.append(chain_eigenfrequencies(arm, angles, 6, joint_stiffness=list(stiffness)))
+    assert np.array_equal(results[0].rigid_body, results[1].rigid_body)
+    assert results[1].omega == pytest.approx(results[0].omega, rel=2e-12, abs=0)
+
+
 # --- sweeps continued from seed configurations ---------------------------------------------
 
 def test_a_continued_sweep_equals_each_configuration_solved_alone(two):

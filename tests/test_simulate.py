@@ -183,8 +183,11 @@ def test_initial_state_and_output_array(arm_discrete):
     a, b, c, d = arm_discrete
     x0 = np.random.default_rng(7).standard_normal(a.shape[0])
     sim = DiscreteSimulator(a, b, c, d, x0=x0)
-    # the basis round trip: its condition (~5e2) times eps, 1e-13 of |x0|; measured 7e-14
-    np.testing.assert_allclose(sim.state, x0, rtol=0, atol=2e-13 * np.max(np.abs(x0)))
+    # the basis round trip x0 -> V^-1 x0 -> V (V^-1 x0): its error is bounded by the
+    # basis's condition (459) times eps times the 20 terms of each product, 2.0e-12 of
+    # |x0|; measured 3.3e-14 to 1.6e-13 over ten start vectors, 2.5e-13 with the modes
+    # rounded differently (1e-13 apart)
+    np.testing.assert_allclose(sim.state, x0, rtol=0, atol=1e-12 * np.max(np.abs(x0)))
     u = np.random.default_rng(8).standard_normal((1, 5_003))
     out = np.full((1, 5_003), np.nan)
     assert sim.run(u, out=out) is out

@@ -24,10 +24,16 @@ bodies' mass matrix. For N = 2 it is the two-link arm of docs/model.md in other
 coordinates (:mod:`flexarm.modes` gives it in the two-link names). The number of natural
 frequencies below omega is the Wittrick-Williams count
 [1] J(omega) = sum_j J_m,j(omega) + s{K(omega)}, which brackets every root of every
-configuration. The frequencies of a sweep are solved all at once (numpy arrays over the
-configurations and modes, the configurations last in memory): for every sixth
-configuration of a sweep (the seeds), a Rayleigh-Ritz model of the same chain (a few
-Hermite elements per beam) gives upper bounds and mode vectors, and the root of the exact
+configuration. s{K} (K's negative eigenvalues) and det K come from symmetric elimination:
+on K itself for a short chain (at most ``_DENSE_LIMIT`` coordinates), and for a longer one
+link by link from the tip: link N's own coordinates appear in its matrix alone, so their
+elimination leaves the exact dynamic stiffness of link N on joint N's coordinates (the end
+conditions carried to that joint), which joins link N - 1's matrix, and so on to the
+shoulder, at a cost that grows as N instead of N^3. The frequencies of a sweep are solved
+all at once (numpy arrays over the configurations and modes, the configurations last in
+memory): for every sixth configuration of a sweep (the seeds), a Rayleigh-Ritz model of
+the same chain (a few Hermite elements per beam) gives upper bounds and mode vectors, and
+the root of the exact
 Rayleigh quotient q^T K(omega) q of each vector is a far better start (its error is second
 order in the vector's); the other configurations start from the seeds' roots interpolated
 along the sweep (continuation). The count then checks a bracket about each start and every
@@ -89,28 +95,48 @@ class _Beam:
 
 
 @dataclass(frozen=True)
+class _Link:
+    """Link j's step of the condensation (:func:`_condensed_inertia_and_det`), over a batch.
+
+    Its coordinates: y = (u, v, psi) of link j - 1's tip body (the axial and transverse
+    displacement of its axis E_(j-1) in link j - 1's frame and its rotation; none for link
+    1, at the ground), then z = (r_j if the joint is not locked, v_j, psi_tj). In them
+    A_j(omega) = sum_k w_k(omega) coefficients[..., k] (w = [1, -omega^2, e_1 ... e_6 of
+    beam j]) holds link j's beam, bodies and joint; link j's tip enters the links beyond as
+    (u_j, v_j, psi_tj) = (cos theta_j u + sin theta_j v, z_v, z_psi) (u_1 = 0).
+    """
+
+    coefficients: np.ndarray  # (batch, d * d, 8), d = len(y) + len(z)
+    n_incoming: int  # len(y): 3, or 0 for link 1
+    cos: np.ndarray  # (batch,) cos theta_j (1 for link 1)
+    sin: np.ndarray  # (batch,) sin theta_j (0 for link 1)
+    tip: tuple[int, int]  # where v_j and psi_tj are among the coordinates
+    coordinates: np.ndarray  # (batch, d, n): these coordinates from the chain's
+
+    def take(self, index: np.ndarray) -> _Link:
+        return _Link(self.coefficients[index], self.n_incoming, self.cos[index],
+                     self.sin[index], self.tip, self.coordinates[index])
+
+
+@dataclass(frozen=True)
 class _Chain:
     dof_names: tuple[str, ...]
     beams: tuple[_Beam, ...]
     stiffness: np.ndarray  # (batch, n, n) joint springs
     mass: np.ndarray  # (batch, n, n) rigid bodies
-    #: (batch, n * n, 2 + 6 n_beams): K(omega) = sum_k w_k(omega) coefficients[..., k] with
-    #: w = [1, -omega^2, e_1 ... e_6 of beam 1, ...] (e the entries of D L^3 / EI): one
-    #: matrix product per configuration gives K at all of its frequencies
-    coefficients: np.ndarray
+    links: tuple[_Link, ...]  # link by link, for the count (a long chain; else empty)
     rows: dict[str, np.ndarray]  # named outputs, (batch, n) rows of the DOF vector
     mechanisms: np.ndarray  # (batch,) zero-frequency modes (free joints)
     params: ChainParameters
+    #: (batch, n * n, 2 + 6 n_beams) for a chain of at most ``_DENSE_LIMIT`` coordinates,
+    #: counted on K itself: K(omega) = sum_k w_k(omega) coefficients[..., k] with
+    #: w = [1, -omega^2, e_1 ... e_6 of beam 1, ...] (e the entries of D L^3 / EI), one
+    #: matrix product per configuration at all of its frequencies; None beyond
+    coefficients: np.ndarray | None = None
 
     @property
     def batch(self) -> int:
-        return self.coefficients.shape[0]
-
-    def take_matrices(self, index: np.ndarray) -> _Chain:
-        """The configurations ``index`` of the batch, for :meth:`matrix_last` only (the
-        beams' transforms, the bodies and the output rows are left out)."""
-        return _Chain(self.dof_names, self.beams, self.stiffness[:0], self.mass[:0],
-                      self.coefficients[index], {}, self.mechanisms[index], self.params)
+        return self.mechanisms.shape[0]
 
     def take(self, index: np.ndarray) -> _Chain:
         """The configurations ``index`` (repeats allowed) of the batch, for the root search
@@ -118,8 +144,10 @@ class _Chain:
         return _Chain(self.dof_names,
                       tuple(_Beam(b.flexural_rigidity, b.mass_per_length, b.length, b.link,
                                   b.transform[index]) for b in self.beams),
-                      self.stiffness[index], self.mass[index], self.coefficients[index],
-                      {}, self.mechanisms[index], self.params)
+                      self.stiffness[index], self.mass[index],
+                      tuple(link.take(index) for link in self.links), {},
+                      self.mechanisms[index], self.params,
+                      None if self.coefficients is None else self.coefficients[index])
 
     def beam_x(self, omega: np.ndarray) -> np.ndarray:
         """beta_j L_j of every beam at omega, shape (n_beams,) + omega.shape."""
@@ -129,27 +157,26 @@ class _Chain:
 
     def matrix_last(self, omega: np.ndarray, x: np.ndarray | None = None,
                     index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """K(omega) of each point, shape (n, n, P), and the beams' delta, (n_beams, P).
+        """K(omega) of each point in the chain's coordinates, shape (n, n, P), and the
+        beams' delta, (n_beams, P).
 
         ``omega`` has the shape (r * m,): r frequencies for each of the m configurations
         ``index`` (all of them, m = batch, if None), the r sets one after the other.
         delta_j = (1 - cos x_j cosh x_j) / cosh x_j vanishes at beam j's clamped-clamped
-        frequencies, the poles of K.
+        frequencies, the poles of K. Assembled point by point (springs - omega^2 bodies +
+        sum T^T D(omega) T), at a cost that grows as N^3: for a few points (mode shapes, the
+        count where the link-by-link elimination is not trusted).
         """
         x = self.beam_x(omega) if x is None else x
         entries, delta = _entry_array(x)  # (6, n_beams, P)
-        chosen = self.coefficients if index is None else self.coefficients[index]
-        m, n_terms = chosen.shape[0], chosen.shape[2]
-        r = omega.size // m
-        # the weights of each configuration's r frequencies, (m, n_terms, r)
-        weights = np.empty((n_terms, r, m))
-        weights[0] = 1.0
-        weights[1] = -(omega**2).reshape(r, m)
-        weights[2:] = np.swapaxes(entries, 0, 1).reshape(-1, r, m)  # beam-major
-        k = np.matmul(chosen, np.moveaxis(weights, 2, 0))  # (m, n * n, r)
-        n = math.isqrt(chosen.shape[1])
-        # points last and contiguous: the elimination's rows are then contiguous arrays
-        return np.ascontiguousarray(np.moveaxis(k, 0, 2)).reshape(n, n, omega.size), delta
+        configs = np.arange(self.batch) if index is None else index
+        configs = np.tile(configs, omega.size // configs.size)
+        k = self.stiffness[configs] - (omega**2)[:, None, None] * self.mass[configs]
+        for i, b in enumerate(self.beams):
+            d = np.einsum("kp,kab->pab", entries[:, i], _beam_basis(b.length))
+            t = b.transform[configs]
+            k += (b.flexural_rigidity / b.length**3) * (np.swapaxes(t, 1, 2) @ d @ t)
+        return np.moveaxis(k, 0, -1), delta
 
     def matrix(self, omega: np.ndarray, x: np.ndarray | None = None,
                index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -181,13 +208,13 @@ def _beam_basis(length: float) -> np.ndarray:
     return basis
 
 
-def _beam_terms(beam: _Beam) -> np.ndarray:
+def _beam_terms(transform: np.ndarray, flexural_rigidity: float, length: float,
+                ) -> np.ndarray:
     """The six matrices C_k = T^T B_k T EI / L^3 (batch, n, n) with T^T D T = sum_k e_k C_k
-    (:func:`_beam_basis`; T the beam's transform)."""
-    scale = beam.flexural_rigidity / beam.length**3
-    transform = beam.transform[None]  # (1, batch, 4, n)
-    return scale * (np.swapaxes(transform, 2, 3) @ (_beam_basis(beam.length)[:, None]
-                                                    @ transform))
+    (:func:`_beam_basis`; T (batch, 4, n) the beam's end displacements in coordinates)."""
+    t = transform[None]  # (1, batch, 4, n)
+    return (flexural_rigidity / length**3) * (np.swapaxes(t, 2, 3)
+                                              @ (_beam_basis(length)[:, None] @ t))
 
 
 def _check_stiffness(joint: int, value: np.ndarray) -> None:
@@ -264,7 +291,7 @@ def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) ->
     u_prev = v_prev = tip_prev = zero  # the ground
     mass = np.zeros((nb, n, n))
     springs = np.zeros((nb, n, n))
-    beams = []
+    beams, links = [], []
     rows: dict[str, np.ndarray] = {}
     absolute = np.zeros(nb)  # link j's direction from link 1's [rad]
     directions = []
@@ -284,11 +311,17 @@ def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) ->
         transform = np.stack([t_root + lk.hub_offset * psi_root, psi_root,
                               v - lk.tip_offset * psi_t, psi_t], axis=1)
         beams.append(_Beam(lk.flexural_rigidity, lk.mass_per_length, lk.length, j, transform))
+        hub = lk.hub_inertia + reflected_inertia(motor)
         mass += (_outer(u, lk.beam_mass + lk.tip_mass) + _outer(v, lk.tip_mass)
                  + _outer(psi_t, lk.tip_inertia))
         if not rigid[j - 1]:
-            mass += _outer(r, lk.hub_inertia + reflected_inertia(motor))
+            mass += _outer(r, hub)
             springs += _outer(r, stiff[:, j - 1])
+        if n > _DENSE_LIMIT:
+            links.append(_link_step(lk, hub, nb, None if j == 1 else angles[:, j - 2],
+                                    None if rigid[j - 1] else stiff[:, j - 1],
+                                    {"u": u_prev, "v_prev": v_prev, "psi_prev": tip_prev,
+                                     "r": r, "v": v, "psi": psi_t}))
         rows[f"joint{j}_relative_rotation"] = r
         rows[f"link{j}_root_rotation"] = psi_root
         rows[f"link{j}_tip_displacement"] = v
@@ -302,13 +335,74 @@ def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) ->
                  * np.cos(directions[-1] - directions[j])
                  for j, lk in enumerate(params.links))
     rows["tip_deflection"] = rows["tip_displacement"] - radius[:, None] * rows["hub_rotation"]
-    coefficients = np.concatenate([springs[None], mass[None]]
-                                  + [_beam_terms(b) for b in beams], axis=0)
     mechanisms = np.sum(stiff == 0, axis=1).astype(int)
-    return _Chain(tuple(names), tuple(beams), springs, mass,
-                  np.ascontiguousarray(np.moveaxis(coefficients, 0, -1).reshape(nb, n * n, -1)),
-                  rows, mechanisms,
-                  params)
+    coefficients = None
+    if n <= _DENSE_LIMIT:
+        terms = [_beam_terms(b.transform, b.flexural_rigidity, b.length) for b in beams]
+        coefficients = np.concatenate([springs[None], mass[None], *terms])
+        coefficients = np.ascontiguousarray(np.moveaxis(coefficients, 0, -1)
+                                            .reshape(nb, n * n, -1))
+    return _Chain(tuple(names), tuple(beams), springs, mass, tuple(links), rows, mechanisms,
+                  params, coefficients)
+
+
+#: Chains of at most this many coordinates are counted on K in the chain's coordinates
+#: (:func:`_dense_inertia_and_det`), longer ones link by link
+#: (:func:`_condensed_inertia_and_det`). Why 6: measured on 91 x 5 sweeps
+#: (benchmarks/bench_chain.py, ms CPU, on K against link by link): Table 2's arm
+#: (4 coordinates) 4.75 against 5.41, three locked links (6) 7.3 against 9.4, five (10) 21.3
+#: against 14.6, eight (16) 81.7 against 33.0; K's cost grows as N^3, the condensation's as N.
+_DENSE_LIMIT = 6
+
+
+#: Link j's own coordinates in the order they follow y (the elimination takes the last
+#: first): v_1 first on link 1, psi_tj first beyond. Why: near the roots of ten chains of 1-8
+#: links (clamped, free, spring and locked joints; 63 points each), this order left 53 of
+#: the 630 points with a pivot below ``_PIVOT_FLOOR``, the best of the 36 choices of one
+#: order for link 1 and one for the others (the worst left 143; v_j first on every link 90,
+#: psi_tj first on every link 104); with the exchange of :func:`_swap_in_best` 27 are left,
+#: from five links on.
+_Z_ORDER = {True: ("psi", "r", "v"), False: ("r", "v", "psi")}  # link 1?
+
+
+def _link_step(lk, hub_inertia: float, nb: int, angle: np.ndarray | None,
+               joint_stiffness: np.ndarray | None, rows: dict[str, np.ndarray]) -> _Link:
+    """Link j's matrices in its own coordinates (:class:`_Link`): y = (u, v, psi) of the
+    previous tip (none for link 1, ``angle`` None), then r_j (``joint_stiffness`` None: a
+    locked joint, no r_j), v_j, psi_tj; the kinematics of the module docstring. ``rows``:
+    each of them as a row of the chain's coordinates, (batch, n) ("u", "v_prev",
+    "psi_prev", "r", "v", "psi")."""
+    n_in = 0 if angle is None else 3
+    local = [name for name in _Z_ORDER[angle is None]
+             if name != "r" or joint_stiffness is not None]
+    d = n_in + len(local)
+    eye = np.broadcast_to(np.eye(d)[None], (nb, d, d))
+    zero = np.zeros((nb, d))
+    if angle is None:
+        c, s = np.ones(nb), np.zeros(nb)
+        t_root = u = psi_prev = zero
+    else:
+        c, s = np.cos(angle), np.sin(angle)
+        t_root = c[:, None] * eye[:, 1] - s[:, None] * eye[:, 0]
+        u = c[:, None] * eye[:, 0] + s[:, None] * eye[:, 1]
+        psi_prev = eye[:, 2]
+    at = {name: n_in + i for i, name in enumerate(local)}
+    r = zero if joint_stiffness is None else eye[:, at["r"]]
+    v, psi_t = eye[:, at["v"]], eye[:, at["psi"]]
+    psi_root = psi_prev + r
+    transform = np.stack([t_root + lk.hub_offset * psi_root, psi_root,
+                          v - lk.tip_offset * psi_t, psi_t], axis=1)
+    mass = (_outer(u, lk.beam_mass + lk.tip_mass) + _outer(v, lk.tip_mass)
+            + _outer(psi_t, lk.tip_inertia))
+    springs = np.zeros((nb, d, d))
+    if joint_stiffness is not None:
+        mass += _outer(r, hub_inertia)
+        springs += _outer(r, joint_stiffness)
+    terms = _beam_terms(transform, lk.flexural_rigidity, lk.length)
+    coefficients = np.concatenate([springs[None], mass[None], terms])  # (8, nb, d, d)
+    names = ["u", "v_prev", "psi_prev"][:n_in] + local
+    return _Link(np.ascontiguousarray(np.moveaxis(coefficients, 0, -1).reshape(nb, d * d, 8)),
+                 n_in, c, s, (at["v"], at["psi"]), np.stack([rows[k] for k in names], axis=1))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -325,7 +419,8 @@ def _assemble(params: ChainParameters, angles: np.ndarray, stiff: np.ndarray) ->
 _PIVOT_FLOOR = 1e-2
 
 
-def _inertia_and_det(k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def _dense_inertia_and_det(k: np.ndarray,
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Negative eigenvalues and determinant of each symmetric matrix k[:, :, p], and the
     points whose elimination is not trusted (None if none).
 
@@ -354,7 +449,7 @@ def _inertia_and_det(k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray 
 
 
 def _pivoted_inertia_and_det(k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """As :func:`_inertia_and_det`, eliminating at each step the remaining diagonal entry
+    """As :func:`_dense_inertia_and_det`, eliminating at each step the remaining diagonal entry
     of largest magnitude (a symmetric permutation P^T K P, which keeps the inertia and the
     determinant); returns the points still not trusted (a remaining diagonal small
     against its row: only a 2 x 2 pivot would do) as a boolean mask.
@@ -401,29 +496,173 @@ def _evaluate(chain: _Chain, omega: np.ndarray, index: np.ndarray | None = None,
 
     The factors delta_j cancel the poles of det K at the beams' clamped-clamped
     frequencies, so F is continuous and changes sign at a root, poles or not; it only
-    proposes trial points, the count decides.
+    proposes trial points, the count decides. The inertia and determinant of K come from K
+    in the chain's coordinates (:func:`_dense_inertia_and_det`) for a short chain, link by
+    link (:func:`_condensed_inertia_and_det`) for a long one; where that elimination is
+    not trusted, from K with the largest diagonal first, or from its eigenvalues.
     """
     x = chain.beam_x(omega)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        k, delta = chain.matrix_last(omega, x, index)
-    bad = ~np.isfinite(np.sum(k, axis=(0, 1)).ravel())  # inf or NaN anywhere
+        entries, delta = _entry_array(x)  # (6, n_beams, P)
+    bad = ~np.all(np.isfinite(entries), axis=(0, 1))
     if np.any(bad):  # omega exactly on a beam's clamped-clamped frequency: step off it
         omega = np.where(bad, omega * (1 + 1e-13), omega)
         x = chain.beam_x(omega)
-        k, delta = chain.matrix_last(omega, x, index)
+        entries, delta = _entry_array(x)
     beams = np.sum(clamped_clamped_count(x, delta), axis=0)
-    original = k.copy()
-    negative, det, shaky = _inertia_and_det(k)
-    if shaky is not None and shaky.size > _FEW_POINTS:
-        negative[shaky], det[shaky], still = _pivoted_inertia_and_det(original[..., shaky])
-        shaky = shaky[still]
+    if chain.coefficients is not None:
+        k = _dense_matrix(chain, omega, entries, index)
+        original = k.copy()
+        negative, det, shaky = _dense_inertia_and_det(k)
+        k = None if shaky is None else original[..., shaky]
+    else:
+        negative, det, shaky = _condensed_inertia_and_det(chain, omega, entries, index)
+        if shaky is not None:  # K in the chain's coordinates at those points
+            configs = np.arange(chain.batch) if index is None else index
+            k, _ = chain.matrix_last(omega[shaky], x[:, shaky],
+                                     configs[shaky % configs.size])
+            k = np.ascontiguousarray(k)
+    if shaky is not None:
+        if shaky.size > _FEW_POINTS:
+            negative[shaky], det[shaky], still = _pivoted_inertia_and_det(k.copy())
+            k, shaky = k[..., still], shaky[still]
     if shaky is not None and shaky.size:  # by the eigenvalues, after a diagonal congruence
-        kb = np.moveaxis(original[..., shaky], -1, 0)
+        kb = np.moveaxis(k, -1, 0)
         scale = 1.0 / np.sqrt(np.abs(np.diagonal(kb, axis1=1, axis2=2)) + 1e-300)
         ks = kb * scale[:, :, None] * scale[:, None, :]
         negative[shaky] = np.sum(np.linalg.eigvalsh(ks) < 0.0, axis=1)
         det[shaky] = np.linalg.det(kb)
     return beams + negative, beams, det * np.prod(delta, axis=0)
+
+
+def _dense_matrix(chain: _Chain, omega: np.ndarray, entries: np.ndarray,
+                  index: np.ndarray | None) -> np.ndarray:
+    """K(omega) (n, n, P) of a short chain from its ``coefficients``: one matrix product per
+    configuration (points as in :meth:`_Chain.matrix_last`)."""
+    chosen = chain.coefficients if index is None else chain.coefficients[index]
+    m, n_terms = chosen.shape[0], chosen.shape[2]
+    r = omega.size // m
+    weights = np.empty((n_terms, r, m))  # each configuration's r frequencies
+    weights[0] = 1.0
+    weights[1] = -(omega**2).reshape(r, m)
+    weights[2:] = np.swapaxes(entries, 0, 1).reshape(-1, r, m)  # beam-major
+    with np.errstate(over="ignore", invalid="ignore"):
+        k = np.matmul(chosen, np.moveaxis(weights, 2, 0))  # (m, n * n, r)
+    n = math.isqrt(chosen.shape[1])
+    # points last and contiguous: the elimination's rows are then contiguous arrays
+    return np.ascontiguousarray(np.moveaxis(k, 0, 2)).reshape(n, n, omega.size)
+
+
+def _condensed_inertia_and_det(chain: _Chain, omega: np.ndarray, entries: np.ndarray,
+                               index: np.ndarray | None,
+                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Negative eigenvalues and determinant of K(omega) at each point, from the tip link
+    to the shoulder, and the points whose elimination is not trusted (None if none).
+
+    Link N's coordinates z_N appear in link N's matrix A_N alone, so eliminating them
+    (symmetric Gaussian elimination in the order of ``_Z_ORDER``, the link's largest
+    diagonal exchanged in where a pivot is small) leaves S_N, the exact dynamic stiffness
+    of link N on its joint's coordinates (u, v, psi of link N - 1's tip); added to link
+    N - 1's matrix through u_(N-1) = cos theta u + sin theta v, it is eliminated in turn,
+    down to link 1, whose joint is the ground. This is the elimination of K in the order
+    z_N, z_(N-1), ..., z_1, so the pivots' signs are K's inertia (Sylvester's law) and their
+    product is det K, at a cost of a few 6 x 6 matrices per link instead of one dense
+    matrix of 2-3 N coordinates (whose cost grows as N^3). A pivot (but the very last)
+    below ``_PIVOT_FLOOR`` of its row marks the point as untrusted. ``entries``: the six
+    entries of every beam at each point, (6, n_beams, P).
+    """
+    m = chain.batch if index is None else index.size
+    size = omega.size
+    r = size // m
+    negative = np.zeros(size, dtype=int)
+    det = np.ones(size)
+    shaky = np.zeros(size, dtype=bool)
+    weights = np.empty((8, r, m))
+    weights[0] = 1.0
+    weights[1] = -(omega**2).reshape(r, m)
+    beyond = None  # S of the links beyond, (3, 3, P)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for j in range(len(chain.links) - 1, -1, -1):
+            link = chain.links[j]
+            chosen = link.coefficients if index is None else link.coefficients[index]
+            d = math.isqrt(chosen.shape[1])
+            weights[2:] = entries[:, j].reshape(6, r, m)
+            a = np.matmul(chosen, np.moveaxis(weights, 2, 0))  # (m, d * d, r)
+            a = np.ascontiguousarray(np.moveaxis(a, 0, 2)).reshape(d, d, size)
+            if beyond is not None:
+                _add_beyond(a, beyond, link, index, r)
+            n_in = link.n_incoming
+            rows = np.max(np.abs(a[n_in:]), axis=1)  # (d - n_in, P): z's rows
+            pivots = np.empty((d - n_in, size))
+            for p in range(d - 1, n_in - 1, -1):
+                if p > n_in:
+                    weak = np.abs(a[p, p]) <= _PIVOT_FLOOR * rows[p - n_in]
+                    if np.any(weak):
+                        _swap_in_best(a, rows, np.nonzero(weak)[0], n_in, p)
+                pivots[p - n_in] = a[p, p]
+                if p:
+                    col = a[:p, p] / pivots[p - n_in]
+                    a[:p, :p] -= col[:, None] * a[p, :p]
+            negative += np.count_nonzero(pivots < 0, axis=0)
+            det *= np.prod(pivots, axis=0)
+            checked = slice(1, None) if j == 0 else slice(None)  # the very last pivot's
+            shaky |= np.any(np.abs(pivots[checked]) <= _PIVOT_FLOOR * rows[checked], axis=0)
+            beyond = a[:n_in, :n_in]
+    shaky |= ~np.isfinite(det)
+    return negative, det, (np.nonzero(shaky)[0] if np.any(shaky) else None)
+
+
+def _swap_in_best(a: np.ndarray, rows: np.ndarray, points: np.ndarray, n_in: int,
+                  p: int) -> None:
+    """At ``points``, exchange coordinate p of the link (row and column: a symmetric
+    permutation, which keeps K's inertia and determinant) with the one of n_in..p whose
+    diagonal is the largest against its row (``rows``, exchanged alike), so that it is
+    eliminated next. Why: with a fixed order within the link, 17 of 63 points near the roots
+    of a five-link chain with free and spring joints had a pivot below ``_PIVOT_FLOOR``."""
+    candidates = np.arange(n_in, p + 1)
+    ratio = (np.abs(a[candidates, candidates][:, points])
+             / rows[candidates - n_in][:, points])
+    best = candidates[np.argmax(ratio, axis=0)]
+    moved = best != p
+    points, best = points[moved], best[moved]
+    if points.size == 0:
+        return
+    for axis in (0, 1):  # rows, then columns
+        index_p = (p, slice(None), points) if axis == 0 else (slice(None), p, points)
+        index_b = (best, slice(None), points) if axis == 0 else (slice(None), best, points)
+        held = a[index_p].copy()
+        a[index_p] = a[index_b]
+        a[index_b] = held
+    held = rows[p - n_in, points].copy()
+    rows[p - n_in, points] = rows[best - n_in, points]
+    rows[best - n_in, points] = held
+
+
+def _add_beyond(a: np.ndarray, beyond: np.ndarray, link: _Link, index: np.ndarray | None,
+                r: int) -> None:
+    """a += G^T S G in place: S (3, 3, P) of the links beyond on (u_j, v_j, psi_tj), with
+    v_j, psi_tj link j's last two coordinates and u_j = cos theta_j u + sin theta_j v of its
+    first two (u_1 = 0: link 1 adds S's v and psi rows only)."""
+    v, psi = link.tip
+    a[v, v] += beyond[1, 1]
+    a[psi, psi] += beyond[2, 2]
+    a[v, psi] += beyond[1, 2]
+    a[psi, v] += beyond[2, 1]
+    if not link.n_incoming:
+        return
+    c = np.tile(link.cos if index is None else link.cos[index], r)
+    s = np.tile(link.sin if index is None else link.sin[index], r)
+    s_uu = beyond[0, 0]
+    a[0, 0] += c * c * s_uu
+    a[1, 1] += s * s * s_uu
+    cross = c * s * s_uu
+    a[0, 1] += cross
+    a[1, 0] += cross
+    for k, z in ((1, v), (2, psi)):
+        a[0, z] += c * beyond[0, k]
+        a[z, 0] += c * beyond[k, 0]
+        a[1, z] += s * beyond[0, k]
+        a[z, 1] += s * beyond[k, 0]
 
 
 @functools.lru_cache(maxsize=64)
@@ -550,21 +789,40 @@ def _quotient_roots(chain: _Chain, config: np.ndarray, vectors: np.ndarray,
     result leaves the plausible range (a pole of K between, a flat quotient), the Ritz bound
     and its error are kept. Only a start: the count brackets the root afterwards.
     """
-    sub, _ = _matrices_for(chain, config)
     points = guess[None, :] * (1 - error[None, :] * _QUOTIENT_POINTS[:, None])  # (4, R)
+    # q^T K(omega) q = sum_k w_k(omega) q^T C_k q: the products q^T C_k q once per vector
+    # (on K's coefficients, or link by link on each link's coordinates of q), then only
+    # the weights at the four points
+    if chain.coefficients is not None:
+        n = vectors.shape[1]
+        terms = np.einsum("ri,rijk,rj->kr", vectors,
+                          chain.coefficients[config].reshape(config.size, n, n, -1), vectors)
+        springs_mass, beam_terms = terms[:2], terms[2:].reshape(-1, 6, config.size)
+    else:
+        springs_mass = np.zeros((2, config.size))
+        beam_terms = []
+        for link in chain.links:
+            local = np.einsum("rdn,rn->rd", link.coordinates[config], vectors)
+            d = local.shape[1]
+            terms = np.einsum("rd,rdek,re->kr", local,
+                              link.coefficients[config].reshape(-1, d, d, 8), local)
+            springs_mass += terms[:2]
+            beam_terms.append(terms[2:])
+        beam_terms = np.stack(beam_terms)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        k, _ = sub.matrix_last(points.ravel())
-        q = np.tile(vectors, (_QUOTIENT_POINTS.size, 1))
-        f = np.einsum("pi,ijp,pj->p", q, k, q).reshape(points.shape)
+        entries, _ = _entry_array(chain.beam_x(points))  # (6, n_beams, 4, R)
+        f = (springs_mass[0] - points**2 * springs_mass[1]
+             + np.einsum("kbpr,bkr->pr", entries, beam_terms))
         # Lagrange weights in f at f = 0: the inverse interpolants of order 3 (all four
         # points) and 2 (the three nearest the bound), whose difference sizes the error
         weights = _lagrange(f.T, np.zeros(f.shape[1]))  # (R, 4)
         root = np.sum(weights * points.T, axis=1)
         lower = np.sum(_lagrange(f[:3].T, np.zeros(f.shape[1])) * points[:3].T, axis=1)
-    plausible = (np.isfinite(root) & (root <= guess * (1 + 1e-9))
-                 & (root >= guess * (1 - 4 * error)))
-    spread = np.abs(guess - root)
-    estimate = np.maximum(4 * spread**2 / np.maximum(root, 1e-300), 10 * np.abs(root - lower))
+        plausible = (np.isfinite(root) & (root <= guess * (1 + 1e-9))
+                     & (root >= guess * (1 - 4 * error)))
+        spread = np.abs(guess - root)
+        estimate = np.maximum(4 * spread**2 / np.maximum(root, 1e-300),
+                              10 * np.abs(root - lower))
     return (np.where(plausible, root, guess),
             np.where(plausible, np.minimum(estimate, error * guess), error * guess))
 
@@ -741,9 +999,9 @@ def _matrices_for(chain: _Chain, config: np.ndarray) -> tuple[_Chain, np.ndarray
     period = np.unique(config).size
     if config.size % period == 0 and np.array_equal(
             config, np.tile(config[:period], config.size // period)):
-        return (chain.take_matrices(config[:period]),
+        return (chain.take(config[:period]),
                 np.tile(np.arange(period), config.size // period))
-    return chain.take_matrices(config), np.arange(config.size)
+    return chain.take(config), np.arange(config.size)
 
 
 #: Points dividing a bisected bracket of at most (this - 1) tol into pieces below tol.
