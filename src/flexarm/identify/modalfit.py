@@ -487,10 +487,13 @@ def _clusters(f_n, half):
     return groups
 
 
-def _fit_cluster(spectrum, usable, f0, z0, lower, upper):
-    """Joint fit of the modes f0, z0 (arrays) on their merged band; None if too few bins."""
-    half = np.array([_half_width(f, z, spectrum[0].resolution_hz)
-                     for f, z in zip(f0, z0, strict=True)])
+def _fit_cluster(spectrum, usable, f0, z0, lower, upper, scale: float = 1.0):
+    """Joint fit of the modes f0, z0 (arrays) on their merged band (each mode's
+    :func:`_half_width` times ``scale``, at least ``_BAND_MIN_BINS`` bins); None if too few
+    bins."""
+    df = spectrum[0].resolution_hz
+    full = np.array([_half_width(f, z, df) for f, z in zip(f0, z0, strict=True)])
+    half = np.maximum(scale * full, np.minimum(full, _BAND_MIN_BINS * df))
     lo, hi = float(np.min(f0 - half)), float(np.max(f0 + half))
     select = usable & (spectrum[0].frequency_hz >= lo) & (spectrum[0].frequency_hz <= hi)
     n_modes = f0.size
@@ -631,7 +634,11 @@ def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequen
     the best single-mode fit on a grid of 21 frequencies (one record bin apart) and 6
     damping ratios. Each natural frequency stays within 30% + 3 peak bins of its peak and
     between the midpoints to the neighbouring peaks, so that modes cannot swap. The band is
-    set again from each fit until it settles (at most three fits).
+    set again from each fit until it settles (at most three fits). A mode whose band exceeds
+    :math:`\\pm 0.25 f_n` (a heavily damped one) is fitted again on narrower bands until two
+    successive fits agree, and the narrower of them is reported (``ci_method`` and
+    :func:`fit_notes` say so): over a band that wide the model of one mode and polynomials
+    may not hold, and the wide fit's interval would not cover (docs/identification.md).
 
     Parameters
     ----------
@@ -719,6 +726,7 @@ def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequen
         return fits
 
     fits = _settle(f_n, zeta, df, fit_pass)
+    fits = _band_checked(fits, spectra, usable, lower, upper, df)
     with np.errstate(over="ignore"):
         ratio = spectrum.output_scale / spectrum.input_scale  # residues back in units
     results: list[ModalFitResult | None] = [None] * len(peaks)
@@ -726,6 +734,90 @@ def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequen
         results[order[m]] = fit_result(fit, complex(fit["residue"]) * ratio,
                                        ordered[m].frequency_hz, df)
     return results
+
+
+#: A mode whose fit band reaches beyond +-this fraction of its frequency (a damping ratio
+#: above about 0.03) is fitted again on narrower bands (:func:`_band_checked`). Why: over a
+#: band that wide the response holds more than one mode and low-order polynomials (a
+#: servo's real poles, the shoulders of other modes), and the fit drifts with the band.
+#: Measured on the single-link example's closed-loop mode (zeta 0.32 at 4.44 Hz, 12 records
+#: of 60 s): the estimate erred by +6.8e-3 relative with a 95 % half-width of 5.2e-4 on
+#: +-0.9 f_n, by +7.2e-4 / 4.9e-5 on +-0.6 f_n, +1.8e-4 / 9.3e-5 on +-0.4 f_n, and -4.9e-5 /
+#: 9.9e-4 on +-0.25 f_n (intervals covering on the last only).
+_WIDE_BAND_FRACTION = 0.25
+#: Two fits of a mode on nested bands disagree when their frequencies differ by more than
+#: this many standard errors of the difference (the narrower fit's variance less the
+#: wider's: the test of Hausman, both fits consistent if the model holds on the wider band,
+#: the wider one the more precise); the difference's variance is taken as at least a
+#: quarter of the narrower fit's, so that two nearly equal variances cannot make any
+#: difference significant.
+_BAND_TEST_Z = 3.0
+#: Each check's band is this fraction of the one before (a halving costs too much of the
+#: estimate's precision at low signal-to-noise ratios: a zeta = 0.3 mode with 1 % output
+#: noise erred by 1.2e-2 on +-0.4 f_n against 3.0e-3 on +-0.6 f_n), at most
+#: ``_BAND_STEPS`` times (each band at least _BAND_MIN_BINS bins either side).
+_BAND_STEP = 2 / 3
+_BAND_STEPS = 4
+
+
+def _band_checked(fits: list[dict], spectra, usable, lower, upper, df: float) -> list[dict]:
+    """The fits, each cluster with a mode of a wide band (``_WIDE_BAND_FRACTION``) checked
+    against its fit on a narrower band (``_BAND_STEP``). Where the two disagree
+    (``_BAND_TEST_Z``) the model does not hold over the wider band, and the band is narrowed
+    again until two successive fits agree; the narrower of that pair is kept, with its own
+    interval (the wider one may still carry a bias the narrower one's noise hides). If no
+    pair agrees down to the narrowest band (``_BAND_STEPS``, ``_BAND_MIN_BINS``), the
+    narrowest fit is
+    kept with its interval widened by its difference from the last wider one. A changed fit
+    carries ``narrowed``: (the first band's (lo, hi) [Hz], its f_n [Hz], whether widened)."""
+    f_n = np.array([fit["f_n"] for fit in fits])
+    zeta = np.array([fit["zeta"] for fit in fits])
+    half = np.array([_half_width(f, z, df) for f, z in zip(f_n, zeta, strict=True)])
+    out = list(fits)
+    for group in _clusters(f_n, half):
+        # a mode on a bound of its search has no estimate to check: the others are refitted
+        # without it
+        group = [m for m in group if fits[m]["at_bound"] is None]
+        g = np.array(group, dtype=int)
+        if not np.any(half[g] > _WIDE_BAND_FRACTION * f_n[g]):
+            continue
+        wide, scale = [fits[m] for m in group], 1.0
+        refused = final = None
+        for _ in range(_BAND_STEPS):
+            if np.all(_BAND_MIN_BINS * df >= _BAND_STEP * scale * half[g]):
+                break  # no narrower band left
+            result = _fit_cluster(spectra, usable, f_n[g], zeta[g], lower[g], upper[g],
+                                  scale=_BAND_STEP * scale)
+            if result is None or any(b is not None for b in result["at_bound"]):
+                break  # no estimate on the narrower band to check against
+            narrow = [{key: (value[k] if isinstance(value, np.ndarray) else value)
+                       for key, value in result.items()} for k in range(len(group))]
+            if not any(_band_difference(w, n) > _BAND_TEST_Z
+                       for w, n in zip(wide, narrow, strict=True)):
+                final = narrow if refused is not None else None
+                break
+            refused = refused or [(w["band"], w["f_n"]) for w in wide]
+            last = [(w["f_n"], n["f_n"]) for w, n in zip(wide, narrow, strict=True)]
+            wide, scale = narrow, _BAND_STEP * scale
+        if refused is None:
+            continue
+        widened = final is None  # no pair agreed: the narrowest fit, widened
+        for k, m in enumerate(group):
+            fit = dict(final[k] if final is not None else wide[k])
+            if widened:
+                delta = abs(last[k][0] - last[k][1]) / float(stats.norm.ppf(0.975))
+                fit["std_f"] = math.hypot(fit["std_f"], delta)
+            fit["narrowed"] = (refused[k][0], refused[k][1], widened)
+            out[m] = fit
+    return out
+
+
+def _band_difference(wide: dict, narrow: dict) -> float:
+    """|f_wide - f_narrow| in standard errors of the difference (see ``_BAND_TEST_Z``)."""
+    variance = max(narrow["std_f"] ** 2 - wide["std_f"] ** 2, 0.25 * narrow["std_f"] ** 2)
+    if not (variance > 0 and math.isfinite(variance)):
+        return 0.0
+    return abs(wide["f_n"] - narrow["f_n"]) / math.sqrt(variance)
 
 
 def fit_result(fit: dict, residue: complex, peak_frequency_hz: float,
@@ -737,6 +829,15 @@ def fit_result(fit: dict, residue: complex, peak_frequency_hz: float,
     f, z, sf, sz, bound = fit["f_n"], fit["zeta"], fit["std_f"], fit["std_z"], fit["at_bound"]
     if bound is not None:  # no minimum found: no interval (see _at_bounds)
         sf = sz = math.nan
+    method = "covariance" if bound is None else "none: the fit ended on a bound"
+    if bound is None and "narrowed" in fit:
+        (w_lo, w_hi), f_wide, widened = fit["narrowed"]
+        lo, hi = fit["band"]
+        method = (f"covariance of the fit on {lo:.4g}-{hi:.4g} Hz: the fit on "
+                  f"{w_lo:.4g}-{w_hi:.4g} Hz gave {f_wide:.6g} Hz, outside what the "
+                  "narrower band allows (the model does not hold over the wider band)")
+        if widened:
+            method += "; no narrower pair agreed, so the interval is widened by the last difference"
     return ModalFitResult(
         frequency_hz=float(f), damping_ratio=float(z),
         ci95_hz=(float(f - z95 * sf), float(f + z95 * sf)),
@@ -744,15 +845,21 @@ def fit_result(fit: dict, residue: complex, peak_frequency_hz: float,
                       else (float(max(0.0, z - z95 * sz)), float(z + z95 * sz))),
         frequency_std_hz=float(sf), damping_ratio_std=float(sz), residue=residue,
         peak_frequency_hz=peak_frequency_hz,
-        ci_method="covariance" if bound is None else "none: the fit ended on a bound",
+        ci_method=method,
         band_hz=fit["band"], n_bins=fit["n_bins"], resolution_hz=resolution_hz,
         at_bound=bound)
 
 
 def fit_notes(fits) -> list[str]:
-    """The note on each fit that ended on a bound of its search: no interval (JSON null)."""
-    return [f"fit {k} ({fit.frequency_hz:.6g} Hz): {fit.at_bound}: the fit found no "
-            "minimum inside its search, so no interval is given (null)"
-            for k, fit in enumerate(fits, start=1) if fit.at_bound is not None]
+    """The note on each fit that ended on a bound of its search (no interval, JSON null) and
+    on each fitted on a narrower band than its damping asked for (see :func:`fit_modes`)."""
+    notes = []
+    for k, fit in enumerate(fits, start=1):
+        if fit.at_bound is not None:
+            notes.append(f"fit {k} ({fit.frequency_hz:.6g} Hz): {fit.at_bound}: the fit found "
+                         "no minimum inside its search, so no interval is given (null)")
+        elif fit.ci_method.startswith("covariance of the fit on"):
+            notes.append(f"fit {k} ({fit.frequency_hz:.6g} Hz): {fit.ci_method}")
+    return notes
 
 
