@@ -1,9 +1,10 @@
 """Heavily damped modes: the modal fit's band checked against narrower ones.
 
-Two sources the modal fit's model (modes plus low-order polynomials) does not contain: the
+Sources the modal fit's model (modes plus low-order polynomials) does not contain: the
 single-link example's closed loop (the N-link simulator; its servo adds real poles at 0.74
 and 3.67 Hz beside the zeta = 0.32 mode at 4.444 Hz), and a structure built here with
-scipy.signal (a zeta = 0.3 mode at 4.5 Hz beside a real pole at 0.8 Hz, 1 % output noise).
+scipy.signal (a zeta = 0.3 mode at 4.5 Hz beside a real pole at 0.8 Hz, 1 % output noise),
+and the same structure's FRF written here as a formula (the FRF-input fit, 1 % noise).
 Fitted once on its +-0.9 f_n band, each gives a wrong frequency with a tight interval; the
 band check must give intervals that cover, without making them useless. The thresholds were
 set on seeds 0-23 (single link) and 0-11 (scipy structure, docs/identification.md); these
@@ -21,7 +22,8 @@ from scipy import signal
 import flexarm.identify.modalfit as modalfit
 from flexarm.chain_parameters import load_chain_parameters
 from flexarm.compare.chain import chain_closed_loop_hz
-from flexarm.identify import identify
+from flexarm.identify import FRF, identify
+from flexarm.identify.frfinput import fit_modes_frf, pick_peaks_frf
 from flexarm.simulate_chain import simulate_chain_experiment
 
 SEEDS = range(100, 112)
@@ -131,3 +133,41 @@ def test_a_lightly_damped_mode_is_fitted_once():
     ident = identify(u, y, rate, resolution_hz=0.049, n_peaks=3, band=(0.1, 20.0))
     light = [f for f in ident.fits if abs(f.frequency_hz - 7.3) < 0.1]
     assert len(light) == 1 and light[0].ci_method == "covariance"
+
+
+def _frf(seed: int, df: float = 0.01) -> FRF:
+    """The scipy structure's FRF s^2 / (s^2 + 2 zeta w s + w^2) + a / (s + a) on 0.01-20 Hz,
+    with complex noise of 1 % of |H|."""
+    rng = np.random.default_rng(seed)
+    f = np.arange(df, 20.0, df)
+    s = 2j * np.pi * f
+    w, a = 2 * np.pi * 4.5, 2 * np.pi * 0.8
+    h = s**2 / (s**2 + 2 * 0.3 * w * s + w * w) + a / (s + a)
+    h = h + 0.01 * np.abs(h) * (rng.standard_normal(f.size)
+                                + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
+    return FRF(f, h[:, None, None], np.full((f.size, 1), np.nan), None, df)
+
+
+def _frf_fits():
+    fits = []
+    for seed in SEEDS:
+        frf = _frf(seed)
+        fit, = fit_modes_frf(frf, pick_peaks_frf(frf, 1, band=(1.0, 15.0)))[0]
+        fits.append(fit)
+    return fits
+
+
+def test_frf_input_mode_is_covered_once_checked():
+    # The FRF-input fit shares the rule. Measured on these seeds: coverage 11/12, errors
+    # -1.2e-3 .. +8.0e-3, half-width 6.6e-3.
+    fits = _frf_fits()
+    error, half, covered = _summary(fits, 4.5)
+    assert covered >= 10 and half < 2e-2 and np.max(np.abs(error)) < 2e-2
+    assert all(fit.ci_method.startswith("covariance of the fit on") for fit in fits)
+
+
+def test_frf_input_mode_fitted_once_on_the_wide_band_is_wrong(monkeypatch):
+    # Measured on these seeds: coverage 0/12, errors +3.0e-2 .. +3.1e-2, half-width 2.3e-3.
+    monkeypatch.setattr(modalfit, "_WIDE_BAND_FRACTION", np.inf)
+    error, half, covered = _summary(_frf_fits(), 4.5)
+    assert covered <= 2 and np.min(error) > 2e-2 and half < 5e-3

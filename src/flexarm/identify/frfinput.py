@@ -50,6 +50,7 @@ from flexarm.identify.modalfit import (
     _poles,
     _search_intervals,
     _settle,
+    band_checked,
     fit_notes,
     fit_result,
 )
@@ -500,6 +501,7 @@ def fit_modes_frf(frf: FRF, peaks: Sequence[Peak], *,
         return fits
 
     fits = _settle(f_n, zeta, df, fit_pass)
+    fits = _band_checked_frf(fits, f, h, usable, lower, upper, df, f_peak)
     results: list[ModalFitResult | None] = [None] * len(peaks)
     for m, fit in enumerate(fits):
         results[order[m]] = fit_result(fit, complex(fit["residues"][0]),
@@ -509,6 +511,35 @@ def fit_modes_frf(frf: FRF, peaks: Sequence[Peak], *,
     residues = np.array([fit["residues"] for fit in fits])
     shapes = ModeShapes.from_poles(pole, residues, residues[:, :, None])
     return results, shapes
+
+
+def _band_checked_frf(fits, f, h, usable, lower, upper, df, f_peak):
+    """The FRF fits through :func:`flexarm.identify.modalfit.band_checked` (the record fit's
+    rule for heavily damped modes): each group refitted on its bands scaled about each f_n,
+    at least ``_BAND_MIN_BINS`` bins a side."""
+    f_n = np.array([fit["f_n"] for fit in fits])
+    zeta = np.array([fit["zeta"] for fit in fits])
+    band_lo, band_hi = _bands(f_n, zeta, df, f_peak)
+    half = np.array([_half_width(a, b, df) for a, b in zip(f_n, zeta, strict=True)])
+
+    def refit(group, scale):
+        g = np.array(group, dtype=int)
+        below, above = f_n[g] - band_lo[g], band_hi[g] - f_n[g]
+        floor = _BAND_MIN_BINS * df
+        lo = f_n[g] - np.maximum(scale * below, np.minimum(below, floor))
+        hi = f_n[g] + np.maximum(scale * above, np.minimum(above, floor))
+        result = _fit_cluster(f, h, usable, f_n[g], zeta[g], lower[g], upper[g], lo, hi)
+        if result is None:
+            return None
+        out = []
+        for k in range(len(group)):
+            fit = {key: (value[k] if isinstance(value, np.ndarray | list) else value)
+                   for key, value in result.items()}
+            fit["residues"] = result["residues"][k]
+            out.append(fit)
+        return out
+
+    return band_checked(fits, _groups(band_lo, band_hi), half, refit, df)
 
 
 def _pole_starts(frf: FRF, result: LSCFResult, exclude) -> list[Peak]:

@@ -761,20 +761,40 @@ _BAND_STEPS = 4
 
 
 def _band_checked(fits: list[dict], spectra, usable, lower, upper, df: float) -> list[dict]:
-    """The fits, each cluster with a mode of a wide band (``_WIDE_BAND_FRACTION``) checked
-    against its fit on a narrower band (``_BAND_STEP``). Where the two disagree
-    (``_BAND_TEST_Z``) the model does not hold over the wider band, and the band is narrowed
-    again until two successive fits agree; the narrower of that pair is kept, with its own
-    interval (the wider one may still carry a bias the narrower one's noise hides). If no
-    pair agrees down to the narrowest band (``_BAND_STEPS``, ``_BAND_MIN_BINS``), the
-    narrowest fit is
-    kept with its interval widened by its difference from the last wider one. A changed fit
-    carries ``narrowed``: (the first band's (lo, hi) [Hz], its f_n [Hz], whether widened)."""
+    """The record fits through :func:`band_checked`: clusters as the fit groups them, each
+    refitted by :func:`_fit_cluster` on a narrower band."""
     f_n = np.array([fit["f_n"] for fit in fits])
     zeta = np.array([fit["zeta"] for fit in fits])
     half = np.array([_half_width(f, z, df) for f, z in zip(f_n, zeta, strict=True)])
+
+    def refit(group: list[int], scale: float):
+        g = np.array(group, dtype=int)
+        result = _fit_cluster(spectra, usable, f_n[g], zeta[g], lower[g], upper[g],
+                              scale=scale)
+        if result is None:
+            return None
+        return [{key: (value[k] if isinstance(value, np.ndarray) else value)
+                 for key, value in result.items()} for k in range(len(group))]
+
+    return band_checked(fits, _clusters(f_n, half), half, refit, df)
+
+
+def band_checked(fits: list[dict], clusters: list[list[int]], half: np.ndarray, refit,
+                 df: float) -> list[dict]:
+    """The fits (dicts with ``f_n``, ``std_f``, ``band``, ``at_bound``), each cluster with a
+    mode of a wide band (``half`` beyond ``_WIDE_BAND_FRACTION`` f_n) checked against its fit
+    on a narrower band (``refit(group, scale)``: the fits of those modes on ``scale`` times
+    their band, or None). Where the two disagree (``_BAND_TEST_Z``) the model does not hold
+    over the wider band, and the band is narrowed again (``_BAND_STEP``) until two successive
+    fits agree; the narrower of that pair is kept, with its own interval (the wider one may
+    still carry a bias the narrower one's noise hides). If no pair agrees down to the
+    narrowest band (``_BAND_STEPS``, ``_BAND_MIN_BINS``), the narrowest fit is kept with its
+    interval widened by its difference from the last wider one. A changed fit carries
+    ``narrowed``: (the first band's (lo, hi) [Hz], its f_n [Hz], whether widened); the
+    record fit and the FRF fit share this rule."""
+    f_n = np.array([fit["f_n"] for fit in fits])
     out = list(fits)
-    for group in _clusters(f_n, half):
+    for group in clusters:
         # a mode on a bound of its search has no estimate to check: the others are refitted
         # without it
         group = [m for m in group if fits[m]["at_bound"] is None]
@@ -786,12 +806,9 @@ def _band_checked(fits: list[dict], spectra, usable, lower, upper, df: float) ->
         for _ in range(_BAND_STEPS):
             if np.all(_BAND_MIN_BINS * df >= _BAND_STEP * scale * half[g]):
                 break  # no narrower band left
-            result = _fit_cluster(spectra, usable, f_n[g], zeta[g], lower[g], upper[g],
-                                  scale=_BAND_STEP * scale)
-            if result is None or any(b is not None for b in result["at_bound"]):
+            narrow = refit(group, _BAND_STEP * scale)
+            if narrow is None or any(n["at_bound"] is not None for n in narrow):
                 break  # no estimate on the narrower band to check against
-            narrow = [{key: (value[k] if isinstance(value, np.ndarray) else value)
-                       for key, value in result.items()} for k in range(len(group))]
             if not any(_band_difference(w, n) > _BAND_TEST_Z
                        for w, n in zip(wide, narrow, strict=True)):
                 final = narrow if refused is not None else None
