@@ -789,9 +789,10 @@ def band_checked(fits: list[dict], clusters: list[list[int]], half: np.ndarray, 
     fits agree; the narrower of that pair is kept, with its own interval (the wider one may
     still carry a bias the narrower one's noise hides). If no pair agrees down to the
     narrowest band (``_BAND_STEPS``, ``_BAND_MIN_BINS``), the narrowest fit is kept with its
-    interval widened by its difference from the last wider one. A changed fit carries
-    ``narrowed``: (the first band's (lo, hi) [Hz], its f_n [Hz], whether widened); the
-    record fit and the FRF fit share this rule."""
+    interval widened by its difference from the last wider one. Only the modes whose fits
+    disagreed change (a mode fitted beside them that agreed keeps its first fit). A changed
+    fit carries ``narrowed``: (its refused band's (lo, hi) [Hz], the f_n [Hz] there, whether
+    widened); the record fit and the FRF fit share this rule."""
     f_n = np.array([fit["f_n"] for fit in fits])
     out = list(fits)
     for group in clusters:
@@ -802,25 +803,29 @@ def band_checked(fits: list[dict], clusters: list[list[int]], half: np.ndarray, 
         if not np.any(half[g] > _WIDE_BAND_FRACTION * f_n[g]):
             continue
         wide, scale = [fits[m] for m in group], 1.0
-        refused = final = None
+        refused: list = [None] * len(group)  # per mode: (band, f_n) of its refused fit
+        final = None
         for _ in range(_BAND_STEPS):
             if np.all(_BAND_MIN_BINS * df >= _BAND_STEP * scale * half[g]):
                 break  # no narrower band left
             narrow = refit(group, _BAND_STEP * scale)
             if narrow is None or any(n["at_bound"] is not None for n in narrow):
                 break  # no estimate on the narrower band to check against
-            if not any(_band_difference(w, n) > _BAND_TEST_Z
-                       for w, n in zip(wide, narrow, strict=True)):
-                final = narrow if refused is not None else None
+            differ = [_band_difference(w, n) > _BAND_TEST_Z
+                      for w, n in zip(wide, narrow, strict=True)]
+            if not any(differ):
+                final = narrow
                 break
-            refused = refused or [(w["band"], w["f_n"]) for w in wide]
+            for k, w in enumerate(wide):
+                if differ[k] and refused[k] is None:
+                    refused[k] = (w["band"], w["f_n"])
             last = [(w["f_n"], n["f_n"]) for w, n in zip(wide, narrow, strict=True)]
             wide, scale = narrow, _BAND_STEP * scale
-        if refused is None:
-            continue
         widened = final is None  # no pair agreed: the narrowest fit, widened
         for k, m in enumerate(group):
-            fit = dict(final[k] if final is not None else wide[k])
+            if refused[k] is None:  # this mode agreed with every narrower fit: kept as is
+                continue
+            fit = dict(wide[k] if widened else final[k])
             if widened:
                 delta = abs(last[k][0] - last[k][1]) / float(stats.norm.ppf(0.975))
                 fit["std_f"] = math.hypot(fit["std_f"], delta)
