@@ -35,6 +35,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small dense problems: no t
 import dataclasses
 import sys
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 from _machine import describe
@@ -52,26 +53,19 @@ from two_link_reference import reference_eigenfrequencies
 
 def every_configuration_from_ritz(func):
     """func() with continuation switched off (each configuration from its Ritz start)."""
-    saved = chain_module._CONTINUE_FROM
-    chain_module._CONTINUE_FROM = sys.maxsize
-    try:
+    with mock.patch.object(chain_module, "_CONTINUE_FROM", sys.maxsize):
         return func()
-    finally:
-        chain_module._CONTINUE_FROM = saved
 
 
 def with_dense_limit(limit: int, func):
     """func() with chains of up to ``limit`` coordinates counted on K, longer link by link."""
-    saved = chain_module._DENSE_LIMIT
-    chain_module._DENSE_LIMIT = limit
-    try:
+    with mock.patch.object(chain_module, "_DENSE_LIMIT", limit):
         return func()
-    finally:
-        chain_module._DENSE_LIMIT = saved
 
 
 def evaluated_points(func) -> np.ndarray:
-    """The frequencies [rad/s] at which func()'s root search evaluates the count."""
+    """beta L of every beam (n_beams, P) at the P points where func()'s root search
+    evaluates the count."""
     seen = []
     honest = chain_module._evaluate
 
@@ -79,11 +73,8 @@ def evaluated_points(func) -> np.ndarray:
         seen.append(chain.beam_x(omega))
         return honest(chain, omega, index)
 
-    chain_module._evaluate = spy
-    try:
+    with mock.patch.object(chain_module, "_evaluate", spy):
         func()
-    finally:
-        chain_module._evaluate = honest
     return np.concatenate(seen, axis=-1)
 
 
