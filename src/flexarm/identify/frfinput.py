@@ -53,6 +53,7 @@ from flexarm.identify.modalfit import (
     band_checked,
     fit_notes,
     fit_result,
+    split_modes,
 )
 from flexarm.identify.peaks import _FIRST_BIN, _MAIN_LOBE_BINS, _PICKED_ON, Peak, _maxima
 from flexarm.identify.shapes import ModeShapes, mac
@@ -368,7 +369,7 @@ def _bands(f_n, zeta, df, f_peak):
     """Each mode's fit band: f_n +- the half-width of :func:`flexarm.identify.fit_modes`,
     but never beyond the neighbouring peaks (a weak mode's wide start would otherwise take
     in its neighbours' bands, and the polynomial could not follow them)."""
-    half = np.array([_half_width(a, b, df) for a, b in zip(f_n, zeta, strict=True)])
+    half = _half_width(f_n, zeta, df)
     lo = np.maximum(f_n - half, np.concatenate([[-np.inf], f_peak[:-1]]))
     hi = np.minimum(f_n + half, np.concatenate([f_peak[1:], [np.inf]]))
     return lo, hi
@@ -494,10 +495,8 @@ def fit_modes_frf(frf: FRF, peaks: Sequence[Peak], *,
                 raise IdentificationError(
                     f"too few FRF bins around {', '.join(f'{x:.6g}' for x in f_n[g])} Hz for "
                     f"a modal fit (at least {_BAND_MIN_BINS} each side are used)")
-            for k, m in enumerate(group):
-                fits[m] = {key: (value[k] if isinstance(value, np.ndarray | list) else value)
-                           for key, value in result.items()}
-                fits[m]["residues"] = result["residues"][k]
+            for m, fit in zip(group, split_modes(result, len(group)), strict=True):
+                fits[m] = fit
         return fits
 
     fits = _settle(f_n, zeta, df, fit_pass)
@@ -520,7 +519,7 @@ def _band_checked_frf(fits, f, h, usable, lower, upper, df, f_peak):
     f_n = np.array([fit["f_n"] for fit in fits])
     zeta = np.array([fit["zeta"] for fit in fits])
     band_lo, band_hi = _bands(f_n, zeta, df, f_peak)
-    half = np.array([_half_width(a, b, df) for a, b in zip(f_n, zeta, strict=True)])
+    half = _half_width(f_n, zeta, df)
 
     def refit(group, scale):
         g = np.array(group, dtype=int)
@@ -529,15 +528,7 @@ def _band_checked_frf(fits, f, h, usable, lower, upper, df, f_peak):
         lo = f_n[g] - np.maximum(scale * below, np.minimum(below, floor))
         hi = f_n[g] + np.maximum(scale * above, np.minimum(above, floor))
         result = _fit_cluster(f, h, usable, f_n[g], zeta[g], lower[g], upper[g], lo, hi)
-        if result is None:
-            return None
-        out = []
-        for k in range(len(group)):
-            fit = {key: (value[k] if isinstance(value, np.ndarray | list) else value)
-                   for key, value in result.items()}
-            fit["residues"] = result["residues"][k]
-            out.append(fit)
-        return out
+        return None if result is None else split_modes(result, len(group))
 
     return band_checked(fits, _groups(band_lo, band_hi), half, refit, df)
 

@@ -440,8 +440,10 @@ def _orthonormal(a: np.ndarray):
 
 
 def _half_width(f_n, zeta, df):
-    return float(np.clip(_BAND_HALF_POWER_WIDTHS * zeta * f_n, _BAND_MIN_BINS * df,
-                         _BAND_MAX_FRACTION * f_n))
+    """Each mode's fit band half-width [Hz] (f_n, zeta scalars or arrays alike)."""
+    half = np.clip(_BAND_HALF_POWER_WIDTHS * np.asarray(zeta) * f_n, _BAND_MIN_BINS * df,
+                   _BAND_MAX_FRACTION * np.asarray(f_n))
+    return float(half) if np.ndim(half) == 0 else half
 
 
 def _search_intervals(ordered, df: float, f_top: float):
@@ -461,12 +463,11 @@ def _settle(f_n, zeta, df: float, fit_pass) -> list[dict]:
     among its keys), refitted from their own result until every mode's fitted band
     (:func:`_half_width`) moves by at most 10 %, three passes at most."""
     for _ in range(3):
-        half = np.array([_half_width(f, z, df) for f, z in zip(f_n, zeta, strict=True)])
+        half = _half_width(f_n, zeta, df)
         fits = fit_pass(f_n, zeta, half)
         new_f = np.array([fit["f_n"] for fit in fits])
         new_zeta = np.array([fit["zeta"] for fit in fits])
-        new_half = np.array([_half_width(f, z, df) for f, z in zip(new_f, new_zeta,
-                                                                   strict=True)])
+        new_half = _half_width(new_f, new_zeta, df)
         settled = np.all(np.abs(new_half - half) <= 0.1 * half)
         f_n, zeta = new_f, new_zeta
         if settled:
@@ -492,7 +493,7 @@ def _fit_cluster(spectrum, usable, f0, z0, lower, upper, scale: float = 1.0):
     :func:`_half_width` times ``scale``, at least ``_BAND_MIN_BINS`` bins); None if too few
     bins."""
     df = spectrum[0].resolution_hz
-    full = np.array([_half_width(f, z, df) for f, z in zip(f0, z0, strict=True)])
+    full = _half_width(f0, z0, df)
     half = np.maximum(scale * full, np.minimum(full, _BAND_MIN_BINS * df))
     lo, hi = float(np.min(f0 - half)), float(np.max(f0 + half))
     select = usable & (spectrum[0].frequency_hz >= lo) & (spectrum[0].frequency_hz <= hi)
@@ -720,9 +721,8 @@ def fit_modes(spectrum: RecordSpectrum | Sequence[RecordSpectrum], peaks: Sequen
                 raise IdentificationError(
                     f"too few record bins around {', '.join(f'{f:.4g}' for f in f_n[g])} Hz "
                     "for a modal fit")
-            for k, m in enumerate(group):
-                fits[m] = {key: (value[k] if isinstance(value, np.ndarray) else value)
-                           for key, value in result.items()}
+            for m, fit in zip(group, split_modes(result, len(group)), strict=True):
+                fits[m] = fit
         return fits
 
     fits = _settle(f_n, zeta, df, fit_pass)
@@ -760,21 +760,25 @@ _BAND_STEP = 2 / 3
 _BAND_STEPS = 4
 
 
+def split_modes(result: dict, n_modes: int) -> list[dict]:
+    """One dict per mode of a cluster's joint fit: its arrays and lists indexed by mode, the
+    rest (the band, the bin count) shared (the record fit's and the FRF fit's)."""
+    return [{key: (value[k] if isinstance(value, np.ndarray | list) else value)
+             for key, value in result.items()} for k in range(n_modes)]
+
+
 def _band_checked(fits: list[dict], spectra, usable, lower, upper, df: float) -> list[dict]:
     """The record fits through :func:`band_checked`: clusters as the fit groups them, each
     refitted by :func:`_fit_cluster` on a narrower band."""
     f_n = np.array([fit["f_n"] for fit in fits])
     zeta = np.array([fit["zeta"] for fit in fits])
-    half = np.array([_half_width(f, z, df) for f, z in zip(f_n, zeta, strict=True)])
+    half = _half_width(f_n, zeta, df)
 
     def refit(group: list[int], scale: float):
         g = np.array(group, dtype=int)
         result = _fit_cluster(spectra, usable, f_n[g], zeta[g], lower[g], upper[g],
                               scale=scale)
-        if result is None:
-            return None
-        return [{key: (value[k] if isinstance(value, np.ndarray) else value)
-                 for key, value in result.items()} for k in range(len(group))]
+        return None if result is None else split_modes(result, len(group))
 
     return band_checked(fits, _clusters(f_n, half), half, refit, df)
 
